@@ -1,0 +1,20 @@
+"""oc-imitation: discriminative and adaptive imitation (Calinon & Billard).
+
+The pipeline of the paper's Fig. 3, one subpackage a stage:
+
+``demonstrations`` -> ``preprocessing`` -> ``encoding`` -> ``metric`` -> ``control`` -> ``smoothing``,
+
+then ``tasks`` (simulated kinesthetic demonstrations and the paper's experiments), ``sweeps``
+(cost maps), ``plots`` and ``cli``. Eq. 13 lives in :mod:`oc_imitation.control.lagrange`.
+"""
+
+from .exceptions import (BackendError, ConfigError, DemonstrationError, InputError,
+                         ModelFileError, OcImitationError, RobotError, SolverError)
+from .kinematics import Robot
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "BackendError", "ConfigError", "DemonstrationError", "InputError", "ModelFileError",
+    "OcImitationError", "Robot", "RobotError", "SolverError", "__version__",
+]

@@ -1,0 +1,128 @@
+"""Robots from URDF, through Pinocchio: joint limits, hand positions and their Jacobian.
+
+The controller of Sec. 2.4 needs, at each step, the stacked 3-D positions x of the
+end effectors and the position Jacobian J of Eq. 7 (shape ``(3E, n)``: m x n, see the
+"4 x 3" slip noted in :mod:`oc_imitation.control.lagrange`).
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+import pinocchio as pin
+
+from ..exceptions import RobotError
+
+
+class Robot:
+    """A fixed-base robot and a set of end-effector frames.
+
+    Build it with :meth:`from_urdf`. Only the joints of the URDF are variables; the
+    base is fixed at the URDF's root.
+
+    Attributes
+    ----------
+    model : pinocchio.Model
+    end_effectors : tuple of str
+        Frame names whose positions are stacked, in this order.
+    joint_names : list of str
+        One per configuration variable (``n`` of them).
+    lower, upper : array, shape (n,)
+        Joint position limits [rad or m].
+    velocity_limit : array, shape (n,)
+        Joint velocity limits [rad/s or m/s].
+    """
+
+    def __init__(self, model: pin.Model, end_effectors: Sequence[str], source: str | None = None):
+        if model.nq != model.nv:
+            raise RobotError(source, "only robots with revolute/prismatic joints are supported "
+                                     f"(nq={model.nq}, nv={model.nv})")
+        self.model = model
+        self.data = model.createData()
+        self.source = source
+        self.end_effectors = tuple(end_effectors)
+        if not self.end_effectors:
+            raise RobotError(source, "at least one end effector is needed")
+        self._frame_ids = []
+        for name in self.end_effectors:
+            if not model.existFrame(name):
+                frames = sorted({f.name for f in model.frames if f.name != "universe"})
+                raise RobotError(source, f"no frame named {name!r}; frames are: {', '.join(frames)}")
+            self._frame_ids.append(model.getFrameId(name))
+        self.joint_names = [model.names[j] for j in range(1, model.njoints)]
+        self.lower = np.array(model.lowerPositionLimit, dtype=float)
+        self.upper = np.array(model.upperPositionLimit, dtype=float)
+        self.velocity_limit = np.array(model.velocityLimit, dtype=float)
+
+    @classmethod
+    def from_urdf(cls, path: str | os.PathLike, end_effectors: Sequence[str]) -> "Robot":
+        """Load a URDF with Pinocchio.
+
+        Parameters
+        ----------
+        path : path-like
+            URDF file.
+        end_effectors : sequence of str
+            Names of the frames (links) whose positions are controlled, e.g.
+            ``["r_hand", "l_hand"]``.
+
+        Raises
+        ------
+        RobotError
+            The file is missing, does not parse, or lacks a named frame.
+        """
+        path = Path(path)
+        if not path.is_file():
+            raise RobotError(path, "URDF file not found")
+        try:
+            model = pin.buildModelFromUrdf(str(path))
+        except Exception as exc:  # Pinocchio raises bare ValueError/RuntimeError
+            first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+            raise RobotError(path, f"URDF does not parse ({first})") from None
+        return cls(model, end_effectors, source=str(path))
+
+    @property
+    def n(self) -> int:
+        """Number of joints (configuration variables)."""
+        return int(self.model.nq)
+
+    @property
+    def m(self) -> int:
+        """Number of task rows, 3 per end effector."""
+        return 3 * len(self.end_effectors)
+
+    def neutral(self) -> np.ndarray:
+        """Zero configuration clipped into the joint limits, array, shape (n,)."""
+        return np.clip(np.zeros(self.n), self.lower, self.upper)
+
+    def forward(self, q: np.ndarray) -> np.ndarray:
+        """Stacked end-effector positions x = f(theta) (Eq. 1), array, shape (3E,) [m]."""
+        pin.framesForwardKinematics(self.model, self.data, np.asarray(q, dtype=float))
+        return np.concatenate([self.data.oMf[f].translation for f in self._frame_ids])
+
+    def jacobian(self, q: np.ndarray) -> np.ndarray:
+        """Stacked position Jacobian J of Eq. 7 in world-aligned axes, array, shape (3E, n)."""
+        return self.forward_and_jacobian(q)[1]
+
+    def forward_and_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(forward(q), jacobian(q))`` from one kinematics pass."""
+        q = np.asarray(q, dtype=float)
+        pin.computeJointJacobians(self.model, self.data, q)
+        pin.updateFramePlacements(self.model, self.data)
+        x = np.empty(self.m)
+        J = np.empty((self.m, self.n))
+        for k, f in enumerate(self._frame_ids):
+            x[3 * k:3 * k + 3] = self.data.oMf[f].translation
+            J[3 * k:3 * k + 3] = pin.getFrameJacobian(
+                self.model, self.data, f, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)[:3]
+        return x, J
+
+    def joint_index(self, name: str) -> int:
+        """Index in q of the joint ``name``."""
+        return self.joint_names.index(name)
+
+    def __repr__(self) -> str:
+        return f"Robot({self.source!r}, n={self.n}, end_effectors={list(self.end_effectors)})"
