@@ -1,0 +1,38 @@
+"""Where the shipped task configs (``problems/``) and URDFs (``robots/``) are found.
+
+Both folders sit at the top of the repository and are installed inside the package as
+``oc_imitation.problems`` and ``oc_imitation.robots`` (see ``pyproject.toml``), so the same
+lookup works from a checkout, an editable install and a wheel.
+"""
+
+from __future__ import annotations
+
+import importlib.resources
+from pathlib import Path
+
+
+def _folder(package: str) -> Path:
+    return Path(str(importlib.resources.files(package)))
+
+
+def robots_dir() -> Path:
+    """Folder of the shipped URDFs."""
+    return _folder("oc_imitation.robots")
+
+
+def problems_dir() -> Path:
+    """Folder of the shipped task configs."""
+    return _folder("oc_imitation.problems")
+
+
+def robot_path(name: str) -> Path:
+    """A URDF given as a path, or as the name of a shipped robot (``"hoap2"``)."""
+    p = Path(name)
+    if p.suffix == ".urdf" and p.exists():
+        return p
+    return robots_dir() / (p.name if p.suffix == ".urdf" else f"{name}.urdf")
+
+
+def task_names() -> list[str]:
+    """Names of the shipped tasks (one TOML config each)."""
+    return sorted(p.stem for p in problems_dir().glob("*.toml"))

@@ -1,0 +1,1 @@
+"""Jerk-limited smoothing of reproduced trajectories with Ruckig, before dispatch."""

@@ -1,0 +1,1 @@
+"""Sweeps over object positions (cost maps), serial, batched or on Dask."""
