@@ -1,0 +1,127 @@
+r"""The step as the paper states it: Eq. 8 subject to Eq. 7, a QP in (theta_dot, x_dot), with CasADi.
+
+The variables are :math:`z = (\dot\theta, \dot x)` and the cost is Eq. 8 (sign slip resolved,
+see :mod:`.lagrange`) plus the damping :math:`\tfrac{\mu}{2}\lVert\dot\theta\rVert^2`:
+
+.. math::
+    \min_z\ \tfrac12 (\dot\theta + c)^T (W^\theta + \mu I) (\dot\theta + c)
+          + \tfrac12 (\dot x + d)^T W^x (\dot x + d)
+    \quad\text{s.t.}\quad \dot x - J\dot\theta = 0 \ \text{(Eq. 7)}.
+
+(The damping is written on :math:`\dot\theta + c` only in this display; the code damps
+:math:`\dot\theta` exactly as :func:`.lagrange.quadratic_form` does.)
+
+* **Without bounds** the stationarity conditions of the Lagrangian of Eq. 9 (Eqs. 10-11) form
+  the linear KKT system
+
+  .. math::
+      \begin{pmatrix} W^\theta + \mu I & 0 & -J^T \\ 0 & W^x & I \\ -J & I & 0 \end{pmatrix}
+      \begin{pmatrix} \dot\theta \\ \dot x \\ \lambda \end{pmatrix}
+      = -\begin{pmatrix} W^\theta c \\ W^x d \\ 0 \end{pmatrix},
+
+  built once as a CasADi function (QR linear solver). Eliminating :math:`\dot x` and
+  :math:`\lambda = -W^x(J\dot\theta + d)` gives Eq. 12 and hence Eq. 13.
+* **With bounds** on theta_dot it is the inequality-constrained QP, solved by CasADi's
+  ``osqp`` conic plugin (built once, warm-started from the previous step with
+  ``warm_start_primal``/``warm_start_dual``).
+"""
+
+from __future__ import annotations
+
+from typing import Any, NamedTuple
+
+import casadi
+import numpy as np
+
+from ..exceptions import SolverError
+from .backends import StepSolver
+from .lagrange import DEFAULT_DAMPING, as_weight_matrix
+
+#: Settings of the OSQP conic, overridable through ``make_solver("casadi", n, m, osqp={...})``.
+#: Polishing is off for the reasons given in :mod:`.osqp_qp`.
+DEFAULT_OSQP: dict[str, Any] = dict(eps_abs=1e-10, eps_rel=1e-10, polishing=False,
+                                    max_iter=20000, verbose=False)
+
+
+def is_available(name: str) -> bool:
+    """Whether CasADi has its ``osqp`` conic plugin here."""
+    return bool(casadi.has_conic("osqp"))
+
+
+class KKTSolution(NamedTuple):
+    """Solution of the equality-constrained step (Eqs. 9-11).
+
+    Attributes
+    ----------
+    theta_dot : array, shape (n,)
+    x_dot : array, shape (m,)
+        Equals J theta_dot (Eq. 7).
+    lam : array, shape (m,)
+        Lagrange multipliers lambda of Eq. 9.
+    """
+
+    theta_dot: np.ndarray
+    x_dot: np.ndarray
+    lam: np.ndarray
+
+
+class CasadiSolver(StepSolver):
+    """CasADi solver of the step in (theta_dot, x_dot) (see :mod:`.backends`)."""
+
+    def __init__(self, name: str, n: int, m: int, damping: float = DEFAULT_DAMPING,
+                 osqp: dict[str, Any] | None = None):
+        super().__init__(name, n, m, damping)
+        J = casadi.MX.sym("J", m, n)
+        W_theta = casadi.MX.sym("W_theta", n, n)
+        W_x = casadi.MX.sym("W_x", m, m)
+        c = casadi.MX.sym("c", n)
+        d = casadi.MX.sym("d", m)
+        K = casadi.blockcat([[W_theta + damping * casadi.MX.eye(n), casadi.MX(n, m), -J.T],
+                             [casadi.MX(m, n), W_x, casadi.MX.eye(m)],
+                             [-J, casadi.MX.eye(m), casadi.MX(m, m)]])
+        z = casadi.solve(K, -casadi.vertcat(W_theta @ c, W_x @ d, casadi.MX(m, 1)), "qr")
+        self._kkt = casadi.Function("eq9_kkt", [J, c, d, W_theta, W_x],
+                                    [z[:n], z[n:n + m], z[n + m:]])
+        nz = n + m
+        self._qp = casadi.conic("eq8_qp", "osqp",
+                                {"h": casadi.Sparsity.dense(nz, nz),
+                                 "a": casadi.Sparsity.dense(m, nz)},
+                                {"osqp": {**DEFAULT_OSQP, **(osqp or {})},
+                                 "warm_start_primal": True, "warm_start_dual": True,
+                                 "error_on_fail": False})
+        # Constant parts of the QP data, filled in place per step.
+        self._H = np.zeros((nz, nz))
+        self._A = np.hstack([np.zeros((m, n)), np.eye(m)])
+        self._g = np.zeros(nz)
+        self._lbx = np.full(nz, -np.inf)
+        self._ubx = np.full(nz, np.inf)
+        self._warm: dict[str, Any] = {}
+
+    def kkt(self, J: np.ndarray, c: np.ndarray, d: np.ndarray, W_theta: np.ndarray,
+            W_x: np.ndarray) -> KKTSolution:
+        """Solve the KKT system of Eq. 9 (no bounds); shapes as in :meth:`StepSolver.solve`."""
+        out = self._kkt(J, c, d, as_weight_matrix(W_theta, self.n), as_weight_matrix(W_x, self.m))
+        return KKTSolution(*(np.asarray(v, dtype=float).ravel() for v in out))
+
+    def _solve(self, J, c, d, W_theta, W_x, lower, upper) -> np.ndarray:
+        if lower is None:
+            return self.kkt(J, c, d, W_theta, W_x).theta_dot
+        n = self.n
+        W_theta = as_weight_matrix(W_theta, n)
+        W_x = as_weight_matrix(W_x, self.m)
+        self._H[:n, :n] = W_theta
+        self._H[np.arange(n), np.arange(n)] += self.damping
+        self._H[n:, n:] = W_x
+        self._A[:, :n] = -np.asarray(J)
+        self._g[:n] = W_theta @ c
+        self._g[n:] = W_x @ d
+        self._lbx[:n] = lower
+        self._ubx[:n] = upper
+        out = self._qp(h=self._H, g=self._g, a=self._A, lba=0.0, uba=0.0, lbx=self._lbx,
+                       ubx=self._ubx, **self._warm)
+        stats = self._qp.stats()
+        if not stats.get("success", False):
+            self._warm = {}
+            raise SolverError(self.name, f"CasADi osqp conic status {stats.get('return_status')!r}")
+        self._warm = {"x0": out["x"], "lam_x0": out["lam_x"], "lam_a0": out["lam_a"]}
+        return np.asarray(out["x"], dtype=float).ravel()[:n]

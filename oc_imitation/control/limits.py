@@ -1,0 +1,77 @@
+r"""Joint limits as per-step bounds on theta_dot, the robot's body constraints of Sec. 2.4.
+
+Over one control step of length dt the step :math:`\dot\theta(t) = \theta(t) - \theta(t-1)`
+must keep the joints within their position limits and move no faster than their velocity
+limits:
+
+.. math::
+    \max(\theta^{lo} - \theta,\; -v\,dt) \le \dot\theta \le \min(\theta^{hi} - \theta,\; v\,dt).
+
+A joint already outside its position limits (a start outside them) would make these bounds
+empty and the QP infeasible (the pitfall of pink #206). Such a joint is instead brought back
+towards its range as fast as its velocity limit allows: the bounds then force a step of
+exactly :math:`\pm v\,dt` towards the range until it is back inside, and the excursion is
+reported by :func:`limit_excursion`.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+
+class StepBounds(NamedTuple):
+    """Bounds on one step, arrays of shape (n,) [rad per step]."""
+
+    lower: np.ndarray
+    upper: np.ndarray
+
+
+def step_bounds(theta: np.ndarray, lower: np.ndarray, upper: np.ndarray,
+                velocity_limit: np.ndarray, dt: float) -> StepBounds:
+    """Bounds on theta_dot for one step from position and velocity limits.
+
+    Parameters
+    ----------
+    theta : array, shape (n,) or (batch, n)
+        Current joint angles theta(t-1) [rad].
+    lower, upper : array, shape (n,)
+        Joint position limits [rad].
+    velocity_limit : array, shape (n,)
+        Joint velocity limits [rad/s] (> 0; infinite means no velocity limit).
+    dt : float
+        Control period [s].
+
+    Returns
+    -------
+    StepBounds
+        ``lower <= upper`` everywhere, so the bounded QP is always feasible.
+    """
+    theta = np.asarray(theta, dtype=float)
+    v_dt = np.asarray(velocity_limit, dtype=float) * dt
+    lo = np.maximum(lower - theta, -v_dt)
+    hi = np.minimum(upper - theta, v_dt)
+    # Outside by more than one step's travel: the bounds cross; move back at full speed.
+    crossed = lo > hi
+    if np.any(crossed):
+        back = np.where(theta > upper, -v_dt, v_dt)
+        lo = np.where(crossed, back, lo)
+        hi = np.where(crossed, back, hi)
+    return StepBounds(lo, hi)
+
+
+def limit_excursion(theta: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> float:
+    """Largest distance past a position limit, 0.0 when every angle is within its limits.
+
+    Parameters
+    ----------
+    theta : array, shape (..., n)
+        Joint angles [rad].
+    lower, upper : array, shape (n,)
+        Joint position limits [rad].
+    """
+    theta = np.asarray(theta, dtype=float)
+    if theta.size == 0:
+        return 0.0
+    return float(np.max(np.maximum(np.maximum(lower - theta, theta - upper), 0.0)))

@@ -1,0 +1,54 @@
+"""The step QP through one persistent ``osqp.OSQP`` solver, updated and warm-started per step.
+
+qpsolvers' OSQP path rebuilds the solver and converts to sparse on every call (about
+560 us a step here, see NOTES.md); this backend sets OSQP up once with the full dense
+upper-triangular pattern of P and an identity constraint matrix for the bounds, then only
+changes the numbers (``update(Px=..., q=..., l=..., u=...)``) and warm-starts from the
+previous step. Tolerances are tight (1e-10) because at OSQP's defaults a joint can end
+1.3e-4 past a limit (pink #163). Solution polishing is off by default: at these tolerances
+the ADMM iterate is already within 1e-11 of the closed form, and OSQP 1.x polishing both
+prints an unguarded line on every solve with no active bound (osqp #785) and can accept a
+polished point far outside tolerance (osqp #790); measured here it was also slower.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import osqp
+import scipy.sparse as sp
+
+from ..exceptions import SolverError
+from .backends import StepSolver
+from .lagrange import DEFAULT_DAMPING, quadratic_form
+
+#: OSQP settings used unless overridden through ``make_solver("osqp", n, m, **settings)``.
+DEFAULT_SETTINGS: dict[str, Any] = dict(eps_abs=1e-10, eps_rel=1e-10, polishing=False,
+                                        max_iter=20000, verbose=False, warm_starting=True)
+
+
+class OsqpSolver(StepSolver):
+    """Persistent OSQP solver of the step QP in theta_dot (see :mod:`.backends`)."""
+
+    def __init__(self, name: str, n: int, m: int, damping: float = DEFAULT_DAMPING,
+                 **settings: Any):
+        super().__init__(name, n, m, damping)
+        pattern = sp.csc_matrix(np.triu(np.ones((n, n))))
+        # Px must follow the CSC order of the upper triangle: column by column.
+        cols = np.repeat(np.arange(n), np.diff(pattern.indptr))
+        self._triu = (pattern.indices, cols)
+        self._free = np.full(n, np.inf)
+        self._solver = osqp.OSQP()
+        self._solver.setup(pattern, np.zeros(n), sp.identity(n, format="csc"), -self._free,
+                           self._free, **{**DEFAULT_SETTINGS, **settings})
+
+    def _solve(self, J, c, d, W_theta, W_x, lower, upper) -> np.ndarray:
+        P, g = quadratic_form(J, c, d, W_theta, W_x, self.damping)
+        if lower is None:
+            lower, upper = -self._free, self._free
+        self._solver.update(Px=P[self._triu], q=g, l=lower, u=upper)
+        result = self._solver.solve()
+        if result.info.status_val != 1 or result.x is None:
+            raise SolverError(self.name, f"OSQP status {result.info.status!r}")
+        return np.array(result.x, dtype=float)

@@ -1,0 +1,48 @@
+"""The step QP through the dense solvers of ``qpsolvers`` (daqp, proxqp, quadprog).
+
+Joint bounds go in as ``lb``/``ub``, not as +-I inequality rows (NOTES.md). DAQP and
+quadprog are active-set solvers and exact up to rounding; ProxQP gets tight tolerances.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import qpsolvers
+
+from ..exceptions import SolverError
+from .backends import StepSolver
+from .lagrange import DEFAULT_DAMPING, quadratic_form
+
+#: Per-solver settings used unless overridden through ``make_solver(name, n, m, **settings)``.
+DEFAULT_SETTINGS: dict[str, dict[str, Any]] = {
+    "daqp": {},
+    "proxqp": dict(eps_abs=1e-11, eps_rel=0.0, backend="dense"),
+    "quadprog": {},
+}
+
+
+def is_available(name: str) -> bool:
+    """Whether qpsolvers can run the dense solver ``name`` here."""
+    return name in qpsolvers.available_solvers and name in qpsolvers.dense_solvers
+
+
+class QpsolversSolver(StepSolver):
+    """Dense qpsolvers solver ``name`` of the step QP in theta_dot (see :mod:`.backends`)."""
+
+    def __init__(self, name: str, n: int, m: int, damping: float = DEFAULT_DAMPING,
+                 **settings: Any):
+        super().__init__(name, n, m, damping)
+        self._settings = {**DEFAULT_SETTINGS.get(name, {}), **settings}
+
+    def _solve(self, J, c, d, W_theta, W_x, lower, upper) -> np.ndarray:
+        P, g = quadratic_form(J, c, d, W_theta, W_x, self.damping)
+        problem = qpsolvers.Problem(P, g, lb=lower, ub=upper)
+        try:
+            solution = qpsolvers.solve_problem(problem, solver=self.name, **self._settings)
+        except Exception as exc:  # the wrapped solvers raise their own types
+            raise SolverError(self.name, f"{type(exc).__name__}: {exc}") from exc
+        if not solution.found or solution.x is None:
+            raise SolverError(self.name, "no solution found")
+        return np.array(solution.x, dtype=float)

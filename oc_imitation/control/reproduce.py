@@ -1,0 +1,180 @@
+r"""Reproduction (Sec. 2.4): the step-by-step optimal controller run over a whole trajectory.
+
+For t = 1 .. N-1, with :math:`c = \theta(t-1) - \theta^d(t)` and :math:`d = x(t-1) - x^d(t)`,
+each step solves Eq. 8 subject to Eq. 7 (Eq. 13, or a bounded QP) and integrates
+:math:`\theta(t) = \theta(t-1) + \dot\theta(t)`. The hand path x(t) is recomputed by forward
+kinematics from :math:`\theta(t)`, not integrated as :math:`x(t-1) + J\dot\theta(t)` as the
+paper writes: the linearisation of Eq. 7 would otherwise accumulate drift between the
+reported hand path and the one the robot really follows.
+
+Bimanual tasks work the same way: the robot's end effectors are stacked (m = 3E rows), so
+both hands are one QP over all joints.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from ..exceptions import SolverError
+from ..kinematics import Robot
+from ..metric.cost import controller_weights, normalised_cost
+from .backends import make_solver
+from .limits import limit_excursion, step_bounds
+
+
+class Desired(NamedTuple):
+    """Desired trajectories, from the retrieval of Sec. 2.2.
+
+    Attributes
+    ----------
+    theta_d : array, shape (N, n)
+        Desired joint angles [rad].
+    x_d : array, shape (N, m)
+        Desired stacked end-effector positions [m], in the robot's end-effector order.
+    """
+
+    theta_d: np.ndarray
+    x_d: np.ndarray
+
+
+class TaskWeights(NamedTuple):
+    """Signal weights w_i (Eq. 5) and sensor ranges rho_i (see :mod:`..metric.cost`).
+
+    Attributes
+    ----------
+    w_theta : array, shape (n,)
+        Joint weights in [0, 1].
+    w_x : array, shape (m,)
+        Hand-coordinate weights in [0, 1].
+    rho_theta : array, shape (n,)
+        Joint ranges [rad] (> 0).
+    rho_x : array, shape (m,)
+        Hand-coordinate ranges [m] (> 0).
+    """
+
+    w_theta: np.ndarray
+    w_x: np.ndarray
+    rho_theta: np.ndarray
+    rho_x: np.ndarray
+
+
+class Reproduction(NamedTuple):
+    """Result of :func:`reproduce`.
+
+    Attributes
+    ----------
+    theta : array, shape (N, n)
+        Joint angles [rad]; ``theta[0]`` is the start.
+    x : array, shape (N, m)
+        Hand positions by forward kinematics of ``theta`` [m].
+    H_steps : array, shape (N,)
+        Reported cost H(t) in [0, 1] (:func:`..metric.cost.normalised_cost`).
+    H : float
+        Mean of ``H_steps``, in [0, 1].
+    feasible : bool
+        Every significant target reached within tolerance (see :func:`reproduce`).
+    joint_limit_violation : float
+        Largest excursion of ``theta`` past a joint limit [rad], 0.0 when none.
+    start_outside : float
+        How far the start was outside the joint limits [rad], 0.0 when inside; such a start
+        is brought back at the velocity limits (:mod:`.limits`).
+    """
+
+    theta: np.ndarray
+    x: np.ndarray
+    H_steps: np.ndarray
+    H: float
+    feasible: bool
+    joint_limit_violation: float
+    start_outside: float
+
+
+def reproduce(robot: Robot, desired: Desired, weights: TaskWeights,
+              backend: str = "closed-form", start: np.ndarray | None = None,
+              limits: bool = True, dt: float = 1 / 15, tolerance: float = 0.05,
+              significant: float = 0.5) -> Reproduction:
+    """Reproduce a task on ``robot`` by the optimal controller of Sec. 2.4.
+
+    Parameters
+    ----------
+    robot : Robot
+        The imitator, with m = 3E stacked end-effector rows.
+    desired : Desired
+        ``theta_d`` (N, n) and ``x_d`` (N, m).
+    weights : TaskWeights
+        The controller uses W_ii = w_i / rho_i^2 (:func:`..metric.cost.controller_weights`).
+    backend : str
+        Solver backend (:func:`.backends.available_backends`).
+    start : array, shape (n,), optional
+        theta(0) [rad]; defaults to ``theta_d[0]``. A start outside the joint limits is
+        brought back (``start_outside`` reports by how much), never an infeasible QP.
+    limits : bool
+        Bound each step by the joint position and velocity limits (:func:`.limits.step_bounds`).
+        QP backends solve the bounded problem; ``closed-form``, which cannot, solves Eq. 13
+        and clips the step into the bounds (a projection, not the constrained optimum).
+    dt : float
+        Control period [s] (the paper's 15 Hz by default), for the velocity limits.
+    tolerance : float
+        Feasibility tolerance as a fraction of each signal's range rho_i.
+    significant : float
+        Signals with weight w_i >= ``significant`` must be reached.
+
+    Returns
+    -------
+    Reproduction
+        ``feasible`` is True when, at every controlled step t = 1 .. N-1 and for every joint
+        and hand coordinate i with w_i >= ``significant``, |e_i(t)| <= ``tolerance`` * rho_i.
+
+    Raises
+    ------
+    BackendError
+        Unknown backend.
+    SolverError
+        The solver failed; the message names the step.
+    """
+    theta_d = np.asarray(desired.theta_d, dtype=float)
+    x_d = np.asarray(desired.x_d, dtype=float)
+    n, m = robot.n, robot.m
+    N = theta_d.shape[0]
+    if theta_d.shape != (N, n) or x_d.shape != (N, m):
+        raise ValueError(f"desired theta_d {theta_d.shape} and x_d {x_d.shape} do not match "
+                         f"(N, {n}) and (N, {m}) for {robot!r}")
+    W_theta = controller_weights(weights.w_theta, weights.rho_theta)
+    W_x = controller_weights(weights.w_x, weights.rho_x)
+    solver = make_solver(backend, n, m)
+    bounded = limits and solver.supports_bounds
+
+    theta = np.empty((N, n))
+    x = np.empty((N, m))
+    theta[0] = theta_d[0] if start is None else np.asarray(start, dtype=float)
+    start_outside = limit_excursion(theta[0], robot.lower, robot.upper)
+    for t in range(1, N):
+        x[t - 1], J = robot.forward_and_jacobian(theta[t - 1])
+        c = theta[t - 1] - theta_d[t]
+        d = x[t - 1] - x_d[t]
+        lower = upper = None
+        if limits:
+            lower, upper = step_bounds(theta[t - 1], robot.lower, robot.upper,
+                                       robot.velocity_limit, dt)
+        try:
+            if bounded:
+                theta_dot = solver.solve(J, c, d, W_theta, W_x, lower, upper)
+            else:
+                theta_dot = solver.solve(J, c, d, W_theta, W_x)
+                if limits:
+                    np.clip(theta_dot, lower, upper, out=theta_dot)
+        except SolverError as exc:
+            raise SolverError(exc.backend, exc.detail, step=t) from exc
+        theta[t] = theta[t - 1] + theta_dot
+    x[N - 1] = robot.forward(theta[N - 1])
+
+    w = np.concatenate([weights.w_theta, weights.w_x])
+    rho = np.concatenate([weights.rho_theta, weights.rho_x])
+    errors = np.hstack([theta - theta_d, x - x_d])
+    cost = normalised_cost(errors, w, rho)
+    must = w >= significant
+    feasible = bool(np.all(np.abs(errors[1:, must]) <= tolerance * rho[must]))
+    return Reproduction(theta, x, cost.H_steps, cost.H, feasible,
+                        limit_excursion(theta, robot.lower, robot.upper), start_outside)
