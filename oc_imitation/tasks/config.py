@@ -1,0 +1,320 @@
+"""Task configs: one TOML file per experiment of the paper (``problems/<task>.toml``).
+
+A config names the robot and its end effectors, the recorded signals and their sensors, the
+task's objects, the demonstration simulator's settings, the solver backend, the four
+reproduction positions and the workspace grid of the cost map. :func:`load_task` reads and
+validates one; every problem is a :class:`~oc_imitation.exceptions.ConfigError` naming the file
+and the key (``problems/fondue.toml: [grid] x: ...``).
+
+Layout (all lengths in m, angles in rad, times in s; frame = the robot's root)::
+
+    task = "fondue"
+    seed = 1
+    [robot]       urdf = "hoap2", end_effectors = ["r_hand", "l_hand"]
+    [signals]     joint = [...], hand = [...], relative = [...]   # names per group
+    [sensors.<group>]  range = 0.6, resolution = 0.01   # joint range defaults to the limit span
+    [objects.<name>]   position = [x, y, z], spread = [dx, dy, dz]
+    [simulator]   gesture = "stir", n_demos = 5, duration = [a, b], ... and [simulator.params]
+    [reproduction] backend = "closed-form", n_samples = 100, positions = [[x, y, z] x 4]
+    [grid]        axes = ["x", "y"], x = [lo, hi], y = [lo, hi], n = [21, 21]
+
+The first object listed is *the task's object*: the ``*_rel_*`` signals are the hands relative
+to it, and the cost map moves it across the grid.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import os
+import tomllib
+from pathlib import Path
+from typing import Any, NamedTuple
+
+from ..demonstrations.dataset import GROUPS, Signal
+from ..exceptions import ConfigError
+from ..kinematics.robot import Robot
+from ..resources import problems_dir, robot_path
+
+#: Backends a config may name; whether one is installed is checked by the controller.
+KNOWN_BACKENDS = ("closed-form", "casadi", "casadi-osqp", "osqp", "daqp", "proxqp", "quadprog")
+AXES = ("x", "y", "z")
+
+
+class ObjectSpec(NamedTuple):
+    """An object on the table: nominal ``position`` (3,) [m] and the half-width ``spread`` (3,) [m]
+    of its uniform displacement between demonstrations."""
+    name: str
+    position: tuple[float, float, float]
+    spread: tuple[float, float, float]
+
+
+class SimulatorSpec(NamedTuple):
+    """Settings of the kinesthetic-demonstration simulator (see :mod:`.simulator`)."""
+    gesture: str
+    n_demos: int
+    duration: tuple[float, float]
+    time_warp: float
+    gesture_noise: float
+    tracking_noise: float
+    rate_hz: float
+    sim_rate_hz: float
+    params: dict
+
+
+class ReproductionSpec(NamedTuple):
+    """How the learnt task is reproduced: solver ``backend``, samples per reproduction and the
+    four object ``positions`` (4 x 3) [m] of the trajectory figure."""
+    backend: str
+    n_samples: int
+    positions: tuple[tuple[float, float, float], ...]
+
+
+class GridSpec(NamedTuple):
+    """Cost-map grid: the two moved ``axes`` (e.g. ``("x", "y")``), their spans [m] and counts;
+    the third coordinate stays at the object's nominal value."""
+    axes: tuple[str, str]
+    spans: tuple[tuple[float, float], tuple[float, float]]
+    n: tuple[int, int]
+
+
+class TaskConfig(NamedTuple):
+    """A validated task config."""
+    name: str
+    source: str
+    seed: int
+    urdf: Path
+    end_effectors: tuple[str, ...]
+    signals: tuple[Signal, ...]
+    objects: tuple[ObjectSpec, ...]
+    simulator: SimulatorSpec
+    reproduction: ReproductionSpec
+    grid: GridSpec
+
+    @property
+    def task_object(self) -> ObjectSpec:
+        return self.objects[0]
+
+    def robot(self) -> Robot:
+        """The robot of the task, loaded from its URDF."""
+        return Robot.from_urdf(self.urdf, self.end_effectors)
+
+
+def task_path(name_or_path: str | os.PathLike) -> Path:
+    """A config given as a path, or as the name of a shipped task (``"fondue"``)."""
+    p = Path(name_or_path)
+    if p.suffix == ".toml":
+        if not p.is_file():
+            raise ConfigError(p, "task config not found")
+        return p
+    shipped = problems_dir() / f"{p.name}.toml"
+    if not shipped.is_file():
+        names = ", ".join(sorted(q.stem for q in problems_dir().glob("*.toml")))
+        raise ConfigError(name_or_path, f"no such task; shipped tasks are: {names}")
+    return shipped
+
+
+def _merge(base: dict, extra: dict) -> dict:
+    out = copy.deepcopy(base)
+    for k, v in extra.items():
+        out[k] = _merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+    return out
+
+
+class _Reader:
+    """Typed access to the TOML tables, raising ConfigError with the file and key."""
+
+    def __init__(self, source: str, raw: dict):
+        self.source, self.raw = source, raw
+
+    def fail(self, key: str, message: str) -> ConfigError:
+        return ConfigError(self.source, f"{key}: {message}")
+
+    def table(self, key: str) -> dict:
+        v = self.raw.get(key)
+        if not isinstance(v, dict):
+            raise self.fail(f"[{key}]", "missing table")
+        return v
+
+    def get(self, table: dict, key: str, kind: type, default: Any = ..., where: str = "") -> Any:
+        name = f"{where} {key}".strip()
+        if key not in table:
+            if default is ...:
+                raise self.fail(name, "missing key")
+            return default
+        v = table[key]
+        if kind is float and isinstance(v, int) and not isinstance(v, bool):
+            v = float(v)
+        if not isinstance(v, kind) or isinstance(v, bool) and kind is not bool:
+            raise self.fail(name, f"expected {kind.__name__}, got {v!r}")
+        if kind is float and not math.isfinite(v):
+            raise self.fail(name, f"expected a finite number, got {v!r}")
+        return v
+
+    def numbers(self, value: Any, count: int, name: str, positive: bool = False) -> tuple:
+        ok = (isinstance(value, list) and len(value) == count and all(
+            isinstance(a, (int, float)) and not isinstance(a, bool) and math.isfinite(a)
+            for a in value))
+        if not ok:
+            raise self.fail(name, f"expected {count} numbers, got {value!r}")
+        if positive and any(a <= 0 for a in value):
+            raise self.fail(name, f"expected positive numbers, got {value!r}")
+        return tuple(float(a) for a in value)
+
+
+def _signals(r: _Reader, robot: Robot) -> tuple[Signal, ...]:
+    groups = r.table("signals")
+    sensors = r.raw.get("sensors", {})
+    out: list[Signal] = []
+    for group, names in groups.items():
+        if group not in GROUPS:
+            raise r.fail(f"[signals] {group}", f"unknown group; groups are {', '.join(GROUPS)}")
+        if not (isinstance(names, list) and names and all(isinstance(n, str) for n in names)):
+            raise r.fail(f"[signals] {group}", "expected a non-empty list of signal names")
+        sensor = sensors.get(group, {})
+        where = f"[sensors.{group}]"
+        resolution = r.get(sensor, "resolution", float, where=where)
+        rng = r.get(sensor, "range", float, None, where=where)
+        for name in names:
+            if group == "joint":
+                if name not in robot.joint_names:
+                    raise r.fail(f"[signals] joint", f"{name!r} is not a joint of the robot "
+                                 f"({', '.join(robot.joint_names)})")
+                j = robot.joint_index(name)
+                span = float(robot.upper[j] - robot.lower[j]) if rng is None else rng
+            elif rng is None:
+                raise r.fail(where, "missing key range")
+            else:
+                span = rng
+            if span <= 0 or resolution <= 0 or resolution >= span:
+                raise r.fail(where, f"need 0 < resolution < range (got {resolution}, {span})")
+            out.append(Signal(name, group, span, resolution))
+    names = [s.name for s in out]
+    if len(set(names)) != len(names):
+        raise r.fail("[signals]", "a signal is listed twice")
+    return tuple(out)
+
+
+def _objects(r: _Reader) -> tuple[ObjectSpec, ...]:
+    table = r.table("objects")
+    if not table:
+        raise r.fail("[objects]", "at least one object is needed")
+    out = []
+    for name, spec in table.items():
+        where = f"[objects.{name}]"
+        if not isinstance(spec, dict):
+            raise r.fail(where, "expected a table with position and spread")
+        pos = r.numbers(spec.get("position"), 3, f"{where} position")
+        spread = r.numbers(spec.get("spread", [0, 0, 0]), 3, f"{where} spread")
+        out.append(ObjectSpec(name, pos, spread))
+    return tuple(out)
+
+
+def _simulator(r: _Reader) -> SimulatorSpec:
+    t, w = r.table("simulator"), "[simulator]"
+    sim = SimulatorSpec(
+        gesture=r.get(t, "gesture", str, where=w),
+        n_demos=r.get(t, "n_demos", int, 5, where=w),
+        duration=r.numbers(t.get("duration", [5.0, 7.0]), 2, f"{w} duration", positive=True),
+        time_warp=r.get(t, "time_warp", float, 0.2, where=w),
+        gesture_noise=r.get(t, "gesture_noise", float, 0.002, where=w),
+        tracking_noise=r.get(t, "tracking_noise", float, 0.01, where=w),
+        rate_hz=r.get(t, "rate_hz", float, 15.0, where=w),
+        sim_rate_hz=r.get(t, "sim_rate_hz", float, 60.0, where=w),
+        params=r.get(t, "params", dict, {}, where=w))
+    from .gestures import GESTURES  # the gesture names live with the gestures
+    if sim.gesture not in GESTURES:
+        raise r.fail(f"{w} gesture", f"unknown gesture {sim.gesture!r}; "
+                     f"known: {', '.join(sorted(GESTURES))}")
+    if sim.n_demos < 2:
+        raise r.fail(f"{w} n_demos", "at least 2 demonstrations are needed")
+    if not 0 <= sim.time_warp < 1:
+        raise r.fail(f"{w} time_warp", "expected a number in [0, 1)")
+    if sim.gesture_noise < 0 or sim.tracking_noise < 0:
+        raise r.fail(w, "noise levels must be >= 0")
+    if sim.rate_hz <= 0 or sim.sim_rate_hz < sim.rate_hz:
+        raise r.fail(f"{w} sim_rate_hz", "need sim_rate_hz >= rate_hz > 0")
+    if sim.duration[0] > sim.duration[1]:
+        raise r.fail(f"{w} duration", "expected [shortest, longest]")
+    return sim
+
+
+def _reproduction(r: _Reader, backend: str | None) -> ReproductionSpec:
+    t, w = r.table("reproduction"), "[reproduction]"
+    name = backend if backend is not None else r.get(t, "backend", str, "closed-form", where=w)
+    if name not in KNOWN_BACKENDS:
+        raise r.fail(f"{w} backend" if backend is None else "--solver",
+                     f"unknown backend {name!r}; choose one of {', '.join(KNOWN_BACKENDS)}")
+    n_samples = r.get(t, "n_samples", int, 100, where=w)
+    if n_samples < 10:
+        raise r.fail(f"{w} n_samples", "expected at least 10 samples")
+    positions = t.get("positions")
+    if not isinstance(positions, list) or len(positions) != 4:
+        raise r.fail(f"{w} positions", "expected a list of 4 positions [x, y, z]")
+    pos = tuple(r.numbers(p, 3, f"{w} positions[{i}]") for i, p in enumerate(positions))
+    return ReproductionSpec(name, n_samples, pos)
+
+
+def _grid(r: _Reader) -> GridSpec:
+    t, w = r.table("grid"), "[grid]"
+    axes = t.get("axes", ["x", "y"])
+    if not (isinstance(axes, list) and len(axes) == 2 and set(axes) <= set(AXES)
+            and axes[0] != axes[1]):
+        raise r.fail(f"{w} axes", f"expected two of {AXES}, got {axes!r}")
+    spans = []
+    for a in axes:
+        lo, hi = r.numbers(t.get(a), 2, f"{w} {a}")
+        if lo >= hi:
+            raise r.fail(f"{w} {a}", f"expected [low, high] with low < high, got {[lo, hi]}")
+        spans.append((lo, hi))
+    n = r.numbers(t.get("n", [21, 21]), 2, f"{w} n", positive=True)
+    if any(k != int(k) or k < 2 for k in n):
+        raise r.fail(f"{w} n", f"expected two integers >= 2, got {list(n)}")
+    return GridSpec(tuple(axes), tuple(spans), (int(n[0]), int(n[1])))
+
+
+def load_task(name_or_path: str | os.PathLike, backend: str | None = None,
+              overrides: dict | None = None) -> TaskConfig:
+    """Read and validate a task config.
+
+    Parameters
+    ----------
+    name_or_path : str or path-like
+        A shipped task name (``"fondue"``) or a path to a ``.toml`` file.
+    backend : str, optional
+        Solver backend overriding ``[reproduction] backend`` (the ``--solver`` flag).
+    overrides : dict, optional
+        Nested tables merged over the file's before validation (e.g. a smaller grid for tests:
+        ``{"grid": {"n": [7, 7]}}``).
+
+    Raises
+    ------
+    ConfigError
+        The file is missing, is not TOML, or a key is missing or invalid.
+    """
+    path = task_path(name_or_path)
+    try:
+        raw = tomllib.loads(path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(path, f"not valid TOML ({exc})") from None
+    if overrides:
+        raw = _merge(raw, overrides)
+    r = _Reader(str(path), raw)
+    robot_table = r.table("robot")
+    urdf = robot_path(r.get(robot_table, "urdf", str, where="[robot]"))
+    ee = robot_table.get("end_effectors")
+    if not (isinstance(ee, list) and ee and all(isinstance(e, str) for e in ee)):
+        raise r.fail("[robot] end_effectors", "expected a non-empty list of frame names")
+    if not urdf.is_file():
+        raise r.fail("[robot] urdf", f"no URDF at {urdf}")
+    try:
+        robot = Robot.from_urdf(urdf, ee)
+    except ConfigError:
+        raise
+    except Exception as exc:  # a RobotError names the URDF; re-anchor it on the config key
+        raise r.fail("[robot]", str(exc)) from None
+    seed = r.get(raw, "seed", int, 0)
+    return TaskConfig(
+        name=r.get(raw, "task", str, path.stem), source=str(path), seed=seed, urdf=urdf,
+        end_effectors=tuple(ee), signals=_signals(r, robot), objects=_objects(r),
+        simulator=_simulator(r), reproduction=_reproduction(r, backend), grid=_grid(r))

@@ -1,0 +1,137 @@
+"""What the demonstrator does in each task: the task's invariant as targets over the phase.
+
+A gesture maps the phase ``s`` of a demonstration (0 at its start, 1 at its end, already time
+warped) and this demonstration's object positions to :class:`Targets`: where the person guides
+each hand, which posture the arms keep where no hand is guided, how stiffly (the
+demonstrator's own posture weights), and where the objects are. :mod:`.simulator` then drives
+the robot through these targets with the project's controller and records it.
+
+Gestures, one per experiment of the paper:
+
+* ``stir`` (Sec. 4.1, fondue): the left hand holds the pan's handle, the right hand circles
+  inside the pan; a low SAA posture weight says that a person guiding the hand around a
+  displaced pan mostly swings the arm at the shoulder (SAA), the other joints staying put.
+* ``hammer`` (Sec. 4.2): the right hand rises above the nail and slams down on it; the left
+  arm rests in one posture (``left_random = false``) or in a random one per demonstration.
+* ``grasp`` (Sec. 4.3, ball): both hands close on the ball from the sides, then lift it; the
+  ball is still in the first part and moves with the hands in the second.
+* ``sfigure`` (Figs. 1-2): the planar hand draws a path given by the caller (LASA ``Sshape``),
+  each demonstration from another starting configuration (elbow up or down).
+
+Angles in the params are in degrees (as in NOTES.md), lengths in m.
+"""
+
+from __future__ import annotations
+
+from typing import Callable, NamedTuple
+
+import numpy as np
+
+from ..kinematics.robot import Robot
+
+
+class Targets(NamedTuple):
+    """What the demonstrator aims at, sample by sample.
+
+    Attributes
+    ----------
+    hands : dict of str to array, shape (n_samples, 3)
+        Guided hand paths [m] per end-effector frame; frames absent are not guided.
+    posture : array, shape (n_samples, n)
+        Posture the arms keep [rad], in the robot's joint order.
+    posture_weights : array, shape (n,)
+        The demonstrator's stiffness about that posture (relative to a guided hand's 1 per mm^2).
+    objects : dict of str to array, shape (n_samples, 3)
+        True object positions [m] (before tracking noise).
+    start : array, shape (n,) or None
+        Configuration the arms are placed in before the demonstration (None: ``posture[0]``).
+    """
+
+    hands: dict
+    posture: np.ndarray
+    posture_weights: np.ndarray
+    objects: dict
+    start: np.ndarray | None = None
+
+
+def joint_vector(robot: Robot, degrees: dict, default: float = 0.0) -> np.ndarray:
+    """Joint values given by name in degrees, as a vector in the robot's order [rad]."""
+    q = np.full(robot.n, np.radians(default))
+    for name, value in degrees.items():
+        q[robot.joint_index(name)] = np.radians(value)
+    return q
+
+
+def _constant(path: np.ndarray, n: int) -> np.ndarray:
+    return np.broadcast_to(np.asarray(path, float), (n, len(path))).copy()
+
+
+def _smoothstep(u: np.ndarray) -> np.ndarray:
+    u = np.clip(u, 0.0, 1.0)
+    return u * u * (3.0 - 2.0 * u)
+
+
+def stir(robot: Robot, s: np.ndarray, objects: dict, p: dict, rng: np.random.Generator) -> Targets:
+    """Fondue: right hand circles ``turns`` times (radius ``radius``) at ``height`` above the
+    pan; left hand holds the handle at ``handle`` from the pan."""
+    pan = np.asarray(objects["pan"], float)
+    phi = 2 * np.pi * p.get("turns", 3) * s
+    r = p.get("radius", 0.02)
+    right = pan + np.c_[r * np.cos(phi), r * np.sin(phi), np.full_like(s, p.get("height", 0.03))]
+    left = pan + np.asarray(p.get("handle", [0.0, 0.08, 0.02]))
+    posture = joint_vector(robot, p["posture"])
+    return Targets({"r_hand": right, "l_hand": _constant(left, len(s))},
+                   _constant(posture, len(s)), joint_vector(robot, p["posture_weights"], 1.0),
+                   {"pan": _constant(pan, len(s))})
+
+
+def hammer(robot: Robot, s: np.ndarray, objects: dict, p: dict, rng: np.random.Generator) -> Targets:
+    """Hammering: ``strikes`` times, the right hand rises ``lift`` above the nail and slams
+    down; the left arm keeps ``left_posture`` or, with ``left_random``, a random posture drawn
+    once per demonstration within ``left_random_box`` (deg, [low, high] per joint)."""
+    nail = np.asarray(objects["nail"], float)
+    strikes, lift = p.get("strikes", 3), p.get("lift", 0.06)
+    u = (s * strikes) % 1.0
+    # slow rise, quick slam: the hand spends most of each strike above the nail
+    height = lift * np.where(u < 0.7, _smoothstep(u / 0.7), 1.0 - _smoothstep((u - 0.7) / 0.3))
+    right = nail + np.c_[np.zeros_like(s), np.zeros_like(s), height + p.get("contact", 0.01)]
+    posture = joint_vector(robot, p["posture"])
+    if p.get("left_random", False):
+        for name, (lo, hi) in p["left_random_box"].items():
+            posture[robot.joint_index(name)] = np.radians(rng.uniform(lo, hi))
+    return Targets({"r_hand": right}, _constant(posture, len(s)),
+                   joint_vector(robot, p["posture_weights"], 1.0),
+                   {"nail": _constant(nail, len(s))}, start=posture)
+
+
+def grasp(robot: Robot, s: np.ndarray, objects: dict, p: dict, rng: np.random.Generator) -> Targets:
+    """Ball: hands start ``approach`` outside the ball's sides, close to ``half_width`` during
+    the first ``grasp_until`` of the phase, then lift the ball by ``lift``."""
+    ball0 = np.asarray(objects["ball"], float)
+    until, lift = p.get("grasp_until", 0.5), p.get("lift", 0.05)
+    close = _smoothstep(s / until)
+    up = lift * _smoothstep((s - until) / (1.0 - until))
+    ball = ball0 + np.c_[np.zeros_like(s), np.zeros_like(s), up]
+    half = p.get("half_width", 0.045) + p.get("approach", 0.04) * (1.0 - close)
+    side = np.c_[np.zeros_like(s), half, np.zeros_like(s)]
+    posture = joint_vector(robot, p["posture"])
+    return Targets({"r_hand": ball - side, "l_hand": ball + side}, _constant(posture, len(s)),
+                   joint_vector(robot, p["posture_weights"], 1.0), {"ball": ball})
+
+
+def sfigure(robot: Robot, s: np.ndarray, objects: dict, p: dict, rng: np.random.Generator) -> Targets:
+    """S figure: the hand follows ``p["path"]`` (array, shape (n_path, 3), placed at the
+    object ``origin``), starting from ``p["start"]`` (deg per joint, one demonstration's
+    branch)."""
+    path = np.asarray(p["path"], float)
+    u = np.linspace(0.0, 1.0, len(path))
+    hand = np.c_[[np.interp(s, u, path[:, k]) for k in range(3)]].T + np.asarray(objects["origin"])
+    start = joint_vector(robot, p["start"])
+    return Targets({robot.end_effectors[0]: hand}, _constant(start, len(s)),
+                   joint_vector(robot, p.get("posture_weights", {}), 1e-4),
+                   {"origin": _constant(objects["origin"], len(s))}, start=start)
+
+
+#: Gesture functions by the name used in ``[simulator] gesture``.
+GESTURES: dict[str, Callable[..., Targets]] = {
+    "stir": stir, "hammer": hammer, "grasp": grasp, "sfigure": sfigure}

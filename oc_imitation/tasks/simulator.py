@@ -1,0 +1,187 @@
+"""Simulated kinesthetic demonstrations (Sec. 4): a person moving the robot's arms.
+
+There are no recordings of the original HOAP-2, so each demonstration is simulated the way
+it was made: the demonstrator backdrives the arms through the task (:mod:`.gestures` says
+what the task's invariant is), with the variations of a person:
+
+* each demonstration has its own duration, drawn from ``[simulator] duration``;
+* time is warped non-uniformly (a random monotone phase, :func:`time_warp`);
+* the gesture carries small, smooth noise (``gesture_noise`` in m on the guided hand paths,
+  five times that in rad on the kept posture: a 0.2 m arm);
+* the objects are displaced between demonstrations (``[objects.*] spread``) and tracked at
+  ``rate_hz`` (15 Hz) with Gaussian noise of ``tracking_noise`` (10 mm) per axis;
+* the joints are simulated at ``sim_rate_hz`` and down-sampled to ``rate_hz``.
+
+Guiding the arm is the project's own controller (:func:`~oc_imitation.control.reproduce`,
+Eq. 8 s.t. Eq. 7 with joint-limit bounds) with the demonstrator's posture weights: the hand
+is held on its target (to 1 mm) and the redundancy left by the 4-DOF arm goes where the
+posture is least stiff.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..control.reproduce import Desired, TaskWeights, reproduce
+from ..demonstrations.dataset import Demonstration, DemonstrationSet
+from ..kinematics.robot import Robot
+from .config import TaskConfig
+from .gestures import GESTURES, Targets
+
+#: How closely the demonstrator holds a guided hand on its target [m] (its rho in Eq. 6).
+HAND_TOLERANCE = 1e-3
+#: Bounded QP backend of the demonstrator (joint limits are active while guiding).
+DEMONSTRATOR_BACKEND = "daqp"
+#: Steps the arms are given to settle on the first target before recording starts.
+SETTLE_STEPS = 200
+
+
+def time_warp(u: np.ndarray, amplitude: float, rng: np.random.Generator, n_modes: int = 3) -> np.ndarray:
+    r"""A random non-uniform monotone time warp of [0, 1] onto itself.
+
+    :math:`s(u) = u + a \sum_k c_k \sin(\pi k u) / (\pi k)` with :math:`\sum_k |c_k| = 1`, so
+    :math:`ds/du \ge 1 - a > 0` and :math:`s(0) = 0`, :math:`s(1) = 1`.
+
+    Parameters
+    ----------
+    u : array, shape (n_samples,)
+        Normalised time in [0, 1].
+    amplitude : float
+        a in [0, 1): 0 is no warping.
+    """
+    c = rng.uniform(-1.0, 1.0, n_modes)
+    c /= max(np.abs(c).sum(), 1e-12)
+    k = np.arange(1, n_modes + 1)
+    return u + amplitude * (np.sin(np.pi * np.outer(u, k)) / (np.pi * k)) @ c
+
+
+def smooth_noise(n: int, dims: int, scale: float, rng: np.random.Generator, n_modes: int = 4) -> np.ndarray:
+    """Low-frequency noise (random sinusoids, rms about ``scale``), array, shape (n, dims)."""
+    if scale == 0.0:
+        return np.zeros((n, dims))
+    u = np.linspace(0.0, 1.0, n)[:, None, None]
+    freq = rng.uniform(0.5, 3.0, (1, dims, n_modes))
+    phase = rng.uniform(0.0, 2 * np.pi, (1, dims, n_modes))
+    amp = rng.normal(0.0, scale * np.sqrt(2.0 / n_modes), (1, dims, n_modes))
+    return (amp * np.sin(2 * np.pi * freq * u + phase)).sum(axis=2)
+
+
+def drive(robot: Robot, targets: Targets, dt: float, backend: str = DEMONSTRATOR_BACKEND) -> np.ndarray:
+    """Guide the arms through ``targets`` with the project's controller (:func:`reproduce`).
+
+    The demonstrator's cost is Eq. 6 with the guided hands held to :data:`HAND_TOLERANCE`
+    (rho = 1 mm, w = 1) and each joint to its posture with rho = 1/sqrt(posture weight); the
+    joint-limit bounds of the QP keep the arms inside their limits. The arms first settle
+    for :data:`SETTLE_STEPS` on the first target (the person places them).
+
+    Parameters
+    ----------
+    dt : float
+        Simulation period [s], for the velocity limits.
+
+    Returns
+    -------
+    theta : array, shape (n_samples, n)
+        Joint angles [rad], within the joint limits.
+    """
+    n_samples = targets.posture.shape[0]
+    w_x = np.zeros(robot.m)
+    x_d = np.zeros((n_samples, robot.m))
+    for k, ee in enumerate(robot.end_effectors):
+        if ee in targets.hands:
+            w_x[3 * k:3 * k + 3] = 1.0
+            x_d[:, 3 * k:3 * k + 3] = targets.hands[ee]
+    settle = np.r_[np.zeros(SETTLE_STEPS, dtype=int), np.arange(n_samples)]
+    weights = TaskWeights(np.ones(robot.n), w_x, 1.0 / np.sqrt(targets.posture_weights),
+                          np.full(robot.m, HAND_TOLERANCE))
+    start = targets.posture[0] if targets.start is None else targets.start
+    rep = reproduce(robot, Desired(targets.posture[settle], x_d[settle]), weights,
+                    backend=backend, start=np.clip(start, robot.lower, robot.upper), dt=dt)
+    return rep.theta[SETTLE_STEPS:]
+
+
+def _draw_objects(config: TaskConfig, rng: np.random.Generator) -> dict:
+    return {o.name: np.asarray(o.position) + rng.uniform(-1.0, 1.0, 3) * np.asarray(o.spread)
+            for o in config.objects}
+
+
+def _record(config: TaskConfig, robot: Robot, t: np.ndarray, theta: np.ndarray,
+            objects: dict) -> np.ndarray:
+    """The recorded columns, in the order of ``config.signals``."""
+    x = np.array([robot.forward(q) for q in theta])
+    hand = {ee: x[:, 3 * k:3 * k + 3] for k, ee in enumerate(robot.end_effectors)}
+    obj = objects[config.task_object.name]
+    columns = []
+    for sig in config.signals:
+        axis = "xyz".index(sig.name[-1]) if sig.group != "joint" else None
+        if sig.group == "joint":
+            columns.append(theta[:, robot.joint_index(sig.name)])
+        elif sig.name.startswith("hands_rel_"):
+            a, b = robot.end_effectors[:2]
+            columns.append(hand[b][:, axis] - hand[a][:, axis])
+        elif sig.group == "relative":
+            columns.append(hand[sig.name[:-len("_rel_x")]][:, axis] - obj[:, axis])
+        elif sig.group == "hand":
+            columns.append(hand[sig.name[:-2]][:, axis])
+        else:  # an object signal: named <object>_<axis>
+            columns.append(objects[sig.name[:-2]][:, axis])
+    return np.column_stack(columns)
+
+
+def simulate(config: TaskConfig, random_state: int | None = None, params: dict | None = None) -> DemonstrationSet:
+    """Simulate the task's kinesthetic demonstrations.
+
+    Parameters
+    ----------
+    config : TaskConfig
+    random_state : int, optional
+        Seed; defaults to the config's ``seed``.
+    params : dict, optional
+        Per-call gesture parameters merged over ``[simulator.params]``; values that are lists
+        of one entry per demonstration are given to each demonstration in turn (the S figure's
+        LASA paths and starting branches).
+
+    Returns
+    -------
+    DemonstrationSet
+        ``n_demos`` demonstrations at ``rate_hz``, signals as in the config.
+    """
+    sim = config.simulator
+    rng = np.random.default_rng(config.seed if random_state is None else random_state)
+    robot = config.robot()
+    gesture = GESTURES[sim.gesture]
+    per_demo = params or {}
+    demos = []
+    for k in range(sim.n_demos):
+        p = dict(sim.params)
+        p.update({key: value[k % len(value)] for key, value in per_demo.items()})
+        duration = rng.uniform(*sim.duration)
+        n_sim = int(round(duration * sim.sim_rate_hz)) + 1
+        s = time_warp(np.linspace(0.0, 1.0, n_sim), sim.time_warp, rng)
+        objects = _draw_objects(config, rng)
+        targets = gesture(robot, s, objects, p, rng)
+        noisy = Targets(
+            {ee: h + smooth_noise(n_sim, 3, sim.gesture_noise, rng) for ee, h in targets.hands.items()},
+            targets.posture + smooth_noise(n_sim, robot.n, 5.0 * sim.gesture_noise, rng),
+            targets.posture_weights, targets.objects, targets.start)
+        theta_sim = drive(robot, noisy, 1.0 / sim.sim_rate_hz)
+        t_sim = np.linspace(0.0, duration, n_sim)
+        t = np.arange(0.0, duration + 1e-9, 1.0 / sim.rate_hz)
+        theta = np.column_stack([np.interp(t, t_sim, theta_sim[:, j]) for j in range(robot.n)])
+        tracked = {name: np.column_stack([np.interp(t, t_sim, path[:, a]) for a in range(3)])
+                   + rng.normal(0.0, sim.tracking_noise, (len(t), 3))
+                   for name, path in targets.objects.items()}
+        demos.append(Demonstration(t, _record(config, robot, t, theta, tracked),
+                                   source=f"{config.name} demonstration {k + 1}"))
+    return DemonstrationSet(config.signals, demos, rate_hz=sim.rate_hz, source=config.source)
+
+
+def simulate_to_folder(config: TaskConfig, path: str | Path, random_state: int | None = None,
+                       params: dict | None = None) -> DemonstrationSet:
+    """:func:`simulate`, then written as an ordinary demo folder (CSV + ``signals.toml``)."""
+    from ..demonstrations.io import save_demo_folder
+    demo_set = simulate(config, random_state, params)
+    save_demo_folder(demo_set, path)
+    return demo_set
