@@ -11,10 +11,13 @@ then ``tasks`` (simulated kinesthetic demonstrations and the paper's experiments
 from .exceptions import (BackendError, ConfigError, DemonstrationError, InputError,
                          ModelFileError, OcImitationError, RobotError, SolverError)
 from .kinematics import Robot
+from .control import available_backends, reproduce, solve_step
+from .smoothing import smooth
 
 __version__ = "0.1.0"
 
 __all__ = [
     "BackendError", "ConfigError", "DemonstrationError", "InputError", "ModelFileError",
     "OcImitationError", "Robot", "RobotError", "SolverError", "__version__",
+    "available_backends", "reproduce", "smooth", "solve_step",
 ]

@@ -1,0 +1,140 @@
+"""Jerk-limited trajectories at the dispatch rate from the reproduced samples, with Ruckig.
+
+The controller of Sec. 2.4 gives joint angles at the paper's 15 Hz; a robot's joint
+interface wants a smooth, limit-respecting stream at a much higher rate (500 Hz here). The
+samples are joined by Ruckig **state-to-state** segments, one per sample interval, each
+ending exactly at the next sample with the velocity of a monotone (PCHIP) interpolation of
+the samples (zero at local extrema, so a segment does not overshoot a turning point) and
+zero acceleration. Each segment lasts at least one sample period (``minimum_duration``);
+where the limits make that impossible, Ruckig takes longer and the stream lags the
+samples (reported as ``max_deviation``). Ruckig's intermediate waypoints, which need its
+cloud service, are never used.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from ruckig import InputParameter, Result, Ruckig, Trajectory
+from scipy.interpolate import PchipInterpolator
+
+from ..exceptions import SolverError
+from ..kinematics import Robot
+
+
+class Smoothed(NamedTuple):
+    """Result of :func:`smooth`.
+
+    Attributes
+    ----------
+    t : array, shape (n_out,)
+        Output times at the dispatch rate [s], from 0.
+    position, velocity, acceleration : array, shape (n_out, n)
+        Joint state at ``t`` [rad, rad/s, rad/s^2].
+    max_deviation : float
+        Largest |smoothed - reproduced| over the samples at their nominal times
+        k / rate_hz [rad] (0 when the limits let every segment keep the sample period).
+    sample_times : array, shape (N,)
+        When the smoothed trajectory actually passes each sample [s].
+    """
+
+    t: np.ndarray
+    position: np.ndarray
+    velocity: np.ndarray
+    acceleration: np.ndarray
+    max_deviation: float
+    sample_times: np.ndarray
+
+
+def _limit(value: np.ndarray | float | None, default: np.ndarray, n: int, what: str) -> np.ndarray:
+    out = np.broadcast_to(np.asarray(default if value is None else value, dtype=float), (n,)).copy()
+    if not np.all(np.isfinite(out)) or np.any(out <= 0):
+        raise ValueError(f"{what} must be finite and > 0 for every joint, got {out}")
+    return out
+
+
+def smooth(trajectory: np.ndarray, robot: Robot | None = None, rate_hz: float = 15.0,
+           dispatch_hz: float = 500.0, v_max: np.ndarray | float | None = None,
+           a_max: np.ndarray | float | None = None,
+           j_max: np.ndarray | float | None = None) -> Smoothed:
+    """Turn reproduced samples into a jerk-limited trajectory at the dispatch rate.
+
+    Parameters
+    ----------
+    trajectory : array, shape (N, n)
+        Joint angles at ``rate_hz`` [rad], e.g. :attr:`Reproduction.theta`.
+    robot : Robot, optional
+        Supplies the default ``v_max`` (its URDF velocity limits).
+    rate_hz : float
+        Rate of the samples [Hz].
+    dispatch_hz : float
+        Output rate [Hz].
+    v_max : float or array, shape (n,), optional
+        Velocity limits [rad/s]; default the robot's.
+    a_max : float or array, shape (n,), optional
+        Acceleration limits [rad/s^2]; default ``v_max * rate_hz`` (full speed within about
+        one sample period).
+    j_max : float or array, shape (n,), optional
+        Jerk limits [rad/s^3]; default ``a_max * rate_hz``.
+
+    Returns
+    -------
+    Smoothed
+        Starts and ends at rest; |velocity| <= v_max, |acceleration| <= a_max at every output
+        sample, and the jerk between output samples is within j_max.
+    """
+    trajectory = np.atleast_2d(np.asarray(trajectory, dtype=float))
+    N, n = trajectory.shape
+    if robot is None and v_max is None:
+        raise ValueError("give v_max or a robot whose velocity limits to use")
+    v_max = _limit(v_max, robot.velocity_limit if robot is not None else 0.0, n, "v_max")
+    a_max = _limit(a_max, v_max * rate_hz, n, "a_max")
+    j_max = _limit(j_max, a_max * rate_hz, n, "j_max")
+    period = 1.0 / rate_hz
+
+    nominal = np.arange(N) * period
+    target_v = np.zeros((N, n))
+    if N > 2:
+        target_v = np.clip(PchipInterpolator(nominal, trajectory)(nominal, 1), -v_max, v_max)
+        target_v[[0, -1]] = 0.0  # start from and come back to rest
+
+    otg = Ruckig(n)
+    inp = InputParameter(n)
+    inp.max_velocity, inp.max_acceleration, inp.max_jerk = v_max, a_max, j_max
+    inp.minimum_duration = period
+    segments: list[Trajectory] = []
+    starts = np.zeros(N)
+    state = (trajectory[0], np.zeros(n), np.zeros(n))
+    for k in range(1, N):
+        inp.current_position, inp.current_velocity, inp.current_acceleration = state
+        inp.target_position, inp.target_velocity = trajectory[k], target_v[k]
+        inp.target_acceleration = np.zeros(n)
+        segment = Trajectory(n)
+        result = otg.calculate(inp, segment)
+        if result not in (Result.Working, Result.Finished):
+            raise SolverError("ruckig", f"segment towards sample {k}: {result}", step=k)
+        segments.append(segment)
+        starts[k] = starts[k - 1] + segment.duration
+        state = (trajectory[k], target_v[k], np.zeros(n))
+
+    t = np.arange(0.0, starts[-1] + 0.5 / dispatch_hz, 1.0 / dispatch_hz)
+    position, velocity, acceleration = _sample(segments, starts, trajectory[0], t)
+    at_nominal = _sample(segments, starts, trajectory[0], nominal)[0]
+    return Smoothed(t, position, velocity, acceleration,
+                    float(np.max(np.abs(at_nominal - trajectory))), starts)
+
+
+def _sample(segments: list[Trajectory], starts: np.ndarray, first: np.ndarray,
+            times: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Evaluate the chained segments at ``times`` (after the end: at rest on the last sample)."""
+    n = first.shape[0]
+    out = np.zeros((3, len(times), n))
+    out[0] = first
+    index = np.clip(np.searchsorted(starts, times, side="right") - 1, 0, len(segments) - 1)
+    for i, (k, time) in enumerate(zip(index, times)):
+        if not segments:
+            break
+        local = min(time - starts[k], segments[k].duration)
+        out[:, i] = segments[k].at_time(local)
+    return out[0], out[1], out[2]
