@@ -8,7 +8,8 @@ what the task's invariant is), with the variations of a person:
 * time is warped non-uniformly (a random monotone phase, :func:`time_warp`);
 * the gesture carries small, smooth noise (``gesture_noise`` in m on the guided hand paths,
   five times that in rad on the kept posture: a 0.2 m arm);
-* the objects are displaced between demonstrations (``[objects.*] spread``) and tracked at
+* the objects are displaced between demonstrations (``[objects.*] spread``, spread evenly
+  over the range as a demonstrator would, :func:`_displacements`) and tracked at
   ``rate_hz`` (15 Hz) with Gaussian noise of ``tracking_noise`` (10 mm) per axis;
 * the joints are simulated at ``sim_rate_hz`` and down-sampled to ``rate_hz``.
 
@@ -102,9 +103,21 @@ def drive(robot: Robot, targets: Targets, dt: float, backend: str = DEMONSTRATOR
     return rep.theta[SETTLE_STEPS:]
 
 
-def _draw_objects(config: TaskConfig, rng: np.random.Generator) -> dict:
-    return {o.name: np.asarray(o.position) + rng.uniform(-1.0, 1.0, 3) * np.asarray(o.spread)
-            for o in config.objects}
+def _displacements(config: TaskConfig, rng: np.random.Generator) -> dict:
+    """Where the demonstrator puts each object in each demonstration, (n_demos, 3) per object.
+
+    A person displacing an object "between demonstrations" spreads it over the range on
+    purpose: per axis, evenly spaced offsets over [-spread, +spread] in a random order, plus a
+    jitter of a tenth of the spacing.
+    """
+    K = config.simulator.n_demos
+    levels = np.linspace(-1.0, 1.0, K)
+    out = {}
+    for o in config.objects:
+        u = np.column_stack([rng.permutation(levels) for _ in range(3)])
+        u += rng.uniform(-0.1, 0.1, u.shape) * (2.0 / max(K - 1, 1))
+        out[o.name] = np.asarray(o.position) + u * np.asarray(o.spread)
+    return out
 
 
 def _record(config: TaskConfig, robot: Robot, t: np.ndarray, theta: np.ndarray,
@@ -153,6 +166,7 @@ def simulate(config: TaskConfig, random_state: int | None = None, params: dict |
     robot = config.robot()
     gesture = GESTURES[sim.gesture]
     per_demo = params or {}
+    placed = _displacements(config, rng)
     demos = []
     for k in range(sim.n_demos):
         p = dict(sim.params)
@@ -160,7 +174,7 @@ def simulate(config: TaskConfig, random_state: int | None = None, params: dict |
         duration = rng.uniform(*sim.duration)
         n_sim = int(round(duration * sim.sim_rate_hz)) + 1
         s = time_warp(np.linspace(0.0, 1.0, n_sim), sim.time_warp, rng)
-        objects = _draw_objects(config, rng)
+        objects = {name: at[k] for name, at in placed.items()}
         targets = gesture(robot, s, objects, p, rng)
         noisy = Targets(
             {ee: h + smooth_noise(n_sim, 3, sim.gesture_noise, rng) for ee, h in targets.hands.items()},
