@@ -48,7 +48,9 @@ class OsqpSolver(StepSolver):
         if lower is None:
             lower, upper = -self._free, self._free
         self._solver.update(Px=P[self._triu], q=g, l=lower, u=upper)
-        result = self._solver.solve()
+        result = self._solver.solve(raise_error=False)  # the status is checked below
         if result.info.status_val != 1 or result.x is None:
+            # Do not warm-start the next step from a failed iterate.
+            self._solver.warm_start(x=np.zeros(self.n), y=np.zeros(self.n))
             raise SolverError(self.name, f"OSQP status {result.info.status!r}")
         return np.array(result.x, dtype=float)

@@ -3,11 +3,10 @@
 The controller of Sec. 2.4 gives joint angles at the paper's 15 Hz; a robot's joint
 interface wants a smooth, limit-respecting stream at a much higher rate (500 Hz here). The
 samples are joined by Ruckig **state-to-state** segments, one per sample interval, each
-ending exactly at the next sample with the velocity of a monotone (PCHIP) interpolation of
-the samples (zero at local extrema, so a segment does not overshoot a turning point) and
-zero acceleration. Each segment lasts at least one sample period (``minimum_duration``);
-where the limits make that impossible, Ruckig takes longer and the stream lags the
-samples (reported as ``max_deviation``). Ruckig's intermediate waypoints, which need its
+ending exactly at the next sample with the velocity and acceleration of a cubic spline
+through the samples, clipped into the limits. Each segment lasts at least one sample
+period (``minimum_duration``); where the limits make that impossible, Ruckig takes longer
+and the stream lags the samples (reported as ``max_deviation``). Ruckig's intermediate waypoints, which need its
 cloud service, are never used.
 """
 
@@ -16,8 +15,8 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-from ruckig import InputParameter, Result, Ruckig, Trajectory
-from scipy.interpolate import PchipInterpolator
+from ruckig import InputParameter, Result, Ruckig, RuckigError, Trajectory
+from scipy.interpolate import CubicSpline
 
 from ..exceptions import SolverError
 from ..kinematics import Robot
@@ -94,10 +93,7 @@ def smooth(trajectory: np.ndarray, robot: Robot | None = None, rate_hz: float = 
     period = 1.0 / rate_hz
 
     nominal = np.arange(N) * period
-    target_v = np.zeros((N, n))
-    if N > 2:
-        target_v = np.clip(PchipInterpolator(nominal, trajectory)(nominal, 1), -v_max, v_max)
-        target_v[[0, -1]] = 0.0  # start from and come back to rest
+    target_v, target_a = _sample_states(trajectory, nominal, v_max, a_max, j_max)
 
     otg = Ruckig(n)
     inp = InputParameter(n)
@@ -109,20 +105,44 @@ def smooth(trajectory: np.ndarray, robot: Robot | None = None, rate_hz: float = 
     for k in range(1, N):
         inp.current_position, inp.current_velocity, inp.current_acceleration = state
         inp.target_position, inp.target_velocity = trajectory[k], target_v[k]
-        inp.target_acceleration = np.zeros(n)
+        inp.target_acceleration = target_a[k]
         segment = Trajectory(n)
-        result = otg.calculate(inp, segment)
+        try:
+            result = otg.calculate(inp, segment)
+        except RuckigError as exc:
+            raise SolverError("ruckig", f"segment towards sample {k}: {exc}".strip(), step=k) from None
         if result not in (Result.Working, Result.Finished):
             raise SolverError("ruckig", f"segment towards sample {k}: {result}", step=k)
         segments.append(segment)
         starts[k] = starts[k - 1] + segment.duration
-        state = (trajectory[k], target_v[k], np.zeros(n))
+        state = (trajectory[k], target_v[k], target_a[k])
 
-    t = np.arange(0.0, starts[-1] + 0.5 / dispatch_hz, 1.0 / dispatch_hz)
+    # A uniform grid that reaches the end (after it the trajectory rests on the last sample).
+    t = np.arange(int(np.ceil(starts[-1] * dispatch_hz - 1e-9)) + 1) / dispatch_hz
     position, velocity, acceleration = _sample(segments, starts, trajectory[0], t)
     at_nominal = _sample(segments, starts, trajectory[0], nominal)[0]
     return Smoothed(t, position, velocity, acceleration,
                     float(np.max(np.abs(at_nominal - trajectory))), starts)
+
+
+def _sample_states(trajectory: np.ndarray, nominal: np.ndarray, v_max: np.ndarray,
+                   a_max: np.ndarray, j_max: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Velocity and acceleration to pass each sample with, from rest to rest.
+
+    Both come from one clamped cubic spline through the samples, so they are consistent
+    with each other (PCHIP velocities with finite-difference accelerations were not, and
+    made Ruckig stretch segments threefold). They are clipped into states Ruckig can hold
+    at a segment's end and the next one's start: |v| <= v_max, |a| <= a_max and
+    |v| + a^2 / (2 j_max) <= v_max.
+    """
+    if len(nominal) <= 2:
+        return np.zeros_like(trajectory), np.zeros_like(trajectory)
+    spline = CubicSpline(nominal, trajectory, bc_type="clamped")  # at rest at both ends
+    v = np.clip(spline(nominal, 1), -v_max, v_max)
+    a = np.clip(spline(nominal, 2), -a_max, a_max)
+    a[[0, -1]] = 0.0
+    room = 0.99 * np.sqrt(2.0 * j_max * np.maximum(v_max - np.abs(v), 0.0))
+    return v, np.clip(a, -room, room)
 
 
 def _sample(segments: list[Trajectory], starts: np.ndarray, first: np.ndarray,

@@ -1,0 +1,253 @@
+"""The per-step controller: every backend solves the same problem (Eq. 8 s.t. Eq. 7)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.linalg
+import scipy.optimize
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from oc_imitation import BackendError, Robot, SolverError, available_backends, solve_step
+from oc_imitation.control.backends import StepSolver, bounded_backends, make_solver
+from oc_imitation.control.lagrange import quadratic_form, solve_closed_form
+from oc_imitation.control.limits import limit_excursion, step_bounds
+from oc_imitation.metric.cost import controller_weights, normalised_cost
+
+from conftest import ROBOTS
+
+HOAP2 = Robot.from_urdf(ROBOTS / "hoap2.urdf", ["r_hand", "l_hand"])
+QP_BACKENDS = bounded_backends()
+
+
+def _step_problem(rng: np.random.Generator, robot: Robot = HOAP2):
+    """A step on the real HOAP-2 kinematics with range-normalised weights (metric/cost.py)."""
+    q = rng.uniform(robot.lower, robot.upper)
+    x, J = robot.forward_and_jacobian(q)
+    c = rng.normal(scale=0.2, size=robot.n)
+    d = rng.normal(scale=0.05, size=robot.m)
+    W_theta = controller_weights(rng.uniform(0, 1, robot.n), np.full(robot.n, 3.0))
+    W_x = controller_weights(rng.uniform(0, 1, robot.m), np.full(robot.m, 0.4))
+    return q, J, c, d, W_theta, W_x
+
+
+def _reference_bounded(J, c, d, W_theta, W_x, lower, upper) -> np.ndarray:
+    """Independent bounded solution: the QP as a bounded least-squares problem (BVLS).
+
+    With P = L L^T, 1/2 z^T P z + g^T z = 1/2 ||L^T z + L^-1 g||^2 + const.
+    """
+    P, g = quadratic_form(J, c, d, W_theta, W_x)
+    L = np.linalg.cholesky(P)
+    b = -scipy.linalg.solve_triangular(L, g, lower=True)
+    return scipy.optimize.lsq_linear(L.T, b, bounds=(lower, upper), method="bvls",
+                                     tol=1e-14).x
+
+
+def _kkt_residual(J, c, d, W_theta, W_x, lower, upper, z) -> float:
+    """Largest violation of the KKT conditions of the box QP at z (0 at the optimum)."""
+    P, g = quadratic_form(J, c, d, W_theta, W_x)
+    r = P @ z + g
+    at_lower, at_upper = np.isclose(z, lower, atol=1e-9), np.isclose(z, upper, atol=1e-9)
+    free = ~(at_lower | at_upper)
+    return float(max(np.abs(r[free]).max(initial=0.0), (-r[at_lower]).max(initial=0.0),
+                     r[at_upper].max(initial=0.0)))
+
+
+def test_the_expected_backends_are_installed() -> None:
+    assert available_backends()[0] == "closed-form"
+    assert {"casadi", "osqp", "daqp", "proxqp"} <= set(available_backends())
+
+
+@pytest.mark.parametrize("backend", available_backends())
+def test_every_backend_equals_the_closed_form_without_bounds(backend: str) -> None:
+    rng = np.random.default_rng(3)
+    solver = make_solver(backend, HOAP2.n, HOAP2.m)
+    for _ in range(20):
+        _, J, c, d, W_theta, W_x = _step_problem(rng)
+        # Eq. 13 written out, with an explicit inverse as printed
+        P = np.diag(W_theta) + J.T @ np.diag(W_x) @ J + 1e-9 * np.eye(HOAP2.n)
+        expected = -np.linalg.inv(P) @ (J.T @ (W_x * d) + W_theta * c)
+        np.testing.assert_allclose(solver.solve(J, c, d, W_theta, W_x), expected, atol=1e-6)
+
+
+@pytest.mark.parametrize("backend", QP_BACKENDS)
+def test_inactive_bounds_leave_the_closed_form_solution(backend: str) -> None:
+    rng = np.random.default_rng(4)
+    solver = make_solver(backend, HOAP2.n, HOAP2.m)
+    for _ in range(10):
+        _, J, c, d, W_theta, W_x = _step_problem(rng)
+        free = solve_closed_form(J, c, d, W_theta, W_x)
+        slack = np.abs(free) + 1.0
+        np.testing.assert_allclose(solver.solve(J, c, d, W_theta, W_x, -slack, slack), free,
+                                   atol=1e-6)
+
+
+@pytest.mark.parametrize("backend", QP_BACKENDS)
+def test_active_bounds_agree_with_an_independent_solution_and_hold(backend: str) -> None:
+    rng = np.random.default_rng(5)
+    solver = make_solver(backend, HOAP2.n, HOAP2.m)
+    n_active = 0
+    for _ in range(20):
+        _, J, c, d, W_theta, W_x = _step_problem(rng)
+        free = solve_closed_form(J, c, d, W_theta, W_x)
+        # Bounds that cut the free solution in half on every joint: many are active.
+        lower, upper = -0.5 * np.abs(free), 0.5 * np.abs(free) + 1e-3
+        z = solver.solve(J, c, d, W_theta, W_x, lower, upper)
+        reference = _reference_bounded(J, c, d, W_theta, W_x, lower, upper)
+        np.testing.assert_allclose(z, reference, atol=1e-6)
+        assert _kkt_residual(J, c, d, W_theta, W_x, lower, upper, z) < 1e-6
+        assert np.all(z >= lower - 1e-9) and np.all(z <= upper + 1e-9)
+        n_active += int(np.sum(np.isclose(z, lower) | np.isclose(z, upper)))
+    assert n_active > 20  # the test did exercise active bounds
+
+
+def test_the_final_rounding_is_clipped_into_the_bounds() -> None:
+    class Overshooting(StepSolver):
+        def _solve(self, J, c, d, W_theta, W_x, lower, upper):
+            return upper + 1e-7  # a solver stopping just past its bound (pink #163)
+
+    solver = Overshooting("overshooting", 2, 3)
+    upper = np.array([0.1, 0.2])
+    z = solver.solve(np.zeros((3, 2)), np.zeros(2), np.zeros(3), np.ones(2), np.ones(3),
+                     -upper, upper)
+    np.testing.assert_array_equal(z, upper)
+
+
+def test_a_solver_returning_none_raises_instead() -> None:
+    class Silent(StepSolver):
+        def _solve(self, J, c, d, W_theta, W_x, lower, upper):
+            return None  # as a QP solver may (mink #13)
+
+    with pytest.raises(SolverError, match="silent"):
+        Silent("silent", 2, 3).solve(np.zeros((3, 2)), np.zeros(2), np.zeros(3), np.ones(2),
+                                     np.ones(3))
+
+
+@pytest.mark.parametrize("backend", available_backends())
+def test_non_finite_data_raise_solver_error_never_none(backend: str) -> None:
+    solver = make_solver(backend, 2, 3)
+    args = (np.ones((3, 2)), np.array([np.nan, 0.0]), np.zeros(3), np.ones(2), np.ones(3))
+    with pytest.raises(SolverError, match=backend):
+        solver.solve(*args)
+    # and the solver still works afterwards (no warm start from the failed iterate)
+    J = np.array([[1.0, 0.0], [0.0, 1.0], [0.0, 0.0]])
+    np.testing.assert_allclose(solver.solve(J, np.zeros(2), np.array([1.0, 0, 0]), np.ones(2),
+                                            np.ones(3)), [-0.5, 0.0], atol=1e-6)
+
+
+def test_closed_form_refuses_bounds_and_names_the_backends_that_take_them() -> None:
+    with pytest.raises(BackendError, match="osqp"):
+        solve_step(np.eye(2), np.zeros(2), np.zeros(2), np.ones(2), np.ones(2),
+                   lower=-np.ones(2), upper=np.ones(2))
+
+
+def test_unknown_backend_names_the_available_ones() -> None:
+    with pytest.raises(BackendError) as info:
+        solve_step(np.eye(2), np.zeros(2), np.zeros(2), np.ones(2), np.ones(2), backend="gurobi")
+    for name in available_backends():
+        assert name in str(info.value)
+
+
+def test_eq13_is_the_solution_of_the_casadi_equality_constrained_form() -> None:
+    """Eqs. 9-11 in (theta_dot, x_dot, lambda) reduce to Eq. 12, hence Eq. 13."""
+    if "casadi" not in available_backends():
+        pytest.skip("casadi is not installed")
+    rng = np.random.default_rng(6)
+    solver = make_solver("casadi", HOAP2.n, HOAP2.m)
+    for _ in range(10):
+        _, J, c, d, W_theta, W_x = _step_problem(rng)
+        theta_dot, x_dot, lam = solver.kkt(J, c, d, W_theta, W_x)
+        np.testing.assert_allclose(x_dot, J @ theta_dot, atol=1e-12)           # Eq. 11 = Eq. 7
+        np.testing.assert_allclose(lam, -W_x * (x_dot + d), atol=1e-10)        # dL/dx_dot = 0
+        eq12 = W_theta * (theta_dot + c) + J.T @ (W_x * (J @ theta_dot + d)) + 1e-9 * theta_dot
+        np.testing.assert_allclose(eq12, 0.0, atol=1e-10)                      # Eq. 12
+        np.testing.assert_allclose(theta_dot, solve_closed_form(J, c, d, W_theta, W_x),
+                                   atol=1e-10)                                 # Eq. 13
+
+
+def test_the_damping_keeps_a_singular_zero_weight_step_finite() -> None:
+    J = np.zeros((3, 2))  # fully singular arm, and no joint weight at all
+    z = solve_step(J, np.ones(2), np.ones(3), np.zeros(2), np.ones(3))
+    np.testing.assert_array_equal(z, np.zeros(2))
+
+
+# --- property tests over random weights, targets and configurations ------------------------
+
+unit = st.floats(0.0, 1.0)
+weights_8 = st.lists(unit, min_size=8, max_size=8)
+weights_6 = st.lists(unit, min_size=6, max_size=6)
+seeds = st.integers(0, 2**32 - 1)
+
+
+@settings(max_examples=25, deadline=None)
+@given(w_theta=weights_8, w_x=weights_6, seed=seeds, backend=st.sampled_from(QP_BACKENDS))
+def test_property_unbounded_qp_equals_closed_form(w_theta, w_x, seed, backend) -> None:
+    rng = np.random.default_rng(seed)
+    q, J, c, d, _, _ = _step_problem(rng)
+    W_theta = controller_weights(np.array(w_theta) + 1e-3, np.full(8, 3.0))
+    W_x = controller_weights(np.array(w_x), np.full(6, 0.4))
+    expected = solve_closed_form(J, c, d, W_theta, W_x)
+    np.testing.assert_allclose(solve_step(J, c, d, W_theta, W_x, backend=backend), expected,
+                               atol=1e-6)
+
+
+@settings(max_examples=25, deadline=None)
+@given(w_theta=weights_8, w_x=weights_6, seed=seeds, backend=st.sampled_from(QP_BACKENDS),
+       dt=st.floats(0.005, 0.2))
+def test_property_joint_limit_bounds_are_never_exceeded(w_theta, w_x, seed, backend, dt) -> None:
+    rng = np.random.default_rng(seed)
+    q, J, c, d, _, _ = _step_problem(rng)
+    c = rng.normal(scale=2.0, size=8)  # targets far away: the limits bind
+    W_theta = controller_weights(np.array(w_theta) + 1e-3, np.full(8, 3.0))
+    W_x = controller_weights(np.array(w_x), np.full(6, 0.4))
+    lower, upper = step_bounds(q, HOAP2.lower, HOAP2.upper, HOAP2.velocity_limit, dt)
+    z = solve_step(J, c, d, W_theta, W_x, backend=backend, lower=lower, upper=upper)
+    assert np.all(z >= lower - 1e-9) and np.all(z <= upper + 1e-9)
+    assert limit_excursion(q + z, HOAP2.lower, HOAP2.upper) <= 1e-9
+    np.testing.assert_allclose(z, _reference_bounded(J, c, d, W_theta, W_x, lower, upper),
+                               atol=1e-6)
+
+
+@settings(max_examples=50, deadline=None)
+@given(offset=st.floats(-3.0, 3.0), dt=st.floats(0.001, 0.5), seed=seeds)
+def test_property_step_bounds_are_never_empty_and_bring_a_start_back(offset, dt, seed) -> None:
+    rng = np.random.default_rng(seed)
+    theta = rng.uniform(HOAP2.lower, HOAP2.upper) + offset  # often outside the limits
+    lower, upper = step_bounds(theta, HOAP2.lower, HOAP2.upper, HOAP2.velocity_limit, dt)
+    assert np.all(lower <= upper)
+    v_dt = HOAP2.velocity_limit * dt
+    assert np.all(np.abs(lower) <= v_dt + 1e-12) and np.all(np.abs(upper) <= v_dt + 1e-12)
+    # any allowed step ends no further outside than before, and strictly closer if outside
+    for z in (lower, upper):
+        before = np.maximum(np.maximum(HOAP2.lower - theta, theta - HOAP2.upper), 0)
+        after = np.maximum(np.maximum(HOAP2.lower - theta - z, theta + z - HOAP2.upper), 0)
+        assert np.all(after <= np.maximum(before - v_dt, 0) + 1e-12)
+
+
+# --- the cost normalisation (metric/cost.py) -----------------------------------------------
+
+@settings(max_examples=50, deadline=None)
+@given(seed=seeds, scale=st.floats(1e-6, 1e6))
+def test_property_reported_cost_is_in_unit_interval(seed, scale) -> None:
+    rng = np.random.default_rng(seed)
+    errors = rng.normal(scale=scale, size=(30, 5))
+    w = rng.uniform(0, 1, 5)
+    cost = normalised_cost(errors, w, rng.uniform(0.01, 2.0, 5))
+    assert np.all((cost.H_steps >= 0) & (cost.H_steps <= 1)) and 0 <= cost.H <= 1
+    assert cost.H == pytest.approx(cost.H_steps.mean())
+
+
+def test_cost_closed_form_cases() -> None:
+    w, rho = np.array([1.0, 0.5, 0.0]), np.array([2.0, 0.1, 1.0])
+    np.testing.assert_allclose(controller_weights(w, rho), [0.25, 50.0, 0.0])
+    # an error of one full range on each signal costs w_i each, averaged over K = 3
+    assert normalised_cost(np.atleast_2d(rho), w, rho).H == pytest.approx(0.5)
+    # half a range on the first signal only: w_1 * 1/4 / K
+    assert normalised_cost([[1.0, 0.0, 0.0]], w, rho).H == pytest.approx(1 / 12)
+    # the controller's Eq. 6 and the unsaturated reported cost are the same quadratic form
+    e = np.array([0.3, 0.02, 0.7])
+    assert 0.5 * e @ (controller_weights(w, rho) * e) == pytest.approx(
+        0.5 * 3 * normalised_cost(e[None], w, rho).H)
+    with pytest.raises(ValueError, match="rho"):
+        controller_weights(w, np.array([1.0, 0.0, 1.0]))

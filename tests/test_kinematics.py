@@ -1,0 +1,87 @@
+"""Robots from URDF: Jacobians against central finite differences, planar arms in closed form."""
+
+from __future__ import annotations
+
+import site
+import sys
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from oc_imitation import Robot
+
+from conftest import ROBOTS
+
+PANDA = "cmeel.prefix/share/example-robot-data/robots/panda_description/urdf/panda.urdf"
+
+
+def _leaf_links(urdf: Path) -> list[str]:
+    """Links that are no joint's parent: the end effectors of a serial or branched arm."""
+    root = ET.parse(urdf).getroot()
+    parents = {j.find("parent").get("link") for j in root.iter("joint")}
+    children = {j.find("child").get("link") for j in root.iter("joint")}
+    return sorted(children - parents)
+
+
+def _panda() -> Path | None:
+    for folder in [*site.getsitepackages(), site.getusersitepackages(), sys.prefix]:
+        candidate = Path(folder) / PANDA
+        if candidate.is_file():
+            return candidate
+    return None
+
+
+def _random_configurations(robot: Robot, rng: np.random.Generator, k: int) -> np.ndarray:
+    lo = np.where(np.isfinite(robot.lower), robot.lower, -np.pi)
+    hi = np.where(np.isfinite(robot.upper), robot.upper, np.pi)
+    return rng.uniform(lo, hi, size=(k, robot.n))
+
+
+def _assert_jacobian_matches_finite_differences(robot: Robot, seed: int) -> None:
+    h = 1e-6
+    for q in _random_configurations(robot, np.random.default_rng(seed), 5):
+        x, J = robot.forward_and_jacobian(q)
+        np.testing.assert_allclose(x, robot.forward(q), atol=1e-14)
+        np.testing.assert_allclose(J, robot.jacobian(q), atol=1e-14)
+        fd = np.column_stack([(robot.forward(q + h * e) - robot.forward(q - h * e)) / (2 * h)
+                              for e in np.eye(robot.n)])
+        np.testing.assert_allclose(J, fd, atol=1e-8)
+
+
+@pytest.mark.parametrize("urdf", sorted(ROBOTS.glob("*.urdf")), ids=lambda p: p.stem)
+def test_jacobian_matches_finite_differences_on_shipped_robots(urdf: Path) -> None:
+    robot = Robot.from_urdf(urdf, _leaf_links(urdf))
+    assert robot.m == 3 * len(_leaf_links(urdf))
+    _assert_jacobian_matches_finite_differences(robot, seed=len(urdf.stem))
+
+
+def test_jacobian_matches_finite_differences_on_a_7dof_panda() -> None:
+    urdf = _panda()
+    if urdf is None:
+        pytest.skip("example-robot-data (panda.urdf) is not installed")
+    robot = Robot.from_urdf(urdf, ["panda_hand_tcp", "panda_leftfinger"])
+    assert sum(name.startswith("panda_joint") for name in robot.joint_names) == 7
+    _assert_jacobian_matches_finite_differences(robot, seed=7)
+
+
+@pytest.mark.parametrize("name, L1, L2", [("planar2_demonstrator", 0.30, 0.25),
+                                          ("planar2_imitator", 0.25, 0.30)])
+def test_planar_arms_follow_the_two_link_formula(name: str, L1: float, L2: float) -> None:
+    robot = Robot.from_urdf(ROBOTS / f"{name}.urdf", ["hand"])
+    assert robot.n == 2 and np.all(np.isfinite(robot.velocity_limit))
+    for q in _random_configurations(robot, np.random.default_rng(1), 10):
+        expected = [L1 * np.cos(q[0]) + L2 * np.cos(q[0] + q[1]),
+                    L1 * np.sin(q[0]) + L2 * np.sin(q[0] + q[1]), 0.0]
+        np.testing.assert_allclose(robot.forward(q), expected, atol=1e-12)
+
+
+def test_planar_arms_differ_in_embodiment_but_share_reach() -> None:
+    demonstrator = Robot.from_urdf(ROBOTS / "planar2_demonstrator.urdf", ["hand"])
+    imitator = Robot.from_urdf(ROBOTS / "planar2_imitator.urdf", ["hand"])
+    q = np.array([0.4, 1.1])
+    assert np.linalg.norm(demonstrator.forward(q) - imitator.forward(q)) > 0.01
+    straight = np.zeros(2)
+    assert np.linalg.norm(demonstrator.forward(straight)) == pytest.approx(0.55)
+    assert np.linalg.norm(imitator.forward(straight)) == pytest.approx(0.55)

@@ -1,0 +1,145 @@
+"""Reproduction (Sec. 2.4) on the planar arms of Figs. 1-2 and on the bimanual HOAP-2."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from oc_imitation import Robot, SolverError, available_backends, reproduce
+from oc_imitation.control import Desired, TaskWeights
+from oc_imitation.control.backends import bounded_backends
+
+from conftest import ROBOTS
+
+DEMONSTRATOR = Robot.from_urdf(ROBOTS / "planar2_demonstrator.urdf", ["hand"])
+IMITATOR = Robot.from_urdf(ROBOTS / "planar2_imitator.urdf", ["hand"])
+HOAP2 = Robot.from_urdf(ROBOTS / "hoap2.urdf", ["r_hand", "l_hand"])
+RHO_THETA, RHO_X = np.full(2, 2 * np.pi), np.full(3, 1.1)
+
+
+def _s_demonstration(N: int = 60) -> Desired:
+    """The demonstrator's joints and the S-like hand path they draw (Fig. 1)."""
+    s = np.linspace(0.0, 1.0, N)
+    theta = np.column_stack([0.3 + 0.4 * np.sin(2 * np.pi * s), 1.2 + 0.6 * np.cos(2 * np.pi * s)])
+    return Desired(theta, np.array([DEMONSTRATOR.forward(q) for q in theta]))
+
+
+def _planar_weights(w_theta: float, w_x: float) -> TaskWeights:
+    return TaskWeights(np.full(2, w_theta), np.full(3, w_x), RHO_THETA, RHO_X)
+
+
+def _hand_error(rep, desired: Desired, skip: int = 0) -> float:
+    return float(np.linalg.norm(rep.x - desired.x_d, axis=1)[skip:].max())
+
+
+@pytest.mark.parametrize("backend", available_backends())
+def test_fig2_left_zero_hand_weight_replays_the_joint_trajectories(backend: str) -> None:
+    desired = _s_demonstration()
+    rep = reproduce(IMITATOR, desired, _planar_weights(1.0, 0.0), backend=backend)
+    np.testing.assert_allclose(rep.theta, desired.theta_d, atol=1e-8)
+    # x is the imitator's forward kinematics of those joints, not the demonstrated path
+    np.testing.assert_allclose(rep.x, [IMITATOR.forward(q) for q in rep.theta], atol=1e-12)
+    assert _hand_error(rep, desired) > 0.02  # other link lengths draw another figure
+
+
+@pytest.mark.parametrize("backend", available_backends())
+def test_fig2_right_vanishing_joint_weight_follows_the_hand_path(backend: str) -> None:
+    desired = _s_demonstration()
+    rep = reproduce(IMITATOR, desired, _planar_weights(1e-6, 1.0), backend=backend)
+    assert _hand_error(rep, desired, skip=3) < 2e-3  # after converging from theta_d[0]
+    assert np.abs(rep.theta - desired.theta_d).max() > 0.05  # by other joint angles
+    assert rep.feasible
+
+
+def test_fig2_intermediate_weights_trade_hand_path_for_joints() -> None:
+    desired = _s_demonstration()
+    hand, joints = [], []
+    for w_x in (0.0, 0.01, 0.1, 1.0):
+        rep = reproduce(IMITATOR, desired, _planar_weights(1.0 - 0.99 * w_x, w_x))
+        hand.append(_hand_error(rep, desired, skip=5))
+        joints.append(float(np.abs(rep.theta - desired.theta_d)[5:].max()))
+    assert hand == sorted(hand, reverse=True) and joints == sorted(joints)
+
+
+def test_qp_backends_agree_when_the_velocity_limits_bind() -> None:
+    desired = _s_demonstration(N=25)
+    weights = _planar_weights(1e-3, 1.0)
+    dt = 1 / 60  # 25 steps at 60 Hz: a full S faster than 3 rad/s allows
+    reps = {b: reproduce(IMITATOR, desired, weights, backend=b, dt=dt) for b in bounded_backends()}
+    reference = reps["daqp"].theta
+    steps = np.abs(np.diff(reference, axis=0))
+    assert np.sum(np.isclose(steps, IMITATOR.velocity_limit * dt, rtol=1e-9)) > 5  # active
+    assert np.all(steps <= IMITATOR.velocity_limit * dt + 1e-9)
+    for backend, rep in reps.items():
+        np.testing.assert_allclose(rep.theta, reference, atol=1e-6, err_msg=backend)
+
+
+@pytest.mark.parametrize("backend", available_backends())
+def test_targets_beyond_the_joint_limits_are_not_followed_past_them(backend: str) -> None:
+    N = 40
+    theta_d = np.column_stack([np.linspace(0.0, 4.0, N), np.linspace(0.0, -3.5, N)])
+    desired = Desired(theta_d, np.array([IMITATOR.forward(q) for q in theta_d]))
+    rep = reproduce(IMITATOR, desired, _planar_weights(1.0, 0.0), backend=backend)
+    assert rep.joint_limit_violation <= 1e-9
+    np.testing.assert_allclose(rep.theta[-1], [IMITATOR.upper[0], IMITATOR.lower[1]], atol=1e-6)
+    unlimited = reproduce(IMITATOR, desired, _planar_weights(1.0, 0.0), limits=False)
+    assert unlimited.joint_limit_violation > 0.5
+
+
+@pytest.mark.parametrize("backend", available_backends())
+def test_a_start_outside_the_limits_is_reported_and_brought_back(backend: str) -> None:
+    desired = _s_demonstration()
+    start = desired.theta_d[0] + np.array([0.0, 2.0])  # elbow 0.4 rad past its 2.79 limit
+    excursion = start[1] - IMITATOR.upper[1]
+    rep = reproduce(IMITATOR, desired, _planar_weights(1.0, 0.1), backend=backend, start=start)
+    assert rep.start_outside == pytest.approx(excursion)
+    v_dt = IMITATOR.velocity_limit[1] / 15
+    k = int(np.ceil(excursion / v_dt))
+    # back at full speed, never further out, inside from then on
+    np.testing.assert_allclose(np.diff(rep.theta[:k, 1]), -v_dt, rtol=1e-9)
+    assert np.all(rep.theta[k:, 1] <= IMITATOR.upper[1] + 1e-9)
+    assert rep.joint_limit_violation == pytest.approx(excursion)
+
+
+def test_bimanual_hoap2_follows_both_hands_in_one_qp() -> None:
+    N = 40
+    s = np.linspace(0.0, 1.0, N)[:, None]
+    stand = np.zeros(8)
+    for name, value in {"r_sfe": 1.2, "r_saa": -0.3, "r_eb": -0.6,
+                        "l_sfe": 1.2, "l_saa": 0.3, "l_eb": -0.6}.items():
+        stand[HOAP2.joint_index(name)] = value
+    sweep = np.zeros(8)
+    sweep[[HOAP2.joint_index("r_sfe"), HOAP2.joint_index("l_sfe")]] = [-0.5, -0.3]
+    sweep[[HOAP2.joint_index("r_eb"), HOAP2.joint_index("l_eb")]] = [-0.5, -0.7]
+    theta_true = stand + np.sin(np.pi * s) * sweep
+    x_d = np.array([HOAP2.forward(q) for q in theta_true])
+    theta_d = np.tile(stand, (N, 1))  # joint targets that disagree with the hands
+    weights = TaskWeights(np.full(8, 1e-4), np.ones(6), np.full(8, 3.0), np.full(6, 0.4))
+    for backend in ("closed-form", "daqp"):
+        rep = reproduce(HOAP2, Desired(theta_d, x_d), weights, backend=backend, start=stand)
+        errors = np.linalg.norm((rep.x - x_d).reshape(N, 2, 3), axis=2)
+        assert errors.max() < 2e-3, backend  # both hands, every step
+        assert rep.feasible and rep.joint_limit_violation <= 1e-9
+
+
+def test_reported_cost_stays_in_unit_interval_and_unreachable_targets_are_infeasible() -> None:
+    desired = _s_demonstration()
+    far = Desired(desired.theta_d, desired.x_d * 3.0)  # up to 1.6 m from a 0.55 m arm
+    rep = reproduce(IMITATOR, far, _planar_weights(0.2, 1.0), backend="daqp")
+    assert not rep.feasible
+    assert np.all((rep.H_steps >= 0) & (rep.H_steps <= 1)) and 0 <= rep.H <= 1
+    near = reproduce(IMITATOR, desired, _planar_weights(0.2, 1.0), backend="daqp")
+    assert near.feasible and near.H < rep.H
+    # a hand coordinate with an insignificant weight does not need reaching
+    lenient = reproduce(IMITATOR, far, _planar_weights(1.0, 1e-3), backend="daqp")
+    assert lenient.feasible
+
+
+def test_solver_failure_names_the_step() -> None:
+    desired = _s_demonstration()
+    theta_d = desired.theta_d.copy()
+    theta_d[7] = np.nan
+    with pytest.raises(SolverError, match="step 7") as info:
+        reproduce(IMITATOR, Desired(theta_d, desired.x_d), _planar_weights(1.0, 1.0),
+                  backend="daqp")
+    assert info.value.step == 7

@@ -1,0 +1,83 @@
+"""Ruckig smoothing: limits at every output sample, passing through the reproduced samples."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from oc_imitation import Robot, smooth
+
+from conftest import ROBOTS
+
+HOAP2 = Robot.from_urdf(ROBOTS / "hoap2.urdf", ["r_hand", "l_hand"])
+
+
+def _samples(N: int, cycles: int) -> np.ndarray:
+    """Joint samples at 15 Hz from rest to rest, joint j doing (j % 3 + 1) * cycles cycles (rad)."""
+    u = np.linspace(0.0, 1.0, N)[:, None]
+    return 0.2 * (1.0 - np.cos(2 * np.pi * u * (np.arange(8) % 3 + 1) * cycles))
+
+
+def _assert_within_limits(out, v_max, a_max, j_max, dispatch_hz=500.0) -> None:
+    assert np.all(np.abs(out.velocity) <= v_max * (1 + 1e-9))
+    assert np.all(np.abs(out.acceleration) <= a_max * (1 + 1e-9))
+    jerk = np.diff(out.acceleration, axis=0) * dispatch_hz  # mean jerk between samples
+    assert np.all(np.abs(jerk) <= j_max * (1 + 1e-6))
+    assert np.all(np.isfinite(out.position))
+
+
+@pytest.mark.parametrize("cycles", [1, 4])
+def test_output_respects_velocity_acceleration_and_jerk_limits(cycles: int) -> None:
+    trajectory = _samples(60, cycles)
+    v_max, a_max, j_max = 2.0, 20.0, 300.0
+    out = smooth(trajectory, HOAP2, v_max=v_max, a_max=a_max, j_max=j_max)
+    _assert_within_limits(out, v_max, a_max, j_max)
+    assert np.allclose(np.diff(out.t), 1 / 500)
+    # the fast case asks more than the limits allow: it must have bent the samples' timing
+    raw_speed = np.abs(np.diff(trajectory, axis=0)).max() * 15
+    assert (raw_speed > v_max) == (out.max_deviation > 1e-3)
+
+
+def test_default_limits_come_from_the_robot_and_are_respected() -> None:
+    out = smooth(_samples(40, 3), HOAP2)
+    v_max = HOAP2.velocity_limit
+    _assert_within_limits(out, v_max, v_max * 15, v_max * 15 * 15)
+
+
+def test_passes_through_every_sample_and_starts_and_ends_at_rest() -> None:
+    trajectory = _samples(30, 2)
+    out = smooth(trajectory, HOAP2)
+    for k, time in enumerate(out.sample_times):
+        i = int(round(time * 500))
+        if abs(i / 500 - time) < 1e-9:  # output samples that fall on a sample time
+            np.testing.assert_allclose(out.position[i], trajectory[k], atol=1e-9)
+    np.testing.assert_allclose(out.position[0], trajectory[0], atol=1e-12)
+    np.testing.assert_allclose(out.position[-1], trajectory[-1], atol=1e-6)
+    np.testing.assert_allclose(out.velocity[[0, -1]], 0.0, atol=1e-6)
+
+
+def test_a_slow_trajectory_keeps_the_sample_clock() -> None:
+    trajectory = _samples(60, 1)
+    out = smooth(trajectory, HOAP2)
+    assert out.max_deviation < 1e-8
+    np.testing.assert_allclose(out.sample_times, np.arange(60) / 15.0, atol=1e-9)
+    # between samples it stays close to the linear interpolation of the samples
+    linear = np.column_stack([np.interp(out.t, np.arange(60) / 15.0, trajectory[:, j])
+                              for j in range(8)])
+    assert np.abs(out.position - linear).max() < 5e-3
+
+
+def test_degenerate_trajectories_give_finite_constant_output() -> None:
+    still = np.tile(np.linspace(-0.5, 0.5, 8), (20, 1))
+    out = smooth(still, HOAP2)
+    assert np.abs(out.position - still[0]).max() < 1e-12
+    assert np.all(out.velocity == 0) and out.max_deviation == 0
+    single = smooth(still[:1], HOAP2)
+    assert single.position.shape == (1, 8) and single.max_deviation == 0
+
+
+def test_limits_must_be_positive_and_finite() -> None:
+    with pytest.raises(ValueError, match="v_max"):
+        smooth(_samples(5, 1), v_max=0.0)
+    with pytest.raises(ValueError, match="robot"):
+        smooth(_samples(5, 1))
