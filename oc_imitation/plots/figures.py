@@ -1,0 +1,170 @@
+"""The paper's figures with matplotlib: weights (Fig. 12), cost map (Figs. 13, 18, 20, 24),
+reproduced trajectories and hand speed (Figs. 13-14, 19, 21, 25), the S figure (Figs. 1-2).
+
+Every function draws into a new figure and writes it to ``path`` atomically (PNG).
+"""
+
+from __future__ import annotations
+
+import io
+import os
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from ..fileio import atomic_write_bytes  # noqa: E402
+
+#: The paper's labels (Fig. 12): joints by their abbreviation, hands as x y z / xr yr zr.
+_GROUP_TITLES = {"joint": "joint angles", "hand": "hand path (absolute)",
+                 "relative": "hand path (relative)", "object": "objects", "other": "other"}
+
+
+def _save(fig, path: str | os.PathLike) -> None:
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def paper_label(name: str) -> str:
+    """Fig. 12's label of a signal: ``r_saa`` -> ``R SAA``, ``l_hand_rel_y`` -> ``L yr``."""
+    parts = name.split("_")
+    side = parts[0].upper() if parts[0] in ("r", "l") else ""
+    if name.startswith("hands_rel_"):
+        return f"L-R {parts[-1]}r"
+    if "_rel_" in name:
+        return f"{side} {parts[-1]}r".strip()
+    if "hand" in parts:
+        return f"{side} {parts[-1]}".strip()
+    return f"{side} {parts[-1].upper()}".strip() if side else name
+
+
+def weights_figure(summary: dict, path: str | os.PathLike) -> None:
+    """Bar chart of the weights w_i per signal, grouped as in Fig. 12 (dropped signals hatched)."""
+    signals = summary["signals"]
+    groups = [g for g in _GROUP_TITLES if any(s["group"] == g for s in signals)]
+    fig, axes = plt.subplots(1, len(groups), figsize=(3.2 + 2.2 * len(groups), 3.6), sharey=True,
+                             gridspec_kw={"width_ratios": [sum(s["group"] == g for s in signals)
+                                                           for g in groups]})
+    axes = np.atleast_1d(axes)
+    colours = {"r": "tab:red", "l": "tab:blue"}
+    for ax, g in zip(axes, groups):
+        sig = [s for s in signals if s["group"] == g]
+        x = np.arange(len(sig))
+        c = [colours.get(s["name"].split("_")[0], "tab:gray") for s in sig]
+        bars = ax.bar(x, [s["weight"] for s in sig], color=c, edgecolor="black")
+        for b, s in zip(bars, sig):
+            if not s["kept"]:
+                b.set_hatch("//")
+                b.set_alpha(0.5)
+        ax.set_xticks(x, [paper_label(s["name"]) for s in sig], rotation=60, fontsize=8)
+        ax.set_title(_GROUP_TITLES[g], fontsize=9)
+        ax.set_ylim(0, 1.05)
+        ax.axhline(0.1, color="gray", lw=0.8, ls=":")
+    axes[0].set_ylabel("weight $w_i = f(d_i)$")
+    handles = [plt.Rectangle((0, 0), 1, 1, color=colours["r"]),
+               plt.Rectangle((0, 0), 1, 1, color=colours["l"]),
+               plt.Rectangle((0, 0), 1, 1, fc="white", ec="black", hatch="//"),
+               plt.Line2D([0], [0], color="gray", ls=":")]
+    axes[-1].legend(handles, ["right arm", "left arm", "dropped (f < 0.1)", "drop threshold"],
+                    fontsize=7, loc="lower right")
+    fig.suptitle(f"{summary['task']}: weights after {summary['n_demos']} demonstrations (Fig. 12)")
+    _save(fig, path)
+
+
+def cost_map_figure(summary: dict, path: str | os.PathLike) -> None:
+    """Map of H over object positions, blank where infeasible, the 4 positions marked 1-4."""
+    cm = summary["cost_map"]
+    au, av = cm["axes"]
+    u, v = np.asarray(cm[au]) * 1000, np.asarray(cm[av]) * 1000
+    H = np.array([[np.nan if h is None else h for h in row] for row in cm["H"]], dtype=float)
+    fig, ax = plt.subplots(figsize=(5.6, 4.6))
+    du, dv = (u[1] - u[0]) / 2, (v[1] - v[0]) / 2
+    im = ax.imshow(np.ma.masked_invalid(H), origin="lower", cmap="viridis", aspect="auto",
+                   extent=(u[0] - du, u[-1] + du, v[0] - dv, v[-1] + dv), interpolation="nearest")
+    fig.colorbar(im, ax=ax, label="cost H (0 = perfect reproduction)")
+    iu, iv = "xyz".index(au), "xyz".index(av)
+    for k, rep in enumerate(summary["reproductions"], 1):
+        p = np.asarray(rep["object"]) * 1000
+        ax.plot(p[iu], p[iv], "o", mfc="white", mec="red", ms=13)
+        ax.annotate(str(k), (p[iu], p[iv]), ha="center", va="center", fontsize=8, color="red",
+                    weight="bold")
+    ax.set_xlabel(f"object {au} [mm]")
+    ax.set_ylabel(f"object {av} [mm]")
+    ax.set_title(f"{summary['task']}: optimal cost H over object positions\n"
+                 "(blank: no solution, out of reach or joint limits)", fontsize=10)
+    _save(fig, path)
+
+
+def trajectories_figure(summary: dict, runs: list[dict], demonstrated: dict,
+                        path: str | os.PathLike, rate_hz: float) -> None:
+    """Reproduced hand paths at the 4 positions over the demonstrated one, and hand speed.
+
+    Parameters
+    ----------
+    runs : list of dict
+        Per position: ``{"x": array (N, m)}`` the reproduced stacked hand paths [m] and
+        ``{"x_d": array (N, m)}`` the desired ones.
+    demonstrated : dict of str to array, shape (n_samples, 3)
+        One demonstrated hand path per end effector [m] (thin lines).
+    """
+    ees = list(demonstrated)
+    iu, iv = 0, 1 if summary["cost_map"]["axes"][1] != "z" else 2
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.4))
+    ax = axes[0]
+    colours = plt.cm.tab10(np.arange(len(runs)))
+    for k, ee in enumerate(ees):
+        d = demonstrated[ee] * 1000
+        ax.plot(d[:, iu], d[:, iv], color="black", lw=0.8,
+                label="demonstrated" if k == 0 else None)
+    for r, (run, col) in enumerate(zip(runs, colours), 1):
+        for k, ee in enumerate(ees):
+            x = run["x"][:, 3 * k:3 * k + 3] * 1000
+            xd = run["x_d"][:, 3 * k:3 * k + 3] * 1000
+            ax.plot(x[:, iu], x[:, iv], color=col, lw=2, label=f"position {r}" if k == 0 else None)
+            ax.plot(xd[:, iu], xd[:, iv], color=col, lw=0.8, ls="--")
+            ax.annotate(str(r), x[0, [iu, iv]], color=col, weight="bold")
+    ax.plot([], [], color="gray", lw=0.8, ls="--", label="desired")
+    ax.set_xlabel(f"hand {'xyz'[iu]} [mm]")
+    ax.set_ylabel(f"hand {'xyz'[iv]} [mm]")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.legend(fontsize=7)
+    ax.set_title("reproduced hand paths (thick) at positions 1-4", fontsize=10)
+    ax = axes[1]
+    for r, (run, col) in enumerate(zip(runs, colours), 1):
+        x = run["x"][:, :3]
+        speed = np.linalg.norm(np.diff(x, axis=0), axis=1) * rate_hz * 1000
+        ax.plot(np.arange(1, len(x)) / rate_hz, speed, color=col, label=f"position {r}")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel(f"{ees[0]} speed [mm/s]")
+    ax.set_title("amplitude of the hand's speed vector", fontsize=10)
+    ax.legend(fontsize=7)
+    fig.suptitle(f"{summary['task']}: reproductions (Figs. 14, 19, 21, 25)")
+    _save(fig, path)
+
+
+def sfigure_figure(demos: list[np.ndarray], reproduced: dict, path: str | os.PathLike) -> None:
+    """Figs. 1-2: demonstrated hand paths and the imitator's reproductions.
+
+    Parameters
+    ----------
+    demos : list of array, shape (n_samples, 2)
+        Demonstrated hand paths in the plane [m].
+    reproduced : dict of str to array, shape (N, 2)
+        Reproduced paths by label (e.g. "joints only", "optimal", "hand path only").
+    """
+    fig, ax = plt.subplots(figsize=(5.5, 5))
+    for k, d in enumerate(demos):
+        ax.plot(d[:, 0] * 1000, d[:, 1] * 1000, color="gray", lw=0.8,
+                label="demonstrations" if k == 0 else None)
+    for label, x in reproduced.items():
+        ax.plot(x[:, 0] * 1000, x[:, 1] * 1000, lw=2, label=label)
+    ax.set_xlabel("hand x [mm]")
+    ax.set_ylabel("hand y [mm]")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.legend(fontsize=8)
+    ax.set_title("S figure: demonstrated vs reproduced hand paths (Figs. 1-2)", fontsize=10)
+    _save(fig, path)

@@ -1,0 +1,122 @@
+"""One experiment of the paper end to end (Secs. 3-4): ``oc-imitation run TASK``.
+
+simulate the kinesthetic demonstrations -> write them as a demo folder and read it back ->
+learn (:class:`~oc_imitation.model.TaskModel`) -> reproduce at the 4 object positions of the
+config -> cost map over the workspace grid -> ``weights.png``, ``cost_map.png``,
+``trajectories.png`` and ``summary.json`` in the output folder.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import sys
+import time
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from ..demonstrations.io import load_demo_folder
+from ..fileio import atomic_write_text
+from ..plots.figures import cost_map_figure, trajectories_figure, weights_figure
+from ..sweeps.cost_map import cost_map
+from .config import load_task
+from .imitation import imitation_from_model, reproduce_at
+from .simulator import simulate_to_folder
+
+
+def stderr_progress(message: str) -> None:
+    """Default progress report: one line on stderr."""
+    print(message, file=sys.stderr, flush=True)
+
+
+def _number(value: float) -> float | None:
+    return None if not math.isfinite(value) else round(float(value), 6)
+
+
+def run_task(name_or_path: str | os.PathLike, out_dir: str | os.PathLike,
+             backend: str | None = None, progress: Callable[[str], None] | None = stderr_progress,
+             overrides: dict | None = None) -> dict:
+    """Run one task end to end and write its figures and ``summary.json``.
+
+    Parameters
+    ----------
+    name_or_path : str or path-like
+        Shipped task name (``"fondue"``) or a config path.
+    out_dir : path-like
+        Output folder (created); the simulated demonstrations go to ``out_dir/demos``.
+    backend : str, optional
+        Solver backend overriding the config's (``--solver``).
+    progress : callable(str), optional
+        Receives progress lines (default: stderr); None for silence.
+    overrides : dict, optional
+        Config tables merged over the file's (see :func:`.config.load_task`).
+
+    Returns
+    -------
+    dict
+        The summary written to ``summary.json``: ``task``, ``signals`` (name, group,
+        variability, weight, kept), ``n_states``, ``reproductions`` (object, H, feasible,
+        joint_limit_violation [rad]) and ``cost_map`` (x/y/z grid values [m], H with null
+        where infeasible).
+    """
+    from ..model import TaskModel  # the *what to imitate* stage
+
+    say = progress or (lambda _m: None)
+    start = time.perf_counter()
+    config = load_task(name_or_path, backend=backend, overrides=overrides)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    say(f"[{config.name}] simulating {config.simulator.n_demos} kinesthetic demonstrations")
+    simulate_to_folder(config, out / "demos")
+    demo_set = load_demo_folder(out / "demos")
+    say(f"[{config.name}] learning (HMMs, BIC over up to 20 states)")
+    model = TaskModel(max_states=20, random_state=config.seed).fit(demo_set)
+    robot = config.robot()
+    imitation = imitation_from_model(config, robot, model, config.reproduction.n_samples)
+
+    runs, reproductions = [], []
+    for p in config.reproduction.positions:
+        result = reproduce_at(imitation, p, backend)
+        rep = result.reproduction
+        runs.append({"x": rep.x, "x_d": result.desired.x_d})
+        reproductions.append({"object": list(p), "H": _number(rep.H), "feasible": result.feasible,
+                              "joint_limit_violation": float(rep.joint_limit_violation)})
+    n_cells = config.grid.n[0] * config.grid.n[1]
+    say(f"[{config.name}] cost map: {n_cells} reproductions on a "
+        f"{config.grid.n[0]} x {config.grid.n[1]} grid")
+    cmap = cost_map(imitation, config.grid, backend,
+                    progress=lambda i, n: say(f"  row {i}/{n}") if i % 5 == 0 or i == n else None)
+    summary = {
+        "task": config.name,
+        "signals": [{"name": s.name, "group": s.group, "variability": float(d),
+                     "weight": float(w), "kept": bool(k)}
+                    for s, d, w, k in zip(demo_set.signals, model.variability_, model.weights_,
+                                          model.kept_)],
+        "n_states": int(model.n_states_),
+        "n_demos": len(demo_set.demos),
+        "representation": {r.hand: r.chosen for r in imitation.reps},
+        "backend": backend or config.reproduction.backend,
+        "reproductions": reproductions,
+        "cost_map": {"axes": list(cmap.axes), cmap.axes[0]: cmap.u.tolist(),
+                     cmap.axes[1]: cmap.v.tolist(),
+                     "H": [[_number(h) for h in row] for row in cmap.H],
+                     "joint_limit_violation": float(np.max(cmap.joint_limit_violation))},
+    }
+    say(f"[{config.name}] writing figures to {out}")
+    weights_figure(summary, out / "weights.png")
+    cost_map_figure(summary, out / "cost_map.png")
+    demonstrated = {}
+    first = demo_set.demos[0]
+    for ee in robot.end_effectors:
+        cols = [f"{ee}_{a}" for a in "xyz"]
+        if all(c in demo_set.names for c in cols):
+            demonstrated[ee] = first.values[:, [demo_set.index(c) for c in cols]]
+    trajectories_figure(summary, runs, demonstrated, out / "trajectories.png",
+                        config.simulator.rate_hz)
+    summary["seconds"] = round(time.perf_counter() - start, 2)
+    atomic_write_text(out / "summary.json", json.dumps(summary, indent=1) + "\n")
+    say(f"[{config.name}] done in {summary['seconds']} s")
+    return summary
