@@ -1,0 +1,279 @@
+"""Demo folders on disk: one CSV per demonstration plus an optional ``signals.toml``.
+
+Format
+------
+- One ``*.csv`` per demonstration (UTF-8 text, comma separated, a header row). A column
+  ``t`` holds the sample times in seconds and must strictly increase; without it the samples
+  are uniform at ``rate_hz``. Every other column is a signal; all files carry the same signal
+  columns (in any order). Every cell is a finite number; blank lines are skipped.
+- ``signals.toml`` (optional)::
+
+      rate_hz = 15
+      [signals.r_sfe]
+      group = "joint"        # one of GROUPS
+      range = 4.2            # span the sensor can report, column unit, > 0
+      resolution = 0.005     # smallest meaningful change, column unit, > 0, <= range
+
+Defaults for what ``signals.toml`` leaves out: ``rate_hz`` = :data:`DEFAULT_RATE_HZ`;
+group ``"other"``; ``range`` = the signal's span over all demonstrations (1 if it never
+changes); ``resolution`` = :data:`DEFAULT_RESOLUTION_FRACTION` x ``range``.
+
+Every problem raises :class:`~oc_imitation.exceptions.DemonstrationError` naming the file,
+the line (and column) and what to do.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+import os
+import tomllib
+from pathlib import Path
+
+import numpy as np
+
+from ..exceptions import DemonstrationError
+from ..fileio import atomic_write_text
+from .dataset import GROUPS, Demonstration, DemonstrationSet, Signal
+
+#: Sampling rate assumed for files without a ``t`` column (the paper works at 15 Hz).
+DEFAULT_RATE_HZ = 15.0
+#: Default resolution of a signal, as a fraction of its range.
+DEFAULT_RESOLUTION_FRACTION = 0.01
+#: Fewest samples a demonstration may have (an HMM segment and a slope need a few).
+MIN_SAMPLES = 3
+TIME_COLUMN = "t"
+SIGNALS_FILE = "signals.toml"
+_SIGNAL_KEYS = ("group", "range", "resolution")
+
+
+def _read_table(path: Path) -> tuple[list[str], np.ndarray, list[int]]:
+    """Header, numeric cells (array, shape (n_rows, n_columns)) and line number of each row."""
+    try:
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise DemonstrationError(path, f"cannot read file ({exc.strerror})") from None
+    if b"\x00" in raw:
+        raise DemonstrationError(path, "binary file, not a CSV text file; export the "
+                                 "demonstration as comma-separated UTF-8 text")
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        line = raw[:exc.start].count(b"\n") + 1
+        raise DemonstrationError(path, "not UTF-8 text; re-export the CSV as UTF-8",
+                                 line=line) from None
+    rows: list[tuple[int, list[str]]] = []
+    reader = csv.reader(io.StringIO(text, newline=""))
+    line = 1
+    try:
+        for row in reader:
+            if any(cell.strip() for cell in row):
+                rows.append((line, row))
+            line = reader.line_num + 1
+    except csv.Error as exc:
+        raise DemonstrationError(path, f"not a valid CSV file ({exc})", line=line) from None
+    if not rows:
+        raise DemonstrationError(path, "file is empty; a header row and data rows are needed")
+    header_line, header = rows[0]
+    names = [cell.strip() for cell in header]
+    for j, name in enumerate(names, start=1):
+        if not name:
+            raise DemonstrationError(path, f"column {j} has an empty name in the header row",
+                                     line=header_line)
+        if names.index(name) != j - 1:
+            raise DemonstrationError(path, f"column name {name!r} appears twice in the header",
+                                     line=header_line)
+        try:
+            float(name)
+        except ValueError:
+            continue
+        raise DemonstrationError(path, f"header cell {name!r} is a number; the first row "
+                                 "must name the columns (e.g. t,x,y)", line=header_line)
+    data = np.empty((len(rows) - 1, len(names)))
+    for i, (line, row) in enumerate(rows[1:]):
+        if len(row) != len(names):
+            raise DemonstrationError(path, f"row has {len(row)} cells but the header has "
+                                     f"{len(names)}", line=line)
+        for j, cell in enumerate(row):
+            try:
+                value = float(cell.strip())
+            except ValueError:
+                raise DemonstrationError(path, f"column {j + 1} ({names[j]!r}): {cell!r} is "
+                                         "not a number", line=line) from None
+            if not math.isfinite(value):
+                raise DemonstrationError(path, f"column {j + 1} ({names[j]!r}): {cell.strip()}"
+                                         " is not finite; fill or remove the gap", line=line)
+            data[i, j] = value
+    return names, data, [line for line, _ in rows[1:]]
+
+
+def _as_demo(path: Path, names: list[str], data: np.ndarray, lines: list[int],
+             signal_names: list[str], rate_hz: float) -> Demonstration:
+    """Check a parsed table and order its columns as ``signal_names``."""
+    n = data.shape[0]
+    if n == 0:
+        raise DemonstrationError(path, "header only, no data rows")
+    if n < MIN_SAMPLES:
+        raise DemonstrationError(path, f"only {n} sample(s); a demonstration needs at least "
+                                 f"{MIN_SAMPLES}")
+    missing = [s for s in signal_names if s not in names]
+    if missing:
+        raise DemonstrationError(path, f"missing column(s) {', '.join(missing)}; every "
+                                 "demonstration needs the same signal columns")
+    if TIME_COLUMN in names:
+        t = data[:, names.index(TIME_COLUMN)]
+        bad = np.flatnonzero(np.diff(t) <= 0)
+        if bad.size:
+            raise DemonstrationError(path, f"time column {TIME_COLUMN!r} does not increase "
+                                     f"({t[bad[0]]:g} then {t[bad[0] + 1]:g}); sort the rows or "
+                                     "drop duplicates", line=lines[bad[0] + 1])
+    else:
+        t = np.arange(n) / rate_hz
+    values = data[:, [names.index(s) for s in signal_names]]
+    return Demonstration(t=t, values=values, source=str(path))
+
+
+def _number(path: Path, key: str, value: object) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise DemonstrationError(path, f"{key} must be a finite number, got {value!r}")
+    if value <= 0:
+        raise DemonstrationError(path, f"{key} must be > 0, got {value!r}")
+    return float(value)
+
+
+def read_signals_toml(path: str | os.PathLike) -> tuple[float, dict[str, dict[str, object]]]:
+    """Parse and check a ``signals.toml``.
+
+    Returns
+    -------
+    rate_hz : float
+    specs : dict
+        Signal name -> the keys given for it (``group`` str, ``range``/``resolution`` float).
+    """
+    path = Path(path)
+    try:
+        doc = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise DemonstrationError(path, f"malformed TOML ({exc})") from None
+    unknown = sorted(set(doc) - {"rate_hz", "signals"})
+    if unknown:
+        raise DemonstrationError(path, f"unknown key(s) {', '.join(unknown)}; allowed: "
+                                 "rate_hz, [signals.NAME]")
+    rate_hz = _number(path, "rate_hz", doc.get("rate_hz", DEFAULT_RATE_HZ))
+    table = doc.get("signals", {})
+    if not isinstance(table, dict):
+        raise DemonstrationError(path, "signals must be a table of [signals.NAME] sections")
+    specs: dict[str, dict[str, object]] = {}
+    for name, spec in table.items():
+        where = f"signals.{name}"
+        if not isinstance(spec, dict):
+            raise DemonstrationError(path, f"{where} must be a table with group, range, resolution")
+        bad = sorted(set(spec) - set(_SIGNAL_KEYS))
+        if bad:
+            raise DemonstrationError(path, f"{where}: unknown key(s) {', '.join(bad)}; allowed: "
+                                     + ", ".join(_SIGNAL_KEYS))
+        out: dict[str, object] = {}
+        if "group" in spec:
+            if spec["group"] not in GROUPS:
+                raise DemonstrationError(path, f"{where}.group {spec['group']!r} is not one of "
+                                         + ", ".join(GROUPS))
+            out["group"] = spec["group"]
+        for key in ("range", "resolution"):
+            if key in spec:
+                out[key] = _number(path, f"{where}.{key}", spec[key])
+        specs[name] = out
+    return rate_hz, specs
+
+
+def _signal(name: str, spec: dict[str, object], columns: list[np.ndarray], where: Path) -> Signal:
+    """Fill the defaults of one signal from its data (see the module docstring)."""
+    span = float(max(c.max() for c in columns) - min(c.min() for c in columns))
+    rng = float(spec.get("range", span if span > 0 else 1.0))
+    res = float(spec.get("resolution", DEFAULT_RESOLUTION_FRACTION * rng))
+    if res > rng:
+        raise DemonstrationError(where, f"signals.{name}: resolution {res:g} exceeds range "
+                                 f"{rng:g}; give both in the column's unit")
+    return Signal(name=name, group=str(spec.get("group", "other")), range=rng, resolution=res)
+
+
+def load_demo_folder(path: str | os.PathLike) -> DemonstrationSet:
+    """Load a demo folder (format in the module docstring).
+
+    Parameters
+    ----------
+    path : str or path-like
+        Folder holding ``*.csv`` files (sorted by name) and optionally ``signals.toml``.
+
+    Returns
+    -------
+    DemonstrationSet
+        Signals in the column order of the first file (``t`` excluded).
+    """
+    folder = Path(path)
+    if not folder.is_dir():
+        raise DemonstrationError(folder, "not a folder; give the folder of the demonstration CSVs")
+    files = sorted(p for p in folder.glob("*.csv") if p.is_file())
+    if len(files) < 2:
+        raise DemonstrationError(folder, f"{len(files)} demonstration CSV file(s) found; at "
+                                 "least 2 are needed (one *.csv per demonstration)")
+    toml_path = folder / SIGNALS_FILE
+    rate_hz, specs = read_signals_toml(toml_path) if toml_path.is_file() else (DEFAULT_RATE_HZ, {})
+    tables = [(f, *_read_table(f)) for f in files]
+    names0 = [n for n in tables[0][1] if n != TIME_COLUMN]
+    if not names0:
+        raise DemonstrationError(files[0], "no signal column (only 't'); add one column per signal")
+    for f, names, _, _ in tables[1:]:
+        extra = [n for n in names if n != TIME_COLUMN and n not in names0]
+        if extra:
+            raise DemonstrationError(f, f"column(s) {', '.join(extra)} not in {files[0].name}; "
+                                     "every demonstration needs the same signal columns")
+    demos = [_as_demo(f, names, data, lines, names0, rate_hz) for f, names, data, lines in tables]
+    unknown = sorted(set(specs) - set(names0))
+    if unknown:
+        raise DemonstrationError(toml_path, f"describes signal(s) {', '.join(unknown)} that no "
+                                 "CSV has; fix the name or remove the section")
+    signals = tuple(_signal(n, specs.get(n, {}), [d.values[:, j] for d in demos], toml_path)
+                    for j, n in enumerate(names0))
+    return DemonstrationSet(signals=signals, demos=demos, rate_hz=rate_hz, source=str(folder))
+
+
+def load_demo_csv(path: str | os.PathLike, signals: tuple[Signal, ...] | list[Signal],
+                  rate_hz: float = DEFAULT_RATE_HZ) -> Demonstration:
+    """Load one demonstration CSV with the columns ``signals`` (extra columns are ignored).
+
+    Returns
+    -------
+    Demonstration
+        ``values`` of shape (n_samples, len(signals)), columns in the order of ``signals``.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise DemonstrationError(path, "no such file; give a demonstration CSV")
+    names, data, lines = _read_table(path)
+    return _as_demo(path, names, data, lines, [s.name for s in signals], rate_hz)
+
+
+def _toml_key(name: str) -> str:
+    return name if name.replace("_", "").replace("-", "").isalnum() and name.isascii() \
+        else '"' + name.replace("\\", "\\\\").replace('"', '\\"') + '"'
+
+
+def save_demo_folder(demo_set: DemonstrationSet, path: str | os.PathLike) -> None:
+    """Write ``demo_set`` as a demo folder that :func:`load_demo_folder` reads back exactly.
+
+    Files are ``demo_000.csv``, ``demo_001.csv``, ... (with a ``t`` column; values written with
+    ``repr`` so they round-trip bit for bit) and ``signals.toml``; each written atomically.
+    """
+    folder = Path(path)
+    folder.mkdir(parents=True, exist_ok=True)
+    header = ",".join([TIME_COLUMN, *demo_set.names])
+    for k, demo in enumerate(demo_set.demos):
+        lines = [header]
+        lines += [",".join(repr(float(v)) for v in (t, *row)) for t, row in zip(demo.t, demo.values)]
+        atomic_write_text(folder / f"demo_{k:03d}.csv", "\n".join(lines) + "\n")
+    toml = [f"rate_hz = {float(demo_set.rate_hz)!r}", ""]
+    for s in demo_set.signals:
+        toml += [f"[signals.{_toml_key(s.name)}]", f'group = "{s.group}"',
+                 f"range = {float(s.range)!r}", f"resolution = {float(s.resolution)!r}", ""]
+    atomic_write_text(folder / SIGNALS_FILE, "\n".join(toml))

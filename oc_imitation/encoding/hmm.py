@@ -1,0 +1,204 @@
+"""Probabilistic encoding (Sec. 2.2): a fully-connected, full-covariance HMM chosen by BIC.
+
+For every number of states K = 1 .. max_states (capped by the data, see
+:func:`max_supported_states`), hmmlearn's Baum-Welch is run from ``n_restarts`` seeded
+initialisations; the fit of highest likelihood for each K is scored by Eq. 3,
+
+    BIC = -2 L + n_p log(T),
+    n_p = (K - 1) + K (K - 1) + K D + K D (D + 1) / 2,   T = total number of samples,
+
+and the K of least BIC is kept. To keep learning fast, the scan over K stops once BIC has
+risen for ``patience`` consecutive K past the best so far (BIC is close to convex in K on
+trajectory data; ``patience=None`` scans every K). L is the log-likelihood of the data in the signals' own
+units (the model itself works on standardised signals, see
+:mod:`oc_imitation.preprocessing.scaling`).
+
+Initialisations: restart 0 cuts every demonstration into K equal time segments (the natural
+start for trajectories); the others cut at random points drawn from ``random_state``. Means
+and covariances come from the segments, transitions favour the next segment but every
+transition stays possible (fully connected).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from hmmlearn.hmm import GaussianHMM
+
+from ..preprocessing.floor import FlooredGaussianHMM, floor_covariances, quiet_em
+from ..preprocessing.scaling import Scaling
+from ..preprocessing.variability import uniform_segmentation
+
+#: Variance floor in standardised units (a state never narrower than 1% of a signal's spread).
+MIN_COVAR = 1e-4
+#: EM budget per fit; trajectories converge in a few iterations from segment initialisations.
+N_ITER = 10
+#: EM stops when the log-likelihood gains less than this per sample.
+TOL_PER_SAMPLE = 1e-4
+#: Share of each transition row spread over all states at initialisation (fully connected).
+_CONNECT = 0.05
+
+
+class BicSelection(NamedTuple):
+    """Result of :func:`select_by_bic`.
+
+    Attributes
+    ----------
+    hmm : hmmlearn.hmm.GaussianHMM
+        The chosen model, on standardised signals.
+    n_states : int
+    bic : dict of int -> float
+        Candidate K -> BIC (Eq. 3).
+    log_likelihood : float
+        Total log-likelihood of the training data under the chosen model, signal units.
+    """
+
+    hmm: GaussianHMM
+    n_states: int
+    bic: dict[int, float]
+    log_likelihood: float
+
+
+def n_parameters(n_states: int, n_features: int) -> int:
+    """n_p of Eq. 3 for a fully-connected full-covariance HMM."""
+    K, D = n_states, n_features
+    return (K - 1) + K * (K - 1) + K * D + K * D * (D + 1) // 2
+
+
+def bic_score(log_likelihood: float, n_states: int, n_features: int, n_samples: int) -> float:
+    """BIC of Eq. 3: -2 L + n_p log(T)."""
+    return -2.0 * log_likelihood + n_parameters(n_states, n_features) * np.log(n_samples)
+
+
+def max_supported_states(lengths: list[int], n_features: int, max_states: int = 20) -> int:
+    """Most states the data supports.
+
+    At most ``max_states``, at least 2 samples per state in the shortest demonstration, and
+    on average at least 2 (D + 1) samples per state so that a full covariance is estimable.
+    """
+    T = int(np.sum(lengths))
+    return max(1, min(max_states, min(lengths) // 2, T // (2 * (n_features + 1))))
+
+
+def _segment_labels(lengths: list[int], n_states: int, rng: np.random.Generator | None) -> np.ndarray:
+    if rng is None:
+        return uniform_segmentation(lengths, n_states)
+    labels = []
+    for n in lengths:
+        cuts = np.sort(rng.choice(np.arange(1, n), size=n_states - 1, replace=False))
+        labels.append(np.searchsorted(cuts, np.arange(n), side="right"))
+    return np.concatenate(labels)
+
+
+def fit_full_hmm(Z: np.ndarray, lengths: list[int], n_states: int,
+                 rng: np.random.Generator | None = None) -> GaussianHMM:
+    """One Baum-Welch fit of a fully-connected full-covariance HMM (hmmlearn).
+
+    Parameters
+    ----------
+    Z : array, shape (n_samples, n_features)
+        Standardised, concatenated demonstrations.
+    lengths : list of int
+    n_states : int
+    rng : numpy Generator, optional
+        None: uniform time segmentation; else random segment cuts drawn from it.
+    """
+    D = Z.shape[1]
+    labels = _segment_labels(lengths, n_states, rng)
+    means = np.stack([Z[labels == k].mean(axis=0) for k in range(n_states)])
+    covars = np.stack([np.atleast_2d(np.cov(Z[labels == k].T, bias=True)) if np.sum(labels == k) > 1
+                       else np.eye(D) for k in range(n_states)])
+    stay = max(0.0, 1.0 - n_states / np.mean(lengths))
+    lr = np.diag(np.full(n_states, stay)) + np.diag(np.full(n_states - 1, 1.0 - stay), 1)
+    lr[-1, -1] = 1.0
+    transmat = (1 - _CONNECT) * lr + _CONNECT / n_states
+    startprob = np.full(n_states, _CONNECT / n_states)
+    startprob[0] += 1 - _CONNECT
+    covars = floor_covariances(covars, "full", MIN_COVAR)
+    # The scaled forward-backward is ~3x faster than the log one; it can underflow on
+    # extreme data, where the log implementation takes over. If both fail, the
+    # segmentation estimate itself is returned.
+    for implementation in ("scaling", "log"):
+        hmm = FlooredGaussianHMM(n_components=n_states, covariance_type="full",
+                                 min_covar=MIN_COVAR, n_iter=N_ITER, tol=TOL_PER_SAMPLE * len(Z),
+                                 init_params="",
+                                 params="stmc", implementation=implementation)
+        hmm.startprob_, hmm.transmat_, hmm.means_, hmm.covars_ = startprob, transmat, means, covars
+        try:
+            with quiet_em():
+                hmm.fit(Z, lengths)
+        except ValueError:
+            continue
+        if _finite(hmm):
+            return as_gaussian_hmm(hmm.startprob_, hmm.transmat_, hmm.means_, hmm._covars_)
+    return as_gaussian_hmm(startprob, transmat, means, covars)
+
+
+def as_gaussian_hmm(startprob: np.ndarray, transmat: np.ndarray, means: np.ndarray,
+                    covars: np.ndarray) -> GaussianHMM:
+    """A plain full-covariance hmmlearn model for scoring and decoding (log implementation,
+    which never underflows on a far-off demonstration).
+
+    Parameters
+    ----------
+    startprob : array, shape (K,)
+    transmat : array, shape (K, K)
+    means : array, shape (K, D)
+    covars : array, shape (K, D, D)
+    """
+    hmm = GaussianHMM(n_components=len(startprob), covariance_type="full", implementation="log")
+    hmm.startprob_, hmm.transmat_, hmm.means_, hmm.covars_ = startprob, transmat, means, covars
+    hmm.n_features = means.shape[1]
+    return hmm
+
+
+def _finite(hmm: GaussianHMM) -> bool:
+    return all(np.all(np.isfinite(a)) for a in (hmm.startprob_, hmm.transmat_, hmm.means_,
+                                                 hmm._covars_))
+
+
+def select_by_bic(X: np.ndarray, lengths: list[int], scaling: Scaling, max_states: int = 20,
+                  n_restarts: int = 2, random_state: int | None = None,
+                  patience: int | None = 3) -> BicSelection:
+    """Fit K = 1 .. max_states (capped by the data) and keep the least BIC (Eq. 3).
+
+    Parameters
+    ----------
+    X : array, shape (n_samples, n_features)
+        Concatenated demonstrations of the kept signals, signal units.
+    lengths : list of int
+    scaling : Scaling
+        Standardisation the model works in.
+    max_states, n_restarts : int
+    random_state : int, optional
+        Seed of the random segment cuts of restarts 1 .. n_restarts - 1.
+    patience : int or None
+        Stop after this many consecutive K without a better BIC; None: try every K.
+    """
+    Z = scaling.apply(X)
+    T, D = Z.shape
+    rng = np.random.default_rng(random_state)
+    log_jac = T * scaling.log_jacobian()
+    bic: dict[int, float] = {}
+    best: tuple[float, GaussianHMM, float] | None = None
+    for K in range(1, max_supported_states(lengths, D, max_states) + 1):
+        fits = []
+        for r in range(n_restarts if K > 1 else 1):
+            hmm = fit_full_hmm(Z, lengths, K, None if r == 0 else rng)
+            if _finite(hmm):
+                with quiet_em():
+                    fits.append((hmm.score(Z, lengths) + log_jac, hmm))
+        if not fits:
+            continue
+        L, hmm = max(fits, key=lambda f: f[0])
+        bic[K] = float(bic_score(L, K, D, T))
+        if best is None or bic[K] < best[0]:
+            best = (bic[K], hmm, L)
+        elif patience is not None and K - best[1].n_components >= patience:
+            break
+    if best is None:
+        raise RuntimeError("no HMM fit produced finite parameters")
+    return BicSelection(hmm=best[1], n_states=best[1].n_components, bic=bic,
+                        log_likelihood=float(best[2]))

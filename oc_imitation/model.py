@@ -1,0 +1,227 @@
+"""The *what to imitate* stage as one estimator (the left half of the paper's Fig. 3).
+
+:class:`TaskModel` chains preprocessing (left-right HMM, d_i of Eq. 2, f of Fig. 6, drop
+f < 0.1), encoding (fully-connected HMM chosen by BIC, Eq. 3), recognition (forward
+algorithm), retrieval (Viterbi + key-points + PCHIP, Fig. 9) and the weights w_i = f(d_i) of
+Eq. 5, and saves it all to one versioned, checksummed file.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import asdict
+
+import numpy as np
+
+from .demonstrations.dataset import Demonstration, DemonstrationSet, Signal
+from .encoding.hmm import as_gaussian_hmm, select_by_bic
+from .encoding.recognition import belongs_threshold, leave_one_out_scores, per_sample_log_likelihood
+from .encoding.retrieval import KeyPoints, generalised_trajectory, viterbi_keypoints
+from .exceptions import DemonstrationError, ModelFileError
+from .metric.weights import Representation, controller_weights, representations, signal_weights
+from .modelfile import read_model_file, write_model_file
+from .preprocessing.scaling import Scaling, fit_scaling
+from .preprocessing.timenorm import resample, resampled_stack
+from .preprocessing.transfer import DEFAULT_CUTOFF_FRACTION
+from .preprocessing.variability import MAX_STATES, hmm_variability
+
+
+def _check_set(demo_set: DemonstrationSet) -> None:
+    where = demo_set.source
+    if len(demo_set.demos) < 2:
+        raise DemonstrationError(where, f"{len(demo_set.demos)} demonstration(s); at least 2 are needed")
+    for d in demo_set.demos:
+        if d.values.ndim != 2 or d.values.shape[1] != demo_set.n_signals:
+            raise DemonstrationError(d.source or where, "values do not match the set's signals")
+        if d.n_samples < 3 or not np.all(np.isfinite(d.values)):
+            raise DemonstrationError(d.source or where, "a demonstration needs at least 3 samples, "
+                                     "all finite")
+
+
+class TaskModel:
+    """What to imitate: weights, encoding, recognition and retrieval of one task.
+
+    Parameters
+    ----------
+    max_states : int
+        Largest number of states tried by BIC (Sec. 2.2: 20), capped by the data.
+    n_restarts : int
+        Seeded Baum-Welch initialisations per number of states.
+    random_state : int or None
+        Seed of the restarts; the same data and seed give the same model, bit for bit.
+    cutoff_fraction : float
+        u / range of the transfer function f (see :mod:`oc_imitation.preprocessing.transfer`).
+    preprocess_states, preprocess_iter : int
+        States (<= 20) and EM iterations (<= 2) of the left-right HMM of Sec. 2.1.
+    bic_patience : int or None
+        Stop the BIC scan after this many K without improvement (None: try all).
+
+    Attributes
+    ----------
+    signals_ : tuple of Signal
+    variability_ : array, shape (n_signals,)
+        d_i of Eq. 2, signal units.
+    weights_ : array, shape (n_signals,)
+        w_i = f(d_i) (Eq. 5), reported for every signal, dropped or not.
+    kept_ : array of bool, shape (n_signals,)
+        f(d_i) >= 0.1; the kept signals are encoded by the fully-connected HMM.
+    representations_ : list of Representation
+        Absolute vs relative hand description chosen (Sec. 3).
+    controller_weights_ : array, shape (n_signals,)
+        w_i for kept signals of the chosen representations, 0 otherwise.
+    hmm_ : hmmlearn.hmm.GaussianHMM
+        The fully-connected HMM, on the standardised kept signals (``scaling_``).
+    n_states_ : int
+    bic_ : dict of int -> float
+        Candidate states -> BIC (Eq. 3).
+    log_likelihood_ : float
+        Per-sample log-likelihood of the training data (same scale as :meth:`score`).
+    threshold_ : float
+        :meth:`belongs` is ``score >= threshold_`` (leave-one-out, see
+        :mod:`oc_imitation.encoding.recognition`).
+    """
+
+    def __init__(self, max_states: int = 20, n_restarts: int = 2, random_state: int | None = 0,
+                 cutoff_fraction: float = DEFAULT_CUTOFF_FRACTION,
+                 preprocess_states: int = MAX_STATES, preprocess_iter: int = 2,
+                 bic_patience: int | None = 3):
+        self.max_states = max_states
+        self.n_restarts = n_restarts
+        self.random_state = random_state
+        self.cutoff_fraction = cutoff_fraction
+        self.preprocess_states = preprocess_states
+        self.preprocess_iter = preprocess_iter
+        self.bic_patience = bic_patience
+
+    def get_params(self) -> dict[str, object]:
+        """The configuration given to ``__init__``."""
+        return {k: getattr(self, k) for k in ("max_states", "n_restarts", "random_state",
+                "cutoff_fraction", "preprocess_states", "preprocess_iter", "bic_patience")}
+
+    def fit(self, demo_set: DemonstrationSet) -> "TaskModel":
+        """Learn weights, the BIC-chosen HMM, the recognition threshold and key-points."""
+        _check_set(demo_set)
+        self.signals_ = tuple(demo_set.signals)
+        self.variability_ = hmm_variability(demo_set, self.preprocess_states, self.preprocess_iter).d
+        w = signal_weights(self.variability_, self.signals_, self.cutoff_fraction)
+        if not w.kept.any():
+            raise DemonstrationError(demo_set.source, "every signal varies too much across the "
+                                     "demonstrations to be imitated (all weights < 0.1); check "
+                                     "range/resolution in signals.toml")
+        self.weights_, self.kept_ = w.weight, w.kept
+        self.representations_ = representations(self.signals_, self.weights_)
+        self.controller_weights_ = controller_weights(self.signals_, w, self.representations_)
+        kept = demo_set.subset([s.name for s, k in zip(self.signals_, self.kept_) if k])
+        demos = [d.values for d in kept.demos]
+        X = np.concatenate(demos)
+        self.scaling_ = fit_scaling(X, floor=np.array([s.resolution for s in kept.signals]))
+        sel = select_by_bic(X, kept.lengths, self.scaling_, self.max_states, self.n_restarts,
+                            self.random_state, self.bic_patience)
+        self.hmm_, self.n_states_, self.bic_ = sel.hmm, sel.n_states, sel.bic
+        self.log_likelihood_ = sel.log_likelihood / X.shape[0]
+        self.threshold_ = belongs_threshold(leave_one_out_scores(demos, self.scaling_, self.n_states_))
+        self.keypoints_ = viterbi_keypoints(self.hmm_, self.scaling_, demos)
+        self.mean_curve_ = resampled_stack([d.values for d in demo_set.demos]).mean(axis=0)
+        return self
+
+    def _kept_values(self, demo: Demonstration | np.ndarray) -> np.ndarray:
+        values = demo.values if isinstance(demo, Demonstration) else np.asarray(demo, float)
+        if values.ndim != 2 or values.shape[1] != len(self.signals_):
+            raise ValueError(f"expected values of shape (n_samples, {len(self.signals_)})")
+        return values[:, self.kept_]
+
+    def score(self, demo: Demonstration | np.ndarray) -> float:
+        """Per-sample log-likelihood of ``demo`` (forward algorithm), signal units.
+
+        Parameters
+        ----------
+        demo : Demonstration or array, shape (n_samples, n_signals)
+            Columns in the order of ``signals_``.
+        """
+        return per_sample_log_likelihood(self.hmm_, self.scaling_, self._kept_values(demo))
+
+    def belongs(self, demo: Demonstration | np.ndarray) -> bool:
+        """Whether ``demo`` is a demonstration of this task (``score >= threshold_``)."""
+        return bool(self.score(demo) >= self.threshold_)
+
+    def retrieve(self, n_samples: int) -> np.ndarray:
+        """Generalised trajectory of every signal, time-normalised (Fig. 9).
+
+        Kept signals come from the HMM (Viterbi, key-points, PCHIP); dropped ones from the
+        time-normalised mean of the demonstrations, since the controller needs a target for
+        every joint and coordinate even at weight 0.
+
+        Returns
+        -------
+        array, shape (n_samples, n_signals)
+        """
+        out = resample(self.mean_curve_, n_samples)
+        means = self.scaling_.invert(self.hmm_.means_)
+        out[:, self.kept_] = generalised_trajectory(means, self.keypoints_, n_samples)
+        return out
+
+    def summary(self) -> dict[str, object]:
+        """The ``inspect --json`` object."""
+        return {
+            "signals": [{"name": s.name, "group": s.group, "variability": float(d),
+                         "weight": float(w), "kept": bool(k), "controller_weight": float(c)}
+                        for s, d, w, k, c in zip(self.signals_, self.variability_, self.weights_,
+                                                 self.kept_, self.controller_weights_)],
+            "n_states": int(self.n_states_),
+            "bic": {str(k): float(v) for k, v in sorted(self.bic_.items())},
+            "log_likelihood": float(self.log_likelihood_),
+            "threshold": float(self.threshold_),
+            "representations": [r._asdict() for r in self.representations_],
+        }
+
+    def save(self, path: str | os.PathLike) -> None:
+        """Write the fitted model to ``path`` (atomic; see :mod:`oc_imitation.modelfile`)."""
+        h = self.hmm_
+        arrays = {
+            "variability": self.variability_, "weight": self.weights_, "kept": self.kept_,
+            "controller_weight": self.controller_weights_,
+            "startprob": h.startprob_, "transmat": h.transmat_, "means": h.means_,
+            "covars": h.covars_, "center": self.scaling_.center, "scale": self.scaling_.scale,
+            "bic_states": np.array(sorted(self.bic_), dtype=np.int64),
+            "bic_scores": np.array([self.bic_[k] for k in sorted(self.bic_)]),
+            "key_s": np.concatenate([k.s for k in self.keypoints_]),
+            "key_state": np.concatenate([k.state for k in self.keypoints_]).astype(np.int64),
+            "key_lengths": np.array([len(k.s) for k in self.keypoints_], dtype=np.int64),
+            "mean_curve": self.mean_curve_,
+        }
+        meta = {"signals": [asdict(s) for s in self.signals_], "params": self.get_params(),
+                "n_states": int(self.n_states_), "log_likelihood": float(self.log_likelihood_),
+                "threshold": float(self.threshold_),
+                "representations": [r._asdict() for r in self.representations_]}
+        write_model_file(path, arrays, meta)
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> "TaskModel":
+        """Read a model written by :meth:`save`; a bad file is a :class:`ModelFileError`."""
+        a, meta = read_model_file(path)
+        try:
+            self = cls(**meta["params"])
+            self.signals_ = tuple(Signal(**s) for s in meta["signals"])
+            self.variability_, self.weights_ = a["variability"], a["weight"]
+            self.kept_, self.controller_weights_ = a["kept"].astype(bool), a["controller_weight"]
+            self.representations_ = [Representation(r["hand"], tuple(r["absolute"]),
+                                                    tuple(r["relative"]), r["chosen"])
+                                     for r in meta["representations"]]
+            self.hmm_ = as_gaussian_hmm(a["startprob"], a["transmat"], a["means"], a["covars"])
+            self.scaling_ = Scaling(a["center"], a["scale"])
+            self.n_states_ = int(meta["n_states"])
+            self.bic_ = {int(k): float(v) for k, v in zip(a["bic_states"], a["bic_scores"])}
+            self.log_likelihood_, self.threshold_ = float(meta["log_likelihood"]), float(meta["threshold"])
+            bounds = np.cumsum(np.r_[0, a["key_lengths"]])
+            self.keypoints_ = [KeyPoints(a["key_s"][i:j], a["key_state"][i:j])
+                               for i, j in zip(bounds[:-1], bounds[1:])]
+            self.mean_curve_ = a["mean_curve"]
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ModelFileError(path, f"model file is missing or has malformed content ({exc}); "
+                                 "re-run `oc-imitation learn`") from None
+        return self
+
+
+def learn(demo_set: DemonstrationSet, **params: object) -> TaskModel:
+    """Fit a :class:`TaskModel` (keyword arguments as its ``__init__``)."""
+    return TaskModel(**params).fit(demo_set)

@@ -1,0 +1,138 @@
+"""Variability d_i of each signal (Sec. 2.1, Eq. 2, Fig. 4), and the naive Euclidean d_i.
+
+A left-right HMM with diagonal covariance is fitted to all demonstrations (hmmlearn, at most
+2 EM iterations, initialised by cutting every demonstration into equal time segments). Each
+demonstration's Viterbi path gives, at every sample t, the variance sigma_i^2(t) of the
+visited state for signal i; Eq. 2 averages it over all samples of all demonstrations:
+
+    d_i = sqrt( (1/T) sum_t sigma_i^2(t) ),   T = total number of samples.
+
+Because the HMM aligns the demonstrations in time, d_i measures spatial spread only; the
+naive measure of Sec. 2.1 compares samples at equal normalised time and so also counts
+differences in timing.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from ..demonstrations.dataset import DemonstrationSet
+from .floor import FlooredGaussianHMM, quiet_em
+from .scaling import fit_scaling
+from .timenorm import resampled_stack
+
+#: Up to 20 states (Sec. 2.1) ...
+MAX_STATES = 20
+#: ... but never fewer than this many samples per state in the shortest demonstration.
+MIN_SAMPLES_PER_STATE = 2
+#: Variance floor in standardised units during EM (keeps states non-singular).
+EM_MIN_COVAR = 1e-4
+
+
+class Variability(NamedTuple):
+    """Result of :func:`hmm_variability`.
+
+    Attributes
+    ----------
+    d : array, shape (n_signals,)
+        d_i of Eq. 2, in each signal's unit; never below the signal's resolution.
+    n_states : int
+        States of the left-right HMM actually used.
+    paths : list of array, shape (n_samples_k,)
+        Viterbi state sequence of each demonstration.
+    """
+
+    d: np.ndarray
+    n_states: int
+    paths: list[np.ndarray]
+
+
+def left_right_states(lengths: list[int], max_states: int = MAX_STATES) -> int:
+    """States the data supports: at most ``max_states``, at least 2 samples a state a demo."""
+    return max(1, min(max_states, min(lengths) // MIN_SAMPLES_PER_STATE))
+
+
+def uniform_segmentation(lengths: list[int], n_states: int) -> np.ndarray:
+    """State of each sample when every demo is cut into ``n_states`` equal time segments.
+
+    Returns
+    -------
+    array of int, shape (sum(lengths),)
+    """
+    return np.concatenate([np.arange(n) * n_states // n for n in lengths])
+
+
+def _left_right_hmm(Z: np.ndarray, lengths: list[int], n_states: int,
+                    n_iter: int) -> FlooredGaussianHMM:
+    """Left-right diagonal HMM initialised from the uniform segmentation, then EM."""
+    labels = uniform_segmentation(lengths, n_states)
+    means = np.stack([Z[labels == k].mean(axis=0) for k in range(n_states)])
+    covars = np.stack([Z[labels == k].var(axis=0) for k in range(n_states)]) + EM_MIN_COVAR
+    stay = 1.0 - n_states / np.mean(lengths)  # expected segment length = mean length / states
+    transmat = np.diag(np.full(n_states, stay)) + np.diag(np.full(n_states - 1, 1 - stay), 1)
+    transmat[-1, -1] = 1.0
+    startprob = np.zeros(n_states)
+    startprob[0] = 1.0
+    # init_params="" keeps this initialisation; "s" is not re-estimated so the model starts
+    # in state 0; Baum-Welch never turns a zero transition non-zero, so it stays left-right.
+    hmm = FlooredGaussianHMM(n_components=n_states, covariance_type="diag",
+                             min_covar=EM_MIN_COVAR, n_iter=n_iter, tol=0.0,
+                             init_params="", params="tmc")
+    hmm.startprob_, hmm.transmat_, hmm.means_, hmm.covars_ = startprob, transmat, means, covars
+    initial = (transmat.copy(), means.copy(), covars.copy())
+    if n_iter > 0:
+        with quiet_em():
+            hmm.fit(Z, lengths)
+    if not all(np.all(np.isfinite(a)) for a in (hmm.transmat_, hmm.means_, hmm._covars_)) \
+            or not np.allclose(hmm.transmat_.sum(axis=1), 1.0):
+        # A state left with no posterior mass makes hmmlearn divide 0 by 0; the
+        # segmentation estimate is then the honest answer.
+        hmm.transmat_, hmm.means_, hmm.covars_ = initial
+    return hmm
+
+
+def hmm_variability(demo_set: DemonstrationSet, max_states: int = MAX_STATES,
+                    n_iter: int = 2) -> Variability:
+    """d_i of Eq. 2 from a left-right diagonal HMM (Sec. 2.1).
+
+    Parameters
+    ----------
+    demo_set : DemonstrationSet
+    max_states : int
+        Upper bound on the states (the paper: 20); capped by :func:`left_right_states`.
+    n_iter : int
+        EM iterations (the paper: at most 2).
+
+    Returns
+    -------
+    Variability
+    """
+    X, lengths = demo_set.stacked(), demo_set.lengths
+    resolution = np.array([s.resolution for s in demo_set.signals])
+    scaling = fit_scaling(X, floor=resolution)
+    Z = scaling.apply(X)
+    n_states = left_right_states(lengths, max_states)
+    hmm = _left_right_hmm(Z, lengths, n_states, n_iter)
+    # Back in signal units; below the resolution a spread is not measurable, so floor there.
+    var = np.maximum(hmm._covars_ * scaling.scale**2, resolution**2)
+    offsets = np.cumsum([0, *lengths])
+    paths = [hmm.decode(Z[a:b], algorithm="viterbi")[1] for a, b in zip(offsets[:-1], offsets[1:])]
+    visited = np.concatenate(paths)
+    return Variability(d=np.sqrt(var[visited].mean(axis=0)), n_states=n_states, paths=paths)
+
+
+def naive_variability(demo_set: DemonstrationSet, n_samples: int | None = None) -> np.ndarray:
+    """Naive Euclidean d_i of Sec. 2.1: spread around the mean curve at equal normalised time.
+
+    d_i = sqrt( (1/T) sum_t (x_i(t) - xbar_i(t))^2 ), averaged over all demonstrations, after
+    resampling each to ``n_samples`` (default: the mean length).
+
+    Returns
+    -------
+    array, shape (n_signals,)
+        In each signal's unit.
+    """
+    stack = resampled_stack([d.values for d in demo_set.demos], n_samples)
+    return np.sqrt(((stack - stack.mean(axis=0)) ** 2).mean(axis=(0, 1)))
