@@ -225,6 +225,14 @@ def test_property_step_bounds_are_never_empty_and_bring_a_start_back(offset, dt,
         assert np.all(after <= np.maximum(before - v_dt, 0) + 1e-12)
 
 
+def test_a_missing_velocity_limit_does_not_freeze_the_joint() -> None:
+    theta = np.array([0.0, 1.9])
+    lower, upper = step_bounds(theta, np.array([-1.0, -2.0]), np.array([1.0, 2.0]),
+                               np.array([0.0, np.inf]), 0.1)
+    np.testing.assert_allclose(lower, [-1.0, -3.9])
+    np.testing.assert_allclose(upper, [1.0, 0.1])
+
+
 # --- the cost normalisation (metric/cost.py) -----------------------------------------------
 
 @settings(max_examples=50, deadline=None)

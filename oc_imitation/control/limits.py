@@ -39,7 +39,9 @@ def step_bounds(theta: np.ndarray, lower: np.ndarray, upper: np.ndarray,
     lower, upper : array, shape (n,)
         Joint position limits [rad].
     velocity_limit : array, shape (n,)
-        Joint velocity limits [rad/s] (> 0; infinite means no velocity limit).
+        Joint velocity limits [rad/s]. Infinite, zero or negative means no velocity
+        limit: URDF parsers report 0 where a joint's ``<limit velocity>`` is missing, and
+        taking that literally would freeze the joint.
     dt : float
         Control period [s].
 
@@ -49,12 +51,14 @@ def step_bounds(theta: np.ndarray, lower: np.ndarray, upper: np.ndarray,
         ``lower <= upper`` everywhere, so the bounded QP is always feasible.
     """
     theta = np.asarray(theta, dtype=float)
-    v_dt = np.asarray(velocity_limit, dtype=float) * dt
+    v = np.asarray(velocity_limit, dtype=float)
+    v_dt = np.where(v > 0, v, np.inf) * dt
     lo = np.maximum(lower - theta, -v_dt)
     hi = np.minimum(upper - theta, v_dt)
     # Outside by more than one step's travel: the bounds cross; move back at full speed.
     crossed = lo > hi
     if np.any(crossed):
+        # (v_dt is finite here: with no velocity limit the bounds cannot cross)
         back = np.where(theta > upper, -v_dt, v_dt)
         lo = np.where(crossed, back, lo)
         hi = np.where(crossed, back, hi)
