@@ -100,7 +100,7 @@ def cost_map_figure(summary: dict, path: str | os.PathLike) -> None:
 
 
 def trajectories_figure(summary: dict, runs: list[dict], demonstrated: dict,
-                        path: str | os.PathLike, rate_hz: float) -> None:
+                        path: str | os.PathLike, rate_hz: float, approach: float = 0.0) -> None:
     """Reproduced hand paths at the 4 positions over the demonstrated one, and hand speed.
 
     Parameters
@@ -110,8 +110,13 @@ def trajectories_figure(summary: dict, runs: list[dict], demonstrated: dict,
         ``{"x_d": array (N, m)}`` the desired ones.
     demonstrated : dict of str to array, shape (n_samples, 3)
         One demonstrated hand path per end effector [m] (thin lines).
+    approach : float
+        Leading fraction of each reproduction left out (the approach from theta_d(0)).
     """
     ees = list(demonstrated)
+    # The arm starts from theta_d(0) wherever the object is; the approach is not the task.
+    skip = int(np.ceil(approach * len(runs[0]["x"]))) if runs else 0
+    runs = [{key: value[skip:] for key, value in run.items()} for run in runs]
     iu, iv = 0, 1 if summary["cost_map"]["axes"][1] != "z" else 2
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.4))
     ax = axes[0]
@@ -137,7 +142,7 @@ def trajectories_figure(summary: dict, runs: list[dict], demonstrated: dict,
     for r, (run, col) in enumerate(zip(runs, colours), 1):
         x = run["x"][:, :3]
         speed = np.linalg.norm(np.diff(x, axis=0), axis=1) * rate_hz * 1000
-        ax.plot(np.arange(1, len(x)) / rate_hz, speed, color=col, label=f"position {r}")
+        ax.plot((skip + np.arange(1, len(x))) / rate_hz, speed, color=col, label=f"position {r}")
     ax.set_xlabel("time [s]")
     ax.set_ylabel(f"{ees[0]} speed [mm/s]")
     ax.set_title("amplitude of the hand's speed vector", fontsize=10)

@@ -3,7 +3,7 @@
 The model (issue *what to imitate*) gives the weights w_i, which signals are kept, and the
 retrieved trajectories of every signal. Sec. 3: for each hand, the absolute or the relative
 description is reproduced, whichever has the larger weights
-(:func:`oc_imitation.metric.weights.representations`). With the object at a new position p,
+(the model's ``representations_``). With the object at a new position p,
 the desired hand path is then
 
 * relative chosen: x_d(t) = p + x_rel_d(t) (the retrieved path relative to the object);
@@ -23,7 +23,6 @@ import numpy as np
 
 from ..control.reproduce import Desired, Reproduction, TaskWeights, reproduce
 from ..kinematics.robot import Robot
-from ..metric.weights import Weights, controller_weights, representations
 from .config import TaskConfig
 
 #: Rows of the desired hand path for an end effector ``ee``: its signals are ``<ee>_<axis>``
@@ -61,13 +60,11 @@ class Imitation(NamedTuple):
 
 def imitation_from_model(config: TaskConfig, robot: Robot, model, n_samples: int) -> Imitation:
     """Bundle a fitted :class:`~oc_imitation.model.TaskModel` with the task for reproduction."""
-    signals = config.signals
-    weight = np.asarray(model.weights_, dtype=float)
-    kept = np.asarray(model.kept_, dtype=bool)
-    reps = representations(signals, weight)
-    control = controller_weights(signals, Weights(weight, kept), reps)
-    return Imitation(config, robot, [s.name for s in signals], weight, control,
-                     np.asarray(model.retrieve(n_samples), dtype=float), reps)
+    return Imitation(config, robot, [s.name for s in model.signals_],
+                     np.asarray(model.weights_, dtype=float),
+                     np.asarray(model.controller_weights_, dtype=float),
+                     np.asarray(model.retrieve(n_samples), dtype=float),
+                     list(model.representations_))
 
 
 def chosen(imitation: Imitation, ee: str) -> str:

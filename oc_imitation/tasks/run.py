@@ -23,7 +23,7 @@ from ..fileio import atomic_write_text
 from ..plots.figures import cost_map_figure, trajectories_figure, weights_figure
 from ..sweeps.cost_map import cost_map
 from .config import load_task
-from .imitation import imitation_from_model, reproduce_at
+from .imitation import APPROACH, imitation_from_model, reproduce_at
 from .simulator import simulate_to_folder
 
 
@@ -115,7 +115,7 @@ def run_task(name_or_path: str | os.PathLike, out_dir: str | os.PathLike,
         if all(c in demo_set.names for c in cols):
             demonstrated[ee] = first.values[:, [demo_set.index(c) for c in cols]]
     trajectories_figure(summary, runs, demonstrated, out / "trajectories.png",
-                        config.simulator.rate_hz)
+                        config.simulator.rate_hz, approach=APPROACH)
     summary["seconds"] = round(time.perf_counter() - start, 2)
     atomic_write_text(out / "summary.json", json.dumps(summary, indent=1) + "\n")
     say(f"[{config.name}] done in {summary['seconds']} s")

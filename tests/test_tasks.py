@@ -1,0 +1,111 @@
+"""The paper's qualitative findings (Secs. 4.1-4.3), asserted from each task's summary.json.
+
+Each task runs once per session (module-scoped fixtures) on a smaller cost-map grid.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from oc_imitation.exceptions import ConfigError
+from oc_imitation.tasks.config import load_task
+from oc_imitation.tasks.run import run_task
+
+GRID = {"grid": {"n": [9, 9]}}
+
+
+def _run(tmp_path_factory, task: str) -> dict:
+    out = tmp_path_factory.mktemp(task)
+    summary = run_task(task, out, progress=None, overrides=GRID)
+    on_disk = json.loads((out / "summary.json").read_text())
+    for name in ("weights.png", "cost_map.png", "trajectories.png"):
+        assert (out / name).stat().st_size > 10_000, name
+    assert on_disk == json.loads(json.dumps(summary))
+    return on_disk
+
+
+@pytest.fixture(scope="module")
+def summaries(tmp_path_factory) -> dict:
+    return {t: _run(tmp_path_factory, t) for t in ("fondue", "hammer-static", "hammer-random", "ball")}
+
+
+def w(summary: dict, name: str) -> float:
+    return next(s["weight"] for s in summary["signals"] if s["name"] == name)
+
+
+def test_summary_keys_and_bounds(summaries):
+    for s in summaries.values():
+        assert {"task", "signals", "n_states", "reproductions", "cost_map"} <= set(s)
+        assert set(s["signals"][0]) == {"name", "group", "variability", "weight", "kept"}
+        assert len(s["reproductions"]) == 4
+        H = [h for row in s["cost_map"]["H"] for h in row if h is not None]
+        assert H and all(0.0 <= h <= 1.0 for h in H)
+        assert any(h is None for row in s["cost_map"]["H"] for h in row), "grid must reach past the edge"
+
+
+def test_fondue_weights(summaries):
+    s = summaries["fondue"]
+    right = {j: w(s, f"r_{j}") for j in ("sfe", "saa", "shr", "eb")}
+    assert min(right, key=right.get) == "saa"
+    rel = np.mean([w(s, f"r_hand_rel_{a}") for a in "xyz"])
+    assert rel > w(s, "r_hand_x") and rel > w(s, "r_hand_y")
+    assert w(s, "r_hand_z") > w(s, "r_hand_x")
+    assert w(s, "r_hand_y") > w(s, "r_hand_x")
+
+
+def test_hammer_left_hand_relation_static_vs_random(summaries):
+    static, random = summaries["hammer-static"], summaries["hammer-random"]
+    for a in "yz":
+        assert w(static, f"l_hand_rel_{a}") > w(random, f"l_hand_rel_{a}") + 0.3
+
+
+def test_ball_relative_outweighs_absolute(summaries):
+    s = summaries["ball"]
+    rel = np.mean([x["weight"] for x in s["signals"] if x["group"] == "relative"])
+    absolute = np.mean([x["weight"] for x in s["signals"] if x["group"] == "hand"])
+    assert rel > absolute
+
+
+@pytest.mark.parametrize("task", ["fondue", "hammer-static", "ball"])
+def test_cost_higher_at_edge_than_centre(summaries, task):
+    s = summaries[task]
+    H = np.array([[math.nan if h is None else h for h in row] for row in s["cost_map"]["H"]])
+    feasible = np.isfinite(H)
+    # the edge: feasible cells with an infeasible (or off-grid) neighbour
+    padded = np.pad(feasible, 1, constant_values=False)
+    inner = feasible & padded[:-2, 1:-1] & padded[2:, 1:-1] & padded[1:-1, :-2] & padded[1:-1, 2:]
+    edge = feasible & ~inner
+    assert inner.any() and edge.any()
+    assert np.nanmean(H[edge]) > np.nanmean(H[inner])
+
+
+def test_no_feasible_reproduction_exceeds_a_joint_limit(summaries):
+    for s in summaries.values():
+        for r in s["reproductions"]:
+            if r["feasible"]:
+                assert r["joint_limit_violation"] <= 1e-9
+
+
+def test_unknown_backend_names_file_and_key(tmp_path):
+    with pytest.raises(ConfigError, match=r"fondue.toml: \[reproduction\] backend: unknown backend"):
+        load_task("fondue", overrides={"reproduction": {"backend": "magic"}})
+
+
+def test_object_position_not_three_numbers(tmp_path):
+    with pytest.raises(ConfigError, match=r"\[objects.pan\] position: expected 3 numbers"):
+        load_task("fondue", overrides={"objects": {"pan": {"position": [0.1, 0.2]}}})
+
+
+def test_bad_grid_and_toml(tmp_path):
+    with pytest.raises(ConfigError, match=r"\[grid\] x: expected \[low, high\]"):
+        load_task("fondue", overrides={"grid": {"x": [0.2, 0.1]}})
+    bad = tmp_path / "bad.toml"
+    bad.write_text("task = \n")
+    with pytest.raises(ConfigError, match="bad.toml: not valid TOML"):
+        load_task(bad)
+    with pytest.raises(ConfigError, match="no such task"):
+        load_task("no-such-task")
