@@ -13,6 +13,7 @@ from .exceptions import (BackendError, ConfigError, DemonstrationError, InputErr
 from .kinematics import Robot
 from .control import available_backends, reproduce, solve_step
 from .smoothing import smooth
+from .model import TaskModel, learn
 
 __version__ = "0.1.0"
 
@@ -20,4 +21,5 @@ __all__ = [
     "BackendError", "ConfigError", "DemonstrationError", "InputError", "ModelFileError",
     "OcImitationError", "Robot", "RobotError", "SolverError", "__version__",
     "available_backends", "reproduce", "smooth", "solve_step",
+    "TaskModel", "learn",
 ]

@@ -42,11 +42,14 @@ class Variability(NamedTuple):
         States of the left-right HMM actually used.
     paths : list of array, shape (n_samples_k,)
         Viterbi state sequence of each demonstration.
+    hmm : FlooredGaussianHMM
+        The left-right model, on standardised signals.
     """
 
     d: np.ndarray
     n_states: int
     paths: list[np.ndarray]
+    hmm: FlooredGaussianHMM
 
 
 def left_right_states(lengths: list[int], max_states: int = MAX_STATES) -> int:
@@ -118,9 +121,12 @@ def hmm_variability(demo_set: DemonstrationSet, max_states: int = MAX_STATES,
     # Back in signal units; below the resolution a spread is not measurable, so floor there.
     var = np.maximum(hmm._covars_ * scaling.scale**2, resolution**2)
     offsets = np.cumsum([0, *lengths])
-    paths = [hmm.decode(Z[a:b], algorithm="viterbi")[1] for a, b in zip(offsets[:-1], offsets[1:])]
+    with quiet_em():
+        paths = [hmm.decode(Z[a:b], algorithm="viterbi")[1]
+                 for a, b in zip(offsets[:-1], offsets[1:])]
     visited = np.concatenate(paths)
-    return Variability(d=np.sqrt(var[visited].mean(axis=0)), n_states=n_states, paths=paths)
+    return Variability(d=np.sqrt(var[visited].mean(axis=0)), n_states=n_states, paths=paths,
+                       hmm=hmm)
 
 
 def naive_variability(demo_set: DemonstrationSet, n_samples: int | None = None) -> np.ndarray:

@@ -1,0 +1,150 @@
+"""Command line: ``oc-imitation learn | inspect | score`` (and later ``run``).
+
+Every :class:`~oc_imitation.exceptions.InputError` and every usage error becomes one line on
+stderr and exit code 2, never a traceback; outputs are written atomically, so a failed
+command leaves nothing behind.
+
+Adding a subcommand is one function: decorate ``def _cmd_NAME(args) -> int`` with
+``@command("NAME", help, configure)``, where ``configure(parser)`` adds its arguments.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Callable
+
+from .exceptions import InputError
+
+Configure = Callable[[argparse.ArgumentParser], None]
+Handler = Callable[[argparse.Namespace], int]
+
+#: name -> (help, configure, handler), in the order shown by ``--help``.
+_commands: dict[str, tuple[str, Configure, Handler]] = {}
+
+
+def command(name: str, help: str, configure: Configure) -> Callable[[Handler], Handler]:
+    """Register a subcommand (see the module docstring)."""
+    def register(handler: Handler) -> Handler:
+        _commands[name] = (help, configure, handler)
+        return handler
+    return register
+
+
+class _UsageError(Exception):
+    pass
+
+
+class _Parser(argparse.ArgumentParser):
+    """An ArgumentParser that raises instead of printing usage and exiting."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        raise _UsageError(f"{self.prog}: {message} (see --help)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The parser with every registered subcommand."""
+    parser = _Parser(prog="oc-imitation", description="Discriminative and adaptive imitation "
+                     "(Calinon & Billard): learn what to imitate, then how.")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND",
+                                parser_class=_Parser)
+    for name, (help_, configure, handler) in _commands.items():
+        p = sub.add_parser(name, help=help_, description=help_)
+        configure(p)
+        p.set_defaults(handler=handler)
+    return parser
+
+
+def _json_flag(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--json", action="store_true", help="print JSON instead of a table")
+
+
+def _learn_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("demo_dir", metavar="DEMO_DIR", help="folder of demonstration CSVs "
+                   "(+ optional signals.toml)")
+    p.add_argument("--out", required=True, metavar="MODEL", help="model file to write")
+    p.add_argument("--max-states", type=int, default=20, metavar="N",
+                   help="most HMM states tried by BIC (default 20)")
+    p.add_argument("--seed", type=int, default=0, metavar="S", help="random seed (default 0)")
+
+
+@command("learn", "learn what to imitate from a demo folder and write a model file", _learn_args)
+def _cmd_learn(args: argparse.Namespace) -> int:
+    from .demonstrations.io import load_demo_folder
+    from .model import TaskModel
+
+    if args.max_states < 1:
+        raise InputError("--max-states", f"must be >= 1, got {args.max_states}")
+    demo_set = load_demo_folder(args.demo_dir)
+    model = TaskModel(max_states=args.max_states, random_state=args.seed).fit(demo_set)
+    model.save(args.out)
+    print(f"{args.out}: {int(model.kept_.sum())}/{len(model.signals_)} signals kept, "
+          f"{model.n_states_} states")
+    return 0
+
+
+def _inspect_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("model", metavar="MODEL", help="model file written by learn")
+    _json_flag(p)
+
+
+def _table(summary: dict) -> str:
+    rows = [f"{'signal':<20} {'group':<9} {'variability':>12} {'weight':>7}  kept"]
+    rows += [f"{s['name']:<20} {s['group']:<9} {s['variability']:>12.4g} {s['weight']:>7.3f}  "
+             f"{'yes' if s['kept'] else 'no'}" for s in summary["signals"]]
+    rows.append(f"states: {summary['n_states']} (BIC over {', '.join(summary['bic'])})")
+    rows.append(f"log-likelihood per sample: {summary['log_likelihood']:.4g} "
+                f"(belongs threshold {summary['threshold']:.4g})")
+    rows += [f"{r['hand']}: reproduce the {r['chosen']} description"
+             for r in summary["representations"]]
+    return "\n".join(rows)
+
+
+@command("inspect", "show a model's signals, weights and states", _inspect_args)
+def _cmd_inspect(args: argparse.Namespace) -> int:
+    from .model import TaskModel
+
+    summary = TaskModel.load(args.model).summary()
+    print(json.dumps(summary, indent=2) if args.json else _table(summary))
+    return 0
+
+
+def _score_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("model", metavar="MODEL", help="model file written by learn")
+    p.add_argument("demo", metavar="DEMO.csv", help="one demonstration CSV")
+    _json_flag(p)
+
+
+@command("score", "log-likelihood of a demonstration and whether it belongs to the task",
+         _score_args)
+def _cmd_score(args: argparse.Namespace) -> int:
+    from .demonstrations.io import load_demo_csv
+    from .model import TaskModel
+
+    model = TaskModel.load(args.model)
+    demo = load_demo_csv(args.demo, model.signals_)
+    result = {"log_likelihood": model.score(demo), "belongs": model.belongs(demo)}
+    if args.json:
+        print(json.dumps(result))
+    else:
+        print(f"log-likelihood per sample {result['log_likelihood']:.4g}: "
+              f"{'belongs' if result['belongs'] else 'does not belong'} to the task")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``oc-imitation`` console script; returns the exit code."""
+    try:
+        args = build_parser().parse_args(argv)
+        return args.handler(args)
+    except _UsageError as exc:
+        print(str(exc).replace("\n", " "), file=sys.stderr)
+        return 2
+    except InputError as exc:
+        print(f"oc-imitation: {exc}".replace("\n", " "), file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
