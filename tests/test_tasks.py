@@ -37,6 +37,13 @@ def w(summary: dict, name: str) -> float:
     return next(s["weight"] for s in summary["signals"] if s["name"] == name)
 
 
+def test_sfigure_hand_path_outweighs_joints(tmp_path_factory, lasa_dir):
+    s = _run(tmp_path_factory, "sfigure")
+    hand = [x["weight"] for x in s["signals"] if x["group"] in ("hand", "relative")]
+    joints = [x["weight"] for x in s["signals"] if x["group"] == "joint"]
+    assert min(hand) > max(joints)
+
+
 def test_summary_keys_and_bounds(summaries):
     for s in summaries.values():
         assert {"task", "signals", "n_states", "reproductions", "cost_map"} <= set(s)

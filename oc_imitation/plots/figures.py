@@ -149,27 +149,3 @@ def trajectories_figure(summary: dict, runs: list[dict], demonstrated: dict,
     ax.legend(fontsize=7)
     fig.suptitle(f"{summary['task']}: reproductions (Figs. 14, 19, 21, 25)")
     _save(fig, path)
-
-
-def sfigure_figure(demos: list[np.ndarray], reproduced: dict, path: str | os.PathLike) -> None:
-    """Figs. 1-2: demonstrated hand paths and the imitator's reproductions.
-
-    Parameters
-    ----------
-    demos : list of array, shape (n_samples, 2)
-        Demonstrated hand paths in the plane [m].
-    reproduced : dict of str to array, shape (N, 2)
-        Reproduced paths by label (e.g. "joints only", "optimal", "hand path only").
-    """
-    fig, ax = plt.subplots(figsize=(5.5, 5))
-    for k, d in enumerate(demos):
-        ax.plot(d[:, 0] * 1000, d[:, 1] * 1000, color="gray", lw=0.8,
-                label="demonstrations" if k == 0 else None)
-    for label, x in reproduced.items():
-        ax.plot(x[:, 0] * 1000, x[:, 1] * 1000, lw=2, label=label)
-    ax.set_xlabel("hand x [mm]")
-    ax.set_ylabel("hand y [mm]")
-    ax.set_aspect("equal", adjustable="datalim")
-    ax.legend(fontsize=8)
-    ax.set_title("S figure: demonstrated vs reproduced hand paths (Figs. 1-2)", fontsize=10)
-    _save(fig, path)

@@ -112,8 +112,10 @@ def run_task(name_or_path: str | os.PathLike, out_dir: str | os.PathLike,
     first = demo_set.demos[0]
     for ee in robot.end_effectors:
         cols = [f"{ee}_{a}" for a in "xyz"]
-        if all(c in demo_set.names for c in cols):
-            demonstrated[ee] = first.values[:, [demo_set.index(c) for c in cols]]
+        if any(c in demo_set.names for c in cols):  # a planar hand has no z column
+            demonstrated[ee] = np.column_stack([
+                first.values[:, demo_set.index(c)] if c in demo_set.names
+                else np.zeros(first.n_samples) for c in cols])
     trajectories_figure(summary, runs, demonstrated, out / "trajectories.png",
                         config.simulator.rate_hz, approach=APPROACH)
     summary["seconds"] = round(time.perf_counter() - start, 2)

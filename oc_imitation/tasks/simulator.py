@@ -29,7 +29,8 @@ from ..control.reproduce import Desired, TaskWeights, reproduce
 from ..demonstrations.dataset import Demonstration, DemonstrationSet
 from ..kinematics.robot import Robot
 from .config import TaskConfig
-from .gestures import GESTURES, Targets
+from ..resources import robot_path
+from .gestures import GESTURES, Targets, lasa_paths
 
 #: How closely the demonstrator holds a guided hand on its target [m] (its rho in Eq. 6).
 HAND_TOLERANCE = 1e-3
@@ -164,8 +165,15 @@ def simulate(config: TaskConfig, random_state: int | None = None, params: dict |
     sim = config.simulator
     rng = np.random.default_rng(config.seed if random_state is None else random_state)
     robot = config.robot()
+    if "demonstrator" in sim.params:  # another body than the imitator's (Figs. 1-2)
+        robot = Robot.from_urdf(robot_path(sim.params["demonstrator"]), config.end_effectors)
     gesture = GESTURES[sim.gesture]
-    per_demo = params or {}
+    per_demo = dict(params or {})
+    if "lasa" in sim.params:
+        per_demo.setdefault("path", lasa_paths(sim.params["lasa"], sim.n_demos,
+                                               sim.params.get("size", 0.2)))
+    if "starts" in sim.params:
+        per_demo.setdefault("start", sim.params["starts"])
     placed = _displacements(config, rng)
     demos = []
     for k in range(sim.n_demos):
