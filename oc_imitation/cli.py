@@ -133,6 +133,25 @@ def _cmd_score(args: argparse.Namespace) -> int:
     return 0
 
 
+def _run_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("task", metavar="TASK", help="a shipped task (fondue, hammer-static, "
+                   "hammer-random, ball, sfigure) or a task config .toml")
+    p.add_argument("--out", metavar="DIR", help="output folder (default ./oc-imitation-out/TASK)")
+    p.add_argument("--solver", metavar="NAME", help="solver backend, overriding the config's")
+
+
+@command("run", "run one of the paper's experiments end to end and write its figures", _run_args)
+def _cmd_run(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from .tasks.run import run_task
+
+    out = args.out or str(Path("oc-imitation-out") / Path(args.task).stem)
+    run_task(args.task, out, backend=args.solver)
+    print(f"wrote weights.png, cost_map.png, trajectories.png, summary.json to {out}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``oc-imitation`` console script; returns the exit code."""
     try:

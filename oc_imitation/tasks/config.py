@@ -31,13 +31,12 @@ import tomllib
 from pathlib import Path
 from typing import Any, NamedTuple
 
+from ..control.backends import available_backends
 from ..demonstrations.dataset import GROUPS, Signal
 from ..exceptions import ConfigError
 from ..kinematics.robot import Robot
 from ..resources import problems_dir, robot_path
 
-#: Backends a config may name; whether one is installed is checked by the controller.
-KNOWN_BACKENDS = ("closed-form", "casadi", "casadi-osqp", "osqp", "daqp", "proxqp", "quadprog")
 AXES = ("x", "y", "z")
 
 
@@ -242,9 +241,9 @@ def _simulator(r: _Reader) -> SimulatorSpec:
 def _reproduction(r: _Reader, backend: str | None) -> ReproductionSpec:
     t, w = r.table("reproduction"), "[reproduction]"
     name = backend if backend is not None else r.get(t, "backend", str, "closed-form", where=w)
-    if name not in KNOWN_BACKENDS:
+    if name not in available_backends():
         raise r.fail(f"{w} backend" if backend is None else "--solver",
-                     f"unknown backend {name!r}; choose one of {', '.join(KNOWN_BACKENDS)}")
+                     f"unknown backend {name!r}; choose one of {', '.join(available_backends())}")
     n_samples = r.get(t, "n_samples", int, 100, where=w)
     if n_samples < 10:
         raise r.fail(f"{w} n_samples", "expected at least 10 samples")
