@@ -124,12 +124,21 @@ def test_a_solver_returning_none_raises_instead() -> None:
                                      np.ones(3))
 
 
-@pytest.mark.parametrize("backend", available_backends())
-def test_non_finite_data_raise_solver_error_never_none(backend: str) -> None:
+@pytest.mark.parametrize("backend, bounded", [(b, False) for b in available_backends()]
+                         + [(b, True) for b in QP_BACKENDS])
+@pytest.mark.parametrize("where", ["J", "c"])
+def test_non_finite_data_raise_solver_error_never_none(backend: str, bounded: bool,
+                                                       where: str) -> None:
     solver = make_solver(backend, 2, 3)
-    args = (np.ones((3, 2)), np.array([np.nan, 0.0]), np.zeros(3), np.ones(2), np.ones(3))
+    J, c = np.ones((3, 2)), np.zeros(2)
+    {"J": J, "c": c}[where][0] = np.nan
+    bounds = (-np.ones(2), np.ones(2)) if bounded else ()
     with pytest.raises(SolverError, match=backend):
-        solver.solve(*args)
+        solver.solve(J, c, np.zeros(3), np.ones(2), np.ones(3), *bounds)
+    # and the solver still works afterwards (no warm start from the failed iterate)
+    J = np.array([[1.0, 0.0], [0.0, 1.0], [0.0, 0.0]])
+    z = solver.solve(J, np.zeros(2), np.array([1.0, 0, 0]), np.ones(2), np.ones(3), *bounds)
+    np.testing.assert_allclose(z, [-0.5, 0.0], atol=1e-6)
     # and the solver still works afterwards (no warm start from the failed iterate)
     J = np.array([[1.0, 0.0], [0.0, 1.0], [0.0, 0.0]])
     np.testing.assert_allclose(solver.solve(J, np.zeros(2), np.array([1.0, 0, 0]), np.ones(2),

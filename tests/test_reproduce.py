@@ -143,3 +143,16 @@ def test_solver_failure_names_the_step() -> None:
         reproduce(IMITATOR, Desired(theta_d, desired.x_d), _planar_weights(1.0, 1.0),
                   backend="daqp")
     assert info.value.step == 7
+
+
+def test_a_single_sample_is_its_own_reproduction_and_shapes_are_checked() -> None:
+    desired = _s_demonstration()
+    one = Desired(desired.theta_d[:1], desired.x_d[:1])
+    rep = reproduce(IMITATOR, one, _planar_weights(1.0, 1.0))
+    np.testing.assert_array_equal(rep.theta, one.theta_d)
+    np.testing.assert_allclose(rep.x[0], IMITATOR.forward(one.theta_d[0]))
+    assert rep.feasible and np.isfinite(rep.H)
+    with pytest.raises(ValueError, match="x_d"):
+        reproduce(HOAP2, desired, _planar_weights(1.0, 1.0))
+    with pytest.raises(ValueError, match="start"):
+        reproduce(IMITATOR, desired, _planar_weights(1.0, 1.0), start=np.zeros(3))

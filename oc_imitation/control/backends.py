@@ -134,7 +134,10 @@ class ClosedFormSolver(StepSolver):
     supports_bounds = False
 
     def _solve(self, J, c, d, W_theta, W_x, lower, upper) -> np.ndarray:
-        return solve_closed_form(J, c, d, W_theta, W_x, self.damping)
+        try:
+            return solve_closed_form(J, c, d, W_theta, W_x, self.damping)
+        except np.linalg.LinAlgError as exc:  # P not positive definite (e.g. NaN in J)
+            raise SolverError(self.name, f"Cholesky factorisation failed: {exc}") from None
 
 
 def _installed(name: str) -> bool:

@@ -117,8 +117,15 @@ class CasadiSolver(StepSolver):
         self._g[n:] = W_x @ d
         self._lbx[:n] = lower
         self._ubx[:n] = upper
-        out = self._qp(h=self._H, g=self._g, a=self._A, lba=0.0, uba=0.0, lbx=self._lbx,
-                       ubx=self._ubx, **self._warm)
+        if not (np.isfinite(self._H).all() and np.isfinite(self._A).all()
+                and np.isfinite(self._g).all()):
+            raise SolverError(self.name, "non-finite problem data (NaN or inf in J, c, d or W)")
+        try:
+            out = self._qp(h=self._H, g=self._g, a=self._A, lba=0.0, uba=0.0, lbx=self._lbx,
+                           ubx=self._ubx, **self._warm)
+        except RuntimeError as exc:  # CasADi reports a plugin's failure this way
+            self._warm = {}
+            raise SolverError(self.name, str(exc).strip().splitlines()[-1]) from None
         stats = self._qp.stats()
         if not stats.get("success", False):
             self._warm = {}

@@ -138,9 +138,11 @@ def reproduce(robot: Robot, desired: Desired, weights: TaskWeights,
     x_d = np.asarray(desired.x_d, dtype=float)
     n, m = robot.n, robot.m
     N = theta_d.shape[0]
-    if theta_d.shape != (N, n) or x_d.shape != (N, m):
+    if N < 1 or theta_d.shape != (N, n) or x_d.shape != (N, m):
         raise ValueError(f"desired theta_d {theta_d.shape} and x_d {x_d.shape} do not match "
-                         f"(N, {n}) and (N, {m}) for {robot!r}")
+                         f"(N >= 1, {n}) and (N, {m}) for {robot!r}")
+    if start is not None and np.shape(start) != (n,):
+        raise ValueError(f"start has shape {np.shape(start)}, expected ({n},)")
     W_theta = controller_weights(weights.w_theta, weights.rho_theta)
     W_x = controller_weights(weights.w_x, weights.rho_x)
     solver = make_solver(backend, n, m)
