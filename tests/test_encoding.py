@@ -1,0 +1,99 @@
+"""Encoding (Sec. 2.2): BIC (Eq. 3), recognition by the forward algorithm, retrieval (Fig. 9)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hmmlearn.hmm import GaussianHMM
+
+from oc_imitation.demonstrations import DemonstrationSet, load_lasa
+from oc_imitation.encoding.hmm import (MIN_COVAR, fit_full_hmm, max_supported_states, n_parameters,
+                                       select_by_bic)
+from oc_imitation.encoding.retrieval import generalised_trajectory, keypoints
+from oc_imitation.model import TaskModel
+from oc_imitation.preprocessing.scaling import Scaling
+from oc_imitation.preprocessing.timenorm import resampled_stack
+
+
+@pytest.fixture(scope="module")
+def sshape(lasa_dir):
+    """Sshape, 100 samples a demo; the model learns the first 6 demos, the 7th is held back."""
+    ds = load_lasa("Sshape", n_samples=100)
+    train = DemonstrationSet(ds.signals, ds.demos[:6], ds.rate_hz, ds.source)
+    return ds, TaskModel(random_state=0).fit(train)
+
+
+@pytest.mark.parametrize("K, D", [(1, 1), (3, 2), (7, 5), (20, 10)])
+def test_n_parameters_matches_hmmlearn(K, D):
+    hmm = GaussianHMM(n_components=K, covariance_type="full")
+    hmm.n_features = D
+    assert n_parameters(K, D) == sum(hmm._get_n_fit_scalars_per_param().values())
+
+
+def test_bic_matches_hmmlearn_in_unit_scaling():
+    rng = np.random.default_rng(0)
+    X = np.concatenate([np.column_stack([np.sin(np.linspace(0, 6, 80)), np.linspace(0, 1, 80)])
+                        + rng.normal(0, 0.05, (80, 2)) for _ in range(3)])
+    sel = select_by_bic(X, [80] * 3, Scaling(np.zeros(2), np.ones(2)), max_states=6,
+                        random_state=0, patience=None)
+    assert sorted(sel.bic) == list(range(1, 7))
+    assert sel.bic[sel.n_states] == pytest.approx(sel.hmm.bic(X, [80] * 3), rel=1e-9)
+    assert sel.bic[sel.n_states] == min(sel.bic.values())
+    assert sel.n_states > 1
+
+
+def test_state_cap_follows_the_data():
+    assert max_supported_states([10] * 5, 2) == 5
+    assert max_supported_states([10] * 5, 30) == 1
+    assert max_supported_states([500] * 5, 2, max_states=20) == 20
+
+
+def test_covariance_floor_holds_on_degenerate_data():
+    Z = np.column_stack([np.zeros(6000), np.tile(np.repeat(np.arange(3.0), 1000), 2)])
+    plain = GaussianHMM(n_components=3, covariance_type="full", min_covar=MIN_COVAR, n_iter=5,
+                        random_state=0).fit(Z, [3000, 3000])
+    assert np.linalg.eigvalsh(plain.covars_).min() < MIN_COVAR  # hmmlearn alone goes below
+    hmm = fit_full_hmm(Z, [3000, 3000], 3)
+    eig = np.linalg.eigvalsh(hmm.covars_)
+    assert np.all(np.isfinite(hmm.means_)) and eig.min() >= MIN_COVAR * (1 - 1e-9)
+
+
+def test_keypoints_at_mid_times():
+    kp = keypoints(np.array([0, 0, 0, 1, 1, 2]))
+    np.testing.assert_allclose(kp.s, [0.0, 1 / 5, 3.5 / 5, 1.0])
+    np.testing.assert_array_equal(kp.state, [0, 0, 1, 2])
+
+
+def test_generalised_trajectory_interpolates_without_overshoot():
+    means = np.array([[0.0], [1.0], [3.0]])
+    kp = keypoints(np.array([0] * 10 + [1] * 10 + [2] * 10))
+    traj = generalised_trajectory(means, [kp], 301)
+    s = np.linspace(0, 1, 301)
+    for t, v in zip(kp.s, means[kp.state, 0]):
+        assert traj[np.argmin(abs(s - t)), 0] == pytest.approx(v, abs=0.05)
+    assert np.all(np.diff(traj[:, 0]) >= -1e-12) and traj.min() >= 0 and traj.max() <= 3
+
+
+def test_bic_picks_several_states_and_retrieval_follows_the_demos(sshape):
+    ds, model = sshape
+    assert model.n_states_ > 1 and model.bic_[model.n_states_] < model.bic_[1]
+    n = 100
+    demos = resampled_stack([d.values for d in ds.demos[:6]], n)
+    traj = model.retrieve(n)
+    size = np.hypot(*np.ptp(ds.stacked(), axis=0))  # diagonal of the figure, mm
+    rmse_mean = np.sqrt(((traj - demos.mean(axis=0)) ** 2).sum(axis=1).mean())
+    rmse_each = np.sqrt(((traj - demos) ** 2).sum(axis=2).mean(axis=1))
+    assert rmse_mean < 0.03 * size  # within 3% of the figure of the mean demonstration
+    assert rmse_each.max() < 0.10 * size
+    # Retrieval beats the crudest generalisation, the figure's centre.
+    assert rmse_mean < 0.2 * np.sqrt(((demos.mean(axis=0) - demos.mean(axis=(0, 1))) ** 2)
+                                     .sum(axis=1).mean())
+
+
+def test_held_back_demo_belongs_other_shapes_do_not(sshape, lasa_dir):
+    ds, model = sshape
+    assert model.belongs(ds.demos[6])
+    for name in ("GShape", "Angle", "NShape"):
+        other = load_lasa(name, n_samples=100)
+        assert not any(model.belongs(d) for d in other.demos[:3]), name
+    assert model.score(ds.demos[6]) > max(model.score(d) for d in load_lasa("GShape", n_samples=100).demos)

@@ -1,0 +1,160 @@
+"""TaskModel: weights, representations, degenerate data, save/load integrity and determinism."""
+
+from __future__ import annotations
+
+import json
+import zipfile
+
+import numpy as np
+import pytest
+from synthetic_demos import NAMES, shapes, synthetic_set, warp, with_columns
+
+from oc_imitation import TaskModel, learn
+from oc_imitation.demonstrations import Demonstration, DemonstrationSet, Signal
+from oc_imitation.exceptions import DemonstrationError, ModelFileError
+from oc_imitation.preprocessing.timenorm import resampled_stack
+
+
+@pytest.fixture(scope="module")
+def fitted():
+    ds = synthetic_set(seed=0)
+    return ds, learn(ds, random_state=0)
+
+
+def test_weights_reported_for_dropped_signals_but_zero_in_controller(fitted):
+    ds, m = fitted
+    rnd = [NAMES.index("rnd_a"), NAMES.index("rnd_b")]
+    assert not m.kept_[rnd].any()
+    np.testing.assert_array_equal(m.controller_weights_[rnd], 0.0)
+    np.testing.assert_array_equal(m.controller_weights_[m.kept_], m.weights_[m.kept_])
+    assert m.hmm_.n_features == int(m.kept_.sum())
+
+
+def test_retrieve_covers_every_signal(fitted):
+    ds, m = fitted
+    n = int(round(np.mean(ds.lengths)))
+    traj = m.retrieve(n)
+    assert traj.shape == (n, len(NAMES)) and np.all(np.isfinite(traj))
+    mean = resampled_stack([d.values for d in ds.demos], n).mean(axis=0)
+    # Dropped signals follow the time-normalised mean; kept ones follow the invariant curve.
+    rnd = [NAMES.index("rnd_a"), NAMES.index("rnd_b")]
+    np.testing.assert_allclose(traj[:, rnd], mean[:, rnd], atol=1e-12)
+    target = shapes(np.linspace(0, 1, n))
+    assert np.sqrt(np.mean((traj[:, :2] - target) ** 2)) < 0.15
+
+
+def test_save_load_identical(fitted, tmp_path):
+    ds, m = fitted
+    m.save(tmp_path / "m.npz")
+    back = TaskModel.load(tmp_path / "m.npz")
+    np.testing.assert_array_equal(back.weights_, m.weights_)
+    np.testing.assert_array_equal(back.kept_, m.kept_)
+    np.testing.assert_array_equal(back.variability_, m.variability_)
+    assert [back.score(d) for d in ds.demos] == [m.score(d) for d in ds.demos]
+    assert back.threshold_ == m.threshold_ and back.bic_ == m.bic_
+    np.testing.assert_array_equal(back.retrieve(77), m.retrieve(77))
+    assert json.dumps(back.summary()) == json.dumps(m.summary())
+
+
+def test_same_data_and_seed_give_the_same_bytes(tmp_path):
+    ds = synthetic_set(seed=7, n_demos=3)
+    learn(ds, random_state=3).save(tmp_path / "a.npz")
+    learn(ds, random_state=3).save(tmp_path / "b.npz")
+    assert (tmp_path / "a.npz").read_bytes() == (tmp_path / "b.npz").read_bytes()
+
+
+def _rewrite(src, dst, edit):
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w") as zout:
+        for info in zin.infolist():
+            zout.writestr(info, edit(info.filename, zin.read(info.filename)))
+
+
+def test_bad_model_files(fitted, tmp_path):
+    _, m = fitted
+    good = tmp_path / "m.npz"
+    m.save(good)
+    raw = good.read_bytes()
+    cases = {
+        "truncated": raw[: len(raw) // 2],
+        "empty": b"",
+        "csv": b"t,x\n0,1\n",
+    }
+    for name, data in cases.items():
+        (tmp_path / name).write_bytes(data)
+    np.savez(tmp_path / "foreign.npz", a=np.zeros(3))
+    _rewrite(good, tmp_path / "v2", lambda n, b: b.replace(b'"version": 1', b'"version": 2')
+             if n == "meta.json" else b)
+    _rewrite(good, tmp_path / "tampered", lambda n, b: b[:-8] + np.float64(0.5).tobytes()
+             if n == "weight.npy" else b)
+    expect = {"truncated": "truncated or corrupted", "empty": "not an oc-imitation model",
+              "csv": "not an oc-imitation model", "foreign.npz": "not an oc-imitation model",
+              "v2": "version 2", "tampered": "checksum mismatch"}
+    for name, message in expect.items():
+        with pytest.raises(ModelFileError, match=message) as err:
+            TaskModel.load(tmp_path / name)
+        assert err.value.path.endswith(name)
+    with pytest.raises(ModelFileError, match="no such model file"):
+        TaskModel.load(tmp_path / "absent.npz")
+
+
+def test_failed_save_leaves_previous_file(fitted, tmp_path, monkeypatch):
+    _, m = fitted
+    path = tmp_path / "m.npz"
+    path.write_bytes(b"old")
+    import oc_imitation.modelfile as mf
+
+    monkeypatch.setattr(mf.np.lib.format, "write_array",
+                        lambda *a, **k: (_ for _ in ()).throw(OSError("disk full")))
+    with pytest.raises(OSError):
+        m.save(path)
+    assert path.read_bytes() == b"old" and sorted(p.name for p in tmp_path.iterdir()) == ["m.npz"]
+
+
+def test_relative_representation_chosen_when_more_invariant():
+    """Sec. 3: the hand moves with a displaced object, so its relative path is the invariant."""
+    base = synthetic_set(seed=2, n_demos=4)
+    rng = np.random.default_rng(2)
+    offsets = rng.normal(0, 0.3, size=(4, 2))
+    sig = [Signal("r_hand_x", "hand", 2.5, 0.02), Signal("r_hand_y", "hand", 2.5, 0.02),
+           Signal("r_hand_rel_x", "relative", 2.5, 0.02), Signal("r_hand_rel_y", "relative", 2.5, 0.02)]
+
+    def columns(k, d):
+        rel = shapes(warp(np.linspace(0, 1, d.n_samples), 0.1 * k)) * 0.5
+        return np.column_stack([rel + offsets[k], rel])
+
+    m = learn(with_columns(base, sig, columns))
+    (rep,) = m.representations_
+    assert rep.hand == "r_hand" and rep.chosen == "relative"
+    names = [s.name for s in m.signals_]
+    assert m.controller_weights_[names.index("r_hand_x")] == 0.0
+    assert m.controller_weights_[names.index("r_hand_rel_x")] > 0.5
+
+
+def test_degenerate_data_learns_without_nan():
+    rng = np.random.default_rng(1)
+    demos = []
+    for k in range(4):
+        n = 10 + k  # very short
+        s = np.linspace(0, 1, n)
+        cols = [np.full(n, 7.0)]  # never changes
+        cols += [np.sin(2 * np.pi * s + j) * 10.0 ** (j % 7 - 3) for j in range(33)]  # 1e-3 .. 1e3
+        demos.append(Demonstration(s, np.column_stack(cols) + rng.normal(0, 1e-6, (n, 34))))
+    signals = (Signal("c", range=1.0, resolution=0.01),) + tuple(
+        Signal(f"s{j}", range=2.5 * 10.0 ** (j % 7 - 3), resolution=0.01 * 10.0 ** (j % 7 - 3))
+        for j in range(33))
+    m = learn(DemonstrationSet(signals, demos))
+    assert m.weights_[0] == 1.0
+    assert 1 <= m.n_states_ <= 5
+    summary = json.dumps(m.summary())
+    assert "NaN" not in summary and "Infinity" not in summary
+    assert np.all(np.isfinite(m.retrieve(20))) and np.isfinite(m.score(demos[0]))
+
+
+def test_nothing_to_imitate_is_a_clear_error():
+    rng = np.random.default_rng(0)
+    demos = [Demonstration(np.arange(50.0), rng.uniform(-1, 1, (50, 2))) for _ in range(3)]
+    with pytest.raises(DemonstrationError, match="all weights < 0.1"):
+        learn(DemonstrationSet((Signal("a", range=2.0, resolution=0.01),
+                                Signal("b", range=2.0, resolution=0.01)), demos))
+    with pytest.raises(DemonstrationError, match="at least 2"):
+        learn(DemonstrationSet((Signal("a"), Signal("b")), demos[:1]))
