@@ -117,7 +117,7 @@ class StepSolver:
             lower = np.full(self.n, -np.inf) if lower is None else np.asarray(lower, dtype=float)
             upper = np.full(self.n, np.inf) if upper is None else np.asarray(upper, dtype=float)
         theta_dot = self._solve(J, c, d, W_theta, W_x, lower, upper)
-        if theta_dot is None or not np.all(np.isfinite(theta_dot)):
+        if theta_dot is None or not np.isfinite(theta_dot).all():
             raise SolverError(self.name, "no finite solution")
         if bounded:
             # The solvers stop within their tolerance; the clip removes that last rounding.

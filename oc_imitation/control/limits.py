@@ -28,14 +28,11 @@ class StepBounds(NamedTuple):
     upper: np.ndarray
 
 
-def step_bounds(theta: np.ndarray, lower: np.ndarray, upper: np.ndarray,
-                velocity_limit: np.ndarray, dt: float) -> StepBounds:
-    """Bounds on theta_dot for one step from position and velocity limits.
+class JointLimits:
+    """Position and velocity limits turned into step bounds, prepared once for a control loop.
 
     Parameters
     ----------
-    theta : array, shape (n,) or (batch, n)
-        Current joint angles theta(t-1) [rad].
     lower, upper : array, shape (n,)
         Joint position limits [rad].
     velocity_limit : array, shape (n,)
@@ -44,25 +41,40 @@ def step_bounds(theta: np.ndarray, lower: np.ndarray, upper: np.ndarray,
         taking that literally would freeze the joint.
     dt : float
         Control period [s].
-
-    Returns
-    -------
-    StepBounds
-        ``lower <= upper`` everywhere, so the bounded QP is always feasible.
     """
-    theta = np.asarray(theta, dtype=float)
-    v = np.asarray(velocity_limit, dtype=float)
-    v_dt = np.where(v > 0, v, np.inf) * dt
-    lo = np.maximum(lower - theta, -v_dt)
-    hi = np.minimum(upper - theta, v_dt)
-    # Outside by more than one step's travel: the bounds cross; move back at full speed.
-    crossed = lo > hi
-    if np.any(crossed):
-        # (v_dt is finite here: with no velocity limit the bounds cannot cross)
-        back = np.where(theta > upper, -v_dt, v_dt)
-        lo = np.where(crossed, back, lo)
-        hi = np.where(crossed, back, hi)
-    return StepBounds(lo, hi)
+
+    def __init__(self, lower: np.ndarray, upper: np.ndarray, velocity_limit: np.ndarray,
+                 dt: float):
+        self.lower = np.asarray(lower, dtype=float)
+        self.upper = np.asarray(upper, dtype=float)
+        v = np.asarray(velocity_limit, dtype=float)
+        self.v_dt = np.where(v > 0, v, np.inf) * dt
+        self._minus_v_dt = -self.v_dt
+
+    def bounds(self, theta: np.ndarray) -> StepBounds:
+        """Bounds on theta_dot at the current angles theta(t-1), shape (n,) or (batch, n) [rad].
+
+        ``lower <= upper`` everywhere, so the bounded QP is always feasible.
+        """
+        lo = np.maximum(self.lower - theta, self._minus_v_dt)
+        hi = np.minimum(self.upper - theta, self.v_dt)
+        crossed = lo > hi
+        if crossed.any():
+            # Outside by more than one step's travel: move back at full speed (v_dt is
+            # finite here: with no velocity limit the bounds cannot cross).
+            back = np.where(theta > self.upper, self._minus_v_dt, self.v_dt)
+            lo = np.where(crossed, back, lo)
+            hi = np.where(crossed, back, hi)
+        return StepBounds(lo, hi)
+
+
+def step_bounds(theta: np.ndarray, lower: np.ndarray, upper: np.ndarray,
+                velocity_limit: np.ndarray, dt: float) -> StepBounds:
+    """Bounds on theta_dot for one step; :class:`JointLimits` for a whole loop.
+
+    Parameters as in :class:`JointLimits` and :meth:`JointLimits.bounds`.
+    """
+    return JointLimits(lower, upper, velocity_limit, dt).bounds(np.asarray(theta, dtype=float))
 
 
 def limit_excursion(theta: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> float:

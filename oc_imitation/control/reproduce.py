@@ -21,7 +21,7 @@ from ..exceptions import SolverError
 from ..kinematics import Robot
 from ..metric.cost import controller_weights, normalised_cost
 from .backends import make_solver
-from .limits import limit_excursion, step_bounds
+from .limits import JointLimits, limit_excursion
 
 
 class Desired(NamedTuple):
@@ -111,7 +111,7 @@ def reproduce(robot: Robot, desired: Desired, weights: TaskWeights,
         theta(0) [rad]; defaults to ``theta_d[0]``. A start outside the joint limits is
         brought back (``start_outside`` reports by how much), never an infeasible QP.
     limits : bool
-        Bound each step by the joint position and velocity limits (:func:`.limits.step_bounds`).
+        Bound each step by the joint position and velocity limits (:mod:`.limits`).
         QP backends solve the bounded problem; ``closed-form``, which cannot, solves Eq. 13
         and clips the step into the bounds (a projection, not the constrained optimum).
     dt : float
@@ -147,6 +147,7 @@ def reproduce(robot: Robot, desired: Desired, weights: TaskWeights,
     W_x = controller_weights(weights.w_x, weights.rho_x)
     solver = make_solver(backend, n, m)
     bounded = limits and solver.supports_bounds
+    joint_limits = JointLimits(robot.lower, robot.upper, robot.velocity_limit, dt)
 
     theta = np.empty((N, n))
     x = np.empty((N, m))
@@ -158,8 +159,7 @@ def reproduce(robot: Robot, desired: Desired, weights: TaskWeights,
         d = x[t - 1] - x_d[t]
         lower = upper = None
         if limits:
-            lower, upper = step_bounds(theta[t - 1], robot.lower, robot.upper,
-                                       robot.velocity_limit, dt)
+            lower, upper = joint_limits.bounds(theta[t - 1])
         try:
             if bounded:
                 theta_dot = solver.solve(J, c, d, W_theta, W_x, lower, upper)
