@@ -94,8 +94,9 @@ def _table(summary: dict) -> str:
     rows += [f"{s['name']:<20} {s['group']:<9} {s['variability']:>12.4g} {s['weight']:>7.3f}  "
              f"{'yes' if s['kept'] else 'no'}" for s in summary["signals"]]
     rows.append(f"states: {summary['n_states']} (BIC over {', '.join(summary['bic'])})")
-    rows.append(f"log-likelihood per sample: {summary['log_likelihood']:.4g} "
-                f"(belongs threshold {summary['threshold']:.4g})")
+    threshold = summary["threshold"]
+    rows.append(f"log-likelihood per sample: {summary['log_likelihood']:.4g} (belongs threshold "
+                f"{'none' if threshold is None else format(threshold, '.4g')})")
     rows += [f"{r['hand']}: reproduce the {r['chosen']} description"
              for r in summary["representations"]]
     return "\n".join(rows)

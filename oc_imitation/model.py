@@ -170,7 +170,8 @@ class TaskModel:
             "n_states": int(self.n_states_),
             "bic": {str(k): float(v) for k, v in sorted(self.bic_.items())},
             "log_likelihood": float(self.log_likelihood_),
-            "threshold": float(self.threshold_),
+            # JSON has no infinity: a threshold of -inf (every LOO score non-finite) is null.
+            "threshold": float(self.threshold_) if np.isfinite(self.threshold_) else None,
             "representations": [r._asdict() for r in self.representations_],
         }
 

@@ -11,7 +11,7 @@ from synthetic_demos import synthetic_set
 
 from oc_imitation.demonstrations import (load_demo_csv, load_demo_folder, load_lasa,
                                          save_demo_folder)
-from oc_imitation.demonstrations.io import DEFAULT_RESOLUTION_FRACTION
+from oc_imitation.demonstrations.sensors import DEFAULT_RESOLUTION_FRACTION
 from oc_imitation.exceptions import DemonstrationError
 from oc_imitation.fileio import atomic_path, atomic_write_text
 

@@ -1,7 +1,8 @@
 """Demonstrations: in-memory sets, demo folders on disk, the LASA handwriting data."""
 
 from .dataset import GROUPS, Demonstration, DemonstrationSet, Signal
-from .io import load_demo_csv, load_demo_folder, read_signals_toml, save_demo_folder
+from .io import load_demo_csv, load_demo_folder, save_demo_folder
+from .sensors import read_signals_toml
 from .lasa import lasa_names, load_lasa
 
 __all__ = ["GROUPS", "Demonstration", "DemonstrationSet", "Signal", "lasa_names",

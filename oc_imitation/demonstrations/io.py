@@ -28,24 +28,19 @@ import csv
 import io
 import math
 import os
-import tomllib
 from pathlib import Path
 
 import numpy as np
 
 from ..exceptions import DemonstrationError
 from ..fileio import atomic_write_text
-from .dataset import GROUPS, Demonstration, DemonstrationSet, Signal
+from .dataset import Demonstration, DemonstrationSet, Signal
+from .sensors import DEFAULT_RATE_HZ, read_signals_toml, sensor_signal
 
-#: Sampling rate assumed for files without a ``t`` column (the paper works at 15 Hz).
-DEFAULT_RATE_HZ = 15.0
-#: Default resolution of a signal, as a fraction of its range.
-DEFAULT_RESOLUTION_FRACTION = 0.01
 #: Fewest samples a demonstration may have (an HMM segment and a slope need a few).
 MIN_SAMPLES = 3
 TIME_COLUMN = "t"
 SIGNALS_FILE = "signals.toml"
-_SIGNAL_KEYS = ("group", "range", "resolution")
 
 
 def _read_table(path: Path) -> tuple[list[str], np.ndarray, list[int]]:
@@ -134,69 +129,6 @@ def _as_demo(path: Path, names: list[str], data: np.ndarray, lines: list[int],
     return Demonstration(t=t, values=values, source=str(path))
 
 
-def _number(path: Path, key: str, value: object) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise DemonstrationError(path, f"{key} must be a finite number, got {value!r}")
-    if value <= 0:
-        raise DemonstrationError(path, f"{key} must be > 0, got {value!r}")
-    return float(value)
-
-
-def read_signals_toml(path: str | os.PathLike) -> tuple[float, dict[str, dict[str, object]]]:
-    """Parse and check a ``signals.toml``.
-
-    Returns
-    -------
-    rate_hz : float
-    specs : dict
-        Signal name -> the keys given for it (``group`` str, ``range``/``resolution`` float).
-    """
-    path = Path(path)
-    try:
-        doc = tomllib.loads(path.read_text(encoding="utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise DemonstrationError(path, f"malformed TOML ({exc})") from None
-    unknown = sorted(set(doc) - {"rate_hz", "signals"})
-    if unknown:
-        raise DemonstrationError(path, f"unknown key(s) {', '.join(unknown)}; allowed: "
-                                 "rate_hz, [signals.NAME]")
-    rate_hz = _number(path, "rate_hz", doc.get("rate_hz", DEFAULT_RATE_HZ))
-    table = doc.get("signals", {})
-    if not isinstance(table, dict):
-        raise DemonstrationError(path, "signals must be a table of [signals.NAME] sections")
-    specs: dict[str, dict[str, object]] = {}
-    for name, spec in table.items():
-        where = f"signals.{name}"
-        if not isinstance(spec, dict):
-            raise DemonstrationError(path, f"{where} must be a table with group, range, resolution")
-        bad = sorted(set(spec) - set(_SIGNAL_KEYS))
-        if bad:
-            raise DemonstrationError(path, f"{where}: unknown key(s) {', '.join(bad)}; allowed: "
-                                     + ", ".join(_SIGNAL_KEYS))
-        out: dict[str, object] = {}
-        if "group" in spec:
-            if spec["group"] not in GROUPS:
-                raise DemonstrationError(path, f"{where}.group {spec['group']!r} is not one of "
-                                         + ", ".join(GROUPS))
-            out["group"] = spec["group"]
-        for key in ("range", "resolution"):
-            if key in spec:
-                out[key] = _number(path, f"{where}.{key}", spec[key])
-        specs[name] = out
-    return rate_hz, specs
-
-
-def _signal(name: str, spec: dict[str, object], columns: list[np.ndarray], where: Path) -> Signal:
-    """Fill the defaults of one signal from its data (see the module docstring)."""
-    span = float(max(c.max() for c in columns) - min(c.min() for c in columns))
-    rng = float(spec.get("range", span if span > 0 else 1.0))
-    res = float(spec.get("resolution", DEFAULT_RESOLUTION_FRACTION * rng))
-    if res > rng:
-        raise DemonstrationError(where, f"signals.{name}: resolution {res:g} exceeds range "
-                                 f"{rng:g}; give both in the column's unit")
-    return Signal(name=name, group=str(spec.get("group", "other")), range=rng, resolution=res)
-
-
 def load_demo_folder(path: str | os.PathLike) -> DemonstrationSet:
     """Load a demo folder (format in the module docstring).
 
@@ -233,7 +165,7 @@ def load_demo_folder(path: str | os.PathLike) -> DemonstrationSet:
     if unknown:
         raise DemonstrationError(toml_path, f"describes signal(s) {', '.join(unknown)} that no "
                                  "CSV has; fix the name or remove the section")
-    signals = tuple(_signal(n, specs.get(n, {}), [d.values[:, j] for d in demos], toml_path)
+    signals = tuple(sensor_signal(n, specs.get(n, {}), [d.values[:, j] for d in demos], toml_path)
                     for j, n in enumerate(names0))
     return DemonstrationSet(signals=signals, demos=demos, rate_hz=rate_hz, source=str(folder))
 
