@@ -11,16 +11,13 @@ with :math:`P = W^\theta + J^T W^x J + \mu I` and :math:`g = J^T W^x d + W^\thet
 Eq. 8 subject to Eq. 7 with the sign slip of Eq. 8 resolved (see :mod:`.lagrange`). They
 differ only in how the problem is solved:
 
-==============  ==============================================================  ======
-name            method                                                          bounds
-==============  ==============================================================  ======
-closed-form     Eq. 13 by a Cholesky solve (:func:`.lagrange.solve_closed_form`) no
-casadi          Eq. 8 s.t. Eq. 7 in (theta_dot, x_dot): the KKT system of the   yes
-                Lagrangian Eq. 9; with bounds CasADi's ``osqp`` conic
-osqp            one persistent ``osqp.OSQP``, updated and warm-started per step  yes
-daqp, proxqp,   ``qpsolvers`` dense, bounds as lb/ub                             yes
-quadprog
-==============  ==============================================================  ======
+* ``closed-form``: Eq. 13 by a Cholesky solve (:func:`.lagrange.solve_closed_form`);
+  refuses bounds with a :class:`~oc_imitation.exceptions.BackendError`.
+* ``casadi``: Eq. 8 s.t. Eq. 7 in (theta_dot, x_dot), the KKT system of the Lagrangian
+  Eq. 9 (:mod:`.casadi_qp`); with bounds CasADi's ``osqp`` conic.
+* ``osqp``: one persistent ``osqp.OSQP``, updated and warm-started per step (:mod:`.osqp_qp`).
+* ``daqp``, ``proxqp``, ``quadprog``: ``qpsolvers`` dense, bounds as lb/ub
+  (:mod:`.qpsolvers_qp`).
 
 A backend is an object built once for a problem size (:func:`make_solver`) and re-solved
 every step with :meth:`StepSolver.solve`; nothing is rebuilt per call. The bounded
@@ -126,6 +123,15 @@ class StepSolver:
 
     def _solve(self, J, c, d, W_theta, W_x, lower, upper) -> np.ndarray:  # pragma: no cover
         raise NotImplementedError
+
+    def _require_finite(self, *arrays: np.ndarray) -> None:
+        """Refuse NaN/inf problem data before an iterative solver sees it.
+
+        OSQP rejects such an update with a printed error and then solves the stale
+        problem; ProxQP iterates to its iteration limit (seconds). Both must fail at once.
+        """
+        if not all(np.isfinite(a).all() for a in arrays):
+            raise SolverError(self.name, "non-finite problem data (NaN or inf in J, c, d or W)")
 
 
 class ClosedFormSolver(StepSolver):

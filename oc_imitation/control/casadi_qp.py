@@ -1,15 +1,12 @@
-r"""The step as the paper states it: Eq. 8 subject to Eq. 7, a QP in (theta_dot, x_dot), with CasADi.
+r"""The step as the paper states it: Eq. 8 subject to Eq. 7, as a CasADi QP in (theta_dot, x_dot).
 
 The variables are :math:`z = (\dot\theta, \dot x)` and the cost is Eq. 8 (sign slip resolved,
-see :mod:`.lagrange`) plus the damping :math:`\tfrac{\mu}{2}\lVert\dot\theta\rVert^2`:
+see :mod:`.lagrange`) plus the damping of :func:`.lagrange.quadratic_form`:
 
 .. math::
-    \min_z\ \tfrac12 (\dot\theta + c)^T (W^\theta + \mu I) (\dot\theta + c)
-          + \tfrac12 (\dot x + d)^T W^x (\dot x + d)
+    \min_z\ \tfrac12 (\dot\theta + c)^T W^\theta (\dot\theta + c)
+          + \tfrac12 (\dot x + d)^T W^x (\dot x + d) + \tfrac{\mu}{2}\lVert\dot\theta\rVert^2
     \quad\text{s.t.}\quad \dot x - J\dot\theta = 0 \ \text{(Eq. 7)}.
-
-(The damping is written on :math:`\dot\theta + c` only in this display; the code damps
-:math:`\dot\theta` exactly as :func:`.lagrange.quadratic_form` does.)
 
 * **Without bounds** the stationarity conditions of the Lagrangian of Eq. 9 (Eqs. 10-11) form
   the linear KKT system
@@ -117,9 +114,7 @@ class CasadiSolver(StepSolver):
         self._g[n:] = W_x @ d
         self._lbx[:n] = lower
         self._ubx[:n] = upper
-        if not (np.isfinite(self._H).all() and np.isfinite(self._A).all()
-                and np.isfinite(self._g).all()):
-            raise SolverError(self.name, "non-finite problem data (NaN or inf in J, c, d or W)")
+        self._require_finite(self._H, self._A, self._g)
         try:
             out = self._qp(h=self._H, g=self._g, a=self._A, lba=0.0, uba=0.0, lbx=self._lbx,
                            ubx=self._ubx, **self._warm)

@@ -45,9 +45,7 @@ class OsqpSolver(StepSolver):
 
     def _solve(self, J, c, d, W_theta, W_x, lower, upper) -> np.ndarray:
         P, g = quadratic_form(J, c, d, W_theta, W_x, self.damping)
-        if not (np.isfinite(P).all() and np.isfinite(g).all()):
-            # OSQP would reject the update with a printed error and solve the stale problem.
-            raise SolverError(self.name, "non-finite problem data (NaN or inf in J, c, d or W)")
+        self._require_finite(P, g)
         if lower is None:
             lower, upper = -self._free, self._free
         self._solver.update(Px=P[self._triu], q=g, l=lower, u=upper)

@@ -38,6 +38,7 @@ class QpsolversSolver(StepSolver):
 
     def _solve(self, J, c, d, W_theta, W_x, lower, upper) -> np.ndarray:
         P, g = quadratic_form(J, c, d, W_theta, W_x, self.damping)
+        self._require_finite(P, g)
         problem = qpsolvers.Problem(P, g, lb=lower, ub=upper)
         try:
             solution = qpsolvers.solve_problem(problem, solver=self.name, **self._settings)

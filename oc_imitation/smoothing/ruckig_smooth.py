@@ -6,8 +6,8 @@ samples are joined by Ruckig **state-to-state** segments, one per sample interva
 ending exactly at the next sample with the velocity and acceleration of a cubic spline
 through the samples, clipped into the limits. Each segment lasts at least one sample
 period (``minimum_duration``); where the limits make that impossible, Ruckig takes longer
-and the stream lags the samples (reported as ``max_deviation``). Ruckig's intermediate waypoints, which need its
-cloud service, are never used.
+and the stream lags the samples (reported as ``max_deviation``). Ruckig's intermediate
+waypoints, which need its cloud service, are never used.
 """
 
 from __future__ import annotations
@@ -110,7 +110,8 @@ def smooth(trajectory: np.ndarray, robot: Robot | None = None, rate_hz: float = 
         try:
             result = otg.calculate(inp, segment)
         except RuckigError as exc:
-            raise SolverError("ruckig", f"segment towards sample {k}: {exc}".strip(), step=k) from None
+            detail = f"segment towards sample {k}: {exc}".strip()
+            raise SolverError("ruckig", detail, step=k) from None
         if result not in (Result.Working, Result.Finished):
             raise SolverError("ruckig", f"segment towards sample {k}: {result}", step=k)
         segments.append(segment)
