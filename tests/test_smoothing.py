@@ -13,9 +13,10 @@ HOAP2 = Robot.from_urdf(ROBOTS / "hoap2.urdf", ["r_hand", "l_hand"])
 
 
 def _samples(N: int, cycles: int) -> np.ndarray:
-    """Joint samples at 15 Hz from rest to rest, joint j doing (j % 3 + 1) * cycles cycles (rad)."""
+    """HOAP-2 joint samples at 15 Hz, rest to rest, joint j doing (j % 3 + 1) * cycles cycles."""
     u = np.linspace(0.0, 1.0, N)[:, None]
-    return 0.2 * (1.0 - np.cos(2 * np.pi * u * (np.arange(8) % 3 + 1) * cycles))
+    middle = 0.5 * (HOAP2.lower + HOAP2.upper) - 0.2  # well inside the joint limits
+    return middle + 0.2 * (1.0 - np.cos(2 * np.pi * u * (np.arange(8) % 3 + 1) * cycles))
 
 
 def _assert_within_limits(out, v_max, a_max, j_max, dispatch_hz=500.0) -> None:
@@ -65,6 +66,17 @@ def test_a_slow_trajectory_keeps_the_sample_clock() -> None:
     linear = np.column_stack([np.interp(out.t, np.arange(60) / 15.0, trajectory[:, j])
                               for j in range(8)])
     assert np.abs(out.position - linear).max() < 5e-3
+
+
+def test_samples_on_a_joint_limit_are_not_overshot() -> None:
+    j = HOAP2.joint_index("r_eb")
+    trajectory = np.tile(HOAP2.neutral(), (30, 1))
+    u = np.linspace(0.0, 1.0, 30)
+    # the elbow swings up to its upper limit and back, as a reproduction held by the limit does
+    trajectory[:, j] = np.minimum(HOAP2.upper[j] - 0.6 + 1.2 * np.sin(np.pi * u), HOAP2.upper[j])
+    out = smooth(trajectory, HOAP2)
+    assert np.any(np.isclose(trajectory[:, j], HOAP2.upper[j]))
+    assert out.position[:, j].max() <= HOAP2.upper[j] + 1e-9
 
 
 def test_degenerate_trajectories_give_finite_constant_output() -> None:

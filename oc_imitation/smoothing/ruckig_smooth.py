@@ -64,7 +64,8 @@ def smooth(trajectory: np.ndarray, robot: Robot | None = None, rate_hz: float = 
     trajectory : array, shape (N, n)
         Joint angles at ``rate_hz`` [rad], e.g. :attr:`Reproduction.theta`.
     robot : Robot, optional
-        Supplies the default ``v_max`` (its URDF velocity limits).
+        Supplies the default ``v_max`` (its URDF velocity limits); samples on its joint
+        limits are passed at rest.
     rate_hz : float
         Rate of the samples [Hz].
     dispatch_hz : float
@@ -94,6 +95,12 @@ def smooth(trajectory: np.ndarray, robot: Robot | None = None, rate_hz: float = 
 
     nominal = np.arange(N) * period
     target_v, target_a = _sample_states(trajectory, nominal, v_max, a_max, j_max)
+    if robot is not None:
+        # A sample on a joint limit is passed at rest, so the stream does not cross the
+        # limit there (the spline through it would).
+        on_limit = (trajectory <= robot.lower + 1e-9) | (trajectory >= robot.upper - 1e-9)
+        target_v[on_limit] = 0.0
+        target_a[on_limit] = 0.0
 
     otg = Ruckig(n)
     inp = InputParameter(n)
