@@ -1,0 +1,209 @@
+"""Speed benchmark (issue 5): control steps, one reproduction, the fondue cost map, learning.
+
+Usage::
+
+    python scripts/bench.py            # a readable table
+    python scripts/bench.py --json     # one JSON object
+
+Figures (medians of ``time.perf_counter`` over repeats, after warm-up):
+
+* ``step_us``: one full control step on ``robots/hoap2.urdf`` with both hands (n = 8
+  joints, m = 6 task rows): kinematics (forward + Jacobian) plus the solve, per backend;
+  QP backends get the joint-limit step bounds.
+* ``pink_step_us``: ``pink.solve_ik`` (a position FrameTask per hand + a PostureTask, default
+  limits, daqp) on the same robot, when ``pin-pink`` is installed.
+* ``reproduce_ms``: one 100-step fondue reproduction with limits (the config's backend).
+* ``cost_map_s``: the fondue cost map on a 41 x 41 grid, each cell a full reproduction of the
+  config's ~100 steps with joint limits on.
+* ``learn_s``: learning the fondue demonstrations (BIC over 1..20 states).
+* ``peak_mb``: the process's peak resident memory (``resource.getrusage``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import resource
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+from oc_imitation.control.backends import available_backends, make_solver
+from oc_imitation.control.limits import JointLimits
+from oc_imitation.control.reproduce import reproduce
+from oc_imitation.kinematics.robot import Robot
+from oc_imitation.resources import robot_path
+
+
+def _median_us(fn, n: int, repeats: int = 5) -> float:
+    """Median over ``repeats`` of the mean time of ``n`` calls of ``fn`` [us]."""
+    for _ in range(min(n, 200)):
+        fn()
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for _ in range(n):
+            fn()
+        times.append((time.perf_counter() - t0) / n)
+    return float(np.median(times)) * 1e6
+
+
+def _step_problem(robot: Robot, rng: np.random.Generator):
+    """A fondue-like step: a posture inside the limits, a target 2 cm away, weights of a task."""
+    q = robot.neutral() + 0.5 * (robot.upper - robot.lower) * (rng.random(robot.n) - 0.5)
+    q = np.clip(q, robot.lower + 0.05, robot.upper - 0.05)
+    x = robot.forward(q)
+    theta_d = q + 0.05 * rng.standard_normal(robot.n)
+    x_d = x + 0.02 * rng.standard_normal(robot.m)
+    w_theta = rng.random(robot.n) * 20.0
+    w_x = np.full(robot.m, 25.0)
+    return q, theta_d, x_d, w_theta, w_x
+
+
+def bench_steps(robot: Robot, n: int = 3000) -> dict[str, float]:
+    """Median us of kinematics + solve per backend (bounded for the QP backends)."""
+    rng = np.random.default_rng(0)
+    q, theta_d, x_d, w_theta, w_x = _step_problem(robot, rng)
+    limits = JointLimits(robot.lower, robot.upper, robot.velocity_limit, 1 / 15)
+    lower, upper = limits.bounds(q)
+    out = {}
+    for name in available_backends():
+        solver = make_solver(name, robot.n, robot.m)
+        bounds = () if name == "closed-form" else (lower, upper)
+
+        def step(solver=solver, bounds=bounds):
+            x, J = robot.forward_and_jacobian(q)
+            return solver.solve(J, q - theta_d, x - x_d, w_theta, w_x, *bounds)
+
+        out[name] = _median_us(step, n if name in ("closed-form", "daqp") else n // 5)
+    return out
+
+
+def bench_kinematics(robot: Robot, n: int = 3000) -> float:
+    q = robot.neutral() + 0.1
+    return _median_us(lambda: robot.forward_and_jacobian(q), n)
+
+
+def bench_pink(robot: Robot, n: int = 1000) -> float | None:
+    """Median us of one ``pink.solve_ik`` step (FrameTask per hand + PostureTask, daqp)."""
+    try:
+        import pink
+        from pink.tasks import FrameTask, PostureTask
+    except ImportError:
+        return None
+    rng = np.random.default_rng(0)
+    q, theta_d, x_d, _, _ = _step_problem(robot, rng)
+    config = pink.Configuration(robot.model, robot.data, q)
+    tasks = []
+    for k, ee in enumerate(robot.end_effectors):
+        task = FrameTask(ee, position_cost=1.0, orientation_cost=0.0)
+        target = config.get_transform_frame_to_world(ee).copy()
+        target.translation = x_d[3 * k:3 * k + 3]
+        task.set_target(target)
+        tasks.append(task)
+    posture = PostureTask(cost=1e-2)
+    posture.set_target(theta_d)
+    tasks.append(posture)
+
+    def step():
+        config.update(q)
+        return pink.solve_ik(config, tasks, 1 / 15, solver="daqp")
+
+    return _median_us(step, n)
+
+
+def _fondue(tmp: str):
+    from oc_imitation.demonstrations.io import load_demo_folder
+    from oc_imitation.tasks.config import load_task
+    from oc_imitation.tasks.simulator import simulate_to_folder
+    config = load_task("fondue", overrides={"grid": {"n": [41, 41]}})
+    simulate_to_folder(config, f"{tmp}/demos")
+    return config, load_demo_folder(f"{tmp}/demos")
+
+
+def bench_learn(config, demo_set, repeats: int = 3):
+    from oc_imitation.model import TaskModel
+    times, model = [], None
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        model = TaskModel(max_states=20, random_state=config.seed).fit(demo_set)
+        times.append(time.perf_counter() - t0)
+    return float(np.median(times)), model
+
+
+def bench_reproduce(imitation, repeats: int = 20) -> float:
+    from oc_imitation.tasks.imitation import desired_at
+    desired, weights = desired_at(imitation, np.asarray(imitation.config.task_object.position))
+    backend = imitation.config.reproduction.backend
+    robot = imitation.robot
+    dt = 1.0 / imitation.config.simulator.rate_hz
+    return _median_us(lambda: reproduce(robot, desired, weights, backend=backend, dt=dt),
+                      repeats, repeats=3) / 1e3
+
+
+def bench_cost_map(imitation, repeats: int = 3) -> float:
+    from oc_imitation.sweeps.cost_map import cost_map
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        cost_map(imitation, imitation.config.grid)
+        times.append(time.perf_counter() - t0)
+    return float(np.median(times))
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.add_argument("--repeats", type=int, default=3, help="repeats of the slow figures")
+    args = parser.parse_args(argv)
+
+    from oc_imitation.tasks.imitation import imitation_from_model
+    robot = Robot.from_urdf(robot_path("hoap2"), ["r_hand", "l_hand"])
+    result: dict = {"machine": f"{platform.machine()} {platform.python_version()} "
+                               f"numpy {np.__version__}, {_cores()} cores"}
+    result["kinematics_us"] = bench_kinematics(robot)
+    result["step_us"] = bench_steps(robot)
+    pink_us = bench_pink(robot)
+    if pink_us is not None:
+        result["pink_step_us"] = pink_us
+    with tempfile.TemporaryDirectory() as tmp:
+        config, demo_set = _fondue(tmp)
+        result["learn_s"], model = bench_learn(config, demo_set, args.repeats)
+        imitation = imitation_from_model(config, config.robot(), model,
+                                         config.reproduction.n_samples)
+        result["reproduce_ms"] = bench_reproduce(imitation)
+        result["cost_map_s"] = bench_cost_map(imitation, args.repeats)
+        result["cost_map_grid"] = list(config.grid.n)
+    result["peak_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    if args.json:
+        print(json.dumps(result))
+    else:
+        _table(result)
+    return 0
+
+
+def _cores() -> int:
+    import os
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+
+
+def _table(result: dict) -> None:
+    print(f"machine: {result['machine']}")
+    print(f"{'figure':<28}{'value':>12}")
+    print(f"{'kinematics':<28}{result['kinematics_us']:>10.1f} us")
+    for name, us in result["step_us"].items():
+        print(f"{'step ' + name:<28}{us:>10.1f} us")
+    if "pink_step_us" in result:
+        print(f"{'step pink (daqp)':<28}{result['pink_step_us']:>10.1f} us")
+    print(f"{'reproduce (100 steps)':<28}{result['reproduce_ms']:>10.2f} ms")
+    grid = "x".join(map(str, result["cost_map_grid"]))
+    print(f"{'cost map ' + grid:<28}{result['cost_map_s']:>10.2f} s")
+    print(f"{'learn (BIC 1..20)':<28}{result['learn_s']:>10.2f} s")
+    print(f"{'peak memory':<28}{result['peak_mb']:>10.0f} MB")
+
+
+if __name__ == "__main__":
+    sys.exit(main())
