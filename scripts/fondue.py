@@ -1,15 +1,12 @@
 """Run the ``fondue`` experiment of the paper end to end and write its figures.
 
-Usage: ``python scripts/fondue.py [OUT_DIR]`` (default ``oc-imitation-out/fondue``); the same as
-``oc-imitation run fondue``.
+Usage: ``python scripts/fondue.py [--out DIR] [--solver NAME]``, the same as
+``oc-imitation run fondue`` (default DIR ``oc-imitation-out/fondue``).
 """
 
 import sys
 
-from oc_imitation.tasks.run import run_task
+from oc_imitation.cli import main
 
 if __name__ == "__main__":
-    out = sys.argv[1] if len(sys.argv) > 1 else "oc-imitation-out/fondue"
-    summary = run_task("fondue", out)
-    print(f"{summary['task']}: {len(summary['signals'])} signals, {summary['n_states']} states, "
-          f"figures in {out}")
+    sys.exit(main(["run", "fondue", *sys.argv[1:]]))

@@ -1,15 +1,12 @@
 """Run the ``hammer-random`` experiment of the paper end to end and write its figures.
 
-Usage: ``python scripts/hammer_random.py [OUT_DIR]`` (default ``oc-imitation-out/hammer-random``); the same as
-``oc-imitation run hammer-random``.
+Usage: ``python scripts/hammer_random.py [--out DIR] [--solver NAME]``, the same as
+``oc-imitation run hammer-random`` (default DIR ``oc-imitation-out/hammer-random``).
 """
 
 import sys
 
-from oc_imitation.tasks.run import run_task
+from oc_imitation.cli import main
 
 if __name__ == "__main__":
-    out = sys.argv[1] if len(sys.argv) > 1 else "oc-imitation-out/hammer-random"
-    summary = run_task("hammer-random", out)
-    print(f"{summary['task']}: {len(summary['signals'])} signals, {summary['n_states']} states, "
-          f"figures in {out}")
+    sys.exit(main(["run", "hammer-random", *sys.argv[1:]]))

@@ -1,15 +1,12 @@
 """Run the ``hammer-static`` experiment of the paper end to end and write its figures.
 
-Usage: ``python scripts/hammer_static.py [OUT_DIR]`` (default ``oc-imitation-out/hammer-static``); the same as
-``oc-imitation run hammer-static``.
+Usage: ``python scripts/hammer_static.py [--out DIR] [--solver NAME]``, the same as
+``oc-imitation run hammer-static`` (default DIR ``oc-imitation-out/hammer-static``).
 """
 
 import sys
 
-from oc_imitation.tasks.run import run_task
+from oc_imitation.cli import main
 
 if __name__ == "__main__":
-    out = sys.argv[1] if len(sys.argv) > 1 else "oc-imitation-out/hammer-static"
-    summary = run_task("hammer-static", out)
-    print(f"{summary['task']}: {len(summary['signals'])} signals, {summary['n_states']} states, "
-          f"figures in {out}")
+    sys.exit(main(["run", "hammer-static", *sys.argv[1:]]))
