@@ -16,7 +16,8 @@ import numpy as np
 from .demonstrations.dataset import Demonstration, DemonstrationSet, Signal
 from .encoding.hmm import as_gaussian_hmm, select_by_bic
 from .encoding.recognition import belongs_threshold, leave_one_out_scores, per_sample_log_likelihood
-from .encoding.retrieval import KeyPoints, generalised_trajectory, viterbi_keypoints
+from .encoding.retrieval import (KeyPoints, generalised_trajectory, reference_demonstration,
+                                 viterbi_keypoints)
 from .exceptions import DemonstrationError, ModelFileError
 from .metric.weights import Representation, controller_weights, representations, signal_weights
 from .modelfile import read_model_file, write_model_file
@@ -79,6 +80,10 @@ class TaskModel:
     threshold_ : float
         :meth:`belongs` is ``score >= threshold_`` (leave-one-out, see
         :mod:`oc_imitation.encoding.recognition`).
+    keypoints_ : list of one KeyPoints
+        Key-points of the reference demonstration's Viterbi path (the one the HMM explains
+        best, :func:`~oc_imitation.encoding.retrieval.reference_demonstration`); retrieval
+        regenerates the task from it alone, so cyclic gestures keep their amplitude.
     """
 
     def __init__(self, max_states: int = 20, n_restarts: int = 2, random_state: int | None = 0,
@@ -120,7 +125,8 @@ class TaskModel:
         self.hmm_, self.n_states_, self.bic_ = sel.hmm, sel.n_states, sel.bic
         self.log_likelihood_ = sel.log_likelihood / X.shape[0]
         self.threshold_ = belongs_threshold(leave_one_out_scores(demos, self.scaling_, self.n_states_))
-        self.keypoints_ = viterbi_keypoints(self.hmm_, self.scaling_, demos)
+        reference = reference_demonstration(self.hmm_, self.scaling_, demos)
+        self.keypoints_ = viterbi_keypoints(self.hmm_, self.scaling_, [demos[reference]])
         self.mean_curve_ = resampled_stack([d.values for d in demo_set.demos]).mean(axis=0)
         return self
 
@@ -157,7 +163,7 @@ class TaskModel:
         """
         out = resample(self.mean_curve_, n_samples)
         means = self.scaling_.invert(self.hmm_.means_)
-        out[:, self.kept_] = generalised_trajectory(means, self.keypoints_, n_samples)
+        out[:, self.kept_] = generalised_trajectory(means, self.keypoints_[0], n_samples)
         return out
 
     def summary(self) -> dict[str, object]:

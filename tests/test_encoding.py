@@ -67,7 +67,7 @@ def test_keypoints_at_mid_times():
 def test_generalised_trajectory_interpolates_without_overshoot():
     means = np.array([[0.0], [1.0], [3.0]])
     kp = keypoints(np.array([0] * 10 + [1] * 10 + [2] * 10))
-    traj = generalised_trajectory(means, [kp], 301)
+    traj = generalised_trajectory(means, kp, 301)
     s = np.linspace(0, 1, 301)
     for t, v in zip(kp.s, means[kp.state, 0]):
         assert traj[np.argmin(abs(s - t)), 0] == pytest.approx(v, abs=0.05)

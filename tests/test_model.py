@@ -11,6 +11,7 @@ from synthetic_demos import NAMES, shapes, synthetic_set, warp, with_columns
 
 from oc_imitation import TaskModel, learn
 from oc_imitation.demonstrations import Demonstration, DemonstrationSet, Signal
+from oc_imitation.encoding.retrieval import reference_demonstration
 from oc_imitation.exceptions import DemonstrationError, ModelFileError
 from oc_imitation.preprocessing.timenorm import resampled_stack
 
@@ -36,11 +37,41 @@ def test_retrieve_covers_every_signal(fitted):
     traj = m.retrieve(n)
     assert traj.shape == (n, len(NAMES)) and np.all(np.isfinite(traj))
     mean = resampled_stack([d.values for d in ds.demos], n).mean(axis=0)
-    # Dropped signals follow the time-normalised mean; kept ones follow the invariant curve.
+    # Dropped signals follow the time-normalised mean; kept ones are regenerated from one
+    # Viterbi path, the reference demonstration's, so they follow that demonstration's timing.
     rnd = [NAMES.index("rnd_a"), NAMES.index("rnd_b")]
     np.testing.assert_allclose(traj[:, rnd], mean[:, rnd], atol=1e-12)
-    target = shapes(np.linspace(0, 1, n))
-    assert np.sqrt(np.mean((traj[:, :2] - target) ** 2)) < 0.15
+    demos = resampled_stack([d.values for d in ds.demos], n)
+    ref = reference_demonstration(m.hmm_, m.scaling_, [d.values[:, m.kept_] for d in ds.demos])
+    rmse = np.sqrt(np.mean((traj[:, :2] - demos[ref][:, :2]) ** 2))
+    assert rmse < 0.4 * np.std(demos[ref][:, :2])
+    # ... and the invariant curves' shape: every point near the unwarped curve
+    target = shapes(np.linspace(0, 1, 400))
+    gap = np.linalg.norm(traj[:, None, :2] - target[None], axis=2).min(axis=1)
+    assert gap.max() < 0.3
+
+
+def test_cyclic_gesture_keeps_its_amplitude():
+    """Three circles per demonstration, warped differently: averaging the demonstrations at equal
+    normalised time would shrink the circles; one Viterbi path keeps them (Sec. 2.2)."""
+    rng = np.random.default_rng(4)
+    demos = []
+    for _ in range(5):
+        n = int(rng.integers(130, 170))
+        s = warp(np.linspace(0.0, 1.0, n), rng.uniform(-0.3, 0.3))
+        phi = 2 * np.pi * 3 * s
+        values = np.column_stack([np.cos(phi), np.sin(phi)]) + rng.normal(0.0, 0.01, (n, 2))
+        demos.append(Demonstration(np.arange(n) / 15.0, values))
+    ds = DemonstrationSet(tuple(Signal(f"c{k}", "other", 2.5, 0.02) for k in range(2)), demos, 15.0)
+    m = learn(ds, random_state=0)
+    traj = m.retrieve(150)
+    radius = np.linalg.norm(traj - traj.mean(axis=0), axis=1)
+    averaged = resampled_stack([d.values for d in demos], 150).mean(axis=0)
+    assert np.median(radius) > 0.7  # circles of radius 1, cut by PCHIP through the state means
+    assert np.median(radius) > 1.5 * np.median(np.linalg.norm(averaged, axis=1))
+    # still three turns: the angle winds about 3 x 2 pi
+    turns = np.abs(np.unwrap(np.arctan2(traj[:, 1], traj[:, 0]))[[0, -1]] @ [-1, 1]) / (2 * np.pi)
+    assert 2.5 < turns < 3.5
 
 
 def test_save_load_identical(fitted, tmp_path):

@@ -132,7 +132,12 @@ def fit_full_hmm(Z: np.ndarray, lengths: list[int], n_states: int,
         except ValueError:
             continue
         if _finite(hmm):
-            return as_gaussian_hmm(hmm.startprob_, hmm.transmat_, hmm.means_, hmm._covars_)
+            try:
+                return as_gaussian_hmm(hmm.startprob_, hmm.transmat_, hmm.means_, hmm._covars_)
+            except ValueError:
+                # An emptied state's covariance can blow up (~1e17) so that its floored
+                # eigenvalues vanish in round-off: hmmlearn rejects it as not positive-definite.
+                continue
     return as_gaussian_hmm(startprob, transmat, means, covars)
 
 

@@ -6,9 +6,15 @@ time s in [0, 1] -> a piecewise cubic Hermite interpolant (scipy's PCHIP, which 
 overshoot between key-points). The first and last visited states also give key-points at
 s = 0 and s = 1, so the curve spans the whole task instead of starting half a state late.
 
-Which Viterbi path: every training demonstration's. Their interpolants are averaged at equal
-normalised time, so no single demonstration's timing is privileged and a state visited
-several times (cyclic tasks) still gives one key-point per visit.
+Which Viterbi path: one, as in the paper (Sec. 2.2 regenerates the trajectory from "the
+best sequence of states"). The reference is the training demonstration the HMM explains
+best, the highest per-sample forward log-likelihood (:func:`reference_demonstration`): the
+most typical demonstration, chosen by what was learnt rather than by length alone.
+Averaging several demonstrations' curves instead would be wrong for cyclic gestures: with
+non-uniform time warping the cycles are out of phase at equal normalised time, so the average
+of two stirring circles shrinks towards their centre and the reproduction barely stirs. With
+one path, a state visited several times still gives one key-point per visit, so every cycle
+keeps its amplitude.
 """
 
 from __future__ import annotations
@@ -22,6 +28,7 @@ from scipy.interpolate import PchipInterpolator
 from ..preprocessing.floor import quiet_em
 from ..preprocessing.scaling import Scaling
 from ..preprocessing.timenorm import normalised_time
+from .recognition import per_sample_log_likelihood
 
 
 class KeyPoints(NamedTuple):
@@ -62,14 +69,27 @@ def viterbi_keypoints(hmm: GaussianHMM, scaling: Scaling, demos: list[np.ndarray
         return [keypoints(hmm.decode(scaling.apply(X), algorithm="viterbi")[1]) for X in demos]
 
 
-def generalised_trajectory(means: np.ndarray, keys: list[KeyPoints], n_samples: int) -> np.ndarray:
-    """PCHIP through the key-points of every path, averaged over paths (Fig. 9).
+def reference_demonstration(hmm: GaussianHMM, scaling: Scaling, demos: list[np.ndarray]) -> int:
+    """Index of the demonstration with the highest per-sample log-likelihood (forward algorithm).
+
+    Parameters
+    ----------
+    demos : list of array, shape (n_k, n_features)
+        The training demonstrations' kept signals, signal units.
+    """
+    scores = [per_sample_log_likelihood(hmm, scaling, X) for X in demos]
+    return int(np.argmax(np.nan_to_num(scores, nan=-np.inf)))
+
+
+def generalised_trajectory(means: np.ndarray, keys: KeyPoints, n_samples: int) -> np.ndarray:
+    """PCHIP through the key-points of one Viterbi path (Fig. 9).
 
     Parameters
     ----------
     means : array, shape (n_states, n_features)
         State means, in the unit the trajectory is wanted in.
-    keys : list of KeyPoints
+    keys : KeyPoints
+        Key-points of the reference demonstration's path (:func:`reference_demonstration`).
     n_samples : int
         Length of the time-normalised trajectory.
 
@@ -77,12 +97,7 @@ def generalised_trajectory(means: np.ndarray, keys: list[KeyPoints], n_samples: 
     -------
     array, shape (n_samples, n_features)
     """
-    s_out = normalised_time(n_samples)
-    curves = []
-    for kp in keys:
-        values = means[kp.state]
-        if len(kp.s) < 2:
-            curves.append(np.repeat(values[:1], n_samples, axis=0))
-            continue
-        curves.append(PchipInterpolator(kp.s, values, axis=0)(s_out))
-    return np.mean(curves, axis=0)
+    values = means[keys.state]
+    if len(keys.s) < 2:
+        return np.repeat(values[:1], n_samples, axis=0)
+    return PchipInterpolator(keys.s, values, axis=0)(normalised_time(n_samples))
