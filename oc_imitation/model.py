@@ -19,7 +19,8 @@ from .encoding.recognition import belongs_threshold, leave_one_out_scores, per_s
 from .encoding.retrieval import (KeyPoints, generalised_trajectory, reference_demonstration,
                                  viterbi_keypoints)
 from .exceptions import DemonstrationError, ModelFileError
-from .metric.weights import Representation, controller_weights, representations, signal_weights
+from .metric.weights import (Representation, representations, reproduced_signal_weights,
+                             signal_weights)
 from .modelfile import read_model_file, write_model_file
 from .preprocessing.scaling import Scaling, fit_scaling
 from .preprocessing.timenorm import resample, resampled_stack
@@ -115,7 +116,7 @@ class TaskModel:
                                      "range/resolution in signals.toml")
         self.weights_, self.kept_ = w.weight, w.kept
         self.representations_ = representations(self.signals_, self.weights_)
-        self.controller_weights_ = controller_weights(self.signals_, w, self.representations_)
+        self.controller_weights_ = reproduced_signal_weights(self.signals_, w, self.representations_)
         kept = demo_set.subset([s.name for s, k in zip(self.signals_, self.kept_) if k])
         demos = [d.values for d in kept.demos]
         X = np.concatenate(demos)

@@ -86,11 +86,13 @@ def representations(signals: tuple[Signal, ...], weight: np.ndarray) -> list[Rep
     return out
 
 
-def controller_weights(signals: tuple[Signal, ...], weights: Weights,
-                       reps: list[Representation]) -> np.ndarray:
-    """Weights the controller uses, array, shape (n_signals,).
+def reproduced_signal_weights(signals: tuple[Signal, ...], weights: Weights,
+                              reps: list[Representation]) -> np.ndarray:
+    """Per-signal weights of what is reproduced, array, shape (n_signals,), in [0, 1].
 
-    w_i where the signal is kept and belongs to the chosen representation of its hand, else 0.
+    Not to be confused with :func:`oc_imitation.metric.cost.controller_weights`, which turns
+    these into the controller's W_ii = w_i / rho_i^2. Here: w_i where the signal is kept and
+    belongs to the chosen representation of its hand, else 0.
     """
     names = [s.name for s in signals]
     w = np.where(weights.kept, weights.weight, 0.0)
