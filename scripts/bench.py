@@ -10,6 +10,8 @@ Figures (medians of ``time.perf_counter`` over repeats, after warm-up):
 * ``step_us``: one full control step on ``robots/hoap2.urdf`` with both hands (n = 8
   joints, m = 6 task rows): kinematics (forward + Jacobian) plus the solve, per backend;
   QP backends get the joint-limit step bounds.
+* ``step_active_us``: the same for the QP backends with bounds that are active (the
+  unconstrained step violates them), so every solve is a real bounded QP.
 * ``pink_step_us``: ``pink.solve_ik`` (a position FrameTask per hand + a PostureTask, default
   limits, daqp) on the same robot, when ``pin-pink`` is installed.
 * ``reproduce_ms``: one 100-step fondue reproduction with limits (the config's backend).
@@ -52,9 +54,9 @@ def _median_us(fn, n: int, repeats: int = 5) -> float:
 
 
 def _step_problem(robot: Robot, rng: np.random.Generator):
-    """A fondue-like step: a posture inside the limits, a target 2 cm away, weights of a task."""
-    q = robot.neutral() + 0.5 * (robot.upper - robot.lower) * (rng.random(robot.n) - 0.5)
-    q = np.clip(q, robot.lower + 0.05, robot.upper - 0.05)
+    """A fondue-like step: a posture in the middle half of the joint ranges, a target 2 cm
+    away, weights of a task (no bound active: the common case of a reproduction)."""
+    q = robot.lower + (0.25 + 0.5 * rng.random(robot.n)) * (robot.upper - robot.lower)
     x = robot.forward(q)
     theta_d = q + 0.05 * rng.standard_normal(robot.n)
     x_d = x + 0.02 * rng.standard_normal(robot.m)
@@ -63,14 +65,22 @@ def _step_problem(robot: Robot, rng: np.random.Generator):
     return q, theta_d, x_d, w_theta, w_x
 
 
-def bench_steps(robot: Robot, n: int = 3000) -> dict[str, float]:
-    """Median us of kinematics + solve per backend (bounded for the QP backends)."""
+def bench_steps(robot: Robot, n: int = 3000, active: bool = False) -> dict[str, float]:
+    """Median us of kinematics + solve per backend (bounded for the QP backends).
+
+    With ``active`` the QP backends get tight bounds (+-0.01 rad a step) that the
+    unconstrained step violates, so every solve is a real bounded QP.
+    """
     rng = np.random.default_rng(0)
     q, theta_d, x_d, w_theta, w_x = _step_problem(robot, rng)
     limits = JointLimits(robot.lower, robot.upper, robot.velocity_limit, 1 / 15)
     lower, upper = limits.bounds(q)
+    if active:
+        lower, upper = np.maximum(lower, -0.01), np.minimum(upper, 0.01)
     out = {}
     for name in available_backends():
+        if active and name == "closed-form":
+            continue
         solver = make_solver(name, robot.n, robot.m)
         bounds = () if name == "closed-form" else (lower, upper)
 
@@ -166,6 +176,7 @@ def main(argv: list[str] | None = None) -> int:
                                f"numpy {np.__version__}, {_cores()} cores"}
     result["kinematics_us"] = bench_kinematics(robot)
     result["step_us"] = bench_steps(robot)
+    result["step_active_us"] = bench_steps(robot, active=True)
     pink_us = bench_pink(robot)
     if pink_us is not None:
         result["pink_step_us"] = pink_us
@@ -196,6 +207,8 @@ def _table(result: dict) -> None:
     print(f"{'kinematics':<28}{result['kinematics_us']:>10.1f} us")
     for name, us in result["step_us"].items():
         print(f"{'step ' + name:<28}{us:>10.1f} us")
+    for name, us in result["step_active_us"].items():
+        print(f"{'step ' + name + ' (bound active)':<28}{us:>10.1f} us")
     if "pink_step_us" in result:
         print(f"{'step pink (daqp)':<28}{result['pink_step_us']:>10.1f} us")
     print(f"{'reproduce (100 steps)':<28}{result['reproduce_ms']:>10.2f} ms")

@@ -11,13 +11,14 @@ with :math:`P = W^\theta + J^T W^x J + \mu I` and :math:`g = J^T W^x d + W^\thet
 Eq. 8 subject to Eq. 7 with the sign slip of Eq. 8 resolved (see :mod:`.lagrange`). They
 differ only in how the problem is solved:
 
-* ``closed-form``: Eq. 13 by a Cholesky solve (:func:`.lagrange.solve_closed_form`);
+* ``closed-form``: Eq. 13 by a LAPACK Cholesky solve (:func:`.lagrange.solve_closed_form`);
   refuses bounds with a :class:`~oc_imitation.exceptions.BackendError`.
 * ``casadi``: Eq. 8 s.t. Eq. 7 in (theta_dot, x_dot), the KKT system of the Lagrangian
   Eq. 9 (:mod:`.casadi_qp`); with bounds CasADi's ``osqp`` conic.
 * ``osqp``: one persistent ``osqp.OSQP``, updated and warm-started per step (:mod:`.osqp_qp`).
-* ``daqp``, ``proxqp``, ``quadprog``: ``qpsolvers`` dense, bounds as lb/ub
-  (:mod:`.qpsolvers_qp`).
+* ``daqp``: Eq. 13 first, DAQP called directly only when a bound is violated (exact, the
+  fastest bounded backend; :mod:`.daqp_qp`).
+* ``proxqp``, ``quadprog``: ``qpsolvers`` dense, bounds as lb/ub (:mod:`.qpsolvers_qp`).
 
 A backend is an object built once for a problem size (:func:`make_solver`) and re-solved
 every step with :meth:`StepSolver.solve`; nothing is rebuilt per call. The bounded
@@ -29,12 +30,13 @@ returns ``None``.
 from __future__ import annotations
 
 import importlib
+import math
 from typing import Any
 
 import numpy as np
 
 from ..exceptions import BackendError, SolverError
-from .lagrange import DEFAULT_DAMPING, solve_closed_form
+from .lagrange import DEFAULT_DAMPING, StepForm, cholesky_solve
 
 #: name -> (module, class) of every backend this package knows. The
 #: modules are imported on first use, so that ``import oc_imitation`` stays light.
@@ -42,7 +44,7 @@ _REGISTRY: dict[str, tuple[str, str]] = {
     "closed-form": (__name__, "ClosedFormSolver"),
     "casadi": ("oc_imitation.control.casadi_qp", "CasadiSolver"),
     "osqp": ("oc_imitation.control.osqp_qp", "OsqpSolver"),
-    "daqp": ("oc_imitation.control.qpsolvers_qp", "QpsolversSolver"),
+    "daqp": ("oc_imitation.control.daqp_qp", "DaqpSolver"),
     "proxqp": ("oc_imitation.control.qpsolvers_qp", "QpsolversSolver"),
     "quadprog": ("oc_imitation.control.qpsolvers_qp", "QpsolversSolver"),
 }
@@ -67,6 +69,8 @@ class StepSolver:
 
     #: Whether bounds on theta_dot are honoured.
     supports_bounds: bool = True
+    #: Set by ``_solve`` when its answer is exactly within the bounds (no clip needed).
+    _inside: bool = False
 
     def __init__(self, name: str, n: int, m: int, damping: float = DEFAULT_DAMPING):
         self.name = name
@@ -114,9 +118,10 @@ class StepSolver:
             lower = np.full(self.n, -np.inf) if lower is None else np.asarray(lower, dtype=float)
             upper = np.full(self.n, np.inf) if upper is None else np.asarray(upper, dtype=float)
         theta_dot = self._solve(J, c, d, W_theta, W_x, lower, upper)
-        if theta_dot is None or not np.isfinite(theta_dot).all():
+        # One dot product tests every entry for NaN/inf (cheaper than isfinite().all()).
+        if theta_dot is None or not math.isfinite(theta_dot @ theta_dot):
             raise SolverError(self.name, "no finite solution")
-        if bounded:
+        if bounded and not self._inside:
             # The solvers stop within their tolerance; the clip removes that last rounding.
             np.clip(theta_dot, lower, upper, out=theta_dot)
         return theta_dot
@@ -135,13 +140,17 @@ class StepSolver:
 
 
 class ClosedFormSolver(StepSolver):
-    """Eq. 13 by a Cholesky solve; refuses bounds (use a QP backend for those)."""
+    """Eq. 13 by a LAPACK Cholesky solve; refuses bounds (use a QP backend for those)."""
 
     supports_bounds = False
 
+    def __init__(self, name: str, n: int, m: int, damping: float = DEFAULT_DAMPING):
+        super().__init__(name, n, m, damping)
+        self._form = StepForm(self.n, self.m, self.damping)
+
     def _solve(self, J, c, d, W_theta, W_x, lower, upper) -> np.ndarray:
         try:
-            return solve_closed_form(J, c, d, W_theta, W_x, self.damping)
+            return cholesky_solve(*self._form(J, c, d, W_theta, W_x))
         except np.linalg.LinAlgError as exc:  # P not positive definite (e.g. NaN in J)
             raise SolverError(self.name, f"Cholesky factorisation failed: {exc}") from None
 

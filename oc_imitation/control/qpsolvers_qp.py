@@ -1,4 +1,5 @@
-"""The step QP through the dense solvers of ``qpsolvers`` (daqp, proxqp, quadprog).
+"""The step QP through the dense solvers of ``qpsolvers`` (proxqp, quadprog; ``daqp`` is
+called directly by :mod:`.daqp_qp`).
 
 Joint bounds go in as ``lb``/``ub``, not as +-I inequality rows (NOTES.md). DAQP and
 quadprog are active-set solvers and exact up to rounding; ProxQP gets tight tolerances.

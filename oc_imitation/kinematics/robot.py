@@ -7,7 +7,12 @@ end effectors and the position Jacobian J of Eq. 7 (shape ``(3E, n)``: m x n, se
 
 from __future__ import annotations
 
+import contextlib
 import os
+import re
+import sys
+import tempfile
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Sequence
 
@@ -15,6 +20,32 @@ import numpy as np
 import pinocchio as pin
 
 from ..exceptions import RobotError
+
+_compute_joint_jacobians = pin.computeJointJacobians
+_update_frame_placement = pin.updateFramePlacement
+_get_frame_jacobian = pin.getFrameJacobian
+_WORLD_ALIGNED = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+@contextlib.contextmanager
+def _native_stderr() -> Iterator[list[str]]:
+    """Capture what C++ code writes to file descriptor 2 (urdfdom prints its parse errors
+    there, which would break the one-line error of the command line).
+
+    Yields a list that holds the captured text once the ``with`` block has ended.
+    """
+    captured: list[str] = []
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile() as tmp:
+        os.dup2(tmp.fileno(), 2)
+        try:
+            yield captured
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            tmp.seek(0)
+            captured.append(tmp.read().decode("utf-8", "replace"))
 
 
 class Robot:
@@ -78,10 +109,18 @@ class Robot:
         if not path.is_file():
             raise RobotError(path, "URDF file not found")
         try:
-            model = pin.buildModelFromUrdf(str(path))
+            with _native_stderr() as native:
+                model = pin.buildModelFromUrdf(str(path))
         except Exception as exc:  # Pinocchio raises bare ValueError/RuntimeError
-            first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-            raise RobotError(path, f"URDF does not parse ({first})") from None
+            text = " ".join(f"{native[0]} {exc}".split())
+            xml = re.search(r"Error=(\w+)", text)
+            line = re.search(r"Line number=(\d+)", text)
+            why = xml.group(1) if xml else (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+            raise RobotError(path, f"URDF does not parse ({why}); check the XML and that every "
+                             "link and joint is complete", line=int(line.group(1)) if line
+                             else None) from None
+        if native[0].strip():  # warnings of a URDF that did parse: pass them on
+            print(native[0].rstrip(), file=sys.stderr)
         return cls(model, end_effectors, source=str(path))
 
     @property
@@ -108,17 +147,20 @@ class Robot:
         return self.forward_and_jacobian(q)[1]
 
     def forward_and_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``(forward(q), jacobian(q))`` from one kinematics pass."""
-        q = np.asarray(q, dtype=float)
-        pin.computeJointJacobians(self.model, self.data, q)
-        pin.updateFramePlacements(self.model, self.data)
-        x = np.empty(self.m)
-        J = np.empty((self.m, self.n))
-        for k, f in enumerate(self._frame_ids):
-            x[3 * k:3 * k + 3] = self.data.oMf[f].translation
-            J[3 * k:3 * k + 3] = pin.getFrameJacobian(
-                self.model, self.data, f, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)[:3]
-        return x, J
+        """``(forward(q), jacobian(q))`` from one kinematics pass.
+
+        The control step's hot path (a few microseconds): one ``computeJointJacobians``,
+        then per end effector only its own frame placement and Jacobian block; the
+        Pinocchio functions and constants are bound once at import.
+        """
+        model, data = self.model, self.data
+        _compute_joint_jacobians(model, data, np.asarray(q, dtype=float))
+        # One concatenate per output: slice assignments into preallocated arrays cost twice.
+        xs, Js = [], []
+        for f in self._frame_ids:
+            xs.append(_update_frame_placement(model, data, f).translation)
+            Js.append(_get_frame_jacobian(model, data, f, _WORLD_ALIGNED)[:3])
+        return np.concatenate(xs), np.concatenate(Js)
 
     def joint_index(self, name: str) -> int:
         """Index in q of the joint ``name``."""

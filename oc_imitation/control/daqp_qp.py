@@ -1,0 +1,78 @@
+r"""The bounded step QP by DAQP called directly, after the exact closed-form shortcut.
+
+The step problem (see :mod:`.backends`) is strictly convex, so its unique minimiser is the
+unconstrained one of Eq. 13 whenever that already satisfies the bounds. Each step therefore
+solves Eq. 13 first (:func:`.lagrange.cholesky_solve`, about 1 us) and calls DAQP, an exact
+active-set solver, only when a bound is violated. This is not an approximation: both branches
+return the QP's unique solution.
+
+DAQP is called through ``daqp.solve`` with the joint bounds as its simple bounds (no
+constraint rows); the ``qpsolvers`` wrapper would add about as much time as the solve itself.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..exceptions import SolverError
+from .backends import StepSolver
+from .lagrange import DEFAULT_DAMPING, StepForm, cholesky_solve
+
+#: DAQP's stand-in for an infinite bound.
+_INF = 1e30
+
+
+def is_available(name: str) -> bool:
+    """Whether the ``daqp`` module imports (it is a dependency, so normally True)."""
+    try:
+        import daqp  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+class DaqpSolver(StepSolver):
+    """Box-bounded step QP: Eq. 13 when inside the bounds, else ``daqp.solve``.
+
+    Parameters as in :class:`.backends.StepSolver`.
+    """
+
+    def __init__(self, name: str, n: int, m: int, damping: float = DEFAULT_DAMPING):
+        super().__init__(name, n, m, damping)
+        import daqp
+        self._daqp_solve = daqp.solve
+        self._A = np.zeros((0, self.n))
+        self._sense = np.zeros(self.n, dtype=np.int32)
+        self._form = StepForm(self.n, self.m, self.damping)
+        #: How many solves went to DAQP (the rest were inside the bounds).
+        self.n_qp = 0
+
+    def _solve(self, J, c, d, W_theta, W_x, lower, upper) -> np.ndarray:
+        P, g = self._form(J, c, d, W_theta, W_x)
+        self._inside = lower is None
+        if lower is None:
+            return self._unconstrained(P, g)
+        # dposv overwrites its inputs; DAQP may still need P and g.
+        theta_dot = self._unconstrained(P.copy(), g.copy())
+        # theta_dot in [lower, upper] iff clipping leaves it unchanged: one comparison pass.
+        self._inside = bool((np.clip(theta_dot, lower, upper) == theta_dot).all())
+        if self._inside:
+            return theta_dot
+        return self.qp(P, g, lower, upper)
+
+    def _unconstrained(self, P: np.ndarray, g: np.ndarray) -> np.ndarray:
+        try:
+            return cholesky_solve(P, g)
+        except np.linalg.LinAlgError as exc:
+            raise SolverError(self.name, f"Cholesky factorisation failed: {exc}") from None
+
+    def qp(self, P: np.ndarray, g: np.ndarray, lower: np.ndarray,
+           upper: np.ndarray) -> np.ndarray:
+        """DAQP on min 1/2 x^T P x + g^T x s.t. lower <= x <= upper, shapes (n, n), (n,)."""
+        self._require_finite(P, g)
+        self.n_qp += 1
+        x, _, exitflag, _ = self._daqp_solve(
+            P, g, self._A, np.minimum(upper, _INF), np.maximum(lower, -_INF), self._sense)
+        if exitflag < 1:
+            raise SolverError(self.name, f"DAQP exit flag {exitflag}")
+        return np.asarray(x, dtype=float)
