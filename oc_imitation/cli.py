@@ -1,8 +1,9 @@
 """Command line: ``oc-imitation learn | inspect | score`` (and later ``run``).
 
 Every :class:`~oc_imitation.exceptions.InputError` and every usage error becomes one line on
-stderr and exit code 2, never a traceback; outputs are written atomically, so a failed
-command leaves nothing behind.
+stderr and exit code 2, never a traceback (a :class:`~oc_imitation.exceptions.SolverError`,
+not the user's fault, is one line and exit code 1); outputs are written atomically, so a
+failed command leaves nothing behind.
 
 Adding a subcommand is one function: decorate ``def _cmd_NAME(args) -> int`` with
 ``@command("NAME", help, configure)``, where ``configure(parser)`` adds its arguments.
@@ -15,7 +16,7 @@ import json
 import sys
 from collections.abc import Callable
 
-from .exceptions import InputError
+from .exceptions import InputError, SolverError
 
 Configure = Callable[[argparse.ArgumentParser], None]
 Handler = Callable[[argparse.Namespace], int]
@@ -72,11 +73,14 @@ def _learn_args(p: argparse.ArgumentParser) -> None:
 @command("learn", "learn what to imitate from a demo folder and write a model file", _learn_args)
 def _cmd_learn(args: argparse.Namespace) -> int:
     from .demonstrations.io import load_demo_folder
-    from .model import TaskModel
+    from .fileio import check_destination
 
     if args.max_states < 1:
         raise InputError("--max-states", f"must be >= 1, got {args.max_states}")
+    check_destination(args.out)  # before minutes of learning, not after
     demo_set = load_demo_folder(args.demo_dir)
+    from .model import TaskModel  # hmmlearn loads only once the data is known to be good
+
     model = TaskModel(max_states=args.max_states, random_state=args.seed).fit(demo_set)
     model.save(args.out)
     print(f"{args.out}: {int(model.kept_.sum())}/{len(model.signals_)} signals kept, "
@@ -164,6 +168,9 @@ def main(argv: list[str] | None = None) -> int:
     except InputError as exc:
         print(f"oc-imitation: {exc}".replace("\n", " "), file=sys.stderr)
         return 2
+    except SolverError as exc:  # not the user's fault: exit 1, still one line
+        print(f"oc-imitation: {exc}; try another --solver".replace("\n", " "), file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

@@ -13,6 +13,44 @@ import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
+from .exceptions import InputError
+
+
+def check_destination(path: str | os.PathLike) -> Path:
+    """Check, before any work is done, that an output file can be created at ``path``.
+
+    Raises
+    ------
+    InputError
+        ``path`` is a folder, or its folder does not exist or is not a folder.
+    """
+    final = Path(path)
+    folder = final.parent if str(final.parent) else Path(".")
+    if final.is_dir():
+        raise InputError(final, "is a folder; give a file name for the output")
+    if not folder.is_dir():
+        raise InputError(final, f"folder {folder} does not exist; create it first or write "
+                         "the output elsewhere")
+    return final
+
+
+def output_dir(path: str | os.PathLike) -> Path:
+    """Create the output folder ``path`` (and its parents) if needed.
+
+    Raises
+    ------
+    InputError
+        ``path`` or one of its parents is a file, or the folder cannot be created.
+    """
+    folder = Path(path)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except (FileExistsError, NotADirectoryError):
+        raise InputError(folder, "exists and is not a folder; give an output folder") from None
+    except OSError as exc:
+        raise InputError(folder, f"cannot create the output folder ({exc.strerror})") from None
+    return folder
+
 
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
@@ -29,13 +67,21 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
         A fresh temporary file in the same folder (same suffix, so libraries that pick a
         format from the extension, e.g. matplotlib, still work). Write to it by name.
 
+    Raises
+    ------
+    InputError
+        The destination cannot be written (see :func:`check_destination`).
+
     Notes
     -----
     If the ``with`` body raises, the temporary file is removed and ``path`` is untouched.
     """
-    final = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{final.name}.", suffix=f".tmp{final.suffix}",
-                               dir=final.parent if str(final.parent) else ".")
+    final = check_destination(path)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{final.name}.", suffix=f".tmp{final.suffix}",
+                                   dir=final.parent if str(final.parent) else ".")
+    except OSError as exc:
+        raise InputError(final, f"cannot write here ({exc.strerror})") from None
     os.close(fd)
     tmp_path = Path(tmp)
     # mkstemp makes the file private (0600); give the result the usual permissions instead.

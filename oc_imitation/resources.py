@@ -26,9 +26,13 @@ def problems_dir() -> Path:
 
 
 def robot_path(name: str) -> Path:
-    """A URDF given as a path, or as the name of a shipped robot (``"hoap2"``)."""
+    """A URDF given as a path, or as the name of a shipped robot (``"hoap2"``).
+
+    A name with a folder in it (``"my/arm.urdf"``) is always a path, even if missing, so that
+    the error names the file the user meant.
+    """
     p = Path(name)
-    if p.suffix == ".urdf" and p.exists():
+    if p.suffix == ".urdf" and (p.exists() or len(p.parts) > 1):
         return p
     return robots_dir() / (p.name if p.suffix == ".urdf" else f"{name}.urdf")
 

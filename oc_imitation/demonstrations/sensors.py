@@ -48,8 +48,12 @@ def read_signals_toml(path: str | os.PathLike) -> tuple[float, dict[str, dict[st
     path = Path(path)
     try:
         doc = tomllib.loads(path.read_text(encoding="utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+    except tomllib.TOMLDecodeError as exc:
         raise DemonstrationError(path, f"malformed TOML ({exc})") from None
+    except UnicodeDecodeError:
+        raise DemonstrationError(path, "not UTF-8 text; save signals.toml as UTF-8") from None
+    except OSError as exc:
+        raise DemonstrationError(path, f"cannot read file ({exc.strerror})") from None
     unknown = sorted(set(doc) - {"rate_hz", "signals"})
     if unknown:
         raise DemonstrationError(path, f"unknown key(s) {', '.join(unknown)}; allowed: "

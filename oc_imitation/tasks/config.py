@@ -15,7 +15,7 @@ Layout (all lengths in m, angles in rad, times in s; frame = the robot's root)::
     [sensors.<group>]  range = 0.6, resolution = 0.01   # joint range defaults to the limit span
     [objects.<name>]   position = [x, y, z], spread = [dx, dy, dz]
     [simulator]   gesture = "stir", n_demos = 5, duration = [a, b], ... and [simulator.params]
-    [reproduction] backend = "closed-form", n_samples = 100, positions = [[x, y, z] x 4]
+    [reproduction] backend = "closed-form", n_samples = 100, positions = "auto" | [[x, y, z] x 4]
     [grid]        axes = ["x", "y"], x = [lo, hi], y = [lo, hi], n = [21, 21]
 
 The first object listed is *the task's object*: the ``*_rel_*`` signals are the hands relative
@@ -35,7 +35,7 @@ from ..control.backends import available_backends
 from ..demonstrations.dataset import GROUPS, Signal
 from ..exceptions import ConfigError
 from ..kinematics.robot import Robot
-from ..resources import problems_dir, robot_path
+from ..resources import problems_dir, robot_path, robots_dir
 
 AXES = ("x", "y", "z")
 
@@ -63,10 +63,11 @@ class SimulatorSpec(NamedTuple):
 
 class ReproductionSpec(NamedTuple):
     """How the learnt task is reproduced: solver ``backend``, samples per reproduction and the
-    four object ``positions`` (4 x 3) [m] of the trajectory figure."""
+    four object ``positions`` (4 x 3) [m] of the trajectory figure, or None (``"auto"``, the
+    default): picked from the cost map by :func:`.positions.pick_positions`."""
     backend: str
     n_samples: int
-    positions: tuple[tuple[float, float, float], ...]
+    positions: tuple[tuple[float, float, float], ...] | None
 
 
 class GridSpec(NamedTuple):
@@ -247,9 +248,11 @@ def _reproduction(r: _Reader, backend: str | None) -> ReproductionSpec:
     n_samples = r.get(t, "n_samples", int, 100, where=w)
     if n_samples < 10:
         raise r.fail(f"{w} n_samples", "expected at least 10 samples")
-    positions = t.get("positions")
+    positions = t.get("positions", "auto")
+    if positions == "auto":  # picked from the cost map (tasks.positions)
+        return ReproductionSpec(name, n_samples, None)
     if not isinstance(positions, list) or len(positions) != 4:
-        raise r.fail(f"{w} positions", "expected a list of 4 positions [x, y, z]")
+        raise r.fail(f"{w} positions", 'expected "auto" or a list of 4 positions [x, y, z]')
     pos = tuple(r.numbers(p, 3, f"{w} positions[{i}]") for i, p in enumerate(positions))
     return ReproductionSpec(name, n_samples, pos)
 
@@ -296,16 +299,22 @@ def load_task(name_or_path: str | os.PathLike, backend: str | None = None,
         raw = tomllib.loads(path.read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(path, f"not valid TOML ({exc})") from None
+    except UnicodeDecodeError:
+        raise ConfigError(path, "not UTF-8 text; save the config as UTF-8") from None
     if overrides:
         raw = _merge(raw, overrides)
     r = _Reader(str(path), raw)
     robot_table = r.table("robot")
-    urdf = robot_path(r.get(robot_table, "urdf", str, where="[robot]"))
+    urdf_name = r.get(robot_table, "urdf", str, where="[robot]")
+    beside = path.parent / urdf_name  # a relative URDF path is relative to the config
+    urdf = beside if urdf_name.endswith(".urdf") and beside.is_file() else robot_path(urdf_name)
     ee = robot_table.get("end_effectors")
     if not (isinstance(ee, list) and ee and all(isinstance(e, str) for e in ee)):
         raise r.fail("[robot] end_effectors", "expected a non-empty list of frame names")
     if not urdf.is_file():
-        raise r.fail("[robot] urdf", f"no URDF at {urdf}")
+        shipped = ", ".join(sorted(p.stem for p in robots_dir().glob("*.urdf")))
+        raise r.fail("[robot] urdf", f"no URDF at {urdf}; give a shipped robot ({shipped}) or "
+                     "the path of a .urdf file")
     try:
         robot = Robot.from_urdf(urdf, ee)
     except ConfigError:

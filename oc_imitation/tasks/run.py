@@ -1,8 +1,9 @@
 """One experiment of the paper end to end (Secs. 3-4): ``oc-imitation run TASK``.
 
 simulate the kinesthetic demonstrations -> write them as a demo folder and read it back ->
-learn (:class:`~oc_imitation.model.TaskModel`) -> reproduce at the 4 object positions of the
-config -> cost map over the workspace grid -> ``weights.png``, ``cost_map.png``,
+learn (:class:`~oc_imitation.model.TaskModel`) -> cost map over the workspace grid ->
+reproduce at 4 object positions (picked from the map, :mod:`.positions`, unless the config
+lists them) -> ``weights.png``, ``cost_map.png``,
 ``trajectories.png`` and ``summary.json`` in the output folder.
 """
 
@@ -13,17 +14,18 @@ import math
 import os
 import sys
 import time
-from pathlib import Path
 from typing import Callable
 
 import numpy as np
 
 from ..demonstrations.io import load_demo_folder
-from ..fileio import atomic_write_text
-from ..plots.figures import cost_map_figure, trajectories_figure, weights_figure
+from ..fileio import atomic_write_text, output_dir
+from ..plots.figures import cost_map_figure, weights_figure
+from ..plots.trajectories import trajectories_figure
 from ..sweeps.cost_map import cost_map
 from .config import load_task
 from .imitation import APPROACH, imitation_from_model, reproduce_at
+from .positions import pick_positions
 from .simulator import simulate_to_folder
 
 
@@ -67,8 +69,7 @@ def run_task(name_or_path: str | os.PathLike, out_dir: str | os.PathLike,
     say = progress or (lambda _m: None)
     start = time.perf_counter()
     config = load_task(name_or_path, backend=backend, overrides=overrides)
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    out = output_dir(out_dir)
     say(f"[{config.name}] simulating {config.simulator.n_demos} kinesthetic demonstrations")
     simulate_to_folder(config, out / "demos")
     demo_set = load_demo_folder(out / "demos")
@@ -77,18 +78,21 @@ def run_task(name_or_path: str | os.PathLike, out_dir: str | os.PathLike,
     robot = config.robot()
     imitation = imitation_from_model(config, robot, model, config.reproduction.n_samples)
 
-    runs, reproductions = [], []
-    for p in config.reproduction.positions:
-        result = reproduce_at(imitation, p, backend)
-        rep = result.reproduction
-        runs.append({"x": rep.x, "x_d": result.desired.x_d})
-        reproductions.append({"object": list(p), "H": _number(rep.H), "feasible": result.feasible,
-                              "joint_limit_violation": float(rep.joint_limit_violation)})
     n_cells = config.grid.n[0] * config.grid.n[1]
     say(f"[{config.name}] cost map: {n_cells} reproductions on a "
         f"{config.grid.n[0]} x {config.grid.n[1]} grid")
     cmap = cost_map(imitation, config.grid, backend,
                     progress=lambda i, n: say(f"  row {i}/{n}") if i % 5 == 0 or i == n else None)
+    positions = (pick_positions(cmap, config.task_object.position)
+                 if config.reproduction.positions is None else config.reproduction.positions)
+    runs, reproductions = [], []
+    for p in positions:
+        result = reproduce_at(imitation, p, backend)
+        rep = result.reproduction
+        runs.append({"x": rep.x, "x_d": result.desired.x_d, "theta": rep.theta})
+        reproductions.append({"object": [round(float(a), 6) for a in p], "H": _number(rep.H),
+                              "feasible": result.feasible,
+                              "joint_limit_violation": float(rep.joint_limit_violation)})
     summary = {
         "task": config.name,
         "signals": [{"name": s.name, "group": s.group, "variability": float(d),
@@ -108,16 +112,25 @@ def run_task(name_or_path: str | os.PathLike, out_dir: str | os.PathLike,
     say(f"[{config.name}] writing figures to {out}")
     weights_figure(summary, out / "weights.png")
     cost_map_figure(summary, out / "cost_map.png")
-    demonstrated = {}
+    demonstrated, relative = {}, {}
     first = demo_set.demos[0]
+
+    def column(name: str) -> np.ndarray:  # a planar hand has no z column
+        return first.values[:, demo_set.index(name)] if name in demo_set.names else np.zeros(first.n_samples)
+
     for ee in robot.end_effectors:
-        cols = [f"{ee}_{a}" for a in "xyz"]
-        if any(c in demo_set.names for c in cols):  # a planar hand has no z column
-            demonstrated[ee] = np.column_stack([
-                first.values[:, demo_set.index(c)] if c in demo_set.names
-                else np.zeros(first.n_samples) for c in cols])
+        absolute = np.column_stack([column(f"{ee}_{a}") for a in "xyz"])
+        rel_names = [f"{ee}_rel_{a}" for a in "xyz"]
+        relative[ee] = any(n in demo_set.names for n in rel_names)
+        if relative[ee]:
+            # hand minus the object's mean tracked position: the path in the object's frame
+            # without the tracker's 10 mm per-sample noise
+            tracked = absolute - np.column_stack([column(n) for n in rel_names])
+            demonstrated[ee] = absolute - tracked.mean(axis=0)
+        elif any(f"{ee}_{a}" in demo_set.names for a in "xyz"):
+            demonstrated[ee] = absolute
     trajectories_figure(summary, runs, demonstrated, out / "trajectories.png",
-                        config.simulator.rate_hz, approach=APPROACH)
+                        config.simulator.rate_hz, approach=APPROACH, relative=relative)
     summary["seconds"] = round(time.perf_counter() - start, 2)
     atomic_write_text(out / "summary.json", json.dumps(summary, indent=1) + "\n")
     say(f"[{config.name}] done in {summary['seconds']} s")

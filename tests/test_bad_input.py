@@ -1,0 +1,244 @@
+"""Every bad input through the real command line: one line on stderr naming the file and the
+problem, exit code 2, no traceback, no partial output (issue 6).
+
+Each case builds its inputs in a fresh folder and gives the argv (``{d}`` is that folder)
+and the fragments the one-line message must hold. The commands run concurrently in a
+module fixture (each is a separate ``python -m oc_imitation.cli`` process); the
+parametrized test then checks one case each.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import zipfile
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+from typing import Callable, NamedTuple
+
+import numpy as np
+import pytest
+from synthetic_demos import synthetic_set
+
+from oc_imitation.demonstrations import save_demo_folder
+from oc_imitation.resources import problems_dir, robots_dir
+
+GOOD = "t,x,y\n0,1,2\n0.1,1.5,2\n0.2,2,2.5\n0.3,2.5,3\n"
+FONDUE = (problems_dir() / "fondue.toml").read_text()
+HOAP2 = (robots_dir() / "hoap2.urdf").read_text()
+
+
+class Case(NamedTuple):
+    argv: list[str]            # ``{d}`` is the case's folder
+    needles: list[str]         # every one must be in the message (``{d}`` substituted)
+    build: Callable[[Path], None]
+
+
+def demos(**files: str | bytes) -> Callable[[Path], None]:
+    """A demo folder ``{d}/demos`` holding ``files`` (``signals_toml`` -> signals.toml)."""
+    def build(d: Path) -> None:
+        (d / "demos").mkdir()
+        for name, content in files.items():
+            name = "signals.toml" if name == "signals_toml" else f"{name}.csv"
+            data = content.encode() if isinstance(content, str) else content
+            (d / "demos" / name).write_bytes(data)
+    return build
+
+
+def with_demos(csv: str | bytes, toml: str | bytes | None = None) -> Callable[[Path], None]:
+    """A good ``a.csv`` plus ``b.csv`` = ``csv`` (and optionally a signals.toml)."""
+    return demos(a=GOOD, b=csv, **({} if toml is None else {"signals_toml": toml}))
+
+
+def learn(*needles: str, out: str = "{d}/out.model") -> list:
+    return [["learn", "{d}/demos", "--out", out], list(needles)]
+
+
+def config(text: str, urdf: str | None = None) -> Callable[[Path], None]:
+    """``{d}/task.toml`` = ``text``; ``urdf`` written to ``{d}/arm.urdf``."""
+    def build(d: Path) -> None:
+        data = text.encode("latin-1") if "\xe9" in text else text.encode()
+        (d / "task.toml").write_bytes(data)
+        if urdf is not None:
+            (d / "arm.urdf").write_text(urdf)
+    return build
+
+
+def fondue(old: str, new: str) -> str:
+    assert old in FONDUE
+    return FONDUE.replace(old, new, 1)
+
+
+RUN = ["run", "{d}/task.toml", "--out", "{d}/out"]
+
+
+def model_file(edit: Callable[[bytes], bytes] | None = None,
+               member: Callable[[str, bytes], bytes] | None = None) -> Callable[[Path], None]:
+    """``{d}/m.model`` from the shared good model, its bytes or one ZIP member edited."""
+    def build(d: Path) -> None:
+        raw = GOOD_MODEL.read_bytes()
+        target = d / "m.model"
+        if member is not None:
+            with zipfile.ZipFile(GOOD_MODEL) as zin, zipfile.ZipFile(target, "w") as zout:
+                for info in zin.infolist():
+                    zout.writestr(info, member(info.filename, zin.read(info.filename)))
+        else:
+            target.write_bytes(edit(raw) if edit else raw)
+        (d / "one.csv").write_text(GOOD_MODEL_CSV.read_text())
+    return build
+
+
+def _tamper(name: str, data: bytes) -> bytes:
+    return data[:-8] + np.float64(0.123).tobytes() if name == "weight.npy" else data
+
+
+def _version(name: str, data: bytes) -> bytes:
+    return data.replace(b'"version": 1', b'"version": 99') if name == "meta.json" else data
+
+
+CASES: dict[str, Case] = {k: Case(*v) for k, v in {
+    # --- learn: the demo folder -------------------------------------------------------------
+    "empty folder": (*learn("{d}/demos", "0 demonstration CSV"), demos()),
+    "no such folder": (*learn("{d}/demos", "not a folder"), lambda d: None),
+    "one demonstration": (*learn("{d}/demos", "1 demonstration CSV", "at least 2"), demos(a=GOOD)),
+    "binary file": (*learn("b.csv", "binary"), with_demos(b"\x00\x01PK\x03\x04\xff")),
+    "wrong encoding": (*learn("b.csv:3", "not UTF-8"),
+                       with_demos("t,x,y\n0,1,2\n1,\xe9,3\n".encode("latin-1"))),
+    "header only": (*learn("b.csv", "header only"), with_demos("t,x,y\n")),
+    "one sample": (*learn("b.csv", "only 1 sample"), with_demos("t,x,y\n0,1,2\n")),
+    "two samples": (*learn("b.csv", "only 2 sample"), with_demos("t,x,y\n0,1,2\n1,2,3\n")),
+    "nan": (*learn("b.csv:3", "'x'", "not finite"), with_demos("t,x,y\n0,1,2\n1,nan,3\n2,2,2\n")),
+    "infinite": (*learn("b.csv:4", "'y'", "not finite"),
+                 with_demos("t,x,y\n0,1,2\n1,2,3\n2,2,-inf\n")),
+    "non-numeric cell": (*learn("b.csv:4", "column 2", "'abc' is not a number"),
+                         with_demos("t,x,y\n0,1,2\n1,2,3\n2,abc,4\n")),
+    "ragged row": (*learn("b.csv:3", "2 cells"), with_demos("t,x,y\n0,1,2\n1,2\n2,3,4\n")),
+    "columns differ": (*learn("b.csv", "z not in a.csv"),
+                       with_demos("t,x,z\n0,1,2\n1,2,3\n2,3,4\n")),
+    "column missing": (*learn("b.csv", "missing column(s) y"), with_demos("t,x\n0,1\n1,2\n2,3\n")),
+    "time not increasing": (*learn("b.csv:4", "does not increase"),
+                            with_demos("t,x,y\n0,1,2\n1,2,3\n1,3,4\n")),
+    "no header": (*learn("b.csv:1", "is a number"), with_demos("0,1,2\n1,2,3\n2,3,4\n")),
+    # --- learn: signals.toml ----------------------------------------------------------------
+    "malformed signals.toml": (*learn("signals.toml", "malformed TOML"),
+                               with_demos(GOOD, "[signals.x\n")),
+    "signals.toml not UTF-8": (*learn("signals.toml", "not UTF-8"),
+                               with_demos(GOOD, '[signals.x]\ngroup = "\xe9"\n'.encode("latin-1"))),
+    "zero range": (*learn("signals.toml", "signals.x.range must be > 0"),
+                   with_demos(GOOD, "[signals.x]\nrange = 0\n")),
+    "negative resolution": (*learn("signals.toml", "signals.y.resolution must be > 0"),
+                            with_demos(GOOD, "[signals.y]\nresolution = -0.1\n")),
+    "range not a number": (*learn("signals.toml", "finite number"),
+                           with_demos(GOOD, '[signals.x]\nrange = "big"\n')),
+    "unknown group": (*learn("signals.toml", "'leg' is not one of"),
+                      with_demos(GOOD, '[signals.x]\ngroup = "leg"\n')),
+    "unknown signal": (*learn("signals.toml", "no CSV has"),
+                       with_demos(GOOD, "[signals.q]\nrange = 1\n")),
+    # --- learn: flags and the output ----------------------------------------------------------
+    "max-states 0": (["learn", "{d}/demos", "--out", "{d}/m.model", "--max-states", "0"],
+                     ["--max-states", "must be >= 1"], with_demos(GOOD)),
+    "out folder missing": (*learn("{d}/nowhere", "does not exist", out="{d}/nowhere/m.model"),
+                           with_demos(GOOD)),
+    "out is a folder": (*learn("{d}/demos", "is a folder", out="{d}/demos"), with_demos(GOOD)),
+    # --- inspect / score: model files and the scored CSV ---------------------------------------
+    "no such model": (["inspect", "{d}/m.model"], ["m.model", "no such model file"],
+                      lambda d: None),
+    "truncated model": (["inspect", "{d}/m.model"], ["m.model", "truncated or corrupted"],
+                        model_file(lambda b: b[: len(b) // 2])),
+    "model of another format": (["inspect", "{d}/m.model"], ["m.model", "not an oc-imitation"],
+                                model_file(lambda b: b"t,x\n0,1\n")),
+    "model of another version": (["inspect", "{d}/m.model"], ["m.model", "version 99", "re-run"],
+                                 model_file(member=_version)),
+    "corrupted model": (["score", "{d}/m.model", "{d}/one.csv"], ["m.model", "checksum mismatch"],
+                        model_file(member=_tamper)),
+    "score a CSV with other columns": (
+        ["score", "{d}/m.model", "{d}/x.csv"], ["x.csv", "missing column"],
+        lambda d: (model_file()(d), (d / "x.csv").write_text(GOOD))),
+    "score a CSV with NaN": (["score", "{d}/m.model", "{d}/x.csv"], ["x.csv:3", "not finite"],
+                             lambda d: (model_file()(d), (d / "x.csv").write_text(_with_nan()))),
+    "score a missing CSV": (["score", "{d}/m.model", "{d}/none.csv"], ["none.csv", "no such file"],
+                            model_file()),
+    # --- run: task names and configs ----------------------------------------------------------
+    "unknown task": (["run", "no-such-task", "--out", "{d}/out"], ["no-such-task", "no such task",
+                                                                   "fondue"], lambda d: None),
+    "config not found": (RUN, ["task.toml", "task config not found"], lambda d: None),
+    "config not TOML": (RUN, ["task.toml", "not valid TOML"], config("task = \n")),
+    "config not UTF-8": (RUN, ["task.toml", "not UTF-8"], config('task = "fondu\xe9"\n')),
+    "config without [robot]": (RUN, ["task.toml", "[robot]", "missing table"],
+                               config(fondue("[robot]", "[robut]"))),
+    "config names a missing URDF": (RUN, ["task.toml", "[robot] urdf", "missing.urdf", "no URDF"],
+                                    config(fondue('urdf = "hoap2"', 'urdf = "missing.urdf"'))),
+    "URDF does not parse": (RUN, ["task.toml", "arm.urdf:1", "does not parse"],
+                            config(fondue('urdf = "hoap2"', 'urdf = "arm.urdf"'), "<robot name=")),
+    "URDF lacks an end effector": (RUN, ["task.toml", "arm.urdf", "no frame named 'l_hand'"],
+                                   config(fondue('urdf = "hoap2"', 'urdf = "arm.urdf"'),
+                                          HOAP2.replace('"l_hand"', '"l_paw"'))),
+    "unknown solver flag": ([*RUN, "--solver", "gurobi"], ["--solver", "unknown backend 'gurobi'",
+                                                           "daqp"], config(FONDUE)),
+    "unknown solver in config": (RUN, ["task.toml", "[reproduction] backend", "'magic'"],
+                                 config(fondue('backend = "daqp"', 'backend = "magic"'))),
+    "object position of two numbers": (
+        RUN, ["task.toml", "[objects.pan] position", "expected 3 numbers"],
+        config(fondue("position = [0.06, -0.12, -0.03]", "position = [0.06, -0.12]"))),
+    "object position of text": (
+        RUN, ["task.toml", "[objects.pan] position", "expected 3 numbers"],
+        config(fondue("position = [0.06, -0.12, -0.03]", 'position = ["a", "b", "c"]'))),
+    "run out is a file": (["run", "{d}/task.toml", "--out", "{d}/task.toml"],
+                          ["task.toml", "not a folder"], config(FONDUE)),
+}.items()}
+
+GOOD_MODEL = Path()
+GOOD_MODEL_CSV = Path()
+
+
+def _with_nan() -> str:
+    """The good model's first demonstration with a NaN in its second row (file line 3)."""
+    lines = GOOD_MODEL_CSV.read_text().splitlines()
+    cells = lines[2].split(",")
+    lines[2] = ",".join([cells[0], "nan", *cells[2:]])
+    return "\n".join(lines) + "\n"
+
+
+def _run(argv: list[str], cwd: Path) -> subprocess.CompletedProcess:
+    env = {**os.environ, "MPLBACKEND": "Agg"}
+    return subprocess.run([sys.executable, "-m", "oc_imitation.cli", *argv], cwd=cwd, env=env,
+                          capture_output=True, text=True, timeout=300)
+
+
+@pytest.fixture(scope="module")
+def results(tmp_path_factory) -> dict[str, tuple[Path, subprocess.CompletedProcess, set]]:
+    global GOOD_MODEL, GOOD_MODEL_CSV
+    shared = tmp_path_factory.mktemp("good")
+    save_demo_folder(synthetic_set(seed=1, n_demos=3), shared / "demos")
+    GOOD_MODEL, GOOD_MODEL_CSV = shared / "good.model", shared / "demos" / "demo_000.csv"
+    proc = _run(["learn", str(shared / "demos"), "--out", str(GOOD_MODEL), "--max-states", "3"],
+                shared)
+    assert proc.returncode == 0, proc.stderr
+    prepared = {}
+    for name, case in CASES.items():
+        d = tmp_path_factory.mktemp("case")
+        case.build(d)
+        before = {p.relative_to(d) for p in d.rglob("*")}
+        prepared[name] = (d, [a.replace("{d}", str(d)) for a in case.argv], before)
+    with ThreadPoolExecutor(max_workers=3) as pool:
+        procs = dict(zip(prepared, pool.map(lambda v: _run(v[1], v[0]), prepared.values())))
+    return {name: (d, procs[name], before) for name, (d, _, before) in prepared.items()}
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_bad_input_is_one_clear_line_and_exit_code_2(results, name):
+    d, proc, before = results[name]
+    err = proc.stderr
+    assert proc.returncode == 2, err
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1, err
+    assert err.startswith("oc-imitation") and proc.stdout == ""
+    for needle in CASES[name].needles:
+        assert needle.replace("{d}", str(d)) in err, err
+    after = {p.relative_to(d) for p in d.rglob("*")}
+    assert after == before, f"left behind: {sorted(map(str, after - before))}"
+
+
+def test_the_table_covers_every_command():
+    commands = {c.argv[0] for c in CASES.values()}
+    assert commands == {"learn", "inspect", "score", "run"}
