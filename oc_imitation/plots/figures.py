@@ -1,5 +1,5 @@
-"""The paper's figures with matplotlib: weights (Fig. 12), cost map (Figs. 13, 18, 20, 24),
-reproduced trajectories and hand speed (Figs. 13-14, 19, 21, 25), the S figure (Figs. 1-2).
+"""The paper's figures with matplotlib: weights (Fig. 12) and cost map (Figs. 13, 18, 20, 24);
+the reproductions are in :mod:`.trajectories`, the S figure of Figs. 1-2 in :mod:`.sfigure`.
 
 Every function draws into a new figure and writes it to ``path`` atomically (PNG).
 """
@@ -22,7 +22,8 @@ _GROUP_TITLES = {"joint": "joint angles", "hand": "hand path (absolute)",
                  "relative": "hand path (relative)", "object": "objects", "other": "other"}
 
 
-def _save(fig, path: str | os.PathLike) -> None:
+def save_figure(fig, path: str | os.PathLike) -> None:
+    """Write ``fig`` to ``path`` as a PNG (atomically) and close it."""
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
     plt.close(fig)
@@ -72,7 +73,7 @@ def weights_figure(summary: dict, path: str | os.PathLike) -> None:
     axes[-1].legend(handles, ["right arm", "left arm", "dropped (f < 0.1)", "drop threshold"],
                     fontsize=7, loc="lower right")
     fig.suptitle(f"{summary['task']}: weights after {summary['n_demos']} demonstrations (Fig. 12)")
-    _save(fig, path)
+    save_figure(fig, path)
 
 
 def cost_map_figure(summary: dict, path: str | os.PathLike) -> None:
@@ -96,56 +97,4 @@ def cost_map_figure(summary: dict, path: str | os.PathLike) -> None:
     ax.set_ylabel(f"object {av} [mm]")
     ax.set_title(f"{summary['task']}: optimal cost H over object positions\n"
                  "(blank: no solution, out of reach or joint limits)", fontsize=10)
-    _save(fig, path)
-
-
-def trajectories_figure(summary: dict, runs: list[dict], demonstrated: dict,
-                        path: str | os.PathLike, rate_hz: float, approach: float = 0.0) -> None:
-    """Reproduced hand paths at the 4 positions over the demonstrated one, and hand speed.
-
-    Parameters
-    ----------
-    runs : list of dict
-        Per position: ``{"x": array (N, m)}`` the reproduced stacked hand paths [m] and
-        ``{"x_d": array (N, m)}`` the desired ones.
-    demonstrated : dict of str to array, shape (n_samples, 3)
-        One demonstrated hand path per end effector [m] (thin lines).
-    approach : float
-        Leading fraction of each reproduction left out (the approach from theta_d(0)).
-    """
-    ees = list(demonstrated)
-    # The arm starts from theta_d(0) wherever the object is; the approach is not the task.
-    skip = int(np.ceil(approach * len(runs[0]["x"]))) if runs else 0
-    runs = [{key: value[skip:] for key, value in run.items()} for run in runs]
-    iu, iv = 0, 1 if summary["cost_map"]["axes"][1] != "z" else 2
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.4))
-    ax = axes[0]
-    colours = plt.cm.tab10(np.arange(len(runs)))
-    for k, ee in enumerate(ees):
-        d = demonstrated[ee] * 1000
-        ax.plot(d[:, iu], d[:, iv], color="black", lw=0.8,
-                label="demonstrated" if k == 0 else None)
-    for r, (run, col) in enumerate(zip(runs, colours), 1):
-        for k, ee in enumerate(ees):
-            x = run["x"][:, 3 * k:3 * k + 3] * 1000
-            xd = run["x_d"][:, 3 * k:3 * k + 3] * 1000
-            ax.plot(x[:, iu], x[:, iv], color=col, lw=2, label=f"position {r}" if k == 0 else None)
-            ax.plot(xd[:, iu], xd[:, iv], color=col, lw=0.8, ls="--")
-            ax.annotate(str(r), x[0, [iu, iv]], color=col, weight="bold")
-    ax.plot([], [], color="gray", lw=0.8, ls="--", label="desired")
-    ax.set_xlabel(f"hand {'xyz'[iu]} [mm]")
-    ax.set_ylabel(f"hand {'xyz'[iv]} [mm]")
-    ax.set_aspect("equal", adjustable="datalim")
-    ax.legend(fontsize=7)
-    ax.set_title("reproduced hand paths (thick) at positions 1-4", fontsize=10)
-    ax = axes[1]
-    for r, (run, col) in enumerate(zip(runs, colours), 1):
-        x = run["x"][:, :3]
-        speed = np.linalg.norm(np.diff(x, axis=0), axis=1) * rate_hz * 1000
-        ax.plot((skip + np.arange(1, len(x))) / rate_hz, speed, color=col, label=f"position {r}")
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel(f"{ees[0]} speed [mm/s]")
-    ax.set_title("amplitude of the hand's speed vector", fontsize=10)
-    ax.legend(fontsize=7)
-    fig.suptitle(f"{summary['task']}: reproductions (Figs. 14, 19, 21, 25)")
-    _save(fig, path)
+    save_figure(fig, path)

@@ -1,0 +1,113 @@
+"""Reproductions at the 4 object positions and the hand speed (Figs. 14, 19, 21, 25).
+
+Left panel, as in the paper: for each position k = 1..4, the demonstrated hand path in the
+object's frame transported to the object's new position (thin black line), the reproduced path
+(thick, colour k, numbered k at its start) and the object (a square). Only the task's *acting*
+hands are drawn: those whose demonstrated path relative to the object moves by more than
+:data:`ACTING_EXTENT` (the stirring or hammering right hand; both hands grasping the ball). A
+hand that only holds something still (the left hand on the pan's handle) would pile dots on the
+plot without showing anything.
+
+The plane is the cost map's grid plane (the table x-y; x-z for the ball in front of the
+torso) unless the gesture moves mostly out of it, as the hammer's slam does along z: then the
+grid's first axis against the out-of-plane one (x-z).
+
+Right panel: the amplitude of the acting hands' velocity over time (|dx/dt|, mm/s).
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+from .figures import plt, save_figure
+
+#: Extent (largest ptp over the axes) of a relative demonstrated path above which a hand acts [m].
+ACTING_EXTENT = 0.01
+AXES = "xyz"
+
+
+def acting_hands(demonstrated: dict) -> list[str]:
+    """Hands whose demonstrated path moves by more than :data:`ACTING_EXTENT` (all if none do)."""
+    moving = [ee for ee, d in demonstrated.items() if np.ptp(d, axis=0).max() > ACTING_EXTENT]
+    return moving or list(demonstrated)
+
+
+def plot_plane(grid_axes: tuple[str, str], paths: list[np.ndarray]) -> tuple[int, int]:
+    """Indices (u, v) of the plotted axes: the grid plane, or its first axis against the
+    out-of-plane axis when the paths (arrays (n, 3)) extend further out of the plane."""
+    iu, iv = AXES.index(grid_axes[0]), AXES.index(grid_axes[1])
+    off = ({0, 1, 2} - {iu, iv}).pop()
+    extent = np.max([np.ptp(p, axis=0) for p in paths], axis=0)
+    return (iu, off) if extent[off] > max(extent[iu], extent[iv]) else (iu, iv)
+
+
+def trajectories_figure(summary: dict, runs: list[dict], demonstrated: dict,
+                        path: str | os.PathLike, rate_hz: float, approach: float = 0.0,
+                        relative: dict | None = None) -> None:
+    """Reproduced hand paths at the 4 positions over the transported demonstration, and speed.
+
+    Parameters
+    ----------
+    summary : dict
+        The task's summary (``task``, ``reproductions[k]["object"]``, ``cost_map["axes"]``).
+    runs : list of dict
+        Per position: ``"x"`` array, shape (N, m), the reproduced stacked hand paths [m].
+    demonstrated : dict of str to array, shape (n_samples, 3)
+        One demonstration's hand path per end effector [m], relative to the task's object
+        where ``relative[ee]`` is true (then transported to each position), else absolute.
+    rate_hz : float
+        Reproduction rate, for the time axis and the speed.
+    approach : float
+        Leading fraction of each reproduction left out (the approach from theta_d(0)).
+    relative : dict of str to bool, optional
+        Whether ``demonstrated[ee]`` is in the object's frame (default: all are).
+    """
+    ees = list(demonstrated)
+    relative = {ee: True for ee in ees} if relative is None else relative
+    acting = acting_hands(demonstrated)
+    skip = int(np.ceil(approach * len(runs[0]["x"]))) if runs else 0
+    objects = [np.asarray(r["object"], dtype=float) for r in summary["reproductions"]]
+    hand = {ee: [run["x"][skip:, 3 * ees.index(ee):3 * ees.index(ee) + 3] for run in runs]
+            for ee in acting}
+    iu, iv = plot_plane(tuple(summary["cost_map"]["axes"]), [demonstrated[ee] for ee in acting])
+    fig, (ax, ax_speed) = plt.subplots(1, 2, figsize=(11.5, 4.8),
+                                       gridspec_kw={"width_ratios": [1.25, 1]})
+    colours = plt.cm.tab10(np.arange(len(runs)))
+    styles = ["-", "--", ":"]
+    for r, (obj, col) in enumerate(zip(objects, colours), 1):
+        ax.plot(obj[iu] * 1000, obj[iv] * 1000, "s", color=col, mfc="none", ms=9, mew=1.5)
+        for h, ee in enumerate(acting):
+            demo = (demonstrated[ee] + (obj if relative[ee] else 0.0)) * 1000
+            ax.plot(demo[:, iu], demo[:, iv], color="black", lw=0.7)
+            x = hand[ee][r - 1] * 1000
+            ax.plot(x[:, iu], x[:, iv], color=col, lw=2.4, ls=styles[h % 3], alpha=0.85)
+            ax.annotate(str(r), x[0, [iu, iv]], xytext=(-10, 6), textcoords="offset points",
+                        color=col, weight="bold", fontsize=11)
+    handles = [plt.Line2D([], [], color="black", lw=0.7),
+               plt.Line2D([], [], color="gray", lw=2.4),
+               plt.Line2D([], [], color="gray", marker="s", mfc="none", ls="none")]
+    labels = ["demonstrated (moved with the object)", "reproduced", "object at position k"]
+    if len(acting) > 1:
+        handles += [plt.Line2D([], [], color="gray", lw=2, ls=styles[h % 3])
+                    for h in range(len(acting))]
+        labels += [f"{ee.replace('_', ' ')}" for ee in acting]
+    ax.legend(handles, labels, fontsize=7, loc="best")
+    ax.set_xlabel(f"{AXES[iu]} [mm]")
+    ax.set_ylabel(f"{AXES[iv]} [mm]")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_title(f"{', '.join(a.replace('_', ' ') for a in acting)} path at positions 1-4 "
+                 f"({AXES[iu]}-{AXES[iv]} plane)", fontsize=10)
+    for r, col in enumerate(colours, 1):
+        for h, ee in enumerate(acting):
+            x = hand[ee][r - 1]
+            speed = np.linalg.norm(np.diff(x, axis=0), axis=1) * rate_hz * 1000
+            ax_speed.plot((skip + np.arange(1, len(x))) / rate_hz, speed, color=col,
+                          ls=styles[h % 3], label=f"position {r}" if h == 0 else None)
+    ax_speed.set_xlabel("time [s]")
+    ax_speed.set_ylabel("hand speed |dx/dt| [mm/s]")
+    ax_speed.set_title("amplitude of the hand's velocity", fontsize=10)
+    ax_speed.legend(fontsize=7)
+    fig.suptitle(f"{summary['task']}: reproductions with the object moved (Figs. 14, 19, 21, 25)")
+    save_figure(fig, path)
