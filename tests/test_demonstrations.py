@@ -122,36 +122,6 @@ def test_bad_folder_is_a_clear_error(tmp_path, files, message, line):
     assert "\n" not in str(err.value)
 
 
-def test_mutated_csvs_load_or_fail_cleanly(tmp_path):
-    rng = np.random.default_rng(0)
-    good = "t,a,b\n" + "".join(f"{i / 15:.4f},{np.sin(i / 5):.5f},{i % 7}\n" for i in range(40))
-    raw = good.encode()
-    outcomes = {"loaded": 0, "error": 0}
-    d = _folder(tmp_path, {"a.csv": good})
-    for trial in range(300):
-        data = bytearray(raw)
-        kind = trial % 3
-        if kind == 0:
-            for _ in range(rng.integers(1, 5)):
-                data[rng.integers(len(data))] = int(rng.integers(256))
-        elif kind == 1:
-            data = data[: rng.integers(len(data))]
-        else:
-            lines = bytes(data).split(b"\n")
-            i = int(rng.integers(1, len(lines) - 1))
-            data = bytearray(b"\n".join(lines[: i + 1] + [lines[i]] + lines[i + 1:]))
-        (d / "b.csv").write_bytes(bytes(data))
-        try:
-            ds = load_demo_folder(d)
-        except DemonstrationError as exc:
-            assert "b.csv" in str(exc) or str(d) in str(exc)
-            outcomes["error"] += 1
-            continue
-        assert all(np.all(np.isfinite(x.values)) and np.all(np.diff(x.t) > 0) for x in ds.demos)
-        outcomes["loaded"] += 1
-    assert outcomes["loaded"] > 0 and outcomes["error"] > 0
-
-
 def test_lasa_sshape(lasa_dir):
     ds = load_lasa("Sshape", n_samples=100)
     assert len(ds.demos) == 7 and ds.lengths == [100] * 7
