@@ -22,7 +22,8 @@ def _run(tmp_path_factory, task: str) -> dict:
     out = tmp_path_factory.mktemp(task)
     summary = run_task(task, out, progress=None, overrides=GRID)
     on_disk = json.loads((out / "summary.json").read_text())
-    for name in ("weights.png", "cost_map.png", "trajectories.png"):
+    for name in ("weights.png", "cost_map.png", "trajectories.png") + (
+            ("sfigure.png",) if task == "sfigure" else ()):
         assert (out / name).stat().st_size > 10_000, name
     assert on_disk == json.loads(json.dumps(summary))
     return on_disk
@@ -42,6 +43,10 @@ def test_sfigure_hand_path_outweighs_joints(tmp_path_factory, lasa_dir):
     hand = [x["weight"] for x in s["signals"] if x["group"] in ("hand", "relative")]
     joints = [x["weight"] for x in s["signals"] if x["group"] == "joint"]
     assert min(hand) > max(joints)
+    # Figs. 1-2: the imitator's other body cannot satisfy the joints and draw the S; following
+    # the hand path draws it, and the learnt weights side with the hand.
+    rmse = s["sfigure_hand_rmse"]
+    assert rmse["hand"] < 0.2 * rmse["joints"] and rmse["learnt"] < 0.2 * rmse["joints"]
 
 
 def test_summary_keys_and_bounds(summaries):

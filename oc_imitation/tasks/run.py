@@ -131,6 +131,10 @@ def run_task(name_or_path: str | os.PathLike, out_dir: str | os.PathLike,
             demonstrated[ee] = absolute
     trajectories_figure(summary, runs, demonstrated, out / "trajectories.png",
                         config.simulator.rate_hz, approach=APPROACH, relative=relative)
+    if "demonstrator" in config.simulator.params:  # Figs. 1-2: another body demonstrated
+        from .sfigure import write_sfigure
+        errors = write_sfigure(config, demo_set, imitation, out / "sfigure.png", backend)
+        summary["sfigure_hand_rmse"] = {k: round(v, 6) for k, v in errors.items()}
     summary["seconds"] = round(time.perf_counter() - start, 2)
     atomic_write_text(out / "summary.json", json.dumps(summary, indent=1) + "\n")
     say(f"[{config.name}] done in {summary['seconds']} s")

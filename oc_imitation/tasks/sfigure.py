@@ -1,0 +1,73 @@
+"""Figs. 1-2 for the ``sfigure`` task: the demonstrator's two branches and the imitator
+reproducing the S under three weightings (:func:`~oc_imitation.plots.sfigure.sfigure_figure`).
+
+The imitator is given the learnt desired trajectories (Sec. 2.2) with the sheet at its nominal
+position, and is run three times by the project's controller (Eq. 13 s.t. the joint limits):
+
+* joints only: w_theta = 1, W_x = 0 (the joint trajectories satisfied, whatever the hand does);
+* hand only: W_theta -> 0 (w_theta = :data:`VANISHING`), w_x = 1;
+* learnt: the weights w_i = f(d_i) of Eq. 5.
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+from ..control.reproduce import TaskWeights, reproduce
+from ..demonstrations.dataset import DemonstrationSet
+from ..kinematics.robot import Robot
+from ..plots.sfigure import sfigure_figure
+from ..resources import robot_path
+from .config import TaskConfig
+from .imitation import APPROACH, Imitation, desired_at
+
+#: w_theta standing for W_theta -> 0 (a small regulariser keeps the 2-DOF step well posed).
+VANISHING = 1e-3
+#: Links whose origins draw a planar arm: the elbow and the hand.
+ARM_FRAMES = ("forearm", "hand")
+
+
+def _chain(arm: Robot, theta: np.ndarray) -> np.ndarray:
+    """Elbow and hand (x, y) over time, array, shape (N, 2, 2) [m]."""
+    return np.array([arm.forward(q).reshape(len(ARM_FRAMES), 3)[:, :2] for q in theta])
+
+
+def write_sfigure(config: TaskConfig, demo_set: DemonstrationSet, imitation: Imitation,
+                  path: str | os.PathLike, backend: str | None = None) -> dict:
+    """Draw Figs. 1-2 to ``path``.
+
+    Returns
+    -------
+    dict of str to float
+        RMS distance [m] of the imitator's hand to the demonstrated path, per weighting
+        (``"joints"``, ``"hand"``, ``"learnt"``), after the approach.
+    """
+    demonstrator = Robot.from_urdf(robot_path(config.simulator.params["demonstrator"]), ARM_FRAMES)
+    shown = []
+    for demo in demo_set.demos[:2]:  # the starts alternate: elbow up, elbow down
+        theta = np.zeros((demo.n_samples, demonstrator.n))
+        for j, name in enumerate(demonstrator.joint_names):
+            theta[:, j] = demo.values[:, demo_set.index(name)]
+        shown.append(_chain(demonstrator, theta))
+    arm = Robot.from_urdf(config.urdf, ARM_FRAMES)
+    desired, learnt = desired_at(imitation, np.asarray(config.task_object.position))
+    ones_theta, ones_x = np.ones_like(learnt.w_theta), np.ones_like(learnt.w_x)
+    weightings = {
+        "joints only ($W_x = 0$)": learnt._replace(w_theta=ones_theta, w_x=np.zeros_like(ones_x)),
+        r"hand only ($W_\theta \to 0$)": learnt._replace(w_theta=VANISHING * ones_theta, w_x=ones_x),
+        "learnt weights (Eq. 5)": learnt,
+    }
+    chains, error = {}, {}
+    for (label, weights), key in zip(weightings.items(), ("joints", "hand", "learnt")):
+        rep = reproduce(imitation.robot, desired, TaskWeights(*weights),
+                        backend=backend or config.reproduction.backend,
+                        dt=1.0 / config.simulator.rate_hz)
+        # the approach from theta_d(0) to the sheet is not part of the drawing
+        after = int(np.ceil(APPROACH * len(rep.theta)))
+        chains[label] = _chain(arm, rep.theta[after:])
+        gap = rep.x[after:] - desired.x_d[after:]
+        error[key] = float(np.sqrt(np.mean(np.sum(gap ** 2, axis=1))))
+    sfigure_figure(shown, chains, desired.x_d[after:, :2], path)
+    return error
