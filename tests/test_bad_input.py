@@ -111,6 +111,8 @@ CASES: dict[str, Case] = {k: Case(*v) for k, v in {
     "nan": (*learn("b.csv:3", "'x'", "not finite"), with_demos("t,x,y\n0,1,2\n1,nan,3\n2,2,2\n")),
     "infinite": (*learn("b.csv:4", "'y'", "not finite"),
                  with_demos("t,x,y\n0,1,2\n1,2,3\n2,2,-inf\n")),
+    "no-data sentinel": (*learn("b.csv:3", "'y'", "exceeds 1e+100"),
+                         with_demos("t,x,y\n0,1,2\n1,2,1.7976931348623157e308\n2,2,2\n")),
     "non-numeric cell": (*learn("b.csv:4", "column 2", "'abc' is not a number"),
                          with_demos("t,x,y\n0,1,2\n1,2,3\n2,abc,4\n")),
     "ragged row": (*learn("b.csv:3", "2 cells"), with_demos("t,x,y\n0,1,2\n1,2\n2,3,4\n")),

@@ -109,6 +109,22 @@ def test_weights_do_not_depend_on_units():
     np.testing.assert_allclose(scaled.variability_ / unit, plain.variability_, rtol=1e-6)
 
 
+@pytest.mark.parametrize("factor", [1e-300, 1e-160, 1e90])
+def test_weights_survive_extreme_scales(factor):
+    """Squares of such values under- or overflow; d_i is computed in standardised units."""
+    rng = np.random.default_rng(9)
+    demos = [_demo(40, rng, curve, noise, constant) for _ in range(3)]
+    signals = (Signal("c", range=2.5, resolution=0.02), Signal("r", range=2.0, resolution=0.02),
+               Signal("k", range=1.0, resolution=0.01))
+    plain = learn(DemonstrationSet(signals, demos))
+    scaled = learn(DemonstrationSet(
+        tuple(Signal(s.name, s.group, s.range * factor, s.resolution * factor) for s in signals),
+        [Demonstration(d.t, d.values * factor) for d in demos]))
+    assert _all_finite(scaled)
+    np.testing.assert_allclose(scaled.weights_, plain.weights_, atol=1e-6)
+    assert scaled.weights_[1] == 0.0 and scaled.weights_[2] == 1.0
+
+
 def test_repeated_samples_and_identical_demonstrations():
     """A demonstrator who pauses (runs of identical rows) and demonstrates twice alike."""
     s = np.repeat(np.linspace(0, 1, 15), 3)  # every sample three times

@@ -5,7 +5,8 @@ Format
 - One ``*.csv`` per demonstration (UTF-8 text, comma separated, a header row). A column
   ``t`` holds the sample times in seconds and must strictly increase; without it the samples
   are uniform at ``rate_hz``. Every other column is a signal; all files carry the same signal
-  columns (in any order). Every cell is a finite number; blank lines are skipped.
+  columns (in any order). Every cell is a finite number of magnitude at most
+  :data:`MAX_MAGNITUDE`; blank lines are skipped.
 - ``signals.toml`` (optional)::
 
       rate_hz = 15
@@ -39,6 +40,9 @@ from .sensors import DEFAULT_RATE_HZ, read_signals_toml, sensor_signal
 
 #: Fewest samples a demonstration may have (an HMM segment and a slope need a few).
 MIN_SAMPLES = 3
+#: Largest magnitude accepted in a cell: beyond it variances overflow, and such values are
+#: almost always a recorder's "no data" sentinel (e.g. 1.7977e308) rather than a reading.
+MAX_MAGNITUDE = 1e100
 TIME_COLUMN = "t"
 SIGNALS_FILE = "signals.toml"
 
@@ -99,6 +103,11 @@ def _read_table(path: Path) -> tuple[list[str], np.ndarray, list[int]]:
             if not math.isfinite(value):
                 raise DemonstrationError(path, f"column {j + 1} ({names[j]!r}): {cell.strip()}"
                                          " is not finite; fill or remove the gap", line=line)
+            if abs(value) > MAX_MAGNITUDE:
+                raise DemonstrationError(path, f"column {j + 1} ({names[j]!r}): {cell.strip()} "
+                                         f"exceeds {MAX_MAGNITUDE:g} in magnitude (a 'no data' "
+                                         "sentinel?); fill or remove the gap, or rescale the "
+                                         "column", line=line)
             data[i, j] = value
     return names, data, [line for line, _ in rows[1:]]
 

@@ -48,4 +48,8 @@ def fit_scaling(X: np.ndarray, floor: np.ndarray) -> Scaling:
         Smallest scale per signal, > 0 (e.g. its resolution), so a constant signal is
         scaled by its resolution rather than divided by zero.
     """
-    return Scaling(center=X.mean(axis=0), scale=np.maximum(X.std(axis=0), floor))
+    center = X.mean(axis=0)
+    # max(std, floor) computed in units of the floor: squares of signals far from unit scale
+    # (1e-160, 1e160) would under- or overflow in their own units.
+    spread = ((X - center) / floor).std(axis=0)
+    return Scaling(center=center, scale=np.maximum(spread, 1.0) * floor)

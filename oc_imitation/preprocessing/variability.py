@@ -118,15 +118,17 @@ def hmm_variability(demo_set: DemonstrationSet, max_states: int = MAX_STATES,
     Z = scaling.apply(X)
     n_states = left_right_states(lengths, max_states)
     hmm = _left_right_hmm(Z, lengths, n_states, n_iter)
-    # Back in signal units; below the resolution a spread is not measurable, so floor there.
-    var = np.maximum(hmm._covars_ * scaling.scale**2, resolution**2)
+    # Below the resolution a spread is not measurable, so floor there. Floor and average in
+    # standardised units and rescale last: squares in signal units under- or overflow for
+    # signals far from unit scale (|x| ~ 1e-160 or 1e160).
+    var = np.maximum(hmm._covars_, (resolution / scaling.scale) ** 2)
     offsets = np.cumsum([0, *lengths])
     with quiet_em():
         paths = [hmm.decode(Z[a:b], algorithm="viterbi")[1]
                  for a, b in zip(offsets[:-1], offsets[1:])]
     visited = np.concatenate(paths)
-    return Variability(d=np.sqrt(var[visited].mean(axis=0)), n_states=n_states, paths=paths,
-                       hmm=hmm)
+    return Variability(d=np.sqrt(var[visited].mean(axis=0)) * scaling.scale, n_states=n_states,
+                       paths=paths, hmm=hmm)
 
 
 def naive_variability(demo_set: DemonstrationSet, n_samples: int | None = None) -> np.ndarray:
