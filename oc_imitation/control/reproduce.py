@@ -134,8 +134,9 @@ def reproduce(robot: Robot, desired: Desired, weights: TaskWeights,
     SolverError
         The solver failed; the message names the step.
     """
-    theta_d = np.asarray(desired.theta_d, dtype=float)
-    x_d = np.asarray(desired.x_d, dtype=float)
+    desired = Desired(np.asarray(desired.theta_d, dtype=float),
+                      np.asarray(desired.x_d, dtype=float))
+    theta_d, x_d = desired
     n, m = robot.n, robot.m
     N = theta_d.shape[0]
     if N < 1 or theta_d.shape != (N, n) or x_d.shape != (N, m):
@@ -171,10 +172,20 @@ def reproduce(robot: Robot, desired: Desired, weights: TaskWeights,
             raise SolverError(exc.backend, exc.detail, step=t) from exc
         theta[t] = theta[t - 1] + theta_dot
     x[N - 1] = robot.forward(theta[N - 1])
+    return summarise(robot, theta, x, desired, weights, tolerance, significant, start_outside)
 
+
+def summarise(robot: Robot, theta: np.ndarray, x: np.ndarray, desired: Desired,
+              weights: TaskWeights, tolerance: float, significant: float,
+              start_outside: float) -> Reproduction:
+    """The :class:`Reproduction` of a finished run: cost (Eq. 4), feasibility, limit excursion.
+
+    Shared by :func:`reproduce` and the lockstep :func:`.batched.reproduce_batch`; arguments as
+    in :func:`reproduce`, ``theta`` (N, n) and ``x`` (N, m) the reproduced trajectories.
+    """
     w = np.concatenate([weights.w_theta, weights.w_x])
     rho = np.concatenate([weights.rho_theta, weights.rho_x])
-    errors = np.hstack([theta - theta_d, x - x_d])
+    errors = np.hstack([theta - desired.theta_d, x - desired.x_d])
     cost = normalised_cost(errors, w, rho)
     must = w >= significant
     feasible = bool(np.all(np.abs(errors[1:, must]) <= tolerance * rho[must]))

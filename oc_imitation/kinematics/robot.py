@@ -162,6 +162,34 @@ class Robot:
             Js.append(_get_frame_jacobian(model, data, f, _WORLD_ALIGNED)[:3])
         return np.concatenate(xs), np.concatenate(Js)
 
+    def forward_and_jacobian_batch(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`forward_and_jacobian` of many configurations, for lockstep sweeps.
+
+        Parameters
+        ----------
+        q : array, shape (B, n)
+            Configurations [rad]; each row must be contiguous (as in a C-ordered array).
+
+        Returns
+        -------
+        x : array, shape (B, 3E)
+            Stacked end-effector positions [m].
+        J : array, shape (B, 3E, n)
+            Stacked position Jacobians.
+        """
+        model, data, frames = self.model, self.data, self._frame_ids
+        q = np.ascontiguousarray(q, dtype=float)
+        xs, Js = [], []
+        for q_b in q:  # Pinocchio has no batched call; the loop body is ~1 us per frame
+            _compute_joint_jacobians(model, data, q_b)
+            for f in frames:
+                xs.append(_update_frame_placement(model, data, f).translation)
+                Js.append(_get_frame_jacobian(model, data, f, _WORLD_ALIGNED)[:3])
+        B, E = q.shape[0], len(frames)
+        if B == 0:
+            return np.empty((0, 3 * E)), np.empty((0, 3 * E, self.n))
+        return np.concatenate(xs).reshape(B, 3 * E), np.concatenate(Js).reshape(B, 3 * E, self.n)
+
     def joint_index(self, name: str) -> int:
         """Index in q of the joint ``name``."""
         return self.joint_names.index(name)

@@ -6,8 +6,10 @@ coordinate stays at the object's nominal value) and reproduces the whole task th
 feasible (a hand target not reached: out of reach or blocked by the joint limits) has no
 solution and is reported as NaN (``null`` in ``summary.json``, blank in the figure).
 
-This is the serial reference sweep, one reproduction after another; a batched or distributed
-sweep replaces :func:`cost_map` behind the same signature.
+Three engines compute the same map (tested to agree): ``serial``, the reference, one
+:func:`~oc_imitation.tasks.imitation.reproduce_at` after another; ``batched`` (default), all
+cells in lockstep (:func:`.batched.reproduce_many`); ``dask``, chunks of grid rows sent to a
+``dask.distributed`` cluster, each chunk batched (:mod:`.distributed`).
 """
 
 from __future__ import annotations
@@ -16,8 +18,13 @@ from typing import Callable, NamedTuple
 
 import numpy as np
 
+from ..exceptions import BackendError
 from ..tasks.config import AXES, GridSpec
-from ..tasks.imitation import Imitation, reproduce_at
+from ..tasks.imitation import Imitation, TaskReproduction, reproduce_at
+from .batched import reproduce_many
+
+#: Sweep engines of :func:`cost_map`.
+ENGINES = ("serial", "batched", "dask")
 
 
 class CostMap(NamedTuple):
@@ -54,7 +61,8 @@ def grid_positions(grid: GridSpec, nominal) -> tuple[np.ndarray, np.ndarray, np.
 
 
 def cost_map(imitation: Imitation, grid: GridSpec, backend: str | None = None,
-             progress: Callable[[int, int], None] | None = None) -> CostMap:
+             progress: Callable[[int, int], None] | None = None, engine: str = "batched",
+             scheduler: str | None = None, chunk_rows: int | None = None) -> CostMap:
     """Sweep the task's object over ``grid`` and reproduce the task in every cell.
 
     Parameters
@@ -66,17 +74,55 @@ def cost_map(imitation: Imitation, grid: GridSpec, backend: str | None = None,
     backend : str, optional
         Solver backend; defaults to the task config's.
     progress : callable(done, total), optional
-        Called after each grid row.
+        Called after each grid row (``serial``) or chunk of rows (``batched``, ``dask``).
+    engine : {"serial", "batched", "dask"}
+        How the cells are computed (see the module docstring); the results agree.
+    scheduler : str, optional
+        ``dask`` only: address of a running ``dask.distributed`` scheduler
+        (``tcp://host:8786``); without one a local cluster of processes is started.
+    chunk_rows : int, optional
+        Grid rows per batch (``batched``: all rows in one batch by default; ``dask``: enough
+        chunks to keep every worker busy).
+
+    Raises
+    ------
+    BackendError
+        Unknown engine, or ``dask`` without ``dask[distributed]`` installed.
     """
+    if engine not in ENGINES:
+        raise BackendError("engine", f"unknown sweep engine {engine!r}; choose one of "
+                           f"{', '.join(ENGINES)}")
     u, v, positions = grid_positions(grid, imitation.config.task_object.position)
+    rows = len(v)
+    if engine == "serial":
+        results = []
+        for i in range(rows):
+            results.extend(reproduce_at(imitation, p, backend) for p in positions[i])
+            if progress is not None:
+                progress(i + 1, rows)
+    elif engine == "dask":
+        from .distributed import dask_reproduce_rows  # dask only when asked
+        results = dask_reproduce_rows(imitation, positions, backend, scheduler, chunk_rows,
+                                      progress)
+    else:
+        step = rows if chunk_rows is None else max(1, int(chunk_rows))
+        results = []
+        for i in range(0, rows, step):
+            results.extend(reproduce_many(imitation, positions[i:i + step].reshape(-1, 3),
+                                          backend))
+            if progress is not None:
+                progress(min(i + step, rows), rows)
+    return _assemble(tuple(grid.axes), u, v, results)
+
+
+def _assemble(axes: tuple[str, str], u: np.ndarray, v: np.ndarray,
+              results: list[TaskReproduction]) -> CostMap:
+    """The :class:`CostMap` of row-major per-cell results."""
     H = np.full((len(v), len(u)), np.nan)
     violation = np.zeros_like(H)
-    for i in range(len(v)):
-        for j in range(len(u)):
-            result = reproduce_at(imitation, positions[i, j], backend)
-            violation[i, j] = result.reproduction.joint_limit_violation
-            if result.feasible:
-                H[i, j] = result.reproduction.H
-        if progress is not None:
-            progress(i + 1, len(v))
-    return CostMap(tuple(grid.axes), u, v, H, violation)
+    for k, result in enumerate(results):
+        i, j = divmod(k, len(u))
+        violation[i, j] = result.reproduction.joint_limit_violation
+        if result.feasible:
+            H[i, j] = result.reproduction.H
+    return CostMap(axes, u, v, H, violation)

@@ -131,6 +131,13 @@ def reproduce_at(imitation: Imitation, position, backend: str | None = None,
     backend = imitation.config.reproduction.backend if backend is None else backend
     rep = reproduce(imitation.robot, desired, weights, backend=backend,
                     dt=1.0 / imitation.config.simulator.rate_hz)
+    return task_reproduction(rep, desired, weights, tolerance, significant)
+
+
+def task_reproduction(rep: Reproduction, desired: Desired, weights: TaskWeights,
+                      tolerance: float = 0.1, significant: float = 0.5) -> TaskReproduction:
+    """A finished reproduction judged by the task's criterion (see :class:`TaskReproduction`);
+    shared by :func:`reproduce_at` and the batched sweep."""
     after = int(np.ceil(APPROACH * len(rep.x)))
     must = weights.w_x >= significant
     error = np.abs(rep.x[after:, must] - desired.x_d[after:, must])

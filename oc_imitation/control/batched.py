@@ -1,0 +1,185 @@
+r"""Many reproductions advanced in lockstep: the controller of Sec. 2.4 for a whole cost map.
+
+The cost maps of Figs. 13-24 are thousands of independent reproductions of the same length.
+Instead of running :func:`.reproduce.reproduce` once per cell, :func:`reproduce_batch`
+advances all B of them together, one control step t at a time:
+
+* kinematics per cell through Pinocchio (:meth:`~oc_imitation.kinematics.Robot.forward_and_jacobian`);
+* Eq. 12's :math:`P = W^\theta + J^T W^x J + \mu I` and :math:`g = J^T W^x d + W^\theta c` for
+  all cells at once, shapes (B, n, n) and (B, n), and one batched Cholesky solve of Eq. 13;
+* the bounded QP only for the cells whose unconstrained step leaves the joint-limit bounds,
+  by the same backend object the single-step path uses. The step QP is strictly convex, so
+  where no bound is violated the unconstrained step *is* its unique solution: the lockstep
+  path computes the same trajectories as the single-step one (to rounding, tested to 1e-8).
+
+With ``closed-form`` and limits, the step is clipped into the bounds as in :func:`.reproduce`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..exceptions import SolverError
+from ..kinematics import Robot
+from ..metric.cost import controller_weights
+from .backends import make_solver
+from .limits import JointLimits, limit_excursion
+from .reproduce import Desired, Reproduction, TaskWeights, summarise
+
+
+def box_qp_guess(P: np.ndarray, g: np.ndarray, at_lower: np.ndarray, at_upper: np.ndarray,
+                 lower: np.ndarray, upper: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    r"""Exact solutions of box QPs from a guess of their active sets.
+
+    For each of the K problems :math:`\min \tfrac12 x^T P x + g^T x` s.t.
+    ``lower <= x <= upper``, the joints guessed active (``at_lower``, ``at_upper``: those the
+    unconstrained step pushes past a bound, or those on a bound at the previous step) are
+    fixed at that bound and the others re-solved. The result is the QP's
+    unique solution exactly when it satisfies the KKT conditions: the free joints within their
+    bounds, and the gradient :math:`P x + g` pointing out of the box at every fixed joint
+    (non-positive at an upper bound, non-negative at a lower one). Where that holds the
+    answer is exact, as from an active-set solver; elsewhere ``ok`` is False and the problem
+    goes to the QP backend. A joint pinned at its limit while the target pulls it further,
+    the common case in a cost map, is solved here without a QP call.
+
+    Parameters
+    ----------
+    P : array, shape (K, n, n)
+    g, lower, upper : array, shape (K, n)
+    at_lower, at_upper : array of bool, shape (K, n)
+        The guess (disjoint).
+
+    Returns
+    -------
+    x : array, shape (K, n)
+        The guessed solution (meaningful where ``ok``).
+    ok : array of bool, shape (K,)
+        The KKT conditions hold.
+    """
+    active = at_lower | at_upper
+    fixed = np.where(at_lower, lower, np.where(at_upper, upper, 0.0))
+    free = ~active
+    # Free rows: P_FF x_F = -(g_F + P_FA x_A); fixed rows: x_A = bound (unit rows).
+    M = P * free[:, None, :]
+    M[active] = 0.0
+    K, n = g.shape
+    M.reshape(K, n * n)[:, ::n + 1] += active
+    r = np.where(active, fixed, -g - (P @ fixed[:, :, None])[:, :, 0])
+    x = np.linalg.solve(M, r[:, :, None])[:, :, 0]
+    x[active] = fixed[active]  # exactly on the bound, as the QP solvers return it
+    gradient = (P @ x[:, :, None])[:, :, 0] + g
+    ok = (np.all((x >= lower) & (x <= upper), axis=1)
+          & np.all(np.where(at_upper, gradient <= 0.0, True), axis=1)
+          & np.all(np.where(at_lower, gradient >= 0.0, True), axis=1))
+    return x, ok
+
+
+def reproduce_batch(robot: Robot, theta_d: np.ndarray, x_d: np.ndarray, weights: TaskWeights,
+                    backend: str = "closed-form", start: np.ndarray | None = None,
+                    limits: bool = True, dt: float = 1 / 15, tolerance: float = 0.05,
+                    significant: float = 0.5) -> list[Reproduction]:
+    """Reproduce B tasks with the same weights in lockstep (same result as B :func:`reproduce`).
+
+    Parameters
+    ----------
+    robot : Robot
+        The imitator (m = 3E rows).
+    theta_d : array, shape (B, N, n)
+        Desired joint angles of each reproduction [rad].
+    x_d : array, shape (B, N, m)
+        Desired stacked hand positions [m].
+    weights : TaskWeights
+        Shared by all B reproductions.
+    backend, limits, dt, tolerance, significant
+        As in :func:`.reproduce.reproduce`. Bounded steps are exact QP solutions
+        (:func:`box_qp_guess`, else the backend); for ``closed-form`` and ``daqp`` that is
+        what the single-step path computes, for the iterative backends the single-step path
+        differs by their tolerance.
+    start : array, shape (B, n), optional
+        theta(0) of each; defaults to ``theta_d[:, 0]``.
+
+    Returns
+    -------
+    list of Reproduction
+        One per batch entry, as :func:`.reproduce.reproduce` would return it.
+
+    Raises
+    ------
+    BackendError
+        Unknown backend.
+    SolverError
+        A solve failed; the message names the step.
+    """
+    theta_d = np.asarray(theta_d, dtype=float)
+    x_d = np.asarray(x_d, dtype=float)
+    n, m = robot.n, robot.m
+    if theta_d.ndim != 3 or theta_d.shape[2] != n or x_d.shape != theta_d.shape[:2] + (m,):
+        raise ValueError(f"theta_d {theta_d.shape} and x_d {x_d.shape} do not match "
+                         f"(B, N, {n}) and (B, N, {m}) for {robot!r}")
+    B, N = theta_d.shape[:2]
+    W_theta = controller_weights(weights.w_theta, weights.rho_theta)
+    W_x = controller_weights(weights.w_x, weights.rho_x)
+    solver = make_solver(backend, n, m)
+    bounded = limits and solver.supports_bounds
+    joint_limits = JointLimits(robot.lower, robot.upper, robot.velocity_limit, dt)
+    diagonal = np.diag(W_theta + solver.damping)
+    qp = getattr(solver, "qp", None)  # DAQP on (P, g) directly, skipping a second Eq. 12
+
+    # Time-major (N, B, .) so that every step's rows are contiguous for Pinocchio.
+    theta_dT = np.ascontiguousarray(np.swapaxes(theta_d, 0, 1))
+    x_dT = np.ascontiguousarray(np.swapaxes(x_d, 0, 1))
+    theta = np.empty((N, B, n))
+    x = np.empty((N, B, m))
+    theta[0] = theta_dT[0] if start is None else np.asarray(start, dtype=float)
+    was_lower = was_upper = np.zeros((B, n), dtype=bool)
+    for t in range(1, N):
+        x[t - 1], J = robot.forward_and_jacobian_batch(theta[t - 1])
+        c = theta[t - 1] - theta_dT[t]
+        d = x[t - 1] - x_dT[t]
+        # Eq. 12 for all cells: JW = J^T W_x, P = JW J + W_theta + mu I, g = JW d + W_theta c.
+        JW = np.swapaxes(J, 1, 2) * W_x
+        P = JW @ J
+        P += diagonal
+        g = (JW @ d[:, :, None])[:, :, 0]
+        g += W_theta * c
+        try:
+            theta_dot = -np.linalg.solve(P, g[:, :, None])[:, :, 0]  # Eq. 13
+        except np.linalg.LinAlgError as exc:
+            raise SolverError(backend, f"batched solve failed: {exc}", step=t) from None
+        if not np.isfinite(theta_dot).all():
+            raise SolverError(backend, "no finite solution", step=t)
+        if limits:
+            lower, upper = joint_limits.bounds(theta[t - 1])
+            out = np.flatnonzero(((theta_dot < lower) | (theta_dot > upper)).any(axis=1))
+            if not bounded:
+                np.clip(theta_dot, lower, upper, out=theta_dot)
+            elif len(out):
+                # First guess: the bounds the unconstrained step crosses; second: the
+                # previous step's active set (a joint pinned at its limit stays pinned).
+                free_step = theta_dot[out]
+                guess, ok = box_qp_guess(P[out], g[out], free_step < lower[out],
+                                         free_step > upper[out], lower[out], upper[out])
+                theta_dot[out[ok]] = guess[ok]
+                retry = out[~ok]
+                if len(retry):
+                    guess, ok = box_qp_guess(P[retry], g[retry], was_lower[retry],
+                                             was_upper[retry], lower[retry], upper[retry])
+                    theta_dot[retry[ok]] = guess[ok]
+                    retry = retry[~ok]
+                for b in retry:
+                    try:
+                        theta_dot[b] = (qp(P[b].copy(), g[b].copy(), lower[b], upper[b])
+                                        if qp is not None else
+                                        solver.solve(J[b], c[b], d[b], W_theta, W_x,
+                                                     lower[b], upper[b]))
+                    except SolverError as exc:
+                        raise SolverError(exc.backend, exc.detail, step=t) from exc
+                    np.clip(theta_dot[b], lower[b], upper[b], out=theta_dot[b])
+            if bounded:
+                was_lower, was_upper = theta_dot <= lower, theta_dot >= upper
+        theta[t] = theta[t - 1] + theta_dot
+    x[N - 1] = robot.forward_and_jacobian_batch(theta[N - 1])[0]
+    return [summarise(robot, theta[:, b], x[:, b], Desired(theta_d[b], x_d[b]), weights,
+                      tolerance, significant,
+                      limit_excursion(theta[0, b], robot.lower, robot.upper))
+            for b in range(B)]

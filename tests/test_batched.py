@@ -1,0 +1,115 @@
+"""The lockstep path (all cost-map cells advanced together) against the single-step path."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from oc_imitation import Robot, reproduce
+from oc_imitation.control import Desired, TaskWeights
+from oc_imitation.control.batched import box_qp_guess, reproduce_batch
+from oc_imitation.sweeps.cost_map import cost_map
+
+from conftest import ROBOTS
+from fondue_imitation import fondue_imitation
+
+HOAP2 = Robot.from_urdf(ROBOTS / "hoap2.urdf", ["r_hand", "l_hand"])
+
+
+def _fondue_like(offsets: np.ndarray, N: int = 40) -> tuple[np.ndarray, np.ndarray]:
+    """Stirring circles of the right hand around displaced pans, left hand still, (B, N, .)."""
+    s = np.linspace(0.0, 2 * np.pi, N)
+    posture = np.radians([50, -20, 0, -70, 55, 15, 0, -60])
+    order = [HOAP2.joint_index(j) for j in
+             ("r_sfe", "r_saa", "r_shr", "r_eb", "l_sfe", "l_saa", "l_shr", "l_eb")]
+    theta = np.empty((N, HOAP2.n))
+    theta[:, order] = posture + 0.1 * np.sin(s)[:, None]
+    x0 = np.array([HOAP2.forward(q) for q in theta])
+    circle = 0.02 * np.column_stack([np.cos(s), np.sin(s), np.zeros(N)])
+    theta_d = np.broadcast_to(theta, (len(offsets), N, HOAP2.n)).copy()
+    x_d = np.empty((len(offsets), N, HOAP2.m))
+    for b, off in enumerate(offsets):
+        x_d[b] = x0
+        x_d[b, :, :3] += off + circle  # the right hand follows the pan
+    return theta_d, x_d
+
+
+WEIGHTS = TaskWeights(np.full(8, 0.05), np.ones(6), HOAP2.upper - HOAP2.lower, np.full(6, 0.2))
+#: Pan offsets from reachable to far out of reach (the arm then presses on its limits).
+OFFSETS = np.array([[0.0, 0.0, 0.0], [0.03, -0.02, 0.0], [-0.05, 0.04, 0.02],
+                    [0.25, -0.2, 0.0], [0.3, 0.3, -0.2], [-0.2, -0.3, 0.1]])
+
+
+@pytest.mark.parametrize("backend", ["closed-form", "daqp"])
+@pytest.mark.parametrize("limits", [True, False])
+def test_lockstep_equals_single_step(backend: str, limits: bool) -> None:
+    # Without limits an out-of-reach target swings the joints through singular postures,
+    # where rounding differences grow without bound: compare the reachable pans only there.
+    offsets = OFFSETS if limits else OFFSETS[:3]
+    theta_d, x_d = _fondue_like(offsets)
+    batch = reproduce_batch(HOAP2, theta_d, x_d, WEIGHTS, backend=backend, limits=limits)
+    pinned = 0
+    for b in range(len(offsets)):
+        single = reproduce(HOAP2, Desired(theta_d[b], x_d[b]), WEIGHTS, backend=backend,
+                           limits=limits)
+        np.testing.assert_allclose(batch[b].theta, single.theta, atol=1e-8, rtol=0)
+        np.testing.assert_allclose(batch[b].x, single.x, atol=1e-8, rtol=0)
+        assert batch[b].H == pytest.approx(single.H, abs=1e-10)
+        assert batch[b].feasible == single.feasible
+        on_limit = np.isclose(single.theta, HOAP2.lower) | np.isclose(single.theta, HOAP2.upper)
+        pinned += int(on_limit.any())
+    # the far pans drive joints onto their limits only when limits are on
+    assert (pinned >= 2) if limits else (pinned == 0)
+
+
+def test_lockstep_bounds_change_the_far_trajectories() -> None:
+    theta_d, x_d = _fondue_like(OFFSETS[3:])
+    bounded = reproduce_batch(HOAP2, theta_d, x_d, WEIGHTS, backend="daqp")
+    free = reproduce_batch(HOAP2, theta_d, x_d, WEIGHTS, backend="daqp", limits=False)
+    assert all(np.abs(a.theta - b.theta).max() > 1e-2 for a, b in zip(bounded, free))
+    assert all(r.joint_limit_violation <= 1e-12 for r in bounded)  # rounding of theta + step
+    assert any(r.joint_limit_violation > 1e-2 for r in free)
+
+
+def test_box_qp_guess_is_exact_where_it_accepts() -> None:
+    import daqp
+    rng = np.random.default_rng(3)
+    K, n = 400, 6
+    A = rng.standard_normal((K, n, n))
+    P = A @ np.swapaxes(A, 1, 2) + 0.1 * np.eye(n)
+    g = rng.standard_normal((K, n))
+    free = -np.linalg.solve(P, g[:, :, None])[:, :, 0]
+    lower, upper = np.full((K, n), -0.4), np.full((K, n), 0.4)
+    x, ok = box_qp_guess(P, g, free < lower, free > upper, lower, upper)
+    assert 0 < ok.sum() < K  # some guesses right, some wrong: both branches exercised
+    for k in range(K):
+        reference = daqp.solve(P[k], g[k], np.zeros((0, n)), upper[k], lower[k],
+                               np.zeros(n, dtype=np.int32))[0]
+        if ok[k]:
+            np.testing.assert_allclose(x[k], reference, atol=1e-10)
+        else:  # a rejected guess is really not the solution
+            assert np.abs(x[k] - reference).max() > 1e-12
+
+
+def test_batch_kinematics_equals_single() -> None:
+    q = HOAP2.lower + np.random.default_rng(0).random((7, HOAP2.n)) * (HOAP2.upper - HOAP2.lower)
+    x, J = HOAP2.forward_and_jacobian_batch(q)
+    for b in range(7):
+        xb, Jb = HOAP2.forward_and_jacobian(q[b])
+        np.testing.assert_array_equal(x[b], xb)
+        np.testing.assert_array_equal(J[b], Jb)
+
+
+@pytest.fixture(scope="module")
+def imitation(tmp_path_factory):
+    return fondue_imitation(tmp_path_factory.mktemp("fondue"))
+
+
+def test_cost_map_batched_equals_serial(imitation) -> None:
+    serial = cost_map(imitation, imitation.config.grid, engine="serial")
+    batched = cost_map(imitation, imitation.config.grid, engine="batched", chunk_rows=2)
+    np.testing.assert_array_equal(np.isnan(serial.H), np.isnan(batched.H))
+    assert np.isfinite(serial.H).sum() >= 3 and np.isnan(serial.H).sum() >= 3
+    np.testing.assert_allclose(batched.H, serial.H, atol=1e-10, equal_nan=True)
+    np.testing.assert_allclose(batched.joint_limit_violation, serial.joint_limit_violation,
+                               atol=1e-10)
