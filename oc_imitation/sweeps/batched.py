@@ -42,3 +42,10 @@ def reproduce_many(imitation: Imitation, positions: np.ndarray, backend: str | N
                            dt=1.0 / imitation.config.simulator.rate_hz)
     return [task_reproduction(rep, Desired(*desired), weights, tolerance, significant)
             for rep, (desired, _) in zip(reps, pairs)]
+
+
+def cell_summary(results: list[TaskReproduction]) -> np.ndarray:
+    """Per-cell ``(H, feasible, joint_limit_violation)`` of task reproductions, shape (K, 3):
+    all a cost map keeps, and all a distributed worker sends back."""
+    return np.array([(r.reproduction.H, float(r.feasible), r.reproduction.joint_limit_violation)
+                     for r in results], dtype=float).reshape(-1, 3)

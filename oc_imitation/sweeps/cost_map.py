@@ -20,8 +20,8 @@ import numpy as np
 
 from ..exceptions import BackendError
 from ..tasks.config import AXES, GridSpec
-from ..tasks.imitation import Imitation, TaskReproduction, reproduce_at
-from .batched import reproduce_many
+from ..tasks.imitation import Imitation, reproduce_at
+from .batched import cell_summary, reproduce_many
 
 #: Sweep engines of :func:`cost_map`.
 ENGINES = ("serial", "batched", "dask")
@@ -62,7 +62,7 @@ def grid_positions(grid: GridSpec, nominal) -> tuple[np.ndarray, np.ndarray, np.
 
 def cost_map(imitation: Imitation, grid: GridSpec, backend: str | None = None,
              progress: Callable[[int, int], None] | None = None, engine: str = "batched",
-             scheduler: str | None = None, chunk_rows: int | None = None) -> CostMap:
+             scheduler=None, chunk_rows: int | None = None) -> CostMap:
     """Sweep the task's object over ``grid`` and reproduce the task in every cell.
 
     Parameters
@@ -77,9 +77,10 @@ def cost_map(imitation: Imitation, grid: GridSpec, backend: str | None = None,
         Called after each grid row (``serial``) or chunk of rows (``batched``, ``dask``).
     engine : {"serial", "batched", "dask"}
         How the cells are computed (see the module docstring); the results agree.
-    scheduler : str, optional
+    scheduler : str or dask.distributed.Client, optional
         ``dask`` only: address of a running ``dask.distributed`` scheduler
-        (``tcp://host:8786``); without one a local cluster of processes is started.
+        (``tcp://host:8786``) or a connected client; without one a local cluster of
+        processes is started for the sweep.
     chunk_rows : int, optional
         Grid rows per batch (``batched``: all rows in one batch by default; ``dask``: enough
         chunks to keep every worker busy).
@@ -95,34 +96,25 @@ def cost_map(imitation: Imitation, grid: GridSpec, backend: str | None = None,
     u, v, positions = grid_positions(grid, imitation.config.task_object.position)
     rows = len(v)
     if engine == "serial":
-        results = []
+        cells = []
         for i in range(rows):
-            results.extend(reproduce_at(imitation, p, backend) for p in positions[i])
+            cells.append(cell_summary([reproduce_at(imitation, p, backend)
+                                       for p in positions[i]]))
             if progress is not None:
                 progress(i + 1, rows)
+        cells = np.concatenate(cells)
     elif engine == "dask":
         from .distributed import dask_reproduce_rows  # dask only when asked
-        results = dask_reproduce_rows(imitation, positions, backend, scheduler, chunk_rows,
-                                      progress)
+        cells = dask_reproduce_rows(imitation, positions, backend, scheduler, chunk_rows,
+                                    progress)
     else:
         step = rows if chunk_rows is None else max(1, int(chunk_rows))
-        results = []
+        cells = []
         for i in range(0, rows, step):
-            results.extend(reproduce_many(imitation, positions[i:i + step].reshape(-1, 3),
-                                          backend))
+            cells.append(cell_summary(reproduce_many(
+                imitation, positions[i:i + step].reshape(-1, 3), backend)))
             if progress is not None:
                 progress(min(i + step, rows), rows)
-    return _assemble(tuple(grid.axes), u, v, results)
-
-
-def _assemble(axes: tuple[str, str], u: np.ndarray, v: np.ndarray,
-              results: list[TaskReproduction]) -> CostMap:
-    """The :class:`CostMap` of row-major per-cell results."""
-    H = np.full((len(v), len(u)), np.nan)
-    violation = np.zeros_like(H)
-    for k, result in enumerate(results):
-        i, j = divmod(k, len(u))
-        violation[i, j] = result.reproduction.joint_limit_violation
-        if result.feasible:
-            H[i, j] = result.reproduction.H
-    return CostMap(axes, u, v, H, violation)
+        cells = np.concatenate(cells)
+    H, feasible, violation = cells.reshape(len(v), len(u), 3).transpose(2, 0, 1)
+    return CostMap(tuple(grid.axes), u, v, np.where(feasible > 0, H, np.nan), violation.copy())

@@ -1,0 +1,50 @@
+"""The dask engine of the cost map against the serial sweep (skipped without dask)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from oc_imitation.exceptions import BackendError
+from oc_imitation.sweeps.cost_map import cost_map
+
+from fondue_imitation import fondue_imitation
+
+distributed = pytest.importorskip("dask.distributed")
+
+
+@pytest.fixture(scope="module")
+def imitation(tmp_path_factory):
+    return fondue_imitation(tmp_path_factory.mktemp("fondue"))
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    # In-process workers keep the test fast; the engine itself starts processes by default.
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
+                                  dashboard_address=None) as local:
+        yield local
+
+
+def test_dask_equals_serial(imitation, cluster) -> None:
+    serial = cost_map(imitation, imitation.config.grid, engine="serial")
+    seen = []
+    by_address = cost_map(imitation, imitation.config.grid, engine="dask",
+                          scheduler=cluster.scheduler_address, chunk_rows=2,
+                          progress=lambda done, total: seen.append((done, total)))
+    assert np.isfinite(serial.H).sum() >= 3 and np.isnan(serial.H).sum() >= 3
+    np.testing.assert_array_equal(np.isnan(by_address.H), np.isnan(serial.H))
+    np.testing.assert_allclose(by_address.H, serial.H, atol=1e-10, equal_nan=True)
+    np.testing.assert_allclose(by_address.joint_limit_violation, serial.joint_limit_violation,
+                               atol=1e-10)
+    rows = len(serial.v)
+    assert sorted(seen)[-1] == (rows, rows) and len(seen) == -(-rows // 2)
+    with distributed.Client(cluster) as client:  # a connected client is used as given
+        by_client = cost_map(imitation, imitation.config.grid, engine="dask", scheduler=client)
+        assert client.status == "running"
+    np.testing.assert_array_equal(by_client.H, by_address.H)
+
+
+def test_unknown_engine_is_refused(imitation) -> None:
+    with pytest.raises(BackendError, match="serial, batched, dask"):
+        cost_map(imitation, imitation.config.grid, engine="spark")
