@@ -143,16 +143,23 @@ def _run_args(p: argparse.ArgumentParser) -> None:
                    "hammer-random, ball, sfigure) or a task config .toml")
     p.add_argument("--out", metavar="DIR", help="output folder (default ./oc-imitation-out/TASK)")
     p.add_argument("--solver", metavar="NAME", help="solver backend, overriding the config's")
+    p.add_argument("--backend", metavar="ENGINE", help="cost-map sweep: batched (default), "
+                   "serial, or dask (a dask.distributed cluster)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="with --backend dask: scheduler "
+                   "address (tcp://host:8786); without it a local cluster is started")
 
 
 @command("run", "run one of the paper's experiments end to end and write its figures", _run_args)
 def _cmd_run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
+    from .tasks.config import load_task
+
+    load_task(args.task, backend=args.solver)  # a bad config fails before the heavy imports
     from .tasks.run import run_task
 
     out = args.out or str(Path("oc-imitation-out") / Path(args.task).stem)
-    run_task(args.task, out, backend=args.solver)
+    run_task(args.task, out, backend=args.solver, sweep=args.backend, scheduler=args.scheduler)
     print(f"wrote weights.png, cost_map.png, trajectories.png, summary.json to {out}")
     return 0
 

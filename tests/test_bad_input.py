@@ -21,7 +21,8 @@ import numpy as np
 import pytest
 from synthetic_demos import synthetic_set
 
-from oc_imitation.demonstrations import save_demo_folder
+from oc_imitation import learn
+from oc_imitation.demonstrations import load_demo_folder, save_demo_folder
 from oc_imitation.resources import problems_dir, robots_dir
 
 GOOD = "t,x,y\n0,1,2\n0.1,1.5,2\n0.2,2,2.5\n0.3,2.5,3\n"
@@ -51,7 +52,7 @@ def with_demos(csv: str | bytes, toml: str | bytes | None = None) -> Callable[[P
     return demos(a=GOOD, b=csv, **({} if toml is None else {"signals_toml": toml}))
 
 
-def learn(*needles: str, out: str = "{d}/out.model") -> list:
+def learning(*needles: str, out: str = "{d}/out.model") -> list:
     return [["learn", "{d}/demos", "--out", out], list(needles)]
 
 
@@ -99,50 +100,50 @@ def _version(name: str, data: bytes) -> bytes:
 
 CASES: dict[str, Case] = {k: Case(*v) for k, v in {
     # --- learn: the demo folder -------------------------------------------------------------
-    "empty folder": (*learn("{d}/demos", "0 demonstration CSV"), demos()),
-    "no such folder": (*learn("{d}/demos", "not a folder"), lambda d: None),
-    "one demonstration": (*learn("{d}/demos", "1 demonstration CSV", "at least 2"), demos(a=GOOD)),
-    "binary file": (*learn("b.csv", "binary"), with_demos(b"\x00\x01PK\x03\x04\xff")),
-    "wrong encoding": (*learn("b.csv:3", "not UTF-8"),
+    "empty folder": (*learning("{d}/demos", "0 demonstration CSV"), demos()),
+    "no such folder": (*learning("{d}/demos", "not a folder"), lambda d: None),
+    "one demonstration": (*learning("{d}/demos", "1 demonstration CSV", "at least 2"), demos(a=GOOD)),
+    "binary file": (*learning("b.csv", "binary"), with_demos(b"\x00\x01PK\x03\x04\xff")),
+    "wrong encoding": (*learning("b.csv:3", "not UTF-8"),
                        with_demos("t,x,y\n0,1,2\n1,\xe9,3\n".encode("latin-1"))),
-    "header only": (*learn("b.csv", "header only"), with_demos("t,x,y\n")),
-    "one sample": (*learn("b.csv", "only 1 sample"), with_demos("t,x,y\n0,1,2\n")),
-    "two samples": (*learn("b.csv", "only 2 sample"), with_demos("t,x,y\n0,1,2\n1,2,3\n")),
-    "nan": (*learn("b.csv:3", "'x'", "not finite"), with_demos("t,x,y\n0,1,2\n1,nan,3\n2,2,2\n")),
-    "infinite": (*learn("b.csv:4", "'y'", "not finite"),
+    "header only": (*learning("b.csv", "header only"), with_demos("t,x,y\n")),
+    "one sample": (*learning("b.csv", "only 1 sample"), with_demos("t,x,y\n0,1,2\n")),
+    "two samples": (*learning("b.csv", "only 2 sample"), with_demos("t,x,y\n0,1,2\n1,2,3\n")),
+    "nan": (*learning("b.csv:3", "'x'", "not finite"), with_demos("t,x,y\n0,1,2\n1,nan,3\n2,2,2\n")),
+    "infinite": (*learning("b.csv:4", "'y'", "not finite"),
                  with_demos("t,x,y\n0,1,2\n1,2,3\n2,2,-inf\n")),
-    "no-data sentinel": (*learn("b.csv:3", "'y'", "exceeds 1e+100"),
+    "no-data sentinel": (*learning("b.csv:3", "'y'", "exceeds 1e+100"),
                          with_demos("t,x,y\n0,1,2\n1,2,1.7976931348623157e308\n2,2,2\n")),
-    "non-numeric cell": (*learn("b.csv:4", "column 2", "'abc' is not a number"),
+    "non-numeric cell": (*learning("b.csv:4", "column 2", "'abc' is not a number"),
                          with_demos("t,x,y\n0,1,2\n1,2,3\n2,abc,4\n")),
-    "ragged row": (*learn("b.csv:3", "2 cells"), with_demos("t,x,y\n0,1,2\n1,2\n2,3,4\n")),
-    "columns differ": (*learn("b.csv", "z not in a.csv"),
+    "ragged row": (*learning("b.csv:3", "2 cells"), with_demos("t,x,y\n0,1,2\n1,2\n2,3,4\n")),
+    "columns differ": (*learning("b.csv", "z not in a.csv"),
                        with_demos("t,x,z\n0,1,2\n1,2,3\n2,3,4\n")),
-    "column missing": (*learn("b.csv", "missing column(s) y"), with_demos("t,x\n0,1\n1,2\n2,3\n")),
-    "time not increasing": (*learn("b.csv:4", "does not increase"),
+    "column missing": (*learning("b.csv", "missing column(s) y"), with_demos("t,x\n0,1\n1,2\n2,3\n")),
+    "time not increasing": (*learning("b.csv:4", "does not increase"),
                             with_demos("t,x,y\n0,1,2\n1,2,3\n1,3,4\n")),
-    "no header": (*learn("b.csv:1", "is a number"), with_demos("0,1,2\n1,2,3\n2,3,4\n")),
+    "no header": (*learning("b.csv:1", "is a number"), with_demos("0,1,2\n1,2,3\n2,3,4\n")),
     # --- learn: signals.toml ----------------------------------------------------------------
-    "malformed signals.toml": (*learn("signals.toml", "malformed TOML"),
+    "malformed signals.toml": (*learning("signals.toml", "malformed TOML"),
                                with_demos(GOOD, "[signals.x\n")),
-    "signals.toml not UTF-8": (*learn("signals.toml", "not UTF-8"),
+    "signals.toml not UTF-8": (*learning("signals.toml", "not UTF-8"),
                                with_demos(GOOD, '[signals.x]\ngroup = "\xe9"\n'.encode("latin-1"))),
-    "zero range": (*learn("signals.toml", "signals.x.range must be > 0"),
+    "zero range": (*learning("signals.toml", "signals.x.range must be > 0"),
                    with_demos(GOOD, "[signals.x]\nrange = 0\n")),
-    "negative resolution": (*learn("signals.toml", "signals.y.resolution must be > 0"),
+    "negative resolution": (*learning("signals.toml", "signals.y.resolution must be > 0"),
                             with_demos(GOOD, "[signals.y]\nresolution = -0.1\n")),
-    "range not a number": (*learn("signals.toml", "finite number"),
+    "range not a number": (*learning("signals.toml", "finite number"),
                            with_demos(GOOD, '[signals.x]\nrange = "big"\n')),
-    "unknown group": (*learn("signals.toml", "'leg' is not one of"),
+    "unknown group": (*learning("signals.toml", "'leg' is not one of"),
                       with_demos(GOOD, '[signals.x]\ngroup = "leg"\n')),
-    "unknown signal": (*learn("signals.toml", "no CSV has"),
+    "unknown signal": (*learning("signals.toml", "no CSV has"),
                        with_demos(GOOD, "[signals.q]\nrange = 1\n")),
     # --- learn: flags and the output ----------------------------------------------------------
     "max-states 0": (["learn", "{d}/demos", "--out", "{d}/m.model", "--max-states", "0"],
                      ["--max-states", "must be >= 1"], with_demos(GOOD)),
-    "out folder missing": (*learn("{d}/nowhere", "does not exist", out="{d}/nowhere/m.model"),
+    "out folder missing": (*learning("{d}/nowhere", "does not exist", out="{d}/nowhere/m.model"),
                            with_demos(GOOD)),
-    "out is a folder": (*learn("{d}/demos", "is a folder", out="{d}/demos"), with_demos(GOOD)),
+    "out is a folder": (*learning("{d}/demos", "is a folder", out="{d}/demos"), with_demos(GOOD)),
     # --- inspect / score: model files and the scored CSV ---------------------------------------
     "no such model": (["inspect", "{d}/m.model"], ["m.model", "no such model file"],
                       lambda d: None),
@@ -214,9 +215,7 @@ def results(tmp_path_factory) -> dict[str, tuple[Path, subprocess.CompletedProce
     shared = tmp_path_factory.mktemp("good")
     save_demo_folder(synthetic_set(seed=1, n_demos=3), shared / "demos")
     GOOD_MODEL, GOOD_MODEL_CSV = shared / "good.model", shared / "demos" / "demo_000.csv"
-    proc = _run(["learn", str(shared / "demos"), "--out", str(GOOD_MODEL), "--max-states", "3"],
-                shared)
-    assert proc.returncode == 0, proc.stderr
+    learn(load_demo_folder(shared / "demos"), max_states=3).save(GOOD_MODEL)
     prepared = {}
     for name, case in CASES.items():
         d = tmp_path_factory.mktemp("case")
