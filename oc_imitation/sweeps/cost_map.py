@@ -19,12 +19,12 @@ from typing import Callable, NamedTuple
 import numpy as np
 
 from ..exceptions import BackendError
-from ..tasks.config import AXES, GridSpec
+from ..tasks.config import AXES, SWEEP_ENGINES, GridSpec
 from ..tasks.imitation import Imitation, reproduce_at
 from .batched import cell_summary, reproduce_many
 
 #: Sweep engines of :func:`cost_map`.
-ENGINES = ("serial", "batched", "dask")
+ENGINES = SWEEP_ENGINES
 
 
 class CostMap(NamedTuple):
@@ -61,7 +61,7 @@ def grid_positions(grid: GridSpec, nominal) -> tuple[np.ndarray, np.ndarray, np.
 
 
 def cost_map(imitation: Imitation, grid: GridSpec, backend: str | None = None,
-             progress: Callable[[int, int], None] | None = None, engine: str = "batched",
+             progress: Callable[[int, int], None] | None = None, engine: str | None = None,
              scheduler=None, chunk_rows: int | None = None) -> CostMap:
     """Sweep the task's object over ``grid`` and reproduce the task in every cell.
 
@@ -75,12 +75,13 @@ def cost_map(imitation: Imitation, grid: GridSpec, backend: str | None = None,
         Solver backend; defaults to the task config's.
     progress : callable(done, total), optional
         Called after each grid row (``serial``) or chunk of rows (``batched``, ``dask``).
-    engine : {"serial", "batched", "dask"}
-        How the cells are computed (see the module docstring); the results agree.
+    engine : {"serial", "batched", "dask"}, optional
+        How the cells are computed (see the module docstring); the results agree. Defaults
+        to the grid's ``backend`` (``[grid] backend`` of the config, ``batched``).
     scheduler : str or dask.distributed.Client, optional
         ``dask`` only: address of a running ``dask.distributed`` scheduler
         (``tcp://host:8786``) or a connected client; without one a local cluster of
-        processes is started for the sweep.
+        processes is started for the sweep. Defaults to the grid's ``scheduler``.
     chunk_rows : int, optional
         Grid rows per batch (``batched``: all rows in one batch by default; ``dask``: enough
         chunks to keep every worker busy).
@@ -90,6 +91,8 @@ def cost_map(imitation: Imitation, grid: GridSpec, backend: str | None = None,
     BackendError
         Unknown engine, or ``dask`` without ``dask[distributed]`` installed.
     """
+    engine = grid.backend if engine is None else engine
+    scheduler = grid.scheduler if scheduler is None else scheduler
     if engine not in ENGINES:
         raise BackendError("engine", f"unknown sweep engine {engine!r}; choose one of "
                            f"{', '.join(ENGINES)}")

@@ -16,7 +16,8 @@ Layout (all lengths in m, angles in rad, times in s; frame = the robot's root)::
     [objects.<name>]   position = [x, y, z], spread = [dx, dy, dz]
     [simulator]   gesture = "stir", n_demos = 5, duration = [a, b], ... and [simulator.params]
     [reproduction] backend = "closed-form", n_samples = 100, positions = "auto" | [[x, y, z] x 4]
-    [grid]        axes = ["x", "y"], x = [lo, hi], y = [lo, hi], n = [21, 21]
+    [grid]        axes = ["x", "y"], x = [lo, hi], y = [lo, hi], n = [21, 21],
+                  backend = "batched" | "serial" | "dask", scheduler = "tcp://host:8786"
 
 The first object listed is *the task's object*: the ``*_rel_*`` signals are the hands relative
 to it, and the cost map moves it across the grid.
@@ -38,6 +39,8 @@ from ..kinematics.robot import Robot
 from ..resources import problems_dir, robot_path, robots_dir
 
 AXES = ("x", "y", "z")
+#: How the cost map's cells are computed (:func:`~oc_imitation.sweeps.cost_map.cost_map`).
+SWEEP_ENGINES = ("serial", "batched", "dask")
 
 
 class ObjectSpec(NamedTuple):
@@ -72,10 +75,13 @@ class ReproductionSpec(NamedTuple):
 
 class GridSpec(NamedTuple):
     """Cost-map grid: the two moved ``axes`` (e.g. ``("x", "y")``), their spans [m] and counts;
-    the third coordinate stays at the object's nominal value."""
+    the third coordinate stays at the object's nominal value; the sweep engine ``backend``
+    and, for ``dask``, the ``scheduler`` address (see :mod:`~oc_imitation.sweeps.cost_map`)."""
     axes: tuple[str, str]
     spans: tuple[tuple[float, float], tuple[float, float]]
     n: tuple[int, int]
+    backend: str = "batched"
+    scheduler: str | None = None
 
 
 class TaskConfig(NamedTuple):
@@ -272,7 +278,12 @@ def _grid(r: _Reader) -> GridSpec:
     n = r.numbers(t.get("n", [21, 21]), 2, f"{w} n", positive=True)
     if any(k != int(k) or k < 2 for k in n):
         raise r.fail(f"{w} n", f"expected two integers >= 2, got {list(n)}")
-    return GridSpec(tuple(axes), tuple(spans), (int(n[0]), int(n[1])))
+    engine = r.get(t, "backend", str, "batched", where=w)
+    if engine not in SWEEP_ENGINES:
+        raise r.fail(f"{w} backend", f"unknown sweep backend {engine!r}; choose one of "
+                     f"{', '.join(SWEEP_ENGINES)}")
+    scheduler = r.get(t, "scheduler", str, None, where=w)
+    return GridSpec(tuple(axes), tuple(spans), (int(n[0]), int(n[1])), engine, scheduler)
 
 
 def load_task(name_or_path: str | os.PathLike, backend: str | None = None,

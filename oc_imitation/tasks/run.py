@@ -19,11 +19,12 @@ from typing import Callable
 import numpy as np
 
 from ..demonstrations.io import load_demo_folder
+from ..exceptions import BackendError
 from ..fileio import atomic_write_text, output_dir
 from ..plots.figures import cost_map_figure, weights_figure
 from ..plots.trajectories import trajectories_figure
 from ..sweeps.cost_map import cost_map
-from .config import load_task
+from .config import SWEEP_ENGINES, load_task
 from .imitation import APPROACH, imitation_from_model, reproduce_at
 from .positions import pick_positions
 from .simulator import simulate_to_folder
@@ -40,7 +41,8 @@ def _number(value: float) -> float | None:
 
 def run_task(name_or_path: str | os.PathLike, out_dir: str | os.PathLike,
              backend: str | None = None, progress: Callable[[str], None] | None = stderr_progress,
-             overrides: dict | None = None) -> dict:
+             overrides: dict | None = None, sweep: str | None = None,
+             scheduler: str | None = None) -> dict:
     """Run one task end to end and write its figures and ``summary.json``.
 
     Parameters
@@ -55,6 +57,10 @@ def run_task(name_or_path: str | os.PathLike, out_dir: str | os.PathLike,
         Receives progress lines (default: stderr); None for silence.
     overrides : dict, optional
         Config tables merged over the file's (see :func:`.config.load_task`).
+    sweep : {"serial", "batched", "dask"}, optional
+        Cost-map engine overriding ``[grid] backend`` (``--backend``).
+    scheduler : str, optional
+        Dask scheduler address overriding ``[grid] scheduler`` (``--scheduler``).
 
     Returns
     -------
@@ -69,6 +75,9 @@ def run_task(name_or_path: str | os.PathLike, out_dir: str | os.PathLike,
     say = progress or (lambda _m: None)
     start = time.perf_counter()
     config = load_task(name_or_path, backend=backend, overrides=overrides)
+    if sweep is not None and sweep not in SWEEP_ENGINES:  # before the minutes of learning
+        raise BackendError("--backend", f"unknown sweep backend {sweep!r}; choose one of "
+                           f"{', '.join(SWEEP_ENGINES)}")
     out = output_dir(out_dir)
     say(f"[{config.name}] simulating {config.simulator.n_demos} kinesthetic demonstrations")
     simulate_to_folder(config, out / "demos")
@@ -81,7 +90,7 @@ def run_task(name_or_path: str | os.PathLike, out_dir: str | os.PathLike,
     n_cells = config.grid.n[0] * config.grid.n[1]
     say(f"[{config.name}] cost map: {n_cells} reproductions on a "
         f"{config.grid.n[0]} x {config.grid.n[1]} grid")
-    cmap = cost_map(imitation, config.grid, backend,
+    cmap = cost_map(imitation, config.grid, backend, engine=sweep, scheduler=scheduler,
                     progress=lambda i, n: say(f"  row {i}/{n}") if i % 5 == 0 or i == n else None)
     positions = (pick_positions(cmap, config.task_object.position)
                  if config.reproduction.positions is None else config.reproduction.positions)
