@@ -40,16 +40,21 @@ from oc_imitation.kinematics.robot import Robot
 from oc_imitation.resources import robot_path
 
 
-def _median_us(fn, n: int, repeats: int = 5) -> float:
-    """Median over ``repeats`` of the mean time of ``n`` calls of ``fn`` [us]."""
-    for _ in range(min(n, 200)):
+def _median_us(fn, n: int, warmup: int = 200) -> float:
+    """Median over ``n`` calls of the duration of one call of ``fn`` [us], after warm-up.
+
+    Each call is timed on its own, so the median ignores the calls during which the
+    scheduler ran another process (this machine is shared); ``perf_counter`` itself adds
+    about 0.1 us.
+    """
+    for _ in range(warmup):
         fn()
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        for _ in range(n):
-            fn()
-        times.append((time.perf_counter() - t0) / n)
+    clock = time.perf_counter
+    times = np.empty(n)
+    for i in range(n):
+        t0 = clock()
+        fn()
+        times[i] = clock() - t0
     return float(np.median(times)) * 1e6
 
 
@@ -151,7 +156,7 @@ def bench_reproduce(imitation, repeats: int = 20) -> float:
     robot = imitation.robot
     dt = 1.0 / imitation.config.simulator.rate_hz
     return _median_us(lambda: reproduce(robot, desired, weights, backend=backend, dt=dt),
-                      repeats, repeats=3) / 1e3
+                      repeats, warmup=3) / 1e3
 
 
 def bench_cost_map(imitation, repeats: int = 3) -> float:
