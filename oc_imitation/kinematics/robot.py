@@ -180,15 +180,18 @@ class Robot:
         model, data, frames = self.model, self.data, self._frame_ids
         q = np.ascontiguousarray(q, dtype=float)
         xs, Js = [], []
+        add_x, add_J = xs.append, Js.append
         for q_b in q:  # Pinocchio has no batched call; the loop body is ~1 us per frame
             _compute_joint_jacobians(model, data, q_b)
             for f in frames:
-                xs.append(_update_frame_placement(model, data, f).translation)
-                Js.append(_get_frame_jacobian(model, data, f, _WORLD_ALIGNED)[:3])
-        B, E = q.shape[0], len(frames)
+                add_x(_update_frame_placement(model, data, f).translation)
+                add_J(_get_frame_jacobian(model, data, f, _WORLD_ALIGNED))
+        B, E, n = q.shape[0], len(frames), self.n
         if B == 0:
-            return np.empty((0, 3 * E)), np.empty((0, 3 * E, self.n))
-        return np.concatenate(xs).reshape(B, 3 * E), np.concatenate(Js).reshape(B, 3 * E, self.n)
+            return np.empty((0, 3 * E)), np.empty((0, 3 * E, n))
+        # the position rows of the 6-row frame Jacobians, cut once for the whole batch
+        J = np.concatenate(Js).reshape(B, E, 6, n)[:, :, :3].reshape(B, 3 * E, n)
+        return np.concatenate(xs).reshape(B, 3 * E), J
 
     def joint_index(self, name: str) -> int:
         """Index in q of the joint ``name``."""
