@@ -40,6 +40,20 @@ def _check_set(demo_set: DemonstrationSet) -> None:
                                      "all finite")
 
 
+def _check_consistent(model: "TaskModel") -> None:
+    """Raise ValueError unless a loaded model's arrays agree with each other (a file with a
+    valid checksum may still have been written by something else than :meth:`TaskModel.save`)."""
+    n, D = len(model.signals_), int(model.kept_.sum())
+    per_signal = (model.variability_, model.weights_, model.kept_, model.controller_weights_)
+    if not (all(x.shape == (n,) for x in per_signal) and model.hmm_.means_.shape[1:] == (D,)
+            and model.scaling_.center.shape == model.scaling_.scale.shape == (D,)
+            and model.mean_curve_.ndim == 2 and model.mean_curve_.shape[1] == n
+            and model.n_states_ == model.hmm_.n_components
+            and all(np.all((k.state >= 0) & (k.state < model.n_states_)) for k in model.keypoints_)):
+        raise ValueError("array shapes do not agree with each other")
+    model.hmm_._check()  # hmmlearn's own checks: stochastic rows, covariance shapes
+
+
 class TaskModel:
     """What to imitate: weights, encoding, recognition and retrieval of one task.
 
@@ -224,7 +238,8 @@ class TaskModel:
             self.keypoints_ = [KeyPoints(a["key_s"][i:j], a["key_state"][i:j])
                                for i, j in zip(bounds[:-1], bounds[1:])]
             self.mean_curve_ = a["mean_curve"]
-        except (KeyError, TypeError, ValueError) as exc:
+            _check_consistent(self)
+        except (KeyError, TypeError, ValueError, IndexError) as exc:
             raise ModelFileError(path, f"model file is missing or has malformed content ({exc}); "
                                  "re-run `oc-imitation learn`") from None
         return self

@@ -23,6 +23,7 @@ from synthetic_demos import synthetic_set
 
 from oc_imitation import learn
 from oc_imitation.demonstrations import load_demo_folder, save_demo_folder
+from oc_imitation.modelfile import read_model_file, write_model_file
 from oc_imitation.resources import problems_dir, robots_dir
 
 GOOD = "t,x,y\n0,1,2\n0.1,1.5,2\n0.2,2,2.5\n0.3,2.5,3\n"
@@ -98,6 +99,14 @@ def _version(name: str, data: bytes) -> bytes:
     return data.replace(b'"version": 1', b'"version": 99') if name == "meta.json" else data
 
 
+def _inconsistent(d: Path) -> None:
+    """A well-formed, correctly checksummed file whose arrays disagree (not from ``save``)."""
+    arrays, meta = read_model_file(GOOD_MODEL)
+    arrays["means"] = arrays["means"][:, :-1]
+    write_model_file(d / "m.model", arrays,
+                     {k: v for k, v in meta.items() if k not in ("format", "version", "checksum")})
+
+
 CASES: dict[str, Case] = {k: Case(*v) for k, v in {
     # --- learn: the demo folder -------------------------------------------------------------
     "empty folder": (*learning("{d}/demos", "0 demonstration CSV"), demos()),
@@ -153,6 +162,8 @@ CASES: dict[str, Case] = {k: Case(*v) for k, v in {
                                 model_file(lambda b: b"t,x\n0,1\n")),
     "model of another version": (["inspect", "{d}/m.model"], ["m.model", "version 99", "re-run"],
                                  model_file(member=_version)),
+    "model with inconsistent arrays": (["inspect", "{d}/m.model"], ["m.model", "do not agree"],
+                                       _inconsistent),
     "corrupted model": (["score", "{d}/m.model", "{d}/one.csv"], ["m.model", "checksum mismatch"],
                         model_file(member=_tamper)),
     "score a CSV with other columns": (
