@@ -12,15 +12,13 @@ constraint rows); the ``qpsolvers`` wrapper would add about as much time as the 
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ..exceptions import SolverError
 from .backends import StepSolver
 from .lagrange import DEFAULT_DAMPING, StepForm, cholesky_solve
-
-#: DAQP's stand-in for an infinite bound.
-_INF = 1e30
-
 
 def is_available(name: str) -> bool:
     """Whether the ``daqp`` module imports (it is a dependency, so normally True)."""
@@ -54,6 +52,8 @@ class DaqpSolver(StepSolver):
             return self._unconstrained(P, g)
         # dposv overwrites its inputs; DAQP may still need P and g.
         theta_dot = self._unconstrained(P.copy(), g.copy())
+        if not math.isfinite(theta_dot @ theta_dot):  # NaN/inf in J, c, d or W
+            raise SolverError(self.name, "non-finite problem data (NaN or inf in J, c, d or W)")
         # theta_dot in [lower, upper] iff clipping leaves it unchanged: one comparison pass.
         self._inside = bool((np.clip(theta_dot, lower, upper) == theta_dot).all())
         if self._inside:
@@ -68,11 +68,13 @@ class DaqpSolver(StepSolver):
 
     def qp(self, P: np.ndarray, g: np.ndarray, lower: np.ndarray,
            upper: np.ndarray) -> np.ndarray:
-        """DAQP on min 1/2 x^T P x + g^T x s.t. lower <= x <= upper, shapes (n, n), (n,)."""
-        self._require_finite(P, g)
+        """DAQP on min 1/2 x^T P x + g^T x s.t. lower <= x <= upper, shapes (n, n), (n,).
+
+        ``P`` and ``g`` must be finite (the callers have solved Eq. 13 with them first);
+        infinite bounds are fine, DAQP reads anything beyond 1e30 as no bound.
+        """
         self.n_qp += 1
-        x, _, exitflag, _ = self._daqp_solve(
-            P, g, self._A, np.minimum(upper, _INF), np.maximum(lower, -_INF), self._sense)
+        x, _, exitflag, _ = self._daqp_solve(P, g, self._A, upper, lower, self._sense)
         if exitflag < 1:
             raise SolverError(self.name, f"DAQP exit flag {exitflag}")
         return np.asarray(x, dtype=float)
