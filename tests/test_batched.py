@@ -113,3 +113,12 @@ def test_cost_map_batched_equals_serial(imitation) -> None:
     np.testing.assert_allclose(batched.H, serial.H, atol=1e-10, equal_nan=True)
     np.testing.assert_allclose(batched.joint_limit_violation, serial.joint_limit_violation,
                                atol=1e-10)
+
+
+def test_sweep_backend_from_config_is_checked() -> None:
+    from oc_imitation.exceptions import ConfigError
+    from oc_imitation.tasks.config import load_task
+    grid = load_task("fondue", overrides={"grid": {"backend": "serial"}}).grid
+    assert (grid.backend, grid.scheduler) == ("serial", None)
+    with pytest.raises(ConfigError, match=r"fondue.toml: \[grid\] backend: .*serial, batched, dask"):
+        load_task("fondue", overrides={"grid": {"backend": "spark"}})
