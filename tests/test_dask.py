@@ -48,3 +48,8 @@ def test_dask_equals_serial(imitation, cluster) -> None:
 def test_unknown_engine_is_refused(imitation) -> None:
     with pytest.raises(BackendError, match="serial, batched, dask"):
         cost_map(imitation, imitation.config.grid, engine="spark")
+
+
+def test_scheduler_needs_the_dask_engine(imitation) -> None:
+    with pytest.raises(BackendError, match="add --backend dask"):
+        cost_map(imitation, imitation.config.grid, engine="batched", scheduler="tcp://h:8786")

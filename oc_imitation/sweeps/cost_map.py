@@ -81,7 +81,8 @@ def cost_map(imitation: Imitation, grid: GridSpec, backend: str | None = None,
     scheduler : str or dask.distributed.Client, optional
         ``dask`` only: address of a running ``dask.distributed`` scheduler
         (``tcp://host:8786``) or a connected client; without one a local cluster of
-        processes is started for the sweep. Defaults to the grid's ``scheduler``.
+        processes is started for the sweep. Defaults to the grid's ``scheduler``; given
+        without ``engine``, it selects ``dask``.
     chunk_rows : int, optional
         Grid rows per batch (``batched``: all rows in one batch by default; ``dask``: enough
         chunks to keep every worker busy).
@@ -91,11 +92,15 @@ def cost_map(imitation: Imitation, grid: GridSpec, backend: str | None = None,
     BackendError
         Unknown engine, or ``dask`` without ``dask[distributed]`` installed.
     """
-    engine = grid.backend if engine is None else engine
+    if engine is None:  # a scheduler address given alone means the dask engine
+        engine = "dask" if scheduler is not None else grid.backend
     scheduler = grid.scheduler if scheduler is None else scheduler
     if engine not in ENGINES:
         raise BackendError("engine", f"unknown sweep engine {engine!r}; choose one of "
                            f"{', '.join(ENGINES)}")
+    if scheduler is not None and engine != "dask" and grid.scheduler is None:
+        raise BackendError("--scheduler", f"a scheduler address needs the dask engine, not "
+                           f"{engine!r}; add --backend dask")
     u, v, positions = grid_positions(grid, imitation.config.task_object.position)
     rows = len(v)
     if engine == "serial":
