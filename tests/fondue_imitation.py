@@ -15,5 +15,6 @@ def fondue_imitation(folder: Path, grid: tuple[int, int] = (6, 5)) -> Imitation:
     """Simulate, learn and bundle the fondue task with a small cost-map grid."""
     config = load_task("fondue", overrides={"grid": {"n": list(grid)}})
     simulate_to_folder(config, folder / "demos")
-    model = TaskModel(max_states=20, random_state=config.seed).fit(load_demo_folder(folder / "demos"))
+    demos = load_demo_folder(folder / "demos")
+    model = TaskModel(max_states=20, random_state=config.seed).fit(demos)
     return imitation_from_model(config, config.robot(), model, config.reproduction.n_samples)

@@ -120,5 +120,5 @@ def test_sweep_backend_from_config_is_checked() -> None:
     from oc_imitation.tasks.config import load_task
     grid = load_task("fondue", overrides={"grid": {"backend": "serial"}}).grid
     assert (grid.backend, grid.scheduler) == ("serial", None)
-    with pytest.raises(ConfigError, match=r"fondue.toml: \[grid\] backend: .*serial, batched, dask"):
+    with pytest.raises(ConfigError, match=r"fondue.toml: \[grid\] backend: .*serial, batched"):
         load_task("fondue", overrides={"grid": {"backend": "spark"}})

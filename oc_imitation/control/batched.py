@@ -4,7 +4,8 @@ The cost maps of Figs. 13-24 are thousands of independent reproductions of the s
 Instead of running :func:`.reproduce.reproduce` once per cell, :func:`reproduce_batch`
 advances all B of them together, one control step t at a time:
 
-* kinematics per cell through Pinocchio (:meth:`~oc_imitation.kinematics.Robot.forward_and_jacobian`);
+* kinematics per cell through Pinocchio
+  (:meth:`~oc_imitation.kinematics.Robot.forward_and_jacobian_batch`);
 * Eq. 12's :math:`P = W^\theta + J^T W^x J + \mu I` and :math:`g = J^T W^x d + W^\theta c` for
   all cells at once, shapes (B, n, n) and (B, n), and one batched Cholesky solve of Eq. 13;
 * the bounded QP only for the cells whose unconstrained step leaves the joint-limit bounds,
@@ -179,7 +180,7 @@ def reproduce_batch(robot: Robot, theta_d: np.ndarray, x_d: np.ndarray, weights:
                 was_lower, was_upper = theta_dot <= lower, theta_dot >= upper
         theta[t] = theta[t - 1] + theta_dot
     x[N - 1] = robot.forward_and_jacobian_batch(theta[N - 1])[0]
-    return [summarise(robot, theta[:, b], x[:, b], Desired(theta_d[b], x_d[b]), weights,
-                      tolerance, significant,
-                      limit_excursion(theta[0, b], robot.lower, robot.upper))
-            for b in range(B)]
+    return summarise(robot, np.swapaxes(theta, 0, 1), np.swapaxes(x, 0, 1),
+                     Desired(theta_d, x_d), weights, tolerance, significant,
+                     np.array([limit_excursion(theta[0, b], robot.lower, robot.upper)
+                               for b in range(B)]))

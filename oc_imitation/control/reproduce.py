@@ -177,17 +177,26 @@ def reproduce(robot: Robot, desired: Desired, weights: TaskWeights,
 
 def summarise(robot: Robot, theta: np.ndarray, x: np.ndarray, desired: Desired,
               weights: TaskWeights, tolerance: float, significant: float,
-              start_outside: float) -> Reproduction:
+              start_outside: float | np.ndarray) -> Reproduction | list[Reproduction]:
     """The :class:`Reproduction` of a finished run: cost (Eq. 4), feasibility, limit excursion.
 
     Shared by :func:`reproduce` and the lockstep :func:`.batched.reproduce_batch`; arguments as
-    in :func:`reproduce`, ``theta`` (N, n) and ``x`` (N, m) the reproduced trajectories.
+    in :func:`reproduce`, ``theta`` (N, n) and ``x`` (N, m) the reproduced trajectories. With
+    a leading batch axis (``theta`` (B, N, n), ``x`` and ``desired`` alike, ``start_outside``
+    (B,)) the B runs are summarised together and a list of B Reproductions is returned.
     """
+    theta, x = np.asarray(theta), np.asarray(x)
+    if theta.ndim == 2:
+        one = Desired(*(np.asarray(a)[None] for a in desired))
+        return summarise(robot, theta[None], x[None], one, weights, tolerance, significant,
+                         np.array([start_outside]))[0]
     w = np.concatenate([weights.w_theta, weights.w_x])
     rho = np.concatenate([weights.rho_theta, weights.rho_x])
-    errors = np.hstack([theta - desired.theta_d, x - desired.x_d])
-    cost = normalised_cost(errors, w, rho)
+    errors = np.concatenate([theta - desired.theta_d, x - desired.x_d], axis=2)
+    B, N, K = errors.shape
+    H_steps = normalised_cost(errors.reshape(B * N, K), w, rho).H_steps.reshape(B, N)
     must = w >= significant
-    feasible = bool(np.all(np.abs(errors[1:, must]) <= tolerance * rho[must]))
-    return Reproduction(theta, x, cost.H_steps, cost.H, feasible,
-                        limit_excursion(theta, robot.lower, robot.upper), start_outside)
+    feasible = np.all(np.abs(errors[:, 1:, must]) <= tolerance * rho[must], axis=(1, 2))
+    return [Reproduction(theta[b], x[b], H_steps[b], float(H_steps[b].mean()) if N else 0.0,
+                         bool(feasible[b]), limit_excursion(theta[b], robot.lower, robot.upper),
+                         float(start_outside[b])) for b in range(B)]
