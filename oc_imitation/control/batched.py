@@ -7,11 +7,14 @@ advances all B of them together, one control step t at a time:
 * kinematics per cell through Pinocchio
   (:meth:`~oc_imitation.kinematics.Robot.forward_and_jacobian_batch`);
 * Eq. 12's :math:`P = W^\theta + J^T W^x J + \mu I` and :math:`g = J^T W^x d + W^\theta c` for
-  all cells at once, shapes (B, n, n) and (B, n), and one batched Cholesky solve of Eq. 13;
-* the bounded QP only for the cells whose unconstrained step leaves the joint-limit bounds,
-  by the same backend object the single-step path uses. The step QP is strictly convex, so
-  where no bound is violated the unconstrained step *is* its unique solution: the lockstep
-  path computes the same trajectories as the single-step one (to rounding, tested to 1e-8).
+  all cells at once, shapes (B, n, n) and (B, n), and one batched solve of Eq. 13
+  (``np.linalg.solve``);
+* the bounded QP only for the cells whose unconstrained step leaves the joint-limit bounds:
+  first an active-set guess verified by the KKT conditions (:func:`box_qp_guess`), then, for
+  the cells where the guess fails, the same backend object the single-step path uses. The
+  step QP is strictly convex, so where no bound is violated the unconstrained step *is* its
+  unique solution, and a guess that passes the KKT test is too: the lockstep path computes
+  the same trajectories as the single-step one (to rounding, tested to 1e-8).
 
 With ``closed-form`` and limits, the step is clipped into the bounds as in :func:`.reproduce`.
 """
