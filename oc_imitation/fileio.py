@@ -1,4 +1,4 @@
-"""Atomic output files: a failed command never leaves a partial file behind.
+"""Atomic output files (a failed command never leaves a partial file behind), and TOML input.
 
 Every output of oc-imitation (model files, demo folders, figures, reports) is written to a
 temporary file in the destination's own folder and moved into place with :func:`os.replace`,
@@ -10,10 +10,30 @@ from __future__ import annotations
 import contextlib
 import os
 import tempfile
+import tomllib
 from collections.abc import Iterator
 from pathlib import Path
 
 from .exceptions import InputError
+
+
+def read_toml(path: str | os.PathLike, error: type[InputError] = InputError) -> dict:
+    """Parse the TOML file ``path`` (``signals.toml``, task configs).
+
+    Raises
+    ------
+    InputError
+        Of class ``error``: the file cannot be read, is not UTF-8 text, or is malformed TOML.
+    """
+    path = Path(path)
+    try:
+        return tomllib.loads(path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise error(path, f"malformed TOML ({exc})") from None
+    except UnicodeDecodeError:
+        raise error(path, f"not UTF-8 text; save {path.name} as UTF-8") from None
+    except OSError as exc:
+        raise error(path, f"cannot read file ({exc.strerror})") from None
 
 
 def check_destination(path: str | os.PathLike) -> Path:

@@ -177,7 +177,7 @@ CASES: dict[str, Case] = {k: Case(*v) for k, v in {
     "unknown task": (["run", "no-such-task", "--out", "{d}/out"], ["no-such-task", "no such task",
                                                                    "fondue"], lambda d: None),
     "config not found": (RUN, ["task.toml", "task config not found"], lambda d: None),
-    "config not TOML": (RUN, ["task.toml", "not valid TOML"], config("task = \n")),
+    "config not TOML": (RUN, ["task.toml", "malformed TOML"], config("task = \n")),
     "config not UTF-8": (RUN, ["task.toml", "not UTF-8"], config('task = "fondu\xe9"\n')),
     "config without [robot]": (RUN, ["task.toml", "[robot]", "missing table"],
                                config(fondue("[robot]", "[robut]"))),

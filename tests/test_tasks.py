@@ -117,7 +117,7 @@ def test_bad_grid_and_toml(tmp_path):
         load_task("fondue", overrides={"grid": {"x": [0.2, 0.1]}})
     bad = tmp_path / "bad.toml"
     bad.write_text("task = \n")
-    with pytest.raises(ConfigError, match="bad.toml: not valid TOML"):
+    with pytest.raises(ConfigError, match="bad.toml: malformed TOML"):
         load_task(bad)
     with pytest.raises(ConfigError, match="no such task"):
         load_task("no-such-task")

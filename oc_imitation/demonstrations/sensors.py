@@ -13,12 +13,12 @@ from __future__ import annotations
 
 import math
 import os
-import tomllib
 from pathlib import Path
 
 import numpy as np
 
 from ..exceptions import DemonstrationError
+from ..fileio import read_toml
 from .dataset import GROUPS, Signal
 
 #: Sampling rate assumed for files without a ``t`` column (the paper works at 15 Hz).
@@ -46,14 +46,7 @@ def read_signals_toml(path: str | os.PathLike) -> tuple[float, dict[str, dict[st
         Signal name -> the keys given for it (``group`` str, ``range``/``resolution`` float).
     """
     path = Path(path)
-    try:
-        doc = tomllib.loads(path.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
-        raise DemonstrationError(path, f"malformed TOML ({exc})") from None
-    except UnicodeDecodeError:
-        raise DemonstrationError(path, "not UTF-8 text; save signals.toml as UTF-8") from None
-    except OSError as exc:
-        raise DemonstrationError(path, f"cannot read file ({exc.strerror})") from None
+    doc = read_toml(path, DemonstrationError)
     unknown = sorted(set(doc) - {"rate_hz", "signals"})
     if unknown:
         raise DemonstrationError(path, f"unknown key(s) {', '.join(unknown)}; allowed: "

@@ -28,13 +28,13 @@ from __future__ import annotations
 import copy
 import math
 import os
-import tomllib
 from pathlib import Path
 from typing import Any, NamedTuple
 
 from ..control.backends import available_backends
 from ..demonstrations.dataset import GROUPS, Signal
 from ..exceptions import ConfigError
+from ..fileio import read_toml
 from ..kinematics.robot import Robot
 from ..resources import problems_dir, robot_path, robots_dir
 
@@ -306,12 +306,7 @@ def load_task(name_or_path: str | os.PathLike, backend: str | None = None,
         The file is missing, is not TOML, or a key is missing or invalid.
     """
     path = task_path(name_or_path)
-    try:
-        raw = tomllib.loads(path.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(path, f"not valid TOML ({exc})") from None
-    except UnicodeDecodeError:
-        raise ConfigError(path, "not UTF-8 text; save the config as UTF-8") from None
+    raw = read_toml(path, ConfigError)
     if overrides:
         raw = _merge(raw, overrides)
     r = _Reader(str(path), raw)
