@@ -195,6 +195,18 @@ CASES: dict[str, Case] = {k: Case(*v) for k, v in {
     "object position of two numbers": (
         RUN, ["task.toml", "[objects.pan] position", "expected 3 numbers"],
         config(fondue("position = [0.06, -0.12, -0.03]", "position = [0.06, -0.12]"))),
+    "simulator parameter of text": (
+        RUN, ["task.toml", "[simulator.params] radius", "expected a number"],
+        config(fondue("radius = 0.02", 'radius = "a"'))),
+    "simulator posture of an unknown joint": (
+        RUN, ["task.toml", "[simulator.params] posture", "'r_wrist' is not a joint"],
+        config(fondue("posture = { r_sfe = 50", "posture = { r_wrist = 50"))),
+    "unknown simulator parameter": (
+        RUN, ["task.toml", "[simulator.params] spin", "unknown parameter"],
+        config(fondue("radius = 0.02", "spin = 0.02"))),
+    "simulator posture missing": (
+        RUN, ["task.toml", "[simulator.params]", "missing posture_weights"],
+        config(fondue("posture_weights =", "# posture_weights ="))),
     "object position of text": (
         RUN, ["task.toml", "[objects.pan] position", "expected 3 numbers"],
         config(fondue("position = [0.06, -0.12, -0.03]", 'position = ["a", "b", "c"]'))),

@@ -216,7 +216,58 @@ def _objects(r: _Reader) -> tuple[ObjectSpec, ...]:
     return tuple(out)
 
 
-def _simulator(r: _Reader) -> SimulatorSpec:
+def _check_params(r: _Reader, params: dict, kinds: dict[str, str], required: tuple[str, ...],
+                  joints: list[str]) -> None:
+    """``[simulator.params]`` against the gesture's :data:`.gestures.PARAMS` and
+    :data:`.gestures.REQUIRED_PARAMS`."""
+    missing = [key for key in required if key not in params]
+    if missing:
+        raise r.fail("[simulator.params]", f"missing {', '.join(missing)}")
+    def number(v: Any) -> bool:
+        return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+    def joint_table(key: str, v: Any, each) -> None:
+        if not isinstance(v, dict):
+            raise r.fail(key, f"expected a table of joint names, got {v!r}")
+        for name, value in v.items():
+            if name not in joints:
+                raise r.fail(key, f"{name!r} is not a joint of the robot ({', '.join(joints)})")
+            if not each(value):
+                raise r.fail(f"{key}.{name}", f"expected {each.__doc__}, got {value!r}")
+
+    def pair(v: Any) -> bool:
+        """[low, high] in deg"""
+        return isinstance(v, list) and len(v) == 2 and all(map(number, v)) and v[0] <= v[1]
+
+    def degrees(v: Any) -> bool:
+        """a number (deg)"""
+        return number(v)
+
+    for key, value in params.items():
+        name = f"[simulator.params] {key}"
+        kind = kinds.get(key)
+        if kind is None:
+            raise r.fail(name, f"unknown parameter; this gesture takes {', '.join(kinds)}")
+        if kind == "number" and not number(value):
+            raise r.fail(name, f"expected a number, got {value!r}")
+        if kind == "bool" and not isinstance(value, bool):
+            raise r.fail(name, f"expected true or false, got {value!r}")
+        if kind == "str" and not isinstance(value, str):
+            raise r.fail(name, f"expected a string, got {value!r}")
+        if kind == "xyz":
+            r.numbers(value, 3, name)
+        if kind == "joints":
+            joint_table(name, value, degrees)
+        if kind == "joint_box":
+            joint_table(name, value, pair)
+        if kind == "joints_list":
+            if not isinstance(value, list) or not value:
+                raise r.fail(name, f"expected a list of joint tables, got {value!r}")
+            for k, item in enumerate(value):
+                joint_table(f"{name}[{k}]", item, degrees)
+
+
+def _simulator(r: _Reader, joints: list[str]) -> SimulatorSpec:
     t, w = r.table("simulator"), "[simulator]"
     sim = SimulatorSpec(
         gesture=r.get(t, "gesture", str, where=w),
@@ -228,10 +279,11 @@ def _simulator(r: _Reader) -> SimulatorSpec:
         rate_hz=r.get(t, "rate_hz", float, 15.0, where=w),
         sim_rate_hz=r.get(t, "sim_rate_hz", float, 60.0, where=w),
         params=r.get(t, "params", dict, {}, where=w))
-    from .gestures import GESTURES  # the gesture names live with the gestures
+    from .gestures import GESTURES, PARAMS, REQUIRED_PARAMS  # the gesture names live with the gestures
     if sim.gesture not in GESTURES:
         raise r.fail(f"{w} gesture", f"unknown gesture {sim.gesture!r}; "
                      f"known: {', '.join(sorted(GESTURES))}")
+    _check_params(r, sim.params, PARAMS[sim.gesture], REQUIRED_PARAMS[sim.gesture], joints)
     if sim.n_demos < 2:
         raise r.fail(f"{w} n_demos", "at least 2 demonstrations are needed")
     if not 0 <= sim.time_warp < 1:
@@ -331,4 +383,5 @@ def load_task(name_or_path: str | os.PathLike, backend: str | None = None,
     return TaskConfig(
         name=r.get(raw, "task", str, path.stem), source=str(path), seed=seed, urdf=urdf,
         end_effectors=tuple(ee), signals=_signals(r, robot), objects=_objects(r),
-        simulator=_simulator(r), reproduction=_reproduction(r, backend), grid=_grid(r))
+        simulator=_simulator(r, robot.joint_names), reproduction=_reproduction(r, backend),
+        grid=_grid(r))

@@ -149,3 +149,21 @@ def lasa_paths(name: str, n_demos: int, size: float) -> list[np.ndarray]:
 #: Gesture functions by the name used in ``[simulator] gesture``.
 GESTURES: dict[str, Callable[..., Targets]] = {
     "stir": stir, "hammer": hammer, "grasp": grasp, "sfigure": sfigure}
+
+#: ``[simulator.params]`` each gesture reads, and their kinds: ``number``, ``bool``, ``str``,
+#: ``xyz`` (3 numbers, m), ``joints`` (joint name -> deg), ``joint_box`` (joint name ->
+#: [low, high] deg), ``joints_list`` (a list of ``joints``, one per demonstration in turn).
+PARAMS: dict[str, dict[str, str]] = {
+    "stir": {"turns": "number", "radius": "number", "height": "number", "handle": "xyz",
+             "posture": "joints", "posture_weights": "joints"},
+    "hammer": {"strikes": "number", "lift": "number", "contact": "number", "left_random": "bool",
+               "left_random_box": "joint_box", "posture": "joints", "posture_weights": "joints"},
+    "grasp": {"half_width": "number", "approach": "number", "grasp_until": "number",
+              "lift": "number", "posture": "joints", "posture_weights": "joints"},
+    "sfigure": {"demonstrator": "str", "lasa": "str", "size": "number",
+                "starts": "joints_list", "posture_weights": "joints"},
+}
+#: The parameters a gesture cannot do without.
+REQUIRED_PARAMS: dict[str, tuple[str, ...]] = {
+    "stir": ("posture", "posture_weights"), "hammer": ("posture", "posture_weights"),
+    "grasp": ("posture", "posture_weights"), "sfigure": ("lasa", "starts")}
