@@ -177,6 +177,19 @@ def test_eq13_is_the_solution_of_the_casadi_equality_constrained_form() -> None:
                                    atol=1e-10)                                 # Eq. 13
 
 
+@pytest.mark.parametrize("backend", available_backends())
+def test_vanishing_weights_do_not_underflow_to_nan(backend: str) -> None:
+    """A task weight of 1e-155 squares below the smallest double; CasADi's own sparse QR
+    then divided 0 by 0 (found by hypothesis), LAPACK's scaled QR does not."""
+    _, J, c, d, _, _ = _step_problem(np.random.default_rng(0))
+    W_theta = np.full(HOAP2.n, 1e-4)
+    W_x = np.zeros(HOAP2.m)
+    W_x[-1] = 1.5e-155
+    expected = solve_closed_form(J, c, d, W_theta, W_x)
+    np.testing.assert_allclose(solve_step(J, c, d, W_theta, W_x, backend=backend), expected,
+                               atol=1e-6)
+
+
 def test_the_damping_keeps_a_singular_zero_weight_step_finite() -> None:
     J = np.zeros((3, 2))  # fully singular arm, and no joint weight at all
     z = solve_step(J, np.ones(2), np.ones(3), np.zeros(2), np.ones(3))

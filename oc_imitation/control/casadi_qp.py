@@ -76,7 +76,9 @@ class CasadiSolver(StepSolver):
         K = casadi.blockcat([[W_theta + damping * casadi.MX.eye(n), casadi.MX(n, m), -J.T],
                              [casadi.MX(m, n), W_x, casadi.MX.eye(m)],
                              [-J, casadi.MX.eye(m), casadi.MX(m, m)]])
-        z = casadi.solve(K, -casadi.vertcat(W_theta @ c, W_x @ d, casadi.MX(m, 1)), "qr")
+        # LAPACK's QR scales its Householder norms; CasADi's own "qr" squares entries and
+        # returns NaN for weights below ~1e-154 (0/0 after underflow).
+        z = casadi.solve(K, -casadi.vertcat(W_theta @ c, W_x @ d, casadi.MX(m, 1)), "lapackqr")
         self._kkt = casadi.Function("eq9_kkt", [J, c, d, W_theta, W_x],
                                     [z[:n], z[n:n + m], z[n + m:]])
         nz = n + m
