@@ -9,7 +9,9 @@ Figures (medians of ``time.perf_counter`` over repeats, after warm-up):
 
 * ``step_us``: one full control step on ``robots/hoap2.urdf`` with both hands (n = 8
   joints, m = 6 task rows): kinematics (forward + Jacobian) plus the solve, per backend;
-  QP backends get the joint-limit step bounds.
+  QP backends get the joint-limit step bounds. With the ``fast`` extra (Numba) installed,
+  ``closed-form (lapack)`` is the same step with the kernel switched off (``eq13`` says
+  which one the backends use).
 * ``step_active_us``: the same for the QP backends with bounds that are active (the
   unconstrained step violates them), so every solve is a real bounded QP.
 * ``pink_step_us``: ``pink.solve_ik`` (a position FrameTask per hand + a PostureTask, default
@@ -34,6 +36,7 @@ import time
 import numpy as np
 
 from oc_imitation.control.backends import available_backends, make_solver
+from oc_imitation.control.lagrange import compiled_eq13
 from oc_imitation.control.limits import JointLimits
 from oc_imitation.control.reproduce import reproduce
 from oc_imitation.kinematics.robot import Robot
@@ -94,6 +97,9 @@ def bench_steps(robot: Robot, n: int = 3000, active: bool = False) -> dict[str, 
             return solver.solve(J, q - theta_d, x - x_d, w_theta, w_x, *bounds)
 
         out[name] = _median_us(step, n if name in ("closed-form", "daqp") else n // 5)
+        if name == "closed-form" and solver._form._kernel is not None:
+            solver._form._kernel = None  # the same step without Numba: LAPACK dposv
+            out["closed-form (lapack)"] = _median_us(step, n)
     return out
 
 
@@ -179,6 +185,7 @@ def main(argv: list[str] | None = None) -> int:
     robot = Robot.from_urdf(robot_path("hoap2"), ["r_hand", "l_hand"])
     result: dict = {"machine": f"{platform.machine()} {platform.python_version()} "
                                f"numpy {np.__version__}, {_cores()} cores"}
+    result["eq13"] = "numba" if compiled_eq13() is not None else "lapack"
     result["kinematics_us"] = bench_kinematics(robot)
     result["step_us"] = bench_steps(robot)
     result["step_active_us"] = bench_steps(robot, active=True)
@@ -207,7 +214,7 @@ def _cores() -> int:
 
 
 def _table(result: dict) -> None:
-    print(f"machine: {result['machine']}")
+    print(f"machine: {result['machine']}; Eq. 13 by {result['eq13']}")
     print(f"{'figure':<28}{'value':>12}")
     print(f"{'kinematics':<28}{result['kinematics_us']:>10.1f} us")
     for name, us in result["step_us"].items():

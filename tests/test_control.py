@@ -11,7 +11,8 @@ from hypothesis import strategies as st
 
 from oc_imitation import BackendError, Robot, SolverError, available_backends, solve_step
 from oc_imitation.control.backends import StepSolver, bounded_backends, make_solver
-from oc_imitation.control.lagrange import quadratic_form, solve_closed_form
+from oc_imitation.control.lagrange import (StepForm, cholesky_solve, compiled_eq13,
+                                          quadratic_form, solve_closed_form)
 from oc_imitation.control.limits import limit_excursion, step_bounds
 from oc_imitation.metric.cost import controller_weights, normalised_cost
 
@@ -175,6 +176,53 @@ def test_eq13_is_the_solution_of_the_casadi_equality_constrained_form() -> None:
         np.testing.assert_allclose(eq12, 0.0, atol=1e-10)                      # Eq. 12
         np.testing.assert_allclose(theta_dot, solve_closed_form(J, c, d, W_theta, W_x),
                                    atol=1e-10)                                 # Eq. 13
+
+
+def _compiled_kernel():
+    pytest.importorskip("numba")
+    kernel = compiled_eq13()
+    if kernel is None:
+        pytest.skip("the compiled kernel is disabled (OC_IMITATION_NUMBA=0)")
+    return kernel
+
+
+@pytest.mark.parametrize("m, n", [(6, 8), (3, 4), (2, 2), (9, 5), (1, 7)])
+def test_the_compiled_eq13_equals_the_lapack_cholesky_path(m: int, n: int) -> None:
+    kernel = _compiled_kernel()
+    rng = np.random.default_rng(m * 10 + n)
+    for k in range(20):
+        J = rng.normal(size=(m, n))
+        if k % 2:  # a Fortran-ordered J takes another compiled specialisation
+            J = np.asfortranarray(J)
+        c, d = rng.normal(size=n), rng.normal(size=m)
+        W_theta = rng.uniform(0.1, 5, n)
+        W_x = rng.uniform(0, 50, m)
+        expected = cholesky_solve(*quadratic_form(J, c, d, W_theta, W_x))
+        got = kernel(J, c, d, W_theta, W_x, 1e-9)
+        np.testing.assert_allclose(got, expected, rtol=1e-9, atol=1e-12 * np.abs(expected).max())
+        # zero joint weights make P nearly singular (only the damping): Eq. 12 still holds
+        W_zero = np.where(rng.random(n) < 0.3, 0.0, W_theta)
+        z = kernel(J, c, d, W_zero, W_x, 1e-9)
+        P, g = quadratic_form(J, c, d, W_zero, W_x)
+        assert np.abs(P @ z + g).max() <= 1e-8 * (1 + np.abs(g).max() + np.abs(P).max())
+        # and both through the step form the solvers use, with and without the kernel
+        form = StepForm(n, m)
+        np.testing.assert_array_equal(form.solve(J, c, d, W_theta, W_x), got)
+        form._kernel = None
+        np.testing.assert_allclose(form.solve(J, c, d, W_theta, W_x), expected, rtol=1e-12)
+
+
+def test_the_compiled_eq13_refuses_mismatched_shapes_and_non_finite_data() -> None:
+    kernel = _compiled_kernel()
+    _, J, c, d, W_theta, W_x = _step_problem(np.random.default_rng(8))
+    for args in [(J, c[:-1], d, W_theta, W_x), (J, c, d[:-1], W_theta, W_x),
+                 (J, c, d, W_theta[:-1], W_x), (J, c, d, W_theta, W_x[:-1])]:
+        with pytest.raises(ValueError, match="shapes"):
+            kernel(*args, 1e-9)
+    d_nan = d.copy()
+    d_nan[0] = np.nan
+    with pytest.raises(np.linalg.LinAlgError):
+        kernel(J, c, d_nan, W_theta, W_x, 1e-9)
 
 
 @pytest.mark.parametrize("backend", available_backends())

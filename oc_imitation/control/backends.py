@@ -11,8 +11,8 @@ with :math:`P = W^\theta + J^T W^x J + \mu I` and :math:`g = J^T W^x d + W^\thet
 Eq. 8 subject to Eq. 7 with the sign slip of Eq. 8 resolved (see :mod:`.lagrange`). They
 differ only in how the problem is solved:
 
-* ``closed-form``: Eq. 13 by a LAPACK Cholesky solve (:func:`.lagrange.solve_closed_form`);
-  refuses bounds with a :class:`~oc_imitation.exceptions.BackendError`.
+* ``closed-form``: Eq. 13 (:meth:`.lagrange.StepForm.solve`: Numba-compiled with the ``fast``
+  extra, else a LAPACK Cholesky solve); refuses bounds with a :class:`~oc_imitation.exceptions.BackendError`.
 * ``casadi``: Eq. 8 s.t. Eq. 7 in (theta_dot, x_dot), the KKT system of the Lagrangian
   Eq. 9 (:mod:`.casadi_qp`); with bounds CasADi's ``osqp`` conic.
 * ``osqp``: one persistent ``osqp.OSQP``, updated and warm-started per step (:mod:`.osqp_qp`).
@@ -36,7 +36,7 @@ from typing import Any
 import numpy as np
 
 from ..exceptions import BackendError, SolverError
-from .lagrange import DEFAULT_DAMPING, StepForm, cholesky_solve
+from .lagrange import DEFAULT_DAMPING, StepForm
 
 #: name -> (module, class) of every backend this package knows. The
 #: modules are imported on first use, so that ``import oc_imitation`` stays light.
@@ -140,7 +140,7 @@ class StepSolver:
 
 
 class ClosedFormSolver(StepSolver):
-    """Eq. 13 by a LAPACK Cholesky solve; refuses bounds (use a QP backend for those)."""
+    """Eq. 13 (:meth:`.lagrange.StepForm.solve`); refuses bounds (use a QP backend for those)."""
 
     supports_bounds = False
 
@@ -148,11 +148,17 @@ class ClosedFormSolver(StepSolver):
         super().__init__(name, n, m, damping)
         self._form = StepForm(self.n, self.m, self.damping)
 
+    def solve(self, J, c, d, W_theta, W_x, lower=None, upper=None) -> np.ndarray:
+        # The control loop's hot path: straight to Eq. 13, which checks finiteness itself.
+        if lower is None and upper is None:
+            return self._solve(J, c, d, W_theta, W_x, None, None)
+        return super().solve(J, c, d, W_theta, W_x, lower, upper)
+
     def _solve(self, J, c, d, W_theta, W_x, lower, upper) -> np.ndarray:
         try:
-            return cholesky_solve(*self._form(J, c, d, W_theta, W_x))
+            return self._form.solve(J, c, d, W_theta, W_x)
         except np.linalg.LinAlgError as exc:  # P not positive definite (e.g. NaN in J)
-            raise SolverError(self.name, f"Cholesky factorisation failed: {exc}") from None
+            raise SolverError(self.name, f"Eq. 13 failed: {exc}") from None
 
 
 def _installed(name: str) -> bool:

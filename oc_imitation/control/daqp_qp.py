@@ -2,7 +2,7 @@ r"""The bounded step QP by DAQP called directly, after the exact closed-form sho
 
 The step problem (see :mod:`.backends`) is strictly convex, so its unique minimiser is the
 unconstrained one of Eq. 13 whenever that already satisfies the bounds. Each step therefore
-solves Eq. 13 first (:func:`.lagrange.cholesky_solve`, about 1 us) and calls DAQP, an exact
+solves Eq. 13 first (:meth:`.lagrange.StepForm.solve`, 1-2 us) and calls DAQP, an exact
 active-set solver, only when a bound is violated. This is not an approximation: both branches
 return the QP's unique solution.
 
@@ -18,7 +18,7 @@ import numpy as np
 
 from ..exceptions import SolverError
 from .backends import StepSolver
-from .lagrange import DEFAULT_DAMPING, StepForm, cholesky_solve
+from .lagrange import DEFAULT_DAMPING, StepForm
 
 def is_available(name: str) -> bool:
     """Whether the ``daqp`` module imports (it is a dependency, so normally True)."""
@@ -46,25 +46,20 @@ class DaqpSolver(StepSolver):
         self.n_qp = 0
 
     def _solve(self, J, c, d, W_theta, W_x, lower, upper) -> np.ndarray:
-        P, g = self._form(J, c, d, W_theta, W_x)
         self._inside = lower is None
+        try:
+            theta_dot = self._form.solve(J, c, d, W_theta, W_x)
+        except np.linalg.LinAlgError as exc:
+            raise SolverError(self.name, f"Eq. 13 failed: {exc}") from None
         if lower is None:
-            return self._unconstrained(P, g)
-        # dposv overwrites its inputs; DAQP may still need P and g.
-        theta_dot = self._unconstrained(P.copy(), g.copy())
+            return theta_dot
         if not math.isfinite(theta_dot @ theta_dot):  # NaN/inf in J, c, d or W
             raise SolverError(self.name, "non-finite problem data (NaN or inf in J, c, d or W)")
         # theta_dot in [lower, upper] iff clipping leaves it unchanged: one comparison pass.
         self._inside = bool((np.clip(theta_dot, lower, upper) == theta_dot).all())
         if self._inside:
             return theta_dot
-        return self.qp(P, g, lower, upper)
-
-    def _unconstrained(self, P: np.ndarray, g: np.ndarray) -> np.ndarray:
-        try:
-            return cholesky_solve(P, g)
-        except np.linalg.LinAlgError as exc:
-            raise SolverError(self.name, f"Cholesky factorisation failed: {exc}") from None
+        return self.qp(*self._form(J, c, d, W_theta, W_x), lower, upper)
 
     def qp(self, P: np.ndarray, g: np.ndarray, lower: np.ndarray,
            upper: np.ndarray) -> np.ndarray:

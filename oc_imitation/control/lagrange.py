@@ -30,11 +30,17 @@ term, small enough not to move any well-posed solution beyond 1e-8 relative. Eve
 
 from __future__ import annotations
 
+import os
+from typing import Callable
+
 import numpy as np
 from scipy.linalg.lapack import dposv as _dposv
 
 #: Tikhonov damping mu added to the Hessian (units of the joint weights, per rad^2).
 DEFAULT_DAMPING = 1e-9
+
+#: Set this environment variable to ``0`` to use the LAPACK path even where Numba is installed.
+NUMBA_ENV = "OC_IMITATION_NUMBA"
 
 
 def as_weight_matrix(w: np.ndarray, size: int) -> np.ndarray:
@@ -125,6 +131,7 @@ class StepForm:
         self._key = b""
         self._W_theta = np.zeros(self.n)
         self._diagonal = np.zeros((self.n, self.n))
+        self._kernel = compiled_eq13()
 
     def __call__(self, J: np.ndarray, c: np.ndarray, d: np.ndarray, W_theta: np.ndarray,
                  W_x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -145,6 +152,28 @@ class StepForm:
         g += self._W_theta * c
         return P, g
 
+    def solve(self, J: np.ndarray, c: np.ndarray, d: np.ndarray, W_theta: np.ndarray,
+              W_x: np.ndarray) -> np.ndarray:
+        """Eq. 13, theta_dot of shape (n,) [rad per step]; arguments as in :func:`quadratic_form`.
+
+        Arrays with diagonal weights go to the compiled kernel (:func:`compiled_eq13`) when
+        Numba is installed, everything else to (P, g) and :func:`cholesky_solve`.
+
+        Raises
+        ------
+        numpy.linalg.LinAlgError
+            ``P`` is singular or not positive definite, or the solution is not finite
+            (NaN or inf in the data).
+        """
+        kernel = self._kernel
+        if (kernel is not None and type(J) is type(c) is type(d) is type(W_theta)
+                is type(W_x) is np.ndarray and W_theta.ndim == 1 == W_x.ndim):
+            return kernel(J, c, d, W_theta, W_x, self.damping)
+        theta_dot = cholesky_solve(*self(J, c, d, W_theta, W_x))
+        if not np.isfinite(theta_dot).all():
+            raise np.linalg.LinAlgError("Eq. 13 has no finite solution")
+        return theta_dot
+
 
 def cholesky_solve(P: np.ndarray, g: np.ndarray) -> np.ndarray:
     """:math:`-P^{-1} g` by LAPACK ``dposv`` (Cholesky), overwriting ``P`` and ``g``.
@@ -161,6 +190,68 @@ def cholesky_solve(P: np.ndarray, g: np.ndarray) -> np.ndarray:
     if info != 0:
         raise np.linalg.LinAlgError(f"dposv info={info}: P is not positive definite")
     return np.negative(x, out=x)
+
+
+def _eq13_diagonal(J: np.ndarray, c: np.ndarray, d: np.ndarray, W_theta: np.ndarray,
+                   W_x: np.ndarray, damping: float) -> np.ndarray:
+    """Eq. 13 for diagonal weights (vectors), written for Numba to compile.
+
+    P and g of Eq. 12 are summed in explicit loops (on 8 x 8 arrays a loop is faster than
+    a BLAS call through Numba), the solve is LAPACK's (Numba's ``np.linalg.solve``).
+    Compiled, it takes about 2 us against 5 us for the separate NumPy calls of
+    :func:`quadratic_form` + :func:`cholesky_solve`.
+
+    Raises
+    ------
+    ValueError
+        The shapes do not match (checked here: compiled code has no bounds checks).
+    numpy.linalg.LinAlgError
+        P is singular, or data or solution are not finite.
+    """
+    m, n = J.shape
+    if c.shape[0] != n or W_theta.shape[0] != n or d.shape[0] != m or W_x.shape[0] != m:
+        raise ValueError("J, c, d, W_theta, W_x: shapes do not match")
+    P = np.empty((n, n))
+    minus_g = np.empty(n)
+    for i in range(n):
+        s = W_theta[i] * c[i]
+        for k in range(m):
+            s += J[k, i] * W_x[k] * d[k]
+        minus_g[i] = -s
+        for j in range(i + 1):
+            s = 0.0
+            for k in range(m):
+                s += J[k, i] * W_x[k] * J[k, j]
+            P[i, j] = s
+            P[j, i] = s
+        P[i, i] += W_theta[i] + damping
+    theta_dot = np.linalg.solve(P, minus_g)
+    if not np.isfinite(theta_dot).all():
+        raise np.linalg.LinAlgError("Eq. 13 has no finite solution")
+    return theta_dot
+
+
+_COMPILED: list = []
+
+
+def compiled_eq13() -> Callable | None:
+    """The Numba-compiled Eq. 13 kernel, or None when Numba is missing or disabled.
+
+    Numba is the optional ``fast`` extra (``pip install "oc-imitation[fast]"``). The kernel
+    is compiled on first use and cached on disk (``cache=True``), so only the first run of
+    an install pays the few seconds of compilation. ``OC_IMITATION_NUMBA=0`` disables it.
+    """
+    if not _COMPILED:
+        kernel = None
+        if os.environ.get(NUMBA_ENV, "1") != "0":
+            try:
+                import numba
+            except ImportError:
+                pass
+            else:
+                kernel = numba.njit(cache=True, nogil=True)(_eq13_diagonal)
+        _COMPILED.append(kernel)
+    return _COMPILED[0]
 
 
 def solve_closed_form(J: np.ndarray, c: np.ndarray, d: np.ndarray, W_theta: np.ndarray,
