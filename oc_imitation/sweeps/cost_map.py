@@ -49,6 +49,12 @@ class CostMap(NamedTuple):
     joint_limit_violation: np.ndarray
 
 
+#: Cells a lockstep batch holds by default. Small batches stay in cache and keep only their
+#: own trajectories alive: the 41 x 41 fondue map takes 1.2 s and 365 MB peak in batches of
+#: 256 cells, against 1.5 s and 482 MB in one batch of 1681 (measured, scripts/bench.py).
+BATCH_CELLS = 256
+
+
 def grid_positions(grid: GridSpec, nominal) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Grid values and object positions, array, shape (n_v, n_u, 3) [m]."""
     u = np.linspace(*grid.spans[0], grid.n[0])
@@ -84,8 +90,8 @@ def cost_map(imitation: Imitation, grid: GridSpec, backend: str | None = None,
         processes is started for the sweep. Defaults to the grid's ``scheduler``; given
         without ``engine``, it selects ``dask``.
     chunk_rows : int, optional
-        Grid rows per batch (``batched``: all rows in one batch by default; ``dask``: enough
-        chunks to keep every worker busy).
+        Grid rows per batch (``batched``: about :data:`BATCH_CELLS` cells a batch by default;
+        ``dask``: enough chunks to keep every worker busy).
 
     Raises
     ------
@@ -116,7 +122,7 @@ def cost_map(imitation: Imitation, grid: GridSpec, backend: str | None = None,
         cells = dask_reproduce_rows(imitation, positions, backend, scheduler, chunk_rows,
                                     progress)
     else:
-        step = rows if chunk_rows is None else max(1, int(chunk_rows))
+        step = (max(1, BATCH_CELLS // len(u)) if chunk_rows is None else max(1, int(chunk_rows)))
         cells = []
         for i in range(0, rows, step):
             cells.append(cell_summary(reproduce_many(
