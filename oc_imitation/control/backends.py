@@ -151,14 +151,14 @@ class ClosedFormSolver(StepSolver):
     def solve(self, J, c, d, W_theta, W_x, lower=None, upper=None) -> np.ndarray:
         # The control loop's hot path: straight to Eq. 13, which checks finiteness itself.
         if lower is None and upper is None:
-            return self._solve(J, c, d, W_theta, W_x, None, None)
+            try:
+                return self._form.solve(J, c, d, W_theta, W_x)
+            except np.linalg.LinAlgError as exc:
+                raise SolverError(self.name, f"Eq. 13 failed: {exc}") from None
         return super().solve(J, c, d, W_theta, W_x, lower, upper)
 
     def _solve(self, J, c, d, W_theta, W_x, lower, upper) -> np.ndarray:
-        try:
-            return self._form.solve(J, c, d, W_theta, W_x)
-        except np.linalg.LinAlgError as exc:  # P not positive definite (e.g. NaN in J)
-            raise SolverError(self.name, f"Eq. 13 failed: {exc}") from None
+        return self.solve(J, c, d, W_theta, W_x)  # bounds were refused before this point
 
 
 def _installed(name: str) -> bool:
