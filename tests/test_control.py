@@ -277,8 +277,14 @@ def test_property_joint_limit_bounds_are_never_exceeded(w_theta, w_x, seed, back
     z = solve_step(J, c, d, W_theta, W_x, backend=backend, lower=lower, upper=upper)
     assert np.all(z >= lower - 1e-9) and np.all(z <= upper + 1e-9)
     assert limit_excursion(q + z, HOAP2.lower, HOAP2.upper) <= 1e-9
-    np.testing.assert_allclose(z, _reference_bounded(J, c, d, W_theta, W_x, lower, upper),
-                               atol=1e-6)
+    ref = _reference_bounded(J, c, d, W_theta, W_x, lower, upper)
+    # With most weights near 0, P's smallest eigenvalue is ~1e-4: the ADMM backends (osqp,
+    # casadi) reach the optimal cost to 1e-10 but the minimiser only to ~1e-6 (found by
+    # hypothesis, 1.2e-6 once); the cost is the sharp check, the point a looser one.
+    P, g = quadratic_form(J, c, d, W_theta, W_x)
+    cost = lambda z: 0.5 * z @ P @ z + g @ z  # noqa: E731
+    assert cost(z) - cost(ref) <= 1e-9 * (1 + abs(cost(ref)))
+    np.testing.assert_allclose(z, ref, atol=1e-5)
 
 
 @settings(max_examples=50, deadline=None)
