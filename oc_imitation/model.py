@@ -1,7 +1,8 @@
 """The *what to imitate* stage as one estimator (the left half of the paper's Fig. 3).
 
 :class:`TaskModel` chains preprocessing (left-right HMM, d_i of Eq. 2, f of Fig. 6, drop
-f < 0.1), encoding (fully-connected HMM chosen by BIC, Eq. 3), recognition (forward
+f < 0.1), encoding (fully-connected HMM chosen by BIC, Eq. 3, on the gesture space of
+:mod:`oc_imitation.encoding.space`), recognition (forward
 algorithm), retrieval (Viterbi + key-points + PCHIP, Fig. 9) and the weights w_i = f(d_i) of
 Eq. 5, and saves it all to one versioned, checksummed file.
 """
@@ -18,11 +19,11 @@ from .encoding.hmm import as_gaussian_hmm, select_by_bic
 from .encoding.recognition import belongs_threshold, leave_one_out_scores, per_sample_log_likelihood
 from .encoding.retrieval import (KeyPoints, generalised_trajectory, reference_demonstration,
                                  viterbi_keypoints)
+from .encoding.space import GestureSpace, fit_gesture_space, state_means
 from .exceptions import DemonstrationError, ModelFileError
 from .metric.weights import (Representation, representations, reproduced_signal_weights,
                              signal_weights)
 from .modelfile import read_model_file, write_model_file
-from .preprocessing.scaling import Scaling, fit_scaling
 from .preprocessing.timenorm import resample, resampled_stack
 from .preprocessing.transfer import DEFAULT_CUTOFF_FRACTION
 from .preprocessing.variability import MAX_STATES, hmm_variability
@@ -45,8 +46,11 @@ def _check_consistent(model: "TaskModel") -> None:
     valid checksum may still have been written by something else than :meth:`TaskModel.save`)."""
     n, D = len(model.signals_), int(model.kept_.sum())
     per_signal = (model.variability_, model.weights_, model.kept_, model.controller_weights_)
-    if not (all(x.shape == (n,) for x in per_signal) and model.hmm_.means_.shape[1:] == (D,)
-            and model.scaling_.center.shape == model.scaling_.scale.shape == (D,)
+    if not (all(x.shape == (n,) for x in per_signal) 
+            and model.space_.scale.shape == (D,) and model.space_.projection.ndim == 2
+            and model.space_.projection.shape[0] == D
+            and model.hmm_.means_.shape[1] == model.space_.projection.shape[1]
+            and model.state_means_.shape == (model.n_states_, D)
             and model.mean_curve_.ndim == 2 and model.mean_curve_.shape[1] == n
             and model.n_states_ == model.hmm_.n_components
             and all(np.all((k.state >= 0) & (k.state < model.n_states_)) for k in model.keypoints_)):
@@ -85,8 +89,14 @@ class TaskModel:
         Absolute vs relative hand description chosen (Sec. 3).
     controller_weights_ : array, shape (n_signals,)
         w_i for kept signals of the chosen representations, 0 otherwise.
+    space_ : GestureSpace
+        The centred, range-scaled principal components the HMM encodes
+        (:mod:`oc_imitation.encoding.space`).
     hmm_ : hmmlearn.hmm.GaussianHMM
-        The fully-connected HMM, on the standardised kept signals (``scaling_``).
+        The fully-connected HMM, on the latent coordinates ``space_.apply``.
+    state_means_ : array, shape (n_states, n_kept)
+        Each state's value in signal units (posterior-weighted mean of the training data),
+        what retrieval interpolates.
     n_states_ : int
     bic_ : dict of int -> float
         Candidate states -> BIC (Eq. 3).
@@ -134,14 +144,16 @@ class TaskModel:
         kept = demo_set.subset([s.name for s, k in zip(self.signals_, self.kept_) if k])
         demos = [d.values for d in kept.demos]
         X = np.concatenate(demos)
-        self.scaling_ = fit_scaling(X, floor=np.array([s.resolution for s in kept.signals]))
-        sel = select_by_bic(X, kept.lengths, self.scaling_, self.max_states, self.n_restarts,
+        self.space_ = fit_gesture_space(demos, np.array([s.range for s in kept.signals]),
+                                        np.array([s.resolution for s in kept.signals]))
+        sel = select_by_bic(X, kept.lengths, self.space_, self.max_states, self.n_restarts,
                             self.random_state, self.bic_patience)
         self.hmm_, self.n_states_, self.bic_ = sel.hmm, sel.n_states, sel.bic
         self.log_likelihood_ = sel.log_likelihood / X.shape[0]
-        self.threshold_ = belongs_threshold(leave_one_out_scores(demos, self.scaling_, self.n_states_))
-        reference = reference_demonstration(self.hmm_, self.scaling_, demos)
-        self.keypoints_ = viterbi_keypoints(self.hmm_, self.scaling_, [demos[reference]])
+        self.threshold_ = belongs_threshold(leave_one_out_scores(demos, self.space_, self.n_states_))
+        self.state_means_ = state_means(self.hmm_, self.space_, demos)
+        reference = reference_demonstration(self.hmm_, self.space_, demos)
+        self.keypoints_ = viterbi_keypoints(self.hmm_, self.space_, [demos[reference]])
         self.mean_curve_ = resampled_stack([d.values for d in demo_set.demos]).mean(axis=0)
         return self
 
@@ -152,14 +164,14 @@ class TaskModel:
         return values[:, self.kept_]
 
     def score(self, demo: Demonstration | np.ndarray) -> float:
-        """Per-sample log-likelihood of ``demo`` (forward algorithm), signal units.
+        """Per-sample log-likelihood of ``demo`` (forward algorithm), in the gesture space.
 
         Parameters
         ----------
         demo : Demonstration or array, shape (n_samples, n_signals)
             Columns in the order of ``signals_``.
         """
-        return per_sample_log_likelihood(self.hmm_, self.scaling_, self._kept_values(demo))
+        return per_sample_log_likelihood(self.hmm_, self.space_, self._kept_values(demo))
 
     def belongs(self, demo: Demonstration | np.ndarray) -> bool:
         """Whether ``demo`` is a demonstration of this task (``score >= threshold_``)."""
@@ -177,8 +189,7 @@ class TaskModel:
         array, shape (n_samples, n_signals)
         """
         out = resample(self.mean_curve_, n_samples)
-        means = self.scaling_.invert(self.hmm_.means_)
-        out[:, self.kept_] = generalised_trajectory(means, self.keypoints_[0], n_samples)
+        out[:, self.kept_] = generalised_trajectory(self.state_means_, self.keypoints_[0], n_samples)
         return out
 
     def summary(self) -> dict[str, object]:
@@ -203,7 +214,8 @@ class TaskModel:
             "variability": self.variability_, "weight": self.weights_, "kept": self.kept_,
             "controller_weight": self.controller_weights_,
             "startprob": h.startprob_, "transmat": h.transmat_, "means": h.means_,
-            "covars": h.covars_, "center": self.scaling_.center, "scale": self.scaling_.scale,
+            "covars": h.covars_, "space_scale": self.space_.scale,
+            "space_projection": self.space_.projection, "state_means": self.state_means_,
             "bic_states": np.array(sorted(self.bic_), dtype=np.int64),
             "bic_scores": np.array([self.bic_[k] for k in sorted(self.bic_)]),
             "key_s": np.concatenate([k.s for k in self.keypoints_]),
@@ -230,7 +242,8 @@ class TaskModel:
                                                     tuple(r["relative"]), r["chosen"])
                                      for r in meta["representations"]]
             self.hmm_ = as_gaussian_hmm(a["startprob"], a["transmat"], a["means"], a["covars"])
-            self.scaling_ = Scaling(a["center"], a["scale"])
+            self.space_ = GestureSpace(a["space_scale"], a["space_projection"])
+            self.state_means_ = a["state_means"]
             self.n_states_ = int(meta["n_states"])
             self.bic_ = {int(k): float(v) for k, v in zip(a["bic_states"], a["bic_scores"])}
             self.log_likelihood_, self.threshold_ = float(meta["log_likelihood"]), float(meta["threshold"])

@@ -22,7 +22,7 @@ from .exceptions import ModelFileError
 from .fileio import atomic_write_bytes
 
 FORMAT = "oc-imitation-model"
-VERSION = 1
+VERSION = 2
 _META = "meta.json"
 _EPOCH = (1980, 1, 1, 0, 0, 0)
 

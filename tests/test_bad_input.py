@@ -23,7 +23,7 @@ from synthetic_demos import synthetic_set
 
 from oc_imitation import learn
 from oc_imitation.demonstrations import load_demo_folder, save_demo_folder
-from oc_imitation.modelfile import read_model_file, write_model_file
+from oc_imitation.modelfile import VERSION, read_model_file, write_model_file
 from oc_imitation.resources import problems_dir, robots_dir
 
 GOOD = "t,x,y\n0,1,2\n0.1,1.5,2\n0.2,2,2.5\n0.3,2.5,3\n"
@@ -96,7 +96,8 @@ def _tamper(name: str, data: bytes) -> bytes:
 
 
 def _version(name: str, data: bytes) -> bytes:
-    return data.replace(b'"version": 1', b'"version": 99') if name == "meta.json" else data
+    current = f'"version": {VERSION}'.encode()
+    return data.replace(current, b'"version": 99') if name == "meta.json" else data
 
 
 def _inconsistent(d: Path) -> None:

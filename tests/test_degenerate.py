@@ -42,7 +42,8 @@ def noise(s, rng):
 
 def _all_finite(m: TaskModel) -> bool:
     arrays = [m.variability_, m.weights_, m.controller_weights_, m.hmm_.means_, m.hmm_.covars_,
-              m.hmm_.transmat_, m.hmm_.startprob_, m.retrieve(25), m.mean_curve_]
+              m.hmm_.transmat_, m.hmm_.startprob_, m.retrieve(25), m.mean_curve_,
+              m.space_.projection, m.state_means_]
     text = json.dumps(m.summary())
     return all(np.all(np.isfinite(a)) for a in arrays) and "NaN" not in text and "Infinity" not in text
 

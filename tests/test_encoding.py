@@ -10,6 +10,7 @@ from oc_imitation.demonstrations import DemonstrationSet, load_lasa
 from oc_imitation.encoding.hmm import (MIN_COVAR, fit_full_hmm, max_supported_states, n_parameters,
                                        select_by_bic)
 from oc_imitation.encoding.retrieval import generalised_trajectory, keypoints
+from oc_imitation.encoding.space import VARIANCE_KEPT, fit_gesture_space, state_means
 from oc_imitation.model import TaskModel
 from oc_imitation.preprocessing.scaling import Scaling
 from oc_imitation.preprocessing.timenorm import resampled_stack
@@ -97,3 +98,63 @@ def test_held_back_demo_belongs_other_shapes_do_not(sshape, lasa_dir):
         other = load_lasa(name, n_samples=100)
         assert not any(model.belongs(d) for d in other.demos[:3]), name
     assert model.score(ds.demos[6]) > max(model.score(d) for d in load_lasa("GShape", n_samples=100).demos)
+
+
+def _gesture_demos(seed: int = 0, n_demos: int = 4):
+    """A 2-D circle drawn twice per demonstration, plus a signal copying x, one of pure noise,
+    every demonstration offset by a random context (as a displaced object would)."""
+    rng = np.random.default_rng(seed)
+    demos = []
+    for _ in range(n_demos):
+        s = np.linspace(0, 1, int(rng.integers(80, 120)))
+        circle = np.column_stack([np.cos(4 * np.pi * s), np.sin(4 * np.pi * s)])
+        X = np.column_stack([circle, circle[:, 0], 0.01 * rng.standard_normal(len(s))])
+        demos.append(X + rng.normal(0, 0.5, 4))
+    return demos, np.full(4, 2.0), np.full(4, 0.02)
+
+
+def test_gesture_space_ignores_each_demonstrations_offset():
+    demos, ranges, res = _gesture_demos()
+    space = fit_gesture_space(demos, ranges, res)
+    shifted = [D + np.array([3.0, -1.0, 0.5, 2.0]) * k for k, D in enumerate(demos)]
+    np.testing.assert_allclose(fit_gesture_space(shifted, ranges, res).projection,
+                               space.projection, atol=1e-10)
+    lengths = [len(D) for D in demos]
+    np.testing.assert_allclose(space.apply(np.concatenate(shifted), lengths),
+                               space.apply(np.concatenate(demos), lengths), atol=1e-10)
+    np.testing.assert_allclose(space.apply(shifted[1]), space.apply(demos[1]), atol=1e-10)
+
+
+def test_gesture_space_keeps_the_gesture_whitened_and_drops_the_noise():
+    demos, ranges, res = _gesture_demos()
+    space = fit_gesture_space(demos, ranges, res)
+    lengths = [len(D) for D in demos]
+    Z = space.apply(np.concatenate(demos), lengths)
+    # the circle spans 2 directions (x and its copy are one); the 1 % noise is dropped
+    assert Z.shape[1] == 2
+    np.testing.assert_allclose(np.cov(Z.T), np.eye(2), atol=1e-9)  # unit sample variance
+    # the kept directions explain at least VARIANCE_KEPT of the centred, range-scaled data
+    centred = np.concatenate([(D - D.mean(axis=0)) / ranges for D in demos])
+    V = space.projection / np.linalg.norm(space.projection, axis=0)
+    kept = np.sum((centred @ V) ** 2) / np.sum(centred ** 2)
+    assert VARIANCE_KEPT <= kept <= 1.0
+
+
+def test_state_means_are_posterior_weighted_signal_means():
+    demos, ranges, res = _gesture_demos(seed=1)
+    space = fit_gesture_space(demos, ranges, res)
+    lengths = [len(D) for D in demos]
+    hmm = fit_full_hmm(space.apply(np.concatenate(demos), lengths), lengths, 4)
+    num, den = np.zeros((4, 4)), np.zeros(4)
+    for D in demos:  # one demonstration at a time, by hand
+        gamma = hmm.predict_proba(space.apply(D))
+        num += gamma.T @ D
+        den += gamma.sum(axis=0)
+    np.testing.assert_allclose(state_means(hmm, space, demos), num / den[:, None], rtol=1e-10)
+
+
+def test_a_constant_set_gives_a_finite_space():
+    demos = [np.ones((20, 3)) * k for k in range(3)]
+    space = fit_gesture_space(demos, np.ones(3), np.full(3, 0.01))
+    assert space.projection.shape == (3, 1) and np.all(np.isfinite(space.projection))
+    np.testing.assert_array_equal(space.apply(demos[2]), 0.0)

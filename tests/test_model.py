@@ -13,6 +13,7 @@ from oc_imitation import TaskModel, learn
 from oc_imitation.demonstrations import Demonstration, DemonstrationSet, Signal
 from oc_imitation.encoding.retrieval import reference_demonstration
 from oc_imitation.exceptions import DemonstrationError, ModelFileError
+from oc_imitation.modelfile import VERSION
 from oc_imitation.preprocessing.timenorm import resampled_stack
 
 
@@ -28,7 +29,9 @@ def test_weights_reported_for_dropped_signals_but_zero_in_controller(fitted):
     assert not m.kept_[rnd].any()
     np.testing.assert_array_equal(m.controller_weights_[rnd], 0.0)
     np.testing.assert_array_equal(m.controller_weights_[m.kept_], m.weights_[m.kept_])
-    assert m.hmm_.n_features == int(m.kept_.sum())
+    # the HMM encodes the kept signals' principal components; retrieval reads them back
+    assert m.space_.projection.shape[0] == int(m.kept_.sum()) == m.state_means_.shape[1]
+    assert m.hmm_.n_features == m.space_.projection.shape[1] <= int(m.kept_.sum())
 
 
 def test_retrieve_covers_every_signal(fitted):
@@ -42,7 +45,7 @@ def test_retrieve_covers_every_signal(fitted):
     rnd = [NAMES.index("rnd_a"), NAMES.index("rnd_b")]
     np.testing.assert_allclose(traj[:, rnd], mean[:, rnd], atol=1e-12)
     demos = resampled_stack([d.values for d in ds.demos], n)
-    ref = reference_demonstration(m.hmm_, m.scaling_, [d.values[:, m.kept_] for d in ds.demos])
+    ref = reference_demonstration(m.hmm_, m.space_, [d.values[:, m.kept_] for d in ds.demos])
     rmse = np.sqrt(np.mean((traj[:, :2] - demos[ref][:, :2]) ** 2))
     assert rmse < 0.4 * np.std(demos[ref][:, :2])
     # ... and the invariant curves' shape: every point near the unwarped curve
@@ -113,13 +116,14 @@ def test_bad_model_files(fitted, tmp_path):
     for name, data in cases.items():
         (tmp_path / name).write_bytes(data)
     np.savez(tmp_path / "foreign.npz", a=np.zeros(3))
-    _rewrite(good, tmp_path / "v2", lambda n, b: b.replace(b'"version": 1', b'"version": 2')
+    _rewrite(good, tmp_path / "v99", lambda n, b: b.replace(f'"version": {VERSION}'.encode(),
+                                                            b'"version": 99')
              if n == "meta.json" else b)
     _rewrite(good, tmp_path / "tampered", lambda n, b: b[:-8] + np.float64(0.5).tobytes()
              if n == "weight.npy" else b)
     expect = {"truncated": "truncated or corrupted", "empty": "not an oc-imitation model",
               "csv": "not an oc-imitation model", "foreign.npz": "not an oc-imitation model",
-              "v2": "version 2", "tampered": "checksum mismatch"}
+              "v99": "version 99", "tampered": "checksum mismatch"}
     for name, message in expect.items():
         with pytest.raises(ModelFileError, match=message) as err:
             TaskModel.load(tmp_path / name)

@@ -11,9 +11,13 @@ import math
 import numpy as np
 import pytest
 
+from oc_imitation.demonstrations.io import load_demo_folder
 from oc_imitation.exceptions import ConfigError
+from oc_imitation.model import TaskModel
 from oc_imitation.tasks.config import load_task
+from oc_imitation.tasks.imitation import imitation_from_model, reproduce_at
 from oc_imitation.tasks.run import run_task
+from oc_imitation.tasks.simulator import simulate_to_folder
 
 GRID = {"grid": {"n": [9, 9]}}
 
@@ -93,6 +97,50 @@ def test_cost_higher_at_edge_than_centre(summaries, task):
     edge = feasible & ~inner
     assert inner.any() and edge.any()
     assert np.nanmean(H[edge]) > np.nanmean(H[inner])
+
+
+def _learnt(tmp_path_factory, task: str):
+    """(config, model, imitation) of ``task`` learnt from its simulated demonstrations."""
+    config = load_task(task)
+    folder = tmp_path_factory.mktemp(f"{task}-demos")
+    simulate_to_folder(config, folder)
+    model = TaskModel(random_state=config.seed).fit(load_demo_folder(folder))
+    imitation = imitation_from_model(config, config.robot(), model, config.reproduction.n_samples)
+    return config, model, imitation
+
+
+def _crossings(y: np.ndarray) -> int:
+    """How often ``y`` crosses its mean (a cycle crosses twice)."""
+    above = y > y.mean()
+    return int(np.count_nonzero(above[1:] != above[:-1]))
+
+
+def test_fondue_reproduction_stirs(tmp_path_factory):
+    """Figs. 11, 14: the regenerated gesture keeps the demonstrated circles (3 turns of 2 cm
+    radius inside the pan) and the reproduction at the pan's place stirs."""
+    config, model, imitation = _learnt(tmp_path_factory, "fondue")
+    turns, radius = config.simulator.params["turns"], config.simulator.params["radius"]
+    names = list(imitation.names)
+    rel = imitation.retrieved[:, [names.index(f"r_hand_rel_{a}") for a in "xy"]]
+    for axis in rel.T:
+        assert np.ptp(axis) > 0.6 * 2 * radius
+        assert _crossings(axis) >= 2 * turns - 1
+    pan = np.asarray(config.task_object.position)
+    rep = reproduce_at(imitation, pan)
+    hand_in_pan = rep.reproduction.x[:, :2] - pan[:2]
+    for axis in hand_in_pan.T:
+        assert np.ptp(axis) > 0.5 * 2 * radius
+        assert _crossings(axis) >= 2 * turns - 1
+
+
+def test_hammer_reproduction_strikes(tmp_path_factory):
+    """Figs. 15, 19: the regenerated right hand rises by most of the demonstrated lift above
+    the nail and comes back down, once per strike."""
+    config, model, imitation = _learnt(tmp_path_factory, "hammer-static")
+    lift, strikes = config.simulator.params["lift"], config.simulator.params["strikes"]
+    z = imitation.retrieved[:, list(imitation.names).index("r_hand_rel_z")]
+    assert np.ptp(z) > 0.6 * lift
+    assert _crossings(z) >= 2 * strikes - 1
 
 
 def test_no_feasible_reproduction_exceeds_a_joint_limit(summaries):

@@ -29,6 +29,7 @@ from hmmlearn.hmm import GaussianHMM
 
 from ..preprocessing.floor import FlooredGaussianHMM, floor_covariances, quiet_em
 from ..preprocessing.scaling import Scaling
+from .space import GestureSpace
 from ..preprocessing.variability import uniform_segmentation
 
 #: Variance floor in standardised units (a state never narrower than 1% of a signal's spread).
@@ -164,25 +165,26 @@ def _finite(hmm: GaussianHMM) -> bool:
                                                  hmm._covars_))
 
 
-def select_by_bic(X: np.ndarray, lengths: list[int], scaling: Scaling, max_states: int = 20,
-                  n_restarts: int = 2, random_state: int | None = None,
+def select_by_bic(X: np.ndarray, lengths: list[int], scaling: Scaling | GestureSpace,
+                  max_states: int = 20, n_restarts: int = 2, random_state: int | None = None,
                   patience: int | None = 3) -> BicSelection:
     """Fit K = 1 .. max_states (capped by the data) and keep the least BIC (Eq. 3).
 
     Parameters
     ----------
-    X : array, shape (n_samples, n_features)
+    X : array, shape (n_samples, n_signals)
         Concatenated demonstrations of the kept signals, signal units.
     lengths : list of int
-    scaling : Scaling
-        Standardisation the model works in.
+    scaling : Scaling or GestureSpace
+        The map into the space the model works in (``apply(X, lengths)``; the task model
+        uses :class:`~oc_imitation.encoding.space.GestureSpace`).
     max_states, n_restarts : int
     random_state : int, optional
         Seed of the random segment cuts of restarts 1 .. n_restarts - 1.
     patience : int or None
         Stop after this many consecutive K without a better BIC; None: try every K.
     """
-    Z = scaling.apply(X)
+    Z = scaling.apply(X, lengths)
     T, D = Z.shape
     rng = np.random.default_rng(random_state)
     log_jac = T * scaling.log_jacobian()

@@ -1,8 +1,10 @@
 """Recognition (Sec. 2.2): does a new demonstration belong to the learned task?
 
 The forward algorithm (hmmlearn's ``score``) gives log p(x_1 .. x_N | model); divided by N it
-becomes a per-sample log-likelihood, comparable across lengths, in the signals' own units
-(the log-Jacobian of the standardisation is added back).
+becomes a per-sample log-likelihood, comparable across lengths. For a
+:class:`~oc_imitation.preprocessing.scaling.Scaling` the log-Jacobian of the standardisation is
+added back (signal units); the task model's
+:class:`~oc_imitation.encoding.space.GestureSpace` scores the latent coordinates themselves.
 
 Threshold: leave-one-out over the training demonstrations. Each demonstration is scored by
 a model of the chosen number of states fitted on the others; a new demonstration belongs if
@@ -21,14 +23,16 @@ from hmmlearn.hmm import GaussianHMM
 
 from ..preprocessing.floor import quiet_em
 from ..preprocessing.scaling import Scaling
+from .space import GestureSpace
 from .hmm import fit_full_hmm
 
 #: Smallest margin below the worst leave-one-out score, nats per sample.
 MIN_MARGIN = 1.0
 
 
-def per_sample_log_likelihood(hmm: GaussianHMM, scaling: Scaling, X: np.ndarray) -> float:
-    """Forward-algorithm log-likelihood of one demonstration, per sample, signal units.
+def per_sample_log_likelihood(hmm: GaussianHMM, scaling: Scaling | GestureSpace,
+                              X: np.ndarray) -> float:
+    """Forward-algorithm log-likelihood of one demonstration, per sample (see module doc).
 
     Parameters
     ----------
@@ -40,7 +44,8 @@ def per_sample_log_likelihood(hmm: GaussianHMM, scaling: Scaling, X: np.ndarray)
     return float(total / X.shape[0] + scaling.log_jacobian())
 
 
-def leave_one_out_scores(demos: list[np.ndarray], scaling: Scaling, n_states: int) -> np.ndarray:
+def leave_one_out_scores(demos: list[np.ndarray], scaling: Scaling | GestureSpace,
+                         n_states: int) -> np.ndarray:
     """Per-sample log-likelihood of each demo under a model fitted on the others.
 
     Returns
@@ -52,7 +57,7 @@ def leave_one_out_scores(demos: list[np.ndarray], scaling: Scaling, n_states: in
         rest = [d for j, d in enumerate(demos) if j != k]
         lengths = [d.shape[0] for d in rest]
         K = max(1, min(n_states, min(lengths) // 2))
-        hmm = fit_full_hmm(scaling.apply(np.concatenate(rest)), lengths, K)
+        hmm = fit_full_hmm(scaling.apply(np.concatenate(rest), lengths), lengths, K)
         scores.append(per_sample_log_likelihood(hmm, scaling, demos[k]))
     return np.array(scores)
 

@@ -27,6 +27,7 @@ from scipy.interpolate import PchipInterpolator
 
 from ..preprocessing.floor import quiet_em
 from ..preprocessing.scaling import Scaling
+from .space import GestureSpace
 from ..preprocessing.timenorm import normalised_time
 from .recognition import per_sample_log_likelihood
 
@@ -63,13 +64,15 @@ def keypoints(path: np.ndarray) -> KeyPoints:
     return KeyPoints(s=s, state=state[first].astype(int))
 
 
-def viterbi_keypoints(hmm: GaussianHMM, scaling: Scaling, demos: list[np.ndarray]) -> list[KeyPoints]:
+def viterbi_keypoints(hmm: GaussianHMM, scaling: Scaling | GestureSpace,
+                      demos: list[np.ndarray]) -> list[KeyPoints]:
     """Key-points of every demonstration's Viterbi path (demos: arrays (n_k, n_features))."""
     with quiet_em():
         return [keypoints(hmm.decode(scaling.apply(X), algorithm="viterbi")[1]) for X in demos]
 
 
-def reference_demonstration(hmm: GaussianHMM, scaling: Scaling, demos: list[np.ndarray]) -> int:
+def reference_demonstration(hmm: GaussianHMM, scaling: Scaling | GestureSpace,
+                            demos: list[np.ndarray]) -> int:
     """Index of the demonstration with the highest per-sample log-likelihood (forward algorithm).
 
     Parameters
@@ -100,4 +103,8 @@ def generalised_trajectory(means: np.ndarray, keys: KeyPoints, n_samples: int) -
     values = means[keys.state]
     if len(keys.s) < 2:
         return np.repeat(values[:1], n_samples, axis=0)
-    return PchipInterpolator(keys.s, values, axis=0)(normalised_time(n_samples))
+    # PCHIP commutes with a per-column scale; interpolating in units of each column's size
+    # keeps its slope arithmetic finite for signals near 1e-300 or 1e300.
+    size = np.abs(values).max(axis=0)
+    size = np.where(size > 0, size, 1.0)
+    return PchipInterpolator(keys.s, values / size, axis=0)(normalised_time(n_samples)) * size

@@ -25,8 +25,12 @@ class Scaling(NamedTuple):
     center: np.ndarray
     scale: np.ndarray
 
-    def apply(self, X: np.ndarray) -> np.ndarray:
-        """Scaled data, array, shape (n_samples, n_signals)."""
+    def apply(self, X: np.ndarray, lengths: list[int] | None = None) -> np.ndarray:
+        """Scaled data, array, shape (n_samples, n_signals).
+
+        ``lengths`` (of concatenated demonstrations) is accepted for the same call as
+        :meth:`oc_imitation.encoding.space.GestureSpace.apply`; one affine map serves all.
+        """
         return (X - self.center) / self.scale
 
     def invert(self, Z: np.ndarray) -> np.ndarray:

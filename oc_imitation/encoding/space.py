@@ -1,0 +1,129 @@
+r"""The space the fully-connected HMM encodes (Sec. 2.2): the gesture, without its context.
+
+Each demonstration is centred on its own mean, each signal divided by its declared range,
+and the result projected on the principal components that explain :data:`VARIANCE_KEPT` of
+the variance, whitened:
+
+.. math::
+    z(t) = \bigl((x(t) - \bar x) / r\bigr)\, V \Lambda^{-1/2}.
+
+Why not the raw kept signals, as Sec. 2.2 prints it:
+
+* The offsets between demonstrations are the context the demonstrator varied on purpose
+  (where the pan or the nail was); the weights (Eq. 5) have already measured them. Left in,
+  they dominate a full-covariance HMM: on the fondue set, the right-arm joints differ by
+  0.27-0.34 rad between demonstrations against 0.11-0.13 rad within one, so BIC chose 3
+  states that each held whole demonstrations and the retrieved trajectory did not stir.
+* A full covariance in D dimensions costs D (D + 3) / 2 parameters a state; with 19 kept
+  signals and 5 demonstrations BIC (Eq. 3) cannot afford more than a few states. The
+  paper's own footnote 1 names this limit; projecting on a few principal components first
+  is the remedy its authors adopted later (Calinon, Guenter & Billard 2007, IEEE SMC-B).
+* Dividing by the range (``signals.toml``) rather than the standard deviation keeps sensor
+  noise small: standardised, a signal that is only tracker noise weighs as much in the PCA
+  as the gesture itself.
+
+The HMM's states are then phases of the gesture (the fondue's 5 states cycle 3 times; the
+hammer's 3 states follow the slam); retrieval reads each state's value in signal units as
+the posterior-weighted mean of the raw demonstrations (:func:`state_means`), so the
+regenerated trajectory carries both the gesture and its typical context.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from hmmlearn.hmm import GaussianHMM
+from sklearn.decomposition import PCA
+
+from ..preprocessing.floor import quiet_em
+
+#: Fraction of the centred, range-scaled variance the principal components keep.
+VARIANCE_KEPT = 0.95
+
+
+class GestureSpace(NamedTuple):
+    """``z = ((x - mean over the demonstration) / range) @ projection`` (see module doc).
+
+    Attributes
+    ----------
+    scale : array, shape (n_signals,)
+        Each signal's range, signal units.
+    projection : array, shape (n_signals, n_latent)
+        Principal directions divided by their standard deviation (whitened).
+    """
+
+    scale: np.ndarray
+    projection: np.ndarray
+
+    def apply(self, X: np.ndarray, lengths: list[int] | None = None) -> np.ndarray:
+        """Latent coordinates, array, shape (n_samples, n_latent).
+
+        Parameters
+        ----------
+        X : array, shape (n_samples, n_signals)
+            One demonstration, or several concatenated with their ``lengths``; each is
+            centred on its own mean.
+        lengths : list of int, optional
+        """
+        X = np.asarray(X, dtype=float)
+        parts = np.split(X, np.cumsum(lengths)[:-1]) if lengths is not None else [X]
+        centred = np.concatenate([P - P.mean(axis=0) for P in parts])
+        return (centred / self.scale) @ self.projection
+
+    def log_jacobian(self) -> float:
+        """0: scores are log-densities of the latent coordinates (the projection drops
+        dimensions, so no density in signal units exists)."""
+        return 0.0
+
+
+def fit_gesture_space(demos: list[np.ndarray], ranges: np.ndarray, resolutions: np.ndarray,
+                      variance_kept: float = VARIANCE_KEPT) -> GestureSpace:
+    """Principal components of the centred, range-scaled demonstrations (scikit-learn PCA).
+
+    Parameters
+    ----------
+    demos : list of array, shape (n_k, n_signals)
+        The kept signals of each demonstration, signal units.
+    ranges, resolutions : array, shape (n_signals,)
+        From ``signals.toml``; ranges > 0.
+    variance_kept : float
+        Keep the fewest components that explain this fraction of the variance.
+
+    A component's standard deviation is floored at the finest resolution (in range units),
+    so constant or nearly constant data give a finite projection: motion below what the
+    sensors resolve is not a gesture.
+    """
+    ranges = np.asarray(ranges, dtype=float)
+    Z = np.concatenate([(D - D.mean(axis=0)) / ranges for D in demos])
+    n_max = min(Z.shape)
+    with np.errstate(invalid="ignore", divide="ignore"):  # all-constant data: 0 / 0 ratios
+        pca = PCA(n_components=n_max, svd_solver="full").fit(Z)
+    ratio = np.nan_to_num(pca.explained_variance_ratio_, nan=0.0)
+    n_latent = int(np.searchsorted(np.cumsum(ratio), variance_kept * ratio.sum()) + 1)
+    n_latent = min(max(n_latent, 1), n_max)
+    floor = float(np.min(np.asarray(resolutions, dtype=float) / ranges))
+    std = np.maximum(np.sqrt(np.maximum(pca.explained_variance_[:n_latent], 0.0)), floor)
+    return GestureSpace(scale=ranges, projection=pca.components_[:n_latent].T / std)
+
+
+def state_means(hmm: GaussianHMM, space: GestureSpace, demos: list[np.ndarray]) -> np.ndarray:
+    """Each state's mean of the raw signals, weighted by its posterior (forward-backward).
+
+    Parameters
+    ----------
+    demos : list of array, shape (n_k, n_signals)
+        The training demonstrations' kept signals, signal units.
+
+    Returns
+    -------
+    array, shape (n_states, n_signals)
+        Signal units. A state no sample visits (posterior mass 0) gets the overall mean.
+    """
+    X = np.concatenate(demos)
+    lengths = [len(D) for D in demos]
+    with quiet_em():
+        gamma = hmm.predict_proba(space.apply(X, lengths), lengths)
+    mass = gamma.sum(axis=0)
+    means = (gamma.T @ X) / np.maximum(mass, 1e-300)[:, None]
+    return np.where((mass > 1e-12)[:, None], means, X.mean(axis=0))
