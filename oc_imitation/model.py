@@ -41,6 +41,36 @@ def _check_set(demo_set: DemonstrationSet) -> None:
                                      "all finite")
 
 
+#: Fraction of each demonstration over which the object's starting position is taken (its
+#: median, robust to the tracker's noise).
+OBJECT_START_FRACTION = 0.1
+
+
+def object_motion(demo_set: DemonstrationSet, reps: list[Representation]) -> list[np.ndarray]:
+    """The task's object's displacement from where it started, in each demonstration.
+
+    For every relative signal ``<hand>_rel_<axis>`` whose absolute partner ``<hand>_<axis>``
+    was recorded, the object is at ``absolute - relative``; its displacement is that minus
+    its median over the first :data:`OBJECT_START_FRACTION` of the demonstration.
+
+    Returns
+    -------
+    list of array, shape (n_k, n_signals)
+        Displacement [signal units] in the relative signals' columns, 0 elsewhere.
+    """
+    names = [s.name for s in demo_set.signals]
+    out = []
+    for demo in demo_set.demos:
+        motion = np.zeros_like(demo.values)
+        start = max(1, int(round(OBJECT_START_FRACTION * demo.n_samples)))
+        for rep in reps:
+            for a, r in zip(rep.absolute, rep.relative):
+                track = demo.values[:, names.index(a)] - demo.values[:, names.index(r)]
+                motion[:, names.index(r)] = track - np.median(track[:start])
+        out.append(motion)
+    return out
+
+
 def _check_consistent(model: "TaskModel") -> None:
     """Raise ValueError unless a loaded model's arrays agree with each other (a file with a
     valid checksum may still have been written by something else than :meth:`TaskModel.save`)."""
@@ -51,6 +81,7 @@ def _check_consistent(model: "TaskModel") -> None:
             and model.space_.projection.shape[0] == D
             and model.hmm_.means_.shape[1] == model.space_.projection.shape[1]
             and model.state_means_.shape == (model.n_states_, D)
+            and model.object_motion_means_.shape == (model.n_states_, n)
             and model.mean_curve_.ndim == 2 and model.mean_curve_.shape[1] == n
             and model.n_states_ == model.hmm_.n_components
             and all(np.all((k.state >= 0) & (k.state < model.n_states_)) for k in model.keypoints_)):
@@ -97,6 +128,10 @@ class TaskModel:
     state_means_ : array, shape (n_states, n_kept)
         Each state's value in signal units (posterior-weighted mean of the training data),
         what retrieval interpolates.
+    object_motion_means_ : array, shape (n_states, n_signals)
+        Each state's mean displacement of the task's object from where it started
+        (:func:`object_motion`), in the relative signals' columns; see
+        :meth:`retrieve_object_motion`.
     n_states_ : int
     bic_ : dict of int -> float
         Candidate states -> BIC (Eq. 3).
@@ -152,6 +187,8 @@ class TaskModel:
         self.log_likelihood_ = sel.log_likelihood / X.shape[0]
         self.threshold_ = belongs_threshold(leave_one_out_scores(demos, self.space_, self.n_states_))
         self.state_means_ = state_means(self.hmm_, self.space_, demos)
+        self.object_motion_means_ = state_means(self.hmm_, self.space_, demos,
+                                                object_motion(demo_set, self.representations_))
         reference = reference_demonstration(self.hmm_, self.space_, demos)
         self.keypoints_ = viterbi_keypoints(self.hmm_, self.space_, [demos[reference]])
         self.mean_curve_ = resampled_stack([d.values for d in demo_set.demos]).mean(axis=0)
@@ -192,6 +229,24 @@ class TaskModel:
         out[:, self.kept_] = generalised_trajectory(self.state_means_, self.keypoints_[0], n_samples)
         return out
 
+    def retrieve_object_motion(self, n_samples: int) -> np.ndarray:
+        """The object's generalised path from its start (Sec. 4.3: the ball moves with the hands).
+
+        Interpolated like :meth:`retrieve` from the object's displacement in the training
+        demonstrations, and 0 at the start. A column whose motion stays within its signal's
+        resolution is set to 0: the object is still (the pan, the nail), and what is left is
+        the tracker's noise.
+
+        Returns
+        -------
+        array, shape (n_samples, n_signals)
+            Displacement [signal units] in the relative signals' columns, 0 elsewhere.
+        """
+        motion = generalised_trajectory(self.object_motion_means_, self.keypoints_[0], n_samples)
+        motion -= motion[0]
+        resolution = np.array([s.resolution for s in self.signals_])
+        return np.where(np.ptp(motion, axis=0) > resolution, motion, 0.0)
+
     def summary(self) -> dict[str, object]:
         """The ``inspect --json`` object."""
         return {
@@ -216,6 +271,7 @@ class TaskModel:
             "startprob": h.startprob_, "transmat": h.transmat_, "means": h.means_,
             "covars": h.covars_, "space_scale": self.space_.scale,
             "space_projection": self.space_.projection, "state_means": self.state_means_,
+            "object_motion_means": self.object_motion_means_,
             "bic_states": np.array(sorted(self.bic_), dtype=np.int64),
             "bic_scores": np.array([self.bic_[k] for k in sorted(self.bic_)]),
             "key_s": np.concatenate([k.s for k in self.keypoints_]),
@@ -244,6 +300,7 @@ class TaskModel:
             self.hmm_ = as_gaussian_hmm(a["startprob"], a["transmat"], a["means"], a["covars"])
             self.space_ = GestureSpace(a["space_scale"], a["space_projection"])
             self.state_means_ = a["state_means"]
+            self.object_motion_means_ = a["object_motion_means"]
             self.n_states_ = int(meta["n_states"])
             self.bic_ = {int(k): float(v) for k, v in zip(a["bic_states"], a["bic_scores"])}
             self.log_likelihood_, self.threshold_ = float(meta["log_likelihood"]), float(meta["threshold"])

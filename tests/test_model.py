@@ -87,6 +87,7 @@ def test_save_load_identical(fitted, tmp_path):
     assert [back.score(d) for d in ds.demos] == [m.score(d) for d in ds.demos]
     assert back.threshold_ == m.threshold_ and back.bic_ == m.bic_
     np.testing.assert_array_equal(back.retrieve(77), m.retrieve(77))
+    np.testing.assert_array_equal(back.retrieve_object_motion(77), m.retrieve_object_motion(77))
     assert json.dumps(back.summary()) == json.dumps(m.summary())
 
 

@@ -143,6 +143,28 @@ def test_hammer_reproduction_strikes(tmp_path_factory):
     assert _crossings(z) >= 2 * strikes - 1
 
 
+def test_ball_reproduction_lifts_the_ball(tmp_path_factory):
+    """Sec. 4.3: 'grabbing the ball and lifting it'. The ball moves with the hands in the
+    demonstrations, so the hands' paths relative to it stay put while it rises; reproducing
+    them needs the ball's own demonstrated motion, which the model retrieves (and which is 0
+    for the still pan and nail)."""
+    config, model, imitation = _learnt(tmp_path_factory, "ball")
+    lift = config.simulator.params["lift"]
+    names = list(imitation.names)
+    rises = imitation.object_motion[:, [names.index(f"{h}_rel_z") for h in ("r_hand", "l_hand")]]
+    assert np.all(rises[-1] > 0.7 * lift)
+    ball = np.asarray(config.task_object.position)
+    x = reproduce_at(imitation, ball).reproduction.x
+    for z in (x[:, 2], x[:, 5]):  # each hand rises from the grasp by most of the lift
+        assert z[-1] - z[len(z) // 3] > 0.6 * lift
+
+
+@pytest.mark.parametrize("task", ["fondue", "hammer-static"])
+def test_still_objects_do_not_move(tmp_path_factory, task):
+    _, model, _ = _learnt(tmp_path_factory, task)
+    np.testing.assert_array_equal(model.retrieve_object_motion(50), 0.0)
+
+
 def test_no_feasible_reproduction_exceeds_a_joint_limit(summaries):
     for s in summaries.values():
         for r in s["reproductions"]:

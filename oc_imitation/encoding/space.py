@@ -107,23 +107,27 @@ def fit_gesture_space(demos: list[np.ndarray], ranges: np.ndarray, resolutions: 
     return GestureSpace(scale=ranges, projection=pca.components_[:n_latent].T / std)
 
 
-def state_means(hmm: GaussianHMM, space: GestureSpace, demos: list[np.ndarray]) -> np.ndarray:
+def state_means(hmm: GaussianHMM, space: GestureSpace, demos: list[np.ndarray],
+                values: list[np.ndarray] | None = None) -> np.ndarray:
     """Each state's mean of the raw signals, weighted by its posterior (forward-backward).
 
     Parameters
     ----------
     demos : list of array, shape (n_k, n_signals)
         The training demonstrations' kept signals, signal units.
+    values : list of array, shape (n_k, n_values), optional
+        Other per-sample quantities of the same demonstrations to average instead (the
+        object's motion, :func:`oc_imitation.model.object_motion`); default ``demos``.
 
     Returns
     -------
-    array, shape (n_states, n_signals)
+    array, shape (n_states, n_signals or n_values)
         Signal units. A state no sample visits (posterior mass 0) gets the overall mean.
     """
-    X = np.concatenate(demos)
     lengths = [len(D) for D in demos]
     with quiet_em():
-        gamma = hmm.predict_proba(space.apply(X, lengths), lengths)
+        gamma = hmm.predict_proba(space.apply(np.concatenate(demos), lengths), lengths)
+    V = np.concatenate(demos if values is None else values)
     mass = gamma.sum(axis=0)
-    means = (gamma.T @ X) / np.maximum(mass, 1e-300)[:, None]
-    return np.where((mass > 1e-12)[:, None], means, X.mean(axis=0))
+    means = (gamma.T @ V) / np.maximum(mass, 1e-300)[:, None]
+    return np.where((mass > 1e-12)[:, None], means, V.mean(axis=0))

@@ -6,7 +6,9 @@ description is reproduced, whichever has the larger weights
 (the model's ``representations_``). With the object at a new position p,
 the desired hand path is then
 
-* relative chosen: x_d(t) = p + x_rel_d(t) (the retrieved path relative to the object);
+* relative chosen: x_d(t) = p + o_d(t) + x_rel_d(t), with x_rel_d the retrieved path relative
+  to the object and o_d its retrieved motion from where it started (0 for a still object; the
+  ball's lift in Sec. 4.3, where the object moves with the hands);
 * absolute chosen: x_d(t) = x_abs_d(t) (the retrieved absolute path),
 
 and theta_d(t) is the retrieved joint trajectory. The controller weights are the model's
@@ -47,6 +49,9 @@ class Imitation(NamedTuple):
         Generalised trajectories (Sec. 2.2) of every signal.
     reps : list of Representation
         The absolute/relative choice per hand (Sec. 3).
+    object_motion : array, shape (n_samples, n_signals)
+        The object's retrieved displacement from its start, in the relative signals' columns
+        (:meth:`~oc_imitation.model.TaskModel.retrieve_object_motion`).
     """
 
     config: TaskConfig
@@ -56,6 +61,7 @@ class Imitation(NamedTuple):
     control_weight: np.ndarray
     retrieved: np.ndarray
     reps: list
+    object_motion: np.ndarray
 
 
 def imitation_from_model(config: TaskConfig, robot: Robot, model, n_samples: int) -> Imitation:
@@ -64,7 +70,8 @@ def imitation_from_model(config: TaskConfig, robot: Robot, model, n_samples: int
                      np.asarray(model.weights_, dtype=float),
                      np.asarray(model.controller_weights_, dtype=float),
                      np.asarray(model.retrieve(n_samples), dtype=float),
-                     list(model.representations_))
+                     list(model.representations_),
+                     np.asarray(model.retrieve_object_motion(n_samples), dtype=float))
 
 
 def chosen(imitation: Imitation, ee: str) -> str:
@@ -99,7 +106,9 @@ def desired_at(imitation: Imitation, position: np.ndarray) -> tuple[Desired, Tas
             if name not in col:
                 continue
             row = 3 * k + a
-            x_d[:, row] = imitation.retrieved[:, col[name]] + (position[a] if relative else 0.0)
+            x_d[:, row] = imitation.retrieved[:, col[name]]
+            if relative:
+                x_d[:, row] += position[a] + imitation.object_motion[:, col[name]]
             w_x[row] = imitation.control_weight[col[name]]
             rho_x[row] = sig[name].range
     return Desired(theta_d, x_d), TaskWeights(w_theta, w_x, rho_theta, rho_x)
