@@ -22,10 +22,12 @@ Why not the raw kept signals, as Sec. 2.2 prints it:
   noise small: standardised, a signal that is only tracker noise weighs as much in the PCA
   as the gesture itself.
 
-The HMM's states are then phases of the gesture (the fondue's 5 states cycle 3 times; the
+The HMM's states are then phases of the gesture (the fondue's 7 states cycle 3 times; the
 hammer's 3 states follow the slam); retrieval reads each state's value in signal units as
 the posterior-weighted mean of the raw demonstrations (:func:`state_means`), so the
-regenerated trajectory carries both the gesture and its typical context.
+regenerated trajectory carries both the gesture and its typical context. Recognition
+(:mod:`.recognition`) scores the same latent coordinates, so it asks whether a demonstration
+makes the task's gesture, wherever it was made.
 """
 
 from __future__ import annotations
