@@ -8,6 +8,7 @@ import pytest
 from oc_imitation import Robot, SolverError, available_backends, reproduce
 from oc_imitation.control import Desired, TaskWeights
 from oc_imitation.control.backends import bounded_backends
+from oc_imitation.control.limits import JointLimits
 
 from conftest import ROBOTS
 
@@ -80,7 +81,7 @@ def test_targets_beyond_the_joint_limits_are_not_followed_past_them(backend: str
     theta_d = np.column_stack([np.linspace(0.0, 4.0, N), np.linspace(0.0, -3.5, N)])
     desired = Desired(theta_d, np.array([IMITATOR.forward(q) for q in theta_d]))
     rep = reproduce(IMITATOR, desired, _planar_weights(1.0, 0.0), backend=backend)
-    assert rep.joint_limit_violation <= 1e-9
+    assert rep.joint_limit_violation == 0.0
     np.testing.assert_allclose(rep.theta[-1], [IMITATOR.upper[0], IMITATOR.lower[1]], atol=1e-6)
     unlimited = reproduce(IMITATOR, desired, _planar_weights(1.0, 0.0), limits=False)
     assert unlimited.joint_limit_violation > 0.5
@@ -156,3 +157,37 @@ def test_a_single_sample_is_its_own_reproduction_and_shapes_are_checked() -> Non
         reproduce(HOAP2, desired, _planar_weights(1.0, 1.0))
     with pytest.raises(ValueError, match="start"):
         reproduce(IMITATOR, desired, _planar_weights(1.0, 1.0), start=np.zeros(3))
+
+
+def test_a_step_onto_a_limit_is_not_left_past_it_by_rounding() -> None:
+    """(upper - theta) + theta can exceed upper by an ulp; summary.json reported 4e-16 rad of
+    joint-limit violation for reproductions that only touched a limit."""
+    rng = np.random.default_rng(0)
+    theta = rng.uniform(-2.0, 1.0, 1000)
+    upper = rng.uniform(1.0, 2.0, 1000)
+    naive = theta + (upper - theta)
+    assert np.any(naive > upper)  # the rounding this guards against does happen
+    limits = JointLimits(upper - 5.0, upper, np.full(1000, np.inf), 0.1)
+    step = limits.bounds(theta).upper  # the largest step the bounds allow: onto the limit
+    np.testing.assert_array_equal(np.maximum(limits.advance(theta, step) - upper, 0.0), 0.0)
+    # a joint outside its range comes back at its velocity limit, not into the range at once
+    slow = JointLimits(upper - 5.0, upper, np.full(1000, 1.0), 0.1)  # 0.1 rad a step
+    outside = upper + 0.5
+    step = slow.bounds(outside)
+    np.testing.assert_allclose(step.lower, -0.1)
+    np.testing.assert_allclose(slow.advance(outside, step.lower), outside - 0.1, atol=1e-12)
+
+
+@pytest.mark.parametrize("backend", ["closed-form", "daqp"])
+def test_a_target_start_past_a_limit_starts_at_the_limit(backend: str) -> None:
+    """theta_d(0) from demonstrations held at a limit (their mean rounds 4e-16 past it), or
+    from another body: the robot starts at its nearest posture, nothing is reported."""
+    N = 20
+    theta_d = np.tile([IMITATOR.upper[0] + 1e-15, 0.3], (N, 1))
+    theta_d[:, 1] = np.linspace(0.3, 0.6, N)
+    desired = Desired(theta_d, np.array([IMITATOR.forward(q) for q in theta_d]))
+    rep = reproduce(IMITATOR, desired, _planar_weights(1.0, 0.0), backend=backend)
+    assert rep.theta[0, 0] == IMITATOR.upper[0]
+    assert rep.start_outside == 0.0 and rep.joint_limit_violation == 0.0
+    free = reproduce(IMITATOR, desired, _planar_weights(1.0, 0.0), limits=False)
+    assert free.theta[0, 0] == theta_d[0, 0]  # without limits the start is the target

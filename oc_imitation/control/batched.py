@@ -100,7 +100,8 @@ def reproduce_batch(robot: Robot, theta_d: np.ndarray, x_d: np.ndarray, weights:
         what the single-step path computes, for the iterative backends the single-step path
         differs by their tolerance.
     start : array, shape (B, n), optional
-        theta(0) of each; defaults to ``theta_d[:, 0]``.
+        theta(0) of each; defaults to ``theta_d[:, 0]`` clipped into the limits, as in
+        :func:`.reproduce.reproduce`.
 
     Returns
     -------
@@ -134,7 +135,10 @@ def reproduce_batch(robot: Robot, theta_d: np.ndarray, x_d: np.ndarray, weights:
     x_dT = np.ascontiguousarray(np.swapaxes(x_d, 0, 1))
     theta = np.empty((N, B, n))
     x = np.empty((N, B, m))
-    theta[0] = theta_dT[0] if start is None else np.asarray(start, dtype=float)
+    if start is None:  # the nearest posture within this robot's limits
+        theta[0] = np.clip(theta_dT[0], robot.lower, robot.upper) if limits else theta_dT[0]
+    else:
+        theta[0] = np.asarray(start, dtype=float)
     was_lower = was_upper = np.zeros((B, n), dtype=bool)
     for t in range(1, N):
         x[t - 1], J = robot.forward_and_jacobian_batch(theta[t - 1])
@@ -181,7 +185,8 @@ def reproduce_batch(robot: Robot, theta_d: np.ndarray, x_d: np.ndarray, weights:
                     np.clip(theta_dot[b], lower[b], upper[b], out=theta_dot[b])
             if bounded:
                 was_lower, was_upper = theta_dot <= lower, theta_dot >= upper
-        theta[t] = theta[t - 1] + theta_dot
+        theta[t] = (joint_limits.advance(theta[t - 1], theta_dot) if limits
+                    else theta[t - 1] + theta_dot)
     x[N - 1] = robot.forward_and_jacobian_batch(theta[N - 1])[0]
     return summarise(robot, np.swapaxes(theta, 0, 1), np.swapaxes(x, 0, 1),
                      Desired(theta_d, x_d), weights, tolerance, significant,

@@ -67,6 +67,16 @@ class JointLimits:
             hi = np.where(crossed, back, hi)
         return StepBounds(lo, hi)
 
+    def advance(self, theta: np.ndarray, theta_dot: np.ndarray) -> np.ndarray:
+        """theta + theta_dot for a step within :meth:`bounds`, without its last rounding.
+
+        A step bounded by ``upper - theta`` lands on the limit only up to rounding (4e-16
+        past it); the sum is clipped to the limits, widened to include ``theta`` so that a
+        joint being brought back from outside is not moved. Shapes (n,) or (batch, n) [rad].
+        """
+        return np.clip(theta + theta_dot, np.minimum(self.lower, theta),
+                       np.maximum(self.upper, theta))
+
 
 def step_bounds(theta: np.ndarray, lower: np.ndarray, upper: np.ndarray,
                 velocity_limit: np.ndarray, dt: float) -> StepBounds:

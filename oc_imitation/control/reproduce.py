@@ -108,8 +108,10 @@ def reproduce(robot: Robot, desired: Desired, weights: TaskWeights,
     backend : str
         Solver backend (:func:`.backends.available_backends`).
     start : array, shape (n,), optional
-        theta(0) [rad]; defaults to ``theta_d[0]``. A start outside the joint limits is
-        brought back (``start_outside`` reports by how much), never an infeasible QP.
+        theta(0) [rad]; defaults to ``theta_d[0]``, clipped into the joint limits when
+        ``limits`` is on (targets learnt on another body, or averaged at a limit, may lie
+        past this robot's limits). A given start outside the limits is brought back
+        (``start_outside`` reports by how much), never an infeasible QP.
     limits : bool
         Bound each step by the joint position and velocity limits (:mod:`.limits`).
         QP backends solve the bounded problem; ``closed-form``, which cannot, solves Eq. 13
@@ -152,7 +154,10 @@ def reproduce(robot: Robot, desired: Desired, weights: TaskWeights,
 
     theta = np.empty((N, n))
     x = np.empty((N, m))
-    theta[0] = theta_d[0] if start is None else np.asarray(start, dtype=float)
+    if start is None:  # the nearest posture within this robot's limits
+        theta[0] = np.clip(theta_d[0], robot.lower, robot.upper) if limits else theta_d[0]
+    else:
+        theta[0] = np.asarray(start, dtype=float)
     start_outside = limit_excursion(theta[0], robot.lower, robot.upper)
     for t in range(1, N):
         x[t - 1], J = robot.forward_and_jacobian(theta[t - 1])
@@ -170,7 +175,8 @@ def reproduce(robot: Robot, desired: Desired, weights: TaskWeights,
                     np.clip(theta_dot, lower, upper, out=theta_dot)
         except SolverError as exc:
             raise SolverError(exc.backend, exc.detail, step=t) from exc
-        theta[t] = theta[t - 1] + theta_dot
+        theta[t] = (joint_limits.advance(theta[t - 1], theta_dot) if limits
+                    else theta[t - 1] + theta_dot)
     x[N - 1] = robot.forward(theta[N - 1])
     return summarise(robot, theta, x, desired, weights, tolerance, significant, start_outside)
 
