@@ -97,7 +97,8 @@ def _table(summary: dict) -> str:
     rows = [f"{'signal':<20} {'group':<9} {'variability':>12} {'weight':>7}  kept"]
     rows += [f"{s['name']:<20} {s['group']:<9} {s['variability']:>12.4g} {s['weight']:>7.3f}  "
              f"{'yes' if s['kept'] else 'no'}" for s in summary["signals"]]
-    rows.append(f"states: {summary['n_states']} (BIC over {', '.join(summary['bic'])})")
+    rows.append(f"states: {summary['n_states']} (BIC over {', '.join(summary['bic'])}), on "
+                f"{summary['n_components']} principal components of the kept signals")
     threshold = summary["threshold"]
     rows.append(f"log-likelihood per sample: {summary['log_likelihood']:.4g} (belongs threshold "
                 f"{'none' if threshold is None else format(threshold, '.4g')})")

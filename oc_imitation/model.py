@@ -255,6 +255,7 @@ class TaskModel:
                         for s, d, w, k, c in zip(self.signals_, self.variability_, self.weights_,
                                                  self.kept_, self.controller_weights_)],
             "n_states": int(self.n_states_),
+            "n_components": int(self.space_.projection.shape[1]),
             "bic": {str(k): float(v) for k, v in sorted(self.bic_.items())},
             "log_likelihood": float(self.log_likelihood_),
             # JSON has no infinity: a threshold of -inf (every LOO score non-finite) is null.

@@ -37,6 +37,8 @@ def test_round_trip_through_the_console(demo_dir, tmp_path):
     assert {"signals", "n_states", "bic", "log_likelihood"} <= set(summary)
     assert all({"name", "group", "variability", "weight", "kept"} <= set(s) for s in summary["signals"])
     assert 1 <= summary["n_states"] <= 8 and all(1 <= int(k) <= 8 for k in summary["bic"])
+    kept = sum(s["kept"] for s in summary["signals"])
+    assert 1 <= summary["n_components"] <= kept
     by_name = {s["name"]: s for s in summary["signals"]}
     assert by_name["inv_a"]["kept"] and not by_name["rnd_a"]["kept"]
     scored = _cli("score", str(model), str(demo_dir / "demo_000.csv"), "--json")
