@@ -12,7 +12,8 @@ Eq. 8 subject to Eq. 7 with the sign slip of Eq. 8 resolved (see :mod:`.lagrange
 differ only in how the problem is solved:
 
 * ``closed-form``: Eq. 13 (:meth:`.lagrange.StepForm.solve`: Numba-compiled with the ``fast``
-  extra, else a LAPACK Cholesky solve); refuses bounds with a :class:`~oc_imitation.exceptions.BackendError`.
+  extra, else a LAPACK Cholesky solve); refuses bounds with a
+  :class:`~oc_imitation.exceptions.BackendError`.
 * ``casadi``: Eq. 8 s.t. Eq. 7 in (theta_dot, x_dot), the KKT system of the Lagrangian
   Eq. 9 (:mod:`.casadi_qp`); with bounds CasADi's ``osqp`` conic.
 * ``osqp``: one persistent ``osqp.OSQP``, updated and warm-started per step (:mod:`.osqp_qp`).
@@ -151,14 +152,18 @@ class ClosedFormSolver(StepSolver):
     def solve(self, J, c, d, W_theta, W_x, lower=None, upper=None) -> np.ndarray:
         # The control loop's hot path: straight to Eq. 13, which checks finiteness itself.
         if lower is None and upper is None:
-            try:
-                return self._form.solve(J, c, d, W_theta, W_x)
-            except np.linalg.LinAlgError as exc:
-                raise SolverError(self.name, f"Eq. 13 failed: {exc}") from None
+            return self._eq13(J, c, d, W_theta, W_x)
         return super().solve(J, c, d, W_theta, W_x, lower, upper)
 
     def _solve(self, J, c, d, W_theta, W_x, lower, upper) -> np.ndarray:
-        return self.solve(J, c, d, W_theta, W_x)  # bounds were refused before this point
+        return self._eq13(J, c, d, W_theta, W_x)  # bounds were refused before this point
+
+    def _eq13(self, J, c, d, W_theta, W_x) -> np.ndarray:
+        """Eq. 13, finite, or a :class:`SolverError` naming this backend."""
+        try:
+            return self._form.solve(J, c, d, W_theta, W_x)
+        except np.linalg.LinAlgError as exc:  # P singular, or NaN/inf in J, c, d or W
+            raise SolverError(self.name, f"Eq. 13 failed: {exc}") from None
 
 
 def _installed(name: str) -> bool:

@@ -12,13 +12,11 @@ constraint rows); the ``qpsolvers`` wrapper would add about as much time as the 
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from ..exceptions import SolverError
-from .backends import StepSolver
-from .lagrange import DEFAULT_DAMPING, StepForm
+from .backends import ClosedFormSolver
+from .lagrange import DEFAULT_DAMPING
 
 def is_available(name: str) -> bool:
     """Whether the ``daqp`` module imports (it is a dependency, so normally True)."""
@@ -29,11 +27,14 @@ def is_available(name: str) -> bool:
     return True
 
 
-class DaqpSolver(StepSolver):
-    """Box-bounded step QP: Eq. 13 when inside the bounds, else ``daqp.solve``.
+class DaqpSolver(ClosedFormSolver):
+    """Box-bounded step QP: Eq. 13 (the closed form's) when inside the bounds, else
+    ``daqp.solve``.
 
     Parameters as in :class:`.backends.StepSolver`.
     """
+
+    supports_bounds = True
 
     def __init__(self, name: str, n: int, m: int, damping: float = DEFAULT_DAMPING):
         super().__init__(name, n, m, damping)
@@ -41,20 +42,14 @@ class DaqpSolver(StepSolver):
         self._daqp_solve = daqp.solve
         self._A = np.zeros((0, self.n))
         self._sense = np.zeros(self.n, dtype=np.int32)
-        self._form = StepForm(self.n, self.m, self.damping)
         #: How many solves went to DAQP (the rest were inside the bounds).
         self.n_qp = 0
 
     def _solve(self, J, c, d, W_theta, W_x, lower, upper) -> np.ndarray:
         self._inside = lower is None
-        try:
-            theta_dot = self._form.solve(J, c, d, W_theta, W_x)
-        except np.linalg.LinAlgError as exc:
-            raise SolverError(self.name, f"Eq. 13 failed: {exc}") from None
+        theta_dot = self._eq13(J, c, d, W_theta, W_x)  # finite, or a SolverError
         if lower is None:
             return theta_dot
-        if not math.isfinite(theta_dot @ theta_dot):  # NaN/inf in J, c, d or W
-            raise SolverError(self.name, "non-finite problem data (NaN or inf in J, c, d or W)")
         # theta_dot in [lower, upper] iff clipping leaves it unchanged: one comparison pass.
         self._inside = bool((np.clip(theta_dot, lower, upper) == theta_dot).all())
         if self._inside:

@@ -30,6 +30,7 @@ term, small enough not to move any well-posed solution beyond 1e-8 relative. Eve
 
 from __future__ import annotations
 
+import functools
 import os
 from typing import Callable
 
@@ -231,9 +232,7 @@ def _eq13_diagonal(J: np.ndarray, c: np.ndarray, d: np.ndarray, W_theta: np.ndar
     return theta_dot
 
 
-_COMPILED: list = []
-
-
+@functools.cache
 def compiled_eq13() -> Callable | None:
     """The Numba-compiled Eq. 13 kernel, or None when Numba is missing or disabled.
 
@@ -241,17 +240,13 @@ def compiled_eq13() -> Callable | None:
     is compiled on first use and cached on disk (``cache=True``), so only the first run of
     an install pays the few seconds of compilation. ``OC_IMITATION_NUMBA=0`` disables it.
     """
-    if not _COMPILED:
-        kernel = None
-        if os.environ.get(NUMBA_ENV, "1") != "0":
-            try:
-                import numba
-            except ImportError:
-                pass
-            else:
-                kernel = numba.njit(cache=True, nogil=True)(_eq13_diagonal)
-        _COMPILED.append(kernel)
-    return _COMPILED[0]
+    if os.environ.get(NUMBA_ENV, "1") == "0":
+        return None
+    try:
+        import numba
+    except ImportError:
+        return None
+    return numba.njit(cache=True, nogil=True)(_eq13_diagonal)
 
 
 def solve_closed_form(J: np.ndarray, c: np.ndarray, d: np.ndarray, W_theta: np.ndarray,
