@@ -28,7 +28,7 @@ from ..kinematics import Robot
 from ..metric.cost import controller_weights
 from .backends import make_solver
 from .limits import JointLimits, limit_excursion
-from .reproduce import Desired, Reproduction, TaskWeights, summarise
+from .reproduce import Desired, Reproduction, TaskWeights, start_posture, summarise
 
 
 def box_qp_guess(P: np.ndarray, g: np.ndarray, at_lower: np.ndarray, at_upper: np.ndarray,
@@ -135,10 +135,7 @@ def reproduce_batch(robot: Robot, theta_d: np.ndarray, x_d: np.ndarray, weights:
     x_dT = np.ascontiguousarray(np.swapaxes(x_d, 0, 1))
     theta = np.empty((N, B, n))
     x = np.empty((N, B, m))
-    if start is None:  # the nearest posture within this robot's limits
-        theta[0] = np.clip(theta_dT[0], robot.lower, robot.upper) if limits else theta_dT[0]
-    else:
-        theta[0] = np.asarray(start, dtype=float)
+    theta[0] = start_posture(robot, theta_dT[0], start, limits)
     was_lower = was_upper = np.zeros((B, n), dtype=bool)
     for t in range(1, N):
         x[t - 1], J = robot.forward_and_jacobian_batch(theta[t - 1])

@@ -154,10 +154,7 @@ def reproduce(robot: Robot, desired: Desired, weights: TaskWeights,
 
     theta = np.empty((N, n))
     x = np.empty((N, m))
-    if start is None:  # the nearest posture within this robot's limits
-        theta[0] = np.clip(theta_d[0], robot.lower, robot.upper) if limits else theta_d[0]
-    else:
-        theta[0] = np.asarray(start, dtype=float)
+    theta[0] = start_posture(robot, theta_d[0], start, limits)
     start_outside = limit_excursion(theta[0], robot.lower, robot.upper)
     for t in range(1, N):
         x[t - 1], J = robot.forward_and_jacobian(theta[t - 1])
@@ -179,6 +176,18 @@ def reproduce(robot: Robot, desired: Desired, weights: TaskWeights,
                     else theta[t - 1] + theta_dot)
     x[N - 1] = robot.forward(theta[N - 1])
     return summarise(robot, theta, x, desired, weights, tolerance, significant, start_outside)
+
+
+def start_posture(robot: Robot, theta_d0: np.ndarray, start: np.ndarray | None,
+                  limits: bool) -> np.ndarray:
+    """theta(0) of a reproduction: ``start`` as given, else the first target posture, clipped
+    into the joint limits when they are on (the nearest posture this robot can take).
+
+    Shapes (n,) or (B, n) [rad], for :func:`reproduce` and the lockstep path alike.
+    """
+    if start is not None:
+        return np.asarray(start, dtype=float)
+    return np.clip(theta_d0, robot.lower, robot.upper) if limits else theta_d0
 
 
 def summarise(robot: Robot, theta: np.ndarray, x: np.ndarray, desired: Desired,
