@@ -19,7 +19,7 @@ from .encoding.hmm import as_gaussian_hmm, select_by_bic
 from .encoding.recognition import belongs_threshold, leave_one_out_scores, per_sample_log_likelihood
 from .encoding.retrieval import (KeyPoints, generalised_trajectory, reference_demonstration,
                                  viterbi_keypoints)
-from .encoding.space import GestureSpace, fit_gesture_space, state_means
+from .encoding.space import GestureSpace, fit_gesture_space, state_means, state_posteriors
 from .exceptions import DemonstrationError, ModelFileError
 from .metric.weights import (Representation, representations, reproduced_signal_weights,
                              signal_weights)
@@ -76,7 +76,7 @@ def _check_consistent(model: "TaskModel") -> None:
     valid checksum may still have been written by something else than :meth:`TaskModel.save`)."""
     n, D = len(model.signals_), int(model.kept_.sum())
     per_signal = (model.variability_, model.weights_, model.kept_, model.controller_weights_)
-    if not (all(x.shape == (n,) for x in per_signal) 
+    if not (all(x.shape == (n,) for x in per_signal)
             and model.space_.scale.shape == (D,) and model.space_.projection.ndim == 2
             and model.space_.projection.shape[0] == D
             and model.hmm_.means_.shape[1] == model.space_.projection.shape[1]
@@ -186,9 +186,10 @@ class TaskModel:
         self.hmm_, self.n_states_, self.bic_ = sel.hmm, sel.n_states, sel.bic
         self.log_likelihood_ = sel.log_likelihood / X.shape[0]
         self.threshold_ = belongs_threshold(leave_one_out_scores(demos, self.space_, self.n_states_))
-        self.state_means_ = state_means(self.hmm_, self.space_, demos)
-        self.object_motion_means_ = state_means(self.hmm_, self.space_, demos,
-                                                object_motion(demo_set, self.representations_))
+        gamma = state_posteriors(self.hmm_, self.space_, demos)
+        self.state_means_ = state_means(gamma, demos)
+        self.object_motion_means_ = state_means(gamma, object_motion(demo_set,
+                                                                     self.representations_))
         reference = reference_demonstration(self.hmm_, self.space_, demos)
         self.keypoints_ = viterbi_keypoints(self.hmm_, self.space_, [demos[reference]])
         self.mean_curve_ = resampled_stack([d.values for d in demo_set.demos]).mean(axis=0)

@@ -10,7 +10,8 @@ from oc_imitation.demonstrations import DemonstrationSet, load_lasa
 from oc_imitation.encoding.hmm import (MIN_COVAR, fit_full_hmm, max_supported_states, n_parameters,
                                        select_by_bic)
 from oc_imitation.encoding.retrieval import generalised_trajectory, keypoints
-from oc_imitation.encoding.space import VARIANCE_KEPT, fit_gesture_space, state_means
+from oc_imitation.encoding.space import (VARIANCE_KEPT, fit_gesture_space, state_means,
+                                         state_posteriors)
 from oc_imitation.model import TaskModel
 from oc_imitation.preprocessing.scaling import Scaling
 from oc_imitation.preprocessing.timenorm import resampled_stack
@@ -150,7 +151,8 @@ def test_state_means_are_posterior_weighted_signal_means():
         gamma = hmm.predict_proba(space.apply(D))
         num += gamma.T @ D
         den += gamma.sum(axis=0)
-    np.testing.assert_allclose(state_means(hmm, space, demos), num / den[:, None], rtol=1e-10)
+    gamma = state_posteriors(hmm, space, demos)
+    np.testing.assert_allclose(state_means(gamma, demos), num / den[:, None], rtol=1e-10)
 
 
 def test_a_constant_set_gives_a_finite_space():

@@ -109,27 +109,37 @@ def fit_gesture_space(demos: list[np.ndarray], ranges: np.ndarray, resolutions: 
     return GestureSpace(scale=ranges, projection=pca.components_[:n_latent].T / std)
 
 
-def state_means(hmm: GaussianHMM, space: GestureSpace, demos: list[np.ndarray],
-                values: list[np.ndarray] | None = None) -> np.ndarray:
-    """Each state's mean of the raw signals, weighted by its posterior (forward-backward).
+def state_posteriors(hmm: GaussianHMM, space: GestureSpace,
+                     demos: list[np.ndarray]) -> np.ndarray:
+    """Each sample's state posterior (forward-backward), array, shape (n_samples, n_states).
 
     Parameters
     ----------
     demos : list of array, shape (n_k, n_signals)
-        The training demonstrations' kept signals, signal units.
-    values : list of array, shape (n_k, n_values), optional
-        Other per-sample quantities of the same demonstrations to average instead (the
-        object's motion, :func:`oc_imitation.model.object_motion`); default ``demos``.
-
-    Returns
-    -------
-    array, shape (n_states, n_signals or n_values)
-        Signal units. A state no sample visits (posterior mass 0) gets the overall mean.
+        The training demonstrations' kept signals, signal units, concatenated in order.
     """
     lengths = [len(D) for D in demos]
     with quiet_em():
-        gamma = hmm.predict_proba(space.apply(np.concatenate(demos), lengths), lengths)
-    V = np.concatenate(demos if values is None else values)
+        return hmm.predict_proba(space.apply(np.concatenate(demos), lengths), lengths)
+
+
+def state_means(gamma: np.ndarray, values: list[np.ndarray]) -> np.ndarray:
+    """Each state's mean of per-sample ``values``, weighted by its posterior.
+
+    Parameters
+    ----------
+    gamma : array, shape (n_samples, n_states)
+        :func:`state_posteriors` of the demonstrations.
+    values : list of array, shape (n_k, n_values)
+        Per-sample quantities of the same demonstrations: their raw signals (what retrieval
+        interpolates) or the object's motion (:func:`oc_imitation.model.object_motion`).
+
+    Returns
+    -------
+    array, shape (n_states, n_values)
+        Signal units. A state no sample visits (posterior mass 0) gets the overall mean.
+    """
+    V = np.concatenate(values)
     mass = gamma.sum(axis=0)
     means = (gamma.T @ V) / np.maximum(mass, 1e-300)[:, None]
     return np.where((mass > 1e-12)[:, None], means, V.mean(axis=0))
