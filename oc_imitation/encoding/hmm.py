@@ -29,8 +29,8 @@ from hmmlearn.hmm import GaussianHMM
 
 from ..preprocessing.floor import FlooredGaussianHMM, floor_covariances, quiet_em
 from ..preprocessing.scaling import Scaling
-from .space import GestureSpace
 from ..preprocessing.variability import uniform_segmentation
+from .space import GestureSpace
 
 #: Variance floor in standardised units (a state never narrower than 1% of a signal's spread).
 MIN_COVAR = 1e-4

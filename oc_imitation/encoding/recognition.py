@@ -23,8 +23,8 @@ from hmmlearn.hmm import GaussianHMM
 
 from ..preprocessing.floor import quiet_em
 from ..preprocessing.scaling import Scaling
-from .space import GestureSpace
 from .hmm import fit_full_hmm
+from .space import GestureSpace
 
 #: Smallest margin below the worst leave-one-out score, nats per sample.
 MIN_MARGIN = 1.0

@@ -27,9 +27,9 @@ from scipy.interpolate import PchipInterpolator
 
 from ..preprocessing.floor import quiet_em
 from ..preprocessing.scaling import Scaling
-from .space import GestureSpace
 from ..preprocessing.timenorm import normalised_time
 from .recognition import per_sample_log_likelihood
+from .space import GestureSpace
 
 
 class KeyPoints(NamedTuple):
