@@ -1,4 +1,4 @@
-"""The fondue task learnt once from its simulated demonstrations, for the sweep tests."""
+"""A task learnt from its simulated demonstrations, for the sweep and reproduction tests."""
 
 from __future__ import annotations
 
@@ -11,10 +11,15 @@ from oc_imitation.tasks.imitation import Imitation, imitation_from_model
 from oc_imitation.tasks.simulator import simulate_to_folder
 
 
-def fondue_imitation(folder: Path, grid: tuple[int, int] = (6, 5)) -> Imitation:
-    """Simulate, learn and bundle the fondue task with a small cost-map grid."""
-    config = load_task("fondue", overrides={"grid": {"n": list(grid)}})
+def learnt_imitation(folder: Path, task: str, overrides: dict | None = None) -> Imitation:
+    """Simulate ``task``'s demonstrations into ``folder``, learn them and bundle the task."""
+    config = load_task(task, overrides=overrides)
     simulate_to_folder(config, folder / "demos")
     demos = load_demo_folder(folder / "demos")
     model = TaskModel(max_states=20, random_state=config.seed).fit(demos)
     return imitation_from_model(config, config.robot(), model, config.reproduction.n_samples)
+
+
+def fondue_imitation(folder: Path, grid: tuple[int, int] = (6, 5)) -> Imitation:
+    """The fondue task with a small cost-map grid."""
+    return learnt_imitation(folder, "fondue", {"grid": {"n": list(grid)}})

@@ -11,13 +11,12 @@ import math
 import numpy as np
 import pytest
 
-from oc_imitation.demonstrations.io import load_demo_folder
 from oc_imitation.exceptions import ConfigError
-from oc_imitation.model import TaskModel
 from oc_imitation.tasks.config import load_task
-from oc_imitation.tasks.imitation import imitation_from_model, reproduce_at
+from oc_imitation.tasks.imitation import reproduce_at
 from oc_imitation.tasks.run import run_task
-from oc_imitation.tasks.simulator import simulate_to_folder
+
+from fondue_imitation import learnt_imitation
 
 GRID = {"grid": {"n": [9, 9]}}
 
@@ -99,14 +98,16 @@ def test_cost_higher_at_edge_than_centre(summaries, task):
     assert np.nanmean(H[edge]) > np.nanmean(H[inner])
 
 
-def _learnt(tmp_path_factory, task: str):
-    """(config, model, imitation) of ``task`` learnt from its simulated demonstrations."""
-    config = load_task(task)
-    folder = tmp_path_factory.mktemp(f"{task}-demos")
-    simulate_to_folder(config, folder)
-    model = TaskModel(random_state=config.seed).fit(load_demo_folder(folder))
-    imitation = imitation_from_model(config, config.robot(), model, config.reproduction.n_samples)
-    return config, model, imitation
+@pytest.fixture(scope="module")
+def learnt(tmp_path_factory):
+    """``learnt(task)``: the task's Imitation, simulated and learnt once per module."""
+    cache: dict = {}
+
+    def get(task: str):
+        if task not in cache:
+            cache[task] = learnt_imitation(tmp_path_factory.mktemp(f"{task}-learnt"), task)
+        return cache[task]
+    return get
 
 
 def _crossings(y: np.ndarray) -> int:
@@ -115,10 +116,11 @@ def _crossings(y: np.ndarray) -> int:
     return int(np.count_nonzero(above[1:] != above[:-1]))
 
 
-def test_fondue_reproduction_stirs(tmp_path_factory):
+def test_fondue_reproduction_stirs(learnt):
     """Figs. 11, 14: the regenerated gesture keeps the demonstrated circles (3 turns of 2 cm
     radius inside the pan) and the reproduction at the pan's place stirs."""
-    config, model, imitation = _learnt(tmp_path_factory, "fondue")
+    imitation = learnt("fondue")
+    config = imitation.config
     turns, radius = config.simulator.params["turns"], config.simulator.params["radius"]
     names = list(imitation.names)
     rel = imitation.retrieved[:, [names.index(f"r_hand_rel_{a}") for a in "xy"]]
@@ -133,22 +135,24 @@ def test_fondue_reproduction_stirs(tmp_path_factory):
         assert _crossings(axis) >= 2 * turns - 1
 
 
-def test_hammer_reproduction_strikes(tmp_path_factory):
+def test_hammer_reproduction_strikes(learnt):
     """Figs. 15, 19: the regenerated right hand rises by most of the demonstrated lift above
     the nail and comes back down, once per strike."""
-    config, model, imitation = _learnt(tmp_path_factory, "hammer-static")
+    imitation = learnt("hammer-static")
+    config = imitation.config
     lift, strikes = config.simulator.params["lift"], config.simulator.params["strikes"]
     z = imitation.retrieved[:, list(imitation.names).index("r_hand_rel_z")]
     assert np.ptp(z) > 0.6 * lift
     assert _crossings(z) >= 2 * strikes - 1
 
 
-def test_ball_reproduction_lifts_the_ball(tmp_path_factory):
+def test_ball_reproduction_lifts_the_ball(learnt):
     """Sec. 4.3: 'grabbing the ball and lifting it'. The ball moves with the hands in the
     demonstrations, so the hands' paths relative to it stay put while it rises; reproducing
     them needs the ball's own demonstrated motion, which the model retrieves (and which is 0
     for the still pan and nail)."""
-    config, model, imitation = _learnt(tmp_path_factory, "ball")
+    imitation = learnt("ball")
+    config = imitation.config
     lift = config.simulator.params["lift"]
     names = list(imitation.names)
     rises = imitation.object_motion[:, [names.index(f"{h}_rel_z") for h in ("r_hand", "l_hand")]]
@@ -160,9 +164,8 @@ def test_ball_reproduction_lifts_the_ball(tmp_path_factory):
 
 
 @pytest.mark.parametrize("task", ["fondue", "hammer-static"])
-def test_still_objects_do_not_move(tmp_path_factory, task):
-    _, model, _ = _learnt(tmp_path_factory, task)
-    np.testing.assert_array_equal(model.retrieve_object_motion(50), 0.0)
+def test_still_objects_do_not_move(learnt, task):
+    np.testing.assert_array_equal(learnt(task).object_motion, 0.0)
 
 
 def test_no_feasible_reproduction_exceeds_a_joint_limit(summaries):
