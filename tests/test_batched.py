@@ -122,3 +122,23 @@ def test_sweep_backend_from_config_is_checked() -> None:
     assert (grid.backend, grid.scheduler) == ("serial", None)
     with pytest.raises(ConfigError, match=r"fondue.toml: \[grid\] backend: .*serial, batched"):
         load_task("fondue", overrides={"grid": {"backend": "spark"}})
+
+
+
+@pytest.mark.parametrize("backend", ["closed-form", "daqp"])
+def test_lockstep_equals_single_step_with_time_varying_weights(backend: str) -> None:
+    rng = np.random.default_rng(7)
+    theta_d, x_d = _fondue_like(OFFSETS)
+    N = theta_d.shape[1]
+    # the right hand's weight off during the middle third; joints weighted differently per step
+    w_x = np.ones((N, 6))
+    w_x[N // 3:2 * N // 3, :3] = 0.0
+    weights = WEIGHTS._replace(w_theta=rng.uniform(0.0, 0.2, (N, 8)), w_x=w_x)
+    batch = reproduce_batch(HOAP2, theta_d, x_d, weights, backend=backend)
+    constant = reproduce_batch(HOAP2, theta_d, x_d, WEIGHTS, backend=backend)
+    for b in range(len(OFFSETS)):
+        single = reproduce(HOAP2, Desired(theta_d[b], x_d[b]), weights, backend=backend)
+        np.testing.assert_allclose(batch[b].theta, single.theta, atol=1e-8, rtol=0)
+        np.testing.assert_allclose(batch[b].H_steps, single.H_steps, atol=1e-10, rtol=0)
+        assert batch[b].feasible == single.feasible
+        assert np.abs(batch[b].theta - constant[b].theta).max() > 1e-3  # W(t) was used

@@ -338,3 +338,18 @@ def test_cost_closed_form_cases() -> None:
         0.5 * 3 * normalised_cost(e[None], w, rho).H)
     with pytest.raises(ValueError, match="rho"):
         controller_weights(w, np.array([1.0, 0.0, 1.0]))
+
+
+
+def test_cost_with_per_step_weights_weighs_each_step_by_its_own_row() -> None:
+    rng = np.random.default_rng(5)
+    errors, rho = rng.normal(size=(20, 4)), rng.uniform(0.5, 2.0, 4)
+    w = rng.uniform(0, 1, (20, 4))
+    per_step = normalised_cost(errors, w, rho).H_steps
+    np.testing.assert_allclose(per_step, [normalised_cost(e[None], wt, rho).H
+                                          for e, wt in zip(errors, w)], rtol=1e-14)
+    np.testing.assert_array_equal(normalised_cost(errors, np.tile(w[0], (20, 1)), rho).H_steps,
+                                  normalised_cost(errors, w[0], rho).H_steps)
+    np.testing.assert_allclose(controller_weights(w, rho), w / rho**2)
+    with pytest.raises(ValueError, match="w has shape"):
+        normalised_cost(errors, w[:19], rho)

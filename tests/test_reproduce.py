@@ -191,3 +191,48 @@ def test_a_target_start_past_a_limit_starts_at_the_limit(backend: str) -> None:
     assert rep.start_outside == 0.0 and rep.joint_limit_violation == 0.0
     free = reproduce(IMITATOR, desired, _planar_weights(1.0, 0.0), limits=False)
     assert free.theta[0, 0] == theta_d[0, 0]  # without limits the start is the target
+
+
+
+def _per_step(weights: TaskWeights, N: int) -> TaskWeights:
+    """The same weights written as W(t), one identical row per desired sample."""
+    return weights._replace(w_theta=np.tile(weights.w_theta, (N, 1)),
+                            w_x=np.tile(weights.w_x, (N, 1)))
+
+
+@pytest.mark.parametrize("backend", available_backends())
+def test_per_step_weights_equal_to_the_constant_ones_give_the_same_reproduction(
+        backend: str) -> None:
+    desired = _s_demonstration(30)
+    constant = _planar_weights(0.3, 1.0)
+    a = reproduce(IMITATOR, desired, constant, backend=backend)
+    b = reproduce(IMITATOR, desired, _per_step(constant, 30), backend=backend)
+    for field in ("theta", "x", "H_steps"):
+        np.testing.assert_array_equal(getattr(a, field), getattr(b, field))
+    assert (a.H, a.feasible) == (b.H, b.feasible)
+
+
+@pytest.mark.parametrize("backend", ["closed-form", "daqp"])
+def test_a_hand_weight_switched_off_mid_way_changes_only_the_later_steps(backend: str) -> None:
+    N, k = 60, 30
+    desired = _s_demonstration(N)
+    constant = _planar_weights(1e-3, 1.0)
+    switched = _per_step(constant, N)
+    switched.w_x[k:] = 0.0  # from sample k on, only the joints matter
+    switched.w_theta[k:] = 1.0
+    a = reproduce(IMITATOR, desired, constant, backend=backend)
+    b = reproduce(IMITATOR, desired, switched, backend=backend)
+    np.testing.assert_array_equal(a.theta[:k], b.theta[:k])
+    np.testing.assert_array_equal(a.H_steps[:k], b.H_steps[:k])
+    assert np.abs(a.theta[k] - b.theta[k]).max() > 1e-3
+    # after the switch the imitator replays the demonstrator's joints (Fig. 2 left) ...
+    np.testing.assert_allclose(b.theta[k + 5:], desired.theta_d[k + 5:], atol=1e-3)
+    # ... and the hand path it gave up no longer counts: H and feasibility use row t
+    assert _hand_error(b, desired, skip=k + 5) > 0.02
+    assert b.H_steps[k + 5:].max() < 1e-6 and b.feasible
+
+
+def test_per_step_weights_of_the_wrong_length_are_refused() -> None:
+    desired = _s_demonstration(30)
+    with pytest.raises(ValueError, match=r"w_x has shape \(29, 3\)"):
+        reproduce(IMITATOR, desired, _planar_weights(0.3, 1.0)._replace(w_x=np.ones((29, 3))))

@@ -28,7 +28,15 @@ from ..kinematics import Robot
 from ..metric.cost import controller_weights
 from .backends import make_solver
 from .limits import JointLimits, limit_excursion
-from .reproduce import Desired, Reproduction, TaskWeights, start_posture, summarise
+from .reproduce import (
+    Desired,
+    Reproduction,
+    TaskWeights,
+    at_step,
+    check_weights,
+    start_posture,
+    summarise,
+)
 
 
 def box_qp_guess(P: np.ndarray, g: np.ndarray, at_lower: np.ndarray, at_upper: np.ndarray,
@@ -93,7 +101,7 @@ def reproduce_batch(robot: Robot, theta_d: np.ndarray, x_d: np.ndarray, weights:
     x_d : array, shape (B, N, m)
         Desired stacked hand positions [m].
     weights : TaskWeights
-        Shared by all B reproductions.
+        Shared by all B reproductions; constant or per step (W(t), rows indexed like N).
     backend, limits, dt, tolerance, significant
         As in :func:`.reproduce.reproduce`. Bounded steps are exact QP solutions
         (:func:`box_qp_guess`, else the backend); for ``closed-form`` and ``daqp`` that is
@@ -122,12 +130,13 @@ def reproduce_batch(robot: Robot, theta_d: np.ndarray, x_d: np.ndarray, weights:
         raise ValueError(f"theta_d {theta_d.shape} and x_d {x_d.shape} do not match "
                          f"(B, N, {n}) and (B, N, {m}) for {robot!r}")
     B, N = theta_d.shape[:2]
+    check_weights(weights, N, n, m)
     W_theta = controller_weights(weights.w_theta, weights.rho_theta)
     W_x = controller_weights(weights.w_x, weights.rho_x)
     solver = make_solver(backend, n, m)
     bounded = limits and solver.supports_bounds
     joint_limits = JointLimits(robot.lower, robot.upper, robot.velocity_limit, dt)
-    diagonal = np.diag(W_theta + solver.damping)
+    diagonal = np.diag(W_theta + solver.damping) if W_theta.ndim == 1 else None
     qp = getattr(solver, "qp", None)  # DAQP on (P, g) directly, skipping a second Eq. 12
 
     # Time-major (N, B, .) so that every step's rows are contiguous for Pinocchio.
@@ -141,12 +150,13 @@ def reproduce_batch(robot: Robot, theta_d: np.ndarray, x_d: np.ndarray, weights:
         x[t - 1], J = robot.forward_and_jacobian_batch(theta[t - 1])
         c = theta[t - 1] - theta_dT[t]
         d = x[t - 1] - x_dT[t]
+        Wt_theta, Wt_x = at_step(W_theta, t), at_step(W_x, t)
         # Eq. 12 for all cells: JW = J^T W_x, P = JW J + W_theta + mu I, g = JW d + W_theta c.
-        JW = np.swapaxes(J, 1, 2) * W_x
+        JW = np.swapaxes(J, 1, 2) * Wt_x
         P = JW @ J
-        P += diagonal
+        P += diagonal if diagonal is not None else np.diag(Wt_theta + solver.damping)
         g = (JW @ d[:, :, None])[:, :, 0]
-        g += W_theta * c
+        g += Wt_theta * c
         try:
             theta_dot = -np.linalg.solve(P, g[:, :, None])[:, :, 0]  # Eq. 13
         except np.linalg.LinAlgError as exc:
@@ -175,7 +185,7 @@ def reproduce_batch(robot: Robot, theta_d: np.ndarray, x_d: np.ndarray, weights:
                     try:
                         theta_dot[b] = (qp(P[b].copy(), g[b].copy(), lower[b], upper[b])
                                         if qp is not None else
-                                        solver.solve(J[b], c[b], d[b], W_theta, W_x,
+                                        solver.solve(J[b], c[b], d[b], Wt_theta, Wt_x,
                                                      lower[b], upper[b]))
                     except SolverError as exc:
                         raise SolverError(exc.backend, exc.detail, step=t) from exc

@@ -42,12 +42,18 @@ class Desired(NamedTuple):
 class TaskWeights(NamedTuple):
     """Signal weights w_i (Eq. 5) and sensor ranges rho_i (see :mod:`..metric.cost`).
 
+    The weights are constant over the task (Eq. 5, the paper's experiments) or given per
+    desired sample, W(t) (the per-phase weights the paper's Sec. 5 proposes): row t then
+    weighs the step that moves towards ``theta_d(t)`` and ``x_d(t)``, and the reported cost
+    and feasibility at step t use the same row. Either array may be constant while the other
+    varies.
+
     Attributes
     ----------
-    w_theta : array, shape (n,)
-        Joint weights in [0, 1].
-    w_x : array, shape (m,)
-        Hand-coordinate weights in [0, 1].
+    w_theta : array, shape (n,) or (N, n)
+        Joint weights in [0, 1], constant or one row per desired sample.
+    w_x : array, shape (m,) or (N, m)
+        Hand-coordinate weights in [0, 1], constant or one row per desired sample.
     rho_theta : array, shape (n,)
         Joint ranges [rad] (> 0).
     rho_x : array, shape (m,)
@@ -58,6 +64,50 @@ class TaskWeights(NamedTuple):
     w_x: np.ndarray
     rho_theta: np.ndarray
     rho_x: np.ndarray
+
+    @property
+    def time_varying(self) -> bool:
+        """Whether either weight is given per step (a 2-D array)."""
+        return np.ndim(self.w_theta) == 2 or np.ndim(self.w_x) == 2
+
+    def signal_weights(self) -> tuple[np.ndarray, np.ndarray]:
+        """All weights and ranges in signal order (joints, then hand rows).
+
+        Returns
+        -------
+        w : array, shape (n + m,) or (N, n + m)
+            Per step when :attr:`time_varying` (a constant part repeated on every row).
+        rho : array, shape (n + m,)
+        """
+        w_theta, w_x = np.asarray(self.w_theta, dtype=float), np.asarray(self.w_x, dtype=float)
+        rho = np.concatenate([self.rho_theta, self.rho_x])
+        if not self.time_varying:
+            return np.concatenate([w_theta, w_x]), rho
+        N = (w_theta if w_theta.ndim == 2 else w_x).shape[0]
+        return np.concatenate([np.broadcast_to(w_theta, (N, w_theta.shape[-1])),
+                               np.broadcast_to(w_x, (N, w_x.shape[-1]))], axis=1), rho
+
+
+def check_weights(weights: TaskWeights, N: int, n: int, m: int) -> None:
+    """Refuse weights whose shapes do not fit N desired samples of n joints and m hand rows.
+
+    Raises
+    ------
+    ValueError
+        A weight is neither (size,) nor (N, size), or a range is not (size,).
+    """
+    for name, w, size in (("w_theta", weights.w_theta, n), ("w_x", weights.w_x, m)):
+        if np.shape(w) not in ((size,), (N, size)):
+            raise ValueError(f"weights.{name} has shape {np.shape(w)}, expected ({size},) "
+                             f"or ({N}, {size}) (one row per desired sample)")
+    for name, rho, size in (("rho_theta", weights.rho_theta, n), ("rho_x", weights.rho_x, m)):
+        if np.shape(rho) != (size,):
+            raise ValueError(f"weights.{name} has shape {np.shape(rho)}, expected ({size},)")
+
+
+def at_step(W: np.ndarray, t: int) -> np.ndarray:
+    """The weight diagonal of step t: row t of a per-step array, else the constant one."""
+    return W[t] if W.ndim == 2 else W
 
 
 class Reproduction(NamedTuple):
@@ -104,7 +154,8 @@ def reproduce(robot: Robot, desired: Desired, weights: TaskWeights,
     desired : Desired
         ``theta_d`` (N, n) and ``x_d`` (N, m).
     weights : TaskWeights
-        The controller uses W_ii = w_i / rho_i^2 (:func:`..metric.cost.controller_weights`).
+        The controller uses W_ii = w_i / rho_i^2 (:func:`..metric.cost.controller_weights`),
+        at step t the row t of per-step weights W(t).
     backend : str
         Solver backend (:func:`.backends.available_backends`).
     start : array, shape (n,), optional
@@ -127,7 +178,7 @@ def reproduce(robot: Robot, desired: Desired, weights: TaskWeights,
     -------
     Reproduction
         ``feasible`` is True when, at every controlled step t = 1 .. N-1 and for every joint
-        and hand coordinate i with w_i >= ``significant``, |e_i(t)| <= ``tolerance`` * rho_i.
+        and hand coordinate i with w_i (at step t) >= ``significant``, |e_i(t)| <= ``tolerance`` * rho_i.
 
     Raises
     ------
@@ -146,6 +197,7 @@ def reproduce(robot: Robot, desired: Desired, weights: TaskWeights,
                          f"(N >= 1, {n}) and (N, {m}) for {robot!r}")
     if start is not None and np.shape(start) != (n,):
         raise ValueError(f"start has shape {np.shape(start)}, expected ({n},)")
+    check_weights(weights, N, n, m)
     W_theta = controller_weights(weights.w_theta, weights.rho_theta)
     W_x = controller_weights(weights.w_x, weights.rho_x)
     solver = make_solver(backend, n, m)
@@ -165,9 +217,10 @@ def reproduce(robot: Robot, desired: Desired, weights: TaskWeights,
             lower, upper = joint_limits.bounds(theta[t - 1])
         try:
             if bounded:
-                theta_dot = solver.solve(J, c, d, W_theta, W_x, lower, upper)
+                theta_dot = solver.solve(J, c, d, at_step(W_theta, t), at_step(W_x, t),
+                                         lower, upper)
             else:
-                theta_dot = solver.solve(J, c, d, W_theta, W_x)
+                theta_dot = solver.solve(J, c, d, at_step(W_theta, t), at_step(W_x, t))
                 if limits:
                     np.clip(theta_dot, lower, upper, out=theta_dot)
         except SolverError as exc:
@@ -205,13 +258,16 @@ def summarise(robot: Robot, theta: np.ndarray, x: np.ndarray, desired: Desired,
         one = Desired(*(np.asarray(a)[None] for a in desired))
         return summarise(robot, theta[None], x[None], one, weights, tolerance, significant,
                          np.array([start_outside]))[0]
-    w = np.concatenate([weights.w_theta, weights.w_x])
-    rho = np.concatenate([weights.rho_theta, weights.rho_x])
+    w, rho = weights.signal_weights()
     errors = np.concatenate([theta - desired.theta_d, x - desired.x_d], axis=2)
     B, N, K = errors.shape
-    H_steps = normalised_cost(errors.reshape(B * N, K), w, rho).H_steps.reshape(B, N)
+    H_steps = normalised_cost(errors.reshape(B * N, K), np.tile(w, (B, 1)) if w.ndim == 2 else w,
+                              rho).H_steps.reshape(B, N)
     must = w >= significant
-    feasible = np.all(np.abs(errors[:, 1:, must]) <= tolerance * rho[must], axis=(1, 2))
+    if w.ndim == 1:
+        feasible = np.all(np.abs(errors[:, 1:, must]) <= tolerance * rho[must], axis=(1, 2))
+    else:  # w_i(t): signal i must be reached at the steps where it is significant
+        feasible = np.all((np.abs(errors[:, 1:]) <= tolerance * rho) | ~must[1:], axis=(1, 2))
     return [Reproduction(theta[b], x[b], H_steps[b], float(H_steps[b].mean()) if N else 0.0,
                          bool(feasible[b]), limit_excursion(theta[b], robot.lower, robot.upper),
                          float(start_outside[b])) for b in range(B)]

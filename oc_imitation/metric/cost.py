@@ -51,14 +51,14 @@ def controller_weights(w: np.ndarray, rho: np.ndarray) -> np.ndarray:
 
     Parameters
     ----------
-    w : array, shape (K,)
-        Signal weights w_i in [0, 1] (Eq. 5).
+    w : array, shape (K,) or (n_steps, K)
+        Signal weights w_i in [0, 1] (Eq. 5), constant or one row per step (W(t)).
     rho : array, shape (K,)
         Sensor ranges rho_i (> 0), in the signals' units.
 
     Returns
     -------
-    array, shape (K,)
+    array, shape of ``w``
         Weights per squared unit (rad^-2 for joints, m^-2 for hand coordinates).
     """
     rho = _positive_ranges(rho)
@@ -72,8 +72,8 @@ def normalised_cost(errors: np.ndarray, w: np.ndarray, rho: np.ndarray) -> Norma
     ----------
     errors : array, shape (n_steps, K)
         Reproduced minus desired signal values e_i(t), in the signals' units.
-    w : array, shape (K,)
-        Signal weights w_i in [0, 1].
+    w : array, shape (K,) or (n_steps, K)
+        Signal weights w_i in [0, 1], constant or one row per step (time-varying w_i(t)).
     rho : array, shape (K,)
         Sensor ranges rho_i (> 0).
 
@@ -86,7 +86,12 @@ def normalised_cost(errors: np.ndarray, w: np.ndarray, rho: np.ndarray) -> Norma
     rho = _positive_ranges(rho)
     w = np.asarray(w, dtype=float)
     K = errors.shape[1]
-    if w.shape != (K,) or rho.shape != (K,):
-        raise ValueError(f"errors have {K} signals but w has shape {w.shape} and rho {rho.shape}")
-    H_steps = np.minimum(1.0, (errors / rho) ** 2) @ w / max(K, 1)
+    if w.shape not in ((K,), errors.shape) or rho.shape != (K,):
+        raise ValueError(f"errors have shape {errors.shape} but w has shape {w.shape} "
+                         f"and rho {rho.shape}")
+    saturated = np.minimum(1.0, (errors / rho) ** 2)
+    if w.ndim == 1:
+        H_steps = saturated @ w / max(K, 1)
+    else:  # w_i(t): one weighted sum per step
+        H_steps = np.einsum("tk,tk->t", saturated, w) / max(K, 1)
     return NormalisedCost(H_steps, float(H_steps.mean()) if len(H_steps) else 0.0)
