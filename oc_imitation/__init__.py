@@ -17,7 +17,8 @@ from __future__ import annotations
 import importlib
 
 from .exceptions import (BackendError, ConfigError, DemonstrationError, InputError,
-                         ModelFileError, OcImitationError, RobotError, SolverError)
+                         ModelFileError, OcImitationError, RobotError, SolverError,
+                         StepDataError)
 
 __version__ = "0.1.0"
 
@@ -31,7 +32,7 @@ _LAZY = {
 
 __all__ = [
     "BackendError", "ConfigError", "DemonstrationError", "InputError", "ModelFileError",
-    "OcImitationError", "Robot", "RobotError", "SolverError", "__version__",
+    "OcImitationError", "Robot", "RobotError", "SolverError", "StepDataError", "__version__",
     "available_backends", "reproduce", "smooth", "solve_step",
     "TaskModel", "learn",
 ]

@@ -60,6 +60,11 @@ class BackendError(InputError):
     """An unknown or uninstalled solver backend was requested."""
 
 
+class StepDataError(InputError):
+    """The data of a control step are unusable: mismatched shapes, NaN or inf, a negative
+    weight, or bounds that leave no step (``lower > upper``). ``path`` names the argument."""
+
+
 class SolverError(OcImitationError, RuntimeError):
     """A QP solver failed on a step (never silently returns ``None``).
 

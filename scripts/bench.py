@@ -32,6 +32,7 @@ import resource
 import sys
 import tempfile
 import time
+from functools import partial
 
 import numpy as np
 
@@ -97,9 +98,10 @@ def bench_steps(robot: Robot, n: int = 3000, active: bool = False) -> dict[str, 
             return solver.solve(J, q - theta_d, x - x_d, w_theta, w_x, *bounds)
 
         out[name] = _median_us(step, n if name in ("closed-form", "daqp") else n // 5)
-        if name == "closed-form" and solver._form._kernel is not None:
-            solver._form._kernel = None  # the same step without Numba: LAPACK dposv
-            out["closed-form (lapack)"] = _median_us(step, n)
+        if name == "closed-form" and solver.compiled:
+            # the same step without Numba: NumPy and LAPACK dposv
+            out["closed-form (lapack)"] = _median_us(
+                partial(step, solver=make_solver(name, robot.n, robot.m, compiled=False)), n)
     return out
 
 

@@ -9,10 +9,11 @@ import scipy.optimize
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from oc_imitation import BackendError, Robot, SolverError, available_backends, solve_step
+from oc_imitation import (BackendError, Robot, SolverError, StepDataError, available_backends,
+                          solve_step)
 from oc_imitation.control.backends import StepSolver, bounded_backends, make_solver
-from oc_imitation.control.lagrange import (StepForm, cholesky_solve, compiled_eq13,
-                                          quadratic_form, solve_closed_form)
+from oc_imitation.control.lagrange import (OK, SHAPES, compiled_eq13, eq13_step, quadratic_form,
+                                          solve_closed_form)
 from oc_imitation.control.limits import limit_excursion, step_bounds
 from oc_imitation.metric.cost import controller_weights, normalised_cost
 
@@ -71,7 +72,8 @@ def test_every_backend_equals_the_closed_form_without_bounds(backend: str) -> No
         # Eq. 13 written out, with an explicit inverse as printed
         P = np.diag(W_theta) + J.T @ np.diag(W_x) @ J + 1e-9 * np.eye(HOAP2.n)
         expected = -np.linalg.inv(P) @ (J.T @ (W_x * d) + W_theta * c)
-        np.testing.assert_allclose(solver.solve(J, c, d, W_theta, W_x), expected, atol=1e-6)
+        np.testing.assert_allclose(solver.solve(J, c, d, W_theta, W_x).theta_dot, expected,
+                                   atol=1e-6)
 
 
 @pytest.mark.parametrize("backend", QP_BACKENDS)
@@ -82,8 +84,9 @@ def test_inactive_bounds_leave_the_closed_form_solution(backend: str) -> None:
         _, J, c, d, W_theta, W_x = _step_problem(rng)
         free = solve_closed_form(J, c, d, W_theta, W_x)
         slack = np.abs(free) + 1.0
-        np.testing.assert_allclose(solver.solve(J, c, d, W_theta, W_x, -slack, slack), free,
-                                   atol=1e-6)
+        result = solver.solve(J, c, d, W_theta, W_x, -slack, slack)
+        np.testing.assert_allclose(result.theta_dot, free, atol=1e-6)
+        assert not result.bounds_active
 
 
 @pytest.mark.parametrize("backend", QP_BACKENDS)
@@ -96,30 +99,35 @@ def test_active_bounds_agree_with_an_independent_solution_and_hold(backend: str)
         free = solve_closed_form(J, c, d, W_theta, W_x)
         # Bounds that cut the free solution in half on every joint: many are active.
         lower, upper = -0.5 * np.abs(free), 0.5 * np.abs(free) + 1e-3
-        z = solver.solve(J, c, d, W_theta, W_x, lower, upper)
+        result = solver.solve(J, c, d, W_theta, W_x, lower, upper)
+        z = result.theta_dot
         reference = _reference_bounded(J, c, d, W_theta, W_x, lower, upper)
         np.testing.assert_allclose(z, reference, atol=1e-6)
         assert _kkt_residual(J, c, d, W_theta, W_x, lower, upper, z) < 1e-6
         assert np.all(z >= lower - 1e-9) and np.all(z <= upper + 1e-9)
-        n_active += int(np.sum(np.isclose(z, lower) | np.isclose(z, upper)))
+        active = int(np.sum(np.isclose(z, lower) | np.isclose(z, upper)))
+        assert result.bounds_active == (active > 0)
+        n_active += active
     assert n_active > 20  # the test did exercise active bounds
 
 
 def test_the_final_rounding_is_clipped_into_the_bounds() -> None:
     class Overshooting(StepSolver):
-        def _solve(self, J, c, d, W_theta, W_x, lower, upper):
-            return upper + 1e-7  # a solver stopping just past its bound (pink #163)
+        def _solve(self, step):
+            return step.upper + 1e-7  # a solver stopping just past its bound (pink #163)
 
     solver = Overshooting("overshooting", 2, 3)
     upper = np.array([0.1, 0.2])
-    z = solver.solve(np.zeros((3, 2)), np.zeros(2), np.zeros(3), np.ones(2), np.ones(3),
-                     -upper, upper)
-    np.testing.assert_array_equal(z, upper)
+    # c pulls both joints to +1, past the upper bounds
+    result = solver.solve(np.zeros((3, 2)), -np.ones(2), np.zeros(3), np.ones(2), np.ones(3),
+                          -upper, upper)
+    np.testing.assert_array_equal(result.theta_dot, upper)
+    assert result.bounds_active
 
 
 def test_a_solver_returning_none_raises_instead() -> None:
     class Silent(StepSolver):
-        def _solve(self, J, c, d, W_theta, W_x, lower, upper):
+        def _solve(self, step):
             return None  # as a QP solver may (mink #13)
 
     with pytest.raises(SolverError, match="silent"):
@@ -130,22 +138,20 @@ def test_a_solver_returning_none_raises_instead() -> None:
 @pytest.mark.parametrize("backend, bounded", [(b, False) for b in available_backends()]
                          + [(b, True) for b in QP_BACKENDS])
 @pytest.mark.parametrize("where", ["J", "c"])
-def test_non_finite_data_raise_solver_error_never_none(backend: str, bounded: bool,
-                                                       where: str) -> None:
+def test_non_finite_data_raise_a_step_data_error_never_none(backend: str, bounded: bool,
+                                                            where: str) -> None:
     solver = make_solver(backend, 2, 3)
     J, c = np.ones((3, 2)), np.zeros(2)
     {"J": J, "c": c}[where][0] = np.nan
     bounds = (-np.ones(2), np.ones(2)) if bounded else ()
-    with pytest.raises(SolverError, match=backend):
+    with pytest.raises(StepDataError, match=f"^{where}: NaN or inf"):
         solver.solve(J, c, np.zeros(3), np.ones(2), np.ones(3), *bounds)
-    # and the solver still works afterwards (no warm start from the failed iterate)
+    # and the solver still works afterwards (no warm start from a failed iterate)
     J = np.array([[1.0, 0.0], [0.0, 1.0], [0.0, 0.0]])
     z = solver.solve(J, np.zeros(2), np.array([1.0, 0, 0]), np.ones(2), np.ones(3), *bounds)
-    np.testing.assert_allclose(z, [-0.5, 0.0], atol=1e-6)
-    # and the solver still works afterwards (no warm start from the failed iterate)
-    J = np.array([[1.0, 0.0], [0.0, 1.0], [0.0, 0.0]])
+    np.testing.assert_allclose(z.theta_dot, [-0.5, 0.0], atol=1e-6)
     np.testing.assert_allclose(solver.solve(J, np.zeros(2), np.array([1.0, 0, 0]), np.ones(2),
-                                            np.ones(3)), [-0.5, 0.0], atol=1e-6)
+                                            np.ones(3)).theta_dot, [-0.5, 0.0], atol=1e-6)
 
 
 def test_closed_form_refuses_bounds_and_names_the_backends_that_take_them() -> None:
@@ -190,39 +196,53 @@ def _compiled_kernel():
 def test_the_compiled_eq13_equals_the_lapack_cholesky_path(m: int, n: int) -> None:
     kernel = _compiled_kernel()
     rng = np.random.default_rng(m * 10 + n)
+    free = np.full(n, np.inf)
     for k in range(20):
         J = rng.normal(size=(m, n))
-        if k % 2:  # a Fortran-ordered J takes another compiled specialisation
+        if k % 2:  # a Fortran-ordered J takes the other compiled signature
             J = np.asfortranarray(J)
         c, d = rng.normal(size=n), rng.normal(size=m)
         W_theta = rng.uniform(0.1, 5, n)
         W_x = rng.uniform(0, 50, m)
-        expected = cholesky_solve(*quadratic_form(J, c, d, W_theta, W_x))
-        got = kernel(J, c, d, W_theta, W_x, 1e-9)
+        expected, status = eq13_step(J, c, d, W_theta, W_x, 1e-9, -free, free)
+        got, compiled_status = kernel(J, c, d, W_theta, W_x, 1e-9, -free, free)
+        assert status == compiled_status == OK
         np.testing.assert_allclose(got, expected, rtol=1e-9, atol=1e-12 * np.abs(expected).max())
         # zero joint weights make P nearly singular (only the damping): Eq. 12 still holds
         W_zero = np.where(rng.random(n) < 0.3, 0.0, W_theta)
-        z = kernel(J, c, d, W_zero, W_x, 1e-9)
+        z, _ = kernel(J, c, d, W_zero, W_x, 1e-9, -free, free)
         P, g = quadratic_form(J, c, d, W_zero, W_x)
         assert np.abs(P @ z + g).max() <= 1e-8 * (1 + np.abs(g).max() + np.abs(P).max())
-        # and both through the step form the solvers use, with and without the kernel
-        form = StepForm(n, m)
-        np.testing.assert_array_equal(form.solve(J, c, d, W_theta, W_x), got)
-        form._kernel = None
-        np.testing.assert_allclose(form.solve(J, c, d, W_theta, W_x), expected, rtol=1e-12)
+        # and both through a solver, with and without the kernel
+        for compiled in (True, False):
+            solver = make_solver("closed-form", n, m, compiled=compiled)
+            assert solver.compiled == compiled
+            np.testing.assert_allclose(solver.solve(J, c, d, W_theta, W_x).theta_dot, expected,
+                                       rtol=1e-9, atol=1e-12 * np.abs(expected).max())
 
 
-def test_the_compiled_eq13_refuses_mismatched_shapes_and_non_finite_data() -> None:
+def test_the_compiled_eq13_applies_the_same_rules_as_the_numpy_path() -> None:
     kernel = _compiled_kernel()
     _, J, c, d, W_theta, W_x = _step_problem(np.random.default_rng(8))
-    for args in [(J, c[:-1], d, W_theta, W_x), (J, c, d[:-1], W_theta, W_x),
-                 (J, c, d, W_theta[:-1], W_x), (J, c, d, W_theta, W_x[:-1])]:
-        with pytest.raises(ValueError, match="shapes"):
-            kernel(*args, 1e-9)
-    d_nan = d.copy()
-    d_nan[0] = np.nan
-    with pytest.raises(np.linalg.LinAlgError):
-        kernel(J, c, d_nan, W_theta, W_x, 1e-9)
+    lower, upper = -np.ones(8), np.ones(8)
+    nan = np.array(np.nan)
+    cases = [(J, c[:-1], d, W_theta, W_x, lower, upper), (J, c, d[:-1], W_theta, W_x, lower, upper),
+             (J, c, d, W_theta, W_x[:-1], lower, upper), (J, c, d, W_theta, W_x, lower[:-1], upper)]
+    for k, x in enumerate((J, c, d, W_theta, W_x, lower, upper)):
+        bad = x.copy()
+        bad.flat[1] = nan
+        cases.append(tuple(bad if i == k else y for i, y in
+                           enumerate((J, c, d, W_theta, W_x, lower, upper))))
+    cases += [(J, c, d, -W_theta, W_x, lower, upper), (J, c, d, W_theta, -W_x, lower, upper),
+              (J, c, d, W_theta, W_x, upper, lower)]
+    statuses = []
+    for J_, c_, d_, Wt, Wx, lo, hi in cases:
+        _, expected = eq13_step(J_, c_, d_, Wt, Wx, 1e-9, lo, hi)
+        _, got = kernel(J_, c_, d_, Wt, Wx, 1e-9, lo, hi)
+        assert got == expected
+        statuses.append(got)
+    assert statuses[:4] == [SHAPES] * 4 and OK not in statuses
+    assert len(set(statuses[4:])) == len(statuses) - 4  # each problem has its own code
 
 
 @pytest.mark.parametrize("backend", available_backends())

@@ -69,7 +69,7 @@ def test_any_box_is_honoured_and_optimal(n, m, seed, backend, box):
     else:  # zero-width boxes on some joints (a joint pinned at a limit)
         lower = rng.uniform(-0.2, 0.0, n)
         upper = np.where(rng.random(n) < 0.5, lower, lower + 0.3)
-    z = make_solver(backend, n, m).solve(J, c, d, W_theta, W_x, lower, upper)
+    z = make_solver(backend, n, m).solve(J, c, d, W_theta, W_x, lower, upper).theta_dot
     assert np.all(z >= lower) and np.all(z <= upper)  # exactly: the final clip
     P, g = quadratic_form(J, c, d, W_theta, W_x)
     assert _kkt_residual(J, c, d, W_theta, W_x, lower, upper, z) <= 1e-5 * (1 + np.abs(g).max())

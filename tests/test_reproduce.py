@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from oc_imitation import Robot, SolverError, available_backends, reproduce
-from oc_imitation.control import Desired, TaskWeights
-from oc_imitation.control.backends import bounded_backends
+from oc_imitation import Robot, SolverError, StepDataError, available_backends, reproduce
+from oc_imitation.control import Desired, TaskWeights, backends
+from oc_imitation.control.backends import ClosedFormSolver, bounded_backends
 from oc_imitation.control.limits import JointLimits
 
 from conftest import ROBOTS
@@ -136,14 +136,38 @@ def test_reported_cost_stays_in_unit_interval_and_unreachable_targets_are_infeas
     assert lenient.feasible
 
 
-def test_solver_failure_names_the_step() -> None:
+class FailingSolver(ClosedFormSolver):
+    """Eq. 13 that fails at its 7th call, as a QP solver might mid-way through a task."""
+
+    calls = 0
+
+    def _solve(self, step):
+        FailingSolver.calls += 1
+        if FailingSolver.calls == 7:
+            raise SolverError(self.name, "iteration limit")
+        return step.theta_dot
+
+
+def test_solver_failure_names_the_step(monkeypatch) -> None:
+    monkeypatch.setitem(backends._REGISTRY, "failing", (__name__, "FailingSolver"))
+    with pytest.raises(SolverError, match="'failing' failed at step 7: iteration limit") as info:
+        reproduce(IMITATOR, _s_demonstration(), _planar_weights(1.0, 1.0), backend="failing",
+                  limits=False)
+    assert info.value.step == 7
+
+
+def test_non_finite_targets_are_refused_before_the_first_step() -> None:
     desired = _s_demonstration()
     theta_d = desired.theta_d.copy()
-    theta_d[7] = np.nan
-    with pytest.raises(SolverError, match="step 7") as info:
-        reproduce(IMITATOR, Desired(theta_d, desired.x_d), _planar_weights(1.0, 1.0),
-                  backend="daqp")
-    assert info.value.step == 7
+    theta_d[7, 1] = np.nan
+    for backend in ("closed-form", "daqp"):
+        with pytest.raises(StepDataError, match="^desired: theta_d has NaN or inf at sample 7$"):
+            reproduce(IMITATOR, Desired(theta_d, desired.x_d), _planar_weights(1.0, 1.0),
+                      backend=backend)
+    with pytest.raises(StepDataError, match="weights.w_x: must be finite and >= 0"):
+        reproduce(IMITATOR, desired, _planar_weights(1.0, -1.0))
+    with pytest.raises(StepDataError, match="overflows"):
+        reproduce(IMITATOR, desired, _planar_weights(1.0, 1.0)._replace(rho_x=np.full(3, 1e-170)))
 
 
 def test_a_single_sample_is_its_own_reproduction_and_shapes_are_checked() -> None:
@@ -234,5 +258,5 @@ def test_a_hand_weight_switched_off_mid_way_changes_only_the_later_steps(backend
 
 def test_per_step_weights_of_the_wrong_length_are_refused() -> None:
     desired = _s_demonstration(30)
-    with pytest.raises(ValueError, match=r"w_x has shape \(29, 3\)"):
+    with pytest.raises(StepDataError, match=r"^weights.w_x: has shape \(29, 3\)"):
         reproduce(IMITATOR, desired, _planar_weights(0.3, 1.0)._replace(w_x=np.ones((29, 3))))

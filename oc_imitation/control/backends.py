@@ -11,8 +11,8 @@ with :math:`P = W^\theta + J^T W^x J + \mu I` and :math:`g = J^T W^x d + W^\thet
 Eq. 8 subject to Eq. 7 with the sign slip of Eq. 8 resolved (see :mod:`.lagrange`). They
 differ only in how the problem is solved:
 
-* ``closed-form``: Eq. 13 (:meth:`.lagrange.StepForm.solve`: Numba-compiled with the ``fast``
-  extra, else a LAPACK Cholesky solve); refuses bounds with a
+* ``closed-form``: Eq. 13 (:func:`.lagrange.unconstrained_step`: Numba-compiled with the
+  ``fast`` extra, else a LAPACK Cholesky solve); refuses bounds with a
   :class:`~oc_imitation.exceptions.BackendError`.
 * ``casadi``: Eq. 8 s.t. Eq. 7 in (theta_dot, x_dot), the KKT system of the Lagrangian
   Eq. 9 (:mod:`.casadi_qp`); with bounds CasADi's ``osqp`` conic.
@@ -21,23 +21,33 @@ differ only in how the problem is solved:
   fastest bounded backend; :mod:`.daqp_qp`).
 * ``proxqp``, ``quadprog``: ``qpsolvers`` dense, bounds as lb/ub (:mod:`.qpsolvers_qp`).
 
-A backend is an object built once for a problem size (:func:`make_solver`) and re-solved
-every step with :meth:`StepSolver.solve`; nothing is rebuilt per call. The bounded
-solution is clipped into the bounds to remove the solvers' last rounding, so a bound is
-never exceeded. A failed solve raises :class:`~oc_imitation.exceptions.SolverError`; it never
-returns ``None``.
+The contract of a backend is :class:`StepSolver`: an object built once for a problem size
+(:func:`make_solver`), owned by its caller and re-solved every step with
+:meth:`StepSolver.solve`, which returns a :class:`StepResult`. What every backend shares
+is done once, by the base, around the backend's own :meth:`StepSolver._solve`:
+
+1. the data are checked by the rules of :func:`.lagrange.check_step` (shapes, NaN or inf,
+   negative weights, empty bounds), the same on every path, before any solver sees them:
+   :class:`~oc_imitation.exceptions.StepDataError`;
+2. Eq. 13 is solved (:func:`.lagrange.unconstrained_step`) and handed to ``_solve``: it is the
+   answer when no bound is active, and tells whether one is (the step problem is strictly
+   convex, so a bound is active exactly when Eq. 13's step leaves the box);
+3. the answer of ``_solve`` must be finite (else
+   :class:`~oc_imitation.exceptions.SolverError`, never ``None``) and is clipped into the
+   bounds to remove an iterative solver's last rounding, so a bound is never exceeded.
 """
 
 from __future__ import annotations
 
+import abc
 import importlib
 import math
-from typing import Any
+from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
 
 from ..exceptions import BackendError, SolverError
-from .lagrange import DEFAULT_DAMPING, StepForm
+from .lagrange import DEFAULT_DAMPING, CheckedStep, compiled_eq13, unconstrained_step
 
 #: name -> (module, class) of every backend this package knows. The
 #: modules are imported on first use, so that ``import oc_imitation`` stays light.
@@ -46,15 +56,34 @@ _REGISTRY: dict[str, tuple[str, str]] = {
     "casadi": ("oc_imitation.control.casadi_qp", "CasadiSolver"),
     "osqp": ("oc_imitation.control.osqp_qp", "OsqpSolver"),
     "daqp": ("oc_imitation.control.daqp_qp", "DaqpSolver"),
-    "proxqp": ("oc_imitation.control.qpsolvers_qp", "QpsolversSolver"),
-    "quadprog": ("oc_imitation.control.qpsolvers_qp", "QpsolversSolver"),
+    "proxqp": ("oc_imitation.control.qpsolvers_qp", "ProxqpSolver"),
+    "quadprog": ("oc_imitation.control.qpsolvers_qp", "QuadprogSolver"),
 }
 
 
-class StepSolver:
-    """A persistent solver of one control step, for a fixed size (n joints, m task rows).
+class StepResult(NamedTuple):
+    """One solved control step (:meth:`StepSolver.solve`).
 
-    Subclasses implement :meth:`_solve`; :meth:`solve` adds the checks shared by all.
+    Attributes
+    ----------
+    theta_dot : array, shape (n,)
+        The step [rad per step], finite and within the bounds when bounds were given.
+    bounds_active : bool
+        Whether a bound is active at the solution, i.e. the step differs from Eq. 13's;
+        ``theta_dot == lower`` and ``theta_dot == upper`` then give the active set.
+    """
+
+    theta_dot: np.ndarray
+    bounds_active: bool
+
+
+class StepSolver(abc.ABC):
+    """The contract of a solver backend: one control step, for a fixed size (n joints, m rows).
+
+    Subclasses declare their capabilities as class attributes and implement
+    :meth:`_solve`; :meth:`solve` (not to be overridden) checks the data, solves Eq. 13 and
+    checks the answer for all of them (see :mod:`.backends`). An instance may keep state
+    between steps (a warm start): it belongs to the caller that built it.
 
     Parameters
     ----------
@@ -66,22 +95,37 @@ class StepSolver:
         Number of task rows (3 per end effector).
     damping : float
         Tikhonov term mu of :func:`.lagrange.quadratic_form`.
+    compiled : bool, optional
+        Solve Eq. 13 with the Numba kernel (:func:`.lagrange.compiled_eq13`); default: when
+        it is available. False forces the NumPy/LAPACK path.
     """
 
-    #: Whether bounds on theta_dot are honoured.
-    supports_bounds: bool = True
-    #: Set by ``_solve`` when its answer is exactly within the bounds (no clip needed).
-    _inside: bool = False
+    #: Whether bounds on theta_dot are honoured (else :meth:`solve` refuses them).
+    supports_bounds: ClassVar[bool] = True
+    #: Whether answers are exact up to rounding (closed form, active-set solvers) rather
+    #: than within an iterative solver's tolerance.
+    exact: ClassVar[bool] = False
 
-    def __init__(self, name: str, n: int, m: int, damping: float = DEFAULT_DAMPING):
+    def __init__(self, name: str, n: int, m: int, damping: float = DEFAULT_DAMPING,
+                 compiled: bool | None = None) -> None:
         self.name = name
         self.n = int(n)
         self.m = int(m)
         self.damping = float(damping)
+        self._kernel = compiled_eq13() if compiled is None or compiled else None
+        if compiled and self._kernel is None:
+            raise BackendError("backend", "the compiled Eq. 13 needs Numba (the 'fast' extra)")
+        self._upper = np.full(self.n, np.inf)
+        self._lower = -self._upper
+
+    @property
+    def compiled(self) -> bool:
+        """Whether Eq. 13 runs through the Numba kernel."""
+        return self._kernel is not None
 
     def solve(self, J: np.ndarray, c: np.ndarray, d: np.ndarray, W_theta: np.ndarray,
               W_x: np.ndarray, lower: np.ndarray | None = None,
-              upper: np.ndarray | None = None) -> np.ndarray:
+              upper: np.ndarray | None = None) -> StepResult:
         """One step theta_dot of Eq. 8 s.t. Eq. 7, optionally within bounds.
 
         Parameters
@@ -92,78 +136,70 @@ class StepSolver:
             theta(t-1) - theta_d(t) [rad].
         d : array, shape (m,)
             x(t-1) - x_d(t) [m].
-        W_theta : array, shape (n,) or (n, n)
-            Joint weights.
-        W_x : array, shape (m,) or (m, m)
-            Task weights.
+        W_theta : array, shape (n,)
+            Joint weights, the diagonal of Eq. 6 (>= 0).
+        W_x : array, shape (m,)
+            Task weights, the diagonal of Eq. 6 (>= 0).
         lower, upper : array, shape (n,), optional
-            Bounds on theta_dot [rad per step]; both or neither.
+            Bounds on theta_dot [rad per step]; a missing one (or an infinite entry) is no
+            bound.
 
         Returns
         -------
-        theta_dot : array, shape (n,)
-            [rad per step], within the bounds when given.
+        StepResult
+            ``theta_dot`` within the bounds when given.
 
         Raises
         ------
         BackendError
             Bounds were given to a backend that cannot honour them.
+        StepDataError
+            The data break a rule of :func:`.lagrange.check_step`.
         SolverError
-            The solver did not return a finite solution.
+            No finite solution.
         """
         bounded = lower is not None or upper is not None
         if bounded:
             if not self.supports_bounds:
                 raise BackendError("backend", f"{self.name!r} cannot honour bounds on theta_dot; "
                                    f"choose one of {', '.join(bounded_backends())}")
-            lower = np.full(self.n, -np.inf) if lower is None else np.asarray(lower, dtype=float)
-            upper = np.full(self.n, np.inf) if upper is None else np.asarray(upper, dtype=float)
-        theta_dot = self._solve(J, c, d, W_theta, W_x, lower, upper)
+            lower = self._lower if lower is None else lower
+            upper = self._upper if upper is None else upper
+        else:
+            lower, upper = self._lower, self._upper
+        step = unconstrained_step(J, c, d, W_theta, W_x, lower, upper, self.damping,
+                                  self._kernel, self.name)
+        theta_dot = self._solve(step)
+        if theta_dot is step.theta_dot and step.inside:  # finite, checked within the bounds
+            return StepResult(theta_dot, False)
         # One dot product tests every entry for NaN/inf (cheaper than isfinite().all()).
-        if theta_dot is None or not math.isfinite(theta_dot @ theta_dot):
+        if (theta_dot is None or np.shape(theta_dot) != (self.n,)
+                or not math.isfinite(theta_dot @ theta_dot)):
             raise SolverError(self.name, "no finite solution")
-        if bounded and not self._inside:
-            # The solvers stop within their tolerance; the clip removes that last rounding.
-            np.clip(theta_dot, lower, upper, out=theta_dot)
-        return theta_dot
+        if bounded:
+            # Iterative solvers stop within their tolerance; the clip removes that rounding.
+            np.clip(theta_dot, step.lower, step.upper, out=theta_dot)
+        return StepResult(theta_dot, not step.inside)
 
-    def _solve(self, J, c, d, W_theta, W_x, lower, upper) -> np.ndarray:  # pragma: no cover
-        raise NotImplementedError
+    @abc.abstractmethod
+    def _solve(self, step: CheckedStep) -> np.ndarray:
+        """The backend's step, from data already checked by :meth:`solve`.
 
-    def _require_finite(self, *arrays: np.ndarray) -> None:
-        """Refuse NaN/inf problem data before an iterative solver sees it.
-
-        OSQP rejects such an update with a printed error and then solves the stale
-        problem; ProxQP iterates to its iteration limit (seconds). Both must fail at once.
+        ``step`` holds the checked data (bounds +-inf where none) and Eq. 13's step
+        ``step.theta_dot``. Return ``step.theta_dot`` itself to answer with Eq. 13 (taken only
+        when ``step.inside``), else a fresh array, shape (n,); raise
+        :class:`~oc_imitation.exceptions.SolverError` on failure.
         """
-        if not all(np.isfinite(a).all() for a in arrays):
-            raise SolverError(self.name, "non-finite problem data (NaN or inf in J, c, d or W)")
 
 
 class ClosedFormSolver(StepSolver):
-    """Eq. 13 (:meth:`.lagrange.StepForm.solve`); refuses bounds (use a QP backend for those)."""
+    """Eq. 13 (:func:`.lagrange.unconstrained_step`); refuses bounds (use a QP backend)."""
 
     supports_bounds = False
+    exact = True
 
-    def __init__(self, name: str, n: int, m: int, damping: float = DEFAULT_DAMPING):
-        super().__init__(name, n, m, damping)
-        self._form = StepForm(self.n, self.m, self.damping)
-
-    def solve(self, J, c, d, W_theta, W_x, lower=None, upper=None) -> np.ndarray:
-        # The control loop's hot path: straight to Eq. 13, which checks finiteness itself.
-        if lower is None and upper is None:
-            return self._eq13(J, c, d, W_theta, W_x)
-        return super().solve(J, c, d, W_theta, W_x, lower, upper)
-
-    def _solve(self, J, c, d, W_theta, W_x, lower, upper) -> np.ndarray:
-        return self._eq13(J, c, d, W_theta, W_x)  # bounds were refused before this point
-
-    def _eq13(self, J, c, d, W_theta, W_x) -> np.ndarray:
-        """Eq. 13, finite, or a :class:`SolverError` naming this backend."""
-        try:
-            return self._form.solve(J, c, d, W_theta, W_x)
-        except np.linalg.LinAlgError as exc:  # P singular, or NaN/inf in J, c, d or W
-            raise SolverError(self.name, f"Eq. 13 failed: {exc}") from None
+    def _solve(self, step: CheckedStep) -> np.ndarray:
+        return step.theta_dot  # no bounds (refused by solve): Eq. 13 is the answer
 
 
 def _installed(name: str) -> bool:
@@ -187,7 +223,7 @@ def bounded_backends() -> list[str]:
 
 
 def make_solver(name: str, n: int, m: int, **options: Any) -> StepSolver:
-    """Build the persistent solver ``name`` for n joints and m task rows.
+    """Build the solver ``name`` for n joints and m task rows; the caller owns it.
 
     Parameters
     ----------
@@ -196,7 +232,8 @@ def make_solver(name: str, n: int, m: int, **options: Any) -> StepSolver:
     n, m : int
         Problem size.
     **options
-        ``damping`` and backend-specific settings (e.g. ``eps_abs`` for OSQP).
+        ``damping``, ``compiled`` (see :class:`StepSolver`) and backend-specific settings
+        (e.g. ``eps_abs`` for OSQP).
 
     Raises
     ------
@@ -212,22 +249,16 @@ def make_solver(name: str, n: int, m: int, **options: Any) -> StepSolver:
     return solver_cls(name, n, m, **options)
 
 
-_CACHE: dict[tuple[str, int, int], StepSolver] = {}
-
-
 def solve_step(J: np.ndarray, c: np.ndarray, d: np.ndarray, W_theta: np.ndarray,
                W_x: np.ndarray, backend: str = "closed-form", lower: np.ndarray | None = None,
                upper: np.ndarray | None = None) -> np.ndarray:
-    """One control step theta_dot (Sec. 2.4) with the named backend.
+    """One control step theta_dot (Sec. 2.4) with the named backend, array, shape (n,).
 
-    A convenience over :func:`make_solver`: solver objects are cached per
-    (backend, n, m), so repeated calls re-solve rather than rebuild. Arguments and
-    result as in :meth:`StepSolver.solve`; c = theta(t-1) - theta_d(t) and
-    d = x(t-1) - x_d(t).
+    A convenience for a single step: it builds a fresh solver (no state is shared with any
+    other call, no warm start). A control loop builds one with :func:`make_solver` and
+    calls its :meth:`StepSolver.solve`. Arguments, errors and result as there;
+    c = theta(t-1) - theta_d(t) and d = x(t-1) - x_d(t).
     """
-    m, n = np.shape(J)
-    key = (backend, n, m)
-    solver = _CACHE.get(key)
-    if solver is None:
-        solver = _CACHE[key] = make_solver(backend, n, m)
-    return solver.solve(J, c, d, W_theta, W_x, lower, upper)
+    shape = np.shape(J)
+    m, n = shape if len(shape) == 2 else (0, 0)  # a wrong J is reported by the solve
+    return make_solver(backend, n, m).solve(J, c, d, W_theta, W_x, lower, upper).theta_dot

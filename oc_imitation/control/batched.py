@@ -7,11 +7,12 @@ advances all B of them together, one control step t at a time:
 * kinematics per cell through Pinocchio
   (:meth:`~oc_imitation.kinematics.Robot.forward_and_jacobian_batch`);
 * Eq. 12's :math:`P = W^\theta + J^T W^x J + \mu I` and :math:`g = J^T W^x d + W^\theta c` for
-  all cells at once, shapes (B, n, n) and (B, n), and one batched solve of Eq. 13
-  (``np.linalg.solve``);
+  all cells at once (:func:`.lagrange.quadratic_form_batch`), shapes (B, n, n) and (B, n),
+  and one batched solve of Eq. 13 (``np.linalg.solve``);
 * the bounded QP only for the cells whose unconstrained step leaves the joint-limit bounds:
   first an active-set guess verified by the KKT conditions (:func:`box_qp_guess`), then, for
-  the cells where the guess fails, the same backend object the single-step path uses. The
+  the cells where the guess fails, the backend's own bounded step
+  (:meth:`.backends.StepSolver.solve`). The
   step QP is strictly convex, so where no bound is violated the unconstrained step *is* its
   unique solution, and a guess that passes the KKT test is too: the lockstep path computes
   the same trajectories as the single-step one (to rounding, tested to 1e-8).
@@ -23,19 +24,16 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..exceptions import SolverError
+from ..exceptions import SolverError, StepDataError
 from ..kinematics import Robot
-from ..metric.cost import controller_weights
-from .backends import make_solver
-from .limits import JointLimits, limit_excursion
+from .lagrange import quadratic_form_batch
 from .reproduce import (
     Desired,
     Reproduction,
     TaskWeights,
     at_step,
-    check_weights,
-    start_posture,
-    summarise,
+    prepare,
+    summarise_batch,
 )
 
 
@@ -123,47 +121,34 @@ def reproduce_batch(robot: Robot, theta_d: np.ndarray, x_d: np.ndarray, weights:
     SolverError
         A solve failed; the message names the step.
     """
-    theta_d = np.asarray(theta_d, dtype=float)
-    x_d = np.asarray(x_d, dtype=float)
-    n, m = robot.n, robot.m
-    if theta_d.ndim != 3 or theta_d.shape[2] != n or x_d.shape != theta_d.shape[:2] + (m,):
-        raise ValueError(f"theta_d {theta_d.shape} and x_d {x_d.shape} do not match "
-                         f"(B, N, {n}) and (B, N, {m}) for {robot!r}")
-    B, N = theta_d.shape[:2]
-    check_weights(weights, N, n, m)
-    W_theta = controller_weights(weights.w_theta, weights.rho_theta)
-    W_x = controller_weights(weights.w_x, weights.rho_x)
-    solver = make_solver(backend, n, m)
-    bounded = limits and solver.supports_bounds
-    joint_limits = JointLimits(robot.lower, robot.upper, robot.velocity_limit, dt)
-    diagonal = np.diag(W_theta + solver.damping) if W_theta.ndim == 1 else None
-    qp = getattr(solver, "qp", None)  # DAQP on (P, g) directly, skipping a second Eq. 12
+    controller = prepare(robot, Desired(theta_d, x_d), weights, backend, start, limits, dt)
+    theta_d, x_d = controller.desired
+    if theta_d.ndim != 3:
+        raise StepDataError("desired", f"theta_d has shape {theta_d.shape}; expected (B, N, n)")
+    solver, W_theta, W_x = controller.solver, controller.W_theta, controller.W_x
+    joint_limits, bounded = controller.joint_limits, controller.bounded
+    B, N, n = theta_d.shape
 
     # Time-major (N, B, .) so that every step's rows are contiguous for Pinocchio.
     theta_dT = np.ascontiguousarray(np.swapaxes(theta_d, 0, 1))
     x_dT = np.ascontiguousarray(np.swapaxes(x_d, 0, 1))
     theta = np.empty((N, B, n))
-    x = np.empty((N, B, m))
-    theta[0] = start_posture(robot, theta_dT[0], start, limits)
+    x = np.empty((N, B, robot.m))
+    theta[0] = controller.theta0
     was_lower = was_upper = np.zeros((B, n), dtype=bool)
     for t in range(1, N):
         x[t - 1], J = robot.forward_and_jacobian_batch(theta[t - 1])
         c = theta[t - 1] - theta_dT[t]
         d = x[t - 1] - x_dT[t]
         Wt_theta, Wt_x = at_step(W_theta, t), at_step(W_x, t)
-        # Eq. 12 for all cells: JW = J^T W_x, P = JW J + W_theta + mu I, g = JW d + W_theta c.
-        JW = np.swapaxes(J, 1, 2) * Wt_x
-        P = JW @ J
-        P += diagonal if diagonal is not None else np.diag(Wt_theta + solver.damping)
-        g = (JW @ d[:, :, None])[:, :, 0]
-        g += Wt_theta * c
+        P, g = quadratic_form_batch(J, c, d, Wt_theta, Wt_x, solver.damping)  # Eq. 12
         try:
             theta_dot = -np.linalg.solve(P, g[:, :, None])[:, :, 0]  # Eq. 13
         except np.linalg.LinAlgError as exc:
             raise SolverError(backend, f"batched solve failed: {exc}", step=t) from None
         if not np.isfinite(theta_dot).all():
             raise SolverError(backend, "no finite solution", step=t)
-        if limits:
+        if joint_limits is not None:
             lower, upper = joint_limits.bounds(theta[t - 1])
             out = np.flatnonzero(((theta_dot < lower) | (theta_dot > upper)).any(axis=1))
             if not bounded:
@@ -181,21 +166,17 @@ def reproduce_batch(robot: Robot, theta_d: np.ndarray, x_d: np.ndarray, weights:
                                              was_upper[retry], lower[retry], upper[retry])
                     theta_dot[retry[ok]] = guess[ok]
                     retry = retry[~ok]
-                for b in retry:
+                for b in retry:  # the rare rest: the backend's own bounded step
                     try:
-                        theta_dot[b] = (qp(P[b].copy(), g[b].copy(), lower[b], upper[b])
-                                        if qp is not None else
-                                        solver.solve(J[b], c[b], d[b], Wt_theta, Wt_x,
-                                                     lower[b], upper[b]))
+                        theta_dot[b] = solver.solve(J[b], c[b], d[b], Wt_theta, Wt_x,
+                                                    lower[b], upper[b]).theta_dot
                     except SolverError as exc:
                         raise SolverError(exc.backend, exc.detail, step=t) from exc
-                    np.clip(theta_dot[b], lower[b], upper[b], out=theta_dot[b])
             if bounded:
                 was_lower, was_upper = theta_dot <= lower, theta_dot >= upper
-        theta[t] = (joint_limits.advance(theta[t - 1], theta_dot) if limits
+        theta[t] = (joint_limits.advance(theta[t - 1], theta_dot) if joint_limits is not None
                     else theta[t - 1] + theta_dot)
     x[N - 1] = robot.forward_and_jacobian_batch(theta[N - 1])[0]
-    return summarise(robot, np.swapaxes(theta, 0, 1), np.swapaxes(x, 0, 1),
-                     Desired(theta_d, x_d), weights, tolerance, significant,
-                     np.array([limit_excursion(theta[0, b], robot.lower, robot.upper)
-                               for b in range(B)]))
+    return summarise_batch(robot, np.swapaxes(theta, 0, 1), np.swapaxes(x, 0, 1),
+                           controller.desired, weights, tolerance, significant,
+                           np.asarray(controller.start_outside))

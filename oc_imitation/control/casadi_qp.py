@@ -32,12 +32,12 @@ import numpy as np
 
 from ..exceptions import SolverError
 from .backends import StepSolver
-from .lagrange import DEFAULT_DAMPING, as_weight_matrix
+from .lagrange import DEFAULT_DAMPING, CheckedStep
 
 #: Settings of the OSQP conic, overridable through ``make_solver("casadi", n, m, osqp={...})``.
 #: Polishing is off for the reasons given in :mod:`.osqp_qp`.
-DEFAULT_OSQP: dict[str, Any] = dict(eps_abs=1e-10, eps_rel=1e-10, polishing=False,
-                                    max_iter=20000, verbose=False)
+DEFAULT_OSQP: dict[str, Any] = {"eps_abs": 1e-10, "eps_rel": 1e-10, "polishing": False,
+                                "max_iter": 20000, "verbose": False}
 
 
 def is_available(name: str) -> bool:
@@ -65,9 +65,11 @@ class KKTSolution(NamedTuple):
 class CasadiSolver(StepSolver):
     """CasADi solver of the step in (theta_dot, x_dot) (see :mod:`.backends`)."""
 
+    exact = False  # exact without bounds (a linear solve); with bounds OSQP's tolerance
+
     def __init__(self, name: str, n: int, m: int, damping: float = DEFAULT_DAMPING,
-                 osqp: dict[str, Any] | None = None):
-        super().__init__(name, n, m, damping)
+                 compiled: bool | None = None, osqp: dict[str, Any] | None = None) -> None:
+        super().__init__(name, n, m, damping, compiled)
         J = casadi.MX.sym("J", m, n)
         W_theta = casadi.MX.sym("W_theta", n, n)
         W_x = casadi.MX.sym("W_x", m, m)
@@ -99,24 +101,22 @@ class CasadiSolver(StepSolver):
     def kkt(self, J: np.ndarray, c: np.ndarray, d: np.ndarray, W_theta: np.ndarray,
             W_x: np.ndarray) -> KKTSolution:
         """Solve the KKT system of Eq. 9 (no bounds); shapes as in :meth:`StepSolver.solve`."""
-        out = self._kkt(J, c, d, as_weight_matrix(W_theta, self.n), as_weight_matrix(W_x, self.m))
+        out = self._kkt(J, c, d, np.diag(W_theta), np.diag(W_x))
         return KKTSolution(*(np.asarray(v, dtype=float).ravel() for v in out))
 
-    def _solve(self, J, c, d, W_theta, W_x, lower, upper) -> np.ndarray:
-        if lower is None:
+    def _solve(self, step: CheckedStep) -> np.ndarray:
+        J, c, d, W_theta, W_x, lower, upper = (step.J, step.c, step.d, step.W_theta, step.W_x,
+                                               step.lower, step.upper)
+        if not (np.isfinite(lower).any() or np.isfinite(upper).any()):
             return self.kkt(J, c, d, W_theta, W_x).theta_dot
         n = self.n
-        W_theta = as_weight_matrix(W_theta, n)
-        W_x = as_weight_matrix(W_x, self.m)
-        self._H[:n, :n] = W_theta
-        self._H[np.arange(n), np.arange(n)] += self.damping
-        self._H[n:, n:] = W_x
-        self._A[:, :n] = -np.asarray(J)
-        self._g[:n] = W_theta @ c
-        self._g[n:] = W_x @ d
+        self._H[:n, :n] = np.diag(W_theta + self.damping)
+        self._H[n:, n:] = np.diag(W_x)
+        self._A[:, :n] = -J
+        self._g[:n] = W_theta * c
+        self._g[n:] = W_x * d
         self._lbx[:n] = lower
         self._ubx[:n] = upper
-        self._require_finite(self._H, self._A, self._g)
         try:
             out = self._qp(h=self._H, g=self._g, a=self._A, lba=0.0, uba=0.0, lbx=self._lbx,
                            ubx=self._ubx, **self._warm)

@@ -26,16 +26,27 @@ A damping term :math:`\tfrac{\mu}{2}\lVert\dot\theta\rVert^2` (``damping``, defa
 some joint weights are zero at a singular configuration. It is a plain (not squared) Tikhonov
 term, small enough not to move any well-posed solution beyond 1e-8 relative. Every backend of
 :mod:`oc_imitation.control` solves this same damped problem, so they can be compared exactly.
+
+The weights are the diagonals of Eq. 6 (:func:`~oc_imitation.metric.cost.controller_weights`),
+given as vectors. Eq. 12 is written once per representation: :func:`quadratic_form` for one
+step (the closed form, the compiled kernel and the QP backends) and
+:func:`quadratic_form_batch` for many steps at once (the lockstep path of :mod:`.batched`).
+The rules a step's data must follow are written once too, in :func:`check_step`.
+:func:`eq13_step` runs as plain NumPy or, with the ``fast`` extra, compiled by Numba from the
+same source (:func:`compiled_eq13`).
 """
 
 from __future__ import annotations
 
 import functools
 import os
-from typing import Callable
+from collections.abc import Callable
+from typing import NamedTuple
 
 import numpy as np
 from scipy.linalg.lapack import dposv as _dposv
+
+from ..exceptions import SolverError, StepDataError
 
 #: Tikhonov damping mu added to the Hessian (units of the joint weights, per rad^2).
 DEFAULT_DAMPING = 1e-9
@@ -43,30 +54,28 @@ DEFAULT_DAMPING = 1e-9
 #: Set this environment variable to ``0`` to use the LAPACK path even where Numba is installed.
 NUMBA_ENV = "OC_IMITATION_NUMBA"
 
+#: The step data in the order :func:`check_step` numbers them.
+STEP_ARGUMENTS = ("J", "c", "d", "W_theta", "W_x", "lower", "upper")
 
-def as_weight_matrix(w: np.ndarray, size: int) -> np.ndarray:
-    """A weight given as a vector (the diagonal) or a matrix, as a matrix of shape (size, size)."""
-    w = np.asarray(w, dtype=float)
-    if w.ndim == 0:
-        return np.eye(size) * float(w)
-    if w.ndim == 1:
-        if w.shape[0] != size:
-            raise ValueError(f"weight vector has {w.shape[0]} entries, expected {size}")
-        return np.diag(w)
-    if w.shape != (size, size):
-        raise ValueError(f"weight matrix has shape {w.shape}, expected ({size}, {size})")
-    return w
+# Status codes of check_step and eq13_step (small ints: the compiled kernel returns them).
+OK = 0            #: valid data; Eq. 13's step is within the bounds
+OUTSIDE = 1       #: valid data; Eq. 13's step leaves the bounds (a bounded QP is needed)
+NO_SOLUTION = 2   #: valid data but Eq. 13 has no finite solution
+SHAPES = 3        #: the shapes do not match
+NON_FINITE = 10   #: + index into STEP_ARGUMENTS: NaN or inf (bounds: NaN)
+NEGATIVE = 20     #: + index into STEP_ARGUMENTS: a negative weight
+EMPTY_BOX = 30    #: lower > upper somewhere, or a bound at the wrong infinity
 
 
 def quadratic_form(J: np.ndarray, c: np.ndarray, d: np.ndarray, W_theta: np.ndarray,
                    W_x: np.ndarray, damping: float = DEFAULT_DAMPING) -> tuple[np.ndarray, np.ndarray]:
-    r"""The step's cost as a QP in :math:`\dot\theta` alone, from Eq. 12.
+    r"""Eq. 12 for one step: the step's cost as a QP in :math:`\dot\theta` alone.
 
     :math:`H(\dot\theta) = \tfrac12 \dot\theta^T P \dot\theta + g^T \dot\theta + \text{const}` with
     :math:`P = W^\theta + J^T W^x J + \mu I` and :math:`g = J^T W^x d + W^\theta c`.
 
-    Diagonal weights (vectors, the controller's Eq. 6 weights) take a fast path that never
-    builds a weight matrix (a few microseconds a step); full matrices are accepted too.
+    The data are not checked here (:func:`check_step` does that); the body is written for
+    NumPy and Numba alike, so the compiled kernel forms exactly this P and g.
 
     Parameters
     ----------
@@ -76,10 +85,10 @@ def quadratic_form(J: np.ndarray, c: np.ndarray, d: np.ndarray, W_theta: np.ndar
         :math:`\theta(t-1) - \theta^d(t)` [rad].
     d : array, shape (m,)
         :math:`x(t-1) - x^d(t)` [m].
-    W_theta : array, shape (n,) or (n, n)
-        Joint weights (diagonal or full).
-    W_x : array, shape (m,) or (m, m)
-        Task weights (diagonal or full).
+    W_theta : array, shape (n,)
+        Diagonal of the joint weights (Eq. 6) [rad^-2].
+    W_x : array, shape (m,)
+        Diagonal of the task weights (Eq. 6) [m^-2].
     damping : float
         Tikhonov term mu added to the diagonal of P.
 
@@ -90,171 +99,309 @@ def quadratic_form(J: np.ndarray, c: np.ndarray, d: np.ndarray, W_theta: np.ndar
     g : array, shape (n,)
         Linear term.
     """
-    J = np.asarray(J, dtype=float)
-    m, n = J.shape
-    W_theta = np.asarray(W_theta, dtype=float)
-    W_x = np.asarray(W_x, dtype=float)
-    if W_theta.ndim <= 1 and W_x.ndim <= 1:
-        if W_theta.size not in (1, n) or W_x.size not in (1, m):
-            raise ValueError(f"weight vectors have {W_theta.size} and {W_x.size} entries, "
-                             f"expected {n} and {m}")
-        JW = J.T * W_x
-        P = JW @ J
-        P.flat[::n + 1] += W_theta + damping
-        return P, JW @ d + W_theta * c
-    W_theta = as_weight_matrix(W_theta, n)
-    W_x = as_weight_matrix(W_x, m)
-    JtW = J.T @ W_x
-    P = W_theta + JtW @ J
-    P = 0.5 * (P + P.T)
-    P[np.diag_indices(n)] += damping
-    g = JtW @ np.asarray(d, dtype=float) + W_theta @ np.asarray(c, dtype=float)
-    return P, g
+    JW = J.T * W_x
+    P = JW @ J
+    P += np.diag(W_theta + damping)
+    return P, JW @ d + W_theta * c
 
 
-class StepForm:
-    r""":func:`quadratic_form` for a control loop: fixed size, diagonal weights, reused buffers.
-
-    The joint-weight diagonal :math:`W^\theta + \mu I` is built once and rebuilt only when
-    the weights change (compared by value), which saves a third of the time of forming
-    (P, g). Full weight matrices fall back to :func:`quadratic_form`.
+def quadratic_form_batch(J: np.ndarray, c: np.ndarray, d: np.ndarray, W_theta: np.ndarray,
+                         W_x: np.ndarray,
+                         damping: float = DEFAULT_DAMPING) -> tuple[np.ndarray, np.ndarray]:
+    """Eq. 12 for B steps at once (:func:`quadratic_form` with a leading batch axis).
 
     Parameters
     ----------
-    n, m : int
-        Joints and task rows.
+    J : array, shape (B, m, n)
+    c : array, shape (B, n)
+    d : array, shape (B, m)
+    W_theta : array, shape (n,)
+        Shared by the B steps.
+    W_x : array, shape (m,)
     damping : float
-        Tikhonov term mu.
+
+    Returns
+    -------
+    P : array, shape (B, n, n)
+    g : array, shape (B, n)
     """
-
-    def __init__(self, n: int, m: int, damping: float = DEFAULT_DAMPING):
-        self.n, self.m, self.damping = int(n), int(m), float(damping)
-        self._key = b""
-        self._W_theta = np.zeros(self.n)
-        self._diagonal = np.zeros((self.n, self.n))
-        self._kernel = compiled_eq13()
-
-    def __call__(self, J: np.ndarray, c: np.ndarray, d: np.ndarray, W_theta: np.ndarray,
-                 W_x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(P, g) of Eq. 12, fresh arrays of shapes (n, n) and (n,); arguments as in
-        :func:`quadratic_form`."""
-        if not (type(W_theta) is np.ndarray and W_theta.shape == (self.n,)
-                and type(W_x) is np.ndarray and W_x.shape == (self.m,)):
-            return quadratic_form(J, c, d, W_theta, W_x, self.damping)
-        key = W_theta.tobytes()
-        if key != self._key:
-            self._key = key
-            self._W_theta = W_theta.astype(float)
-            self._diagonal = np.diag(self._W_theta + self.damping)
-        JW = J.T * W_x
-        P = JW @ J
-        P += self._diagonal
-        g = JW @ d
-        g += self._W_theta * c
-        return P, g
-
-    def solve(self, J: np.ndarray, c: np.ndarray, d: np.ndarray, W_theta: np.ndarray,
-              W_x: np.ndarray) -> np.ndarray:
-        """Eq. 13, theta_dot of shape (n,) [rad per step]; arguments as in :func:`quadratic_form`.
-
-        Arrays with diagonal weights go to the compiled kernel (:func:`compiled_eq13`) when
-        Numba is installed, everything else to (P, g) and :func:`cholesky_solve`.
-
-        Raises
-        ------
-        numpy.linalg.LinAlgError
-            ``P`` is singular or not positive definite, or the solution is not finite
-            (NaN or inf in the data).
-        """
-        kernel = self._kernel
-        if (kernel is not None and type(J) is type(c) is type(d) is type(W_theta)
-                is type(W_x) is np.ndarray and W_theta.ndim == 1 == W_x.ndim):
-            return kernel(J, c, d, W_theta, W_x, self.damping)
-        theta_dot = cholesky_solve(*self(J, c, d, W_theta, W_x))
-        if not np.isfinite(theta_dot).all():
-            raise np.linalg.LinAlgError("Eq. 13 has no finite solution")
-        return theta_dot
+    JW = np.swapaxes(J, 1, 2) * W_x
+    P = JW @ J
+    P += np.diag(W_theta + damping)
+    g = (JW @ d[:, :, None])[:, :, 0]
+    g += W_theta * c
+    return P, g
 
 
-def cholesky_solve(P: np.ndarray, g: np.ndarray) -> np.ndarray:
-    """:math:`-P^{-1} g` by LAPACK ``dposv`` (Cholesky), overwriting ``P`` and ``g``.
+def check_step(J: np.ndarray, c: np.ndarray, d: np.ndarray, W_theta: np.ndarray,
+               W_x: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> int:
+    """The rules every backend applies to a step's data, as a status code (:data:`OK` if met).
+
+    Shapes (m, n), (n,), (m,), (n,), (m,), (n,), (n,); every entry of J, c, d and the weights
+    finite; weights >= 0; bounds not NaN, ``lower <= upper``, ``lower < inf`` and
+    ``upper > -inf`` (an infinite bound on the open side means no bound). Written for NumPy
+    and Numba alike (the compiled kernel runs this same code); :func:`step_data_error` turns
+    a code into the error.
+    """
+    m, n = J.shape
+    if (c.shape[0] != n or d.shape[0] != m or W_theta.shape[0] != n or W_x.shape[0] != m
+            or lower.shape[0] != n or upper.shape[0] != n):
+        return SHAPES
+    # The common case in a few reductions: a NaN or inf anywhere makes the sum non-finite,
+    # a NaN bound or an empty box makes min(upper - lower) NaN or negative. Only when that
+    # fails (or a finite sum overflows) are the arguments told apart below.
+    if n == 0 or (np.isfinite(J.sum() + c.sum() + d.sum() + W_theta.sum() + W_x.sum())
+                  and W_theta.min() >= 0.0 and (m == 0 or W_x.min() >= 0.0)
+                  and (upper - lower).min() >= 0.0):
+        return OK
+    if not np.isfinite(J).all():
+        return NON_FINITE
+    if not np.isfinite(c).all():
+        return NON_FINITE + 1
+    if not np.isfinite(d).all():
+        return NON_FINITE + 2
+    if not np.isfinite(W_theta).all():
+        return NON_FINITE + 3
+    if not np.isfinite(W_x).all():
+        return NON_FINITE + 4
+    if np.isnan(lower).any():
+        return NON_FINITE + 5
+    if np.isnan(upper).any():
+        return NON_FINITE + 6
+    if (W_theta < 0.0).any():
+        return NEGATIVE + 3
+    if (W_x < 0.0).any():
+        return NEGATIVE + 4
+    if not ((lower <= upper).all() and (lower < np.inf).all() and (upper > -np.inf).all()):
+        return EMPTY_BOX
+    return OK
+
+
+def _spd_solve(P: np.ndarray, g: np.ndarray) -> np.ndarray:
+    """:math:`P^{-1} g` by LAPACK ``dposv`` (Cholesky), overwriting ``P`` and ``g``.
 
     ``dposv`` straight from LAPACK costs about 1 us on 8 x 8, against about 12 us for
-    ``scipy.linalg.cho_factor`` + ``cho_solve`` with their Python-level checks.
+    ``scipy.linalg.cho_factor`` + ``cho_solve`` with their Python-level checks. Compiled,
+    Numba's ``np.linalg.solve`` takes its place (see :func:`compiled_eq13`).
 
     Raises
     ------
     numpy.linalg.LinAlgError
-        ``P`` is not positive definite (e.g. NaN in J).
+        ``P`` is not positive definite.
     """
     _, x, info = _dposv(P, g, 0, 1, 1)  # lower=0, overwrite_a, overwrite_b: keywords cost 0.4 us
     if info != 0:
         raise np.linalg.LinAlgError(f"dposv info={info}: P is not positive definite")
-    return np.negative(x, out=x)
+    return x
 
 
-def _eq13_diagonal(J: np.ndarray, c: np.ndarray, d: np.ndarray, W_theta: np.ndarray,
-                   W_x: np.ndarray, damping: float) -> np.ndarray:
-    """Eq. 13 for diagonal weights (vectors), written for Numba to compile.
+def eq13_step(J: np.ndarray, c: np.ndarray, d: np.ndarray, W_theta: np.ndarray,
+              W_x: np.ndarray, damping: float, lower: np.ndarray,
+              upper: np.ndarray) -> tuple[np.ndarray, int]:
+    """Eq. 13 on checked data: :func:`check_step`, :func:`quadratic_form`, one SPD solve.
 
-    P and g of Eq. 12 are summed in explicit loops (on 8 x 8 arrays a loop is faster than
-    a BLAS call through Numba), the solve is LAPACK's (Numba's ``np.linalg.solve``).
-    Compiled, it takes about 2 us against 5 us for the separate NumPy calls of
-    :func:`quadratic_form` + :func:`cholesky_solve`.
+    Arguments as in :func:`quadratic_form`, with the bounds ``lower``, ``upper`` (n,)
+    [rad per step] (infinite for none). Written for NumPy and Numba alike.
+
+    Returns
+    -------
+    theta_dot : array, shape (n,)
+        Eq. 13's step [rad per step] (meaningful for :data:`OK` and :data:`OUTSIDE`).
+    status : int
+        :data:`OK` (within the bounds), :data:`OUTSIDE`, :data:`NO_SOLUTION` or the
+        :func:`check_step` code of the data's problem.
 
     Raises
     ------
-    ValueError
-        The shapes do not match (checked here: compiled code has no bounds checks).
     numpy.linalg.LinAlgError
-        P is singular, or data or solution are not finite.
+        ``P`` is singular (e.g. zero weights and no damping).
     """
-    m, n = J.shape
-    if c.shape[0] != n or W_theta.shape[0] != n or d.shape[0] != m or W_x.shape[0] != m:
-        raise ValueError("J, c, d, W_theta, W_x: shapes do not match")
-    P = np.empty((n, n))
-    minus_g = np.empty(n)
-    for i in range(n):
-        s = W_theta[i] * c[i]
-        for k in range(m):
-            s += J[k, i] * W_x[k] * d[k]
-        minus_g[i] = -s
-        for j in range(i + 1):
-            s = 0.0
-            for k in range(m):
-                s += J[k, i] * W_x[k] * J[k, j]
-            P[i, j] = s
-            P[j, i] = s
-        P[i, i] += W_theta[i] + damping
-    theta_dot = np.linalg.solve(P, minus_g)
-    if not np.isfinite(theta_dot).all():
-        raise np.linalg.LinAlgError("Eq. 13 has no finite solution")
-    return theta_dot
+    status = check_step(J, c, d, W_theta, W_x, lower, upper)
+    if status != OK:
+        return np.zeros(0), status
+    P, g = quadratic_form(J, c, d, W_theta, W_x, damping)
+    theta_dot = -_spd_solve(P, g)
+    if not (np.isfinite(theta_dot.sum()) or np.isfinite(theta_dot).all()):
+        return theta_dot, NO_SOLUTION
+    if theta_dot.shape[0] and not ((theta_dot - lower).min() >= 0.0
+                                   and (upper - theta_dot).min() >= 0.0):
+        return theta_dot, OUTSIDE
+    return theta_dot, OK
+
+
+class CheckedStep(NamedTuple):
+    """A step's data that passed :func:`check_step`, with Eq. 13's step (:func:`unconstrained_step`).
+
+    Attributes
+    ----------
+    J : array, shape (m, n)
+    c, W_theta : array, shape (n,)
+    d, W_x : array, shape (m,)
+        As in :func:`quadratic_form`, as float arrays.
+    lower, upper : array, shape (n,)
+        Bounds on theta_dot [rad per step], +-inf where there is none.
+    theta_dot : array, shape (n,)
+        Eq. 13's unconstrained minimiser [rad per step], finite.
+    inside : bool
+        ``theta_dot`` is within the bounds, hence also the bounded QP's unique solution (the
+        step problem is strictly convex); when False a bound is active at that solution.
+    """
+
+    J: np.ndarray
+    c: np.ndarray
+    d: np.ndarray
+    W_theta: np.ndarray
+    W_x: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    theta_dot: np.ndarray
+    inside: bool
+
+    def quadratic_form(self, damping: float) -> tuple[np.ndarray, np.ndarray]:
+        """(P, g) of Eq. 12 for these data (:func:`quadratic_form`)."""
+        return quadratic_form(self.J, self.c, self.d, self.W_theta, self.W_x, damping)
+
+
+def step_data_error(status: int, arrays: tuple[np.ndarray, ...]) -> StepDataError:
+    """The error of a :func:`check_step` code, naming the argument and the entries at fault.
+
+    ``arrays`` are the step data in the order of :data:`STEP_ARGUMENTS`.
+    """
+    if status == SHAPES:
+        got = ", ".join(f"{a} {np.shape(x)}" for a, x in zip(STEP_ARGUMENTS, arrays))
+        return StepDataError("step", f"shapes do not match: {got}; expected J (m, n), "
+                             "c, W_theta, lower and upper (n,), d and W_x (m,)")
+    if status == EMPTY_BOX:
+        lower, upper = arrays[5], arrays[6]
+        bad = np.flatnonzero((lower > upper) | (lower == np.inf) | (upper == -np.inf))
+        return StepDataError("lower, upper", f"the bounds leave no step for joint(s) "
+                             f"{bad.tolist()} (lower {lower[bad].tolist()}, upper "
+                             f"{upper[bad].tolist()}); each needs lower <= upper")
+    name = STEP_ARGUMENTS[status % 10]
+    x = np.asarray(arrays[status % 10])
+    if status >= NEGATIVE:
+        bad = np.flatnonzero(x.ravel() < 0)
+        return StepDataError(name, f"negative weight(s) at {bad.tolist()}; weights must be "
+                             ">= 0")
+    bad = np.flatnonzero(~np.isfinite(x.ravel()) if status % 10 < 5 else np.isnan(x.ravel()))
+    what = "NaN" if status % 10 >= 5 else "NaN or inf"
+    return StepDataError(name, f"{what} at flat index {bad[:5].tolist()}"
+                         f"{' ...' if len(bad) > 5 else ''}; the step data must be finite")
+
+
+def as_step_arrays(J: object, c: object, d: object, W_theta: object, W_x: object,
+                   lower: object, upper: object) -> tuple[np.ndarray, ...]:
+    """The step data as float arrays of the right dimensions, or a :class:`StepDataError`."""
+    arrays = []
+    for name, x, ndim in zip(STEP_ARGUMENTS, (J, c, d, W_theta, W_x, lower, upper),
+                             (2, 1, 1, 1, 1, 1, 1)):
+        try:
+            a = np.asarray(x, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise StepDataError(name, f"not an array of numbers ({exc})") from None
+        if a.ndim != ndim:
+            kind = "a matrix (m, n)" if ndim == 2 else (
+                "a vector (the diagonal of Eq. 6)" if name.startswith("W") else "a vector")
+            raise StepDataError(name, f"has shape {a.shape}; expected {kind}")
+        arrays.append(a)
+    return tuple(arrays)
+
+
+def unconstrained_step(J: np.ndarray, c: np.ndarray, d: np.ndarray, W_theta: np.ndarray,
+                       W_x: np.ndarray, lower: np.ndarray, upper: np.ndarray,
+                       damping: float = DEFAULT_DAMPING,
+                       kernel: Callable | None = None,
+                       backend: str = "closed-form") -> CheckedStep:
+    """Eq. 13 on any step data: checked by :func:`check_step`, solved, tested against the bounds.
+
+    Parameters
+    ----------
+    J, c, d, W_theta, W_x, damping
+        As in :func:`quadratic_form`.
+    lower, upper : array, shape (n,)
+        Bounds on theta_dot [rad per step]; +-inf for none.
+    kernel : callable, optional
+        :func:`compiled_eq13`'s kernel; None runs :func:`eq13_step` as NumPy.
+    backend : str
+        Named by a :class:`SolverError`.
+
+    Raises
+    ------
+    StepDataError
+        The data break a rule of :func:`check_step`.
+    SolverError
+        Eq. 13 has no finite solution (P singular, or an overflow).
+    """
+    try:
+        if kernel is not None:
+            try:
+                theta_dot, status = kernel(J, c, d, W_theta, W_x, damping, lower, upper)
+            except TypeError:  # data it has no signature for (lists, ints, matrices, views)
+                kernel = None
+        if kernel is None:
+            J, c, d, W_theta, W_x, lower, upper = as_step_arrays(J, c, d, W_theta, W_x,
+                                                                 lower, upper)
+            with np.errstate(invalid="ignore"):  # inf - inf in bad data: reported below
+                theta_dot, status = eq13_step(J, c, d, W_theta, W_x, damping, lower, upper)
+    except np.linalg.LinAlgError as exc:
+        raise SolverError(backend, f"Eq. 13 failed: {exc}") from None
+    if status <= OUTSIDE:
+        return CheckedStep(J, c, d, W_theta, W_x, lower, upper, theta_dot, status == OK)
+    if status == NO_SOLUTION:
+        raise SolverError(backend, "Eq. 13 has no finite solution")
+    raise step_data_error(status, (J, c, d, W_theta, W_x, lower, upper))
+
+
+def _spd_solve_compiled(P, g):
+    def solve(P, g):
+        return np.linalg.solve(P, g)
+    return solve
 
 
 @functools.cache
 def compiled_eq13() -> Callable | None:
-    """The Numba-compiled Eq. 13 kernel, or None when Numba is missing or disabled.
+    """:func:`eq13_step` compiled by Numba, or None when Numba is missing or disabled.
 
-    Numba is the optional ``fast`` extra (``pip install "oc-imitation[fast]"``). The kernel
-    is compiled on first use and cached on disk (``cache=True``), so only the first run of
-    an install pays the few seconds of compilation. ``OC_IMITATION_NUMBA=0`` disables it.
+    Numba is the optional ``fast`` extra (``pip install "oc-imitation[fast]"``). The kernel is
+    the same source as the NumPy path: :func:`check_step` and :func:`quadratic_form` are
+    compiled into it (``register_jitable``), the Cholesky solve becomes Numba's
+    ``np.linalg.solve``. Its signatures are fixed (float arrays, J C- or Fortran-ordered,
+    vectors contiguous), so any other input raises ``TypeError`` and takes the NumPy path
+    (:func:`unconstrained_step`). Compiled on first use and cached on disk (``cache=True``).
+    ``OC_IMITATION_NUMBA=0`` disables it.
     """
     if os.environ.get(NUMBA_ENV, "1") == "0":
         return None
     try:
         import numba
+        from numba.extending import overload, register_jitable
     except ImportError:
         return None
-    return numba.njit(cache=True, nogil=True)(_eq13_diagonal)
+    register_jitable(quadratic_form)
+    register_jitable(check_step)
+    overload(_spd_solve)(_spd_solve_compiled)
+    vector = numba.float64[::1]
+    result = numba.types.Tuple((vector, numba.int64))
+    signatures = [result(J, vector, vector, vector, vector, numba.float64, vector, vector)
+                  for J in (numba.float64[:, ::1], numba.float64[::1, :])]
+    return numba.njit(signatures, cache=True, nogil=True)(eq13_step)
 
 
 def solve_closed_form(J: np.ndarray, c: np.ndarray, d: np.ndarray, W_theta: np.ndarray,
                       W_x: np.ndarray, damping: float = DEFAULT_DAMPING) -> np.ndarray:
     r"""Eq. 13: :math:`\dot\theta^* = -(W^\theta + J^T W^x J + \mu I)^{-1}(J^T W^x d + W^\theta c)`.
 
-    Solved by a Cholesky factorisation (:func:`cholesky_solve`), never an explicit inverse.
-    Shapes as in :func:`quadratic_form`; returns theta_dot, array, shape (n,) [rad per step].
+    Solved by a Cholesky factorisation, never an explicit inverse, on data checked by
+    :func:`check_step`. Shapes as in :func:`quadratic_form`; returns theta_dot, array,
+    shape (n,) [rad per step].
+
+    Raises
+    ------
+    StepDataError
+        The data break a rule of :func:`check_step`.
+    SolverError
+        Eq. 13 has no finite solution.
     """
-    P, g = quadratic_form(J, c, d, W_theta, W_x, damping)
-    return cholesky_solve(P, g)
+    n = np.shape(J)[-1] if np.ndim(J) == 2 else 0
+    free = np.full(n, np.inf)
+    return unconstrained_step(J, c, d, W_theta, W_x, -free, free, damping).theta_dot

@@ -21,19 +21,21 @@ import scipy.sparse as sp
 
 from ..exceptions import SolverError
 from .backends import StepSolver
-from .lagrange import DEFAULT_DAMPING, quadratic_form
+from .lagrange import DEFAULT_DAMPING, CheckedStep
 
 #: OSQP settings used unless overridden through ``make_solver("osqp", n, m, **settings)``.
-DEFAULT_SETTINGS: dict[str, Any] = dict(eps_abs=1e-10, eps_rel=1e-10, polishing=False,
-                                        max_iter=20000, verbose=False, warm_starting=True)
+DEFAULT_SETTINGS: dict[str, Any] = {"eps_abs": 1e-10, "eps_rel": 1e-10, "polishing": False,
+                                    "max_iter": 20000, "verbose": False, "warm_starting": True}
 
 
 class OsqpSolver(StepSolver):
     """Persistent OSQP solver of the step QP in theta_dot (see :mod:`.backends`)."""
 
+    exact = False
+
     def __init__(self, name: str, n: int, m: int, damping: float = DEFAULT_DAMPING,
-                 **settings: Any):
-        super().__init__(name, n, m, damping)
+                 compiled: bool | None = None, **settings: Any) -> None:
+        super().__init__(name, n, m, damping, compiled)
         pattern = sp.csc_matrix(np.triu(np.ones((n, n))))
         # Px must follow the CSC order of the upper triangle: column by column.
         cols = np.repeat(np.arange(n), np.diff(pattern.indptr))
@@ -43,12 +45,9 @@ class OsqpSolver(StepSolver):
         self._solver.setup(pattern, np.zeros(n), sp.identity(n, format="csc"), -self._free,
                            self._free, **{**DEFAULT_SETTINGS, **settings})
 
-    def _solve(self, J, c, d, W_theta, W_x, lower, upper) -> np.ndarray:
-        P, g = quadratic_form(J, c, d, W_theta, W_x, self.damping)
-        self._require_finite(P, g)
-        if lower is None:
-            lower, upper = -self._free, self._free
-        self._solver.update(Px=P[self._triu], q=g, l=lower, u=upper)
+    def _solve(self, step: CheckedStep) -> np.ndarray:
+        P, g = step.quadratic_form(self.damping)
+        self._solver.update(Px=P[self._triu], q=g, l=step.lower, u=step.upper)
         result = self._solver.solve(raise_error=False)  # the status is checked below
         if result.info.status_val != 1 or result.x is None:
             # Do not warm-start the next step from a failed iterate.

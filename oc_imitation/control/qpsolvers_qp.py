@@ -1,5 +1,5 @@
 """The step QP through the dense solvers of ``qpsolvers`` (proxqp, quadprog; ``daqp`` is
-called directly by :mod:`.daqp_qp`).
+called directly by :mod:`.daqp_qp`), one class each so that each declares its capabilities.
 
 Joint bounds go in as ``lb``/``ub``, not as +-I inequality rows (NOTES.md). DAQP and
 quadprog are active-set solvers and exact up to rounding; ProxQP gets tight tolerances.
@@ -14,12 +14,11 @@ import qpsolvers
 
 from ..exceptions import SolverError
 from .backends import StepSolver
-from .lagrange import DEFAULT_DAMPING, quadratic_form
+from .lagrange import DEFAULT_DAMPING, CheckedStep
 
 #: Per-solver settings used unless overridden through ``make_solver(name, n, m, **settings)``.
 DEFAULT_SETTINGS: dict[str, dict[str, Any]] = {
-    "daqp": {},
-    "proxqp": dict(eps_abs=1e-11, eps_rel=0.0, backend="dense"),
+        "proxqp": {"eps_abs": 1e-11, "eps_rel": 0.0, "backend": "dense"},
     "quadprog": {},
 }
 
@@ -33,14 +32,16 @@ class QpsolversSolver(StepSolver):
     """Dense qpsolvers solver ``name`` of the step QP in theta_dot (see :mod:`.backends`)."""
 
     def __init__(self, name: str, n: int, m: int, damping: float = DEFAULT_DAMPING,
-                 **settings: Any):
-        super().__init__(name, n, m, damping)
+                 compiled: bool | None = None, **settings: Any) -> None:
+        super().__init__(name, n, m, damping, compiled)
         self._settings = {**DEFAULT_SETTINGS.get(name, {}), **settings}
 
-    def _solve(self, J, c, d, W_theta, W_x, lower, upper) -> np.ndarray:
-        P, g = quadratic_form(J, c, d, W_theta, W_x, self.damping)
-        self._require_finite(P, g)
-        problem = qpsolvers.Problem(P, g, lb=lower, ub=upper)
+    def _solve(self, step: CheckedStep) -> np.ndarray:
+        P, g = step.quadratic_form(self.damping)
+        # Unbounded: no lb/ub at all (infinite bounds are read as numbers by some solvers).
+        bounded = np.isfinite(step.lower).any() or np.isfinite(step.upper).any()
+        problem = qpsolvers.Problem(P, g, lb=step.lower if bounded else None,
+                                    ub=step.upper if bounded else None)
         try:
             solution = qpsolvers.solve_problem(problem, solver=self.name, **self._settings)
         except Exception as exc:  # the wrapped solvers raise their own types
@@ -48,3 +49,15 @@ class QpsolversSolver(StepSolver):
         if not solution.found or solution.x is None:
             raise SolverError(self.name, "no solution found")
         return np.array(solution.x, dtype=float)
+
+
+class ProxqpSolver(QpsolversSolver):
+    """ProxQP (dense), an augmented-Lagrangian solver: answers within its tolerance."""
+
+    exact = False
+
+
+class QuadprogSolver(QpsolversSolver):
+    """quadprog (Goldfarb-Idnani), an active-set solver: exact up to rounding."""
+
+    exact = True

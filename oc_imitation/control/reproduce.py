@@ -8,7 +8,9 @@ paper writes: the linearisation of Eq. 7 would otherwise accumulate drift betwee
 reported hand path and the one the robot really follows.
 
 Bimanual tasks work the same way: the robot's end effectors are stacked (m = 3E rows), so
-both hands are one QP over all joints.
+both hands are one QP over all joints. :func:`prepare` checks the inputs and sets up the
+controller for this loop and for the lockstep one of :mod:`.batched` alike;
+:func:`summarise_batch` judges the finished runs of both.
 """
 
 from __future__ import annotations
@@ -17,10 +19,10 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..exceptions import SolverError
+from ..exceptions import SolverError, StepDataError
 from ..kinematics import Robot
 from ..metric.cost import controller_weights, normalised_cost
-from .backends import make_solver
+from .backends import StepSolver, make_solver
 from .limits import JointLimits, limit_excursion
 
 
@@ -86,23 +88,6 @@ class TaskWeights(NamedTuple):
         N = (w_theta if w_theta.ndim == 2 else w_x).shape[0]
         return np.concatenate([np.broadcast_to(w_theta, (N, w_theta.shape[-1])),
                                np.broadcast_to(w_x, (N, w_x.shape[-1]))], axis=1), rho
-
-
-def check_weights(weights: TaskWeights, N: int, n: int, m: int) -> None:
-    """Refuse weights whose shapes do not fit N desired samples of n joints and m hand rows.
-
-    Raises
-    ------
-    ValueError
-        A weight is neither (size,) nor (N, size), or a range is not (size,).
-    """
-    for name, w, size in (("w_theta", weights.w_theta, n), ("w_x", weights.w_x, m)):
-        if np.shape(w) not in ((size,), (N, size)):
-            raise ValueError(f"weights.{name} has shape {np.shape(w)}, expected ({size},) "
-                             f"or ({N}, {size}) (one row per desired sample)")
-    for name, rho, size in (("rho_theta", weights.rho_theta, n), ("rho_x", weights.rho_x, m)):
-        if np.shape(rho) != (size,):
-            raise ValueError(f"weights.{name} has shape {np.shape(rho)}, expected ({size},)")
 
 
 def at_step(W: np.ndarray, t: int) -> np.ndarray:
@@ -178,86 +163,184 @@ def reproduce(robot: Robot, desired: Desired, weights: TaskWeights,
     -------
     Reproduction
         ``feasible`` is True when, at every controlled step t = 1 .. N-1 and for every joint
-        and hand coordinate i with w_i (at step t) >= ``significant``, |e_i(t)| <= ``tolerance`` * rho_i.
+        and hand coordinate i with w_i (at step t) >= ``significant``,
+        |e_i(t)| <= ``tolerance`` * rho_i.
 
     Raises
     ------
+    StepDataError
+        Unusable inputs (:func:`prepare`).
     BackendError
         Unknown backend.
     SolverError
         The solver failed; the message names the step.
     """
-    desired = Desired(np.asarray(desired.theta_d, dtype=float),
-                      np.asarray(desired.x_d, dtype=float))
-    theta_d, x_d = desired
-    n, m = robot.n, robot.m
-    N = theta_d.shape[0]
-    if N < 1 or theta_d.shape != (N, n) or x_d.shape != (N, m):
-        raise ValueError(f"desired theta_d {theta_d.shape} and x_d {x_d.shape} do not match "
-                         f"(N >= 1, {n}) and (N, {m}) for {robot!r}")
-    if start is not None and np.shape(start) != (n,):
-        raise ValueError(f"start has shape {np.shape(start)}, expected ({n},)")
-    check_weights(weights, N, n, m)
-    W_theta = controller_weights(weights.w_theta, weights.rho_theta)
-    W_x = controller_weights(weights.w_x, weights.rho_x)
-    solver = make_solver(backend, n, m)
-    bounded = limits and solver.supports_bounds
-    joint_limits = JointLimits(robot.lower, robot.upper, robot.velocity_limit, dt)
-
+    controller = prepare(robot, desired, weights, backend, start, limits, dt)
+    theta_d, x_d = controller.desired
+    solver, W_theta, W_x = controller.solver, controller.W_theta, controller.W_x
+    joint_limits = controller.joint_limits
+    N, n = theta_d.shape
     theta = np.empty((N, n))
-    x = np.empty((N, m))
-    theta[0] = start_posture(robot, theta_d[0], start, limits)
-    start_outside = limit_excursion(theta[0], robot.lower, robot.upper)
+    x = np.empty((N, robot.m))
+    theta[0] = controller.theta0
     for t in range(1, N):
         x[t - 1], J = robot.forward_and_jacobian(theta[t - 1])
         c = theta[t - 1] - theta_d[t]
         d = x[t - 1] - x_d[t]
         lower = upper = None
-        if limits:
+        if joint_limits is not None:
             lower, upper = joint_limits.bounds(theta[t - 1])
         try:
-            if bounded:
+            if controller.bounded:
                 theta_dot = solver.solve(J, c, d, at_step(W_theta, t), at_step(W_x, t),
-                                         lower, upper)
+                                         lower, upper).theta_dot
             else:
-                theta_dot = solver.solve(J, c, d, at_step(W_theta, t), at_step(W_x, t))
-                if limits:
+                theta_dot = solver.solve(J, c, d, at_step(W_theta, t), at_step(W_x, t)).theta_dot
+                if joint_limits is not None:
                     np.clip(theta_dot, lower, upper, out=theta_dot)
         except SolverError as exc:
             raise SolverError(exc.backend, exc.detail, step=t) from exc
-        theta[t] = (joint_limits.advance(theta[t - 1], theta_dot) if limits
+        except StepDataError as exc:  # the inputs were checked: the robot's kinematics broke
+            raise StepDataError(exc.path, f"{exc.message} (at step {t})") from exc
+        theta[t] = (joint_limits.advance(theta[t - 1], theta_dot) if joint_limits is not None
                     else theta[t - 1] + theta_dot)
     x[N - 1] = robot.forward(theta[N - 1])
-    return summarise(robot, theta, x, desired, weights, tolerance, significant, start_outside)
+    return summarise_batch(robot, theta[None], x[None], Desired(theta_d[None], x_d[None]),
+                           weights, tolerance, significant,
+                           np.array([controller.start_outside]))[0]
 
 
-def start_posture(robot: Robot, theta_d0: np.ndarray, start: np.ndarray | None,
-                  limits: bool) -> np.ndarray:
-    """theta(0) of a reproduction: ``start`` as given, else the first target posture, clipped
-    into the joint limits when they are on (the nearest posture this robot can take).
+class Controller(NamedTuple):
+    """A reproduction's controller, set up once for its loop by :func:`prepare`.
 
-    Shapes (n,) or (B, n) [rad], for :func:`reproduce` and the lockstep path alike.
+    Attributes
+    ----------
+    desired : Desired
+        The checked targets as float arrays, (N, .) or with a batch axis (B, N, .).
+    solver : StepSolver
+        The step solver, owned by this reproduction (its warm start is no one else's).
+    W_theta : array, shape (n,) or (N, n)
+        Joint weight diagonals of Eq. 6 [rad^-2], constant or per step.
+    W_x : array, shape (m,) or (N, m)
+        Hand weight diagonals of Eq. 6 [m^-2], constant or per step.
+    bounded : bool
+        The solver takes the joint-limit bounds; with limits on and this False, Eq. 13's
+        step is clipped into them instead.
+    joint_limits : JointLimits or None
+        The joints' step bounds, None with limits off.
+    theta0 : array, shape (n,) or (B, n)
+        theta(0) [rad].
+    start_outside : float or array, shape (B,)
+        How far theta(0) is outside the joint limits [rad] (0 when inside).
     """
-    if start is not None:
-        return np.asarray(start, dtype=float)
-    return np.clip(theta_d0, robot.lower, robot.upper) if limits else theta_d0
+
+    desired: Desired
+    solver: StepSolver
+    W_theta: np.ndarray
+    W_x: np.ndarray
+    bounded: bool
+    joint_limits: JointLimits | None
+    theta0: np.ndarray
+    start_outside: float | np.ndarray
 
 
-def summarise(robot: Robot, theta: np.ndarray, x: np.ndarray, desired: Desired,
-              weights: TaskWeights, tolerance: float, significant: float,
-              start_outside: float | np.ndarray) -> Reproduction | list[Reproduction]:
-    """The :class:`Reproduction` of a finished run: cost (Eq. 4), feasibility, limit excursion.
+def prepare(robot: Robot, desired: Desired, weights: TaskWeights, backend: str = "closed-form",
+            start: np.ndarray | None = None, limits: bool = True,
+            dt: float = 1 / 15) -> Controller:
+    """Check a reproduction's inputs and set up its controller, for :func:`reproduce` and the
+    lockstep :func:`.batched.reproduce_batch` alike.
 
-    Shared by :func:`reproduce` and the lockstep :func:`.batched.reproduce_batch`; arguments as
-    in :func:`reproduce`, ``theta`` (N, n) and ``x`` (N, m) the reproduced trajectories. With
-    a leading batch axis (``theta`` (B, N, n), ``x`` and ``desired`` alike, ``start_outside``
-    (B,)) the B runs are summarised together and a list of B Reproductions is returned.
+    Parameters
+    ----------
+    robot, backend, limits, dt
+        As in :func:`reproduce`.
+    desired : Desired
+        ``theta_d`` (N, n) and ``x_d`` (N, m), or B of each: (B, N, n) and (B, N, m).
+    weights : TaskWeights
+        Constant or per step (N rows).
+    start : array, shape (n,) or (B, n), optional
+        theta(0) [rad]; defaults to ``theta_d[..., 0, :]``, clipped into the joint limits when
+        ``limits`` is on (the nearest posture this robot can take).
+
+    Raises
+    ------
+    StepDataError
+        Shapes that do not fit the robot or each other, NaN or inf in the targets, the
+        weights or the start, negative weights, ranges that are not > 0.
+    BackendError
+        Unknown backend.
     """
-    theta, x = np.asarray(theta), np.asarray(x)
-    if theta.ndim == 2:
-        one = Desired(*(np.asarray(a)[None] for a in desired))
-        return summarise(robot, theta[None], x[None], one, weights, tolerance, significant,
-                         np.array([start_outside]))[0]
+    n, m = robot.n, robot.m
+    theta_d = np.asarray(desired.theta_d, dtype=float)
+    x_d = np.asarray(desired.x_d, dtype=float)
+    if (theta_d.ndim not in (2, 3) or theta_d.shape[-2] < 1 or theta_d.shape[-1] != n
+            or x_d.shape != theta_d.shape[:-1] + (m,)):
+        lead = "B, N" if theta_d.ndim == 3 else "N"
+        raise StepDataError("desired", f"theta_d {theta_d.shape} and x_d {x_d.shape} do not "
+                            f"match ({lead}, {n}) and ({lead}, {m}) with N >= 1 for {robot!r}")
+    batch, N = theta_d.shape[:-2], theta_d.shape[-2]
+    for name, a in (("theta_d", theta_d), ("x_d", x_d)):
+        if not np.isfinite(a).all():
+            sample = np.argwhere(~np.isfinite(a))[0][:-1]
+            raise StepDataError("desired", f"{name} has NaN or inf at sample "
+                                f"{', '.join(map(str, sample))}")
+    check_weights(weights, N, n, m)
+    with np.errstate(over="ignore", divide="ignore"):  # reported just below
+        W_theta = controller_weights(weights.w_theta, weights.rho_theta)
+        W_x = controller_weights(weights.w_x, weights.rho_x)
+    if not (np.isfinite(W_theta).all() and np.isfinite(W_x).all()):
+        raise StepDataError("weights", "w / rho^2 (Eq. 6) overflows; the ranges rho are too "
+                            "small for their weights")
+    if start is None:
+        theta0 = np.clip(theta_d[..., 0, :], robot.lower, robot.upper) if limits else \
+            theta_d[..., 0, :]
+    else:
+        theta0 = np.asarray(start, dtype=float)
+        if theta0.shape != batch + (n,) or not np.isfinite(theta0).all():
+            raise StepDataError("start", f"must be finite, of shape {batch + (n,)}; got "
+                                f"shape {theta0.shape}")
+    solver = make_solver(backend, n, m)
+    outside = np.array([limit_excursion(q, robot.lower, robot.upper)
+                        for q in theta0.reshape(-1, n)])
+    return Controller(Desired(theta_d, x_d), solver, W_theta, W_x, limits and solver.supports_bounds,
+                      JointLimits(robot.lower, robot.upper, robot.velocity_limit, dt)
+                      if limits else None, theta0, outside if batch else float(outside[0]))
+
+
+def check_weights(weights: TaskWeights, N: int, n: int, m: int) -> None:
+    """Refuse weights that do not fit N desired samples of n joints and m hand rows.
+
+    Each w must be (size,) or (N, size), finite and >= 0; each range rho (size,), finite
+    and > 0.
+
+    Raises
+    ------
+    StepDataError
+        Naming the field at fault.
+    """
+    for name, w, size in (("w_theta", weights.w_theta, n), ("w_x", weights.w_x, m)):
+        if np.shape(w) not in ((size,), (N, size)):
+            raise StepDataError(f"weights.{name}", f"has shape {np.shape(w)}, expected "
+                                f"({size},) or ({N}, {size}) (one row per desired sample)")
+        w = np.asarray(w, dtype=float)
+        if not np.isfinite(w).all() or (w < 0).any():
+            raise StepDataError(f"weights.{name}", "must be finite and >= 0")
+    for name, rho, size in (("rho_theta", weights.rho_theta, n), ("rho_x", weights.rho_x, m)):
+        rho = np.asarray(rho, dtype=float)
+        if rho.shape != (size,) or not np.isfinite(rho).all() or (rho <= 0).any():
+            raise StepDataError(f"weights.{name}", f"must be finite and > 0, of shape "
+                                f"({size},); got shape {rho.shape}")
+
+
+def summarise_batch(robot: Robot, theta: np.ndarray, x: np.ndarray, desired: Desired,
+                    weights: TaskWeights, tolerance: float, significant: float,
+                    start_outside: np.ndarray) -> list[Reproduction]:
+    """The :class:`Reproduction` of B finished runs: cost (Eq. 4), feasibility, limit excursion.
+
+    Shared by :func:`reproduce` (B = 1) and the lockstep :func:`.batched.reproduce_batch`;
+    ``theta`` (B, N, n) and ``x`` (B, N, m) the reproduced trajectories, ``desired`` their
+    targets alike, ``start_outside`` (B,); the other arguments as in :func:`reproduce`.
+    """
     w, rho = weights.signal_weights()
     errors = np.concatenate([theta - desired.theta_d, x - desired.x_d], axis=2)
     B, N, K = errors.shape
