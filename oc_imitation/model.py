@@ -71,7 +71,7 @@ def object_motion(demo_set: DemonstrationSet, reps: list[Representation]) -> lis
     return out
 
 
-def _check_consistent(model: "TaskModel") -> None:
+def _check_consistent(model: TaskModel) -> None:
     """Raise ValueError unless a loaded model's arrays agree with each other (a file with a
     valid checksum may still have been written by something else than :meth:`TaskModel.save`)."""
     n, D = len(model.signals_), int(model.kept_.sum())
@@ -163,7 +163,7 @@ class TaskModel:
         return {k: getattr(self, k) for k in ("max_states", "n_restarts", "random_state",
                 "cutoff_fraction", "preprocess_states", "preprocess_iter", "bic_patience")}
 
-    def fit(self, demo_set: DemonstrationSet) -> "TaskModel":
+    def fit(self, demo_set: DemonstrationSet) -> TaskModel:
         """Learn weights, the BIC-chosen HMM, the recognition threshold and key-points."""
         _check_set(demo_set)
         self.signals_ = tuple(demo_set.signals)
@@ -288,7 +288,7 @@ class TaskModel:
         write_model_file(path, arrays, meta)
 
     @classmethod
-    def load(cls, path: str | os.PathLike) -> "TaskModel":
+    def load(cls, path: str | os.PathLike) -> TaskModel:
         """Read a model written by :meth:`save`; a bad file is a :class:`ModelFileError`."""
         a, meta = read_model_file(path)
         try:

@@ -91,7 +91,7 @@ def test_weights_do_not_depend_on_units():
     scales = 10.0 ** np.arange(-4, 5, dtype=float)
     n_signals = 40
     base = []
-    for k in range(4):
+    for _ in range(4):
         n = int(rng.integers(50, 80))
         s = np.linspace(0, 1, n)
         base.append(np.column_stack([np.sin(2 * np.pi * s + j) * (1 + 0.1 * j * rng.normal())

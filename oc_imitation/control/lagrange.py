@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import functools
 import os
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 from scipy.linalg.lapack import dposv as _dposv

@@ -98,7 +98,7 @@ class DemonstrationSet:
         """All demonstrations concatenated, array, shape (sum(lengths), n_signals)."""
         return np.concatenate([d.values for d in self.demos], axis=0)
 
-    def subset(self, names: list[str]) -> "DemonstrationSet":
+    def subset(self, names: list[str]) -> DemonstrationSet:
         """The same demonstrations restricted to the signals ``names`` (in that order)."""
         idx = [self.index(n) for n in names]
         return DemonstrationSet(

@@ -14,7 +14,7 @@ import sys
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 import pinocchio as pin
@@ -92,7 +92,7 @@ class Robot:
         self.velocity_limit = np.array(model.velocityLimit, dtype=float)
 
     @classmethod
-    def from_urdf(cls, path: str | os.PathLike, end_effectors: Sequence[str]) -> "Robot":
+    def from_urdf(cls, path: str | os.PathLike, end_effectors: Sequence[str]) -> Robot:
         """Load a URDF with Pinocchio.
 
         Parameters

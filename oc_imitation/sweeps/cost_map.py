@@ -14,7 +14,8 @@ cells in lockstep (:func:`.batched.reproduce_many`); ``dask``, chunks of grid ro
 
 from __future__ import annotations
 
-from typing import Callable, NamedTuple
+from typing import NamedTuple
+from collections.abc import Callable
 
 import numpy as np
 

@@ -184,7 +184,7 @@ def _signals(r: _Reader, robot: Robot) -> tuple[Signal, ...]:
         for name in names:
             if group == "joint":
                 if name not in robot.joint_names:
-                    raise r.fail(f"[signals] joint", f"{name!r} is not a joint of the robot "
+                    raise r.fail("[signals] joint", f"{name!r} is not a joint of the robot "
                                  f"({', '.join(robot.joint_names)})")
                 j = robot.joint_index(name)
                 span = float(robot.upper[j] - robot.lower[j]) if rng is None else rng

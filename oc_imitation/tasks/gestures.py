@@ -23,7 +23,8 @@ Angles in the params are in degrees (as in NOTES.md), lengths in m.
 
 from __future__ import annotations
 
-from typing import Callable, NamedTuple
+from typing import NamedTuple
+from collections.abc import Callable
 
 import numpy as np
 
