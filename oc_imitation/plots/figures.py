@@ -9,13 +9,13 @@ from __future__ import annotations
 import io
 import os
 
-import matplotlib
+# No matplotlib.use() here: importing the library must not switch a notebook user's backend.
+# Every figure is closed right after it is saved, so none is ever shown; where there is no
+# display matplotlib falls back to Agg by itself.
+import matplotlib.pyplot as plt
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from ..fileio import atomic_write_bytes  # noqa: E402
+from ..fileio import atomic_write_bytes
 
 #: The paper's labels (Fig. 12): joints by their abbreviation, hands as x y z / xr yr zr.
 _GROUP_TITLES = {"joint": "joint angles", "hand": "hand path (absolute)",
