@@ -10,8 +10,6 @@ Eq. 5, and saves it all to one versioned, checksummed file.
 from __future__ import annotations
 
 import os
-from dataclasses import asdict
-
 import numpy as np
 
 from .demonstrations.dataset import Demonstration, DemonstrationSet, Signal
@@ -281,7 +279,7 @@ class TaskModel:
             "key_lengths": np.array([len(k.s) for k in self.keypoints_], dtype=np.int64),
             "mean_curve": self.mean_curve_,
         }
-        meta = {"signals": [asdict(s) for s in self.signals_], "params": self.get_params(),
+        meta = {"signals": [s.spec() for s in self.signals_], "params": self.get_params(),
                 "n_states": int(self.n_states_), "log_likelihood": float(self.log_likelihood_),
                 "threshold": float(self.threshold_),
                 "representations": [r._asdict() for r in self.representations_]}

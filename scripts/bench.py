@@ -156,21 +156,19 @@ def bench_learn(config, demo_set, repeats: int = 3):
 
 
 def bench_reproduce(imitation, repeats: int = 20) -> float:
-    from oc_imitation.tasks.imitation import desired_at
-    desired, weights = desired_at(imitation, np.asarray(imitation.config.task_object.position))
-    backend = imitation.config.reproduction.backend
-    robot = imitation.robot
-    dt = 1.0 / imitation.config.simulator.rate_hz
+    from oc_imitation.imitate import desired_at
+    desired, weights = desired_at(imitation)
+    robot, backend, dt = imitation.robot, imitation.backend, imitation.dt
     return _median_us(lambda: reproduce(robot, desired, weights, backend=backend, dt=dt),
                       repeats, warmup=3) / 1e3
 
 
-def bench_cost_map(imitation, repeats: int = 3) -> float:
+def bench_cost_map(imitation, grid, repeats: int = 3) -> float:
     from oc_imitation.sweeps.cost_map import cost_map
     times = []
     for _ in range(repeats):
         t0 = time.perf_counter()
-        cost_map(imitation, imitation.config.grid)
+        cost_map(imitation, grid)
         times.append(time.perf_counter() - t0)
     return float(np.median(times))
 
@@ -181,7 +179,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--repeats", type=int, default=3, help="repeats of the slow figures")
     args = parser.parse_args(argv)
 
-    from oc_imitation.tasks.imitation import imitation_from_model
+    from oc_imitation.tasks.imitation import task_imitation
     robot = Robot.from_urdf(robot_path("hoap2"), ["r_hand", "l_hand"])
     result: dict = {"machine": f"{platform.machine()} {platform.python_version()} "
                                f"numpy {np.__version__}, {_cores()} cores"}
@@ -195,10 +193,9 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         config, demo_set = _fondue(tmp)
         result["learn_s"], model = bench_learn(config, demo_set, args.repeats)
-        imitation = imitation_from_model(config, config.robot(), model,
-                                         config.reproduction.n_samples)
+        imitation = task_imitation(config, model)
         result["reproduce_ms"] = bench_reproduce(imitation)
-        result["cost_map_s"] = bench_cost_map(imitation, args.repeats)
+        result["cost_map_s"] = bench_cost_map(imitation, config.grid, args.repeats)
         result["cost_map_grid"] = list(config.grid.n)
     result["peak_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     if args.json:

@@ -3,23 +3,34 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import NamedTuple
 
 from oc_imitation.demonstrations.io import load_demo_folder
+from oc_imitation.imitate import Imitation
 from oc_imitation.model import TaskModel
-from oc_imitation.tasks.config import load_task
-from oc_imitation.tasks.imitation import Imitation, imitation_from_model
+from oc_imitation.tasks.config import TaskConfig, load_task
+from oc_imitation.tasks.imitation import task_imitation
 from oc_imitation.tasks.simulator import simulate_to_folder
 
 
-def learnt_imitation(folder: Path, task: str, overrides: dict | None = None) -> Imitation:
+class LearntTask(NamedTuple):
+    """A task config, the model learnt from its simulated demonstrations, and the two bundled
+    on the config's robot."""
+
+    config: TaskConfig
+    model: TaskModel
+    imitation: Imitation
+
+
+def learnt_imitation(folder: Path, task: str, overrides: dict | None = None) -> LearntTask:
     """Simulate ``task``'s demonstrations into ``folder``, learn them and bundle the task."""
     config = load_task(task, overrides=overrides)
     simulate_to_folder(config, folder / "demos")
     demos = load_demo_folder(folder / "demos")
     model = TaskModel(max_states=20, random_state=config.seed).fit(demos)
-    return imitation_from_model(config, config.robot(), model, config.reproduction.n_samples)
+    return LearntTask(config, model, task_imitation(config, model))
 
 
-def fondue_imitation(folder: Path, grid: tuple[int, int] = (6, 5)) -> Imitation:
+def fondue_imitation(folder: Path, grid: tuple[int, int] = (6, 5)) -> LearntTask:
     """The fondue task with a small cost-map grid."""
     return learnt_imitation(folder, "fondue", {"grid": {"n": list(grid)}})

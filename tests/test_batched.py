@@ -106,8 +106,8 @@ def imitation(tmp_path_factory):
 
 
 def test_cost_map_batched_equals_serial(imitation) -> None:
-    serial = cost_map(imitation, imitation.config.grid, engine="serial")
-    batched = cost_map(imitation, imitation.config.grid, engine="batched", chunk_rows=2)
+    serial = cost_map(imitation.imitation, imitation.config.grid, engine="serial")
+    batched = cost_map(imitation.imitation, imitation.config.grid, engine="batched", chunk_rows=2)
     np.testing.assert_array_equal(np.isnan(serial.H), np.isnan(batched.H))
     assert np.isfinite(serial.H).sum() >= 3 and np.isnan(serial.H).sum() >= 3
     np.testing.assert_allclose(batched.H, serial.H, atol=1e-10, equal_nan=True)

@@ -151,3 +151,22 @@ def test_atomic_write_leaves_nothing_on_failure(tmp_path):
     assert os.listdir(tmp_path) == []
     atomic_write_text(target, "done")
     assert target.read_text() == "done" and os.listdir(tmp_path) == ["out.txt"]
+
+
+@pytest.mark.parametrize("name, group, parts", [
+    ("r_hand_x", "hand", ("r_hand", "x", None, None)),
+    ("r_hand_rel_y", "relative", ("r_hand", "y", "object", None)),
+    ("r_hand_rel_cube_z", "relative", ("r_hand", "z", "cube", None)),
+    ("l_gripper_rel_big_box_x", "relative", ("l_gripper", "x", "big_box", None)),
+    ("hands_rel_x", "relative", (None, "x", "hands", None)),
+    ("pan_z", "object", (None, "z", None, "pan")),
+    ("r_sfe", "joint", (None, None, None, None)),
+    ("r_hand_x", "other", (None, None, None, None)),   # the group decides, not the name
+    ("x", "hand", (None, None, None, None)),           # LASA's pen: no end effector named
+    ("r_hand_w", "hand", (None, None, None, None)),    # not an axis
+])
+def test_signal_names_are_parsed_once_into_fields(name, group, parts) -> None:
+    from oc_imitation.demonstrations.dataset import Signal
+    s = Signal(name, group)
+    assert (s.end_effector, s.axis, s.relative_to, s.object_name) == parts
+    assert Signal(**s.spec()) == s

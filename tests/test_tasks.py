@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from oc_imitation.exceptions import ConfigError
+from oc_imitation.imitate import reproduce_at
 from oc_imitation.tasks.config import load_task
-from oc_imitation.tasks.imitation import reproduce_at
 from oc_imitation.tasks.run import run_task
 
 from fondue_imitation import learnt_imitation
@@ -100,7 +100,7 @@ def test_cost_higher_at_edge_than_centre(summaries, task):
 
 @pytest.fixture(scope="module")
 def learnt(tmp_path_factory):
-    """``learnt(task)``: the task's Imitation, simulated and learnt once per module."""
+    """``learnt(task)``: the task's LearntTask, simulated and learnt once per module."""
     cache: dict = {}
 
     def get(task: str):
@@ -119,8 +119,7 @@ def _crossings(y: np.ndarray) -> int:
 def test_fondue_reproduction_stirs(learnt):
     """Figs. 11, 14: the regenerated gesture keeps the demonstrated circles (3 turns of 2 cm
     radius inside the pan) and the reproduction at the pan's place stirs."""
-    imitation = learnt("fondue")
-    config = imitation.config
+    config, _, imitation = learnt("fondue")
     turns, radius = config.simulator.params["turns"], config.simulator.params["radius"]
     names = list(imitation.names)
     rel = imitation.retrieved[:, [names.index(f"r_hand_rel_{a}") for a in "xy"]]
@@ -138,8 +137,7 @@ def test_fondue_reproduction_stirs(learnt):
 def test_hammer_reproduction_strikes(learnt):
     """Figs. 15, 19: the regenerated right hand rises by most of the demonstrated lift above
     the nail and comes back down, once per strike."""
-    imitation = learnt("hammer-static")
-    config = imitation.config
+    config, _, imitation = learnt("hammer-static")
     lift, strikes = config.simulator.params["lift"], config.simulator.params["strikes"]
     z = imitation.retrieved[:, list(imitation.names).index("r_hand_rel_z")]
     assert np.ptp(z) > 0.6 * lift
@@ -151,8 +149,7 @@ def test_ball_reproduction_lifts_the_ball(learnt):
     demonstrations, so the hands' paths relative to it stay put while it rises; reproducing
     them needs the ball's own demonstrated motion, which the model retrieves (and which is 0
     for the still pan and nail)."""
-    imitation = learnt("ball")
-    config = imitation.config
+    config, _, imitation = learnt("ball")
     lift = config.simulator.params["lift"]
     names = list(imitation.names)
     rises = imitation.object_motion[:, [names.index(f"{h}_rel_z") for h in ("r_hand", "l_hand")]]
@@ -165,7 +162,7 @@ def test_ball_reproduction_lifts_the_ball(learnt):
 
 @pytest.mark.parametrize("task", ["fondue", "hammer-static"])
 def test_still_objects_do_not_move(learnt, task):
-    np.testing.assert_array_equal(learnt(task).object_motion, 0.0)
+    np.testing.assert_array_equal(learnt(task).imitation.object_motion, 0.0)
 
 
 def test_no_feasible_reproduction_exceeds_a_joint_limit(summaries):

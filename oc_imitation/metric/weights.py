@@ -7,7 +7,8 @@ Sec. 3: "the weights for the position of the hand relative to the objects were u
 determine which of the absolute or relative task description one should choose, by picking
 the representation with maximal weights". A relative signal is named like its absolute
 counterpart with ``_rel`` after the hand's name: ``r_hand_rel_x`` (group ``relative``) pairs
-with ``r_hand_x`` (group ``hand``). For each such hand, the representation with the larger
+with ``r_hand_x`` (group ``hand``): the same end effector and axis
+(:class:`~oc_imitation.demonstrations.dataset.Signal`'s parsed fields). For each such hand, the representation with the larger
 mean weight is reproduced (ties go to the absolute one); the other gets weight 0 in the
 controller.
 """
@@ -18,10 +19,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..demonstrations.dataset import Signal
+from ..demonstrations.dataset import HANDS, Signal
 from ..preprocessing.transfer import DEFAULT_CUTOFF_FRACTION, DROP_THRESHOLD, transfer
-
-REL_TAG = "_rel_"
 
 
 class Weights(NamedTuple):
@@ -67,14 +66,15 @@ def signal_weights(d: np.ndarray, signals: tuple[Signal, ...],
 def representations(signals: tuple[Signal, ...], weight: np.ndarray) -> list[Representation]:
     """Pair absolute and relative hand signals and pick the one with larger weights (Sec. 3)."""
     names = [s.name for s in signals]
+    absolute_of = {(s.end_effector, s.axis): s.name for s in signals
+                   if s.group == "hand" and s.end_effector is not None}
     pairs: dict[str, tuple[list[str], list[str]]] = {}
     for s in signals:
-        if s.group != "relative" or REL_TAG not in s.name:
+        if s.group != "relative" or s.end_effector is None or s.relative_to in (None, HANDS):
             continue
-        hand, axis = s.name.split(REL_TAG, 1)
-        absolute = f"{hand}_{axis}"
-        if absolute in names:
-            abs_list, rel_list = pairs.setdefault(hand, ([], []))
+        absolute = absolute_of.get((s.end_effector, s.axis))
+        if absolute is not None:
+            abs_list, rel_list = pairs.setdefault(s.end_effector, ([], []))
             abs_list.append(absolute)
             rel_list.append(s.name)
     out = []

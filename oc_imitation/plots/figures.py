@@ -15,6 +15,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from ..demonstrations.dataset import HANDS, Signal  # noqa: E402
 from ..fileio import atomic_write_bytes  # noqa: E402
 
 #: The paper's labels (Fig. 12): joints by their abbreviation, hands as x y z / xr yr zr.
@@ -30,17 +31,30 @@ def save_figure(fig, path: str | os.PathLike) -> None:
     atomic_write_bytes(path, buf.getvalue())
 
 
-def paper_label(name: str) -> str:
-    """Fig. 12's label of a signal: ``r_saa`` -> ``R SAA``, ``l_hand_rel_y`` -> ``L yr``."""
-    parts = name.split("_")
-    side = parts[0].upper() if parts[0] in ("r", "l") else ""
-    if name.startswith("hands_rel_"):
-        return f"L-R {parts[-1]}r"
-    if "_rel_" in name:
-        return f"{side} {parts[-1]}r".strip()
-    if "hand" in parts:
-        return f"{side} {parts[-1]}".strip()
-    return f"{side} {parts[-1].upper()}".strip() if side else name
+def paper_label(name: str, group: str) -> str:
+    """Fig. 12's label of a signal: ``r_saa`` -> ``R SAA``, ``l_hand_rel_y`` -> ``L yr``.
+
+    The side is the leading ``r``/``l`` of the end effector's (or joint's) name, as HOAP-2
+    names its arms; other names are shown with the axis after them.
+    """
+    sig = Signal(name, group)
+    owner = sig.end_effector or (name if sig.axis is None else "")
+    first = owner.split("_", 1)[0]
+    side = first.upper() if first in ("r", "l") and "_" in owner else ""
+    if sig.relative_to == HANDS:
+        return f"L-R {sig.axis}r"
+    if sig.axis is None:
+        return f"{side} {owner.split('_', 1)[1].upper()}" if side else name
+    tag = "r" if sig.relative_to is not None else ""
+    if side:
+        return f"{side} {sig.axis}{tag}"
+    return f"{sig.end_effector or sig.object_name} {sig.axis}{tag}"
+
+
+def _side(name: str, group: str) -> str:
+    """``r``, ``l`` or ``""``: the arm of a HOAP-2-style signal name, for its bar's colour."""
+    label = paper_label(name, group)
+    return label[0].lower() if label[:2] in ("R ", "L ") else ""
 
 
 def weights_figure(summary: dict, path: str | os.PathLike) -> None:
@@ -55,13 +69,13 @@ def weights_figure(summary: dict, path: str | os.PathLike) -> None:
     for ax, g in zip(axes, groups):
         sig = [s for s in signals if s["group"] == g]
         x = np.arange(len(sig))
-        c = [colours.get(s["name"].split("_")[0], "tab:gray") for s in sig]
+        c = [colours.get(_side(s["name"], g), "tab:gray") for s in sig]
         bars = ax.bar(x, [s["weight"] for s in sig], color=c, edgecolor="black")
         for b, s in zip(bars, sig):
             if not s["kept"]:
                 b.set_hatch("//")
                 b.set_alpha(0.5)
-        ax.set_xticks(x, [paper_label(s["name"]) for s in sig], rotation=60, fontsize=8)
+        ax.set_xticks(x, [paper_label(s["name"], g) for s in sig], rotation=60, fontsize=8)
         ax.set_title(_GROUP_TITLES[g], fontsize=9)
         ax.set_ylim(0, 1.05)
         ax.axhline(0.1, color="gray", lw=0.8, ls=":")

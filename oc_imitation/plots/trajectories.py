@@ -21,11 +21,11 @@ import os
 
 import numpy as np
 
+from ..demonstrations.dataset import AXES
 from .figures import plt, save_figure
 
 #: Extent (largest ptp over the axes) of a relative demonstrated path above which a hand acts [m].
 ACTING_EXTENT = 0.01
-AXES = "xyz"
 
 
 def acting_hands(demonstrated: dict) -> list[str]:

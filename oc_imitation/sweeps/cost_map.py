@@ -2,13 +2,13 @@
 
 Each grid cell moves the task's object to that position (the two grid axes vary, the third
 coordinate stays at the object's nominal value) and reproduces the whole task there
-(:func:`~oc_imitation.tasks.imitation.reproduce_at`). A cell where the reproduction is not
+(:func:`~oc_imitation.imitate.reproduce_at`). A cell where the reproduction is not
 feasible (a hand target not reached: out of reach or blocked by the joint limits) has no
 solution and is reported as NaN (``null`` in ``summary.json``, blank in the figure).
 
 Three engines compute the same map (tested to agree): ``serial``, the reference, one
-:func:`~oc_imitation.tasks.imitation.reproduce_at` after another; ``batched`` (default), all
-cells in lockstep (:func:`.batched.reproduce_many`); ``dask``, chunks of grid rows sent to a
+:func:`~oc_imitation.imitate.reproduce_at` after another; ``batched`` (default), all
+cells in lockstep (:func:`~oc_imitation.imitate.reproduce_many`); ``dask``, chunks of grid rows sent to a
 ``dask.distributed`` cluster, each chunk batched (:mod:`.distributed`).
 """
 
@@ -18,13 +18,23 @@ from typing import Callable, NamedTuple
 
 import numpy as np
 
+from ..demonstrations.dataset import AXES
 from ..exceptions import BackendError
-from ..tasks.config import AXES, SWEEP_ENGINES, GridSpec
-from ..tasks.imitation import Imitation, reproduce_at
-from .batched import cell_summary, reproduce_many
+from ..imitate import Imitation, TaskReproduction, reproduce_at, reproduce_many
 
-#: Sweep engines of :func:`cost_map`.
-ENGINES = SWEEP_ENGINES
+#: Sweep engines of :func:`cost_map` (the ``[grid] backend`` of a task config).
+ENGINES = ("serial", "batched", "dask")
+
+
+class GridSpec(NamedTuple):
+    """Cost-map grid: the two moved ``axes`` (e.g. ``("x", "y")``), their spans [m] and counts;
+    the third coordinate stays at the object's nominal value; the sweep engine ``backend``
+    and, for ``dask``, the ``scheduler`` address (see :func:`cost_map`)."""
+    axes: tuple[str, str]
+    spans: tuple[tuple[float, float], tuple[float, float]]
+    n: tuple[int, int]
+    backend: str = "batched"
+    scheduler: str | None = None
 
 
 class CostMap(NamedTuple):
@@ -55,6 +65,13 @@ class CostMap(NamedTuple):
 BATCH_CELLS = 256
 
 
+def cell_summary(results: list[TaskReproduction]) -> np.ndarray:
+    """Per-cell ``(H, feasible, joint_limit_violation)`` of task reproductions, shape (K, 3):
+    all a cost map keeps, and all a distributed worker sends back."""
+    return np.array([(r.reproduction.H, float(r.feasible), r.reproduction.joint_limit_violation)
+                     for r in results], dtype=float).reshape(-1, 3)
+
+
 def grid_positions(grid: GridSpec, nominal) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Grid values and object positions, array, shape (n_v, n_u, 3) [m]."""
     u = np.linspace(*grid.spans[0], grid.n[0])
@@ -74,11 +91,12 @@ def cost_map(imitation: Imitation, grid: GridSpec, backend: str | None = None,
     Parameters
     ----------
     imitation : Imitation
-        The learnt task (:func:`~oc_imitation.tasks.imitation.imitation_from_model`).
+        The learnt task on its robot (:func:`~oc_imitation.imitate.imitate`); the grid moves
+        its task's object from where it was demonstrated.
     grid : GridSpec
         Axes, spans and counts of the grid.
     backend : str, optional
-        Solver backend; defaults to the task config's.
+        Solver backend overriding the imitation's.
     progress : callable(done, total), optional
         Called after each grid row (``serial``) or chunk of rows (``batched``, ``dask``).
     engine : {"serial", "batched", "dask"}, optional
@@ -107,7 +125,7 @@ def cost_map(imitation: Imitation, grid: GridSpec, backend: str | None = None,
     if scheduler is not None and engine != "dask" and grid.scheduler is None:
         raise BackendError("--scheduler", f"a scheduler address needs the dask engine, not "
                            f"{engine!r}; add --backend dask")
-    u, v, positions = grid_positions(grid, imitation.config.task_object.position)
+    u, v, positions = grid_positions(grid, imitation.objects[imitation.task_object])
     rows = len(v)
     if engine == "serial":
         cells = []

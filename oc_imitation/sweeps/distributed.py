@@ -2,7 +2,7 @@
 
 Nothing here distributes work by itself: the grid rows are cut into chunks, the learnt task
 is scattered to the workers once, and every chunk is a ``client.submit`` of the batched
-sweep (:func:`.batched.reproduce_many`). Each worker returns only the per-cell summary
+sweep (:func:`~oc_imitation.imitate.reproduce_many`). Each worker returns only the per-cell summary
 (H, feasible, joint-limit excursion), so a 41 x 41 map moves a few kilobytes. The chunks
 compute exactly what the serial sweep computes, cell by cell (tested).
 
@@ -19,8 +19,8 @@ from typing import Any, Callable
 import numpy as np
 
 from ..exceptions import BackendError
-from ..tasks.imitation import Imitation
-from .batched import cell_summary, reproduce_many
+from ..imitate import Imitation, reproduce_many
+from .cost_map import cell_summary
 
 
 def _chunk(imitation: Imitation, positions: np.ndarray, backend: str | None) -> np.ndarray:
@@ -62,7 +62,7 @@ def dask_reproduce_rows(imitation: Imitation, positions: np.ndarray, backend: st
     positions : array, shape (n_v, n_u, 3)
         Object position of every cell [m].
     backend : str, optional
-        Solver backend; defaults to the task config's.
+        Solver backend overriding the imitation's.
     scheduler : str or dask.distributed.Client, optional
         Scheduler address (``tcp://host:8786``) or a connected client; without one a local
         cluster of processes is started for this sweep and closed after it.

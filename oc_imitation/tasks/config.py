@@ -32,15 +32,12 @@ from pathlib import Path
 from typing import Any, NamedTuple
 
 from ..control.backends import available_backends
-from ..demonstrations.dataset import GROUPS, Signal
+from ..demonstrations.dataset import AXES, GROUPS, Signal
 from ..exceptions import ConfigError
 from ..fileio import read_toml
 from ..kinematics.robot import Robot
 from ..resources import problems_dir, robot_path, robots_dir
-
-AXES = ("x", "y", "z")
-#: How the cost map's cells are computed (:func:`~oc_imitation.sweeps.cost_map.cost_map`).
-SWEEP_ENGINES = ("serial", "batched", "dask")
+from ..sweeps.cost_map import ENGINES, GridSpec
 
 
 class ObjectSpec(NamedTuple):
@@ -71,17 +68,6 @@ class ReproductionSpec(NamedTuple):
     backend: str
     n_samples: int
     positions: tuple[tuple[float, float, float], ...] | None
-
-
-class GridSpec(NamedTuple):
-    """Cost-map grid: the two moved ``axes`` (e.g. ``("x", "y")``), their spans [m] and counts;
-    the third coordinate stays at the object's nominal value; the sweep engine ``backend``
-    and, for ``dask``, the ``scheduler`` address (see :mod:`~oc_imitation.sweeps.cost_map`)."""
-    axes: tuple[str, str]
-    spans: tuple[tuple[float, float], tuple[float, float]]
-    n: tuple[int, int]
-    backend: str = "batched"
-    scheduler: str | None = None
 
 
 class TaskConfig(NamedTuple):
@@ -331,9 +317,9 @@ def _grid(r: _Reader) -> GridSpec:
     if any(k != int(k) or k < 2 for k in n):
         raise r.fail(f"{w} n", f"expected two integers >= 2, got {list(n)}")
     engine = r.get(t, "backend", str, "batched", where=w)
-    if engine not in SWEEP_ENGINES:
+    if engine not in ENGINES:
         raise r.fail(f"{w} backend", f"unknown sweep backend {engine!r}; choose one of "
-                     f"{', '.join(SWEEP_ENGINES)}")
+                     f"{', '.join(ENGINES)}")
     scheduler = r.get(t, "scheduler", str, None, where=w)
     return GridSpec(tuple(axes), tuple(spans), (int(n[0]), int(n[1])), engine, scheduler)
 

@@ -19,8 +19,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.ndimage import distance_transform_edt
 
+from ..demonstrations.dataset import AXES
 from ..sweeps.cost_map import CostMap
-from .config import AXES
 
 
 def pick_positions(cmap: CostMap, nominal) -> np.ndarray:

@@ -18,14 +18,16 @@ from typing import Callable
 
 import numpy as np
 
+from ..demonstrations.dataset import AXES, HANDS
 from ..demonstrations.io import load_demo_folder
 from ..exceptions import BackendError
 from ..fileio import atomic_write_text, output_dir
+from ..imitate import APPROACH, reproduce_at
 from ..plots.figures import cost_map_figure, weights_figure
 from ..plots.trajectories import trajectories_figure
-from ..sweeps.cost_map import cost_map
-from .config import SWEEP_ENGINES, load_task
-from .imitation import APPROACH, imitation_from_model, reproduce_at
+from ..sweeps.cost_map import ENGINES, cost_map
+from .config import load_task
+from .imitation import task_imitation
 from .positions import pick_positions
 from .simulator import simulate_to_folder
 
@@ -75,9 +77,9 @@ def run_task(name_or_path: str | os.PathLike, out_dir: str | os.PathLike,
     say = progress or (lambda _m: None)
     start = time.perf_counter()
     config = load_task(name_or_path, backend=backend, overrides=overrides)
-    if sweep is not None and sweep not in SWEEP_ENGINES:  # before the minutes of learning
+    if sweep is not None and sweep not in ENGINES:  # before the minutes of learning
         raise BackendError("--backend", f"unknown sweep backend {sweep!r}; choose one of "
-                           f"{', '.join(SWEEP_ENGINES)}")
+                           f"{', '.join(ENGINES)}")
     out = output_dir(out_dir)
     say(f"[{config.name}] simulating {config.simulator.n_demos} kinesthetic demonstrations")
     simulate_to_folder(config, out / "demos")
@@ -85,7 +87,7 @@ def run_task(name_or_path: str | os.PathLike, out_dir: str | os.PathLike,
     say(f"[{config.name}] learning (HMMs, BIC over up to 20 states)")
     model = TaskModel(max_states=20, random_state=config.seed).fit(demo_set)
     robot = config.robot()
-    imitation = imitation_from_model(config, robot, model, config.reproduction.n_samples)
+    imitation = task_imitation(config, model, backend, robot)
 
     n_cells = config.grid.n[0] * config.grid.n[1]
     say(f"[{config.name}] cost map: {n_cells} reproductions on a "
@@ -96,7 +98,7 @@ def run_task(name_or_path: str | os.PathLike, out_dir: str | os.PathLike,
                  if config.reproduction.positions is None else config.reproduction.positions)
     runs, reproductions = [], []
     for p in positions:
-        result = reproduce_at(imitation, p, backend)
+        result = reproduce_at(imitation, p)
         rep = result.reproduction
         runs.append({"x": rep.x, "x_d": result.desired.x_d, "theta": rep.theta})
         reproductions.append({"object": [round(float(a), 6) for a in p], "H": _number(rep.H),
@@ -124,19 +126,25 @@ def run_task(name_or_path: str | os.PathLike, out_dir: str | os.PathLike,
     demonstrated, relative = {}, {}
     first = demo_set.demos[0]
 
-    def column(name: str) -> np.ndarray:  # a planar hand has no z column
-        return first.values[:, demo_set.index(name)] if name in demo_set.names else np.zeros(first.n_samples)
+    def path(ee: str, relative: bool) -> np.ndarray | None:
+        """The first demonstration's (N, 3) path of ``ee`` (0 on axes not recorded, e.g. a
+        planar hand's z), None when no signal of it was recorded."""
+        cols = {s.axis: k for k, s in enumerate(demo_set.signals) if s.end_effector == ee
+                and s.group in ("hand", "relative")
+                and s.relative_to != HANDS and (s.relative_to is not None) == relative}
+        if not cols:
+            return None
+        return np.column_stack([first.values[:, cols[a]] if a in cols
+                                else np.zeros(first.n_samples) for a in AXES])
 
     for ee in robot.end_effectors:
-        absolute = np.column_stack([column(f"{ee}_{a}") for a in "xyz"])
-        rel_names = [f"{ee}_rel_{a}" for a in "xyz"]
-        relative[ee] = any(n in demo_set.names for n in rel_names)
-        if relative[ee]:
+        absolute, rel = path(ee, False), path(ee, True)
+        relative[ee] = rel is not None
+        if absolute is not None and rel is not None:
             # hand minus the object's mean tracked position: the path in the object's frame
             # without the tracker's 10 mm per-sample noise
-            tracked = absolute - np.column_stack([column(n) for n in rel_names])
-            demonstrated[ee] = absolute - tracked.mean(axis=0)
-        elif any(f"{ee}_{a}" in demo_set.names for a in "xyz"):
+            demonstrated[ee] = absolute - (absolute - rel).mean(axis=0)
+        elif absolute is not None:
             demonstrated[ee] = absolute
     trajectories_figure(summary, runs, demonstrated, out / "trajectories.png",
                         config.simulator.rate_hz, approach=APPROACH, relative=relative)

@@ -17,11 +17,11 @@ import numpy as np
 
 from ..control.reproduce import TaskWeights, reproduce
 from ..demonstrations.dataset import DemonstrationSet
+from ..imitate import APPROACH, Imitation, desired_at
 from ..kinematics.robot import Robot
 from ..plots.sfigure import sfigure_figure
 from ..resources import robot_path
 from .config import TaskConfig
-from .imitation import APPROACH, Imitation, desired_at
 
 #: w_theta standing for W_theta -> 0 (a small regulariser keeps the 2-DOF step well posed).
 VANISHING = 1e-3
@@ -62,8 +62,7 @@ def write_sfigure(config: TaskConfig, demo_set: DemonstrationSet, imitation: Imi
     chains, error = {}, {}
     for (label, weights), key in zip(weightings.items(), ("joints", "hand", "learnt")):
         rep = reproduce(imitation.robot, desired, TaskWeights(*weights),
-                        backend=backend or config.reproduction.backend,
-                        dt=1.0 / config.simulator.rate_hz)
+                        backend=backend or imitation.backend, dt=imitation.dt)
         # the approach from theta_d(0) to the sheet is not part of the drawing
         after = int(np.ceil(APPROACH * len(rep.theta)))
         chains[label] = _chain(arm, rep.theta[after:])

@@ -26,10 +26,12 @@ from pathlib import Path
 import numpy as np
 
 from ..control.reproduce import Desired, TaskWeights, reproduce
-from ..demonstrations.dataset import Demonstration, DemonstrationSet
+from ..demonstrations.dataset import (AXES, HANDS, TASK_OBJECT, Demonstration,
+                                      DemonstrationSet)
+from ..exceptions import ConfigError
 from ..kinematics.robot import Robot
-from .config import TaskConfig
 from ..resources import robot_path
+from .config import TaskConfig
 from .gestures import GESTURES, Targets, lasa_paths
 
 #: How closely the demonstrator holds a guided hand on its target [m] (its rho in Eq. 6).
@@ -126,21 +128,25 @@ def _record(config: TaskConfig, robot: Robot, t: np.ndarray, theta: np.ndarray,
     """The recorded columns, in the order of ``config.signals``."""
     x = np.array([robot.forward(q) for q in theta])
     hand = {ee: x[:, 3 * k:3 * k + 3] for k, ee in enumerate(robot.end_effectors)}
-    obj = objects[config.task_object.name]
     columns = []
     for sig in config.signals:
-        axis = "xyz".index(sig.name[-1]) if sig.group != "joint" else None
+        axis = None if sig.axis is None else AXES.index(sig.axis)
         if sig.group == "joint":
             columns.append(theta[:, robot.joint_index(sig.name)])
-        elif sig.name.startswith("hands_rel_"):
+        elif axis is None:
+            raise ConfigError(config.source, f"[signals] {sig.group}: cannot simulate "
+                              f"{sig.name!r}; name position signals <ee>_<axis>, <ee>_rel_<axis>, "
+                              "<ee>_rel_<object>_<axis>, hands_rel_<axis> or <object>_<axis>")
+        elif sig.relative_to == HANDS:
             a, b = robot.end_effectors[:2]
             columns.append(hand[b][:, axis] - hand[a][:, axis])
         elif sig.group == "relative":
-            columns.append(hand[sig.name[:-len("_rel_x")]][:, axis] - obj[:, axis])
+            target = config.task_object.name if sig.relative_to == TASK_OBJECT else sig.relative_to
+            columns.append(hand[sig.end_effector][:, axis] - objects[target][:, axis])
         elif sig.group == "hand":
-            columns.append(hand[sig.name[:-2]][:, axis])
+            columns.append(hand[sig.end_effector][:, axis])
         else:  # an object signal: named <object>_<axis>
-            columns.append(objects[sig.name[:-2]][:, axis])
+            columns.append(objects[sig.object_name][:, axis])
     return np.column_stack(columns)
 
 

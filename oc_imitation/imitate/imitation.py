@@ -1,0 +1,201 @@
+"""From a learnt task model to the controller's targets with the objects moved (Sec. 3).
+
+The model gives the weights w_i, which signals are kept, and the retrieved trajectories of
+every signal. Sec. 3: for each hand, the absolute or the relative description is reproduced,
+whichever has the larger weights (the model's ``representations_``). With the object at a new
+position p, the desired hand path is then
+
+* relative chosen: x_d(t) = p + o_d(t) + x_rel_d(t), with x_rel_d the retrieved path relative
+  to the object and o_d its retrieved motion from where it started (0 for a still object; the
+  ball's lift in Sec. 4.3, where the object moves with the hands);
+* absolute chosen: x_d(t) = x_abs_d(t) (the retrieved absolute path),
+
+and theta_d(t) is the retrieved joint trajectory, for the robot's joints that carry the name
+of a joint signal (the others keep their start posture at weight 0). The controller weights
+are the model's (0 for dropped signals and for the representation not chosen). The
+hand-to-hand signals of the ball task (``hands_rel_*``) are implied by the two hands' relative
+paths and have no row of their own in the controller.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import NamedTuple
+
+import numpy as np
+
+from ..control.reproduce import Desired, TaskWeights
+from ..demonstrations.dataset import AXES, HANDS, TASK_OBJECT, Signal
+from ..kinematics.robot import Robot
+
+
+class Imitation(NamedTuple):
+    """A learnt task bundled with the robot that reproduces it.
+
+    Attributes
+    ----------
+    robot : Robot
+        The imitator; its ``end_effectors`` are the frames of ``frames``' values.
+    signals : tuple of Signal
+        The model's signals, in its column order.
+    frames : dict of str to str
+        Model end effector -> the robot frame that plays it.
+    weight : array, shape (n_signals,)
+        w_i of Eq. 5 (reported).
+    control_weight : array, shape (n_signals,)
+        Weights the controller uses (0 for dropped or not-chosen signals).
+    retrieved : array, shape (n_samples, n_signals)
+        Generalised trajectories (Sec. 2.2) of every signal.
+    reps : list of Representation
+        The absolute/relative choice per hand (Sec. 3).
+    object_motion : array, shape (n_samples, n_signals)
+        The object's retrieved displacement from its start, in the relative signals' columns
+        (:meth:`~oc_imitation.model.TaskModel.retrieve_object_motion`).
+    objects : dict of str to array, shape (3,)
+        Where each object was in the demonstrations [m], the task's object first.
+    dt : float
+        Control period [s].
+    backend : str
+        Solver backend (:func:`~oc_imitation.control.available_backends`).
+    """
+
+    robot: Robot
+    signals: tuple[Signal, ...]
+    frames: dict[str, str]
+    weight: np.ndarray
+    control_weight: np.ndarray
+    retrieved: np.ndarray
+    reps: list
+    object_motion: np.ndarray
+    objects: dict[str, np.ndarray]
+    dt: float
+    backend: str
+
+    @property
+    def names(self) -> list[str]:
+        """Signal names, in the model's column order."""
+        return [s.name for s in self.signals]
+
+    @property
+    def task_object(self) -> str:
+        """Name of the task's object (what ``<ee>_rel_<axis>`` signals are relative to)."""
+        return next(iter(self.objects))
+
+
+def imitate(model, robot: Robot, n_samples: int, dt: float, backend: str = "daqp",
+            frames: Mapping[str, str] | None = None,
+            objects: Mapping[str, object] | None = None) -> Imitation:
+    """Bundle a fitted :class:`~oc_imitation.model.TaskModel` with a robot for reproduction.
+
+    Parameters
+    ----------
+    model : TaskModel
+        Fitted.
+    robot : Robot
+        The imitator.
+    n_samples : int
+        Samples of the retrieved trajectories (steps of a reproduction).
+    dt : float
+        Control period [s].
+    backend : str
+        Solver backend.
+    frames : mapping of str to str, optional
+        Model end effector -> robot frame; by default every robot end effector plays the
+        model end effector of the same name.
+    objects : mapping of str to array-like (3,), optional
+        Where the objects were in the demonstrations [m], the task's object first; by
+        default the model's ``objects_``.
+    """
+    frames = {f: f for f in robot.end_effectors} if frames is None else dict(frames)
+    missing = [f for f in frames.values() if f not in robot.end_effectors]
+    if missing:
+        raise ValueError(f"frames {missing} are not end effectors of {robot!r}")
+    objects = model.objects_ if objects is None else objects
+    return Imitation(robot, tuple(model.signals_), frames,
+                     np.asarray(model.weights_, dtype=float),
+                     np.asarray(model.controller_weights_, dtype=float),
+                     np.asarray(model.retrieve(n_samples), dtype=float),
+                     list(model.representations_),
+                     np.asarray(model.retrieve_object_motion(n_samples), dtype=float),
+                     {name: np.asarray(p, dtype=float).reshape(3) for name, p in objects.items()},
+                     float(dt), backend)
+
+
+def chosen(imitation: Imitation, ee: str) -> str:
+    """``"relative"`` or ``"absolute"``: the description reproduced for end effector ``ee``
+    (Sec. 3's choice where both were recorded, else the one that was)."""
+    for rep in imitation.reps:
+        if rep.hand == ee:
+            return rep.chosen
+    absolute = any(s.end_effector == ee and s.relative_to is None for s in imitation.signals)
+    return "absolute" if absolute else "relative"
+
+
+def object_positions(imitation: Imitation, position=None) -> dict[str, np.ndarray]:
+    """Where the objects are now [m]: the demonstrated places, overridden by ``position``.
+
+    Parameters
+    ----------
+    position : array-like (3,), mapping of str to array-like (3,), or None
+        The task's object's new position, or new positions by object name.
+    """
+    out = dict(imitation.objects)
+    if position is None:
+        return out
+    if isinstance(position, Mapping):
+        unknown = [k for k in position if k not in out]
+        if unknown:
+            raise KeyError(f"objects {unknown} are not in the model ({', '.join(out)})")
+        out.update({k: np.asarray(v, dtype=float).reshape(3) for k, v in position.items()})
+    else:
+        out[imitation.task_object] = np.asarray(position, dtype=float).reshape(3)
+    return out
+
+
+def desired_at(imitation: Imitation, position=None) -> tuple[Desired, TaskWeights]:
+    """Desired trajectories and controller weights with the objects moved.
+
+    Parameters
+    ----------
+    imitation : Imitation
+    position : array-like (3,), mapping of str to array-like (3,), or None
+        The task's object's new position [m] (robot base frame), or new positions by object
+        name; None: where they were in the demonstrations.
+
+    Returns
+    -------
+    Desired
+        ``theta_d`` (N, n) and ``x_d`` (N, m).
+    TaskWeights
+        Weights and ranges of the robot's joints and hand rows.
+    """
+    robot, signals = imitation.robot, imitation.signals
+    places = object_positions(imitation, position)
+    N = imitation.retrieved.shape[0]
+    theta_d = np.tile(robot.neutral(), (N, 1))
+    w_theta = np.zeros(robot.n)
+    rho_theta = robot.upper - robot.lower
+    x_d = np.zeros((N, robot.m))
+    w_x = np.zeros(robot.m)
+    rho_x = np.ones(robot.m)
+    rows = {ee: robot.end_effectors.index(frame) for ee, frame in imitation.frames.items()}
+    for col, sig in enumerate(signals):
+        if sig.group == "joint" and sig.name in robot.joint_names:
+            j = robot.joint_index(sig.name)
+            theta_d[:, j] = imitation.retrieved[:, col]
+            w_theta[j] = imitation.control_weight[col]
+            rho_theta[j] = sig.range
+            continue
+        if (sig.end_effector not in rows or sig.group not in ("hand", "relative")
+                or sig.relative_to == HANDS):
+            continue
+        if (sig.relative_to is None) != (chosen(imitation, sig.end_effector) == "absolute"):
+            continue  # the description Sec. 3 did not choose for this hand
+        row = 3 * rows[sig.end_effector] + AXES.index(sig.axis)
+        x_d[:, row] = imitation.retrieved[:, col]
+        if sig.relative_to is not None:
+            obj = imitation.task_object if sig.relative_to == TASK_OBJECT else sig.relative_to
+            x_d[:, row] += places[obj][AXES.index(sig.axis)] + imitation.object_motion[:, col]
+        w_x[row] = imitation.control_weight[col]
+        rho_x[row] = sig.range
+    return Desired(theta_d, x_d), TaskWeights(w_theta, w_x, rho_theta, rho_x)
