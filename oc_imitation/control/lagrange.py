@@ -147,10 +147,11 @@ def check_step(J: np.ndarray, c: np.ndarray, d: np.ndarray, W_theta: np.ndarray,
     if (c.shape[0] != n or d.shape[0] != m or W_theta.shape[0] != n or W_x.shape[0] != m
             or lower.shape[0] != n or upper.shape[0] != n):
         return SHAPES
-    # The common case in a few reductions: a NaN or inf anywhere makes the sum non-finite,
-    # a NaN bound or an empty box makes min(upper - lower) NaN or negative. Only when that
-    # fails (or a finite sum overflows) are the arguments told apart below.
-    if n == 0 or (np.isfinite(J.sum() + c.sum() + d.sum() + W_theta.sum() + W_x.sum())
+    # The common case in a few cheap reductions: a NaN or inf anywhere makes the sum of
+    # squares non-finite, a NaN bound or an empty box makes min(upper - lower) NaN or
+    # negative. Only when that fails (or a square overflows) are the arguments told apart.
+    Jr = J.ravel()
+    if n == 0 or (np.isfinite(Jr @ Jr + c @ c + d @ d + W_theta @ W_theta + W_x @ W_x)
                   and W_theta.min() >= 0.0 and (m == 0 or W_x.min() >= 0.0)
                   and (upper - lower).min() >= 0.0):
         return OK
@@ -221,7 +222,7 @@ def eq13_step(J: np.ndarray, c: np.ndarray, d: np.ndarray, W_theta: np.ndarray,
         return np.zeros(0), status
     P, g = quadratic_form(J, c, d, W_theta, W_x, damping)
     theta_dot = -_spd_solve(P, g)
-    if not (np.isfinite(theta_dot.sum()) or np.isfinite(theta_dot).all()):
+    if not (np.isfinite(theta_dot @ theta_dot) or np.isfinite(theta_dot).all()):
         return theta_dot, NO_SOLUTION
     if theta_dot.shape[0] and not ((theta_dot - lower).min() >= 0.0
                                    and (upper - theta_dot).min() >= 0.0):
