@@ -74,8 +74,10 @@ def quadratic_form(J: np.ndarray, c: np.ndarray, d: np.ndarray, W_theta: np.ndar
     :math:`H(\dot\theta) = \tfrac12 \dot\theta^T P \dot\theta + g^T \dot\theta + \text{const}` with
     :math:`P = W^\theta + J^T W^x J + \mu I` and :math:`g = J^T W^x d + W^\theta c`.
 
-    The data are not checked here (:func:`check_step` does that); the body is written for
-    NumPy and Numba alike, so the compiled kernel forms exactly this P and g.
+    The sums are written once, in :func:`_eq12_sums`, which Numba compiles (the kernel of
+    :func:`eq13_step` runs the same code); without Numba this is the batch form
+    :func:`quadratic_form_batch` for one step. The data are not checked here
+    (:func:`check_step` does that).
 
     Parameters
     ----------
@@ -99,10 +101,32 @@ def quadratic_form(J: np.ndarray, c: np.ndarray, d: np.ndarray, W_theta: np.ndar
     g : array, shape (n,)
         Linear term.
     """
-    JW = J.T * W_x
-    P = JW @ J
-    P += np.diag(W_theta + damping)
-    return P, JW @ d + W_theta * c
+    compiled = _compiled_eq12()
+    if compiled is not None:
+        return compiled(J, c, d, W_theta, W_x, damping)
+    P, g = quadratic_form_batch(J[None], c[None], d[None], W_theta, W_x, damping)
+    return P[0], g[0]
+
+
+def _eq12_sums(J: np.ndarray, c: np.ndarray, d: np.ndarray, W_theta: np.ndarray,
+               W_x: np.ndarray, damping: float = DEFAULT_DAMPING) -> tuple[np.ndarray, np.ndarray]:
+    """Eq. 12's P and g as explicit sums, for Numba (on 8 x 8 a loop beats a BLAS call)."""
+    m, n = J.shape
+    P = np.empty((n, n))
+    g = np.empty(n)
+    for i in range(n):
+        s = W_theta[i] * c[i]
+        for k in range(m):
+            s += J[k, i] * W_x[k] * d[k]
+        g[i] = s
+        for j in range(i + 1):
+            s = 0.0
+            for k in range(m):
+                s += J[k, i] * W_x[k] * J[k, j]
+            P[i, j] = s
+            P[j, i] = s
+        P[i, i] += W_theta[i] + damping
+    return P, g
 
 
 def quadratic_form_batch(J: np.ndarray, c: np.ndarray, d: np.ndarray, W_theta: np.ndarray,
@@ -147,11 +171,10 @@ def check_step(J: np.ndarray, c: np.ndarray, d: np.ndarray, W_theta: np.ndarray,
     if (c.shape[0] != n or d.shape[0] != m or W_theta.shape[0] != n or W_x.shape[0] != m
             or lower.shape[0] != n or upper.shape[0] != n):
         return SHAPES
-    # The common case in a few cheap reductions: a NaN or inf anywhere makes the sum of
-    # squares non-finite, a NaN bound or an empty box makes min(upper - lower) NaN or
-    # negative. Only when that fails (or a square overflows) are the arguments told apart.
-    Jr = J.ravel()
-    if n == 0 or (np.isfinite(Jr @ Jr + c @ c + d @ d + W_theta @ W_theta + W_x @ W_x)
+    # The common case in a few reductions (loops when compiled): a NaN or inf anywhere makes
+    # the sum non-finite, a NaN bound or an empty box makes min(upper - lower) NaN or
+    # negative. Only when that fails (or a sum overflows) are the arguments told apart.
+    if n == 0 or (np.isfinite(J.sum() + c.sum() + d.sum() + W_theta.sum() + W_x.sum())
                   and W_theta.min() >= 0.0 and (m == 0 or W_x.min() >= 0.0)
                   and (upper - lower).min() >= 0.0):
         return OK
@@ -222,7 +245,7 @@ def eq13_step(J: np.ndarray, c: np.ndarray, d: np.ndarray, W_theta: np.ndarray,
         return np.zeros(0), status
     P, g = quadratic_form(J, c, d, W_theta, W_x, damping)
     theta_dot = -_spd_solve(P, g)
-    if not (np.isfinite(theta_dot @ theta_dot) or np.isfinite(theta_dot).all()):
+    if not np.isfinite(theta_dot.sum()):  # NaN, inf, or entries so large their sum overflows
         return theta_dot, NO_SOLUTION
     if theta_dot.shape[0] and not ((theta_dot - lower).min() >= 0.0
                                    and (upper - theta_dot).min() >= 0.0):
@@ -359,27 +382,42 @@ def _spd_solve_compiled(P, g):
     return solve
 
 
+def _numba():  # noqa: ANN202 (the numba module, or None)
+    """Numba, unless it is missing or switched off (``OC_IMITATION_NUMBA=0``)."""
+    if os.environ.get(NUMBA_ENV, "1") == "0":
+        return None
+    try:
+        import numba
+    except ImportError:
+        return None
+    return numba
+
+
+@functools.cache
+def _compiled_eq12() -> Callable | None:
+    """:func:`_eq12_sums` compiled (cached on disk), or None without Numba."""
+    numba = _numba()
+    return None if numba is None else numba.njit(cache=True, nogil=True)(_eq12_sums)
+
+
 @functools.cache
 def compiled_eq13() -> Callable | None:
     """:func:`eq13_step` compiled by Numba, or None when Numba is missing or disabled.
 
     Numba is the optional ``fast`` extra (``pip install "oc-imitation[fast]"``). The kernel is
-    the same source as the NumPy path: :func:`check_step` and :func:`quadratic_form` are
-    compiled into it (``register_jitable``), the Cholesky solve becomes Numba's
-    ``np.linalg.solve``. Its signatures are fixed (float arrays, J C- or Fortran-ordered,
-    vectors contiguous), so any other input raises ``TypeError`` and takes the NumPy path
-    (:func:`unconstrained_step`). Compiled on first use and cached on disk (``cache=True``).
-    ``OC_IMITATION_NUMBA=0`` disables it.
+    the same source as the NumPy path: :func:`check_step` is compiled into it
+    (``register_jitable``), :func:`quadratic_form` becomes its sums :func:`_eq12_sums`, the
+    Cholesky solve Numba's ``np.linalg.solve``. Its signatures are fixed (float arrays, J C- or
+    Fortran-ordered, vectors contiguous), so any other input raises ``TypeError`` and takes the
+    NumPy path (:func:`unconstrained_step`). Compiled on first use and cached on disk
+    (``cache=True``). ``OC_IMITATION_NUMBA=0`` disables it.
     """
-    if os.environ.get(NUMBA_ENV, "1") == "0":
+    numba = _numba()
+    if numba is None:
         return None
-    try:
-        import numba
-        from numba.extending import overload, register_jitable
-    except ImportError:
-        return None
-    register_jitable(quadratic_form)
+    from numba.extending import overload, register_jitable
     register_jitable(check_step)
+    overload(quadratic_form, strict=False)(lambda *types: _eq12_sums)
     overload(_spd_solve)(_spd_solve_compiled)
     vector = numba.float64[::1]
     result = numba.types.Tuple((vector, numba.int64))
