@@ -28,12 +28,12 @@ term, small enough not to move any well-posed solution beyond 1e-8 relative. Eve
 :mod:`oc_imitation.control` solves this same damped problem, so they can be compared exactly.
 
 The weights are the diagonals of Eq. 6 (:func:`~oc_imitation.metric.cost.controller_weights`),
-given as vectors. Eq. 12 is written once per representation: :func:`quadratic_form` for one
-step (the closed form, the compiled kernel and the QP backends) and
-:func:`quadratic_form_batch` for many steps at once (the lockstep path of :mod:`.batched`).
-The rules a step's data must follow are written once too, in :func:`check_step`.
-:func:`eq13_step` runs as plain NumPy or, with the ``fast`` extra, compiled by Numba from the
-same source (:func:`compiled_eq13`).
+given as vectors. Eq. 12 is written once per representation: :func:`_eq12_sums` for one step
+(compiled by Numba for :func:`quadratic_form`, which the QP backends use, and inside the Eq. 13
+kernel) and :func:`quadratic_form_batch` for many steps at once (the lockstep path of
+:mod:`.batched`, and :func:`quadratic_form` without Numba). The rules a step's data must
+follow are written once too, in :func:`check_step`. :func:`eq13_step` runs as plain NumPy or,
+with the ``fast`` extra, compiled by Numba from the same source (:func:`compiled_eq13`).
 """
 
 from __future__ import annotations
