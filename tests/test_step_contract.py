@@ -99,6 +99,17 @@ def test_wrong_shapes_and_types_raise_the_projects_error(backend: str, compiled:
         _solve(backend, compiled, p)
 
 
+@pytest.mark.parametrize("backend", available_backends())
+@pytest.mark.parametrize("J", [np.ones(N_JOINTS), "x", None, np.ones((N_ROWS, 0))])
+def test_solve_step_refuses_a_jacobian_that_is_no_matrix(backend: str, J: object) -> None:
+    # osqp used to fail in its C setup (an OSQPException and two printed lines) on such a J.
+    p = _problem()
+    with pytest.raises(StepDataError, match="^J: "):
+        solve_step(J, p["c"], p["d"], p["W_theta"], p["W_x"], backend=backend,
+                   **({} if backend == "closed-form" else {"lower": p["lower"],
+                                                           "upper": p["upper"]}))
+
+
 @pytest.mark.parametrize("backend", bounded_backends())
 def test_every_bounded_step_is_finite_and_within_its_bounds(backend: str) -> None:
     rng = np.random.default_rng(1)

@@ -46,7 +46,7 @@ from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
 
-from ..exceptions import BackendError, SolverError
+from ..exceptions import BackendError, SolverError, StepDataError
 from .lagrange import DEFAULT_DAMPING, CheckedStep, compiled_eq13, unconstrained_step
 
 #: name -> (module, class) of every backend this package knows. The
@@ -111,6 +111,9 @@ class StepSolver(abc.ABC):
         self.name = name
         self.n = int(n)
         self.m = int(m)
+        if self.n < 1 or self.m < 0:
+            raise StepDataError("J", f"a step needs n >= 1 joints and m >= 0 task rows, got "
+                                f"n = {n}, m = {m}")
         self.damping = float(damping)
         self._kernel = compiled_eq13() if compiled is None or compiled else None
         if compiled and self._kernel is None:
@@ -260,5 +263,7 @@ def solve_step(J: np.ndarray, c: np.ndarray, d: np.ndarray, W_theta: np.ndarray,
     c = theta(t-1) - theta_d(t) and d = x(t-1) - x_d(t).
     """
     shape = np.shape(J)
-    m, n = shape if len(shape) == 2 else (0, 0)  # a wrong J is reported by the solve
+    if len(shape) != 2:
+        raise StepDataError("J", f"has shape {shape}; expected a matrix (m, n)")
+    m, n = shape
     return make_solver(backend, n, m).solve(J, c, d, W_theta, W_x, lower, upper).theta_dot
