@@ -1,4 +1,4 @@
-"""Command line: ``oc-imitation learn | inspect | score`` (and later ``run``).
+"""Command line: ``oc-imitation learn | inspect | score | run | reproduce``.
 
 Every :class:`~oc_imitation.exceptions.InputError` and every usage error becomes one line on
 stderr and exit code 2, never a traceback (a :class:`~oc_imitation.exceptions.SolverError`,
@@ -13,8 +13,10 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from collections.abc import Callable
+from pathlib import Path
 
 from .exceptions import InputError, SolverError
 
@@ -152,8 +154,6 @@ def _run_args(p: argparse.ArgumentParser) -> None:
 
 @command("run", "run one of the paper's experiments end to end and write its figures", _run_args)
 def _cmd_run(args: argparse.Namespace) -> int:
-    from pathlib import Path
-
     from .tasks.config import load_task
 
     load_task(args.task, backend=args.solver)  # a bad config fails before the heavy imports
@@ -161,7 +161,98 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
     out = args.out or str(Path("oc-imitation-out") / Path(args.task).stem)
     run_task(args.task, out, backend=args.solver, sweep=args.backend, scheduler=args.scheduler)
-    print(f"wrote weights.png, cost_map.png, trajectories.png, summary.json to {out}")
+    print(f"wrote model.npz, weights.png, cost_map.png, trajectories.png, summary.json to {out}")
+    return 0
+
+
+def _pairs(values: list[str] | None, flag: str, parse: Callable[[str], object]) -> dict:
+    """``NAME=VALUE`` flags as a dict; a malformed one is an InputError naming the flag."""
+    out: dict = {}
+    for item in values or []:
+        name, sep, value = item.partition("=")
+        if not sep or not name.strip():
+            raise InputError(flag, f"expected NAME=VALUE, got {item!r}")
+        try:
+            out[name.strip()] = parse(value)
+        except ValueError as exc:
+            raise InputError(flag, f"{item!r}: {exc}") from None
+    return out
+
+
+def _xyz(text: str) -> tuple[float, float, float]:
+    parts = text.split(",")
+    values = [float(p) for p in parts] if len(parts) == 3 else []
+    if len(values) != 3 or not all(map(math.isfinite, values)):
+        raise ValueError("expected three finite numbers X,Y,Z in m")
+    return values[0], values[1], values[2]
+
+
+def _angle(text: str) -> float:
+    value = float(text)
+    if not math.isfinite(value):
+        raise ValueError("expected a finite angle in rad")
+    return value
+
+
+def _reproduce_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("model", metavar="MODEL", help="model file written by learn or run")
+    p.add_argument("--robot", required=True, metavar="URDF",
+                   help="a shipped robot (hoap2) or the path of a URDF")
+    p.add_argument("--end-effector", action="append", metavar="NAME=FRAME",
+                   help="the robot frame that plays the model's end effector NAME (default: "
+                   "the frame of the same name); repeatable")
+    p.add_argument("--object", action="append", metavar="NAME=X,Y,Z",
+                   help="where object NAME is now, m in the robot's base frame (default: where "
+                   "it was in the demonstrations); repeatable")
+    p.add_argument("--start", action="append", metavar="JOINT=RAD",
+                   help="start angle of a joint (default: theta_d(0) for joints a joint signal "
+                   "names, the middle of the range elsewhere); repeatable")
+    p.add_argument("--solver", default="daqp", metavar="NAME",
+                   help="solver backend (default daqp)")
+    p.add_argument("--rate-hz", type=float, default=500.0, metavar="HZ",
+                   help="rate of trajectory.csv (default 500)")
+    p.add_argument("--max-acceleration", type=float, metavar="A", help="acceleration limit "
+                   "of every joint, rad/s^2 (default: velocity limit x the control rate)")
+    p.add_argument("--max-jerk", type=float, metavar="J", help="jerk limit of every joint, "
+                   "rad/s^3 (default: acceleration limit x the control rate)")
+    p.add_argument("--out", default=str(Path("oc-imitation-out") / "reproduce"), metavar="DIR",
+                   help="output folder (default ./oc-imitation-out/reproduce)")
+    p.add_argument("--json", action="store_true", help="print reproduction.json on stdout")
+
+
+@command("reproduce", "reproduce a model on a robot (URDF) and write the jerk-limited "
+         "trajectory to dispatch", _reproduce_args)
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    from .control.backends import available_backends
+    from .exceptions import BackendError
+    from .resources import robot_path
+
+    frames = _pairs(args.end_effector, "--end-effector", str.strip)
+    objects = _pairs(args.object, "--object", _xyz)
+    start = _pairs(args.start, "--start", _angle)
+    if args.solver not in available_backends():
+        raise BackendError("--solver", f"unknown backend {args.solver!r}; choose one of "
+                           f"{', '.join(available_backends())}")
+    from .imitate.dispatch import dispatch_summary, reproduce_on_robot, write_dispatch
+    from .model import TaskModel
+
+    model = TaskModel.load(args.model)
+    dispatch = reproduce_on_robot(model, robot_path(args.robot), frames, objects, start,
+                                  args.solver, args.rate_hz, args.max_acceleration,
+                                  args.max_jerk)
+    summary = dispatch_summary(dispatch, args.model, args.robot)
+    if summary["dropped_signals"]:
+        print(f"oc-imitation: {args.robot} cannot imitate {len(summary['dropped_signals'])} "
+              f"signal(s), dropped: {', '.join(summary['dropped_signals'])}", file=sys.stderr)
+    write_dispatch(dispatch, args.out, summary)
+    if args.json:
+        print(json.dumps(summary, indent=1))
+    else:
+        errors = ", ".join(f"{ee} {e:.1f} mm" for ee, e in summary["hand_error_mm"].items())
+        print(f"wrote trajectory.csv, reproduction.json, reproduction.png to {args.out}: "
+              f"H = {summary['H']:.3f}, {'feasible' if summary['feasible'] else 'NOT feasible'}"
+              f", hand error {errors or 'n/a'}, {summary['smoothing']['duration_s']:.2f} s at "
+              f"{args.rate_hz:g} Hz")
     return 0
 
 

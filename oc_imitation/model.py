@@ -10,9 +10,13 @@ Eq. 5, and saves it all to one versioned, checksummed file.
 from __future__ import annotations
 
 import os
-import numpy as np
 
-from .demonstrations.dataset import Demonstration, DemonstrationSet, Signal
+import numpy as np
+from sklearn.base import BaseEstimator
+from sklearn.utils.validation import check_is_fitted
+
+from .demonstrations.dataset import (AXES, HANDS, TASK_OBJECT, Demonstration, DemonstrationSet,
+                                     Signal)
 from .encoding.hmm import as_gaussian_hmm, select_by_bic
 from .encoding.recognition import belongs_threshold, leave_one_out_scores, per_sample_log_likelihood
 from .encoding.retrieval import (KeyPoints, generalised_trajectory, reference_demonstration,
@@ -69,6 +73,67 @@ def object_motion(demo_set: DemonstrationSet, reps: list[Representation]) -> lis
     return out
 
 
+def end_effectors(signals: tuple[Signal, ...]) -> tuple[str, ...]:
+    """The end effectors the hand and relative signals describe, in order of appearance."""
+    out: list[str] = []
+    for s in signals:
+        if s.group in ("hand", "relative") and s.end_effector and s.end_effector not in out:
+            out.append(s.end_effector)
+    return tuple(out)
+
+
+def demonstrated_objects(demo_set: DemonstrationSet) -> dict[str, np.ndarray]:
+    """Where each object was at the start of the demonstrations, averaged over them [m].
+
+    An ``object`` signal (``<object>_<axis>``) measures its object directly; otherwise a
+    relative signal and its absolute partner (same end effector and axis) give
+    ``absolute - relative``. Per demonstration the median over the first
+    :data:`OBJECT_START_FRACTION`, then the mean over the demonstrations (and over the hands
+    that measure it). The task's object (``demo_set.task_object``) comes first.
+
+    Returns
+    -------
+    dict of str to array, shape (3,)
+        NaN on an axis no signal measures (no reproduction needs it unless a relative signal
+        on that axis lacks its absolute partner; then the new position must be given).
+    """
+    names = {s.name: k for k, s in enumerate(demo_set.signals)}
+    absolute = {(s.end_effector, s.axis): names[s.name] for s in demo_set.signals
+                if s.group == "hand" and s.end_effector is not None}
+    tracks: dict[str, list[list[tuple[int, int | None]]]] = {}
+
+    def add(obj: str, axis: str, col: int, minus: int | None) -> None:
+        tracks.setdefault(obj, [[] for _ in AXES])[AXES.index(axis)].append((col, minus))
+
+    tracks[demo_set.task_object] = [[] for _ in AXES]
+    for s in demo_set.signals:
+        if s.group == "object" and s.object_name is not None:
+            add(s.object_name, s.axis, names[s.name], None)
+        elif s.group == "relative" and s.end_effector is not None and s.relative_to != HANDS:
+            obj = demo_set.task_object if s.relative_to == TASK_OBJECT else s.relative_to
+            partner = absolute.get((s.end_effector, s.axis))
+            if partner is None:
+                tracks.setdefault(obj, [[] for _ in AXES])
+            else:
+                add(obj, s.axis, partner, names[s.name])
+    out = {}
+    for obj, per_axis in tracks.items():
+        position = np.full(3, np.nan)
+        for a, cols in enumerate(per_axis):
+            direct = [c for c in cols if c[1] is None]  # a direct measurement wins
+            values = []
+            for col, minus in direct or cols:
+                for demo in demo_set.demos:
+                    start = max(1, int(round(OBJECT_START_FRACTION * demo.n_samples)))
+                    track = demo.values[:start, col] - (0.0 if minus is None
+                                                        else demo.values[:start, minus])
+                    values.append(np.median(track))
+            if values:
+                position[a] = float(np.mean(values))
+        out[obj] = position
+    return out
+
+
 def _check_consistent(model: "TaskModel") -> None:
     """Raise ValueError unless a loaded model's arrays agree with each other (a file with a
     valid checksum may still have been written by something else than :meth:`TaskModel.save`)."""
@@ -87,8 +152,12 @@ def _check_consistent(model: "TaskModel") -> None:
     model.hmm_._check()  # hmmlearn's own checks: stochastic rows, covariance shapes
 
 
-class TaskModel:
+class TaskModel(BaseEstimator):
     """What to imitate: weights, encoding, recognition and retrieval of one task.
+
+    A scikit-learn estimator (``get_params``/``set_params``/``clone``); :meth:`score`,
+    :meth:`retrieve` and :meth:`save` before :meth:`fit` raise
+    :class:`sklearn.exceptions.NotFittedError`.
 
     Parameters
     ----------
@@ -138,6 +207,15 @@ class TaskModel:
     threshold_ : float
         :meth:`belongs` is ``score >= threshold_`` (leave-one-out, see
         :mod:`oc_imitation.encoding.recognition`).
+    end_effectors_ : tuple of str
+        The end effectors the hand and relative signals describe (:func:`end_effectors`).
+    objects_ : dict of str to array, shape (3,)
+        Where the objects were in the demonstrations [m], the task's object first
+        (:func:`demonstrated_objects`).
+    rate_hz_ : float
+        Sampling rate of the demonstrations [Hz].
+    duration_ : float
+        Mean duration of the demonstrations [s].
     keypoints_ : list of one KeyPoints
         Key-points of the reference demonstration's Viterbi path (the one the HMM explains
         best, :func:`~oc_imitation.encoding.retrieval.reference_demonstration`); retrieval
@@ -156,15 +234,21 @@ class TaskModel:
         self.preprocess_iter = preprocess_iter
         self.bic_patience = bic_patience
 
-    def get_params(self) -> dict[str, object]:
-        """The configuration given to ``__init__``."""
-        return {k: getattr(self, k) for k in ("max_states", "n_restarts", "random_state",
-                "cutoff_fraction", "preprocess_states", "preprocess_iter", "bic_patience")}
+    def fit(self, demo_set: DemonstrationSet, y: None = None) -> "TaskModel":
+        """Learn weights, the BIC-chosen HMM, the recognition threshold and key-points.
 
-    def fit(self, demo_set: DemonstrationSet) -> "TaskModel":
-        """Learn weights, the BIC-chosen HMM, the recognition threshold and key-points."""
+        Parameters
+        ----------
+        demo_set : DemonstrationSet
+        y : None
+            Ignored (scikit-learn's signature).
+        """
         _check_set(demo_set)
         self.signals_ = tuple(demo_set.signals)
+        self.end_effectors_ = end_effectors(self.signals_)
+        self.objects_ = demonstrated_objects(demo_set)
+        self.rate_hz_ = float(demo_set.rate_hz)
+        self.duration_ = float(np.mean([d.t[-1] - d.t[0] for d in demo_set.demos]))
         self.variability_ = hmm_variability(demo_set, self.preprocess_states, self.preprocess_iter).d
         w = signal_weights(self.variability_, self.signals_, self.cutoff_fraction)
         if not w.kept.any():
@@ -193,7 +277,12 @@ class TaskModel:
         self.mean_curve_ = resampled_stack([d.values for d in demo_set.demos]).mean(axis=0)
         return self
 
+    def _check_fitted(self) -> None:
+        check_is_fitted(self, "hmm_", msg="this TaskModel is not fitted yet; call fit(demo_set) "
+                        "or TaskModel.load(path) first")
+
     def _kept_values(self, demo: Demonstration | np.ndarray) -> np.ndarray:
+        self._check_fitted()
         values = demo.values if isinstance(demo, Demonstration) else np.asarray(demo, float)
         if values.ndim != 2 or values.shape[1] != len(self.signals_):
             raise ValueError(f"expected values of shape (n_samples, {len(self.signals_)})")
@@ -207,7 +296,8 @@ class TaskModel:
         demo : Demonstration or array, shape (n_samples, n_signals)
             Columns in the order of ``signals_``.
         """
-        return per_sample_log_likelihood(self.hmm_, self.space_, self._kept_values(demo))
+        values = self._kept_values(demo)  # checks the model is fitted, before hmm_ is read
+        return per_sample_log_likelihood(self.hmm_, self.space_, values)
 
     def belongs(self, demo: Demonstration | np.ndarray) -> bool:
         """Whether ``demo`` is a demonstration of this task (``score >= threshold_``)."""
@@ -224,6 +314,7 @@ class TaskModel:
         -------
         array, shape (n_samples, n_signals)
         """
+        self._check_fitted()
         out = resample(self.mean_curve_, n_samples)
         out[:, self.kept_] = generalised_trajectory(self.state_means_, self.keypoints_[0], n_samples)
         return out
@@ -241,6 +332,7 @@ class TaskModel:
         array, shape (n_samples, n_signals)
             Displacement [signal units] in the relative signals' columns, 0 elsewhere.
         """
+        self._check_fitted()
         motion = generalised_trajectory(self.object_motion_means_, self.keypoints_[0], n_samples)
         motion -= motion[0]
         resolution = np.array([s.resolution for s in self.signals_])
@@ -248,6 +340,7 @@ class TaskModel:
 
     def summary(self) -> dict[str, object]:
         """The ``inspect --json`` object."""
+        self._check_fitted()
         return {
             "signals": [{"name": s.name, "group": s.group, "variability": float(d),
                          "weight": float(w), "kept": bool(k), "controller_weight": float(c)}
@@ -263,7 +356,13 @@ class TaskModel:
         }
 
     def save(self, path: str | os.PathLike) -> None:
-        """Write the fitted model to ``path`` (atomic; see :mod:`oc_imitation.modelfile`)."""
+        """Write the fitted model to ``path`` (atomic; see :mod:`oc_imitation.modelfile`).
+
+        Besides the encoding it carries all a reproduction needs: the signals (groups,
+        ranges, resolutions), the end effectors, the objects and where they were, the
+        demonstrations' rate and duration.
+        """
+        self._check_fitted()
         h = self.hmm_
         arrays = {
             "variability": self.variability_, "weight": self.weights_, "kept": self.kept_,
@@ -278,11 +377,14 @@ class TaskModel:
             "key_state": np.concatenate([k.state for k in self.keypoints_]).astype(np.int64),
             "key_lengths": np.array([len(k.s) for k in self.keypoints_], dtype=np.int64),
             "mean_curve": self.mean_curve_,
+            "object_positions": np.array(list(self.objects_.values()), dtype=float).reshape(-1, 3),
         }
         meta = {"signals": [s.spec() for s in self.signals_], "params": self.get_params(),
                 "n_states": int(self.n_states_), "log_likelihood": float(self.log_likelihood_),
                 "threshold": float(self.threshold_),
-                "representations": [r._asdict() for r in self.representations_]}
+                "representations": [r._asdict() for r in self.representations_],
+                "end_effectors": list(self.end_effectors_), "objects": list(self.objects_),
+                "rate_hz": self.rate_hz_, "duration_s": self.duration_}
         write_model_file(path, arrays, meta)
 
     @classmethod
@@ -292,6 +394,10 @@ class TaskModel:
         try:
             self = cls(**meta["params"])
             self.signals_ = tuple(Signal(**s) for s in meta["signals"])
+            self.end_effectors_ = tuple(str(e) for e in meta["end_effectors"])
+            self.objects_ = {str(name): np.asarray(p, dtype=float) for name, p
+                             in zip(meta["objects"], a["object_positions"], strict=True)}
+            self.rate_hz_, self.duration_ = float(meta["rate_hz"]), float(meta["duration_s"])
             self.variability_, self.weights_ = a["variability"], a["weight"]
             self.kept_, self.controller_weights_ = a["kept"].astype(bool), a["controller_weight"]
             self.representations_ = [Representation(r["hand"], tuple(r["absolute"]),

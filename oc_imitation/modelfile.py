@@ -22,7 +22,9 @@ from .exceptions import ModelFileError
 from .fileio import atomic_write_bytes
 
 FORMAT = "oc-imitation-model"
-VERSION = 2
+#: 3: the file carries what a reproduction needs (end effectors, objects and where they were,
+#: the demonstrations' rate and duration).
+VERSION = 3
 _META = "meta.json"
 _EPOCH = (1980, 1, 1, 0, 0, 0)
 

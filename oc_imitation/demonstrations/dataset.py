@@ -142,12 +142,18 @@ class DemonstrationSet:
     demos : list of Demonstration
     rate_hz : float
         Nominal sampling rate (used where a file has no ``t`` column).
+    source : str or None
+        Where the set was read from, for messages.
+    task_object : str
+        Name of the task's object, what the ``<ee>_rel_<axis>`` signals are relative to
+        (``task_object`` in ``signals.toml``).
     """
 
     signals: tuple[Signal, ...]
     demos: list[Demonstration]
     rate_hz: float = 15.0
     source: str | None = field(default=None)
+    task_object: str = TASK_OBJECT
 
     @property
     def names(self) -> list[str]:
@@ -177,4 +183,5 @@ class DemonstrationSet:
             demos=[Demonstration(d.t, d.values[:, idx], d.source) for d in self.demos],
             rate_hz=self.rate_hz,
             source=self.source,
+            task_object=self.task_object,
         )

@@ -10,6 +10,7 @@ Format
 - ``signals.toml`` (optional)::
 
       rate_hz = 15
+      task_object = "pan"    # what <ee>_rel_<axis> signals are relative to (default "object")
       [signals.r_sfe]
       group = "joint"        # one of GROUPS
       range = 4.2            # span the sensor can report, column unit, > 0
@@ -35,7 +36,7 @@ import numpy as np
 
 from ..exceptions import DemonstrationError
 from ..fileio import atomic_write_text
-from .dataset import Demonstration, DemonstrationSet, Signal
+from .dataset import TASK_OBJECT, Demonstration, DemonstrationSet, Signal
 from .sensors import DEFAULT_RATE_HZ, read_signals_toml, sensor_signal
 
 #: Fewest samples a demonstration may have (an HMM segment and a slope need a few).
@@ -159,7 +160,8 @@ def load_demo_folder(path: str | os.PathLike) -> DemonstrationSet:
         raise DemonstrationError(folder, f"{len(files)} demonstration CSV file(s) found; at "
                                  "least 2 are needed (one *.csv per demonstration)")
     toml_path = folder / SIGNALS_FILE
-    rate_hz, specs = read_signals_toml(toml_path) if toml_path.is_file() else (DEFAULT_RATE_HZ, {})
+    rate_hz, specs, task_object = (read_signals_toml(toml_path) if toml_path.is_file()
+                                   else (DEFAULT_RATE_HZ, {}, TASK_OBJECT))
     tables = [(f, *_read_table(f)) for f in files]
     names0 = [n for n in tables[0][1] if n != TIME_COLUMN]
     if not names0:
@@ -176,7 +178,8 @@ def load_demo_folder(path: str | os.PathLike) -> DemonstrationSet:
                                  "CSV has; fix the name or remove the section")
     signals = tuple(sensor_signal(n, specs.get(n, {}), [d.values[:, j] for d in demos], toml_path)
                     for j, n in enumerate(names0))
-    return DemonstrationSet(signals=signals, demos=demos, rate_hz=rate_hz, source=str(folder))
+    return DemonstrationSet(signals=signals, demos=demos, rate_hz=rate_hz, source=str(folder),
+                            task_object=task_object)
 
 
 def load_demo_csv(path: str | os.PathLike, signals: tuple[Signal, ...] | list[Signal],
@@ -213,7 +216,10 @@ def save_demo_folder(demo_set: DemonstrationSet, path: str | os.PathLike) -> Non
         lines = [header]
         lines += [",".join(repr(float(v)) for v in (t, *row)) for t, row in zip(demo.t, demo.values)]
         atomic_write_text(folder / f"demo_{k:03d}.csv", "\n".join(lines) + "\n")
-    toml = [f"rate_hz = {float(demo_set.rate_hz)!r}", ""]
+    toml = [f"rate_hz = {float(demo_set.rate_hz)!r}"]
+    if demo_set.task_object != TASK_OBJECT:
+        toml.append(f'task_object = "{demo_set.task_object}"')
+    toml.append("")
     for s in demo_set.signals:
         toml += [f"[signals.{_toml_key(s.name)}]", f'group = "{s.group}"',
                  f"range = {float(s.range)!r}", f"resolution = {float(s.resolution)!r}", ""]

@@ -4,7 +4,8 @@ Each signal has a group (one of :data:`~oc_imitation.demonstrations.dataset.GROU
 ``range`` (the span the sensor can report) and a ``resolution`` (the smallest meaningful
 change), both in the column's unit; the transfer function f of Fig. 6 uses them.
 
-Defaults: ``rate_hz`` = :data:`DEFAULT_RATE_HZ`; group ``"other"``; ``range`` = the signal's
+``task_object`` names the object that the ``<ee>_rel_<axis>`` signals are relative to
+(default ``"object"``). Defaults: ``rate_hz`` = :data:`DEFAULT_RATE_HZ`; group ``"other"``; ``range`` = the signal's
 span over all demonstrations (1 if it never changes); ``resolution`` =
 :data:`DEFAULT_RESOLUTION_FRACTION` x ``range``.
 """
@@ -19,7 +20,7 @@ import numpy as np
 
 from ..exceptions import DemonstrationError
 from ..fileio import read_toml
-from .dataset import GROUPS, Signal
+from .dataset import GROUPS, TASK_OBJECT, Signal
 
 #: Sampling rate assumed for files without a ``t`` column (the paper works at 15 Hz).
 DEFAULT_RATE_HZ = 15.0
@@ -36,7 +37,7 @@ def _number(path: Path, key: str, value: object) -> float:
     return float(value)
 
 
-def read_signals_toml(path: str | os.PathLike) -> tuple[float, dict[str, dict[str, object]]]:
+def read_signals_toml(path: str | os.PathLike) -> tuple[float, dict[str, dict[str, object]], str]:
     """Parse and check a ``signals.toml``.
 
     Returns
@@ -44,14 +45,20 @@ def read_signals_toml(path: str | os.PathLike) -> tuple[float, dict[str, dict[st
     rate_hz : float
     specs : dict
         Signal name -> the keys given for it (``group`` str, ``range``/``resolution`` float).
+    task_object : str
+        Name of the task's object (default ``"object"``).
     """
     path = Path(path)
     doc = read_toml(path, DemonstrationError)
-    unknown = sorted(set(doc) - {"rate_hz", "signals"})
+    unknown = sorted(set(doc) - {"rate_hz", "task_object", "signals"})
     if unknown:
         raise DemonstrationError(path, f"unknown key(s) {', '.join(unknown)}; allowed: "
-                                 "rate_hz, [signals.NAME]")
+                                 "rate_hz, task_object, [signals.NAME]")
     rate_hz = _number(path, "rate_hz", doc.get("rate_hz", DEFAULT_RATE_HZ))
+    task_object = doc.get("task_object", TASK_OBJECT)
+    if not (isinstance(task_object, str) and task_object.isidentifier()):
+        raise DemonstrationError(path, f"task_object must be a name (letters, digits, _), got "
+                                 f"{task_object!r}")
     table = doc.get("signals", {})
     if not isinstance(table, dict):
         raise DemonstrationError(path, "signals must be a table of [signals.NAME] sections")
@@ -74,7 +81,7 @@ def read_signals_toml(path: str | os.PathLike) -> tuple[float, dict[str, dict[st
             if key in spec:
                 out[key] = _number(path, f"{where}.{key}", spec[key])
         specs[name] = out
-    return rate_hz, specs
+    return rate_hz, specs, task_object
 
 
 def sensor_signal(name: str, spec: dict[str, object], columns: list[np.ndarray],

@@ -11,7 +11,7 @@ position p, the desired hand path is then
 * absolute chosen: x_d(t) = x_abs_d(t) (the retrieved absolute path),
 
 and theta_d(t) is the retrieved joint trajectory, for the robot's joints that carry the name
-of a joint signal (the others keep their start posture at weight 0). The controller weights
+of a joint signal (the others are held at the middle of their range, at weight 0). The controller weights
 are the model's (0 for dropped signals and for the representation not chosen). The
 hand-to-hand signals of the ball task (``hands_rel_*``) are implied by the two hands' relative
 paths and have no row of their own in the controller.
@@ -172,7 +172,7 @@ def desired_at(imitation: Imitation, position=None) -> tuple[Desired, TaskWeight
     robot, signals = imitation.robot, imitation.signals
     places = object_positions(imitation, position)
     N = imitation.retrieved.shape[0]
-    theta_d = np.tile(robot.neutral(), (N, 1))
+    theta_d = np.tile(robot.middle(), (N, 1))  # joints no signal names: weight 0
     w_theta = np.zeros(robot.n)
     rho_theta = robot.upper - robot.lower
     x_d = np.zeros((N, robot.m))

@@ -12,9 +12,8 @@ import os
 import re
 import sys
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 import pinocchio as pin
@@ -46,6 +45,33 @@ def _native_stderr() -> Iterator[list[str]]:
             os.close(saved)
             tmp.seek(0)
             captured.append(tmp.read().decode("utf-8", "replace"))
+
+
+def read_urdf(path: str | os.PathLike) -> pin.Model:
+    """Parse a URDF with Pinocchio (a fixed base at its root link).
+
+    Raises
+    ------
+    RobotError
+        The file is missing or does not parse (urdfdom's own messages are kept off stderr).
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise RobotError(path, "URDF file not found")
+    try:
+        with _native_stderr() as native:
+            model = pin.buildModelFromUrdf(str(path))
+    except Exception as exc:  # Pinocchio raises bare ValueError/RuntimeError
+        text = " ".join(f"{native[0]} {exc}".split())
+        xml = re.search(r"Error=(\w+)", text)
+        line = re.search(r"Line number=(\d+)", text)
+        why = xml.group(1) if xml else (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+        raise RobotError(path, f"URDF does not parse ({why}); check the XML and that every "
+                         "link and joint is complete", line=int(line.group(1)) if line
+                         else None) from None
+    if native[0].strip():  # warnings of a URDF that did parse: pass them on
+        print(native[0].rstrip(), file=sys.stderr)
+    return model
 
 
 class Robot:
@@ -109,22 +135,7 @@ class Robot:
             The file is missing, does not parse, or lacks a named frame.
         """
         path = Path(path)
-        if not path.is_file():
-            raise RobotError(path, "URDF file not found")
-        try:
-            with _native_stderr() as native:
-                model = pin.buildModelFromUrdf(str(path))
-        except Exception as exc:  # Pinocchio raises bare ValueError/RuntimeError
-            text = " ".join(f"{native[0]} {exc}".split())
-            xml = re.search(r"Error=(\w+)", text)
-            line = re.search(r"Line number=(\d+)", text)
-            why = xml.group(1) if xml else (str(exc).strip().splitlines() or [type(exc).__name__])[0]
-            raise RobotError(path, f"URDF does not parse ({why}); check the XML and that every "
-                             "link and joint is complete", line=int(line.group(1)) if line
-                             else None) from None
-        if native[0].strip():  # warnings of a URDF that did parse: pass them on
-            print(native[0].rstrip(), file=sys.stderr)
-        return cls(model, end_effectors, source=str(path))
+        return cls(read_urdf(path), end_effectors, source=str(path))
 
     @property
     def n(self) -> int:
@@ -135,6 +146,12 @@ class Robot:
     def m(self) -> int:
         """Number of task rows, 3 per end effector."""
         return 3 * len(self.end_effectors)
+
+    def middle(self) -> np.ndarray:
+        """The middle of each joint's range (0 where a limit is not finite), array, shape (n,)."""
+        with np.errstate(over="ignore", invalid="ignore"):
+            mid = 0.5 * (self.lower + self.upper)
+        return np.where(np.isfinite(self.upper - self.lower) & np.isfinite(mid), mid, 0.0)
 
     def neutral(self) -> np.ndarray:
         """Zero configuration clipped into the joint limits, array, shape (n,)."""
@@ -195,6 +212,33 @@ class Robot:
         # the position rows of the 6-row frame Jacobians, cut once for the whole batch
         J = np.concatenate(Js).reshape(B, E, 6, n)[:, :, :3].reshape(B, 3 * E, n)
         return np.concatenate(xs).reshape(B, 3 * E), J
+
+    def chain_joints(self, frame: str) -> list[str]:
+        """The joints that move ``frame``, from the root to the frame's parent joint."""
+        parent = self.model.frames[self.model.getFrameId(frame)].parentJoint
+        return [self.model.names[j] for j in self.model.supports[parent] if j > 0]
+
+    def reduced(self, keep: Sequence[str], posture: np.ndarray) -> Robot:
+        """The same robot with every joint not in ``keep`` locked (Pinocchio's reduced model).
+
+        Fingers, a head or mimic joints that no end effector needs would otherwise be free
+        variables of the controller's QP.
+
+        Parameters
+        ----------
+        keep : sequence of str
+            Joints left free.
+        posture : array, shape (n,)
+            Configuration the locked joints are fixed at [rad or m].
+        """
+        unknown = sorted(set(keep) - set(self.joint_names))
+        if unknown:
+            raise ValueError(f"joints {unknown} are not joints of {self!r}")
+        lock = [self.model.getJointId(name) for name in self.joint_names if name not in keep]
+        if not lock:
+            return self
+        model = pin.buildReducedModel(self.model, lock, np.asarray(posture, dtype=float))
+        return Robot(model, self.end_effectors, source=self.source)
 
     def joint_index(self, name: str) -> int:
         """Index in q of the joint ``name``."""

@@ -36,6 +36,8 @@ class Smoothed(NamedTuple):
         k / rate_hz [rad] (0 when the limits let every segment keep the sample period).
     sample_times : array, shape (N,)
         When the smoothed trajectory actually passes each sample [s].
+    v_max, a_max, j_max : array, shape (n,)
+        The limits the trajectory keeps [rad/s, rad/s^2, rad/s^3].
     """
 
     t: np.ndarray
@@ -44,6 +46,16 @@ class Smoothed(NamedTuple):
     acceleration: np.ndarray
     max_deviation: float
     sample_times: np.ndarray
+    v_max: np.ndarray
+    a_max: np.ndarray
+    j_max: np.ndarray
+
+
+#: How many times segments that overshoot a joint limit are redone at rest (each pass rests the
+#: joints at fault at the ends of the segments at fault; one pass is the rule).
+REST_PASSES = 6
+#: Position excursion past a joint limit tolerated in the dispatched trajectory [rad].
+LIMIT_SLACK = 1e-9
 
 
 def _limit(value: np.ndarray | float | None, default: np.ndarray, n: int, what: str) -> np.ndarray:
@@ -82,7 +94,9 @@ def smooth(trajectory: np.ndarray, robot: Robot | None = None, rate_hz: float = 
     -------
     Smoothed
         Starts and ends at rest; |velocity| <= v_max, |acceleration| <= a_max at every output
-        sample, and the jerk between output samples is within j_max.
+        sample, and the jerk between output samples is within j_max. With a ``robot``, the
+        positions stay within its joint limits at every output sample (a segment that
+        would overshoot one is redone at rest in that joint).
     """
     trajectory = np.atleast_2d(np.asarray(trajectory, dtype=float))
     N, n = trajectory.shape
@@ -106,6 +120,33 @@ def smooth(trajectory: np.ndarray, robot: Robot | None = None, rate_hz: float = 
     inp = InputParameter(n)
     inp.max_velocity, inp.max_acceleration, inp.max_jerk = v_max, a_max, j_max
     inp.minimum_duration = period
+    for _ in range(REST_PASSES):
+        segments, starts = _chain(otg, inp, trajectory, target_v, target_a)
+        # A uniform grid that reaches the end (after it the trajectory rests on the last sample).
+        t = np.arange(int(np.ceil(starts[-1] * dispatch_hz - 1e-9)) + 1) / dispatch_hz
+        position, velocity, acceleration = _sample(segments, starts, trajectory[0], t)
+        if robot is None:
+            break
+        outside = (position < robot.lower - LIMIT_SLACK) | (position > robot.upper + LIMIT_SLACK)
+        if not outside.any():
+            break
+        # A segment that overshoots a limit (a jerk-limited turn near it) is redone from and
+        # to rest in the joints at fault: a rest-to-rest segment stays between its ends.
+        rows, joints = np.nonzero(outside)
+        k = np.clip(np.searchsorted(starts, t[rows], side="right"), 1, N - 1)
+        for sample in (k - 1, k):
+            target_v[sample, joints] = 0.0
+            target_a[sample, joints] = 0.0
+    at_nominal = _sample(segments, starts, trajectory[0], nominal)[0]
+    return Smoothed(t, position, velocity, acceleration,
+                    float(np.max(np.abs(at_nominal - trajectory))), starts, v_max, a_max, j_max)
+
+
+def _chain(otg: Ruckig, inp: InputParameter, trajectory: np.ndarray, target_v: np.ndarray,
+           target_a: np.ndarray) -> tuple[list[Trajectory], np.ndarray]:
+    """One Ruckig state-to-state segment per sample interval, from rest at the first sample,
+    and when each segment starts [s]."""
+    N, n = trajectory.shape
     segments: list[Trajectory] = []
     starts = np.zeros(N)
     state = (trajectory[0], np.zeros(n), np.zeros(n))
@@ -124,13 +165,7 @@ def smooth(trajectory: np.ndarray, robot: Robot | None = None, rate_hz: float = 
         segments.append(segment)
         starts[k] = starts[k - 1] + segment.duration
         state = (trajectory[k], target_v[k], target_a[k])
-
-    # A uniform grid that reaches the end (after it the trajectory rests on the last sample).
-    t = np.arange(int(np.ceil(starts[-1] * dispatch_hz - 1e-9)) + 1) / dispatch_hz
-    position, velocity, acceleration = _sample(segments, starts, trajectory[0], t)
-    at_nominal = _sample(segments, starts, trajectory[0], nominal)[0]
-    return Smoothed(t, position, velocity, acceleration,
-                    float(np.max(np.abs(at_nominal - trajectory))), starts)
+    return segments, starts
 
 
 def _sample_states(trajectory: np.ndarray, nominal: np.ndarray, v_max: np.ndarray,

@@ -1,7 +1,7 @@
 """One experiment of the paper end to end (Secs. 3-4): ``oc-imitation run TASK``.
 
 simulate the kinesthetic demonstrations -> write them as a demo folder and read it back ->
-learn (:class:`~oc_imitation.model.TaskModel`) -> cost map over the workspace grid ->
+learn (:class:`~oc_imitation.model.TaskModel`, written as ``model.npz``) -> cost map over the workspace grid ->
 reproduce at 4 object positions (picked from the map, :mod:`.positions`, unless the config
 lists them) -> ``weights.png``, ``cost_map.png``,
 ``trajectories.png`` and ``summary.json`` in the output folder.
@@ -45,7 +45,7 @@ def run_task(name_or_path: str | os.PathLike, out_dir: str | os.PathLike,
              backend: str | None = None, progress: Callable[[str], None] | None = stderr_progress,
              overrides: dict | None = None, sweep: str | None = None,
              scheduler: str | None = None) -> dict:
-    """Run one task end to end and write its figures and ``summary.json``.
+    """Run one task end to end and write its model, figures and ``summary.json``.
 
     Parameters
     ----------
@@ -86,6 +86,7 @@ def run_task(name_or_path: str | os.PathLike, out_dir: str | os.PathLike,
     demo_set = load_demo_folder(out / "demos")
     say(f"[{config.name}] learning (HMMs, BIC over up to 20 states)")
     model = TaskModel(max_states=20, random_state=config.seed).fit(demo_set)
+    model.save(out / "model.npz")  # for `oc-imitation reproduce` on any robot
     robot = config.robot()
     imitation = task_imitation(config, model, backend, robot)
 

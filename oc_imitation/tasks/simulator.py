@@ -203,7 +203,8 @@ def simulate(config: TaskConfig, random_state: int | None = None, params: dict |
                    for name, path in targets.objects.items()}
         demos.append(Demonstration(t, _record(config, robot, t, theta, tracked),
                                    source=f"{config.name} demonstration {k + 1}"))
-    return DemonstrationSet(config.signals, demos, rate_hz=sim.rate_hz, source=config.source)
+    return DemonstrationSet(config.signals, demos, rate_hz=sim.rate_hz, source=config.source,
+                            task_object=config.task_object.name)
 
 
 def simulate_to_folder(config: TaskConfig, path: str | Path, random_state: int | None = None,

@@ -1,0 +1,193 @@
+"""From a model file to what a robot is sent: ``oc-imitation reproduce``.
+
+:func:`reproduce_on_robot` places the model on the robot (:mod:`.onrobot`), reproduces it with
+the objects where they are now (Sec. 2.4, :func:`~.reproduction.reproduce_at`) at the
+demonstrations' rate over their mean duration, and turns the controller's steps into the
+dispatched trajectory with Ruckig (:func:`~oc_imitation.smoothing.smooth`): uniformly sampled
+at the dispatch rate, jerk-limited, at rest at both ends, within the URDF's position and
+velocity limits and the acceleration and jerk limits. :func:`write_dispatch` writes
+``trajectory.csv``, ``reproduction.json`` and ``reproduction.png``.
+
+Default limits: v_max = the URDF's velocity limits; a_max = v_max x the control rate (full
+speed within one control step); j_max = a_max x the control rate.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Mapping
+from typing import NamedTuple
+
+import numpy as np
+
+from ..demonstrations.dataset import AXES, HANDS, TASK_OBJECT
+from ..exceptions import InputError
+from ..fileio import atomic_write_text, output_dir
+from ..smoothing.ruckig_smooth import Smoothed, smooth
+from .imitation import Imitation, chosen, imitate, object_positions
+from .onrobot import Placement, place
+from .reproduction import APPROACH, TaskReproduction, reproduce_at
+
+#: Rate of ``trajectory.csv`` by default [Hz].
+DISPATCH_HZ = 500.0
+
+
+class Dispatch(NamedTuple):
+    """A reproduction on a robot and the trajectory dispatched to it.
+
+    Attributes
+    ----------
+    placement : Placement
+    imitation : Imitation
+    objects : dict of str to array, shape (3,)
+        Where the objects were for this reproduction [m].
+    result : TaskReproduction
+        The controller's reproduction at the model's rate.
+    smoothed : Smoothed
+        The dispatched trajectory.
+    hand_error_mm : dict of str to float
+        RMS distance of each model end effector to its desired path after the approach
+        (:data:`~.reproduction.APPROACH`) [mm], over its weighted coordinates.
+    """
+
+    placement: Placement
+    imitation: Imitation
+    objects: dict[str, np.ndarray]
+    result: TaskReproduction
+    smoothed: Smoothed
+    hand_error_mm: dict[str, float]
+
+
+def needed_objects(imitation: Imitation) -> dict[str, set[int]]:
+    """Objects, and their axes, whose position the reproduction uses: those of the reproduced
+    relative signals."""
+    out: dict[str, set[int]] = {}
+    for s in imitation.signals:
+        if (s.group == "relative" and s.end_effector in imitation.frames
+                and s.relative_to not in (None, HANDS) and s.axis is not None
+                and chosen(imitation, s.end_effector) == "relative"):
+            obj = imitation.task_object if s.relative_to == TASK_OBJECT else s.relative_to
+            out.setdefault(obj, set()).add(AXES.index(s.axis))
+    return out
+
+
+def reproduce_on_robot(model, urdf: str | os.PathLike, frames: Mapping[str, str] | None = None,
+                       objects: Mapping[str, object] | None = None,
+                       start: Mapping[str, float] | None = None, backend: str = "daqp",
+                       dispatch_hz: float = DISPATCH_HZ, a_max: float | None = None,
+                       j_max: float | None = None) -> Dispatch:
+    """Reproduce a fitted model on the robot of ``urdf`` and smooth it for dispatch.
+
+    Parameters
+    ----------
+    model : TaskModel
+    urdf : path-like
+    frames : mapping of str to str, optional
+        Model end effector -> frame (see :func:`.onrobot.place`).
+    objects : mapping of str to array-like (3,), optional
+        Where the objects are now [m] (robot base frame); the others stay where they were in
+        the demonstrations.
+    start : mapping of str to float, optional
+        Start angles by joint name [rad].
+    backend : str
+        Solver backend.
+    dispatch_hz : float
+        Rate of the dispatched trajectory [Hz].
+    a_max, j_max : float, optional
+        Acceleration [rad/s^2] and jerk [rad/s^3] limits of every joint (defaults in the
+        module docstring).
+
+    Raises
+    ------
+    InputError
+        Bad frames, joints or objects (see :func:`.onrobot.place`), an object the model does
+        not know, or one whose demonstrated place is unknown and not given.
+    """
+    objects = dict(objects or {})
+    unknown = [o for o in objects if o not in model.objects_]
+    if unknown:
+        raise InputError("--object", f"{', '.join(unknown)} is not an object of the model "
+                         f"({', '.join(model.objects_) or 'it has none'})")
+    if dispatch_hz <= 0 or not np.isfinite(dispatch_hz):
+        raise InputError("--rate-hz", f"must be a positive number, got {dispatch_hz}")
+    for flag, value in (("--max-acceleration", a_max), ("--max-jerk", j_max)):
+        if value is not None and not (np.isfinite(value) and value > 0):
+            raise InputError(flag, f"must be a positive number, got {value}")
+    rate = model.rate_hz_
+    n_samples = max(2, int(round(model.duration_ * rate)) + 1)
+    placement = place(model, urdf, frames, start, n_samples)
+    imitation = imitate(model, placement.robot, n_samples, 1.0 / rate, backend,
+                        frames=placement.frames)
+    places = object_positions(imitation, objects)
+    missing = sorted(o for o, axes in needed_objects(imitation).items()
+                     if not np.all(np.isfinite(places[o][sorted(axes)])))
+    if missing:
+        raise InputError("--object", f"the demonstrations do not say where {', '.join(missing)} "
+                         f"was; give --object {missing[0]}=X,Y,Z")
+    result = reproduce_at(imitation, places, start=placement.start)
+    smoothed = smooth(result.reproduction.theta, placement.robot, rate_hz=rate,
+                      dispatch_hz=dispatch_hz, a_max=a_max, j_max=j_max)
+    after = int(np.ceil(APPROACH * n_samples))
+    errors = {}
+    for k, ee in enumerate(imitation.frames):
+        rows = slice(3 * k, 3 * k + 3)
+        weighted = result.weights.w_x[rows] > 0
+        if weighted.any():
+            gap = (result.reproduction.x[after:, rows]
+                   - result.desired.x_d[after:, rows])[:, weighted]
+            errors[ee] = float(np.sqrt(np.mean(np.sum(gap ** 2, axis=1))) * 1000.0)
+    return Dispatch(placement, imitation, places, result, smoothed, errors)
+
+
+def _number(value: float) -> float | None:
+    return round(float(value), 9) if np.isfinite(value) else None
+
+
+def dispatch_summary(dispatch: Dispatch, model_path: str, robot: str) -> dict:
+    """The ``reproduction.json`` object (see the README's ``reproduce`` section)."""
+    p, rep, sm = dispatch.placement, dispatch.result.reproduction, dispatch.smoothed
+    joints = p.robot.joint_names
+
+    def per_joint(values: np.ndarray) -> dict[str, float]:
+        return {j: _number(v) for j, v in zip(joints, values)}
+
+    return {
+        "model": model_path, "robot": robot,
+        "end_effectors": dict(p.frames),
+        "objects": {name: [_number(a) for a in pos] for name, pos in dispatch.objects.items()},
+        "dropped_signals": list(p.dropped_signals),
+        "locked_joints": {j: _number(v) for j, v in p.locked.items()},
+        "joints": list(joints),
+        "H": _number(rep.H), "feasible": bool(dispatch.result.feasible),
+        "hand_error_mm": {ee: round(e, 3) for ee, e in dispatch.hand_error_mm.items()},
+        "joint_limit_violation": float(rep.joint_limit_violation),
+        "smoothing": {"rate_hz": float(1.0 / (sm.t[1] - sm.t[0])) if len(sm.t) > 1 else None,
+                      "duration_s": _number(sm.t[-1]),
+                      "max_deviation_rad": _number(sm.max_deviation),
+                      "v_max": per_joint(sm.v_max), "a_max": per_joint(sm.a_max),
+                      "j_max": per_joint(sm.j_max)},
+    }
+
+
+def trajectory_csv(joints: list[str], smoothed: Smoothed) -> str:
+    """``trajectory.csv``: ``t``, the joints [rad], their ``_vel`` [rad/s] and ``_acc`` [rad/s^2]."""
+    header = ["t", *joints, *(f"{j}_vel" for j in joints), *(f"{j}_acc" for j in joints)]
+    table = np.column_stack([smoothed.t, smoothed.position, smoothed.velocity,
+                             smoothed.acceleration])
+    return "\n".join([",".join(header), *(",".join(repr(float(v)) for v in row)
+                                          for row in table)]) + "\n"
+
+
+def write_dispatch(dispatch: Dispatch, out_dir: str | os.PathLike, summary: dict) -> None:
+    """Write ``trajectory.csv``, ``reproduction.json`` and ``reproduction.png`` into ``out_dir``."""
+    from ..plots.reproduction import reproduction_figure  # matplotlib only when writing
+    out = output_dir(out_dir)
+    atomic_write_text(out / "trajectory.csv",
+                      trajectory_csv(dispatch.placement.robot.joint_names, dispatch.smoothed))
+    atomic_write_text(out / "reproduction.json", json.dumps(summary, indent=1) + "\n")
+    rep, desired = dispatch.result.reproduction, dispatch.result.desired
+    reproduction_figure(list(dispatch.imitation.frames), rep.x, desired.x_d,
+                        dispatch.result.weights.w_x, dispatch.smoothed.t,
+                        dispatch.smoothed.position, dispatch.placement.robot.joint_names,
+                        f"{summary['model']} on {summary['robot']}", out / "reproduction.png")

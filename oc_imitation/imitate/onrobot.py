@@ -1,0 +1,116 @@
+"""Putting a learnt model on a robot from a URDF: which frames play its end effectors, which
+signals that robot can imitate, which joints it leaves free (Sec. 2, Fig. 2: the embodiment).
+
+* Each model end effector is played by a frame of the robot: the one given, else the frame of
+  the same name. An end effector with no frame on this robot is dropped with its signals.
+* Joint signals are matched to the robot's joints by name; those with no joint of that name
+  are dropped, so a model learnt on one robot reproduces on another through its hand and
+  relative signals.
+* The joints that move the used frames, and the joints a joint signal names, are the
+  controller's variables; every other joint of the URDF (fingers, a head, mimic joints) is
+  locked at the start posture (:meth:`~oc_imitation.kinematics.Robot.reduced`).
+* The start posture: theta_d(0) where a joint signal names the joint, the middle of the
+  joint's range elsewhere, each overridable by name.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping
+from typing import NamedTuple
+
+import numpy as np
+
+from ..exceptions import InputError, RobotError
+from ..kinematics.robot import Robot, read_urdf
+
+
+class Placement(NamedTuple):
+    """A model placed on a robot (:func:`place`).
+
+    Attributes
+    ----------
+    robot : Robot
+        The reduced robot: its joints are the controller's variables, its end effectors the
+        used frames.
+    frames : dict of str to str
+        Model end effector -> the frame that plays it (the dropped ones left out).
+    dropped_signals : list of str
+        Signals this robot cannot imitate (a joint it lacks, an end effector with no frame).
+    locked : dict of str to float
+        Joints locked at the start posture [rad or m].
+    start : array, shape (robot.n,)
+        theta(0) of the reproduction [rad].
+    """
+
+    robot: Robot
+    frames: dict[str, str]
+    dropped_signals: list[str]
+    locked: dict[str, float]
+    start: np.ndarray
+
+
+def place(model, urdf: str | os.PathLike, frames: Mapping[str, str] | None = None,
+          start: Mapping[str, float] | None = None, n_samples: int = 100) -> Placement:
+    """Put a fitted :class:`~oc_imitation.model.TaskModel` on the robot of ``urdf``.
+
+    Parameters
+    ----------
+    model : TaskModel
+        Fitted (or loaded).
+    urdf : path-like
+        The robot's URDF (``package://`` mesh paths need not resolve).
+    frames : mapping of str to str, optional
+        Model end effector -> frame of this robot; unnamed ones default to the frame of the
+        same name.
+    start : mapping of str to float, optional
+        Start angle [rad] by joint name, any joint of the URDF.
+    n_samples : int
+        Samples of the retrieval whose first one gives theta_d(0).
+
+    Raises
+    ------
+    InputError
+        An end effector that the model lacks, a frame or a start joint the URDF lacks, or no
+        end effector of the model left on this robot.
+    """
+    frames, start = dict(frames or {}), dict(start or {})
+    pin_model = read_urdf(urdf)
+    model_ees = list(model.end_effectors_)
+    unknown = [ee for ee in frames if ee not in model_ees]
+    if unknown:
+        raise InputError("--end-effector", f"{', '.join(unknown)} is not an end effector of the "
+                         f"model ({', '.join(model_ees) or 'it has none'})")
+    all_frames = sorted({f.name for f in pin_model.frames if f.name != "universe"})
+    for ee, frame in frames.items():
+        if not pin_model.existFrame(frame):
+            raise RobotError(urdf, f"no frame named {frame!r} (for {ee}); frames are: "
+                             f"{', '.join(all_frames)}")
+    used = {ee: frames.get(ee, ee) for ee in model_ees if pin_model.existFrame(frames.get(ee, ee))}
+    if not used:
+        raise RobotError(urdf, f"none of the model's end effectors ({', '.join(model_ees)}) is a "
+                         "frame of this robot; give --end-effector NAME=FRAME")
+    full = Robot(pin_model, tuple(used.values()), source=os.fspath(urdf))
+    bad = [j for j in start if j not in full.joint_names]
+    if bad:
+        raise InputError("--start", f"{', '.join(bad)}: no such joint in {os.fspath(urdf)} "
+                         f"(joints: {', '.join(full.joint_names)})")
+    signals = model.signals_
+    matched = [s.name for s in signals if s.group == "joint" and s.name in full.joint_names]
+    dropped = [s.name for s in signals
+               if (s.group == "joint" and s.name not in full.joint_names)
+               or (s.group in ("hand", "relative") and s.end_effector is not None
+                   and s.end_effector not in used)]
+    q0 = full.middle()
+    if matched:
+        first = model.retrieve(n_samples)[0]
+        for name in matched:
+            q0[full.joint_index(name)] = first[[s.name for s in signals].index(name)]
+    q0 = np.clip(q0, full.lower, full.upper)
+    for name, value in start.items():
+        q0[full.joint_index(name)] = float(value)
+    keep = set(matched).union(*(full.chain_joints(f) for f in used.values()))
+    robot = full.reduced(sorted(keep), q0)
+    locked = {j: float(q0[k]) for k, j in enumerate(full.joint_names) if j not in keep}
+    q = np.array([q0[full.joint_index(j)] for j in robot.joint_names])
+    return Placement(robot, used, dropped, locked, q)

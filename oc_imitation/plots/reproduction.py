@@ -1,0 +1,63 @@
+"""``reproduction.png`` of ``oc-imitation reproduce``: the hands' reproduced and desired paths
+in three projections, and the dispatched joint angles over time."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+from .figures import plt, save_figure
+
+_PLANES = ((0, 1), (0, 2), (1, 2))
+
+
+def reproduction_figure(end_effectors: list[str], x: np.ndarray, x_d: np.ndarray,
+                        w_x: np.ndarray, t: np.ndarray, theta: np.ndarray, joints: list[str],
+                        title: str, path: str | os.PathLike) -> None:
+    """Draw the figure to ``path``.
+
+    Parameters
+    ----------
+    end_effectors : list of str
+        Model end effector per 3 rows of ``x``.
+    x, x_d : array, shape (N, 3E)
+        Reproduced and desired hand positions [m].
+    w_x : array, shape (3E,)
+        Controller weights of the rows (a hand with none is drawn without its desired path).
+    t : array, shape (n_out,)
+        Dispatched times [s].
+    theta : array, shape (n_out, n)
+        Dispatched joint angles [rad].
+    joints : list of str
+    """
+    fig = plt.figure(figsize=(13, 7.5))
+    grid = fig.add_gridspec(2, 3, height_ratios=[1.1, 1])
+    colours = plt.cm.tab10(np.arange(max(1, len(end_effectors))))
+    for p, (a, b) in enumerate(_PLANES):
+        ax = fig.add_subplot(grid[0, p])
+        for k, (ee, col) in enumerate(zip(end_effectors, colours)):
+            rows = slice(3 * k, 3 * k + 3)
+            xs = x[:, rows] * 1000
+            ax.plot(xs[:, a], xs[:, b], color=col, lw=1.8, label=f"{ee} reproduced")
+            ax.plot(xs[0, a], xs[0, b], "o", color=col, ms=4)
+            if np.any(w_x[rows] > 0):
+                ds = x_d[:, rows] * 1000
+                ax.plot(ds[:, a], ds[:, b], color="black", lw=0.8, ls="--",
+                        label=f"{ee} desired" if p == 0 else None)
+        ax.set_xlabel(f"{'xyz'[a]} [mm]")
+        ax.set_ylabel(f"{'xyz'[b]} [mm]")
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.set_title(f"{'xyz'[a]}-{'xyz'[b]} projection", fontsize=10)
+        if p == 0:
+            ax.legend(fontsize=7, loc="best")
+    ax = fig.add_subplot(grid[1, :])
+    for j, name in enumerate(joints):
+        ax.plot(t, theta[:, j], lw=1.2, label=name)
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("joint angle [rad]")
+    ax.set_title("dispatched joint trajectory (Ruckig, jerk-limited)", fontsize=10)
+    ax.legend(fontsize=7, ncol=min(7, max(1, len(joints))), loc="upper right")
+    fig.suptitle(title, fontsize=11)
+    fig.tight_layout()
+    save_figure(fig, path)
