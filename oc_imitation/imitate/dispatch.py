@@ -17,6 +17,7 @@ from __future__ import annotations
 import json
 import os
 from collections.abc import Mapping
+from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
@@ -190,4 +191,5 @@ def write_dispatch(dispatch: Dispatch, out_dir: str | os.PathLike, summary: dict
     reproduction_figure(list(dispatch.imitation.frames), rep.x, desired.x_d,
                         dispatch.result.weights.w_x, dispatch.smoothed.t,
                         dispatch.smoothed.position, dispatch.placement.robot.joint_names,
-                        f"{summary['model']} on {summary['robot']}", out / "reproduction.png")
+                        f"{Path(summary['model']).name} on {Path(summary['robot']).stem}",
+                        out / "reproduction.png")
