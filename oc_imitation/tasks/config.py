@@ -32,7 +32,7 @@ from pathlib import Path
 from typing import Any, NamedTuple
 
 from ..control.backends import available_backends
-from ..demonstrations.dataset import AXES, GROUPS, Signal
+from ..demonstrations.dataset import AXES, GROUPS, HANDS, TASK_OBJECT, Signal
 from ..exceptions import ConfigError
 from ..fileio import read_toml
 from ..kinematics.robot import Robot
@@ -366,8 +366,37 @@ def load_task(name_or_path: str | os.PathLike, backend: str | None = None,
     except Exception as exc:  # a RobotError names the URDF; re-anchor it on the config key
         raise r.fail("[robot]", str(exc)) from None
     seed = r.get(raw, "seed", int, 0)
-    return TaskConfig(
+    config = TaskConfig(
         name=r.get(raw, "task", str, path.stem), source=str(path), seed=seed, urdf=urdf,
         end_effectors=tuple(ee), signals=_signals(r, robot), objects=_objects(r),
         simulator=_simulator(r, robot.joint_names), reproduction=_reproduction(r, backend),
         grid=_grid(r))
+    _check_names(r, config)
+    return config
+
+
+def _check_names(r: _Reader, config: TaskConfig) -> None:
+    """The signals' end effectors and objects (parsed from their names) against
+    ``[robot] end_effectors`` and ``[objects]``, and the gesture's hands against the former."""
+    from .gestures import HANDS_NEEDED
+    ee, objects = config.end_effectors, [o.name for o in config.objects]
+    for s in config.signals:
+        where = f"[signals] {s.group}"
+        if s.group in ("hand", "relative", "object") and s.axis is None:
+            raise r.fail(where, f"{s.name!r}: name it <end effector>_<axis>, "
+                         "<end effector>_rel_<axis>, <end effector>_rel_<object>_<axis>, "
+                         "hands_rel_<axis> or <object>_<axis> (axis x, y or z)")
+        if s.end_effector is not None and s.end_effector not in ee:
+            raise r.fail(where, f"{s.name!r} is a signal of {s.end_effector!r}, which is not in "
+                         f"[robot] end_effectors ({', '.join(ee)})")
+        named = s.object_name or (s.relative_to if s.relative_to not in (None, TASK_OBJECT, HANDS)
+                                  else None)
+        if named is not None and named not in objects:
+            raise r.fail(where, f"{s.name!r} names object {named!r}, which is not in [objects] "
+                         f"({', '.join(objects)})")
+        if s.relative_to == HANDS and len(ee) < 2:
+            raise r.fail(where, f"{s.name!r} needs two [robot] end_effectors")
+    needed = HANDS_NEEDED[config.simulator.gesture]
+    if len(ee) < needed:
+        raise r.fail("[robot] end_effectors", f"gesture {config.simulator.gesture!r} guides "
+                     f"{needed} end effectors; {len(ee)} given")

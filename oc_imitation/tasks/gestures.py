@@ -18,7 +18,9 @@ Gestures, one per experiment of the paper:
 * ``sfigure`` (Figs. 1-2): the planar hand draws a path given by the caller (LASA ``Sshape``),
   each demonstration from another starting configuration (elbow up or down).
 
-Angles in the params are in degrees (as in NOTES.md), lengths in m.
+The hands are the config's ``[robot] end_effectors``, in order: the first is the acting
+(right) hand, the second the other one; the task's object is the config's first object,
+whatever it is called. Angles in the params are in degrees (as in NOTES.md), lengths in m.
 """
 
 from __future__ import annotations
@@ -62,6 +64,20 @@ def joint_vector(robot: Robot, degrees: dict, default: float = 0.0) -> np.ndarra
     return q
 
 
+def task_object(objects: dict) -> tuple[str, np.ndarray]:
+    """The task's object (the config's first one): its name and position (3,) [m]."""
+    name = next(iter(objects))
+    return name, np.asarray(objects[name], float)
+
+
+def hands(robot: Robot, needed: int, gesture: str) -> tuple[str, ...]:
+    """The first ``needed`` end-effector frames of the robot: the acting hand, then the other."""
+    if len(robot.end_effectors) < needed:
+        raise ValueError(f"gesture {gesture!r} needs {needed} end effectors, "
+                         f"the config gives {len(robot.end_effectors)}")
+    return robot.end_effectors[:needed]
+
+
 def _constant(path: np.ndarray, n: int) -> np.ndarray:
     return np.broadcast_to(np.asarray(path, float), (n, len(path))).copy()
 
@@ -74,22 +90,24 @@ def _smoothstep(u: np.ndarray) -> np.ndarray:
 def stir(robot: Robot, s: np.ndarray, objects: dict, p: dict, rng: np.random.Generator) -> Targets:
     """Fondue: right hand circles ``turns`` times (radius ``radius``) at ``height`` above the
     pan; left hand holds the handle at ``handle`` from the pan."""
-    pan = np.asarray(objects["pan"], float)
+    name, pan = task_object(objects)
     phi = 2 * np.pi * p.get("turns", 3) * s
     r = p.get("radius", 0.02)
     right = pan + np.c_[r * np.cos(phi), r * np.sin(phi), np.full_like(s, p.get("height", 0.03))]
     left = pan + np.asarray(p.get("handle", [0.0, 0.08, 0.02]))
     posture = joint_vector(robot, p["posture"])
-    return Targets({"r_hand": right, "l_hand": _constant(left, len(s))},
-                   _constant(posture, len(s)), joint_vector(robot, p["posture_weights"], 1.0),
-                   {"pan": _constant(pan, len(s))})
+    guided = {robot.end_effectors[0]: right}
+    if len(robot.end_effectors) > 1:  # the other hand, if any, holds the handle
+        guided[robot.end_effectors[1]] = _constant(left, len(s))
+    return Targets(guided, _constant(posture, len(s)),
+                   joint_vector(robot, p["posture_weights"], 1.0), {name: _constant(pan, len(s))})
 
 
 def hammer(robot: Robot, s: np.ndarray, objects: dict, p: dict, rng: np.random.Generator) -> Targets:
     """Hammering: ``strikes`` times, the right hand rises ``lift`` above the nail and slams
     down; the left arm keeps ``left_posture`` or, with ``left_random``, a random posture drawn
     once per demonstration within ``left_random_box`` (deg, [low, high] per joint)."""
-    nail = np.asarray(objects["nail"], float)
+    name, nail = task_object(objects)
     strikes, lift = p.get("strikes", 3), p.get("lift", 0.06)
     u = (s * strikes) % 1.0
     # slow rise, quick slam: the hand spends most of each strike above the nail
@@ -97,17 +115,18 @@ def hammer(robot: Robot, s: np.ndarray, objects: dict, p: dict, rng: np.random.G
     right = nail + np.c_[np.zeros_like(s), np.zeros_like(s), height + p.get("contact", 0.01)]
     posture = joint_vector(robot, p["posture"])
     if p.get("left_random", False):
-        for name, (lo, hi) in p["left_random_box"].items():
-            posture[robot.joint_index(name)] = np.radians(rng.uniform(lo, hi))
-    return Targets({"r_hand": right}, _constant(posture, len(s)),
+        for joint, (lo, hi) in p["left_random_box"].items():
+            posture[robot.joint_index(joint)] = np.radians(rng.uniform(lo, hi))
+    return Targets({robot.end_effectors[0]: right}, _constant(posture, len(s)),
                    joint_vector(robot, p["posture_weights"], 1.0),
-                   {"nail": _constant(nail, len(s))}, start=posture)
+                   {name: _constant(nail, len(s))}, start=posture)
 
 
 def grasp(robot: Robot, s: np.ndarray, objects: dict, p: dict, rng: np.random.Generator) -> Targets:
     """Ball: hands start ``approach`` outside the ball's sides, close to ``half_width`` during
     the first ``grasp_until`` of the phase, then lift the ball by ``lift``."""
-    ball0 = np.asarray(objects["ball"], float)
+    right_hand, left_hand = hands(robot, HANDS_NEEDED["grasp"], "grasp")
+    name, ball0 = task_object(objects)
     until, lift = p.get("grasp_until", 0.5), p.get("lift", 0.05)
     close = _smoothstep(s / until)
     up = lift * _smoothstep((s - until) / (1.0 - until))
@@ -115,8 +134,8 @@ def grasp(robot: Robot, s: np.ndarray, objects: dict, p: dict, rng: np.random.Ge
     half = p.get("half_width", 0.045) + p.get("approach", 0.04) * (1.0 - close)
     side = np.c_[np.zeros_like(s), half, np.zeros_like(s)]
     posture = joint_vector(robot, p["posture"])
-    return Targets({"r_hand": ball - side, "l_hand": ball + side}, _constant(posture, len(s)),
-                   joint_vector(robot, p["posture_weights"], 1.0), {"ball": ball})
+    return Targets({right_hand: ball - side, left_hand: ball + side}, _constant(posture, len(s)),
+                   joint_vector(robot, p["posture_weights"], 1.0), {name: ball})
 
 
 def sfigure(robot: Robot, s: np.ndarray, objects: dict, p: dict, rng: np.random.Generator) -> Targets:
@@ -124,12 +143,13 @@ def sfigure(robot: Robot, s: np.ndarray, objects: dict, p: dict, rng: np.random.
     object ``sheet``), starting from ``p["start"]`` (deg per joint, one demonstration's
     branch)."""
     path = np.asarray(p["path"], float)
+    name, sheet = task_object(objects)
     u = np.linspace(0.0, 1.0, len(path))
-    hand = np.c_[[np.interp(s, u, path[:, k]) for k in range(3)]].T + np.asarray(objects["sheet"])
+    hand = np.c_[[np.interp(s, u, path[:, k]) for k in range(3)]].T + sheet
     start = joint_vector(robot, p["start"])
     return Targets({robot.end_effectors[0]: hand}, _constant(start, len(s)),
                    joint_vector(robot, p.get("posture_weights", {}), 1e-4),
-                   {"sheet": _constant(objects["sheet"], len(s))}, start=start)
+                   {name: _constant(sheet, len(s))}, start=start)
 
 
 def lasa_paths(name: str, n_demos: int, size: float) -> list[np.ndarray]:
@@ -163,6 +183,9 @@ PARAMS: dict[str, dict[str, str]] = {
     "sfigure": {"demonstrator": "str", "lasa": "str", "size": "number",
                 "starts": "joints_list", "posture_weights": "joints"},
 }
+#: End effectors a gesture guides (the first ones of ``[robot] end_effectors``); the others,
+#: if any, are left to their posture.
+HANDS_NEEDED: dict[str, int] = {"stir": 1, "hammer": 1, "grasp": 2, "sfigure": 1}
 #: The parameters a gesture cannot do without.
 REQUIRED_PARAMS: dict[str, tuple[str, ...]] = {
     "stir": ("posture", "posture_weights"), "hammer": ("posture", "posture_weights"),
