@@ -134,7 +134,7 @@ def demonstrated_objects(demo_set: DemonstrationSet) -> dict[str, np.ndarray]:
     return out
 
 
-def _check_consistent(model: "TaskModel") -> None:
+def _check_consistent(model: TaskModel) -> None:
     """Raise ValueError unless a loaded model's arrays agree with each other (a file with a
     valid checksum may still have been written by something else than :meth:`TaskModel.save`)."""
     n, D = len(model.signals_), int(model.kept_.sum())
@@ -234,7 +234,7 @@ class TaskModel(BaseEstimator):
         self.preprocess_iter = preprocess_iter
         self.bic_patience = bic_patience
 
-    def fit(self, demo_set: DemonstrationSet, y: None = None) -> "TaskModel":
+    def fit(self, demo_set: DemonstrationSet, y: None = None) -> TaskModel:
         """Learn weights, the BIC-chosen HMM, the recognition threshold and key-points.
 
         Parameters
@@ -388,7 +388,7 @@ class TaskModel(BaseEstimator):
         write_model_file(path, arrays, meta)
 
     @classmethod
-    def load(cls, path: str | os.PathLike) -> "TaskModel":
+    def load(cls, path: str | os.PathLike) -> TaskModel:
         """Read a model written by :meth:`save`; a bad file is a :class:`ModelFileError`."""
         a, meta = read_model_file(path)
         try:

@@ -118,7 +118,7 @@ class Robot:
         self.velocity_limit = np.array(model.velocityLimit, dtype=float)
 
     @classmethod
-    def from_urdf(cls, path: str | os.PathLike, end_effectors: Sequence[str]) -> "Robot":
+    def from_urdf(cls, path: str | os.PathLike, end_effectors: Sequence[str]) -> Robot:
         """Load a URDF with Pinocchio.
 
         Parameters
