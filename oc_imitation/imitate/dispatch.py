@@ -133,7 +133,7 @@ def reproduce_on_robot(model, urdf: str | os.PathLike, frames: Mapping[str, str]
     errors = {}
     for k, ee in enumerate(imitation.frames):
         rows = slice(3 * k, 3 * k + 3)
-        weighted = result.weights.w_x[rows] > 0
+        weighted = np.any(np.atleast_2d(result.weights.w_x)[:, rows] > 0, axis=0)
         if weighted.any():
             gap = (result.reproduction.x[after:, rows]
                    - result.desired.x_d[after:, rows])[:, weighted]

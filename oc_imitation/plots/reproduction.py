@@ -23,7 +23,7 @@ def reproduction_figure(end_effectors: list[str], x: np.ndarray, x_d: np.ndarray
         Model end effector per 3 rows of ``x``.
     x, x_d : array, shape (N, 3E)
         Reproduced and desired hand positions [m].
-    w_x : array, shape (3E,)
+    w_x : array, shape (3E,) or (N, 3E)
         Controller weights of the rows (a hand with none is drawn without its desired path).
     t : array, shape (n_out,)
         Dispatched times [s].
@@ -41,7 +41,7 @@ def reproduction_figure(end_effectors: list[str], x: np.ndarray, x_d: np.ndarray
             xs = x[:, rows] * 1000
             ax.plot(xs[:, a], xs[:, b], color=col, lw=1.8, label=f"{ee} reproduced")
             ax.plot(xs[0, a], xs[0, b], "o", color=col, ms=4)
-            if np.any(w_x[rows] > 0):
+            if np.any(np.atleast_2d(w_x)[:, rows] > 0):
                 ds = x_d[:, rows] * 1000
                 ax.plot(ds[:, a], ds[:, b], color="black", lw=0.8, ls="--",
                         label=f"{ee} desired" if p == 0 else None)
