@@ -16,6 +16,10 @@ Figures (medians of ``time.perf_counter`` over repeats, after warm-up):
   unconstrained step violates them), so every solve is a real bounded QP.
 * ``pink_step_us``: ``pink.solve_ik`` (a position FrameTask per hand + a PostureTask, default
   limits, daqp) on the same robot, when ``pin-pink`` is installed.
+* ``robots``: the same step (closed-form and daqp) beside pink on robots of
+  ``example-robot-data`` as ``oc-imitation reproduce`` builds them (the joints outside the
+  hands' chains locked): the Panda's ``panda_hand_tcp`` (n = 7, m = 3) and Baxter's two
+  grippers (n = 14, m = 6), when that package is installed.
 * ``reproduce_ms``: one 100-step fondue reproduction with limits (the config's backend).
 * ``cost_map_s``: the fondue cost map on a 41 x 41 grid, each cell a full reproduction of the
   config's ~100 steps with joint limits on.
@@ -73,7 +77,8 @@ def _step_problem(robot: Robot, rng: np.random.Generator):
     return q, theta_d, x_d, w_theta, w_x
 
 
-def bench_steps(robot: Robot, n: int = 3000, active: bool = False) -> dict[str, float]:
+def bench_steps(robot: Robot, n: int = 3000, active: bool = False,
+                backends: tuple[str, ...] | None = None) -> dict[str, float]:
     """Median us of kinematics + solve per backend (bounded for the QP backends).
 
     With ``active`` the QP backends get tight bounds (+-0.01 rad a step) that the
@@ -86,7 +91,7 @@ def bench_steps(robot: Robot, n: int = 3000, active: bool = False) -> dict[str, 
     if active:
         lower, upper = np.maximum(lower, -0.01), np.minimum(upper, 0.01)
     out = {}
-    for name in available_backends():
+    for name in backends or available_backends():
         if active and name == "closed-form":
             continue
         solver = make_solver(name, robot.n, robot.m)
@@ -173,6 +178,42 @@ def bench_cost_map(imitation, grid, repeats: int = 3) -> float:
     return float(np.median(times))
 
 
+#: Robots of example-robot-data benchmarked beside HOAP-2: URDF and the frames of the hands.
+OTHER_ROBOTS = {
+    "panda": ("panda_description/urdf/panda.urdf", ("panda_hand_tcp",)),
+    "baxter": ("baxter_description/urdf/baxter.urdf", ("right_gripper", "left_gripper")),
+}
+
+
+def other_robot(urdf: str, frames: tuple[str, ...]) -> Robot | None:
+    """A robot of example-robot-data with the joints outside the hands' chains locked at
+    the middle of their ranges (as ``oc-imitation reproduce`` builds it), or None."""
+    import importlib.metadata
+    try:
+        dist = importlib.metadata.distribution("example-robot-data")
+    except importlib.metadata.PackageNotFoundError:
+        return None
+    path = dist.locate_file(f"cmeel.prefix/share/example-robot-data/robots/{urdf}")
+    full = Robot.from_urdf(str(path), frames)
+    keep = sorted(set().union(*(full.chain_joints(f) for f in frames)))
+    return full.reduced(keep, full.middle())
+
+
+def bench_other_robots() -> dict[str, dict]:
+    """Control step on other robots, closed-form and daqp, beside pink on the same robot."""
+    out = {}
+    for name, (urdf, frames) in OTHER_ROBOTS.items():
+        robot = other_robot(urdf, frames)
+        if robot is None:
+            continue
+        out[name] = {"n": robot.n, "m": robot.m,
+                     "step_us": bench_steps(robot, backends=("closed-form", "daqp"))}
+        pink_us = bench_pink(robot)
+        if pink_us is not None:
+            out[name]["pink_step_us"] = pink_us
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--json", action="store_true", help="print one JSON object")
@@ -190,6 +231,7 @@ def main(argv: list[str] | None = None) -> int:
     pink_us = bench_pink(robot)
     if pink_us is not None:
         result["pink_step_us"] = pink_us
+    result["robots"] = bench_other_robots()
     with tempfile.TemporaryDirectory() as tmp:
         config, demo_set = _fondue(tmp)
         result["learn_s"], model = bench_learn(config, demo_set, args.repeats)
@@ -212,19 +254,25 @@ def _cores() -> int:
 
 def _table(result: dict) -> None:
     print(f"machine: {result['machine']}; Eq. 13 by {result['eq13']}")
-    print(f"{'figure':<28}{'value':>12}")
-    print(f"{'kinematics':<28}{result['kinematics_us']:>10.1f} us")
+    print(f"{'figure':<44}{'value':>12}")
+    print(f"{'kinematics':<44}{result['kinematics_us']:>10.1f} us")
     for name, us in result["step_us"].items():
-        print(f"{'step ' + name:<28}{us:>10.1f} us")
+        print(f"{'step ' + name:<44}{us:>10.1f} us")
     for name, us in result["step_active_us"].items():
-        print(f"{'step ' + name + ' (bound active)':<28}{us:>10.1f} us")
+        print(f"{'step ' + name + ' (bound active)':<44}{us:>10.1f} us")
     if "pink_step_us" in result:
-        print(f"{'step pink (daqp)':<28}{result['pink_step_us']:>10.1f} us")
-    print(f"{'reproduce (100 steps)':<28}{result['reproduce_ms']:>10.2f} ms")
+        print(f"{'step pink (daqp)':<44}{result['pink_step_us']:>10.1f} us")
+    for name, r in result["robots"].items():
+        label = f"{name} (n={r['n']}, m={r['m']})"
+        for backend, us in r["step_us"].items():
+            print(f"{'step ' + backend + ' ' + label:<44}{us:>10.1f} us")
+        if "pink_step_us" in r:
+            print(f"{'step pink ' + label:<44}{r['pink_step_us']:>10.1f} us")
+    print(f"{'reproduce (100 steps)':<44}{result['reproduce_ms']:>10.2f} ms")
     grid = "x".join(map(str, result["cost_map_grid"]))
-    print(f"{'cost map ' + grid:<28}{result['cost_map_s']:>10.2f} s")
-    print(f"{'learn (BIC 1..20)':<28}{result['learn_s']:>10.2f} s")
-    print(f"{'peak memory':<28}{result['peak_mb']:>10.0f} MB")
+    print(f"{'cost map ' + grid:<44}{result['cost_map_s']:>10.2f} s")
+    print(f"{'learn (BIC 1..20)':<44}{result['learn_s']:>10.2f} s")
+    print(f"{'peak memory':<44}{result['peak_mb']:>10.0f} MB")
     if result["eq13"] == "lapack":
         print("note: Eq. 13 ran without Numba; pip install 'oc-imitation[fast]' compiles it "
               "(the closed-form step then takes about 7.5 us here instead of 12.6 us)")
