@@ -106,6 +106,9 @@ def _table(summary: dict) -> str:
                 f"{'none' if threshold is None else format(threshold, '.4g')})")
     rows += [f"{r['hand']}: reproduce the {r['chosen']} description"
              for r in summary["representations"]]
+    for name, at in summary.get("objects", {}).items():
+        where = ", ".join("?" if a is None else f"{a:.3f}" for a in at)
+        rows.append(f"object {name} demonstrated at ({where}) m")
     return "\n".join(rows)
 
 

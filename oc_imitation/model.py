@@ -353,6 +353,9 @@ class TaskModel(BaseEstimator):
             # JSON has no infinity: a threshold of -inf (every LOO score non-finite) is null.
             "threshold": float(self.threshold_) if np.isfinite(self.threshold_) else None,
             "representations": [r._asdict() for r in self.representations_],
+            "end_effectors": list(self.end_effectors_),
+            "objects": {name: [float(a) if np.isfinite(a) else None for a in p]
+                        for name, p in self.objects_.items()},
         }
 
     def save(self, path: str | os.PathLike) -> None:
