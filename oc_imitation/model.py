@@ -102,14 +102,15 @@ def demonstrated_objects(demo_set: DemonstrationSet) -> dict[str, np.ndarray]:
                 if s.group == "hand" and s.end_effector is not None}
     tracks: dict[str, list[list[tuple[int, int | None]]]] = {}
 
-    def add(obj: str, axis: str, col: int, minus: int | None) -> None:
-        tracks.setdefault(obj, [[] for _ in AXES])[AXES.index(axis)].append((col, minus))
+    def add(obj: str, axis: str | None, col: int, minus: int | None) -> None:
+        tracks.setdefault(obj, [[] for _ in AXES])[AXES.index(str(axis))].append((col, minus))
 
     tracks[demo_set.task_object] = [[] for _ in AXES]
     for s in demo_set.signals:
         if s.group == "object" and s.object_name is not None:
             add(s.object_name, s.axis, names[s.name], None)
-        elif s.group == "relative" and s.end_effector is not None and s.relative_to != HANDS:
+        elif (s.group == "relative" and s.end_effector is not None and s.relative_to is not None
+              and s.relative_to != HANDS):
             obj = demo_set.task_object if s.relative_to == TASK_OBJECT else s.relative_to
             partner = absolute.get((s.end_effector, s.axis))
             if partner is None:

@@ -150,7 +150,7 @@ def dispatch_summary(dispatch: Dispatch, model_path: str, robot: str) -> dict:
     p, rep, sm = dispatch.placement, dispatch.result.reproduction, dispatch.smoothed
     joints = p.robot.joint_names
 
-    def per_joint(values: np.ndarray) -> dict[str, float]:
+    def per_joint(values: np.ndarray) -> dict[str, float | None]:
         return {j: _number(v) for j, v in zip(joints, values)}
 
     return {

@@ -199,7 +199,8 @@ class Robot:
         """
         model, data, frames = self.model, self.data, self._frame_ids
         q = np.ascontiguousarray(q, dtype=float)
-        xs, Js = [], []
+        xs: list[np.ndarray] = []
+        Js: list[np.ndarray] = []
         add_x, add_J = xs.append, Js.append
         for q_b in q:  # Pinocchio has no batched call; the loop body is ~1 us per frame
             _compute_joint_jacobians(model, data, q_b)

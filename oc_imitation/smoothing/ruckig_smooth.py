@@ -58,7 +58,8 @@ REST_PASSES = 6
 LIMIT_SLACK = 1e-9
 
 
-def _limit(value: np.ndarray | float | None, default: np.ndarray, n: int, what: str) -> np.ndarray:
+def _limit(value: np.ndarray | float | None, default: np.ndarray | float, n: int,
+           what: str) -> np.ndarray:
     out = np.broadcast_to(np.asarray(default if value is None else value, dtype=float), (n,)).copy()
     if not np.all(np.isfinite(out)) or np.any(out <= 0):
         raise ValueError(f"{what} must be finite and > 0 for every joint, got {out}")

@@ -128,26 +128,25 @@ def cost_map(imitation: Imitation, grid: GridSpec, backend: str | None = None,
                            f"{engine!r}; add --backend dask")
     u, v, positions = grid_positions(grid, imitation.objects[imitation.task_object])
     rows = len(v)
+    parts: list[np.ndarray] = []
     if engine == "serial":
-        cells = []
         for i in range(rows):
-            cells.append(cell_summary([reproduce_at(imitation, p, backend)
+            parts.append(cell_summary([reproduce_at(imitation, p, backend)
                                        for p in positions[i]]))
             if progress is not None:
                 progress(i + 1, rows)
-        cells = np.concatenate(cells)
+        cells = np.concatenate(parts)
     elif engine == "dask":
         from .distributed import dask_reproduce_rows  # dask only when asked
         cells = dask_reproduce_rows(imitation, positions, backend, scheduler, chunk_rows,
                                     progress)
     else:
         step = (max(1, BATCH_CELLS // len(u)) if chunk_rows is None else max(1, int(chunk_rows)))
-        cells = []
         for i in range(0, rows, step):
-            cells.append(cell_summary(reproduce_many(
+            parts.append(cell_summary(reproduce_many(
                 imitation, positions[i:i + step].reshape(-1, 3), backend)))
             if progress is not None:
                 progress(min(i + step, rows), rows)
-        cells = np.concatenate(cells)
+        cells = np.concatenate(parts)
     H, feasible, violation = cells.reshape(len(v), len(u), 3).transpose(2, 0, 1)
-    return CostMap(tuple(grid.axes), u, v, np.where(feasible > 0, H, np.nan), violation.copy())
+    return CostMap((grid.axes[0], grid.axes[1]), u, v, np.where(feasible > 0, H, np.nan), violation.copy())

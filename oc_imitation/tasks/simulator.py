@@ -142,11 +142,11 @@ def _record(config: TaskConfig, robot: Robot, t: np.ndarray, theta: np.ndarray,
             columns.append(hand[b][:, axis] - hand[a][:, axis])
         elif sig.group == "relative":
             target = config.task_object.name if sig.relative_to == TASK_OBJECT else sig.relative_to
-            columns.append(hand[sig.end_effector][:, axis] - objects[target][:, axis])
+            columns.append(hand[str(sig.end_effector)][:, axis] - objects[str(target)][:, axis])
         elif sig.group == "hand":
-            columns.append(hand[sig.end_effector][:, axis])
+            columns.append(hand[str(sig.end_effector)][:, axis])
         else:  # an object signal: named <object>_<axis>
-            columns.append(objects[sig.object_name][:, axis])
+            columns.append(objects[str(sig.object_name)][:, axis])
     return np.column_stack(columns)
 
 
