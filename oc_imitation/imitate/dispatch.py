@@ -192,4 +192,5 @@ def write_dispatch(dispatch: Dispatch, out_dir: str | os.PathLike, summary: dict
                         dispatch.result.weights.w_x, dispatch.smoothed.t,
                         dispatch.smoothed.position, dispatch.placement.robot.joint_names,
                         f"{Path(summary['model']).name} on {Path(summary['robot']).stem}",
-                        out / "reproduction.png")
+                        out / "reproduction.png",
+                        approach=int(np.ceil(APPROACH * len(rep.x))))

@@ -14,7 +14,7 @@ _PLANES = ((0, 1), (0, 2), (1, 2))
 
 def reproduction_figure(end_effectors: list[str], x: np.ndarray, x_d: np.ndarray,
                         w_x: np.ndarray, t: np.ndarray, theta: np.ndarray, joints: list[str],
-                        title: str, path: str | os.PathLike) -> None:
+                        title: str, path: str | os.PathLike, approach: int = 0) -> None:
     """Draw the figure to ``path``.
 
     Parameters
@@ -30,6 +30,9 @@ def reproduction_figure(end_effectors: list[str], x: np.ndarray, x_d: np.ndarray
     theta : array, shape (n_out, n)
         Dispatched joint angles [rad].
     joints : list of str
+    approach : int
+        Controller steps of the approach from the start posture, drawn thin and grey so that
+        the task's own motion stays readable.
     """
     fig = plt.figure(figsize=(13, 7.5))
     grid = fig.add_gridspec(2, 3, height_ratios=[1.1, 1])
@@ -39,15 +42,23 @@ def reproduction_figure(end_effectors: list[str], x: np.ndarray, x_d: np.ndarray
         for k, (ee, col) in enumerate(zip(end_effectors, colours)):
             rows = slice(3 * k, 3 * k + 3)
             xs = x[:, rows] * 1000
-            ax.plot(xs[:, a], xs[:, b], color=col, lw=1.8, label=f"{ee} reproduced")
-            ax.plot(xs[0, a], xs[0, b], "o", color=col, ms=4)
+            ax.plot(xs[:approach + 1, a], xs[:approach + 1, b], color="grey", lw=0.6, ls=":",
+                    label="approach" if k == 0 and approach else None)
+            ax.plot(xs[approach:, a], xs[approach:, b], color=col, lw=1.8,
+                    label=f"{ee} reproduced")
             if np.any(np.atleast_2d(w_x)[:, rows] > 0):
-                ds = x_d[:, rows] * 1000
+                ds = x_d[approach:, rows] * 1000
                 ax.plot(ds[:, a], ds[:, b], color="black", lw=0.8, ls="--",
                         label=f"{ee} desired" if p == 0 else None)
         ax.set_xlabel(f"{'xyz'[a]} [mm]")
         ax.set_ylabel(f"{'xyz'[b]} [mm]")
-        ax.set_aspect("equal", adjustable="datalim")
+        task = x[approach:] * 1000  # a square window on the task, not on the approach
+        ua, ub = task[:, a::3], task[:, b::3]
+        half = 0.6 * max(float(np.ptp(ua)), float(np.ptp(ub)), 20.0)
+        ca, cb = 0.5 * (ua.min() + ua.max()), 0.5 * (ub.min() + ub.max())
+        ax.set_xlim(ca - half, ca + half)
+        ax.set_ylim(cb - half, cb + half)
+        ax.set_aspect("equal", adjustable="box")
         ax.set_title(f"{'xyz'[a]}-{'xyz'[b]} projection", fontsize=10)
         if p == 0:
             ax.legend(fontsize=7, loc="best")
