@@ -75,3 +75,16 @@ def test_reduced_robot_locks_the_other_joints() -> None:
     q_full = q.copy()
     q_full[[full.joint_index(j) for j in keep]] = qr
     np.testing.assert_allclose(small.forward(qr), full.forward(q_full), atol=1e-12)
+
+
+def test_time_varying_weights_reach_the_controller_row_by_row() -> None:
+    """Room for W(t) (issue 15): per-sample signal weights become per-step controller weights
+    of the rows those signals drive, sample for sample."""
+    m = TaskModel(max_states=6).fit(_pan_set(np.array([[0.05, -0.1, 0.0], [0.1, -0.12, 0.0]])))
+    robot = Robot.from_urdf(robot_path("hoap2"), ["r_hand"])
+    im = imitate(m, robot, 40, 1 / 15)
+    ramp = np.linspace(0.0, 1.0, 40)[:, None] * im.control_weight[None, :]
+    _, constant = desired_at(im)
+    _, varying = desired_at(im._replace(control_weight=ramp))
+    assert varying.w_x.shape == (40, 3)
+    np.testing.assert_allclose(varying.w_x, np.linspace(0, 1, 40)[:, None] * constant.w_x)

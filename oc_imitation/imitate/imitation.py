@@ -42,8 +42,9 @@ class Imitation(NamedTuple):
         Model end effector -> the robot frame that plays it.
     weight : array, shape (n_signals,)
         w_i of Eq. 5 (reported).
-    control_weight : array, shape (n_signals,)
-        Weights the controller uses (0 for dropped or not-chosen signals).
+    control_weight : array, shape (n_signals,) or (n_samples, n_signals)
+        Weights the controller uses (0 for dropped or not-chosen signals); constant, or one
+        row per sample (time-varying weights, as ``TaskWeights`` takes them).
     retrieved : array, shape (n_samples, n_signals)
         Generalised trajectories (Sec. 2.2) of every signal.
     reps : list of Representation
@@ -173,17 +174,18 @@ def desired_at(imitation: Imitation, position=None) -> tuple[Desired, TaskWeight
     places = object_positions(imitation, position)
     N = imitation.retrieved.shape[0]
     theta_d = np.tile(robot.middle(), (N, 1))  # joints no signal names: weight 0
-    w_theta = np.zeros(robot.n)
+    weight = imitation.control_weight  # (n_signals,), or (N, n_signals) when time-varying
+    w_theta = np.zeros(weight.shape[:-1] + (robot.n,))
     rho_theta = robot.upper - robot.lower
     x_d = np.zeros((N, robot.m))
-    w_x = np.zeros(robot.m)
+    w_x = np.zeros(weight.shape[:-1] + (robot.m,))
     rho_x = np.ones(robot.m)
     rows = {ee: robot.end_effectors.index(frame) for ee, frame in imitation.frames.items()}
     for col, sig in enumerate(signals):
         if sig.group == "joint" and sig.name in robot.joint_names:
             j = robot.joint_index(sig.name)
             theta_d[:, j] = imitation.retrieved[:, col]
-            w_theta[j] = imitation.control_weight[col]
+            w_theta[..., j] = weight[..., col]
             rho_theta[j] = sig.range
             continue
         if (sig.end_effector not in rows or sig.group not in ("hand", "relative")
@@ -196,6 +198,6 @@ def desired_at(imitation: Imitation, position=None) -> tuple[Desired, TaskWeight
         if sig.relative_to is not None:
             obj = imitation.task_object if sig.relative_to == TASK_OBJECT else sig.relative_to
             x_d[:, row] += places[obj][AXES.index(sig.axis)] + imitation.object_motion[:, col]
-        w_x[row] = imitation.control_weight[col]
+        w_x[..., row] = weight[..., col]
         rho_x[row] = sig.range
     return Desired(theta_d, x_d), TaskWeights(w_theta, w_x, rho_theta, rho_x)
