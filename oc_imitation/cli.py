@@ -242,7 +242,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     model = TaskModel.load(args.model)
     dispatch = reproduce_on_robot(model, robot_path(args.robot), frames, objects, start,
                                   args.solver, args.rate_hz, args.max_acceleration,
-                                  args.max_jerk)
+                                  args.max_jerk, source=args.model)
     summary = dispatch_summary(dispatch, args.model, args.robot)
     if summary["dropped_signals"]:
         print(f"oc-imitation: {args.robot} cannot imitate {len(summary['dropped_signals'])} "

@@ -212,3 +212,15 @@ def test_no_end_effector_left_is_an_error(runs, tmp_path, capsys) -> None:
                  "--out", str(tmp_path / "o")])
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1 and "--end-effector" in err[0]
+
+
+def test_a_model_without_hand_signals_is_refused(tmp_path, capsys) -> None:
+    from synthetic_demos import synthetic_set
+
+    from oc_imitation.model import learn
+    path = tmp_path / "m.npz"
+    learn(synthetic_set(seed=1, n_demos=3), max_states=3).save(path)
+    code = main(["reproduce", str(path), "--robot", "hoap2", "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and "no hand or relative signals" in err[0]
+    assert not (tmp_path / "o").exists()

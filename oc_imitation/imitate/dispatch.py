@@ -77,7 +77,8 @@ def reproduce_on_robot(model, urdf: str | os.PathLike, frames: Mapping[str, str]
                        objects: Mapping[str, object] | None = None,
                        start: Mapping[str, float] | None = None, backend: str = "daqp",
                        dispatch_hz: float = DISPATCH_HZ, a_max: float | None = None,
-                       j_max: float | None = None) -> Dispatch:
+                       j_max: float | None = None,
+                       source: str | os.PathLike | None = None) -> Dispatch:
     """Reproduce a fitted model on the robot of ``urdf`` and smooth it for dispatch.
 
     Parameters
@@ -98,6 +99,8 @@ def reproduce_on_robot(model, urdf: str | os.PathLike, frames: Mapping[str, str]
     a_max, j_max : float, optional
         Acceleration [rad/s^2] and jerk [rad/s^3] limits of every joint (defaults in the
         module docstring).
+    source : path-like, optional
+        The model's file, for messages.
 
     Raises
     ------
@@ -117,7 +120,7 @@ def reproduce_on_robot(model, urdf: str | os.PathLike, frames: Mapping[str, str]
             raise InputError(flag, f"must be a positive number, got {value}")
     rate = model.rate_hz_
     n_samples = max(2, int(round(model.duration_ * rate)) + 1)
-    placement = place(model, urdf, frames, start, n_samples)
+    placement = place(model, urdf, frames, start, n_samples, source)
     imitation = imitate(model, placement.robot, n_samples, 1.0 / rate, backend,
                         frames=placement.frames)
     places = object_positions(imitation, objects)

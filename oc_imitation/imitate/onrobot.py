@@ -51,7 +51,8 @@ class Placement(NamedTuple):
 
 
 def place(model, urdf: str | os.PathLike, frames: Mapping[str, str] | None = None,
-          start: Mapping[str, float] | None = None, n_samples: int = 100) -> Placement:
+          start: Mapping[str, float] | None = None, n_samples: int = 100,
+          source: str | os.PathLike | None = None) -> Placement:
     """Put a fitted :class:`~oc_imitation.model.TaskModel` on the robot of ``urdf``.
 
     Parameters
@@ -67,6 +68,8 @@ def place(model, urdf: str | os.PathLike, frames: Mapping[str, str] | None = Non
         Start angle [rad] by joint name, any joint of the URDF.
     n_samples : int
         Samples of the retrieval whose first one gives theta_d(0).
+    source : path-like, optional
+        The model's file, for messages.
 
     Raises
     ------
@@ -75,8 +78,12 @@ def place(model, urdf: str | os.PathLike, frames: Mapping[str, str] | None = Non
         end effector of the model left on this robot.
     """
     frames, start = dict(frames or {}), dict(start or {})
-    pin_model = read_urdf(urdf)
     model_ees = list(model.end_effectors_)
+    if not model_ees:
+        raise InputError(source, "the model has no hand or relative signals (named "
+                         "<end effector>_<axis>, group hand or relative in signals.toml): "
+                         "nothing says which frame of the robot is to imitate it")
+    pin_model = read_urdf(urdf)
     unknown = [ee for ee in frames if ee not in model_ees]
     if unknown:
         raise InputError("--end-effector", f"{', '.join(unknown)} is not an end effector of the "
