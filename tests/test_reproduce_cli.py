@@ -224,3 +224,17 @@ def test_a_model_without_hand_signals_is_refused(tmp_path, capsys) -> None:
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1 and "no hand or relative signals" in err[0]
     assert not (tmp_path / "o").exists()
+
+
+def test_a_chain_with_an_unbounded_joint_is_refused_in_one_line(runs, tmp_path, capsys) -> None:
+    """PR2's arm rolls its forearm and wrist on unbounded (continuous) joints, which the
+    controller cannot hold; its wheels and other joints outside the chain are locked first,
+    so the message names only the arm's two."""
+    root, _ = runs
+    code = main(["reproduce", str(root / "F" / "model.npz"), "--robot",
+                 str(erd("pr2_description/urdf/pr2.urdf")), "--end-effector",
+                 "r_hand=r_gripper_tool_frame", "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1
+    assert err[0].endswith("not r_forearm_roll_joint, r_wrist_roll_joint (unbounded or multi-degree)")
+    assert not (tmp_path / "o").exists()

@@ -20,9 +20,10 @@ from collections.abc import Mapping
 from typing import NamedTuple
 
 import numpy as np
+import pinocchio as pin
 
 from ..exceptions import InputError, RobotError
-from ..kinematics.robot import Robot, read_urdf
+from ..kinematics.robot import Robot, chain_joints, middle_of_range, read_urdf, reduced_model
 
 
 class Placement(NamedTuple):
@@ -38,7 +39,8 @@ class Placement(NamedTuple):
     dropped_signals : list of str
         Signals this robot cannot imitate (a joint it lacks, an end effector with no frame).
     locked : dict of str to float
-        Joints locked at the start posture [rad or m].
+        Joints locked at the start posture [rad or m] (an unbounded revolute joint by its
+        angle; NaN for a joint of more than one degree of freedom).
     start : array, shape (robot.n,)
         theta(0) of the reproduction [rad].
     """
@@ -97,27 +99,43 @@ def place(model, urdf: str | os.PathLike, frames: Mapping[str, str] | None = Non
     if not used:
         raise RobotError(urdf, f"none of the model's end effectors ({', '.join(model_ees)}) is a "
                          "frame of this robot; give --end-effector NAME=FRAME")
-    full = Robot(pin_model, tuple(used.values()), source=os.fspath(urdf))
-    bad = [j for j in start if j not in full.joint_names]
+    names = [pin_model.names[j] for j in range(1, pin_model.njoints)]
+    joint = {n: pin_model.joints[pin_model.getJointId(n)] for n in names}
+    one_dof = [n for n in names if joint[n].nq == 1]  # revolute and prismatic
+    bad = [j for j in start if j not in names]
     if bad:
         raise InputError("--start", f"{', '.join(bad)}: no such joint in {os.fspath(urdf)} "
-                         f"(joints: {', '.join(full.joint_names)})")
+                         f"(joints: {', '.join(names)})")
+    bad = [j for j in start if j not in one_dof]
+    if bad:
+        raise InputError("--start", f"{', '.join(bad)}: not a revolute or prismatic joint")
     signals = model.signals_
-    matched = [s.name for s in signals if s.group == "joint" and s.name in full.joint_names]
+    matched = [s.name for s in signals if s.group == "joint" and s.name in one_dof]
     dropped = [s.name for s in signals
-               if (s.group == "joint" and s.name not in full.joint_names)
+               if (s.group == "joint" and s.name not in matched)
                or (s.group in ("hand", "relative") and s.end_effector is not None
                    and s.end_effector not in used)]
-    q0 = full.middle()
+    lower, upper = pin_model.lowerPositionLimit, pin_model.upperPositionLimit
+    q0 = middle_of_range(lower, upper, pin.neutral(pin_model))  # the full model's (nq,)
     if matched:
         first = model.retrieve(n_samples)[0]
         for name in matched:
-            q0[full.joint_index(name)] = first[[s.name for s in signals].index(name)]
-    q0 = np.clip(q0, full.lower, full.upper)
+            q0[joint[name].idx_q] = first[[s.name for s in signals].index(name)]
+    q0 = np.clip(q0, lower, upper)
     for name, value in start.items():
-        q0[full.joint_index(name)] = float(value)
-    keep = set(matched).union(*(full.chain_joints(f) for f in used.values()))
-    robot = full.reduced(sorted(keep), q0)
-    locked = {j: float(q0[k]) for k, j in enumerate(full.joint_names) if j not in keep}
-    q = np.array([q0[full.joint_index(j)] for j in robot.joint_names])
+        q0[joint[name].idx_q] = float(value)
+    keep = set(matched).union(*(chain_joints(pin_model, f) for f in used.values()))
+    # locked first, so that a wheel or another joint Robot cannot hold may be locked away
+    robot = Robot(reduced_model(pin_model, sorted(keep), q0), tuple(used.values()),
+                  source=os.fspath(urdf))
+    locked = {}
+    for name in names:
+        if name not in keep:
+            k, nq, nv = joint[name].idx_q, joint[name].nq, joint[name].nv
+            if nq == 1:
+                locked[name] = float(q0[k])
+            else:  # an unbounded revolute joint's (cos, sin) as its angle; others unreported
+                locked[name] = float(np.arctan2(q0[k + 1], q0[k])) if (nq, nv) == (2, 1) \
+                    else float("nan")
+    q = np.array([q0[joint[n].idx_q] for n in robot.joint_names])
     return Placement(robot, used, dropped, locked, q)

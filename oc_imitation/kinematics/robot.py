@@ -74,6 +74,42 @@ def read_urdf(path: str | os.PathLike) -> pin.Model:
     return model
 
 
+def middle_of_range(lower: np.ndarray, upper: np.ndarray, otherwise: np.ndarray) -> np.ndarray:
+    """``(lower + upper) / 2``, and ``otherwise`` where a limit is not finite (URDFs write
+    "no limit" as +-1.8e308)."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        mid = 0.5 * (lower + upper)
+        finite = np.isfinite(upper - lower) & np.isfinite(mid)
+    return np.where(finite, mid, otherwise)
+
+
+def chain_joints(model: pin.Model, frame: str) -> list[str]:
+    """The joints of ``model`` that move ``frame``, from the root to its parent joint."""
+    parent = model.frames[model.getFrameId(frame)].parentJoint
+    return [model.names[j] for j in model.supports[parent] if j > 0]
+
+
+def reduced_model(model: pin.Model, keep: Sequence[str], q: np.ndarray) -> pin.Model:
+    """``model`` with every joint not in ``keep`` locked at ``q`` (Pinocchio's
+    ``buildReducedModel``); ``model`` itself when nothing is to be locked.
+
+    Parameters
+    ----------
+    keep : sequence of str
+        Joints left free.
+    q : array, shape (model.nq,)
+        Configuration the locked joints are fixed at.
+    """
+    names = [model.names[j] for j in range(1, model.njoints)]
+    unknown = sorted(set(keep) - set(names))
+    if unknown:
+        raise ValueError(f"joints {unknown} are not joints of the model")
+    lock = [model.getJointId(name) for name in names if name not in keep]
+    if not lock:
+        return model
+    return pin.buildReducedModel(model, lock, np.asarray(q, dtype=float))
+
+
 class Robot:
     """A fixed-base robot and a set of end-effector frames.
 
@@ -95,8 +131,10 @@ class Robot:
 
     def __init__(self, model: pin.Model, end_effectors: Sequence[str], source: str | None = None):
         if model.nq != model.nv:
-            raise RobotError(source, "only robots with revolute/prismatic joints are supported "
-                                     f"(nq={model.nq}, nv={model.nv})")
+            odd = [model.names[j] for j in range(1, model.njoints)
+                   if model.joints[j].nq != model.joints[j].nv]
+            raise RobotError(source, "only bounded revolute and prismatic joints are "
+                             f"supported, not {', '.join(odd)} (unbounded or multi-degree)")
         self.model = model
         self.data = model.createData()
         self.source = source
@@ -149,9 +187,7 @@ class Robot:
 
     def middle(self) -> np.ndarray:
         """The middle of each joint's range (0 where a limit is not finite), array, shape (n,)."""
-        with np.errstate(over="ignore", invalid="ignore"):
-            mid = 0.5 * (self.lower + self.upper)
-        return np.where(np.isfinite(self.upper - self.lower) & np.isfinite(mid), mid, 0.0)
+        return middle_of_range(self.lower, self.upper, np.zeros(self.n))
 
     def neutral(self) -> np.ndarray:
         """Zero configuration clipped into the joint limits, array, shape (n,)."""
@@ -216,8 +252,7 @@ class Robot:
 
     def chain_joints(self, frame: str) -> list[str]:
         """The joints that move ``frame``, from the root to the frame's parent joint."""
-        parent = self.model.frames[self.model.getFrameId(frame)].parentJoint
-        return [self.model.names[j] for j in self.model.supports[parent] if j > 0]
+        return chain_joints(self.model, frame)
 
     def reduced(self, keep: Sequence[str], posture: np.ndarray) -> Robot:
         """The same robot with every joint not in ``keep`` locked (Pinocchio's reduced model).
@@ -232,14 +267,8 @@ class Robot:
         posture : array, shape (n,)
             Configuration the locked joints are fixed at [rad or m].
         """
-        unknown = sorted(set(keep) - set(self.joint_names))
-        if unknown:
-            raise ValueError(f"joints {unknown} are not joints of {self!r}")
-        lock = [self.model.getJointId(name) for name in self.joint_names if name not in keep]
-        if not lock:
-            return self
-        model = pin.buildReducedModel(self.model, lock, np.asarray(posture, dtype=float))
-        return Robot(model, self.end_effectors, source=self.source)
+        model = reduced_model(self.model, keep, posture)
+        return self if model is self.model else Robot(model, self.end_effectors, self.source)
 
     def joint_index(self, name: str) -> int:
         """Index in q of the joint ``name``."""
