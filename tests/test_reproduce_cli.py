@@ -85,11 +85,28 @@ def _hands(folder: Path, urdf: Path) -> tuple[np.ndarray, np.ndarray, dict]:
     return table[:, 0], np.array([robot.forward(row) for row in q]), info
 
 
-def _from_end(t: np.ndarray, values: np.ndarray, span: float, n: int = 400) -> np.ndarray:
-    """``values`` at the last ``span`` seconds, aligned on the end (where both rest): Ruckig
-    lags the controller's samples during the approach, by a different time on each robot."""
+def _from_end(t: np.ndarray, values: np.ndarray, span: float, shift: float = 0.0,
+              n: int = 400) -> np.ndarray:
+    """``values`` at the last ``span`` seconds, aligned on the end (where both rest), moved
+    by ``shift`` [s]: Ruckig lags the controller's samples where the limits demand it (the
+    approach from the start posture, mostly), by a different time on each robot."""
     s = np.linspace(0.0, span, n)
-    return np.column_stack([np.interp(t[-1] - s, t, v) for v in np.atleast_2d(values.T)])
+    return np.column_stack([np.interp(t[-1] - s + shift, t, v) for v in np.atleast_2d(values.T)])
+
+
+#: Largest time shift [s] allowed between two robots' dispatched trajectories when comparing
+#: their hand paths (measured: at most 0.21 s over seeds 1-5 of fondue and ball).
+MAX_SHIFT = 0.3
+
+
+def _aligned(a: tuple[np.ndarray, np.ndarray], b: tuple[np.ndarray, np.ndarray], span: float,
+             gap) -> tuple[np.ndarray, np.ndarray]:
+    """The two (t, values) over the last ``span`` seconds, ``b`` shifted in time by what
+    minimises ``gap(a_values, b_values)`` within +-:data:`MAX_SHIFT`."""
+    first = _from_end(*a, span)
+    shifts = np.arange(-MAX_SHIFT, MAX_SHIFT + 1e-9, 0.01)
+    best = min(shifts, key=lambda sh: gap(first, _from_end(*b, span, sh)))
+    return first, _from_end(*b, span, best)
 
 
 def _crossings(y: np.ndarray) -> int:
@@ -112,15 +129,18 @@ def test_fondue_stirs_the_same_on_hoap2_and_the_panda(runs) -> None:
     p = load_task("fondue").simulator.params
     model = TaskModel.load(root / "F" / "model.npz")
     span = 0.85 * model.duration_  # after the approach from the start posture
-    paths, joints = [], []
+    runs_, joints = [], []
     for name in ("fondue-hoap2", "fondue-panda"):
         t, x, info = _hands(root / name, urdfs[name])
         assert info["feasible"] and info["joint_limit_violation"] == 0.0
-        paths.append(_from_end(t, x[:, :3] - np.array(info["objects"]["pan"]), span))
+        runs_.append((t, x[:, :3] - np.array(info["objects"]["pan"])))
         joints.append(set(info["joints"]))
-    hoap, panda = paths
-    gap = np.linalg.norm(hoap - panda, axis=1)
-    assert np.sqrt(np.mean(gap ** 2)) < 6e-3, f"RMS {np.sqrt(np.mean(gap ** 2)) * 1e3:.1f} mm"
+
+    def rms(a: np.ndarray, b: np.ndarray) -> float:
+        return float(np.sqrt(np.mean(np.sum((a - b) ** 2, axis=1))))
+
+    hoap, panda = paths = _aligned(runs_[0], runs_[1], span, rms)
+    assert rms(hoap, panda) < 6e-3, f"RMS {rms(hoap, panda) * 1e3:.1f} mm"
     for path in paths:  # the demonstrated 2 cm circles, 3 turns, kept on both robots
         for axis in path[:, :2].T:
             assert np.ptp(axis) > 0.6 * 2 * p["radius"]
@@ -140,8 +160,12 @@ def test_ball_hands_keep_their_distance_on_baxter(runs) -> None:
     for name in ("ball-hoap2", "ball-baxter"):
         t, x, info = _hands(root / name, urdfs[name])
         assert info["feasible"]
-        distances.append(_from_end(t, np.linalg.norm(x[:, :3] - x[:, 3:6], axis=1), span)[:, 0])
-    hoap, baxter = distances
+        distances.append((t, np.linalg.norm(x[:, :3] - x[:, 3:6], axis=1)))
+
+    def worst(a: np.ndarray, b: np.ndarray) -> float:
+        return float(np.max(np.abs(a - b)))
+
+    hoap, baxter = (d[:, 0] for d in _aligned(distances[0], distances[1], span, worst))
     assert np.ptp(hoap) > 0.03  # they close by ~2 x 4 cm of approach
     assert np.max(np.abs(hoap - baxter)) < 5e-3
     info = _read(root / "ball-baxter")[2]
