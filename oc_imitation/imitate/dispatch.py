@@ -50,6 +50,8 @@ class Dispatch(NamedTuple):
     hand_error_mm : dict of str to float
         RMS distance of each model end effector to its desired path after the approach
         (:data:`~.reproduction.APPROACH`) [mm], over its weighted coordinates.
+    rate_hz : float
+        Rate of the dispatched trajectory [Hz].
     """
 
     placement: Placement
@@ -58,6 +60,7 @@ class Dispatch(NamedTuple):
     result: TaskReproduction
     smoothed: Smoothed
     hand_error_mm: dict[str, float]
+    rate_hz: float
 
 
 def needed_objects(imitation: Imitation) -> dict[str, set[int]]:
@@ -141,7 +144,7 @@ def reproduce_on_robot(model, urdf: str | os.PathLike, frames: Mapping[str, str]
             gap = (result.reproduction.x[after:, rows]
                    - result.desired.x_d[after:, rows])[:, weighted]
             errors[ee] = float(np.sqrt(np.mean(np.sum(gap ** 2, axis=1))) * 1000.0)
-    return Dispatch(placement, imitation, places, result, smoothed, errors)
+    return Dispatch(placement, imitation, places, result, smoothed, errors, float(dispatch_hz))
 
 
 def _number(value: float) -> float | None:
@@ -166,7 +169,7 @@ def dispatch_summary(dispatch: Dispatch, model_path: str, robot: str) -> dict:
         "H": _number(rep.H), "feasible": bool(dispatch.result.feasible),
         "hand_error_mm": {ee: round(e, 3) for ee, e in dispatch.hand_error_mm.items()},
         "joint_limit_violation": float(rep.joint_limit_violation),
-        "smoothing": {"rate_hz": float(1.0 / (sm.t[1] - sm.t[0])) if len(sm.t) > 1 else None,
+        "smoothing": {"rate_hz": dispatch.rate_hz,
                       "duration_s": _number(sm.t[-1]),
                       "max_deviation_rad": _number(sm.max_deviation),
                       "v_max": per_joint(sm.v_max), "a_max": per_joint(sm.a_max),
