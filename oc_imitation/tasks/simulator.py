@@ -142,11 +142,11 @@ def _record(config: TaskConfig, robot: Robot, t: np.ndarray, theta: np.ndarray,
             columns.append(hand[b][:, axis] - hand[a][:, axis])
         elif sig.group == "relative":
             target = config.task_object.name if sig.relative_to == TASK_OBJECT else sig.relative_to
-            columns.append(hand[sig.end_effector][:, axis] - objects[target][:, axis])
+            columns.append(hand[str(sig.end_effector)][:, axis] - objects[str(target)][:, axis])
         elif sig.group == "hand":
-            columns.append(hand[sig.end_effector][:, axis])
+            columns.append(hand[str(sig.end_effector)][:, axis])
         else:  # an object signal: named <object>_<axis>
-            columns.append(objects[sig.object_name][:, axis])
+            columns.append(objects[str(sig.object_name)][:, axis])
     return np.column_stack(columns)
 
 
@@ -203,7 +203,8 @@ def simulate(config: TaskConfig, random_state: int | None = None, params: dict |
                    for name, path in targets.objects.items()}
         demos.append(Demonstration(t, _record(config, robot, t, theta, tracked),
                                    source=f"{config.name} demonstration {k + 1}"))
-    return DemonstrationSet(config.signals, demos, rate_hz=sim.rate_hz, source=config.source)
+    return DemonstrationSet(config.signals, demos, rate_hz=sim.rate_hz, source=config.source,
+                            task_object=config.task_object.name)
 
 
 def simulate_to_folder(config: TaskConfig, path: str | Path, random_state: int | None = None,
