@@ -102,7 +102,7 @@ def reproduce_batch(robot: Robot, theta_d: np.ndarray, x_d: np.ndarray, weights:
         Shared by all B reproductions; constant or per step (W(t), rows indexed like N).
     backend, limits, dt, tolerance, significant
         As in :func:`.reproduce.reproduce`. Bounded steps are exact QP solutions
-        (:func:`box_qp_guess`, else the backend); for ``closed-form`` and ``daqp`` that is
+        (:func:`box_qp_guess`, else the backend); for ``closed-form`` and ``daqp`` (``exact``) that is
         what the single-step path computes, for the iterative backends the single-step path
         differs by their tolerance.
     start : array, shape (B, n), optional
@@ -116,6 +116,8 @@ def reproduce_batch(robot: Robot, theta_d: np.ndarray, x_d: np.ndarray, weights:
 
     Raises
     ------
+    StepDataError
+        Unusable inputs (:func:`.reproduce.prepare`).
     BackendError
         Unknown backend.
     SolverError
