@@ -243,6 +243,13 @@ def test_the_compiled_eq13_applies_the_same_rules_as_the_numpy_path() -> None:
         statuses.append(got)
     assert statuses[:4] == [SHAPES] * 4 and OK not in statuses
     assert len(set(statuses[4:])) == len(statuses) - 4  # each problem has its own code
+    # without bounds the kernel compiles without their checks: the other rules stay the same
+    for J_, c_, d_, Wt, Wx, _, _ in cases[:3] + cases[4:9] + cases[11:13]:
+        expected, got = eq13_step(J_, c_, d_, Wt, Wx, 1e-9)[1], kernel(J_, c_, d_, Wt, Wx, 1e-9)[1]
+        assert got == expected != OK
+    z, status = kernel(J, c, d, W_theta, W_x, 1e-9)
+    assert status == OK and np.array_equal(z, kernel(J, c, d, W_theta, W_x, 1e-9, -upper * np.inf,
+                                                      upper * np.inf)[0])
 
 
 @pytest.mark.parametrize("backend", available_backends())

@@ -168,8 +168,6 @@ class StepSolver(abc.ABC):
                                    f"choose one of {', '.join(bounded_backends())}")
             lower = self._lower if lower is None else lower
             upper = self._upper if upper is None else upper
-        else:
-            lower, upper = self._lower, self._upper
         step = unconstrained_step(J, c, d, W_theta, W_x, lower, upper, self.damping,
                                   self._kernel, self.name)
         theta_dot = self._solve(step)
@@ -188,7 +186,7 @@ class StepSolver(abc.ABC):
     def _solve(self, step: CheckedStep) -> np.ndarray:
         """The backend's step, from data already checked by :meth:`solve`.
 
-        ``step`` holds the checked data (bounds +-inf where none) and Eq. 13's step
+        ``step`` holds the checked data (bounds None when none were given) and Eq. 13's step
         ``step.theta_dot``. Return ``step.theta_dot`` itself to answer with Eq. 13 (taken only
         when ``step.inside``), else a fresh array, shape (n,); raise
         :class:`~oc_imitation.exceptions.SolverError` on failure.

@@ -107,7 +107,8 @@ class CasadiSolver(StepSolver):
     def _solve(self, step: CheckedStep) -> np.ndarray:
         J, c, d, W_theta, W_x, lower, upper = (step.J, step.c, step.d, step.W_theta, step.W_x,
                                                step.lower, step.upper)
-        if not (np.isfinite(lower).any() or np.isfinite(upper).any()):
+        if (lower is None or upper is None
+                or not (np.isfinite(lower).any() or np.isfinite(upper).any())):
             return self.kkt(J, c, d, W_theta, W_x).theta_dot
         n = self.n
         self._H[:n, :n] = np.diag(W_theta + self.damping)

@@ -48,7 +48,7 @@ class DaqpSolver(StepSolver):
         self._sense = np.zeros(self.n, dtype=np.int32)
 
     def _solve(self, step: CheckedStep) -> np.ndarray:
-        if step.inside:
+        if step.inside or step.lower is None or step.upper is None:  # unbounded: always inside
             return step.theta_dot
         return self.qp(*step.quadratic_form(self.damping), step.lower, step.upper)
 

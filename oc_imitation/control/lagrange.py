@@ -158,25 +158,28 @@ def quadratic_form_batch(J: np.ndarray, c: np.ndarray, d: np.ndarray, W_theta: n
 
 
 def check_step(J: np.ndarray, c: np.ndarray, d: np.ndarray, W_theta: np.ndarray,
-               W_x: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> int:
+               W_x: np.ndarray, lower: np.ndarray | None = None,
+               upper: np.ndarray | None = None) -> int:
     """The rules every backend applies to a step's data, as a status code (:data:`OK` if met).
 
     Shapes (m, n), (n,), (m,), (n,), (m,), (n,), (n,); every entry of J, c, d and the weights
-    finite; weights >= 0; bounds not NaN, ``lower <= upper``, ``lower < inf`` and
-    ``upper > -inf`` (an infinite bound on the open side means no bound). Written for NumPy
-    and Numba alike (the compiled kernel runs this same code); :func:`step_data_error` turns
-    a code into the error.
+    finite; weights >= 0; bounds (both or neither) not NaN, ``lower <= upper``,
+    ``lower < inf`` and ``upper > -inf`` (an infinite bound on the open side means no bound).
+    Written for NumPy and Numba alike (the compiled kernel runs this same code; without
+    bounds it compiles without their checks); :func:`step_data_error` turns a code into the
+    error.
     """
     m, n = J.shape
-    if (c.shape[0] != n or d.shape[0] != m or W_theta.shape[0] != n or W_x.shape[0] != m
-            or lower.shape[0] != n or upper.shape[0] != n):
+    if c.shape[0] != n or d.shape[0] != m or W_theta.shape[0] != n or W_x.shape[0] != m:
+        return SHAPES
+    if lower is not None and upper is not None and (lower.shape[0] != n or upper.shape[0] != n):
         return SHAPES
     # The common case in a few reductions (loops when compiled): a NaN or inf anywhere makes
     # the sum non-finite, a NaN bound or an empty box makes min(upper - lower) NaN or
     # negative. Only when that fails (or a sum overflows) are the arguments told apart.
     if n == 0 or (np.isfinite(J.sum() + c.sum() + d.sum() + W_theta.sum() + W_x.sum())
                   and W_theta.min() >= 0.0 and (m == 0 or W_x.min() >= 0.0)
-                  and (upper - lower).min() >= 0.0):
+                  and (lower is None or upper is None or (upper - lower).min() >= 0.0)):
         return OK
     if not np.isfinite(J).all():
         return NON_FINITE
@@ -188,15 +191,17 @@ def check_step(J: np.ndarray, c: np.ndarray, d: np.ndarray, W_theta: np.ndarray,
         return NON_FINITE + 3
     if not np.isfinite(W_x).all():
         return NON_FINITE + 4
-    if np.isnan(lower).any():
-        return NON_FINITE + 5
-    if np.isnan(upper).any():
-        return NON_FINITE + 6
+    if lower is not None and upper is not None:
+        if np.isnan(lower).any():
+            return NON_FINITE + 5
+        if np.isnan(upper).any():
+            return NON_FINITE + 6
     if (W_theta < 0.0).any():
         return NEGATIVE + 3
     if (W_x < 0.0).any():
         return NEGATIVE + 4
-    if not ((lower <= upper).all() and (lower < np.inf).all() and (upper > -np.inf).all()):
+    if lower is not None and upper is not None and not (
+            np.all(lower <= upper) and np.all(lower < np.inf) and np.all(upper > -np.inf)):
         return EMPTY_BOX
     return OK
 
@@ -220,12 +225,12 @@ def _spd_solve(P: np.ndarray, g: np.ndarray) -> np.ndarray:
 
 
 def eq13_step(J: np.ndarray, c: np.ndarray, d: np.ndarray, W_theta: np.ndarray,
-              W_x: np.ndarray, damping: float, lower: np.ndarray,
-              upper: np.ndarray) -> tuple[np.ndarray, int]:
+              W_x: np.ndarray, damping: float, lower: np.ndarray | None = None,
+              upper: np.ndarray | None = None) -> tuple[np.ndarray, int]:
     """Eq. 13 on checked data: :func:`check_step`, :func:`quadratic_form`, one SPD solve.
 
     Arguments as in :func:`quadratic_form`, with the bounds ``lower``, ``upper`` (n,)
-    [rad per step] (infinite for none). Written for NumPy and Numba alike.
+    [rad per step], both or neither. Written for NumPy and Numba alike.
 
     Returns
     -------
@@ -247,8 +252,8 @@ def eq13_step(J: np.ndarray, c: np.ndarray, d: np.ndarray, W_theta: np.ndarray,
     theta_dot = -_spd_solve(P, g)
     if not np.isfinite(theta_dot.sum()):  # NaN, inf, or entries so large their sum overflows
         return theta_dot, NO_SOLUTION
-    if theta_dot.shape[0] and not ((theta_dot - lower).min() >= 0.0
-                                   and (upper - theta_dot).min() >= 0.0):
+    if (lower is not None and upper is not None and theta_dot.shape[0]
+            and not ((theta_dot - lower).min() >= 0.0 and (upper - theta_dot).min() >= 0.0)):
         return theta_dot, OUTSIDE
     return theta_dot, OK
 
@@ -262,8 +267,8 @@ class CheckedStep(NamedTuple):
     c, W_theta : array, shape (n,)
     d, W_x : array, shape (m,)
         As in :func:`quadratic_form`, as float arrays.
-    lower, upper : array, shape (n,)
-        Bounds on theta_dot [rad per step], +-inf where there is none.
+    lower, upper : array, shape (n,), or None
+        Bounds on theta_dot [rad per step] (+-inf entries: no bound there); None without bounds.
     theta_dot : array, shape (n,)
         Eq. 13's unconstrained minimiser [rad per step], finite.
     inside : bool
@@ -276,8 +281,8 @@ class CheckedStep(NamedTuple):
     d: np.ndarray
     W_theta: np.ndarray
     W_x: np.ndarray
-    lower: np.ndarray
-    upper: np.ndarray
+    lower: np.ndarray | None
+    upper: np.ndarray | None
     theta_dot: np.ndarray
     inside: bool
 
@@ -286,17 +291,18 @@ class CheckedStep(NamedTuple):
         return quadratic_form(self.J, self.c, self.d, self.W_theta, self.W_x, damping)
 
 
-def step_data_error(status: int, arrays: tuple[np.ndarray, ...]) -> StepDataError:
+def step_data_error(status: int, arrays: tuple[np.ndarray | None, ...]) -> StepDataError:
     """The error of a :func:`check_step` code, naming the argument and the entries at fault.
 
     ``arrays`` are the step data in the order of :data:`STEP_ARGUMENTS`.
     """
     if status == SHAPES:
-        got = ", ".join(f"{a} {np.shape(x)}" for a, x in zip(STEP_ARGUMENTS, arrays))
+        got = ", ".join(f"{a} {None if x is None else np.shape(x)}"
+                        for a, x in zip(STEP_ARGUMENTS, arrays))
         return StepDataError("step", f"shapes do not match: {got}; expected J (m, n), "
                              "c, W_theta, lower and upper (n,), d and W_x (m,)")
     if status == EMPTY_BOX:
-        lower, upper = arrays[5], arrays[6]
+        lower, upper = np.asarray(arrays[5]), np.asarray(arrays[6])
         bad = np.flatnonzero((lower > upper) | (lower == np.inf) | (upper == -np.inf))
         return StepDataError("lower, upper", f"the bounds leave no step for joint(s) "
                              f"{bad.tolist()} (lower {lower[bad].tolist()}, upper "
@@ -314,11 +320,15 @@ def step_data_error(status: int, arrays: tuple[np.ndarray, ...]) -> StepDataErro
 
 
 def as_step_arrays(J: object, c: object, d: object, W_theta: object, W_x: object,
-                   lower: object, upper: object) -> tuple[np.ndarray, ...]:
-    """The step data as float arrays of the right dimensions, or a :class:`StepDataError`."""
-    arrays = []
+                   lower: object, upper: object) -> tuple:
+    """The step data as float arrays of the right dimensions (bounds may stay None), or a
+    :class:`StepDataError`."""
+    arrays: list = []
     for name, x, ndim in zip(STEP_ARGUMENTS, (J, c, d, W_theta, W_x, lower, upper),
                              (2, 1, 1, 1, 1, 1, 1)):
+        if x is None and name in ("lower", "upper"):  # no bounds
+            arrays.append(None)
+            continue
         try:
             a = np.asarray(x, dtype=float)
         except (TypeError, ValueError) as exc:
@@ -332,8 +342,8 @@ def as_step_arrays(J: object, c: object, d: object, W_theta: object, W_x: object
 
 
 def unconstrained_step(J: np.ndarray, c: np.ndarray, d: np.ndarray, W_theta: np.ndarray,
-                       W_x: np.ndarray, lower: np.ndarray, upper: np.ndarray,
-                       damping: float = DEFAULT_DAMPING,
+                       W_x: np.ndarray, lower: np.ndarray | None = None,
+                       upper: np.ndarray | None = None, damping: float = DEFAULT_DAMPING,
                        kernel: Callable | None = None,
                        backend: str = "closed-form") -> CheckedStep:
     """Eq. 13 on any step data: checked by :func:`check_step`, solved, tested against the bounds.
@@ -342,8 +352,8 @@ def unconstrained_step(J: np.ndarray, c: np.ndarray, d: np.ndarray, W_theta: np.
     ----------
     J, c, d, W_theta, W_x, damping
         As in :func:`quadratic_form`.
-    lower, upper : array, shape (n,)
-        Bounds on theta_dot [rad per step]; +-inf for none.
+    lower, upper : array, shape (n,), or None
+        Bounds on theta_dot [rad per step], both or neither (+-inf entries: no bound there).
     kernel : callable, optional
         :func:`compiled_eq13`'s kernel; None runs :func:`eq13_step` as NumPy.
     backend : str
@@ -359,7 +369,8 @@ def unconstrained_step(J: np.ndarray, c: np.ndarray, d: np.ndarray, W_theta: np.
     try:
         if kernel is not None:
             try:
-                theta_dot, status = kernel(J, c, d, W_theta, W_x, damping, lower, upper)
+                theta_dot, status = (kernel(J, c, d, W_theta, W_x, damping) if lower is None
+                                     else kernel(J, c, d, W_theta, W_x, damping, lower, upper))
             except TypeError:  # data it has no signature for (lists, ints, matrices, views)
                 kernel = None
         if kernel is None:
@@ -421,8 +432,10 @@ def compiled_eq13() -> Callable | None:
     overload(_spd_solve)(_spd_solve_compiled)
     vector = numba.float64[::1]
     result = numba.types.Tuple((vector, numba.int64))
-    signatures = [result(J, vector, vector, vector, vector, numba.float64, vector, vector)
-                  for J in (numba.float64[:, ::1], numba.float64[::1, :])]
+    no_bound = numba.types.Omitted(None)
+    signatures = [result(J, vector, vector, vector, vector, numba.float64, *bounds)
+                  for J in (numba.float64[:, ::1], numba.float64[::1, :])
+                  for bounds in ((vector, vector), (no_bound, no_bound))]
     return numba.njit(signatures, cache=True, nogil=True)(eq13_step)
 
 
@@ -441,6 +454,5 @@ def solve_closed_form(J: np.ndarray, c: np.ndarray, d: np.ndarray, W_theta: np.n
     SolverError
         Eq. 13 has no finite solution.
     """
-    n = np.shape(J)[-1] if np.ndim(J) == 2 else 0
-    free = np.full(n, np.inf)
-    return unconstrained_step(J, c, d, W_theta, W_x, -free, free, damping).theta_dot
+    return unconstrained_step(J, c, d, W_theta, W_x, None, None, damping,
+                              compiled_eq13()).theta_dot

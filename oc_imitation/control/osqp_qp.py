@@ -47,7 +47,9 @@ class OsqpSolver(StepSolver):
 
     def _solve(self, step: CheckedStep) -> np.ndarray:
         P, g = step.quadratic_form(self.damping)
-        self._solver.update(Px=P[self._triu], q=g, l=step.lower, u=step.upper)
+        lower = -self._free if step.lower is None else step.lower
+        upper = self._free if step.upper is None else step.upper
+        self._solver.update(Px=P[self._triu], q=g, l=lower, u=upper)
         result = self._solver.solve(raise_error=False)  # the status is checked below
         if result.info.status_val != 1 or result.x is None:
             # Do not warm-start the next step from a failed iterate.

@@ -39,7 +39,8 @@ class QpsolversSolver(StepSolver):
     def _solve(self, step: CheckedStep) -> np.ndarray:
         P, g = step.quadratic_form(self.damping)
         # Unbounded: no lb/ub at all (infinite bounds are read as numbers by some solvers).
-        bounded = np.isfinite(step.lower).any() or np.isfinite(step.upper).any()
+        bounded = (step.lower is not None and step.upper is not None
+                   and (np.isfinite(step.lower).any() or np.isfinite(step.upper).any()))
         problem = qpsolvers.Problem(P, g, lb=step.lower if bounded else None,
                                     ub=step.upper if bounded else None)
         try:
