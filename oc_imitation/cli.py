@@ -12,11 +12,14 @@ Adding a subcommand is one function: decorate ``def _cmd_NAME(args) -> int`` wit
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
+import os
 import sys
+import warnings
 from collections.abc import Callable
 
-from .exceptions import InputError, SolverError
+from .exceptions import InputError, InputWarning, SolverError
 
 Configure = Callable[[argparse.ArgumentParser], None]
 Handler = Callable[[argparse.Namespace], int]
@@ -67,17 +70,36 @@ def _learn_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", required=True, metavar="MODEL", help="model file to write")
     p.add_argument("--max-states", type=int, default=20, metavar="N",
                    help="most HMM states tried by BIC (default 20)")
-    p.add_argument("--seed", type=int, default=0, metavar="S", help="random seed (default 0)")
+    p.add_argument("--seed", type=_seed, default=0, metavar="S",
+                   help="random seed, 0 to 2**32 - 1 (default 0)")
+
+
+def _seed(text: str) -> int:
+    from .tasks.config import MAX_SEED
+
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+    if not 0 <= value <= MAX_SEED:
+        raise argparse.ArgumentTypeError(f"expected an integer in [0, {MAX_SEED}], got {value}")
+    return value
 
 
 @command("learn", "learn what to imitate from a demo folder and write a model file", _learn_args)
 def _cmd_learn(args: argparse.Namespace) -> int:
-    from .demonstrations.io import load_demo_folder
-    from .fileio import check_destination
+    from pathlib import Path
+
+    from .demonstrations.io import load_demo_folder, reads
+    from .fileio import check_destination, remove_stale_temps
 
     if args.max_states < 1:
         raise InputError("--max-states", f"must be >= 1, got {args.max_states}")
-    check_destination(args.out)  # before minutes of learning, not after
+    if Path(args.demo_dir).is_dir() and reads(args.demo_dir, args.out):
+        raise InputError(args.out, f"is (or would become) an input of this command, read from "
+                         f"{args.demo_dir}; write the model elsewhere")
+    out = check_destination(args.out)  # before minutes of learning, not after
+    remove_stale_temps(out.parent if str(out.parent) else ".", name=out.name)  # of a killed learn
     demo_set = load_demo_folder(args.demo_dir)
     from .model import TaskModel  # hmmlearn loads only once the data is known to be good
 
@@ -148,6 +170,8 @@ def _run_args(p: argparse.ArgumentParser) -> None:
                    "serial, or dask (a dask.distributed cluster)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="with --backend dask: scheduler "
                    "address (tcp://host:8786); without it a local cluster is started")
+    p.add_argument("--force", action="store_true", help="run even if the estimated time "
+                   "exceeds 10 minutes")
 
 
 @command("run", "run one of the paper's experiments end to end and write its figures", _run_args)
@@ -160,16 +184,46 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from .tasks.run import run_task
 
     out = args.out or str(Path("oc-imitation-out") / Path(args.task).stem)
-    run_task(args.task, out, backend=args.solver, sweep=args.backend, scheduler=args.scheduler)
+    run_task(args.task, out, backend=args.solver, sweep=args.backend, scheduler=args.scheduler,
+             force=args.force)
     print(f"wrote weights.png, cost_map.png, trajectories.png, summary.json to {out}")
     return 0
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """An :class:`InputWarning` is one line on stderr; other warnings as Python shows them."""
+    if issubclass(category, InputWarning):
+        print(f"oc-imitation: warning: {message}".replace("\n", " "), file=sys.stderr)
+    else:
+        _python_show_warning(message, category, filename, lineno, file, line)
+
+
+_python_show_warning = warnings.showwarning
+
+
+def _quiet_stdout() -> None:
+    """After a broken pipe (``oc-imitation inspect --json M | head -1``): send what is left
+    of stdout, and its flush at exit, to /dev/null instead of a second BrokenPipeError."""
+    with contextlib.suppress(OSError, ValueError):
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
 
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``oc-imitation`` console script; returns the exit code."""
     try:
-        args = build_parser().parse_args(argv)
-        return args.handler(args)
+        with warnings.catch_warnings():
+            warnings.simplefilter("always", InputWarning)
+            warnings.showwarning = _show_warning
+            args = build_parser().parse_args(argv)
+            return args.handler(args)
+    except BrokenPipeError:  # the reader went away: not an error of ours, and nothing to say
+        _quiet_stdout()
+        return 141
+    except MemoryError:
+        print("oc-imitation: out of memory; make the input or the config smaller",
+              file=sys.stderr)
+        return 1
     except _UsageError as exc:
         print(str(exc).replace("\n", " "), file=sys.stderr)
         return 2

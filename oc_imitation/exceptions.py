@@ -60,6 +60,12 @@ class BackendError(InputError):
     """An unknown or uninstalled solver backend was requested."""
 
 
+class InputWarning(UserWarning):
+    """Something in the input was skipped or set aside, and the command went on: a
+    non-regular or unreadable demo file, an outlying value. The command line prints each as
+    one ``oc-imitation: warning: ...`` line on stderr."""
+
+
 class SolverError(OcImitationError, RuntimeError):
     """A QP solver failed on a step (never silently returns ``None``).
 

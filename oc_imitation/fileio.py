@@ -1,20 +1,39 @@
-"""Atomic output files (a failed command never leaves a partial file behind), and TOML input.
+"""Atomic output files and folders (a failed or killed command never leaves a partial output
+behind), and TOML input.
 
 Every output of oc-imitation (model files, demo folders, figures, reports) is written to a
 temporary file in the destination's own folder and moved into place with :func:`os.replace`,
 which is atomic on POSIX and Windows when source and destination share a file system.
+
+Temporary names are hidden and marked (``.NAME.XXXXXXXX.oc-tmp[.SUFFIX]``, :data:`TEMP_MARK`), so
+no reader of the project takes one for an input (the demo loader skips hidden files). Their
+writer holds an advisory lock (:func:`fcntl.flock`) on them while it works; the lock dies with
+the process, so :func:`remove_stale_temps` can tell the leftovers of a killed command (unlocked)
+from the files of one still running (locked), and the next command cleans the former.
 """
 
 from __future__ import annotations
 
 import contextlib
 import os
+import re
+import shutil
+import stat
 import tempfile
 import tomllib
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 
 from .exceptions import InputError
+
+try:
+    import fcntl
+except ImportError:  # pragma: no cover - Windows: no locks, stale temporary files are kept
+    fcntl = None  # type: ignore[assignment]
+
+#: Marks the temporary files and folders of oc-imitation (see the module docstring).
+TEMP_MARK = ".oc-tmp"
+_TEMP_NAME = re.compile(r"^\.(?P<name>.+)\.[A-Za-z0-9_]{8}" + re.escape(TEMP_MARK) + r"(\.[^.]*)?$")
 
 
 def read_toml(path: str | os.PathLike, error: type[InputError] = InputError) -> dict:
@@ -36,31 +55,67 @@ def read_toml(path: str | os.PathLike, error: type[InputError] = InputError) -> 
         raise error(path, f"cannot read file ({exc.strerror})") from None
 
 
-def check_destination(path: str | os.PathLike) -> Path:
+def _lock(fd: int) -> None:
+    """Mark a temporary file or folder as in use until ``fd`` is closed (or the process dies)."""
+    if fcntl is not None:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+
+
+def _probe_writable(folder: Path, shown: Path) -> None:
+    """Create and remove a temporary file in ``folder``: the only test of writability that
+    holds for root, read-only mounts and ACLs alike."""
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=".probe.", suffix=TEMP_MARK, dir=folder)
+    except OSError as exc:
+        raise InputError(shown, f"cannot write in {folder} ({exc.strerror}); write the output "
+                         "elsewhere") from None
+    os.close(fd)
+    os.unlink(tmp)
+
+
+def check_destination(path: str | os.PathLike, inputs: Sequence[str | os.PathLike] = ()) -> Path:
     """Check, before any work is done, that an output file can be created at ``path``.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The output file.
+    inputs : sequence of path-like, optional
+        Files the same command reads; writing over one of them is refused.
 
     Raises
     ------
     InputError
-        ``path`` is a folder, or its folder does not exist or is not a folder.
+        ``path`` is a folder, a device or another non-regular file, one of ``inputs``, or its
+        folder does not exist, is not a folder or cannot be written.
     """
     final = Path(path)
     folder = final.parent if str(final.parent) else Path(".")
     if final.is_dir():
         raise InputError(final, "is a folder; give a file name for the output")
+    with contextlib.suppress(OSError):
+        if not stat.S_ISREG(os.stat(final).st_mode):
+            raise InputError(final, "is not a regular file (a device, FIFO or socket); give a "
+                             "file name for the output")
+        for source in inputs:
+            with contextlib.suppress(OSError):
+                if os.path.samefile(final, source):
+                    raise InputError(final, "is an input of this command; write the output "
+                                     "elsewhere")
     if not folder.is_dir():
         raise InputError(final, f"folder {folder} does not exist; create it first or write "
                          "the output elsewhere")
+    _probe_writable(folder, final)
     return final
 
 
 def output_dir(path: str | os.PathLike) -> Path:
-    """Create the output folder ``path`` (and its parents) if needed.
+    """Create the output folder ``path`` (and its parents) if needed and check it is writable.
 
     Raises
     ------
     InputError
-        ``path`` or one of its parents is a file, or the folder cannot be created.
+        ``path`` or one of its parents is a file, or the folder cannot be created or written.
     """
     folder = Path(path)
     try:
@@ -69,7 +124,68 @@ def output_dir(path: str | os.PathLike) -> Path:
         raise InputError(folder, "exists and is not a folder; give an output folder") from None
     except OSError as exc:
         raise InputError(folder, f"cannot create the output folder ({exc.strerror})") from None
+    _probe_writable(folder, folder)
     return folder
+
+
+def remove_stale_temps(folder: str | os.PathLike, name: str | None = None) -> list[Path]:
+    """Remove the temporary files and folders that killed commands left in ``folder``.
+
+    Parameters
+    ----------
+    folder : path-like
+    name : str, optional
+        Only the temporary files of this output name (e.g. ``"model.npz"``); default all.
+
+    Returns
+    -------
+    list of Path
+        What was removed. Entries still locked by a running command are kept.
+    """
+    if fcntl is None:  # pragma: no cover
+        return []
+    removed = []
+    try:
+        entries = list(os.scandir(os.fspath(folder)))
+    except OSError:
+        return []
+    for entry in entries:
+        m = _TEMP_NAME.match(entry.name)
+        if m is None or (name is not None and m.group("name") != name):
+            continue
+        try:
+            fd = os.open(entry.path, os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0))
+        except OSError:
+            continue
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:  # locked: its command is still running
+            os.close(fd)
+            continue
+        try:
+            if entry.is_dir(follow_symlinks=False):
+                shutil.rmtree(entry.path, ignore_errors=True)
+            else:
+                with contextlib.suppress(FileNotFoundError):
+                    os.unlink(entry.path)
+            removed.append(Path(entry.path))
+        finally:
+            os.close(fd)
+    return removed
+
+
+def _mode_for(final: Path) -> int:
+    """Permissions of the output: an existing file's own (a 0600 file stays 0600), otherwise
+    the usual ones (0666 less the umask)."""
+    with contextlib.suppress(OSError):
+        return stat.S_IMODE(os.stat(final).st_mode)
+    return 0o666 & ~_umask()
+
+
+def _umask() -> int:
+    umask = os.umask(0)
+    os.umask(umask)
+    return umask
 
 
 @contextlib.contextmanager
@@ -84,8 +200,8 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     Yields
     ------
     Path
-        A fresh temporary file in the same folder (same suffix, so libraries that pick a
-        format from the extension, e.g. matplotlib, still work). Write to it by name.
+        A fresh, hidden temporary file in the same folder (same suffix, so libraries that pick
+        a format from the extension, e.g. matplotlib, still work). Write to it by name.
 
     Raises
     ------
@@ -94,27 +210,70 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
 
     Notes
     -----
-    If the ``with`` body raises, the temporary file is removed and ``path`` is untouched.
+    If the ``with`` body raises, the temporary file is removed and ``path`` is untouched. An
+    existing ``path`` keeps its permissions.
     """
     final = check_destination(path)
+    folder = final.parent if str(final.parent) else Path(".")
     try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{final.name}.", suffix=f".tmp{final.suffix}",
-                                   dir=final.parent if str(final.parent) else ".")
+        fd, tmp = tempfile.mkstemp(prefix=f".{final.name}.", suffix=f"{TEMP_MARK}{final.suffix}",
+                                   dir=folder)
     except OSError as exc:
         raise InputError(final, f"cannot write here ({exc.strerror})") from None
-    os.close(fd)
     tmp_path = Path(tmp)
-    # mkstemp makes the file private (0600); give the result the usual permissions instead.
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp_path, 0o666 & ~umask)
     try:
+        _lock(fd)
+        os.chmod(tmp_path, _mode_for(final))
         yield tmp_path
         os.replace(tmp_path, final)
     except BaseException:
         with contextlib.suppress(FileNotFoundError):
             tmp_path.unlink()
         raise
+    finally:
+        os.close(fd)
+
+
+@contextlib.contextmanager
+def atomic_dir(path: str | os.PathLike) -> Iterator[Path]:
+    """Yield a fresh temporary folder next to ``path``; on success it replaces ``path`` whole.
+
+    An earlier ``path`` (e.g. the demonstrations of an earlier ``run``) is swapped out, never
+    merged with: after success ``path`` holds exactly what the ``with`` body wrote. A command
+    killed at any moment leaves either the old folder, or the new one, or none, plus hidden
+    temporary folders that :func:`remove_stale_temps` cleans.
+
+    Raises
+    ------
+    InputError
+        ``path`` exists and is not a folder, or its parent cannot be written.
+    """
+    final = Path(path)
+    parent = final.parent if str(final.parent) else Path(".")
+    if final.exists() and not final.is_dir():
+        raise InputError(final, "exists and is not a folder; give an output folder")
+    try:
+        staging = Path(tempfile.mkdtemp(prefix=f".{final.name}.", suffix=TEMP_MARK, dir=parent))
+        fd = os.open(staging, os.O_RDONLY)
+    except OSError as exc:
+        raise InputError(final, f"cannot write in {parent} ({exc.strerror})") from None
+    try:
+        _lock(fd)
+        os.chmod(staging, 0o777 & ~_umask())  # mkdtemp makes it private
+        yield staging
+        if final.exists():
+            # rename(2) may replace an empty folder only: move the old one aside, then in
+            old = tempfile.mkdtemp(prefix=f".{final.name}.", suffix=TEMP_MARK, dir=parent)
+            os.rename(final, old)
+            os.rename(staging, final)
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            os.rename(staging, final)
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise
+    finally:
+        os.close(fd)
 
 
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:

@@ -86,7 +86,7 @@ def _paths(tmp_path):
     ("bad toml", "malformed TOML"),
     ("bad group", "not one of"),
     ("max-states", "--max-states: must be >= 1"),
-    ("seed", "invalid int value"),
+    ("seed", "--seed: expected an integer, got 'x'"),
     ("missing model", "no such model file"),
     ("score csv columns", "missing column"),
     ("unknown command", "invalid choice"),

@@ -19,6 +19,17 @@ Defaults for what ``signals.toml`` leaves out: ``rate_hz`` = :data:`DEFAULT_RATE
 group ``"other"``; ``range`` = the signal's span over all demonstrations (1 if it never
 changes); ``resolution`` = :data:`DEFAULT_RESOLUTION_FRACTION` x ``range``.
 
+Hidden files (``.name.csv``: editors' backups and lock files, the temporary files of a
+command still writing) are not demonstrations. A ``*.csv`` entry that is not a regular file (a
+folder, a FIFO, a dangling link) or cannot be read is skipped with one
+:class:`~oc_imitation.exceptions.InputWarning` naming them all.
+
+Outliers: a value more than :data:`OUTLIER_WIDTHS` bulk widths outside the bulk of its signal
+(the bulk is the central 98 % of the signal's samples over all demonstrations, the 1st to the
+99th percentile) is reported (an :class:`~oc_imitation.exceptions.InputWarning` with file and
+line) and is left out of the default ``range``, so that one glitch cannot set the scale of a
+signal alone. The data themselves are kept as they are.
+
 Every problem raises :class:`~oc_imitation.exceptions.DemonstrationError` naming the file,
 the line (and column) and what to do.
 """
@@ -29,12 +40,14 @@ import csv
 import io
 import math
 import os
+import stat
+import warnings
 from pathlib import Path
 
 import numpy as np
 
-from ..exceptions import DemonstrationError
-from ..fileio import atomic_write_text
+from ..exceptions import DemonstrationError, InputWarning
+from ..fileio import atomic_dir
 from .dataset import Demonstration, DemonstrationSet, Signal
 from .sensors import DEFAULT_RATE_HZ, read_signals_toml, sensor_signal
 
@@ -45,6 +58,10 @@ MIN_SAMPLES = 3
 MAX_MAGNITUDE = 1e100
 TIME_COLUMN = "t"
 SIGNALS_FILE = "signals.toml"
+#: A value this many bulk widths (1st to 99th percentile) outside the bulk is an outlier.
+OUTLIER_WIDTHS = 10.0
+#: Outliers named one by one in the warning; the rest are counted.
+_OUTLIERS_SHOWN = 3
 
 
 def _read_table(path: Path) -> tuple[list[str], np.ndarray, list[int]]:
@@ -138,6 +155,76 @@ def _as_demo(path: Path, names: list[str], data: np.ndarray, lines: list[int],
     return Demonstration(t=t, values=values, source=str(path))
 
 
+def _is_demo_name(name: str) -> bool:
+    return name.endswith(".csv") and not name.startswith(".")
+
+
+def _demo_files(folder: Path) -> list[Path]:
+    """The demonstration CSVs of ``folder`` in name order: visible regular readable ``*.csv``
+    files; the other ``*.csv`` entries are skipped with one warning."""
+    files, skipped = [], []
+    for p in sorted(folder.iterdir()):
+        if not _is_demo_name(p.name):
+            continue
+        try:
+            regular = stat.S_ISREG(os.stat(p).st_mode)  # never open a FIFO: it would block
+        except OSError:
+            skipped.append(f"{p.name} (a dangling link)" if p.is_symlink() else f"{p.name} (cannot stat)")
+            continue
+        if not regular:
+            skipped.append(f"{p.name} (not a regular file)")
+        elif not os.access(p, os.R_OK):
+            skipped.append(f"{p.name} (not readable)")
+        else:
+            files.append(p)
+    if skipped:
+        warnings.warn(f"{folder}: skipped {', '.join(skipped)}", InputWarning, stacklevel=3)
+    return files
+
+
+def reads(folder: str | os.PathLike, path: str | os.PathLike) -> bool:
+    """Whether :func:`load_demo_folder` on ``folder`` reads (or would read, once it exists)
+    the file ``path``: a command writing there would overwrite or add to its own input."""
+    target, where = Path(path), Path(folder)
+    try:
+        same_folder = os.path.samefile(target.parent if str(target.parent) else ".", where)
+    except OSError:
+        return False
+    if same_folder and (_is_demo_name(target.name) or target.name == SIGNALS_FILE):
+        return True
+    if not target.exists():
+        return False
+    try:
+        inputs = [p for p in where.iterdir() if _is_demo_name(p.name) or p.name == SIGNALS_FILE]
+        return any(os.path.samefile(target, p) for p in inputs if p.exists())
+    except OSError:
+        return False
+
+
+def _set_outliers_aside(names: list[str], demos: list[Demonstration],
+                        lines: list[list[int]]) -> list[list[np.ndarray]]:
+    """Each signal's values in each demonstration without its outliers (rule in the module
+    docstring), for the default ranges; the outliers are reported with file and line."""
+    found: list[str] = []
+    bulk: list[list[np.ndarray]] = []
+    for j, name in enumerate(names):
+        pooled = np.concatenate([d.values[:, j] for d in demos])
+        lo, hi = np.percentile(pooled, [1.0, 99.0])
+        margin = OUTLIER_WIDTHS * (hi - lo)
+        keep = [(d.values[:, j] >= lo - margin) & (d.values[:, j] <= hi + margin) for d in demos]
+        bulk.append([d.values[k, j] for d, k in zip(demos, keep)])
+        for d, k, ln in zip(demos, keep, lines):
+            found += [f"{d.source}:{ln[i]} ({name} = {d.values[i, j]:g})" for i in np.flatnonzero(~k)]
+    if found:
+        more = len(found) - _OUTLIERS_SHOWN
+        warnings.warn(f"{len(found)} outlying value(s), far outside their signal's bulk, do not "
+                      f"set its default range: {', '.join(found[:_OUTLIERS_SHOWN])}"
+                      + (f" and {more} more" if more > 0 else "")
+                      + "; check them, or give the range in signals.toml", InputWarning,
+                      stacklevel=3)
+    return bulk
+
+
 def load_demo_folder(path: str | os.PathLike) -> DemonstrationSet:
     """Load a demo folder (format in the module docstring).
 
@@ -154,7 +241,7 @@ def load_demo_folder(path: str | os.PathLike) -> DemonstrationSet:
     folder = Path(path)
     if not folder.is_dir():
         raise DemonstrationError(folder, "not a folder; give the folder of the demonstration CSVs")
-    files = sorted(p for p in folder.glob("*.csv") if p.is_file())
+    files = _demo_files(folder)
     if len(files) < 2:
         raise DemonstrationError(folder, f"{len(files)} demonstration CSV file(s) found; at "
                                  "least 2 are needed (one *.csv per demonstration)")
@@ -174,7 +261,8 @@ def load_demo_folder(path: str | os.PathLike) -> DemonstrationSet:
     if unknown:
         raise DemonstrationError(toml_path, f"describes signal(s) {', '.join(unknown)} that no "
                                  "CSV has; fix the name or remove the section")
-    signals = tuple(sensor_signal(n, specs.get(n, {}), [d.values[:, j] for d in demos], toml_path)
+    bulk = _set_outliers_aside(names0, demos, [lines for _, _, _, lines in tables])
+    signals = tuple(sensor_signal(n, specs.get(n, {}), bulk[j], toml_path)
                     for j, n in enumerate(names0))
     return DemonstrationSet(signals=signals, demos=demos, rate_hz=rate_hz, source=str(folder))
 
@@ -204,17 +292,20 @@ def save_demo_folder(demo_set: DemonstrationSet, path: str | os.PathLike) -> Non
     """Write ``demo_set`` as a demo folder that :func:`load_demo_folder` reads back exactly.
 
     Files are ``demo_000.csv``, ``demo_001.csv``, ... (with a ``t`` column; values written with
-    ``repr`` so they round-trip bit for bit) and ``signals.toml``; each written atomically.
+    ``repr`` so they round-trip bit for bit) and ``signals.toml``. The folder is written beside
+    and swapped in whole (:func:`~oc_imitation.fileio.atomic_dir`): an earlier folder at
+    ``path`` is replaced, never merged with.
     """
     folder = Path(path)
-    folder.mkdir(parents=True, exist_ok=True)
+    folder.parent.mkdir(parents=True, exist_ok=True)
     header = ",".join([TIME_COLUMN, *demo_set.names])
-    for k, demo in enumerate(demo_set.demos):
-        lines = [header]
-        lines += [",".join(repr(float(v)) for v in (t, *row)) for t, row in zip(demo.t, demo.values)]
-        atomic_write_text(folder / f"demo_{k:03d}.csv", "\n".join(lines) + "\n")
-    toml = [f"rate_hz = {float(demo_set.rate_hz)!r}", ""]
-    for s in demo_set.signals:
-        toml += [f"[signals.{_toml_key(s.name)}]", f'group = "{s.group}"',
-                 f"range = {float(s.range)!r}", f"resolution = {float(s.resolution)!r}", ""]
-    atomic_write_text(folder / SIGNALS_FILE, "\n".join(toml))
+    with atomic_dir(folder) as staging:
+        for k, demo in enumerate(demo_set.demos):
+            lines = [header]
+            lines += [",".join(repr(float(v)) for v in (t, *row)) for t, row in zip(demo.t, demo.values)]
+            (staging / f"demo_{k:03d}.csv").write_text("\n".join(lines) + "\n", encoding="utf-8")
+        toml = [f"rate_hz = {float(demo_set.rate_hz)!r}", ""]
+        for s in demo_set.signals:
+            toml += [f"[signals.{_toml_key(s.name)}]", f'group = "{s.group}"',
+                     f"range = {float(s.range)!r}", f"resolution = {float(s.resolution)!r}", ""]
+        (staging / SIGNALS_FILE).write_text("\n".join(toml), encoding="utf-8")

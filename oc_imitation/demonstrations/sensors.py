@@ -91,7 +91,8 @@ def sensor_signal(name: str, spec: dict[str, object], columns: list[np.ndarray],
     where : path
         The ``signals.toml`` to name in errors.
     """
-    span = float(max(c.max() for c in columns) - min(c.min() for c in columns))
+    columns = [c for c in columns if c.size]  # a demonstration whose values are all outliers
+    span = float(max(c.max() for c in columns) - min(c.min() for c in columns)) if columns else 0.0
     rng = float(spec.get("range", span if span > 0 else 1.0))
     res = float(spec.get("resolution", DEFAULT_RESOLUTION_FRACTION * rng))
     if res > rng:

@@ -90,6 +90,13 @@ class Robot:
         self.lower = np.array(model.lowerPositionLimit, dtype=float)
         self.upper = np.array(model.upperPositionLimit, dtype=float)
         self.velocity_limit = np.array(model.velocityLimit, dtype=float)
+        # Pinocchio reads a <limit> without lower/upper as [0, 0]; the joint-limit bounds, the
+        # joint ranges of the weights and the cost map all need a real span: refuse up front
+        bad = [name for name, lo, hi in zip(self.joint_names, self.lower, self.upper)
+               if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi)]
+        if bad:
+            raise RobotError(source, f"joint(s) {', '.join(bad)} have no position limits "
+                             "(lower < upper); give each <limit lower=... upper=...>")
 
     @classmethod
     def from_urdf(cls, path: str | os.PathLike, end_effectors: Sequence[str]) -> "Robot":

@@ -26,6 +26,7 @@ to it, and the cost map moves it across the grid.
 from __future__ import annotations
 
 import copy
+import difflib
 import math
 import os
 from pathlib import Path
@@ -39,6 +40,31 @@ from ..kinematics.robot import Robot
 from ..resources import problems_dir, robot_path, robots_dir
 
 AXES = ("x", "y", "z")
+
+#: The keys of each table of a config; anything else is a ConfigError ("did you mean ...").
+KEYS: dict[str, tuple[str, ...]] = {
+    "": ("task", "seed", "robot", "signals", "sensors", "objects", "simulator", "reproduction",
+         "grid"),
+    "robot": ("urdf", "end_effectors"),
+    "sensors.*": ("range", "resolution"),
+    "objects.*": ("position", "spread"),
+    "simulator": ("gesture", "n_demos", "duration", "time_warp", "gesture_noise",
+                  "tracking_noise", "rate_hz", "sim_rate_hz", "params"),
+    "reproduction": ("backend", "n_samples", "positions"),
+    "grid": ("axes", *AXES, "n", "backend", "scheduler"),
+}
+#: Where a setting a user may look for elsewhere really lives.
+_MOVED = {"solver": "the solver backend is [reproduction] backend",
+          "backend": "the solver backend is [reproduction] backend, the cost-map engine "
+                     "[grid] backend"}
+#: Bounds of the numbers of a config: beyond them a run cannot finish (or fit in memory) on a
+#: workstation, whatever the estimate of :func:`..tasks.run.estimate_seconds` says.
+MAX_SEED = 2**32 - 1           # numpy's and hmmlearn's seeds
+MAX_DEMOS = 1000
+MAX_DURATION_S = 3600.0
+MAX_RATE_HZ = 10_000.0
+MAX_SAMPLES = 100_000
+MAX_GRID_N = 1000
 #: How the cost map's cells are computed (:func:`~oc_imitation.sweeps.cost_map.cost_map`).
 SWEEP_ENGINES = ("serial", "batched", "dask")
 
@@ -120,6 +146,34 @@ def task_path(name_or_path: str | os.PathLike) -> Path:
     return shipped
 
 
+def _check_keys(r: _Reader, raw: dict) -> None:
+    """Every section and key of ``raw`` is one of :data:`KEYS` (the gesture's
+    ``[simulator.params]`` and the ``[signals]`` groups are checked where they are read)."""
+    def check(where: str, table: Any, known: tuple[str, ...]) -> None:
+        if not isinstance(table, dict):
+            return
+        for key in table:
+            if key in known:
+                continue
+            section = not where and isinstance(table[key], dict)
+            close = difflib.get_close_matches(key, known, n=1, cutoff=0.6)
+            hint = (f"; {_MOVED[key]}" if key in _MOVED else
+                    f"; did you mean {f'[{close[0]}]' if section else repr(close[0])}?" if close
+                    else f"; known: {', '.join(known)}")
+            if where:
+                raise r.fail(f"[{where}] {key}", f"unknown key{hint}")
+            raise r.fail(f"[{key}]" if section else key,
+                         f"unknown {'section' if section else 'key'}{hint}")
+
+    check("", raw, KEYS[""])
+    for section in ("robot", "simulator", "reproduction", "grid"):
+        check(section, raw.get(section), KEYS[section])
+    for section in ("sensors", "objects"):
+        if isinstance(raw.get(section), dict):
+            for name, table in raw[section].items():
+                check(f"{section}.{name}", table, KEYS[f"{section}.*"])
+
+
 def _merge(base: dict, extra: dict) -> dict:
     out = copy.deepcopy(base)
     for k, v in extra.items():
@@ -155,6 +209,15 @@ class _Reader:
             raise self.fail(name, f"expected {kind.__name__}, got {v!r}")
         if kind is float and not math.isfinite(v):
             raise self.fail(name, f"expected a finite number, got {v!r}")
+        return v
+
+    def integer(self, table: dict, key: str, default: int, low: int, high: int,
+                where: str = "") -> int:
+        """An integer key within [low, high]."""
+        v = self.get(table, key, int, default, where=where)
+        if not low <= v <= high:
+            raise self.fail(f"{where} {key}".strip(), f"expected an integer in [{low}, {high}], "
+                            f"got {v}")
         return v
 
     def numbers(self, value: Any, count: int, name: str, positive: bool = False) -> tuple:
@@ -271,7 +334,7 @@ def _simulator(r: _Reader, joints: list[str]) -> SimulatorSpec:
     t, w = r.table("simulator"), "[simulator]"
     sim = SimulatorSpec(
         gesture=r.get(t, "gesture", str, where=w),
-        n_demos=r.get(t, "n_demos", int, 5, where=w),
+        n_demos=r.integer(t, "n_demos", 5, 2, MAX_DEMOS, where=w),
         duration=r.numbers(t.get("duration", [5.0, 7.0]), 2, f"{w} duration", positive=True),
         time_warp=r.get(t, "time_warp", float, 0.2, where=w),
         gesture_noise=r.get(t, "gesture_noise", float, 0.002, where=w),
@@ -284,16 +347,22 @@ def _simulator(r: _Reader, joints: list[str]) -> SimulatorSpec:
         raise r.fail(f"{w} gesture", f"unknown gesture {sim.gesture!r}; "
                      f"known: {', '.join(sorted(GESTURES))}")
     _check_params(r, sim.params, PARAMS[sim.gesture], REQUIRED_PARAMS[sim.gesture], joints)
-    if sim.n_demos < 2:
-        raise r.fail(f"{w} n_demos", "at least 2 demonstrations are needed")
     if not 0 <= sim.time_warp < 1:
         raise r.fail(f"{w} time_warp", "expected a number in [0, 1)")
     if sim.gesture_noise < 0 or sim.tracking_noise < 0:
         raise r.fail(w, "noise levels must be >= 0")
     if sim.rate_hz <= 0 or sim.sim_rate_hz < sim.rate_hz:
         raise r.fail(f"{w} sim_rate_hz", "need sim_rate_hz >= rate_hz > 0")
+    if sim.sim_rate_hz > MAX_RATE_HZ:
+        raise r.fail(f"{w} sim_rate_hz", f"expected at most {MAX_RATE_HZ:g} Hz, got {sim.sim_rate_hz:g}")
     if sim.duration[0] > sim.duration[1]:
         raise r.fail(f"{w} duration", "expected [shortest, longest]")
+    if sim.duration[1] > MAX_DURATION_S:
+        raise r.fail(f"{w} duration", f"expected at most {MAX_DURATION_S:g} s, got "
+                     f"{sim.duration[1]:g}")
+    if sim.duration[0] * sim.rate_hz < 3:  # MIN_SAMPLES of a demonstration
+        raise r.fail(f"{w} duration", f"{sim.duration[0]:g} s at {sim.rate_hz:g} Hz is fewer "
+                     "than 3 samples; give longer demonstrations")
     return sim
 
 
@@ -303,9 +372,7 @@ def _reproduction(r: _Reader, backend: str | None) -> ReproductionSpec:
     if name not in available_backends():
         raise r.fail(f"{w} backend" if backend is None else "--solver",
                      f"unknown backend {name!r}; choose one of {', '.join(available_backends())}")
-    n_samples = r.get(t, "n_samples", int, 100, where=w)
-    if n_samples < 10:
-        raise r.fail(f"{w} n_samples", "expected at least 10 samples")
+    n_samples = r.integer(t, "n_samples", 100, 10, MAX_SAMPLES, where=w)
     positions = t.get("positions", "auto")
     if positions == "auto":  # picked from the cost map (tasks.positions)
         return ReproductionSpec(name, n_samples, None)
@@ -327,9 +394,11 @@ def _grid(r: _Reader) -> GridSpec:
         if lo >= hi:
             raise r.fail(f"{w} {a}", f"expected [low, high] with low < high, got {[lo, hi]}")
         spans.append((lo, hi))
-    n = r.numbers(t.get("n", [21, 21]), 2, f"{w} n", positive=True)
-    if any(k != int(k) or k < 2 for k in n):
-        raise r.fail(f"{w} n", f"expected two integers >= 2, got {list(n)}")
+    n = t.get("n", [21, 21])
+    if not (isinstance(n, list) and len(n) == 2
+            and all(isinstance(k, int) and not isinstance(k, bool) and 2 <= k <= MAX_GRID_N
+                    for k in n)):
+        raise r.fail(f"{w} n", f"expected two integers in [2, {MAX_GRID_N}], got {n!r}")
     engine = r.get(t, "backend", str, "batched", where=w)
     if engine not in SWEEP_ENGINES:
         raise r.fail(f"{w} backend", f"unknown sweep backend {engine!r}; choose one of "
@@ -362,6 +431,7 @@ def load_task(name_or_path: str | os.PathLike, backend: str | None = None,
     if overrides:
         raw = _merge(raw, overrides)
     r = _Reader(str(path), raw)
+    _check_keys(r, raw)
     robot_table = r.table("robot")
     urdf_name = r.get(robot_table, "urdf", str, where="[robot]")
     beside = path.parent / urdf_name  # a relative URDF path is relative to the config
@@ -379,7 +449,7 @@ def load_task(name_or_path: str | os.PathLike, backend: str | None = None,
         raise
     except Exception as exc:  # a RobotError names the URDF; re-anchor it on the config key
         raise r.fail("[robot]", str(exc)) from None
-    seed = r.get(raw, "seed", int, 0)
+    seed = r.integer(raw, "seed", 0, 0, MAX_SEED)
     return TaskConfig(
         name=r.get(raw, "task", str, path.stem), source=str(path), seed=seed, urdf=urdf,
         end_effectors=tuple(ee), signals=_signals(r, robot), objects=_objects(r),

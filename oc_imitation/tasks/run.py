@@ -19,12 +19,13 @@ from typing import Callable
 import numpy as np
 
 from ..demonstrations.io import load_demo_folder
-from ..exceptions import BackendError
-from ..fileio import atomic_write_text, output_dir
+from ..exceptions import BackendError, ConfigError
+from ..fileio import atomic_write_text, output_dir, remove_stale_temps
 from ..plots.figures import cost_map_figure, weights_figure
 from ..plots.trajectories import trajectories_figure
 from ..sweeps.cost_map import cost_map
-from .config import SWEEP_ENGINES, load_task
+from .budget import MAX_SECONDS, duration_text, estimate_seconds
+from .config import SWEEP_ENGINES, TaskConfig, load_task
 from .imitation import APPROACH, imitation_from_model, reproduce_at
 from .positions import pick_positions
 from .simulator import simulate_to_folder
@@ -39,10 +40,32 @@ def _number(value: float) -> float | None:
     return None if not math.isfinite(value) else round(float(value), 6)
 
 
+def check_budget(config: TaskConfig, sweep: str | None = None, scheduler: str | None = None,
+                 force: bool = False) -> None:
+    """Refuse a run estimated longer than :data:`.budget.MAX_SECONDS` on this machine, unless
+    ``force`` or a Dask cluster (``scheduler``) is given.
+
+    Raises
+    ------
+    ConfigError
+        Naming the estimate and the config's sizes.
+    """
+    seconds = estimate_seconds(config, sweep)
+    if force or scheduler or config.grid.scheduler or seconds <= MAX_SECONDS:
+        return
+    sim, n = config.simulator, config.grid.n
+    raise ConfigError(config.source, f"this run would take about {duration_text(seconds)} here "
+                      f"(more than {duration_text(MAX_SECONDS)}: [grid] n = {list(n)}, "
+                      f"[reproduction] n_samples = {config.reproduction.n_samples}, "
+                      f"[simulator] n_demos = {sim.n_demos}, duration up to {sim.duration[1]:g} s "
+                      f"at {sim.sim_rate_hz:g} Hz); make it smaller, pass --force, or give a Dask "
+                      "cluster with --scheduler")
+
+
 def run_task(name_or_path: str | os.PathLike, out_dir: str | os.PathLike,
              backend: str | None = None, progress: Callable[[str], None] | None = stderr_progress,
              overrides: dict | None = None, sweep: str | None = None,
-             scheduler: str | None = None) -> dict:
+             scheduler: str | None = None, force: bool = False) -> dict:
     """Run one task end to end and write its figures and ``summary.json``.
 
     Parameters
@@ -61,6 +84,8 @@ def run_task(name_or_path: str | os.PathLike, out_dir: str | os.PathLike,
         Cost-map engine overriding ``[grid] backend`` (``--backend``).
     scheduler : str, optional
         Dask scheduler address overriding ``[grid] scheduler`` (``--scheduler``).
+    force : bool
+        Run even when the estimated time exceeds :data:`.budget.MAX_SECONDS` (``--force``).
 
     Returns
     -------
@@ -78,7 +103,10 @@ def run_task(name_or_path: str | os.PathLike, out_dir: str | os.PathLike,
     if sweep is not None and sweep not in SWEEP_ENGINES:  # before the minutes of learning
         raise BackendError("--backend", f"unknown sweep backend {sweep!r}; choose one of "
                            f"{', '.join(SWEEP_ENGINES)}")
-    out = output_dir(out_dir)
+    check_budget(config, sweep, scheduler, force)
+    out = output_dir(out_dir)  # writable, before the minutes of work
+    for folder in (out, out / "demos"):  # what a killed run left behind
+        remove_stale_temps(folder)
     say(f"[{config.name}] simulating {config.simulator.n_demos} kinesthetic demonstrations")
     simulate_to_folder(config, out / "demos")
     demo_set = load_demo_folder(out / "demos")
