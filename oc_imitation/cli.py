@@ -216,7 +216,9 @@ def main(argv: list[str] | None = None) -> int:
             warnings.simplefilter("always", InputWarning)
             warnings.showwarning = _show_warning
             args = build_parser().parse_args(argv)
-            return args.handler(args)
+            code = args.handler(args)
+            sys.stdout.flush()  # a closed pipe shows here, not in the interpreter's exit
+            return code
     except BrokenPipeError:  # the reader went away: not an error of ours, and nothing to say
         _quiet_stdout()
         return 141

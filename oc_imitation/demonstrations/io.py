@@ -298,14 +298,20 @@ def save_demo_folder(demo_set: DemonstrationSet, path: str | os.PathLike) -> Non
     """
     folder = Path(path)
     folder.parent.mkdir(parents=True, exist_ok=True)
-    header = ",".join([TIME_COLUMN, *demo_set.names])
     with atomic_dir(folder) as staging:
-        for k, demo in enumerate(demo_set.demos):
-            lines = [header]
-            lines += [",".join(repr(float(v)) for v in (t, *row)) for t, row in zip(demo.t, demo.values)]
-            (staging / f"demo_{k:03d}.csv").write_text("\n".join(lines) + "\n", encoding="utf-8")
-        toml = [f"rate_hz = {float(demo_set.rate_hz)!r}", ""]
-        for s in demo_set.signals:
-            toml += [f"[signals.{_toml_key(s.name)}]", f'group = "{s.group}"',
-                     f"range = {float(s.range)!r}", f"resolution = {float(s.resolution)!r}", ""]
-        (staging / SIGNALS_FILE).write_text("\n".join(toml), encoding="utf-8")
+        write_demo_files(demo_set, staging)
+
+
+def write_demo_files(demo_set: DemonstrationSet, folder: Path) -> None:
+    """The files of :func:`save_demo_folder`, written plainly into the existing, private
+    ``folder`` (the staging folder of :func:`~oc_imitation.fileio.atomic_dir`)."""
+    header = ",".join([TIME_COLUMN, *demo_set.names])
+    for k, demo in enumerate(demo_set.demos):
+        lines = [header]
+        lines += [",".join(repr(float(v)) for v in (t, *row)) for t, row in zip(demo.t, demo.values)]
+        (folder / f"demo_{k:03d}.csv").write_text("\n".join(lines) + "\n", encoding="utf-8")
+    toml = [f"rate_hz = {float(demo_set.rate_hz)!r}", ""]
+    for s in demo_set.signals:
+        toml += [f"[signals.{_toml_key(s.name)}]", f'group = "{s.group}"',
+                 f"range = {float(s.range)!r}", f"resolution = {float(s.resolution)!r}", ""]
+    (folder / SIGNALS_FILE).write_text("\n".join(toml), encoding="utf-8")

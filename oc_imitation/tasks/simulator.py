@@ -202,8 +202,17 @@ def simulate(config: TaskConfig, random_state: int | None = None, params: dict |
 
 def simulate_to_folder(config: TaskConfig, path: str | Path, random_state: int | None = None,
                        params: dict | None = None) -> DemonstrationSet:
-    """:func:`simulate`, then written as an ordinary demo folder (CSV + ``signals.toml``)."""
-    from ..demonstrations.io import save_demo_folder
-    demo_set = simulate(config, random_state, params)
-    save_demo_folder(demo_set, path)
+    """:func:`simulate`, then written as an ordinary demo folder (CSV + ``signals.toml``).
+
+    The folder is staged beside ``path`` from the start and swapped in whole at the end
+    (:func:`~oc_imitation.fileio.atomic_dir`): an earlier folder is replaced, and a run killed
+    while simulating leaves it as it was.
+    """
+    from ..demonstrations.io import write_demo_files
+    from ..fileio import atomic_dir
+
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    with atomic_dir(path) as staging:
+        demo_set = simulate(config, random_state, params)
+        write_demo_files(demo_set, staging)
     return demo_set
