@@ -10,8 +10,6 @@ Eq. 5, and saves it all to one versioned, checksummed file.
 from __future__ import annotations
 
 import os
-from dataclasses import asdict
-
 import numpy as np
 
 from .demonstrations.dataset import Demonstration, DemonstrationSet, Signal
@@ -71,7 +69,7 @@ def object_motion(demo_set: DemonstrationSet, reps: list[Representation]) -> lis
     return out
 
 
-def _check_consistent(model: "TaskModel") -> None:
+def _check_consistent(model: TaskModel) -> None:
     """Raise ValueError unless a loaded model's arrays agree with each other (a file with a
     valid checksum may still have been written by something else than :meth:`TaskModel.save`)."""
     n, D = len(model.signals_), int(model.kept_.sum())
@@ -163,7 +161,7 @@ class TaskModel:
         return {k: getattr(self, k) for k in ("max_states", "n_restarts", "random_state",
                 "cutoff_fraction", "preprocess_states", "preprocess_iter", "bic_patience")}
 
-    def fit(self, demo_set: DemonstrationSet) -> "TaskModel":
+    def fit(self, demo_set: DemonstrationSet) -> TaskModel:
         """Learn weights, the BIC-chosen HMM, the recognition threshold and key-points."""
         _check_set(demo_set)
         self.signals_ = tuple(demo_set.signals)
@@ -281,14 +279,14 @@ class TaskModel:
             "key_lengths": np.array([len(k.s) for k in self.keypoints_], dtype=np.int64),
             "mean_curve": self.mean_curve_,
         }
-        meta = {"signals": [asdict(s) for s in self.signals_], "params": self.get_params(),
+        meta = {"signals": [s.spec() for s in self.signals_], "params": self.get_params(),
                 "n_states": int(self.n_states_), "log_likelihood": float(self.log_likelihood_),
                 "threshold": float(self.threshold_),
                 "representations": [r._asdict() for r in self.representations_]}
         write_model_file(path, arrays, meta)
 
     @classmethod
-    def load(cls, path: str | os.PathLike) -> "TaskModel":
+    def load(cls, path: str | os.PathLike) -> TaskModel:
         """Read a model written by :meth:`save`; a bad file is a :class:`ModelFileError`."""
         a, meta = read_model_file(path)
         try:

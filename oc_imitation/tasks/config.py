@@ -33,13 +33,12 @@ from pathlib import Path
 from typing import Any, NamedTuple
 
 from ..control.backends import available_backends
-from ..demonstrations.dataset import GROUPS, Signal
+from ..demonstrations.dataset import AXES, GROUPS, Signal
 from ..exceptions import ConfigError
 from ..fileio import read_toml
 from ..kinematics.robot import Robot
 from ..resources import problems_dir, robot_path, robots_dir
-
-AXES = ("x", "y", "z")
+from ..sweeps.cost_map import ENGINES, GridSpec
 
 #: The keys of each table of a config; anything else is a ConfigError ("did you mean ...").
 KEYS: dict[str, tuple[str, ...]] = {
@@ -58,15 +57,13 @@ _MOVED = {"solver": "the solver backend is [reproduction] backend",
           "backend": "the solver backend is [reproduction] backend, the cost-map engine "
                      "[grid] backend"}
 #: Bounds of the numbers of a config: beyond them a run cannot finish (or fit in memory) on a
-#: workstation, whatever the estimate of :func:`..tasks.run.estimate_seconds` says.
+#: workstation, whatever the estimate of :func:`.budget.estimate_seconds` says.
 MAX_SEED = 2**32 - 1           # numpy's and hmmlearn's seeds
 MAX_DEMOS = 1000
 MAX_DURATION_S = 3600.0
 MAX_RATE_HZ = 10_000.0
 MAX_SAMPLES = 100_000
 MAX_GRID_N = 1000
-#: How the cost map's cells are computed (:func:`~oc_imitation.sweeps.cost_map.cost_map`).
-SWEEP_ENGINES = ("serial", "batched", "dask")
 
 
 class ObjectSpec(NamedTuple):
@@ -97,17 +94,6 @@ class ReproductionSpec(NamedTuple):
     backend: str
     n_samples: int
     positions: tuple[tuple[float, float, float], ...] | None
-
-
-class GridSpec(NamedTuple):
-    """Cost-map grid: the two moved ``axes`` (e.g. ``("x", "y")``), their spans [m] and counts;
-    the third coordinate stays at the object's nominal value; the sweep engine ``backend``
-    and, for ``dask``, the ``scheduler`` address (see :mod:`~oc_imitation.sweeps.cost_map`)."""
-    axes: tuple[str, str]
-    spans: tuple[tuple[float, float], tuple[float, float]]
-    n: tuple[int, int]
-    backend: str = "batched"
-    scheduler: str | None = None
 
 
 class TaskConfig(NamedTuple):
@@ -247,7 +233,7 @@ def _signals(r: _Reader, robot: Robot) -> tuple[Signal, ...]:
         for name in names:
             if group == "joint":
                 if name not in robot.joint_names:
-                    raise r.fail(f"[signals] joint", f"{name!r} is not a joint of the robot "
+                    raise r.fail("[signals] joint", f"{name!r} is not a joint of the robot "
                                  f"({', '.join(robot.joint_names)})")
                 j = robot.joint_index(name)
                 span = float(robot.upper[j] - robot.lower[j]) if rng is None else rng
@@ -400,9 +386,9 @@ def _grid(r: _Reader) -> GridSpec:
                     for k in n)):
         raise r.fail(f"{w} n", f"expected two integers in [2, {MAX_GRID_N}], got {n!r}")
     engine = r.get(t, "backend", str, "batched", where=w)
-    if engine not in SWEEP_ENGINES:
+    if engine not in ENGINES:
         raise r.fail(f"{w} backend", f"unknown sweep backend {engine!r}; choose one of "
-                     f"{', '.join(SWEEP_ENGINES)}")
+                     f"{', '.join(ENGINES)}")
     scheduler = r.get(t, "scheduler", str, None, where=w)
     return GridSpec(tuple(axes), tuple(spans), (int(n[0]), int(n[1])), engine, scheduler)
 
