@@ -429,3 +429,12 @@ def test_a_broken_pipe_ends_quietly(model_file):
     finally:
         os.close(write)
     assert proc.returncode in (0, 141) and proc.stderr == "", proc.stderr
+
+
+def test_run_checks_every_output_before_any_work(tmp_path, capsys):
+    out = tmp_path / "out"
+    out.mkdir()
+    os.mkfifo(out / "summary.json")
+    err = one_error_line(capsys, ["run", str(small_config(tmp_path)), "--out", str(out)])
+    assert "summary.json: is not a regular file" in err
+    assert sorted(p.name for p in out.iterdir()) == ["summary.json"]  # nothing simulated

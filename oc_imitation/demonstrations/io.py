@@ -24,11 +24,14 @@ command still writing) are not demonstrations. A ``*.csv`` entry that is not a r
 folder, a FIFO, a dangling link) or cannot be read is skipped with one
 :class:`~oc_imitation.exceptions.InputWarning` naming them all.
 
-Outliers: a value more than :data:`OUTLIER_WIDTHS` bulk widths outside the bulk of its signal
-(the bulk is the central 98 % of the signal's samples over all demonstrations, the 1st to the
-99th percentile) is reported (an :class:`~oc_imitation.exceptions.InputWarning` with file and
-line) and is left out of the default ``range``, so that one glitch cannot set the scale of a
-signal alone. The data themselves are kept as they are.
+Outliers: for a signal whose ``range`` is left to the default, a value more than
+:data:`OUTLIER_WIDTHS` bulk widths outside the bulk of its signal is reported (an
+:class:`~oc_imitation.exceptions.InputWarning` with file and line) and is left out of the
+default ``range``, so that one glitch cannot set the scale of a signal alone. The bulk is the
+central 98 % of the signal's samples over all demonstrations (the 1st to the 99th percentile);
+its width is at least the signal's ``resolution`` when given and 1 % of the bulk's magnitude,
+so that a signal resting still (on a joint limit, say) does not make every small move an
+outlier. The data themselves are kept as they are.
 
 Every problem raises :class:`~oc_imitation.exceptions.DemonstrationError` naming the file,
 the line (and column) and what to do.
@@ -49,7 +52,8 @@ import numpy as np
 from ..exceptions import DemonstrationError, InputWarning
 from ..fileio import atomic_dir
 from .dataset import Demonstration, DemonstrationSet, Signal
-from .sensors import DEFAULT_RATE_HZ, read_signals_toml, sensor_signal
+from .sensors import (DEFAULT_RATE_HZ, DEFAULT_RESOLUTION_FRACTION, read_signals_toml,
+                      sensor_signal)
 
 #: Fewest samples a demonstration may have (an HMM segment and a slope need a few).
 MIN_SAMPLES = 3
@@ -201,16 +205,22 @@ def reads(folder: str | os.PathLike, path: str | os.PathLike) -> bool:
         return False
 
 
-def _set_outliers_aside(names: list[str], demos: list[Demonstration],
-                        lines: list[list[int]]) -> list[list[np.ndarray]]:
+def _set_outliers_aside(names: list[str], demos: list[Demonstration], lines: list[list[int]],
+                        specs: dict[str, dict[str, object]]) -> list[list[np.ndarray]]:
     """Each signal's values in each demonstration without its outliers (rule in the module
-    docstring), for the default ranges; the outliers are reported with file and line."""
+    docstring), for the default ranges; the outliers are reported with file and line. A signal
+    whose range ``signals.toml`` gives is left whole: no outlier can set its range."""
     found: list[str] = []
     bulk: list[list[np.ndarray]] = []
     for j, name in enumerate(names):
+        if "range" in specs.get(name, {}):
+            bulk.append([d.values[:, j] for d in demos])
+            continue
         pooled = np.concatenate([d.values[:, j] for d in demos])
         lo, hi = np.percentile(pooled, [1.0, 99.0])
-        margin = OUTLIER_WIDTHS * (hi - lo)
+        resolution = float(specs.get(name, {}).get("resolution", 0.0))  # type: ignore[arg-type]
+        width = max(hi - lo, resolution, DEFAULT_RESOLUTION_FRACTION * max(abs(lo), abs(hi)))
+        margin = OUTLIER_WIDTHS * width
         keep = [(d.values[:, j] >= lo - margin) & (d.values[:, j] <= hi + margin) for d in demos]
         bulk.append([d.values[k, j] for d, k in zip(demos, keep)])
         for d, k, ln in zip(demos, keep, lines):
@@ -261,7 +271,7 @@ def load_demo_folder(path: str | os.PathLike) -> DemonstrationSet:
     if unknown:
         raise DemonstrationError(toml_path, f"describes signal(s) {', '.join(unknown)} that no "
                                  "CSV has; fix the name or remove the section")
-    bulk = _set_outliers_aside(names0, demos, [lines for _, _, _, lines in tables])
+    bulk = _set_outliers_aside(names0, demos, [lines for _, _, _, lines in tables], specs)
     signals = tuple(sensor_signal(n, specs.get(n, {}), bulk[j], toml_path)
                     for j, n in enumerate(names0))
     return DemonstrationSet(signals=signals, demos=demos, rate_hz=rate_hz, source=str(folder))

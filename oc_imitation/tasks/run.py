@@ -20,8 +20,8 @@ import numpy as np
 
 from ..demonstrations.dataset import AXES, HANDS
 from ..demonstrations.io import load_demo_folder
-from ..exceptions import BackendError, ConfigError
-from ..fileio import atomic_write_text, output_dir, remove_stale_temps
+from ..exceptions import BackendError, ConfigError, InputError
+from ..fileio import atomic_write_text, check_destination, output_dir, remove_stale_temps
 from ..imitate import APPROACH, reproduce_at
 from ..plots.figures import cost_map_figure, weights_figure
 from ..plots.trajectories import trajectories_figure
@@ -40,6 +40,10 @@ def stderr_progress(message: str) -> None:
 
 def _number(value: float) -> float | None:
     return None if not math.isfinite(value) else round(float(value), 6)
+
+
+#: The files ``run`` writes in its output folder (besides ``demos/``).
+OUTPUTS = ("weights.png", "cost_map.png", "trajectories.png", "sfigure.png", "summary.json")
 
 
 def check_budget(config: TaskConfig, sweep: str | None = None, scheduler: str | None = None,
@@ -107,6 +111,11 @@ def run_task(name_or_path: str | os.PathLike, out_dir: str | os.PathLike,
                            f"{', '.join(ENGINES)}")
     check_budget(config, sweep, scheduler, force)
     out = output_dir(out_dir)  # writable, before the minutes of work
+    for name in OUTPUTS:  # and no output is a folder, a device or a FIFO
+        check_destination(out / name)
+    if (out / "demos").exists() and not (out / "demos").is_dir():
+        raise InputError(out / "demos", "exists and is not a folder; remove it or give "
+                         "another --out")
     for folder in (out, out / "demos"):  # what a killed run left behind
         remove_stale_temps(folder)
     say(f"[{config.name}] simulating {config.simulator.n_demos} kinesthetic demonstrations")
