@@ -4,9 +4,10 @@ A run whose estimate exceeds :data:`MAX_SECONDS` is refused (a typo such as ``n 
 2000]`` would otherwise hold the machine for an hour) unless forced (``--force``) or given a
 Dask cluster (``--scheduler``), which spreads the cost map over its workers.
 
-The estimate is a sum of per-unit costs measured on the development machine (2 shared cores,
-fondue on the HOAP-2: 8 joints, 2 hands), deliberately on the low side so that only runs that
-are surely too long are refused:
+The estimate is a fixed start-up cost plus per-unit costs measured on the development machine
+(2 cores shared by several users, fondue on the HOAP-2: 8 joints, 2 hands; between an idle
+machine and a loaded one, where they are about 3 times larger). It agrees with the issue's
+measured 75 minutes of a 2000 x 2000 grid to within a third:
 
 * simulation: one demonstrator QP step per simulated sample (settling included);
 * learning: per recorded sample (HMM fits over the BIC scan);
@@ -20,12 +21,14 @@ from .simulator import SETTLE_STEPS
 
 #: Longest estimated run accepted without ``--force`` or a Dask cluster [s].
 MAX_SECONDS = 600.0
+#: Start-up, figures and the four reproductions [s].
+FIXED_S = 5.0
 #: Seconds per demonstrator QP step (simulation).
-SIM_STEP_S = 2e-4
+SIM_STEP_S = 4e-4
 #: Seconds per recorded sample (learning).
-LEARN_SAMPLE_S = 1e-3
+LEARN_SAMPLE_S = 2e-3
 #: Seconds per reproduction step of one cost-map cell, per engine.
-CELL_STEP_S = {"batched": 9e-6, "dask": 9e-6, "serial": 9e-5}
+CELL_STEP_S = {"batched": 1.5e-5, "dask": 1.5e-5, "serial": 1.5e-4}
 
 
 def estimate_seconds(config: TaskConfig, engine: str | None = None) -> float:
@@ -43,7 +46,7 @@ def estimate_seconds(config: TaskConfig, engine: str | None = None) -> float:
     recorded = sim.n_demos * longest * sim.rate_hz
     cells = config.grid.n[0] * config.grid.n[1]
     per_cell = CELL_STEP_S.get(engine or config.grid.backend, CELL_STEP_S["serial"])
-    return (simulated * SIM_STEP_S + recorded * LEARN_SAMPLE_S
+    return (FIXED_S + simulated * SIM_STEP_S + recorded * LEARN_SAMPLE_S
             + (cells + 4) * config.reproduction.n_samples * per_cell)
 
 
