@@ -28,8 +28,9 @@ from .exceptions import ModelFileError
 from .fileio import atomic_write_bytes
 
 FORMAT = "oc-imitation-model"
-#: 3: the checksum covers the metadata too.
-VERSION = 3
+#: 3: the file carries what a reproduction needs (end effectors, objects and where they were,
+#: the demonstrations' rate and duration). 4: the checksum covers the metadata too.
+VERSION = 4
 #: Most uncompressed bytes a model file may declare, all members together (a model of 20
 #: states over a few hundred signals is a few MB).
 MAX_BYTES = 256 * 2**20

@@ -12,9 +12,8 @@ import os
 import re
 import sys
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from pathlib import Path
-from collections.abc import Sequence
 
 import numpy as np
 import pinocchio as pin
@@ -48,6 +47,69 @@ def _native_stderr() -> Iterator[list[str]]:
             captured.append(tmp.read().decode("utf-8", "replace"))
 
 
+def read_urdf(path: str | os.PathLike) -> pin.Model:
+    """Parse a URDF with Pinocchio (a fixed base at its root link).
+
+    Raises
+    ------
+    RobotError
+        The file is missing or does not parse (urdfdom's own messages are kept off stderr).
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise RobotError(path, "URDF file not found")
+    try:
+        with _native_stderr() as native:
+            model = pin.buildModelFromUrdf(str(path))
+    except Exception as exc:  # Pinocchio raises bare ValueError/RuntimeError
+        text = " ".join(f"{native[0]} {exc}".split())
+        xml = re.search(r"Error=(\w+)", text)
+        line = re.search(r"Line number=(\d+)", text)
+        why = xml.group(1) if xml else (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+        raise RobotError(path, f"URDF does not parse ({why}); check the XML and that every "
+                         "link and joint is complete", line=int(line.group(1)) if line
+                         else None) from None
+    if native[0].strip():  # warnings of a URDF that did parse: pass them on
+        print(native[0].rstrip(), file=sys.stderr)
+    return model
+
+
+def middle_of_range(lower: np.ndarray, upper: np.ndarray, otherwise: np.ndarray) -> np.ndarray:
+    """``(lower + upper) / 2``, and ``otherwise`` where a limit is not finite (URDFs write
+    "no limit" as +-1.8e308)."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        mid = 0.5 * (lower + upper)
+        finite = np.isfinite(upper - lower) & np.isfinite(mid)
+    return np.where(finite, mid, otherwise)
+
+
+def chain_joints(model: pin.Model, frame: str) -> list[str]:
+    """The joints of ``model`` that move ``frame``, from the root to its parent joint."""
+    parent = model.frames[model.getFrameId(frame)].parentJoint
+    return [model.names[j] for j in model.supports[parent] if j > 0]
+
+
+def reduced_model(model: pin.Model, keep: Sequence[str], q: np.ndarray) -> pin.Model:
+    """``model`` with every joint not in ``keep`` locked at ``q`` (Pinocchio's
+    ``buildReducedModel``); ``model`` itself when nothing is to be locked.
+
+    Parameters
+    ----------
+    keep : sequence of str
+        Joints left free.
+    q : array, shape (model.nq,)
+        Configuration the locked joints are fixed at.
+    """
+    names = [model.names[j] for j in range(1, model.njoints)]
+    unknown = sorted(set(keep) - set(names))
+    if unknown:
+        raise ValueError(f"joints {unknown} are not joints of the model")
+    lock = [model.getJointId(name) for name in names if name not in keep]
+    if not lock:
+        return model
+    return pin.buildReducedModel(model, lock, np.asarray(q, dtype=float))
+
+
 class Robot:
     """A fixed-base robot and a set of end-effector frames.
 
@@ -69,8 +131,10 @@ class Robot:
 
     def __init__(self, model: pin.Model, end_effectors: Sequence[str], source: str | None = None):
         if model.nq != model.nv:
-            raise RobotError(source, "only robots with revolute/prismatic joints are supported "
-                                     f"(nq={model.nq}, nv={model.nv})")
+            odd = [model.names[j] for j in range(1, model.njoints)
+                   if model.joints[j].nq != model.joints[j].nv]
+            raise RobotError(source, "only bounded revolute and prismatic joints are "
+                             f"supported, not {', '.join(odd)} (unbounded or multi-degree)")
         self.model = model
         self.data = model.createData()
         self.source = source
@@ -116,22 +180,7 @@ class Robot:
             The file is missing, does not parse, or lacks a named frame.
         """
         path = Path(path)
-        if not path.is_file():
-            raise RobotError(path, "URDF file not found")
-        try:
-            with _native_stderr() as native:
-                model = pin.buildModelFromUrdf(str(path))
-        except Exception as exc:  # Pinocchio raises bare ValueError/RuntimeError
-            text = " ".join(f"{native[0]} {exc}".split())
-            xml = re.search(r"Error=(\w+)", text)
-            line = re.search(r"Line number=(\d+)", text)
-            why = xml.group(1) if xml else (str(exc).strip().splitlines() or [type(exc).__name__])[0]
-            raise RobotError(path, f"URDF does not parse ({why}); check the XML and that every "
-                             "link and joint is complete", line=int(line.group(1)) if line
-                             else None) from None
-        if native[0].strip():  # warnings of a URDF that did parse: pass them on
-            print(native[0].rstrip(), file=sys.stderr)
-        return cls(model, end_effectors, source=str(path))
+        return cls(read_urdf(path), end_effectors, source=str(path))
 
     @property
     def n(self) -> int:
@@ -142,6 +191,10 @@ class Robot:
     def m(self) -> int:
         """Number of task rows, 3 per end effector."""
         return 3 * len(self.end_effectors)
+
+    def middle(self) -> np.ndarray:
+        """The middle of each joint's range (0 where a limit is not finite), array, shape (n,)."""
+        return middle_of_range(self.lower, self.upper, np.zeros(self.n))
 
     def neutral(self) -> np.ndarray:
         """Zero configuration clipped into the joint limits, array, shape (n,)."""
@@ -189,7 +242,8 @@ class Robot:
         """
         model, data, frames = self.model, self.data, self._frame_ids
         q = np.ascontiguousarray(q, dtype=float)
-        xs, Js = [], []
+        xs: list[np.ndarray] = []
+        Js: list[np.ndarray] = []
         add_x, add_J = xs.append, Js.append
         for q_b in q:  # Pinocchio has no batched call; the loop body is ~1 us per frame
             _compute_joint_jacobians(model, data, q_b)
@@ -202,6 +256,26 @@ class Robot:
         # the position rows of the 6-row frame Jacobians, cut once for the whole batch
         J = np.concatenate(Js).reshape(B, E, 6, n)[:, :, :3].reshape(B, 3 * E, n)
         return np.concatenate(xs).reshape(B, 3 * E), J
+
+    def chain_joints(self, frame: str) -> list[str]:
+        """The joints that move ``frame``, from the root to the frame's parent joint."""
+        return chain_joints(self.model, frame)
+
+    def reduced(self, keep: Sequence[str], posture: np.ndarray) -> Robot:
+        """The same robot with every joint not in ``keep`` locked (Pinocchio's reduced model).
+
+        Fingers, a head or mimic joints that no end effector needs would otherwise be free
+        variables of the controller's QP.
+
+        Parameters
+        ----------
+        keep : sequence of str
+            Joints left free.
+        posture : array, shape (n,)
+            Configuration the locked joints are fixed at [rad or m].
+        """
+        model = reduced_model(self.model, keep, posture)
+        return self if model is self.model else Robot(model, self.end_effectors, self.source)
 
     def joint_index(self, name: str) -> int:
         """Index in q of the joint ``name``."""
