@@ -128,6 +128,29 @@ def output_dir(path: str | os.PathLike) -> Path:
     return folder
 
 
+def check_output_dir(path: str | os.PathLike, names: Sequence[str] = ()) -> Path:
+    """Check, creating nothing, that the output folder ``path`` and its files ``names`` can be
+    written: the folder (or its nearest existing parent, where it will be created) is a
+    writable folder, and no name is taken by a folder, a device or a FIFO.
+
+    Raises
+    ------
+    InputError
+        As :func:`output_dir` and :func:`check_destination` would, before any work.
+    """
+    folder = Path(path)
+    existing = folder
+    while not existing.exists() and existing != existing.parent:
+        existing = existing.parent
+    if not existing.is_dir():
+        raise InputError(existing, "exists and is not a folder; give an output folder")
+    _probe_writable(existing, folder)
+    if existing == folder:
+        for name in names:
+            check_destination(folder / name)
+    return folder
+
+
 def remove_stale_temps(folder: str | os.PathLike, name: str | None = None) -> list[Path]:
     """Remove the temporary files and folders that killed commands left in ``folder``.
 

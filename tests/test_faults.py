@@ -438,3 +438,12 @@ def test_run_checks_every_output_before_any_work(tmp_path, capsys):
     err = one_error_line(capsys, ["run", str(small_config(tmp_path)), "--out", str(out)])
     assert "summary.json: is not a regular file" in err
     assert sorted(p.name for p in out.iterdir()) == ["summary.json"]  # nothing simulated
+
+
+def test_reproduce_checks_its_outputs_before_any_work(model_file, tmp_path, capsys):
+    out = tmp_path / "out"
+    out.mkdir()
+    os.mkfifo(out / "trajectory.csv")
+    err = one_error_line(capsys, ["reproduce", str(model_file), "--robot", "hoap2", "--out", str(out)])
+    assert "trajectory.csv: is not a regular file" in err
+    assert stat.S_ISFIFO(os.stat(out / "trajectory.csv").st_mode)

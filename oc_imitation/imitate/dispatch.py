@@ -186,6 +186,10 @@ def trajectory_csv(joints: list[str], smoothed: Smoothed) -> str:
                                           for row in table)]) + "\n"
 
 
+#: The files :func:`write_dispatch` writes (checked writable before the reproduction).
+OUTPUTS = ("trajectory.csv", "reproduction.json", "reproduction.png")
+
+
 def write_dispatch(dispatch: Dispatch, out_dir: str | os.PathLike, summary: dict) -> None:
     """Write ``trajectory.csv``, ``reproduction.json`` and ``reproduction.png`` into ``out_dir``."""
     from ..plots.reproduction import reproduction_figure  # matplotlib only when writing
