@@ -261,11 +261,12 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     if args.solver not in available_backends():
         raise BackendError("--solver", f"unknown backend {args.solver!r}; choose one of "
                            f"{', '.join(available_backends())}")
-    from .fileio import check_output_dir
+    from .fileio import check_output_dir, remove_stale_temps
     from .imitate.dispatch import OUTPUTS, dispatch_summary, reproduce_on_robot, write_dispatch
     from .model import TaskModel
 
     check_output_dir(args.out, OUTPUTS)  # writable, before any work
+    remove_stale_temps(args.out)  # what a killed reproduce left behind
 
     model = TaskModel.load(args.model)
     dispatch = reproduce_on_robot(model, robot_path(args.robot), frames, objects, start,
