@@ -65,6 +65,12 @@ class StepDataError(InputError):
     weight, or bounds that leave no step (``lower > upper``). ``path`` names the argument."""
 
 
+class InputWarning(UserWarning):
+    """Something in the input was skipped or set aside, and the command went on: a
+    non-regular or unreadable demo file, an outlying value. The command line prints each as
+    one ``oc-imitation: warning: ...`` line on stderr."""
+
+
 class SolverError(OcImitationError, RuntimeError):
     """A QP solver failed on a step (never silently returns ``None``).
 
