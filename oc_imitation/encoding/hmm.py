@@ -154,7 +154,8 @@ def as_gaussian_hmm(startprob: np.ndarray, transmat: np.ndarray, means: np.ndarr
     means : array, shape (K, D)
     covars : array, shape (K, D, D)
     """
-    hmm = GaussianHMM(n_components=len(startprob), covariance_type="full", implementation="log")
+    hmm = FlooredGaussianHMM(n_components=len(startprob), covariance_type="full",
+                             implementation="log")
     hmm.startprob_, hmm.transmat_, hmm.means_, hmm.covars_ = startprob, transmat, means, covars
     hmm.n_features = means.shape[1]
     return hmm

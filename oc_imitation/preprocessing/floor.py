@@ -9,12 +9,13 @@ hmmlearn's Baum-Welch.
 from __future__ import annotations
 
 import contextlib
+import functools
 import logging
 from collections.abc import Iterator
 
 import numpy as np
 from hmmlearn.hmm import GaussianHMM
-from threadpoolctl import threadpool_limits
+from threadpoolctl import ThreadpoolController
 
 
 def floor_covariances(covars: np.ndarray, covariance_type: str, floor: float) -> np.ndarray:
@@ -36,14 +37,57 @@ def floor_covariances(covars: np.ndarray, covariance_type: str, floor: float) ->
     return np.einsum("kij,kj,klj->kil", vecs, np.maximum(vals, floor), vecs)
 
 
+def log_gaussian_full(X: np.ndarray, means: np.ndarray, covars: np.ndarray) -> np.ndarray:
+    """Log-density of every sample under every full-covariance Gaussian, all states at once.
+
+    The same numbers as hmmlearn's ``log_multivariate_normal_density(..., "full")``, which
+    loops over states with one SciPy Cholesky and triangular solve each; for the few
+    signals and states of a gesture that loop's call overhead was 60 % of learning a task.
+
+    Parameters
+    ----------
+    X : array, shape (n_samples, n_features)
+    means : array, shape (n_states, n_features)
+    covars : array, shape (n_states, n_features, n_features)
+        Symmetric positive-definite.
+
+    Returns
+    -------
+    array, shape (n_samples, n_states)
+    """
+    chol = np.linalg.cholesky(covars)
+    # L^{-1} (x - mu) for every state and sample: one batched triangular solve.
+    diff = X[None, :, :] - means[:, None, :]
+    sol = np.linalg.solve(chol, np.swapaxes(diff, 1, 2))
+    log_det = 2.0 * np.log(np.diagonal(chol, axis1=1, axis2=2)).sum(axis=1)
+    D = X.shape[1]
+    return (-0.5 * (D * np.log(2 * np.pi) + (sol ** 2).sum(axis=1) + log_det[:, None])).T
+
+
 class FlooredGaussianHMM(GaussianHMM):
-    """:class:`hmmlearn.hmm.GaussianHMM` with ``min_covar`` enforced after every M-step."""
+    """:class:`hmmlearn.hmm.GaussianHMM` with ``min_covar`` enforced after every M-step
+    (and the full-covariance emission density of :func:`log_gaussian_full`)."""
+
+    def _compute_log_likelihood(self, X):
+        if self.covariance_type != "full":
+            return super()._compute_log_likelihood(X)
+        try:
+            return log_gaussian_full(X, self.means_, self._covars_)
+        except np.linalg.LinAlgError:
+            raise ValueError("'covars' must be symmetric, positive-definite") from None
 
     def _do_mstep(self, stats):
         super()._do_mstep(stats)
         if "c" in self.params:
             self._covars_ = floor_covariances(self._covars_, self.covariance_type,
                                               self.min_covar)
+
+
+@functools.cache
+def _blas() -> ThreadpoolController:
+    # Found once: scanning the loaded libraries took 1.6 ms, on every one of the ~70 fits
+    # of learning one task.
+    return ThreadpoolController()
 
 
 @contextlib.contextmanager
@@ -59,7 +103,7 @@ def quiet_em() -> Iterator[None]:
     level = log.level
     log.setLevel(logging.ERROR)
     try:
-        with threadpool_limits(limits=1, user_api="blas"):
+        with _blas().limit(limits=1, user_api="blas"):
             yield
     finally:
         log.setLevel(level)
