@@ -1,4 +1,4 @@
-"""Command line: ``oc-imitation learn | inspect | score`` (and later ``run``).
+"""Command line: ``oc-imitation learn | inspect | score | recognize | run``.
 
 Every :class:`~oc_imitation.exceptions.InputError` and every usage error becomes one line on
 stderr and exit code 2, never a traceback (a :class:`~oc_imitation.exceptions.SolverError`,
@@ -102,6 +102,10 @@ def _table(summary: dict) -> str:
     threshold = summary["threshold"]
     rows.append(f"log-likelihood per sample: {summary['log_likelihood']:.4g} (belongs threshold "
                 f"{'none' if threshold is None else format(threshold, '.4g')})")
+    held = ", ".join("-inf" if v is None else format(v, ".4g")
+                     for v in summary["held_out_log_likelihood"])
+    rows.append(f"held-out log-likelihood of each demonstration (threshold from their median "
+                f"and spread): {held}")
     rows += [f"{r['hand']}: reproduce the {r['chosen']} description"
              for r in summary["representations"]]
     return "\n".join(rows)
@@ -136,6 +140,72 @@ def _cmd_score(args: argparse.Namespace) -> int:
     else:
         print(f"log-likelihood per sample {result['log_likelihood']:.4g}: "
               f"{'belongs' if result['belongs'] else 'does not belong'} to the task")
+    return 0
+
+
+def _recognize_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("demos", nargs="+", metavar="DEMO.csv", help="demonstration CSVs")
+    p.add_argument("--models", nargs="+", required=True, metavar="MODEL",
+                   help="model files written by learn, one per task")
+    _json_flag(p)
+
+
+def _recognize_table(result: dict) -> str:
+    from pathlib import Path
+
+    models = result["models"]
+    stems = [Path(m).stem for m in models]
+    labels = stems if len(set(stems)) == len(stems) else models
+    label = dict(zip(models, labels))
+    width = max(12, *(len(x) for x in labels))
+    demo_w = max(len(d["demo"]) for d in result["demos"])
+    rows = ["log-likelihood per sample (* = belongs)",
+            f"{'demo':<{demo_w}}  " + "  ".join(f"{x:>{width}}" for x in labels)
+            + f"  {'recognized':<{width}}"]
+    for d in result["demos"]:
+        cells = []
+        for m in models:
+            v = d["log_likelihood"][m]
+            text = "-inf" if v is None else format(v, ".4g")
+            cells.append(f"{text + ('*' if d['belongs'][m] else ' '):>{width}}")
+        rec = label[d["recognized"]] if d["recognized"] else f"none (best {label[d['best']]})"
+        rows.append(f"{d['demo']:<{demo_w}}  " + "  ".join(cells) + f"  {rec}")
+    return "\n".join(rows)
+
+
+@command("recognize", "score demonstrations against several models: which task each one is",
+         _recognize_args)
+def _cmd_recognize(args: argparse.Namespace) -> int:
+    import math
+    from pathlib import Path
+
+    from .demonstrations.io import load_demo_csv
+    from .model import TaskModel
+
+    for path in [*args.demos, *args.models]:
+        if Path(path).is_dir():
+            raise InputError(path, "is a folder; give files (demonstration CSVs, model files)")
+    twice = sorted({m for m in args.models if args.models.count(m) > 1})
+    if twice:
+        raise InputError(twice[0], "given twice in --models")
+    models = {m: TaskModel.load(m) for m in args.models}
+    # Every column some model reads, read once per CSV; a missing one is named.
+    signals = list({s.name: s for m in models.values() for s in m.signals_}.values())
+    names = [s.name for s in signals]
+    columns = {m: [names.index(s.name) for s in model.signals_] for m, model in models.items()}
+    out = []
+    for path in args.demos:
+        values = load_demo_csv(path, signals).values
+        scores = {m: model.score(values[:, columns[m]]) for m, model in models.items()}
+        belongs = {m: models[m].accepts(scores[m]) for m in models}
+        best = max(models, key=lambda m: scores[m])
+        out.append({"demo": path,
+                    "log_likelihood": {m: v if math.isfinite(v) else None
+                                       for m, v in scores.items()},
+                    "belongs": belongs, "best": best,
+                    "recognized": best if belongs[best] else None})
+    result = {"models": list(args.models), "demos": out}
+    print(json.dumps(result, indent=1) if args.json else _recognize_table(result))
     return 0
 
 

@@ -16,7 +16,8 @@ import numpy as np
 
 from .demonstrations.dataset import Demonstration, DemonstrationSet, Signal
 from .encoding.hmm import as_gaussian_hmm, select_by_bic
-from .encoding.recognition import belongs_threshold, leave_one_out_scores, per_sample_log_likelihood
+from .encoding.recognition import (Complement, belongs_threshold, fit_complement,
+                                   leave_one_out_scores, log_likelihood)
 from .encoding.retrieval import (KeyPoints, generalised_trajectory, reference_demonstration,
                                  viterbi_keypoints)
 from .encoding.space import GestureSpace, fit_gesture_space, state_means, state_posteriors
@@ -80,6 +81,9 @@ def _check_consistent(model: "TaskModel") -> None:
             and model.space_.scale.shape == (D,) and model.space_.projection.ndim == 2
             and model.space_.projection.shape[0] == D
             and model.hmm_.means_.shape[1] == model.space_.projection.shape[1]
+            and model.complement_.dropped_var.shape == (n - D,)
+            and model.complement_.offset_loc.shape == model.complement_.offset_scale.shape == (n,)
+            and model.space_.residual_var > 0 and model.complement_.offset_dof > 0
             and model.state_means_.shape == (model.n_states_, D)
             and model.object_motion_means_.shape == (model.n_states_, n)
             and model.mean_curve_.ndim == 2 and model.mean_curve_.shape[1] == n
@@ -135,11 +139,16 @@ class TaskModel:
     n_states_ : int
     bic_ : dict of int -> float
         Candidate states -> BIC (Eq. 3).
+    complement_ : Complement
+        Densities of what the HMM does not encode (dropped signals, where a demonstration
+        is made), so that :meth:`score` is a density in signal units.
     log_likelihood_ : float
-        Per-sample log-likelihood of the training data (same scale as :meth:`score`).
+        Mean :meth:`score` of the training demonstrations.
+    loo_scores_ : array, shape (n_demos,)
+        :meth:`score` of each training demonstration under a model learnt without it.
     threshold_ : float
-        :meth:`belongs` is ``score >= threshold_`` (leave-one-out, see
-        :mod:`oc_imitation.encoding.recognition`).
+        :meth:`belongs` is ``score >= threshold_``: median of ``loo_scores_`` minus 3 robust
+        standard deviations (see :mod:`oc_imitation.encoding.recognition`).
     keypoints_ : list of one KeyPoints
         Key-points of the reference demonstration's Viterbi path (the one the HMM explains
         best, :func:`~oc_imitation.encoding.retrieval.reference_demonstration`); retrieval
@@ -184,8 +193,14 @@ class TaskModel:
         sel = select_by_bic(X, kept.lengths, self.space_, self.max_states, self.n_restarts,
                             self.random_state, self.bic_patience)
         self.hmm_, self.n_states_, self.bic_ = sel.hmm, sel.n_states, sel.bic
-        self.log_likelihood_ = sel.log_likelihood / X.shape[0]
-        self.threshold_ = belongs_threshold(leave_one_out_scores(demos, self.space_, self.n_states_))
+        all_demos = [d.values for d in demo_set.demos]
+        resolutions = np.array([s.resolution for s in self.signals_])
+        self.complement_ = fit_complement(all_demos, self.kept_, resolutions)
+        self.log_likelihood_ = float(np.mean([self.score(D) for D in all_demos]))
+        self.loo_scores_ = leave_one_out_scores(all_demos, self.kept_,
+                                                np.array([s.range for s in self.signals_]),
+                                                resolutions, self.n_states_)
+        self.threshold_ = belongs_threshold(self.loo_scores_, len(self.signals_))
         gamma = state_posteriors(self.hmm_, self.space_, demos)
         self.state_means_ = state_means(gamma, demos)
         self.object_motion_means_ = state_means(gamma, object_motion(demo_set,
@@ -195,25 +210,33 @@ class TaskModel:
         self.mean_curve_ = resampled_stack([d.values for d in demo_set.demos]).mean(axis=0)
         return self
 
-    def _kept_values(self, demo: Demonstration | np.ndarray) -> np.ndarray:
-        values = demo.values if isinstance(demo, Demonstration) else np.asarray(demo, float)
-        if values.ndim != 2 or values.shape[1] != len(self.signals_):
-            raise ValueError(f"expected values of shape (n_samples, {len(self.signals_)})")
-        return values[:, self.kept_]
-
     def score(self, demo: Demonstration | np.ndarray) -> float:
-        """Per-sample log-likelihood of ``demo`` (forward algorithm), in the gesture space.
+        """Per-sample log-likelihood of ``demo`` in signal units, nats per sample.
+
+        The forward algorithm of the HMM on the gesture space, completed into a density of
+        every signal of ``signals_`` (:func:`~oc_imitation.encoding.recognition.log_likelihood`),
+        so that scores of models of the same signals compare: the argmax is the most likely
+        task.
 
         Parameters
         ----------
         demo : Demonstration or array, shape (n_samples, n_signals)
             Columns in the order of ``signals_``.
         """
-        return per_sample_log_likelihood(self.hmm_, self.space_, self._kept_values(demo))
+        values = demo.values if isinstance(demo, Demonstration) else np.asarray(demo, float)
+        if values.ndim != 2 or values.shape[1] != len(self.signals_):
+            raise ValueError(f"expected values of shape (n_samples, {len(self.signals_)})")
+        return log_likelihood(self.hmm_, self.space_, self.complement_, values) / len(values)
 
     def belongs(self, demo: Demonstration | np.ndarray) -> bool:
-        """Whether ``demo`` is a demonstration of this task (``score >= threshold_``)."""
-        return bool(self.score(demo) >= self.threshold_)
+        """Whether ``demo`` is a demonstration of this task: ``accepts(score(demo))``."""
+        return self.accepts(self.score(demo))
+
+    def accepts(self, score: float) -> bool:
+        """Whether a :meth:`score` is high enough to belong: ``score >= threshold_``, the
+        threshold calibrated on held-out demonstrations
+        (:func:`~oc_imitation.encoding.recognition.belongs_threshold`)."""
+        return bool(score >= self.threshold_)
 
     def retrieve(self, n_samples: int) -> np.ndarray:
         """Generalised trajectory of every signal, time-normalised (Fig. 9).
@@ -261,6 +284,8 @@ class TaskModel:
             "log_likelihood": float(self.log_likelihood_),
             # JSON has no infinity: a threshold of -inf (every LOO score non-finite) is null.
             "threshold": float(self.threshold_) if np.isfinite(self.threshold_) else None,
+            "held_out_log_likelihood": [float(v) if np.isfinite(v) else None
+                                        for v in self.loo_scores_],
             "representations": [r._asdict() for r in self.representations_],
         }
 
@@ -272,7 +297,12 @@ class TaskModel:
             "controller_weight": self.controller_weights_,
             "startprob": h.startprob_, "transmat": h.transmat_, "means": h.means_,
             "covars": h.covars_, "space_scale": self.space_.scale,
-            "space_projection": self.space_.projection, "state_means": self.state_means_,
+            "space_projection": self.space_.projection,
+            "space_residual_var": np.array([self.space_.residual_var]),
+            "dropped_var": self.complement_.dropped_var,
+            "offset_loc": self.complement_.offset_loc,
+            "offset_scale": self.complement_.offset_scale,
+            "loo_scores": self.loo_scores_, "state_means": self.state_means_,
             "object_motion_means": self.object_motion_means_,
             "bic_states": np.array(sorted(self.bic_), dtype=np.int64),
             "bic_scores": np.array([self.bic_[k] for k in sorted(self.bic_)]),
@@ -283,7 +313,7 @@ class TaskModel:
         }
         meta = {"signals": [asdict(s) for s in self.signals_], "params": self.get_params(),
                 "n_states": int(self.n_states_), "log_likelihood": float(self.log_likelihood_),
-                "threshold": float(self.threshold_),
+                "threshold": float(self.threshold_), "offset_dof": self.complement_.offset_dof,
                 "representations": [r._asdict() for r in self.representations_]}
         write_model_file(path, arrays, meta)
 
@@ -300,7 +330,11 @@ class TaskModel:
                                                     tuple(r["relative"]), r["chosen"])
                                      for r in meta["representations"]]
             self.hmm_ = as_gaussian_hmm(a["startprob"], a["transmat"], a["means"], a["covars"])
-            self.space_ = GestureSpace(a["space_scale"], a["space_projection"])
+            self.space_ = GestureSpace(a["space_scale"], a["space_projection"],
+                                       float(a["space_residual_var"][0]))
+            self.complement_ = Complement(self.kept_, a["dropped_var"], a["offset_loc"],
+                                          a["offset_scale"], float(meta["offset_dof"]))
+            self.loo_scores_ = a["loo_scores"]
             self.state_means_ = a["state_means"]
             self.object_motion_means_ = a["object_motion_means"]
             self.n_states_ = int(meta["n_states"])

@@ -174,6 +174,21 @@ CASES: dict[str, Case] = {k: Case(*v) for k, v in {
                              lambda d: (model_file()(d), (d / "x.csv").write_text(_with_nan()))),
     "score a missing CSV": (["score", "{d}/m.model", "{d}/none.csv"], ["none.csv", "no such file"],
                             model_file()),
+    # --- recognize: several CSVs against several models ----------------------------------------
+    "recognize without models": (["recognize", "{d}/one.csv"], ["--models"], model_file()),
+    "recognize with an empty --models": (["recognize", "{d}/one.csv", "--models"],
+                                         ["--models", "expected at least one"], model_file()),
+    "recognize a CSV with other columns": (
+        ["recognize", "{d}/one.csv", "{d}/x.csv", "--models", "{d}/m.model"],
+        ["x.csv", "missing column"],
+        lambda d: (model_file()(d), (d / "x.csv").write_text(GOOD))),
+    "recognize a folder": (["recognize", "{d}", "--models", "{d}/m.model"],
+                           ["{d}", "is a folder"], model_file()),
+    "recognize with a corrupt model": (["recognize", "{d}/one.csv", "--models", "{d}/m.model"],
+                                       ["m.model", "checksum mismatch"], model_file(member=_tamper)),
+    "recognize with a model given twice": (
+        ["recognize", "{d}/one.csv", "--models", "{d}/m.model", "{d}/m.model"],
+        ["m.model", "given twice"], model_file()),
     # --- run: task names and configs ----------------------------------------------------------
     "unknown task": (["run", "no-such-task", "--out", "{d}/out"], ["no-such-task", "no such task",
                                                                    "fondue"], lambda d: None),
@@ -266,4 +281,4 @@ def test_bad_input_is_one_clear_line_and_exit_code_2(results, name):
 
 def test_the_table_covers_every_command():
     commands = {c.argv[0] for c in CASES.values()}
-    assert commands == {"learn", "inspect", "score", "run"}
+    assert commands == {"learn", "inspect", "score", "recognize", "run"}

@@ -26,8 +26,10 @@ The HMM's states are then phases of the gesture (the fondue's 7 states cycle 3 t
 hammer's 3 states follow the slam); retrieval reads each state's value in signal units as
 the posterior-weighted mean of the raw demonstrations (:func:`state_means`), so the
 regenerated trajectory carries both the gesture and its typical context. Recognition
-(:mod:`.recognition`) scores the same latent coordinates, so it asks whether a demonstration
-makes the task's gesture, wherever it was made.
+(:mod:`.recognition`) scores the same latent coordinates, completed into a density of the
+demonstration in signal units: the directions left out (:meth:`GestureSpace.residual_log_pdf`),
+the change of variables (:meth:`GestureSpace.log_jacobian`), and, outside this space, the
+dropped signals and where the demonstration was made.
 """
 
 from __future__ import annotations
@@ -53,10 +55,16 @@ class GestureSpace(NamedTuple):
         Each signal's range, signal units.
     projection : array, shape (n_signals, n_latent)
         Principal directions divided by their standard deviation (whitened).
+    residual_var : float
+        Variance, in range units squared, of each of the ``n_signals - n_latent`` principal
+        directions left out (their mean variance: probabilistic PCA's maximum-likelihood
+        estimate, Tipping & Bishop 1999), floored like the kept ones. Gives the
+        demonstration a density off the latent subspace, see :meth:`residual_log_pdf`.
     """
 
     scale: np.ndarray
     projection: np.ndarray
+    residual_var: float
 
     def apply(self, X: np.ndarray, lengths: list[int] | None = None) -> np.ndarray:
         """Latent coordinates, array, shape (n_samples, n_latent).
@@ -68,15 +76,47 @@ class GestureSpace(NamedTuple):
             centred on its own mean.
         lengths : list of int, optional
         """
+        return self._centred(X, lengths) @ self.projection
+
+    def _centred(self, X: np.ndarray, lengths: list[int] | None) -> np.ndarray:
         X = np.asarray(X, dtype=float)
         parts = np.split(X, np.cumsum(lengths)[:-1]) if lengths is not None else [X]
-        centred = np.concatenate([P - P.mean(axis=0) for P in parts])
-        return (centred / self.scale) @ self.projection
+        return np.concatenate([P - P.mean(axis=0) for P in parts]) / self.scale
 
     def log_jacobian(self) -> float:
-        """0: scores are log-densities of the latent coordinates (the projection drops
-        dimensions, so no density in signal units exists)."""
-        return 0.0
+        r"""Add to a log-density of ``z`` (per sample) to get one of the centred signals'
+        component on the latent subspace, in signal units.
+
+        With ``u = (x - \bar x) / r`` and ``z = V^T u / \sigma`` (V orthonormal principal
+        directions, :math:`\sigma` their standard deviations), the map from the subspace
+        spanned by V to z has determinant :math:`\prod_j 1/\sigma_j` and ``x -> u`` has
+        :math:`\prod_i 1/r_i`: the log-Jacobian is
+        :math:`-\sum_j \log \sigma_j - \sum_i \log r_i`. The directions left out are
+        scored by :meth:`residual_log_pdf`, so that the two together are a density of every
+        kept signal whatever the number of components.
+        """
+        sigma = 1.0 / np.linalg.norm(self.projection, axis=0)
+        return float(-np.sum(np.log(sigma)) - np.sum(np.log(self.scale)))
+
+    def residual_log_pdf(self, X: np.ndarray, lengths: list[int] | None = None) -> np.ndarray:
+        r"""Log-density of each sample's component off the latent subspace, range units.
+
+        :math:`e = u - V V^T u` is isotropic Gaussian in the :math:`m = D - L` directions
+        left out: :math:`-\tfrac{m}{2}\log(2\pi s^2) - |e|^2 / (2 s^2)`, s^2 =
+        ``residual_var``. 0 when every direction is kept.
+
+        Returns
+        -------
+        array, shape (n_samples,)
+        """
+        D, L = self.projection.shape
+        u = self._centred(X, lengths)
+        if L >= D:
+            return np.zeros(len(u))
+        V = self.projection / np.linalg.norm(self.projection, axis=0)
+        e2 = np.maximum((u ** 2).sum(axis=1) - ((u @ V) ** 2).sum(axis=1), 0.0)
+        m = D - L
+        return -0.5 * (m * np.log(2 * np.pi * self.residual_var) + e2 / self.residual_var)
 
 
 def fit_gesture_space(demos: list[np.ndarray], ranges: np.ndarray, resolutions: np.ndarray,
@@ -105,8 +145,12 @@ def fit_gesture_space(demos: list[np.ndarray], ranges: np.ndarray, resolutions: 
     n_latent = int(np.searchsorted(np.cumsum(ratio), variance_kept * ratio.sum()) + 1)
     n_latent = min(max(n_latent, 1), n_max)
     floor = float(np.min(np.asarray(resolutions, dtype=float) / ranges))
-    std = np.maximum(np.sqrt(np.maximum(pca.explained_variance_[:n_latent], 0.0)), floor)
-    return GestureSpace(scale=ranges, projection=pca.components_[:n_latent].T / std)
+    variances = np.maximum(pca.explained_variance_, 0.0)
+    std = np.maximum(np.sqrt(variances[:n_latent]), floor)
+    left_out = variances[n_latent:]
+    residual_var = max(float(left_out.mean()) if left_out.size else 0.0, floor ** 2)
+    return GestureSpace(scale=ranges, projection=pca.components_[:n_latent].T / std,
+                        residual_var=residual_var)
 
 
 def state_posteriors(hmm: GaussianHMM, space: GestureSpace,
