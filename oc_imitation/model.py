@@ -81,7 +81,7 @@ def _check_consistent(model: "TaskModel") -> None:
             and model.space_.scale.shape == (D,) and model.space_.projection.ndim == 2
             and model.space_.projection.shape[0] == D
             and model.hmm_.means_.shape[1] == model.space_.projection.shape[1]
-            and model.complement_.dropped_var.shape == (n - D,)
+            and model.complement_.dropped_std.shape == (n - D,)
             and model.complement_.offset_loc.shape == model.complement_.offset_scale.shape == (n,)
             and model.space_.residual_var > 0 and model.complement_.offset_dof > 0
             and model.state_means_.shape == (model.n_states_, D)
@@ -299,7 +299,7 @@ class TaskModel:
             "covars": h.covars_, "space_scale": self.space_.scale,
             "space_projection": self.space_.projection,
             "space_residual_var": np.array([self.space_.residual_var]),
-            "dropped_var": self.complement_.dropped_var,
+            "dropped_std": self.complement_.dropped_std,
             "offset_loc": self.complement_.offset_loc,
             "offset_scale": self.complement_.offset_scale,
             "loo_scores": self.loo_scores_, "state_means": self.state_means_,
@@ -332,7 +332,7 @@ class TaskModel:
             self.hmm_ = as_gaussian_hmm(a["startprob"], a["transmat"], a["means"], a["covars"])
             self.space_ = GestureSpace(a["space_scale"], a["space_projection"],
                                        float(a["space_residual_var"][0]))
-            self.complement_ = Complement(self.kept_, a["dropped_var"], a["offset_loc"],
+            self.complement_ = Complement(self.kept_, a["dropped_std"], a["offset_loc"],
                                           a["offset_scale"], float(meta["offset_dof"]))
             self.loo_scores_ = a["loo_scores"]
             self.state_means_ = a["state_means"]

@@ -122,7 +122,7 @@ def lasa_bench(n_shapes: int | None, tmp: Path, dump: str | None = None) -> dict
     t0 = time.perf_counter()
     out = subprocess.run([sys.executable, "-m", "oc_imitation.cli", "recognize", *demo_paths,
                           "--models", *[str(tmp / f"{n}.model") for n in names], "--json"],
-                         capture_output=True, text=True)
+                         capture_output=True, text=True, check=False)
     recognize_s = time.perf_counter() - t0
     if out.returncode != 0:
         raise RuntimeError(out.stderr)
@@ -172,8 +172,8 @@ def _table(r: dict) -> str:
     rows = []
     if "lasa" in r:
         a = r["lasa"]
-        rows += [f"LASA leave-one-out: {a['shapes']} shapes x {a['folds']} folds, "
-                 f"{a['samples_per_demo']} samples a demonstration",
+        rows += [(f"LASA leave-one-out: {a['shapes']} shapes x {a['folds']} folds, "
+                  f"{a['samples_per_demo']} samples a demonstration"),
                  f"  HMM (forward algorithm) top-1   {100 * a['top1']:6.1f} % ({a['top1_hits']}/{a['trials']})",
                  f"  1-NN DTW top-1                  {100 * a['dtw_1nn_top1']:6.1f} %",
                  f"  nearest class mean top-1        {100 * a['nearest_mean_top1']:6.1f} %",

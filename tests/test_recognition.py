@@ -6,13 +6,23 @@ import json
 
 import numpy as np
 import pytest
-from scipy.stats import multivariate_normal, t as student_t
+from scipy.stats import multivariate_normal
+from scipy.stats import t as student_t
 
 from oc_imitation.cli import main
-from oc_imitation.demonstrations import Demonstration, DemonstrationSet, Signal, load_lasa
+from oc_imitation.demonstrations import (
+    Demonstration,
+    DemonstrationSet,
+    Signal,
+    load_lasa,
+)
 from oc_imitation.encoding.hmm import as_gaussian_hmm
-from oc_imitation.encoding.recognition import (OUTLIER_SIGMAS, belongs_threshold, fit_complement,
-                                               log_likelihood)
+from oc_imitation.encoding.recognition import (
+    OUTLIER_SIGMAS,
+    belongs_threshold,
+    fit_complement,
+    log_likelihood,
+)
 from oc_imitation.encoding.space import fit_gesture_space
 from oc_imitation.model import TaskModel
 
@@ -112,11 +122,11 @@ def test_log_likelihood_is_the_gaussian_density_in_signal_units():
     mean_u = (V * sigma) @ mu[0]
     c = X - X.mean(axis=0)
     ref = multivariate_normal(R @ mean_u, R @ cov_u @ R).logpdf(c[:, kept]).sum()
-    ref += multivariate_normal(0.0, comp.dropped_var[0]).logpdf(c[:, 2]).sum()
+    ref += multivariate_normal(0.0, comp.dropped_std[0] ** 2).logpdf(c[:, 2]).sum()
     ref += student_t(comp.offset_dof, comp.offset_loc, comp.offset_scale).logpdf(X.mean(axis=0)).sum()
     # The centred samples' N - 1 degrees of freedom: the change of variables of the kept
     # signals counted once less, the dropped signal's normalisation once less.
-    ref += np.sum(np.log(sigma)) + np.sum(np.log(ranges[kept])) + 0.5 * np.log(2 * np.pi * comp.dropped_var[0])
+    ref += np.sum(np.log(sigma)) + np.sum(np.log(ranges[kept])) + 0.5 * np.log(2 * np.pi * comp.dropped_std[0] ** 2)
     assert log_likelihood(hmm, space, comp, X) == pytest.approx(ref, rel=1e-9, abs=1e-7)
 
 
@@ -204,7 +214,7 @@ def test_lasa_fold_argmax_and_belongs(lasa_dir):
 
 
 def _csv(path, values):
-    path.write_text("x,y\n" + "\n".join(f"{a!r},{b!r}" for a, b in values) + "\n")
+    path.write_text("x,y\n" + "\n".join(f"{float(a)!r},{float(b)!r}" for a, b in values) + "\n")
 
 
 def test_recognize_json(synthetic_models, tmp_path, capsys):

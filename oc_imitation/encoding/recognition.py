@@ -91,16 +91,18 @@ class Complement(NamedTuple):
     ----------
     kept : array of bool, shape (n_signals,)
         The signals the HMM encodes (through the gesture space).
-    dropped_var : array, shape (n_dropped,)
-        v_i: within-demonstration variance of each dropped signal.
+    dropped_std : array, shape (n_dropped,)
+        sqrt(v_i): within-demonstration standard deviation of each dropped signal (kept as
+        a deviation: squares of signals near 1e-300 underflow).
     offset_loc, offset_scale : array, shape (n_signals,)
         m_i, q_i: Student-t location and scale of a demonstration's mean.
     offset_dof : float
-        K - 1 degrees of freedom.
+        K - 1 degrees of freedom (1 when K = 1: a Cauchy about the one mean, at the
+        resolution's scale).
     """
 
     kept: np.ndarray
-    dropped_var: np.ndarray
+    dropped_std: np.ndarray
     offset_loc: np.ndarray
     offset_scale: np.ndarray
     offset_dof: float
@@ -108,7 +110,7 @@ class Complement(NamedTuple):
 
 def fit_complement(demos: list[np.ndarray], kept: np.ndarray,
                    resolutions: np.ndarray) -> Complement:
-    """Estimate :class:`Complement` from K >= 2 demonstrations.
+    """Estimate :class:`Complement` from K demonstrations.
 
     Parameters
     ----------
@@ -126,9 +128,11 @@ def fit_complement(demos: list[np.ndarray], kept: np.ndarray,
     # Spreads in units of the resolution: squares of signals far from unit scale would
     # under- or overflow in their own units.
     within = np.maximum((centred[:, ~kept] / res[~kept]).std(axis=0), 1.0) * res[~kept]
-    between = np.maximum(((means - means.mean(axis=0)) / res).std(axis=0, ddof=1), 1.0) * res
-    return Complement(kept=kept, dropped_var=within ** 2, offset_loc=means.mean(axis=0),
-                      offset_scale=between * np.sqrt(1.0 + 1.0 / K), offset_dof=float(K - 1))
+    spread = ((means - means.mean(axis=0)) / res).std(axis=0, ddof=1) if K > 1 else 0.0
+    between = np.maximum(spread, 1.0) * res
+    return Complement(kept=kept, dropped_std=within, offset_loc=means.mean(axis=0),
+                      offset_scale=between * np.sqrt(1.0 + 1.0 / K),
+                      offset_dof=float(max(K - 1, 1)))
 
 
 def _student_t_logpdf(x: np.ndarray, loc: np.ndarray, scale: np.ndarray, dof: float) -> float:
@@ -155,9 +159,10 @@ def log_likelihood(hmm: GaussianHMM, space: GestureSpace, complement: Complement
     dof = X.shape[0] - 1  # free samples of a centred demonstration, per signal
     total += dof * space.log_jacobian() + space.residual_log_pdf(Xk).sum()
     if not kept.all():
-        c = X[:, ~kept] - X[:, ~kept].mean(axis=0)
-        v = complement.dropped_var
-        total += float(-0.5 * np.sum(np.log(2 * np.pi * v) * dof + (c ** 2).sum(axis=0) / v))
+        sd = complement.dropped_std
+        r = (X[:, ~kept] - X[:, ~kept].mean(axis=0)) / sd
+        total += float(-np.sum((0.5 * np.log(2 * np.pi) + np.log(sd)) * dof)
+                       - 0.5 * np.sum(r ** 2))
     total += _student_t_logpdf(X.mean(axis=0), complement.offset_loc, complement.offset_scale,
                                complement.offset_dof)
     return float(total)
