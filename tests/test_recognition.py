@@ -243,3 +243,18 @@ def test_recognize_json(synthetic_models, tmp_path, capsys):
     assert main(["recognize", *demos, "--models", *paths]) == 0
     table = capsys.readouterr().out
     assert "circle" in table and "none (best" in table
+
+
+@pytest.mark.parametrize("D", [1, 2, 5])
+def test_batched_emission_density_matches_hmmlearn(D):
+    from hmmlearn.stats import log_multivariate_normal_density
+
+    from oc_imitation.preprocessing.floor import gaussian_factors, log_gaussian_full
+
+    rng = np.random.default_rng(D)
+    X, means = rng.normal(size=(40, D)), rng.normal(size=(4, D))
+    A = rng.normal(size=(4, D, D))
+    covars = A @ np.swapaxes(A, 1, 2) + 0.1 * np.eye(D)
+    np.testing.assert_allclose(log_gaussian_full(X, means, *gaussian_factors(covars)),
+                               log_multivariate_normal_density(X, means, covars, "full"),
+                               rtol=1e-12, atol=1e-10)

@@ -37,44 +37,70 @@ def floor_covariances(covars: np.ndarray, covariance_type: str, floor: float) ->
     return np.einsum("kij,kj,klj->kil", vecs, np.maximum(vals, floor), vecs)
 
 
-def log_gaussian_full(X: np.ndarray, means: np.ndarray, covars: np.ndarray) -> np.ndarray:
-    """Log-density of every sample under every full-covariance Gaussian, all states at once.
-
-    The same numbers as hmmlearn's ``log_multivariate_normal_density(..., "full")``, which
-    loops over states with one SciPy Cholesky and triangular solve each; for the few
-    signals and states of a gesture that loop's call overhead was 60 % of learning a task.
+def gaussian_factors(covars: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Inverse Cholesky factors and log-determinants of full covariances.
 
     Parameters
     ----------
-    X : array, shape (n_samples, n_features)
-    means : array, shape (n_states, n_features)
     covars : array, shape (n_states, n_features, n_features)
         Symmetric positive-definite.
 
     Returns
     -------
-    array, shape (n_samples, n_states)
+    inv_chol : array, shape (n_states, n_features, n_features)
+        L^{-1}, with covars = L L^T.
+    log_det : array, shape (n_states,)
     """
     chol = np.linalg.cholesky(covars)
-    # L^{-1} (x - mu) for every state and sample: one batched triangular solve.
+    eye = np.broadcast_to(np.eye(covars.shape[1]), covars.shape)
+    inv_chol = np.linalg.solve(chol, eye)
+    return inv_chol, 2.0 * np.log(np.diagonal(chol, axis1=1, axis2=2)).sum(axis=1)
+
+
+def log_gaussian_full(X: np.ndarray, means: np.ndarray, inv_chol: np.ndarray,
+                      log_det: np.ndarray) -> np.ndarray:
+    """Log-density of every sample under every full-covariance Gaussian, all states at once.
+
+    The same numbers as hmmlearn's ``log_multivariate_normal_density(..., "full")``, which
+    loops over states with one SciPy Cholesky and triangular solve each, on every call; for
+    the few signals and states of a gesture that loop's overhead was 60 % of learning a
+    task. Here the factors (:func:`gaussian_factors`) are computed once per M-step.
+
+    Parameters
+    ----------
+    X : array, shape (n_samples, n_features)
+    means : array, shape (n_states, n_features)
+    inv_chol, log_det : from :func:`gaussian_factors`
+
+    Returns
+    -------
+    array, shape (n_samples, n_states)
+    """
     diff = X[None, :, :] - means[:, None, :]
-    sol = np.linalg.solve(chol, np.swapaxes(diff, 1, 2))
-    log_det = 2.0 * np.log(np.diagonal(chol, axis1=1, axis2=2)).sum(axis=1)
+    sol = diff @ np.swapaxes(inv_chol, 1, 2)  # L^{-1} (x - mu) for every state and sample
     D = X.shape[1]
-    return (-0.5 * (D * np.log(2 * np.pi) + (sol ** 2).sum(axis=1) + log_det[:, None])).T
+    return (-0.5 * (D * np.log(2 * np.pi) + (sol ** 2).sum(axis=2) + log_det[:, None])).T
 
 
 class FlooredGaussianHMM(GaussianHMM):
     """:class:`hmmlearn.hmm.GaussianHMM` with ``min_covar`` enforced after every M-step
     (and the full-covariance emission density of :func:`log_gaussian_full`)."""
 
+    _factors: tuple | None = None
+
     def _compute_log_likelihood(self, X):
         if self.covariance_type != "full":
             return super()._compute_log_likelihood(X)
-        try:
-            return log_gaussian_full(X, self.means_, self._covars_)
-        except np.linalg.LinAlgError:
-            raise ValueError("'covars' must be symmetric, positive-definite") from None
+        # The factors are reused while the parameters are the same arrays (hmmlearn calls
+        # this once per sequence between M-steps); holding them keeps their ids unique.
+        cached = self._factors
+        if cached is None or cached[0] is not self.means_ or cached[1] is not self._covars_:
+            try:
+                cached = (self.means_, self._covars_, *gaussian_factors(self._covars_))
+            except np.linalg.LinAlgError:
+                raise ValueError("'covars' must be symmetric, positive-definite") from None
+            self._factors = cached
+        return log_gaussian_full(X, self.means_, cached[2], cached[3])
 
     def _do_mstep(self, stats):
         super()._do_mstep(stats)
