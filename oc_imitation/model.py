@@ -300,6 +300,7 @@ class TaskModel:
             "dropped_std": self.complement_.dropped_std,
             "offset_loc": self.complement_.offset_loc,
             "offset_scale": self.complement_.offset_scale,
+            "offset_dof": np.array([self.complement_.offset_dof]),
             "loo_scores": self.loo_scores_, "state_means": self.state_means_,
             "object_motion_means": self.object_motion_means_,
             "bic_states": np.array(sorted(self.bic_), dtype=np.int64),
@@ -311,7 +312,7 @@ class TaskModel:
         }
         meta = {"signals": [s.spec() for s in self.signals_], "params": self.get_params(),
                 "n_states": int(self.n_states_), "log_likelihood": float(self.log_likelihood_),
-                "threshold": float(self.threshold_), "offset_dof": self.complement_.offset_dof,
+                "threshold": float(self.threshold_),
                 "representations": [r._asdict() for r in self.representations_]}
         write_model_file(path, arrays, meta)
 
@@ -331,7 +332,7 @@ class TaskModel:
             self.space_ = GestureSpace(a["space_scale"], a["space_projection"],
                                        float(a["space_residual_var"][0]))
             self.complement_ = Complement(self.kept_, a["dropped_std"], a["offset_loc"],
-                                          a["offset_scale"], float(meta["offset_dof"]))
+                                          a["offset_scale"], float(a["offset_dof"][0]))
             self.loo_scores_ = a["loo_scores"]
             self.state_means_ = a["state_means"]
             self.object_motion_means_ = a["object_motion_means"]
