@@ -104,8 +104,8 @@ def _table(summary: dict) -> str:
                 f"{'none' if threshold is None else format(threshold, '.4g')})")
     held = ", ".join("-inf" if v is None else format(v, ".4g")
                      for v in summary["held_out_log_likelihood"])
-    rows.append(f"held-out log-likelihood of each demonstration (threshold from their median "
-                f"and spread): {held}")
+    rows.append(f"held-out log-likelihood of each demonstration (threshold = their median - 3 "
+                f"robust SD): {held}")
     rows += [f"{r['hand']}: reproduce the {r['chosen']} description"
              for r in summary["representations"]]
     return "\n".join(rows)
