@@ -16,7 +16,8 @@ the 30 held-out demonstrations f are scored by the 30 models (``TaskModel.score`
 * ``top1``: the highest score is the held-out demonstration's own shape (210 trials);
 * ``true_accept``: its own model accepts it (``belongs``, 210 trials);
 * ``false_accept``: another shape's model accepts it (210 x 29 trials);
-* ``learn_s``: seconds to learn one shape (median and max over the 210 fits).
+* ``learn_s``: seconds to learn one shape (median and max over the 210 fits), wall clock;
+  ``learn_cpu_s`` the process's CPU time for the same (what a busy machine does not inflate).
 
 Beside it, on the same folds and demonstrations, 1-NN DTW (``dtaidistance``, multivariate,
 squared Euclidean inner distance, on the raw pen positions) against the 180 training
@@ -24,7 +25,7 @@ demonstrations, and the nearest class mean (demonstrations resampled to 120 samp
 Euclidean distance to each shape's mean curve).
 
 ``recognize_s``: one ``oc-imitation recognize`` process scoring all 210 demonstrations (CSV)
-against fold 0's 30 models.
+against fold 0's 30 models, wall clock (start-up included); ``recognize_cpu_s`` its CPU time.
 
 Paper tasks (fondue, hammer-static, hammer-random, ball): each task's simulated
 demonstrations learnt into a model; every model scores every other task's demonstrations
@@ -38,6 +39,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import resource
 import subprocess
 import sys
 import tempfile
@@ -70,7 +72,7 @@ def lasa_bench(n_shapes: int | None, tmp: Path, dump: str | None = None) -> dict
     S = len(names)
     scores = np.empty((n_demos, S, S))    # fold, held-out shape, model shape
     accept = np.empty((n_demos, S, S), dtype=bool)
-    learn_s = []
+    learn_s, learn_cpu_s = [], []
     thresholds = np.empty((n_demos, S))
     loo = []
     dtw_hits, ncm_hits = 0, 0
@@ -80,9 +82,10 @@ def lasa_bench(n_shapes: int | None, tmp: Path, dump: str | None = None) -> dict
             ds = sets[n]
             train = DemonstrationSet(ds.signals, [d for k, d in enumerate(ds.demos[:n_demos])
                                                   if k != f], ds.rate_hz, ds.source)
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             models.append(TaskModel().fit(train))
             learn_s.append(time.perf_counter() - t0)
+            learn_cpu_s.append(time.process_time() - c0)
             if f == 0:
                 models[-1].save(tmp / f"{n}.model")
         held = [sets[n].demos[f].values for n in names]
@@ -119,11 +122,13 @@ def lasa_bench(n_shapes: int | None, tmp: Path, dump: str | None = None) -> dict
             p = tmp / f"{n}_{k}.csv"
             _write_csv(p, ["x", "y"], d.values)
             demo_paths.append(str(p))
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), resource.getrusage(resource.RUSAGE_CHILDREN)
     out = subprocess.run([sys.executable, "-m", "oc_imitation.cli", "recognize", *demo_paths,
                           "--models", *[str(tmp / f"{n}.model") for n in names], "--json"],
                          capture_output=True, text=True, check=False)
     recognize_s = time.perf_counter() - t0
+    c1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    recognize_cpu_s = (c1.ru_utime - c0.ru_utime) + (c1.ru_stime - c0.ru_stime)
     if out.returncode != 0:
         raise RuntimeError(out.stderr)
     return {
@@ -135,8 +140,9 @@ def lasa_bench(n_shapes: int | None, tmp: Path, dump: str | None = None) -> dict
         "false_accepts_by_model": {k: v for k, v in false_by_model.items() if v},
         "confusions": confusions,
         "learn_s": {"median": float(np.median(learn_s)), "max": float(np.max(learn_s))},
+        "learn_cpu_s": {"median": float(np.median(learn_cpu_s)), "max": float(np.max(learn_cpu_s))},
         "dtw_1nn_top1": dtw_hits / n_trials, "nearest_mean_top1": ncm_hits / n_trials,
-        "recognize_s": recognize_s, "recognize_demos": len(demo_paths), "recognize_models": S,
+        "recognize_s": recognize_s, "recognize_cpu_s": recognize_cpu_s, "recognize_demos": len(demo_paths), "recognize_models": S,
     }
 
 
@@ -179,8 +185,10 @@ def _table(r: dict) -> str:
                  f"  nearest class mean top-1        {100 * a['nearest_mean_top1']:6.1f} %",
                  f"  belongs: true accept            {100 * a['true_accept']:6.1f} % ({a['true_accept_hits']}/{a['trials']})",
                  f"  belongs: false accept           {100 * a['false_accept']:6.2f} % ({a['false_accept_hits']}/{a['false_trials']})",
-                 f"  learn one shape                 {a['learn_s']['median']:6.3f} s median, {a['learn_s']['max']:.3f} s max",
-                 f"  recognize {a['recognize_demos']} demos x {a['recognize_models']} models  {a['recognize_s']:6.2f} s"]
+                 f"  learn one shape                 {a['learn_s']['median']:6.3f} s median, "
+                 f"{a['learn_s']['max']:.3f} s max (CPU {a['learn_cpu_s']['median']:.3f} s median)",
+                 f"  recognize {a['recognize_demos']} demos x {a['recognize_models']} models  "
+                 f"{a['recognize_s']:6.2f} s (CPU {a['recognize_cpu_s']:.2f} s)"]
         if a["confusions"]:
             rows.append("  confusions: " + ", ".join(f"{k} ({v})" for k, v in a["confusions"].items()))
     if "tasks" in r:
