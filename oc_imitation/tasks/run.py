@@ -1,7 +1,7 @@
 """One experiment of the paper end to end (Secs. 3-4): ``oc-imitation run TASK``.
 
 simulate the kinesthetic demonstrations -> write them as a demo folder and read it back ->
-learn (:class:`~oc_imitation.model.TaskModel`) -> cost map over the workspace grid ->
+learn (:class:`~oc_imitation.model.TaskModel`, written as ``model.npz``) -> cost map over the workspace grid ->
 reproduce at 4 object positions (picked from the map, :mod:`.positions`, unless the config
 lists them) -> ``weights.png``, ``cost_map.png``,
 ``trajectories.png`` and ``summary.json`` in the output folder.
@@ -20,13 +20,14 @@ import numpy as np
 
 from ..demonstrations.dataset import AXES, HANDS
 from ..demonstrations.io import load_demo_folder
-from ..exceptions import BackendError
-from ..fileio import atomic_write_text, output_dir
+from ..exceptions import BackendError, ConfigError, InputError
+from ..fileio import atomic_write_text, check_destination, output_dir, remove_stale_temps
 from ..imitate import APPROACH, reproduce_at
 from ..plots.figures import cost_map_figure, weights_figure
 from ..plots.trajectories import trajectories_figure
 from ..sweeps.cost_map import ENGINES, cost_map
-from .config import load_task
+from .budget import MAX_SECONDS, duration_text, estimate_seconds
+from .config import TaskConfig, load_task
 from .imitation import task_imitation
 from .positions import pick_positions
 from .simulator import simulate_to_folder
@@ -41,11 +42,38 @@ def _number(value: float) -> float | None:
     return None if not math.isfinite(value) else round(float(value), 6)
 
 
+#: The files ``run`` writes in its output folder (besides ``demos/``).
+OUTPUTS = ("model.npz", "weights.png", "cost_map.png", "trajectories.png", "sfigure.png",
+           "summary.json")
+
+
+def check_budget(config: TaskConfig, sweep: str | None = None, scheduler: str | None = None,
+                 force: bool = False) -> None:
+    """Refuse a run estimated longer than :data:`.budget.MAX_SECONDS` on this machine, unless
+    ``force`` or a Dask cluster (``scheduler``) is given.
+
+    Raises
+    ------
+    ConfigError
+        Naming the estimate and the config's sizes.
+    """
+    seconds = estimate_seconds(config, sweep)
+    if force or scheduler or config.grid.scheduler or seconds <= MAX_SECONDS:
+        return
+    sim, n = config.simulator, config.grid.n
+    raise ConfigError(config.source, f"this run would take about {duration_text(seconds)} here "
+                      f"(more than {duration_text(MAX_SECONDS)}: [grid] n = {list(n)}, "
+                      f"[reproduction] n_samples = {config.reproduction.n_samples}, "
+                      f"[simulator] n_demos = {sim.n_demos}, duration up to {sim.duration[1]:g} s "
+                      f"at {sim.sim_rate_hz:g} Hz); make it smaller, pass --force, or give a Dask "
+                      "cluster with --scheduler")
+
+
 def run_task(name_or_path: str | os.PathLike, out_dir: str | os.PathLike,
              backend: str | None = None, progress: Callable[[str], None] | None = stderr_progress,
              overrides: dict | None = None, sweep: str | None = None,
-             scheduler: str | None = None) -> dict:
-    """Run one task end to end and write its figures and ``summary.json``.
+             scheduler: str | None = None, force: bool = False) -> dict:
+    """Run one task end to end and write its model, figures and ``summary.json``.
 
     Parameters
     ----------
@@ -63,6 +91,8 @@ def run_task(name_or_path: str | os.PathLike, out_dir: str | os.PathLike,
         Cost-map engine overriding ``[grid] backend`` (``--backend``).
     scheduler : str, optional
         Dask scheduler address overriding ``[grid] scheduler`` (``--scheduler``).
+    force : bool
+        Run even when the estimated time exceeds :data:`.budget.MAX_SECONDS` (``--force``).
 
     Returns
     -------
@@ -80,12 +110,21 @@ def run_task(name_or_path: str | os.PathLike, out_dir: str | os.PathLike,
     if sweep is not None and sweep not in ENGINES:  # before the minutes of learning
         raise BackendError("--backend", f"unknown sweep backend {sweep!r}; choose one of "
                            f"{', '.join(ENGINES)}")
-    out = output_dir(out_dir)
+    check_budget(config, sweep, scheduler, force)
+    out = output_dir(out_dir)  # writable, before the minutes of work
+    for name in OUTPUTS:  # and no output is a folder, a device or a FIFO
+        check_destination(out / name)
+    if (out / "demos").exists() and not (out / "demos").is_dir():
+        raise InputError(out / "demos", "exists and is not a folder; remove it or give "
+                         "another --out")
+    for folder in (out, out / "demos"):  # what a killed run left behind
+        remove_stale_temps(folder)
     say(f"[{config.name}] simulating {config.simulator.n_demos} kinesthetic demonstrations")
     simulate_to_folder(config, out / "demos")
     demo_set = load_demo_folder(out / "demos")
     say(f"[{config.name}] learning (HMMs, BIC over up to 20 states)")
     model = TaskModel(max_states=20, random_state=config.seed).fit(demo_set)
+    model.save(out / "model.npz")  # for `oc-imitation reproduce` on any robot
     robot = config.robot()
     imitation = task_imitation(config, model, backend, robot)
 

@@ -142,11 +142,11 @@ def _record(config: TaskConfig, robot: Robot, t: np.ndarray, theta: np.ndarray,
             columns.append(hand[b][:, axis] - hand[a][:, axis])
         elif sig.group == "relative":
             target = config.task_object.name if sig.relative_to == TASK_OBJECT else sig.relative_to
-            columns.append(hand[sig.end_effector][:, axis] - objects[target][:, axis])
+            columns.append(hand[str(sig.end_effector)][:, axis] - objects[str(target)][:, axis])
         elif sig.group == "hand":
-            columns.append(hand[sig.end_effector][:, axis])
+            columns.append(hand[str(sig.end_effector)][:, axis])
         else:  # an object signal: named <object>_<axis>
-            columns.append(objects[sig.object_name][:, axis])
+            columns.append(objects[str(sig.object_name)][:, axis])
     return np.column_stack(columns)
 
 
@@ -203,13 +203,23 @@ def simulate(config: TaskConfig, random_state: int | None = None, params: dict |
                    for name, path in targets.objects.items()}
         demos.append(Demonstration(t, _record(config, robot, t, theta, tracked),
                                    source=f"{config.name} demonstration {k + 1}"))
-    return DemonstrationSet(config.signals, demos, rate_hz=sim.rate_hz, source=config.source)
+    return DemonstrationSet(config.signals, demos, rate_hz=sim.rate_hz, source=config.source,
+                            task_object=config.task_object.name)
 
 
 def simulate_to_folder(config: TaskConfig, path: str | Path, random_state: int | None = None,
                        params: dict | None = None) -> DemonstrationSet:
-    """:func:`simulate`, then written as an ordinary demo folder (CSV + ``signals.toml``)."""
-    from ..demonstrations.io import save_demo_folder
-    demo_set = simulate(config, random_state, params)
-    save_demo_folder(demo_set, path)
+    """:func:`simulate`, then written as an ordinary demo folder (CSV + ``signals.toml``).
+
+    The folder is staged beside ``path`` from the start and swapped in whole at the end
+    (:func:`~oc_imitation.fileio.atomic_dir`): an earlier folder is replaced, and a run killed
+    while simulating leaves it as it was.
+    """
+    from ..demonstrations.io import write_demo_files
+    from ..fileio import atomic_dir
+
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    with atomic_dir(path) as staging:
+        demo_set = simulate(config, random_state, params)
+        write_demo_files(demo_set, staging)
     return demo_set
