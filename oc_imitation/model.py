@@ -18,7 +18,8 @@ from sklearn.utils.validation import check_is_fitted
 from .demonstrations.dataset import Demonstration, DemonstrationSet, Signal
 from .demonstrations.scene import demonstrated_objects, end_effectors, start_samples
 from .encoding.hmm import as_gaussian_hmm, select_by_bic
-from .encoding.recognition import belongs_threshold, leave_one_out_scores, per_sample_log_likelihood
+from .encoding.recognition import (Complement, belongs_threshold, fit_complement,
+                                   leave_one_out_scores, log_likelihood)
 from .encoding.retrieval import (KeyPoints, generalised_trajectory, reference_demonstration,
                                  viterbi_keypoints)
 from .encoding.space import GestureSpace, fit_gesture_space, state_means, state_posteriors
@@ -77,6 +78,9 @@ def _check_consistent(model: TaskModel) -> None:
             and model.space_.scale.shape == (D,) and model.space_.projection.ndim == 2
             and model.space_.projection.shape[0] == D
             and model.hmm_.means_.shape[1] == model.space_.projection.shape[1]
+            and model.complement_.dropped_std.shape == (n - D,)
+            and model.complement_.offset_loc.shape == model.complement_.offset_scale.shape == (n,)
+            and model.space_.residual_var > 0 and model.complement_.offset_dof > 0
             and model.state_means_.shape == (model.n_states_, D)
             and model.object_motion_means_.shape == (model.n_states_, n)
             and model.mean_curve_.ndim == 2 and model.mean_curve_.shape[1] == n
@@ -136,11 +140,16 @@ class TaskModel(BaseEstimator):
     n_states_ : int
     bic_ : dict of int -> float
         Candidate states -> BIC (Eq. 3).
+    complement_ : Complement
+        Densities of what the HMM does not encode (dropped signals, where a demonstration
+        is made), so that :meth:`score` is a density in signal units.
     log_likelihood_ : float
-        Per-sample log-likelihood of the training data (same scale as :meth:`score`).
+        Mean :meth:`score` of the training demonstrations.
+    loo_scores_ : array, shape (n_demos,)
+        :meth:`score` of each training demonstration under a model learnt without it.
     threshold_ : float
-        :meth:`belongs` is ``score >= threshold_`` (leave-one-out, see
-        :mod:`oc_imitation.encoding.recognition`).
+        :meth:`belongs` is ``score >= threshold_``: median of ``loo_scores_`` minus 3 robust
+        standard deviations (see :mod:`oc_imitation.encoding.recognition`).
     end_effectors_ : tuple of str
         The end effectors the hand and relative signals describe (:func:`end_effectors`).
     objects_ : dict of str to array, shape (3,)
@@ -200,8 +209,14 @@ class TaskModel(BaseEstimator):
         sel = select_by_bic(X, kept.lengths, self.space_, self.max_states, self.n_restarts,
                             self.random_state, self.bic_patience)
         self.hmm_, self.n_states_, self.bic_ = sel.hmm, sel.n_states, sel.bic
-        self.log_likelihood_ = sel.log_likelihood / X.shape[0]
-        self.threshold_ = belongs_threshold(leave_one_out_scores(demos, self.space_, self.n_states_))
+        all_demos = [d.values for d in demo_set.demos]
+        resolutions = np.array([s.resolution for s in self.signals_])
+        self.complement_ = fit_complement(all_demos, self.kept_, resolutions)
+        self.log_likelihood_ = float(np.mean([self.score(D) for D in all_demos]))
+        self.loo_scores_ = leave_one_out_scores(all_demos, self.kept_,
+                                                np.array([s.range for s in self.signals_]),
+                                                resolutions, self.n_states_)
+        self.threshold_ = belongs_threshold(self.loo_scores_, len(self.signals_))
         gamma = state_posteriors(self.hmm_, self.space_, demos)
         self.state_means_ = state_means(gamma, demos)
         self.object_motion_means_ = state_means(gamma, object_motion(demo_set,
@@ -215,27 +230,34 @@ class TaskModel(BaseEstimator):
         check_is_fitted(self, "hmm_", msg="this TaskModel is not fitted yet; call fit(demo_set) "
                         "or TaskModel.load(path) first")
 
-    def _kept_values(self, demo: Demonstration | np.ndarray) -> np.ndarray:
-        self._check_fitted()
-        values = demo.values if isinstance(demo, Demonstration) else np.asarray(demo, float)
-        if values.ndim != 2 or values.shape[1] != len(self.signals_):
-            raise ValueError(f"expected values of shape (n_samples, {len(self.signals_)})")
-        return values[:, self.kept_]
-
     def score(self, demo: Demonstration | np.ndarray) -> float:
-        """Per-sample log-likelihood of ``demo`` (forward algorithm), in the gesture space.
+        """Per-sample log-likelihood of ``demo`` in signal units, nats per sample.
+
+        The forward algorithm of the HMM on the gesture space, completed into a density of
+        every signal of ``signals_`` (:func:`~oc_imitation.encoding.recognition.log_likelihood`),
+        so that scores of models of the same signals compare: the argmax is the most likely
+        task.
 
         Parameters
         ----------
         demo : Demonstration or array, shape (n_samples, n_signals)
             Columns in the order of ``signals_``.
         """
-        values = self._kept_values(demo)  # checks the model is fitted, before hmm_ is read
-        return per_sample_log_likelihood(self.hmm_, self.space_, values)
+        self._check_fitted()  # before hmm_ is read
+        values = demo.values if isinstance(demo, Demonstration) else np.asarray(demo, float)
+        if values.ndim != 2 or values.shape[1] != len(self.signals_):
+            raise ValueError(f"expected values of shape (n_samples, {len(self.signals_)})")
+        return log_likelihood(self.hmm_, self.space_, self.complement_, values) / len(values)
 
     def belongs(self, demo: Demonstration | np.ndarray) -> bool:
-        """Whether ``demo`` is a demonstration of this task (``score >= threshold_``)."""
-        return bool(self.score(demo) >= self.threshold_)
+        """Whether ``demo`` is a demonstration of this task: ``accepts(score(demo))``."""
+        return self.accepts(self.score(demo))
+
+    def accepts(self, score: float) -> bool:
+        """Whether a :meth:`score` is high enough to belong: ``score >= threshold_``, the
+        threshold calibrated on held-out demonstrations
+        (:func:`~oc_imitation.encoding.recognition.belongs_threshold`)."""
+        return bool(score >= self.threshold_)
 
     def retrieve(self, n_samples: int) -> np.ndarray:
         """Generalised trajectory of every signal, time-normalised (Fig. 9).
@@ -286,6 +308,8 @@ class TaskModel(BaseEstimator):
             "log_likelihood": float(self.log_likelihood_),
             # JSON has no infinity: a threshold of -inf (every LOO score non-finite) is null.
             "threshold": float(self.threshold_) if np.isfinite(self.threshold_) else None,
+            "held_out_log_likelihood": [float(v) if np.isfinite(v) else None
+                                        for v in self.loo_scores_],
             "representations": [r._asdict() for r in self.representations_],
             "end_effectors": list(self.end_effectors_),
             "objects": {name: [float(a) if np.isfinite(a) else None for a in p]
@@ -306,7 +330,13 @@ class TaskModel(BaseEstimator):
             "controller_weight": self.controller_weights_,
             "startprob": h.startprob_, "transmat": h.transmat_, "means": h.means_,
             "covars": h.covars_, "space_scale": self.space_.scale,
-            "space_projection": self.space_.projection, "state_means": self.state_means_,
+            "space_projection": self.space_.projection,
+            "space_residual_var": np.array([self.space_.residual_var]),
+            "dropped_std": self.complement_.dropped_std,
+            "offset_loc": self.complement_.offset_loc,
+            "offset_scale": self.complement_.offset_scale,
+            "offset_dof": np.array([self.complement_.offset_dof]),
+            "loo_scores": self.loo_scores_, "state_means": self.state_means_,
             "object_motion_means": self.object_motion_means_,
             "bic_states": np.array(sorted(self.bic_), dtype=np.int64),
             "bic_scores": np.array([self.bic_[k] for k in sorted(self.bic_)]),
@@ -341,7 +371,11 @@ class TaskModel(BaseEstimator):
                                                     tuple(r["relative"]), r["chosen"])
                                      for r in meta["representations"]]
             self.hmm_ = as_gaussian_hmm(a["startprob"], a["transmat"], a["means"], a["covars"])
-            self.space_ = GestureSpace(a["space_scale"], a["space_projection"])
+            self.space_ = GestureSpace(a["space_scale"], a["space_projection"],
+                                       float(a["space_residual_var"][0]))
+            self.complement_ = Complement(self.kept_, a["dropped_std"], a["offset_loc"],
+                                          a["offset_scale"], float(a["offset_dof"][0]))
+            self.loo_scores_ = a["loo_scores"]
             self.state_means_ = a["state_means"]
             self.object_motion_means_ = a["object_motion_means"]
             self.n_states_ = int(meta["n_states"])
