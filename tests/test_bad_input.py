@@ -206,8 +206,8 @@ CASES: dict[str, Case] = {k: Case(*v) for k, v in {
         RUN, ["task.toml", "[simulator.params] spin", "unknown parameter"],
         config(fondue("radius = 0.02", "spin = 0.02"))),
     "simulator posture missing": (
-        RUN, ["task.toml", "[simulator.params]", "missing posture_weights"],
-        config(fondue("posture_weights =", "# posture_weights ="))),
+        RUN, ["task.toml", "[simulator.params]", "missing posture"],
+        config(fondue("posture = {", "# posture = {"))),
     "object position of text": (
         RUN, ["task.toml", "[objects.pan] position", "expected 3 numbers"],
         config(fondue("position = [0.06, -0.12, -0.03]", 'position = ["a", "b", "c"]'))),

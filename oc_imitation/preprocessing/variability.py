@@ -10,6 +10,12 @@ visited state for signal i; Eq. 2 averages it over all samples of all demonstrat
 Because the HMM aligns the demonstrations in time, d_i measures spatial spread only; the
 naive measure of Sec. 2.1 compares samples at equal normalised time and so also counts
 differences in timing.
+
+Every demonstration is aligned over *all* the states: its path starts in the first state and
+ends in the last (:class:`LeftRightHMM`, an end-state constraint in EM and in Viterbi). Without
+it a path may stop in an early state and leave the rest of its samples to a few wide states
+(in the fondue, 14 of 50 demonstrations ended at a state <= 10 of 20), and d_i then measures
+that, not the spread at equal phase.
 """
 
 from __future__ import annotations
@@ -41,15 +47,32 @@ class Variability(NamedTuple):
     n_states : int
         States of the left-right HMM actually used.
     paths : list of array, shape (n_samples_k,)
-        Viterbi state sequence of each demonstration.
-    hmm : FlooredGaussianHMM
+        Viterbi state sequence of each demonstration: from state 0 to state n_states - 1.
+    hmm : LeftRightHMM
         The left-right model, on standardised signals.
     """
 
     d: np.ndarray
     n_states: int
     paths: list[np.ndarray]
-    hmm: FlooredGaussianHMM
+    hmm: LeftRightHMM
+
+
+class LeftRightHMM(FlooredGaussianHMM):
+    """A left-right :class:`FlooredGaussianHMM` whose every sequence ends in its last state.
+
+    The constraint is an end-of-sequence observation that only the last state emits: the
+    emission log-likelihood of the other states at a sequence's final sample is -inf.
+    hmmlearn computes emissions per sequence (``lengths``), so the same constraint holds in
+    Baum-Welch (forward-backward), in scoring and in Viterbi decoding, with hmmlearn's own
+    algorithms. With a start in state 0 and an upper-bidiagonal transition matrix, every path
+    then visits every state in order; a sequence needs at least ``n_components`` samples.
+    """
+
+    def _compute_log_likelihood(self, X):
+        log_prob = super()._compute_log_likelihood(X)
+        log_prob[-1, :-1] = -np.inf
+        return log_prob
 
 
 def left_right_states(lengths: list[int], max_states: int = MAX_STATES) -> int:
@@ -68,7 +91,7 @@ def uniform_segmentation(lengths: list[int], n_states: int) -> np.ndarray:
 
 
 def _left_right_hmm(Z: np.ndarray, lengths: list[int], n_states: int,
-                    n_iter: int) -> FlooredGaussianHMM:
+                    n_iter: int) -> LeftRightHMM:
     """Left-right diagonal HMM initialised from the uniform segmentation, then EM."""
     labels = uniform_segmentation(lengths, n_states)
     means = np.stack([Z[labels == k].mean(axis=0) for k in range(n_states)])
@@ -80,9 +103,9 @@ def _left_right_hmm(Z: np.ndarray, lengths: list[int], n_states: int,
     startprob[0] = 1.0
     # init_params="" keeps this initialisation; "s" is not re-estimated so the model starts
     # in state 0; Baum-Welch never turns a zero transition non-zero, so it stays left-right.
-    hmm = FlooredGaussianHMM(n_components=n_states, covariance_type="diag",
-                             min_covar=EM_MIN_COVAR, n_iter=n_iter, tol=0.0,
-                             init_params="", params="tmc")
+    hmm = LeftRightHMM(n_components=n_states, covariance_type="diag",
+                       min_covar=EM_MIN_COVAR, n_iter=n_iter, tol=0.0,
+                       init_params="", params="tmc")
     hmm.startprob_, hmm.transmat_, hmm.means_, hmm.covars_ = startprob, transmat, means, covars
     initial = (transmat.copy(), means.copy(), covars.copy())
     if n_iter > 0:

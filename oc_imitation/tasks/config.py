@@ -62,6 +62,9 @@ class SimulatorSpec(NamedTuple):
     rate_hz: float
     sim_rate_hz: float
     params: dict
+    #: [low, high] of the demonstrator's posture stiffness, drawn per joint and per
+    #: demonstration (log-uniform, the same range for every joint; :mod:`.simulator`).
+    stiffness: tuple[float, float] = (0.1, 1.0)
 
 
 class ReproductionSpec(NamedTuple):
@@ -278,7 +281,8 @@ def _simulator(r: _Reader, joints: list[str]) -> SimulatorSpec:
         tracking_noise=r.get(t, "tracking_noise", float, 0.01, where=w),
         rate_hz=r.get(t, "rate_hz", float, 15.0, where=w),
         sim_rate_hz=r.get(t, "sim_rate_hz", float, 60.0, where=w),
-        params=r.get(t, "params", dict, {}, where=w))
+        params=r.get(t, "params", dict, {}, where=w),
+        stiffness=r.numbers(t.get("stiffness", [0.1, 1.0]), 2, f"{w} stiffness", positive=True))
     from .gestures import GESTURES, PARAMS, REQUIRED_PARAMS  # the gesture names live with the gestures
     if sim.gesture not in GESTURES:
         raise r.fail(f"{w} gesture", f"unknown gesture {sim.gesture!r}; "
@@ -294,6 +298,8 @@ def _simulator(r: _Reader, joints: list[str]) -> SimulatorSpec:
         raise r.fail(f"{w} sim_rate_hz", "need sim_rate_hz >= rate_hz > 0")
     if sim.duration[0] > sim.duration[1]:
         raise r.fail(f"{w} duration", "expected [shortest, longest]")
+    if sim.stiffness[0] > sim.stiffness[1]:
+        raise r.fail(f"{w} stiffness", "expected [low, high]")
     return sim
 
 

@@ -2,15 +2,17 @@
 
 A gesture maps the phase ``s`` of a demonstration (0 at its start, 1 at its end, already time
 warped) and this demonstration's object positions to :class:`Targets`: where the person guides
-each hand, which posture the arms keep where no hand is guided, how stiffly (the
-demonstrator's own posture weights), and where the objects are. :mod:`.simulator` then drives
-the robot through these targets with the project's controller and records it.
+each hand, which posture the arms keep where no hand is guided, and where the objects are.
+How stiffly the demonstrator holds each joint about that posture is not the gesture's to say:
+the shipped gestures give every joint the same relative stiffness 1 and :mod:`.simulator`
+draws the stiffnesses at random per demonstration (``[simulator] stiffness``), so that no
+joint is told in advance to be the one that varies. The simulator then drives the robot
+through these targets with the project's controller and records it.
 
 Gestures, one per experiment of the paper:
 
 * ``stir`` (Sec. 4.1, fondue): the left hand holds the pan's handle, the right hand circles
-  inside the pan; a low SAA posture weight says that a person guiding the hand around a
-  displaced pan mostly swings the arm at the shoulder (SAA), the other joints staying put.
+  inside the pan.
 * ``hammer`` (Sec. 4.2): the right hand rises above the nail and slams down on it; the left
   arm rests in one posture (``left_random = false``) or in a random one per demonstration.
 * ``grasp`` (Sec. 4.3, ball): both hands close on the ball from the sides, then lift it; the
@@ -40,7 +42,8 @@ class Targets(NamedTuple):
     posture : array, shape (n_samples, n)
         Posture the arms keep [rad], in the robot's joint order.
     posture_weights : array, shape (n,)
-        The demonstrator's stiffness about that posture (relative to a guided hand's 1 per mm^2).
+        Relative stiffness about that posture (1 for every joint in the shipped gestures); the
+        simulator multiplies it by its random per-demonstration stiffnesses.
     objects : dict of str to array, shape (n_samples, 3)
         True object positions [m] (before tracking noise).
     start : array, shape (n,) or None
@@ -81,7 +84,7 @@ def stir(robot: Robot, s: np.ndarray, objects: dict, p: dict, rng: np.random.Gen
     left = pan + np.asarray(p.get("handle", [0.0, 0.08, 0.02]))
     posture = joint_vector(robot, p["posture"])
     return Targets({"r_hand": right, "l_hand": _constant(left, len(s))},
-                   _constant(posture, len(s)), joint_vector(robot, p["posture_weights"], 1.0),
+                   _constant(posture, len(s)), np.ones(robot.n),
                    {"pan": _constant(pan, len(s))})
 
 
@@ -96,11 +99,15 @@ def hammer(robot: Robot, s: np.ndarray, objects: dict, p: dict, rng: np.random.G
     height = lift * np.where(u < 0.7, _smoothstep(u / 0.7), 1.0 - _smoothstep((u - 0.7) / 0.3))
     right = nail + np.c_[np.zeros_like(s), np.zeros_like(s), height + p.get("contact", 0.01)]
     posture = joint_vector(robot, p["posture"])
+    # drawn in both conditions, so that the two consume the same random numbers and differ
+    # only in the left arm (same right-arm demonstrations at the same seed)
+    u = rng.uniform(0.0, 1.0, robot.n)
     if p.get("left_random", False):
         for name, (lo, hi) in p["left_random_box"].items():
-            posture[robot.joint_index(name)] = np.radians(rng.uniform(lo, hi))
+            j = robot.joint_index(name)
+            posture[j] = np.radians(lo + (hi - lo) * u[j])
     return Targets({"r_hand": right}, _constant(posture, len(s)),
-                   joint_vector(robot, p["posture_weights"], 1.0),
+                   np.ones(robot.n),
                    {"nail": _constant(nail, len(s))}, start=posture)
 
 
@@ -116,7 +123,7 @@ def grasp(robot: Robot, s: np.ndarray, objects: dict, p: dict, rng: np.random.Ge
     side = np.c_[np.zeros_like(s), half, np.zeros_like(s)]
     posture = joint_vector(robot, p["posture"])
     return Targets({"r_hand": ball - side, "l_hand": ball + side}, _constant(posture, len(s)),
-                   joint_vector(robot, p["posture_weights"], 1.0), {"ball": ball})
+                   np.ones(robot.n), {"ball": ball})
 
 
 def sfigure(robot: Robot, s: np.ndarray, objects: dict, p: dict, rng: np.random.Generator) -> Targets:
@@ -128,7 +135,7 @@ def sfigure(robot: Robot, s: np.ndarray, objects: dict, p: dict, rng: np.random.
     hand = np.c_[[np.interp(s, u, path[:, k]) for k in range(3)]].T + np.asarray(objects["sheet"])
     start = joint_vector(robot, p["start"])
     return Targets({robot.end_effectors[0]: hand}, _constant(start, len(s)),
-                   joint_vector(robot, p.get("posture_weights", {}), 1e-4),
+                   np.ones(robot.n),
                    {"sheet": _constant(objects["sheet"], len(s))}, start=start)
 
 
@@ -155,15 +162,15 @@ GESTURES: dict[str, Callable[..., Targets]] = {
 #: [low, high] deg), ``joints_list`` (a list of ``joints``, one per demonstration in turn).
 PARAMS: dict[str, dict[str, str]] = {
     "stir": {"turns": "number", "radius": "number", "height": "number", "handle": "xyz",
-             "posture": "joints", "posture_weights": "joints"},
+             "posture": "joints"},
     "hammer": {"strikes": "number", "lift": "number", "contact": "number", "left_random": "bool",
-               "left_random_box": "joint_box", "posture": "joints", "posture_weights": "joints"},
+               "left_random_box": "joint_box", "posture": "joints"},
     "grasp": {"half_width": "number", "approach": "number", "grasp_until": "number",
-              "lift": "number", "posture": "joints", "posture_weights": "joints"},
+              "lift": "number", "posture": "joints"},
     "sfigure": {"demonstrator": "str", "lasa": "str", "size": "number",
-                "starts": "joints_list", "posture_weights": "joints"},
+                "starts": "joints_list"},
 }
 #: The parameters a gesture cannot do without.
 REQUIRED_PARAMS: dict[str, tuple[str, ...]] = {
-    "stir": ("posture", "posture_weights"), "hammer": ("posture", "posture_weights"),
-    "grasp": ("posture", "posture_weights"), "sfigure": ("lasa", "starts")}
+    "stir": ("posture",), "hammer": ("posture",), "grasp": ("posture",),
+    "sfigure": ("lasa", "starts")}

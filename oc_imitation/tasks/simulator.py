@@ -9,9 +9,18 @@ what the task's invariant is), with the variations of a person:
 * the gesture carries small, smooth noise (``gesture_noise`` in m on the guided hand paths,
   five times that in rad on the kept posture: a 0.2 m arm);
 * the objects are displaced between demonstrations (``[objects.*] spread``, spread evenly
-  over the range as a demonstrator would, :func:`_displacements`) and tracked at
-  ``rate_hz`` (15 Hz) with Gaussian noise of ``tracking_noise`` (10 mm) per axis;
-* the joints are simulated at ``sim_rate_hz`` and down-sampled to ``rate_hz``.
+  over the range as a demonstrator would, :func:`_displacements`);
+* the stereo tracker of Sec. 4 (colour and skin-colour segmentation, 15 Hz, 10 mm) measures
+  the objects *and the hands*: every object and hand position is recorded at ``rate_hz`` with
+  Gaussian noise of ``tracking_noise`` (10 mm) per axis and sample, independently for each
+  tracked thing, so absolute and relative hand signals are measurements, not forward
+  kinematics (a relative signal is the measured hand minus the measured object);
+* the joints are simulated at ``sim_rate_hz`` and down-sampled to ``rate_hz`` (the encoders
+  are exact to their resolution);
+* the demonstrator's stiffness about the posture is drawn per joint and per demonstration,
+  log-uniformly in ``[simulator] stiffness`` (the same range for every joint), so which joint
+  gives way to a displaced object is decided by the arm's kinematics and chance, not by the
+  config (:func:`stiffnesses`).
 
 Guiding the arm is the project's own controller (:func:`~oc_imitation.control.reproduce`,
 Eq. 8 s.t. Eq. 7 with joint-limit bounds) with the demonstrator's posture weights: the hand
@@ -70,6 +79,18 @@ def smooth_noise(n: int, dims: int, scale: float, rng: np.random.Generator, n_mo
     return (amp * np.sin(2 * np.pi * freq * u + phase)).sum(axis=2)
 
 
+def stiffnesses(n_joints: int, bounds: tuple[float, float], rng: np.random.Generator) -> np.ndarray:
+    """One demonstration's posture stiffness per joint, log-uniform in ``bounds``.
+
+    Returns
+    -------
+    array, shape (n_joints,)
+        Relative stiffnesses (a guided hand's is 1 per mm^2, :data:`HAND_TOLERANCE`).
+    """
+    lo, hi = np.log(bounds[0]), np.log(bounds[1])
+    return np.exp(rng.uniform(lo, hi, n_joints))
+
+
 def drive(robot: Robot, targets: Targets, dt: float, backend: str = DEMONSTRATOR_BACKEND) -> np.ndarray:
     """Guide the arms through ``targets`` with the project's controller (:func:`reproduce`).
 
@@ -122,10 +143,13 @@ def _displacements(config: TaskConfig, rng: np.random.Generator) -> dict:
 
 
 def _record(config: TaskConfig, robot: Robot, t: np.ndarray, theta: np.ndarray,
-            objects: dict) -> np.ndarray:
-    """The recorded columns, in the order of ``config.signals``."""
+            objects: dict, rng: np.random.Generator) -> np.ndarray:
+    """The recorded columns, in the order of ``config.signals``: encoders exact, hands and
+    (already noisy) ``objects`` as the stereo tracker measures them."""
     x = np.array([robot.forward(q) for q in theta])
-    hand = {ee: x[:, 3 * k:3 * k + 3] for k, ee in enumerate(robot.end_effectors)}
+    noise = config.simulator.tracking_noise
+    hand = {ee: x[:, 3 * k:3 * k + 3] + rng.normal(0.0, noise, (len(t), 3))
+            for k, ee in enumerate(robot.end_effectors)}
     obj = objects[config.task_object.name]
     columns = []
     for sig in config.signals:
@@ -187,7 +211,8 @@ def simulate(config: TaskConfig, random_state: int | None = None, params: dict |
         noisy = Targets(
             {ee: h + smooth_noise(n_sim, 3, sim.gesture_noise, rng) for ee, h in targets.hands.items()},
             targets.posture + smooth_noise(n_sim, robot.n, 5.0 * sim.gesture_noise, rng),
-            targets.posture_weights, targets.objects, targets.start)
+            targets.posture_weights * stiffnesses(robot.n, sim.stiffness, rng),
+            targets.objects, targets.start)
         theta_sim = drive(robot, noisy, 1.0 / sim.sim_rate_hz)
         t_sim = np.linspace(0.0, duration, n_sim)
         t = np.arange(0.0, duration + 1e-9, 1.0 / sim.rate_hz)
@@ -195,7 +220,7 @@ def simulate(config: TaskConfig, random_state: int | None = None, params: dict |
         tracked = {name: np.column_stack([np.interp(t, t_sim, path[:, a]) for a in range(3)])
                    + rng.normal(0.0, sim.tracking_noise, (len(t), 3))
                    for name, path in targets.objects.items()}
-        demos.append(Demonstration(t, _record(config, robot, t, theta, tracked),
+        demos.append(Demonstration(t, _record(config, robot, t, theta, tracked, rng),
                                    source=f"{config.name} demonstration {k + 1}"))
     return DemonstrationSet(config.signals, demos, rate_hz=sim.rate_hz, source=config.source)
 
