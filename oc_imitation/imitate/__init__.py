@@ -11,8 +11,9 @@ its end effectors.
 """
 
 from .imitation import Imitation, chosen, desired_at, imitate
-from .reproduction import (APPROACH, TaskReproduction, reproduce_at, reproduce_many,
-                           task_reproduction)
+from .reproduction import (APPROACH, TaskReproduction, reach_weights, reproduce_at,
+                           reproduce_many, task_reproduction, tracker_tolerance)
 
 __all__ = ["APPROACH", "Imitation", "TaskReproduction", "chosen", "desired_at", "imitate",
-           "reproduce_at", "reproduce_many", "task_reproduction"]
+           "reach_weights", "reproduce_at", "reproduce_many", "task_reproduction",
+           "tracker_tolerance"]

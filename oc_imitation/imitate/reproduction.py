@@ -5,6 +5,22 @@
 :func:`~.imitation.desired_at`; :func:`reproduce_many` is its batched twin, advancing every
 position together (:func:`~oc_imitation.control.batched.reproduce_batch`); both are judged by
 the same task criterion (:func:`task_reproduction`).
+
+The criterion is the paper's (Figs. 13, 18, 20, 24: "white areas ... no solutions, i.e. areas
+not reachable by the robot"): a position has a solution when *some* motion within the joint
+limits brings the task's constrained hand coordinates (weight >= ``significant`` in the chosen
+description) onto their desired paths, to within the tracker's accuracy (the hand signals'
+resolution, 10 mm in Sec. 4). Whether the learnt weights then trade the hand path for the
+joints is what H measures, not whether the cell is blank. So each position is reproduced
+twice: with the learnt weights (the reproduction, its H) and with the hands alone
+(:func:`reach_weights`: the constrained coordinates at weight 1, every joint at
+:data:`REACH_JOINT_WEIGHT`), which decides reachability.
+
+H is the task's: the mean of H(t) from the moment the hands are at the task (the first step
+at which every constrained coordinate is within the tolerance, at the latest after the
+:data:`APPROACH` allowed for reaching a displaced object from theta_d(0)); the approach itself
+is reported apart (``H_approach``), since reaching a moved object from the demonstrated start
+posture is not part of the task.
 """
 
 from __future__ import annotations
@@ -21,33 +37,67 @@ from .imitation import Imitation, desired_at
 class TaskReproduction(NamedTuple):
     """A reproduction at one object position and whether the task has a solution there.
 
-    ``feasible`` is the task's criterion of Figs. 13-24 ("no solution: not reachable"): after
-    the first :data:`APPROACH` of the steps (the arm starts from theta_d(0), wherever the
-    object is), every hand coordinate with weight >= ``significant`` stays within
-    ``tolerance`` x its range of the desired path, and no joint limit is exceeded. The joint
-    trajectories may deviate: trading them for the hand path is the point of Sec. 2.4.
-
     Attributes
     ----------
     reproduction : Reproduction
+        With the learnt weights.
     desired : Desired
     feasible : bool
+        The constrained hand coordinates are reachable within the joint limits (see the
+        module docstring): the hands-only reproduction ``reach`` stays within ``tolerance``
+        of them after the :data:`APPROACH`, and no joint limit is exceeded.
     weights : TaskWeights
         The weights and ranges the controller used.
+    reach : Reproduction
+        The hands-only reproduction (:func:`reach_weights`) that decides ``feasible``.
+    H : float
+        Reported cost of Eq. 4 over the task, ``H_steps[arrival:]``, in [0, 1].
+    H_approach : float
+        The same over the approach ``H_steps[:arrival]`` (0 when there is none).
+    arrival : int
+        First step of the task: the hands within ``tolerance`` of every constrained
+        coordinate, at the latest ``ceil(APPROACH * N)``.
+    hand_error_mm : array, shape (n_end_effectors,)
+        RMS distance [mm] over the task between each hand and its desired path, over the
+        coordinates the controller reproduces for it (NaN for a hand with none).
     """
 
     reproduction: Reproduction
     desired: Desired
     feasible: bool
     weights: TaskWeights
+    reach: Reproduction
+    H: float
+    H_approach: float
+    arrival: int
+    hand_error_mm: np.ndarray
 
 
 #: Fraction of the steps allowed for reaching the displaced task from theta_d(0).
 APPROACH = 0.1
+#: Joint weight of the reachability reproduction: only enough to keep Eq. 13 regular.
+REACH_JOINT_WEIGHT = 1e-4
+#: Tolerance [m] when the imitation's hand signals declare no resolution.
+DEFAULT_TOLERANCE = 0.01
+
+
+def tracker_tolerance(imitation: Imitation) -> float:
+    """The reachability tolerance [m]: the coarsest resolution among the imitation's hand and
+    relative signals, i.e. the accuracy of the tracker that measured them (10 mm in Sec. 4)."""
+    res = [s.resolution for s in imitation.signals if s.group in ("hand", "relative")]
+    return float(max(res)) if res else DEFAULT_TOLERANCE
+
+
+def reach_weights(weights: TaskWeights, significant: float = 0.5) -> TaskWeights:
+    """Weights of the reachability test: the constrained hand coordinates (``w_x >=
+    significant``) at 1, the other rows at 0, every joint at :data:`REACH_JOINT_WEIGHT`."""
+    must = np.asarray(weights.w_x) >= significant
+    return TaskWeights(np.full(len(weights.w_theta), REACH_JOINT_WEIGHT), must.astype(float),
+                       weights.rho_theta, weights.rho_x)
 
 
 def reproduce_at(imitation: Imitation, position=None, backend: str | None = None,
-                 tolerance: float = 0.1, significant: float = 0.5,
+                 tolerance: float | None = None, significant: float = 0.5,
                  start: np.ndarray | None = None) -> TaskReproduction:
     """Reproduce the task with its objects moved (:func:`~oc_imitation.control.reproduce`).
 
@@ -58,20 +108,25 @@ def reproduce_at(imitation: Imitation, position=None, backend: str | None = None
         New object position(s) [m], as in :func:`~.imitation.desired_at`.
     backend : str, optional
         Solver backend overriding the imitation's.
-    tolerance, significant : float
-        The task criterion (see :class:`TaskReproduction`).
+    tolerance : float, optional
+        Reachability tolerance [m]; default :func:`tracker_tolerance`.
+    significant : float
+        Hand coordinates with a controller weight at least this are constrained.
     start : array, shape (n,), optional
         theta(0) [rad]; by default theta_d(0) clipped into the joint limits.
     """
     desired, weights = desired_at(imitation, position)
-    rep = reproduce(imitation.robot, desired, weights,
-                    backend=imitation.backend if backend is None else backend,
-                    start=start, dt=imitation.dt)
-    return task_reproduction(rep, desired, weights, tolerance, significant)
+    backend = imitation.backend if backend is None else backend
+    rep, reach = (reproduce(imitation.robot, desired, w, backend=backend, start=start,
+                            dt=imitation.dt)
+                  for w in (weights, reach_weights(weights, significant)))
+    tolerance = tracker_tolerance(imitation) if tolerance is None else tolerance
+    return task_reproduction(rep, desired, weights, reach, tolerance, significant)
 
 
 def reproduce_many(imitation: Imitation, positions: np.ndarray, backend: str | None = None,
-                   tolerance: float = 0.1, significant: float = 0.5) -> list[TaskReproduction]:
+                   tolerance: float | None = None,
+                   significant: float = 0.5) -> list[TaskReproduction]:
     """``[reproduce_at(imitation, p, backend) for p in positions]``, computed in lockstep.
 
     Parameters
@@ -89,20 +144,57 @@ def reproduce_many(imitation: Imitation, positions: np.ndarray, backend: str | N
         return []
     pairs = [desired_at(imitation, p) for p in positions]
     weights = pairs[0][1]  # the weights do not depend on the object position
-    reps = reproduce_batch(imitation.robot, np.stack([p[0].theta_d for p in pairs]),
-                           np.stack([p[0].x_d for p in pairs]), weights,
-                           backend=imitation.backend if backend is None else backend,
-                           dt=imitation.dt)
-    return [task_reproduction(rep, Desired(*desired), weights, tolerance, significant)
-            for rep, (desired, _) in zip(reps, pairs)]
+    theta_d = np.stack([p[0].theta_d for p in pairs])
+    x_d = np.stack([p[0].x_d for p in pairs])
+    backend = imitation.backend if backend is None else backend
+    reps, reaches = (reproduce_batch(imitation.robot, theta_d, x_d, w, backend=backend,
+                                     dt=imitation.dt)
+                     for w in (weights, reach_weights(weights, significant)))
+    tolerance = tracker_tolerance(imitation) if tolerance is None else tolerance
+    return [task_reproduction(rep, Desired(*desired), weights, reach, tolerance, significant)
+            for rep, reach, (desired, _) in zip(reps, reaches, pairs)]
+
+
+def _arrival(x: np.ndarray, x_d: np.ndarray, must: np.ndarray, tolerance: float) -> int:
+    """First step with every constrained row within ``tolerance``, capped at the approach."""
+    cap = int(np.ceil(APPROACH * len(x)))
+    at = np.all(np.abs(x[:, must] - x_d[:, must]) <= tolerance, axis=1)
+    return int(min(cap, np.argmax(at) if at.any() else cap))
 
 
 def task_reproduction(rep: Reproduction, desired: Desired, weights: TaskWeights,
-                      tolerance: float = 0.1, significant: float = 0.5) -> TaskReproduction:
+                      reach: Reproduction | None = None,
+                      tolerance: float = DEFAULT_TOLERANCE,
+                      significant: float = 0.5) -> TaskReproduction:
     """A finished reproduction judged by the task's criterion (see :class:`TaskReproduction`);
-    shared by :func:`reproduce_at` and :func:`reproduce_many`."""
-    after = int(np.ceil(APPROACH * len(rep.x)))
-    must = weights.w_x >= significant
-    error = np.abs(rep.x[after:, must] - desired.x_d[after:, must])
-    reached = bool(np.all(error <= tolerance * weights.rho_x[must]))
-    return TaskReproduction(rep, desired, reached and rep.joint_limit_violation <= 1e-9, weights)
+    shared by :func:`reproduce_at` and :func:`reproduce_many`.
+
+    Parameters
+    ----------
+    rep : Reproduction
+        With the learnt ``weights``.
+    reach : Reproduction, optional
+        With :func:`reach_weights` from the same start; without it ``rep`` itself is judged
+        (reachability by the learnt weights' own motion, a stricter test).
+    tolerance : float
+        [m].
+    """
+    reach = rep if reach is None else reach
+    must = np.asarray(weights.w_x) >= significant
+    after = int(np.ceil(APPROACH * len(reach.x)))
+    error = np.abs(reach.x[after:, must] - desired.x_d[after:, must])
+    feasible = (bool(np.all(error <= tolerance)) and reach.joint_limit_violation <= 1e-9
+                and rep.joint_limit_violation <= 1e-9)
+    arrival = _arrival(rep.x, desired.x_d, must, tolerance)
+    steps = rep.H_steps
+    H = float(steps[arrival:].mean()) if len(steps) > arrival else 0.0
+    H_approach = float(steps[:arrival].mean()) if arrival > 0 else 0.0
+    n_hands = rep.x.shape[1] // 3
+    hand_error = np.full(n_hands, np.nan)
+    for k in range(n_hands):
+        rows = np.flatnonzero(np.asarray(weights.w_x[3 * k:3 * k + 3]) > 0) + 3 * k
+        if len(rows) and len(rep.x) > arrival:
+            e = rep.x[arrival:, rows] - desired.x_d[arrival:, rows]
+            hand_error[k] = 1e3 * float(np.sqrt(np.mean(np.sum(e ** 2, axis=1))))
+    return TaskReproduction(rep, desired, feasible, weights, reach, H, H_approach, arrival,
+                            hand_error)

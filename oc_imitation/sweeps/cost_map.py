@@ -68,7 +68,7 @@ BATCH_CELLS = 256
 def cell_summary(results: list[TaskReproduction]) -> np.ndarray:
     """Per-cell ``(H, feasible, joint_limit_violation)`` of task reproductions, shape (K, 3):
     all a cost map keeps, and all a distributed worker sends back."""
-    return np.array([(r.reproduction.H, float(r.feasible), r.reproduction.joint_limit_violation)
+    return np.array([(r.H, float(r.feasible), r.reproduction.joint_limit_violation)
                      for r in results], dtype=float).reshape(-1, 3)
 
 

@@ -68,9 +68,10 @@ def run_task(name_or_path: str | os.PathLike, out_dir: str | os.PathLike,
     -------
     dict
         The summary written to ``summary.json``: ``task``, ``signals`` (name, group,
-        variability, weight, kept), ``n_states``, ``reproductions`` (object, H, feasible,
-        joint_limit_violation [rad]) and ``cost_map`` (x/y/z grid values [m], H with null
-        where infeasible).
+        variability, weight, kept), ``n_states``, ``reproductions`` (object, H over the task,
+        H_approach and approach_s [s] of reaching it from the start posture, feasible,
+        hand_error_mm per end effector, joint_limit_violation [rad]) and ``cost_map`` (x/y/z
+        grid values [m], H with null where the task is not reachable).
     """
     from ..model import TaskModel  # the *what to imitate* stage
 
@@ -101,9 +102,14 @@ def run_task(name_or_path: str | os.PathLike, out_dir: str | os.PathLike,
         result = reproduce_at(imitation, p)
         rep = result.reproduction
         runs.append({"x": rep.x, "x_d": result.desired.x_d, "theta": rep.theta})
-        reproductions.append({"object": [round(float(a), 6) for a in p], "H": _number(rep.H),
-                              "feasible": result.feasible,
-                              "joint_limit_violation": float(rep.joint_limit_violation)})
+        reproductions.append({
+            "object": [round(float(a), 6) for a in p], "H": _number(result.H),
+            "H_approach": _number(result.H_approach),
+            "approach_s": round(result.arrival * imitation.dt, 6),
+            "feasible": result.feasible,
+            "hand_error_mm": {ee: _number(e) for ee, e in zip(robot.end_effectors,
+                                                              result.hand_error_mm)},
+            "joint_limit_violation": float(rep.joint_limit_violation)})
     summary = {
         "task": config.name,
         "signals": [{"name": s.name, "group": s.group, "variability": float(d),
