@@ -24,7 +24,7 @@ from .metric.weights import (Representation, representations, reproduced_signal_
 from .modelfile import read_model_file, write_model_file
 from .preprocessing.timenorm import resample, resampled_stack
 from .preprocessing.transfer import DEFAULT_CUTOFF_FRACTION
-from .preprocessing.variability import MAX_STATES, hmm_variability
+from .preprocessing.variability import MAX_STATES, hmm_variability, naive_variability
 
 
 def _check_set(demo_set: DemonstrationSet) -> None:
@@ -73,7 +73,8 @@ def _check_consistent(model: "TaskModel") -> None:
     """Raise ValueError unless a loaded model's arrays agree with each other (a file with a
     valid checksum may still have been written by something else than :meth:`TaskModel.save`)."""
     n, D = len(model.signals_), int(model.kept_.sum())
-    per_signal = (model.variability_, model.weights_, model.kept_, model.controller_weights_)
+    per_signal = (model.variability_, model.variability_naive_, model.weights_, model.kept_,
+                  model.controller_weights_)
     if not (all(x.shape == (n,) for x in per_signal)
             and model.space_.scale.shape == (D,) and model.space_.projection.ndim == 2
             and model.space_.projection.shape[0] == D
@@ -110,6 +111,10 @@ class TaskModel:
     signals_ : tuple of Signal
     variability_ : array, shape (n_signals,)
         d_i of Eq. 2, signal units.
+    variability_naive_ : array, shape (n_signals,)
+        The naive Euclidean d_i of Sec. 2.1 (no time alignment,
+        :func:`~oc_imitation.preprocessing.variability.naive_variability`), for comparison;
+        NaN when loaded from a file written before it was stored.
     weights_ : array, shape (n_signals,)
         w_i = f(d_i) (Eq. 5), reported for every signal, dropped or not.
     kept_ : array of bool, shape (n_signals,)
@@ -166,6 +171,7 @@ class TaskModel:
         _check_set(demo_set)
         self.signals_ = tuple(demo_set.signals)
         self.variability_ = hmm_variability(demo_set, self.preprocess_states, self.preprocess_iter).d
+        self.variability_naive_ = naive_variability(demo_set)
         w = signal_weights(self.variability_, self.signals_, self.cutoff_fraction)
         if not w.kept.any():
             raise DemonstrationError(demo_set.source, "every signal varies too much across the "
@@ -250,9 +256,11 @@ class TaskModel:
         """The ``inspect --json`` object."""
         return {
             "signals": [{"name": s.name, "group": s.group, "variability": float(d),
+                         "variability_naive": float(dn) if np.isfinite(dn) else None,
                          "weight": float(w), "kept": bool(k), "controller_weight": float(c)}
-                        for s, d, w, k, c in zip(self.signals_, self.variability_, self.weights_,
-                                                 self.kept_, self.controller_weights_)],
+                        for s, d, dn, w, k, c in zip(self.signals_, self.variability_,
+                                                     self.variability_naive_, self.weights_,
+                                                     self.kept_, self.controller_weights_)],
             "n_states": int(self.n_states_),
             "n_components": int(self.space_.projection.shape[1]),
             "bic": {str(k): float(v) for k, v in sorted(self.bic_.items())},
@@ -266,7 +274,8 @@ class TaskModel:
         """Write the fitted model to ``path`` (atomic; see :mod:`oc_imitation.modelfile`)."""
         h = self.hmm_
         arrays = {
-            "variability": self.variability_, "weight": self.weights_, "kept": self.kept_,
+            "variability": self.variability_, "variability_naive": self.variability_naive_,
+            "weight": self.weights_, "kept": self.kept_,
             "controller_weight": self.controller_weights_,
             "startprob": h.startprob_, "transmat": h.transmat_, "means": h.means_,
             "covars": h.covars_, "space_scale": self.space_.scale,
@@ -293,6 +302,9 @@ class TaskModel:
             self = cls(**meta["params"])
             self.signals_ = tuple(Signal(**s) for s in meta["signals"])
             self.variability_, self.weights_ = a["variability"], a["weight"]
+            # files written before the naive spread was stored: unknown, reported as null
+            self.variability_naive_ = a.get("variability_naive",
+                                            np.full(len(self.signals_), np.nan))
             self.kept_, self.controller_weights_ = a["kept"].astype(bool), a["controller_weight"]
             self.representations_ = [Representation(r["hand"], tuple(r["absolute"]),
                                                     tuple(r["relative"]), r["chosen"])
