@@ -87,7 +87,7 @@ def load_lasa(name: str, n_demos: int | None = None, n_samples: int | None = Non
         raise DemonstrationError(path, f"n_demos={n_demos}; at least 2 demonstrations are needed")
     if n_samples is not None and n_samples < 3:
         raise DemonstrationError(path, f"n_samples={n_samples}; at least 3 are needed")
-    demos = []
+    demos: list[Demonstration] = []
     for pos, t in raws[:n_demos]:
         if n_samples is not None and n_samples < len(t):
             idx = np.round(np.linspace(0, len(t) - 1, n_samples)).astype(int)

@@ -35,8 +35,13 @@ from pathlib import Path
 import numpy as np
 
 from ..control.reproduce import Desired, TaskWeights, reproduce
-from ..demonstrations.dataset import (AXES, HANDS, TASK_OBJECT, Demonstration,
-                                      DemonstrationSet)
+from ..demonstrations.dataset import (
+    AXES,
+    HANDS,
+    TASK_OBJECT,
+    Demonstration,
+    DemonstrationSet,
+)
 from ..exceptions import ConfigError
 from ..kinematics.robot import Robot
 from ..resources import robot_path
