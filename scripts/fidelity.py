@@ -1,6 +1,8 @@
 """How often the method makes each of the paper's findings, over many seeds.
 
-Usage: ``python scripts/fidelity.py [--seeds N] [--json] [--grid N]``
+Usage: ``python scripts/fidelity.py [--seeds N] [--json] [--grid N]``, or
+``python scripts/fidelity.py --markdown RESULT.json`` to print the README's findings table
+from a saved ``--json`` result.
 
 For seeds 0 .. N-1 (default 20), every experiment (S figure, fondue, hammer in both
 conditions, ball) is simulated at that seed, learnt and reproduced on a small cost map
@@ -66,12 +68,28 @@ def sensitivity(all_runs: list[dict]) -> dict:
     return out
 
 
+def markdown(result: dict) -> str:
+    """The README's findings table from a ``--json`` result."""
+    lines = ["| task | finding of the paper | holds | |", "|---|---|---:|---|"]
+    for f in result["findings"]:
+        share = f["holds"] / f["of"]
+        lines.append(f"| {f['task']} | {f['finding']} | {f['holds']} of {f['of']} | "
+                     f"{'' if share >= 0.8 else '**below 80 %**'} |")
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--seeds", type=int, default=20)
     parser.add_argument("--grid", type=int, default=GRID_N)
     parser.add_argument("--json", action="store_true")
+    parser.add_argument("--markdown", metavar="RESULT.json",
+                        help="print the findings table of a saved --json result and stop")
     args = parser.parse_args(argv)
+    if args.markdown:
+        with open(args.markdown, encoding="utf-8") as f:
+            print(markdown(json.load(f)))
+        return 0
     if args.seeds < 1 or args.grid < 3:
         print("fidelity.py: --seeds must be >= 1 and --grid >= 3", file=sys.stderr)
         return 2
