@@ -57,6 +57,10 @@ def test_summary_keys_and_bounds(summaries):
         assert {"task", "signals", "n_states", "reproductions", "cost_map"} <= set(s)
         assert set(s["signals"][0]) == {"name", "group", "variability", "weight", "kept"}
         assert len(s["reproductions"]) == 4
+        for r in s["reproductions"]:  # H over the task, the approach apart, each hand's error
+            assert 0.0 <= r["H"] <= 1.0 and 0.0 <= r["H_approach"] <= 1.0
+            assert 0.0 <= r["approach_s"] <= 10 / 15 + 1e-6  # at most a tenth of 100 steps
+            assert set(r["hand_error_mm"]) == {"r_hand", "l_hand"}
         H = [h for row in s["cost_map"]["H"] for h in row if h is not None]
         assert H and all(0.0 <= h <= 1.0 for h in H)
         assert any(h is None for row in s["cost_map"]["H"] for h in row), "grid must reach past the edge"
