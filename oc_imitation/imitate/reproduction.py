@@ -12,7 +12,8 @@ limits brings the task's constrained hand coordinates (weight >= ``significant``
 description) onto their desired paths, to within the tracker's accuracy (the hand signals'
 resolution, 10 mm in Sec. 4). Whether the learnt weights then trade the hand path for the
 joints is what H measures, not whether the cell is blank. So each position is reproduced
-twice: with the learnt weights (the reproduction, its H) and with the hands alone
+with the learnt weights (the reproduction, its H) and, where that motion does not reach, again
+with the hands alone
 (:func:`reach_weights`: the constrained coordinates at weight 1, every joint at
 :data:`REACH_JOINT_WEIGHT`), which decides reachability.
 
@@ -49,7 +50,8 @@ class TaskReproduction(NamedTuple):
     weights : TaskWeights
         The weights and ranges the controller used.
     reach : Reproduction
-        The hands-only reproduction (:func:`reach_weights`) that decides ``feasible``.
+        The motion that decides ``feasible``: the reproduction itself when it reaches, else
+        the hands-only reproduction (:func:`reach_weights`).
     H : float
         Reported cost of Eq. 4 over the task, ``H_steps[arrival:]``, in [0, 1].
     H_approach : float
@@ -117,10 +119,14 @@ def reproduce_at(imitation: Imitation, position=None, backend: str | None = None
     """
     desired, weights = desired_at(imitation, position)
     backend = imitation.backend if backend is None else backend
-    rep, reach = (reproduce(imitation.robot, desired, w, backend=backend, start=start,
-                            dt=imitation.dt)
-                  for w in (weights, reach_weights(weights, significant)))
+    rep = reproduce(imitation.robot, desired, weights, backend=backend, start=start,
+                    dt=imitation.dt)
     tolerance = tracker_tolerance(imitation) if tolerance is None else tolerance
+    result = task_reproduction(rep, desired, weights, None, tolerance, significant)
+    if result.feasible:  # the reproduction itself reaches: it is the witness
+        return result
+    reach = reproduce(imitation.robot, desired, reach_weights(weights, significant),
+                      backend=backend, start=start, dt=imitation.dt)
     return task_reproduction(rep, desired, weights, reach, tolerance, significant)
 
 
@@ -147,12 +153,21 @@ def reproduce_many(imitation: Imitation, positions: np.ndarray, backend: str | N
     theta_d = np.stack([p[0].theta_d for p in pairs])
     x_d = np.stack([p[0].x_d for p in pairs])
     backend = imitation.backend if backend is None else backend
-    reps, reaches = (reproduce_batch(imitation.robot, theta_d, x_d, w, backend=backend,
-                                     dt=imitation.dt)
-                     for w in (weights, reach_weights(weights, significant)))
+    reps = reproduce_batch(imitation.robot, theta_d, x_d, weights, backend=backend,
+                           dt=imitation.dt)
     tolerance = tracker_tolerance(imitation) if tolerance is None else tolerance
-    return [task_reproduction(rep, Desired(*desired), weights, reach, tolerance, significant)
-            for rep, reach, (desired, _) in zip(reps, reaches, pairs)]
+    out = [task_reproduction(rep, Desired(*desired), weights, None, tolerance, significant)
+           for rep, (desired, _) in zip(reps, pairs)]
+    # a reproduction that reaches is its own witness; only the others need the hands-only test
+    todo = [k for k, r in enumerate(out) if not r.feasible]
+    if todo:
+        reaches = reproduce_batch(imitation.robot, theta_d[todo], x_d[todo],
+                                  reach_weights(weights, significant), backend=backend,
+                                  dt=imitation.dt)
+        for k, reach in zip(todo, reaches):
+            out[k] = task_reproduction(reps[k], out[k].desired, weights, reach, tolerance,
+                                       significant)
+    return out
 
 
 def _arrival(x: np.ndarray, x_d: np.ndarray, must: np.ndarray, tolerance: float) -> int:
