@@ -93,9 +93,15 @@ def tracker_tolerance(imitation: Imitation) -> float:
 def reach_weights(weights: TaskWeights, significant: float = 0.5) -> TaskWeights:
     """Weights of the reachability test: the constrained hand coordinates (``w_x >=
     significant``) at 1, the other rows at 0, every joint at :data:`REACH_JOINT_WEIGHT`."""
-    must = np.asarray(weights.w_x) >= significant
-    return TaskWeights(np.full(len(weights.w_theta), REACH_JOINT_WEIGHT), must.astype(float),
+    return TaskWeights(np.full(np.shape(weights.w_theta)[-1], REACH_JOINT_WEIGHT),
+                       _constrained(weights, significant).astype(float),
                        weights.rho_theta, weights.rho_x)
+
+
+def _constrained(weights: TaskWeights, significant: float) -> np.ndarray:
+    """Hand rows constrained at some step, array of bool, shape (m,) (``w_x`` may be (N, m))."""
+    w_x = np.asarray(weights.w_x)
+    return (w_x >= significant) if w_x.ndim == 1 else (w_x >= significant).any(axis=0)
 
 
 def reproduce_at(imitation: Imitation, position=None, backend: str | None = None,
@@ -195,7 +201,7 @@ def task_reproduction(rep: Reproduction, desired: Desired, weights: TaskWeights,
         [m].
     """
     reach = rep if reach is None else reach
-    must = np.asarray(weights.w_x) >= significant
+    must = _constrained(weights, significant)
     after = int(np.ceil(APPROACH * len(reach.x)))
     error = np.abs(reach.x[after:, must] - desired.x_d[after:, must])
     feasible = (bool(np.all(error <= tolerance)) and reach.joint_limit_violation <= 1e-9
@@ -207,7 +213,7 @@ def task_reproduction(rep: Reproduction, desired: Desired, weights: TaskWeights,
     n_hands = rep.x.shape[1] // 3
     hand_error = np.full(n_hands, np.nan)
     for k in range(n_hands):
-        rows = np.flatnonzero(np.asarray(weights.w_x[3 * k:3 * k + 3]) > 0) + 3 * k
+        rows = np.flatnonzero(_constrained(weights, 1e-12)[3 * k:3 * k + 3]) + 3 * k
         if len(rows) and len(rep.x) > arrival:
             e = rep.x[arrival:, rows] - desired.x_d[arrival:, rows]
             hand_error[k] = 1e3 * float(np.sqrt(np.mean(np.sum(e ** 2, axis=1))))
