@@ -12,7 +12,9 @@ differ only in the left arm. The weights' sensitivity to the transfer function's
 (Fig. 6) and to the declared range of the hand signals is re-evaluated from the same d_i.
 
 ``--json`` prints one object: ``{"seeds": N, "findings": [{"task", "finding", "holds",
-"of"}], "sensitivity": {...}, "seconds": ...}``.
+"of"}], "sensitivity": {...}, "counterfactuals": [...], "seconds": ...}``; the
+counterfactuals impose the static hammer's relative left-hand description, which Sec. 3's
+rule does not choose, to show what the rest of the method does with it.
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ import numpy as np
 from oc_imitation.tasks.findings import (
     GRID_N,
     TASKS,
+    counterfactuals,
     findings,
     seed_run,
     weight_findings,
@@ -95,18 +98,23 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     start = time.perf_counter()
     counts: dict[tuple[str, str], int] = {}
+    imposed: dict[tuple[str, str], int] = {}
     all_runs = []
     for seed in range(args.seeds):
         runs = {task: seed_run(task, seed, args.grid) for task in TASKS}
         all_runs.append(runs)
         for key, ok in findings(runs).items():
             counts[key] = counts.get(key, 0) + int(ok)
+        for key, ok in counterfactuals(runs).items():
+            imposed[key] = imposed.get(key, 0) + int(ok)
         print(f"seed {seed}: {time.perf_counter() - start:.0f} s", file=sys.stderr, flush=True)
     result = {
         "seeds": args.seeds, "grid": [args.grid, args.grid],
         "findings": [{"task": t, "finding": f, "holds": k, "of": args.seeds}
                      for (t, f), k in counts.items()],
         "sensitivity": sensitivity(all_runs),
+        "counterfactuals": [{"task": t, "finding": f, "holds": k, "of": args.seeds}
+                            for (t, f), k in imposed.items()],
         "seconds": round(time.perf_counter() - start, 1),
     }
     if args.json:
@@ -118,6 +126,9 @@ def main(argv: list[str] | None = None) -> int:
             share = f["holds"] / f["of"]
             flag = "" if share >= 0.8 else "   (< 80 %)"
             print(f"{f['holds']:3d}/{f['of']:<3d} {f['task']}: {f['finding']}{flag}")
+        print("counterfactuals (not the paper's rule):")
+        for f in result["counterfactuals"]:
+            print(f"{f['holds']:3d}/{f['of']:<3d} {f['task']}: {f['finding']}")
     return 0
 
 

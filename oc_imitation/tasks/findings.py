@@ -18,7 +18,8 @@ import numpy as np
 
 from ..demonstrations.dataset import Signal
 from ..imitate import reproduce_at
-from ..metric.weights import signal_weights
+from ..metric.weights import (DROP_THRESHOLD, Weights, reproduced_signal_weights,
+                              signal_weights)
 from ..preprocessing.transfer import DEFAULT_CUTOFF_FRACTION
 from ..sweeps.cost_map import CostMap, cost_map
 from .config import TaskConfig, load_task
@@ -56,6 +57,9 @@ class SeedRun(NamedTuple):
     follows : float or None
         Hammer: the left hand's mean y displacement over the task per metre of nail
         displacement along y (1: it follows the nail, 0: it stays).
+    forced : tuple of (float, CostMap) or None
+        Hammer, a counterfactual and not the paper's rule: ``follows`` and the cost map with
+        the left hand's relative description imposed (:func:`with_description`).
     """
 
     task: str
@@ -66,6 +70,7 @@ class SeedRun(NamedTuple):
     representation: dict[str, str]
     cost_map: CostMap | None
     follows: float | None
+    forced: tuple[float, CostMap] | None = None
 
 
 def seed_run(task: str, seed: int, grid_n: int = GRID_N) -> SeedRun:
@@ -77,10 +82,23 @@ def seed_run(task: str, seed: int, grid_n: int = GRID_N) -> SeedRun:
     model = TaskModel(max_states=20, random_state=seed).fit(demo_set)
     imitation = task_imitation(config, model)
     cmap = None if task == "sfigure" else cost_map(imitation, config.grid)
-    follows = _left_hand_follows(config, imitation) if task.startswith("hammer") else None
+    follows = forced = None
+    if task.startswith("hammer"):
+        follows = _left_hand_follows(config, imitation)
+        relative = with_description(imitation, "l_hand", "relative")
+        forced = (_left_hand_follows(config, relative), cost_map(relative, config.grid))
     return SeedRun(task, seed, tuple(model.signals_), np.asarray(model.variability_),
                    {s.name: float(w) for s, w in zip(model.signals_, model.weights_)},
-                   {r.hand: r.chosen for r in imitation.reps}, cmap, follows)
+                   {r.hand: r.chosen for r in imitation.reps}, cmap, follows, forced)
+
+
+def with_description(imitation, hand: str, chosen: str):
+    """The imitation with ``hand``'s description imposed (``"absolute"``/``"relative"``)
+    instead of Sec. 3's choice, and the controller weights that follow from it."""
+    reps = [r._replace(chosen=chosen) if r.hand == hand else r for r in imitation.reps]
+    weights = Weights(imitation.weight, imitation.weight >= DROP_THRESHOLD)
+    return imitation._replace(reps=reps, control_weight=reproduced_signal_weights(
+        imitation.signals, weights, reps))
 
 
 def _left_hand_follows(config: TaskConfig, imitation) -> float:
@@ -147,6 +165,21 @@ def weight_findings(task: str, w: dict[str, float]) -> dict[str, bool]:
         absolute = np.mean([w[f"{h}_{a}"] for h in ("r_hand", "l_hand") for a in "xyz"])
         return {"hands: relative outweighs absolute (Fig. 23)": bool(rel > absolute)}
     return {}
+
+
+def counterfactuals(runs: dict[str, SeedRun]) -> dict[tuple[str, str], bool]:
+    """Not the paper's findings: the hammer's with the static left hand's relative
+    description imposed, to tell whether the rest of the method would produce them."""
+    static, random = runs["hammer-static"], runs["hammer-random"]
+    assert static.forced is not None and random.cost_map is not None
+    follows, cmap = static.forced
+    config = load_task("hammer-static")
+    return {
+        ("hammer", f"static, relative imposed: left hand follows the nail (>= {FOLLOWS:.0%})"):
+            follows >= FOLLOWS,
+        ("hammer", "static, relative imposed: fewer valid cells near the robot than random"):
+            near_valid(cmap, config) < near_valid(random.cost_map, config),
+    }
 
 
 def findings(runs: dict[str, SeedRun]) -> dict[tuple[str, str], bool]:
