@@ -21,7 +21,8 @@ from oc_imitation.demonstrations.lasa import load_lasa
 from oc_imitation.imitate import desired_at, reach_weights, reproduce_many, task_reproduction
 from oc_imitation.imitate.reproduction import APPROACH
 from oc_imitation.metric.cost import normalised_cost
-from oc_imitation.preprocessing.variability import hmm_variability
+from oc_imitation.model import TaskModel
+from oc_imitation.preprocessing.variability import hmm_variability, naive_variability
 from oc_imitation.tasks import simulator
 from oc_imitation.tasks.config import load_task
 from oc_imitation.tasks.findings import weights_with
@@ -207,3 +208,19 @@ def test_sshape_ships_and_equals_the_dataset(lasa_dir, monkeypatch):
         np.testing.assert_array_equal(a.values, b.values)
         np.testing.assert_array_equal(a.t, b.t)
 
+
+
+def test_inspect_reports_the_naive_spread_beside_d(tmp_path):
+    """``inspect --json``'s variability_naive is Sec. 2.1's Euclidean d_i of the same demos,
+    it survives the model file, and for time-warped invariant curves the HMM's aligned d_i is
+    below it (Fig. 5: the naive measure also counts the timing)."""
+    demo_set = synthetic_set(seed=1, warp_amount=0.4, noise=0.005)
+    model = TaskModel(random_state=0).fit(demo_set)
+    naive = naive_variability(demo_set)
+    reported = [s["variability_naive"] for s in model.summary()["signals"]]
+    np.testing.assert_allclose(reported, naive)
+    model.save(tmp_path / "m.npz")
+    np.testing.assert_array_equal(TaskModel.load(tmp_path / "m.npz").variability_naive_, naive)
+    for name in ("inv_a", "inv_b"):
+        k = demo_set.index(name)
+        assert model.variability_[k] < naive[k]

@@ -67,9 +67,10 @@ def test_summary_keys_and_bounds(summaries):
 
 
 def test_fondue_weights(summaries):
+    # Fig. 12's "SAA lowest" is not asserted at one seed: with the demonstrator's stiffnesses
+    # drawn at random it holds at 8 of 20 seeds (scripts/fidelity.py, README findings); the
+    # comparisons below hold at 19-20 of 20.
     s = summaries["fondue"]
-    right = {j: w(s, f"r_{j}") for j in ("sfe", "saa", "shr", "eb")}
-    assert min(right, key=right.get) == "saa"
     rel = np.mean([w(s, f"r_hand_rel_{a}") for a in "xyz"])
     assert rel > w(s, "r_hand_x") and rel > w(s, "r_hand_y")
     assert w(s, "r_hand_z") > w(s, "r_hand_x")
