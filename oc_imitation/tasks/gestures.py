@@ -102,11 +102,11 @@ def hammer(robot: Robot, s: np.ndarray, objects: dict, p: dict, rng: np.random.G
     posture = joint_vector(robot, p["posture"])
     # drawn in both conditions, so that the two consume the same random numbers and differ
     # only in the left arm (same right-arm demonstrations at the same seed)
-    u = rng.uniform(0.0, 1.0, robot.n)
+    draw = rng.uniform(0.0, 1.0, robot.n)
     if p.get("left_random", False):
         for name, (lo, hi) in p["left_random_box"].items():
             j = robot.joint_index(name)
-            posture[j] = np.radians(lo + (hi - lo) * u[j])
+            posture[j] = np.radians(lo + (hi - lo) * draw[j])
     return Targets({"r_hand": right}, _constant(posture, len(s)),
                    np.ones(robot.n),
                    {"nail": _constant(nail, len(s))}, start=posture)
