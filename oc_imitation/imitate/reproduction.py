@@ -93,15 +93,16 @@ def tracker_tolerance(imitation: Imitation) -> float:
 def reach_weights(weights: TaskWeights, significant: float = 0.5) -> TaskWeights:
     """Weights of the reachability test: the constrained hand coordinates (``w_x >=
     significant``) at 1, the other rows at 0, every joint at :data:`REACH_JOINT_WEIGHT`."""
+    must = np.asarray(weights.w_x) >= significant  # (m,), or (N, m) for weights W(t)
     return TaskWeights(np.full(np.shape(weights.w_theta)[-1], REACH_JOINT_WEIGHT),
-                       _constrained(weights, significant).astype(float),
-                       weights.rho_theta, weights.rho_x)
+                       must.astype(float), weights.rho_theta, weights.rho_x)
 
 
-def _constrained(weights: TaskWeights, significant: float) -> np.ndarray:
-    """Hand rows constrained at some step, array of bool, shape (m,) (``w_x`` may be (N, m))."""
-    w_x = np.asarray(weights.w_x)
-    return (w_x >= significant) if w_x.ndim == 1 else (w_x >= significant).any(axis=0)
+def _constrained(weights: TaskWeights, significant: float, shape: tuple[int, ...]) -> np.ndarray:
+    """Which hand coordinate must be reached at which step, array of bool, shape (N, m):
+    constant weights (m,) or time-varying ones (N, m), a coordinate while its weight is
+    significant."""
+    return np.broadcast_to(np.asarray(weights.w_x), shape) >= significant
 
 
 def reproduce_at(imitation: Imitation, position=None, backend: str | None = None,
@@ -177,9 +178,10 @@ def reproduce_many(imitation: Imitation, positions: np.ndarray, backend: str | N
 
 
 def _arrival(x: np.ndarray, x_d: np.ndarray, must: np.ndarray, tolerance: float) -> int:
-    """First step with every constrained row within ``tolerance``, capped at the approach."""
+    """First step with every constrained coordinate within ``tolerance`` (``must``, (N, m)),
+    capped at the approach."""
     cap = int(np.ceil(APPROACH * len(x)))
-    at = np.all(np.abs(x[:, must] - x_d[:, must]) <= tolerance, axis=1)
+    at = np.all((np.abs(x - x_d) <= tolerance) | ~must, axis=1)
     return int(min(cap, np.argmax(at) if at.any() else cap))
 
 
@@ -201,11 +203,11 @@ def task_reproduction(rep: Reproduction, desired: Desired, weights: TaskWeights,
         [m].
     """
     reach = rep if reach is None else reach
-    must = _constrained(weights, significant)
+    must = _constrained(weights, significant, rep.x.shape)
     after = int(np.ceil(APPROACH * len(reach.x)))
-    error = np.abs(reach.x[after:, must] - desired.x_d[after:, must])
-    feasible = (bool(np.all(error <= tolerance)) and reach.joint_limit_violation <= 1e-9
-                and rep.joint_limit_violation <= 1e-9)
+    error = np.abs(reach.x[after:] - desired.x_d[after:])
+    feasible = (bool(np.all((error <= tolerance) | ~must[after:]))
+                and reach.joint_limit_violation <= 1e-9 and rep.joint_limit_violation <= 1e-9)
     arrival = _arrival(rep.x, desired.x_d, must, tolerance)
     steps = rep.H_steps
     H = float(steps[arrival:].mean()) if len(steps) > arrival else 0.0
@@ -213,7 +215,8 @@ def task_reproduction(rep: Reproduction, desired: Desired, weights: TaskWeights,
     n_hands = rep.x.shape[1] // 3
     hand_error = np.full(n_hands, np.nan)
     for k in range(n_hands):
-        rows = np.flatnonzero(_constrained(weights, 1e-12)[3 * k:3 * k + 3]) + 3 * k
+        weighted = _constrained(weights, 1e-12, rep.x.shape).any(axis=0)  # reproduced rows
+        rows = np.flatnonzero(weighted[3 * k:3 * k + 3]) + 3 * k
         if len(rows) and len(rep.x) > arrival:
             e = rep.x[arrival:, rows] - desired.x_d[arrival:, rows]
             hand_error[k] = 1e3 * float(np.sqrt(np.mean(np.sum(e ** 2, axis=1))))
