@@ -41,11 +41,11 @@ spread = [0.05, 0.05, 0.0]
 gesture = "hammer"
 n_demos = 3
 duration = [3.0, 4.0]
+stiffness = [0.1, 0.1]
 [simulator.params]
 strikes = 3
 lift = 0.06
 posture = {{ panda_joint1 = 0, panda_joint2 = 10, panda_joint3 = 0, panda_joint4 = -120, panda_joint5 = 0, panda_joint6 = 130, panda_joint7 = 45 }}
-posture_weights = {{ panda_joint1 = 0.1, panda_joint2 = 0.1, panda_joint3 = 0.1, panda_joint4 = 0.1, panda_joint5 = 0.1, panda_joint6 = 0.1, panda_joint7 = 0.1 }}
 [reproduction]
 n_samples = 60
 [grid]
