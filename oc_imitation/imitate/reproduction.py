@@ -214,9 +214,9 @@ def task_reproduction(rep: Reproduction, desired: Desired, weights: TaskWeights,
     H_approach = float(steps[:arrival].mean()) if arrival > 0 else 0.0
     n_hands = rep.x.shape[1] // 3
     hand_error = np.full(n_hands, np.nan)
+    weighted = np.flatnonzero(np.any(_constrained(weights, 1e-12, rep.x.shape), axis=0))
     for k in range(n_hands):
-        weighted = _constrained(weights, 1e-12, rep.x.shape).any(axis=0)  # reproduced rows
-        rows = np.flatnonzero(weighted[3 * k:3 * k + 3]) + 3 * k
+        rows = weighted[(weighted >= 3 * k) & (weighted < 3 * k + 3)]  # its reproduced rows
         if len(rows) and len(rep.x) > arrival:
             e = rep.x[arrival:, rows] - desired.x_d[arrival:, rows]
             hand_error[k] = 1e3 * float(np.sqrt(np.mean(np.sum(e ** 2, axis=1))))
