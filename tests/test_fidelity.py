@@ -226,3 +226,35 @@ def test_inspect_reports_the_naive_spread_beside_d(tmp_path):
     for name in ("inv_a", "inv_b"):
         k = demo_set.index(name)
         assert model.variability_[k] < naive[k]
+
+
+def test_readme_findings_table_is_the_recorded_fidelity_run():
+    """The README's table is rendered from docs/fidelity.json, at 20 seeds."""
+    import json
+    import sys
+
+    from conftest import REPO
+    sys.path.insert(0, str(REPO / "scripts"))
+    try:
+        from fidelity import markdown
+    finally:
+        sys.path.pop(0)
+    result = json.loads((REPO / "docs" / "fidelity.json").read_text())
+    assert result["seeds"] == 20 and all(f["of"] == 20 for f in result["findings"])
+    assert markdown(result) in (REPO / "README.md").read_text()
+
+
+def test_edge_and_near_counts_on_a_hand_made_map():
+    """The area findings' helpers on a map whose answer is known: a 5 x 5 valid square with H
+    rising from its centre, blank around it."""
+    from oc_imitation.sweeps.cost_map import CostMap
+    from oc_imitation.tasks.findings import _edge_above_inner, near_valid
+    u = v = np.linspace(-0.1, 0.1, 7)
+    X, Y = np.meshgrid(u, v)
+    H = np.where((np.abs(X) < 0.08) & (np.abs(Y) < 0.08), X**2 + Y**2, np.nan)
+    cmap = CostMap(("x", "y"), u, v, H, np.zeros_like(H))
+    assert _edge_above_inner(cmap)
+    assert not _edge_above_inner(cmap._replace(H=np.where(np.isfinite(H), 0.1 - H, np.nan)))
+    config = load_task("hammer-static")
+    x0 = config.task_object.position[0]
+    assert near_valid(cmap, config) == int(np.count_nonzero(np.isfinite(H) & (X < x0)))
