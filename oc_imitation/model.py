@@ -10,6 +10,7 @@ Eq. 5, and saves it all to one versioned, checksummed file.
 from __future__ import annotations
 
 import os
+from typing import Any
 
 import numpy as np
 from sklearn.base import BaseEstimator
@@ -404,6 +405,6 @@ class TaskModel(BaseEstimator):
         return self
 
 
-def learn(demo_set: DemonstrationSet, **params: object) -> TaskModel:
+def learn(demo_set: DemonstrationSet, **params: Any) -> TaskModel:
     """Fit a :class:`TaskModel` (keyword arguments as its ``__init__``)."""
     return TaskModel(**params).fit(demo_set)

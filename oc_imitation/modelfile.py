@@ -15,6 +15,8 @@ array allocated, so a ZIP bomb or an array declaring 10^12 elements costs nothin
 
 from __future__ import annotations
 
+from typing import Any
+
 import hashlib
 import io
 import json
@@ -68,7 +70,7 @@ def write_model_file(path: str | os.PathLike, arrays: dict[str, np.ndarray],
     atomic_write_bytes(path, buf.getvalue())
 
 
-def read_model_file(path: str | os.PathLike) -> tuple[dict[str, np.ndarray], dict[str, object]]:
+def read_model_file(path: str | os.PathLike) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
     """Read a model file; every way it can be wrong is a :class:`ModelFileError`.
 
     Returns

@@ -12,6 +12,8 @@ span over all demonstrations (1 if it never changes); ``resolution`` =
 
 from __future__ import annotations
 
+from typing import Any
+
 import math
 import os
 from pathlib import Path
@@ -84,7 +86,7 @@ def read_signals_toml(path: str | os.PathLike) -> tuple[float, dict[str, dict[st
     return rate_hz, specs, task_object
 
 
-def sensor_signal(name: str, spec: dict[str, object], columns: list[np.ndarray],
+def sensor_signal(name: str, spec: dict[str, Any], columns: list[np.ndarray],
                   where: str | os.PathLike) -> Signal:
     """A Signal from its ``signals.toml`` entry, defaults filled from its data.
 

@@ -111,8 +111,8 @@ def fit_full_hmm(Z: np.ndarray, lengths: list[int], n_states: int,
     means = np.stack([Z[labels == k].mean(axis=0) for k in range(n_states)])
     covars = np.stack([np.atleast_2d(np.cov(Z[labels == k].T, bias=True)) if np.sum(labels == k) > 1
                        else np.eye(D) for k in range(n_states)])
-    stay = max(0.0, 1.0 - n_states / np.mean(lengths))
-    lr = np.diag(np.full(n_states, stay)) + np.diag(np.full(n_states - 1, 1.0 - stay), 1)
+    stay = max(0.0, 1.0 - n_states / float(np.mean(lengths)))
+    lr: np.ndarray = np.diag(np.full(n_states, stay)) + np.diag(np.full(n_states - 1, 1.0 - stay), 1)
     lr[-1, -1] = 1.0
     transmat = (1 - _CONNECT) * lr + _CONNECT / n_states
     startprob = np.full(n_states, _CONNECT / n_states)

@@ -191,12 +191,12 @@ class _Reader:
             if default is ...:
                 raise self.fail(name, "missing key")
             return default
-        v = table[key]
+        v: Any = table[key]
         if kind is float and isinstance(v, int) and not isinstance(v, bool):
             v = float(v)
         if not isinstance(v, kind) or isinstance(v, bool) and kind is not bool:
             raise self.fail(name, f"expected {kind.__name__}, got {v!r}")
-        if kind is float and not math.isfinite(v):
+        if isinstance(v, float) and not math.isfinite(v):
             raise self.fail(name, f"expected a finite number, got {v!r}")
         return v
 
@@ -380,7 +380,7 @@ def _grid(r: _Reader) -> GridSpec:
     if not (isinstance(axes, list) and len(axes) == 2 and set(axes) <= set(AXES)
             and axes[0] != axes[1]):
         raise r.fail(f"{w} axes", f"expected two of {AXES}, got {axes!r}")
-    spans = []
+    spans: list[tuple[float, float]] = []
     for a in axes:
         lo, hi = r.numbers(t.get(a), 2, f"{w} {a}")
         if lo >= hi:
@@ -396,7 +396,7 @@ def _grid(r: _Reader) -> GridSpec:
         raise r.fail(f"{w} backend", f"unknown sweep backend {engine!r}; choose one of "
                      f"{', '.join(ENGINES)}")
     scheduler = r.get(t, "scheduler", str, None, where=w)
-    return GridSpec(tuple(axes), tuple(spans), (int(n[0]), int(n[1])), engine, scheduler)
+    return GridSpec((axes[0], axes[1]), (spans[0], spans[1]), (int(n[0]), int(n[1])), engine, scheduler)
 
 
 def load_task(name_or_path: str | os.PathLike, backend: str | None = None,
