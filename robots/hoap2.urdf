@@ -2,12 +2,19 @@
 <!-- HOAP-2-like upper body: two 4-DOF arms. Dimensions, axes and limits from the Webots
      Hoap2.proto model (see shared/NOTES.md). Root frame: x forward, y left, z up (m, rad).
      At zero angles each arm points forward (+x); SFE = +90 deg points it down. -->
+<!-- Visual shapes (for the 3-D scene only): links as cylinders, joints as spheres, the torso a box with a head. -->
 <robot name="hoap2">
+  <material name="body"><color rgba="0.80 0.82 0.86 1"/></material>
+  <material name="link"><color rgba="0.55 0.58 0.65 1"/></material>
+  <material name="joint"><color rgba="0.22 0.23 0.27 1"/></material>
   <link name="torso">
     <inertial><origin xyz="0 0 0"/><mass value="1.0"/><inertia ixx="1e-4" ixy="0" ixz="0" iyy="1e-4" iyz="0" izz="1e-4"/></inertial>
+    <visual><origin xyz="-0.034 0 0.02"/><geometry><box size="0.09 0.16 0.20"/></geometry><material name="body"/></visual>
+    <visual><origin xyz="-0.034 0 0.165"/><geometry><sphere radius="0.04"/></geometry><material name="body"/></visual>
   </link>
   <link name="r_shoulder_pitch">
     <inertial><origin xyz="0 0 0"/><mass value="0.1"/><inertia ixx="1e-4" ixy="0" ixz="0" iyy="1e-4" iyz="0" izz="1e-4"/></inertial>
+    <visual><origin xyz="0 0 0"/><geometry><sphere radius="0.018"/></geometry><material name="joint"/></visual>
   </link>
   <joint name="r_sfe" type="revolute">
     <parent link="torso"/><child link="r_shoulder_pitch"/>
@@ -24,6 +31,7 @@
   </joint>
   <link name="r_upper_arm">
     <inertial><origin xyz="0 0 0"/><mass value="0.1"/><inertia ixx="1e-4" ixy="0" ixz="0" iyy="1e-4" iyz="0" izz="1e-4"/></inertial>
+    <visual><origin xyz="0.0505 0 0" rpy="0 1.5708 0"/><geometry><cylinder radius="0.011" length="0.101"/></geometry><material name="link"/></visual>
   </link>
   <joint name="r_shr" type="revolute">
     <parent link="r_shoulder_yaw"/><child link="r_upper_arm"/>
@@ -32,6 +40,8 @@
   </joint>
   <link name="r_forearm">
     <inertial><origin xyz="0 0 0"/><mass value="0.1"/><inertia ixx="1e-4" ixy="0" ixz="0" iyy="1e-4" iyz="0" izz="1e-4"/></inertial>
+    <visual><origin xyz="0 0 0"/><geometry><sphere radius="0.015"/></geometry><material name="joint"/></visual>
+    <visual><origin xyz="0.05 0 0" rpy="0 1.5708 0"/><geometry><cylinder radius="0.009" length="0.1"/></geometry><material name="link"/></visual>
   </link>
   <joint name="r_eb" type="revolute">
     <parent link="r_upper_arm"/><child link="r_forearm"/>
@@ -40,6 +50,7 @@
   </joint>
   <link name="r_hand">
     <inertial><origin xyz="0 0 0"/><mass value="0.01"/><inertia ixx="1e-4" ixy="0" ixz="0" iyy="1e-4" iyz="0" izz="1e-4"/></inertial>
+    <visual><origin xyz="0 0 0"/><geometry><sphere radius="0.013"/></geometry><material name="joint"/></visual>
   </link>
   <joint name="r_hand_fixed" type="fixed">
     <parent link="r_forearm"/><child link="r_hand"/>
@@ -47,6 +58,7 @@
   </joint>
   <link name="l_shoulder_pitch">
     <inertial><origin xyz="0 0 0"/><mass value="0.1"/><inertia ixx="1e-4" ixy="0" ixz="0" iyy="1e-4" iyz="0" izz="1e-4"/></inertial>
+    <visual><origin xyz="0 0 0"/><geometry><sphere radius="0.018"/></geometry><material name="joint"/></visual>
   </link>
   <joint name="l_sfe" type="revolute">
     <parent link="torso"/><child link="l_shoulder_pitch"/>
@@ -63,6 +75,7 @@
   </joint>
   <link name="l_upper_arm">
     <inertial><origin xyz="0 0 0"/><mass value="0.1"/><inertia ixx="1e-4" ixy="0" ixz="0" iyy="1e-4" iyz="0" izz="1e-4"/></inertial>
+    <visual><origin xyz="0.0505 0 0" rpy="0 1.5708 0"/><geometry><cylinder radius="0.011" length="0.101"/></geometry><material name="link"/></visual>
   </link>
   <joint name="l_shr" type="revolute">
     <parent link="l_shoulder_yaw"/><child link="l_upper_arm"/>
@@ -71,6 +84,8 @@
   </joint>
   <link name="l_forearm">
     <inertial><origin xyz="0 0 0"/><mass value="0.1"/><inertia ixx="1e-4" ixy="0" ixz="0" iyy="1e-4" iyz="0" izz="1e-4"/></inertial>
+    <visual><origin xyz="0 0 0"/><geometry><sphere radius="0.015"/></geometry><material name="joint"/></visual>
+    <visual><origin xyz="0.05 0 0" rpy="0 1.5708 0"/><geometry><cylinder radius="0.009" length="0.1"/></geometry><material name="link"/></visual>
   </link>
   <joint name="l_eb" type="revolute">
     <parent link="l_upper_arm"/><child link="l_forearm"/>
@@ -79,6 +94,7 @@
   </joint>
   <link name="l_hand">
     <inertial><origin xyz="0 0 0"/><mass value="0.01"/><inertia ixx="1e-4" ixy="0" ixz="0" iyy="1e-4" iyz="0" izz="1e-4"/></inertial>
+    <visual><origin xyz="0 0 0"/><geometry><sphere radius="0.013"/></geometry><material name="joint"/></visual>
   </link>
   <joint name="l_hand_fixed" type="fixed">
     <parent link="l_forearm"/><child link="l_hand"/>

@@ -1,0 +1,11 @@
+"""3-D scenes of reproductions in the browser: ``scene.html`` through MeshCat (issue 16).
+
+Sits above kinematics and smoothing (it draws a :class:`~oc_imitation.kinematics.Robot`
+moving along its dispatched, Ruckig-smoothed trajectory) and below the tasks and the command
+line, which call :func:`write_scene`.
+"""
+
+from .geometry import LOOKS, Look
+from .meshcat_scene import SceneRun, dispatched_run, write_scene
+
+__all__ = ["LOOKS", "Look", "SceneRun", "dispatched_run", "write_scene"]

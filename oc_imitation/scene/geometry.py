@@ -1,0 +1,263 @@
+"""What the 3-D scene draws: the robot's visual geometry from its URDF, tubes, object looks.
+
+The robot is drawn from the ``<visual>`` elements of its URDF, through Pinocchio's geometry
+model (the one :class:`pinocchio.visualize.MeshcatVisualizer` displays). A mesh is used where
+its file resolves (``package://`` paths are looked up in the URDF's ancestor folders, as a ROS
+workspace or ``example-robot-data`` lays them out); a visual whose mesh does not resolve is
+dropped, and every joint whose body is then left with nothing to show is drawn as a stick
+figure: a sphere at the joint and a cylinder from its parent joint (and one on to each end
+effector it carries). A URDF without any visual is drawn entirely that way.
+"""
+
+from __future__ import annotations
+
+import re
+import xml.etree.ElementTree as ET
+from pathlib import Path
+from typing import NamedTuple
+from urllib.parse import unquote, urlparse
+
+import coal
+import numpy as np
+import pinocchio as pin
+
+from ..kinematics import Robot
+
+#: Stick-figure colours and sizes [m] for joints without a visual of their own.
+STICK_RGBA = np.array([0.55, 0.58, 0.65, 1.0])
+JOINT_RGBA = np.array([0.22, 0.23, 0.27, 1.0])
+STICK_RADIUS = 0.008
+
+
+class Look(NamedTuple):
+    """How an object of a task is drawn.
+
+    Attributes
+    ----------
+    shape : {"sphere", "cylinder", "box"}
+        A cylinder stands on the table (axis z).
+    size : tuple of float
+        Sphere: (radius,); cylinder: (radius, height); box: (x, y, z) [m].
+    rgba : tuple of float
+        Colour, each in [0, 1].
+    """
+
+    shape: str
+    size: tuple
+    rgba: tuple
+
+
+#: The paper's objects (Sec. 4): the fondue pan, the ball grasped with two hands, the nail.
+#: Objects of other names are drawn as :data:`DEFAULT_LOOK`.
+LOOKS = {
+    "pan": Look("cylinder", (0.045, 0.025), (0.70, 0.16, 0.12, 1.0)),
+    "ball": Look("sphere", (0.035,), (0.90, 0.45, 0.10, 1.0)),
+    "nail": Look("cylinder", (0.004, 0.04), (0.35, 0.35, 0.38, 1.0)),
+}
+DEFAULT_LOOK = Look("sphere", (0.015,), (0.20, 0.65, 0.30, 1.0))
+
+
+def half_height(look: Look) -> float:
+    """Half the vertical extent of ``look`` [m] (for putting the table under it)."""
+    return {"sphere": look.size[0], "cylinder": look.size[-1] / 2}.get(look.shape, look.size[-1] / 2)
+
+
+def _resolve_mesh(filename: str, urdf_dir: Path) -> Path | None:
+    """The file a URDF mesh ``filename`` names, or None if it does not resolve here."""
+    if filename.startswith("package://"):
+        rel = filename[len("package://"):]
+        for folder in (urdf_dir, *urdf_dir.parents):
+            candidate = folder / rel
+            if candidate.is_file():
+                return candidate
+        return None
+    path = Path(unquote(urlparse(filename).path)) if filename.startswith("file://") else Path(filename)
+    path = path if path.is_absolute() else urdf_dir / path
+    return path if path.is_file() else None
+
+
+def resolved_urdf(path: str | Path) -> tuple[str, int]:
+    """The URDF's text with every mesh path made absolute, and the visuals that could not be.
+
+    Returns
+    -------
+    xml : str
+        The URDF with resolving mesh filenames replaced by absolute paths and the
+        ``<visual>`` elements of unresolved meshes removed.
+    n_dropped : int
+        How many ``<visual>`` elements were removed.
+    """
+    path = Path(path)
+    root = ET.fromstring(path.read_text())
+    dropped = 0
+    for link in root.iter("link"):
+        for visual in list(link.findall("visual")):
+            mesh = visual.find("geometry/mesh")
+            if mesh is None:
+                continue
+            found = _resolve_mesh(mesh.get("filename", ""), path.parent)
+            if found is None:
+                link.remove(visual)
+                dropped += 1
+            else:
+                mesh.set("filename", str(found.resolve()))
+    return ET.tostring(root, encoding="unicode"), dropped
+
+
+class VisualRobot(NamedTuple):
+    """The robot as drawn: the URDF's full kinematic model and its visual geometry.
+
+    Attributes
+    ----------
+    model : pinocchio.Model
+        All joints of the URDF (a reduced controller model may have fewer).
+    visual : pinocchio.GeometryModel
+        What is drawn, placed on the joints of ``model``.
+    columns : array of int, shape (model.nq,)
+        For each configuration variable of ``model``, the column of the robot's joint
+        trajectory that drives it, or -1 where it stays at ``rest``.
+    rest : array, shape (model.nq,)
+        Configuration of the joints the trajectory does not drive [rad or m].
+    """
+
+    model: pin.Model
+    visual: pin.GeometryModel
+    columns: np.ndarray
+    rest: np.ndarray
+
+    def configuration(self, q: np.ndarray) -> np.ndarray:
+        """Full configurations from trajectory rows, array, shape (n_frames, model.nq)."""
+        q = np.atleast_2d(np.asarray(q, dtype=float))
+        full = np.tile(self.rest, (q.shape[0], 1))
+        driven = self.columns >= 0
+        full[:, driven] = q[:, self.columns[driven]]
+        return full
+
+
+def visual_robot(robot: Robot, fixed: dict[str, float] | None = None) -> VisualRobot:
+    """The drawable robot of ``robot`` (from its URDF ``robot.source`` when it has one).
+
+    Parameters
+    ----------
+    robot : Robot
+        The robot whose joint trajectory is drawn (its ``joint_names`` order the columns).
+    fixed : dict of str to float, optional
+        Positions of URDF joints outside ``robot.joint_names`` (e.g. locked fingers) [rad
+        or m]; default 0 clipped into their limits.
+    """
+    source = Path(robot.source) if robot.source and str(robot.source).endswith(".urdf") else None
+    if source is not None and source.is_file():
+        xml, _ = resolved_urdf(source)
+        model = pin.buildModelFromXML(xml)
+        visual = pin.buildGeomFromUrdfString(model, xml, pin.GeometryType.VISUAL)
+    else:
+        model, visual = robot.model, pin.GeometryModel()
+    if model.nq != model.nv:
+        raise ValueError("only robots with revolute/prismatic joints can be drawn")
+    names = [model.names[j] for j in range(1, model.njoints)]
+    columns = np.array([robot.joint_names.index(n) if n in robot.joint_names else -1
+                        for n in names], dtype=int)
+    rest = np.clip(np.zeros(model.nq), model.lowerPositionLimit, model.upperPositionLimit)
+    for name, value in (fixed or {}).items():
+        if name in names:
+            rest[names.index(name)] = value
+    _add_sticks(model, visual, robot.end_effectors)
+    return VisualRobot(model, visual, columns, rest)
+
+
+def _segment(name: str, joint: int, start: np.ndarray, end: np.ndarray) -> pin.GeometryObject | None:
+    """A cylinder on ``joint`` from ``start`` to ``end`` (its frame) [m], None if too short."""
+    axis = end - start
+    length = float(np.linalg.norm(axis))
+    if length < 1e-6:
+        return None
+    rotation = pin.Quaternion.FromTwoVectors(np.array([0.0, 0.0, 1.0]), axis / length)
+    placement = pin.SE3(rotation.toRotationMatrix(), (start + end) / 2)
+    geom = pin.GeometryObject(name, joint, placement, coal.Cylinder(STICK_RADIUS, length))
+    geom.meshColor = STICK_RGBA
+    return geom
+
+
+def _add_sticks(model: pin.Model, visual: pin.GeometryModel, end_effectors) -> None:
+    """Stick figure for the joints whose bodies have no visual geometry (in place)."""
+    shown = {g.parentJoint for g in visual.geometryObjects}
+    origin = np.zeros(3)
+    for j in range(1, model.njoints):
+        if j in shown:
+            continue
+        ball = pin.GeometryObject(f"stick_joint_{model.names[j]}", j, pin.SE3.Identity(),
+                                  coal.Sphere(1.6 * STICK_RADIUS))
+        ball.meshColor = JOINT_RGBA
+        visual.addGeometryObject(ball)
+        parent = model.parents[j]
+        link = _segment(f"stick_link_{model.names[j]}", parent, origin,
+                        model.jointPlacements[j].translation)
+        if link is not None and parent not in shown:
+            visual.addGeometryObject(link)
+    for name in end_effectors:
+        if not model.existFrame(name):
+            continue
+        frame = model.frames[model.getFrameId(name)]
+        if frame.parentJoint in shown:
+            continue
+        tip = _segment(f"stick_tip_{name}", frame.parentJoint, origin, frame.placement.translation)
+        if tip is not None:
+            visual.addGeometryObject(tip)
+        hand = pin.GeometryObject(f"stick_ee_{name}", frame.parentJoint, frame.placement,
+                                  coal.Sphere(1.4 * STICK_RADIUS))
+        hand.meshColor = JOINT_RGBA
+        visual.addGeometryObject(hand)
+
+
+def tube(points: np.ndarray, radius: float, sides: int = 8) -> tuple[np.ndarray, np.ndarray]:
+    """A tube of ``radius`` [m] along a polyline, as a triangle mesh (a line with a width that
+    WebGL draws, unlike ``linewidth``).
+
+    Parameters
+    ----------
+    points : array, shape (n, 3)
+        The path [m]; repeated points are skipped.
+
+    Returns
+    -------
+    vertices : array, shape (n_kept * sides, 3)
+    faces : array of int, shape (2 * (n_kept - 1) * sides, 3)
+    """
+    points = np.asarray(points, dtype=float)
+    keep = np.r_[True, np.linalg.norm(np.diff(points, axis=0), axis=1) > 1e-9]
+    points = points[keep]
+    if len(points) < 2:
+        points = np.vstack([points[:1], points[:1] + [0.0, 0.0, 1e-4]])
+    tangent = np.gradient(points, axis=0)
+    tangent /= np.linalg.norm(tangent, axis=1, keepdims=True)
+    # a normal carried along the path (parallel transport), so the tube does not twist
+    normal = np.empty_like(points)
+    seed = np.eye(3)[np.argmin(np.abs(tangent[0]))]
+    n = np.cross(tangent[0], seed)
+    for k, t in enumerate(tangent):
+        n = n - np.dot(n, t) * t
+        n /= np.linalg.norm(n)
+        normal[k] = n
+    binormal = np.cross(tangent, normal)
+    angle = 2 * np.pi * np.arange(sides) / sides
+    ring = (np.cos(angle)[None, :, None] * normal[:, None] + np.sin(angle)[None, :, None] * binormal[:, None])
+    vertices = (points[:, None] + radius * ring).reshape(-1, 3)
+    k = np.arange(len(points) - 1)[:, None] * sides
+    s = np.arange(sides)[None, :]
+    a, b = k + s, k + (s + 1) % sides
+    faces = np.concatenate([np.stack([a, b, a + sides], -1), np.stack([b, b + sides, a + sides], -1)])
+    return vertices, faces.reshape(-1, 3)
+
+
+def rgb_int(rgba) -> int:
+    """``0xRRGGBB`` of an RGBA colour with components in [0, 1]."""
+    r, g, b = (int(round(255 * float(c))) for c in rgba[:3])
+    return (r << 16) | (g << 8) | b
+
+
+_SAFE = re.compile(r"[^A-Za-z0-9_.-]+")
+
+
+def node_name(text: str) -> str:
+    """A MeshCat path element from free text (MeshCat splits paths at ``/``)."""
+    return _SAFE.sub("_", text) or "_"

@@ -1,0 +1,299 @@
+"""``scene.html``: the reproductions in 3-D, one self-contained page (MeshCat's static export).
+
+The robot is drawn by Pinocchio's :class:`~pinocchio.visualize.MeshcatVisualizer` from its
+URDF (:func:`.geometry.visual_robot`) into a MeshCat :class:`~meshcat.Visualizer`; its motion
+is a MeshCat :class:`~meshcat.animation.Animation` keyed at ``fps`` from the dispatched joint
+trajectory (the Ruckig samples of :func:`~oc_imitation.smoothing.smooth`), so it plays at real
+time. Beside it: the table, the task's objects where the reproduction put them (moving when
+they move, like the ball), each hand's demonstrated path transported to the object (thin
+tube) and its reproduced path, by forward kinematics of the dispatched trajectory (thick
+tube, one colour per reproduction as in ``trajectories.png``). MeshCat's
+:meth:`~meshcat.Visualizer.static_html` packs its viewer and the scene into one file that needs
+no network; a small player (``player.html``) adds play/pause, a time slider, the choice of
+reproduction and the ``#t=SECONDS`` (and ``&run=K``) address of a moment, which opens paused
+there.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import html
+import io
+import json
+import os
+from importlib.resources import files
+from pathlib import Path
+from typing import NamedTuple, Sequence
+
+import numpy as np
+
+from ..fileio import atomic_write_text
+from ..kinematics import Robot
+from ..smoothing import smooth
+from .geometry import DEFAULT_LOOK, LOOKS, Look, half_height, node_name, rgb_int, tube, visual_robot
+
+#: Colours of reproductions 1, 2, ... (matplotlib's tab10, as in ``trajectories.png``).
+RUN_COLOURS = (0x1F77B4, 0xFF7F0E, 0x2CA02C, 0xD62728, 0x9467BD, 0x8C564B, 0xE377C2, 0x7F7F7F)
+DEMO_COLOUR = 0x222222
+TABLE_RGBA = (0.76, 0.60, 0.42, 1.0)
+BACKGROUND = (0.93, 0.95, 0.98)
+#: Tube radii of the reproduced (thick) and demonstrated (thin) hand paths [m].
+THICK, THIN = 0.0025, 0.0009
+#: Margin of the table around what stands on it, and its thickness [m].
+TABLE_MARGIN, TABLE_THICKNESS = 0.06, 0.02
+
+
+class SceneRun(NamedTuple):
+    """One reproduction to animate.
+
+    Attributes
+    ----------
+    label : str
+        Shown in the player's menu (e.g. ``"1: pan at (60, -120, -30) mm"``).
+    t : array, shape (n,)
+        Times of the dispatched samples [s], increasing from 0.
+    q : array, shape (n, robot.n)
+        Dispatched joint positions [rad or m], columns in ``robot.joint_names`` order.
+    objects : dict of str to array, shape (n, 3) or (3,)
+        Each object's position at ``t`` (or fixed) [m], robot base frame.
+    demonstrated : dict of str to array, shape (n_demo, 3)
+        Per end effector, the demonstrated hand path already transported to where the
+        reproduction put the object [m] (drawn as a thin tube).
+    """
+
+    label: str
+    t: np.ndarray
+    q: np.ndarray
+    objects: dict
+    demonstrated: dict
+
+
+def dispatched_run(label: str, robot: Robot, theta: np.ndarray, rate_hz: float,
+                   objects: dict, demonstrated: dict, dispatch_hz: float = 500.0) -> SceneRun:
+    """A :class:`SceneRun` from the controller's samples, through the Ruckig smoothing.
+
+    Parameters
+    ----------
+    theta : array, shape (N, robot.n)
+        The controller's joint angles at ``rate_hz`` [rad].
+    objects : dict of str to array, shape (N, 3) or (3,)
+        Object positions at the controller's samples (or fixed) [m]; they are re-timed to
+        when the smoothed trajectory passes each sample (:attr:`Smoothed.sample_times`).
+    demonstrated : dict of str to array, shape (n_demo, 3)
+        See :class:`SceneRun`.
+    """
+    smoothed = smooth(theta, robot, rate_hz=rate_hz, dispatch_hz=dispatch_hz)
+    timed = {}
+    for name, p in objects.items():
+        p = np.asarray(p, dtype=float)
+        timed[name] = p if p.ndim == 1 else np.column_stack(
+            [np.interp(smoothed.t, smoothed.sample_times, p[:, a]) for a in range(3)])
+    return SceneRun(label, smoothed.t, smoothed.position, timed, dict(demonstrated))
+
+
+def _at(t: np.ndarray, values: np.ndarray, times: np.ndarray) -> np.ndarray:
+    """``values`` (n, k) sampled at ``t`` (n,), linearly interpolated at ``times``."""
+    return np.column_stack([np.interp(times, t, values[:, c]) for c in range(values.shape[1])])
+
+
+def _object(vis, look: Look) -> None:
+    import meshcat.geometry as mg
+
+    material = mg.MeshPhongMaterial(color=rgb_int(look.rgba), opacity=float(look.rgba[3]),
+                                    transparent=look.rgba[3] < 1)
+    if look.shape == "sphere":
+        vis.set_object(mg.Sphere(look.size[0]), material)
+    elif look.shape == "cylinder":  # MeshCat's cylinders stand along y; turn them onto z
+        vis["upright"].set_object(mg.Cylinder(look.size[1], look.size[0]), material)
+        vis["upright"].set_transform(np.array([[1.0, 0, 0, 0], [0, 0, -1, 0], [0, 1, 0, 0],
+                                               [0, 0, 0, 1]]))
+    else:
+        vis.set_object(mg.Box(list(look.size)), material)
+
+
+def _translation(p: np.ndarray) -> np.ndarray:
+    T = np.eye(4)
+    T[:3, 3] = p
+    return T
+
+
+def _path(vis, points: np.ndarray, radius: float, colour: int) -> None:
+    import meshcat.geometry as mg
+
+    vertices, faces = tube(points, radius)
+    vis.set_object(mg.TriangularMeshGeometry(vertices, faces), mg.MeshLambertMaterial(color=colour))
+
+
+def write_scene(path: str | os.PathLike, robot: Robot, runs: Sequence[SceneRun], title: str = "",
+                fps: float = 25.0, table_z: float | None = None, looks: dict | None = None,
+                fixed: dict | None = None) -> Path:
+    """Write ``scene.html``: the robot doing each reproduction, in a browser, offline.
+
+    Parameters
+    ----------
+    path : path-like
+        The HTML file to write (atomically).
+    robot : Robot
+        Its URDF (``robot.source``) gives what is drawn; ``robot.end_effectors`` are the
+        hands whose reproduced paths are drawn.
+    runs : sequence of SceneRun
+        The reproductions, selectable in the page (the first shown on open).
+    title : str
+        Page title.
+    fps : float
+        Key frames per second of the animation [Hz]; the viewer interpolates between them.
+    table_z : float, optional
+        Height of the table top [m]; default just under the lowest object and hand path.
+    looks : dict of str to Look, optional
+        How objects are drawn, by name, over :data:`.geometry.LOOKS`.
+    fixed : dict of str to float, optional
+        Positions of URDF joints the trajectory does not drive (see :func:`.visual_robot`).
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
+    import meshcat
+    from meshcat.animation import Animation
+    from pinocchio.visualize import MeshcatVisualizer
+
+    if not runs:
+        raise ValueError("write_scene needs at least one reproduction")
+    looks = {**LOOKS, **(looks or {})}
+    drawn = visual_robot(robot, fixed)
+    duration = max(float(r.t[-1]) for r in runs)
+    frames = np.arange(int(np.floor(duration * fps + 1e-9)) + 1) / fps
+    if frames[-1] < duration - 1e-9:
+        frames = np.append(frames, duration)
+    configurations = [drawn.configuration(_at(r.t, np.asarray(r.q, float), frames)) for r in runs]
+    hands = [_at(r.t, _hand_paths(robot, np.asarray(r.q, float)), frames) for r in runs]
+    objects = [{name: (np.asarray(p, float) if np.ndim(p) == 1 else _at(r.t, np.asarray(p, float), frames))
+                for name, p in r.objects.items()} for r in runs]
+
+    with contextlib.redirect_stdout(io.StringIO()):  # it prints the server's address
+        vis = meshcat.Visualizer()
+    try:
+        anim = Animation(default_framerate=fps)
+        bounds: list[np.ndarray] = []
+        low = np.inf
+        for k, (run, qs, x, objs) in enumerate(zip(runs, configurations, hands, objects)):
+            root = f"run_{k + 1}"
+            viz = MeshcatVisualizer(drawn.model, None, drawn.visual)
+            viz.initViewer(viewer=vis)
+            viz.loadViewerModel(rootNodeName=f"{root}/robot")
+            for i, q in enumerate(qs):
+                with anim.at_frame(vis, i) as frame:
+                    viz.viewer = frame
+                    viz.display(q)
+                    for name, p in objs.items():
+                        if p.ndim == 2:
+                            frame[f"{root}/objects/{node_name(name)}"].set_transform(_translation(p[i]))
+                if k == 0 or i % 5 == 0:
+                    bounds.extend(g.translation for g in viz.visual_data.oMg)
+            viz.viewer = vis
+            colour = RUN_COLOURS[k % len(RUN_COLOURS)]
+            for e, ee in enumerate(robot.end_effectors):
+                hand = x[:, 3 * e:3 * e + 3]
+                _path(vis[f"{root}/paths/reproduced_{node_name(ee)}"], hand, THICK, colour)
+                bounds.append(hand)
+                low = min(low, float(hand[:, 2].min()))
+            for ee, demo in run.demonstrated.items():
+                demo = np.asarray(demo, float)
+                _path(vis[f"{root}/paths/demonstrated_{node_name(ee)}"], demo, THIN, DEMO_COLOUR)
+                bounds.append(demo)
+            for name, p in objs.items():
+                look = looks.get(name, DEFAULT_LOOK)
+                node = vis[f"{root}/objects/{node_name(name)}"]
+                _object(node, look)
+                node.set_transform(_translation(p if p.ndim == 1 else p[0]))
+                track = np.atleast_2d(p)
+                bounds.append(track)
+                low = min(low, float(track[:, 2].min()) - half_height(look))
+        points = np.vstack([np.atleast_2d(b) for b in bounds])
+        table_top = (low - 0.002) if table_z is None else float(table_z)
+        _table(vis, points, table_top)
+        centre, radius = _framing(points, table_top)
+        vis.set_transform(_translation(-centre))  # the viewer orbits its origin: move the scene
+        _camera(vis, radius)
+        vis.set_animation(anim, play=True, repetitions=float("inf"))
+        page = vis.static_html()
+    finally:
+        _close(vis)
+    # the static page runs each command from a data: URL, asynchronously; the player waits
+    # for all of them before it applies the #t= address
+    config = {"commands": page.count('fetch("data:'), "duration": duration, "runs": [{"node": f"run_{k + 1}", "label": r.label}
+                                             for k, r in enumerate(runs)], "title": title}
+    page = _with_player(page, config, title)
+    out = Path(path)
+    atomic_write_text(out, page)
+    return out
+
+
+def _hand_paths(robot: Robot, q: np.ndarray) -> np.ndarray:
+    """Stacked end-effector positions of each row of ``q`` (n, robot.n), shape (n, 3E) [m]."""
+    return np.array([robot.forward(row) for row in q])
+
+
+def _table(vis, points: np.ndarray, top: float) -> None:
+    import meshcat.geometry as mg
+
+    lo, hi = points[:, :2].min(axis=0) - TABLE_MARGIN, points[:, :2].max(axis=0) + TABLE_MARGIN
+    size = [float(hi[0] - lo[0]), float(hi[1] - lo[1]), TABLE_THICKNESS]
+    vis["table"].set_object(mg.Box(size), mg.MeshLambertMaterial(color=rgb_int(TABLE_RGBA)))
+    vis["table"].set_transform(_translation(np.r_[(lo + hi) / 2, top - TABLE_THICKNESS / 2]))
+
+
+def _framing(points: np.ndarray, table_top: float) -> tuple[np.ndarray, float]:
+    """Centre and radius [m] of what the camera must show: the robot, objects and paths."""
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    lo[2] = min(lo[2], table_top)
+    centre = (lo + hi) / 2
+    return centre, max(float(np.linalg.norm(hi - lo)) / 2, 0.05)
+
+
+#: Direction from the scene's centre to the camera: in front of the robot (+x), a little to
+#: its right (-y) and above, looking back at it.
+VIEW = np.array([1.0, -0.55, 0.55]) / np.linalg.norm([1.0, -0.55, 0.55])
+
+
+def _camera(vis, radius: float) -> None:
+    """Frame a sphere of ``radius`` about the origin with MeshCat's default camera
+    (vertical field of view 75 deg), seen from :data:`VIEW`."""
+    distance = 1.15 * radius / np.sin(np.radians(75.0 / 2))
+    eye = distance * VIEW
+    # MeshCat's camera lives in a y-up frame rotated from the scene's z-up one
+    vis["/Cameras/default/rotated/<object>"].set_property(
+        "position", [float(eye[0]), float(eye[2]), float(-eye[1])])
+    vis["/Grid"].set_property("visible", False)
+    vis["/Axes"].set_property("visible", False)
+    vis["/Background"].set_property("top_color", list(BACKGROUND))
+    vis["/Background"].set_property("bottom_color", list(BACKGROUND))
+
+
+def _close(vis) -> None:
+    """Stop the MeshCat server process that :class:`meshcat.Visualizer` started."""
+    proc = getattr(vis.window, "server_proc", None)
+    if proc is not None and proc.poll() is None:
+        proc.terminate()
+        try:
+            proc.wait(timeout=5)
+        except Exception:
+            proc.kill()
+            proc.wait()
+    socket = getattr(vis.window, "zmq_socket", None)
+    if socket is not None:
+        socket.close(linger=0)
+
+
+def _with_player(page: str, config: dict, title: str) -> str:
+    """The static page with the player's controls and script appended."""
+    player = files("oc_imitation.scene").joinpath("player.html").read_text()
+    data = json.dumps(config).replace("</", "<\\/")
+    player = player.replace("/*CONFIG*/null", data)
+    page = page.replace("<title>MeshCat</title>",
+                        f"<title>{html.escape(title or 'oc-imitation scene')}</title>", 1)
+    head, sep, tail = page.rpartition("</body>")
+    if not sep:
+        raise RuntimeError("MeshCat's static page has no </body>: unexpected meshcat version")
+    return head + player + sep + tail
