@@ -228,8 +228,15 @@ def tube(points: np.ndarray, radius: float, sides: int = 8) -> tuple[np.ndarray,
     points = points[keep]
     if len(points) < 2:
         points = np.vstack([points[:1], points[:1] + [0.0, 0.0, 1e-4]])
-    tangent = np.gradient(points, axis=0)
-    tangent /= np.linalg.norm(tangent, axis=1, keepdims=True)
+    step = np.diff(points, axis=0)
+    step /= np.linalg.norm(step, axis=1, keepdims=True)
+    # at a point, the mean of the directions in and out; where the path turns back on
+    # itself they cancel, and the way out is taken
+    tangent = np.vstack([step[:1], step[:-1] + step[1:], step[-1:]])
+    size = np.linalg.norm(tangent, axis=1, keepdims=True)
+    turned = size[:, 0] < 1e-6
+    tangent[turned] = np.vstack([step, step[-1:]])[turned]
+    tangent /= np.where(turned[:, None], 1.0, size)
     # a normal carried along the path (parallel transport), so the tube does not twist
     normal = np.empty_like(points)
     seed = np.eye(3)[np.argmin(np.abs(tangent[0]))]
@@ -242,16 +249,16 @@ def tube(points: np.ndarray, radius: float, sides: int = 8) -> tuple[np.ndarray,
     angle = 2 * np.pi * np.arange(sides) / sides
     ring = (np.cos(angle)[None, :, None] * normal[:, None] + np.sin(angle)[None, :, None] * binormal[:, None])
     vertices = (points[:, None] + radius * ring).reshape(-1, 3)
-    k = np.arange(len(points) - 1)[:, None] * sides
-    s = np.arange(sides)[None, :]
-    a, b = k + s, k + (s + 1) % sides
+    first = np.arange(len(points) - 1)[:, None] * sides  # each ring's first vertex
+    side = np.arange(sides)[None, :]
+    a, b = first + side, first + (side + 1) % sides
     faces = np.concatenate([np.stack([a, b, a + sides], -1), np.stack([b, b + sides, a + sides], -1)])
     return vertices, faces.reshape(-1, 3)
 
 
 def rgb_int(rgba) -> int:
     """``0xRRGGBB`` of an RGBA colour with components in [0, 1]."""
-    r, g, b = (int(round(255 * float(c))) for c in rgba[:3])
+    r, g, b = (round(255 * float(c)) for c in rgba[:3])
     return (r << 16) | (g << 8) | b
 
 

@@ -21,16 +21,28 @@ import html
 import io
 import json
 import os
+import subprocess
+import warnings
+from collections.abc import Sequence
 from importlib.resources import files
 from pathlib import Path
-from typing import NamedTuple, Sequence
+from typing import NamedTuple
 
 import numpy as np
 
 from ..fileio import atomic_write_text
 from ..kinematics import Robot
 from ..smoothing import smooth
-from .geometry import DEFAULT_LOOK, LOOKS, Look, half_height, node_name, rgb_int, tube, visual_robot
+from .geometry import (
+    DEFAULT_LOOK,
+    LOOKS,
+    Look,
+    half_height,
+    node_name,
+    rgb_int,
+    tube,
+    visual_robot,
+)
 
 #: Colours of reproductions 1, 2, ... (matplotlib's tab10, as in ``trajectories.png``).
 RUN_COLOURS = (0x1F77B4, 0xFF7F0E, 0x2CA02C, 0xD62728, 0x9467BD, 0x8C564B, 0xE377C2, 0x7F7F7F)
@@ -154,7 +166,9 @@ def write_scene(path: str | os.PathLike, robot: Robot, runs: Sequence[SceneRun],
     Path
         ``path``.
     """
-    import meshcat
+    with warnings.catch_warnings():  # meshcat 0.3 imports pyzmq's deprecated ioloop
+        warnings.simplefilter("ignore", DeprecationWarning)
+        import meshcat
     from meshcat.animation import Animation
     from pinocchio.visualize import MeshcatVisualizer
 
@@ -278,7 +292,7 @@ def _close(vis) -> None:
         proc.terminate()
         try:
             proc.wait(timeout=5)
-        except Exception:
+        except subprocess.TimeoutExpired:
             proc.kill()
             proc.wait()
     socket = getattr(vis.window, "zmq_socket", None)

@@ -27,6 +27,7 @@ from ..sweeps.cost_map import cost_map
 from .config import SWEEP_ENGINES, load_task
 from .imitation import APPROACH, imitation_from_model, reproduce_at
 from .positions import pick_positions
+from .scene import write_run_scene
 from .simulator import simulate_to_folder
 
 
@@ -140,6 +141,7 @@ def run_task(name_or_path: str | os.PathLike, out_dir: str | os.PathLike,
             demonstrated[ee] = absolute
     trajectories_figure(summary, runs, demonstrated, out / "trajectories.png",
                         config.simulator.rate_hz, approach=APPROACH, relative=relative)
+    write_run_scene(out / "scene.html", imitation, positions, runs, demonstrated, relative)
     if "demonstrator" in config.simulator.params:  # Figs. 1-2: another body demonstrated
         from .sfigure import write_sfigure
         errors = write_sfigure(config, demo_set, imitation, out / "sfigure.png", backend)

@@ -1,0 +1,195 @@
+"""scene.html (issue 16) in a real browser: headless Chromium screenshots at #t=0 and mid-motion.
+
+The scenes come from ``run fondue`` (small grid) and from the scene writer given a
+reproduce-like input (a dispatched HOAP-2 trajectory with a moving object). Each page is opened
+with every host name unresolvable and Chromium's network log on: the page must request nothing
+(a control page that does request something proves the check can fail). The tests skip, with the
+reason, only where no Chromium is installed (``.ci/run`` installs Debian's ``chromium``).
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+from test_kinematics import _panda
+
+from oc_imitation.kinematics import Robot
+from oc_imitation.resources import robot_path
+from oc_imitation.scene import dispatched_run, write_scene
+from oc_imitation.scene.geometry import tube, visual_robot
+
+SIZE = (800, 560)
+#: Rows of the screenshot outside MeshCat's control button (top) and the player's bar (bottom).
+SCENE_ROWS = slice(24, SIZE[1] - 44)
+BACKGROUND = np.array([237, 242, 249])  # MeshCat's background as write_scene sets it
+
+
+def _chromium() -> str:
+    for name in ("chromium", "chromium-browser"):
+        found = shutil.which(name)
+        if found:
+            return found
+    pytest.skip("Chromium is not installed (Debian package `chromium`; .ci/run installs it)")
+
+
+def shoot(page: Path, address: str, out: Path, net_log: Path | None = None) -> np.ndarray:
+    """Screenshot of ``page`` opened at ``address`` (e.g. ``#t=0``), array (H, W, 3)."""
+    profile = out.with_suffix(".profile")
+    args = [_chromium(), "--headless", "--no-sandbox", "--use-gl=angle", "--use-angle=swiftshader",
+            "--enable-unsafe-swiftshader", "--disable-background-networking",
+            "--disable-component-update", "--disable-sync", "--no-first-run",
+            "--host-resolver-rules=MAP * ~NOTFOUND", f"--user-data-dir={profile}",
+            f"--window-size={SIZE[0]},{SIZE[1]}", "--virtual-time-budget=2500",
+            f"--screenshot={out}"]
+    if net_log is not None:
+        args.append(f"--log-net-log={net_log}")
+    subprocess.run(args + [page.resolve().as_uri() + address], capture_output=True, timeout=120,
+                   check=True)
+    shutil.rmtree(profile, ignore_errors=True)
+    return np.asarray(Image.open(out).convert("RGB"), dtype=int)
+
+
+def page_requests(net_log: Path) -> list[str]:
+    """URLs the page asked for (Chromium's own background requests have no origin)."""
+    log = json.loads(net_log.read_text())
+    start = log["constants"]["logEventTypes"]["URL_REQUEST_START_JOB"]
+    return [e["params"]["url"] for e in log["events"] if e["type"] == start
+            and "url" in e.get("params", {}) and e["params"].get("initiator") != "not an origin"]
+
+
+def robot_pixels(shot: np.ndarray) -> np.ndarray:
+    """Mask of the robot's grey shades (its URDF colours are unsaturated; the table, objects
+    and paths are saturated), darker than the background."""
+    s = shot[SCENE_ROWS]
+    return (s.max(axis=2) - s.min(axis=2) < 30) & (s.max(axis=2) < 215)
+
+
+def table_pixels(shot: np.ndarray) -> np.ndarray:
+    """Mask of the table's wood shades (green/red and blue/red ratios of its colour)."""
+    s = shot[SCENE_ROWS].astype(float)
+    r = np.maximum(s[..., 0], 1.0)
+    return (s[..., 0] > 60) & (np.abs(s[..., 1] / r - 0.79) < 0.07) & (np.abs(s[..., 2] / r - 0.55) < 0.09)
+
+
+def check_two_moments(page: Path, tmp: Path, mid: float) -> None:
+    net_log = tmp / "net.json"
+    first = shoot(page, "#t=0", tmp / "t0.png", net_log)
+    later = shoot(page, f"#t={mid:.2f}", tmp / "tmid.png")
+    for shot in (first, later):
+        assert robot_pixels(shot).sum() > 2000  # the robot is drawn
+        assert table_pixels(shot).sum() > 5000  # and the table
+        assert np.abs(shot[SCENE_ROWS] - BACKGROUND).max(axis=2).mean() > 0.05
+    # the robot moved between the two moments (the table, objects and paths stand still)
+    moved = robot_pixels(first) ^ robot_pixels(later)
+    assert moved.sum() > 300
+    assert page_requests(net_log) == []
+
+
+@pytest.fixture(scope="module")
+def run_scene(tmp_path_factory) -> Path:
+    from oc_imitation.tasks.run import run_task
+
+    out = tmp_path_factory.mktemp("fondue")
+    run_task("fondue", out, progress=None,
+             overrides={"grid": {"n": [2, 2]}, "simulator": {"n_demos": 3}})
+    return out / "scene.html"
+
+
+def reproduce_like(path: Path) -> tuple[Path, float]:
+    """A scene from a dispatched HOAP-2 trajectory with a lifted ball (what ``reproduce``
+    hands the writer), and the trajectory's middle time [s]."""
+    robot = Robot.from_urdf(robot_path("hoap2"), ["r_hand", "l_hand"])
+    s = np.linspace(0.0, 1.0, 60)[:, None]
+    start = np.radians([70, -10, 0, -80, 70, 10, 0, -80])
+    reach = np.radians([-40, 20, 0, 40, -40, -20, 0, 40])
+    theta = start + np.sin(np.pi * s) * reach  # both arms out and back
+    ball = np.c_[np.full(60, 0.09), np.zeros(60), 0.05 * s[:, 0]]
+    x = np.array([robot.forward(q) for q in theta])
+    run = dispatched_run("reproduce", robot, theta, 15.0, {"ball": ball},
+                         {"r_hand": x[:, :3] + [0.0, 0.0, 0.01]})
+    write_scene(path, robot, [run], title="reproduce")
+    return path, float(run.t[-1]) / 2
+
+
+def test_run_scene_in_browser(run_scene, tmp_path):
+    text = run_scene.read_text()
+    assert text.count('"label": "') == 4  # the four reproductions of trajectories.png
+    duration = float(re.search(r'"duration": ([0-9.]+)', text).group(1))
+    check_two_moments(run_scene, tmp_path, duration / 2)
+
+
+def test_reproduce_scene_in_browser(tmp_path):
+    page, mid = reproduce_like(tmp_path / "scene.html")
+    check_two_moments(page, tmp_path, mid)
+
+
+def test_network_check_sees_a_request(tmp_path):
+    """The no-request check catches a page that does ask for something."""
+    page = tmp_path / "leaky.html"
+    page.write_text('<html><body><img src="http://example.invalid/x.png"></body></html>')
+    shoot(page, "", tmp_path / "leaky.png", tmp_path / "net.json")
+    assert page_requests(tmp_path / "net.json") == ["http://example.invalid/x.png"]
+
+
+def test_page_is_self_contained(tmp_path):
+    page, _ = reproduce_like(tmp_path / "scene.html")
+    text = page.read_text()
+    # no script, style or asset from elsewhere: only XML namespace names look like URLs
+    urls = set(re.findall(r"(?:https?|wss?)://[A-Za-z0-9][^\s\"'<>)]*", text))
+    assert urls <= {"http://www.w3.org/1999/xhtml", "http://www.w3.org/2000/svg"}, urls
+    assert "<script src" not in text and "<link " not in text
+
+
+def test_tube_surrounds_its_path():
+    t = np.linspace(0, 2 * np.pi, 50)
+    path = np.c_[np.cos(t), np.sin(t), 0.1 * t]
+    vertices, faces = tube(path, 0.01, sides=6)
+    assert vertices.shape == (50 * 6, 3) and faces.max() < len(vertices)
+    # every ring lies at the radius from its path point, across the path's tangent
+    rings = vertices.reshape(50, 6, 3) - path[:, None]
+    assert np.allclose(np.linalg.norm(rings, axis=2), 0.01)
+    tangent = np.gradient(path, axis=0)  # central differences: the mean direction in and out
+    assert np.abs(np.einsum("kij,kj->ki", rings, tangent)).max() < 1e-9
+
+
+def test_meshes_resolve_and_missing_ones_become_sticks(tmp_path):
+    urdf = _panda()
+    if urdf is None:
+        pytest.skip("example-robot-data's Panda is not installed (pip install example-robot-data)")
+    panda = visual_robot(Robot.from_urdf(urdf, ["panda_hand_tcp"]))
+    meshes = [g for g in panda.visual.geometryObjects if g.meshPath]
+    assert meshes and all(Path(g.meshPath).is_file() for g in meshes)
+    assert not any(g.name.startswith("stick_") for g in panda.visual.geometryObjects)
+    # the same URDF copied where its package:// meshes cannot be found: a stick figure
+    moved = tmp_path / "panda.urdf"
+    moved.write_text(urdf.read_text())
+    sticks = visual_robot(Robot.from_urdf(moved, ["panda_hand_tcp"]))
+    names = [g.name for g in sticks.visual.geometryObjects]
+    assert not any(g.meshPath for g in sticks.visual.geometryObjects)
+    joints = [sticks.model.names[j] for j in range(1, sticks.model.njoints)]
+    assert all(f"stick_joint_{j}" in names for j in joints)
+
+
+def test_visual_shapes_leave_kinematics_unchanged():
+    """hoap2's visuals sit on its joints where its kinematics put them: the hand sphere is at
+    the r_hand frame, whatever the posture."""
+    robot = Robot.from_urdf(robot_path("hoap2"), ["r_hand", "l_hand"])
+    import pinocchio as pin
+
+    drawn = visual_robot(robot)
+    data, gdata = drawn.model.createData(), drawn.visual.createData()
+    q = np.random.default_rng(0).uniform(robot.lower, robot.upper)
+    pin.forwardKinematics(drawn.model, data, drawn.configuration(q)[0])
+    pin.updateGeometryPlacements(drawn.model, data, drawn.visual, gdata)
+    spheres = [gdata.oMg[i].translation for i, g in enumerate(drawn.visual.geometryObjects)
+               if g.parentJoint == drawn.model.getJointId("r_eb")
+               and abs(g.placement.translation[0] - 0.100) < 1e-9]
+    assert len(spheres) == 1
+    assert np.allclose(spheres[0], robot.forward(q)[:3], atol=1e-9)
