@@ -161,7 +161,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
     out = args.out or str(Path("oc-imitation-out") / Path(args.task).stem)
     run_task(args.task, out, backend=args.solver, sweep=args.backend, scheduler=args.scheduler)
-    print(f"wrote weights.png, cost_map.png, trajectories.png, summary.json to {out}")
+    print(f"wrote weights.png, cost_map.png, trajectories.png, scene.html, summary.json to {out}")
     return 0
 
 

@@ -47,12 +47,14 @@ class Look(NamedTuple):
     rgba: tuple
 
 
-#: The paper's objects (Sec. 4): the fondue pan, the ball grasped with two hands, the nail.
+#: The paper's objects (Sec. 4): the fondue pan (its centre 2 cm above the table of
+#: ``problems/fondue.toml``), the ball grasped with two hands, the nail, the S figure's sheet.
 #: Objects of other names are drawn as :data:`DEFAULT_LOOK`.
 LOOKS = {
-    "pan": Look("cylinder", (0.045, 0.025), (0.70, 0.16, 0.12, 1.0)),
+    "pan": Look("cylinder", (0.045, 0.04), (0.70, 0.16, 0.12, 1.0)),
     "ball": Look("sphere", (0.035,), (0.90, 0.45, 0.10, 1.0)),
     "nail": Look("cylinder", (0.004, 0.04), (0.35, 0.35, 0.38, 1.0)),
+    "sheet": Look("box", (0.21, 0.297, 0.001), (1.0, 1.0, 1.0, 1.0)),
 }
 DEFAULT_LOOK = Look("sphere", (0.015,), (0.20, 0.65, 0.30, 1.0))
 

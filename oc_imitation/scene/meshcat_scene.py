@@ -51,6 +51,8 @@ TABLE_RGBA = (0.76, 0.60, 0.42, 1.0)
 BACKGROUND = (0.93, 0.95, 0.98)
 #: Tube radii of the reproduced (thick) and demonstrated (thin) hand paths [m].
 THICK, THIN = 0.0025, 0.0009
+#: Height of a hand's path above the table at its lowest [m] (room for the hand itself).
+HAND_CLEARANCE = 0.02
 #: Margin of the table around what stands on it, and its thickness [m].
 TABLE_MARGIN, TABLE_THICKNESS = 0.06, 0.02
 
@@ -155,7 +157,8 @@ def write_scene(path: str | os.PathLike, robot: Robot, runs: Sequence[SceneRun],
     fps : float
         Key frames per second of the animation [Hz]; the viewer interpolates between them.
     table_z : float, optional
-        Height of the table top [m]; default just under the lowest object and hand path.
+        Height of the table top [m]; default just under the lowest object and
+        :data:`HAND_CLEARANCE` under the lowest hand path.
     looks : dict of str to Look, optional
         How objects are drawn, by name, over :data:`.geometry.LOOKS`.
     fixed : dict of str to float, optional
@@ -211,7 +214,7 @@ def write_scene(path: str | os.PathLike, robot: Robot, runs: Sequence[SceneRun],
                 hand = x[:, 3 * e:3 * e + 3]
                 _path(vis[f"{root}/paths/reproduced_{node_name(ee)}"], hand, THICK, colour)
                 bounds.append(hand)
-                low = min(low, float(hand[:, 2].min()))
+                low = min(low, float(hand[:, 2].min()) - HAND_CLEARANCE)
             for ee, demo in run.demonstrated.items():
                 demo = np.asarray(demo, float)
                 _path(vis[f"{root}/paths/demonstrated_{node_name(ee)}"], demo, THIN, DEMO_COLOUR)
@@ -225,7 +228,7 @@ def write_scene(path: str | os.PathLike, robot: Robot, runs: Sequence[SceneRun],
                 bounds.append(track)
                 low = min(low, float(track[:, 2].min()) - half_height(look))
         points = np.vstack([np.atleast_2d(b) for b in bounds])
-        table_top = (low - 0.002) if table_z is None else float(table_z)
+        table_top = low if table_z is None else float(table_z)
         _table(vis, points, table_top)
         centre, radius = _framing(points, table_top)
         vis.set_transform(_translation(-centre))  # the viewer orbits its origin: move the scene
