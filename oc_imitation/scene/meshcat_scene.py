@@ -110,6 +110,13 @@ def _at(t: np.ndarray, values: np.ndarray, times: np.ndarray) -> np.ndarray:
     return np.column_stack([np.interp(times, t, values[:, c]) for c in range(values.shape[1])])
 
 
+def _track(t: np.ndarray, p: np.ndarray, frames: np.ndarray) -> np.ndarray:
+    """An object's position at the key ``frames`` (n_frames, 3), or (3,) if it stays put."""
+    if p.ndim == 1 or np.ptp(p, axis=0).max() == 0:
+        return np.atleast_2d(p)[0]
+    return _at(t, p, frames)
+
+
 def _object(vis, look: Look) -> None:
     import meshcat.geometry as mg
 
@@ -185,8 +192,8 @@ def write_scene(path: str | os.PathLike, robot: Robot, runs: Sequence[SceneRun],
         frames = np.append(frames, duration)
     configurations = [drawn.configuration(_at(r.t, np.asarray(r.q, float), frames)) for r in runs]
     hands = [_at(r.t, _hand_paths(robot, np.asarray(r.q, float)), frames) for r in runs]
-    objects = [{name: (np.asarray(p, float) if np.ndim(p) == 1 else _at(r.t, np.asarray(p, float), frames))
-                for name, p in r.objects.items()} for r in runs]
+    objects = [{name: _track(r.t, np.asarray(p, float), frames) for name, p in r.objects.items()}
+               for r in runs]
 
     with contextlib.redirect_stdout(io.StringIO()):  # it prints the server's address
         vis = meshcat.Visualizer()

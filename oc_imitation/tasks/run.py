@@ -149,7 +149,7 @@ def run_task(name_or_path: str | os.PathLike, out_dir: str | os.PathLike,
             demonstrated[ee] = absolute
     trajectories_figure(summary, runs, demonstrated, out / "trajectories.png",
                         config.simulator.rate_hz, approach=APPROACH, relative=relative)
-    write_run_scene(out / "scene.html", imitation, positions, runs, demonstrated, relative)
+    write_run_scene(out / "scene.html", imitation, positions, runs, demonstrated, relative, config.name)
     if "demonstrator" in config.simulator.params:  # Figs. 1-2: another body demonstrated
         from .sfigure import write_sfigure
         errors = write_sfigure(config, demo_set, imitation, out / "sfigure.png", backend)
