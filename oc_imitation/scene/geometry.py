@@ -4,9 +4,9 @@ The robot is drawn from the ``<visual>`` elements of its URDF, through Pinocchio
 model (the one :class:`pinocchio.visualize.MeshcatVisualizer` displays). A mesh is used where
 its file resolves (``package://`` paths are looked up in the URDF's ancestor folders, as a ROS
 workspace or ``example-robot-data`` lays them out); a visual whose mesh does not resolve is
-dropped, and every joint whose body is then left with nothing to show is drawn as a stick
-figure: a sphere at the joint and a cylinder from its parent joint (and one on to each end
-effector it carries). A URDF without any visual is drawn entirely that way.
+dropped, and the joints of the links that lost a visual that way are drawn as a stick figure:
+a sphere at the joint and a cylinder from its parent joint (and one on to each end effector
+they carry). A URDF without any visual is drawn entirely that way.
 """
 
 from __future__ import annotations
@@ -51,7 +51,7 @@ class Look(NamedTuple):
 #: ``problems/fondue.toml``), the ball grasped with two hands, the nail, the S figure's sheet.
 #: Objects of other names are drawn as :data:`DEFAULT_LOOK`.
 LOOKS = {
-    "pan": Look("cylinder", (0.045, 0.04), (0.70, 0.16, 0.12, 1.0)),
+    "pan": Look("cylinder", (0.045, 0.04), (0.70, 0.16, 0.12, 0.6)),  # see the stirring inside
     "ball": Look("sphere", (0.035,), (0.90, 0.45, 0.10, 1.0)),
     "nail": Look("cylinder", (0.004, 0.04), (0.35, 0.35, 0.38, 1.0)),
     "sheet": Look("box", (0.21, 0.297, 0.001), (1.0, 1.0, 1.0, 1.0)),
@@ -78,20 +78,20 @@ def _resolve_mesh(filename: str, urdf_dir: Path) -> Path | None:
     return path if path.is_file() else None
 
 
-def resolved_urdf(path: str | Path) -> tuple[str, int]:
-    """The URDF's text with every mesh path made absolute, and the visuals that could not be.
+def resolved_urdf(path: str | Path) -> tuple[str, set[str]]:
+    """The URDF's text with every mesh path made absolute, and the links that lost a visual.
 
     Returns
     -------
     xml : str
         The URDF with resolving mesh filenames replaced by absolute paths and the
         ``<visual>`` elements of unresolved meshes removed.
-    n_dropped : int
-        How many ``<visual>`` elements were removed.
+    dropped : set of str
+        Names of the links whose visuals were removed.
     """
     path = Path(path)
     root = ET.fromstring(path.read_text())
-    dropped = 0
+    dropped: set[str] = set()
     for link in root.iter("link"):
         for visual in list(link.findall("visual")):
             mesh = visual.find("geometry/mesh")
@@ -100,7 +100,7 @@ def resolved_urdf(path: str | Path) -> tuple[str, int]:
             found = _resolve_mesh(mesh.get("filename", ""), path.parent)
             if found is None:
                 link.remove(visual)
-                dropped += 1
+                dropped.add(link.get("name", ""))
             else:
                 mesh.set("filename", str(found.resolve()))
     return ET.tostring(root, encoding="unicode"), dropped
@@ -149,11 +149,11 @@ def visual_robot(robot: Robot, fixed: dict[str, float] | None = None) -> VisualR
     """
     source = Path(robot.source) if robot.source and str(robot.source).endswith(".urdf") else None
     if source is not None and source.is_file():
-        xml, _ = resolved_urdf(source)
+        xml, dropped = resolved_urdf(source)
         model = pin.buildModelFromXML(xml)
         visual = pin.buildGeomFromUrdfString(model, xml, pin.GeometryType.VISUAL)
     else:
-        model, visual = robot.model, pin.GeometryModel()
+        model, visual, dropped = robot.model, pin.GeometryModel(), set()
     if model.nq != model.nv:
         raise ValueError("only robots with revolute/prismatic joints can be drawn")
     names = [model.names[j] for j in range(1, model.njoints)]
@@ -163,7 +163,11 @@ def visual_robot(robot: Robot, fixed: dict[str, float] | None = None) -> VisualR
     for name, value in (fixed or {}).items():
         if name in names:
             rest[names.index(name)] = value
-    _add_sticks(model, visual, robot.end_effectors)
+    if visual.ngeoms == 0:
+        bare = set(range(1, model.njoints))
+    else:
+        bare = {f.parentJoint for f in model.frames if f.name in dropped} - {0}
+    _add_sticks(model, visual, bare, robot.end_effectors)
     return VisualRobot(model, visual, columns, rest)
 
 
@@ -180,13 +184,11 @@ def _segment(name: str, joint: int, start: np.ndarray, end: np.ndarray) -> pin.G
     return geom
 
 
-def _add_sticks(model: pin.Model, visual: pin.GeometryModel, end_effectors) -> None:
-    """Stick figure for the joints whose bodies have no visual geometry (in place)."""
+def _add_sticks(model: pin.Model, visual: pin.GeometryModel, bare: set[int], end_effectors) -> None:
+    """Stick figure for the ``bare`` joints (in place): sphere, link from the parent, tips."""
     shown = {g.parentJoint for g in visual.geometryObjects}
     origin = np.zeros(3)
-    for j in range(1, model.njoints):
-        if j in shown:
-            continue
+    for j in sorted(bare):
         ball = pin.GeometryObject(f"stick_joint_{model.names[j]}", j, pin.SE3.Identity(),
                                   coal.Sphere(1.6 * STICK_RADIUS))
         ball.meshColor = JOINT_RGBA
@@ -194,13 +196,13 @@ def _add_sticks(model: pin.Model, visual: pin.GeometryModel, end_effectors) -> N
         parent = model.parents[j]
         link = _segment(f"stick_link_{model.names[j]}", parent, origin,
                         model.jointPlacements[j].translation)
-        if link is not None and parent not in shown:
+        if link is not None and (parent in bare or parent not in shown):
             visual.addGeometryObject(link)
     for name in end_effectors:
         if not model.existFrame(name):
             continue
         frame = model.frames[model.getFrameId(name)]
-        if frame.parentJoint in shown:
+        if frame.parentJoint not in bare:
             continue
         tip = _segment(f"stick_tip_{name}", frame.parentJoint, origin, frame.placement.translation)
         if tip is not None:

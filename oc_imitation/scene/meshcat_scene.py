@@ -120,8 +120,10 @@ def _track(t: np.ndarray, p: np.ndarray, frames: np.ndarray) -> np.ndarray:
 def _object(vis, look: Look) -> None:
     import meshcat.geometry as mg
 
+    see_through = look.rgba[3] < 1  # front faces only and no depth: no sorting artefacts
     material = mg.MeshPhongMaterial(color=rgb_int(look.rgba), opacity=float(look.rgba[3]),
-                                    transparent=look.rgba[3] < 1)
+                                    transparent=see_through, side=0 if see_through else 2,
+                                    depthWrite=not see_through)
     if look.shape == "sphere":
         vis.set_object(mg.Sphere(look.size[0]), material)
     elif look.shape == "cylinder":  # MeshCat's cylinders stand along y; turn them onto z
@@ -206,6 +208,10 @@ def write_scene(path: str | os.PathLike, robot: Robot, runs: Sequence[SceneRun],
             viz = MeshcatVisualizer(drawn.model, None, drawn.visual)
             viz.initViewer(viewer=vis)
             viz.loadViewerModel(rootNodeName=f"{root}/robot")
+            # loading placed every part as if all joints were at the origin; the still pose
+            # must be the animation's first frame (three.js writes an animated value only
+            # when it changes, so a stale one could survive a seek to t = 0)
+            viz.display(qs[0])
             for i, q in enumerate(qs):
                 with anim.at_frame(vis, i) as frame:
                     viz.viewer = frame
@@ -278,13 +284,13 @@ def _framing(points: np.ndarray, table_top: float) -> tuple[np.ndarray, float]:
 
 #: Direction from the scene's centre to the camera: in front of the robot (+x), a little to
 #: its right (-y) and above, looking back at it.
-VIEW = np.array([1.0, -0.55, 0.55]) / np.linalg.norm([1.0, -0.55, 0.55])
+VIEW = np.array([1.0, -0.6, 0.8]) / np.linalg.norm([1.0, -0.6, 0.8])
 
 
 def _camera(vis, radius: float) -> None:
-    """Frame a sphere of ``radius`` about the origin with MeshCat's default camera
-    (vertical field of view 75 deg), seen from :data:`VIEW`."""
-    distance = 1.15 * radius / np.sin(np.radians(75.0 / 2))
+    """Frame the sphere of ``radius`` about the origin (round the scene's bounding box) with
+    MeshCat's default camera (vertical field of view 75 deg), seen from :data:`VIEW`."""
+    distance = 0.9 * radius / np.sin(np.radians(75.0 / 2))  # the box's corners may crop
     eye = distance * VIEW
     # MeshCat's camera lives in a y-up frame rotated from the scene's z-up one
     vis["/Cameras/default/rotated/<object>"].set_property(
