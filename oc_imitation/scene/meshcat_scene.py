@@ -284,13 +284,13 @@ def _framing(points: np.ndarray, table_top: float) -> tuple[np.ndarray, float]:
 
 #: Direction from the scene's centre to the camera: in front of the robot (+x), a little to
 #: its right (-y) and above, looking back at it.
-VIEW = np.array([1.0, -0.6, 0.8]) / np.linalg.norm([1.0, -0.6, 0.8])
+VIEW = np.array([1.0, -0.4, 0.75]) / np.linalg.norm([1.0, -0.4, 0.75])
 
 
 def _camera(vis, radius: float) -> None:
     """Frame the sphere of ``radius`` about the origin (round the scene's bounding box) with
     MeshCat's default camera (vertical field of view 75 deg), seen from :data:`VIEW`."""
-    distance = 0.9 * radius / np.sin(np.radians(75.0 / 2))  # the box's corners may crop
+    distance = 0.8 * radius / np.sin(np.radians(75.0 / 2))  # the box's corners may crop
     eye = distance * VIEW
     # MeshCat's camera lives in a y-up frame rotated from the scene's z-up one
     vis["/Cameras/default/rotated/<object>"].set_property(
