@@ -1,7 +1,8 @@
 """scene.html (issue 16) in a real browser: headless Chromium screenshots at #t=0 and mid-motion.
 
-The scenes come from ``run fondue`` (small grid) and from the scene writer given a
-reproduce-like input (a dispatched HOAP-2 trajectory with a moving object). Each page is opened
+The scenes come from ``run fondue`` (small grid) and from the writer of ``reproduce``'s scene
+given what ``reproduce`` has (the ball task learnt, reproduced with the ball moved and lifted,
+its trajectory smoothed by Ruckig). Each page is opened
 with every host name unresolvable and Chromium's network log on: the page must request nothing
 (a control page that does request something proves the check can fail). The tests skip, with the
 reason, only where no Chromium is installed (``.ci/run`` installs Debian's ``chromium``).
@@ -22,7 +23,6 @@ from test_kinematics import _panda
 
 from oc_imitation.kinematics import Robot
 from oc_imitation.resources import robot_path
-from oc_imitation.scene import dispatched_run, write_scene
 from oc_imitation.scene.geometry import tube, visual_robot
 
 SIZE = (800, 560)
@@ -102,20 +102,25 @@ def run_scene(tmp_path_factory) -> Path:
     return out / "scene.html"
 
 
-def reproduce_like(path: Path) -> tuple[Path, float]:
-    """A scene from a dispatched HOAP-2 trajectory with a lifted ball (what ``reproduce``
-    hands the writer), and the trajectory's middle time [s]."""
-    robot = Robot.from_urdf(robot_path("hoap2"), ["r_hand", "l_hand"])
-    s = np.linspace(0.0, 1.0, 60)[:, None]
-    start = np.radians([70, -10, 0, -80, 70, 10, 0, -80])
-    reach = np.radians([-40, 20, 0, 40, -40, -20, 0, 40])
-    theta = start + np.sin(np.pi * s) * reach  # both arms out and back
-    ball = np.c_[np.full(60, 0.09), np.zeros(60), 0.05 * s[:, 0]]
-    x = np.array([robot.forward(q) for q in theta])
-    run = dispatched_run("reproduce", robot, theta, 15.0, {"ball": ball},
-                         {"r_hand": x[:, :3] + [0.0, 0.0, 0.01]})
-    write_scene(path, robot, [run], title="reproduce")
-    return path, float(run.t[-1]) / 2
+@pytest.fixture(scope="module")
+def reproduce_scene(tmp_path_factory) -> tuple[Path, float]:
+    """What ``reproduce`` writes: the ball task learnt, reproduced with the ball moved, its
+    trajectory smoothed for dispatch; and the dispatched trajectory's middle time [s]."""
+    from oc_imitation.imitate import reproduce_at
+    from oc_imitation.imitate.scene import write_reproduction_scene
+    from oc_imitation.smoothing import smooth
+
+    from fondue_imitation import learnt_imitation
+
+    out = tmp_path_factory.mktemp("ball")
+    task = learnt_imitation(out, "ball", {"simulator": {"n_demos": 3}})
+    imitation = task.imitation
+    ball = np.asarray(task.config.task_object.position) + [0.02, 0.0, 0.01]
+    result = reproduce_at(imitation, ball)
+    smoothed = smooth(result.reproduction.theta, imitation.robot, rate_hz=1.0 / imitation.dt)
+    write_reproduction_scene(out / "scene.html", imitation.robot, smoothed, imitation,
+                             {"ball": ball}, result.desired.x_d)
+    return out / "scene.html", float(smoothed.t[-1]) / 2
 
 
 def test_run_scene_in_browser(run_scene, tmp_path):
@@ -125,8 +130,8 @@ def test_run_scene_in_browser(run_scene, tmp_path):
     check_two_moments(run_scene, tmp_path, duration / 2)
 
 
-def test_reproduce_scene_in_browser(tmp_path):
-    page, mid = reproduce_like(tmp_path / "scene.html")
+def test_reproduce_scene_in_browser(reproduce_scene, tmp_path):
+    page, mid = reproduce_scene
     check_two_moments(page, tmp_path, mid)
 
 
@@ -138,9 +143,8 @@ def test_network_check_sees_a_request(tmp_path):
     assert page_requests(tmp_path / "net.json") == ["http://example.invalid/x.png"]
 
 
-def test_page_is_self_contained(tmp_path):
-    page, _ = reproduce_like(tmp_path / "scene.html")
-    text = page.read_text()
+def test_page_is_self_contained(reproduce_scene):
+    text = reproduce_scene[0].read_text()
     # no script, style or asset from elsewhere: only XML namespace names look like URLs
     urls = set(re.findall(r"(?:https?|wss?)://[A-Za-z0-9][^\s\"'<>)]*", text))
     assert urls <= {"http://www.w3.org/1999/xhtml", "http://www.w3.org/2000/svg"}, urls

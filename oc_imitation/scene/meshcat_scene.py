@@ -32,7 +32,7 @@ import numpy as np
 
 from ..fileio import atomic_write_text
 from ..kinematics import Robot
-from ..smoothing import smooth
+from ..smoothing import Smoothed, smooth
 from .geometry import (
     DEFAULT_LOOK,
     LOOKS,
@@ -82,27 +82,43 @@ class SceneRun(NamedTuple):
     demonstrated: dict
 
 
-def dispatched_run(label: str, robot: Robot, theta: np.ndarray, rate_hz: float,
-                   objects: dict, demonstrated: dict, dispatch_hz: float = 500.0) -> SceneRun:
-    """A :class:`SceneRun` from the controller's samples, through the Ruckig smoothing.
+def scene_run(label: str, smoothed: Smoothed, objects: dict, demonstrated: dict) -> SceneRun:
+    """A :class:`SceneRun` of a dispatched (Ruckig-smoothed) trajectory.
 
     Parameters
     ----------
-    theta : array, shape (N, robot.n)
-        The controller's joint angles at ``rate_hz`` [rad].
+    label : str
+        See :class:`SceneRun`.
+    smoothed : Smoothed
+        The dispatched trajectory (:func:`~oc_imitation.smoothing.smooth`).
     objects : dict of str to array, shape (N, 3) or (3,)
-        Object positions at the controller's samples (or fixed) [m]; they are re-timed to
+        Object positions at the controller's N samples (or fixed) [m]; they are re-timed to
         when the smoothed trajectory passes each sample (:attr:`Smoothed.sample_times`).
     demonstrated : dict of str to array, shape (n_demo, 3)
         See :class:`SceneRun`.
     """
-    smoothed = smooth(theta, robot, rate_hz=rate_hz, dispatch_hz=dispatch_hz)
     timed = {}
     for name, p in objects.items():
         p = np.asarray(p, dtype=float)
         timed[name] = p if p.ndim == 1 else np.column_stack(
             [np.interp(smoothed.t, smoothed.sample_times, p[:, a]) for a in range(3)])
     return SceneRun(label, smoothed.t, smoothed.position, timed, dict(demonstrated))
+
+
+def dispatched_run(label: str, robot: Robot, theta: np.ndarray, rate_hz: float,
+                   objects: dict, demonstrated: dict, dispatch_hz: float = 500.0) -> SceneRun:
+    """A :class:`SceneRun` from the controller's samples, smoothed by Ruckig for dispatch
+    (:func:`~oc_imitation.smoothing.smooth` with its default limits, then :func:`scene_run`).
+
+    Parameters
+    ----------
+    theta : array, shape (N, robot.n)
+        The controller's joint angles at ``rate_hz`` [rad].
+    objects, demonstrated : dict
+        See :func:`scene_run`.
+    """
+    smoothed = smooth(theta, robot, rate_hz=rate_hz, dispatch_hz=dispatch_hz)
+    return scene_run(label, smoothed, objects, demonstrated)
 
 
 def _at(t: np.ndarray, values: np.ndarray, times: np.ndarray) -> np.ndarray:
@@ -290,7 +306,7 @@ VIEW = np.array([1.0, -0.4, 0.75]) / np.linalg.norm([1.0, -0.4, 0.75])
 def _camera(vis, radius: float) -> None:
     """Frame the sphere of ``radius`` about the origin (round the scene's bounding box) with
     MeshCat's default camera (vertical field of view 75 deg), seen from :data:`VIEW`."""
-    distance = 0.8 * radius / np.sin(np.radians(75.0 / 2))  # the box's corners may crop
+    distance = 1.1 * radius / np.sin(np.radians(75.0 / 2))  # room for perspective
     eye = distance * VIEW
     # MeshCat's camera lives in a y-up frame rotated from the scene's z-up one
     vis["/Cameras/default/rotated/<object>"].set_property(

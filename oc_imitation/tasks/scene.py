@@ -9,21 +9,9 @@ from collections.abc import Iterable, Sequence
 
 import numpy as np
 
-from ..demonstrations.dataset import AXES, TASK_OBJECT
 from ..imitate import Imitation
+from ..imitate.scene import object_track
 from ..scene import dispatched_run, write_scene
-
-
-def object_track(imitation: Imitation, name: str, position) -> np.ndarray:
-    """Where object ``name`` is at each step with its start at ``position`` (3,) [m]: the
-    start plus its retrieved displacement (the ball's lift in Sec. 4.3; 0 for a still
-    object and on axes without a signal relative to it), array, shape (N, 3)."""
-    motion = np.zeros((imitation.object_motion.shape[0], 3))
-    for col, sig in enumerate(imitation.signals):
-        target = imitation.task_object if sig.relative_to == TASK_OBJECT else sig.relative_to
-        if target == name and sig.end_effector is not None and sig.axis in AXES:
-            motion[:, AXES.index(sig.axis)] = imitation.object_motion[:, col]
-    return np.asarray(position, dtype=float) + motion
 
 
 def write_run_scene(path: str | os.PathLike, imitation: Imitation, positions: Iterable,
