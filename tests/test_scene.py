@@ -97,8 +97,11 @@ def run_scene(tmp_path_factory) -> Path:
     from oc_imitation.tasks.run import run_task
 
     out = tmp_path_factory.mktemp("fondue")
+    # four pan positions a few cm apart, so that the reproductions are told apart on screen
+    pans = [[0.06, -0.12, -0.03], [0.10, -0.10, -0.03], [0.04, -0.08, -0.03], [0.0, -0.16, -0.03]]
     run_task("fondue", out, progress=None,
-             overrides={"grid": {"n": [2, 2]}, "simulator": {"n_demos": 3}})
+             overrides={"grid": {"n": [2, 2]}, "simulator": {"n_demos": 3},
+                        "reproduction": {"positions": pans}})
     return out / "scene.html"
 
 
@@ -120,7 +123,7 @@ def reproduce_scene(tmp_path_factory) -> tuple[Path, float]:
     smoothed = smooth(result.reproduction.theta, imitation.robot, rate_hz=1.0 / imitation.dt)
     write_reproduction_scene(out / "scene.html", imitation.robot, smoothed, imitation,
                              {"ball": ball}, result.desired.x_d)
-    return out / "scene.html", float(smoothed.t[-1]) / 2
+    return out / "scene.html", float(smoothed.t[-1])
 
 
 def test_run_scene_in_browser(run_scene, tmp_path):
@@ -131,8 +134,31 @@ def test_run_scene_in_browser(run_scene, tmp_path):
 
 
 def test_reproduce_scene_in_browser(reproduce_scene, tmp_path):
-    page, mid = reproduce_scene
-    check_two_moments(page, tmp_path, mid)
+    page, duration = reproduce_scene
+    check_two_moments(page, tmp_path, duration / 2)
+
+
+def commands(page: Path) -> list[dict]:
+    """MeshCat's drawing commands packed in the page (base64 msgpack, one a data: URL)."""
+    import base64
+
+    import umsgpack
+
+    blobs = re.findall(r'fetch\("data:application/octet-binary;base64,([^"]+)"\)', page.read_text())
+    return [umsgpack.unpackb(base64.b64decode(b)) for b in blobs]
+
+
+def test_animation_runs_at_real_time(reproduce_scene):
+    """Every animated part's clip lasts as long as the dispatched trajectory (key times are
+    frames; three.js divides them by the clip's fps)."""
+    page, duration = reproduce_scene
+    (animation,) = [c for c in commands(page) if c["type"] == "set_animation"]
+    assert animation["options"]["play"]  # plays on open
+    clips = [a["clip"] for a in animation["animations"]]
+    assert len(clips) > 10  # the robot's parts and the moving ball
+    for clip in clips:
+        last = max(key["time"] for track in clip["tracks"] for key in track["keys"])
+        assert abs(last / clip["fps"] - duration) < 1e-6
 
 
 def test_network_check_sees_a_request(tmp_path):
@@ -141,6 +167,17 @@ def test_network_check_sees_a_request(tmp_path):
     page.write_text('<html><body><img src="http://example.invalid/x.png"></body></html>')
     shoot(page, "", tmp_path / "leaky.png", tmp_path / "net.json")
     assert page_requests(tmp_path / "net.json") == ["http://example.invalid/x.png"]
+
+
+def test_run_menu_shows_another_reproduction(run_scene, tmp_path):
+    """``&run=4`` shows the fourth reproduction: its pan elsewhere on the table."""
+    first = shoot(run_scene, "#t=0", tmp_path / "run1.png")
+    fourth = shoot(run_scene, "#t=0&run=4", tmp_path / "run4.png")
+    pan = [((s[SCENE_ROWS, :, 0] > 120) & (s[SCENE_ROWS, :, 1] < 0.6 * s[SCENE_ROWS, :, 0])
+            & (s[SCENE_ROWS, :, 2] < 0.6 * s[SCENE_ROWS, :, 0])) for s in (first, fourth)]
+    centres = [np.argwhere(m).mean(axis=0) for m in pan]
+    assert min(m.sum() for m in pan) > 500
+    assert np.linalg.norm(centres[0] - centres[1]) > 10  # pixels
 
 
 def test_page_is_self_contained(reproduce_scene):

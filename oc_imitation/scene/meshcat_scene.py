@@ -229,7 +229,7 @@ def write_scene(path: str | os.PathLike, robot: Robot, runs: Sequence[SceneRun],
             # when it changes, so a stale one could survive a seek to t = 0)
             viz.display(qs[0])
             for i, q in enumerate(qs):
-                with anim.at_frame(vis, i) as frame:
+                with anim.at_frame(vis, frames[i] * fps) as frame:  # in frames: exact times
                     viz.viewer = frame
                     viz.display(q)
                     for name, p in objs.items():
