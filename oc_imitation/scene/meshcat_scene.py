@@ -183,7 +183,7 @@ def write_scene(path: str | os.PathLike, robot: Robot, runs: Sequence[SceneRun],
         Key frames per second of the animation [Hz]; the viewer interpolates between them.
     table_z : float, optional
         Height of the table top [m]; default just under the lowest object and
-        :data:`HAND_CLEARANCE` under the lowest hand path.
+        :data:`HAND_CLEARANCE` under the lowest hand path, and not above the robot's base.
     looks : dict of str to Look, optional
         How objects are drawn, by name, over :data:`.geometry.LOOKS`.
     fixed : dict of str to float, optional
@@ -257,7 +257,8 @@ def write_scene(path: str | os.PathLike, robot: Robot, runs: Sequence[SceneRun],
                 bounds.append(track)
                 low = min(low, float(track[:, 2].min()) - half_height(look))
         points = np.vstack([np.atleast_2d(b) for b in bounds])
-        table_top = low if table_z is None else float(table_z)
+        # never above the robot's base (a Panda's objects may be in the air above it)
+        table_top = min(low, 0.0) if table_z is None else float(table_z)
         _table(vis, points, table_top)
         centre, radius = _framing(points, table_top)
         vis.set_transform(_translation(-centre))  # the viewer orbits its origin: move the scene
