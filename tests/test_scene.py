@@ -234,3 +234,22 @@ def test_visual_shapes_leave_kinematics_unchanged():
                and abs(g.placement.translation[0] - 0.100) < 1e-9]
     assert len(spheres) == 1
     assert np.allclose(spheres[0], robot.forward(q)[:3], atol=1e-9)
+
+
+def test_still_robot_without_urdf_gets_a_stick_figure_and_a_clip(tmp_path):
+    """One sample, no URDF to draw from: the robot is a stick figure, the clip lasts one key
+    frame (a 0 s clip loops to NaN in three.js) and every key is finite."""
+    from oc_imitation.scene import SceneRun, write_scene
+
+    hoap2 = Robot.from_urdf(robot_path("hoap2"), ["r_hand", "l_hand"])
+    bare = Robot(hoap2.model, hoap2.end_effectors)  # built from a model: no visuals
+    page = write_scene(tmp_path / "scene.html", bare,
+                       [SceneRun("still", np.array([0.0]), bare.neutral()[None], {}, {})], fps=25.0)
+    objects = [c for c in commands(page) if c["type"] == "set_object"]
+    names = {c["path"].rsplit("/", 1)[-1] for c in objects}
+    assert {f"stick_joint_{j}" for j in bare.joint_names} <= names
+    (animation,) = [c for c in commands(page) if c["type"] == "set_animation"]
+    for a in animation["animations"]:
+        keys = [k for track in a["clip"]["tracks"] for k in track["keys"]]
+        assert max(k["time"] for k in keys) / a["clip"]["fps"] == pytest.approx(1 / 25.0)
+        assert np.all(np.isfinite([v for k in keys for v in k["value"]]))

@@ -204,7 +204,8 @@ def write_scene(path: str | os.PathLike, robot: Robot, runs: Sequence[SceneRun],
         raise ValueError("write_scene needs at least one reproduction")
     looks = {**LOOKS, **(looks or {})}
     drawn = visual_robot(robot, fixed)
-    duration = max(float(r.t[-1]) for r in runs)
+    # a still robot (one sample) still gets a clip: three.js loops a 0 s clip to NaN
+    duration = max([float(r.t[-1]) for r in runs] + [1.0 / fps])
     frames = np.arange(int(np.floor(duration * fps + 1e-9)) + 1) / fps
     if frames[-1] < duration - 1e-9:
         frames = np.append(frames, duration)
