@@ -221,42 +221,25 @@ def write_scene(path: str | os.PathLike, robot: Robot, runs: Sequence[SceneRun],
         bounds: list[np.ndarray] = []
         low = np.inf
         for k, (run, qs, x, objs) in enumerate(zip(runs, configurations, hands, objects)):
-            root = f"run_{k + 1}"
             viz = MeshcatVisualizer(drawn.model, None, drawn.visual)
             viz.initViewer(viewer=vis)
-            viz.loadViewerModel(rootNodeName=f"{root}/robot")
-            # loading placed every part as if all joints were at the origin; the still pose
-            # must be the animation's first frame (three.js writes an animated value only
-            # when it changes, so a stale one could survive a seek to t = 0)
-            viz.display(qs[0])
-            for i, q in enumerate(qs):
-                with anim.at_frame(vis, frames[i] * fps) as frame:  # in frames: exact times
-                    viz.viewer = frame
-                    viz.display(q)
-                    for name, p in objs.items():
-                        if p.ndim == 2:
-                            frame[f"{root}/objects/{node_name(name)}"].set_transform(_translation(p[i]))
-                if k == 0 or i % 5 == 0:
-                    bounds.extend(g.translation for g in viz.visual_data.oMg)
-            viz.viewer = vis
+            _draw_run(vis, anim, viz, f"run_{k + 1}", frames * fps, qs, objs, bounds)
             colour = RUN_COLOURS[k % len(RUN_COLOURS)]
-            for e, ee in enumerate(robot.end_effectors):
-                hand = x[:, 3 * e:3 * e + 3]
-                _path(vis[f"{root}/paths/reproduced_{node_name(ee)}"], hand, THICK, colour)
-                bounds.append(hand)
-                low = min(low, float(hand[:, 2].min()) - HAND_CLEARANCE)
-            for ee, demo in run.demonstrated.items():
-                demo = np.asarray(demo, float)
-                _path(vis[f"{root}/paths/demonstrated_{node_name(ee)}"], demo, THIN, DEMO_COLOUR)
-                bounds.append(demo)
+            paths = [(f"reproduced_{ee}", x[:, 3 * e:3 * e + 3], THICK, colour)
+                     for e, ee in enumerate(robot.end_effectors)]
+            paths += [(f"demonstrated_{ee}", np.asarray(d, float), THIN, DEMO_COLOUR)
+                      for ee, d in run.demonstrated.items()]
+            for name, points, radius, rgb in paths:
+                _path(vis[f"run_{k + 1}/paths/{node_name(name)}"], points, radius, rgb)
+                bounds.append(points)
             for name, p in objs.items():
                 look = looks.get(name, DEFAULT_LOOK)
-                node = vis[f"{root}/objects/{node_name(name)}"]
+                node = vis[f"run_{k + 1}/objects/{node_name(name)}"]
                 _object(node, look)
                 node.set_transform(_translation(p if p.ndim == 1 else p[0]))
-                track = np.atleast_2d(p)
-                bounds.append(track)
-                low = min(low, float(track[:, 2].min()) - half_height(look))
+                low = min(low, float(np.atleast_2d(p)[:, 2].min()) - half_height(look))
+                bounds.append(np.atleast_2d(p))
+            low = min(low, float(x[:, 2::3].min()) - HAND_CLEARANCE)
         points = np.vstack([np.atleast_2d(b) for b in bounds])
         # never above the robot's base (a Panda's objects may be in the air above it)
         table_top = min(low, 0.0) if table_z is None else float(table_z)
@@ -270,12 +253,34 @@ def write_scene(path: str | os.PathLike, robot: Robot, runs: Sequence[SceneRun],
         _close(vis)
     # the static page runs each command from a data: URL, asynchronously; the player waits
     # for all of them before it applies the #t= address
-    config = {"commands": page.count('fetch("data:'), "duration": duration, "runs": [{"node": f"run_{k + 1}", "label": r.label}
-                                             for k, r in enumerate(runs)], "title": title}
+    config = {"commands": page.count('fetch("data:'), "duration": duration, "title": title,
+              "runs": [{"node": f"run_{k + 1}", "label": r.label} for k, r in enumerate(runs)]}
     page = _with_player(page, config, title)
     out = Path(path)
     atomic_write_text(out, page)
     return out
+
+
+def _draw_run(vis, anim, viz, root: str, keys: np.ndarray, qs: np.ndarray, objects: dict,
+              bounds: list) -> None:
+    """The robot of one reproduction under ``root``, keyed at frame numbers ``keys`` with its
+    configurations ``qs`` (n_keys, nq) and the moving ``objects``; where its parts go is
+    added to ``bounds`` (for the camera)."""
+    viz.loadViewerModel(rootNodeName=f"{root}/robot")
+    # loading placed every part as if all joints were at the origin; the still pose must be
+    # the animation's first frame (three.js writes an animated value only when it changes,
+    # so a stale one could survive a seek to t = 0)
+    viz.display(qs[0])
+    for i, (key, q) in enumerate(zip(keys, qs)):
+        with anim.at_frame(vis, key) as frame:  # fractional frame numbers: exact times
+            viz.viewer = frame
+            viz.display(q)
+            for name, p in objects.items():
+                if p.ndim == 2:
+                    frame[f"{root}/objects/{node_name(name)}"].set_transform(_translation(p[i]))
+        if i % 5 == 0 or i == len(keys) - 1:
+            bounds.extend(g.translation for g in viz.visual_data.oMg)
+    viz.viewer = vis
 
 
 def _hand_paths(robot: Robot, q: np.ndarray) -> np.ndarray:
