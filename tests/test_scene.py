@@ -1,8 +1,7 @@
 """scene.html (issue 16) in a real browser: headless Chromium screenshots at #t=0 and mid-motion.
 
-The scenes come from ``run fondue`` (small grid) and from the writer of ``reproduce``'s scene
-given what ``reproduce`` has (the ball task learnt, reproduced with the ball moved and lifted,
-its trajectory smoothed by Ruckig). Each page is opened
+The scenes come from ``run fondue`` (small grid) and from ``reproduce`` (the ball task learnt,
+reproduced on the HOAP-2 with the ball moved; the ball rises with the hands). Each page is opened
 with every host name unresolvable and Chromium's network log on: the page must request nothing
 (a control page that does request something proves the check can fail). The tests skip, with the
 reason, only where no Chromium is installed (``.ci/run`` installs Debian's ``chromium``).
@@ -107,23 +106,19 @@ def run_scene(tmp_path_factory) -> Path:
 
 @pytest.fixture(scope="module")
 def reproduce_scene(tmp_path_factory) -> tuple[Path, float]:
-    """What ``reproduce`` writes: the ball task learnt, reproduced with the ball moved, its
-    trajectory smoothed for dispatch; and the dispatched trajectory's middle time [s]."""
-    from oc_imitation.imitate import reproduce_at
-    from oc_imitation.imitate.scene import write_reproduction_scene
-    from oc_imitation.smoothing import smooth
+    """The scene ``oc-imitation reproduce`` writes (its code path below the argument parsing:
+    :func:`reproduce_on_robot` and :func:`write_dispatch`) for the ball task learnt and
+    reproduced on the HOAP-2 with the ball moved; and the dispatched trajectory's duration [s]."""
+    from oc_imitation.imitate.dispatch import dispatch_summary, reproduce_on_robot, write_dispatch
 
     from fondue_imitation import learnt_imitation
 
     out = tmp_path_factory.mktemp("ball")
     task = learnt_imitation(out, "ball", {"simulator": {"n_demos": 3}})
-    imitation = task.imitation
     ball = np.asarray(task.config.task_object.position) + [0.02, 0.0, 0.01]
-    result = reproduce_at(imitation, ball)
-    smoothed = smooth(result.reproduction.theta, imitation.robot, rate_hz=1.0 / imitation.dt)
-    write_reproduction_scene(out / "scene.html", imitation.robot, smoothed, imitation,
-                             {"ball": ball}, result.desired.x_d)
-    return out / "scene.html", float(smoothed.t[-1])
+    dispatch = reproduce_on_robot(task.model, robot_path("hoap2"), objects={"ball": ball})
+    write_dispatch(dispatch, out / "reproduce", dispatch_summary(dispatch, "ball.npz", "hoap2"))
+    return out / "reproduce" / "scene.html", float(dispatch.smoothed.t[-1])
 
 
 def test_run_scene_in_browser(run_scene, tmp_path):
