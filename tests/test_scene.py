@@ -77,7 +77,9 @@ def table_pixels(shot: np.ndarray) -> np.ndarray:
     return (s[..., 0] > 60) & (np.abs(s[..., 1] / r - 0.79) < 0.07) & (np.abs(s[..., 2] / r - 0.55) < 0.09)
 
 
-def check_two_moments(page: Path, tmp: Path, mid: float) -> None:
+def check_two_moments(page: Path, tmp: Path, mid: float) -> np.ndarray:
+    """Screenshots at ``#t=0`` (returned) and ``#t=mid``: robot and table drawn, the robot
+    moved, no request made."""
     net_log = tmp / "net.json"
     first = shoot(page, "#t=0", tmp / "t0.png", net_log)
     later = shoot(page, f"#t={mid:.2f}", tmp / "tmid.png")
@@ -89,6 +91,7 @@ def check_two_moments(page: Path, tmp: Path, mid: float) -> None:
     moved = robot_pixels(first) ^ robot_pixels(later)
     assert moved.sum() > 300
     assert page_requests(net_log) == []
+    return first
 
 
 @pytest.fixture(scope="module")
@@ -125,7 +128,14 @@ def test_run_scene_in_browser(run_scene, tmp_path):
     text = run_scene.read_text()
     assert text.count('"label": "') == 4  # the four reproductions of trajectories.png
     duration = float(re.search(r'"duration": ([0-9.]+)', text).group(1))
-    check_two_moments(run_scene, tmp_path, duration / 2)
+    first = check_two_moments(run_scene, tmp_path, duration / 2)
+    # &run=4 shows the fourth reproduction: its pan elsewhere on the table
+    fourth = shoot(run_scene, "#t=0&run=4", tmp_path / "run4.png")
+    pan = [((s[SCENE_ROWS, :, 0] > 120) & (s[SCENE_ROWS, :, 1] < 0.6 * s[SCENE_ROWS, :, 0])
+            & (s[SCENE_ROWS, :, 2] < 0.6 * s[SCENE_ROWS, :, 0])) for s in (first, fourth)]
+    assert min(m.sum() for m in pan) > 500
+    centres = [np.argwhere(m).mean(axis=0) for m in pan]
+    assert np.linalg.norm(centres[0] - centres[1]) > 10  # pixels
 
 
 def test_reproduce_scene_in_browser(reproduce_scene, tmp_path):
@@ -162,17 +172,6 @@ def test_network_check_sees_a_request(tmp_path):
     page.write_text('<html><body><img src="http://example.invalid/x.png"></body></html>')
     shoot(page, "", tmp_path / "leaky.png", tmp_path / "net.json")
     assert page_requests(tmp_path / "net.json") == ["http://example.invalid/x.png"]
-
-
-def test_run_menu_shows_another_reproduction(run_scene, tmp_path):
-    """``&run=4`` shows the fourth reproduction: its pan elsewhere on the table."""
-    first = shoot(run_scene, "#t=0", tmp_path / "run1.png")
-    fourth = shoot(run_scene, "#t=0&run=4", tmp_path / "run4.png")
-    pan = [((s[SCENE_ROWS, :, 0] > 120) & (s[SCENE_ROWS, :, 1] < 0.6 * s[SCENE_ROWS, :, 0])
-            & (s[SCENE_ROWS, :, 2] < 0.6 * s[SCENE_ROWS, :, 0])) for s in (first, fourth)]
-    centres = [np.argwhere(m).mean(axis=0) for m in pan]
-    assert min(m.sum() for m in pan) > 500
-    assert np.linalg.norm(centres[0] - centres[1]) > 10  # pixels
 
 
 def test_page_is_self_contained(reproduce_scene):
