@@ -187,6 +187,10 @@ def trajectory_csv(joints: list[str], smoothed: Smoothed) -> str:
                                           for row in table)]) + "\n"
 
 
+#: The files :func:`write_dispatch` writes (checked writable before the reproduction).
+OUTPUTS = ("trajectory.csv", "reproduction.json", "reproduction.png", "scene.html")
+
+
 def write_dispatch(dispatch: Dispatch, out_dir: str | os.PathLike, summary: dict) -> None:
     """Write ``trajectory.csv``, ``reproduction.json``, ``reproduction.png`` and ``scene.html``
     (:func:`.scene.write_reproduction_scene`) into ``out_dir``."""
