@@ -259,7 +259,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
     out = args.out or str(Path("oc-imitation-out") / Path(args.task).stem)
     run_task(args.task, out, backend=args.solver, sweep=args.backend, scheduler=args.scheduler,
              force=args.force)
-    print(f"wrote model.npz, weights.png, cost_map.png, trajectories.png, summary.json to {out}")
+    print(f"wrote model.npz, weights.png, cost_map.png, trajectories.png, scene.html, summary.json "
+          f"to {out}")
     return 0
 
 
@@ -351,7 +352,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         print(json.dumps(summary, indent=1))
     else:
         errors = ", ".join(f"{ee} {e:.1f} mm" for ee, e in summary["hand_error_mm"].items())
-        print(f"wrote trajectory.csv, reproduction.json, reproduction.png to {args.out}: "
+        print(f"wrote trajectory.csv, reproduction.json, reproduction.png, scene.html to {args.out}: "
               f"H = {summary['H']:.3f}, {'feasible' if summary['feasible'] else 'NOT feasible'}"
               f", hand error {errors or 'n/a'}, {summary['smoothing']['duration_s']:.2f} s at "
               f"{args.rate_hz:g} Hz")

@@ -114,12 +114,12 @@ def _crossings(y: np.ndarray) -> int:
     return int(np.count_nonzero(above[1:] != above[:-1]))
 
 
-def test_run_writes_the_model_and_reproduce_writes_three_files(runs) -> None:
+def test_run_writes_the_model_and_reproduce_writes_four_files(runs) -> None:
     root, urdfs = runs
     assert TaskModel.load(root / "F" / "model.npz").objects_.keys() == {"pan"}
     for name in urdfs:
         assert {p.name for p in (root / name).iterdir()} == {
-            "trajectory.csv", "reproduction.json", "reproduction.png"}
+            "trajectory.csv", "reproduction.json", "reproduction.png", "scene.html"}
 
 
 def test_fondue_stirs_the_same_on_hoap2_and_the_panda(runs) -> None:

@@ -29,6 +29,7 @@ from ..smoothing.ruckig_smooth import Smoothed, smooth
 from .imitation import Imitation, chosen, imitate, object_positions
 from .onrobot import Placement, place
 from .reproduction import APPROACH, TaskReproduction, reproduce_at
+from .scene import write_reproduction_scene
 
 #: Rate of ``trajectory.csv`` by default [Hz].
 DISPATCH_HZ = 500.0
@@ -183,20 +184,24 @@ def trajectory_csv(joints: list[str], smoothed: Smoothed) -> str:
 
 
 #: The files :func:`write_dispatch` writes (checked writable before the reproduction).
-OUTPUTS = ("trajectory.csv", "reproduction.json", "reproduction.png")
+OUTPUTS = ("trajectory.csv", "reproduction.json", "reproduction.png", "scene.html")
 
 
 def write_dispatch(dispatch: Dispatch, out_dir: str | os.PathLike, summary: dict) -> None:
-    """Write ``trajectory.csv``, ``reproduction.json`` and ``reproduction.png`` into ``out_dir``."""
+    """Write ``trajectory.csv``, ``reproduction.json``, ``reproduction.png`` and ``scene.html``
+    (:func:`.scene.write_reproduction_scene`) into ``out_dir``."""
     from ..plots.reproduction import reproduction_figure  # matplotlib only when writing
     out = output_dir(out_dir)
     atomic_write_text(out / "trajectory.csv",
                       trajectory_csv(dispatch.placement.robot.joint_names, dispatch.smoothed))
     atomic_write_text(out / "reproduction.json", json.dumps(summary, indent=1) + "\n")
     rep, desired = dispatch.result.reproduction, dispatch.result.desired
+    title = f"{Path(summary['model']).name} on {Path(summary['robot']).stem}"
     reproduction_figure(list(dispatch.imitation.frames), rep.x, desired.x_d,
                         dispatch.result.weights.w_x, dispatch.smoothed.t,
                         dispatch.smoothed.position, dispatch.placement.robot.joint_names,
-                        f"{Path(summary['model']).name} on {Path(summary['robot']).stem}",
-                        out / "reproduction.png",
+                        title, out / "reproduction.png",
                         approach=int(np.ceil(APPROACH * len(rep.x))))
+    write_reproduction_scene(out / "scene.html", dispatch.placement.robot, dispatch.smoothed,
+                             dispatch.imitation, dispatch.objects, desired.x_d,
+                             dispatch.placement.locked, title)

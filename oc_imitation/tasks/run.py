@@ -30,6 +30,7 @@ from .budget import MAX_SECONDS, duration_text, estimate_seconds
 from .config import TaskConfig, load_task
 from .imitation import task_imitation
 from .positions import pick_positions
+from .scene import write_run_scene
 from .simulator import simulate_to_folder
 
 
@@ -43,8 +44,8 @@ def _number(value: float) -> float | None:
 
 
 #: The files ``run`` writes in its output folder (besides ``demos/``).
-OUTPUTS = ("model.npz", "weights.png", "cost_map.png", "trajectories.png", "sfigure.png",
-           "summary.json")
+OUTPUTS = ("model.npz", "weights.png", "cost_map.png", "trajectories.png", "scene.html",
+           "sfigure.png", "summary.json")
 
 
 def check_budget(config: TaskConfig, sweep: str | None = None, scheduler: str | None = None,
@@ -193,6 +194,7 @@ def run_task(name_or_path: str | os.PathLike, out_dir: str | os.PathLike,
             demonstrated[ee] = absolute
     trajectories_figure(summary, runs, demonstrated, out / "trajectories.png",
                         config.simulator.rate_hz, approach=APPROACH, relative=relative)
+    write_run_scene(out / "scene.html", imitation, positions, runs, demonstrated, relative, config.name)
     if "demonstrator" in config.simulator.params:  # Figs. 1-2: another body demonstrated
         from .sfigure import write_sfigure
         errors = write_sfigure(config, demo_set, imitation, out / "sfigure.png", backend)
