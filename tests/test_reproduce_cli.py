@@ -19,6 +19,7 @@ import pinocchio as pin
 import pytest
 
 from oc_imitation.cli import main
+from oc_imitation.imitate.reproduction import APPROACH
 from oc_imitation.kinematics.robot import Robot, read_urdf
 from oc_imitation.model import TaskModel
 from oc_imitation.resources import robot_path
@@ -171,6 +172,25 @@ def test_ball_hands_keep_their_distance_on_baxter(runs) -> None:
     info = _read(root / "ball-baxter")[2]
     assert set(info["locked_joints"]) >= {"head_pan"} and len(info["joints"]) == 14
     assert set(info["dropped_signals"]) == {f"{s}_{j}" for s in "rl" for j in ("sfe", "saa", "shr", "eb")}
+
+
+@pytest.mark.parametrize("name", ["fondue-hoap2", "fondue-panda", "ball-hoap2", "ball-baxter"])
+def test_the_dispatched_stream_follows_the_controller_on_its_clock(runs, name) -> None:
+    """After its approach (within the steps the task allows for it), the stream passes the
+    controller's samples at their own period: it lasts the approach plus the remaining
+    steps, and deviates from the samples by far less than a rad (it lagged by up to 0.5 s,
+    0.57 rad on HOAP-2, when it followed the controller's first jump from rest)."""
+    root, _ = runs
+    info = _read(root / name)[2]
+    sm = info["smoothing"]
+    model = TaskModel.load(root / name.replace("fondue", "F").replace("ball", "B").split("-")[0]
+                           / "model.npz")
+    n_samples = int(round(model.duration_ * model.rate_hz_)) + 1
+    assert sm["max_deviation_rad"] < 1e-2
+    assert 1 <= sm["approach_samples"] <= np.ceil(APPROACH * n_samples)
+    assert sm["approach_s"] < APPROACH * model.duration_ + 0.5
+    follow = (n_samples - 1 - sm["approach_samples"]) / model.rate_hz_
+    assert abs(sm["duration_s"] - (sm["approach_s"] + follow)) <= 1.0 / sm["rate_hz"] + 1e-9
 
 
 @pytest.mark.parametrize("name", ["fondue-hoap2", "fondue-panda", "ball-hoap2", "ball-baxter"])

@@ -93,3 +93,42 @@ def test_limits_must_be_positive_and_finite() -> None:
         smooth(_samples(5, 1), v_max=0.0)
     with pytest.raises(ValueError, match="robot"):
         smooth(_samples(5, 1))
+
+
+def _jump_then_stir(N: int = 60) -> np.ndarray:
+    """As the controller started off its path: two steps at the velocity limit, then a slow
+    stir on the samples' clock."""
+    start = 0.5 * (HOAP2.lower + HOAP2.upper)
+    step = HOAP2.velocity_limit / 15.0
+    u = np.linspace(0.0, 1.0, N - 2)[:, None]
+    stir = start + 2 * step + 0.1 * np.sin(2 * np.pi * 2 * u) * (np.arange(8) % 2)
+    return np.vstack([start, start + step, stir])
+
+
+def test_an_approach_lets_the_stream_keep_the_clock_after_a_jump() -> None:
+    """Followed sample by sample from rest, the jump makes the stream lag for good (the
+    deviation is the stir's speed times the lag); with an approach of up to 3 samples it
+    reaches the path by its own move and then passes every sample on the samples' clock."""
+    trajectory = _jump_then_stir()
+    lagging = smooth(trajectory, HOAP2)
+    out = smooth(trajectory, HOAP2, approach=3)
+    assert lagging.max_deviation > 0.01 and lagging.approach == 1
+    assert out.max_deviation < 1e-3 and 1 < out.approach <= 3
+    k0 = out.approach
+    assert np.all(np.isnan(out.sample_times[1:k0]))
+    np.testing.assert_allclose(out.sample_times[k0:] - out.sample_times[k0],
+                               np.arange(60 - k0) / 15.0, atol=1e-9)
+    # the approach is not faster than the samples it replaces
+    assert out.sample_times[k0] >= k0 / 15.0 - 1e-12
+    v_max = HOAP2.velocity_limit
+    _assert_within_limits(out, v_max, v_max * 15, v_max * 15 * 15)
+    np.testing.assert_allclose(out.velocity[[0, -1]], 0.0, atol=1e-9)
+
+
+def test_a_lag_is_caught_up_instead_of_carried_to_the_end() -> None:
+    """Without an approach the stream falls behind the samples' clock (from sample 1) at the
+    second jump, then catches up as fast as the limits allow: the lag at the last sample is
+    far below the largest one."""
+    out = smooth(_jump_then_stir(), HOAP2)
+    lag = out.sample_times[1:] - out.sample_times[1] - np.arange(59) / 15.0
+    assert lag.max() > 0.05 and abs(lag[-1]) < 0.1 * lag.max()

@@ -8,6 +8,10 @@ at the dispatch rate, jerk-limited, at rest at both ends, within the URDF's posi
 velocity limits and the acceleration and jerk limits. :func:`write_dispatch` writes
 ``trajectory.csv``, ``reproduction.json`` and ``reproduction.png``.
 
+The dispatched stream reaches the controller's path by an approach (one Ruckig move from the
+start posture, within the first :data:`~.reproduction.APPROACH` of the steps), then follows
+the controller's samples on their own clock (:func:`~oc_imitation.smoothing.smooth`).
+
 Default limits: v_max = the URDF's velocity limits; a_max = v_max x the control rate (full
 speed within one control step); j_max = a_max x the control rate.
 """
@@ -133,9 +137,11 @@ def reproduce_on_robot(model, urdf: str | os.PathLike, frames: Mapping[str, str]
         raise InputError("--object", f"the demonstrations do not say where {', '.join(missing)} "
                          f"was; give --object {missing[0]}=X,Y,Z")
     result = reproduce_at(imitation, places, start=placement.start)
-    smoothed = smooth(result.reproduction.theta, placement.robot, rate_hz=rate,
-                      dispatch_hz=dispatch_hz, a_max=a_max, j_max=j_max)
     after = int(np.ceil(APPROACH * n_samples))
+    # the stream may reach the controller's path by its own move within the steps the task
+    # allows for the approach, then follows the controller on its clock
+    smoothed = smooth(result.reproduction.theta, placement.robot, rate_hz=rate,
+                      dispatch_hz=dispatch_hz, a_max=a_max, j_max=j_max, approach=after)
     errors = {}
     for k, ee in enumerate(imitation.frames):
         rows = slice(3 * k, 3 * k + 3)
@@ -171,6 +177,8 @@ def dispatch_summary(dispatch: Dispatch, model_path: str, robot: str) -> dict:
         "joint_limit_violation": float(rep.joint_limit_violation),
         "smoothing": {"rate_hz": dispatch.rate_hz,
                       "duration_s": _number(sm.t[-1]),
+                      "approach_s": _number(sm.sample_times[sm.approach]),
+                      "approach_samples": int(sm.approach),
                       "max_deviation_rad": _number(sm.max_deviation),
                       "v_max": per_joint(sm.v_max), "a_max": per_joint(sm.a_max),
                       "j_max": per_joint(sm.j_max)},

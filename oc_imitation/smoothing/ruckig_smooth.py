@@ -2,11 +2,15 @@
 
 The controller of Sec. 2.4 gives joint angles at the paper's 15 Hz; a robot's joint
 interface wants a smooth, limit-respecting stream at a much higher rate (500 Hz here). The
-samples are joined by Ruckig **state-to-state** segments, one per sample interval, each
+stream starts with an approach, one Ruckig move from rest at the first sample to a sample a
+few steps on (the controller of Sec. 2.4, started off its path, jumps onto it at its velocity
+limits: no jerk-limited stream from rest follows that on the samples' clock), then joins the
+following samples by Ruckig **state-to-state** segments, one per sample interval, each
 ending exactly at the next sample with the velocity and acceleration of a cubic spline
-through the samples, clipped into the limits. Each segment lasts at least one sample
-period (``minimum_duration``); where the limits make that impossible, Ruckig takes longer
-and the stream lags the samples (reported as ``max_deviation``). Ruckig's intermediate
+through the samples, clipped into the limits. Each segment ends no earlier than its sample's
+time on the samples' clock (``minimum_duration``); where the limits make that impossible,
+Ruckig takes longer, the stream lags the samples (reported as ``max_deviation``) and the
+next segments catch up as fast as the limits allow. Ruckig's intermediate
 waypoints, which need its cloud service, are never used.
 """
 
@@ -32,10 +36,15 @@ class Smoothed(NamedTuple):
     position, velocity, acceleration : array, shape (n_out, n)
         Joint state at ``t`` [rad, rad/s, rad/s^2].
     max_deviation : float
-        Largest |smoothed - reproduced| over the samples at their nominal times
-        k / rate_hz [rad] (0 when the limits let every segment keep the sample period).
+        Largest |smoothed - reproduced| [rad] over the samples followed after the approach,
+        each at its time on the samples' clock from the end of the approach,
+        ``sample_times[approach] + (k - approach) / rate_hz`` (0 when the limits let every
+        segment keep the sample period).
     sample_times : array, shape (N,)
-        When the smoothed trajectory actually passes each sample [s].
+        When the smoothed trajectory actually passes each sample [s]; NaN for the samples
+        the approach skips (1 to ``approach - 1``).
+    approach : int
+        The sample the approach move ends on (1 when the stream follows every sample).
     v_max, a_max, j_max : array, shape (n,)
         The limits the trajectory keeps [rad/s, rad/s^2, rad/s^3].
     """
@@ -46,6 +55,7 @@ class Smoothed(NamedTuple):
     acceleration: np.ndarray
     max_deviation: float
     sample_times: np.ndarray
+    approach: int
     v_max: np.ndarray
     a_max: np.ndarray
     j_max: np.ndarray
@@ -56,6 +66,9 @@ class Smoothed(NamedTuple):
 REST_PASSES = 6
 #: Position excursion past a joint limit tolerated in the dispatched trajectory [rad].
 LIMIT_SLACK = 1e-9
+#: Deviation from the samples [rad], on their clock after the approach, below which the stream
+#: is said to keep that clock (:func:`smooth`'s ``approach``).
+KEEP_CLOCK = 1e-3
 
 
 def _limit(value: np.ndarray | float | None, default: np.ndarray | float, n: int,
@@ -69,7 +82,7 @@ def _limit(value: np.ndarray | float | None, default: np.ndarray | float, n: int
 def smooth(trajectory: np.ndarray, robot: Robot | None = None, rate_hz: float = 15.0,
            dispatch_hz: float = 500.0, v_max: np.ndarray | float | None = None,
            a_max: np.ndarray | float | None = None,
-           j_max: np.ndarray | float | None = None) -> Smoothed:
+           j_max: np.ndarray | float | None = None, approach: int = 1) -> Smoothed:
     """Turn reproduced samples into a jerk-limited trajectory at the dispatch rate.
 
     Parameters
@@ -90,6 +103,14 @@ def smooth(trajectory: np.ndarray, robot: Robot | None = None, rate_hz: float = 
         one sample period).
     j_max : float or array, shape (n,), optional
         Jerk limits [rad/s^3]; default ``a_max * rate_hz``.
+    approach : int
+        At most this many sample intervals may be replaced by the approach: one Ruckig move
+        from rest at sample 0 to sample ``k0 <= approach`` (never faster than the samples
+        there, ``k0 / rate_hz``), after which the stream follows the samples on their own
+        clock. A resolved-rate controller starting off its path jumps there in a step or two
+        at its velocity limits, which no jerk-limited stream from rest can follow on the
+        samples' clock; ``k0`` is the first whose following keeps that clock within
+        :data:`KEEP_CLOCK` (else the one that deviates least). 1: follow every sample.
 
     Returns
     -------
@@ -120,9 +141,23 @@ def smooth(trajectory: np.ndarray, robot: Robot | None = None, rate_hz: float = 
     otg = Ruckig(n)
     inp = InputParameter(n)
     inp.max_velocity, inp.max_acceleration, inp.max_jerk = v_max, a_max, j_max
-    inp.minimum_duration = period
+    if N == 1:
+        return Smoothed(np.zeros(1), trajectory.copy(), np.zeros((1, n)), np.zeros((1, n)),
+                        0.0, np.zeros(1), 1, v_max, a_max, j_max)
+    best: tuple[float, int] | None = None
+    for k0 in range(1, max(1, min(int(approach), N - 1)) + 1):
+        followed = np.r_[0, k0:N]
+        segments, starts = _chain(otg, inp, trajectory, target_v, target_a, followed, period)
+        deviation = _deviation(segments, starts, trajectory, followed, period)
+        if best is None or deviation < best[0]:
+            best = (deviation, k0)
+        if deviation <= KEEP_CLOCK:
+            break
+    assert best is not None
+    k0 = best[1]
+    followed = np.r_[0, k0:N]
     for _ in range(REST_PASSES):
-        segments, starts = _chain(otg, inp, trajectory, target_v, target_a)
+        segments, starts = _chain(otg, inp, trajectory, target_v, target_a, followed, period)
         # A uniform grid that reaches the end (after it the trajectory rests on the last sample).
         t = np.arange(int(np.ceil(starts[-1] * dispatch_hz - 1e-9)) + 1) / dispatch_hz
         position, velocity, acceleration = _sample(segments, starts, trajectory[0], t)
@@ -134,24 +169,49 @@ def smooth(trajectory: np.ndarray, robot: Robot | None = None, rate_hz: float = 
         # A segment that overshoots a limit (a jerk-limited turn near it) is redone from and
         # to rest in the joints at fault: a rest-to-rest segment stays between its ends.
         rows, joints = np.nonzero(outside)
-        k = np.clip(np.searchsorted(starts, t[rows], side="right"), 1, N - 1)
-        for sample in (k - 1, k):
+        s = np.clip(np.searchsorted(starts, t[rows], side="right"), 1, len(followed) - 1)
+        for sample in (followed[s - 1], followed[s]):
             target_v[sample, joints] = 0.0
             target_a[sample, joints] = 0.0
-    at_nominal = _sample(segments, starts, trajectory[0], nominal)[0]
+    sample_times = np.full(N, np.nan)
+    sample_times[followed] = starts
     return Smoothed(t, position, velocity, acceleration,
-                    float(np.max(np.abs(at_nominal - trajectory))), starts, v_max, a_max, j_max)
+                    _deviation(segments, starts, trajectory, followed, period), sample_times,
+                    k0, v_max, a_max, j_max)
+
+
+def _deviation(segments: list[Trajectory], starts: np.ndarray, trajectory: np.ndarray,
+               followed: np.ndarray, period: float) -> float:
+    """Largest |stream - sample| [rad] over the followed samples after the approach, each at
+    its time on the samples' clock from the end of the approach."""
+    after = followed[1:]
+    clock = starts[1] + (after - after[0]) * period
+    at = _sample(segments, starts, trajectory[0], clock)[0]
+    return float(np.max(np.abs(at - trajectory[after])))
 
 
 def _chain(otg: Ruckig, inp: InputParameter, trajectory: np.ndarray, target_v: np.ndarray,
-           target_a: np.ndarray) -> tuple[list[Trajectory], np.ndarray]:
-    """One Ruckig state-to-state segment per sample interval, from rest at the first sample,
-    and when each segment starts [s]."""
-    N, n = trajectory.shape
+           target_a: np.ndarray, followed: np.ndarray,
+           period: float) -> tuple[list[Trajectory], np.ndarray]:
+    """One Ruckig state-to-state segment towards each of the ``followed`` samples after the
+    first, from rest at it, and when the stream passes each of them [s].
+
+    The first segment (the approach) lasts at least as long as the samples it spans; each
+    later one ends no earlier than its sample's time on the samples' clock from the end of
+    the approach, and as early as the limits allow when the stream is behind that clock,
+    so a lag caught in one segment is made up in the next ones instead of carried to the end.
+    """
+    n = trajectory.shape[1]
     segments: list[Trajectory] = []
-    starts = np.zeros(N)
+    starts = np.zeros(len(followed))
     state = (trajectory[0], np.zeros(n), np.zeros(n))
-    for k in range(1, N):
+    for i in range(1, len(followed)):
+        k = followed[i]
+        if i == 1:
+            inp.minimum_duration = k * period
+        else:
+            due = starts[1] + (k - followed[1]) * period - starts[i - 1]
+            inp.minimum_duration = due if due > 1e-9 else None
         inp.current_position, inp.current_velocity, inp.current_acceleration = state
         inp.target_position, inp.target_velocity = trajectory[k], target_v[k]
         inp.target_acceleration = target_a[k]
@@ -160,11 +220,11 @@ def _chain(otg: Ruckig, inp: InputParameter, trajectory: np.ndarray, target_v: n
             result = otg.calculate(inp, segment)
         except RuckigError as exc:
             detail = f"segment towards sample {k}: {exc}".strip()
-            raise SolverError("ruckig", detail, step=k) from None
+            raise SolverError("ruckig", detail, step=int(k)) from None
         if result not in (Result.Working, Result.Finished):
-            raise SolverError("ruckig", f"segment towards sample {k}: {result}", step=k)
+            raise SolverError("ruckig", f"segment towards sample {k}: {result}", step=int(k))
         segments.append(segment)
-        starts[k] = starts[k - 1] + segment.duration
+        starts[i] = starts[i - 1] + segment.duration
         state = (trajectory[k], target_v[k], target_a[k])
     return segments, starts
 
