@@ -282,3 +282,37 @@ def test_a_chain_with_an_unbounded_joint_is_refused_in_one_line(runs, tmp_path, 
     assert code == 2 and len(err) == 1
     assert err[0].endswith("not r_forearm_roll_joint, r_wrist_roll_joint (unbounded or multi-degree)")
     assert not (tmp_path / "o").exists()
+
+
+def test_a_urdf_whose_joint_and_link_share_a_name_reproduces(runs, tmp_path) -> None:
+    """SO-100 names both its last link and the jaw's joint ``gripper`` (Pinocchio then finds
+    two frames of that name and refuses to lock the jaw). The link plays the hand, the jaw
+    is locked, and the hand's path relative to the pan (by FK of trajectory.csv on the URDF
+    read afresh, the link's frame asked for by type) is HOAP-2's stirring within a few mm."""
+    root, urdfs = runs
+    urdf = erd("so_arm_description/urdf/so100.urdf")
+    out = tmp_path / "so100"
+    _run("reproduce", str(root / "F" / "model.npz"), "--robot", str(urdf), "--end-effector",
+         "r_hand=gripper", "--object", "pan=0.0,-0.293,0.223", "--out", str(out))
+    header, table, info = _read(out)
+    assert "gripper" in info["locked_joints"] and "gripper" not in info["joints"]
+    full = pin.buildModelFromUrdf(str(urdf))
+    data, hand = full.createData(), full.getFrameId("gripper", pin.FrameType.BODY)
+    n = (len(header) - 1) // 3
+    q = pin.neutral(full)
+    q[full.joints[full.getJointId("gripper")].idx_q] = info["locked_joints"]["gripper"]
+    path = []
+    for row in table:
+        for k, name in enumerate(header[1:1 + n]):
+            q[full.joints[full.getJointId(name)].idx_q] = row[1 + k]
+        pin.framesForwardKinematics(full, data, q)
+        path.append(data.oMf[hand].translation - np.array(info["objects"]["pan"]))
+    t_h, x_h, info_h = _hands(root / "fondue-hoap2", urdfs["fondue-hoap2"])
+    span = 0.85 * TaskModel.load(root / "F" / "model.npz").duration_
+
+    def rms(a: np.ndarray, b: np.ndarray) -> float:
+        return float(np.sqrt(np.mean(np.sum((a - b) ** 2, axis=1))))
+
+    hoap, so100 = _aligned((t_h, x_h[:, :3] - np.array(info_h["objects"]["pan"])),
+                           (table[:, 0], np.array(path)), span, rms)
+    assert rms(hoap, so100) < 6e-3, f"RMS {rms(hoap, so100) * 1e3:.1f} mm"

@@ -71,6 +71,19 @@ def read_urdf(path: str | os.PathLike) -> pin.Model:
                          else None) from None
     if native[0].strip():  # warnings of a URDF that did parse: pass them on
         print(native[0].rstrip(), file=sys.stderr)
+    return _unique_frame_names(model)
+
+
+def _unique_frame_names(model: pin.Model) -> pin.Model:
+    """``model`` with each joint frame that shares its name with a link's frame renamed
+    ``"<name> (joint)"``: URDF allows a joint and a link of the same name (SO-100's
+    ``gripper``), and Pinocchio's ``buildReducedModel`` refuses such a model. The name then
+    means the link, as in :func:`frame_id`."""
+    body = {f.name for f in model.frames if f.type == pin.FrameType.BODY}
+    for k, frame in enumerate(model.frames):
+        if frame.type == pin.FrameType.JOINT and frame.name in body:
+            frame.name = f"{frame.name} (joint)"
+            model.frames[k] = frame
     return model
 
 
@@ -83,9 +96,20 @@ def middle_of_range(lower: np.ndarray, upper: np.ndarray, otherwise: np.ndarray)
     return np.where(finite, mid, otherwise)
 
 
+def frame_id(model: pin.Model, name: str) -> int:
+    """The index of the frame called ``name``: its link's (BODY) frame where a URDF gives a
+    link and a joint the same name (Pinocchio's ``getFrameId`` refuses such a name without a
+    frame type), else the one frame of that name."""
+    ids = [k for k, f in enumerate(model.frames) if f.name == name]
+    if not ids:
+        raise KeyError(name)
+    body = [k for k in ids if model.frames[k].type == pin.FrameType.BODY]
+    return (body or ids)[0]
+
+
 def chain_joints(model: pin.Model, frame: str) -> list[str]:
     """The joints of ``model`` that move ``frame``, from the root to its parent joint."""
-    parent = model.frames[model.getFrameId(frame)].parentJoint
+    parent = model.frames[frame_id(model, frame)].parentJoint
     return [model.names[j] for j in model.supports[parent] if j > 0]
 
 
@@ -107,6 +131,13 @@ def reduced_model(model: pin.Model, keep: Sequence[str], q: np.ndarray) -> pin.M
     lock = [model.getJointId(name) for name in names if name not in keep]
     if not lock:
         return model
+    links = {f.name for f in model.frames if f.type == pin.FrameType.BODY}
+    if any(model.names[j] in links for j in lock):
+        # a locked joint becomes a fixed frame of its name, which Pinocchio then finds twice
+        # when a link has that name too (SO-100's gripper): lock it under another name
+        model = pin.Model(model)
+        for j in lock:
+            model.names[j] = f"{model.names[j]} (joint)"
     return pin.buildReducedModel(model, lock, np.asarray(q, dtype=float))
 
 
@@ -146,7 +177,7 @@ class Robot:
             if not model.existFrame(name):
                 frames = sorted({f.name for f in model.frames if f.name != "universe"})
                 raise RobotError(source, f"no frame named {name!r}; frames are: {', '.join(frames)}")
-            self._frame_ids.append(model.getFrameId(name))
+            self._frame_ids.append(frame_id(model, name))
         # the rows of x and J that each end effector fills, for the hot path
         self._frame_rows = [(slice(3 * k, 3 * k + 3), f) for k, f in enumerate(self._frame_ids)]
         self._m_n = (3 * len(self._frame_ids), model.nv)
