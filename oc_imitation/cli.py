@@ -223,12 +223,26 @@ def _reproduce_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true", help="print reproduction.json on stdout")
 
 
+def _robot_urdf(text: str) -> Path:
+    """``--robot``: a file path (a folder or a suffix in it, or an existing file), else a
+    shipped robot's URDF, else a one-line error naming the shipped ones."""
+    from .resources import robot_path, robots_dir
+
+    path = Path(text)
+    if path.is_file() or path.suffix or len(path.parts) > 1:
+        return path  # a missing one is named by read_urdf
+    shipped = robot_path(text)
+    if shipped.is_file():
+        return shipped
+    names = ", ".join(sorted(p.stem for p in robots_dir().glob("*.urdf")))
+    raise InputError("--robot", f"{text}: no such URDF file, nor a shipped robot ({names})")
+
+
 @command("reproduce", "reproduce a model on a robot (URDF) and write the jerk-limited "
          "trajectory to dispatch", _reproduce_args)
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from .control.backends import available_backends
     from .exceptions import BackendError
-    from .resources import robot_path
 
     frames = _pairs(args.end_effector, "--end-effector", str.strip)
     objects = _pairs(args.object, "--object", _xyz)
@@ -236,11 +250,12 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     if args.solver not in available_backends():
         raise BackendError("--solver", f"unknown backend {args.solver!r}; choose one of "
                            f"{', '.join(available_backends())}")
-    from .imitate.dispatch import dispatch_summary, reproduce_on_robot, write_dispatch
+    from .imitate.dispatch import (DEVIATION_WARNING, dispatch_summary, reproduce_on_robot,
+                                   write_dispatch)
     from .model import TaskModel
 
     model = TaskModel.load(args.model)
-    dispatch = reproduce_on_robot(model, robot_path(args.robot), frames, objects, start,
+    dispatch = reproduce_on_robot(model, _robot_urdf(args.robot), frames, objects, start,
                                   args.solver, args.rate_hz, args.max_acceleration,
                                   args.max_jerk, source=args.model)
     summary = dispatch_summary(dispatch, args.model, args.robot)
@@ -248,14 +263,21 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         print(f"oc-imitation: {args.robot} cannot imitate {len(summary['dropped_signals'])} "
               f"signal(s), dropped: {', '.join(summary['dropped_signals'])}", file=sys.stderr)
     write_dispatch(dispatch, args.out, summary)
+    sm = summary["smoothing"]
+    if sm["max_deviation_rad"] > DEVIATION_WARNING:
+        print(f"oc-imitation: warning: the dispatched trajectory deviates from the controller's "
+              f"steps by up to {sm['max_deviation_rad']:.3f} rad (it falls behind them by up to "
+              f"{sm['max_lag_s']:.2f} s): they change faster than the acceleration and jerk "
+              f"limits allow", file=sys.stderr)
     if args.json:
         print(json.dumps(summary, indent=1))
     else:
         errors = ", ".join(f"{ee} {e:.1f} mm" for ee, e in summary["hand_error_mm"].items())
         print(f"wrote trajectory.csv, reproduction.json, reproduction.png to {args.out}: "
               f"H = {summary['H']:.3f}, {'feasible' if summary['feasible'] else 'NOT feasible'}"
-              f", hand error {errors or 'n/a'}, {summary['smoothing']['duration_s']:.2f} s at "
-              f"{args.rate_hz:g} Hz")
+              f", hand error {errors or 'n/a'}, {sm['duration_s']:.2f} s at {args.rate_hz:g} Hz"
+              f" (approach {sm['approach_s']:.2f} s, then the controller's steps within "
+              f"{sm['max_deviation_rad']:.3f} rad)")
     return 0
 
 

@@ -230,6 +230,10 @@ def test_trajectory_csv_is_dispatchable_at_every_sample(runs, name) -> None:
     (["--start", "elbow=0.3"], "elbow: no such joint"),
     (["--solver", "simplex"], "unknown backend"),
     (["--max-jerk", "-1"], "--max-jerk"),
+    (["--end-effector", "r_hand=panda_link8", "--end-effector", "l_hand=panda_link8"],
+     "r_hand and l_hand would share frame 'panda_link8'"),
+    (["--robot", "/no/such/arm.urdf"], "/no/such/arm.urdf: URDF file not found"),
+    (["--robot", "hoap3"], "hoap3: no such URDF file, nor a shipped robot (hoap2"),
 ])
 def test_bad_input_is_one_line_exit_2_and_no_output(runs, tmp_path, capsys, extra, says) -> None:
     root, _ = runs
@@ -316,3 +320,42 @@ def test_a_urdf_whose_joint_and_link_share_a_name_reproduces(runs, tmp_path) -> 
     hoap, so100 = _aligned((t_h, x_h[:, :3] - np.array(info_h["objects"]["pan"])),
                            (table[:, 0], np.array(path)), span, rms)
     assert rms(hoap, so100) < 6e-3, f"RMS {rms(hoap, so100) * 1e3:.1f} mm"
+
+
+def test_a_model_file_given_as_the_robot_is_refused(runs, tmp_path, capsys) -> None:
+    root, _ = runs
+    model = str(root / "F" / "model.npz")
+    code = main(["reproduce", model, "--robot", model, "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and f"{model}:" in err[0] and "URDF does not parse" in err[0]
+    assert not (tmp_path / "o").exists()
+
+
+def test_mesh_paths_that_do_not_resolve_change_nothing(runs, tmp_path) -> None:
+    """The Panda's URDF with its package:// meshes pointed at a package that exists nowhere
+    gives the same reproduction (meshes are not read)."""
+    root, _ = runs
+    text = erd(PANDA).read_text().replace("package://example-robot-data", "package://nowhere")
+    assert "package://nowhere" in text
+    (tmp_path / "panda.urdf").write_text(text)
+    _run("reproduce", str(root / "F" / "model.npz"), "--robot", str(tmp_path / "panda.urdf"),
+         "--end-effector", "r_hand=panda_hand_tcp", "--object", f"pan={PAN_FOR_PANDA}",
+         "--out", str(tmp_path / "o"))
+    assert _read(tmp_path / "o")[1].shape == _read(root / "fondue-panda")[1].shape
+    np.testing.assert_allclose(_read(tmp_path / "o")[1], _read(root / "fondue-panda")[1])
+
+
+def test_a_stream_that_cannot_follow_the_controller_is_warned_of(runs, tmp_path, capsys) -> None:
+    """An acceleration limit far below what the controller's steps need: the run succeeds,
+    one stderr line warns of the deviation it reports, and the stream lasts longer."""
+    root, _ = runs
+    code = main(["reproduce", str(root / "F" / "model.npz"), "--robot", "hoap2",
+                 "--max-acceleration", "0.2", "--out", str(tmp_path / "o"), "--json"])
+    captured = capsys.readouterr()
+    info = json.loads(captured.out)
+    warned = [line for line in captured.err.splitlines() if "warning" in line]
+    sm = info["smoothing"]
+    assert code == 0 and sm["max_deviation_rad"] > 0.05 and sm["max_lag_s"] > 0
+    assert len(warned) == 1 and f"{sm['max_deviation_rad']:.3f} rad" in warned[0]
+    assert sm["duration_s"] > _read(root / "fondue-hoap2")[2]["smoothing"]["duration_s"]
+    assert "warning" not in (root / "fondue-hoap2" / "reproduction.json").read_text()

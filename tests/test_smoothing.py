@@ -132,3 +132,29 @@ def test_a_lag_is_caught_up_instead_of_carried_to_the_end() -> None:
     out = smooth(_jump_then_stir(), HOAP2)
     lag = out.sample_times[1:] - out.sample_times[1] - np.arange(59) / 15.0
     assert lag.max() > 0.05 and abs(lag[-1]) < 0.1 * lag.max()
+
+
+#: Talos's left arm reaching for an unreachable pan (the controller at its velocity limits,
+#: turning every step): the spline's state at sample 3 is one Ruckig finds no profile to.
+TALOS_STEPS = np.array([
+    [1.439896632895, 0.0, -1.178097245095, 0.0, 0.0, 0.0],
+    [1.195896632895, -0.30533333333333335, -1.4834305784283335, 8.463296881125341e-07,
+     -0.11733333333333333, -0.11733333333333333],
+    [0.951896632895, -0.6106666666666667, -1.5641220173446875, -0.1299991536703119,
+     -0.23466666666666666, 0.0],
+    [0.707896632895, -0.8666016502519794, -1.2587886840113542, -0.2599991536703119,
+     -0.11733333333333333, 0.11733333333333333],
+    [0.46389663289500005, -0.6012881259405021, -0.9534553506780209, -0.3899991536703119, 0.0,
+     0.12225775217298021],
+    [0.21989663289500005, -0.2959547926071687, -0.8202458606858509, -0.5199991536703119,
+     0.11733333333333333, 0.23959108550631353]])
+TALOS_V_MAX = np.array([3.66, 4.58, 4.58, 1.95, 1.76, 1.76])
+
+
+def test_a_sample_state_ruckig_cannot_reach_is_passed_at_rest() -> None:
+    out = smooth(TALOS_STEPS, v_max=TALOS_V_MAX, approach=3)
+    _assert_within_limits(out, TALOS_V_MAX, TALOS_V_MAX * 15, TALOS_V_MAX * 225)
+    for k in range(out.approach, len(TALOS_STEPS)):  # every followed sample is passed
+        i = int(np.argmin(np.abs(out.t - out.sample_times[k])))
+        assert np.abs(out.position[i] - TALOS_STEPS[k]).max() < TALOS_V_MAX.max() / 500
+    np.testing.assert_allclose(out.position[-1], TALOS_STEPS[-1], atol=1e-9)

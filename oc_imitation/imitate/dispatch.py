@@ -157,6 +157,19 @@ def _number(value: float) -> float | None:
     return round(float(value), 9) if np.isfinite(value) else None
 
 
+def max_lag(smoothed: Smoothed, dt: float) -> float:
+    """How far [s] the dispatched stream falls behind the controller's samples on their clock
+    after the approach (0 when it keeps the clock)."""
+    k0 = smoothed.approach
+    after = smoothed.sample_times[k0:]
+    return float(max(0.0, np.max(after - after[0] - np.arange(len(after)) * dt)))
+
+
+#: Deviation of the dispatched stream from the controller's samples [rad] above which
+#: ``reproduce`` warns (the controller's steps change faster than the limits allow).
+DEVIATION_WARNING = 0.05
+
+
 def dispatch_summary(dispatch: Dispatch, model_path: str, robot: str) -> dict:
     """The ``reproduction.json`` object (see the README's ``reproduce`` section)."""
     p, rep, sm = dispatch.placement, dispatch.result.reproduction, dispatch.smoothed
@@ -180,6 +193,7 @@ def dispatch_summary(dispatch: Dispatch, model_path: str, robot: str) -> dict:
                       "approach_s": _number(sm.sample_times[sm.approach]),
                       "approach_samples": int(sm.approach),
                       "max_deviation_rad": _number(sm.max_deviation),
+                      "max_lag_s": _number(max_lag(sm, dispatch.imitation.dt)),
                       "v_max": per_joint(sm.v_max), "a_max": per_joint(sm.a_max),
                       "j_max": per_joint(sm.j_max)},
     }

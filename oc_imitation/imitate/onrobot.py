@@ -96,6 +96,11 @@ def place(model, urdf: str | os.PathLike, frames: Mapping[str, str] | None = Non
             raise RobotError(urdf, f"no frame named {frame!r} (for {ee}); frames are: "
                              f"{', '.join(all_frames)}")
     used = {ee: frames.get(ee, ee) for ee in model_ees if pin_model.existFrame(frames.get(ee, ee))}
+    shared = sorted({f for f in used.values() if list(used.values()).count(f) > 1})
+    if shared:
+        raise InputError("--end-effector", "; ".join(
+            f"{' and '.join(ee for ee, f in used.items() if f == frame)} would share frame "
+            f"{frame!r}; give each its own --end-effector NAME=FRAME" for frame in shared))
     if not used:
         raise RobotError(urdf, f"none of the model's end effectors ({', '.join(model_ees)}) is a "
                          "frame of this robot; give --end-effector NAME=FRAME")

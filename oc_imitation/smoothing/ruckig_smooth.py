@@ -218,11 +218,20 @@ def _chain(otg: Ruckig, inp: InputParameter, trajectory: np.ndarray, target_v: n
         segment = Trajectory(n)
         try:
             result = otg.calculate(inp, segment)
-        except RuckigError as exc:
-            detail = f"segment towards sample {k}: {exc}".strip()
-            raise SolverError("ruckig", detail, step=int(k)) from None
+        except RuckigError:
+            result = None
         if result not in (Result.Working, Result.Finished):
-            raise SolverError("ruckig", f"segment towards sample {k}: {result}", step=int(k))
+            # Ruckig finds no profile to some moving states at the edge of the limits; one
+            # to rest at the sample always exists from a state within them
+            target_v[k], target_a[k] = 0.0, 0.0
+            inp.target_velocity, inp.target_acceleration = target_v[k], target_a[k]
+            try:
+                result = otg.calculate(inp, segment)
+            except RuckigError as exc:
+                detail = f"segment towards sample {k}: {exc}".strip()
+                raise SolverError("ruckig", detail, step=int(k)) from None
+            if result not in (Result.Working, Result.Finished):
+                raise SolverError("ruckig", f"segment towards sample {k}: {result}", step=int(k))
         segments.append(segment)
         starts[i] = starts[i - 1] + segment.duration
         state = (trajectory[k], target_v[k], target_a[k])
