@@ -107,6 +107,9 @@ def _table(summary: dict) -> str:
     rows += [f"{r['hand']}: reproduce the {r['chosen']} description"
              for r in summary["representations"]]
     for name, at in summary.get("objects", {}).items():
+        if all(a is None for a in at):
+            rows.append(f"object {name}: the demonstrations do not say where it was")
+            continue
         where = ", ".join("?" if a is None else f"{a:.3f}" for a in at)
         rows.append(f"object {name} demonstrated at ({where}) m")
     return "\n".join(rows)

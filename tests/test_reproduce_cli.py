@@ -359,3 +359,47 @@ def test_a_stream_that_cannot_follow_the_controller_is_warned_of(runs, tmp_path,
     assert len(warned) == 1 and f"{sm['max_deviation_rad']:.3f} rad" in warned[0]
     assert sm["duration_s"] > _read(root / "fondue-hoap2")[2]["smoothing"]["duration_s"]
     assert "warning" not in (root / "fondue-hoap2" / "reproduction.json").read_text()
+
+
+def _hand_demos(folder: Path, seed: int = 3) -> list[np.ndarray]:
+    """Four demonstrations written by hand: ``t`` and the hand's x, y, z at 50 Hz (a
+    horizontal figure of eight rising 5 cm, in front of the Panda), 2 mm of noise."""
+    folder.mkdir()
+    (folder / "signals.toml").write_text("rate_hz = 50.0\n" + "".join(
+        f"\n[signals.r_hand_{a}]\ngroup = \"hand\"\n" for a in "xyz"))
+    rng, demos = np.random.default_rng(seed), []
+    for k in range(4):
+        t = np.arange(0.0, 3.0 + 0.2 * k + 1e-9, 0.02)
+        u = t / t[-1]
+        x = np.column_stack([0.45 + 0.08 * np.sin(2 * np.pi * u), 0.05 * np.sin(4 * np.pi * u),
+                             0.35 + 0.05 * u]) + rng.normal(0.0, 0.002, (len(t), 3))
+        np.savetxt(folder / f"demo{k}.csv", np.column_stack([t, x]), delimiter=",",
+                   header="t,r_hand_x,r_hand_y,r_hand_z", comments="", fmt="%.6f")
+        demos.append(x)
+    return demos
+
+
+def test_demonstrations_written_by_hand_are_learnt_and_reproduced_on_the_panda(tmp_path) -> None:
+    """CSVs of a hand's positions only (no joints, no objects) -> learn -> reproduce on the
+    Panda: the hand's path by FK of trajectory.csv, after the approach, is the demonstrations'
+    mean path in normalised time within 1 cm."""
+    demos = _hand_demos(tmp_path / "demos")
+    _run("learn", str(tmp_path / "demos"), "--out", str(tmp_path / "m.npz"))
+    _run("reproduce", str(tmp_path / "m.npz"), "--robot", str(erd(PANDA)),
+         "--end-effector", "r_hand=panda_hand_tcp", "--out", str(tmp_path / "o"))
+    t, x, info = _hands(tmp_path / "o", erd(PANDA))
+    sm = info["smoothing"]
+    assert info["feasible"] and sm["max_deviation_rad"] < 1e-2
+    assert info["dropped_signals"] == []
+    s = np.linspace(0.15, 1.0, 200)  # normalised time, after the approach
+    mean = np.mean([np.column_stack([np.interp(s, np.linspace(0, 1, len(d)), d[:, a])
+                                     for a in range(3)]) for d in demos], axis=0)
+    # the controller's clock: step k0 at the approach's end, then one step per 1/50 s
+    steps = sm["approach_samples"] + (t - sm["approach_s"]) * 50.0
+    moved = steps / steps[-1]
+    got = np.column_stack([np.interp(s, moved, x[:, a]) for a in range(3)])
+    gap = np.sqrt(np.mean(np.sum((got - mean) ** 2, axis=1)))
+    # measured 5.6 mm (GMR through 11 states rounds the figure's corners); a stream off the
+    # controller's clock by its approach was 16 mm off
+    assert gap < 1e-2, f"RMS {gap * 1e3:.1f} mm from the demonstrations' mean"
+    assert np.ptp(got[:, 0]) > 0.12  # the 16 cm figure of eight is kept, not averaged away
