@@ -89,15 +89,17 @@ def _hands(folder: Path, urdf: Path) -> tuple[np.ndarray, np.ndarray, dict]:
 def _from_end(t: np.ndarray, values: np.ndarray, span: float, shift: float = 0.0,
               n: int = 400) -> np.ndarray:
     """``values`` at the last ``span`` seconds, aligned on the end (where both rest), moved
-    by ``shift`` [s]: Ruckig lags the controller's samples where the limits demand it (the
-    approach from the start posture, mostly), by a different time on each robot."""
+    by ``shift`` [s]: the approach from the start posture lasts a different time on each
+    robot."""
     s = np.linspace(0.0, span, n)
     return np.column_stack([np.interp(t[-1] - s + shift, t, v) for v in np.atleast_2d(values.T)])
 
 
 #: Largest time shift [s] allowed between two robots' dispatched trajectories when comparing
-#: their hand paths (measured: at most 0.21 s over seeds 1-5 of fondue and ball).
-MAX_SHIFT = 0.3
+#: their hand paths: after its approach each follows the controller on its clock, so they
+#: differ by how much longer than its steps each approach takes (measured with the configs'
+#: seeds: 0.153 s HOAP-2, 0.148 s Panda for fondue; 0.100 s HOAP-2, 0.072 s Baxter for ball).
+MAX_SHIFT = 0.06
 
 
 def _aligned(a: tuple[np.ndarray, np.ndarray], b: tuple[np.ndarray, np.ndarray], span: float,
@@ -284,7 +286,8 @@ def test_a_chain_with_an_unbounded_joint_is_refused_in_one_line(runs, tmp_path, 
                  "r_hand=r_gripper_tool_frame", "--out", str(tmp_path / "o")])
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1
-    assert err[0].endswith("not r_forearm_roll_joint, r_wrist_roll_joint (unbounded or multi-degree)")
+    assert "not r_forearm_roll_joint, r_wrist_roll_joint (unbounded or multi-degree)" in err[0]
+    assert err[0].endswith("make them revolute with finite <limit lower upper> in the URDF")
     assert not (tmp_path / "o").exists()
 
 
@@ -399,7 +402,6 @@ def test_demonstrations_written_by_hand_are_learnt_and_reproduced_on_the_panda(t
     moved = steps / steps[-1]
     got = np.column_stack([np.interp(s, moved, x[:, a]) for a in range(3)])
     gap = np.sqrt(np.mean(np.sum((got - mean) ** 2, axis=1)))
-    # measured 5.6 mm (GMR through 11 states rounds the figure's corners); a stream off the
-    # controller's clock by its approach was 16 mm off
+    # measured 5.6 mm (GMR through 11 states rounds the figure's corners)
     assert gap < 1e-2, f"RMS {gap * 1e3:.1f} mm from the demonstrations' mean"
     assert np.ptp(got[:, 0]) > 0.12  # the 16 cm figure of eight is kept, not averaged away

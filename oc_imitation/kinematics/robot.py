@@ -165,7 +165,8 @@ class Robot:
             odd = [model.names[j] for j in range(1, model.njoints)
                    if model.joints[j].nq != model.joints[j].nv]
             raise RobotError(source, "only bounded revolute and prismatic joints are "
-                             f"supported, not {', '.join(odd)} (unbounded or multi-degree)")
+                             f"supported, not {', '.join(odd)} (unbounded or multi-degree); make "
+                             "them revolute with finite <limit lower upper> in the URDF")
         self.model = model
         self.data = model.createData()
         self.source = source
