@@ -60,6 +60,17 @@ class BackendError(InputError):
     """An unknown or uninstalled solver backend was requested."""
 
 
+class StepDataError(InputError):
+    """The data of a control step are unusable: mismatched shapes, NaN or inf, a negative
+    weight, or bounds that leave no step (``lower > upper``). ``path`` names the argument."""
+
+
+class InputWarning(UserWarning):
+    """Something in the input was skipped or set aside, and the command went on: a
+    non-regular or unreadable demo file, an outlying value. The command line prints each as
+    one ``oc-imitation: warning: ...`` line on stderr."""
+
+
 class SolverError(OcImitationError, RuntimeError):
     """A QP solver failed on a step (never silently returns ``None``).
 
