@@ -231,7 +231,7 @@ def _reproduce_args(p: argparse.ArgumentParser) -> None:
                    help="a shipped robot (hoap2) or the path of a URDF")
     p.add_argument("--end-effector", action="append", metavar="NAME=FRAME",
                    help="the robot frame that plays the model's end effector NAME (default: "
-                   "the frame of the same name); repeatable")
+                   "the frame of the same name; NAME= drops it); repeatable")
     p.add_argument("--object", action="append", metavar="NAME=X,Y,Z",
                    help="where object NAME is now, m in the robot's base frame (default: where "
                    "it was in the demonstrations); repeatable")

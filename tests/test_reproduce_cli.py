@@ -405,3 +405,18 @@ def test_demonstrations_written_by_hand_are_learnt_and_reproduced_on_the_panda(t
     # measured 5.6 mm (GMR through 11 states rounds the figure's corners)
     assert gap < 1e-2, f"RMS {gap * 1e3:.1f} mm from the demonstrations' mean"
     assert np.ptp(got[:, 0]) > 0.12  # the 16 cm figure of eight is kept, not averaged away
+
+
+def test_an_end_effector_given_no_frame_is_dropped(runs, tmp_path) -> None:
+    """iCub has frames called r_hand and l_hand, so both of fondue's hands would go to it, the
+    left one to where HOAP-2's was (out of iCub's reach); ``l_hand=`` drops it and its
+    signals, and the right hand stirs in the pan placed in front of it."""
+    root, _ = runs
+    _run("reproduce", str(root / "F" / "model.npz"), "--robot",
+         str(erd("icub_description/robots/icub.urdf")), "--end-effector", "l_hand=",
+         "--object", "pan=-0.277,0.300,0.043", "--out", str(tmp_path / "o"))
+    info = _read(tmp_path / "o")[2]
+    assert info["end_effectors"] == {"r_hand": "r_hand"}
+    assert {f"l_hand_{a}" for a in "xyz"} <= set(info["dropped_signals"])
+    assert info["feasible"] and info["hand_error_mm"]["r_hand"] < 1.0
+    assert info["smoothing"]["max_deviation_rad"] < 1e-2

@@ -2,7 +2,8 @@
 signals that robot can imitate, which joints it leaves free (Sec. 2, Fig. 2: the embodiment).
 
 * Each model end effector is played by a frame of the robot: the one given, else the frame of
-  the same name. An end effector with no frame on this robot is dropped with its signals.
+  the same name. An end effector with no frame on this robot, or given none (``NAME=``), is
+  dropped with its signals.
 * Joint signals are matched to the robot's joints by name; those with no joint of that name
   are dropped, so a model learnt on one robot reproduces on another through its hand and
   relative signals.
@@ -92,10 +93,12 @@ def place(model, urdf: str | os.PathLike, frames: Mapping[str, str] | None = Non
                          f"model ({', '.join(model_ees) or 'it has none'})")
     all_frames = sorted({f.name for f in pin_model.frames if f.name != "universe"})
     for ee, frame in frames.items():
-        if not pin_model.existFrame(frame):
+        if frame and not pin_model.existFrame(frame):
             raise RobotError(urdf, f"no frame named {frame!r} (for {ee}); frames are: "
                              f"{', '.join(all_frames)}")
-    used = {ee: frames.get(ee, ee) for ee in model_ees if pin_model.existFrame(frames.get(ee, ee))}
+    # an end effector given no frame (NAME=) is dropped like one this robot has no frame for
+    used = {ee: frames.get(ee, ee) for ee in model_ees
+            if frames.get(ee, ee) and pin_model.existFrame(frames.get(ee, ee))}
     shared = sorted({f for f in used.values() if list(used.values()).count(f) > 1})
     if shared:
         raise InputError("--end-effector", "; ".join(
