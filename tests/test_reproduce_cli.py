@@ -97,9 +97,10 @@ def _from_end(t: np.ndarray, values: np.ndarray, span: float, shift: float = 0.0
 
 #: Largest time shift [s] allowed between two robots' dispatched trajectories when comparing
 #: their hand paths: after its approach each follows the controller on its clock, so they
-#: differ by how much longer than its steps each approach takes (measured with the configs'
-#: seeds: 0.153 s HOAP-2, 0.148 s Panda for fondue; 0.100 s HOAP-2, 0.072 s Baxter for ball).
-MAX_SHIFT = 0.06
+#: differ by how much longer than its steps each approach takes, and by a lag where the
+#: controller's steps outrun the limits (measured over seeds 1-5 of fondue: best shifts
+#: -0.01 to 0.16 s, the 0.16 s where HOAP-2's stream lags its controller by 0.16 s).
+MAX_SHIFT = 0.2
 
 
 def _aligned(a: tuple[np.ndarray, np.ndarray], b: tuple[np.ndarray, np.ndarray], span: float,
