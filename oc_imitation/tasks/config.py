@@ -48,7 +48,7 @@ KEYS: dict[str, tuple[str, ...]] = {
     "sensors.*": ("range", "resolution"),
     "objects.*": ("position", "spread"),
     "simulator": ("gesture", "n_demos", "duration", "time_warp", "gesture_noise",
-                  "tracking_noise", "rate_hz", "sim_rate_hz", "params"),
+                  "tracking_noise", "rate_hz", "sim_rate_hz", "stiffness", "params"),
     "reproduction": ("backend", "n_samples", "positions"),
     "grid": ("axes", *AXES, "n", "backend", "scheduler"),
 }
@@ -85,6 +85,9 @@ class SimulatorSpec(NamedTuple):
     rate_hz: float
     sim_rate_hz: float
     params: dict
+    #: [low, high] of the demonstrator's posture stiffness, drawn per joint and per
+    #: demonstration (log-uniform, the same range for every joint; :mod:`.simulator`).
+    stiffness: tuple[float, float] = (0.1, 1.0)
 
 
 class ReproductionSpec(NamedTuple):
@@ -327,7 +330,8 @@ def _simulator(r: _Reader, joints: list[str]) -> SimulatorSpec:
         tracking_noise=r.get(t, "tracking_noise", float, 0.01, where=w),
         rate_hz=r.get(t, "rate_hz", float, 15.0, where=w),
         sim_rate_hz=r.get(t, "sim_rate_hz", float, 60.0, where=w),
-        params=r.get(t, "params", dict, {}, where=w))
+        params=r.get(t, "params", dict, {}, where=w),
+        stiffness=r.numbers(t.get("stiffness", [0.1, 1.0]), 2, f"{w} stiffness", positive=True))
     from .gestures import GESTURES, PARAMS, REQUIRED_PARAMS  # the gesture names live with the gestures
     if sim.gesture not in GESTURES:
         raise r.fail(f"{w} gesture", f"unknown gesture {sim.gesture!r}; "
@@ -349,6 +353,8 @@ def _simulator(r: _Reader, joints: list[str]) -> SimulatorSpec:
     if sim.duration[0] * sim.rate_hz < 3:  # MIN_SAMPLES of a demonstration
         raise r.fail(f"{w} duration", f"{sim.duration[0]:g} s at {sim.rate_hz:g} Hz is fewer "
                      "than 3 samples; give longer demonstrations")
+    if sim.stiffness[0] > sim.stiffness[1]:
+        raise r.fail(f"{w} stiffness", "expected [low, high]")
     return sim
 
 
