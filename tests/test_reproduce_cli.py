@@ -19,6 +19,7 @@ import pinocchio as pin
 import pytest
 
 from oc_imitation.cli import main
+from oc_imitation.imitate.reproduction import APPROACH
 from oc_imitation.kinematics.robot import Robot, read_urdf
 from oc_imitation.model import TaskModel
 from oc_imitation.resources import robot_path
@@ -88,15 +89,18 @@ def _hands(folder: Path, urdf: Path) -> tuple[np.ndarray, np.ndarray, dict]:
 def _from_end(t: np.ndarray, values: np.ndarray, span: float, shift: float = 0.0,
               n: int = 400) -> np.ndarray:
     """``values`` at the last ``span`` seconds, aligned on the end (where both rest), moved
-    by ``shift`` [s]: Ruckig lags the controller's samples where the limits demand it (the
-    approach from the start posture, mostly), by a different time on each robot."""
+    by ``shift`` [s]: the approach from the start posture lasts a different time on each
+    robot."""
     s = np.linspace(0.0, span, n)
     return np.column_stack([np.interp(t[-1] - s + shift, t, v) for v in np.atleast_2d(values.T)])
 
 
 #: Largest time shift [s] allowed between two robots' dispatched trajectories when comparing
-#: their hand paths (measured: at most 0.21 s over seeds 1-5 of fondue and ball).
-MAX_SHIFT = 0.3
+#: their hand paths: after its approach each follows the controller on its clock, so they
+#: differ by how much longer than its steps each approach takes, and by a lag where the
+#: controller's steps outrun the limits (measured over seeds 1-5 of fondue: best shifts
+#: -0.01 to 0.16 s, the 0.16 s where HOAP-2's stream lags its controller by 0.16 s).
+MAX_SHIFT = 0.2
 
 
 def _aligned(a: tuple[np.ndarray, np.ndarray], b: tuple[np.ndarray, np.ndarray], span: float,
@@ -178,6 +182,25 @@ def test_ball_hands_keep_their_distance_on_baxter(runs) -> None:
 
 
 @pytest.mark.parametrize("name", ["fondue-hoap2", "fondue-panda", "ball-hoap2", "ball-baxter"])
+def test_the_dispatched_stream_follows_the_controller_on_its_clock(runs, name) -> None:
+    """After its approach (within the steps the task allows for it), the stream passes the
+    controller's samples at their own period: it lasts the approach plus the remaining
+    steps, and deviates from the samples by far less than a rad (it lagged by up to 0.5 s,
+    0.57 rad on HOAP-2, when it followed the controller's first jump from rest)."""
+    root, _ = runs
+    info = _read(root / name)[2]
+    sm = info["smoothing"]
+    model = TaskModel.load(root / name.replace("fondue", "F").replace("ball", "B").split("-")[0]
+                           / "model.npz")
+    n_samples = int(round(model.duration_ * model.rate_hz_)) + 1
+    assert sm["max_deviation_rad"] < 1e-2
+    assert 1 <= sm["approach_samples"] <= np.ceil(APPROACH * n_samples)
+    assert sm["approach_s"] < APPROACH * model.duration_ + 0.5
+    follow = (n_samples - 1 - sm["approach_samples"]) / model.rate_hz_
+    assert abs(sm["duration_s"] - (sm["approach_s"] + follow)) <= 1.0 / sm["rate_hz"] + 1e-9
+
+
+@pytest.mark.parametrize("name", ["fondue-hoap2", "fondue-panda", "ball-hoap2", "ball-baxter"])
 def test_trajectory_csv_is_dispatchable_at_every_sample(runs, name) -> None:
     """Uniform samples; velocity and acceleration columns agree with finite differences of the
     columns before them within the bounds the jerk limit implies (central differences err by
@@ -214,6 +237,10 @@ def test_trajectory_csv_is_dispatchable_at_every_sample(runs, name) -> None:
     (["--start", "elbow=0.3"], "elbow: no such joint"),
     (["--solver", "simplex"], "unknown backend"),
     (["--max-jerk", "-1"], "--max-jerk"),
+    (["--end-effector", "r_hand=panda_link8", "--end-effector", "l_hand=panda_link8"],
+     "r_hand and l_hand would share frame 'panda_link8'"),
+    (["--robot", "/no/such/arm.urdf"], "/no/such/arm.urdf: URDF file not found"),
+    (["--robot", "hoap3"], "hoap3: no such URDF file, nor a shipped robot (hoap2"),
 ])
 def test_bad_input_is_one_line_exit_2_and_no_output(runs, tmp_path, capsys, extra, says) -> None:
     root, _ = runs
@@ -264,5 +291,137 @@ def test_a_chain_with_an_unbounded_joint_is_refused_in_one_line(runs, tmp_path, 
                  "r_hand=r_gripper_tool_frame", "--out", str(tmp_path / "o")])
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1
-    assert err[0].endswith("not r_forearm_roll_joint, r_wrist_roll_joint (unbounded or multi-degree)")
+    assert "not r_forearm_roll_joint, r_wrist_roll_joint (unbounded or multi-degree)" in err[0]
+    assert err[0].endswith("make them revolute with finite <limit lower upper> in the URDF")
     assert not (tmp_path / "o").exists()
+
+
+def test_a_urdf_whose_joint_and_link_share_a_name_reproduces(runs, tmp_path) -> None:
+    """SO-100 names both its last link and the jaw's joint ``gripper`` (Pinocchio then finds
+    two frames of that name and refuses to lock the jaw). The link plays the hand, the jaw
+    is locked, and the hand's path relative to the pan (by FK of trajectory.csv on the URDF
+    read afresh, the link's frame asked for by type) is HOAP-2's stirring within a few mm."""
+    root, urdfs = runs
+    urdf = erd("so_arm_description/urdf/so100.urdf")
+    out = tmp_path / "so100"
+    _run("reproduce", str(root / "F" / "model.npz"), "--robot", str(urdf), "--end-effector",
+         "r_hand=gripper", "--object", "pan=0.0,-0.293,0.223", "--out", str(out))
+    header, table, info = _read(out)
+    assert "gripper" in info["locked_joints"] and "gripper" not in info["joints"]
+    full = pin.buildModelFromUrdf(str(urdf))
+    data, hand = full.createData(), full.getFrameId("gripper", pin.FrameType.BODY)
+    n = (len(header) - 1) // 3
+    q = pin.neutral(full)
+    q[full.joints[full.getJointId("gripper")].idx_q] = info["locked_joints"]["gripper"]
+    path = []
+    for row in table:
+        for k, name in enumerate(header[1:1 + n]):
+            q[full.joints[full.getJointId(name)].idx_q] = row[1 + k]
+        pin.framesForwardKinematics(full, data, q)
+        path.append(data.oMf[hand].translation - np.array(info["objects"]["pan"]))
+    t_h, x_h, info_h = _hands(root / "fondue-hoap2", urdfs["fondue-hoap2"])
+    span = 0.85 * TaskModel.load(root / "F" / "model.npz").duration_
+
+    def rms(a: np.ndarray, b: np.ndarray) -> float:
+        return float(np.sqrt(np.mean(np.sum((a - b) ** 2, axis=1))))
+
+    hoap, so100 = _aligned((t_h, x_h[:, :3] - np.array(info_h["objects"]["pan"])),
+                           (table[:, 0], np.array(path)), span, rms)
+    assert rms(hoap, so100) < 6e-3, f"RMS {rms(hoap, so100) * 1e3:.1f} mm"
+
+
+def test_a_model_file_given_as_the_robot_is_refused(runs, tmp_path, capsys) -> None:
+    root, _ = runs
+    model = str(root / "F" / "model.npz")
+    code = main(["reproduce", model, "--robot", model, "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and f"{model}:" in err[0] and "URDF does not parse" in err[0]
+    assert not (tmp_path / "o").exists()
+
+
+def test_mesh_paths_that_do_not_resolve_change_nothing(runs, tmp_path) -> None:
+    """The Panda's URDF with its package:// meshes pointed at a package that exists nowhere
+    gives the same reproduction (meshes are not read)."""
+    root, _ = runs
+    text = erd(PANDA).read_text().replace("package://example-robot-data", "package://nowhere")
+    assert "package://nowhere" in text
+    (tmp_path / "panda.urdf").write_text(text)
+    _run("reproduce", str(root / "F" / "model.npz"), "--robot", str(tmp_path / "panda.urdf"),
+         "--end-effector", "r_hand=panda_hand_tcp", "--object", f"pan={PAN_FOR_PANDA}",
+         "--out", str(tmp_path / "o"))
+    assert _read(tmp_path / "o")[1].shape == _read(root / "fondue-panda")[1].shape
+    np.testing.assert_allclose(_read(tmp_path / "o")[1], _read(root / "fondue-panda")[1])
+
+
+def test_a_stream_that_cannot_follow_the_controller_is_warned_of(runs, tmp_path, capsys) -> None:
+    """An acceleration limit far below what the controller's steps need: the run succeeds,
+    one stderr line warns of the deviation it reports, and the stream lasts longer."""
+    root, _ = runs
+    code = main(["reproduce", str(root / "F" / "model.npz"), "--robot", "hoap2",
+                 "--max-acceleration", "0.2", "--out", str(tmp_path / "o"), "--json"])
+    captured = capsys.readouterr()
+    info = json.loads(captured.out)
+    warned = [line for line in captured.err.splitlines() if "warning" in line]
+    sm = info["smoothing"]
+    assert code == 0 and sm["max_deviation_rad"] > 0.05 and sm["max_lag_s"] > 0
+    assert len(warned) == 1 and f"{sm['max_deviation_rad']:.3f} rad" in warned[0]
+    assert sm["duration_s"] > _read(root / "fondue-hoap2")[2]["smoothing"]["duration_s"]
+    assert "warning" not in (root / "fondue-hoap2" / "reproduction.json").read_text()
+
+
+def _hand_demos(folder: Path, seed: int = 3) -> list[np.ndarray]:
+    """Four demonstrations written by hand: ``t`` and the hand's x, y, z at 50 Hz (a
+    horizontal figure of eight rising 5 cm, in front of the Panda), 2 mm of noise."""
+    folder.mkdir()
+    (folder / "signals.toml").write_text("rate_hz = 50.0\n" + "".join(
+        f"\n[signals.r_hand_{a}]\ngroup = \"hand\"\n" for a in "xyz"))
+    rng, demos = np.random.default_rng(seed), []
+    for k in range(4):
+        t = np.arange(0.0, 3.0 + 0.2 * k + 1e-9, 0.02)
+        u = t / t[-1]
+        x = np.column_stack([0.45 + 0.08 * np.sin(2 * np.pi * u), 0.05 * np.sin(4 * np.pi * u),
+                             0.35 + 0.05 * u]) + rng.normal(0.0, 0.002, (len(t), 3))
+        np.savetxt(folder / f"demo{k}.csv", np.column_stack([t, x]), delimiter=",",
+                   header="t,r_hand_x,r_hand_y,r_hand_z", comments="", fmt="%.6f")
+        demos.append(x)
+    return demos
+
+
+def test_demonstrations_written_by_hand_are_learnt_and_reproduced_on_the_panda(tmp_path) -> None:
+    """CSVs of a hand's positions only (no joints, no objects) -> learn -> reproduce on the
+    Panda: the hand's path by FK of trajectory.csv, after the approach, is the demonstrations'
+    mean path in normalised time within 1 cm."""
+    demos = _hand_demos(tmp_path / "demos")
+    _run("learn", str(tmp_path / "demos"), "--out", str(tmp_path / "m.npz"))
+    _run("reproduce", str(tmp_path / "m.npz"), "--robot", str(erd(PANDA)),
+         "--end-effector", "r_hand=panda_hand_tcp", "--out", str(tmp_path / "o"))
+    t, x, info = _hands(tmp_path / "o", erd(PANDA))
+    sm = info["smoothing"]
+    assert info["feasible"] and sm["max_deviation_rad"] < 1e-2
+    assert info["dropped_signals"] == []
+    s = np.linspace(0.15, 1.0, 200)  # normalised time, after the approach
+    mean = np.mean([np.column_stack([np.interp(s, np.linspace(0, 1, len(d)), d[:, a])
+                                     for a in range(3)]) for d in demos], axis=0)
+    # the controller's clock: step k0 at the approach's end, then one step per 1/50 s
+    steps = sm["approach_samples"] + (t - sm["approach_s"]) * 50.0
+    moved = steps / steps[-1]
+    got = np.column_stack([np.interp(s, moved, x[:, a]) for a in range(3)])
+    gap = np.sqrt(np.mean(np.sum((got - mean) ** 2, axis=1)))
+    # measured 5.6 mm (GMR through 11 states rounds the figure's corners)
+    assert gap < 1e-2, f"RMS {gap * 1e3:.1f} mm from the demonstrations' mean"
+    assert np.ptp(got[:, 0]) > 0.12  # the 16 cm figure of eight is kept, not averaged away
+
+
+def test_an_end_effector_given_no_frame_is_dropped(runs, tmp_path) -> None:
+    """iCub has frames called r_hand and l_hand, so both of fondue's hands would go to it, the
+    left one to where HOAP-2's was (out of iCub's reach); ``l_hand=`` drops it and its
+    signals, and the right hand stirs in the pan placed in front of it."""
+    root, _ = runs
+    _run("reproduce", str(root / "F" / "model.npz"), "--robot",
+         str(erd("icub_description/robots/icub.urdf")), "--end-effector", "l_hand=",
+         "--object", "pan=-0.277,0.300,0.043", "--out", str(tmp_path / "o"))
+    info = _read(tmp_path / "o")[2]
+    assert info["end_effectors"] == {"r_hand": "r_hand"}
+    assert {f"l_hand_{a}" for a in "xyz"} <= set(info["dropped_signals"])
+    assert info["feasible"] and info["hand_error_mm"]["r_hand"] < 1.0
+    assert info["smoothing"]["max_deviation_rad"] < 1e-2
