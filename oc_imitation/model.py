@@ -21,10 +21,11 @@ from .encoding.retrieval import (KeyPoints, generalised_trajectory, reference_de
                                  viterbi_keypoints)
 from .encoding.space import GestureSpace, fit_gesture_space, state_means, state_posteriors
 from .exceptions import DemonstrationError, ModelFileError
-from .metric.weights import (Representation, representations, reproduced_signal_weights,
-                             signal_weights)
+from .metric.timevarying import kept_over_time, state_weights, weights_over_time
+from .metric.weights import (Representation, relative_name, representations,
+                             reproduced_signal_weights, signal_weights)
 from .modelfile import read_model_file, write_model_file
-from .preprocessing.timenorm import resample, resampled_stack
+from .preprocessing.timenorm import normalised_time, resample, resampled_stack
 from .preprocessing.transfer import DEFAULT_CUTOFF_FRACTION
 from .preprocessing.variability import MAX_STATES, hmm_variability
 
@@ -46,12 +47,18 @@ def _check_set(demo_set: DemonstrationSet) -> None:
 OBJECT_START_FRACTION = 0.1
 
 
-def object_motion(demo_set: DemonstrationSet, reps: list[Representation]) -> list[np.ndarray]:
-    """The task's object's displacement from where it started, in each demonstration.
+#: How the controller weighs the signals: the constant w_i of Eq. 5 (the paper) or W(t) of
+#: :mod:`oc_imitation.metric.timevarying` (its Sec. 5).
+WEIGHT_MODES = ("constant", "time-varying")
 
-    For every relative signal ``<hand>_rel_<axis>`` whose absolute partner ``<hand>_<axis>``
-    was recorded, the object is at ``absolute - relative``; its displacement is that minus
-    its median over the first :data:`OBJECT_START_FRACTION` of the demonstration.
+
+def object_motion(demo_set: DemonstrationSet) -> list[np.ndarray]:
+    """Each object's displacement from where it started, in each demonstration.
+
+    For every relative signal ``<hand>_rel_[<object>_]<axis>`` whose absolute partner
+    ``<hand>_<axis>`` was recorded, the object is at ``absolute - relative``; its
+    displacement is that minus its median over the first :data:`OBJECT_START_FRACTION` of
+    the demonstration.
 
     Returns
     -------
@@ -63,10 +70,12 @@ def object_motion(demo_set: DemonstrationSet, reps: list[Representation]) -> lis
     for demo in demo_set.demos:
         motion = np.zeros_like(demo.values)
         start = max(1, int(round(OBJECT_START_FRACTION * demo.n_samples)))
-        for rep in reps:
-            for a, r in zip(rep.absolute, rep.relative):
-                track = demo.values[:, names.index(a)] - demo.values[:, names.index(r)]
-                motion[:, names.index(r)] = track - np.median(track[:start])
+        for r, signal in enumerate(demo_set.signals):
+            parts = relative_name(signal.name) if signal.group == "relative" else None
+            if parts is None or f"{parts.hand}_{parts.axis}" not in names:
+                continue
+            track = demo.values[:, names.index(f"{parts.hand}_{parts.axis}")] - demo.values[:, r]
+            motion[:, r] = track - np.median(track[:start])
         out.append(motion)
     return out
 
@@ -83,6 +92,9 @@ def _check_consistent(model: "TaskModel") -> None:
             and model.state_means_.shape == (model.n_states_, D)
             and model.object_motion_means_.shape == (model.n_states_, n)
             and model.mean_curve_.ndim == 2 and model.mean_curve_.shape[1] == n
+            and model.weights_over_time_.ndim == 2 and model.weights_over_time_.shape[1] == n
+            and model.state_weights_.ndim == 2 and model.state_weights_.shape[1] == n
+            and model.state_measured_.shape == (model.state_weights_.shape[0],)
             and model.n_states_ == model.hmm_.n_components
             and all(np.all((k.state >= 0) & (k.state < model.n_states_)) for k in model.keypoints_)):
         raise ValueError("array shapes do not agree with each other")
@@ -106,6 +118,10 @@ class TaskModel:
         States (<= 20) and EM iterations (<= 2) of the left-right HMM of Sec. 2.1.
     bic_patience : int or None
         Stop the BIC scan after this many K without improvement (None: try all).
+    weights : {"constant", "time-varying"}
+        What the controller weighs by: the constant w_i of Eq. 5 (the paper, the default) or
+        W(t) (:mod:`oc_imitation.metric.timevarying`). With ``"time-varying"`` a signal is
+        kept (encoded) when it matters in at least one phase; both are always reported.
 
     Attributes
     ----------
@@ -115,7 +131,15 @@ class TaskModel:
     weights_ : array, shape (n_signals,)
         w_i = f(d_i) (Eq. 5), reported for every signal, dropped or not.
     kept_ : array of bool, shape (n_signals,)
-        f(d_i) >= 0.1; the kept signals are encoded by the fully-connected HMM.
+        The signals encoded by the fully-connected HMM: f(d_i) >= 0.1, or with
+        ``weights="time-varying"`` w_{k,i} >= 0.1 in at least one measured phase.
+    weights_over_time_ : array, shape (101, n_signals)
+        W(t) = w_i(t) on normalised time ``linspace(0, 1, 101)``, along the reference
+        demonstration's time (the one retrieval follows); see :meth:`retrieve_weights`.
+    state_weights_ : array, shape (n_phases, n_signals)
+        w_{k,i} of each state (phase) of the left-right HMM of Sec. 2.1.
+    state_measured_ : array of bool, shape (n_phases,)
+        Phases with enough samples to measure; the others use the constant weight.
     representations_ : list of Representation
         Absolute vs relative hand description chosen (Sec. 3).
     controller_weights_ : array, shape (n_signals,)
@@ -149,7 +173,7 @@ class TaskModel:
     def __init__(self, max_states: int = 20, n_restarts: int = 2, random_state: int | None = 0,
                  cutoff_fraction: float = DEFAULT_CUTOFF_FRACTION,
                  preprocess_states: int = MAX_STATES, preprocess_iter: int = 2,
-                 bic_patience: int | None = 3):
+                 bic_patience: int | None = 3, weights: str = "constant"):
         self.max_states = max_states
         self.n_restarts = n_restarts
         self.random_state = random_state
@@ -157,23 +181,32 @@ class TaskModel:
         self.preprocess_states = preprocess_states
         self.preprocess_iter = preprocess_iter
         self.bic_patience = bic_patience
+        self.weights = weights
 
     def get_params(self) -> dict[str, object]:
         """The configuration given to ``__init__``."""
         return {k: getattr(self, k) for k in ("max_states", "n_restarts", "random_state",
-                "cutoff_fraction", "preprocess_states", "preprocess_iter", "bic_patience")}
+                "cutoff_fraction", "preprocess_states", "preprocess_iter", "bic_patience",
+                "weights")}
 
     def fit(self, demo_set: DemonstrationSet) -> "TaskModel":
         """Learn weights, the BIC-chosen HMM, the recognition threshold and key-points."""
+        if self.weights not in WEIGHT_MODES:
+            raise ValueError(f"weights must be one of {WEIGHT_MODES}, got {self.weights!r}")
         _check_set(demo_set)
         self.signals_ = tuple(demo_set.signals)
-        self.variability_ = hmm_variability(demo_set, self.preprocess_states, self.preprocess_iter).d
+        variability = hmm_variability(demo_set, self.preprocess_states, self.preprocess_iter)
+        self.variability_ = variability.d
         w = signal_weights(self.variability_, self.signals_, self.cutoff_fraction)
-        if not w.kept.any():
+        self.state_weights_, self.state_measured_ = state_weights(variability, self.signals_,
+                                                                  self.cutoff_fraction)
+        kept = (kept_over_time(self.state_weights_, self.state_measured_)
+                if self.weights == "time-varying" else w.kept)
+        if not kept.any():
             raise DemonstrationError(demo_set.source, "every signal varies too much across the "
                                      "demonstrations to be imitated (all weights < 0.1); check "
                                      "range/resolution in signals.toml")
-        self.weights_, self.kept_ = w.weight, w.kept
+        self.weights_, self.kept_ = w.weight, kept
         self.representations_ = representations(self.signals_, self.weights_)
         self.controller_weights_ = reproduced_signal_weights(self.signals_, w, self.representations_)
         kept = demo_set.subset([s.name for s, k in zip(self.signals_, self.kept_) if k])
@@ -188,9 +221,11 @@ class TaskModel:
         self.threshold_ = belongs_threshold(leave_one_out_scores(demos, self.space_, self.n_states_))
         gamma = state_posteriors(self.hmm_, self.space_, demos)
         self.state_means_ = state_means(gamma, demos)
-        self.object_motion_means_ = state_means(gamma, object_motion(demo_set,
-                                                                     self.representations_))
+        self.object_motion_means_ = state_means(gamma, object_motion(demo_set))
         reference = reference_demonstration(self.hmm_, self.space_, demos)
+        self.weights_over_time_ = weights_over_time(
+            variability, self.signals_, demo_set.demos[reference].values,
+            cutoff_fraction=self.cutoff_fraction).weight
         self.keypoints_ = viterbi_keypoints(self.hmm_, self.space_, [demos[reference]])
         self.mean_curve_ = resampled_stack([d.values for d in demo_set.demos]).mean(axis=0)
         return self
@@ -248,8 +283,21 @@ class TaskModel:
         resolution = np.array([s.resolution for s in self.signals_])
         return np.where(np.ptp(motion, axis=0) > resolution, motion, 0.0)
 
+    def retrieve_weights(self, n_samples: int) -> np.ndarray:
+        """W(t) = w_i(t) on the time of :meth:`retrieve` (:mod:`~.metric.timevarying`).
+
+        Reported for every signal, dropped or not, as ``weights_`` is.
+
+        Returns
+        -------
+        array, shape (n_samples, n_signals)
+            In [0, 1].
+        """
+        return resample(self.weights_over_time_, n_samples)
+
     def summary(self) -> dict[str, object]:
         """The ``inspect --json`` object."""
+        n_points = self.weights_over_time_.shape[0]
         return {
             "signals": [{"name": s.name, "group": s.group, "variability": float(d),
                          "weight": float(w), "kept": bool(k), "controller_weight": float(c)}
@@ -262,6 +310,15 @@ class TaskModel:
             # JSON has no infinity: a threshold of -inf (every LOO score non-finite) is null.
             "threshold": float(self.threshold_) if np.isfinite(self.threshold_) else None,
             "representations": [r._asdict() for r in self.representations_],
+            "weights_mode": self.weights,
+            "weights_over_time": {
+                "t": [round(float(t), 6) for t in normalised_time(n_points)],
+                "weights": {s.name: [round(float(v), 6) for v in self.weights_over_time_[:, i]]
+                            for i, s in enumerate(self.signals_)},
+                "phases": int(len(self.state_measured_)),
+                # phases too short to measure use the constant weight of Eq. 5
+                "phases_with_constant_weight": [int(k) for k in
+                                                np.flatnonzero(~self.state_measured_)]},
         }
 
     def save(self, path: str | os.PathLike) -> None:
@@ -280,6 +337,8 @@ class TaskModel:
             "key_state": np.concatenate([k.state for k in self.keypoints_]).astype(np.int64),
             "key_lengths": np.array([len(k.s) for k in self.keypoints_], dtype=np.int64),
             "mean_curve": self.mean_curve_,
+            "weights_over_time": self.weights_over_time_, "state_weights": self.state_weights_,
+            "state_measured": self.state_measured_,
         }
         meta = {"signals": [asdict(s) for s in self.signals_], "params": self.get_params(),
                 "n_states": int(self.n_states_), "log_likelihood": float(self.log_likelihood_),
@@ -297,7 +356,8 @@ class TaskModel:
             self.variability_, self.weights_ = a["variability"], a["weight"]
             self.kept_, self.controller_weights_ = a["kept"].astype(bool), a["controller_weight"]
             self.representations_ = [Representation(r["hand"], tuple(r["absolute"]),
-                                                    tuple(r["relative"]), r["chosen"])
+                                                    tuple(r["relative"]), r["chosen"],
+                                                    r.get("object", ""))
                                      for r in meta["representations"]]
             self.hmm_ = as_gaussian_hmm(a["startprob"], a["transmat"], a["means"], a["covars"])
             self.space_ = GestureSpace(a["space_scale"], a["space_projection"])
@@ -310,6 +370,8 @@ class TaskModel:
             self.keypoints_ = [KeyPoints(a["key_s"][i:j], a["key_state"][i:j])
                                for i, j in zip(bounds[:-1], bounds[1:])]
             self.mean_curve_ = a["mean_curve"]
+            self.weights_over_time_, self.state_weights_ = a["weights_over_time"], a["state_weights"]
+            self.state_measured_ = a["state_measured"].astype(bool)
             _check_consistent(self)
         except (KeyError, TypeError, ValueError, IndexError) as exc:
             raise ModelFileError(path, f"model file is missing or has malformed content ({exc}); "

@@ -22,6 +22,8 @@ from ..demonstrations.dataset import Signal
 from ..preprocessing.transfer import DEFAULT_CUTOFF_FRACTION, DROP_THRESHOLD, transfer
 
 REL_TAG = "_rel_"
+#: Key of the absolute description in :func:`descriptions` (no object is named this way).
+ABSOLUTE = "<absolute>"
 
 
 class Weights(NamedTuple):
@@ -40,12 +42,55 @@ class Weights(NamedTuple):
 
 
 class Representation(NamedTuple):
-    """The absolute and relative descriptions of one hand and which one to reproduce."""
+    """The absolute and relative descriptions of one hand and which one to reproduce.
+
+    ``object`` names the object of ``relative`` when the signals name it
+    (``r_hand_rel_cube_x``), "" for the task's single object (``r_hand_rel_x``).
+    With several objects, ``relative`` is the description of the object with the largest
+    mean weight.
+    """
 
     hand: str
     absolute: tuple[str, ...]
     relative: tuple[str, ...]
     chosen: str  # "absolute" or "relative"
+    object: str = ""
+
+
+class RelativeName(NamedTuple):
+    """The parts of a relative signal's name: ``<hand>_rel_[<object>_]<axis>``."""
+
+    hand: str
+    object: str  # "" for the task's single object
+    axis: str
+
+
+def relative_name(name: str) -> RelativeName | None:
+    """Split ``r_hand_rel_x`` -> (r_hand, "", x) and ``r_hand_rel_cube_x`` -> (r_hand, cube, x);
+    None for a name without :data:`REL_TAG`."""
+    if REL_TAG not in name:
+        return None
+    hand, rest = name.split(REL_TAG, 1)
+    obj, _, axis = rest.rpartition("_")
+    return RelativeName(hand, obj, axis)
+
+
+def descriptions(signals: tuple[Signal, ...]) -> dict[str, dict[str, dict[str, str]]]:
+    """Every hand's descriptions, axis by axis: {hand: {object: {axis: signal name}}}.
+
+    The absolute description is keyed :data:`ABSOLUTE`, the relative ones by their object
+    ("" for the task's single object). Only relative signals (group ``relative``) whose absolute partner ``<hand>_<axis>`` was recorded count.
+    """
+    names = {s.name for s in signals}
+    out: dict[str, dict[str, dict[str, str]]] = {}
+    for s in signals:
+        parts = relative_name(s.name) if s.group == "relative" else None
+        if parts is None or f"{parts.hand}_{parts.axis}" not in names:
+            continue
+        hand = out.setdefault(parts.hand, {})
+        hand.setdefault(ABSOLUTE, {})[parts.axis] = f"{parts.hand}_{parts.axis}"
+        hand.setdefault(parts.object, {})[parts.axis] = s.name
+    return out
 
 
 def signal_weights(d: np.ndarray, signals: tuple[Signal, ...],
@@ -65,24 +110,24 @@ def signal_weights(d: np.ndarray, signals: tuple[Signal, ...],
 
 
 def representations(signals: tuple[Signal, ...], weight: np.ndarray) -> list[Representation]:
-    """Pair absolute and relative hand signals and pick the one with larger weights (Sec. 3)."""
-    names = [s.name for s in signals]
-    pairs: dict[str, tuple[list[str], list[str]]] = {}
-    for s in signals:
-        if s.group != "relative" or REL_TAG not in s.name:
-            continue
-        hand, axis = s.name.split(REL_TAG, 1)
-        absolute = f"{hand}_{axis}"
-        if absolute in names:
-            abs_list, rel_list = pairs.setdefault(hand, ([], []))
-            abs_list.append(absolute)
-            rel_list.append(s.name)
+    """Pair absolute and relative hand signals and pick the one with larger weights (Sec. 3).
+
+    With several objects, each hand's relative description is that of the object with the
+    largest mean weight; it is chosen if it beats the absolute one (ties: absolute).
+    """
+    index = {s.name: i for i, s in enumerate(signals)}
     out = []
-    for hand, (abs_list, rel_list) in sorted(pairs.items()):
-        w_abs = np.mean([weight[names.index(n)] for n in abs_list])
-        w_rel = np.mean([weight[names.index(n)] for n in rel_list])
-        out.append(Representation(hand, tuple(abs_list), tuple(rel_list),
-                                  "relative" if w_rel > w_abs else "absolute"))
+    for hand, by_object in sorted(descriptions(signals).items()):
+        def mean(names: dict[str, str]) -> float:
+            return float(np.mean([weight[index[n]] for n in names.values()]))
+
+        objects = [o for o in by_object if o != ABSOLUTE]
+        best = max(objects, key=lambda o: mean(by_object[o]))  # first of equals: config order
+        rel = by_object[best]
+        abs_names = tuple(by_object[ABSOLUTE][a] for a in rel)
+        w_abs = float(np.mean([weight[index[n]] for n in abs_names]))
+        out.append(Representation(hand, abs_names, tuple(rel.values()),
+                                  "relative" if mean(rel) > w_abs else "absolute", best))
     return out
 
 
@@ -96,7 +141,11 @@ def reproduced_signal_weights(signals: tuple[Signal, ...], weights: Weights,
     """
     names = [s.name for s in signals]
     w = np.where(weights.kept, weights.weight, 0.0)
+    by_hand = descriptions(signals)
     for rep in reps:
-        for n in (rep.relative if rep.chosen == "absolute" else rep.absolute):
-            w[names.index(n)] = 0.0
+        reproduced = rep.object if rep.chosen == "relative" else ABSOLUTE
+        for obj, axes in by_hand.get(rep.hand, {}).items():
+            if obj != reproduced:  # every description of this hand but the chosen one
+                for n in axes.values():
+                    w[names.index(n)] = 0.0
     return w

@@ -20,7 +20,7 @@ import numpy as np
 
 from ..demonstrations.dataset import DemonstrationSet
 from .floor import FlooredGaussianHMM, quiet_em
-from .scaling import fit_scaling
+from .scaling import Scaling, fit_scaling
 from .timenorm import resampled_stack
 
 #: Up to 20 states (Sec. 2.1) ...
@@ -44,12 +44,27 @@ class Variability(NamedTuple):
         Viterbi state sequence of each demonstration.
     hmm : FlooredGaussianHMM
         The left-right model, on standardised signals.
+    scaling : Scaling
+        The standardisation the HMM works in.
+    state_d : array, shape (n_states, n_signals)
+        Each state's spread sigma_i of every signal, in the signal's unit, floored at the
+        resolution: the variability of one phase of the task (the paper's Sec. 5: "the
+        variability of each state of the HMM separately"); ``d`` is the root mean square of
+        ``state_d`` over the visited samples.
+    state_samples : array of int, shape (n_states,)
+        Samples of all demonstrations whose Viterbi path visits each state.
+    state_demos : array of int, shape (n_states,)
+        Demonstrations that visit each state.
     """
 
     d: np.ndarray
     n_states: int
     paths: list[np.ndarray]
     hmm: FlooredGaussianHMM
+    scaling: Scaling
+    state_d: np.ndarray
+    state_samples: np.ndarray
+    state_demos: np.ndarray
 
 
 def left_right_states(lengths: list[int], max_states: int = MAX_STATES) -> int:
@@ -128,7 +143,11 @@ def hmm_variability(demo_set: DemonstrationSet, max_states: int = MAX_STATES,
                  for a, b in zip(offsets[:-1], offsets[1:])]
     visited = np.concatenate(paths)
     return Variability(d=np.sqrt(var[visited].mean(axis=0)) * scaling.scale, n_states=n_states,
-                       paths=paths, hmm=hmm)
+                       paths=paths, hmm=hmm, scaling=scaling,
+                       state_d=np.sqrt(var) * scaling.scale,
+                       state_samples=np.bincount(visited, minlength=n_states),
+                       state_demos=np.sum([np.bincount(np.unique(p), minlength=n_states)
+                                           for p in paths], axis=0))
 
 
 def naive_variability(demo_set: DemonstrationSet, n_samples: int | None = None) -> np.ndarray:

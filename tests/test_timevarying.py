@@ -1,0 +1,119 @@
+"""Time-varying weights W(t) (the paper's Sec. 5): per-phase variability -> w_i(t)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from oc_imitation.demonstrations import Demonstration, DemonstrationSet, Signal
+from oc_imitation.metric.timevarying import description_shares, state_weights
+from oc_imitation.metric.weights import representations, reproduced_signal_weights, signal_weights
+from oc_imitation.model import TaskModel
+from oc_imitation.preprocessing.transfer import transfer
+from oc_imitation.preprocessing.variability import hmm_variability
+
+from synthetic_demos import warp
+
+NAMES = ["a", "b", "c"]
+
+
+def phased_set(warp_amount: float, seed: int = 0, n_demos: int = 5) -> DemonstrationSet:
+    """``a`` the same in every demo in the first half of the task and a per-demo random
+    offset in the second; ``b`` the reverse; ``c`` the same throughout. Each demo has its
+    own length and its own time warp, so the phase change falls at another sample in each."""
+    rng = np.random.default_rng(seed)
+    demos = []
+    for _ in range(n_demos):
+        n = int(rng.integers(120, 180))
+        u = np.linspace(0.0, 1.0, n)
+        s = warp(u, rng.uniform(-warp_amount, warp_amount))
+        first = s < 0.5
+        a = np.where(first, np.cos(2 * np.pi * s), rng.uniform(-1, 1))
+        b = np.where(first, rng.uniform(-1, 1), np.sin(2 * np.pi * s))
+        c = np.cos(np.pi * s)
+        values = np.column_stack([a, b, c]) + rng.normal(0.0, 0.005, (n, 3))
+        demos.append(Demonstration(t=u * n / 15.0, values=values))
+    signals = tuple(Signal(name, "other", 2.5, 0.02) for name in NAMES)
+    return DemonstrationSet(signals=signals, demos=demos, rate_hz=15.0)
+
+
+@pytest.fixture(scope="module", params=[(0.0, 3), (0.25, 1)])
+def fitted(request):
+    ds = phased_set(*request.param)
+    return ds, TaskModel(random_state=0, weights="time-varying").fit(ds)
+
+
+def test_a_signal_strict_in_one_phase_is_weighted_there_only(fitted):
+    ds, model = fitted
+    W = model.retrieve_weights(101)
+    early, late = slice(0, 30), slice(71, 101)  # t <= 0.29 and t >= 0.71: clear of the change
+    a, b, c = (W[:, ds.index(n)] for n in NAMES)
+    # strict phases stay above 0.8, not 1: a state's spread also holds the curve's own change
+    # during the state (as in Eq. 2), 0.1 of the range for the steepest part of the cosine
+    assert a[early].min() > 0.8 and a[late].max() < 0.1
+    assert b[early].max() < 0.1 and b[late].min() > 0.8
+    assert c.min() > 0.9
+    # the constant weights of Eq. 5 lose both phased constraints
+    assert model.weights_[ds.index("a")] < 0.5 and model.weights_[ds.index("b")] < 0.5
+
+
+def test_constant_weights_are_eq5_of_the_per_state_spreads(fitted):
+    ds, model = fitted
+    v = hmm_variability(ds)
+    visited = np.concatenate(v.paths)
+    d = np.sqrt((v.state_d[visited] ** 2).mean(axis=0))  # Eq. 2 from the per-phase spreads
+    np.testing.assert_allclose(d, v.d, rtol=1e-10)
+    constant = TaskModel(random_state=0).fit(ds)
+    np.testing.assert_array_equal(constant.weights_, model.weights_)
+    np.testing.assert_array_equal(constant.weights_, signal_weights(v.d, ds.signals).weight)
+    assert constant.weights == "constant"  # the default stays the paper's
+
+
+def test_phases_too_short_to_measure_fall_back_to_the_constant_weight():
+    ds = phased_set(0.1, seed=1)
+    v = hmm_variability(ds)
+    short = v._replace(state_samples=np.where(np.arange(v.n_states) == 0, 1, v.state_samples))
+    w, measured = state_weights(short, ds.signals)
+    constant = transfer(v.d, np.full(3, 0.02), np.full(3, 2.5))
+    assert not measured[0] and measured[1:].all()
+    np.testing.assert_array_equal(w[0], constant)
+    assert not np.allclose(w[1], constant)
+
+
+def test_time_varying_model_round_trips_through_its_file(fitted, tmp_path):
+    _, model = fitted
+    model.save(tmp_path / "m.npz")
+    back = TaskModel.load(tmp_path / "m.npz")
+    np.testing.assert_array_equal(back.retrieve_weights(60), model.retrieve_weights(60))
+    assert back.weights == "time-varying"
+    summary = back.summary()["weights_over_time"]
+    assert len(summary["t"]) >= 50 and summary["t"][0] == 0.0 and summary["t"][-1] == 1.0
+    assert set(summary["weights"]) == set(NAMES)
+
+
+def two_object_signals() -> tuple[Signal, ...]:
+    return tuple(Signal(f"r_hand{rel}_{a}", "relative" if rel else "hand", 0.2, 0.01)
+                 for rel in ("", "_rel_pick", "_rel_place") for a in "xyz")
+
+
+def test_the_description_follows_the_larger_weight_at_each_instant():
+    sig = two_object_signals()
+    t = np.linspace(0, 1, 11)[:, None]
+    # absolute weak throughout, relative to pick strong early, to place strong late
+    W = np.column_stack([np.full((11, 3), 0.05), np.repeat(1 - t, 3, 1), np.repeat(t, 3, 1)])
+    alpha = description_shares(sig, W, np.ones(9, bool))
+    np.testing.assert_allclose(alpha.reshape(11, 3, 3).sum(axis=1), 1.0)
+    assert np.all(alpha[0, 3:6] == 1.0) and np.all(alpha[-1, 6:9] == 1.0)
+    assert np.all(alpha[:, :3] == 0.0)  # below the drop threshold while another is not
+    np.testing.assert_allclose(alpha[5, 3:9], 0.5)
+
+
+def test_constant_choice_with_two_objects_picks_the_best_object():
+    sig = two_object_signals()
+    w = np.r_[np.full(3, 0.2), np.full(3, 0.3), np.full(3, 0.8)]
+    (rep,) = representations(sig, w)
+    assert rep.chosen == "relative" and rep.object == "place"
+    assert rep.relative == ("r_hand_rel_place_x", "r_hand_rel_place_y", "r_hand_rel_place_z")
+    weights = signal_weights(np.full(9, 0.0), sig)._replace(weight=w)
+    cw = reproduced_signal_weights(sig, weights, [rep])
+    np.testing.assert_array_equal(cw, np.r_[np.zeros(6), np.full(3, 0.8)])
