@@ -10,11 +10,9 @@ Eq. 5, and saves it all to one versioned, checksummed file.
 from __future__ import annotations
 
 import os
-from dataclasses import asdict
-
 import numpy as np
 
-from .demonstrations.dataset import Demonstration, DemonstrationSet, Signal
+from .demonstrations.dataset import TASK_OBJECT, Demonstration, DemonstrationSet, Signal
 from .encoding.hmm import as_gaussian_hmm, select_by_bic
 from .encoding.recognition import belongs_threshold, leave_one_out_scores, per_sample_log_likelihood
 from .encoding.retrieval import (KeyPoints, generalised_trajectory, reference_demonstration,
@@ -22,7 +20,7 @@ from .encoding.retrieval import (KeyPoints, generalised_trajectory, reference_de
 from .encoding.space import GestureSpace, fit_gesture_space, state_means, state_posteriors
 from .exceptions import DemonstrationError, ModelFileError
 from .metric.timevarying import kept_over_time, state_weights, weights_over_time
-from .metric.weights import (Representation, relative_name, representations,
+from .metric.weights import (ABSOLUTE, Representation, descriptions, representations,
                              reproduced_signal_weights, signal_weights)
 from .modelfile import read_model_file, write_model_file
 from .preprocessing.timenorm import normalised_time, resample, resampled_stack
@@ -70,12 +68,12 @@ def object_motion(demo_set: DemonstrationSet) -> list[np.ndarray]:
     for demo in demo_set.demos:
         motion = np.zeros_like(demo.values)
         start = max(1, int(round(OBJECT_START_FRACTION * demo.n_samples)))
-        for r, signal in enumerate(demo_set.signals):
-            parts = relative_name(signal.name) if signal.group == "relative" else None
-            if parts is None or f"{parts.hand}_{parts.axis}" not in names:
-                continue
-            track = demo.values[:, names.index(f"{parts.hand}_{parts.axis}")] - demo.values[:, r]
-            motion[:, r] = track - np.median(track[:start])
+        for by_object in descriptions(demo_set.signals).values():
+            for obj, axes in by_object.items():
+                for axis, name in axes.items() if obj != ABSOLUTE else ():
+                    r = names.index(name)
+                    track = demo.values[:, names.index(by_object[ABSOLUTE][axis])] - demo.values[:, r]
+                    motion[:, r] = track - np.median(track[:start])
         out.append(motion)
     return out
 
@@ -340,7 +338,7 @@ class TaskModel:
             "weights_over_time": self.weights_over_time_, "state_weights": self.state_weights_,
             "state_measured": self.state_measured_,
         }
-        meta = {"signals": [asdict(s) for s in self.signals_], "params": self.get_params(),
+        meta = {"signals": [s.spec() for s in self.signals_], "params": self.get_params(),
                 "n_states": int(self.n_states_), "log_likelihood": float(self.log_likelihood_),
                 "threshold": float(self.threshold_),
                 "representations": [r._asdict() for r in self.representations_]}
@@ -357,7 +355,7 @@ class TaskModel:
             self.kept_, self.controller_weights_ = a["kept"].astype(bool), a["controller_weight"]
             self.representations_ = [Representation(r["hand"], tuple(r["absolute"]),
                                                     tuple(r["relative"]), r["chosen"],
-                                                    r.get("object", ""))
+                                                    r.get("object", TASK_OBJECT))
                                      for r in meta["representations"]]
             self.hmm_ = as_gaussian_hmm(a["startprob"], a["transmat"], a["means"], a["covars"])
             self.space_ = GestureSpace(a["space_scale"], a["space_projection"])

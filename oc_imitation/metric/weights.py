@@ -7,7 +7,10 @@ Sec. 3: "the weights for the position of the hand relative to the objects were u
 determine which of the absolute or relative task description one should choose, by picking
 the representation with maximal weights". A relative signal is named like its absolute
 counterpart with ``_rel`` after the hand's name: ``r_hand_rel_x`` (group ``relative``) pairs
-with ``r_hand_x`` (group ``hand``). For each such hand, the representation with the larger
+with ``r_hand_x`` (group ``hand``): the same end effector and axis
+(:class:`~oc_imitation.demonstrations.dataset.Signal`'s parsed fields). With several objects
+the names say which (``r_hand_rel_cube_x``); the hand's relative description is then that of
+the object with the largest weights. For each such hand, the representation with the larger
 mean weight is reproduced (ties go to the absolute one); the other gets weight 0 in the
 controller.
 """
@@ -18,10 +21,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..demonstrations.dataset import Signal
+from ..demonstrations.dataset import HANDS, TASK_OBJECT, Signal
 from ..preprocessing.transfer import DEFAULT_CUTOFF_FRACTION, DROP_THRESHOLD, transfer
 
-REL_TAG = "_rel_"
 #: Key of the absolute description in :func:`descriptions` (no object is named this way).
 ABSOLUTE = "<absolute>"
 
@@ -44,8 +46,9 @@ class Weights(NamedTuple):
 class Representation(NamedTuple):
     """The absolute and relative descriptions of one hand and which one to reproduce.
 
-    ``object`` names the object of ``relative`` when the signals name it
-    (``r_hand_rel_cube_x``), "" for the task's single object (``r_hand_rel_x``).
+    ``object`` is the ``relative_to`` of ``relative``: an object's name when the signals name
+    it (``r_hand_rel_cube_x``), :data:`~oc_imitation.demonstrations.dataset.TASK_OBJECT` for
+    the task's single object (``r_hand_rel_x``).
     With several objects, ``relative`` is the description of the object with the largest
     mean weight.
     """
@@ -54,42 +57,28 @@ class Representation(NamedTuple):
     absolute: tuple[str, ...]
     relative: tuple[str, ...]
     chosen: str  # "absolute" or "relative"
-    object: str = ""
-
-
-class RelativeName(NamedTuple):
-    """The parts of a relative signal's name: ``<hand>_rel_[<object>_]<axis>``."""
-
-    hand: str
-    object: str  # "" for the task's single object
-    axis: str
-
-
-def relative_name(name: str) -> RelativeName | None:
-    """Split ``r_hand_rel_x`` -> (r_hand, "", x) and ``r_hand_rel_cube_x`` -> (r_hand, cube, x);
-    None for a name without :data:`REL_TAG`."""
-    if REL_TAG not in name:
-        return None
-    hand, rest = name.split(REL_TAG, 1)
-    obj, _, axis = rest.rpartition("_")
-    return RelativeName(hand, obj, axis)
+    object: str = TASK_OBJECT
 
 
 def descriptions(signals: tuple[Signal, ...]) -> dict[str, dict[str, dict[str, str]]]:
     """Every hand's descriptions, axis by axis: {hand: {object: {axis: signal name}}}.
 
-    The absolute description is keyed :data:`ABSOLUTE`, the relative ones by their object
-    ("" for the task's single object). Only relative signals (group ``relative``) whose absolute partner ``<hand>_<axis>`` was recorded count.
+    The absolute description is keyed :data:`ABSOLUTE`, the relative ones by their
+    ``relative_to``. Only relative signals whose absolute partner (group ``hand``, the same
+    end effector and axis) was recorded count.
     """
-    names = {s.name for s in signals}
+    absolute_of = {(s.end_effector, s.axis): s.name for s in signals
+                   if s.group == "hand" and s.end_effector is not None}
     out: dict[str, dict[str, dict[str, str]]] = {}
     for s in signals:
-        parts = relative_name(s.name) if s.group == "relative" else None
-        if parts is None or f"{parts.hand}_{parts.axis}" not in names:
+        if s.group != "relative" or s.end_effector is None or s.relative_to in (None, HANDS):
             continue
-        hand = out.setdefault(parts.hand, {})
-        hand.setdefault(ABSOLUTE, {})[parts.axis] = f"{parts.hand}_{parts.axis}"
-        hand.setdefault(parts.object, {})[parts.axis] = s.name
+        absolute = absolute_of.get((s.end_effector, s.axis))
+        if absolute is None or s.axis is None:
+            continue
+        hand = out.setdefault(s.end_effector, {})
+        hand.setdefault(ABSOLUTE, {})[s.axis] = absolute
+        hand.setdefault(str(s.relative_to), {})[s.axis] = s.name
     return out
 
 
