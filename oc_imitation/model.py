@@ -19,7 +19,7 @@ from .encoding.retrieval import (KeyPoints, generalised_trajectory, reference_de
                                  viterbi_keypoints)
 from .encoding.space import GestureSpace, fit_gesture_space, state_means, state_posteriors
 from .exceptions import DemonstrationError, ModelFileError
-from .metric.timevarying import kept_over_time, state_weights, weights_over_time
+from .metric.timevarying import WEIGHT_MODES, kept_over_time, sample_weights, state_weights
 from .metric.weights import (ABSOLUTE, Representation, descriptions, representations,
                              reproduced_signal_weights, signal_weights)
 from .modelfile import read_model_file, write_model_file
@@ -40,14 +40,12 @@ def _check_set(demo_set: DemonstrationSet) -> None:
                                      "all finite")
 
 
+#: Samples of W(t) in the ``inspect --json`` summary (normalised time [0, 1]).
+WEIGHTS_OVER_TIME_POINTS = 101
+
 #: Fraction of each demonstration over which the object's starting position is taken (its
 #: median, robust to the tracker's noise).
 OBJECT_START_FRACTION = 0.1
-
-
-#: How the controller weighs the signals: the constant w_i of Eq. 5 (the paper) or W(t) of
-#: :mod:`oc_imitation.metric.timevarying` (its Sec. 5).
-WEIGHT_MODES = ("constant", "time-varying")
 
 
 def object_motion(demo_set: DemonstrationSet) -> list[np.ndarray]:
@@ -90,7 +88,7 @@ def _check_consistent(model: "TaskModel") -> None:
             and model.state_means_.shape == (model.n_states_, D)
             and model.object_motion_means_.shape == (model.n_states_, n)
             and model.mean_curve_.ndim == 2 and model.mean_curve_.shape[1] == n
-            and model.weights_over_time_.ndim == 2 and model.weights_over_time_.shape[1] == n
+            and model.weight_means_.shape == (model.n_states_, n)
             and model.state_weights_.ndim == 2 and model.state_weights_.shape[1] == n
             and model.state_measured_.shape == (model.state_weights_.shape[0],)
             and model.n_states_ == model.hmm_.n_components
@@ -131,9 +129,10 @@ class TaskModel:
     kept_ : array of bool, shape (n_signals,)
         The signals encoded by the fully-connected HMM: f(d_i) >= 0.1, or with
         ``weights="time-varying"`` w_{k,i} >= 0.1 in at least one measured phase.
-    weights_over_time_ : array, shape (101, n_signals)
-        W(t) = w_i(t) on normalised time ``linspace(0, 1, 101)``, along the reference
-        demonstration's time (the one retrieval follows); see :meth:`retrieve_weights`.
+    weight_means_ : array, shape (n_states, n_signals)
+        Each state's posterior-weighted mean of w_i(t) over the training samples
+        (:func:`~oc_imitation.metric.timevarying.sample_weights`), what
+        :meth:`retrieve_weights` interpolates into W(t).
     state_weights_ : array, shape (n_phases, n_signals)
         w_{k,i} of each state (phase) of the left-right HMM of Sec. 2.1.
     state_measured_ : array of bool, shape (n_phases,)
@@ -220,10 +219,9 @@ class TaskModel:
         gamma = state_posteriors(self.hmm_, self.space_, demos)
         self.state_means_ = state_means(gamma, demos)
         self.object_motion_means_ = state_means(gamma, object_motion(demo_set))
+        self.weight_means_ = state_means(gamma, sample_weights(
+            variability, self.signals_, [d.values for d in demo_set.demos], self.cutoff_fraction))
         reference = reference_demonstration(self.hmm_, self.space_, demos)
-        self.weights_over_time_ = weights_over_time(
-            variability, self.signals_, demo_set.demos[reference].values,
-            cutoff_fraction=self.cutoff_fraction).weight
         self.keypoints_ = viterbi_keypoints(self.hmm_, self.space_, [demos[reference]])
         self.mean_curve_ = resampled_stack([d.values for d in demo_set.demos]).mean(axis=0)
         return self
@@ -291,11 +289,12 @@ class TaskModel:
         array, shape (n_samples, n_signals)
             In [0, 1].
         """
-        return resample(self.weights_over_time_, n_samples)
+        W = generalised_trajectory(self.weight_means_, self.keypoints_[0], n_samples)
+        return np.clip(W, 0.0, 1.0)  # PCHIP does not overshoot; this only removes rounding
 
     def summary(self) -> dict[str, object]:
         """The ``inspect --json`` object."""
-        n_points = self.weights_over_time_.shape[0]
+        W = self.retrieve_weights(WEIGHTS_OVER_TIME_POINTS)
         return {
             "signals": [{"name": s.name, "group": s.group, "variability": float(d),
                          "weight": float(w), "kept": bool(k), "controller_weight": float(c)}
@@ -310,8 +309,8 @@ class TaskModel:
             "representations": [r._asdict() for r in self.representations_],
             "weights_mode": self.weights,
             "weights_over_time": {
-                "t": [round(float(t), 6) for t in normalised_time(n_points)],
-                "weights": {s.name: [round(float(v), 6) for v in self.weights_over_time_[:, i]]
+                "t": [round(float(t), 6) for t in normalised_time(WEIGHTS_OVER_TIME_POINTS)],
+                "weights": {s.name: [round(float(v), 6) for v in W[:, i]]
                             for i, s in enumerate(self.signals_)},
                 "phases": int(len(self.state_measured_)),
                 # phases too short to measure use the constant weight of Eq. 5
@@ -335,7 +334,7 @@ class TaskModel:
             "key_state": np.concatenate([k.state for k in self.keypoints_]).astype(np.int64),
             "key_lengths": np.array([len(k.s) for k in self.keypoints_], dtype=np.int64),
             "mean_curve": self.mean_curve_,
-            "weights_over_time": self.weights_over_time_, "state_weights": self.state_weights_,
+            "weight_means": self.weight_means_, "state_weights": self.state_weights_,
             "state_measured": self.state_measured_,
         }
         meta = {"signals": [s.spec() for s in self.signals_], "params": self.get_params(),
@@ -368,7 +367,7 @@ class TaskModel:
             self.keypoints_ = [KeyPoints(a["key_s"][i:j], a["key_state"][i:j])
                                for i, j in zip(bounds[:-1], bounds[1:])]
             self.mean_curve_ = a["mean_curve"]
-            self.weights_over_time_, self.state_weights_ = a["weights_over_time"], a["state_weights"]
+            self.weight_means_, self.state_weights_ = a["weight_means"], a["state_weights"]
             self.state_measured_ = a["state_measured"].astype(bool)
             _check_consistent(self)
         except (KeyError, TypeError, ValueError, IndexError) as exc:

@@ -57,16 +57,35 @@ def test_a_signal_strict_in_one_phase_is_weighted_there_only(fitted):
     assert model.weights_[ds.index("a")] < 0.5 and model.weights_[ds.index("b")] < 0.5
 
 
-def test_constant_weights_are_eq5_of_the_per_state_spreads(fitted):
+def test_constant_weights_of_eq5_do_not_depend_on_the_per_phase_spreads(fitted, monkeypatch):
     ds, model = fitted
     v = hmm_variability(ds)
-    visited = np.concatenate(v.paths)
-    d = np.sqrt((v.state_d[visited] ** 2).mean(axis=0))  # Eq. 2 from the per-phase spreads
-    np.testing.assert_allclose(d, v.d, rtol=1e-10)
     constant = TaskModel(random_state=0).fit(ds)
     np.testing.assert_array_equal(constant.weights_, model.weights_)
     np.testing.assert_array_equal(constant.weights_, signal_weights(v.d, ds.signals).weight)
+    # Eq. 2 from the HMM's own covariances along the Viterbi paths, recomputed here
+    var = np.maximum(v.hmm._covars_, (0.02 / v.scaling.scale) ** 2)
+    d = np.sqrt(var[np.concatenate(v.paths)].mean(axis=0)) * v.scaling.scale
+    np.testing.assert_allclose(v.d, d, rtol=1e-12)
+    # garbage per-phase spreads change W(t) but not one bit of the constant weights
+    import oc_imitation.preprocessing.variability as variability
+    monkeypatch.setattr(variability, "state_spread", lambda Z, *a: np.full((a[-1], Z.shape[1]), 9.0))
+    garbage = TaskModel(random_state=0).fit(ds)
+    np.testing.assert_array_equal(garbage.weights_, constant.weights_)
+    assert not np.allclose(garbage.retrieve_weights(50), model.retrieve_weights(50))
     assert constant.weights == "constant"  # the default stays the paper's
+
+
+def test_a_phase_counts_each_demonstration_once_however_long_it_stays():
+    """Two demos linger in a state at 0, three pass through it at 1: the spread is that of
+    the five demonstrations, not of the lingering two."""
+    from oc_imitation.preprocessing.variability import state_spread
+    Z = np.r_[np.zeros(50), np.zeros(50), np.ones(1), np.ones(1), np.ones(1)][:, None]
+    paths = [np.zeros(50, int), np.zeros(50, int), np.zeros(1, int), np.zeros(1, int),
+             np.zeros(1, int)]
+    spread = state_spread(Z, [50, 50, 1, 1, 1], paths, 1)
+    np.testing.assert_allclose(spread, [[0.24]])  # 2/5 at 0, 3/5 at 1: variance 0.6 * 0.4
+    assert Z.var() < 0.03  # the time-weighted variance would call it nearly invariant
 
 
 def test_phases_too_short_to_measure_fall_back_to_the_constant_weight():
@@ -97,15 +116,18 @@ def two_object_signals() -> tuple[Signal, ...]:
 
 
 def test_the_description_follows_the_larger_weight_at_each_instant():
-    sig = two_object_signals()
-    t = np.linspace(0, 1, 11)[:, None]
+    t = np.linspace(0, 1, 201)
     # absolute weak throughout, relative to pick strong early, to place strong late
-    W = np.column_stack([np.full((11, 3), 0.05), np.repeat(1 - t, 3, 1), np.repeat(t, 3, 1)])
-    alpha = description_shares(sig, W, np.ones(9, bool))
-    np.testing.assert_allclose(alpha.reshape(11, 3, 3).sum(axis=1), 1.0)
-    assert np.all(alpha[0, 3:6] == 1.0) and np.all(alpha[-1, 6:9] == 1.0)
-    assert np.all(alpha[:, :3] == 0.0)  # below the drop threshold while another is not
-    np.testing.assert_allclose(alpha[5, 3:9], 0.5)
+    W = np.column_stack([np.full(201, 0.3), 1 - t, t])
+    hard = description_shares(W, switch_fraction=0.0)
+    np.testing.assert_array_equal(hard[:100], np.tile([0, 1, 0], (100, 1)))  # ties: first
+    np.testing.assert_array_equal(hard[101:], np.tile([0, 0, 1], (100, 1)))
+    soft = description_shares(W)
+    np.testing.assert_allclose(soft.sum(axis=1), 1.0)
+    np.testing.assert_allclose(soft[:60], hard[:60], atol=1e-6)  # the paper's choice away
+    np.testing.assert_allclose(soft[141:], hard[141:], atol=1e-6)  # from the switch
+    assert np.abs(np.diff(soft, axis=0)).max() < 0.1  # and no jump at it
+    assert soft[100, 1] > 0.5 > soft[101, 1]  # half way through the switch at 100.5
 
 
 def test_constant_choice_with_two_objects_picks_the_best_object():

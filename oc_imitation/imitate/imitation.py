@@ -15,6 +15,14 @@ of a joint signal (the others keep their start posture at weight 0). The control
 are the model's (0 for dropped signals and for the representation not chosen). The
 hand-to-hand signals of the ball task (``hands_rel_*``) are implied by the two hands' relative
 paths and have no row of their own in the controller.
+
+With time-varying weights W(t) (:mod:`oc_imitation.metric.timevarying`, the paper's Sec. 5)
+the controller weighs each joint and hand row by w_i(t) at step t (0 where dropped at t), and
+Sec. 3's choice of the description (absolute, or relative to one of the objects) is made at
+every instant and for each hand coordinate (Eq. 6 is diagonal, so each row has its own), by
+the larger weight then, with its switches smoothed over half a phase
+(:func:`~oc_imitation.metric.timevarying.description_shares`). The table's height, say, is
+then kept by whichever description holds it while x and y follow the object.
 """
 
 from __future__ import annotations
@@ -27,6 +35,8 @@ import numpy as np
 from ..control.reproduce import Desired, TaskWeights
 from ..demonstrations.dataset import AXES, HANDS, TASK_OBJECT, Signal
 from ..kinematics.robot import Robot
+from ..metric.timevarying import WEIGHT_MODES, description_shares
+from ..preprocessing.transfer import DROP_THRESHOLD
 
 
 class Imitation(NamedTuple):
@@ -57,6 +67,9 @@ class Imitation(NamedTuple):
         Control period [s].
     backend : str
         Solver backend (:func:`~oc_imitation.control.available_backends`).
+    weights_over_time : array, shape (n_samples, n_signals) or None
+        W(t) of the kept signals (0 for the others) when the controller weighs by the
+        time-varying weights; None: the constant weights ``control_weight`` (Eq. 5).
     """
 
     robot: Robot
@@ -70,6 +83,7 @@ class Imitation(NamedTuple):
     objects: dict[str, np.ndarray]
     dt: float
     backend: str
+    weights_over_time: np.ndarray | None = None
 
     @property
     def names(self) -> list[str]:
@@ -84,7 +98,8 @@ class Imitation(NamedTuple):
 
 def imitate(model, robot: Robot, n_samples: int, dt: float, backend: str = "daqp",
             frames: Mapping[str, str] | None = None,
-            objects: Mapping[str, object] | None = None) -> Imitation:
+            objects: Mapping[str, object] | None = None,
+            weights: str | None = None) -> Imitation:
     """Bundle a fitted :class:`~oc_imitation.model.TaskModel` with a robot for reproduction.
 
     Parameters
@@ -105,7 +120,12 @@ def imitate(model, robot: Robot, n_samples: int, dt: float, backend: str = "daqp
     objects : mapping of str to array-like (3,), optional
         Where the objects were in the demonstrations [m], the task's object first; by
         default the model's ``objects_``.
+    weights : {"constant", "time-varying"}, optional
+        What the controller weighs by; by default the model's own ``weights``.
     """
+    mode = model.weights if weights is None else weights
+    if mode not in WEIGHT_MODES:
+        raise ValueError(f"weights must be one of {WEIGHT_MODES}, got {mode!r}")
     frames = {f: f for f in robot.end_effectors} if frames is None else dict(frames)
     missing = [f for f in frames.values() if f not in robot.end_effectors]
     if missing:
@@ -118,7 +138,9 @@ def imitate(model, robot: Robot, n_samples: int, dt: float, backend: str = "daqp
                      list(model.representations_),
                      np.asarray(model.retrieve_object_motion(n_samples), dtype=float),
                      {name: np.asarray(p, dtype=float).reshape(3) for name, p in objects.items()},
-                     float(dt), backend)
+                     float(dt), backend,
+                     model.retrieve_weights(n_samples) * model.kept_
+                     if mode == "time-varying" else None)
 
 
 def chosen(imitation: Imitation, ee: str) -> str:
@@ -171,6 +193,8 @@ def desired_at(imitation: Imitation, position=None) -> tuple[Desired, TaskWeight
     """
     robot, signals = imitation.robot, imitation.signals
     places = object_positions(imitation, position)
+    if imitation.weights_over_time is not None:
+        return _desired_over_time(imitation, places)
     N = imitation.retrieved.shape[0]
     theta_d = np.tile(robot.neutral(), (N, 1))
     w_theta = np.zeros(robot.n)
@@ -192,10 +216,60 @@ def desired_at(imitation: Imitation, position=None) -> tuple[Desired, TaskWeight
         if (sig.relative_to is None) != (chosen(imitation, sig.end_effector) == "absolute"):
             continue  # the description Sec. 3 did not choose for this hand
         row = 3 * rows[sig.end_effector] + AXES.index(sig.axis)
-        x_d[:, row] = imitation.retrieved[:, col]
-        if sig.relative_to is not None:
-            obj = imitation.task_object if sig.relative_to == TASK_OBJECT else sig.relative_to
-            x_d[:, row] += places[obj][AXES.index(sig.axis)] + imitation.object_motion[:, col]
+        x_d[:, row] = _hand_target(imitation, col, places)
         w_x[row] = imitation.control_weight[col]
         rho_x[row] = sig.range
+    return Desired(theta_d, x_d), TaskWeights(w_theta, w_x, rho_theta, rho_x)
+
+
+def _hand_target(imitation: Imitation, col: int, places: dict[str, np.ndarray]) -> np.ndarray:
+    """Signal ``col``'s retrieved path as a hand position [m] with the objects at ``places``:
+    p + o_d(t) + x_rel_d(t) for a relative signal, x_abs_d(t) for an absolute one."""
+    sig = imitation.signals[col]
+    path = imitation.retrieved[:, col]
+    if sig.relative_to is None:
+        return path
+    obj = imitation.task_object if sig.relative_to == TASK_OBJECT else sig.relative_to
+    return path + places[obj][AXES.index(str(sig.axis))] + imitation.object_motion[:, col]
+
+
+def _desired_over_time(imitation: Imitation,
+                       places: dict[str, np.ndarray]) -> tuple[Desired, TaskWeights]:
+    """:func:`desired_at` with W(t): per-step weights (N, n) and (N, m), see the module doc."""
+    robot, signals = imitation.robot, imitation.signals
+    W = np.asarray(imitation.weights_over_time)
+    N = W.shape[0]
+    controlled = np.where(W >= DROP_THRESHOLD, W, 0.0)  # dropped at t: weight 0 at t
+    theta_d = np.tile(robot.neutral(), (N, 1))
+    w_theta = np.zeros((N, robot.n))
+    rho_theta = robot.upper - robot.lower
+    x_d = np.zeros((N, robot.m))
+    w_x = np.zeros((N, robot.m))
+    rho_x = np.ones(robot.m)
+    rows = {ee: robot.end_effectors.index(frame) for ee, frame in imitation.frames.items()}
+    # end effector -> description (None: absolute, else what it is relative to) -> axis -> col
+    hands: dict[str, dict[str | None, dict[str, int]]] = {}
+    for col, sig in enumerate(signals):
+        if sig.group == "joint" and sig.name in robot.joint_names:
+            j = robot.joint_index(sig.name)
+            theta_d[:, j] = imitation.retrieved[:, col]
+            w_theta[:, j] = controlled[:, col]
+            rho_theta[j] = sig.range
+        elif (sig.end_effector in rows and sig.group in ("hand", "relative")
+              and sig.relative_to != HANDS):
+            hands.setdefault(str(sig.end_effector), {}).setdefault(
+                sig.relative_to, {})[str(sig.axis)] = col
+    for ee, by_description in hands.items():
+        # ties go to the absolute description (Sec. 3), then to the config's order
+        kinds = sorted(by_description, key=lambda k: k is not None)
+        for axis in AXES:
+            cols = [by_description[k][axis] for k in kinds if axis in by_description[k]]
+            if not cols:
+                continue
+            row = 3 * rows[ee] + AXES.index(axis)
+            share = description_shares(W[:, cols])
+            for k, col in enumerate(cols):
+                x_d[:, row] += share[:, k] * _hand_target(imitation, col, places)
+                w_x[:, row] += share[:, k] * controlled[:, col]
+            rho_x[row] = max(signals[col].range for col in cols)
     return Desired(theta_d, x_d), TaskWeights(w_theta, w_x, rho_theta, rho_x)

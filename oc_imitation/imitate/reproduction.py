@@ -102,7 +102,8 @@ def task_reproduction(rep: Reproduction, desired: Desired, weights: TaskWeights,
     """A finished reproduction judged by the task's criterion (see :class:`TaskReproduction`);
     shared by :func:`reproduce_at` and :func:`reproduce_many`."""
     after = int(np.ceil(APPROACH * len(rep.x)))
-    must = weights.w_x >= significant
-    error = np.abs(rep.x[after:, must] - desired.x_d[after:, must])
-    reached = bool(np.all(error <= tolerance * weights.rho_x[must]))
+    # per step: with W(t) a coordinate must be reached only while its weight is significant
+    must = np.broadcast_to(weights.w_x, rep.x.shape)[after:] >= significant
+    error = np.abs(rep.x[after:] - desired.x_d[after:])
+    reached = bool(np.all((error <= tolerance * weights.rho_x) | ~must))
     return TaskReproduction(rep, desired, reached and rep.joint_limit_violation <= 1e-9, weights)

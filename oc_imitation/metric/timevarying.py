@@ -11,12 +11,17 @@ demonstrations. The same transfer function f of Fig. 6 turns it into a per-phase
 
     w_{k,i} = f(\sigma_{k,i}),
 
-and along a demonstration with left-right state posteriors :math:`\gamma_k(t)`
+and at each sample of a demonstration, with its left-right state posteriors
+:math:`\gamma_k(t)`,
 
-    w_i(t) = \sum_k \gamma_k(t) w_{k,i},
+    w_i(t) = \sum_k \gamma_k(t) w_{k,i}
 
-posterior-weighted (soft at the phase boundaries), then smoothed by a Gaussian of half a
-mean state duration (scipy.ndimage). The constant weights of Eq. 5 are untouched:
+(:func:`sample_weights`), posterior-weighted, so soft at the phase boundaries. The model
+(:class:`~oc_imitation.model.TaskModel`) then retrieves W(t) exactly as it retrieves the
+trajectories (Sec. 2.2): each state of the fully-connected HMM gets the posterior-weighted
+mean of these weights, and PCHIP interpolates them along the reference Viterbi path's
+key-points, so W(t) is smooth and on the time axis of the retrieved trajectories. The
+constant weights of Eq. 5 are untouched:
 :math:`d_i^2` is the mean of :math:`\sigma_{k,i}^2` over the visited samples.
 
 A state visited by fewer than :data:`MIN_STATE_DEMOS` demonstrations or
@@ -27,46 +32,23 @@ reports it).
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
-from scipy.ndimage import gaussian_filter1d
 
 from ..demonstrations.dataset import Signal
-from ..preprocessing.floor import quiet_em
-from ..preprocessing.timenorm import resample
 from ..preprocessing.transfer import DEFAULT_CUTOFF_FRACTION, DROP_THRESHOLD, transfer
-from ..preprocessing.variability import Variability
-from .weights import descriptions
+
+if TYPE_CHECKING:  # the core layer and task configs import this module without hmmlearn
+    from ..preprocessing.variability import Variability
+
+#: What the controller weighs by: the constant w_i of Eq. 5 (the paper) or W(t).
+WEIGHT_MODES = ("constant", "time-varying")
 
 #: A phase needs this many demonstrations visiting it ...
 MIN_STATE_DEMOS = 2
 #: ... and this many samples in all to measure its spread.
 MIN_STATE_SAMPLES = 5
-#: Points of the stored W(t) on normalised time [0, 1].
-N_POINTS = 101
-
-
-class WeightsOverTime(NamedTuple):
-    """Result of :func:`weights_over_time`.
-
-    Attributes
-    ----------
-    s : array, shape (n_points,)
-        Normalised time in [0, 1].
-    weight : array, shape (n_points, n_signals)
-        w_i(t) in [0, 1].
-    state_weight : array, shape (n_states, n_signals)
-        w_{k,i} = f(sigma_{k,i}) of each left-right state (the constant weight where not
-        measured).
-    measured : array of bool, shape (n_states,)
-        The state had enough demonstrations and samples to measure its spread.
-    """
-
-    s: np.ndarray
-    weight: np.ndarray
-    state_weight: np.ndarray
-    measured: np.ndarray
 
 
 def state_weights(variability: Variability, signals: tuple[Signal, ...],
@@ -87,10 +69,10 @@ def state_weights(variability: Variability, signals: tuple[Signal, ...],
     return np.where(measured[:, None], w, constant[None, :]), measured
 
 
-def weights_over_time(variability: Variability, signals: tuple[Signal, ...],
-                      reference: np.ndarray, n_points: int = N_POINTS,
-                      cutoff_fraction: float = DEFAULT_CUTOFF_FRACTION) -> WeightsOverTime:
-    """W(t) along one demonstration's time (formula in the module docstring).
+def sample_weights(variability: Variability, signals: tuple[Signal, ...],
+                   demos: list[np.ndarray],
+                   cutoff_fraction: float = DEFAULT_CUTOFF_FRACTION) -> list[np.ndarray]:
+    """w_i(t) = sum_k gamma_k(t) w_{k,i} at every sample of each demonstration.
 
     Parameters
     ----------
@@ -98,26 +80,22 @@ def weights_over_time(variability: Variability, signals: tuple[Signal, ...],
         The left-right HMM of Sec. 2.1 and its per-state spreads.
     signals : tuple of Signal
         Ranges and resolutions for f.
-    reference : array, shape (n_samples, n_signals)
-        The demonstration whose time the weights follow: the one retrieval regenerates
-        the task from (:func:`~oc_imitation.encoding.retrieval.reference_demonstration`),
-        so that W(t) and the retrieved trajectories share one time axis.
-    n_points : int
-        Samples of the result on normalised time.
+    demos : list of array, shape (n_k, n_signals)
+        The demonstrations, all signals, signal units.
 
     Returns
     -------
-    WeightsOverTime
+    list of array, shape (n_k, n_signals)
+        In [0, 1].
     """
-    state_w, measured = state_weights(variability, signals, cutoff_fraction)
-    with quiet_em():
-        gamma = variability.hmm.predict_proba(variability.scaling.apply(reference))
-    w = resample(gamma @ state_w, n_points)
-    # half a mean state duration, so W(t) changes over about one phase, not in one sample
-    sigma = 0.5 * n_points / max(variability.n_states, 1)
-    w = np.clip(gaussian_filter1d(w, sigma, axis=0, mode="nearest"), 0.0, 1.0)
-    return WeightsOverTime(np.linspace(0.0, 1.0, n_points), w, state_w, measured)
+    from ..preprocessing.floor import quiet_em
 
+    state_w, _ = state_weights(variability, signals, cutoff_fraction)
+    with quiet_em():
+        gamma = variability.hmm.predict_proba(variability.scaling.apply(np.concatenate(demos)),
+                                              [len(X) for X in demos])
+    bounds = np.cumsum([0, *(len(X) for X in demos)])
+    return [gamma[a:b] @ state_w for a, b in zip(bounds[:-1], bounds[1:])]
 
 
 def kept_over_time(state_weight: np.ndarray, measured: np.ndarray) -> np.ndarray:
@@ -134,44 +112,42 @@ def kept_over_time(state_weight: np.ndarray, measured: np.ndarray) -> np.ndarray
     return rows.max(axis=0) >= DROP_THRESHOLD
 
 
-def description_shares(signals: tuple[Signal, ...], weight: np.ndarray,
-                       usable: np.ndarray) -> np.ndarray:
-    r"""How much each hand description counts at each instant (Sec. 3 with W(t)).
+#: How long a change of description takes (Gaussian sigma, fraction of the task): half a
+#: phase of the left-right HMM at its 20 states.
+SWITCH_FRACTION = 0.025
 
-    For every hand coordinate (``r_hand`` x, say) the descriptions are its absolute signal
-    and its relative ones, one per object (:func:`~.weights.descriptions`). Eq. 6 with one
-    row per description, :math:`\sum_D w_D(t) (x - x_D(t))^2`, is minimised by their
-    weighted mean, so the desired coordinate is :math:`\sum_D \alpha_D(t) x_D(t)` with
-    :math:`\alpha_D = w_D / \sum w_D` over the descriptions not dropped at t
-    (:math:`w_D(t) \ge 0.1`); where one description dominates, this is the paper's choice of
-    the maximal weight, and as the weights change over the task the description changes
-    with them, continuously. Where every description is dropped, the shares follow the raw
-    weights (the coordinate then has weight 0 in the controller anyway).
+
+def description_shares(weight: np.ndarray, switch_fraction: float = SWITCH_FRACTION) -> np.ndarray:
+    r"""Which description of a hand is reproduced at each instant (Sec. 3 with W(t)).
+
+    Sec. 3 reproduces, for each hand, the description (absolute, or relative to an object)
+    "with maximal weights". With W(t) the same rule is applied at each instant (and, Eq. 6
+    being diagonal, to each hand coordinate), so the description changes as the task goes on
+    (relative to the cube while reaching it, to the place while going there). A hard switch
+    would make the desired path jump by the distance between the two descriptions' targets;
+    the choice is therefore smoothed in time by a Gaussian of ``switch_fraction`` of the task
+    (scipy.ndimage), and the desired path is the share-weighted mean of the descriptions.
+    Away from a switch one description has share 1: the paper's choice exactly.
 
     Parameters
     ----------
-    weight : array, shape (n_samples, n_signals)
-        W(t).
-    usable : array of bool, shape (n_signals,)
-        Signals that can be reproduced (encoded by the HMM).
+    weight : array, shape (n_samples, n_descriptions)
+        Each description's weight over time; ties go to the first.
+    switch_fraction : float
+        Sigma of the smoothing, as a fraction of the task (0: hard switches).
 
     Returns
     -------
-    array, shape (n_samples, n_signals)
-        alpha_i(t) in [0, 1] in the description signals' columns (summing to 1 over each
-        hand coordinate's descriptions), 0 elsewhere.
+    array, shape (n_samples, n_descriptions)
+        Shares in [0, 1], each row summing to 1.
     """
-    index = {s.name: i for i, s in enumerate(signals)}
-    out = np.zeros_like(weight, dtype=float)
-    for by_object in descriptions(signals).values():
-        axes = {a for names in by_object.values() for a in names}
-        for axis in sorted(axes):
-            cols = [index[names[axis]] for names in by_object.values()
-                    if axis in names and usable[index[names[axis]]]]
-            if not cols:
-                continue
-            w = weight[:, cols]
-            strong = np.where(w >= DROP_THRESHOLD, w, 0.0)
-            w = np.where(strong.sum(axis=1, keepdims=True) > 0, strong, w + 1e-12)
-            out[:, cols] = w / w.sum(axis=1, keepdims=True)
-    return out
+    from scipy.ndimage import gaussian_filter1d
+
+    weight = np.asarray(weight, dtype=float)
+    n = weight.shape[0]
+    choice = np.zeros_like(weight)
+    choice[np.arange(n), np.argmax(weight, axis=1)] = 1.0
+    sigma = switch_fraction * max(n - 1, 1)
+    if sigma > 0:
+        choice = gaussian_filter1d(choice, sigma, axis=0, mode="nearest")
+    return choice / choice.sum(axis=1, keepdims=True)

@@ -47,10 +47,10 @@ class Variability(NamedTuple):
     scaling : Scaling
         The standardisation the HMM works in.
     state_d : array, shape (n_states, n_signals)
-        Each state's spread sigma_i of every signal, in the signal's unit, floored at the
-        resolution: the variability of one phase of the task (the paper's Sec. 5: "the
-        variability of each state of the HMM separately"); ``d`` is the root mean square of
-        ``state_d`` over the visited samples.
+        Each state's spread of every signal across the demonstrations, in the signal's unit,
+        floored at the resolution: the variability of one phase of the task (the paper's
+        Sec. 5: "the variability of each state of the HMM separately"), see
+        :func:`state_spread`.
     state_samples : array of int, shape (n_states,)
         Samples of all demonstrations whose Viterbi path visits each state.
     state_demos : array of int, shape (n_states,)
@@ -142,12 +142,54 @@ def hmm_variability(demo_set: DemonstrationSet, max_states: int = MAX_STATES,
         paths = [hmm.decode(Z[a:b], algorithm="viterbi")[1]
                  for a, b in zip(offsets[:-1], offsets[1:])]
     visited = np.concatenate(paths)
+    spread = state_spread(Z, lengths, paths, n_states)
+    spread = np.maximum(spread, (resolution / scaling.scale) ** 2)
     return Variability(d=np.sqrt(var[visited].mean(axis=0)) * scaling.scale, n_states=n_states,
                        paths=paths, hmm=hmm, scaling=scaling,
-                       state_d=np.sqrt(var) * scaling.scale,
+                       state_d=np.sqrt(spread) * scaling.scale,
                        state_samples=np.bincount(visited, minlength=n_states),
                        state_demos=np.sum([np.bincount(np.unique(p), minlength=n_states)
                                            for p in paths], axis=0))
+
+
+def state_spread(Z: np.ndarray, lengths: list[int], paths: list[np.ndarray],
+                 n_states: int) -> np.ndarray:
+    r"""Variance of each signal across the demonstrations within each state.
+
+    Every demonstration j visiting state k counts once, however long it stays there: with
+    :math:`m_{jk}`, :math:`v_{jk}` the mean and variance of its samples in k,
+
+    .. math::
+        \sigma_{k}^2 = rac{1}{J_k} \sum_j \left( v_{jk} + (m_{jk} - ar m_k)^2 ight),
+        \quad ar m_k = rac{1}{J_k} \sum_j m_{jk},
+
+    the variance of the demonstrations' equal mixture. The HMM's own state covariance
+    weighs each demonstration by its time in the state, so one that lingers there (a slow
+    demonstrator holding a cube) would make the phase look as invariant as that one
+    demonstration; the constant d_i of Eq. 2 keeps the HMM's covariance, as the paper does.
+
+    Parameters
+    ----------
+    Z : array, shape (sum(lengths), n_signals)
+    paths : list of array of int
+        Each demonstration's state sequence.
+
+    Returns
+    -------
+    array, shape (n_states, n_signals)
+        0 for a state no demonstration visits.
+    """
+    bounds = np.cumsum([0, *lengths])
+    out = np.zeros((n_states, Z.shape[1]))
+    for k in range(n_states):
+        parts = [Z[a:b][path == k] for a, b, path in zip(bounds[:-1], bounds[1:], paths)]
+        parts = [P for P in parts if len(P)]
+        if not parts:
+            continue
+        means = np.array([P.mean(axis=0) for P in parts])
+        within = np.array([P.var(axis=0) for P in parts])
+        out[k] = (within + (means - means.mean(axis=0)) ** 2).mean(axis=0)
+    return out
 
 
 def naive_variability(demo_set: DemonstrationSet, n_samples: int | None = None) -> np.ndarray:

@@ -15,7 +15,8 @@ Layout (all lengths in m, angles in rad, times in s; frame = the robot's root)::
     [sensors.<group>]  range = 0.6, resolution = 0.01   # joint range defaults to the limit span
     [objects.<name>]   position = [x, y, z], spread = [dx, dy, dz]
     [simulator]   gesture = "stir", n_demos = 5, duration = [a, b], ... and [simulator.params]
-    [reproduction] backend = "closed-form", n_samples = 100, positions = "auto" | [[x, y, z] x 4]
+    [reproduction] backend = "closed-form", n_samples = 100, positions = "auto" | [[x, y, z] x 4],
+                   weights = "constant" | "time-varying"
     [grid]        axes = ["x", "y"], x = [lo, hi], y = [lo, hi], n = [21, 21],
                   backend = "batched" | "serial" | "dask", scheduler = "tcp://host:8786"
 
@@ -36,6 +37,7 @@ from ..demonstrations.dataset import AXES, GROUPS, Signal
 from ..exceptions import ConfigError
 from ..fileio import read_toml
 from ..kinematics.robot import Robot
+from ..metric.timevarying import WEIGHT_MODES
 from ..resources import problems_dir, robot_path, robots_dir
 from ..sweeps.cost_map import ENGINES, GridSpec
 
@@ -64,10 +66,13 @@ class SimulatorSpec(NamedTuple):
 class ReproductionSpec(NamedTuple):
     """How the learnt task is reproduced: solver ``backend``, samples per reproduction and the
     four object ``positions`` (4 x 3) [m] of the trajectory figure, or None (``"auto"``, the
-    default): picked from the cost map by :func:`.positions.pick_positions`."""
+    default): picked from the cost map by :func:`.positions.pick_positions`; what the
+    controller ``weights`` by: ``"constant"`` (Eq. 5, the paper, the default) or
+    ``"time-varying"`` (W(t), :mod:`oc_imitation.metric.timevarying`)."""
     backend: str
     n_samples: int
     positions: tuple[tuple[float, float, float], ...] | None
+    weights: str = "constant"
 
 
 class TaskConfig(NamedTuple):
@@ -283,8 +288,12 @@ def _simulator(r: _Reader, joints: list[str]) -> SimulatorSpec:
     return sim
 
 
-def _reproduction(r: _Reader, backend: str | None) -> ReproductionSpec:
+def _reproduction(r: _Reader, backend: str | None, weights: str | None = None) -> ReproductionSpec:
     t, w = r.table("reproduction"), "[reproduction]"
+    mode = weights if weights is not None else r.get(t, "weights", str, "constant", where=w)
+    if mode not in WEIGHT_MODES:
+        raise r.fail(f"{w} weights" if weights is None else "--weights",
+                     f"unknown weights {mode!r}; choose one of {', '.join(WEIGHT_MODES)}")
     name = backend if backend is not None else r.get(t, "backend", str, "closed-form", where=w)
     if name not in available_backends():
         raise r.fail(f"{w} backend" if backend is None else "--solver",
@@ -294,11 +303,11 @@ def _reproduction(r: _Reader, backend: str | None) -> ReproductionSpec:
         raise r.fail(f"{w} n_samples", "expected at least 10 samples")
     positions = t.get("positions", "auto")
     if positions == "auto":  # picked from the cost map (tasks.positions)
-        return ReproductionSpec(name, n_samples, None)
+        return ReproductionSpec(name, n_samples, None, mode)
     if not isinstance(positions, list) or len(positions) != 4:
         raise r.fail(f"{w} positions", 'expected "auto" or a list of 4 positions [x, y, z]')
     pos = tuple(r.numbers(p, 3, f"{w} positions[{i}]") for i, p in enumerate(positions))
-    return ReproductionSpec(name, n_samples, pos)
+    return ReproductionSpec(name, n_samples, pos, mode)
 
 
 def _grid(r: _Reader) -> GridSpec:
@@ -325,7 +334,7 @@ def _grid(r: _Reader) -> GridSpec:
 
 
 def load_task(name_or_path: str | os.PathLike, backend: str | None = None,
-              overrides: dict | None = None) -> TaskConfig:
+              overrides: dict | None = None, weights: str | None = None) -> TaskConfig:
     """Read and validate a task config.
 
     Parameters
@@ -337,6 +346,8 @@ def load_task(name_or_path: str | os.PathLike, backend: str | None = None,
     overrides : dict, optional
         Nested tables merged over the file's before validation (e.g. a smaller grid for tests:
         ``{"grid": {"n": [7, 7]}}``).
+    weights : {"constant", "time-varying"}, optional
+        Overrides ``[reproduction] weights`` (the ``--weights`` flag).
 
     Raises
     ------
@@ -369,5 +380,5 @@ def load_task(name_or_path: str | os.PathLike, backend: str | None = None,
     return TaskConfig(
         name=r.get(raw, "task", str, path.stem), source=str(path), seed=seed, urdf=urdf,
         end_effectors=tuple(ee), signals=_signals(r, robot), objects=_objects(r),
-        simulator=_simulator(r, robot.joint_names), reproduction=_reproduction(r, backend),
+        simulator=_simulator(r, robot.joint_names), reproduction=_reproduction(r, backend, weights),
         grid=_grid(r))

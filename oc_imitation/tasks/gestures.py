@@ -15,6 +15,10 @@ Gestures, one per experiment of the paper:
   arm rests in one posture (``left_random = false``) or in a random one per demonstration.
 * ``grasp`` (Sec. 4.3, ball): both hands close on the ball from the sides, then lift it; the
   ball is still in the first part and moves with the hands in the second.
+* ``pick_place`` (issue 15, the paper's Sec. 5 future work): the right hand goes from its
+  rest place down to a cube standing on a first pad, holds it, carries it over to a second
+  pad, lets it go, and returns to rest. The demonstrator only moves the hand
+  there; which description matters when is for the learner to find.
 * ``sfigure`` (Figs. 1-2): the planar hand draws a path given by the caller (LASA ``Sshape``),
   each demonstration from another starting configuration (elbow up or down).
 
@@ -119,6 +123,39 @@ def grasp(robot: Robot, s: np.ndarray, objects: dict, p: dict, rng: np.random.Ge
                    joint_vector(robot, p["posture_weights"], 1.0), {"ball": ball})
 
 
+#: Phase (fraction of the task) at which the pick-and-place hand reaches each waypoint:
+#: rest, the cube on the first pad (grasp), still there (grasp held), the second pad
+#: (release), still there, rest.
+PICK_PLACE_PHASES = (0.0, 0.2, 0.35, 0.6, 0.75, 1.0)
+
+
+def pick_place(robot: Robot, s: np.ndarray, objects: dict, p: dict,
+               rng: np.random.Generator) -> Targets:
+    """Pick and place: the first end effector goes from ``rest`` (xyz, m) onto the cube on
+    the first object (the pad it is picked from; the grasp at pad + ``grip``), holds it,
+    carries it over an arc ``lift`` high onto the second object (the pad it goes to),
+    holds, and returns to ``rest``; waypoints at :data:`PICK_PLACE_PHASES`, smoothstep in
+    between. The other arm keeps ``posture``."""
+    if len(objects) < 2:
+        raise ValueError("pick_place needs two objects: where the cube is picked, where placed")
+    pick, place = list(objects)[:2]  # in the config's order
+    grip = np.asarray(p.get("grip", [0.0, 0.0, 0.0]), float)
+    a, b = np.asarray(objects[pick], float) + grip, np.asarray(objects[place], float) + grip
+    rest = np.asarray(p["rest"], float)
+    points = np.array([rest, a, a, b, b, rest])
+    phases = np.asarray(PICK_PLACE_PHASES)
+    k = np.clip(np.searchsorted(phases, s, side="right") - 1, 0, len(phases) - 2)
+    u = _smoothstep((s - phases[k]) / (phases[k + 1] - phases[k]))
+    hand = points[k] + u[:, None] * (points[k + 1] - points[k])
+    carrying = k == 2  # the cube is lifted clear of the table on the way
+    hand[:, 2] += np.where(carrying, p.get("lift", 0.04) * np.sin(np.pi * u), 0.0)
+    posture = joint_vector(robot, p["posture"])
+    n = len(s)
+    return Targets({robot.end_effectors[0]: hand}, _constant(posture, n),
+                   joint_vector(robot, p["posture_weights"], 1.0),
+                   {o: _constant(objects[o], n) for o in (pick, place)})
+
+
 def sfigure(robot: Robot, s: np.ndarray, objects: dict, p: dict, rng: np.random.Generator) -> Targets:
     """S figure: the hand follows ``p["path"]`` (array, shape (n_path, 3), placed on the
     object ``sheet``), starting from ``p["start"]`` (deg per joint, one demonstration's
@@ -148,7 +185,8 @@ def lasa_paths(name: str, n_demos: int, size: float) -> list[np.ndarray]:
 
 #: Gesture functions by the name used in ``[simulator] gesture``.
 GESTURES: dict[str, Callable[..., Targets]] = {
-    "stir": stir, "hammer": hammer, "grasp": grasp, "sfigure": sfigure}
+    "stir": stir, "hammer": hammer, "grasp": grasp, "sfigure": sfigure,
+    "pick_place": pick_place}
 
 #: ``[simulator.params]`` each gesture reads, and their kinds: ``number``, ``bool``, ``str``,
 #: ``xyz`` (3 numbers, m), ``joints`` (joint name -> deg), ``joint_box`` (joint name ->
@@ -160,10 +198,13 @@ PARAMS: dict[str, dict[str, str]] = {
                "left_random_box": "joint_box", "posture": "joints", "posture_weights": "joints"},
     "grasp": {"half_width": "number", "approach": "number", "grasp_until": "number",
               "lift": "number", "posture": "joints", "posture_weights": "joints"},
+    "pick_place": {"rest": "xyz", "lift": "number", "grip": "xyz", "posture": "joints",
+                   "posture_weights": "joints"},
     "sfigure": {"demonstrator": "str", "lasa": "str", "size": "number",
                 "starts": "joints_list", "posture_weights": "joints"},
 }
 #: The parameters a gesture cannot do without.
 REQUIRED_PARAMS: dict[str, tuple[str, ...]] = {
     "stir": ("posture", "posture_weights"), "hammer": ("posture", "posture_weights"),
-    "grasp": ("posture", "posture_weights"), "sfigure": ("lasa", "starts")}
+    "grasp": ("posture", "posture_weights"), "sfigure": ("lasa", "starts"),
+    "pick_place": ("rest", "posture", "posture_weights")}

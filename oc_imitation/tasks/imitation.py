@@ -13,7 +13,7 @@ from .config import TaskConfig
 
 
 def task_imitation(config: TaskConfig, model, backend: str | None = None,
-                   robot: Robot | None = None) -> Imitation:
+                   robot: Robot | None = None, weights: str | None = None) -> Imitation:
     """Bundle a fitted :class:`~oc_imitation.model.TaskModel` with the task's robot.
 
     Parameters
@@ -25,8 +25,11 @@ def task_imitation(config: TaskConfig, model, backend: str | None = None,
         Solver backend overriding ``[reproduction] backend``.
     robot : Robot, optional
         The task's robot, if already loaded (``config.robot()``).
+    weights : {"constant", "time-varying"}, optional
+        What the controller weighs by, overriding ``[reproduction] weights``.
     """
     return imitate(model, config.robot() if robot is None else robot,
                    config.reproduction.n_samples, 1.0 / config.simulator.rate_hz,
                    config.reproduction.backend if backend is None else backend,
-                   objects={o.name: o.position for o in config.objects})
+                   objects={o.name: o.position for o in config.objects},
+                   weights=config.reproduction.weights if weights is None else weights)

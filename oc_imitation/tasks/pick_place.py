@@ -1,0 +1,79 @@
+"""The pick-and-place experiment (issue 15): constant weights (Eq. 5) against W(t).
+
+The right hand picks a cube on the pad A (the config's first object) and puts it on the pad B
+(the second); A and B were moved independently between the demonstrations. Here both are
+moved independently again, to :data:`N_PLACES` new places drawn uniformly within their
+``spread`` (seeded by the config's seed), and the task is reproduced twice at each: with the
+model learnt and reproduced with constant weights (the paper) and with the one learnt and
+reproduced with time-varying weights W(t) (:mod:`oc_imitation.metric.timevarying`).
+
+Judged at the demonstrated grasp and release instants: the samples of the retrieved
+trajectory where the hand's path relative to A (resp. B) comes closest to the pad, i.e.
+where the demonstrations held the cube on it. ``grasp_error_mm`` is the reproduced hand's
+distance there to the new A (+ the gesture's ``grip`` offset), ``release_error_mm`` to the
+new B.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..demonstrations.dataset import AXES
+from ..imitate import Imitation, reproduce_at
+from .config import TaskConfig
+from .imitation import task_imitation
+
+#: New (A, B) placements reproduced.
+N_PLACES = 8
+
+
+def new_places(config: TaskConfig, n: int = N_PLACES) -> list[dict[str, np.ndarray]]:
+    """``n`` placements of the first two objects, each moved independently within its spread."""
+    rng = np.random.default_rng(config.seed + 1000)  # not the demonstrations' draws
+    pads = config.objects[:2]
+    return [{o.name: np.asarray(o.position) + rng.uniform(-1.0, 1.0, 3) * np.asarray(o.spread)
+             for o in pads} for _ in range(n)]
+
+
+def held_instant(imitation: Imitation, ee: str, obj: str) -> int:
+    """Sample of the retrieved trajectory where ``ee``'s path relative to ``obj`` is shortest."""
+    cols = [imitation.names.index(f"{ee}_rel_{obj}_{a}") for a in AXES]
+    return int(np.argmin(np.linalg.norm(imitation.retrieved[:, cols], axis=1)))
+
+
+def compare_weights(config: TaskConfig, models: dict, backend: str | None = None
+                    ) -> tuple[list[dict], list[dict]]:
+    """Reproduce at every new placement with each model of ``models`` ({weights mode: model}).
+
+    Returns
+    -------
+    entries : list of dict
+        One per placement and mode: ``objects`` ({name: [x, y, z]}), ``weights``,
+        ``grasp_error_mm``, ``release_error_mm``, ``feasible``, ``H``, ``joint_limit_violation``.
+    runs : list of dict
+        ``x``, ``x_d``, ``theta``, ``weights`` and the instants, for the figures.
+    """
+    robot = config.robot()
+    ee = config.end_effectors[0]
+    row = 3 * robot.end_effectors.index(ee)
+    pick, place = (o.name for o in config.objects[:2])
+    grip = np.asarray(config.simulator.params.get("grip", [0.0, 0.0, 0.0]), float)
+    entries, runs = [], []
+    imitations = {mode: task_imitation(config, model, backend, robot, weights=mode)
+                  for mode, model in models.items()}
+    for places in new_places(config):
+        for mode, imitation in imitations.items():
+            result = reproduce_at(imitation, places, backend)
+            rep = result.reproduction
+            hand = rep.x[:, row:row + 3]
+            grasp, release = held_instant(imitation, ee, pick), held_instant(imitation, ee, place)
+            entries.append({
+                "objects": {k: [round(float(a), 6) for a in v] for k, v in places.items()},
+                "weights": mode,
+                "grasp_error_mm": round(1e3 * float(np.linalg.norm(hand[grasp] - places[pick] - grip)), 3),
+                "release_error_mm": round(1e3 * float(np.linalg.norm(hand[release] - places[place] - grip)), 3),
+                "feasible": result.feasible, "H": round(float(rep.H), 6),
+                "joint_limit_violation": float(rep.joint_limit_violation)})
+            runs.append({"x": rep.x, "x_d": result.desired.x_d, "theta": rep.theta,
+                         "weights": mode, "grasp": grasp, "release": release, "places": places})
+    return entries, runs
