@@ -103,8 +103,25 @@ def _table(summary: dict) -> str:
     rows.append(f"log-likelihood per sample: {summary['log_likelihood']:.4g} (belongs threshold "
                 f"{'none' if threshold is None else format(threshold, '.4g')})")
     rows += [f"{r['hand']}: reproduce the {r['chosen']} description"
+             f"{'' if r['chosen'] == 'absolute' or r['object'] == 'object' else ' (to ' + r['object'] + ')'}"
              for r in summary["representations"]]
+    rows += _over_time_rows(summary)
     return "\n".join(rows)
+
+
+def _over_time_rows(summary: dict) -> list[str]:
+    """``inspect``'s summary of W(t): each signal's range over the task and where it peaks."""
+    over = summary["weights_over_time"]
+    t = over["t"]
+    rows = [f"weights over time W(t) ({summary['weights_mode']} weights drive the controller):",
+            f"{'signal':<20} {'min':>5} {'max':>5}  strictest at t ="]
+    for name, w in over["weights"].items():
+        peak = max(range(len(w)), key=w.__getitem__)
+        rows.append(f"{name:<20} {min(w):>5.2f} {max(w):>5.2f}  {t[peak]:.2f}")
+    if over["phases_with_constant_weight"]:
+        rows.append(f"phases {over['phases_with_constant_weight']} of {over['phases']} had too "
+                    "few samples to measure and use the constant weight")
+    return rows
 
 
 @command("inspect", "show a model's signals, weights and states", _inspect_args)
@@ -141,13 +158,20 @@ def _cmd_score(args: argparse.Namespace) -> int:
 
 def _run_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("task", metavar="TASK", help="a shipped task (fondue, hammer-static, "
-                   "hammer-random, ball, sfigure) or a task config .toml")
+                   "hammer-random, ball, sfigure, pick-place) or a task config .toml")
     p.add_argument("--out", metavar="DIR", help="output folder (default ./oc-imitation-out/TASK)")
     p.add_argument("--solver", metavar="NAME", help="solver backend, overriding the config's")
     p.add_argument("--backend", metavar="ENGINE", help="cost-map sweep: batched (default), "
                    "serial, or dask (a dask.distributed cluster)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="with --backend dask: scheduler "
                    "address (tcp://host:8786); without it a local cluster is started")
+    _weights_flag(p)
+
+
+def _weights_flag(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--weights", choices=("constant", "time-varying"), help="what the controller "
+                   "weighs by: the constant weights of Eq. 5 (the paper) or the time-varying "
+                   "W(t); overrides the config's [reproduction] weights")
 
 
 @command("run", "run one of the paper's experiments end to end and write its figures", _run_args)
@@ -156,12 +180,15 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
     from .tasks.config import load_task
 
-    load_task(args.task, backend=args.solver)  # a bad config fails before the heavy imports
-    from .tasks.run import run_task
+    config = load_task(args.task, backend=args.solver, weights=args.weights)  # a bad config
+    from .tasks.run import run_task  # fails before the heavy imports
 
     out = args.out or str(Path("oc-imitation-out") / Path(args.task).stem)
-    run_task(args.task, out, backend=args.solver, sweep=args.backend, scheduler=args.scheduler)
-    print(f"wrote weights.png, cost_map.png, trajectories.png, summary.json to {out}")
+    run_task(args.task, out, backend=args.solver, sweep=args.backend, scheduler=args.scheduler,
+             weights=args.weights)
+    extra = ", pick_place.png" if config.simulator.gesture == "pick_place" else ""
+    print(f"wrote weights.png, weights_over_time.png, cost_map.png, trajectories.png{extra}, "
+          f"summary.json to {out}")
     return 0
 
 

@@ -108,6 +108,14 @@ def _inconsistent(d: Path) -> None:
                      {k: v for k, v in meta.items() if k not in ("format", "version", "checksum")})
 
 
+def _without_weights_over_time(d: Path) -> None:
+    """A model file written before W(t) (issue 15): no per-state weights."""
+    arrays, meta = read_model_file(GOOD_MODEL)
+    del arrays["weight_means"]
+    write_model_file(d / "m.model", arrays,
+                     {k: v for k, v in meta.items() if k not in ("format", "version", "checksum")})
+
+
 CASES: dict[str, Case] = {k: Case(*v) for k, v in {
     # --- learn: the demo folder -------------------------------------------------------------
     "empty folder": (*learning("{d}/demos", "0 demonstration CSV"), demos()),
@@ -165,6 +173,8 @@ CASES: dict[str, Case] = {k: Case(*v) for k, v in {
                                  model_file(member=_version)),
     "model with inconsistent arrays": (["inspect", "{d}/m.model"], ["m.model", "do not agree"],
                                        _inconsistent),
+    "model without W(t)": (["inspect", "{d}/m.model"], ["m.model", "weight_means", "re-run"],
+                           _without_weights_over_time),
     "corrupted model": (["score", "{d}/m.model", "{d}/one.csv"], ["m.model", "checksum mismatch"],
                         model_file(member=_tamper)),
     "score a CSV with other columns": (
@@ -191,6 +201,12 @@ CASES: dict[str, Case] = {k: Case(*v) for k, v in {
                                           HOAP2.replace('"l_hand"', '"l_paw"'))),
     "unknown solver flag": ([*RUN, "--solver", "gurobi"], ["--solver", "unknown backend 'gurobi'",
                                                            "daqp"], config(FONDUE)),
+    "unknown weights flag": ([*RUN, "--weights", "sometimes"],
+                             ["--weights", "invalid choice: 'sometimes'"], config(FONDUE)),
+    "unknown weights in config": (RUN, ["task.toml", "[reproduction] weights", "'sometimes'",
+                                        "time-varying"],
+                                  config(fondue('backend = "daqp"',
+                                                'backend = "daqp"\nweights = "sometimes"'))),
     "unknown solver in config": (RUN, ["task.toml", "[reproduction] backend", "'magic'"],
                                  config(fondue('backend = "daqp"', 'backend = "magic"'))),
     "object position of two numbers": (

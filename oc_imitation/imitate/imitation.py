@@ -20,7 +20,7 @@ With time-varying weights W(t) (:mod:`oc_imitation.metric.timevarying`, the pape
 the controller weighs each joint and hand row by w_i(t) at step t (0 where dropped at t), and
 Sec. 3's choice of the description (absolute, or relative to one of the objects) is made at
 every instant and for each hand coordinate (Eq. 6 is diagonal, so each row has its own), by
-the larger weight then, with its switches smoothed over half a phase
+the larger weight then, with its switches smoothed over about one phase
 (:func:`~oc_imitation.metric.timevarying.description_shares`). The table's height, say, is
 then kept by whichever description holds it while x and y follow the object.
 """

@@ -112,9 +112,11 @@ def kept_over_time(state_weight: np.ndarray, measured: np.ndarray) -> np.ndarray
     return rows.max(axis=0) >= DROP_THRESHOLD
 
 
-#: How long a change of description takes (Gaussian sigma, fraction of the task): half a
-#: phase of the left-right HMM at its 20 states.
-SWITCH_FRACTION = 0.025
+#: How long a change of description takes (Gaussian sigma, fraction of the task): one phase
+#: of the left-right HMM at its 20 states. Measured on pick-place (8 seeds x 8 placements):
+#: half a phase (0.025) left 50/64 time-varying reproductions feasible, one phase 55/64, with
+#: the same grasp and release errors.
+SWITCH_FRACTION = 0.05
 
 
 def description_shares(weight: np.ndarray, switch_fraction: float = SWITCH_FRACTION) -> np.ndarray:

@@ -15,11 +15,11 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from ..demonstrations.dataset import HANDS, Signal  # noqa: E402
+from ..demonstrations.dataset import HANDS, TASK_OBJECT, Signal  # noqa: E402
 from ..fileio import atomic_write_bytes  # noqa: E402
 
 #: The paper's labels (Fig. 12): joints by their abbreviation, hands as x y z / xr yr zr.
-_GROUP_TITLES = {"joint": "joint angles", "hand": "hand path (absolute)",
+GROUP_TITLES = {"joint": "joint angles", "hand": "hand path (absolute)",
                  "relative": "hand path (relative)", "object": "objects", "other": "other"}
 
 
@@ -32,7 +32,8 @@ def save_figure(fig, path: str | os.PathLike) -> None:
 
 
 def paper_label(name: str, group: str) -> str:
-    """Fig. 12's label of a signal: ``r_saa`` -> ``R SAA``, ``l_hand_rel_y`` -> ``L yr``.
+    """Fig. 12's label of a signal: ``r_saa`` -> ``R SAA``, ``l_hand_rel_y`` -> ``L yr``,
+    ``r_hand_rel_cube_x`` -> ``R xr cube``.
 
     The side is the leading ``r``/``l`` of the end effector's (or joint's) name, as HOAP-2
     names its arms; other names are shown with the axis after them.
@@ -46,6 +47,8 @@ def paper_label(name: str, group: str) -> str:
     if sig.axis is None:
         return f"{side} {owner.split('_', 1)[1].upper()}" if side else name
     tag = "r" if sig.relative_to is not None else ""
+    if sig.relative_to not in (None, TASK_OBJECT):  # a named object: say which
+        tag += f" {sig.relative_to}"
     if side:
         return f"{side} {sig.axis}{tag}"
     return f"{sig.end_effector or sig.object_name} {sig.axis}{tag}"
@@ -60,7 +63,7 @@ def _side(name: str, group: str) -> str:
 def weights_figure(summary: dict, path: str | os.PathLike) -> None:
     """Bar chart of the weights w_i per signal, grouped as in Fig. 12 (dropped signals hatched)."""
     signals = summary["signals"]
-    groups = [g for g in _GROUP_TITLES if any(s["group"] == g for s in signals)]
+    groups = [g for g in GROUP_TITLES if any(s["group"] == g for s in signals)]
     fig, axes = plt.subplots(1, len(groups), figsize=(3.2 + 2.2 * len(groups), 3.6), sharey=True,
                              gridspec_kw={"width_ratios": [sum(s["group"] == g for s in signals)
                                                            for g in groups]})
@@ -76,7 +79,7 @@ def weights_figure(summary: dict, path: str | os.PathLike) -> None:
                 b.set_hatch("//")
                 b.set_alpha(0.5)
         ax.set_xticks(x, [paper_label(s["name"], g) for s in sig], rotation=60, fontsize=8)
-        ax.set_title(_GROUP_TITLES[g], fontsize=9)
+        ax.set_title(GROUP_TITLES[g], fontsize=9)
         ax.set_ylim(0, 1.05)
         ax.axhline(0.1, color="gray", lw=0.8, ls=":")
     axes[0].set_ylabel("weight $w_i = f(d_i)$")

@@ -77,3 +77,41 @@ def compare_weights(config: TaskConfig, models: dict, backend: str | None = None
             runs.append({"x": rep.x, "x_d": result.desired.x_d, "theta": rep.theta,
                          "weights": mode, "grasp": grasp, "release": release, "places": places})
     return entries, runs
+
+
+def comparison_summary(entries: list[dict]) -> dict:
+    """Medians and counts of :func:`compare_weights`' entries per weights mode."""
+    out = {}
+    for mode in dict.fromkeys(e["weights"] for e in entries):
+        mine = [e for e in entries if e["weights"] == mode]
+        feasible = [e for e in mine if e["feasible"]]
+        out[mode] = {
+            "median_grasp_error_mm": round(float(np.median([e["grasp_error_mm"] for e in mine])), 3),
+            "median_release_error_mm": round(float(np.median([e["release_error_mm"] for e in mine])), 3),
+            "feasible": f"{len(feasible)}/{len(mine)}",
+            "feasible_within_10_mm": f"{sum(max(e['grasp_error_mm'], e['release_error_mm']) <= 10.0 for e in feasible)}/{len(feasible)}"}
+    return out
+
+
+def write_comparison(config: TaskConfig, demo_set, model, path, backend: str | None = None) -> dict:
+    """Learn the task in the other weights mode too, reproduce both at the new placements,
+    draw ``path`` (:func:`~oc_imitation.plots.pick_place.pick_place_figure`).
+
+    Returns
+    -------
+    dict
+        ``reproductions`` (the entries of :func:`compare_weights`) and ``comparison``
+        (:func:`comparison_summary`).
+    """
+    from ..model import TaskModel
+    from ..plots.pick_place import pick_place_figure
+
+    other = "constant" if model.weights == "time-varying" else "time-varying"
+    models = {model.weights: model,
+              other: TaskModel(max_states=model.max_states, random_state=model.random_state,
+                               weights=other).fit(demo_set)}
+    models = {m: models[m] for m in ("time-varying", "constant")}
+    entries, runs = compare_weights(config, models, backend)
+    pick_place_figure(config.name, entries, runs, config.end_effectors[0],
+                      [o.name for o in config.objects[:2]], path)
+    return {"reproductions": entries, "comparison": comparison_summary(entries)}

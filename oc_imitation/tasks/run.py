@@ -3,8 +3,9 @@
 simulate the kinesthetic demonstrations -> write them as a demo folder and read it back ->
 learn (:class:`~oc_imitation.model.TaskModel`) -> cost map over the workspace grid ->
 reproduce at 4 object positions (picked from the map, :mod:`.positions`, unless the config
-lists them) -> ``weights.png``, ``cost_map.png``,
-``trajectories.png`` and ``summary.json`` in the output folder.
+lists them) -> ``weights.png``, ``weights_over_time.png`` (W(t), issue 15), ``cost_map.png``,
+``trajectories.png`` and ``summary.json`` in the output folder (and, for the pick-and-place
+task, ``pick_place.png``: :mod:`.pick_place`).
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ from ..fileio import atomic_write_text, output_dir
 from ..imitate import APPROACH, reproduce_at
 from ..plots.figures import cost_map_figure, weights_figure
 from ..plots.trajectories import trajectories_figure
+from ..plots.weights_time import weights_over_time_figure
 from ..sweeps.cost_map import ENGINES, cost_map
 from .config import load_task
 from .imitation import task_imitation
@@ -44,7 +46,7 @@ def _number(value: float) -> float | None:
 def run_task(name_or_path: str | os.PathLike, out_dir: str | os.PathLike,
              backend: str | None = None, progress: Callable[[str], None] | None = stderr_progress,
              overrides: dict | None = None, sweep: str | None = None,
-             scheduler: str | None = None) -> dict:
+             scheduler: str | None = None, weights: str | None = None) -> dict:
     """Run one task end to end and write its figures and ``summary.json``.
 
     Parameters
@@ -63,6 +65,8 @@ def run_task(name_or_path: str | os.PathLike, out_dir: str | os.PathLike,
         Cost-map engine overriding ``[grid] backend`` (``--backend``).
     scheduler : str, optional
         Dask scheduler address overriding ``[grid] scheduler`` (``--scheduler``).
+    weights : {"constant", "time-varying"}, optional
+        What the controller weighs by, overriding ``[reproduction] weights`` (``--weights``).
 
     Returns
     -------
@@ -76,7 +80,7 @@ def run_task(name_or_path: str | os.PathLike, out_dir: str | os.PathLike,
 
     say = progress or (lambda _m: None)
     start = time.perf_counter()
-    config = load_task(name_or_path, backend=backend, overrides=overrides)
+    config = load_task(name_or_path, backend=backend, overrides=overrides, weights=weights)
     if sweep is not None and sweep not in ENGINES:  # before the minutes of learning
         raise BackendError("--backend", f"unknown sweep backend {sweep!r}; choose one of "
                            f"{', '.join(ENGINES)}")
@@ -85,7 +89,8 @@ def run_task(name_or_path: str | os.PathLike, out_dir: str | os.PathLike,
     simulate_to_folder(config, out / "demos")
     demo_set = load_demo_folder(out / "demos")
     say(f"[{config.name}] learning (HMMs, BIC over up to 20 states)")
-    model = TaskModel(max_states=20, random_state=config.seed).fit(demo_set)
+    mode = config.reproduction.weights
+    model = TaskModel(max_states=20, random_state=config.seed, weights=mode).fit(demo_set)
     robot = config.robot()
     imitation = task_imitation(config, model, backend, robot)
 
@@ -113,6 +118,7 @@ def run_task(name_or_path: str | os.PathLike, out_dir: str | os.PathLike,
         "n_states": int(model.n_states_),
         "n_demos": len(demo_set.demos),
         "representation": {r.hand: r.chosen for r in imitation.reps},
+        "weights": mode,
         "backend": backend or config.reproduction.backend,
         "reproductions": reproductions,
         "cost_map": {"axes": list(cmap.axes), cmap.axes[0]: cmap.u.tolist(),
@@ -122,6 +128,10 @@ def run_task(name_or_path: str | os.PathLike, out_dir: str | os.PathLike,
     }
     say(f"[{config.name}] writing figures to {out}")
     weights_figure(summary, out / "weights.png")
+    over_time = model.summary()
+    weights_over_time_figure({**over_time, "task": config.name}, out / "weights_over_time.png")
+    summary["phases_with_constant_weight"] = over_time["weights_over_time"][
+        "phases_with_constant_weight"]
     cost_map_figure(summary, out / "cost_map.png")
     demonstrated, relative = {}, {}
     first = demo_set.demos[0]
@@ -152,6 +162,10 @@ def run_task(name_or_path: str | os.PathLike, out_dir: str | os.PathLike,
         from .sfigure import write_sfigure
         errors = write_sfigure(config, demo_set, imitation, out / "sfigure.png", backend)
         summary["sfigure_hand_rmse"] = {k: round(v, 6) for k, v in errors.items()}
+    if config.simulator.gesture == "pick_place":  # issue 15: W(t) against constant weights
+        from .pick_place import write_comparison
+        say(f"[{config.name}] reproducing with constant and time-varying weights")
+        summary.update(write_comparison(config, demo_set, model, out / "pick_place.png", backend))
     summary["seconds"] = round(time.perf_counter() - start, 2)
     atomic_write_text(out / "summary.json", json.dumps(summary, indent=1) + "\n")
     say(f"[{config.name}] done in {summary['seconds']} s")

@@ -1,0 +1,83 @@
+"""The pick-and-place comparison (issue 15): ``pick_place.png``.
+
+Left: the table seen from above (x-y), for the first placements of the two pads, the hand's
+reproduced path with time-varying weights W(t) (solid) and with the constant weights of Eq. 5
+(dashed), the pads (square: where the cube is picked, triangle: where it is put) and the
+hand at the grasp and release instants (dots). Right: every placement's grasp and release
+error for both, with the 10 mm the task asks for.
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+from .figures import plt, save_figure
+
+#: Placements drawn on the left panel.
+SHOWN = 3
+_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple")
+
+
+def pick_place_figure(task: str, entries: list[dict], runs: list[dict], ee_row: str,
+                      pads: list[str], path: str | os.PathLike) -> None:
+    """Draw the comparison of :func:`~oc_imitation.tasks.pick_place.compare_weights`.
+
+    Parameters
+    ----------
+    entries, runs : list of dict
+        As returned by ``compare_weights`` (same order).
+    ee_row : str
+        The acting end effector (its rows are the first three of ``x``).
+    pads : list of str
+        The two objects' names, picked-from first.
+    """
+    fig, (ax, ax_e) = plt.subplots(1, 2, figsize=(11.0, 4.6), gridspec_kw={"width_ratios": [1.1, 1]})
+    placements = list(dict.fromkeys(str(r["places"]) for r in runs))
+    for run in runs:
+        k = placements.index(str(run["places"]))
+        if k >= SHOWN:
+            continue
+        c = _COLOURS[k % len(_COLOURS)]
+        x = 1e3 * run["x"][:, :3]
+        solid = run["weights"] == "time-varying"
+        ax.plot(x[:, 0], x[:, 1], color=c, lw=1.8 if solid else 1.2, ls="-" if solid else "--")
+        for i in (run["grasp"], run["release"]):
+            ax.plot(x[i, 0], x[i, 1], "o", color=c, ms=4, mfc=c if solid else "white")
+        if solid:
+            a, b = (1e3 * np.asarray(run["places"][p]) for p in pads)
+            ax.plot(a[0], a[1], "s", ms=11, mfc="none", mec=c, mew=2)
+            ax.plot(b[0], b[1], "^", ms=11, mfc="none", mec=c, mew=2)
+    ax.plot([], [], "k-", lw=1.8, label="time-varying W(t)")
+    ax.plot([], [], "k--", lw=1.2, label="constant (Eq. 5)")
+    ax.plot([], [], "ks", mfc="none", label=f"{pads[0]} (grasp)")
+    ax.plot([], [], "k^", mfc="none", label=f"{pads[1]} (release)")
+    ax.set_xlabel("x [mm]")
+    ax.set_ylabel("y [mm]")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.legend(fontsize=7, loc="best")
+    ax.set_title(f"{ee_row} on the table, {min(SHOWN, len(placements))} new placements", fontsize=9)
+
+    modes = list(dict.fromkeys(e["weights"] for e in entries))
+    for m, mode in enumerate(modes):
+        mine = [e for e in entries if e["weights"] == mode]
+        for j, key in enumerate(("grasp_error_mm", "release_error_mm")):
+            pos = j * (len(modes) + 1) + m
+            values = np.array([e[key] for e in mine])
+            feasible = np.array([e["feasible"] for e in mine])
+            jitter = np.linspace(-0.2, 0.2, len(values))
+            ax_e.scatter(pos + jitter[feasible], values[feasible], color=f"C{m}", s=18,
+                         label=mode if j == 0 else None)
+            ax_e.scatter(pos + jitter[~feasible], values[~feasible], color=f"C{m}", s=18,
+                         marker="x", label=f"{mode}, infeasible" if j == 0 and (~feasible).any() else None)
+            ax_e.hlines(np.median(values), pos - 0.3, pos + 0.3, color=f"C{m}", lw=2)
+    ax_e.axhline(10.0, color="gray", ls=":", lw=1, label="10 mm")
+    ax_e.set_xticks([0.5 * (len(modes) - 1), len(modes) + 1 + 0.5 * (len(modes) - 1)],
+                    ["at the grasp", "at the release"])
+    ax_e.set_ylabel("hand to the pad's new place [mm] (bar: median)")
+    ax_e.set_ylim(bottom=0)
+    ax_e.legend(fontsize=7)
+    ax_e.set_title(f"{len(placements)} placements, both pads moved independently", fontsize=9)
+    fig.suptitle(f"{task}: time-varying against constant weights")
+    save_figure(fig, path)

@@ -1,0 +1,61 @@
+"""W(t), the weights over the task (issue 15; the paper's Sec. 5): ``weights_over_time.png``.
+
+One heat-map row per signal, grouped as in Fig. 12 (joint angles, absolute hand path, hand
+path relative to the objects), time normalised to [0, 1] left to right, colour = w_i(t) from 0
+(free) to 1 (strict). Beside each group, one column with the constant weight w_i = f(d_i) of
+Eq. 5 for the same signals: where a row changes along the task and its constant weight sits
+in between, the constant metric has blurred a constraint that holds in one phase only.
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+from .figures import GROUP_TITLES, paper_label, plt, save_figure
+
+
+def weights_over_time_figure(summary: dict, path: str | os.PathLike,
+                             title: str | None = None) -> None:
+    """Draw W(t) from a model summary (:meth:`~oc_imitation.model.TaskModel.summary`).
+
+    Parameters
+    ----------
+    summary : dict
+        With ``signals`` (name, group, weight) and ``weights_over_time`` (``t``, ``weights``
+        by signal name).
+    path : path-like
+        PNG to write.
+    title : str, optional
+        Figure title (default: the signals' W(t)).
+    """
+    over = summary["weights_over_time"]
+    t = np.asarray(over["t"], dtype=float)
+    signals = summary["signals"]
+    groups = [g for g in GROUP_TITLES if any(s["group"] == g for s in signals)]
+    counts = [sum(s["group"] == g for s in signals) for g in groups]
+    fig, axes = plt.subplots(len(groups), 2, figsize=(9.0, 1.1 + 0.24 * sum(counts) + 0.4 * len(groups)),
+                             squeeze=False, sharex="col",
+                             gridspec_kw={"height_ratios": counts, "width_ratios": [14, 1],
+                                          "hspace": 0.25, "wspace": 0.03})
+    image = None
+    for (ax, ax_c), g in zip(axes, groups):
+        sig = [s for s in signals if s["group"] == g]
+        W = np.array([over["weights"][s["name"]] for s in sig])
+        image = ax.imshow(W, aspect="auto", cmap="viridis", vmin=0.0, vmax=1.0,
+                          extent=(t[0], t[-1], len(sig) - 0.5, -0.5), interpolation="nearest")
+        ax.set_yticks(range(len(sig)), [paper_label(s["name"], s["group"]) for s in sig],
+                      fontsize=7)
+        ax.set_ylabel(GROUP_TITLES[g], fontsize=8)
+        ax_c.imshow(np.array([[s["weight"]] for s in sig]), aspect="auto", cmap="viridis",
+                    vmin=0.0, vmax=1.0, interpolation="nearest")
+        ax_c.set_xticks([])
+        ax_c.set_yticks([])
+    axes[0, 1].set_title("Eq. 5", fontsize=7)
+    axes[-1, 0].set_xlabel("normalised time of the task")
+    axes[-1, 1].set_xlabel("const.", fontsize=7)
+    fig.colorbar(image, ax=axes[:, 1], fraction=0.8, pad=0.6, label="weight")
+    fig.suptitle(title or f"{summary.get('task', 'task')}: weights over time W(t) "
+                 "(left) and constant weights (right)", fontsize=10)
+    save_figure(fig, path)

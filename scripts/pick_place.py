@@ -1,0 +1,12 @@
+"""Run the ``pick-place`` experiment (issue 15: time-varying weights) end to end and write its figures.
+
+Usage: ``python scripts/pick_place.py [--out DIR] [--solver NAME]``, the same as
+``oc-imitation run pick-place`` (default DIR ``oc-imitation-out/pick-place``).
+"""
+
+import sys
+
+from oc_imitation.cli import main
+
+if __name__ == "__main__":
+    sys.exit(main(["run", "pick-place", *sys.argv[1:]]))
