@@ -1,0 +1,85 @@
+"""Pick and place (issue 15): time-varying weights W(t) against the constant weights of Eq. 5."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from oc_imitation.imitate import desired_at
+from oc_imitation.metric.timevarying import description_shares
+from oc_imitation.model import TaskModel
+from oc_imitation.tasks.config import load_task
+from oc_imitation.tasks.imitation import task_imitation
+from oc_imitation.tasks.pick_place import held_instant, new_places
+from oc_imitation.tasks.run import run_task
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("pick-place")
+    summary = run_task("pick-place", out, progress=None, overrides={"grid": {"n": [3, 3]}})
+    return out, summary
+
+
+def test_summary_reports_every_placement_under_both_weights(run):
+    out, summary = run
+    assert json.loads((out / "summary.json").read_text()) == summary
+    entries = summary["reproductions"]
+    modes = [e["weights"] for e in entries]
+    assert modes.count("time-varying") == modes.count("constant") == 8
+    for e in entries:
+        assert {"objects", "grasp_error_mm", "release_error_mm", "feasible", "H"} <= set(e)
+        assert set(e["objects"]) == {"pick", "place"} and 0.0 <= e["H"] <= 1.0
+    for name in ("weights_over_time.png", "pick_place.png", "weights.png"):
+        assert (out / name).stat().st_size > 10_000
+
+
+def test_time_varying_weights_halve_the_grasp_and_release_errors(run):
+    """The issue's finding, on the shipped seed: the constant weights choose one description
+    for the whole task and miss one pad or the other; W(t) follows each in its phase."""
+    c = run[1]["comparison"]
+    tv, const = c["time-varying"], c["constant"]
+    for key in ("median_grasp_error_mm", "median_release_error_mm"):
+        assert 2 * tv[key] <= const[key], (key, tv[key], const[key])
+
+
+@pytest.fixture(scope="module")
+def learnt(run):
+    from oc_imitation.demonstrations.io import load_demo_folder
+    config = load_task("pick-place")
+    model = TaskModel(random_state=config.seed, weights="time-varying").fit(
+        load_demo_folder(run[0] / "demos"))
+    return config, model
+
+
+def test_each_pad_matters_in_its_own_phase(learnt):
+    config, model = learnt
+    im = task_imitation(config, model)
+    W, names = im.weights_over_time, im.names
+    grasp, release = held_instant(im, "r_hand", "pick"), held_instant(im, "r_hand", "place")
+    assert grasp < release
+
+    def w(description: str, t: int) -> float:
+        return float(np.mean([W[t, names.index(f"r_hand_rel_{description}_{a}")] for a in "xy"]))
+
+    assert w("pick", grasp) > w("place", grasp) + 0.3
+    assert w("place", release) > w("pick", release) + 0.3
+
+
+def test_desired_path_is_the_share_weighted_mean_of_the_descriptions(learnt):
+    config, model = learnt
+    im = task_imitation(config, model)
+    places = new_places(config, 1)[0]
+    desired, weights = desired_at(im, places)
+    assert weights.w_x.shape == (im.retrieved.shape[0], 3)  # per step
+    for k, a in enumerate("xyz"):
+        cols = [im.names.index(n) for n in (f"r_hand_{a}", f"r_hand_rel_pick_{a}",
+                                             f"r_hand_rel_place_{a}")]
+        share = description_shares(im.weights_over_time[:, cols])
+        targets = im.retrieved[:, cols] + np.array([0.0, places["pick"][k], places["place"][k]])
+        np.testing.assert_allclose(desired.x_d[:, k], (share * targets).sum(axis=1), atol=1e-12)
+    for pad in ("pick", "place"):  # where the cube is held, on the pad it is held on
+        t = held_instant(im, "r_hand", pad)
+        assert np.linalg.norm(desired.x_d[t] - places[pad]) < 0.015
