@@ -76,7 +76,7 @@ def object_motion(demo_set: DemonstrationSet) -> list[np.ndarray]:
     return out
 
 
-def _check_consistent(model: "TaskModel") -> None:
+def _check_consistent(model: TaskModel) -> None:
     """Raise ValueError unless a loaded model's arrays agree with each other (a file with a
     valid checksum may still have been written by something else than :meth:`TaskModel.save`)."""
     n, D = len(model.signals_), int(model.kept_.sum())
@@ -186,7 +186,7 @@ class TaskModel:
                 "cutoff_fraction", "preprocess_states", "preprocess_iter", "bic_patience",
                 "weights")}
 
-    def fit(self, demo_set: DemonstrationSet) -> "TaskModel":
+    def fit(self, demo_set: DemonstrationSet) -> TaskModel:
         """Learn weights, the BIC-chosen HMM, the recognition threshold and key-points."""
         if self.weights not in WEIGHT_MODES:
             raise ValueError(f"weights must be one of {WEIGHT_MODES}, got {self.weights!r}")
@@ -344,7 +344,7 @@ class TaskModel:
         write_model_file(path, arrays, meta)
 
     @classmethod
-    def load(cls, path: str | os.PathLike) -> "TaskModel":
+    def load(cls, path: str | os.PathLike) -> TaskModel:
         """Read a model written by :meth:`save`; a bad file is a :class:`ModelFileError`."""
         a, meta = read_model_file(path)
         try:

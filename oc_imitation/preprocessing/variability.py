@@ -160,8 +160,8 @@ def state_spread(Z: np.ndarray, lengths: list[int], paths: list[np.ndarray],
     :math:`m_{jk}`, :math:`v_{jk}` the mean and variance of its samples in k,
 
     .. math::
-        \sigma_{k}^2 = rac{1}{J_k} \sum_j \left( v_{jk} + (m_{jk} - ar m_k)^2 ight),
-        \quad ar m_k = rac{1}{J_k} \sum_j m_{jk},
+        \sigma_{k}^2 = \frac{1}{J_k} \sum_j \left( v_{jk} + (m_{jk} - \bar m_k)^2 \right),
+        \quad \bar m_k = \frac{1}{J_k} \sum_j m_{jk},
 
     the variance of the demonstrations' equal mixture. The HMM's own state covariance
     weighs each demonstration by its time in the state, so one that lingers there (a slow
