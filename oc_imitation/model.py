@@ -197,13 +197,13 @@ class TaskModel:
         w = signal_weights(self.variability_, self.signals_, self.cutoff_fraction)
         self.state_weights_, self.state_measured_ = state_weights(variability, self.signals_,
                                                                   self.cutoff_fraction)
-        kept = (kept_over_time(self.state_weights_, self.state_measured_)
-                if self.weights == "time-varying" else w.kept)
-        if not kept.any():
+        encoded = (kept_over_time(self.state_weights_, self.state_measured_)
+                   if self.weights == "time-varying" else w.kept)
+        if not encoded.any():
             raise DemonstrationError(demo_set.source, "every signal varies too much across the "
                                      "demonstrations to be imitated (all weights < 0.1); check "
                                      "range/resolution in signals.toml")
-        self.weights_, self.kept_ = w.weight, kept
+        self.weights_, self.kept_ = w.weight, encoded
         self.representations_ = representations(self.signals_, self.weights_)
         self.controller_weights_ = reproduced_signal_weights(self.signals_, w, self.representations_)
         kept = demo_set.subset([s.name for s, k in zip(self.signals_, self.kept_) if k])

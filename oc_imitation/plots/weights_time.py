@@ -39,12 +39,12 @@ def weights_over_time_figure(summary: dict, path: str | os.PathLike,
                              squeeze=False, sharex="col",
                              gridspec_kw={"height_ratios": counts, "width_ratios": [14, 1],
                                           "hspace": 0.25, "wspace": 0.03})
-    image = None
+    images = []
     for (ax, ax_c), g in zip(axes, groups):
         sig = [s for s in signals if s["group"] == g]
         W = np.array([over["weights"][s["name"]] for s in sig])
-        image = ax.imshow(W, aspect="auto", cmap="viridis", vmin=0.0, vmax=1.0,
-                          extent=(t[0], t[-1], len(sig) - 0.5, -0.5), interpolation="nearest")
+        images.append(ax.imshow(W, aspect="auto", cmap="viridis", vmin=0.0, vmax=1.0,
+                          extent=(t[0], t[-1], len(sig) - 0.5, -0.5), interpolation="nearest"))
         ax.set_yticks(range(len(sig)), [paper_label(s["name"], s["group"]) for s in sig],
                       fontsize=7)
         ax.set_ylabel(GROUP_TITLES[g], fontsize=8)
@@ -55,7 +55,7 @@ def weights_over_time_figure(summary: dict, path: str | os.PathLike,
     axes[0, 1].set_title("Eq. 5", fontsize=7)
     axes[-1, 0].set_xlabel("normalised time of the task")
     axes[-1, 1].set_xlabel("const.", fontsize=7)
-    fig.colorbar(image, ax=axes[:, 1], fraction=0.8, pad=0.6, label="weight")
+    fig.colorbar(images[0], ax=axes[:, 1], fraction=0.8, pad=0.6, label="weight")
     fig.suptitle(title or f"{summary.get('task', 'task')}: weights over time W(t) "
                  "(left) and constant weights (right)", fontsize=10)
     save_figure(fig, path)

@@ -128,10 +128,10 @@ def run_task(name_or_path: str | os.PathLike, out_dir: str | os.PathLike,
     }
     say(f"[{config.name}] writing figures to {out}")
     weights_figure(summary, out / "weights.png")
-    over_time = model.summary()
-    weights_over_time_figure({**over_time, "task": config.name}, out / "weights_over_time.png")
-    summary["phases_with_constant_weight"] = over_time["weights_over_time"][
-        "phases_with_constant_weight"]
+    described = model.summary()
+    weights_over_time_figure({**described, "task": config.name}, out / "weights_over_time.png")
+    over_time: dict = described["weights_over_time"]  # type: ignore[assignment]
+    summary["phases_with_constant_weight"] = over_time["phases_with_constant_weight"]
     cost_map_figure(summary, out / "cost_map.png")
     demonstrated, relative = {}, {}
     first = demo_set.demos[0]
