@@ -48,11 +48,11 @@ def test_a_signal_strict_in_one_phase_is_weighted_there_only(fitted):
     W = model.retrieve_weights(101)
     early, late = slice(0, 30), slice(71, 101)  # t <= 0.29 and t >= 0.71: clear of the change
     a, b, c = (W[:, ds.index(n)] for n in NAMES)
-    # strict phases stay above 0.8, not 1: a state's spread also holds the curve's own change
-    # during the state (as in Eq. 2), 0.1 of the range for the steepest part of the cosine
-    assert a[early].min() > 0.8 and a[late].max() < 0.1
-    assert b[early].max() < 0.1 and b[late].min() > 0.8
-    assert c.min() > 0.9
+    # strict phases stay above 0.85, not 1: a state's spread also holds the curve's own
+    # change during the state (as in Eq. 2), largest on the steepest part of the cosine
+    assert a[early].min() > 0.85 and a[late].max() < 0.1
+    assert b[early].max() < 0.1 and b[late].min() > 0.85
+    assert c.min() > 0.95
     # the constant weights of Eq. 5 lose both phased constraints
     assert model.weights_[ds.index("a")] < 0.5 and model.weights_[ds.index("b")] < 0.5
 

@@ -1,8 +1,8 @@
 """The pick-and-place comparison (issue 15): ``pick_place.png``.
 
 Left: the table seen from above (x-y), for the first placements of the two pads, the hand's
-reproduced path with time-varying weights W(t) (solid) and with the constant weights of Eq. 5
-(dashed), the pads (square: where the cube is picked, triangle: where it is put) and the
+reproduced path with time-varying weights W(t) (solid, one colour a placement) and with the
+constant weights of Eq. 5 (grey, dashed), the pads (square: where the cube is picked, triangle: where it is put) and the
 hand at the grasp and release instants (dots). Right: every placement's grasp and release
 error for both, with the 10 mm the task asks for.
 """
@@ -39,9 +39,11 @@ def pick_place_figure(task: str, entries: list[dict], runs: list[dict], ee_row: 
         k = placements.index(str(run["places"]))
         if k >= SHOWN:
             continue
-        c = _COLOURS[k % len(_COLOURS)]
-        x = 1e3 * run["x"][:, :3]
         solid = run["weights"] == "time-varying"
+        # the constant weights' paths in grey: with the absolute description chosen they
+        # are one and the same path wherever the pads are
+        c = _COLOURS[k % len(_COLOURS)] if solid else "0.4"
+        x = 1e3 * run["x"][:, :3]
         ax.plot(x[:, 0], x[:, 1], color=c, lw=1.8 if solid else 1.2, ls="-" if solid else "--")
         for i in (run["grasp"], run["release"]):
             ax.plot(x[i, 0], x[i, 1], "o", color=c, ms=4, mfc=c if solid else "white")
@@ -50,7 +52,7 @@ def pick_place_figure(task: str, entries: list[dict], runs: list[dict], ee_row: 
             ax.plot(a[0], a[1], "s", ms=11, mfc="none", mec=c, mew=2)
             ax.plot(b[0], b[1], "^", ms=11, mfc="none", mec=c, mew=2)
     ax.plot([], [], "k-", lw=1.8, label="time-varying W(t)")
-    ax.plot([], [], "k--", lw=1.2, label="constant (Eq. 5)")
+    ax.plot([], [], "--", color="0.4", lw=1.2, label="constant (Eq. 5)")
     ax.plot([], [], "ks", mfc="none", label=f"{pads[0]} (grasp)")
     ax.plot([], [], "k^", mfc="none", label=f"{pads[1]} (release)")
     ax.set_xlabel("x [mm]")

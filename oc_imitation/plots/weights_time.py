@@ -38,7 +38,7 @@ def weights_over_time_figure(summary: dict, path: str | os.PathLike,
     fig, axes = plt.subplots(len(groups), 2, figsize=(9.0, 1.1 + 0.24 * sum(counts) + 0.4 * len(groups)),
                              squeeze=False, sharex="col",
                              gridspec_kw={"height_ratios": counts, "width_ratios": [14, 1],
-                                          "hspace": 0.25, "wspace": 0.03})
+                                          "hspace": 0.25, "wspace": 0.06})
     images = []
     for (ax, ax_c), g in zip(axes, groups):
         sig = [s for s in signals if s["group"] == g]
@@ -52,9 +52,8 @@ def weights_over_time_figure(summary: dict, path: str | os.PathLike,
                     vmin=0.0, vmax=1.0, interpolation="nearest")
         ax_c.set_xticks([])
         ax_c.set_yticks([])
-    axes[0, 1].set_title("Eq. 5", fontsize=7)
+    axes[0, 1].set_title("Eq. 5\nconst.", fontsize=7)
     axes[-1, 0].set_xlabel("normalised time of the task")
-    axes[-1, 1].set_xlabel("const.", fontsize=7)
     fig.colorbar(images[0], ax=axes[:, 1], fraction=0.8, pad=0.6, label="weight")
     fig.suptitle(title or f"{summary.get('task', 'task')}: weights over time W(t) "
                  "(left) and constant weights (right)", fontsize=10)
