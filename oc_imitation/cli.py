@@ -68,6 +68,9 @@ def _learn_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--max-states", type=int, default=20, metavar="N",
                    help="most HMM states tried by BIC (default 20)")
     p.add_argument("--seed", type=int, default=0, metavar="S", help="random seed (default 0)")
+    p.add_argument("--weights", choices=("constant", "time-varying"), default="constant",
+                   help="constant (Eq. 5, default): encode the signals whose weight is >= 0.1; "
+                   "time-varying: also those that matter in one phase only, and reproduce by W(t)")
 
 
 @command("learn", "learn what to imitate from a demo folder and write a model file", _learn_args)
@@ -81,7 +84,8 @@ def _cmd_learn(args: argparse.Namespace) -> int:
     demo_set = load_demo_folder(args.demo_dir)
     from .model import TaskModel  # hmmlearn loads only once the data is known to be good
 
-    model = TaskModel(max_states=args.max_states, random_state=args.seed).fit(demo_set)
+    model = TaskModel(max_states=args.max_states, random_state=args.seed,
+                      weights=args.weights).fit(demo_set)
     model.save(args.out)
     print(f"{args.out}: {int(model.kept_.sum())}/{len(model.signals_)} signals kept, "
           f"{model.n_states_} states")
@@ -102,9 +106,13 @@ def _table(summary: dict) -> str:
     threshold = summary["threshold"]
     rows.append(f"log-likelihood per sample: {summary['log_likelihood']:.4g} (belongs threshold "
                 f"{'none' if threshold is None else format(threshold, '.4g')})")
-    rows += [f"{r['hand']}: reproduce the {r['chosen']} description"
-             f"{'' if r['chosen'] == 'absolute' or r['object'] == 'object' else ' (to ' + r['object'] + ')'}"
-             for r in summary["representations"]]
+    over_time = summary["weights_mode"] == "time-varying"
+    for r in summary["representations"]:
+        to = "" if r["chosen"] == "absolute" or r["object"] == "object" else f" (to {r['object']})"
+        rows.append(f"{r['hand']}: " + (f"constant weights would reproduce the {r['chosen']}"
+                                        f"{to} description; W(t) chooses at each instant"
+                                        if over_time else
+                                        f"reproduce the {r['chosen']}{to} description"))
     rows += _over_time_rows(summary)
     return "\n".join(rows)
 

@@ -139,3 +139,23 @@ def test_constant_choice_with_two_objects_picks_the_best_object():
     weights = signal_weights(np.full(9, 0.0), sig)._replace(weight=w)
     cw = reproduced_signal_weights(sig, weights, [rep])
     np.testing.assert_array_equal(cw, np.r_[np.zeros(6), np.full(3, 0.8)])
+
+
+def test_learn_and_inspect_report_w_of_t(tmp_path, capsys):
+    import json
+
+    from oc_imitation.cli import main
+    from oc_imitation.demonstrations.io import save_demo_folder
+    save_demo_folder(phased_set(0.2, seed=2), tmp_path / "demos")
+    assert main(["learn", str(tmp_path / "demos"), "--out", str(tmp_path / "m.npz"),
+                 "--weights", "time-varying"]) == 0
+    capsys.readouterr()
+    assert main(["inspect", str(tmp_path / "m.npz"), "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    over = summary["weights_over_time"]
+    assert summary["weights_mode"] == "time-varying" and len(over["t"]) >= 50
+    a = np.array(over["weights"]["a"])
+    assert a[:20].min() > 0.85 and a[-20:].max() < 0.1  # the CLI shows what the model learnt
+    assert main(["inspect", str(tmp_path / "m.npz")]) == 0
+    table = capsys.readouterr().out
+    assert "weights over time W(t)" in table and "time-varying weights drive" in table
