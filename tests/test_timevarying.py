@@ -48,10 +48,8 @@ def test_a_signal_strict_in_one_phase_is_weighted_there_only(fitted):
     W = model.retrieve_weights(101)
     early, late = slice(0, 30), slice(71, 101)  # t <= 0.29 and t >= 0.71: clear of the change
     a, b, c = (W[:, ds.index(n)] for n in NAMES)
-    # strict phases stay above 0.85, not 1: a state's spread also holds the curve's own
-    # change during the state (as in Eq. 2), largest on the steepest part of the cosine
-    assert a[early].min() > 0.85 and a[late].max() < 0.1
-    assert b[early].max() < 0.1 and b[late].min() > 0.85
+    assert a[early].min() > 0.9 and a[late].max() < 0.1
+    assert b[early].max() < 0.1 and b[late].min() > 0.9
     assert c.min() > 0.95
     # the constant weights of Eq. 5 lose both phased constraints
     assert model.weights_[ds.index("a")] < 0.5 and model.weights_[ds.index("b")] < 0.5
@@ -86,6 +84,21 @@ def test_a_phase_counts_each_demonstration_once_however_long_it_stays():
     spread = state_spread(Z, [50, 50, 1, 1, 1], paths, 1)
     np.testing.assert_allclose(spread, [[0.24]])  # 2/5 at 0, 3/5 at 1: variance 0.6 * 0.4
     assert Z.var() < 0.03  # the time-weighted variance would call it nearly invariant
+
+
+def test_a_motion_shared_by_every_demonstration_is_not_spread():
+    """Three demos go up the same ramp through the state at their own pace: no spread; the
+    same ramps shifted by per-demo offsets: the offsets' variance."""
+    from oc_imitation.preprocessing.variability import state_spread
+    lengths = [10, 25, 40]
+    ramps = [np.linspace(0.0, 1.0, n) for n in lengths]
+    paths = [np.zeros(n, int) for n in lengths]
+    same = state_spread(np.concatenate(ramps)[:, None], lengths, paths, 1)
+    assert same[0, 0] < 1e-3 < np.concatenate(ramps).var()
+    offsets = np.array([-0.1, 0.0, 0.1])
+    shifted = np.concatenate([r + o for r, o in zip(ramps, offsets)])[:, None]
+    spread = state_spread(shifted, lengths, paths, 1)
+    assert spread[0, 0] == pytest.approx(offsets.var(), rel=0.1)
 
 
 def test_phases_too_short_to_measure_fall_back_to_the_constant_weight():

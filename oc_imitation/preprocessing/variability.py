@@ -156,17 +156,22 @@ def state_spread(Z: np.ndarray, lengths: list[int], paths: list[np.ndarray],
                  n_states: int) -> np.ndarray:
     r"""Variance of each signal across the demonstrations within each state.
 
-    Every demonstration j visiting state k counts once, however long it stays there: with
-    :math:`m_{jk}`, :math:`v_{jk}` the mean and variance of its samples in k,
+    A state is a phase of the task, and the signal may move during it in every
+    demonstration alike (the hand carrying the cube); that shared motion is not variability.
+    Each demonstration's visit of state k is put on its own time :math:`\tau \in [0, 1]`
+    (the time alignment of Sec. 2.1 carried inside the state), the shared motion
+    :math:`a_k + b_k \tau` is fitted by least squares over all visits, and with
+    :math:`m_{jk}`, :math:`v_{jk}` the mean and variance of demonstration j's residuals,
 
     .. math::
         \sigma_{k}^2 = \frac{1}{J_k} \sum_j \left( v_{jk} + (m_{jk} - \bar m_k)^2 \right),
         \quad \bar m_k = \frac{1}{J_k} \sum_j m_{jk},
 
-    the variance of the demonstrations' equal mixture. The HMM's own state covariance
-    weighs each demonstration by its time in the state, so one that lingers there (a slow
-    demonstrator holding a cube) would make the phase look as invariant as that one
-    demonstration; the constant d_i of Eq. 2 keeps the HMM's covariance, as the paper does.
+    the variance of the demonstrations' equal mixture: every demonstration counts once,
+    however long it stays in the state. The HMM's own state covariance weighs each
+    demonstration by its time in the state (one that lingers would make the phase look as
+    invariant as that one demonstration) and counts the shared motion as spread; the
+    constant d_i of Eq. 2 keeps the HMM's covariance, as the paper does.
 
     Parameters
     ----------
@@ -186,8 +191,15 @@ def state_spread(Z: np.ndarray, lengths: list[int], paths: list[np.ndarray],
         parts = [P for P in parts if len(P)]
         if not parts:
             continue
-        means = np.array([P.mean(axis=0) for P in parts])
-        within = np.array([P.var(axis=0) for P in parts])
+        tau = [(np.arange(len(P)) + 0.5) / len(P) for P in parts]
+        weight = np.concatenate([np.full(len(P), 1.0 / len(P)) for P in parts])
+        A = np.column_stack([np.ones(len(weight)), np.concatenate(tau)])
+        sw = np.sqrt(weight)[:, None]
+        trend, *_ = np.linalg.lstsq(A * sw, np.concatenate(parts) * sw, rcond=None)
+        residuals = [P - np.column_stack([np.ones(len(P)), t]) @ trend
+                     for P, t in zip(parts, tau)]
+        means = np.array([R.mean(axis=0) for R in residuals])
+        within = np.array([R.var(axis=0) for R in residuals])
         out[k] = (within + (means - means.mean(axis=0)) ** 2).mean(axis=0)
     return out
 
