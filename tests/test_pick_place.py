@@ -83,3 +83,19 @@ def test_desired_path_is_the_share_weighted_mean_of_the_descriptions(learnt):
     for pad in ("pick", "place"):  # where the cube is held, on the pad it is held on
         t = held_instant(im, "r_hand", pad)
         assert np.linalg.norm(desired.x_d[t] - places[pad]) < 0.015
+
+
+def test_constant_weights_with_two_objects_reproduce_the_chosen_object_only(learnt):
+    """The constant choice relative to one pad: the desired path is that pad's, the other
+    pad's signals (weight 0) do not overwrite it, wherever they come in the config."""
+    config, model = learnt
+    im = task_imitation(config, model, weights="constant")
+    rep = im.reps[0]._replace(chosen="relative", object="pick")
+    im = im._replace(reps=[rep], control_weight=np.where(
+        [n.startswith("r_hand_rel_place") for n in im.names], 0.0, 1.0))
+    places = new_places(config, 1)[0]
+    desired, weights = desired_at(im, places)
+    for k, a in enumerate("xyz"):
+        col = im.names.index(f"r_hand_rel_pick_{a}")
+        np.testing.assert_allclose(desired.x_d[:, k], im.retrieved[:, col] + places["pick"][k])
+    assert np.all(weights.w_x == 1.0)

@@ -153,6 +153,15 @@ def chosen(imitation: Imitation, ee: str) -> str:
     return "absolute" if absolute else "relative"
 
 
+def _chosen_object(imitation: Imitation, sig: Signal) -> str | None:
+    """What the chosen relative description of ``sig``'s hand is relative to (Sec. 3 with
+    several objects picks one); the signal's own ``relative_to`` for a hand not paired."""
+    for rep in imitation.reps:
+        if rep.hand == sig.end_effector:
+            return rep.object
+    return sig.relative_to
+
+
 def object_positions(imitation: Imitation, position=None) -> dict[str, np.ndarray]:
     """Where the objects are now [m]: the demonstrated places, overridden by ``position``.
 
@@ -215,6 +224,8 @@ def desired_at(imitation: Imitation, position=None) -> tuple[Desired, TaskWeight
             continue
         if (sig.relative_to is None) != (chosen(imitation, sig.end_effector) == "absolute"):
             continue  # the description Sec. 3 did not choose for this hand
+        if sig.relative_to is not None and sig.relative_to != _chosen_object(imitation, sig):
+            continue  # relative to another object than the one chosen
         row = 3 * rows[sig.end_effector] + AXES.index(sig.axis)
         x_d[:, row] = _hand_target(imitation, col, places)
         w_x[row] = imitation.control_weight[col]

@@ -5,9 +5,9 @@ demonstration, it blurs out changes [...] These changes could, easily, be determ
 looking at the variability of each state of the HMM separately." This module does that.
 
 The left-right HMM of Sec. 2.1 (:func:`~oc_imitation.preprocessing.variability.hmm_variability`)
-aligns the demonstrations in time, so each of its states is one phase of the task and its
-spread :math:`\sigma_{k,i}` of signal i is the variability of that phase across the
-demonstrations. The same transfer function f of Fig. 6 turns it into a per-phase weight,
+aligns the demonstrations in time, so each of its states is one phase of the task, and the
+spread :math:`\sigma_{k,i}` of signal i across the demonstrations within state k is the
+variability of that phase. The same transfer function f of Fig. 6 turns it into a per-phase weight,
 
     w_{k,i} = f(\sigma_{k,i}),
 
@@ -21,8 +21,9 @@ and at each sample of a demonstration, with its left-right state posteriors
 trajectories (Sec. 2.2): each state of the fully-connected HMM gets the posterior-weighted
 mean of these weights, and PCHIP interpolates them along the reference Viterbi path's
 key-points, so W(t) is smooth and on the time axis of the retrieved trajectories. The
-constant weights of Eq. 5 are untouched:
-:math:`d_i^2` is the mean of :math:`\sigma_{k,i}^2` over the visited samples.
+constant weights of Eq. 5 are untouched: d_i keeps the HMM's own state covariances (Eq. 2),
+while :math:`\sigma_{k,i}` here is the spread across the demonstrations within the state
+(:func:`~oc_imitation.preprocessing.variability.state_spread`).
 
 A state visited by fewer than :data:`MIN_STATE_DEMOS` demonstrations or
 :data:`MIN_STATE_SAMPLES` samples has no measurable spread across the demonstrations; it
