@@ -10,9 +10,13 @@ Eq. 5, and saves it all to one versioned, checksummed file.
 from __future__ import annotations
 
 import os
+
 import numpy as np
+from sklearn.base import BaseEstimator
+from sklearn.utils.validation import check_is_fitted
 
 from .demonstrations.dataset import TASK_OBJECT, Demonstration, DemonstrationSet, Signal
+from .demonstrations.scene import demonstrated_objects, end_effectors, start_samples
 from .encoding.hmm import as_gaussian_hmm, select_by_bic
 from .encoding.recognition import belongs_threshold, leave_one_out_scores, per_sample_log_likelihood
 from .encoding.retrieval import (KeyPoints, generalised_trajectory, reference_demonstration,
@@ -43,18 +47,14 @@ def _check_set(demo_set: DemonstrationSet) -> None:
 #: Samples of W(t) in the ``inspect --json`` summary (normalised time [0, 1]).
 WEIGHTS_OVER_TIME_POINTS = 101
 
-#: Fraction of each demonstration over which the object's starting position is taken (its
-#: median, robust to the tracker's noise).
-OBJECT_START_FRACTION = 0.1
-
 
 def object_motion(demo_set: DemonstrationSet) -> list[np.ndarray]:
     """Each object's displacement from where it started, in each demonstration.
 
     For every relative signal ``<hand>_rel_[<object>_]<axis>`` whose absolute partner
     ``<hand>_<axis>`` was recorded, the object is at ``absolute - relative``; its
-    displacement is that minus its median over the first :data:`OBJECT_START_FRACTION` of
-    the demonstration.
+    displacement is that minus its median over the first samples
+    (:func:`~.demonstrations.scene.start_samples`).
 
     Returns
     -------
@@ -65,7 +65,7 @@ def object_motion(demo_set: DemonstrationSet) -> list[np.ndarray]:
     out = []
     for demo in demo_set.demos:
         motion = np.zeros_like(demo.values)
-        start = max(1, int(round(OBJECT_START_FRACTION * demo.n_samples)))
+        start = start_samples(demo)
         for by_object in descriptions(demo_set.signals).values():
             for obj, axes in by_object.items():
                 for axis, name in axes.items() if obj != ABSOLUTE else ():
@@ -97,8 +97,12 @@ def _check_consistent(model: TaskModel) -> None:
     model.hmm_._check()  # hmmlearn's own checks: stochastic rows, covariance shapes
 
 
-class TaskModel:
+class TaskModel(BaseEstimator):
     """What to imitate: weights, encoding, recognition and retrieval of one task.
+
+    A scikit-learn estimator (``get_params``/``set_params``/``clone``); :meth:`score`,
+    :meth:`retrieve` and :meth:`save` before :meth:`fit` raise
+    :class:`sklearn.exceptions.NotFittedError`.
 
     Parameters
     ----------
@@ -161,6 +165,15 @@ class TaskModel:
     threshold_ : float
         :meth:`belongs` is ``score >= threshold_`` (leave-one-out, see
         :mod:`oc_imitation.encoding.recognition`).
+    end_effectors_ : tuple of str
+        The end effectors the hand and relative signals describe (:func:`end_effectors`).
+    objects_ : dict of str to array, shape (3,)
+        Where the objects were in the demonstrations [m], the task's object first
+        (:func:`demonstrated_objects`).
+    rate_hz_ : float
+        Sampling rate of the demonstrations [Hz].
+    duration_ : float
+        Mean duration of the demonstrations [s].
     keypoints_ : list of one KeyPoints
         Key-points of the reference demonstration's Viterbi path (the one the HMM explains
         best, :func:`~oc_imitation.encoding.retrieval.reference_demonstration`); retrieval
@@ -180,18 +193,23 @@ class TaskModel:
         self.bic_patience = bic_patience
         self.weights = weights
 
-    def get_params(self) -> dict[str, object]:
-        """The configuration given to ``__init__``."""
-        return {k: getattr(self, k) for k in ("max_states", "n_restarts", "random_state",
-                "cutoff_fraction", "preprocess_states", "preprocess_iter", "bic_patience",
-                "weights")}
+    def fit(self, demo_set: DemonstrationSet, y: None = None) -> TaskModel:
+        """Learn weights, the BIC-chosen HMM, the recognition threshold and key-points.
 
-    def fit(self, demo_set: DemonstrationSet) -> TaskModel:
-        """Learn weights, the BIC-chosen HMM, the recognition threshold and key-points."""
+        Parameters
+        ----------
+        demo_set : DemonstrationSet
+        y : None
+            Ignored (scikit-learn's signature).
+        """
         if self.weights not in WEIGHT_MODES:
             raise ValueError(f"weights must be one of {WEIGHT_MODES}, got {self.weights!r}")
         _check_set(demo_set)
         self.signals_ = tuple(demo_set.signals)
+        self.end_effectors_ = end_effectors(self.signals_)
+        self.objects_ = demonstrated_objects(demo_set)
+        self.rate_hz_ = float(demo_set.rate_hz)
+        self.duration_ = float(np.mean([d.t[-1] - d.t[0] for d in demo_set.demos]))
         variability = hmm_variability(demo_set, self.preprocess_states, self.preprocess_iter)
         self.variability_ = variability.d
         w = signal_weights(self.variability_, self.signals_, self.cutoff_fraction)
@@ -226,7 +244,12 @@ class TaskModel:
         self.mean_curve_ = resampled_stack([d.values for d in demo_set.demos]).mean(axis=0)
         return self
 
+    def _check_fitted(self) -> None:
+        check_is_fitted(self, "hmm_", msg="this TaskModel is not fitted yet; call fit(demo_set) "
+                        "or TaskModel.load(path) first")
+
     def _kept_values(self, demo: Demonstration | np.ndarray) -> np.ndarray:
+        self._check_fitted()
         values = demo.values if isinstance(demo, Demonstration) else np.asarray(demo, float)
         if values.ndim != 2 or values.shape[1] != len(self.signals_):
             raise ValueError(f"expected values of shape (n_samples, {len(self.signals_)})")
@@ -240,7 +263,8 @@ class TaskModel:
         demo : Demonstration or array, shape (n_samples, n_signals)
             Columns in the order of ``signals_``.
         """
-        return per_sample_log_likelihood(self.hmm_, self.space_, self._kept_values(demo))
+        values = self._kept_values(demo)  # checks the model is fitted, before hmm_ is read
+        return per_sample_log_likelihood(self.hmm_, self.space_, values)
 
     def belongs(self, demo: Demonstration | np.ndarray) -> bool:
         """Whether ``demo`` is a demonstration of this task (``score >= threshold_``)."""
@@ -257,6 +281,7 @@ class TaskModel:
         -------
         array, shape (n_samples, n_signals)
         """
+        self._check_fitted()
         out = resample(self.mean_curve_, n_samples)
         out[:, self.kept_] = generalised_trajectory(self.state_means_, self.keypoints_[0], n_samples)
         return out
@@ -274,6 +299,7 @@ class TaskModel:
         array, shape (n_samples, n_signals)
             Displacement [signal units] in the relative signals' columns, 0 elsewhere.
         """
+        self._check_fitted()
         motion = generalised_trajectory(self.object_motion_means_, self.keypoints_[0], n_samples)
         motion -= motion[0]
         resolution = np.array([s.resolution for s in self.signals_])
@@ -289,11 +315,13 @@ class TaskModel:
         array, shape (n_samples, n_signals)
             In [0, 1].
         """
+        self._check_fitted()
         W = generalised_trajectory(self.weight_means_, self.keypoints_[0], n_samples)
         return np.clip(W, 0.0, 1.0)  # PCHIP does not overshoot; this only removes rounding
 
     def summary(self) -> dict[str, object]:
         """The ``inspect --json`` object."""
+        self._check_fitted()
         W = self.retrieve_weights(WEIGHTS_OVER_TIME_POINTS)
         return {
             "signals": [{"name": s.name, "group": s.group, "variability": float(d),
@@ -316,10 +344,19 @@ class TaskModel:
                 # phases too short to measure use the constant weight of Eq. 5
                 "phases_with_constant_weight": [int(k) for k in
                                                 np.flatnonzero(~self.state_measured_)]},
+            "end_effectors": list(self.end_effectors_),
+            "objects": {name: [float(a) if np.isfinite(a) else None for a in p]
+                        for name, p in self.objects_.items()},
         }
 
     def save(self, path: str | os.PathLike) -> None:
-        """Write the fitted model to ``path`` (atomic; see :mod:`oc_imitation.modelfile`)."""
+        """Write the fitted model to ``path`` (atomic; see :mod:`oc_imitation.modelfile`).
+
+        Besides the encoding it carries all a reproduction needs: the signals (groups,
+        ranges, resolutions), the end effectors, the objects and where they were, the
+        demonstrations' rate and duration.
+        """
+        self._check_fitted()
         h = self.hmm_
         arrays = {
             "variability": self.variability_, "weight": self.weights_, "kept": self.kept_,
@@ -336,11 +373,14 @@ class TaskModel:
             "mean_curve": self.mean_curve_,
             "weight_means": self.weight_means_, "state_weights": self.state_weights_,
             "state_measured": self.state_measured_,
+            "object_positions": np.array(list(self.objects_.values()), dtype=float).reshape(-1, 3),
         }
         meta = {"signals": [s.spec() for s in self.signals_], "params": self.get_params(),
                 "n_states": int(self.n_states_), "log_likelihood": float(self.log_likelihood_),
                 "threshold": float(self.threshold_),
-                "representations": [r._asdict() for r in self.representations_]}
+                "representations": [r._asdict() for r in self.representations_],
+                "end_effectors": list(self.end_effectors_), "objects": list(self.objects_),
+                "rate_hz": self.rate_hz_, "duration_s": self.duration_}
         write_model_file(path, arrays, meta)
 
     @classmethod
@@ -350,6 +390,10 @@ class TaskModel:
         try:
             self = cls(**meta["params"])
             self.signals_ = tuple(Signal(**s) for s in meta["signals"])
+            self.end_effectors_ = tuple(str(e) for e in meta["end_effectors"])
+            self.objects_ = {str(name): np.asarray(p, dtype=float) for name, p
+                             in zip(meta["objects"], a["object_positions"], strict=True)}
+            self.rate_hz_, self.duration_ = float(meta["rate_hz"]), float(meta["duration_s"])
             self.variability_, self.weights_ = a["variability"], a["weight"]
             self.kept_, self.controller_weights_ = a["kept"].astype(bool), a["controller_weight"]
             self.representations_ = [Representation(r["hand"], tuple(r["absolute"]),

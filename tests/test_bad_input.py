@@ -117,6 +117,15 @@ def _without_weights_over_time(d: Path) -> None:
                      {k: v for k, v in meta.items() if k not in ("format", "version", "checksum")})
 
 
+def _one_pad(text: str) -> str:
+    """The pick-place config without its second pad (and the signals relative to it)."""
+    head, _, rest = text.partition("[objects.place]")
+    rest = rest[rest.index("[simulator]"):]
+    head = head.replace(''',
+            "r_hand_rel_place_x", "r_hand_rel_place_y", "r_hand_rel_place_z"''', "")
+    return head + rest
+
+
 CASES: dict[str, Case] = {k: Case(*v) for k, v in {
     # --- learn: the demo folder -------------------------------------------------------------
     "empty folder": (*learning("{d}/demos", "0 demonstration CSV"), demos()),
@@ -208,6 +217,10 @@ CASES: dict[str, Case] = {k: Case(*v) for k, v in {
                                         "time-varying"],
                                   config(fondue('backend = "daqp"',
                                                 'backend = "daqp"\nweights = "sometimes"'))),
+    "pick-place with one pad": (["run", "{d}/task.toml", "--out", "{d}/out"],
+                                ["task.toml", "[objects]", "needs 2 objects"],
+                                lambda d: (d / "task.toml").write_text(
+                                    _one_pad((problems_dir() / "pick-place.toml").read_text()))),
     "unknown solver in config": (RUN, ["task.toml", "[reproduction] backend", "'magic'"],
                                  config(fondue('backend = "daqp"', 'backend = "magic"'))),
     "object position of two numbers": (

@@ -11,7 +11,7 @@ position p, the desired hand path is then
 * absolute chosen: x_d(t) = x_abs_d(t) (the retrieved absolute path),
 
 and theta_d(t) is the retrieved joint trajectory, for the robot's joints that carry the name
-of a joint signal (the others keep their start posture at weight 0). The controller weights
+of a joint signal (the others are held at the middle of their range, at weight 0). The controller weights
 are the model's (0 for dropped signals and for the representation not chosen). The
 hand-to-hand signals of the ball task (``hands_rel_*``) are implied by the two hands' relative
 paths and have no row of their own in the controller.
@@ -52,8 +52,9 @@ class Imitation(NamedTuple):
         Model end effector -> the robot frame that plays it.
     weight : array, shape (n_signals,)
         w_i of Eq. 5 (reported).
-    control_weight : array, shape (n_signals,)
-        Weights the controller uses (0 for dropped or not-chosen signals).
+    control_weight : array, shape (n_signals,) or (n_samples, n_signals)
+        Weights the controller uses (0 for dropped or not-chosen signals); constant, or one
+        row per sample (time-varying weights, as ``TaskWeights`` takes them).
     retrieved : array, shape (n_samples, n_signals)
         Generalised trajectories (Sec. 2.2) of every signal.
     reps : list of Representation
@@ -205,18 +206,19 @@ def desired_at(imitation: Imitation, position=None) -> tuple[Desired, TaskWeight
     if imitation.weights_over_time is not None:
         return _desired_over_time(imitation, places)
     N = imitation.retrieved.shape[0]
-    theta_d = np.tile(robot.neutral(), (N, 1))
-    w_theta = np.zeros(robot.n)
+    theta_d = np.tile(robot.middle(), (N, 1))  # joints no signal names: weight 0
+    weight = imitation.control_weight  # (n_signals,), or (N, n_signals) when time-varying
+    w_theta = np.zeros(weight.shape[:-1] + (robot.n,))
     rho_theta = robot.upper - robot.lower
     x_d = np.zeros((N, robot.m))
-    w_x = np.zeros(robot.m)
+    w_x = np.zeros(weight.shape[:-1] + (robot.m,))
     rho_x = np.ones(robot.m)
     rows = {ee: robot.end_effectors.index(frame) for ee, frame in imitation.frames.items()}
     for col, sig in enumerate(signals):
         if sig.group == "joint" and sig.name in robot.joint_names:
             j = robot.joint_index(sig.name)
             theta_d[:, j] = imitation.retrieved[:, col]
-            w_theta[j] = imitation.control_weight[col]
+            w_theta[..., j] = weight[..., col]
             rho_theta[j] = sig.range
             continue
         if (sig.end_effector not in rows or sig.group not in ("hand", "relative")
@@ -228,7 +230,7 @@ def desired_at(imitation: Imitation, position=None) -> tuple[Desired, TaskWeight
             continue  # relative to another object than the one chosen
         row = 3 * rows[sig.end_effector] + AXES.index(sig.axis)
         x_d[:, row] = _hand_target(imitation, col, places)
-        w_x[row] = imitation.control_weight[col]
+        w_x[..., row] = weight[..., col]
         rho_x[row] = sig.range
     return Desired(theta_d, x_d), TaskWeights(w_theta, w_x, rho_theta, rho_x)
 
@@ -251,7 +253,7 @@ def _desired_over_time(imitation: Imitation,
     W = np.asarray(imitation.weights_over_time)
     N = W.shape[0]
     controlled = np.where(W >= DROP_THRESHOLD, W, 0.0)  # dropped at t: weight 0 at t
-    theta_d = np.tile(robot.neutral(), (N, 1))
+    theta_d = np.tile(robot.middle(), (N, 1))  # joints no signal names: weight 0
     w_theta = np.zeros((N, robot.n))
     rho_theta = robot.upper - robot.lower
     x_d = np.zeros((N, robot.m))
