@@ -48,8 +48,9 @@ class Dispatch(NamedTuple):
     smoothed : Smoothed
         The dispatched trajectory.
     hand_error_mm : dict of str to float
-        RMS distance of each model end effector to its desired path after the approach
-        (:data:`~.reproduction.APPROACH`) [mm], over its weighted coordinates.
+        RMS distance of each model end effector to its desired path over the task, from the
+        hands' arrival [mm], over its weighted coordinates (``result.hand_error_mm`` by model
+        end effector).
     rate_hz : float
         Rate of the dispatched trajectory [Hz].
     """
@@ -138,15 +139,10 @@ def reproduce_on_robot(model, urdf: str | os.PathLike, frames: Mapping[str, str]
     result = reproduce_at(imitation, places, start=placement.start)
     smoothed = smooth(result.reproduction.theta, placement.robot, rate_hz=rate,
                       dispatch_hz=dispatch_hz, a_max=a_max, j_max=j_max)
-    after = int(np.ceil(APPROACH * n_samples))
-    errors = {}
-    for k, ee in enumerate(imitation.frames):
-        rows = slice(3 * k, 3 * k + 3)
-        weighted = np.any(np.atleast_2d(result.weights.w_x)[:, rows] > 0, axis=0)
-        if weighted.any():
-            gap = (result.reproduction.x[after:, rows]
-                   - result.desired.x_d[after:, rows])[:, weighted]
-            errors[ee] = float(np.sqrt(np.mean(np.sum(gap ** 2, axis=1))) * 1000.0)
+    ends = placement.robot.end_effectors
+    errors = {ee: float(result.hand_error_mm[ends.index(frame)])
+              for ee, frame in imitation.frames.items()
+              if np.isfinite(result.hand_error_mm[ends.index(frame)])}
     return Dispatch(placement, imitation, places, result, smoothed, errors, float(dispatch_hz))
 
 
@@ -171,7 +167,7 @@ def dispatch_summary(dispatch: Dispatch, model_path: str, robot: str) -> dict:
         "joints": list(joints),
         "weights": ("constant" if dispatch.imitation.weights_over_time is None
                     else "time-varying"),
-        "H": _number(rep.H), "feasible": bool(dispatch.result.feasible),
+        "H": _number(dispatch.result.H), "feasible": bool(dispatch.result.feasible),
         "hand_error_mm": {ee: round(e, 3) for ee, e in dispatch.hand_error_mm.items()},
         "joint_limit_violation": float(rep.joint_limit_violation),
         "smoothing": {"rate_hz": dispatch.rate_hz,
