@@ -114,7 +114,8 @@ def kept_over_time(state_weight: np.ndarray, measured: np.ndarray) -> np.ndarray
 
 
 #: How long a change of description takes (Gaussian sigma, fraction of the task): one phase
-#: of the left-right HMM at its 20 states. Measured on pick-place (8 seeds x 8 placements):
+#: of the left-right HMM at its 20 states. Measured on pick-place (8 seeds x 8 placements,
+#: before issue 12's simulator):
 #: half a phase (0.025) left 50/64 time-varying reproductions feasible, one phase 55/64, with
 #: the same grasp and release errors.
 SWITCH_FRACTION = 0.05
