@@ -74,6 +74,9 @@ def _learn_args(p: argparse.ArgumentParser) -> None:
                    help="most HMM states tried by BIC (default 20)")
     p.add_argument("--seed", type=_seed, default=0, metavar="S",
                    help="random seed, 0 to 2**32 - 1 (default 0)")
+    p.add_argument("--weights", choices=("constant", "time-varying"), default="constant",
+                   help="constant (Eq. 5, default): encode the signals whose weight is >= 0.1; "
+                   "time-varying: also those that matter in one phase only, and reproduce by W(t)")
 
 
 def _seed(text: str) -> int:
@@ -105,7 +108,8 @@ def _cmd_learn(args: argparse.Namespace) -> int:
     demo_set = load_demo_folder(args.demo_dir)
     from .model import TaskModel  # hmmlearn loads only once the data is known to be good
 
-    model = TaskModel(max_states=args.max_states, random_state=args.seed).fit(demo_set)
+    model = TaskModel(max_states=args.max_states, random_state=args.seed,
+                      weights=args.weights).fit(demo_set)
     model.save(args.out)
     print(f"{args.out}: {int(model.kept_.sum())}/{len(model.signals_)} signals kept, "
           f"{model.n_states_} states")
@@ -130,15 +134,36 @@ def _table(summary: dict) -> str:
                      for v in summary["held_out_log_likelihood"])
     rows.append(f"held-out log-likelihood of each demonstration (threshold = their median - 3 "
                 f"robust SD): {held}")
-    rows += [f"{r['hand']}: reproduce the {r['chosen']} description"
-             for r in summary["representations"]]
+    over_time = summary["weights_mode"] == "time-varying"
+    for r in summary["representations"]:
+        to = "" if r["chosen"] == "absolute" or r["object"] == "object" else f" (to {r['object']})"
+        rows.append(f"{r['hand']}: " + (f"constant weights would reproduce the {r['chosen']}"
+                                        f"{to} description; W(t) chooses at each instant"
+                                        if over_time else
+                                        f"reproduce the {r['chosen']}{to} description"))
     for name, at in summary.get("objects", {}).items():
         if all(a is None for a in at):
             rows.append(f"object {name}: the demonstrations do not say where it was")
             continue
         where = ", ".join("?" if a is None else f"{a:.3f}" for a in at)
         rows.append(f"object {name} demonstrated at ({where}) m")
+    rows += _over_time_rows(summary)
     return "\n".join(rows)
+
+
+def _over_time_rows(summary: dict) -> list[str]:
+    """``inspect``'s summary of W(t): each signal's range over the task and where it peaks."""
+    over = summary["weights_over_time"]
+    t = over["t"]
+    rows = [f"weights over time W(t) ({summary['weights_mode']} weights drive the controller):",
+            f"{'signal':<20} {'min':>5} {'max':>5}  strictest at t ="]
+    for name, w in over["weights"].items():
+        peak = max(range(len(w)), key=w.__getitem__)
+        rows.append(f"{name:<20} {min(w):>5.2f} {max(w):>5.2f}  {t[peak]:.2f}")
+    if over["phases_with_constant_weight"]:
+        rows.append(f"phases {over['phases_with_constant_weight']} of {over['phases']} had too "
+                    "few samples to measure and use the constant weight")
+    return rows
 
 
 @command("inspect", "show a model's signals, weights and states", _inspect_args)
@@ -241,7 +266,7 @@ def _cmd_recognize(args: argparse.Namespace) -> int:
 
 def _run_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("task", metavar="TASK", help="a shipped task (fondue, hammer-static, "
-                   "hammer-random, ball, sfigure) or a task config .toml")
+                   "hammer-random, ball, sfigure, pick-place) or a task config .toml")
     p.add_argument("--out", metavar="DIR", help="output folder (default ./oc-imitation-out/TASK)")
     p.add_argument("--solver", metavar="NAME", help="solver backend, overriding the config's")
     p.add_argument("--backend", metavar="ENGINE", help="cost-map sweep: batched (default), "
@@ -250,20 +275,28 @@ def _run_args(p: argparse.ArgumentParser) -> None:
                    "address (tcp://host:8786); without it a local cluster is started")
     p.add_argument("--force", action="store_true", help="run even if the estimated time "
                    "exceeds 10 minutes")
+    _weights_flag(p)
+
+
+def _weights_flag(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--weights", choices=("constant", "time-varying"), help="what the controller "
+                   "weighs by: the constant weights of Eq. 5 (the paper) or the time-varying "
+                   "W(t); overrides the config's [reproduction] weights")
 
 
 @command("run", "run one of the paper's experiments end to end and write its figures", _run_args)
 def _cmd_run(args: argparse.Namespace) -> int:
     from .tasks.config import load_task
 
-    load_task(args.task, backend=args.solver)  # a bad config fails before the heavy imports
-    from .tasks.run import run_task
+    config = load_task(args.task, backend=args.solver, weights=args.weights)  # a bad config
+    from .tasks.run import run_task  # fails before the heavy imports
 
     out = args.out or str(Path("oc-imitation-out") / Path(args.task).stem)
     run_task(args.task, out, backend=args.solver, sweep=args.backend, scheduler=args.scheduler,
-             force=args.force)
-    print(f"wrote model.npz, weights.png, cost_map.png, trajectories.png, scene.html, summary.json "
-          f"to {out}")
+             weights=args.weights, force=args.force)
+    extra = ", pick_place.png" if config.simulator.gesture == "pick_place" else ""
+    print(f"wrote model.npz, weights.png, weights_over_time.png, cost_map.png, trajectories.png"
+          f"{extra}, scene.html, summary.json to {out}")
     return 0
 
 
@@ -320,6 +353,9 @@ def _reproduce_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", default=str(Path("oc-imitation-out") / "reproduce"), metavar="DIR",
                    help="output folder (default ./oc-imitation-out/reproduce)")
     p.add_argument("--json", action="store_true", help="print reproduction.json on stdout")
+    p.add_argument("--weights", choices=("constant", "time-varying"), help="what the "
+                   "controller weighs by: the constant weights of Eq. 5 or the time-varying "
+                   "W(t) (default: the model's own, as learnt with learn --weights)")
 
 
 def _robot_urdf(text: str) -> Path:
@@ -360,7 +396,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     model = TaskModel.load(args.model)
     dispatch = reproduce_on_robot(model, _robot_urdf(args.robot), frames, objects, start,
                                   args.solver, args.rate_hz, args.max_acceleration,
-                                  args.max_jerk, source=args.model)
+                                  args.max_jerk, source=args.model, weights=args.weights)
     summary = dispatch_summary(dispatch, args.model, args.robot)
     if summary["dropped_signals"]:
         print(f"oc-imitation: {args.robot} cannot imitate {len(summary['dropped_signals'])} "

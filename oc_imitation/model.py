@@ -16,7 +16,7 @@ import numpy as np
 from sklearn.base import BaseEstimator
 from sklearn.utils.validation import check_is_fitted
 
-from .demonstrations.dataset import Demonstration, DemonstrationSet, Signal
+from .demonstrations.dataset import TASK_OBJECT, Demonstration, DemonstrationSet, Signal
 from .demonstrations.scene import demonstrated_objects, end_effectors, start_samples
 from .encoding.hmm import as_gaussian_hmm, select_by_bic
 from .encoding.recognition import (Complement, belongs_threshold, fit_complement,
@@ -25,10 +25,11 @@ from .encoding.retrieval import (KeyPoints, generalised_trajectory, reference_de
                                  viterbi_keypoints)
 from .encoding.space import GestureSpace, fit_gesture_space, state_means, state_posteriors
 from .exceptions import DemonstrationError, ModelFileError
-from .metric.weights import (Representation, representations, reproduced_signal_weights,
-                             signal_weights)
+from .metric.timevarying import WEIGHT_MODES, kept_over_time, sample_weights, state_weights
+from .metric.weights import (ABSOLUTE, Representation, descriptions, representations,
+                             reproduced_signal_weights, signal_weights)
 from .modelfile import read_model_file, write_model_file
-from .preprocessing.timenorm import resample, resampled_stack
+from .preprocessing.timenorm import normalised_time, resample, resampled_stack
 from .preprocessing.transfer import DEFAULT_CUTOFF_FRACTION
 from .preprocessing.variability import MAX_STATES, hmm_variability, naive_variability
 
@@ -45,12 +46,17 @@ def _check_set(demo_set: DemonstrationSet) -> None:
                                      "all finite")
 
 
-def object_motion(demo_set: DemonstrationSet, reps: list[Representation]) -> list[np.ndarray]:
-    """The task's object's displacement from where it started, in each demonstration.
+#: Samples of W(t) in the ``inspect --json`` summary (normalised time [0, 1]).
+WEIGHTS_OVER_TIME_POINTS = 101
 
-    For every relative signal ``<hand>_rel_<axis>`` whose absolute partner ``<hand>_<axis>``
-    was recorded, the object is at ``absolute - relative``; its displacement is that minus
-    its median over the first samples (:func:`~.demonstrations.scene.start_samples`).
+
+def object_motion(demo_set: DemonstrationSet) -> list[np.ndarray]:
+    """Each object's displacement from where it started, in each demonstration.
+
+    For every relative signal ``<hand>_rel_[<object>_]<axis>`` whose absolute partner
+    ``<hand>_<axis>`` was recorded, the object is at ``absolute - relative``; its
+    displacement is that minus its median over the first samples
+    (:func:`~.demonstrations.scene.start_samples`).
 
     Returns
     -------
@@ -62,10 +68,12 @@ def object_motion(demo_set: DemonstrationSet, reps: list[Representation]) -> lis
     for demo in demo_set.demos:
         motion = np.zeros_like(demo.values)
         start = start_samples(demo)
-        for rep in reps:
-            for a, r in zip(rep.absolute, rep.relative):
-                track = demo.values[:, names.index(a)] - demo.values[:, names.index(r)]
-                motion[:, names.index(r)] = track - np.median(track[:start])
+        for by_object in descriptions(demo_set.signals).values():
+            for obj, axes in by_object.items():
+                for axis, name in axes.items() if obj != ABSOLUTE else ():
+                    r = names.index(name)
+                    track = demo.values[:, names.index(by_object[ABSOLUTE][axis])] - demo.values[:, r]
+                    motion[:, r] = track - np.median(track[:start])
         out.append(motion)
     return out
 
@@ -86,6 +94,9 @@ def _check_consistent(model: TaskModel) -> None:
             and model.state_means_.shape == (model.n_states_, D)
             and model.object_motion_means_.shape == (model.n_states_, n)
             and model.mean_curve_.ndim == 2 and model.mean_curve_.shape[1] == n
+            and model.weight_means_.shape == (model.n_states_, n)
+            and model.state_weights_.ndim == 2 and model.state_weights_.shape[1] == n
+            and model.state_measured_.shape == (model.state_weights_.shape[0],)
             and model.n_states_ == model.hmm_.n_components
             and all(np.all((k.state >= 0) & (k.state < model.n_states_)) for k in model.keypoints_)):
         raise ValueError("array shapes do not agree with each other")
@@ -113,6 +124,10 @@ class TaskModel(BaseEstimator):
         States (<= 20) and EM iterations (<= 2) of the left-right HMM of Sec. 2.1.
     bic_patience : int or None
         Stop the BIC scan after this many K without improvement (None: try all).
+    weights : {"constant", "time-varying"}
+        What the controller weighs by: the constant w_i of Eq. 5 (the paper, the default) or
+        W(t) (:mod:`oc_imitation.metric.timevarying`). With ``"time-varying"`` a signal is
+        kept (encoded) when it matters in at least one phase; both are always reported.
 
     Attributes
     ----------
@@ -126,7 +141,16 @@ class TaskModel(BaseEstimator):
     weights_ : array, shape (n_signals,)
         w_i = f(d_i) (Eq. 5), reported for every signal, dropped or not.
     kept_ : array of bool, shape (n_signals,)
-        f(d_i) >= 0.1; the kept signals are encoded by the fully-connected HMM.
+        The signals encoded by the fully-connected HMM: f(d_i) >= 0.1, or with
+        ``weights="time-varying"`` w_{k,i} >= 0.1 in at least one measured phase.
+    weight_means_ : array, shape (n_states, n_signals)
+        Each state's posterior-weighted mean of w_i(t) over the training samples
+        (:func:`~oc_imitation.metric.timevarying.sample_weights`), what
+        :meth:`retrieve_weights` interpolates into W(t).
+    state_weights_ : array, shape (n_phases, n_signals)
+        w_{k,i} of each state (phase) of the left-right HMM of Sec. 2.1.
+    state_measured_ : array of bool, shape (n_phases,)
+        Phases with enough samples to measure; the others use the constant weight.
     representations_ : list of Representation
         Absolute vs relative hand description chosen (Sec. 3).
     controller_weights_ : array, shape (n_signals,)
@@ -174,7 +198,7 @@ class TaskModel(BaseEstimator):
     def __init__(self, max_states: int = 20, n_restarts: int = 2, random_state: int | None = 0,
                  cutoff_fraction: float = DEFAULT_CUTOFF_FRACTION,
                  preprocess_states: int = MAX_STATES, preprocess_iter: int = 2,
-                 bic_patience: int | None = 3):
+                 bic_patience: int | None = 3, weights: str = "constant"):
         self.max_states = max_states
         self.n_restarts = n_restarts
         self.random_state = random_state
@@ -182,6 +206,7 @@ class TaskModel(BaseEstimator):
         self.preprocess_states = preprocess_states
         self.preprocess_iter = preprocess_iter
         self.bic_patience = bic_patience
+        self.weights = weights
 
     def fit(self, demo_set: DemonstrationSet, y: None = None) -> TaskModel:
         """Learn weights, the BIC-chosen HMM, the recognition threshold and key-points.
@@ -192,20 +217,27 @@ class TaskModel(BaseEstimator):
         y : None
             Ignored (scikit-learn's signature).
         """
+        if self.weights not in WEIGHT_MODES:
+            raise ValueError(f"weights must be one of {WEIGHT_MODES}, got {self.weights!r}")
         _check_set(demo_set)
         self.signals_ = tuple(demo_set.signals)
         self.end_effectors_ = end_effectors(self.signals_)
         self.objects_ = demonstrated_objects(demo_set)
         self.rate_hz_ = float(demo_set.rate_hz)
         self.duration_ = float(np.mean([d.t[-1] - d.t[0] for d in demo_set.demos]))
-        self.variability_ = hmm_variability(demo_set, self.preprocess_states, self.preprocess_iter).d
+        variability = hmm_variability(demo_set, self.preprocess_states, self.preprocess_iter)
+        self.variability_ = variability.d
         self.variability_naive_ = naive_variability(demo_set)
         w = signal_weights(self.variability_, self.signals_, self.cutoff_fraction)
-        if not w.kept.any():
+        self.state_weights_, self.state_measured_ = state_weights(variability, self.signals_,
+                                                                  self.cutoff_fraction)
+        encoded = (kept_over_time(self.state_weights_, self.state_measured_)
+                   if self.weights == "time-varying" else w.kept)
+        if not encoded.any():
             raise DemonstrationError(demo_set.source, "every signal varies too much across the "
                                      "demonstrations to be imitated (all weights < 0.1); check "
                                      "range/resolution in signals.toml")
-        self.weights_, self.kept_ = w.weight, w.kept
+        self.weights_, self.kept_ = w.weight, encoded
         self.representations_ = representations(self.signals_, self.weights_)
         self.controller_weights_ = reproduced_signal_weights(self.signals_, w, self.representations_)
         kept = demo_set.subset([s.name for s, k in zip(self.signals_, self.kept_) if k])
@@ -226,8 +258,9 @@ class TaskModel(BaseEstimator):
         self.threshold_ = belongs_threshold(self.loo_scores_, len(self.signals_))
         gamma = state_posteriors(self.hmm_, self.space_, demos)
         self.state_means_ = state_means(gamma, demos)
-        self.object_motion_means_ = state_means(gamma, object_motion(demo_set,
-                                                                     self.representations_))
+        self.object_motion_means_ = state_means(gamma, object_motion(demo_set))
+        self.weight_means_ = state_means(gamma, sample_weights(
+            variability, self.signals_, [d.values for d in demo_set.demos], self.cutoff_fraction))
         reference = reference_demonstration(self.hmm_, self.space_, demos)
         self.keypoints_ = viterbi_keypoints(self.hmm_, self.space_, [demos[reference]])
         self.mean_curve_ = resampled_stack([d.values for d in demo_set.demos]).mean(axis=0)
@@ -301,9 +334,24 @@ class TaskModel(BaseEstimator):
         resolution = np.array([s.resolution for s in self.signals_])
         return np.where(np.ptp(motion, axis=0) > resolution, motion, 0.0)
 
+    def retrieve_weights(self, n_samples: int) -> np.ndarray:
+        """W(t) = w_i(t) on the time of :meth:`retrieve` (:mod:`~.metric.timevarying`).
+
+        Reported for every signal, dropped or not, as ``weights_`` is.
+
+        Returns
+        -------
+        array, shape (n_samples, n_signals)
+            In [0, 1].
+        """
+        self._check_fitted()
+        W = generalised_trajectory(self.weight_means_, self.keypoints_[0], n_samples)
+        return np.clip(W, 0.0, 1.0)  # PCHIP does not overshoot; this only removes rounding
+
     def summary(self) -> dict[str, object]:
         """The ``inspect --json`` object."""
         self._check_fitted()
+        W = self.retrieve_weights(WEIGHTS_OVER_TIME_POINTS)
         return {
             "signals": [{"name": s.name, "group": s.group, "variability": float(d),
                          "variability_naive": float(dn) if np.isfinite(dn) else None,
@@ -320,6 +368,15 @@ class TaskModel(BaseEstimator):
             "held_out_log_likelihood": [float(v) if np.isfinite(v) else None
                                         for v in self.loo_scores_],
             "representations": [r._asdict() for r in self.representations_],
+            "weights_mode": self.weights,
+            "weights_over_time": {
+                "t": [round(float(t), 6) for t in normalised_time(WEIGHTS_OVER_TIME_POINTS)],
+                "weights": {s.name: [round(float(v), 6) for v in W[:, i]]
+                            for i, s in enumerate(self.signals_)},
+                "phases": int(len(self.state_measured_)),
+                # phases too short to measure use the constant weight of Eq. 5
+                "phases_with_constant_weight": [int(k) for k in
+                                                np.flatnonzero(~self.state_measured_)]},
             "end_effectors": list(self.end_effectors_),
             "objects": {name: [float(a) if np.isfinite(a) else None for a in p]
                         for name, p in self.objects_.items()},
@@ -354,6 +411,8 @@ class TaskModel(BaseEstimator):
             "key_state": np.concatenate([k.state for k in self.keypoints_]).astype(np.int64),
             "key_lengths": np.array([len(k.s) for k in self.keypoints_], dtype=np.int64),
             "mean_curve": self.mean_curve_,
+            "weight_means": self.weight_means_, "state_weights": self.state_weights_,
+            "state_measured": self.state_measured_,
             "object_positions": np.array(list(self.objects_.values()), dtype=float).reshape(-1, 3),
         }
         meta = {"signals": [s.spec() for s in self.signals_], "params": self.get_params(),
@@ -381,7 +440,8 @@ class TaskModel(BaseEstimator):
                                             np.full(len(self.signals_), np.nan))
             self.kept_, self.controller_weights_ = a["kept"].astype(bool), a["controller_weight"]
             self.representations_ = [Representation(r["hand"], tuple(r["absolute"]),
-                                                    tuple(r["relative"]), r["chosen"])
+                                                    tuple(r["relative"]), r["chosen"],
+                                                    r.get("object", TASK_OBJECT))
                                      for r in meta["representations"]]
             self.hmm_ = as_gaussian_hmm(a["startprob"], a["transmat"], a["means"], a["covars"])
             self.space_ = GestureSpace(a["space_scale"], a["space_projection"],
@@ -398,6 +458,8 @@ class TaskModel(BaseEstimator):
             self.keypoints_ = [KeyPoints(a["key_s"][i:j], a["key_state"][i:j])
                                for i, j in zip(bounds[:-1], bounds[1:])]
             self.mean_curve_ = a["mean_curve"]
+            self.weight_means_, self.state_weights_ = a["weight_means"], a["state_weights"]
+            self.state_measured_ = a["state_measured"].astype(bool)
             _check_consistent(self)
         except (KeyError, TypeError, ValueError, IndexError) as exc:
             raise ModelFileError(path, f"model file is missing or has malformed content ({exc}); "

@@ -87,7 +87,8 @@ def reproduce_on_robot(model, urdf: str | os.PathLike, frames: Mapping[str, str]
                        start: Mapping[str, float] | None = None, backend: str = "daqp",
                        dispatch_hz: float = DISPATCH_HZ, a_max: float | None = None,
                        j_max: float | None = None,
-                       source: str | os.PathLike | None = None) -> Dispatch:
+                       source: str | os.PathLike | None = None,
+                       weights: str | None = None) -> Dispatch:
     """Reproduce a fitted model on the robot of ``urdf`` and smooth it for dispatch.
 
     Parameters
@@ -110,6 +111,8 @@ def reproduce_on_robot(model, urdf: str | os.PathLike, frames: Mapping[str, str]
         module docstring).
     source : path-like, optional
         The model's file, for messages.
+    weights : {"constant", "time-varying"}, optional
+        What the controller weighs by (default: the model's own ``weights``).
 
     Raises
     ------
@@ -131,7 +134,7 @@ def reproduce_on_robot(model, urdf: str | os.PathLike, frames: Mapping[str, str]
     n_samples = max(2, int(round(model.duration_ * rate)) + 1)
     placement = place(model, urdf, frames, start, n_samples, source)
     imitation = imitate(model, placement.robot, n_samples, 1.0 / rate, backend,
-                        frames=placement.frames)
+                        frames=placement.frames, weights=weights)
     places = object_positions(imitation, objects)
     missing = sorted(o for o, axes in needed_objects(imitation).items()
                      if not np.all(np.isfinite(places[o][sorted(axes)])))
@@ -183,6 +186,8 @@ def dispatch_summary(dispatch: Dispatch, model_path: str, robot: str) -> dict:
         "dropped_signals": list(p.dropped_signals),
         "locked_joints": {j: _number(v) for j, v in p.locked.items()},
         "joints": list(joints),
+        "weights": ("constant" if dispatch.imitation.weights_over_time is None
+                    else "time-varying"),
         "H": _number(dispatch.result.H), "feasible": bool(dispatch.result.feasible),
         "hand_error_mm": {ee: round(e, 3) for ee, e in dispatch.hand_error_mm.items()},
         "joint_limit_violation": float(rep.joint_limit_violation),

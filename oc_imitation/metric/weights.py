@@ -8,7 +8,9 @@ determine which of the absolute or relative task description one should choose, 
 the representation with maximal weights". A relative signal is named like its absolute
 counterpart with ``_rel`` after the hand's name: ``r_hand_rel_x`` (group ``relative``) pairs
 with ``r_hand_x`` (group ``hand``): the same end effector and axis
-(:class:`~oc_imitation.demonstrations.dataset.Signal`'s parsed fields). For each such hand, the representation with the larger
+(:class:`~oc_imitation.demonstrations.dataset.Signal`'s parsed fields). With several objects
+the names say which (``r_hand_rel_cube_x``); the hand's relative description is then that of
+the object with the largest weights. For each such hand, the representation with the larger
 mean weight is reproduced (ties go to the absolute one); the other gets weight 0 in the
 controller.
 """
@@ -19,8 +21,11 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..demonstrations.dataset import HANDS, Signal
+from ..demonstrations.dataset import HANDS, TASK_OBJECT, Signal
 from ..preprocessing.transfer import DEFAULT_CUTOFF_FRACTION, DROP_THRESHOLD, transfer
+
+#: Key of the absolute description in :func:`descriptions` (no object is named this way).
+ABSOLUTE = "<absolute>"
 
 
 class Weights(NamedTuple):
@@ -39,12 +44,42 @@ class Weights(NamedTuple):
 
 
 class Representation(NamedTuple):
-    """The absolute and relative descriptions of one hand and which one to reproduce."""
+    """The absolute and relative descriptions of one hand and which one to reproduce.
+
+    ``object`` is the ``relative_to`` of ``relative``: an object's name when the signals name
+    it (``r_hand_rel_cube_x``), :data:`~oc_imitation.demonstrations.dataset.TASK_OBJECT` for
+    the task's single object (``r_hand_rel_x``).
+    With several objects, ``relative`` is the description of the object with the largest
+    mean weight.
+    """
 
     hand: str
     absolute: tuple[str, ...]
     relative: tuple[str, ...]
     chosen: str  # "absolute" or "relative"
+    object: str = TASK_OBJECT
+
+
+def descriptions(signals: tuple[Signal, ...]) -> dict[str, dict[str, dict[str, str]]]:
+    """Every hand's descriptions, axis by axis: {hand: {object: {axis: signal name}}}.
+
+    The absolute description is keyed :data:`ABSOLUTE`, the relative ones by their
+    ``relative_to``. Only relative signals whose absolute partner (group ``hand``, the same
+    end effector and axis) was recorded count.
+    """
+    absolute_of = {(s.end_effector, s.axis): s.name for s in signals
+                   if s.group == "hand" and s.end_effector is not None}
+    out: dict[str, dict[str, dict[str, str]]] = {}
+    for s in signals:
+        if s.group != "relative" or s.end_effector is None or s.relative_to in (None, HANDS):
+            continue
+        absolute = absolute_of.get((s.end_effector, s.axis))
+        if absolute is None or s.axis is None:
+            continue
+        hand = out.setdefault(s.end_effector, {})
+        hand.setdefault(ABSOLUTE, {})[s.axis] = absolute
+        hand.setdefault(str(s.relative_to), {})[s.axis] = s.name
+    return out
 
 
 def signal_weights(d: np.ndarray, signals: tuple[Signal, ...],
@@ -64,25 +99,24 @@ def signal_weights(d: np.ndarray, signals: tuple[Signal, ...],
 
 
 def representations(signals: tuple[Signal, ...], weight: np.ndarray) -> list[Representation]:
-    """Pair absolute and relative hand signals and pick the one with larger weights (Sec. 3)."""
-    names = [s.name for s in signals]
-    absolute_of = {(s.end_effector, s.axis): s.name for s in signals
-                   if s.group == "hand" and s.end_effector is not None}
-    pairs: dict[str, tuple[list[str], list[str]]] = {}
-    for s in signals:
-        if s.group != "relative" or s.end_effector is None or s.relative_to in (None, HANDS):
-            continue
-        absolute = absolute_of.get((s.end_effector, s.axis))
-        if absolute is not None:
-            abs_list, rel_list = pairs.setdefault(s.end_effector, ([], []))
-            abs_list.append(absolute)
-            rel_list.append(s.name)
+    """Pair absolute and relative hand signals and pick the one with larger weights (Sec. 3).
+
+    With several objects, each hand's relative description is that of the object with the
+    largest mean weight; it is chosen if it beats the absolute one (ties: absolute).
+    """
+    index = {s.name: i for i, s in enumerate(signals)}
     out = []
-    for hand, (abs_list, rel_list) in sorted(pairs.items()):
-        w_abs = np.mean([weight[names.index(n)] for n in abs_list])
-        w_rel = np.mean([weight[names.index(n)] for n in rel_list])
-        out.append(Representation(hand, tuple(abs_list), tuple(rel_list),
-                                  "relative" if w_rel > w_abs else "absolute"))
+    for hand, by_object in sorted(descriptions(signals).items()):
+        def mean(names: dict[str, str]) -> float:
+            return float(np.mean([weight[index[n]] for n in names.values()]))
+
+        objects = [o for o in by_object if o != ABSOLUTE]
+        best = max(objects, key=lambda o: mean(by_object[o]))  # first of equals: config order
+        rel = by_object[best]
+        abs_names = tuple(by_object[ABSOLUTE][a] for a in rel)
+        w_abs = float(np.mean([weight[index[n]] for n in abs_names]))
+        out.append(Representation(hand, abs_names, tuple(rel.values()),
+                                  "relative" if mean(rel) > w_abs else "absolute", best))
     return out
 
 
@@ -96,7 +130,11 @@ def reproduced_signal_weights(signals: tuple[Signal, ...], weights: Weights,
     """
     names = [s.name for s in signals]
     w = np.where(weights.kept, weights.weight, 0.0)
+    by_hand = descriptions(signals)
     for rep in reps:
-        for n in (rep.relative if rep.chosen == "absolute" else rep.absolute):
-            w[names.index(n)] = 0.0
+        reproduced = rep.object if rep.chosen == "relative" else ABSOLUTE
+        for obj, axes in by_hand.get(rep.hand, {}).items():
+            if obj != reproduced:  # every description of this hand but the chosen one
+                for n in axes.values():
+                    w[names.index(n)] = 0.0
     return w

@@ -1,0 +1,174 @@
+"""Time-varying weights W(t) (the paper's Sec. 5): per-phase variability -> w_i(t)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from oc_imitation.demonstrations import Demonstration, DemonstrationSet, Signal
+from oc_imitation.metric.timevarying import description_shares, state_weights
+from oc_imitation.metric.weights import representations, reproduced_signal_weights, signal_weights
+from oc_imitation.model import TaskModel
+from oc_imitation.preprocessing.transfer import transfer
+from oc_imitation.preprocessing.variability import hmm_variability
+
+from synthetic_demos import warp
+
+NAMES = ["a", "b", "c"]
+
+
+def phased_set(warp_amount: float, seed: int = 0, n_demos: int = 5) -> DemonstrationSet:
+    """``a`` the same in every demo in the first half of the task and a per-demo random
+    offset in the second; ``b`` the reverse; ``c`` the same throughout. Each demo has its
+    own length and its own time warp, so the phase change falls at another sample in each."""
+    rng = np.random.default_rng(seed)
+    demos = []
+    for _ in range(n_demos):
+        n = int(rng.integers(120, 180))
+        u = np.linspace(0.0, 1.0, n)
+        s = warp(u, rng.uniform(-warp_amount, warp_amount))
+        first = s < 0.5
+        a = np.where(first, np.cos(2 * np.pi * s), rng.uniform(-1, 1))
+        b = np.where(first, rng.uniform(-1, 1), np.sin(2 * np.pi * s))
+        c = np.cos(np.pi * s)
+        values = np.column_stack([a, b, c]) + rng.normal(0.0, 0.005, (n, 3))
+        demos.append(Demonstration(t=u * n / 15.0, values=values))
+    signals = tuple(Signal(name, "other", 2.5, 0.02) for name in NAMES)
+    return DemonstrationSet(signals=signals, demos=demos, rate_hz=15.0)
+
+
+@pytest.fixture(scope="module", params=[(0.0, 3), (0.25, 1)])
+def fitted(request):
+    ds = phased_set(*request.param)
+    return ds, TaskModel(random_state=0, weights="time-varying").fit(ds)
+
+
+def test_a_signal_strict_in_one_phase_is_weighted_there_only(fitted):
+    ds, model = fitted
+    W = model.retrieve_weights(101)
+    early, late = slice(0, 30), slice(71, 101)  # t <= 0.29 and t >= 0.71: clear of the change
+    a, b, c = (W[:, ds.index(n)] for n in NAMES)
+    assert a[early].min() > 0.9 and a[late].max() < 0.1
+    assert b[early].max() < 0.1 and b[late].min() > 0.9
+    assert c.min() > 0.95
+    # the constant weights of Eq. 5 lose both phased constraints
+    assert model.weights_[ds.index("a")] < 0.5 and model.weights_[ds.index("b")] < 0.5
+
+
+def test_constant_weights_of_eq5_do_not_depend_on_the_per_phase_spreads(fitted, monkeypatch):
+    ds, model = fitted
+    v = hmm_variability(ds)
+    constant = TaskModel(random_state=0).fit(ds)
+    np.testing.assert_array_equal(constant.weights_, model.weights_)
+    np.testing.assert_array_equal(constant.weights_, signal_weights(v.d, ds.signals).weight)
+    # Eq. 2 from the HMM's own covariances along the Viterbi paths, recomputed here
+    var = np.maximum(v.hmm._covars_, (0.02 / v.scaling.scale) ** 2)
+    d = np.sqrt(var[np.concatenate(v.paths)].mean(axis=0)) * v.scaling.scale
+    np.testing.assert_allclose(v.d, d, rtol=1e-12)
+    # garbage per-phase spreads change W(t) but not one bit of the constant weights
+    import oc_imitation.preprocessing.variability as variability
+    monkeypatch.setattr(variability, "state_spread", lambda Z, *a: np.full((a[-1], Z.shape[1]), 9.0))
+    garbage = TaskModel(random_state=0).fit(ds)
+    np.testing.assert_array_equal(garbage.weights_, constant.weights_)
+    assert not np.allclose(garbage.retrieve_weights(50), model.retrieve_weights(50))
+    assert constant.weights == "constant"  # the default stays the paper's
+
+
+def test_a_phase_counts_each_demonstration_once_however_long_it_stays():
+    """Two demos linger in a state at 0, three pass through it at 1: the spread is that of
+    the five demonstrations, not of the lingering two."""
+    from oc_imitation.preprocessing.variability import state_spread
+    Z = np.r_[np.zeros(50), np.zeros(50), np.ones(1), np.ones(1), np.ones(1)][:, None]
+    paths = [np.zeros(50, int), np.zeros(50, int), np.zeros(1, int), np.zeros(1, int),
+             np.zeros(1, int)]
+    spread = state_spread(Z, [50, 50, 1, 1, 1], paths, 1)
+    np.testing.assert_allclose(spread, [[0.24]])  # 2/5 at 0, 3/5 at 1: variance 0.6 * 0.4
+    assert Z.var() < 0.03  # the time-weighted variance would call it nearly invariant
+
+
+def test_a_motion_shared_by_every_demonstration_is_not_spread():
+    """Three demos go up the same ramp through the state at their own pace: no spread; the
+    same ramps shifted by per-demo offsets: the offsets' variance."""
+    from oc_imitation.preprocessing.variability import state_spread
+    lengths = [10, 25, 40]
+    ramps = [np.linspace(0.0, 1.0, n) for n in lengths]
+    paths = [np.zeros(n, int) for n in lengths]
+    same = state_spread(np.concatenate(ramps)[:, None], lengths, paths, 1)
+    assert same[0, 0] < 1e-3 < np.concatenate(ramps).var()
+    offsets = np.array([-0.1, 0.0, 0.1])
+    shifted = np.concatenate([r + o for r, o in zip(ramps, offsets)])[:, None]
+    spread = state_spread(shifted, lengths, paths, 1)
+    assert spread[0, 0] == pytest.approx(offsets.var(), rel=0.1)
+
+
+def test_phases_too_short_to_measure_fall_back_to_the_constant_weight():
+    ds = phased_set(0.1, seed=1)
+    v = hmm_variability(ds)
+    short = v._replace(state_samples=np.where(np.arange(v.n_states) == 0, 1, v.state_samples))
+    w, measured = state_weights(short, ds.signals)
+    constant = transfer(v.d, np.full(3, 0.02), np.full(3, 2.5))
+    assert not measured[0] and measured[1:].all()
+    np.testing.assert_array_equal(w[0], constant)
+    assert not np.allclose(w[1], constant)
+
+
+def test_time_varying_model_round_trips_through_its_file(fitted, tmp_path):
+    _, model = fitted
+    model.save(tmp_path / "m.npz")
+    back = TaskModel.load(tmp_path / "m.npz")
+    np.testing.assert_array_equal(back.retrieve_weights(60), model.retrieve_weights(60))
+    assert back.weights == "time-varying"
+    summary = back.summary()["weights_over_time"]
+    assert len(summary["t"]) >= 50 and summary["t"][0] == 0.0 and summary["t"][-1] == 1.0
+    assert set(summary["weights"]) == set(NAMES)
+
+
+def two_object_signals() -> tuple[Signal, ...]:
+    return tuple(Signal(f"r_hand{rel}_{a}", "relative" if rel else "hand", 0.2, 0.01)
+                 for rel in ("", "_rel_pick", "_rel_place") for a in "xyz")
+
+
+def test_the_description_follows_the_larger_weight_at_each_instant():
+    t = np.linspace(0, 1, 201)
+    # absolute weak throughout, relative to pick strong early, to place strong late
+    W = np.column_stack([np.full(201, 0.3), 1 - t, t])
+    hard = description_shares(W, switch_fraction=0.0)
+    np.testing.assert_array_equal(hard[:100], np.tile([0, 1, 0], (100, 1)))  # ties: first
+    np.testing.assert_array_equal(hard[101:], np.tile([0, 0, 1], (100, 1)))
+    soft = description_shares(W)
+    np.testing.assert_allclose(soft.sum(axis=1), 1.0)
+    np.testing.assert_allclose(soft[:60], hard[:60], atol=1e-6)  # the paper's choice away
+    np.testing.assert_allclose(soft[141:], hard[141:], atol=1e-6)  # from the switch
+    assert np.abs(np.diff(soft, axis=0)).max() < 0.1  # and no jump at it
+    assert soft[100, 1] > 0.5 > soft[101, 1]  # half way through the switch at 100.5
+
+
+def test_constant_choice_with_two_objects_picks_the_best_object():
+    sig = two_object_signals()
+    w = np.r_[np.full(3, 0.2), np.full(3, 0.3), np.full(3, 0.8)]
+    (rep,) = representations(sig, w)
+    assert rep.chosen == "relative" and rep.object == "place"
+    assert rep.relative == ("r_hand_rel_place_x", "r_hand_rel_place_y", "r_hand_rel_place_z")
+    weights = signal_weights(np.full(9, 0.0), sig)._replace(weight=w)
+    cw = reproduced_signal_weights(sig, weights, [rep])
+    np.testing.assert_array_equal(cw, np.r_[np.zeros(6), np.full(3, 0.8)])
+
+
+def test_learn_and_inspect_report_w_of_t(tmp_path, capsys):
+    import json
+
+    from oc_imitation.cli import main
+    from oc_imitation.demonstrations.io import save_demo_folder
+    save_demo_folder(phased_set(0.2, seed=2), tmp_path / "demos")
+    assert main(["learn", str(tmp_path / "demos"), "--out", str(tmp_path / "m.npz"),
+                 "--weights", "time-varying"]) == 0
+    capsys.readouterr()
+    assert main(["inspect", str(tmp_path / "m.npz"), "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    over = summary["weights_over_time"]
+    assert summary["weights_mode"] == "time-varying" and len(over["t"]) >= 50
+    a = np.array(over["weights"]["a"])
+    assert a[:20].min() > 0.85 and a[-20:].max() < 0.1  # the CLI shows what the model learnt
+    assert main(["inspect", str(tmp_path / "m.npz")]) == 0
+    table = capsys.readouterr().out
+    assert "weights over time W(t)" in table and "time-varying weights drive" in table
