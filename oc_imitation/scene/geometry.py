@@ -22,6 +22,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..kinematics import Robot
+from ..kinematics.robot import frame_id
 
 #: Stick-figure colours and sizes [m] for joints without a visual of their own.
 STICK_RGBA = np.array([0.55, 0.58, 0.65, 1.0])
@@ -201,7 +202,7 @@ def _add_sticks(model: pin.Model, visual: pin.GeometryModel, bare: set[int], end
     for name in end_effectors:
         if not model.existFrame(name):
             continue
-        frame = model.frames[model.getFrameId(name)]
+        frame = model.frames[frame_id(model, name)]
         if frame.parentJoint not in bare:
             continue
         tip = _segment(f"stick_tip_{name}", frame.parentJoint, origin, frame.placement.translation)
