@@ -158,3 +158,18 @@ def test_a_sample_state_ruckig_cannot_reach_is_passed_at_rest() -> None:
         i = int(np.argmin(np.abs(out.t - out.sample_times[k])))
         assert np.abs(out.position[i] - TALOS_STEPS[k]).max() < TALOS_V_MAX.max() / 500
     np.testing.assert_allclose(out.position[-1], TALOS_STEPS[-1], atol=1e-9)
+
+
+def test_joints_held_still_amid_rounding_noise_are_smoothed() -> None:
+    """A reproduction holds some joints still for many samples, up to rounding (1e-16 rad);
+    the spline through them leaves ~1e-15 velocities that made Ruckig's time synchronisation
+    fail (seen in a HOAP-2 fondue scene). The stream must pass, and hold those joints."""
+    rng = np.random.default_rng(0)
+    N, n = 60, 8
+    t = np.linspace(0.0, 1.0, N)
+    traj = np.tile(rng.uniform(-1.0, 1.0, n), (N, 1))
+    traj[:, :3] += 0.3 * np.sin(2 * np.pi * t)[:, None] * (t > 0.5)[:, None]
+    traj[:, 3:] += rng.normal(scale=1e-16, size=(N, n - 3))
+    out = smooth(traj, rate_hz=15.0, v_max=2.0)
+    assert np.all(np.isfinite(out.position))
+    assert np.abs(out.position[:, 3:] - traj[0, 3:]).max() < 1e-9

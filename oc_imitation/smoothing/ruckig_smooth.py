@@ -238,6 +238,11 @@ def _chain(otg: Ruckig, inp: InputParameter, trajectory: np.ndarray, target_v: n
     return segments, starts
 
 
+#: Velocities [rad/s] and accelerations [rad/s^2] below this are rounding noise (see
+#: :func:`_sample_states`).
+_STATE_EPS = 1e-9
+
+
 def _sample_states(trajectory: np.ndarray, nominal: np.ndarray, v_max: np.ndarray,
                    a_max: np.ndarray, j_max: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Velocity and acceleration to pass each sample with, from rest to rest.
@@ -254,6 +259,11 @@ def _sample_states(trajectory: np.ndarray, nominal: np.ndarray, v_max: np.ndarra
     v = np.clip(spline(nominal, 1), -v_max, v_max)
     a = np.clip(spline(nominal, 2), -a_max, a_max)
     a[[0, -1]] = 0.0
+    # The spline through samples that stand still leaves rounding noise (~1e-15) in v and a;
+    # Ruckig's time synchronisation fails on such states (seen on a held HOAP-2 joint), so
+    # anything below its numerical tolerance is taken as exactly 0.
+    v[np.abs(v) < _STATE_EPS] = 0.0
+    a[np.abs(a) < _STATE_EPS] = 0.0
     room = 0.99 * np.sqrt(2.0 * j_max * np.maximum(v_max - np.abs(v), 0.0))
     return v, np.clip(a, -room, room)
 
