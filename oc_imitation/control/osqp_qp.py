@@ -1,7 +1,7 @@
 """The step QP through one persistent ``osqp.OSQP`` solver, updated and warm-started per step.
 
 qpsolvers' OSQP path rebuilds the solver and converts to sparse on every call (about
-560 us a step here, see NOTES.md); this backend sets OSQP up once with the full dense
+560 us a step, measured on this project's 8-joint step); this backend sets OSQP up once with the full dense
 upper-triangular pattern of P and an identity constraint matrix for the bounds, then only
 changes the numbers (``update(Px=..., q=..., l=..., u=...)``) and warm-starts from the
 previous step. Tolerances are tight (1e-10) because at OSQP's defaults a joint can end

@@ -1,7 +1,8 @@
 """The step QP through the dense solvers of ``qpsolvers`` (proxqp, quadprog; ``daqp`` is
 called directly by :mod:`.daqp_qp`), one class each so that each declares its capabilities.
 
-Joint bounds go in as ``lb``/``ub``, not as +-I inequality rows (NOTES.md). DAQP and
+Joint bounds go in as ``lb``/``ub``, not as +-I inequality rows (fewer
+constraints for the same QP; the qpsolvers documentation recommends it). DAQP and
 quadprog are active-set solvers and exact up to rounding; ProxQP gets tight tolerances.
 """
 

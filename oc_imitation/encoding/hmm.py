@@ -10,8 +10,8 @@ initialisations; the fit of highest likelihood for each K is scored by Eq. 3,
 and the K of least BIC is kept. To keep learning fast, the scan over K stops once BIC has
 risen for ``patience`` consecutive K past the best so far (BIC is close to convex in K on
 trajectory data; ``patience=None`` scans every K). L is the log-likelihood of the data in the signals' own
-units (the model itself works on standardised signals, see
-:mod:`oc_imitation.preprocessing.scaling`).
+units (the model itself works in the gesture space of :mod:`.space`: each demonstration
+centred, in range units, on its whitened principal components).
 
 Initialisations: restart 0 cuts every demonstration into K equal time segments (the natural
 start for trajectories); the others cut at random points drawn from ``random_state``. Means
@@ -32,7 +32,7 @@ from ..preprocessing.scaling import Scaling
 from ..preprocessing.variability import uniform_segmentation
 from .space import GestureSpace
 
-#: Variance floor in standardised units (a state never narrower than 1% of a signal's spread).
+#: Variance floor in the whitened gesture space (a state never narrower than 1% of a signal's spread).
 MIN_COVAR = 1e-4
 #: EM budget per fit; trajectories converge in a few iterations from segment initialisations.
 N_ITER = 10
@@ -48,7 +48,7 @@ class BicSelection(NamedTuple):
     Attributes
     ----------
     hmm : hmmlearn.hmm.GaussianHMM
-        The chosen model, on standardised signals.
+        The chosen model, in the gesture space.
     n_states : int
     bic : dict of int -> float
         Candidate K -> BIC (Eq. 3).

@@ -26,7 +26,7 @@ Gestures, one per experiment of the paper:
 
 The hands are the config's ``[robot] end_effectors``, in order: the first is the acting
 (right) hand, the second the other one; the task's object is the config's first object,
-whatever it is called. Angles in the params are in degrees (as in NOTES.md), lengths in m.
+whatever it is called. Angles in the params are in degrees (as the HOAP-2 postures in the configs), lengths in m.
 """
 
 from __future__ import annotations
