@@ -3,10 +3,16 @@
 from __future__ import annotations
 
 import os
+import tempfile
 from pathlib import Path
 
-import matplotlib
-import pytest
+# Numba's on-disk cache of the compiled Eq. 13 kernel goes next to its source by default, i.e.
+# into the package folder of a checkout; the suite keeps it in the temporary folder instead
+# (set before oc_imitation is imported, which is when Numba reads it).
+os.environ.setdefault("NUMBA_CACHE_DIR", str(Path(tempfile.gettempdir()) / "oc-imitation-numba"))
+
+import matplotlib  # noqa: E402
+import pytest  # noqa: E402
 
 matplotlib.use("Agg")
 
