@@ -12,7 +12,12 @@ from pathlib import Path
 
 
 def _folder(package: str) -> Path:
-    return Path(str(importlib.resources.files(package)))
+    try:
+        return Path(str(importlib.resources.files(package)))
+    except ModuleNotFoundError:
+        # The source tree itself is on sys.path (``python -m oc_imitation.cli`` run from the
+        # root of a clone): the folders are then the top-level ones beside the package.
+        return Path(__file__).resolve().parents[1] / package.rsplit(".", 1)[-1]
 
 
 def robots_dir() -> Path:
