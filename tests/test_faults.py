@@ -29,6 +29,7 @@ from synthetic_demos import synthetic_set
 
 from oc_imitation.cli import main
 from oc_imitation.demonstrations import load_demo_folder, save_demo_folder
+from oc_imitation.exceptions import ConfigError
 from oc_imitation.fileio import TEMP_MARK
 from oc_imitation.modelfile import MAX_BYTES, VERSION
 from oc_imitation.tasks.budget import MAX_SECONDS, estimate_seconds
@@ -447,3 +448,13 @@ def test_reproduce_checks_its_outputs_before_any_work(model_file, tmp_path, caps
     err = one_error_line(capsys, ["reproduce", str(model_file), "--robot", "hoap2", "--out", str(out)])
     assert "trajectory.csv: is not a regular file" in err
     assert stat.S_ISFIFO(os.stat(out / "trajectory.csv").st_mode)
+
+
+def test_a_sensor_as_coarse_as_its_range_is_accepted_by_configs_as_by_signals_toml():
+    """Task configs and signals.toml share one rule, 0 < resolution <= range (f is a step at
+    the resolution when the sensor is that coarse); a resolution above the range is refused."""
+    config = load_task("fondue", overrides={"sensors": {"hand": {"range": 0.2, "resolution": 0.2}}})
+    hand = [s for s in config.signals if s.group == "hand"]
+    assert hand and all(s.resolution == s.range == 0.2 for s in hand)
+    with pytest.raises(ConfigError, match="resolution <= range"):
+        load_task("fondue", overrides={"sensors": {"hand": {"range": 0.2, "resolution": 0.3}}})

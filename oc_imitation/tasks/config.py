@@ -35,7 +35,7 @@ from typing import Any, NamedTuple
 
 from ..control.backends import available_backends
 from ..demonstrations.dataset import AXES, GROUPS, HANDS, TASK_OBJECT, Signal
-from ..exceptions import ConfigError
+from ..exceptions import ConfigError, RobotError
 from ..fileio import read_toml
 from ..kinematics.robot import Robot
 from ..metric.timevarying import WEIGHT_MODES
@@ -249,8 +249,10 @@ def _signals(r: _Reader, robot: Robot) -> tuple[Signal, ...]:
                 raise r.fail(where, "missing key range")
             else:
                 span = rng
-            if span <= 0 or resolution <= 0 or resolution >= span:
-                raise r.fail(where, f"need 0 < resolution < range (got {resolution}, {span})")
+            # the same rule as signals.toml (sensors.sensor_signal): a sensor as coarse as its
+            # range is legal, f is then a step at the resolution
+            if span <= 0 or resolution <= 0 or resolution > span:
+                raise r.fail(where, f"need 0 < resolution <= range (got {resolution}, {span})")
             out.append(Signal(name, group, span, resolution))
     names = [s.name for s in out]
     if len(set(names)) != len(names):
@@ -448,9 +450,7 @@ def load_task(name_or_path: str | os.PathLike, backend: str | None = None,
                      "the path of a .urdf file")
     try:
         robot = Robot.from_urdf(urdf, ee)
-    except ConfigError:
-        raise
-    except Exception as exc:  # a RobotError names the URDF; re-anchor it on the config key
+    except RobotError as exc:  # it names the URDF; re-anchor it on the config key
         raise r.fail("[robot]", str(exc)) from None
     seed = r.integer(raw, "seed", 0, 0, MAX_SEED)
     config = TaskConfig(
