@@ -100,7 +100,14 @@ def _wait_for(predicate, proc: subprocess.Popen, timeout: float = 60.0) -> bool:
 
 
 def _temps(folder: Path) -> list[Path]:
-    return [p for p in folder.rglob("*") if TEMP_MARK in p.name] if folder.exists() else []
+    # the command being watched renames and removes its staged folders while we list them:
+    # a folder vanishing mid-walk is retried, not a failure (a race seen in CI)
+    for _ in range(1000):
+        try:
+            return [p for p in folder.rglob("*") if TEMP_MARK in p.name] if folder.exists() else []
+        except FileNotFoundError:
+            continue
+    raise AssertionError(f"{folder} kept changing while it was listed")
 
 
 def test_a_killed_run_or_learn_never_poisons_its_folder(tmp_path):
