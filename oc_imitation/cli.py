@@ -361,7 +361,7 @@ def _reproduce_args(p: argparse.ArgumentParser) -> None:
 def _robot_urdf(text: str) -> Path:
     """``--robot``: a file path (a folder or a suffix in it, or an existing file), else a
     shipped robot's URDF, else a one-line error naming the shipped ones."""
-    from .resources import robot_path, robots_dir
+    from .resources import robot_names, robot_path
 
     path = Path(text)
     if path.is_file() or path.suffix or len(path.parts) > 1:
@@ -369,7 +369,7 @@ def _robot_urdf(text: str) -> Path:
     shipped = robot_path(text)
     if shipped.is_file():
         return shipped
-    names = ", ".join(sorted(p.stem for p in robots_dir().glob("*.urdf")))
+    names = ", ".join(robot_names())
     raise InputError("--robot", f"{text}: no such URDF file, nor a shipped robot ({names})")
 
 

@@ -42,6 +42,11 @@ def robot_path(name: str) -> Path:
     return robots_dir() / (p.name if p.suffix == ".urdf" else f"{name}.urdf")
 
 
+def robot_names() -> list[str]:
+    """Names of the shipped robots (one URDF each)."""
+    return sorted(p.stem for p in robots_dir().glob("*.urdf"))
+
+
 def task_names() -> list[str]:
     """Names of the shipped tasks (one TOML config each)."""
     return sorted(p.stem for p in problems_dir().glob("*.toml"))

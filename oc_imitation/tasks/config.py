@@ -39,7 +39,7 @@ from ..exceptions import ConfigError, RobotError
 from ..fileio import read_toml
 from ..kinematics.robot import Robot
 from ..metric.timevarying import WEIGHT_MODES
-from ..resources import problems_dir, robot_path, robots_dir
+from ..resources import problems_dir, robot_names, robot_path
 from ..sweeps.cost_map import ENGINES, GridSpec
 
 #: The keys of each table of a config; anything else is a ConfigError ("did you mean ...").
@@ -445,7 +445,7 @@ def load_task(name_or_path: str | os.PathLike, backend: str | None = None,
     if not (isinstance(ee, list) and ee and all(isinstance(e, str) for e in ee)):
         raise r.fail("[robot] end_effectors", "expected a non-empty list of frame names")
     if not urdf.is_file():
-        shipped = ", ".join(sorted(p.stem for p in robots_dir().glob("*.urdf")))
+        shipped = ", ".join(robot_names())
         raise r.fail("[robot] urdf", f"no URDF at {urdf}; give a shipped robot ({shipped}) or "
                      "the path of a .urdf file")
     try:
