@@ -15,6 +15,7 @@ from the files of one still running (locked), and the next command cleans the fo
 from __future__ import annotations
 
 import contextlib
+import math
 import os
 import re
 import shutil
@@ -308,3 +309,8 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
 def atomic_write_text(path: str | os.PathLike, text: str, encoding: str = "utf-8") -> None:
     """Write ``text`` to ``path`` atomically (see :func:`atomic_path`)."""
     atomic_write_bytes(path, text.encode(encoding))
+
+
+def json_number(value: float, digits: int = 6) -> float | None:
+    """``value`` rounded for a JSON output, or None (JSON's null) where it is not finite."""
+    return round(float(value), digits) if math.isfinite(value) else None

@@ -28,7 +28,7 @@ import numpy as np
 
 from ..demonstrations.dataset import AXES, HANDS, TASK_OBJECT
 from ..exceptions import InputError
-from ..fileio import atomic_write_text, output_dir
+from ..fileio import atomic_write_text, json_number, output_dir
 from ..smoothing.ruckig_smooth import Smoothed, smooth
 from .imitation import Imitation, chosen, imitate, object_positions
 from .onrobot import Placement, place
@@ -155,7 +155,7 @@ def reproduce_on_robot(model, urdf: str | os.PathLike, frames: Mapping[str, str]
 
 
 def _number(value: float) -> float | None:
-    return round(float(value), 9) if np.isfinite(value) else None
+    return json_number(value, 9)
 
 
 def max_lag(smoothed: Smoothed, dt: float) -> float:

@@ -12,7 +12,6 @@ task, ``pick_place.png``: :mod:`.pick_place`).
 from __future__ import annotations
 
 import json
-import math
 import os
 import sys
 import time
@@ -23,7 +22,8 @@ import numpy as np
 from ..demonstrations.dataset import AXES, HANDS
 from ..demonstrations.io import load_demo_folder
 from ..exceptions import BackendError, ConfigError, InputError
-from ..fileio import atomic_write_text, check_destination, output_dir, remove_stale_temps
+from ..fileio import (atomic_write_text, check_destination, json_number, output_dir,
+                      remove_stale_temps)
 from ..imitate import APPROACH, reproduce_at
 from ..plots.figures import cost_map_figure, weights_figure
 from ..plots.trajectories import trajectories_figure
@@ -40,10 +40,6 @@ from .simulator import simulate_to_folder
 def stderr_progress(message: str) -> None:
     """Default progress report: one line on stderr."""
     print(message, file=sys.stderr, flush=True)
-
-
-def _number(value: float) -> float | None:
-    return None if not math.isfinite(value) else round(float(value), 6)
 
 
 #: The files ``run`` writes in its output folder (besides ``demos/``).
@@ -150,11 +146,11 @@ def run_task(name_or_path: str | os.PathLike, out_dir: str | os.PathLike,
         rep = result.reproduction
         runs.append({"x": rep.x, "x_d": result.desired.x_d, "theta": rep.theta})
         reproductions.append({
-            "object": [round(float(a), 6) for a in p], "H": _number(result.H),
-            "H_approach": _number(result.H_approach),
+            "object": [round(float(a), 6) for a in p], "H": json_number(result.H),
+            "H_approach": json_number(result.H_approach),
             "approach_s": round(result.arrival * imitation.dt, 6),
             "feasible": result.feasible,
-            "hand_error_mm": {ee: _number(e) for ee, e in zip(robot.end_effectors,
+            "hand_error_mm": {ee: json_number(e) for ee, e in zip(robot.end_effectors,
                                                               result.hand_error_mm)},
             "joint_limit_violation": float(rep.joint_limit_violation)})
     summary = {
@@ -171,7 +167,7 @@ def run_task(name_or_path: str | os.PathLike, out_dir: str | os.PathLike,
         "reproductions": reproductions,
         "cost_map": {"axes": list(cmap.axes), cmap.axes[0]: cmap.u.tolist(),
                      cmap.axes[1]: cmap.v.tolist(),
-                     "H": [[_number(h) for h in row] for row in cmap.H],
+                     "H": [[json_number(h) for h in row] for row in cmap.H],
                      "joint_limit_violation": float(np.max(cmap.joint_limit_violation))},
     }
     say(f"[{config.name}] writing figures to {out}")
