@@ -17,7 +17,7 @@ from sklearn.base import BaseEstimator
 from sklearn.utils.validation import check_is_fitted
 
 from .demonstrations.dataset import TASK_OBJECT, Demonstration, DemonstrationSet, Signal
-from .demonstrations.scene import demonstrated_objects, end_effectors, start_samples
+from .demonstrations.layout import demonstrated_objects, end_effectors, start_samples
 from .encoding.hmm import as_gaussian_hmm, select_by_bic
 from .encoding.recognition import (Complement, belongs_threshold, fit_complement,
                                    leave_one_out_scores, log_likelihood)
@@ -56,7 +56,7 @@ def object_motion(demo_set: DemonstrationSet) -> list[np.ndarray]:
     For every relative signal ``<hand>_rel_[<object>_]<axis>`` whose absolute partner
     ``<hand>_<axis>`` was recorded, the object is at ``absolute - relative``; its
     displacement is that minus its median over the first samples
-    (:func:`~.demonstrations.scene.start_samples`).
+    (:func:`~.demonstrations.layout.start_samples`).
 
     Returns
     -------

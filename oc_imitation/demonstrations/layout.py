@@ -1,4 +1,4 @@
-"""What a demonstration set says about the scene: the end effectors its signals describe and
+"""What a demonstration set says about the task's layout: the end effectors its signals describe and
 where the objects were (what a reproduction on another robot, or with the objects moved,
 starts from)."""
 
