@@ -289,11 +289,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from .tasks.config import load_task
 
     config = load_task(args.task, backend=args.solver, weights=args.weights)  # a bad config
-    from .tasks.run import run_task  # fails before the heavy imports
+    from .tasks.run import run_config  # fails before the heavy imports
 
     out = args.out or str(Path("oc-imitation-out") / Path(args.task).stem)
-    run_task(args.task, out, backend=args.solver, sweep=args.backend, scheduler=args.scheduler,
-             weights=args.weights, force=args.force)
+    run_config(config, out, sweep=args.backend, scheduler=args.scheduler, force=args.force)
     extra = ", pick_place.png" if config.simulator.gesture == "pick_place" else ""
     print(f"wrote model.npz, weights.png, weights_over_time.png, cost_map.png, trajectories.png"
           f"{extra}, scene.html, summary.json to {out}")

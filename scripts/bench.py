@@ -144,22 +144,21 @@ def bench_pink(robot: Robot, n: int = 1000) -> float | None:
 
 
 def _fondue(tmp: str):
-    from oc_imitation.demonstrations.io import load_demo_folder
+    """The fondue task learnt as ``oc-imitation run`` learns it, with a 41 x 41 grid."""
     from oc_imitation.tasks.config import load_task
-    from oc_imitation.tasks.simulator import simulate_to_folder
-    config = load_task("fondue", overrides={"grid": {"n": [41, 41]}})
-    simulate_to_folder(config, f"{tmp}/demos")
-    return config, load_demo_folder(f"{tmp}/demos")
+    from oc_imitation.tasks.imitation import learn_task
+    return learn_task(load_task("fondue", overrides={"grid": {"n": [41, 41]}}), f"{tmp}/demos")
 
 
-def bench_learn(config, demo_set, repeats: int = 3):
-    from oc_imitation.model import TaskModel
-    times, model = [], None
+def bench_learn(learnt, repeats: int = 3) -> float:
+    """Median seconds of learning the task's demonstrations again, as ``learnt.model`` was."""
+    from sklearn.base import clone
+    times = []
     for _ in range(repeats):
         t0 = time.perf_counter()
-        model = TaskModel(max_states=20, random_state=config.seed).fit(demo_set)
+        clone(learnt.model).fit(learnt.demos)
         times.append(time.perf_counter() - t0)
-    return float(np.median(times)), model
+    return float(np.median(times))
 
 
 def bench_reproduce(imitation, repeats: int = 20) -> float:
@@ -222,7 +221,6 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--repeats", type=int, default=3, help="repeats of the slow figures")
     args = parser.parse_args(argv)
 
-    from oc_imitation.tasks.imitation import task_imitation
     robot = Robot.from_urdf(robot_path("hoap2"), ["r_hand", "l_hand"])
     result: dict = {"machine": f"{platform.machine()} {platform.python_version()} "
                                f"numpy {np.__version__}, {_cores()} cores"}
@@ -235,12 +233,11 @@ def main(argv: list[str] | None = None) -> int:
         result["pink_step_us"] = pink_us
     result["robots"] = bench_other_robots()
     with tempfile.TemporaryDirectory() as tmp:
-        config, demo_set = _fondue(tmp)
-        result["learn_s"], model = bench_learn(config, demo_set, args.repeats)
-        imitation = task_imitation(config, model)
-        result["reproduce_ms"] = bench_reproduce(imitation)
-        result["cost_map_s"] = bench_cost_map(imitation, config.grid, args.repeats)
-        result["cost_map_grid"] = list(config.grid.n)
+        learnt = _fondue(tmp)
+        result["learn_s"] = bench_learn(learnt, args.repeats)
+        result["reproduce_ms"] = bench_reproduce(learnt.imitation)
+        result["cost_map_s"] = bench_cost_map(learnt.imitation, learnt.config.grid, args.repeats)
+        result["cost_map_grid"] = list(learnt.config.grid.n)
     result["peak_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     if args.json:
         print(json.dumps(result))

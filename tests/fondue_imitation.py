@@ -5,12 +5,10 @@ from __future__ import annotations
 from pathlib import Path
 from typing import NamedTuple
 
-from oc_imitation.demonstrations.io import load_demo_folder
 from oc_imitation.imitate import Imitation
 from oc_imitation.model import TaskModel
 from oc_imitation.tasks.config import TaskConfig, load_task
-from oc_imitation.tasks.imitation import task_imitation
-from oc_imitation.tasks.simulator import simulate_to_folder
+from oc_imitation.tasks.imitation import learn_task
 
 
 class LearntTask(NamedTuple):
@@ -23,12 +21,10 @@ class LearntTask(NamedTuple):
 
 
 def learnt_imitation(folder: Path, task: str, overrides: dict | None = None) -> LearntTask:
-    """Simulate ``task``'s demonstrations into ``folder``, learn them and bundle the task."""
-    config = load_task(task, overrides=overrides)
-    simulate_to_folder(config, folder / "demos")
-    demos = load_demo_folder(folder / "demos")
-    model = TaskModel(max_states=20, random_state=config.seed).fit(demos)
-    return LearntTask(config, model, task_imitation(config, model))
+    """Simulate ``task``'s demonstrations into ``folder / "demos"``, learn them and bundle the
+    task, as ``oc-imitation run`` does (:func:`~oc_imitation.tasks.imitation.learn_task`)."""
+    learnt = learn_task(load_task(task, overrides=overrides), folder / "demos")
+    return LearntTask(learnt.config, learnt.model, learnt.imitation)
 
 
 def fondue_imitation(folder: Path, grid: tuple[int, int] = (6, 5)) -> LearntTask:

@@ -18,8 +18,10 @@ Right panel: the amplitude of the acting hands' velocity over time (|dx/dt|, mm/
 from __future__ import annotations
 
 import os
+from collections.abc import Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..demonstrations.dataset import AXES
 from .figures import plt, save_figure
@@ -43,20 +45,28 @@ def plot_plane(grid_axes: tuple[str, str], paths: list[np.ndarray]) -> tuple[int
     return (iu, off) if extent[off] > max(extent[iu], extent[iv]) else (iu, iv)
 
 
-def trajectories_figure(summary: dict, runs: list[dict], demonstrated: dict,
+def trajectories_figure(task: str, grid_axes: tuple[str, str], objects: ArrayLike,
+                        reproduced: Sequence[np.ndarray], demonstrated: dict[str, np.ndarray],
                         path: str | os.PathLike, rate_hz: float, approach: float = 0.0,
-                        relative: dict | None = None) -> None:
+                        relative: dict[str, bool] | None = None) -> None:
     """Reproduced hand paths at the 4 positions over the transported demonstration, and speed.
 
     Parameters
     ----------
-    summary : dict
-        The task's summary (``task``, ``reproductions[k]["object"]``, ``cost_map["axes"]``).
-    runs : list of dict
-        Per position: ``"x"`` array, shape (N, m), the reproduced stacked hand paths [m].
+    task : str
+        Named in the title.
+    grid_axes : tuple of str
+        The cost map's two moved coordinates, e.g. ``("x", "y")``: the plotted plane.
+    objects : array-like, shape (k, 3)
+        The object at each reproduction [m].
+    reproduced : sequence of array, shape (N, m)
+        Per position, the reproduced stacked hand paths [m] (3 rows per end effector, in the
+        order of ``demonstrated``).
     demonstrated : dict of str to array, shape (n_samples, 3)
         One demonstration's hand path per end effector [m], relative to the task's object
         where ``relative[ee]`` is true (then transported to each position), else absolute.
+    path : path-like
+        PNG to write.
     rate_hz : float
         Reproduction rate, for the time axis and the speed.
     approach : float
@@ -67,16 +77,16 @@ def trajectories_figure(summary: dict, runs: list[dict], demonstrated: dict,
     ees = list(demonstrated)
     relative = {ee: True for ee in ees} if relative is None else relative
     acting = acting_hands(demonstrated)
-    skip = int(np.ceil(approach * len(runs[0]["x"]))) if runs else 0
-    objects = [np.asarray(r["object"], dtype=float) for r in summary["reproductions"]]
-    hand = {ee: [run["x"][skip:, 3 * ees.index(ee):3 * ees.index(ee) + 3] for run in runs]
+    skip = int(np.ceil(approach * len(reproduced[0]))) if len(reproduced) else 0
+    at = np.asarray(objects, dtype=float).reshape(-1, 3)
+    hand = {ee: [x[skip:, 3 * ees.index(ee):3 * ees.index(ee) + 3] for x in reproduced]
             for ee in acting}
-    iu, iv = plot_plane(tuple(summary["cost_map"]["axes"]), [demonstrated[ee] for ee in acting])
+    iu, iv = plot_plane(grid_axes, [demonstrated[ee] for ee in acting])
     fig, (ax, ax_speed) = plt.subplots(1, 2, figsize=(11.5, 4.8),
                                        gridspec_kw={"width_ratios": [1.25, 1]})
-    colours = plt.cm.tab10(np.arange(len(runs)))
+    colours = plt.cm.tab10(np.arange(len(reproduced)))
     styles = ["-", "--", ":"]
-    for r, (obj, col) in enumerate(zip(objects, colours), 1):
+    for r, (obj, col) in enumerate(zip(at, colours), 1):
         ax.plot(obj[iu] * 1000, obj[iv] * 1000, "s", color=col, mfc="none", ms=9, mew=1.5)
         for h, ee in enumerate(acting):
             demo = (demonstrated[ee] + (obj if relative[ee] else 0.0)) * 1000
@@ -109,5 +119,5 @@ def trajectories_figure(summary: dict, runs: list[dict], demonstrated: dict,
     ax_speed.set_ylabel("hand speed |dx/dt| [mm/s]")
     ax_speed.set_title("amplitude of the hand's velocity", fontsize=10)
     ax_speed.legend(fontsize=7)
-    fig.suptitle(f"{summary['task']}: reproductions with the object moved (Figs. 14, 19, 21, 25)")
+    fig.suptitle(f"{task}: reproductions with the object moved (Figs. 14, 19, 21, 25)")
     save_figure(fig, path)

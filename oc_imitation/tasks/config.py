@@ -105,7 +105,8 @@ class ReproductionSpec(NamedTuple):
 
 
 class TaskConfig(NamedTuple):
-    """A validated task config."""
+    """A validated task config; ``loaded_robot`` is the robot :func:`load_task` validated it
+    against (:meth:`robot`)."""
     name: str
     source: str
     seed: int
@@ -116,13 +117,17 @@ class TaskConfig(NamedTuple):
     simulator: SimulatorSpec
     reproduction: ReproductionSpec
     grid: GridSpec
+    loaded_robot: Robot | None = None
 
     @property
     def task_object(self) -> ObjectSpec:
         return self.objects[0]
 
     def robot(self) -> Robot:
-        """The robot of the task, loaded from its URDF."""
+        """The robot of the task: the one loaded by :func:`load_task` (the URDF is parsed once
+        per config), else loaded from the URDF now."""
+        if self.loaded_robot is not None:
+            return self.loaded_robot
         return Robot.from_urdf(self.urdf, self.end_effectors)
 
 
@@ -457,7 +462,7 @@ def load_task(name_or_path: str | os.PathLike, backend: str | None = None,
         name=r.get(raw, "task", str, path.stem), source=str(path), seed=seed, urdf=urdf,
         end_effectors=tuple(ee), signals=_signals(r, robot), objects=_objects(r),
         simulator=_simulator(r, robot.joint_names), reproduction=_reproduction(r, backend, weights),
-        grid=_grid(r))
+        grid=_grid(r), loaded_robot=robot)
     _check_names(r, config)
     return config
 

@@ -23,8 +23,7 @@ from ..metric.weights import (DROP_THRESHOLD, Weights, reproduced_signal_weights
 from ..preprocessing.transfer import DEFAULT_CUTOFF_FRACTION
 from ..sweeps.cost_map import CostMap, cost_map
 from .config import TaskConfig, load_task
-from .imitation import task_imitation
-from .simulator import simulate
+from .imitation import learn_task
 
 #: The experiments, in the order of the paper.
 TASKS = ("sfigure", "fondue", "hammer-static", "hammer-random", "ball")
@@ -75,12 +74,8 @@ class SeedRun(NamedTuple):
 
 def seed_run(task: str, seed: int, grid_n: int = GRID_N) -> SeedRun:
     """Simulate the task's demonstrations at ``seed``, learn them, sweep a small cost map."""
-    from ..model import TaskModel
-
     config = load_task(task, overrides={"grid": {"n": [grid_n, grid_n]}})
-    demo_set = simulate(config, random_state=seed)
-    model = TaskModel(max_states=20, random_state=seed).fit(demo_set)
-    imitation = task_imitation(config, model)
+    _, _, model, imitation = learn_task(config, random_state=seed)
     cmap = None if task == "sfigure" else cost_map(imitation, config.grid)
     follows = forced = None
     if task.startswith("hammer"):

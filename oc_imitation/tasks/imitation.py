@@ -3,16 +3,54 @@
 The reproduction itself lives in the core layer :mod:`oc_imitation.imitate`, which reads
 everything from the model; a paper experiment only adds its config's robot, control period
 (the simulator's rate), solver backend and the objects' nominal places.
+
+:func:`learn_task` is the experiments' one way from a config to a learnt task (simulate the
+demonstrations, write and read them back as a demo folder, learn, bundle on the robot): used by
+``oc-imitation run``, the findings, the tests and the benchmark.
 """
 
 from __future__ import annotations
 
+import os
+from collections.abc import Callable
+from pathlib import Path
+from typing import TYPE_CHECKING, NamedTuple
+
+from ..demonstrations.dataset import DemonstrationSet
 from ..imitate import Imitation, imitate
 from ..kinematics.robot import Robot
 from .config import TaskConfig
+from .simulator import simulate, simulate_to_folder
+
+if TYPE_CHECKING:
+    from ..model import TaskModel
+
+#: Largest number of HMM states the BIC scan of the experiments tries (Sec. 2.1).
+MAX_STATES = 20
 
 
-def task_imitation(config: TaskConfig, model, backend: str | None = None,
+class Learnt(NamedTuple):
+    """A task learnt from its simulated demonstrations.
+
+    Attributes
+    ----------
+    config : TaskConfig
+    demos : DemonstrationSet
+        The demonstrations the model was learnt from (as read back from the demo folder when
+        one was written).
+    model : TaskModel
+        Fitted on ``demos``.
+    imitation : Imitation
+        ``model`` bundled with the config's robot (:func:`task_imitation`).
+    """
+
+    config: TaskConfig
+    demos: DemonstrationSet
+    model: TaskModel
+    imitation: Imitation
+
+
+def task_imitation(config: TaskConfig, model: TaskModel, backend: str | None = None,
                    robot: Robot | None = None, weights: str | None = None) -> Imitation:
     """Bundle a fitted :class:`~oc_imitation.model.TaskModel` with the task's robot.
 
@@ -24,7 +62,7 @@ def task_imitation(config: TaskConfig, model, backend: str | None = None,
     backend : str, optional
         Solver backend overriding ``[reproduction] backend``.
     robot : Robot, optional
-        The task's robot, if already loaded (``config.robot()``).
+        The task's robot (default: ``config.robot()``).
     weights : {"constant", "time-varying"}, optional
         What the controller weighs by, overriding ``[reproduction] weights``.
     """
@@ -33,3 +71,42 @@ def task_imitation(config: TaskConfig, model, backend: str | None = None,
                    config.reproduction.backend if backend is None else backend,
                    objects={o.name: o.position for o in config.objects},
                    weights=config.reproduction.weights if weights is None else weights)
+
+
+def learn_task(config: TaskConfig, folder: str | os.PathLike | None = None,
+               random_state: int | None = None,
+               progress: Callable[[str], None] | None = None) -> Learnt:
+    """Simulate the task's demonstrations, learn them and bundle the model on the robot.
+
+    Parameters
+    ----------
+    config : TaskConfig
+    folder : path-like, optional
+        Where to write the demonstrations as a demo folder (CSV + ``signals.toml``); the
+        model is then learnt from the folder as read back, as a user's recordings would be.
+        None: learnt from the simulated set directly (nothing written).
+    random_state : int, optional
+        Seed of the simulation and of the learning; defaults to the config's ``seed``.
+    progress : callable(str), optional
+        Told when the learning starts.
+
+    Returns
+    -------
+    Learnt
+        The model learns ``[reproduction] weights`` (constant or W(t)) with up to
+        :data:`MAX_STATES` states.
+    """
+    from ..demonstrations.io import load_demo_folder
+    from ..model import TaskModel  # the *what to imitate* stage
+
+    seed = config.seed if random_state is None else random_state
+    if folder is None:
+        demos = simulate(config, random_state=seed)
+    else:
+        simulate_to_folder(config, Path(folder), random_state=seed)
+        demos = load_demo_folder(folder)
+    if progress is not None:
+        progress(f"[{config.name}] learning (HMMs, BIC over up to {MAX_STATES} states)")
+    model = TaskModel(max_states=MAX_STATES, random_state=seed,
+                      weights=config.reproduction.weights).fit(demos)
+    return Learnt(config, demos, model, task_imitation(config, model))

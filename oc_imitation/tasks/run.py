@@ -1,12 +1,15 @@
 """One experiment of the paper end to end (Secs. 3-4): ``oc-imitation run TASK``.
 
-simulate the kinesthetic demonstrations -> write them as a demo folder and read it back ->
-learn (:class:`~oc_imitation.model.TaskModel`, written as ``model.npz``) -> cost map over the
-workspace grid ->
-reproduce at 4 object positions (picked from the map, :mod:`.positions`, unless the config
-lists them) -> ``weights.png``, ``weights_over_time.png`` (W(t), issue 15), ``cost_map.png``,
-``trajectories.png`` and ``summary.json`` in the output folder (and, for the pick-and-place
-task, ``pick_place.png``: :mod:`.pick_place`).
+:func:`run_config` is a sequence of named steps, each returning a typed result (:mod:`.steps`):
+check the run (:func:`check_run`: engines, time budget, output folder) -> simulate the
+kinesthetic demonstrations, write them as a demo folder, read it back and learn
+(:func:`.imitation.learn_task`; ``model.npz``) -> cost map over the workspace grid and the 4
+object positions of the figures (:func:`.steps.sweep`, picked from the map by
+:mod:`.positions` unless the config lists them) -> reproductions there ->
+``weights.png``, ``weights_over_time.png`` (W(t), issue 15), ``cost_map.png``,
+``trajectories.png`` and ``scene.html`` -> the gesture's own step, if it has one
+(:data:`GESTURE_STEPS`: ``sfigure.png`` of Figs. 1-2, :mod:`.sfigure`; ``pick_place.png``,
+:mod:`.pick_place`) -> ``summary.json`` (:class:`.steps.Summary`).
 """
 
 from __future__ import annotations
@@ -16,25 +19,17 @@ import os
 import sys
 import time
 from collections.abc import Callable
+from pathlib import Path
+from typing import NamedTuple
 
-import numpy as np
-
-from ..demonstrations.dataset import AXES, HANDS
-from ..demonstrations.io import load_demo_folder
 from ..exceptions import BackendError, ConfigError, InputError
-from ..fileio import (atomic_write_text, check_destination, json_number, output_dir,
-                      remove_stale_temps)
-from ..imitate import APPROACH, reproduce_at
-from ..plots.figures import cost_map_figure, weights_figure
-from ..plots.trajectories import trajectories_figure
-from ..plots.weights_time import weights_over_time_figure
-from ..sweeps.cost_map import ENGINES, cost_map
+from ..fileio import atomic_write_text, check_destination, output_dir, remove_stale_temps
+from ..sweeps.cost_map import ENGINES
 from .budget import MAX_SECONDS, duration_text, estimate_seconds
 from .config import TaskConfig, load_task
-from .imitation import task_imitation
-from .positions import pick_positions
-from .scene import write_run_scene
-from .simulator import simulate_to_folder
+from .imitation import Learnt, learn_task
+from . import steps
+from .steps import SummaryPart
 
 
 def stderr_progress(message: str) -> None:
@@ -43,8 +38,8 @@ def stderr_progress(message: str) -> None:
 
 
 #: The files ``run`` writes in its output folder (besides ``demos/``).
-OUTPUTS = ("model.npz", "weights.png", "cost_map.png", "trajectories.png", "scene.html",
-           "sfigure.png", "summary.json")
+OUTPUTS = ("model.npz", "weights.png", "weights_over_time.png", "cost_map.png",
+           "trajectories.png", "scene.html", "sfigure.png", "pick_place.png", "summary.json")
 
 
 def check_budget(config: TaskConfig, sweep: str | None = None, scheduler: str | None = None,
@@ -67,6 +62,90 @@ def check_budget(config: TaskConfig, sweep: str | None = None, scheduler: str | 
                       f"[simulator] n_demos = {sim.n_demos}, duration up to {sim.duration[1]:g} s "
                       f"at {sim.sim_rate_hz:g} Hz); make it smaller, pass --force, or give a Dask "
                       "cluster with --scheduler")
+
+
+def check_run(config: TaskConfig, out_dir: str | os.PathLike, sweep: str | None = None,
+              scheduler: str | None = None, force: bool = False) -> Path:
+    """Everything that can refuse the run, before its minutes of work: the sweep engine, the
+    time budget (:func:`check_budget`) and the output folder (created, writable, no output
+    taken by a folder, a device or a FIFO); then what a killed run left there is removed.
+
+    Returns
+    -------
+    Path
+        The output folder.
+    """
+    if sweep is not None and sweep not in ENGINES:
+        raise BackendError("--backend", f"unknown sweep backend {sweep!r}; choose one of "
+                           f"{', '.join(ENGINES)}")
+    check_budget(config, sweep, scheduler, force)
+    out = output_dir(out_dir)
+    for name in OUTPUTS:
+        check_destination(out / name)
+    if (out / "demos").exists() and not (out / "demos").is_dir():
+        raise InputError(out / "demos", "exists and is not a folder; remove it or give "
+                         "another --out")
+    for folder in (out, out / "demos"):
+        remove_stale_temps(folder)
+    return out
+
+
+class PickPlace(NamedTuple):
+    """The pick-and-place step's result (issue 15): its ``summary.json`` entries."""
+
+    entries: dict[str, object]
+
+    def json(self) -> dict[str, object]:
+        """``reproductions`` (every placement and weights mode) and ``comparison``."""
+        return dict(self.entries)
+
+
+def _sfigure_step(learnt: Learnt, out: Path, say: Callable[[str], None]) -> SummaryPart:
+    from .sfigure import write_sfigure
+    return write_sfigure(learnt, out / "sfigure.png")
+
+
+def _pick_place_step(learnt: Learnt, out: Path, say: Callable[[str], None]) -> SummaryPart:
+    from .pick_place import write_comparison
+    say(f"[{learnt.config.name}] reproducing with constant and time-varying weights")
+    return PickPlace(write_comparison(learnt.config, learnt.demos, learnt.model,
+                                      out / "pick_place.png"))
+
+
+#: A gesture's own run step after the generic ones: gesture -> step(learnt, out, say).
+GESTURE_STEPS: dict[str, Callable[[Learnt, Path, Callable[[str], None]], SummaryPart]] = {
+    "sfigure": _sfigure_step,       # Figs. 1-2: another body demonstrated
+    "pick_place": _pick_place_step,  # issue 15: W(t) against constant weights
+}
+
+
+def run_config(config: TaskConfig, out_dir: str | os.PathLike,
+               progress: Callable[[str], None] | None = stderr_progress,
+               sweep: str | None = None, scheduler: str | None = None,
+               force: bool = False) -> dict:
+    """Run a loaded task config end to end (see the module docstring); the arguments and the
+    result are those of :func:`run_task`."""
+    say = progress or (lambda _m: None)
+    start = time.perf_counter()
+    out = check_run(config, out_dir, sweep, scheduler, force)
+    say(f"[{config.name}] simulating {config.simulator.n_demos} kinesthetic demonstrations")
+    learnt = learn_task(config, out / "demos", progress=say)
+    learnt.model.save(out / "model.npz")  # for `oc-imitation reproduce` on any robot
+    nu, nv = config.grid.n
+    say(f"[{config.name}] cost map: {nu * nv} reproductions on a {nu} x {nv} grid")
+    swept = steps.sweep(learnt, sweep, scheduler, progress=lambda i, n: say(
+        f"  row {i}/{n}") if i % 5 == 0 or i == n else None)
+    reproductions = steps.reproduce_positions(learnt.imitation, swept.positions)
+    say(f"[{config.name}] writing figures to {out}")
+    steps.write_figures(out, learnt, swept, reproductions, steps.demonstrated_paths(
+        learnt.demos, learnt.imitation.robot.end_effectors))
+    gesture_step = GESTURE_STEPS.get(config.simulator.gesture)
+    parts = () if gesture_step is None else (gesture_step(learnt, out, say),)
+    summary = steps.Summary(learnt, swept, reproductions, parts,
+                            seconds=time.perf_counter() - start).json()
+    atomic_write_text(out / "summary.json", json.dumps(summary, indent=1) + "\n")
+    say(f"[{config.name}] done in {summary['seconds']} s")
+    return summary
 
 
 def run_task(name_or_path: str | os.PathLike, out_dir: str | os.PathLike,
@@ -100,118 +179,7 @@ def run_task(name_or_path: str | os.PathLike, out_dir: str | os.PathLike,
     Returns
     -------
     dict
-        The summary written to ``summary.json``: ``task``, ``signals`` (name, group,
-        variability, weight, kept), ``n_states``, ``reproductions`` (object, H over the task,
-        H_approach and approach_s [s] of reaching it from the start posture, feasible,
-        hand_error_mm per end effector, joint_limit_violation [rad]) and ``cost_map`` (x/y/z
-        grid values [m], H with null where the task is not reachable).
+        The summary written to ``summary.json`` (:meth:`.steps.Summary.json`).
     """
-    from ..model import TaskModel  # the *what to imitate* stage
-
-    say = progress or (lambda _m: None)
-    start = time.perf_counter()
     config = load_task(name_or_path, backend=backend, overrides=overrides, weights=weights)
-    if sweep is not None and sweep not in ENGINES:  # before the minutes of learning
-        raise BackendError("--backend", f"unknown sweep backend {sweep!r}; choose one of "
-                           f"{', '.join(ENGINES)}")
-    check_budget(config, sweep, scheduler, force)
-    out = output_dir(out_dir)  # writable, before the minutes of work
-    for name in OUTPUTS:  # and no output is a folder, a device or a FIFO
-        check_destination(out / name)
-    if (out / "demos").exists() and not (out / "demos").is_dir():
-        raise InputError(out / "demos", "exists and is not a folder; remove it or give "
-                         "another --out")
-    for folder in (out, out / "demos"):  # what a killed run left behind
-        remove_stale_temps(folder)
-    say(f"[{config.name}] simulating {config.simulator.n_demos} kinesthetic demonstrations")
-    simulate_to_folder(config, out / "demos")
-    demo_set = load_demo_folder(out / "demos")
-    say(f"[{config.name}] learning (HMMs, BIC over up to 20 states)")
-    mode = config.reproduction.weights
-    model = TaskModel(max_states=20, random_state=config.seed, weights=mode).fit(demo_set)
-    model.save(out / "model.npz")  # for `oc-imitation reproduce` on any robot
-    robot = config.robot()
-    imitation = task_imitation(config, model, backend, robot)
-
-    n_cells = config.grid.n[0] * config.grid.n[1]
-    say(f"[{config.name}] cost map: {n_cells} reproductions on a "
-        f"{config.grid.n[0]} x {config.grid.n[1]} grid")
-    cmap = cost_map(imitation, config.grid, backend, engine=sweep, scheduler=scheduler,
-                    progress=lambda i, n: say(f"  row {i}/{n}") if i % 5 == 0 or i == n else None)
-    positions = (pick_positions(cmap, config.task_object.position)
-                 if config.reproduction.positions is None else config.reproduction.positions)
-    runs, reproductions = [], []
-    for p in positions:
-        result = reproduce_at(imitation, p)
-        rep = result.reproduction
-        runs.append({"x": rep.x, "x_d": result.desired.x_d, "theta": rep.theta})
-        reproductions.append({
-            "object": [round(float(a), 6) for a in p], "H": json_number(result.H),
-            "H_approach": json_number(result.H_approach),
-            "approach_s": round(result.arrival * imitation.dt, 6),
-            "feasible": result.feasible,
-            "hand_error_mm": {ee: json_number(e) for ee, e in zip(robot.end_effectors,
-                                                              result.hand_error_mm)},
-            "joint_limit_violation": float(rep.joint_limit_violation)})
-    summary = {
-        "task": config.name,
-        "signals": [{"name": s.name, "group": s.group, "variability": float(d),
-                     "weight": float(w), "kept": bool(k)}
-                    for s, d, w, k in zip(demo_set.signals, model.variability_, model.weights_,
-                                          model.kept_)],
-        "n_states": int(model.n_states_),
-        "n_demos": len(demo_set.demos),
-        "representation": {r.hand: r.chosen for r in imitation.reps},
-        "weights": mode,
-        "backend": backend or config.reproduction.backend,
-        "reproductions": reproductions,
-        "cost_map": {"axes": list(cmap.axes), cmap.axes[0]: cmap.u.tolist(),
-                     cmap.axes[1]: cmap.v.tolist(),
-                     "H": [[json_number(h) for h in row] for row in cmap.H],
-                     "joint_limit_violation": float(np.max(cmap.joint_limit_violation))},
-    }
-    say(f"[{config.name}] writing figures to {out}")
-    weights_figure(summary, out / "weights.png")
-    described = model.summary()
-    weights_over_time_figure({**described, "task": config.name}, out / "weights_over_time.png")
-    over_time: dict = described["weights_over_time"]  # type: ignore[assignment]
-    summary["phases_with_constant_weight"] = over_time["phases_with_constant_weight"]
-    cost_map_figure(summary, out / "cost_map.png")
-    demonstrated, relative = {}, {}
-    first = demo_set.demos[0]
-
-    def path(ee: str, relative: bool) -> np.ndarray | None:
-        """The first demonstration's (N, 3) path of ``ee`` (0 on axes not recorded, e.g. a
-        planar hand's z), None when no signal of it was recorded."""
-        cols = {s.axis: k for k, s in enumerate(demo_set.signals) if s.end_effector == ee
-                and s.group in ("hand", "relative")
-                and s.relative_to != HANDS and (s.relative_to is not None) == relative}
-        if not cols:
-            return None
-        return np.column_stack([first.values[:, cols[a]] if a in cols
-                                else np.zeros(first.n_samples) for a in AXES])
-
-    for ee in robot.end_effectors:
-        absolute, rel = path(ee, False), path(ee, True)
-        relative[ee] = rel is not None
-        if absolute is not None and rel is not None:
-            # hand minus the object's mean tracked position: the path in the object's frame
-            # without the tracker's 10 mm per-sample noise
-            demonstrated[ee] = absolute - (absolute - rel).mean(axis=0)
-        elif absolute is not None:
-            demonstrated[ee] = absolute
-    trajectories_figure(summary, runs, demonstrated, out / "trajectories.png",
-                        config.simulator.rate_hz, approach=APPROACH, relative=relative)
-    write_run_scene(out / "scene.html", imitation, positions, runs, demonstrated, relative, config.name)
-    if "demonstrator" in config.simulator.params:  # Figs. 1-2: another body demonstrated
-        from .sfigure import write_sfigure
-        errors = write_sfigure(config, demo_set, imitation, out / "sfigure.png", backend)
-        summary["sfigure_hand_rmse"] = {k: round(v, 6) for k, v in errors.items()}
-    if config.simulator.gesture == "pick_place":  # issue 15: W(t) against constant weights
-        from .pick_place import write_comparison
-        say(f"[{config.name}] reproducing with constant and time-varying weights")
-        summary.update(write_comparison(config, demo_set, model, out / "pick_place.png", backend))
-    summary["seconds"] = round(time.perf_counter() - start, 2)
-    atomic_write_text(out / "summary.json", json.dumps(summary, indent=1) + "\n")
-    say(f"[{config.name}] done in {summary['seconds']} s")
-    return summary
+    return run_config(config, out_dir, progress, sweep, scheduler, force)

@@ -1,0 +1,225 @@
+"""The steps of ``oc-imitation run TASK`` (:func:`.run.run_config`), each with a typed result.
+
+learn (:func:`.imitation.learn_task`) -> :func:`sweep` (:class:`Swept`: the cost map and the 4
+positions shown) -> :func:`reproduce_positions` (:class:`Reproductions`) ->
+:func:`demonstrated_paths` (:class:`Demonstrated`, what the figures draw the reproductions
+over) -> :func:`write_figures` -> :class:`Summary` (``summary.json``, :meth:`Summary.json`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import NamedTuple, Protocol
+
+import numpy as np
+
+from ..demonstrations.dataset import AXES, HANDS, DemonstrationSet
+from ..fileio import json_number
+from ..imitate import APPROACH, Imitation, TaskReproduction, reproduce_at
+from ..sweeps.cost_map import CostMap, cost_map
+from .imitation import Learnt
+from .positions import pick_positions
+
+
+class Swept(NamedTuple):
+    """The cost map and where the reproductions are shown.
+
+    Attributes
+    ----------
+    cost_map : CostMap
+        H over the config's grid (NaN where the task has no solution).
+    positions : array, shape (4, 3)
+        The task's object at the 4 reproductions of ``trajectories.png`` [m]: the config's
+        ``[reproduction] positions``, else picked from the map (:func:`.positions.pick_positions`).
+    """
+
+    cost_map: CostMap
+    positions: np.ndarray
+
+
+class Reproductions(NamedTuple):
+    """The task reproduced with its object at each of :attr:`Swept.positions`.
+
+    Attributes
+    ----------
+    positions : array, shape (4, 3)
+        The object [m].
+    results : tuple of TaskReproduction
+        One per position.
+    """
+
+    positions: np.ndarray
+    results: tuple[TaskReproduction, ...]
+
+
+class Demonstrated(NamedTuple):
+    """The first demonstration's hand paths, drawn under the reproductions.
+
+    Attributes
+    ----------
+    paths : dict of str to array, shape (n_samples, 3)
+        Per end effector with a recorded hand signal [m] (0 on axes not recorded, e.g. a
+        planar hand's z): in the object's frame where ``relative[ee]``, else absolute.
+    relative : dict of str to bool
+        Per end effector of the robot: whether a signal relative to the object was recorded
+        (then ``paths[ee]`` is transported to each object position).
+    """
+
+    paths: dict[str, np.ndarray]
+    relative: dict[str, bool]
+
+
+class SummaryPart(Protocol):
+    """The result of a gesture's own run step (the S figure, pick and place): what it adds to
+    ``summary.json``."""
+
+    def json(self) -> dict[str, object]:
+        """Entries merged over the summary's (in order; an existing key keeps its place)."""
+        ...
+
+
+def sweep(learnt: Learnt, engine: str | None = None, scheduler: str | None = None,
+          progress: Callable[[int, int], None] | None = None) -> Swept:
+    """The cost map over the config's grid (:func:`~oc_imitation.sweeps.cost_map.cost_map`)
+    and the 4 object positions of the reproductions."""
+    config = learnt.config
+    cmap = cost_map(learnt.imitation, config.grid, engine=engine, scheduler=scheduler,
+                    progress=progress)
+    chosen = config.reproduction.positions
+    positions = (pick_positions(cmap, config.task_object.position) if chosen is None
+                 else np.asarray(chosen, dtype=float))
+    return Swept(cmap, positions)
+
+
+def reproduce_positions(imitation: Imitation, positions: np.ndarray) -> Reproductions:
+    """The task reproduced with its object at each of ``positions`` (array, shape (k, 3), [m])."""
+    return Reproductions(positions, tuple(reproduce_at(imitation, p) for p in positions))
+
+
+def demonstrated_paths(demos: DemonstrationSet, end_effectors: Sequence[str]) -> Demonstrated:
+    """The first demonstration's path of each end effector, from its recorded hand signals.
+
+    With both an absolute and a relative path recorded, the absolute path minus the object's
+    mean tracked position: the path in the object's frame without the tracker's per-sample
+    noise (10 mm in the simulated demonstrations).
+    """
+    first = demos.demos[0]
+
+    def path(ee: str, relative: bool) -> np.ndarray | None:
+        cols = {s.axis: k for k, s in enumerate(demos.signals) if s.end_effector == ee
+                and s.group in ("hand", "relative")
+                and s.relative_to != HANDS and (s.relative_to is not None) == relative}
+        if not cols:
+            return None
+        return np.column_stack([first.values[:, cols[a]] if a in cols
+                                else np.zeros(first.n_samples) for a in AXES])
+
+    paths, relative = {}, {}
+    for ee in end_effectors:
+        absolute, rel = path(ee, False), path(ee, True)
+        relative[ee] = rel is not None
+        if absolute is not None and rel is not None:
+            paths[ee] = absolute - (absolute - rel).mean(axis=0)
+        elif absolute is not None:
+            paths[ee] = absolute
+    return Demonstrated(paths, relative)
+
+
+def write_figures(out: Path, learnt: Learnt, swept: Swept, reproductions: Reproductions,
+                  demonstrated: Demonstrated) -> None:
+    """``weights.png`` (Fig. 12), ``weights_over_time.png`` (W(t)), ``cost_map.png`` (Figs. 13,
+    18, 20, 24), ``trajectories.png`` (Figs. 14, 19, 21, 25) and ``scene.html`` in ``out``."""
+    from ..model import WEIGHTS_OVER_TIME_POINTS
+    from ..plots.figures import cost_map_figure, weights_figure
+    from ..plots.trajectories import trajectories_figure
+    from ..plots.weights_time import weights_over_time_figure
+    from ..preprocessing.timenorm import normalised_time
+    from .scene import write_run_scene
+
+    config, model, cmap = learnt.config, learnt.model, swept.cost_map
+    weights_figure(config.name, model.signals_, model.weights_, model.kept_,
+                   len(learnt.demos.demos), out / "weights.png")
+    weights_over_time_figure(config.name, model.signals_, model.weights_,
+                             normalised_time(WEIGHTS_OVER_TIME_POINTS),
+                             model.retrieve_weights(WEIGHTS_OVER_TIME_POINTS),
+                             out / "weights_over_time.png")
+    cost_map_figure(config.name, cmap.axes, cmap.u, cmap.v, cmap.H, reproductions.positions,
+                    out / "cost_map.png")
+    trajectories_figure(config.name, cmap.axes, reproductions.positions,
+                        [r.reproduction.x for r in reproductions.results], demonstrated.paths,
+                        out / "trajectories.png", config.simulator.rate_hz, approach=APPROACH,
+                        relative=demonstrated.relative)
+    write_run_scene(out / "scene.html", learnt.imitation, reproductions, demonstrated,
+                    config.name)
+
+
+class Summary(NamedTuple):
+    """What ``summary.json`` reports of a run.
+
+    Attributes
+    ----------
+    learnt : Learnt
+    swept : Swept
+    reproductions : Reproductions
+    parts : tuple of SummaryPart
+        The gesture's own steps' results, merged over the rest in order.
+    seconds : float
+        Wall time of the run [s].
+    """
+
+    learnt: Learnt
+    swept: Swept
+    reproductions: Reproductions
+    parts: tuple[SummaryPart, ...] = ()
+    seconds: float = 0.0
+
+    def json(self) -> dict:
+        """The ``summary.json`` object: ``task``, ``signals`` (name, group, variability,
+        weight, kept), ``n_states``, ``n_demos``, ``representation`` (per hand), ``weights``,
+        ``backend``, ``reproductions`` (object, H over the task, H_approach and approach_s
+        [s] of reaching it from the start posture, feasible, hand_error_mm per end effector,
+        joint_limit_violation [rad]), ``cost_map`` (axes, their grid values [m], H with null
+        where the task is not reachable, the largest joint_limit_violation [rad]),
+        ``phases_with_constant_weight``, the parts' entries, ``seconds``."""
+        config, demos, model, imitation = self.learnt
+        cmap = self.swept.cost_map
+        out: dict = {
+            "task": config.name,
+            "signals": [{"name": s.name, "group": s.group, "variability": float(d),
+                         "weight": float(w), "kept": bool(k)}
+                        for s, d, w, k in zip(demos.signals, model.variability_, model.weights_,
+                                              model.kept_)],
+            "n_states": int(model.n_states_),
+            "n_demos": len(demos.demos),
+            "representation": {r.hand: r.chosen for r in imitation.reps},
+            "weights": config.reproduction.weights,
+            "backend": config.reproduction.backend,
+            "reproductions": [_reproduction_json(p, r, imitation)
+                              for p, r in zip(*self.reproductions)],
+            "cost_map": {"axes": list(cmap.axes), cmap.axes[0]: cmap.u.tolist(),
+                         cmap.axes[1]: cmap.v.tolist(),
+                         "H": [[json_number(h) for h in row] for row in cmap.H],
+                         "joint_limit_violation": float(np.max(cmap.joint_limit_violation))},
+            # phases too short to measure W(t) in use the constant weight of Eq. 5
+            "phases_with_constant_weight": [int(k) for k in
+                                            np.flatnonzero(~model.state_measured_)],
+        }
+        for part in self.parts:
+            out.update(part.json())
+        out["seconds"] = round(self.seconds, 2)
+        return out
+
+
+def _reproduction_json(position: np.ndarray, result: TaskReproduction,
+                       imitation: Imitation) -> dict:
+    """One entry of the summary's ``reproductions``."""
+    rep = result.reproduction
+    return {"object": [round(float(a), 6) for a in position], "H": json_number(result.H),
+            "H_approach": json_number(result.H_approach),
+            "approach_s": round(result.arrival * imitation.dt, 6),
+            "feasible": result.feasible,
+            "hand_error_mm": {ee: json_number(e) for ee, e in
+                              zip(imitation.robot.end_effectors, result.hand_error_mm)},
+            "joint_limit_violation": float(rep.joint_limit_violation)}
+
