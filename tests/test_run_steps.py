@@ -9,15 +9,14 @@ from pathlib import Path
 import pinocchio as pin
 
 from oc_imitation import cli
-
-from conftest import PROBLEMS
+from oc_imitation.resources import problems_dir
 
 
 def test_run_parses_the_task_urdf_once(tmp_path, monkeypatch, lasa_dir, capsys):
     """The config check, the simulation, the reproductions and the S figure's own step all use
     the robot the config was validated against (it used to be parsed 5 times here)."""
     config = tmp_path / "small.toml"
-    text = (PROBLEMS / "sfigure.toml").read_text()
+    text = (problems_dir() / "sfigure.toml").read_text()
     small = {"n = [21, 21]": "n = [3, 3]", "n_demos = 5": "n_demos = 3", "n_samples = 100": "n_samples = 40"}
     for big, smaller in small.items():
         assert big in text
