@@ -10,6 +10,8 @@ error for both, with the 10 mm the task asks for.
 from __future__ import annotations
 
 import os
+from collections.abc import Sequence
+from typing import NamedTuple
 
 import numpy as np
 
@@ -20,35 +22,68 @@ SHOWN = 3
 _COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple")
 
 
-def pick_place_figure(task: str, entries: list[dict], runs: list[dict], ee_row: str,
-                      pads: list[str], path: str | os.PathLike) -> None:
+class Placement(NamedTuple):
+    """One reproduction of the comparison, as drawn.
+
+    Attributes
+    ----------
+    weights : str
+        ``"time-varying"`` (W(t)) or ``"constant"`` (Eq. 5).
+    places : dict of str to array, shape (3,)
+        Where each pad was put [m].
+    x : array, shape (N, m)
+        The reproduced stacked hand paths [m], the acting end effector's first.
+    grasp, release : int
+        Samples of the demonstrated grasp and release instants.
+    grasp_error_mm, release_error_mm : float
+        The hand to the picked-from (put-on) pad's new place there [mm].
+    feasible : bool
+        Whether the reproduction has a solution (drawn as a cross when not).
+    """
+
+    weights: str
+    places: dict[str, np.ndarray]
+    x: np.ndarray
+    grasp: int
+    release: int
+    grasp_error_mm: float
+    release_error_mm: float
+    feasible: bool
+
+
+def pick_place_figure(task: str, placements: Sequence[Placement], ee_row: str,
+                      pads: Sequence[str], path: str | os.PathLike) -> None:
     """Draw the comparison of :func:`~oc_imitation.tasks.pick_place.compare_weights`.
 
     Parameters
     ----------
-    entries, runs : list of dict
-        As returned by ``compare_weights`` (same order).
+    task : str
+        Named in the title.
+    placements : sequence of Placement
+        Every new placement reproduced in each weights mode.
     ee_row : str
         The acting end effector (its rows are the first three of ``x``).
-    pads : list of str
+    pads : sequence of str
         The two objects' names, picked-from first.
+    path : path-like
+        PNG to write.
     """
     fig, (ax, ax_e) = plt.subplots(1, 2, figsize=(11.0, 4.6), gridspec_kw={"width_ratios": [1.1, 1]})
-    placements = list(dict.fromkeys(str(r["places"]) for r in runs))
-    for run in runs:
-        k = placements.index(str(run["places"]))
+    places = list(dict.fromkeys(str(r.places) for r in placements))
+    for run in placements:
+        k = places.index(str(run.places))
         if k >= SHOWN:
             continue
-        solid = run["weights"] == "time-varying"
+        solid = run.weights == "time-varying"
         # the constant weights' paths in grey: with the absolute description chosen they
         # are one and the same path wherever the pads are
         c = _COLOURS[k % len(_COLOURS)] if solid else "0.4"
-        x = 1e3 * run["x"][:, :3]
+        x = 1e3 * run.x[:, :3]
         ax.plot(x[:, 0], x[:, 1], color=c, lw=1.8 if solid else 1.2, ls="-" if solid else "--")
-        for i in (run["grasp"], run["release"]):
+        for i in (run.grasp, run.release):
             ax.plot(x[i, 0], x[i, 1], "o", color=c, ms=4, mfc=c if solid else "white")
         if solid:
-            a, b = (1e3 * np.asarray(run["places"][p]) for p in pads)
+            a, b = (1e3 * np.asarray(run.places[p]) for p in pads)
             ax.plot(a[0], a[1], "s", ms=11, mfc="none", mec=c, mew=2)
             ax.plot(b[0], b[1], "^", ms=11, mfc="none", mec=c, mew=2)
     ax.plot([], [], "k-", lw=1.8, label="time-varying W(t)")
@@ -59,15 +94,16 @@ def pick_place_figure(task: str, entries: list[dict], runs: list[dict], ee_row: 
     ax.set_ylabel("y [mm]")
     ax.set_aspect("equal", adjustable="datalim")
     ax.legend(fontsize=7, loc="best")
-    ax.set_title(f"{ee_row} on the table, {min(SHOWN, len(placements))} new placements", fontsize=9)
+    ax.set_title(f"{ee_row} on the table, {min(SHOWN, len(places))} new placements", fontsize=9)
 
-    modes = list(dict.fromkeys(e["weights"] for e in entries))
+    modes = list(dict.fromkeys(r.weights for r in placements))
     for m, mode in enumerate(modes):
-        mine = [e for e in entries if e["weights"] == mode]
-        for j, key in enumerate(("grasp_error_mm", "release_error_mm")):
+        mine = [r for r in placements if r.weights == mode]
+        feasible = np.array([r.feasible for r in mine])
+        for j, errors in enumerate(([r.grasp_error_mm for r in mine],
+                                    [r.release_error_mm for r in mine])):
             pos = j * (len(modes) + 1) + m
-            values = np.array([e[key] for e in mine])
-            feasible = np.array([e["feasible"] for e in mine])
+            values = np.array(errors)
             jitter = np.linspace(-0.2, 0.2, len(values))
             ax_e.scatter(pos + jitter[feasible], values[feasible], color=f"C{m}", s=18,
                          label=mode if j == 0 else None)
@@ -80,6 +116,6 @@ def pick_place_figure(task: str, entries: list[dict], runs: list[dict], ee_row: 
     ax_e.set_ylabel("hand to the pad's new place [mm] (bar: median)")
     ax_e.set_ylim(bottom=0)
     ax_e.legend(fontsize=7)
-    ax_e.set_title(f"{len(placements)} placements, both pads moved independently", fontsize=9)
+    ax_e.set_title(f"{len(places)} placements, both pads moved independently", fontsize=9)
     fig.suptitle(f"{task}: time-varying against constant weights")
     save_figure(fig, path)

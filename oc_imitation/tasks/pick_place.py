@@ -20,6 +20,7 @@ import numpy as np
 
 from ..demonstrations.dataset import AXES
 from ..imitate import Imitation, reproduce_at
+from ..plots.pick_place import Placement, pick_place_figure
 from .config import TaskConfig
 from .imitation import task_imitation
 
@@ -42,7 +43,7 @@ def held_instant(imitation: Imitation, ee: str, obj: str) -> int:
 
 
 def compare_weights(config: TaskConfig, models: dict, backend: str | None = None
-                    ) -> tuple[list[dict], list[dict]]:
+                    ) -> tuple[list[dict], list[Placement]]:
     """Reproduce at every new placement with each model of ``models`` ({weights mode: model}).
 
     Returns
@@ -50,8 +51,8 @@ def compare_weights(config: TaskConfig, models: dict, backend: str | None = None
     entries : list of dict
         One per placement and mode: ``objects`` ({name: [x, y, z]}), ``weights``,
         ``grasp_error_mm``, ``release_error_mm``, ``feasible``, ``H``, ``joint_limit_violation``.
-    runs : list of dict
-        ``x``, ``x_d``, ``theta``, ``weights`` and the instants, for the figures.
+    runs : list of Placement
+        The same reproductions for the figure (unrounded errors, the hand paths, the instants).
     """
     robot = config.robot()
     ee = config.end_effectors[0]
@@ -67,15 +68,16 @@ def compare_weights(config: TaskConfig, models: dict, backend: str | None = None
             rep = result.reproduction
             hand = rep.x[:, row:row + 3]
             grasp, release = held_instant(imitation, ee, pick), held_instant(imitation, ee, place)
+            grasp_mm = 1e3 * float(np.linalg.norm(hand[grasp] - places[pick] - grip))
+            release_mm = 1e3 * float(np.linalg.norm(hand[release] - places[place] - grip))
             entries.append({
                 "objects": {k: [round(float(a), 6) for a in v] for k, v in places.items()},
                 "weights": mode,
-                "grasp_error_mm": round(1e3 * float(np.linalg.norm(hand[grasp] - places[pick] - grip)), 3),
-                "release_error_mm": round(1e3 * float(np.linalg.norm(hand[release] - places[place] - grip)), 3),
+                "grasp_error_mm": round(grasp_mm, 3), "release_error_mm": round(release_mm, 3),
                 "feasible": result.feasible, "H": round(float(rep.H), 6),
                 "joint_limit_violation": float(rep.joint_limit_violation)})
-            runs.append({"x": rep.x, "x_d": result.desired.x_d, "theta": rep.theta,
-                         "weights": mode, "grasp": grasp, "release": release, "places": places})
+            runs.append(Placement(mode, places, rep.x, grasp, release, grasp_mm, release_mm,
+                                  result.feasible))
     return entries, runs
 
 
@@ -104,7 +106,6 @@ def write_comparison(config: TaskConfig, demo_set, model, path, backend: str | N
         (:func:`comparison_summary`).
     """
     from ..model import TaskModel
-    from ..plots.pick_place import pick_place_figure
 
     other = "constant" if model.weights == "time-varying" else "time-varying"
     models = {model.weights: model,
@@ -112,6 +113,6 @@ def write_comparison(config: TaskConfig, demo_set, model, path, backend: str | N
                                weights=other).fit(demo_set)}
     models = {m: models[m] for m in ("time-varying", "constant")}
     entries, runs = compare_weights(config, models, backend)
-    pick_place_figure(config.name, entries, runs, config.end_effectors[0],
+    pick_place_figure(config.name, runs, config.end_effectors[0],
                       [o.name for o in config.objects[:2]], path)
     return {"reproductions": entries, "comparison": comparison_summary(entries)}
