@@ -293,7 +293,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
     out = args.out or str(Path("oc-imitation-out") / Path(args.task).stem)
     run_config(config, out, sweep=args.backend, scheduler=args.scheduler, force=args.force)
-    extra = ", pick_place.png" if config.simulator.gesture == "pick_place" else ""
+    extra = {"pick_place": ", pick_place.png", "sfigure": ", sfigure.png"}.get(
+        config.simulator.gesture, "")
     print(f"wrote model.npz, weights.png, weights_over_time.png, cost_map.png, trajectories.png"
           f"{extra}, scene.html, summary.json to {out}")
     return 0
