@@ -19,8 +19,8 @@ from sklearn.utils.validation import check_is_fitted
 from .demonstrations.dataset import TASK_OBJECT, Demonstration, DemonstrationSet, Signal
 from .demonstrations.layout import demonstrated_objects, end_effectors, start_samples
 from .encoding.hmm import as_gaussian_hmm, select_by_bic
-from .encoding.recognition import (Complement, belongs_threshold, fit_complement,
-                                   leave_one_out_scores, log_likelihood)
+from .encoding.recognition import (Complement, Recognizer, belongs_threshold, fit_complement,
+                                   fit_recognizer, leave_one_out_scores, log_likelihood)
 from .encoding.retrieval import (KeyPoints, generalised_trajectory, reference_demonstration,
                                  viterbi_keypoints)
 from .encoding.space import GestureSpace, fit_gesture_space, state_means, state_posteriors
@@ -91,6 +91,9 @@ def _check_consistent(model: TaskModel) -> None:
             and model.complement_.dropped_std.shape == (n - D,)
             and model.complement_.offset_loc.shape == model.complement_.offset_scale.shape == (n,)
             and model.space_.residual_var > 0 and model.complement_.offset_dof > 0
+            and model.recognizer_.space.projection.shape[0] == 2 * D
+            and model.recognizer_.hmm.means_.shape[1] == model.recognizer_.space.projection.shape[1]
+            and model.recognizer_.space.residual_var > 0
             and model.state_means_.shape == (model.n_states_, D)
             and model.object_motion_means_.shape == (model.n_states_, n)
             and model.mean_curve_.ndim == 2 and model.mean_curve_.shape[1] == n
@@ -100,6 +103,7 @@ def _check_consistent(model: TaskModel) -> None:
             and model.n_states_ == model.hmm_.n_components
             and all(np.all((k.state >= 0) & (k.state < model.n_states_)) for k in model.keypoints_)):
         raise ValueError("array shapes do not agree with each other")
+    model.recognizer_.hmm._check()
     model.hmm_._check()  # hmmlearn's own checks: stochastic rows, covariance shapes
 
 
@@ -170,6 +174,11 @@ class TaskModel(BaseEstimator):
     n_states_ : int
     bic_ : dict of int -> float
         Candidate states -> BIC (Eq. 3).
+    recognizer_ : Recognizer
+        The HMM :meth:`score` runs the forward algorithm of: ``n_states_`` states on the
+        gesture space of the kept signals and their velocity
+        (:func:`~oc_imitation.encoding.recognition.fit_recognizer`); ``hmm_`` (positions
+        only) is what retrieval reads.
     complement_ : Complement
         Densities of what the HMM does not encode (dropped signals, where a demonstration
         is made), so that :meth:`score` is a density in signal units.
@@ -250,12 +259,17 @@ class TaskModel(BaseEstimator):
         self.hmm_, self.n_states_, self.bic_ = sel.hmm, sel.n_states, sel.bic
         all_demos = [d.values for d in demo_set.demos]
         resolutions = np.array([s.resolution for s in self.signals_])
+        self.recognizer_ = fit_recognizer(demos, np.array([s.range for s in kept.signals]),
+                                          np.array([s.resolution for s in kept.signals]),
+                                          self.n_states_)
         self.complement_ = fit_complement(all_demos, self.kept_, resolutions)
         self.log_likelihood_ = float(np.mean([self.score(D) for D in all_demos]))
         self.loo_scores_ = leave_one_out_scores(all_demos, self.kept_,
                                                 np.array([s.range for s in self.signals_]),
                                                 resolutions, self.n_states_)
-        self.threshold_ = belongs_threshold(self.loo_scores_, len(self.signals_))
+        n_kept = int(self.kept_.sum())
+        self.threshold_ = belongs_threshold(self.loo_scores_, len(self.signals_) + n_kept,
+                                            float(np.mean(demo_set.lengths)))
         gamma = state_posteriors(self.hmm_, self.space_, demos)
         self.state_means_ = state_means(gamma, demos)
         self.object_motion_means_ = state_means(gamma, object_motion(demo_set))
@@ -287,7 +301,7 @@ class TaskModel(BaseEstimator):
         values = demo.values if isinstance(demo, Demonstration) else np.asarray(demo, float)
         if values.ndim != 2 or values.shape[1] != len(self.signals_):
             raise ValueError(f"expected values of shape (n_samples, {len(self.signals_)})")
-        return log_likelihood(self.hmm_, self.space_, self.complement_, values) / len(values)
+        return log_likelihood(self.recognizer_, self.complement_, values) / len(values)
 
     def belongs(self, demo: Demonstration | np.ndarray) -> bool:
         """Whether ``demo`` is a demonstration of this task: ``accepts(score(demo))``."""
@@ -399,6 +413,12 @@ class TaskModel(BaseEstimator):
             "covars": h.covars_, "space_scale": self.space_.scale,
             "space_projection": self.space_.projection,
             "space_residual_var": np.array([self.space_.residual_var]),
+            "rec_startprob": self.recognizer_.hmm.startprob_,
+            "rec_transmat": self.recognizer_.hmm.transmat_,
+            "rec_means": self.recognizer_.hmm.means_, "rec_covars": self.recognizer_.hmm.covars_,
+            "rec_space_scale": self.recognizer_.space.scale,
+            "rec_space_projection": self.recognizer_.space.projection,
+            "rec_space_residual_var": np.array([self.recognizer_.space.residual_var]),
             "dropped_std": self.complement_.dropped_std,
             "offset_loc": self.complement_.offset_loc,
             "offset_scale": self.complement_.offset_scale,
@@ -446,6 +466,11 @@ class TaskModel(BaseEstimator):
             self.hmm_ = as_gaussian_hmm(a["startprob"], a["transmat"], a["means"], a["covars"])
             self.space_ = GestureSpace(a["space_scale"], a["space_projection"],
                                        float(a["space_residual_var"][0]))
+            self.recognizer_ = Recognizer(
+                as_gaussian_hmm(a["rec_startprob"], a["rec_transmat"], a["rec_means"],
+                                a["rec_covars"]),
+                GestureSpace(a["rec_space_scale"], a["rec_space_projection"],
+                             float(a["rec_space_residual_var"][0])))
             self.complement_ = Complement(self.kept_, a["dropped_std"], a["offset_loc"],
                                           a["offset_scale"], float(a["offset_dof"][0]))
             self.loo_scores_ = a["loo_scores"]

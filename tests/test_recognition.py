@@ -18,10 +18,13 @@ from oc_imitation.demonstrations import (
 )
 from oc_imitation.encoding.hmm import as_gaussian_hmm
 from oc_imitation.encoding.recognition import (
-    OUTLIER_SIGMAS,
+    PREDICTION_LEVEL,
+    Recognizer,
     belongs_threshold,
     fit_complement,
     log_likelihood,
+    motion_features,
+    velocity_scale,
 )
 from oc_imitation.encoding.space import fit_gesture_space
 from oc_imitation.model import TaskModel
@@ -107,32 +110,37 @@ def test_log_likelihood_is_the_gaussian_density_in_signal_units():
         demos.append(np.column_stack([z[:, 0] * 0.5, 1.2 * z[:, 0] + rng.normal(0, 0.05, 60),
                                       rng.normal(0, 0.3, 60)]) + rng.normal(0, 1, 3))
     kept = np.array([True, True, False])
-    space = fit_gesture_space([d[:, kept] for d in demos], ranges[kept], res[kept])
-    assert space.projection.shape == (2, 1)
-    mu, var = np.array([[0.3]]), np.array([[[1.7]]])
+    # The recognition HMM reads the kept signals and their velocity (4 features).
+    M = [motion_features(d[:, kept]) for d in demos]
+    space = fit_gesture_space(M, np.r_[ranges[kept], ranges[kept]], np.r_[res[kept], res[kept]])
+    L = space.projection.shape[1]
+    assert 1 <= L < 4
+    mu, var = np.full((1, L), 0.3), np.eye(L)[None] * 1.7
     hmm = as_gaussian_hmm(np.ones(1), np.ones((1, 1)), mu, var)
     comp = fit_complement(demos, kept, res)
     X = demos[0] + rng.normal(0, 0.1, demos[0].shape)
-    # Reference: covariance of the kept, centred signals in signal units.
+    # Reference: covariance of the centred motion features in signal units.
     P = space.projection
     V = P / np.linalg.norm(P, axis=0)
     sigma = 1 / np.linalg.norm(P, axis=0)
-    R = np.diag(ranges[kept])
-    cov_u = V @ np.diag(sigma) @ var[0] @ np.diag(sigma) @ V.T + space.residual_var * (np.eye(2) - V @ V.T)
+    R = np.diag(np.r_[ranges[kept], ranges[kept]])
+    cov_u = V @ np.diag(sigma) @ var[0] @ np.diag(sigma) @ V.T + space.residual_var * (np.eye(4) - V @ V.T)
     mean_u = (V * sigma) @ mu[0]
     c = X - X.mean(axis=0)
-    ref = multivariate_normal(R @ mean_u, R @ cov_u @ R).logpdf(c[:, kept]).sum()
+    F = motion_features(X[:, kept])  # its velocities: test_motion_features_*
+    ref = multivariate_normal(R @ mean_u, R @ cov_u @ R).logpdf(F - F.mean(axis=0)).sum()
     ref += multivariate_normal(0.0, comp.dropped_std[0] ** 2).logpdf(c[:, 2]).sum()
     ref += student_t(comp.offset_dof, comp.offset_loc, comp.offset_scale).logpdf(X.mean(axis=0)).sum()
     # The centred samples' N - 1 degrees of freedom: the change of variables of the kept
-    # signals counted once less, the dropped signal's normalisation once less.
-    ref += np.sum(np.log(sigma)) + np.sum(np.log(ranges[kept])) + 0.5 * np.log(2 * np.pi * comp.dropped_std[0] ** 2)
-    assert log_likelihood(hmm, space, comp, X) == pytest.approx(ref, rel=1e-9, abs=1e-7)
+    # features counted once less, the dropped signal's normalisation once less.
+    ref += np.sum(np.log(sigma)) + 2 * np.sum(np.log(ranges[kept])) + 0.5 * np.log(2 * np.pi * comp.dropped_std[0] ** 2)
+    assert log_likelihood(Recognizer(hmm, space), comp, X) == pytest.approx(ref, rel=1e-9, abs=1e-7)
 
 
 def test_scores_change_with_the_unit_by_the_jacobian_alone():
     """Recording in other units (x 1000, ranges and resolutions too) must shift every score by
-    -2 log(1000) per sample, the same for every model, so the argmax cannot change."""
+    the same amount for every model, so the argmax cannot change: -log(1000) per sample and
+    signal for the 2 signals, and for their 2 velocities on the N - 1 free samples."""
     ds = _set("eight", 6, seed=5)
     m = TaskModel(random_state=0).fit(ds)
     big = DemonstrationSet(tuple(Signal(s.name, s.group, s.range * 1e3, s.resolution * 1e3)
@@ -140,27 +148,71 @@ def test_scores_change_with_the_unit_by_the_jacobian_alone():
                            [Demonstration(d.t, d.values * 1e3) for d in ds.demos], 15.0)
     mb = TaskModel(random_state=0).fit(big)
     X = _set("eight", 1, seed=6).demos[0].values
-    assert mb.score(X * 1e3) == pytest.approx(m.score(X) - 2 * np.log(1e3), abs=1e-6)
-    assert mb.threshold_ == pytest.approx(m.threshold_ - 2 * np.log(1e3), abs=1e-6)
+    shift = -2 * np.log(1e3) * (1 + (len(X) - 1) / len(X))
+    assert mb.score(X * 1e3) == pytest.approx(m.score(X) + shift, abs=1e-6)
+    N = np.array([len(d.values) for d in ds.demos])
+    held_out_shift = -2 * np.log(1e3) * (1 + (N - 1) / N)
+    np.testing.assert_allclose(mb.loo_scores_, m.loo_scores_ + held_out_shift, atol=1e-6)
 
 
-def test_threshold_is_robust_to_one_outlying_demonstration():
+def test_threshold_is_a_prediction_bound_robust_to_one_outlying_demonstration():
     loo = np.array([-4.0, -6.2, -3.9, -5.1, -4.3, -7.05])
-    base = belongs_threshold(loo, 2)
-    spread = 1.4826 * np.median(np.abs(loo - np.median(loo)))
-    assert spread > 1.0  # above the floor of 2 signals
-    assert base == pytest.approx(np.median(loo) - OUTLIER_SIGMAS * spread)
+    K = len(loo)
+    base = belongs_threshold(loo, 4, 100)
+    # No outlier here: the Student-t prediction bound of a new score (scipy's quantile).
+    q = student_t.ppf(PREDICTION_LEVEL, K - 1) * np.sqrt(1 + 1 / K)
+    assert base == pytest.approx(loo.mean() - q * loo.std(ddof=1))
     outlier = loo.copy()
     outlier[0] = -40.0
-    # min - max(1, max - min), the rule it replaces, drops by 66 nats per sample here.
-    def old(x):
-        return x.min() - max(1.0, x.max() - x.min())
+    # Unclipped, the outlier would drag the bound down by 55 nats; clipped at 3.5 robust
+    # standard deviations it moves by less than a fifth of that ...
+    raw = outlier.mean() - q * outlier.std(ddof=1)
+    assert abs(belongs_threshold(outlier, 4, 100) - base) < 0.2 * abs(raw - base)
+    # ... and the outlying demonstration itself does not belong to the model it was part of.
+    assert belongs_threshold(outlier, 4, 100) > -40.0 > raw
+    # Identical held-out scores: the floor, the spread of a mean over N independent samples
+    # of a 4-D Gaussian log-density, sqrt(4 / 2 / 100).
+    assert belongs_threshold(np.full(5, -3.0), 4, 100) == pytest.approx(
+        -3.0 - student_t.ppf(PREDICTION_LEVEL, 4) * np.sqrt(1.2) * np.sqrt(0.02))
+    assert belongs_threshold(np.array([np.nan, -np.inf]), 4, 100) == -np.inf
 
-    assert abs(belongs_threshold(outlier, 2) - base) < 0.1 * abs(old(outlier) - old(loo))
-    # ... and the outlying demonstration itself no longer belongs to the model it was part of.
-    assert belongs_threshold(outlier, 2) > -40.0 > old(outlier)
-    # Identical held-out scores: the floor sqrt(D / 2) of D = 8 signals.
-    assert belongs_threshold(np.full(5, -3.0), 8) == pytest.approx(-3.0 - OUTLIER_SIGMAS * 2.0)
+
+def test_threshold_rejects_new_gaussian_scores_at_its_nominal_rate():
+    """Held-out scores and a new one drawn from one Gaussian: the bound must reject the new
+    score in about 1 - PREDICTION_LEVEL of the cases (0.5 %), whatever mean and spread."""
+    rng = np.random.default_rng(0)
+    n, K = 8000, 6
+    draws = rng.normal(-20.0, 3.0, size=(n, K + 1))
+    rejected = np.mean([draws[i, K] < belongs_threshold(draws[i, :K], 4, 100) for i in range(n)])
+    assert 0.002 < rejected < 0.011, rejected
+
+
+def test_motion_features_velocity_per_phase():
+    """The velocity is d x / d(t / T): the same for a gesture sampled 60 or 240 times, and
+    the analytic derivative on a smooth signal."""
+    for n in (60, 240):
+        s = np.linspace(0, 1, n)
+        X = np.column_stack([np.sin(2 * np.pi * s), s ** 2])
+        F = motion_features(X)
+        np.testing.assert_array_equal(F[:, :2], X)
+        ref = np.column_stack([2 * np.pi * np.cos(2 * np.pi * s), 2 * s])
+        assert np.max(np.abs(F[:, 2:] - ref)) < 0.02 * 2 * np.pi
+    # Degenerate: a constant signal has zero velocity, 1 or 2 samples give zeros, no NaN.
+    assert np.all(np.abs(motion_features(np.ones((30, 2)))[:, 2:]) < 1e-9)
+    assert np.all(np.isfinite(motion_features(np.ones((2, 3)))))
+
+
+def test_velocity_block_gets_the_positions_total_variance():
+    rng = np.random.default_rng(1)
+    s = np.linspace(0, 1, 100)
+    demos = [np.column_stack([np.sin(2 * np.pi * s), np.cos(6 * np.pi * s)]) * 3
+             + rng.normal(0, 0.01, (100, 2)) for _ in range(3)]
+    M = [motion_features(d) for d in demos]
+    ranges = np.array([10.0, 10.0])
+    c = velocity_scale(M, ranges)
+    C = np.concatenate([m - m.mean(axis=0) for m in M])
+    assert np.sum((C[:, :2] / ranges) ** 2) == pytest.approx(np.sum((C[:, 2:] / (c * ranges)) ** 2))
+    assert velocity_scale([np.ones((10, 4))], ranges) == 1.0
 
 
 def test_one_dimensional_signals():
@@ -190,6 +242,59 @@ def test_one_dimensional_signals():
             assert models[k].belongs(demo)
     # (In one dimension the threshold's floor, sqrt(1/2) nats per sample, is wider than what
     # separates these three: belongs does not reject them, the argmax tells them apart.)
+
+
+def _sensor_classes(seed: int) -> dict[str, list[np.ndarray]]:
+    """4 gestures over the same 6 signals, 8 demonstrations each (length 60-150, time
+    warping, amplitude and offset jitter, noise at 3 resolutions); b and d are a and c
+    with every Fourier coefficient moved by 35 % of its mean size."""
+    rng = np.random.default_rng(seed)
+    base = {k: rng.normal(size=(6, 3, 2)) * 1.25 for k in ("a", "c")}
+    coef = {"a": base["a"], "b": base["a"] + 0.35 * rng.normal(size=(6, 3, 2)) * np.abs(base["a"]).mean(),
+            "c": base["c"], "d": base["c"] + 0.35 * rng.normal(size=(6, 3, 2)) * np.abs(base["c"]).mean()}
+    h = np.arange(1, 4)
+    out = {}
+    for k, cf in coef.items():
+        out[k] = []
+        for _ in range(8):
+            n = int(rng.integers(60, 150))
+            u = np.linspace(0, 1, n)
+            s = np.maximum.accumulate(np.clip(u + rng.uniform(-0.25, 0.25) * np.sin(np.pi * u) * 0.64, 0, 1))
+            X = (np.sin(np.pi * s[:, None] * h) @ cf[:, :, 0].T + np.cos(np.pi * s[:, None] * h) @ cf[:, :, 1].T)
+            out[k].append(X * rng.uniform(0.9, 1.1) + rng.normal(0, 0.3, 6) + rng.normal(0, 0.03, X.shape))
+    return out
+
+
+def test_six_signals_similar_gestures_argmax_and_threshold():
+    """Gestures sharing all 6 columns, a and b look-alikes: the argmax must name the right
+    one and no other model may accept it; d (c's look-alike) has no model: none accepts it."""
+    classes = _sensor_classes(3)
+    sig = tuple(Signal(f"s{i}", "other", 10.0, 0.01) for i in range(6))
+    models = {k: TaskModel(random_state=0).fit(DemonstrationSet(
+        sig, [Demonstration(np.arange(len(X)) / 15.0, X) for X in classes[k][:6]], 15.0))
+        for k in ("a", "b", "c")}
+    own = 0
+    for k, v in classes.items():
+        for X in v[6:]:
+            scores = {j: m.score(X) for j, m in models.items()}
+            if k in models:
+                assert max(scores, key=scores.get) == k, (k, scores)
+                own += models[k].belongs(X)
+            assert not any(m.belongs(X) for j, m in models.items() if j != k), (k, scores)
+    assert own >= 5, own  # of 6
+
+
+def test_two_demonstrations_and_a_constant_signal_give_finite_scores():
+    rng = np.random.default_rng(4)
+    s = np.linspace(0, 1, 40)
+    demos = [Demonstration(s, np.column_stack([np.sin(2 * np.pi * s) + rng.normal(0, 0.01, 40),
+                                               np.full(40, 3.0)])) for _ in range(2)]
+    m = TaskModel(random_state=0).fit(DemonstrationSet(
+        (Signal("a", "other", 4.0, 0.01), Signal("b", "other", 4.0, 0.01)), demos, 15.0))
+    assert np.all(np.isfinite(m.loo_scores_)) and np.isfinite(m.threshold_)
+    assert np.isfinite(m.score(demos[0])) and m.belongs(demos[0])
+    # (Two held-out scores bound a third only loosely, a Student-t with 1 degree of freedom:
+    # with two demonstrations belongs accepts widely; the argmax still ranks.)
 
 
 LASA_SHAPES = ("Line", "heee", "Sshape", "GShape", "Angle")

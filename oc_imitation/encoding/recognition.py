@@ -1,14 +1,30 @@
 r"""Recognition (Sec. 2.2): which task a demonstration is, and does it belong to this one?
 
+What the recognition HMM reads: the kept signals and their velocity
+----------------------------------------------------------------------
+Sec. 2.2 runs the forward algorithm of the task's fully-connected HMM. Here that HMM is one
+of its own (:class:`Recognizer`, the same number of states BIC chose for the HMM retrieval
+reads, Eq. 3) on :func:`motion_features`: each kept signal and its velocity with respect to
+the phase t / T of the demonstration (rate-independent), the delta features of HMM speech
+recognisers. Positions alone say where the hand is, not which way it goes: a gesture drawn
+backwards, or two that cross the same places in another order, are told apart only by the
+transitions, which a fully-connected HMM barely constrains. Its gesture space
+(:mod:`.space`) gives the velocity block the same total variance as the positions
+(:func:`velocity_scale`) and keeps every principal direction the sensors resolve (the HMM
+retrieval reads keeps 95 % of the variance, enough to regenerate the gesture; the small
+directions are what tells two similar gestures apart, and in an isotropic residual they
+were lost).
+
 Score: the log-likelihood of the demonstration in signal units
 ------------------------------------------------------------------
 The forward algorithm (hmmlearn's ``score``) gives the HMM's log p(z_1 .. z_N) of the latent
-coordinates :math:`z_t` (:class:`~oc_imitation.encoding.space.GestureSpace`). Each model has
-its own principal components, ranges and kept signals, so that number alone is a density in
-a space of the model's own: models could not be compared. :func:`log_likelihood` completes it
-into a density of everything the demonstration records, in the signals' own units, the same
-variables for every model that reads these signals. With :math:`\bar x` the demonstration's
-mean and :math:`c_t = x_t - \bar x`:
+coordinates :math:`z_t` (:class:`~oc_imitation.encoding.space.GestureSpace` of the motion
+features). Each model has its own principal components, ranges and kept signals, so that
+number alone is a density in a space of the model's own: models could not be compared.
+:func:`log_likelihood` completes it into a density of everything the demonstration records,
+in the signals' own units (velocities: signal units per phase), the same variables for
+every model that reads these signals. With :math:`\bar x` the demonstration's mean and
+:math:`c_t = x_t - \bar x`:
 
 .. math::
     \log p(X) = \log p_{\mathrm{HMM}}(z_{1..N})
@@ -19,8 +35,8 @@ mean and :math:`c_t = x_t - \bar x`:
       + \sum_i \log t_{K-1}\bigl(\bar x_i;\, m_i,\, q_i\bigr),
 
 * :math:`J` = :meth:`~oc_imitation.encoding.space.GestureSpace.log_jacobian`: the change of
-  variables from the kept signals (range-scaled) to the whitened components;
-* :math:`e_t`: the kept signals' part off the L principal components, isotropic with the
+  variables from the motion features (range-scaled) to the whitened components;
+* :math:`e_t`: the features' part off the L principal components, isotropic with the
   mean variance :math:`s^2` of the D - L directions left out (probabilistic PCA,
   :meth:`~oc_imitation.encoding.space.GestureSpace.residual_log_pdf`);
 * the signals dropped by f < 0.1 (Sec. 2.1): independent Gaussians about the
@@ -70,18 +86,145 @@ from typing import NamedTuple
 
 import numpy as np
 from hmmlearn.hmm import GaussianHMM
+from scipy.signal import savgol_filter
 from scipy.special import gammaln
+from scipy.stats import t as student_t
 
 from ..preprocessing.floor import quiet_em
 from ..preprocessing.scaling import Scaling
 from .hmm import fit_full_hmm
 from .space import GestureSpace, fit_gesture_space
 
-#: Robust standard deviations below the median held-out score at which a demonstration
-#: stops belonging (the 3-sigma outlier rule).
-OUTLIER_SIGMAS = 3.0
+#: One-sided level of the prediction bound on a new demonstration's score (the lower end
+#: of a two-sided 99 % prediction interval).
+PREDICTION_LEVEL = 0.995
+#: Held-out scores more than this many robust standard deviations below their median are
+#: outliers (the modified z-score rule of Iglewicz & Hoaglin) and are clipped there.
+OUTLIER_Z = 3.5
+#: Variance the recognition HMM's components keep (None: every resolved direction).
+RECOGNITION_VARIANCE: float | None = None
+#: Phases per gesture the velocity is resolved at (the most states BIC tries, Sec. 2.2).
+_FINEST_PHASES = 20
 #: MAD -> standard deviation of a Gaussian.
 _MAD_TO_SIGMA = 1.4826
+
+
+def motion_features(X: np.ndarray) -> np.ndarray:
+    """Each sample's signals and their velocity, the features recognition scores.
+
+    The velocity is the derivative with respect to the phase s = t / T in [0, 1] of the
+    demonstration: centred finite differences (``numpy.gradient``) times the N - 1 sampling
+    intervals, in the signals' own units. Per phase rather than per sample or per second, so
+    that it does not vanish at high sampling rates and a slower demonstration of the same
+    shape has the same velocities; the same range as the signal then bounds it up to a
+    small factor. A fixed map of the demonstration, the same for every model, so that
+    densities of it compare across models as densities of the signals do.
+
+    Parameters
+    ----------
+    X : array, shape (n_samples, n_signals)
+
+    Returns
+    -------
+    array, shape (n_samples, 2 n_signals)
+    """
+    X = np.asarray(X, dtype=float)
+    N = len(X)
+    if N < 3:
+        return np.hstack([X, np.zeros_like(X)])
+    # The finest phase BIC can resolve is 1/20 of the gesture (Sec. 2.2: up to 20 states): a
+    # quadratic fit over that window averages sensor noise out of the derivative without
+    # blurring any phase the HMM could tell apart.
+    w = max(3, 2 * (N // (2 * _FINEST_PHASES)) + 1)
+    V = savgol_filter(X, w, min(2, w - 1), deriv=1, axis=0, mode="interp") * (N - 1)
+    return np.hstack([X, V])
+
+
+class Recognizer(NamedTuple):
+    """The fully-connected HMM recognition scores, on the gesture space of
+    :func:`motion_features` (kept signals and their velocity).
+
+    Attributes
+    ----------
+    hmm : hmmlearn.hmm.GaussianHMM
+    space : GestureSpace
+        Over ``2 n_kept`` features: the kept signals, then their velocities.
+    """
+
+    hmm: GaussianHMM
+    space: GestureSpace
+
+
+def velocity_scale(motion: list[np.ndarray], ranges: np.ndarray) -> float:
+    """How much more the velocities vary than the signals, range units: the unit the
+    velocity block is measured in before the principal components are taken.
+
+    Positions and velocities per phase are in different units (signal, signal per phase);
+    a joint PCA would let that unit decide which block the components keep. On LASA a
+    velocity per phase varies some 6 times more than its position, so the components that
+    explain 95 % of the variance were nearly all velocity and the shape itself went to the
+    isotropic residual. Dividing each velocity by its range times this factor gives both
+    blocks the same total variance, so each keeps its own principal directions.
+
+    Parameters
+    ----------
+    motion : list of array, shape (n_k, 2 n_kept)
+        :func:`motion_features` of each demonstration.
+    ranges : array, shape (n_kept,)
+
+    Returns
+    -------
+    float
+        sqrt(total velocity variance / total signal variance), both centred per
+        demonstration and range-scaled; 1 when either is 0 (constant demonstrations).
+    """
+    D = len(ranges)
+    C = np.concatenate([m - m.mean(axis=0) for m in motion])
+    v_pos = float(np.mean(np.sum((C[:, :D] / ranges) ** 2, axis=1)))
+    v_vel = float(np.mean(np.sum((C[:, D:] / ranges) ** 2, axis=1)))
+    if not (v_pos > 0 and v_vel > 0 and np.isfinite(v_pos) and np.isfinite(v_vel)):
+        return 1.0
+    return float(np.sqrt(v_vel / v_pos))
+
+
+def estimable_components(samples_per_state: float) -> int:
+    """Most latent dimensions L whose full-covariance Gaussian a state can estimate: no more
+    free parameters, L (L + 3) / 2 (mean and covariance), than the samples it explains on
+    average (at least 1).
+
+    Parameters
+    ----------
+    samples_per_state : float
+        Training samples over states, T / K.
+    """
+    L = int(np.floor((np.sqrt(9.0 + 8.0 * max(samples_per_state, 0.0)) - 3.0) / 2.0))
+    return max(L, 1)
+
+
+def fit_recognizer(demos: list[np.ndarray], ranges: np.ndarray, resolutions: np.ndarray,
+                   n_states: int) -> Recognizer:
+    """Gesture space and HMM (``n_states``, capped by the data) of the kept signals' motion.
+
+    Parameters
+    ----------
+    demos : list of array, shape (n_k, n_kept)
+        The kept signals of each demonstration, signal units.
+    ranges, resolutions : array, shape (n_kept,)
+        The signals'. A velocity's are its signal's times :func:`velocity_scale` (the
+        same ratio of resolution to range: a difference of two samples is resolved as
+        finely as a sample).
+    n_states : int
+        The number of states BIC chose for the HMM of the signals (Eq. 3): the same phases
+        of the gesture, whether read through positions or velocities.
+    """
+    M = [motion_features(D) for D in demos]
+    lengths = [len(m) for m in M]
+    c = velocity_scale(M, ranges)
+    K = max(1, min(n_states, min(lengths) // 2))
+    space = fit_gesture_space(M, np.r_[ranges, c * ranges], np.r_[resolutions, c * resolutions],
+                              variance_kept=RECOGNITION_VARIANCE,
+                              max_components=estimable_components(sum(lengths) / K))
+    return Recognizer(fit_full_hmm(space.apply(np.concatenate(M), lengths), lengths, K), space)
 
 
 class Complement(NamedTuple):
@@ -142,8 +285,7 @@ def _student_t_logpdf(x: np.ndarray, loc: np.ndarray, scale: np.ndarray, dof: fl
                         - (dof + 1) / 2 * np.log1p(r ** 2 / dof)))
 
 
-def log_likelihood(hmm: GaussianHMM, space: GestureSpace, complement: Complement,
-                   X: np.ndarray) -> float:
+def log_likelihood(recognizer: Recognizer, complement: Complement, X: np.ndarray) -> float:
     """log p(X) of one demonstration in signal units, nats (formula in the module doc).
 
     Parameters
@@ -153,11 +295,12 @@ def log_likelihood(hmm: GaussianHMM, space: GestureSpace, complement: Complement
     """
     X = np.asarray(X, dtype=float)
     kept = complement.kept
-    Xk = X[:, kept]
+    Mk = motion_features(X[:, kept])
+    space = recognizer.space
     with quiet_em():
-        total = hmm.score(space.apply(Xk))
+        total = recognizer.hmm.score(space.apply(Mk))
     dof = X.shape[0] - 1  # free samples of a centred demonstration, per signal
-    total += dof * space.log_jacobian() + space.residual_log_pdf(Xk).sum()
+    total += dof * space.log_jacobian() + space.residual_log_pdf(Mk).sum()
     if not kept.all():
         sd = complement.dropped_std
         r = (X[:, ~kept] - X[:, ~kept].mean(axis=0)) / sd
@@ -207,28 +350,34 @@ def leave_one_out_scores(demos: list[np.ndarray], kept: np.ndarray, ranges: np.n
     for k in range(len(demos)):
         rest = [d for j, d in enumerate(demos) if j != k]
         rest_kept = [d[:, kept] for d in rest]
-        lengths = [d.shape[0] for d in rest]
-        space = fit_gesture_space(rest_kept, ranges[kept], resolutions[kept])
-        K = max(1, min(n_states, min(lengths) // 2))
-        hmm = fit_full_hmm(space.apply(np.concatenate(rest_kept), lengths), lengths, K)
+        recognizer = fit_recognizer(rest_kept, ranges[kept], resolutions[kept], n_states)
         complement = fit_complement(rest, kept, resolutions)
-        scores.append(log_likelihood(hmm, space, complement, demos[k]) / demos[k].shape[0])
+        scores.append(log_likelihood(recognizer, complement, demos[k]) / demos[k].shape[0])
     return np.array(scores)
 
 
-def belongs_threshold(loo_scores: np.ndarray, n_signals: int) -> float:
+def belongs_threshold(loo_scores: np.ndarray, n_dims: int, n_samples: float) -> float:
     """Threshold on the per-sample log-likelihood (formula in the module docstring).
 
     Parameters
     ----------
     loo_scores : array, shape (K,)
         :func:`leave_one_out_scores`.
-    n_signals : int
-        D_x, the signals the score is a density of.
+    n_dims : int
+        D_x, the variables the score is a density of (the kept signals, their velocities
+        and the dropped signals).
+    n_samples : float
+        N, the demonstrations' mean number of samples.
     """
-    finite = loo_scores[np.isfinite(loo_scores)]
+    finite = np.asarray(loo_scores, dtype=float)
+    finite = finite[np.isfinite(finite)]
     if finite.size == 0:
         return -np.inf
     median = float(np.median(finite))
     spread = _MAD_TO_SIGMA * float(np.median(np.abs(finite - median)))
-    return median - OUTLIER_SIGMAS * max(spread, float(np.sqrt(n_signals / 2.0)))
+    x = np.maximum(finite, median - OUTLIER_Z * spread)
+    K = x.size
+    floor = float(np.sqrt(n_dims / (2.0 * max(n_samples, 1.0))))
+    sd = max(float(x.std(ddof=1)) if K > 1 else 0.0, floor)
+    quantile = float(student_t.ppf(PREDICTION_LEVEL, max(K - 1, 1)))
+    return float(x.mean() - quantile * sd * np.sqrt(1.0 + 1.0 / K))

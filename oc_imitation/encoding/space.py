@@ -120,7 +120,8 @@ class GestureSpace(NamedTuple):
 
 
 def fit_gesture_space(demos: list[np.ndarray], ranges: np.ndarray, resolutions: np.ndarray,
-                      variance_kept: float = VARIANCE_KEPT) -> GestureSpace:
+                      variance_kept: float | None = VARIANCE_KEPT,
+                      max_components: int | None = None) -> GestureSpace:
     """Principal components of the centred, range-scaled demonstrations (scikit-learn PCA).
 
     Parameters
@@ -129,8 +130,12 @@ def fit_gesture_space(demos: list[np.ndarray], ranges: np.ndarray, resolutions: 
         The kept signals of each demonstration, signal units.
     ranges, resolutions : array, shape (n_signals,)
         From ``signals.toml``; ranges > 0.
-    variance_kept : float
-        Keep the fewest components that explain this fraction of the variance.
+    variance_kept : float or None
+        Keep the fewest components that explain this fraction of the variance. None: keep
+        every component the sensors resolve (standard deviation above the finest
+        resolution, range units), at least one.
+    max_components : int, optional
+        At most this many components.
 
     A component's standard deviation is floored at the finest resolution (in range units),
     so constant or nearly constant data give a finite projection: motion below what the
@@ -141,11 +146,14 @@ def fit_gesture_space(demos: list[np.ndarray], ranges: np.ndarray, resolutions: 
     n_max = min(Z.shape)
     with np.errstate(invalid="ignore", divide="ignore"):  # all-constant data: 0 / 0 ratios
         pca = PCA(n_components=n_max, svd_solver="full").fit(Z)
-    ratio = np.nan_to_num(pca.explained_variance_ratio_, nan=0.0)
-    n_latent = int(np.searchsorted(np.cumsum(ratio), variance_kept * ratio.sum()) + 1)
-    n_latent = min(max(n_latent, 1), n_max)
     floor = float(np.min(np.asarray(resolutions, dtype=float) / ranges))
     variances = np.maximum(pca.explained_variance_, 0.0)
+    if variance_kept is None:
+        n_latent = int(np.sum(variances > floor ** 2))
+    else:
+        ratio = np.nan_to_num(pca.explained_variance_ratio_, nan=0.0)
+        n_latent = int(np.searchsorted(np.cumsum(ratio), variance_kept * ratio.sum()) + 1)
+    n_latent = min(max(n_latent, 1), n_max, max_components or n_max)
     std = np.maximum(np.sqrt(variances[:n_latent]), floor)
     left_out = variances[n_latent:]
     residual_var = max(float(left_out.mean()) if left_out.size else 0.0, floor ** 2)
