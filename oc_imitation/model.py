@@ -187,8 +187,9 @@ class TaskModel(BaseEstimator):
     loo_scores_ : array, shape (n_demos,)
         :meth:`score` of each training demonstration under a model learnt without it.
     threshold_ : float
-        :meth:`belongs` is ``score >= threshold_``: median of ``loo_scores_`` minus 3 robust
-        standard deviations (see :mod:`oc_imitation.encoding.recognition`).
+        :meth:`belongs` is ``score >= threshold_``: the 99.5 % Student-t lower prediction
+        bound of ``loo_scores_``, an outlier clipped first (see
+        :mod:`oc_imitation.encoding.recognition`).
     end_effectors_ : tuple of str
         The end effectors the hand and relative signals describe (:func:`end_effectors`).
     objects_ : dict of str to array, shape (3,)

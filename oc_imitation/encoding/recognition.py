@@ -52,7 +52,7 @@ of variables and the dropped signals' normalisation count N - 1 samples: for ind
 Gaussian samples that is their exact density on that subspace, up to a constant common to
 every model, and with the mean's own term the total changes with the unit of a signal as a
 density of N samples must (recorded in mm instead of m: -log 1000 per sample and signal, for
-every model alike).
+every model alike, and as much per velocity on the N - 1 free samples).
 
 Every variance is floored at the signal's resolution squared (below it the sensor cannot
 tell values apart). :meth:`~oc_imitation.model.TaskModel.score` divides by N: nats per sample,
@@ -65,19 +65,26 @@ Belongs: a threshold calibrated on held-out demonstrations
 others (components, HMM with the chosen number of states, and the densities above: every
 part re-estimated), so a new demonstration of the task is compared with how well unseen
 demonstrations of the task are explained, not with the over-fitted training scores. A
-demonstration belongs if its per-sample log-likelihood is at least
+demonstration belongs if its per-sample log-likelihood is at least the lower bound of a
+prediction interval for a new held-out score:
 
 .. math::
-    \mathrm{threshold} = \operatorname{median}_k \mathrm{LOO}_k - k_{\mathrm{out}}\,
-    \max\bigl(1.4826\,\operatorname{MAD}_k \mathrm{LOO}_k,\ \sqrt{D_x / 2}\bigr),
+    \mathrm{threshold} = \bar\ell - t_{K-1}(0.995)\; \max(s_\ell,\ \sqrt{D_x / (2N)})\;
+                         \sqrt{1 + 1/K},
 
-:data:`OUTLIER_SIGMAS` robust standard deviations below the median: the usual outlier rule,
-with the median and the median absolute deviation so that one outlying demonstration moves
-the threshold by little. The floor is the spread of a per-sample log-likelihood in
-:math:`D_x` dimensions (the signals scored) when the samples of a demonstration are not
-independent: one Gaussian sample's log-density varies by :math:`D_x/2` (half a chi-square's
-variance), and a mean over perfectly correlated samples varies as much. Five to seven
-held-out scores often happen to lie closer together than that.
+with :math:`\ell_k = \max(\mathrm{LOO}_k,\ \operatorname{median} - 3.5 \cdot 1.4826\,
+\operatorname{MAD})` and :math:`\bar\ell, s_\ell` their mean and standard deviation: if the
+held-out scores of the task's demonstrations are Gaussian with unknown mean and spread, a
+new one falls below it in 0.5 % of the cases (:data:`PREDICTION_LEVEL`, the lower end of a
+two-sided 99 % interval; the same posterior predictive as the offset term above). One
+outlying demonstration (a modified z-score below -3.5, :data:`OUTLIER_Z`) is clipped at
+that bound first, so that it cannot drag the threshold down to let other gestures in;
+scores that are only spread out widen the threshold as they should. The floor is the
+smallest spread a per-sample log-likelihood of N samples in :math:`D_x` dimensions (the
+variables scored: kept signals, their velocities, the dropped signals) can have, that of
+independent samples (half a chi-square's variance, over N): five to seven held-out scores
+can happen to lie closer together than that. With two demonstrations (1 degree of
+freedom) the bound is wide: two scores say little about a third.
 """
 
 from __future__ import annotations
