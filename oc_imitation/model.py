@@ -29,6 +29,7 @@ from .metric.timevarying import WEIGHT_MODES, kept_over_time, sample_weights, st
 from .metric.weights import (ABSOLUTE, Representation, descriptions, representations,
                              reproduced_signal_weights, signal_weights)
 from .modelfile import read_model_file, write_model_file
+from .preprocessing.hmmlearn_compat import check_parameters
 from .preprocessing.timenorm import normalised_time, resample, resampled_stack
 from .preprocessing.transfer import DEFAULT_CUTOFF_FRACTION
 from .preprocessing.variability import MAX_STATES, hmm_variability, naive_variability
@@ -100,7 +101,7 @@ def _check_consistent(model: TaskModel) -> None:
             and model.n_states_ == model.hmm_.n_components
             and all(np.all((k.state >= 0) & (k.state < model.n_states_)) for k in model.keypoints_)):
         raise ValueError("array shapes do not agree with each other")
-    model.hmm_._check()  # hmmlearn's own checks: stochastic rows, covariance shapes
+    check_parameters(model.hmm_)  # hmmlearn's own checks: stochastic rows
 
 
 class TaskModel(BaseEstimator):

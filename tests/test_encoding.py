@@ -7,8 +7,7 @@ import pytest
 from hmmlearn.hmm import GaussianHMM
 
 from oc_imitation.demonstrations import DemonstrationSet, load_lasa
-from oc_imitation.encoding.hmm import (MIN_COVAR, fit_full_hmm, max_supported_states, n_parameters,
-                                       select_by_bic)
+from oc_imitation.encoding.hmm import MIN_COVAR, fit_full_hmm, max_supported_states, select_by_bic
 from oc_imitation.encoding.retrieval import generalised_trajectory, keypoints
 from oc_imitation.encoding.space import (VARIANCE_KEPT, fit_gesture_space, state_means,
                                          state_posteriors)
@@ -25,11 +24,42 @@ def sshape(lasa_dir):
     return ds, TaskModel(random_state=0).fit(train)
 
 
+def eq3_n_parameters(K: int, D: int) -> int:
+    """n_p of Eq. 3 for a fully-connected full-covariance HMM (NOTES.md), written out here as
+    the reference select_by_bic's use of hmmlearn's bic() must match."""
+    return (K - 1) + K * (K - 1) + K * D + K * D * (D + 1) // 2
+
+
 @pytest.mark.parametrize("K, D", [(1, 1), (3, 2), (7, 5), (20, 10)])
-def test_n_parameters_matches_hmmlearn(K, D):
+def test_hmmlearn_bic_counts_the_parameters_of_eq3(K, D):
+    """hmmlearn's bic() - (-2 score) is n_p log T, with Eq. 3's n_p (public API only)."""
+    rng = np.random.default_rng(K + D)
+    X = rng.normal(size=(50, D))
     hmm = GaussianHMM(n_components=K, covariance_type="full")
-    hmm.n_features = D
-    assert n_parameters(K, D) == sum(hmm._get_n_fit_scalars_per_param().values())
+    hmm.startprob_ = np.full(K, 1.0 / K)
+    hmm.transmat_ = np.full((K, K), 1.0 / K)
+    hmm.means_ = rng.normal(size=(K, D))
+    hmm.covars_ = np.tile(np.eye(D), (K, 1, 1))
+    L = hmm.score(X)  # first: it sets n_features, which bic() reads before scoring
+    n_p = (hmm.bic(X) + 2 * L) / np.log(len(X))
+    assert n_p == pytest.approx(eq3_n_parameters(K, D), abs=1e-6)
+
+
+def test_bic_is_eq3_in_signal_units():
+    """BIC of every K is -2 L + n_p log T with L in signal units (score in the gesture space
+    plus the log-Jacobian), whichever way the gesture space scales and rotates the data."""
+    ds = load_lasa("Sshape", n_samples=60)
+    demos = [d.values for d in ds.demos[:4]]
+    space = fit_gesture_space(demos, np.array([s.range for s in ds.signals]),
+                              np.array([s.resolution for s in ds.signals]))
+    assert abs(space.log_jacobian()) > 1  # the check below would not see a missing Jacobian
+    X, lengths = np.concatenate(demos), [len(D) for D in demos]
+    sel = select_by_bic(X, lengths, space, max_states=4, random_state=0, patience=None)
+    Z, T = space.apply(X, lengths), len(X)
+    L = sel.hmm.score(Z, lengths) + T * space.log_jacobian()
+    K, D = sel.n_states, Z.shape[1]
+    assert sel.log_likelihood == pytest.approx(L, rel=1e-12)
+    assert sel.bic[K] == pytest.approx(-2 * L + eq3_n_parameters(K, D) * np.log(T), rel=1e-12)
 
 
 def test_bic_matches_hmmlearn_in_unit_scaling():

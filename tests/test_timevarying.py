@@ -62,7 +62,7 @@ def test_constant_weights_of_eq5_do_not_depend_on_the_per_phase_spreads(fitted, 
     np.testing.assert_array_equal(constant.weights_, model.weights_)
     np.testing.assert_array_equal(constant.weights_, signal_weights(v.d, ds.signals).weight)
     # Eq. 2 from the HMM's own covariances along the Viterbi paths, recomputed here
-    var = np.maximum(v.hmm._covars_, (0.02 / v.scaling.scale) ** 2)
+    var = np.maximum(np.diagonal(v.hmm.covars_, axis1=1, axis2=2), (0.02 / v.scaling.scale) ** 2)
     d = np.sqrt(var[np.concatenate(v.paths)].mean(axis=0)) * v.scaling.scale
     np.testing.assert_allclose(v.d, d, rtol=1e-12)
     # garbage per-phase spreads change W(t) but not one bit of the constant weights

@@ -2,16 +2,29 @@
 
 For every number of states K = 1 .. max_states (capped by the data, see
 :func:`max_supported_states`), hmmlearn's Baum-Welch is run from ``n_restarts`` seeded
-initialisations; the fit of highest likelihood for each K is scored by Eq. 3,
+initialisations; each fit is scored by Eq. 3,
 
-    BIC = -2 L + n_p log(T),
-    n_p = (K - 1) + K (K - 1) + K D + K D (D + 1) / 2,   T = total number of samples,
+    BIC = -2 L + n_p log(T),   T = total number of samples (the paper's K N),
 
 and the K of least BIC is kept. To keep learning fast, the scan over K stops once BIC has
 risen for ``patience`` consecutive K past the best so far (BIC is close to convex in K on
-trajectory data; ``patience=None`` scans every K). L is the log-likelihood of the data in the signals' own
-units (the model itself works in the gesture space of :mod:`.space`: each demonstration
-centred, in range units, on its whitened principal components).
+trajectory data; ``patience=None`` scans every K). L is the log-likelihood of the data in the
+signals' own units (the model itself works in the gesture space of :mod:`.space`: each
+demonstration centred, in range units, on its whitened principal components).
+
+BIC is hmmlearn's own ``bic()`` in the gesture space, minus twice the log-Jacobian of the map
+from signal units (a constant of the data, the same for every K). Its parameter count
+(``BaseGaussianHMM._get_n_fit_scalars_per_param``, every parameter whatever ``params``
+says) is Eq. 3's n_p for a fully-connected full-covariance HMM,
+
+    n_p = (K - 1) + K (K - 1) + K D + K D (D + 1) / 2,
+
+start probabilities, transition rows, means and covariances, as the paper's HMM has every
+one of them free (``params="stmc"``; ``tests/test_encoding.py`` checks the two agree). It
+would over-count a model with fixed or structurally zero parameters, such as the left-right
+HMM of Sec. 2.1 (start fixed in state 0, upper-bidiagonal transitions); that model's K is
+set by the data (:func:`~oc_imitation.preprocessing.variability.left_right_states`), never by
+BIC.
 
 Initialisations: restart 0 cuts every demonstration into K equal time segments (the natural
 start for trajectories); the others cut at random points drawn from ``random_state``. Means
@@ -27,7 +40,8 @@ import numpy as np
 
 from hmmlearn.hmm import GaussianHMM
 
-from ..preprocessing.floor import FlooredGaussianHMM, floor_covariances, quiet_em
+from ..preprocessing.floor import floor_covariances
+from ..preprocessing.hmmlearn_compat import FlooredGaussianHMM, quiet_em
 from ..preprocessing.scaling import Scaling
 from ..preprocessing.variability import uniform_segmentation
 from .space import GestureSpace
@@ -62,17 +76,6 @@ class BicSelection(NamedTuple):
     log_likelihood: float
 
 
-def n_parameters(n_states: int, n_features: int) -> int:
-    """n_p of Eq. 3 for a fully-connected full-covariance HMM."""
-    K, D = n_states, n_features
-    return (K - 1) + K * (K - 1) + K * D + K * D * (D + 1) // 2
-
-
-def bic_score(log_likelihood: float, n_states: int, n_features: int, n_samples: int) -> float:
-    """BIC of Eq. 3: -2 L + n_p log(T)."""
-    return -2.0 * log_likelihood + n_parameters(n_states, n_features) * np.log(n_samples)
-
-
 def max_supported_states(lengths: list[int], n_features: int, max_states: int = 20) -> int:
     """Most states the data supports.
 
@@ -100,7 +103,7 @@ def fit_full_hmm(Z: np.ndarray, lengths: list[int], n_states: int,
     Parameters
     ----------
     Z : array, shape (n_samples, n_features)
-        Standardised, concatenated demonstrations.
+        Concatenated demonstrations in the space the model works in (the gesture space).
     lengths : list of int
     n_states : int
     rng : numpy Generator, optional
@@ -134,7 +137,7 @@ def fit_full_hmm(Z: np.ndarray, lengths: list[int], n_states: int,
             continue
         if _finite(hmm):
             try:
-                return as_gaussian_hmm(hmm.startprob_, hmm.transmat_, hmm.means_, hmm._covars_)
+                return as_gaussian_hmm(hmm.startprob_, hmm.transmat_, hmm.means_, hmm.covars_)
             except ValueError:
                 # An emptied state's covariance can blow up (~1e17) so that its floored
                 # eigenvalues vanish in round-off: hmmlearn rejects it as not positive-definite.
@@ -163,7 +166,7 @@ def as_gaussian_hmm(startprob: np.ndarray, transmat: np.ndarray, means: np.ndarr
 
 def _finite(hmm: GaussianHMM) -> bool:
     return all(np.all(np.isfinite(a)) for a in (hmm.startprob_, hmm.transmat_, hmm.means_,
-                                                 hmm._covars_))
+                                                 hmm.covars_))
 
 
 def select_by_bic(X: np.ndarray, lengths: list[int], scaling: Scaling | GestureSpace,
@@ -190,23 +193,23 @@ def select_by_bic(X: np.ndarray, lengths: list[int], scaling: Scaling | GestureS
     rng = np.random.default_rng(random_state)
     log_jac = T * scaling.log_jacobian()
     bic: dict[int, float] = {}
-    best: tuple[float, GaussianHMM, float] | None = None
+    best: GaussianHMM | None = None
     for K in range(1, max_supported_states(lengths, D, max_states) + 1):
         fits = []
         for r in range(n_restarts if K > 1 else 1):
             hmm = fit_full_hmm(Z, lengths, K, None if r == 0 else rng)
             if _finite(hmm):
                 with quiet_em():
-                    fits.append((hmm.score(Z, lengths) + log_jac, hmm))
+                    fits.append((float(hmm.bic(Z, lengths) - 2.0 * log_jac), hmm))
         if not fits:
             continue
-        L, hmm = max(fits, key=lambda f: f[0])
-        bic[K] = float(bic_score(L, K, D, T))
-        if best is None or bic[K] < best[0]:
-            best = (bic[K], hmm, L)
-        elif patience is not None and K - best[1].n_components >= patience:
+        bic[K], hmm = min(fits, key=lambda f: f[0])  # for one K: the most likely fit
+        if best is None or bic[K] < bic[best.n_components]:
+            best = hmm
+        elif patience is not None and K - best.n_components >= patience:
             break
     if best is None:
         raise RuntimeError("no HMM fit produced finite parameters")
-    return BicSelection(hmm=best[1], n_states=best[1].n_components, bic=bic,
-                        log_likelihood=float(best[2]))
+    with quiet_em():
+        L = best.score(Z, lengths) + log_jac
+    return BicSelection(hmm=best, n_states=best.n_components, bic=bic, log_likelihood=float(L))

@@ -72,7 +72,7 @@ import numpy as np
 from hmmlearn.hmm import GaussianHMM
 from scipy.special import gammaln
 
-from ..preprocessing.floor import quiet_em
+from ..preprocessing.hmmlearn_compat import quiet_em
 from ..preprocessing.scaling import Scaling
 from .hmm import fit_full_hmm
 from .space import GestureSpace, fit_gesture_space

@@ -89,7 +89,7 @@ def sample_weights(variability: Variability, signals: tuple[Signal, ...],
     list of array, shape (n_k, n_signals)
         In [0, 1].
     """
-    from ..preprocessing.floor import quiet_em
+    from ..preprocessing.hmmlearn_compat import quiet_em
 
     state_w, _ = state_weights(variability, signals, cutoff_fraction)
     with quiet_em():

@@ -25,7 +25,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ..demonstrations.dataset import DemonstrationSet
-from .floor import FlooredGaussianHMM, quiet_em
+from .hmmlearn_compat import FlooredGaussianHMM, quiet_em
 from .scaling import Scaling, fit_scaling
 from .timenorm import resampled_stack
 
@@ -84,8 +84,8 @@ class LeftRightHMM(FlooredGaussianHMM):
     then visits every state in order; a sequence needs at least ``n_components`` samples.
     """
 
-    def _compute_log_likelihood(self, X):
-        log_prob = super()._compute_log_likelihood(X)
+    def emission_log_likelihood(self, X: np.ndarray) -> np.ndarray:
+        log_prob = super().emission_log_likelihood(X)
         log_prob[-1, :-1] = -np.inf
         return log_prob
 
@@ -126,7 +126,7 @@ def _left_right_hmm(Z: np.ndarray, lengths: list[int], n_states: int,
     if n_iter > 0:
         with quiet_em():
             hmm.fit(Z, lengths)
-    if not all(np.all(np.isfinite(a)) for a in (hmm.transmat_, hmm.means_, hmm._covars_)) \
+    if not all(np.all(np.isfinite(a)) for a in (hmm.transmat_, hmm.means_, hmm.covars_)) \
             or not np.allclose(hmm.transmat_.sum(axis=1), 1.0):
         # A state left with no posterior mass makes hmmlearn divide 0 by 0; the
         # segmentation estimate is then the honest answer.
@@ -159,7 +159,7 @@ def hmm_variability(demo_set: DemonstrationSet, max_states: int = MAX_STATES,
     # Below the resolution a spread is not measurable, so floor there. Floor and average in
     # standardised units and rescale last: squares in signal units under- or overflow for
     # signals far from unit scale (|x| ~ 1e-160 or 1e160).
-    var = np.maximum(hmm._covars_, (resolution / scaling.scale) ** 2)
+    var = np.maximum(np.diagonal(hmm.covars_, axis1=1, axis2=2), (resolution / scaling.scale) ** 2)
     offsets = np.cumsum([0, *lengths])
     with quiet_em():
         paths = [hmm.decode(Z[a:b], algorithm="viterbi")[1]

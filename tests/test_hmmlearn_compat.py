@@ -1,0 +1,101 @@
+"""The hmmlearn adapter: its supported range, its floored M-step and its emission density."""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+
+import hmmlearn
+import numpy as np
+import pytest
+from hmmlearn.hmm import GaussianHMM
+
+from oc_imitation.preprocessing.hmmlearn_compat import (FlooredGaussianHMM, check_hmmlearn_version,
+                                                        check_parameters, supported_range)
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_supported_range_is_the_pyproject_pin():
+    deps = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["dependencies"]
+    assert f"hmmlearn{supported_range()}" in deps
+    check_hmmlearn_version(hmmlearn.__version__)  # the installed one is inside it
+
+
+@pytest.mark.parametrize("version, ok", [("0.3.3", True), ("0.3.4.dev2+g1234", True),
+                                         ("0.3.10", True), ("0.3.2", False), ("0.2.8", False),
+                                         ("0.4.0", False), ("1.0", False)])
+def test_version_outside_the_range_is_a_clear_import_error(version, ok):
+    if ok:
+        check_hmmlearn_version(version)
+        return
+    with pytest.raises(ImportError, match=rf"needs hmmlearn >=0\.3\.3,<0\.4 .*found {version}"):
+        check_hmmlearn_version(version)
+
+
+def _two_clusters(rng: np.random.Generator) -> tuple[np.ndarray, list[int]]:
+    X = np.concatenate([rng.normal([0.0, 0.0, 1.0], 0.5, (60, 3)),
+                        rng.normal([3.0, -1.0, 0.0], 0.7, (60, 3))])
+    return np.concatenate([X, X[::-1] + 0.1]), [120, 120]
+
+
+def _set(hmm: GaussianHMM, K: int, X: np.ndarray, covariance_type: str) -> GaussianHMM:
+    hmm.startprob_ = np.full(K, 1.0 / K)
+    hmm.transmat_ = np.full((K, K), 0.1 / (K - 1)) + np.eye(K) * (0.9 - 0.1 / (K - 1))
+    hmm.means_ = X[[0, -1]]
+    cov = np.cov(X.T)
+    hmm.covars_ = np.tile(cov, (K, 1, 1)) if covariance_type == "full" else np.tile(np.diag(cov), (K, 1))
+    return hmm
+
+
+@pytest.mark.parametrize("covariance_type", ["full", "diag"])
+def test_without_a_binding_floor_em_is_hmmlearn_s(covariance_type):
+    """Same start, floor far below every variance: the custom emission density and the
+    floored M-step give hmmlearn's own EM, iteration for iteration."""
+    X, lengths = _two_clusters(np.random.default_rng(0))
+    kw = dict(n_components=2, covariance_type=covariance_type, min_covar=1e-9, n_iter=4,
+              tol=0.0, init_params="", params="stmc", implementation="log")
+    ours = _set(FlooredGaussianHMM(**kw), 2, X, covariance_type)
+    theirs = _set(GaussianHMM(**kw), 2, X, covariance_type)
+    assert ours.score(X, lengths) == pytest.approx(theirs.score(X, lengths), rel=1e-12)
+    np.testing.assert_allclose(ours.predict_proba(X, lengths), theirs.predict_proba(X, lengths),
+                               rtol=1e-10, atol=1e-12)
+    ours.fit(X, lengths)
+    theirs.fit(X, lengths)
+    for name in ("startprob_", "transmat_", "means_", "covars_"):
+        np.testing.assert_allclose(getattr(ours, name), getattr(theirs, name), rtol=1e-9,
+                                   atol=1e-12, err_msg=name)
+    assert np.ptp(ours.means_[:, 0]) > 2  # EM moved somewhere: the two clusters
+
+
+@pytest.mark.parametrize("covariance_type", ["full", "diag"])
+def test_floored_m_step_floors_where_hmmlearn_does_not(covariance_type):
+    """Three states on data with one constant column and three repeated values: hmmlearn's
+    M-step shrinks the states onto the repeated values (variance ~0); the adapter's keeps
+    every variance (eigenvalue) at min_covar."""
+    Z = np.column_stack([np.zeros(600), np.tile(np.repeat(np.arange(3.0), 100), 2)])
+    floor = 1e-3
+    kw = dict(n_components=3, covariance_type=covariance_type, min_covar=floor, n_iter=5,
+              init_params="", params="stmc")
+    start = dict(startprob_=np.full(3, 1 / 3), transmat_=np.full((3, 3), 1 / 3),
+                 means_=np.array([[0.0, 0.1], [0.0, 1.1], [0.0, 1.9]]))
+    fitted = []
+    for cls in (GaussianHMM, FlooredGaussianHMM):
+        hmm = cls(**kw)
+        for name, value in start.items():
+            setattr(hmm, name, value)
+        hmm.covars_ = (np.tile(np.eye(2), (3, 1, 1)) if covariance_type == "full"
+                       else np.ones((3, 2)))
+        fitted.append(np.linalg.eigvalsh(hmm.fit(Z, [300, 300]).covars_).min())
+    plain, floored = fitted
+    assert plain < floor / 10
+    assert floored >= floor * (1 - 1e-9)
+
+
+def test_check_parameters_refuses_rows_that_do_not_sum_to_one():
+    hmm = _set(FlooredGaussianHMM(n_components=2, covariance_type="full"), 2,
+               *_two_clusters(np.random.default_rng(1))[:1], "full")
+    check_parameters(hmm)
+    hmm.transmat_ = np.array([[0.5, 0.4], [0.5, 0.5]])
+    with pytest.raises(ValueError, match="transmat_ rows must sum to 1"):
+        check_parameters(hmm)
