@@ -16,20 +16,19 @@ import numpy as np
 from sklearn.base import BaseEstimator
 from sklearn.utils.validation import check_is_fitted
 
-from .demonstrations.dataset import TASK_OBJECT, Demonstration, DemonstrationSet, Signal
+from .demonstrations.dataset import Demonstration, DemonstrationSet
 from .demonstrations.layout import demonstrated_objects, end_effectors, start_samples
-from .encoding.hmm import as_gaussian_hmm, select_by_bic
-from .encoding.recognition import (Complement, belongs_threshold, fit_complement,
+from .encoding.hmm import select_by_bic
+from .encoding.recognition import (belongs_threshold, fit_complement,
                                    leave_one_out_scores, log_likelihood)
-from .encoding.retrieval import (KeyPoints, generalised_trajectory, reference_demonstration,
+from .encoding.retrieval import (generalised_trajectory, reference_demonstration,
                                  viterbi_keypoints)
-from .encoding.space import GestureSpace, fit_gesture_space, state_means, state_posteriors
-from .exceptions import DemonstrationError, ModelFileError
+from .encoding.space import fit_gesture_space, state_means, state_posteriors
+from .exceptions import DemonstrationError
 from .metric.timevarying import WEIGHT_MODES, kept_over_time, sample_weights, state_weights
-from .metric.weights import (ABSOLUTE, Representation, descriptions, representations,
+from .metric.weights import (ABSOLUTE, descriptions, representations,
                              reproduced_signal_weights, signal_weights)
-from .modelfile import read_model_file, write_model_file
-from .preprocessing.hmmlearn_compat import check_parameters
+from .modelfields import load_model, save_model
 from .preprocessing.timenorm import normalised_time, resample, resampled_stack
 from .preprocessing.transfer import DEFAULT_CUTOFF_FRACTION
 from .preprocessing.variability import MAX_STATES, hmm_variability, naive_variability
@@ -77,31 +76,6 @@ def object_motion(demo_set: DemonstrationSet) -> list[np.ndarray]:
                     motion[:, r] = track - np.median(track[:start])
         out.append(motion)
     return out
-
-
-def _check_consistent(model: TaskModel) -> None:
-    """Raise ValueError unless a loaded model's arrays agree with each other (a file with a
-    valid checksum may still have been written by something else than :meth:`TaskModel.save`)."""
-    n, D = len(model.signals_), int(model.kept_.sum())
-    per_signal = (model.variability_, model.variability_naive_, model.weights_, model.kept_,
-                  model.controller_weights_)
-    if not (all(x.shape == (n,) for x in per_signal)
-            and model.space_.scale.shape == (D,) and model.space_.projection.ndim == 2
-            and model.space_.projection.shape[0] == D
-            and model.hmm_.means_.shape[1] == model.space_.projection.shape[1]
-            and model.complement_.dropped_std.shape == (n - D,)
-            and model.complement_.offset_loc.shape == model.complement_.offset_scale.shape == (n,)
-            and model.space_.residual_var > 0 and model.complement_.offset_dof > 0
-            and model.state_means_.shape == (model.n_states_, D)
-            and model.object_motion_means_.shape == (model.n_states_, n)
-            and model.mean_curve_.ndim == 2 and model.mean_curve_.shape[1] == n
-            and model.weight_means_.shape == (model.n_states_, n)
-            and model.state_weights_.ndim == 2 and model.state_weights_.shape[1] == n
-            and model.state_measured_.shape == (model.state_weights_.shape[0],)
-            and model.n_states_ == model.hmm_.n_components
-            and all(np.all((k.state >= 0) & (k.state < model.n_states_)) for k in model.keypoints_)):
-        raise ValueError("array shapes do not agree with each other")
-    check_parameters(model.hmm_)  # hmmlearn's own checks: stochastic rows
 
 
 class TaskModel(BaseEstimator):
@@ -391,81 +365,12 @@ class TaskModel(BaseEstimator):
         demonstrations' rate and duration.
         """
         self._check_fitted()
-        h = self.hmm_
-        arrays = {
-            "variability": self.variability_, "variability_naive": self.variability_naive_,
-            "weight": self.weights_, "kept": self.kept_,
-            "controller_weight": self.controller_weights_,
-            "startprob": h.startprob_, "transmat": h.transmat_, "means": h.means_,
-            "covars": h.covars_, "space_scale": self.space_.scale,
-            "space_projection": self.space_.projection,
-            "space_residual_var": np.array([self.space_.residual_var]),
-            "dropped_std": self.complement_.dropped_std,
-            "offset_loc": self.complement_.offset_loc,
-            "offset_scale": self.complement_.offset_scale,
-            "offset_dof": np.array([self.complement_.offset_dof]),
-            "loo_scores": self.loo_scores_, "state_means": self.state_means_,
-            "object_motion_means": self.object_motion_means_,
-            "bic_states": np.array(sorted(self.bic_), dtype=np.int64),
-            "bic_scores": np.array([self.bic_[k] for k in sorted(self.bic_)]),
-            "key_s": np.concatenate([k.s for k in self.keypoints_]),
-            "key_state": np.concatenate([k.state for k in self.keypoints_]).astype(np.int64),
-            "key_lengths": np.array([len(k.s) for k in self.keypoints_], dtype=np.int64),
-            "mean_curve": self.mean_curve_,
-            "weight_means": self.weight_means_, "state_weights": self.state_weights_,
-            "state_measured": self.state_measured_,
-            "object_positions": np.array(list(self.objects_.values()), dtype=float).reshape(-1, 3),
-        }
-        meta = {"signals": [s.spec() for s in self.signals_], "params": self.get_params(),
-                "n_states": int(self.n_states_), "log_likelihood": float(self.log_likelihood_),
-                "threshold": float(self.threshold_),
-                "representations": [r._asdict() for r in self.representations_],
-                "end_effectors": list(self.end_effectors_), "objects": list(self.objects_),
-                "rate_hz": self.rate_hz_, "duration_s": self.duration_}
-        write_model_file(path, arrays, meta)
+        save_model(self, path)
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> TaskModel:
         """Read a model written by :meth:`save`; a bad file is a :class:`ModelFileError`."""
-        a, meta = read_model_file(path)
-        try:
-            self = cls(**meta["params"])
-            self.signals_ = tuple(Signal(**s) for s in meta["signals"])
-            self.end_effectors_ = tuple(str(e) for e in meta["end_effectors"])
-            self.objects_ = {str(name): np.asarray(p, dtype=float) for name, p
-                             in zip(meta["objects"], a["object_positions"], strict=True)}
-            self.rate_hz_, self.duration_ = float(meta["rate_hz"]), float(meta["duration_s"])
-            self.variability_, self.weights_ = a["variability"], a["weight"]
-            # files written before the naive spread was stored: unknown, reported as null
-            self.variability_naive_ = a.get("variability_naive",
-                                            np.full(len(self.signals_), np.nan))
-            self.kept_, self.controller_weights_ = a["kept"].astype(bool), a["controller_weight"]
-            self.representations_ = [Representation(r["hand"], tuple(r["absolute"]),
-                                                    tuple(r["relative"]), r["chosen"],
-                                                    r.get("object", TASK_OBJECT))
-                                     for r in meta["representations"]]
-            self.hmm_ = as_gaussian_hmm(a["startprob"], a["transmat"], a["means"], a["covars"])
-            self.space_ = GestureSpace(a["space_scale"], a["space_projection"],
-                                       float(a["space_residual_var"][0]))
-            self.complement_ = Complement(self.kept_, a["dropped_std"], a["offset_loc"],
-                                          a["offset_scale"], float(a["offset_dof"][0]))
-            self.loo_scores_ = a["loo_scores"]
-            self.state_means_ = a["state_means"]
-            self.object_motion_means_ = a["object_motion_means"]
-            self.n_states_ = int(meta["n_states"])
-            self.bic_ = {int(k): float(v) for k, v in zip(a["bic_states"], a["bic_scores"])}
-            self.log_likelihood_, self.threshold_ = float(meta["log_likelihood"]), float(meta["threshold"])
-            bounds = np.cumsum(np.r_[0, a["key_lengths"]])
-            self.keypoints_ = [KeyPoints(a["key_s"][i:j], a["key_state"][i:j])
-                               for i, j in zip(bounds[:-1], bounds[1:])]
-            self.mean_curve_ = a["mean_curve"]
-            self.weight_means_, self.state_weights_ = a["weight_means"], a["state_weights"]
-            self.state_measured_ = a["state_measured"].astype(bool)
-            _check_consistent(self)
-        except (KeyError, TypeError, ValueError, IndexError) as exc:
-            raise ModelFileError(path, f"model file is missing or has malformed content ({exc}); "
-                                 "re-run `oc-imitation learn`") from None
-        return self
+        return load_model(cls, path)
 
 
 def learn(demo_set: DemonstrationSet, **params: Any) -> TaskModel:

@@ -1,4 +1,7 @@
-"""The model file: named arrays plus JSON metadata, versioned and checksummed.
+"""The model file's container: named arrays plus JSON metadata, versioned and checksummed.
+
+What the arrays and metadata are is :data:`oc_imitation.modelfields.FIELDS`; this module only
+stores and checks the container.
 
 Layout: an uncompressed ZIP archive (NumPy's ``.npz`` layout, so ``numpy.load`` reads the
 arrays) holding one ``NAME.npy`` per array and ``meta.json``. The metadata carries
@@ -30,9 +33,10 @@ from .exceptions import ModelFileError
 from .fileio import atomic_write_bytes
 
 FORMAT = "oc-imitation-model"
-#: 3: the file carries what a reproduction needs (end effectors, objects and where they were,
-#: the demonstrations' rate and duration). 4: the checksum covers the metadata too.
-#: 5: the per-state weights of the time-varying W(t) (issue 15).
+#: 2: the gesture space and recognition's complement. 3: the file carries what a reproduction
+#: needs (end effectors, objects and where they were, the demonstrations' rate and duration).
+#: 4: the checksum covers the metadata too. 5: the per-state weights of the time-varying W(t)
+#: (issue 15). Each entry's version is its ``since`` in :data:`~.modelfields.FIELDS`.
 VERSION = 5
 #: Most uncompressed bytes a model file may declare, all members together (a model of 20
 #: states over a few hundred signals is a few MB).

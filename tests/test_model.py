@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 import zipfile
+from collections import Counter
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,7 +15,8 @@ from oc_imitation import TaskModel, learn
 from oc_imitation.demonstrations import Demonstration, DemonstrationSet, Signal
 from oc_imitation.encoding.retrieval import reference_demonstration
 from oc_imitation.exceptions import DemonstrationError, ModelFileError
-from oc_imitation.modelfile import VERSION
+from oc_imitation.modelfields import DIMENSIONS, FIELDS
+from oc_imitation.modelfile import VERSION, read_model_file, write_model_file
 from oc_imitation.preprocessing.timenorm import resampled_stack
 
 
@@ -144,6 +147,121 @@ def test_failed_save_leaves_previous_file(fitted, tmp_path, monkeypatch):
     with pytest.raises(OSError):
         m.save(path)
     assert path.read_bytes() == b"old" and sorted(p.name for p in tmp_path.iterdir()) == ["m.npz"]
+
+
+# -- the field table (oc_imitation/modelfields.py) ----------------------------------------
+
+ROOT = Path(__file__).resolve().parents[1]
+ARRAYS = [f for f in FIELDS if not f.in_meta]
+METAS = [f for f in FIELDS if f.in_meta]
+
+
+@pytest.fixture(scope="module")
+def saved(fitted, tmp_path_factory):
+    path = tmp_path_factory.mktemp("model") / "m.npz"
+    fitted[1].save(path)
+    return read_model_file(path)
+
+
+def _load_edited(tmp_path, arrays, meta):
+    path = tmp_path / "edited.npz"
+    write_model_file(path, arrays, {k: v for k, v in meta.items()
+                                    if k not in ("format", "version", "checksum")})
+    return TaskModel.load(path)
+
+
+def test_the_file_holds_the_table_and_nothing_else(saved):
+    arrays, meta = saved
+    assert sorted(arrays) == sorted(f.name for f in ARRAYS)
+    assert sorted(set(meta) - {"format", "version", "checksum"}) == sorted(f.name for f in METAS)
+    dtypes = {"float": "f", "scalar": "f", "int": "i", "bool": "b"}
+    for f in ARRAYS:
+        assert arrays[f.name].dtype.kind == dtypes[f.kind] and arrays[f.name].ndim == len(f.shape)
+    assert max(f.since for f in FIELDS) <= VERSION
+    assert {d for f in FIELDS for d in f.shape if isinstance(d, str)} == set(DIMENSIONS)
+
+
+def test_a_v5_file_written_before_the_table_loads_and_saves_the_same_bytes(tmp_path):
+    """tests/data/model_v5.npz was written by TaskModel.save before FIELDS existed."""
+    old = ROOT / "tests" / "data" / "model_v5.npz"
+    model = TaskModel.load(old)
+    model.save(tmp_path / "again.npz")
+    assert (tmp_path / "again.npz").read_bytes() == old.read_bytes()
+
+
+def _checked_elsewhere(dim):
+    """Whether growing one axis of ``dim`` must make the file disagree with itself: another
+    entry has it, or it is fixed, or a value in the file sets it."""
+    uses = Counter(d for f in FIELDS for d in f.shape)
+    return isinstance(dim, int) or uses[dim] > 1 or dim in ("n_states", "n_kept", "n_dropped")
+
+
+@pytest.mark.parametrize("name, axis", [(f.name, axis) for f in ARRAYS
+                                        for axis, dim in enumerate(f.shape)
+                                        if _checked_elsewhere(dim)])
+def test_an_array_grown_along_any_checked_axis_is_refused(saved, tmp_path, name, axis):
+    arrays, meta = saved
+    a = arrays[name]
+    grown = np.concatenate([a, np.take(a, [-1], axis=axis)], axis=axis)
+    with pytest.raises(ModelFileError, match="malformed content") as err:
+        _load_edited(tmp_path, {**arrays, name: grown}, meta)
+    assert repr(name) in err.value.message and "re-run" in err.value.message
+
+
+@pytest.mark.parametrize("field", FIELDS, ids=lambda f: f.name)
+def test_a_missing_entry_is_refused_by_name_or_read_as_its_default(saved, tmp_path, field):
+    arrays, meta = saved
+    arrays = {k: v for k, v in arrays.items() if k != field.name}
+    meta = {k: v for k, v in meta.items() if k != field.name}
+    if field.default is None:
+        with pytest.raises(ModelFileError, match=f"no .*'{field.name}', stored since format "
+                           f"version {field.since}"):
+            _load_edited(tmp_path, arrays, meta)
+    else:
+        value = getattr(_load_edited(tmp_path, arrays, meta), field.attribute)
+        assert value.shape == saved[0][field.name].shape and np.all(value == field.default) \
+            or np.all(np.isnan(value)) and np.isnan(field.default)
+
+
+WRONG = {"float": np.complex128, "scalar": np.complex128, "int": np.float64, "bool": np.int8,
+         "number": "1.5", "integer": 2.5, "texts": [1], "signals": [{"no": "spec"}],
+         "representations": [{"hand": "r"}], "params": ["max_states"]}
+
+
+@pytest.mark.parametrize("field", FIELDS, ids=lambda f: f.name)
+def test_an_entry_of_another_kind_is_refused_by_name(saved, tmp_path, field):
+    arrays, meta = saved
+    if field.in_meta:
+        meta = {**meta, field.name: WRONG[field.kind]}
+    else:
+        arrays = {**arrays, field.name: arrays[field.name].astype(WRONG[field.kind])}
+    with pytest.raises(ModelFileError, match=f"'{field.name}'"):
+        _load_edited(tmp_path, arrays, meta)
+
+
+@pytest.mark.parametrize("name, value, message", [
+    ("key_state", lambda a: a + 100, "must be state indices"),
+    ("key_lengths", lambda a: a - 1, "lengths summing to"),
+    ("space_residual_var", lambda a: 0 * a, "must be > 0"),
+    ("offset_dof", lambda a: -a, "must be > 0"),
+    ("transmat", lambda a: 0.5 * a, "rows must sum to 1"),
+])
+def test_values_breaking_a_rule_are_refused(saved, tmp_path, name, value, message):
+    arrays, meta = saved
+    with pytest.raises(ModelFileError, match=message):
+        _load_edited(tmp_path, {**arrays, name: value(arrays[name])}, meta)
+
+
+def test_readme_lists_the_table():
+    readme = (ROOT / "README.md").read_text()
+    rows = [line for line in readme.splitlines()
+            if line.startswith("| `") and line.count("|") == 7 and "`TaskModel`" not in line]
+    expected = []
+    for f in FIELDS:
+        shape = "(" + ", ".join(map(str, f.shape)) + ")" if f.shape else ""
+        where = "`meta.json`" if f.in_meta else "`.npy`"
+        expected.append(f"| `{f.name}` | {where} | {f.kind} | {shape} | {f.since} | `{f.attribute}` |")
+    assert [r for r in rows if r.split("|")[2].strip() in ("`meta.json`", "`.npy`")] == expected
 
 
 def test_relative_representation_chosen_when_more_invariant():
