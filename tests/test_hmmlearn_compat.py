@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
 import tomllib
 from pathlib import Path
 
@@ -31,6 +33,17 @@ def test_version_outside_the_range_is_a_clear_import_error(version, ok):
         return
     with pytest.raises(ImportError, match=rf"needs hmmlearn >=0\.3\.3,<0\.4 .*found {version}"):
         check_hmmlearn_version(version)
+
+
+def test_importing_the_adapter_with_another_hmmlearn_fails_clearly():
+    """The check runs at import (a fresh interpreter, hmmlearn's version string replaced)."""
+    code = ("import hmmlearn; hmmlearn.__version__ = '0.4.1'; "
+            "import oc_imitation.preprocessing.variability")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert done.returncode != 0
+    assert done.stderr.strip().splitlines()[-1] == (
+        "ImportError: oc-imitation needs hmmlearn >=0.3.3,<0.4 (it extends hmmlearn's EM "
+        "through private hooks), found 0.4.1: pip install 'hmmlearn>=0.3.3,<0.4'")
 
 
 def _two_clusters(rng: np.random.Generator) -> tuple[np.ndarray, list[int]]:
