@@ -358,7 +358,8 @@ class TaskModel(BaseEstimator):
         }
 
     def save(self, path: str | os.PathLike) -> None:
-        """Write the fitted model to ``path`` (atomic; see :mod:`oc_imitation.modelfile`).
+        """Write the fitted model to ``path``: the entries of
+        :data:`~oc_imitation.modelfields.FIELDS`, atomically (see :mod:`oc_imitation.modelfile`).
 
         Besides the encoding it carries all a reproduction needs: the signals (groups,
         ranges, resolutions), the end effectors, the objects and where they were, the

@@ -106,8 +106,8 @@ def test_floored_m_step_floors_where_hmmlearn_does_not(covariance_type):
 
 
 def test_check_parameters_refuses_rows_that_do_not_sum_to_one():
-    hmm = _set(FlooredGaussianHMM(n_components=2, covariance_type="full"), 2,
-               *_two_clusters(np.random.default_rng(1))[:1], "full")
+    X, _ = _two_clusters(np.random.default_rng(1))
+    hmm = _set(FlooredGaussianHMM(n_components=2, covariance_type="full"), 2, X, "full")
     check_parameters(hmm)
     hmm.transmat_ = np.array([[0.5, 0.4], [0.5, 0.5]])
     with pytest.raises(ValueError, match="transmat_ rows must sum to 1"):
