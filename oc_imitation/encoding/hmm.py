@@ -15,7 +15,8 @@ demonstration centred, in range units, on its whitened principal components).
 BIC is hmmlearn's own ``bic()`` in the gesture space, minus twice the log-Jacobian of the map
 from signal units (a constant of the data, the same for every K). Its parameter count
 (``BaseGaussianHMM._get_n_fit_scalars_per_param``, every parameter whatever ``params``
-says) is Eq. 3's n_p for a fully-connected full-covariance HMM,
+says) is Eq. 3's n_p for a fully-connected full-covariance HMM in D dimensions (the
+gesture space's components),
 
     n_p = (K - 1) + K (K - 1) + K D + K D (D + 1) / 2,
 
