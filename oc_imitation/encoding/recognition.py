@@ -97,7 +97,7 @@ from scipy.signal import savgol_filter
 from scipy.special import gammaln
 from scipy.stats import t as student_t
 
-from ..preprocessing.floor import quiet_em
+from ..preprocessing.hmmlearn_compat import quiet_em
 from ..preprocessing.scaling import Scaling
 from .hmm import fit_full_hmm
 from .space import GestureSpace, fit_gesture_space
