@@ -1,17 +1,15 @@
-"""Every bad input through the real command line: one line on stderr naming the file and the
+"""Every bad input through the command line: one line on stderr naming the file and the
 problem, exit code 2, no traceback, no partial output (issue 6).
 
 Each case builds its inputs in a fresh folder and gives the argv (``{d}`` is that folder)
-and the fragments the one-line message must hold. The commands run concurrently in a
-module fixture (each is a separate ``python -m oc_imitation.cli`` process); the
-parametrized test then checks one case each.
+and the fragments the one-line message must hold. Every case runs in this process through
+``cli.main`` (with the case's folder as the working directory, file descriptors captured);
+a few run again as the installed ``oc-imitation`` console script, in a process of their own,
+for the entry point and the exit status a shell sees.
 """
 
 from __future__ import annotations
 
-import os
-import subprocess
-import sys
 import zipfile
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
@@ -20,12 +18,14 @@ from collections.abc import Callable
 
 import numpy as np
 import pytest
-from synthetic_demos import synthetic_set
 
 from oc_imitation import learn
 from oc_imitation.demonstrations import load_demo_folder, save_demo_folder
 from oc_imitation.modelfile import VERSION, read_model_file, write_model_file
 from oc_imitation.resources import problems_dir, robots_dir
+
+from tests.support.cli import console, in_process
+from tests.support.synthetic_demos import synthetic_set
 
 GOOD = "t,x,y\n0,1,2\n0.1,1.5,2\n0.2,2,2.5\n0.3,2.5,3\n"
 FONDUE = (problems_dir() / "fondue.toml").read_text()
@@ -273,41 +273,64 @@ def _with_nan() -> str:
     return "\n".join(lines) + "\n"
 
 
-def _run(argv: list[str], cwd: Path) -> subprocess.CompletedProcess:
-    env = {**os.environ, "MPLBACKEND": "Agg"}
-    return subprocess.run([sys.executable, "-m", "oc_imitation.cli", *argv], cwd=cwd, env=env,
-                          capture_output=True, text=True, timeout=300)
-
-
 @pytest.fixture(scope="module")
-def results(tmp_path_factory) -> dict[str, tuple[Path, subprocess.CompletedProcess, set]]:
+def good_model(tmp_path_factory) -> Path:
+    """The good model (learnt from 3 synthetic demonstrations) that the model cases edit."""
     global GOOD_MODEL, GOOD_MODEL_CSV
     shared = tmp_path_factory.mktemp("good")
     save_demo_folder(synthetic_set(seed=1, n_demos=3), shared / "demos")
     GOOD_MODEL, GOOD_MODEL_CSV = shared / "good.model", shared / "demos" / "demo_000.csv"
     learn(load_demo_folder(shared / "demos"), max_states=3).save(GOOD_MODEL)
-    prepared = {}
-    for name, case in CASES.items():
-        d = tmp_path_factory.mktemp("case")
-        case.build(d)
-        before = {p.relative_to(d) for p in d.rglob("*")}
-        prepared[name] = (d, [a.replace("{d}", str(d)) for a in case.argv], before)
-    with ThreadPoolExecutor(max_workers=3) as pool:
-        procs = dict(zip(prepared, pool.map(lambda v: _run(v[1], v[0]), prepared.values())))
-    return {name: (d, procs[name], before) for name, (d, _, before) in prepared.items()}
+    return GOOD_MODEL
+
+
+def _prepare(name: str, d: Path) -> tuple[list[str], set[Path]]:
+    """The case's inputs built in ``d``: its argv, and the files in ``d`` before the command."""
+    CASES[name].build(d)
+    return [a.replace("{d}", str(d)) for a in CASES[name].argv], set(d.rglob("*"))
+
+
+def _check(name: str, d: Path, code: int, out: str, err: str, before: set[Path]) -> None:
+    assert code == 2, err
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1, err
+    assert err.startswith("oc-imitation") and out == ""
+    for needle in CASES[name].needles:
+        assert needle.replace("{d}", str(d)) in err, err
+    after = set(d.rglob("*"))
+    assert after == before, f"left behind: {sorted(str(p.relative_to(d)) for p in after - before)}"
 
 
 @pytest.mark.parametrize("name", list(CASES))
-def test_bad_input_is_one_clear_line_and_exit_code_2(results, name):
-    d, proc, before = results[name]
-    err = proc.stderr
-    assert proc.returncode == 2, err
-    assert "Traceback" not in err and len(err.strip().splitlines()) == 1, err
-    assert err.startswith("oc-imitation") and proc.stdout == ""
-    for needle in CASES[name].needles:
-        assert needle.replace("{d}", str(d)) in err, err
-    after = {p.relative_to(d) for p in d.rglob("*")}
-    assert after == before, f"left behind: {sorted(map(str, after - before))}"
+def test_bad_input_is_one_clear_line_and_exit_code_2(good_model, tmp_path, monkeypatch, capfd, name):
+    d = tmp_path / "case"
+    d.mkdir()
+    argv, before = _prepare(name, d)
+    monkeypatch.chdir(d)  # a relative path a command might write to lands where it is checked
+    _check(name, d, *in_process(capfd, *argv), before)
+
+
+#: One case per command and per way of failing (a missing folder, a damaged file, argparse's
+#: usage error, a config error found after the heavy imports), through the console script.
+CONSOLE_CASES = ["empty folder", "truncated model", "unknown weights flag",
+                 "URDF lacks an end effector"]
+
+
+@pytest.fixture(scope="module")
+def console_results(good_model, tmp_path_factory) -> dict:
+    """The :data:`CONSOLE_CASES` run concurrently, each in its own ``oc-imitation`` process."""
+    prepared = {}
+    for name in CONSOLE_CASES:
+        d = tmp_path_factory.mktemp("console")
+        prepared[name] = d, *_prepare(name, d)
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        procs = dict(zip(prepared, pool.map(lambda v: console(*v[1], cwd=v[0]), prepared.values())))
+    return {name: (d, procs[name], before) for name, (d, _, before) in prepared.items()}
+
+
+@pytest.mark.parametrize("name", CONSOLE_CASES)
+def test_the_console_script_exits_2_with_one_line(console_results, name):
+    d, proc, before = console_results[name]
+    _check(name, d, proc.returncode, proc.stdout, proc.stderr, before)
 
 
 def test_the_table_covers_every_command():

@@ -10,8 +10,8 @@ from oc_imitation.control import Desired, TaskWeights
 from oc_imitation.control.batched import box_qp_guess, reproduce_batch
 from oc_imitation.sweeps.cost_map import cost_map
 
-from conftest import ROBOTS
-from fondue_imitation import fondue_imitation
+from tests.support import ROBOTS
+from tests.support.fondue_imitation import fondue_imitation
 
 HOAP2 = Robot.from_urdf(ROBOTS / "hoap2.urdf", ["r_hand", "l_hand"])
 

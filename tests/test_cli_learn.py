@@ -7,7 +7,7 @@ import subprocess
 import sys
 
 import pytest
-from synthetic_demos import synthetic_set
+from tests.support.synthetic_demos import synthetic_set
 
 from oc_imitation.cli import main
 from oc_imitation.demonstrations import save_demo_folder

@@ -17,7 +17,8 @@ from oc_imitation.control.lagrange import (OK, SHAPES, compiled_eq13, eq13_step,
 from oc_imitation.control.limits import limit_excursion, step_bounds
 from oc_imitation.metric.cost import controller_weights, normalised_cost
 
-from conftest import ROBOTS
+from tests.support import ROBOTS
+from tests.support.qp import kkt_residual
 
 HOAP2 = Robot.from_urdf(ROBOTS / "hoap2.urdf", ["r_hand", "l_hand"])
 QP_BACKENDS = bounded_backends()
@@ -44,18 +45,6 @@ def _reference_bounded(J, c, d, W_theta, W_x, lower, upper) -> np.ndarray:
     b = -scipy.linalg.solve_triangular(L, g, lower=True)
     return scipy.optimize.lsq_linear(L.T, b, bounds=(lower, upper), method="bvls",
                                      tol=1e-14).x
-
-
-def _kkt_residual(J, c, d, W_theta, W_x, lower, upper, z) -> float:
-    """Largest violation of the KKT conditions of the box QP at z (0 at the optimum)."""
-    P, g = quadratic_form(J, c, d, W_theta, W_x)
-    r = P @ z + g
-    at_lower, at_upper = np.isclose(z, lower, atol=1e-9), np.isclose(z, upper, atol=1e-9)
-    free = ~(at_lower | at_upper)
-    pinned = at_lower & at_upper  # a zero-width box: its multiplier may have either sign
-    at_lower, at_upper = at_lower & ~pinned, at_upper & ~pinned
-    return float(max(np.abs(r[free]).max(initial=0.0), (-r[at_lower]).max(initial=0.0),
-                     r[at_upper].max(initial=0.0)))
 
 
 def test_the_expected_backends_are_installed() -> None:
@@ -103,7 +92,7 @@ def test_active_bounds_agree_with_an_independent_solution_and_hold(backend: str)
         z = result.theta_dot
         reference = _reference_bounded(J, c, d, W_theta, W_x, lower, upper)
         np.testing.assert_allclose(z, reference, atol=1e-6)
-        assert _kkt_residual(J, c, d, W_theta, W_x, lower, upper, z) < 1e-6
+        assert kkt_residual(J, c, d, W_theta, W_x, lower, upper, z) < 1e-6
         assert np.all(z >= lower - 1e-9) and np.all(z <= upper + 1e-9)
         active = int(np.sum(np.isclose(z, lower) | np.isclose(z, upper)))
         assert result.bounds_active == (active > 0)

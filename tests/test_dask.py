@@ -8,7 +8,7 @@ import pytest
 from oc_imitation.exceptions import BackendError
 from oc_imitation.sweeps.cost_map import cost_map
 
-from fondue_imitation import fondue_imitation
+from tests.support.fondue_imitation import fondue_imitation
 
 distributed = pytest.importorskip("dask.distributed")
 

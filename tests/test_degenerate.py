@@ -19,7 +19,7 @@ from oc_imitation.control import Desired, TaskWeights
 from oc_imitation.demonstrations import Demonstration, DemonstrationSet, Signal, save_demo_folder
 from oc_imitation.encoding.hmm import max_supported_states
 
-from conftest import ROBOTS
+from tests.support import ROBOTS
 
 
 def _demo(n: int, rng: np.random.Generator, *columns) -> Demonstration:

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from synthetic_demos import synthetic_set
+from tests.support.synthetic_demos import synthetic_set
 
 from oc_imitation.demonstrations import (load_demo_csv, load_demo_folder, load_lasa,
                                          save_demo_folder)

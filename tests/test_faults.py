@@ -24,8 +24,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import PROBLEMS, ROBOTS
-from synthetic_demos import synthetic_set
+from tests.support import PROBLEMS, ROBOTS
+from tests.support.synthetic_demos import synthetic_set
 
 from oc_imitation.cli import main
 from oc_imitation.demonstrations import load_demo_folder, save_demo_folder

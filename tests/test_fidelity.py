@@ -27,9 +27,9 @@ from oc_imitation.tasks import simulator
 from oc_imitation.tasks.config import load_task
 from oc_imitation.tasks.findings import weights_with
 
-from conftest import PROBLEMS
-from fondue_imitation import learnt_imitation
-from synthetic_demos import synthetic_set
+from tests.support import PROBLEMS
+from tests.support.fondue_imitation import learnt_imitation
+from tests.support.synthetic_demos import synthetic_set
 
 LEFT_ARM = ("left_random", "left_random_box")
 
@@ -233,7 +233,7 @@ def test_readme_findings_table_is_the_recorded_fidelity_run():
     import json
     import sys
 
-    from conftest import REPO
+    from tests.support import REPO
     sys.path.insert(0, str(REPO / "scripts"))
     try:
         from fidelity import markdown

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from synthetic_demos import synthetic_set
+from tests.support.synthetic_demos import synthetic_set
 
 from oc_imitation import TaskModel, learn
 from oc_imitation.demonstrations import Signal, load_demo_csv, load_demo_folder

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import site
-import sys
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -12,10 +10,8 @@ import pytest
 
 from oc_imitation import Robot
 
-from conftest import ROBOTS
-
-PANDA = "cmeel.prefix/share/example-robot-data/robots/panda_description/urdf/panda.urdf"
-
+from tests.support import ROBOTS
+from tests.support.robots import PANDA, erd
 
 def _leaf_links(urdf: Path) -> list[str]:
     """Links that are no joint's parent: the end effectors of a serial or branched arm."""
@@ -23,14 +19,6 @@ def _leaf_links(urdf: Path) -> list[str]:
     parents = {j.find("parent").get("link") for j in root.iter("joint")}
     children = {j.find("child").get("link") for j in root.iter("joint")}
     return sorted(children - parents)
-
-
-def _panda() -> Path | None:
-    for folder in [*site.getsitepackages(), site.getusersitepackages(), sys.prefix]:
-        candidate = Path(folder) / PANDA
-        if candidate.is_file():
-            return candidate
-    return None
 
 
 def _random_configurations(robot: Robot, rng: np.random.Generator, k: int) -> np.ndarray:
@@ -58,9 +46,7 @@ def test_jacobian_matches_finite_differences_on_shipped_robots(urdf: Path) -> No
 
 
 def test_jacobian_matches_finite_differences_on_a_7dof_panda() -> None:
-    urdf = _panda()
-    if urdf is None:
-        pytest.skip("example-robot-data (panda.urdf) is not installed")
+    urdf = erd(PANDA)
     robot = Robot.from_urdf(urdf, ["panda_hand_tcp", "panda_leftfinger"])
     assert sum(name.startswith("panda_joint") for name in robot.joint_names) == 7
     _assert_jacobian_matches_finite_differences(robot, seed=7)

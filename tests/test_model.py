@@ -7,7 +7,7 @@ import zipfile
 
 import numpy as np
 import pytest
-from synthetic_demos import NAMES, shapes, synthetic_set, warp, with_columns
+from tests.support.synthetic_demos import NAMES, shapes, synthetic_set, warp, with_columns
 
 from oc_imitation import TaskModel, learn
 from oc_imitation.demonstrations import Demonstration, DemonstrationSet, Signal

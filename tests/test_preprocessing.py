@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from synthetic_demos import NAMES, synthetic_set
+from tests.support.synthetic_demos import NAMES, synthetic_set
 
 from oc_imitation.demonstrations import Demonstration, DemonstrationSet, Signal
 from oc_imitation.metric.weights import signal_weights

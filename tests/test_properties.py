@@ -13,7 +13,6 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from test_control import _kkt_residual
 
 from oc_imitation import Robot, learn, reproduce
 from oc_imitation.control import Desired, TaskWeights
@@ -22,7 +21,8 @@ from oc_imitation.control.lagrange import DEFAULT_DAMPING, quadratic_form, solve
 from oc_imitation.demonstrations import Demonstration, DemonstrationSet, Signal
 from oc_imitation.exceptions import DemonstrationError
 
-from conftest import ROBOTS
+from tests.support import ROBOTS
+from tests.support.qp import kkt_residual
 
 seeds = st.integers(0, 2**32 - 1)
 QUICK = settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -72,7 +72,7 @@ def test_any_box_is_honoured_and_optimal(n, m, seed, backend, box):
     z = make_solver(backend, n, m).solve(J, c, d, W_theta, W_x, lower, upper).theta_dot
     assert np.all(z >= lower) and np.all(z <= upper)  # exactly: the final clip
     P, g = quadratic_form(J, c, d, W_theta, W_x)
-    assert _kkt_residual(J, c, d, W_theta, W_x, lower, upper, z) <= 1e-5 * (1 + np.abs(g).max())
+    assert kkt_residual(J, c, d, W_theta, W_x, lower, upper, z) <= 1e-5 * (1 + np.abs(g).max())
     if box == "wide":
         np.testing.assert_allclose(z, free, atol=1e-6 * (1 + np.abs(free).max()))
 

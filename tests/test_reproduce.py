@@ -10,7 +10,7 @@ from oc_imitation.control import Desired, TaskWeights, backends
 from oc_imitation.control.backends import ClosedFormSolver, bounded_backends
 from oc_imitation.control.limits import JointLimits
 
-from conftest import ROBOTS
+from tests.support import ROBOTS
 
 DEMONSTRATOR = Robot.from_urdf(ROBOTS / "planar2_demonstrator.urdf", ["hand"])
 IMITATOR = Robot.from_urdf(ROBOTS / "planar2_imitator.urdf", ["hand"])

@@ -10,7 +10,6 @@ error bounds that the jerk limit implies; the URDF's own limits.
 from __future__ import annotations
 
 import csv
-import importlib.metadata
 import json
 from pathlib import Path
 
@@ -25,18 +24,9 @@ from oc_imitation.model import TaskModel
 from oc_imitation.resources import robot_path
 from oc_imitation.tasks.config import load_task
 
-
-def erd(relative: str) -> Path:
-    """A URDF of the ``example-robot-data`` package (the test extra)."""
-    try:
-        dist = importlib.metadata.distribution("example-robot-data")
-    except importlib.metadata.PackageNotFoundError:
-        pytest.skip("example-robot-data is not installed (pip install -e '.[test]')")
-    return Path(str(dist.locate_file("cmeel.prefix/share/example-robot-data/robots"))) / relative
+from tests.support.robots import BAXTER, PANDA, erd
 
 
-PANDA = "panda_description/urdf/panda.urdf"
-BAXTER = "baxter_description/urdf/baxter.urdf"
 #: Somewhere the Panda's hand reaches, and Baxter's two grippers (NOTES.md, measured).
 PAN_FOR_PANDA = "0.5,0.0,0.25"
 BALL_FOR_BAXTER = "0.75,0.0,0.1"
@@ -270,7 +260,7 @@ def test_no_end_effector_left_is_an_error(runs, tmp_path, capsys) -> None:
 
 
 def test_a_model_without_hand_signals_is_refused(tmp_path, capsys) -> None:
-    from synthetic_demos import synthetic_set
+    from tests.support.synthetic_demos import synthetic_set
 
     from oc_imitation.model import learn
     path = tmp_path / "m.npz"

@@ -18,11 +18,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 from PIL import Image
-from test_kinematics import _panda
 
 from oc_imitation.kinematics import Robot
 from oc_imitation.resources import robot_path
 from oc_imitation.scene.geometry import tube, visual_robot
+
+from tests.support.robots import PANDA, erd
 
 SIZE = (800, 560)
 #: Rows of the screenshot outside MeshCat's control button (top) and the player's bar (bottom).
@@ -114,7 +115,7 @@ def reproduce_scene(tmp_path_factory) -> tuple[Path, float]:
     reproduced on the HOAP-2 with the ball moved; and the dispatched trajectory's duration [s]."""
     from oc_imitation.imitate.dispatch import dispatch_summary, reproduce_on_robot, write_dispatch
 
-    from fondue_imitation import learnt_imitation
+    from tests.support.fondue_imitation import learnt_imitation
 
     out = tmp_path_factory.mktemp("ball")
     task = learnt_imitation(out, "ball", {"simulator": {"n_demos": 3}})
@@ -195,9 +196,7 @@ def test_tube_surrounds_its_path():
 
 
 def test_meshes_resolve_and_missing_ones_become_sticks(tmp_path):
-    urdf = _panda()
-    if urdf is None:
-        pytest.skip("example-robot-data's Panda is not installed (pip install example-robot-data)")
+    urdf = erd(PANDA)
     panda = visual_robot(Robot.from_urdf(urdf, ["panda_hand_tcp"]))
     meshes = [g for g in panda.visual.geometryObjects if g.meshPath]
     assert meshes and all(Path(g.meshPath).is_file() for g in meshes)

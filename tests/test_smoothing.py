@@ -7,7 +7,7 @@ import pytest
 
 from oc_imitation import Robot, smooth
 
-from conftest import ROBOTS
+from tests.support import ROBOTS
 
 HOAP2 = Robot.from_urdf(ROBOTS / "hoap2.urdf", ["r_hand", "l_hand"])
 

@@ -16,7 +16,7 @@ from oc_imitation.imitate import reproduce_at
 from oc_imitation.tasks.config import load_task
 from oc_imitation.tasks.run import run_task
 
-from fondue_imitation import learnt_imitation
+from tests.support.fondue_imitation import learnt_imitation
 
 GRID = {"grid": {"n": [9, 9]}}
 

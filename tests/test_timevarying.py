@@ -12,7 +12,7 @@ from oc_imitation.model import TaskModel
 from oc_imitation.preprocessing.transfer import transfer
 from oc_imitation.preprocessing.variability import hmm_variability
 
-from synthetic_demos import warp
+from tests.support.synthetic_demos import warp
 
 NAMES = ["a", "b", "c"]
 
