@@ -1,23 +1,21 @@
-"""Command line: learn -> inspect -> score round trip, and one-line errors with exit code 2."""
+"""Command line: learn -> inspect -> score round trip, and one-line errors with exit code 2.
+
+The first learn runs as the console script in a process of its own, the rest in this process
+through ``cli.main``: the same bytes from both say no process state leaks into a model file."""
 
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 
 import pytest
-from tests.support.synthetic_demos import synthetic_set
 
 from oc_imitation.cli import main
 from oc_imitation.demonstrations import save_demo_folder
 
+from tests.support.cli import console, in_process
+from tests.support.synthetic_demos import synthetic_set
+
 GOOD = "t,a,b\n0,1,2\n1,2,3\n2,3,4\n3,4,4\n"
-
-
-def _cli(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "oc_imitation.cli", *args], capture_output=True,
-                          text=True, timeout=120)
 
 
 @pytest.fixture(scope="module")
@@ -27,11 +25,11 @@ def demo_dir(tmp_path_factory):
     return d
 
 
-def test_round_trip_through_the_console(demo_dir, tmp_path):
+def test_round_trip_through_the_console(demo_dir, tmp_path, capfd):
     model = tmp_path / "task.model"
-    learned = _cli("learn", str(demo_dir), "--out", str(model), "--max-states", "8", "--seed", "1")
+    learned = console("learn", str(demo_dir), "--out", str(model), "--max-states", "8", "--seed", "1")
     assert learned.returncode == 0, learned.stderr
-    inspected = _cli("inspect", str(model), "--json")
+    inspected = in_process(capfd, "inspect", str(model), "--json")
     assert inspected.returncode == 0, inspected.stderr
     summary = json.loads(inspected.stdout)
     assert {"signals", "n_states", "bic", "log_likelihood"} <= set(summary)
@@ -41,7 +39,7 @@ def test_round_trip_through_the_console(demo_dir, tmp_path):
     assert 1 <= summary["n_components"] <= kept
     by_name = {s["name"]: s for s in summary["signals"]}
     assert by_name["inv_a"]["kept"] and not by_name["rnd_a"]["kept"]
-    scored = _cli("score", str(model), str(demo_dir / "demo_000.csv"), "--json")
+    scored = in_process(capfd, "score", str(model), str(demo_dir / "demo_000.csv"), "--json")
     assert scored.returncode == 0, scored.stderr
     result = json.loads(scored.stdout)
     assert set(result) == {"log_likelihood", "belongs"} and result["belongs"] is True
@@ -49,7 +47,7 @@ def test_round_trip_through_the_console(demo_dir, tmp_path):
     again = tmp_path / "again.model"
     assert main(["learn", str(demo_dir), "--out", str(again), "--max-states", "8", "--seed", "1"]) == 0
     assert again.read_bytes() == model.read_bytes()
-    table = _cli("inspect", str(model))
+    table = in_process(capfd, "inspect", str(model))
     assert table.returncode == 0 and "inv_a" in table.stdout and "states:" in table.stdout
 
 
@@ -58,9 +56,9 @@ def test_round_trip_through_the_console(demo_dir, tmp_path):
     (["score", "{trunc}", "{csv}"], "truncated or corrupted"),
     (["learn", "{good}"], "required: --out"),
 ])
-def test_bad_input_through_the_console(tmp_path, args, needle):
+def test_bad_input_is_one_line_and_exit_code_2(tmp_path, capfd, args, needle):
     paths = _paths(tmp_path)
-    proc = _cli(*[a.format(**paths) for a in args])
+    proc = in_process(capfd, *[a.format(**paths) for a in args])
     assert proc.returncode == 2
     assert needle in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
     assert "Traceback" not in proc.stderr and proc.stdout == ""

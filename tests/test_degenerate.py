@@ -8,8 +8,6 @@ signals, scales 1e-3 .. 1e3 in one set), which is not repeated here.
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -20,6 +18,7 @@ from oc_imitation.demonstrations import Demonstration, DemonstrationSet, Signal,
 from oc_imitation.encoding.hmm import max_supported_states
 
 from tests.support import ROBOTS
+from tests.support.cli import console, in_process
 
 
 def _demo(n: int, rng: np.random.Generator, *columns) -> Demonstration:
@@ -160,27 +159,30 @@ def test_a_stretched_arm_reaching_beyond_its_length(backend):
     assert np.abs(np.diff(rep.theta, axis=0)).max() < 0.05
 
 
-def _cli(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "oc_imitation.cli", *args], capture_output=True,
-                          timeout=300)
-
-
-def test_same_data_and_seed_same_bytes_through_the_command_line(tmp_path):
-    """A degenerate folder (a constant column, 10 to 40 samples) learnt twice with --seed."""
+def test_same_data_and_seed_same_bytes_through_the_command_line(tmp_path, capfd):
+    """A degenerate folder (a constant column, 10 to 40 samples) learnt twice with --seed: once
+    by the console script in a new process, once in this one (and each model inspected by the
+    other way), so that no state of one process can make the two agree."""
     rng = np.random.default_rng(5)
     demos = [_demo(int(n), rng, curve, constant, noise) for n in (10, 25, 40)]
     save_demo_folder(DemonstrationSet((Signal("c", range=2.5, resolution=0.02), Signal("k"),
                                        Signal("r", range=2.0, resolution=0.02)), demos),
                      tmp_path / "demos")
     outputs = []
-    for k in range(2):
+    for k, (learn_by, inspect_by) in enumerate([(console, in_process), (in_process, console)]):
         model = tmp_path / f"m{k}.model"
-        learned = _cli("learn", str(tmp_path / "demos"), "--out", str(model), "--seed", "11")
+        learned = _by(learn_by, capfd, "learn", str(tmp_path / "demos"), "--out", str(model),
+                      "--seed", "11")
         assert learned.returncode == 0, learned.stderr
-        inspected = _cli("inspect", str(model), "--json")
+        inspected = _by(inspect_by, capfd, "inspect", str(model), "--json")
         assert inspected.returncode == 0, inspected.stderr
         outputs.append((model.read_bytes(), inspected.stdout))
     assert outputs[0] == outputs[1]
     summary = json.loads(outputs[0][1])
-    assert b"NaN" not in outputs[0][1] and b"Infinity" not in outputs[0][1]
+    assert "NaN" not in outputs[0][1] and "Infinity" not in outputs[0][1]
     assert next(s for s in summary["signals"] if s["name"] == "k")["weight"] == 1.0
+
+
+def _by(way, capfd, *argv: str):
+    """``argv`` run by ``way`` (:func:`console` or :func:`in_process`)."""
+    return way(*argv) if way is console else way(capfd, *argv)
