@@ -5,36 +5,35 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from oc_imitation import Robot, reproduce
+from oc_imitation import reproduce
 from oc_imitation.control import Desired, TaskWeights
 from oc_imitation.control.batched import box_qp_guess, reproduce_batch
 from oc_imitation.sweeps.cost_map import cost_map
 
-from tests.support import ROBOTS
-from tests.support.fondue_imitation import fondue_imitation
-
-HOAP2 = Robot.from_urdf(ROBOTS / "hoap2.urdf", ["r_hand", "l_hand"])
+from tests.support.fondue_imitation import with_grid
 
 
-def _fondue_like(offsets: np.ndarray, N: int = 40) -> tuple[np.ndarray, np.ndarray]:
+
+def _fondue_like(robot, offsets: np.ndarray, N: int = 40) -> tuple[np.ndarray, np.ndarray]:
     """Stirring circles of the right hand around displaced pans, left hand still, (B, N, .)."""
     s = np.linspace(0.0, 2 * np.pi, N)
     posture = np.radians([50, -20, 0, -70, 55, 15, 0, -60])
-    order = [HOAP2.joint_index(j) for j in
+    order = [robot.joint_index(j) for j in
              ("r_sfe", "r_saa", "r_shr", "r_eb", "l_sfe", "l_saa", "l_shr", "l_eb")]
-    theta = np.empty((N, HOAP2.n))
+    theta = np.empty((N, robot.n))
     theta[:, order] = posture + 0.1 * np.sin(s)[:, None]
-    x0 = np.array([HOAP2.forward(q) for q in theta])
+    x0 = np.array([robot.forward(q) for q in theta])
     circle = 0.02 * np.column_stack([np.cos(s), np.sin(s), np.zeros(N)])
-    theta_d = np.broadcast_to(theta, (len(offsets), N, HOAP2.n)).copy()
-    x_d = np.empty((len(offsets), N, HOAP2.m))
+    theta_d = np.broadcast_to(theta, (len(offsets), N, robot.n)).copy()
+    x_d = np.empty((len(offsets), N, robot.m))
     for b, off in enumerate(offsets):
         x_d[b] = x0
         x_d[b, :, :3] += off + circle  # the right hand follows the pan
     return theta_d, x_d
 
 
-WEIGHTS = TaskWeights(np.full(8, 0.05), np.ones(6), HOAP2.upper - HOAP2.lower, np.full(6, 0.2))
+def _weights(robot) -> TaskWeights:
+    return TaskWeights(np.full(8, 0.05), np.ones(6), robot.upper - robot.lower, np.full(6, 0.2))
 #: Pan offsets from reachable to far out of reach (the arm then presses on its limits).
 OFFSETS = np.array([[0.0, 0.0, 0.0], [0.03, -0.02, 0.0], [-0.05, 0.04, 0.02],
                     [0.25, -0.2, 0.0], [0.3, 0.3, -0.2], [-0.2, -0.3, 0.1]])
@@ -42,30 +41,30 @@ OFFSETS = np.array([[0.0, 0.0, 0.0], [0.03, -0.02, 0.0], [-0.05, 0.04, 0.02],
 
 @pytest.mark.parametrize("backend", ["closed-form", "daqp"])
 @pytest.mark.parametrize("limits", [True, False])
-def test_lockstep_equals_single_step(backend: str, limits: bool) -> None:
+def test_lockstep_equals_single_step(hoap2, backend: str, limits: bool) -> None:
     # Without limits an out-of-reach target swings the joints through singular postures,
     # where rounding differences grow without bound: compare the reachable pans only there.
     offsets = OFFSETS if limits else OFFSETS[:3]
-    theta_d, x_d = _fondue_like(offsets)
-    batch = reproduce_batch(HOAP2, theta_d, x_d, WEIGHTS, backend=backend, limits=limits)
+    theta_d, x_d = _fondue_like(hoap2, offsets)
+    batch = reproduce_batch(hoap2, theta_d, x_d, _weights(hoap2), backend=backend, limits=limits)
     pinned = 0
     for b in range(len(offsets)):
-        single = reproduce(HOAP2, Desired(theta_d[b], x_d[b]), WEIGHTS, backend=backend,
+        single = reproduce(hoap2, Desired(theta_d[b], x_d[b]), _weights(hoap2), backend=backend,
                            limits=limits)
         np.testing.assert_allclose(batch[b].theta, single.theta, atol=1e-8, rtol=0)
         np.testing.assert_allclose(batch[b].x, single.x, atol=1e-8, rtol=0)
         assert batch[b].H == pytest.approx(single.H, abs=1e-10)
         assert batch[b].feasible == single.feasible
-        on_limit = np.isclose(single.theta, HOAP2.lower) | np.isclose(single.theta, HOAP2.upper)
+        on_limit = np.isclose(single.theta, hoap2.lower) | np.isclose(single.theta, hoap2.upper)
         pinned += int(on_limit.any())
     # the far pans drive joints onto their limits only when limits are on
     assert (pinned >= 2) if limits else (pinned == 0)
 
 
-def test_lockstep_bounds_change_the_far_trajectories() -> None:
-    theta_d, x_d = _fondue_like(OFFSETS[3:])
-    bounded = reproduce_batch(HOAP2, theta_d, x_d, WEIGHTS, backend="daqp")
-    free = reproduce_batch(HOAP2, theta_d, x_d, WEIGHTS, backend="daqp", limits=False)
+def test_lockstep_bounds_change_the_far_trajectories(hoap2) -> None:
+    theta_d, x_d = _fondue_like(hoap2, OFFSETS[3:])
+    bounded = reproduce_batch(hoap2, theta_d, x_d, _weights(hoap2), backend="daqp")
+    free = reproduce_batch(hoap2, theta_d, x_d, _weights(hoap2), backend="daqp", limits=False)
     assert all(np.abs(a.theta - b.theta).max() > 1e-2 for a, b in zip(bounded, free))
     assert all(r.joint_limit_violation <= 1e-12 for r in bounded)  # rounding of theta + step
     assert any(r.joint_limit_violation > 1e-2 for r in free)
@@ -91,18 +90,18 @@ def test_box_qp_guess_is_exact_where_it_accepts() -> None:
             assert np.abs(x[k] - reference).max() > 1e-12
 
 
-def test_batch_kinematics_equals_single() -> None:
-    q = HOAP2.lower + np.random.default_rng(0).random((7, HOAP2.n)) * (HOAP2.upper - HOAP2.lower)
-    x, J = HOAP2.forward_and_jacobian_batch(q)
+def test_batch_kinematics_equals_single(hoap2) -> None:
+    q = hoap2.lower + np.random.default_rng(0).random((7, hoap2.n)) * (hoap2.upper - hoap2.lower)
+    x, J = hoap2.forward_and_jacobian_batch(q)
     for b in range(7):
-        xb, Jb = HOAP2.forward_and_jacobian(q[b])
+        xb, Jb = hoap2.forward_and_jacobian(q[b])
         np.testing.assert_array_equal(x[b], xb)
         np.testing.assert_array_equal(J[b], Jb)
 
 
 @pytest.fixture(scope="module")
-def imitation(tmp_path_factory):
-    return fondue_imitation(tmp_path_factory.mktemp("fondue"))
+def imitation(learnt):
+    return with_grid(learnt("fondue"), (6, 5))
 
 
 def test_cost_map_batched_equals_serial(imitation) -> None:
@@ -126,18 +125,18 @@ def test_sweep_backend_from_config_is_checked() -> None:
 
 
 @pytest.mark.parametrize("backend", ["closed-form", "daqp"])
-def test_lockstep_equals_single_step_with_time_varying_weights(backend: str) -> None:
+def test_lockstep_equals_single_step_with_time_varying_weights(hoap2, backend: str) -> None:
     rng = np.random.default_rng(7)
-    theta_d, x_d = _fondue_like(OFFSETS)
+    theta_d, x_d = _fondue_like(hoap2, OFFSETS)
     N = theta_d.shape[1]
     # the right hand's weight off during the middle third; joints weighted differently per step
     w_x = np.ones((N, 6))
     w_x[N // 3:2 * N // 3, :3] = 0.0
-    weights = WEIGHTS._replace(w_theta=rng.uniform(0.0, 0.2, (N, 8)), w_x=w_x)
-    batch = reproduce_batch(HOAP2, theta_d, x_d, weights, backend=backend)
-    constant = reproduce_batch(HOAP2, theta_d, x_d, WEIGHTS, backend=backend)
+    weights = _weights(hoap2)._replace(w_theta=rng.uniform(0.0, 0.2, (N, 8)), w_x=w_x)
+    batch = reproduce_batch(hoap2, theta_d, x_d, weights, backend=backend)
+    constant = reproduce_batch(hoap2, theta_d, x_d, _weights(hoap2), backend=backend)
     for b in range(len(OFFSETS)):
-        single = reproduce(HOAP2, Desired(theta_d[b], x_d[b]), weights, backend=backend)
+        single = reproduce(hoap2, Desired(theta_d[b], x_d[b]), weights, backend=backend)
         np.testing.assert_allclose(batch[b].theta, single.theta, atol=1e-8, rtol=0)
         np.testing.assert_allclose(batch[b].H_steps, single.H_steps, atol=1e-10, rtol=0)
         assert batch[b].feasible == single.feasible

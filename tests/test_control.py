@@ -17,14 +17,12 @@ from oc_imitation.control.lagrange import (OK, SHAPES, compiled_eq13, eq13_step,
 from oc_imitation.control.limits import limit_excursion, step_bounds
 from oc_imitation.metric.cost import controller_weights, normalised_cost
 
-from tests.support import ROBOTS
 from tests.support.qp import kkt_residual
 
-HOAP2 = Robot.from_urdf(ROBOTS / "hoap2.urdf", ["r_hand", "l_hand"])
 QP_BACKENDS = bounded_backends()
 
 
-def _step_problem(rng: np.random.Generator, robot: Robot = HOAP2):
+def _step_problem(rng: np.random.Generator, robot: Robot):
     """A step on the real HOAP-2 kinematics with range-normalised weights (metric/cost.py)."""
     q = rng.uniform(robot.lower, robot.upper)
     x, J = robot.forward_and_jacobian(q)
@@ -53,24 +51,24 @@ def test_the_expected_backends_are_installed() -> None:
 
 
 @pytest.mark.parametrize("backend", available_backends())
-def test_every_backend_equals_the_closed_form_without_bounds(backend: str) -> None:
+def test_every_backend_equals_the_closed_form_without_bounds(hoap2, backend: str) -> None:
     rng = np.random.default_rng(3)
-    solver = make_solver(backend, HOAP2.n, HOAP2.m)
+    solver = make_solver(backend, hoap2.n, hoap2.m)
     for _ in range(20):
-        _, J, c, d, W_theta, W_x = _step_problem(rng)
+        _, J, c, d, W_theta, W_x = _step_problem(rng, hoap2)
         # Eq. 13 written out, with an explicit inverse as printed
-        P = np.diag(W_theta) + J.T @ np.diag(W_x) @ J + 1e-9 * np.eye(HOAP2.n)
+        P = np.diag(W_theta) + J.T @ np.diag(W_x) @ J + 1e-9 * np.eye(hoap2.n)
         expected = -np.linalg.inv(P) @ (J.T @ (W_x * d) + W_theta * c)
         np.testing.assert_allclose(solver.solve(J, c, d, W_theta, W_x).theta_dot, expected,
                                    atol=1e-6)
 
 
 @pytest.mark.parametrize("backend", QP_BACKENDS)
-def test_inactive_bounds_leave_the_closed_form_solution(backend: str) -> None:
+def test_inactive_bounds_leave_the_closed_form_solution(hoap2, backend: str) -> None:
     rng = np.random.default_rng(4)
-    solver = make_solver(backend, HOAP2.n, HOAP2.m)
+    solver = make_solver(backend, hoap2.n, hoap2.m)
     for _ in range(10):
-        _, J, c, d, W_theta, W_x = _step_problem(rng)
+        _, J, c, d, W_theta, W_x = _step_problem(rng, hoap2)
         free = solve_closed_form(J, c, d, W_theta, W_x)
         slack = np.abs(free) + 1.0
         result = solver.solve(J, c, d, W_theta, W_x, -slack, slack)
@@ -79,12 +77,12 @@ def test_inactive_bounds_leave_the_closed_form_solution(backend: str) -> None:
 
 
 @pytest.mark.parametrize("backend", QP_BACKENDS)
-def test_active_bounds_agree_with_an_independent_solution_and_hold(backend: str) -> None:
+def test_active_bounds_agree_with_an_independent_solution_and_hold(hoap2, backend: str) -> None:
     rng = np.random.default_rng(5)
-    solver = make_solver(backend, HOAP2.n, HOAP2.m)
+    solver = make_solver(backend, hoap2.n, hoap2.m)
     n_active = 0
     for _ in range(20):
-        _, J, c, d, W_theta, W_x = _step_problem(rng)
+        _, J, c, d, W_theta, W_x = _step_problem(rng, hoap2)
         free = solve_closed_form(J, c, d, W_theta, W_x)
         # Bounds that cut the free solution in half on every joint: many are active.
         lower, upper = -0.5 * np.abs(free), 0.5 * np.abs(free) + 1e-3
@@ -156,14 +154,14 @@ def test_unknown_backend_names_the_available_ones() -> None:
         assert name in str(info.value)
 
 
-def test_eq13_is_the_solution_of_the_casadi_equality_constrained_form() -> None:
+def test_eq13_is_the_solution_of_the_casadi_equality_constrained_form(hoap2) -> None:
     """Eqs. 9-11 in (theta_dot, x_dot, lambda) reduce to Eq. 12, hence Eq. 13."""
     if "casadi" not in available_backends():
         pytest.skip("casadi is not installed")
     rng = np.random.default_rng(6)
-    solver = make_solver("casadi", HOAP2.n, HOAP2.m)
+    solver = make_solver("casadi", hoap2.n, hoap2.m)
     for _ in range(10):
-        _, J, c, d, W_theta, W_x = _step_problem(rng)
+        _, J, c, d, W_theta, W_x = _step_problem(rng, hoap2)
         theta_dot, x_dot, lam = solver.kkt(J, c, d, W_theta, W_x)
         np.testing.assert_allclose(x_dot, J @ theta_dot, atol=1e-12)           # Eq. 11 = Eq. 7
         np.testing.assert_allclose(lam, -W_x * (x_dot + d), atol=1e-10)        # dL/dx_dot = 0
@@ -210,9 +208,9 @@ def test_the_compiled_eq13_equals_the_lapack_cholesky_path(m: int, n: int) -> No
                                        rtol=1e-9, atol=1e-12 * np.abs(expected).max())
 
 
-def test_the_compiled_eq13_applies_the_same_rules_as_the_numpy_path() -> None:
+def test_the_compiled_eq13_applies_the_same_rules_as_the_numpy_path(hoap2) -> None:
     kernel = _compiled_kernel()
-    _, J, c, d, W_theta, W_x = _step_problem(np.random.default_rng(8))
+    _, J, c, d, W_theta, W_x = _step_problem(np.random.default_rng(8), hoap2)
     lower, upper = -np.ones(8), np.ones(8)
     nan = np.array(np.nan)
     cases = [(J, c[:-1], d, W_theta, W_x, lower, upper), (J, c, d[:-1], W_theta, W_x, lower, upper),
@@ -242,12 +240,12 @@ def test_the_compiled_eq13_applies_the_same_rules_as_the_numpy_path() -> None:
 
 
 @pytest.mark.parametrize("backend", available_backends())
-def test_vanishing_weights_do_not_underflow_to_nan(backend: str) -> None:
+def test_vanishing_weights_do_not_underflow_to_nan(hoap2, backend: str) -> None:
     """A task weight of 1e-155 squares below the smallest double; CasADi's own sparse QR
     then divided 0 by 0 (found by hypothesis), LAPACK's scaled QR does not."""
-    _, J, c, d, _, _ = _step_problem(np.random.default_rng(0))
-    W_theta = np.full(HOAP2.n, 1e-4)
-    W_x = np.zeros(HOAP2.m)
+    _, J, c, d, _, _ = _step_problem(np.random.default_rng(0), hoap2)
+    W_theta = np.full(hoap2.n, 1e-4)
+    W_x = np.zeros(hoap2.m)
     W_x[-1] = 1.5e-155
     expected = solve_closed_form(J, c, d, W_theta, W_x)
     np.testing.assert_allclose(solve_step(J, c, d, W_theta, W_x, backend=backend), expected,
@@ -270,9 +268,9 @@ seeds = st.integers(0, 2**32 - 1)
 
 @settings(max_examples=25, deadline=None)
 @given(w_theta=weights_8, w_x=weights_6, seed=seeds, backend=st.sampled_from(QP_BACKENDS))
-def test_property_unbounded_qp_equals_closed_form(w_theta, w_x, seed, backend) -> None:
+def test_property_unbounded_qp_equals_closed_form(hoap2, w_theta, w_x, seed, backend) -> None:
     rng = np.random.default_rng(seed)
-    q, J, c, d, _, _ = _step_problem(rng)
+    q, J, c, d, _, _ = _step_problem(rng, hoap2)
     W_theta = controller_weights(np.array(w_theta) + 1e-3, np.full(8, 3.0))
     W_x = controller_weights(np.array(w_x), np.full(6, 0.4))
     expected = solve_closed_form(J, c, d, W_theta, W_x)
@@ -283,16 +281,16 @@ def test_property_unbounded_qp_equals_closed_form(w_theta, w_x, seed, backend) -
 @settings(max_examples=25, deadline=None)
 @given(w_theta=weights_8, w_x=weights_6, seed=seeds, backend=st.sampled_from(QP_BACKENDS),
        dt=st.floats(0.005, 0.2))
-def test_property_joint_limit_bounds_are_never_exceeded(w_theta, w_x, seed, backend, dt) -> None:
+def test_property_joint_limit_bounds_are_never_exceeded(hoap2, w_theta, w_x, seed, backend, dt) -> None:
     rng = np.random.default_rng(seed)
-    q, J, c, d, _, _ = _step_problem(rng)
+    q, J, c, d, _, _ = _step_problem(rng, hoap2)
     c = rng.normal(scale=2.0, size=8)  # targets far away: the limits bind
     W_theta = controller_weights(np.array(w_theta) + 1e-3, np.full(8, 3.0))
     W_x = controller_weights(np.array(w_x), np.full(6, 0.4))
-    lower, upper = step_bounds(q, HOAP2.lower, HOAP2.upper, HOAP2.velocity_limit, dt)
+    lower, upper = step_bounds(q, hoap2.lower, hoap2.upper, hoap2.velocity_limit, dt)
     z = solve_step(J, c, d, W_theta, W_x, backend=backend, lower=lower, upper=upper)
     assert np.all(z >= lower - 1e-9) and np.all(z <= upper + 1e-9)
-    assert limit_excursion(q + z, HOAP2.lower, HOAP2.upper) <= 1e-9
+    assert limit_excursion(q + z, hoap2.lower, hoap2.upper) <= 1e-9
     ref = _reference_bounded(J, c, d, W_theta, W_x, lower, upper)
     # With most weights near 0, P's smallest eigenvalue is ~1e-4: the ADMM backends (osqp,
     # casadi) reach the optimal cost to 1e-13 but the minimiser only to ~1e-6 (found by
@@ -306,17 +304,17 @@ def test_property_joint_limit_bounds_are_never_exceeded(w_theta, w_x, seed, back
 
 @settings(max_examples=50, deadline=None)
 @given(offset=st.floats(-3.0, 3.0), dt=st.floats(0.001, 0.5), seed=seeds)
-def test_property_step_bounds_are_never_empty_and_bring_a_start_back(offset, dt, seed) -> None:
+def test_property_step_bounds_are_never_empty_and_bring_a_start_back(hoap2, offset, dt, seed) -> None:
     rng = np.random.default_rng(seed)
-    theta = rng.uniform(HOAP2.lower, HOAP2.upper) + offset  # often outside the limits
-    lower, upper = step_bounds(theta, HOAP2.lower, HOAP2.upper, HOAP2.velocity_limit, dt)
+    theta = rng.uniform(hoap2.lower, hoap2.upper) + offset  # often outside the limits
+    lower, upper = step_bounds(theta, hoap2.lower, hoap2.upper, hoap2.velocity_limit, dt)
     assert np.all(lower <= upper)
-    v_dt = HOAP2.velocity_limit * dt
+    v_dt = hoap2.velocity_limit * dt
     assert np.all(np.abs(lower) <= v_dt + 1e-12) and np.all(np.abs(upper) <= v_dt + 1e-12)
     # any allowed step ends no further outside than before, and strictly closer if outside
     for z in (lower, upper):
-        before = np.maximum(np.maximum(HOAP2.lower - theta, theta - HOAP2.upper), 0)
-        after = np.maximum(np.maximum(HOAP2.lower - theta - z, theta + z - HOAP2.upper), 0)
+        before = np.maximum(np.maximum(hoap2.lower - theta, theta - hoap2.upper), 0)
+        after = np.maximum(np.maximum(hoap2.lower - theta - z, theta + z - hoap2.upper), 0)
         assert np.all(after <= np.maximum(before - v_dt, 0) + 1e-12)
 
 

@@ -8,14 +8,14 @@ import pytest
 from oc_imitation.exceptions import BackendError
 from oc_imitation.sweeps.cost_map import cost_map
 
-from tests.support.fondue_imitation import fondue_imitation
+from tests.support.fondue_imitation import with_grid
 
 distributed = pytest.importorskip("dask.distributed")
 
 
 @pytest.fixture(scope="module")
-def imitation(tmp_path_factory):
-    return fondue_imitation(tmp_path_factory.mktemp("fondue"))
+def imitation(learnt):
+    return with_grid(learnt("fondue"), (6, 5))
 
 
 @pytest.fixture(scope="module")

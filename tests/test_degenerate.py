@@ -12,12 +12,11 @@ import json
 import numpy as np
 import pytest
 
-from oc_imitation import Robot, TaskModel, learn, reproduce
+from oc_imitation import TaskModel, learn, reproduce
 from oc_imitation.control import Desired, TaskWeights
 from oc_imitation.demonstrations import Demonstration, DemonstrationSet, Signal, save_demo_folder
 from oc_imitation.encoding.hmm import max_supported_states
 
-from tests.support import ROBOTS
 from tests.support.cli import console, in_process
 
 
@@ -136,21 +135,18 @@ def test_repeated_samples_and_identical_demonstrations():
     assert np.all(m.weights_ > 0.5)
 
 
-HOAP2 = Robot.from_urdf(ROBOTS / "hoap2.urdf", ["r_hand", "l_hand"])
-
-
 @pytest.mark.parametrize("backend", ["closed-form", "daqp"])
-def test_a_stretched_arm_reaching_beyond_its_length(backend):
+def test_a_stretched_arm_reaching_beyond_its_length(hoap2, backend):
     """Arms straight ahead (a singular configuration: J has no row along the arm), hand targets
     far beyond reach along the arm: finite, within the limits, reported infeasible."""
     N = 30
-    start = np.zeros(HOAP2.n)
-    x0 = HOAP2.forward(start)
-    assert np.linalg.matrix_rank(HOAP2.jacobian(start)[:3], tol=1e-9) < 3
+    start = np.zeros(hoap2.n)
+    x0 = hoap2.forward(start)
+    assert np.linalg.matrix_rank(hoap2.jacobian(start)[:3], tol=1e-9) < 3
     x_d = np.tile(x0 + np.tile([0.3, 0.0, 0.0], 2), (N, 1))  # 0.3 m further out along x
-    weights = TaskWeights(np.full(HOAP2.n, 1e-3), np.ones(HOAP2.m), np.full(HOAP2.n, 3.0),
-                          np.full(HOAP2.m, 0.4))
-    rep = reproduce(HOAP2, Desired(np.tile(start, (N, 1)), x_d), weights, backend=backend,
+    weights = TaskWeights(np.full(hoap2.n, 1e-3), np.ones(hoap2.m), np.full(hoap2.n, 3.0),
+                          np.full(hoap2.m, 0.4))
+    rep = reproduce(hoap2, Desired(np.tile(start, (N, 1)), x_d), weights, backend=backend,
                     start=start)
     assert np.all(np.isfinite(rep.theta)) and np.all(np.isfinite(rep.x))
     assert not rep.feasible and 0 <= rep.H <= 1

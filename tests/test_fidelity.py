@@ -105,8 +105,8 @@ def test_hand_signals_are_tracker_measurements(monkeypatch):
 
 
 @pytest.fixture(scope="module")
-def fondue(tmp_path_factory):
-    return learnt_imitation(tmp_path_factory.mktemp("fondue-reach"), "fondue")
+def fondue(learnt):
+    return learnt("fondue")
 
 
 def _reachable(robot, x_d: np.ndarray, rows: np.ndarray, tolerance: float, starts) -> bool:

@@ -14,7 +14,6 @@ from tests.support import ROBOTS
 
 DEMONSTRATOR = Robot.from_urdf(ROBOTS / "planar2_demonstrator.urdf", ["hand"])
 IMITATOR = Robot.from_urdf(ROBOTS / "planar2_imitator.urdf", ["hand"])
-HOAP2 = Robot.from_urdf(ROBOTS / "hoap2.urdf", ["r_hand", "l_hand"])
 RHO_THETA, RHO_X = np.full(2, 2 * np.pi), np.full(3, 1.1)
 
 
@@ -102,22 +101,22 @@ def test_a_start_outside_the_limits_is_reported_and_brought_back(backend: str) -
     assert rep.joint_limit_violation == pytest.approx(excursion)
 
 
-def test_bimanual_hoap2_follows_both_hands_in_one_qp() -> None:
+def test_bimanual_hoap2_follows_both_hands_in_one_qp(hoap2) -> None:
     N = 40
     s = np.linspace(0.0, 1.0, N)[:, None]
     stand = np.zeros(8)
     for name, value in {"r_sfe": 1.2, "r_saa": -0.3, "r_eb": -0.6,
                         "l_sfe": 1.2, "l_saa": 0.3, "l_eb": -0.6}.items():
-        stand[HOAP2.joint_index(name)] = value
+        stand[hoap2.joint_index(name)] = value
     sweep = np.zeros(8)
-    sweep[[HOAP2.joint_index("r_sfe"), HOAP2.joint_index("l_sfe")]] = [-0.5, -0.3]
-    sweep[[HOAP2.joint_index("r_eb"), HOAP2.joint_index("l_eb")]] = [-0.5, -0.7]
+    sweep[[hoap2.joint_index("r_sfe"), hoap2.joint_index("l_sfe")]] = [-0.5, -0.3]
+    sweep[[hoap2.joint_index("r_eb"), hoap2.joint_index("l_eb")]] = [-0.5, -0.7]
     theta_true = stand + np.sin(np.pi * s) * sweep
-    x_d = np.array([HOAP2.forward(q) for q in theta_true])
+    x_d = np.array([hoap2.forward(q) for q in theta_true])
     theta_d = np.tile(stand, (N, 1))  # joint targets that disagree with the hands
     weights = TaskWeights(np.full(8, 1e-4), np.ones(6), np.full(8, 3.0), np.full(6, 0.4))
     for backend in ("closed-form", "daqp"):
-        rep = reproduce(HOAP2, Desired(theta_d, x_d), weights, backend=backend, start=stand)
+        rep = reproduce(hoap2, Desired(theta_d, x_d), weights, backend=backend, start=stand)
         errors = np.linalg.norm((rep.x - x_d).reshape(N, 2, 3), axis=2)
         assert errors.max() < 2e-3, backend  # both hands, every step
         assert rep.feasible and rep.joint_limit_violation <= 1e-9
@@ -170,7 +169,7 @@ def test_non_finite_targets_are_refused_before_the_first_step() -> None:
         reproduce(IMITATOR, desired, _planar_weights(1.0, 1.0)._replace(rho_x=np.full(3, 1e-170)))
 
 
-def test_a_single_sample_is_its_own_reproduction_and_shapes_are_checked() -> None:
+def test_a_single_sample_is_its_own_reproduction_and_shapes_are_checked(hoap2) -> None:
     desired = _s_demonstration()
     one = Desired(desired.theta_d[:1], desired.x_d[:1])
     rep = reproduce(IMITATOR, one, _planar_weights(1.0, 1.0))
@@ -178,7 +177,7 @@ def test_a_single_sample_is_its_own_reproduction_and_shapes_are_checked() -> Non
     np.testing.assert_allclose(rep.x[0], IMITATOR.forward(one.theta_d[0]))
     assert rep.feasible and np.isfinite(rep.H)
     with pytest.raises(ValueError, match="x_d"):
-        reproduce(HOAP2, desired, _planar_weights(1.0, 1.0))
+        reproduce(hoap2, desired, _planar_weights(1.0, 1.0))
     with pytest.raises(ValueError, match="start"):
         reproduce(IMITATOR, desired, _planar_weights(1.0, 1.0), start=np.zeros(3))
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import csv
 import json
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -37,12 +38,14 @@ def _run(*argv: str) -> None:
 
 
 @pytest.fixture(scope="module")
-def runs(tmp_path_factory):
-    """The fondue and ball tasks run once (``run TASK --out``), then reproduced on each robot."""
+def runs(tmp_path_factory, task_run):
+    """The fondue and ball tasks' models (``run TASK``, once per session: conftest's
+    ``task_run``), reproduced on each robot."""
     root = tmp_path_factory.mktemp("reproduce")
     out = {}
-    _run("run", "fondue", "--out", str(root / "F"))
-    _run("run", "ball", "--out", str(root / "B"))
+    for task, folder in (("fondue", "F"), ("ball", "B")):
+        (root / folder).mkdir()
+        shutil.copy(task_run(task)[0] / "model.npz", root / folder / "model.npz")
     F, B = str(root / "F" / "model.npz"), str(root / "B" / "model.npz")
     _run("reproduce", F, "--robot", "hoap2", "--out", str(root / "fondue-hoap2"))
     _run("reproduce", F, "--robot", str(erd(PANDA)), "--end-effector", "r_hand=panda_hand_tcp",

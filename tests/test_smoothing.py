@@ -5,17 +5,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from oc_imitation import Robot, smooth
-
-from tests.support import ROBOTS
-
-HOAP2 = Robot.from_urdf(ROBOTS / "hoap2.urdf", ["r_hand", "l_hand"])
+from oc_imitation import smooth
 
 
-def _samples(N: int, cycles: int) -> np.ndarray:
+
+
+def _samples(robot, N: int, cycles: int) -> np.ndarray:
     """HOAP-2 joint samples at 15 Hz, rest to rest, joint j doing (j % 3 + 1) * cycles cycles."""
     u = np.linspace(0.0, 1.0, N)[:, None]
-    middle = 0.5 * (HOAP2.lower + HOAP2.upper) - 0.2  # well inside the joint limits
+    middle = 0.5 * (robot.lower + robot.upper) - 0.2  # well inside the joint limits
     return middle + 0.2 * (1.0 - np.cos(2 * np.pi * u * (np.arange(8) % 3 + 1) * cycles))
 
 
@@ -28,10 +26,10 @@ def _assert_within_limits(out, v_max, a_max, j_max, dispatch_hz=500.0) -> None:
 
 
 @pytest.mark.parametrize("cycles", [1, 4])
-def test_output_respects_velocity_acceleration_and_jerk_limits(cycles: int) -> None:
-    trajectory = _samples(60, cycles)
+def test_output_respects_velocity_acceleration_and_jerk_limits(hoap2, cycles: int) -> None:
+    trajectory = _samples(hoap2, 60, cycles)
     v_max, a_max, j_max = 2.0, 20.0, 300.0
-    out = smooth(trajectory, HOAP2, v_max=v_max, a_max=a_max, j_max=j_max)
+    out = smooth(trajectory, hoap2, v_max=v_max, a_max=a_max, j_max=j_max)
     _assert_within_limits(out, v_max, a_max, j_max)
     assert np.allclose(np.diff(out.t), 1 / 500)
     # the fast case asks more than the limits allow: it must have bent the samples' timing
@@ -39,15 +37,15 @@ def test_output_respects_velocity_acceleration_and_jerk_limits(cycles: int) -> N
     assert (raw_speed > v_max) == (out.max_deviation > 1e-3)
 
 
-def test_default_limits_come_from_the_robot_and_are_respected() -> None:
-    out = smooth(_samples(40, 3), HOAP2)
-    v_max = HOAP2.velocity_limit
+def test_default_limits_come_from_the_robot_and_are_respected(hoap2) -> None:
+    out = smooth(_samples(hoap2, 40, 3), hoap2)
+    v_max = hoap2.velocity_limit
     _assert_within_limits(out, v_max, v_max * 15, v_max * 15 * 15)
 
 
-def test_passes_through_every_sample_and_starts_and_ends_at_rest() -> None:
-    trajectory = _samples(30, 2)
-    out = smooth(trajectory, HOAP2)
+def test_passes_through_every_sample_and_starts_and_ends_at_rest(hoap2) -> None:
+    trajectory = _samples(hoap2, 30, 2)
+    out = smooth(trajectory, hoap2)
     for k, time in enumerate(out.sample_times):
         i = int(round(time * 500))
         if abs(i / 500 - time) < 1e-9:  # output samples that fall on a sample time
@@ -57,9 +55,9 @@ def test_passes_through_every_sample_and_starts_and_ends_at_rest() -> None:
     np.testing.assert_allclose(out.velocity[[0, -1]], 0.0, atol=1e-6)
 
 
-def test_a_slow_trajectory_keeps_the_sample_clock() -> None:
-    trajectory = _samples(60, 1)
-    out = smooth(trajectory, HOAP2)
+def test_a_slow_trajectory_keeps_the_sample_clock(hoap2) -> None:
+    trajectory = _samples(hoap2, 60, 1)
+    out = smooth(trajectory, hoap2)
     assert out.max_deviation < 1e-8
     np.testing.assert_allclose(out.sample_times, np.arange(60) / 15.0, atol=1e-9)
     # between samples it stays close to the linear interpolation of the samples
@@ -68,50 +66,50 @@ def test_a_slow_trajectory_keeps_the_sample_clock() -> None:
     assert np.abs(out.position - linear).max() < 5e-3
 
 
-def test_samples_on_a_joint_limit_are_not_overshot() -> None:
-    j = HOAP2.joint_index("r_eb")
-    trajectory = np.tile(HOAP2.neutral(), (30, 1))
+def test_samples_on_a_joint_limit_are_not_overshot(hoap2) -> None:
+    j = hoap2.joint_index("r_eb")
+    trajectory = np.tile(hoap2.neutral(), (30, 1))
     u = np.linspace(0.0, 1.0, 30)
     # the elbow swings up to its upper limit and back, as a reproduction held by the limit does
-    trajectory[:, j] = np.minimum(HOAP2.upper[j] - 0.6 + 1.2 * np.sin(np.pi * u), HOAP2.upper[j])
-    out = smooth(trajectory, HOAP2)
-    assert np.any(np.isclose(trajectory[:, j], HOAP2.upper[j]))
-    assert out.position[:, j].max() <= HOAP2.upper[j] + 1e-9
+    trajectory[:, j] = np.minimum(hoap2.upper[j] - 0.6 + 1.2 * np.sin(np.pi * u), hoap2.upper[j])
+    out = smooth(trajectory, hoap2)
+    assert np.any(np.isclose(trajectory[:, j], hoap2.upper[j]))
+    assert out.position[:, j].max() <= hoap2.upper[j] + 1e-9
 
 
-def test_degenerate_trajectories_give_finite_constant_output() -> None:
+def test_degenerate_trajectories_give_finite_constant_output(hoap2) -> None:
     still = np.tile(np.linspace(-0.5, 0.5, 8), (20, 1))
-    out = smooth(still, HOAP2)
+    out = smooth(still, hoap2)
     assert np.abs(out.position - still[0]).max() < 1e-12
     assert np.all(out.velocity == 0) and out.max_deviation == 0
-    single = smooth(still[:1], HOAP2)
+    single = smooth(still[:1], hoap2)
     assert single.position.shape == (1, 8) and single.max_deviation == 0
 
 
-def test_limits_must_be_positive_and_finite() -> None:
+def test_limits_must_be_positive_and_finite(hoap2) -> None:
     with pytest.raises(ValueError, match="v_max"):
-        smooth(_samples(5, 1), v_max=0.0)
+        smooth(_samples(hoap2, 5, 1), v_max=0.0)
     with pytest.raises(ValueError, match="robot"):
-        smooth(_samples(5, 1))
+        smooth(_samples(hoap2, 5, 1))
 
 
-def _jump_then_stir(N: int = 60) -> np.ndarray:
+def _jump_then_stir(robot, N: int = 60) -> np.ndarray:
     """As the controller started off its path: two steps at the velocity limit, then a slow
     stir on the samples' clock."""
-    start = 0.5 * (HOAP2.lower + HOAP2.upper)
-    step = HOAP2.velocity_limit / 15.0
+    start = 0.5 * (robot.lower + robot.upper)
+    step = robot.velocity_limit / 15.0
     u = np.linspace(0.0, 1.0, N - 2)[:, None]
     stir = start + 2 * step + 0.1 * np.sin(2 * np.pi * 2 * u) * (np.arange(8) % 2)
     return np.vstack([start, start + step, stir])
 
 
-def test_an_approach_lets_the_stream_keep_the_clock_after_a_jump() -> None:
+def test_an_approach_lets_the_stream_keep_the_clock_after_a_jump(hoap2) -> None:
     """Followed sample by sample from rest, the jump makes the stream lag for good (the
     deviation is the stir's speed times the lag); with an approach of up to 3 samples it
     reaches the path by its own move and then passes every sample on the samples' clock."""
-    trajectory = _jump_then_stir()
-    lagging = smooth(trajectory, HOAP2)
-    out = smooth(trajectory, HOAP2, approach=3)
+    trajectory = _jump_then_stir(hoap2)
+    lagging = smooth(trajectory, hoap2)
+    out = smooth(trajectory, hoap2, approach=3)
     assert lagging.max_deviation > 0.01 and lagging.approach == 1
     assert out.max_deviation < 1e-3 and 1 < out.approach <= 3
     k0 = out.approach
@@ -120,16 +118,16 @@ def test_an_approach_lets_the_stream_keep_the_clock_after_a_jump() -> None:
                                np.arange(60 - k0) / 15.0, atol=1e-9)
     # the approach is not faster than the samples it replaces
     assert out.sample_times[k0] >= k0 / 15.0 - 1e-12
-    v_max = HOAP2.velocity_limit
+    v_max = hoap2.velocity_limit
     _assert_within_limits(out, v_max, v_max * 15, v_max * 15 * 15)
     np.testing.assert_allclose(out.velocity[[0, -1]], 0.0, atol=1e-9)
 
 
-def test_a_lag_is_caught_up_instead_of_carried_to_the_end() -> None:
+def test_a_lag_is_caught_up_instead_of_carried_to_the_end(hoap2) -> None:
     """Without an approach the stream falls behind the samples' clock (from sample 1) at the
     second jump, then catches up as fast as the limits allow: the lag at the last sample is
     far below the largest one."""
-    out = smooth(_jump_then_stir(), HOAP2)
+    out = smooth(_jump_then_stir(hoap2), hoap2)
     lag = out.sample_times[1:] - out.sample_times[1] - np.arange(59) / 15.0
     assert lag.max() > 0.05 and abs(lag[-1]) < 0.1 * lag.max()
 

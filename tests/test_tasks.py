@@ -1,6 +1,7 @@
 """The paper's qualitative findings (Secs. 4.1-4.3), asserted from each task's summary.json.
 
-Each task runs once per session (module-scoped fixtures) on a smaller cost-map grid.
+Each task runs once per session (conftest's ``task_run`` and ``learnt``) on a smaller cost-map
+grid.
 """
 
 from __future__ import annotations
@@ -14,16 +15,10 @@ import pytest
 from oc_imitation.exceptions import ConfigError
 from oc_imitation.imitate import reproduce_at
 from oc_imitation.tasks.config import load_task
-from oc_imitation.tasks.run import run_task
-
-from tests.support.fondue_imitation import learnt_imitation
-
-GRID = {"grid": {"n": [9, 9]}}
 
 
-def _run(tmp_path_factory, task: str) -> dict:
-    out = tmp_path_factory.mktemp(task)
-    summary = run_task(task, out, progress=None, overrides=GRID)
+def _run(task_run, task: str) -> dict:
+    out, summary = task_run(task)
     on_disk = json.loads((out / "summary.json").read_text())
     for name in ("weights.png", "cost_map.png", "trajectories.png") + (
             ("sfigure.png",) if task == "sfigure" else ()):
@@ -33,16 +28,16 @@ def _run(tmp_path_factory, task: str) -> dict:
 
 
 @pytest.fixture(scope="module")
-def summaries(tmp_path_factory) -> dict:
-    return {t: _run(tmp_path_factory, t) for t in ("fondue", "hammer-static", "hammer-random", "ball")}
+def summaries(task_run) -> dict:
+    return {t: _run(task_run, t) for t in ("fondue", "hammer-static", "hammer-random", "ball")}
 
 
 def w(summary: dict, name: str) -> float:
     return next(s["weight"] for s in summary["signals"] if s["name"] == name)
 
 
-def test_sfigure_hand_path_outweighs_joints(tmp_path_factory, lasa_dir):
-    s = _run(tmp_path_factory, "sfigure")
+def test_sfigure_hand_path_outweighs_joints(task_run, lasa_dir):
+    s = _run(task_run, "sfigure")
     hand = [x["weight"] for x in s["signals"] if x["group"] in ("hand", "relative")]
     joints = [x["weight"] for x in s["signals"] if x["group"] == "joint"]
     assert min(hand) > max(joints)
@@ -101,18 +96,6 @@ def test_cost_higher_at_edge_than_centre(summaries, task):
     edge = feasible & ~inner
     assert inner.any() and edge.any()
     assert np.nanmean(H[edge]) > np.nanmean(H[inner])
-
-
-@pytest.fixture(scope="module")
-def learnt(tmp_path_factory):
-    """``learnt(task)``: the task's LearntTask, simulated and learnt once per module."""
-    cache: dict = {}
-
-    def get(task: str):
-        if task not in cache:
-            cache[task] = learnt_imitation(tmp_path_factory.mktemp(f"{task}-learnt"), task)
-        return cache[task]
-    return get
 
 
 def _crossings(y: np.ndarray) -> int:

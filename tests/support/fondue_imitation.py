@@ -1,4 +1,5 @@
-"""A task learnt from its simulated demonstrations, for the sweep and reproduction tests."""
+"""A task learnt from its simulated demonstrations, for the sweep and reproduction tests
+(conftest's session fixture ``learnt`` makes each shipped task once)."""
 
 from __future__ import annotations
 
@@ -31,6 +32,7 @@ def learnt_imitation(folder: Path, task: str, overrides: dict | None = None) -> 
     return LearntTask(config, model, task_imitation(config, model))
 
 
-def fondue_imitation(folder: Path, grid: tuple[int, int] = (6, 5)) -> LearntTask:
-    """The fondue task with a small cost-map grid."""
-    return learnt_imitation(folder, "fondue", {"grid": {"n": list(grid)}})
+def with_grid(task: LearntTask, n: tuple[int, int]) -> LearntTask:
+    """``task`` with ``n`` cells along its cost map's two axes (what is learnt does not depend
+    on the grid, so a task learnt once serves every grid)."""
+    return task._replace(config=task.config._replace(grid=task.config.grid._replace(n=n)))
