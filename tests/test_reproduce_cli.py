@@ -348,10 +348,12 @@ def test_mesh_paths_that_do_not_resolve_change_nothing(runs, tmp_path) -> None:
 
 def test_a_stream_that_cannot_follow_the_controller_is_warned_of(runs, tmp_path, capsys) -> None:
     """An acceleration limit far below what the controller's steps need: the run succeeds,
-    one stderr line warns of the deviation it reports, and the stream lasts longer."""
+    one stderr line warns of the deviation it reports, and the stream lasts longer. (At
+    2 rad/s^2 fondue on HOAP-2 deviates by 0.25 rad, five times the warning's 0.05 rad, and
+    lasts 19 s instead of 7 s; 0.2 rad/s^2 made a 544 s stream whose scene took a minute.)"""
     root, _ = runs
     code = main(["reproduce", str(root / "F" / "model.npz"), "--robot", "hoap2",
-                 "--max-acceleration", "0.2", "--out", str(tmp_path / "o"), "--json"])
+                 "--max-acceleration", "2", "--out", str(tmp_path / "o"), "--json"])
     captured = capsys.readouterr()
     info = json.loads(captured.out)
     warned = [line for line in captured.err.splitlines() if "warning" in line]
