@@ -111,14 +111,15 @@ def fondue(learnt):
 
 def _reachable(robot, x_d: np.ndarray, rows: np.ndarray, tolerance: float, starts) -> bool:
     """Independent test: bounded least squares (scipy, trust-region reflective) on the hand
-    rows at one instant, from several starts; reachable within the joint limits?"""
+    rows at one instant, from several starts; reachable within the joint limits? (The first
+    start that reaches decides: the best of all starts is within ``tolerance`` just when one is.)"""
     lo, hi = robot.lower, robot.upper
-    best = np.inf
     for q0 in starts:
         fit = least_squares(lambda q: robot.forward(q)[rows] - x_d[rows],
                             np.clip(q0, lo + 1e-9, hi - 1e-9), bounds=(lo, hi))
-        best = min(best, np.abs(fit.fun).max())
-    return bool(best <= tolerance)
+        if np.abs(fit.fun).max() <= tolerance:
+            return True
+    return False
 
 
 def test_cost_map_feasibility_is_reachability(fondue):
@@ -139,7 +140,7 @@ def test_cost_map_feasibility_is_reachability(fondue):
         N = len(result.desired.x_d)
         steps = range(int(np.ceil(APPROACH * N)), N, 9)
         verdicts.append(all(_reachable(robot, result.desired.x_d[t], must, 0.01,
-                                       starts + [result.desired.theta_d[t]]) for t in steps))
+                                       [result.desired.theta_d[t], *starts]) for t in steps))
     assert [r.feasible for r in results] == verdicts
     assert any(verdicts) and not all(verdicts)
 
