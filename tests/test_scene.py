@@ -96,16 +96,10 @@ def check_two_moments(page: Path, tmp: Path, mid: float) -> np.ndarray:
 
 
 @pytest.fixture(scope="module")
-def run_scene(tmp_path_factory) -> Path:
-    from oc_imitation.tasks.run import run_task
-
-    out = tmp_path_factory.mktemp("fondue")
-    # four pan positions a few cm apart, so that the reproductions are told apart on screen
-    pans = [[0.06, -0.12, -0.03], [0.10, -0.10, -0.03], [0.04, -0.08, -0.03], [0.0, -0.16, -0.03]]
-    run_task("fondue", out, progress=None,
-             overrides={"grid": {"n": [2, 2]}, "simulator": {"n_demos": 3},
-                        "reproduction": {"positions": pans}})
-    return out / "scene.html"
+def run_scene(task_run) -> Path:
+    """The scene ``run fondue`` writes (once per session: conftest's ``task_run``); its four
+    reproductions' pans are where the cost map puts them, two near its centre, two near its edge."""
+    return task_run("fondue")[0] / "scene.html"
 
 
 @pytest.fixture(scope="module")
