@@ -312,10 +312,10 @@ def test_lasa_fold_argmax_and_belongs(lasa_dir):
         assert max(scores, key=scores.get) == n, (n, scores)
         accepted.append(models[n].belongs(s.demos[-1]))
         false += [f"{k} accepts {n}" for k, m in models.items() if k != n and m.belongs(s.demos[-1])]
-    # Over all of LASA true acceptance is about 95 % and false acceptance about 1 % (the
-    # benchmark's figures); here GShape's model accepts heee's demonstration by 0.2 nats.
-    assert sum(accepted) >= len(sets) - 1, accepted
-    assert len(false) <= 1, false
+    # Over all of LASA true acceptance is about 98 % and false acceptance below 1 % (the
+    # benchmark's figures): here every held-out demonstration is accepted by its own model only.
+    assert all(accepted), accepted
+    assert not false, false
 
 
 def _csv(path, values):
