@@ -197,6 +197,13 @@ def test_motion_features_velocity_per_phase():
         np.testing.assert_array_equal(F[:, :2], X)
         ref = np.column_stack([2 * np.pi * np.cos(2 * np.pi * s), 2 * s])
         assert np.max(np.abs(F[:, 2:] - ref)) < 0.02 * 2 * np.pi
+    # The cached weights are SciPy's Savitzky-Golay filter, edges included.
+    from scipy.signal import savgol_filter
+
+    X = np.random.default_rng(0).normal(size=(200, 3))
+    w = 2 * (200 // 40) + 1
+    np.testing.assert_allclose(motion_features(X)[:, 3:] / 199, savgol_filter(
+        X, w, 2, deriv=1, axis=0, mode="interp"), atol=1e-12)
     # Degenerate: a constant signal has zero velocity, 1 or 2 samples give zeros, no NaN.
     assert np.all(np.abs(motion_features(np.ones((30, 2)))[:, 2:]) < 1e-9)
     assert np.all(np.isfinite(motion_features(np.ones((2, 3)))))

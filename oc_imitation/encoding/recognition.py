@@ -89,11 +89,12 @@ freedom) the bound is wide: two scores say little about a third.
 
 from __future__ import annotations
 
+import functools
 from typing import NamedTuple
 
 import numpy as np
 from hmmlearn.hmm import GaussianHMM
-from scipy.signal import savgol_filter
+from scipy.signal import savgol_coeffs
 from scipy.special import gammaln
 from scipy.stats import t as student_t
 
@@ -114,6 +115,34 @@ RECOGNITION_VARIANCE: float | None = None
 _FINEST_PHASES = 20
 #: MAD -> standard deviation of a Gaussian.
 _MAD_TO_SIGMA = 1.4826
+
+
+@functools.lru_cache(maxsize=64)
+def _savgol_matrices(w: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Savitzky-Golay first-derivative weights (quadratic, window w, unit spacing): the
+    centred ones, and those of the first and last w // 2 samples, which SciPy's
+    ``mode="interp"`` takes from the polynomial fitted to the first and last window."""
+    order = min(2, w - 1)
+    half = w // 2
+    centre = savgol_coeffs(w, order, deriv=1, use="dot")
+    head = np.stack([savgol_coeffs(w, order, deriv=1, pos=i, use="dot") for i in range(half)])
+    tail = np.stack([savgol_coeffs(w, order, deriv=1, pos=w - half + i, use="dot")
+                     for i in range(half)])
+    return centre, head, tail
+
+
+def _savgol_derivative(X: np.ndarray, w: int) -> np.ndarray:
+    """``scipy.signal.savgol_filter(X, w, 2, deriv=1, axis=0, mode="interp")``, the same
+    numbers from cached weights (the filter refits the edge polynomials on every call, 4 times
+    the cost of the rest, and recognition differentiates every demonstration for every model)."""
+    centre, head, tail = _savgol_matrices(w)
+    half = w // 2
+    out = np.empty_like(X)
+    windows = np.lib.stride_tricks.sliding_window_view(X, w, axis=0)  # (N - w + 1, D, w)
+    out[half:len(X) - half] = windows @ centre
+    out[:half] = head @ X[:w]
+    out[len(X) - half:] = tail @ X[-w:]
+    return out
 
 
 def motion_features(X: np.ndarray) -> np.ndarray:
@@ -143,7 +172,7 @@ def motion_features(X: np.ndarray) -> np.ndarray:
     # quadratic fit over that window averages sensor noise out of the derivative without
     # blurring any phase the HMM could tell apart.
     w = max(3, 2 * (N // (2 * _FINEST_PHASES)) + 1)
-    V = savgol_filter(X, w, min(2, w - 1), deriv=1, axis=0, mode="interp") * (N - 1)
+    V = _savgol_derivative(X, w) * (N - 1)
     return np.hstack([X, V])
 
 

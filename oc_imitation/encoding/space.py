@@ -110,9 +110,9 @@ class GestureSpace(NamedTuple):
         array, shape (n_samples,)
         """
         D, L = self.projection.shape
-        u = self._centred(X, lengths)
         if L >= D:
-            return np.zeros(len(u))
+            return np.zeros(len(X))
+        u = self._centred(X, lengths)
         V = self.projection / np.linalg.norm(self.projection, axis=0)
         e2 = np.maximum((u ** 2).sum(axis=1) - ((u @ V) ** 2).sum(axis=1), 0.0)
         m = D - L
