@@ -132,8 +132,8 @@ def _table(summary: dict) -> str:
                 f"{'none' if threshold is None else format(threshold, '.4g')})")
     held = ", ".join("-inf" if v is None else format(v, ".4g")
                      for v in summary["held_out_log_likelihood"])
-    rows.append(f"held-out log-likelihood of each demonstration (threshold = their median - 3 "
-                f"robust SD): {held}")
+    rows.append(f"held-out log-likelihood of each demonstration (threshold = their 99.5 % "
+                f"Student-t lower prediction bound, an outlier clipped): {held}")
     over_time = summary["weights_mode"] == "time-varying"
     for r in summary["representations"]:
         to = "" if r["chosen"] == "absolute" or r["object"] == "object" else f" (to {r['object']})"
