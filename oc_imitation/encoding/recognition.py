@@ -10,10 +10,12 @@ recognisers. Positions alone say where the hand is, not which way it goes: a ges
 backwards, or two that cross the same places in another order, are told apart only by the
 transitions, which a fully-connected HMM barely constrains. Its gesture space
 (:mod:`.space`) gives the velocity block the same total variance as the positions
-(:func:`velocity_scale`) and keeps every principal direction the sensors resolve (the HMM
-retrieval reads keeps 95 % of the variance, enough to regenerate the gesture; the small
-directions are what tells two similar gestures apart, and in an isotropic residual they
-were lost).
+(:func:`velocity_scale`) and keeps every principal direction the sensors resolve, at most
+as many as a state's full-covariance Gaussian can estimate (:func:`estimable_components`).
+The HMM retrieval reads keeps 95 % of the variance, enough to regenerate the gesture; the
+small directions are what tells two similar gestures apart, and in an isotropic residual
+they were lost. The velocity is a Savitzky-Golay derivative over 1/20 of the gesture (the
+finest phase BIC's 20 states resolve), so that sensor noise is not amplified.
 
 Score: the log-likelihood of the demonstration in signal units
 ------------------------------------------------------------------
