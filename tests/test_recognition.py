@@ -247,8 +247,7 @@ def test_one_dimensional_signals():
             assert np.all(np.isfinite(list(scores.values())))
             assert max(scores, key=scores.get) == k
             assert models[k].belongs(demo)
-    # (In one dimension the threshold's floor, sqrt(1/2) nats per sample, is wider than what
-    # separates these three: belongs does not reject them, the argmax tells them apart.)
+            assert not any(m.belongs(demo) for j, m in models.items() if j != k), (k, scores)
 
 
 def _sensor_classes(seed: int) -> dict[str, list[np.ndarray]]:
