@@ -49,8 +49,8 @@ def test_hammer_conditions_differ_only_in_the_left_arm():
     assert static == random
     s, r = load_task("hammer-static"), load_task("hammer-random")
     assert (s.seed, s.objects, s.simulator.stiffness) == (r.seed, r.objects, r.simulator.stiffness)
-    assert not s.simulator.params["left_random"] and r.simulator.params["left_random"]
-    assert set(r.simulator.params["left_random_box"]) <= {"l_sfe", "l_saa", "l_shr", "l_eb"}
+    assert not s.simulator.params.left_random and r.simulator.params.left_random
+    assert set(r.simulator.params.left_random_box) <= {"l_sfe", "l_saa", "l_shr", "l_eb"}
 
 
 def test_hammer_conditions_share_the_right_arm_demonstrations(monkeypatch):
@@ -90,7 +90,7 @@ def test_demonstrator_stiffness_is_not_a_per_joint_constant(monkeypatch):
     assert np.all((k >= lo) & (k <= hi))
     assert np.all(k.std(axis=0) > 0.05 * (hi - lo))          # no joint keeps one stiffness
     assert len(set(np.argmin(k, axis=1))) > 1                 # nor is always the softest
-    assert "posture_weights" not in config.simulator.params
+    assert not hasattr(config.simulator.params, "posture_weights")
 
 
 def test_hand_signals_are_tracker_measurements(monkeypatch):

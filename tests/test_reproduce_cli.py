@@ -149,10 +149,10 @@ def test_fondue_stirs_the_same_on_hoap2_and_the_panda(runs) -> None:
     # the tracker's 10 mm noise on the measured hands flattens the retrieved circle (58 % here)
     for path in paths:
         for axis in path[:, :2].T:
-            assert np.ptp(axis) > 0.45 * 2 * p["radius"]
+            assert np.ptp(axis) > 0.45 * 2 * p.radius
             # two full cycles at least in the last 85 % (4 crossings on the Panda since the
             # hands are measured with the tracker's noise, 5 of 6 expected before)
-            assert _crossings(axis) >= 2 * p["turns"] - 2
+            assert _crossings(axis) >= 2 * p.turns - 2
     np.testing.assert_allclose(np.ptp(panda[:, :2], axis=0), np.ptp(hoap[:, :2], axis=0),
                                rtol=0.25)
     assert not joints[0] & joints[1] and len(joints[1]) == 7  # the fingers are locked

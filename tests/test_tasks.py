@@ -125,7 +125,7 @@ def test_fondue_reproduction_stirs(learnt):
     """Figs. 11, 14: the regenerated gesture keeps the demonstrated circles (3 turns of 2 cm
     radius inside the pan) and the reproduction at the pan's place stirs."""
     config, _, imitation = learnt("fondue")
-    turns, radius = config.simulator.params["turns"], config.simulator.params["radius"]
+    turns, radius = config.simulator.params.turns, config.simulator.params.radius
     names = list(imitation.names)
     rel = imitation.retrieved[:, [names.index(f"r_hand_rel_{a}") for a in "xy"]]
     # half the diameter at least: the tracker's 10 mm noise on a 20 mm circle is averaged into
@@ -145,7 +145,7 @@ def test_hammer_reproduction_strikes(learnt):
     """Figs. 15, 19: the regenerated right hand rises by most of the demonstrated lift above
     the nail and comes back down, once per strike."""
     config, _, imitation = learnt("hammer-static")
-    lift, strikes = config.simulator.params["lift"], config.simulator.params["strikes"]
+    lift, strikes = config.simulator.params.lift, config.simulator.params.strikes
     z = imitation.retrieved[:, list(imitation.names).index("r_hand_rel_z")]
     assert np.ptp(z) > 0.45 * lift  # 58 % at seed 5, flattened by the tracker's noise
     assert _crossings(z) >= 2 * strikes - 1
@@ -157,7 +157,7 @@ def test_ball_reproduction_lifts_the_ball(learnt):
     them needs the ball's own demonstrated motion, which the model retrieves (and which is 0
     for the still pan and nail)."""
     config, _, imitation = learnt("ball")
-    lift = config.simulator.params["lift"]
+    lift = config.simulator.params.lift
     names = list(imitation.names)
     rises = imitation.object_motion[:, [names.index(f"{h}_rel_z") for h in ("r_hand", "l_hand")]]
     assert np.all(rises[-1] > 0.7 * lift)

@@ -203,7 +203,16 @@ class ClosedFormSolver(StepSolver):
         return step.theta_dot  # no bounds (refused by solve): Eq. 13 is the answer
 
 
-def _installed(name: str) -> bool:
+def backend_names() -> list[str]:
+    """Names of every backend this package knows, installed or not, ``closed-form`` first
+    (no backend module is imported)."""
+    return list(_REGISTRY)
+
+
+def backend_installed(name: str) -> bool:
+    """Whether the backend ``name`` is known and can run here; imports its module only."""
+    if name not in _REGISTRY:
+        return False
     if name == "closed-form":
         return True
     try:
@@ -214,8 +223,9 @@ def _installed(name: str) -> bool:
 
 
 def available_backends() -> list[str]:
-    """Names of the backends that can run here, ``closed-form`` first."""
-    return [name for name in _REGISTRY if _installed(name)]
+    """Names of the backends that can run here, ``closed-form`` first (imports every backend
+    module; to check one name, :func:`backend_installed`)."""
+    return [name for name in _REGISTRY if backend_installed(name)]
 
 
 def bounded_backends() -> list[str]:
@@ -241,7 +251,7 @@ def make_solver(name: str, n: int, m: int, **options: Any) -> StepSolver:
     BackendError
         ``name`` is unknown or not installed; the message lists the available ones.
     """
-    if name not in _REGISTRY or not _installed(name):
+    if not backend_installed(name):
         why = "is not installed" if name in _REGISTRY else "is unknown"
         raise BackendError("backend", f"solver backend {name!r} {why}; available: "
                            f"{', '.join(available_backends())}")

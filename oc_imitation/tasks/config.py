@@ -27,13 +27,16 @@ to it, and the cost map moves it across the grid.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import difflib
 import math
 import os
+import typing
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any, NamedTuple
 
-from ..control.backends import available_backends
+from ..control.backends import available_backends, backend_installed
 from ..demonstrations.dataset import AXES, GROUPS, HANDS, TASK_OBJECT, Signal
 from ..exceptions import ConfigError, RobotError
 from ..fileio import read_toml
@@ -41,6 +44,7 @@ from ..kinematics.robot import Robot
 from ..metric.timevarying import WEIGHT_MODES
 from ..resources import problems_dir, robot_names, robot_path
 from ..sweeps.cost_map import ENGINES, GridSpec
+from .gestures import GESTURES, Gesture, JointBox, Joints, Rule, Xyz
 
 #: The keys of each table of a config; anything else is a ConfigError ("did you mean ...").
 KEYS: dict[str, tuple[str, ...]] = {
@@ -86,7 +90,8 @@ class SimulatorSpec(NamedTuple):
     tracking_noise: float
     rate_hz: float
     sim_rate_hz: float
-    params: dict
+    #: The gesture's parameters, ``[simulator.params]`` with the defaults filled in.
+    params: Gesture
     #: [low, high] of the demonstrator's posture stiffness, drawn per joint and per
     #: demonstration (log-uniform, the same range for every joint; :mod:`.simulator`).
     stiffness: tuple[float, float] = (0.1, 1.0)
@@ -275,61 +280,115 @@ def _objects(r: _Reader) -> tuple[ObjectSpec, ...]:
     return tuple(out)
 
 
-def _check_params(r: _Reader, params: dict, kinds: dict[str, str], required: tuple[str, ...],
-                  joints: list[str]) -> None:
-    """``[simulator.params]`` against the gesture's :data:`.gestures.PARAMS` and
-    :data:`.gestures.REQUIRED_PARAMS`."""
-    missing = [key for key in required if key not in params]
+def _is_number(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+_DEGREES = Rule("a number (deg)", _is_number)
+_DEGREE_RANGE = Rule("[low, high] in deg", lambda v: isinstance(v, list) and len(v) == 2
+                     and all(map(_is_number, v)) and v[0] <= v[1])
+
+
+def _joint_table(r: _Reader, key: str, v: Any, each: Rule, joints: list[str]) -> dict:
+    """A table of joint names of the robot, each value obeying ``each``."""
+    if not isinstance(v, dict):
+        raise r.fail(key, f"expected a table of joint names, got {v!r}")
+    for name, value in v.items():
+        if name not in joints:
+            raise r.fail(key, f"{name!r} is not a joint of the robot ({', '.join(joints)})")
+        if not each.holds(value):
+            raise r.fail(f"{key}.{name}", f"expected {each.text}, got {value!r}")
+    return v
+
+
+def _parse_number(r: _Reader, key: str, v: Any, joints: list[str]) -> float:
+    if not _is_number(v):
+        raise r.fail(key, f"expected a number, got {v!r}")
+    return float(v)
+
+
+def _parse_bool(r: _Reader, key: str, v: Any, joints: list[str]) -> bool:
+    if not isinstance(v, bool):
+        raise r.fail(key, f"expected true or false, got {v!r}")
+    return v
+
+
+def _parse_str(r: _Reader, key: str, v: Any, joints: list[str]) -> str:
+    if not isinstance(v, str):
+        raise r.fail(key, f"expected a string, got {v!r}")
+    return v
+
+
+def _parse_joints(r: _Reader, key: str, v: Any, joints: list[str]) -> dict[str, float]:
+    return {name: float(a) for name, a in _joint_table(r, key, v, _DEGREES, joints).items()}
+
+
+def _parse_joint_box(r: _Reader, key: str, v: Any,
+                     joints: list[str]) -> dict[str, tuple[float, float]]:
+    return {name: (float(a[0]), float(a[1]))
+            for name, a in _joint_table(r, key, v, _DEGREE_RANGE, joints).items()}
+
+
+def _parse_joints_list(r: _Reader, key: str, v: Any,
+                       joints: list[str]) -> tuple[dict[str, float], ...]:
+    if not isinstance(v, list) or not v:
+        raise r.fail(key, f"expected a list of joint tables, got {v!r}")
+    return tuple(_parse_joints(r, f"{key}[{k}]", item, joints) for k, item in enumerate(v))
+
+
+#: How a gesture parameter of each type is read from TOML (:func:`_gesture`).
+_PARSERS: dict[Any, Callable[[_Reader, str, Any, list[str]], Any]] = {
+    float: _parse_number,
+    bool: _parse_bool,
+    str: _parse_str,
+    str | None: _parse_str,
+    Xyz: lambda r, key, v, joints: r.numbers(v, 3, key),
+    Joints: _parse_joints,
+    JointBox: _parse_joint_box,
+    tuple[Joints, ...]: _parse_joints_list,
+}
+
+
+def _gesture(r: _Reader, name: str, params: dict, joints: list[str]) -> Gesture:
+    """The gesture ``name`` built from ``[simulator.params]``: each key a field of its
+    dataclass, read by the field's type (:data:`_PARSERS`) and checked by its
+    ``metadata["rule"]``; missing fields take their defaults; unknown keys are refused."""
+    cls, w = GESTURES[name], "[simulator.params]"
+    # the gesture's own parameters first, then those every gesture has (keyword-only)
+    fields = {f.name: f for f in sorted(dataclasses.fields(cls), key=lambda f: bool(f.kw_only))
+              if f.init}
+    types = typing.get_type_hints(cls)
+    missing = [key for key, f in fields.items() if key not in params
+               and f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING]
     if missing:
-        raise r.fail("[simulator.params]", f"missing {', '.join(missing)}")
-    def number(v: Any) -> bool:
-        return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-
-    def joint_table(key: str, v: Any, each) -> None:
-        if not isinstance(v, dict):
-            raise r.fail(key, f"expected a table of joint names, got {v!r}")
-        for name, value in v.items():
-            if name not in joints:
-                raise r.fail(key, f"{name!r} is not a joint of the robot ({', '.join(joints)})")
-            if not each(value):
-                raise r.fail(f"{key}.{name}", f"expected {each.__doc__}, got {value!r}")
-
-    def pair(v: Any) -> bool:
-        """[low, high] in deg"""
-        return isinstance(v, list) and len(v) == 2 and all(map(number, v)) and v[0] <= v[1]
-
-    def degrees(v: Any) -> bool:
-        """a number (deg)"""
-        return number(v)
-
+        raise r.fail(w, f"missing {', '.join(missing)}")
+    values = {}
     for key, value in params.items():
-        name = f"[simulator.params] {key}"
-        kind = kinds.get(key)
-        if kind is None:
-            raise r.fail(name, f"unknown parameter; this gesture takes {', '.join(kinds)}")
-        if kind == "number" and not number(value):
-            raise r.fail(name, f"expected a number, got {value!r}")
-        if kind == "bool" and not isinstance(value, bool):
-            raise r.fail(name, f"expected true or false, got {value!r}")
-        if kind == "str" and not isinstance(value, str):
-            raise r.fail(name, f"expected a string, got {value!r}")
-        if kind == "xyz":
-            r.numbers(value, 3, name)
-        if kind == "joints":
-            joint_table(name, value, degrees)
-        if kind == "joint_box":
-            joint_table(name, value, pair)
-        if kind == "joints_list":
-            if not isinstance(value, list) or not value:
-                raise r.fail(name, f"expected a list of joint tables, got {value!r}")
-            for k, item in enumerate(value):
-                joint_table(f"{name}[{k}]", item, degrees)
+        where = f"{w} {key}"
+        if key not in fields:
+            close = difflib.get_close_matches(key, fields, n=1, cutoff=0.6)
+            hint = f"did you mean {close[0]!r}?" if close else f"this gesture takes {', '.join(fields)}"
+            raise r.fail(where, f"unknown parameter; {hint}")
+        values[key] = _PARSERS[types[key]](r, where, value, joints)
+        rule = fields[key].metadata.get("rule")
+        if rule is not None and not rule.holds(values[key]):
+            raise r.fail(where, f"expected {rule.text}, got {value!r}")
+    gesture = cls(**values)
+    broken = gesture.broken_rules()
+    if broken:
+        key, rule_text = broken[0]
+        raise r.fail(f"{w} {key}", rule_text)
+    return gesture
 
 
 def _simulator(r: _Reader, joints: list[str]) -> SimulatorSpec:
     t, w = r.table("simulator"), "[simulator]"
+    gesture = r.get(t, "gesture", str, where=w)
+    if gesture not in GESTURES:
+        raise r.fail(f"{w} gesture", f"unknown gesture {gesture!r}; "
+                     f"known: {', '.join(sorted(GESTURES))}")
     sim = SimulatorSpec(
-        gesture=r.get(t, "gesture", str, where=w),
+        gesture=gesture,
         n_demos=r.integer(t, "n_demos", 5, 2, MAX_DEMOS, where=w),
         duration=r.numbers(t.get("duration", [5.0, 7.0]), 2, f"{w} duration", positive=True),
         time_warp=r.get(t, "time_warp", float, 0.2, where=w),
@@ -337,13 +396,8 @@ def _simulator(r: _Reader, joints: list[str]) -> SimulatorSpec:
         tracking_noise=r.get(t, "tracking_noise", float, 0.01, where=w),
         rate_hz=r.get(t, "rate_hz", float, 15.0, where=w),
         sim_rate_hz=r.get(t, "sim_rate_hz", float, 60.0, where=w),
-        params=r.get(t, "params", dict, {}, where=w),
+        params=_gesture(r, gesture, r.get(t, "params", dict, {}, where=w), joints),
         stiffness=r.numbers(t.get("stiffness", [0.1, 1.0]), 2, f"{w} stiffness", positive=True))
-    from .gestures import GESTURES, PARAMS, REQUIRED_PARAMS  # the gesture names live with the gestures
-    if sim.gesture not in GESTURES:
-        raise r.fail(f"{w} gesture", f"unknown gesture {sim.gesture!r}; "
-                     f"known: {', '.join(sorted(GESTURES))}")
-    _check_params(r, sim.params, PARAMS[sim.gesture], REQUIRED_PARAMS[sim.gesture], joints)
     if not 0 <= sim.time_warp < 1:
         raise r.fail(f"{w} time_warp", "expected a number in [0, 1)")
     if sim.gesture_noise < 0 or sim.tracking_noise < 0:
@@ -372,7 +426,7 @@ def _reproduction(r: _Reader, backend: str | None, weights: str | None = None) -
         raise r.fail(f"{w} weights" if weights is None else "--weights",
                      f"unknown weights {mode!r}; choose one of {', '.join(WEIGHT_MODES)}")
     name = backend if backend is not None else r.get(t, "backend", str, "closed-form", where=w)
-    if name not in available_backends():
+    if not backend_installed(name):  # imports that backend only; the message lists them all
         raise r.fail(f"{w} backend" if backend is None else "--solver",
                      f"unknown backend {name!r}; choose one of {', '.join(available_backends())}")
     n_samples = r.integer(t, "n_samples", 100, 10, MAX_SAMPLES, where=w)
@@ -465,7 +519,6 @@ def load_task(name_or_path: str | os.PathLike, backend: str | None = None,
 def _check_names(r: _Reader, config: TaskConfig) -> None:
     """The signals' end effectors and objects (parsed from their names) against
     ``[robot] end_effectors`` and ``[objects]``, and the gesture's hands against the former."""
-    from .gestures import HANDS_NEEDED, OBJECTS_NEEDED
     ee, objects = config.end_effectors, [o.name for o in config.objects]
     for s in config.signals:
         where = f"[signals] {s.group}"
@@ -483,11 +536,11 @@ def _check_names(r: _Reader, config: TaskConfig) -> None:
                          f"({', '.join(objects)})")
         if s.relative_to == HANDS and len(ee) < 2:
             raise r.fail(where, f"{s.name!r} needs two [robot] end_effectors")
-    wanted = OBJECTS_NEEDED.get(config.simulator.gesture, 1)
+    wanted = config.simulator.params.objects_needed
     if len(objects) < wanted:
         raise r.fail("[objects]", f"gesture {config.simulator.gesture!r} needs {wanted} objects; "
                      f"{len(objects)} given")
-    needed = HANDS_NEEDED[config.simulator.gesture]
+    needed = config.simulator.params.hands_needed
     if len(ee) < needed:
         raise r.fail("[robot] end_effectors", f"gesture {config.simulator.gesture!r} guides "
                      f"{needed} end effectors; {len(ee)} given")

@@ -1,42 +1,72 @@
 """What the demonstrator does in each task: the task's invariant as targets over the phase.
 
-A gesture maps the phase ``s`` of a demonstration (0 at its start, 1 at its end, already time
-warped) and this demonstration's object positions to :class:`Targets`: where the person guides
-each hand, which posture the arms keep where no hand is guided, and where the objects are.
-How stiffly the demonstrator holds each joint about that posture is not the gesture's to say:
-the shipped gestures give every joint the same relative stiffness 1 and :mod:`.simulator`
-draws the stiffnesses at random per demonstration (``[simulator] stiffness``), so that no
-joint is told in advance to be the one that varies. The simulator then drives the robot
-through these targets with the project's controller and records it.
+A gesture is a frozen dataclass of its parameters (the config's ``[simulator.params]``, units
+in each field's ``metadata["unit"]``, defaults as field defaults; :func:`.config.load_task`
+builds and checks it from the TOML table generically, by the fields' types and
+``metadata["rule"]``). Its :meth:`Gesture.targets` maps the phase ``s`` of a demonstration (0
+at its start, 1 at its end, already time warped) and this demonstration's object positions to
+:class:`Targets`: where the person guides each hand, which posture the arms keep where no hand
+is guided, and where the objects are. How stiffly the demonstrator holds each joint about that
+posture is not the gesture's to say: the shipped gestures give every joint the same relative
+stiffness 1 and :mod:`.simulator` draws the stiffnesses at random per demonstration
+(``[simulator] stiffness``), so that no joint is told in advance to be the one that varies.
+The simulator then drives the robot through these targets with the project's controller and
+records it.
 
-Gestures, one per experiment of the paper:
+Gestures, one per experiment of the paper (:data:`GESTURES`, by ``[simulator] gesture``):
 
-* ``stir`` (Sec. 4.1, fondue): the left hand holds the pan's handle, the right hand circles
-  inside the pan.
-* ``hammer`` (Sec. 4.2): the right hand rises above the nail and slams down on it; the left
-  arm rests in one posture (``left_random = false``) or in a random one per demonstration.
-* ``grasp`` (Sec. 4.3, ball): both hands close on the ball from the sides, then lift it; the
-  ball is still in the first part and moves with the hands in the second.
-* ``pick_place`` (issue 15, the paper's Sec. 5 future work): the right hand goes from its
-  rest place down to a cube standing on a first pad, holds it, carries it over to a second
-  pad, lets it go, and returns to rest. The demonstrator only moves the hand
+* :class:`Stir` (``stir``, Sec. 4.1, fondue): the left hand holds the pan's handle, the right
+  hand circles inside the pan.
+* :class:`Hammer` (``hammer``, Sec. 4.2): the right hand rises above the nail and slams down
+  on it; the left arm rests in one posture (``left_random = false``) or in a random one per
+  demonstration.
+* :class:`Grasp` (``grasp``, Sec. 4.3, ball): both hands close on the ball from the sides,
+  then lift it; the ball is still in the first part and moves with the hands in the second.
+* :class:`PickPlace` (``pick_place``, issue 15, the paper's Sec. 5 future work): the right
+  hand goes from its rest place down to a cube standing on a first pad, holds it, carries it
+  over to a second pad, lets it go, and returns to rest. The demonstrator only moves the hand
   there; which description matters when is for the learner to find.
-* ``sfigure`` (Figs. 1-2): the planar hand draws a path given by the caller (LASA ``Sshape``),
-  each demonstration from another starting configuration (elbow up or down).
+* :class:`SFigure` (``sfigure``, Figs. 1-2): the planar hand draws a LASA handwriting shape
+  (``Sshape``), each demonstration from another starting configuration (elbow up or down):
+  demonstration k is a :class:`FollowPath` of LASA's demonstration k
+  (:meth:`Gesture.demonstrations`).
 
 The hands are the config's ``[robot] end_effectors``, in order: the first is the acting
 (right) hand, the second the other one; the task's object is the config's first object,
-whatever it is called. Angles in the params are in degrees (as the HOAP-2 postures in the configs), lengths in m.
+whatever it is called. Angles in the params are in degrees (as the HOAP-2 postures in the
+configs), lengths in m.
 """
 
 from __future__ import annotations
 
-from typing import NamedTuple
-from collections.abc import Callable
+import abc
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
 
 from ..kinematics.robot import Robot
+from ..resources import robot_path
+
+#: Joint name -> angle [deg]; joints not named are at 0 deg.
+Joints = Mapping[str, float]
+#: Joint name -> (low, high) [deg].
+JointBox = Mapping[str, tuple[float, float]]
+#: A point or offset (x, y, z) [m] in the robot's root frame.
+Xyz = tuple[float, float, float]
+
+
+class Rule(NamedTuple):
+    """A rule a parameter's value obeys beyond its type; ``text`` completes "expected ..."."""
+
+    text: str
+    holds: Callable[[Any], bool]
+
+
+def meta(unit: str, rule: Rule | None = None) -> dict[str, Any]:
+    """The ``metadata`` of a gesture parameter: its unit and, if any, its :class:`Rule`."""
+    return {"unit": unit, "rule": rule}
 
 
 class Targets(NamedTuple):
@@ -64,7 +94,7 @@ class Targets(NamedTuple):
     start: np.ndarray | None = None
 
 
-def joint_vector(robot: Robot, degrees: dict, default: float = 0.0) -> np.ndarray:
+def joint_vector(robot: Robot, degrees: Joints, default: float = 0.0) -> np.ndarray:
     """Joint values given by name in degrees, as a vector in the robot's order [rad]."""
     q = np.full(robot.n, np.radians(default))
     for name, value in degrees.items():
@@ -72,18 +102,10 @@ def joint_vector(robot: Robot, degrees: dict, default: float = 0.0) -> np.ndarra
     return q
 
 
-def task_object(objects: dict) -> tuple[str, np.ndarray]:
+def task_object(objects: Mapping[str, np.ndarray]) -> tuple[str, np.ndarray]:
     """The task's object (the config's first one): its name and position (3,) [m]."""
     name = next(iter(objects))
     return name, np.asarray(objects[name], float)
-
-
-def hands(robot: Robot, needed: int, gesture: str) -> tuple[str, ...]:
-    """The first ``needed`` end-effector frames of the robot: the acting hand, then the other."""
-    if len(robot.end_effectors) < needed:
-        raise ValueError(f"gesture {gesture!r} needs {needed} end effectors, "
-                         f"the config gives {len(robot.end_effectors)}")
-    return robot.end_effectors[:needed]
 
 
 def _constant(path: np.ndarray, n: int) -> np.ndarray:
@@ -95,59 +117,168 @@ def _smoothstep(u: np.ndarray) -> np.ndarray:
     return u * u * (3.0 - 2.0 * u)
 
 
-def stir(robot: Robot, s: np.ndarray, objects: dict, p: dict, rng: np.random.Generator) -> Targets:
-    """Fondue: right hand circles ``turns`` times (radius ``radius``) at ``height`` above the
-    pan; left hand holds the handle at ``handle`` from the pan."""
-    name, pan = task_object(objects)
-    phi = 2 * np.pi * p.get("turns", 3) * s
-    r = p.get("radius", 0.02)
-    right = pan + np.c_[r * np.cos(phi), r * np.sin(phi), np.full_like(s, p.get("height", 0.03))]
-    left = pan + np.asarray(p.get("handle", [0.0, 0.08, 0.02]))
-    posture = joint_vector(robot, p["posture"])
-    guided = {robot.end_effectors[0]: right}
-    if len(robot.end_effectors) > 1:  # the other hand, if any, holds the handle
-        guided[robot.end_effectors[1]] = _constant(left, len(s))
-    return Targets(guided, _constant(posture, len(s)),
-                   np.ones(robot.n), {name: _constant(pan, len(s))})
+_SHIPPED_OR_URDF = Rule("a shipped robot's name or the path of a .urdf file",
+                        lambda name: robot_path(name).is_file())
+_OPEN_UNIT = Rule("a number in (0, 1)", lambda v: 0.0 < v < 1.0)
+_POSITIVE = Rule("a positive number", lambda v: v > 0.0)
 
 
-def hammer(robot: Robot, s: np.ndarray, objects: dict, p: dict, rng: np.random.Generator) -> Targets:
-    """Hammering: ``strikes`` times, the right hand rises ``lift`` above the nail and slams
-    down; the left arm keeps ``left_posture`` or, with ``left_random``, a random posture drawn
-    once per demonstration within ``left_random_box`` (deg, [low, high] per joint)."""
-    name, nail = task_object(objects)
-    strikes, lift = p.get("strikes", 3), p.get("lift", 0.06)
-    u = (s * strikes) % 1.0
-    # slow rise, quick slam: the hand spends most of each strike above the nail
-    height = lift * np.where(u < 0.7, _smoothstep(u / 0.7), 1.0 - _smoothstep((u - 0.7) / 0.3))
-    right = nail + np.c_[np.zeros_like(s), np.zeros_like(s), height + p.get("contact", 0.01)]
-    posture = joint_vector(robot, p["posture"])
-    # drawn in both conditions, so that the two consume the same random numbers and differ
-    # only in the left arm (same right-arm demonstrations at the same seed)
-    draw = rng.uniform(0.0, 1.0, robot.n)
-    if p.get("left_random", False):
-        for joint, (lo, hi) in p["left_random_box"].items():
-            j = robot.joint_index(joint)
-            posture[j] = np.radians(lo + (hi - lo) * draw[j])
-    return Targets({robot.end_effectors[0]: right}, _constant(posture, len(s)),
-                   np.ones(robot.n),
-                   {name: _constant(nail, len(s))}, start=posture)
+@dataclass(frozen=True, kw_only=True)
+class Gesture(abc.ABC):
+    """The contract of a gesture: its parameters as fields, its targets per demonstration.
+
+    Parameters
+    ----------
+    demonstrator : str or None
+        Another body demonstrates than the one that imitates (Figs. 1-2): a shipped robot's
+        name or a URDF path, with the imitator's joint and end-effector names. None: the
+        imitator itself is guided.
+
+    Attributes
+    ----------
+    name : str
+        The gesture's name in ``[simulator] gesture``.
+    hands_needed, objects_needed : int
+        End effectors it guides (the first ones of ``[robot] end_effectors``; the others, if
+        any, keep their posture) and objects it needs in ``[objects]``.
+    """
+
+    name: ClassVar[str]
+    hands_needed: ClassVar[int] = 1
+    objects_needed: ClassVar[int] = 1
+
+    demonstrator: str | None = field(default=None, metadata=meta("robot", _SHIPPED_OR_URDF))
+
+    def broken_rules(self) -> list[tuple[str, str]]:
+        """Rules between parameters that these values break, as (parameter, rule) pairs."""
+        return []
+
+    def demonstrations(self, n_demos: int) -> Sequence[Gesture]:
+        """The gesture each of ``n_demos`` demonstrations performs: this one, each time."""
+        return (self,) * n_demos
+
+    def hands(self, robot: Robot) -> tuple[str, ...]:
+        """The end effectors the gesture guides: the acting hand, then the other."""
+        if len(robot.end_effectors) < self.hands_needed:
+            raise ValueError(f"gesture {self.name!r} needs {self.hands_needed} end effectors, "
+                             f"the robot has {len(robot.end_effectors)}")
+        return robot.end_effectors[:self.hands_needed]
+
+    @abc.abstractmethod
+    def targets(self, robot: Robot, s: np.ndarray, objects: Mapping[str, np.ndarray],
+                rng: np.random.Generator) -> Targets:
+        """What the demonstrator aims at over one demonstration.
+
+        Parameters
+        ----------
+        robot : Robot
+            The body guided (the demonstrator).
+        s : array, shape (n_samples,)
+            Phase, 0 to 1, already time warped.
+        objects : dict of str to array, shape (3,)
+            This demonstration's object positions [m], in the config's order.
+        rng : numpy.random.Generator
+            The simulation's stream, for the gestures that draw per demonstration.
+        """
 
 
-def grasp(robot: Robot, s: np.ndarray, objects: dict, p: dict, rng: np.random.Generator) -> Targets:
-    """Ball: hands start ``approach`` outside the ball's sides, close to ``half_width`` during
-    the first ``grasp_until`` of the phase, then lift the ball by ``lift``."""
-    right_hand, left_hand = hands(robot, HANDS_NEEDED["grasp"], "grasp")
-    name, ball0 = task_object(objects)
-    until, lift = p.get("grasp_until", 0.5), p.get("lift", 0.05)
-    close = _smoothstep(s / until)
-    up = lift * _smoothstep((s - until) / (1.0 - until))
-    ball = ball0 + np.c_[np.zeros_like(s), np.zeros_like(s), up]
-    half = p.get("half_width", 0.045) + p.get("approach", 0.04) * (1.0 - close)
-    side = np.c_[np.zeros_like(s), half, np.zeros_like(s)]
-    posture = joint_vector(robot, p["posture"])
-    return Targets({right_hand: ball - side, left_hand: ball + side}, _constant(posture, len(s)),
-                   np.ones(robot.n), {name: ball})
+@dataclass(frozen=True)
+class Stir(Gesture):
+    """Fondue (Sec. 4.1): the right hand circles ``turns`` times (radius ``radius`` [m]) at
+    ``height`` [m] above the pan; the left hand, if any, holds the handle at ``handle``
+    (xyz [m] from the pan); the arms keep ``posture`` (deg per joint)."""
+
+    name: ClassVar[str] = "stir"
+
+    posture: Joints = field(metadata=meta("deg"))
+    turns: float = field(default=3.0, metadata=meta("turns"))
+    radius: float = field(default=0.02, metadata=meta("m"))
+    height: float = field(default=0.03, metadata=meta("m"))
+    handle: Xyz = field(default=(0.0, 0.08, 0.02), metadata=meta("m"))
+
+    def targets(self, robot: Robot, s: np.ndarray, objects: Mapping[str, np.ndarray],
+                rng: np.random.Generator) -> Targets:
+        name, pan = task_object(objects)
+        phi = 2 * np.pi * self.turns * s
+        r = self.radius
+        right = pan + np.c_[r * np.cos(phi), r * np.sin(phi), np.full_like(s, self.height)]
+        left = pan + np.asarray(self.handle)
+        guided = {robot.end_effectors[0]: right}
+        if len(robot.end_effectors) > 1:  # the other hand, if any, holds the handle
+            guided[robot.end_effectors[1]] = _constant(left, len(s))
+        return Targets(guided, _constant(joint_vector(robot, self.posture), len(s)),
+                       np.ones(robot.n), {name: _constant(pan, len(s))})
+
+
+@dataclass(frozen=True)
+class Hammer(Gesture):
+    """Hammering (Sec. 4.2): ``strikes`` times, the right hand rises ``lift`` [m] above the
+    nail (from ``contact`` [m] above it) and slams down; the arms keep ``posture`` (deg per
+    joint), the left arm's joints of ``left_random_box`` (deg, [low, high] per joint) drawn
+    uniformly once per demonstration when ``left_random``."""
+
+    name: ClassVar[str] = "hammer"
+
+    posture: Joints = field(metadata=meta("deg"))
+    strikes: float = field(default=3.0, metadata=meta("strikes"))
+    lift: float = field(default=0.06, metadata=meta("m"))
+    contact: float = field(default=0.01, metadata=meta("m"))
+    left_random: bool = field(default=False, metadata=meta(""))
+    left_random_box: JointBox = field(default_factory=dict, metadata=meta("deg"))
+
+    def broken_rules(self) -> list[tuple[str, str]]:
+        if self.left_random and not self.left_random_box:
+            return [("left_random_box", "needed (the joints to draw) when left_random = true")]
+        return []
+
+    def targets(self, robot: Robot, s: np.ndarray, objects: Mapping[str, np.ndarray],
+                rng: np.random.Generator) -> Targets:
+        name, nail = task_object(objects)
+        u = (s * self.strikes) % 1.0
+        # slow rise, quick slam: the hand spends most of each strike above the nail
+        height = self.lift * np.where(u < 0.7, _smoothstep(u / 0.7),
+                                      1.0 - _smoothstep((u - 0.7) / 0.3))
+        right = nail + np.c_[np.zeros_like(s), np.zeros_like(s), height + self.contact]
+        posture = joint_vector(robot, self.posture)
+        # drawn in both conditions, so that the two consume the same random numbers and differ
+        # only in the left arm (same right-arm demonstrations at the same seed)
+        draw = rng.uniform(0.0, 1.0, robot.n)
+        if self.left_random:
+            for joint, (lo, hi) in self.left_random_box.items():
+                j = robot.joint_index(joint)
+                posture[j] = np.radians(lo + (hi - lo) * draw[j])
+        return Targets({robot.end_effectors[0]: right}, _constant(posture, len(s)),
+                       np.ones(robot.n), {name: _constant(nail, len(s))}, start=posture)
+
+
+@dataclass(frozen=True)
+class Grasp(Gesture):
+    """Ball (Sec. 4.3): the hands start ``approach`` [m] outside the ball's sides, close to
+    ``half_width`` [m] from its centre during the first ``grasp_until`` of the phase, then lift
+    the ball by ``lift`` [m]; the arms keep ``posture`` (deg per joint)."""
+
+    name: ClassVar[str] = "grasp"
+    hands_needed: ClassVar[int] = 2
+
+    posture: Joints = field(metadata=meta("deg"))
+    half_width: float = field(default=0.045, metadata=meta("m"))
+    approach: float = field(default=0.04, metadata=meta("m"))
+    grasp_until: float = field(default=0.5, metadata=meta("fraction of the phase", _OPEN_UNIT))
+    lift: float = field(default=0.05, metadata=meta("m"))
+
+    def targets(self, robot: Robot, s: np.ndarray, objects: Mapping[str, np.ndarray],
+                rng: np.random.Generator) -> Targets:
+        right_hand, left_hand = self.hands(robot)
+        name, ball0 = task_object(objects)
+        until = self.grasp_until
+        close = _smoothstep(s / until)
+        up = self.lift * _smoothstep((s - until) / (1.0 - until))
+        ball = ball0 + np.c_[np.zeros_like(s), np.zeros_like(s), up]
+        half = self.half_width + self.approach * (1.0 - close)
+        side = np.c_[np.zeros_like(s), half, np.zeros_like(s)]
+        return Targets({right_hand: ball - side, left_hand: ball + side},
+                       _constant(joint_vector(robot, self.posture), len(s)),
+                       np.ones(robot.n), {name: ball})
 
 
 #: Phase (fraction of the task) at which the pick-and-place hand reaches each waypoint:
@@ -156,46 +287,89 @@ def grasp(robot: Robot, s: np.ndarray, objects: dict, p: dict, rng: np.random.Ge
 PICK_PLACE_PHASES = (0.0, 0.2, 0.35, 0.6, 0.75, 1.0)
 
 
-def pick_place(robot: Robot, s: np.ndarray, objects: dict, p: dict,
-               rng: np.random.Generator) -> Targets:
-    """Pick and place: the first end effector goes from ``rest`` (xyz, m) onto the cube on
-    the first object (the pad it is picked from; the grasp at pad + ``grip``), holds it,
-    carries it over an arc ``lift`` high onto the second object (the pad it goes to),
+@dataclass(frozen=True)
+class PickPlace(Gesture):
+    """Pick and place: the first end effector goes from ``rest`` (xyz [m]) onto the cube on
+    the first object (the pad it is picked from; the grasp at pad + ``grip``, xyz [m]), holds
+    it, carries it over an arc ``lift`` [m] high onto the second object (the pad it goes to),
     holds, and returns to ``rest``; waypoints at :data:`PICK_PLACE_PHASES`, smoothstep in
-    between. The other arm keeps ``posture``."""
-    (hand,) = hands(robot, HANDS_NEEDED["pick_place"], "pick_place")
-    if len(objects) < OBJECTS_NEEDED["pick_place"]:
-        raise ValueError("pick_place needs two objects: where the cube is picked, where placed")
-    pick, place = list(objects)[:2]  # in the config's order
-    grip = np.asarray(p.get("grip", [0.0, 0.0, 0.0]), float)
-    a, b = np.asarray(objects[pick], float) + grip, np.asarray(objects[place], float) + grip
-    rest = np.asarray(p["rest"], float)
-    points = np.array([rest, a, a, b, b, rest])
-    phases = np.asarray(PICK_PLACE_PHASES)
-    k = np.clip(np.searchsorted(phases, s, side="right") - 1, 0, len(phases) - 2)
-    u = _smoothstep((s - phases[k]) / (phases[k + 1] - phases[k]))
-    path = points[k] + u[:, None] * (points[k + 1] - points[k])
-    carrying = k == 2  # the cube is lifted clear of the table on the way
-    path[:, 2] += np.where(carrying, p.get("lift", 0.04) * np.sin(np.pi * u), 0.0)
-    posture = joint_vector(robot, p["posture"])
-    n = len(s)
-    return Targets({hand: path}, _constant(posture, n),
-                   np.ones(robot.n),
-                   {o: _constant(objects[o], n) for o in (pick, place)})
+    between. The other arm keeps ``posture`` (deg per joint)."""
+
+    name: ClassVar[str] = "pick_place"
+    objects_needed: ClassVar[int] = 2
+
+    rest: Xyz = field(metadata=meta("m"))
+    posture: Joints = field(metadata=meta("deg"))
+    lift: float = field(default=0.04, metadata=meta("m"))
+    grip: Xyz = field(default=(0.0, 0.0, 0.0), metadata=meta("m"))
+
+    def targets(self, robot: Robot, s: np.ndarray, objects: Mapping[str, np.ndarray],
+                rng: np.random.Generator) -> Targets:
+        (hand,) = self.hands(robot)
+        if len(objects) < self.objects_needed:
+            raise ValueError("pick_place needs two objects: where the cube is picked, where placed")
+        pick, place = list(objects)[:2]  # in the config's order
+        grip = np.asarray(self.grip, float)
+        a, b = np.asarray(objects[pick], float) + grip, np.asarray(objects[place], float) + grip
+        rest = np.asarray(self.rest, float)
+        points = np.array([rest, a, a, b, b, rest])
+        phases = np.asarray(PICK_PLACE_PHASES)
+        k = np.clip(np.searchsorted(phases, s, side="right") - 1, 0, len(phases) - 2)
+        u = _smoothstep((s - phases[k]) / (phases[k + 1] - phases[k]))
+        path = points[k] + u[:, None] * (points[k + 1] - points[k])
+        carrying = k == 2  # the cube is lifted clear of the table on the way
+        path[:, 2] += np.where(carrying, self.lift * np.sin(np.pi * u), 0.0)
+        n = len(s)
+        return Targets({hand: path}, _constant(joint_vector(robot, self.posture), n),
+                       np.ones(robot.n),
+                       {o: _constant(objects[o], n) for o in (pick, place)})
 
 
-def sfigure(robot: Robot, s: np.ndarray, objects: dict, p: dict, rng: np.random.Generator) -> Targets:
-    """S figure: the hand follows ``p["path"]`` (array, shape (n_path, 3), placed on the
-    object ``sheet``), starting from ``p["start"]`` (deg per joint, one demonstration's
-    branch)."""
-    path = np.asarray(p["path"], float)
-    name, sheet = task_object(objects)
-    u = np.linspace(0.0, 1.0, len(path))
-    hand = np.c_[[np.interp(s, u, path[:, k]) for k in range(3)]].T + sheet
-    start = joint_vector(robot, p["start"])
-    return Targets({robot.end_effectors[0]: hand}, _constant(start, len(s)),
-                   np.ones(robot.n),
-                   {name: _constant(sheet, len(s))}, start=start)
+@dataclass(frozen=True)
+class FollowPath(Gesture):
+    """The first hand follows ``path`` (array, shape (n_path, 3) [m], placed on the task's
+    object, at a uniform pace over the phase), the arms placed in and keeping ``start`` (deg
+    per joint). One demonstration of :class:`SFigure`; not a config gesture (a path is data,
+    not a parameter)."""
+
+    name: ClassVar[str] = "follow_path"
+
+    path: np.ndarray = field(compare=False, metadata=meta("m"))
+    start: Joints = field(metadata=meta("deg"))
+
+    def targets(self, robot: Robot, s: np.ndarray, objects: Mapping[str, np.ndarray],
+                rng: np.random.Generator) -> Targets:
+        path = np.asarray(self.path, float)
+        name, sheet = task_object(objects)
+        u = np.linspace(0.0, 1.0, len(path))
+        hand = np.c_[[np.interp(s, u, path[:, k]) for k in range(3)]].T + sheet
+        start = joint_vector(robot, self.start)
+        return Targets({robot.end_effectors[0]: hand}, _constant(start, len(s)),
+                       np.ones(robot.n), {name: _constant(sheet, len(s))}, start=start)
+
+
+@dataclass(frozen=True)
+class SFigure(Gesture):
+    """S figure (Figs. 1-2): demonstration k draws LASA's ``lasa`` demonstration k
+    (:func:`lasa_paths`, scaled so that its larger extent is ``size`` [m]) on the sheet, from
+    ``starts[k]`` (deg per joint, taken in turn: one branch of the arm each)."""
+
+    name: ClassVar[str] = "sfigure"
+
+    lasa: str = field(metadata=meta("LASA shape"))
+    starts: tuple[Joints, ...] = field(metadata=meta("deg"))
+    size: float = field(default=0.2, metadata=meta("m", _POSITIVE))
+
+    def demonstrations(self, n_demos: int) -> Sequence[Gesture]:
+        paths = lasa_paths(self.lasa, n_demos, self.size)
+        return tuple(FollowPath(path=paths[k % len(paths)], start=self.starts[k % len(self.starts)],
+                                demonstrator=self.demonstrator) for k in range(n_demos))
+
+    def targets(self, robot: Robot, s: np.ndarray, objects: Mapping[str, np.ndarray],
+                rng: np.random.Generator) -> Targets:
+        """None of its own: each demonstration draws its own path from its own start."""
+        raise TypeError("an S figure's demonstrations differ; take each one's targets from "
+                        "demonstrations(n_demos)")
 
 
 def lasa_paths(name: str, n_demos: int, size: float) -> list[np.ndarray]:
@@ -213,32 +387,6 @@ def lasa_paths(name: str, n_demos: int, size: float) -> list[np.ndarray]:
     return [np.c_[(d.values - centre) * scale, np.zeros(d.n_samples)] for d in demo_set.demos]
 
 
-#: Gesture functions by the name used in ``[simulator] gesture``.
-GESTURES: dict[str, Callable[..., Targets]] = {
-    "stir": stir, "hammer": hammer, "grasp": grasp, "sfigure": sfigure,
-    "pick_place": pick_place}
-
-#: ``[simulator.params]`` each gesture reads, and their kinds: ``number``, ``bool``, ``str``,
-#: ``xyz`` (3 numbers, m), ``joints`` (joint name -> deg), ``joint_box`` (joint name ->
-#: [low, high] deg), ``joints_list`` (a list of ``joints``, one per demonstration in turn).
-PARAMS: dict[str, dict[str, str]] = {
-    "stir": {"turns": "number", "radius": "number", "height": "number", "handle": "xyz",
-             "posture": "joints"},
-    "hammer": {"strikes": "number", "lift": "number", "contact": "number", "left_random": "bool",
-               "left_random_box": "joint_box", "posture": "joints"},
-    "grasp": {"half_width": "number", "approach": "number", "grasp_until": "number",
-              "lift": "number", "posture": "joints"},
-    "pick_place": {"rest": "xyz", "lift": "number", "grip": "xyz", "posture": "joints"},
-    "sfigure": {"demonstrator": "str", "lasa": "str", "size": "number",
-                "starts": "joints_list"},
-}
-#: End effectors a gesture guides (the first ones of ``[robot] end_effectors``); the others,
-#: if any, are left to their posture.
-HANDS_NEEDED: dict[str, int] = {"stir": 1, "hammer": 1, "grasp": 2, "sfigure": 1,
-                                "pick_place": 1}
-#: Objects each gesture needs in ``[objects]`` (1 where not listed).
-OBJECTS_NEEDED: dict[str, int] = {"pick_place": 2}
-#: The parameters a gesture cannot do without.
-REQUIRED_PARAMS: dict[str, tuple[str, ...]] = {
-    "stir": ("posture",), "hammer": ("posture",), "grasp": ("posture",),
-    "sfigure": ("lasa", "starts"), "pick_place": ("rest", "posture")}
+#: The config gestures by the name used in ``[simulator] gesture``.
+GESTURES: dict[str, type[Gesture]] = {
+    g.name: g for g in (Stir, Hammer, Grasp, SFigure, PickPlace)}

@@ -21,6 +21,7 @@ import numpy as np
 from ..demonstrations.dataset import AXES
 from ..imitate import Imitation, reproduce_at
 from .config import TaskConfig
+from .gestures import PickPlace
 from .imitation import task_imitation
 
 #: New (A, B) placements reproduced.
@@ -57,7 +58,8 @@ def compare_weights(config: TaskConfig, models: dict, backend: str | None = None
     ee = config.end_effectors[0]
     row = 3 * robot.end_effectors.index(ee)
     pick, place = (o.name for o in config.objects[:2])
-    grip = np.asarray(config.simulator.params.get("grip", [0.0, 0.0, 0.0]), float)
+    gesture = config.simulator.params
+    grip = np.asarray(gesture.grip if isinstance(gesture, PickPlace) else (0.0, 0.0, 0.0), float)
     entries, runs = [], []
     imitations = {mode: task_imitation(config, model, backend, robot, weights=mode)
                   for mode, model in models.items()}

@@ -203,7 +203,7 @@ def run_task(name_or_path: str | os.PathLike, out_dir: str | os.PathLike,
     trajectories_figure(summary, runs, demonstrated, out / "trajectories.png",
                         config.simulator.rate_hz, approach=APPROACH, relative=relative)
     write_run_scene(out / "scene.html", imitation, positions, runs, demonstrated, relative, config.name)
-    if "demonstrator" in config.simulator.params:  # Figs. 1-2: another body demonstrated
+    if config.simulator.params.demonstrator is not None:  # Figs. 1-2: another body demonstrated
         from .sfigure import write_sfigure
         errors = write_sfigure(config, demo_set, imitation, out / "sfigure.png", backend)
         summary["sfigure_hand_rmse"] = {k: round(v, 6) for k, v in errors.items()}

@@ -44,7 +44,8 @@ def write_sfigure(config: TaskConfig, demo_set: DemonstrationSet, imitation: Imi
         RMS distance [m] of the imitator's hand to the demonstrated path, per weighting
         (``"joints"``, ``"hand"``, ``"learnt"``), after the approach.
     """
-    demonstrator = Robot.from_urdf(robot_path(config.simulator.params["demonstrator"]), ARM_FRAMES)
+    body = config.simulator.params.demonstrator  # None: the imitator demonstrated itself
+    demonstrator = Robot.from_urdf(config.urdf if body is None else robot_path(body), ARM_FRAMES)
     shown = []
     for demo in demo_set.demos[:2]:  # the starts alternate: elbow up, elbow down
         theta = np.zeros((demo.n_samples, demonstrator.n))

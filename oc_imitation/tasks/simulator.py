@@ -46,7 +46,7 @@ from ..exceptions import ConfigError
 from ..kinematics.robot import Robot
 from ..resources import robot_path
 from .config import TaskConfig
-from .gestures import GESTURES, Targets, lasa_paths
+from .gestures import Targets
 
 #: How closely the demonstrator holds a guided hand on its target [m] (its rho in Eq. 6).
 HAND_TOLERANCE = 1e-3
@@ -179,7 +179,7 @@ def _record(config: TaskConfig, robot: Robot, t: np.ndarray, theta: np.ndarray,
     return np.column_stack(columns)
 
 
-def simulate(config: TaskConfig, random_state: int | None = None, params: dict | None = None) -> DemonstrationSet:
+def simulate(config: TaskConfig, random_state: int | None = None) -> DemonstrationSet:
     """Simulate the task's kinesthetic demonstrations.
 
     Parameters
@@ -187,38 +187,30 @@ def simulate(config: TaskConfig, random_state: int | None = None, params: dict |
     config : TaskConfig
     random_state : int, optional
         Seed; defaults to the config's ``seed``.
-    params : dict, optional
-        Per-call gesture parameters merged over ``[simulator.params]``; values that are lists
-        of one entry per demonstration are given to each demonstration in turn (the S figure's
-        LASA paths and starting branches).
 
     Returns
     -------
     DemonstrationSet
-        ``n_demos`` demonstrations at ``rate_hz``, signals as in the config.
+        ``n_demos`` demonstrations at ``rate_hz``, signals as in the config; demonstration k
+        performs the gesture's ``demonstrations(n_demos)[k]``
+        (:meth:`~.gestures.Gesture.demonstrations`).
     """
     sim = config.simulator
     rng = np.random.default_rng(config.seed if random_state is None else random_state)
-    robot = config.robot()
-    if "demonstrator" in sim.params:  # another body than the imitator's (Figs. 1-2)
-        robot = Robot.from_urdf(robot_path(sim.params["demonstrator"]), config.end_effectors)
-    gesture = GESTURES[sim.gesture]
-    per_demo = dict(params or {})
-    if "lasa" in sim.params:
-        per_demo.setdefault("path", lasa_paths(sim.params["lasa"], sim.n_demos,
-                                               sim.params.get("size", 0.2)))
-    if "starts" in sim.params:
-        per_demo.setdefault("start", sim.params["starts"])
+    gesture = sim.params
+    if gesture.demonstrator is None:
+        robot = config.robot()
+    else:  # another body than the imitator's (Figs. 1-2)
+        robot = Robot.from_urdf(robot_path(gesture.demonstrator), config.end_effectors)
+    performed = gesture.demonstrations(sim.n_demos)
     placed = _displacements(config, rng)
     demos = []
     for k in range(sim.n_demos):
-        p = dict(sim.params)
-        p.update({key: value[k % len(value)] for key, value in per_demo.items()})
         duration = rng.uniform(*sim.duration)
         n_sim = int(round(duration * sim.sim_rate_hz)) + 1
         s = time_warp(np.linspace(0.0, 1.0, n_sim), sim.time_warp, rng)
         objects = {name: at[k] for name, at in placed.items()}
-        targets = gesture(robot, s, objects, p, rng)
+        targets = performed[k].targets(robot, s, objects, rng)
         noisy = Targets(
             {ee: h + smooth_noise(n_sim, 3, sim.gesture_noise, rng) for ee, h in targets.hands.items()},
             targets.posture + smooth_noise(n_sim, robot.n, 5.0 * sim.gesture_noise, rng),
@@ -237,8 +229,8 @@ def simulate(config: TaskConfig, random_state: int | None = None, params: dict |
                             task_object=config.task_object.name)
 
 
-def simulate_to_folder(config: TaskConfig, path: str | Path, random_state: int | None = None,
-                       params: dict | None = None) -> DemonstrationSet:
+def simulate_to_folder(config: TaskConfig, path: str | Path,
+                       random_state: int | None = None) -> DemonstrationSet:
     """:func:`simulate`, then written as an ordinary demo folder (CSV + ``signals.toml``).
 
     The folder is staged beside ``path`` from the start and swapped in whole at the end
@@ -250,6 +242,6 @@ def simulate_to_folder(config: TaskConfig, path: str | Path, random_state: int |
 
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     with atomic_dir(path) as staging:
-        demo_set = simulate(config, random_state, params)
+        demo_set = simulate(config, random_state)
         write_demo_files(demo_set, staging)
     return demo_set
