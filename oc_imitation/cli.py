@@ -376,13 +376,13 @@ def _robot_urdf(text: str) -> Path:
 @command("reproduce", "reproduce a model on a robot (URDF) and write the jerk-limited "
          "trajectory to dispatch", _reproduce_args)
 def _cmd_reproduce(args: argparse.Namespace) -> int:
-    from .control.backends import available_backends
+    from .control.backends import available_backends, backend_installed
     from .exceptions import BackendError
 
     frames = _pairs(args.end_effector, "--end-effector", str.strip)
     objects = _pairs(args.object, "--object", _xyz)
     start = _pairs(args.start, "--start", _angle)
-    if args.solver not in available_backends():
+    if not backend_installed(args.solver):  # imports that backend only
         raise BackendError("--solver", f"unknown backend {args.solver!r}; choose one of "
                            f"{', '.join(available_backends())}")
     from .fileio import check_output_dir, remove_stale_temps
