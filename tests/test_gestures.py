@@ -197,3 +197,12 @@ def test_validating_a_config_imports_only_its_backend(monkeypatch, backend, impo
     with pytest.raises(ConfigError, match=r"--solver: unknown backend 'magic'; choose one of "
                                           r"closed-form, .*daqp"):
         load_task("fondue", backend="magic")
+
+
+def test_a_registered_backend_that_cannot_import_is_not_installed(monkeypatch):
+    monkeypatch.setitem(backends._REGISTRY, "gurobi", ("oc_imitation.control.no_such_qp", "X"))
+    assert "gurobi" in backends.backend_names() and not backends.backend_installed("gurobi")
+    assert "gurobi" not in backends.available_backends()
+    with pytest.raises(ConfigError, match=r"fondue.toml: \[reproduction\] backend: not installed "
+                                          r"here: backend 'gurobi'; choose one of closed-form"):
+        load_task("fondue", overrides={"reproduction": {"backend": "gurobi"}})

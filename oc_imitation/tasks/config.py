@@ -36,7 +36,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any, NamedTuple
 
-from ..control.backends import available_backends, backend_installed
+from ..control.backends import available_backends, backend_installed, backend_names
 from ..demonstrations.dataset import AXES, GROUPS, HANDS, TASK_OBJECT, Signal
 from ..exceptions import ConfigError, RobotError
 from ..fileio import read_toml
@@ -427,8 +427,9 @@ def _reproduction(r: _Reader, backend: str | None, weights: str | None = None) -
                      f"unknown weights {mode!r}; choose one of {', '.join(WEIGHT_MODES)}")
     name = backend if backend is not None else r.get(t, "backend", str, "closed-form", where=w)
     if not backend_installed(name):  # imports that backend only; the message lists them all
+        what = "unknown backend" if name not in backend_names() else "not installed here: backend"
         raise r.fail(f"{w} backend" if backend is None else "--solver",
-                     f"unknown backend {name!r}; choose one of {', '.join(available_backends())}")
+                     f"{what} {name!r}; choose one of {', '.join(available_backends())}")
     n_samples = r.integer(t, "n_samples", 100, 10, MAX_SAMPLES, where=w)
     positions = t.get("positions", "auto")
     if positions == "auto":  # picked from the cost map (tasks.positions)

@@ -184,9 +184,19 @@ class Gesture(abc.ABC):
 
 @dataclass(frozen=True)
 class Stir(Gesture):
-    """Fondue (Sec. 4.1): the right hand circles ``turns`` times (radius ``radius`` [m]) at
-    ``height`` [m] above the pan; the left hand, if any, holds the handle at ``handle``
-    (xyz [m] from the pan); the arms keep ``posture`` (deg per joint)."""
+    """Fondue (Sec. 4.1): the right hand stirs in the pan, the left hand holds its handle.
+
+    Parameters
+    ----------
+    posture : dict of str to float
+        Posture the arms keep [deg per joint].
+    turns : float
+        Circles the right hand draws over the demonstration.
+    radius, height : float
+        The circles' radius and height above the pan [m].
+    handle : (float, float, float)
+        Where the left hand (if any) holds the handle, from the pan [m].
+    """
 
     name: ClassVar[str] = "stir"
 
@@ -212,10 +222,22 @@ class Stir(Gesture):
 
 @dataclass(frozen=True)
 class Hammer(Gesture):
-    """Hammering (Sec. 4.2): ``strikes`` times, the right hand rises ``lift`` [m] above the
-    nail (from ``contact`` [m] above it) and slams down; the arms keep ``posture`` (deg per
-    joint), the left arm's joints of ``left_random_box`` (deg, [low, high] per joint) drawn
-    uniformly once per demonstration when ``left_random``."""
+    """Hammering (Sec. 4.2): the right hand rises above the nail and slams down on it.
+
+    Parameters
+    ----------
+    posture : dict of str to float
+        Posture the arms keep [deg per joint].
+    strikes : float
+        Strikes over the demonstration (a slow rise over 70 % of each, a quick slam).
+    lift, contact : float
+        How high the hand rises, from ``contact`` above the nail [m].
+    left_random : bool
+        The static condition (False) or the random one: the joints of ``left_random_box``
+        drawn uniformly once per demonstration.
+    left_random_box : dict of str to (float, float)
+        [low, high] per left-arm joint [deg]; needed when ``left_random``.
+    """
 
     name: ClassVar[str] = "hammer"
 
@@ -253,9 +275,21 @@ class Hammer(Gesture):
 
 @dataclass(frozen=True)
 class Grasp(Gesture):
-    """Ball (Sec. 4.3): the hands start ``approach`` [m] outside the ball's sides, close to
-    ``half_width`` [m] from its centre during the first ``grasp_until`` of the phase, then lift
-    the ball by ``lift`` [m]; the arms keep ``posture`` (deg per joint)."""
+    """Ball (Sec. 4.3): both hands close on the ball from the sides, then lift it.
+
+    Parameters
+    ----------
+    posture : dict of str to float
+        Posture the arms keep [deg per joint].
+    half_width : float
+        Each hand's distance from the ball's centre once closed [m].
+    approach : float
+        How much farther out the hands start [m].
+    grasp_until : float
+        Fraction of the phase, in (0, 1), by which the hands have closed; the lift follows.
+    lift : float
+        How high the ball is lifted [m].
+    """
 
     name: ClassVar[str] = "grasp"
     hands_needed: ClassVar[int] = 2
@@ -289,11 +323,22 @@ PICK_PLACE_PHASES = (0.0, 0.2, 0.35, 0.6, 0.75, 1.0)
 
 @dataclass(frozen=True)
 class PickPlace(Gesture):
-    """Pick and place: the first end effector goes from ``rest`` (xyz [m]) onto the cube on
-    the first object (the pad it is picked from; the grasp at pad + ``grip``, xyz [m]), holds
-    it, carries it over an arc ``lift`` [m] high onto the second object (the pad it goes to),
-    holds, and returns to ``rest``; waypoints at :data:`PICK_PLACE_PHASES`, smoothstep in
-    between. The other arm keeps ``posture`` (deg per joint)."""
+    """Pick and place (issue 15): the first end effector goes from ``rest`` onto the cube on
+    the first object (the pad it is picked from), holds it, carries it over an arc onto the
+    second object (the pad it goes to), holds, and returns to ``rest``; waypoints at
+    :data:`PICK_PLACE_PHASES`, smoothstep in between.
+
+    Parameters
+    ----------
+    rest : (float, float, float)
+        Where the hand starts and ends [m].
+    posture : dict of str to float
+        Posture the arms keep [deg per joint].
+    lift : float
+        Height of the carrying arc [m].
+    grip : (float, float, float)
+        The grasp's offset from each pad [m].
+    """
 
     name: ClassVar[str] = "pick_place"
     objects_needed: ClassVar[int] = 2
@@ -327,10 +372,16 @@ class PickPlace(Gesture):
 
 @dataclass(frozen=True)
 class FollowPath(Gesture):
-    """The first hand follows ``path`` (array, shape (n_path, 3) [m], placed on the task's
-    object, at a uniform pace over the phase), the arms placed in and keeping ``start`` (deg
-    per joint). One demonstration of :class:`SFigure`; not a config gesture (a path is data,
-    not a parameter)."""
+    """The first hand follows a path at a uniform pace over the phase: one demonstration of
+    :class:`SFigure` (not a config gesture: a path is data, not a parameter).
+
+    Parameters
+    ----------
+    path : array, shape (n_path, 3)
+        The hand's path, placed on the task's object [m].
+    start : dict of str to float
+        Configuration the arms are placed in and keep [deg per joint].
+    """
 
     name: ClassVar[str] = "follow_path"
 
@@ -350,9 +401,18 @@ class FollowPath(Gesture):
 
 @dataclass(frozen=True)
 class SFigure(Gesture):
-    """S figure (Figs. 1-2): demonstration k draws LASA's ``lasa`` demonstration k
-    (:func:`lasa_paths`, scaled so that its larger extent is ``size`` [m]) on the sheet, from
-    ``starts[k]`` (deg per joint, taken in turn: one branch of the arm each)."""
+    """S figure (Figs. 1-2): demonstration k draws LASA's demonstration k of the shape
+    ``lasa`` on the sheet from ``starts[k]`` (:meth:`demonstrations`).
+
+    Parameters
+    ----------
+    lasa : str
+        LASA Handwriting shape (``Sshape``), :func:`lasa_paths`.
+    starts : tuple of dict of str to float
+        Starting configurations [deg per joint], taken in turn (one branch of the arm each).
+    size : float
+        Larger extent of the drawn shape [m], > 0.
+    """
 
     name: ClassVar[str] = "sfigure"
 
