@@ -130,9 +130,9 @@ class Gesture(abc.ABC):
     Parameters
     ----------
     demonstrator : str or None
-        Another body demonstrates than the one that imitates (Figs. 1-2): a shipped robot's
-        name or a URDF path, with the imitator's joint and end-effector names. None: the
-        imitator itself is guided.
+        The body that demonstrates when it is not the imitator (Figs. 1-2): a shipped
+        robot's name or a URDF path, with the imitator's joint and end-effector names. None:
+        the imitator itself is guided.
 
     Attributes
     ----------
