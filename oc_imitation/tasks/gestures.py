@@ -26,7 +26,7 @@ Gestures, one per experiment of the paper (:data:`GESTURES`, by ``[simulator] ge
   hand goes from its rest place down to a cube standing on a first pad, holds it, carries it
   over to a second pad, lets it go, and returns to rest. The demonstrator only moves the hand
   there; which description matters when is for the learner to find.
-* :class:`SFigure` (``sfigure``, Figs. 1-2): the planar hand draws a LASA handwriting shape
+* :class:`DrawShape` (``sfigure``, Figs. 1-2): the planar hand draws a LASA handwriting shape
   (``Sshape``), each demonstration from another starting configuration (elbow up or down):
   demonstration k is a :class:`FollowPath` of LASA's demonstration k
   (:meth:`Gesture.demonstrations`).
@@ -373,7 +373,7 @@ class PickPlace(Gesture):
 @dataclass(frozen=True)
 class FollowPath(Gesture):
     """The first hand follows a path at a uniform pace over the phase: one demonstration of
-    :class:`SFigure` (not a config gesture: a path is data, not a parameter).
+    :class:`DrawShape` (not a config gesture: a path is data, not a parameter).
 
     Parameters
     ----------
@@ -400,9 +400,9 @@ class FollowPath(Gesture):
 
 
 @dataclass(frozen=True)
-class SFigure(Gesture):
-    """S figure (Figs. 1-2): demonstration k draws LASA's demonstration k of the shape
-    ``lasa`` on the sheet from ``starts[k]`` (:meth:`demonstrations`).
+class DrawShape(Gesture):
+    """The S figure (Figs. 1-2; ``sfigure``): demonstration k draws LASA's demonstration k of
+    the handwriting shape ``lasa`` on the sheet from ``starts[k]`` (:meth:`demonstrations`).
 
     Parameters
     ----------
@@ -449,4 +449,4 @@ def lasa_paths(name: str, n_demos: int, size: float) -> list[np.ndarray]:
 
 #: The config gestures by the name used in ``[simulator] gesture``.
 GESTURES: dict[str, type[Gesture]] = {
-    g.name: g for g in (Stir, Hammer, Grasp, SFigure, PickPlace)}
+    g.name: g for g in (Stir, Hammer, Grasp, DrawShape, PickPlace)}
