@@ -15,12 +15,12 @@ import pytest
 from oc_imitation.control import backends
 from oc_imitation.exceptions import ConfigError
 from oc_imitation.kinematics.robot import Robot
+from oc_imitation.resources import problems_dir
 from oc_imitation.tasks import gestures, simulator
 from oc_imitation.tasks.config import load_task
 from oc_imitation.tasks.gestures import GESTURES, FollowPath, Gesture, Targets
 
-from conftest import PROBLEMS
-
+PROBLEMS = problems_dir()
 SHIPPED = sorted(p.stem for p in PROBLEMS.glob("*.toml"))
 
 
