@@ -8,6 +8,7 @@ import dataclasses
 import importlib
 import tomllib
 from collections.abc import Mapping
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -15,7 +16,7 @@ import pytest
 from oc_imitation.control import backends
 from oc_imitation.exceptions import ConfigError
 from oc_imitation.kinematics.robot import Robot
-from oc_imitation.resources import problems_dir
+from oc_imitation.resources import problems_dir, robot_path
 from oc_imitation.tasks import gestures, simulator
 from oc_imitation.tasks.config import load_task
 from oc_imitation.tasks.gestures import GESTURES, FollowPath, Gesture, Targets
@@ -50,13 +51,17 @@ def test_shipped_params_become_their_gesture_with_defaults(task):
     assert type(g) is GESTURES[raw["gesture"]]
     fields = {f.name: f for f in dataclasses.fields(g)}
     for key, value in raw["params"].items():  # every key of the file, unchanged in value
-        assert _plain(getattr(g, key)) == value, key
+        parsed = getattr(g, key)
+        if isinstance(parsed, Path):  # a robot's name: its URDF
+            assert parsed == robot_path(value) and parsed.is_file()
+        else:
+            assert _plain(parsed) == value, key
     for key, f in fields.items():  # the rest: the field's default
         if key not in raw["params"]:
             default = f.default_factory() if f.default is dataclasses.MISSING else f.default
             assert getattr(g, key) == default, key
     with pytest.raises(dataclasses.FrozenInstanceError):
-        g.demonstrator = "x"  # type: ignore[misc]
+        g.demonstrator = None  # type: ignore[misc]
 
 
 def test_every_config_gesture_field_has_a_unit_and_a_parser():
@@ -92,8 +97,8 @@ def test_a_default_is_the_value_written_out():
     ({"posture": {"r_sfe": "up"}}, ["[simulator.params] posture.r_sfe", "expected a number (deg)"]),
     ({"posture": [10, 20]}, ["[simulator.params] posture", "expected a table of joint names"]),
     ({"demonstrator": "no-such-robot"},
-     ["[simulator.params] demonstrator", "expected a shipped robot's name or the path of a "
-      ".urdf file, got 'no-such-robot'"]),
+     ["[simulator.params] demonstrator", "no URDF at ", "no-such-robot.urdf; give a shipped "
+      "robot (", "hoap2", ") or the path of a .urdf file"]),
 ])
 def test_fondue_params_refused_with_file_key_and_rule(params, says):
     _fails(says, **params)
@@ -127,6 +132,17 @@ def test_missing_and_cross_field_rules(tmp_path):
                               if not line.startswith(("rest", "posture"))))
     with pytest.raises(ConfigError, match=r"pp.toml: \[simulator.params\]: missing rest, posture$"):
         load_task(path)
+
+
+def test_a_demonstrator_urdf_is_found_next_to_the_config(tmp_path):
+    """As ``[robot] urdf``: a relative path is looked up beside the config, not the cwd."""
+    text = (PROBLEMS / "sfigure.toml").read_text()
+    assert 'demonstrator = "planar2_demonstrator"' in text
+    shipped = load_task("sfigure").simulator.params.demonstrator
+    (tmp_path / "arm.urdf").write_bytes(shipped.read_bytes())
+    path = tmp_path / "s.toml"
+    path.write_text(text.replace('demonstrator = "planar2_demonstrator"', 'demonstrator = "arm.urdf"'))
+    assert load_task(path).simulator.params.demonstrator == tmp_path / "arm.urdf"
 
 
 def test_the_s_figure_is_one_follow_path_per_demonstration(lasa_dir):

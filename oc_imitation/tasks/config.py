@@ -280,6 +280,17 @@ def _objects(r: _Reader) -> tuple[ObjectSpec, ...]:
     return tuple(out)
 
 
+def _urdf(r: _Reader, key: str, name: str) -> Path:
+    """The URDF ``name`` of the config's ``key``: a shipped robot's name or the path of a
+    ``.urdf`` file (a relative path is looked up next to the config first)."""
+    beside = Path(r.source).parent / name
+    urdf = beside if name.endswith(".urdf") and beside.is_file() else robot_path(name)
+    if not urdf.is_file():
+        raise r.fail(key, f"no URDF at {urdf}; give a shipped robot ({', '.join(robot_names())}) "
+                     "or the path of a .urdf file")
+    return urdf
+
+
 def _is_number(v: Any) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
 
@@ -341,7 +352,7 @@ _PARSERS: dict[Any, Callable[[_Reader, str, Any, list[str]], Any]] = {
     float: _parse_number,
     bool: _parse_bool,
     str: _parse_str,
-    str | None: _parse_str,
+    Path | None: lambda r, key, v, joints: _urdf(r, key, _parse_str(r, key, v, joints)),
     Xyz: lambda r, key, v, joints: r.numbers(v, 3, key),
     Joints: _parse_joints,
     JointBox: _parse_joint_box,
@@ -494,15 +505,10 @@ def load_task(name_or_path: str | os.PathLike, backend: str | None = None,
     _check_keys(r, raw)
     robot_table = r.table("robot")
     urdf_name = r.get(robot_table, "urdf", str, where="[robot]")
-    beside = path.parent / urdf_name  # a relative URDF path is relative to the config
-    urdf = beside if urdf_name.endswith(".urdf") and beside.is_file() else robot_path(urdf_name)
     ee = robot_table.get("end_effectors")
     if not (isinstance(ee, list) and ee and all(isinstance(e, str) for e in ee)):
         raise r.fail("[robot] end_effectors", "expected a non-empty list of frame names")
-    if not urdf.is_file():
-        shipped = ", ".join(robot_names())
-        raise r.fail("[robot] urdf", f"no URDF at {urdf}; give a shipped robot ({shipped}) or "
-                     "the path of a .urdf file")
+    urdf = _urdf(r, "[robot] urdf", urdf_name)
     try:
         robot = Robot.from_urdf(urdf, ee)
     except RobotError as exc:  # it names the URDF; re-anchor it on the config key

@@ -42,12 +42,12 @@ from __future__ import annotations
 import abc
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
 
 from ..kinematics.robot import Robot
-from ..resources import robot_path
 
 #: Joint name -> angle [deg]; joints not named are at 0 deg.
 Joints = Mapping[str, float]
@@ -117,8 +117,6 @@ def _smoothstep(u: np.ndarray) -> np.ndarray:
     return u * u * (3.0 - 2.0 * u)
 
 
-_SHIPPED_OR_URDF = Rule("a shipped robot's name or the path of a .urdf file",
-                        lambda name: robot_path(name).is_file())
 _OPEN_UNIT = Rule("a number in (0, 1)", lambda v: 0.0 < v < 1.0)
 _POSITIVE = Rule("a positive number", lambda v: v > 0.0)
 
@@ -129,10 +127,10 @@ class Gesture(abc.ABC):
 
     Parameters
     ----------
-    demonstrator : str or None
-        The body that demonstrates when it is not the imitator (Figs. 1-2): a shipped
-        robot's name or a URDF path, with the imitator's joint and end-effector names. None:
-        the imitator itself is guided.
+    demonstrator : Path or None
+        URDF of the body that demonstrates when it is not the imitator (Figs. 1-2), with the
+        imitator's joint and end-effector names (in a config: a shipped robot's name or a
+        path, as ``[robot] urdf``). None: the imitator itself is guided.
 
     Attributes
     ----------
@@ -147,7 +145,7 @@ class Gesture(abc.ABC):
     hands_needed: ClassVar[int] = 1
     objects_needed: ClassVar[int] = 1
 
-    demonstrator: str | None = field(default=None, metadata=meta("robot", _SHIPPED_OR_URDF))
+    demonstrator: Path | None = field(default=None, metadata=meta("URDF"))
 
     def broken_rules(self) -> list[tuple[str, str]]:
         """Rules between parameters that these values break, as (parameter, rule) pairs."""

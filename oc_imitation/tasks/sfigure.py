@@ -20,7 +20,6 @@ from ..demonstrations.dataset import DemonstrationSet
 from ..imitate import APPROACH, Imitation, desired_at
 from ..kinematics.robot import Robot
 from ..plots.sfigure import sfigure_figure
-from ..resources import robot_path
 from .config import TaskConfig
 
 #: w_theta standing for W_theta -> 0 (a small regulariser keeps the 2-DOF step well posed).
@@ -45,7 +44,7 @@ def write_sfigure(config: TaskConfig, demo_set: DemonstrationSet, imitation: Imi
         (``"joints"``, ``"hand"``, ``"learnt"``), after the approach.
     """
     body = config.simulator.params.demonstrator  # None: the imitator demonstrated itself
-    demonstrator = Robot.from_urdf(config.urdf if body is None else robot_path(body), ARM_FRAMES)
+    demonstrator = Robot.from_urdf(config.urdf if body is None else body, ARM_FRAMES)
     shown = []
     for demo in demo_set.demos[:2]:  # the starts alternate: elbow up, elbow down
         theta = np.zeros((demo.n_samples, demonstrator.n))

@@ -44,7 +44,6 @@ from ..demonstrations.dataset import (
 )
 from ..exceptions import ConfigError
 from ..kinematics.robot import Robot
-from ..resources import robot_path
 from .config import TaskConfig
 from .gestures import Targets
 
@@ -201,7 +200,7 @@ def simulate(config: TaskConfig, random_state: int | None = None) -> Demonstrati
     if gesture.demonstrator is None:
         robot = config.robot()
     else:  # another body than the imitator's (Figs. 1-2)
-        robot = Robot.from_urdf(robot_path(gesture.demonstrator), config.end_effectors)
+        robot = Robot.from_urdf(gesture.demonstrator, config.end_effectors)
     performed = gesture.demonstrations(sim.n_demos)
     placed = _displacements(config, rng)
     demos = []
