@@ -180,6 +180,11 @@ def _merge(base: dict, extra: dict) -> dict:
     return out
 
 
+def _is_number(v: Any) -> bool:
+    """A finite int or float (not a bool)."""
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
 class _Reader:
     """Typed access to the TOML tables, raising ConfigError with the file and key."""
 
@@ -220,9 +225,7 @@ class _Reader:
         return v
 
     def numbers(self, value: Any, count: int, name: str, positive: bool = False) -> tuple:
-        ok = (isinstance(value, list) and len(value) == count and all(
-            isinstance(a, (int, float)) and not isinstance(a, bool) and math.isfinite(a)
-            for a in value))
+        ok = isinstance(value, list) and len(value) == count and all(map(_is_number, value))
         if not ok:
             raise self.fail(name, f"expected {count} numbers, got {value!r}")
         if positive and any(a <= 0 for a in value):
@@ -289,10 +292,6 @@ def _urdf(r: _Reader, key: str, name: str) -> Path:
         raise r.fail(key, f"no URDF at {urdf}; give a shipped robot ({', '.join(robot_names())}) "
                      "or the path of a .urdf file")
     return urdf
-
-
-def _is_number(v: Any) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
 
 
 _DEGREES = Rule("a number (deg)", _is_number)
