@@ -95,3 +95,19 @@ def task_run(tmp_path_factory) -> Callable:
             cache[task] = out, run_task(task, out, progress=None, overrides=TASK_GRID)
         return cache[task]
     return get
+
+
+@pytest.fixture(scope="session")
+def planar_demonstrator():
+    """The two-link planar arm that demonstrates the S figure (Figs. 1-2), end effector ``hand``."""
+    from oc_imitation.kinematics.robot import Robot
+
+    return Robot.from_urdf(ROBOTS / "planar2_demonstrator.urdf", ["hand"])
+
+
+@pytest.fixture(scope="session")
+def planar_imitator():
+    """The two-link planar arm of other link lengths that imitates it, end effector ``hand``."""
+    from oc_imitation.kinematics.robot import Robot
+
+    return Robot.from_urdf(ROBOTS / "planar2_imitator.urdf", ["hand"])

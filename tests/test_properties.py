@@ -14,14 +14,13 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from oc_imitation import Robot, learn, reproduce
+from oc_imitation import learn, reproduce
 from oc_imitation.control import Desired, TaskWeights
 from oc_imitation.control.backends import bounded_backends, make_solver
 from oc_imitation.control.lagrange import DEFAULT_DAMPING, quadratic_form, solve_closed_form
 from oc_imitation.demonstrations import Demonstration, DemonstrationSet, Signal
 from oc_imitation.exceptions import DemonstrationError
 
-from tests.support import ROBOTS
 from tests.support.qp import kkt_residual
 
 seeds = st.integers(0, 2**32 - 1)
@@ -77,29 +76,29 @@ def test_any_box_is_honoured_and_optimal(n, m, seed, backend, box):
         np.testing.assert_allclose(z, free, atol=1e-6 * (1 + np.abs(free).max()))
 
 
-IMITATOR = Robot.from_urdf(ROBOTS / "planar2_imitator.urdf", ["hand"])
 
 
 @settings(max_examples=25, deadline=None)
 @given(seed=seeds, backend=st.sampled_from(["closed-form", *bounded_backends()]),
        reach=st.floats(0.1, 3.0), outside=st.floats(0.0, 1.5))
 def test_any_reproduction_has_H_in_unit_interval_and_never_leaves_the_limits_further(
-        seed, backend, reach, outside):
+        planar_imitator, seed, backend, reach, outside):
     """Random weights (with zeros), hand targets up to 3 arm lengths away, a start up to 1.5 rad
     outside the limits: finite, H in [0, 1], never further out than the start."""
+    arm = planar_imitator
     rng = np.random.default_rng(seed)
     N = 20
-    theta_d = rng.uniform(IMITATOR.lower, IMITATOR.upper, (N, 2))
+    theta_d = rng.uniform(arm.lower, arm.upper, (N, 2))
     x_d = np.column_stack([rng.uniform(-1, 1, (N, 2)) * 0.55 * reach, np.zeros(N)])
-    start = rng.uniform(IMITATOR.lower, IMITATOR.upper) + outside * rng.choice([-1.0, 1.0], 2)
+    start = rng.uniform(arm.lower, arm.upper) + outside * rng.choice([-1.0, 1.0], 2)
     weights = TaskWeights(rng.uniform(0, 1, 2) * (rng.random(2) < 0.8),
                           rng.uniform(0, 1, 3) * (rng.random(3) < 0.8),
                           np.full(2, 2 * np.pi), np.full(3, 1.1))
-    rep = reproduce(IMITATOR, Desired(theta_d, x_d), weights, backend=backend, start=start)
+    rep = reproduce(arm, Desired(theta_d, x_d), weights, backend=backend, start=start)
     assert np.all(np.isfinite(rep.theta)) and np.all(np.isfinite(rep.x))
     assert np.all((rep.H_steps >= 0) & (rep.H_steps <= 1)) and 0 <= rep.H <= 1
     assert rep.start_outside == pytest.approx(
-        max(0.0, float(np.max(np.maximum(IMITATOR.lower - start, start - IMITATOR.upper)))))
+        max(0.0, float(np.max(np.maximum(arm.lower - start, start - arm.upper)))))
     assert rep.joint_limit_violation <= rep.start_outside + 1e-9
 
 
