@@ -14,7 +14,7 @@ from pathlib import Path
 # Numba's on-disk cache of the compiled Eq. 13 kernel goes next to its source by default, i.e.
 # into the package folder of a checkout; the suite keeps it in the temporary folder instead, for
 # this process and the commands it starts (set before oc_imitation is imported, which is when
-# Numba reads it). pytest's cache goes where ``cache_dir`` in pyproject.toml says. Bytecode stays
+# Numba reads it). pytest's .pytest_cache stays at the root (see pyproject.toml). Bytecode stays
 # in Python's git-ignored __pycache__ folders: a PYTHONPYCACHEPREFIX would also move every
 # library's, and each command the suite starts would then compile scipy & co. afresh.
 os.environ.setdefault("NUMBA_CACHE_DIR", str(Path(tempfile.gettempdir()) / "oc-imitation-numba"))
