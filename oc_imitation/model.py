@@ -25,10 +25,12 @@ from .encoding.retrieval import (KeyPoints, generalised_trajectory, reference_de
                                  viterbi_keypoints)
 from .encoding.space import GestureSpace, fit_gesture_space, state_means, state_posteriors
 from .exceptions import DemonstrationError, ModelFileError
-from .metric.timevarying import WEIGHT_MODES, kept_over_time, sample_weights, state_weights
+from .metric.timevarying import (WEIGHT_MODES, kept_over_time, phase_keypoints, phase_means,
+                                 state_weights)
 from .metric.weights import (ABSOLUTE, Representation, descriptions, representations,
                              reproduced_signal_weights, signal_weights)
 from .modelfile import read_model_file, write_model_file
+from .preprocessing.noise import noise_variance
 from .preprocessing.timenorm import normalised_time, resample, resampled_stack
 from .preprocessing.transfer import DEFAULT_CUTOFF_FRACTION
 from .preprocessing.variability import MAX_STATES, hmm_variability, naive_variability
@@ -56,7 +58,11 @@ def object_motion(demo_set: DemonstrationSet) -> list[np.ndarray]:
     For every relative signal ``<hand>_rel_[<object>_]<axis>`` whose absolute partner
     ``<hand>_<axis>`` was recorded, the object is at ``absolute - relative``; its
     displacement is that minus its median over the first samples
-    (:func:`~.demonstrations.layout.start_samples`).
+    (:func:`~.demonstrations.layout.start_samples`). A tracked object that does not move is
+    still jittered by the tracker (10 mm a sample in Sec. 4), and averages of that jitter would
+    make the reproduced hand follow a pad that never moved: a column whose spread about its
+    median, less the tracker's noise (:func:`~.preprocessing.noise.noise_variance`, from the
+    data), stays within the signal's resolution is a still object, displacement 0.
 
     Returns
     -------
@@ -75,6 +81,11 @@ def object_motion(demo_set: DemonstrationSet) -> list[np.ndarray]:
                     track = demo.values[:, names.index(by_object[ABSOLUTE][axis])] - demo.values[:, r]
                     motion[:, r] = track - np.median(track[:start])
         out.append(motion)
+    if out:
+        resolution = np.array([s.resolution for s in demo_set.signals])
+        spread = np.concatenate([m - np.median(m, axis=0) for m in out]) ** 2
+        excess = spread.mean(axis=0) - noise_variance(np.concatenate(out), demo_set.lengths)
+        out = [np.where(np.sqrt(np.maximum(excess, 0.0)) > resolution, m, 0.0) for m in out]
     return out
 
 
@@ -94,7 +105,9 @@ def _check_consistent(model: TaskModel) -> None:
             and model.state_means_.shape == (model.n_states_, D)
             and model.object_motion_means_.shape == (model.n_states_, n)
             and model.mean_curve_.ndim == 2 and model.mean_curve_.shape[1] == n
-            and model.weight_means_.shape == (model.n_states_, n)
+            and model.phase_means_.shape == model.state_weights_.shape
+            and np.all((model.phase_keypoints_.state >= 0)
+                       & (model.phase_keypoints_.state < len(model.state_weights_)))
             and model.state_weights_.ndim == 2 and model.state_weights_.shape[1] == n
             and model.state_measured_.shape == (model.state_weights_.shape[0],)
             and model.n_states_ == model.hmm_.n_components
@@ -143,12 +156,15 @@ class TaskModel(BaseEstimator):
     kept_ : array of bool, shape (n_signals,)
         The signals encoded by the fully-connected HMM: f(d_i) >= 0.1, or with
         ``weights="time-varying"`` w_{k,i} >= 0.1 in at least one measured phase.
-    weight_means_ : array, shape (n_states, n_signals)
-        Each state's posterior-weighted mean of w_i(t) over the training samples
-        (:func:`~oc_imitation.metric.timevarying.sample_weights`), what
-        :meth:`retrieve_weights` interpolates into W(t).
     state_weights_ : array, shape (n_phases, n_signals)
-        w_{k,i} of each state (phase) of the left-right HMM of Sec. 2.1.
+        w_{k,i} of each state (phase) of the left-right HMM of Sec. 2.1, what
+        :meth:`retrieve_weights` interpolates into W(t).
+    phase_means_ : array, shape (n_phases, n_signals)
+        Each phase's value across the demonstrations
+        (:func:`~oc_imitation.metric.timevarying.phase_means`), what :meth:`retrieve`
+        interpolates with ``weights="time-varying"``.
+    phase_keypoints_ : KeyPoints
+        Key-points of the reference demonstration's left-right path (phases, not states).
     state_measured_ : array of bool, shape (n_phases,)
         Phases with enough samples to measure; the others use the constant weight.
     representations_ : list of Representation
@@ -259,10 +275,10 @@ class TaskModel(BaseEstimator):
         gamma = state_posteriors(self.hmm_, self.space_, demos)
         self.state_means_ = state_means(gamma, demos)
         self.object_motion_means_ = state_means(gamma, object_motion(demo_set))
-        self.weight_means_ = state_means(gamma, sample_weights(
-            variability, self.signals_, [d.values for d in demo_set.demos], self.cutoff_fraction))
         reference = reference_demonstration(self.hmm_, self.space_, demos)
         self.keypoints_ = viterbi_keypoints(self.hmm_, self.space_, [demos[reference]])
+        self.phase_keypoints_ = phase_keypoints(variability, reference)
+        self.phase_means_ = phase_means(variability, all_demos)
         self.mean_curve_ = resampled_stack([d.values for d in demo_set.demos]).mean(axis=0)
         return self
 
@@ -304,7 +320,9 @@ class TaskModel(BaseEstimator):
 
         Kept signals come from the HMM (Viterbi, key-points, PCHIP); dropped ones from the
         time-normalised mean of the demonstrations, since the controller needs a target for
-        every joint and coordinate even at weight 0.
+        every joint and coordinate even at weight 0. With ``weights="time-varying"`` the
+        kept signals are interpolated through the phases of the left-right HMM that W(t) is
+        measured on (:mod:`~.metric.timevarying`), not the fully-connected HMM's states.
 
         Returns
         -------
@@ -312,7 +330,12 @@ class TaskModel(BaseEstimator):
         """
         self._check_fitted()
         out = resample(self.mean_curve_, n_samples)
-        out[:, self.kept_] = generalised_trajectory(self.state_means_, self.keypoints_[0], n_samples)
+        if self.weights == "time-varying":
+            out[:, self.kept_] = generalised_trajectory(self.phase_means_[:, self.kept_],
+                                                        self.phase_keypoints_, n_samples)
+        else:
+            out[:, self.kept_] = generalised_trajectory(self.state_means_, self.keypoints_[0],
+                                                        n_samples)
         return out
 
     def retrieve_object_motion(self, n_samples: int) -> np.ndarray:
@@ -345,7 +368,7 @@ class TaskModel(BaseEstimator):
             In [0, 1].
         """
         self._check_fitted()
-        W = generalised_trajectory(self.weight_means_, self.keypoints_[0], n_samples)
+        W = generalised_trajectory(self.state_weights_, self.phase_keypoints_, n_samples)
         return np.clip(W, 0.0, 1.0)  # PCHIP does not overshoot; this only removes rounding
 
     def summary(self) -> dict[str, object]:
@@ -411,7 +434,9 @@ class TaskModel(BaseEstimator):
             "key_state": np.concatenate([k.state for k in self.keypoints_]).astype(np.int64),
             "key_lengths": np.array([len(k.s) for k in self.keypoints_], dtype=np.int64),
             "mean_curve": self.mean_curve_,
-            "weight_means": self.weight_means_, "state_weights": self.state_weights_,
+            "phase_means": self.phase_means_, "state_weights": self.state_weights_,
+            "phase_key_s": self.phase_keypoints_.s,
+            "phase_key_state": self.phase_keypoints_.state.astype(np.int64),
             "state_measured": self.state_measured_,
             "object_positions": np.array(list(self.objects_.values()), dtype=float).reshape(-1, 3),
         }
@@ -458,7 +483,8 @@ class TaskModel(BaseEstimator):
             self.keypoints_ = [KeyPoints(a["key_s"][i:j], a["key_state"][i:j])
                                for i, j in zip(bounds[:-1], bounds[1:])]
             self.mean_curve_ = a["mean_curve"]
-            self.weight_means_, self.state_weights_ = a["weight_means"], a["state_weights"]
+            self.phase_means_, self.state_weights_ = a["phase_means"], a["state_weights"]
+            self.phase_keypoints_ = KeyPoints(a["phase_key_s"], a["phase_key_state"])
             self.state_measured_ = a["state_measured"].astype(bool)
             _check_consistent(self)
         except (KeyError, TypeError, ValueError, IndexError) as exc:

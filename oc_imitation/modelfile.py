@@ -32,8 +32,9 @@ from .fileio import atomic_write_bytes
 FORMAT = "oc-imitation-model"
 #: 3: the file carries what a reproduction needs (end effectors, objects and where they were,
 #: the demonstrations' rate and duration). 4: the checksum covers the metadata too.
-#: 5: the per-state weights of the time-varying W(t) (issue 15).
-VERSION = 5
+#: 5: the per-state weights of the time-varying W(t) (issue 15). 6: W(t) and the time-varying
+#: retrieval on the left-right phases (phase means and key-points, no more state weight means).
+VERSION = 6
 #: Most uncompressed bytes a model file may declare, all members together (a model of 20
 #: states over a few hundred signals is a few MB).
 MAX_BYTES = 256 * 2**20

@@ -112,7 +112,7 @@ def _inconsistent(d: Path) -> None:
 def _without_weights_over_time(d: Path) -> None:
     """A model file written before W(t) (issue 15): no per-state weights."""
     arrays, meta = read_model_file(GOOD_MODEL)
-    del arrays["weight_means"]
+    del arrays["phase_means"]
     write_model_file(d / "m.model", arrays,
                      {k: v for k, v in meta.items() if k not in ("format", "version", "checksum")})
 
@@ -183,7 +183,7 @@ CASES: dict[str, Case] = {k: Case(*v) for k, v in {
                                  model_file(member=_version)),
     "model with inconsistent arrays": (["inspect", "{d}/m.model"], ["m.model", "do not agree"],
                                        _inconsistent),
-    "model without W(t)": (["inspect", "{d}/m.model"], ["m.model", "weight_means", "re-run"],
+    "model without W(t)": (["inspect", "{d}/m.model"], ["m.model", "phase_means", "re-run"],
                            _without_weights_over_time),
     "corrupted model": (["score", "{d}/m.model", "{d}/one.csv"], ["m.model", "checksum mismatch"],
                         model_file(member=_tamper)),

@@ -11,19 +11,21 @@ variability of that phase. The same transfer function f of Fig. 6 turns it into 
 
     w_{k,i} = f(\sigma_{k,i}),
 
-and at each sample of a demonstration, with its left-right state posteriors
-:math:`\gamma_k(t)`,
+and W(t) is retrieved exactly as the trajectories are (Sec. 2.2, Fig. 9), but on these phases:
+one key-point per phase visit of the reference demonstration's left-right path (the
+demonstration the fully-connected HMM explains best), at the mid-time of the visit, valued
+w_{k,i}, and PCHIP in between (:func:`phase_keypoints`). So W(t) keeps the 20 phases of the
+left-right HMM; interpolating it through the few states BIC gives the fully-connected HMM (7
+on pick-place) would average a phase where a pad matters with the approach where it does
+not. The constant weights of Eq. 5 are untouched: d_i keeps the HMM's own state covariances
+(Eq. 2), while :math:`\sigma_{k,i}` here is the spread across the demonstrations within the state,
+less the sensor's noise (:func:`~oc_imitation.preprocessing.variability.state_spread`).
 
-    w_i(t) = \sum_k \gamma_k(t) w_{k,i}
-
-(:func:`sample_weights`), posterior-weighted, so soft at the phase boundaries. The model
-(:class:`~oc_imitation.model.TaskModel`) then retrieves W(t) exactly as it retrieves the
-trajectories (Sec. 2.2): each state of the fully-connected HMM gets the posterior-weighted
-mean of these weights, and PCHIP interpolates them along the reference Viterbi path's
-key-points, so W(t) is smooth and on the time axis of the retrieved trajectories. The
-constant weights of Eq. 5 are untouched: d_i keeps the HMM's own state covariances (Eq. 2),
-while :math:`\sigma_{k,i}` here is the spread across the demonstrations within the state
-(:func:`~oc_imitation.preprocessing.variability.state_spread`).
+With time-varying weights the trajectories are retrieved on the same phases
+(:func:`phase_means`): a model that weighs the hand relative to a pad at 1 during the phase
+where it rests there must also retrieve where it rests, and the mean of one fully-connected
+state that also covers the approach stops short of the pad (10 mm on pick-place). The
+constant-weight model keeps the paper's retrieval from the fully-connected HMM.
 
 A state visited by fewer than :data:`MIN_STATE_DEMOS` demonstrations or
 :data:`MIN_STATE_SAMPLES` samples has no measurable spread across the demonstrations; it
@@ -41,6 +43,7 @@ from ..demonstrations.dataset import Signal
 from ..preprocessing.transfer import DEFAULT_CUTOFF_FRACTION, DROP_THRESHOLD, transfer
 
 if TYPE_CHECKING:  # the core layer and task configs import this module without hmmlearn
+    from ..encoding.retrieval import KeyPoints
     from ..preprocessing.variability import Variability
 
 #: What the controller weighs by: the constant w_i of Eq. 5 (the paper) or W(t).
@@ -70,33 +73,36 @@ def state_weights(variability: Variability, signals: tuple[Signal, ...],
     return np.where(measured[:, None], w, constant[None, :]), measured
 
 
-def sample_weights(variability: Variability, signals: tuple[Signal, ...],
-                   demos: list[np.ndarray],
-                   cutoff_fraction: float = DEFAULT_CUTOFF_FRACTION) -> list[np.ndarray]:
-    """w_i(t) = sum_k gamma_k(t) w_{k,i} at every sample of each demonstration.
+def phase_means(variability: Variability, demos: list[np.ndarray]) -> np.ndarray:
+    """Each phase's value: the mean over the demonstrations of each one's mean in the phase.
+
+    Every demonstration counts once, however long it stays in the phase (as in
+    :func:`~oc_imitation.preprocessing.variability.state_spread`).
 
     Parameters
     ----------
     variability : Variability
-        The left-right HMM of Sec. 2.1 and its per-state spreads.
-    signals : tuple of Signal
-        Ranges and resolutions for f.
+        The left-right HMM of Sec. 2.1; its Viterbi ``paths`` visit every phase.
     demos : list of array, shape (n_k, n_signals)
         The demonstrations, all signals, signal units.
 
     Returns
     -------
-    list of array, shape (n_k, n_signals)
-        In [0, 1].
+    array, shape (n_phases, n_signals)
     """
-    from ..preprocessing.floor import quiet_em
+    out = np.zeros((variability.n_states, demos[0].shape[1]))
+    for k in range(variability.n_states):
+        parts = [X[path == k].mean(axis=0) for X, path in zip(demos, variability.paths)
+                 if np.any(path == k)]
+        out[k] = np.mean(parts, axis=0) if parts else np.concatenate(demos).mean(axis=0)
+    return out
 
-    state_w, _ = state_weights(variability, signals, cutoff_fraction)
-    with quiet_em():
-        gamma = variability.hmm.predict_proba(variability.scaling.apply(np.concatenate(demos)),
-                                              [len(X) for X in demos])
-    bounds = np.cumsum([0, *(len(X) for X in demos)])
-    return [gamma[a:b] @ state_w for a, b in zip(bounds[:-1], bounds[1:])]
+
+def phase_keypoints(variability: Variability, reference: int) -> KeyPoints:
+    """Key-points of the reference demonstration's left-right path (Fig. 9 on the phases)."""
+    from ..encoding.retrieval import keypoints
+
+    return keypoints(variability.paths[reference])
 
 
 def kept_over_time(state_weight: np.ndarray, measured: np.ndarray) -> np.ndarray:

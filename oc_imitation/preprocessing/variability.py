@@ -26,6 +26,7 @@ import numpy as np
 
 from ..demonstrations.dataset import DemonstrationSet
 from .floor import FlooredGaussianHMM, quiet_em
+from .noise import noise_variance
 from .scaling import Scaling, fit_scaling
 from .timenorm import resampled_stack
 
@@ -191,7 +192,13 @@ def state_spread(Z: np.ndarray, lengths: list[int], paths: list[np.ndarray],
         \quad \bar m_k = \frac{1}{J_k} \sum_j m_{jk},
 
     the variance of the demonstrations' equal mixture: every demonstration counts once,
-    however long it stays in the state. The HMM's own state covariance weighs each
+    however long it stays in the state. The sensor's own noise is not the gesture's
+    variability: with :math:`\sigma_n^2` the white-noise variance of the signal
+    (:func:`~.noise.noise_variance`, from the data), each demonstration's :math:`v_{jk}` loses
+    its expected noise :math:`\sigma_n^2 (n_{jk} - 1) / n_{jk}` and each squared deviation of a
+    mean its :math:`\sigma_n^2 / n_{jk} (J_k - 1) / J_k` (clipped at 0), so a phase where the
+    hand rests on an object measured to 10 mm is as invariant as the hand is, not as the
+    tracker. The HMM's own state covariance weighs each
     demonstration by its time in the state (one that lingers would make the phase look as
     invariant as that one demonstration) and counts the shared motion as spread; the
     constant d_i of Eq. 2 keeps the HMM's covariance, as the paper does.
@@ -208,6 +215,7 @@ def state_spread(Z: np.ndarray, lengths: list[int], paths: list[np.ndarray],
         0 for a state no demonstration visits.
     """
     bounds = np.cumsum([0, *lengths])
+    noise = noise_variance(Z, lengths)
     out = np.zeros((n_states, Z.shape[1]))
     for k in range(n_states):
         parts = [Z[a:b][path == k] for a, b, path in zip(bounds[:-1], bounds[1:], paths)]
@@ -221,9 +229,13 @@ def state_spread(Z: np.ndarray, lengths: list[int], paths: list[np.ndarray],
         trend, *_ = np.linalg.lstsq(A * sw, np.concatenate(parts) * sw, rcond=None)
         residuals = [P - np.column_stack([np.ones(len(P)), t]) @ trend
                      for P, t in zip(parts, tau)]
+        n = np.array([len(R) for R in residuals], dtype=float)[:, None]
         means = np.array([R.mean(axis=0) for R in residuals])
-        within = np.array([R.var(axis=0) for R in residuals])
-        out[k] = (within + (means - means.mean(axis=0)) ** 2).mean(axis=0)
+        within = np.maximum(np.array([R.var(axis=0) for R in residuals])
+                            - noise * (n - 1.0) / n, 0.0)
+        between = np.maximum((means - means.mean(axis=0)) ** 2
+                             - noise / n * (len(n) - 1.0) / len(n), 0.0)
+        out[k] = (within + between).mean(axis=0)
     return out
 
 
