@@ -26,7 +26,7 @@ from .encoding.retrieval import (KeyPoints, generalised_trajectory, reference_de
 from .encoding.space import GestureSpace, fit_gesture_space, state_means, state_posteriors
 from .exceptions import DemonstrationError, ModelFileError
 from .metric.timevarying import (WEIGHT_MODES, kept_over_time, phase_keypoints, phase_means,
-                                 state_weights)
+                                 state_weights, task_phases)
 from .metric.weights import (ABSOLUTE, Representation, descriptions, representations,
                              reproduced_signal_weights, signal_weights)
 from .modelfile import read_model_file, write_model_file
@@ -245,8 +245,11 @@ class TaskModel(BaseEstimator):
         self.variability_ = variability.d
         self.variability_naive_ = naive_variability(demo_set)
         w = signal_weights(self.variability_, self.signals_, self.cutoff_fraction)
-        self.state_weights_, self.state_measured_ = state_weights(variability, self.signals_,
-                                                                  self.cutoff_fraction)
+        all_demos = [d.values for d in demo_set.demos]
+        resolutions = np.array([s.resolution for s in self.signals_])
+        phases = task_phases(variability, all_demos, resolutions)
+        self.state_weights_, self.state_measured_ = state_weights(
+            phases, variability.d, self.signals_, self.cutoff_fraction)
         encoded = (kept_over_time(self.state_weights_, self.state_measured_)
                    if self.weights == "time-varying" else w.kept)
         if not encoded.any():
@@ -264,8 +267,6 @@ class TaskModel(BaseEstimator):
         sel = select_by_bic(X, kept.lengths, self.space_, self.max_states, self.n_restarts,
                             self.random_state, self.bic_patience)
         self.hmm_, self.n_states_, self.bic_ = sel.hmm, sel.n_states, sel.bic
-        all_demos = [d.values for d in demo_set.demos]
-        resolutions = np.array([s.resolution for s in self.signals_])
         self.complement_ = fit_complement(all_demos, self.kept_, resolutions)
         self.log_likelihood_ = float(np.mean([self.score(D) for D in all_demos]))
         self.loo_scores_ = leave_one_out_scores(all_demos, self.kept_,
@@ -277,8 +278,8 @@ class TaskModel(BaseEstimator):
         self.object_motion_means_ = state_means(gamma, object_motion(demo_set))
         reference = reference_demonstration(self.hmm_, self.space_, demos)
         self.keypoints_ = viterbi_keypoints(self.hmm_, self.space_, [demos[reference]])
-        self.phase_keypoints_ = phase_keypoints(variability, reference)
-        self.phase_means_ = phase_means(variability, all_demos)
+        self.phase_keypoints_ = phase_keypoints(phases)
+        self.phase_means_ = phase_means(phases, all_demos)
         self.mean_curve_ = resampled_stack([d.values for d in demo_set.demos]).mean(axis=0)
         return self
 

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from oc_imitation.demonstrations import Demonstration, DemonstrationSet, Signal
-from oc_imitation.metric.timevarying import description_shares, state_weights
+from oc_imitation.metric.timevarying import (aligned_phases, description_shares, phase_spread,
+                                             state_weights, task_phases)
 from oc_imitation.metric.weights import representations, reproduced_signal_weights, signal_weights
 from oc_imitation.model import TaskModel
 from oc_imitation.preprocessing.transfer import transfer
@@ -66,8 +67,8 @@ def test_constant_weights_of_eq5_do_not_depend_on_the_per_phase_spreads(fitted, 
     d = np.sqrt(var[np.concatenate(v.paths)].mean(axis=0)) * v.scaling.scale
     np.testing.assert_allclose(v.d, d, rtol=1e-12)
     # garbage per-phase spreads change W(t) but not one bit of the constant weights
-    import oc_imitation.preprocessing.variability as variability
-    monkeypatch.setattr(variability, "state_spread", lambda Z, *a: np.full((a[-1], Z.shape[1]), 9.0))
+    import oc_imitation.metric.timevarying as timevarying
+    monkeypatch.setattr(timevarying, "phase_spread", lambda Z, *a: np.full((a[-1], Z.shape[1]), 9.0))
     garbage = TaskModel(random_state=0).fit(ds)
     np.testing.assert_array_equal(garbage.weights_, constant.weights_)
     assert not np.allclose(garbage.retrieve_weights(50), model.retrieve_weights(50))
@@ -75,37 +76,83 @@ def test_constant_weights_of_eq5_do_not_depend_on_the_per_phase_spreads(fitted, 
 
 
 def test_a_phase_counts_each_demonstration_once_however_long_it_stays():
-    """Two demos linger in a state at 0, three pass through it at 1: the spread is that of
+    """Two demos linger in a phase at 0, three pass through it at 1: the spread is that of
     the five demonstrations, not of the lingering two."""
-    from oc_imitation.preprocessing.variability import state_spread
     Z = np.r_[np.zeros(50), np.zeros(50), np.ones(1), np.ones(1), np.ones(1)][:, None]
-    paths = [np.zeros(50, int), np.zeros(50, int), np.zeros(1, int), np.zeros(1, int),
-             np.zeros(1, int)]
-    spread = state_spread(Z, [50, 50, 1, 1, 1], paths, 1)
+    labels = [np.zeros(50, int), np.zeros(50, int), np.zeros(1, int), np.zeros(1, int),
+              np.zeros(1, int)]
+    spread = phase_spread(Z, [50, 50, 1, 1, 1], labels, 1)
     np.testing.assert_allclose(spread, [[0.24]])  # 2/5 at 0, 3/5 at 1: variance 0.6 * 0.4
     assert Z.var() < 0.03  # the time-weighted variance would call it nearly invariant
 
 
 def test_a_motion_shared_by_every_demonstration_is_not_spread():
-    """Three demos go up the same ramp through the state at their own pace: no spread; the
+    """Five demos go up the same ramp through the phase at their own pace: no spread; the
     same ramps shifted by per-demo offsets: the offsets' variance."""
-    from oc_imitation.preprocessing.variability import state_spread
-    lengths = [10, 25, 40]
+    lengths = [10, 25, 40, 18, 33]
     ramps = [np.linspace(0.0, 1.0, n) for n in lengths]
-    paths = [np.zeros(n, int) for n in lengths]
-    same = state_spread(np.concatenate(ramps)[:, None], lengths, paths, 1)
+    labels = [np.zeros(n, int) for n in lengths]
+    same = phase_spread(np.concatenate(ramps)[:, None], lengths, labels, 1)
     assert same[0, 0] < 1e-3 < np.concatenate(ramps).var()
-    offsets = np.array([-0.1, 0.0, 0.1])
+    offsets = np.array([-0.25, -0.1, 0.0, 0.1, 0.2])
     shifted = np.concatenate([r + o for r, o in zip(ramps, offsets)])[:, None]
-    spread = state_spread(shifted, lengths, paths, 1)
+    spread = phase_spread(shifted, lengths, labels, 1)
     assert spread[0, 0] == pytest.approx(offsets.var(), rel=0.1)
+
+
+def test_the_trackers_noise_is_not_the_gestures_spread():
+    """Five demos hold the same value under white noise of 3x the resolution: the raw spread
+    is the noise's, the phase spread (noise estimated from second differences) is ~0."""
+    rng = np.random.default_rng(3)
+    lengths = [40, 55, 47, 60, 38]
+    noise = 0.06
+    Z = np.concatenate([np.sin(np.linspace(0, 1, n)) * 0.5 + rng.normal(0, noise, n)
+                        for n in lengths])[:, None]
+    labels = [np.zeros(n, int) for n in lengths]
+    spread = phase_spread(Z, lengths, labels, 1)
+    assert spread[0, 0] < (0.5 * noise) ** 2  # the raw spread would be noise ** 2
+    from oc_imitation.preprocessing.noise import noise_variance
+    assert np.sqrt(noise_variance(Z, lengths))[0] == pytest.approx(noise, rel=0.15)
+
+
+def test_one_demonstration_unlike_the_four_others_does_not_free_the_phase():
+    """Four demos rest at 0 (noise 0.01), one stops 0.5 away (a pad out of reach): the
+    spread leaves it out (Grubbs' test) and stays near the noise; with it, it would be 0.04."""
+    rng = np.random.default_rng(4)
+    lengths = [20] * 5
+    rest = [rng.normal(0, 0.01, 20) + (0.5 if j == 2 else 0.0) for j in range(5)]
+    Z = np.concatenate(rest)[:, None]
+    spread = phase_spread(Z, lengths, [np.zeros(20, int)] * 5, 1)
+    assert spread[0, 0] < 0.02 ** 2 < 0.04 * 0.9 < np.var([r.mean() for r in rest])
+
+
+def test_grubbs_critical_values_match_the_published_table():
+    from oc_imitation.metric.timevarying import grubbs_critical
+    # Grubbs (1969) / NIST handbook, two-sided alpha = 0.05
+    for n, g in ((3, 1.155), (5, 1.715), (10, 2.290), (20, 2.709)):
+        assert grubbs_critical(n) == pytest.approx(g, abs=2e-3)
+
+
+def test_demonstrations_are_matched_to_the_reference_phases_whatever_their_timing():
+    """A step at 40 % of the reference and at 20 % / 70 % of two warped copies: after the
+    alignment every sample before the step is in the reference's phases before it, every
+    sample after it in those after (uniform phases would put the 20 % step in phase 2)."""
+    u = [np.linspace(0, 1, n) for n in (100, 80, 120)]
+    Z = [np.c_[(t > c).astype(float)] for t, c in zip(u, (0.4, 0.2, 0.7))]
+    labels = aligned_phases(Z, 0, 10)
+    np.testing.assert_array_equal(labels[0], np.arange(100) // 10)
+    for lab, X in zip(labels, Z):
+        assert np.all(np.diff(lab) >= 0)
+        step = np.argmax(X[:, 0] > 0.5)  # the reference's step is at the start of phase 4
+        assert lab[:step].max() == 3 and lab[step:].min() >= 4
 
 
 def test_phases_too_short_to_measure_fall_back_to_the_constant_weight():
     ds = phased_set(0.1, seed=1)
     v = hmm_variability(ds)
-    short = v._replace(state_samples=np.where(np.arange(v.n_states) == 0, 1, v.state_samples))
-    w, measured = state_weights(short, ds.signals)
+    phases = task_phases(v, [d.values for d in ds.demos], np.full(3, 0.02))
+    short = phases._replace(samples=np.where(np.arange(v.n_states) == 0, 1, phases.samples))
+    w, measured = state_weights(short, v.d, ds.signals)
     constant = transfer(v.d, np.full(3, 0.02), np.full(3, 2.5))
     assert not measured[0] and measured[1:].all()
     np.testing.assert_array_equal(w[0], constant)

@@ -4,42 +4,53 @@ r"""Time-varying weights W(t): the task constraints phase by phase (the paper's 
 demonstration, it blurs out changes [...] These changes could, easily, be determined, by
 looking at the variability of each state of the HMM separately." This module does that.
 
-The left-right HMM of Sec. 2.1 (:func:`~oc_imitation.preprocessing.variability.hmm_variability`)
-aligns the demonstrations in time, so each of its states is one phase of the task, and the
-spread :math:`\sigma_{k,i}` of signal i across the demonstrations within state k is the
-variability of that phase. The same transfer function f of Fig. 6 turns it into a per-phase weight,
+**Phases.** The task is cut into as many phases as the left-right HMM of Sec. 2.1 has states
+(:func:`~oc_imitation.preprocessing.variability.left_right_states`, 20), on the reference
+demonstration (the one the left-right HMM explains best), in equal parts of its time;
+every other demonstration is aligned to the reference by dynamic time warping
+(dtaidistance, on the standardised signals of Sec. 2.1) and each of its samples gets the phase
+of the reference samples it is matched to (:func:`aligned_phases`). The left-right HMM's own
+Viterbi paths are not used for this: with holds (the hand resting on a pad) its states are
+ambiguous, and on pick-place one demonstration put its whole rest on a pad in one state while
+the others crossed that state in a sample of their approach (on seed 2, no state held the rest
+on the second pad in all five demonstrations), so a phase mixed rest and motion.
+
+**Per-phase variability.** Within phase k, the spread :math:`\sigma_{k,i}` of signal i across
+the demonstrations (:func:`phase_spread`): the motion every demonstration makes during the
+phase is removed, the sensor's own noise (estimated from the data,
+:func:`~oc_imitation.preprocessing.noise.noise_variance`) is not counted as the gesture's,
+and a demonstration that is an outlier among the others (Grubbs' test) is left out, so that one
+demonstration of five that did not reach a pad does not free a constraint the four others keep. The transfer function f of
+Fig. 6 turns it into a per-phase weight,
 
     w_{k,i} = f(\sigma_{k,i}),
 
-and W(t) is retrieved exactly as the trajectories are (Sec. 2.2, Fig. 9), but on these phases:
-one key-point per phase visit of the reference demonstration's left-right path (the
-demonstration the fully-connected HMM explains best), at the mid-time of the visit, valued
-w_{k,i}, and PCHIP in between (:func:`phase_keypoints`). So W(t) keeps the 20 phases of the
-left-right HMM; interpolating it through the few states BIC gives the fully-connected HMM (7
-on pick-place) would average a phase where a pad matters with the approach where it does
-not. The constant weights of Eq. 5 are untouched: d_i keeps the HMM's own state covariances
-(Eq. 2), while :math:`\sigma_{k,i}` here is the spread across the demonstrations within the state,
-less the sensor's noise (:func:`~oc_imitation.preprocessing.variability.state_spread`).
+and W(t) is retrieved as the trajectories are (Sec. 2.2, Fig. 9) but on the phases: one
+key-point per phase, at its mid-time on the reference, valued w_{k,i}, PCHIP in between
+(:func:`phase_keypoints`). Interpolating W(t) through the few states BIC gives the
+fully-connected HMM (7 on pick-place) would average a phase where a pad matters with the
+approach where it does not.
 
 With time-varying weights the trajectories are retrieved on the same phases
-(:func:`phase_means`): a model that weighs the hand relative to a pad at 1 during the phase
-where it rests there must also retrieve where it rests, and the mean of one fully-connected
-state that also covers the approach stops short of the pad (10 mm on pick-place). The
-constant-weight model keeps the paper's retrieval from the fully-connected HMM.
+(:func:`phase_means`): a model that weighs the hand relative to a pad at 1 where it rests there
+must also retrieve where it rests, and the mean of a fully-connected state that also covers
+the approach stops short of the pad (10 mm on pick-place). The constant-weight model keeps the
+paper's retrieval, and the constant weights of Eq. 5 are untouched (d_i keeps the left-right
+HMM's state covariances, Eq. 2).
 
-A state visited by fewer than :data:`MIN_STATE_DEMOS` demonstrations or
-:data:`MIN_STATE_SAMPLES` samples has no measurable spread across the demonstrations; it
-falls back to the constant weight w_i = f(d_i) (``measured`` is False there, and the model
-reports it).
+A phase with fewer than :data:`MIN_STATE_DEMOS` demonstrations or :data:`MIN_STATE_SAMPLES`
+samples has no measurable spread; it falls back to the constant weight w_i = f(d_i)
+(``measured`` is False there, and the model reports it).
 """
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
 from ..demonstrations.dataset import Signal
+from ..preprocessing.noise import noise_variance
 from ..preprocessing.transfer import DEFAULT_CUTOFF_FRACTION, DROP_THRESHOLD, transfer
 
 if TYPE_CHECKING:  # the core layer and task configs import this module without hmmlearn
@@ -53,56 +64,236 @@ WEIGHT_MODES = ("constant", "time-varying")
 MIN_STATE_DEMOS = 2
 #: ... and this many samples in all to measure its spread.
 MIN_STATE_SAMPLES = 5
+#: Significance of Grubbs' test for one demonstration unlike the others in a phase
+#: (:func:`phase_spread`).
+OUTLIER_ALPHA = 0.05
 
 
-def state_weights(variability: Variability, signals: tuple[Signal, ...],
-                  cutoff_fraction: float = DEFAULT_CUTOFF_FRACTION) -> tuple[np.ndarray, np.ndarray]:
-    """Per-state weights w_{k,i} = f(sigma_{k,i}) and which states were measurable.
+class Phases(NamedTuple):
+    """The demonstrations cut into phases (:func:`task_phases`).
 
-    Returns
-    -------
-    state_weight : array, shape (n_states, n_signals)
-    measured : array of bool, shape (n_states,)
+    Attributes
+    ----------
+    labels : list of array of int, shape (n_k,)
+        Phase of every sample of each demonstration (non-decreasing).
+    spread : array, shape (n_phases, n_signals)
+        sigma_{k,i} (:func:`phase_spread`), signal units, floored at the resolution.
+    samples : array of int, shape (n_phases,)
+        Samples of all demonstrations in each phase.
+    demos : array of int, shape (n_phases,)
+        Demonstrations with a sample in each phase.
+    reference : int
+        The demonstration the phases are cut on.
     """
-    resolution = np.array([s.resolution for s in signals])
-    range_ = np.array([s.range for s in signals])
-    w = transfer(variability.state_d, resolution, range_, cutoff_fraction)
-    measured = ((variability.state_demos >= MIN_STATE_DEMOS)
-                & (variability.state_samples >= MIN_STATE_SAMPLES))
-    constant = transfer(variability.d, resolution, range_, cutoff_fraction)
-    return np.where(measured[:, None], w, constant[None, :]), measured
+
+    labels: list[np.ndarray]
+    spread: np.ndarray
+    samples: np.ndarray
+    demos: np.ndarray
+    reference: int
 
 
-def phase_means(variability: Variability, demos: list[np.ndarray]) -> np.ndarray:
-    """Each phase's value: the mean over the demonstrations of each one's mean in the phase.
-
-    Every demonstration counts once, however long it stays in the phase (as in
-    :func:`~oc_imitation.preprocessing.variability.state_spread`).
+def aligned_phases(Z: list[np.ndarray], reference: int, n_phases: int) -> list[np.ndarray]:
+    """Phase of every sample: the reference cut into ``n_phases`` equal parts, the other
+    demonstrations matched to it by dynamic time warping (dtaidistance, squared Euclidean
+    local cost on all columns).
 
     Parameters
     ----------
-    variability : Variability
-        The left-right HMM of Sec. 2.1; its Viterbi ``paths`` visit every phase.
-    demos : list of array, shape (n_k, n_signals)
-        The demonstrations, all signals, signal units.
+    Z : list of array, shape (n_k, n_signals)
+        The demonstrations, standardised.
+    reference : int
+        Index of the reference demonstration in ``Z``.
+
+    Returns
+    -------
+    list of array of int, shape (n_k,)
+        Non-decreasing phases in [0, n_phases).
+    """
+    from dtaidistance import dtw, dtw_ndim
+
+    def warping_path(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        if a.shape[1] == 1:  # dtaidistance's C code takes one column as a 1-D series
+            return np.array(dtw.warping_path(np.ascontiguousarray(a[:, 0], dtype=np.double),
+                                             np.ascontiguousarray(b[:, 0], dtype=np.double),
+                                             use_c=True))
+        return np.array(dtw_ndim.warping_path(np.ascontiguousarray(a, dtype=np.double),
+                                              np.ascontiguousarray(b, dtype=np.double),
+                                              use_c=True))
+
+    ref = np.asarray(Z[reference], dtype=float)
+    ref_phase = np.arange(len(ref)) * n_phases // len(ref)
+    out = []
+    for j, X in enumerate(Z):
+        if j == reference:
+            out.append(ref_phase)
+            continue
+        path = warping_path(ref, np.asarray(X, dtype=float))
+        samples = np.arange(len(X))
+        first = np.searchsorted(path[:, 1], samples, side="left")
+        last = np.searchsorted(path[:, 1], samples, side="right") - 1
+        out.append(ref_phase[(path[first, 0] + path[last, 0]) // 2])  # its middle match
+    return out
+
+
+def phase_spread(Z: np.ndarray, lengths: list[int], labels: list[np.ndarray],
+                 n_phases: int) -> np.ndarray:
+    r"""Variance of each signal across the demonstrations within each phase.
+
+    A phase is a part of the task, and the signal may move during it in every demonstration
+    alike (the hand carrying the cube); that shared motion is not variability. Each
+    demonstration's samples in phase k are put on their own time :math:`\tau \in [0, 1]`, the
+    shared motion :math:`a_k + b_k \tau` is fitted by least squares over the demonstrations
+    (each counted once), and with :math:`m_{j}`, :math:`v_{j}`, :math:`n_j` the mean, variance
+    and count of demonstration j's residuals and :math:`\sigma_n^2` the signal's white-noise
+    variance (:func:`~oc_imitation.preprocessing.noise.noise_variance`),
+
+    .. math::
+        \sigma_k^2 = \frac{1}{J} \sum_j \left(v_j - \sigma_n^2 \tfrac{n_j - 1}{n_j}\right)_+
+        + \left( \frac{1}{J} \sum_j (m_j - \bar m)^2
+        - \frac{J - 1}{J^2} \sum_j \tfrac{\sigma_n^2}{n_j} \right)_+ :
+
+    the spread within and between the demonstrations, each demonstration counting once
+    however long it stays in the phase, and the tracker's noise taken out (a hand resting on
+    an object measured to 10 mm is as invariant as the hand, not as the tracker). A
+    demonstration whose mean is an outlier among the J means by Grubbs' test (two-sided, at
+    :data:`OUTLIER_ALPHA`, :func:`grubbs_critical`) is left out, per signal, so that one
+    demonstration unlike the others (a pad out of the demonstrator's reach) does not make the
+    phase look free; five demonstrations drawn from one distribution keep all five 95 % of
+    the time.
+
+    Parameters
+    ----------
+    Z : array, shape (sum(lengths), n_signals)
+    labels : list of array of int
+        Each demonstration's phase sequence.
 
     Returns
     -------
     array, shape (n_phases, n_signals)
+        0 for a phase no demonstration visits.
     """
-    out = np.zeros((variability.n_states, demos[0].shape[1]))
-    for k in range(variability.n_states):
-        parts = [X[path == k].mean(axis=0) for X, path in zip(demos, variability.paths)
-                 if np.any(path == k)]
-        out[k] = np.mean(parts, axis=0) if parts else np.concatenate(demos).mean(axis=0)
+    bounds = np.cumsum([0, *lengths])
+    noise = noise_variance(Z, lengths)
+    out = np.zeros((n_phases, Z.shape[1]))
+    for k in range(n_phases):
+        parts = [Z[a:b][lab == k] for a, b, lab in zip(bounds[:-1], bounds[1:], labels)]
+        parts = [P for P in parts if len(P)]
+        if not parts:
+            continue
+        tau = [(np.arange(len(P)) + 0.5) / len(P) for P in parts]
+        weight = np.concatenate([np.full(len(P), 1.0 / len(P)) for P in parts])
+        A = np.column_stack([np.ones(len(weight)), np.concatenate(tau)])
+        sw = np.sqrt(weight)[:, None]
+        trend, *_ = np.linalg.lstsq(A * sw, np.concatenate(parts) * sw, rcond=None)
+        residuals = [P - np.column_stack([np.ones(len(P)), t]) @ trend
+                     for P, t in zip(parts, tau)]
+        n = np.array([len(R) for R in residuals], dtype=float)[:, None] * np.ones(Z.shape[1])
+        means = np.array([R.mean(axis=0) for R in residuals])
+        within = np.maximum(np.array([R.var(axis=0) for R in residuals])
+                            - noise * (n - 1.0) / n, 0.0)
+        keep = np.ones(means.shape, dtype=bool)
+        if len(parts) >= 3:
+            deviation = np.abs(means - means.mean(axis=0))
+            std = means.std(axis=0, ddof=1)
+            farthest = np.argmax(deviation, axis=0)
+            outlier = deviation.max(axis=0) > grubbs_critical(len(parts)) * std
+            keep[farthest[outlier], np.flatnonzero(outlier)] = False
+        J = keep.sum(axis=0)
+        centre = np.where(keep, means, 0.0).sum(axis=0) / J
+        between = np.where(keep, (means - centre) ** 2, 0.0).sum(axis=0) / J
+        noise_of_means = np.where(keep, noise / n, 0.0).sum(axis=0) * (J - 1.0) / J ** 2
+        out[k] = (np.where(keep, within, 0.0).sum(axis=0) / J
+                  + np.maximum(between - noise_of_means, 0.0))
     return out
 
 
-def phase_keypoints(variability: Variability, reference: int) -> KeyPoints:
-    """Key-points of the reference demonstration's left-right path (Fig. 9 on the phases)."""
+def grubbs_critical(n: int, alpha: float = OUTLIER_ALPHA) -> float:
+    """Critical value of Grubbs' two-sided test for one outlier among ``n`` >= 3 values:
+    max |x - mean| / std (ddof 1) above it is an outlier at significance ``alpha``."""
+    from scipy.stats import t as student
+
+    q = float(student.ppf(1.0 - alpha / (2 * n), n - 2)) ** 2
+    return (n - 1) / np.sqrt(n) * np.sqrt(q / (n - 2 + q))
+
+
+def task_phases(variability: Variability, demos: list[np.ndarray],
+                resolution: np.ndarray) -> Phases:
+    """The phases of the demonstrations and their spreads (see the module docstring).
+
+    Parameters
+    ----------
+    variability : Variability
+        The left-right HMM of Sec. 2.1: its number of states and its standardisation.
+    demos : list of array, shape (n_k, n_signals)
+        The demonstrations, all signals, signal units.
+    resolution : array, shape (n_signals,)
+        Sensor resolutions, the floor of a measurable spread.
+    """
+    from ..encoding.retrieval import reference_demonstration
+
+    reference = reference_demonstration(variability.hmm, variability.scaling, demos)
+    Z = [variability.scaling.apply(X) for X in demos]
+    n_phases = variability.n_states
+    labels = aligned_phases(Z, reference, n_phases)
+    scale = variability.scaling.scale
+    spread = phase_spread(np.concatenate(Z), [len(X) for X in Z], labels, n_phases)
+    spread = np.maximum(spread, (resolution / scale) ** 2)
+    return Phases(labels, np.sqrt(spread) * scale,
+                  np.bincount(np.concatenate(labels), minlength=n_phases),
+                  np.sum([np.bincount(np.unique(lab), minlength=n_phases) for lab in labels],
+                         axis=0), reference)
+
+
+def state_weights(phases: Phases, d: np.ndarray, signals: tuple[Signal, ...],
+                  cutoff_fraction: float = DEFAULT_CUTOFF_FRACTION) -> tuple[np.ndarray, np.ndarray]:
+    """Per-phase weights w_{k,i} = f(sigma_{k,i}) and which phases were measurable.
+
+    Parameters
+    ----------
+    phases : Phases
+    d : array, shape (n_signals,)
+        The constant d_i of Eq. 2, for the phases too short to measure.
+
+    Returns
+    -------
+    state_weight : array, shape (n_phases, n_signals)
+    measured : array of bool, shape (n_phases,)
+    """
+    resolution = np.array([s.resolution for s in signals])
+    range_ = np.array([s.range for s in signals])
+    w = transfer(phases.spread, resolution, range_, cutoff_fraction)
+    measured = (phases.demos >= MIN_STATE_DEMOS) & (phases.samples >= MIN_STATE_SAMPLES)
+    constant = transfer(d, resolution, range_, cutoff_fraction)
+    return np.where(measured[:, None], w, constant[None, :]), measured
+
+
+def phase_means(phases: Phases, demos: list[np.ndarray]) -> np.ndarray:
+    """Each phase's value: the median over the demonstrations of each one's mean there.
+
+    Every demonstration counts once, however long it stays in the phase, and the median
+    keeps one demonstration unlike the others (a pad it could not reach) from pulling the
+    retrieved path off where the others rest.
+
+    Returns
+    -------
+    array, shape (n_phases, n_signals)
+        Signal units.
+    """
+    n_phases = len(phases.samples)
+    out = np.zeros((n_phases, demos[0].shape[1]))
+    for k in range(n_phases):
+        parts = [X[lab == k].mean(axis=0) for X, lab in zip(demos, phases.labels)
+                 if np.any(lab == k)]
+        out[k] = np.median(parts, axis=0) if parts else np.concatenate(demos).mean(axis=0)
+    return out
+
+
+def phase_keypoints(phases: Phases) -> KeyPoints:
+    """Key-points of the phases on the reference demonstration (Fig. 9 on the phases)."""
     from ..encoding.retrieval import keypoints
 
-    return keypoints(variability.paths[reference])
+    return keypoints(phases.labels[phases.reference])
 
 
 def kept_over_time(state_weight: np.ndarray, measured: np.ndarray) -> np.ndarray:

@@ -26,7 +26,6 @@ import numpy as np
 
 from ..demonstrations.dataset import DemonstrationSet
 from .floor import FlooredGaussianHMM, quiet_em
-from .noise import noise_variance
 from .scaling import Scaling, fit_scaling
 from .timenorm import resampled_stack
 
@@ -52,16 +51,8 @@ class Variability(NamedTuple):
     hmm : LeftRightHMM
         The left-right model, on standardised signals.
     scaling : Scaling
-        The standardisation the HMM works in.
-    state_d : array, shape (n_states, n_signals)
-        Each state's spread of every signal across the demonstrations, in the signal's unit,
-        floored at the resolution: the variability of one phase of the task (the paper's
-        Sec. 5: "the variability of each state of the HMM separately"), see
-        :func:`state_spread`.
-    state_samples : array of int, shape (n_states,)
-        Samples of all demonstrations whose Viterbi path visits each state.
-    state_demos : array of int, shape (n_states,)
-        Demonstrations that visit each state.
+        The standardisation the HMM works in (the per-phase spreads of W(t) use it too,
+        :mod:`oc_imitation.metric.timevarying`).
     """
 
     d: np.ndarray
@@ -69,9 +60,6 @@ class Variability(NamedTuple):
     paths: list[np.ndarray]
     hmm: LeftRightHMM
     scaling: Scaling
-    state_d: np.ndarray
-    state_samples: np.ndarray
-    state_demos: np.ndarray
 
 
 class LeftRightHMM(FlooredGaussianHMM):
@@ -166,77 +154,8 @@ def hmm_variability(demo_set: DemonstrationSet, max_states: int = MAX_STATES,
         paths = [hmm.decode(Z[a:b], algorithm="viterbi")[1]
                  for a, b in zip(offsets[:-1], offsets[1:])]
     visited = np.concatenate(paths)
-    spread = state_spread(Z, lengths, paths, n_states)
-    spread = np.maximum(spread, (resolution / scaling.scale) ** 2)
     return Variability(d=np.sqrt(var[visited].mean(axis=0)) * scaling.scale, n_states=n_states,
-                       paths=paths, hmm=hmm, scaling=scaling,
-                       state_d=np.sqrt(spread) * scaling.scale,
-                       state_samples=np.bincount(visited, minlength=n_states),
-                       state_demos=np.sum([np.bincount(np.unique(p), minlength=n_states)
-                                           for p in paths], axis=0))
-
-
-def state_spread(Z: np.ndarray, lengths: list[int], paths: list[np.ndarray],
-                 n_states: int) -> np.ndarray:
-    r"""Variance of each signal across the demonstrations within each state.
-
-    A state is a phase of the task, and the signal may move during it in every
-    demonstration alike (the hand carrying the cube); that shared motion is not variability.
-    Each demonstration's visit of state k is put on its own time :math:`\tau \in [0, 1]`
-    (the time alignment of Sec. 2.1 carried inside the state), the shared motion
-    :math:`a_k + b_k \tau` is fitted by least squares over all visits, and with
-    :math:`m_{jk}`, :math:`v_{jk}` the mean and variance of demonstration j's residuals,
-
-    .. math::
-        \sigma_{k}^2 = \frac{1}{J_k} \sum_j \left( v_{jk} + (m_{jk} - \bar m_k)^2 \right),
-        \quad \bar m_k = \frac{1}{J_k} \sum_j m_{jk},
-
-    the variance of the demonstrations' equal mixture: every demonstration counts once,
-    however long it stays in the state. The sensor's own noise is not the gesture's
-    variability: with :math:`\sigma_n^2` the white-noise variance of the signal
-    (:func:`~.noise.noise_variance`, from the data), each demonstration's :math:`v_{jk}` loses
-    its expected noise :math:`\sigma_n^2 (n_{jk} - 1) / n_{jk}` and each squared deviation of a
-    mean its :math:`\sigma_n^2 / n_{jk} (J_k - 1) / J_k` (clipped at 0), so a phase where the
-    hand rests on an object measured to 10 mm is as invariant as the hand is, not as the
-    tracker. The HMM's own state covariance weighs each
-    demonstration by its time in the state (one that lingers would make the phase look as
-    invariant as that one demonstration) and counts the shared motion as spread; the
-    constant d_i of Eq. 2 keeps the HMM's covariance, as the paper does.
-
-    Parameters
-    ----------
-    Z : array, shape (sum(lengths), n_signals)
-    paths : list of array of int
-        Each demonstration's state sequence.
-
-    Returns
-    -------
-    array, shape (n_states, n_signals)
-        0 for a state no demonstration visits.
-    """
-    bounds = np.cumsum([0, *lengths])
-    noise = noise_variance(Z, lengths)
-    out = np.zeros((n_states, Z.shape[1]))
-    for k in range(n_states):
-        parts = [Z[a:b][path == k] for a, b, path in zip(bounds[:-1], bounds[1:], paths)]
-        parts = [P for P in parts if len(P)]
-        if not parts:
-            continue
-        tau = [(np.arange(len(P)) + 0.5) / len(P) for P in parts]
-        weight = np.concatenate([np.full(len(P), 1.0 / len(P)) for P in parts])
-        A = np.column_stack([np.ones(len(weight)), np.concatenate(tau)])
-        sw = np.sqrt(weight)[:, None]
-        trend, *_ = np.linalg.lstsq(A * sw, np.concatenate(parts) * sw, rcond=None)
-        residuals = [P - np.column_stack([np.ones(len(P)), t]) @ trend
-                     for P, t in zip(parts, tau)]
-        n = np.array([len(R) for R in residuals], dtype=float)[:, None]
-        means = np.array([R.mean(axis=0) for R in residuals])
-        within = np.maximum(np.array([R.var(axis=0) for R in residuals])
-                            - noise * (n - 1.0) / n, 0.0)
-        between = np.maximum((means - means.mean(axis=0)) ** 2
-                             - noise / n * (len(n) - 1.0) / len(n), 0.0)
-        out[k] = (within + between).mean(axis=0)
-    return out
+                       paths=paths, hmm=hmm, scaling=scaling)
 
 
 def naive_variability(demo_set: DemonstrationSet, n_samples: int | None = None) -> np.ndarray:
