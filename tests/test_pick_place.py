@@ -39,12 +39,17 @@ def test_summary_reports_every_placement_under_both_weights(run):
 def test_time_varying_weights_lower_the_grasp_and_release_errors(run):
     """The issue's comparison on the shipped seed: the constant weights choose one
     description for the whole task and miss the pads; W(t) follows each in its phase. Over 8
-    seeds (README) W(t) is lower at the grasp in 7 and at the release in 6, and halves the
-    grasp error in 5: here the grasp is halved and the release lowered."""
+    seeds (README) W(t) halves the constant weights' median grasp and release errors in 8 of 8;
+    here both medians are halved and within the tracker's 10 mm, and most feasible
+    reproductions are within 10 mm at both instants (the rest is Eq. 6's joint trade-off)."""
     c = run[1]["comparison"]
     tv, const = c["time-varying"], c["constant"]
-    assert 2 * tv["median_grasp_error_mm"] <= const["median_grasp_error_mm"]
-    assert tv["median_release_error_mm"] < const["median_release_error_mm"]
+    for instant in ("grasp", "release"):
+        key = f"median_{instant}_error_mm"
+        assert 2 * tv[key] <= const[key]
+        assert tv[key] <= 10.0
+    within, feasible = (int(k) for k in tv["feasible_within_10_mm"].split("/"))
+    assert within >= feasible / 2 and feasible >= 4
 
 
 @pytest.fixture(scope="module")
