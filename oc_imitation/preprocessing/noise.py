@@ -6,9 +6,10 @@ rate. Second differences :math:`\Delta^2 x_t = x_{t+1} - 2 x_t + x_{t-1}` all bu
 smooth motion and leave :math:`6 \sigma^2` of white noise of variance :math:`\sigma^2`; their
 median square (divided by the median of :math:`\chi^2_1`, 0.455) is robust to the few samples
 where the motion itself accelerates. This is the classical difference-based noise estimate
-(Rice, 1984; von Neumann's mean square successive difference), used here so that the spread of
-a phase across demonstrations (:func:`~.variability.state_spread`) measures the gesture, not the
-sensor, and so that a still object is told from its tracked jitter.
+(Rice, 1984; von Neumann's mean square successive difference), used so that the spread of a
+phase across demonstrations (:func:`~oc_imitation.metric.timevarying.phase_spread`) measures
+the gesture, not the sensor, and so that a still object is told from its tracked jitter
+(:func:`~oc_imitation.model.object_motion`).
 """
 
 from __future__ import annotations
