@@ -10,8 +10,8 @@ error bounds that the jerk limit implies; the URDF's own limits.
 from __future__ import annotations
 
 import csv
-import importlib.metadata
 import json
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -25,18 +25,9 @@ from oc_imitation.model import TaskModel
 from oc_imitation.resources import robot_path
 from oc_imitation.tasks.config import load_task
 
-
-def erd(relative: str) -> Path:
-    """A URDF of the ``example-robot-data`` package (the test extra)."""
-    try:
-        dist = importlib.metadata.distribution("example-robot-data")
-    except importlib.metadata.PackageNotFoundError:
-        pytest.skip("example-robot-data is not installed (pip install -e '.[test]')")
-    return Path(str(dist.locate_file("cmeel.prefix/share/example-robot-data/robots"))) / relative
+from tests.support.robots import BAXTER, PANDA, erd
 
 
-PANDA = "panda_description/urdf/panda.urdf"
-BAXTER = "baxter_description/urdf/baxter.urdf"
 #: Somewhere the Panda's hand reaches, and Baxter's two grippers (NOTES.md, measured).
 PAN_FOR_PANDA = "0.5,0.0,0.25"
 BALL_FOR_BAXTER = "0.75,0.0,0.1"
@@ -47,12 +38,14 @@ def _run(*argv: str) -> None:
 
 
 @pytest.fixture(scope="module")
-def runs(tmp_path_factory):
-    """The fondue and ball tasks run once (``run TASK --out``), then reproduced on each robot."""
+def runs(tmp_path_factory, task_run):
+    """The fondue and ball tasks' models (``run TASK``, once per session: conftest's
+    ``task_run``), reproduced on each robot."""
     root = tmp_path_factory.mktemp("reproduce")
     out = {}
-    _run("run", "fondue", "--out", str(root / "F"))
-    _run("run", "ball", "--out", str(root / "B"))
+    for task, folder in (("fondue", "F"), ("ball", "B")):
+        (root / folder).mkdir()
+        shutil.copy(task_run(task)[0] / "model.npz", root / folder / "model.npz")
     F, B = str(root / "F" / "model.npz"), str(root / "B" / "model.npz")
     _run("reproduce", F, "--robot", "hoap2", "--out", str(root / "fondue-hoap2"))
     _run("reproduce", F, "--robot", str(erd(PANDA)), "--end-effector", "r_hand=panda_hand_tcp",
@@ -270,7 +263,7 @@ def test_no_end_effector_left_is_an_error(runs, tmp_path, capsys) -> None:
 
 
 def test_a_model_without_hand_signals_is_refused(tmp_path, capsys) -> None:
-    from synthetic_demos import synthetic_set
+    from tests.support.synthetic_demos import synthetic_set
 
     from oc_imitation.model import learn
     path = tmp_path / "m.npz"
@@ -355,10 +348,12 @@ def test_mesh_paths_that_do_not_resolve_change_nothing(runs, tmp_path) -> None:
 
 def test_a_stream_that_cannot_follow_the_controller_is_warned_of(runs, tmp_path, capsys) -> None:
     """An acceleration limit far below what the controller's steps need: the run succeeds,
-    one stderr line warns of the deviation it reports, and the stream lasts longer."""
+    one stderr line warns of the deviation it reports, and the stream lasts longer. (At
+    2 rad/s^2 fondue on HOAP-2 deviates by 0.25 rad, five times the warning's 0.05 rad, and
+    lasts 19 s instead of 7 s; 0.2 rad/s^2 made a 544 s stream whose scene took a minute.)"""
     root, _ = runs
     code = main(["reproduce", str(root / "F" / "model.npz"), "--robot", "hoap2",
-                 "--max-acceleration", "0.2", "--out", str(tmp_path / "o"), "--json"])
+                 "--max-acceleration", "2", "--out", str(tmp_path / "o"), "--json"])
     captured = capsys.readouterr()
     info = json.loads(captured.out)
     warned = [line for line in captured.err.splitlines() if "warning" in line]
