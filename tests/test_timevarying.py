@@ -219,3 +219,28 @@ def test_learn_and_inspect_report_w_of_t(tmp_path, capsys):
     assert main(["inspect", str(tmp_path / "m.npz")]) == 0
     table = capsys.readouterr().out
     assert "weights over time W(t)" in table and "time-varying weights drive" in table
+
+
+def test_a_still_object_under_tracker_noise_does_not_move_the_hand_a_moving_one_does():
+    """The object is at hand - relative. Tracked to 10 mm, a still pad jitters; its
+    retrieved motion must be 0 (the noise, estimated from the data, explains its spread),
+    while an object lifted by 0.1 m keeps its motion."""
+    from oc_imitation.model import object_motion
+
+    rng = np.random.default_rng(5)
+    signals = (Signal("r_hand_x", "hand", 0.2, 0.01), Signal("r_hand_rel_x", "relative", 0.2, 0.01))
+
+    def demo_set(lift: float) -> DemonstrationSet:
+        demos = []
+        for _ in range(5):
+            n = int(rng.integers(70, 100))
+            u = np.linspace(0.0, 1.0, n)
+            hand = 0.05 * np.sin(np.pi * u) + rng.normal(0, 0.01, n)
+            obj = lift * np.clip(2 * u - 1, 0, 1) + rng.normal(0, 0.01, n)
+            demos.append(Demonstration(u * n / 15.0, np.c_[hand, hand - obj]))
+        return DemonstrationSet(signals, demos, rate_hz=15.0)
+
+    still = object_motion(demo_set(0.0))
+    assert all(np.all(m == 0.0) for m in still)
+    moving = object_motion(demo_set(0.1))
+    assert max(np.abs(m[:, 1]).max() for m in moving) > 0.08
