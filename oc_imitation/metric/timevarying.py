@@ -28,7 +28,7 @@ Fig. 6 turns it into a per-phase weight,
 and W(t) is retrieved as the trajectories are (Sec. 2.2, Fig. 9) but on the phases: one
 key-point per phase, at its mid-time on the reference, valued w_{k,i}, PCHIP in between
 (:func:`phase_keypoints`). Interpolating W(t) through the few states BIC gives the
-fully-connected HMM (7 on pick-place) would average a phase where a pad matters with the
+fully-connected HMM (6-10 on pick-place) would average a phase where a pad matters with the
 approach where it does not.
 
 With time-varying weights the trajectories are retrieved on the same phases
