@@ -25,10 +25,12 @@ from .encoding.retrieval import (generalised_trajectory, reference_demonstration
                                  viterbi_keypoints)
 from .encoding.space import fit_gesture_space, state_means, state_posteriors
 from .exceptions import DemonstrationError
-from .metric.timevarying import WEIGHT_MODES, kept_over_time, sample_weights, state_weights
+from .metric.timevarying import (WEIGHT_MODES, kept_over_time, phase_keypoints, phase_means,
+                                 state_weights, task_phases)
 from .metric.weights import (ABSOLUTE, descriptions, representations,
                              reproduced_signal_weights, signal_weights)
 from .modelfields import load_model, save_model
+from .preprocessing.noise import noise_variance
 from .preprocessing.timenorm import normalised_time, resample, resampled_stack
 from .preprocessing.transfer import DEFAULT_CUTOFF_FRACTION
 from .preprocessing.variability import MAX_STATES, hmm_variability, naive_variability
@@ -56,7 +58,11 @@ def object_motion(demo_set: DemonstrationSet) -> list[np.ndarray]:
     For every relative signal ``<hand>_rel_[<object>_]<axis>`` whose absolute partner
     ``<hand>_<axis>`` was recorded, the object is at ``absolute - relative``; its
     displacement is that minus its median over the first samples
-    (:func:`~.demonstrations.layout.start_samples`).
+    (:func:`~.demonstrations.layout.start_samples`). A tracked object that does not move is
+    still jittered by the tracker (10 mm a sample in Sec. 4), and averages of that jitter would
+    make the reproduced hand follow a pad that never moved: a column whose spread about its
+    median, less the tracker's noise (:func:`~.preprocessing.noise.noise_variance`, from the
+    data), stays within the signal's resolution is a still object, displacement 0.
 
     Returns
     -------
@@ -75,6 +81,11 @@ def object_motion(demo_set: DemonstrationSet) -> list[np.ndarray]:
                     track = demo.values[:, names.index(by_object[ABSOLUTE][axis])] - demo.values[:, r]
                     motion[:, r] = track - np.median(track[:start])
         out.append(motion)
+    if out:
+        resolution = np.array([s.resolution for s in demo_set.signals])
+        spread = np.concatenate([m - np.median(m, axis=0) for m in out]) ** 2
+        excess = spread.mean(axis=0) - noise_variance(np.concatenate(out), demo_set.lengths)
+        out = [np.where(np.sqrt(np.maximum(excess, 0.0)) > resolution, m, 0.0) for m in out]
     return out
 
 
@@ -118,12 +129,15 @@ class TaskModel(BaseEstimator):
     kept_ : array of bool, shape (n_signals,)
         The signals encoded by the fully-connected HMM: f(d_i) >= 0.1, or with
         ``weights="time-varying"`` w_{k,i} >= 0.1 in at least one measured phase.
-    weight_means_ : array, shape (n_states, n_signals)
-        Each state's posterior-weighted mean of w_i(t) over the training samples
-        (:func:`~oc_imitation.metric.timevarying.sample_weights`), what
-        :meth:`retrieve_weights` interpolates into W(t).
     state_weights_ : array, shape (n_phases, n_signals)
-        w_{k,i} of each state (phase) of the left-right HMM of Sec. 2.1.
+        w_{k,i} of each state (phase) of the left-right HMM of Sec. 2.1, what
+        :meth:`retrieve_weights` interpolates into W(t).
+    phase_means_ : array, shape (n_phases, n_signals)
+        Each phase's value across the demonstrations
+        (:func:`~oc_imitation.metric.timevarying.phase_means`), what :meth:`retrieve`
+        interpolates with ``weights="time-varying"``.
+    phase_keypoints_ : KeyPoints
+        Key-points of the reference demonstration's left-right path (phases, not states).
     state_measured_ : array of bool, shape (n_phases,)
         Phases with enough samples to measure; the others use the constant weight.
     representations_ : list of Representation
@@ -204,8 +218,11 @@ class TaskModel(BaseEstimator):
         self.variability_ = variability.d
         self.variability_naive_ = naive_variability(demo_set)
         w = signal_weights(self.variability_, self.signals_, self.cutoff_fraction)
-        self.state_weights_, self.state_measured_ = state_weights(variability, self.signals_,
-                                                                  self.cutoff_fraction)
+        all_demos = [d.values for d in demo_set.demos]
+        resolutions = np.array([s.resolution for s in self.signals_])
+        phases = task_phases(variability, all_demos, resolutions)
+        self.state_weights_, self.state_measured_ = state_weights(
+            phases, variability.d, self.signals_, self.cutoff_fraction)
         encoded = (kept_over_time(self.state_weights_, self.state_measured_)
                    if self.weights == "time-varying" else w.kept)
         if not encoded.any():
@@ -223,8 +240,6 @@ class TaskModel(BaseEstimator):
         sel = select_by_bic(X, kept.lengths, self.space_, self.max_states, self.n_restarts,
                             self.random_state, self.bic_patience)
         self.hmm_, self.n_states_, self.bic_ = sel.hmm, sel.n_states, sel.bic
-        all_demos = [d.values for d in demo_set.demos]
-        resolutions = np.array([s.resolution for s in self.signals_])
         self.complement_ = fit_complement(all_demos, self.kept_, resolutions)
         self.log_likelihood_ = float(np.mean([self.score(D) for D in all_demos]))
         self.loo_scores_ = leave_one_out_scores(all_demos, self.kept_,
@@ -234,10 +249,10 @@ class TaskModel(BaseEstimator):
         gamma = state_posteriors(self.hmm_, self.space_, demos)
         self.state_means_ = state_means(gamma, demos)
         self.object_motion_means_ = state_means(gamma, object_motion(demo_set))
-        self.weight_means_ = state_means(gamma, sample_weights(
-            variability, self.signals_, [d.values for d in demo_set.demos], self.cutoff_fraction))
         reference = reference_demonstration(self.hmm_, self.space_, demos)
         self.keypoints_ = viterbi_keypoints(self.hmm_, self.space_, [demos[reference]])
+        self.phase_keypoints_ = phase_keypoints(phases)
+        self.phase_means_ = phase_means(phases, all_demos)
         self.mean_curve_ = resampled_stack([d.values for d in demo_set.demos]).mean(axis=0)
         return self
 
@@ -279,7 +294,9 @@ class TaskModel(BaseEstimator):
 
         Kept signals come from the HMM (Viterbi, key-points, PCHIP); dropped ones from the
         time-normalised mean of the demonstrations, since the controller needs a target for
-        every joint and coordinate even at weight 0.
+        every joint and coordinate even at weight 0. With ``weights="time-varying"`` the
+        kept signals are interpolated through the phases of the left-right HMM that W(t) is
+        measured on (:mod:`~.metric.timevarying`), not the fully-connected HMM's states.
 
         Returns
         -------
@@ -287,7 +304,12 @@ class TaskModel(BaseEstimator):
         """
         self._check_fitted()
         out = resample(self.mean_curve_, n_samples)
-        out[:, self.kept_] = generalised_trajectory(self.state_means_, self.keypoints_[0], n_samples)
+        if self.weights == "time-varying":
+            out[:, self.kept_] = generalised_trajectory(self.phase_means_[:, self.kept_],
+                                                        self.phase_keypoints_, n_samples)
+        else:
+            out[:, self.kept_] = generalised_trajectory(self.state_means_, self.keypoints_[0],
+                                                        n_samples)
         return out
 
     def retrieve_object_motion(self, n_samples: int) -> np.ndarray:
@@ -320,7 +342,7 @@ class TaskModel(BaseEstimator):
             In [0, 1].
         """
         self._check_fitted()
-        W = generalised_trajectory(self.weight_means_, self.keypoints_[0], n_samples)
+        W = generalised_trajectory(self.state_weights_, self.phase_keypoints_, n_samples)
         return np.clip(W, 0.0, 1.0)  # PCHIP does not overshoot; this only removes rounding
 
     def summary(self) -> dict[str, object]:

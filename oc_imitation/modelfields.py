@@ -136,7 +136,8 @@ DIMENSIONS = {
     "n_dropped": "n_signals - n_kept",
     "n_states": "states of the fully-connected HMM (`n_states`)",
     "n_components": "principal components of the gesture space",
-    "n_phases": "states of the left-right HMM of Sec. 2.1",
+    "n_phases": "phases of W(t): as many as the left-right HMM of Sec. 2.1 has states",
+    "n_phase_keys": "key-points of the phases on W(t)'s reference demonstration",
     "n_demos": "training demonstrations",
     "n_candidates": "numbers of states scored by BIC",
     "n_keys": "key-points of the reference demonstration's Viterbi path",
@@ -192,9 +193,12 @@ FIELDS: tuple[Field, ...] = (
     Field("mean_curve", "float", ("n_curve", "n_signals"), "mean_curve_", 1),
     Field("object_positions", "float", ("n_objects", 3), "objects_.positions", 3),
     # the time-varying weights W(t)
-    Field("weight_means", "float", ("n_states", "n_signals"), "weight_means_", 5),
     Field("state_weights", "float", ("n_phases", "n_signals"), "state_weights_", 5),
     Field("state_measured", "bool", ("n_phases",), "state_measured_", 5),
+    Field("phase_means", "float", ("n_phases", "n_signals"), "phase_means_", 6),
+    Field("phase_key_s", "float", ("n_phase_keys",), "phase_keypoints_.s", 6),
+    Field("phase_key_state", "int", ("n_phase_keys",), "phase_keypoints_.state", 6,
+          rule="phase index"),
 )
 
 #: Dimensions that are values in the file: name -> (the entries giving it, its size).
@@ -210,6 +214,8 @@ RULES: dict[str, Callable[[Any, Callable[[str], int]], str]] = {
     "positive": lambda v, size: "" if np.all(np.asarray(v) > 0) else "must be > 0",
     "state index": lambda v, size: ("" if np.all((v >= 0) & (v < size("n_states")))
                                     else f"must be state indices in [0, {size('n_states')})"),
+    "phase index": lambda v, size: ("" if np.all((v >= 0) & (v < size("n_phases")))
+                                    else f"must be phase indices in [0, {size('n_phases')})"),
     "splits n_keys": lambda v, size: ("" if len(v) and np.all(v >= 0)
                                       and int(v.sum()) == size("n_keys")
                                       else f"must be >= 1 lengths summing to {size('n_keys')}"),
@@ -250,6 +256,7 @@ COMPOSITES: dict[str, Composite] = {
                       lambda p, m: {int(k): float(v) for k, v in zip(p["states"], p["scores"])}),
     "complement_": Composite(lambda c: c._asdict(), lambda p, m: Complement(kept=m.kept_, **p)),
     "keypoints_": Composite(_keypoint_parts, _keypoints),
+    "phase_keypoints_": Composite(lambda k: k._asdict(), lambda p, m: KeyPoints(**p)),
     "objects_": Composite(
         lambda o: {"names": list(o), "positions": np.array(list(o.values()), dtype=float).reshape(-1, 3)},
         lambda p, m: {n: np.asarray(x, dtype=float) for n, x in zip(p["names"], p["positions"],

@@ -36,8 +36,10 @@ FORMAT = "oc-imitation-model"
 #: 2: the gesture space and recognition's complement. 3: the file carries what a reproduction
 #: needs (end effectors, objects and where they were, the demonstrations' rate and duration).
 #: 4: the checksum covers the metadata too. 5: the per-state weights of the time-varying W(t)
-#: (issue 15). Each entry's version is its ``since`` in :data:`~.modelfields.FIELDS`.
-VERSION = 5
+#: (issue 15). 6: W(t) and the time-varying retrieval on the task's phases (phase means and
+#: key-points; the state weight means are gone). Each entry's version is its ``since`` in
+#: :data:`~.modelfields.FIELDS`.
+VERSION = 6
 #: Most uncompressed bytes a model file may declare, all members together (a model of 20
 #: states over a few hundred signals is a few MB).
 MAX_BYTES = 256 * 2**20

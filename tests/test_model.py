@@ -181,12 +181,13 @@ def test_the_file_holds_the_table_and_nothing_else(saved):
     assert {d for f in FIELDS for d in f.shape if isinstance(d, str)} == set(DIMENSIONS)
 
 
-def test_a_v5_file_written_before_the_table_loads_and_saves_the_same_bytes(tmp_path):
-    """tests/data/model_v5.npz was written by TaskModel.save before FIELDS existed."""
+def test_a_v5_file_is_refused_with_the_version_and_what_to_do():
+    """tests/data/model_v5.npz was written by TaskModel.save before FIELDS existed; version 6
+    (issue 15) retrieves W(t) on the task's phases, which a v5 file does not carry."""
     old = ROOT / "tests" / "data" / "model_v5.npz"
-    model = TaskModel.load(old)
-    model.save(tmp_path / "again.npz")
-    assert (tmp_path / "again.npz").read_bytes() == old.read_bytes()
+    with pytest.raises(ModelFileError, match="version 5") as err:
+        TaskModel.load(old)
+    assert f"reads version {VERSION}" in err.value.message and "re-run" in err.value.message
 
 
 def _checked_elsewhere(dim):
