@@ -139,7 +139,8 @@ DIMENSIONS = {
     "n_motion": "features recognition reads: the kept signals and their velocities (2 n_kept)",
     "n_rec_components": "principal components of the recognition HMM's gesture space",
     "n_rec_states": "states of the recognition HMM (n_states, capped by the shortest demonstration)",
-    "n_phases": "states of the left-right HMM of Sec. 2.1",
+    "n_phases": "phases of W(t): as many as the left-right HMM of Sec. 2.1 has states",
+    "n_phase_keys": "key-points of the phases on W(t)'s reference demonstration",
     "n_demos": "training demonstrations",
     "n_candidates": "numbers of states scored by BIC",
     "n_keys": "key-points of the reference demonstration's Viterbi path",
@@ -187,16 +188,16 @@ FIELDS: tuple[Field, ...] = (
     Field("offset_dof", "scalar", (1,), "complement_.offset_dof", 2, rule="positive"),
     Field("loo_scores", "float", ("n_demos",), "loo_scores_", 2),
     # the recognition HMM on the kept signals and their velocity (issue 11)
-    Field("rec_space_scale", "float", ("n_motion",), "recognizer_.scale", 6, rule="positive"),
+    Field("rec_space_scale", "float", ("n_motion",), "recognizer_.scale", 7, rule="positive"),
     Field("rec_space_projection", "float", ("n_motion", "n_rec_components"),
-          "recognizer_.projection", 6),
-    Field("rec_space_residual_var", "scalar", (1,), "recognizer_.residual_var", 6,
+          "recognizer_.projection", 7),
+    Field("rec_space_residual_var", "scalar", (1,), "recognizer_.residual_var", 7,
           rule="positive"),
-    Field("rec_startprob", "float", ("n_rec_states",), "recognizer_.startprob_", 6),
-    Field("rec_transmat", "float", ("n_rec_states", "n_rec_states"), "recognizer_.transmat_", 6),
-    Field("rec_means", "float", ("n_rec_states", "n_rec_components"), "recognizer_.means_", 6),
+    Field("rec_startprob", "float", ("n_rec_states",), "recognizer_.startprob_", 7),
+    Field("rec_transmat", "float", ("n_rec_states", "n_rec_states"), "recognizer_.transmat_", 7),
+    Field("rec_means", "float", ("n_rec_states", "n_rec_components"), "recognizer_.means_", 7),
     Field("rec_covars", "float", ("n_rec_states", "n_rec_components", "n_rec_components"),
-          "recognizer_.covars_", 6),
+          "recognizer_.covars_", 7),
     # retrieval (Fig. 9)
     Field("state_means", "float", ("n_states", "n_kept"), "state_means_", 2),
     Field("object_motion_means", "float", ("n_states", "n_signals"), "object_motion_means_", 2),
@@ -206,9 +207,12 @@ FIELDS: tuple[Field, ...] = (
     Field("mean_curve", "float", ("n_curve", "n_signals"), "mean_curve_", 1),
     Field("object_positions", "float", ("n_objects", 3), "objects_.positions", 3),
     # the time-varying weights W(t)
-    Field("weight_means", "float", ("n_states", "n_signals"), "weight_means_", 5),
     Field("state_weights", "float", ("n_phases", "n_signals"), "state_weights_", 5),
     Field("state_measured", "bool", ("n_phases",), "state_measured_", 5),
+    Field("phase_means", "float", ("n_phases", "n_signals"), "phase_means_", 6),
+    Field("phase_key_s", "float", ("n_phase_keys",), "phase_keypoints_.s", 6),
+    Field("phase_key_state", "int", ("n_phase_keys",), "phase_keypoints_.state", 6,
+          rule="phase index"),
 )
 
 #: Dimensions that are values in the file: name -> (the entries giving it, its size).
@@ -225,6 +229,8 @@ RULES: dict[str, Callable[[Any, Callable[[str], int]], str]] = {
     "positive": lambda v, size: "" if np.all(np.asarray(v) > 0) else "must be > 0",
     "state index": lambda v, size: ("" if np.all((v >= 0) & (v < size("n_states")))
                                     else f"must be state indices in [0, {size('n_states')})"),
+    "phase index": lambda v, size: ("" if np.all((v >= 0) & (v < size("n_phases")))
+                                    else f"must be phase indices in [0, {size('n_phases')})"),
     "splits n_keys": lambda v, size: ("" if len(v) and np.all(v >= 0)
                                       and int(v.sum()) == size("n_keys")
                                       else f"must be >= 1 lengths summing to {size('n_keys')}"),
@@ -273,6 +279,7 @@ COMPOSITES: dict[str, Composite] = {
         lambda p, m: Recognizer(_hmm(p, m), GestureSpace(p["scale"], p["projection"],
                                                          p["residual_var"]))),
     "keypoints_": Composite(_keypoint_parts, _keypoints),
+    "phase_keypoints_": Composite(lambda k: k._asdict(), lambda p, m: KeyPoints(**p)),
     "objects_": Composite(
         lambda o: {"names": list(o), "positions": np.array(list(o.values()), dtype=float).reshape(-1, 3)},
         lambda p, m: {n: np.asarray(x, dtype=float) for n, x in zip(p["names"], p["positions"],

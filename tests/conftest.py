@@ -14,7 +14,7 @@ from pathlib import Path
 # Numba's on-disk cache of the compiled Eq. 13 kernel goes next to its source by default, i.e.
 # into the package folder of a checkout; the suite keeps it in the temporary folder instead, for
 # this process and the commands it starts (set before oc_imitation is imported, which is when
-# Numba reads it). pytest's cache goes where ``cache_dir`` in pyproject.toml says. Bytecode stays
+# Numba reads it). pytest's .pytest_cache stays at the root (see pyproject.toml). Bytecode stays
 # in Python's git-ignored __pycache__ folders: a PYTHONPYCACHEPREFIX would also move every
 # library's, and each command the suite starts would then compile scipy & co. afresh.
 os.environ.setdefault("NUMBA_CACHE_DIR", str(Path(tempfile.gettempdir()) / "oc-imitation-numba"))
@@ -95,3 +95,19 @@ def task_run(tmp_path_factory) -> Callable:
             cache[task] = out, run_task(task, out, progress=None, overrides=TASK_GRID)
         return cache[task]
     return get
+
+
+@pytest.fixture(scope="session")
+def planar_demonstrator():
+    """The two-link planar arm that demonstrates the S figure (Figs. 1-2), end effector ``hand``."""
+    from oc_imitation.kinematics.robot import Robot
+
+    return Robot.from_urdf(ROBOTS / "planar2_demonstrator.urdf", ["hand"])
+
+
+@pytest.fixture(scope="session")
+def planar_imitator():
+    """The two-link planar arm of other link lengths that imitates it, end effector ``hand``."""
+    from oc_imitation.kinematics.robot import Robot
+
+    return Robot.from_urdf(ROBOTS / "planar2_imitator.urdf", ["hand"])
