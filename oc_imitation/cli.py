@@ -132,8 +132,8 @@ def _table(summary: dict) -> str:
                 f"{'none' if threshold is None else format(threshold, '.4g')})")
     held = ", ".join("-inf" if v is None else format(v, ".4g")
                      for v in summary["held_out_log_likelihood"])
-    rows.append(f"held-out log-likelihood of each demonstration (threshold = their median - 3 "
-                f"robust SD): {held}")
+    rows.append(f"held-out log-likelihood of each demonstration (threshold = their 99.5 % "
+                f"Student-t lower prediction bound, an outlier clipped): {held}")
     over_time = summary["weights_mode"] == "time-varying"
     for r in summary["representations"]:
         to = "" if r["chosen"] == "absolute" or r["object"] == "object" else f" (to {r['object']})"
@@ -376,13 +376,13 @@ def _robot_urdf(text: str) -> Path:
 @command("reproduce", "reproduce a model on a robot (URDF) and write the jerk-limited "
          "trajectory to dispatch", _reproduce_args)
 def _cmd_reproduce(args: argparse.Namespace) -> int:
-    from .control.backends import available_backends
+    from .control.backends import available_backends, backend_installed
     from .exceptions import BackendError
 
     frames = _pairs(args.end_effector, "--end-effector", str.strip)
     objects = _pairs(args.object, "--object", _xyz)
     start = _pairs(args.start, "--start", _angle)
-    if args.solver not in available_backends():
+    if not backend_installed(args.solver):  # imports that backend only
         raise BackendError("--solver", f"unknown backend {args.solver!r}; choose one of "
                            f"{', '.join(available_backends())}")
     from .fileio import check_output_dir, remove_stale_temps

@@ -16,19 +16,21 @@ import numpy as np
 from sklearn.base import BaseEstimator
 from sklearn.utils.validation import check_is_fitted
 
-from .demonstrations.dataset import TASK_OBJECT, Demonstration, DemonstrationSet, Signal
+from .demonstrations.dataset import Demonstration, DemonstrationSet
 from .demonstrations.layout import demonstrated_objects, end_effectors, start_samples
-from .encoding.hmm import as_gaussian_hmm, select_by_bic
-from .encoding.recognition import (Complement, belongs_threshold, fit_complement,
+from .encoding.hmm import select_by_bic
+from .encoding.recognition import (belongs_threshold, fit_complement, fit_recognizer,
                                    leave_one_out_scores, log_likelihood)
-from .encoding.retrieval import (KeyPoints, generalised_trajectory, reference_demonstration,
+from .encoding.retrieval import (generalised_trajectory, reference_demonstration,
                                  viterbi_keypoints)
-from .encoding.space import GestureSpace, fit_gesture_space, state_means, state_posteriors
-from .exceptions import DemonstrationError, ModelFileError
-from .metric.timevarying import WEIGHT_MODES, kept_over_time, sample_weights, state_weights
-from .metric.weights import (ABSOLUTE, Representation, descriptions, representations,
+from .encoding.space import fit_gesture_space, state_means, state_posteriors
+from .exceptions import DemonstrationError
+from .metric.timevarying import (WEIGHT_MODES, kept_over_time, phase_keypoints, phase_means,
+                                 state_weights, task_phases)
+from .metric.weights import (ABSOLUTE, descriptions, representations,
                              reproduced_signal_weights, signal_weights)
-from .modelfile import read_model_file, write_model_file
+from .modelfields import load_model, save_model
+from .preprocessing.noise import noise_variance
 from .preprocessing.timenorm import normalised_time, resample, resampled_stack
 from .preprocessing.transfer import DEFAULT_CUTOFF_FRACTION
 from .preprocessing.variability import MAX_STATES, hmm_variability, naive_variability
@@ -56,7 +58,11 @@ def object_motion(demo_set: DemonstrationSet) -> list[np.ndarray]:
     For every relative signal ``<hand>_rel_[<object>_]<axis>`` whose absolute partner
     ``<hand>_<axis>`` was recorded, the object is at ``absolute - relative``; its
     displacement is that minus its median over the first samples
-    (:func:`~.demonstrations.layout.start_samples`).
+    (:func:`~.demonstrations.layout.start_samples`). A tracked object that does not move is
+    still jittered by the tracker (10 mm a sample in Sec. 4), and averages of that jitter would
+    make the reproduced hand follow a pad that never moved: a column whose spread about its
+    median, less the tracker's noise (:func:`~.preprocessing.noise.noise_variance`, from the
+    data), stays within the signal's resolution is a still object, displacement 0.
 
     Returns
     -------
@@ -75,32 +81,12 @@ def object_motion(demo_set: DemonstrationSet) -> list[np.ndarray]:
                     track = demo.values[:, names.index(by_object[ABSOLUTE][axis])] - demo.values[:, r]
                     motion[:, r] = track - np.median(track[:start])
         out.append(motion)
+    if out:
+        resolution = np.array([s.resolution for s in demo_set.signals])
+        spread = np.concatenate([m - np.median(m, axis=0) for m in out]) ** 2
+        excess = spread.mean(axis=0) - noise_variance(np.concatenate(out), demo_set.lengths)
+        out = [np.where(np.sqrt(np.maximum(excess, 0.0)) > resolution, m, 0.0) for m in out]
     return out
-
-
-def _check_consistent(model: TaskModel) -> None:
-    """Raise ValueError unless a loaded model's arrays agree with each other (a file with a
-    valid checksum may still have been written by something else than :meth:`TaskModel.save`)."""
-    n, D = len(model.signals_), int(model.kept_.sum())
-    per_signal = (model.variability_, model.variability_naive_, model.weights_, model.kept_,
-                  model.controller_weights_)
-    if not (all(x.shape == (n,) for x in per_signal)
-            and model.space_.scale.shape == (D,) and model.space_.projection.ndim == 2
-            and model.space_.projection.shape[0] == D
-            and model.hmm_.means_.shape[1] == model.space_.projection.shape[1]
-            and model.complement_.dropped_std.shape == (n - D,)
-            and model.complement_.offset_loc.shape == model.complement_.offset_scale.shape == (n,)
-            and model.space_.residual_var > 0 and model.complement_.offset_dof > 0
-            and model.state_means_.shape == (model.n_states_, D)
-            and model.object_motion_means_.shape == (model.n_states_, n)
-            and model.mean_curve_.ndim == 2 and model.mean_curve_.shape[1] == n
-            and model.weight_means_.shape == (model.n_states_, n)
-            and model.state_weights_.ndim == 2 and model.state_weights_.shape[1] == n
-            and model.state_measured_.shape == (model.state_weights_.shape[0],)
-            and model.n_states_ == model.hmm_.n_components
-            and all(np.all((k.state >= 0) & (k.state < model.n_states_)) for k in model.keypoints_)):
-        raise ValueError("array shapes do not agree with each other")
-    model.hmm_._check()  # hmmlearn's own checks: stochastic rows, covariance shapes
 
 
 class TaskModel(BaseEstimator):
@@ -143,12 +129,15 @@ class TaskModel(BaseEstimator):
     kept_ : array of bool, shape (n_signals,)
         The signals encoded by the fully-connected HMM: f(d_i) >= 0.1, or with
         ``weights="time-varying"`` w_{k,i} >= 0.1 in at least one measured phase.
-    weight_means_ : array, shape (n_states, n_signals)
-        Each state's posterior-weighted mean of w_i(t) over the training samples
-        (:func:`~oc_imitation.metric.timevarying.sample_weights`), what
-        :meth:`retrieve_weights` interpolates into W(t).
     state_weights_ : array, shape (n_phases, n_signals)
-        w_{k,i} of each state (phase) of the left-right HMM of Sec. 2.1.
+        w_{k,i} of each state (phase) of the left-right HMM of Sec. 2.1, what
+        :meth:`retrieve_weights` interpolates into W(t).
+    phase_means_ : array, shape (n_phases, n_signals)
+        Each phase's value across the demonstrations
+        (:func:`~oc_imitation.metric.timevarying.phase_means`), what :meth:`retrieve`
+        interpolates with ``weights="time-varying"``.
+    phase_keypoints_ : KeyPoints
+        Key-points of the reference demonstration's left-right path (phases, not states).
     state_measured_ : array of bool, shape (n_phases,)
         Phases with enough samples to measure; the others use the constant weight.
     representations_ : list of Representation
@@ -170,6 +159,11 @@ class TaskModel(BaseEstimator):
     n_states_ : int
     bic_ : dict of int -> float
         Candidate states -> BIC (Eq. 3).
+    recognizer_ : Recognizer
+        The HMM :meth:`score` runs the forward algorithm of: ``n_states_`` states on the
+        gesture space of the kept signals and their velocity
+        (:func:`~oc_imitation.encoding.recognition.fit_recognizer`); ``hmm_`` (positions
+        only) is what retrieval reads.
     complement_ : Complement
         Densities of what the HMM does not encode (dropped signals, where a demonstration
         is made), so that :meth:`score` is a density in signal units.
@@ -178,8 +172,9 @@ class TaskModel(BaseEstimator):
     loo_scores_ : array, shape (n_demos,)
         :meth:`score` of each training demonstration under a model learnt without it.
     threshold_ : float
-        :meth:`belongs` is ``score >= threshold_``: median of ``loo_scores_`` minus 3 robust
-        standard deviations (see :mod:`oc_imitation.encoding.recognition`).
+        :meth:`belongs` is ``score >= threshold_``: the 99.5 % Student-t lower prediction
+        bound of ``loo_scores_``, an outlier clipped first (see
+        :mod:`oc_imitation.encoding.recognition`).
     end_effectors_ : tuple of str
         The end effectors the hand and relative signals describe (:func:`end_effectors`).
     objects_ : dict of str to array, shape (3,)
@@ -229,8 +224,11 @@ class TaskModel(BaseEstimator):
         self.variability_ = variability.d
         self.variability_naive_ = naive_variability(demo_set)
         w = signal_weights(self.variability_, self.signals_, self.cutoff_fraction)
-        self.state_weights_, self.state_measured_ = state_weights(variability, self.signals_,
-                                                                  self.cutoff_fraction)
+        all_demos = [d.values for d in demo_set.demos]
+        resolutions = np.array([s.resolution for s in self.signals_])
+        phases = task_phases(variability, all_demos, resolutions)
+        self.state_weights_, self.state_measured_ = state_weights(
+            phases, variability.d, self.signals_, self.cutoff_fraction)
         encoded = (kept_over_time(self.state_weights_, self.state_measured_)
                    if self.weights == "time-varying" else w.kept)
         if not encoded.any():
@@ -248,21 +246,24 @@ class TaskModel(BaseEstimator):
         sel = select_by_bic(X, kept.lengths, self.space_, self.max_states, self.n_restarts,
                             self.random_state, self.bic_patience)
         self.hmm_, self.n_states_, self.bic_ = sel.hmm, sel.n_states, sel.bic
-        all_demos = [d.values for d in demo_set.demos]
-        resolutions = np.array([s.resolution for s in self.signals_])
+        self.recognizer_ = fit_recognizer(demos, np.array([s.range for s in kept.signals]),
+                                          np.array([s.resolution for s in kept.signals]),
+                                          self.n_states_)
         self.complement_ = fit_complement(all_demos, self.kept_, resolutions)
         self.log_likelihood_ = float(np.mean([self.score(D) for D in all_demos]))
         self.loo_scores_ = leave_one_out_scores(all_demos, self.kept_,
                                                 np.array([s.range for s in self.signals_]),
                                                 resolutions, self.n_states_)
-        self.threshold_ = belongs_threshold(self.loo_scores_, len(self.signals_))
+        n_kept = int(self.kept_.sum())
+        self.threshold_ = belongs_threshold(self.loo_scores_, len(self.signals_) + n_kept,
+                                            float(np.mean(demo_set.lengths)))
         gamma = state_posteriors(self.hmm_, self.space_, demos)
         self.state_means_ = state_means(gamma, demos)
         self.object_motion_means_ = state_means(gamma, object_motion(demo_set))
-        self.weight_means_ = state_means(gamma, sample_weights(
-            variability, self.signals_, [d.values for d in demo_set.demos], self.cutoff_fraction))
         reference = reference_demonstration(self.hmm_, self.space_, demos)
         self.keypoints_ = viterbi_keypoints(self.hmm_, self.space_, [demos[reference]])
+        self.phase_keypoints_ = phase_keypoints(phases)
+        self.phase_means_ = phase_means(phases, all_demos)
         self.mean_curve_ = resampled_stack([d.values for d in demo_set.demos]).mean(axis=0)
         return self
 
@@ -287,7 +288,7 @@ class TaskModel(BaseEstimator):
         values = demo.values if isinstance(demo, Demonstration) else np.asarray(demo, float)
         if values.ndim != 2 or values.shape[1] != len(self.signals_):
             raise ValueError(f"expected values of shape (n_samples, {len(self.signals_)})")
-        return log_likelihood(self.hmm_, self.space_, self.complement_, values) / len(values)
+        return log_likelihood(self.recognizer_, self.complement_, values) / len(values)
 
     def belongs(self, demo: Demonstration | np.ndarray) -> bool:
         """Whether ``demo`` is a demonstration of this task: ``accepts(score(demo))``."""
@@ -304,7 +305,9 @@ class TaskModel(BaseEstimator):
 
         Kept signals come from the HMM (Viterbi, key-points, PCHIP); dropped ones from the
         time-normalised mean of the demonstrations, since the controller needs a target for
-        every joint and coordinate even at weight 0.
+        every joint and coordinate even at weight 0. With ``weights="time-varying"`` the
+        kept signals are interpolated through the phases of the left-right HMM that W(t) is
+        measured on (:mod:`~.metric.timevarying`), not the fully-connected HMM's states.
 
         Returns
         -------
@@ -312,7 +315,12 @@ class TaskModel(BaseEstimator):
         """
         self._check_fitted()
         out = resample(self.mean_curve_, n_samples)
-        out[:, self.kept_] = generalised_trajectory(self.state_means_, self.keypoints_[0], n_samples)
+        if self.weights == "time-varying":
+            out[:, self.kept_] = generalised_trajectory(self.phase_means_[:, self.kept_],
+                                                        self.phase_keypoints_, n_samples)
+        else:
+            out[:, self.kept_] = generalised_trajectory(self.state_means_, self.keypoints_[0],
+                                                        n_samples)
         return out
 
     def retrieve_object_motion(self, n_samples: int) -> np.ndarray:
@@ -345,7 +353,7 @@ class TaskModel(BaseEstimator):
             In [0, 1].
         """
         self._check_fitted()
-        W = generalised_trajectory(self.weight_means_, self.keypoints_[0], n_samples)
+        W = generalised_trajectory(self.state_weights_, self.phase_keypoints_, n_samples)
         return np.clip(W, 0.0, 1.0)  # PCHIP does not overshoot; this only removes rounding
 
     def summary(self) -> dict[str, object]:
@@ -383,88 +391,20 @@ class TaskModel(BaseEstimator):
         }
 
     def save(self, path: str | os.PathLike) -> None:
-        """Write the fitted model to ``path`` (atomic; see :mod:`oc_imitation.modelfile`).
+        """Write the fitted model to ``path``: the entries of
+        :data:`~oc_imitation.modelfields.FIELDS`, atomically (see :mod:`oc_imitation.modelfile`).
 
         Besides the encoding it carries all a reproduction needs: the signals (groups,
         ranges, resolutions), the end effectors, the objects and where they were, the
         demonstrations' rate and duration.
         """
         self._check_fitted()
-        h = self.hmm_
-        arrays = {
-            "variability": self.variability_, "variability_naive": self.variability_naive_,
-            "weight": self.weights_, "kept": self.kept_,
-            "controller_weight": self.controller_weights_,
-            "startprob": h.startprob_, "transmat": h.transmat_, "means": h.means_,
-            "covars": h.covars_, "space_scale": self.space_.scale,
-            "space_projection": self.space_.projection,
-            "space_residual_var": np.array([self.space_.residual_var]),
-            "dropped_std": self.complement_.dropped_std,
-            "offset_loc": self.complement_.offset_loc,
-            "offset_scale": self.complement_.offset_scale,
-            "offset_dof": np.array([self.complement_.offset_dof]),
-            "loo_scores": self.loo_scores_, "state_means": self.state_means_,
-            "object_motion_means": self.object_motion_means_,
-            "bic_states": np.array(sorted(self.bic_), dtype=np.int64),
-            "bic_scores": np.array([self.bic_[k] for k in sorted(self.bic_)]),
-            "key_s": np.concatenate([k.s for k in self.keypoints_]),
-            "key_state": np.concatenate([k.state for k in self.keypoints_]).astype(np.int64),
-            "key_lengths": np.array([len(k.s) for k in self.keypoints_], dtype=np.int64),
-            "mean_curve": self.mean_curve_,
-            "weight_means": self.weight_means_, "state_weights": self.state_weights_,
-            "state_measured": self.state_measured_,
-            "object_positions": np.array(list(self.objects_.values()), dtype=float).reshape(-1, 3),
-        }
-        meta = {"signals": [s.spec() for s in self.signals_], "params": self.get_params(),
-                "n_states": int(self.n_states_), "log_likelihood": float(self.log_likelihood_),
-                "threshold": float(self.threshold_),
-                "representations": [r._asdict() for r in self.representations_],
-                "end_effectors": list(self.end_effectors_), "objects": list(self.objects_),
-                "rate_hz": self.rate_hz_, "duration_s": self.duration_}
-        write_model_file(path, arrays, meta)
+        save_model(self, path)
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> TaskModel:
         """Read a model written by :meth:`save`; a bad file is a :class:`ModelFileError`."""
-        a, meta = read_model_file(path)
-        try:
-            self = cls(**meta["params"])
-            self.signals_ = tuple(Signal(**s) for s in meta["signals"])
-            self.end_effectors_ = tuple(str(e) for e in meta["end_effectors"])
-            self.objects_ = {str(name): np.asarray(p, dtype=float) for name, p
-                             in zip(meta["objects"], a["object_positions"], strict=True)}
-            self.rate_hz_, self.duration_ = float(meta["rate_hz"]), float(meta["duration_s"])
-            self.variability_, self.weights_ = a["variability"], a["weight"]
-            # files written before the naive spread was stored: unknown, reported as null
-            self.variability_naive_ = a.get("variability_naive",
-                                            np.full(len(self.signals_), np.nan))
-            self.kept_, self.controller_weights_ = a["kept"].astype(bool), a["controller_weight"]
-            self.representations_ = [Representation(r["hand"], tuple(r["absolute"]),
-                                                    tuple(r["relative"]), r["chosen"],
-                                                    r.get("object", TASK_OBJECT))
-                                     for r in meta["representations"]]
-            self.hmm_ = as_gaussian_hmm(a["startprob"], a["transmat"], a["means"], a["covars"])
-            self.space_ = GestureSpace(a["space_scale"], a["space_projection"],
-                                       float(a["space_residual_var"][0]))
-            self.complement_ = Complement(self.kept_, a["dropped_std"], a["offset_loc"],
-                                          a["offset_scale"], float(a["offset_dof"][0]))
-            self.loo_scores_ = a["loo_scores"]
-            self.state_means_ = a["state_means"]
-            self.object_motion_means_ = a["object_motion_means"]
-            self.n_states_ = int(meta["n_states"])
-            self.bic_ = {int(k): float(v) for k, v in zip(a["bic_states"], a["bic_scores"])}
-            self.log_likelihood_, self.threshold_ = float(meta["log_likelihood"]), float(meta["threshold"])
-            bounds = np.cumsum(np.r_[0, a["key_lengths"]])
-            self.keypoints_ = [KeyPoints(a["key_s"][i:j], a["key_state"][i:j])
-                               for i, j in zip(bounds[:-1], bounds[1:])]
-            self.mean_curve_ = a["mean_curve"]
-            self.weight_means_, self.state_weights_ = a["weight_means"], a["state_weights"]
-            self.state_measured_ = a["state_measured"].astype(bool)
-            _check_consistent(self)
-        except (KeyError, TypeError, ValueError, IndexError) as exc:
-            raise ModelFileError(path, f"model file is missing or has malformed content ({exc}); "
-                                 "re-run `oc-imitation learn`") from None
-        return self
+        return load_model(cls, path)
 
 
 def learn(demo_set: DemonstrationSet, **params: Any) -> TaskModel:

@@ -1,6 +1,7 @@
 """The paper's qualitative findings (Secs. 4.1-4.3), asserted from each task's summary.json.
 
-Each task runs once per session (module-scoped fixtures) on a smaller cost-map grid.
+Each task runs once per session (conftest's ``task_run`` and ``learnt``) on a smaller cost-map
+grid.
 """
 
 from __future__ import annotations
@@ -14,16 +15,10 @@ import pytest
 from oc_imitation.exceptions import ConfigError
 from oc_imitation.imitate import reproduce_at
 from oc_imitation.tasks.config import load_task
-from oc_imitation.tasks.run import run_task
-
-from fondue_imitation import learnt_imitation
-
-GRID = {"grid": {"n": [9, 9]}}
 
 
-def _run(tmp_path_factory, task: str) -> dict:
-    out = tmp_path_factory.mktemp(task)
-    summary = run_task(task, out, progress=None, overrides=GRID)
+def _run(task_run, task: str) -> dict:
+    out, summary = task_run(task)
     on_disk = json.loads((out / "summary.json").read_text())
     for name in ("weights.png", "cost_map.png", "trajectories.png") + (
             ("sfigure.png",) if task == "sfigure" else ()):
@@ -33,16 +28,16 @@ def _run(tmp_path_factory, task: str) -> dict:
 
 
 @pytest.fixture(scope="module")
-def summaries(tmp_path_factory) -> dict:
-    return {t: _run(tmp_path_factory, t) for t in ("fondue", "hammer-static", "hammer-random", "ball")}
+def summaries(task_run) -> dict:
+    return {t: _run(task_run, t) for t in ("fondue", "hammer-static", "hammer-random", "ball")}
 
 
 def w(summary: dict, name: str) -> float:
     return next(s["weight"] for s in summary["signals"] if s["name"] == name)
 
 
-def test_sfigure_hand_path_outweighs_joints(tmp_path_factory, lasa_dir):
-    s = _run(tmp_path_factory, "sfigure")
+def test_sfigure_hand_path_outweighs_joints(task_run, lasa_dir):
+    s = _run(task_run, "sfigure")
     hand = [x["weight"] for x in s["signals"] if x["group"] in ("hand", "relative")]
     joints = [x["weight"] for x in s["signals"] if x["group"] == "joint"]
     assert min(hand) > max(joints)
@@ -103,18 +98,6 @@ def test_cost_higher_at_edge_than_centre(summaries, task):
     assert np.nanmean(H[edge]) > np.nanmean(H[inner])
 
 
-@pytest.fixture(scope="module")
-def learnt(tmp_path_factory):
-    """``learnt(task)``: the task's LearntTask, simulated and learnt once per module."""
-    cache: dict = {}
-
-    def get(task: str):
-        if task not in cache:
-            cache[task] = learnt_imitation(tmp_path_factory.mktemp(f"{task}-learnt"), task)
-        return cache[task]
-    return get
-
-
 def _crossings(y: np.ndarray) -> int:
     """How often ``y`` crosses its mean (a cycle crosses twice)."""
     above = y > y.mean()
@@ -125,7 +108,7 @@ def test_fondue_reproduction_stirs(learnt):
     """Figs. 11, 14: the regenerated gesture keeps the demonstrated circles (3 turns of 2 cm
     radius inside the pan) and the reproduction at the pan's place stirs."""
     config, _, imitation = learnt("fondue")
-    turns, radius = config.simulator.params["turns"], config.simulator.params["radius"]
+    turns, radius = config.simulator.params.turns, config.simulator.params.radius
     names = list(imitation.names)
     rel = imitation.retrieved[:, [names.index(f"r_hand_rel_{a}") for a in "xy"]]
     # half the diameter at least: the tracker's 10 mm noise on a 20 mm circle is averaged into
@@ -145,7 +128,7 @@ def test_hammer_reproduction_strikes(learnt):
     """Figs. 15, 19: the regenerated right hand rises by most of the demonstrated lift above
     the nail and comes back down, once per strike."""
     config, _, imitation = learnt("hammer-static")
-    lift, strikes = config.simulator.params["lift"], config.simulator.params["strikes"]
+    lift, strikes = config.simulator.params.lift, config.simulator.params.strikes
     z = imitation.retrieved[:, list(imitation.names).index("r_hand_rel_z")]
     assert np.ptp(z) > 0.45 * lift  # 58 % at seed 5, flattened by the tracker's noise
     assert _crossings(z) >= 2 * strikes - 1
@@ -157,7 +140,7 @@ def test_ball_reproduction_lifts_the_ball(learnt):
     them needs the ball's own demonstrated motion, which the model retrieves (and which is 0
     for the still pan and nail)."""
     config, _, imitation = learnt("ball")
-    lift = config.simulator.params["lift"]
+    lift = config.simulator.params.lift
     names = list(imitation.names)
     rises = imitation.object_motion[:, [names.index(f"{h}_rel_z") for h in ("r_hand", "l_hand")]]
     assert np.all(rises[-1] > 0.7 * lift)

@@ -20,7 +20,6 @@ from ..control.reproduce import TaskWeights, reproduce
 from ..imitate import APPROACH, desired_at
 from ..kinematics.robot import Robot
 from ..plots.sfigure import sfigure_figure
-from ..resources import robot_path
 from .imitation import Learnt
 
 #: w_theta standing for W_theta -> 0 (a small regulariser keeps the 2-DOF step well posed).
@@ -59,14 +58,16 @@ def write_sfigure(learnt: Learnt, path: str | os.PathLike) -> SFigure:
     solver backend.
     """
     config, demo_set, imitation = learnt.config, learnt.demos, learnt.imitation
-    demonstrator = Robot.from_urdf(robot_path(config.simulator.params["demonstrator"]), ARM_FRAMES)
+    imitator = config.robot()  # the URDF as parsed once for the run, other frames
+    body = config.simulator.params.demonstrator  # None: the imitator demonstrated itself
+    demonstrator = (Robot(imitator.model, ARM_FRAMES, source=imitator.source) if body is None
+                    else Robot.from_urdf(body, ARM_FRAMES))
     shown = []
     for demo in demo_set.demos[:2]:  # the starts alternate: elbow up, elbow down
         theta = np.zeros((demo.n_samples, demonstrator.n))
         for j, name in enumerate(demonstrator.joint_names):
             theta[:, j] = demo.values[:, demo_set.index(name)]
         shown.append(_chain(demonstrator, theta))
-    imitator = config.robot()  # the URDF as parsed once for the run, other frames
     arm = Robot(imitator.model, ARM_FRAMES, source=imitator.source)
     desired, learnt_weights = desired_at(imitation, np.asarray(config.task_object.position))
     ones_theta, ones_x = np.ones_like(learnt_weights.w_theta), np.ones_like(learnt_weights.w_x)
