@@ -49,7 +49,6 @@ from pathlib import Path
 import numpy as np
 
 from oc_imitation.demonstrations.dataset import DemonstrationSet
-from oc_imitation.demonstrations.io import load_demo_folder
 from oc_imitation.demonstrations.lasa import lasa_names, load_lasa
 from oc_imitation.model import TaskModel
 from oc_imitation.preprocessing.timenorm import resample
@@ -148,14 +147,12 @@ def lasa_bench(n_shapes: int | None, tmp: Path, dump: str | None = None) -> dict
 
 def task_bench(tmp: Path) -> dict:
     from oc_imitation.tasks.config import load_task
-    from oc_imitation.tasks.simulator import simulate_to_folder
+    from oc_imitation.tasks.imitation import learn_task
 
     sets, models = {}, {}
-    for task in TASKS:
-        config = load_task(task)
-        simulate_to_folder(config, tmp / task)
-        sets[task] = load_demo_folder(tmp / task)
-        models[task] = TaskModel(random_state=config.seed).fit(sets[task])
+    for task in TASKS:  # simulated, written, read back and learnt as `oc-imitation run` does
+        learnt = learn_task(load_task(task), tmp / task)
+        sets[task], models[task] = learnt.demos, learnt.model
     pairs, accepted = [], []
     for mt, m in models.items():
         names = [s.name for s in m.signals_]
