@@ -138,20 +138,31 @@ def write_figures(out: Path, learnt: Learnt, swept: Swept, reproductions: Reprod
     from .scene import write_run_scene
 
     config, model, cmap = learnt.config, learnt.model, swept.cost_map
+    # the figures draw the cost and the objects as summary.json reports them: below its 6
+    # digits H is the solver's tolerance, not the task's cost (the S figure's H is ~1e-7
+    # everywhere, which drawn unrounded would show solver noise as structure)
+    H, objects = _as_reported(cmap.H), _as_reported(reproductions.positions)
     weights_figure(config.name, model.signals_, model.weights_, model.kept_,
                    len(learnt.demos.demos), out / "weights.png")
     weights_over_time_figure(config.name, model.signals_, model.weights_,
                              normalised_time(WEIGHTS_OVER_TIME_POINTS),
                              model.retrieve_weights(WEIGHTS_OVER_TIME_POINTS),
                              out / "weights_over_time.png")
-    cost_map_figure(config.name, cmap.axes, cmap.u, cmap.v, cmap.H, reproductions.positions,
-                    out / "cost_map.png")
-    trajectories_figure(config.name, cmap.axes, reproductions.positions,
+    cost_map_figure(config.name, cmap.axes, cmap.u, cmap.v, H, objects, out / "cost_map.png")
+    trajectories_figure(config.name, cmap.axes, objects,
                         [r.reproduction.x for r in reproductions.results], demonstrated.paths,
                         out / "trajectories.png", config.simulator.rate_hz, approach=APPROACH,
                         relative=demonstrated.relative)
     write_run_scene(out / "scene.html", learnt.imitation, reproductions, demonstrated,
                     config.name)
+
+
+def _as_reported(values: np.ndarray) -> np.ndarray:
+    """``values`` as ``summary.json`` reports them (:func:`~oc_imitation.fileio.json_number`),
+    NaN where it says null."""
+    flat = [json_number(v) for v in np.ravel(values)]
+    return np.array([np.nan if v is None else v for v in flat], dtype=float).reshape(
+        np.shape(values))
 
 
 class Summary(NamedTuple):
