@@ -21,7 +21,7 @@ import warnings
 from collections.abc import Callable
 from pathlib import Path
 
-from .exceptions import InputError, InputWarning, SolverError
+from .exceptions import DependencyError, InputError, InputWarning, SolverError
 
 Configure = Callable[[argparse.ArgumentParser], None]
 Handler = Callable[[argparse.Namespace], int]
@@ -462,6 +462,9 @@ def main(argv: list[str] | None = None) -> int:
     except InputError as exc:
         print(f"oc-imitation: {exc}".replace("\n", " "), file=sys.stderr)
         return 2
+    except DependencyError as exc:  # the environment's fault, not the input's: exit 1
+        print(f"oc-imitation: {exc}".replace("\n", " "), file=sys.stderr)
+        return 1
     except SolverError as exc:  # not the user's fault: exit 1, still one line
         print(f"oc-imitation: {exc}; try another --solver".replace("\n", " "), file=sys.stderr)
         return 1

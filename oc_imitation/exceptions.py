@@ -71,6 +71,12 @@ class InputWarning(UserWarning):
     one ``oc-imitation: warning: ...`` line on stderr."""
 
 
+class DependencyError(OcImitationError, ImportError):
+    """An installed library is outside the versions oc-imitation supports (e.g. hmmlearn,
+    whose private hooks it extends). The command line prints it as one line, exit 1: the
+    environment is at fault, not the input."""
+
+
 class SolverError(OcImitationError, RuntimeError):
     """A QP solver failed on a step (never silently returns ``None``).
 

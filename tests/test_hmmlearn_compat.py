@@ -42,8 +42,19 @@ def test_importing_the_adapter_with_another_hmmlearn_fails_clearly():
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert done.returncode != 0
     assert done.stderr.strip().splitlines()[-1] == (
-        "ImportError: oc-imitation needs hmmlearn >=0.3.3,<0.4 (it extends hmmlearn's EM "
+        "oc_imitation.exceptions.DependencyError: oc-imitation needs hmmlearn >=0.3.3,<0.4 (it extends hmmlearn's EM "
         "through private hooks), found 0.4.1: pip install 'hmmlearn>=0.3.3,<0.4'")
+
+
+def test_the_command_line_says_a_wrong_hmmlearn_in_one_line():
+    """A wrong hmmlearn reaches the user as one line and exit 1, not a traceback."""
+    code = ("import sys, hmmlearn; hmmlearn.__version__ = '0.4.1'; "
+            "from oc_imitation.cli import main; sys.exit(main(['inspect', 'no-such.npz']))")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert done.returncode == 1
+    assert done.stderr.strip().splitlines() == [
+        "oc-imitation: oc-imitation needs hmmlearn >=0.3.3,<0.4 (it extends hmmlearn's EM "
+        "through private hooks), found 0.4.1: pip install 'hmmlearn>=0.3.3,<0.4'"]
 
 
 def _two_clusters(rng: np.random.Generator) -> tuple[np.ndarray, list[int]]:

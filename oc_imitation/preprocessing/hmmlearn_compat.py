@@ -35,6 +35,7 @@ import numpy as np
 from hmmlearn.hmm import GaussianHMM
 from threadpoolctl import ThreadpoolController
 
+from ..exceptions import DependencyError
 from .floor import floor_covariances, gaussian_factors, log_gaussian_full
 
 #: Oldest hmmlearn release the private names above were tested with (inclusive) ...
@@ -57,10 +58,11 @@ def supported_range() -> str:
 
 
 def check_hmmlearn_version(version: str) -> None:
-    """Raise ImportError unless ``version`` (a release string) is in :func:`supported_range`."""
+    """Raise :class:`~oc_imitation.exceptions.DependencyError` (an ImportError) unless
+    ``version`` (a release string) is in :func:`supported_range`."""
     release = _release(version)
     if not HMMLEARN_MIN <= release < HMMLEARN_BELOW:
-        raise ImportError(f"oc-imitation needs hmmlearn {supported_range()} (it extends "
+        raise DependencyError(f"oc-imitation needs hmmlearn {supported_range()} (it extends "
                           f"hmmlearn's EM through private hooks), found {version}: "
                           f"pip install 'hmmlearn{supported_range()}'")
 
