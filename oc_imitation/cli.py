@@ -127,13 +127,14 @@ def _table(summary: dict) -> str:
              f"{'yes' if s['kept'] else 'no'}" for s in summary["signals"]]
     rows.append(f"states: {summary['n_states']} (BIC over {', '.join(summary['bic'])}), on "
                 f"{summary['n_components']} principal components of the kept signals")
-    threshold = summary["threshold"]
-    rows.append(f"log-likelihood per sample: {summary['log_likelihood']:.4g} (belongs threshold "
-                f"{'none' if threshold is None else format(threshold, '.4g')})")
+    threshold, offset = summary["threshold"], summary["offset_threshold"]
+    rows.append(f"log-likelihood per sample: {summary['log_likelihood']:.4g} (belongs: shape "
+                f"per sample >= {'none' if threshold is None else format(threshold, '.4g')} and "
+                f"offset log-density >= {'none' if offset is None else format(offset, '.4g')})")
     held = ", ".join("-inf" if v is None else format(v, ".4g")
                      for v in summary["held_out_log_likelihood"])
-    rows.append(f"held-out log-likelihood of each demonstration (threshold = their 99.5 % "
-                f"Student-t lower prediction bound, an outlier clipped): {held}")
+    rows.append(f"held-out log-likelihood of each demonstration (thresholds = 99.75 % "
+                f"Student-t lower prediction bounds of their two parts, an outlier clipped): {held}")
     over_time = summary["weights_mode"] == "time-varying"
     for r in summary["representations"]:
         to = "" if r["chosen"] == "absolute" or r["object"] == "object" else f" (to {r['object']})"
@@ -251,8 +252,9 @@ def _cmd_recognize(args: argparse.Namespace) -> int:
     out = []
     for path in args.demos:
         values = load_demo_csv(path, signals).values
-        scores = {m: model.score(values[:, columns[m]]) for m, model in models.items()}
-        belongs = {m: models[m].accepts(scores[m]) for m in models}
+        parts = {m: model.score_parts(values[:, columns[m]]) for m, model in models.items()}
+        scores = {m: p.total for m, p in parts.items()}
+        belongs = {m: models[m].accepts(parts[m]) for m in models}
         best = max(models, key=lambda m: scores[m])
         out.append({"demo": path,
                     "log_likelihood": {m: v if math.isfinite(v) else None

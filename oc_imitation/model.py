@@ -10,7 +10,7 @@ Eq. 5, and saves it all to one versioned, checksummed file.
 from __future__ import annotations
 
 import os
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from sklearn.base import BaseEstimator
@@ -19,8 +19,8 @@ from sklearn.utils.validation import check_is_fitted
 from .demonstrations.dataset import Demonstration, DemonstrationSet
 from .demonstrations.layout import demonstrated_objects, end_effectors, start_samples
 from .encoding.hmm import select_by_bic
-from .encoding.recognition import (belongs_threshold, fit_complement, fit_recognizer,
-                                   leave_one_out_scores, log_likelihood)
+from .encoding.recognition import (PREDICTION_LEVEL, belongs_threshold, fit_complement,
+                                   fit_recognizer, leave_one_out_scores, log_likelihood)
 from .encoding.retrieval import (generalised_trajectory, reference_demonstration,
                                  viterbi_keypoints)
 from .encoding.space import fit_gesture_space, state_means, state_posteriors
@@ -87,6 +87,24 @@ def object_motion(demo_set: DemonstrationSet) -> list[np.ndarray]:
         excess = spread.mean(axis=0) - noise_variance(np.concatenate(out), demo_set.lengths)
         out = [np.where(np.sqrt(np.maximum(excess, 0.0)) > resolution, m, 0.0) for m in out]
     return out
+
+
+class RecognitionScore(NamedTuple):
+    """:meth:`TaskModel.score_parts`: a demonstration's log-likelihood and its two parts.
+
+    Attributes
+    ----------
+    total : float
+        log p(X) / N, nats per sample (:meth:`TaskModel.score`, what the argmax compares).
+    shape : float
+        log p(shape | offset) / N: ``total`` without the offset term, nats per sample.
+    offset : float
+        log p(offset), nats: the density of where the demonstration is made (its mean).
+    """
+
+    total: float
+    shape: float
+    offset: float
 
 
 class TaskModel(BaseEstimator):
@@ -172,9 +190,13 @@ class TaskModel(BaseEstimator):
     loo_scores_ : array, shape (n_demos,)
         :meth:`score` of each training demonstration under a model learnt without it.
     threshold_ : float
-        :meth:`belongs` is ``score >= threshold_``: the 99.5 % Student-t lower prediction
-        bound of ``loo_scores_``, an outlier clipped first (see
+        :meth:`accepts` requires the per-sample shape score (:meth:`score` without the
+        offset term) ``>= threshold_``: the 99.75 % Student-t lower prediction bound of the
+        held-out shape scores, an outlier clipped first (see
         :mod:`oc_imitation.encoding.recognition`).
+    offset_threshold_ : float
+        ... and the offset's log-density (nats, not per sample) ``>= offset_threshold_``,
+        the same bound of the held-out offsets' log-densities.
     end_effectors_ : tuple of str
         The end effectors the hand and relative signals describe (:func:`end_effectors`).
     objects_ : dict of str to array, shape (3,)
@@ -251,12 +273,17 @@ class TaskModel(BaseEstimator):
                                           self.n_states_)
         self.complement_ = fit_complement(all_demos, self.kept_, resolutions)
         self.log_likelihood_ = float(np.mean([self.score(D) for D in all_demos]))
-        self.loo_scores_ = leave_one_out_scores(all_demos, self.kept_,
-                                                np.array([s.range for s in self.signals_]),
-                                                resolutions, self.n_states_)
+        held = leave_one_out_scores(all_demos, self.kept_,
+                                    np.array([s.range for s in self.signals_]),
+                                    resolutions, self.n_states_)
+        self.loo_scores_ = held.score
         n_kept = int(self.kept_.sum())
-        self.threshold_ = belongs_threshold(self.loo_scores_, len(self.signals_) + n_kept,
-                                            float(np.mean(demo_set.lengths)))
+        # Two statistics, each at half the rejection rate: the false-reject rate of both
+        # together stays 1 - PREDICTION_LEVEL.
+        level = 1.0 - (1.0 - PREDICTION_LEVEL) / 2.0
+        self.threshold_ = belongs_threshold(held.shape, len(self.signals_) + n_kept,
+                                            float(np.mean(demo_set.lengths)), level)
+        self.offset_threshold_ = belongs_threshold(held.offset, len(self.signals_), 1.0, level)
         gamma = state_posteriors(self.hmm_, self.space_, demos)
         self.state_means_ = state_means(gamma, demos)
         self.object_motion_means_ = state_means(gamma, object_motion(demo_set))
@@ -284,21 +311,39 @@ class TaskModel(BaseEstimator):
         demo : Demonstration or array, shape (n_samples, n_signals)
             Columns in the order of ``signals_``.
         """
+        return self.score_parts(demo).total
+
+    def score_parts(self, demo: Demonstration | np.ndarray) -> RecognitionScore:
+        """:meth:`score`, and its parts :meth:`accepts` reads.
+
+        Parameters
+        ----------
+        demo : Demonstration or array, shape (n_samples, n_signals)
+            Columns in the order of ``signals_``.
+        """
         self._check_fitted()  # before hmm_ is read
         values = demo.values if isinstance(demo, Demonstration) else np.asarray(demo, float)
         if values.ndim != 2 or values.shape[1] != len(self.signals_):
             raise ValueError(f"expected values of shape (n_samples, {len(self.signals_)})")
-        return log_likelihood(self.recognizer_, self.complement_, values) / len(values)
+        ll = log_likelihood(self.recognizer_, self.complement_, values)
+        N = len(values)
+        return RecognitionScore(ll.total / N, (ll.total - ll.offset) / N, ll.offset)
 
     def belongs(self, demo: Demonstration | np.ndarray) -> bool:
-        """Whether ``demo`` is a demonstration of this task: ``accepts(score(demo))``."""
-        return self.accepts(self.score(demo))
+        """Whether ``demo`` is a demonstration of this task: ``accepts(score_parts(demo))``."""
+        return self.accepts(self.score_parts(demo))
 
-    def accepts(self, score: float) -> bool:
-        """Whether a :meth:`score` is high enough to belong: ``score >= threshold_``, the
-        threshold calibrated on held-out demonstrations
-        (:func:`~oc_imitation.encoding.recognition.belongs_threshold`)."""
-        return bool(score >= self.threshold_)
+    def accepts(self, score: RecognitionScore) -> bool:
+        """Whether a :meth:`score_parts` is high enough to belong: its shape score at least
+        ``threshold_`` and its offset log-density at least ``offset_threshold_``, both
+        calibrated on held-out demonstrations
+        (:func:`~oc_imitation.encoding.recognition.belongs_threshold`).
+
+        Two tests, because log p(X) = log p(shape | offset) + log p(offset) adds N
+        correlated samples to one draw: per sample, the offset's term weighs 1/N, and a
+        demonstration made where the task is never made would pass on its shape alone.
+        """
+        return bool(score.shape >= self.threshold_ and score.offset >= self.offset_threshold_)
 
     def retrieve(self, n_samples: int) -> np.ndarray:
         """Generalised trajectory of every signal, time-normalised (Fig. 9).
@@ -373,6 +418,8 @@ class TaskModel(BaseEstimator):
             "log_likelihood": float(self.log_likelihood_),
             # JSON has no infinity: a threshold of -inf (every LOO score non-finite) is null.
             "threshold": float(self.threshold_) if np.isfinite(self.threshold_) else None,
+            "offset_threshold": (float(self.offset_threshold_)
+                                 if np.isfinite(self.offset_threshold_) else None),
             "held_out_log_likelihood": [float(v) if np.isfinite(v) else None
                                         for v in self.loo_scores_],
             "representations": [r._asdict() for r in self.representations_],

@@ -159,6 +159,7 @@ FIELDS: tuple[Field, ...] = (
     Field("n_states", "integer", (), "n_states_", 1, rule="positive"),
     Field("log_likelihood", "number", (), "log_likelihood_", 1),
     Field("threshold", "number", (), "threshold_", 1),
+    Field("offset_threshold", "number", (), "offset_threshold_", 7),
     Field("representations", "representations", ("n_hands",), "representations_", 1),
     Field("end_effectors", "texts", ("n_end_effectors",), "end_effectors_", 3),
     Field("objects", "texts", ("n_objects",), "objects_.names", 3),

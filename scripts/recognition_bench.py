@@ -92,8 +92,9 @@ def lasa_bench(n_shapes: int | None, tmp: Path, dump: str | None = None) -> dict
         loo.append([m.loo_scores_ for m in models])
         for i, X in enumerate(held):
             for j, m in enumerate(models):
-                scores[f, i, j] = m.score(X)
-                accept[f, i, j] = m.accepts(scores[f, i, j])
+                parts = m.score_parts(X)
+                scores[f, i, j] = parts.total
+                accept[f, i, j] = m.accepts(parts)
         # Baselines on the same split.
         train_X = [(i, sets[n].demos[k].values) for i, n in enumerate(names)
                    for k in range(n_demos) if k != f]
@@ -160,13 +161,19 @@ def task_bench(tmp: Path) -> dict:
             if dt == mt or not set(names) <= set(ds.names):
                 continue
             idx = [ds.index(n) for n in names]
-            s = [m.score(d.values[:, idx]) for d in ds.demos]
-            n_acc = sum(m.accepts(v) for v in s)
+            parts = [m.score_parts(d.values[:, idx]) for d in ds.demos]
+            s = [p.total for p in parts]
+            n_acc = sum(m.accepts(p) for p in parts)
             pairs.append({"model": mt, "demos": dt, "accepted": n_acc, "of": len(s),
-                          "best_score": float(max(s)), "threshold": float(m.threshold_)})
+                          "best_score": float(max(s)),
+                          "best_shape": float(max(p.shape for p in parts)),
+                          "threshold": float(m.threshold_),
+                          "best_offset": float(max(p.offset for p in parts)),
+                          "offset_threshold": float(m.offset_threshold_)})
             if n_acc:
                 accepted.append(f"{mt} accepts {dt} ({n_acc}/{len(s)})")
-    own = {t: {"held_out": [float(v) for v in m.loo_scores_], "threshold": float(m.threshold_)}
+    own = {t: {"held_out": [float(v) for v in m.loo_scores_], "threshold": float(m.threshold_),
+               "offset_threshold": float(m.offset_threshold_)}
            for t, m in models.items()}
     return {"pairs": pairs, "accepted": accepted, "own": own}
 
@@ -191,7 +198,9 @@ def _table(r: dict) -> str:
     if "tasks" in r:
         rows.append("paper tasks, each model against the other tasks' demonstrations:")
         rows += [f"  {p['model']:<14} x {p['demos']:<14} accepts {p['accepted']}/{p['of']} "
-                 f"(best {p['best_score']:.3g}, threshold {p['threshold']:.3g})" for p in r["tasks"]["pairs"]]
+                 f"(best shape {p['best_shape']:.3g} >= {p['threshold']:.3g}, best offset "
+                 f"{p['best_offset']:.3g} >= {p['offset_threshold']:.3g})"
+                 for p in r["tasks"]["pairs"]]
     return "\n".join(rows)
 
 

@@ -134,7 +134,7 @@ def test_log_likelihood_is_the_gaussian_density_in_signal_units():
     # The centred samples' N - 1 degrees of freedom: the change of variables of the kept
     # features counted once less, the dropped signal's normalisation once less.
     ref += np.sum(np.log(sigma)) + 2 * np.sum(np.log(ranges[kept])) + 0.5 * np.log(2 * np.pi * comp.dropped_std[0] ** 2)
-    assert log_likelihood(Recognizer(hmm, space), comp, X) == pytest.approx(ref, rel=1e-9, abs=1e-7)
+    assert log_likelihood(Recognizer(hmm, space), comp, X).total == pytest.approx(ref, rel=1e-9, abs=1e-7)
 
 
 def test_scores_change_with_the_unit_by_the_jacobian_alone():
@@ -369,3 +369,33 @@ def test_batched_emission_density_matches_hmmlearn(D):
     np.testing.assert_allclose(log_gaussian_full(X, means, *gaussian_factors(covars)),
                                log_multivariate_normal_density(X, means, covars, "full"),
                                rtol=1e-12, atol=1e-10)
+
+
+def _posture_set(random_posture: bool, n_demos: int, seed: int) -> DemonstrationSet:
+    """Circles drawn by one hand while a second signal (the other arm's posture) holds still
+    within each demonstration: at 0 in every demonstration, or at a new place in each."""
+    rng = np.random.default_rng(seed)
+    demos = []
+    for _ in range(n_demos):
+        n = int(rng.integers(70, 90))
+        posture = rng.uniform(-10.0, 10.0) if random_posture else 0.0
+        hold = posture + rng.normal(0, 0.05, (n, 1))
+        demos.append(Demonstration(np.arange(n) / 15.0, np.hstack([_gesture("circle", n, rng), hold])))
+    return DemonstrationSet((*SIGNALS, Signal("posture", "hand", 40.0, 0.05)), demos, 15.0)
+
+
+def test_offset_is_its_own_test_a_fixed_posture_rejects_random_ones():
+    """The hammer-static / hammer-random case: same shape, the posture fixed in one set and
+    random between the other's demonstrations. Per sample, the posture's one draw weighs
+    1/N; its own held-out test rejects a posture the task never takes."""
+    fixed, rand = _posture_set(False, 9, seed=5), _posture_set(True, 9, seed=6)
+    m = TaskModel(random_state=0).fit(DemonstrationSet(fixed.signals, fixed.demos[:6], 15.0))
+    assert all(m.belongs(d) for d in fixed.demos[6:])
+    far = [d for d in rand.demos if abs(d.values[:, 2].mean()) > 1.0]  # 20 resolutions off
+    assert len(far) >= 6
+    assert not any(m.belongs(d) for d in far)
+    # ... which the per-sample score alone, against the bound of the held-out per-sample
+    # scores, lets in: the offset's own test is what rejects them.
+    one_test = belongs_threshold(m.loo_scores_, 3 + int(m.kept_.sum()),
+                                 float(np.mean([len(d.values) for d in fixed.demos[:6]])))
+    assert any(m.score(d) >= one_test for d in far)

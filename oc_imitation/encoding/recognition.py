@@ -61,32 +61,42 @@ tell values apart). :meth:`~oc_imitation.model.TaskModel.score` divides by N: na
 comparable across lengths, and the argmax over models of the same signals is the
 maximum-likelihood task whatever their number of components, states or kept signals.
 
-Belongs: a threshold calibrated on held-out demonstrations
------------------------------------------------------------
-:func:`leave_one_out_scores` scores each training demonstration with a model learnt on the
-others (components, HMM with the chosen number of states, and the densities above: every
-part re-estimated), so a new demonstration of the task is compared with how well unseen
-demonstrations of the task are explained, not with the over-fitted training scores. A
-demonstration belongs if its per-sample log-likelihood is at least the lower bound of a
-prediction interval for a new held-out score:
+Belongs: two thresholds calibrated on held-out demonstrations
+--------------------------------------------------------------
+The score is two statistics of different scales: log p(X) = log p(shape | offset) +
+log p(offset), where the offset (the Student-t term, where the demonstration is made) is one
+draw per demonstration and the shape N correlated draws. Per sample, the offset weighs 1/N: a
+task whose other arm holds one posture in every demonstration would accept demonstrations
+holding it anywhere (the paper's hammer-static and hammer-random tasks differ only there).
+So each statistic gets its own held-out test. :func:`leave_one_out_scores` scores each
+training demonstration with a model learnt on the others (components, HMM with the chosen
+number of states, and the densities above: every part re-estimated), so a new demonstration
+of the task is compared with how well unseen demonstrations of the task are explained, not
+with the over-fitted training scores. A demonstration belongs if both its per-sample shape
+score (the per-sample log-likelihood without the offset term) and its offset log-density
+(nats, not per sample) are at least the lower bound of a prediction interval for a new held-out
+value of the same statistic:
 
 .. math::
-    \mathrm{threshold} = \bar\ell - t_{K-1}(0.995)\; \max(s_\ell,\ \sqrt{D_x / (2N)})\;
+    \mathrm{threshold} = \bar\ell - t_{K-1}(1 - \alpha / 2)\; \max(s_\ell,\ \sqrt{D_x / (2N)})\;
                          \sqrt{1 + 1/K},
 
 with :math:`\ell_k = \max(\mathrm{LOO}_k,\ \operatorname{median} - 3.5 \cdot 1.4826\,
 \operatorname{MAD})` and :math:`\bar\ell, s_\ell` their mean and standard deviation: if the
-held-out scores of the task's demonstrations are Gaussian with unknown mean and spread, a
-new one falls below it in 0.5 % of the cases (:data:`PREDICTION_LEVEL`, the lower end of a
+held-out values of the task's demonstrations are Gaussian with unknown mean and spread, a
+new one falls below it in :math:`\alpha / 2` of the cases, and below either in at most
+:math:`\alpha` = 0.5 % (:data:`PREDICTION_LEVEL` = 1 - :math:`\alpha`, the lower end of a
 two-sided 99 % interval; the same posterior predictive as the offset term above). One
 outlying demonstration (a modified z-score below -3.5, :data:`OUTLIER_Z`) is clipped at
 that bound first, so that it cannot drag the threshold down to let other gestures in;
-scores that are only spread out widen the threshold as they should. The floor is the
-smallest spread a per-sample log-likelihood of N samples in :math:`D_x` dimensions (the
-variables scored: kept signals, their velocities, the dropped signals) can have, that of
-independent samples (half a chi-square's variance, over N): five to seven held-out scores
-can happen to lie closer together than that. With two demonstrations (1 degree of
-freedom) the bound is wide: two scores say little about a third.
+values that are only spread out widen the threshold as they should. The floor is the
+smallest spread a log-likelihood of N samples in :math:`D_x` dimensions can have per
+sample, that of independent samples (half a chi-square's variance, over N): for the shape,
+:math:`D_x` counts the variables scored (kept signals, their velocities, the dropped
+signals); for the offset, N = 1 and :math:`D_x` is the number of signals. Five to seven
+held-out values can happen to lie closer together than that. With two demonstrations (1
+degree of freedom) the bound is wide: two scores say little about a third. The argmax over
+models (which task it is) still compares the whole per-sample log-likelihood.
 """
 
 from __future__ import annotations
@@ -323,8 +333,37 @@ def _student_t_logpdf(x: np.ndarray, loc: np.ndarray, scale: np.ndarray, dof: fl
                         - (dof + 1) / 2 * np.log1p(r ** 2 / dof)))
 
 
-def log_likelihood(recognizer: Recognizer, complement: Complement, X: np.ndarray) -> float:
-    """log p(X) of one demonstration in signal units, nats (formula in the module doc).
+class LogLikelihood(NamedTuple):
+    """log p(X) of one demonstration and its part log p(offset), nats.
+
+    Attributes
+    ----------
+    total : float
+        log p(X) = log p(shape | offset) + log p(offset) (formula in the module doc).
+    offset : float
+        log p(offset): the Student-t density of the demonstration's mean, one draw per
+        demonstration (not per sample).
+    """
+
+    total: float
+    offset: float
+
+
+def offset_log_density(complement: Complement, X: np.ndarray) -> float:
+    """log p(offset): the Student-t term of where the demonstration is made, nats.
+
+    Parameters
+    ----------
+    X : array, shape (n_samples, n_signals)
+    """
+    return _student_t_logpdf(np.asarray(X, dtype=float).mean(axis=0), complement.offset_loc,
+                             complement.offset_scale, complement.offset_dof)
+
+
+def log_likelihood(recognizer: Recognizer, complement: Complement,
+                   X: np.ndarray) -> LogLikelihood:
+    """log p(X) of one demonstration in signal units, nats (formula in the module doc), and
+    its offset part.
 
     Parameters
     ----------
@@ -344,9 +383,8 @@ def log_likelihood(recognizer: Recognizer, complement: Complement, X: np.ndarray
         r = (X[:, ~kept] - X[:, ~kept].mean(axis=0)) / sd
         total += float(-np.sum((0.5 * np.log(2 * np.pi) + np.log(sd)) * dof)
                        - 0.5 * np.sum(r ** 2))
-    total += _student_t_logpdf(X.mean(axis=0), complement.offset_loc, complement.offset_scale,
-                               complement.offset_dof)
-    return float(total)
+    offset = offset_log_density(complement, X)
+    return LogLikelihood(float(total + offset), offset)
 
 
 def per_sample_log_likelihood(hmm: GaussianHMM, scaling: Scaling | GestureSpace,
@@ -366,9 +404,27 @@ def per_sample_log_likelihood(hmm: GaussianHMM, scaling: Scaling | GestureSpace,
     return float(total / X.shape[0] + scaling.log_jacobian())
 
 
+class HeldOutScores(NamedTuple):
+    """:func:`leave_one_out_scores`: each training demonstration under a model of the others.
+
+    Attributes
+    ----------
+    score : array, shape (K,)
+        Per-sample log p(X), nats per sample.
+    shape : array, shape (K,)
+        Per-sample log p(shape | offset): ``score`` without the offset term, nats per sample.
+    offset : array, shape (K,)
+        log p(offset), nats (not divided by N).
+    """
+
+    score: np.ndarray
+    shape: np.ndarray
+    offset: np.ndarray
+
+
 def leave_one_out_scores(demos: list[np.ndarray], kept: np.ndarray, ranges: np.ndarray,
-                         resolutions: np.ndarray, n_states: int) -> np.ndarray:
-    """Per-sample :func:`log_likelihood` of each demonstration under a model of the others.
+                         resolutions: np.ndarray, n_states: int) -> HeldOutScores:
+    """:func:`log_likelihood` of each demonstration under a model of the others.
 
     Parameters
     ----------
@@ -381,21 +437,25 @@ def leave_one_out_scores(demos: list[np.ndarray], kept: np.ndarray, ranges: np.n
 
     Returns
     -------
-    array, shape (K,)
+    HeldOutScores
     """
     kept = np.asarray(kept, dtype=bool)
-    scores = []
+    scores, offsets = [], []
     for k in range(len(demos)):
         rest = [d for j, d in enumerate(demos) if j != k]
         rest_kept = [d[:, kept] for d in rest]
         recognizer = fit_recognizer(rest_kept, ranges[kept], resolutions[kept], n_states)
         complement = fit_complement(rest, kept, resolutions)
-        scores.append(log_likelihood(recognizer, complement, demos[k]) / demos[k].shape[0])
-    return np.array(scores)
+        ll = log_likelihood(recognizer, complement, demos[k])
+        scores.append(ll.total / demos[k].shape[0])
+        offsets.append(ll.offset)
+    score, offset = np.array(scores), np.array(offsets)
+    return HeldOutScores(score, score - offset / np.array([len(d) for d in demos]), offset)
 
 
-def belongs_threshold(loo_scores: np.ndarray, n_dims: int, n_samples: float) -> float:
-    """Threshold on the per-sample log-likelihood (formula in the module docstring).
+def belongs_threshold(loo_scores: np.ndarray, n_dims: int, n_samples: float,
+                      level: float = PREDICTION_LEVEL) -> float:
+    """Lower prediction bound of a held-out score (formula in the module docstring).
 
     Parameters
     ----------
@@ -405,7 +465,11 @@ def belongs_threshold(loo_scores: np.ndarray, n_dims: int, n_samples: float) -> 
         D_x, the variables the score is a density of (the kept signals, their velocities
         and the dropped signals).
     n_samples : float
-        N, the demonstrations' mean number of samples.
+        N, the demonstrations' mean number of samples (1 for the offset's log-density, a
+        single draw of ``n_dims`` signals).
+    level : float
+        One-sided level of the bound: a new held-out score falls below it with
+        probability 1 - level.
     """
     finite = np.asarray(loo_scores, dtype=float)
     finite = finite[np.isfinite(finite)]
@@ -417,5 +481,5 @@ def belongs_threshold(loo_scores: np.ndarray, n_dims: int, n_samples: float) -> 
     K = x.size
     floor = float(np.sqrt(n_dims / (2.0 * max(n_samples, 1.0))))
     sd = max(float(x.std(ddof=1)) if K > 1 else 0.0, floor)
-    quantile = float(student_t.ppf(PREDICTION_LEVEL, max(K - 1, 1)))
+    quantile = float(student_t.ppf(level, max(K - 1, 1)))
     return float(x.mean() - quantile * sd * np.sqrt(1.0 + 1.0 / K))
