@@ -190,7 +190,8 @@ def _cmd_score(args: argparse.Namespace) -> int:
 
     model = TaskModel.load(args.model)
     demo = load_demo_csv(args.demo, model.signals_)
-    result = {"log_likelihood": model.score(demo), "belongs": model.belongs(demo)}
+    parts = model.score_parts(demo)  # one forward pass serves the score and the decision
+    result = {"log_likelihood": parts.total, "belongs": model.accepts(parts)}
     if args.json:
         print(json.dumps(result))
     else:
