@@ -22,7 +22,7 @@ SHOWN = 3
 _COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple")
 
 
-class Placement(NamedTuple):
+class PadTrial(NamedTuple):
     """One reproduction of the comparison, as drawn.
 
     Attributes
@@ -51,7 +51,7 @@ class Placement(NamedTuple):
     feasible: bool
 
 
-def pick_place_figure(task: str, placements: Sequence[Placement], ee_row: str,
+def pick_place_figure(task: str, placements: Sequence[PadTrial], ee_row: str,
                       pads: Sequence[str], path: str | os.PathLike) -> None:
     """Draw the comparison of :func:`~oc_imitation.tasks.pick_place.compare_weights`.
 
@@ -59,7 +59,7 @@ def pick_place_figure(task: str, placements: Sequence[Placement], ee_row: str,
     ----------
     task : str
         Named in the title.
-    placements : sequence of Placement
+    placements : sequence of PadTrial
         Every new placement reproduced in each weights mode.
     ee_row : str
         The acting end effector (its rows are the first three of ``x``).

@@ -16,11 +16,13 @@ new B.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
 from ..demonstrations.dataset import AXES
 from ..imitate import Imitation, reproduce_at
-from ..plots.pick_place import Placement, pick_place_figure
+from ..plots.pick_place import PadTrial, pick_place_figure
 from .config import TaskConfig
 from .gestures import PickPlace
 from .imitation import task_imitation
@@ -44,7 +46,7 @@ def held_instant(imitation: Imitation, ee: str, obj: str) -> int:
 
 
 def compare_weights(config: TaskConfig, models: dict, backend: str | None = None
-                    ) -> tuple[list[dict], list[Placement]]:
+                    ) -> tuple[list[dict], list[PadTrial]]:
     """Reproduce at every new placement with each model of ``models`` ({weights mode: model}).
 
     Returns
@@ -52,7 +54,7 @@ def compare_weights(config: TaskConfig, models: dict, backend: str | None = None
     entries : list of dict
         One per placement and mode: ``objects`` ({name: [x, y, z]}), ``weights``,
         ``grasp_error_mm``, ``release_error_mm``, ``feasible``, ``H``, ``joint_limit_violation``.
-    runs : list of Placement
+    runs : list of PadTrial
         The same reproductions for the figure (unrounded errors, the hand paths, the instants).
     """
     robot = config.robot()
@@ -78,7 +80,7 @@ def compare_weights(config: TaskConfig, models: dict, backend: str | None = None
                 "grasp_error_mm": round(grasp_mm, 3), "release_error_mm": round(release_mm, 3),
                 "feasible": result.feasible, "H": round(float(rep.H), 6),
                 "joint_limit_violation": float(rep.joint_limit_violation)})
-            runs.append(Placement(mode, places, rep.x, grasp, release, grasp_mm, release_mm,
+            runs.append(PadTrial(mode, places, rep.x, grasp, release, grasp_mm, release_mm,
                                   result.feasible))
     return entries, runs
 
@@ -97,15 +99,27 @@ def comparison_summary(entries: list[dict]) -> dict:
     return out
 
 
-def write_comparison(config: TaskConfig, demo_set, model, path, backend: str | None = None) -> dict:
+class Comparison(NamedTuple):
+    """The pick-and-place run step's result (issue 15): :func:`write_comparison`.
+
+    Attributes
+    ----------
+    entries : list of dict
+        :func:`compare_weights`' entries, every placement and weights mode.
+    """
+
+    entries: list[dict]
+
+    def json(self) -> dict[str, object]:
+        """``reproductions`` (the entries) and ``comparison`` (:func:`comparison_summary`)
+        of ``summary.json``."""
+        return {"reproductions": self.entries, "comparison": comparison_summary(self.entries)}
+
+
+def write_comparison(config: TaskConfig, demo_set, model, path,
+                     backend: str | None = None) -> Comparison:
     """Learn the task in the other weights mode too, reproduce both at the new placements,
     draw ``path`` (:func:`~oc_imitation.plots.pick_place.pick_place_figure`).
-
-    Returns
-    -------
-    dict
-        ``reproductions`` (the entries of :func:`compare_weights`) and ``comparison``
-        (:func:`comparison_summary`).
     """
     from ..model import TaskModel
 
@@ -117,4 +131,4 @@ def write_comparison(config: TaskConfig, demo_set, model, path, backend: str | N
     entries, runs = compare_weights(config, models, backend)
     pick_place_figure(config.name, runs, config.end_effectors[0],
                       [o.name for o in config.objects[:2]], path)
-    return {"reproductions": entries, "comparison": comparison_summary(entries)}
+    return Comparison(entries)

@@ -20,7 +20,6 @@ import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import NamedTuple
 
 from ..exceptions import BackendError, ConfigError, InputError
 from ..fileio import atomic_write_text, check_destination, output_dir, remove_stale_temps
@@ -90,16 +89,6 @@ def check_run(config: TaskConfig, out_dir: str | os.PathLike, sweep: str | None 
     return out
 
 
-class PickPlace(NamedTuple):
-    """The pick-and-place step's result (issue 15): its ``summary.json`` entries."""
-
-    entries: dict[str, object]
-
-    def json(self) -> dict[str, object]:
-        """``reproductions`` (every placement and weights mode) and ``comparison``."""
-        return dict(self.entries)
-
-
 def _sfigure_step(learnt: Learnt, out: Path, say: Callable[[str], None]) -> SummaryPart:
     from .sfigure import write_sfigure
     return write_sfigure(learnt, out / "sfigure.png")
@@ -108,8 +97,7 @@ def _sfigure_step(learnt: Learnt, out: Path, say: Callable[[str], None]) -> Summ
 def _pick_place_step(learnt: Learnt, out: Path, say: Callable[[str], None]) -> SummaryPart:
     from .pick_place import write_comparison
     say(f"[{learnt.config.name}] reproducing with constant and time-varying weights")
-    return PickPlace(write_comparison(learnt.config, learnt.demos, learnt.model,
-                                      out / "pick_place.png"))
+    return write_comparison(learnt.config, learnt.demos, learnt.model, out / "pick_place.png")
 
 
 #: A gesture's own run step after the generic ones: gesture -> step(learnt, out, say).
