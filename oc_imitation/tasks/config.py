@@ -42,7 +42,7 @@ from ..exceptions import ConfigError, RobotError
 from ..fileio import read_toml
 from ..kinematics.robot import Robot
 from ..metric.timevarying import WEIGHT_MODES
-from ..resources import problems_dir, robot_names, robot_path
+from ..resources import problems_dir, robot_names, robot_path, task_names
 from ..sweeps.cost_map import ENGINES, GridSpec
 from .gestures import GESTURES, Gesture, JointBox, Joints, Rule, Xyz
 
@@ -145,7 +145,7 @@ def task_path(name_or_path: str | os.PathLike) -> Path:
         return p
     shipped = problems_dir() / f"{p.name}.toml"
     if not shipped.is_file():
-        names = ", ".join(sorted(q.stem for q in problems_dir().glob("*.toml")))
+        names = ", ".join(task_names())
         raise ConfigError(name_or_path, f"no such task; shipped tasks are: {names}")
     return shipped
 
