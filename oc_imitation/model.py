@@ -26,7 +26,7 @@ from .encoding.retrieval import (generalised_trajectory, reference_demonstration
 from .encoding.space import fit_gesture_space, state_means, state_posteriors
 from .exceptions import DemonstrationError
 from .metric.timevarying import (WEIGHT_MODES, kept_over_time, phase_keypoints, phase_means,
-                                 state_weights, task_phases)
+                                 phase_covariance, state_weights, task_phases)
 from .metric.weights import (ABSOLUTE, descriptions, representations,
                              reproduced_signal_weights, signal_weights)
 from .modelfields import load_model, save_model
@@ -158,6 +158,10 @@ class TaskModel(BaseEstimator):
         Key-points of the reference demonstration's left-right path (phases, not states).
     state_measured_ : array of bool, shape (n_phases,)
         Phases with enough samples to measure; the others use the constant weight.
+    phase_covariances_ : array, shape (n_phases, n_signals, n_signals)
+        Each phase's covariance of the signals across the demonstrations
+        (:func:`~oc_imitation.metric.timevarying.phase_covariance`); with W(t) the retrieved
+        posture is conditioned on the hand target through it.
     representations_ : list of Representation
         Absolute vs relative hand description chosen (Sec. 3).
     controller_weights_ : array, shape (n_signals,)
@@ -291,6 +295,8 @@ class TaskModel(BaseEstimator):
         self.keypoints_ = viterbi_keypoints(self.hmm_, self.space_, [demos[reference]])
         self.phase_keypoints_ = phase_keypoints(phases)
         self.phase_means_ = phase_means(phases, all_demos)
+        self.phase_covariances_ = phase_covariance(all_demos, phases.labels,
+                                                   len(phases.samples))
         self.mean_curve_ = resampled_stack([d.values for d in demo_set.demos]).mean(axis=0)
         return self
 
@@ -400,6 +406,27 @@ class TaskModel(BaseEstimator):
         self._check_fitted()
         W = generalised_trajectory(self.state_weights_, self.phase_keypoints_, n_samples)
         return np.clip(W, 0.0, 1.0)  # PCHIP does not overshoot; this only removes rounding
+
+    def retrieve_covariance(self, n_samples: int) -> np.ndarray:
+        """Sigma(t): the signals' covariance across the demonstrations at each instant, on the
+        time of :meth:`retrieve` (:func:`~oc_imitation.metric.timevarying.phase_covariance`).
+
+        Interpolated linearly between the phases' key-points, not by PCHIP: a convex
+        combination of covariances is a covariance.
+
+        Returns
+        -------
+        array, shape (n_samples, n_signals, n_signals)
+            Signal units squared.
+        """
+        self._check_fitted()
+        keys, K = self.phase_keypoints_, len(self.signals_)
+        values = self.phase_covariances_[keys.state].reshape(len(keys.s), K * K)
+        if len(keys.s) < 2:
+            return np.repeat(values[:1], n_samples, axis=0).reshape(n_samples, K, K)
+        t = normalised_time(n_samples)
+        out = np.column_stack([np.interp(t, keys.s, v) for v in values.T])
+        return out.reshape(n_samples, K, K)
 
     def summary(self) -> dict[str, object]:
         """The ``inspect --json`` object."""

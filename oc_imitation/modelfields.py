@@ -214,6 +214,8 @@ FIELDS: tuple[Field, ...] = (
     Field("phase_key_s", "float", ("n_phase_keys",), "phase_keypoints_.s", 6),
     Field("phase_key_state", "int", ("n_phase_keys",), "phase_keypoints_.state", 6,
           rule="phase index"),
+    Field("phase_covariances", "float", ("n_phases", "n_signals", "n_signals"),
+          "phase_covariances_", 8),
 )
 
 #: Dimensions that are values in the file: name -> (the entries giving it, its size).

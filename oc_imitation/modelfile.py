@@ -40,7 +40,7 @@ FORMAT = "oc-imitation-model"
 #: key-points; the state weight means are gone). 7: the recognition HMM on the kept signals
 #: and their velocity (``rec_*``, issue 11). Each entry's version is its ``since`` in
 #: :data:`~.modelfields.FIELDS`.
-VERSION = 7
+VERSION = 8
 #: Most uncompressed bytes a model file may declare, all members together (a model of 20
 #: states over a few hundred signals is a few MB).
 MAX_BYTES = 256 * 2**20

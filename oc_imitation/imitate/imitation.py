@@ -71,6 +71,10 @@ class Imitation(NamedTuple):
     weights_over_time : array, shape (n_samples, n_signals) or None
         W(t) of the kept signals (0 for the others) when the controller weighs by the
         time-varying weights; None: the constant weights ``control_weight`` (Eq. 5).
+    covariance : array, shape (n_samples, n_signals, n_signals) or None
+        Sigma(t), the signals' covariance across the demonstrations
+        (:meth:`~oc_imitation.model.TaskModel.retrieve_covariance`), with W(t): the retrieved
+        posture is conditioned on the hand target through it; None with constant weights.
     """
 
     robot: Robot
@@ -85,6 +89,7 @@ class Imitation(NamedTuple):
     dt: float
     backend: str
     weights_over_time: np.ndarray | None = None
+    covariance: np.ndarray | None = None
 
     @property
     def names(self) -> list[str]:
@@ -141,7 +146,8 @@ def imitate(model, robot: Robot, n_samples: int, dt: float, backend: str = "daqp
                      {name: np.asarray(p, dtype=float).reshape(3) for name, p in objects.items()},
                      float(dt), backend,
                      model.retrieve_weights(n_samples) * model.kept_
-                     if mode == "time-varying" else None)
+                     if mode == "time-varying" else None,
+                     model.retrieve_covariance(n_samples) if mode == "time-varying" else None)
 
 
 def chosen(imitation: Imitation, ee: str) -> str:
@@ -285,4 +291,96 @@ def _desired_over_time(imitation: Imitation,
                 x_d[:, row] += share[:, k] * _hand_target(imitation, col, places)
                 w_x[:, row] += share[:, k] * controlled[:, col]
             rho_x[row] = max(signals[col].range for col in cols)
+    if imitation.covariance is not None:
+        described = sorted(3 * rows[ee] + AXES.index(axis) for ee, by in hands.items()
+                           for cols in by.values() for axis in cols)
+        described = sorted(set(described))
+        resolution = np.zeros(robot.m)
+        for ee, by_description in hands.items():
+            for cols in by_description.values():
+                for axis, col in cols.items():
+                    row = 3 * rows[ee] + AXES.index(axis)
+                    resolution[row] = max(resolution[row], signals[col].resolution)
+        theta_d = conditioned_posture(imitation, theta_d, x_d, described, resolution[described])
     return Desired(theta_d, x_d), TaskWeights(w_theta, w_x, rho_theta, rho_x)
+
+
+#: Gauss-Newton steps of :func:`conditioned_posture` (the hand targets are a few cm from the
+#: retrieved posture's hand; the steps stop earlier once they no longer move the posture).
+CONDITION_STEPS = 10
+
+
+def conditioned_posture(imitation: Imitation, theta_d: np.ndarray, x_d: np.ndarray,
+                        hand_rows: list[int], resolution: np.ndarray) -> np.ndarray:
+    r"""The retrieved posture conditioned on where the hand is to go (W(t), Sec. 5).
+
+    The phase means are retrieved signal by signal; with the objects moved, the hand target
+    x_d(t) of the chosen description is no longer where the retrieved posture puts the hand,
+    and Eq. 6 settles between two targets no posture meets at once: the hand stops a
+    fraction of the way (5-10 % of the objects' displacement on pick-place). But the
+    demonstrations say how the posture changes when the hand goes elsewhere: a phase's joint
+    angles varied between them with the objects, in the joints and the proportions of the
+    phase's covariance :math:`\Sigma_\theta(t)`
+    (:func:`~oc_imitation.metric.timevarying.phase_covariance`). With the posture
+    :math:`\theta \sim \mathcal N(\theta_d, \Sigma_\theta)` and the hand observed at x_d to
+    the tracker's resolution, :math:`x_d = \mathrm{FK}(\theta) + \varepsilon`,
+    :math:`\varepsilon \sim \mathcal N(0, R)`, the posture returned is the posterior's mode
+    (the Gaussian conditioning of GMR, with the robot's forward kinematics as the link
+    between posture and hand), by Gauss-Newton (iterated Kalman) steps
+
+    .. math::
+        \theta_{i+1} = \theta_d + \Sigma_\theta J_i^T (J_i \Sigma_\theta J_i^T + R)^{-1}
+        \left(x_d - \mathrm{FK}(\theta_i) - J_i (\theta_d - \theta_i)\right).
+
+    The joints that varied with the objects take the displacement, a joint the
+    demonstrations kept still keeps its angle, and the posture's components that do not move
+    the hand stay as demonstrated; a hand direction no varied joint moves stays where it is
+    (R bounds the step). A joint the step takes past a limit is put at the limit and held
+    there for the next steps (an active set). The weights W(t) are not changed.
+
+    Parameters
+    ----------
+    imitation : Imitation
+        With :attr:`Imitation.covariance`.
+    theta_d : array, shape (N, n)
+        Retrieved posture, robot joint order [rad].
+    x_d : array, shape (N, m)
+        Hand targets of the chosen descriptions [m].
+    hand_rows : list of int
+        Rows of x_d that some description sets.
+    resolution : array, shape (len(hand_rows),)
+        Their signals' resolution [m], the square root of R's diagonal.
+
+    Returns
+    -------
+    array, shape (N, n)
+    """
+    robot, signals = imitation.robot, imitation.signals
+    cov = np.asarray(imitation.covariance)
+    cols = [c for c, s in enumerate(signals) if s.group == "joint" and s.name in robot.joint_names]
+    if not cols or not hand_rows:
+        return theta_d
+    joints = [robot.joint_index(signals[c].name) for c in cols]
+    R = np.diag(np.asarray(resolution, dtype=float) ** 2)
+    out = theta_d.copy()
+    for t in range(len(out)):
+        S = np.zeros((robot.n, robot.n))
+        S[np.ix_(joints, joints)] = cov[t][np.ix_(cols, cols)]
+        prior = out[t].copy()
+        theta = prior.copy()
+        for _ in range(CONDITION_STEPS):
+            x, J = robot.forward_and_jacobian(theta)
+            J = J[hand_rows]
+            JS = J @ S
+            innovation = x_d[t, hand_rows] - x[hand_rows] - J @ (prior - theta)
+            new = prior + JS.T @ np.linalg.solve(JS @ J.T + R, innovation)
+            held = (new < robot.lower) | (new > robot.upper)
+            if held.any():  # at a limit from now on: no variance, the limit as its prior
+                new = np.clip(new, robot.lower, robot.upper)
+                prior[held], S[held], S[:, held] = new[held], 0.0, 0.0
+            moved = np.abs(new - theta).max()
+            theta = new
+            if moved < 1e-9:
+                break
+        out[t] = theta
+    return out

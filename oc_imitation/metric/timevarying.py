@@ -289,6 +289,50 @@ def phase_means(phases: Phases, demos: list[np.ndarray]) -> np.ndarray:
     return out
 
 
+def phase_covariance(demos: list[np.ndarray], labels: list[np.ndarray], n_phases: int
+                     ) -> np.ndarray:
+    r"""Covariance of the signals across the demonstrations within each phase.
+
+    The multivariate :func:`phase_spread`: in phase k, the motion every demonstration makes
+    during the phase (:math:`a_k + b_k \tau`, fitted by least squares) is removed, and the
+    residuals of all demonstrations are pooled with each demonstration counted once,
+
+    .. math::
+        \Sigma_k = \frac1J \sum_j \frac{1}{n_j} \sum_{t \in k} r_{j,t} r_{j,t}^T .
+
+    Its joint block says how the posture varied between the demonstrations in the phase, and
+    in which joints together: :func:`~oc_imitation.imitate.imitation.desired_at` uses it to
+    condition the retrieved posture on a hand target moved to a new object (W(t) only).
+
+    Parameters
+    ----------
+    demos : list of array, shape (n_k, n_signals)
+        Signal units.
+    labels : list of array of int
+        Each demonstration's phase sequence.
+
+    Returns
+    -------
+    array, shape (n_phases, n_signals, n_signals)
+        Signal units squared; 0 for a phase no demonstration visits.
+    """
+    K = demos[0].shape[1]
+    out = np.zeros((n_phases, K, K))
+    for k in range(n_phases):
+        parts = [D[lab == k] for D, lab in zip(demos, labels) if np.any(lab == k)]
+        if not parts:
+            continue
+        tau = np.concatenate([(np.arange(len(P)) + 0.5) / len(P) for P in parts])
+        weight = np.concatenate([np.full(len(P), 1.0 / len(P)) for P in parts]) / len(parts)
+        A = np.column_stack([np.ones(len(tau)), tau])
+        sw = np.sqrt(weight)[:, None]
+        values = np.concatenate(parts)
+        trend, *_ = np.linalg.lstsq(A * sw, values * sw, rcond=None)
+        residual = (values - A @ trend) * sw
+        out[k] = residual.T @ residual
+    return out
+
+
 def phase_keypoints(phases: Phases) -> KeyPoints:
     """Key-points of the phases on the reference demonstration (Fig. 9 on the phases)."""
     from ..encoding.retrieval import keypoints
