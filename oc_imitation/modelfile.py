@@ -38,7 +38,8 @@ FORMAT = "oc-imitation-model"
 #: 4: the checksum covers the metadata too. 5: the per-state weights of the time-varying W(t)
 #: (issue 15). 6: W(t) and the time-varying retrieval on the task's phases (phase means and
 #: key-points; the state weight means are gone). 7: the recognition HMM on the kept signals
-#: and their velocity (``rec_*``, issue 11). Each entry's version is its ``since`` in
+#: and their velocity (``rec_*``, issue 11). 8: the phases' covariances, which condition the
+#: W(t) posture on the hand target (issue 15). Each entry's version is its ``since`` in
 #: :data:`~.modelfields.FIELDS`.
 VERSION = 8
 #: Most uncompressed bytes a model file may declare, all members together (a model of 20

@@ -181,13 +181,7 @@ def phase_spread(Z: np.ndarray, lengths: list[int], labels: list[np.ndarray],
         parts = [P for P in parts if len(P)]
         if not parts:
             continue
-        tau = [(np.arange(len(P)) + 0.5) / len(P) for P in parts]
-        weight = np.concatenate([np.full(len(P), 1.0 / len(P)) for P in parts])
-        A = np.column_stack([np.ones(len(weight)), np.concatenate(tau)])
-        sw = np.sqrt(weight)[:, None]
-        trend, *_ = np.linalg.lstsq(A * sw, np.concatenate(parts) * sw, rcond=None)
-        residuals = [P - np.column_stack([np.ones(len(P)), t]) @ trend
-                     for P, t in zip(parts, tau)]
+        residuals = shared_motion_residuals(parts)
         n = np.array([len(R) for R in residuals], dtype=float)[:, None] * np.ones(Z.shape[1])
         means = np.array([R.mean(axis=0) for R in residuals])
         within = np.maximum(np.array([R.var(axis=0) for R in residuals])
@@ -206,6 +200,30 @@ def phase_spread(Z: np.ndarray, lengths: list[int], labels: list[np.ndarray],
         out[k] = (np.where(keep, within, 0.0).sum(axis=0) / J
                   + np.maximum(between - noise_of_means, 0.0))
     return out
+
+
+def shared_motion_residuals(parts: list[np.ndarray]) -> list[np.ndarray]:
+    r"""Each demonstration's samples in a phase less the motion they all make there.
+
+    Each part is put on its own time :math:`\tau \in [0, 1]` and :math:`a + b \tau` is
+    fitted by least squares over all parts, each demonstration counted once (its samples
+    weighted 1/n_j).
+
+    Parameters
+    ----------
+    parts : list of array, shape (n_j, n_signals)
+        One demonstration's samples in the phase each (n_j >= 1).
+
+    Returns
+    -------
+    list of array, shape (n_j, n_signals)
+    """
+    tau = [(np.arange(len(P)) + 0.5) / len(P) for P in parts]
+    weight = np.concatenate([np.full(len(P), 1.0 / len(P)) for P in parts])
+    A = np.column_stack([np.ones(len(weight)), np.concatenate(tau)])
+    sw = np.sqrt(weight)[:, None]
+    trend, *_ = np.linalg.lstsq(A * sw, np.concatenate(parts) * sw, rcond=None)
+    return [P - np.column_stack([np.ones(len(P)), t]) @ trend for P, t in zip(parts, tau)]
 
 
 def grubbs_critical(n: int, alpha: float = OUTLIER_ALPHA) -> float:
@@ -322,14 +340,7 @@ def phase_covariance(demos: list[np.ndarray], labels: list[np.ndarray], n_phases
         parts = [D[lab == k] for D, lab in zip(demos, labels) if np.any(lab == k)]
         if not parts:
             continue
-        tau = np.concatenate([(np.arange(len(P)) + 0.5) / len(P) for P in parts])
-        weight = np.concatenate([np.full(len(P), 1.0 / len(P)) for P in parts]) / len(parts)
-        A = np.column_stack([np.ones(len(tau)), tau])
-        sw = np.sqrt(weight)[:, None]
-        values = np.concatenate(parts)
-        trend, *_ = np.linalg.lstsq(A * sw, values * sw, rcond=None)
-        residual = (values - A @ trend) * sw
-        out[k] = residual.T @ residual
+        out[k] = sum(R.T @ R / len(R) for R in shared_motion_residuals(parts)) / len(parts)
     return out
 
 

@@ -1,0 +1,135 @@
+"""W(t)'s posture conditioned on the hand target (issue 15): a 3-link planar arm reaches an
+object moved between the demonstrations; its joints follow the object, one joint never moves.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from oc_imitation.demonstrations import Demonstration, DemonstrationSet, Signal
+from oc_imitation.imitate import imitate, reproduce_at
+from oc_imitation.imitate.imitation import desired_at
+from oc_imitation.kinematics.robot import Robot
+from oc_imitation.metric.timevarying import phase_covariance
+from oc_imitation.model import TaskModel
+
+LINK = 0.1  # m, each of the three links
+STILL = 0.3  # rad, the first joint in every demonstration
+URDF = """<?xml version="1.0"?>
+<robot name="planar3">
+  <link name="base"/>
+  {links}
+  <link name="hand"/>
+  <joint name="hand_fixed" type="fixed"><parent link="l3"/><child link="hand"/>
+    <origin xyz="{L} 0 0"/></joint>
+</robot>"""
+JOINT = """<link name="l{i}"><inertial><mass value="0.1"/>
+    <inertia ixx="1e-4" ixy="0" ixz="0" iyy="1e-4" iyz="0" izz="1e-4"/></inertial></link>
+  <joint name="j{i}" type="revolute"><parent link="{parent}"/><child link="l{i}"/>
+    <origin xyz="{x} 0 0"/><axis xyz="0 0 1"/>
+    <limit lower="-3.1" upper="3.1" velocity="5.0" effort="1.0"/></joint>"""
+
+
+@pytest.fixture(scope="module")
+def arm(tmp_path_factory) -> Robot:
+    links = "\n  ".join(JOINT.format(i=i, parent="base" if i == 1 else f"l{i - 1}",
+                                     x=0.0 if i == 1 else LINK) for i in (1, 2, 3))
+    path = tmp_path_factory.mktemp("planar3") / "planar3.urdf"
+    path.write_text(URDF.format(links=links, L=LINK))
+    return Robot.from_urdf(path, ["hand"])
+
+
+def ik(hand: np.ndarray) -> np.ndarray:
+    """Joints (STILL, q2, q3) putting the 3-link arm's hand at ``hand`` (n, 2), elbow down."""
+    tip = LINK * np.array([np.cos(STILL), np.sin(STILL)])
+    r = hand - tip
+    c3 = np.clip((np.sum(r**2, axis=1) - 2 * LINK**2) / (2 * LINK**2), -1.0, 1.0)
+    q3 = np.arccos(c3)
+    q2 = np.arctan2(r[:, 1], r[:, 0]) - np.arctan2(LINK * np.sin(q3), LINK * (1 + c3)) - STILL
+    return np.column_stack([np.full(len(hand), STILL), q2, q3])
+
+
+CENTRE = np.array([0.17, 0.12])
+SPREAD = 0.03
+
+
+def reach_set(seed: int = 0, n_demos: int = 5) -> DemonstrationSet:
+    """The hand goes from a fixed start to the object, rests on it, and comes back; the object
+    is somewhere else in each demonstration; the joints follow it, the first one stays."""
+    rng = np.random.default_rng(seed)
+    start = np.array([0.2, 0.0])
+    demos = []
+    for _ in range(n_demos):
+        obj = CENTRE + rng.uniform(-SPREAD, SPREAD, 2)
+        n = int(rng.integers(80, 100))
+        s = np.linspace(0.0, 1.0, n)
+        go = np.clip(s / 0.4, 0.0, 1.0) - np.clip((s - 0.7) / 0.3, 0.0, 1.0)
+        smooth = 3 * go**2 - 2 * go**3
+        hand = start + smooth[:, None] * (obj - start)
+        q = ik(hand) + rng.normal(0.0, 0.001, (n, 3))
+        hand3 = np.column_stack([hand, np.zeros(n)]) + rng.normal(0.0, 0.001, (n, 3))
+        rel = hand3 - np.r_[obj, 0.0]
+        demos.append(Demonstration(t=s * n / 15.0, values=np.column_stack([q, hand3, rel])))
+    signals = (*(Signal(f"j{i}", "joint", 6.2, 0.005) for i in (1, 2, 3)),
+               *(Signal(f"hand_{a}", "hand", 0.2, 0.005) for a in "xyz"),
+               *(Signal(f"hand_rel_{a}", "relative", 0.2, 0.005) for a in "xyz"))
+    return DemonstrationSet(signals=signals, demos=demos, rate_hz=15.0)
+
+
+@pytest.fixture(scope="module")
+def reaching(arm):
+    model = TaskModel(max_states=8, random_state=0, weights="time-varying").fit(reach_set(seed=1))
+    imitation = imitate(model, arm, 90, 1 / 15, "daqp")
+    new = np.r_[CENTRE + [SPREAD, -SPREAD], 0.0]  # a corner of the demonstrated spread
+    rel = [imitation.names.index(f"hand_rel_{a}") for a in "xyz"]
+    grasp = int(np.argmin(np.linalg.norm(imitation.retrieved[:, rel], axis=1)))
+    return imitation, new, grasp
+
+
+def test_the_conditioned_posture_puts_the_hand_on_the_moved_object(arm, reaching):
+    imitation, new, grasp = reaching
+    desired, _ = desired_at(imitation, new)
+    unconditioned, _ = desired_at(imitation._replace(covariance=None), new)
+    hand = arm.forward(desired.theta_d[grasp])
+    before = arm.forward(unconditioned.theta_d[grasp])
+    target = desired.x_d[grasp]
+    # the retrieved posture alone puts the hand where the demonstrations' objects were on average
+    assert np.linalg.norm(before - target) > 0.03
+    # conditioned on the hand at the new object, it puts the hand (nearly) there: the part left
+    # is in the direction the five demonstrations varied the posture least (R of the docstring)
+    assert np.linalg.norm(hand - target) < 0.2 * np.linalg.norm(before - target)
+    # the joint the demonstrations never moved keeps its angle; the others take the displacement
+    change = desired.theta_d[grasp] - unconditioned.theta_d[grasp]
+    assert abs(change[arm.joint_index("j1")]) < 0.01
+    assert np.abs(change[[arm.joint_index("j2"), arm.joint_index("j3")]]).max() > 0.1
+    # with the object where it was, the posture only loses the retrieval's own mismatch
+    home, _ = desired_at(imitation, None)
+    same, _ = desired_at(imitation._replace(covariance=None), None)
+    gap = [np.linalg.norm([arm.forward(q) for q in d.theta_d] - home.x_d, axis=1)
+           for d in (home, same)]
+    assert gap[0].max() <= gap[1].max() + 1e-6
+
+
+def test_the_reproduction_reaches_the_moved_object_where_eq6_stopped_short(reaching):
+    imitation, new, grasp = reaching
+    reached = reproduce_at(imitation, new).reproduction.x[grasp]
+    short = reproduce_at(imitation._replace(covariance=None), new).reproduction.x[grasp]
+    target = desired_at(imitation, new)[0].x_d[grasp]
+    error, before = np.linalg.norm(reached - target), np.linalg.norm(short - target)
+    assert error < 0.5 * before
+
+
+def test_phase_covariance_is_the_pooled_covariance_with_the_shared_motion_removed():
+    rng = np.random.default_rng(3)
+    offsets = rng.normal(0.0, 1.0, (4, 2))
+    demos, labels = [], []
+    for j, off in enumerate(offsets):
+        n = 10 + 3 * j
+        tau = (np.arange(n) + 0.5) / n
+        shared = np.column_stack([2.0 * tau, -tau])  # every demonstration moves alike
+        demos.append(np.vstack([np.zeros((5, 2)), off + shared]))
+        labels.append(np.r_[np.zeros(5, int), np.ones(n, int)])
+    cov = phase_covariance(demos, labels, 3)
+    assert np.allclose(cov[1], np.cov(offsets.T, bias=True), atol=1e-12)
+    assert np.allclose(cov[0], 0.0) and np.allclose(cov[2], 0.0)  # no spread; no one there
