@@ -291,16 +291,14 @@ def _desired_over_time(imitation: Imitation,
                 x_d[:, row] += share[:, k] * _hand_target(imitation, col, places)
                 w_x[:, row] += share[:, k] * controlled[:, col]
             rho_x[row] = max(signals[col].range for col in cols)
-    if imitation.covariance is not None:
-        described = sorted(3 * rows[ee] + AXES.index(axis) for ee, by in hands.items()
-                           for cols in by.values() for axis in cols)
-        described = sorted(set(described))
+    if imitation.covariance is not None:  # the rows some description sets, at their resolution
         resolution = np.zeros(robot.m)
         for ee, by_description in hands.items():
-            for cols in by_description.values():
-                for axis, col in cols.items():
+            for axes in by_description.values():
+                for axis, col in axes.items():
                     row = 3 * rows[ee] + AXES.index(axis)
                     resolution[row] = max(resolution[row], signals[col].resolution)
+        described = [int(r) for r in np.flatnonzero(resolution > 0)]
         theta_d = conditioned_posture(imitation, theta_d, x_d, described, resolution[described])
     return Desired(theta_d, x_d), TaskWeights(w_theta, w_x, rho_theta, rho_x)
 
