@@ -112,7 +112,10 @@ def read_model_file(path: str | os.PathLike) -> tuple[dict[str, np.ndarray], dic
                       if n.endswith(".npy")}
     except ModelFileError:
         raise
-    except (zipfile.BadZipFile, EOFError, OSError, ValueError, KeyError) as exc:
+    # NotImplementedError: a flipped bit in a member's header names a compression method
+    # zipfile does not have
+    except (zipfile.BadZipFile, EOFError, OSError, ValueError, KeyError,
+            NotImplementedError) as exc:
         raise ModelFileError(path, f"{foreign} (or a truncated or corrupted one: {exc})") from None
     if checksum(arrays, meta) != meta.get("checksum"):
         raise ModelFileError(path, "corrupted model file (checksum mismatch: its arrays or "
