@@ -120,6 +120,18 @@ def test_the_reproduction_reaches_the_moved_object_where_eq6_stopped_short(reach
     assert error < 0.5 * before
 
 
+def test_constant_weights_do_not_condition_the_posture(arm, reaching):
+    imitation, new, grasp = reaching
+    model_free = imitate(TaskModel(max_states=8, random_state=0).fit(reach_set(seed=1)), arm,
+                         90, 1 / 15, "daqp")
+    assert model_free.covariance is None and imitation.covariance is not None
+    # zero covariance (nothing varied): the posture stays the retrieved one, no NaN
+    still = imitation._replace(covariance=np.zeros_like(imitation.covariance))
+    desired, _ = desired_at(still, new)
+    unconditioned, _ = desired_at(imitation._replace(covariance=None), new)
+    np.testing.assert_allclose(desired.theta_d, unconditioned.theta_d, atol=1e-12)
+
+
 def test_phase_covariance_is_the_pooled_covariance_with_the_shared_motion_removed():
     rng = np.random.default_rng(3)
     offsets = rng.normal(0.0, 1.0, (4, 2))

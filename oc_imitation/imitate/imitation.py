@@ -371,7 +371,8 @@ def conditioned_posture(imitation: Imitation, theta_d: np.ndarray, x_d: np.ndarr
             J = J[hand_rows]
             JS = J @ S
             innovation = x_d[t, hand_rows] - x[hand_rows] - J @ (prior - theta)
-            new = prior + JS.T @ np.linalg.solve(JS @ J.T + R, innovation)
+            # least squares: with no varied joint and a zero resolution the system is singular
+            new = prior + JS.T @ np.linalg.lstsq(JS @ J.T + R, innovation, rcond=None)[0]
             held = (new < robot.lower) | (new > robot.upper)
             if held.any():  # at a limit from now on: no variance, the limit as its prior
                 new = np.clip(new, robot.lower, robot.upper)
