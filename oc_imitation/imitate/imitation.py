@@ -22,7 +22,9 @@ Sec. 3's choice of the description (absolute, or relative to one of the objects)
 every instant and for each hand coordinate (Eq. 6 is diagonal, so each row has its own), by
 the larger weight then, with its switches smoothed over about one phase
 (:func:`~oc_imitation.metric.timevarying.description_shares`). The table's height, say, is
-then kept by whichever description holds it while x and y follow the object.
+then kept by whichever description holds it while x and y follow the object. The retrieved
+posture is then conditioned on where the hand is to go (:func:`conditioned_posture`), so
+that the joint and hand targets of Eq. 6 agree where the objects moved.
 """
 
 from __future__ import annotations
