@@ -362,26 +362,35 @@ def conditioned_posture(imitation: Imitation, theta_d: np.ndarray, x_d: np.ndarr
         return theta_d
     joints = [robot.joint_index(signals[c].name) for c in cols]
     R = np.diag(np.asarray(resolution, dtype=float) ** 2)
-    out = theta_d.copy()
-    for t in range(len(out)):
-        S = np.zeros((robot.n, robot.n))
-        S[np.ix_(joints, joints)] = cov[t][np.ix_(cols, cols)]
-        prior = out[t].copy()
-        theta = prior.copy()
-        for _ in range(CONDITION_STEPS):
-            x, J = robot.forward_and_jacobian(theta)
-            J = J[hand_rows]
-            JS = J @ S
-            innovation = x_d[t, hand_rows] - x[hand_rows] - J @ (prior - theta)
-            # least squares: with no varied joint and a zero resolution the system is singular
-            new = prior + JS.T @ np.linalg.lstsq(JS @ J.T + R, innovation, rcond=None)[0]
-            held = (new < robot.lower) | (new > robot.upper)
-            if held.any():  # at a limit from now on: no variance, the limit as its prior
-                new = np.clip(new, robot.lower, robot.upper)
-                prior[held], S[held], S[:, held] = new[held], 0.0, 0.0
-            moved = np.abs(new - theta).max()
-            theta = new
-            if moved < 1e-9:
-                break
-        out[t] = theta
-    return out
+    N = len(theta_d)
+    # every step of the trajectory at once (one batched kinematics pass and one stacked
+    # pseudo-inverse per Gauss-Newton step); a step stops moving once it has converged
+    S = np.zeros((N, robot.n, robot.n))
+    S[:, np.array(joints)[:, None], np.array(joints)[None, :]] = cov[:, cols][:, :, cols]
+    prior = np.array(theta_d, dtype=float)
+    theta = prior.copy()
+    active = np.ones(N, dtype=bool)
+    for _ in range(CONDITION_STEPS):
+        idx = np.flatnonzero(active)
+        if not len(idx):
+            break
+        x, J = robot.forward_and_jacobian_batch(theta[idx])
+        J = J[:, hand_rows]
+        JS = J @ S[idx]
+        innovation = (x_d[idx][:, hand_rows] - x[:, hand_rows]
+                      - np.einsum("bij,bj->bi", J, prior[idx] - theta[idx]))
+        # pseudo-inverse (least squares): with no varied joint and a zero resolution the
+        # system is singular
+        gain = np.linalg.pinv(JS @ J.transpose(0, 2, 1) + R)
+        new = prior[idx] + np.einsum("bji,bj->bi", JS, np.einsum("bij,bj->bi", gain, innovation))
+        held = (new < robot.lower) | (new > robot.upper)
+        if held.any():  # at a limit from now on: no variance, the limit as its prior
+            new = np.clip(new, robot.lower, robot.upper)
+            b, j = np.nonzero(held)
+            prior[idx[b], j] = new[b, j]
+            S[idx[b], j, :] = 0.0
+            S[idx[b], :, j] = 0.0
+        moved = np.abs(new - theta[idx]).max(axis=1)
+        theta[idx] = new
+        active[idx[moved < 1e-9]] = False
+    return theta
