@@ -37,7 +37,7 @@ import numpy as np
 from ..control.reproduce import Desired, TaskWeights
 from ..demonstrations.dataset import AXES, HANDS, TASK_OBJECT, Signal
 from ..kinematics.robot import Robot
-from ..metric.timevarying import WEIGHT_MODES, description_shares
+from ..metric.timevarying import WEIGHT_MODES, description_shares, object_over_time
 from ..preprocessing.transfer import DROP_THRESHOLD
 
 
@@ -283,12 +283,19 @@ def _desired_over_time(imitation: Imitation,
     for ee, by_description in hands.items():
         # ties go to the absolute description (Sec. 3), then to the config's order
         kinds = sorted(by_description, key=lambda k: k is not None)
+        # the object each instant's relative description is relative to: the largest mean
+        # weight over its coordinates (Sec. 3's rule between representations, at each instant)
+        objects = [k for k in kinds if k is not None]
+        frame = object_over_time([W[:, list(by_description[o].values())] for o in objects])
         for axis in AXES:
             cols = [by_description[k][axis] for k in kinds if axis in by_description[k]]
             if not cols:
                 continue
             row = 3 * rows[ee] + AXES.index(axis)
-            share = description_shares(W[:, cols])
+            # another object's description is not a candidate while it is not the chosen one
+            candidate = np.array([np.ones(N, dtype=bool) if k is None else frame == objects.index(k)
+                                  for k in kinds if axis in by_description[k]]).T
+            share = description_shares(np.where(candidate, W[:, cols], -1.0))
             for k, col in enumerate(cols):
                 x_d[:, row] += share[:, k] * _hand_target(imitation, col, places)
                 w_x[:, row] += share[:, k] * controlled[:, col]

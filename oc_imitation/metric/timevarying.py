@@ -412,3 +412,33 @@ def description_shares(weight: np.ndarray, switch_fraction: float = SWITCH_FRACT
     if sigma > 0:
         choice = gaussian_filter1d(choice, sigma, axis=0, mode="nearest")
     return choice / choice.sum(axis=1, keepdims=True)
+
+
+def object_over_time(weight: list[np.ndarray]) -> np.ndarray:
+    r"""Which object a hand's relative description is relative to, at each instant.
+
+    A relative description is the hand in one object's frame, and Sec. 3 chooses between
+    representations by their weights taken together ("the representation with maximal
+    weights"; :func:`~oc_imitation.metric.weights.representations` takes the mean over the
+    coordinates). The same rule is applied at each instant: the object whose description has
+    the largest mean weight over its coordinates. Taken coordinate by coordinate instead, a
+    coordinate in which the two objects' offset hardly varied between the demonstrations is
+    as invariant relative to the one as to the other (both saturate f at the resolution)
+    and the desired path there becomes a mix of two frames the other coordinates tell apart.
+    The choice between this object's description and the absolute one is still made per
+    coordinate (:func:`description_shares`).
+
+    Parameters
+    ----------
+    weight : list of array, shape (n_samples, n_axes_o)
+        Each object's description's weights over time, one column per coordinate it has.
+
+    Returns
+    -------
+    array of int, shape (n_samples,)
+        Index into ``weight`` (ties go to the first: the config's order); all 0 without
+        objects.
+    """
+    if not weight:
+        return np.zeros(0, dtype=int)
+    return np.argmax(np.column_stack([np.mean(w, axis=1) for w in weight]), axis=1)
