@@ -145,3 +145,43 @@ def test_phase_covariance_is_the_pooled_covariance_with_the_shared_motion_remove
     cov = phase_covariance(demos, labels, 3)
     assert np.allclose(cov[1], np.cov(offsets.T, bias=True), atol=1e-12)
     assert np.allclose(cov[0], 0.0) and np.allclose(cov[2], 0.0)  # no spread; no one there
+
+
+def test_a_coordinate_two_objects_tie_on_follows_the_object_the_others_single_out(arm):
+    """Two objects whose y offset was the same in every demonstration: y relative to either is
+    invariant (weight 1 both) while x tells them apart (relative to ``a`` first, to ``b`` after).
+    Chosen coordinate by coordinate, y would stay with ``a`` (ties: the first) and miss ``b``
+    moved on its own; chosen by the object's mean weight (Sec. 3), y follows ``b`` late."""
+    from oc_imitation.imitate import Imitation
+    from oc_imitation.metric.timevarying import object_over_time
+
+    N = 120
+    signals = tuple(Signal(f"hand{rel}_{a}", "relative" if rel else "hand", 0.2, 0.005)
+                    for rel in ("", "_rel_a", "_rel_b") for a in "xyz")
+    late = np.arange(N) >= N // 2
+    W = np.zeros((N, 9))
+    W[:, 3:6] = 1.0  # relative to a: invariant early; late only y, z (their offset did not vary)
+    W[late, 3] = 0.0
+    W[:, 6:9] = 1.0  # relative to b: invariant late; early only y, z
+    W[~late, 6] = 0.0
+    np.testing.assert_array_equal(object_over_time([W[:, 3:6], W[:, 6:9]]), late.astype(int))
+    objects = {"a": np.array([0.15, 0.10, 0.0]), "b": np.array([0.20, 0.05, 0.0])}
+    imitation = Imitation(arm, signals, {"hand": "hand"}, np.zeros(9), np.zeros(9),
+                          np.zeros((N, 9)), [], np.zeros((N, 9)), objects, 1 / 15, "daqp",
+                          weights_over_time=W)
+    moved = {"a": objects["a"] + [0.0, 0.03, 0.0], "b": objects["b"] - [0.0, 0.03, 0.0]}
+    desired, _ = desired_at(imitation, moved)
+    y = arm.end_effectors.index("hand") * 3 + 1
+    # away from the switch (smoothed over one phase), each coordinate is its object's
+    np.testing.assert_allclose(desired.x_d[:N // 4, y], moved["a"][1], atol=1e-9)
+    np.testing.assert_allclose(desired.x_d[-N // 4:, y], moved["b"][1], atol=1e-9)
+    np.testing.assert_allclose(desired.x_d[-N // 4:, y - 1], moved["b"][0], atol=1e-9)
+
+
+def test_object_over_time_takes_the_mean_over_coordinates_ties_to_the_first():
+    from oc_imitation.metric.timevarying import object_over_time
+
+    a = np.array([[1.0, 0.0], [0.5, 0.5], [0.2, 0.2]])
+    b = np.array([[0.6, 0.6], [0.5, 0.5], [1.0, 0.9]])
+    np.testing.assert_array_equal(object_over_time([a, b]), [1, 0, 1])
+    assert object_over_time([]).shape == (0,)
