@@ -185,3 +185,22 @@ def test_object_over_time_takes_the_mean_over_coordinates_ties_to_the_first():
     b = np.array([[0.6, 0.6], [0.5, 0.5], [1.0, 0.9]])
     np.testing.assert_array_equal(object_over_time([a, b]), [1, 0, 1])
     assert object_over_time([]).shape == (0,)
+
+
+def test_the_conditioning_trusts_the_target_to_the_resolution_over_sqrt_demos(arm, reaching):
+    """The posterior's mode is stationary: theta - theta_d = Sigma J^T R^-1 (x_d - FK(theta)),
+    with R = (resolution / sqrt(n_demos))^2 (the target is a median over the demonstrations),
+    not the resolution of one sample; checked at the grasp from the returned posture."""
+    imitation, new, grasp = reaching
+    assert imitation.n_demos == 5
+    desired, _ = desired_at(imitation, new)
+    prior, _ = desired_at(imitation._replace(covariance=None), new)
+    theta, target = desired.theta_d[grasp], desired.x_d[grasp]
+    x, J = arm.forward_and_jacobian(theta)
+    cols = [imitation.names.index(f"j{i}") for i in (1, 2, 3)]
+    S = imitation.covariance[grasp][np.ix_(cols, cols)]
+    gap = target - x
+    for n_demos, same in ((5, True), (1, False)):
+        R_inv = n_demos / 0.005 ** 2
+        predicted = S @ J.T @ gap * R_inv
+        assert np.allclose(theta - prior.theta_d[grasp], predicted, rtol=1e-4, atol=1e-9) is same

@@ -77,6 +77,10 @@ class Imitation(NamedTuple):
         Sigma(t), the signals' covariance across the demonstrations
         (:meth:`~oc_imitation.model.TaskModel.retrieve_covariance`), with W(t): the retrieved
         posture is conditioned on the hand target through it; None with constant weights.
+    n_demos : int
+        Demonstrations the model was learnt from: the retrieved hand targets, medians over
+        them, are known to the tracker's resolution / sqrt(n_demos)
+        (:func:`conditioned_posture`, W(t) only).
     """
 
     robot: Robot
@@ -92,6 +96,7 @@ class Imitation(NamedTuple):
     backend: str
     weights_over_time: np.ndarray | None = None
     covariance: np.ndarray | None = None
+    n_demos: int = 1
 
     @property
     def names(self) -> list[str]:
@@ -149,7 +154,8 @@ def imitate(model, robot: Robot, n_samples: int, dt: float, backend: str = "daqp
                      float(dt), backend,
                      model.retrieve_weights(n_samples) * model.kept_
                      if mode == "time-varying" else None,
-                     model.retrieve_covariance(n_samples) if mode == "time-varying" else None)
+                     model.retrieve_covariance(n_samples) if mode == "time-varying" else None,
+                     len(model.loo_scores_))
 
 
 def chosen(imitation: Imitation, ee: str) -> str:
@@ -308,7 +314,10 @@ def _desired_over_time(imitation: Imitation,
                     row = 3 * rows[ee] + AXES.index(axis)
                     resolution[row] = max(resolution[row], signals[col].resolution)
         described = [int(r) for r in np.flatnonzero(resolution > 0)]
-        theta_d = conditioned_posture(imitation, theta_d, x_d, described, resolution[described])
+        # the targets are the phases' medians over the demonstrations, each measured to the
+        # resolution: known to resolution / sqrt(n_demos) (conditioned_posture's R)
+        theta_d = conditioned_posture(imitation, theta_d, x_d, described,
+                                      resolution[described] / np.sqrt(imitation.n_demos))
     return Desired(theta_d, x_d), TaskWeights(w_theta, w_x, rho_theta, rho_x)
 
 
@@ -329,9 +338,13 @@ def conditioned_posture(imitation: Imitation, theta_d: np.ndarray, x_d: np.ndarr
     angles varied between them with the objects, in the joints and the proportions of the
     phase's covariance :math:`\Sigma_\theta(t)`
     (:func:`~oc_imitation.metric.timevarying.phase_covariance`). With the posture
-    :math:`\theta \sim \mathcal N(\theta_d, \Sigma_\theta)` and the hand observed at x_d to
-    the tracker's resolution, :math:`x_d = \mathrm{FK}(\theta) + \varepsilon`,
-    :math:`\varepsilon \sim \mathcal N(0, R)`, the posture returned is the posterior's mode
+    :math:`\theta \sim \mathcal N(\theta_d, \Sigma_\theta)` and the hand at x_d,
+    :math:`x_d = \mathrm{FK}(\theta) + \varepsilon`, :math:`\varepsilon \sim \mathcal N(0, R)`
+    with R the uncertainty of the target itself (:func:`desired_at` passes the tracker's
+    resolution / sqrt(n_demos): x_d is the phases' median over the demonstrations, each
+    sample measured to the resolution; the resolution itself, the accuracy of one sample,
+    left the posture up to 13 mm short where the demonstrations varied it little and Eq. 6
+    split the rest), the posture returned is the posterior's mode
     (the Gaussian conditioning of GMR, with the robot's forward kinematics as the link
     between posture and hand), by Gauss-Newton (iterated Kalman) steps
 
@@ -356,7 +369,7 @@ def conditioned_posture(imitation: Imitation, theta_d: np.ndarray, x_d: np.ndarr
     hand_rows : list of int
         Rows of x_d that some description sets.
     resolution : array, shape (len(hand_rows),)
-        Their signals' resolution [m], the square root of R's diagonal.
+        The targets' uncertainty [m], the square root of R's diagonal.
 
     Returns
     -------
