@@ -18,10 +18,12 @@ paths and have no row of their own in the controller.
 
 With time-varying weights W(t) (:mod:`oc_imitation.metric.timevarying`, the paper's Sec. 5)
 the controller weighs each joint and hand row by w_i(t) at step t (0 where dropped at t), and
-Sec. 3's choice of the description (absolute, or relative to one of the objects) is made at
-every instant and for each hand coordinate (Eq. 6 is diagonal, so each row has its own), by
-the larger weight then, with its switches smoothed over about one phase
-(:func:`~oc_imitation.metric.timevarying.description_shares`). The table's height, say, is
+Sec. 3's choice of the description is made at every instant: the object the relative
+description is relative to by the mean weight of its coordinates
+(:func:`~oc_imitation.metric.timevarying.object_over_time`, as Sec. 3 compares
+representations), then absolute or relative for each hand coordinate (Eq. 6 is diagonal, so
+each row has its own), by the larger weight then, with its switches smoothed over about one
+phase (:func:`~oc_imitation.metric.timevarying.description_shares`). The table's height, say, is
 then kept by whichever description holds it while x and y follow the object. The retrieved
 posture is then conditioned on where the hand is to go (:func:`conditioned_posture`), so
 that the joint and hand targets of Eq. 6 agree where the objects moved.

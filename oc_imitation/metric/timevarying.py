@@ -384,7 +384,9 @@ def description_shares(weight: np.ndarray, switch_fraction: float = SWITCH_FRACT
     Sec. 3 reproduces, for each hand, the description (absolute, or relative to an object)
     "with maximal weights". With W(t) the same rule is applied at each instant (and, Eq. 6
     being diagonal, to each hand coordinate), so the description changes as the task goes on
-    (relative to the cube while reaching it, to the place while going there). A hard switch
+    (relative to the cube while reaching it, to the place while going there); which object's
+    description is a candidate at each instant is :func:`object_over_time`'s (the others come
+    in with weight -1, never chosen). A hard switch
     would make the desired path jump by the distance between the two descriptions' targets;
     the choice is therefore smoothed in time by a Gaussian of ``switch_fraction`` of the task
     (scipy.ndimage), and the desired path is the share-weighted mean of the descriptions.
