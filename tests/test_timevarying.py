@@ -244,19 +244,3 @@ def test_a_still_object_under_tracker_noise_does_not_move_the_hand_a_moving_one_
     assert all(np.all(m == 0.0) for m in still)
     moving = object_motion(demo_set(0.1))
     assert max(np.abs(m[:, 1]).max() for m in moving) > 0.08
-
-
-def test_the_outlier_test_sees_a_demonstration_unlike_the_others_over_neighbouring_phases():
-    """One demonstration stops 0.5 away for three phases (a pad out of reach); in the middle
-    phase the four others scatter enough that Grubbs' test on that phase alone keeps it
-    (z = 1.69 < 1.72: the spread would be the five's, 0.045); on the demonstrations' offsets
-    over the phase and its neighbours it is left out: the spread is the four's, 0.00625."""
-    middle = [0.1, -0.1, 0.05, -0.05, 0.5]
-    demos = [np.r_[np.full(4, 0.5 if j == 4 else 0.0), np.full(4, middle[j]),
-                   np.full(4, 0.5 if j == 4 else 0.0)] for j in range(5)]
-    labels = [np.repeat([0, 1, 2], 4)] * 5
-    spread = phase_spread(np.concatenate(demos)[:, None], [12] * 5, labels, 3)
-    np.testing.assert_allclose(spread[:, 0], [0.0, np.var(middle[:4]), 0.0], atol=1e-12)
-    alone = phase_spread(np.concatenate([d[4:8] for d in demos])[:, None], [4] * 5,
-                         [np.zeros(4, int)] * 5, 1)
-    np.testing.assert_allclose(alone[0, 0], np.var(middle))  # one phase: no neighbours

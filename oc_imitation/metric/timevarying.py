@@ -161,9 +161,8 @@ def phase_spread(Z: np.ndarray, lengths: list[int], labels: list[np.ndarray],
     the spread within and between the demonstrations, each demonstration counting once
     however long it stays in the phase, and the tracker's noise taken out (a hand resting on
     an object measured to 10 mm is as invariant as the hand, not as the tracker). A
-    demonstration whose offset from the shared motion is an outlier among the J by Grubbs'
-    test (two-sided, at :data:`OUTLIER_ALPHA`, :func:`grubbs_critical`; the offsets averaged
-    over the phase and its neighbours, :func:`window_offsets`) is left out, per signal, so that one
+    demonstration whose mean is an outlier among the J means by Grubbs' test (two-sided, at
+    :data:`OUTLIER_ALPHA`, :func:`grubbs_critical`) is left out, per signal, so that one
     demonstration unlike the others (a pad out of the demonstrator's reach) does not make the
     phase look free; five demonstrations drawn from one distribution keep all five 95 % of
     the time.
@@ -182,31 +181,22 @@ def phase_spread(Z: np.ndarray, lengths: list[int], labels: list[np.ndarray],
     bounds = np.cumsum([0, *lengths])
     noise = noise_variance(Z, lengths)
     out = np.zeros((n_phases, Z.shape[1]))
-    # per phase: which demonstrations visit it, their residuals' means, counts, variances
-    visits: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
     for k in range(n_phases):
         parts = [Z[a:b][lab == k] for a, b, lab in zip(bounds[:-1], bounds[1:], labels)]
-        who = np.array([j for j, P in enumerate(parts) if len(P)], dtype=int)
         parts = [P for P in parts if len(P)]
         if not parts:
-            visits.append((who, np.zeros((0, Z.shape[1])), np.zeros(0), np.zeros((0, Z.shape[1]))))
             continue
         residuals = shared_motion_residuals(parts)
-        visits.append((who, np.array([R.mean(axis=0) for R in residuals]),
-                       np.array([len(R) for R in residuals], dtype=float),
-                       np.array([R.var(axis=0) for R in residuals])))
-    for k, (who, means, count, var) in enumerate(visits):
-        if not len(who):
-            continue
-        n = count[:, None] * np.ones(Z.shape[1])
-        within = np.maximum(var - noise * (n - 1.0) / n, 0.0)
+        n = np.array([len(R) for R in residuals], dtype=float)[:, None] * np.ones(Z.shape[1])
+        means = np.array([R.mean(axis=0) for R in residuals])
+        within = np.maximum(np.array([R.var(axis=0) for R in residuals])
+                            - noise * (n - 1.0) / n, 0.0)
         keep = np.ones(means.shape, dtype=bool)
-        if len(who) >= 3:
-            offset = window_offsets(visits, k)
-            deviation = np.abs(offset - offset.mean(axis=0))
-            std = offset.std(axis=0, ddof=1)
+        if len(parts) >= 3:
+            deviation = np.abs(means - means.mean(axis=0))
+            std = means.std(axis=0, ddof=1)
             farthest = np.argmax(deviation, axis=0)
-            outlier = deviation.max(axis=0) > grubbs_critical(len(who)) * std
+            outlier = deviation.max(axis=0) > grubbs_critical(len(parts)) * std
             keep[farthest[outlier], np.flatnonzero(outlier)] = False
         J = keep.sum(axis=0)
         centre = np.where(keep, means, 0.0).sum(axis=0) / J
@@ -215,38 +205,6 @@ def phase_spread(Z: np.ndarray, lengths: list[int], labels: list[np.ndarray],
         out[k] = (np.where(keep, within, 0.0).sum(axis=0) / J
                   + np.maximum(between - noise_of_means, 0.0))
     return out
-
-
-def window_offsets(visits: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]],
-                   k: int) -> np.ndarray:
-    """Each demonstration's offset from the shared motion, averaged over phase k and its two
-    neighbours (those it visits): what :func:`phase_spread`'s outlier test is made on.
-
-    A demonstration unlike the others (a pad it could not reach) is unlike them for the whole
-    hold, not for one phase, and a phase has only a few samples of each demonstration (4-6 on
-    pick-place, whose 10-14 mm tracker noise then leaves 5-7 mm in each one's mean). Grubbs'
-    statistic cannot exceed (J - 1) / sqrt(J) (1.79 for five demonstrations, against the
-    critical 1.72), so that noise alone hides a 50 mm miss in some phases of a hold and not in
-    others. Over three phases each mean has a third of the noise variance; the window is one
-    phase either side, the time a change of description takes (:data:`SWITCH_FRACTION`).
-
-    Returns
-    -------
-    array, shape (n_visiting_k, n_signals)
-    """
-    who = visits[k][0]
-    total = np.zeros((len(who), visits[k][1].shape[1]))
-    phases = np.zeros(len(who))
-    for w in (k - 1, k, k + 1):
-        if not 0 <= w < len(visits):
-            continue
-        there, means = visits[w][0], visits[w][1]
-        at = {int(j): i for i, j in enumerate(there)}
-        for i, j in enumerate(who):
-            if int(j) in at:
-                total[i] += means[at[int(j)]]
-                phases[i] += 1
-    return total / phases[:, None]
 
 
 def shared_motion_residuals(parts: list[np.ndarray]) -> list[np.ndarray]:
