@@ -26,7 +26,7 @@ from .encoding.retrieval import (generalised_trajectory, reference_demonstration
 from .encoding.space import fit_gesture_space, state_means, state_posteriors
 from .exceptions import DemonstrationError
 from .metric.timevarying import (WEIGHT_MODES, kept_over_time, phase_keypoints, phase_means,
-                                 phase_covariance, state_weights, task_phases)
+                                 phase_covariance, point_groups, state_weights, task_phases)
 from .metric.weights import (ABSOLUTE, descriptions, representations,
                              reproduced_signal_weights, signal_weights)
 from .modelfields import load_model, save_model
@@ -252,7 +252,7 @@ class TaskModel(BaseEstimator):
         w = signal_weights(self.variability_, self.signals_, self.cutoff_fraction)
         all_demos = [d.values for d in demo_set.demos]
         resolutions = np.array([s.resolution for s in self.signals_])
-        phases = task_phases(variability, all_demos, resolutions)
+        phases = task_phases(variability, all_demos, resolutions, point_groups(self.signals_))
         self.state_weights_, self.state_measured_ = state_weights(
             phases, variability.d, self.signals_, self.cutoff_fraction)
         encoded = (kept_over_time(self.state_weights_, self.state_measured_)

@@ -68,7 +68,9 @@ def test_constant_weights_of_eq5_do_not_depend_on_the_per_phase_spreads(fitted, 
     np.testing.assert_allclose(v.d, d, rtol=1e-12)
     # garbage per-phase spreads change W(t) but not one bit of the constant weights
     import oc_imitation.metric.timevarying as timevarying
-    monkeypatch.setattr(timevarying, "phase_spread", lambda Z, *a: np.full((a[-1], Z.shape[1]), 9.0))
+    monkeypatch.setattr(timevarying, "phase_spread",
+                        lambda Z, lengths, labels, n_phases, groups=None:
+                        np.full((n_phases, Z.shape[1]), 9.0))
     garbage = TaskModel(random_state=0).fit(ds)
     np.testing.assert_array_equal(garbage.weights_, constant.weights_)
     assert not np.allclose(garbage.retrieve_weights(50), model.retrieve_weights(50))
@@ -76,13 +78,13 @@ def test_constant_weights_of_eq5_do_not_depend_on_the_per_phase_spreads(fitted, 
 
 
 def test_a_phase_counts_each_demonstration_once_however_long_it_stays():
-    """Two demos linger in a phase at 0, three pass through it at 1: the spread is that of
-    the five demonstrations, not of the lingering two."""
-    Z = np.r_[np.zeros(50), np.zeros(50), np.ones(1), np.ones(1), np.ones(1)][:, None]
-    labels = [np.zeros(50, int), np.zeros(50, int), np.zeros(1, int), np.zeros(1, int),
-              np.zeros(1, int)]
-    spread = phase_spread(Z, [50, 50, 1, 1, 1], labels, 1)
-    np.testing.assert_allclose(spread, [[0.24]])  # 2/5 at 0, 3/5 at 1: variance 0.6 * 0.4
+    """Two demos linger in a phase at 0 and 0.25, three pass through it at 0.5, 0.75, 1: the
+    spread is that of the five demonstrations, not of the lingering two."""
+    values = [0.0, 0.25, 0.5, 0.75, 1.0]
+    lengths = [50, 50, 1, 1, 1]
+    Z = np.concatenate([np.full(n, v) for n, v in zip(lengths, values)])[:, None]
+    spread = phase_spread(Z, lengths, [np.zeros(n, int) for n in lengths], 1)
+    np.testing.assert_allclose(spread, [[np.var(values)]])  # 0.125
     assert Z.var() < 0.03  # the time-weighted variance would call it nearly invariant
 
 
@@ -244,3 +246,54 @@ def test_a_still_object_under_tracker_noise_does_not_move_the_hand_a_moving_one_
     assert all(np.all(m == 0.0) for m in still)
     moving = object_motion(demo_set(0.1))
     assert max(np.abs(m[:, 1]).max() for m in moving) > 0.08
+
+
+def _held_point(rng, offsets, n_phases=1, per_phase=5, noise=0.012):
+    """Each demonstration holds a 3-D point at its offset for ``n_phases`` phases of
+    ``per_phase`` samples under white tracker noise [m]."""
+    Z = np.concatenate([rng.normal(o, noise, (n_phases * per_phase, 3)) for o in offsets])
+    n = n_phases * per_phase
+    return Z, [n] * len(offsets), [np.repeat(np.arange(n_phases), per_phase)] * len(offsets)
+
+
+def test_three_of_five_demonstrations_on_a_pad_keep_it_a_constraint_through_the_hold():
+    """Three demos rest on a pad (tracker noise 12 mm, 5 samples a phase), two stopped 45-60 mm
+    away: the majority's point measures within the noise (< 12 mm) in nearly every phase of the
+    hold, over 20 holds. Grubbs' single removal cannot leave out two of five: it measured
+    20-35 mm in every phase, as counting all five would (>= 17 mm)."""
+    offsets = [np.zeros(3)] * 3 + [np.array([0.045, -0.03, 0.0]), np.array([-0.02, 0.06, 0.0])]
+    assert np.std([o[:2] for o in offsets], axis=0).min() > 0.017
+    on_pad = []
+    for seed in range(20):
+        Z, lengths, labels = _held_point(np.random.default_rng(seed), offsets, n_phases=6)
+        sd = np.sqrt(phase_spread(Z, lengths, labels, 6, np.zeros(3, int)))
+        on_pad.append(np.all(sd[:, :2] < 0.012, axis=1))
+    assert np.mean(on_pad) > 0.85
+
+
+def test_a_free_point_keeps_its_spread():
+    """Five demos hold a point drawn at random (40 mm SD a coordinate, noise 12 mm): the spread
+    measured is the five's (median ratio ~1) and seldom (< 10 % of draws) below half of it;
+    deciding each coordinate alone, three of five agree in one coordinate by chance far more
+    often (the reason the coordinates of a point are decided together)."""
+    rng = np.random.default_rng(6)
+    together, alone = [], []
+    for _ in range(200):
+        m = rng.normal(0.0, 0.04, (5, 3))
+        Z, lengths, labels = _held_point(rng, m)
+        together.append(phase_spread(Z, lengths, labels, 1, np.zeros(3, int))[0] / m.var(axis=0))
+        alone.append(phase_spread(Z, lengths, labels, 1)[0] / m.var(axis=0))
+    together, alone = np.array(together), np.array(alone)
+    assert np.median(together) == pytest.approx(1.0, abs=0.1)
+    assert (together < 0.5).mean() < 0.1 < (alone < 0.5).mean()
+
+
+def test_the_coordinates_of_one_point_form_one_group():
+    from oc_imitation.demonstrations.dataset import Signal
+    from oc_imitation.metric.timevarying import point_groups
+    names = [("r_hand_x", "hand"), ("r_hand_y", "hand"), ("r_hand_rel_cube_x", "relative"),
+             ("r_hand_rel_cube_y", "relative"), ("r_hand_rel_place_x", "relative"),
+             ("r_shoulder", "joint"), ("r_elbow", "joint")]
+    groups = point_groups(tuple(Signal(n, g, 1.0, 0.01) for n, g in names))
+    assert groups[0] == groups[1] != groups[2] == groups[3] != groups[4]
+    assert len({groups[4], groups[5], groups[6], groups[0], groups[2]}) == 5

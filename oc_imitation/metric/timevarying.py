@@ -19,8 +19,9 @@ on the second pad in all five demonstrations), so a phase mixed rest and motion.
 the demonstrations (:func:`phase_spread`): the motion every demonstration makes during the
 phase is removed, the sensor's own noise (estimated from the data,
 :func:`~oc_imitation.preprocessing.noise.noise_variance`) is not counted as the gesture's,
-and a demonstration that is an outlier among the others (Grubbs' test) is left out, so that one
-demonstration of five that did not reach a pad does not free a constraint the four others keep. The transfer function f of
+and the demonstrations far from the tightest majority of them are left out
+(:func:`majority_inliers`), so that one or two demonstrations of five that did not reach a pad
+do not free a constraint the three others keep. The transfer function f of
 Fig. 6 turns it into a per-phase weight,
 
     w_{k,i} = f(\sigma_{k,i}),
@@ -70,8 +71,12 @@ MIN_STATE_DEMOS = 2
 #: ... and this many samples in all to measure its spread.
 MIN_STATE_SAMPLES = 5
 #: Significance of Grubbs' test for one demonstration unlike the others in a phase
-#: (:func:`phase_spread`).
+#: (:func:`grubbs_critical`).
 OUTLIER_ALPHA = 0.05
+#: Significance of the test that a majority of the demonstrations agree to the tracker's noise
+#: (:func:`majority_inliers`): a hold spans about five phases, and at 1 % per phase a majority
+#: resting on a pad is called tight in all five 95 % of the time.
+MAJORITY_ALPHA = 0.01
 
 
 class Phases(NamedTuple):
@@ -142,7 +147,7 @@ def aligned_phases(Z: list[np.ndarray], reference: int, n_phases: int) -> list[n
 
 
 def phase_spread(Z: np.ndarray, lengths: list[int], labels: list[np.ndarray],
-                 n_phases: int) -> np.ndarray:
+                 n_phases: int, groups: np.ndarray | None = None) -> np.ndarray:
     r"""Variance of each signal across the demonstrations within each phase.
 
     A phase is a part of the task, and the signal may move during it in every demonstration
@@ -160,18 +165,19 @@ def phase_spread(Z: np.ndarray, lengths: list[int], labels: list[np.ndarray],
 
     the spread within and between the demonstrations, each demonstration counting once
     however long it stays in the phase, and the tracker's noise taken out (a hand resting on
-    an object measured to 10 mm is as invariant as the hand, not as the tracker). A
-    demonstration whose mean is an outlier among the J means by Grubbs' test (two-sided, at
-    :data:`OUTLIER_ALPHA`, :func:`grubbs_critical`) is left out, per signal, so that one
-    demonstration unlike the others (a pad out of the demonstrator's reach) does not make the
-    phase look free; five demonstrations drawn from one distribution keep all five 95 % of
-    the time.
+    an object measured to 10 mm is as invariant as the hand, not as the tracker). The
+    demonstrations whose means lie far from the majority's (:func:`majority_inliers`) are
+    left out, per signal, so that up to half the demonstrations unlike the others (pads out
+    of the demonstrator's reach) do not make the phase look free.
 
     Parameters
     ----------
     Z : array, shape (sum(lengths), n_signals)
     labels : list of array of int
         Each demonstration's phase sequence.
+    groups : array of int, shape (n_signals,), optional
+        The coordinates of one point, whose outliers are decided together
+        (:func:`point_groups`); default: every signal alone.
 
     Returns
     -------
@@ -191,13 +197,7 @@ def phase_spread(Z: np.ndarray, lengths: list[int], labels: list[np.ndarray],
         means = np.array([R.mean(axis=0) for R in residuals])
         within = np.maximum(np.array([R.var(axis=0) for R in residuals])
                             - noise * (n - 1.0) / n, 0.0)
-        keep = np.ones(means.shape, dtype=bool)
-        if len(parts) >= 3:
-            deviation = np.abs(means - means.mean(axis=0))
-            std = means.std(axis=0, ddof=1)
-            farthest = np.argmax(deviation, axis=0)
-            outlier = deviation.max(axis=0) > grubbs_critical(len(parts)) * std
-            keep[farthest[outlier], np.flatnonzero(outlier)] = False
+        keep = majority_inliers(means, noise / n, groups)
         J = keep.sum(axis=0)
         centre = np.where(keep, means, 0.0).sum(axis=0) / J
         between = np.where(keep, (means - centre) ** 2, 0.0).sum(axis=0) / J
@@ -205,6 +205,100 @@ def phase_spread(Z: np.ndarray, lengths: list[int], labels: list[np.ndarray],
         out[k] = (np.where(keep, within, 0.0).sum(axis=0) / J
                   + np.maximum(between - noise_of_means, 0.0))
     return out
+
+
+def point_groups(signals: tuple[Signal, ...]) -> np.ndarray:
+    """Which signals are coordinates of one point: a hand's position, absolute or relative to
+    one object (same group, end effector and object, one per axis); every other signal is a
+    group of its own.
+
+    Returns
+    -------
+    array of int, shape (n_signals,)
+    """
+    keys: dict[tuple, int] = {}
+    out = np.empty(len(signals), dtype=int)
+    for i, sig in enumerate(signals):
+        key = ((sig.group, sig.end_effector, sig.relative_to, sig.object_name)
+               if sig.axis is not None else ("signal", i))
+        out[i] = keys.setdefault(key, len(keys))
+    return out
+
+
+def majority_inliers(means: np.ndarray, noise_of_means: np.ndarray,
+                     groups: np.ndarray | None = None) -> np.ndarray:
+    r"""Which demonstrations' means a phase's spread counts, per signal.
+
+    **A majority on the spot to the tracker's accuracy.** The coordinates of one point (a
+    hand relative to one object, ``groups``) are decided together: resting on a pad is a fact
+    about the point, and three of five demonstrations that agree in one coordinate by chance
+    (the pads moved independently) seldom agree in all three. With each coordinate divided by
+    its mean noise :math:`\bar\sigma` (the means' noise variances :math:`\sigma_n^2 / n_j`
+    averaged), the :math:`h = \lceil (J + 1) / 2 \rceil` means nearest the coordinate-wise
+    median, then the h nearest their own mean :math:`\mu_h` (one concentration step of the
+    MCD, Rousseeuw & Van Driessen 1999), are tested against the noise alone: if their
+    scatter :math:`\sum_{j \in h} \lVert (m_j - \mu_h)/\bar\sigma \rVert^2` is within the
+    :math:`1 -` :data:`MAJORITY_ALPHA` quantile of :math:`\chi^2_{(h-1)d}` (d coordinates), a
+    majority put the point at one place as well as it can be measured, and a demonstration
+    farther from :math:`\mu_h` than the noise allows (:math:`\sum_d (m_j - \mu_h)^2 /
+    (\sigma_n^2 / n_j + \bar\sigma^2 / h)` above the :math:`\chi^2_d` quantile at
+    :math:`1 - \alpha / J`, :math:`\alpha` = :data:`OUTLIER_ALPHA`, Bonferroni over the J) is
+    left out: "3 of 5 demonstrations put the hand on B" is a constraint, however far the two
+    others stopped. Grubbs' single removal could not say so: two outliers of five mask each
+    other, and with J = 5 its statistic cannot exceed :math:`(J - 1)/\sqrt J` = 1.79 against a
+    critical value of 1.72, so the 10-14 mm tracker noise of the four others hid a pad missed
+    by 40-110 mm in some phases of a hold and not others. The noise test makes the decision a
+    property of the hold (the majority rests as tightly in each phase of it) rather than of
+    each phase's few samples.
+
+    **Otherwise**, no majority agrees to the noise (a free signal, or a spread the gesture's
+    own), and at most one demonstration is left out per signal: the farthest, if Grubbs' test
+    (two-sided, :func:`grubbs_critical`) calls it an outlier. Five means drawn from one
+    distribution much wider than the noise keep all five 95 % of the time: their spread is
+    measured as it is.
+
+    Parameters
+    ----------
+    means : array, shape (J, n_signals)
+        Each demonstration's mean residual in the phase.
+    noise_of_means : array, shape (J, n_signals)
+        The white-noise variance of each mean (sigma_n^2 / n_j).
+    groups : array of int, shape (n_signals,), optional
+        :func:`point_groups`; default: every signal alone.
+
+    Returns
+    -------
+    array of bool, shape (J, n_signals)
+        All True for J < 3 (no majority to speak of).
+    """
+    from scipy.stats import chi2
+
+    J, S = means.shape
+    keep = np.ones(means.shape, dtype=bool)
+    if J < 3:
+        return keep
+    deviation = np.abs(means - means.mean(axis=0))
+    farthest = np.argmax(deviation, axis=0)
+    outlier = deviation.max(axis=0) > grubbs_critical(J) * means.std(axis=0, ddof=1)
+    keep[farthest[outlier], np.flatnonzero(outlier)] = False
+    groups = np.arange(S) if groups is None else np.asarray(groups)
+    h = (J + 2) // 2
+    tiny = np.finfo(float).tiny
+    for g in np.unique(groups):
+        cols = np.flatnonzero(groups == g)
+        noise = np.maximum(noise_of_means[:, cols].mean(axis=0), tiny)
+        u = means[:, cols] / np.sqrt(noise)
+        centre = np.median(u, axis=0)
+        for _ in range(2):  # the h nearest the median, then the h nearest their own mean
+            nearest = np.argsort(np.sum((u - centre) ** 2, axis=1), kind="stable")[:h]
+            centre = u[nearest].mean(axis=0)
+        scatter = np.sum((u[nearest] - centre) ** 2)
+        if scatter > chi2.ppf(1.0 - MAJORITY_ALPHA, (h - 1) * len(cols)):
+            continue
+        distance = np.sum((means[:, cols] - centre * np.sqrt(noise)) ** 2
+                          / np.maximum(noise_of_means[:, cols] + noise / h, tiny), axis=1)
+        keep[:, cols] = (distance <= chi2.ppf(1.0 - OUTLIER_ALPHA / J, len(cols)))[:, None]
+    return keep
 
 
 def shared_motion_residuals(parts: list[np.ndarray]) -> list[np.ndarray]:
@@ -241,7 +335,7 @@ def grubbs_critical(n: int, alpha: float = OUTLIER_ALPHA) -> float:
 
 
 def task_phases(variability: Variability, demos: list[np.ndarray],
-                resolution: np.ndarray) -> Phases:
+                resolution: np.ndarray, groups: np.ndarray | None = None) -> Phases:
     """The phases of the demonstrations and their spreads (see the module docstring).
 
     Parameters
@@ -252,6 +346,8 @@ def task_phases(variability: Variability, demos: list[np.ndarray],
         The demonstrations, all signals, signal units.
     resolution : array, shape (n_signals,)
         Sensor resolutions, the floor of a measurable spread.
+    groups : array of int, shape (n_signals,), optional
+        :func:`point_groups` of the signals (:func:`phase_spread`).
     """
     from ..encoding.retrieval import reference_demonstration
 
@@ -260,7 +356,7 @@ def task_phases(variability: Variability, demos: list[np.ndarray],
     n_phases = variability.n_states
     labels = aligned_phases(Z, reference, n_phases)
     scale = variability.scaling.scale
-    spread = phase_spread(np.concatenate(Z), [len(X) for X in Z], labels, n_phases)
+    spread = phase_spread(np.concatenate(Z), [len(X) for X in Z], labels, n_phases, groups)
     spread = np.maximum(spread, (resolution / scale) ** 2)
     return Phases(labels, np.sqrt(spread) * scale,
                   np.bincount(np.concatenate(labels), minlength=n_phases),
