@@ -204,3 +204,18 @@ def test_the_conditioning_trusts_the_target_to_the_resolution_over_sqrt_demos(ar
         R_inv = n_demos / 0.005 ** 2
         predicted = S @ J.T @ gap * R_inv
         assert np.allclose(theta - prior.theta_d[grasp], predicted, rtol=1e-4, atol=1e-9) is same
+
+
+def test_object_over_time_breaks_a_tie_of_saturated_weights_by_the_spread():
+    """Both objects' descriptions at weight 1 (f saturated): the one that varied less across
+    the demonstrations is the hand's; without the spreads the tie goes to the first; a clear
+    difference in weight is never overruled by the spread."""
+    from oc_imitation.metric.timevarying import WEIGHT_TIE, object_over_time
+
+    a = np.array([[1.0, 1.0], [1.0, 1.0], [1.0, 1.0]])
+    b = np.array([[1.0, 1.0], [1.0, 1.0 - WEIGHT_TIE], [0.5, 0.5]])
+    var_a = np.full((3, 2), 0.04 ** 2)  # 3 of 5 demos alike by chance: large spread of all 5
+    var_b = np.full((3, 2), 0.01 ** 2)
+    np.testing.assert_array_equal(object_over_time([a, b]), [0, 0, 0])
+    np.testing.assert_array_equal(object_over_time([a, b], [var_a, var_b]), [1, 1, 0])
+    np.testing.assert_array_equal(object_over_time([a, b], [var_b, var_a]), [0, 0, 0])

@@ -294,7 +294,11 @@ def _desired_over_time(imitation: Imitation,
         # the object each instant's relative description is relative to: the largest mean
         # weight over its coordinates (Sec. 3's rule between representations, at each instant)
         objects = [k for k in kinds if k is not None]
-        frame = object_over_time([W[:, list(by_description[o].values())] for o in objects])
+        variance = (None if imitation.covariance is None else
+                    [np.diagonal(imitation.covariance, axis1=1, axis2=2)[
+                        :, list(by_description[o].values())] for o in objects])
+        frame = object_over_time([W[:, list(by_description[o].values())] for o in objects],
+                                 variance)
         for axis in AXES:
             cols = [by_description[k][axis] for k in kinds if axis in by_description[k]]
             if not cols:

@@ -512,7 +512,15 @@ def description_shares(weight: np.ndarray, switch_fraction: float = SWITCH_FRACT
     return choice / choice.sum(axis=1, keepdims=True)
 
 
-def object_over_time(weight: list[np.ndarray]) -> np.ndarray:
+#: Mean weights closer than this to the largest tie in :func:`object_over_time`: with five
+#: demonstrations a phase's spread is known to about 1 / sqrt(2 (J - 1)) = 35 % of itself, and
+#: near f's knee that is a few hundredths of weight; W(t)'s interpolation between phases
+#: leaves two saturated descriptions 1e-4-1e-2 apart.
+WEIGHT_TIE = 0.05
+
+
+def object_over_time(weight: list[np.ndarray],
+                     variance: list[np.ndarray] | None = None) -> np.ndarray:
     r"""Which object a hand's relative description is relative to, at each instant.
 
     A relative description is the hand in one object's frame, and Sec. 3 chooses between
@@ -526,17 +534,34 @@ def object_over_time(weight: list[np.ndarray]) -> np.ndarray:
     The choice between this object's description and the absolute one is still made per
     coordinate (:func:`description_shares`).
 
+    Where two descriptions tie (mean weights within :data:`WEIGHT_TIE` of the largest: f
+    gives 1 to every spread below its knee, so both are as strict as f can say), the one whose coordinates
+    varied less across the demonstrations (``variance``, summed over its coordinates) wins: on
+    pick-place, three of five demonstrations whose cube-to-place offset happened to be alike
+    make the hand relative to the cube look strict at the release (weight 1, the majority
+    rule of :func:`majority_inliers`), and only the spread of all five (13 mm relative to the
+    place, 42 mm relative to the cube on seed 5) says which one the hand rests on.
+
     Parameters
     ----------
     weight : list of array, shape (n_samples, n_axes_o)
         Each object's description's weights over time, one column per coordinate it has.
+    variance : list of array, shape (n_samples, n_axes_o), optional
+        The same descriptions' variance across the demonstrations over time (the diagonal of
+        :attr:`~oc_imitation.imitate.imitation.Imitation.covariance`); without it ties go to
+        the first.
 
     Returns
     -------
     array of int, shape (n_samples,)
-        Index into ``weight`` (ties go to the first: the config's order); all 0 without
-        objects.
+        Index into ``weight`` (remaining ties go to the first: the config's order); all 0
+        without objects.
     """
     if not weight:
         return np.zeros(0, dtype=int)
-    return np.argmax(np.column_stack([np.mean(w, axis=1) for w in weight]), axis=1)
+    mean = np.column_stack([np.mean(w, axis=1) for w in weight])
+    if variance is None:
+        return np.argmax(mean, axis=1)
+    spread = np.column_stack([np.sum(v, axis=1) for v in variance])
+    tied = mean >= mean.max(axis=1, keepdims=True) - WEIGHT_TIE
+    return np.argmin(np.where(tied, spread, np.inf), axis=1)
