@@ -297,3 +297,15 @@ def test_the_coordinates_of_one_point_form_one_group():
     groups = point_groups(tuple(Signal(n, g, 1.0, 0.01) for n, g in names))
     assert groups[0] == groups[1] != groups[2] == groups[3] != groups[4]
     assert len({groups[4], groups[5], groups[6], groups[0], groups[2]}) == 5
+
+
+def test_noiseless_points_far_apart_give_a_finite_spread():
+    """No tracker noise at all (a simulated signal) and values 1e6 apart: no overflow, no NaN;
+    three of five exactly alike are a majority to the rounding, the two others are left out."""
+    import warnings
+    values = np.array([[0.0, 1e6], [0.0, 2e6], [0.0, 1e6], [1.0, 1e6], [5.0, -3e6]])
+    Z = np.repeat(values, 10, axis=0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        spread = phase_spread(Z, [10] * 5, [np.zeros(10, int)] * 5, 1, np.array([0, 1]))
+    assert np.all(spread <= 1e-12 * values.var(axis=0))  # 0 up to rounding

@@ -286,7 +286,9 @@ def majority_inliers(means: np.ndarray, noise_of_means: np.ndarray,
     tiny = np.finfo(float).tiny
     for g in np.unique(groups):
         cols = np.flatnonzero(groups == g)
-        noise = np.maximum(noise_of_means[:, cols].mean(axis=0), tiny)
+        # noiseless (constant) signals: a floor at rounding, so that u stays finite
+        floor = np.maximum((np.finfo(float).eps * np.abs(means[:, cols]).max(axis=0)) ** 2, tiny)
+        noise = np.maximum(noise_of_means[:, cols].mean(axis=0), floor)
         u = means[:, cols] / np.sqrt(noise)
         centre = np.median(u, axis=0)
         for _ in range(2):  # the h nearest the median, then the h nearest their own mean
@@ -296,7 +298,7 @@ def majority_inliers(means: np.ndarray, noise_of_means: np.ndarray,
         if scatter > chi2.ppf(1.0 - MAJORITY_ALPHA, (h - 1) * len(cols)):
             continue
         distance = np.sum((means[:, cols] - centre * np.sqrt(noise)) ** 2
-                          / np.maximum(noise_of_means[:, cols] + noise / h, tiny), axis=1)
+                          / (noise_of_means[:, cols] + noise / h), axis=1)
         keep[:, cols] = (distance <= chi2.ppf(1.0 - OUTLIER_ALPHA / J, len(cols)))[:, None]
     return keep
 
