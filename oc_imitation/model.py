@@ -33,7 +33,8 @@ from .modelfields import load_model, save_model
 from .preprocessing.noise import noise_variance
 from .preprocessing.timenorm import normalised_time, resample, resampled_stack
 from .preprocessing.transfer import DEFAULT_CUTOFF_FRACTION
-from .preprocessing.variability import MAX_STATES, hmm_variability, naive_variability
+from .preprocessing.variability import (MAX_STATES, hmm_variability, left_right_states,
+                                        naive_variability)
 
 
 def _check_set(demo_set: DemonstrationSet) -> None:
@@ -178,8 +179,9 @@ class TaskModel(BaseEstimator):
     bic_ : dict of int -> float
         Candidate states -> BIC (Eq. 3).
     recognizer_ : Recognizer
-        The HMM :meth:`score` runs the forward algorithm of: ``n_states_`` states on the
-        gesture space of the kept signals and their velocity
+        The HMM :meth:`score` runs the forward algorithm of: left-right, with Sec. 2.1's
+        number of phases (``preprocess_states``, capped by the data), on the gesture space
+        of the kept signals and their velocity
         (:func:`~oc_imitation.encoding.recognition.fit_recognizer`); ``hmm_`` (positions
         only) is what retrieval reads.
     complement_ : Complement
@@ -268,14 +270,17 @@ class TaskModel(BaseEstimator):
         sel = select_by_bic(X, kept.lengths, self.space_, self.max_states, self.n_restarts,
                             self.random_state, self.bic_patience)
         self.hmm_, self.n_states_, self.bic_ = sel.hmm, sel.n_states, sel.bic
+        # Recognition's left-right HMM has Sec. 2.1's phases, not BIC's count (see
+        # oc_imitation.encoding.recognition): the LOO models below get the same.
+        n_phases = left_right_states(kept.lengths, self.preprocess_states)
         self.recognizer_ = fit_recognizer(demos, np.array([s.range for s in kept.signals]),
                                           np.array([s.resolution for s in kept.signals]),
-                                          self.n_states_)
+                                          n_phases)
         self.complement_ = fit_complement(all_demos, self.kept_, resolutions)
         self.log_likelihood_ = float(np.mean([self.score(D) for D in all_demos]))
         held = leave_one_out_scores(all_demos, self.kept_,
                                     np.array([s.range for s in self.signals_]),
-                                    resolutions, self.n_states_)
+                                    resolutions, n_phases)
         self.loo_scores_ = held.score
         n_kept = int(self.kept_.sum())
         # Two statistics, each at half the rejection rate: the false-reject rate of both

@@ -24,7 +24,7 @@ import numpy as np
 
 from .demonstrations.dataset import TASK_OBJECT, Signal
 from .encoding.hmm import as_gaussian_hmm
-from .encoding.recognition import Complement, Recognizer
+from .encoding.recognition import Complement, Recognizer, recognition_hmm
 from .encoding.retrieval import KeyPoints
 from .encoding.space import GestureSpace
 from .exceptions import ModelFileError
@@ -138,7 +138,7 @@ DIMENSIONS = {
     "n_components": "principal components of the gesture space",
     "n_motion": "features recognition reads: the kept signals and their velocities (2 n_kept)",
     "n_rec_components": "principal components of the recognition HMM's gesture space",
-    "n_rec_states": "states of the recognition HMM (n_states, capped by the shortest demonstration)",
+    "n_rec_states": "states of the left-right recognition HMM (Sec. 2.1's, capped by the shortest demonstration)",
     "n_phases": "phases of W(t): as many as the left-right HMM of Sec. 2.1 has states",
     "n_phase_keys": "key-points of the phases on W(t)'s reference demonstration",
     "n_demos": "training demonstrations",
@@ -188,17 +188,17 @@ FIELDS: tuple[Field, ...] = (
     Field("offset_scale", "float", ("n_signals",), "complement_.offset_scale", 2),
     Field("offset_dof", "scalar", (1,), "complement_.offset_dof", 2, rule="positive"),
     Field("loo_scores", "float", ("n_demos",), "loo_scores_", 2),
-    # the recognition HMM on the kept signals and their velocity (issue 11)
+    # the recognition HMM on the kept signals and their velocity (issue 11; left-right since 8)
     Field("rec_space_scale", "float", ("n_motion",), "recognizer_.scale", 7, rule="positive"),
     Field("rec_space_projection", "float", ("n_motion", "n_rec_components"),
           "recognizer_.projection", 7),
     Field("rec_space_residual_var", "scalar", (1,), "recognizer_.residual_var", 7,
           rule="positive"),
-    Field("rec_startprob", "float", ("n_rec_states",), "recognizer_.startprob_", 7),
-    Field("rec_transmat", "float", ("n_rec_states", "n_rec_states"), "recognizer_.transmat_", 7),
-    Field("rec_means", "float", ("n_rec_states", "n_rec_components"), "recognizer_.means_", 7),
+    Field("rec_startprob", "float", ("n_rec_states",), "recognizer_.startprob_", 8),
+    Field("rec_transmat", "float", ("n_rec_states", "n_rec_states"), "recognizer_.transmat_", 8),
+    Field("rec_means", "float", ("n_rec_states", "n_rec_components"), "recognizer_.means_", 8),
     Field("rec_covars", "float", ("n_rec_states", "n_rec_components", "n_rec_components"),
-          "recognizer_.covars_", 7),
+          "recognizer_.covars_", 8),
     # retrieval (Fig. 9)
     Field("state_means", "float", ("n_states", "n_kept"), "state_means_", 2),
     Field("object_motion_means", "float", ("n_states", "n_signals"), "object_motion_means_", 2),
@@ -253,6 +253,12 @@ def _hmm(p: dict[str, Any], model: Any) -> Any:
     return hmm
 
 
+def _recognition_hmm(p: dict[str, Any]) -> Any:
+    hmm = recognition_hmm(p["startprob_"], p["transmat_"], p["means_"], p["covars_"])
+    check_parameters(hmm)
+    return hmm
+
+
 def _hmm_parts(h: Any) -> dict[str, Any]:
     return {"startprob_": h.startprob_, "transmat_": h.transmat_, "means_": h.means_,
             "covars_": h.covars_}
@@ -277,8 +283,8 @@ COMPOSITES: dict[str, Composite] = {
     "complement_": Composite(lambda c: c._asdict(), lambda p, m: Complement(kept=m.kept_, **p)),
     "recognizer_": Composite(
         lambda r: {**_hmm_parts(r.hmm), **r.space._asdict()},
-        lambda p, m: Recognizer(_hmm(p, m), GestureSpace(p["scale"], p["projection"],
-                                                         p["residual_var"]))),
+        lambda p, m: Recognizer(_recognition_hmm(p), GestureSpace(p["scale"], p["projection"],
+                                                                  p["residual_var"]))),
     "keypoints_": Composite(_keypoint_parts, _keypoints),
     "phase_keypoints_": Composite(lambda k: k._asdict(), lambda p, m: KeyPoints(**p)),
     "objects_": Composite(

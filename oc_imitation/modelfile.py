@@ -38,9 +38,10 @@ FORMAT = "oc-imitation-model"
 #: 4: the checksum covers the metadata too. 5: the per-state weights of the time-varying W(t)
 #: (issue 15). 6: W(t) and the time-varying retrieval on the task's phases (phase means and
 #: key-points; the state weight means are gone). 7: the recognition HMM on the kept signals
-#: and their velocity (``rec_*``, issue 11). Each entry's version is its ``since`` in
-#: :data:`~.modelfields.FIELDS`.
-VERSION = 7
+#: and their velocity (``rec_*``, issue 11). 8: that HMM is left-right with an end state
+#: (scored with the end-state constraint; a version 7 one was fully connected). Each entry's
+#: version is its ``since`` in :data:`~.modelfields.FIELDS`.
+VERSION = 8
 #: Most uncompressed bytes a model file may declare, all members together (a model of 20
 #: states over a few hundred signals is a few MB).
 MAX_BYTES = 256 * 2**20

@@ -22,9 +22,11 @@ from oc_imitation.encoding.recognition import (
     Recognizer,
     belongs_threshold,
     fit_complement,
+    fit_recognizer,
     log_likelihood,
     motion_features,
     velocity_scale,
+    velocity_window,
 )
 from oc_imitation.encoding.space import fit_gesture_space
 from oc_imitation.model import TaskModel
@@ -399,3 +401,43 @@ def test_offset_is_its_own_test_a_fixed_posture_rejects_random_ones():
     one_test = belongs_threshold(m.loo_scores_, 3 + int(m.kept_.sum()),
                                  float(np.mean([len(d.values) for d in fixed.demos[:6]])))
     assert any(m.score(d) >= one_test for d in far)
+
+
+def test_a_gesture_started_half_way_round_does_not_belong(synthetic_models):
+    """The left-right recognition HMM: the same circle, the same positions and velocities,
+    but started half way round (its parts in another order) is not a demonstration of the
+    circle; a fully-connected HMM only pays for it at its first sample and one jump."""
+    models, held = synthetic_models
+    m = models["circle"]
+    hmm = m.recognizer_.hmm
+    K = hmm.n_components
+    assert hmm.startprob_[0] == 1.0 and np.all(np.triu(hmm.transmat_, 2) == 0)
+    assert np.all(np.tril(hmm.transmat_, -1) == 0) and K > 1
+    rng = np.random.default_rng(21)
+    shifted = []
+    for _ in range(5):
+        n = int(rng.integers(70, 90))
+        X = _gesture("circle", n, rng)
+        shifted.append(np.roll(X, n // 2, axis=0))  # same samples, from the opposite side
+    assert all(m.belongs(X) for X in held["circle"])
+    assert not any(m.belongs(X) for X in shifted)
+    assert max(m.score(X) for X in shifted) < min(m.score(X) for X in held["circle"])
+
+
+def test_fewer_states_not_fewer_directions():
+    """Each state's full covariance over every resolved direction must be estimable from the
+    independent samples (N / w a demonstration): short demonstrations of many signals get
+    fewer states, never fewer directions; long ones Sec. 2.1's 20."""
+    rng = np.random.default_rng(4)
+    for n_signals, n, want_all in ((6, 60, False), (1, 200, True)):
+        demos = [np.cumsum(rng.normal(size=(n, n_signals)), axis=0) for _ in range(6)]
+        ranges, res = np.full(n_signals, 50.0), np.full(n_signals, 0.01)
+        rec = fit_recognizer(demos, ranges, res, 20)
+        K, L = rec.hmm.n_components, rec.space.projection.shape[1]
+        M = [motion_features(D) for D in demos]
+        c = velocity_scale(M, ranges)
+        full = fit_gesture_space(M, np.r_[ranges, c * ranges], np.r_[res, c * res], None)
+        assert L == full.projection.shape[1] == 2 * n_signals
+        independent = sum(len(D) // velocity_window(len(D)) for D in demos)
+        assert K * L * (L + 3) // 2 <= independent < (K + 1) * L * (L + 3) // 2 or K == 20
+        assert (K == 20) == want_all

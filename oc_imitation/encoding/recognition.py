@@ -3,19 +3,39 @@ r"""Recognition (Sec. 2.2): which task a demonstration is, and does it belong to
 What the recognition HMM reads: the kept signals and their velocity
 ----------------------------------------------------------------------
 Sec. 2.2 runs the forward algorithm of the task's fully-connected HMM. Here that HMM is one
-of its own (:class:`Recognizer`, the same number of states BIC chose for the HMM retrieval
-reads, Eq. 3) on :func:`motion_features`: each kept signal and its velocity with respect to
-the phase t / T of the demonstration (rate-independent), the delta features of HMM speech
-recognisers. Positions alone say where the hand is, not which way it goes: a gesture drawn
-backwards, or two that cross the same places in another order, are told apart only by the
-transitions, which a fully-connected HMM barely constrains. Its gesture space
-(:mod:`.space`) gives the velocity block the same total variance as the positions
-(:func:`velocity_scale`) and keeps every principal direction the sensors resolve, at most
-as many as a state's full-covariance Gaussian can estimate (:func:`estimable_components`).
-The HMM retrieval reads keeps 95 % of the variance, enough to regenerate the gesture; the
-small directions are what tells two similar gestures apart, and in an isotropic residual
-they were lost. The velocity is a Savitzky-Golay derivative over 1/20 of the gesture (the
-finest phase BIC's 20 states resolve), so that sensor noise is not amplified.
+of its own (:class:`Recognizer`) on :func:`motion_features`: each kept signal and its
+velocity with respect to the phase t / T of the demonstration (rate-independent), the delta
+features of HMM speech recognisers. Positions alone say where the hand is, not which way it
+goes: a gesture drawn backwards, or two that cross the same places in another order, are
+told apart only by the transitions. Its gesture space (:mod:`.space`) gives the velocity
+block the same total variance as the positions (:func:`velocity_scale`) and keeps every
+principal direction the sensors resolve. The HMM retrieval reads keeps 95 % of the variance,
+enough to regenerate the gesture; the small directions are what tells two similar gestures
+apart, and in an isotropic residual they were lost. The velocity is a Savitzky-Golay
+derivative over 1/20 of the gesture (:func:`velocity_window`), so that sensor noise is not
+amplified.
+
+The recognition HMM: left-right, as many phases as its states can estimate
+----------------------------------------------------------------------------
+A gesture is an ordered sequence of phases, so the recognition HMM is the left-right HMM of
+Sec. 2.1 (and of speech recognisers' word models), with full covariances
+(:func:`fit_recognizer`): every path starts in the first state, moves only to the same or
+the next state, and ends in the last
+(:class:`~oc_imitation.preprocessing.variability.LeftRightHMM`), from the uniform time
+segmentation, with the EM budget of the retrieval HMM (:mod:`.hmm`). A fully
+connected HMM lets a demonstration of another gesture borrow the states in any order and
+stop half way; here it must pass through the whole gesture in order, and a time-warped
+demonstration of the same gesture only stays longer or shorter in each state. The states
+are Sec. 2.1's phases (up to 20, two samples each in the shortest demonstration), fewer when
+the data cannot estimate them: a state's full covariance over the L resolved directions has
+L (L + 3) / 2 free parameters, and each state must have at least that many independent
+samples. Samples inside one velocity window share its derivative, so a demonstration of N
+samples gives N / w independent ones (w = :func:`velocity_window`). Fewer phases, not fewer
+directions: the directions are what tell similar gestures apart (and on 6 signals of 6
+demonstrations of ~100 samples, 20 states left 6 of 12 directions, and a look-alike was
+accepted). BIC's count (Eq. 3) chooses the HMM retrieval reads; it counts every sample as an
+independent draw and on LASA gave 9-12 states of narrow covariances, which a held-out
+demonstration of the same shape fell out of.
 
 Score: the log-likelihood of the demonstration in signal units
 ------------------------------------------------------------------
@@ -112,7 +132,10 @@ from scipy.stats import t as student_t
 
 from ..preprocessing.hmmlearn_compat import quiet_em
 from ..preprocessing.scaling import Scaling
-from .hmm import fit_full_hmm
+from ..preprocessing.floor import floor_covariances
+from ..preprocessing.variability import (MAX_STATES, MIN_SAMPLES_PER_STATE, LeftRightHMM,
+                                         uniform_segmentation)
+from .hmm import MIN_COVAR, N_ITER, TOL_PER_SAMPLE
 from .space import GestureSpace, fit_gesture_space
 
 #: One-sided level of the prediction bound on a new demonstration's score (the lower end
@@ -123,8 +146,6 @@ PREDICTION_LEVEL = 0.995
 OUTLIER_Z = 3.5
 #: Variance the recognition HMM's components keep (None: every resolved direction).
 RECOGNITION_VARIANCE: float | None = None
-#: Phases per gesture the velocity is resolved at (the most states BIC tries, Sec. 2.2).
-_FINEST_PHASES = 20
 #: MAD -> standard deviation of a Gaussian.
 _MAD_TO_SIGMA = 1.4826
 
@@ -157,6 +178,12 @@ def _savgol_derivative(X: np.ndarray, w: int) -> np.ndarray:
     return out
 
 
+def velocity_window(n_samples: int) -> int:
+    """Samples (odd, >= 3) of the Savitzky-Golay window :func:`motion_features` takes each
+    velocity over: 1/20 of the demonstration."""
+    return max(3, 2 * (n_samples // (2 * MAX_STATES)) + 1)
+
+
 def motion_features(X: np.ndarray) -> np.ndarray:
     """Each sample's signals and their velocity, the features recognition scores.
 
@@ -180,21 +207,22 @@ def motion_features(X: np.ndarray) -> np.ndarray:
     N = len(X)
     if N < 3:
         return np.hstack([X, np.zeros_like(X)])
-    # The finest phase BIC can resolve is 1/20 of the gesture (Sec. 2.2: up to 20 states): a
-    # quadratic fit over that window averages sensor noise out of the derivative without
-    # blurring any phase the HMM could tell apart.
-    w = max(3, 2 * (N // (2 * _FINEST_PHASES)) + 1)
+    # One recognition state spans 1/20 of the gesture (Sec. 2.1's 20 phases): a quadratic fit
+    # over that window averages sensor noise out of the derivative without blurring any
+    # phase the HMM tells apart.
+    w = velocity_window(N)
     V = _savgol_derivative(X, w) * (N - 1)
     return np.hstack([X, V])
 
 
 class Recognizer(NamedTuple):
-    """The fully-connected HMM recognition scores, on the gesture space of
+    """The left-right HMM recognition scores, on the gesture space of
     :func:`motion_features` (kept signals and their velocity).
 
     Attributes
     ----------
-    hmm : hmmlearn.hmm.GaussianHMM
+    hmm : LeftRightHMM
+        :func:`recognition_hmm`: full covariances, scored with the end-state constraint.
     space : GestureSpace
         Over ``2 n_kept`` features: the kept signals, then their velocities.
     """
@@ -249,9 +277,65 @@ def estimable_components(samples_per_state: float) -> int:
     return max(L, 1)
 
 
+def recognition_hmm(startprob: np.ndarray, transmat: np.ndarray, means: np.ndarray,
+                    covars: np.ndarray) -> LeftRightHMM:
+    """The left-right, full-covariance HMM recognition scores with (log implementation, which
+    never underflows on a far-off demonstration): every path starts in the first state and
+    ends in the last (:class:`~oc_imitation.preprocessing.variability.LeftRightHMM`).
+
+    Parameters
+    ----------
+    startprob : array, shape (K,)
+    transmat : array, shape (K, K)
+    means : array, shape (K, D)
+    covars : array, shape (K, D, D)
+    """
+    hmm = LeftRightHMM(n_components=len(startprob), covariance_type="full",
+                       implementation="log")
+    hmm.startprob_, hmm.transmat_, hmm.means_, hmm.covars_ = startprob, transmat, means, covars
+    hmm.n_features = means.shape[1]
+    return hmm
+
+
+def _fit_left_right(Z: np.ndarray, lengths: list[int], n_states: int,
+                    n_iter: int) -> LeftRightHMM:
+    """Baum-Welch of a left-right full-covariance HMM from the uniform time segmentation,
+    as Sec. 2.1's (start in state 0, self and next transitions, end in the last state)."""
+    labels = uniform_segmentation(lengths, n_states)
+    means = np.stack([Z[labels == k].mean(axis=0) for k in range(n_states)])
+    covars = floor_covariances(np.stack([np.atleast_2d(np.cov(Z[labels == k].T, bias=True))
+                                         for k in range(n_states)]), "full", MIN_COVAR)
+    stay = max(0.0, 1.0 - n_states / float(np.mean(lengths)))  # mean stay = N / K samples
+    transmat = np.diag(np.full(n_states, stay)) + np.diag(np.full(n_states - 1, 1.0 - stay), 1)
+    transmat[-1, -1] = 1.0
+    startprob = np.zeros(n_states)
+    startprob[0] = 1.0
+    # "s" is not re-estimated (every path starts in state 0); Baum-Welch never turns a zero
+    # transition non-zero, so the model stays left-right. The scaled forward-backward is ~3x
+    # faster than the log one; where it underflows the log one takes over, and where both
+    # fail (a state left with no posterior mass) the segmentation estimate is returned.
+    fitted = (transmat, means, covars)
+    for implementation in ("scaling", "log"):
+        hmm = LeftRightHMM(n_components=n_states, covariance_type="full", min_covar=MIN_COVAR,
+                           n_iter=n_iter, tol=TOL_PER_SAMPLE * len(Z), init_params="",
+                           params="tmc", implementation=implementation)
+        hmm.startprob_, hmm.transmat_, hmm.means_, hmm.covars_ = startprob, transmat, means, covars
+        try:
+            with quiet_em():
+                hmm.fit(Z, lengths)
+        except ValueError:
+            continue
+        if all(np.all(np.isfinite(a)) for a in (hmm.transmat_, hmm.means_, hmm.covars_)) \
+                and np.allclose(hmm.transmat_.sum(axis=1), 1.0):
+            fitted = (hmm.transmat_, hmm.means_, hmm.covars_)
+            break
+    return recognition_hmm(startprob, *fitted)
+
+
 def fit_recognizer(demos: list[np.ndarray], ranges: np.ndarray, resolutions: np.ndarray,
-                   n_states: int) -> Recognizer:
-    """Gesture space and HMM (``n_states``, capped by the data) of the kept signals' motion.
+                   n_states: int, n_iter: int = N_ITER) -> Recognizer:
+    """Gesture space and left-right HMM (``n_states``, capped by the data) of the kept
+    signals' motion.
 
     Parameters
     ----------
@@ -262,17 +346,31 @@ def fit_recognizer(demos: list[np.ndarray], ranges: np.ndarray, resolutions: np.
         same ratio of resolution to range: a difference of two samples is resolved as
         finely as a sample).
     n_states : int
-        The number of states BIC chose for the HMM of the signals (Eq. 3): the same phases
-        of the gesture, whether read through positions or velocities.
+        Most phases: Sec. 2.1's count
+        (:func:`~oc_imitation.preprocessing.variability.left_right_states`); fewer when the
+        independent samples cannot estimate that many states' full covariances over every
+        resolved direction (module doc).
+    n_iter : int
+        Baum-Welch iterations from the uniform time segmentation.
     """
     M = [motion_features(D) for D in demos]
     lengths = [len(m) for m in M]
     c = velocity_scale(M, ranges)
-    K = max(1, min(n_states, min(lengths) // 2))
-    space = fit_gesture_space(M, np.r_[ranges, c * ranges], np.r_[resolutions, c * resolutions],
-                              variance_kept=RECOGNITION_VARIANCE,
-                              max_components=estimable_components(sum(lengths) / K))
-    return Recognizer(fit_full_hmm(space.apply(np.concatenate(M), lengths), lengths, K), space)
+    scale, res = np.r_[ranges, c * ranges], np.r_[resolutions, c * resolutions]
+    space = fit_gesture_space(M, scale, res, variance_kept=RECOGNITION_VARIANCE)
+    # Fewer phases rather than fewer directions: each state's full covariance must be
+    # estimable over every direction the sensors resolve (estimable_components).
+    L = space.projection.shape[1]
+    T = sum(lengths)
+    # Samples within one velocity window share its derivative: T / w of them are independent.
+    independent = sum(n // velocity_window(n) for n in lengths)
+    K = max(1, min(n_states, min(lengths) // MIN_SAMPLES_PER_STATE,
+                   independent // (L * (L + 3) // 2)))
+    if estimable_components(T / K) < L:  # too few samples even for one state
+        space = fit_gesture_space(M, scale, res, variance_kept=RECOGNITION_VARIANCE,
+                                  max_components=estimable_components(T / K))
+    return Recognizer(_fit_left_right(space.apply(np.concatenate(M), lengths), lengths, K, n_iter),
+                      space)
 
 
 class Complement(NamedTuple):
