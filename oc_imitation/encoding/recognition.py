@@ -31,11 +31,15 @@ the data cannot estimate them: a state's full covariance over the L resolved dir
 L (L + 3) / 2 free parameters, and each state must have at least that many independent
 samples. Samples inside one velocity window share its derivative, so a demonstration of N
 samples gives N / w independent ones (w = :func:`velocity_window`). Fewer phases, not fewer
-directions: the directions are what tell similar gestures apart (and on 6 signals of 6
-demonstrations of ~100 samples, 20 states left 6 of 12 directions, and a look-alike was
-accepted). BIC's count (Eq. 3) chooses the HMM retrieval reads; it counts every sample as an
-independent draw and on LASA gave 9-12 states of narrow covariances, which a held-out
-demonstration of the same shape fell out of.
+directions: the directions are what tell similar gestures apart (on 6 signals of 6
+demonstrations of ~100 samples, 20 states could afford 6 of the 12 directions, and a
+look-alike was accepted). BIC's count (Eq. 3) still chooses the HMM retrieval reads; it
+counts every sample as an independent draw. Measured on LASA (leave one demonstration out,
+210 trials, ``scripts/recognition_bench.py``): fully connected with BIC's 9-12 states, top-1
+207, true accept 206, false accept 44 of 6090; left-right with these 7 states, 209, 204 and
+35. With few demonstrations of many signals (the paper's tasks: 5 of 26-46 features) the
+count falls to one state, a single Gaussian of the motion features: that is all 5
+demonstrations can estimate over every direction.
 
 Score: the log-likelihood of the demonstration in signal units
 ------------------------------------------------------------------
