@@ -188,17 +188,17 @@ FIELDS: tuple[Field, ...] = (
     Field("offset_scale", "float", ("n_signals",), "complement_.offset_scale", 2),
     Field("offset_dof", "scalar", (1,), "complement_.offset_dof", 2, rule="positive"),
     Field("loo_scores", "float", ("n_demos",), "loo_scores_", 2),
-    # the recognition HMM on the kept signals and their velocity (issue 11; left-right since 8)
+    # the recognition HMM on the kept signals and their velocity (issue 11; left-right since 9)
     Field("rec_space_scale", "float", ("n_motion",), "recognizer_.scale", 7, rule="positive"),
     Field("rec_space_projection", "float", ("n_motion", "n_rec_components"),
           "recognizer_.projection", 7),
     Field("rec_space_residual_var", "scalar", (1,), "recognizer_.residual_var", 7,
           rule="positive"),
-    Field("rec_startprob", "float", ("n_rec_states",), "recognizer_.startprob_", 8),
-    Field("rec_transmat", "float", ("n_rec_states", "n_rec_states"), "recognizer_.transmat_", 8),
-    Field("rec_means", "float", ("n_rec_states", "n_rec_components"), "recognizer_.means_", 8),
+    Field("rec_startprob", "float", ("n_rec_states",), "recognizer_.startprob_", 9),
+    Field("rec_transmat", "float", ("n_rec_states", "n_rec_states"), "recognizer_.transmat_", 9),
+    Field("rec_means", "float", ("n_rec_states", "n_rec_components"), "recognizer_.means_", 9),
     Field("rec_covars", "float", ("n_rec_states", "n_rec_components", "n_rec_components"),
-          "recognizer_.covars_", 8),
+          "recognizer_.covars_", 9),
     # retrieval (Fig. 9)
     Field("state_means", "float", ("n_states", "n_kept"), "state_means_", 2),
     Field("object_motion_means", "float", ("n_states", "n_signals"), "object_motion_means_", 2),
@@ -214,6 +214,8 @@ FIELDS: tuple[Field, ...] = (
     Field("phase_key_s", "float", ("n_phase_keys",), "phase_keypoints_.s", 6),
     Field("phase_key_state", "int", ("n_phase_keys",), "phase_keypoints_.state", 6,
           rule="phase index"),
+    Field("phase_covariances", "float", ("n_phases", "n_signals", "n_signals"),
+          "phase_covariances_", 8),
 )
 
 #: Dimensions that are values in the file: name -> (the entries giving it, its size).

@@ -38,10 +38,11 @@ FORMAT = "oc-imitation-model"
 #: 4: the checksum covers the metadata too. 5: the per-state weights of the time-varying W(t)
 #: (issue 15). 6: W(t) and the time-varying retrieval on the task's phases (phase means and
 #: key-points; the state weight means are gone). 7: the recognition HMM on the kept signals
-#: and their velocity (``rec_*``, issue 11). 8: that HMM is left-right with an end state
-#: (scored with the end-state constraint; a version 7 one was fully connected). Each entry's
-#: version is its ``since`` in :data:`~.modelfields.FIELDS`.
-VERSION = 8
+#: and their velocity (``rec_*``, issue 11). 8: the phases' covariances, which condition the
+#: W(t) posture on the hand target (issue 15). 9: the recognition HMM is left-right with an
+#: end state (scored with the end-state constraint; before 9 it was fully connected). Each
+#: entry's version is its ``since`` in :data:`~.modelfields.FIELDS`.
+VERSION = 9
 #: Most uncompressed bytes a model file may declare, all members together (a model of 20
 #: states over a few hundred signals is a few MB).
 MAX_BYTES = 256 * 2**20
@@ -112,7 +113,10 @@ def read_model_file(path: str | os.PathLike) -> tuple[dict[str, np.ndarray], dic
                       if n.endswith(".npy")}
     except ModelFileError:
         raise
-    except (zipfile.BadZipFile, EOFError, OSError, ValueError, KeyError) as exc:
+    # NotImplementedError: a flipped bit in a member's header names a compression method
+    # zipfile does not have
+    except (zipfile.BadZipFile, EOFError, OSError, ValueError, KeyError,
+            NotImplementedError) as exc:
         raise ModelFileError(path, f"{foreign} (or a truncated or corrupted one: {exc})") from None
     if checksum(arrays, meta) != meta.get("checksum"):
         raise ModelFileError(path, "corrupted model file (checksum mismatch: its arrays or "
