@@ -441,3 +441,16 @@ def test_fewer_states_not_fewer_directions():
         independent = sum(len(D) // velocity_window(len(D)) for D in demos)
         assert K * L * (L + 3) // 2 <= independent < (K + 1) * L * (L + 3) // 2 or K == 20
         assert (K == 20) == want_all
+
+
+def test_a_demonstration_shorter_than_the_phases_scores_minus_infinity(synthetic_models):
+    """The left-right HMM's paths visit every state: fewer samples than states is impossible
+    (-inf, never NaN) and belongs nowhere; as many samples as states is finite."""
+    models, held = synthetic_models
+    m = models["circle"]
+    K = m.recognizer_.hmm.n_components
+    X = held["circle"][0].values
+    short = m.score_parts(X[np.linspace(0, len(X) - 1, K - 1).astype(int)])
+    assert short.total == -np.inf and short.shape == -np.inf and np.isfinite(short.offset)
+    assert not m.accepts(short)
+    assert np.isfinite(m.score(X[np.linspace(0, len(X) - 1, K).astype(int)]))

@@ -25,7 +25,9 @@ the next state, and ends in the last
 segmentation, with the EM budget of the retrieval HMM (:mod:`.hmm`). A fully
 connected HMM lets a demonstration of another gesture borrow the states in any order and
 stop half way; here it must pass through the whole gesture in order, and a time-warped
-demonstration of the same gesture only stays longer or shorter in each state. The states
+demonstration of the same gesture only stays longer or shorter in each state (one with
+fewer samples than states cannot pass through them all: its log-likelihood is -inf, and it
+belongs to no model). The states
 are Sec. 2.1's phases (up to 20, two samples each in the shortest demonstration), fewer when
 the data cannot estimate them: a state's full covariance over the L resolved directions has
 L (L + 3) / 2 free parameters, and each state must have at least that many independent
