@@ -37,7 +37,7 @@ directions: the directions are what tell similar gestures apart (on 6 signals of
 demonstrations of ~100 samples, 20 states could afford 6 of the 12 directions, and a
 look-alike was accepted). BIC's count (Eq. 3) still chooses the HMM retrieval reads; it
 counts every sample as an independent draw. Measured on LASA (leave one demonstration out,
-210 trials, ``scripts/recognition_bench.py``): fully connected with BIC's 9-12 states, top-1
+210 trials, ``scripts/recognition_bench.py``): fully connected with BIC's 7-13 states, top-1
 207, true accept 206, false accept 44 of 6090; left-right with these 7 states, 209, 204 and
 35. With few demonstrations of many signals (the paper's tasks: 5 of 26-46 features) the
 count falls to one state, a single Gaussian of the motion features: that is all 5
