@@ -112,9 +112,15 @@ def fit_full_hmm(Z: np.ndarray, lengths: list[int], n_states: int,
     """
     D = Z.shape[1]
     labels = _segment_labels(lengths, n_states, rng)
-    means = np.stack([Z[labels == k].mean(axis=0) for k in range(n_states)])
-    covars = np.stack([np.atleast_2d(np.cov(Z[labels == k].T, bias=True)) if np.sum(labels == k) > 1
-                       else np.eye(D) for k in range(n_states)])
+    # Each segment's mean and (biased) covariance, all segments at once.
+    counts = np.bincount(labels, minlength=n_states).astype(float)
+    onehot = np.zeros((len(Z), n_states))
+    onehot[np.arange(len(Z)), labels] = 1.0
+    means = (onehot.T @ Z) / np.maximum(counts, 1.0)[:, None]
+    C = Z - means[labels]
+    covars = np.tensordot(onehot[:, :, None] * C[:, None, :], C, axes=(0, 0))
+    covars = np.where((counts > 1)[:, None, None], covars / np.maximum(counts, 1.0)[:, None, None],
+                      np.eye(D))
     stay = max(0.0, 1.0 - n_states / float(np.mean(lengths)))
     lr: np.ndarray = np.diag(np.full(n_states, stay)) + np.diag(np.full(n_states - 1, 1.0 - stay), 1)
     lr[-1, -1] = 1.0
@@ -130,7 +136,7 @@ def fit_full_hmm(Z: np.ndarray, lengths: list[int], n_states: int,
                                  min_covar=MIN_COVAR, n_iter=N_ITER, tol=TOL_PER_SAMPLE * len(Z),
                                  init_params="",
                                  params="stmc", implementation=implementation)
-        hmm.startprob_, hmm.transmat_, hmm.means_, hmm.covars_ = startprob, transmat, means, covars
+        hmm.set_parameters(startprob, transmat, means, covars)
         try:
             with quiet_em():
                 hmm.fit(Z, lengths)
@@ -160,7 +166,7 @@ def as_gaussian_hmm(startprob: np.ndarray, transmat: np.ndarray, means: np.ndarr
     """
     hmm = FlooredGaussianHMM(n_components=len(startprob), covariance_type="full",
                              implementation="log")
-    hmm.startprob_, hmm.transmat_, hmm.means_, hmm.covars_ = startprob, transmat, means, covars
+    hmm.set_parameters(startprob, transmat, means, covars)
     hmm.n_features = means.shape[1]
     return hmm
 

@@ -70,7 +70,14 @@ def log_gaussian_full(X: np.ndarray, means: np.ndarray, inv_chol: np.ndarray,
     -------
     array, shape (n_samples, n_states)
     """
-    diff = X[None, :, :] - means[:, None, :]
-    sol = diff @ np.swapaxes(inv_chol, 1, 2)  # L^{-1} (x - mu) for every state and sample
-    D = X.shape[1]
-    return (-0.5 * (D * np.log(2 * np.pi) + (sol ** 2).sum(axis=2) + log_det[:, None])).T
+    N, D = X.shape
+    K = len(means)
+    # L_k^{-1} (x - mu_k) = L_k^{-1} x - L_k^{-1} mu_k: every state's transform of every
+    # sample in one (N, D) x (D, D K) matrix product; batched (K, N, D) products of small
+    # factors cost several times more. Both about the means' centre, so that data far from
+    # the origin lose no digits to the difference.
+    centre = means.mean(axis=0)
+    A = np.ascontiguousarray(np.transpose(inv_chol, (2, 1, 0)).reshape(D, D * K))
+    sol = ((X - centre) @ A).reshape(N, D, K)  # [n, i, k] = (L_k^{-1} x_n)_i
+    sol -= np.einsum("kij,kj->ik", inv_chol, means - centre)
+    return -0.5 * (D * np.log(2 * np.pi) + np.einsum("nik,nik->nk", sol, sol) + log_det)

@@ -32,6 +32,7 @@ from collections.abc import Iterator
 
 import hmmlearn
 import numpy as np
+from hmmlearn import _hmmc
 from hmmlearn.hmm import GaussianHMM
 from threadpoolctl import ThreadpoolController
 
@@ -79,12 +80,17 @@ class FlooredGaussianHMM(GaussianHMM):
 
     _factors: tuple | None = None
 
-    def emission_log_likelihood(self, X: np.ndarray) -> np.ndarray:
-        """log p(x_t | state k) of one sequence, the density hmmlearn's algorithms use.
+    def emission_log_likelihood(self, X: np.ndarray,
+                                lengths: list[int] | None = None) -> np.ndarray:
+        """log p(x_t | state k), the density hmmlearn's algorithms use.
 
         Parameters
         ----------
         X : array, shape (n_samples, n_features)
+            One sequence, or several concatenated (the E-step computes all at once).
+        lengths : list of int, optional
+            The sequences' lengths (None: one sequence). A subclass whose density depends
+            on where a sample is in its sequence reads them; the Gaussian does not.
 
         Returns
         -------
@@ -105,6 +111,94 @@ class FlooredGaussianHMM(GaussianHMM):
 
     def _compute_log_likelihood(self, X):
         return self.emission_log_likelihood(X)
+
+    def _do_estep(self, X, lengths):
+        # hmmlearn's E-step (BaseHMM._do_estep, 0.3.3) with its per-sequence NumPy work done
+        # once for all sequences: the emissions, the posteriors' normalisation and the
+        # Gaussian sufficient statistics. Per sequence there remain hmmlearn's own C kernels
+        # (forward, backward, expected transitions). For a gesture's few hundred samples a
+        # sequence the per-call overhead was most of the E-step's time.
+        lengths = [len(X)] if lengths is None else [int(n) for n in lengths]
+        ends = np.cumsum(lengths)
+        if ends[-1] != len(X):
+            raise ValueError(f"lengths array {lengths} doesn't sum to {len(X)} samples")
+        scaling = self.implementation == "scaling"
+        lattice = np.ascontiguousarray(self.emission_log_likelihood(X, lengths))
+        if scaling:
+            with np.errstate(under="ignore"):  # exp(-large) = 0 is fine, as in hmmlearn
+                lattice = np.exp(lattice)
+        stats = self._initialize_sufficient_statistics()
+        self._estep_begin()
+        fwd_all, bwd_all = np.empty_like(lattice), np.empty_like(lattice)
+        startprob, transmat = self.startprob_, self.transmat_
+        curr_logprob = 0.0
+        for a, b in zip(ends - lengths, ends):
+            frame = lattice[a:b]
+            if scaling:
+                logprob, fwd, factors = _hmmc.forward_scaling(startprob, transmat, frame)
+                bwd = _hmmc.backward_scaling(startprob, transmat, frame, factors)
+            else:
+                logprob, fwd = _hmmc.forward_log(startprob, transmat, frame)
+                bwd = _hmmc.backward_log(startprob, transmat, frame)
+            stats["nobs"] += 1
+            if "t" in self.params and b - a > 1:  # a sequence of one sample has no transition
+                if scaling:
+                    stats["trans"] += _hmmc.compute_scaling_xi_sum(fwd, transmat, bwd, frame)
+                else:
+                    with np.errstate(under="ignore"):
+                        stats["trans"] += np.exp(_hmmc.compute_log_xi_sum(fwd, transmat, bwd,
+                                                                          frame))
+            fwd_all[a:b], bwd_all[a:b] = fwd, bwd
+            curr_logprob += logprob
+        posteriors = (self._compute_posteriors_scaling if scaling
+                      else self._compute_posteriors_log)(fwd_all, bwd_all)
+        if "s" in self.params:
+            stats["start"] += posteriors[ends - lengths].sum(axis=0)
+        if self._needs_sufficient_statistics_for_mean():
+            stats["post"] += posteriors.sum(axis=0)
+            stats["obs"] += posteriors.T @ X
+        if self._needs_sufficient_statistics_for_covars():
+            if self.covariance_type in ("spherical", "diag"):
+                stats["obs**2"] += posteriors.T @ X ** 2
+            else:  # sum_t gamma_t(k) x_t x_t^T for every state, one matrix product
+                weighted = posteriors[:, :, None] * X[:, None, :]  # (T, K, D)
+                stats["obs*obs.T"] += np.tensordot(weighted, X, axes=(0, 0))
+        return stats, curr_logprob
+
+    def set_parameters(self, startprob: np.ndarray, transmat: np.ndarray, means: np.ndarray,
+                       covars: np.ndarray) -> None:
+        """Set ``startprob_``, ``transmat_``, ``means_`` and ``covars_``.
+
+        For full covariances, hmmlearn's own checks of ``covars_`` (shape, symmetric,
+        positive-definite: the same ValueError) done for all states in one batched
+        eigen-decomposition; hmmlearn's setter decomposes one state at a time, and that was
+        a tenth of learning a gesture (a model is set up several times a fit).
+
+        Parameters
+        ----------
+        startprob : array, shape (n_components,)
+        transmat : array, shape (n_components, n_components)
+        means : array, shape (n_components, n_features)
+        covars : array, shape (n_components, n_features, n_features) for "full", else
+            as hmmlearn's ``covars_`` setter takes them.
+        """
+        self.startprob_, self.transmat_, self.means_ = startprob, transmat, means
+        if self.covariance_type != "full":
+            self.covars_ = covars
+            return
+        covars = np.array(covars, dtype=float, copy=True)
+        if covars.ndim != 3 or covars.shape[1] != covars.shape[2]:
+            raise ValueError("'full' covars must have shape (n_components, n_dim, n_dim)")
+        symmetric = np.isclose(covars, np.swapaxes(covars, 1, 2)).all(axis=(1, 2))
+        finite = np.isfinite(covars).all(axis=(1, 2))
+        positive = np.zeros(len(covars), dtype=bool)
+        if finite.any():
+            positive[finite] = np.linalg.eigvalsh(covars[finite]).min(axis=1) > 0
+        bad = np.flatnonzero(~(symmetric & positive))
+        if bad.size:
+            raise ValueError(f"component {bad[0]} of 'full' covars must be symmetric, "
+                             "positive-definite")
+        self._covars_ = covars
 
     def _do_mstep(self, stats):
         super()._do_mstep(stats)

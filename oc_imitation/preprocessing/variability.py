@@ -66,16 +66,18 @@ class LeftRightHMM(FlooredGaussianHMM):
     """A left-right :class:`FlooredGaussianHMM` whose every sequence ends in its last state.
 
     The constraint is an end-of-sequence observation that only the last state emits: the
-    emission log-likelihood of the other states at a sequence's final sample is -inf.
-    hmmlearn computes emissions per sequence (``lengths``), so the same constraint holds in
+    emission log-likelihood of the other states at a sequence's final sample is -inf (at the
+    end of each of the concatenated sequences ``lengths`` says), so the same constraint holds in
     Baum-Welch (forward-backward), in scoring and in Viterbi decoding, with hmmlearn's own
     algorithms. With a start in state 0 and an upper-bidiagonal transition matrix, every path
     then visits every state in order; a sequence needs at least ``n_components`` samples.
     """
 
-    def emission_log_likelihood(self, X: np.ndarray) -> np.ndarray:
-        log_prob = super().emission_log_likelihood(X)
-        log_prob[-1, :-1] = -np.inf
+    def emission_log_likelihood(self, X: np.ndarray,
+                                lengths: list[int] | None = None) -> np.ndarray:
+        log_prob = super().emission_log_likelihood(X, lengths)
+        ends = np.cumsum(lengths) - 1 if lengths is not None else [len(X) - 1]
+        log_prob[np.ix_(ends, np.arange(self.n_components - 1))] = -np.inf
         return log_prob
 
 
