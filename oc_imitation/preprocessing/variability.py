@@ -76,8 +76,8 @@ class LeftRightHMM(FlooredGaussianHMM):
     def emission_log_likelihood(self, X: np.ndarray,
                                 lengths: list[int] | None = None) -> np.ndarray:
         log_prob = super().emission_log_likelihood(X, lengths)
-        ends = np.cumsum(lengths) - 1 if lengths is not None else [len(X) - 1]
-        log_prob[np.ix_(ends, np.arange(self.n_components - 1))] = -np.inf
+        ends = np.cumsum(lengths if lengths is not None else [len(X)]) - 1
+        log_prob[ends, :-1] = -np.inf
         return log_prob
 
 
