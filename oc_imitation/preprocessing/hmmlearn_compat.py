@@ -71,6 +71,15 @@ def check_hmmlearn_version(version: str) -> None:
 check_hmmlearn_version(hmmlearn.__version__)
 
 
+def _sequence_ends(X: np.ndarray, lengths) -> tuple[list[int], np.ndarray]:
+    """The sequences' lengths (one sequence if None) and where each ends in ``X``."""
+    lengths = [len(X)] if lengths is None else [int(n) for n in lengths]
+    ends = np.cumsum(lengths)
+    if ends[-1] != len(X):  # hmmlearn's own message
+        raise ValueError(f"lengths array {lengths} doesn't sum to {len(X)} samples")
+    return lengths, ends
+
+
 class FlooredGaussianHMM(GaussianHMM):
     """:class:`hmmlearn.hmm.GaussianHMM` with ``min_covar`` enforced after every M-step,
     and the full-covariance emission density of :func:`~.floor.log_gaussian_full`.
@@ -118,15 +127,9 @@ class FlooredGaussianHMM(GaussianHMM):
         # Gaussian sufficient statistics. Per sequence there remain hmmlearn's own C kernels
         # (forward, backward, expected transitions). For a gesture's few hundred samples a
         # sequence the per-call overhead was most of the E-step's time.
-        lengths = [len(X)] if lengths is None else [int(n) for n in lengths]
-        ends = np.cumsum(lengths)
-        if ends[-1] != len(X):
-            raise ValueError(f"lengths array {lengths} doesn't sum to {len(X)} samples")
+        lengths, ends = _sequence_ends(X, lengths)
         scaling = self.implementation == "scaling"
-        lattice = np.ascontiguousarray(self.emission_log_likelihood(X, lengths))
-        if scaling:
-            with np.errstate(under="ignore"):  # exp(-large) = 0 is fine, as in hmmlearn
-                lattice = np.exp(lattice)
+        lattice = self._frame_lattice(X, lengths, scaling)
         stats = self._initialize_sufficient_statistics()
         self._estep_begin()
         fwd_all, bwd_all = np.empty_like(lattice), np.empty_like(lattice)
@@ -164,6 +167,46 @@ class FlooredGaussianHMM(GaussianHMM):
                 weighted = posteriors[:, :, None] * X[:, None, :]  # (T, K, D)
                 stats["obs*obs.T"] += np.tensordot(weighted, X, axes=(0, 0))
         return stats, curr_logprob
+
+    def _score_log(self, X, lengths=None, *, compute_posteriors):
+        return self._score_batched(X, lengths, compute_posteriors, scaling=False)
+
+    def _score_scaling(self, X, lengths=None, *, compute_posteriors):
+        return self._score_batched(X, lengths, compute_posteriors, scaling=True)
+
+    def _score_batched(self, X, lengths, compute_posteriors, scaling):
+        # hmmlearn's scoring (BaseHMM._score_log / _score_scaling, 0.3.3), the emissions and
+        # the posteriors' normalisation once for all sequences, as in the E-step.
+        lengths, ends = _sequence_ends(X, lengths)
+        lattice = self._frame_lattice(X, lengths, scaling)
+        fwd_all, bwd_all = np.empty_like(lattice), np.empty_like(lattice)
+        startprob, transmat = self.startprob_, self.transmat_
+        log_prob = 0.0
+        for a, b in zip(ends - lengths, ends):
+            frame = lattice[a:b]
+            if scaling:
+                logprob, fwd, factors = _hmmc.forward_scaling(startprob, transmat, frame)
+                if compute_posteriors:
+                    bwd_all[a:b] = _hmmc.backward_scaling(startprob, transmat, frame, factors)
+            else:
+                logprob, fwd = _hmmc.forward_log(startprob, transmat, frame)
+                if compute_posteriors:
+                    bwd_all[a:b] = _hmmc.backward_log(startprob, transmat, frame)
+            fwd_all[a:b] = fwd
+            log_prob += logprob
+        if not compute_posteriors:
+            return log_prob, np.empty((0, self.n_components))
+        return log_prob, (self._compute_posteriors_scaling if scaling
+                          else self._compute_posteriors_log)(fwd_all, bwd_all)
+
+    def _frame_lattice(self, X: np.ndarray, lengths: list[int], scaling: bool) -> np.ndarray:
+        """Emission log-likelihoods of all sequences, or their exponential for hmmlearn's
+        scaled forward-backward; C-ordered, as its kernels read rows of it."""
+        lattice = np.ascontiguousarray(self.emission_log_likelihood(X, lengths))
+        if scaling:
+            with np.errstate(under="ignore"):  # exp(-large) = 0 is fine, as in hmmlearn
+                lattice = np.exp(lattice)
+        return lattice
 
     def set_parameters(self, startprob: np.ndarray, transmat: np.ndarray, means: np.ndarray,
                        covars: np.ndarray) -> None:
