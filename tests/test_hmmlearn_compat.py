@@ -72,13 +72,16 @@ def _set(hmm: GaussianHMM, K: int, X: np.ndarray, covariance_type: str) -> Gauss
     return hmm
 
 
+@pytest.mark.parametrize("implementation", ["log", "scaling"])
 @pytest.mark.parametrize("covariance_type", ["full", "diag"])
-def test_without_a_binding_floor_em_is_hmmlearn_s(covariance_type):
-    """Same start, floor far below every variance: the custom emission density and the
-    floored M-step give hmmlearn's own EM, iteration for iteration."""
-    X, lengths = _two_clusters(np.random.default_rng(0))
+def test_without_a_binding_floor_em_is_hmmlearn_s(covariance_type, implementation):
+    """Same start, floor far below every variance: the custom emission density, the E-step
+    over all sequences at once and the floored M-step give hmmlearn's own EM, iteration for
+    iteration (sequences of unequal lengths, one of a single sample)."""
+    X, _ = _two_clusters(np.random.default_rng(0))
+    lengths = [120, 1, 70, 49]
     kw = dict(n_components=2, covariance_type=covariance_type, min_covar=1e-9, n_iter=4,
-              tol=0.0, init_params="", params="stmc", implementation="log")
+              tol=0.0, init_params="", params="stmc", implementation=implementation)
     ours = _set(FlooredGaussianHMM(**kw), 2, X, covariance_type)
     theirs = _set(GaussianHMM(**kw), 2, X, covariance_type)
     assert ours.score(X, lengths) == pytest.approx(theirs.score(X, lengths), rel=1e-12)

@@ -33,6 +33,7 @@ from collections.abc import Iterator
 import hmmlearn
 import numpy as np
 from hmmlearn import _hmmc
+from hmmlearn.base import BaseHMM
 from hmmlearn.hmm import GaussianHMM
 from threadpoolctl import ThreadpoolController
 
@@ -123,40 +124,25 @@ class FlooredGaussianHMM(GaussianHMM):
 
     def _do_estep(self, X, lengths):
         # hmmlearn's E-step (BaseHMM._do_estep, 0.3.3) with its per-sequence NumPy work done
-        # once for all sequences: the emissions, the posteriors' normalisation and the
-        # Gaussian sufficient statistics. Per sequence there remain hmmlearn's own C kernels
-        # (forward, backward, expected transitions). For a gesture's few hundred samples a
-        # sequence the per-call overhead was most of the E-step's time.
+        # once for all sequences: the emissions, the posteriors' normalisation, the expected
+        # transitions and the Gaussian sufficient statistics. Per sequence there remain
+        # hmmlearn's own C forward and backward passes. For a gesture's few hundred samples
+        # a sequence the per-call overhead was most of the E-step's time.
         lengths, ends = _sequence_ends(X, lengths)
+        starts = ends - lengths
         scaling = self.implementation == "scaling"
         lattice = self._frame_lattice(X, lengths, scaling)
         stats = self._initialize_sufficient_statistics()
         self._estep_begin()
-        fwd_all, bwd_all = np.empty_like(lattice), np.empty_like(lattice)
-        startprob, transmat = self.startprob_, self.transmat_
-        curr_logprob = 0.0
-        for a, b in zip(ends - lengths, ends):
-            frame = lattice[a:b]
-            if scaling:
-                logprob, fwd, factors = _hmmc.forward_scaling(startprob, transmat, frame)
-                bwd = _hmmc.backward_scaling(startprob, transmat, frame, factors)
-            else:
-                logprob, fwd = _hmmc.forward_log(startprob, transmat, frame)
-                bwd = _hmmc.backward_log(startprob, transmat, frame)
-            stats["nobs"] += 1
-            if "t" in self.params and b - a > 1:  # a sequence of one sample has no transition
-                if scaling:
-                    stats["trans"] += _hmmc.compute_scaling_xi_sum(fwd, transmat, bwd, frame)
-                else:
-                    with np.errstate(under="ignore"):
-                        stats["trans"] += np.exp(_hmmc.compute_log_xi_sum(fwd, transmat, bwd,
-                                                                          frame))
-            fwd_all[a:b], bwd_all[a:b] = fwd, bwd
-            curr_logprob += logprob
+        curr_logprob, fwd, bwd = self._forward_backward(lattice, starts, ends, scaling, True)
+        stats["nobs"] += len(lengths)
+        if "t" in self.params:
+            stats["trans"] += self._expected_transitions(lattice, fwd, bwd, starts, ends,
+                                                         scaling)
         posteriors = (self._compute_posteriors_scaling if scaling
-                      else self._compute_posteriors_log)(fwd_all, bwd_all)
+                      else self._compute_posteriors_log)(fwd, bwd)
         if "s" in self.params:
-            stats["start"] += posteriors[ends - lengths].sum(axis=0)
+            stats["start"] += posteriors[starts].sum(axis=0)
         if self._needs_sufficient_statistics_for_mean():
             stats["post"] += posteriors.sum(axis=0)
             stats["obs"] += posteriors.T @ X
@@ -167,6 +153,47 @@ class FlooredGaussianHMM(GaussianHMM):
                 weighted = posteriors[:, :, None] * X[:, None, :]  # (T, K, D)
                 stats["obs*obs.T"] += np.tensordot(weighted, X, axes=(0, 0))
         return stats, curr_logprob
+
+    def _forward_backward(self, lattice: np.ndarray, starts: np.ndarray, ends: np.ndarray,
+                          scaling: bool, backward: bool
+                          ) -> tuple[float, np.ndarray, np.ndarray]:
+        """hmmlearn's forward (and backward) pass of each sequence; the lattices of all
+        sequences, stacked like ``lattice``, and the total log-likelihood."""
+        fwd_all, bwd_all = np.empty_like(lattice), np.empty_like(lattice)
+        startprob, transmat = self.startprob_, self.transmat_
+        log_prob = 0.0
+        for a, b in zip(starts, ends):
+            frame = lattice[a:b]
+            if scaling:
+                logprob, fwd_all[a:b], factors = _hmmc.forward_scaling(startprob, transmat,
+                                                                       frame)
+                if backward:
+                    bwd_all[a:b] = _hmmc.backward_scaling(startprob, transmat, frame, factors)
+            else:
+                logprob, fwd_all[a:b] = _hmmc.forward_log(startprob, transmat, frame)
+                if backward:
+                    bwd_all[a:b] = _hmmc.backward_log(startprob, transmat, frame)
+            log_prob += logprob
+        return log_prob, fwd_all, bwd_all
+
+    def _expected_transitions(self, lattice: np.ndarray, fwd: np.ndarray, bwd: np.ndarray,
+                              starts: np.ndarray, ends: np.ndarray, scaling: bool) -> np.ndarray:
+        """sum over sequences and t of xi_t(i, j), hmmlearn's ``compute_*_xi_sum``."""
+        transmat = self.transmat_
+        if not scaling:
+            xi = np.zeros_like(transmat)
+            for a, b in zip(starts, ends):
+                if b - a > 1:  # a sequence of one sample has no transition
+                    with np.errstate(under="ignore"):
+                        xi += np.exp(_hmmc.compute_log_xi_sum(fwd[a:b], transmat, bwd[a:b],
+                                                              lattice[a:b]))
+            return xi
+        # Scaled lattices: xi_t(i, j) = fwd_t(i) a_ij p_{t+1}(j) bwd_{t+1}(j), the sum of
+        # hmmlearn's kernel as one matrix product over every t of every sequence; a
+        # sequence's last sample has no successor in it, so its row is left out.
+        left = fwd[:-1].copy()
+        left[ends[:-1] - 1] = 0.0
+        return transmat * (left.T @ (lattice[1:] * bwd[1:]))
 
     def _score_log(self, X, lengths=None, *, compute_posteriors):
         return self._score_batched(X, lengths, compute_posteriors, scaling=False)
@@ -179,25 +206,12 @@ class FlooredGaussianHMM(GaussianHMM):
         # the posteriors' normalisation once for all sequences, as in the E-step.
         lengths, ends = _sequence_ends(X, lengths)
         lattice = self._frame_lattice(X, lengths, scaling)
-        fwd_all, bwd_all = np.empty_like(lattice), np.empty_like(lattice)
-        startprob, transmat = self.startprob_, self.transmat_
-        log_prob = 0.0
-        for a, b in zip(ends - lengths, ends):
-            frame = lattice[a:b]
-            if scaling:
-                logprob, fwd, factors = _hmmc.forward_scaling(startprob, transmat, frame)
-                if compute_posteriors:
-                    bwd_all[a:b] = _hmmc.backward_scaling(startprob, transmat, frame, factors)
-            else:
-                logprob, fwd = _hmmc.forward_log(startprob, transmat, frame)
-                if compute_posteriors:
-                    bwd_all[a:b] = _hmmc.backward_log(startprob, transmat, frame)
-            fwd_all[a:b] = fwd
-            log_prob += logprob
+        log_prob, fwd, bwd = self._forward_backward(lattice, ends - lengths, ends, scaling,
+                                                    compute_posteriors)
         if not compute_posteriors:
             return log_prob, np.empty((0, self.n_components))
         return log_prob, (self._compute_posteriors_scaling if scaling
-                          else self._compute_posteriors_log)(fwd_all, bwd_all)
+                          else self._compute_posteriors_log)(fwd, bwd)
 
     def _frame_lattice(self, X: np.ndarray, lengths: list[int], scaling: bool) -> np.ndarray:
         """Emission log-likelihoods of all sequences, or their exponential for hmmlearn's
@@ -244,10 +258,33 @@ class FlooredGaussianHMM(GaussianHMM):
         self._covars_ = covars
 
     def _do_mstep(self, stats):
-        super()._do_mstep(stats)
+        if self.covariance_type == "full":
+            self._full_mstep(stats)
+        else:
+            super()._do_mstep(stats)
         if "c" in self.params:
             self._covars_ = floor_covariances(self._covars_, self.covariance_type,
                                               self.min_covar)
+
+    def _full_mstep(self, stats):
+        # hmmlearn's M-step for full covariances (GaussianHMM._do_mstep, 0.3.3, with its
+        # priors means_prior, means_weight, covars_prior, covars_weight), every state at
+        # once instead of a loop of outer products per state.
+        BaseHMM._do_mstep(self, stats)  # start probabilities and transitions
+        post = stats["post"]
+        means_weight = self.means_weight
+        if "m" in self.params:
+            self.means_ = ((means_weight * self.means_prior + stats["obs"])
+                           / (means_weight + post[:, None]))
+        if "c" in self.params:
+            means = self.means_
+            meandiff = means - self.means_prior
+            obsmean = stats["obs"][:, :, None] * means[:, None, :]
+            c_n = (means_weight * meandiff[:, :, None] * meandiff[:, None, :]
+                   + stats["obs*obs.T"] - obsmean - np.swapaxes(obsmean, 1, 2)
+                   + means[:, :, None] * means[:, None, :] * post[:, None, None])
+            cvweight = max(self.covars_weight - self.n_features, 0)
+            self._covars_ = (self.covars_prior + c_n) / (cvweight + post[:, None, None])
 
 
 def check_parameters(hmm: GaussianHMM) -> None:
