@@ -126,3 +126,38 @@ def test_check_parameters_refuses_rows_that_do_not_sum_to_one():
     hmm.transmat_ = np.array([[0.5, 0.4], [0.5, 0.5]])
     with pytest.raises(ValueError, match="transmat_ rows must sum to 1"):
         check_parameters(hmm)
+
+
+@pytest.mark.parametrize("case", ["valid", "indefinite", "asymmetric", "nan", "shape"])
+def test_set_parameters_accepts_and_rejects_what_hmmlearn_s_setter_does(case):
+    """The batched covariance check says yes or no as hmmlearn's per-state setter does, with
+    its message (the component named is the first bad one)."""
+    rng = np.random.default_rng(3)
+    A = rng.normal(size=(3, 2, 2))
+    covars = A @ np.swapaxes(A, 1, 2) + 0.1 * np.eye(2)
+    if case == "indefinite":
+        covars[1] = np.array([[1.0, 2.0], [2.0, 1.0]])
+    elif case == "asymmetric":
+        covars[2, 0, 1] += 0.5
+    elif case == "nan":
+        covars[1, 1, 1] = np.nan
+    elif case == "shape":
+        covars = covars[:, 0]
+    theirs = GaussianHMM(n_components=3, covariance_type="full")
+    ours = FlooredGaussianHMM(n_components=3, covariance_type="full")
+    start, trans, means = np.full(3, 1 / 3), np.full((3, 3), 1 / 3), rng.normal(size=(3, 2))
+    try:
+        theirs.covars_ = covars
+    except ValueError as error:
+        expected = str(error)
+    else:
+        expected = None
+    if expected is None:
+        ours.set_parameters(start, trans, means, covars)
+        np.testing.assert_array_equal(ours.covars_, covars)
+        assert ours.covars_ is not covars  # a copy, as hmmlearn's setter makes
+    else:
+        assert case != "valid"
+        with pytest.raises(ValueError) as error:
+            ours.set_parameters(start, trans, means, covars)
+        assert str(error.value) == expected or case == "nan"

@@ -167,7 +167,6 @@ def as_gaussian_hmm(startprob: np.ndarray, transmat: np.ndarray, means: np.ndarr
     hmm = FlooredGaussianHMM(n_components=len(startprob), covariance_type="full",
                              implementation="log")
     hmm.set_parameters(startprob, transmat, means, covars)
-    hmm.n_features = means.shape[1]
     return hmm
 
 

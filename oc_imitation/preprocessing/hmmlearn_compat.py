@@ -12,6 +12,16 @@ attributes). What the paper needs beyond it, and the private names it takes:
   :func:`~.floor.log_gaussian_full`, and the left-right end-state constraint of
   :class:`~.variability.LeftRightHMM`): the hook ``_compute_log_likelihood``, exposed to
   subclasses as the public :meth:`FlooredGaussianHMM.emission_log_likelihood`;
+- EM and scoring over all sequences at once (learning a gesture is some 70 fits of a few
+  hundred samples a sequence, where hmmlearn's per-sequence NumPy calls cost more than its
+  C forward-backward): the hooks ``_do_estep``, ``_score_log`` and ``_score_scaling``,
+  built from the same parts as hmmlearn's own (its C kernels ``_hmmc.forward_*``,
+  ``_hmmc.backward_*`` and ``_hmmc.compute_log_xi_sum``, ``_initialize_sufficient_statistics``,
+  ``_estep_begin``, ``_compute_posteriors_*``, ``_needs_sufficient_statistics_for_*``), and
+  the full-covariance M-step of all states at once (``BaseHMM._do_mstep`` for the
+  transitions); a test checks they give hmmlearn's own EM, iteration for iteration;
+- covariances set without hmmlearn's per-state validation, the same checks batched
+  (:meth:`FlooredGaussianHMM.set_parameters`, ``_covars_``);
 - hmmlearn's own validation of parameters read from a file: ``_check()``
   (:func:`check_parameters`);
 - silencing the EM monitor's "not converging" log: the logger ``hmmlearn.base``
@@ -224,7 +234,7 @@ class FlooredGaussianHMM(GaussianHMM):
 
     def set_parameters(self, startprob: np.ndarray, transmat: np.ndarray, means: np.ndarray,
                        covars: np.ndarray) -> None:
-        """Set ``startprob_``, ``transmat_``, ``means_`` and ``covars_``.
+        """Set ``startprob_``, ``transmat_``, ``means_``, ``covars_`` (and ``n_features``).
 
         For full covariances, hmmlearn's own checks of ``covars_`` (shape, symmetric,
         positive-definite: the same ValueError) done for all states in one batched
@@ -240,6 +250,7 @@ class FlooredGaussianHMM(GaussianHMM):
             as hmmlearn's ``covars_`` setter takes them.
         """
         self.startprob_, self.transmat_, self.means_ = startprob, transmat, means
+        self.n_features = np.shape(means)[1]
         if self.covariance_type != "full":
             self.covars_ = covars
             return
