@@ -38,6 +38,11 @@ the approach stops short of the pad (10 mm on pick-place). The constant-weight m
 paper's retrieval, and the constant weights of Eq. 5 are untouched (d_i keeps the left-right
 HMM's state covariances, Eq. 2).
 
+Each phase's covariance across the demonstrations (:func:`phase_covariance`) says, in
+its joint block, how the posture moved with the objects; with W(t) the retrieved posture is
+conditioned on the hand target through it
+(:func:`~oc_imitation.imitate.imitation.conditioned_posture`).
+
 A phase with fewer than :data:`MIN_STATE_DEMOS` demonstrations or :data:`MIN_STATE_SAMPLES`
 samples has no measurable spread; it falls back to the constant weight w_i = f(d_i)
 (``measured`` is False there, and the model reports it).
@@ -181,13 +186,7 @@ def phase_spread(Z: np.ndarray, lengths: list[int], labels: list[np.ndarray],
         parts = [P for P in parts if len(P)]
         if not parts:
             continue
-        tau = [(np.arange(len(P)) + 0.5) / len(P) for P in parts]
-        weight = np.concatenate([np.full(len(P), 1.0 / len(P)) for P in parts])
-        A = np.column_stack([np.ones(len(weight)), np.concatenate(tau)])
-        sw = np.sqrt(weight)[:, None]
-        trend, *_ = np.linalg.lstsq(A * sw, np.concatenate(parts) * sw, rcond=None)
-        residuals = [P - np.column_stack([np.ones(len(P)), t]) @ trend
-                     for P, t in zip(parts, tau)]
+        residuals = shared_motion_residuals(parts)
         n = np.array([len(R) for R in residuals], dtype=float)[:, None] * np.ones(Z.shape[1])
         means = np.array([R.mean(axis=0) for R in residuals])
         within = np.maximum(np.array([R.var(axis=0) for R in residuals])
@@ -206,6 +205,30 @@ def phase_spread(Z: np.ndarray, lengths: list[int], labels: list[np.ndarray],
         out[k] = (np.where(keep, within, 0.0).sum(axis=0) / J
                   + np.maximum(between - noise_of_means, 0.0))
     return out
+
+
+def shared_motion_residuals(parts: list[np.ndarray]) -> list[np.ndarray]:
+    r"""Each demonstration's samples in a phase less the motion they all make there.
+
+    Each part is put on its own time :math:`\tau \in [0, 1]` and :math:`a + b \tau` is
+    fitted by least squares over all parts, each demonstration counted once (its samples
+    weighted 1/n_j).
+
+    Parameters
+    ----------
+    parts : list of array, shape (n_j, n_signals)
+        One demonstration's samples in the phase each (n_j >= 1).
+
+    Returns
+    -------
+    list of array, shape (n_j, n_signals)
+    """
+    tau = [(np.arange(len(P)) + 0.5) / len(P) for P in parts]
+    weight = np.concatenate([np.full(len(P), 1.0 / len(P)) for P in parts])
+    A = np.column_stack([np.ones(len(weight)), np.concatenate(tau)])
+    sw = np.sqrt(weight)[:, None]
+    trend, *_ = np.linalg.lstsq(A * sw, np.concatenate(parts) * sw, rcond=None)
+    return [P - np.column_stack([np.ones(len(P)), t]) @ trend for P, t in zip(parts, tau)]
 
 
 def grubbs_critical(n: int, alpha: float = OUTLIER_ALPHA) -> float:
@@ -286,6 +309,43 @@ def phase_means(phases: Phases, demos: list[np.ndarray]) -> np.ndarray:
         parts = [X[lab == k].mean(axis=0) for X, lab in zip(demos, phases.labels)
                  if np.any(lab == k)]
         out[k] = np.median(parts, axis=0) if parts else np.concatenate(demos).mean(axis=0)
+    return out
+
+
+def phase_covariance(demos: list[np.ndarray], labels: list[np.ndarray], n_phases: int
+                     ) -> np.ndarray:
+    r"""Covariance of the signals across the demonstrations within each phase.
+
+    The multivariate :func:`phase_spread`: in phase k, the motion every demonstration makes
+    during the phase (:math:`a_k + b_k \tau`, fitted by least squares) is removed, and the
+    residuals of all demonstrations are pooled with each demonstration counted once,
+
+    .. math::
+        \Sigma_k = \frac1J \sum_j \frac{1}{n_j} \sum_{t \in k} r_{j,t} r_{j,t}^T .
+
+    Its joint block says how the posture varied between the demonstrations in the phase, and
+    in which joints together: :func:`~oc_imitation.imitate.imitation.desired_at` uses it to
+    condition the retrieved posture on a hand target moved to a new object (W(t) only).
+
+    Parameters
+    ----------
+    demos : list of array, shape (n_k, n_signals)
+        Signal units.
+    labels : list of array of int
+        Each demonstration's phase sequence.
+
+    Returns
+    -------
+    array, shape (n_phases, n_signals, n_signals)
+        Signal units squared; 0 for a phase no demonstration visits.
+    """
+    K = demos[0].shape[1]
+    out = np.zeros((n_phases, K, K))
+    for k in range(n_phases):
+        parts = [D[lab == k] for D, lab in zip(demos, labels) if np.any(lab == k)]
+        if not parts:
+            continue
+        out[k] = sum(R.T @ R / len(R) for R in shared_motion_residuals(parts)) / len(parts)
     return out
 
 
