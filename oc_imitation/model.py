@@ -30,6 +30,7 @@ from .metric.timevarying import (WEIGHT_MODES, kept_over_time, phase_keypoints, 
 from .metric.weights import (ABSOLUTE, descriptions, representations,
                              reproduced_signal_weights, signal_weights)
 from .modelfields import load_model, save_model
+from .preprocessing.hmmlearn_compat import single_threaded
 from .preprocessing.noise import noise_variance
 from .preprocessing.timenorm import normalised_time, resample, resampled_stack
 from .preprocessing.transfer import DEFAULT_CUTOFF_FRACTION
@@ -238,6 +239,12 @@ class TaskModel(BaseEstimator):
         y : None
             Ignored (scikit-learn's signature).
         """
+        # Every matrix of learning is small: one BLAS thread is faster than several, and far
+        # faster on a busy machine (see single_threaded).
+        with single_threaded():
+            return self._fit(demo_set)
+
+    def _fit(self, demo_set: DemonstrationSet) -> TaskModel:
         if self.weights not in WEIGHT_MODES:
             raise ValueError(f"weights must be one of {WEIGHT_MODES}, got {self.weights!r}")
         _check_set(demo_set)
@@ -331,7 +338,8 @@ class TaskModel(BaseEstimator):
         values = demo.values if isinstance(demo, Demonstration) else np.asarray(demo, float)
         if values.ndim != 2 or values.shape[1] != len(self.signals_):
             raise ValueError(f"expected values of shape (n_samples, {len(self.signals_)})")
-        ll = log_likelihood(self.recognizer_, self.complement_, values)
+        with single_threaded():
+            ll = log_likelihood(self.recognizer_, self.complement_, values)
         N = len(values)
         return RecognitionScore(ll.total / N, (ll.total - ll.offset) / N, ll.offset)
 

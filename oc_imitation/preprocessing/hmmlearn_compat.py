@@ -25,7 +25,7 @@ attributes). What the paper needs beyond it, and the private names it takes:
 - hmmlearn's own validation of parameters read from a file: ``_check()``
   (:func:`check_parameters`);
 - silencing the EM monitor's "not converging" log: the logger ``hmmlearn.base``
-  (:func:`quiet_em`).
+  (:func:`quiet_em`, which also runs BLAS single-threaded, :func:`single_threaded`).
 
 Those names may change in any release, so the supported range is declared here and in
 ``pyproject.toml`` (a test keeps them equal), and importing this module with an hmmlearn
@@ -312,19 +312,31 @@ def _blas() -> ThreadpoolController:
 
 
 @contextlib.contextmanager
-def quiet_em() -> Iterator[None]:
-    """Run hmmlearn fits single-threaded and without its "not converging" log.
+def single_threaded() -> Iterator[None]:
+    """Run BLAS and LAPACK single-threaded (threadpoolctl; the previous limit is restored).
 
-    The matrices of these HMMs are tiny (a few signals, a few hundred samples a state); a
-    multi-threaded BLAS spends ten times longer starting threads than computing. With a
-    covariance prior and floor, and with as few as 2 iterations (Sec. 2.1), the likelihood
-    hmmlearn monitors may dip slightly; that is expected here, not a fault.
+    The matrices of learning and scoring a gesture are tiny (a few dozen signals, a few
+    hundred samples); a multi-threaded BLAS spends longer starting and synchronising its
+    threads than computing, and on a busy machine far longer: learning the fondue took
+    1.9 s with OpenBLAS's 2 threads on 2 shared cores, 0.27 s with one.
+    """
+    with _blas().limit(limits=1, user_api="blas"):
+        yield
+
+
+@contextlib.contextmanager
+def quiet_em() -> Iterator[None]:
+    """Run hmmlearn fits single-threaded (:func:`single_threaded`) and without its "not
+    converging" log.
+
+    With a covariance prior and floor, and with as few as 2 iterations (Sec. 2.1), the
+    likelihood hmmlearn monitors may dip slightly; that is expected here, not a fault.
     """
     log = logging.getLogger("hmmlearn.base")
     level = log.level
     log.setLevel(logging.ERROR)
     try:
-        with _blas().limit(limits=1, user_api="blas"):
+        with single_threaded():
             yield
     finally:
         log.setLevel(level)
