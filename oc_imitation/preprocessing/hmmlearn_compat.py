@@ -118,8 +118,8 @@ class FlooredGaussianHMM(GaussianHMM):
         """
         if self.covariance_type != "full":
             return super()._compute_log_likelihood(X)
-        # The factors are reused while the parameters are the same arrays (hmmlearn calls
-        # this once per sequence between M-steps); holding them keeps their ids unique.
+        # The factors are reused while the parameters are the same arrays (Viterbi decoding
+        # calls this once per sequence); holding them keeps their ids unique.
         cached = self._factors
         if cached is None or cached[0] is not self.means_ or cached[1] is not self._covars_:
             try:
