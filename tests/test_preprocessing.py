@@ -58,6 +58,22 @@ def test_left_right_structure_and_monotone_paths():
         assert p[0] == 0 and np.all(np.diff(p) >= 0)
 
 
+def test_end_state_constraint_holds_at_the_end_of_every_concatenated_demo():
+    """EM and scoring compute the emissions of all demonstrations at once: the left-right
+    HMM's end-of-sequence constraint must then sit at each demonstration's last sample, as
+    when they are computed one demonstration at a time; and the last state emits every one."""
+    v = hmm_variability(synthetic_set(seed=4))
+    X = np.random.default_rng(0).normal(size=(90, v.hmm.n_features))
+    lengths = [40, 1, 49]
+    together = v.hmm.emission_log_likelihood(X, lengths)
+    one_by_one = np.concatenate([v.hmm.emission_log_likelihood(P)
+                                 for P in np.split(X, np.cumsum(lengths)[:-1])])
+    np.testing.assert_array_equal(together, one_by_one)
+    ends = np.cumsum(lengths) - 1
+    assert np.all(together[ends, :-1] == -np.inf) and np.all(np.isfinite(together[ends, -1]))
+    assert np.isfinite(np.delete(together, ends, axis=0)).all()
+
+
 def test_constant_signal_weight_one_and_short_demos():
     rng = np.random.default_rng(0)
     demos = [Demonstration(np.arange(10) / 15, np.column_stack([np.full(10, 3.0),
