@@ -298,8 +298,7 @@ def recognition_hmm(startprob: np.ndarray, transmat: np.ndarray, means: np.ndarr
     """
     hmm = LeftRightHMM(n_components=len(startprob), covariance_type="full",
                        implementation="log")
-    hmm.startprob_, hmm.transmat_, hmm.means_, hmm.covars_ = startprob, transmat, means, covars
-    hmm.n_features = means.shape[1]
+    hmm.set_parameters(startprob, transmat, means, covars)
     return hmm
 
 
@@ -320,22 +319,22 @@ def _fit_left_right(Z: np.ndarray, lengths: list[int], n_states: int,
     # transition non-zero, so the model stays left-right. The scaled forward-backward is ~3x
     # faster than the log one; where it underflows the log one takes over, and where both
     # fail (a state left with no posterior mass) the segmentation estimate is returned.
-    fitted = (transmat, means, covars)
     for implementation in ("scaling", "log"):
         hmm = LeftRightHMM(n_components=n_states, covariance_type="full", min_covar=MIN_COVAR,
                            n_iter=n_iter, tol=TOL_PER_SAMPLE * len(Z), init_params="",
                            params="tmc", implementation=implementation)
-        hmm.startprob_, hmm.transmat_, hmm.means_, hmm.covars_ = startprob, transmat, means, covars
         try:
+            hmm.set_parameters(startprob, transmat, means, covars)
             with quiet_em():
                 hmm.fit(Z, lengths)
+            if all(np.all(np.isfinite(a)) for a in (hmm.transmat_, hmm.means_, hmm.covars_)) \
+                    and np.allclose(hmm.transmat_.sum(axis=1), 1.0):
+                # An emptied state's covariance can blow up so that its floored eigenvalues
+                # vanish in round-off: the check of recognition_hmm raises ValueError.
+                return recognition_hmm(startprob, hmm.transmat_, hmm.means_, hmm.covars_)
         except ValueError:
             continue
-        if all(np.all(np.isfinite(a)) for a in (hmm.transmat_, hmm.means_, hmm.covars_)) \
-                and np.allclose(hmm.transmat_.sum(axis=1), 1.0):
-            fitted = (hmm.transmat_, hmm.means_, hmm.covars_)
-            break
-    return recognition_hmm(startprob, *fitted)
+    return recognition_hmm(startprob, transmat, means, covars)
 
 
 def fit_recognizer(demos: list[np.ndarray], ranges: np.ndarray, resolutions: np.ndarray,

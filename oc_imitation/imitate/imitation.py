@@ -18,10 +18,12 @@ paths and have no row of their own in the controller.
 
 With time-varying weights W(t) (:mod:`oc_imitation.metric.timevarying`, the paper's Sec. 5)
 the controller weighs each joint and hand row by w_i(t) at step t (0 where dropped at t), and
-Sec. 3's choice of the description (absolute, or relative to one of the objects) is made at
-every instant and for each hand coordinate (Eq. 6 is diagonal, so each row has its own), by
-the larger weight then, with its switches smoothed over about one phase
-(:func:`~oc_imitation.metric.timevarying.description_shares`). The table's height, say, is
+Sec. 3's choice of the description is made at every instant: the object the relative
+description is relative to by the mean weight of its coordinates
+(:func:`~oc_imitation.metric.timevarying.object_over_time`, as Sec. 3 compares
+representations), then absolute or relative for each hand coordinate (Eq. 6 is diagonal, so
+each row has its own), by the larger weight then, with its switches smoothed over about one
+phase (:func:`~oc_imitation.metric.timevarying.description_shares`). The table's height, say, is
 then kept by whichever description holds it while x and y follow the object. The retrieved
 posture is then conditioned on where the hand is to go (:func:`conditioned_posture`), so
 that the joint and hand targets of Eq. 6 agree where the objects moved.
@@ -37,7 +39,7 @@ import numpy as np
 from ..control.reproduce import Desired, TaskWeights
 from ..demonstrations.dataset import AXES, HANDS, TASK_OBJECT, Signal
 from ..kinematics.robot import Robot
-from ..metric.timevarying import WEIGHT_MODES, description_shares
+from ..metric.timevarying import WEIGHT_MODES, description_shares, object_over_time
 from ..preprocessing.transfer import DROP_THRESHOLD
 
 
@@ -77,6 +79,10 @@ class Imitation(NamedTuple):
         Sigma(t), the signals' covariance across the demonstrations
         (:meth:`~oc_imitation.model.TaskModel.retrieve_covariance`), with W(t): the retrieved
         posture is conditioned on the hand target through it; None with constant weights.
+    n_demos : int
+        Demonstrations the model was learnt from: the retrieved hand targets, medians over
+        them, are known to the tracker's resolution / sqrt(n_demos)
+        (:func:`conditioned_posture`, W(t) only).
     """
 
     robot: Robot
@@ -92,6 +98,7 @@ class Imitation(NamedTuple):
     backend: str
     weights_over_time: np.ndarray | None = None
     covariance: np.ndarray | None = None
+    n_demos: int = 1
 
     @property
     def names(self) -> list[str]:
@@ -149,7 +156,8 @@ def imitate(model, robot: Robot, n_samples: int, dt: float, backend: str = "daqp
                      float(dt), backend,
                      model.retrieve_weights(n_samples) * model.kept_
                      if mode == "time-varying" else None,
-                     model.retrieve_covariance(n_samples) if mode == "time-varying" else None)
+                     model.retrieve_covariance(n_samples) if mode == "time-varying" else None,
+                     len(model.loo_scores_))
 
 
 def chosen(imitation: Imitation, ee: str) -> str:
@@ -283,12 +291,19 @@ def _desired_over_time(imitation: Imitation,
     for ee, by_description in hands.items():
         # ties go to the absolute description (Sec. 3), then to the config's order
         kinds = sorted(by_description, key=lambda k: k is not None)
+        # the object each instant's relative description is relative to: the largest mean
+        # weight over its coordinates (Sec. 3's rule between representations, at each instant)
+        objects = [k for k in kinds if k is not None]
+        frame = object_over_time([W[:, list(by_description[o].values())] for o in objects])
         for axis in AXES:
             cols = [by_description[k][axis] for k in kinds if axis in by_description[k]]
             if not cols:
                 continue
             row = 3 * rows[ee] + AXES.index(axis)
-            share = description_shares(W[:, cols])
+            # another object's description is not a candidate while it is not the chosen one
+            candidate = np.array([np.ones(N, dtype=bool) if k is None else frame == objects.index(k)
+                                  for k in kinds if axis in by_description[k]]).T
+            share = description_shares(np.where(candidate, W[:, cols], -1.0))
             for k, col in enumerate(cols):
                 x_d[:, row] += share[:, k] * _hand_target(imitation, col, places)
                 w_x[:, row] += share[:, k] * controlled[:, col]
@@ -301,7 +316,10 @@ def _desired_over_time(imitation: Imitation,
                     row = 3 * rows[ee] + AXES.index(axis)
                     resolution[row] = max(resolution[row], signals[col].resolution)
         described = [int(r) for r in np.flatnonzero(resolution > 0)]
-        theta_d = conditioned_posture(imitation, theta_d, x_d, described, resolution[described])
+        # the targets are the phases' medians over the demonstrations, each measured to the
+        # resolution: known to resolution / sqrt(n_demos) (conditioned_posture's R)
+        theta_d = conditioned_posture(imitation, theta_d, x_d, described,
+                                      resolution[described] / np.sqrt(imitation.n_demos))
     return Desired(theta_d, x_d), TaskWeights(w_theta, w_x, rho_theta, rho_x)
 
 
@@ -322,9 +340,13 @@ def conditioned_posture(imitation: Imitation, theta_d: np.ndarray, x_d: np.ndarr
     angles varied between them with the objects, in the joints and the proportions of the
     phase's covariance :math:`\Sigma_\theta(t)`
     (:func:`~oc_imitation.metric.timevarying.phase_covariance`). With the posture
-    :math:`\theta \sim \mathcal N(\theta_d, \Sigma_\theta)` and the hand observed at x_d to
-    the tracker's resolution, :math:`x_d = \mathrm{FK}(\theta) + \varepsilon`,
-    :math:`\varepsilon \sim \mathcal N(0, R)`, the posture returned is the posterior's mode
+    :math:`\theta \sim \mathcal N(\theta_d, \Sigma_\theta)` and the hand at x_d,
+    :math:`x_d = \mathrm{FK}(\theta) + \varepsilon`, :math:`\varepsilon \sim \mathcal N(0, R)`
+    with R the uncertainty of the target itself (:func:`desired_at` passes the tracker's
+    resolution / sqrt(n_demos): x_d is the phases' median over the demonstrations, each
+    sample measured to the resolution; the resolution itself, the accuracy of one sample,
+    left the posture up to 13 mm short where the demonstrations varied it little and Eq. 6
+    split the rest), the posture returned is the posterior's mode
     (the Gaussian conditioning of GMR, with the robot's forward kinematics as the link
     between posture and hand), by Gauss-Newton (iterated Kalman) steps
 
@@ -349,7 +371,7 @@ def conditioned_posture(imitation: Imitation, theta_d: np.ndarray, x_d: np.ndarr
     hand_rows : list of int
         Rows of x_d that some description sets.
     resolution : array, shape (len(hand_rows),)
-        Their signals' resolution [m], the square root of R's diagonal.
+        The targets' uncertainty [m], the square root of R's diagonal.
 
     Returns
     -------
@@ -362,26 +384,35 @@ def conditioned_posture(imitation: Imitation, theta_d: np.ndarray, x_d: np.ndarr
         return theta_d
     joints = [robot.joint_index(signals[c].name) for c in cols]
     R = np.diag(np.asarray(resolution, dtype=float) ** 2)
-    out = theta_d.copy()
-    for t in range(len(out)):
-        S = np.zeros((robot.n, robot.n))
-        S[np.ix_(joints, joints)] = cov[t][np.ix_(cols, cols)]
-        prior = out[t].copy()
-        theta = prior.copy()
-        for _ in range(CONDITION_STEPS):
-            x, J = robot.forward_and_jacobian(theta)
-            J = J[hand_rows]
-            JS = J @ S
-            innovation = x_d[t, hand_rows] - x[hand_rows] - J @ (prior - theta)
-            # least squares: with no varied joint and a zero resolution the system is singular
-            new = prior + JS.T @ np.linalg.lstsq(JS @ J.T + R, innovation, rcond=None)[0]
-            held = (new < robot.lower) | (new > robot.upper)
-            if held.any():  # at a limit from now on: no variance, the limit as its prior
-                new = np.clip(new, robot.lower, robot.upper)
-                prior[held], S[held], S[:, held] = new[held], 0.0, 0.0
-            moved = np.abs(new - theta).max()
-            theta = new
-            if moved < 1e-9:
-                break
-        out[t] = theta
-    return out
+    N = len(theta_d)
+    # every step of the trajectory at once (one batched kinematics pass and one stacked
+    # pseudo-inverse per Gauss-Newton step); a step stops moving once it has converged
+    S = np.zeros((N, robot.n, robot.n))
+    S[:, np.array(joints)[:, None], np.array(joints)[None, :]] = cov[:, cols][:, :, cols]
+    prior = np.array(theta_d, dtype=float)
+    theta = prior.copy()
+    active = np.ones(N, dtype=bool)
+    for _ in range(CONDITION_STEPS):
+        idx = np.flatnonzero(active)
+        if not len(idx):
+            break
+        x, J = robot.forward_and_jacobian_batch(theta[idx])
+        J = J[:, hand_rows]
+        JS = J @ S[idx]
+        innovation = (x_d[idx][:, hand_rows] - x[:, hand_rows]
+                      - np.einsum("bij,bj->bi", J, prior[idx] - theta[idx]))
+        # pseudo-inverse (least squares): with no varied joint and a zero resolution the
+        # system is singular
+        gain = np.linalg.pinv(JS @ J.transpose(0, 2, 1) + R)
+        new = prior[idx] + np.einsum("bji,bj->bi", JS, np.einsum("bij,bj->bi", gain, innovation))
+        held = (new < robot.lower) | (new > robot.upper)
+        if held.any():  # at a limit from now on: no variance, the limit as its prior
+            new = np.clip(new, robot.lower, robot.upper)
+            b, j = np.nonzero(held)
+            prior[idx[b], j] = new[b, j]
+            S[idx[b], j, :] = 0.0
+            S[idx[b], :, j] = 0.0
+        moved = np.abs(new - theta[idx]).max(axis=1)
+        theta[idx] = new
+        active[idx[moved < 1e-9]] = False
+    return theta
