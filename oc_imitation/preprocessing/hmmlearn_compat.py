@@ -12,10 +12,20 @@ attributes). What the paper needs beyond it, and the private names it takes:
   :func:`~.floor.log_gaussian_full`, and the left-right end-state constraint of
   :class:`~.variability.LeftRightHMM`): the hook ``_compute_log_likelihood``, exposed to
   subclasses as the public :meth:`FlooredGaussianHMM.emission_log_likelihood`;
+- EM and scoring over all sequences at once (learning a gesture is some 70 fits of a few
+  hundred samples a sequence, where hmmlearn's per-sequence NumPy calls cost more than its
+  C forward-backward): the hooks ``_do_estep``, ``_score_log`` and ``_score_scaling``,
+  built from the same parts as hmmlearn's own (its C kernels ``_hmmc.forward_*``,
+  ``_hmmc.backward_*`` and ``_hmmc.compute_log_xi_sum``, ``_initialize_sufficient_statistics``,
+  ``_estep_begin``, ``_compute_posteriors_*``, ``_needs_sufficient_statistics_for_*``), and
+  the full-covariance M-step of all states at once (``BaseHMM._do_mstep`` for the
+  transitions); a test checks they give hmmlearn's own EM, iteration for iteration;
+- covariances set without hmmlearn's per-state validation, the same checks batched
+  (:meth:`FlooredGaussianHMM.set_parameters`, ``_covars_``);
 - hmmlearn's own validation of parameters read from a file: ``_check()``
   (:func:`check_parameters`);
 - silencing the EM monitor's "not converging" log: the logger ``hmmlearn.base``
-  (:func:`quiet_em`).
+  (:func:`quiet_em`, which also runs BLAS single-threaded, :func:`single_threaded`).
 
 Those names may change in any release, so the supported range is declared here and in
 ``pyproject.toml`` (a test keeps them equal), and importing this module with an hmmlearn
@@ -32,6 +42,8 @@ from collections.abc import Iterator
 
 import hmmlearn
 import numpy as np
+from hmmlearn import _hmmc
+from hmmlearn.base import BaseHMM
 from hmmlearn.hmm import GaussianHMM
 from threadpoolctl import ThreadpoolController
 
@@ -70,6 +82,15 @@ def check_hmmlearn_version(version: str) -> None:
 check_hmmlearn_version(hmmlearn.__version__)
 
 
+def _sequence_ends(X: np.ndarray, lengths) -> tuple[list[int], np.ndarray]:
+    """The sequences' lengths (one sequence if None) and where each ends in ``X``."""
+    lengths = [len(X)] if lengths is None else [int(n) for n in lengths]
+    ends = np.cumsum(lengths)
+    if ends[-1] != len(X):  # hmmlearn's own message
+        raise ValueError(f"lengths array {lengths} doesn't sum to {len(X)} samples")
+    return lengths, ends
+
+
 class FlooredGaussianHMM(GaussianHMM):
     """:class:`hmmlearn.hmm.GaussianHMM` with ``min_covar`` enforced after every M-step,
     and the full-covariance emission density of :func:`~.floor.log_gaussian_full`.
@@ -79,12 +100,17 @@ class FlooredGaussianHMM(GaussianHMM):
 
     _factors: tuple | None = None
 
-    def emission_log_likelihood(self, X: np.ndarray) -> np.ndarray:
-        """log p(x_t | state k) of one sequence, the density hmmlearn's algorithms use.
+    def emission_log_likelihood(self, X: np.ndarray,
+                                lengths: list[int] | None = None) -> np.ndarray:
+        """log p(x_t | state k), the density hmmlearn's algorithms use.
 
         Parameters
         ----------
         X : array, shape (n_samples, n_features)
+            One sequence, or several concatenated (the E-step computes all at once).
+        lengths : list of int, optional
+            The sequences' lengths (None: one sequence). A subclass whose density depends
+            on where a sample is in its sequence reads them; the Gaussian does not.
 
         Returns
         -------
@@ -92,8 +118,8 @@ class FlooredGaussianHMM(GaussianHMM):
         """
         if self.covariance_type != "full":
             return super()._compute_log_likelihood(X)
-        # The factors are reused while the parameters are the same arrays (hmmlearn calls
-        # this once per sequence between M-steps); holding them keeps their ids unique.
+        # The factors are reused while the parameters are the same arrays (Viterbi decoding
+        # calls this once per sequence); holding them keeps their ids unique.
         cached = self._factors
         if cached is None or cached[0] is not self.means_ or cached[1] is not self._covars_:
             try:
@@ -106,11 +132,170 @@ class FlooredGaussianHMM(GaussianHMM):
     def _compute_log_likelihood(self, X):
         return self.emission_log_likelihood(X)
 
+    def _do_estep(self, X, lengths):
+        # hmmlearn's E-step (BaseHMM._do_estep, 0.3.3) with its per-sequence NumPy work done
+        # once for all sequences: the emissions, the posteriors' normalisation, the expected
+        # transitions and the Gaussian sufficient statistics. Per sequence there remain
+        # hmmlearn's own C forward and backward passes. For a gesture's few hundred samples
+        # a sequence the per-call overhead was most of the E-step's time.
+        lengths, ends = _sequence_ends(X, lengths)
+        starts = ends - lengths
+        scaling = self.implementation == "scaling"
+        lattice = self._frame_lattice(X, lengths, scaling)
+        stats = self._initialize_sufficient_statistics()
+        self._estep_begin()
+        curr_logprob, fwd, bwd = self._forward_backward(lattice, starts, ends, scaling, True)
+        stats["nobs"] += len(lengths)
+        if "t" in self.params:
+            stats["trans"] += self._expected_transitions(lattice, fwd, bwd, starts, ends,
+                                                         scaling)
+        posteriors = (self._compute_posteriors_scaling if scaling
+                      else self._compute_posteriors_log)(fwd, bwd)
+        if "s" in self.params:
+            stats["start"] += posteriors[starts].sum(axis=0)
+        if self._needs_sufficient_statistics_for_mean():
+            stats["post"] += posteriors.sum(axis=0)
+            stats["obs"] += posteriors.T @ X
+        if self._needs_sufficient_statistics_for_covars():
+            if self.covariance_type in ("spherical", "diag"):
+                stats["obs**2"] += posteriors.T @ X ** 2
+            else:  # sum_t gamma_t(k) x_t x_t^T for every state, one matrix product
+                weighted = posteriors[:, :, None] * X[:, None, :]  # (T, K, D)
+                stats["obs*obs.T"] += np.tensordot(weighted, X, axes=(0, 0))
+        return stats, curr_logprob
+
+    def _forward_backward(self, lattice: np.ndarray, starts: np.ndarray, ends: np.ndarray,
+                          scaling: bool, backward: bool
+                          ) -> tuple[float, np.ndarray, np.ndarray]:
+        """hmmlearn's forward (and backward) pass of each sequence; the lattices of all
+        sequences, stacked like ``lattice``, and the total log-likelihood."""
+        fwd_all, bwd_all = np.empty_like(lattice), np.empty_like(lattice)
+        startprob, transmat = self.startprob_, self.transmat_
+        log_prob = 0.0
+        for a, b in zip(starts, ends):
+            frame = lattice[a:b]
+            if scaling:
+                logprob, fwd_all[a:b], factors = _hmmc.forward_scaling(startprob, transmat,
+                                                                       frame)
+                if backward:
+                    bwd_all[a:b] = _hmmc.backward_scaling(startprob, transmat, frame, factors)
+            else:
+                logprob, fwd_all[a:b] = _hmmc.forward_log(startprob, transmat, frame)
+                if backward:
+                    bwd_all[a:b] = _hmmc.backward_log(startprob, transmat, frame)
+            log_prob += logprob
+        return log_prob, fwd_all, bwd_all
+
+    def _expected_transitions(self, lattice: np.ndarray, fwd: np.ndarray, bwd: np.ndarray,
+                              starts: np.ndarray, ends: np.ndarray, scaling: bool) -> np.ndarray:
+        """sum over sequences and t of xi_t(i, j), hmmlearn's ``compute_*_xi_sum``."""
+        transmat = self.transmat_
+        if not scaling:
+            xi = np.zeros_like(transmat)
+            for a, b in zip(starts, ends):
+                if b - a > 1:  # a sequence of one sample has no transition
+                    with np.errstate(under="ignore"):
+                        xi += np.exp(_hmmc.compute_log_xi_sum(fwd[a:b], transmat, bwd[a:b],
+                                                              lattice[a:b]))
+            return xi
+        # Scaled lattices: xi_t(i, j) = fwd_t(i) a_ij p_{t+1}(j) bwd_{t+1}(j), the sum of
+        # hmmlearn's kernel as one matrix product over every t of every sequence; a
+        # sequence's last sample has no successor in it, so its row is left out.
+        left = fwd[:-1].copy()
+        left[ends[:-1] - 1] = 0.0
+        return transmat * (left.T @ (lattice[1:] * bwd[1:]))
+
+    def _score_log(self, X, lengths=None, *, compute_posteriors):
+        return self._score_batched(X, lengths, compute_posteriors, scaling=False)
+
+    def _score_scaling(self, X, lengths=None, *, compute_posteriors):
+        return self._score_batched(X, lengths, compute_posteriors, scaling=True)
+
+    def _score_batched(self, X, lengths, compute_posteriors, scaling):
+        # hmmlearn's scoring (BaseHMM._score_log / _score_scaling, 0.3.3), the emissions and
+        # the posteriors' normalisation once for all sequences, as in the E-step.
+        lengths, ends = _sequence_ends(X, lengths)
+        lattice = self._frame_lattice(X, lengths, scaling)
+        log_prob, fwd, bwd = self._forward_backward(lattice, ends - lengths, ends, scaling,
+                                                    compute_posteriors)
+        if not compute_posteriors:
+            return log_prob, np.empty((0, self.n_components))
+        return log_prob, (self._compute_posteriors_scaling if scaling
+                          else self._compute_posteriors_log)(fwd, bwd)
+
+    def _frame_lattice(self, X: np.ndarray, lengths: list[int], scaling: bool) -> np.ndarray:
+        """Emission log-likelihoods of all sequences, or their exponential for hmmlearn's
+        scaled forward-backward; C-ordered, as its kernels read rows of it."""
+        lattice = np.ascontiguousarray(self.emission_log_likelihood(X, lengths))
+        if scaling:
+            with np.errstate(under="ignore"):  # exp(-large) = 0 is fine, as in hmmlearn
+                lattice = np.exp(lattice)
+        return lattice
+
+    def set_parameters(self, startprob: np.ndarray, transmat: np.ndarray, means: np.ndarray,
+                       covars: np.ndarray) -> None:
+        """Set ``startprob_``, ``transmat_``, ``means_``, ``covars_`` (and ``n_features``).
+
+        For full covariances, hmmlearn's own checks of ``covars_`` (shape, symmetric,
+        positive-definite: the same ValueError) done for all states in one batched
+        eigen-decomposition; hmmlearn's setter decomposes one state at a time, and that was
+        a tenth of learning a gesture (a model is set up several times a fit).
+
+        Parameters
+        ----------
+        startprob : array, shape (n_components,)
+        transmat : array, shape (n_components, n_components)
+        means : array, shape (n_components, n_features)
+        covars : array, shape (n_components, n_features, n_features) for "full", else
+            as hmmlearn's ``covars_`` setter takes them.
+        """
+        self.startprob_, self.transmat_, self.means_ = startprob, transmat, means
+        self.n_features = np.shape(means)[1]
+        if self.covariance_type != "full":
+            self.covars_ = covars
+            return
+        covars = np.array(covars, dtype=float, copy=True)
+        if covars.ndim != 3 or covars.shape[1] != covars.shape[2]:
+            raise ValueError("'full' covars must have shape (n_components, n_dim, n_dim)")
+        symmetric = np.isclose(covars, np.swapaxes(covars, 1, 2)).all(axis=(1, 2))
+        finite = np.isfinite(covars).all(axis=(1, 2))
+        positive = np.zeros(len(covars), dtype=bool)
+        if finite.any():
+            positive[finite] = np.linalg.eigvalsh(covars[finite]).min(axis=1) > 0
+        bad = np.flatnonzero(~(symmetric & positive))
+        if bad.size:
+            raise ValueError(f"component {bad[0]} of 'full' covars must be symmetric, "
+                             "positive-definite")
+        self._covars_ = covars
+
     def _do_mstep(self, stats):
-        super()._do_mstep(stats)
+        if self.covariance_type == "full":
+            self._full_mstep(stats)
+        else:
+            super()._do_mstep(stats)
         if "c" in self.params:
             self._covars_ = floor_covariances(self._covars_, self.covariance_type,
                                               self.min_covar)
+
+    def _full_mstep(self, stats):
+        # hmmlearn's M-step for full covariances (GaussianHMM._do_mstep, 0.3.3, with its
+        # priors means_prior, means_weight, covars_prior, covars_weight), every state at
+        # once instead of a loop of outer products per state.
+        BaseHMM._do_mstep(self, stats)  # start probabilities and transitions
+        post = stats["post"]
+        means_weight = self.means_weight
+        if "m" in self.params:
+            self.means_ = ((means_weight * self.means_prior + stats["obs"])
+                           / (means_weight + post[:, None]))
+        if "c" in self.params:
+            means = self.means_
+            meandiff = means - self.means_prior
+            obsmean = stats["obs"][:, :, None] * means[:, None, :]
+            c_n = (means_weight * meandiff[:, :, None] * meandiff[:, None, :]
+                   + stats["obs*obs.T"] - obsmean - np.swapaxes(obsmean, 1, 2)
+                   + means[:, :, None] * means[:, None, :] * post[:, None, None])
+            cvweight = max(self.covars_weight - self.n_features, 0)
+            self._covars_ = (self.covars_prior + c_n) / (cvweight + post[:, None, None])
 
 
 def check_parameters(hmm: GaussianHMM) -> None:
@@ -127,19 +312,31 @@ def _blas() -> ThreadpoolController:
 
 
 @contextlib.contextmanager
-def quiet_em() -> Iterator[None]:
-    """Run hmmlearn fits single-threaded and without its "not converging" log.
+def single_threaded() -> Iterator[None]:
+    """Run BLAS and LAPACK single-threaded (threadpoolctl; the previous limit is restored).
 
-    The matrices of these HMMs are tiny (a few signals, a few hundred samples a state); a
-    multi-threaded BLAS spends ten times longer starting threads than computing. With a
-    covariance prior and floor, and with as few as 2 iterations (Sec. 2.1), the likelihood
-    hmmlearn monitors may dip slightly; that is expected here, not a fault.
+    The matrices of learning and scoring a gesture are tiny (a few dozen signals, a few
+    hundred samples); a multi-threaded BLAS spends longer starting and synchronising its
+    threads than computing, and on a busy machine far longer: learning the fondue took
+    1.9 s with OpenBLAS's 2 threads on 2 shared cores, 0.27 s with one.
+    """
+    with _blas().limit(limits=1, user_api="blas"):
+        yield
+
+
+@contextlib.contextmanager
+def quiet_em() -> Iterator[None]:
+    """Run hmmlearn fits single-threaded (:func:`single_threaded`) and without its "not
+    converging" log.
+
+    With a covariance prior and floor, and with as few as 2 iterations (Sec. 2.1), the
+    likelihood hmmlearn monitors may dip slightly; that is expected here, not a fault.
     """
     log = logging.getLogger("hmmlearn.base")
     level = log.level
     log.setLevel(logging.ERROR)
     try:
-        with _blas().limit(limits=1, user_api="blas"):
+        with single_threaded():
             yield
     finally:
         log.setLevel(level)
