@@ -31,6 +31,7 @@ from .reproduce import (
     Desired,
     Reproduction,
     TaskWeights,
+    accept_steps,
     at_step,
     prepare,
     summarise_batch,
@@ -176,8 +177,14 @@ def reproduce_batch(robot: Robot, theta_d: np.ndarray, x_d: np.ndarray, weights:
                         raise SolverError(exc.backend, exc.detail, step=t) from exc
             if bounded:
                 was_lower, was_upper = theta_dot <= lower, theta_dot >= upper
-        theta[t] = (joint_limits.advance(theta[t - 1], theta_dot) if joint_limits is not None
-                    else theta[t - 1] + theta_dot)
+        if joint_limits is not None and not bounded:  # a projection: no search (.reproduce)
+            theta[t] = joint_limits.advance(theta[t - 1], theta_dot)
+            continue
+        theta[t] = accept_steps(lambda q: robot.forward_and_jacobian_batch(q)[0],
+                                joint_limits.advance if joint_limits is not None else np.add,
+                                theta[t - 1], x[t - 1], theta_dot, theta_dT[t], x_dT[t],
+                                Wt_theta, Wt_x, *((lower, upper) if joint_limits is not None
+                                                  else (None, None)))
     x[N - 1] = robot.forward_and_jacobian_batch(theta[N - 1])[0]
     return summarise_batch(robot, np.swapaxes(theta, 0, 1), np.swapaxes(x, 0, 1),
                            controller.desired, weights, tolerance, significant,

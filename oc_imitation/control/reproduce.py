@@ -7,6 +7,16 @@ kinematics from :math:`\theta(t)`, not integrated as :math:`x(t-1) + J\dot\theta
 paper writes: the linearisation of Eq. 7 would otherwise accumulate drift between the
 reported hand path and the one the robot really follows.
 
+Eq. 13 minimises the step's cost with the hand linearised (Eq. 7): a Gauss-Newton step on
+the true cost :math:`H(\theta) = \tfrac12 (\theta-\theta^d)^T W^\theta (\theta-\theta^d)
++ \tfrac12 (x(\theta)-x^d)^T W^x (x(\theta)-x^d)`. Near a singularity (an arm straight at its
+elbow limit) whose joints weigh 0, the linear model is wrong at the scale of its own step: the
+step overshoots the reach's maximum, the next one comes back, and the arm chatters about the
+singularity. :func:`accept_steps` therefore halves a QP's step until the true cost at the new
+posture is no larger than at the old one (a backtracking line search along the step, which
+stays within the joint-limit box since the box contains 0); a step the linear model gets
+right is taken whole, unchanged.
+
 Bimanual tasks work the same way: the robot's end effectors are stacked (m = 3E rows), so
 both hands are one QP over all joints. :func:`prepare` checks the inputs and sets up the
 controller for this loop and for the lockstep one of :mod:`.batched` alike;
@@ -15,6 +25,7 @@ controller for this loop and for the lockstep one of :mod:`.batched` alike;
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import NamedTuple
 
 import numpy as np
@@ -88,6 +99,98 @@ class TaskWeights(NamedTuple):
         N = (w_theta if w_theta.ndim == 2 else w_x).shape[0]
         return np.concatenate([np.broadcast_to(w_theta, (N, w_theta.shape[-1])),
                                np.broadcast_to(w_x, (N, w_x.shape[-1]))], axis=1), rho
+
+
+#: Halvings of a step whose true cost rises before the full step is taken after all (2^-30 ~ 1e-9).
+MAX_HALVINGS = 30
+
+#: A rise of the true step cost by this fraction or less is rounding, not an overshoot.
+COST_ROUNDING = 1e-9
+
+
+def step_cost(theta: np.ndarray, x: np.ndarray, theta_d: np.ndarray, x_d: np.ndarray,
+              W_theta: np.ndarray, W_x: np.ndarray) -> np.ndarray:
+    r"""The true cost of one step (Eq. 8 without the linearisation of Eq. 7), per row.
+
+    :math:`\tfrac12 (\theta-\theta^d)^T W^\theta (\theta-\theta^d)
+    + \tfrac12 (x-x^d)^T W^x (x-x^d)` with x the forward kinematics of theta.
+
+    Parameters
+    ----------
+    theta, theta_d : array, shape (B, n)
+        Joint angles and their targets [rad].
+    x, x_d : array, shape (B, m)
+        Hand positions (forward kinematics of ``theta``) and their targets [m].
+    W_theta : array, shape (n,)
+    W_x : array, shape (m,)
+        Weight diagonals of Eq. 6.
+
+    Returns
+    -------
+    array, shape (B,)
+    """
+    e, f = theta - theta_d, x - x_d
+    return 0.5 * ((W_theta * e * e).sum(axis=-1) + (W_x * f * f).sum(axis=-1))
+
+
+def accept_steps(forward: Callable[[np.ndarray], np.ndarray], advance: Callable,
+                 theta: np.ndarray, x: np.ndarray, theta_dot: np.ndarray,
+                 theta_d: np.ndarray, x_d: np.ndarray, W_theta: np.ndarray,
+                 W_x: np.ndarray, lower: np.ndarray | None = None,
+                 upper: np.ndarray | None = None) -> np.ndarray:
+    """The new postures theta(t): each step, halved until the true step cost does not rise.
+
+    A backtracking line search on :func:`step_cost` along Eq. 13's (or the bounded QP's)
+    step: where the full step lowers the true cost (or raises it by no more than
+    :data:`COST_ROUNDING`) it is taken unchanged; else it is halved, up to
+    :data:`MAX_HALVINGS` times (then taken whole). The bounded QP's minimiser is a descent
+    direction of the true cost (0 is feasible and P positive definite), so a short enough
+    one lowers it. Eq. 13 clipped into the bounds (``closed-form`` with limits) is not the
+    model's minimiser and not always a descent direction: :func:`reproduce` takes it
+    unsearched. A joint whose bounds exclude 0 (a start outside the limits being
+    brought back, :mod:`.limits`) keeps its full step.
+
+    Parameters
+    ----------
+    forward : callable
+        Forward kinematics of a (k, n) array of postures, returning (k, m).
+    advance : callable
+        ``advance(theta, step)``: the posture after a step
+        (:meth:`.limits.JointLimits.advance`, or a plain sum without limits).
+    theta, theta_d : array, shape (B, n)
+        Postures theta(t-1) and the targets theta_d(t) [rad].
+    x, x_d : array, shape (B, m)
+        Hand positions x(t-1) and targets x_d(t) [m].
+    theta_dot : array, shape (B, n)
+        The steps [rad per step], within the bounds.
+    W_theta, W_x : array, shape (n,), (m,)
+        Weight diagonals of step t (Eq. 6).
+    lower, upper : array, shape (B, n), optional
+        The steps' bounds.
+
+    Returns
+    -------
+    array, shape (B, n)
+    """
+    before = step_cost(theta, x, theta_d, x_d, W_theta, W_x)
+    limit = before + COST_ROUNDING * np.abs(before)
+    forced = np.zeros(theta_dot.shape, dtype=bool) if lower is None or upper is None else \
+        (lower > 0) | (upper < 0)
+    new = advance(theta, theta_dot)
+    rows = np.arange(theta.shape[0])
+    scale = 1.0
+    for halving in range(MAX_HALVINGS + 1):
+        cost = step_cost(new[rows], forward(new[rows]), theta_d[rows], x_d[rows], W_theta, W_x)
+        rows = rows[cost > limit[rows]]
+        if not len(rows):
+            break
+        if halving == MAX_HALVINGS:  # a step no halving helps: taken whole, as without search
+            new[rows] = advance(theta[rows], theta_dot[rows])
+            break
+        scale *= 0.5
+        new[rows] = advance(theta[rows], np.where(forced[rows], theta_dot[rows],
+                                                  scale * theta_dot[rows]))
+    return new
 
 
 def at_step(W: np.ndarray, t: int) -> np.ndarray:
@@ -202,8 +305,15 @@ def reproduce(robot: Robot, desired: Desired, weights: TaskWeights,
             raise SolverError(exc.backend, exc.detail, step=t) from exc
         except StepDataError as exc:  # the inputs were checked: the robot's kinematics broke
             raise StepDataError(exc.path, f"{exc.message} (at step {t})") from exc
-        theta[t] = (joint_limits.advance(theta[t - 1], theta_dot) if joint_limits is not None
-                    else theta[t - 1] + theta_dot)
+        if joint_limits is not None and not controller.bounded:  # a projection: no search
+            theta[t] = joint_limits.advance(theta[t - 1], theta_dot)
+            continue
+        theta[t] = accept_steps(
+            lambda q: np.array([robot.forward(q_b) for q_b in q]).reshape(len(q), robot.m),
+            joint_limits.advance if joint_limits is not None else np.add,
+            theta[t - 1][None], x[t - 1][None], theta_dot[None], theta_d[t][None],
+            x_d[t][None], at_step(W_theta, t), at_step(W_x, t),
+            None if lower is None else lower[None], None if upper is None else upper[None])[0]
     x[N - 1] = robot.forward(theta[N - 1])
     return summarise_batch(robot, theta[None], x[None], Desired(theta_d[None], x_d[None]),
                            weights, tolerance, significant,
