@@ -30,7 +30,8 @@ against fold 0's 30 models, wall clock (start-up included); ``recognize_cpu_s`` 
 Paper tasks (fondue, hammer-static, hammer-random, ball): each task's simulated
 demonstrations learnt into a model; every model scores every other task's demonstrations
 whose CSVs carry its signals (the ball model needs ``hands_rel_*``, which only the ball
-records): ``accepted`` lists the pairs where it said ``belongs``.
+records): ``accepted`` lists the pairs where it said ``belongs``. ``fresh``: every model
+against 30 new demonstrations of every task (seeds 100-105, 5 each), its own included.
 
 Timings are wall-clock on a shared machine: noisy.
 """
@@ -55,6 +56,8 @@ from oc_imitation.preprocessing.timenorm import resample
 
 N_SAMPLES = 120
 TASKS = ("fondue", "hammer-static", "hammer-random", "ball")
+#: Simulation seeds of the new demonstrations (no shipped config uses them).
+FRESH_SEEDS = tuple(range(100, 106))
 
 
 def _write_csv(path: Path, names: list[str], values: np.ndarray) -> None:
@@ -175,7 +178,27 @@ def task_bench(tmp: Path) -> dict:
     own = {t: {"held_out": [float(v) for v in m.loo_scores_], "threshold": float(m.threshold_),
                "offset_threshold": float(m.offset_threshold_)}
            for t, m in models.items()}
-    return {"pairs": pairs, "accepted": accepted, "own": own}
+    return {"pairs": pairs, "accepted": accepted, "own": own, "fresh": fresh_bench(models)}
+
+
+def fresh_bench(models: dict) -> dict:
+    """Every model against new demonstrations of every task (its own included): seeds never
+    used in learning, FRESH_SEEDS x 5 a task. {model: {task: [accepted, of]}}; a task whose
+    demonstrations lack the model's signals is left out."""
+    from oc_imitation.tasks.config import load_task
+    from oc_imitation.tasks.simulator import simulate
+
+    fresh = {t: [simulate(load_task(t), random_state=s) for s in FRESH_SEEDS] for t in TASKS}
+    out: dict = {}
+    for mt, m in models.items():
+        names = [s.name for s in m.signals_]
+        for dt, sets in fresh.items():
+            if not set(names) <= set(sets[0].names):
+                continue
+            idx = [sets[0].index(n) for n in names]
+            demos = [d.values[:, idx] for ds in sets for d in ds.demos]
+            out.setdefault(mt, {})[dt] = [sum(m.belongs(d) for d in demos), len(demos)]
+    return out
 
 
 def _table(r: dict) -> str:
@@ -201,6 +224,9 @@ def _table(r: dict) -> str:
                  f"(best shape {p['best_shape']:.3g} >= {p['threshold']:.3g}, best offset "
                  f"{p['best_offset']:.3g} >= {p['offset_threshold']:.3g})"
                  for p in r["tasks"]["pairs"]]
+        rows.append(f"new demonstrations (seeds {FRESH_SEEDS[0]}-{FRESH_SEEDS[-1]}), accepted:")
+        rows += [f"  {mt:<14} " + "  ".join(f"{dt} {a}/{n}" for dt, (a, n) in row.items())
+                 for mt, row in r["tasks"]["fresh"].items()]
     return "\n".join(rows)
 
 
