@@ -128,33 +128,51 @@ def fit_full_hmm(Z: np.ndarray, lengths: list[int], n_states: int,
     startprob = np.full(n_states, _CONNECT / n_states)
     startprob[0] += 1 - _CONNECT
     covars = floor_covariances(covars, "full", MIN_COVAR)
-    # The scaled forward-backward is ~3x faster than the log one; it can underflow on
-    # extreme data, where the log implementation takes over. If both fail, the
-    # segmentation estimate itself is returned.
+    return baum_welch(FlooredGaussianHMM, Z, lengths, (startprob, transmat, means, covars),
+                      "stmc")
+
+
+def baum_welch(model: type[FlooredGaussianHMM], Z: np.ndarray, lengths: list[int],
+               initial: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray], params: str,
+               n_iter: int = N_ITER) -> FlooredGaussianHMM:
+    """Baum-Welch (hmmlearn) of a full-covariance ``model`` from ``initial`` parameters.
+
+    The scaled forward-backward is ~3x faster than the log one; it can underflow on extreme
+    data, where the log implementation takes over. If both fail, the initial estimate itself
+    is returned. The result scores with the log implementation (:func:`as_gaussian_hmm`).
+
+    Parameters
+    ----------
+    model : FlooredGaussianHMM or a subclass (the left-right one of recognition)
+    Z : array, shape (n_samples, n_features)
+    initial : (startprob, transmat, means, covars)
+        Shapes (K,), (K, K), (K, D), (K, D, D); zeros stay zeros (Baum-Welch never turns a
+        zero transition non-zero).
+    params : str
+        What EM re-estimates (hmmlearn's letters).
+    """
     for implementation in ("scaling", "log"):
-        hmm = FlooredGaussianHMM(n_components=n_states, covariance_type="full",
-                                 min_covar=MIN_COVAR, n_iter=N_ITER, tol=TOL_PER_SAMPLE * len(Z),
-                                 init_params="",
-                                 params="stmc", implementation=implementation)
-        hmm.set_parameters(startprob, transmat, means, covars)
+        hmm = model(n_components=len(initial[0]), covariance_type="full", min_covar=MIN_COVAR,
+                    n_iter=n_iter, tol=TOL_PER_SAMPLE * len(Z), init_params="", params=params,
+                    implementation=implementation)
         try:
+            hmm.set_parameters(*initial)
             with quiet_em():
                 hmm.fit(Z, lengths)
+            if _finite(hmm) and np.allclose(hmm.transmat_.sum(axis=1), 1.0):
+                return as_gaussian_hmm(hmm.startprob_, hmm.transmat_, hmm.means_, hmm.covars_,
+                                       model)
         except ValueError:
+            # An emptied state's covariance can blow up (~1e17) so that its floored
+            # eigenvalues vanish in round-off: hmmlearn rejects it as not positive-definite.
             continue
-        if _finite(hmm):
-            try:
-                return as_gaussian_hmm(hmm.startprob_, hmm.transmat_, hmm.means_, hmm.covars_)
-            except ValueError:
-                # An emptied state's covariance can blow up (~1e17) so that its floored
-                # eigenvalues vanish in round-off: hmmlearn rejects it as not positive-definite.
-                continue
-    return as_gaussian_hmm(startprob, transmat, means, covars)
+    return as_gaussian_hmm(*initial, model)
 
 
 def as_gaussian_hmm(startprob: np.ndarray, transmat: np.ndarray, means: np.ndarray,
-                    covars: np.ndarray) -> GaussianHMM:
-    """A plain full-covariance hmmlearn model for scoring and decoding (log implementation,
+                    covars: np.ndarray,
+                    model: type[FlooredGaussianHMM] = FlooredGaussianHMM) -> FlooredGaussianHMM:
+    """A full-covariance hmmlearn model for scoring and decoding (log implementation,
     which never underflows on a far-off demonstration).
 
     Parameters
@@ -163,9 +181,9 @@ def as_gaussian_hmm(startprob: np.ndarray, transmat: np.ndarray, means: np.ndarr
     transmat : array, shape (K, K)
     means : array, shape (K, D)
     covars : array, shape (K, D, D)
+    model : FlooredGaussianHMM or a subclass
     """
-    hmm = FlooredGaussianHMM(n_components=len(startprob), covariance_type="full",
-                             implementation="log")
+    hmm = model(n_components=len(startprob), covariance_type="full", implementation="log")
     hmm.set_parameters(startprob, transmat, means, covars)
     return hmm
 

@@ -128,7 +128,7 @@ models (which task it is) still compares the whole per-sample log-likelihood.
 from __future__ import annotations
 
 import functools
-from typing import NamedTuple
+from typing import NamedTuple, cast
 
 import numpy as np
 from hmmlearn.hmm import GaussianHMM
@@ -141,7 +141,7 @@ from ..preprocessing.scaling import Scaling
 from ..preprocessing.floor import floor_covariances
 from ..preprocessing.variability import (MAX_STATES, MIN_SAMPLES_PER_STATE, LeftRightHMM,
                                          uniform_segmentation)
-from .hmm import MIN_COVAR, N_ITER, TOL_PER_SAMPLE
+from .hmm import MIN_COVAR, N_ITER, as_gaussian_hmm, baum_welch
 from .space import GestureSpace, fit_gesture_space
 
 #: One-sided level of the prediction bound on a new demonstration's score (the lower end
@@ -296,10 +296,7 @@ def recognition_hmm(startprob: np.ndarray, transmat: np.ndarray, means: np.ndarr
     means : array, shape (K, D)
     covars : array, shape (K, D, D)
     """
-    hmm = LeftRightHMM(n_components=len(startprob), covariance_type="full",
-                       implementation="log")
-    hmm.set_parameters(startprob, transmat, means, covars)
-    return hmm
+    return cast(LeftRightHMM, as_gaussian_hmm(startprob, transmat, means, covars, LeftRightHMM))
 
 
 def _fit_left_right(Z: np.ndarray, lengths: list[int], n_states: int,
@@ -316,25 +313,9 @@ def _fit_left_right(Z: np.ndarray, lengths: list[int], n_states: int,
     startprob = np.zeros(n_states)
     startprob[0] = 1.0
     # "s" is not re-estimated (every path starts in state 0); Baum-Welch never turns a zero
-    # transition non-zero, so the model stays left-right. The scaled forward-backward is ~3x
-    # faster than the log one; where it underflows the log one takes over, and where both
-    # fail (a state left with no posterior mass) the segmentation estimate is returned.
-    for implementation in ("scaling", "log"):
-        hmm = LeftRightHMM(n_components=n_states, covariance_type="full", min_covar=MIN_COVAR,
-                           n_iter=n_iter, tol=TOL_PER_SAMPLE * len(Z), init_params="",
-                           params="tmc", implementation=implementation)
-        try:
-            hmm.set_parameters(startprob, transmat, means, covars)
-            with quiet_em():
-                hmm.fit(Z, lengths)
-            if all(np.all(np.isfinite(a)) for a in (hmm.transmat_, hmm.means_, hmm.covars_)) \
-                    and np.allclose(hmm.transmat_.sum(axis=1), 1.0):
-                # An emptied state's covariance can blow up so that its floored eigenvalues
-                # vanish in round-off: the check of recognition_hmm raises ValueError.
-                return recognition_hmm(startprob, hmm.transmat_, hmm.means_, hmm.covars_)
-        except ValueError:
-            continue
-    return recognition_hmm(startprob, transmat, means, covars)
+    # transition non-zero, so the model stays left-right.
+    return cast(LeftRightHMM, baum_welch(LeftRightHMM, Z, lengths,
+                                         (startprob, transmat, means, covars), "tmc", n_iter))
 
 
 def fit_recognizer(demos: list[np.ndarray], ranges: np.ndarray, resolutions: np.ndarray,
