@@ -174,14 +174,18 @@ def accept_steps(forward: Callable[[np.ndarray], np.ndarray], advance: Callable,
     """
     before = step_cost(theta, x, theta_d, x_d, W_theta, W_x)
     limit = before + COST_ROUNDING * np.abs(before)
+    new = advance(theta, theta_dot)
+    rows = np.flatnonzero(step_cost(new, forward(new), theta_d, x_d, W_theta, W_x) > limit)
+    if not len(rows):  # the common case: every full step lowers the true cost
+        return new
     forced = np.zeros(theta_dot.shape, dtype=bool) if lower is None or upper is None else \
         (lower > 0) | (upper < 0)
-    new = advance(theta, theta_dot)
-    rows = np.arange(theta.shape[0])
     scale = 1.0
     for halving in range(MAX_HALVINGS + 1):
-        cost = step_cost(new[rows], forward(new[rows]), theta_d[rows], x_d[rows], W_theta, W_x)
-        rows = rows[cost > limit[rows]]
+        if halving:  # the full step was tested above, for all rows at once
+            cost = step_cost(new[rows], forward(new[rows]), theta_d[rows], x_d[rows], W_theta,
+                             W_x)
+            rows = rows[cost > limit[rows]]
         if not len(rows):
             break
         if halving == MAX_HALVINGS:  # a step no halving helps: taken whole, as without search
@@ -309,7 +313,7 @@ def reproduce(robot: Robot, desired: Desired, weights: TaskWeights,
             theta[t] = joint_limits.advance(theta[t - 1], theta_dot)
             continue
         theta[t] = accept_steps(
-            lambda q: np.array([robot.forward(q_b) for q_b in q]).reshape(len(q), robot.m),
+            lambda q: robot.forward(q[0])[None],  # one row: this loop's single posture
             joint_limits.advance if joint_limits is not None else np.add,
             theta[t - 1][None], x[t - 1][None], theta_dot[None], theta_d[t][None],
             x_d[t][None], at_step(W_theta, t), at_step(W_x, t),
