@@ -75,8 +75,8 @@ def test_a_step_that_raises_the_true_cost_is_shortened_and_one_that_lowers_it_is
     # row 0: bending a straight arm away from a target beyond the reach raises the cost;
     # row 1: unbending towards it lowers it
     step = np.array([[0.0, -0.3], [0.0, 0.3]])
-    new = accept_steps(lambda q: np.array([robot.forward(r) for r in q]).reshape(len(q), 3),
-                       np.add, theta, x, step, theta, target, W_theta, W_x)
+    new, x_new, _ = accept_steps(robot.forward_and_jacobian_batch, np.add, theta, x, step,
+                                 theta, target, W_theta, W_x)
     before = step_cost(theta, x, theta, target, W_theta, W_x)
     after = step_cost(new, np.array([robot.forward(q) for q in new]), theta, target, W_theta, W_x)
     full = theta[0] + step[0]
@@ -84,3 +84,5 @@ def test_a_step_that_raises_the_true_cost_is_shortened_and_one_that_lowers_it_is
                      W_x)[0] > before[0]  # the premise
     assert after[0] <= before[0] and 0 < abs(new[0, 1] - theta[0, 1]) < 0.3
     np.testing.assert_array_equal(new[1], theta[1] + step[1])
+    # the kinematics handed to the next step are those of the accepted postures
+    np.testing.assert_allclose(x_new, np.array([robot.forward(q) for q in new]), atol=1e-12)

@@ -139,8 +139,8 @@ def reproduce_batch(robot: Robot, theta_d: np.ndarray, x_d: np.ndarray, weights:
     x = np.empty((N, B, robot.m))
     theta[0] = controller.theta0
     was_lower = was_upper = np.zeros((B, n), dtype=bool)
+    x[0], J = robot.forward_and_jacobian_batch(theta[0])
     for t in range(1, N):
-        x[t - 1], J = robot.forward_and_jacobian_batch(theta[t - 1])
         c = theta[t - 1] - theta_dT[t]
         d = x[t - 1] - x_dT[t]
         Wt_theta, Wt_x = at_step(W_theta, t), at_step(W_x, t)
@@ -179,13 +179,14 @@ def reproduce_batch(robot: Robot, theta_d: np.ndarray, x_d: np.ndarray, weights:
                 was_lower, was_upper = theta_dot <= lower, theta_dot >= upper
         if joint_limits is not None and not bounded:  # a projection: no search (.reproduce)
             theta[t] = joint_limits.advance(theta[t - 1], theta_dot)
+            x[t], J = robot.forward_and_jacobian_batch(theta[t])
             continue
-        theta[t] = accept_steps(lambda q: robot.forward_and_jacobian_batch(q)[0],
-                                joint_limits.advance if joint_limits is not None else np.add,
-                                theta[t - 1], x[t - 1], theta_dot, theta_dT[t], x_dT[t],
-                                Wt_theta, Wt_x, *((lower, upper) if joint_limits is not None
-                                                  else (None, None)))
-    x[N - 1] = robot.forward_and_jacobian_batch(theta[N - 1])[0]
+        theta[t], x[t], J = accept_steps(robot.forward_and_jacobian_batch,
+                                         joint_limits.advance if joint_limits is not None
+                                         else np.add,
+                                         theta[t - 1], x[t - 1], theta_dot, theta_dT[t], x_dT[t],
+                                         Wt_theta, Wt_x, *((lower, upper) if joint_limits
+                                                           is not None else (None, None)))
     return summarise_batch(robot, np.swapaxes(theta, 0, 1), np.swapaxes(x, 0, 1),
                            controller.desired, weights, tolerance, significant,
                            np.asarray(controller.start_outside))

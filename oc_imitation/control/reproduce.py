@@ -133,11 +133,29 @@ def step_cost(theta: np.ndarray, x: np.ndarray, theta_d: np.ndarray, x_d: np.nda
     return 0.5 * ((W_theta * e * e).sum(axis=-1) + (W_x * f * f).sum(axis=-1))
 
 
-def accept_steps(forward: Callable[[np.ndarray], np.ndarray], advance: Callable,
-                 theta: np.ndarray, x: np.ndarray, theta_dot: np.ndarray,
+class AcceptedSteps(NamedTuple):
+    """:func:`accept_steps`: the new postures and their kinematics, for the next step.
+
+    Attributes
+    ----------
+    theta : array, shape (B, n)
+        theta(t) [rad].
+    x : array, shape (B, m)
+        Hand positions of ``theta`` [m].
+    J : array, shape (B, m, n)
+        Their Jacobians (Eq. 7).
+    """
+
+    theta: np.ndarray
+    x: np.ndarray
+    J: np.ndarray
+
+
+def accept_steps(kinematics: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]],
+                 advance: Callable, theta: np.ndarray, x: np.ndarray, theta_dot: np.ndarray,
                  theta_d: np.ndarray, x_d: np.ndarray, W_theta: np.ndarray,
                  W_x: np.ndarray, lower: np.ndarray | None = None,
-                 upper: np.ndarray | None = None) -> np.ndarray:
+                 upper: np.ndarray | None = None) -> AcceptedSteps:
     """The new postures theta(t): each step, halved until the true step cost does not rise.
 
     A backtracking line search on :func:`step_cost` along Eq. 13's (or the bounded QP's)
@@ -148,12 +166,14 @@ def accept_steps(forward: Callable[[np.ndarray], np.ndarray], advance: Callable,
     one lowers it. Eq. 13 clipped into the bounds (``closed-form`` with limits) is not the
     model's minimiser and not always a descent direction: :func:`reproduce` takes it
     unsearched. A joint whose bounds exclude 0 (a start outside the limits being
-    brought back, :mod:`.limits`) keeps its full step.
+    brought back, :mod:`.limits`) keeps its full step. The kinematics each test computes
+    are returned, so the next control step does not compute them again.
 
     Parameters
     ----------
-    forward : callable
-        Forward kinematics of a (k, n) array of postures, returning (k, m).
+    kinematics : callable
+        Forward kinematics and Jacobians of a (k, n) array of postures, returning
+        ``(x, J)`` of shapes (k, m) and (k, m, n).
     advance : callable
         ``advance(theta, step)``: the posture after a step
         (:meth:`.limits.JointLimits.advance`, or a plain sum without limits).
@@ -167,34 +187,30 @@ def accept_steps(forward: Callable[[np.ndarray], np.ndarray], advance: Callable,
         Weight diagonals of step t (Eq. 6).
     lower, upper : array, shape (B, n), optional
         The steps' bounds.
-
-    Returns
-    -------
-    array, shape (B, n)
     """
     before = step_cost(theta, x, theta_d, x_d, W_theta, W_x)
     limit = before + COST_ROUNDING * np.abs(before)
     new = advance(theta, theta_dot)
-    rows = np.flatnonzero(step_cost(new, forward(new), theta_d, x_d, W_theta, W_x) > limit)
+    x_new, J_new = kinematics(new)
+    rows = np.flatnonzero(step_cost(new, x_new, theta_d, x_d, W_theta, W_x) > limit)
     if not len(rows):  # the common case: every full step lowers the true cost
-        return new
+        return AcceptedSteps(new, x_new, J_new)
     forced = np.zeros(theta_dot.shape, dtype=bool) if lower is None or upper is None else \
         (lower > 0) | (upper < 0)
     scale = 1.0
-    for halving in range(MAX_HALVINGS + 1):
-        if halving:  # the full step was tested above, for all rows at once
-            cost = step_cost(new[rows], forward(new[rows]), theta_d[rows], x_d[rows], W_theta,
-                             W_x)
-            rows = rows[cost > limit[rows]]
-        if not len(rows):
-            break
-        if halving == MAX_HALVINGS:  # a step no halving helps: taken whole, as without search
-            new[rows] = advance(theta[rows], theta_dot[rows])
-            break
+    for _ in range(MAX_HALVINGS):
         scale *= 0.5
         new[rows] = advance(theta[rows], np.where(forced[rows], theta_dot[rows],
                                                   scale * theta_dot[rows]))
-    return new
+        x_new[rows], J_new[rows] = kinematics(new[rows])
+        cost = step_cost(new[rows], x_new[rows], theta_d[rows], x_d[rows], W_theta, W_x)
+        rows = rows[cost > limit[rows]]
+        if not len(rows):
+            return AcceptedSteps(new, x_new, J_new)
+    # a step no halving helps: taken whole, as without search
+    new[rows] = advance(theta[rows], theta_dot[rows])
+    x_new[rows], J_new[rows] = kinematics(new[rows])
+    return AcceptedSteps(new, x_new, J_new)
 
 
 def at_step(W: np.ndarray, t: int) -> np.ndarray:
@@ -290,8 +306,13 @@ def reproduce(robot: Robot, desired: Desired, weights: TaskWeights,
     theta = np.empty((N, n))
     x = np.empty((N, robot.m))
     theta[0] = controller.theta0
+    x[0], J = robot.forward_and_jacobian(theta[0])
+
+    def kinematics(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        x_q, J_q = robot.forward_and_jacobian(q[0])  # one row: this loop's single posture
+        return x_q[None], J_q[None]
+
     for t in range(1, N):
-        x[t - 1], J = robot.forward_and_jacobian(theta[t - 1])
         c = theta[t - 1] - theta_d[t]
         d = x[t - 1] - x_d[t]
         lower = upper = None
@@ -311,14 +332,14 @@ def reproduce(robot: Robot, desired: Desired, weights: TaskWeights,
             raise StepDataError(exc.path, f"{exc.message} (at step {t})") from exc
         if joint_limits is not None and not controller.bounded:  # a projection: no search
             theta[t] = joint_limits.advance(theta[t - 1], theta_dot)
+            x[t], J = robot.forward_and_jacobian(theta[t])
             continue
-        theta[t] = accept_steps(
-            lambda q: robot.forward(q[0])[None],  # one row: this loop's single posture
-            joint_limits.advance if joint_limits is not None else np.add,
+        step = accept_steps(
+            kinematics, joint_limits.advance if joint_limits is not None else np.add,
             theta[t - 1][None], x[t - 1][None], theta_dot[None], theta_d[t][None],
             x_d[t][None], at_step(W_theta, t), at_step(W_x, t),
-            None if lower is None else lower[None], None if upper is None else upper[None])[0]
-    x[N - 1] = robot.forward(theta[N - 1])
+            None if lower is None else lower[None], None if upper is None else upper[None])
+        theta[t], x[t], J = step.theta[0], step.x[0], step.J[0]
     return summarise_batch(robot, theta[None], x[None], Desired(theta_d[None], x_d[None]),
                            weights, tolerance, significant,
                            np.array([controller.start_outside]))[0]
