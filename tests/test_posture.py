@@ -219,3 +219,64 @@ def test_object_over_time_breaks_a_tie_of_saturated_weights_by_the_spread():
     np.testing.assert_array_equal(object_over_time([a, b]), [0, 0, 0])
     np.testing.assert_array_equal(object_over_time([a, b], [var_a, var_b]), [1, 1, 0])
     np.testing.assert_array_equal(object_over_time([a, b], [var_b, var_a]), [0, 0, 0])
+
+
+def _swept(arm: Robot, upper_j3: float | None = None):
+    """A hand-made W(t) imitation of the 3-link arm whose posture the demonstrations varied
+    widely (0.6 rad in j2 and j3, j1 never), its hand target swept 20 cm sideways while the
+    retrieved posture stays put: the conditioned posture must follow the target."""
+    import copy
+
+    from oc_imitation.imitate import Imitation
+
+    if upper_j3 is not None:
+        arm = copy.copy(arm)
+        arm.upper = arm.upper.copy()
+        arm.upper[arm.joint_index("j3")] = upper_j3
+    N = 60
+    signals = tuple(Signal(f"j{i}", "joint", 6.2, 0.005) for i in (1, 2, 3))
+    cov = np.tile(np.diag([0.0, 0.6**2, 0.6**2]), (N, 1, 1))
+    prior = np.tile([STILL, 0.0, 0.05], (N, 1))  # nearly straight
+    x_d = np.tile(arm.forward(prior[0]), (N, 1))
+    x_d[:, 0] -= 0.08
+    x_d[:, 1] += np.linspace(-0.1, 0.1, N)
+    imitation = Imitation(arm, signals, {"hand": "hand"}, np.zeros(3), np.zeros(3),
+                          np.zeros((N, 3)), [], np.zeros((N, 3)), {"o": np.zeros(3)}, 1 / 15,
+                          "daqp", weights_over_time=np.ones((N, 3)), covariance=cov, n_demos=5)
+    return arm, imitation, prior, x_d
+
+
+@pytest.mark.parametrize("upper_j3", [None, 1.8])
+def test_the_conditioned_posture_follows_one_mode_of_the_posterior_in_time(arm, upper_j3):
+    """Several postures put the hand on each target (elbow up or down, the long way round):
+    Gauss-Newton from the prior at each instant on its own leapt to the limits (6.2 rad in one
+    sample) and stayed there, 20 cm off. The posture must change between two samples by no
+    more than the robot moves in one control period (v dt), and each instant must be a mode
+    of its own posterior: theta - theta_d = Sigma J^T (R^-1 (x_d - FK(theta)) - mu e_j), with
+    mu >= 0 the multiplier of a joint held at its upper limit (the bounded problem's KKT)."""
+    from oc_imitation.imitate.imitation import conditioned_posture
+
+    arm, imitation, prior, x_d = _swept(arm, upper_j3)
+    resolution = 0.002
+    theta = conditioned_posture(imitation, prior, x_d, [0, 1, 2], np.full(3, resolution))
+    v_dt = arm.velocity_limit * imitation.dt
+    assert np.all(np.abs(np.diff(theta, axis=0)) <= v_dt)
+    assert np.all((theta >= arm.lower) & (theta <= arm.upper))
+    S = imitation.covariance[0]
+    j3 = arm.joint_index("j3")
+    n_held = 0
+    for t in range(len(theta)):
+        x, J = arm.forward_and_jacobian(theta[t])
+        pull = S @ J.T @ (x_d[t] - x) / resolution**2
+        if theta[t, j3] >= arm.upper[j3] - 1e-12:  # held: a multiplier mu >= 0 closes the gap
+            n_held += 1
+            mu = (pull - (theta[t] - prior[t]))[j3] / S[j3, j3]
+            assert mu >= 0
+            pull[j3] -= S[j3, j3] * mu
+        np.testing.assert_allclose(theta[t] - prior[t], pull, rtol=1e-4, atol=1e-6)
+    # free, the hand reaches every target; bounded, the limit holds part of the sweep
+    if upper_j3 is None:
+        hand = np.array([arm.forward(q) for q in theta])
+        assert np.linalg.norm(hand - x_d, axis=1).max() < 2 * resolution
+    else:
+        assert 0 < n_held < len(theta)

@@ -36,6 +36,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ..control.limits import JointLimits
 from ..control.reproduce import Desired, TaskWeights
 from ..demonstrations.dataset import AXES, HANDS, TASK_OBJECT, Signal
 from ..kinematics.robot import Robot
@@ -327,9 +328,13 @@ def _desired_over_time(imitation: Imitation,
     return Desired(theta_d, x_d), TaskWeights(w_theta, w_x, rho_theta, rho_x)
 
 
-#: Gauss-Newton steps of :func:`conditioned_posture` (the hand targets are a few cm from the
-#: retrieved posture's hand; the steps stop earlier once they no longer move the posture).
-CONDITION_STEPS = 10
+#: Gauss-Newton steps of :func:`conditioned_posture` at one instant (the hand targets are a few
+#: cm from the retrieved posture's hand; the steps stop earlier once they no longer move it).
+CONDITION_STEPS = 30
+#: Halvings of a Gauss-Newton step that does not lower the posterior's energy.
+BACKTRACKS = 8
+#: Largest change of a joint in one Gauss-Newton step of :func:`conditioned_posture` [rad].
+MAX_STEP = 0.3
 
 
 def conditioned_posture(imitation: Imitation, theta_d: np.ndarray, x_d: np.ndarray,
@@ -344,25 +349,46 @@ def conditioned_posture(imitation: Imitation, theta_d: np.ndarray, x_d: np.ndarr
     angles varied between them with the objects, in the joints and the proportions of the
     phase's covariance :math:`\Sigma_\theta(t)`
     (:func:`~oc_imitation.metric.timevarying.phase_covariance`). With the posture
-    :math:`\theta \sim \mathcal N(\theta_d, \Sigma_\theta)` and the hand at x_d,
-    :math:`x_d = \mathrm{FK}(\theta) + \varepsilon`, :math:`\varepsilon \sim \mathcal N(0, R)`
-    with R the uncertainty of the target itself (:func:`desired_at` passes the tracker's
-    resolution / sqrt(n_demos): x_d is the phases' median over the demonstrations, each
-    sample measured to the resolution; the resolution itself, the accuracy of one sample,
-    left the posture up to 13 mm short where the demonstrations varied it little and Eq. 6
-    split the rest), the posture returned is the posterior's mode
-    (the Gaussian conditioning of GMR, with the robot's forward kinematics as the link
-    between posture and hand), by Gauss-Newton (iterated Kalman) steps
+    :math:`\theta \sim \mathcal N(\theta_d, \Sigma_\theta)` within the joint limits and the
+    hand at x_d, :math:`x_d = \mathrm{FK}(\theta) + \varepsilon`,
+    :math:`\varepsilon \sim \mathcal N(0, R)` with R the uncertainty of the target itself
+    (:func:`desired_at` passes the tracker's resolution / sqrt(n_demos): x_d is the phases'
+    median over the demonstrations, each sample measured to the resolution; the resolution
+    itself, the accuracy of one sample, left the posture up to 13 mm short where the
+    demonstrations varied it little and Eq. 6 split the rest), the posture returned at each
+    instant is a mode of the posterior (the Gaussian conditioning of GMR, with the robot's
+    forward kinematics as the link between posture and hand), the minimum of
 
     .. math::
-        \theta_{i+1} = \theta_d + \Sigma_\theta J_i^T (J_i \Sigma_\theta J_i^T + R)^{-1}
-        \left(x_d - \mathrm{FK}(\theta_i) - J_i (\theta_d - \theta_i)\right).
+        E(\theta) = (\theta - \theta_d)^T \Sigma_\theta^+ (\theta - \theta_d)
+        + (x_d - \mathrm{FK}(\theta))^T R^{-1} (x_d - \mathrm{FK}(\theta)),
+        \quad \theta_{lower} \le \theta \le \theta_{upper},
 
-    The joints that varied with the objects take the displacement, a joint the
-    demonstrations kept still keeps its angle, and the posture's components that do not move
-    the hand stay as demonstrated; a hand direction no varied joint moves stays where it is
-    (R bounds the step). A joint the step takes past a limit is put at the limit and held
-    there for the next steps (an active set). The weights W(t) are not changed.
+    by Gauss-Newton (iterated Kalman) steps
+
+    .. math::
+        \theta_{i+1} = \theta_d + \Sigma_\theta H_i^T (H_i \Sigma_\theta H_i^T + R_a)^{+}
+        \left(y - h(\theta_i) - H_i (\theta_d - \theta_i)\right),
+
+    where h stacks FK and the joints held at a limit (an exact, noise-free observation of
+    each: the Gaussian is conditioned on the limit, so the joints it correlates with take
+    their share), R_a is R bordered by zeros. A joint a step takes past a limit is held; a held
+    joint whose multiplier (its row of the bracketed solve) pulls it back inside is released
+    (the bounded problem's KKT conditions). Each step is halved until it lowers E.
+
+    FK makes the posterior multimodal where the demonstrations varied the posture widely
+    (several postures put the hand on the target), and steps from the prior at each instant
+    on its own can land in one mode at t and another at t + 1: on pick-place the posture
+    jumped by up to 2 rad in one sample, which the controller cannot follow. The modes are
+    therefore followed in time: every instant is solved from its prior at once, and where
+    the posture then changes between two samples by more than the robot's velocity limit
+    allows in one control period (v dt, :class:`~oc_imitation.control.limits.JointLimits`;
+    no limit: no check), the instant is solved again from the previous instant's posture
+    (continuation: the mode the posture is on, as long as it exists). The joints that varied
+    with the objects take the displacement, a joint the demonstrations kept still keeps its
+    angle, and the posture's components that do not move the hand stay as demonstrated; a
+    hand direction no varied joint moves stays where it is (R bounds the step). The weights
+    W(t) are not changed.
 
     Parameters
     ----------
@@ -389,34 +415,95 @@ def conditioned_posture(imitation: Imitation, theta_d: np.ndarray, x_d: np.ndarr
     joints = [robot.joint_index(signals[c].name) for c in cols]
     R = np.diag(np.asarray(resolution, dtype=float) ** 2)
     N = len(theta_d)
-    # every step of the trajectory at once (one batched kinematics pass and one stacked
-    # pseudo-inverse per Gauss-Newton step); a step stops moving once it has converged
     S = np.zeros((N, robot.n, robot.n))
     S[:, np.array(joints)[:, None], np.array(joints)[None, :]] = cov[:, cols][:, :, cols]
-    prior = np.array(theta_d, dtype=float)
-    theta = prior.copy()
-    active = np.ones(N, dtype=bool)
-    for _ in range(CONDITION_STEPS):
-        idx = np.flatnonzero(active)
-        if not len(idx):
-            break
-        x, J = robot.forward_and_jacobian_batch(theta[idx])
-        J = J[:, hand_rows]
-        JS = J @ S[idx]
-        innovation = (x_d[idx][:, hand_rows] - x[:, hand_rows]
-                      - np.einsum("bij,bj->bi", J, prior[idx] - theta[idx]))
-        # pseudo-inverse (least squares): with no varied joint and a zero resolution the
-        # system is singular
-        gain = np.linalg.pinv(JS @ J.transpose(0, 2, 1) + R)
-        new = prior[idx] + np.einsum("bji,bj->bi", JS, np.einsum("bij,bj->bi", gain, innovation))
-        held = (new < robot.lower) | (new > robot.upper)
-        if held.any():  # at a limit from now on: no variance, the limit as its prior
-            new = np.clip(new, robot.lower, robot.upper)
-            b, j = np.nonzero(held)
-            prior[idx[b], j] = new[b, j]
-            S[idx[b], j, :] = 0.0
-            S[idx[b], :, j] = 0.0
-        moved = np.abs(new - theta[idx]).max(axis=1)
-        theta[idx] = new
-        active[idx[moved < 1e-9]] = False
+    prior = np.asarray(theta_d, dtype=float)
+    problem = _Posterior(robot, prior, S, np.linalg.pinv(S, hermitian=True),
+                         np.asarray(x_d, dtype=float)[:, hand_rows], list(hand_rows), R)
+    # every instant at once (one batched kinematics pass per step), each from its prior
+    theta = problem.mode(np.arange(N), prior)
+    v_dt = JointLimits(robot.lower, robot.upper, robot.velocity_limit, imitation.dt).v_dt
+    for t in range(1, N):  # a jump the robot cannot follow: the previous instant's mode
+        if np.any(np.abs(theta[t] - theta[t - 1]) > v_dt):
+            theta[t] = problem.mode(np.array([t]), theta[t - 1:t])[0]
     return theta
+
+
+class _Posterior(NamedTuple):
+    """The posteriors of :func:`conditioned_posture`, one per instant (arrays by instant)."""
+
+    robot: Robot
+    prior: np.ndarray  # (N, n) theta_d
+    S: np.ndarray  # (N, n, n) Sigma_theta
+    S_pinv: np.ndarray  # (N, n, n)
+    goal: np.ndarray  # (N, k) x_d's described rows
+    rows: list[int]
+    R: np.ndarray  # (k, k)
+
+    def energy(self, idx: np.ndarray, theta: np.ndarray, R_inv: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """E(theta) of the instants ``idx``, shape (B,), with FK and J at theta."""
+        d = theta - self.prior[idx]
+        x, J = self.robot.forward_and_jacobian_batch(theta)
+        gap = self.goal[idx] - x[:, self.rows]
+        return (np.einsum("bi,bij,bj->b", d, self.S_pinv[idx], d)
+                + np.einsum("bi,ij,bj->b", gap, R_inv, gap)), x, J[:, self.rows]
+
+    def mode(self, idx: np.ndarray, start: np.ndarray) -> np.ndarray:
+        """The modes reached from ``start`` (B, n) at the instants ``idx``, shape (B, n)."""
+        robot, S, prior = self.robot, self.S[idx], self.prior[idx]
+        goal, rows = self.goal[idx], self.rows
+        B, n = start.shape
+        k = len(rows)
+        # the start within the prior's support (a joint with no variance at its angle there)
+        theta = prior + np.einsum("bij,bj->bi", S @ self.S_pinv[idx], start - prior)
+        theta = np.clip(theta, robot.lower, robot.upper)
+        R_inv = np.linalg.inv(self.R)
+        E, x, J = self.energy(idx, theta, R_inv)
+        R_a = np.zeros((k + n, k + n))
+        R_a[:k, :k] = self.R
+        held = np.zeros((B, n), dtype=bool)
+        limit = np.zeros((B, n))
+        eye = np.eye(n)
+        live = np.arange(B)  # the instants still moving
+        for _ in range(CONDITION_STEPS):
+            th, pr, on = theta[live], prior[live], held[live]
+            innovation = goal[live] - x[live] - np.einsum("bij,bj->bi", J[live], pr - th)
+            if on.any():  # the held joints as observations of their limits
+                H = np.concatenate([J[live], on[:, :, None] * eye], axis=1)
+                innovation = np.concatenate([innovation, on * (limit[live] - pr)], axis=1)
+                noise = R_a
+            else:
+                H, noise = J[live], self.R
+            HS = H @ S[live]
+            # pseudo-inverse (least squares): with no varied joint and a zero resolution the
+            # system is singular, and a row of a joint not held is zero
+            gain = np.linalg.pinv(HS @ H.transpose(0, 2, 1) + noise, hermitian=True)
+            nu = np.einsum("bij,bj->bi", gain, innovation)
+            step = pr + np.einsum("bji,bj->bi", HS, nu) - th
+            # the limits' multipliers, signed: a held joint they pull inside is let go
+            pull = nu[:, k:] if on.any() else np.zeros_like(th)
+            release = on & np.where(limit[live] >= robot.upper, pull > 0, pull < 0)
+            over = (th + step > robot.upper) & ~on
+            under = (th + step < robot.lower) & ~on
+            limit[live] = np.where(over, robot.upper, np.where(under, robot.lower, limit[live]))
+            held[live] = (on & ~release) | over | under
+            # a trust region: FK is far from linear over larger steps, and a long first step
+            # from the prior lands in a far mode (or at the limits) as often as in the near one
+            alpha = np.minimum(1.0, MAX_STEP / np.maximum(np.abs(step).max(axis=1), 1e-300))
+            for _ in range(BACKTRACKS):
+                trial = np.clip(th + alpha[:, None] * step, robot.lower, robot.upper)
+                E_trial, x_trial, J_trial = self.energy(idx[live], trial, R_inv)
+                worse = E_trial > E[live] * (1 + 1e-12) + 1e-12  # beyond rounding
+                if not worse.any():
+                    break
+                alpha = np.where(worse, 0.5 * alpha, alpha)
+            keep = ~worse  # no decrease: converged there
+            moved = np.where(keep, np.abs(trial - th).max(axis=1), 0.0)
+            better = live[keep]
+            theta[better], E[better] = trial[keep], E_trial[keep]
+            x[better], J[better] = x_trial[keep], J_trial[keep]
+            live = live[(moved > 1e-8) | (release | over | under).any(axis=1)]
+            if not len(live):
+                break
+        return theta
