@@ -335,6 +335,9 @@ CONDITION_STEPS = 30
 BACKTRACKS = 8
 #: Largest change of a joint in one Gauss-Newton step of :func:`conditioned_posture` [rad].
 MAX_STEP = 0.3
+#: A Gauss-Newton step moving no joint by more than this has converged [rad] (the steps
+#: converge linearly where the hand cannot reach its target: well below the encoders' 5e-3).
+TOLERANCE = 1e-8
 
 
 def conditioned_posture(imitation: Imitation, theta_d: np.ndarray, x_d: np.ndarray,
@@ -413,7 +416,8 @@ def conditioned_posture(imitation: Imitation, theta_d: np.ndarray, x_d: np.ndarr
     if not cols or not hand_rows:
         return theta_d
     joints = [robot.joint_index(signals[c].name) for c in cols]
-    R = np.diag(np.asarray(resolution, dtype=float) ** 2)
+    # a target known exactly (zero resolution) as known to a micron: E stays finite
+    R = np.diag(np.maximum(np.asarray(resolution, dtype=float), 1e-6) ** 2)
     N = len(theta_d)
     S = np.zeros((N, robot.n, robot.n))
     S[:, np.array(joints)[:, None], np.array(joints)[None, :]] = cov[:, cols][:, :, cols]
@@ -469,20 +473,23 @@ class _Posterior(NamedTuple):
         for _ in range(CONDITION_STEPS):
             th, pr, on = theta[live], prior[live], held[live]
             innovation = goal[live] - x[live] - np.einsum("bij,bj->bi", J[live], pr - th)
-            if on.any():  # the held joints as observations of their limits
+            bordered = bool(on.any())
+            if bordered:  # the held joints as observations of their limits
                 H = np.concatenate([J[live], on[:, :, None] * eye], axis=1)
                 innovation = np.concatenate([innovation, on * (limit[live] - pr)], axis=1)
                 noise = R_a
             else:
                 H, noise = J[live], self.R
             HS = H @ S[live]
-            # pseudo-inverse (least squares): with no varied joint and a zero resolution the
-            # system is singular, and a row of a joint not held is zero
-            gain = np.linalg.pinv(HS @ H.transpose(0, 2, 1) + noise, hermitian=True)
-            nu = np.einsum("bij,bj->bi", gain, innovation)
+            M = HS @ H.transpose(0, 2, 1) + noise
+            if bordered:  # least squares: the row of a joint not held is zero, and a held
+                # joint with no variance has nothing to observe
+                nu = np.einsum("bij,bj->bi", np.linalg.pinv(M, hermitian=True), innovation)
+            else:  # R > 0: positive definite
+                nu = np.linalg.solve(M, innovation[..., None])[..., 0]
             step = pr + np.einsum("bji,bj->bi", HS, nu) - th
             # the limits' multipliers, signed: a held joint they pull inside is let go
-            pull = nu[:, k:] if on.any() else np.zeros_like(th)
+            pull = nu[:, k:] if bordered else np.zeros_like(th)
             release = on & np.where(limit[live] >= robot.upper, pull > 0, pull < 0)
             over = (th + step > robot.upper) & ~on
             under = (th + step < robot.lower) & ~on
@@ -503,7 +510,7 @@ class _Posterior(NamedTuple):
             better = live[keep]
             theta[better], E[better] = trial[keep], E_trial[keep]
             x[better], J[better] = x_trial[keep], J_trial[keep]
-            live = live[(moved > 1e-8) | (release | over | under).any(axis=1)]
+            live = live[(moved > TOLERANCE) | (release | over | under).any(axis=1)]
             if not len(live):
                 break
         return theta
