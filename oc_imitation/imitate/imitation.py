@@ -456,61 +456,86 @@ class _Posterior(NamedTuple):
     def mode(self, idx: np.ndarray, start: np.ndarray) -> np.ndarray:
         """The modes reached from ``start`` (B, n) at the instants ``idx``, shape (B, n)."""
         robot, S, prior = self.robot, self.S[idx], self.prior[idx]
-        goal, rows = self.goal[idx], self.rows
         B, n = start.shape
-        k = len(rows)
         # the start within the prior's support (a joint with no variance at its angle there)
         theta = prior + np.einsum("bij,bj->bi", S @ self.S_pinv[idx], start - prior)
         theta = np.clip(theta, robot.lower, robot.upper)
         R_inv = np.linalg.inv(self.R)
         E, x, J = self.energy(idx, theta, R_inv)
-        R_a = np.zeros((k + n, k + n))
-        R_a[:k, :k] = self.R
-        held = np.zeros((B, n), dtype=bool)
-        limit = np.zeros((B, n))
-        eye = np.eye(n)
+        held = np.zeros((B, n), dtype=bool)  # the active set, carried from step to step
+        limit = np.zeros((B, n))  # the limit each held joint is held at
         live = np.arange(B)  # the instants still moving
         for _ in range(CONDITION_STEPS):
-            th, pr, on = theta[live], prior[live], held[live]
-            innovation = goal[live] - x[live] - np.einsum("bij,bj->bi", J[live], pr - th)
-            bordered = bool(on.any())
-            if bordered:  # the held joints as observations of their limits
-                H = np.concatenate([J[live], on[:, :, None] * eye], axis=1)
-                innovation = np.concatenate([innovation, on * (limit[live] - pr)], axis=1)
-                noise = R_a
-            else:
-                H, noise = J[live], self.R
-            HS = H @ S[live]
-            M = HS @ H.transpose(0, 2, 1) + noise
-            if bordered:  # least squares: the row of a joint not held is zero, and a held
-                # joint with no variance has nothing to observe
-                nu = np.einsum("bij,bj->bi", np.linalg.pinv(M, hermitian=True), innovation)
-            else:  # R > 0: positive definite
-                nu = np.linalg.solve(M, innovation[..., None])[..., 0]
-            step = pr + np.einsum("bji,bj->bi", HS, nu) - th
-            # the limits' multipliers, signed: a held joint they pull inside is let go
-            pull = nu[:, k:] if bordered else np.zeros_like(th)
-            release = on & np.where(limit[live] >= robot.upper, pull > 0, pull < 0)
-            over = (th + step > robot.upper) & ~on
-            under = (th + step < robot.lower) & ~on
-            limit[live] = np.where(over, robot.upper, np.where(under, robot.lower, limit[live]))
-            held[live] = (on & ~release) | over | under
+            th = theta[live]
+            step, held[live], limit[live] = self.bounded_step(idx[live], th, x[live], J[live],
+                                                              held[live], limit[live])
             # a trust region: FK is far from linear over larger steps, and a long first step
             # from the prior lands in a far mode (or at the limits) as often as in the near one
             alpha = np.minimum(1.0, MAX_STEP / np.maximum(np.abs(step).max(axis=1), 1e-300))
-            for _ in range(BACKTRACKS):
-                trial = np.clip(th + alpha[:, None] * step, robot.lower, robot.upper)
-                E_trial, x_trial, J_trial = self.energy(idx[live], trial, R_inv)
-                worse = E_trial > E[live] * (1 + 1e-12) + 1e-12  # beyond rounding
+            trial = np.clip(th + alpha[:, None] * step, robot.lower, robot.upper)
+            E_trial, x_trial, J_trial = self.energy(idx[live], trial, R_inv)
+            worse = E_trial > E[live] * (1 + 1e-12) + 1e-12  # beyond rounding
+            for _ in range(BACKTRACKS):  # halve the steps that raised E
                 if not worse.any():
                     break
-                alpha = np.where(worse, 0.5 * alpha, alpha)
+                w = np.flatnonzero(worse)
+                alpha[w] *= 0.5
+                trial[w] = np.clip(th[w] + alpha[w, None] * step[w], robot.lower, robot.upper)
+                E_trial[w], x_trial[w], J_trial[w] = self.energy(idx[live[w]], trial[w], R_inv)
+                worse[w] = E_trial[w] > E[live[w]] * (1 + 1e-12) + 1e-12
             keep = ~worse  # no decrease: converged there
             moved = np.where(keep, np.abs(trial - th).max(axis=1), 0.0)
             better = live[keep]
             theta[better], E[better] = trial[keep], E_trial[keep]
             x[better], J[better] = x_trial[keep], J_trial[keep]
-            live = live[(moved > TOLERANCE) | (release | over | under).any(axis=1)]
+            live = live[moved > TOLERANCE]
             if not len(live):
                 break
         return theta
+
+    def bounded_step(self, idx: np.ndarray, theta: np.ndarray, x: np.ndarray, J: np.ndarray,
+                     held: np.ndarray, limit: np.ndarray
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The Gauss-Newton step at ``theta`` (B, n) within the joint limits, its active set
+        ``held`` (B, n) and the limits they are held at ``limit`` (B, n).
+
+        The linearised problem is a Gaussian conditioning with the held joints as noise-free
+        observations of their limits; the set is updated until consistent (every joint
+        inside or held, every held joint's multiplier pulling it outwards; the primal-dual
+        active set method, at most 2 n + 1 rounds), starting from the last step's set. A
+        joint with no variance cannot move and is never held.
+        """
+        robot, S, prior = self.robot, self.S[idx], self.prior[idx]
+        k, n = len(self.rows), theta.shape[1]
+        gap = self.goal[idx] - x - np.einsum("bij,bj->bi", J, prior - theta)
+        movable = np.diagonal(S, axis1=1, axis2=2) > 0
+        R_a = np.zeros((k + n, k + n))
+        R_a[:k, :k] = self.R
+        eye = np.eye(n)
+        for _ in range(2 * n + 1):
+            if held.any():
+                H = np.concatenate([J, held[:, :, None] * eye], axis=1)
+                HS = H @ S
+                # the row of a joint not held is zero: a 1 on its diagonal leaves its
+                # multiplier 0 (its innovation is 0) and the system regular
+                M = HS @ H.transpose(0, 2, 1) + R_a
+                M[:, k:, k:] += np.eye(n) * ~held[:, None, :]
+                innovation = np.concatenate([gap, held * (limit - prior)], axis=1)
+                try:
+                    nu = np.linalg.solve(M, innovation[..., None])[..., 0]
+                except np.linalg.LinAlgError:  # held joints varied only together
+                    nu = np.einsum("bij,bj->bi", np.linalg.pinv(M, hermitian=True), innovation)
+                pull = nu[:, k:]  # the limits' multipliers, signed
+            else:  # R > 0: positive definite
+                HS = J @ S
+                nu = np.linalg.solve(HS @ J.transpose(0, 2, 1) + self.R, gap[..., None])[..., 0]
+                pull = np.zeros_like(theta)
+            target = prior + np.einsum("bji,bj->bi", HS, nu)
+            release = held & np.where(limit >= robot.upper, pull > 0, pull < 0)
+            free = movable & ~held  # past a limit beyond rounding
+            over, under = free & (target > robot.upper + 1e-12), free & (target < robot.lower - 1e-12)
+            if not (release | over | under).any():
+                break
+            limit = np.where(over, robot.upper, np.where(under, robot.lower, limit))
+            held = (held & ~release) | over | under
+        return target - theta, held, limit
