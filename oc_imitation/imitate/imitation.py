@@ -375,14 +375,17 @@ def conditioned_posture(imitation: Imitation, theta_d: np.ndarray, x_d: np.ndarr
 
     where h stacks FK and the joints held at a limit (an exact, noise-free observation of
     each: the Gaussian is conditioned on the limit, so the joints it correlates with take
-    their share), R_a is R bordered by zeros. A joint a step takes past a limit is held; a held
-    joint whose multiplier (its row of the bracketed solve) pulls it back inside is released
-    (the bounded problem's KKT conditions). Each step is halved until it lowers E.
+    their share), R_a is R bordered by zeros. A joint the step takes past a limit is held; a
+    held joint whose multiplier (its row of the bracketed solve) pulls it back inside is let
+    go, until the set agrees with its step (the KKT conditions of the linearised bounded
+    problem). A step moves no joint by more than :data:`MAX_STEP` (a trust region) and is
+    halved until it lowers E.
 
     FK makes the posterior multimodal where the demonstrations varied the posture widely
-    (several postures put the hand on the target), and steps from the prior at each instant
-    on its own can land in one mode at t and another at t + 1: on pick-place the posture
-    jumped by up to 2 rad in one sample, which the controller cannot follow. The modes are
+    (several postures put the hand on the target), and full steps from the prior at each
+    instant on its own landed in one mode at t and another at t + 1, or at the limits: on
+    pick-place the posture jumped by up to 2.4 rad in one sample (the old clip-and-hold
+    steps), which the controller cannot follow. The modes are
     therefore followed in time: every instant is solved from its prior at once, and where
     the posture then changes between two samples by more than the robot's velocity limit
     allows in one control period (v dt, :class:`~oc_imitation.control.limits.JointLimits`;
