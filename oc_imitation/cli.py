@@ -404,6 +404,10 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     if summary["dropped_signals"]:
         print(f"oc-imitation: {args.robot} cannot imitate {len(summary['dropped_signals'])} "
               f"signal(s), dropped: {', '.join(summary['dropped_signals'])}", file=sys.stderr)
+    if summary["continuous_joints"]:
+        print(f"oc-imitation: {args.robot}: continuous joint(s) held within limits: " + ", ".join(
+            f"{j} [{lo:.3g}, {hi:.3g}] rad" for j, (lo, hi) in summary["continuous_joints"].items()),
+            file=sys.stderr)
     write_dispatch(dispatch, args.out, summary)
     sm = summary["smoothing"]
     if sm["max_deviation_rad"] > DEVIATION_WARNING:

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from oc_imitation import Robot
+from oc_imitation.kinematics.robot import CONTINUOUS_RANGE, continuous_joint_limits
 
 from tests.support import ROBOTS
 from tests.support.robots import PANDA, erd
@@ -71,3 +72,41 @@ def test_planar_arms_differ_in_embodiment_but_share_reach() -> None:
     straight = np.zeros(2)
     assert np.linalg.norm(demonstrator.forward(straight)) == pytest.approx(0.55)
     assert np.linalg.norm(imitator.forward(straight)) == pytest.approx(0.55)
+
+
+_TWO_CONTINUOUS = """<robot name="two"><link name="base"/><link name="upper"/><link name="hand"/>
+<joint name="shoulder" type="continuous"><parent link="base"/><child link="upper"/>
+  <axis xyz="0 0 1"/></joint>
+<joint name="elbow" type="continuous"><parent link="upper"/><child link="hand"/>
+  <origin xyz="0.3 0 0.05" rpy="0.3 0 0"/><axis xyz="0 1 1"/>
+  <limit lower="-6.28" upper="6.28" effort="1" velocity="2"/></joint>
+<link name="tip"/><joint name="tool" type="fixed"><parent link="hand"/><child link="tip"/>
+  <origin xyz="0.25 0 0"/></joint></robot>"""
+
+
+def test_continuous_joints_become_revolute_with_the_same_kinematics(tmp_path) -> None:
+    """A continuous joint (Pinocchio: cos and sin of its angle) is one angle within the
+    URDF's own <limit lower upper>, else [-pi, pi]; the tip's position and Jacobian are
+    those of Pinocchio's own continuous model at (cos q, sin q), and the velocity limit is
+    kept (none given: 0, which the controller reads as no limit)."""
+    import pinocchio as pin
+    urdf = tmp_path / "two.urdf"
+    urdf.write_text(_TWO_CONTINUOUS)
+    robot = Robot.from_urdf(urdf, ["tip"])
+    assert robot.joint_names == ["shoulder", "elbow"]
+    np.testing.assert_allclose(robot.lower, [CONTINUOUS_RANGE[0], -6.28])
+    np.testing.assert_allclose(robot.upper, [CONTINUOUS_RANGE[1], 6.28])
+    np.testing.assert_allclose(robot.velocity_limit, [0.0, 2.0])
+    assert continuous_joint_limits(urdf) == {"shoulder": CONTINUOUS_RANGE,
+                                             "elbow": (-6.28, 6.28)}
+    own = pin.buildModelFromUrdf(str(urdf))
+    assert own.nq == 4 and own.nv == 2
+    data, tip = own.createData(), own.getFrameId("tip")
+    for q in np.random.default_rng(3).uniform(-6.0, 6.0, size=(8, 2)):
+        c = np.concatenate([[np.cos(a), np.sin(a)] for a in q])
+        pin.computeJointJacobians(own, data, c)
+        pin.framesForwardKinematics(own, data, c)
+        J = pin.getFrameJacobian(own, data, tip, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)[:3]
+        np.testing.assert_allclose(robot.forward(q), data.oMf[tip].translation, atol=1e-12)
+        np.testing.assert_allclose(robot.jacobian(q), J, atol=1e-12)
+    _assert_jacobian_matches_finite_differences(robot, seed=5)

@@ -19,6 +19,7 @@ import pinocchio as pin
 import pytest
 
 from oc_imitation.cli import main
+from oc_imitation.exceptions import RobotError
 from oc_imitation.imitate.reproduction import APPROACH
 from oc_imitation.kinematics.robot import Robot, read_urdf
 from oc_imitation.model import TaskModel
@@ -274,19 +275,73 @@ def test_a_model_without_hand_signals_is_refused(tmp_path, capsys) -> None:
     assert not (tmp_path / "o").exists()
 
 
-def test_a_chain_with_an_unbounded_joint_is_refused_in_one_line(runs, tmp_path, capsys) -> None:
-    """PR2's arm rolls its forearm and wrist on unbounded (continuous) joints, which the
-    controller cannot hold; its wheels and other joints outside the chain are locked first,
-    so the message names only the arm's two."""
-    root, _ = runs
-    code = main(["reproduce", str(root / "F" / "model.npz"), "--robot",
-                 str(erd("pr2_description/urdf/pr2.urdf")), "--end-effector",
-                 "r_hand=r_gripper_tool_frame", "--out", str(tmp_path / "o")])
-    err = capsys.readouterr().err.strip().splitlines()
-    assert code == 2 and len(err) == 1
-    assert "not r_forearm_roll_joint, r_wrist_roll_joint (unbounded or multi-degree)" in err[0]
-    assert err[0].endswith("make them revolute with finite <limit lower upper> in the URDF")
-    assert not (tmp_path / "o").exists()
+def test_continuous_joints_in_the_chain_are_held_within_limits_and_stir_the_same(
+        runs, tmp_path, capsys) -> None:
+    """PR2's arm rolls its forearm and wrist on continuous joints (Pinocchio: the (cos, sin)
+    of each angle). They are made revolute within [-pi, pi] (the URDF gives no range) and
+    said so on stderr and in reproduction.json; the wheels and other joints outside the
+    chain are locked. Independent check: the hand's path by FK of trajectory.csv on PR2's
+    own Pinocchio model, continuous joints and all, relative to the pan, is HOAP-2's
+    stirring within a few mm."""
+    root, urdfs = runs
+    urdf = erd("pr2_description/urdf/pr2.urdf")
+    out = tmp_path / "pr2"
+    code = main(["reproduce", str(root / "F" / "model.npz"), "--robot", str(urdf),
+                 "--end-effector", "r_hand=r_gripper_tool_frame", "--object",
+                 "pan=0.6,-0.2,0.8", "--out", str(out)])
+    err = capsys.readouterr().err
+    assert code == 0
+    header, table, info = _read(out)
+    rolls = {"r_forearm_roll_joint", "r_wrist_roll_joint"}
+    assert set(info["continuous_joints"]) == rolls
+    for lo, hi in info["continuous_joints"].values():
+        assert (lo, hi) == pytest.approx((-np.pi, np.pi))
+    assert "continuous joint(s) held within limits: r_forearm_roll_joint [-3.14, 3.14] rad" in err
+    n = (len(header) - 1) // 3
+    for k, name in enumerate(header[1:1 + n]):
+        if name in rolls:
+            assert np.all(np.abs(table[:, 1 + k]) <= np.pi + 1e-9)
+    full = pin.buildModelFromUrdf(str(urdf))
+    data, hand = full.createData(), full.getFrameId("r_gripper_tool_frame")
+    assert {full.joints[full.getJointId(j)].nq for j in rolls} == {2}  # (cos, sin)
+    q = pin.neutral(full)
+    for name, value in info["locked_joints"].items():
+        j = full.joints[full.getJointId(name)]
+        if j.nq == 1:
+            q[j.idx_q] = value
+        else:
+            q[j.idx_q:j.idx_q + 2] = np.cos(value), np.sin(value)
+    path = []
+    for row in table:
+        for k, name in enumerate(header[1:1 + n]):
+            j = full.joints[full.getJointId(name)]
+            if j.nq == 1:
+                q[j.idx_q] = row[1 + k]
+            else:
+                q[j.idx_q:j.idx_q + 2] = np.cos(row[1 + k]), np.sin(row[1 + k])
+        pin.framesForwardKinematics(full, data, q)
+        path.append(data.oMf[hand].translation - np.array(info["objects"]["pan"]))
+    t_h, x_h, info_h = _hands(root / "fondue-hoap2", urdfs["fondue-hoap2"])
+    span = 0.85 * TaskModel.load(root / "F" / "model.npz").duration_
+
+    def rms(a: np.ndarray, b: np.ndarray) -> float:
+        return float(np.sqrt(np.mean(np.sum((a - b) ** 2, axis=1))))
+
+    hoap, pr2 = _aligned((t_h, x_h[:, :3] - np.array(info_h["objects"]["pan"])),
+                         (table[:, 0], np.array(path)), span, rms)
+    assert rms(hoap, pr2) < 6e-3, f"RMS {rms(hoap, pr2) * 1e3:.1f} mm"
+
+
+def test_a_chain_with_a_multi_degree_joint_is_refused(tmp_path) -> None:
+    """A planar joint (three degrees of freedom) in the hand's chain is refused by name."""
+    urdf = tmp_path / "planar.urdf"
+    urdf.write_text("""<robot name="p"><link name="base"/><link name="a"/><link name="hand"/>
+<joint name="slide" type="planar"><parent link="base"/><child link="a"/><axis xyz="0 0 1"/></joint>
+<joint name="j" type="revolute"><parent link="a"/><child link="hand"/><origin xyz="0.3 0 0"/>
+<axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint></robot>""")
+    with pytest.raises(RobotError) as info:
+        Robot.from_urdf(urdf, ["hand"])
+    assert "not slide (more than one degree of freedom)" in str(info.value)
 
 
 def test_a_urdf_whose_joint_and_link_share_a_name_reproduces(runs, tmp_path) -> None:

@@ -185,6 +185,7 @@ def dispatch_summary(dispatch: Dispatch, model_path: str, robot: str) -> dict:
         "objects": {name: [_number(a) for a in pos] for name, pos in dispatch.objects.items()},
         "dropped_signals": list(p.dropped_signals),
         "locked_joints": {j: _number(v) for j, v in p.locked.items()},
+        "continuous_joints": {j: [lo, hi] for j, (lo, hi) in p.continuous.items()},
         "joints": list(joints),
         "weights": ("constant" if dispatch.imitation.weights_over_time is None
                     else "time-varying"),

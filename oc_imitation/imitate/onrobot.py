@@ -24,7 +24,8 @@ import numpy as np
 import pinocchio as pin
 
 from ..exceptions import InputError, RobotError
-from ..kinematics.robot import Robot, chain_joints, middle_of_range, read_urdf, reduced_model
+from ..kinematics.robot import (Robot, chain_joints, continuous_joint_limits, middle_of_range,
+                                read_urdf, reduced_model)
 
 
 class Placement(NamedTuple):
@@ -40,10 +41,13 @@ class Placement(NamedTuple):
     dropped_signals : list of str
         Signals this robot cannot imitate (a joint it lacks, an end effector with no frame).
     locked : dict of str to float
-        Joints locked at the start posture [rad or m] (an unbounded revolute joint by its
-        angle; NaN for a joint of more than one degree of freedom).
+        Joints locked at the start posture [rad or m] (NaN for a joint of more than one
+        degree of freedom).
     start : array, shape (robot.n,)
         theta(0) of the reproduction [rad].
+    continuous : dict of str to (float, float)
+        The controller's joints that the URDF makes continuous, with the limits they are
+        held within [rad] (:func:`~oc_imitation.kinematics.robot.bound_continuous_joints`).
     """
 
     robot: Robot
@@ -51,6 +55,7 @@ class Placement(NamedTuple):
     dropped_signals: list[str]
     locked: dict[str, float]
     start: np.ndarray
+    continuous: dict[str, tuple[float, float]]
 
 
 def place(model, urdf: str | os.PathLike, frames: Mapping[str, str] | None = None,
@@ -136,14 +141,9 @@ def place(model, urdf: str | os.PathLike, frames: Mapping[str, str] | None = Non
     # locked first, so that a wheel or another joint Robot cannot hold may be locked away
     robot = Robot(reduced_model(pin_model, sorted(keep), q0), tuple(used.values()),
                   source=os.fspath(urdf))
-    locked = {}
-    for name in names:
-        if name not in keep:
-            k, nq, nv = joint[name].idx_q, joint[name].nq, joint[name].nv
-            if nq == 1:
-                locked[name] = float(q0[k])
-            else:  # an unbounded revolute joint's (cos, sin) as its angle; others unreported
-                locked[name] = float(np.arctan2(q0[k + 1], q0[k])) if (nq, nv) == (2, 1) \
-                    else float("nan")
+    locked = {name: float(q0[joint[name].idx_q]) if joint[name].nq == 1 else float("nan")
+              for name in names if name not in keep}
     q = np.array([q0[joint[n].idx_q] for n in robot.joint_names])
-    return Placement(robot, used, dropped, locked, q)
+    continuous = {name: limits for name, limits in continuous_joint_limits(urdf).items()
+                  if name in robot.joint_names}
+    return Placement(robot, used, dropped, locked, q, continuous)

@@ -12,6 +12,7 @@ import os
 import re
 import sys
 import tempfile
+import xml.etree.ElementTree as ET
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 
@@ -47,8 +48,57 @@ def _native_stderr() -> Iterator[list[str]]:
             captured.append(tmp.read().decode("utf-8", "replace"))
 
 
+#: Range [rad] a continuous (unbounded revolute) joint is held in when its URDF ``<limit>``
+#: gives no ``lower < upper`` of its own: one half turn either way of zero, every
+#: orientation of the joint once.
+CONTINUOUS_RANGE = (-np.pi, np.pi)
+
+
+def bound_continuous_joints(root: ET.Element) -> dict[str, tuple[float, float]]:
+    """Make every continuous joint of a URDF tree a revolute one with position limits, in
+    place, and return their limits [rad] by joint name.
+
+    Pinocchio models a continuous joint by (cos, sin) of its angle (two configuration
+    variables for one velocity), which the controller's bounds and joint ranges (one angle a
+    joint) cannot hold. The joint keeps its axis, origin and velocity limit; its range is
+    the URDF's own ``<limit lower upper>`` where it gives one (the URDF format ignores it for
+    a continuous joint, but vendors write it: the Kinova arms give +-2 pi), else
+    :data:`CONTINUOUS_RANGE`. A motion that needs more than that range is stopped at its end,
+    as at any joint limit.
+    """
+    bounded: dict[str, tuple[float, float]] = {}
+    for joint in root.iter("joint"):
+        if joint.get("type") != "continuous":
+            continue
+        limit = joint.find("limit")
+        if limit is None:
+            limit = ET.SubElement(joint, "limit", effort="0", velocity="0")
+        try:
+            lo, hi = float(limit.get("lower", "nan")), float(limit.get("upper", "nan"))
+        except ValueError:
+            lo = hi = float("nan")
+        if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi):
+            lo, hi = CONTINUOUS_RANGE
+        limit.set("lower", repr(lo))
+        limit.set("upper", repr(hi))
+        joint.set("type", "revolute")
+        bounded[joint.get("name", "")] = (lo, hi)
+    return bounded
+
+
+def continuous_joint_limits(path: str | os.PathLike) -> dict[str, tuple[float, float]]:
+    """The limits [rad] :func:`read_urdf` gives the continuous joints of a URDF, by name
+    (empty for a file that does not parse: :func:`read_urdf` says why)."""
+    try:
+        return bound_continuous_joints(ET.fromstring(Path(path).read_text()))
+    except (OSError, ET.ParseError):
+        return {}
+
+
 def read_urdf(path: str | os.PathLike) -> pin.Model:
-    """Parse a URDF with Pinocchio (a fixed base at its root link).
+    """Parse a URDF with Pinocchio (a fixed base at its root link); continuous joints are
+    made revolute within their limits (:func:`bound_continuous_joints`;
+    :func:`continuous_joint_limits` says which).
 
     Raises
     ------
@@ -71,6 +121,12 @@ def read_urdf(path: str | os.PathLike) -> pin.Model:
                          else None) from None
     if native[0].strip():  # warnings of a URDF that did parse: pass them on
         print(native[0].rstrip(), file=sys.stderr)
+    if any(model.joints[j].nq == 2 and model.joints[j].nv == 1 for j in range(1, model.njoints)):
+        # urdfdom parsed it, so the XML is well formed: parse it again with those bounded
+        root = ET.fromstring(path.read_text())
+        bound_continuous_joints(root)
+        with _native_stderr():
+            model = pin.buildModelFromXML(ET.tostring(root, encoding="unicode"))
     return _unique_frame_names(model)
 
 
@@ -164,9 +220,9 @@ class Robot:
         if model.nq != model.nv:
             odd = [model.names[j] for j in range(1, model.njoints)
                    if model.joints[j].nq != model.joints[j].nv]
-            raise RobotError(source, "only bounded revolute and prismatic joints are "
-                             f"supported, not {', '.join(odd)} (unbounded or multi-degree); make "
-                             "them revolute with finite <limit lower upper> in the URDF")
+            raise RobotError(source, "only revolute, continuous and prismatic joints can be "
+                             f"controlled, not {', '.join(odd)} (more than one degree of "
+                             "freedom); make them fixed, or split them into 1-DOF joints")
         self.model = model
         self.data = model.createData()
         self.source = source

@@ -22,7 +22,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..kinematics import Robot
-from ..kinematics.robot import frame_id
+from ..kinematics.robot import bound_continuous_joints, frame_id
 
 #: Stick-figure colours and sizes [m] for joints without a visual of their own.
 STICK_RGBA = np.array([0.55, 0.58, 0.65, 1.0])
@@ -104,6 +104,7 @@ def resolved_urdf(path: str | Path) -> tuple[str, set[str]]:
                 dropped.add(link.get("name", ""))
             else:
                 mesh.set("filename", str(found.resolve()))
+    bound_continuous_joints(root)  # the joints as the controller's model has them
     return ET.tostring(root, encoding="unicode"), dropped
 
 
