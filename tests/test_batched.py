@@ -7,7 +7,7 @@ import pytest
 
 from oc_imitation import reproduce
 from oc_imitation.control import Desired, TaskWeights
-from oc_imitation.control.batched import box_qp_guess, reproduce_batch
+from oc_imitation.control.batched import box_qp_active_set, box_qp_guess, reproduce_batch
 from oc_imitation.sweeps.cost_map import cost_map
 
 from tests.support.fondue_imitation import with_grid
@@ -88,6 +88,28 @@ def test_box_qp_guess_is_exact_where_it_accepts() -> None:
             np.testing.assert_allclose(x[k], reference, atol=1e-10)
         else:  # a rejected guess is really not the solution
             assert np.abs(x[k] - reference).max() > 1e-12
+
+
+def test_box_qp_active_set_updates_solve_what_the_first_guess_does_not() -> None:
+    """Primal-dual active-set updates from the crossed bounds: every accepted answer is
+    DAQP's (an independent solver) to 1e-10, and where the first guess fails on most of
+    these heavily bounded problems, a few updates solve nearly all of them."""
+    import daqp
+    rng = np.random.default_rng(5)
+    K, n = 600, 8
+    A = rng.standard_normal((K, n, n))
+    P = A @ np.swapaxes(A, 1, 2) + 0.1 * np.eye(n)
+    g = 2.0 * rng.standard_normal((K, n))
+    free = -np.linalg.solve(P, g[:, :, None])[:, :, 0]
+    lower, upper = np.full((K, n), -0.4), np.full((K, n), 0.4)
+    _, first = box_qp_guess(P, g, free < lower, free > upper, lower, upper)
+    x, ok = box_qp_active_set(P, g, free < lower, free > upper, lower, upper)
+    assert first.mean() < 0.1 and ok.mean() > 0.95 and np.all(ok >= first)
+    for k in range(K):
+        reference = daqp.solve(P[k], g[k], np.zeros((0, n)), upper[k], lower[k],
+                               np.zeros(n, dtype=np.int32))[0]
+        if ok[k]:
+            np.testing.assert_allclose(x[k], reference, atol=1e-10)
 
 
 def test_batch_kinematics_equals_single(hoap2) -> None:

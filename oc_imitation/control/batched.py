@@ -10,7 +10,8 @@ advances all B of them together, one control step t at a time:
   all cells at once (:func:`.lagrange.quadratic_form_batch`), shapes (B, n, n) and (B, n),
   and one batched solve of Eq. 13 (``np.linalg.solve``);
 * the bounded QP only for the cells whose unconstrained step leaves the joint-limit bounds:
-  first an active-set guess verified by the KKT conditions (:func:`box_qp_guess`), then, for
+  first an active-set guess verified by the KKT conditions (:func:`box_qp_guess`) and improved
+  by active-set updates (:func:`box_qp_active_set`), then, for
   the cells where the guess fails, the backend's own bounded step
   (:meth:`.backends.StepSolver.solve`). The
   step QP is strictly convex, so where no bound is violated the unconstrained step *is* its
@@ -36,6 +37,29 @@ from .reproduce import (
     prepare,
     summarise_batch,
 )
+
+
+def _solve_with_active_set(P: np.ndarray, g: np.ndarray, at_lower: np.ndarray,
+                           at_upper: np.ndarray, lower: np.ndarray,
+                           upper: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The box QPs solved with the guessed joints fixed at their bounds: (x, gradient, ok),
+    see :func:`box_qp_guess`."""
+    active = at_lower | at_upper
+    fixed = np.where(at_lower, lower, np.where(at_upper, upper, 0.0))
+    free = ~active
+    # Free rows: P_FF x_F = -(g_F + P_FA x_A); fixed rows: x_A = bound (unit rows).
+    M = P * free[:, None, :]
+    M[active] = 0.0
+    K, n = g.shape
+    M.reshape(K, n * n)[:, ::n + 1] += active
+    r = np.where(active, fixed, -g - (P @ fixed[:, :, None])[:, :, 0])
+    x = np.linalg.solve(M, r[:, :, None])[:, :, 0]
+    x[active] = fixed[active]  # exactly on the bound, as the QP solvers return it
+    gradient = (P @ x[:, :, None])[:, :, 0] + g
+    ok = (np.all((x >= lower) & (x <= upper), axis=1)
+          & np.all(np.where(at_upper, gradient <= 0.0, True), axis=1)
+          & np.all(np.where(at_lower, gradient >= 0.0, True), axis=1))
+    return x, gradient, ok
 
 
 def box_qp_guess(P: np.ndarray, g: np.ndarray, at_lower: np.ndarray, at_upper: np.ndarray,
@@ -67,21 +91,48 @@ def box_qp_guess(P: np.ndarray, g: np.ndarray, at_lower: np.ndarray, at_upper: n
     ok : array of bool, shape (K,)
         The KKT conditions hold.
     """
-    active = at_lower | at_upper
-    fixed = np.where(at_lower, lower, np.where(at_upper, upper, 0.0))
-    free = ~active
-    # Free rows: P_FF x_F = -(g_F + P_FA x_A); fixed rows: x_A = bound (unit rows).
-    M = P * free[:, None, :]
-    M[active] = 0.0
-    K, n = g.shape
-    M.reshape(K, n * n)[:, ::n + 1] += active
-    r = np.where(active, fixed, -g - (P @ fixed[:, :, None])[:, :, 0])
-    x = np.linalg.solve(M, r[:, :, None])[:, :, 0]
-    x[active] = fixed[active]  # exactly on the bound, as the QP solvers return it
-    gradient = (P @ x[:, :, None])[:, :, 0] + g
-    ok = (np.all((x >= lower) & (x <= upper), axis=1)
-          & np.all(np.where(at_upper, gradient <= 0.0, True), axis=1)
-          & np.all(np.where(at_lower, gradient >= 0.0, True), axis=1))
+    x, _, ok = _solve_with_active_set(P, g, at_lower, at_upper, lower, upper)
+    return x, ok
+
+
+#: Most active-set updates :func:`box_qp_active_set` tries before it leaves a problem to
+#: the QP backend.
+ACTIVE_SET_UPDATES = 8
+
+
+def box_qp_active_set(P: np.ndarray, g: np.ndarray, at_lower: np.ndarray,
+                      at_upper: np.ndarray, lower: np.ndarray, upper: np.ndarray,
+                      updates: int = ACTIVE_SET_UPDATES) -> tuple[np.ndarray, np.ndarray]:
+    r"""Box QPs solved by primal-dual active-set updates from a guess (Hintermueller, Ito
+    and Kunisch, SIAM J. Optim. 13(3), 2002), all K problems at once.
+
+    Each round solves :func:`box_qp_guess`'s system; where the KKT conditions fail, the next
+    guess fixes the free joints that left their box at the bound they crossed and frees the
+    fixed joints whose gradient pulls them back inside (a multiplier of the wrong sign).
+    A problem is solved where the KKT conditions hold, so the answer is exact, as in
+    :func:`box_qp_guess`; after ``updates`` rounds, or when a guess no longer changes,
+    the problem is left with ``ok`` False for the QP backend.
+
+    Parameters and returns as in :func:`box_qp_guess`.
+    """
+    x, gradient, ok = _solve_with_active_set(P, g, at_lower, at_upper, lower, upper)
+    todo = np.flatnonzero(~ok)
+    lo_set, hi_set = at_lower[todo], at_upper[todo]
+    for _ in range(updates):
+        if not len(todo):
+            break
+        xt, gt = x[todo], gradient[todo]
+        free = ~(lo_set | hi_set)
+        new_lo = (free & (xt < lower[todo])) | (lo_set & (gt >= 0.0))
+        new_hi = (free & (xt > upper[todo])) | (hi_set & (gt <= 0.0))
+        moved = np.any(new_lo != lo_set, axis=1) | np.any(new_hi != hi_set, axis=1)
+        todo, lo_set, hi_set = todo[moved], new_lo[moved], new_hi[moved]
+        if not len(todo):
+            break
+        xs, gs, oks = _solve_with_active_set(P[todo], g[todo], lo_set, hi_set, lower[todo],
+                                             upper[todo])
+        x[todo], gradient[todo], ok[todo] = xs, gs, oks
+        todo, lo_set, hi_set = todo[~oks], lo_set[~oks], hi_set[~oks]
     return x, ok
 
 
@@ -160,13 +211,13 @@ def reproduce_batch(robot: Robot, theta_d: np.ndarray, x_d: np.ndarray, weights:
                 # First guess: the bounds the unconstrained step crosses; second: the
                 # previous step's active set (a joint pinned at its limit stays pinned).
                 free_step = theta_dot[out]
-                guess, ok = box_qp_guess(P[out], g[out], free_step < lower[out],
-                                         free_step > upper[out], lower[out], upper[out])
+                guess, ok = box_qp_active_set(P[out], g[out], free_step < lower[out],
+                                              free_step > upper[out], lower[out], upper[out])
                 theta_dot[out[ok]] = guess[ok]
                 retry = out[~ok]
                 if len(retry):
-                    guess, ok = box_qp_guess(P[retry], g[retry], was_lower[retry],
-                                             was_upper[retry], lower[retry], upper[retry])
+                    guess, ok = box_qp_active_set(P[retry], g[retry], was_lower[retry],
+                                                  was_upper[retry], lower[retry], upper[retry])
                     theta_dot[retry[ok]] = guess[ok]
                     retry = retry[~ok]
                 for b in retry:  # the rare rest: the backend's own bounded step
