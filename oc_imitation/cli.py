@@ -133,8 +133,10 @@ def _table(summary: dict) -> str:
                 f"offset log-density >= {'none' if offset is None else format(offset, '.4g')})")
     held = ", ".join("-inf" if v is None else format(v, ".4g")
                      for v in summary["held_out_log_likelihood"])
-    rows.append(f"held-out log-likelihood of each demonstration (thresholds = 99.75 % "
-                f"Student-t lower prediction bounds of their two parts, an outlier clipped): {held}")
+    rows.append(f"held-out log-likelihood of each demonstration (thresholds: shape, the 99.75 % "
+                f"Student-t lower prediction bound of its held-out values, an outlier clipped; "
+                f"offset, the 0.25 % quantile of its predictive law, wider if the held-out "
+                f"offsets prove it): {held}")
     over_time = summary["weights_mode"] == "time-varying"
     for r in summary["representations"]:
         to = "" if r["chosen"] == "absolute" or r["object"] == "object" else f" (to {r['object']})"

@@ -20,7 +20,8 @@ from .demonstrations.dataset import Demonstration, DemonstrationSet
 from .demonstrations.layout import demonstrated_objects, end_effectors, start_samples
 from .encoding.hmm import select_by_bic
 from .encoding.recognition import (PREDICTION_LEVEL, belongs_threshold, fit_complement,
-                                   fit_recognizer, leave_one_out_scores, log_likelihood)
+                                   fit_recognizer, leave_one_out_scores, log_likelihood,
+                                   offset_spread_ratio, offset_threshold)
 from .encoding.retrieval import (generalised_trajectory, reference_demonstration,
                                  viterbi_keypoints)
 from .encoding.space import fit_gesture_space, state_means, state_posteriors
@@ -202,8 +203,10 @@ class TaskModel(BaseEstimator):
         held-out shape scores, an outlier clipped first (see
         :mod:`oc_imitation.encoding.recognition`).
     offset_threshold_ : float
-        ... and the offset's log-density (nats, not per sample) ``>= offset_threshold_``,
-        the same bound of the held-out offsets' log-densities.
+        ... and the offset's log-density (nats, not per sample) ``>= offset_threshold_``:
+        the 0.25 % quantile of its law under the model's own posterior predictive, further
+        into the tail when the held-out offsets prove a wider spread
+        (:func:`~oc_imitation.encoding.recognition.offset_threshold`).
     end_effectors_ : tuple of str
         The end effectors the hand and relative signals describe (:func:`end_effectors`).
     objects_ : dict of str to array, shape (3,)
@@ -299,7 +302,8 @@ class TaskModel(BaseEstimator):
         level = 1.0 - (1.0 - PREDICTION_LEVEL) / 2.0
         self.threshold_ = belongs_threshold(held.shape, len(self.signals_) + n_kept,
                                             float(np.mean(demo_set.lengths)), level)
-        self.offset_threshold_ = belongs_threshold(held.offset, len(self.signals_), 1.0, level)
+        self.offset_threshold_ = offset_threshold(
+            self.complement_, offset_spread_ratio(all_demos, resolutions), held.offset_p, level)
         gamma = state_posteriors(self.hmm_, self.space_, demos)
         self.state_means_ = state_means(gamma, demos)
         self.object_motion_means_ = state_means(gamma, object_motion(demo_set))
@@ -354,9 +358,9 @@ class TaskModel(BaseEstimator):
 
     def accepts(self, score: RecognitionScore) -> bool:
         """Whether a :meth:`score_parts` is high enough to belong: its shape score at least
-        ``threshold_`` and its offset log-density at least ``offset_threshold_``, both
-        calibrated on held-out demonstrations
-        (:func:`~oc_imitation.encoding.recognition.belongs_threshold`).
+        ``threshold_`` and its offset log-density at least ``offset_threshold_``
+        (:func:`~oc_imitation.encoding.recognition.belongs_threshold`,
+        :func:`~oc_imitation.encoding.recognition.offset_threshold`).
 
         Two tests, because log p(X) = log p(shape | offset) + log p(offset) adds N
         correlated samples to one draw: per sample, the offset's term weighs 1/N, and a

@@ -6,7 +6,7 @@ import json
 
 import numpy as np
 import pytest
-from scipy.stats import multivariate_normal
+from scipy.stats import chi2, multivariate_normal, norm
 from scipy.stats import t as student_t
 
 from oc_imitation.cli import main
@@ -25,6 +25,12 @@ from oc_imitation.encoding.recognition import (
     fit_recognizer,
     log_likelihood,
     motion_features,
+    offset_cdf,
+    offset_distribution,
+    offset_log_density,
+    offset_quantile,
+    offset_spread_ratio,
+    offset_threshold,
     velocity_scale,
     velocity_window,
 )
@@ -187,6 +193,73 @@ def test_threshold_rejects_new_gaussian_scores_at_its_nominal_rate():
     draws = rng.normal(-20.0, 3.0, size=(n, K + 1))
     rejected = np.mean([draws[i, K] < belongs_threshold(draws[i, :K], 4, 100) for i in range(n)])
     assert 0.002 < rejected < 0.011, rejected
+
+
+def test_offset_law_matches_an_independent_monte_carlo_of_the_predictive():
+    """offset_distribution (binned exact CDFs, convolved) against Monte Carlo: demonstrations
+    drawn from the posterior predictive of their means (Student-t about the training mean,
+    at the unfloored spread), scored by offset_log_density itself."""
+    rng = np.random.default_rng(7)
+    res = np.array([0.01, 0.5, 0.02, 0.05])  # the second signal's spread is below its floor
+    train = [np.tile(rng.normal([0.0, 0.0, 3.0, -1.0], [0.2, 0.1, 0.3, 0.4]), (5, 1))
+             for _ in range(6)]
+    comp = fit_complement(train, np.ones(4, dtype=bool), res)
+    rho = offset_spread_ratio(train, res)
+    assert rho[1] < 0.5 and np.all(rho[[0, 2, 3]] == 1.0)
+    law = offset_distribution(comp, rho)
+    means = np.stack([d.mean(axis=0) for d in train])
+    t = rng.standard_t(comp.offset_dof, size=(20000, 4))
+    new = means.mean(axis=0) + t * means.std(axis=0, ddof=1) * np.sqrt(1 + 1 / 6)
+    mc = np.array([offset_log_density(comp, x[None]) for x in new])
+    for a in (0.01, 0.1, 0.5, 0.9):
+        assert offset_cdf(law, float(np.quantile(mc, a))) == pytest.approx(a, abs=0.01)
+        assert np.mean(mc < offset_quantile(law, a)) == pytest.approx(a, abs=0.01)
+
+
+def test_offset_threshold_rejects_new_demonstrations_at_its_nominal_rate():
+    """Gaussian offsets of 3 signals, 6 demonstrations: a new demonstration of the task falls
+    below the offset threshold (the held-out PITs of models of 5, the law of the model of 6)
+    in about 1 - level of the trials, never much more (the held-out spread only widens it)."""
+    rng = np.random.default_rng(11)
+    res, level, K = np.full(3, 1e-3), 0.8, 6
+    rejected = []
+    for _ in range(150):
+        mu, sd = rng.normal(0, 1, 3), rng.uniform(0.1, 1.0, 3)
+        train = [np.tile(rng.normal(mu, sd), (4, 1)) for _ in range(K)]
+        p = []
+        for k in range(K):
+            rest = train[:k] + train[k + 1:]
+            held = fit_complement(rest, np.ones(3, bool), res)
+            law = offset_distribution(held, offset_spread_ratio(rest, res))
+            p.append(offset_cdf(law, offset_log_density(held, train[k])))
+        comp = fit_complement(train, np.ones(3, bool), res)
+        thr = offset_threshold(comp, offset_spread_ratio(train, res), np.array(p), level)
+        rejected.append(offset_log_density(comp, rng.normal(mu, sd)[None]) < thr)
+    assert 0.1 <= np.mean(rejected) <= 0.27, np.mean(rejected)
+
+
+def test_offset_threshold_widens_by_the_spread_the_held_out_values_prove():
+    """Held-out probabilities spread as the law says leave the law's quantile; ones the law
+    calls far too extreme (correlated signals) move the threshold into the tail, by the
+    chi-square lower bound of their spread, which is less than their own spread."""
+    res = np.full(4, 1e-3)
+    rng = np.random.default_rng(2)
+    train = [np.tile(rng.normal(0, 1, 4), (3, 1)) for _ in range(30)]
+    comp, rho = fit_complement(train, np.ones(4, bool), res), offset_spread_ratio(train, res)
+    law = offset_distribution(comp, rho)
+    level = PREDICTION_LEVEL
+    calm = norm.cdf(np.linspace(-1.5, 1.5, 30))  # z variance 0.8
+    assert offset_threshold(comp, rho, calm, level) == pytest.approx(
+        offset_quantile(law, 1 - level), abs=1e-6)
+    z = np.linspace(-4.5, 4.5, 30)  # z variance 7.2
+    phi = np.sum(z ** 2) / chi2.ppf(level, 30)
+    assert 3 < phi < np.var(z)
+    wide = offset_threshold(comp, rho, norm.cdf(z), level)
+    alpha = norm.cdf(np.sqrt(phi) * norm.ppf(1 - level))
+    assert wide == pytest.approx(offset_quantile(
+        offset_distribution(comp, rho, tail=1e-3 * alpha), alpha), abs=1e-6)
+    assert wide < offset_quantile(law, 1 - level) - 1.0
+    assert np.isfinite(offset_threshold(comp, rho, np.array([0.0, 1.0, np.nan]), level))
 
 
 def test_motion_features_velocity_per_phase():
