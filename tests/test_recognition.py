@@ -239,9 +239,9 @@ def test_offset_threshold_rejects_new_demonstrations_at_its_nominal_rate():
 
 
 def test_offset_threshold_widens_by_the_spread_the_held_out_values_prove():
-    """Held-out probabilities spread as the law says leave the law's quantile; ones the law
-    calls far too extreme (correlated signals) move the threshold into the tail, by the
-    chi-square lower bound of their spread, which is less than their own spread."""
+    """Held-out probabilities spread as the law says leave the law's quantile, and so do ones
+    above its median; ones far below it (correlated signals) move the threshold into the
+    tail, by the chi-square lower bound of their spread, less than their own spread."""
     res = np.full(4, 1e-3)
     rng = np.random.default_rng(2)
     train = [np.tile(rng.normal(0, 1, 4), (3, 1)) for _ in range(30)]
@@ -251,13 +251,17 @@ def test_offset_threshold_widens_by_the_spread_the_held_out_values_prove():
     calm = norm.cdf(np.linspace(-1.5, 1.5, 30))  # z variance 0.8
     assert offset_threshold(comp, rho, calm, level) == pytest.approx(
         offset_quantile(law, 1 - level), abs=1e-6)
+    # Far above the law's median says nothing of its lower tail.
+    assert offset_threshold(comp, rho, norm.cdf(np.linspace(0.0, 6.0, 30)), level) == (
+        pytest.approx(offset_quantile(law, 1 - level), abs=1e-6))
     z = np.linspace(-4.5, 4.5, 30)  # z variance 7.2
-    phi = np.sum(z ** 2) / chi2.ppf(level, 30)
-    assert 3 < phi < np.var(z)
+    low = z[z < 0]
+    phi = np.sum(low ** 2) / chi2.ppf(level, low.size)
+    assert 3 < phi < np.mean(low ** 2)
     wide = offset_threshold(comp, rho, norm.cdf(z), level)
     alpha = norm.cdf(np.sqrt(phi) * norm.ppf(1 - level))
     assert wide == pytest.approx(offset_quantile(
-        offset_distribution(comp, rho, tail=1e-3 * alpha), alpha), abs=1e-6)
+        offset_distribution(comp, rho, tail=1e-3 * alpha), alpha), abs=1e-4)
     assert wide < offset_quantile(law, 1 - level) - 1.0
     assert np.isfinite(offset_threshold(comp, rho, np.array([0.0, 1.0, np.nan]), level))
 

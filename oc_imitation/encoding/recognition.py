@@ -137,9 +137,11 @@ the threshold, as far into its tail as the held-out demonstrations demand: the l
 the signals as independent, and correlated signals (one motion seen in several frames) add
 their terms coherently, spreading the sum wider. Each held-out offset has its probability
 :math:`p_k` under its own held-out model's law (:attr:`HeldOutScores.offset_p`, uniform if
-the law is right) and :math:`z_k = \Phi^{-1}(p_k)`; the spread they prove beyond the law, at
-the same level, is :math:`\phi = \max(1,\ \sum_k z_k^2 / \chi^2_K(1 - \alpha / 2))` (a lower
-confidence bound of the variance of the z's, folds treated as independent), and
+the law is right) and :math:`z_k = \Phi^{-1}(p_k)`. The m values below the law's median
+(:math:`z_k < 0`) say how far its lower tail reaches: under the law their squares sum to a
+:math:`\chi^2_m`, and the spread they prove beyond it, at the same level, is the lower
+confidence bound :math:`\phi = \max(1,\ \sum_{z_k < 0} z_k^2 / \chi^2_m(1 - \alpha / 2))`
+(folds treated as independent; :math:`\phi = 1` when m = 0). Then
 
 .. math::
     \mathrm{offset\ threshold} = F^{-1}\bigl(\Phi(\sqrt{\phi}\; \Phi^{-1}(\alpha / 2))\bigr),
@@ -743,8 +745,11 @@ def offset_threshold(complement: Complement, spread_ratio: np.ndarray, held_p: n
     """
     p = np.asarray(held_p, dtype=float)
     z = norm.ppf(np.clip(p[np.isfinite(p)], _P_CLIP, 1.0 - _P_CLIP))
-    inflation = (max(1.0, float(np.sum(z ** 2) / chi2.ppf(level, z.size)))
-                 if z.size else 1.0)
+    # Only values below the law's median say how far its lower tail reaches; given how many
+    # there are, their squares are chi-square with as many degrees of freedom.
+    low = z[z < 0]
+    inflation = (max(1.0, float(np.sum(low ** 2) / chi2.ppf(level, low.size)))
+                 if low.size else 1.0)
     alpha = float(norm.cdf(np.sqrt(inflation) * norm.ppf(1.0 - level)))
     law = offset_distribution(complement, spread_ratio, tail=min(1e-9, 1e-3 * alpha))
     return offset_quantile(law, alpha)
