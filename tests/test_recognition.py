@@ -19,6 +19,7 @@ from oc_imitation.demonstrations import (
 from oc_imitation.encoding.hmm import as_gaussian_hmm
 from oc_imitation.encoding.recognition import (
     PREDICTION_LEVEL,
+    Complement,
     Recognizer,
     belongs_threshold,
     fit_complement,
@@ -214,6 +215,17 @@ def test_offset_law_matches_an_independent_monte_carlo_of_the_predictive():
     for a in (0.01, 0.1, 0.5, 0.9):
         assert offset_cdf(law, float(np.quantile(mc, a))) == pytest.approx(a, abs=0.01)
         assert np.mean(mc < offset_quantile(law, a)) == pytest.approx(a, abs=0.01)
+
+
+def test_offset_law_of_one_signal_is_the_closed_form_deep_in_its_tail():
+    """One signal: log p(offset) <= c exactly when |r| >= the Student-t quantile, so the
+    law's quantile at a is the density at t_nu's a / 2 upper quantile, down to 1e-12."""
+    comp = Complement(np.ones(1, bool), np.zeros(0), np.array([2.0]), np.array([0.3]), 3.0)
+    law = offset_distribution(comp, np.ones(1), tail=1e-15)
+    for a in (0.2, 1e-3, 1e-8, 1e-12):
+        r = student_t.isf(a / 2, 3)
+        exact = student_t(3, 2.0, 0.3).logpdf(2.0 + 0.3 * r)
+        assert offset_quantile(law, a) == pytest.approx(exact, abs=1e-3)
 
 
 def test_offset_threshold_rejects_new_demonstrations_at_its_nominal_rate():

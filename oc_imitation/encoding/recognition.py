@@ -510,10 +510,11 @@ class OffsetDistribution(NamedTuple):
     Attributes
     ----------
     log_density : array, shape (n_edges,)
-        Decreasing grid of log p(offset) values, nats.
+        Increasing grid of log p(offset) values, nats, up to its maximum.
     cdf : array, shape (n_edges,)
-        P(log p(offset) >= log_density): increasing from ~0 to 1 (the upper tail beyond the
-        grid, below ``tail``, sits in the last value).
+        P(log p(offset) <= log_density), increasing from 0 to 1 (the mass beyond the grid,
+        ``tail`` a signal, sits in its lowest bin), summed from the low tail so that small
+        probabilities keep their precision.
     """
 
     log_density: np.ndarray
@@ -562,24 +563,24 @@ def offset_distribution(complement: Complement, spread_ratio: np.ndarray,
         pmf[-1] += 1.0 - cdf[-1]
         spectrum *= np.fft.rfft(pmf, nfft)
     pmf = np.clip(np.fft.irfft(spectrum, nfft)[:n], 0.0, None)
-    cdf = np.cumsum(pmf)
-    # The sum of u at the upper edge of each bin of the sum, (j + 1/2) h.
-    u = (np.arange(n) + 0.5) * h
-    return OffsetDistribution(const - (nu + 1) / 2 * np.r_[0.0, u],
-                              np.r_[0.0, cdf / cdf[-1]])
+    beyond = np.cumsum(pmf[::-1])[::-1]  # P(sum of u in bin j or above)
+    # P(sum of u >= the upper edge (j + 1/2) h of bin j) = mass of the bins above j.
+    u = np.r_[0.0, (np.arange(n) + 0.5) * h]
+    sf = np.r_[beyond[0], beyond[1:], 0.0] / beyond[0]
+    return OffsetDistribution((const - (nu + 1) / 2 * u)[::-1], sf[::-1])
 
 
 def offset_cdf(distribution: OffsetDistribution, value: float) -> float:
     """P(log p(offset) <= value) for a new demonstration of the task (linear between the
     grid's values)."""
-    x, F = distribution.log_density[::-1], 1.0 - distribution.cdf[::-1]
-    return float(np.interp(value, x, F, left=0.0, right=1.0))
+    return float(np.interp(value, distribution.log_density, distribution.cdf,
+                           left=0.0, right=1.0))
 
 
 def offset_quantile(distribution: OffsetDistribution, probability: float) -> float:
     """The value a new demonstration's log p(offset) falls below with ``probability``."""
-    x, F = distribution.log_density[::-1], 1.0 - distribution.cdf[::-1]
-    # F rises from 0 at the grid's lowest value; its first point above 0 starts the inverse.
+    x, F = distribution.log_density, distribution.cdf
+    # F rises from 0 at the grid's lowest value; its last point at 0 starts the inverse.
     first = max(int(np.searchsorted(F, 0.0, side="right")) - 1, 0)
     return float(np.interp(probability, F[first:], x[first:]))
 
@@ -718,6 +719,8 @@ def belongs_threshold(loo_scores: np.ndarray, n_dims: int, n_samples: float,
 
 #: Held-out probabilities are kept this far from 0 and 1 (the grid's own precision).
 _P_CLIP = 1e-9
+#: Lowest tail probability the offset threshold is read at (the grid's precision).
+_ALPHA_MIN = 1e-12
 
 
 def offset_threshold(complement: Complement, spread_ratio: np.ndarray, held_p: np.ndarray,
@@ -750,6 +753,6 @@ def offset_threshold(complement: Complement, spread_ratio: np.ndarray, held_p: n
     low = z[z < 0]
     inflation = (max(1.0, float(np.sum(low ** 2) / chi2.ppf(level, low.size)))
                  if low.size else 1.0)
-    alpha = float(norm.cdf(np.sqrt(inflation) * norm.ppf(1.0 - level)))
+    alpha = max(float(norm.cdf(np.sqrt(inflation) * norm.ppf(1.0 - level))), _ALPHA_MIN)
     law = offset_distribution(complement, spread_ratio, tail=min(1e-9, 1e-3 * alpha))
     return offset_quantile(law, alpha)
