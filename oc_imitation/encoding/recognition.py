@@ -557,11 +557,12 @@ def offset_distribution(complement: Complement, spread_ratio: np.ndarray,
     n = rho.size * _OFFSET_BINS
     nfft = 1 << int(np.ceil(np.log2(n)))
     spectrum = np.ones(nfft // 2 + 1, dtype=complex)
-    for r in rho:
+    # Signals of the same ratio (every unfloored one: 1) share one term's law.
+    for r, count in zip(*np.unique(rho, return_counts=True)):
         cdf = 2.0 * student_t.cdf(np.sqrt(nu * np.expm1(edges)) / r, nu) - 1.0
         pmf = np.diff(cdf)
         pmf[-1] += 1.0 - cdf[-1]
-        spectrum *= np.fft.rfft(pmf, nfft)
+        spectrum *= np.fft.rfft(pmf, nfft) ** count
     pmf = np.clip(np.fft.irfft(spectrum, nfft)[:n], 0.0, None)
     beyond = np.cumsum(pmf[::-1])[::-1]  # P(sum of u in bin j or above)
     # P(sum of u >= the upper edge (j + 1/2) h of bin j) = mass of the bins above j.
