@@ -130,9 +130,9 @@ spread of the training means over its floored value (:func:`offset_spread_ratio`
 widens the density the demonstration is scored with, not the spread the means were seen to
 have). :func:`offset_distribution` integrates this law numerically (each signal's term is
 binned from its exact CDF, the D terms convolved), deterministic and exact up to the grid.
-Held-out values of K - 1 demonstrations from a Student-t law with 4 degrees of freedom
-would be a loose test (:math:`t_4(0.9975)` = 5.6 of their standard deviations): in the
-paper's tasks that let other tasks in. The law's own :math:`\alpha / 2` quantile is
+The shape's kind of bound on five held-out offsets was a loose test (:math:`t_4(0.9975)` =
+5.6 of their standard deviations below their mean; in the paper's tasks it let other tasks
+in). The law's own :math:`\alpha / 2` quantile is
 the threshold, as far into its tail as the held-out demonstrations demand: the law treats
 the signals as independent, and correlated signals (one motion seen in several frames) add
 their terms coherently, spreading the sum wider. Each held-out offset has its probability
@@ -146,8 +146,10 @@ confidence bound :math:`\phi = \max(1,\ \sum_{z_k < 0} z_k^2 / \chi^2_m(1 - \alp
 .. math::
     \mathrm{offset\ threshold} = F^{-1}\bigl(\Phi(\sqrt{\phi}\; \Phi^{-1}(\alpha / 2))\bigr),
 
-F the law's CDF (:func:`offset_threshold`). With many demonstrations the bound approaches
-the spread they show; with five it moves the threshold only when they contradict the law.
+F the law's CDF (:func:`offset_threshold`). With five demonstrations it moves the threshold
+only when they contradict the law; with many the bound approaches the spread they show, but
+slowly: 6 signals driven by 2 common factors, 30 demonstrations, reject 2.8 % of new ones
+(the shape's kind of bound on the same held-out values: 4.4 %; nominal 0.25 %).
 The argmax over models (which task it is) still compares the whole per-sample
 log-likelihood.
 """
