@@ -133,8 +133,10 @@ def _table(summary: dict) -> str:
                 f"offset log-density >= {'none' if offset is None else format(offset, '.4g')})")
     held = ", ".join("-inf" if v is None else format(v, ".4g")
                      for v in summary["held_out_log_likelihood"])
-    rows.append(f"held-out log-likelihood of each demonstration (thresholds = 99.75 % "
-                f"Student-t lower prediction bounds of their two parts, an outlier clipped): {held}")
+    rows.append(f"held-out log-likelihood of each demonstration (thresholds: shape, the 99.75 % "
+                f"Student-t lower prediction bound of its held-out values, an outlier clipped; "
+                f"offset, the 0.25 % quantile of its predictive law, wider if the held-out "
+                f"offsets prove it): {held}")
     over_time = summary["weights_mode"] == "time-varying"
     for r in summary["representations"]:
         to = "" if r["chosen"] == "absolute" or r["object"] == "object" else f" (to {r['object']})"
@@ -404,6 +406,10 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     if summary["dropped_signals"]:
         print(f"oc-imitation: {args.robot} cannot imitate {len(summary['dropped_signals'])} "
               f"signal(s), dropped: {', '.join(summary['dropped_signals'])}", file=sys.stderr)
+    if summary["continuous_joints"]:
+        print(f"oc-imitation: {args.robot}: continuous joint(s) held within limits: " + ", ".join(
+            f"{j} [{lo:.3g}, {hi:.3g}] rad" for j, (lo, hi) in summary["continuous_joints"].items()),
+            file=sys.stderr)
     write_dispatch(dispatch, args.out, summary)
     sm = summary["smoothing"]
     if sm["max_deviation_rad"] > DEVIATION_WARNING:
