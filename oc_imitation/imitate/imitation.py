@@ -331,6 +331,8 @@ def _desired_over_time(imitation: Imitation,
 #: Gauss-Newton steps of :func:`conditioned_posture` at one instant (the hand targets are a few
 #: cm from the retrieved posture's hand; the steps stop earlier once they no longer move it).
 CONDITION_STEPS = 30
+#: Samples solved again at once from the posture before a jump (:func:`conditioned_posture`).
+REPAIR_WINDOW = 8
 #: Halvings of a Gauss-Newton step that does not lower the posterior's energy.
 BACKTRACKS = 8
 #: Largest change of a joint in one Gauss-Newton step of :func:`conditioned_posture` [rad].
@@ -430,9 +432,15 @@ def conditioned_posture(imitation: Imitation, theta_d: np.ndarray, x_d: np.ndarr
     # every instant at once (one batched kinematics pass per step), each from its prior
     theta = problem.mode(np.arange(N), prior)
     v_dt = JointLimits(robot.lower, robot.upper, robot.velocity_limit, imitation.dt).v_dt
-    for t in range(1, N):  # a jump the robot cannot follow: the previous instant's mode
-        if np.any(np.abs(theta[t] - theta[t - 1]) > v_dt):
-            theta[t] = problem.mode(np.array([t]), theta[t - 1:t])[0]
+    t = 1
+    while t < N:  # a jump the robot cannot follow at t: the next samples from the posture before
+        jumps = np.flatnonzero(np.any(np.abs(np.diff(theta[t - 1:], axis=0)) > v_dt, axis=1))
+        if not len(jumps):
+            break
+        t += int(jumps[0])
+        window = np.arange(t, min(t + REPAIR_WINDOW, N))
+        theta[window] = problem.mode(window, np.repeat(theta[t - 1:t], len(window), axis=0))
+        t += 1  # t continues from t - 1 now, or jumps whatever the start (a fold)
     return theta
 
 
