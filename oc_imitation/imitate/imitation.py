@@ -391,8 +391,9 @@ def conditioned_posture(imitation: Imitation, theta_d: np.ndarray, x_d: np.ndarr
     therefore followed in time: every instant is solved from its prior at once, and where
     the posture then changes between two samples by more than the robot's velocity limit
     allows in one control period (v dt, :class:`~oc_imitation.control.limits.JointLimits`;
-    no limit: no check), the instant is solved again from the previous instant's posture
-    (continuation: the mode the posture is on, as long as it exists). The joints that varied
+    no limit: no check), that instant and the next few (:data:`REPAIR_WINDOW`) are solved
+    again from the posture before the jump (continuation: the mode the posture is on, as long
+    as it exists; where it ends, a fold, the jump is left). The joints that varied
     with the objects take the displacement, a joint the demonstrations kept still keeps its
     angle, and the posture's components that do not move the hand stay as demonstrated; a
     hand direction no varied joint moves stays where it is (R bounds the step). The weights
