@@ -19,9 +19,9 @@ from sklearn.utils.validation import check_is_fitted
 from .demonstrations.dataset import Demonstration, DemonstrationSet
 from .demonstrations.layout import demonstrated_objects, end_effectors, start_samples
 from .encoding.hmm import select_by_bic
-from .encoding.recognition import (PREDICTION_LEVEL, belongs_threshold, fit_complement,
-                                   fit_recognizer, leave_one_out_scores, log_likelihood,
-                                   offset_spread_ratio, offset_threshold)
+from .encoding.belongs import (PREDICTION_LEVEL, belongs_threshold, leave_one_out_scores,
+                               offset_spread_ratio, offset_threshold)
+from .encoding.recognition import fit_complement, fit_recognizer, log_likelihood
 from .encoding.retrieval import (generalised_trajectory, reference_demonstration,
                                  viterbi_keypoints)
 from .encoding.space import fit_gesture_space, state_means, state_posteriors
@@ -201,12 +201,12 @@ class TaskModel(BaseEstimator):
         :meth:`accepts` requires the per-sample shape score (:meth:`score` without the
         offset term) ``>= threshold_``: the 99.75 % Student-t lower prediction bound of the
         held-out shape scores, an outlier clipped first (see
-        :mod:`oc_imitation.encoding.recognition`).
+        :mod:`oc_imitation.encoding.belongs`).
     offset_threshold_ : float
         ... and the offset's log-density (nats, not per sample) ``>= offset_threshold_``:
         the 0.25 % quantile of its law under the model's own posterior predictive, further
         into the tail when the held-out offsets prove a wider spread
-        (:func:`~oc_imitation.encoding.recognition.offset_threshold`).
+        (:func:`~oc_imitation.encoding.belongs.offset_threshold`).
     end_effectors_ : tuple of str
         The end effectors the hand and relative signals describe (:func:`end_effectors`).
     objects_ : dict of str to array, shape (3,)
@@ -359,8 +359,8 @@ class TaskModel(BaseEstimator):
     def accepts(self, score: RecognitionScore) -> bool:
         """Whether a :meth:`score_parts` is high enough to belong: its shape score at least
         ``threshold_`` and its offset log-density at least ``offset_threshold_``
-        (:func:`~oc_imitation.encoding.recognition.belongs_threshold`,
-        :func:`~oc_imitation.encoding.recognition.offset_threshold`).
+        (:func:`~oc_imitation.encoding.belongs.belongs_threshold`,
+        :func:`~oc_imitation.encoding.belongs.offset_threshold`).
 
         Two tests, because log p(X) = log p(shape | offset) + log p(offset) adds N
         correlated samples to one draw: per sample, the offset's term weighs 1/N, and a

@@ -17,21 +17,23 @@ from oc_imitation.demonstrations import (
     load_lasa,
 )
 from oc_imitation.encoding.hmm import as_gaussian_hmm
-from oc_imitation.encoding.recognition import (
+from oc_imitation.encoding.belongs import (
     PREDICTION_LEVEL,
+    belongs_threshold,
+    offset_cdf,
+    offset_distribution,
+    offset_quantile,
+    offset_spread_ratio,
+    offset_threshold,
+)
+from oc_imitation.encoding.recognition import (
     Complement,
     Recognizer,
-    belongs_threshold,
     fit_complement,
     fit_recognizer,
     log_likelihood,
     motion_features,
-    offset_cdf,
-    offset_distribution,
     offset_log_density,
-    offset_quantile,
-    offset_spread_ratio,
-    offset_threshold,
     velocity_scale,
     velocity_window,
 )
