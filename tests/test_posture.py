@@ -254,11 +254,13 @@ def test_the_conditioned_posture_follows_one_mode_of_the_posterior_in_time(arm, 
     more than the robot moves in one control period (v dt), and each instant must be a mode
     of its own posterior: theta - theta_d = Sigma J^T (R^-1 (x_d - FK(theta)) - mu e_j), with
     mu >= 0 the multiplier of a joint held at its upper limit (the bounded problem's KKT)."""
-    from oc_imitation.imitate.imitation import conditioned_posture
+    from oc_imitation.imitate.imitation import joint_covariance
+    from oc_imitation.imitate.posture import conditioned_posture
 
     arm, imitation, prior, x_d = _swept(arm, upper_j3)
     resolution = 0.002
-    theta = conditioned_posture(imitation, prior, x_d, [0, 1, 2], np.full(3, resolution))
+    theta = conditioned_posture(arm, prior, joint_covariance(imitation), x_d, [0, 1, 2],
+                                np.full(3, resolution), imitation.dt)
     v_dt = arm.velocity_limit * imitation.dt
     assert np.all(np.abs(np.diff(theta, axis=0)) <= v_dt)
     assert np.all((theta >= arm.lower) & (theta <= arm.upper))

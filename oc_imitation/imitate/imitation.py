@@ -25,7 +25,7 @@ representations), then absolute or relative for each hand coordinate (Eq. 6 is d
 each row has its own), by the larger weight then, with its switches smoothed over about one
 phase (:func:`~oc_imitation.metric.timevarying.description_shares`). The table's height, say, is
 then kept by whichever description holds it while x and y follow the object. The retrieved
-posture is then conditioned on where the hand is to go (:func:`conditioned_posture`), so
+posture is then conditioned on where the hand is to go (:func:`.posture.conditioned_posture`), so
 that the joint and hand targets of Eq. 6 agree where the objects moved.
 """
 
@@ -36,12 +36,12 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..control.limits import JointLimits
 from ..control.reproduce import Desired, TaskWeights
 from ..demonstrations.dataset import AXES, HANDS, TASK_OBJECT, Signal
 from ..kinematics.robot import Robot
 from ..metric.timevarying import WEIGHT_MODES, description_shares, object_over_time
 from ..preprocessing.transfer import DROP_THRESHOLD
+from .posture import conditioned_posture
 
 
 class Imitation(NamedTuple):
@@ -83,7 +83,7 @@ class Imitation(NamedTuple):
     n_demos : int
         Demonstrations the model was learnt from: the retrieved hand targets, medians over
         them, are known to the tracker's resolution / sqrt(n_demos)
-        (:func:`conditioned_posture`, W(t) only).
+        (:func:`.posture.conditioned_posture`, W(t) only).
     """
 
     robot: Robot
@@ -323,231 +323,22 @@ def _desired_over_time(imitation: Imitation,
         described = [int(r) for r in np.flatnonzero(resolution > 0)]
         # the targets are the phases' medians over the demonstrations, each measured to the
         # resolution: known to resolution / sqrt(n_demos) (conditioned_posture's R)
-        theta_d = conditioned_posture(imitation, theta_d, x_d, described,
-                                      resolution[described] / np.sqrt(imitation.n_demos))
+        theta_d = conditioned_posture(robot, theta_d, joint_covariance(imitation), x_d,
+                                      described,
+                                      resolution[described] / np.sqrt(imitation.n_demos),
+                                      imitation.dt)
     return Desired(theta_d, x_d), TaskWeights(w_theta, w_x, rho_theta, rho_x)
 
 
-#: Gauss-Newton steps of :func:`conditioned_posture` at one instant (the hand targets are a few
-#: cm from the retrieved posture's hand; the steps stop earlier once they no longer move it).
-CONDITION_STEPS = 30
-#: Samples solved again at once from the posture before a jump (:func:`conditioned_posture`).
-REPAIR_WINDOW = 8
-#: Halvings of a Gauss-Newton step that does not lower the posterior's energy.
-BACKTRACKS = 8
-#: Largest change of a joint in one Gauss-Newton step of :func:`conditioned_posture` [rad].
-MAX_STEP = 0.3
-#: A Gauss-Newton step moving no joint by more than this has converged [rad] (the steps
-#: converge linearly where the hand cannot reach its target: well below the encoders' 5e-3).
-TOLERANCE = 1e-8
-
-
-def conditioned_posture(imitation: Imitation, theta_d: np.ndarray, x_d: np.ndarray,
-                        hand_rows: list[int], resolution: np.ndarray) -> np.ndarray:
-    r"""The retrieved posture conditioned on where the hand is to go (W(t), Sec. 5).
-
-    The phase means are retrieved signal by signal; with the objects moved, the hand target
-    x_d(t) of the chosen description is no longer where the retrieved posture puts the hand,
-    and Eq. 6 settles between two targets no posture meets at once: the hand stops a
-    fraction of the way (5-10 % of the objects' displacement on pick-place). But the
-    demonstrations say how the posture changes when the hand goes elsewhere: a phase's joint
-    angles varied between them with the objects, in the joints and the proportions of the
-    phase's covariance :math:`\Sigma_\theta(t)`
-    (:func:`~oc_imitation.metric.timevarying.phase_covariance`). With the posture
-    :math:`\theta \sim \mathcal N(\theta_d, \Sigma_\theta)` within the joint limits and the
-    hand at x_d, :math:`x_d = \mathrm{FK}(\theta) + \varepsilon`,
-    :math:`\varepsilon \sim \mathcal N(0, R)` with R the uncertainty of the target itself
-    (:func:`desired_at` passes the tracker's resolution / sqrt(n_demos): x_d is the phases'
-    median over the demonstrations, each sample measured to the resolution; the resolution
-    itself, the accuracy of one sample, left the posture up to 13 mm short where the
-    demonstrations varied it little and Eq. 6 split the rest), the posture returned at each
-    instant is a mode of the posterior (the Gaussian conditioning of GMR, with the robot's
-    forward kinematics as the link between posture and hand), the minimum of
-
-    .. math::
-        E(\theta) = (\theta - \theta_d)^T \Sigma_\theta^+ (\theta - \theta_d)
-        + (x_d - \mathrm{FK}(\theta))^T R^{-1} (x_d - \mathrm{FK}(\theta)),
-        \quad \theta_{lower} \le \theta \le \theta_{upper},
-
-    by Gauss-Newton (iterated Kalman) steps
-
-    .. math::
-        \theta_{i+1} = \theta_d + \Sigma_\theta H_i^T (H_i \Sigma_\theta H_i^T + R_a)^{+}
-        \left(y - h(\theta_i) - H_i (\theta_d - \theta_i)\right),
-
-    where h stacks FK and the joints held at a limit (an exact, noise-free observation of
-    each: the Gaussian is conditioned on the limit, so the joints it correlates with take
-    their share), R_a is R bordered by zeros. A joint the step takes past a limit is held; a
-    held joint whose multiplier (its row of the bracketed solve) pulls it back inside is let
-    go, until the set agrees with its step (the KKT conditions of the linearised bounded
-    problem). A step moves no joint by more than :data:`MAX_STEP` (a trust region) and is
-    halved until it lowers E.
-
-    FK makes the posterior multimodal where the demonstrations varied the posture widely
-    (several postures put the hand on the target), and full steps from the prior at each
-    instant on its own landed in one mode at t and another at t + 1, or at the limits: on
-    pick-place the posture jumped by up to 2.4 rad in one sample (the old clip-and-hold
-    steps), which the controller cannot follow. The modes are
-    therefore followed in time: every instant is solved from its prior at once, and where
-    the posture then changes between two samples by more than the robot's velocity limit
-    allows in one control period (v dt, :class:`~oc_imitation.control.limits.JointLimits`;
-    no limit: no check), that instant and the next few (:data:`REPAIR_WINDOW`) are solved
-    again from the posture before the jump (continuation: the mode the posture is on, as long
-    as it exists; where it ends, a fold, the jump is left). The joints that varied
-    with the objects take the displacement, a joint the demonstrations kept still keeps its
-    angle, and the posture's components that do not move the hand stay as demonstrated; a
-    hand direction no varied joint moves stays where it is (R bounds the step). The weights
-    W(t) are not changed.
-
-    Parameters
-    ----------
-    imitation : Imitation
-        With :attr:`Imitation.covariance`.
-    theta_d : array, shape (N, n)
-        Retrieved posture, robot joint order [rad].
-    x_d : array, shape (N, m)
-        Hand targets of the chosen descriptions [m].
-    hand_rows : list of int
-        Rows of x_d that some description sets.
-    resolution : array, shape (len(hand_rows),)
-        The targets' uncertainty [m], the square root of R's diagonal.
-
-    Returns
-    -------
-    array, shape (N, n)
-    """
+def joint_covariance(imitation: Imitation) -> np.ndarray:
+    r""":math:`\Sigma_\theta(t)` of the robot's joints, array, shape (N, n, n) [rad^2]: the
+    phases' covariance (:attr:`Imitation.covariance`) of the joint signals this robot has,
+    in its joint order; 0 for the joints no signal names."""
     robot, signals = imitation.robot, imitation.signals
     cov = np.asarray(imitation.covariance)
+    S = np.zeros((len(cov), robot.n, robot.n))
     cols = [c for c, s in enumerate(signals) if s.group == "joint" and s.name in robot.joint_names]
-    if not cols or not hand_rows:
-        return theta_d
-    joints = [robot.joint_index(signals[c].name) for c in cols]
-    # a target known exactly (zero resolution) as known to a micron: E stays finite
-    R = np.diag(np.maximum(np.asarray(resolution, dtype=float), 1e-6) ** 2)
-    N = len(theta_d)
-    S = np.zeros((N, robot.n, robot.n))
-    S[:, np.array(joints)[:, None], np.array(joints)[None, :]] = cov[:, cols][:, :, cols]
-    prior = np.asarray(theta_d, dtype=float)
-    problem = _Posterior(robot, prior, S, np.linalg.pinv(S, hermitian=True),
-                         np.asarray(x_d, dtype=float)[:, hand_rows], list(hand_rows), R)
-    # every instant at once (one batched kinematics pass per step), each from its prior
-    theta = problem.mode(np.arange(N), prior)
-    v_dt = JointLimits(robot.lower, robot.upper, robot.velocity_limit, imitation.dt).v_dt
-    t = 1
-    while t < N:  # a jump the robot cannot follow at t: the next samples from the posture before
-        jumps = np.flatnonzero(np.any(np.abs(np.diff(theta[t - 1:], axis=0)) > v_dt, axis=1))
-        if not len(jumps):
-            break
-        t += int(jumps[0])
-        window = np.arange(t, min(t + REPAIR_WINDOW, N))
-        theta[window] = problem.mode(window, np.repeat(theta[t - 1:t], len(window), axis=0))
-        t += 1  # t continues from t - 1 now, or jumps whatever the start (a fold)
-    return theta
-
-
-class _Posterior(NamedTuple):
-    """The posteriors of :func:`conditioned_posture`, one per instant (arrays by instant)."""
-
-    robot: Robot
-    prior: np.ndarray  # (N, n) theta_d
-    S: np.ndarray  # (N, n, n) Sigma_theta
-    S_pinv: np.ndarray  # (N, n, n)
-    goal: np.ndarray  # (N, k) x_d's described rows
-    rows: list[int]
-    R: np.ndarray  # (k, k)
-
-    def energy(self, idx: np.ndarray, theta: np.ndarray, R_inv: np.ndarray
-               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """E(theta) of the instants ``idx``, shape (B,), with FK and J at theta."""
-        d = theta - self.prior[idx]
-        x, J = self.robot.forward_and_jacobian_batch(theta)
-        gap = self.goal[idx] - x[:, self.rows]
-        return (np.einsum("bi,bij,bj->b", d, self.S_pinv[idx], d)
-                + np.einsum("bi,ij,bj->b", gap, R_inv, gap)), x, J[:, self.rows]
-
-    def mode(self, idx: np.ndarray, start: np.ndarray) -> np.ndarray:
-        """The modes reached from ``start`` (B, n) at the instants ``idx``, shape (B, n)."""
-        robot, S, prior = self.robot, self.S[idx], self.prior[idx]
-        B, n = start.shape
-        # the start within the prior's support (a joint with no variance at its angle there)
-        theta = prior + np.einsum("bij,bj->bi", S @ self.S_pinv[idx], start - prior)
-        theta = np.clip(theta, robot.lower, robot.upper)
-        R_inv = np.linalg.inv(self.R)
-        E, x, J = self.energy(idx, theta, R_inv)
-        held = np.zeros((B, n), dtype=bool)  # the active set, carried from step to step
-        limit = np.zeros((B, n))  # the limit each held joint is held at
-        live = np.arange(B)  # the instants still moving
-        for _ in range(CONDITION_STEPS):
-            th = theta[live]
-            step, held[live], limit[live] = self.bounded_step(idx[live], th, x[live], J[live],
-                                                              held[live], limit[live])
-            # a trust region: FK is far from linear over larger steps, and a long first step
-            # from the prior lands in a far mode (or at the limits) as often as in the near one
-            alpha = np.minimum(1.0, MAX_STEP / np.maximum(np.abs(step).max(axis=1), 1e-300))
-            trial = np.clip(th + alpha[:, None] * step, robot.lower, robot.upper)
-            E_trial, x_trial, J_trial = self.energy(idx[live], trial, R_inv)
-            worse = E_trial > E[live] * (1 + 1e-12) + 1e-12  # beyond rounding
-            for _ in range(BACKTRACKS):  # halve the steps that raised E
-                if not worse.any():
-                    break
-                w = np.flatnonzero(worse)
-                alpha[w] *= 0.5
-                trial[w] = np.clip(th[w] + alpha[w, None] * step[w], robot.lower, robot.upper)
-                E_trial[w], x_trial[w], J_trial[w] = self.energy(idx[live[w]], trial[w], R_inv)
-                worse[w] = E_trial[w] > E[live[w]] * (1 + 1e-12) + 1e-12
-            keep = ~worse  # no decrease: converged there
-            moved = np.where(keep, np.abs(trial - th).max(axis=1), 0.0)
-            better = live[keep]
-            theta[better], E[better] = trial[keep], E_trial[keep]
-            x[better], J[better] = x_trial[keep], J_trial[keep]
-            live = live[moved > TOLERANCE]
-            if not len(live):
-                break
-        return theta
-
-    def bounded_step(self, idx: np.ndarray, theta: np.ndarray, x: np.ndarray, J: np.ndarray,
-                     held: np.ndarray, limit: np.ndarray
-                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The Gauss-Newton step at ``theta`` (B, n) within the joint limits, its active set
-        ``held`` (B, n) and the limits they are held at ``limit`` (B, n).
-
-        The linearised problem is a Gaussian conditioning with the held joints as noise-free
-        observations of their limits; the set is updated until consistent (every joint
-        inside or held, every held joint's multiplier pulling it outwards; the primal-dual
-        active set method, at most 2 n + 1 rounds), starting from the last step's set. A
-        joint with no variance cannot move and is never held.
-        """
-        robot, S, prior = self.robot, self.S[idx], self.prior[idx]
-        k, n = len(self.rows), theta.shape[1]
-        gap = self.goal[idx] - x - np.einsum("bij,bj->bi", J, prior - theta)
-        movable = np.diagonal(S, axis1=1, axis2=2) > 0
-        R_a = np.zeros((k + n, k + n))
-        R_a[:k, :k] = self.R
-        eye = np.eye(n)
-        for _ in range(2 * n + 1):
-            if held.any():
-                H = np.concatenate([J, held[:, :, None] * eye], axis=1)
-                HS = H @ S
-                # the row of a joint not held is zero: a 1 on its diagonal leaves its
-                # multiplier 0 (its innovation is 0) and the system regular
-                M = HS @ H.transpose(0, 2, 1) + R_a
-                M[:, k:, k:] += np.eye(n) * ~held[:, None, :]
-                innovation = np.concatenate([gap, held * (limit - prior)], axis=1)
-                try:
-                    nu = np.linalg.solve(M, innovation[..., None])[..., 0]
-                except np.linalg.LinAlgError:  # held joints varied only together
-                    nu = np.einsum("bij,bj->bi", np.linalg.pinv(M, hermitian=True), innovation)
-                pull = nu[:, k:]  # the limits' multipliers, signed
-            else:  # R > 0: positive definite
-                HS = J @ S
-                nu = np.linalg.solve(HS @ J.transpose(0, 2, 1) + self.R, gap[..., None])[..., 0]
-                pull = np.zeros_like(theta)
-            target = prior + np.einsum("bji,bj->bi", HS, nu)
-            release = held & np.where(limit >= robot.upper, pull > 0, pull < 0)
-            free = movable & ~held  # past a limit beyond rounding
-            over, under = free & (target > robot.upper + 1e-12), free & (target < robot.lower - 1e-12)
-            if not (release | over | under).any():
-                break
-            limit = np.where(over, robot.upper, np.where(under, robot.lower, limit))
-            held = (held & ~release) | over | under
-        return target - theta, held, limit
+    if cols:
+        joints = np.array([robot.joint_index(signals[c].name) for c in cols])
+        S[:, joints[:, None], joints[None, :]] = cov[:, cols][:, :, cols]
+    return S

@@ -42,7 +42,7 @@ HMM's state covariances, Eq. 2).
 Each phase's covariance across the demonstrations (:func:`phase_covariance`) says, in
 its joint block, how the posture moved with the objects; with W(t) the retrieved posture is
 conditioned on the hand target through it
-(:func:`~oc_imitation.imitate.imitation.conditioned_posture`).
+(:func:`~oc_imitation.imitate.posture.conditioned_posture`).
 
 A phase with fewer than :data:`MIN_STATE_DEMOS` demonstrations or :data:`MIN_STATE_SAMPLES`
 samples has no measurable spread; it falls back to the constant weight w_i = f(d_i)
