@@ -475,7 +475,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"oc-imitation: {exc}".replace("\n", " "), file=sys.stderr)
         return 1
     except SolverError as exc:  # not the user's fault: exit 1, still one line
-        print(f"oc-imitation: {exc}; try another --solver".replace("\n", " "), file=sys.stderr)
+        hint = ("try other --max-acceleration / --max-jerk" if exc.backend == "ruckig"
+                else "try another --solver")
+        print(f"oc-imitation: {exc}; {hint}".replace("\n", " "), file=sys.stderr)
         return 1
 
 

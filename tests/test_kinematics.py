@@ -110,3 +110,18 @@ def test_continuous_joints_become_revolute_with_the_same_kinematics(tmp_path) ->
         np.testing.assert_allclose(robot.forward(q), data.oMf[tip].translation, atol=1e-12)
         np.testing.assert_allclose(robot.jacobian(q), J, atol=1e-12)
     _assert_jacobian_matches_finite_differences(robot, seed=5)
+
+
+def test_a_one_joint_chain_has_an_n_by_1_jacobian(tmp_path) -> None:
+    """Pinocchio returns the 6 x 1 frame Jacobian of a one-joint model as a vector; the
+    robot's J is still (3, 1), and equal to central finite differences."""
+    urdf = tmp_path / "one.urdf"
+    urdf.write_text("""<robot name="one"><link name="base"/><link name="arm"/><link name="tip"/>
+<joint name="j" type="revolute"><parent link="base"/><child link="arm"/><axis xyz="0 1 1"/>
+  <limit lower="-2" upper="2" effort="1" velocity="1"/></joint>
+<joint name="tool" type="fixed"><parent link="arm"/><child link="tip"/>
+  <origin xyz="0.2 0.1 0"/></joint></robot>""")
+    robot = Robot.from_urdf(urdf, ["tip"])
+    assert robot.jacobian(np.array([0.3])).shape == (3, 1)
+    assert robot.forward_and_jacobian_batch(np.array([[0.3], [0.5]]))[1].shape == (2, 3, 1)
+    _assert_jacobian_matches_finite_differences(robot, seed=2)

@@ -201,7 +201,13 @@ def test_trajectory_csv_is_dispatchable_at_every_sample(runs, name) -> None:
     at most j h^2 / 6 on the velocity and j h / 2 on the acceleration); |v|, |a| within the
     limits; at rest at both ends; positions within the URDF's limits."""
     root, urdfs = runs
-    header, table, info = _read(root / name)
+    _assert_dispatchable(root / name, urdfs[name])
+
+
+def _assert_dispatchable(folder: Path, urdf_path: Path) -> None:
+    """The checks of :func:`test_trajectory_csv_is_dispatchable_at_every_sample` on one
+    ``reproduce`` output folder."""
+    header, table, info = _read(folder)
     n = (len(header) - 1) // 3
     joints = header[1:1 + n]
     assert header[1 + n:] == [f"{j}_vel" for j in joints] + [f"{j}_acc" for j in joints]
@@ -215,12 +221,14 @@ def test_trajectory_csv_is_dispatchable_at_every_sample(runs, name) -> None:
     assert np.all(np.abs(fd_a - a[1:-1]) <= 1.01 * lim["j_max"] * h / 2 + 1e-9)
     assert np.all(np.abs(v) <= lim["v_max"] + 1e-9) and np.all(np.abs(a) <= lim["a_max"] + 1e-9)
     assert np.all(np.abs(v[[0, -1]]) < 1e-12) and np.all(np.abs(a[[0, -1]]) < 1e-12)
-    urdf = pin.buildModelFromUrdf(str(urdfs[name]))
+    urdf = pin.buildModelFromUrdf(str(urdf_path))
     idx = [urdf.joints[urdf.getJointId(j)].idx_q for j in joints]
     lo, hi = urdf.lowerPositionLimit[idx], urdf.upperPositionLimit[idx]
+    for k, j in enumerate(joints):  # a continuous joint: (cos, sin) in Pinocchio, no range
+        lo[k], hi[k] = info["continuous_joints"].get(j, (lo[k], hi[k]))
     vel = urdf.velocityLimit[[urdf.joints[urdf.getJointId(j)].idx_v for j in joints]]
     assert np.all(q >= lo - 1e-9) and np.all(q <= hi + 1e-9)
-    assert np.all(np.abs(v) <= vel + 1e-9)
+    assert np.all((np.abs(v) <= vel + 1e-9) | (vel <= 0))  # 0: the URDF gives none
 
 
 @pytest.mark.parametrize("extra, says", [
@@ -235,6 +243,7 @@ def test_trajectory_csv_is_dispatchable_at_every_sample(runs, name) -> None:
      "r_hand and l_hand would share frame 'panda_link8'"),
     (["--robot", "/no/such/arm.urdf"], "/no/such/arm.urdf: URDF file not found"),
     (["--robot", "hoap3"], "hoap3: no such URDF file, nor a shipped robot (hoap2"),
+    (["--end-effector", "r_hand=panda_link0"], "no joint moves frame 'panda_link0' (for r_hand)"),
 ])
 def test_bad_input_is_one_line_exit_2_and_no_output(runs, tmp_path, capsys, extra, says) -> None:
     root, _ = runs
@@ -475,3 +484,24 @@ def test_an_end_effector_given_no_frame_is_dropped(runs, tmp_path) -> None:
     assert {f"l_hand_{a}" for a in "xyz"} <= set(info["dropped_signals"])
     assert info["feasible"] and info["hand_error_mm"]["r_hand"] < 1.0
     assert info["smoothing"]["max_deviation_rad"] < 1e-2
+
+
+@pytest.mark.parametrize("urdf, frame", [
+    # velocity="1000" on every joint: Ruckig's first step fails on the last, tiny segments
+    ("finger_edu_description/robots/finger_edu.urdf", "finger_tip_link"),
+    # a chain of one joint: Pinocchio returns its 6 x 1 frame Jacobian as a vector
+    ("laikago_description/urdf/laikago.urdf", "FR_thigh_shoulder"),
+    # continuous joints with no <limit> at all: no range and no velocity limit
+    ("double_pendulum_description/urdf/double_pendulum_continuous.urdf", "link2"),
+])
+def test_odd_urdfs_reproduce_to_a_dispatchable_stream(runs, tmp_path, urdf, frame) -> None:
+    """Robots of example-robot-data that crashed ``reproduce`` (a traceback or a Ruckig
+    failure): each gives a stream within its limits; a joint without a velocity limit gets
+    the controller's own fastest speed of it (finite and > 0)."""
+    root, _ = runs
+    out = tmp_path / "odd"
+    _run("reproduce", str(root / "F" / "model.npz"), "--robot", str(erd(urdf)),
+         "--end-effector", f"r_hand={frame}", "--end-effector", "l_hand=", "--out", str(out))
+    _assert_dispatchable(out, erd(urdf))
+    v_max = np.array(list(_read(out)[2]["smoothing"]["v_max"].values()))
+    assert np.all(np.isfinite(v_max) & (v_max > 0))

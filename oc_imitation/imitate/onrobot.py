@@ -112,6 +112,11 @@ def place(model, urdf: str | os.PathLike, frames: Mapping[str, str] | None = Non
     if not used:
         raise RobotError(urdf, f"none of the model's end effectors ({', '.join(model_ees)}) is a "
                          "frame of this robot; give --end-effector NAME=FRAME")
+    still = [f"{frame!r} (for {ee})" for ee, frame in used.items()
+             if not chain_joints(pin_model, frame)]
+    if still:
+        raise RobotError(urdf, f"no joint moves frame {', '.join(still)}: it is fixed to the "
+                         "robot's base; give --end-effector NAME=FRAME with a frame an arm moves")
     names = [pin_model.names[j] for j in range(1, pin_model.njoints)]
     joint = {n: pin_model.joints[pin_model.getJointId(n)] for n in names}
     one_dof = [n for n in names if joint[n].nq == 1]  # revolute and prismatic

@@ -310,7 +310,9 @@ class Robot:
         x, J = np.empty(self._m_n[0]), np.empty(self._m_n)  # fresh: callers may keep them
         for rows, f in self._frame_rows:
             x[rows] = _update_frame_placement(model, data, f).translation
-            J[rows] = _get_frame_jacobian(model, data, f, _WORLD_ALIGNED)[:3]
+            jac = _get_frame_jacobian(model, data, f, _WORLD_ALIGNED)
+            # Pinocchio returns the 6 x 1 Jacobian of a one-joint chain as a vector
+            J[rows] = jac[:3] if jac.ndim == 2 else jac[:3, None]
         return x, J
 
     def forward_and_jacobian_batch(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -79,6 +79,23 @@ def _limit(value: np.ndarray | float | None, default: np.ndarray | float, n: int
     return out
 
 
+def robot_velocity(robot: Robot, trajectory: np.ndarray, rate_hz: float) -> np.ndarray:
+    """The default velocity limits of :func:`smooth`, array, shape (n,) [rad/s]: the URDF's;
+    for a joint it gives none (0, as URDF parsers report a missing ``<limit velocity>``, or
+    not finite), the samples' own fastest speed of that joint (the controller did not bound
+    it, :class:`~oc_imitation.control.limits.JointLimits`, and the stream should not lag
+    it), 1 rad/s for such a joint the samples never move.
+    """
+    v = np.array(robot.velocity_limit, dtype=float)
+    none = ~(np.isfinite(v) & (v > 0))
+    if none.any():
+        steps = np.atleast_2d(np.asarray(trajectory, dtype=float))
+        fastest = (np.abs(np.diff(steps, axis=0)).max(axis=0) * rate_hz if len(steps) > 1
+                   else np.zeros(steps.shape[1]))
+        v[none] = np.where(fastest[none] > 0, fastest[none], 1.0)
+    return v
+
+
 def smooth(trajectory: np.ndarray, robot: Robot | None = None, rate_hz: float = 15.0,
            dispatch_hz: float = 500.0, v_max: np.ndarray | float | None = None,
            a_max: np.ndarray | float | None = None,
@@ -97,7 +114,7 @@ def smooth(trajectory: np.ndarray, robot: Robot | None = None, rate_hz: float = 
     dispatch_hz : float
         Output rate [Hz].
     v_max : float or array, shape (n,), optional
-        Velocity limits [rad/s]; default the robot's.
+        Velocity limits [rad/s]; default the robot's (:func:`robot_velocity`).
     a_max : float or array, shape (n,), optional
         Acceleration limits [rad/s^2]; default ``v_max * rate_hz`` (full speed within about
         one sample period).
@@ -124,7 +141,8 @@ def smooth(trajectory: np.ndarray, robot: Robot | None = None, rate_hz: float = 
     N, n = trajectory.shape
     if robot is None and v_max is None:
         raise ValueError("give v_max or a robot whose velocity limits to use")
-    v_max = _limit(v_max, robot.velocity_limit if robot is not None else 0.0, n, "v_max")
+    v_max = _limit(v_max, robot_velocity(robot, trajectory, rate_hz) if robot is not None
+                   else 0.0, n, "v_max")
     a_max = _limit(a_max, v_max * rate_hz, n, "a_max")
     j_max = _limit(j_max, a_max * rate_hz, n, "j_max")
     period = 1.0 / rate_hz
@@ -190,6 +208,18 @@ def _deviation(segments: list[Trajectory], starts: np.ndarray, trajectory: np.nd
     return float(np.max(np.abs(at - trajectory[after])))
 
 
+#: Scales of the limits tried, in turn, for a segment Ruckig finds no profile for.
+_LIMIT_SCALES = (0.1, 0.01, 0.001)
+
+
+def _calculate(otg: Ruckig, inp: InputParameter, segment: Trajectory) -> Result | None:
+    """``otg.calculate``, None where Ruckig raises (it does on some inputs)."""
+    try:
+        return otg.calculate(inp, segment)
+    except RuckigError:
+        return None
+
+
 def _chain(otg: Ruckig, inp: InputParameter, trajectory: np.ndarray, target_v: np.ndarray,
            target_a: np.ndarray, followed: np.ndarray,
            period: float) -> tuple[list[Trajectory], np.ndarray]:
@@ -216,22 +246,28 @@ def _chain(otg: Ruckig, inp: InputParameter, trajectory: np.ndarray, target_v: n
         inp.target_position, inp.target_velocity = trajectory[k], target_v[k]
         inp.target_acceleration = target_a[k]
         segment = Trajectory(n)
-        try:
-            result = otg.calculate(inp, segment)
-        except RuckigError:
-            result = None
+        result = _calculate(otg, inp, segment)
         if result not in (Result.Working, Result.Finished):
             # Ruckig finds no profile to some moving states at the edge of the limits; one
             # to rest at the sample always exists from a state within them
             target_v[k], target_a[k] = 0.0, 0.0
             inp.target_velocity, inp.target_acceleration = target_v[k], target_a[k]
-            try:
-                result = otg.calculate(inp, segment)
-            except RuckigError as exc:
-                detail = f"segment towards sample {k}: {exc}".strip()
-                raise SolverError("ruckig", detail, step=int(k)) from None
-            if result not in (Result.Working, Result.Finished):
-                raise SolverError("ruckig", f"segment towards sample {k}: {result}", step=int(k))
+            result = _calculate(otg, inp, segment)
+        if result not in (Result.Working, Result.Finished):
+            # its step 1 fails on moves of ~1e-15 rad under limits ~1e5 times larger than
+            # the move needs (a URDF's velocity="1000"); tighter limits are still within
+            # the user's, and the segment still lasts its minimum duration
+            limits = inp.max_velocity, inp.max_acceleration, inp.max_jerk
+            for scale in _LIMIT_SCALES:
+                inp.max_velocity, inp.max_acceleration, inp.max_jerk = (
+                    [scale * v for v in lim] for lim in limits)
+                result = _calculate(otg, inp, segment)
+                if result in (Result.Working, Result.Finished):
+                    break
+            inp.max_velocity, inp.max_acceleration, inp.max_jerk = limits
+        if result not in (Result.Working, Result.Finished):
+            raise SolverError("ruckig", f"segment towards sample {k}: no jerk-limited profile "
+                              f"({result or 'Ruckig error'})", step=int(k))
         segments.append(segment)
         starts[i] = starts[i - 1] + segment.duration
         state = (trajectory[k], target_v[k], target_a[k])
