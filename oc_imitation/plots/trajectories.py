@@ -3,10 +3,12 @@
 Left panel, as in the paper: for each position k = 1..4, the demonstrated hand path in the
 object's frame transported to the object's new position (thin black line), the reproduced path
 (thick, colour k, numbered k at its start) and the object (a square). Only the task's *acting*
-hands are drawn: those whose demonstrated path relative to the object moves by more than
-:data:`ACTING_EXTENT` (the stirring or hammering right hand; both hands grasping the ball). A
-hand that only holds something still (the left hand on the pan's handle) would pile dots on the
-plot without showing anything.
+hands are drawn: those whose reproduced path, after the approach, moves by more than
+:data:`ACTING_EXTENT` at some position (the stirring or hammering right hand; both hands
+grasping the ball). A hand that only holds something still (the left hand on the pan's handle)
+would pile the tracker's noise on the plot without showing anything. The reproduced path
+decides, not the demonstrated one: the tracker's 10 mm noise a sample makes a still hand's
+demonstrated path span ~60 mm (the fondue's left hand: 60 mm measured, 4.5-8.5 mm reproduced).
 
 The plane is the cost map's grid plane (the table x-y; x-z for the ball in front of the
 torso) unless the gesture moves mostly out of it, as the hammer's slam does along z: then the
@@ -26,14 +28,16 @@ from numpy.typing import ArrayLike
 from ..demonstrations.dataset import AXES
 from .figures import plt, save_figure
 
-#: Extent (largest ptp over the axes) of a relative demonstrated path above which a hand acts [m].
+#: Extent (largest ptp over the axes) of a reproduced hand path above which the hand acts [m].
 ACTING_EXTENT = 0.01
 
 
-def acting_hands(demonstrated: dict) -> list[str]:
-    """Hands whose demonstrated path moves by more than :data:`ACTING_EXTENT` (all if none do)."""
-    moving = [ee for ee, d in demonstrated.items() if np.ptp(d, axis=0).max() > ACTING_EXTENT]
-    return moving or list(demonstrated)
+def acting_hands(paths: dict[str, list[np.ndarray]]) -> list[str]:
+    """Hands whose reproduced paths (arrays (n, 3) [m], one per position) move by more than
+    :data:`ACTING_EXTENT` in at least one of them (all hands if none do)."""
+    moving = [ee for ee, ps in paths.items()
+              if max((np.ptp(p, axis=0).max() for p in ps if len(p)), default=0.0) > ACTING_EXTENT]
+    return moving or list(paths)
 
 
 def plot_plane(grid_axes: tuple[str, str], paths: list[np.ndarray]) -> tuple[int, int]:
@@ -76,11 +80,11 @@ def trajectories_figure(task: str, grid_axes: tuple[str, str], objects: ArrayLik
     """
     ees = list(demonstrated)
     relative = {ee: True for ee in ees} if relative is None else relative
-    acting = acting_hands(demonstrated)
     skip = int(np.ceil(approach * len(reproduced[0]))) if len(reproduced) else 0
     at = np.asarray(objects, dtype=float).reshape(-1, 3)
     hand = {ee: [x[skip:, 3 * ees.index(ee):3 * ees.index(ee) + 3] for x in reproduced]
-            for ee in acting}
+            for ee in ees}
+    acting = acting_hands(hand)
     iu, iv = plot_plane(grid_axes, [demonstrated[ee] for ee in acting])
     fig, (ax, ax_speed) = plt.subplots(1, 2, figsize=(11.5, 4.8),
                                        gridspec_kw={"width_ratios": [1.25, 1]})
