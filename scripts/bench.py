@@ -270,7 +270,7 @@ def _table(result: dict) -> None:
     print(f"{'reproduce (100 steps)':<44}{result['reproduce_ms']:>10.2f} ms")
     grid = "x".join(map(str, result["cost_map_grid"]))
     print(f"{'cost map ' + grid:<44}{result['cost_map_s']:>10.2f} s")
-    print(f"{'learn (BIC 1..20)':<44}{result['learn_s']:>10.2f} s")
+    print(f"{'learn (BIC, up to 20 states)':<44}{result['learn_s']:>10.2f} s")
     print(f"{'peak memory':<44}{result['peak_mb']:>10.0f} MB")
     if result["eq13"] == "lapack":
         print("note: Eq. 13 ran without Numba; pip install 'oc-imitation[fast]' compiles it "

@@ -22,8 +22,8 @@ Why not the raw kept signals, as Sec. 2.2 prints it:
   noise small: standardised, a signal that is only tracker noise weighs as much in the PCA
   as the gesture itself.
 
-The HMM's states are then phases of the gesture (the fondue's 7 states cycle 3 times; the
-hammer's 3 states follow the slam); retrieval reads each state's value in signal units as
+The HMM's states are then phases of the gesture (the shipped fondue's 3 states cycle once a
+turn; the hammer's 2 states alternate once a slam); retrieval reads each state's value in signal units as
 the posterior-weighted mean of the raw demonstrations (:func:`state_means`), so the
 regenerated trajectory carries both the gesture and its typical context. Recognition
 (:mod:`.recognition`) scores the same latent coordinates, completed into a density of the
