@@ -105,8 +105,9 @@ def weights_figure(task: str, signals: Sequence[Signal], weights: ArrayLike, kep
                plt.Rectangle((0, 0), 1, 1, color=colours["l"]),
                plt.Rectangle((0, 0), 1, 1, fc="white", ec="black", hatch="//"),
                plt.Line2D([0], [0], color="gray", ls=":")]
-    axes[-1].legend(handles, ["right arm", "left arm", "dropped (f < 0.1)", "drop threshold"],
-                    fontsize=7, loc="lower right")
+    # Under the panels, not inside one: high bars fill every corner of the relative panel.
+    fig.legend(handles, ["right arm", "left arm", "dropped (f < 0.1)", "drop threshold"],
+               fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.08), ncol=4, frameon=False)
     fig.suptitle(f"{task}: weights after {n_demos} demonstrations (Fig. 12)")
     save_figure(fig, path)
 
