@@ -188,7 +188,7 @@ CASES: dict[str, Case] = {k: Case(*v) for k, v in {
     "corrupted model": (["score", "{d}/m.model", "{d}/one.csv"], ["m.model", "checksum mismatch"],
                         model_file(member=_tamper)),
     "score a CSV with other columns": (
-        ["score", "{d}/m.model", "{d}/x.csv"], ["x.csv", "missing column"],
+        ["score", "{d}/m.model", "{d}/x.csv"], ["x.csv", "missing column", "the model reads"],
         lambda d: (model_file()(d), (d / "x.csv").write_text(GOOD))),
     "score a CSV with NaN": (["score", "{d}/m.model", "{d}/x.csv"], ["x.csv:3", "not finite"],
                              lambda d: (model_file()(d), (d / "x.csv").write_text(_with_nan()))),
@@ -200,7 +200,7 @@ CASES: dict[str, Case] = {k: Case(*v) for k, v in {
                                          ["--models", "expected at least one"], model_file()),
     "recognize a CSV with other columns": (
         ["recognize", "{d}/one.csv", "{d}/x.csv", "--models", "{d}/m.model"],
-        ["x.csv", "missing column"],
+        ["x.csv", "missing column", "the model reads"],
         lambda d: (model_file()(d), (d / "x.csv").write_text(GOOD))),
     "recognize a folder": (["recognize", "{d}", "--models", "{d}/m.model"],
                            ["{d}", "is a folder"], model_file()),

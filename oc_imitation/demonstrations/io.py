@@ -134,9 +134,14 @@ def _read_table(path: Path) -> tuple[list[str], np.ndarray, list[int]]:
     return names, data, [line for line, _ in rows[1:]]
 
 
+#: What a missing column breaks, for a demonstration of a folder.
+SAME_COLUMNS = "every demonstration needs the same signal columns"
+
+
 def _as_demo(path: Path, names: list[str], data: np.ndarray, lines: list[int],
-             signal_names: list[str], rate_hz: float) -> Demonstration:
-    """Check a parsed table and order its columns as ``signal_names``."""
+             signal_names: list[str], rate_hz: float, needed: str = SAME_COLUMNS) -> Demonstration:
+    """Check a parsed table and order its columns as ``signal_names`` (``needed``: what a
+    missing one breaks, said in its error)."""
     n = data.shape[0]
     if n == 0:
         raise DemonstrationError(path, "header only, no data rows")
@@ -145,8 +150,7 @@ def _as_demo(path: Path, names: list[str], data: np.ndarray, lines: list[int],
                                  f"{MIN_SAMPLES}")
     missing = [s for s in signal_names if s not in names]
     if missing:
-        raise DemonstrationError(path, f"missing column(s) {', '.join(missing)}; every "
-                                 "demonstration needs the same signal columns")
+        raise DemonstrationError(path, f"missing column(s) {', '.join(missing)}; {needed}")
     if TIME_COLUMN in names:
         t = data[:, names.index(TIME_COLUMN)]
         bad = np.flatnonzero(np.diff(t) <= 0)
@@ -267,7 +271,7 @@ def load_demo_folder(path: str | os.PathLike) -> DemonstrationSet:
         extra = [n for n in names if n != TIME_COLUMN and n not in names0]
         if extra:
             raise DemonstrationError(f, f"column(s) {', '.join(extra)} not in {files[0].name}; "
-                                     "every demonstration needs the same signal columns")
+                                     f"{SAME_COLUMNS}")
     demos = [_as_demo(f, names, data, lines, names0, rate_hz) for f, names, data, lines in tables]
     unknown = sorted(set(specs) - set(names0))
     if unknown:
@@ -293,7 +297,8 @@ def load_demo_csv(path: str | os.PathLike, signals: tuple[Signal, ...] | list[Si
     if not path.is_file():
         raise DemonstrationError(path, "no such file; give a demonstration CSV")
     names, data, lines = _read_table(path)
-    return _as_demo(path, names, data, lines, [s.name for s in signals], rate_hz)
+    return _as_demo(path, names, data, lines, [s.name for s in signals], rate_hz,
+                    "the model reads them: a scored CSV needs every signal column of its model(s)")
 
 
 def _toml_key(name: str) -> str:
