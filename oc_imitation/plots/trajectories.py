@@ -1,7 +1,7 @@
 """Reproductions at the 4 object positions and the hand speed (Figs. 14, 19, 21, 25).
 
 Left panel, as in the paper: for each position k = 1..4, the demonstrated hand path in the
-object's frame transported to the object's new position (thin black line), the reproduced path
+object's frame transported to the object's new position (thin grey line), the reproduced path
 (thick, colour k, numbered k at its start) and the object (a square). Only the task's *acting*
 hands are drawn: those whose reproduced path, after the approach, moves by more than
 :data:`ACTING_EXTENT` at some position (the stirring or hammering right hand; both hands
@@ -27,6 +27,9 @@ from numpy.typing import ArrayLike
 
 from ..demonstrations.dataset import AXES
 from .figures import plt, save_figure
+
+#: Colour of the transported demonstration.
+DEMO_GREY = "0.6"
 
 #: Extent (largest ptp over the axes) of a reproduced hand path above which the hand acts [m].
 ACTING_EXTENT = 0.01
@@ -94,12 +97,14 @@ def trajectories_figure(task: str, grid_axes: tuple[str, str], objects: ArrayLik
         ax.plot(obj[iu] * 1000, obj[iv] * 1000, "s", color=col, mfc="none", ms=9, mew=1.5)
         for h, ee in enumerate(acting):
             demo = (demonstrated[ee] + (obj if relative[ee] else 0.0)) * 1000
-            ax.plot(demo[:, iu], demo[:, iv], color="black", lw=0.7)
+            # Grey under the reproductions: the tracker's noise makes it a scribble that black
+            # drawn on top hid the reproduced paths in.
+            ax.plot(demo[:, iu], demo[:, iv], color=DEMO_GREY, lw=0.6, zorder=1)
             x = hand[ee][r - 1] * 1000
-            ax.plot(x[:, iu], x[:, iv], color=col, lw=2.4, ls=styles[h % 3], alpha=0.85)
+            ax.plot(x[:, iu], x[:, iv], color=col, lw=2.4, ls=styles[h % 3], alpha=0.9, zorder=3)
             ax.annotate(str(r), x[0, [iu, iv]], xytext=(-10, 6), textcoords="offset points",
                         color=col, weight="bold", fontsize=11)
-    handles = [plt.Line2D([], [], color="black", lw=0.7),
+    handles = [plt.Line2D([], [], color=DEMO_GREY, lw=0.6),
                plt.Line2D([], [], color="gray", lw=2.4),
                plt.Line2D([], [], color="gray", marker="s", mfc="none", ls="none")]
     labels = ["demonstrated (moved with the object)", "reproduced", "object at position k"]
