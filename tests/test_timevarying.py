@@ -273,9 +273,10 @@ def test_three_of_five_demonstrations_on_a_pad_keep_it_a_constraint_through_the_
 
 def test_a_free_point_keeps_its_spread():
     """Five demos hold a point drawn at random (40 mm SD a coordinate, noise 12 mm): the spread
-    measured is the five's (median ratio ~1) and seldom (< 10 % of draws) below half of it;
-    deciding each coordinate alone, three of five agree in one coordinate by chance far more
-    often (the reason the coordinates of a point are decided together)."""
+    measured is the five's (median ratio ~1) and seldom (< 10 % of draws) below half of it,
+    deciding the coordinates together or each alone: by the noise test alone, three of five
+    agreed in one coordinate by chance in > 10 % of draws; the level calibrated on free points
+    (:func:`free_point_level`) holds for one coordinate as for three."""
     rng = np.random.default_rng(6)
     together, alone = [], []
     for _ in range(200):
@@ -285,7 +286,8 @@ def test_a_free_point_keeps_its_spread():
         alone.append(phase_spread(Z, lengths, labels, 1)[0] / m.var(axis=0))
     together, alone = np.array(together), np.array(alone)
     assert np.median(together) == pytest.approx(1.0, abs=0.1)
-    assert (together < 0.5).mean() < 0.1 < (alone < 0.5).mean()
+    assert (together < 0.5).mean() < 0.1
+    assert (alone < 0.5).mean() < 0.1
 
 
 def test_the_coordinates_of_one_point_form_one_group():
@@ -309,3 +311,24 @@ def test_noiseless_points_far_apart_give_a_finite_spread():
         warnings.simplefilter("error")
         spread = phase_spread(Z, [10] * 5, [np.zeros(10, int)] * 5, 1, np.array([0, 1]))
     assert np.all(spread <= 1e-12 * values.var(axis=0))  # 0 up to rounding
+
+
+def test_three_of_five_free_means_agreeing_by_chance_are_not_a_majority():
+    """Five means of a free point (3-D, drawn with 2-5 times the noise of a mean): three of them
+    fall within the noise of each other in 34 % of draws at 3 times (the noise test alone left
+    the two others out there: the ball's left hand weighted 1 at t = 0.30-0.36); against the
+    single-Gaussian model, at the level calibrated on free points, at most ~1 % are. Three that
+    hold a spot with two 15 noise units away stay a majority (two left out) in > 95 %."""
+    from oc_imitation.metric.timevarying import majority_inliers
+    rng = np.random.default_rng(3)
+    noise, groups = np.ones((5, 3)), np.zeros(3, int)
+    for sigma in (2.0, 3.0, 5.0):
+        left_out = [(~majority_inliers(sigma * rng.standard_normal((5, 3)), noise, groups)[:, 0]).sum()
+                    for _ in range(1500)]
+        assert np.mean(np.array(left_out) >= 2) < 0.02
+    held = []
+    for _ in range(300):
+        means = rng.standard_normal((5, 3))
+        means[3:, 0] += [15.0, -15.0]
+        held.append(list(np.flatnonzero(~majority_inliers(means, noise, groups)[:, 0])) == [3, 4])
+    assert np.mean(held) > 0.95

@@ -51,6 +51,7 @@ samples has no measurable spread; it falls back to the constant weight w_i = f(d
 
 from __future__ import annotations
 
+from functools import cache
 from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
@@ -77,6 +78,8 @@ OUTLIER_ALPHA = 0.05
 #: (:func:`majority_inliers`): a hold spans about five phases, and at 1 % per phase a majority
 #: resting on a pad is called tight in all five 95 % of the time.
 MAJORITY_ALPHA = 0.01
+#: Free points drawn per spread to calibrate :func:`free_point_level`.
+LEVEL_DRAWS = 10000
 
 
 class Phases(NamedTuple):
@@ -290,17 +293,87 @@ def majority_inliers(means: np.ndarray, noise_of_means: np.ndarray,
         floor = np.maximum((np.finfo(float).eps * np.abs(means[:, cols]).max(axis=0)) ** 2, tiny)
         noise = np.maximum(noise_of_means[:, cols].mean(axis=0), floor)
         u = means[:, cols] / np.sqrt(noise)
-        centre = np.median(u, axis=0)
-        for _ in range(2):  # the h nearest the median, then the h nearest their own mean
-            nearest = np.argsort(np.sum((u - centre) ** 2, axis=1), kind="stable")[:h]
-            centre = u[nearest].mean(axis=0)
-        scatter = np.sum((u[nearest] - centre) ** 2)
-        if scatter > chi2.ppf(1.0 - MAJORITY_ALPHA, (h - 1) * len(cols)):
+        centre, evidence = majority_evidence(u[None])
+        if evidence[0] <= free_point_level(J, len(cols)):
             continue
+        centre = centre[0]
         distance = np.sum((means[:, cols] - centre * np.sqrt(noise)) ** 2
                           / (noise_of_means[:, cols] + noise / h), axis=1)
         keep[:, cols] = (distance <= chi2.ppf(1.0 - OUTLIER_ALPHA / J, len(cols)))[:, None]
     return keep
+
+
+def majority_evidence(u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    r"""How much better "a majority at one place to the noise, the rest elsewhere" explains the
+    means of one point than "all from one Gaussian of the spread seen".
+
+    In units of the noise (each mean ~ N(., I)), the :math:`h = \lceil (J + 1) / 2 \rceil`
+    means of the majority (nearest the coordinate-wise median, then nearest their own mean
+    :math:`\mu_h`: one concentration step of the MCD, Rousseeuw & Van Driessen 1999) must fit
+    the noise alone, their scatter :math:`S_h` within the :math:`1 -` :data:`MAJORITY_ALPHA`
+    quantile of :math:`\chi^2_{(h-1)d}`; if so the evidence is the log-likelihood ratio of
+    the two models, each at its maximum:
+
+    - *majority*: the h means ~ :math:`N(\mu_h, I)`, the J - h others ~
+      :math:`N(\mu_h, s_o^2 I)` (a demonstration that missed the spot, anywhere around it),
+      :math:`s_o^2 = \max(1, S_o / ((J - h) d))`, :math:`S_o` their squares about :math:`\mu_h`;
+    - *one Gaussian*: all J ~ :math:`N(\bar u, s^2 I)`, :math:`s^2 = \max(1, S / (J d))`,
+
+    :math:`\log\Lambda = \tfrac12 [S / s^2 + J d \log s^2 - S_h - S_o / s_o^2
+    - (J - h) d \log s_o^2]`; :math:`-\infty` when the majority's scatter fails the noise.
+    Both models have d + 1 free parameters; the majority's extra freedom is which h of the J
+    it picks, and that choice is what makes three of five free means agree by chance: it is
+    paid for by the level of :func:`free_point_level`, calibrated on free points.
+
+    Parameters
+    ----------
+    u : array, shape (n_sets, J, d)
+        Each set's means, divided by the noise's standard deviation, J >= 3.
+
+    Returns
+    -------
+    centre : array, shape (n_sets, d)
+        :math:`\mu_h`, noise units.
+    evidence : array, shape (n_sets,)
+        :math:`\log\Lambda`.
+    """
+    from scipy.stats import chi2
+
+    n_sets, J, d = u.shape
+    h = (J + 2) // 2
+    centre = np.median(u, axis=1)
+    for _ in range(2):  # the h nearest the median, then the h nearest their own mean
+        square = np.sum((u - centre[:, None]) ** 2, axis=2)
+        nearest = np.argsort(square, axis=1, kind="stable")[:, :h]
+        centre = np.take_along_axis(u, nearest[:, :, None], axis=1).mean(axis=1)
+    square = np.sum((u - centre[:, None]) ** 2, axis=2)
+    inner = np.take_along_axis(square, nearest, axis=1).sum(axis=1)
+    outer = square.sum(axis=1) - inner
+    s_o = np.maximum(outer / ((J - h) * d), 1.0)
+    total = np.sum((u - u.mean(axis=1, keepdims=True)) ** 2, axis=(1, 2))
+    s = np.maximum(total / (J * d), 1.0)
+    evidence = 0.5 * (total / s + J * d * np.log(s) - inner - outer / s_o
+                      - (J - h) * d * np.log(s_o))
+    tight = inner <= chi2.ppf(1.0 - MAJORITY_ALPHA, (h - 1) * d)
+    return centre, np.where(tight, evidence, -np.inf)
+
+
+@cache
+def free_point_level(J: int, d: int) -> float:
+    r"""The evidence (:func:`majority_evidence`) above which J means of a d-coordinate point
+    are called a majority at one place: free points, J means drawn from
+    :math:`N(0, \sigma^2 I)` in noise units, exceed it in at most :data:`MAJORITY_ALPHA` of
+    draws at every spread :math:`\sigma` from the noise's (1) to 30 times it, by simulation
+    (:data:`LEVEL_DRAWS` draws a spread, fixed seed). Without it (the noise test alone) three
+    of five free means agreed by chance in up to ~20 % of phases at a spread ~3 times the
+    noise (the ball's left hand, absolute, weighted 1 at t = 0.30-0.36)."""
+    rng = np.random.default_rng(0)
+    level = -np.inf
+    for sigma in np.geomspace(1.0, 30.0, 16):
+        _, evidence = majority_evidence(sigma * rng.standard_normal((LEVEL_DRAWS, J, d)))
+        # "higher": an order statistic, defined with the -inf of majorities failing the noise
+        level = max(level, float(np.quantile(evidence, 1.0 - MAJORITY_ALPHA, method="higher")))
+    return level
 
 
 def shared_motion_residuals(parts: list[np.ndarray]) -> list[np.ndarray]:
