@@ -241,7 +241,11 @@ def majority_inliers(means: np.ndarray, noise_of_means: np.ndarray,
     median, then the h nearest their own mean :math:`\mu_h` (one concentration step of the
     MCD, Rousseeuw & Van Driessen 1999), are tested against the noise alone: if their
     scatter :math:`\sum_{j \in h} \lVert (m_j - \mu_h)/\bar\sigma \rVert^2` is within the
-    :math:`1 -` :data:`MAJORITY_ALPHA` quantile of :math:`\chi^2_{(h-1)d}` (d coordinates), a
+    :math:`1 -` :data:`MAJORITY_ALPHA` quantile of :math:`\chi^2_{(h-1)d}` (d coordinates)
+    and "h at one place, the rest elsewhere" explains the J means better than one Gaussian of
+    their spread by more than free points do by chance in 1 % of draws (:func:`majority_evidence` above
+    :func:`free_point_level`: picking the tightest h of J, three of five free means pass the
+    noise test alone in 34 % of draws at three times the noise), a
     majority put the point at one place as well as it can be measured, and a demonstration
     farther from :math:`\mu_h` than the noise allows (:math:`\sum_d (m_j - \mu_h)^2 /
     (\sigma_n^2 / n_j + \bar\sigma^2 / h)` above the :math:`\chi^2_d` quantile at
@@ -365,8 +369,12 @@ def free_point_level(J: int, d: int) -> float:
     :math:`N(0, \sigma^2 I)` in noise units, exceed it in at most :data:`MAJORITY_ALPHA` of
     draws at every spread :math:`\sigma` from the noise's (1) to 30 times it, by simulation
     (:data:`LEVEL_DRAWS` draws a spread, fixed seed). Without it (the noise test alone) three
-    of five free means agreed by chance in up to ~20 % of phases at a spread ~3 times the
-    noise (the ball's left hand, absolute, weighted 1 at t = 0.30-0.36)."""
+    of five free means agreed by chance in 34 % of draws at a spread 3 times the noise (3-D;
+    92 % for one coordinate; the ball's left hand, absolute, weighted 1 at t = 0.30-0.36).
+    For three coordinates the 99 % quantile peaks at 7.5 (5-8 times the noise, J = 5) and no
+    free draw passes the noise test past 10 times; for one coordinate it still rises at 30
+    times (7.4 at 15, 7.9 at 30): a free single signal wider than that may pass slightly more
+    often than 1 %."""
     rng = np.random.default_rng(0)
     level = -np.inf
     for sigma in np.geomspace(1.0, 30.0, 16):
