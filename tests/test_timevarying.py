@@ -315,7 +315,7 @@ def test_noiseless_points_far_apart_give_a_finite_spread():
 
 def test_three_of_five_free_means_agreeing_by_chance_are_not_a_majority():
     """Five means of a free point (3-D, drawn with 2-5 times the noise of a mean): three of them
-    fall within the noise of each other in 34 % of draws at 3 times (the noise test alone left
+    fall within the noise of each other in 33 % of draws at 3 times (the noise test alone left
     the two others out there: the ball's left hand weighted 1 at t = 0.30-0.36); against the
     single-Gaussian model, at the level calibrated on free points, at most ~1 % are. Three that
     hold a spot with two 15 noise units away stay a majority (two left out) in > 95 %."""

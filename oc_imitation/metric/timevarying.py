@@ -245,7 +245,7 @@ def majority_inliers(means: np.ndarray, noise_of_means: np.ndarray,
     and "h at one place, the rest elsewhere" explains the J means better than one Gaussian of
     their spread by more than free points do by chance in 1 % of draws (:func:`majority_evidence` above
     :func:`free_point_level`: picking the tightest h of J, three of five free means pass the
-    noise test alone in 34 % of draws at three times the noise), a
+    noise test alone in 33 % of draws at three times the noise), a
     majority put the point at one place as well as it can be measured, and a demonstration
     farther from :math:`\mu_h` than the noise allows (:math:`\sum_d (m_j - \mu_h)^2 /
     (\sigma_n^2 / n_j + \bar\sigma^2 / h)` above the :math:`\chi^2_d` quantile at
@@ -278,8 +278,6 @@ def majority_inliers(means: np.ndarray, noise_of_means: np.ndarray,
     array of bool, shape (J, n_signals)
         All True for J < 3 (no majority to speak of).
     """
-    from scipy.stats import chi2
-
     J, S = means.shape
     keep = np.ones(means.shape, dtype=bool)
     if J < 3:
@@ -289,77 +287,88 @@ def majority_inliers(means: np.ndarray, noise_of_means: np.ndarray,
     outlier = deviation.max(axis=0) > grubbs_critical(J) * means.std(axis=0, ddof=1)
     keep[farthest[outlier], np.flatnonzero(outlier)] = False
     groups = np.arange(S) if groups is None else np.asarray(groups)
-    h = (J + 2) // 2
     tiny = np.finfo(float).tiny
     for g in np.unique(groups):
         cols = np.flatnonzero(groups == g)
         # noiseless (constant) signals: a floor at rounding, so that u stays finite
         floor = np.maximum((np.finfo(float).eps * np.abs(means[:, cols]).max(axis=0)) ** 2, tiny)
         noise = np.maximum(noise_of_means[:, cols].mean(axis=0), floor)
-        u = means[:, cols] / np.sqrt(noise)
-        centre, evidence = majority_evidence(u[None])
-        if evidence[0] <= free_point_level(J, len(cols)):
-            continue
-        centre = centre[0]
-        distance = np.sum((means[:, cols] - centre * np.sqrt(noise)) ** 2
-                          / (noise_of_means[:, cols] + noise / h), axis=1)
-        keep[:, cols] = (distance <= chi2.ppf(1.0 - OUTLIER_ALPHA / J, len(cols)))[:, None]
+        inliers, evidence = majority_evidence(means[None, :, cols] / np.sqrt(noise),
+                                              noise_of_means[None, :, cols] / noise)
+        if evidence[0] > free_point_level(J, len(cols)):
+            keep[:, cols] = inliers[0][:, None]
     return keep
 
 
-def majority_evidence(u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    r"""How much better "a majority at one place to the noise, the rest elsewhere" explains the
-    means of one point than "all from one Gaussian of the spread seen".
+def majority_evidence(u: np.ndarray, ratio: np.ndarray | None = None
+                      ) -> tuple[np.ndarray, np.ndarray]:
+    r"""The demonstrations at the majority's place, and how much better "they at one place to
+    the noise, the rest elsewhere" explains the means of one point than "all from one
+    Gaussian of the spread seen".
 
-    In units of the noise (each mean ~ N(., I)), the :math:`h = \lceil (J + 1) / 2 \rceil`
-    means of the majority (nearest the coordinate-wise median, then nearest their own mean
-    :math:`\mu_h`: one concentration step of the MCD, Rousseeuw & Van Driessen 1999) must fit
-    the noise alone, their scatter :math:`S_h` within the :math:`1 -` :data:`MAJORITY_ALPHA`
-    quantile of :math:`\chi^2_{(h-1)d}`; if so the evidence is the log-likelihood ratio of
-    the two models, each at its maximum:
+    In units of the noise (each mean ~ N(., r_j I), r_j its noise relative to the mean noise,
+    ``ratio``), the :math:`h = \lceil (J + 1) / 2 \rceil` means of the majority (nearest the
+    coordinate-wise median, then nearest their own mean :math:`\mu_h`: one concentration step
+    of the MCD, Rousseeuw & Van Driessen 1999) must fit the noise alone, their scatter within
+    the :math:`1 -` :data:`MAJORITY_ALPHA` quantile of :math:`\chi^2_{(h-1)d}`. The inliers are
+    the means within the noise of :math:`\mu_h` (:math:`\sum_d (u_j - \mu_h)^2 / (r_j + 1/h)`
+    within the :math:`\chi^2_d` quantile at :math:`1 - \alpha / J`, :math:`\alpha` =
+    :data:`OUTLIER_ALPHA`, Bonferroni over the J), m of them, and the evidence is the
+    log-likelihood ratio of the two models, each at its maximum (unit noise):
 
-    - *majority*: the h means ~ :math:`N(\mu_h, I)`, the J - h others ~
-      :math:`N(\mu_h, s_o^2 I)` (a demonstration that missed the spot, anywhere around it),
-      :math:`s_o^2 = \max(1, S_o / ((J - h) d))`, :math:`S_o` their squares about :math:`\mu_h`;
+    - *majority*: the m inliers ~ :math:`N(\mu, I)` (:math:`\mu` their mean, :math:`S_m`
+      their squares about it), the J - m others ~ :math:`N(\mu, s_o^2 I)` (a demonstration
+      that missed the spot, anywhere around it), :math:`s_o^2 = \max(1, S_o / ((J - m) d))`;
     - *one Gaussian*: all J ~ :math:`N(\bar u, s^2 I)`, :math:`s^2 = \max(1, S / (J d))`,
 
-    :math:`\log\Lambda = \tfrac12 [S / s^2 + J d \log s^2 - S_h - S_o / s_o^2
-    - (J - h) d \log s_o^2]`; :math:`-\infty` when the majority's scatter fails the noise.
-    Both models have d + 1 free parameters; the majority's extra freedom is which h of the J
-    it picks, and that choice is what makes three of five free means agree by chance: it is
-    paid for by the level of :func:`free_point_level`, calibrated on free points.
+    :math:`\log\Lambda = \tfrac12 [S / s^2 + J d \log s^2 - S_m - S_o / s_o^2
+    - (J - m) d \log s_o^2]`; :math:`-\infty` when the majority's scatter fails the noise or
+    fewer than h are inliers. Both models have d + 1 free parameters; the majority's extra
+    freedom is which of the J it picks, and that choice is what makes three of five free means
+    agree by chance: it is paid for by the level of :func:`free_point_level`, calibrated on
+    free points.
 
     Parameters
     ----------
     u : array, shape (n_sets, J, d)
-        Each set's means, divided by the noise's standard deviation, J >= 3.
+        Each set's means, divided by the mean noise's standard deviation, J >= 3.
+    ratio : array, shape (n_sets, J, d), optional
+        Each mean's noise variance over the mean noise's; default 1.
 
     Returns
     -------
-    centre : array, shape (n_sets, d)
-        :math:`\mu_h`, noise units.
+    inliers : array of bool, shape (n_sets, J)
+        All True when the majority's scatter fails the noise (no majority to outvote with).
+        The caller leaves out the others only where the evidence passes the level.
     evidence : array, shape (n_sets,)
         :math:`\log\Lambda`.
     """
     from scipy.stats import chi2
 
     n_sets, J, d = u.shape
+    ratio = np.ones(u.shape) if ratio is None else ratio
     h = (J + 2) // 2
     centre = np.median(u, axis=1)
     for _ in range(2):  # the h nearest the median, then the h nearest their own mean
         square = np.sum((u - centre[:, None]) ** 2, axis=2)
         nearest = np.argsort(square, axis=1, kind="stable")[:, :h]
         centre = np.take_along_axis(u, nearest[:, :, None], axis=1).mean(axis=1)
-    square = np.sum((u - centre[:, None]) ** 2, axis=2)
-    inner = np.take_along_axis(square, nearest, axis=1).sum(axis=1)
+    offset = (u - centre[:, None]) ** 2
+    tight = (np.take_along_axis(offset.sum(axis=2), nearest, axis=1).sum(axis=1)
+             <= chi2.ppf(1.0 - MAJORITY_ALPHA, (h - 1) * d))
+    inliers = np.sum(offset / (ratio + 1.0 / h), axis=2) <= chi2.ppf(1.0 - OUTLIER_ALPHA / J, d)
+    m = inliers.sum(axis=1)
+    mu = np.where(inliers[:, :, None], u, 0.0).sum(axis=1) / np.maximum(m, 1)[:, None]
+    square = np.sum((u - mu[:, None]) ** 2, axis=2)
+    inner = np.where(inliers, square, 0.0).sum(axis=1)
     outer = square.sum(axis=1) - inner
-    s_o = np.maximum(outer / ((J - h) * d), 1.0)
+    s_o = np.maximum(outer / (np.maximum(J - m, 1) * d), 1.0)
     total = np.sum((u - u.mean(axis=1, keepdims=True)) ** 2, axis=(1, 2))
     s = np.maximum(total / (J * d), 1.0)
     evidence = 0.5 * (total / s + J * d * np.log(s) - inner - outer / s_o
-                      - (J - h) * d * np.log(s_o))
-    tight = inner <= chi2.ppf(1.0 - MAJORITY_ALPHA, (h - 1) * d)
-    return centre, np.where(tight, evidence, -np.inf)
+                      - (J - m) * d * np.log(s_o))
+    majority = tight & (m >= h)
+    return inliers | ~tight[:, None], np.where(majority, evidence, -np.inf)
 
 
 @cache
@@ -369,17 +378,19 @@ def free_point_level(J: int, d: int) -> float:
     :math:`N(0, \sigma^2 I)` in noise units, exceed it in at most :data:`MAJORITY_ALPHA` of
     draws at every spread :math:`\sigma` from the noise's (1) to 30 times it, by simulation
     (:data:`LEVEL_DRAWS` draws a spread, fixed seed). Without it (the noise test alone) three
-    of five free means agreed by chance in 34 % of draws at a spread 3 times the noise (3-D;
-    92 % for one coordinate; the ball's left hand, absolute, weighted 1 at t = 0.30-0.36).
-    For three coordinates the 99 % quantile peaks at 7.5 (5-8 times the noise, J = 5) and no
-    free draw passes the noise test past 10 times; for one coordinate it still rises at 30
-    times (7.4 at 15, 7.9 at 30): a free single signal wider than that may pass slightly more
+    of five free means agreed by chance in 33 % of draws at a spread 3 times the noise (3-D;
+    76 % for one coordinate; the ball's left hand, absolute, weighted 1 at t = 0.30-0.36).
+    For three coordinates the 99 % quantile peaks at 7.7 (4-6 times the noise, J = 5) and no
+    free draw passes the noise test past 8 times; for one coordinate it still rises at 30
+    times (7.5 at 15, 7.9 at 30): a free single signal wider than that may pass slightly more
     often than 1 %."""
     rng = np.random.default_rng(0)
     level = -np.inf
     for sigma in np.geomspace(1.0, 30.0, 16):
-        _, evidence = majority_evidence(sigma * rng.standard_normal((LEVEL_DRAWS, J, d)))
-        # "higher": an order statistic, defined with the -inf of majorities failing the noise
+        inliers, evidence = majority_evidence(sigma * rng.standard_normal((LEVEL_DRAWS, J, d)))
+        # a majority that leaves no one out says nothing false; "higher": an order statistic,
+        # defined with the -inf of majorities failing the noise
+        evidence = np.where(inliers.all(axis=1), -np.inf, evidence)
         level = max(level, float(np.quantile(evidence, 1.0 - MAJORITY_ALPHA, method="higher")))
     return level
 
