@@ -242,8 +242,9 @@ def majority_inliers(means: np.ndarray, noise_of_means: np.ndarray,
     MCD, Rousseeuw & Van Driessen 1999), are tested against the noise alone: if their
     scatter :math:`\sum_{j \in h} \lVert (m_j - \mu_h)/\bar\sigma \rVert^2` is within the
     :math:`1 -` :data:`MAJORITY_ALPHA` quantile of :math:`\chi^2_{(h-1)d}` (d coordinates)
-    and "h at one place, the rest elsewhere" explains the J means better than one Gaussian of
-    their spread by more than free points do by chance in 1 % of draws (:func:`majority_evidence` above
+    and "the means within the noise of :math:`\mu_h` (below) at one place, the rest
+    elsewhere" explains the J means better than one Gaussian of their spread by more than free
+    points do by chance in 1 % of draws (:func:`majority_evidence` above
     :func:`free_point_level`: picking the tightest h of J, three of five free means pass the
     noise test alone in 33 % of draws at three times the noise), a
     majority put the point at one place as well as it can be measured, and a demonstration
@@ -258,8 +259,8 @@ def majority_inliers(means: np.ndarray, noise_of_means: np.ndarray,
     property of the hold (the majority rests as tightly in each phase of it) rather than of
     each phase's few samples.
 
-    **Otherwise**, no majority agrees to the noise (a free signal, or a spread the gesture's
-    own), and at most one demonstration is left out per signal: the farthest, if Grubbs' test
+    **Otherwise**, no majority agrees to the noise or its evidence stays below the level (a
+    free signal, or a spread the gesture's own), and at most one demonstration is left out per signal: the farthest, if Grubbs' test
     (two-sided, :func:`grubbs_critical`) calls it an outlier. Five means drawn from one
     distribution much wider than the noise keep all five 95 % of the time: their spread is
     measured as it is.
