@@ -284,6 +284,21 @@ def test_a_model_without_hand_signals_is_refused(tmp_path, capsys) -> None:
     assert not (tmp_path / "o").exists()
 
 
+def _gap_to_hoap2_stirring(runs, t: np.ndarray, path: np.ndarray) -> float:
+    """RMS distance [m] between a hand path relative to the pan (times ``t`` [s], (n, 3)
+    [m]) and HOAP-2's, over the last 85 % of the task, aligned in time (:func:`_aligned`)."""
+    root, urdfs = runs
+    t_h, x_h, info_h = _hands(root / "fondue-hoap2", urdfs["fondue-hoap2"])
+    span = 0.85 * TaskModel.load(root / "F" / "model.npz").duration_
+
+    def rms(a: np.ndarray, b: np.ndarray) -> float:
+        return float(np.sqrt(np.mean(np.sum((a - b) ** 2, axis=1))))
+
+    hoap, other = _aligned((t_h, x_h[:, :3] - np.array(info_h["objects"]["pan"])), (t, path),
+                           span, rms)
+    return rms(hoap, other)
+
+
 def test_continuous_joints_in_the_chain_are_held_within_limits_and_stir_the_same(
         runs, tmp_path, capsys) -> None:
     """PR2's arm rolls its forearm and wrist on continuous joints (Pinocchio: the (cos, sin)
@@ -330,15 +345,8 @@ def test_continuous_joints_in_the_chain_are_held_within_limits_and_stir_the_same
                 q[j.idx_q:j.idx_q + 2] = np.cos(row[1 + k]), np.sin(row[1 + k])
         pin.framesForwardKinematics(full, data, q)
         path.append(data.oMf[hand].translation - np.array(info["objects"]["pan"]))
-    t_h, x_h, info_h = _hands(root / "fondue-hoap2", urdfs["fondue-hoap2"])
-    span = 0.85 * TaskModel.load(root / "F" / "model.npz").duration_
-
-    def rms(a: np.ndarray, b: np.ndarray) -> float:
-        return float(np.sqrt(np.mean(np.sum((a - b) ** 2, axis=1))))
-
-    hoap, pr2 = _aligned((t_h, x_h[:, :3] - np.array(info_h["objects"]["pan"])),
-                         (table[:, 0], np.array(path)), span, rms)
-    assert rms(hoap, pr2) < 6e-3, f"RMS {rms(hoap, pr2) * 1e3:.1f} mm"
+    gap = _gap_to_hoap2_stirring(runs, table[:, 0], np.array(path))
+    assert gap < 6e-3, f"RMS {gap * 1e3:.1f} mm"
 
 
 def test_a_chain_with_a_multi_degree_joint_is_refused(tmp_path) -> None:
@@ -376,15 +384,8 @@ def test_a_urdf_whose_joint_and_link_share_a_name_reproduces(runs, tmp_path) -> 
             q[full.joints[full.getJointId(name)].idx_q] = row[1 + k]
         pin.framesForwardKinematics(full, data, q)
         path.append(data.oMf[hand].translation - np.array(info["objects"]["pan"]))
-    t_h, x_h, info_h = _hands(root / "fondue-hoap2", urdfs["fondue-hoap2"])
-    span = 0.85 * TaskModel.load(root / "F" / "model.npz").duration_
-
-    def rms(a: np.ndarray, b: np.ndarray) -> float:
-        return float(np.sqrt(np.mean(np.sum((a - b) ** 2, axis=1))))
-
-    hoap, so100 = _aligned((t_h, x_h[:, :3] - np.array(info_h["objects"]["pan"])),
-                           (table[:, 0], np.array(path)), span, rms)
-    assert rms(hoap, so100) < 6e-3, f"RMS {rms(hoap, so100) * 1e3:.1f} mm"
+    gap = _gap_to_hoap2_stirring(runs, table[:, 0], np.array(path))
+    assert gap < 6e-3, f"RMS {gap * 1e3:.1f} mm"
 
 
 def test_a_model_file_given_as_the_robot_is_refused(runs, tmp_path, capsys) -> None:
