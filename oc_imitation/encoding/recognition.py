@@ -240,17 +240,10 @@ def estimable_components(samples_per_state: float) -> int:
 
 def recognition_hmm(startprob: np.ndarray, transmat: np.ndarray, means: np.ndarray,
                     covars: np.ndarray) -> LeftRightHMM:
-    """The left-right, full-covariance HMM recognition scores with (log implementation, which
-    never underflows on a far-off demonstration): every path starts in the first state and
-    ends in the last (:class:`~oc_imitation.preprocessing.variability.LeftRightHMM`).
-
-    Parameters
-    ----------
-    startprob : array, shape (K,)
-    transmat : array, shape (K, K)
-    means : array, shape (K, D)
-    covars : array, shape (K, D, D)
-    """
+    """The left-right, full-covariance HMM recognition scores with: every path starts in the
+    first state and ends in the last
+    (:class:`~oc_imitation.preprocessing.variability.LeftRightHMM`); parameters as in
+    :func:`.hmm.as_gaussian_hmm`."""
     return cast(LeftRightHMM, as_gaussian_hmm(startprob, transmat, means, covars, LeftRightHMM))
 
 

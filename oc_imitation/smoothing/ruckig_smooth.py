@@ -208,6 +208,8 @@ def _deviation(segments: list[Trajectory], starts: np.ndarray, trajectory: np.nd
     return float(np.max(np.abs(at - trajectory[after])))
 
 
+#: What ``Ruckig.calculate`` returns for a profile it found.
+_DONE = (Result.Working, Result.Finished)
 #: Scales of the limits tried, in turn, for a segment Ruckig finds no profile for.
 _LIMIT_SCALES = (0.1, 0.01, 0.001)
 
@@ -247,13 +249,13 @@ def _chain(otg: Ruckig, inp: InputParameter, trajectory: np.ndarray, target_v: n
         inp.target_acceleration = target_a[k]
         segment = Trajectory(n)
         result = _calculate(otg, inp, segment)
-        if result not in (Result.Working, Result.Finished):
+        if result not in _DONE:
             # Ruckig finds no profile to some moving states at the edge of the limits; one
             # to rest at the sample always exists from a state within them
             target_v[k], target_a[k] = 0.0, 0.0
             inp.target_velocity, inp.target_acceleration = target_v[k], target_a[k]
             result = _calculate(otg, inp, segment)
-        if result not in (Result.Working, Result.Finished):
+        if result not in _DONE:
             # its step 1 fails on moves of ~1e-15 rad under limits ~1e5 times larger than
             # the move needs (a URDF's velocity="1000"); tighter limits are still within
             # the user's, and the segment still lasts its minimum duration
@@ -262,10 +264,10 @@ def _chain(otg: Ruckig, inp: InputParameter, trajectory: np.ndarray, target_v: n
                 inp.max_velocity, inp.max_acceleration, inp.max_jerk = (
                     [scale * v for v in lim] for lim in limits)
                 result = _calculate(otg, inp, segment)
-                if result in (Result.Working, Result.Finished):
+                if result in _DONE:
                     break
             inp.max_velocity, inp.max_acceleration, inp.max_jerk = limits
-        if result not in (Result.Working, Result.Finished):
+        if result not in _DONE:
             raise SolverError("ruckig", f"segment towards sample {k}: no jerk-limited profile "
                               f"({result or 'Ruckig error'})", step=int(k))
         segments.append(segment)
