@@ -11,7 +11,7 @@ from oc_imitation.demonstrations import Demonstration, DemonstrationSet, Signal
 from oc_imitation.imitate import imitate, reproduce_at
 from oc_imitation.imitate.imitation import desired_at
 from oc_imitation.kinematics.robot import Robot
-from oc_imitation.metric.timevarying import phase_covariance
+from oc_imitation.metric.timevarying import correlation_shrinkage, phase_covariance
 from oc_imitation.model import TaskModel
 
 LINK = 0.1  # m, each of the three links
@@ -143,8 +143,73 @@ def test_phase_covariance_is_the_pooled_covariance_with_the_shared_motion_remove
         demos.append(np.vstack([np.zeros((5, 2)), off + shared]))
         labels.append(np.r_[np.zeros(5, int), np.ones(n, int)])
     cov = phase_covariance(demos, labels, 3)
-    assert np.allclose(cov[1], np.cov(offsets.T, bias=True), atol=1e-12)
+    sample = np.cov(offsets.T, bias=True)
+    # each demonstration's residual is its offset from the others' mean, constant in the phase
+    centred = offsets - offsets.mean(axis=0)
+    lam = correlation_shrinkage(np.einsum("ja,jb->jab", centred, centred))
+    assert 0.0 < lam < 1.0
+    assert np.allclose(np.diag(cov[1]), np.diag(sample), atol=1e-12)  # the variances stay
+    assert np.isclose(cov[1][0, 1], (1.0 - lam) * sample[0, 1], atol=1e-12)
     assert np.allclose(cov[0], 0.0) and np.allclose(cov[2], 0.0)  # no spread; no one there
+
+
+def _shrinkage_draws(truth: np.ndarray, J: int, n_draws: int, seed: int):
+    """Intensities of ``n_draws`` sets of J Gaussian samples of correlation ``truth``, the best
+    intensity in hindsight (the Monte Carlo minimiser of the shrunk correlations' squared
+    error), and the mean squared errors of the shrunk and the sample correlations."""
+    rng = np.random.default_rng(seed)
+    off = ~np.eye(len(truth), dtype=bool)
+    X = rng.normal(size=(n_draws, J, len(truth))) @ np.linalg.cholesky(truth).T
+    lams, rs = [], []
+    for x in X:
+        C = np.einsum("ja,jb->jab", x, x)
+        lams.append(correlation_shrinkage(C))
+        S = C.mean(axis=0)
+        rs.append((S / np.sqrt(np.outer(np.diag(S), np.diag(S))))[off])
+    lam, r = np.array(lams), np.array(rs)
+    best = np.sum((r - truth[off]) * r) / np.sum(r**2)
+    shrunk = np.mean(np.sum(((1 - lam)[:, None] * r - truth[off]) ** 2, axis=1))
+    sample = np.mean(np.sum((r - truth[off]) ** 2, axis=1))
+    return lam, best, shrunk, sample
+
+
+TRUTH = np.array([[1.0, 0.6, 0.3, 0.0], [0.6, 1.0, 0.5, -0.2],
+                  [0.3, 0.5, 1.0, 0.1], [0.0, -0.2, 0.1, 1.0]])
+
+
+def test_correlation_shrinkage_estimates_the_best_intensity_and_lowers_the_error():
+    # five demonstrations of four joints: a sample correlation is mostly noise
+    lam, best, shrunk, sample = _shrinkage_draws(TRUTH, 5, 600, seed=0)
+    assert abs(lam.mean() - best) < 0.15
+    assert shrunk < 0.75 * sample
+    # many demonstrations: the sample correlations are right, nothing left to shrink
+    lam, best, shrunk, sample = _shrinkage_draws(TRUTH, 300, 100, seed=1)
+    assert lam.mean() < 0.05 and shrunk <= 1.05 * sample
+    # no correlation at all: (nearly) all of it is noise
+    lam, *_ = _shrinkage_draws(np.eye(4), 5, 300, seed=2)
+    assert lam.mean() > 0.7
+    # two demonstrations: their residuals about their mean are opposite, correlation +-1
+    x = np.random.default_rng(3).normal(size=(1, 4))
+    assert correlation_shrinkage(np.einsum("ja,jb->jab", np.r_[x, -x], np.r_[x, -x])) == 1.0
+
+
+def test_the_conditioned_posture_reaches_corners_five_postures_did_not_span(arm):
+    """Five demonstrated postures of a reach, conditioned on the hand at the spread's corners:
+    the sample covariance of five postures is too tight where they happened to line up (the
+    hand stopped up to 6 mm short of corners the arm reaches, on these seeds); with its
+    correlations shrunk, the posture puts the hand there to the target's own uncertainty
+    (resolution / sqrt(5) = 2.2 mm)."""
+    gaps = []
+    for seed in range(4):
+        model = TaskModel(max_states=8, random_state=0, weights="time-varying").fit(
+            reach_set(seed=seed))
+        imitation = imitate(model, arm, 90, 1 / 15, "daqp")
+        rel = [imitation.names.index(f"hand_rel_{a}") for a in "xyz"]
+        grasp = int(np.argmin(np.linalg.norm(imitation.retrieved[:, rel], axis=1)))
+        for corner in ([1, -1], [-1, 1], [1, 1], [-1, -1]):
+            desired, _ = desired_at(imitation, np.r_[CENTRE + SPREAD * np.array(corner), 0.0])
+            gaps.append(np.linalg.norm(arm.forward(desired.theta_d[grasp]) - desired.x_d[grasp]))
+    assert max(gaps) < 0.003
 
 
 def test_a_coordinate_two_objects_tie_on_follows_the_object_the_others_single_out(arm):

@@ -512,7 +512,17 @@ def phase_covariance(demos: list[np.ndarray], labels: list[np.ndarray], n_phases
     residuals of all demonstrations are pooled with each demonstration counted once,
 
     .. math::
-        \Sigma_k = \frac1J \sum_j \frac{1}{n_j} \sum_{t \in k} r_{j,t} r_{j,t}^T .
+        S_k = \frac1J \sum_j C_j, \qquad C_j = \frac{1}{n_j} \sum_{t \in k} r_{j,t} r_{j,t}^T,
+
+    and its correlations are shrunk towards 0 (:func:`correlation_shrinkage`): the variances
+    stay, the covariances are :math:`(1 - \lambda_k)` of S_k's. The J demonstrations are the
+    samples of this estimate, and a sample covariance of J = 5 postures is far too tight in
+    the directions the five happened to line up in: on pick-place (seed 77) the right arm's
+    smallest eigenvalue was 1e-4 rad^2 against 0.02-0.27 for the others, a posture putting
+    the hand exactly on a new pad (an IK of the hand alone reaches it) lay at a squared
+    Mahalanobis distance of 285 from the retrieved one through it, and the conditioned
+    posture stopped 14 mm short. Shrunk, it reaches the pad; on 96 seeds any intensity from
+    0.25 to 1 gave the same count of reproductions within 10 mm.
 
     Its joint block says how the posture varied between the demonstrations in the phase, and
     in which joints together: :func:`~oc_imitation.imitate.imitation.desired_at` uses it to
@@ -536,8 +546,63 @@ def phase_covariance(demos: list[np.ndarray], labels: list[np.ndarray], n_phases
         parts = [D[lab == k] for D, lab in zip(demos, labels) if np.any(lab == k)]
         if not parts:
             continue
-        out[k] = sum(R.T @ R / len(R) for R in shared_motion_residuals(parts)) / len(parts)
+        C = np.array([R.T @ R / len(R) for R in shared_motion_residuals(parts)])
+        S = C.mean(axis=0)
+        diagonal = np.diag(np.diag(S))
+        out[k] = diagonal + (1.0 - correlation_shrinkage(C)) * (S - diagonal)
     return out
+
+
+def correlation_shrinkage(contributions: np.ndarray) -> float:
+    r"""Shrinkage intensity of a covariance's correlations towards 0 (Schäfer & Strimmer 2005,
+    target D: the variances kept), with the J demonstrations as its samples.
+
+    With :math:`r_{ab}` the correlations of the pooled covariance (the mean of the J
+    contributions) and :math:`\widehat{\mathrm{Var}}(r_{ab})` their jackknife variance over
+    the demonstrations (each left out in turn),
+
+    .. math::
+        \lambda = \min\Big(1, \frac{\sum_{a \ne b} \widehat{\mathrm{Var}}(r_{ab})}
+        {\sum_{a \ne b} r_{ab}^2}\Big),
+
+    the estimate of the intensity that minimises the expected squared error of the shrunk
+    correlations. The jackknife counts the variances' own sampling error, which Schäfer &
+    Strimmer's variance of standardised products leaves out: drawn 1,000 times with J = 5 from
+    the test's correlations, theirs averages 0.76, this 0.68, the best intensity is 0.58.
+    Few demonstrations: large; many agreeing ones: towards 0.
+
+    Parameters
+    ----------
+    contributions : array, shape (J, n_signals, n_signals)
+        Each demonstration's share :math:`C_j` of the pooled covariance (their mean).
+
+    Returns
+    -------
+    float
+        In [0, 1]; 1 with fewer than three demonstrations (two residuals about their mean are
+        opposite, their correlations are +-1 whatever the posture's, and the jackknife sees
+        no spread in them) or no correlation at all.
+    """
+    C = np.asarray(contributions, dtype=float)
+    J = len(C)
+    varied = np.diagonal(C.mean(axis=0)) > 0
+    if J < 3 or varied.sum() < 2:
+        return 1.0
+    C = C[:, varied][:, :, varied]
+    off = ~np.eye(int(varied.sum()), dtype=bool)
+    total = C.sum(axis=0)
+    r = _correlation(total)[off]
+    left_out = np.array([_correlation(total - c)[off] for c in C])
+    variance = (J - 1) / J * np.sum((left_out - left_out.mean(axis=0)) ** 2, axis=0)
+    power = float(np.sum(r**2))
+    return 1.0 if power <= 0.0 else float(min(1.0, np.sum(variance) / power))
+
+
+def _correlation(S: np.ndarray) -> np.ndarray:
+    """The correlation matrix of the covariance (or a multiple of it) ``S``; 0 where a variance is."""
+    d = np.sqrt(np.maximum(np.diagonal(S), 0.0))
+    scale = np.outer(d, d)
+    return np.divide(S, scale, out=np.zeros_like(S), where=scale > 0)
 
 
 def phase_keypoints(phases: Phases) -> KeyPoints:
