@@ -347,3 +347,25 @@ def test_the_conditioned_posture_follows_one_mode_of_the_posterior_in_time(arm, 
         assert np.linalg.norm(hand - x_d, axis=1).max() < 2 * resolution
     else:
         assert 0 < n_held < len(theta)
+
+
+def test_the_conditioned_posture_conditions_on_the_described_rows_only(arm):
+    """A hand target only some coordinates of which a description sets (here x): the posture
+    puts the hand's x on it and leaves y to the prior (it failed on the rows' shapes)."""
+    from oc_imitation.imitate.posture import conditioned_posture
+
+    N, resolution = 5, 0.002
+    S = np.tile(np.diag([0.0, 0.3**2, 0.3**2]), (N, 1, 1))
+    prior = np.tile([STILL, 0.4, 0.8], (N, 1))
+    x_d = np.tile(arm.forward(prior[0]), (N, 1))
+    x_d[:, 0] += np.linspace(0.0, 0.03, N)
+    x_d[:, 1] = np.nan  # no description sets it: never read
+    theta = conditioned_posture(arm, prior, S, x_d, [0], np.full(1, resolution), 1 / 15)
+    hand = np.array([arm.forward(q) for q in theta])
+    assert np.abs(hand[:, 0] - x_d[:, 0]).max() < resolution
+    # the mode of E with the x row alone (KKT: theta - theta_d = S J_x^T R^-1 (x_d - x))
+    for t in range(N):
+        x, J = arm.forward_and_jacobian(theta[t])
+        np.testing.assert_allclose(theta[t] - prior[t],
+                                   S[t] @ J[[0]].T @ (x_d[t, [0]] - x[[0]]) / resolution**2,
+                                   rtol=1e-4, atol=1e-6)

@@ -145,12 +145,14 @@ class _Posterior(NamedTuple):
 
     def energy(self, idx: np.ndarray, theta: np.ndarray, R_inv: np.ndarray
                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """E(theta) of the instants ``idx``, shape (B,), with FK and J at theta."""
+        """E(theta) of the instants ``idx``, shape (B,), with FK's and J's described rows
+        at theta."""
         d = theta - self.prior[idx]
         x, J = self.robot.forward_and_jacobian_batch(theta)
-        gap = self.goal[idx] - x[:, self.rows]
+        x, J = x[:, self.rows], J[:, self.rows]
+        gap = self.goal[idx] - x
         return (np.einsum("bi,bij,bj->b", d, self.S_pinv[idx], d)
-                + np.einsum("bi,ij,bj->b", gap, R_inv, gap)), x, J[:, self.rows]
+                + np.einsum("bi,ij,bj->b", gap, R_inv, gap)), x, J
 
     def mode(self, idx: np.ndarray, start: np.ndarray) -> np.ndarray:
         """The modes reached from ``start`` (B, n) at the instants ``idx``, shape (B, n)."""
