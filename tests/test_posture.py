@@ -349,6 +349,57 @@ def test_the_conditioned_posture_follows_one_mode_of_the_posterior_in_time(arm, 
         assert 0 < n_held < len(theta)
 
 
+def _energy(arm: Robot, q: np.ndarray, prior: np.ndarray, S_pinv: np.ndarray,
+            target: np.ndarray, rows: list[int], resolution: float) -> float:
+    """E(theta) of conditioned_posture's docstring, from the robot's own FK."""
+    gap = (target - arm.forward(q))[rows]
+    return float((q - prior) @ S_pinv @ (q - prior) + gap @ gap / resolution**2)
+
+
+def test_a_fold_of_the_posterior_is_spread_over_the_samples_before_it(arm):
+    """The target swept across the workspace ends the mode the posture follows (a fold: elbow
+    one way, then no nearby posture puts the hand there): the posture jumped 1.06 rad (3.2 v dt)
+    in one sample, which the controller cannot follow. Now each sample before the fold is the
+    mode of its posterior within v dt of the next sample's posture (the joint's reach in one
+    control period), checked against L-BFGS-B from that posture, and the hand leaves the
+    target only there, for a run of samples, not at a jump."""
+    from scipy.optimize import minimize
+
+    from oc_imitation.imitate.posture import conditioned_posture
+
+    N, dt, resolution = 60, 1 / 15, 0.002
+    S = np.diag([0.0, 0.66**2, 0.66**2])
+    prior = np.tile([STILL, 0.97, 1.35], (N, 1))
+    x_d = np.zeros((N, 3))
+    x_d[:, :2] = np.linspace([0.139, 0.194], [0.066, -0.072], N)
+    theta = conditioned_posture(arm, prior, np.tile(S, (N, 1, 1)), x_d, [0, 1, 2],
+                                np.full(3, resolution), dt)
+    v_dt = arm.velocity_limit * dt
+    assert np.all(np.abs(np.diff(theta, axis=0)) <= v_dt)
+    S_pinv = np.linalg.pinv(S)
+    moving = [arm.joint_index("j2"), arm.joint_index("j3")]
+    spread = 0
+    for t in range(N):
+        lower, upper = arm.lower[moving], arm.upper[moving]
+        if t + 1 < N and np.abs(theta[t] - theta[t + 1]).max() > v_dt.max() - 1e-9:
+            spread += 1  # at the rate bound: within v dt of the next sample
+            lower = np.maximum(lower, theta[t + 1, moving] - v_dt[moving])
+            upper = np.minimum(upper, theta[t + 1, moving] + v_dt[moving])
+
+        def E(q2: np.ndarray, t: int = t) -> float:
+            q = theta[t].copy()
+            q[moving] = q2
+            return _energy(arm, q, prior[t], S_pinv, x_d[t], [0, 1, 2], resolution)
+
+        best = minimize(E, theta[t, moving], method="L-BFGS-B",
+                        bounds=list(zip(lower, upper)))
+        assert best.fun >= E(theta[t, moving]) * (1 - 1e-6) - 1e-6
+    hand = np.array([arm.forward(q) for q in theta])
+    off = np.flatnonzero(np.linalg.norm(hand - x_d, axis=1) > 2 * resolution)
+    assert spread >= 3 and 0 < len(off) <= 10
+    np.testing.assert_array_equal(off, np.arange(off[0], off[0] + len(off)))  # one run
+
+
 def test_the_conditioned_posture_conditions_on_the_described_rows_only(arm):
     """A hand target only some coordinates of which a description sets (here x): the posture
     puts the hand's x on it and leaves y to the prior (it failed on the rows' shapes)."""

@@ -81,7 +81,12 @@ def conditioned_posture(robot: Robot, theta_d: np.ndarray, covariance: np.ndarra
     allows in one control period (v dt, :class:`~oc_imitation.control.limits.JointLimits`;
     no limit: no check), that instant and the next few (:data:`REPAIR_WINDOW`) are solved
     again from the posture before the jump (continuation: the mode the posture is on, as long
-    as it exists; where it ends, a fold, the jump is left). The joints that varied
+    as it exists). Where it ends (a fold: no mode within v dt of the posture before), the
+    posture leaves it early: from the sample before the jump back, each sample is the mode of
+    its posterior within v dt of the next sample's posture (and the limits; the same bounded
+    steps), until one is within v dt as it is. The jump (up to 1.05 rad in one sample on
+    pick-place, 3.2 v dt) becomes a run of samples at the velocity limit, the hand off its
+    target during it as much as that limit requires. The joints that varied
     with the objects take the displacement, a joint the demonstrations kept still keeps its
     angle, and the posture's components that do not move the hand stay as demonstrated; a
     hand direction no varied joint moves stays where it is (R bounds the step). The weights
@@ -128,8 +133,28 @@ def conditioned_posture(robot: Robot, theta_d: np.ndarray, covariance: np.ndarra
         t += int(jumps[0])
         window = np.arange(t, min(t + REPAIR_WINDOW, N))
         theta[window] = problem.mode(window, np.repeat(theta[t - 1:t], len(window), axis=0))
-        t += 1  # t continues from t - 1 now, or jumps whatever the start (a fold)
+        if np.any(np.abs(theta[t] - theta[t - 1]) > v_dt):  # no mode near: a fold
+            _spread_fold(problem, theta, t, v_dt)
+        t += 1  # t continues from t - 1 now
     return theta
+
+
+def _spread_fold(problem: _Posterior, theta: np.ndarray, t: int, v_dt: np.ndarray) -> None:
+    """Spread the jump into ``theta[t]`` (in place) over the samples before it: from t - 1
+    back, each sample is the mode of its posterior within v dt of the next one's posture
+    (and the joint limits), until a sample is within v dt of the next as it is."""
+    robot = problem.robot
+    for s in range(t - 1, -1, -1):
+        # a joint no demonstration varied keeps its retrieved angle (its rate is the prior's)
+        movable = np.diagonal(problem.S[s]) > 0
+        reach = v_dt - 1e-12  # the difference of the sums rounds: within v dt after it
+        near = theta[s + 1] - reach, theta[s + 1] + reach
+        if np.all(np.abs(theta[s] - theta[s + 1])[movable] <= v_dt[movable]):
+            return
+        lower = np.where(movable, np.maximum(robot.lower, near[0]), robot.lower)
+        upper = np.where(movable, np.minimum(robot.upper, near[1]), robot.upper)
+        theta[s] = problem.mode(np.array([s]), np.clip(theta[s:s + 1], lower, upper),
+                                (lower[None], upper[None]))[0]
 
 
 class _Posterior(NamedTuple):
@@ -154,13 +179,17 @@ class _Posterior(NamedTuple):
         return (np.einsum("bi,bij,bj->b", d, self.S_pinv[idx], d)
                 + np.einsum("bi,ij,bj->b", gap, R_inv, gap)), x, J
 
-    def mode(self, idx: np.ndarray, start: np.ndarray) -> np.ndarray:
-        """The modes reached from ``start`` (B, n) at the instants ``idx``, shape (B, n)."""
+    def mode(self, idx: np.ndarray, start: np.ndarray,
+             bounds: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+        """The modes reached from ``start`` (B, n) at the instants ``idx``, shape (B, n), within
+        ``bounds`` (lower, upper), each (B, n) within the joint limits (default: the limits)."""
         robot, S, prior = self.robot, self.S[idx], self.prior[idx]
         B, n = start.shape
+        lower, upper = ((np.broadcast_to(robot.lower, (B, n)), np.broadcast_to(robot.upper, (B, n)))
+                        if bounds is None else bounds)
         # the start within the prior's support (a joint with no variance at its angle there)
         theta = prior + np.einsum("bij,bj->bi", S @ self.S_pinv[idx], start - prior)
-        theta = np.clip(theta, robot.lower, robot.upper)
+        theta = np.clip(theta, lower, upper)
         R_inv = np.linalg.inv(self.R)
         E, x, J = self.energy(idx, theta, R_inv)
         held = np.zeros((B, n), dtype=bool)  # the active set, carried from step to step
@@ -168,12 +197,14 @@ class _Posterior(NamedTuple):
         live = np.arange(B)  # the instants still moving
         for _ in range(CONDITION_STEPS):
             th = theta[live]
-            step, held[live], limit[live] = self.bounded_step(idx[live], th, x[live], J[live],
-                                                              held[live], limit[live])
+            step, held[live], limit[live] = self.bounded_step(
+                idx[live], th, x[live], J[live], held[live], limit[live],
+                lower[live], upper[live])
             # a trust region: FK is far from linear over larger steps, and a long first step
             # from the prior lands in a far mode (or at the limits) as often as in the near one
             alpha = np.minimum(1.0, MAX_STEP / np.maximum(np.abs(step).max(axis=1), 1e-300))
-            trial = np.clip(th + alpha[:, None] * step, robot.lower, robot.upper)
+            lo, hi = lower[live], upper[live]
+            trial = np.clip(th + alpha[:, None] * step, lo, hi)
             E_trial, x_trial, J_trial = self.energy(idx[live], trial, R_inv)
             worse = E_trial > E[live] * (1 + 1e-12) + 1e-12  # beyond rounding
             for _ in range(BACKTRACKS):  # halve the steps that raised E
@@ -181,7 +212,7 @@ class _Posterior(NamedTuple):
                     break
                 w = np.flatnonzero(worse)
                 alpha[w] *= 0.5
-                trial[w] = np.clip(th[w] + alpha[w, None] * step[w], robot.lower, robot.upper)
+                trial[w] = np.clip(th[w] + alpha[w, None] * step[w], lo[w], hi[w])
                 E_trial[w], x_trial[w], J_trial[w] = self.energy(idx[live[w]], trial[w], R_inv)
                 worse[w] = E_trial[w] > E[live[w]] * (1 + 1e-12) + 1e-12
             keep = ~worse  # no decrease: converged there
@@ -195,10 +226,10 @@ class _Posterior(NamedTuple):
         return theta
 
     def bounded_step(self, idx: np.ndarray, theta: np.ndarray, x: np.ndarray, J: np.ndarray,
-                     held: np.ndarray, limit: np.ndarray
+                     held: np.ndarray, limit: np.ndarray, lower: np.ndarray, upper: np.ndarray
                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The Gauss-Newton step at ``theta`` (B, n) within the joint limits, its active set
-        ``held`` (B, n) and the limits they are held at ``limit`` (B, n).
+        """The Gauss-Newton step at ``theta`` (B, n) within ``lower`` and ``upper`` (B, n), its
+        active set ``held`` (B, n) and the bounds they are held at ``limit`` (B, n).
 
         The linearised problem is a Gaussian conditioning with the held joints as noise-free
         observations of their limits; the set is updated until consistent (every joint
@@ -206,7 +237,7 @@ class _Posterior(NamedTuple):
         active set method, at most 2 n + 1 rounds), starting from the last step's set. A
         joint with no variance cannot move and is never held.
         """
-        robot, S, prior = self.robot, self.S[idx], self.prior[idx]
+        S, prior = self.S[idx], self.prior[idx]
         k, n = len(self.rows), theta.shape[1]
         gap = self.goal[idx] - x - np.einsum("bij,bj->bi", J, prior - theta)
         movable = np.diagonal(S, axis1=1, axis2=2) > 0
@@ -232,11 +263,11 @@ class _Posterior(NamedTuple):
                 nu = np.linalg.solve(HS @ J.transpose(0, 2, 1) + self.R, gap[..., None])[..., 0]
                 pull = np.zeros_like(theta)
             target = prior + np.einsum("bji,bj->bi", HS, nu)
-            release = held & np.where(limit >= robot.upper, pull > 0, pull < 0)
+            release = held & np.where(limit >= upper, pull > 0, pull < 0)
             free = movable & ~held  # past a limit beyond rounding
-            over, under = free & (target > robot.upper + 1e-12), free & (target < robot.lower - 1e-12)
+            over, under = free & (target > upper + 1e-12), free & (target < lower - 1e-12)
             if not (release | over | under).any():
                 break
-            limit = np.where(over, robot.upper, np.where(under, robot.lower, limit))
+            limit = np.where(over, upper, np.where(under, lower, limit))
             held = (held & ~release) | over | under
         return target - theta, held, limit
