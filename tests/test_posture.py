@@ -357,15 +357,18 @@ def _energy(arm: Robot, q: np.ndarray, prior: np.ndarray, S_pinv: np.ndarray,
 
 
 def test_a_fold_of_the_posterior_is_spread_over_the_samples_before_it(arm):
-    """The target swept across the workspace ends the mode the posture follows (a fold: elbow
-    one way, then no nearby posture puts the hand there): the posture jumped 1.06 rad (3.2 v dt)
-    in one sample, which the controller cannot follow. Now each sample before the fold is the
-    mode of its posterior within v dt of the next sample's posture (the joint's reach in one
-    control period), checked against L-BFGS-B from that posture, and the hand leaves the
-    target only there, for a run of samples, not at a jump."""
+    """The target swept across the workspace ends the mode the posture follows (a fold: no
+    nearby posture puts the hand there at the next sample): the posture jumped 1.06 rad
+    (3.2 v dt) in one sample, and the jerk-limited stream through the postures fell 0.72 s
+    behind their clock. Now the samples before the fold are one run, steps within FOLD_SPEED
+    v dt changing by at most FOLD_STEP_CHANGE v dt from one to the next; every other sample
+    is still a mode of its posterior (L-BFGS-B from it finds no lower energy within the joint
+    limits), and the stream keeps the clock."""
     from scipy.optimize import minimize
 
-    from oc_imitation.imitate.posture import conditioned_posture
+    from oc_imitation.imitate.dispatch import max_lag
+    from oc_imitation.imitate.posture import FOLD_SPEED, FOLD_STEP_CHANGE, conditioned_posture
+    from oc_imitation.smoothing import smooth
 
     N, dt, resolution = 60, 1 / 15, 0.002
     S = np.diag([0.0, 0.66**2, 0.66**2])
@@ -378,26 +381,28 @@ def test_a_fold_of_the_posterior_is_spread_over_the_samples_before_it(arm):
     assert np.all(np.abs(np.diff(theta, axis=0)) <= v_dt)
     S_pinv = np.linalg.pinv(S)
     moving = [arm.joint_index("j2"), arm.joint_index("j3")]
-    spread = 0
-    for t in range(N):
-        lower, upper = arm.lower[moving], arm.upper[moving]
-        if t + 1 < N and np.abs(theta[t] - theta[t + 1]).max() > v_dt.max() - 1e-9:
-            spread += 1  # at the rate bound: within v dt of the next sample
-            lower = np.maximum(lower, theta[t + 1, moving] - v_dt[moving])
-            upper = np.minimum(upper, theta[t + 1, moving] + v_dt[moving])
 
-        def E(q2: np.ndarray, t: int = t) -> float:
+    def is_mode(t: int) -> bool:
+        def E(q2: np.ndarray) -> float:
             q = theta[t].copy()
             q[moving] = q2
             return _energy(arm, q, prior[t], S_pinv, x_d[t], [0, 1, 2], resolution)
 
         best = minimize(E, theta[t, moving], method="L-BFGS-B",
-                        bounds=list(zip(lower, upper)))
-        assert best.fun >= E(theta[t, moving]) * (1 - 1e-6) - 1e-6
+                        bounds=list(zip(arm.lower[moving], arm.upper[moving])))
+        return bool(best.fun >= E(theta[t, moving]) * (1 - 1e-6) - 1e-6)
+
+    spread = np.flatnonzero([not is_mode(t) for t in range(N)])
+    assert len(spread) >= 3
+    np.testing.assert_array_equal(spread, np.arange(spread[0], spread[0] + len(spread)))
+    run = theta[spread[0] - 1:spread[-1] + 2]
+    assert np.all(np.abs(np.diff(run, axis=0)) <= FOLD_SPEED * v_dt + 1e-12)
+    around = theta[spread[0] - 2:spread[-1] + 3]  # the steps into and out of the run
+    assert np.all(np.abs(np.diff(around, 2, axis=0)) <= FOLD_STEP_CHANGE * v_dt + 1e-12)
+    assert max_lag(smooth(theta, arm, rate_hz=1 / dt, dispatch_hz=50.0), dt) < 0.02
     hand = np.array([arm.forward(q) for q in theta])
     off = np.flatnonzero(np.linalg.norm(hand - x_d, axis=1) > 2 * resolution)
-    assert spread >= 3 and 0 < len(off) <= 10
-    np.testing.assert_array_equal(off, np.arange(off[0], off[0] + len(off)))  # one run
+    assert set(off) <= set(spread)  # the hand leaves the target only while the posture moves
 
 
 def test_the_conditioned_posture_conditions_on_the_described_rows_only(arm):

@@ -11,6 +11,7 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
+from scipy.interpolate import BPoly
 
 from ..control.limits import JointLimits
 from ..kinematics.robot import Robot
@@ -20,6 +21,18 @@ from ..kinematics.robot import Robot
 CONDITION_STEPS = 30
 #: Samples solved again at once from the posture before a jump (:func:`conditioned_posture`).
 REPAIR_WINDOW = 8
+#: Largest change of the posture's step between two samples where a fold's jump is spread, as
+#: a fraction of v dt (:func:`conditioned_posture`): under the smoothing's default jerk limit
+#: j = v / dt^2 (:func:`~oc_imitation.smoothing.smooth`) a joint's velocity changes by
+#: Delta v in no less than 2 sqrt(Delta v / j), so by at most v / 4 within one control period;
+#: steps changing faster fall behind the samples' clock (the dispatched stream lags).
+FOLD_STEP_CHANGE = 0.25
+#: Largest step of the posture where a fold's jump is spread, as a fraction of v dt
+#: (:func:`conditioned_posture`): the hand leaves its target there, and the controller's
+#: step adds its correction to the posture's; with the spread at v dt itself the controller
+#: ran at its limit and the stream fell 0.65-0.79 s behind on pick-place (seed 70), at half
+#: of it 0.007 s at most on the seven placements with a fold.
+FOLD_SPEED = 0.5
 #: Halvings of a Gauss-Newton step that does not lower the posterior's energy.
 BACKTRACKS = 8
 #: Largest change of a joint in one Gauss-Newton step of :func:`conditioned_posture` [rad].
@@ -81,12 +94,16 @@ def conditioned_posture(robot: Robot, theta_d: np.ndarray, covariance: np.ndarra
     allows in one control period (v dt, :class:`~oc_imitation.control.limits.JointLimits`;
     no limit: no check), that instant and the next few (:data:`REPAIR_WINDOW`) are solved
     again from the posture before the jump (continuation: the mode the posture is on, as long
-    as it exists). Where it ends (a fold: no mode within v dt of the posture before), the
-    posture leaves it early: from the sample before the jump back, each sample is the mode of
-    its posterior within v dt of the next sample's posture (and the limits; the same bounded
-    steps), until one is within v dt as it is. The jump (up to 1.05 rad in one sample on
-    pick-place, 3.2 v dt) becomes a run of samples at the velocity limit, the hand off its
-    target during it as much as that limit requires. The joints that varied
+    as it exists). Where it ends (a fold: no mode within v dt of the posture before; on
+    pick-place jumps of up to 1.05 rad in one sample, 3.2 v dt, and the dispatched stream
+    0.8-3.0 s behind its clock), the posture leaves it early, once every sample is settled:
+    the samples before the jump (or a run of jumps) are replaced by a quintic Hermite curve
+    from the posture some samples before, with its step, to the one after the jump, with
+    its step, over the fewest samples that keep each step within :data:`FOLD_SPEED` v dt and
+    each change of step within :data:`FOLD_STEP_CHANGE` v dt (what the controller and the
+    dispatched stream follow on the samples' clock under the smoothing's default limits; a
+    curve of steps within v dt alone still fell behind it). The hand leaves its target
+    during the spread. The joints that varied
     with the objects take the displacement, a joint the demonstrations kept still keeps its
     angle, and the posture's components that do not move the hand stay as demonstrated; a
     hand direction no varied joint moves stays where it is (R bounds the step). The weights
@@ -133,28 +150,56 @@ def conditioned_posture(robot: Robot, theta_d: np.ndarray, covariance: np.ndarra
         t += int(jumps[0])
         window = np.arange(t, min(t + REPAIR_WINDOW, N))
         theta[window] = problem.mode(window, np.repeat(theta[t - 1:t], len(window), axis=0))
-        if np.any(np.abs(theta[t] - theta[t - 1]) > v_dt):  # no mode near: a fold
-            _spread_fold(problem, theta, t, v_dt)
-        t += 1  # t continues from t - 1 now
+        t += 1  # t continues from t - 1 now, or jumps whatever the start (a fold)
+    # the folds left, once the samples after each are settled, each with the jumps right after it
+    jumped = np.any(np.abs(np.diff(theta, axis=0)) > v_dt, axis=1)
+    t = 0
+    while np.any(jumped[t:]):
+        t += int(np.argmax(jumped[t:]))
+        end = t + 1
+        while end < N - 1 and jumped[end]:
+            end += 1
+        moving = np.any(np.diagonal(S[t:end + 1], axis1=1, axis2=2) > 0, axis=0)
+        _spread_fold(theta, t, end, v_dt, moving, robot)
+        t = end
     return theta
 
 
-def _spread_fold(problem: _Posterior, theta: np.ndarray, t: int, v_dt: np.ndarray) -> None:
-    """Spread the jump into ``theta[t]`` (in place) over the samples before it: from t - 1
-    back, each sample is the mode of its posterior within v dt of the next one's posture
-    (and the joint limits), until a sample is within v dt of the next as it is."""
-    robot = problem.robot
-    for s in range(t - 1, -1, -1):
-        # a joint no demonstration varied keeps its retrieved angle (its rate is the prior's)
-        movable = np.diagonal(problem.S[s]) > 0
-        reach = v_dt - 1e-12  # the difference of the sums rounds: within v dt after it
-        near = theta[s + 1] - reach, theta[s + 1] + reach
-        if np.all(np.abs(theta[s] - theta[s + 1])[movable] <= v_dt[movable]):
-            return
-        lower = np.where(movable, np.maximum(robot.lower, near[0]), robot.lower)
-        upper = np.where(movable, np.minimum(robot.upper, near[1]), robot.upper)
-        theta[s] = problem.mode(np.array([s]), np.clip(theta[s:s + 1], lower, upper),
-                                (lower[None], upper[None]))[0]
+def _spread_fold(theta: np.ndarray, t: int, end: int, v_dt: np.ndarray, moving: np.ndarray,
+                 robot: Robot) -> None:
+    """Spread the jumps from ``theta[t]`` to ``theta[end]`` (in place; one jump: end = t + 1)
+    over the fewest samples before ``end`` that keep the spread's steps within
+    :data:`FOLD_SPEED` v dt, the steps into and out of it within v dt, and the change of
+    step within :data:`FOLD_STEP_CHANGE` v dt (up to two steps after the spread: the new mode
+    moves fast near the fold). The ``moving`` joints go from the posture n samples before, with its step, to ``theta[end]``, with the step after
+    it, along a quintic Hermite curve (no acceleration at its ends; scipy's
+    ``BPoly.from_derivatives``). The joints no demonstration varied there keep their angles.
+    A fold too near the start for that (from sample 0 on) ends the curve at a later sample
+    instead; with none that keeps every bound, the first that keeps the steps within v dt,
+    else the jump stays."""
+    N, n_joints = theta.shape
+    within_v_dt = None
+    for last in range(end, N):
+        step_after = theta[min(last + 1, N - 1)] - theta[last]
+        for n in range(last - t + 1, last + 1):
+            a = last - n
+            step_before = theta[a] - theta[a - 1] if a else np.zeros(n_joints)
+            curve = BPoly.from_derivatives(
+                [0, n], [np.array([theta[a], step_before, np.zeros(n_joints)]),
+                         np.array([theta[last], step_after, np.zeros(n_joints)])])
+            trial = theta.copy()
+            trial[a + 1:last, moving] = np.clip(curve(np.arange(1, n)), robot.lower,
+                                                robot.upper)[:, moving]
+            # with the step into the spread and the two out of it (a mode moves fast near a fold)
+            around = trial[max(a - 1, 0):last + 3]
+            if np.all(np.abs(np.diff(around, axis=0)) <= v_dt):
+                if (np.all(np.abs(np.diff(trial[a:last + 1], axis=0)) <= FOLD_SPEED * v_dt)
+                        and np.all(np.abs(np.diff(around, 2, axis=0)) <= FOLD_STEP_CHANGE * v_dt)):
+                    theta[:] = trial
+                    return
+                within_v_dt = trial if within_v_dt is None else within_v_dt
+    if within_v_dt is not None:
+        theta[:] = within_v_dt
 
 
 class _Posterior(NamedTuple):
@@ -179,17 +224,13 @@ class _Posterior(NamedTuple):
         return (np.einsum("bi,bij,bj->b", d, self.S_pinv[idx], d)
                 + np.einsum("bi,ij,bj->b", gap, R_inv, gap)), x, J
 
-    def mode(self, idx: np.ndarray, start: np.ndarray,
-             bounds: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
-        """The modes reached from ``start`` (B, n) at the instants ``idx``, shape (B, n), within
-        ``bounds`` (lower, upper), each (B, n) within the joint limits (default: the limits)."""
+    def mode(self, idx: np.ndarray, start: np.ndarray) -> np.ndarray:
+        """The modes reached from ``start`` (B, n) at the instants ``idx``, shape (B, n)."""
         robot, S, prior = self.robot, self.S[idx], self.prior[idx]
         B, n = start.shape
-        lower, upper = ((np.broadcast_to(robot.lower, (B, n)), np.broadcast_to(robot.upper, (B, n)))
-                        if bounds is None else bounds)
         # the start within the prior's support (a joint with no variance at its angle there)
         theta = prior + np.einsum("bij,bj->bi", S @ self.S_pinv[idx], start - prior)
-        theta = np.clip(theta, lower, upper)
+        theta = np.clip(theta, robot.lower, robot.upper)
         R_inv = np.linalg.inv(self.R)
         E, x, J = self.energy(idx, theta, R_inv)
         held = np.zeros((B, n), dtype=bool)  # the active set, carried from step to step
@@ -197,14 +238,12 @@ class _Posterior(NamedTuple):
         live = np.arange(B)  # the instants still moving
         for _ in range(CONDITION_STEPS):
             th = theta[live]
-            step, held[live], limit[live] = self.bounded_step(
-                idx[live], th, x[live], J[live], held[live], limit[live],
-                lower[live], upper[live])
+            step, held[live], limit[live] = self.bounded_step(idx[live], th, x[live], J[live],
+                                                              held[live], limit[live])
             # a trust region: FK is far from linear over larger steps, and a long first step
             # from the prior lands in a far mode (or at the limits) as often as in the near one
             alpha = np.minimum(1.0, MAX_STEP / np.maximum(np.abs(step).max(axis=1), 1e-300))
-            lo, hi = lower[live], upper[live]
-            trial = np.clip(th + alpha[:, None] * step, lo, hi)
+            trial = np.clip(th + alpha[:, None] * step, robot.lower, robot.upper)
             E_trial, x_trial, J_trial = self.energy(idx[live], trial, R_inv)
             worse = E_trial > E[live] * (1 + 1e-12) + 1e-12  # beyond rounding
             for _ in range(BACKTRACKS):  # halve the steps that raised E
@@ -212,7 +251,7 @@ class _Posterior(NamedTuple):
                     break
                 w = np.flatnonzero(worse)
                 alpha[w] *= 0.5
-                trial[w] = np.clip(th[w] + alpha[w, None] * step[w], lo[w], hi[w])
+                trial[w] = np.clip(th[w] + alpha[w, None] * step[w], robot.lower, robot.upper)
                 E_trial[w], x_trial[w], J_trial[w] = self.energy(idx[live[w]], trial[w], R_inv)
                 worse[w] = E_trial[w] > E[live[w]] * (1 + 1e-12) + 1e-12
             keep = ~worse  # no decrease: converged there
@@ -226,10 +265,10 @@ class _Posterior(NamedTuple):
         return theta
 
     def bounded_step(self, idx: np.ndarray, theta: np.ndarray, x: np.ndarray, J: np.ndarray,
-                     held: np.ndarray, limit: np.ndarray, lower: np.ndarray, upper: np.ndarray
+                     held: np.ndarray, limit: np.ndarray
                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The Gauss-Newton step at ``theta`` (B, n) within ``lower`` and ``upper`` (B, n), its
-        active set ``held`` (B, n) and the bounds they are held at ``limit`` (B, n).
+        """The Gauss-Newton step at ``theta`` (B, n) within the joint limits, its active set
+        ``held`` (B, n) and the limits they are held at ``limit`` (B, n).
 
         The linearised problem is a Gaussian conditioning with the held joints as noise-free
         observations of their limits; the set is updated until consistent (every joint
@@ -237,7 +276,7 @@ class _Posterior(NamedTuple):
         active set method, at most 2 n + 1 rounds), starting from the last step's set. A
         joint with no variance cannot move and is never held.
         """
-        S, prior = self.S[idx], self.prior[idx]
+        robot, S, prior = self.robot, self.S[idx], self.prior[idx]
         k, n = len(self.rows), theta.shape[1]
         gap = self.goal[idx] - x - np.einsum("bij,bj->bi", J, prior - theta)
         movable = np.diagonal(S, axis1=1, axis2=2) > 0
@@ -263,11 +302,11 @@ class _Posterior(NamedTuple):
                 nu = np.linalg.solve(HS @ J.transpose(0, 2, 1) + self.R, gap[..., None])[..., 0]
                 pull = np.zeros_like(theta)
             target = prior + np.einsum("bji,bj->bi", HS, nu)
-            release = held & np.where(limit >= upper, pull > 0, pull < 0)
+            release = held & np.where(limit >= robot.upper, pull > 0, pull < 0)
             free = movable & ~held  # past a limit beyond rounding
-            over, under = free & (target > upper + 1e-12), free & (target < lower - 1e-12)
+            over, under = free & (target > robot.upper + 1e-12), free & (target < robot.lower - 1e-12)
             if not (release | over | under).any():
                 break
-            limit = np.where(over, upper, np.where(under, lower, limit))
+            limit = np.where(over, robot.upper, np.where(under, robot.lower, limit))
             held = (held & ~release) | over | under
         return target - theta, held, limit
