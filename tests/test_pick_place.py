@@ -38,10 +38,10 @@ def test_summary_reports_every_placement_under_both_weights(run):
 
 def test_time_varying_weights_lower_the_grasp_and_release_errors(run):
     """The issue's comparison on the shipped seed: the constant weights choose one
-    description for the whole task and miss the pads; W(t) follows each in its phase. Over 8
-    seeds (README) W(t) halves the constant weights' median grasp and release errors in 8 of 8;
-    here both medians are halved and within the tracker's 10 mm, and most feasible
-    reproductions are within 10 mm at both instants (the rest is Eq. 6's joint trade-off)."""
+    description for the whole task and miss the pads; W(t) follows each in its phase. Both
+    medians are halved and within the tracker's 10 mm, and every feasible reproduction with
+    W(t) is within 10 mm at both instants (the issue's bar; over 96 seeds it holds in 91, see
+    the README)."""
     c = run[1]["comparison"]
     tv, const = c["time-varying"], c["constant"]
     for instant in ("grasp", "release"):
@@ -49,7 +49,7 @@ def test_time_varying_weights_lower_the_grasp_and_release_errors(run):
         assert 2 * tv[key] <= const[key]
         assert tv[key] <= 10.0
     within, feasible = (int(k) for k in tv["feasible_within_10_mm"].split("/"))
-    assert within >= feasible / 2 and feasible >= 4
+    assert within == feasible and feasible >= 4
 
 
 @pytest.fixture(scope="module")

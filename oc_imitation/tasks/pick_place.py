@@ -3,7 +3,7 @@
 The right hand picks a cube on the pad A (the config's first object) and puts it on the pad B
 (the second); A and B were moved independently between the demonstrations. Here both are
 moved independently again, to :data:`N_PLACES` new places drawn uniformly within their
-``spread`` (seeded by the config's seed), and the task is reproduced twice at each: with the
+``spread`` where the robot's hand reaches them (seeded by the config's seed), and the task is reproduced twice at each: with the
 model learnt and reproduced with constant weights (the paper) and with the one learnt and
 reproduced with time-varying weights W(t) (:mod:`oc_imitation.metric.timevarying`).
 
@@ -21,7 +21,10 @@ from typing import NamedTuple
 import numpy as np
 
 from ..demonstrations.dataset import AXES
+from ..exceptions import ConfigError
 from ..imitate import Imitation, reproduce_at
+from ..kinematics.reach import reach_gap
+from ..kinematics.robot import Robot
 from ..plots.pick_place import PadTrial, pick_place_figure
 from .config import TaskConfig
 from .gestures import PickPlace
@@ -29,14 +32,50 @@ from .imitation import task_imitation
 
 #: New (A, B) placements reproduced.
 N_PLACES = 8
+#: Draws per placement before :func:`new_places` gives up on a robot that reaches none.
+MAX_DRAWS = 20
+#: A pad the hand reaches to within this is reachable [m] (the least squares' own accuracy is
+#: a micron; this leaves room for a pad on the edge of the reachable set).
+REACH_TOLERANCE = 1e-3
 
 
-def new_places(config: TaskConfig, n: int = N_PLACES) -> list[dict[str, np.ndarray]]:
-    """``n`` placements of the first two objects, each moved independently within its spread."""
+def grip(config: TaskConfig) -> np.ndarray:
+    """Where the hand holds the cube relative to the pad [m], shape (3,): the gesture's
+    ``grip`` (0 for another simulator)."""
+    gesture = config.simulator.params
+    return np.asarray(gesture.grip if isinstance(gesture, PickPlace) else (0.0, 0.0, 0.0), float)
+
+
+def new_places(config: TaskConfig, n: int = N_PLACES, robot: Robot | None = None
+               ) -> list[dict[str, np.ndarray]]:
+    """``n`` placements of the first two objects, each moved independently within its spread,
+    both where the robot's hand reaches (:func:`~oc_imitation.kinematics.reach.reach_gap`).
+
+    The draws go on until ``n`` placements are reachable (at most :data:`MAX_DRAWS` per
+    placement; fewer are returned if the robot reaches few): a pad the arm cannot reach
+    tests the robot, not the imitation. HOAP-2 does not reach the far corner of
+    pick-place's spread (up to 13 mm beyond its reach, 5 % of the draws), and with the
+    controller's per-coordinate tolerance of 10 mm such a reproduction was still feasible.
+    """
+    robot = config.robot() if robot is None else robot
     rng = np.random.default_rng(config.seed + 1000)  # not the demonstrations' draws
     pads = config.objects[:2]
-    return [{o.name: np.asarray(o.position) + rng.uniform(-1.0, 1.0, 3) * np.asarray(o.spread)
-             for o in pads} for _ in range(n)]
+    hand = grip(config)
+    out: list[dict[str, np.ndarray]] = []
+    for _ in range(MAX_DRAWS * n):
+        places = {o.name: np.asarray(o.position) + rng.uniform(-1.0, 1.0, 3) * np.asarray(o.spread)
+                  for o in pads}
+        if all(reach_gap(robot, config.end_effectors[0], (p + hand)[None])[0] <= REACH_TOLERANCE
+               for p in places.values()):  # the second pad is not tried if the first fails
+            out.append(places)
+            if len(out) == n:
+                break
+    if not out and n:
+        names = " and ".join(o.name for o in pads)
+        raise ConfigError(config.source, f"[objects] {names}: {config.end_effectors[0]} reaches "
+                          f"no placement of them within their spread ({MAX_DRAWS * n} draws); "
+                          "move them within the robot's reach")
+    return out
 
 
 def held_instant(imitation: Imitation, ee: str, obj: str) -> int:
@@ -61,19 +100,18 @@ def compare_weights(config: TaskConfig, models: dict, backend: str | None = None
     ee = config.end_effectors[0]
     row = 3 * robot.end_effectors.index(ee)
     pick, place = (o.name for o in config.objects[:2])
-    gesture = config.simulator.params
-    grip = np.asarray(gesture.grip if isinstance(gesture, PickPlace) else (0.0, 0.0, 0.0), float)
+    offset = grip(config)
     entries, runs = [], []
     imitations = {mode: task_imitation(config, model, backend, robot, weights=mode)
                   for mode, model in models.items()}
-    for places in new_places(config):
+    for places in new_places(config, robot=robot):
         for mode, imitation in imitations.items():
             result = reproduce_at(imitation, places, backend)
             rep = result.reproduction
             hand = rep.x[:, row:row + 3]
             grasp, release = held_instant(imitation, ee, pick), held_instant(imitation, ee, place)
-            grasp_mm = 1e3 * float(np.linalg.norm(hand[grasp] - places[pick] - grip))
-            release_mm = 1e3 * float(np.linalg.norm(hand[release] - places[place] - grip))
+            grasp_mm = 1e3 * float(np.linalg.norm(hand[grasp] - places[pick] - offset))
+            release_mm = 1e3 * float(np.linalg.norm(hand[release] - places[place] - offset))
             entries.append({
                 "objects": {k: [round(float(a), 6) for a in v] for k, v in places.items()},
                 "weights": mode,
