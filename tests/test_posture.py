@@ -14,30 +14,15 @@ from oc_imitation.kinematics.robot import Robot
 from oc_imitation.metric.timevarying import correlation_shrinkage, phase_covariance
 from oc_imitation.model import TaskModel
 
+from tests.support.planar import planar_chain
+
 LINK = 0.1  # m, each of the three links
 STILL = 0.3  # rad, the first joint in every demonstration
-URDF = """<?xml version="1.0"?>
-<robot name="planar3">
-  <link name="base"/>
-  {links}
-  <link name="hand"/>
-  <joint name="hand_fixed" type="fixed"><parent link="l3"/><child link="hand"/>
-    <origin xyz="{L} 0 0"/></joint>
-</robot>"""
-JOINT = """<link name="l{i}"><inertial><mass value="0.1"/>
-    <inertia ixx="1e-4" ixy="0" ixz="0" iyy="1e-4" iyz="0" izz="1e-4"/></inertial></link>
-  <joint name="j{i}" type="revolute"><parent link="{parent}"/><child link="l{i}"/>
-    <origin xyz="{x} 0 0"/><axis xyz="0 0 1"/>
-    <limit lower="-3.1" upper="3.1" velocity="5.0" effort="1.0"/></joint>"""
 
 
 @pytest.fixture(scope="module")
 def arm(tmp_path_factory) -> Robot:
-    links = "\n  ".join(JOINT.format(i=i, parent="base" if i == 1 else f"l{i - 1}",
-                                     x=0.0 if i == 1 else LINK) for i in (1, 2, 3))
-    path = tmp_path_factory.mktemp("planar3") / "planar3.urdf"
-    path.write_text(URDF.format(links=links, L=LINK))
-    return Robot.from_urdf(path, ["hand"])
+    return planar_chain(tmp_path_factory.mktemp("planar3"), 3, LINK)
 
 
 def ik(hand: np.ndarray) -> np.ndarray:

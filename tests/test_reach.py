@@ -12,29 +12,13 @@ from oc_imitation.kinematics.robot import Robot
 from oc_imitation.tasks.config import load_task
 from oc_imitation.tasks.pick_place import MAX_DRAWS, REACH_TOLERANCE, grip, new_places
 
+from tests.support.planar import planar_chain
+
 LINK = 0.1  # m, the planar arm's three links
-URDF = """<?xml version="1.0"?>
-<robot name="planar3">
-  <link name="base"/>
-  {links}
-  <link name="hand"/>
-  <joint name="hand_fixed" type="fixed"><parent link="l3"/><child link="hand"/>
-    <origin xyz="{L} 0 0"/></joint>
-</robot>"""
-JOINT = """<link name="l{i}"><inertial><mass value="0.1"/>
-    <inertia ixx="1e-4" ixy="0" ixz="0" iyy="1e-4" iyz="0" izz="1e-4"/></inertial></link>
-  <joint name="j{i}" type="revolute"><parent link="{parent}"/><child link="l{i}"/>
-    <origin xyz="{x} 0 0"/><axis xyz="0 0 1"/>
-    <limit lower="{lo}" upper="{hi}" velocity="5.0" effort="1.0"/></joint>"""
 
 
 def planar_arm(tmp_path, lower: float, upper: float) -> Robot:
-    links = "\n  ".join(JOINT.format(i=i, parent="base" if i == 1 else f"l{i - 1}",
-                                     x=0.0 if i == 1 else LINK, lo=lower, hi=upper)
-                         for i in (1, 2, 3))
-    path = tmp_path / f"planar3_{lower}_{upper}.urdf"
-    path.write_text(URDF.format(links=links, L=LINK))
-    return Robot.from_urdf(path, ["hand"])
+    return planar_chain(tmp_path, 3, LINK, lower, upper)
 
 
 def test_reach_gap_is_the_distance_to_the_planar_arms_disc(tmp_path):
