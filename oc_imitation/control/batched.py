@@ -27,6 +27,7 @@ import numpy as np
 
 from ..exceptions import SolverError, StepDataError
 from ..kinematics import Robot
+from .backends import StepSolver
 from .lagrange import quadratic_form_batch
 from .reproduce import (
     Desired,
@@ -34,6 +35,7 @@ from .reproduce import (
     TaskWeights,
     accept_steps,
     at_step,
+    damped_step,
     prepare,
     summarise_batch,
 )
@@ -136,6 +138,72 @@ def box_qp_active_set(P: np.ndarray, g: np.ndarray, at_lower: np.ndarray,
     return x, ok
 
 
+class _LockstepSteps:
+    """The steps of one lockstep control step t for any rows and dampings (Eqs. 12-13, the
+    bounded QP): the :data:`.reproduce.DampedSolve` of :func:`reproduce_batch`.
+
+    Eq. 13 by one batched solve; the rows whose step leaves the bounds by active-set guesses
+    (the bounds the free step crosses, then the previous step's active set) and, for the rare
+    rest, the backend's own bounded step; with ``closed-form`` and limits, Eq. 13 clipped.
+    """
+
+    def __init__(self, solver: StepSolver, bounded: bool, J: np.ndarray, c: np.ndarray,
+                 d: np.ndarray, W_theta: np.ndarray, W_x: np.ndarray, P: np.ndarray,
+                 g: np.ndarray, lower: np.ndarray | None, upper: np.ndarray | None,
+                 was_lower: np.ndarray, was_upper: np.ndarray, t: int) -> None:
+        self.solver, self.bounded, self.t = solver, bounded, t
+        self.J, self.c, self.d, self.W_theta, self.W_x = J, c, d, W_theta, W_x
+        self.P, self.g, self.lower, self.upper = P, g, lower, upper
+        self.was_lower, self.was_upper = was_lower, was_upper
+
+    def solve(self, rows: np.ndarray, mu: np.ndarray) -> np.ndarray:
+        """The steps of ``rows`` with ``mu[k] I`` added to their P, shape (len(rows), n)."""
+        P = self.P[rows]
+        if mu.any():
+            P = P + mu[:, None, None] * np.eye(P.shape[-1])
+        g = self.g[rows]
+        name = self.solver.name
+        try:
+            theta_dot = -np.linalg.solve(P, g[:, :, None])[:, :, 0]  # Eq. 13
+        except np.linalg.LinAlgError as exc:
+            raise SolverError(name, f"batched solve failed: {exc}", step=self.t) from None
+        if not np.isfinite(theta_dot).all():
+            raise SolverError(name, "no finite solution", step=self.t)
+        if self.lower is None or self.upper is None:
+            return theta_dot
+        lower, upper = self.lower[rows], self.upper[rows]
+        if not self.bounded:
+            return np.clip(theta_dot, lower, upper, out=theta_dot)
+        out = np.flatnonzero(((theta_dot < lower) | (theta_dot > upper)).any(axis=1))
+        if not len(out):
+            return theta_dot
+        # First guess: the bounds the unconstrained step crosses; second: the previous
+        # step's active set (a joint pinned at its limit stays pinned).
+        free_step = theta_dot[out]
+        guess, ok = box_qp_active_set(P[out], g[out], free_step < lower[out],
+                                      free_step > upper[out], lower[out], upper[out])
+        theta_dot[out[ok]] = guess[ok]
+        retry = out[~ok]
+        if len(retry):
+            guess, ok = box_qp_active_set(P[retry], g[retry], self.was_lower[rows[retry]],
+                                          self.was_upper[rows[retry]], lower[retry],
+                                          upper[retry])
+            theta_dot[retry[ok]] = guess[ok]
+            retry = retry[~ok]
+        for k in retry:  # the rare rest: the backend's own bounded step
+            b = rows[k]
+            try:
+                theta_dot[k] = (self.solver.solve(self.J[b], self.c[b], self.d[b], self.W_theta,
+                                                  self.W_x, lower[k], upper[k]).theta_dot
+                                if mu[k] == 0 else
+                                damped_step(self.solver, self.J[b], self.c[b], self.d[b],
+                                            self.W_theta, self.W_x, float(mu[k]), lower[k],
+                                            upper[k]))
+            except SolverError as exc:
+                raise SolverError(exc.backend, exc.detail, step=self.t) from exc
+        return theta_dot
+
+
 def reproduce_batch(robot: Robot, theta_d: np.ndarray, x_d: np.ndarray, weights: TaskWeights,
                     backend: str = "closed-form", start: np.ndarray | None = None,
                     limits: bool = True, dt: float = 1 / 15, tolerance: float = 0.05,
@@ -191,53 +259,28 @@ def reproduce_batch(robot: Robot, theta_d: np.ndarray, x_d: np.ndarray, weights:
     theta[0] = controller.theta0
     was_lower = was_upper = np.zeros((B, n), dtype=bool)
     x[0], J = robot.forward_and_jacobian_batch(theta[0])
+    damping = np.zeros(B)
     for t in range(1, N):
         c = theta[t - 1] - theta_dT[t]
         d = x[t - 1] - x_dT[t]
         Wt_theta, Wt_x = at_step(W_theta, t), at_step(W_x, t)
         P, g = quadratic_form_batch(J, c, d, Wt_theta, Wt_x, solver.damping)  # Eq. 12
-        try:
-            theta_dot = -np.linalg.solve(P, g[:, :, None])[:, :, 0]  # Eq. 13
-        except np.linalg.LinAlgError as exc:
-            raise SolverError(backend, f"batched solve failed: {exc}", step=t) from None
-        if not np.isfinite(theta_dot).all():
-            raise SolverError(backend, "no finite solution", step=t)
+        lower = upper = None
         if joint_limits is not None:
             lower, upper = joint_limits.bounds(theta[t - 1])
-            out = np.flatnonzero(((theta_dot < lower) | (theta_dot > upper)).any(axis=1))
-            if not bounded:
-                np.clip(theta_dot, lower, upper, out=theta_dot)
-            elif len(out):
-                # First guess: the bounds the unconstrained step crosses; second: the
-                # previous step's active set (a joint pinned at its limit stays pinned).
-                free_step = theta_dot[out]
-                guess, ok = box_qp_active_set(P[out], g[out], free_step < lower[out],
-                                              free_step > upper[out], lower[out], upper[out])
-                theta_dot[out[ok]] = guess[ok]
-                retry = out[~ok]
-                if len(retry):
-                    guess, ok = box_qp_active_set(P[retry], g[retry], was_lower[retry],
-                                                  was_upper[retry], lower[retry], upper[retry])
-                    theta_dot[retry[ok]] = guess[ok]
-                    retry = retry[~ok]
-                for b in retry:  # the rare rest: the backend's own bounded step
-                    try:
-                        theta_dot[b] = solver.solve(J[b], c[b], d[b], Wt_theta, Wt_x,
-                                                    lower[b], upper[b]).theta_dot
-                    except SolverError as exc:
-                        raise SolverError(exc.backend, exc.detail, step=t) from exc
-            if bounded:
-                was_lower, was_upper = theta_dot <= lower, theta_dot >= upper
+        steps = _LockstepSteps(solver, bounded, J, c, d, Wt_theta, Wt_x, P, g, lower, upper,
+                               was_lower, was_upper, t)
+        theta_dot = steps.solve(np.arange(B), np.zeros(B))
+        if bounded and lower is not None and upper is not None:
+            was_lower, was_upper = theta_dot <= lower, theta_dot >= upper
         if joint_limits is not None and not bounded:  # a projection: no search (.reproduce)
             theta[t] = joint_limits.advance(theta[t - 1], theta_dot)
             x[t], J = robot.forward_and_jacobian_batch(theta[t])
             continue
-        theta[t], x[t], J = accept_steps(robot.forward_and_jacobian_batch,
-                                         joint_limits.advance if joint_limits is not None
-                                         else np.add,
-                                         theta[t - 1], x[t - 1], theta_dot, theta_dT[t], x_dT[t],
-                                         Wt_theta, Wt_x, *((lower, upper) if joint_limits
-                                                           is not None else (None, None)))
+        theta[t], x[t], J, damping = accept_steps(
+            robot.forward_and_jacobian_batch,
+            joint_limits.advance if joint_limits is not None else np.add, steps.solve,
+            theta[t - 1], x[t - 1], J, theta_dot, theta_dT[t], x_dT[t], Wt_theta, Wt_x, damping)
     return summarise_batch(robot, np.swapaxes(theta, 0, 1), np.swapaxes(x, 0, 1),
                            controller.desired, weights, tolerance, significant,
                            np.asarray(controller.start_outside))

@@ -9,13 +9,18 @@ reported hand path and the one the robot really follows.
 
 Eq. 13 minimises the step's cost with the hand linearised (Eq. 7): a Gauss-Newton step on
 the true cost :math:`H(\theta) = \tfrac12 (\theta-\theta^d)^T W^\theta (\theta-\theta^d)
-+ \tfrac12 (x(\theta)-x^d)^T W^x (x(\theta)-x^d)`. Near a singularity (an arm straight at its
-elbow limit) whose joints weigh 0, the linear model is wrong at the scale of its own step: the
-step overshoots the reach's maximum, the next one comes back, and the arm chatters about the
-singularity. :func:`accept_steps` therefore halves a QP's step until the true cost at the new
-posture is no larger than at the old one (a backtracking line search along the step, which
-stays within the joint-limit box since the box contains 0); a step the linear model gets
-right is taken whole, unchanged.
++ \tfrac12 (x(\theta)-x^d)^T W^x (x(\theta)-x^d)`. Where joints weigh (almost) nothing, P of
+Eq. 12 is nearly singular along the arm's self-motion or at a singularity (an arm straight at
+its elbow limit, a target beyond the reach), and there the linear model is wrong at the scale
+of its own step: the true cost curves by the hand's second-order motion, which Gauss-Newton
+leaves out, the step overshoots, the next one comes back, and the arm chatters at period 2
+(on HOAP-2's fondue with the pan moved 5 cm, two free shoulder joints reversed 96 times in
+107 steps at their velocity bound). :func:`accept_steps` therefore compares each step's true
+fall of the cost with the fall the linear model predicted (the gain ratio of a trust-region
+method) and, where it is below :data:`MODEL_AGREEMENT`, solves the step's QP again with a
+Levenberg-Marquardt damping :math:`\mu I` added to P, raised until it passes and carried to
+the next step while the model keeps failing; a step the linear model gets right is taken
+whole, unchanged (mu = 0: Eq. 13 or the bounded QP exactly). A damped QP keeps the bounds.
 
 Bimanual tasks work the same way: the robot's end effectors are stacked (m = 3E rows), so
 both hands are one QP over all joints. :func:`prepare` checks the inputs and sets up the
@@ -25,6 +30,7 @@ controller for this loop and for the lockstep one of :mod:`.batched` alike;
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from typing import NamedTuple
 
@@ -101,8 +107,31 @@ class TaskWeights(NamedTuple):
                                np.broadcast_to(w_x, (N, w_x.shape[-1]))], axis=1), rho
 
 
-#: Halvings of a step whose true cost rises before the full step is taken after all (2^-30 ~ 1e-9).
-MAX_HALVINGS = 30
+#: The least share of the linear model's predicted fall (Eq. 7) that the true step cost must
+#: fall by for a step to be taken as it is (the gain ratio of a trust-region method). On a
+#: quadratic whose true curvature along the step is r times the model's, the ratio is 2 - r:
+#: the textbook 1/4 (Nocedal and Wright, Numerical Optimization, Alg. 4.1) lets a step
+#: overshoot by r = 1.75, and such steps alternate in sign, shrinking by only 1 - r = -0.75 a
+#: step; 0.9 allows a 10 % overshoot. Measured on HOAP-2's fondue with the pan moved 5 cm
+#: (constant damping carried on, :data:`GOOD_AGREEMENT`): 1/4 left the stream 32 s behind
+#: its 7 s task, 0.75 12 s, 0.9 none.
+MODEL_AGREEMENT = 0.9
+
+#: A damped step whose gain ratio reaches this passes a quarter of its damping
+#: (:data:`DAMPING_GROWTH`) on to the next step; the damping stays otherwise, and is dropped
+#: to 0 (the undamped Eq. 13) once below :data:`FIRST_DAMPING`.
+GOOD_AGREEMENT = 0.95
+
+#: The first Levenberg-Marquardt damping of a rejected step, relative to the mean diagonal of
+#: Eq. 12's P (so independent of the weights' and the joints' units).
+FIRST_DAMPING = 1e-3
+
+#: The factor the damping grows by after each rejection (and shrinks by after a good step).
+DAMPING_GROWTH = 4.0
+
+#: Dampings tried before the undamped step is taken after all (the last 4^19 ~ 3e11 x the
+#: first: a step that short is predicted to first order, so this is a guard, not a case).
+MAX_DAMPINGS = 20
 
 #: A rise of the true step cost by this fraction or less is rounding, not an overshoot.
 COST_ROUNDING = 1e-9
@@ -144,30 +173,76 @@ class AcceptedSteps(NamedTuple):
         Hand positions of ``theta`` [m].
     J : array, shape (B, m, n)
         Their Jacobians (Eq. 7).
+    damping : array, shape (B,)
+        The damping mu the next step starts from (0: the undamped Eq. 13).
     """
 
     theta: np.ndarray
     x: np.ndarray
     J: np.ndarray
+    damping: np.ndarray
+
+
+#: ``solve(rows, mu)``: the step QP of the given batch rows solved again with ``mu[k] I``
+#: added to P (Eq. 12), within the same bounds, array, shape (len(rows), n).
+DampedSolve = Callable[[np.ndarray, np.ndarray], np.ndarray]
+
+
+def model_fall(theta_dot: np.ndarray, c: np.ndarray, d: np.ndarray, J: np.ndarray,
+               W_theta: np.ndarray, W_x: np.ndarray) -> np.ndarray:
+    r"""The fall of the step cost that the linear model of Eq. 7 predicts, per row.
+
+    :math:`H(0) - H(\dot\theta)` of Eq. 8 with :math:`\dot x = J \dot\theta`, the
+    quantity Eq. 13 maximises.
+
+    Parameters
+    ----------
+    theta_dot, c : array, shape (B, n)
+        Steps and theta(t-1) - theta_d(t) [rad].
+    d : array, shape (B, m)
+        x(t-1) - x_d(t) [m].
+    J : array, shape (B, m, n)
+        Jacobians at theta(t-1).
+    W_theta, W_x : array, shape (n,), (m,)
+        Weight diagonals of Eq. 6.
+
+    Returns
+    -------
+    array, shape (B,)
+    """
+    e = c + theta_dot
+    f = d + (J @ theta_dot[:, :, None])[:, :, 0]
+    return 0.5 * ((W_theta * (c * c - e * e)).sum(axis=-1)
+                  + (W_x * (d * d - f * f)).sum(axis=-1))
 
 
 def accept_steps(kinematics: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]],
-                 advance: Callable, theta: np.ndarray, x: np.ndarray, theta_dot: np.ndarray,
-                 theta_d: np.ndarray, x_d: np.ndarray, W_theta: np.ndarray,
-                 W_x: np.ndarray, lower: np.ndarray | None = None,
-                 upper: np.ndarray | None = None) -> AcceptedSteps:
-    """The new postures theta(t): each step, halved until the true step cost does not rise.
+                 advance: Callable, solve: DampedSolve, theta: np.ndarray, x: np.ndarray,
+                 J: np.ndarray, theta_dot: np.ndarray, theta_d: np.ndarray, x_d: np.ndarray,
+                 W_theta: np.ndarray, W_x: np.ndarray,
+                 damping: np.ndarray | None = None) -> AcceptedSteps:
+    r"""The new postures theta(t): each step taken where the linear model predicted it, else
+    damped (Levenberg-Marquardt) until it is.
 
-    A backtracking line search on :func:`step_cost` along Eq. 13's (or the bounded QP's)
-    step: where the full step lowers the true cost (or raises it by no more than
-    :data:`COST_ROUNDING`) it is taken unchanged; else it is halved, up to
-    :data:`MAX_HALVINGS` times (then taken whole). The bounded QP's minimiser is a descent
-    direction of the true cost (0 is feasible and P positive definite), so a short enough
-    one lowers it. Eq. 13 clipped into the bounds (``closed-form`` with limits) is not the
-    model's minimiser and not always a descent direction: :func:`reproduce` takes it
-    unsearched. A joint whose bounds exclude 0 (a start outside the limits being
-    brought back, :mod:`.limits`) keeps its full step. The kinematics each test computes
-    are returned, so the next control step does not compute them again.
+    Eq. 13 (or the bounded QP) is a Gauss-Newton step on the true step cost
+    :func:`step_cost`; it is taken unchanged where the true cost falls by at least
+    :data:`MODEL_AGREEMENT` of the fall the linear model of Eq. 7 predicts
+    (:func:`model_fall`; a shortfall within :data:`COST_ROUNDING` of the cost is rounding),
+    the common case. Elsewhere the model is wrong at the scale of the step (see the module
+    docstring) and the step's QP is solved again with :math:`P + \mu I` (``solve``), mu
+    starting at the row's ``damping`` or at :data:`FIRST_DAMPING` times the mean diagonal of
+    P, and growing by :data:`DAMPING_GROWTH` until the test passes, up to
+    :data:`MAX_DAMPINGS` times (then the undamped step is taken). The damping shortens the
+    step most along P's weakest directions, where the model fails, and leaves the rest nearly
+    whole; as mu grows the step turns to a short steepest-descent one, which the model
+    predicts to first order. The damping a row ends with is returned for its next step (a
+    classic Levenberg-Marquardt schedule: kept while the model keeps failing, shrunk after a
+    step it predicted to :data:`GOOD_AGREEMENT`, dropped to 0 below the first damping), so
+    that the next step does not start undamped into the same overshoot. The damped QP keeps
+    the bounds, so a joint they force back into its limits (:mod:`.limits`) keeps its step;
+    where that forced step raises the cost (a predicted fall < 0) the true rise must not
+    exceed the predicted one. The kinematics each test computes are returned, so the next
+    control step does not compute them again.
 
     Parameters
     ----------
@@ -177,40 +252,80 @@ def accept_steps(kinematics: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray
     advance : callable
         ``advance(theta, step)``: the posture after a step
         (:meth:`.limits.JointLimits.advance`, or a plain sum without limits).
+    solve : callable
+        ``solve(rows, mu)``, see :data:`DampedSolve`.
     theta, theta_d : array, shape (B, n)
         Postures theta(t-1) and the targets theta_d(t) [rad].
     x, x_d : array, shape (B, m)
         Hand positions x(t-1) and targets x_d(t) [m].
+    J : array, shape (B, m, n)
+        Jacobians at theta(t-1) (Eq. 7).
     theta_dot : array, shape (B, n)
-        The steps [rad per step], within the bounds.
+        The undamped steps [rad per step], within the bounds.
     W_theta, W_x : array, shape (n,), (m,)
         Weight diagonals of step t (Eq. 6).
-    lower, upper : array, shape (B, n), optional
-        The steps' bounds.
+    damping : array, shape (B,), optional
+        The damping each row's previous step handed on (:attr:`AcceptedSteps.damping`);
+        default 0 (a row's first step).
     """
+    c, d = theta - theta_d, x - x_d
     before = step_cost(theta, x, theta_d, x_d, W_theta, W_x)
-    limit = before + COST_ROUNDING * np.abs(before)
+    slack = COST_ROUNDING * np.abs(before)
+
+    def agreement(rows: np.ndarray, new: np.ndarray, x_new: np.ndarray,
+                  share: float) -> np.ndarray:
+        predicted = model_fall(new - theta[rows], c[rows], d[rows], J[rows], W_theta, W_x)
+        fall = before[rows] - step_cost(new, x_new, theta_d[rows], x_d[rows], W_theta, W_x)
+        return fall >= np.where(predicted > 0, share * predicted, predicted) - slack[rows]
+
+    B = len(theta)
+    mu = np.zeros(B) if damping is None else np.array(damping, dtype=float)
     new = advance(theta, theta_dot)
+    kept = np.flatnonzero(mu > 0)
+    if len(kept):
+        new[kept] = advance(theta[kept], solve(kept, mu[kept]))
     x_new, J_new = kinematics(new)
-    rows = np.flatnonzero(step_cost(new, x_new, theta_d, x_d, W_theta, W_x) > limit)
-    if not len(rows):  # the common case: every full step lowers the true cost
-        return AcceptedSteps(new, x_new, J_new)
-    forced = np.zeros(theta_dot.shape, dtype=bool) if lower is None or upper is None else \
-        (lower > 0) | (upper < 0)
-    scale = 1.0
-    for _ in range(MAX_HALVINGS):
-        scale *= 0.5
-        new[rows] = advance(theta[rows], np.where(forced[rows], theta_dot[rows],
-                                                  scale * theta_dot[rows]))
-        x_new[rows], J_new[rows] = kinematics(new[rows])
-        cost = step_cost(new[rows], x_new[rows], theta_d[rows], x_d[rows], W_theta, W_x)
-        rows = rows[cost > limit[rows]]
+    rows = np.flatnonzero(~agreement(np.arange(B), new, x_new, MODEL_AGREEMENT))
+    if not len(rows) and not len(kept):  # the common case: every step as the model predicted
+        return AcceptedSteps(new, x_new, J_new, mu)
+    diagonal = W_theta + np.einsum("bki,k,bki->bi", J, W_x, J)
+    first = FIRST_DAMPING * diagonal.mean(axis=1) + np.finfo(float).tiny
+    for _ in range(MAX_DAMPINGS):
         if not len(rows):
-            return AcceptedSteps(new, x_new, J_new)
-    # a step no halving helps: taken whole, as without search
-    new[rows] = advance(theta[rows], theta_dot[rows])
-    x_new[rows], J_new[rows] = kinematics(new[rows])
-    return AcceptedSteps(new, x_new, J_new)
+            break
+        mu[rows] = np.maximum(DAMPING_GROWTH * mu[rows], first[rows])
+        new[rows] = advance(theta[rows], solve(rows, mu[rows]))
+        x_new[rows], J_new[rows] = kinematics(new[rows])
+        rows = rows[~agreement(rows, new[rows], x_new[rows], MODEL_AGREEMENT)]
+    if len(rows):  # a step no damping helps: taken undamped, as without the test
+        new[rows] = advance(theta[rows], theta_dot[rows])
+        x_new[rows], J_new[rows] = kinematics(new[rows])
+        mu[rows] = 0.0
+    damped = np.flatnonzero(mu > 0)
+    good = damped[agreement(damped, new[damped], x_new[damped], GOOD_AGREEMENT)]
+    mu[good] /= DAMPING_GROWTH
+    mu[mu < first] = 0.0
+    return AcceptedSteps(new, x_new, J_new, mu)
+
+
+def damped_step(solver: StepSolver, J: np.ndarray, c: np.ndarray, d: np.ndarray,
+                W_theta: np.ndarray, W_x: np.ndarray, mu: float, lower: np.ndarray | None = None,
+                upper: np.ndarray | None = None) -> np.ndarray:
+    """One step QP solved by ``solver`` with ``mu I`` added to P (Eq. 12), array, shape (n,).
+
+    Any backend solves it as the undamped problem with ``W_theta + mu`` as joint weights and
+    c scaled by ``W_theta / (W_theta + mu)``, which leaves g unchanged. Arguments as in
+    :meth:`.backends.StepSolver.solve`; ``mu`` > 0.
+    """
+    W_damped = W_theta + mu
+    return solver.solve(J, W_theta * c / W_damped, d, W_damped, W_x, lower, upper).theta_dot
+
+
+def _damped_single(solver: StepSolver, J: np.ndarray, c: np.ndarray, d: np.ndarray,
+                   W_theta: np.ndarray, W_x: np.ndarray, lower: np.ndarray | None,
+                   upper: np.ndarray | None, rows: np.ndarray, mu: np.ndarray) -> np.ndarray:
+    """:data:`DampedSolve` of :func:`reproduce`'s single row."""
+    return damped_step(solver, J, c, d, W_theta, W_x, float(mu[0]), lower, upper)[None]
 
 
 def at_step(W: np.ndarray, t: int) -> np.ndarray:
@@ -307,6 +422,7 @@ def reproduce(robot: Robot, desired: Desired, weights: TaskWeights,
     x = np.empty((N, robot.m))
     theta[0] = controller.theta0
     x[0], J = robot.forward_and_jacobian(theta[0])
+    damping = np.zeros(1)
 
     def kinematics(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         x_q, J_q = robot.forward_and_jacobian(q[0])  # one row: this loop's single posture
@@ -334,12 +450,14 @@ def reproduce(robot: Robot, desired: Desired, weights: TaskWeights,
             theta[t] = joint_limits.advance(theta[t - 1], theta_dot)
             x[t], J = robot.forward_and_jacobian(theta[t])
             continue
+        W_theta_t, W_x_t = at_step(W_theta, t), at_step(W_x, t)
+        damped = functools.partial(_damped_single, solver, J, c, d, W_theta_t, W_x_t, lower,
+                                   upper)
         step = accept_steps(
-            kinematics, joint_limits.advance if joint_limits is not None else np.add,
-            theta[t - 1][None], x[t - 1][None], theta_dot[None], theta_d[t][None],
-            x_d[t][None], at_step(W_theta, t), at_step(W_x, t),
-            None if lower is None else lower[None], None if upper is None else upper[None])
-        theta[t], x[t], J = step.theta[0], step.x[0], step.J[0]
+            kinematics, joint_limits.advance if joint_limits is not None else np.add, damped,
+            theta[t - 1][None], x[t - 1][None], J[None], theta_dot[None], theta_d[t][None],
+            x_d[t][None], W_theta_t, W_x_t, damping)
+        theta[t], x[t], J, damping = step.theta[0], step.x[0], step.J[0], step.damping
     return summarise_batch(robot, theta[None], x[None], Desired(theta_d[None], x_d[None]),
                            weights, tolerance, significant,
                            np.array([controller.start_outside]))[0]
