@@ -192,6 +192,25 @@ def test_the_description_follows_the_larger_weight_at_each_instant():
     assert soft[100, 1] > 0.5 > soft[101, 1]  # half way through the switch at 100.5
 
 
+def test_a_holds_key_point_half_a_phase_from_a_switch_keeps_its_own_description():
+    """W(t) is known at the phases' key-points, one phase apart: the weights of a hold (relative,
+    1) and of the approach next to it (absolute) cross between two key-points, and the switch's
+    smoothing must leave the hold's key-point mostly to the relative description. At one phase
+    (the former SWITCH_FRACTION) it kept 69 %, and pick-place's desired hand path was up to
+    0.31 x the pad's displacement off the pad there."""
+    n, n_phases = 201, 20
+    phase = (n - 1) / n_phases
+    t = np.arange(n)
+    crossing = 100.5
+    relative = np.where(t > crossing, 0.3, 1.0)  # the hold, then the approach away from it
+    W = np.column_stack([1.3 - relative, relative])  # absolute first (ties go to it)
+    share = description_shares(W)
+    hold, approach = int(np.floor(crossing - phase / 2)), int(np.ceil(crossing + phase / 2))
+    assert share[hold, 1] >= 0.74  # the hold's last key-point keeps the relative description
+    assert share[approach, 0] >= 0.74  # the approach's first its absolute one
+    assert np.abs(np.diff(share, axis=0)).max() < 0.1  # still no jump
+
+
 def test_constant_choice_with_two_objects_picks_the_best_object():
     sig = two_object_signals()
     w = np.r_[np.full(3, 0.2), np.full(3, 0.3), np.full(3, 0.8)]

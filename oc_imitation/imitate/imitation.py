@@ -22,11 +22,12 @@ Sec. 3's choice of the description is made at every instant: the object the rela
 description is relative to by the mean weight of its coordinates
 (:func:`~oc_imitation.metric.timevarying.object_over_time`, as Sec. 3 compares
 representations), then absolute or relative for each hand coordinate (Eq. 6 is diagonal, so
-each row has its own), by the larger weight then, with its switches smoothed over about one
-phase (:func:`~oc_imitation.metric.timevarying.description_shares`). The table's height, say, is
-then kept by whichever description holds it while x and y follow the object. The retrieved
-posture is then conditioned on where the hand is to go (:func:`.posture.conditioned_posture`), so
-that the joint and hand targets of Eq. 6 agree where the objects moved.
+each row has its own), by the larger weight then, with its switches smoothed over three
+quarters of a phase (:func:`~oc_imitation.metric.timevarying.description_shares`). The
+table's height, say, is then kept by whichever description holds it while x and y follow the
+object. The retrieved posture is then conditioned on where the hand is to go
+(:func:`.posture.conditioned_posture`), so that the joint and hand targets of Eq. 6 agree where
+the objects moved.
 """
 
 from __future__ import annotations

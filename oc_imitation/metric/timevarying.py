@@ -626,12 +626,20 @@ def kept_over_time(state_weight: np.ndarray, measured: np.ndarray) -> np.ndarray
     return rows.max(axis=0) >= DROP_THRESHOLD
 
 
-#: How long a change of description takes (Gaussian sigma, fraction of the task): one phase
-#: of the left-right HMM at its 20 states. Measured on pick-place (8 seeds x 8 placements,
-#: before issue 12's simulator):
-#: half a phase (0.025) left 50/64 time-varying reproductions feasible, one phase 55/64, with
-#: the same grasp and release errors.
-SWITCH_FRACTION = 0.05
+#: How long a change of description takes (Gaussian sigma, fraction of the task): three
+#: quarters of a phase of the left-right HMM at its 20 states. An empirical trade-off, not a
+#: derived value: the weights cross between a hold's first (or last) phase and the approach's,
+#: half a phase from the hold's key-point, which keeps Phi(0.5 / sigma) of its own description;
+#: at one phase (0.05) that is 69 %, and pick-place's desired hand path stopped 10-27 mm off the
+#: pad at grasp and release instants that fall on such a phase (seeds 86, 207: in the middle of
+#: the same holds it was 2-5 mm off). A faster switch moves the desired path faster than the
+#: arm follows. Measured on pick-place with W(t), 8 placements per seed, feasible ones within
+#: 10 mm on the seed sets 1-97 (56 seeds), 200-239 and 300-339 (the last never looked at before
+#: the value was chosen): 0.05 434/447, 318/319, 301/317; 0.0375 435/447, 319/319, 310/317
+#: (none crosses 10 mm the wrong way, none becomes infeasible); 0.025 438/444, 318/318,
+#: 310/314 (the reach lags > 10 mm behind a switch of 10 mm per step); a cubic from key-point
+#: to key-point (no leak at all) lost 36 of 761 feasible ones on the first two sets.
+SWITCH_FRACTION = 0.0375
 
 
 def description_shares(weight: np.ndarray, switch_fraction: float = SWITCH_FRACTION) -> np.ndarray:
