@@ -332,3 +332,81 @@ def test_the_conditioned_posture_follows_one_mode_of_the_posterior_in_time(arm, 
         assert np.linalg.norm(hand - x_d, axis=1).max() < 2 * resolution
     else:
         assert 0 < n_held < len(theta)
+
+
+def _energy(arm: Robot, q: np.ndarray, prior: np.ndarray, S_pinv: np.ndarray,
+            target: np.ndarray, rows: list[int], resolution: float) -> float:
+    """E(theta) of conditioned_posture's docstring, from the robot's own FK."""
+    gap = (target - arm.forward(q))[rows]
+    return float((q - prior) @ S_pinv @ (q - prior) + gap @ gap / resolution**2)
+
+
+def test_a_fold_of_the_posterior_is_spread_over_the_samples_before_it(arm):
+    """The target swept across the workspace ends the mode the posture follows (a fold: no
+    nearby posture puts the hand there at the next sample): the posture jumped 1.06 rad
+    (3.2 v dt) in one sample, and the jerk-limited stream through the postures fell 0.72 s
+    behind their clock. Now the samples before the fold are one run, steps within FOLD_SPEED
+    v dt changing by at most FOLD_STEP_CHANGE v dt from one to the next; every other sample
+    is still a mode of its posterior (L-BFGS-B from it finds no lower energy within the joint
+    limits), and the stream keeps the clock."""
+    from scipy.optimize import minimize
+
+    from oc_imitation.imitate.dispatch import max_lag
+    from oc_imitation.imitate.posture import FOLD_SPEED, FOLD_STEP_CHANGE, conditioned_posture
+    from oc_imitation.smoothing import smooth
+
+    N, dt, resolution = 60, 1 / 15, 0.002
+    S = np.diag([0.0, 0.66**2, 0.66**2])
+    prior = np.tile([STILL, 0.97, 1.35], (N, 1))
+    x_d = np.zeros((N, 3))
+    x_d[:, :2] = np.linspace([0.139, 0.194], [0.066, -0.072], N)
+    theta = conditioned_posture(arm, prior, np.tile(S, (N, 1, 1)), x_d, [0, 1, 2],
+                                np.full(3, resolution), dt)
+    v_dt = arm.velocity_limit * dt
+    assert np.all(np.abs(np.diff(theta, axis=0)) <= v_dt)
+    S_pinv = np.linalg.pinv(S)
+    moving = [arm.joint_index("j2"), arm.joint_index("j3")]
+
+    def is_mode(t: int) -> bool:
+        def E(q2: np.ndarray) -> float:
+            q = theta[t].copy()
+            q[moving] = q2
+            return _energy(arm, q, prior[t], S_pinv, x_d[t], [0, 1, 2], resolution)
+
+        best = minimize(E, theta[t, moving], method="L-BFGS-B",
+                        bounds=list(zip(arm.lower[moving], arm.upper[moving])))
+        return bool(best.fun >= E(theta[t, moving]) * (1 - 1e-6) - 1e-6)
+
+    spread = np.flatnonzero([not is_mode(t) for t in range(N)])
+    assert len(spread) >= 3
+    np.testing.assert_array_equal(spread, np.arange(spread[0], spread[0] + len(spread)))
+    run = theta[spread[0] - 1:spread[-1] + 2]
+    assert np.all(np.abs(np.diff(run, axis=0)) <= FOLD_SPEED * v_dt + 1e-12)
+    around = theta[spread[0] - 2:spread[-1] + 3]  # the steps into and out of the run
+    assert np.all(np.abs(np.diff(around, 2, axis=0)) <= FOLD_STEP_CHANGE * v_dt + 1e-12)
+    assert max_lag(smooth(theta, arm, rate_hz=1 / dt, dispatch_hz=50.0), dt) < 0.02
+    hand = np.array([arm.forward(q) for q in theta])
+    off = np.flatnonzero(np.linalg.norm(hand - x_d, axis=1) > 2 * resolution)
+    assert set(off) <= set(spread)  # the hand leaves the target only while the posture moves
+
+
+def test_the_conditioned_posture_conditions_on_the_described_rows_only(arm):
+    """A hand target only some coordinates of which a description sets (here x): the posture
+    puts the hand's x on it and leaves y to the prior (it failed on the rows' shapes)."""
+    from oc_imitation.imitate.posture import conditioned_posture
+
+    N, resolution = 5, 0.002
+    S = np.tile(np.diag([0.0, 0.3**2, 0.3**2]), (N, 1, 1))
+    prior = np.tile([STILL, 0.4, 0.8], (N, 1))
+    x_d = np.tile(arm.forward(prior[0]), (N, 1))
+    x_d[:, 0] += np.linspace(0.0, 0.03, N)
+    x_d[:, 1] = np.nan  # no description sets it: never read
+    theta = conditioned_posture(arm, prior, S, x_d, [0], np.full(1, resolution), 1 / 15)
+    hand = np.array([arm.forward(q) for q in theta])
+    assert np.abs(hand[:, 0] - x_d[:, 0]).max() < resolution
+    # the mode of E with the x row alone (KKT: theta - theta_d = S J_x^T R^-1 (x_d - x))
+    for t in range(N):
+        x, J = arm.forward_and_jacobian(theta[t])
+        np.testing.assert_allclose(theta[t] - prior[t],
+                                   S[t] @ J[[0]].T @ (x_d[t, [0]] - x[[0]]) / resolution**2,
+                                   rtol=1e-4, atol=1e-6)

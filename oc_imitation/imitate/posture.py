@@ -11,6 +11,7 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
+from scipy.interpolate import BPoly
 
 from ..control.limits import JointLimits
 from ..kinematics.robot import Robot
@@ -20,6 +21,18 @@ from ..kinematics.robot import Robot
 CONDITION_STEPS = 30
 #: Samples solved again at once from the posture before a jump (:func:`conditioned_posture`).
 REPAIR_WINDOW = 8
+#: Largest change of the posture's step between two samples where a fold's jump is spread, as
+#: a fraction of v dt (:func:`conditioned_posture`): under the smoothing's default jerk limit
+#: j = v / dt^2 (:func:`~oc_imitation.smoothing.smooth`) a joint's velocity changes by
+#: Delta v in no less than 2 sqrt(Delta v / j), so by at most v / 4 within one control period;
+#: steps changing faster fall behind the samples' clock (the dispatched stream lags).
+FOLD_STEP_CHANGE = 0.25
+#: Largest step of the posture where a fold's jump is spread, as a fraction of v dt
+#: (:func:`conditioned_posture`): the hand leaves its target there, and the controller's
+#: step adds its correction to the posture's; with the spread at v dt itself the controller
+#: ran at its limit and the stream fell 0.65-0.79 s behind on pick-place (seed 70), at half
+#: of it 0.007 s at most on the seven placements with a fold.
+FOLD_SPEED = 0.5
 #: Halvings of a Gauss-Newton step that does not lower the posterior's energy.
 BACKTRACKS = 8
 #: Largest change of a joint in one Gauss-Newton step of :func:`conditioned_posture` [rad].
@@ -81,7 +94,16 @@ def conditioned_posture(robot: Robot, theta_d: np.ndarray, covariance: np.ndarra
     allows in one control period (v dt, :class:`~oc_imitation.control.limits.JointLimits`;
     no limit: no check), that instant and the next few (:data:`REPAIR_WINDOW`) are solved
     again from the posture before the jump (continuation: the mode the posture is on, as long
-    as it exists; where it ends, a fold, the jump is left). The joints that varied
+    as it exists). Where it ends (a fold: no mode within v dt of the posture before; on
+    pick-place jumps of up to 1.05 rad in one sample, 3.2 v dt, and the dispatched stream
+    0.8-3.0 s behind its clock), the posture leaves it early, once every sample is settled:
+    the samples before the jump (or a run of jumps) are replaced by a quintic Hermite curve
+    from the posture some samples before, with its step, to the one after the jump, with
+    its step, over the fewest samples that keep each step within :data:`FOLD_SPEED` v dt and
+    each change of step within :data:`FOLD_STEP_CHANGE` v dt (what the controller and the
+    dispatched stream follow on the samples' clock under the smoothing's default limits; a
+    curve of steps within v dt alone still fell behind it). The hand leaves its target
+    during the spread. The joints that varied
     with the objects take the displacement, a joint the demonstrations kept still keeps its
     angle, and the posture's components that do not move the hand stay as demonstrated; a
     hand direction no varied joint moves stays where it is (R bounds the step). The weights
@@ -129,7 +151,55 @@ def conditioned_posture(robot: Robot, theta_d: np.ndarray, covariance: np.ndarra
         window = np.arange(t, min(t + REPAIR_WINDOW, N))
         theta[window] = problem.mode(window, np.repeat(theta[t - 1:t], len(window), axis=0))
         t += 1  # t continues from t - 1 now, or jumps whatever the start (a fold)
+    # the folds left, once the samples after each are settled, each with the jumps right after it
+    jumped = np.any(np.abs(np.diff(theta, axis=0)) > v_dt, axis=1)
+    t = 0
+    while np.any(jumped[t:]):
+        t += int(np.argmax(jumped[t:]))
+        end = t + 1
+        while end < N - 1 and jumped[end]:
+            end += 1
+        moving = np.any(np.diagonal(S[t:end + 1], axis1=1, axis2=2) > 0, axis=0)
+        _spread_fold(theta, t, end, v_dt, moving, robot)
+        t = end
     return theta
+
+
+def _spread_fold(theta: np.ndarray, t: int, end: int, v_dt: np.ndarray, moving: np.ndarray,
+                 robot: Robot) -> None:
+    """Spread the jumps from ``theta[t]`` to ``theta[end]`` (in place; one jump: end = t + 1)
+    over the fewest samples before ``end`` that keep the spread's steps within
+    :data:`FOLD_SPEED` v dt, the steps into and out of it within v dt, and the change of
+    step within :data:`FOLD_STEP_CHANGE` v dt (up to two steps after the spread: the new mode
+    moves fast near the fold). The ``moving`` joints go from the posture n samples before, with its step, to ``theta[end]``, with the step after
+    it, along a quintic Hermite curve (no acceleration at its ends; scipy's
+    ``BPoly.from_derivatives``). The joints no demonstration varied there keep their angles.
+    A fold too near the start for that (from sample 0 on) ends the curve at a later sample
+    instead; with none that keeps every bound, the first that keeps the steps within v dt,
+    else the jump stays."""
+    N, n_joints = theta.shape
+    within_v_dt = None
+    for last in range(end, N):
+        step_after = theta[min(last + 1, N - 1)] - theta[last]
+        for n in range(last - t + 1, last + 1):
+            a = last - n
+            step_before = theta[a] - theta[a - 1] if a else np.zeros(n_joints)
+            curve = BPoly.from_derivatives(
+                [0, n], [np.array([theta[a], step_before, np.zeros(n_joints)]),
+                         np.array([theta[last], step_after, np.zeros(n_joints)])])
+            trial = theta.copy()
+            trial[a + 1:last, moving] = np.clip(curve(np.arange(1, n)), robot.lower,
+                                                robot.upper)[:, moving]
+            # with the step into the spread and the two out of it (a mode moves fast near a fold)
+            around = trial[max(a - 1, 0):last + 3]
+            if np.all(np.abs(np.diff(around, axis=0)) <= v_dt):
+                if (np.all(np.abs(np.diff(trial[a:last + 1], axis=0)) <= FOLD_SPEED * v_dt)
+                        and np.all(np.abs(np.diff(around, 2, axis=0)) <= FOLD_STEP_CHANGE * v_dt)):
+                    theta[:] = trial
+                    return
+                within_v_dt = trial if within_v_dt is None else within_v_dt
+    if within_v_dt is not None:
+        theta[:] = within_v_dt
 
 
 class _Posterior(NamedTuple):
@@ -145,12 +215,14 @@ class _Posterior(NamedTuple):
 
     def energy(self, idx: np.ndarray, theta: np.ndarray, R_inv: np.ndarray
                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """E(theta) of the instants ``idx``, shape (B,), with FK and J at theta."""
+        """E(theta) of the instants ``idx``, shape (B,), with FK's and J's described rows
+        at theta."""
         d = theta - self.prior[idx]
         x, J = self.robot.forward_and_jacobian_batch(theta)
-        gap = self.goal[idx] - x[:, self.rows]
+        x, J = x[:, self.rows], J[:, self.rows]
+        gap = self.goal[idx] - x
         return (np.einsum("bi,bij,bj->b", d, self.S_pinv[idx], d)
-                + np.einsum("bi,ij,bj->b", gap, R_inv, gap)), x, J[:, self.rows]
+                + np.einsum("bi,ij,bj->b", gap, R_inv, gap)), x, J
 
     def mode(self, idx: np.ndarray, start: np.ndarray) -> np.ndarray:
         """The modes reached from ``start`` (B, n) at the instants ``idx``, shape (B, n)."""
