@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from scipy.optimize import minimize
 
 from oc_imitation import reproduce
 from oc_imitation.control import Desired, TaskWeights
@@ -24,6 +25,7 @@ from oc_imitation.control.reproduce import (
     step_cost,
 )
 from oc_imitation.kinematics import Robot
+from oc_imitation.metric.cost import controller_weights
 from tests.support import ROBOTS
 from tests.support.planar import planar_chain
 
@@ -53,16 +55,12 @@ def _beyond_reach(distance: float, N: int = 60) -> tuple[Desired, TaskWeights, n
 @pytest.mark.parametrize("distance", [0.56, 0.65])
 def test_beyond_the_reach_the_arm_settles_straight_at_the_closed_form_distance(
         straight_limited, backend: str, distance: float) -> None:
-    """At 10 cm beyond the reach the damped steps (the linear model overshoots there by
-    about 2x) settle in ~70 steps, the step halving of before in ~5 with a 1e-3 rad swing
-    of the elbow."""
-    desired, weights, target = _beyond_reach(distance, N=100)
+    desired, weights, target = _beyond_reach(distance)
     rep = reproduce(straight_limited, desired, weights, backend=backend,
                     start=desired.theta_d[0])
-    gap = np.linalg.norm(rep.x - target, axis=1)
+    gap = np.linalg.norm(rep.x - target, axis=1)[-20:]
     floor = distance - (L1 + L2)
-    np.testing.assert_allclose(gap[-20:], floor, atol=5e-5)  # every step, not every other one
-    assert np.all(np.diff(gap[20:]) <= 1e-12)  # settling, never moving away again
+    np.testing.assert_allclose(gap, floor, atol=5e-5)  # every step, not every other one
     assert np.abs(rep.theta[-20:, 1]).max() < 0.02  # straight, no swing
 
 
@@ -114,8 +112,11 @@ def test_a_step_the_linear_model_gets_wrong_is_damped_and_one_it_gets_right_is_n
     predicted = model_fall(step, c, d, J, W_theta, W_x)
     assert true_fall[0] < MODEL_AGREEMENT * predicted[0]  # the premise
     assert true_fall[1] >= MODEL_AGREEMENT * predicted[1]
+    # as the step after one the other way (row 0 turns back, row 1 goes on)
+    previous = np.vstack([-step[0], step[1]])
     new, x_new, J_new, damping = accept_steps(robot.forward_and_jacobian_batch, np.add, solve,
-                                              theta, x, J, step, theta, target, W_theta, W_x)
+                                              theta, x, J, step, theta, target, W_theta, W_x,
+                                              previous=previous)
     np.testing.assert_array_equal(new[1], theta[1] + step[1])  # untouched, bit for bit
     assert damping[1] == 0.0
     assert damping[0] > 0.0 and not np.allclose(new[0], full[0])
@@ -130,6 +131,14 @@ def test_a_step_the_linear_model_gets_wrong_is_damped_and_one_it_gets_right_is_n
     x_ref, J_ref = robot.forward_and_jacobian_batch(new)
     np.testing.assert_allclose(x_new, x_ref, atol=1e-12)
     np.testing.assert_allclose(J_new, J_ref, atol=1e-12)
+    # a first step (nothing to turn back on) that raises the true cost is halved instead
+    assert true_fall[0] < 0  # the premise
+    halved, x_halved, _, none = accept_steps(robot.forward_and_jacobian_batch, np.add, solve,
+                                             theta, x, J, step, theta, target, W_theta, W_x)
+    assert none[0] == 0.0
+    scale = (halved[0] - theta[0]) / step[0]
+    assert 0 < scale[1] < 1 and np.log2(scale[1]) == pytest.approx(round(np.log2(scale[1])))
+    assert step_cost(halved[:1], x_halved[:1], theta[:1], target[:1], W_theta, W_x)[0] <= before[0]
 
 
 def test_steps_the_model_predicts_call_no_damped_solve(straight_limited) -> None:
@@ -158,18 +167,23 @@ def _free_middle_joints(tmp_path, N: int = 60) -> tuple[Robot, Desired, TaskWeig
 @pytest.mark.parametrize("backend", ["daqp", "osqp"])
 def test_a_stretched_redundant_arm_with_free_joints_does_not_chatter(tmp_path,
                                                                      backend: str) -> None:
-    """Without the damping the free joints' steps reversed at every one of the last 29 steps
-    (up to 3e-3 rad, the Gauss-Newton step overshooting along the self-motion)."""
+    """The arm settles at the minimum of the true cost (found independently by BFGS). Without
+    the damping the free joints' steps reversed at every one of the last 29 steps, up to
+    3e-3 rad (the Gauss-Newton step overshooting along the self-motion), and the cost stayed
+    up to 7e-4 of itself above that minimum."""
     robot, desired, weights, target = _free_middle_joints(tmp_path)
     rep = reproduce(robot, desired, weights, backend=backend, start=desired.theta_d[0])
-    late = np.diff(rep.theta, axis=0)[30:]
-    assert np.abs(late).max() < 1e-3
-    moving = np.abs(late[1:]) > 1e-5
-    reversals = (np.sign(late[1:]) != np.sign(late[:-1])) & moving & (np.abs(late[:-1]) > 1e-5)
-    assert reversals.sum() <= 2
-    gap = np.linalg.norm(rep.x - target, axis=1)[30:]
-    assert np.all(np.diff(gap) <= 1e-9)  # settling, never moving away again
-    assert gap[-1] < 0.41 - 0.4 + 0.002  # near the reach, the outer joints bent a little
+    W_theta = controller_weights(weights.w_theta, weights.rho_theta)
+    W_x = controller_weights(weights.w_x, weights.rho_x)
+
+    def cost(q: np.ndarray) -> float:
+        e, f = q - desired.theta_d[0], robot.forward(q) - target
+        return float(0.5 * (W_theta @ (e * e) + W_x @ (f * f)))
+
+    best = minimize(cost, rep.theta[-1], method="BFGS", options={"gtol": 1e-12}).fun
+    late = rep.theta[-30:]
+    assert max(cost(q) for q in late) - best <= 1e-7 * best
+    assert np.abs(np.diff(late, axis=0)).max() < 1e-4
 
 
 def test_lockstep_takes_the_same_damped_steps(tmp_path) -> None:

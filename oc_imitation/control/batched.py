@@ -280,7 +280,8 @@ def reproduce_batch(robot: Robot, theta_d: np.ndarray, x_d: np.ndarray, weights:
         theta[t], x[t], J, damping = accept_steps(
             robot.forward_and_jacobian_batch,
             joint_limits.advance if joint_limits is not None else np.add, steps.solve,
-            theta[t - 1], x[t - 1], J, theta_dot, theta_dT[t], x_dT[t], Wt_theta, Wt_x, damping)
+            theta[t - 1], x[t - 1], J, theta_dot, theta_dT[t], x_dT[t], Wt_theta, Wt_x, lower,
+            upper, damping, None if t < 2 else theta[t - 1] - theta[t - 2])
     return summarise_batch(robot, np.swapaxes(theta, 0, 1), np.swapaxes(x, 0, 1),
                            controller.desired, weights, tolerance, significant,
                            np.asarray(controller.start_outside))

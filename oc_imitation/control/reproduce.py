@@ -15,12 +15,14 @@ its elbow limit, a target beyond the reach), and there the linear model is wrong
 of its own step: the true cost curves by the hand's second-order motion, which Gauss-Newton
 leaves out, the step overshoots, the next one comes back, and the arm chatters at period 2
 (on HOAP-2's fondue with the pan moved 5 cm, two free shoulder joints reversed 96 times in
-107 steps at their velocity bound). :func:`accept_steps` therefore compares each step's true
-fall of the cost with the fall the linear model predicted (the gain ratio of a trust-region
-method) and, where it is below :data:`MODEL_AGREEMENT`, solves the step's QP again with a
-Levenberg-Marquardt damping :math:`\mu I` added to P, raised until it passes and carried to
-the next step while the model keeps failing; a step the linear model gets right is taken
-whole, unchanged (mu = 0: Eq. 13 or the bounded QP exactly). A damped QP keeps the bounds.
+107 steps at their velocity bound). :func:`accept_steps` therefore tests each step against the true cost. A step that turns back on
+the previous one (their dot product < 0, the signature of that chatter) and whose true fall of
+the cost is below :data:`MODEL_AGREEMENT` of the fall the linear model predicted (the gain
+ratio of a trust-region method) is solved again with a Levenberg-Marquardt damping
+:math:`\mu I` added to P, raised until it passes, and the damping is carried to the next step
+while the model keeps failing. Any other step that raises the true cost is halved until it does
+not (a backtracking line search along it). A step the linear model gets right is taken whole,
+unchanged (mu = 0: Eq. 13 or the bounded QP exactly). A damped QP keeps the bounds.
 
 Bimanual tasks work the same way: the robot's end effectors are stacked (m = 3E rows), so
 both hands are one QP over all joints. :func:`prepare` checks the inputs and sets up the
@@ -108,14 +110,11 @@ class TaskWeights(NamedTuple):
 
 
 #: The least share of the linear model's predicted fall (Eq. 7) that the true step cost must
-#: fall by for a step to be taken as it is (the gain ratio of a trust-region method). On a
-#: quadratic whose true curvature along the step is r times the model's, the ratio is 2 - r:
-#: the textbook 1/4 (Nocedal and Wright, Numerical Optimization, Alg. 4.1) lets a step
-#: overshoot by r = 1.75, and such steps alternate in sign, shrinking by only 1 - r = -0.75 a
-#: step; 0.9 allows a 10 % overshoot. Measured on HOAP-2's fondue with the pan moved 5 cm
-#: (constant damping carried on, :data:`GOOD_AGREEMENT`): 1/4 left the stream 32 s behind
-#: its 7 s task, 0.75 12 s, 0.9 none.
-MODEL_AGREEMENT = 0.9
+#: fall by for a step that turns back on the previous one to be taken as it is: the gain ratio
+#: of a trust-region method, at the textbook 1/4 (Nocedal and Wright, Numerical Optimization,
+#: Alg. 4.1). Measured on HOAP-2's fondue with the pan moved 5 cm: 0.1, 1/4 and 0.9 all end
+#: the chatter (the stream 0 s behind its clock, against 33 s undamped).
+MODEL_AGREEMENT = 0.25
 
 #: A damped step whose gain ratio reaches this passes a quarter of its damping
 #: (:data:`DAMPING_GROWTH`) on to the next step; the damping stays otherwise, and is dropped
@@ -132,6 +131,9 @@ DAMPING_GROWTH = 4.0
 #: Dampings tried before the undamped step is taken after all (the last 4^19 ~ 3e11 x the
 #: first: a step that short is predicted to first order, so this is a guard, not a case).
 MAX_DAMPINGS = 20
+
+#: Halvings of a step whose true cost rises before the full step is taken after all (2^-30 ~ 1e-9).
+MAX_HALVINGS = 30
 
 #: A rise of the true step cost by this fraction or less is rounding, not an overshoot.
 COST_ROUNDING = 1e-9
@@ -219,30 +221,33 @@ def model_fall(theta_dot: np.ndarray, c: np.ndarray, d: np.ndarray, J: np.ndarra
 def accept_steps(kinematics: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]],
                  advance: Callable, solve: DampedSolve, theta: np.ndarray, x: np.ndarray,
                  J: np.ndarray, theta_dot: np.ndarray, theta_d: np.ndarray, x_d: np.ndarray,
-                 W_theta: np.ndarray, W_x: np.ndarray,
-                 damping: np.ndarray | None = None) -> AcceptedSteps:
+                 W_theta: np.ndarray, W_x: np.ndarray, lower: np.ndarray | None = None,
+                 upper: np.ndarray | None = None, damping: np.ndarray | None = None,
+                 previous: np.ndarray | None = None) -> AcceptedSteps:
     r"""The new postures theta(t): each step taken where the linear model predicted it, else
-    damped (Levenberg-Marquardt) until it is.
+    damped (Levenberg-Marquardt) or shortened until the true cost agrees.
 
     Eq. 13 (or the bounded QP) is a Gauss-Newton step on the true step cost
-    :func:`step_cost`; it is taken unchanged where the true cost falls by at least
+    :func:`step_cost`. It is taken unchanged where the true cost falls by at least
     :data:`MODEL_AGREEMENT` of the fall the linear model of Eq. 7 predicts
     (:func:`model_fall`; a shortfall within :data:`COST_ROUNDING` of the cost is rounding),
-    the common case. Elsewhere the model is wrong at the scale of the step (see the module
-    docstring) and the step's QP is solved again with :math:`P + \mu I` (``solve``), mu
-    starting at the row's ``damping`` or at :data:`FIRST_DAMPING` times the mean diagonal of
-    P, and growing by :data:`DAMPING_GROWTH` until the test passes, up to
+    the common case. A step short of that which turns back on the row's ``previous`` one
+    (the period-2 chatter of the module docstring) is solved again with :math:`P + \mu I`
+    (``solve``), mu starting at the row's ``damping`` or at :data:`FIRST_DAMPING` times the
+    mean diagonal of P and growing by :data:`DAMPING_GROWTH` until the test passes, up to
     :data:`MAX_DAMPINGS` times (then the undamped step is taken). The damping shortens the
     step most along P's weakest directions, where the model fails, and leaves the rest nearly
     whole; as mu grows the step turns to a short steepest-descent one, which the model
-    predicts to first order. The damping a row ends with is returned for its next step (a
-    classic Levenberg-Marquardt schedule: kept while the model keeps failing, shrunk after a
-    step it predicted to :data:`GOOD_AGREEMENT`, dropped to 0 below the first damping), so
-    that the next step does not start undamped into the same overshoot. The damped QP keeps
-    the bounds, so a joint they force back into its limits (:mod:`.limits`) keeps its step;
-    where that forced step raises the cost (a predicted fall < 0) the true rise must not
-    exceed the predicted one. The kinematics each test computes are returned, so the next
-    control step does not compute them again.
+    predicts to first order. The damping a row ends with is handed on to its next step (a
+    Levenberg-Marquardt schedule: the next step starts damped, shrunk by
+    :data:`DAMPING_GROWTH` after a step the model predicted to :data:`GOOD_AGREEMENT`, dropped
+    to 0 below the first damping), so that it does not start undamped into the same overshoot.
+    Any other step that raises the true cost is halved until it does not, up to
+    :data:`MAX_HALVINGS` times (:func:`search_line`). Both keep the bounds: the damped QP has
+    them, and a halving leaves a joint whose bounds exclude 0 (a start outside the limits being
+    brought back, :mod:`.limits`) its full step; where such a forced step raises the cost (a
+    predicted fall < 0) the true rise must not exceed the predicted one. The kinematics each
+    test computes are returned, so the next control step does not compute them again.
 
     Parameters
     ----------
@@ -264,19 +269,27 @@ def accept_steps(kinematics: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray
         The undamped steps [rad per step], within the bounds.
     W_theta, W_x : array, shape (n,), (m,)
         Weight diagonals of step t (Eq. 6).
+    lower, upper : array, shape (B, n), optional
+        The steps' bounds (for the halving's forced joints).
     damping : array, shape (B,), optional
         The damping each row's previous step handed on (:attr:`AcceptedSteps.damping`);
-        default 0 (a row's first step).
+        default 0.
+    previous : array, shape (B, n), optional
+        Each row's previous step theta(t-1) - theta(t-2); None at the first step (no step
+        then counts as turning back).
     """
     c, d = theta - theta_d, x - x_d
     before = step_cost(theta, x, theta_d, x_d, W_theta, W_x)
     slack = COST_ROUNDING * np.abs(before)
 
-    def agreement(rows: np.ndarray, new: np.ndarray, x_new: np.ndarray,
-                  share: float) -> np.ndarray:
+    def falls(rows: np.ndarray, new: np.ndarray, x_new: np.ndarray,
+              share: float) -> np.ndarray:
+        """Whether the true cost fell by ``share`` of the predicted fall (0: did not rise)."""
         predicted = model_fall(new - theta[rows], c[rows], d[rows], J[rows], W_theta, W_x)
         fall = before[rows] - step_cost(new, x_new, theta_d[rows], x_d[rows], W_theta, W_x)
-        return fall >= np.where(predicted > 0, share * predicted, predicted) - slack[rows]
+        wanted = np.where(predicted > 0, share * predicted, predicted) if share else \
+            np.minimum(predicted, 0.0)
+        return fall >= wanted - slack[rows]
 
     B = len(theta)
     mu = np.zeros(B) if damping is None else np.array(damping, dtype=float)
@@ -285,27 +298,69 @@ def accept_steps(kinematics: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray
     if len(kept):
         new[kept] = advance(theta[kept], solve(kept, mu[kept]))
     x_new, J_new = kinematics(new)
-    rows = np.flatnonzero(~agreement(np.arange(B), new, x_new, MODEL_AGREEMENT))
-    if not len(rows) and not len(kept):  # the common case: every step as the model predicted
+    everyone = np.arange(B)
+    agrees = falls(everyone, new, x_new, MODEL_AGREEMENT)
+    if agrees.all() and not len(kept):  # the common case: every step as the model predicted
         return AcceptedSteps(new, x_new, J_new, mu)
-    diagonal = W_theta + np.einsum("bki,k,bki->bi", J, W_x, J)
-    first = FIRST_DAMPING * diagonal.mean(axis=1) + np.finfo(float).tiny
-    for _ in range(MAX_DAMPINGS):
-        if not len(rows):
-            break
-        mu[rows] = np.maximum(DAMPING_GROWTH * mu[rows], first[rows])
-        new[rows] = advance(theta[rows], solve(rows, mu[rows]))
-        x_new[rows], J_new[rows] = kinematics(new[rows])
-        rows = rows[~agreement(rows, new[rows], x_new[rows], MODEL_AGREEMENT)]
-    if len(rows):  # a step no damping helps: taken undamped, as without the test
-        new[rows] = advance(theta[rows], theta_dot[rows])
-        x_new[rows], J_new[rows] = kinematics(new[rows])
-        mu[rows] = 0.0
+    turning = (np.zeros(B, dtype=bool) if previous is None else
+               (theta_dot * previous).sum(axis=1) < 0.0)
+    turning[kept] = True  # a damped row stays damped while the model fails
+    rows = np.flatnonzero(~agrees & turning)
+    rising = np.flatnonzero(~agrees & ~turning)
+    rising = rising[~falls(rising, new[rising], x_new[rising], 0.0)]
+    if len(rows):
+        diagonal = W_theta + np.einsum("bki,k,bki->bi", J[rows], W_x, J[rows])
+        first = np.zeros(B)
+        first[rows] = FIRST_DAMPING * diagonal.mean(axis=1) + np.finfo(float).tiny
+        for _ in range(MAX_DAMPINGS):
+            mu[rows] = np.maximum(DAMPING_GROWTH * mu[rows], first[rows])
+            new[rows] = advance(theta[rows], solve(rows, mu[rows]))
+            x_new[rows], J_new[rows] = kinematics(new[rows])
+            rows = rows[~falls(rows, new[rows], x_new[rows], MODEL_AGREEMENT)]
+            if not len(rows):
+                break
+        else:  # a step no damping helps: taken undamped, as without the test
+            new[rows] = advance(theta[rows], theta_dot[rows])
+            x_new[rows], J_new[rows] = kinematics(new[rows])
+            mu[rows] = 0.0
+    if len(rising):
+        search_line(kinematics, advance, theta, theta_dot, theta_d, x_d, W_theta, W_x, lower,
+                    upper, new, x_new, J_new, rising, before + slack)
     damped = np.flatnonzero(mu > 0)
-    good = damped[agreement(damped, new[damped], x_new[damped], GOOD_AGREEMENT)]
+    good = damped[falls(damped, new[damped], x_new[damped], GOOD_AGREEMENT)]
     mu[good] /= DAMPING_GROWTH
-    mu[mu < first] = 0.0
+    diagonal = W_theta + np.einsum("bki,k,bki->bi", J[damped], W_x, J[damped])
+    mu[damped[mu[damped] < FIRST_DAMPING * diagonal.mean(axis=1)]] = 0.0
     return AcceptedSteps(new, x_new, J_new, mu)
+
+
+def search_line(kinematics: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]],
+                advance: Callable, theta: np.ndarray, theta_dot: np.ndarray,
+                theta_d: np.ndarray, x_d: np.ndarray, W_theta: np.ndarray, W_x: np.ndarray,
+                lower: np.ndarray | None, upper: np.ndarray | None, new: np.ndarray,
+                x_new: np.ndarray, J_new: np.ndarray, rows: np.ndarray,
+                limit: np.ndarray) -> None:
+    """The steps of ``rows`` halved until the true step cost is at most ``limit``, in place
+    in ``new``, ``x_new``, ``J_new`` (:func:`accept_steps`' backtracking line search).
+
+    Up to :data:`MAX_HALVINGS` times, then the step is taken whole. A joint whose bounds
+    exclude 0 (a start outside the limits being brought back, :mod:`.limits`) keeps its
+    full step.
+    """
+    forced = np.zeros(theta_dot.shape, dtype=bool) if lower is None or upper is None else \
+        (lower > 0) | (upper < 0)
+    scale = 1.0
+    for _ in range(MAX_HALVINGS):
+        scale *= 0.5
+        new[rows] = advance(theta[rows], np.where(forced[rows], theta_dot[rows],
+                                                  scale * theta_dot[rows]))
+        x_new[rows], J_new[rows] = kinematics(new[rows])
+        cost = step_cost(new[rows], x_new[rows], theta_d[rows], x_d[rows], W_theta, W_x)
+        rows = rows[cost > limit[rows]]
+        if not len(rows):
+            return
+    new[rows] = advance(theta[rows], theta_dot[rows])
+    x_new[rows], J_new[rows] = kinematics(new[rows])
 
 
 def damped_step(solver: StepSolver, J: np.ndarray, c: np.ndarray, d: np.ndarray,
@@ -456,7 +511,9 @@ def reproduce(robot: Robot, desired: Desired, weights: TaskWeights,
         step = accept_steps(
             kinematics, joint_limits.advance if joint_limits is not None else np.add, damped,
             theta[t - 1][None], x[t - 1][None], J[None], theta_dot[None], theta_d[t][None],
-            x_d[t][None], W_theta_t, W_x_t, damping)
+            x_d[t][None], W_theta_t, W_x_t, None if lower is None else lower[None],
+            None if upper is None else upper[None], damping,
+            None if t < 2 else (theta[t - 1] - theta[t - 2])[None])
         theta[t], x[t], J, damping = step.theta[0], step.x[0], step.J[0], step.damping
     return summarise_batch(robot, theta[None], x[None], Desired(theta_d[None], x_d[None]),
                            weights, tolerance, significant,
