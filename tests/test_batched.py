@@ -65,13 +65,9 @@ def test_lockstep_bounds_change_the_far_trajectories(hoap2) -> None:
     theta_d, x_d = _fondue_like(hoap2, OFFSETS[3:])
     bounded = reproduce_batch(hoap2, theta_d, x_d, _weights(hoap2), backend="daqp")
     free = reproduce_batch(hoap2, theta_d, x_d, _weights(hoap2), backend="daqp", limits=False)
-    # where the free run leaves the limits, the bounded one differs (the damped steps of
-    # accept_steps keep the first far pan's free run within the limits on its own)
-    past = [r.joint_limit_violation > 1e-2 for r in free]
-    assert sum(past) >= 2
-    assert all(np.abs(a.theta - b.theta).max() > 1e-2
-               for a, b, p in zip(bounded, free, past) if p)
+    assert all(np.abs(a.theta - b.theta).max() > 1e-2 for a, b in zip(bounded, free))
     assert all(r.joint_limit_violation <= 1e-12 for r in bounded)  # rounding of theta + step
+    assert any(r.joint_limit_violation > 1e-2 for r in free)
 
 
 def test_box_qp_guess_is_exact_where_it_accepts() -> None:
