@@ -29,16 +29,8 @@ from ..exceptions import SolverError, StepDataError
 from ..kinematics import Robot
 from .backends import StepSolver
 from .lagrange import quadratic_form_batch
-from .reproduce import (
-    Desired,
-    Reproduction,
-    TaskWeights,
-    accept_steps,
-    at_step,
-    damped_step,
-    prepare,
-    summarise_batch,
-)
+from .reproduce import Desired, Reproduction, TaskWeights, at_step, prepare, summarise_batch
+from .steps import accept_steps, damped_step
 
 
 def _solve_with_active_set(P: np.ndarray, g: np.ndarray, at_lower: np.ndarray,
