@@ -132,7 +132,7 @@ def box_qp_active_set(P: np.ndarray, g: np.ndarray, at_lower: np.ndarray,
 
 class _LockstepSteps:
     """The steps of one lockstep control step t for any rows and dampings (Eqs. 12-13, the
-    bounded QP): the :data:`.reproduce.DampedSolve` of :func:`reproduce_batch`.
+    bounded QP): the :data:`.steps.DampedSolve` of :func:`reproduce_batch`.
 
     Eq. 13 by one batched solve; the rows whose step leaves the bounds by active-set guesses
     (the bounds the free step crosses, then the previous step's active set) and, for the rare

@@ -206,15 +206,15 @@ def reproduce(robot: Robot, desired: Desired, weights: TaskWeights,
     for t in range(1, N):
         c = theta[t - 1] - theta_d[t]
         d = x[t - 1] - x_d[t]
+        W_theta_t, W_x_t = at_step(W_theta, t), at_step(W_x, t)
         lower = upper = None
         if joint_limits is not None:
             lower, upper = joint_limits.bounds(theta[t - 1])
         try:
             if controller.bounded:
-                theta_dot = solver.solve(J, c, d, at_step(W_theta, t), at_step(W_x, t),
-                                         lower, upper).theta_dot
+                theta_dot = solver.solve(J, c, d, W_theta_t, W_x_t, lower, upper).theta_dot
             else:
-                theta_dot = solver.solve(J, c, d, at_step(W_theta, t), at_step(W_x, t)).theta_dot
+                theta_dot = solver.solve(J, c, d, W_theta_t, W_x_t).theta_dot
                 if joint_limits is not None:
                     np.clip(theta_dot, lower, upper, out=theta_dot)
         except SolverError as exc:
@@ -225,7 +225,6 @@ def reproduce(robot: Robot, desired: Desired, weights: TaskWeights,
             theta[t] = joint_limits.advance(theta[t - 1], theta_dot)
             x[t], J = robot.forward_and_jacobian(theta[t])
             continue
-        W_theta_t, W_x_t = at_step(W_theta, t), at_step(W_x, t)
         damped = functools.partial(_damped_single, solver, J, c, d, W_theta_t, W_x_t, lower,
                                    upper)
         step = accept_steps(

@@ -233,9 +233,8 @@ def accept_steps(kinematics: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray
     rising = np.flatnonzero(~agrees & ~turning)
     rising = rising[~falls(rising, new[rising], x_new[rising], 0.0)]
     if len(rows):
-        diagonal = W_theta + np.einsum("bki,k,bki->bi", J[rows], W_x, J[rows])
         first = np.zeros(B)
-        first[rows] = FIRST_DAMPING * diagonal.mean(axis=1) + np.finfo(float).tiny
+        first[rows] = _first_damping(J[rows], W_theta, W_x) + np.finfo(float).tiny
         for _ in range(MAX_DAMPINGS):
             mu[rows] = np.maximum(DAMPING_GROWTH * mu[rows], first[rows])
             new[rows] = advance(theta[rows], solve(rows, mu[rows]))
@@ -253,9 +252,14 @@ def accept_steps(kinematics: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray
     damped = np.flatnonzero(mu > 0)
     good = damped[falls(damped, new[damped], x_new[damped], GOOD_AGREEMENT)]
     mu[good] /= DAMPING_GROWTH
-    diagonal = W_theta + np.einsum("bki,k,bki->bi", J[damped], W_x, J[damped])
-    mu[damped[mu[damped] < FIRST_DAMPING * diagonal.mean(axis=1)]] = 0.0
+    mu[damped[mu[damped] < _first_damping(J[damped], W_theta, W_x)]] = 0.0
     return AcceptedSteps(new, x_new, J_new, mu)
+
+
+def _first_damping(J: np.ndarray, W_theta: np.ndarray, W_x: np.ndarray) -> np.ndarray:
+    """:data:`FIRST_DAMPING` times the mean diagonal of each row's P (Eq. 12), shape (B,)."""
+    diagonal = W_theta + np.einsum("bki,k,bki->bi", J, W_x, J)
+    return FIRST_DAMPING * diagonal.mean(axis=1)
 
 
 def search_line(kinematics: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]],

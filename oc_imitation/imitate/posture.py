@@ -171,9 +171,10 @@ def _spread_fold(theta: np.ndarray, t: int, end: int, v_dt: np.ndarray, moving: 
     over the fewest samples before ``end`` that keep the spread's steps within
     :data:`FOLD_SPEED` v dt, the steps into and out of it within v dt, and the change of
     step within :data:`FOLD_STEP_CHANGE` v dt (up to two steps after the spread: the new mode
-    moves fast near the fold). The ``moving`` joints go from the posture n samples before, with its step, to ``theta[end]``, with the step after
-    it, along a quintic Hermite curve (no acceleration at its ends; scipy's
-    ``BPoly.from_derivatives``). The joints no demonstration varied there keep their angles.
+    moves fast near the fold). The ``moving`` joints go from the posture n samples before,
+    with its step, to ``theta[end]``, with the step after it, along a quintic Hermite curve
+    (no acceleration at its ends; scipy's ``BPoly.from_derivatives``). The joints no
+    demonstration varied there keep their angles.
     A fold too near the start for that (from sample 0 on) ends the curve at a later sample
     instead; with none that keeps every bound, the first that keeps the steps within v dt,
     else the jump stays."""

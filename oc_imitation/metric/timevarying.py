@@ -599,7 +599,8 @@ def correlation_shrinkage(contributions: np.ndarray) -> float:
 
 
 def _correlation(S: np.ndarray) -> np.ndarray:
-    """The correlation matrix of the covariance (or a multiple of it) ``S``; 0 where a variance is."""
+    """The correlation matrix of the covariance (or a multiple of it) ``S``; 0 in the rows and
+    columns of a variance of 0."""
     d = np.sqrt(np.maximum(np.diagonal(S), 0.0))
     scale = np.outer(d, d)
     return np.divide(S, scale, out=np.zeros_like(S), where=scale > 0)
