@@ -19,6 +19,7 @@ import os
 import sys
 import warnings
 from collections.abc import Callable
+from typing import TextIO
 from pathlib import Path
 
 from .exceptions import DependencyError, InputError, InputWarning, SolverError
@@ -361,6 +362,7 @@ def _reproduce_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--weights", choices=("constant", "time-varying"), help="what the "
                    "controller weighs by: the constant weights of Eq. 5 or the time-varying "
                    "W(t) (default: the model's own, as learnt with learn --weights)")
+    _robot_output_args(p)
 
 
 def _robot_urdf(text: str) -> Path:
@@ -396,6 +398,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     from .model import TaskModel
 
     check_output_dir(args.out, OUTPUTS)  # writable, before any work
+    _check_robot_outputs(args)
     remove_stale_temps(args.out)  # what a killed reproduce left behind
 
     model = TaskModel.load(args.model)
@@ -411,6 +414,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
             f"{j} [{lo:.3g}, {hi:.3g}] rad" for j, (lo, hi) in summary["continuous_joints"].items()),
             file=sys.stderr)
     write_dispatch(dispatch, args.out, summary)
+    _write_robot_outputs(args, dispatch)
     sm = summary["smoothing"]
     if sm["max_deviation_rad"] > DEVIATION_WARNING:
         print(f"oc-imitation: warning: the dispatched trajectory deviates from the controller's "
@@ -427,6 +431,106 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
               f" (approach {sm['approach_s']:.2f} s, then the controller's steps within "
               f"{sm['max_deviation_rad']:.3f} rad)")
     return 0
+
+
+def _robot_output_args(p: argparse.ArgumentParser) -> None:
+    """``reproduce``'s outputs for a robot: the ROS 2 bag and the MuJoCo check."""
+    p.add_argument("--ros2-bag", metavar="DIR", help="also write the trajectory as a rosbag2 "
+                   "folder (MCAP, one trajectory_msgs/msg/JointTrajectory on /joint_trajectory) "
+                   "and its follow_joint_trajectory_goal.yaml for ros2 action send_goal")
+    p.add_argument("--simulate", action="store_true", help="then play trajectory.csv on the "
+                   "robot in MuJoCo and write simulation.json and simulation.csv (as simulate)")
+
+
+def _check_robot_outputs(args: argparse.Namespace) -> None:
+    """Before any work: the bag's folder can be written."""
+    if args.ros2_bag:
+        from .export.ros2 import bag_outputs
+        from .fileio import check_output_dir
+
+        if Path(args.ros2_bag).resolve() == Path(args.out).resolve():
+            raise InputError("--ros2-bag", "give the bag a folder of its own, not --out")
+        check_output_dir(args.ros2_bag, bag_outputs(args.ros2_bag))
+
+
+def _write_robot_outputs(args: argparse.Namespace, dispatch: object) -> None:
+    """After ``reproduce`` wrote its folder: the ROS 2 bag, then the simulation."""
+    if args.ros2_bag:
+        from .export.ros2 import JointTrajectory, write_ros2_bag
+
+        sm = dispatch.smoothed  # type: ignore[attr-defined]
+        joints = dispatch.placement.robot.joint_names  # type: ignore[attr-defined]
+        write_ros2_bag(JointTrajectory(tuple(joints), sm.t,
+                                       sm.position, sm.velocity, sm.acceleration), args.ros2_bag)
+        print(f"oc-imitation: wrote the ROS 2 bag {args.ros2_bag} and its "
+              "follow_joint_trajectory_goal.yaml", file=sys.stderr)
+    if args.simulate:
+        from .simulate import SimulationSettings
+
+        _simulate_folder(args.out, as_json=False, seconds_after=SimulationSettings().seconds_after,
+                         stream=sys.stderr if args.json else sys.stdout)
+
+
+def _simulate_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("folder", metavar="DIR", help="a reproduce output folder (trajectory.csv, "
+                   "reproduction.json)")
+    p.add_argument("--seconds-after", type=float, default=0.5, metavar="S",
+                   help="simulated time after the trajectory's end, set point held (default 0.5)")
+    p.add_argument("--free-object", action="append", default=[], metavar="NAME",
+                   help="an object the task moves: a free body that collides (default: every "
+                   "object is fixed and does not collide); repeatable")
+    p.add_argument("--robot", metavar="URDF", help="the robot's URDF (default: the one "
+                   "reproduction.json names)")
+    _json_flag(p)
+
+
+@command("simulate", "play a reproduction's trajectory.csv on the robot in MuJoCo and write "
+         "simulation.json and simulation.csv", _simulate_args)
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    _simulate_folder(args.folder, as_json=args.json, seconds_after=args.seconds_after,
+                     free=tuple(args.free_object), robot=args.robot, stream=sys.stdout)
+    return 0
+
+
+def _simulate_folder(folder: str, as_json: bool, seconds_after: float, free: tuple[str, ...] = (),
+                     robot: str | None = None, stream: TextIO | None = None) -> None:
+    """Simulate a reproduce folder, write its simulation files, print the summary on
+    ``stream``."""
+    from .fileio import check_output_dir
+    from .simulate import (SimulationSettings, read_folder, simulate, simulation_summary,
+                           write_simulation)
+    from .simulate.folder import OUTPUTS
+
+    if not (math.isfinite(seconds_after) and seconds_after >= 0):
+        raise InputError("--seconds-after", f"must be a number >= 0, got {seconds_after}")
+    check_output_dir(folder, OUTPUTS)
+    scene = read_folder(folder, robot)
+    unknown = [o for o in free if o not in scene.objects]
+    if unknown:
+        raise InputError("--free-object", f"{', '.join(unknown)} is not an object of the "
+                         f"reproduction ({', '.join(scene.objects) or 'it has none'})")
+    settings = SimulationSettings(seconds_after=seconds_after, free_objects=free)
+    sim = simulate(scene, settings)
+    summary = simulation_summary(sim, scene, free)
+    write_simulation(folder, sim, scene, summary)
+    if summary["meshes_not_loaded"]:
+        print(f"oc-imitation: {len(summary['meshes_not_loaded'])} collision mesh(es) of the URDF "
+              "not loaded (not STL/OBJ, or outside its package): those links collide with their "
+              "collision primitives only", file=sys.stderr)
+    if as_json:
+        print(json.dumps(summary, indent=1))
+        return
+    worst = max(summary["tracking_error_rad"].items(), key=lambda kv: kv[1]["max"] or 0.0)
+    hands = ", ".join(f"{ee} {e['max']:.1f} mm" for ee, e in summary["hand_error_mm"].items())
+    over = summary["joints_over_effort"]
+    lifted = "".join(f", {o} rose {v['rise'] * 100:.1f} cm"
+                     f"{' and was dropped' if summary['dropped'][o] else ''}"
+                     for o, v in summary["object_lift_m"].items())
+    print(f"wrote simulation.json, simulation.csv to {folder}: joints within "
+          f"{worst[1]['max']:.4f} rad ({worst[0]}), hands within {hands}, "
+          f"{'effort over the URDF limit at ' + ', '.join(over) if over else 'effort within limits'}"
+          f", {len(summary['contacts'])} contact pair(s){lifted}",
+          file=stream)
 
 
 def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:

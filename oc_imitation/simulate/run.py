@@ -1,0 +1,263 @@
+"""Play a dispatched trajectory on the robot in MuJoCo: joints, hands, torques, contacts.
+
+The scene is the robot of :mod:`.robot`, the table and objects of :mod:`.world` and the
+servos of :mod:`.servo`. It starts at the trajectory's first sample (position and
+velocity), then MuJoCo steps it at its own time step (:data:`TIMESTEP`, the ``implicitfast``
+integrator) over the trajectory and ``seconds_after`` more, the servos' set point at each
+step being the trajectory interpolated linearly at the step's end time (its last sample once
+it has ended).
+
+The reference of the hands is the forward kinematics of the same set points by Pinocchio on
+the full URDF (:class:`~oc_imitation.kinematics.Robot`, the locked joints at their positions),
+so that a simulated hand away from it is the physics (or a wrong joint mapping), never a
+second kinematic model's convention.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from ..exceptions import DependencyError, RobotError
+from ..export.ros2 import JointTrajectory
+from ..kinematics.robot import Robot, read_urdf
+from .robot import RobotSpec, robot_spec
+from .servo import ServoGains, add_servos, servo_gains
+from .world import add_world, world_objects
+
+#: MuJoCo's time step [s].
+TIMESTEP = 0.002
+
+
+@dataclass(frozen=True)
+class SimulationSettings:
+    """How the simulation runs.
+
+    Attributes
+    ----------
+    seconds_after : float
+        Simulated time after the trajectory's end, the set point held [s].
+    gains : ServoGains
+        The joint servos (:mod:`.servo`).
+    free_objects : tuple of str
+        Objects the task moves: free bodies (:mod:`.world`).
+    """
+
+    seconds_after: float = 0.5
+    gains: ServoGains = field(default_factory=ServoGains)
+    free_objects: tuple[str, ...] = ()
+
+
+class Scene(NamedTuple):
+    """What is simulated (``reproduce``'s outputs).
+
+    Attributes
+    ----------
+    urdf : Path
+        The robot.
+    trajectory : JointTrajectory
+        ``trajectory.csv``: the controlled joints and their set points.
+    frames : dict of str to str
+        Model end effector -> the robot frame (a link) that plays it.
+    locked : dict of str to float
+        Joints fixed at these positions [rad or m].
+    objects : dict of str to array, shape (3,)
+        Where the objects are [m].
+    """
+
+    urdf: Path
+    trajectory: JointTrajectory
+    frames: dict[str, str]
+    locked: dict[str, float]
+    objects: dict[str, np.ndarray]
+
+
+class Contact(NamedTuple):
+    """Two bodies that touched: when first [s] and the largest normal force between them [N]."""
+
+    bodies: tuple[str, str]
+    first_s: float
+    peak_force_n: float
+
+
+class Simulation(NamedTuple):
+    """A simulated run, sampled at every MuJoCo step.
+
+    Attributes
+    ----------
+    t : array, shape (S,)
+        Time [s].
+    q, q_ref : array, shape (S, n)
+        Simulated joint positions and their set points [rad or m].
+    hands, hands_ref : array, shape (S, 3E)
+        Simulated end-effector positions and the set points' forward kinematics [m].
+    torque : array, shape (S, n)
+        Each joint's actuator plus gravity-compensation torque [N m or N].
+    objects : dict of str to array, shape (S, 3)
+        The objects' positions [m].
+    contacts : list of Contact
+    efforts : dict of str to float
+        The URDF's effort limits of the controlled joints that have one.
+    dropped_meshes : list of str
+        Collision meshes not loaded (:mod:`.robot`).
+    table_links : tuple of str
+        The robot's bodies (for telling a link's contact with the table).
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    q_ref: np.ndarray
+    hands: np.ndarray
+    hands_ref: np.ndarray
+    torque: np.ndarray
+    objects: dict[str, np.ndarray]
+    contacts: list[Contact]
+    efforts: dict[str, float]
+    dropped_meshes: list[str]
+    table_links: tuple[str, ...]
+
+
+def _mujoco() -> Any:
+    try:
+        import mujoco
+    except ImportError:
+        raise DependencyError("simulate needs MuJoCo: pip install 'oc-imitation[sim]'") from None
+    return mujoco
+
+
+def set_points(trajectory: JointTrajectory, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Interpolate ``trajectory``'s positions and velocities at ``times``.
+
+    Held after its end; arrays of shape (len(times), n).
+    """
+    t = trajectory.t
+    q = np.column_stack([np.interp(times, t, c) for c in trajectory.position.T])
+    v = np.column_stack([np.interp(times, t, c, right=0.0) for c in trajectory.velocity.T])
+    return q, v
+
+
+def reference_hands(scene: Scene, q: np.ndarray) -> np.ndarray:
+    """Forward kinematics (Pinocchio, full URDF) of the set points ``q`` (S, n): (S, 3E) [m]."""
+    robot = Robot(read_urdf(scene.urdf), list(scene.frames.values()))
+    full = np.tile(robot.middle(), (len(q), 1))
+    for name, value in scene.locked.items():
+        full[:, robot.joint_index(name)] = value
+    for k, name in enumerate(scene.trajectory.joints):
+        full[:, robot.joint_index(name)] = q[:, k]
+    return np.array([robot.forward(row) for row in full])
+
+
+def _contacts(model: Any, data: Any, names: list[str], seen: dict) -> None:
+    """Record this step's contacts in ``seen`` (pair -> [first time, peak force]).
+
+    In place: ``seen`` is the caller's own record.
+    """
+    mujoco = _mujoco()
+    force = np.zeros(6)
+    for i in range(data.ncon):
+        c = data.contact[i]
+        pair = tuple(sorted((names[model.geom_bodyid[c.geom1]], names[model.geom_bodyid[c.geom2]])))
+        mujoco.mj_contactForce(model, data, i, force)
+        entry = seen.setdefault(pair, [float(data.time), 0.0])
+        entry[1] = max(entry[1], abs(float(force[0])))
+
+
+def build(scene: Scene, settings: SimulationSettings) -> tuple[Any, RobotSpec]:
+    """Compile the MuJoCo model of ``scene``; return it and its robot's :class:`~.robot.RobotSpec`.
+
+    Raises
+    ------
+    RobotError
+        A joint of the trajectory or an end-effector frame is not in the MuJoCo model.
+    """
+    mujoco = _mujoco()
+    robot = robot_spec(scene.urdf, scene.locked)
+    spec = robot.spec
+    spec.option.timestep = TIMESTEP
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    add_world(spec, world_objects(scene.objects, settings.free_objects))
+    joints = {j.name for j in spec.joints}
+    missing = [j for j in scene.trajectory.joints if j not in joints]
+    if missing:
+        raise RobotError(scene.urdf, f"no joint {', '.join(missing)} in it for the trajectory")
+    bodies = {b.name for b in spec.bodies}
+    missing = [f for f in scene.frames.values() if f not in bodies]
+    if missing:
+        raise RobotError(scene.urdf, f"end-effector frame {', '.join(missing)} is not a link")
+    model = spec.compile()
+    data = mujoco.MjData(model)
+    dof = [model.jnt_dofadr[model.joint(j).id] for j in scene.trajectory.joints]
+    _start(model, data, scene.trajectory)
+    inertia = np.zeros((model.nv, model.nv))
+    mujoco.mj_fullM(model, data, inertia)
+    kp, kv = servo_gains(np.diag(inertia)[dof], settings.gains)
+    add_servos(spec, scene.trajectory.joints, kp, kv)
+    return spec.compile(), robot
+
+
+def _start(model: Any, data: Any, trajectory: JointTrajectory) -> None:
+    mujoco = _mujoco()
+    for k, name in enumerate(trajectory.joints):
+        jid = model.joint(name).id
+        data.qpos[model.jnt_qposadr[jid]] = trajectory.position[0, k]
+        data.qvel[model.jnt_dofadr[jid]] = trajectory.velocity[0, k]
+    mujoco.mj_forward(model, data)
+
+
+def simulate(scene: Scene, settings: SimulationSettings | None = None) -> Simulation:
+    """Simulate ``scene`` (module docstring).
+
+    Parameters
+    ----------
+    scene : Scene
+    settings : SimulationSettings, optional
+
+    Returns
+    -------
+    Simulation
+    """
+    settings = settings or SimulationSettings()
+    mujoco = _mujoco()
+    model, robot = build(scene, settings)
+    data = mujoco.MjData(model)
+    _start(model, data, scene.trajectory)
+    traj = scene.trajectory
+    n = len(traj.joints)
+    steps = int(np.ceil((traj.t[-1] + max(settings.seconds_after, 0.0)) / TIMESTEP - 1e-9))
+    times = TIMESTEP * np.arange(1, steps + 1)
+    q_ref, v_ref = set_points(traj, times)
+    qadr = np.array([model.jnt_qposadr[model.joint(j).id] for j in traj.joints])
+    dadr = np.array([model.jnt_dofadr[model.joint(j).id] for j in traj.joints])
+    ee = [model.body(f).id for f in scene.frames.values()]
+    obj = {name: model.body(name).id for name in scene.objects}
+    names = [model.body(i).name for i in range(model.nbody)]
+    q, torque = np.zeros((steps, n)), np.zeros((steps, n))
+    hands = np.zeros((steps, 3 * len(ee)))
+    places = {name: np.zeros((steps, 3)) for name in obj}
+    seen: dict = {}
+    for s in range(steps):
+        data.ctrl[:n] = q_ref[s]
+        data.ctrl[n:2 * n] = v_ref[s]
+        mujoco.mj_step(model, data)
+        q[s] = data.qpos[qadr]
+        torque[s] = data.qfrc_actuator[dadr] + data.qfrc_gravcomp[dadr]
+        hands[s] = data.xpos[ee].ravel()
+        for name, b in obj.items():
+            places[name][s] = data.xpos[b]
+        _contacts(model, data, names, seen)
+    contacts = [Contact(pair, first, peak) for pair, (first, peak) in sorted(seen.items())]
+    efforts = {j: robot.efforts[j] for j in traj.joints if j in robot.efforts}
+    return Simulation(times, q, q_ref, hands, reference_hands(scene, q_ref), torque, places,
+                      contacts, efforts, robot.dropped_meshes, robot.links)
+
+
+def scene_from(urdf: str | os.PathLike, trajectory: JointTrajectory, frames: Mapping[str, str],
+               locked: Mapping[str, float], objects: Mapping[str, object]) -> Scene:
+    """Make a :class:`Scene` from plain values (positions as array-likes (3,) [m])."""
+    return Scene(Path(urdf), trajectory, dict(frames), {k: float(v) for k, v in locked.items()},
+                 {k: np.asarray(v, dtype=float) for k, v in objects.items()})

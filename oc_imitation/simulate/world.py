@@ -1,0 +1,103 @@
+"""What the robot acts on in the simulation: the table and the task's objects as bodies.
+
+* Each object of the reproduction is a body where the reproduction put it, shaped as the 3-D
+  scene draws it (:data:`~oc_imitation.scene.geometry.LOOKS`). An object the task moves (a
+  *free* object: the ball, a cube to place) gets a free joint, :data:`OBJECT_MASS` and
+  :data:`OBJECT_FRICTION`, and collides with the robot and the table. Any other object is
+  fixed and does not collide: it is where the hands act (the pan the hand stirs inside), not
+  an obstacle.
+* The table: a fixed box whose top is under the lowest object (the objects rest on it, as in
+  the task configs), :data:`TABLE_HALF_SIZE` about the objects' mean position in x-y. There
+  is no table when the reproduction has no object.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from ..scene.geometry import DEFAULT_LOOK, LOOKS, Look, half_height
+from .robot import WORLD_CONAFFINITY, WORLD_CONTYPE
+
+#: Half extents of the table's box (x, y, thickness/2) [m].
+TABLE_HALF_SIZE = (0.15, 0.15, 0.01)
+#: Mass of a free object [kg] (the paper's light ball; a small cube).
+OBJECT_MASS = 0.05
+#: MuJoCo friction of free objects and the table (sliding, torsional, rolling).
+OBJECT_FRICTION = (1.0, 0.005, 0.0001)
+#: Name of the table's body.
+TABLE = "table"
+
+
+class WorldObject(NamedTuple):
+    """An object of the simulation.
+
+    Attributes
+    ----------
+    name : str
+        The body's name (the object's name in ``reproduction.json``).
+    look : Look
+        Its shape and size [m].
+    position : array, shape (3,)
+        Its centre at the start [m], robot base frame.
+    free : bool
+        Moved by the task (a free body that collides), else fixed and not colliding.
+    """
+
+    name: str
+    look: Look
+    position: np.ndarray
+    free: bool
+
+
+def world_objects(places: Mapping[str, Any], free: Sequence[str] = ()) -> list[WorldObject]:
+    """Make the objects at ``places`` (name -> (3,) [m]); those named in ``free`` are free."""
+    return [WorldObject(name, LOOKS.get(name, DEFAULT_LOOK), np.asarray(p, dtype=float),
+                        name in free) for name, p in places.items()]
+
+
+def table_top(objects: Sequence[WorldObject]) -> float | None:
+    """Height of the table's top [m]: under the lowest object; None without objects."""
+    if not objects:
+        return None
+    return float(min(o.position[2] - half_height(o.look) for o in objects))
+
+
+def _geom_shape(look: Look) -> tuple[Any, list[float]]:
+    import mujoco
+
+    if look.shape == "sphere":
+        return mujoco.mjtGeom.mjGEOM_SPHERE, [look.size[0], 0.0, 0.0]
+    if look.shape == "cylinder":
+        return mujoco.mjtGeom.mjGEOM_CYLINDER, [look.size[0], look.size[1] / 2, 0.0]
+    return mujoco.mjtGeom.mjGEOM_BOX, [s / 2 for s in look.size]
+
+
+def add_world(spec: Any, objects: Sequence[WorldObject]) -> None:
+    """Add the table and ``objects`` to ``spec``'s world body.
+
+    In place: ``spec`` is the simulation's own model under construction.
+    """
+    import mujoco
+
+    world = spec.worldbody
+    top = table_top(objects)
+    if top is not None:
+        centre = np.mean([o.position for o in objects], axis=0)
+        table = world.add_body(name=TABLE, pos=[centre[0], centre[1], top - TABLE_HALF_SIZE[2]])
+        table.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=list(TABLE_HALF_SIZE),
+                       contype=WORLD_CONTYPE, conaffinity=WORLD_CONAFFINITY,
+                       friction=list(OBJECT_FRICTION), rgba=[0.6, 0.5, 0.4, 1.0])
+    for obj in objects:
+        kind, size = _geom_shape(obj.look)
+        body = world.add_body(name=obj.name, pos=list(obj.position))
+        if obj.free:
+            body.add_freejoint()
+            body.add_geom(type=kind, size=size, mass=OBJECT_MASS, friction=list(OBJECT_FRICTION),
+                          contype=WORLD_CONTYPE, conaffinity=WORLD_CONAFFINITY,
+                          rgba=list(obj.look.rgba))
+        else:
+            body.add_geom(type=kind, size=size, contype=0, conaffinity=0, mass=0.0,
+                          rgba=list(obj.look.rgba))
