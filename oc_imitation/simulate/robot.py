@@ -105,8 +105,7 @@ def _prepared_urdf(path: Path) -> tuple[str, dict[str, Path], list[str], dict[st
     for old in root.findall("mujoco"):
         root.remove(old)
     extension = ET.SubElement(root, "mujoco")
-    ET.SubElement(extension, "compiler", fusestatic="false", discardvisual="false",
-                  strippath="true")
+    ET.SubElement(extension, "compiler", fusestatic="false", discardvisual="false")
     return ET.tostring(root, encoding="unicode"), meshes, dropped, _efforts(root)
 
 

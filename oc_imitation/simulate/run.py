@@ -244,6 +244,7 @@ def simulate(scene: Scene, settings: SimulationSettings | None = None) -> Simula
         data.ctrl[:n] = q_ref[s]
         data.ctrl[n:2 * n] = v_ref[s]
         mujoco.mj_step(model, data)
+        mujoco.mj_kinematics(model, data)  # the bodies where the step left the joints
         q[s] = data.qpos[qadr]
         torque[s] = data.qfrc_actuator[dadr] + data.qfrc_gravcomp[dadr]
         hands[s] = data.xpos[ee].ravel()

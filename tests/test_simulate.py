@@ -1,0 +1,157 @@
+"""``oc-imitation simulate``: the fondue reproduced on HOAP-2 and on the Panda, played in MuJoCo.
+
+Independent checks: the simulated hands (``simulation.csv``) against the forward kinematics
+of ``trajectory.csv`` computed here with Pinocchio straight from the URDF (not through the
+project's Robot class), so a wrong joint mapping inside the simulator shows as a large error;
+a trajectory whose joint names are permuted shows it; the simulated hands against Pinocchio's
+kinematics of the simulated joints (MuJoCo's URDF import and Pinocchio's agree).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from oc_imitation.cli import main
+from oc_imitation.resources import robot_path
+
+from tests.support.cli import in_process
+from tests.support.robots import PANDA, erd
+
+pytest.importorskip("mujoco")
+
+#: The bounds docs/simulate.md gives for a reproduction tracked by the default servos.
+TRACKING_BOUND_RAD = 0.02
+HAND_BOUND_MM = 10.0
+#: A joint mapping that is wrong moves a hand by at least this much [mm].
+WRONG_MAPPING_MM = 30.0
+
+
+@pytest.fixture(scope="module")
+def simulated(tmp_path_factory, task_run) -> dict[str, tuple[Path, Path]]:
+    """The fondue model reproduced and simulated on HOAP-2 and the Panda: name -> (folder, URDF)."""
+    root = tmp_path_factory.mktemp("simulate")
+    shutil.copy(task_run("fondue")[0] / "model.npz", root / "model.npz")
+    model = str(root / "model.npz")
+    assert main(["reproduce", model, "--robot", "hoap2", "--out", str(root / "hoap2"),
+                 "--simulate"]) == 0
+    assert main(["reproduce", model, "--robot", str(erd(PANDA)), "--end-effector",
+                 "r_hand=panda_hand_tcp", "--object", "pan=0.5,0.0,0.25", "--out",
+                 str(root / "panda"), "--simulate"]) == 0
+    return {"hoap2": (root / "hoap2", robot_path("hoap2")), "panda": (root / "panda", erd(PANDA))}
+
+
+def _table(path: Path) -> tuple[list[str], np.ndarray]:
+    with open(path, newline="") as f:
+        rows = list(csv.reader(f))
+    return rows[0], np.array(rows[1:], dtype=float)
+
+
+def _pinocchio_hands(urdf: Path, info: dict, joints: list[str], q: np.ndarray) -> np.ndarray:
+    """Positions (S, 3E) [m] of reproduction.json's end-effector frames, Pinocchio's forward
+    kinematics of the joint values ``q`` (S, n) on the full URDF, locked joints as reported."""
+    model = pin.buildModelFromUrdf(str(urdf))
+    data = model.createData()
+    base = pin.neutral(model)
+    for name, value in info["locked_joints"].items():
+        base[model.joints[model.getJointId(name)].idx_q] = value
+    columns = [model.joints[model.getJointId(j)].idx_q for j in joints]
+    frames = [model.getFrameId(f) for f in info["end_effectors"].values()]
+    out = np.zeros((len(q), 3 * len(frames)))
+    for s, row in enumerate(q):
+        config = base.copy()
+        config[columns] = row
+        pin.framesForwardKinematics(model, data, config)
+        out[s] = np.concatenate([data.oMf[f].translation for f in frames])
+    return out
+
+
+def _hand_error_mm(folder: Path, urdf: Path, trajectory: Path) -> float:
+    """Largest distance [mm] of the simulated hands (simulation.csv) from the Pinocchio forward
+    kinematics of ``trajectory`` interpolated at the simulated times."""
+    info = json.loads((folder / "reproduction.json").read_text())
+    header, traj = _table(trajectory)
+    n = (len(header) - 1) // 3
+    sim_header, sim = _table(folder / "simulation.csv")
+    q = np.column_stack([np.interp(sim[:, 0], traj[:, 0], traj[:, 1 + k]) for k in range(n)])
+    reference = _pinocchio_hands(urdf, info, header[1:1 + n], q)
+    hands = [sim_header.index(f"{ee}_{a}") for ee in info["end_effectors"] for a in "xyz"]
+    gaps = np.linalg.norm((sim[:, hands] - reference).reshape(len(sim), -1, 3), axis=2)
+    return 1e3 * float(np.max(gaps))
+
+
+@pytest.mark.parametrize("robot", ["hoap2", "panda"])
+def test_fondue_tracks_in_physics(simulated, robot):
+    """Joint tracking and hand error within the documented bounds; no link on the table."""
+    folder, _ = simulated[robot]
+    summary = json.loads((folder / "simulation.json").read_text())
+    header, _ = _table(folder / "trajectory.csv")
+    n = (len(header) - 1) // 3
+    assert set(summary["tracking_error_rad"]) == set(header[1:1 + n])
+    worst = max(e["max"] for e in summary["tracking_error_rad"].values())
+    assert 0 < worst <= TRACKING_BOUND_RAD
+    for ee, e in summary["hand_error_mm"].items():
+        assert 0 < e["rms"] <= e["max"] <= HAND_BOUND_MM, ee
+    assert summary["links_on_table"] == []
+    assert all(r is None or r >= 0 for r in summary["effort_ratio"].values())
+
+
+@pytest.mark.parametrize("robot", ["hoap2", "panda"])
+def test_simulated_hands_against_pinocchio(simulated, robot):
+    """The simulated hand path is where Pinocchio puts trajectory.csv's hands (within the
+    bound), and exactly where it puts the simulated joints' hands."""
+    folder, urdf = simulated[robot]
+    assert _hand_error_mm(folder, urdf, folder / "trajectory.csv") <= HAND_BOUND_MM
+    info = json.loads((folder / "reproduction.json").read_text())
+    sim_header, sim = _table(folder / "simulation.csv")
+    header, _ = _table(folder / "trajectory.csv")
+    joints = header[1:1 + (len(header) - 1) // 3]
+    q = sim[:, [sim_header.index(j) for j in joints]]
+    hands = [sim_header.index(f"{ee}_{a}") for ee in info["end_effectors"] for a in "xyz"]
+    assert np.max(np.abs(sim[:, hands] - _pinocchio_hands(urdf, info, joints, q))) < 1e-9
+
+
+def test_a_permuted_joint_mapping_shows(simulated, tmp_path):
+    """Two joints' columns swapped by name in trajectory.csv: simulated, the hands leave the
+    forward kinematics of the true trajectory by far more than the bound."""
+    folder, urdf = simulated["hoap2"]
+    wrong = tmp_path / "wrong"
+    wrong.mkdir()
+    shutil.copy(folder / "reproduction.json", wrong / "reproduction.json")
+    lines = (folder / "trajectory.csv").read_text().splitlines(keepends=True)
+    names = lines[0].rstrip("\n").split(",")
+    swap = {"r_sfe": "r_saa", "r_saa": "r_sfe"}
+    names = [next((swap[j] + c[len(j):] for j in swap if c in (j, f"{j}_vel", f"{j}_acc")), c)
+             for c in names]
+    (wrong / "trajectory.csv").write_text(",".join(names) + "\n" + "".join(lines[1:]))
+    assert main(["simulate", str(wrong)]) == 0
+    assert _hand_error_mm(wrong, urdf, folder / "trajectory.csv") > WRONG_MAPPING_MM
+    assert _hand_error_mm(folder, urdf, folder / "trajectory.csv") < WRONG_MAPPING_MM / 3
+
+
+def test_a_run_folder_is_refused_in_one_line(tmp_path, capfd):
+    """A folder without trajectory.csv: exit 2, one line with the command that makes one."""
+    (tmp_path / "model.npz").write_bytes(b"")
+    ran = in_process(capfd, "simulate", str(tmp_path))
+    assert ran.returncode == 2
+    assert len(ran.stderr.strip().splitlines()) == 1 and "reproduce" in ran.stderr
+    assert not (tmp_path / "simulation.json").exists()
+
+
+def test_a_broken_trajectory_is_refused_before_any_output(simulated, tmp_path, capfd):
+    """A trajectory.csv with a non-number: exit 2, one line naming it, nothing written."""
+    folder, _ = simulated["hoap2"]
+    shutil.copy(folder / "reproduction.json", tmp_path / "reproduction.json")
+    lines = (folder / "trajectory.csv").read_text().splitlines()
+    lines[3] = "x" + lines[3][1:]
+    (tmp_path / "trajectory.csv").write_text("\n".join(lines) + "\n")
+    ran = in_process(capfd, "simulate", str(tmp_path))
+    assert ran.returncode == 2
+    assert len(ran.stderr.strip().splitlines()) == 1 and "trajectory.csv" in ran.stderr
+    assert not (tmp_path / "simulation.json").exists() and not (tmp_path / "simulation.csv").exists()
