@@ -28,13 +28,14 @@ _LAZY = {
     "available_backends": ".control", "reproduce": ".control", "solve_step": ".control",
     "smooth": ".smoothing",
     "TaskModel": ".model", "learn": ".model",
+    "deploy": ".deploy",
 }
 
 __all__ = [
     "BackendError", "ConfigError", "DemonstrationError", "InputError", "ModelFileError",
     "OcImitationError", "Robot", "RobotError", "SolverError", "StepDataError", "__version__",
     "available_backends", "reproduce", "smooth", "solve_step",
-    "TaskModel", "learn",
+    "TaskModel", "learn", "deploy",
 ]
 
 

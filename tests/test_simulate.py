@@ -20,7 +20,6 @@ import pytest
 
 from oc_imitation.cli import main
 from oc_imitation.resources import robot_path
-
 from tests.support.cli import in_process
 from tests.support.robots import PANDA, erd
 
@@ -35,7 +34,7 @@ WRONG_MAPPING_MM = 30.0
 
 @pytest.fixture(scope="module")
 def simulated(tmp_path_factory, task_run) -> dict[str, tuple[Path, Path]]:
-    """The fondue model reproduced and simulated on HOAP-2 and the Panda: name -> (folder, URDF)."""
+    """Reproduce and simulate the fondue on HOAP-2 and the Panda: name -> (folder, URDF)."""
     root = tmp_path_factory.mktemp("simulate")
     shutil.copy(task_run("fondue")[0] / "model.npz", root / "model.npz")
     model = str(root / "model.npz")
@@ -54,8 +53,11 @@ def _table(path: Path) -> tuple[list[str], np.ndarray]:
 
 
 def _pinocchio_hands(urdf: Path, info: dict, joints: list[str], q: np.ndarray) -> np.ndarray:
-    """Positions (S, 3E) [m] of reproduction.json's end-effector frames, Pinocchio's forward
-    kinematics of the joint values ``q`` (S, n) on the full URDF, locked joints as reported."""
+    """Compute with Pinocchio where reproduction.json's end-effector frames are.
+
+    Forward kinematics of the joint values ``q`` (S, n) on the full URDF, the locked joints as
+    reported: positions (S, 3E) [m].
+    """
     model = pin.buildModelFromUrdf(str(urdf))
     data = model.createData()
     base = pin.neutral(model)
@@ -73,8 +75,11 @@ def _pinocchio_hands(urdf: Path, info: dict, joints: list[str], q: np.ndarray) -
 
 
 def _hand_error_mm(folder: Path, urdf: Path, trajectory: Path) -> float:
-    """Largest distance [mm] of the simulated hands (simulation.csv) from the Pinocchio forward
-    kinematics of ``trajectory`` interpolated at the simulated times."""
+    """Measure the simulated hands' largest distance [mm] from where ``trajectory`` puts them.
+
+    The simulated hands are simulation.csv's; the reference is Pinocchio's forward kinematics
+    of ``trajectory`` interpolated at the simulated times.
+    """
     info = json.loads((folder / "reproduction.json").read_text())
     header, traj = _table(trajectory)
     n = (len(header) - 1) // 3
@@ -104,8 +109,10 @@ def test_fondue_tracks_in_physics(simulated, robot):
 
 @pytest.mark.parametrize("robot", ["hoap2", "panda"])
 def test_simulated_hands_against_pinocchio(simulated, robot):
-    """The simulated hand path is where Pinocchio puts trajectory.csv's hands (within the
-    bound), and exactly where it puts the simulated joints' hands."""
+    """The simulated hand path is where Pinocchio puts trajectory.csv's hands.
+
+    Within the bound; and exactly where it puts the simulated joints' hands.
+    """
     folder, urdf = simulated[robot]
     assert _hand_error_mm(folder, urdf, folder / "trajectory.csv") <= HAND_BOUND_MM
     info = json.loads((folder / "reproduction.json").read_text())
@@ -118,8 +125,11 @@ def test_simulated_hands_against_pinocchio(simulated, robot):
 
 
 def test_a_permuted_joint_mapping_shows(simulated, tmp_path):
-    """Two joints' columns swapped by name in trajectory.csv: simulated, the hands leave the
-    forward kinematics of the true trajectory by far more than the bound."""
+    """Two joints' columns swapped by name in trajectory.csv show.
+
+    Simulated, the hands leave the forward kinematics of the true trajectory by far more than
+    the bound.
+    """
     folder, urdf = simulated["hoap2"]
     wrong = tmp_path / "wrong"
     wrong.mkdir()
@@ -155,3 +165,32 @@ def test_a_broken_trajectory_is_refused_before_any_output(simulated, tmp_path, c
     assert ran.returncode == 2
     assert len(ran.stderr.strip().splitlines()) == 1 and "trajectory.csv" in ran.stderr
     assert not (tmp_path / "simulation.json").exists() and not (tmp_path / "simulation.csv").exists()
+
+
+def _api_example() -> str:
+    """The Python block of docs/simulate.md that this module runs."""
+    text = (Path(__file__).resolve().parents[1] / "docs" / "simulate.md").read_text()
+    after = text.split("tests/test_simulate.py runs this block -->", 1)[1]
+    return after.split("```python\n", 1)[1].split("```", 1)[0]
+
+
+def test_the_api_example_gives_what_the_commands_write(simulated, tmp_path, monkeypatch):
+    """docs/simulate.md's deploy example equals reproduce's and simulate's files."""
+    folder, _ = simulated["hoap2"]
+    info = json.loads((folder / "reproduction.json").read_text())
+    (tmp_path / "oc-imitation-out" / "fondue").mkdir(parents=True)
+    shutil.copy(info["model"], tmp_path / "oc-imitation-out" / "fondue" / "model.npz")
+    monkeypatch.chdir(tmp_path)
+    namespace: dict = {}
+    exec(compile(_api_example(), "docs/simulate.md", "exec"), namespace)
+    run = namespace["run"]
+    header, table = _table(folder / "trajectory.csv")
+    n = len(run.trajectory.joints)
+    assert list(run.trajectory.joints) == header[1:1 + n]
+    got = np.column_stack([run.trajectory.t, run.trajectory.position, run.trajectory.velocity,
+                           run.trajectory.acceleration])
+    assert got.shape == table.shape and np.max(np.abs(got - table)) <= 1e-12
+    for key in ("end_effectors", "objects", "locked_joints", "joints", "H", "hand_error_mm"):
+        assert run.reproduction[key] == info[key], key
+    written = json.loads((folder / "simulation.json").read_text())
+    assert run.simulation_summary == written
