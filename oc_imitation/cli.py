@@ -477,8 +477,8 @@ def _simulate_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seconds-after", type=float, default=0.5, metavar="S",
                    help="simulated time after the trajectory's end, set point held (default 0.5)")
     p.add_argument("--free-object", action="append", default=[], metavar="NAME",
-                   help="an object the task moves: a free body that collides (default: every "
-                   "object is fixed and does not collide); repeatable")
+                   help="make object NAME a free body that collides, besides those the task "
+                   "moves (reproduction.json's moving_objects); repeatable")
     p.add_argument("--robot", metavar="URDF", help="the robot's URDF (default: the one "
                    "reproduction.json names)")
     _json_flag(p)
@@ -500,6 +500,7 @@ def _simulate_folder(folder: str, as_json: bool, seconds_after: float, free: tup
     from .simulate import (SimulationSettings, read_folder, simulate, simulation_summary,
                            write_simulation)
     from .simulate.folder import OUTPUTS
+    from .simulate.run import free_objects
 
     if not (math.isfinite(seconds_after) and seconds_after >= 0):
         raise InputError("--seconds-after", f"must be a number >= 0, got {seconds_after}")
@@ -511,7 +512,7 @@ def _simulate_folder(folder: str, as_json: bool, seconds_after: float, free: tup
                          f"reproduction ({', '.join(scene.objects) or 'it has none'})")
     settings = SimulationSettings(seconds_after=seconds_after, free_objects=free)
     sim = simulate(scene, settings)
-    summary = simulation_summary(sim, scene, free)
+    summary = simulation_summary(sim, scene, free_objects(scene, settings))
     write_simulation(folder, sim, scene, summary)
     if summary["meshes_not_loaded"]:
         print(f"oc-imitation: {len(summary['meshes_not_loaded'])} collision mesh(es) of the URDF "

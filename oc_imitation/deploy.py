@@ -87,10 +87,10 @@ def deploy(model: TaskModel | str | os.PathLike, urdf: str | os.PathLike, frames
     if simulation is None:
         return Deployment(trajectory, summary, None, None)
     from .simulate import simulate, simulation_summary
-    from .simulate.run import scene_from
+    from .simulate.run import free_objects, scene_from
 
     scene = scene_from(urdf, trajectory, dispatch.placement.frames, dispatch.placement.locked,
-                       dispatch.objects)
+                       dispatch.objects)._replace(moving=tuple(summary["moving_objects"]))
     sim = simulate(scene, simulation)
     return Deployment(trajectory, summary, sim,
-                      simulation_summary(sim, scene, simulation.free_objects))
+                      simulation_summary(sim, scene, free_objects(scene, simulation)))

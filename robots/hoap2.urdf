@@ -51,6 +51,7 @@
   <link name="r_hand">
     <inertial><origin xyz="0 0 0"/><mass value="0.01"/><inertia ixx="1e-4" ixy="0" ixz="0" iyy="1e-4" iyz="0" izz="1e-4"/></inertial>
     <visual><origin xyz="0 0 0"/><geometry><sphere radius="0.013"/></geometry><material name="joint"/></visual>
+    <collision><origin xyz="0 0 0"/><geometry><sphere radius="0.013"/></geometry></collision>
   </link>
   <joint name="r_hand_fixed" type="fixed">
     <parent link="r_forearm"/><child link="r_hand"/>
@@ -95,6 +96,7 @@
   <link name="l_hand">
     <inertial><origin xyz="0 0 0"/><mass value="0.01"/><inertia ixx="1e-4" ixy="0" ixz="0" iyy="1e-4" iyz="0" izz="1e-4"/></inertial>
     <visual><origin xyz="0 0 0"/><geometry><sphere radius="0.013"/></geometry><material name="joint"/></visual>
+    <collision><origin xyz="0 0 0"/><geometry><sphere radius="0.013"/></geometry></collision>
   </link>
   <joint name="l_hand_fixed" type="fixed">
     <parent link="l_forearm"/><child link="l_hand"/>

@@ -168,7 +168,7 @@ def test_a_broken_trajectory_is_refused_before_any_output(simulated, tmp_path, c
 
 
 def _api_example() -> str:
-    """The Python block of docs/simulate.md that this module runs."""
+    """Read the Python block of docs/simulate.md that this module runs."""
     text = (Path(__file__).resolve().parents[1] / "docs" / "simulate.md").read_text()
     after = text.split("tests/test_simulate.py runs this block -->", 1)[1]
     return after.split("```python\n", 1)[1].split("```", 1)[0]
@@ -194,3 +194,25 @@ def test_the_api_example_gives_what_the_commands_write(simulated, tmp_path, monk
         assert run.reproduction[key] == info[key], key
     written = json.loads((folder / "simulation.json").read_text())
     assert run.simulation_summary == written
+
+
+def test_the_shipped_ball_is_lifted_with_two_hands(task_run, tmp_path):
+    """The ball task reproduced on HOAP-2 (config seed), simulated: the hands lift the ball.
+
+    By at least 3 cm, without dropping it (docs/simulate.md gives the other seeds).
+    """
+    shutil.copy(task_run("ball")[0] / "model.npz", tmp_path / "model.npz")
+    out = tmp_path / "ball"
+    assert main(["reproduce", str(tmp_path / "model.npz"), "--robot", "hoap2", "--out", str(out),
+                 "--simulate"]) == 0
+    info = json.loads((out / "reproduction.json").read_text())
+    assert info["moving_objects"] == ["ball"]
+    summary = json.loads((out / "simulation.json").read_text())
+    touched = {tuple(c["bodies"]) for c in summary["contacts"]}
+    assert {("ball", "l_hand"), ("ball", "r_hand")} <= touched
+    assert summary["object_lift_m"]["ball"]["rise"] >= 0.03
+    assert summary["dropped"] == {"ball": False}
+    _, sim = _table(out / "simulation.csv")
+    header, _ = _table(out / "simulation.csv")
+    z = sim[:, header.index("ball_z")]
+    assert z[-1] - info["objects"]["ball"][2] >= 0.02  # still held up at the end

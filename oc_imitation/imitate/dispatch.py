@@ -33,7 +33,7 @@ from ..smoothing.ruckig_smooth import Smoothed, smooth
 from .imitation import Imitation, chosen, imitate, object_positions
 from .onrobot import Placement, place
 from .reproduction import APPROACH, TaskReproduction, reproduce_at
-from .scene import write_reproduction_scene
+from .scene import object_track, write_reproduction_scene
 
 #: Rate of ``trajectory.csv`` by default [Hz].
 DISPATCH_HZ = 500.0
@@ -171,6 +171,17 @@ def max_lag(smoothed: Smoothed, dt: float) -> float:
 DEVIATION_WARNING = 0.05
 
 
+#: Retrieved displacement [m] above which an object moves with the task (the ball lifted).
+MOVING = 0.005
+
+
+def moving_objects(imitation: Imitation, objects: Mapping[str, np.ndarray]) -> list[str]:
+    """Name the objects the task moves: their retrieved motion (:func:`.scene.object_track`)
+    goes further than :data:`MOVING` from where they start."""
+    return [name for name, at in objects.items()
+            if np.max(np.linalg.norm(object_track(imitation, name, at) - at, axis=1)) > MOVING]
+
+
 def dispatch_summary(dispatch: Dispatch, model_path: str, robot: str) -> dict:
     """The ``reproduction.json`` object (see the README's ``reproduce`` section)."""
     p, rep, sm = dispatch.placement, dispatch.result.reproduction, dispatch.smoothed
@@ -183,6 +194,7 @@ def dispatch_summary(dispatch: Dispatch, model_path: str, robot: str) -> dict:
         "model": model_path, "robot": robot,
         "end_effectors": dict(p.frames),
         "objects": {name: [_number(a) for a in pos] for name, pos in dispatch.objects.items()},
+        "moving_objects": moving_objects(dispatch.imitation, dispatch.objects),
         "dropped_signals": list(p.dropped_signals),
         "locked_joints": {j: _number(v) for j, v in p.locked.items()},
         "continuous_joints": {j: [lo, hi] for j, (lo, hi) in p.continuous.items()},

@@ -113,8 +113,9 @@ def read_folder(folder: str | os.PathLike, robot: str | os.PathLike | None = Non
     if any(v is None for v in locked.values()) or not all(
             len(p) == 3 and all(map(math.isfinite, p)) for p in objects.values()):
         raise InputError(info_path, "a locked joint or an object has no position")
+    moving = tuple(o for o in info.get("moving_objects", []) if o in objects)
     return scene_from(urdf, read_trajectory_csv(folder / "trajectory.csv"), frames, locked,
-                      objects)
+                      objects)._replace(moving=moving)
 
 
 class ObjectOutcome(NamedTuple):

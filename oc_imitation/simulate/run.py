@@ -32,6 +32,9 @@ from .world import add_world, world_objects
 
 #: MuJoCo's time step [s].
 TIMESTEP = 0.002
+#: MuJoCo's ratio of frictional to normal constraint impedance, with elliptic friction cones:
+#: above 1, a held object does not creep through the grip (MuJoCo's advice for grasping).
+IMPRATIO = 10.0
 
 
 @dataclass(frozen=True)
@@ -45,7 +48,8 @@ class SimulationSettings:
     gains : ServoGains
         The joint servos (:mod:`.servo`).
     free_objects : tuple of str
-        Objects the task moves: free bodies (:mod:`.world`).
+        Objects to make free bodies (:mod:`.world`) besides those the task moves
+        (:attr:`Scene.moving`).
     """
 
     seconds_after: float = 0.5
@@ -68,6 +72,8 @@ class Scene(NamedTuple):
         Joints fixed at these positions [rad or m].
     objects : dict of str to array, shape (3,)
         Where the objects are [m].
+    moving : tuple of str
+        The objects the task moves (``reproduction.json``'s ``moving_objects``).
     """
 
     urdf: Path
@@ -75,6 +81,12 @@ class Scene(NamedTuple):
     frames: dict[str, str]
     locked: dict[str, float]
     objects: dict[str, np.ndarray]
+    moving: tuple[str, ...] = ()
+
+
+def free_objects(scene: Scene, settings: SimulationSettings) -> tuple[str, ...]:
+    """Name the free bodies: the objects the task moves and those the settings add."""
+    return tuple(dict.fromkeys((*scene.moving, *settings.free_objects)))
 
 
 class Contact(NamedTuple):
@@ -180,7 +192,9 @@ def build(scene: Scene, settings: SimulationSettings) -> tuple[Any, RobotSpec]:
     spec = robot.spec
     spec.option.timestep = TIMESTEP
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
-    add_world(spec, world_objects(scene.objects, settings.free_objects))
+    spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+    spec.option.impratio = IMPRATIO
+    add_world(spec, world_objects(scene.objects, free_objects(scene, settings)))
     joints = {j.name for j in spec.joints}
     missing = [j for j in scene.trajectory.joints if j not in joints]
     if missing:

@@ -1,0 +1,61 @@
+"""The paper's ball task and pick-place in physics, over seeds: writes ``docs/physics_seeds.json``.
+
+Usage: ``python scripts/physics_seeds.py [--seeds N] [--out FILE]``. For the ``ball`` task's
+config seed and the next N - 1 seeds (default 5 in all), the task is run (its demonstrations
+simulated and learnt; a 3 x 3 cost map, which the physics does not use), its model reproduced
+on HOAP-2 with the ball where the demonstrations had it, and the trajectory simulated in
+MuJoCo (``oc_imitation.deploy``): whether the two hands lift the ball by at least 3 cm
+(``object_lift_m``) without dropping it. The JSON lists each seed's rise, drop and contacts,
+and in how many seeds the lift holds.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import tempfile
+from pathlib import Path
+
+from oc_imitation import deploy
+from oc_imitation.fileio import atomic_write_text
+from oc_imitation.resources import robot_path
+from oc_imitation.simulate import SimulationSettings
+from oc_imitation.tasks.config import load_task
+from oc_imitation.tasks.run import run_task
+
+#: The rise [m] the ball must reach with the hands (the issue's Done-when).
+LIFT = 0.03
+
+
+def ball_seed(seed: int, scratch: Path) -> dict:
+    """Run, reproduce and simulate the ball task of ``seed``; its outcome."""
+    out = scratch / f"ball-{seed}"
+    run_task("ball", out, progress=None, overrides={"grid": {"n": [3, 3]}, "seed": seed})
+    run = deploy(out / "model.npz", robot_path("hoap2"), simulation=SimulationSettings())
+    s = run.simulation_summary
+    rise = s["object_lift_m"]["ball"]["rise"]
+    return {"seed": seed, "rise_m": rise, "dropped": s["dropped"]["ball"],
+            "lifted": bool(rise >= LIFT and not s["dropped"]["ball"]),
+            "hand_error_mm": s["hand_error_mm"], "contacts": s["contacts"]}
+
+
+def main() -> None:
+    """Command-line entry point."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seeds", type=int, default=5)
+    parser.add_argument("--out", default=str(Path(__file__).resolve().parents[1] / "docs"
+                                             / "physics_seeds.json"))
+    args = parser.parse_args()
+    first = load_task("ball").seed
+    with tempfile.TemporaryDirectory() as scratch:
+        runs = [ball_seed(first + k, Path(scratch)) for k in range(args.seeds)]
+    result = {"ball": {"lift_m": LIFT, "seeds": [r["seed"] for r in runs],
+                       "lifted_in": sum(r["lifted"] for r in runs), "of": len(runs),
+                       "runs": runs}}
+    atomic_write_text(args.out, json.dumps(result, indent=1) + "\n")
+    print(f"ball lifted >= {LIFT * 100:.0f} cm, not dropped, in {result['ball']['lifted_in']} "
+          f"of {len(runs)} seeds ({', '.join(map(str, result['ball']['seeds']))})")
+
+
+if __name__ == "__main__":
+    main()
