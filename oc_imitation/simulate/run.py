@@ -23,7 +23,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from ..exceptions import DependencyError, RobotError
+from ..exceptions import DependencyError, RobotError, SolverError
 from ..export.ros2 import JointTrajectory
 from ..kinematics.robot import Robot, read_urdf
 from .robot import RobotSpec, robot_spec
@@ -234,6 +234,11 @@ def simulate(scene: Scene, settings: SimulationSettings | None = None) -> Simula
     Returns
     -------
     Simulation
+
+    Raises
+    ------
+    SolverError
+        MuJoCo found the simulation unstable (bad accelerations) and reset it.
     """
     settings = settings or SimulationSettings()
     mujoco = _mujoco()
@@ -254,10 +259,14 @@ def simulate(scene: Scene, settings: SimulationSettings | None = None) -> Simula
     hands = np.zeros((steps, 3 * len(ee)))
     places = {name: np.zeros((steps, 3)) for name in obj}
     seen: dict = {}
+    bad = mujoco.mjtWarning.mjWARN_BADQACC
     for s in range(steps):
         data.ctrl[:n] = q_ref[s]
         data.ctrl[n:2 * n] = v_ref[s]
         mujoco.mj_step(model, data)
+        if data.warning[bad].number:
+            raise SolverError("mujoco", f"the simulation became unstable at t = {data.time:.3f} s "
+                              "(MuJoCo reset it)")
         mujoco.mj_kinematics(model, data)  # the bodies where the step left the joints
         q[s] = data.qpos[qadr]
         torque[s] = data.qfrc_actuator[dadr] + data.qfrc_gravcomp[dadr]
