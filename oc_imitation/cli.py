@@ -19,10 +19,13 @@ import os
 import sys
 import warnings
 from collections.abc import Callable
-from typing import TextIO
 from pathlib import Path
+from typing import TYPE_CHECKING, TextIO
 
 from .exceptions import DependencyError, InputError, InputWarning, SolverError
+
+if TYPE_CHECKING:
+    from .imitate.dispatch import Dispatch
 
 Configure = Callable[[argparse.ArgumentParser], None]
 Handler = Callable[[argparse.Namespace], int]
@@ -443,24 +446,36 @@ def _robot_output_args(p: argparse.ArgumentParser) -> None:
 
 
 def _check_robot_outputs(args: argparse.Namespace) -> None:
-    """Before any work: the bag's folder can be written."""
+    """Before any work: the bag's folder and the simulation's files can be written, and the
+    libraries they need are installed."""
+    import importlib.util
+
+    from .fileio import check_output_dir
+
     if args.ros2_bag:
         from .export.ros2 import bag_outputs
-        from .fileio import check_output_dir
 
         if Path(args.ros2_bag).resolve() == Path(args.out).resolve():
             raise InputError("--ros2-bag", "give the bag a folder of its own, not --out")
+        if importlib.util.find_spec("rosbags") is None or importlib.util.find_spec("yaml") is None:
+            raise DependencyError("--ros2-bag needs rosbags and pyyaml: pip install "
+                                  "'oc-imitation[ros]'")
         check_output_dir(args.ros2_bag, bag_outputs(args.ros2_bag))
+    if args.simulate:
+        from .simulate.folder import OUTPUTS
+
+        if importlib.util.find_spec("mujoco") is None:
+            raise DependencyError("--simulate needs MuJoCo: pip install 'oc-imitation[sim]'")
+        check_output_dir(args.out, OUTPUTS)
 
 
-def _write_robot_outputs(args: argparse.Namespace, dispatch: object) -> None:
+def _write_robot_outputs(args: argparse.Namespace, dispatch: Dispatch) -> None:
     """After ``reproduce`` wrote its folder: the ROS 2 bag, then the simulation."""
     if args.ros2_bag:
         from .export.ros2 import JointTrajectory, write_ros2_bag
 
-        sm = dispatch.smoothed  # type: ignore[attr-defined]
-        joints = dispatch.placement.robot.joint_names  # type: ignore[attr-defined]
-        write_ros2_bag(JointTrajectory(tuple(joints), sm.t,
+        sm = dispatch.smoothed
+        write_ros2_bag(JointTrajectory(tuple(dispatch.placement.robot.joint_names), sm.t,
                                        sm.position, sm.velocity, sm.acceleration), args.ros2_bag)
         print(f"oc-imitation: wrote the ROS 2 bag {args.ros2_bag} and its "
               "follow_joint_trajectory_goal.yaml", file=sys.stderr)
@@ -494,8 +509,10 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
 def _simulate_folder(folder: str, as_json: bool, seconds_after: float, free: tuple[str, ...] = (),
                      robot: str | None = None, stream: TextIO | None = None) -> None:
-    """Simulate a reproduce folder, write its simulation files, print the summary on
-    ``stream``."""
+    """Simulate a reproduce folder, write its simulation files, print the summary.
+
+    The summary goes to ``stream``: stdout, or stderr when ``reproduce --json`` prints its own.
+    """
     from .fileio import check_output_dir
     from .simulate import (SimulationSettings, read_folder, simulate, simulation_summary,
                            write_simulation)
