@@ -71,7 +71,9 @@ def test_goal_yaml_has_the_same_points(exported):
     out, bag = exported
     header, table = _csv(out)
     n = (len(header) - 1) // 3
-    goal = yaml.safe_load((bag / "follow_joint_trajectory_goal.yaml").read_text())
+    # safe_load's constructors and resolver, through libyaml where PyYAML has it (faster)
+    loader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+    goal = yaml.load((bag / "follow_joint_trajectory_goal.yaml").read_text(), Loader=loader)
     trajectory = goal["trajectory"]
     assert trajectory["joint_names"] == header[1:1 + n]
     points = trajectory["points"]

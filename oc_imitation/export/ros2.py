@@ -81,11 +81,14 @@ def goal_yaml(trajectory: JointTrajectory) -> str:
     """Write :data:`GOAL_FILE`'s text: the goal in YAML.
 
     ``ros2 action send_goal ACTION control_msgs/action/FollowJointTrajectory
-    "$(cat follow_joint_trajectory_goal.yaml)"`` reads it. PyYAML writes it (the YAML reader of ``ros2`` itself), floats in their shortest exact form.
+    "$(cat follow_joint_trajectory_goal.yaml)"`` reads it. PyYAML (the YAML library of
+    ``ros2`` itself) writes it, floats in their shortest exact form, through libyaml where
+    PyYAML has it (the same text as its pure-Python safe dumper, faster).
     """
     yaml = _require("yaml", "pyyaml")
-    return yaml.safe_dump(goal_dict(trajectory), default_flow_style=None, sort_keys=False,
-                          width=1 << 30)
+    dumper = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
+    return yaml.dump(goal_dict(trajectory), Dumper=dumper, default_flow_style=None,
+                     sort_keys=False, width=1 << 30)
 
 
 def _require(module: str, package: str) -> Any:
