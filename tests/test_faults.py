@@ -363,9 +363,9 @@ def test_a_zip_bomb_is_refused_unread_in_little_memory(model_file, tmp_path, cap
     assert peak < 16 * 2**20, peak  # nothing inflated: far below the 2 GiB it declares
 
 
-def test_model_format_version_in_readme():
-    readme = (PROBLEMS.parent / "README.md").read_text()
-    assert f"a format `version` (now {VERSION})" in readme
+def test_model_format_version_in_the_formats_page():
+    page = (PROBLEMS.parent / "docs" / "formats.md").read_text()
+    assert f"a format `version` (now {VERSION})" in page
 
 
 # -- outputs ---------------------------------------------------------------------------------

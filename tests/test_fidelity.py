@@ -229,12 +229,13 @@ def test_inspect_reports_the_naive_spread_beside_d(tmp_path):
         assert model.variability_[k] < naive[k]
 
 
-def test_readme_findings_table_is_the_recorded_fidelity_run():
-    """The README's table is rendered from docs/fidelity.json, at 20 seeds."""
+def test_findings_page_shows_the_recorded_fidelity_run():
+    """The experiments page's table is rendered from docs/fidelity.json, at 20 seeds."""
     import json
     import sys
 
     from tests.support import REPO
+    from tests.support.docs import doctables, includes
     sys.path.insert(0, str(REPO / "scripts"))
     try:
         from fidelity import markdown
@@ -242,7 +243,8 @@ def test_readme_findings_table_is_the_recorded_fidelity_run():
         sys.path.pop(0)
     result = json.loads((REPO / "docs" / "fidelity.json").read_text())
     assert result["seeds"] == 20 and all(f["of"] == 20 for f in result["findings"])
-    assert markdown(result) in (REPO / "README.md").read_text()
+    assert doctables().fidelity_table().startswith(markdown(result) + "\n")
+    assert includes("experiments.md", "fidelity.inc")
 
 
 def test_edge_and_near_counts_on_a_hand_made_map():

@@ -253,16 +253,17 @@ def test_values_breaking_a_rule_are_refused(saved, tmp_path, name, value, messag
         _load_edited(tmp_path, {**arrays, name: value(arrays[name])}, meta)
 
 
-def test_readme_lists_the_table():
-    readme = (ROOT / "README.md").read_text()
-    rows = [line for line in readme.splitlines()
-            if line.startswith("| `") and line.count("|") == 7 and "`TaskModel`" not in line]
+def test_formats_page_lists_the_table():
+    from tests.support.docs import doctables, includes
+    rows = [line for line in doctables().model_fields_table().splitlines()
+            if line.startswith("| `") and line.count("|") == 7]
     expected = []
     for f in FIELDS:
         shape = "(" + ", ".join(map(str, f.shape)) + ")" if f.shape else ""
         where = "`meta.json`" if f.in_meta else "`.npy`"
         expected.append(f"| `{f.name}` | {where} | {f.kind} | {shape} | {f.since} | `{f.attribute}` |")
-    assert [r for r in rows if r.split("|")[2].strip() in ("`meta.json`", "`.npy`")] == expected
+    assert rows == expected
+    assert includes("formats.md", "model_fields.inc")
 
 
 def test_relative_representation_chosen_when_more_invariant():

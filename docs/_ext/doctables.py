@@ -1,0 +1,147 @@
+"""Pages of the documentation generated from the code and from JSON files that scripts write.
+
+Each function returns Markdown (or reStructuredText for the API index); :func:`write_all`
+writes them under ``docs/_generated/`` when Sphinx reads ``conf.py``, so the pages that
+``{include}`` them always show the code's tables and the last measured numbers:
+
+- the model file's entries from :data:`oc_imitation.modelfields.FIELDS`;
+- the paper's findings over seeds from ``docs/fidelity.json`` (``scripts/fidelity.py --json``);
+- the benchmark tables from ``docs/bench.json`` (``scripts/bench.py --json``);
+- the API index from the ``__all__`` lists of :mod:`oc_imitation` and of its subpackages.
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+import pkgutil
+import sys
+from pathlib import Path
+
+DOCS = Path(__file__).resolve().parents[1]
+REPO = DOCS.parent
+GENERATED = DOCS / "_generated"
+
+
+def model_fields_table() -> str:
+    """Tabulate the model file's entries, one row per :data:`~oc_imitation.modelfields.FIELDS` entry."""
+    from oc_imitation.modelfields import FIELDS
+
+    rows = ["| entry | in | kind | shape | since | holds (`TaskModel`) |",
+            "|---|---|---|---|---|---|"]
+    for f in FIELDS:
+        shape = "(" + ", ".join(map(str, f.shape)) + ")" if f.shape else ""
+        where = "`meta.json`" if f.in_meta else "`.npy`"
+        rows.append(f"| `{f.name}` | {where} | {f.kind} | {shape} | {f.since} | `{f.attribute}` |")
+    return "\n".join(rows) + "\n"
+
+
+def fidelity_table() -> str:
+    """Render the findings table of ``scripts/fidelity.py --markdown docs/fidelity.json``."""
+    sys.path.insert(0, str(REPO / "scripts"))
+    try:
+        from fidelity import markdown
+    finally:
+        sys.path.pop(0)
+    result = json.loads((DOCS / "fidelity.json").read_text(encoding="utf-8"))
+    return (markdown(result) + "\n\n"
+            f"({result['seeds']} seeds, {result.get('seconds', 0):.0f} s for the whole run.)\n")
+
+
+def fidelity_counterfactuals() -> str:
+    """Tabulate the findings with the static hammer's relative description imposed."""
+    result = json.loads((DOCS / "fidelity.json").read_text(encoding="utf-8"))
+    rows = ["| task | finding, description imposed | holds |", "|---|---|---:|"]
+    rows += [f"| {c['task']} | {c['finding']} | {c['holds']} of {c['of']} |"
+             for c in result["counterfactuals"]]
+    return "\n".join(rows) + "\n"
+
+
+def fidelity_sensitivity() -> str:
+    """Per knob value: the mean weight change and how often each weight finding holds."""
+    result = json.loads((DOCS / "fidelity.json").read_text(encoding="utf-8"))
+    seeds = result["seeds"]
+    out = []
+    for key, title in (("cutoff_fraction", "cut-off of f (x range)"),
+                       ("hand_range_m", "declared hand range [m]")):
+        variants = result["sensitivity"][key]
+        values = list(variants)
+        findings = list(variants[values[0]]["holds"])
+        out += [f"| {title} | " + " | ".join(values) + " |",
+                "|---|" + "---:|" * len(values),
+                "| mean \\|w - w_default\\| | "
+                + " | ".join(f"{variants[v]['mean_abs_weight_change']:.2f}" for v in values) + " |"]
+        out += [f"| {name} | " + " | ".join(f"{variants[v]['holds'].get(name, '-')} of {seeds}"
+                                             for v in values) + " |" for name in findings]
+        out.append("")
+    return "\n".join(out)
+
+
+def _us_table(title: str, values: dict[str, float], unit: str) -> list[str]:
+    rows = [f"| {title} | {unit} |", "|---|---:|"]
+    rows += [f"| `{name}` | {v:.1f} |" for name, v in values.items()]
+    return rows + [""]
+
+
+def bench_tables() -> str:
+    """Tabulate the benchmark's figures of ``docs/bench.json``."""
+    bench = json.loads((DOCS / "bench.json").read_text(encoding="utf-8"))
+    out = [f"Machine: {bench['machine']}; Eq. 13 computed by `{bench['eq13']}`.", ""]
+    steps = dict(bench["step_us"])
+    if "pink_step_us" in bench:
+        steps["pink (solve_ik, daqp)"] = bench["pink_step_us"]
+    out += _us_table("one control step (HOAP-2, n = 8, m = 6), joint-limit bounds", steps, "us")
+    out += _us_table("one control step, a bound active", bench["step_active_us"], "us")
+    for robot, figures in bench.get("robots", {}).items():
+        out += _us_table(f"one control step on {robot}",
+                         {k: v for k, v in figures.items() if isinstance(v, (int, float))}, "us")
+    grid = " x ".join(map(str, bench.get("cost_map_grid", [])))
+    out += ["| figure | value |", "|---|---:|",
+            f"| kinematics (forward + Jacobian, both hands) | {bench['kinematics_us']:.1f} us |",
+            f"| one fondue reproduction, 100 steps | {bench['reproduce_ms']:.2f} ms |",
+            f"| fondue cost map {grid} | {bench['cost_map_s']:.2f} s |",
+            f"| learn fondue | {bench['learn_s']:.2f} s |",
+            f"| peak memory | {bench['peak_mb']:.0f} MB |", ""]
+    return "\n".join(out)
+
+
+def public_packages() -> list[tuple[str, list[str]]]:
+    """List ``(module, __all__)`` of :mod:`oc_imitation` and of each subpackage declaring one."""
+    import oc_imitation
+
+    found = [("oc_imitation", list(oc_imitation.__all__))]
+    for info in sorted(pkgutil.iter_modules(oc_imitation.__path__), key=lambda i: i.name):
+        if not info.ispkg or info.name.startswith("_"):
+            continue
+        module = importlib.import_module(f"oc_imitation.{info.name}")
+        names = getattr(module, "__all__", None)
+        if names:
+            found.append((module.__name__, list(names)))
+    return found
+
+
+def api_index() -> str:
+    """reStructuredText: one autosummary table (with a page per name) per public package."""
+    out = ["Python API", "==========", "",
+           "Every name of ``oc_imitation.__all__`` and of each subpackage's ``__all__``, "
+           "with its numpydoc docstring. This page is generated from those lists.", ""]
+    for module, names in public_packages():
+        first = importlib.import_module(module).__doc__ or ""
+        out += [module, "-" * len(module), "", first.strip().split("\n\n")[0], "",
+                f".. currentmodule:: {module}", "", ".. autosummary::", "   :toctree: api", ""]
+        out += [f"   {name}" for name in names]
+        out.append("")
+    return "\n".join(out)
+
+
+def write_all() -> None:
+    """Write every generated page under ``docs/_generated/`` (rewritten only when changed)."""
+    GENERATED.mkdir(exist_ok=True)
+    pages = {"model_fields.inc": model_fields_table(), "fidelity.inc": fidelity_table(),
+             "fidelity_counterfactuals.inc": fidelity_counterfactuals(),
+             "fidelity_sensitivity.inc": fidelity_sensitivity(), "bench.inc": bench_tables(),
+             "api.rst": api_index()}
+    for name, text in pages.items():
+        path = GENERATED / name
+        if not path.exists() or path.read_text(encoding="utf-8") != text:
+            path.write_text(text, encoding="utf-8")
