@@ -43,9 +43,9 @@ root_doc = "index"
 myst_enable_extensions = ["colon_fence", "dollarmath", "deflist"]
 myst_heading_anchors = 3
 
-# API pages: autosummary writes one page per name listed in docs/_generated/api.rst.
-autosummary_generate = True
-autosummary_imported_members = True
+# API pages: doctables writes one page per public name (docs/_generated/api/); autosummary
+# only draws the index's tables.
+autosummary_generate = False
 autodoc_default_options = {"members": False}
 autodoc_typehints = "signature"
 autodoc_member_order = "bysource"
@@ -58,6 +58,22 @@ numpydoc_show_class_members = False
 numpydoc_class_members_toctree = False
 numpydoc_xref_param_type = False
 numpydoc_validation_checks: set[str] = set()
+
+
+
+def _skip_namedtuple_fields(app, what, name, obj, skip, options):  # noqa: PLR0913 (Sphinx's signature)
+    """Leave out the NamedTuple fields' "Alias for field number N" entries.
+
+    The class's numpydoc Attributes section documents each field.
+    """
+    doc = getattr(obj, "__doc__", None) or ""
+    return True if doc.startswith("Alias for field number") else None
+
+
+def setup(app):
+    """Connect the hooks above."""
+    app.connect("autodoc-skip-member", _skip_namedtuple_fields)
+
 
 html_theme = "furo"
 html_title = f"oc-imitation {release}"

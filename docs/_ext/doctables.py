@@ -120,27 +120,63 @@ def public_packages() -> list[tuple[str, list[str]]]:
     return found
 
 
-def api_index() -> str:
-    """reStructuredText: one autosummary table (with a page per name) per public package."""
-    out = ["Python API", "==========", "",
-           "Every name of ``oc_imitation.__all__`` and of each subpackage's ``__all__``, "
-           "with its numpydoc docstring. This page is generated from those lists.", ""]
+def _api_page(module: str, name: str, primary: str | None) -> str:
+    """Render one public name's page (reStructuredText).
+
+    ``primary`` is the name under which the same object is indexed already: this page is then
+    not indexed again, so that references to it stay unique.
+    """
+    obj = getattr(importlib.import_module(module), name)
+    title = f"{module}.{name}"
+    if isinstance(obj, type):
+        directive, options = "autoclass", ["   :members:"]
+    elif callable(obj):
+        directive, options = "autofunction", []
+    else:
+        directive, options = "autodata", ["   :annotation:"]
+    if primary is not None:
+        options.append("   :no-index:")
+    lines = [title, "=" * len(title), "", f".. currentmodule:: {module}", "",
+             f".. {directive}:: {name}", *options, ""]
+    if primary is not None:
+        lines += [f"The same object as :py:obj:`{primary}`.", ""]
+    return "\n".join(lines)
+
+
+def api_pages() -> dict[str, str]:
+    """Render the API index and a page per public name, as ``{path under _generated: text}``.
+
+    One autosummary table per public package (its ``__all__``), and one page per name; an
+    object exported under several names is indexed on its first page only.
+    """
+    index = ["Python API", "==========", "",
+             "Every name of ``oc_imitation.__all__`` and of each subpackage's ``__all__``, "
+             "with its numpydoc docstring. These pages are generated from those lists.", "",
+             ".. toctree::", "   :hidden:", ""]
+    tables: list[str] = []
+    pages: dict[str, str] = {}
+    first: dict[int, str] = {}
     for module, names in public_packages():
-        first = importlib.import_module(module).__doc__ or ""
-        out += [module, "-" * len(module), "", first.strip().split("\n\n")[0], "",
-                f".. currentmodule:: {module}", "", ".. autosummary::", "   :toctree: api", ""]
-        out += [f"   {name}" for name in names]
-        out.append("")
-    return "\n".join(out)
+        summary = (importlib.import_module(module).__doc__ or "").strip().split("\n\n")[0]
+        tables += [module, "-" * len(module), "", summary, "", f".. currentmodule:: {module}", "",
+                   ".. autosummary::", "", *[f"   {name}" for name in names], ""]
+        for name in names:
+            full = f"{module}.{name}"
+            key = id(getattr(importlib.import_module(module), name))
+            primary = first.setdefault(key, full)
+            pages[f"api/{full}.rst"] = _api_page(module, name, None if primary == full else primary)
+            index.append(f"   api/{full}")
+    pages["api.rst"] = "\n".join(index + [""] + tables)
+    return pages
 
 
 def write_all() -> None:
     """Write every generated page under ``docs/_generated/`` (rewritten only when changed)."""
-    GENERATED.mkdir(exist_ok=True)
+    (GENERATED / "api").mkdir(parents=True, exist_ok=True)
     pages = {"model_fields.inc": model_fields_table(), "fidelity.inc": fidelity_table(),
              "fidelity_counterfactuals.inc": fidelity_counterfactuals(),
              "fidelity_sensitivity.inc": fidelity_sensitivity(), "bench.inc": bench_tables(),
-             "api.rst": api_index()}
+             **api_pages()}
     for name, text in pages.items():
         path = GENERATED / name
         if not path.exists() or path.read_text(encoding="utf-8") != text:

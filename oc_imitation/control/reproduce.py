@@ -177,7 +177,7 @@ def reproduce(robot: Robot, desired: Desired, weights: TaskWeights,
     Reproduction
         ``feasible`` is True when, at every controlled step t = 1 .. N-1 and for every joint
         and hand coordinate i with w_i (at step t) >= ``significant``,
-        |e_i(t)| <= ``tolerance`` * rho_i.
+        ``|e_i(t)| <= tolerance * rho_i``.
 
     Raises
     ------

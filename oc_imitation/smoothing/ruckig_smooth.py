@@ -36,7 +36,7 @@ class Smoothed(NamedTuple):
     position, velocity, acceleration : array, shape (n_out, n)
         Joint state at ``t`` [rad, rad/s, rad/s^2].
     max_deviation : float
-        Largest |smoothed - reproduced| [rad] over the samples followed after the approach,
+        Largest ``|smoothed - reproduced|`` [rad] over the samples followed after the approach,
         each at its time on the samples' clock from the end of the approach,
         ``sample_times[approach] + (k - approach) / rate_hz`` (0 when the limits let every
         segment keep the sample period).
@@ -132,7 +132,7 @@ def smooth(trajectory: np.ndarray, robot: Robot | None = None, rate_hz: float = 
     Returns
     -------
     Smoothed
-        Starts and ends at rest; |velocity| <= v_max, |acceleration| <= a_max at every output
+        Starts and ends at rest; ``|velocity| <= v_max``, ``|acceleration| <= a_max`` at every output
         sample, and the jerk between output samples is within j_max. With a ``robot``, the
         positions stay within its joint limits at every output sample (a segment that
         would overshoot one is redone at rest in that joint).

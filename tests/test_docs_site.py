@@ -1,0 +1,55 @@
+"""The documentation site covers the code by itself.
+
+Every public name has an API page, the command line page is the program's own parser, and the
+generated tables read the recorded JSON files.
+"""
+
+from __future__ import annotations
+
+import importlib
+
+from tests.support.docs import DOCS, doctables
+
+
+def test_every_public_name_has_an_api_page():
+    """One page per name of ``oc_imitation.__all__`` and of each subpackage's ``__all__``."""
+    import oc_imitation
+
+    pages = doctables().api_pages()
+    packages = dict(doctables().public_packages())
+    assert packages["oc_imitation"] == list(oc_imitation.__all__)
+    assert "oc_imitation.control" in packages and "oc_imitation.imitate" in packages
+    for module, names in packages.items():
+        assert names == list(importlib.import_module(module).__all__)
+        for name in names:
+            page = pages[f"api/{module}.{name}.rst"]
+            assert f":: {name}\n" in page and f"   api/{module}.{name}" in pages["api.rst"]
+
+
+def test_an_object_exported_twice_is_indexed_once():
+    """``oc_imitation.Robot`` is ``oc_imitation.kinematics.Robot``: one page indexes it."""
+    pages = doctables().api_pages()
+    assert ":no-index:" not in pages["api/oc_imitation.Robot.rst"]
+    assert ":no-index:" in pages["api/oc_imitation.kinematics.Robot.rst"]
+    assert ":no-index:" not in pages["api/oc_imitation.control.Desired.rst"]
+
+
+def test_the_command_line_page_is_the_parser():
+    """The CLI page is sphinx-argparse over ``build_parser``, which has every subcommand."""
+    from oc_imitation.cli import _commands, build_parser
+
+    text = (DOCS / "cli.md").read_text(encoding="utf-8")
+    assert ":module: oc_imitation.cli" in text and ":func: build_parser" in text
+    sub = next(a for a in build_parser()._actions if a.dest == "command")
+    assert list(sub.choices) == list(_commands) and {"learn", "reproduce"} <= set(_commands)
+
+
+def test_bench_tables_read_the_recorded_run():
+    """Every figure of docs/bench.json's HOAP-2 steps appears in the generated tables."""
+    import json
+
+    bench = json.loads((DOCS / "bench.json").read_text(encoding="utf-8"))
+    text = doctables().bench_tables()
+    for name, us in bench["step_us"].items():
+        assert f"| `{name}` | {us:.1f} |" in text
+    assert f"{bench['cost_map_s']:.2f} s" in text
