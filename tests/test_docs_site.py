@@ -52,4 +52,7 @@ def test_bench_tables_read_the_recorded_run():
     text = doctables().bench_tables()
     for name, us in bench["step_us"].items():
         assert f"| `{name}` | {us:.1f} |" in text
+    for figures in bench["robots"].values():
+        for name, us in figures["step_us"].items():
+            assert f"| `{name}` | {us:.1f} |" in text
     assert f"{bench['cost_map_s']:.2f} s" in text

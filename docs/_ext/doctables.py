@@ -80,6 +80,9 @@ def fidelity_sensitivity() -> str:
 def _us_table(title: str, values: dict[str, float], unit: str) -> list[str]:
     rows = [f"| {title} | {unit} |", "|---|---:|"]
     rows += [f"| `{name}` | {v:.1f} |" for name, v in values.items()]
+    pink, daqp = values.get("pink (solve_ik, daqp)"), values.get("daqp")
+    if pink is not None and daqp:
+        rows.append(f"| pink / `daqp`, the same run | {pink / daqp:.1f} x |")
     return rows + [""]
 
 
@@ -93,8 +96,11 @@ def bench_tables() -> str:
     out += _us_table("one control step (HOAP-2, n = 8, m = 6), joint-limit bounds", steps, "us")
     out += _us_table("one control step, a bound active", bench["step_active_us"], "us")
     for robot, figures in bench.get("robots", {}).items():
-        out += _us_table(f"one control step on {robot}",
-                         {k: v for k, v in figures.items() if isinstance(v, (int, float))}, "us")
+        robot_steps = dict(figures["step_us"])
+        if "pink_step_us" in figures:
+            robot_steps["pink (solve_ik, daqp)"] = figures["pink_step_us"]
+        out += _us_table(f"one control step on {robot} (n = {figures['n']}, m = {figures['m']})",
+                         robot_steps, "us")
     grid = " x ".join(map(str, bench.get("cost_map_grid", [])))
     out += ["| figure | value |", "|---|---:|",
             f"| kinematics (forward + Jacobian, both hands) | {bench['kinematics_us']:.1f} us |",
