@@ -37,7 +37,9 @@ extensions = [
 ]
 
 source_suffix = {".md": "markdown", ".rst": "restructuredtext"}
-exclude_patterns = ["_build", "_ext", "**/*.inc", "img/README.md"]
+# recognition_bench.md and retrieval_bench.md are written by scripts and {include}d by the
+# recognition and retrieval pages, not pages of their own.
+exclude_patterns = ["_build", "_ext", "**/*.inc", "recognition_bench.md", "retrieval_bench.md"]
 root_doc = "index"
 
 myst_enable_extensions = ["colon_fence", "dollarmath", "deflist"]
