@@ -37,7 +37,7 @@ extensions = [
 ]
 
 source_suffix = {".md": "markdown", ".rst": "restructuredtext"}
-# recognition_bench.md and retrieval_bench.md are written by scripts and {include}d by the
+# recognition_bench.md and retrieval_bench.md are {include}d by the
 # recognition and retrieval pages, not pages of their own.
 exclude_patterns = ["_build", "_ext", "**/*.inc", "recognition_bench.md", "retrieval_bench.md"]
 root_doc = "index"
