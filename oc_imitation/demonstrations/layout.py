@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .dataset import AXES, HANDS, TASK_OBJECT, Demonstration, DemonstrationSet, Signal
+from .dataset import AXES, TASK_OBJECT, Demonstration, DemonstrationSet, Signal
 
 #: Fraction of each demonstration over which the object's starting position is taken (its
 #: median, robust to the tracker's noise).
@@ -22,7 +22,7 @@ def end_effectors(signals: tuple[Signal, ...]) -> tuple[str, ...]:
     """The end effectors the hand and relative signals describe, in order of appearance."""
     out: list[str] = []
     for s in signals:
-        if s.group in ("hand", "relative") and s.end_effector and s.end_effector not in out:
+        if s.end_effector and s.end_effector not in out:
             out.append(s.end_effector)
     return tuple(out)
 
@@ -44,7 +44,7 @@ def demonstrated_objects(demo_set: DemonstrationSet) -> dict[str, np.ndarray]:
     """
     names = {s.name: k for k, s in enumerate(demo_set.signals)}
     absolute = {(s.end_effector, s.axis): names[s.name] for s in demo_set.signals
-                if s.group == "hand" and s.end_effector is not None}
+                if s.end_effector is not None and s.relative_to is None}
     tracks: dict[str, list[list[tuple[int, int | None]]]] = {}
 
     def add(obj: str, axis: str | None, col: int, minus: int | None) -> None:
@@ -52,10 +52,9 @@ def demonstrated_objects(demo_set: DemonstrationSet) -> dict[str, np.ndarray]:
 
     tracks[demo_set.task_object] = [[] for _ in AXES]
     for s in demo_set.signals:
-        if s.group == "object" and s.object_name is not None:
+        if s.object_name is not None:
             add(s.object_name, s.axis, names[s.name], None)
-        elif (s.group == "relative" and s.end_effector is not None and s.relative_to is not None
-              and s.relative_to != HANDS):
+        elif s.end_effector is not None and s.relative_to is not None:
             obj = demo_set.task_object if s.relative_to == TASK_OBJECT else s.relative_to
             partner = absolute.get((s.end_effector, s.axis))
             if partner is None:

@@ -26,7 +26,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..demonstrations.dataset import AXES, HANDS, TASK_OBJECT
+from ..demonstrations.dataset import AXES, TASK_OBJECT
 from ..exceptions import InputError
 from ..fileio import atomic_write_text, json_number, output_dir
 from ..smoothing.ruckig_smooth import Smoothed, smooth
@@ -74,8 +74,8 @@ def needed_objects(imitation: Imitation) -> dict[str, set[int]]:
     relative signals."""
     out: dict[str, set[int]] = {}
     for s in imitation.signals:
-        if (s.group == "relative" and s.end_effector in imitation.frames
-                and s.relative_to not in (None, HANDS) and s.axis is not None
+        if (s.end_effector in imitation.frames and s.relative_to is not None
+                and s.axis is not None
                 and chosen(imitation, s.end_effector) == "relative"):
             obj = imitation.task_object if s.relative_to == TASK_OBJECT else s.relative_to
             out.setdefault(obj, set()).add(AXES.index(s.axis))

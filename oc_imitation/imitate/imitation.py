@@ -33,16 +33,24 @@ the objects moved.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..control.reproduce import Desired, TaskWeights
-from ..demonstrations.dataset import AXES, HANDS, TASK_OBJECT, Signal
+from ..demonstrations.dataset import TASK_OBJECT, Signal
 from ..kinematics.robot import Robot
 from ..metric.timevarying import WEIGHT_MODES, description_shares, object_over_time
 from ..preprocessing.transfer import DROP_THRESHOLD
 from .posture import conditioned_posture
+
+if TYPE_CHECKING:
+    from ..model import TaskModel
+
+#: Where the objects are now: the task's object's position (3,) [m], positions by object name,
+#: or None (where they were in the demonstrations).
+Placement = ArrayLike | Mapping[str, ArrayLike] | None
 
 
 class Imitation(NamedTuple):
@@ -113,7 +121,7 @@ class Imitation(NamedTuple):
         return next(iter(self.objects))
 
 
-def imitate(model, robot: Robot, n_samples: int, dt: float, backend: str = "daqp",
+def imitate(model: TaskModel, robot: Robot, n_samples: int, dt: float, backend: str = "daqp",
             frames: Mapping[str, str] | None = None,
             objects: Mapping[str, object] | None = None,
             weights: str | None = None) -> Imitation:
@@ -181,7 +189,8 @@ def _chosen_object(imitation: Imitation, sig: Signal) -> str | None:
     return sig.relative_to
 
 
-def object_positions(imitation: Imitation, position=None) -> dict[str, np.ndarray]:
+def object_positions(imitation: Imitation,
+                     position: Placement = None) -> dict[str, np.ndarray]:
     """Where the objects are now [m]: the demonstrated places, overridden by ``position``.
 
     Parameters
@@ -202,8 +211,121 @@ def object_positions(imitation: Imitation, position=None) -> dict[str, np.ndarra
     return out
 
 
-def desired_at(imitation: Imitation, position=None) -> tuple[Desired, TaskWeights]:
+class _Controlled(NamedTuple):
+    """Which controller row each of an imitation's signals sets (its kind says).
+
+    Attributes
+    ----------
+    joints : dict of int to int
+        Signal column -> joint index in q (the joint signals this robot has).
+    hands : dict of str to dict of (str or None) to dict of int to int
+        Model end effector -> description (None: absolute, else what it is relative to) ->
+        row of x -> signal column.
+    """
+
+    joints: dict[int, int]
+    hands: dict[str, dict[str | None, dict[int, int]]]
+
+
+def _controlled(imitation: Imitation) -> _Controlled:
+    """The rows of theta and x the imitation's signals set (:class:`_Controlled`)."""
+    robot = imitation.robot
+    rows = robot.task_rows(imitation.frames)
+    joints: dict[int, int] = {}
+    hands: dict[str, dict[str | None, dict[int, int]]] = {}
+    for col, sig in enumerate(imitation.signals):
+        joint = sig.kind.joint_name(sig.name)
+        row = sig.kind.task_row(sig.parts, rows)
+        if joint is not None and joint in robot.joint_names:
+            joints[col] = robot.joint_index(joint)
+        elif row is not None:
+            hands.setdefault(str(sig.end_effector), {}).setdefault(sig.relative_to, {})[row] = col
+    return _Controlled(joints, hands)
+
+
+def _joint_targets(imitation: Imitation, joints: dict[int, int],
+                   weight: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """theta_d (N, n), the joint weights (``weight``'s leading shape, n) and the joint ranges
+    rho_theta (n,): each joint signal's retrieved path, weight and range in its joint's column;
+    the joints no signal names at the middle of their range, at weight 0."""
+    robot = imitation.robot
+    theta_d = np.tile(robot.middle(), (imitation.retrieved.shape[0], 1))
+    w_theta = np.zeros(weight.shape[:-1] + (robot.n,))
+    rho_theta = robot.upper - robot.lower
+    for col, j in joints.items():
+        theta_d[:, j] = imitation.retrieved[:, col]
+        w_theta[..., j] = weight[..., col]
+        rho_theta[j] = imitation.signals[col].range
+    return theta_d, w_theta, rho_theta
+
+
+class _Blend(NamedTuple):
+    """The descriptions one row of x follows.
+
+    Attributes
+    ----------
+    cols : list of int
+        Their signal columns.
+    share : array, shape (N, len(cols)), or None
+        Each one's share of the row at each step (they sum to 1); None: the one column,
+        throughout.
+    """
+
+    cols: list[int]
+    share: np.ndarray | None
+
+
+def _chosen_rows(imitation: Imitation, controlled: _Controlled) -> dict[int, _Blend]:
+    """Sec. 3 with the constant weights: each hand's chosen description (absolute, or relative
+    to the chosen object) sets its rows of x throughout."""
+    out = {}
+    for ee, by_description in controlled.hands.items():
+        absolute = chosen(imitation, ee) == "absolute"
+        for description, by_row in by_description.items():
+            if (description is None) != absolute:
+                continue  # the description Sec. 3 did not choose for this hand
+            for row, col in by_row.items():
+                if (description is not None
+                        and description != _chosen_object(imitation, imitation.signals[col])):
+                    continue  # relative to another object than the one chosen
+                out[row] = _Blend([col], None)
+    return out
+
+
+def _shared_rows(imitation: Imitation, controlled: _Controlled,
+                 W: np.ndarray) -> dict[int, _Blend]:
+    """Sec. 3 at every instant with W(t) (see the module doc): per hand the object its
+    relative description is relative to, then per coordinate the shares of the absolute and
+    that relative description, by their weights at t."""
+    N = W.shape[0]
+    out = {}
+    for by_description in controlled.hands.values():
+        # ties go to the absolute description (Sec. 3), then to the config's order
+        kinds = sorted(by_description, key=lambda k: k is not None)
+        # the object each instant's relative description is relative to: the largest mean
+        # weight over its coordinates (Sec. 3's rule between representations, at each instant)
+        objects = [k for k in kinds if k is not None]
+        variance = (None if imitation.covariance is None else
+                    [np.diagonal(imitation.covariance, axis1=1, axis2=2)[
+                        :, list(by_description[o].values())] for o in objects])
+        frame = object_over_time([W[:, list(by_description[o].values())] for o in objects],
+                                 variance)
+        for row in sorted({r for by_row in by_description.values() for r in by_row}):
+            cols = [by_description[k][row] for k in kinds if row in by_description[k]]
+            # another object's description is not a candidate while it is not the chosen one
+            candidate = np.array([np.ones(N, dtype=bool) if k is None else frame == objects.index(k)
+                                  for k in kinds if row in by_description[k]]).T
+            out[row] = _Blend(cols, description_shares(np.where(candidate, W[:, cols], -1.0)))
+    return out
+
+
+def desired_at(imitation: Imitation,
+               position: Placement = None) -> tuple[Desired, TaskWeights]:
     """Desired trajectories and controller weights with the objects moved.
+
+    One builder for both weightings: the constant weights of Eq. 5 (``control_weight``, a
+    row or one row per sample) with Sec. 3's choice made once, or W(t)
+    (``weights_over_time``) with the choice made at every instant; see the module doc.
 
     Parameters
     ----------
@@ -221,125 +343,68 @@ def desired_at(imitation: Imitation, position=None) -> tuple[Desired, TaskWeight
     """
     robot, signals = imitation.robot, imitation.signals
     places = object_positions(imitation, position)
-    if imitation.weights_over_time is not None:
-        return _desired_over_time(imitation, places)
-    N = imitation.retrieved.shape[0]
-    theta_d = np.tile(robot.middle(), (N, 1))  # joints no signal names: weight 0
-    weight = imitation.control_weight  # (n_signals,), or (N, n_signals) when time-varying
-    w_theta = np.zeros(weight.shape[:-1] + (robot.n,))
-    rho_theta = robot.upper - robot.lower
-    x_d = np.zeros((N, robot.m))
+    controlled = _controlled(imitation)
+    if imitation.weights_over_time is None:
+        weight = imitation.control_weight  # (n_signals,), or (N, n_signals)
+        rows = _chosen_rows(imitation, controlled)
+    else:
+        W = np.asarray(imitation.weights_over_time)
+        weight = np.where(W >= DROP_THRESHOLD, W, 0.0)  # dropped at t: weight 0 at t
+        rows = _shared_rows(imitation, controlled, W)
+    theta_d, w_theta, rho_theta = _joint_targets(imitation, controlled.joints, weight)
+    x_d = np.zeros((imitation.retrieved.shape[0], robot.m))
     w_x = np.zeros(weight.shape[:-1] + (robot.m,))
     rho_x = np.ones(robot.m)
-    rows = {ee: robot.end_effectors.index(frame) for ee, frame in imitation.frames.items()}
-    for col, sig in enumerate(signals):
-        if sig.group == "joint" and sig.name in robot.joint_names:
-            j = robot.joint_index(sig.name)
-            theta_d[:, j] = imitation.retrieved[:, col]
-            w_theta[..., j] = weight[..., col]
-            rho_theta[j] = sig.range
-            continue
-        if (sig.end_effector not in rows or sig.group not in ("hand", "relative")
-                or sig.relative_to == HANDS):
-            continue
-        if (sig.relative_to is None) != (chosen(imitation, sig.end_effector) == "absolute"):
-            continue  # the description Sec. 3 did not choose for this hand
-        if sig.relative_to is not None and sig.relative_to != _chosen_object(imitation, sig):
-            continue  # relative to another object than the one chosen
-        row = 3 * rows[sig.end_effector] + AXES.index(sig.axis)
-        x_d[:, row] = _hand_target(imitation, col, places)
-        w_x[..., row] = weight[..., col]
-        rho_x[row] = sig.range
+    for row, blend in rows.items():
+        for k, col in enumerate(blend.cols):
+            target = _hand_target(imitation, col, places)
+            if blend.share is None:
+                x_d[:, row], w_x[..., row] = target, weight[..., col]
+            else:
+                x_d[:, row] += blend.share[:, k] * target
+                w_x[:, row] += blend.share[:, k] * weight[:, col]
+        rho_x[row] = max(signals[col].range for col in blend.cols)
+    if imitation.covariance is not None:
+        theta_d = _posture_on_target(imitation, controlled, theta_d, x_d)
     return Desired(theta_d, x_d), TaskWeights(w_theta, w_x, rho_theta, rho_x)
 
 
 def _hand_target(imitation: Imitation, col: int, places: dict[str, np.ndarray]) -> np.ndarray:
-    """Signal ``col``'s retrieved path as a hand position [m] with the objects at ``places``:
-    p + o_d(t) + x_rel_d(t) for a relative signal, x_abs_d(t) for an absolute one."""
+    """Signal ``col``'s retrieved path as a hand position [m] with the objects at ``places``
+    (its kind's :meth:`~oc_imitation.demonstrations.kinds.SignalKind.target`)."""
     sig = imitation.signals[col]
-    path = imitation.retrieved[:, col]
-    if sig.relative_to is None:
-        return path
     obj = imitation.task_object if sig.relative_to == TASK_OBJECT else sig.relative_to
-    return path + places[obj][AXES.index(str(sig.axis))] + imitation.object_motion[:, col]
+    return sig.kind.target(sig.parts, imitation.retrieved[:, col],
+                           None if obj is None else places[obj], imitation.object_motion[:, col])
 
 
-def _desired_over_time(imitation: Imitation,
-                       places: dict[str, np.ndarray]) -> tuple[Desired, TaskWeights]:
-    """:func:`desired_at` with W(t): per-step weights (N, n) and (N, m), see the module doc."""
+def _posture_on_target(imitation: Imitation, controlled: _Controlled, theta_d: np.ndarray,
+                       x_d: np.ndarray) -> np.ndarray:
+    """theta_d conditioned on the hand targets x_d (:func:`.posture.conditioned_posture`), on
+    the rows some description sets, each known to its coarsest resolution."""
     robot, signals = imitation.robot, imitation.signals
-    W = np.asarray(imitation.weights_over_time)
-    N = W.shape[0]
-    controlled = np.where(W >= DROP_THRESHOLD, W, 0.0)  # dropped at t: weight 0 at t
-    theta_d = np.tile(robot.middle(), (N, 1))  # joints no signal names: weight 0
-    w_theta = np.zeros((N, robot.n))
-    rho_theta = robot.upper - robot.lower
-    x_d = np.zeros((N, robot.m))
-    w_x = np.zeros((N, robot.m))
-    rho_x = np.ones(robot.m)
-    rows = {ee: robot.end_effectors.index(frame) for ee, frame in imitation.frames.items()}
-    # end effector -> description (None: absolute, else what it is relative to) -> axis -> col
-    hands: dict[str, dict[str | None, dict[str, int]]] = {}
-    for col, sig in enumerate(signals):
-        if sig.group == "joint" and sig.name in robot.joint_names:
-            j = robot.joint_index(sig.name)
-            theta_d[:, j] = imitation.retrieved[:, col]
-            w_theta[:, j] = controlled[:, col]
-            rho_theta[j] = sig.range
-        elif (sig.end_effector in rows and sig.group in ("hand", "relative")
-              and sig.relative_to != HANDS):
-            hands.setdefault(str(sig.end_effector), {}).setdefault(
-                sig.relative_to, {})[str(sig.axis)] = col
-    for ee, by_description in hands.items():
-        # ties go to the absolute description (Sec. 3), then to the config's order
-        kinds = sorted(by_description, key=lambda k: k is not None)
-        # the object each instant's relative description is relative to: the largest mean
-        # weight over its coordinates (Sec. 3's rule between representations, at each instant)
-        objects = [k for k in kinds if k is not None]
-        variance = (None if imitation.covariance is None else
-                    [np.diagonal(imitation.covariance, axis1=1, axis2=2)[
-                        :, list(by_description[o].values())] for o in objects])
-        frame = object_over_time([W[:, list(by_description[o].values())] for o in objects],
-                                 variance)
-        for axis in AXES:
-            cols = [by_description[k][axis] for k in kinds if axis in by_description[k]]
-            if not cols:
-                continue
-            row = 3 * rows[ee] + AXES.index(axis)
-            # another object's description is not a candidate while it is not the chosen one
-            candidate = np.array([np.ones(N, dtype=bool) if k is None else frame == objects.index(k)
-                                  for k in kinds if axis in by_description[k]]).T
-            share = description_shares(np.where(candidate, W[:, cols], -1.0))
-            for k, col in enumerate(cols):
-                x_d[:, row] += share[:, k] * _hand_target(imitation, col, places)
-                w_x[:, row] += share[:, k] * controlled[:, col]
-            rho_x[row] = max(signals[col].range for col in cols)
-    if imitation.covariance is not None:  # the rows some description sets, at their resolution
-        resolution = np.zeros(robot.m)
-        for ee, by_description in hands.items():
-            for axes in by_description.values():
-                for axis, col in axes.items():
-                    row = 3 * rows[ee] + AXES.index(axis)
-                    resolution[row] = max(resolution[row], signals[col].resolution)
-        described = [int(r) for r in np.flatnonzero(resolution > 0)]
-        # the targets are the phases' medians over the demonstrations, each measured to the
-        # resolution: known to resolution / sqrt(n_demos) (conditioned_posture's R)
-        theta_d = conditioned_posture(robot, theta_d, joint_covariance(imitation), x_d,
-                                      described,
-                                      resolution[described] / np.sqrt(imitation.n_demos),
-                                      imitation.dt)
-    return Desired(theta_d, x_d), TaskWeights(w_theta, w_x, rho_theta, rho_x)
+    resolution = np.zeros(robot.m)
+    for by_description in controlled.hands.values():
+        for by_row in by_description.values():
+            for row, col in by_row.items():
+                resolution[row] = max(resolution[row], signals[col].resolution)
+    described = [int(r) for r in np.flatnonzero(resolution > 0)]
+    # the targets are the phases' medians over the demonstrations, each measured to the
+    # resolution: known to resolution / sqrt(n_demos) (conditioned_posture's R)
+    return conditioned_posture(robot, theta_d, joint_covariance(imitation), x_d, described,
+                               resolution[described] / np.sqrt(imitation.n_demos), imitation.dt)
 
 
 def joint_covariance(imitation: Imitation) -> np.ndarray:
     r""":math:`\Sigma_\theta(t)` of the robot's joints, array, shape (N, n, n) [rad^2]: the
     phases' covariance (:attr:`Imitation.covariance`) of the joint signals this robot has,
     in its joint order; 0 for the joints no signal names."""
-    robot, signals = imitation.robot, imitation.signals
+    robot = imitation.robot
     cov = np.asarray(imitation.covariance)
     S = np.zeros((len(cov), robot.n, robot.n))
-    cols = [c for c, s in enumerate(signals) if s.group == "joint" and s.name in robot.joint_names]
+    columns = _controlled(imitation).joints
+    cols = list(columns)
     if cols:
-        joints = np.array([robot.joint_index(signals[c].name) for c in cols])
+        joints = np.array(list(columns.values()))
         S[:, joints[:, None], joints[None, :]] = cov[:, cols][:, :, cols]
     return S

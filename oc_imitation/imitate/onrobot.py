@@ -128,11 +128,10 @@ def place(model, urdf: str | os.PathLike, frames: Mapping[str, str] | None = Non
     if bad:
         raise InputError("--start", f"{', '.join(bad)}: not a revolute or prismatic joint")
     signals = model.signals_
-    matched = [s.name for s in signals if s.group == "joint" and s.name in one_dof]
+    matched = [s.name for s in signals if s.kind.joint_name(s.name) in one_dof]
     dropped = [s.name for s in signals
-               if (s.group == "joint" and s.name not in matched)
-               or (s.group in ("hand", "relative") and s.end_effector is not None
-                   and s.end_effector not in used)]
+               if (s.kind.joint_name(s.name) is not None and s.name not in matched)
+               or (s.end_effector is not None and s.end_effector not in used)]
     lower, upper = pin_model.lowerPositionLimit, pin_model.upperPositionLimit
     q0 = middle_of_range(lower, upper, pin.neutral(pin_model))  # the full model's (nq,)
     if matched:

@@ -32,6 +32,7 @@ import numpy as np
 
 from ..control.batched import reproduce_batch
 from ..control.reproduce import Desired, Reproduction, TaskWeights, reproduce
+from ..demonstrations.kinds import FRAME_ROWS
 from .imitation import Imitation, desired_at
 
 
@@ -86,7 +87,7 @@ DEFAULT_TOLERANCE = 0.01
 def tracker_tolerance(imitation: Imitation) -> float:
     """The reachability tolerance [m]: the coarsest resolution among the imitation's hand and
     relative signals, i.e. the accuracy of the tracker that measured them (10 mm in Sec. 4)."""
-    res = [s.resolution for s in imitation.signals if s.group in ("hand", "relative")]
+    res = [s.resolution for s in imitation.signals if s.kind.hand_path]
     return float(max(res)) if res else DEFAULT_TOLERANCE
 
 
@@ -212,11 +213,11 @@ def task_reproduction(rep: Reproduction, desired: Desired, weights: TaskWeights,
     steps = rep.H_steps
     H = float(steps[arrival:].mean()) if len(steps) > arrival else 0.0
     H_approach = float(steps[:arrival].mean()) if arrival > 0 else 0.0
-    n_hands = rep.x.shape[1] // 3
+    n_hands = rep.x.shape[1] // FRAME_ROWS
     hand_error = np.full(n_hands, np.nan)
     weighted = np.flatnonzero(np.any(_constrained(weights, 1e-12, rep.x.shape), axis=0))
     for k in range(n_hands):
-        rows = weighted[(weighted >= 3 * k) & (weighted < 3 * k + 3)]  # its reproduced rows
+        rows = weighted[(weighted >= FRAME_ROWS * k) & (weighted < FRAME_ROWS * (k + 1))]
         if len(rows) and len(rep.x) > arrival:
             e = rep.x[arrival:, rows] - desired.x_d[arrival:, rows]
             hand_error[k] = 1e3 * float(np.sqrt(np.mean(np.sum(e ** 2, axis=1))))

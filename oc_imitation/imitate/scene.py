@@ -49,7 +49,7 @@ def write_reproduction_scene(path: str | os.PathLike, robot: Robot, smoothed: Sm
         The model on that robot (for the objects' retrieved motion).
     objects : dict of str to array-like (3,)
         Where the objects are now [m].
-    desired_x : array, shape (N, 3 * len(robot.end_effectors))
+    desired_x : array, shape (N, robot.m)
         The desired hand paths of the reproduction (``Desired.x_d``) [m], drawn thin.
     fixed : dict of str to float, optional
         URDF joints the controller did not move (locked), at their positions [rad or m].
@@ -57,6 +57,6 @@ def write_reproduction_scene(path: str | os.PathLike, robot: Robot, smoothed: Sm
         The page's title.
     """
     tracks = {name: object_track(imitation, name, p) for name, p in objects.items()}
-    desired = {ee: desired_x[:, 3 * k:3 * k + 3] for k, ee in enumerate(robot.end_effectors)}
+    desired = {ee: desired_x[:, robot.frame_rows(ee)] for ee in robot.end_effectors}
     run = scene_run("reproduction", smoothed, tracks, desired)
     write_scene(path, robot, [run], title=title or "oc-imitation: reproduction", fixed=fixed)

@@ -45,8 +45,7 @@ def reach_gap(robot: Robot, frame: str, points: np.ndarray, n_starts: int = N_ST
     array, shape (P,)
         [m]; 0 (to :data:`REACHED`) where the hand reaches the point.
     """
-    first = 3 * robot.end_effectors.index(frame)
-    rows = slice(first, first + 3)
+    rows = robot.frame_rows(frame)
     # only the joints between the base and the frame move it: the others stay at mid-range
     chain = np.array([robot.joint_index(j) for j in robot.chain_joints(frame)], dtype=int)
     lower, upper = robot.lower[chain], robot.upper[chain]

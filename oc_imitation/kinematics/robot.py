@@ -13,12 +13,13 @@ import re
 import sys
 import tempfile
 import xml.etree.ElementTree as ET
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 
+from ..demonstrations.kinds import FRAME_ROWS
 from ..exceptions import RobotError
 
 _compute_joint_jacobians = pin.computeJointJacobians
@@ -236,8 +237,9 @@ class Robot:
                 raise RobotError(source, f"no frame named {name!r}; frames are: {', '.join(frames)}")
             self._frame_ids.append(frame_id(model, name))
         # the rows of x and J that each end effector fills, for the hot path
-        self._frame_rows = [(slice(3 * k, 3 * k + 3), f) for k, f in enumerate(self._frame_ids)]
-        self._m_n = (3 * len(self._frame_ids), model.nv)
+        self._frame_rows = [(slice(FRAME_ROWS * k, FRAME_ROWS * (k + 1)), f)
+                            for k, f in enumerate(self._frame_ids)]
+        self._m_n = (FRAME_ROWS * len(self._frame_ids), model.nv)
         self.joint_names = [model.names[j] for j in range(1, model.njoints)]
         self.lower = np.array(model.lowerPositionLimit, dtype=float)
         self.upper = np.array(model.upperPositionLimit, dtype=float)
@@ -277,8 +279,17 @@ class Robot:
 
     @property
     def m(self) -> int:
-        """Number of task rows, 3 per end effector."""
-        return 3 * len(self.end_effectors)
+        """Number of task rows: an end effector's position has FRAME_ROWS (x, y, z)."""
+        return FRAME_ROWS * len(self.end_effectors)
+
+    def frame_rows(self, frame: str) -> slice:
+        """The rows of x and J (:meth:`forward_and_jacobian`) that end effector ``frame`` fills."""
+        return self._frame_rows[self.end_effectors.index(frame)][0]
+
+    def task_rows(self, frames: Mapping[str, str]) -> dict[str, slice]:
+        """:meth:`frame_rows` of each model end effector, by ``frames`` (model end effector ->
+        the frame that plays it), what :meth:`~.kinds.SignalKind.task_row` takes."""
+        return {ee: self.frame_rows(frame) for ee, frame in frames.items()}
 
     def middle(self) -> np.ndarray:
         """The middle of each joint's range (0 where a limit is not finite), array, shape (n,)."""
@@ -312,7 +323,7 @@ class Robot:
             x[rows] = _update_frame_placement(model, data, f).translation
             jac = _get_frame_jacobian(model, data, f, _WORLD_ALIGNED)
             # Pinocchio returns the 6 x 1 Jacobian of a one-joint chain as a vector
-            J[rows] = jac[:3] if jac.ndim == 2 else jac[:3, None]
+            J[rows] = jac[:FRAME_ROWS] if jac.ndim == 2 else jac[:FRAME_ROWS, None]
         return x, J
 
     def forward_and_jacobian_batch(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -340,12 +351,12 @@ class Robot:
             for f in frames:
                 add_x(_update_frame_placement(model, data, f).translation)
                 add_J(_get_frame_jacobian(model, data, f, _WORLD_ALIGNED))
-        B, E, n = q.shape[0], len(frames), self.n
+        B, m, n = q.shape[0], self.m, self.n
         if B == 0:
-            return np.empty((0, 3 * E)), np.empty((0, 3 * E, n))
+            return np.empty((0, m)), np.empty((0, m, n))
         # the position rows of the 6-row frame Jacobians, cut once for the whole batch
-        J = np.concatenate(Js).reshape(B, E, 6, n)[:, :, :3].reshape(B, 3 * E, n)
-        return np.concatenate(xs).reshape(B, 3 * E), J
+        J = np.concatenate(Js).reshape(B, len(frames), 6, n)[:, :, :FRAME_ROWS].reshape(B, m, n)
+        return np.concatenate(xs).reshape(B, m), J
 
     def chain_joints(self, frame: str) -> list[str]:
         """The joints that move ``frame``, from the root to the frame's parent joint."""

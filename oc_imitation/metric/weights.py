@@ -3,9 +3,9 @@
 w_i = f(d_i) for every signal (Eq. 5, f of Fig. 6). A dropped signal (f < 0.1, Sec. 2.1)
 keeps its w_i in reports but gets weight 0 in the controller.
 
-Sec. 3: "the weights for the position of the hand relative to the objects were used to
-determine which of the absolute or relative task description one should choose, by picking
-the representation with maximal weights". A relative signal is named like its absolute
+Sec. 3 compares the weights of the hand's position relative to the objects with those of its
+absolute position "to determine which of the absolute or relative task description one
+should choose, by picking the representation with maximal weights". A relative signal is named like its absolute
 counterpart with ``_rel`` after the hand's name: ``r_hand_rel_x`` (group ``relative``) pairs
 with ``r_hand_x`` (group ``hand``): the same end effector and axis
 (:class:`~oc_imitation.demonstrations.dataset.Signal`'s parsed fields). With several objects
@@ -21,7 +21,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..demonstrations.dataset import HANDS, TASK_OBJECT, Signal
+from ..demonstrations.dataset import TASK_OBJECT, Signal
 from ..preprocessing.transfer import DEFAULT_CUTOFF_FRACTION, DROP_THRESHOLD, transfer
 
 #: Key of the absolute description in :func:`descriptions` (no object is named this way).
@@ -64,14 +64,14 @@ def descriptions(signals: tuple[Signal, ...]) -> dict[str, dict[str, dict[str, s
     """Every hand's descriptions, axis by axis: {hand: {object: {axis: signal name}}}.
 
     The absolute description is keyed :data:`ABSOLUTE`, the relative ones by their
-    ``relative_to``. Only relative signals whose absolute partner (group ``hand``, the same
-    end effector and axis) was recorded count.
+    ``relative_to``. Only relative signals whose absolute partner (the same end effector and
+    axis) was recorded count.
     """
     absolute_of = {(s.end_effector, s.axis): s.name for s in signals
-                   if s.group == "hand" and s.end_effector is not None}
+                   if s.end_effector is not None and s.relative_to is None}
     out: dict[str, dict[str, dict[str, str]]] = {}
     for s in signals:
-        if s.group != "relative" or s.end_effector is None or s.relative_to in (None, HANDS):
+        if s.end_effector is None or s.relative_to is None:
             continue
         absolute = absolute_of.get((s.end_effector, s.axis))
         if absolute is None or s.axis is None:

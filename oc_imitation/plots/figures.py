@@ -17,12 +17,9 @@ import matplotlib.pyplot as plt
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..demonstrations.dataset import HANDS, TASK_OBJECT, Signal
+from ..demonstrations.dataset import Signal
+from ..demonstrations.kinds import GROUP_TITLES
 from ..fileio import atomic_write_bytes
-
-#: The paper's labels (Fig. 12): joints by their abbreviation, hands as x y z / xr yr zr.
-GROUP_TITLES = {"joint": "joint angles", "hand": "hand path (absolute)",
-                 "relative": "hand path (relative)", "object": "objects", "other": "other"}
 
 
 def save_figure(fig, path: str | os.PathLike) -> None:
@@ -38,22 +35,11 @@ def paper_label(name: str, group: str) -> str:
     ``r_hand_rel_cube_x`` -> ``R xr cube``.
 
     The side is the leading ``r``/``l`` of the end effector's (or joint's) name, as HOAP-2
-    names its arms; other names are shown with the axis after them.
+    names its arms; other names are shown with the axis after them. Each kind draws its own
+    (:meth:`~oc_imitation.demonstrations.kinds.SignalKind.label`).
     """
     sig = Signal(name, group)
-    owner = sig.end_effector or (name if sig.axis is None else "")
-    first = owner.split("_", 1)[0]
-    side = first.upper() if first in ("r", "l") and "_" in owner else ""
-    if sig.relative_to == HANDS:
-        return f"L-R {sig.axis}r"
-    if sig.axis is None:
-        return f"{side} {owner.split('_', 1)[1].upper()}" if side else name
-    tag = "r" if sig.relative_to is not None else ""
-    if sig.relative_to not in (None, TASK_OBJECT):  # a named object: say which
-        tag += f" {sig.relative_to}"
-    if side:
-        return f"{side} {sig.axis}{tag}"
-    return f"{sig.end_effector or sig.object_name} {sig.axis}{tag}"
+    return sig.kind.label(name, sig.parts)
 
 
 def _side(name: str, group: str) -> str:

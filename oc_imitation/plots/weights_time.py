@@ -1,4 +1,4 @@
-"""W(t), the weights over the task (issue 15; the paper's Sec. 5): ``weights_over_time.png``.
+"""W(t), the weights over the task (the paper's Sec. 5): ``weights_over_time.png``.
 
 One heat-map row per signal, grouped as in Fig. 12 (joint angles, absolute hand path, hand
 path relative to the objects), time normalised to [0, 1] left to right, colour = w_i(t) from 0
@@ -16,7 +16,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..demonstrations.dataset import Signal
-from .figures import GROUP_TITLES, paper_label, plt, save_figure
+from ..demonstrations.kinds import GROUP_TITLES
+from .figures import paper_label, plt, save_figure
 
 
 def weights_over_time_figure(task: str, signals: Sequence[Signal], weights: ArrayLike,

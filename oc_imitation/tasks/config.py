@@ -38,6 +38,7 @@ from typing import Any, NamedTuple
 
 from ..control.backends import available_backends, backend_installed, backend_names
 from ..demonstrations.dataset import AXES, GROUPS, HANDS, TASK_OBJECT, Signal
+from ..demonstrations.kinds import Unnamed
 from ..exceptions import ConfigError, RobotError
 from ..fileio import read_toml
 from ..kinematics.robot import Robot
@@ -252,16 +253,14 @@ def _signals(r: _Reader, robot: Robot) -> tuple[Signal, ...]:
         resolution = r.get(sensor, "resolution", float, where=where)
         rng = r.get(sensor, "range", float, None, where=where)
         for name in names:
-            if group == "joint":
-                if name not in robot.joint_names:
-                    raise r.fail("[signals] joint", f"{name!r} is not a joint of the robot "
-                                 f"({', '.join(robot.joint_names)})")
-                j = robot.joint_index(name)
-                span = float(robot.upper[j] - robot.lower[j]) if rng is None else rng
-            elif rng is None:
+            kind = Signal(name, group).kind
+            joint = kind.joint_name(name)
+            if joint is not None and joint not in robot.joint_names:
+                raise r.fail(f"[signals] {group}", f"{name!r} is not a joint of the robot "
+                             f"({', '.join(robot.joint_names)})")
+            span = kind.default_range(name, robot) if rng is None else rng
+            if span is None:
                 raise r.fail(where, "missing key range")
-            else:
-                span = rng
             # the same rule as signals.toml (sensors.sensor_signal): a sensor as coarse as its
             # range is legal, f is then a step at the resolution
             if span <= 0 or resolution <= 0 or resolution > span:
@@ -533,7 +532,7 @@ def _check_names(r: _Reader, config: TaskConfig) -> None:
     ee, objects = config.end_effectors, [o.name for o in config.objects]
     for s in config.signals:
         where = f"[signals] {s.group}"
-        if s.group in ("hand", "relative", "object") and s.axis is None:
+        if isinstance(s.kind, Unnamed):
             raise r.fail(where, f"{s.name!r}: name it <end effector>_<axis>, "
                          "<end effector>_rel_<axis>, <end effector>_rel_<object>_<axis>, "
                          "hands_rel_<axis> or <object>_<axis> (axis x, y or z)")

@@ -112,7 +112,7 @@ def weights_with(run: SeedRun, cutoff_fraction: float = DEFAULT_CUTOFF_FRACTION,
     """The run's weights with another cut-off of f (Fig. 6) or another declared range [m] of
     the hand and relative signals, from the same d_i."""
     signals = tuple(Signal(s.name, s.group, hand_range, s.resolution) if hand_range is not None
-                    and s.group in ("hand", "relative") else s for s in run.signals)
+                    and s.kind.hand_path else s for s in run.signals)
     w = signal_weights(run.variability, signals, cutoff_fraction).weight
     return {s.name: float(x) for s, x in zip(signals, w)}
 

@@ -1,4 +1,4 @@
-"""The pick-and-place experiment (issue 15): constant weights (Eq. 5) against W(t).
+"""The pick-and-place experiment: constant weights (Eq. 5) against W(t).
 
 The right hand picks a cube on the pad A (the config's first object) and puts it on the pad B
 (the second); A and B were moved independently between the demonstrations. Here both are
@@ -53,9 +53,8 @@ def new_places(config: TaskConfig, n: int = N_PLACES, robot: Robot | None = None
 
     The draws go on until ``n`` placements are reachable (at most :data:`MAX_DRAWS` per
     placement; fewer are returned if the robot reaches few): a pad the arm cannot reach
-    tests the robot, not the imitation. HOAP-2 does not reach the far corner of
-    pick-place's spread (up to 13 mm beyond its reach, 5 % of the draws), and with the
-    controller's per-coordinate tolerance of 10 mm such a reproduction was still feasible.
+    tests the robot, not the imitation (HOAP-2 does not reach the far corner of pick-place's
+    spread).
     """
     robot = config.robot() if robot is None else robot
     rng = np.random.default_rng(config.seed + 1000)  # not the demonstrations' draws
@@ -98,7 +97,7 @@ def compare_weights(config: TaskConfig, models: dict, backend: str | None = None
     """
     robot = config.robot()
     ee = config.end_effectors[0]
-    row = 3 * robot.end_effectors.index(ee)
+    rows = robot.frame_rows(ee)
     pick, place = (o.name for o in config.objects[:2])
     offset = grip(config)
     entries, runs = [], []
@@ -108,7 +107,7 @@ def compare_weights(config: TaskConfig, models: dict, backend: str | None = None
         for mode, imitation in imitations.items():
             result = reproduce_at(imitation, places, backend)
             rep = result.reproduction
-            hand = rep.x[:, row:row + 3]
+            hand = rep.x[:, rows]
             grasp, release = held_instant(imitation, ee, pick), held_instant(imitation, ee, place)
             grasp_mm = 1e3 * float(np.linalg.norm(hand[grasp] - places[pick] - offset))
             release_mm = 1e3 * float(np.linalg.norm(hand[release] - places[place] - offset))
@@ -138,7 +137,7 @@ def comparison_summary(entries: list[dict]) -> dict:
 
 
 class Comparison(NamedTuple):
-    """The pick-and-place run step's result (issue 15): :func:`write_comparison`.
+    """The pick-and-place run step's result: :func:`write_comparison`.
 
     Attributes
     ----------

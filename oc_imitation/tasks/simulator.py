@@ -35,13 +35,8 @@ from pathlib import Path
 import numpy as np
 
 from ..control.reproduce import Desired, TaskWeights, reproduce
-from ..demonstrations.dataset import (
-    AXES,
-    HANDS,
-    TASK_OBJECT,
-    Demonstration,
-    DemonstrationSet,
-)
+from ..demonstrations.dataset import Demonstration, DemonstrationSet
+from ..demonstrations.kinds import FRAME_ROWS, Recording
 from ..exceptions import ConfigError
 from ..kinematics.robot import Robot
 from .config import TaskConfig
@@ -118,10 +113,10 @@ def drive(robot: Robot, targets: Targets, dt: float, backend: str = DEMONSTRATOR
     n_samples = targets.posture.shape[0]
     w_x = np.zeros(robot.m)
     x_d = np.zeros((n_samples, robot.m))
-    for k, ee in enumerate(robot.end_effectors):
+    for ee in robot.end_effectors:
         if ee in targets.hands:
-            w_x[3 * k:3 * k + 3] = 1.0
-            x_d[:, 3 * k:3 * k + 3] = targets.hands[ee]
+            w_x[robot.frame_rows(ee)] = 1.0
+            x_d[:, robot.frame_rows(ee)] = targets.hands[ee]
     settle = np.r_[np.zeros(SETTLE_STEPS, dtype=int), np.arange(n_samples)]
     weights = TaskWeights(np.ones(robot.n), w_x, 1.0 / np.sqrt(targets.posture_weights),
                           np.full(robot.m, HAND_TOLERANCE))
@@ -154,27 +149,20 @@ def _record(config: TaskConfig, robot: Robot, t: np.ndarray, theta: np.ndarray,
     (already noisy) ``objects`` as the stereo tracker measures them."""
     x = np.array([robot.forward(q) for q in theta])
     noise = config.simulator.tracking_noise
-    hand = {ee: x[:, 3 * k:3 * k + 3] + rng.normal(0.0, noise, (len(t), 3))
-            for k, ee in enumerate(robot.end_effectors)}
+    recording = Recording(
+        joints={name: theta[:, j] for j, name in enumerate(robot.joint_names)},
+        frames={ee: x[:, robot.frame_rows(ee)] + rng.normal(0.0, noise, (len(t), FRAME_ROWS))
+                for ee in robot.end_effectors},
+        objects=objects, task_object=config.task_object.name)
     columns = []
     for sig in config.signals:
-        axis = None if sig.axis is None else AXES.index(sig.axis)
-        if sig.group == "joint":
-            columns.append(theta[:, robot.joint_index(sig.name)])
-        elif axis is None:
+        try:
+            columns.append(sig.kind.measure(sig.name, sig.parts, recording))
+        except ValueError:
             raise ConfigError(config.source, f"[signals] {sig.group}: cannot simulate "
                               f"{sig.name!r}; name position signals <ee>_<axis>, <ee>_rel_<axis>, "
-                              "<ee>_rel_<object>_<axis>, hands_rel_<axis> or <object>_<axis>")
-        elif sig.relative_to == HANDS:
-            a, b = robot.end_effectors[:2]
-            columns.append(hand[b][:, axis] - hand[a][:, axis])
-        elif sig.group == "relative":
-            target = config.task_object.name if sig.relative_to == TASK_OBJECT else sig.relative_to
-            columns.append(hand[str(sig.end_effector)][:, axis] - objects[str(target)][:, axis])
-        elif sig.group == "hand":
-            columns.append(hand[str(sig.end_effector)][:, axis])
-        else:  # an object signal: named <object>_<axis>
-            columns.append(objects[str(sig.object_name)][:, axis])
+                              "<ee>_rel_<object>_<axis>, hands_rel_<axis> or <object>_<axis>"
+                              ) from None
     return np.column_stack(columns)
 
 

@@ -14,7 +14,7 @@ from typing import NamedTuple, Protocol
 
 import numpy as np
 
-from ..demonstrations.dataset import AXES, HANDS, DemonstrationSet
+from ..demonstrations.dataset import AXES, DemonstrationSet
 from ..fileio import json_number
 from ..imitate import APPROACH, Imitation, TaskReproduction, reproduce_at
 from ..sweeps.cost_map import CostMap, cost_map
@@ -108,8 +108,7 @@ def demonstrated_paths(demos: DemonstrationSet, end_effectors: Sequence[str]) ->
 
     def path(ee: str, relative: bool) -> np.ndarray | None:
         cols = {s.axis: k for k, s in enumerate(demos.signals) if s.end_effector == ee
-                and s.group in ("hand", "relative")
-                and s.relative_to != HANDS and (s.relative_to is not None) == relative}
+                and (s.relative_to is not None) == relative}
         if not cols:
             return None
         return np.column_stack([first.values[:, cols[a]] if a in cols
