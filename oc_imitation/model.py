@@ -382,13 +382,11 @@ class TaskModel(BaseEstimator):
         array, shape (n_samples, n_signals)
         """
         self._check_fitted()
+        over_time = self.weights == "time-varying"
+        means = self.phase_means_[:, self.kept_] if over_time else self.state_means_
+        keypoints = self.phase_keypoints_ if over_time else self.keypoints_[0]
         out = resample(self.mean_curve_, n_samples)
-        if self.weights == "time-varying":
-            out[:, self.kept_] = generalised_trajectory(self.phase_means_[:, self.kept_],
-                                                        self.phase_keypoints_, n_samples)
-        else:
-            out[:, self.kept_] = generalised_trajectory(self.state_means_, self.keypoints_[0],
-                                                        n_samples)
+        out[:, self.kept_] = generalised_trajectory(means, keypoints, n_samples)
         return out
 
     def retrieve_object_motion(self, n_samples: int) -> np.ndarray:
