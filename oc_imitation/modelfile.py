@@ -33,15 +33,8 @@ from .exceptions import ModelFileError
 from .fileio import atomic_write_bytes
 
 FORMAT = "oc-imitation-model"
-#: 2: the gesture space and recognition's complement. 3: the file carries what a reproduction
-#: needs (end effectors, objects and where they were, the demonstrations' rate and duration).
-#: 4: the checksum covers the metadata too. 5: the per-state weights of the time-varying W(t)
-#: (issue 15). 6: W(t) and the time-varying retrieval on the task's phases (phase means and
-#: key-points; the state weight means are gone). 7: the recognition HMM on the kept signals
-#: and their velocity (``rec_*``, issue 11). 8: the phases' covariances, which condition the
-#: W(t) posture on the hand target (issue 15). 9: the recognition HMM is left-right with an
-#: end state (scored with the end-state constraint; before 9 it was fully connected). Each
-#: entry's version is its ``since`` in :data:`~.modelfields.FIELDS`.
+#: The format's version: a reader refuses a file of another one. Each entry's version is its
+#: ``since`` in :data:`~.modelfields.FIELDS`.
 VERSION = 9
 #: Most uncompressed bytes a model file may declare, all members together (a model of 20
 #: states over a few hundred signals is a few MB).

@@ -29,9 +29,8 @@ REPAIR_WINDOW = 8
 FOLD_STEP_CHANGE = 0.25
 #: Largest step of the posture where a fold's jump is spread, as a fraction of v dt
 #: (:func:`conditioned_posture`): the hand leaves its target there, and the controller's
-#: step adds its correction to the posture's; with the spread at v dt itself the controller
-#: ran at its limit and the stream fell 0.65-0.79 s behind on pick-place (seed 70), at half
-#: of it 0.007 s at most on the seven placements with a fold.
+#: step adds its correction to the posture's, so a spread at v dt itself would leave the
+#: controller no margin and the dispatched stream behind its clock.
 FOLD_SPEED = 0.5
 #: Halvings of a Gauss-Newton step that does not lower the posterior's energy.
 BACKTRACKS = 8
@@ -47,23 +46,18 @@ def conditioned_posture(robot: Robot, theta_d: np.ndarray, covariance: np.ndarra
                         dt: float) -> np.ndarray:
     r"""The retrieved posture conditioned on where the hand is to go (W(t), Sec. 5).
 
-    The phase means are retrieved signal by signal; with the objects moved, the hand target
-    x_d(t) of the chosen description is no longer where the retrieved posture puts the hand,
-    and Eq. 6 settles between two targets no posture meets at once: the hand stops a
-    fraction of the way (5-10 % of the objects' displacement on pick-place). But the
-    demonstrations say how the posture changes when the hand goes elsewhere: a phase's joint
-    angles varied between them with the objects, in the joints and the proportions of the
-    phase's covariance :math:`\Sigma_\theta(t)`
-    (:func:`~oc_imitation.metric.timevarying.phase_covariance`). With the posture
+    With the objects moved, the hand target x_d(t) of the chosen description is no longer
+    where the retrieved posture puts the hand, and Eq. 6 would settle between two targets no
+    posture meets at once. The demonstrations say how the posture changes when the hand goes
+    elsewhere: a phase's joint angles varied with the objects in the proportions of its
+    covariance :math:`\Sigma_\theta(t)`
+    (:func:`~oc_imitation.metric.timevarying.phase_covariance`). With the prior
     :math:`\theta \sim \mathcal N(\theta_d, \Sigma_\theta)` within the joint limits and the
-    hand at x_d, :math:`x_d = \mathrm{FK}(\theta) + \varepsilon`,
-    :math:`\varepsilon \sim \mathcal N(0, R)` with R the uncertainty of the target itself
-    (:func:`~oc_imitation.imitate.imitation.desired_at` passes the tracker's resolution / sqrt(n_demos): x_d is the phases'
-    median over the demonstrations, each sample measured to the resolution; the resolution
-    itself, the accuracy of one sample, left the posture up to 13 mm short where the
-    demonstrations varied it little and Eq. 6 split the rest), the posture returned at each
-    instant is a mode of the posterior (the Gaussian conditioning of GMR, with the robot's
-    forward kinematics as the link between posture and hand), the minimum of
+    hand observed at x_d, :math:`x_d = \mathrm{FK}(\theta) + \varepsilon`,
+    :math:`\varepsilon \sim \mathcal N(0, R)` (R: the target's own uncertainty, the tracker's
+    resolution / sqrt(n_demos) since x_d is a median over the demonstrations), the posture at
+    each instant is a mode of the posterior (GMR's Gaussian conditioning, through the forward
+    kinematics), the minimum of
 
     .. math::
         E(\theta) = (\theta - \theta_d)^T \Sigma_\theta^+ (\theta - \theta_d)
@@ -76,38 +70,25 @@ def conditioned_posture(robot: Robot, theta_d: np.ndarray, covariance: np.ndarra
         \theta_{i+1} = \theta_d + \Sigma_\theta H_i^T (H_i \Sigma_\theta H_i^T + R_a)^{+}
         \left(y - h(\theta_i) - H_i (\theta_d - \theta_i)\right),
 
-    where h stacks FK and the joints held at a limit (an exact, noise-free observation of
-    each: the Gaussian is conditioned on the limit, so the joints it correlates with take
-    their share), R_a is R bordered by zeros. A joint the step takes past a limit is held; a
-    held joint whose multiplier (its row of the bracketed solve) pulls it back inside is let
-    go, until the set agrees with its step (the KKT conditions of the linearised bounded
-    problem). A step moves no joint by more than :data:`MAX_STEP` (a trust region) and is
-    halved until it lowers E.
+    where h stacks FK and the joints held at a limit (an exact observation of each, so the
+    joints it correlates with take their share) and R_a is R bordered by zeros. The held set
+    follows the KKT conditions of the linearised bounded problem; a step moves no joint by
+    more than :data:`MAX_STEP` (a trust region) and is halved until it lowers E.
 
-    FK makes the posterior multimodal where the demonstrations varied the posture widely
-    (several postures put the hand on the target), and full steps from the prior at each
-    instant on its own landed in one mode at t and another at t + 1, or at the limits: on
-    pick-place the posture jumped by up to 2.4 rad in one sample (the old clip-and-hold
-    steps), which the controller cannot follow. The modes are
-    therefore followed in time: every instant is solved from its prior at once, and where
-    the posture then changes between two samples by more than the robot's velocity limit
-    allows in one control period (v dt, :class:`~oc_imitation.control.limits.JointLimits`;
-    no limit: no check), that instant and the next few (:data:`REPAIR_WINDOW`) are solved
-    again from the posture before the jump (continuation: the mode the posture is on, as long
-    as it exists). Where it ends (a fold: no mode within v dt of the posture before; on
-    pick-place jumps of up to 1.05 rad in one sample, 3.2 v dt, and the dispatched stream
-    0.8-3.0 s behind its clock), the posture leaves it early, once every sample is settled:
-    the samples before the jump (or a run of jumps) are replaced by a quintic Hermite curve
-    from the posture some samples before, with its step, to the one after the jump, with
-    its step, over the fewest samples that keep each step within :data:`FOLD_SPEED` v dt and
-    each change of step within :data:`FOLD_STEP_CHANGE` v dt (what the controller and the
-    dispatched stream follow on the samples' clock under the smoothing's default limits; a
-    curve of steps within v dt alone still fell behind it). The hand leaves its target
-    during the spread. The joints that varied
-    with the objects take the displacement, a joint the demonstrations kept still keeps its
-    angle, and the posture's components that do not move the hand stay as demonstrated; a
-    hand direction no varied joint moves stays where it is (R bounds the step). The weights
-    W(t) are not changed.
+    FK makes the posterior multimodal where the demonstrations varied the posture widely,
+    and a mode chosen at each instant alone may jump between samples faster than the robot
+    moves. The modes are therefore followed in time: where the posture changes between two
+    samples by more than the velocity limit allows in one control period (v dt,
+    :class:`~oc_imitation.control.limits.JointLimits`; no limit: no check), that instant and
+    the next :data:`REPAIR_WINDOW` are solved again from the posture before the jump
+    (continuation). Where the mode ends (a fold), the samples before the jump are replaced by
+    a quintic Hermite curve to the posture after it, over the fewest samples that keep each
+    step within :data:`FOLD_SPEED` v dt and each change of step within
+    :data:`FOLD_STEP_CHANGE` v dt, what the controller and the dispatched stream follow under
+    the smoothing's default limits; the hand leaves its target during the spread. The joints
+    that varied with the objects take the displacement, a joint the demonstrations kept
+    still keeps its angle, and a hand direction no varied joint moves stays where it is (R
+    bounds the step). The weights W(t) are not changed.
 
     Parameters
     ----------

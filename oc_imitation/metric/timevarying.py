@@ -11,9 +11,8 @@ every other demonstration is aligned to the reference by dynamic time warping
 (dtaidistance, on the standardised signals of Sec. 2.1) and each of its samples gets the phase
 of the reference samples it is matched to (:func:`aligned_phases`). The left-right HMM's own
 Viterbi paths are not used for this: with holds (the hand resting on a pad) its states are
-ambiguous, and on pick-place one demonstration put its whole rest on a pad in one state while
-the others crossed that state in a sample of their approach (on seed 2, no state held the rest
-on the second pad in all five demonstrations), so a phase mixed rest and motion.
+ambiguous: one demonstration may put its whole rest on a pad in one state while the others
+cross that state in a sample of their approach, and a phase would then mix rest and motion.
 
 **Per-phase variability.** Within phase k, the spread :math:`\sigma_{k,i}` of signal i across
 the demonstrations (:func:`phase_spread`): the motion every demonstration makes during the
@@ -29,13 +28,13 @@ Fig. 6 turns it into a per-phase weight,
 and W(t) is retrieved as the trajectories are (Sec. 2.2, Fig. 9) but on the phases: one
 key-point per phase, at its mid-time on the reference, valued w_{k,i}, PCHIP in between
 (:func:`phase_keypoints`). Interpolating W(t) through the few states BIC gives the
-fully-connected HMM (6-10 on pick-place) would average a phase where a pad matters with the
+fully-connected HMM would average a phase where a pad matters with the
 approach where it does not.
 
 With time-varying weights the trajectories are retrieved on the same phases
 (:func:`phase_means`): a model that weighs the hand relative to a pad at 1 where it rests there
 must also retrieve where it rests, and the mean of a fully-connected state that also covers
-the approach stops short of the pad (10 mm on pick-place). The constant-weight model keeps the
+the approach stops short of the pad. The constant-weight model keeps the
 paper's retrieval, and the constant weights of Eq. 5 are untouched (d_i keeps the left-right
 HMM's state covariances, Eq. 2).
 
@@ -254,8 +253,8 @@ def majority_inliers(means: np.ndarray, noise_of_means: np.ndarray,
     left out: "3 of 5 demonstrations put the hand on B" is a constraint, however far the two
     others stopped. Grubbs' single removal could not say so: two outliers of five mask each
     other, and with J = 5 its statistic cannot exceed :math:`(J - 1)/\sqrt J` = 1.79 against a
-    critical value of 1.72, so the 10-14 mm tracker noise of the four others hid a pad missed
-    by 40-110 mm in some phases of a hold and not others. The noise test makes the decision a
+    critical value of 1.72, so the tracker noise of the four others can hide a pad missed by
+    several times that noise in some phases of a hold and not others. The noise test makes the decision a
     property of the hold (the majority rests as tightly in each phase of it) rather than of
     each phase's few samples.
 
@@ -378,13 +377,11 @@ def free_point_level(J: int, d: int) -> float:
     are called a majority at one place: free points, J means drawn from
     :math:`N(0, \sigma^2 I)` in noise units, exceed it in at most :data:`MAJORITY_ALPHA` of
     draws at every spread :math:`\sigma` from the noise's (1) to 30 times it, by simulation
-    (:data:`LEVEL_DRAWS` draws a spread, fixed seed). Without it (the noise test alone) three
-    of five free means agreed by chance in 33 % of draws at a spread 3 times the noise (3-D;
-    76 % for one coordinate; the ball's left hand, absolute, weighted 1 at t = 0.30-0.36).
-    For three coordinates the 99 % quantile peaks at 7.7 (4-6 times the noise, J = 5) and no
-    free draw passes the noise test past 8 times; for one coordinate it still rises at 30
-    times (7.5 at 15, 7.9 at 30): a free single signal wider than that may pass slightly more
-    often than 1 %."""
+    (:data:`LEVEL_DRAWS` draws a spread, fixed seed). Without it (the noise test alone) the
+    tightest majority of a few free means agrees to the noise by chance in a large share of
+    draws at spreads a few times the noise. For one coordinate the quantile still rises at
+    30 times the noise, so a free single signal wider than that may pass slightly more often
+    than :data:`MAJORITY_ALPHA`."""
     rng = np.random.default_rng(0)
     level = -np.inf
     for sigma in np.geomspace(1.0, 30.0, 16):
@@ -516,13 +513,11 @@ def phase_covariance(demos: list[np.ndarray], labels: list[np.ndarray], n_phases
 
     and its correlations are shrunk towards 0 (:func:`correlation_shrinkage`): the variances
     stay, the covariances are :math:`(1 - \lambda_k)` of S_k's. The J demonstrations are the
-    samples of this estimate, and a sample covariance of J = 5 postures is far too tight in
-    the directions the five happened to line up in: on pick-place (seed 77) the right arm's
-    smallest eigenvalue was 1e-4 rad^2 against 0.02-0.27 for the others, a posture putting
-    the hand exactly on a new pad (an IK of the hand alone reaches it) lay at a squared
-    Mahalanobis distance of 285 from the retrieved one through it, and the conditioned
-    posture stopped 14 mm short. Shrunk, it reaches the pad; on 96 seeds any intensity from
-    0.25 to 1 gave the same count of reproductions within 10 mm.
+    samples of this estimate, and a sample covariance of a handful of postures is far too
+    tight in the directions they happened to line up in: a posture putting the hand exactly
+    on a moved object (one an IK of the hand alone reaches) then lies far, in Mahalanobis
+    distance, from the retrieved one, and the posture conditioned on the hand target stops
+    short of it. Shrunk, the directions the demonstrations did not explore stay open.
 
     Its joint block says how the posture varied between the demonstrations in the phase, and
     in which joints together: :func:`~oc_imitation.imitate.imitation.desired_at` uses it to
@@ -630,16 +625,10 @@ def kept_over_time(state_weight: np.ndarray, measured: np.ndarray) -> np.ndarray
 #: How long a change of description takes (Gaussian sigma, fraction of the task): three
 #: quarters of a phase of the left-right HMM at its 20 states. An empirical trade-off, not a
 #: derived value: the weights cross between a hold's first (or last) phase and the approach's,
-#: half a phase from the hold's key-point, which keeps Phi(0.5 / sigma) of its own description;
-#: at one phase (0.05) that is 69 %, and pick-place's desired hand path stopped 10-27 mm off the
-#: pad at grasp and release instants that fall on such a phase (seeds 86, 207: in the middle of
-#: the same holds it was 2-5 mm off). A faster switch moves the desired path faster than the
-#: arm follows. Measured on pick-place with W(t), 8 placements per seed, feasible ones within
-#: 10 mm on the seed sets 1-97 (56 seeds), 200-239 and 300-339 (the last never looked at before
-#: the value was chosen): 0.05 434/447, 318/319, 301/317; 0.0375 435/447, 319/319, 310/317
-#: (none crosses 10 mm the wrong way, none becomes infeasible); 0.025 438/444, 318/318,
-#: 310/314 (the reach lags > 10 mm behind a switch of 10 mm per step); a cubic from key-point
-#: to key-point (no leak at all) lost 36 of 761 feasible ones on the first two sets.
+#: half a phase from the hold's key-point, which keeps Phi(0.5 / sigma) of its own description.
+#: Slower, the desired hand path leaks the approach's description into the hold and misses the
+#: object at grasp and release; faster, it moves faster than the arm follows. The trade-off is
+#: measured by ``oc-imitation run pick-place`` (its ``summary.json``: errors at the pads).
 SWITCH_FRACTION = 0.0375
 
 
@@ -705,11 +694,11 @@ def object_over_time(weight: list[np.ndarray],
 
     Where two descriptions tie (mean weights within :data:`WEIGHT_TIE` of the largest: f
     gives 1 to every spread below its knee, so both are as strict as f can say), the one whose coordinates
-    varied less across the demonstrations (``variance``, summed over its coordinates) wins: on
-    pick-place, three of five demonstrations whose cube-to-place offset happened to be alike
-    make the hand relative to the cube look strict at the release (weight 1, the majority
-    rule of :func:`majority_inliers`), and only the spread of all five (13 mm relative to the
-    place, 42 mm relative to the cube on seed 5) says which one the hand rests on.
+    varied less across the demonstrations (``variance``, summed over its coordinates) wins: a
+    majority of demonstrations whose cube-to-place offset happened to be alike makes the hand
+    relative to the cube look strict at the release (weight 1, the majority rule of
+    :func:`majority_inliers`), and only the spread of all of them says which object the hand
+    rests on.
 
     Parameters
     ----------

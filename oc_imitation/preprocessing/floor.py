@@ -57,8 +57,8 @@ def log_gaussian_full(X: np.ndarray, means: np.ndarray, inv_chol: np.ndarray,
 
     The same numbers as hmmlearn's ``log_multivariate_normal_density(..., "full")``, which
     loops over states with one SciPy Cholesky and triangular solve each, on every call; for
-    the few signals and states of a gesture that loop's overhead was 60 % of learning a
-    task. Here the factors (:func:`gaussian_factors`) are computed once per M-step.
+    the few signals and states of a gesture that loop's overhead dominates learning a task
+    (``scripts/bench.py``). Here the factors (:func:`gaussian_factors`) are computed once per M-step.
 
     Parameters
     ----------

@@ -13,9 +13,8 @@ differences in timing.
 
 Every demonstration is aligned over *all* the states: its path starts in the first state and
 ends in the last (:class:`LeftRightHMM`, an end-state constraint in EM and in Viterbi). Without
-it a path may stop in an early state and leave the rest of its samples to a few wide states
-(in the fondue, 14 of 50 demonstrations ended at a state <= 10 of 20), and d_i then measures
-that, not the spread at equal phase.
+it a path may stop in an early state and leave the rest of its samples to a few wide states,
+and d_i then measures that, not the spread at equal phase.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""3-D scenes of reproductions in the browser: ``scene.html`` through MeshCat (issue 16).
+"""3-D scenes of reproductions in the browser: ``scene.html`` through MeshCat.
 
 Sits above kinematics and smoothing (it draws a :class:`~oc_imitation.kinematics.Robot`
 moving along its dispatched, Ruckig-smoothed trajectory) and below the tasks and the command

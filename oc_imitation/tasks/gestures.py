@@ -22,7 +22,7 @@ Gestures, one per experiment of the paper (:data:`GESTURES`, by ``[simulator] ge
   demonstration.
 * :class:`Grasp` (``grasp``, Sec. 4.3, ball): both hands close on the ball from the sides,
   then lift it; the ball is still in the first part and moves with the hands in the second.
-* :class:`PickPlace` (``pick_place``, issue 15, the paper's Sec. 5 future work): the right
+* :class:`PickPlace` (``pick_place``, the paper's Sec. 5 future work): the right
   hand goes from its rest place down to a cube standing on a first pad, holds it, carries it
   over to a second pad, lets it go, and returns to rest. The demonstrator only moves the hand
   there; which description matters when is for the learner to find.
@@ -321,7 +321,7 @@ PICK_PLACE_PHASES = (0.0, 0.2, 0.35, 0.6, 0.75, 1.0)
 
 @dataclass(frozen=True)
 class PickPlace(Gesture):
-    """Pick and place (issue 15): the first end effector goes from ``rest`` onto the cube on
+    """Pick and place: the first end effector goes from ``rest`` onto the cube on
     the first object (the pad it is picked from), holds it, carries it over an arc onto the
     second object (the pad it goes to), holds, and returns to ``rest``; waypoints at
     :data:`PICK_PLACE_PHASES`, smoothstep in between.

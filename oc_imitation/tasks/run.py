@@ -6,7 +6,7 @@ kinesthetic demonstrations, write them as a demo folder, read it back and learn
 (:func:`.imitation.learn_task`; ``model.npz``) -> cost map over the workspace grid and the 4
 object positions of the figures (:func:`.steps.sweep`, picked from the map by
 :mod:`.positions` unless the config lists them) -> reproductions there ->
-``weights.png``, ``weights_over_time.png`` (W(t), issue 15), ``cost_map.png``,
+``weights.png``, ``weights_over_time.png`` (W(t)), ``cost_map.png``,
 ``trajectories.png`` and ``scene.html`` -> the gesture's own step, if it has one
 (:data:`GESTURE_STEPS`: ``sfigure.png`` of Figs. 1-2, :mod:`.sfigure`; ``pick_place.png``,
 :mod:`.pick_place`) -> ``summary.json`` (:class:`.steps.Summary`).
@@ -103,7 +103,7 @@ def _pick_place_step(learnt: Learnt, out: Path, say: Callable[[str], None]) -> S
 #: A gesture's own run step after the generic ones: gesture -> step(learnt, out, say).
 GESTURE_STEPS: dict[str, Callable[[Learnt, Path, Callable[[str], None]], SummaryPart]] = {
     "sfigure": _sfigure_step,       # Figs. 1-2: another body demonstrated
-    "pick_place": _pick_place_step,  # issue 15: W(t) against constant weights
+    "pick_place": _pick_place_step,  # W(t) against constant weights
 }
 
 
