@@ -11,9 +11,9 @@ Why not the raw kept signals, as Sec. 2.2 prints it:
 
 * The offsets between demonstrations are the context the demonstrator varied on purpose
   (where the pan or the nail was); the weights (Eq. 5) have already measured them. Left in,
-  they dominate a full-covariance HMM: on the fondue set, the right-arm joints differ by
-  0.27-0.34 rad between demonstrations against 0.11-0.13 rad within one, so BIC chose 3
-  states that each held whole demonstrations and the retrieved trajectory did not stir.
+  they dominate a full-covariance HMM: where the joints differ more between
+  demonstrations than within one (the fondue's right arm), BIC chooses a few states that
+  each hold whole demonstrations, and the retrieved trajectory does not stir.
 * A full covariance in D dimensions costs D (D + 3) / 2 parameters a state; with 19 kept
   signals and 5 demonstrations BIC (Eq. 3) cannot afford more than a few states. The
   paper's own footnote 1 names this limit; projecting on a few principal components first

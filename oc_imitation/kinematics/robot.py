@@ -311,7 +311,7 @@ class Robot:
     def forward_and_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``(forward(q), jacobian(q))`` from one kinematics pass.
 
-        The control step's hot path (about 3 us on HOAP-2): one ``computeJointJacobians``,
+        The control step's hot path (``scripts/bench.py`` times it): one ``computeJointJacobians``,
         then per end effector only its own frame placement and Jacobian block, written into
         its rows of fresh arrays; the Pinocchio functions and constants are bound once at
         import.

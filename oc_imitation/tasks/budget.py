@@ -6,8 +6,7 @@ Dask cluster (``--scheduler``), which spreads the cost map over its workers.
 
 The estimate is a fixed start-up cost plus per-unit costs measured on the development machine
 (2 cores shared by several users, fondue on the HOAP-2: 8 joints, 2 hands; between an idle
-machine and a loaded one, where they are about 3 times larger). It agrees with the issue's
-measured 75 minutes of a 2000 x 2000 grid to within a third:
+machine and a loaded one):
 
 * simulation: one demonstrator QP step per simulated sample (settling included);
 * learning: per recorded sample (HMM fits over the BIC scan);
