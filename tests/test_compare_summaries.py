@@ -24,6 +24,7 @@ def _tree(root: Path, summaries: dict[str, dict]) -> Path:
 
 
 def test_summaries_equal_but_for_seconds_agree_and_a_changed_value_is_named(tmp_path, capsys):
+    """Equal but for seconds (and a NaN on both sides): 0; a changed weight: 1, named; none: 2."""
     main = _script().main
     base = {"task": "fondue", "seconds": 3.2, "H": [0.1, float("nan")],
             "signals": [{"name": "r_sfe", "weight": 0.5}]}

@@ -1,5 +1,7 @@
-"""Signal kinds: each parses its own names, measures itself, sets its controller row, and a new
-kind registered in one line is what every signal of its pattern becomes."""
+"""Signal kinds: each parses its names, measures itself and sets its controller row.
+
+A new kind registered in one line is what every signal of its pattern becomes.
+"""
 
 from __future__ import annotations
 
@@ -48,6 +50,7 @@ GRAMMAR = [
 
 @pytest.mark.parametrize(("name", "group", "kind", "parts"), GRAMMAR)
 def test_each_name_is_parsed_by_the_first_kind_of_its_group_it_follows(name, group, kind, parts):
+    """The grammar of the kinds' docstrings, name by name (first matching kind of the group)."""
     found, got = kind_of(name, group)
     assert type(found) is kind
     assert got == parts
@@ -57,6 +60,7 @@ def test_each_name_is_parsed_by_the_first_kind_of_its_group_it_follows(name, gro
 
 
 def test_the_registry_has_one_instance_per_kind_and_groups_in_drawing_order():
+    """One instance per kind; the groups and their headings come from the registry."""
     assert len({type(k) for k in KINDS}) == len(KINDS)
     assert kinds.GROUPS == ("joint", "hand", "relative", "object", "other")
     assert all(k.title == kinds.GROUP_TITLES[k.group] for k in KINDS)
@@ -65,6 +69,7 @@ def test_the_registry_has_one_instance_per_kind_and_groups_in_drawing_order():
 
 
 def test_each_kind_measures_itself_in_a_recording():
+    """Each kind's column of a random recording, against the difference it names."""
     rng = np.random.default_rng(0)
     T = 7
     frames = {"r_hand": rng.normal(size=(T, 3)), "l_hand": rng.normal(size=(T, 3))}
@@ -90,6 +95,7 @@ def test_each_kind_measures_itself_in_a_recording():
 
 
 def test_rows_and_targets_of_the_kinds_the_controller_imitates(hoap2):
+    """Rows of x by end effector and axis, Sec. 3's targets, and the robot's rows behind them."""
     rows = hoap2.task_rows({"right": "r_hand", "left": "l_hand"})
     assert [rows["right"], rows["left"]] == [slice(0, FRAME_ROWS), slice(FRAME_ROWS, 2 * FRAME_ROWS)]
     left_z = Signal("left_rel_z", "relative")
@@ -115,6 +121,7 @@ def test_rows_and_targets_of_the_kinds_the_controller_imitates(hoap2):
 
 
 def test_joint_range_defaults_to_the_joints_span(hoap2):
+    """A joint signal's default range is its limit span; a hand's has none."""
     j = hoap2.joint_index("r_eb")
     assert JointAngle().default_range("r_eb", hoap2) == pytest.approx(hoap2.upper[j] - hoap2.lower[j])
     assert FramePosition().default_range("r_hand_x", hoap2) is None
@@ -127,6 +134,7 @@ def test_joint_range_defaults_to_the_joints_span(hoap2):
     ("pen_x", "hand", "pen x"), ("grip_force", "other", "grip_force"),
 ])
 def test_each_kind_draws_its_label(name, group, label):
+    """Fig. 12's labels, drawn by each kind."""
     assert paper_label(name, group) == label
 
 
@@ -143,15 +151,16 @@ class FrameHeight(SignalKind):
         return SignalName(end_effector=ee, axis="z") if sep and ee and tail == "height" else None
 
     def measure(self, name, parts, recording):
-        """The frame's z."""
+        """Read the frame's z."""
         return recording.frames[parts.end_effector][:, 2]
 
     def task_row(self, parts, rows):
-        """The frame's z row."""
+        """Find the frame's z row."""
         return rows[parts.end_effector].start + 2 if parts.end_effector in rows else None
 
 
 def test_a_new_kind_is_one_class_and_its_registration_line(monkeypatch, hoap2):
+    """A made-up kind, registered, parses, measures and reaches desired_at's rows."""
     monkeypatch.setattr(kinds, "KINDS", (FrameHeight(), *KINDS))
     sig = Signal("l_hand_height", "hand")
     assert isinstance(sig.kind, FrameHeight)
