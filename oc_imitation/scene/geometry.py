@@ -2,27 +2,29 @@
 
 The robot is drawn from the ``<visual>`` elements of its URDF, through Pinocchio's geometry
 model (the one :class:`pinocchio.visualize.MeshcatVisualizer` displays). A mesh is used where
-its file resolves (``package://`` paths are looked up in the URDF's ancestor folders, as a ROS
-workspace or ``example-robot-data`` lays them out); a visual whose mesh does not resolve is
-dropped, and the joints of the links that lost a visual that way are drawn as a stick figure:
-a sphere at the joint and a cylinder from its parent joint (and one on to each end effector
-they carry). A URDF without any visual is drawn entirely that way.
+its file resolves inside the robot's package (:mod:`.meshes`: ``package://`` paths in the
+package folder that holds the URDF, as ROS and ``example-robot-data`` lay them out), coal
+reads it and it fits the page's budget; any other visual mesh is dropped with a warning, and
+the joints of the links that lost a visual that way are drawn as a stick figure: a sphere at
+the joint and a cylinder from its parent joint (and one on to each end effector they carry). A URDF without any visual is drawn entirely that way.
 """
 
 from __future__ import annotations
 
 import re
+import warnings
 import xml.etree.ElementTree as ET
 from pathlib import Path
 from typing import NamedTuple
-from urllib.parse import unquote, urlparse
 
 import coal
 import numpy as np
 import pinocchio as pin
 
+from ..exceptions import InputWarning, RobotError
 from ..kinematics import Robot
 from ..kinematics.robot import bound_continuous_joints, frame_id
+from .meshes import MAX_MESH_BYTES, mesh_bytes, mesh_file, over_budget
 
 #: Stick-figure colours and sizes [m] for joints without a visual of their own.
 STICK_RGBA = np.array([0.55, 0.58, 0.65, 1.0])
@@ -65,47 +67,116 @@ def half_height(look: Look) -> float:
     return {"sphere": look.size[0], "cylinder": look.size[-1] / 2}.get(look.shape, look.size[-1] / 2)
 
 
-def _resolve_mesh(filename: str, urdf_dir: Path) -> Path | None:
-    """The file a URDF mesh ``filename`` names, or None if it does not resolve here."""
-    if filename.startswith("package://"):
-        rel = filename[len("package://"):]
-        for folder in (urdf_dir, *urdf_dir.parents):
-            candidate = folder / rel
-            if candidate.is_file():
-                return candidate
-        return None
-    path = Path(unquote(urlparse(filename).path)) if filename.startswith("file://") else Path(filename)
-    path = path if path.is_absolute() else urdf_dir / path
-    return path if path.is_file() else None
+def _urdf_tree(path: Path) -> ET.Element:
+    """The URDF's XML tree; a file that is not well-formed XML (or declares entities, which
+    expat refuses to expand past its limits) is a :class:`RobotError`.
+    """
+    try:
+        return ET.fromstring(path.read_text())
+    except ET.ParseError as exc:
+        raise RobotError(path, f"URDF is not well-formed XML ({exc})") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise RobotError(path, f"cannot read the URDF ({exc})") from None
 
 
 def resolved_urdf(path: str | Path) -> tuple[str, set[str]]:
-    """The URDF's text with every mesh path made absolute, and the links that lost a visual.
+    """The URDF's text with every readable mesh path made absolute, and the links that lost a
+    visual.
+
+    A mesh outside the robot's package (:func:`.meshes.mesh_file`) is refused with one
+    :class:`InputWarning` naming its link; the meshes that do not resolve are named in one
+    warning. Their ``<visual>`` elements are removed (the links become a stick figure).
 
     Returns
     -------
     xml : str
         The URDF with resolving mesh filenames replaced by absolute paths and the
-        ``<visual>`` elements of unresolved meshes removed.
+        ``<visual>`` elements of the others removed.
     dropped : set of str
         Names of the links whose visuals were removed.
     """
     path = Path(path)
-    root = ET.fromstring(path.read_text())
+    root = _urdf_tree(path)
     dropped: set[str] = set()
+    missing: list[tuple[str, str]] = []
     for link in root.iter("link"):
+        name = link.get("name", "")
         for visual in list(link.findall("visual")):
             mesh = visual.find("geometry/mesh")
             if mesh is None:
                 continue
-            found = _resolve_mesh(mesh.get("filename", ""), path.parent)
-            if found is None:
+            found = mesh_file(mesh.get("filename", ""), path.parent)
+            if found.path is None:
                 link.remove(visual)
-                dropped.add(link.get("name", ""))
+                dropped.add(name)
+                if found.refused:
+                    warnings.warn(f"{path}: link {name!r}: mesh {found.problem}; meshes are read "
+                                  "only from inside the robot's package; drawn as a stick figure",
+                                  InputWarning, stacklevel=2)
+                else:
+                    missing.append((name, found.problem))
             else:
-                mesh.set("filename", str(found.resolve()))
+                mesh.set("filename", str(found.path))
+    if missing:
+        links = ", ".join(dict.fromkeys(name for name, _ in missing))
+        warnings.warn(f"{path}: the meshes of link(s) {links} do not resolve (the first: "
+                      f"{missing[0][1]}); those links are drawn as a stick figure",
+                      InputWarning, stacklevel=2)
     bound_continuous_joints(root)  # the joints as the controller's model has them
     return ET.tostring(root, encoding="unicode"), dropped
+
+
+def _visual_geometry(model: pin.Model, root: ET.Element, source: Path) -> tuple[pin.GeometryModel, set[str]]:
+    """Pinocchio's visual geometry of the URDF tree ``root`` (meshes read by coal), and the
+    links whose meshes coal could not read (dropped, with one warning).
+    """
+    dropped: set[str] = set()
+    while True:
+        xml = ET.tostring(root, encoding="unicode")
+        try:
+            return pin.buildGeomFromUrdfString(model, xml, pin.GeometryType.VISUAL), dropped
+        except (ValueError, RuntimeError) as exc:
+            text = str(exc)
+            bad = [(link, visual) for link in root.iter("link")
+                   for visual in link.findall("visual")
+                   if (mesh := visual.find("geometry/mesh")) is not None
+                   and mesh.get("filename", "") in text]
+            if not bad:  # not a mesh of ours: all meshes go
+                bad = [(link, visual) for link in root.iter("link")
+                       for visual in link.findall("visual")
+                       if visual.find("geometry/mesh") is not None]
+            if not bad:
+                raise RobotError(source, f"URDF visuals do not load ({text.splitlines()[-1:]})"
+                                 ) from None
+            names = sorted({link.get("name", "") for link, _ in bad})
+            warnings.warn(f"{source}: the meshes of link(s) {', '.join(names)} cannot be read "
+                          "as meshes; drawn as a stick figure", InputWarning, stacklevel=2)
+            for link, visual in bad:
+                link.remove(visual)
+            dropped.update(names)
+
+
+def _cap_meshes(visual: pin.GeometryModel, source: Path) -> set[int]:
+    """Remove, in place, the largest meshes beyond :data:`.meshes.MAX_MESH_BYTES` (each
+    distinct mesh counted once) with one warning; the joints that carried them.
+    """
+    sizes: dict[str, int] = {}
+    for g in visual.geometryObjects:
+        geometry = g.geometry
+        if g.meshPath and isinstance(geometry, coal.BVHModelBase):
+            sizes[g.meshPath] = mesh_bytes(geometry.num_vertices, geometry.num_tris)
+    left = over_budget(sizes, MAX_MESH_BYTES)
+    if not left:
+        return set()
+    gone = [g for g in visual.geometryObjects if g.meshPath in left]
+    joints = {g.parentJoint for g in gone}
+    for g in gone:
+        visual.removeGeometryObject(g.name)
+    total = sum(sizes[k] for k in left)
+    warnings.warn(f"{source}: {len(left)} mesh(es) ({total / 2**20:.1f} MiB) exceed the page's "
+                  f"{MAX_MESH_BYTES / 2**20:.0f} MiB of mesh data; their links are drawn as a "
+                  "stick figure", InputWarning, stacklevel=2)
+    return joints
 
 
 class VisualRobot(NamedTuple):
@@ -150,10 +221,13 @@ def visual_robot(robot: Robot, fixed: dict[str, float] | None = None) -> VisualR
         or m]; default 0 clipped into their limits.
     """
     source = Path(robot.source) if robot.source and str(robot.source).endswith(".urdf") else None
+    capped: set[int] = set()
     if source is not None and source.is_file():
         xml, dropped = resolved_urdf(source)
         model = pin.buildModelFromXML(xml)
-        visual = pin.buildGeomFromUrdfString(model, xml, pin.GeometryType.VISUAL)
+        visual, unread = _visual_geometry(model, ET.fromstring(xml), source)
+        dropped |= unread
+        capped = _cap_meshes(visual, source)
     else:
         model, visual, dropped = robot.model, pin.GeometryModel(), set()
     if model.nq != model.nv:
@@ -168,7 +242,7 @@ def visual_robot(robot: Robot, fixed: dict[str, float] | None = None) -> VisualR
     if visual.ngeoms == 0:
         bare = set(range(1, model.njoints))
     else:
-        bare = {f.parentJoint for f in model.frames if f.name in dropped} - {0}
+        bare = ({f.parentJoint for f in model.frames if f.name in dropped} | capped) - {0}
     _add_sticks(model, visual, bare, robot.end_effectors)
     return VisualRobot(model, visual, columns, rest)
 

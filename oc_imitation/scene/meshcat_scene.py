@@ -1,32 +1,31 @@
 """``scene.html``: the reproductions in 3-D, one self-contained page (MeshCat's static export).
 
 The robot is drawn by Pinocchio's :class:`~pinocchio.visualize.MeshcatVisualizer` from its
-URDF (:func:`.geometry.visual_robot`) into a MeshCat :class:`~meshcat.Visualizer`; its motion
+URDF (:func:`.geometry.visual_robot`, meshes as geometry only: :func:`geometry_only_visualizer`) into a
+MeshCat :class:`~meshcat.Visualizer` whose window is an in-process :class:`.page.StaticPage`
+(no server, no socket); its motion
 is a MeshCat :class:`~meshcat.animation.Animation` keyed at ``fps`` from the dispatched joint
 trajectory (the Ruckig samples of :func:`~oc_imitation.smoothing.smooth`), so it plays at real
 time. Beside it: the table, the task's objects where the reproduction put them (moving when
 they move, like the ball), each hand's demonstrated path transported to the object (thin
 tube) and its reproduced path, by forward kinematics of the dispatched trajectory (thick
-tube, one colour per reproduction as in ``trajectories.png``). MeshCat's
-:meth:`~meshcat.Visualizer.static_html` packs its viewer and the scene into one file that needs
-no network; a small player (``player.html``) adds play/pause, a time slider, the choice of
+tube, one colour per reproduction as in ``trajectories.png``). :meth:`.page.StaticPage.html`
+packs MeshCat's viewer and the scene into one file that needs no network, each distinct mesh
+stored once; a small player (``player.html``) adds play/pause, a time slider, the choice of
 reproduction and the ``#t=SECONDS`` (and ``&run=K``) address of a moment, which opens paused
 there.
 """
 
 from __future__ import annotations
 
-import contextlib
 import html
-import io
 import json
 import os
-import subprocess
 import warnings
 from collections.abc import Sequence
 from importlib.resources import files
 from pathlib import Path
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -37,12 +36,14 @@ from .geometry import (
     DEFAULT_LOOK,
     LOOKS,
     Look,
+    VisualRobot,
     half_height,
     node_name,
     rgb_int,
     tube,
     visual_robot,
 )
+from .page import StaticPage
 
 #: Colours of reproductions 1, 2, ... (matplotlib's tab10, as in ``trajectories.png``).
 RUN_COLOURS = (0x1F77B4, 0xFF7F0E, 0x2CA02C, 0xD62728, 0x9467BD, 0x8C564B, 0xE377C2, 0x7F7F7F)
@@ -198,7 +199,6 @@ def write_scene(path: str | os.PathLike, robot: Robot, runs: Sequence[SceneRun],
         warnings.simplefilter("ignore", DeprecationWarning)
         import meshcat
     from meshcat.animation import Animation
-    from pinocchio.visualize import MeshcatVisualizer
 
     if not runs:
         raise ValueError("write_scene needs at least one reproduction")
@@ -214,48 +214,46 @@ def write_scene(path: str | os.PathLike, robot: Robot, runs: Sequence[SceneRun],
     objects = [{name: _track(r.t, np.asarray(p, float), frames) for name, p in r.objects.items()}
                for r in runs]
 
-    with contextlib.redirect_stdout(io.StringIO()):  # it prints the server's address
-        vis = meshcat.Visualizer()
-    try:
-        anim = Animation(default_framerate=fps)
-        bounds: list[np.ndarray] = []
-        low = np.inf
-        for k, (run, qs, x, objs) in enumerate(zip(runs, configurations, hands, objects)):
-            viz = MeshcatVisualizer(drawn.model, None, drawn.visual)
-            viz.initViewer(viewer=vis)
-            _draw_run(vis, anim, viz, f"run_{k + 1}", frames * fps, qs, objs, bounds)
-            colour = RUN_COLOURS[k % len(RUN_COLOURS)]
-            paths = [(f"reproduced_{ee}", x[:, 3 * e:3 * e + 3], THICK, colour)
-                     for e, ee in enumerate(robot.end_effectors)]
-            paths += [(f"demonstrated_{ee}", np.asarray(d, float), THIN, DEMO_COLOUR)
-                      for ee, d in run.demonstrated.items()]
-            for name, points, radius, rgb in paths:
-                _path(vis[f"run_{k + 1}/paths/{node_name(name)}"], points, radius, rgb)
-                bounds.append(points)
-            for name, p in objs.items():
-                look = looks.get(name, DEFAULT_LOOK)
-                node = vis[f"run_{k + 1}/objects/{node_name(name)}"]
-                _object(node, look)
-                node.set_transform(_translation(p if p.ndim == 1 else p[0]))
-                low = min(low, float(np.atleast_2d(p)[:, 2].min()) - half_height(look))
-                bounds.append(np.atleast_2d(p))
-            low = min(low, float(x[:, 2::3].min()) - HAND_CLEARANCE)
-        points = np.vstack([np.atleast_2d(b) for b in bounds])
-        # never above the robot's base (a Panda's objects may be in the air above it)
-        table_top = min(low, 0.0) if table_z is None else float(table_z)
-        _table(vis, points, table_top)
-        centre, radius = _framing(points, table_top)
-        vis.set_transform(_translation(-centre))  # the viewer orbits its origin: move the scene
-        _camera(vis, radius)
-        vis.set_animation(anim, play=True, repetitions=float("inf"))
-        page = vis.static_html()
-    finally:
-        _close(vis)
+    window = StaticPage()
+    vis = meshcat.Visualizer(window=window)
+    meshes: dict[str, object] = {}
+    anim = Animation(default_framerate=fps)
+    bounds: list[np.ndarray] = []
+    low = np.inf
+    for k, (run, qs, x, objs) in enumerate(zip(runs, configurations, hands, objects)):
+        viz = geometry_only_visualizer(drawn, meshes)
+        viz.initViewer(viewer=vis)
+        _draw_run(vis, anim, viz, f"run_{k + 1}", frames * fps, qs, objs, bounds)
+        colour = RUN_COLOURS[k % len(RUN_COLOURS)]
+        paths = [(f"reproduced_{ee}", x[:, 3 * e:3 * e + 3], THICK, colour)
+                 for e, ee in enumerate(robot.end_effectors)]
+        paths += [(f"demonstrated_{ee}", np.asarray(d, float), THIN, DEMO_COLOUR)
+                  for ee, d in run.demonstrated.items()]
+        for name, points, radius, rgb in paths:
+            _path(vis[f"run_{k + 1}/paths/{node_name(name)}"], points, radius, rgb)
+            bounds.append(points)
+        for name, p in objs.items():
+            look = looks.get(name, DEFAULT_LOOK)
+            node = vis[f"run_{k + 1}/objects/{node_name(name)}"]
+            _object(node, look)
+            node.set_transform(_translation(p if p.ndim == 1 else p[0]))
+            low = min(low, float(np.atleast_2d(p)[:, 2].min()) - half_height(look))
+            bounds.append(np.atleast_2d(p))
+        low = min(low, float(x[:, 2::3].min()) - HAND_CLEARANCE)
+    points = np.vstack([np.atleast_2d(b) for b in bounds])
+    # never above the robot's base (a Panda's objects may be in the air above it)
+    table_top = min(low, 0.0) if table_z is None else float(table_z)
+    _table(vis, points, table_top)
+    centre, radius = _framing(points, table_top)
+    vis.set_transform(_translation(-centre))  # the viewer orbits its origin: move the scene
+    _camera(vis, radius)
+    vis.set_animation(anim, play=True, repetitions=float("inf"))
     # the static page runs each command from a data: URL, asynchronously; the player waits
-    # for all of them before it applies the #t= address
-    config = {"commands": page.count('fetch("data:'), "duration": duration, "title": title,
+    # for all of them before it makes the copies and applies the #t= address
+    config = {"commands": len(window.commands()), "duration": duration, "title": title,
+              "copies": window.copies,
               "runs": [{"node": f"run_{k + 1}", "label": r.label} for k, r in enumerate(runs)]}
-    page = _with_player(page, config, title)
+    page = window.html(html.escape(title or "oc-imitation scene"), _player(config))
     out = Path(path)
     atomic_write_text(out, page)
     return out
@@ -265,7 +263,8 @@ def _draw_run(vis, anim, viz, root: str, keys: np.ndarray, qs: np.ndarray, objec
               bounds: list) -> None:
     """The robot of one reproduction under ``root``, keyed at frame numbers ``keys`` with its
     configurations ``qs`` (n_keys, nq) and the moving ``objects``; where its parts go is
-    added to ``bounds`` (for the camera)."""
+    added to ``bounds`` (for the camera).
+    """
     viz.loadViewerModel(rootNodeName=f"{root}/robot")
     # loading placed every part as if all joints were at the origin; the still pose must be
     # the animation's first frame (three.js writes an animated value only when it changes,
@@ -312,7 +311,8 @@ VIEW = np.array([1.0, -0.4, 0.75]) / np.linalg.norm([1.0, -0.4, 0.75])
 
 def _camera(vis, radius: float) -> None:
     """Frame the sphere of ``radius`` about the origin (round the scene's bounding box) with
-    MeshCat's default camera (vertical field of view 75 deg), seen from :data:`VIEW`."""
+    MeshCat's default camera (vertical field of view 75 deg), seen from :data:`VIEW`.
+    """
     distance = 1.1 * radius / np.sin(np.radians(75.0 / 2))  # room for perspective
     eye = distance * VIEW
     # MeshCat's camera lives in a y-up frame rotated from the scene's z-up one
@@ -324,29 +324,44 @@ def _camera(vis, radius: float) -> None:
     vis["/Background"].set_property("bottom_color", list(BACKGROUND))
 
 
-def _close(vis) -> None:
-    """Stop the MeshCat server process that :class:`meshcat.Visualizer` started."""
-    proc = getattr(vis.window, "server_proc", None)
-    if proc is not None and proc.poll() is None:
-        proc.terminate()
-        try:
-            proc.wait(timeout=5)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
-    socket = getattr(vis.window, "zmq_socket", None)
-    if socket is not None:
-        socket.close(linger=0)
-
-
-def _with_player(page: str, config: dict, title: str) -> str:
-    """The static page with the player's controls and script appended."""
+def _player(config: dict) -> str:
+    """The player's controls and script, with ``config`` in it."""
     player = files("oc_imitation.scene").joinpath("player.html").read_text()
     data = json.dumps(config).replace("</", "<\\/")
-    player = player.replace("/*CONFIG*/null", data)
-    page = page.replace("<title>MeshCat</title>",
-                        f"<title>{html.escape(title or 'oc-imitation scene')}</title>", 1)
-    head, sep, tail = page.rpartition("</body>")
-    if not sep:
-        raise RuntimeError("MeshCat's static page has no </body>: unexpected meshcat version")
-    return head + player + sep + tail
+    return player.replace("/*CONFIG*/null", data)
+
+
+def geometry_only_visualizer(drawn: VisualRobot, meshes: dict) -> Any:
+    """Pinocchio's :class:`~pinocchio.visualize.MeshcatVisualizer` of ``drawn`` (a
+    :class:`.geometry.VisualRobot`) that draws a mesh from the vertices and triangles coal read
+    (:func:`mesh_geometry`, kept in ``meshes`` by file), never from the mesh file itself:
+    Pinocchio's Collada loader would embed every texture image the file names.
+    """
+    from pinocchio.visualize import MeshcatVisualizer
+
+    class GeometryOnly(MeshcatVisualizer):
+        def loadMeshFromFile(self, geometry_object: Any) -> Any:  # noqa: N802 - Pinocchio's hook
+            key = f"{geometry_object.meshPath}|{list(geometry_object.meshScale)}"
+            if key not in meshes:
+                meshes[key] = mesh_geometry(geometry_object)
+            return meshes[key]
+
+    return GeometryOnly(drawn.model, None, drawn.visual)
+
+
+def mesh_geometry(geometry_object: Any) -> Any:
+    """A MeshCat triangle mesh of a geometry object's coal mesh, in the mesh file's own units
+    (coal scaled it by ``meshScale``, which the viewer applies again in the placement), or
+    None where coal holds no triangles.
+    """
+    import coal
+    import meshcat.geometry as mg
+
+    mesh = geometry_object.geometry
+    scale = np.asarray(geometry_object.meshScale, dtype=float)
+    if not isinstance(mesh, coal.BVHModelBase) or mesh.num_tris == 0 or np.any(scale == 0):
+        return None
+    triangles = (mesh.tri_indices(k) for k in range(mesh.num_tris))
+    faces = np.array([(t[0], t[1], t[2]) for t in triangles], dtype=np.uint32)
+    vertices = (np.asarray(mesh.vertices(), dtype=float) / scale).astype(np.float32)
+    return mg.TriangularMeshGeometry(vertices, faces)
