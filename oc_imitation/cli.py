@@ -77,6 +77,9 @@ def _learn_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--weights", choices=("constant", "time-varying"), default="constant",
                    help="constant (Eq. 5, default): encode the signals whose weight is >= 0.1; "
                    "time-varying: also those that matter in one phase only, and reproduce by W(t)")
+    p.add_argument("--no-signals-toml", action="store_true", help="learn a folder without "
+                   "signals.toml: guess the rate, the groups (other) and the ranges, and print "
+                   "every guess")
 
 
 def _seed(text: str) -> int:
@@ -106,6 +109,7 @@ def _cmd_learn(args: argparse.Namespace) -> int:
     out = check_destination(args.out)  # before minutes of learning, not after
     remove_stale_temps(out.parent if str(out.parent) else ".", name=out.name)  # of a killed learn
     demo_set = load_demo_folder(args.demo_dir)
+    _guessed_signals(args, demo_set)
     from .model import TaskModel  # hmmlearn loads only once the data is known to be good
 
     model = TaskModel(max_states=args.max_states, random_state=args.seed,
@@ -114,6 +118,27 @@ def _cmd_learn(args: argparse.Namespace) -> int:
     print(f"{args.out}: {int(model.kept_.sum())}/{len(model.signals_)} signals kept, "
           f"{model.n_states_} states")
     return 0
+
+
+def _guessed_signals(args: argparse.Namespace, demo_set) -> None:
+    """A demo folder without ``signals.toml`` is an error, unless ``--no-signals-toml``: then
+    every guess (the rate, each signal's group, range and resolution) is printed on stderr."""
+    from .demonstrations.io import SIGNALS_FILE
+    from .exceptions import DemonstrationError
+
+    if (Path(args.demo_dir) / SIGNALS_FILE).is_file():
+        return
+    if not args.no_signals_toml:
+        raise DemonstrationError(Path(args.demo_dir) / SIGNALS_FILE, "missing: without it "
+                                 "every signal is of group 'other' (nothing on a robot imitates "
+                                 "it) at a guessed rate; write it (the rate, each signal's group, "
+                                 "range and resolution), or pass --no-signals-toml to learn "
+                                 "with guesses")
+    print(f"oc-imitation: {args.demo_dir}: no {SIGNALS_FILE}; guessed rate_hz = "
+          f"{demo_set.rate_hz:g}", file=sys.stderr)
+    for s in demo_set.signals:
+        print(f"oc-imitation: guessed {s.name}: group {s.group}, range {s.range:g}, "
+              f"resolution {s.resolution:g}", file=sys.stderr)
 
 
 def _inspect_args(p: argparse.ArgumentParser) -> None:
@@ -305,13 +330,17 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _pairs(values: list[str] | None, flag: str, parse: Callable[[str], object]) -> dict:
-    """``NAME=VALUE`` flags as a dict; a malformed one is an InputError naming the flag."""
+def _pairs(values: list[str] | None, flag: str, parse: Callable[[str], object],
+           once: bool = False) -> dict:
+    """``NAME=VALUE`` flags as a dict; a malformed one (or, with ``once``, a repeated NAME) is
+    an InputError naming the flag; otherwise the last of a repeated NAME holds."""
     out: dict = {}
     for item in values or []:
         name, sep, value = item.partition("=")
         if not sep or not name.strip():
             raise InputError(flag, f"expected NAME=VALUE, got {item!r}")
+        if once and name.strip() in out:
+            raise InputError(flag, f"{name.strip()} given twice ({item!r}); give each NAME once")
         try:
             out[name.strip()] = parse(value)
         except ValueError as exc:
@@ -385,16 +414,17 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     from .exceptions import BackendError
 
     frames = _pairs(args.end_effector, "--end-effector", str.strip)
-    objects = _pairs(args.object, "--object", _xyz)
+    objects = _pairs(args.object, "--object", _xyz, once=True)  # two places: which one?
     start = _pairs(args.start, "--start", _angle)
     if not backend_installed(args.solver):  # imports that backend only
         raise BackendError("--solver", f"unknown backend {args.solver!r}; choose one of "
                            f"{', '.join(available_backends())}")
-    from .fileio import check_output_dir, remove_stale_temps
+    from .fileio import check_output_dir, check_own_folder, remove_stale_temps
     from .imitate.dispatch import (DEVIATION_WARNING, OUTPUTS, dispatch_summary,
                                    reproduce_on_robot, write_dispatch)
     from .model import TaskModel
 
+    check_own_folder(args.out, OUTPUTS)  # it is replaced whole: nothing else may be in it
     check_output_dir(args.out, OUTPUTS)  # writable, before any work
     remove_stale_temps(args.out)  # what a killed reproduce left behind
 
@@ -402,7 +432,8 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     dispatch = reproduce_on_robot(model, _robot_urdf(args.robot), frames, objects, start,
                                   args.solver, args.rate_hz, args.max_acceleration,
                                   args.max_jerk, source=args.model, weights=args.weights)
-    summary = dispatch_summary(dispatch, args.model, args.robot)
+    summary = {"run_id": _reproduce_run_id(args), **dispatch_summary(dispatch, args.model,
+                                                                     args.robot)}
     if summary["dropped_signals"]:
         print(f"oc-imitation: {args.robot} cannot imitate {len(summary['dropped_signals'])} "
               f"signal(s), dropped: {', '.join(summary['dropped_signals'])}", file=sys.stderr)
@@ -429,6 +460,29 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
+def _reproduce_run_id(args: argparse.Namespace) -> str:
+    """``reproduce``'s run id (:mod:`.provenance`): the model's and the URDF's bytes and
+    every setting."""
+    from .provenance import file_digest, run_id
+
+    settings = {k: v for k, v in sorted(vars(args).items()) if k not in ("handler", "json")}
+    return run_id("reproduce", file_digest(args.model), file_digest(_robot_urdf(args.robot)),
+                  settings)
+
+
+def _os_error_line(exc: OSError) -> str:
+    """One line for an error of the machine: a full disk or quota, no memory, an I/O error."""
+    import errno
+
+    where = f"{exc.filename}: " if exc.filename else ""
+    hint = {errno.ENOSPC: "free some space or write the output elsewhere",
+            errno.EDQUOT: "free some space or write the output elsewhere",
+            errno.ENOMEM: "make the input or the config smaller"}.get(
+                exc.errno or 0, "check the file system and try again")
+    return (f"oc-imitation: {where}{exc.strerror or exc}; {hint}; no output was left "
+            "half-written").replace("\n", " ")
+
+
 def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
     """An :class:`InputWarning` is one line on stderr; other warnings as Python shows them."""
     if issubclass(category, InputWarning):
@@ -448,8 +502,46 @@ def _quiet_stdout() -> None:
         os.dup2(devnull, sys.stdout.fileno())
 
 
+class _Terminated(BaseException):
+    """SIGTERM, raised where the program is (as SIGINT raises KeyboardInterrupt)."""
+
+
+def _terminate(signum: int, frame: object) -> None:
+    raise _Terminated()
+
+
+#: Exit codes of a command ended by SIGINT and by SIGTERM (128 + the signal's number).
+INTERRUPTED, TERMINATED = 130, 143
+
+
+def _ended(signal_name: str) -> str:
+    return (f"oc-imitation: stopped by {signal_name}; each output folder holds one complete set "
+            "(the earlier one, or none), never a part of this run's")
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``oc-imitation`` console script; returns the exit code."""
+    import signal
+
+    try:
+        previous = signal.signal(signal.SIGTERM, _terminate)
+    except ValueError:  # not the main thread: leave SIGTERM alone
+        previous = None
+    try:
+        return _main(argv)
+    except KeyboardInterrupt:
+        print(_ended("SIGINT"), file=sys.stderr)
+        return INTERRUPTED
+    except _Terminated:
+        print(_ended("SIGTERM"), file=sys.stderr)
+        return TERMINATED
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _main(argv: list[str] | None) -> int:
+    """:func:`main` within its signal handling."""
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("always", InputWarning)
@@ -468,6 +560,9 @@ def main(argv: list[str] | None = None) -> int:
     except _UsageError as exc:
         print(str(exc).replace("\n", " "), file=sys.stderr)
         return 2
+    except OSError as exc:  # the machine's fault (a full disk, no memory): exit 1, one line
+        print(_os_error_line(exc), file=sys.stderr)
+        return 1
     except InputError as exc:
         print(f"oc-imitation: {exc}".replace("\n", " "), file=sys.stderr)
         return 2

@@ -19,6 +19,7 @@ import math
 import os
 import re
 import shutil
+import signal
 import stat
 import tempfile
 import tomllib
@@ -285,19 +286,89 @@ def atomic_dir(path: str | os.PathLike) -> Iterator[Path]:
         _lock(fd)
         os.chmod(staging, 0o777 & ~_umask())  # mkdtemp makes it private
         yield staging
-        if final.exists():
-            # rename(2) may replace an empty folder only: move the old one aside, then in
-            old = tempfile.mkdtemp(prefix=f".{final.name}.", suffix=TEMP_MARK, dir=parent)
-            os.rename(final, old)
-            os.rename(staging, final)
-            shutil.rmtree(old, ignore_errors=True)
-        else:
-            os.rename(staging, final)
+        with _signals_held():
+            _swap_in(staging, final, parent)
     except BaseException:
         shutil.rmtree(staging, ignore_errors=True)
         raise
     finally:
         os.close(fd)
+
+
+#: The signals that end a command (Ctrl-C, ``kill``): held back while a folder is swapped in.
+ENDING_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
+@contextlib.contextmanager
+def _signals_held() -> Iterator[None]:
+    """Hold :data:`ENDING_SIGNALS` until the block has run (then they are delivered), so that
+    a swap is never cut in two; a no-op where signals cannot be masked."""
+    mask = getattr(signal, "pthread_sigmask", None)
+    if mask is None:  # pragma: no cover - Windows
+        yield
+        return
+    before = mask(signal.SIG_BLOCK, ENDING_SIGNALS)
+    try:
+        yield
+    finally:
+        mask(signal.SIG_SETMASK, before)
+
+
+def _swap_in(staging: Path, final: Path, parent: Path) -> None:
+    """Move the folder ``staging`` onto ``final``, the earlier ``final`` moved aside first
+    (rename(2) may replace an empty folder only) and removed."""
+    if final.exists():
+        old = tempfile.mkdtemp(prefix=f".{final.name}.", suffix=TEMP_MARK, dir=parent)
+        os.rename(final, old)
+        os.rename(staging, final)
+        shutil.rmtree(old, ignore_errors=True)
+    else:
+        os.rename(staging, final)
+
+
+def check_own_folder(path: str | os.PathLike, names: Sequence[str]) -> None:
+    """Refuse an existing output folder that holds anything but the outputs ``names`` (and
+    hidden temporary files): :func:`staged_output` replaces the folder whole.
+
+    Raises
+    ------
+    InputError
+        Naming the first entry that is not an output.
+    """
+    folder = Path(path)
+    if not folder.is_dir():
+        return
+    try:
+        entries = sorted(os.listdir(folder))
+    except OSError as exc:
+        raise InputError(folder, f"cannot list the output folder ({exc.strerror})") from None
+    foreign = [e for e in entries if e not in names and not _TEMP_NAME.match(e)]
+    if foreign:
+        raise InputError(folder, f"holds {foreign[0]!r}, which is not an output of this command "
+                         f"({len(foreign)} such entries); the folder is replaced whole: give a "
+                         "new or empty --out folder")
+
+
+@contextlib.contextmanager
+def staged_output(path: str | os.PathLike, names: Sequence[str]) -> Iterator[Path]:
+    """Yield a hidden staging folder beside the output folder ``path``; on success it
+    replaces ``path`` whole (:func:`atomic_dir`): ``path`` always holds one command's complete
+    set of outputs, the earlier one or this one, never a mix.
+
+    Parameters
+    ----------
+    path : path-like
+        The output folder (its parents are created if needed; it appears only when complete).
+    names : sequence of str
+        The entries the command may write; an existing folder holding others is refused
+        (:func:`check_own_folder`).
+    """
+    final = Path(path)
+    check_own_folder(final, names)
+    parent = output_dir(final.parent if str(final.parent) else ".")  # the folder comes last
+    remove_stale_temps(parent, name=final.name)
+    with atomic_dir(final) as staging:
+        yield staging
 
 
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:

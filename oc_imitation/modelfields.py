@@ -23,6 +23,7 @@ from typing import TYPE_CHECKING, Any, NamedTuple, TypeVar
 import numpy as np
 
 from .demonstrations.dataset import TASK_OBJECT, Signal
+from .demonstrations.names import printable_spec
 from .encoding.hmm import as_gaussian_hmm
 from .encoding.recognition import Complement, Recognizer, recognition_hmm
 from .encoding.retrieval import KeyPoints
@@ -82,7 +83,8 @@ KINDS: dict[str, Kind] = {
     "integer": Kind(int, _of(int, "an integer"), None),
     "texts": Kind(lambda v: [str(x) for x in v], _texts, None),
     "signals": Kind(lambda v: [s.spec() for s in v],
-                    lambda v: tuple(Signal(**s) for s in _of(list, "a list")(v)), None),
+                    lambda v: tuple(Signal(**printable_spec(s)) for s in _of(list, "a list")(v)),
+                    None),
     "representations": Kind(lambda v: [r._asdict() for r in v],
                             lambda v: [_representation(r) for r in _of(list, "a list")(v)], None),
     "params": Kind(dict, _of(dict, "an object"), None),
@@ -163,8 +165,8 @@ FIELDS: tuple[Field, ...] = (
     Field("representations", "representations", ("n_hands",), "representations_", 1),
     Field("end_effectors", "texts", ("n_end_effectors",), "end_effectors_", 3),
     Field("objects", "texts", ("n_objects",), "objects_.names", 3),
-    Field("rate_hz", "number", (), "rate_hz_", 3),
-    Field("duration_s", "number", (), "duration_", 3),
+    Field("rate_hz", "number", (), "rate_hz_", 3, rule="finite positive"),
+    Field("duration_s", "number", (), "duration_", 3, rule="finite positive"),
     # arrays: what to imitate (Sec. 2.1, Eq. 2 and 5)
     Field("variability", "float", ("n_signals",), "variability_", 1),
     Field("variability_naive", "float", ("n_signals",), "variability_naive_", 2,
@@ -230,6 +232,8 @@ _VALUED: dict[str, tuple[str, Callable[[dict[str, Any]], int]]] = {
 #: Checks of :attr:`Field.rule`: (value, size of a dimension) -> what is wrong, or "".
 RULES: dict[str, Callable[[Any, Callable[[str], int]], str]] = {
     "positive": lambda v, size: "" if np.all(np.asarray(v) > 0) else "must be > 0",
+    "finite positive": lambda v, size: ("" if np.all(np.isfinite(v) & (np.asarray(v) > 0))
+                                        else "must be a finite number > 0"),
     "state index": lambda v, size: ("" if np.all((v >= 0) & (v < size("n_states")))
                                     else f"must be state indices in [0, {size('n_states')})"),
     "phase index": lambda v, size: ("" if np.all((v >= 0) & (v < size("n_phases")))

@@ -10,6 +10,7 @@ for the entry point and the exit status a shell sees.
 
 from __future__ import annotations
 
+import os
 import zipfile
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
@@ -21,6 +22,7 @@ import pytest
 
 from oc_imitation import learn
 from oc_imitation.demonstrations import load_demo_folder, save_demo_folder
+from oc_imitation.demonstrations.plausible import MAX_CSV_BYTES
 from oc_imitation.modelfile import VERSION, read_model_file, write_model_file
 from oc_imitation.resources import problems_dir, robots_dir
 
@@ -117,6 +119,40 @@ def _without_weights_over_time(d: Path) -> None:
                      {k: v for k, v in meta.items() if k not in ("format", "version", "checksum")})
 
 
+def _model_meta(**changes: object) -> Callable[[Path], None]:
+    """``{d}/m.model``: the good model rewritten (checksum and all) with ``meta.json`` entries
+    changed."""
+    def build(d: Path) -> None:
+        arrays, meta = read_model_file(GOOD_MODEL)
+        meta = {k: v for k, v in meta.items() if k not in ("format", "version", "checksum")}
+        write_model_file(d / "m.model", arrays, {**meta, **changes})
+    return build
+
+
+def _fifo(d: Path) -> None:
+    model_file()(d)
+    os.mkfifo(d / "f.csv")
+
+
+def _huge(d: Path) -> None:
+    """A demo folder whose ``b.csv`` is a sparse file larger than a demonstration may be."""
+    demos(a=GOOD, b=GOOD, signals_toml="rate_hz = 10\n")(d)
+    with (d / "demos" / "b.csv").open("r+b") as f:
+        f.truncate(MAX_CSV_BYTES + 1)
+
+
+#: A URDF whose entities expand a billion-fold, and one that names a local file as an entity.
+LAUGHS = ('<?xml version="1.0"?>\n<!DOCTYPE robot [<!ENTITY a "aaaaaaaaaa">'
+          + "".join(f'<!ENTITY {n} "{("&" + p + ";") * 10}">' for p, n in zip("abcdefg", "bcdefgh"))
+          + ']>\n<robot name="&h;"><link name="base"/></robot>\n')
+XXE = ('<?xml version="1.0"?>\n<!DOCTYPE robot [<!ENTITY x SYSTEM "file:///etc/hostname">]>\n'
+       '<robot name="&x;"><link name="base"/></robot>\n')
+#: Two demonstrations with a ``t`` column (10 Hz), the header ``HEADER`` over columns x, y.
+TIMED = "{header}\n0,1,2\n0.1,1.5,2\n0.2,2,2.5\n0.3,2.5,3\n"
+IN_MS = "t,x,y\n0,1,2\n100,1.5,2\n200,2,2.5\n300,2.5,3\n"
+REPRODUCE = ["reproduce", "{d}/m.model", "--robot", "hoap2", "--out", "{d}/out"]
+
+
 def _one_pad(text: str) -> str:
     """The pick-place config without its second pad (and the signals relative to it)."""
     head, _, rest = text.partition("[objects.place]")
@@ -151,6 +187,26 @@ CASES: dict[str, Case] = {k: Case(*v) for k, v in {
     "time not increasing": (*learning("b.csv:4", "does not increase"),
                             with_demos("t,x,y\n0,1,2\n1,2,3\n1,3,4\n")),
     "no header": (*learning("b.csv:1", "is a number"), with_demos("0,1,2\n1,2,3\n2,3,4\n")),
+    "ANSI escape in a name": (*learning("a.csv:1", "'x\\x1b[31m'", "control character U+001B",
+                                        "<ee>_rel_<axis>"),
+                              demos(a=TIMED.format(header="t,x\x1b[31m,y"),
+                                    b=TIMED.format(header="t,x\x1b[31m,y"))),
+    "newline in a name": (*learning("a.csv:1", "control character U+000A"),
+                          demos(a=TIMED.format(header='t,"x\ny",z'),
+                                b=TIMED.format(header='t,"x\ny",z'))),
+    "timestamps in ms": (*learning("b.csv", "0.1 s of rate_hz = 10", "t is in seconds"),
+                         demos(a=GOOD, b=IN_MS, signals_toml="rate_hz = 10\n")),
+    "one stray time": (*learning("b.csv", "t spans 1e+09 s", "t is in seconds"),
+                       demos(a=GOOD, b="t,x,y\n0,1,2\n0.1,1.5,2\n0.2,2,2.5\n1e9,2.5,3\n",
+                             signals_toml="rate_hz = 10\n")),
+    "huge CSV": (*learning("b.csv", "64 MiB", "refused unread"), _huge),
+    "no signals.toml": (*learning("signals.toml", "missing", "--no-signals-toml"),
+                        demos(a=GOOD, b=GOOD)),
+    "name outside its group's grammar": (
+        *learning("signals.toml", "signals.r_hand_relx", "group 'relative'",
+                  "expected <ee>_rel_<axis> or <ee>_rel_<object>_<axis>"),
+        demos(a=TIMED.format(header="t,r_hand_relx,y"), b=TIMED.format(header="t,r_hand_relx,y"),
+              signals_toml='rate_hz = 10\n[signals.r_hand_relx]\ngroup = "relative"\n')),
     # --- learn: signals.toml ----------------------------------------------------------------
     "malformed signals.toml": (*learning("signals.toml", "malformed TOML"),
                                with_demos(GOOD, "[signals.x\n")),
@@ -194,6 +250,21 @@ CASES: dict[str, Case] = {k: Case(*v) for k, v in {
                              lambda d: (model_file()(d), (d / "x.csv").write_text(_with_nan()))),
     "score a missing CSV": (["score", "{d}/m.model", "{d}/none.csv"], ["none.csv", "no such file"],
                             model_file()),
+    "score a FIFO": (["score", "{d}/m.model", "{d}/f.csv"], ["f.csv", "not a regular file"], _fifo),
+    "model whose rate_hz is NaN": (["inspect", "{d}/m.model"],
+                                   ["m.model", "rate_hz", "must be a finite number > 0"],
+                                   _model_meta(rate_hz=float("nan"))),
+    "model with a control character in a name": (
+        ["inspect", "{d}/m.model"], ["m.model", "control character U+001B"],
+        lambda d: _model_meta(signals=[{**s, "name": s["name"] + "\x1b]0;x\x07"} if k == 0 else s
+                                        for k, s in enumerate(read_model_file(GOOD_MODEL)[1]
+                                                              ["signals"])])(d)),
+    # --- reproduce: flags ------------------------------------------------------------------------
+    "object given twice": ([*REPRODUCE, "--object", "cup=0,0,0", "--object", "cup=0.1,0,0"],
+                           ["--object", "cup given twice"], model_file()),
+    "reproduce into a folder of other files": (
+        REPRODUCE, ["out", "'notes.txt'", "not an output", "replaced whole"],
+        lambda d: (model_file()(d), (d / "out").mkdir(), (d / "out" / "notes.txt").write_text("mine"))),
     # --- recognize: several CSVs against several models ----------------------------------------
     "recognize without models": (["recognize", "{d}/one.csv"], ["--models"], model_file()),
     "recognize with an empty --models": (["recognize", "{d}/one.csv", "--models"],
@@ -222,6 +293,12 @@ CASES: dict[str, Case] = {k: Case(*v) for k, v in {
                                     config(fondue('urdf = "hoap2"', 'urdf = "missing.urdf"'))),
     "URDF does not parse": (RUN, ["task.toml", "arm.urdf:1", "does not parse"],
                             config(fondue('urdf = "hoap2"', 'urdf = "arm.urdf"'), "<robot name=")),
+    "URDF of a billion laughs": (RUN, ["task.toml", "arm.urdf", "not well-formed XML",
+                                       "amplification"],
+                                 config(fondue('urdf = "hoap2"', 'urdf = "arm.urdf"'), LAUGHS)),
+    "URDF with an external entity": (RUN, ["task.toml", "arm.urdf:2", "not well-formed XML",
+                                           "external entity"],
+                                     config(fondue('urdf = "hoap2"', 'urdf = "arm.urdf"'), XXE)),
     "URDF lacks an end effector": (RUN, ["task.toml", "arm.urdf", "no frame named 'l_hand'"],
                                    config(fondue('urdf = "hoap2"', 'urdf = "arm.urdf"'),
                                           HOAP2.replace('"l_hand"', '"l_paw"'))),
@@ -335,4 +412,4 @@ def test_the_console_script_exits_2_with_one_line(console_results, name):
 
 def test_the_table_covers_every_command():
     commands = {c.argv[0] for c in CASES.values()}
-    assert commands == {"learn", "inspect", "score", "recognize", "run"}
+    assert commands == {"learn", "inspect", "score", "recognize", "run", "reproduce"}

@@ -111,8 +111,8 @@ def _temps(folder: Path) -> list[Path]:
 
 
 def test_a_killed_run_or_learn_never_poisons_its_folder(tmp_path):
-    """SIGKILL ``run`` while its staged demonstrations exist, while a temporary figure exists
-    and at fixed moments, and ``learn`` likewise; the same commands then succeed and leave no
+    """SIGKILL ``run`` while its staged output folder (beside ``out``) exists, while a temporary
+    figure exists and at fixed moments, and ``learn`` likewise; the same commands then succeed and leave no
     temporary file."""
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "oc_imitation.cli", "run", str(small_config(tmp_path, 2)),
@@ -129,20 +129,20 @@ def test_a_killed_run_or_learn_never_poisons_its_folder(tmp_path):
             proc.send_signal(signal.SIGKILL)
             proc.wait()
 
-    staging = lambda: any(p.is_dir() for p in _temps(out))  # noqa: E731
+    staging = lambda: any(p.is_dir() for p in _temps(tmp_path))  # noqa: E731
     argv = cmd[3:]  # the same command, rerun in process (no second start-up)
     killed(staging)
     assert staging()  # killed while the staged folder existed
-    assert main(argv) == 0 and not _temps(out)
+    assert main(argv) == 0 and not _temps(tmp_path)
     killed(staging)  # a rerun killed mid-simulation: the finished demos are untouched
     assert len(load_demo_folder(out / "demos").demos) == 2
     model = tmp_path / "m.model"
     learn = ["learn", str(out / "demos"), "--out", str(model), "--max-states", "3"]
     assert main(learn) == 0
-    killed(lambda: any(p.suffix == ".png" for p in _temps(out)))
+    killed(lambda: any(p.suffix == ".png" for p in _temps(tmp_path)))
     assert main(argv) == 0
     assert json.loads((out / "summary.json").read_text())["n_demos"] == 2
-    assert not _temps(out)
+    assert not _temps(tmp_path)
 
     proc = subprocess.Popen(cmd[:3] + learn, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     time.sleep(1.0)
@@ -186,7 +186,9 @@ def test_an_outlier_is_reported_and_never_sets_the_default_range(demo_dir, tmp_p
     clean, spiked = tmp_path / "clean", tmp_path / "spiked"
     for d in (clean, spiked):
         shutil.copytree(demo_dir, d)
-        (d / "signals.toml").unlink()  # default ranges: each signal's span
+        toml = d / "signals.toml"  # default ranges (each signal's span) and groups
+        toml.write_text("".join(line + "\n" for line in toml.read_text().splitlines()
+                                if line.startswith(("rate_hz", "task_object"))))
     lines = (spiked / "demo_001.csv").read_text().splitlines()
     header = lines[0].split(",")
     j = header.index("rnd_a")

@@ -53,6 +53,8 @@ import numpy as np
 from ..exceptions import DemonstrationError, InputWarning
 from ..fileio import atomic_dir
 from .dataset import TASK_OBJECT, Demonstration, DemonstrationSet, Signal
+from .names import check_grammar, check_printable
+from .plausible import check_size, check_times
 from .sensors import (DEFAULT_RATE_HZ, DEFAULT_RESOLUTION_FRACTION, read_signals_toml,
                       sensor_signal)
 
@@ -71,6 +73,7 @@ _OUTLIERS_SHOWN = 3
 
 def _read_table(path: Path) -> tuple[list[str], np.ndarray, list[int]]:
     """Header, numeric cells (array, shape (n_rows, n_columns)) and line number of each row."""
+    check_size(path)
     try:
         raw = path.read_bytes()
     except OSError as exc:
@@ -98,6 +101,8 @@ def _read_table(path: Path) -> tuple[list[str], np.ndarray, list[int]]:
         raise DemonstrationError(path, "file is empty; a header row and data rows are needed")
     header_line, header = rows[0]
     names = [cell.strip() for cell in header]
+    for name in names:
+        check_printable(path, name, header_line)
     for j, name in enumerate(names, start=1):
         if not name:
             raise DemonstrationError(path, f"column {j} has an empty name in the header row",
@@ -158,6 +163,7 @@ def _as_demo(path: Path, names: list[str], data: np.ndarray, lines: list[int],
             raise DemonstrationError(path, f"time column {TIME_COLUMN!r} does not increase "
                                      f"({t[bad[0]]:g} then {t[bad[0] + 1]:g}); sort the rows or "
                                      "drop duplicates", line=lines[bad[0] + 1])
+        check_times(path, t, rate_hz)
     else:
         t = np.arange(n) / rate_hz
     values = data[:, [names.index(s) for s in signal_names]]
@@ -280,6 +286,8 @@ def load_demo_folder(path: str | os.PathLike) -> DemonstrationSet:
     bulk = _set_outliers_aside(names0, demos, [lines for _, _, _, lines in tables], specs)
     signals = tuple(sensor_signal(n, specs.get(n, {}), bulk[j], toml_path)
                     for j, n in enumerate(names0))
+    for s in signals:
+        check_grammar(toml_path, s)
     return DemonstrationSet(signals=signals, demos=demos, rate_hz=rate_hz, source=str(folder),
                             task_object=task_object)
 
@@ -294,6 +302,9 @@ def load_demo_csv(path: str | os.PathLike, signals: tuple[Signal, ...] | list[Si
         ``values`` of shape (n_samples, len(signals)), columns in the order of ``signals``.
     """
     path = Path(path)
+    if path.exists() and not path.is_file():
+        raise DemonstrationError(path, "is not a regular file (a folder, FIFO or device); give "
+                                 "a demonstration CSV")
     if not path.is_file():
         raise DemonstrationError(path, "no such file; give a demonstration CSV")
     names, data, lines = _read_table(path)

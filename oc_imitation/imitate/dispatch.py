@@ -28,7 +28,7 @@ import numpy as np
 
 from ..demonstrations.dataset import AXES, HANDS, TASK_OBJECT
 from ..exceptions import InputError
-from ..fileio import atomic_write_text, json_number, output_dir
+from ..fileio import atomic_write_text, json_number, staged_output
 from ..smoothing.ruckig_smooth import Smoothed, smooth
 from .imitation import Imitation, chosen, imitate, object_positions
 from .onrobot import Placement, place
@@ -204,12 +204,20 @@ def dispatch_summary(dispatch: Dispatch, model_path: str, robot: str) -> dict:
 
 
 def trajectory_csv(joints: list[str], smoothed: Smoothed) -> str:
-    """``trajectory.csv``: ``t``, the joints [rad], their ``_vel`` [rad/s] and ``_acc`` [rad/s^2]."""
+    """``trajectory.csv``: ``t``, the joints [rad], their ``_vel`` [rad/s] and ``_acc`` [rad/s^2];
+    written by the :mod:`csv` module (RFC 4180 quoting: a joint name with a comma or a quote
+    stays one cell), values by ``repr`` (they read back bit for bit)."""
+    import csv
+    import io
+
     header = ["t", *joints, *(f"{j}_vel" for j in joints), *(f"{j}_acc" for j in joints)]
     table = np.column_stack([smoothed.t, smoothed.position, smoothed.velocity,
                              smoothed.acceleration])
-    return "\n".join([",".join(header), *(",".join(repr(float(v)) for v in row)
-                                          for row in table)]) + "\n"
+    text = io.StringIO()
+    writer = csv.writer(text, lineterminator="\n")
+    writer.writerow(header)
+    writer.writerows([repr(float(v)) for v in row] for row in table)
+    return text.getvalue()
 
 
 #: The files :func:`write_dispatch` writes (checked writable before the reproduction).
@@ -218,9 +226,15 @@ OUTPUTS = ("trajectory.csv", "reproduction.json", "reproduction.png", "scene.htm
 
 def write_dispatch(dispatch: Dispatch, out_dir: str | os.PathLike, summary: dict) -> None:
     """Write ``trajectory.csv``, ``reproduction.json``, ``reproduction.png`` and ``scene.html``
-    (:func:`.scene.write_reproduction_scene`) into ``out_dir``."""
+    (:func:`.scene.write_reproduction_scene`) into ``out_dir``, staged beside it and swapped in
+    whole (:func:`~oc_imitation.fileio.staged_output`)."""
+    with staged_output(out_dir, OUTPUTS) as staging:
+        _write_outputs(dispatch, staging, summary)
+
+
+def _write_outputs(dispatch: Dispatch, out: Path, summary: dict) -> None:
+    """The files of :func:`write_dispatch`, written into the staging folder ``out``."""
     from ..plots.reproduction import reproduction_figure  # matplotlib only when writing
-    out = output_dir(out_dir)
     atomic_write_text(out / "trajectory.csv",
                       trajectory_csv(dispatch.placement.robot.joint_names, dispatch.smoothed))
     atomic_write_text(out / "reproduction.json", json.dumps(summary, indent=1) + "\n")

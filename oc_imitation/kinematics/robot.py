@@ -95,6 +95,26 @@ def continuous_joint_limits(path: str | os.PathLike) -> dict[str, tuple[float, f
         return {}
 
 
+def urdf_tree(path: str | os.PathLike) -> ET.Element:
+    """The URDF's XML tree, parsed by expat (no external entity is fetched, and an entity
+    expansion beyond expat's amplification limit, a "billion laughs", is refused).
+
+    Raises
+    ------
+    RobotError
+        The file cannot be read or is not well-formed XML (the parser's reason).
+    """
+    try:
+        return ET.fromstring(Path(path).read_text(encoding="utf-8"))
+    except ET.ParseError as exc:
+        why = re.sub(r": line \d+, column \d+$", "", str(exc))
+        raise RobotError(path, f"URDF does not parse (not well-formed XML: {why}); check the "
+                         "XML (entities are not expanded, external ones never read)",
+                         line=exc.position[0]) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise RobotError(path, f"cannot read the URDF ({exc})") from None
+
+
 def read_urdf(path: str | os.PathLike) -> pin.Model:
     """Parse a URDF with Pinocchio (a fixed base at its root link); continuous joints are
     made revolute within their limits (:func:`bound_continuous_joints`;
@@ -108,6 +128,7 @@ def read_urdf(path: str | os.PathLike) -> pin.Model:
     path = Path(path)
     if not path.is_file():
         raise RobotError(path, "URDF file not found")
+    root = urdf_tree(path)  # before urdfdom, whose XML parser has no entity limits
     try:
         with _native_stderr() as native:
             model = pin.buildModelFromUrdf(str(path))
@@ -122,8 +143,7 @@ def read_urdf(path: str | os.PathLike) -> pin.Model:
     if native[0].strip():  # warnings of a URDF that did parse: pass them on
         print(native[0].rstrip(), file=sys.stderr)
     if any(model.joints[j].nq == 2 and model.joints[j].nv == 1 for j in range(1, model.njoints)):
-        # urdfdom parsed it, so the XML is well formed: parse it again with those bounded
-        root = ET.fromstring(path.read_text())
+        # urdfdom parsed it: parse it again with those bounded
         bound_continuous_joints(root)
         with _native_stderr():
             model = pin.buildModelFromXML(ET.tostring(root, encoding="unicode"))

@@ -23,7 +23,7 @@ import pinocchio as pin
 
 from ..exceptions import InputWarning, RobotError
 from ..kinematics import Robot
-from ..kinematics.robot import bound_continuous_joints, frame_id
+from ..kinematics.robot import bound_continuous_joints, frame_id, urdf_tree
 from .meshes import MAX_MESH_BYTES, mesh_bytes, mesh_file, over_budget
 
 #: Stick-figure colours and sizes [m] for joints without a visual of their own.
@@ -67,18 +67,6 @@ def half_height(look: Look) -> float:
     return {"sphere": look.size[0], "cylinder": look.size[-1] / 2}.get(look.shape, look.size[-1] / 2)
 
 
-def _urdf_tree(path: Path) -> ET.Element:
-    """The URDF's XML tree; a file that is not well-formed XML (or declares entities, which
-    expat refuses to expand past its limits) is a :class:`RobotError`.
-    """
-    try:
-        return ET.fromstring(path.read_text())
-    except ET.ParseError as exc:
-        raise RobotError(path, f"URDF is not well-formed XML ({exc})") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise RobotError(path, f"cannot read the URDF ({exc})") from None
-
-
 def resolved_urdf(path: str | Path) -> tuple[str, set[str]]:
     """The URDF's text with every readable mesh path made absolute, and the links that lost a
     visual.
@@ -96,7 +84,7 @@ def resolved_urdf(path: str | Path) -> tuple[str, set[str]]:
         Names of the links whose visuals were removed.
     """
     path = Path(path)
-    root = _urdf_tree(path)
+    root = urdf_tree(path)
     dropped: set[str] = set()
     missing: list[tuple[str, str]] = []
     for link in root.iter("link"):

@@ -134,6 +134,12 @@ def _track(t: np.ndarray, p: np.ndarray, frames: np.ndarray) -> np.ndarray:
     return _at(t, p, frames)
 
 
+def _placed(objects: dict) -> dict:
+    """The objects whose position is known throughout (a task without objects, e.g. a drawn
+    figure, has only a placeholder of unknown, NaN, position: it is neither drawn nor framed)."""
+    return {name: p for name, p in objects.items() if np.all(np.isfinite(p))}
+
+
 def _object(vis, look: Look) -> None:
     import meshcat.geometry as mg
 
@@ -211,8 +217,8 @@ def write_scene(path: str | os.PathLike, robot: Robot, runs: Sequence[SceneRun],
         frames = np.append(frames, duration)
     configurations = [drawn.configuration(_at(r.t, np.asarray(r.q, float), frames)) for r in runs]
     hands = [_at(r.t, _hand_paths(robot, np.asarray(r.q, float)), frames) for r in runs]
-    objects = [{name: _track(r.t, np.asarray(p, float), frames) for name, p in r.objects.items()}
-               for r in runs]
+    objects = [_placed({name: _track(r.t, np.asarray(p, float), frames)
+                        for name, p in r.objects.items()}) for r in runs]
 
     window = StaticPage()
     vis = meshcat.Visualizer(window=window)

@@ -17,6 +17,8 @@ from __future__ import annotations
 
 import base64
 import hashlib
+import re
+import uuid
 from pathlib import Path
 from typing import Any
 
@@ -43,6 +45,9 @@ def _without_ids(value: Any) -> Any:
     return value
 
 
+_UUID = re.compile(r"^[0-9a-f]{8}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{12}$")
+
+
 def _node_path(text: str) -> list[str]:
     return [part for part in text.split("/") if part]
 
@@ -62,12 +67,26 @@ class StaticPage:
         self.tree = SceneTree()
         self.copies: list[tuple[list[str], list[str]]] = []
         self._stored: dict[bytes, list[str]] = {}
+        self._ids: dict[str, str] = {}
+
+    def _stable(self, value: Any) -> Any:
+        """``value`` with MeshCat's random uuids replaced by ones numbered in order of first
+        use: the same scene makes the same page, byte for byte."""
+        if isinstance(value, dict):
+            return {k: self._stable(v) for k, v in value.items()}
+        if isinstance(value, list):
+            return [self._stable(v) for v in value]
+        if isinstance(value, str) and _UUID.match(value):
+            if value not in self._ids:
+                self._ids[value] = str(uuid.UUID(int=len(self._ids) + 1))
+            return self._ids[value]
+        return value
 
     def send(self, command: Any) -> None:
         """Apply one MeshCat command (``SetObject``, ``SetTransform``, ...) to the scene."""
         from meshcat.servers.tree import SceneTree, find_node
 
-        data = command.lower()
+        data = self._stable(command.lower())
         kind, path = data["type"], _node_path(data.get("path", ""))
         node = find_node(self.tree, path)
         packed = umsgpack.packb(data)

@@ -176,6 +176,7 @@ def smooth(trajectory: np.ndarray, robot: Robot | None = None, rate_hz: float = 
     followed = np.r_[0, k0:N]
     for _ in range(REST_PASSES):
         segments, starts = _chain(otg, inp, trajectory, target_v, target_a, followed, period)
+        _check_duration(float(starts[-1]), nominal[-1])
         # A uniform grid that reaches the end (after it the trajectory rests on the last sample).
         t = np.arange(int(np.ceil(starts[-1] * dispatch_hz - 1e-9)) + 1) / dispatch_hz
         position, velocity, acceleration = _sample(segments, starts, trajectory[0], t)
@@ -208,6 +209,20 @@ def _deviation(segments: list[Trajectory], starts: np.ndarray, trajectory: np.nd
     return float(np.max(np.abs(at - trajectory[after])))
 
 
+#: Longest dispatched trajectory [s], as a multiple of the controller's own duration (and at
+#: least :data:`MAX_DURATION_S`): limits that stretch it further are refused, not sampled.
+MAX_STRETCH, MAX_DURATION_S = 100.0, 3600.0
+
+
+def _check_duration(duration: float, nominal: float) -> None:
+    """Refuse a dispatched trajectory stretched past :data:`MAX_STRETCH` by tiny limits."""
+    longest = max(MAX_DURATION_S, MAX_STRETCH * nominal)
+    if duration > longest:
+        raise SolverError("ruckig", f"the acceleration and jerk limits stretch the trajectory "
+                          f"to {duration:.3g} s (the controller's steps take {nominal:.3g} s; "
+                          f"at most {longest:.3g} s is dispatched)")
+
+
 #: What ``Ruckig.calculate`` returns for a profile it found.
 _DONE = (Result.Working, Result.Finished)
 #: Scales of the limits tried, in turn, for a segment Ruckig finds no profile for.
@@ -215,10 +230,12 @@ _LIMIT_SCALES = (0.1, 0.01, 0.001)
 
 
 def _calculate(otg: Ruckig, inp: InputParameter, segment: Trajectory) -> Result | None:
-    """``otg.calculate``, None where Ruckig raises (it does on some inputs)."""
+    """``otg.calculate``, None where Ruckig raises (it does on some inputs) or returns a code
+    its Python binding does not know (``ValueError: -101 is not a valid Result``, a duration
+    beyond its numerical range under tiny limits)."""
     try:
         return otg.calculate(inp, segment)
-    except RuckigError:
+    except (RuckigError, ValueError):
         return None
 
 

@@ -22,7 +22,9 @@ from collections.abc import Callable
 from pathlib import Path
 
 from ..exceptions import BackendError, ConfigError, InputError
-from ..fileio import atomic_write_text, check_destination, output_dir, remove_stale_temps
+from ..fileio import (atomic_write_text, check_output_dir, check_own_folder, remove_stale_temps,
+                      staged_output)
+from ..provenance import run_id
 from ..sweeps.cost_map import ENGINES
 from .budget import MAX_SECONDS, duration_text, estimate_seconds
 from .config import TaskConfig, load_task
@@ -66,8 +68,10 @@ def check_budget(config: TaskConfig, sweep: str | None = None, scheduler: str | 
 def check_run(config: TaskConfig, out_dir: str | os.PathLike, sweep: str | None = None,
               scheduler: str | None = None, force: bool = False) -> Path:
     """Everything that can refuse the run, before its minutes of work: the sweep engine, the
-    time budget (:func:`check_budget`) and the output folder (created, writable, no output
-    taken by a folder, a device or a FIFO); then what a killed run left there is removed.
+    time budget (:func:`check_budget`) and the output folder (writable, holding nothing but
+    the outputs of a run, none taken by a folder, a device or a FIFO); then what a killed run
+    left there is removed. The folder itself is written whole at the end
+    (:func:`~oc_imitation.fileio.staged_output`).
 
     Returns
     -------
@@ -78,9 +82,8 @@ def check_run(config: TaskConfig, out_dir: str | os.PathLike, sweep: str | None 
         raise BackendError("--backend", f"unknown sweep backend {sweep!r}; choose one of "
                            f"{', '.join(ENGINES)}")
     check_budget(config, sweep, scheduler, force)
-    out = output_dir(out_dir)
-    for name in OUTPUTS:
-        check_destination(out / name)
+    check_own_folder(out_dir, (*OUTPUTS, "demos"))
+    out = check_output_dir(out_dir, OUTPUTS)  # created only once the run is complete
     if (out / "demos").exists() and not (out / "demos").is_dir():
         raise InputError(out / "demos", "exists and is not a folder; remove it or give "
                          "another --out")
@@ -116,22 +119,24 @@ def run_config(config: TaskConfig, out_dir: str | os.PathLike,
     say = progress or (lambda _m: None)
     start = time.perf_counter()
     out = check_run(config, out_dir, sweep, scheduler, force)
-    say(f"[{config.name}] simulating {config.simulator.n_demos} kinesthetic demonstrations")
-    learnt = learn_task(config, out / "demos", progress=say)
-    learnt.model.save(out / "model.npz")  # for `oc-imitation reproduce` on any robot
-    nu, nv = config.grid.n
-    say(f"[{config.name}] cost map: {nu * nv} reproductions on a {nu} x {nv} grid")
-    swept = steps.sweep(learnt, sweep, scheduler, progress=lambda i, n: say(
-        f"  row {i}/{n}") if i % 5 == 0 or i == n else None)
-    reproductions = steps.reproduce_positions(learnt.imitation, swept.positions)
-    say(f"[{config.name}] writing figures to {out}")
-    steps.write_figures(out, learnt, swept, reproductions, steps.demonstrated_paths(
-        learnt.demos, learnt.imitation.robot.end_effectors))
-    gesture_step = GESTURE_STEPS.get(config.simulator.gesture)
-    parts = () if gesture_step is None else (gesture_step(learnt, out, say),)
-    summary = steps.Summary(learnt, swept, reproductions, parts,
-                            seconds=time.perf_counter() - start).json()
-    atomic_write_text(out / "summary.json", json.dumps(summary, indent=1) + "\n")
+    rid = run_id("run", repr(config), sweep, scheduler)
+    with staged_output(out, (*OUTPUTS, "demos")) as staging:  # swapped in whole at the end
+        say(f"[{config.name}] simulating {config.simulator.n_demos} kinesthetic demonstrations")
+        learnt = learn_task(config, staging / "demos", progress=say)
+        learnt.model.save(staging / "model.npz")  # for `oc-imitation reproduce` on any robot
+        nu, nv = config.grid.n
+        say(f"[{config.name}] cost map: {nu * nv} reproductions on a {nu} x {nv} grid")
+        swept = steps.sweep(learnt, sweep, scheduler, progress=lambda i, n: say(
+            f"  row {i}/{n}") if i % 5 == 0 or i == n else None)
+        reproductions = steps.reproduce_positions(learnt.imitation, swept.positions)
+        say(f"[{config.name}] writing figures to {out}")
+        steps.write_figures(staging, learnt, swept, reproductions, steps.demonstrated_paths(
+            learnt.demos, learnt.imitation.robot.end_effectors))
+        gesture_step = GESTURE_STEPS.get(config.simulator.gesture)
+        parts = () if gesture_step is None else (gesture_step(learnt, staging, say),)
+        summary = {"run_id": rid, **steps.Summary(learnt, swept, reproductions, parts,
+                                                  seconds=time.perf_counter() - start).json()}
+        atomic_write_text(staging / "summary.json", json.dumps(summary, indent=1) + "\n")
     say(f"[{config.name}] done in {summary['seconds']} s")
     return summary
 

@@ -1,0 +1,87 @@
+"""Checks of signal names: printable text, and the grammar of their group.
+
+A signal's name reaches the terminal (``inspect``), ``trajectory.csv`` and the figures, and
+its parts (:func:`.dataset.parse_signal_name`) decide what the controller imitates. So a name
+with a control character (a newline, an ANSI or OSC escape, a bidirectional override) is
+refused where it is read, and a name in the ``hand``, ``relative`` or ``object`` group must
+follow that group's grammar (:data:`GRAMMAR`): ``r_hand_relx`` in ``relative`` would
+otherwise be learnt, weighted, and silently never imitated.
+"""
+
+from __future__ import annotations
+
+import os
+import unicodedata
+
+from ..exceptions import DemonstrationError
+from .dataset import Signal, parse_signal_name
+
+#: What a name of each group must look like (``<axis>`` is x, y or z); the other groups take
+#: any printable name.
+GRAMMAR = {
+    "hand": "<ee>_<axis>",
+    "relative": "<ee>_rel_<axis> or <ee>_rel_<object>_<axis> (or hands_rel_<axis>)",
+    "object": "<object>_<axis>",
+}
+#: The grammar of every group, for messages about a name outside any group.
+SIGNAL_GRAMMAR = ("a joint's name (group joint), " + ", ".join(
+    f"{rule} (group {group})" for group, rule in GRAMMAR.items()) + ", or any printable name "
+    "(group other)")
+#: Unicode categories refused in a name: controls, format characters (bidirectional
+#: overrides, zero-width joiners), line and paragraph separators.
+_UNPRINTABLE = {"Cc", "Cf", "Zl", "Zp"}
+
+
+def unprintable(name: str) -> str | None:
+    """The first control or format character of ``name`` as ``U+XXXX``, or None."""
+    for c in name:
+        if unicodedata.category(c) in _UNPRINTABLE:
+            return f"U+{ord(c):04X}"
+    return None
+
+
+def check_printable(path: str | os.PathLike | None, name: str, line: int | None = None) -> None:
+    """Refuse a signal name with a control character (module docstring).
+
+    Raises
+    ------
+    DemonstrationError
+        Naming the character (the name shown escaped) and the signal grammar.
+    """
+    bad = unprintable(name)
+    if bad is not None:
+        raise DemonstrationError(path, f"signal name {ascii(name)} holds the control "
+                                 f"character {bad}; a signal's name is {SIGNAL_GRAMMAR}",
+                                 line=line)
+
+
+def printable_spec(spec: dict) -> dict:
+    """A signal's stored description (``Signal.spec()``), its name checked printable.
+
+    Raises
+    ------
+    ValueError
+        The name holds a control character.
+    """
+    name = spec.get("name") if isinstance(spec, dict) else None
+    if isinstance(name, str) and unprintable(name) is not None:
+        raise ValueError(f"signal name {ascii(name)} holds the control character "
+                         f"{unprintable(name)}")
+    return spec
+
+
+def check_grammar(path: str | os.PathLike | None, signal: Signal) -> None:
+    """Refuse a ``hand``, ``relative`` or ``object`` signal whose name does not follow its
+    group's :data:`GRAMMAR`.
+
+    Raises
+    ------
+    DemonstrationError
+        Naming the signal, its group and the grammar expected.
+    """
+    rule = GRAMMAR.get(signal.group)
+    if rule is None or parse_signal_name(signal.name, signal.group) != parse_signal_name("", ""):
+        return
+    raise DemonstrationError(path, f"signals.{signal.name}: the name does not follow group "
+                             f"{signal.group!r}: expected {rule}; rename the column, or give "
+                             "it group \"other\"")

@@ -1,0 +1,143 @@
+"""An output folder is one run's complete set: staged beside it and swapped in whole, ended
+by SIGINT or SIGTERM with one line (exit 130 or 143), every output of a run carrying the run
+id of its inputs and settings; ``trajectory.csv`` is RFC 4180 CSV.
+
+The signals are sent at several moments of ``reproduce`` and ``run`` (when the staged folder
+first holds a given file); the folder is then compared with the complete set of the run
+before, byte for byte.
+"""
+
+from __future__ import annotations
+
+import csv
+import errno
+import io
+import json
+import os
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from oc_imitation.cli import main
+from oc_imitation.fileio import TEMP_MARK
+from oc_imitation.imitate.dispatch import OUTPUTS, trajectory_csv
+from oc_imitation.smoothing import smooth
+
+from tests.support.cli import console_script
+from tests.test_faults import small_config
+
+
+def _files(folder: Path) -> dict[str, bytes]:
+    return {p.name: p.read_bytes() for p in sorted(folder.iterdir())}
+
+
+def _staged(parent: Path, name: str) -> bool:
+    """Whether a staging folder beside the output folder holds ``name`` yet."""
+    try:
+        return any((p / name).exists() for p in parent.iterdir()
+                   if p.is_dir() and p.name.endswith(TEMP_MARK))
+    except FileNotFoundError:
+        return False
+
+
+def _stopped(argv: list[str], parent: Path, staged: str, sig: int) -> subprocess.CompletedProcess:
+    """``oc-imitation ARGV`` in a process of its own, sent ``sig`` once a staging folder in
+    ``parent`` holds ``staged``."""
+    env = {**os.environ, "MPLBACKEND": "Agg"}
+    proc = subprocess.Popen([str(console_script()), *argv], env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    end = time.monotonic() + 300
+    while proc.poll() is None and not _staged(parent, staged) and time.monotonic() < end:
+        time.sleep(0.01)
+    proc.send_signal(sig)
+    out, err = proc.communicate(timeout=120)
+    return subprocess.CompletedProcess(argv, proc.returncode, out, err)
+
+
+@pytest.fixture(scope="module")
+def model(task_run) -> Path:
+    return task_run("fondue")[0] / "model.npz"
+
+
+def test_reproduce_stopped_at_any_moment_leaves_the_earlier_set(model, tmp_path):
+    out = tmp_path / "out"
+    argv = ["reproduce", str(model), "--robot", "hoap2", "--out", str(out)]
+    assert main(argv) == 0
+    before = _files(out)
+    assert sorted(before) == sorted(OUTPUTS)
+    first_id = json.loads(before["reproduction.json"])["run_id"]
+    other = [*argv, "--rate-hz", "250"]  # another run: another id, other files
+    for staged, sig, code in (("trajectory.csv", signal.SIGINT, 130),
+                              ("reproduction.json", signal.SIGTERM, 143),
+                              ("reproduction.png", signal.SIGINT, 130)):
+        ended = _stopped(other, tmp_path, staged, sig)
+        assert ended.returncode == code, ended.stderr
+        assert len(ended.stderr.strip().splitlines()) == 1 and "Traceback" not in ended.stderr
+        assert "stopped by SIG" in ended.stderr
+        assert _files(out) == before  # the earlier complete set, untouched
+        assert not [p for p in tmp_path.iterdir() if p.name.endswith(TEMP_MARK)]
+    assert main(other) == 0
+    after = _files(out)
+    assert json.loads(after["reproduction.json"])["run_id"] != first_id
+    assert after["trajectory.csv"] != before["trajectory.csv"]
+    # the same run again: the same id and the same files (the page and figure included)
+    assert main(argv) == 0
+    assert _files(out) == before
+
+
+def test_run_stopped_leaves_the_earlier_set(tmp_path):
+    config = small_config(tmp_path, 2)
+    out = tmp_path / "out"
+    argv = ["run", str(config), "--out", str(out)]
+    assert main(argv) == 0
+    before = {p.relative_to(out): p.read_bytes() for p in out.rglob("*") if p.is_file()}
+    summary = json.loads((out / "summary.json").read_text())
+    assert len(summary["run_id"]) == 16
+    (tmp_path / "other").mkdir()
+    other = small_config(tmp_path / "other", 3)  # three demonstrations: another run
+    for staged, sig, code in (("demos", signal.SIGTERM, 143), ("model.npz", signal.SIGINT, 130),
+                              ("trajectories.png", signal.SIGTERM, 143)):
+        ended = _stopped(["run", str(other), "--out", str(out)], tmp_path, staged, sig)
+        assert ended.returncode == code, ended.stderr
+        assert "Traceback" not in ended.stderr
+        assert {p.relative_to(out): p.read_bytes() for p in out.rglob("*") if p.is_file()} == before
+
+
+def test_a_joint_name_with_a_comma_and_a_quote_round_trips():
+    joints = ['a,"b', "c"]
+    smoothed = smooth(np.array([[0.0, 0.0], [0.1, 0.2], [0.2, 0.3]]), rate_hz=10.0)
+    rows = list(csv.reader(io.StringIO(trajectory_csv(joints, smoothed))))
+    assert rows[0] == ["t", 'a,"b', "c", 'a,"b_vel', "c_vel", 'a,"b_acc', "c_acc"]
+    assert {len(r) for r in rows} == {7}
+    assert np.allclose(np.array(rows[1:], dtype=float)[:, 1:3], smoothed.position)
+
+
+def test_a_full_disk_is_one_line_and_leaves_nothing(model, tmp_path, monkeypatch, capfd):
+    real = Path.write_bytes
+
+    def full(self, data):
+        if TEMP_MARK in str(self):
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(self))
+        return real(self, data)
+
+    monkeypatch.setattr(Path, "write_bytes", full)
+    capfd.readouterr()
+    code = main(["reproduce", str(model), "--robot", "hoap2", "--out", str(tmp_path / "out")])
+    err = capfd.readouterr().err
+    assert code == 1 and len(err.strip().splitlines()) == 1, err
+    assert "No space left on device" in err and "Traceback" not in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == []
+
+
+def test_tiny_jerk_limits_are_one_line(model, tmp_path, capfd):
+    capfd.readouterr()
+    code = main(["reproduce", str(model), "--robot", "hoap2", "--max-jerk", "1e-6",
+                 "--out", str(tmp_path / "out")])
+    err = capfd.readouterr().err
+    assert code == 1 and len(err.strip().splitlines()) == 1, err
+    assert "ruckig" in err and "--max-jerk" in err
+    assert not (tmp_path / "out").exists()
