@@ -428,6 +428,9 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     check_output_dir(args.out, OUTPUTS)  # writable, before any work
     remove_stale_temps(args.out)  # what a killed reproduce left behind
 
+    from .imitate.plausible import check_reach
+
+    check_reach(_robot_urdf(args.robot), objects)  # millimetres for metres, before any work
     model = TaskModel.load(args.model)
     dispatch = reproduce_on_robot(model, _robot_urdf(args.robot), frames, objects, start,
                                   args.solver, args.rate_hz, args.max_acceleration,

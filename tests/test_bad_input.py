@@ -262,6 +262,9 @@ CASES: dict[str, Case] = {k: Case(*v) for k, v in {
     # --- reproduce: flags ------------------------------------------------------------------------
     "object given twice": ([*REPRODUCE, "--object", "cup=0,0,0", "--object", "cup=0.1,0,0"],
                            ["--object", "cup given twice"], model_file()),
+    "object position in mm": ([*REPRODUCE, "--object", "pan=600,-120,-30"],
+                              ["--object", "pan is 613 m from the robot's base",
+                               "positions are in metres"], model_file()),
     "reproduce into a folder of other files": (
         REPRODUCE, ["out", "'notes.txt'", "not an output", "replaced whole"],
         lambda d: (model_file()(d), (d / "out").mkdir(), (d / "out" / "notes.txt").write_text("mine"))),
@@ -296,7 +299,7 @@ CASES: dict[str, Case] = {k: Case(*v) for k, v in {
     "URDF of a billion laughs": (RUN, ["task.toml", "arm.urdf", "not well-formed XML",
                                        "amplification"],
                                  config(fondue('urdf = "hoap2"', 'urdf = "arm.urdf"'), LAUGHS)),
-    "URDF with an external entity": (RUN, ["task.toml", "arm.urdf:2", "not well-formed XML",
+    "URDF with an external entity": (RUN, ["task.toml", "arm.urdf:3", "not well-formed XML",
                                            "external entity"],
                                      config(fondue('urdf = "hoap2"', 'urdf = "arm.urdf"'), XXE)),
     "URDF lacks an end effector": (RUN, ["task.toml", "arm.urdf", "no frame named 'l_hand'"],
@@ -413,3 +416,17 @@ def test_the_console_script_exits_2_with_one_line(console_results, name):
 def test_the_table_covers_every_command():
     commands = {c.argv[0] for c in CASES.values()}
     assert commands == {"learn", "inspect", "score", "recognize", "run", "reproduce"}
+
+
+def test_without_signals_toml_every_guess_is_printed(tmp_path, capfd):
+    """``--no-signals-toml`` learns the folder and prints the rate and each signal's guess."""
+    demo_set = synthetic_set(seed=1, n_demos=3)
+    save_demo_folder(demo_set, tmp_path / "demos")
+    (tmp_path / "demos" / "signals.toml").unlink()
+    ran = in_process(capfd, "learn", str(tmp_path / "demos"), "--out", str(tmp_path / "m.model"),
+                     "--max-states", "2", "--no-signals-toml")
+    assert ran.returncode == 0, ran.stderr
+    lines = ran.stderr.strip().splitlines()
+    assert "guessed rate_hz = " in lines[0]
+    assert [line.split("guessed ")[1].split(":")[0] for line in lines[1:]] == demo_set.names
+    assert all("group other, range" in line for line in lines[1:])

@@ -109,7 +109,7 @@ def test_run_stopped_leaves_the_earlier_set(tmp_path):
 
 def test_a_joint_name_with_a_comma_and_a_quote_round_trips():
     joints = ['a,"b', "c"]
-    smoothed = smooth(np.array([[0.0, 0.0], [0.1, 0.2], [0.2, 0.3]]), rate_hz=10.0)
+    smoothed = smooth(np.array([[0.0, 0.0], [0.1, 0.2], [0.2, 0.3]]), rate_hz=10.0, v_max=1.0)
     rows = list(csv.reader(io.StringIO(trajectory_csv(joints, smoothed))))
     assert rows[0] == ["t", 'a,"b', "c", 'a,"b_vel', "c_vel", 'a,"b_acc', "c_acc"]
     assert {len(r) for r in rows} == {7}

@@ -240,3 +240,21 @@ def test_still_robot_without_urdf_gets_a_stick_figure_and_a_clip(tmp_path):
         keys = [k for track in a["clip"]["tracks"] for k in track["keys"]]
         assert max(k["time"] for k in keys) / a["clip"]["fps"] == pytest.approx(1 / 25.0)
         assert np.all(np.isfinite([v for k in keys for v in k["value"]]))
+
+
+def test_a_task_without_objects_frames_the_robot_and_its_paths(tmp_path):
+    """A drawn figure has no object: its placeholder (position unknown, NaN) is neither drawn
+    nor framed, and the camera stands where the robot and the paths are."""
+    from oc_imitation.scene import SceneRun, write_scene
+
+    hoap2 = Robot.from_urdf(robot_path("hoap2"), ["r_hand", "l_hand"])
+    q = np.vstack([hoap2.neutral(), hoap2.middle()])
+    run = SceneRun("figure", np.array([0.0, 1.0]), q, {"object": np.full(3, np.nan)}, {})
+    page = write_scene(tmp_path / "scene.html", hoap2, [run])
+    sent = commands(page)
+    assert not [c for c in sent if c["type"] == "set_object" and "/objects/" in c["path"]]
+    (camera,) = [c for c in sent if c["type"] == "set_property" and c["property"] == "position"]
+    (shift,) = [c for c in sent if c["type"] == "set_transform" and c["path"] == "/meshcat"]
+    assert np.all(np.isfinite(camera["value"])) and np.all(np.isfinite(shift["matrix"]))
+    # the camera is as far as the robot's size asks, not at the origin nor at infinity
+    assert 0.1 < np.linalg.norm(camera["value"]) < 5.0
