@@ -24,7 +24,8 @@ REACH_FACTOR = 3.0
 def chain_reach(model: pin.Model) -> float:
     """The longest chain of ``model`` [m]: over its frames, the sum of the lengths of the joint
     placements from the base to the frame, and of the frame's own offset (no posture puts
-    a frame farther from the base origin)."""
+    a frame farther from the base origin).
+    """
     longest = 0.0
     for frame in model.frames:
         joints = [j for j in model.supports[frame.parentJoint] if j > 0]

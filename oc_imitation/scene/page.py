@@ -71,7 +71,8 @@ class StaticPage:
 
     def _stable(self, value: Any) -> Any:
         """``value`` with MeshCat's random uuids replaced by ones numbered in order of first
-        use: the same scene makes the same page, byte for byte."""
+        use: the same scene makes the same page, byte for byte.
+        """
         if isinstance(value, dict):
             return {k: self._stable(v) for k, v in value.items()}
         if isinstance(value, list):
