@@ -41,10 +41,10 @@ def test_save_load_round_trip_is_exact(tmp_path):
 def test_defaults_for_signals_not_in_toml(tmp_path):
     other = "t,x,y\n0,3,2\n0.1,4,2\n0.2,5,2\n"
     d = _folder(tmp_path, {"a.csv": GOOD, "b.csv": other,
-                           "signals.toml": '[signals.x]\ngroup = "hand"\nrange = 10\n'})
+                           "signals.toml": '[signals.x]\ngroup = "joint"\nrange = 10\n'})
     ds = load_demo_folder(d)
     x, y = ds.signals
-    assert (x.group, x.range, x.resolution) == ("hand", 10.0, 10.0 * DEFAULT_RESOLUTION_FRACTION)
+    assert (x.group, x.range, x.resolution) == ("joint", 10.0, 10.0 * DEFAULT_RESOLUTION_FRACTION)
     # y never changes: range falls back to 1.
     assert (y.group, y.range, y.resolution) == ("other", 1.0, DEFAULT_RESOLUTION_FRACTION)
 
