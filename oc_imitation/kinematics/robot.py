@@ -105,14 +105,14 @@ def urdf_tree(path: str | os.PathLike) -> ET.Element:
         The file cannot be read or is not well-formed XML (the parser's reason).
     """
     try:
-        return ET.fromstring(Path(path).read_text(encoding="utf-8"))
+        return ET.fromstring(Path(path).read_bytes())  # expat reads the declared encoding
     except ET.ParseError as exc:
         why = re.sub(r": line \d+, column \d+$", "", str(exc))
         raise RobotError(path, f"URDF does not parse (not well-formed XML: {why}); check the "
                          "XML (entities are not expanded, external ones never read)",
                          line=exc.position[0]) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise RobotError(path, f"cannot read the URDF ({exc})") from None
+    except OSError as exc:
+        raise RobotError(path, f"cannot read the URDF ({exc.strerror})") from None
 
 
 def read_urdf(path: str | os.PathLike) -> pin.Model:
