@@ -328,7 +328,8 @@ def _swap_in(staging: Path, final: Path, parent: Path) -> None:
 
 def check_own_folder(path: str | os.PathLike, names: Sequence[str]) -> None:
     """Refuse an existing output folder that holds anything but the outputs ``names`` (and
-    hidden temporary files): :func:`staged_output` replaces the folder whole.
+    hidden temporary files), or the working folder: :func:`staged_output` replaces the
+    folder whole.
 
     Raises
     ------
@@ -336,6 +337,10 @@ def check_own_folder(path: str | os.PathLike, names: Sequence[str]) -> None:
         Naming the first entry that is not an output.
     """
     folder = Path(path)
+    here = os.path.realpath(os.getcwd())
+    if os.path.realpath(folder) in (here, *map(str, Path(here).parents)):
+        raise InputError(folder, "is the working folder (or holds it); the output folder is "
+                         "replaced whole: give a folder of its own")
     if not folder.is_dir():
         return
     try:
@@ -363,7 +368,7 @@ def staged_output(path: str | os.PathLike, names: Sequence[str]) -> Iterator[Pat
         The entries the command may write; an existing folder holding others is refused
         (:func:`check_own_folder`).
     """
-    final = Path(path)
+    final = Path(os.path.abspath(path))
     check_own_folder(final, names)
     parent = output_dir(final.parent if str(final.parent) else ".")  # the folder comes last
     remove_stale_temps(parent, name=final.name)

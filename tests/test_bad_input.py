@@ -265,6 +265,8 @@ CASES: dict[str, Case] = {k: Case(*v) for k, v in {
     "object position in mm": ([*REPRODUCE, "--object", "pan=600,-120,-30"],
                               ["--object", "pan is 613 m from the robot's base",
                                "positions are in metres"], model_file()),
+    "reproduce into the working folder": ([*REPRODUCE[:-1], "."], [".", "is the working folder"],
+                                          model_file()),
     "reproduce into a folder of other files": (
         REPRODUCE, ["out", "'notes.txt'", "not an output", "replaced whole"],
         lambda d: (model_file()(d), (d / "out").mkdir(), (d / "out" / "notes.txt").write_text("mine"))),
