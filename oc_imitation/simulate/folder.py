@@ -22,13 +22,14 @@ import numpy as np
 
 from ..exceptions import InputError
 from ..export.ros2 import JointTrajectory
+from ..imitate.dispatch import LATER_OUTPUTS
 from ..fileio import atomic_write_text, json_number, output_dir
 from ..resources import robot_path
 from .run import Scene, Simulation, scene_from
 from .world import TABLE
 
 #: The files ``simulate`` writes into the folder.
-OUTPUTS = ("simulation.json", "simulation.csv")
+OUTPUTS = LATER_OUTPUTS
 #: How far below its highest point [m] a free object that has left the robot must fall to
 #: count as dropped.
 DROP_FALL = 0.02
