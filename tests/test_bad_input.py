@@ -204,7 +204,7 @@ CASES: dict[str, Case] = {k: Case(*v) for k, v in {
                         demos(a=GOOD, b=GOOD)),
     "name outside its group's grammar": (
         *learning("signals.toml", "signals.r_hand_relx", "group 'relative'",
-                  "expected <ee>_rel_<axis> or <ee>_rel_<object>_<axis>"),
+                  "<ee>_rel_<axis> or <ee>_rel_<object>_<axis>"),
         demos(a=TIMED.format(header="t,r_hand_relx,y"), b=TIMED.format(header="t,r_hand_relx,y"),
               signals_toml='rate_hz = 10\n[signals.r_hand_relx]\ngroup = "relative"\n')),
     # --- learn: signals.toml ----------------------------------------------------------------

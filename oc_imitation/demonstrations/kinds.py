@@ -123,6 +123,8 @@ class SignalKind(ABC):
     #: Whether it is a hand position measured by the tracker (its range and resolution are
     #: the tracker's, Sec. 4).
     hand_path: ClassVar[bool] = False
+    #: The names the kind takes, for messages (``<axis>`` is x, y or z); None: any name.
+    pattern: ClassVar[str | None] = None
 
     @abstractmethod
     def parse(self, name: str) -> SignalName | None:
@@ -205,6 +207,7 @@ class FramePosition(SignalKind):
 
     group = "hand"
     title = "hand path (absolute)"
+    pattern = "<ee>_<axis>"
     hand_path = True
 
     def parse(self, name: str) -> SignalName | None:
@@ -240,6 +243,7 @@ class HandToHand(SignalKind):
 
     group = "relative"
     title = "hand path (relative)"
+    pattern = "hands_rel_<axis>"
     hand_path = True
 
     def parse(self, name: str) -> SignalName | None:
@@ -270,6 +274,7 @@ class RelativePosition(FramePosition):
 
     group = "relative"
     title = "hand path (relative)"
+    pattern = "<ee>_rel_<axis> or <ee>_rel_<object>_<axis>"
 
     def parse(self, name: str) -> SignalName | None:
         """``<ee>_rel_<axis>`` or ``<ee>_rel_<object>_<axis>``."""
@@ -303,6 +308,7 @@ class ObjectPosition(SignalKind):
 
     group = "object"
     title = "objects"
+    pattern = "<object>_<axis>"
 
     def parse(self, name: str) -> SignalName | None:
         """``<object>_<axis>``."""
@@ -357,6 +363,14 @@ KINDS: tuple[SignalKind, ...] = (JointAngle(), FramePosition(), HandToHand(),
 GROUP_TITLES: dict[str, str] = {k.group: k.title for k in KINDS}
 #: The groups a signal may be listed under.
 GROUPS: tuple[str, ...] = tuple(GROUP_TITLES)
+
+
+def group_pattern(group: str) -> str | None:
+    """The names ``group``'s kinds take (their :attr:`SignalKind.pattern` s), or None: any."""
+    patterns = [k.pattern for k in KINDS if k.group == group]
+    if not patterns or None in patterns:
+        return None
+    return " or ".join(p for p in patterns if p is not None)
 
 
 def kind_of(name: str, group: str) -> tuple[SignalKind, SignalName]:

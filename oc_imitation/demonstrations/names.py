@@ -1,11 +1,12 @@
 """Checks of signal names: printable text, and the grammar of their group.
 
 A signal's name reaches the terminal (``inspect``), ``trajectory.csv`` and the figures, and
-its parts (:func:`.dataset.parse_signal_name`) decide what the controller imitates. So a name
+its parts (its kind's :meth:`~.kinds.SignalKind.parse`) decide what the controller imitates. So a name
 with a control character (a newline, an ANSI or OSC escape, a bidirectional override) is
-refused where it is read, and a name in the ``hand``, ``relative`` or ``object`` group must
-follow that group's grammar (:data:`GRAMMAR`): ``r_hand_relx`` in ``relative`` would
-otherwise be learnt, weighted, and silently never imitated.
+refused where it is read, and a name in a group whose kinds take only some names (``hand``,
+``relative``, ``object``) must follow one of their patterns (:func:`.kinds.group_pattern`):
+``r_hand_relx`` in ``relative`` would otherwise be learnt, weighted, and silently never
+imitated.
 """
 
 from __future__ import annotations
@@ -14,15 +15,12 @@ import os
 import unicodedata
 
 from ..exceptions import DemonstrationError
-from .dataset import Signal, parse_signal_name
+from .dataset import Signal
+from .kinds import GROUPS, Unnamed, group_pattern, kind_of
 
-#: What a name of each group must look like (``<axis>`` is x, y or z); the other groups take
-#: any printable name.
-GRAMMAR = {
-    "hand": "<ee>_<axis>",
-    "relative": "<ee>_rel_<axis> or <ee>_rel_<object>_<axis> (or hands_rel_<axis>)",
-    "object": "<object>_<axis>",
-}
+#: What a name of each group must look like (``<axis>`` is x, y or z), from the kinds'
+#: patterns; the other groups take any printable name.
+GRAMMAR = {g: rule for g in GROUPS if (rule := group_pattern(g)) is not None}
 #: The grammar of every group, for messages about a name outside any group.
 SIGNAL_GRAMMAR = ("a joint's name (group joint), " + ", ".join(
     f"{rule} (group {group})" for group, rule in GRAMMAR.items()) + ", or any printable name "
@@ -80,7 +78,7 @@ def check_grammar(path: str | os.PathLike | None, signal: Signal) -> None:
         Naming the signal, its group and the grammar expected.
     """
     rule = GRAMMAR.get(signal.group)
-    if rule is None or parse_signal_name(signal.name, signal.group) != parse_signal_name("", ""):
+    if rule is None or not isinstance(kind_of(signal.name, signal.group)[0], Unnamed):
         return
     raise DemonstrationError(path, f"signals.{signal.name}: the name does not follow group "
                              f"{signal.group!r}: expected {rule}; rename the column, or give "
