@@ -77,6 +77,9 @@ def _learn_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--weights", choices=("constant", "time-varying"), default="constant",
                    help="constant (Eq. 5, default): encode the signals whose weight is >= 0.1; "
                    "time-varying: also those that matter in one phase only, and reproduce by W(t)")
+    p.add_argument("--robot", metavar="URDF", help="the robot the demonstrations were recorded "
+                   "on (its joints named as the joint signals): the model records it, so that "
+                   "reproduce can tell a robot whose same-named joints differ")
 
 
 def _seed(text: str) -> int:
@@ -109,7 +112,8 @@ def _cmd_learn(args: argparse.Namespace) -> int:
     from .model import TaskModel  # hmmlearn loads only once the data is known to be good
 
     model = TaskModel(max_states=args.max_states, random_state=args.seed,
-                      weights=args.weights).fit(demo_set)
+                      weights=args.weights,
+                      robot=str(_robot_urdf(args.robot)) if args.robot else None).fit(demo_set)
     model.save(args.out)
     print(f"{args.out}: {int(model.kept_.sum())}/{len(model.signals_)} signals kept, "
           f"{model.n_states_} states")
@@ -352,15 +356,62 @@ def _reproduce_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--rate-hz", type=float, default=500.0, metavar="HZ",
                    help="rate of trajectory.csv (default 500)")
     p.add_argument("--max-acceleration", type=float, metavar="A", help="acceleration limit "
-                   "of every joint, rad/s^2 (default: velocity limit x the control rate)")
+                   "of every joint, rad/s^2 (default: the --limits file's, else 7.5 rad/s^2, "
+                   "1 m/s^2 for a prismatic joint)")
     p.add_argument("--max-jerk", type=float, metavar="J", help="jerk limit of every joint, "
-                   "rad/s^3 (default: acceleration limit x the control rate)")
+                   "rad/s^3 (default: the --limits file's, else 3750 rad/s^3, 500 m/s^3 for a "
+                   "prismatic joint)")
+    _safety_flags(p)
     p.add_argument("--out", default=str(Path("oc-imitation-out") / "reproduce"), metavar="DIR",
                    help="output folder (default ./oc-imitation-out/reproduce)")
     p.add_argument("--json", action="store_true", help="print reproduction.json on stdout")
     p.add_argument("--weights", choices=("constant", "time-varying"), help="what the "
                    "controller weighs by: the constant weights of Eq. 5 or the time-varying "
                    "W(t) (default: the model's own, as learnt with learn --weights)")
+
+
+def _safety_flags(p: argparse.ArgumentParser) -> None:
+    """``reproduce``'s flags of docs/safety.md: the start, the approach, the limits, --strict."""
+    p.add_argument("--start-from", metavar="FILE", help="the robot's current posture: a JSON "
+                   "object {joint: rad} or a CSV (header of joint names, last row the posture); "
+                   "--start overrides it joint by joint")
+    p.add_argument("--approach-speed", type=float, metavar="M_PER_S", help="peak speed of "
+                   "every end effector during the approach, m/s (default: the demonstrations' "
+                   "peak hand speed)")
+    p.add_argument("--speed-scale", type=float, default=1.0, metavar="S", help="0 < S <= 1: "
+                   "play the whole trajectory S times as fast (default 1)")
+    p.add_argument("--limits", metavar="FILE", help="a MoveIt joint_limits.yaml (max_velocity, "
+                   "max_acceleration, max_jerk with their has_* flags)")
+    p.add_argument("--joint-signals", default="keep", metavar="keep|drop|NAME,...",
+                   help="which of the model's joint signals to apply by name: keep (default), "
+                   "drop (reproduce through the hand and relative signals only), or those named")
+    p.add_argument("--strict", action="store_true", help="exit 3 when the reproduction is not "
+                   "feasible (the outputs are still written)")
+
+
+def _start_posture(args: argparse.Namespace, urdf: Path) -> dict[str, float]:
+    """``--start-from`` then ``--start``: the start angles by joint name."""
+    start = _pairs(args.start, "--start", _angle)
+    if not args.start_from:
+        return start
+    from .kinematics.robot import read_urdf
+    from .kinematics.start_file import check_joints, read_start_posture
+
+    posture = read_start_posture(args.start_from)
+    model = read_urdf(urdf)
+    check_joints(posture, [model.names[j] for j in range(1, model.njoints)], args.start_from)
+    return {**posture, **start}
+
+
+def _gentle(args: argparse.Namespace):
+    """``reproduce``'s :class:`~oc_imitation.imitate.gentle.Gentle` settings."""
+    from .imitate.gentle import Gentle
+    from .kinematics.limits_file import read_joint_limits
+
+    limits = read_joint_limits(args.limits) if args.limits else None
+    gentle = Gentle(args.approach_speed, args.speed_scale, limits)
+    gentle.check()
+    return gentle
 
 
 def _robot_urdf(text: str) -> Path:
@@ -386,7 +437,9 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
     frames = _pairs(args.end_effector, "--end-effector", str.strip)
     objects = _pairs(args.object, "--object", _xyz)
-    start = _pairs(args.start, "--start", _angle)
+    urdf = _robot_urdf(args.robot)
+    start = _start_posture(args, urdf)
+    gentle = _gentle(args)
     if not backend_installed(args.solver):  # imports that backend only
         raise BackendError("--solver", f"unknown backend {args.solver!r}; choose one of "
                            f"{', '.join(available_backends())}")
@@ -399,9 +452,10 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     remove_stale_temps(args.out)  # what a killed reproduce left behind
 
     model = TaskModel.load(args.model)
-    dispatch = reproduce_on_robot(model, _robot_urdf(args.robot), frames, objects, start,
+    dispatch = reproduce_on_robot(model, urdf, frames, objects, start,
                                   args.solver, args.rate_hz, args.max_acceleration,
-                                  args.max_jerk, source=args.model, weights=args.weights)
+                                  args.max_jerk, source=args.model, weights=args.weights,
+                                  gentle=gentle, joint_signals=args.joint_signals)
     summary = dispatch_summary(dispatch, args.model, args.robot)
     if summary["dropped_signals"]:
         print(f"oc-imitation: {args.robot} cannot imitate {len(summary['dropped_signals'])} "
@@ -426,6 +480,10 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
               f", hand error {errors or 'n/a'}, {sm['duration_s']:.2f} s at {args.rate_hz:g} Hz"
               f" (approach {sm['approach_s']:.2f} s, then the controller's steps within "
               f"{sm['max_deviation_rad']:.3f} rad)")
+    if not summary["feasible"]:
+        print(f"oc-imitation: NOT feasible: {'; '.join(summary['infeasible_because'])}",
+              file=sys.stderr)
+        return 3 if args.strict else 0
     return 0
 
 

@@ -135,6 +135,9 @@ class TaskModel(BaseEstimator):
         What the controller weighs by: the constant w_i of Eq. 5 (the paper, the default) or
         W(t) (:mod:`oc_imitation.metric.timevarying`). With ``"time-varying"`` a signal is
         kept (encoded) when it matters in at least one phase; both are always reported.
+    robot : str or None
+        The URDF of the robot the demonstrations were recorded on (its joints named as the
+        joint signals), recorded in ``robot_``; None: unknown.
 
     Attributes
     ----------
@@ -216,6 +219,10 @@ class TaskModel(BaseEstimator):
         Sampling rate of the demonstrations [Hz].
     duration_ : float
         Mean duration of the demonstrations [s].
+    robot_ : dict
+        The robot the demonstrations were recorded on
+        (:func:`~oc_imitation.kinematics.embodiment.robot_record` of ``robot``), {} when
+        unknown.
     keypoints_ : list of one KeyPoints
         Key-points of the reference demonstration's Viterbi path (the one the HMM explains
         best, :func:`~oc_imitation.encoding.retrieval.reference_demonstration`); retrieval
@@ -225,7 +232,8 @@ class TaskModel(BaseEstimator):
     def __init__(self, max_states: int = 20, n_restarts: int = 2, random_state: int | None = 0,
                  cutoff_fraction: float = DEFAULT_CUTOFF_FRACTION,
                  preprocess_states: int = MAX_STATES, preprocess_iter: int = 2,
-                 bic_patience: int | None = 3, weights: str = "constant"):
+                 bic_patience: int | None = 3, weights: str = "constant",
+                 robot: str | None = None):
         self.max_states = max_states
         self.n_restarts = n_restarts
         self.random_state = random_state
@@ -234,6 +242,7 @@ class TaskModel(BaseEstimator):
         self.preprocess_iter = preprocess_iter
         self.bic_patience = bic_patience
         self.weights = weights
+        self.robot = robot
 
     def fit(self, demo_set: DemonstrationSet, y: None = None) -> TaskModel:
         """Learn weights, the BIC-chosen HMM, the recognition threshold and key-points.
@@ -258,6 +267,11 @@ class TaskModel(BaseEstimator):
         self.objects_ = demonstrated_objects(demo_set)
         self.rate_hz_ = float(demo_set.rate_hz)
         self.duration_ = float(np.mean([d.t[-1] - d.t[0] for d in demo_set.demos]))
+        if self.robot is not None:
+            from .kinematics.embodiment import robot_record  # Pinocchio only when it is given
+            self.robot_ = robot_record(self.robot)
+        else:
+            self.robot_ = {}
         variability = hmm_variability(demo_set, self.preprocess_states, self.preprocess_iter)
         self.variability_ = variability.d
         self.variability_naive_ = naive_variability(demo_set)

@@ -86,6 +86,7 @@ KINDS: dict[str, Kind] = {
     "representations": Kind(lambda v: [r._asdict() for r in v],
                             lambda v: [_representation(r) for r in _of(list, "a list")(v)], None),
     "params": Kind(dict, _of(dict, "an object"), None),
+    "record": Kind(dict, _of(dict, "an object"), None),
 }
 
 
@@ -99,7 +100,8 @@ class Field(NamedTuple):
     kind : str
         One of :data:`KINDS`: arrays are "float" (float64), "int" (int64), "bool", "scalar"
         (a float stored as shape (1,)); metadata is "number", "integer", "texts",
-        "signals", "representations" or "params".
+        "signals", "representations", "params" (the estimator's parameters) or "record" (a
+        JSON object, e.g. the robot of the demonstrations).
     shape : tuple of str or int
         Dimensions (names of :data:`DIMENSIONS`, or sizes) of an array, or the length of a
         list; () for a number.
@@ -165,6 +167,7 @@ FIELDS: tuple[Field, ...] = (
     Field("objects", "texts", ("n_objects",), "objects_.names", 3),
     Field("rate_hz", "number", (), "rate_hz_", 3),
     Field("duration_s", "number", (), "duration_", 3),
+    Field("robot", "record", (), "robot_", 10),
     # arrays: what to imitate (Sec. 2.1, Eq. 2 and 5)
     Field("variability", "float", ("n_signals",), "variability_", 1),
     Field("variability_naive", "float", ("n_signals",), "variability_naive_", 2,

@@ -42,7 +42,7 @@ FORMAT = "oc-imitation-model"
 #: W(t) posture on the hand target (issue 15). 9: the recognition HMM is left-right with an
 #: end state (scored with the end-state constraint; before 9 it was fully connected). Each
 #: entry's version is its ``since`` in :data:`~.modelfields.FIELDS`.
-VERSION = 9
+VERSION = 10
 #: Most uncompressed bytes a model file may declare, all members together (a model of 20
 #: states over a few hundred signals is a few MB).
 MAX_BYTES = 256 * 2**20

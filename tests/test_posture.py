@@ -384,7 +384,11 @@ def test_a_fold_of_the_posterior_is_spread_over_the_samples_before_it(arm):
     assert np.all(np.abs(np.diff(run, axis=0)) <= FOLD_SPEED * v_dt + 1e-12)
     around = theta[spread[0] - 2:spread[-1] + 3]  # the steps into and out of the run
     assert np.all(np.abs(np.diff(around, 2, axis=0)) <= FOLD_STEP_CHANGE * v_dt + 1e-12)
-    assert max_lag(smooth(theta, arm, rate_hz=1 / dt, dispatch_hz=50.0), dt) < 0.02
+    # under the limits the fold is designed against (FOLD_STEP_CHANGE: full speed within one
+    # control step), the stream keeps the controller's clock
+    v = arm.velocity_limit
+    assert max_lag(smooth(theta, arm, rate_hz=1 / dt, dispatch_hz=50.0, a_max=v / dt,
+                          j_max=v / dt ** 2), dt) < 0.02
     hand = np.array([arm.forward(q) for q in theta])
     off = np.flatnonzero(np.linalg.norm(hand - x_d, axis=1) > 2 * resolution)
     assert set(off) <= set(spread)  # the hand leaves the target only while the posture moves

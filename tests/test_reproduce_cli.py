@@ -131,6 +131,7 @@ def test_fondue_stirs_the_same_on_hoap2_and_the_panda(runs) -> None:
     for name in ("fondue-hoap2", "fondue-panda"):
         t, x, info = _hands(root / name, urdfs[name])
         assert info["feasible"] and info["joint_limit_violation"] == 0.0
+        assert info["infeasible_because"] == []
         runs_.append((t, x[:, :3] - np.array(info["objects"]["pan"])))
         joints.append(set(info["joints"]))
 
@@ -161,7 +162,7 @@ def test_ball_hands_keep_their_distance_on_baxter(runs) -> None:
     distances = []
     for name in ("ball-hoap2", "ball-baxter"):
         t, x, info = _hands(root / name, urdfs[name])
-        assert info["feasible"]
+        assert info["feasible"] and info["infeasible_because"] == []
         distances.append((t, np.linalg.norm(x[:, :3] - x[:, 3:6], axis=1)))
 
     def worst(a: np.ndarray, b: np.ndarray) -> float:
@@ -189,7 +190,9 @@ def test_the_dispatched_stream_follows_the_controller_on_its_clock(runs, name) -
     n_samples = int(round(model.duration_ * model.rate_hz_)) + 1
     assert sm["max_deviation_rad"] < 1e-2
     assert 1 <= sm["approach_samples"] <= np.ceil(APPROACH * n_samples)
-    assert sm["approach_s"] < APPROACH * model.duration_ + 0.5
+    # the approach lasts what keeps the hands below the demonstrations' peak speed
+    assert sm["approach_peak_hand_speed_m_s"] <= sm["approach_speed_bound_m_s"]
+    assert sm["approach_speed_bound_m_s"] == sm["demonstrated_peak_hand_speed_m_s"]
     follow = (n_samples - 1 - sm["approach_samples"]) / model.rate_hz_
     assert abs(sm["duration_s"] - (sm["approach_s"] + follow)) <= 1.0 / sm["rate_hz"] + 1e-9
 

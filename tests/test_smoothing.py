@@ -38,9 +38,22 @@ def test_output_respects_velocity_acceleration_and_jerk_limits(hoap2, cycles: in
 
 
 def test_default_limits_come_from_the_robot_and_are_respected(hoap2) -> None:
-    out = smooth(_samples(hoap2, 40, 3), hoap2)
+    """v_max is the URDF's; a_max and j_max the documented defaults of a revolute joint, not
+    a multiple of the control rate."""
+    from oc_imitation.kinematics.limits_file import REVOLUTE_ACCELERATION, REVOLUTE_JERK
+
+    out = smooth(_samples(hoap2, 40, 1), hoap2)
     v_max = hoap2.velocity_limit
-    _assert_within_limits(out, v_max, v_max * 15, v_max * 15 * 15)
+    np.testing.assert_array_equal(out.a_max, REVOLUTE_ACCELERATION)
+    np.testing.assert_array_equal(out.j_max, REVOLUTE_JERK)
+    assert np.all(out.a_max < v_max * 15)
+    _assert_within_limits(out, v_max, REVOLUTE_ACCELERATION, REVOLUTE_JERK)
+
+
+def _fast(v_max: np.ndarray) -> dict[str, np.ndarray]:
+    """Limits that let a joint reach full speed within one 15 Hz sample period: the tests of
+    the approach and of the catch-up follow a controller's jump at its velocity limits."""
+    return {"v_max": v_max, "a_max": v_max * 15, "j_max": v_max * 225}
 
 
 def test_passes_through_every_sample_and_starts_and_ends_at_rest(hoap2) -> None:
@@ -108,8 +121,8 @@ def test_an_approach_lets_the_stream_keep_the_clock_after_a_jump(hoap2) -> None:
     deviation is the stir's speed times the lag); with an approach of up to 3 samples it
     reaches the path by its own move and then passes every sample on the samples' clock."""
     trajectory = _jump_then_stir(hoap2)
-    lagging = smooth(trajectory, hoap2)
-    out = smooth(trajectory, hoap2, approach=3)
+    lagging = smooth(trajectory, hoap2, **_fast(hoap2.velocity_limit))
+    out = smooth(trajectory, hoap2, approach=3, **_fast(hoap2.velocity_limit))
     assert lagging.max_deviation > 0.01 and lagging.approach == 1
     assert out.max_deviation < 1e-3 and 1 < out.approach <= 3
     k0 = out.approach
@@ -127,7 +140,7 @@ def test_a_lag_is_caught_up_instead_of_carried_to_the_end(hoap2) -> None:
     """Without an approach the stream falls behind the samples' clock (from sample 1) at the
     second jump, then catches up as fast as the limits allow: the lag at the last sample is
     far below the largest one."""
-    out = smooth(_jump_then_stir(hoap2), hoap2)
+    out = smooth(_jump_then_stir(hoap2), hoap2, **_fast(hoap2.velocity_limit))
     lag = out.sample_times[1:] - out.sample_times[1] - np.arange(59) / 15.0
     assert lag.max() > 0.05 and abs(lag[-1]) < 0.1 * lag.max()
 
@@ -150,7 +163,7 @@ TALOS_V_MAX = np.array([3.66, 4.58, 4.58, 1.95, 1.76, 1.76])
 
 
 def test_a_sample_state_ruckig_cannot_reach_is_passed_at_rest() -> None:
-    out = smooth(TALOS_STEPS, v_max=TALOS_V_MAX, approach=3)
+    out = smooth(TALOS_STEPS, approach=3, **_fast(TALOS_V_MAX))
     _assert_within_limits(out, TALOS_V_MAX, TALOS_V_MAX * 15, TALOS_V_MAX * 225)
     for k in range(out.approach, len(TALOS_STEPS)):  # every followed sample is passed
         i = int(np.argmin(np.abs(out.t - out.sample_times[k])))

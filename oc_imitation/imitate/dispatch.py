@@ -12,15 +12,19 @@ The dispatched stream reaches the controller's path by an approach (one Ruckig m
 start posture, within the first :data:`~.reproduction.APPROACH` of the steps), then follows
 the controller's samples on their own clock (:func:`~oc_imitation.smoothing.smooth`).
 
-Default limits: v_max = the URDF's velocity limits; a_max = v_max x the control rate (full
-speed within one control step); j_max = a_max x the control rate.
+The stream's approach keeps every end effector below the demonstrations' peak hand speed,
+``--speed-scale`` slows the whole stream, and its limits are the URDF's velocities and the
+documented acceleration and jerk of a real arm, or a MoveIt ``joint_limits.yaml``
+(:mod:`.gentle`). Whether the result is fit to send is :mod:`.feasibility`'s one definition.
 """
 
 from __future__ import annotations
 
 import json
+import math
 import os
 from collections.abc import Mapping
+from dataclasses import replace
 from pathlib import Path
 from typing import NamedTuple
 
@@ -29,10 +33,14 @@ import numpy as np
 from ..demonstrations.dataset import AXES, HANDS, TASK_OBJECT
 from ..exceptions import InputError
 from ..fileio import atomic_write_text, json_number, output_dir
-from ..smoothing.ruckig_smooth import Smoothed, smooth
+from ..kinematics import Robot
+from ..kinematics.limits_file import UNITS, joint_kinds
+from ..smoothing.ruckig_smooth import Smoothed, Timing
+from .feasibility import Stream, Verdict, judge, reach_reasons, target_name
+from .gentle import Gentle, demonstrated_peak_speed, gentle_stream, joint_rates
 from .imitation import Imitation, chosen, imitate, object_positions
-from .onrobot import Placement, place
-from .reproduction import APPROACH, TaskReproduction, reproduce_at
+from .onrobot import Placement, place, unplaced
+from .reproduction import APPROACH, TaskReproduction, reach_misses, reproduce_at
 from .scene import write_reproduction_scene
 
 #: Rate of ``trajectory.csv`` by default [Hz].
@@ -58,6 +66,10 @@ class Dispatch(NamedTuple):
         end effector).
     rate_hz : float
         Rate of the dispatched trajectory [Hz].
+    verdict : Verdict
+        Whether it is feasible, and why not (:mod:`.feasibility`).
+    approach : Approach
+        The approach's hand speed, its bound and the speed scale.
     """
 
     placement: Placement
@@ -67,6 +79,29 @@ class Dispatch(NamedTuple):
     smoothed: Smoothed
     hand_error_mm: dict[str, float]
     rate_hz: float
+    verdict: Verdict
+    approach: Approach
+
+
+class Approach(NamedTuple):
+    """How gently the stream starts (:mod:`.gentle`).
+
+    Attributes
+    ----------
+    speed_bound : float
+        The end effectors' speed bound of the approach [m/s].
+    peak_speed : float
+        Their peak speed during it, by forward kinematics of the stream [m/s].
+    demonstrated : float
+        The model's own peak hand speed [m/s] (the default bound).
+    speed_scale : float
+        The speed scale S of the whole stream.
+    """
+
+    speed_bound: float
+    peak_speed: float
+    demonstrated: float
+    speed_scale: float
 
 
 def needed_objects(imitation: Imitation) -> dict[str, set[int]]:
@@ -88,7 +123,8 @@ def reproduce_on_robot(model, urdf: str | os.PathLike, frames: Mapping[str, str]
                        dispatch_hz: float = DISPATCH_HZ, a_max: float | None = None,
                        j_max: float | None = None,
                        source: str | os.PathLike | None = None,
-                       weights: str | None = None) -> Dispatch:
+                       weights: str | None = None, gentle: Gentle | None = None,
+                       joint_signals: str = "keep") -> Dispatch:
     """Reproduce a fitted model on the robot of ``urdf`` and smooth it for dispatch.
 
     Parameters
@@ -113,6 +149,12 @@ def reproduce_on_robot(model, urdf: str | os.PathLike, frames: Mapping[str, str]
         The model's file, for messages.
     weights : {"constant", "time-varying"}, optional
         What the controller weighs by (default: the model's own ``weights``).
+    gentle : Gentle, optional
+        Approach speed, speed scale and limits file (:mod:`.gentle`); ``a_max`` and
+        ``j_max`` above override its own.
+    joint_signals : str
+        ``"keep"``, ``"drop"`` or the joint signals to apply, separated by commas
+        (:func:`.onrobot.chosen_joint_signals`).
 
     Raises
     ------
@@ -127,14 +169,16 @@ def reproduce_on_robot(model, urdf: str | os.PathLike, frames: Mapping[str, str]
                          f"({', '.join(model.objects_) or 'it has none'})")
     if dispatch_hz <= 0 or not np.isfinite(dispatch_hz):
         raise InputError("--rate-hz", f"must be a positive number, got {dispatch_hz}")
-    for flag, value in (("--max-acceleration", a_max), ("--max-jerk", j_max)):
-        if value is not None and not (np.isfinite(value) and value > 0):
-            raise InputError(flag, f"must be a positive number, got {value}")
+    gentle = gentle or Gentle()
+    gentle = replace(gentle, a_max=gentle.a_max if a_max is None else a_max,
+                     j_max=gentle.j_max if j_max is None else j_max)
+    gentle.check()
     rate = model.rate_hz_
     n_samples = max(2, int(round(model.duration_ * rate)) + 1)
-    placement = place(model, urdf, frames, start, n_samples, source)
-    imitation = imitate(model, placement.robot, n_samples, 1.0 / rate, backend,
-                        frames=placement.frames, weights=weights)
+    placement = place(model, urdf, frames, start, n_samples, source, joint_signals)
+    imitation = unplaced(imitate(model, placement.robot, n_samples, 1.0 / rate, backend,
+                                 frames=placement.frames, weights=weights),
+                         placement.dropped_signals)
     places = object_positions(imitation, objects)
     missing = sorted(o for o, axes in needed_objects(imitation).items()
                      if not np.all(np.isfinite(places[o][sorted(axes)])))
@@ -142,16 +186,47 @@ def reproduce_on_robot(model, urdf: str | os.PathLike, frames: Mapping[str, str]
         raise InputError("--object", f"the demonstrations do not say where {', '.join(missing)} "
                          f"was; give --object {missing[0]}=X,Y,Z")
     result = reproduce_at(imitation, places, start=placement.start)
-    after = int(np.ceil(APPROACH * n_samples))
-    # the stream may reach the controller's path by its own move within the steps the task
-    # allows for the approach, then follows the controller on its clock
-    smoothed = smooth(result.reproduction.theta, placement.robot, rate_hz=rate,
-                      dispatch_hz=dispatch_hz, a_max=a_max, j_max=j_max, approach=after)
+    smoothed, approach = dispatched_stream(placement.robot, result, gentle, rate, dispatch_hz)
     ends = placement.robot.end_effectors
     errors = {ee: float(result.hand_error_mm[ends.index(frame)])
               for ee, frame in imitation.frames.items()
               if np.isfinite(result.hand_error_mm[ends.index(frame)])}
-    return Dispatch(placement, imitation, places, result, smoothed, errors, float(dispatch_hz))
+    return Dispatch(placement, imitation, places, result, smoothed, errors, float(dispatch_hz),
+                    verdict(placement.robot, imitation, result, smoothed, approach.speed_scale),
+                    approach)
+
+
+def dispatched_stream(robot: Robot, result: TaskReproduction, gentle: Gentle, rate_hz: float,
+                      dispatch_hz: float) -> tuple[Smoothed, Approach]:
+    """The controller's steps made the stream sent to the robot (:mod:`.gentle`): it may
+    reach the controller's path by its own move within the steps the task allows for the
+    approach, no faster than the bound on the hands, then follows the controller on its
+    clock, everything slowed by the speed scale."""
+    theta = result.reproduction.theta
+    timing = Timing(rate_hz, dispatch_hz, int(np.ceil(APPROACH * len(theta))),
+                    time_scale=gentle.speed_scale)
+    demonstrated = demonstrated_peak_speed(result.desired.x_d, 1.0 / rate_hz)
+    bound = gentle.approach_speed if gentle.approach_speed is not None else demonstrated
+    bound = bound if bound > 0 else math.inf  # a model whose hands stand still
+    smoothed, peak = gentle_stream(theta, robot, joint_rates(robot, gentle, theta, rate_hz),
+                                   timing, bound)
+    return smoothed, Approach(bound, peak, demonstrated, gentle.speed_scale)
+
+
+def verdict(robot: Robot, imitation: Imitation, result: TaskReproduction, smoothed: Smoothed,
+            speed_scale: float = 1.0) -> Verdict:
+    """:func:`.feasibility.judge` of a reproduction and its dispatched stream (no collision
+    check exists yet: clause 4 is given no reasons)."""
+    ends = robot.end_effectors
+    misses = reach_misses(result, imitation)
+    reach = reach_reasons({ee: float(misses[ends.index(f)]) for ee, f in imitation.frames.items()},
+                          {ee: target_name(imitation, ee) for ee in imitation.frames},
+                          max(result.reproduction.joint_limit_violation,
+                              result.reach.joint_limit_violation))
+    stream = Stream(robot.joint_names, smoothed.position, smoothed.velocity,
+                    smoothed.acceleration, robot.lower, robot.upper, smoothed.v_max,
+                    smoothed.a_max, max_lag(smoothed, imitation.dt / speed_scale))
+    return judge(reach, stream, joint_kinds(robot.model, robot.joint_names))
 
 
 def _number(value: float) -> float | None:
@@ -189,7 +264,11 @@ def dispatch_summary(dispatch: Dispatch, model_path: str, robot: str) -> dict:
         "joints": list(joints),
         "weights": ("constant" if dispatch.imitation.weights_over_time is None
                     else "time-varying"),
-        "H": _number(dispatch.result.H), "feasible": bool(dispatch.result.feasible),
+        "joint_types": {j: {"type": k, "unit": UNITS[k]}
+                        for j, k in zip(joints, joint_kinds(p.robot.model, joints))},
+        "start": per_joint(p.start),
+        "H": _number(dispatch.result.H), "feasible": bool(dispatch.verdict.feasible),
+        "infeasible_because": list(dispatch.verdict.reasons),
         "hand_error_mm": {ee: round(e, 3) for ee, e in dispatch.hand_error_mm.items()},
         "joint_limit_violation": float(rep.joint_limit_violation),
         "smoothing": {"rate_hz": dispatch.rate_hz,
@@ -197,7 +276,12 @@ def dispatch_summary(dispatch: Dispatch, model_path: str, robot: str) -> dict:
                       "approach_s": _number(sm.sample_times[sm.approach]),
                       "approach_samples": int(sm.approach),
                       "max_deviation_rad": _number(sm.max_deviation),
-                      "max_lag_s": _number(max_lag(sm, dispatch.imitation.dt)),
+                      "max_lag_s": _number(max_lag(sm, dispatch.imitation.dt
+                                                   / dispatch.approach.speed_scale)),
+                      "speed_scale": dispatch.approach.speed_scale,
+                      "approach_speed_bound_m_s": _number(dispatch.approach.speed_bound),
+                      "approach_peak_hand_speed_m_s": _number(dispatch.approach.peak_speed),
+                      "demonstrated_peak_hand_speed_m_s": _number(dispatch.approach.demonstrated),
                       "v_max": per_joint(sm.v_max), "a_max": per_joint(sm.a_max),
                       "j_max": per_joint(sm.j_max)},
     }

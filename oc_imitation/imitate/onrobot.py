@@ -17,15 +17,18 @@ signals that robot can imitate, which joints it leaves free (Sec. 2, Fig. 2: the
 from __future__ import annotations
 
 import os
-from collections.abc import Mapping
+import warnings
+from collections.abc import Mapping, Sequence
 from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
 
-from ..exceptions import InputError, RobotError
+from ..exceptions import InputError, InputWarning, RobotError
+from ..kinematics.embodiment import differing_joints
 from ..kinematics.robot import (Robot, chain_joints, continuous_joint_limits, middle_of_range,
                                 read_urdf, reduced_model)
+from .imitation import Imitation
 
 
 class Placement(NamedTuple):
@@ -60,7 +63,7 @@ class Placement(NamedTuple):
 
 def place(model, urdf: str | os.PathLike, frames: Mapping[str, str] | None = None,
           start: Mapping[str, float] | None = None, n_samples: int = 100,
-          source: str | os.PathLike | None = None) -> Placement:
+          source: str | os.PathLike | None = None, joint_signals: str = "keep") -> Placement:
     """Put a fitted :class:`~oc_imitation.model.TaskModel` on the robot of ``urdf``.
 
     Parameters
@@ -78,6 +81,9 @@ def place(model, urdf: str | os.PathLike, frames: Mapping[str, str] | None = Non
         Samples of the retrieval whose first one gives theta_d(0).
     source : path-like, optional
         The model's file, for messages.
+    joint_signals : str
+        Which of the joint signals this robot has to apply (:func:`chosen_joint_signals`):
+        ``"keep"``, ``"drop"`` or joint-signal names separated by commas.
 
     Raises
     ------
@@ -128,7 +134,9 @@ def place(model, urdf: str | os.PathLike, frames: Mapping[str, str] | None = Non
     if bad:
         raise InputError("--start", f"{', '.join(bad)}: not a revolute or prismatic joint")
     signals = model.signals_
-    matched = [s.name for s in signals if s.group == "joint" and s.name in one_dof]
+    matched = chosen_joint_signals(
+        model, pin_model, [s.name for s in signals if s.group == "joint" and s.name in one_dof],
+        joint_signals, os.fspath(urdf))
     dropped = [s.name for s in signals
                if (s.group == "joint" and s.name not in matched)
                or (s.group in ("hand", "relative") and s.end_effector is not None
@@ -152,3 +160,55 @@ def place(model, urdf: str | os.PathLike, frames: Mapping[str, str] | None = Non
     continuous = {name: limits for name, limits in continuous_joint_limits(urdf).items()
                   if name in robot.joint_names}
     return Placement(robot, used, dropped, locked, q, continuous)
+
+
+def chosen_joint_signals(model, pin_model: pin.Model, matched: list[str], choice: str,
+                         urdf: str) -> list[str]:
+    """The joint signals to apply, of those whose joint this robot has (``matched``).
+
+    ``choice`` is ``"keep"`` (all), ``"drop"`` (none: the hands and relative signals only) or
+    joint-signal names separated by commas. Where the model records the robot it was learnt
+    on (``model.robot_``) and a kept joint's geometry differs here
+    (:func:`~oc_imitation.kinematics.embodiment.differing_joints`), one
+    :class:`~oc_imitation.exceptions.InputWarning` says so.
+
+    Raises
+    ------
+    InputError
+        A name in ``choice`` that is not a joint signal of the model.
+    """
+    if choice == "drop":
+        return []
+    if choice != "keep":
+        names = [n.strip() for n in choice.split(",") if n.strip()]
+        joint_signals = [s.name for s in model.signals_ if s.group == "joint"]
+        unknown = [n for n in names if n not in joint_signals]
+        if unknown or not names:
+            raise InputError("--joint-signals", f"{', '.join(unknown) or choice!r}: expected "
+                             f"keep, drop or joint signals of the model "
+                             f"({', '.join(joint_signals) or 'it has none'})")
+        matched = [n for n in matched if n in names]
+    differing = differing_joints(getattr(model, "robot_", {}), pin_model, matched)
+    if differing:
+        learnt_on = model.robot_.get("name") or "the robot it was learnt on"
+        warnings.warn(InputWarning(
+            f"{urdf}: joint(s) {', '.join(differing)} share their names with {learnt_on}'s, "
+            f"not their geometry: the model's joint signals are applied by name (give "
+            f"--joint-signals drop to reproduce through the hand and relative signals only)"),
+            stacklevel=2)
+    return matched
+
+
+def unplaced(imitation: Imitation, dropped: Sequence[str]) -> Imitation:
+    """``imitation`` without the ``dropped`` signals: their controller weights (constant and
+    W(t)) set to 0, so that a joint signal dropped by choice is not applied by name."""
+    cols = [k for k, s in enumerate(imitation.signals) if s.name in dropped]
+    if not cols:
+        return imitation
+    weight = np.array(imitation.control_weight, dtype=float)
+    weight[..., cols] = 0.0
+    over_time = imitation.weights_over_time
+    if over_time is not None:
+        over_time = np.array(over_time, dtype=float)
+        over_time[..., cols] = 0.0
+    return imitation._replace(control_weight=weight, weights_over_time=over_time)

@@ -22,8 +22,9 @@ CONDITION_STEPS = 30
 #: Samples solved again at once from the posture before a jump (:func:`conditioned_posture`).
 REPAIR_WINDOW = 8
 #: Largest change of the posture's step between two samples where a fold's jump is spread, as
-#: a fraction of v dt (:func:`conditioned_posture`): under the smoothing's default jerk limit
-#: j = v / dt^2 (:func:`~oc_imitation.smoothing.smooth`) a joint's velocity changes by
+#: a fraction of v dt (:func:`conditioned_posture`): under a jerk limit j = v / dt^2 (full
+#: speed within one control step; the smoothing's defaults are lower,
+#: :mod:`~oc_imitation.kinematics.limits_file`) a joint's velocity changes by
 #: Delta v in no less than 2 sqrt(Delta v / j), so by at most v / 4 within one control period;
 #: steps changing faster fall behind the samples' clock (the dispatched stream lags).
 FOLD_STEP_CHANGE = 0.25

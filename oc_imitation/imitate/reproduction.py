@@ -32,6 +32,7 @@ import numpy as np
 
 from ..control.batched import reproduce_batch
 from ..control.reproduce import Desired, Reproduction, TaskWeights, reproduce
+from .feasibility import hand_misses
 from .imitation import Imitation, desired_at
 
 
@@ -46,7 +47,8 @@ class TaskReproduction(NamedTuple):
     feasible : bool
         The constrained hand coordinates are reachable within the joint limits (see the
         module docstring): the hands-only reproduction ``reach`` stays within ``tolerance``
-        of them after the :data:`APPROACH`, and no joint limit is exceeded.
+        of them after the :data:`APPROACH`, and no joint limit is exceeded (clauses 1 and 2
+        of :mod:`.feasibility` on the controller's steps).
     weights : TaskWeights
         The weights and ranges the controller used.
     reach : Reproduction
@@ -205,8 +207,7 @@ def task_reproduction(rep: Reproduction, desired: Desired, weights: TaskWeights,
     reach = rep if reach is None else reach
     must = _constrained(weights, significant, rep.x.shape)
     after = int(np.ceil(APPROACH * len(reach.x)))
-    error = np.abs(reach.x[after:] - desired.x_d[after:])
-    feasible = (bool(np.all((error <= tolerance) | ~must[after:]))
+    feasible = (not hand_misses(reach.x, desired.x_d, must, after, tolerance).any()
                 and reach.joint_limit_violation <= 1e-9 and rep.joint_limit_violation <= 1e-9)
     arrival = _arrival(rep.x, desired.x_d, must, tolerance)
     steps = rep.H_steps
@@ -222,3 +223,14 @@ def task_reproduction(rep: Reproduction, desired: Desired, weights: TaskWeights,
             hand_error[k] = 1e3 * float(np.sqrt(np.mean(np.sum(e ** 2, axis=1))))
     return TaskReproduction(rep, desired, feasible, weights, reach, H, H_approach, arrival,
                             hand_error)
+
+
+def reach_misses(result: TaskReproduction, imitation: Imitation, tolerance: float | None = None,
+                 significant: float = 0.5) -> np.ndarray:
+    """Each hand's largest miss [m] of its constrained coordinates after the approach by the
+    motion that decides ``result.feasible`` (``result.reach``), 0 where it reaches
+    (:func:`.feasibility.hand_misses`), shape (n_end_effectors,)."""
+    tolerance = tracker_tolerance(imitation) if tolerance is None else tolerance
+    x = result.reach.x
+    must = _constrained(result.weights, significant, x.shape)
+    return hand_misses(x, result.desired.x_d, must, int(np.ceil(APPROACH * len(x))), tolerance)

@@ -1,5 +1,5 @@
 """Jerk-limited smoothing of reproduced trajectories with Ruckig, before dispatch."""
 
-from .ruckig_smooth import Smoothed, smooth
+from .ruckig_smooth import Rates, Smoothed, Timing, smooth, smooth_timed
 
-__all__ = ["Smoothed", "smooth"]
+__all__ = ["Rates", "Smoothed", "Timing", "smooth", "smooth_timed"]

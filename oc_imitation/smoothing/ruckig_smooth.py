@@ -16,6 +16,7 @@ waypoints, which need its cloud service, are never used.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
@@ -24,6 +25,7 @@ from scipy.interpolate import CubicSpline
 
 from ..exceptions import SolverError
 from ..kinematics import Robot
+from ..kinematics.limits_file import default_rates, joint_kinds
 
 
 class Smoothed(NamedTuple):
@@ -96,38 +98,86 @@ def robot_velocity(robot: Robot, trajectory: np.ndarray, rate_hz: float) -> np.n
     return v
 
 
+@dataclass(frozen=True)
+class Rates:
+    """The limits a dispatched trajectory keeps, each a float for every joint, an array of
+    shape (n,), or None for the default (:func:`smooth_timed`).
+
+    Attributes
+    ----------
+    v_max, a_max, j_max
+        Velocity [rad/s], acceleration [rad/s^2] and jerk [rad/s^3] limits (m for a prismatic
+        joint).
+    """
+
+    v_max: np.ndarray | float | None = None
+    a_max: np.ndarray | float | None = None
+    j_max: np.ndarray | float | None = None
+
+
+@dataclass(frozen=True)
+class Timing:
+    """The clock of a dispatched trajectory (:func:`smooth_timed`).
+
+    Attributes
+    ----------
+    rate_hz : float
+        Rate of the samples [Hz].
+    dispatch_hz : float
+        Output rate [Hz].
+    approach : int
+        At most this many sample intervals may be replaced by the approach (see
+        :func:`smooth_timed`); 1: follow every sample.
+    approach_min_s : float
+        The approach move lasts at least this long [s] (before ``time_scale``), e.g. to keep
+        the hands below a speed (:mod:`oc_imitation.imitate.gentle`); if > 0, it ends at
+        rest at its sample.
+    time_scale : float
+        0 < S <= 1: the whole trajectory is played S times as fast (time scaling: durations
+        / S, velocities x S, accelerations x S^2, jerks x S^3, so every limit still holds).
+    """
+
+    rate_hz: float = 15.0
+    dispatch_hz: float = 500.0
+    approach: int = 1
+    approach_min_s: float = 0.0
+    time_scale: float = 1.0
+
+
 def smooth(trajectory: np.ndarray, robot: Robot | None = None, rate_hz: float = 15.0,
            dispatch_hz: float = 500.0, v_max: np.ndarray | float | None = None,
            a_max: np.ndarray | float | None = None,
            j_max: np.ndarray | float | None = None, approach: int = 1) -> Smoothed:
+    """:func:`smooth_timed` with its settings as keywords: ``Rates(v_max, a_max, j_max)``,
+    ``Timing(rate_hz, dispatch_hz, approach)``."""
+    return smooth_timed(trajectory, robot, Rates(v_max, a_max, j_max),
+                        Timing(rate_hz, dispatch_hz, approach))
+
+
+def smooth_timed(trajectory: np.ndarray, robot: Robot | None = None,
+                 rates: Rates = Rates(), timing: Timing = Timing()) -> Smoothed:
     """Turn reproduced samples into a jerk-limited trajectory at the dispatch rate.
 
     Parameters
     ----------
     trajectory : array, shape (N, n)
-        Joint angles at ``rate_hz`` [rad], e.g. :attr:`Reproduction.theta`.
+        Joint angles at ``timing.rate_hz`` [rad], e.g. :attr:`Reproduction.theta`.
     robot : Robot, optional
-        Supplies the default ``v_max`` (its URDF velocity limits); samples on its joint
-        limits are passed at rest.
-    rate_hz : float
-        Rate of the samples [Hz].
-    dispatch_hz : float
-        Output rate [Hz].
-    v_max : float or array, shape (n,), optional
-        Velocity limits [rad/s]; default the robot's (:func:`robot_velocity`).
-    a_max : float or array, shape (n,), optional
-        Acceleration limits [rad/s^2]; default ``v_max * rate_hz`` (full speed within about
-        one sample period).
-    j_max : float or array, shape (n,), optional
-        Jerk limits [rad/s^3]; default ``a_max * rate_hz``.
-    approach : int
-        At most this many sample intervals may be replaced by the approach: one Ruckig move
-        from rest at sample 0 to sample ``k0 <= approach`` (never faster than the samples
-        there, ``k0 / rate_hz``), after which the stream follows the samples on their own
+        Supplies the default ``v_max`` (its URDF velocity limits) and the joint kinds of the
+        default ``a_max`` and ``j_max``; samples on its joint limits are passed at rest.
+    rates : Rates
+        ``v_max`` default the robot's (:func:`robot_velocity`); ``a_max`` and ``j_max``
+        default :func:`~oc_imitation.kinematics.limits_file.default_rates` (7.5 rad/s^2 and
+        3750 rad/s^3 for a revolute joint).
+    timing : Timing
+        ``approach``: one Ruckig move from rest at sample 0 to sample ``k0 <= approach``
+        (never faster than the samples there, ``k0 / rate_hz``, nor shorter than
+        ``approach_min_s``), after which the stream follows the samples on their own
         clock. A resolved-rate controller starting off its path jumps there in a step or two
         at its velocity limits, which no jerk-limited stream from rest can follow on the
         samples' clock; ``k0`` is the first whose following keeps that clock within
-        :data:`KEEP_CLOCK` (else the one that deviates least). 1: follow every sample.
+        :data:`KEEP_CLOCK` (else the one that deviates least). ``time_scale`` S then slows
+        the whole stream: it is sampled at ``dispatch_hz`` on a clock S times slower.
 
     Returns
     -------
@@ -135,16 +185,23 @@ def smooth(trajectory: np.ndarray, robot: Robot | None = None, rate_hz: float = 
         Starts and ends at rest; |velocity| <= v_max, |acceleration| <= a_max at every output
         sample, and the jerk between output samples is within j_max. With a ``robot``, the
         positions stay within its joint limits at every output sample (a segment that
-        would overshoot one is redone at rest in that joint).
+        would overshoot one is redone at rest in that joint). ``sample_times`` are on the
+        slowed clock (the samples' period there is ``1 / (rate_hz * time_scale)``).
     """
     trajectory = np.atleast_2d(np.asarray(trajectory, dtype=float))
     N, n = trajectory.shape
-    if robot is None and v_max is None:
+    rate_hz, dispatch_hz, scale = timing.rate_hz, timing.dispatch_hz, timing.time_scale
+    if not (np.isfinite(scale) and 0.0 < scale <= 1.0):
+        raise ValueError(f"time_scale must be in (0, 1], got {scale}")
+    if robot is None and rates.v_max is None:
         raise ValueError("give v_max or a robot whose velocity limits to use")
-    v_max = _limit(v_max, robot_velocity(robot, trajectory, rate_hz) if robot is not None
+    v_max = _limit(rates.v_max, robot_velocity(robot, trajectory, rate_hz) if robot is not None
                    else 0.0, n, "v_max")
-    a_max = _limit(a_max, v_max * rate_hz, n, "a_max")
-    j_max = _limit(j_max, a_max * rate_hz, n, "j_max")
+    kinds = (joint_kinds(robot.model, robot.joint_names) if robot is not None
+             else ["revolute"] * n)
+    a_default, j_default = default_rates(kinds)
+    a_max = _limit(rates.a_max, a_default, n, "a_max")
+    j_max = _limit(rates.j_max, j_default, n, "j_max")
     period = 1.0 / rate_hz
 
     nominal = np.arange(N) * period
@@ -163,9 +220,11 @@ def smooth(trajectory: np.ndarray, robot: Robot | None = None, rate_hz: float = 
         return Smoothed(np.zeros(1), trajectory.copy(), np.zeros((1, n)), np.zeros((1, n)),
                         0.0, np.zeros(1), 1, v_max, a_max, j_max)
     best: tuple[float, int] | None = None
-    for k0 in range(1, max(1, min(int(approach), N - 1)) + 1):
+    least = float(timing.approach_min_s)
+    for k0 in range(1, max(1, min(int(timing.approach), N - 1)) + 1):
         followed = np.r_[0, k0:N]
-        segments, starts = _chain(otg, inp, trajectory, target_v, target_a, followed, period)
+        segments, starts = _chain(otg, inp, trajectory, (target_v, target_a), followed,
+                                  period, least)
         deviation = _deviation(segments, starts, trajectory, followed, period)
         if best is None or deviation < best[0]:
             best = (deviation, k0)
@@ -175,10 +234,13 @@ def smooth(trajectory: np.ndarray, robot: Robot | None = None, rate_hz: float = 
     k0 = best[1]
     followed = np.r_[0, k0:N]
     for _ in range(REST_PASSES):
-        segments, starts = _chain(otg, inp, trajectory, target_v, target_a, followed, period)
-        # A uniform grid that reaches the end (after it the trajectory rests on the last sample).
-        t = np.arange(int(np.ceil(starts[-1] * dispatch_hz - 1e-9)) + 1) / dispatch_hz
-        position, velocity, acceleration = _sample(segments, starts, trajectory[0], t)
+        segments, starts = _chain(otg, inp, trajectory, (target_v, target_a), followed,
+                                  period, least)
+        # A uniform grid that reaches the end (after it the trajectory rests on the last
+        # sample), on the clock slowed by the time scale.
+        t = np.arange(int(np.ceil(starts[-1] / scale * dispatch_hz - 1e-9)) + 1) / dispatch_hz
+        position, velocity, acceleration = _sample(segments, starts, trajectory[0], t * scale)
+        velocity, acceleration = velocity * scale, acceleration * scale ** 2
         if robot is None:
             break
         outside = (position < robot.lower - LIMIT_SLACK) | (position > robot.upper + LIMIT_SLACK)
@@ -192,7 +254,7 @@ def smooth(trajectory: np.ndarray, robot: Robot | None = None, rate_hz: float = 
             target_v[sample, joints] = 0.0
             target_a[sample, joints] = 0.0
     sample_times = np.full(N, np.nan)
-    sample_times[followed] = starts
+    sample_times[followed] = starts / scale
     return Smoothed(t, position, velocity, acceleration,
                     _deviation(segments, starts, trajectory, followed, period), sample_times,
                     k0, v_max, a_max, j_max)
@@ -222,31 +284,39 @@ def _calculate(otg: Ruckig, inp: InputParameter, segment: Trajectory) -> Result 
         return None
 
 
-def _chain(otg: Ruckig, inp: InputParameter, trajectory: np.ndarray, target_v: np.ndarray,
-           target_a: np.ndarray, followed: np.ndarray,
-           period: float) -> tuple[list[Trajectory], np.ndarray]:
+def _chain(otg: Ruckig, inp: InputParameter, trajectory: np.ndarray,
+           targets: tuple[np.ndarray, np.ndarray], followed: np.ndarray,
+           period: float, least: float = 0.0) -> tuple[list[Trajectory], np.ndarray]:
     """One Ruckig state-to-state segment towards each of the ``followed`` samples after the
-    first, from rest at it, and when the stream passes each of them [s].
+    first, from rest at it, and when the stream passes each of them [s]; ``targets`` are
+    the velocities and accelerations to pass the samples with (changed in place where
+    Ruckig finds no profile to one).
 
-    The first segment (the approach) lasts at least as long as the samples it spans; each
+    The first segment (the approach) lasts at least as long as the samples it spans and at
+    least ``least`` [s] (then it ends at rest); each
     later one ends no earlier than its sample's time on the samples' clock from the end of
     the approach, and as early as the limits allow when the stream is behind that clock,
     so a lag caught in one segment is made up in the next ones instead of carried to the end.
     """
     n = trajectory.shape[1]
+    target_v, target_a = targets
     segments: list[Trajectory] = []
     starts = np.zeros(len(followed))
     state = (trajectory[0], np.zeros(n), np.zeros(n))
     for i in range(1, len(followed)):
         k = followed[i]
         if i == 1:
-            inp.minimum_duration = k * period
+            inp.minimum_duration = max(k * period, least)
         else:
             due = starts[1] + (k - followed[1]) * period - starts[i - 1]
             inp.minimum_duration = due if due > 1e-9 else None
         inp.current_position, inp.current_velocity, inp.current_acceleration = state
-        inp.target_position, inp.target_velocity = trajectory[k], target_v[k]
-        inp.target_acceleration = target_a[k]
+        # a stretched approach ends at rest: towards a moving state over a long time, Ruckig
+        # swings the joints out and back, faster than the move itself needs
+        rest = i == 1 and least > 0
+        inp.target_position = trajectory[k]
+        inp.target_velocity = np.zeros(n) if rest else target_v[k]
+        inp.target_acceleration = np.zeros(n) if rest else target_a[k]
         segment = Trajectory(n)
         result = _calculate(otg, inp, segment)
         if result not in _DONE:
@@ -272,7 +342,7 @@ def _chain(otg: Ruckig, inp: InputParameter, trajectory: np.ndarray, target_v: n
                               f"({result or 'Ruckig error'})", step=int(k))
         segments.append(segment)
         starts[i] = starts[i - 1] + segment.duration
-        state = (trajectory[k], target_v[k], target_a[k])
+        state = (trajectory[k], np.asarray(inp.target_velocity), np.asarray(inp.target_acceleration))
     return segments, starts
 
 

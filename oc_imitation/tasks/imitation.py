@@ -107,6 +107,8 @@ def learn_task(config: TaskConfig, folder: str | os.PathLike | None = None,
         demos = load_demo_folder(folder)
     if progress is not None:
         progress(f"[{config.name}] learning (HMMs, BIC over up to {MAX_STATES} states)")
+    demonstrator = config.simulator.params.demonstrator
     model = TaskModel(max_states=MAX_STATES, random_state=seed,
-                      weights=config.reproduction.weights).fit(demos)
+                      weights=config.reproduction.weights,
+                      robot=str(config.urdf if demonstrator is None else demonstrator)).fit(demos)
     return Learnt(config, demos, model, task_imitation(config, model))
