@@ -56,6 +56,28 @@ def read_toml(path: str | os.PathLike, error: type[InputError] = InputError) -> 
         raise error(path, f"cannot read file ({exc.strerror})") from None
 
 
+def read_small_text(path: str | os.PathLike, max_bytes: int, what: str) -> str:
+    """The UTF-8 text of a file the user named, refused unread beyond ``max_bytes``.
+
+    Raises
+    ------
+    InputError
+        Naming the file: it is missing, larger than ``max_bytes``, or not UTF-8 text;
+        ``what`` names the kind of file expected.
+    """
+    source, p = os.fspath(path), Path(path)
+    if not p.is_file():
+        raise InputError(source, f"{what} not found")
+    if p.stat().st_size > max_bytes:
+        raise InputError(source, f"larger than {max_bytes} bytes: not a {what}")
+    try:
+        return p.read_text(encoding="utf-8")
+    except UnicodeDecodeError:
+        raise InputError(source, "not UTF-8 text") from None
+    except OSError as exc:
+        raise InputError(source, f"cannot read file ({exc.strerror})") from None
+
+
 def _lock(fd: int) -> None:
     """Mark a temporary file or folder as in use until ``fd`` is closed (or the process dies)."""
     if fcntl is not None:

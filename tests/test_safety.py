@@ -340,3 +340,65 @@ def test_a_ur5_model_on_a_ur10_drops_its_joint_signals_and_keeps_its_hand_path(
     assert not {"shoulder_pan_joint", "elbow_joint"} & set(kept["dropped_signals"])
     assert not kept["feasible"] and any(r.startswith("the stream lags")
                                         for r in kept["infeasible_because"])
+
+
+def test_a_prismatic_joint_is_in_m_with_its_own_default_limits(tmp_path) -> None:
+    """A lifting column (prismatic) and a revolute joint: their kinds and units, and the
+    stream's default acceleration and jerk limits by kind (m/s^2 and m/s^3 for the column)."""
+    from oc_imitation.kinematics.limits_file import (PRISMATIC_ACCELERATION, PRISMATIC_JERK,
+                                                     REVOLUTE_ACCELERATION, REVOLUTE_JERK,
+                                                     UNITS, joint_kinds)
+    from oc_imitation.kinematics.robot import Robot
+    from oc_imitation.smoothing import smooth
+
+    urdf = tmp_path / "lift.urdf"
+    urdf.write_text("""<robot name="lift"><link name="base"/><link name="a"/><link name="hand"/>
+<joint name="torso" type="prismatic"><parent link="base"/><child link="a"/><axis xyz="0 0 1"/>
+<limit lower="0" upper="0.35" effort="1" velocity="0.07"/></joint>
+<joint name="arm" type="revolute"><parent link="a"/><child link="hand"/><origin xyz="0.3 0 0"/>
+<axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint></robot>""")
+    robot = Robot.from_urdf(urdf, ["hand"])
+    kinds = joint_kinds(robot.model, robot.joint_names)
+    assert kinds == ["prismatic", "revolute"] and [UNITS[k] for k in kinds] == ["m", "rad"]
+    u = np.linspace(0.0, 1.0, 30)[:, None]
+    out = smooth(np.column_stack([0.1 + 0.05 * u, 0.2 * u]), robot)
+    np.testing.assert_array_equal(out.a_max, [PRISMATIC_ACCELERATION, REVOLUTE_ACCELERATION])
+    np.testing.assert_array_equal(out.j_max, [PRISMATIC_JERK, REVOLUTE_JERK])
+
+
+@pytest.mark.parametrize("text, says", [
+    ("joint_limits: [1, 2", "not YAML"),
+    ("a: 1\n", "no 'joint_limits' mapping"),
+    ("joint_limits:\n  j1: {has_velocity_limits: true, max_velocity: -1}\n",
+     "joint_limits.j1.max_velocity"),
+    ("joint_limits:\n  j1: {has_acceleration_limits: true, max_acceleration: .nan}\n",
+     "joint_limits.j1.max_acceleration"),
+])
+def test_a_bad_limits_file_is_named_with_its_problem(tmp_path, text, says) -> None:
+    from oc_imitation.exceptions import InputError
+    from oc_imitation.kinematics.limits_file import read_joint_limits
+
+    path = tmp_path / "joint_limits.yaml"
+    path.write_text(text)
+    with pytest.raises(InputError, match=says) as err:
+        read_joint_limits(path)
+    assert str(path) in str(err.value)
+
+
+@pytest.mark.parametrize("name, text, says", [
+    ("s.json", "[1, 2]", "one JSON object"),
+    ("s.json", '{"j1": "fast"}', "j1: 'fast' is not a number"),
+    ("s.json", '{"j1": NaN}', "finite number"),
+    ("s.csv", "j1,j2\n", "a header row of joint names and a row of values"),
+    ("s.csv", "j1,j2\n0.1\n", "the last row has 1 values for 2 columns"),
+    ("s.yaml", "j1: 0.1", "is .json"),
+])
+def test_a_bad_posture_file_is_named_with_its_problem(tmp_path, name, text, says) -> None:
+    from oc_imitation.exceptions import InputError
+    from oc_imitation.kinematics.start_file import read_start_posture
+
+    path = tmp_path / name
+    path.write_text(text)
+    with pytest.raises(InputError, match=says) as err:
+        read_start_posture(path)
+    assert str(path) in str(err.value)

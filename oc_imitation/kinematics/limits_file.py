@@ -19,12 +19,12 @@ import math
 import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 
 from ..exceptions import InputError
+from ..fileio import read_small_text
 
 #: Default acceleration limit of a revolute joint [rad/s^2] (Franka Panda, joint 2).
 REVOLUTE_ACCELERATION = 7.5
@@ -100,14 +100,10 @@ def read_joint_limits(path: str | os.PathLike) -> JointLimits:
     import yaml  # PyYAML, only when a limits file is given
 
     source = os.fspath(path)
-    p = Path(path)
-    if not p.is_file():
-        raise InputError(source, "limits file not found")
-    if p.stat().st_size > MAX_FILE_BYTES:
-        raise InputError(source, f"larger than {MAX_FILE_BYTES} bytes: not a joint_limits.yaml")
+    text = read_small_text(path, MAX_FILE_BYTES, "joint_limits.yaml")
     try:
-        doc = yaml.safe_load(p.read_text(encoding="utf-8"))
-    except (yaml.YAMLError, UnicodeDecodeError) as exc:
+        doc = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
         raise InputError(source, f"not YAML ({str(exc).splitlines()[0]})") from None
     table = doc.get("joint_limits") if isinstance(doc, dict) else None
     if not isinstance(table, dict) or not table:

@@ -19,6 +19,7 @@ import os
 from pathlib import Path
 
 from ..exceptions import InputError
+from ..fileio import read_small_text
 
 #: Largest size of a posture file read [bytes].
 MAX_FILE_BYTES = 16 << 20
@@ -47,19 +48,11 @@ def read_start_posture(path: str | os.PathLike) -> dict[str, float]:
         that is not a finite number; the message names the file.
     """
     source = os.fspath(path)
-    p = Path(path)
-    if not p.is_file():
-        raise InputError(source, "posture file not found")
-    if p.stat().st_size > MAX_FILE_BYTES:
-        raise InputError(source, f"larger than {MAX_FILE_BYTES} bytes: not a posture file")
-    suffix = p.suffix.lower()
+    suffix = Path(path).suffix.lower()
     if suffix not in (".json", ".csv"):
         raise InputError(source, "a posture file is .json ({joint: rad}) or .csv (a header of "
                          "joint names and a row of values)")
-    try:
-        text = p.read_text(encoding="utf-8")
-    except UnicodeDecodeError:
-        raise InputError(source, "not UTF-8 text") from None
+    text = read_small_text(path, MAX_FILE_BYTES, "posture file")
     return _from_json(text, source) if suffix == ".json" else _from_csv(text, source)
 
 
