@@ -16,6 +16,8 @@ from typing import TYPE_CHECKING, NamedTuple
 from .export.ros2 import JointTrajectory
 
 if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
+
     from .model import TaskModel
     from .simulate import Simulation, SimulationSettings
 
@@ -42,7 +44,7 @@ class Deployment(NamedTuple):
 
 
 def deploy(model: TaskModel | str | os.PathLike, urdf: str | os.PathLike, frames: Mapping[str, str] | None = None,
-           objects: Mapping[str, object] | None = None,
+           objects: Mapping[str, ArrayLike] | None = None,
            simulation: SimulationSettings | None = None) -> Deployment:
     """Reproduce a learnt model on a robot and, if asked, simulate the result.
 
