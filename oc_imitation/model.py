@@ -3,7 +3,9 @@
 :class:`TaskModel` chains preprocessing (left-right HMM, d_i of Eq. 2, f of Fig. 6, drop
 f < 0.1), encoding (fully-connected HMM chosen by BIC, Eq. 3, on the gesture space of
 :mod:`oc_imitation.encoding.space`), recognition (forward
-algorithm), retrieval (Viterbi + key-points + PCHIP, Fig. 9) and the weights w_i = f(d_i) of
+algorithm), retrieval (the demonstrations' mean in aligned time,
+:mod:`oc_imitation.encoding.aligned`, or the paper's Viterbi + key-points + PCHIP of Fig. 9)
+and the weights w_i = f(d_i) of
 Eq. 5, and saves it all to one versioned, checksummed file.
 """
 
@@ -22,7 +24,8 @@ from .encoding.hmm import select_by_bic
 from .encoding.belongs import (PREDICTION_LEVEL, belongs_threshold, leave_one_out_scores,
                                offset_spread_ratio, offset_threshold)
 from .encoding.recognition import fit_complement, fit_recognizer, log_likelihood
-from .encoding.retrieval import (generalised_trajectory, reference_demonstration,
+from .encoding.aligned import aligned_mean
+from .encoding.retrieval import (RETRIEVALS, generalised_trajectory, reference_demonstration,
                                  viterbi_keypoints)
 from .encoding.space import fit_gesture_space, state_means, state_posteriors
 from .exceptions import DemonstrationError
@@ -33,7 +36,7 @@ from .metric.weights import (ABSOLUTE, descriptions, representations,
 from .modelfields import load_model, save_model
 from .preprocessing.hmmlearn_compat import single_threaded
 from .preprocessing.noise import noise_variance
-from .preprocessing.timenorm import normalised_time, resample, resampled_stack
+from .preprocessing.timenorm import normalised_time, resample
 from .preprocessing.transfer import DEFAULT_CUTOFF_FRACTION
 from .preprocessing.variability import (MAX_STATES, hmm_variability, left_right_states,
                                         naive_variability)
@@ -135,6 +138,12 @@ class TaskModel(BaseEstimator):
         What the controller weighs by: the constant w_i of Eq. 5 (the paper, the default) or
         W(t) (:mod:`oc_imitation.metric.timevarying`). With ``"time-varying"`` a signal is
         kept (encoded) when it matters in at least one phase; both are always reported.
+    retrieval : {"aligned", "keypoints"}
+        The generalised trajectory every reproduction follows: the demonstrations' mean in
+        aligned time, smoothed at the scale they support (:mod:`~.encoding.aligned`, the
+        default), or the paper's key-points of one Viterbi path joined by PCHIP (Fig. 9,
+        :mod:`~.encoding.retrieval`). Either runs on the time W(t)'s phases are cut on with
+        ``weights="time-varying"``.
 
     Attributes
     ----------
@@ -216,6 +225,11 @@ class TaskModel(BaseEstimator):
         Sampling rate of the demonstrations [Hz].
     duration_ : float
         Mean duration of the demonstrations [s].
+    mean_curve_ : array, shape (n_curve, n_signals)
+        The demonstrations' mean in aligned time, smoothed
+        (:func:`~oc_imitation.encoding.aligned.aligned_mean`), signal units, on the
+        normalised time of W(t)'s reference demonstration: the retrieved trajectory of every
+        signal with ``retrieval="aligned"``, of the dropped ones with ``"keypoints"``.
     keypoints_ : list of one KeyPoints
         Key-points of the reference demonstration's Viterbi path (the one the HMM explains
         best, :func:`~oc_imitation.encoding.retrieval.reference_demonstration`); retrieval
@@ -225,7 +239,8 @@ class TaskModel(BaseEstimator):
     def __init__(self, max_states: int = 20, n_restarts: int = 2, random_state: int | None = 0,
                  cutoff_fraction: float = DEFAULT_CUTOFF_FRACTION,
                  preprocess_states: int = MAX_STATES, preprocess_iter: int = 2,
-                 bic_patience: int | None = 3, weights: str = "constant"):
+                 bic_patience: int | None = 3, weights: str = "constant",
+                 retrieval: str = "aligned"):
         self.max_states = max_states
         self.n_restarts = n_restarts
         self.random_state = random_state
@@ -234,6 +249,7 @@ class TaskModel(BaseEstimator):
         self.preprocess_iter = preprocess_iter
         self.bic_patience = bic_patience
         self.weights = weights
+        self.retrieval = retrieval
 
     def fit(self, demo_set: DemonstrationSet, y: None = None) -> TaskModel:
         """Learn weights, the BIC-chosen HMM, the recognition threshold and key-points.
@@ -252,6 +268,8 @@ class TaskModel(BaseEstimator):
     def _fit(self, demo_set: DemonstrationSet) -> TaskModel:
         if self.weights not in WEIGHT_MODES:
             raise ValueError(f"weights must be one of {WEIGHT_MODES}, got {self.weights!r}")
+        if self.retrieval not in RETRIEVALS:
+            raise ValueError(f"retrieval must be one of {RETRIEVALS}, got {self.retrieval!r}")
         _check_set(demo_set)
         self.signals_ = tuple(demo_set.signals)
         self.end_effectors_ = end_effectors(self.signals_)
@@ -313,7 +331,10 @@ class TaskModel(BaseEstimator):
         self.phase_means_ = phase_means(phases, all_demos)
         self.phase_covariances_ = phase_covariance(all_demos, phases.labels,
                                                    len(phases.samples))
-        self.mean_curve_ = resampled_stack([d.values for d in demo_set.demos]).mean(axis=0)
+        # the warps are smoothed over one phase: W(t) cannot resolve a faster change
+        self.mean_curve_ = aligned_mean(all_demos, variability.scaling, phases.reference,
+                                        len(all_demos[phases.reference]) / len(phases.samples),
+                                        self.kept_).values
         return self
 
     def _check_fitted(self) -> None:
@@ -369,12 +390,14 @@ class TaskModel(BaseEstimator):
         return bool(score.shape >= self.threshold_ and score.offset >= self.offset_threshold_)
 
     def retrieve(self, n_samples: int) -> np.ndarray:
-        """Generalised trajectory of every signal, time-normalised (Fig. 9).
+        """Generalised trajectory of every signal, time-normalised.
 
-        Kept signals come from the HMM (Viterbi, key-points, PCHIP); dropped ones from the
-        time-normalised mean of the demonstrations, since the controller needs a target for
-        every joint and coordinate even at weight 0. With ``weights="time-varying"`` the
-        kept signals are interpolated through the phases of the left-right HMM that W(t) is
+        With ``retrieval="aligned"`` every signal is ``mean_curve_``, the demonstrations'
+        mean in aligned time (:mod:`~.encoding.aligned`), resampled. With ``"keypoints"``
+        (Fig. 9) the kept signals come from the HMM (Viterbi, key-points, PCHIP) and the
+        dropped ones from ``mean_curve_``, since the controller needs a target for every
+        joint and coordinate even at weight 0; with ``weights="time-varying"`` the kept
+        signals are then interpolated through the phases of the left-right HMM that W(t) is
         measured on (:mod:`~.metric.timevarying`), not the fully-connected HMM's states.
 
         Returns
@@ -383,6 +406,8 @@ class TaskModel(BaseEstimator):
         """
         self._check_fitted()
         out = resample(self.mean_curve_, n_samples)
+        if self.retrieval == "aligned":
+            return out
         if self.weights == "time-varying":
             out[:, self.kept_] = generalised_trajectory(self.phase_means_[:, self.kept_],
                                                         self.phase_keypoints_, n_samples)

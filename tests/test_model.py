@@ -18,6 +18,7 @@ from oc_imitation.exceptions import DemonstrationError, ModelFileError
 from oc_imitation.modelfields import DIMENSIONS, FIELDS
 from oc_imitation.modelfile import VERSION, read_model_file, write_model_file
 from oc_imitation.preprocessing.timenorm import resampled_stack
+from oc_imitation.preprocessing.variability import hmm_variability
 
 
 @pytest.fixture(scope="module")
@@ -43,12 +44,14 @@ def test_retrieve_covers_every_signal(fitted):
     traj = m.retrieve(n)
     assert traj.shape == (n, len(NAMES)) and np.all(np.isfinite(traj))
     mean = resampled_stack([d.values for d in ds.demos], n).mean(axis=0)
-    # Dropped signals follow the time-normalised mean; kept ones are regenerated from one
-    # Viterbi path, the reference demonstration's, so they follow that demonstration's timing.
+    # Dropped signals (pure noise) are averaged along the kept signals' alignment and smoothed:
+    # far less noisy than the clock-time mean of the demonstrations; kept ones follow the
+    # timing of the reference demonstration W(t)'s phases are cut on.
     rnd = [NAMES.index("rnd_a"), NAMES.index("rnd_b")]
-    np.testing.assert_allclose(traj[:, rnd], mean[:, rnd], atol=1e-12)
+    assert np.all(traj[:, rnd].std(axis=0) < 0.5 * mean[:, rnd].std(axis=0))
     demos = resampled_stack([d.values for d in ds.demos], n)
-    ref = reference_demonstration(m.hmm_, m.space_, [d.values[:, m.kept_] for d in ds.demos])
+    lr = hmm_variability(ds, m.preprocess_states, m.preprocess_iter)
+    ref = reference_demonstration(lr.hmm, lr.scaling, [d.values for d in ds.demos])
     rmse = np.sqrt(np.mean((traj[:, :2] - demos[ref][:, :2]) ** 2))
     assert rmse < 0.4 * np.std(demos[ref][:, :2])
     # ... and the invariant curves' shape: every point near the unwarped curve

@@ -31,6 +31,10 @@ from ..preprocessing.timenorm import normalised_time
 from .recognition import per_sample_log_likelihood
 from .space import GestureSpace
 
+#: :class:`~oc_imitation.model.TaskModel`'s retrievals: the demonstrations' mean in aligned
+#: time (:mod:`.aligned`) or this module's key-points and PCHIP (the paper's Fig. 9).
+RETRIEVALS = ("aligned", "keypoints")
+
 
 class KeyPoints(NamedTuple):
     """Key-points of one Viterbi path.
