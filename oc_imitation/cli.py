@@ -77,6 +77,10 @@ def _learn_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--weights", choices=("constant", "time-varying"), default="constant",
                    help="constant (Eq. 5, default): encode the signals whose weight is >= 0.1; "
                    "time-varying: also those that matter in one phase only, and reproduce by W(t)")
+    p.add_argument("--retrieval", choices=("aligned", "keypoints"), default="aligned",
+                   help="the path reproductions follow: aligned (default), the demonstrations' "
+                   "mean in aligned time; keypoints, the paper's key-points of one Viterbi path "
+                   "joined by PCHIP (Fig. 9)")
 
 
 def _seed(text: str) -> int:
@@ -109,7 +113,7 @@ def _cmd_learn(args: argparse.Namespace) -> int:
     from .model import TaskModel  # hmmlearn loads only once the data is known to be good
 
     model = TaskModel(max_states=args.max_states, random_state=args.seed,
-                      weights=args.weights).fit(demo_set)
+                      weights=args.weights, retrieval=args.retrieval).fit(demo_set)
     model.save(args.out)
     print(f"{args.out}: {int(model.kept_.sum())}/{len(model.signals_)} signals kept, "
           f"{model.n_states_} states")

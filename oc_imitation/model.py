@@ -474,6 +474,9 @@ class TaskModel(BaseEstimator):
         """The ``inspect --json`` object."""
         self._check_fitted()
         W = self.retrieve_weights(WEIGHTS_OVER_TIME_POINTS)
+        # the retrieved path at the demonstrations' rate over their mean duration
+        n = max(2, int(round(self.duration_ * self.rate_hz_)) + 1)
+        path = self.retrieve(n)
         return {
             "signals": [{"name": s.name, "group": s.group, "variability": float(d),
                          "variability_naive": float(dn) if np.isfinite(dn) else None,
@@ -501,6 +504,10 @@ class TaskModel(BaseEstimator):
                 # phases too short to measure use the constant weight of Eq. 5
                 "phases_with_constant_weight": [int(k) for k in
                                                 np.flatnonzero(~self.state_measured_)]},
+            "retrieval": self.retrieval,
+            "retrieved": {"t": [round(float(t), 6) for t in np.arange(n) / self.rate_hz_],
+                          "signals": {s.name: [float(v) for v in path[:, i]]
+                                      for i, s in enumerate(self.signals_)}},
             "end_effectors": list(self.end_effectors_),
             "objects": {name: [float(a) if np.isfinite(a) else None for a in p]
                         for name, p in self.objects_.items()},

@@ -157,14 +157,13 @@ def cross_validated_width(parts: np.ndarray, scale: np.ndarray) -> np.ndarray:
     array, shape (n_signals,)
         Windows [samples] for :func:`smooth`.
     """
-    J = len(parts)
-    total = parts.sum(axis=0)
-    error = np.zeros((len(WIDTHS), parts.shape[2]))
-    for j in range(J):
-        others = (total - parts[j]) / (J - 1)
-        for i, w in enumerate(WIDTHS):
-            smoothed = smooth(others, np.full(parts.shape[2], w))
-            error[i] += np.mean(((smoothed - parts[j]) / scale) ** 2, axis=0)
+    J, n, D = parts.shape
+    error = np.zeros((len(WIDTHS), D))
+    flat = np.moveaxis(parts, 0, 1).reshape(n, J * D)  # the filter is linear: smooth each once
+    for i, w in enumerate(WIDTHS):
+        smoothed = np.moveaxis(smooth(flat, np.full(J * D, w)).reshape(n, J, D), 1, 0)
+        others = (smoothed.sum(axis=0) - smoothed) / (J - 1)
+        error[i] = np.mean(((others - parts) / scale) ** 2, axis=(0, 1))
     return WIDTHS[np.argmin(error, axis=0)]  # the first (narrowest) of equal errors
 
 
