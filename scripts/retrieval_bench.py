@@ -5,7 +5,7 @@ Usage: ``python scripts/retrieval_bench.py [--seeds N] [--task-seeds M] [--out P
 docs/retrieval.md from a saved result. Needs the ``test`` extra (tslearn).
 
 1. **Known path** (:mod:`oc_imitation.tasks.known_path`), at 1, 3 and 10 mm of noise and
-   seeds 0 .. N-1 (default 10): the RMS distance to the true path after DTW alignment, and the
+   seeds 0 .. N-1 (default 8): the RMS distance to the true path after DTW alignment, and the
    circle's radius and the lift's height kept, of ``TaskModel``'s two retrievals
    (``aligned``, ``keypoints``), of DTW barycentre averaging (tslearn, initialised on the
    clock-time mean, as long as the demonstrations' mean length) and of the clock-time mean
@@ -123,7 +123,7 @@ def markdown(result: dict) -> str:
 def main(argv: list[str] | None = None) -> int:
     """Run the benchmark (or print a saved result's tables); the exit code."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--seeds", type=int, default=10)
+    parser.add_argument("--seeds", type=int, default=8)
     parser.add_argument("--task-seeds", type=int, default=5)
     parser.add_argument("--out", default="docs/retrieval.json")
     parser.add_argument("--markdown", metavar="RESULT.json",

@@ -196,3 +196,11 @@ def test_degenerate_demonstrations_give_a_finite_path():
     path = model.retrieve(5)
     assert np.all(np.isfinite(path))
     np.testing.assert_allclose(path[:, 1], 2.0, atol=1e-9)
+
+
+def test_bic_skips_a_candidate_whose_covariance_floors_to_singular():
+    """On these demonstrations one BIC candidate's fitted covariance is singular once floored;
+    BIC leaves it out, as Baum-Welch's own failures, and the model is learnt."""
+    known = known_path_set(SHAPE, 0.001, 1)
+    model = TaskModel(random_state=1).fit(known.demos)
+    assert np.all(np.isfinite(model.retrieve(50)))

@@ -223,8 +223,11 @@ def select_by_bic(X: np.ndarray, lengths: list[int], scaling: Scaling | GestureS
         for r in range(n_restarts if K > 1 else 1):
             hmm = fit_full_hmm(Z, lengths, K, None if r == 0 else rng)
             if _finite(hmm):
-                with quiet_em():
-                    fits.append((float(hmm.bic(Z, lengths) - 2.0 * log_jac), hmm))
+                try:
+                    with quiet_em():
+                        fits.append((float(hmm.bic(Z, lengths) - 2.0 * log_jac), hmm))
+                except ValueError:  # a covariance that floors to singular (see baum_welch)
+                    continue
         if not fits:
             continue
         bic[K], hmm = min(fits, key=lambda f: f[0])  # for one K: the most likely fit
