@@ -204,3 +204,24 @@ def test_bic_skips_a_candidate_whose_covariance_floors_to_singular():
     known = known_path_set(SHAPE, 0.001, 1)
     model = TaskModel(random_state=1).fit(known.demos)
     assert np.all(np.isfinite(model.retrieve(50)))
+
+
+def test_docs_tables_are_the_recorded_bench_run():
+    """docs/retrieval.md's tables are scripts/retrieval_bench.py's of docs/retrieval.json, and
+    in that run the aligned retrieval is on average at least as close as DBA and the
+    clock-time mean at every noise level, and in every seed from 3 mm on."""
+    import sys
+
+    from tests.support import REPO
+    sys.path.insert(0, str(REPO / "scripts"))
+    try:
+        from retrieval_bench import markdown
+    finally:
+        sys.path.pop(0)
+    result = json.loads((REPO / "docs" / "retrieval.json").read_text())
+    assert markdown(result) in (REPO / "docs" / "retrieval.md").read_text()
+    rms = {(r["noise_mm"], r["method"]): r["rms_mm"] for r in result["known_path"]}
+    for row in result["known_path"]:
+        if row["method"] in ("dba", "clock mean"):
+            assert rms[row["noise_mm"], "aligned"] <= row["rms_mm"], row
+            assert row["noise_mm"] < 3 or row["aligned_at_most"] == row["of"], row

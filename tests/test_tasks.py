@@ -111,10 +111,9 @@ def test_fondue_reproduction_stirs(learnt):
     turns, radius = config.simulator.params.turns, config.simulator.params.radius
     names = list(imitation.names)
     rel = imitation.retrieved[:, [names.index(f"r_hand_rel_{a}") for a in "xy"]]
-    # half the diameter at least: the tracker's 10 mm noise on a 20 mm circle is averaged into
-    # the HMM's states and flattens the retrieved circle (53 % of the diameter at seed 3)
+    # the retrieved stir keeps the demonstrated circle's size (docs/retrieval.md)
     for axis in rel.T:
-        assert np.ptp(axis) > 0.45 * 2 * radius
+        assert np.ptp(axis) > 0.8 * 2 * radius
         assert _crossings(axis) >= 2 * turns - 1
     pan = np.asarray(config.task_object.position)
     rep = reproduce_at(imitation, pan)
@@ -130,7 +129,7 @@ def test_hammer_reproduction_strikes(learnt):
     config, _, imitation = learnt("hammer-static")
     lift, strikes = config.simulator.params.lift, config.simulator.params.strikes
     z = imitation.retrieved[:, list(imitation.names).index("r_hand_rel_z")]
-    assert np.ptp(z) > 0.45 * lift  # 58 % at seed 5, flattened by the tracker's noise
+    assert np.ptp(z) > 0.8 * lift  # the demonstrated lift, kept (docs/retrieval.md)
     assert _crossings(z) >= 2 * strikes - 1
 
 
