@@ -93,7 +93,9 @@ def smooth(values: np.ndarray, width: np.ndarray) -> np.ndarray:
     A Savitzky-Golay filter (scipy): the least-squares polynomial of degree
     :data:`POLYORDER` over a window of ``width`` samples (odd; <= POLYORDER: none),
     which follows a corner or a peak that a moving average of the same window would cut.
-    Windows longer than the curve are shortened to it.
+    The ends are extended by their value (``mode="nearest"``): a degree-5 polynomial fitted
+    to a noisy window and evaluated at its edge swings by several times the noise. Windows
+    longer than the curve are shortened to it.
     """
     out = np.array(values, dtype=float)
     n = len(out)
@@ -101,7 +103,7 @@ def smooth(values: np.ndarray, width: np.ndarray) -> np.ndarray:
         window = int(min(w, n if n % 2 else n - 1))
         if window > POLYORDER:
             cols = width == w
-            out[:, cols] = savgol_filter(out[:, cols], window, POLYORDER, axis=0, mode="interp")
+            out[:, cols] = savgol_filter(out[:, cols], window, POLYORDER, axis=0, mode="nearest")
     return out
 
 
