@@ -87,6 +87,10 @@ def _learn_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--robot", metavar="URDF", help="the robot the demonstrations were recorded "
                    "on (its joints named as the joint signals): the model records it, so that "
                    "reproduce can tell a robot whose same-named joints differ")
+    p.add_argument("--retrieval", choices=("aligned", "keypoints"), default="aligned",
+                   help="the path reproductions follow: aligned (default), the demonstrations' "
+                   "mean in aligned time; keypoints, the paper's key-points of one Viterbi path "
+                   "joined by PCHIP (Fig. 9)")
 
 
 def _seed(text: str) -> int:
@@ -120,7 +124,7 @@ def _cmd_learn(args: argparse.Namespace) -> int:
     from .model import TaskModel  # hmmlearn loads only once the data is known to be good
 
     model = TaskModel(max_states=args.max_states, random_state=args.seed,
-                      weights=args.weights,
+                      weights=args.weights, retrieval=args.retrieval,
                       robot=str(_robot_urdf(args.robot)) if args.robot else None).fit(demo_set)
     model.save(args.out)
     print(f"{args.out}: {int(model.kept_.sum())}/{len(model.signals_)} signals kept, "
