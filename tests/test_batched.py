@@ -7,7 +7,8 @@ import pytest
 
 from oc_imitation import reproduce
 from oc_imitation.control import Desired, TaskWeights
-from oc_imitation.control.batched import box_qp_active_set, box_qp_guess, reproduce_batch
+from oc_imitation.control.box_qp import box_qp_active_set, box_qp_guess
+from oc_imitation.control.reproduce import reproduce_batch
 from oc_imitation.sweeps.cost_map import cost_map
 
 from tests.support.fondue_imitation import with_grid
@@ -46,7 +47,7 @@ def test_lockstep_equals_single_step(hoap2, backend: str, limits: bool) -> None:
     # where rounding differences grow without bound: compare the reachable pans only there.
     offsets = OFFSETS if limits else OFFSETS[:3]
     theta_d, x_d = _fondue_like(hoap2, offsets)
-    batch = reproduce_batch(hoap2, theta_d, x_d, _weights(hoap2), backend=backend, limits=limits)
+    batch = reproduce_batch(hoap2, Desired(theta_d, x_d), _weights(hoap2), backend=backend, limits=limits)
     pinned = 0
     for b in range(len(offsets)):
         single = reproduce(hoap2, Desired(theta_d[b], x_d[b]), _weights(hoap2), backend=backend,
@@ -63,8 +64,8 @@ def test_lockstep_equals_single_step(hoap2, backend: str, limits: bool) -> None:
 
 def test_lockstep_bounds_change_the_far_trajectories(hoap2) -> None:
     theta_d, x_d = _fondue_like(hoap2, OFFSETS[3:])
-    bounded = reproduce_batch(hoap2, theta_d, x_d, _weights(hoap2), backend="daqp")
-    free = reproduce_batch(hoap2, theta_d, x_d, _weights(hoap2), backend="daqp", limits=False)
+    bounded = reproduce_batch(hoap2, Desired(theta_d, x_d), _weights(hoap2), backend="daqp")
+    free = reproduce_batch(hoap2, Desired(theta_d, x_d), _weights(hoap2), backend="daqp", limits=False)
     assert all(np.abs(a.theta - b.theta).max() > 1e-2 for a, b in zip(bounded, free))
     assert all(r.joint_limit_violation <= 1e-12 for r in bounded)  # rounding of theta + step
     assert any(r.joint_limit_violation > 1e-2 for r in free)
@@ -155,8 +156,8 @@ def test_lockstep_equals_single_step_with_time_varying_weights(hoap2, backend: s
     w_x = np.ones((N, 6))
     w_x[N // 3:2 * N // 3, :3] = 0.0
     weights = _weights(hoap2)._replace(w_theta=rng.uniform(0.0, 0.2, (N, 8)), w_x=w_x)
-    batch = reproduce_batch(hoap2, theta_d, x_d, weights, backend=backend)
-    constant = reproduce_batch(hoap2, theta_d, x_d, _weights(hoap2), backend=backend)
+    batch = reproduce_batch(hoap2, Desired(theta_d, x_d), weights, backend=backend)
+    constant = reproduce_batch(hoap2, Desired(theta_d, x_d), _weights(hoap2), backend=backend)
     for b in range(len(OFFSETS)):
         single = reproduce(hoap2, Desired(theta_d[b], x_d[b]), weights, backend=backend)
         np.testing.assert_allclose(batch[b].theta, single.theta, atol=1e-8, rtol=0)

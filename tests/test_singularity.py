@@ -17,8 +17,9 @@ from scipy.optimize import minimize
 from oc_imitation import reproduce
 from oc_imitation.control import Desired, TaskWeights
 from oc_imitation.control.backends import bounded_backends
-from oc_imitation.control.batched import reproduce_batch
-from oc_imitation.control.steps import MODEL_AGREEMENT, accept_steps, model_fall, step_cost
+from oc_imitation.control.reproduce import reproduce_batch
+from oc_imitation.control.steps import (MODEL_AGREEMENT, StepModel, StepProblem, accept_steps,
+                                        model_fall, step_cost)
 from oc_imitation.kinematics import Robot
 from oc_imitation.metric.cost import controller_weights
 from tests.support import ROBOTS
@@ -63,8 +64,8 @@ def test_lockstep_takes_the_same_searched_steps(straight_limited) -> None:
     desired, weights, _ = _beyond_reach(0.58)
     single = reproduce(straight_limited, desired, weights, backend="daqp",
                        start=desired.theta_d[0])
-    batch = reproduce_batch(straight_limited, desired.theta_d[None], desired.x_d[None], weights,
-                            backend="daqp", start=desired.theta_d[:1])[0]
+    batch = reproduce_batch(straight_limited, Desired(desired.theta_d[None], desired.x_d[None]),
+                            weights, backend="daqp", start=desired.theta_d[:1])[0]
     np.testing.assert_allclose(batch.theta, single.theta, atol=1e-9)
 
 
@@ -109,9 +110,9 @@ def test_a_step_the_linear_model_gets_wrong_is_damped_and_one_it_gets_right_is_n
     assert true_fall[1] >= MODEL_AGREEMENT * predicted[1]
     # as the step after one the other way (row 0 turns back, row 1 goes on)
     previous = np.vstack([-step[0], step[1]])
-    new, x_new, J_new, damping = accept_steps(robot.forward_and_jacobian_batch, np.add, solve,
-                                              theta, x, J, step, theta, target, W_theta, W_x,
-                                              previous=previous)
+    model = StepModel(robot.forward_and_jacobian_batch, np.add, solve)
+    problem = StepProblem(theta, x, J, theta, target, W_theta, W_x, None)
+    new, x_new, J_new, damping = accept_steps(model, problem, step, previous=previous)
     np.testing.assert_array_equal(new[1], theta[1] + step[1])  # untouched, bit for bit
     assert damping[1] == 0.0
     assert damping[0] > 0.0 and not np.allclose(new[0], full[0])
@@ -128,8 +129,7 @@ def test_a_step_the_linear_model_gets_wrong_is_damped_and_one_it_gets_right_is_n
     np.testing.assert_allclose(J_new, J_ref, atol=1e-12)
     # a first step (nothing to turn back on) that raises the true cost is halved instead
     assert true_fall[0] < 0  # the premise
-    halved, x_halved, _, none = accept_steps(robot.forward_and_jacobian_batch, np.add, solve,
-                                             theta, x, J, step, theta, target, W_theta, W_x)
+    halved, x_halved, _, none = accept_steps(model, problem, step)
     assert none[0] == 0.0
     scale = (halved[0] - theta[0]) / step[0]
     assert 0 < scale[1] < 1 and np.log2(scale[1]) == pytest.approx(round(np.log2(scale[1])))
@@ -141,8 +141,9 @@ def test_steps_the_model_predicts_call_no_damped_solve(straight_limited) -> None
     theta = np.array([[0.4, -0.6]])
     x, J = robot.forward_and_jacobian_batch(theta)
     step = np.array([[1e-4, -1e-4]])
-    new, *_ = accept_steps(robot.forward_and_jacobian_batch, np.add, _undamped(step), theta, x,
-                           J, step, theta, x + 0.01, np.zeros(2), np.ones(3))
+    new, *_ = accept_steps(StepModel(robot.forward_and_jacobian_batch, np.add, _undamped(step)),
+                           StepProblem(theta, x, J, theta, x + 0.01, np.zeros(2), np.ones(3),
+                                       None), step)
     np.testing.assert_array_equal(new, theta + step)
 
 
@@ -184,8 +185,8 @@ def test_a_stretched_redundant_arm_with_free_joints_does_not_chatter(tmp_path,
 def test_lockstep_takes_the_same_damped_steps(tmp_path) -> None:
     robot, desired, weights, _ = _free_middle_joints(tmp_path)
     single = reproduce(robot, desired, weights, backend="daqp", start=desired.theta_d[0])
-    batch = reproduce_batch(robot, np.stack([desired.theta_d] * 2),
-                            np.stack([desired.x_d, desired.x_d - 0.05]), weights,
+    batch = reproduce_batch(robot, Desired(np.stack([desired.theta_d] * 2),
+                                           np.stack([desired.x_d, desired.x_d - 0.05])), weights,
                             backend="daqp", start=desired.theta_d[:2])
     np.testing.assert_allclose(batch[0].theta, single.theta, atol=1e-8)
     other = reproduce(robot, Desired(desired.theta_d, desired.x_d - 0.05), weights,

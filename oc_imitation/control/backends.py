@@ -47,7 +47,7 @@ from typing import Any, ClassVar, NamedTuple
 import numpy as np
 
 from ..exceptions import BackendError, SolverError, StepDataError
-from .lagrange import DEFAULT_DAMPING, CheckedStep, compiled_eq13, unconstrained_step
+from .lagrange import DEFAULT_DAMPING, CheckedStep, Eq13, compiled_eq13, unconstrained_step
 
 #: name -> (module, class) of every backend this package knows. The
 #: modules are imported on first use, so that ``import oc_imitation`` stays light.
@@ -120,6 +120,7 @@ class StepSolver(abc.ABC):
             raise BackendError("backend", "the compiled Eq. 13 needs Numba (the 'fast' extra)")
         self._upper = np.full(self.n, np.inf)
         self._lower = -self._upper
+        self._eq13 = Eq13(self.damping, self._kernel, self.name)
 
     @property
     def compiled(self) -> bool:
@@ -168,8 +169,7 @@ class StepSolver(abc.ABC):
                                    f"choose one of {', '.join(bounded_backends())}")
             lower = self._lower if lower is None else lower
             upper = self._upper if upper is None else upper
-        step = unconstrained_step(J, c, d, W_theta, W_x, lower, upper, self.damping,
-                                  self._kernel, self.name)
+        step = unconstrained_step(J, c, d, W_theta, W_x, lower, upper, self._eq13)
         theta_dot = self._solve(step)
         if theta_dot is step.theta_dot and step.inside:  # finite, checked within the bounds
             return StepResult(theta_dot, False)

@@ -341,23 +341,41 @@ def as_step_arrays(J: object, c: object, d: object, W_theta: object, W_x: object
     return tuple(arrays)
 
 
-def unconstrained_step(J: np.ndarray, c: np.ndarray, d: np.ndarray, W_theta: np.ndarray,
-                       W_x: np.ndarray, lower: np.ndarray | None = None,
-                       upper: np.ndarray | None = None, damping: float = DEFAULT_DAMPING,
-                       kernel: Callable | None = None,
-                       backend: str = "closed-form") -> CheckedStep:
-    """Eq. 13 on any step data: checked by :func:`check_step`, solved, tested against the bounds.
+class Eq13(NamedTuple):
+    """How :func:`unconstrained_step` solves Eq. 13, fixed for a solver's life.
 
-    Parameters
+    Attributes
     ----------
-    J, c, d, W_theta, W_x, damping
-        As in :func:`quadratic_form`.
-    lower, upper : array, shape (n,), or None
-        Bounds on theta_dot [rad per step], both or neither (+-inf entries: no bound there).
+    damping : float
+        Tikhonov term mu of :func:`quadratic_form`.
     kernel : callable, optional
         :func:`compiled_eq13`'s kernel; None runs :func:`eq13_step` as NumPy.
     backend : str
         Named by a :class:`SolverError`.
+    """
+
+    damping: float = DEFAULT_DAMPING
+    kernel: Callable | None = None
+    backend: str = "closed-form"
+
+
+#: Eq. 13 with the default damping, by NumPy (no kernel).
+NUMPY_EQ13 = Eq13()
+
+
+def unconstrained_step(J: np.ndarray, c: np.ndarray, d: np.ndarray, W_theta: np.ndarray,
+                       W_x: np.ndarray, lower: np.ndarray | None = None,
+                       upper: np.ndarray | None = None, how: Eq13 = NUMPY_EQ13) -> CheckedStep:
+    """Eq. 13 on any step data: checked by :func:`check_step`, solved, tested against the bounds.
+
+    Parameters
+    ----------
+    J, c, d, W_theta, W_x
+        As in :func:`quadratic_form`.
+    lower, upper : array, shape (n,), or None
+        Bounds on theta_dot [rad per step], both or neither (+-inf entries: no bound there).
+    how : Eq13
+        The damping, the kernel and the backend's name.
 
     Raises
     ------
@@ -366,6 +384,7 @@ def unconstrained_step(J: np.ndarray, c: np.ndarray, d: np.ndarray, W_theta: np.
     SolverError
         Eq. 13 has no finite solution (P singular, or an overflow).
     """
+    damping, kernel, backend = how
     try:
         if kernel is not None:
             try:
@@ -454,5 +473,5 @@ def solve_closed_form(J: np.ndarray, c: np.ndarray, d: np.ndarray, W_theta: np.n
     SolverError
         Eq. 13 has no finite solution.
     """
-    return unconstrained_step(J, c, d, W_theta, W_x, None, None, damping,
-                              compiled_eq13()).theta_dot
+    return unconstrained_step(J, c, d, W_theta, W_x, None, None,
+                              Eq13(damping, compiled_eq13())).theta_dot

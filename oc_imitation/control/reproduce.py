@@ -1,4 +1,4 @@
-r"""Reproduction (Sec. 2.4): the step-by-step optimal controller run over a whole trajectory.
+r"""Reproduction (Sec. 2.4): the step-by-step optimal controller run over whole trajectories.
 
 For t = 1 .. N-1, with :math:`c = \theta(t-1) - \theta^d(t)` and :math:`d = x(t-1) - x^d(t)`,
 each step solves Eq. 8 subject to Eq. 7 (Eq. 13, or a bounded QP) and integrates
@@ -7,29 +7,32 @@ kinematics from :math:`\theta(t)`, not integrated as :math:`x(t-1) + J\dot\theta
 paper writes: the linearisation of Eq. 7 would otherwise accumulate drift between the
 reported hand path and the one the robot really follows.
 
-Each step is tested against the true cost before it is taken (:mod:`.steps`:
-:func:`~.steps.accept_steps`, a line search and a Levenberg-Marquardt damping where the
-linear model of Eq. 7 fails).
+One loop, :func:`run`, advances B reproductions of the same length and weights together,
+one control step at a time: :func:`reproduce` is a batch of one, :func:`reproduce_batch` the
+lockstep batch of a cost map. Each step's QPs are solved by a :class:`.batch_step.StepSolves`
+(row by row by the backend, or all rows at once: :mod:`.batch_step`), then tested against
+the true cost before they are taken (:func:`.steps.accept_steps`: a line search and a
+Levenberg-Marquardt damping where the linear model of Eq. 7 fails).
 
 Bimanual tasks work the same way: the robot's end effectors are stacked (m = 3E rows), so
 both hands are one QP over all joints. :func:`prepare` checks the inputs and sets up the
-controller for this loop and for the lockstep one of :mod:`.batched` alike;
-:func:`summarise_batch` judges the finished runs of both.
+controller; :func:`summarise_batch` judges the finished runs.
 """
 
 from __future__ import annotations
 
-import functools
+from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
 
-from ..exceptions import SolverError, StepDataError
+from ..exceptions import StepDataError
 from ..kinematics import Robot
 from ..metric.cost import controller_weights, normalised_cost
 from .backends import StepSolver, make_solver
+from .batch_step import LockstepSolves, RowSolves, StepData, StepSolves
 from .limits import JointLimits, limit_excursion
-from .steps import accept_steps, damped_step
+from .steps import StepModel, StepProblem, accept_steps
 
 
 class Desired(NamedTuple):
@@ -96,13 +99,6 @@ class TaskWeights(NamedTuple):
                                np.broadcast_to(w_x, (N, w_x.shape[-1]))], axis=1), rho
 
 
-def _damped_single(solver: StepSolver, J: np.ndarray, c: np.ndarray, d: np.ndarray,
-                   W_theta: np.ndarray, W_x: np.ndarray, lower: np.ndarray | None,
-                   upper: np.ndarray | None, rows: np.ndarray, mu: np.ndarray) -> np.ndarray:
-    """:data:`DampedSolve` of :func:`reproduce`'s single row."""
-    return damped_step(solver, J, c, d, W_theta, W_x, float(mu[0]), lower, upper)[None]
-
-
 def at_step(W: np.ndarray, t: int) -> np.ndarray:
     """The weight diagonal of step t: row t of a per-step array, else the constant one."""
     return W[t] if W.ndim == 2 else W
@@ -139,11 +135,29 @@ class Reproduction(NamedTuple):
     start_outside: float
 
 
+@dataclass(frozen=True)
+class Feasibility:
+    """When a reproduction counts as feasible (:attr:`Reproduction.feasible`).
+
+    Attributes
+    ----------
+    tolerance : float
+        Feasibility tolerance as a fraction of each signal's range rho_i.
+    significant : float
+        Signals with weight w_i >= ``significant`` must be reached.
+    """
+
+    tolerance: float = 0.05
+    significant: float = 0.5
+
+
 def reproduce(robot: Robot, desired: Desired, weights: TaskWeights,
               backend: str = "closed-form", start: np.ndarray | None = None,
-              limits: bool = True, dt: float = 1 / 15, tolerance: float = 0.05,
-              significant: float = 0.5) -> Reproduction:
+              limits: bool = True, dt: float = 1 / 15,
+              feasibility: Feasibility = Feasibility()) -> Reproduction:
     """Reproduce a task on ``robot`` by the optimal controller of Sec. 2.4.
+
+    The loop :func:`run` with a batch of one, each step solved by the backend.
 
     Parameters
     ----------
@@ -167,17 +181,15 @@ def reproduce(robot: Robot, desired: Desired, weights: TaskWeights,
         and clips the step into the bounds (a projection, not the constrained optimum).
     dt : float
         Control period [s] (the paper's 15 Hz by default), for the velocity limits.
-    tolerance : float
-        Feasibility tolerance as a fraction of each signal's range rho_i.
-    significant : float
-        Signals with weight w_i >= ``significant`` must be reached.
+    feasibility : Feasibility
+        The tolerance and the weight from which a signal must be reached.
 
     Returns
     -------
     Reproduction
         ``feasible`` is True when, at every controlled step t = 1 .. N-1 and for every joint
-        and hand coordinate i with w_i (at step t) >= ``significant``,
-        |e_i(t)| <= ``tolerance`` * rho_i.
+        and hand coordinate i with w_i (at step t) >= ``feasibility.significant``,
+        |e_i(t)| <= ``feasibility.tolerance`` * rho_i.
 
     Raises
     ------
@@ -190,53 +202,120 @@ def reproduce(robot: Robot, desired: Desired, weights: TaskWeights,
     """
     controller = prepare(robot, desired, weights, backend, start, limits, dt)
     theta_d, x_d = controller.desired
+    one = controller._replace(desired=Desired(theta_d[None], x_d[None]),
+                              theta0=controller.theta0[None],
+                              start_outside=np.array([controller.start_outside]))
+    return run(robot, one, weights, feasibility, lockstep=False)[0]
+
+
+def reproduce_batch(robot: Robot, desired: Desired, weights: TaskWeights,
+                    backend: str = "closed-form", start: np.ndarray | None = None,
+                    limits: bool = True, dt: float = 1 / 15,
+                    feasibility: Feasibility = Feasibility()) -> list[Reproduction]:
+    """Reproduce B tasks with the same weights in lockstep (the result of B :func:`reproduce`).
+
+    The loop :func:`run`, each step's QPs solved for all rows at once
+    (:class:`.batch_step.LockstepSolves`).
+
+    Parameters
+    ----------
+    robot : Robot
+        The imitator (m = 3E rows).
+    desired : Desired
+        ``theta_d`` (B, N, n) [rad] and ``x_d`` (B, N, m) [m] of each reproduction.
+    weights : TaskWeights
+        Shared by all B reproductions; constant or per step (W(t), rows indexed like N).
+    backend, limits, dt, feasibility
+        As in :func:`reproduce`. Bounded steps are exact QP solutions (the box-QP shortcut
+        of :mod:`.box_qp` for the ``exact`` backends, else the backend's own): for
+        ``closed-form`` and ``daqp`` that is what :func:`reproduce` computes, for the
+        iterative backends :func:`reproduce` differs by their tolerance.
+    start : array, shape (B, n), optional
+        theta(0) of each; defaults to ``theta_d[:, 0]`` clipped into the limits, as in
+        :func:`reproduce`.
+
+    Returns
+    -------
+    list of Reproduction
+        One per batch entry, as :func:`reproduce` would return it.
+
+    Raises
+    ------
+    StepDataError
+        Unusable inputs (:func:`prepare`).
+    BackendError
+        Unknown backend.
+    SolverError
+        A solve failed; the message names the step.
+    """
+    controller = prepare(robot, desired, weights, backend, start, limits, dt)
+    theta_d = controller.desired.theta_d
+    if theta_d.ndim != 3:
+        raise StepDataError("desired", f"theta_d has shape {theta_d.shape}; expected (B, N, n)")
+    return run(robot, controller, weights, feasibility, lockstep=True)
+
+
+def run(robot: Robot, controller: Controller, weights: TaskWeights, feasibility: Feasibility,
+        lockstep: bool) -> list[Reproduction]:
+    """The control loop of Sec. 2.4 over B reproductions advanced together, t = 1 .. N-1.
+
+    Parameters
+    ----------
+    robot : Robot
+    controller : Controller
+        From :func:`prepare`, with the batch axis: targets (B, N, .), theta0 (B, n),
+        start_outside (B,).
+    weights : TaskWeights
+        As given to :func:`prepare` (for the reported cost).
+    feasibility : Feasibility
+    lockstep : bool
+        Solve each step's QPs for all rows at once (:class:`.batch_step.LockstepSolves`)
+        rather than row by row by the backend (:class:`.batch_step.RowSolves`).
+    """
+    theta_d, x_d = controller.desired
     solver, W_theta, W_x = controller.solver, controller.W_theta, controller.W_x
-    joint_limits = controller.joint_limits
-    N, n = theta_d.shape
-    theta = np.empty((N, n))
-    x = np.empty((N, robot.m))
+    joint_limits, bounded = controller.joint_limits, controller.bounded
+    B, N, n = theta_d.shape
+    kinematics = robot.forward_and_jacobian_batch if lockstep else _one_row(robot)
+    advance = joint_limits.advance if joint_limits is not None else np.add
+    # Time-major (N, B, .) so that every step's rows are contiguous for Pinocchio.
+    theta_dT = np.ascontiguousarray(np.swapaxes(theta_d, 0, 1))
+    x_dT = np.ascontiguousarray(np.swapaxes(x_d, 0, 1))
+    theta = np.empty((N, B, n))
+    x = np.empty((N, B, robot.m))
     theta[0] = controller.theta0
-    x[0], J = robot.forward_and_jacobian(theta[0])
-    damping = np.zeros(1)
-
-    def kinematics(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        x_q, J_q = robot.forward_and_jacobian(q[0])  # one row: this loop's single posture
-        return x_q[None], J_q[None]
-
+    x[0], J = kinematics(theta[0])
+    damping = np.zeros(B)
+    everyone, undamped = np.arange(B), np.zeros(B)
+    active = None
     for t in range(1, N):
-        c = theta[t - 1] - theta_d[t]
-        d = x[t - 1] - x_d[t]
-        W_theta_t, W_x_t = at_step(W_theta, t), at_step(W_x, t)
-        lower = upper = None
-        if joint_limits is not None:
-            lower, upper = joint_limits.bounds(theta[t - 1])
-        try:
-            if controller.bounded:
-                theta_dot = solver.solve(J, c, d, W_theta_t, W_x_t, lower, upper).theta_dot
-            else:
-                theta_dot = solver.solve(J, c, d, W_theta_t, W_x_t).theta_dot
-                if joint_limits is not None:
-                    np.clip(theta_dot, lower, upper, out=theta_dot)
-        except SolverError as exc:
-            raise SolverError(exc.backend, exc.detail, step=t) from exc
-        except StepDataError as exc:  # the inputs were checked: the robot's kinematics broke
-            raise StepDataError(exc.path, f"{exc.message} (at step {t})") from exc
-        if joint_limits is not None and not controller.bounded:  # a projection: no search
+        Wt_theta, Wt_x = at_step(W_theta, t), at_step(W_x, t)
+        bounds = None if joint_limits is None else joint_limits.bounds(theta[t - 1])
+        data = StepData(J, theta[t - 1] - theta_dT[t], x[t - 1] - x_dT[t], Wt_theta, Wt_x,
+                        bounds)
+        solves: StepSolves = (LockstepSolves(solver, bounded, data, t, active) if lockstep
+                              else RowSolves(solver, bounded, data, t))
+        theta_dot = solves.solve(everyone, undamped)
+        active = solves.active(theta_dot)
+        if joint_limits is not None and not bounded:  # a projection: no search
             theta[t] = joint_limits.advance(theta[t - 1], theta_dot)
-            x[t], J = robot.forward_and_jacobian(theta[t])
+            x[t], J = kinematics(theta[t])
             continue
-        damped = functools.partial(_damped_single, solver, J, c, d, W_theta_t, W_x_t, lower,
-                                   upper)
-        step = accept_steps(
-            kinematics, joint_limits.advance if joint_limits is not None else np.add, damped,
-            theta[t - 1][None], x[t - 1][None], J[None], theta_dot[None], theta_d[t][None],
-            x_d[t][None], W_theta_t, W_x_t, None if lower is None else lower[None],
-            None if upper is None else upper[None], damping,
-            None if t < 2 else (theta[t - 1] - theta[t - 2])[None])
-        theta[t], x[t], J, damping = step.theta[0], step.x[0], step.J[0], step.damping
-    return summarise_batch(robot, theta[None], x[None], Desired(theta_d[None], x_d[None]),
-                           weights, tolerance, significant,
-                           np.array([controller.start_outside]))[0]
+        theta[t], x[t], J, damping = accept_steps(
+            StepModel(kinematics, advance, solves.solve),
+            StepProblem(theta[t - 1], x[t - 1], J, theta_dT[t], x_dT[t], Wt_theta, Wt_x, bounds),
+            theta_dot, damping, None if t < 2 else theta[t - 1] - theta[t - 2])
+    return summarise_batch(robot, np.swapaxes(theta, 0, 1), np.swapaxes(x, 0, 1),
+                           controller.desired, weights, feasibility,
+                           np.asarray(controller.start_outside))
+
+
+def _one_row(robot: Robot):
+    """:meth:`Robot.forward_and_jacobian` of a batch of one posture, shapes (1, m), (1, m, n)."""
+    def kinematics(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        x_q, J_q = robot.forward_and_jacobian(q[0])
+        return x_q[None], J_q[None]
+    return kinematics
 
 
 class Controller(NamedTuple):
@@ -276,8 +355,8 @@ class Controller(NamedTuple):
 def prepare(robot: Robot, desired: Desired, weights: TaskWeights, backend: str = "closed-form",
             start: np.ndarray | None = None, limits: bool = True,
             dt: float = 1 / 15) -> Controller:
-    """Check a reproduction's inputs and set up its controller, for :func:`reproduce` and the
-    lockstep :func:`.batched.reproduce_batch` alike.
+    """Check a reproduction's inputs and set up its controller, for :func:`reproduce` and
+    :func:`reproduce_batch` alike.
 
     Parameters
     ----------
@@ -362,14 +441,15 @@ def check_weights(weights: TaskWeights, N: int, n: int, m: int) -> None:
 
 
 def summarise_batch(robot: Robot, theta: np.ndarray, x: np.ndarray, desired: Desired,
-                    weights: TaskWeights, tolerance: float, significant: float,
+                    weights: TaskWeights, feasibility: Feasibility,
                     start_outside: np.ndarray) -> list[Reproduction]:
     """The :class:`Reproduction` of B finished runs: cost (Eq. 4), feasibility, limit excursion.
 
-    Shared by :func:`reproduce` (B = 1) and the lockstep :func:`.batched.reproduce_batch`;
-    ``theta`` (B, N, n) and ``x`` (B, N, m) the reproduced trajectories, ``desired`` their
-    targets alike, ``start_outside`` (B,); the other arguments as in :func:`reproduce`.
+    ``theta`` (B, N, n) and ``x`` (B, N, m) the reproduced trajectories of :func:`run`,
+    ``desired`` their targets alike, ``start_outside`` (B,); the other arguments as in
+    :func:`reproduce`.
     """
+    tolerance, significant = feasibility.tolerance, feasibility.significant
     w, rho = weights.signal_weights()
     errors = np.concatenate([theta - desired.theta_d, x - desired.x_d], axis=2)
     B, N, K = errors.shape

@@ -27,6 +27,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .backends import StepSolver
+from .limits import StepBounds
 
 
 #: The least share of the linear model's predicted fall (Eq. 7) that the true step cost must
@@ -142,11 +143,56 @@ def model_fall(theta_dot: np.ndarray, c: np.ndarray, d: np.ndarray, J: np.ndarra
                   + (W_x * (d * d - f * f)).sum(axis=-1))
 
 
-def accept_steps(kinematics: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]],
-                 advance: Callable, solve: DampedSolve, theta: np.ndarray, x: np.ndarray,
-                 J: np.ndarray, theta_dot: np.ndarray, theta_d: np.ndarray, x_d: np.ndarray,
-                 W_theta: np.ndarray, W_x: np.ndarray, lower: np.ndarray | None = None,
-                 upper: np.ndarray | None = None, damping: np.ndarray | None = None,
+class StepProblem(NamedTuple):
+    """One control step t of B rows, the data :func:`accept_steps` tests the steps against.
+
+    Attributes
+    ----------
+    theta, theta_d : array, shape (B, n)
+        Postures theta(t-1) and the targets theta_d(t) [rad].
+    x, x_d : array, shape (B, m)
+        Hand positions x(t-1) and targets x_d(t) [m].
+    J : array, shape (B, m, n)
+        Jacobians at theta(t-1) (Eq. 7).
+    W_theta, W_x : array, shape (n,), (m,)
+        Weight diagonals of step t (Eq. 6).
+    bounds : StepBounds or None
+        The steps' bounds, arrays of shape (B, n) (for the halving's forced joints); None
+        without limits.
+    """
+
+    theta: np.ndarray
+    x: np.ndarray
+    J: np.ndarray
+    theta_d: np.ndarray
+    x_d: np.ndarray
+    W_theta: np.ndarray
+    W_x: np.ndarray
+    bounds: StepBounds | None
+
+
+class StepModel(NamedTuple):
+    """How :func:`accept_steps` computes a trial posture and its kinematics.
+
+    Attributes
+    ----------
+    kinematics : callable
+        Forward kinematics and Jacobians of a (k, n) array of postures, returning
+        ``(x, J)`` of shapes (k, m) and (k, m, n).
+    advance : callable
+        ``advance(theta, step)``: the posture after a step
+        (:meth:`.limits.JointLimits.advance`, or a plain sum without limits).
+    solve : callable
+        ``solve(rows, mu)``, see :data:`DampedSolve`.
+    """
+
+    kinematics: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
+    advance: Callable[[np.ndarray, np.ndarray], np.ndarray]
+    solve: DampedSolve
+
+
+def accept_steps(model: StepModel, problem: StepProblem, theta_dot: np.ndarray,
+                 damping: np.ndarray | None = None,
                  previous: np.ndarray | None = None) -> AcceptedSteps:
     r"""The new postures theta(t): each step taken where the linear model predicted it, else
     damped (Levenberg-Marquardt) or shortened until the true cost agrees.
@@ -157,8 +203,8 @@ def accept_steps(kinematics: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray
     (:func:`model_fall`; a shortfall within :data:`COST_ROUNDING` of the cost is rounding),
     the common case. A step short of that which turns back on the row's ``previous`` one
     (the period-2 chatter of the module docstring) is solved again with :math:`P + \mu I`
-    (``solve``), mu starting at the row's ``damping`` or at :data:`FIRST_DAMPING` times the
-    mean diagonal of P and growing by :data:`DAMPING_GROWTH` until the test passes, up to
+    (``model.solve``), mu starting at the row's ``damping`` or at :data:`FIRST_DAMPING` times
+    the mean diagonal of P and growing by :data:`DAMPING_GROWTH` until the test passes, up to
     :data:`MAX_DAMPINGS` times (then the undamped step is taken). The damping shortens the
     step most along P's weakest directions, where the model fails, and leaves the rest nearly
     whole; as mu grows the step turns to a short steepest-descent one, which the model
@@ -175,26 +221,12 @@ def accept_steps(kinematics: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray
 
     Parameters
     ----------
-    kinematics : callable
-        Forward kinematics and Jacobians of a (k, n) array of postures, returning
-        ``(x, J)`` of shapes (k, m) and (k, m, n).
-    advance : callable
-        ``advance(theta, step)``: the posture after a step
-        (:meth:`.limits.JointLimits.advance`, or a plain sum without limits).
-    solve : callable
-        ``solve(rows, mu)``, see :data:`DampedSolve`.
-    theta, theta_d : array, shape (B, n)
-        Postures theta(t-1) and the targets theta_d(t) [rad].
-    x, x_d : array, shape (B, m)
-        Hand positions x(t-1) and targets x_d(t) [m].
-    J : array, shape (B, m, n)
-        Jacobians at theta(t-1) (Eq. 7).
+    model : StepModel
+        Kinematics, the step's advance and the damped re-solve.
+    problem : StepProblem
+        The step's postures, targets, weights and bounds.
     theta_dot : array, shape (B, n)
         The undamped steps [rad per step], within the bounds.
-    W_theta, W_x : array, shape (n,), (m,)
-        Weight diagonals of step t (Eq. 6).
-    lower, upper : array, shape (B, n), optional
-        The steps' bounds (for the halving's forced joints).
     damping : array, shape (B,), optional
         The damping each row's previous step handed on (:attr:`AcceptedSteps.damping`);
         default 0.
@@ -202,6 +234,8 @@ def accept_steps(kinematics: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray
         Each row's previous step theta(t-1) - theta(t-2); None at the first step (no step
         then counts as turning back).
     """
+    kinematics, advance, solve = model
+    theta, x, J, theta_d, x_d, W_theta, W_x, _ = problem
     c, d = theta - theta_d, x - x_d
     before = step_cost(theta, x, theta_d, x_d, W_theta, W_x)
     slack = COST_ROUNDING * np.abs(before)
@@ -247,8 +281,8 @@ def accept_steps(kinematics: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray
             x_new[rows], J_new[rows] = kinematics(new[rows])
             mu[rows] = 0.0
     if len(rising):
-        search_line(kinematics, advance, theta, theta_dot, theta_d, x_d, W_theta, W_x, lower,
-                    upper, new, x_new, J_new, rising, before + slack)
+        new, x_new, J_new = search_line(model, problem, theta_dot,
+                                        Trial(new, x_new, J_new), rising, before + slack)
     damped = np.flatnonzero(mu > 0)
     good = damped[falls(damped, new[damped], x_new[damped], GOOD_AGREEMENT)]
     mu[good] /= DAMPING_GROWTH
@@ -262,43 +296,75 @@ def _first_damping(J: np.ndarray, W_theta: np.ndarray, W_x: np.ndarray) -> np.nd
     return FIRST_DAMPING * diagonal.mean(axis=1)
 
 
-def search_line(kinematics: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]],
-                advance: Callable, theta: np.ndarray, theta_dot: np.ndarray,
-                theta_d: np.ndarray, x_d: np.ndarray, W_theta: np.ndarray, W_x: np.ndarray,
-                lower: np.ndarray | None, upper: np.ndarray | None, new: np.ndarray,
-                x_new: np.ndarray, J_new: np.ndarray, rows: np.ndarray,
-                limit: np.ndarray) -> None:
-    """The steps of ``rows`` halved until the true step cost is at most ``limit``, in place
-    in ``new``, ``x_new``, ``J_new`` (:func:`accept_steps`' backtracking line search).
+class Trial(NamedTuple):
+    """Trial postures theta(t) of B rows and their kinematics.
+
+    Attributes
+    ----------
+    theta : array, shape (B, n)
+    x : array, shape (B, m)
+    J : array, shape (B, m, n)
+    """
+
+    theta: np.ndarray
+    x: np.ndarray
+    J: np.ndarray
+
+
+def search_line(model: StepModel, problem: StepProblem, theta_dot: np.ndarray, trial: Trial,
+                rows: np.ndarray, limit: np.ndarray) -> Trial:
+    """``trial`` with the steps of ``rows`` halved until the true step cost is at most
+    ``limit`` (:func:`accept_steps`' backtracking line search); the other rows unchanged.
 
     Up to :data:`MAX_HALVINGS` times, then the step is taken whole. A joint whose bounds
     exclude 0 (a start outside the limits being brought back, :mod:`.limits`) keeps its
     full step.
+
+    Parameters
+    ----------
+    model : StepModel
+    problem : StepProblem
+        As in :func:`accept_steps`.
+    theta_dot : array, shape (B, n)
+        The undamped steps [rad per step].
+    trial : Trial
+        The postures tried so far; not modified.
+    rows : array of int
+        The rows to search.
+    limit : array, shape (B,)
+        The largest acceptable true step cost of each row.
     """
-    forced = np.zeros(theta_dot.shape, dtype=bool) if lower is None or upper is None else \
-        (lower > 0) | (upper < 0)
+    kinematics, advance, _ = model
+    theta, bounds = problem.theta, problem.bounds
+    new, x_new, J_new = trial.theta.copy(), trial.x.copy(), trial.J.copy()
+    forced = np.zeros(theta_dot.shape, dtype=bool) if bounds is None else \
+        (bounds.lower > 0) | (bounds.upper < 0)
     scale = 1.0
     for _ in range(MAX_HALVINGS):
         scale *= 0.5
         new[rows] = advance(theta[rows], np.where(forced[rows], theta_dot[rows],
                                                   scale * theta_dot[rows]))
         x_new[rows], J_new[rows] = kinematics(new[rows])
-        cost = step_cost(new[rows], x_new[rows], theta_d[rows], x_d[rows], W_theta, W_x)
+        cost = step_cost(new[rows], x_new[rows], problem.theta_d[rows], problem.x_d[rows],
+                         problem.W_theta, problem.W_x)
         rows = rows[cost > limit[rows]]
         if not len(rows):
-            return
+            return Trial(new, x_new, J_new)
     new[rows] = advance(theta[rows], theta_dot[rows])
     x_new[rows], J_new[rows] = kinematics(new[rows])
+    return Trial(new, x_new, J_new)
 
 
 def damped_step(solver: StepSolver, J: np.ndarray, c: np.ndarray, d: np.ndarray,
-                W_theta: np.ndarray, W_x: np.ndarray, mu: float, lower: np.ndarray | None = None,
-                upper: np.ndarray | None = None) -> np.ndarray:
+                W_theta: np.ndarray, W_x: np.ndarray, mu: float,
+                bounds: StepBounds | None = None) -> np.ndarray:
     """One step QP solved by ``solver`` with ``mu I`` added to P (Eq. 12), array, shape (n,).
 
     Any backend solves it as the undamped problem with ``W_theta + mu`` as joint weights and
     c scaled by ``W_theta / (W_theta + mu)``, which leaves g unchanged. Arguments as in
-    :meth:`.backends.StepSolver.solve`; ``mu`` > 0.
+    :meth:`.backends.StepSolver.solve`, the bounds (n,) as one :class:`.limits.StepBounds`;
+    ``mu`` > 0.
     """
     W_damped = W_theta + mu
+    lower, upper = (None, None) if bounds is None else bounds
     return solver.solve(J, W_theta * c / W_damped, d, W_damped, W_x, lower, upper).theta_dot

@@ -3,7 +3,7 @@
 :func:`reproduce_at` runs the controller of Sec. 2.4
 (:func:`~oc_imitation.control.reproduce`) on the desired trajectories of
 :func:`~.imitation.desired_at`; :func:`reproduce_many` is its batched twin, advancing every
-position together (:func:`~oc_imitation.control.batched.reproduce_batch`); both are judged by
+position together (:func:`~oc_imitation.control.reproduce.reproduce_batch`); both are judged by
 the same task criterion (:func:`task_reproduction`).
 
 The criterion is the paper's (Figs. 13, 18, 20, 24: "white areas ... no solutions, i.e. areas
@@ -30,8 +30,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..control.batched import reproduce_batch
-from ..control.reproduce import Desired, Reproduction, TaskWeights, reproduce
+from ..control.reproduce import Desired, Reproduction, TaskWeights, reproduce, reproduce_batch
 from .imitation import Imitation, desired_at
 
 
@@ -160,7 +159,7 @@ def reproduce_many(imitation: Imitation, positions: np.ndarray, backend: str | N
     theta_d = np.stack([p[0].theta_d for p in pairs])
     x_d = np.stack([p[0].x_d for p in pairs])
     backend = imitation.backend if backend is None else backend
-    reps = reproduce_batch(imitation.robot, theta_d, x_d, weights, backend=backend,
+    reps = reproduce_batch(imitation.robot, Desired(theta_d, x_d), weights, backend=backend,
                            dt=imitation.dt)
     tolerance = tracker_tolerance(imitation) if tolerance is None else tolerance
     out = [task_reproduction(rep, Desired(*desired), weights, None, tolerance, significant)
@@ -168,7 +167,7 @@ def reproduce_many(imitation: Imitation, positions: np.ndarray, backend: str | N
     # a reproduction that reaches is its own witness; only the others need the hands-only test
     todo = [k for k, r in enumerate(out) if not r.feasible]
     if todo:
-        reaches = reproduce_batch(imitation.robot, theta_d[todo], x_d[todo],
+        reaches = reproduce_batch(imitation.robot, Desired(theta_d[todo], x_d[todo]),
                                   reach_weights(weights, significant), backend=backend,
                                   dt=imitation.dt)
         for k, reach in zip(todo, reaches):
