@@ -164,3 +164,70 @@ def test_lockstep_equals_single_step_with_time_varying_weights(hoap2, backend: s
         np.testing.assert_allclose(batch[b].H_steps, single.H_steps, atol=1e-10, rtol=0)
         assert batch[b].feasible == single.feasible
         assert np.abs(batch[b].theta - constant[b].theta).max() > 1e-3  # W(t) was used
+
+
+def _kkt_residual(P: np.ndarray, g: np.ndarray, x: np.ndarray, lower: np.ndarray,
+                  upper: np.ndarray) -> float:
+    """Largest violation of the box QP's KKT conditions at x: the bounds, a zero gradient
+    P x + g at the free joints, and a gradient pointing out of the box at the bound ones."""
+    gradient = (P @ x[:, :, None])[:, :, 0] + g
+    at_lower, at_upper = x <= lower, x >= upper
+    free = ~(at_lower | at_upper)
+    return float(max(np.max(lower - x, initial=0.0), np.max(x - upper, initial=0.0),
+                     np.max(np.abs(gradient[free]), initial=0.0),
+                     np.max(-gradient[at_lower], initial=0.0),
+                     np.max(gradient[at_upper], initial=0.0)))
+
+
+def test_cost_map_with_osqp_solves_its_bounded_steps_by_osqp(imitation, monkeypatch) -> None:
+    """``--solver osqp`` on a cost map: every step that leaves the joint-limit box is solved
+    by OSQP itself (the exact box-QP shortcut is for exact backends only), and the map agrees
+    with the serial one, where each cell's every step runs through OSQP."""
+    from oc_imitation.control import batch_step, osqp_qp
+
+    solved = []
+    handed = []
+    osqp_solve, by_backend = osqp_qp.OsqpSolver._solve, batch_step.StepSolves.by_backend
+
+    def counted_solve(self, step):
+        solved.append(step.inside)
+        return osqp_solve(self, step)
+
+    def counted_by_backend(self, rows, mu, out):
+        if isinstance(self, batch_step.LockstepSolves):
+            handed.append(len(rows))
+        return by_backend(self, rows, mu, out)
+
+    def no_shortcut(*args, **kwargs):
+        raise AssertionError("the box-QP shortcut ran for OSQP")
+
+    monkeypatch.setattr(osqp_qp.OsqpSolver, "_solve", counted_solve)
+    monkeypatch.setattr(batch_step.StepSolves, "by_backend", counted_by_backend)
+    monkeypatch.setattr(batch_step, "box_qp_active_set", no_shortcut)
+    grid = imitation.config.grid
+    batched = cost_map(imitation.imitation, grid, backend="osqp", engine="batched")
+    assert sum(handed) > 0  # the map has bounded steps
+    assert len(solved) == sum(handed)  # each one solved by OSQP, and no other
+    assert not any(solved)  # only steps that leave the bounds reach the backend
+    serial = cost_map(imitation.imitation, grid, backend="osqp", engine="serial")
+    np.testing.assert_array_equal(np.isnan(serial.H), np.isnan(batched.H))
+    np.testing.assert_allclose(batched.H, serial.H, atol=1e-6, equal_nan=True)
+
+
+def test_cost_map_box_qp_shortcut_is_exact_by_kkt(imitation, monkeypatch) -> None:
+    """With an exact backend (DAQP) the lockstep step takes the box-QP shortcut; every answer
+    it accepts on a cost map meets the KKT conditions of its QP to rounding."""
+    from oc_imitation.control import batch_step
+
+    shortcut = batch_step.box_qp_active_set
+    residuals = []
+
+    def checked(P, g, at_lower, at_upper, lower, upper):
+        x, ok = shortcut(P, g, at_lower, at_upper, lower, upper)
+        residuals.append(_kkt_residual(P[ok], g[ok], x[ok], lower[ok], upper[ok])
+                         / (1.0 + np.abs(g).max()))
+        return x, ok
+
+    monkeypatch.setattr(batch_step, "box_qp_active_set", checked)
+    cost_map(imitation.imitation, imitation.config.grid, backend="daqp", engine="batched")
+    assert residuals and max(residuals) < 1e-10

@@ -52,6 +52,11 @@ class OsqpSolver(StepSolver):
         self._solver.update(Px=P[self._triu], q=g, l=lower, u=upper)
         result = self._solver.solve(raise_error=False)  # the status is checked below
         if result.info.status_val != 1 or result.x is None:
+            # A warm start from another problem's iterate (the previous step's, or another
+            # row's in a lockstep batch) can stall ADMM at these tolerances: solve again cold.
+            self._solver.warm_start(x=np.zeros(self.n), y=np.zeros(self.n))
+            result = self._solver.solve(raise_error=False)
+        if result.info.status_val != 1 or result.x is None:
             # Do not warm-start the next step from a failed iterate.
             self._solver.warm_start(x=np.zeros(self.n), y=np.zeros(self.n))
             raise SolverError(self.name, f"OSQP status {result.info.status!r}")
