@@ -367,3 +367,19 @@ def test_cost_with_per_step_weights_weighs_each_step_by_its_own_row() -> None:
     np.testing.assert_allclose(controller_weights(w, rho), w / rho**2)
     with pytest.raises(ValueError, match="w has shape"):
         normalised_cost(errors, w[:19], rho)
+
+
+def test_joint_limits_are_a_limit_whose_rows_are_their_bounds(hoap2) -> None:
+    from oc_imitation.control.limits import BoxLimit, JointLimits, Limit
+    limits = JointLimits(hoap2.lower, hoap2.upper, hoap2.velocity_limit, 1 / 15)
+    assert isinstance(limits, BoxLimit) and isinstance(limits, Limit)
+    rng = np.random.default_rng(0)
+    theta = hoap2.lower + rng.random((5, hoap2.n)) * (hoap2.upper - hoap2.lower)
+    lower, upper = limits.bounds(theta)
+    G, h = limits.inequalities(theta)
+    assert G.shape == (5, 2 * hoap2.n, hoap2.n) and h.shape == (5, 2 * hoap2.n)
+    inside = lower + rng.random(lower.shape) * (upper - lower)
+    assert np.all(np.einsum("bkn,bn->bk", G, inside) <= h + 1e-15)
+    outside = inside.copy()
+    outside[:, 0] = upper[:, 0] + 1e-3
+    assert np.all(np.any(np.einsum("bkn,bn->bk", G, outside) > h, axis=1))

@@ -1,4 +1,10 @@
-r"""Joint limits as per-step bounds on theta_dot, the robot's body constraints of Sec. 2.4.
+r"""Body constraints of the step (Sec. 2.4) as :class:`Limit` s; joint limits as bounds on theta_dot.
+
+A :class:`Limit` gives inequality rows :math:`G \dot\theta \le h` on the step at the current
+posture (:meth:`Limit.inequalities`, as mink's ``Limit``); a :class:`BoxLimit` bounds each
+joint's step on its own, :math:`\text{lower} \le \dot\theta \le \text{upper}`, which every
+QP backend takes as its simple bounds. :class:`JointLimits` is the box limit of the joints'
+position and velocity limits.
 
 Over one control step of length dt the step :math:`\dot\theta(t) = \theta(t) - \theta(t-1)`
 must keep the joints within their position limits and move no faster than their velocity
@@ -16,6 +22,7 @@ reported by :func:`limit_excursion`.
 
 from __future__ import annotations
 
+import abc
 from typing import NamedTuple
 
 import numpy as np
@@ -28,7 +35,53 @@ class StepBounds(NamedTuple):
     upper: np.ndarray
 
 
-class JointLimits:
+class Inequalities(NamedTuple):
+    """Inequality rows on a step, :math:`G \dot\theta \le h`.
+
+    Attributes
+    ----------
+    G : array, shape (..., k, n)
+    h : array, shape (..., k) [rad per step, for joint rows]
+    """
+
+    G: np.ndarray
+    h: np.ndarray
+
+
+class Limit(abc.ABC):
+    """A body constraint of the control step: inequality rows on theta_dot at a posture.
+
+    A subclass implements :meth:`inequalities`; :meth:`advance` takes a step within them.
+    """
+
+    @abc.abstractmethod
+    def inequalities(self, theta: np.ndarray) -> Inequalities:
+        """The rows :math:`G \dot\theta \le h` at the angles theta(t-1), shape (n,) or
+        (batch, n) [rad]."""
+
+    def advance(self, theta: np.ndarray, theta_dot: np.ndarray) -> np.ndarray:
+        """theta + theta_dot, the posture after a step within :meth:`inequalities`."""
+        return theta + theta_dot
+
+
+class BoxLimit(Limit):
+    """A limit that bounds each joint's step on its own (the QP backends' simple bounds)."""
+
+    @abc.abstractmethod
+    def bounds(self, theta: np.ndarray) -> StepBounds:
+        """Bounds on theta_dot at the angles theta(t-1), shape (n,) or (batch, n) [rad]."""
+
+    def inequalities(self, theta: np.ndarray) -> Inequalities:
+        """:meth:`bounds` as rows: :math:`I \dot\theta \le` upper and
+        :math:`-I \dot\theta \le -` lower."""
+        lower, upper = self.bounds(theta)
+        n = lower.shape[-1]
+        eye = np.eye(n)
+        G = np.broadcast_to(np.concatenate([eye, -eye]), lower.shape[:-1] + (2 * n, n))
+        return Inequalities(G, np.concatenate([upper, -lower], axis=-1))
+
+
+class JointLimits(BoxLimit):
     """Position and velocity limits turned into step bounds, prepared once for a control loop.
 
     Parameters
