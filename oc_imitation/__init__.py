@@ -16,9 +16,17 @@ from __future__ import annotations
 
 import importlib
 
-from .exceptions import (BackendError, ConfigError, DemonstrationError, InputError,
-                         ModelFileError, OcImitationError, RobotError, SolverError,
-                         StepDataError)
+from .exceptions import (
+    BackendError,
+    ConfigError,
+    DemonstrationError,
+    InputError,
+    ModelFileError,
+    OcImitationError,
+    RobotError,
+    SolverError,
+    StepDataError,
+)
 
 __version__ = "0.1.0"
 

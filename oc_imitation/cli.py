@@ -20,6 +20,7 @@ import sys
 import warnings
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 from .exceptions import DependencyError, InputError, InputWarning, SolverError
 
@@ -273,10 +274,10 @@ def _run_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("task", metavar="TASK", help="a shipped task (fondue, hammer-static, "
                    "hammer-random, ball, sfigure, pick-place) or a task config .toml")
     p.add_argument("--out", metavar="DIR", help="output folder (default ./oc-imitation-out/TASK)")
-    p.add_argument("--solver", metavar="NAME", help="solver backend, overriding the config's")
-    p.add_argument("--backend", metavar="ENGINE", help="cost-map sweep: batched (default), "
-                   "serial, or dask (a dask.distributed cluster)")
-    p.add_argument("--scheduler", metavar="ADDRESS", help="with --backend dask: scheduler "
+    p.add_argument("--solver", metavar="NAME", help="QP solver backend, overriding the config's")
+    p.add_argument("--sweep", metavar="ENGINE", help="cost-map sweep engine: batched "
+                   "(default), serial, or dask (a dask.distributed cluster)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="with --sweep dask: scheduler "
                    "address (tcp://host:8786); without it a local cluster is started")
     p.add_argument("--force", action="store_true", help="run even if the estimated time "
                    "exceeds 10 minutes")
@@ -297,7 +298,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from .tasks.run import run_config  # fails before the heavy imports
 
     out = args.out or str(Path("oc-imitation-out") / Path(args.task).stem)
-    run_config(config, out, sweep=args.backend, scheduler=args.scheduler, force=args.force)
+    run_config(config, out, sweep=args.sweep, scheduler=args.scheduler, force=args.force)
     extra = {"pick_place": ", pick_place.png", "sfigure": ", sfigure.png"}.get(
         config.simulator.gesture, "")
     print(f"wrote model.npz, weights.png, weights_over_time.png, cost_map.png, trajectories.png"
@@ -391,17 +392,24 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         raise BackendError("--solver", f"unknown backend {args.solver!r}; choose one of "
                            f"{', '.join(available_backends())}")
     from .fileio import check_output_dir, remove_stale_temps
-    from .imitate.dispatch import (DEVIATION_WARNING, OUTPUTS, dispatch_summary,
-                                   reproduce_on_robot, write_dispatch)
+    from .imitate.dispatch import (
+        DEVIATION_WARNING,
+        OUTPUTS,
+        DispatchSettings,
+        dispatch_summary,
+        reproduce_on_robot,
+        write_dispatch,
+    )
     from .model import TaskModel
 
     check_output_dir(args.out, OUTPUTS)  # writable, before any work
     remove_stale_temps(args.out)  # what a killed reproduce left behind
 
     model = TaskModel.load(args.model)
+    settings = DispatchSettings(args.solver, args.rate_hz, args.max_acceleration, args.max_jerk,
+                                args.weights)
     dispatch = reproduce_on_robot(model, _robot_urdf(args.robot), frames, objects, start,
-                                  args.solver, args.rate_hz, args.max_acceleration,
-                                  args.max_jerk, source=args.model, weights=args.weights)
+                                  settings, source=args.model)
     summary = dispatch_summary(dispatch, args.model, args.robot)
     if summary["dropped_signals"]:
         print(f"oc-imitation: {args.robot} cannot imitate {len(summary['dropped_signals'])} "
@@ -429,7 +437,8 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
-def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+def _show_warning(message: Any, category: type[Warning], filename: str, lineno: int, file: Any = None,
+                  line: str | None = None) -> None:
     """An :class:`InputWarning` is one line on stderr; other warnings as Python shows them."""
     if issubclass(category, InputWarning):
         print(f"oc-imitation: warning: {message}".replace("\n", " "), file=sys.stderr)

@@ -18,25 +18,35 @@ from sklearn.utils.validation import check_is_fitted
 
 from .demonstrations.dataset import Demonstration, DemonstrationSet
 from .demonstrations.layout import demonstrated_objects, end_effectors, start_samples
+from .encoding.belongs import (
+    PREDICTION_LEVEL,
+    belongs_threshold,
+    leave_one_out_scores,
+    offset_spread_ratio,
+    offset_threshold,
+)
 from .encoding.hmm import select_by_bic
-from .encoding.belongs import (PREDICTION_LEVEL, belongs_threshold, leave_one_out_scores,
-                               offset_spread_ratio, offset_threshold)
 from .encoding.recognition import fit_complement, fit_recognizer, log_likelihood
-from .encoding.retrieval import (generalised_trajectory, reference_demonstration,
-                                 viterbi_keypoints)
+from .encoding.retrieval import generalised_trajectory, reference_demonstration, viterbi_keypoints
 from .encoding.space import fit_gesture_space, state_means, state_posteriors
 from .exceptions import DemonstrationError
-from .metric.timevarying import (WEIGHT_MODES, kept_over_time, phase_keypoints, phase_means,
-                                 phase_covariance, point_groups, state_weights, task_phases)
-from .metric.weights import (ABSOLUTE, descriptions, representations,
-                             reproduced_signal_weights, signal_weights)
+from .metric.timevarying import (
+    WEIGHT_MODES,
+    kept_over_time,
+    phase_covariance,
+    phase_keypoints,
+    phase_means,
+    point_groups,
+    state_weights,
+    task_phases,
+)
+from .metric.weights import ABSOLUTE, descriptions, representations, reproduced_signal_weights, signal_weights
 from .modelfields import load_model, save_model
 from .preprocessing.hmmlearn_compat import single_threaded
 from .preprocessing.noise import noise_variance
 from .preprocessing.timenorm import normalised_time, resample, resampled_stack
 from .preprocessing.transfer import DEFAULT_CUTOFF_FRACTION
-from .preprocessing.variability import (MAX_STATES, hmm_variability, left_right_states,
-                                        naive_variability)
+from .preprocessing.variability import MAX_STATES, hmm_variability, left_right_states, naive_variability
 
 
 def _check_set(demo_set: DemonstrationSet) -> None:

@@ -18,14 +18,13 @@ array allocated, so a ZIP bomb or an array declaring 10^12 elements costs nothin
 
 from __future__ import annotations
 
-from typing import Any
-
 import hashlib
 import io
 import json
 import os
 import zipfile
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 

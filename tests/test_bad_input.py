@@ -11,10 +11,10 @@ for the entry point and the exit status a shell sees.
 from __future__ import annotations
 
 import zipfile
+from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import NamedTuple
-from collections.abc import Callable
 
 import numpy as np
 import pytest
@@ -23,7 +23,6 @@ from oc_imitation import learn
 from oc_imitation.demonstrations import load_demo_folder, save_demo_folder
 from oc_imitation.modelfile import VERSION, read_model_file, write_model_file
 from oc_imitation.resources import problems_dir, robots_dir
-
 from tests.support.cli import console, in_process
 from tests.support.synthetic_demos import synthetic_set
 

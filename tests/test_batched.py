@@ -10,9 +10,7 @@ from oc_imitation.control import Desired, TaskWeights
 from oc_imitation.control.box_qp import box_qp_active_set, box_qp_guess
 from oc_imitation.control.reproduce import reproduce_batch
 from oc_imitation.sweeps.cost_map import cost_map
-
 from tests.support.fondue_imitation import with_grid
-
 
 
 def _fondue_like(robot, offsets: np.ndarray, N: int = 40) -> tuple[np.ndarray, np.ndarray]:
@@ -128,8 +126,8 @@ def imitation(learnt):
 
 
 def test_cost_map_batched_equals_serial(imitation) -> None:
-    serial = cost_map(imitation.imitation, imitation.config.grid, engine="serial")
-    batched = cost_map(imitation.imitation, imitation.config.grid, engine="batched", chunk_rows=2)
+    serial = cost_map(imitation.imitation, imitation.config.grid, sweep="serial")
+    batched = cost_map(imitation.imitation, imitation.config.grid, sweep="batched", chunk_rows=2)
     np.testing.assert_array_equal(np.isnan(serial.H), np.isnan(batched.H))
     assert np.isfinite(serial.H).sum() >= 3 and np.isnan(serial.H).sum() >= 3
     np.testing.assert_allclose(batched.H, serial.H, atol=1e-10, equal_nan=True)
@@ -137,13 +135,13 @@ def test_cost_map_batched_equals_serial(imitation) -> None:
                                atol=1e-10)
 
 
-def test_sweep_backend_from_config_is_checked() -> None:
+def test_sweep_engine_from_config_is_checked() -> None:
     from oc_imitation.exceptions import ConfigError
     from oc_imitation.tasks.config import load_task
-    grid = load_task("fondue", overrides={"grid": {"backend": "serial"}}).grid
-    assert (grid.backend, grid.scheduler) == ("serial", None)
-    with pytest.raises(ConfigError, match=r"fondue.toml: \[grid\] backend: .*serial, batched"):
-        load_task("fondue", overrides={"grid": {"backend": "spark"}})
+    grid = load_task("fondue", overrides={"grid": {"sweep": "serial"}}).grid
+    assert (grid.sweep, grid.scheduler) == ("serial", None)
+    with pytest.raises(ConfigError, match=r"fondue.toml: \[grid\] sweep: .*serial, batched"):
+        load_task("fondue", overrides={"grid": {"sweep": "spark"}})
 
 
 
@@ -205,11 +203,11 @@ def test_cost_map_with_osqp_solves_its_bounded_steps_by_osqp(imitation, monkeypa
     monkeypatch.setattr(batch_step.StepSolves, "by_backend", counted_by_backend)
     monkeypatch.setattr(batch_step, "box_qp_active_set", no_shortcut)
     grid = imitation.config.grid
-    batched = cost_map(imitation.imitation, grid, backend="osqp", engine="batched")
+    batched = cost_map(imitation.imitation, grid, solver="osqp", sweep="batched")
     assert sum(handed) > 0  # the map has bounded steps
     assert len(solved) == sum(handed)  # each one solved by OSQP, and no other
     assert not any(solved)  # only steps that leave the bounds reach the backend
-    serial = cost_map(imitation.imitation, grid, backend="osqp", engine="serial")
+    serial = cost_map(imitation.imitation, grid, solver="osqp", sweep="serial")
     np.testing.assert_array_equal(np.isnan(serial.H), np.isnan(batched.H))
     np.testing.assert_allclose(batched.H, serial.H, atol=1e-6, equal_nan=True)
 
@@ -229,5 +227,5 @@ def test_cost_map_box_qp_shortcut_is_exact_by_kkt(imitation, monkeypatch) -> Non
         return x, ok
 
     monkeypatch.setattr(batch_step, "box_qp_active_set", checked)
-    cost_map(imitation.imitation, imitation.config.grid, backend="daqp", engine="batched")
+    cost_map(imitation.imitation, imitation.config.grid, solver="daqp", sweep="batched")
     assert residuals and max(residuals) < 1e-10

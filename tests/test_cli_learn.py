@@ -11,7 +11,6 @@ import pytest
 
 from oc_imitation.cli import main
 from oc_imitation.demonstrations import save_demo_folder
-
 from tests.support.cli import console, in_process
 from tests.support.synthetic_demos import synthetic_set
 

@@ -9,14 +9,18 @@ import scipy.optimize
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from oc_imitation import (BackendError, Robot, SolverError, StepDataError, available_backends,
-                          solve_step)
+from oc_imitation import BackendError, Robot, SolverError, StepDataError, available_backends, solve_step
 from oc_imitation.control.backends import StepSolver, bounded_backends, make_solver
-from oc_imitation.control.lagrange import (OK, SHAPES, compiled_eq13, eq13_step, quadratic_form,
-                                          solve_closed_form)
+from oc_imitation.control.lagrange import (
+    OK,
+    SHAPES,
+    compiled_eq13,
+    eq13_step,
+    quadratic_form,
+    solve_closed_form,
+)
 from oc_imitation.control.limits import limit_excursion, step_bounds
 from oc_imitation.metric.cost import controller_weights, normalised_cost
-
 from tests.support.qp import kkt_residual
 
 QP_BACKENDS = bounded_backends()

@@ -7,7 +7,6 @@ import pytest
 
 from oc_imitation.exceptions import BackendError
 from oc_imitation.sweeps.cost_map import cost_map
-
 from tests.support.fondue_imitation import with_grid
 
 distributed = pytest.importorskip("dask.distributed")
@@ -27,9 +26,9 @@ def cluster():
 
 
 def test_dask_equals_serial(imitation, cluster) -> None:
-    serial = cost_map(imitation.imitation, imitation.config.grid, engine="serial")
+    serial = cost_map(imitation.imitation, imitation.config.grid, sweep="serial")
     seen = []
-    by_address = cost_map(imitation.imitation, imitation.config.grid, engine="dask",
+    by_address = cost_map(imitation.imitation, imitation.config.grid, sweep="dask",
                           scheduler=cluster.scheduler_address, chunk_rows=2,
                           progress=lambda done, total: seen.append((done, total)))
     assert np.isfinite(serial.H).sum() >= 3 and np.isnan(serial.H).sum() >= 3
@@ -40,16 +39,16 @@ def test_dask_equals_serial(imitation, cluster) -> None:
     rows = len(serial.v)
     assert sorted(seen)[-1] == (rows, rows) and len(seen) == -(-rows // 2)
     with distributed.Client(cluster) as client:  # a connected client is used as given
-        by_client = cost_map(imitation.imitation, imitation.config.grid, engine="dask", scheduler=client)
+        by_client = cost_map(imitation.imitation, imitation.config.grid, sweep="dask", scheduler=client)
         assert client.status == "running"
     np.testing.assert_array_equal(by_client.H, by_address.H)
 
 
 def test_unknown_engine_is_refused(imitation) -> None:
     with pytest.raises(BackendError, match="serial, batched, dask"):
-        cost_map(imitation.imitation, imitation.config.grid, engine="spark")
+        cost_map(imitation.imitation, imitation.config.grid, sweep="spark")
 
 
 def test_scheduler_needs_the_dask_engine(imitation) -> None:
-    with pytest.raises(BackendError, match="add --backend dask"):
-        cost_map(imitation.imitation, imitation.config.grid, engine="batched", scheduler="tcp://h:8786")
+    with pytest.raises(BackendError, match="add --sweep dask"):
+        cost_map(imitation.imitation, imitation.config.grid, sweep="batched", scheduler="tcp://h:8786")

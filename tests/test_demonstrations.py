@@ -7,13 +7,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from tests.support.synthetic_demos import synthetic_set
 
-from oc_imitation.demonstrations import (load_demo_csv, load_demo_folder, load_lasa,
-                                         save_demo_folder)
+from oc_imitation.demonstrations import load_demo_csv, load_demo_folder, load_lasa, save_demo_folder
 from oc_imitation.demonstrations.sensors import DEFAULT_RESOLUTION_FRACTION
 from oc_imitation.exceptions import DemonstrationError
 from oc_imitation.fileio import atomic_path, atomic_write_text
+from tests.support.synthetic_demos import synthetic_set
 
 
 def _folder(tmp_path: Path, files: dict[str, str | bytes]) -> Path:

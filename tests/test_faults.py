@@ -24,8 +24,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from tests.support import PROBLEMS, ROBOTS
-from tests.support.synthetic_demos import synthetic_set
 
 from oc_imitation.cli import main
 from oc_imitation.demonstrations import load_demo_folder, save_demo_folder
@@ -35,6 +33,8 @@ from oc_imitation.modelfile import MAX_BYTES, VERSION
 from oc_imitation.tasks.budget import MAX_SECONDS, estimate_seconds
 from oc_imitation.tasks.config import load_task
 from oc_imitation.tasks.run import check_budget
+from tests.support import PROBLEMS, ROBOTS
+from tests.support.synthetic_demos import synthetic_set
 
 #: A fondue small enough to run in a few seconds (2 short demonstrations, a 4 x 4 grid).
 SMALL = {"n_demos": 2, "duration": "[2.0, 2.5]", "n": "[4, 4]", "n_samples": 20}

@@ -26,7 +26,6 @@ from oc_imitation.preprocessing.variability import hmm_variability, naive_variab
 from oc_imitation.tasks import simulator
 from oc_imitation.tasks.config import load_task
 from oc_imitation.tasks.findings import weights_with
-
 from tests.support import PROBLEMS
 from tests.support.fondue_imitation import learnt_imitation
 from tests.support.synthetic_demos import synthetic_set

@@ -10,11 +10,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from tests.support.synthetic_demos import synthetic_set
 
 from oc_imitation import TaskModel, learn
 from oc_imitation.demonstrations import Signal, load_demo_csv, load_demo_folder
 from oc_imitation.exceptions import DemonstrationError, ModelFileError
+from tests.support.synthetic_demos import synthetic_set
 
 GOOD = "t,a,b\n" + "".join(f"{i / 15:.4f},{np.sin(i / 5):.5f},{i % 7}\n" for i in range(40))
 JUNK = [b"nan", b"inf", b"-", b"1e999", b"\x00", b"\xff\xfe", b'"', b",,", b"\r", b"  ", b"1,2,3,4"]

@@ -67,8 +67,9 @@ def test_shipped_params_become_their_gesture_with_defaults(task):
 def test_every_config_gesture_field_has_a_unit_and_a_parser():
     """A field the generic parser cannot read would be refused in every config; a field
     without a unit is undocumented. Both are caught here, for gestures added later too."""
-    from oc_imitation.tasks.config import _PARSERS
     import typing
+
+    from oc_imitation.tasks.config import _PARSERS
     for name, cls in GESTURES.items():
         assert cls.name == name
         hints = typing.get_type_hints(cls)

@@ -12,8 +12,12 @@ import numpy as np
 import pytest
 from hmmlearn.hmm import GaussianHMM
 
-from oc_imitation.preprocessing.hmmlearn_compat import (FlooredGaussianHMM, check_hmmlearn_version,
-                                                        check_parameters, supported_range)
+from oc_imitation.preprocessing.hmmlearn_compat import (
+    FlooredGaussianHMM,
+    check_hmmlearn_version,
+    check_parameters,
+    supported_range,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 

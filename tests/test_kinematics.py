@@ -10,9 +10,9 @@ import pytest
 
 from oc_imitation import Robot
 from oc_imitation.kinematics.robot import CONTINUOUS_RANGE, continuous_joint_limits
-
 from tests.support import ROBOTS
 from tests.support.robots import PANDA, erd
+
 
 def _leaf_links(urdf: Path) -> list[str]:
     """Links that are no joint's parent: the end effectors of a serial or branched arm."""

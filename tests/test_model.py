@@ -9,7 +9,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from tests.support.synthetic_demos import NAMES, shapes, synthetic_set, warp, with_columns
 
 from oc_imitation import TaskModel, learn
 from oc_imitation.demonstrations import Demonstration, DemonstrationSet, Signal
@@ -18,6 +17,7 @@ from oc_imitation.exceptions import DemonstrationError, ModelFileError
 from oc_imitation.modelfields import DIMENSIONS, FIELDS
 from oc_imitation.modelfile import VERSION, read_model_file, write_model_file
 from oc_imitation.preprocessing.timenorm import resampled_stack
+from tests.support.synthetic_demos import NAMES, shapes, synthetic_set, warp, with_columns
 
 
 @pytest.fixture(scope="module")

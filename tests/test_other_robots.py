@@ -13,7 +13,6 @@ from oc_imitation.exceptions import ConfigError
 from oc_imitation.resources import problems_dir
 from oc_imitation.tasks.config import load_task
 from oc_imitation.tasks.simulator import simulate
-
 from tests.support.robots import PANDA, erd
 
 PANDA_HAMMER = """

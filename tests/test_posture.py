@@ -13,7 +13,6 @@ from oc_imitation.imitate.imitation import desired_at
 from oc_imitation.kinematics.robot import Robot
 from oc_imitation.metric.timevarying import correlation_shrinkage, phase_covariance
 from oc_imitation.model import TaskModel
-
 from tests.support.planar import planar_chain
 
 LINK = 0.1  # m, each of the three links

@@ -6,12 +6,12 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from tests.support.synthetic_demos import NAMES, synthetic_set
 
 from oc_imitation.demonstrations import Demonstration, DemonstrationSet, Signal
 from oc_imitation.metric.weights import signal_weights
 from oc_imitation.preprocessing.transfer import DROP_THRESHOLD, transfer
 from oc_imitation.preprocessing.variability import hmm_variability, naive_variability
+from tests.support.synthetic_demos import NAMES, synthetic_set
 
 
 def _weights(ds):

@@ -20,7 +20,6 @@ from oc_imitation.control.backends import bounded_backends, make_solver
 from oc_imitation.control.lagrange import DEFAULT_DAMPING, quadratic_form, solve_closed_form
 from oc_imitation.demonstrations import Demonstration, DemonstrationSet, Signal
 from oc_imitation.exceptions import DemonstrationError
-
 from tests.support.qp import kkt_residual
 
 seeds = st.integers(0, 2**32 - 1)

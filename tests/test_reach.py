@@ -11,7 +11,6 @@ from oc_imitation.kinematics.reach import reach_gap
 from oc_imitation.kinematics.robot import Robot
 from oc_imitation.tasks.config import load_task
 from oc_imitation.tasks.pick_place import MAX_DRAWS, REACH_TOLERANCE, grip, new_places
-
 from tests.support.planar import planar_chain
 
 LINK = 0.1  # m, the planar arm's three links

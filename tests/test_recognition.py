@@ -16,7 +16,6 @@ from oc_imitation.demonstrations import (
     Signal,
     load_lasa,
 )
-from oc_imitation.encoding.hmm import as_gaussian_hmm
 from oc_imitation.encoding.belongs import (
     PREDICTION_LEVEL,
     belongs_threshold,
@@ -26,6 +25,7 @@ from oc_imitation.encoding.belongs import (
     offset_spread_ratio,
     offset_threshold,
 )
+from oc_imitation.encoding.hmm import as_gaussian_hmm
 from oc_imitation.encoding.recognition import (
     Complement,
     Recognizer,

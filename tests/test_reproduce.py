@@ -10,7 +10,6 @@ from oc_imitation.control import Desired, TaskWeights, backends
 from oc_imitation.control.backends import ClosedFormSolver, bounded_backends
 from oc_imitation.control.limits import JointLimits
 
-
 RHO_THETA, RHO_X = np.full(2, 2 * np.pi), np.full(3, 1.1)
 
 

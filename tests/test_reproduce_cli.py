@@ -25,9 +25,7 @@ from oc_imitation.kinematics.robot import Robot, read_urdf
 from oc_imitation.model import TaskModel
 from oc_imitation.resources import robot_path
 from oc_imitation.tasks.config import load_task
-
 from tests.support.robots import BAXTER, PANDA, erd
-
 
 #: Somewhere the Panda's hand reaches, and Baxter's two grippers (NOTES.md, measured).
 PAN_FOR_PANDA = "0.5,0.0,0.25"
@@ -273,9 +271,8 @@ def test_no_end_effector_left_is_an_error(runs, tmp_path, capsys) -> None:
 
 
 def test_a_model_without_hand_signals_is_refused(tmp_path, capsys) -> None:
-    from tests.support.synthetic_demos import synthetic_set
-
     from oc_imitation.model import learn
+    from tests.support.synthetic_demos import synthetic_set
     path = tmp_path / "m.npz"
     learn(synthetic_set(seed=1, n_demos=3), max_states=3).save(path)
     code = main(["reproduce", str(path), "--robot", "hoap2", "--out", str(tmp_path / "o")])

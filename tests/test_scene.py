@@ -22,7 +22,6 @@ from PIL import Image
 from oc_imitation.kinematics import Robot
 from oc_imitation.resources import robot_path
 from oc_imitation.scene.geometry import tube, visual_robot
-
 from tests.support.robots import PANDA, erd
 
 SIZE = (800, 560)
@@ -108,7 +107,6 @@ def reproduce_scene(tmp_path_factory) -> tuple[Path, float]:
     :func:`reproduce_on_robot` and :func:`write_dispatch`) for the ball task learnt and
     reproduced on the HOAP-2 with the ball moved; and the dispatched trajectory's duration [s]."""
     from oc_imitation.imitate.dispatch import dispatch_summary, reproduce_on_robot, write_dispatch
-
     from tests.support.fondue_imitation import learnt_imitation
 
     out = tmp_path_factory.mktemp("ball")

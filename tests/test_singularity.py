@@ -18,8 +18,14 @@ from oc_imitation import reproduce
 from oc_imitation.control import Desired, TaskWeights
 from oc_imitation.control.backends import bounded_backends
 from oc_imitation.control.reproduce import reproduce_batch
-from oc_imitation.control.steps import (MODEL_AGREEMENT, StepModel, StepProblem, accept_steps,
-                                        model_fall, step_cost)
+from oc_imitation.control.steps import (
+    MODEL_AGREEMENT,
+    StepModel,
+    StepProblem,
+    accept_steps,
+    model_fall,
+    step_cost,
+)
 from oc_imitation.kinematics import Robot
 from oc_imitation.metric.cost import controller_weights
 from tests.support import ROBOTS

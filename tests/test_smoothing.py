@@ -8,8 +8,6 @@ import pytest
 from oc_imitation import smooth
 
 
-
-
 def _samples(robot, N: int, cycles: int) -> np.ndarray:
     """HOAP-2 joint samples at 15 Hz, rest to rest, joint j doing (j % 3 + 1) * cycles cycles."""
     u = np.linspace(0.0, 1.0, N)[:, None]

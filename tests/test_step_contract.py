@@ -7,8 +7,13 @@ import numpy as np
 import pytest
 
 from oc_imitation import BackendError, OcImitationError, StepDataError, solve_step
-from oc_imitation.control.backends import (ClosedFormSolver, StepSolver, available_backends,
-                                           bounded_backends, make_solver)
+from oc_imitation.control.backends import (
+    ClosedFormSolver,
+    StepSolver,
+    available_backends,
+    bounded_backends,
+    make_solver,
+)
 from oc_imitation.control.lagrange import compiled_eq13
 
 N_JOINTS, N_ROWS = 4, 3

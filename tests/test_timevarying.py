@@ -6,13 +6,17 @@ import numpy as np
 import pytest
 
 from oc_imitation.demonstrations import Demonstration, DemonstrationSet, Signal
-from oc_imitation.metric.timevarying import (aligned_phases, description_shares, phase_spread,
-                                             state_weights, task_phases)
+from oc_imitation.metric.timevarying import (
+    aligned_phases,
+    description_shares,
+    phase_spread,
+    state_weights,
+    task_phases,
+)
 from oc_imitation.metric.weights import representations, reproduced_signal_weights, signal_weights
 from oc_imitation.model import TaskModel
 from oc_imitation.preprocessing.transfer import transfer
 from oc_imitation.preprocessing.variability import hmm_variability
-
 from tests.support.synthetic_demos import warp
 
 NAMES = ["a", "b", "c"]

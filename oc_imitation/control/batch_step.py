@@ -98,10 +98,10 @@ class StepSolves(abc.ABC):
             From the backend, naming the step.
         """
         J, c, d, W_theta, W_x, bounds = self.data
-        bounded = self.bounded and bounds is not None
+        box = bounds if self.bounded else None
         try:
             for k, b in enumerate(rows):
-                row_bounds = StepBounds(bounds.lower[b], bounds.upper[b]) if bounded else None
+                row_bounds = None if box is None else StepBounds(box.lower[b], box.upper[b])
                 if mu[k] != 0:
                     out[k] = damped_step(self.solver, J[b], c[b], d[b], W_theta, W_x,
                                          float(mu[k]), row_bounds)

@@ -3,7 +3,7 @@ r"""The bounded step QP by DAQP called directly, after the exact closed-form sho
 The step problem (see :mod:`.backends`) is strictly convex, so its unique minimiser is the
 unconstrained one of Eq. 13 whenever that already satisfies the bounds. Each step therefore
 uses Eq. 13's step, which :meth:`.backends.StepSolver.solve` has solved and tested against the
-bounds already (:func:`.lagrange.unconstrained_step`, 1-2 us compiled), and calls DAQP, an exact
+bounds already (:func:`.lagrange.unconstrained_step`), and calls DAQP, an exact
 active-set solver, only when a bound is violated. This is not an approximation: both branches
 return the QP's unique solution.
 

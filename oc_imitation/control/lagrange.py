@@ -41,7 +41,7 @@ from __future__ import annotations
 import functools
 import os
 from collections.abc import Callable
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 from scipy.linalg.lapack import dposv as _dposv
@@ -209,8 +209,8 @@ def check_step(J: np.ndarray, c: np.ndarray, d: np.ndarray, W_theta: np.ndarray,
 def _spd_solve(P: np.ndarray, g: np.ndarray) -> np.ndarray:
     """:math:`P^{-1} g` by LAPACK ``dposv`` (Cholesky), overwriting ``P`` and ``g``.
 
-    ``dposv`` straight from LAPACK costs about 1 us on 8 x 8, against about 12 us for
-    ``scipy.linalg.cho_factor`` + ``cho_solve`` with their Python-level checks. Compiled,
+    ``dposv`` straight from LAPACK skips the Python-level checks of
+    ``scipy.linalg.cho_factor`` + ``cho_solve``, which cost more than the solve. Compiled,
     Numba's ``np.linalg.solve`` takes its place (see :func:`compiled_eq13`).
 
     Raises
@@ -218,7 +218,7 @@ def _spd_solve(P: np.ndarray, g: np.ndarray) -> np.ndarray:
     numpy.linalg.LinAlgError
         ``P`` is not positive definite.
     """
-    _, x, info = _dposv(P, g, 0, 1, 1)  # lower=0, overwrite_a, overwrite_b: keywords cost 0.4 us
+    _, x, info = _dposv(P, g, 0, 1, 1)  # lower=0, overwrite_a, overwrite_b, positional (keywords cost time)
     if info != 0:
         raise np.linalg.LinAlgError(f"dposv info={info}: P is not positive definite")
     return x
@@ -406,13 +406,14 @@ def unconstrained_step(J: np.ndarray, c: np.ndarray, d: np.ndarray, W_theta: np.
     raise step_data_error(status, (J, c, d, W_theta, W_x, lower, upper))
 
 
-def _spd_solve_compiled(P, g):
-    def solve(P, g):
+def _spd_solve_compiled(P: Any, g: Any) -> Callable:
+    """Numba's overload of :func:`_spd_solve` (the same argument names and annotations)."""
+    def solve(P: Any, g: Any) -> Any:
         return np.linalg.solve(P, g)
     return solve
 
 
-def _numba():  # noqa: ANN202 (the numba module, or None)
+def _numba() -> Any:
     """Numba, unless it is missing or switched off (``OC_IMITATION_NUMBA=0``)."""
     if os.environ.get(NUMBA_ENV, "1") == "0":
         return None

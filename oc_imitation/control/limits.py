@@ -36,7 +36,7 @@ class StepBounds(NamedTuple):
 
 
 class Inequalities(NamedTuple):
-    """Inequality rows on a step, :math:`G \dot\theta \le h`.
+    r"""Inequality rows on a step, :math:`G \dot\theta \le h`.
 
     Attributes
     ----------
@@ -56,7 +56,7 @@ class Limit(abc.ABC):
 
     @abc.abstractmethod
     def inequalities(self, theta: np.ndarray) -> Inequalities:
-        """The rows :math:`G \dot\theta \le h` at the angles theta(t-1), shape (n,) or
+        r"""The rows :math:`G \dot\theta \le h` at the angles theta(t-1), shape (n,) or
         (batch, n) [rad]."""
 
     def advance(self, theta: np.ndarray, theta_dot: np.ndarray) -> np.ndarray:
@@ -72,7 +72,7 @@ class BoxLimit(Limit):
         """Bounds on theta_dot at the angles theta(t-1), shape (n,) or (batch, n) [rad]."""
 
     def inequalities(self, theta: np.ndarray) -> Inequalities:
-        """:meth:`bounds` as rows: :math:`I \dot\theta \le` upper and
+        r""":meth:`bounds` as rows: :math:`I \dot\theta \le` upper and
         :math:`-I \dot\theta \le -` lower."""
         lower, upper = self.bounds(theta)
         n = lower.shape[-1]

@@ -1,14 +1,13 @@
 """The step QP through one persistent ``osqp.OSQP`` solver, updated and warm-started per step.
 
-qpsolvers' OSQP path rebuilds the solver and converts to sparse on every call (about
-560 us a step, measured on this project's 8-joint step); this backend sets OSQP up once with the full dense
-upper-triangular pattern of P and an identity constraint matrix for the bounds, then only
-changes the numbers (``update(Px=..., q=..., l=..., u=...)``) and warm-starts from the
-previous step. Tolerances are tight (1e-10) because at OSQP's defaults a joint can end
+qpsolvers' OSQP path rebuilds the solver and converts to sparse on every call; this backend
+sets OSQP up once with the full dense upper-triangular pattern of P and an identity
+constraint matrix for the bounds, then only changes the numbers
+(``update(Px=..., q=..., l=..., u=...)``) and warm-starts from the previous step. Tolerances are tight (1e-10) because at OSQP's defaults a joint can end
 1.3e-4 past a limit (pink #163). Solution polishing is off by default: at these tolerances
 the ADMM iterate is already within 1e-11 of the closed form, and OSQP 1.x polishing both
 prints an unguarded line on every solve with no active bound (osqp #785) and can accept a
-polished point far outside tolerance (osqp #790); measured here it was also slower.
+polished point far outside tolerance (osqp #790).
 """
 
 from __future__ import annotations

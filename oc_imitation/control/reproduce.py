@@ -21,6 +21,7 @@ controller; :func:`summarise_batch` judges the finished runs.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -310,7 +311,7 @@ def run(robot: Robot, controller: Controller, weights: TaskWeights, feasibility:
                            np.asarray(controller.start_outside))
 
 
-def _one_row(robot: Robot):
+def _one_row(robot: Robot) -> Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]:
     """:meth:`Robot.forward_and_jacobian` of a batch of one posture, shapes (1, m), (1, m, n)."""
     def kinematics(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         x_q, J_q = robot.forward_and_jacobian(q[0])

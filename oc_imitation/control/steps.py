@@ -6,9 +6,8 @@ true cost :math:`H(\theta) = \tfrac12 (\theta-\theta^d)^T W^\theta (\theta-\thet
 nearly singular along the arm's self-motion or at a singularity (an arm straight at its elbow
 limit, a target beyond the reach), and there the linear model is wrong at the scale of its own
 step: the true cost curves by the hand's second-order motion, which Gauss-Newton leaves out,
-the step overshoots, the next one comes back, and the arm chatters at period 2 (on HOAP-2's
-fondue with the pan moved 5 cm, two free shoulder joints reversed 96 times in 107 steps at
-their velocity bound). :func:`accept_steps` therefore tests each step against the true cost. A
+the step overshoots, the next one comes back, and the arm chatters at period 2 (free joints
+reversing at their velocity bound). :func:`accept_steps` therefore tests each step against the true cost. A
 step that turns back on the previous one (their dot product < 0, the signature of that chatter)
 and whose true fall of the cost is below :data:`MODEL_AGREEMENT` of the fall the linear model
 predicted (the gain ratio of a trust-region method) is solved again with a Levenberg-Marquardt
@@ -29,16 +28,13 @@ import numpy as np
 from .backends import StepSolver
 from .limits import StepBounds
 
-
 #: The least share of the linear model's predicted fall (Eq. 7) that the true step cost must
 #: fall by for a step that turns back on the previous one to be taken as it is: the gain ratio
 #: of a trust-region method, at the textbook 1/4 (Nocedal and Wright, Numerical Optimization,
 #: Alg. 4.1). On a quadratic whose true curvature along the step is r times the model's, the
-#: ratio is 2 - r, so 1/4 still lets a step overshoot by r = 1.75. Measured on HOAP-2's fondue
-#: over 25 pan offsets within +-6 cm: the stream fell behind its clock at 8 of them by
-#: 5.5-37 s undamped, at 5 by 1.2-9.4 s with 1/4, at 3 by 2.5-6.4 s with 0.9; but 0.9 changed
-#: more cells of the paper's cost maps, and a stretched four-link arm with free joints settled
-#: 1e5 times further above its cost's minimum after 30 steps (tests/test_singularity.py).
+#: ratio is 2 - r, so 1/4 still lets a step overshoot by r = 1.75. A stricter ratio damps more
+#: steps, which changes more cells of the paper's cost maps and keeps a stretched arm with
+#: free joints further above its cost's minimum (tests/test_singularity.py).
 MODEL_AGREEMENT = 0.25
 
 #: A damped step whose gain ratio reaches this passes a quarter of its damping

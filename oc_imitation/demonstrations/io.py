@@ -53,8 +53,7 @@ import numpy as np
 from ..exceptions import DemonstrationError, InputWarning
 from ..fileio import atomic_dir
 from .dataset import TASK_OBJECT, Demonstration, DemonstrationSet, Signal
-from .sensors import (DEFAULT_RATE_HZ, DEFAULT_RESOLUTION_FRACTION, read_signals_toml,
-                      sensor_signal)
+from .sensors import DEFAULT_RATE_HZ, DEFAULT_RESOLUTION_FRACTION, read_signals_toml, sensor_signal
 
 #: Fewest samples a demonstration may have (an HMM segment and a slope need a few).
 MIN_SAMPLES = 3

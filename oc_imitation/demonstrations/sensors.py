@@ -12,11 +12,10 @@ span over all demonstrations (1 if it never changes); ``resolution`` =
 
 from __future__ import annotations
 
-from typing import Any
-
 import math
 import os
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 

@@ -38,7 +38,6 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-
 from hmmlearn.hmm import GaussianHMM
 
 from ..preprocessing.floor import floor_covariances

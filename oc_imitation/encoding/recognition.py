@@ -100,11 +100,10 @@ from hmmlearn.hmm import GaussianHMM
 from scipy.signal import savgol_coeffs
 from scipy.special import gammaln
 
+from ..preprocessing.floor import floor_covariances
 from ..preprocessing.hmmlearn_compat import quiet_em
 from ..preprocessing.scaling import Scaling
-from ..preprocessing.floor import floor_covariances
-from ..preprocessing.variability import (MAX_STATES, MIN_SAMPLES_PER_STATE, LeftRightHMM,
-                                         uniform_segmentation)
+from ..preprocessing.variability import MAX_STATES, MIN_SAMPLES_PER_STATE, LeftRightHMM, uniform_segmentation
 from .hmm import MIN_COVAR, N_ITER, as_gaussian_hmm, baum_welch
 from .space import GestureSpace, fit_gesture_space
 

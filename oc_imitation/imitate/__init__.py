@@ -11,8 +11,15 @@ its end effectors.
 """
 
 from .imitation import Imitation, chosen, desired_at, imitate
-from .reproduction import (APPROACH, TaskReproduction, reach_weights, reproduce_at,
-                           reproduce_many, task_reproduction, tracker_tolerance)
+from .reproduction import (
+                           APPROACH,
+                           TaskReproduction,
+                           reach_weights,
+                           reproduce_at,
+                           reproduce_many,
+                           task_reproduction,
+                           tracker_tolerance,
+)
 
 __all__ = ["APPROACH", "Imitation", "TaskReproduction", "chosen", "desired_at", "imitate",
            "reach_weights", "reproduce_at", "reproduce_many", "task_reproduction",

@@ -21,8 +21,9 @@ from __future__ import annotations
 import json
 import os
 from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
@@ -34,6 +35,9 @@ from .imitation import Imitation, chosen, imitate, object_positions
 from .onrobot import Placement, place
 from .reproduction import APPROACH, TaskReproduction, reproduce_at
 from .scene import write_reproduction_scene
+
+if TYPE_CHECKING:
+    from ..model import TaskModel
 
 #: Rate of ``trajectory.csv`` by default [Hz].
 DISPATCH_HZ = 500.0
@@ -82,13 +86,36 @@ def needed_objects(imitation: Imitation) -> dict[str, set[int]]:
     return out
 
 
-def reproduce_on_robot(model, urdf: str | os.PathLike, frames: Mapping[str, str] | None = None,
+@dataclass(frozen=True)
+class DispatchSettings:
+    """How :func:`reproduce_on_robot` reproduces and smooths.
+
+    Attributes
+    ----------
+    solver : str
+        QP solver backend.
+    dispatch_hz : float
+        Rate of the dispatched trajectory [Hz].
+    a_max, j_max : float, optional
+        Acceleration [rad/s^2] and jerk [rad/s^3] limits of every joint (defaults in the
+        module docstring).
+    weights : {"constant", "time-varying"}, optional
+        What the controller weighs by (default: the model's own ``weights``).
+    """
+
+    solver: str = "daqp"
+    dispatch_hz: float = DISPATCH_HZ
+    a_max: float | None = None
+    j_max: float | None = None
+    weights: str | None = None
+
+
+def reproduce_on_robot(model: TaskModel, urdf: str | os.PathLike,
+                       frames: Mapping[str, str] | None = None,
                        objects: Mapping[str, object] | None = None,
-                       start: Mapping[str, float] | None = None, backend: str = "daqp",
-                       dispatch_hz: float = DISPATCH_HZ, a_max: float | None = None,
-                       j_max: float | None = None,
-                       source: str | os.PathLike | None = None,
-                       weights: str | None = None) -> Dispatch:
+                       start: Mapping[str, float] | None = None,
+                       settings: DispatchSettings = DispatchSettings(),
+                       source: str | os.PathLike | None = None) -> Dispatch:
     """Reproduce a fitted model on the robot of ``urdf`` and smooth it for dispatch.
 
     Parameters
@@ -102,17 +129,10 @@ def reproduce_on_robot(model, urdf: str | os.PathLike, frames: Mapping[str, str]
         the demonstrations.
     start : mapping of str to float, optional
         Start angles by joint name [rad].
-    backend : str
-        Solver backend.
-    dispatch_hz : float
-        Rate of the dispatched trajectory [Hz].
-    a_max, j_max : float, optional
-        Acceleration [rad/s^2] and jerk [rad/s^3] limits of every joint (defaults in the
-        module docstring).
+    settings : DispatchSettings
+        The solver, the dispatch rate, the smoothing limits and the weights.
     source : path-like, optional
         The model's file, for messages.
-    weights : {"constant", "time-varying"}, optional
-        What the controller weighs by (default: the model's own ``weights``).
 
     Raises
     ------
@@ -120,6 +140,7 @@ def reproduce_on_robot(model, urdf: str | os.PathLike, frames: Mapping[str, str]
         Bad frames, joints or objects (see :func:`.onrobot.place`), an object the model does
         not know, or one whose demonstrated place is unknown and not given.
     """
+    dispatch_hz, a_max, j_max = settings.dispatch_hz, settings.a_max, settings.j_max
     objects = dict(objects or {})
     unknown = [o for o in objects if o not in model.objects_]
     if unknown:
@@ -133,8 +154,8 @@ def reproduce_on_robot(model, urdf: str | os.PathLike, frames: Mapping[str, str]
     rate = model.rate_hz_
     n_samples = max(2, int(round(model.duration_ * rate)) + 1)
     placement = place(model, urdf, frames, start, n_samples, source)
-    imitation = imitate(model, placement.robot, n_samples, 1.0 / rate, backend,
-                        frames=placement.frames, weights=weights)
+    imitation = imitate(model, placement.robot, n_samples, 1.0 / rate, settings.solver,
+                        frames=placement.frames, weights=settings.weights)
     places = object_positions(imitation, objects)
     missing = sorted(o for o, axes in needed_objects(imitation).items()
                      if not np.all(np.isfinite(places[o][sorted(axes)])))

@@ -33,7 +33,7 @@ the objects moved.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
@@ -43,6 +43,9 @@ from ..kinematics.robot import Robot
 from ..metric.timevarying import WEIGHT_MODES, description_shares, object_over_time
 from ..preprocessing.transfer import DROP_THRESHOLD
 from .posture import conditioned_posture
+
+if TYPE_CHECKING:
+    from ..model import TaskModel
 
 
 class Imitation(NamedTuple):
@@ -113,7 +116,7 @@ class Imitation(NamedTuple):
         return next(iter(self.objects))
 
 
-def imitate(model, robot: Robot, n_samples: int, dt: float, backend: str = "daqp",
+def imitate(model: TaskModel, robot: Robot, n_samples: int, dt: float, backend: str = "daqp",
             frames: Mapping[str, str] | None = None,
             objects: Mapping[str, object] | None = None,
             weights: str | None = None) -> Imitation:
@@ -181,7 +184,7 @@ def _chosen_object(imitation: Imitation, sig: Signal) -> str | None:
     return sig.relative_to
 
 
-def object_positions(imitation: Imitation, position=None) -> dict[str, np.ndarray]:
+def object_positions(imitation: Imitation, position: Any = None) -> dict[str, np.ndarray]:
     """Where the objects are now [m]: the demonstrated places, overridden by ``position``.
 
     Parameters
@@ -202,7 +205,7 @@ def object_positions(imitation: Imitation, position=None) -> dict[str, np.ndarra
     return out
 
 
-def desired_at(imitation: Imitation, position=None) -> tuple[Desired, TaskWeights]:
+def desired_at(imitation: Imitation, position: Any = None) -> tuple[Desired, TaskWeights]:
     """Desired trajectories and controller weights with the objects moved.
 
     Parameters

@@ -18,14 +18,23 @@ from __future__ import annotations
 
 import os
 from collections.abc import Mapping
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 import pinocchio as pin
 
 from ..exceptions import InputError, RobotError
-from ..kinematics.robot import (Robot, chain_joints, continuous_joint_limits, middle_of_range,
-                                read_urdf, reduced_model)
+from ..kinematics.robot import (
+    Robot,
+    chain_joints,
+    continuous_joint_limits,
+    middle_of_range,
+    read_urdf,
+    reduced_model,
+)
+
+if TYPE_CHECKING:
+    from ..model import TaskModel
 
 
 class Placement(NamedTuple):
@@ -58,7 +67,7 @@ class Placement(NamedTuple):
     continuous: dict[str, tuple[float, float]]
 
 
-def place(model, urdf: str | os.PathLike, frames: Mapping[str, str] | None = None,
+def place(model: TaskModel, urdf: str | os.PathLike, frames: Mapping[str, str] | None = None,
           start: Mapping[str, float] | None = None, n_samples: int = 100,
           source: str | os.PathLike | None = None) -> Placement:
     """Put a fitted :class:`~oc_imitation.model.TaskModel` on the robot of ``urdf``.

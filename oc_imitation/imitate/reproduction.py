@@ -26,7 +26,7 @@ posture is not part of the task.
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -104,7 +104,7 @@ def _constrained(weights: TaskWeights, significant: float, shape: tuple[int, ...
     return np.broadcast_to(np.asarray(weights.w_x), shape) >= significant
 
 
-def reproduce_at(imitation: Imitation, position=None, backend: str | None = None,
+def reproduce_at(imitation: Imitation, position: Any = None, backend: str | None = None,
                  tolerance: float | None = None, significant: float = 0.5,
                  start: np.ndarray | None = None) -> TaskReproduction:
     """Reproduce the task with its objects moved (:func:`~oc_imitation.control.reproduce`).

@@ -10,6 +10,7 @@ path (the generalised demonstration transported to the objects, thin) and its re
 from __future__ import annotations
 
 import os
+from typing import Any
 
 import numpy as np
 
@@ -20,7 +21,7 @@ from ..smoothing import Smoothed
 from .imitation import Imitation
 
 
-def object_track(imitation: Imitation, name: str, position) -> np.ndarray:
+def object_track(imitation: Imitation, name: str, position: Any) -> np.ndarray:
     """Where object ``name`` is at each step with its start at ``position`` (3,) [m]: the
     start plus its retrieved displacement (the ball's lift in Sec. 4.3; 0 for a still
     object and on axes without a signal relative to it), array, shape (N, 3)."""

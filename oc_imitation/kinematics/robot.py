@@ -300,7 +300,7 @@ class Robot:
     def forward_and_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``(forward(q), jacobian(q))`` from one kinematics pass.
 
-        The control step's hot path (about 3 us on HOAP-2): one ``computeJointJacobians``,
+        The control step's hot path: one ``computeJointJacobians``,
         then per end effector only its own frame placement and Jacobian block, written into
         its rows of fresh arrays; the Pinocchio functions and constants are bound once at
         import.
@@ -335,7 +335,7 @@ class Robot:
         xs: list[np.ndarray] = []
         Js: list[np.ndarray] = []
         add_x, add_J = xs.append, Js.append
-        for q_b in q:  # Pinocchio has no batched call; the loop body is ~1 us per frame
+        for q_b in q:  # Pinocchio has no batched call
             _compute_joint_jacobians(model, data, q_b)
             for f in frames:
                 add_x(_update_frame_placement(model, data, f).translation)

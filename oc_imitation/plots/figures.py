@@ -9,6 +9,7 @@ from __future__ import annotations
 import io
 import os
 from collections.abc import Sequence
+from typing import Any
 
 # No matplotlib.use() here: importing the library must not switch a notebook user's backend.
 # Every figure is closed right after it is saved, so none is ever shown; where there is no
@@ -25,7 +26,7 @@ GROUP_TITLES = {"joint": "joint angles", "hand": "hand path (absolute)",
                  "relative": "hand path (relative)", "object": "objects", "other": "other"}
 
 
-def save_figure(fig, path: str | os.PathLike) -> None:
+def save_figure(fig: Any, path: str | os.PathLike) -> None:
     """Write ``fig`` to ``path`` as a PNG (atomically) and close it."""
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")

@@ -15,6 +15,7 @@ the demonstrations say matters.
 from __future__ import annotations
 
 import os
+from typing import Any
 
 import numpy as np
 
@@ -24,7 +25,7 @@ from .figures import plt, save_figure
 INSTANTS = (0.0, 0.25, 0.5, 0.75, 1.0)
 
 
-def _arm(ax, chain: np.ndarray, fractions=INSTANTS, colour="tab:blue") -> None:
+def _arm(ax: Any, chain: np.ndarray, fractions: Any = INSTANTS, colour: str = "tab:blue") -> None:
     """Draw the arm base-elbow-hand at a few instants; ``chain`` array, shape (N, 2 frames, 2) [m]."""
     for f in fractions:
         k = int(round(f * (len(chain) - 1)))

@@ -39,6 +39,7 @@ import functools
 import logging
 import re
 from collections.abc import Iterator
+from typing import Any
 
 import hmmlearn
 import numpy as np
@@ -82,7 +83,7 @@ def check_hmmlearn_version(version: str) -> None:
 check_hmmlearn_version(hmmlearn.__version__)
 
 
-def _sequence_ends(X: np.ndarray, lengths) -> tuple[list[int], np.ndarray]:
+def _sequence_ends(X: np.ndarray, lengths: Any) -> tuple[list[int], np.ndarray]:
     """The sequences' lengths (one sequence if None) and where each ends in ``X``."""
     lengths = [len(X)] if lengths is None else [int(n) for n in lengths]
     ends = np.cumsum(lengths)
@@ -129,10 +130,10 @@ class FlooredGaussianHMM(GaussianHMM):
             self._factors = cached
         return log_gaussian_full(X, self.means_, cached[2], cached[3])
 
-    def _compute_log_likelihood(self, X):
+    def _compute_log_likelihood(self, X: np.ndarray) -> np.ndarray:
         return self.emission_log_likelihood(X)
 
-    def _do_estep(self, X, lengths):
+    def _do_estep(self, X: np.ndarray, lengths: Any) -> Any:
         # hmmlearn's E-step (BaseHMM._do_estep, 0.3.3) with its per-sequence NumPy work done
         # once for all sequences: the emissions, the posteriors' normalisation, the expected
         # transitions and the Gaussian sufficient statistics. Per sequence there remain
@@ -205,13 +206,16 @@ class FlooredGaussianHMM(GaussianHMM):
         left[ends[:-1] - 1] = 0.0
         return transmat * (left.T @ (lattice[1:] * bwd[1:]))
 
-    def _score_log(self, X, lengths=None, *, compute_posteriors):
+    def _score_log(self, X: np.ndarray, lengths: Any = None, *,
+                   compute_posteriors: bool) -> Any:
         return self._score_batched(X, lengths, compute_posteriors, scaling=False)
 
-    def _score_scaling(self, X, lengths=None, *, compute_posteriors):
+    def _score_scaling(self, X: np.ndarray, lengths: Any = None, *,
+                       compute_posteriors: bool) -> Any:
         return self._score_batched(X, lengths, compute_posteriors, scaling=True)
 
-    def _score_batched(self, X, lengths, compute_posteriors, scaling):
+    def _score_batched(self, X: np.ndarray, lengths: Any, compute_posteriors: bool,
+                       scaling: bool) -> Any:
         # hmmlearn's scoring (BaseHMM._score_log / _score_scaling, 0.3.3), the emissions and
         # the posteriors' normalisation once for all sequences, as in the E-step.
         lengths, ends = _sequence_ends(X, lengths)
@@ -268,7 +272,7 @@ class FlooredGaussianHMM(GaussianHMM):
                              "positive-definite")
         self._covars_ = covars
 
-    def _do_mstep(self, stats):
+    def _do_mstep(self, stats: dict) -> None:
         if self.covariance_type == "full":
             self._full_mstep(stats)
         else:
@@ -277,7 +281,7 @@ class FlooredGaussianHMM(GaussianHMM):
             self._covars_ = floor_covariances(self._covars_, self.covariance_type,
                                               self.min_covar)
 
-    def _full_mstep(self, stats):
+    def _full_mstep(self, stats: dict) -> None:
         # hmmlearn's M-step for full covariances (GaussianHMM._do_mstep, 0.3.3, with its
         # priors means_prior, means_weight, covars_prior, covars_weight), every state at
         # once instead of a loop of outer products per state.

@@ -14,7 +14,7 @@ from __future__ import annotations
 import re
 import xml.etree.ElementTree as ET
 from pathlib import Path
-from typing import NamedTuple
+from typing import Any, NamedTuple
 from urllib.parse import unquote, urlparse
 
 import coal
@@ -186,7 +186,8 @@ def _segment(name: str, joint: int, start: np.ndarray, end: np.ndarray) -> pin.G
     return geom
 
 
-def _add_sticks(model: pin.Model, visual: pin.GeometryModel, bare: set[int], end_effectors) -> None:
+def _add_sticks(model: pin.Model, visual: pin.GeometryModel, bare: set[int],
+                end_effectors: Any) -> None:
     """Stick figure for the ``bare`` joints (in place): sphere, link from the parent, tips."""
     shown = {g.parentJoint for g in visual.geometryObjects}
     origin = np.zeros(3)
@@ -262,7 +263,7 @@ def tube(points: np.ndarray, radius: float, sides: int = 8) -> tuple[np.ndarray,
     return vertices, faces.reshape(-1, 3)
 
 
-def rgb_int(rgba) -> int:
+def rgb_int(rgba: Any) -> int:
     """``0xRRGGBB`` of an RGBA colour with components in [0, 1]."""
     r, g, b = (round(255 * float(c)) for c in rgba[:3])
     return (r << 16) | (g << 8) | b

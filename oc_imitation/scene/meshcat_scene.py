@@ -26,7 +26,7 @@ import warnings
 from collections.abc import Sequence
 from importlib.resources import files
 from pathlib import Path
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -133,7 +133,7 @@ def _track(t: np.ndarray, p: np.ndarray, frames: np.ndarray) -> np.ndarray:
     return _at(t, p, frames)
 
 
-def _object(vis, look: Look) -> None:
+def _object(vis: Any, look: Look) -> None:
     import meshcat.geometry as mg
 
     see_through = look.rgba[3] < 1  # front faces only and no depth: no sorting artefacts
@@ -156,7 +156,7 @@ def _translation(p: np.ndarray) -> np.ndarray:
     return T
 
 
-def _path(vis, points: np.ndarray, radius: float, colour: int) -> None:
+def _path(vis: Any, points: np.ndarray, radius: float, colour: int) -> None:
     import meshcat.geometry as mg
 
     vertices, faces = tube(points, radius)
@@ -261,7 +261,7 @@ def write_scene(path: str | os.PathLike, robot: Robot, runs: Sequence[SceneRun],
     return out
 
 
-def _draw_run(vis, anim, viz, root: str, keys: np.ndarray, qs: np.ndarray, objects: dict,
+def _draw_run(vis: Any, anim: Any, viz: Any, root: str, keys: np.ndarray, qs: np.ndarray, objects: dict,
               bounds: list) -> None:
     """The robot of one reproduction under ``root``, keyed at frame numbers ``keys`` with its
     configurations ``qs`` (n_keys, nq) and the moving ``objects``; where its parts go is
@@ -288,7 +288,7 @@ def _hand_paths(robot: Robot, q: np.ndarray) -> np.ndarray:
     return np.array([robot.forward(row) for row in q])
 
 
-def _table(vis, points: np.ndarray, top: float) -> None:
+def _table(vis: Any, points: np.ndarray, top: float) -> None:
     import meshcat.geometry as mg
 
     lo, hi = points[:, :2].min(axis=0) - TABLE_MARGIN, points[:, :2].max(axis=0) + TABLE_MARGIN
@@ -310,7 +310,7 @@ def _framing(points: np.ndarray, table_top: float) -> tuple[np.ndarray, float]:
 VIEW = np.array([1.0, -0.4, 0.75]) / np.linalg.norm([1.0, -0.4, 0.75])
 
 
-def _camera(vis, radius: float) -> None:
+def _camera(vis: Any, radius: float) -> None:
     """Frame the sphere of ``radius`` about the origin (round the scene's bounding box) with
     MeshCat's default camera (vertical field of view 75 deg), seen from :data:`VIEW`."""
     distance = 1.1 * radius / np.sin(np.radians(75.0 / 2))  # room for perspective
@@ -324,7 +324,7 @@ def _camera(vis, radius: float) -> None:
     vis["/Background"].set_property("bottom_color", list(BACKGROUND))
 
 
-def _close(vis) -> None:
+def _close(vis: Any) -> None:
     """Stop the MeshCat server process that :class:`meshcat.Visualizer` started."""
     proc = getattr(vis.window, "server_proc", None)
     if proc is not None and proc.poll() is None:

@@ -14,8 +14,8 @@ cells in lockstep (:func:`~oc_imitation.imitate.reproduce_many`); ``dask``, chun
 
 from __future__ import annotations
 
-from typing import NamedTuple
 from collections.abc import Callable
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -23,18 +23,18 @@ from ..demonstrations.dataset import AXES
 from ..exceptions import BackendError
 from ..imitate import Imitation, TaskReproduction, reproduce_at, reproduce_many
 
-#: Sweep engines of :func:`cost_map` (the ``[grid] backend`` of a task config).
+#: Sweep engines of :func:`cost_map` (the ``[grid] sweep`` of a task config).
 ENGINES = ("serial", "batched", "dask")
 
 
 class GridSpec(NamedTuple):
     """Cost-map grid: the two moved ``axes`` (e.g. ``("x", "y")``), their spans [m] and counts;
-    the third coordinate stays at the object's nominal value; the sweep engine ``backend``
+    the third coordinate stays at the object's nominal value; the sweep engine ``sweep``
     and, for ``dask``, the ``scheduler`` address (see :func:`cost_map`)."""
     axes: tuple[str, str]
     spans: tuple[tuple[float, float], tuple[float, float]]
     n: tuple[int, int]
-    backend: str = "batched"
+    sweep: str = "batched"
     scheduler: str | None = None
 
 
@@ -61,8 +61,7 @@ class CostMap(NamedTuple):
 
 
 #: Cells a lockstep batch holds by default. Small batches stay in cache and keep only their
-#: own trajectories alive: the 41 x 41 fondue map takes 1.2 s and 365 MB peak in batches of
-#: 256 cells, against 1.5 s and 482 MB in one batch of 1681 (measured, scripts/bench.py).
+#: own trajectories alive (``cost_map_s`` and ``peak_mb`` of scripts/bench.py).
 BATCH_CELLS = 256
 
 
@@ -73,7 +72,7 @@ def cell_summary(results: list[TaskReproduction]) -> np.ndarray:
                      for r in results], dtype=float).reshape(-1, 3)
 
 
-def grid_positions(grid: GridSpec, nominal) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def grid_positions(grid: GridSpec, nominal: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Grid values and object positions, array, shape (n_v, n_u, 3) [m]."""
     u = np.linspace(*grid.spans[0], grid.n[0])
     v = np.linspace(*grid.spans[1], grid.n[1])
@@ -84,9 +83,9 @@ def grid_positions(grid: GridSpec, nominal) -> tuple[np.ndarray, np.ndarray, np.
     return u, v, positions
 
 
-def cost_map(imitation: Imitation, grid: GridSpec, backend: str | None = None,
-             progress: Callable[[int, int], None] | None = None, engine: str | None = None,
-             scheduler=None, chunk_rows: int | None = None) -> CostMap:
+def cost_map(imitation: Imitation, grid: GridSpec, solver: str | None = None,
+             progress: Callable[[int, int], None] | None = None, sweep: str | None = None,
+             scheduler: Any = None, chunk_rows: int | None = None) -> CostMap:
     """Sweep the task's object over ``grid`` and reproduce the task in every cell.
 
     Parameters
@@ -96,18 +95,18 @@ def cost_map(imitation: Imitation, grid: GridSpec, backend: str | None = None,
         its task's object from where it was demonstrated.
     grid : GridSpec
         Axes, spans and counts of the grid.
-    backend : str, optional
-        Solver backend overriding the imitation's.
+    solver : str, optional
+        QP solver backend overriding the imitation's.
     progress : callable(done, total), optional
         Called after each grid row (``serial``) or chunk of rows (``batched``, ``dask``).
-    engine : {"serial", "batched", "dask"}, optional
+    sweep : {"serial", "batched", "dask"}, optional
         How the cells are computed (see the module docstring); the results agree. Defaults
-        to the grid's ``backend`` (``[grid] backend`` of the config, ``batched``).
+        to the grid's ``sweep`` (``[grid] sweep`` of the config, ``batched``).
     scheduler : str or dask.distributed.Client, optional
         ``dask`` only: address of a running ``dask.distributed`` scheduler
         (``tcp://host:8786``) or a connected client; without one a local cluster of
         processes is started for the sweep. Defaults to the grid's ``scheduler``; given
-        without ``engine``, it selects ``dask``.
+        without ``sweep``, it selects ``dask``.
     chunk_rows : int, optional
         Grid rows per batch (``batched``: about :data:`BATCH_CELLS` cells a batch by default;
         ``dask``: enough chunks to keep every worker busy).
@@ -117,34 +116,34 @@ def cost_map(imitation: Imitation, grid: GridSpec, backend: str | None = None,
     BackendError
         Unknown engine, or ``dask`` without ``dask[distributed]`` installed.
     """
-    if engine is None:  # a scheduler address given alone means the dask engine
-        engine = "dask" if scheduler is not None else grid.backend
+    if sweep is None:  # a scheduler address given alone means the dask engine
+        sweep = "dask" if scheduler is not None else grid.sweep
     scheduler = grid.scheduler if scheduler is None else scheduler
-    if engine not in ENGINES:
-        raise BackendError("engine", f"unknown sweep engine {engine!r}; choose one of "
+    if sweep not in ENGINES:
+        raise BackendError("--sweep", f"unknown sweep engine {sweep!r}; choose one of "
                            f"{', '.join(ENGINES)}")
-    if scheduler is not None and engine != "dask" and grid.scheduler is None:
+    if scheduler is not None and sweep != "dask" and grid.scheduler is None:
         raise BackendError("--scheduler", f"a scheduler address needs the dask engine, not "
-                           f"{engine!r}; add --backend dask")
+                           f"{sweep!r}; add --sweep dask")
     u, v, positions = grid_positions(grid, imitation.objects[imitation.task_object])
     rows = len(v)
     parts: list[np.ndarray] = []
-    if engine == "serial":
+    if sweep == "serial":
         for i in range(rows):
-            parts.append(cell_summary([reproduce_at(imitation, p, backend)
+            parts.append(cell_summary([reproduce_at(imitation, p, solver)
                                        for p in positions[i]]))
             if progress is not None:
                 progress(i + 1, rows)
         cells = np.concatenate(parts)
-    elif engine == "dask":
+    elif sweep == "dask":
         from .distributed import dask_reproduce_rows  # dask only when asked
-        cells = dask_reproduce_rows(imitation, positions, backend, scheduler, chunk_rows,
+        cells = dask_reproduce_rows(imitation, positions, solver, scheduler, chunk_rows,
                                     progress)
     else:
         step = (max(1, BATCH_CELLS // len(u)) if chunk_rows is None else max(1, int(chunk_rows)))
         for i in range(0, rows, step):
             parts.append(cell_summary(reproduce_many(
-                imitation, positions[i:i + step].reshape(-1, 3), backend)))
+                imitation, positions[i:i + step].reshape(-1, 3), solver)))
             if progress is not None:
                 progress(min(i + step, rows), rows)
         cells = np.concatenate(parts)

@@ -14,8 +14,8 @@ from __future__ import annotations
 
 import math
 import os
-from typing import Any
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -24,12 +24,12 @@ from ..imitate import Imitation, reproduce_many
 from .cost_map import cell_summary
 
 
-def _chunk(imitation: Imitation, positions: np.ndarray, backend: str | None) -> np.ndarray:
+def _chunk(imitation: Imitation, positions: np.ndarray, solver: str | None) -> np.ndarray:
     """What one worker computes: a chunk of cells in lockstep, summarised."""
-    return cell_summary(reproduce_many(imitation, positions, backend))
+    return cell_summary(reproduce_many(imitation, positions, solver))
 
 
-def _client(scheduler: Any):
+def _client(scheduler: Any) -> tuple[Any, bool]:
     """A ``(client, owned)`` pair: the given Client, one connected to an address, or one on a
     new local cluster of processes (``owned``: to be closed by the caller)."""
     try:
@@ -51,7 +51,7 @@ def _client(scheduler: Any):
     return Client(cluster), True
 
 
-def dask_reproduce_rows(imitation: Imitation, positions: np.ndarray, backend: str | None = None,
+def dask_reproduce_rows(imitation: Imitation, positions: np.ndarray, solver: str | None = None,
                         scheduler: Any = None, chunk_rows: int | None = None,
                         progress: Callable[[int, int], None] | None = None) -> np.ndarray:
     """Per-cell summaries of the grid ``positions`` (n_v, n_u, 3), computed on a dask cluster.
@@ -62,8 +62,8 @@ def dask_reproduce_rows(imitation: Imitation, positions: np.ndarray, backend: st
         The learnt task (scattered to the workers once).
     positions : array, shape (n_v, n_u, 3)
         Object position of every cell [m].
-    backend : str, optional
-        Solver backend overriding the imitation's.
+    solver : str, optional
+        QP solver backend overriding the imitation's.
     scheduler : str or dask.distributed.Client, optional
         Scheduler address (``tcp://host:8786``) or a connected client; without one a local
         cluster of processes is started for this sweep and closed after it.
@@ -86,7 +86,7 @@ def dask_reproduce_rows(imitation: Imitation, positions: np.ndarray, backend: st
             chunk_rows = math.ceil(rows / (2 * n_workers))
         step = max(1, int(chunk_rows))
         [remote] = client.scatter([imitation], broadcast=True)
-        futures = {client.submit(_chunk, remote, positions[i:i + step].reshape(-1, 3), backend,
+        futures = {client.submit(_chunk, remote, positions[i:i + step].reshape(-1, 3), solver,
                                  pure=False): i for i in range(0, rows, step)}
         parts, done = {}, 0
         for future in as_completed(futures):

@@ -38,14 +38,14 @@ def estimate_seconds(config: TaskConfig, engine: str | None = None) -> float:
     ----------
     config : TaskConfig
     engine : {"serial", "batched", "dask"}, optional
-        Cost-map engine; defaults to the config's ``[grid] backend``.
+        Cost-map engine; defaults to the config's ``[grid] sweep``.
     """
     sim = config.simulator
     longest = sim.duration[1]
     simulated = sim.n_demos * (SETTLE_STEPS + longest * sim.sim_rate_hz)
     recorded = sim.n_demos * longest * sim.rate_hz
     cells = config.grid.n[0] * config.grid.n[1]
-    per_cell = CELL_STEP_S.get(engine or config.grid.backend, CELL_STEP_S["serial"])
+    per_cell = CELL_STEP_S.get(engine or config.grid.sweep, CELL_STEP_S["serial"])
     return (FIXED_S + simulated * SIM_STEP_S + recorded * LEARN_SAMPLE_S
             + (cells + 4) * config.reproduction.n_samples * per_cell)
 

@@ -18,7 +18,7 @@ Layout (all lengths in m, angles in rad, times in s; frame = the robot's root)::
     [reproduction] backend = "closed-form", n_samples = 100, positions = "auto" | [[x, y, z] x 4],
                    weights = "constant" | "time-varying"
     [grid]        axes = ["x", "y"], x = [lo, hi], y = [lo, hi], n = [21, 21],
-                  backend = "batched" | "serial" | "dask", scheduler = "tcp://host:8786"
+                  sweep = "batched" | "serial" | "dask", scheduler = "tcp://host:8786"
 
 The first object listed is *the task's object*: the ``*_rel_*`` signals are the hands relative
 to it, and the cost map moves it across the grid.
@@ -56,12 +56,12 @@ KEYS: dict[str, tuple[str, ...]] = {
     "simulator": ("gesture", "n_demos", "duration", "time_warp", "gesture_noise",
                   "tracking_noise", "rate_hz", "sim_rate_hz", "stiffness", "params"),
     "reproduction": ("backend", "n_samples", "positions", "weights"),
-    "grid": ("axes", *AXES, "n", "backend", "scheduler"),
+    "grid": ("axes", *AXES, "n", "sweep", "scheduler"),
 }
 #: Where a setting a user may look for elsewhere really lives.
 _MOVED = {"solver": "the solver backend is [reproduction] backend",
           "backend": "the solver backend is [reproduction] backend, the cost-map engine "
-                     "[grid] backend"}
+                     "[grid] sweep"}
 #: Bounds of the numbers of a config: beyond them a run cannot finish (or fit in memory) on a
 #: workstation, whatever the estimate of :func:`.budget.estimate_seconds` says.
 MAX_SEED = 2**32 - 1           # numpy's and hmmlearn's seeds
@@ -472,9 +472,9 @@ def _grid(r: _Reader) -> GridSpec:
             and all(isinstance(k, int) and not isinstance(k, bool) and 2 <= k <= MAX_GRID_N
                     for k in n)):
         raise r.fail(f"{w} n", f"expected two integers in [2, {MAX_GRID_N}], got {n!r}")
-    engine = r.get(t, "backend", str, "batched", where=w)
+    engine = r.get(t, "sweep", str, "batched", where=w)
     if engine not in ENGINES:
-        raise r.fail(f"{w} backend", f"unknown sweep backend {engine!r}; choose one of "
+        raise r.fail(f"{w} sweep", f"unknown sweep engine {engine!r}; choose one of "
                      f"{', '.join(ENGINES)}")
     scheduler = r.get(t, "scheduler", str, None, where=w)
     return GridSpec((axes[0], axes[1]), (spans[0], spans[1]), (int(n[0]), int(n[1])), engine, scheduler)

@@ -12,14 +12,13 @@ d_i without re-learning (:func:`weights_with`).
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
 from ..demonstrations.dataset import Signal
 from ..imitate import reproduce_at
-from ..metric.weights import (DROP_THRESHOLD, Weights, reproduced_signal_weights,
-                              signal_weights)
+from ..metric.weights import DROP_THRESHOLD, Weights, reproduced_signal_weights, signal_weights
 from ..preprocessing.transfer import DEFAULT_CUTOFF_FRACTION
 from ..sweeps.cost_map import CostMap, cost_map
 from .config import TaskConfig, load_task
@@ -87,7 +86,7 @@ def seed_run(task: str, seed: int, grid_n: int = GRID_N) -> SeedRun:
                    {r.hand: r.chosen for r in imitation.reps}, cmap, follows, forced)
 
 
-def with_description(imitation, hand: str, chosen: str):
+def with_description(imitation: Any, hand: str, chosen: str) -> Any:
     """The imitation with ``hand``'s description imposed (``"absolute"``/``"relative"``)
     instead of Sec. 3's choice, and the controller weights that follow from it."""
     reps = [r._replace(chosen=chosen) if r.hand == hand else r for r in imitation.reps]
@@ -96,7 +95,7 @@ def with_description(imitation, hand: str, chosen: str):
         imitation.signals, weights, reps))
 
 
-def _left_hand_follows(config: TaskConfig, imitation) -> float:
+def _left_hand_follows(config: TaskConfig, imitation: Any) -> float:
     """Sec. 4.2, Fig. 19: how much the left hand moves along y with the nail."""
     nail = np.asarray(config.task_object.position, dtype=float)
     row = 3 * imitation.robot.end_effectors.index("l_hand") + 1

@@ -16,7 +16,7 @@ new B.
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -154,7 +154,7 @@ class Comparison(NamedTuple):
         return {"reproductions": self.entries, "comparison": comparison_summary(self.entries)}
 
 
-def write_comparison(config: TaskConfig, demo_set, model, path,
+def write_comparison(config: TaskConfig, demo_set: Any, model: Any, path: Any,
                      backend: str | None = None) -> Comparison:
     """Learn the task in the other weights mode too, reproduce both at the new placements,
     draw ``path`` (:func:`~oc_imitation.plots.pick_place.pick_place_figure`).

@@ -16,6 +16,8 @@ map itself, so the positions are feasible by construction whatever the robot and
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from scipy.ndimage import distance_transform_edt
 
@@ -23,7 +25,7 @@ from ..demonstrations.dataset import AXES
 from ..sweeps.cost_map import CostMap
 
 
-def pick_positions(cmap: CostMap, nominal) -> np.ndarray:
+def pick_positions(cmap: CostMap, nominal: Any) -> np.ndarray:
     """Four feasible object positions from a cost map, centre, centre, edge, edge.
 
     Parameters

@@ -24,10 +24,10 @@ from pathlib import Path
 from ..exceptions import BackendError, ConfigError, InputError
 from ..fileio import atomic_write_text, check_destination, output_dir, remove_stale_temps
 from ..sweeps.cost_map import ENGINES
+from . import steps
 from .budget import MAX_SECONDS, duration_text, estimate_seconds
 from .config import TaskConfig, load_task
 from .imitation import Learnt, learn_task
-from . import steps
 from .steps import SummaryPart
 
 
@@ -75,7 +75,7 @@ def check_run(config: TaskConfig, out_dir: str | os.PathLike, sweep: str | None 
         The output folder.
     """
     if sweep is not None and sweep not in ENGINES:
-        raise BackendError("--backend", f"unknown sweep backend {sweep!r}; choose one of "
+        raise BackendError("--sweep", f"unknown sweep engine {sweep!r}; choose one of "
                            f"{', '.join(ENGINES)}")
     check_budget(config, sweep, scheduler, force)
     out = output_dir(out_dir)
@@ -156,7 +156,7 @@ def run_task(name_or_path: str | os.PathLike, out_dir: str | os.PathLike,
     overrides : dict, optional
         Config tables merged over the file's (see :func:`.config.load_task`).
     sweep : {"serial", "batched", "dask"}, optional
-        Cost-map engine overriding ``[grid] backend`` (``--backend``).
+        Cost-map sweep engine overriding ``[grid] sweep`` (``--sweep``).
     scheduler : str, optional
         Dask scheduler address overriding ``[grid] scheduler`` (``--scheduler``).
     weights : {"constant", "time-varying"}, optional

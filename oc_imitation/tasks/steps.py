@@ -84,7 +84,7 @@ def sweep(learnt: Learnt, engine: str | None = None, scheduler: str | None = Non
     """The cost map over the config's grid (:func:`~oc_imitation.sweeps.cost_map.cost_map`)
     and the 4 object positions of the reproductions."""
     config = learnt.config
-    cmap = cost_map(learnt.imitation, config.grid, engine=engine, scheduler=scheduler,
+    cmap = cost_map(learnt.imitation, config.grid, sweep=engine, scheduler=scheduler,
                     progress=progress)
     chosen = config.reproduction.positions
     positions = (pick_positions(cmap, config.task_object.position) if chosen is None
