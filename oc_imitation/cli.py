@@ -51,7 +51,7 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The parser with every registered subcommand."""
+    """Return the parser with every registered subcommand."""
     parser = _Parser(prog="oc-imitation", description="Discriminative and adaptive imitation "
                      "(Calinon & Billard): learn what to imitate, then how.")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND",
@@ -365,8 +365,11 @@ def _reproduce_args(p: argparse.ArgumentParser) -> None:
 
 
 def _robot_urdf(text: str) -> Path:
-    """``--robot``: a file path (a folder or a suffix in it, or an existing file), else a
-    shipped robot's URDF, else a one-line error naming the shipped ones."""
+    """Resolve ``--robot`` to a URDF path.
+
+    ``--robot``: a file path (a folder or a suffix in it, or an existing file), else a
+    shipped robot's URDF, else a one-line error naming the shipped ones.
+    """
     from .resources import robot_names, robot_path
 
     path = Path(text)
@@ -439,7 +442,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
 def _show_warning(message: Any, category: type[Warning], filename: str, lineno: int, file: Any = None,
                   line: str | None = None) -> None:
-    """An :class:`InputWarning` is one line on stderr; other warnings as Python shows them."""
+    """Show an :class:`InputWarning` as one line on stderr, other warnings as Python does."""
     if issubclass(category, InputWarning):
         print(f"oc-imitation: warning: {message}".replace("\n", " "), file=sys.stderr)
     else:
@@ -450,8 +453,11 @@ _python_show_warning = warnings.showwarning
 
 
 def _quiet_stdout() -> None:
-    """After a broken pipe (``oc-imitation inspect --json M | head -1``): send what is left
-    of stdout, and its flush at exit, to /dev/null instead of a second BrokenPipeError."""
+    """Silence stdout after a broken pipe.
+
+    After a broken pipe (``oc-imitation inspect --json M | head -1``): send what is left
+    of stdout, and its flush at exit, to /dev/null instead of a second BrokenPipeError.
+    """
     with contextlib.suppress(OSError, ValueError):
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())

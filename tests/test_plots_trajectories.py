@@ -12,7 +12,8 @@ def _figure_titles(monkeypatch, tmp_path, demonstrated, reproduced) -> list[str]
     saved = []
     monkeypatch.setattr(trajectories, "save_figure", lambda fig, path: saved.append(fig))
     objects = np.zeros((len(reproduced), 3))
-    trajectories.trajectories_figure("t", ("x", "y"), objects, reproduced, demonstrated,
+    trajectories.trajectories_figure("t", ("x", "y"), objects, reproduced,
+                                     trajectories.DemonstratedPaths(demonstrated),
                                      tmp_path / "t.png", rate_hz=15.0)
     return [ax.get_title() for ax in saved[0].axes]
 

@@ -184,7 +184,7 @@ class StepSolver(abc.ABC):
 
     @abc.abstractmethod
     def _solve(self, step: CheckedStep) -> np.ndarray:
-        """The backend's step, from data already checked by :meth:`solve`.
+        """Return the backend's step, from data already checked by :meth:`solve`.
 
         ``step`` holds the checked data (bounds None when none were given) and Eq. 13's step
         ``step.theta_dot``. Return ``step.theta_dot`` itself to answer with Eq. 13 (taken only
@@ -204,8 +204,11 @@ class ClosedFormSolver(StepSolver):
 
 
 def backend_names() -> list[str]:
-    """Names of every backend this package knows, installed or not, ``closed-form`` first
-    (no backend module is imported)."""
+    """Return the names of every known backend.
+
+    Names of every backend this package knows, installed or not, ``closed-form`` first
+    (no backend module is imported).
+    """
     return list(_REGISTRY)
 
 
@@ -223,8 +226,11 @@ def backend_installed(name: str) -> bool:
 
 
 def available_backends() -> list[str]:
-    """Names of the backends that can run here, ``closed-form`` first (imports every backend
-    module; to check one name, :func:`backend_installed`)."""
+    """Return the names of the backends that can run here.
+
+    Names of the backends that can run here, ``closed-form`` first (imports every backend
+    module; to check one name, :func:`backend_installed`).
+    """
     return [name for name in _REGISTRY if backend_installed(name)]
 
 

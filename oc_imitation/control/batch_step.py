@@ -82,14 +82,16 @@ class StepSolves(abc.ABC):
 
     @abc.abstractmethod
     def solve(self, rows: np.ndarray, mu: np.ndarray) -> np.ndarray:
-        """The steps of ``rows`` with ``mu[k] I`` added to their P, shape (len(rows), n)."""
+        """Return the steps of ``rows`` with ``mu[k] I`` added to their P, shape (len(rows), n)."""
 
     def active(self, theta_dot: np.ndarray) -> StepBounds | None:
         """Where the steps ``theta_dot`` (B, n) rest on a bound, as two boolean arrays."""
         return None
 
     def by_backend(self, rows: np.ndarray, mu: np.ndarray, out: np.ndarray) -> np.ndarray:
-        """The steps of ``rows`` (with dampings ``mu``) by the backend, written into ``out``
+        """Solve the steps of some rows by the backend.
+
+        Solve the steps of ``rows`` (with dampings ``mu``) by the backend, into ``out``
         (``out[k]`` for ``rows[k]``), which is returned.
 
         Raises
@@ -121,6 +123,7 @@ class RowSolves(StepSolves):
     """Each row's step by the backend (:meth:`.backends.StepSolver.solve`)."""
 
     def solve(self, rows: np.ndarray, mu: np.ndarray) -> np.ndarray:
+        """Return the steps of ``rows`` with ``mu[k] I`` added to their P."""
         theta_dot = self.by_backend(rows, mu, np.empty((len(rows), self.data.c.shape[1])))
         bounds = self.data.bounds
         if bounds is not None and not self.bounded:
@@ -129,7 +132,9 @@ class RowSolves(StepSolves):
 
 
 class LockstepSolves(StepSolves):
-    """All rows' steps by one batched Eq. 13, the bounded rows by the backend (exact
+    """Solve all rows' steps at once.
+
+    All rows' steps by one batched Eq. 13, the bounded rows by the backend (exact
     backends: by the box-QP shortcut of :mod:`.box_qp` first).
 
     Parameters
@@ -151,12 +156,14 @@ class LockstepSolves(StepSolves):
             np.zeros((B, n), dtype=bool), np.zeros((B, n), dtype=bool))
 
     def active(self, theta_dot: np.ndarray) -> StepBounds | None:
+        """Return where the steps ``theta_dot`` (B, n) rest on a bound."""
         bounds = self.data.bounds
         if not self.bounded or bounds is None:
             return self.was_active
         return StepBounds(theta_dot <= bounds.lower, theta_dot >= bounds.upper)
 
     def solve(self, rows: np.ndarray, mu: np.ndarray) -> np.ndarray:
+        """Return the steps of ``rows`` with ``mu[k] I`` added to their P."""
         P = self.P[rows]
         if mu.any():
             P = P + mu[:, None, None] * np.eye(P.shape[-1])
@@ -185,7 +192,9 @@ class LockstepSolves(StepSolves):
 
     def _shortcut(self, P: np.ndarray, g: np.ndarray, rows: np.ndarray, out: np.ndarray,
                   theta_dot: np.ndarray) -> np.ndarray:
-        """The exact box-QP shortcut on the rows ``out`` (indices into ``rows``): their steps
+        """Apply the exact box-QP shortcut to some rows.
+
+        Apply the exact box-QP shortcut to the rows ``out`` (indices into ``rows``): their steps
         written into ``theta_dot`` where the KKT test passes; returns the rest.
 
         First guess: the bounds the unconstrained step crosses; second: the previous step's

@@ -18,8 +18,11 @@ import numpy as np
 def _solve_with_active_set(P: np.ndarray, g: np.ndarray, at_lower: np.ndarray,
                            at_upper: np.ndarray, lower: np.ndarray,
                            upper: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The box QPs solved with the guessed joints fixed at their bounds: (x, gradient, ok),
-    see :func:`box_qp_guess`."""
+    """Solve box QPs for a guessed active set.
+
+    Solve the box QPs with the guessed joints fixed at their bounds: (x, gradient, ok),
+    see :func:`box_qp_guess`.
+    """
     active = at_lower | at_upper
     fixed = np.where(at_lower, lower, np.where(at_upper, upper, 0.0))
     free = ~active
@@ -79,7 +82,9 @@ ACTIVE_SET_UPDATES = 8
 def box_qp_active_set(P: np.ndarray, g: np.ndarray, at_lower: np.ndarray,
                       at_upper: np.ndarray, lower: np.ndarray, upper: np.ndarray,
                       updates: int = ACTIVE_SET_UPDATES) -> tuple[np.ndarray, np.ndarray]:
-    r"""Box QPs solved by primal-dual active-set updates from a guess (Hintermueller, Ito
+    r"""Solve box QPs exactly by active-set updates.
+
+    Box QPs solved by primal-dual active-set updates from a guess (Hintermueller, Ito
     and Kunisch, SIAM J. Optim. 13(3), 2002), all K problems at once.
 
     Each round solves :func:`box_qp_guess`'s system; where the KKT conditions fail, the next

@@ -160,7 +160,7 @@ def quadratic_form_batch(J: np.ndarray, c: np.ndarray, d: np.ndarray, W_theta: n
 def check_step(J: np.ndarray, c: np.ndarray, d: np.ndarray, W_theta: np.ndarray,
                W_x: np.ndarray, lower: np.ndarray | None = None,
                upper: np.ndarray | None = None) -> int:
-    """The rules every backend applies to a step's data, as a status code (:data:`OK` if met).
+    """Check a step's data by the rules of every backend; a status code (:data:`OK` if met).
 
     Shapes (m, n), (n,), (m,), (n,), (m,), (n,), (n,); every entry of J, c, d and the weights
     finite; weights >= 0; bounds (both or neither) not NaN, ``lower <= upper``,
@@ -292,7 +292,7 @@ class CheckedStep(NamedTuple):
 
 
 def step_data_error(status: int, arrays: tuple[np.ndarray | None, ...]) -> StepDataError:
-    """The error of a :func:`check_step` code, naming the argument and the entries at fault.
+    """Return the error of a :func:`check_step` code, naming the argument and the entries at fault.
 
     ``arrays`` are the step data in the order of :data:`STEP_ARGUMENTS`.
     """
@@ -321,8 +321,11 @@ def step_data_error(status: int, arrays: tuple[np.ndarray | None, ...]) -> StepD
 
 def as_step_arrays(J: object, c: object, d: object, W_theta: object, W_x: object,
                    lower: object, upper: object) -> tuple:
-    """The step data as float arrays of the right dimensions (bounds may stay None), or a
-    :class:`StepDataError`."""
+    """Convert the step data to float arrays.
+
+    Return the step data as float arrays of the right dimensions (bounds may stay None), or a
+    :class:`StepDataError`.
+    """
     arrays: list = []
     for name, x, ndim in zip(STEP_ARGUMENTS, (J, c, d, W_theta, W_x, lower, upper),
                              (2, 1, 1, 1, 1, 1, 1)):

@@ -56,11 +56,14 @@ class Limit(abc.ABC):
 
     @abc.abstractmethod
     def inequalities(self, theta: np.ndarray) -> Inequalities:
-        r"""The rows :math:`G \dot\theta \le h` at the angles theta(t-1), shape (n,) or
-        (batch, n) [rad]."""
+        r"""Return the inequality rows at a posture.
+
+        Return the rows :math:`G \dot\theta \le h` at the angles theta(t-1), shape (n,) or
+        (batch, n) [rad].
+        """
 
     def advance(self, theta: np.ndarray, theta_dot: np.ndarray) -> np.ndarray:
-        """theta + theta_dot, the posture after a step within :meth:`inequalities`."""
+        """Theta + theta_dot, the posture after a step within :meth:`inequalities`."""
         return theta + theta_dot
 
 
@@ -72,8 +75,11 @@ class BoxLimit(Limit):
         """Bounds on theta_dot at the angles theta(t-1), shape (n,) or (batch, n) [rad]."""
 
     def inequalities(self, theta: np.ndarray) -> Inequalities:
-        r""":meth:`bounds` as rows: :math:`I \dot\theta \le` upper and
-        :math:`-I \dot\theta \le -` lower."""
+        r"""Return the bounds as inequality rows.
+
+        :meth:`bounds` as rows: :math:`I \dot\theta \le` upper and
+        :math:`-I \dot\theta \le -` lower.
+        """
         lower, upper = self.bounds(theta)
         n = lower.shape[-1]
         eye = np.eye(n)
@@ -121,7 +127,7 @@ class JointLimits(BoxLimit):
         return StepBounds(lo, hi)
 
     def advance(self, theta: np.ndarray, theta_dot: np.ndarray) -> np.ndarray:
-        """theta + theta_dot for a step within :meth:`bounds`, without its last rounding.
+        """Theta + theta_dot for a step within :meth:`bounds`, without its last rounding.
 
         A step bounded by ``upper - theta`` lands on the limit only up to rounding (4e-16
         past it); the sum is clipped to the limits, widened to include ``theta`` so that a

@@ -1,4 +1,6 @@
-"""The step QP through the dense solvers of ``qpsolvers`` (proxqp, quadprog; ``daqp`` is
+"""The step QP through ``qpsolvers``.
+
+The step QP through the dense solvers of ``qpsolvers`` (proxqp, quadprog; ``daqp`` is
 called directly by :mod:`.daqp_qp`), one class each so that each declares its capabilities.
 
 Joint bounds go in as ``lb``/``ub``, not as +-I inequality rows (fewer

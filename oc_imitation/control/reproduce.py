@@ -101,7 +101,7 @@ class TaskWeights(NamedTuple):
 
 
 def at_step(W: np.ndarray, t: int) -> np.ndarray:
-    """The weight diagonal of step t: row t of a per-step array, else the constant one."""
+    """Return the weight diagonal of step t: row t of a per-step array, else the constant one."""
     return W[t] if W.ndim == 2 else W
 
 
@@ -258,7 +258,7 @@ def reproduce_batch(robot: Robot, desired: Desired, weights: TaskWeights,
 
 def run(robot: Robot, controller: Controller, weights: TaskWeights, feasibility: Feasibility,
         lockstep: bool) -> list[Reproduction]:
-    """The control loop of Sec. 2.4 over B reproductions advanced together, t = 1 .. N-1.
+    """Run the control loop of Sec. 2.4 over B reproductions advanced together, t = 1 .. N-1.
 
     Parameters
     ----------
@@ -356,7 +356,9 @@ class Controller(NamedTuple):
 def prepare(robot: Robot, desired: Desired, weights: TaskWeights, backend: str = "closed-form",
             start: np.ndarray | None = None, limits: bool = True,
             dt: float = 1 / 15) -> Controller:
-    """Check a reproduction's inputs and set up its controller, for :func:`reproduce` and
+    """Check a reproduction's inputs and set up its controller.
+
+    Check a reproduction's inputs and set up its controller, for :func:`reproduce` and
     :func:`reproduce_batch` alike.
 
     Parameters
@@ -444,7 +446,7 @@ def check_weights(weights: TaskWeights, N: int, n: int, m: int) -> None:
 def summarise_batch(robot: Robot, theta: np.ndarray, x: np.ndarray, desired: Desired,
                     weights: TaskWeights, feasibility: Feasibility,
                     start_outside: np.ndarray) -> list[Reproduction]:
-    """The :class:`Reproduction` of B finished runs: cost (Eq. 4), feasibility, limit excursion.
+    """Return the :class:`Reproduction` of B finished runs: cost (Eq. 4), feasibility, limit excursion.
 
     ``theta`` (B, N, n) and ``x`` (B, N, m) the reproduced trajectories of :func:`run`,
     ``desired`` their targets alike, ``start_outside`` (B,); the other arguments as in

@@ -62,7 +62,7 @@ COST_ROUNDING = 1e-9
 
 def step_cost(theta: np.ndarray, x: np.ndarray, theta_d: np.ndarray, x_d: np.ndarray,
               W_theta: np.ndarray, W_x: np.ndarray) -> np.ndarray:
-    r"""The true cost of one step (Eq. 8 without the linearisation of Eq. 7), per row.
+    r"""Return the true cost of one step (Eq. 8 without the linearisation of Eq. 7), per row.
 
     :math:`\tfrac12 (\theta-\theta^d)^T W^\theta (\theta-\theta^d)
     + \tfrac12 (x-x^d)^T W^x (x-x^d)` with x the forward kinematics of theta.
@@ -113,7 +113,7 @@ DampedSolve = Callable[[np.ndarray, np.ndarray], np.ndarray]
 
 def model_fall(theta_dot: np.ndarray, c: np.ndarray, d: np.ndarray, J: np.ndarray,
                W_theta: np.ndarray, W_x: np.ndarray) -> np.ndarray:
-    r"""The fall of the step cost that the linear model of Eq. 7 predicts, per row.
+    r"""Return the fall of the step cost that the linear model of Eq. 7 predicts, per row.
 
     :math:`H(0) - H(\dot\theta)` of Eq. 8 with :math:`\dot x = J \dot\theta`, the
     quantity Eq. 13 maximises.
@@ -190,7 +190,9 @@ class StepModel(NamedTuple):
 def accept_steps(model: StepModel, problem: StepProblem, theta_dot: np.ndarray,
                  damping: np.ndarray | None = None,
                  previous: np.ndarray | None = None) -> AcceptedSteps:
-    r"""The new postures theta(t): each step taken where the linear model predicted it, else
+    r"""Take the steps the true cost agrees with; damp or shorten the others.
+
+    Return the new postures theta(t): each step taken where the linear model predicted it, else
     damped (Levenberg-Marquardt) or shortened until the true cost agrees.
 
     Eq. 13 (or the bounded QP) is a Gauss-Newton step on the true step cost
@@ -309,7 +311,9 @@ class Trial(NamedTuple):
 
 def search_line(model: StepModel, problem: StepProblem, theta_dot: np.ndarray, trial: Trial,
                 rows: np.ndarray, limit: np.ndarray) -> Trial:
-    """``trial`` with the steps of ``rows`` halved until the true step cost is at most
+    """Halve steps until the true cost does not rise (a line search).
+
+    ``trial`` with the steps of ``rows`` halved until the true step cost is at most
     ``limit`` (:func:`accept_steps`' backtracking line search); the other rows unchanged.
 
     Up to :data:`MAX_HALVINGS` times, then the step is taken whole. A joint whose bounds

@@ -74,8 +74,11 @@ class Dispatch(NamedTuple):
 
 
 def needed_objects(imitation: Imitation) -> dict[str, set[int]]:
-    """Objects, and their axes, whose position the reproduction uses: those of the reproduced
-    relative signals."""
+    """Return the objects, and their axes, the reproduction uses.
+
+    Objects, and their axes, whose position the reproduction uses: those of the reproduced
+    relative signals.
+    """
     out: dict[str, set[int]] = {}
     for s in imitation.signals:
         if (s.group == "relative" and s.end_effector in imitation.frames
@@ -180,8 +183,11 @@ def _number(value: float) -> float | None:
 
 
 def max_lag(smoothed: Smoothed, dt: float) -> float:
-    """How far [s] the dispatched stream falls behind the controller's samples on their clock
-    after the approach (0 when it keeps the clock)."""
+    """Return how far the dispatched stream falls behind its clock.
+
+    How far [s] the dispatched stream falls behind the controller's samples on their clock
+    after the approach (0 when it keeps the clock).
+    """
     k0 = smoothed.approach
     after = smoothed.sample_times[k0:]
     return float(max(0.0, np.max(after - after[0] - np.arange(len(after)) * dt)))
@@ -193,7 +199,7 @@ DEVIATION_WARNING = 0.05
 
 
 def dispatch_summary(dispatch: Dispatch, model_path: str, robot: str) -> dict:
-    """The ``reproduction.json`` object (see the README's ``reproduce`` section)."""
+    """Return the ``reproduction.json`` object (see the README's ``reproduce`` section)."""
     p, rep, sm = dispatch.placement, dispatch.result.reproduction, dispatch.smoothed
     joints = p.robot.joint_names
 
@@ -238,19 +244,27 @@ OUTPUTS = ("trajectory.csv", "reproduction.json", "reproduction.png", "scene.htm
 
 
 def write_dispatch(dispatch: Dispatch, out_dir: str | os.PathLike, summary: dict) -> None:
-    """Write ``trajectory.csv``, ``reproduction.json``, ``reproduction.png`` and ``scene.html``
-    (:func:`.scene.write_reproduction_scene`) into ``out_dir``."""
-    from ..plots.reproduction import reproduction_figure  # matplotlib only when writing
+    """Write a dispatch's files.
+
+    Write ``trajectory.csv``, ``reproduction.json``, ``reproduction.png`` and ``scene.html``
+    (:func:`.scene.write_reproduction_scene`) into ``out_dir``.
+    """
+    from ..plots.reproduction import (  # matplotlib only when writing
+        HandPaths,
+        JointPaths,
+        reproduction_figure,
+    )
     out = output_dir(out_dir)
     atomic_write_text(out / "trajectory.csv",
                       trajectory_csv(dispatch.placement.robot.joint_names, dispatch.smoothed))
     atomic_write_text(out / "reproduction.json", json.dumps(summary, indent=1) + "\n")
     rep, desired = dispatch.result.reproduction, dispatch.result.desired
     title = f"{Path(summary['model']).name} on {Path(summary['robot']).stem}"
-    reproduction_figure(list(dispatch.imitation.frames), rep.x, desired.x_d,
-                        dispatch.result.weights.w_x, dispatch.smoothed.t,
-                        dispatch.smoothed.position, dispatch.placement.robot.joint_names,
-                        title, out / "reproduction.png",
+    hands = HandPaths(list(dispatch.imitation.frames), rep.x, desired.x_d,
+                      dispatch.result.weights.w_x)
+    joints = JointPaths(dispatch.smoothed.t, dispatch.smoothed.position,
+                        dispatch.placement.robot.joint_names)
+    reproduction_figure(hands, joints, title, out / "reproduction.png",
                         approach=int(np.ceil(APPROACH * len(rep.x))))
     write_reproduction_scene(out / "scene.html", dispatch.placement.robot, dispatch.smoothed,
                              dispatch.imitation, dispatch.objects, desired.x_d,

@@ -1,4 +1,6 @@
-"""Putting a learnt model on a robot from a URDF: which frames play its end effectors, which
+"""Putting a learnt model on a robot from a URDF.
+
+Putting a learnt model on a robot from a URDF: which frames play its end effectors, which
 signals that robot can imitate, which joints it leaves free (Sec. 2, Fig. 2: the embodiment).
 
 * Each model end effector is played by a frame of the robot: the one given, else the frame of

@@ -83,24 +83,33 @@ DEFAULT_TOLERANCE = 0.01
 
 
 def tracker_tolerance(imitation: Imitation) -> float:
-    """The reachability tolerance [m]: the coarsest resolution among the imitation's hand and
-    relative signals, i.e. the accuracy of the tracker that measured them (10 mm in Sec. 4)."""
+    """Return the reachability tolerance [m].
+
+    Return the reachability tolerance [m]: the coarsest resolution among the imitation's hand and
+    relative signals, i.e. the accuracy of the tracker that measured them (10 mm in Sec. 4).
+    """
     res = [s.resolution for s in imitation.signals if s.group in ("hand", "relative")]
     return float(max(res)) if res else DEFAULT_TOLERANCE
 
 
 def reach_weights(weights: TaskWeights, significant: float = 0.5) -> TaskWeights:
-    """Weights of the reachability test: the constrained hand coordinates (``w_x >=
-    significant``) at 1, the other rows at 0, every joint at :data:`REACH_JOINT_WEIGHT`."""
+    """Return the weights of the reachability test.
+
+    Weights of the reachability test: the constrained hand coordinates (``w_x >=
+    significant``) at 1, the other rows at 0, every joint at :data:`REACH_JOINT_WEIGHT`.
+    """
     must = np.asarray(weights.w_x) >= significant  # (m,), or (N, m) for weights W(t)
     return TaskWeights(np.full(np.shape(weights.w_theta)[-1], REACH_JOINT_WEIGHT),
                        must.astype(float), weights.rho_theta, weights.rho_x)
 
 
 def _constrained(weights: TaskWeights, significant: float, shape: tuple[int, ...]) -> np.ndarray:
-    """Which hand coordinate must be reached at which step, array of bool, shape (N, m):
+    """Return which hand coordinate must be reached at which step.
+
+    Which hand coordinate must be reached at which step, array of bool, shape (N, m):
     constant weights (m,) or time-varying ones (N, m), a coordinate while its weight is
-    significant."""
+    significant.
+    """
     return np.broadcast_to(np.asarray(weights.w_x), shape) >= significant
 
 
@@ -177,8 +186,11 @@ def reproduce_many(imitation: Imitation, positions: np.ndarray, backend: str | N
 
 
 def _arrival(x: np.ndarray, x_d: np.ndarray, must: np.ndarray, tolerance: float) -> int:
-    """First step with every constrained coordinate within ``tolerance`` (``must``, (N, m)),
-    capped at the approach."""
+    """Return the hands' arrival step.
+
+    First step with every constrained coordinate within ``tolerance`` (``must``, (N, m)),
+    capped at the approach.
+    """
     cap = int(np.ceil(APPROACH * len(x)))
     at = np.all((np.abs(x - x_d) <= tolerance) | ~must, axis=1)
     return int(min(cap, np.argmax(at) if at.any() else cap))
@@ -188,7 +200,9 @@ def task_reproduction(rep: Reproduction, desired: Desired, weights: TaskWeights,
                       reach: Reproduction | None = None,
                       tolerance: float = DEFAULT_TOLERANCE,
                       significant: float = 0.5) -> TaskReproduction:
-    """A finished reproduction judged by the task's criterion (see :class:`TaskReproduction`);
+    """Judge a finished reproduction by the task's criterion.
+
+    Judge a finished reproduction by the task's criterion (see :class:`TaskReproduction`);
     shared by :func:`reproduce_at` and :func:`reproduce_many`.
 
     Parameters

@@ -29,7 +29,9 @@ _WORLD_ALIGNED = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 @contextlib.contextmanager
 def _native_stderr() -> Iterator[list[str]]:
-    """Capture what C++ code writes to file descriptor 2 (urdfdom prints its parse errors
+    """Capture what C++ code writes to stderr.
+
+    Capture what C++ code writes to file descriptor 2 (urdfdom prints its parse errors
     there, which would break the one-line error of the command line).
 
     Yields a list that holds the captured text once the ``with`` block has ended.
@@ -55,7 +57,9 @@ CONTINUOUS_RANGE = (-np.pi, np.pi)
 
 
 def bound_continuous_joints(root: ET.Element) -> dict[str, tuple[float, float]]:
-    """Make every continuous joint of a URDF tree a revolute one with position limits, in
+    """Make a URDF's continuous joints revolute with limits.
+
+    Make every continuous joint of a URDF tree a revolute one with position limits, in
     place, and return their limits [rad] by joint name.
 
     Pinocchio models a continuous joint by (cos, sin) of its angle (two configuration
@@ -87,8 +91,11 @@ def bound_continuous_joints(root: ET.Element) -> dict[str, tuple[float, float]]:
 
 
 def continuous_joint_limits(path: str | os.PathLike) -> dict[str, tuple[float, float]]:
-    """The limits [rad] :func:`read_urdf` gives the continuous joints of a URDF, by name
-    (empty for a file that does not parse: :func:`read_urdf` says why)."""
+    """Return the limits given to a URDF's continuous joints.
+
+    Return the limits [rad] :func:`read_urdf` gives the continuous joints of a URDF, by name
+    (empty for a file that does not parse: :func:`read_urdf` says why).
+    """
     try:
         return bound_continuous_joints(ET.fromstring(Path(path).read_text()))
     except (OSError, ET.ParseError):
@@ -96,7 +103,9 @@ def continuous_joint_limits(path: str | os.PathLike) -> dict[str, tuple[float, f
 
 
 def read_urdf(path: str | os.PathLike) -> pin.Model:
-    """Parse a URDF with Pinocchio (a fixed base at its root link); continuous joints are
+    """Parse a URDF with Pinocchio.
+
+    Parse a URDF with Pinocchio (a fixed base at its root link); continuous joints are
     made revolute within their limits (:func:`bound_continuous_joints`;
     :func:`continuous_joint_limits` says which).
 
@@ -131,10 +140,13 @@ def read_urdf(path: str | os.PathLike) -> pin.Model:
 
 
 def _unique_frame_names(model: pin.Model) -> pin.Model:
-    """``model`` with each joint frame that shares its name with a link's frame renamed
+    """Rename joint frames that share a link's name.
+
+    ``model`` with each joint frame that shares its name with a link's frame renamed
     ``"<name> (joint)"``: URDF allows a joint and a link of the same name (SO-100's
     ``gripper``), and Pinocchio's ``buildReducedModel`` refuses such a model. The name then
-    means the link, as in :func:`frame_id`."""
+    means the link, as in :func:`frame_id`.
+    """
     body = {f.name for f in model.frames if f.type == pin.FrameType.BODY}
     for k, frame in enumerate(model.frames):
         if frame.type == pin.FrameType.JOINT and frame.name in body:
@@ -144,8 +156,11 @@ def _unique_frame_names(model: pin.Model) -> pin.Model:
 
 
 def middle_of_range(lower: np.ndarray, upper: np.ndarray, otherwise: np.ndarray) -> np.ndarray:
-    """``(lower + upper) / 2``, and ``otherwise`` where a limit is not finite (URDFs write
-    "no limit" as +-1.8e308)."""
+    """Return the middle of each joint's range.
+
+    ``(lower + upper) / 2``, and ``otherwise`` where a limit is not finite (URDFs write
+    "no limit" as +-1.8e308).
+    """
     with np.errstate(over="ignore", invalid="ignore"):
         mid = 0.5 * (lower + upper)
         finite = np.isfinite(upper - lower) & np.isfinite(mid)
@@ -153,9 +168,12 @@ def middle_of_range(lower: np.ndarray, upper: np.ndarray, otherwise: np.ndarray)
 
 
 def frame_id(model: pin.Model, name: str) -> int:
-    """The index of the frame called ``name``: its link's (BODY) frame where a URDF gives a
+    """Return the index of the frame called ``name``.
+
+    Return the index of the frame called ``name``: its link's (BODY) frame where a URDF gives a
     link and a joint the same name (Pinocchio's ``getFrameId`` refuses such a name without a
-    frame type), else the one frame of that name."""
+    frame type), else the one frame of that name.
+    """
     ids = [k for k, f in enumerate(model.frames) if f.name == name]
     if not ids:
         raise KeyError(name)
@@ -164,13 +182,15 @@ def frame_id(model: pin.Model, name: str) -> int:
 
 
 def chain_joints(model: pin.Model, frame: str) -> list[str]:
-    """The joints of ``model`` that move ``frame``, from the root to its parent joint."""
+    """Return the joints of ``model`` that move ``frame``, from the root to its parent joint."""
     parent = model.frames[frame_id(model, frame)].parentJoint
     return [model.names[j] for j in model.supports[parent] if j > 0]
 
 
 def reduced_model(model: pin.Model, keep: Sequence[str], q: np.ndarray) -> pin.Model:
-    """``model`` with every joint not in ``keep`` locked at ``q`` (Pinocchio's
+    """Lock every joint not in ``keep``.
+
+    ``model`` with every joint not in ``keep`` locked at ``q`` (Pinocchio's
     ``buildReducedModel``); ``model`` itself when nothing is to be locked.
 
     Parameters
@@ -281,7 +301,7 @@ class Robot:
         return 3 * len(self.end_effectors)
 
     def middle(self) -> np.ndarray:
-        """The middle of each joint's range (0 where a limit is not finite), array, shape (n,)."""
+        """Return the middle of each joint's range (0 where a limit is not finite), array, shape (n,)."""
         return middle_of_range(self.lower, self.upper, np.zeros(self.n))
 
     def neutral(self) -> np.ndarray:
@@ -348,11 +368,11 @@ class Robot:
         return np.concatenate(xs).reshape(B, 3 * E), J
 
     def chain_joints(self, frame: str) -> list[str]:
-        """The joints that move ``frame``, from the root to the frame's parent joint."""
+        """Return the joints that move ``frame``, from the root to the frame's parent joint."""
         return chain_joints(self.model, frame)
 
     def reduced(self, keep: Sequence[str], posture: np.ndarray) -> Robot:
-        """The same robot with every joint not in ``keep`` locked (Pinocchio's reduced model).
+        """Return the same robot with every joint not in ``keep`` locked (Pinocchio's reduced model).
 
         Fingers, a head or mimic joints that no end effector needs would otherwise be free
         variables of the controller's QP.
@@ -372,4 +392,5 @@ class Robot:
         return self.joint_names.index(name)
 
     def __repr__(self) -> str:
+        """Return the robot's source, joints and end effectors, for messages."""
         return f"Robot({self.source!r}, n={self.n}, end_effectors={list(self.end_effectors)})"

@@ -4,6 +4,7 @@ in three projections, and the dispatched joint angles over time."""
 from __future__ import annotations
 
 import os
+from typing import NamedTuple
 
 import numpy as np
 
@@ -12,12 +13,10 @@ from .figures import plt, save_figure
 _PLANES = ((0, 1), (0, 2), (1, 2))
 
 
-def reproduction_figure(end_effectors: list[str], x: np.ndarray, x_d: np.ndarray,
-                        w_x: np.ndarray, t: np.ndarray, theta: np.ndarray, joints: list[str],
-                        title: str, path: str | os.PathLike, approach: int = 0) -> None:
-    """Draw the figure to ``path``.
+class HandPaths(NamedTuple):
+    """The hands' reproduced and desired paths of :func:`reproduction_figure`.
 
-    Parameters
+    Attributes
     ----------
     end_effectors : list of str
         Model end effector per 3 rows of ``x``.
@@ -25,15 +24,48 @@ def reproduction_figure(end_effectors: list[str], x: np.ndarray, x_d: np.ndarray
         Reproduced and desired hand positions [m].
     w_x : array, shape (3E,) or (N, 3E)
         Controller weights of the rows (a hand with none is drawn without its desired path).
+    """
+
+    end_effectors: list[str]
+    x: np.ndarray
+    x_d: np.ndarray
+    w_x: np.ndarray
+
+
+class JointPaths(NamedTuple):
+    """The dispatched joint angles of :func:`reproduction_figure`.
+
+    Attributes
+    ----------
     t : array, shape (n_out,)
         Dispatched times [s].
     theta : array, shape (n_out, n)
         Dispatched joint angles [rad].
     joints : list of str
+    """
+
+    t: np.ndarray
+    theta: np.ndarray
+    joints: list[str]
+
+
+def reproduction_figure(hands: HandPaths, dispatched: JointPaths, title: str,
+                        path: str | os.PathLike, approach: int = 0) -> None:
+    """Draw the figure to ``path``.
+
+    Parameters
+    ----------
+    hands : HandPaths
+    dispatched : JointPaths
+    title : str
+    path : path-like
+        PNG to write.
     approach : int
         Controller steps of the approach from the start posture, drawn thin and grey so that
         the task's own motion stays readable.
     """
+    end_effectors, x, x_d, w_x = hands
+    t, theta, joints = dispatched
     fig = plt.figure(figsize=(13, 7.5))
     grid = fig.add_gridspec(2, 3, height_ratios=[1.1, 1])
     colours = plt.cm.tab10(np.arange(max(1, len(end_effectors))))

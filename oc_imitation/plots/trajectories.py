@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Sequence
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -52,10 +53,25 @@ def plot_plane(grid_axes: tuple[str, str], paths: list[np.ndarray]) -> tuple[int
     return (iu, off) if extent[off] > max(extent[iu], extent[iv]) else (iu, iv)
 
 
+class DemonstratedPaths(NamedTuple):
+    """One demonstration's hand paths, drawn under the reproductions.
+
+    Attributes
+    ----------
+    paths : dict of str to array, shape (n_samples, 3)
+        One demonstration's hand path per end effector [m], relative to the task's object
+        where ``relative[ee]`` is true (then transported to each position), else absolute.
+    relative : dict of str to bool, optional
+        Whether ``paths[ee]`` is in the object's frame (default: all are).
+    """
+
+    paths: dict[str, np.ndarray]
+    relative: dict[str, bool] | None = None
+
+
 def trajectories_figure(task: str, grid_axes: tuple[str, str], objects: ArrayLike,
-                        reproduced: Sequence[np.ndarray], demonstrated: dict[str, np.ndarray],
-                        path: str | os.PathLike, rate_hz: float, approach: float = 0.0,
-                        relative: dict[str, bool] | None = None) -> None:
+                        reproduced: Sequence[np.ndarray], demonstrated_paths: DemonstratedPaths,
+                        path: str | os.PathLike, rate_hz: float, approach: float = 0.0) -> None:
     """Reproduced hand paths at the 4 positions over the transported demonstration, and speed.
 
     Parameters
@@ -68,19 +84,17 @@ def trajectories_figure(task: str, grid_axes: tuple[str, str], objects: ArrayLik
         The object at each reproduction [m].
     reproduced : sequence of array, shape (N, m)
         Per position, the reproduced stacked hand paths [m] (3 rows per end effector, in the
-        order of ``demonstrated``).
-    demonstrated : dict of str to array, shape (n_samples, 3)
-        One demonstration's hand path per end effector [m], relative to the task's object
-        where ``relative[ee]`` is true (then transported to each position), else absolute.
+        order of ``demonstrated_paths.paths``).
+    demonstrated_paths : DemonstratedPaths
+        The demonstration's hand paths (in the order of the rows of ``reproduced``).
     path : path-like
         PNG to write.
     rate_hz : float
         Reproduction rate, for the time axis and the speed.
     approach : float
         Leading fraction of each reproduction left out (the approach from theta_d(0)).
-    relative : dict of str to bool, optional
-        Whether ``demonstrated[ee]`` is in the object's frame (default: all are).
     """
+    demonstrated, relative = demonstrated_paths
     ees = list(demonstrated)
     relative = {ee: True for ee in ees} if relative is None else relative
     skip = int(np.ceil(approach * len(reproduced[0]))) if len(reproduced) else 0

@@ -80,7 +80,9 @@ def _limit(value: np.ndarray | float | None, default: np.ndarray | float, n: int
 
 
 def robot_velocity(robot: Robot, trajectory: np.ndarray, rate_hz: float) -> np.ndarray:
-    """The default velocity limits of :func:`smooth`, array, shape (n,) [rad/s]: the URDF's;
+    """Return the default velocity limits of :func:`smooth` [rad/s].
+
+    Return the default velocity limits of :func:`smooth`, array, shape (n,) [rad/s]: the URDF's;
     for a joint it gives none (0, as URDF parsers report a missing ``<limit velocity>``, or
     not finite), the samples' own fastest speed of that joint (the controller did not bound
     it, :class:`~oc_imitation.control.limits.JointLimits`, and the stream should not lag
@@ -200,8 +202,11 @@ def smooth(trajectory: np.ndarray, robot: Robot | None = None, rate_hz: float = 
 
 def _deviation(segments: list[Trajectory], starts: np.ndarray, trajectory: np.ndarray,
                followed: np.ndarray, period: float) -> float:
-    """Largest |stream - sample| [rad] over the followed samples after the approach, each at
-    its time on the samples' clock from the end of the approach."""
+    """Return the stream's largest deviation from the samples [rad].
+
+    Largest |stream - sample| [rad] over the followed samples after the approach, each at
+    its time on the samples' clock from the end of the approach.
+    """
     after = followed[1:]
     clock = starts[1] + (after - after[0]) * period
     at = _sample(segments, starts, trajectory[0], clock)[0]
@@ -225,7 +230,9 @@ def _calculate(otg: Ruckig, inp: InputParameter, segment: Trajectory) -> Result 
 def _chain(otg: Ruckig, inp: InputParameter, trajectory: np.ndarray, target_v: np.ndarray,
            target_a: np.ndarray, followed: np.ndarray,
            period: float) -> tuple[list[Trajectory], np.ndarray]:
-    """One Ruckig state-to-state segment towards each of the ``followed`` samples after the
+    """Plan the Ruckig segments through the followed samples.
+
+    One Ruckig state-to-state segment towards each of the ``followed`` samples after the
     first, from rest at it, and when the stream passes each of them [s].
 
     The first segment (the approach) lasts at least as long as the samples it spans; each

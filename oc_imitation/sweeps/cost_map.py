@@ -28,9 +28,13 @@ ENGINES = ("serial", "batched", "dask")
 
 
 class GridSpec(NamedTuple):
-    """Cost-map grid: the two moved ``axes`` (e.g. ``("x", "y")``), their spans [m] and counts;
+    """Cost-map grid: axes, spans, counts and sweep engine.
+
+    Cost-map grid: the two moved ``axes`` (e.g. ``("x", "y")``), their spans [m] and counts;
     the third coordinate stays at the object's nominal value; the sweep engine ``sweep``
-    and, for ``dask``, the ``scheduler`` address (see :func:`cost_map`)."""
+    and, for ``dask``, the ``scheduler`` address (see :func:`cost_map`).
+    """
+
     axes: tuple[str, str]
     spans: tuple[tuple[float, float], tuple[float, float]]
     n: tuple[int, int]
@@ -66,8 +70,11 @@ BATCH_CELLS = 256
 
 
 def cell_summary(results: list[TaskReproduction]) -> np.ndarray:
-    """Per-cell ``(H, feasible, joint_limit_violation)`` of task reproductions, shape (K, 3):
-    all a cost map keeps, and all a distributed worker sends back."""
+    """Summarise task reproductions per cell.
+
+    Per-cell ``(H, feasible, joint_limit_violation)`` of task reproductions, shape (K, 3):
+    all a cost map keeps, and all a distributed worker sends back.
+    """
     return np.array([(r.H, float(r.feasible), r.reproduction.joint_limit_violation)
                      for r in results], dtype=float).reshape(-1, 3)
 

@@ -25,13 +25,16 @@ from .cost_map import cell_summary
 
 
 def _chunk(imitation: Imitation, positions: np.ndarray, solver: str | None) -> np.ndarray:
-    """What one worker computes: a chunk of cells in lockstep, summarised."""
+    """Compute one worker's chunk of cells in lockstep, summarised."""
     return cell_summary(reproduce_many(imitation, positions, solver))
 
 
 def _client(scheduler: Any) -> tuple[Any, bool]:
-    """A ``(client, owned)`` pair: the given Client, one connected to an address, or one on a
-    new local cluster of processes (``owned``: to be closed by the caller)."""
+    """Return a dask client and whether the caller owns it.
+
+    Return a ``(client, owned)`` pair: the given Client, one connected to an address, or one on a
+    new local cluster of processes (``owned``: to be closed by the caller).
+    """
     try:
         from dask.distributed import Client, LocalCluster
     except ImportError:

@@ -132,7 +132,7 @@ def write_figures(out: Path, learnt: Learnt, swept: Swept, reproductions: Reprod
     18, 20, 24), ``trajectories.png`` (Figs. 14, 19, 21, 25) and ``scene.html`` in ``out``."""
     from ..model import WEIGHTS_OVER_TIME_POINTS
     from ..plots.figures import cost_map_figure, weights_figure
-    from ..plots.trajectories import trajectories_figure
+    from ..plots.trajectories import DemonstratedPaths, trajectories_figure
     from ..plots.weights_time import weights_over_time_figure
     from ..preprocessing.timenorm import normalised_time
     from .scene import write_run_scene
@@ -150,9 +150,9 @@ def write_figures(out: Path, learnt: Learnt, swept: Swept, reproductions: Reprod
                              out / "weights_over_time.png")
     cost_map_figure(config.name, cmap.axes, cmap.u, cmap.v, H, objects, out / "cost_map.png")
     trajectories_figure(config.name, cmap.axes, objects,
-                        [r.reproduction.x for r in reproductions.results], demonstrated.paths,
-                        out / "trajectories.png", config.simulator.rate_hz, approach=APPROACH,
-                        relative=demonstrated.relative)
+                        [r.reproduction.x for r in reproductions.results],
+                        DemonstratedPaths(demonstrated.paths, demonstrated.relative),
+                        out / "trajectories.png", config.simulator.rate_hz, approach=APPROACH)
     write_run_scene(out / "scene.html", learnt.imitation, reproductions, demonstrated,
                     config.name)
 
