@@ -100,18 +100,20 @@ class StepSolves(abc.ABC):
             From the backend, naming the step.
         """
         J, c, d, W_theta, W_x, bounds = self.data
-        box = bounds if self.bounded else None
+        solver = self.solver
+        lower = upper = None
+        if self.bounded and bounds is not None:
+            lower, upper = bounds
         try:
-            for k, b in enumerate(rows):
-                row_bounds = None if box is None else StepBounds(box.lower[b], box.upper[b])
-                if mu[k] != 0:
-                    out[k] = damped_step(self.solver, J[b], c[b], d[b], W_theta, W_x,
-                                         float(mu[k]), row_bounds)
-                elif row_bounds is not None:
-                    out[k] = self.solver.solve(J[b], c[b], d[b], W_theta, W_x,
-                                               *row_bounds).theta_dot
+            for k, (b, mu_k) in enumerate(zip(rows.tolist(), mu.tolist())):
+                lo = None if lower is None else lower[b]
+                hi = None if upper is None else upper[b]
+                if mu_k:
+                    out[k] = damped_step(solver, J[b], c[b], d[b], W_theta, W_x, mu_k,
+                                         None if lo is None or hi is None
+                                         else StepBounds(lo, hi))
                 else:
-                    out[k] = self.solver.solve(J[b], c[b], d[b], W_theta, W_x).theta_dot
+                    out[k] = solver.solve(J[b], c[b], d[b], W_theta, W_x, lo, hi).theta_dot
         except SolverError as exc:
             raise SolverError(exc.backend, exc.detail, step=self.t) from exc
         except StepDataError as exc:  # the inputs were checked: the robot's kinematics broke

@@ -242,12 +242,8 @@ def reproduce_batch(robot: Robot, desired: Desired, weights: TaskWeights,
 
     Raises
     ------
-    StepDataError
-        Unusable inputs (:func:`prepare`).
-    BackendError
-        Unknown backend.
-    SolverError
-        A solve failed; the message names the step.
+    StepDataError, BackendError, SolverError
+        As :func:`reproduce` does.
     """
     controller = prepare(robot, desired, weights, backend, start, limits, dt)
     theta_d = controller.desired.theta_d

@@ -21,12 +21,20 @@ import numpy as np
 
 from ..exceptions import BackendError
 from ..imitate import Imitation, reproduce_many
+from ..kinematics import Robot
 from .cost_map import cell_summary
 
 
 def _chunk(imitation: Imitation, positions: np.ndarray, solver: str | None) -> np.ndarray:
-    """Compute one worker's chunk of cells in lockstep, summarised."""
-    return cell_summary(reproduce_many(imitation, positions, solver))
+    """Compute one worker's chunk of cells in lockstep, summarised.
+
+    The chunk runs on a robot of its own: workers that are threads of one process share the
+    scattered task, and Pinocchio's ``Data`` (the robot's kinematics buffer) must not be
+    written by two chunks at once.
+    """
+    robot = imitation.robot
+    own = imitation._replace(robot=Robot(robot.model, robot.end_effectors, robot.source))
+    return cell_summary(reproduce_many(own, positions, solver))
 
 
 def _client(scheduler: Any) -> tuple[Any, bool]:
