@@ -1,4 +1,4 @@
-"""The pick-and-place comparison (issue 15): ``pick_place.png``.
+"""The pick-and-place comparison of constant weights and W(t): ``pick_place.png``.
 
 Left: the table seen from above (x-y), for the first placements of the two pads, the hand's
 reproduced path with time-varying weights W(t) (solid, one colour a placement) and with the

@@ -1,4 +1,4 @@
-"""W(t), the weights over the task (issue 15; the paper's Sec. 5): ``weights_over_time.png``.
+"""W(t), the weights over the task (the paper's Sec. 5): ``weights_over_time.png``.
 
 One heat-map row per signal, grouped as in Fig. 12 (joint angles, absolute hand path, hand
 path relative to the objects), time normalised to [0, 1] left to right, colour = w_i(t) from 0
