@@ -456,8 +456,11 @@ def _robot_output_args(p: argparse.ArgumentParser) -> None:
 
 
 def _check_robot_outputs(args: argparse.Namespace) -> None:
-    """Before any work: the bag's folder and the simulation's files can be written, and the
-    libraries they need are installed."""
+    """Check, before any work, that the robot outputs asked for can be written.
+
+    The bag's folder and the simulation's files must be writable, and the libraries they need
+    installed.
+    """
     import importlib.util
 
     from .fileio import check_output_dir

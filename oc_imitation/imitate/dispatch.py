@@ -203,8 +203,11 @@ MOVING = 0.005
 
 
 def moving_objects(imitation: Imitation, objects: Mapping[str, np.ndarray]) -> list[str]:
-    """Name the objects the task moves: their retrieved motion (:func:`.scene.object_track`)
-    goes further than :data:`MOVING` from where they start."""
+    """Name the objects the task moves.
+
+    An object moves when its retrieved motion (:func:`.scene.object_track`) goes further than
+    :data:`MOVING` from where it starts.
+    """
     return [name for name, at in objects.items()
             if np.max(np.linalg.norm(object_track(imitation, name, at) - at, axis=1)) > MOVING]
 
