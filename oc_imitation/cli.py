@@ -20,12 +20,14 @@ import sys
 import warnings
 from collections.abc import Callable
 from pathlib import Path
-from typing import TYPE_CHECKING, TextIO
+from typing import TYPE_CHECKING, Any, TextIO
 
 from .exceptions import DependencyError, InputError, InputWarning, SolverError
 
 if TYPE_CHECKING:
+    from .demonstrations.dataset import DemonstrationSet
     from .imitate.dispatch import Dispatch
+    from .imitate.gentle import Gentle
 
 Configure = Callable[[argparse.ArgumentParser], None]
 Handler = Callable[[argparse.Namespace], int]
@@ -54,7 +56,7 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The parser with every registered subcommand."""
+    """Return the parser with every registered subcommand."""
     parser = _Parser(prog="oc-imitation", description="Discriminative and adaptive imitation "
                      "(Calinon & Billard): learn what to imitate, then how.")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND",
@@ -132,7 +134,7 @@ def _cmd_learn(args: argparse.Namespace) -> int:
     return 0
 
 
-def _guessed_signals(args: argparse.Namespace, demo_set) -> None:
+def _guessed_signals(args: argparse.Namespace, demo_set: DemonstrationSet) -> None:
     """A demo folder without ``signals.toml`` is an error, unless ``--no-signals-toml``: then
     every guess (the rate, each signal's group, range and resolution) is printed on stderr."""
     from .demonstrations.io import SIGNALS_FILE
@@ -310,10 +312,10 @@ def _run_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("task", metavar="TASK", help="a shipped task (fondue, hammer-static, "
                    "hammer-random, ball, sfigure, pick-place) or a task config .toml")
     p.add_argument("--out", metavar="DIR", help="output folder (default ./oc-imitation-out/TASK)")
-    p.add_argument("--solver", metavar="NAME", help="solver backend, overriding the config's")
-    p.add_argument("--backend", metavar="ENGINE", help="cost-map sweep: batched (default), "
-                   "serial, or dask (a dask.distributed cluster)")
-    p.add_argument("--scheduler", metavar="ADDRESS", help="with --backend dask: scheduler "
+    p.add_argument("--solver", metavar="NAME", help="QP solver backend, overriding the config's")
+    p.add_argument("--sweep", metavar="ENGINE", help="cost-map sweep engine: batched "
+                   "(default), serial, or dask (a dask.distributed cluster)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="with --sweep dask: scheduler "
                    "address (tcp://host:8786); without it a local cluster is started")
     p.add_argument("--force", action="store_true", help="run even if the estimated time "
                    "exceeds 10 minutes")
@@ -334,7 +336,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from .tasks.run import run_config  # fails before the heavy imports
 
     out = args.out or str(Path("oc-imitation-out") / Path(args.task).stem)
-    run_config(config, out, sweep=args.backend, scheduler=args.scheduler, force=args.force)
+    run_config(config, out, sweep=args.sweep, scheduler=args.scheduler, force=args.force)
     extra = {"pick_place": ", pick_place.png", "sfigure": ", sfigure.png"}.get(
         config.simulator.gesture, "")
     print(f"wrote model.npz, weights.png, weights_over_time.png, cost_map.png, trajectories.png"
@@ -441,7 +443,7 @@ def _start_posture(args: argparse.Namespace, urdf: Path) -> dict[str, float]:
     return {**posture, **start}
 
 
-def _gentle(args: argparse.Namespace):
+def _gentle(args: argparse.Namespace) -> Gentle:
     """``reproduce``'s :class:`~oc_imitation.imitate.gentle.Gentle` settings."""
     from .imitate.gentle import Gentle
     from .kinematics.limits_file import read_joint_limits
@@ -453,8 +455,11 @@ def _gentle(args: argparse.Namespace):
 
 
 def _robot_urdf(text: str) -> Path:
-    """``--robot``: a file path (a folder or a suffix in it, or an existing file), else a
-    shipped robot's URDF, else a one-line error naming the shipped ones."""
+    """Resolve ``--robot`` to a URDF path.
+
+    ``--robot``: a file path (a folder or a suffix in it, or an existing file), else a
+    shipped robot's URDF, else a one-line error naming the shipped ones.
+    """
     from .resources import robot_names, robot_path
 
     path = Path(text)
@@ -482,8 +487,15 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         raise BackendError("--solver", f"unknown backend {args.solver!r}; choose one of "
                            f"{', '.join(available_backends())}")
     from .fileio import check_output_dir, check_own_folder, remove_stale_temps
-    from .imitate.dispatch import (DEVIATION_WARNING, LATER_OUTPUTS, OUTPUTS, dispatch_summary,
-                                   reproduce_on_robot, write_dispatch)
+    from .imitate.dispatch import (
+        DEVIATION_WARNING,
+        LATER_OUTPUTS,
+        OUTPUTS,
+        DispatchSettings,
+        dispatch_summary,
+        reproduce_on_robot,
+        write_dispatch,
+    )
     from .model import TaskModel
 
     check_own_folder(args.out, (*OUTPUTS, *LATER_OUTPUTS))  # replaced whole: nothing else in it
@@ -495,10 +507,10 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
     check_reach(urdf, objects)  # millimetres for metres, before any work
     model = TaskModel.load(args.model)
-    dispatch = reproduce_on_robot(model, urdf, frames, objects, start,
-                                  args.solver, args.rate_hz, args.max_acceleration,
-                                  args.max_jerk, source=args.model, weights=args.weights,
-                                  gentle=gentle, joint_signals=args.joint_signals)
+    settings = DispatchSettings(args.solver, args.rate_hz, args.max_acceleration, args.max_jerk,
+                                args.weights, gentle, args.joint_signals)
+    dispatch = reproduce_on_robot(model, urdf, frames, objects, start, settings,
+                                  source=args.model)
     summary = {"run_id": _reproduce_run_id(args), **dispatch_summary(dispatch, args.model,
                                                                      args.robot)}
     if summary["dropped_signals"]:
@@ -542,8 +554,11 @@ def _robot_output_args(p: argparse.ArgumentParser) -> None:
 
 
 def _check_robot_outputs(args: argparse.Namespace) -> None:
-    """Before any work: the bag's folder and the simulation's files can be written, and the
-    libraries they need are installed."""
+    """Check, before any work, that the robot outputs asked for can be written.
+
+    The bag's folder and the simulation's files must be writable, and the libraries they need
+    installed.
+    """
     import importlib.util
 
     from .fileio import check_output_dir
@@ -610,8 +625,7 @@ def _simulate_folder(folder: str, as_json: bool, seconds_after: float, free: tup
     The summary goes to ``stream``: stdout, or stderr when ``reproduce --json`` prints its own.
     """
     from .fileio import check_output_dir
-    from .simulate import (SimulationSettings, read_folder, simulate, simulation_summary,
-                           write_simulation)
+    from .simulate import SimulationSettings, read_folder, simulate, simulation_summary, write_simulation
     from .simulate.folder import OUTPUTS
     from .simulate.run import free_objects
 
@@ -670,8 +684,9 @@ def _os_error_line(exc: OSError) -> str:
             "half-written").replace("\n", " ")
 
 
-def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
-    """An :class:`InputWarning` is one line on stderr; other warnings as Python shows them."""
+def _show_warning(message: Any, category: type[Warning], filename: str, lineno: int, file: Any = None,
+                  line: str | None = None) -> None:
+    """Show an :class:`InputWarning` as one line on stderr, other warnings as Python does."""
     if issubclass(category, InputWarning):
         print(f"oc-imitation: warning: {message}".replace("\n", " "), file=sys.stderr)
     else:
@@ -682,8 +697,11 @@ _python_show_warning = warnings.showwarning
 
 
 def _quiet_stdout() -> None:
-    """After a broken pipe (``oc-imitation inspect --json M | head -1``): send what is left
-    of stdout, and its flush at exit, to /dev/null instead of a second BrokenPipeError."""
+    """Silence stdout after a broken pipe.
+
+    After a broken pipe (``oc-imitation inspect --json M | head -1``): send what is left
+    of stdout, and its flush at exit, to /dev/null instead of a second BrokenPipeError.
+    """
     with contextlib.suppress(OSError, ValueError):
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())

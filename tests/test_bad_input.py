@@ -12,10 +12,10 @@ from __future__ import annotations
 
 import os
 import zipfile
+from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import NamedTuple
-from collections.abc import Callable
 
 import numpy as np
 import pytest
@@ -25,7 +25,6 @@ from oc_imitation.demonstrations import load_demo_folder, save_demo_folder
 from oc_imitation.demonstrations.plausible import MAX_CSV_BYTES
 from oc_imitation.modelfile import VERSION, read_model_file, write_model_file
 from oc_imitation.resources import problems_dir, robots_dir
-
 from tests.support.cli import console, in_process
 from tests.support.synthetic_demos import synthetic_set
 

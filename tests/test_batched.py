@@ -7,11 +7,10 @@ import pytest
 
 from oc_imitation import reproduce
 from oc_imitation.control import Desired, TaskWeights
-from oc_imitation.control.batched import box_qp_active_set, box_qp_guess, reproduce_batch
+from oc_imitation.control.box_qp import box_qp_active_set, box_qp_guess
+from oc_imitation.control.reproduce import reproduce_batch
 from oc_imitation.sweeps.cost_map import cost_map
-
 from tests.support.fondue_imitation import with_grid
-
 
 
 def _fondue_like(robot, offsets: np.ndarray, N: int = 40) -> tuple[np.ndarray, np.ndarray]:
@@ -46,7 +45,7 @@ def test_lockstep_equals_single_step(hoap2, backend: str, limits: bool) -> None:
     # where rounding differences grow without bound: compare the reachable pans only there.
     offsets = OFFSETS if limits else OFFSETS[:3]
     theta_d, x_d = _fondue_like(hoap2, offsets)
-    batch = reproduce_batch(hoap2, theta_d, x_d, _weights(hoap2), backend=backend, limits=limits)
+    batch = reproduce_batch(hoap2, Desired(theta_d, x_d), _weights(hoap2), backend=backend, limits=limits)
     pinned = 0
     for b in range(len(offsets)):
         single = reproduce(hoap2, Desired(theta_d[b], x_d[b]), _weights(hoap2), backend=backend,
@@ -63,8 +62,8 @@ def test_lockstep_equals_single_step(hoap2, backend: str, limits: bool) -> None:
 
 def test_lockstep_bounds_change_the_far_trajectories(hoap2) -> None:
     theta_d, x_d = _fondue_like(hoap2, OFFSETS[3:])
-    bounded = reproduce_batch(hoap2, theta_d, x_d, _weights(hoap2), backend="daqp")
-    free = reproduce_batch(hoap2, theta_d, x_d, _weights(hoap2), backend="daqp", limits=False)
+    bounded = reproduce_batch(hoap2, Desired(theta_d, x_d), _weights(hoap2), backend="daqp")
+    free = reproduce_batch(hoap2, Desired(theta_d, x_d), _weights(hoap2), backend="daqp", limits=False)
     assert all(np.abs(a.theta - b.theta).max() > 1e-2 for a, b in zip(bounded, free))
     assert all(r.joint_limit_violation <= 1e-12 for r in bounded)  # rounding of theta + step
     assert any(r.joint_limit_violation > 1e-2 for r in free)
@@ -127,8 +126,8 @@ def imitation(learnt):
 
 
 def test_cost_map_batched_equals_serial(imitation) -> None:
-    serial = cost_map(imitation.imitation, imitation.config.grid, engine="serial")
-    batched = cost_map(imitation.imitation, imitation.config.grid, engine="batched", chunk_rows=2)
+    serial = cost_map(imitation.imitation, imitation.config.grid, sweep="serial")
+    batched = cost_map(imitation.imitation, imitation.config.grid, sweep="batched", chunk_rows=2)
     np.testing.assert_array_equal(np.isnan(serial.H), np.isnan(batched.H))
     assert np.isfinite(serial.H).sum() >= 3 and np.isnan(serial.H).sum() >= 3
     np.testing.assert_allclose(batched.H, serial.H, atol=1e-10, equal_nan=True)
@@ -136,13 +135,13 @@ def test_cost_map_batched_equals_serial(imitation) -> None:
                                atol=1e-10)
 
 
-def test_sweep_backend_from_config_is_checked() -> None:
+def test_sweep_engine_from_config_is_checked() -> None:
     from oc_imitation.exceptions import ConfigError
     from oc_imitation.tasks.config import load_task
-    grid = load_task("fondue", overrides={"grid": {"backend": "serial"}}).grid
-    assert (grid.backend, grid.scheduler) == ("serial", None)
-    with pytest.raises(ConfigError, match=r"fondue.toml: \[grid\] backend: .*serial, batched"):
-        load_task("fondue", overrides={"grid": {"backend": "spark"}})
+    grid = load_task("fondue", overrides={"grid": {"sweep": "serial"}}).grid
+    assert (grid.sweep, grid.scheduler) == ("serial", None)
+    with pytest.raises(ConfigError, match=r"fondue.toml: \[grid\] sweep: .*serial, batched"):
+        load_task("fondue", overrides={"grid": {"sweep": "spark"}})
 
 
 
@@ -155,11 +154,78 @@ def test_lockstep_equals_single_step_with_time_varying_weights(hoap2, backend: s
     w_x = np.ones((N, 6))
     w_x[N // 3:2 * N // 3, :3] = 0.0
     weights = _weights(hoap2)._replace(w_theta=rng.uniform(0.0, 0.2, (N, 8)), w_x=w_x)
-    batch = reproduce_batch(hoap2, theta_d, x_d, weights, backend=backend)
-    constant = reproduce_batch(hoap2, theta_d, x_d, _weights(hoap2), backend=backend)
+    batch = reproduce_batch(hoap2, Desired(theta_d, x_d), weights, backend=backend)
+    constant = reproduce_batch(hoap2, Desired(theta_d, x_d), _weights(hoap2), backend=backend)
     for b in range(len(OFFSETS)):
         single = reproduce(hoap2, Desired(theta_d[b], x_d[b]), weights, backend=backend)
         np.testing.assert_allclose(batch[b].theta, single.theta, atol=1e-8, rtol=0)
         np.testing.assert_allclose(batch[b].H_steps, single.H_steps, atol=1e-10, rtol=0)
         assert batch[b].feasible == single.feasible
         assert np.abs(batch[b].theta - constant[b].theta).max() > 1e-3  # W(t) was used
+
+
+def _kkt_residual(P: np.ndarray, g: np.ndarray, x: np.ndarray, lower: np.ndarray,
+                  upper: np.ndarray) -> float:
+    """Largest violation of the box QP's KKT conditions at x: the bounds, a zero gradient
+    P x + g at the free joints, and a gradient pointing out of the box at the bound ones."""
+    gradient = (P @ x[:, :, None])[:, :, 0] + g
+    at_lower, at_upper = x <= lower, x >= upper
+    free = ~(at_lower | at_upper)
+    return float(max(np.max(lower - x, initial=0.0), np.max(x - upper, initial=0.0),
+                     np.max(np.abs(gradient[free]), initial=0.0),
+                     np.max(-gradient[at_lower], initial=0.0),
+                     np.max(gradient[at_upper], initial=0.0)))
+
+
+def test_cost_map_with_osqp_solves_its_bounded_steps_by_osqp(imitation, monkeypatch) -> None:
+    """``--solver osqp`` on a cost map: every step that leaves the joint-limit box is solved
+    by OSQP itself (the exact box-QP shortcut is for exact backends only), and the map agrees
+    with the serial one, where each cell's every step runs through OSQP."""
+    from oc_imitation.control import batch_step, osqp_qp
+
+    solved = []
+    handed = []
+    osqp_solve, by_backend = osqp_qp.OsqpSolver._solve, batch_step.StepSolves.by_backend
+
+    def counted_solve(self, step):
+        solved.append(step.inside)
+        return osqp_solve(self, step)
+
+    def counted_by_backend(self, rows, mu, out):
+        if isinstance(self, batch_step.LockstepSolves):
+            handed.append(len(rows))
+        return by_backend(self, rows, mu, out)
+
+    def no_shortcut(*args, **kwargs):
+        raise AssertionError("the box-QP shortcut ran for OSQP")
+
+    monkeypatch.setattr(osqp_qp.OsqpSolver, "_solve", counted_solve)
+    monkeypatch.setattr(batch_step.StepSolves, "by_backend", counted_by_backend)
+    monkeypatch.setattr(batch_step, "box_qp_active_set", no_shortcut)
+    grid = imitation.config.grid
+    batched = cost_map(imitation.imitation, grid, solver="osqp", sweep="batched")
+    assert sum(handed) > 0  # the map has bounded steps
+    assert len(solved) == sum(handed)  # each one solved by OSQP, and no other
+    assert not any(solved)  # only steps that leave the bounds reach the backend
+    serial = cost_map(imitation.imitation, grid, solver="osqp", sweep="serial")
+    np.testing.assert_array_equal(np.isnan(serial.H), np.isnan(batched.H))
+    np.testing.assert_allclose(batched.H, serial.H, atol=1e-6, equal_nan=True)
+
+
+def test_cost_map_box_qp_shortcut_is_exact_by_kkt(imitation, monkeypatch) -> None:
+    """With an exact backend (DAQP) the lockstep step takes the box-QP shortcut; every answer
+    it accepts on a cost map meets the KKT conditions of its QP to rounding."""
+    from oc_imitation.control import batch_step
+
+    shortcut = batch_step.box_qp_active_set
+    residuals = []
+
+    def checked(P, g, at_lower, at_upper, lower, upper):
+        x, ok = shortcut(P, g, at_lower, at_upper, lower, upper)
+        residuals.append(_kkt_residual(P[ok], g[ok], x[ok], lower[ok], upper[ok])
+                         / (1.0 + np.abs(g).max()))
+        return x, ok
+
+    monkeypatch.setattr(batch_step, "box_qp_active_set", checked)
+    cost_map(imitation.imitation, imitation.config.grid, solver="daqp", sweep="batched")
+    assert residuals and max(residuals) < 1e-10

@@ -26,7 +26,6 @@ from oc_imitation.cli import main
 from oc_imitation.fileio import TEMP_MARK
 from oc_imitation.imitate.dispatch import OUTPUTS, trajectory_csv
 from oc_imitation.smoothing import smooth
-
 from tests.support.cli import console_script
 from tests.test_faults import small_config
 

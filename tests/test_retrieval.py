@@ -16,8 +16,14 @@ from scipy.signal import savgol_filter
 from tslearn.barycenters import dtw_barycenter_averaging
 
 from oc_imitation.demonstrations import Demonstration, DemonstrationSet, Signal
-from oc_imitation.encoding.aligned import (POLYORDER, WIDTHS, aligned_mean, aligned_parts,
-                                           cross_validated_width, smooth)
+from oc_imitation.encoding.aligned import (
+    POLYORDER,
+    WIDTHS,
+    aligned_mean,
+    aligned_parts,
+    cross_validated_width,
+    smooth,
+)
 from oc_imitation.encoding.retrieval import generalised_trajectory, reference_demonstration
 from oc_imitation.imitate import desired_at, imitate
 from oc_imitation.kinematics.robot import Robot

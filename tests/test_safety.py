@@ -345,9 +345,14 @@ def test_a_ur5_model_on_a_ur10_drops_its_joint_signals_and_keeps_its_hand_path(
 def test_a_prismatic_joint_is_in_m_with_its_own_default_limits(tmp_path) -> None:
     """A lifting column (prismatic) and a revolute joint: their kinds and units, and the
     stream's default acceleration and jerk limits by kind (m/s^2 and m/s^3 for the column)."""
-    from oc_imitation.kinematics.limits_file import (PRISMATIC_ACCELERATION, PRISMATIC_JERK,
-                                                     REVOLUTE_ACCELERATION, REVOLUTE_JERK,
-                                                     UNITS, joint_kinds)
+    from oc_imitation.kinematics.limits_file import (
+        PRISMATIC_ACCELERATION,
+        PRISMATIC_JERK,
+        REVOLUTE_ACCELERATION,
+        REVOLUTE_JERK,
+        UNITS,
+        joint_kinds,
+    )
     from oc_imitation.kinematics.robot import Robot
     from oc_imitation.smoothing import smooth
 

@@ -47,7 +47,7 @@ from typing import Any, ClassVar, NamedTuple
 import numpy as np
 
 from ..exceptions import BackendError, SolverError, StepDataError
-from .lagrange import DEFAULT_DAMPING, CheckedStep, compiled_eq13, unconstrained_step
+from .lagrange import DEFAULT_DAMPING, CheckedStep, Eq13, compiled_eq13, unconstrained_step
 
 #: name -> (module, class) of every backend this package knows. The
 #: modules are imported on first use, so that ``import oc_imitation`` stays light.
@@ -120,6 +120,7 @@ class StepSolver(abc.ABC):
             raise BackendError("backend", "the compiled Eq. 13 needs Numba (the 'fast' extra)")
         self._upper = np.full(self.n, np.inf)
         self._lower = -self._upper
+        self._eq13 = Eq13(self.damping, self._kernel, self.name)
 
     @property
     def compiled(self) -> bool:
@@ -168,8 +169,7 @@ class StepSolver(abc.ABC):
                                    f"choose one of {', '.join(bounded_backends())}")
             lower = self._lower if lower is None else lower
             upper = self._upper if upper is None else upper
-        step = unconstrained_step(J, c, d, W_theta, W_x, lower, upper, self.damping,
-                                  self._kernel, self.name)
+        step = unconstrained_step(J, c, d, W_theta, W_x, lower, upper, self._eq13)
         theta_dot = self._solve(step)
         if theta_dot is step.theta_dot and step.inside:  # finite, checked within the bounds
             return StepResult(theta_dot, False)
@@ -184,7 +184,7 @@ class StepSolver(abc.ABC):
 
     @abc.abstractmethod
     def _solve(self, step: CheckedStep) -> np.ndarray:
-        """The backend's step, from data already checked by :meth:`solve`.
+        """Return the backend's step, from data already checked by :meth:`solve`.
 
         ``step`` holds the checked data (bounds None when none were given) and Eq. 13's step
         ``step.theta_dot``. Return ``step.theta_dot`` itself to answer with Eq. 13 (taken only
@@ -204,8 +204,11 @@ class ClosedFormSolver(StepSolver):
 
 
 def backend_names() -> list[str]:
-    """Names of every backend this package knows, installed or not, ``closed-form`` first
-    (no backend module is imported)."""
+    """Return the names of every known backend.
+
+    Names of every backend this package knows, installed or not, ``closed-form`` first
+    (no backend module is imported).
+    """
     return list(_REGISTRY)
 
 
@@ -223,8 +226,11 @@ def backend_installed(name: str) -> bool:
 
 
 def available_backends() -> list[str]:
-    """Names of the backends that can run here, ``closed-form`` first (imports every backend
-    module; to check one name, :func:`backend_installed`)."""
+    """Return the names of the backends that can run here.
+
+    Names of the backends that can run here, ``closed-form`` first (imports every backend
+    module; to check one name, :func:`backend_installed`).
+    """
     return [name for name in _REGISTRY if backend_installed(name)]
 
 

@@ -41,7 +41,7 @@ from __future__ import annotations
 import functools
 import os
 from collections.abc import Callable
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 from scipy.linalg.lapack import dposv as _dposv
@@ -160,7 +160,7 @@ def quadratic_form_batch(J: np.ndarray, c: np.ndarray, d: np.ndarray, W_theta: n
 def check_step(J: np.ndarray, c: np.ndarray, d: np.ndarray, W_theta: np.ndarray,
                W_x: np.ndarray, lower: np.ndarray | None = None,
                upper: np.ndarray | None = None) -> int:
-    """The rules every backend applies to a step's data, as a status code (:data:`OK` if met).
+    """Check a step's data by the rules of every backend; a status code (:data:`OK` if met).
 
     Shapes (m, n), (n,), (m,), (n,), (m,), (n,), (n,); every entry of J, c, d and the weights
     finite; weights >= 0; bounds (both or neither) not NaN, ``lower <= upper``,
@@ -209,8 +209,8 @@ def check_step(J: np.ndarray, c: np.ndarray, d: np.ndarray, W_theta: np.ndarray,
 def _spd_solve(P: np.ndarray, g: np.ndarray) -> np.ndarray:
     """:math:`P^{-1} g` by LAPACK ``dposv`` (Cholesky), overwriting ``P`` and ``g``.
 
-    ``dposv`` straight from LAPACK costs about 1 us on 8 x 8, against about 12 us for
-    ``scipy.linalg.cho_factor`` + ``cho_solve`` with their Python-level checks. Compiled,
+    ``dposv`` straight from LAPACK skips the Python-level checks of
+    ``scipy.linalg.cho_factor`` + ``cho_solve``, which cost more than the solve. Compiled,
     Numba's ``np.linalg.solve`` takes its place (see :func:`compiled_eq13`).
 
     Raises
@@ -218,7 +218,7 @@ def _spd_solve(P: np.ndarray, g: np.ndarray) -> np.ndarray:
     numpy.linalg.LinAlgError
         ``P`` is not positive definite.
     """
-    _, x, info = _dposv(P, g, 0, 1, 1)  # lower=0, overwrite_a, overwrite_b: keywords cost 0.4 us
+    _, x, info = _dposv(P, g, 0, 1, 1)  # lower=0, overwrite_a, overwrite_b, positional (keywords cost time)
     if info != 0:
         raise np.linalg.LinAlgError(f"dposv info={info}: P is not positive definite")
     return x
@@ -292,7 +292,7 @@ class CheckedStep(NamedTuple):
 
 
 def step_data_error(status: int, arrays: tuple[np.ndarray | None, ...]) -> StepDataError:
-    """The error of a :func:`check_step` code, naming the argument and the entries at fault.
+    """Return the error of a :func:`check_step` code, naming the argument and the entries at fault.
 
     ``arrays`` are the step data in the order of :data:`STEP_ARGUMENTS`.
     """
@@ -321,8 +321,11 @@ def step_data_error(status: int, arrays: tuple[np.ndarray | None, ...]) -> StepD
 
 def as_step_arrays(J: object, c: object, d: object, W_theta: object, W_x: object,
                    lower: object, upper: object) -> tuple:
-    """The step data as float arrays of the right dimensions (bounds may stay None), or a
-    :class:`StepDataError`."""
+    """Convert the step data to float arrays.
+
+    Return the step data as float arrays of the right dimensions (bounds may stay None), or a
+    :class:`StepDataError`.
+    """
     arrays: list = []
     for name, x, ndim in zip(STEP_ARGUMENTS, (J, c, d, W_theta, W_x, lower, upper),
                              (2, 1, 1, 1, 1, 1, 1)):
@@ -341,23 +344,41 @@ def as_step_arrays(J: object, c: object, d: object, W_theta: object, W_x: object
     return tuple(arrays)
 
 
-def unconstrained_step(J: np.ndarray, c: np.ndarray, d: np.ndarray, W_theta: np.ndarray,
-                       W_x: np.ndarray, lower: np.ndarray | None = None,
-                       upper: np.ndarray | None = None, damping: float = DEFAULT_DAMPING,
-                       kernel: Callable | None = None,
-                       backend: str = "closed-form") -> CheckedStep:
-    """Eq. 13 on any step data: checked by :func:`check_step`, solved, tested against the bounds.
+class Eq13(NamedTuple):
+    """How :func:`unconstrained_step` solves Eq. 13, fixed for a solver's life.
 
-    Parameters
+    Attributes
     ----------
-    J, c, d, W_theta, W_x, damping
-        As in :func:`quadratic_form`.
-    lower, upper : array, shape (n,), or None
-        Bounds on theta_dot [rad per step], both or neither (+-inf entries: no bound there).
+    damping : float
+        Tikhonov term mu of :func:`quadratic_form`.
     kernel : callable, optional
         :func:`compiled_eq13`'s kernel; None runs :func:`eq13_step` as NumPy.
     backend : str
         Named by a :class:`SolverError`.
+    """
+
+    damping: float = DEFAULT_DAMPING
+    kernel: Callable | None = None
+    backend: str = "closed-form"
+
+
+#: Eq. 13 with the default damping, by NumPy (no kernel).
+NUMPY_EQ13 = Eq13()
+
+
+def unconstrained_step(J: np.ndarray, c: np.ndarray, d: np.ndarray, W_theta: np.ndarray,
+                       W_x: np.ndarray, lower: np.ndarray | None = None,
+                       upper: np.ndarray | None = None, how: Eq13 = NUMPY_EQ13) -> CheckedStep:
+    """Eq. 13 on any step data: checked by :func:`check_step`, solved, tested against the bounds.
+
+    Parameters
+    ----------
+    J, c, d, W_theta, W_x
+        As in :func:`quadratic_form`.
+    lower, upper : array, shape (n,), or None
+        Bounds on theta_dot [rad per step], both or neither (+-inf entries: no bound there).
+    how : Eq13
+        The damping, the kernel and the backend's name.
 
     Raises
     ------
@@ -366,6 +387,7 @@ def unconstrained_step(J: np.ndarray, c: np.ndarray, d: np.ndarray, W_theta: np.
     SolverError
         Eq. 13 has no finite solution (P singular, or an overflow).
     """
+    damping, kernel, backend = how
     try:
         if kernel is not None:
             try:
@@ -387,13 +409,14 @@ def unconstrained_step(J: np.ndarray, c: np.ndarray, d: np.ndarray, W_theta: np.
     raise step_data_error(status, (J, c, d, W_theta, W_x, lower, upper))
 
 
-def _spd_solve_compiled(P, g):
-    def solve(P, g):
+def _spd_solve_compiled(P: Any, g: Any) -> Callable:
+    """Numba's overload of :func:`_spd_solve` (the same argument names and annotations)."""
+    def solve(P: Any, g: Any) -> Any:
         return np.linalg.solve(P, g)
     return solve
 
 
-def _numba():  # noqa: ANN202 (the numba module, or None)
+def _numba() -> Any:
     """Numba, unless it is missing or switched off (``OC_IMITATION_NUMBA=0``)."""
     if os.environ.get(NUMBA_ENV, "1") == "0":
         return None
@@ -454,5 +477,5 @@ def solve_closed_form(J: np.ndarray, c: np.ndarray, d: np.ndarray, W_theta: np.n
     SolverError
         Eq. 13 has no finite solution.
     """
-    return unconstrained_step(J, c, d, W_theta, W_x, None, None, damping,
-                              compiled_eq13()).theta_dot
+    return unconstrained_step(J, c, d, W_theta, W_x, None, None,
+                              Eq13(damping, compiled_eq13())).theta_dot

@@ -55,8 +55,7 @@ from ..fileio import atomic_dir
 from .dataset import TASK_OBJECT, Demonstration, DemonstrationSet, Signal
 from .names import check_grammar, check_printable
 from .plausible import check_size, check_times
-from .sensors import (DEFAULT_RATE_HZ, DEFAULT_RESOLUTION_FRACTION, read_signals_toml,
-                      sensor_signal)
+from .sensors import DEFAULT_RATE_HZ, DEFAULT_RESOLUTION_FRACTION, read_signals_toml, sensor_signal
 
 #: Fewest samples a demonstration may have (an HMM segment and a slope need a few).
 MIN_SAMPLES = 3
@@ -69,6 +68,27 @@ SIGNALS_FILE = "signals.toml"
 OUTLIER_WIDTHS = 10.0
 #: Outliers named one by one in the warning; the rest are counted.
 _OUTLIERS_SHOWN = 3
+
+
+def _header_names(path: Path, header: list[str], line: int) -> list[str]:
+    """The column names of a CSV's header row: printable, non-empty, distinct, not numbers."""
+    names = [cell.strip() for cell in header]
+    for name in names:
+        check_printable(path, name, line)
+    for j, name in enumerate(names, start=1):
+        if not name:
+            raise DemonstrationError(path, f"column {j} has an empty name in the header row",
+                                     line=line)
+        if names.index(name) != j - 1:
+            raise DemonstrationError(path, f"column name {name!r} appears twice in the header",
+                                     line=line)
+        try:
+            float(name)
+        except ValueError:
+            continue
+        raise DemonstrationError(path, f"header cell {name!r} is a number; the first row "
+                                 "must name the columns (e.g. t,x,y)", line=line)
+    return names
 
 
 def _read_table(path: Path) -> tuple[list[str], np.ndarray, list[int]]:
@@ -100,22 +120,7 @@ def _read_table(path: Path) -> tuple[list[str], np.ndarray, list[int]]:
     if not rows:
         raise DemonstrationError(path, "file is empty; a header row and data rows are needed")
     header_line, header = rows[0]
-    names = [cell.strip() for cell in header]
-    for name in names:
-        check_printable(path, name, header_line)
-    for j, name in enumerate(names, start=1):
-        if not name:
-            raise DemonstrationError(path, f"column {j} has an empty name in the header row",
-                                     line=header_line)
-        if names.index(name) != j - 1:
-            raise DemonstrationError(path, f"column name {name!r} appears twice in the header",
-                                     line=header_line)
-        try:
-            float(name)
-        except ValueError:
-            continue
-        raise DemonstrationError(path, f"header cell {name!r} is a number; the first row "
-                                 "must name the columns (e.g. t,x,y)", line=header_line)
+    names = _header_names(path, header, header_line)
     data = np.empty((len(rows) - 1, len(names)))
     for i, (line, row) in enumerate(rows[1:]):
         if len(row) != len(names):

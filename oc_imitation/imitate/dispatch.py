@@ -24,9 +24,9 @@ import json
 import math
 import os
 from collections.abc import Mapping
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -43,6 +43,9 @@ from .imitation import Imitation, chosen, imitate, object_positions
 from .onrobot import Placement, place, unplaced
 from .reproduction import APPROACH, TaskReproduction, reach_misses, reproduce_at
 from .scene import object_track, write_reproduction_scene
+
+if TYPE_CHECKING:
+    from ..model import TaskModel
 
 #: Rate of ``trajectory.csv`` by default [Hz].
 DISPATCH_HZ = 500.0
@@ -106,8 +109,11 @@ class Approach(NamedTuple):
 
 
 def needed_objects(imitation: Imitation) -> dict[str, set[int]]:
-    """Objects, and their axes, whose position the reproduction uses: those of the reproduced
-    relative signals."""
+    """Return the objects, and their axes, the reproduction uses.
+
+    Objects, and their axes, whose position the reproduction uses: those of the reproduced
+    relative signals.
+    """
     out: dict[str, set[int]] = {}
     for s in imitation.signals:
         if (s.end_effector in imitation.frames and s.relative_to is not None
@@ -118,14 +124,44 @@ def needed_objects(imitation: Imitation) -> dict[str, set[int]]:
     return out
 
 
-def reproduce_on_robot(model, urdf: str | os.PathLike, frames: Mapping[str, str] | None = None,
+@dataclass(frozen=True)
+class DispatchSettings:
+    """How :func:`reproduce_on_robot` reproduces and smooths.
+
+    Attributes
+    ----------
+    solver : str
+        QP solver backend.
+    dispatch_hz : float
+        Rate of the dispatched trajectory [Hz].
+    a_max, j_max : float, optional
+        Acceleration [rad/s^2] and jerk [rad/s^3] limits of every joint (defaults in the
+        module docstring).
+    weights : {"constant", "time-varying"}, optional
+        What the controller weighs by (default: the model's own ``weights``).
+    gentle : Gentle, optional
+        Approach speed, speed scale and limits file (:mod:`.gentle`); ``a_max`` and
+        ``j_max`` above override its own.
+    joint_signals : str
+        ``"keep"``, ``"drop"`` or the joint signals to apply, separated by commas
+        (:func:`.onrobot.chosen_joint_signals`).
+    """
+
+    solver: str = "daqp"
+    dispatch_hz: float = DISPATCH_HZ
+    a_max: float | None = None
+    j_max: float | None = None
+    weights: str | None = None
+    gentle: Gentle | None = None
+    joint_signals: str = "keep"
+
+
+def reproduce_on_robot(model: TaskModel, urdf: str | os.PathLike,
+                       frames: Mapping[str, str] | None = None,
                        objects: Mapping[str, ArrayLike] | None = None,
-                       start: Mapping[str, float] | None = None, backend: str = "daqp",
-                       dispatch_hz: float = DISPATCH_HZ, a_max: float | None = None,
-                       j_max: float | None = None,
-                       source: str | os.PathLike | None = None,
-                       weights: str | None = None, gentle: Gentle | None = None,
-                       joint_signals: str = "keep") -> Dispatch:
+                       start: Mapping[str, float] | None = None,
+                       settings: DispatchSettings = DispatchSettings(),
+                       source: str | os.PathLike | None = None) -> Dispatch:
     """Reproduce a fitted model on the robot of ``urdf`` and smooth it for dispatch.
 
     Parameters
@@ -139,23 +175,10 @@ def reproduce_on_robot(model, urdf: str | os.PathLike, frames: Mapping[str, str]
         the demonstrations.
     start : mapping of str to float, optional
         Start angles by joint name [rad].
-    backend : str
-        Solver backend.
-    dispatch_hz : float
-        Rate of the dispatched trajectory [Hz].
-    a_max, j_max : float, optional
-        Acceleration [rad/s^2] and jerk [rad/s^3] limits of every joint (defaults in the
-        module docstring).
+    settings : DispatchSettings
+        The solver, the dispatch rate, the smoothing limits and the weights.
     source : path-like, optional
         The model's file, for messages.
-    weights : {"constant", "time-varying"}, optional
-        What the controller weighs by (default: the model's own ``weights``).
-    gentle : Gentle, optional
-        Approach speed, speed scale and limits file (:mod:`.gentle`); ``a_max`` and
-        ``j_max`` above override its own.
-    joint_signals : str
-        ``"keep"``, ``"drop"`` or the joint signals to apply, separated by commas
-        (:func:`.onrobot.chosen_joint_signals`).
 
     Raises
     ------
@@ -163,6 +186,7 @@ def reproduce_on_robot(model, urdf: str | os.PathLike, frames: Mapping[str, str]
         Bad frames, joints or objects (see :func:`.onrobot.place`), an object the model does
         not know, or one whose demonstrated place is unknown and not given.
     """
+    dispatch_hz, a_max, j_max = settings.dispatch_hz, settings.a_max, settings.j_max
     objects = dict(objects or {})
     unknown = [o for o in objects if o not in model.objects_]
     if unknown:
@@ -170,15 +194,15 @@ def reproduce_on_robot(model, urdf: str | os.PathLike, frames: Mapping[str, str]
                          f"({', '.join(model.objects_) or 'it has none'})")
     if dispatch_hz <= 0 or not np.isfinite(dispatch_hz):
         raise InputError("--rate-hz", f"must be a positive number, got {dispatch_hz}")
-    gentle = gentle or Gentle()
+    gentle = settings.gentle or Gentle()
     gentle = replace(gentle, a_max=gentle.a_max if a_max is None else a_max,
                      j_max=gentle.j_max if j_max is None else j_max)
     gentle.check()
     rate = model.rate_hz_
     n_samples = max(2, int(round(model.duration_ * rate)) + 1)
-    placement = place(model, urdf, frames, start, n_samples, source, joint_signals)
-    imitation = unplaced(imitate(model, placement.robot, n_samples, 1.0 / rate, backend,
-                                 frames=placement.frames, weights=weights),
+    placement = place(model, urdf, frames, start, n_samples, source, settings.joint_signals)
+    imitation = unplaced(imitate(model, placement.robot, n_samples, 1.0 / rate, settings.solver,
+                                 frames=placement.frames, weights=settings.weights),
                          placement.dropped_signals)
     places = object_positions(imitation, objects)
     missing = sorted(o for o, axes in needed_objects(imitation).items()
@@ -235,8 +259,11 @@ def _number(value: float) -> float | None:
 
 
 def max_lag(smoothed: Smoothed, dt: float) -> float:
-    """How far [s] the dispatched stream falls behind the controller's samples on their clock
-    after the approach (0 when it keeps the clock)."""
+    """Return how far the dispatched stream falls behind its clock.
+
+    How far [s] the dispatched stream falls behind the controller's samples on their clock
+    after the approach (0 when it keeps the clock).
+    """
     k0 = smoothed.approach
     after = smoothed.sample_times[k0:]
     return float(max(0.0, np.max(after - after[0] - np.arange(len(after)) * dt)))
@@ -252,14 +279,17 @@ MOVING = 0.005
 
 
 def moving_objects(imitation: Imitation, objects: Mapping[str, np.ndarray]) -> list[str]:
-    """Name the objects the task moves: their retrieved motion (:func:`.scene.object_track`)
-    goes further than :data:`MOVING` from where they start."""
+    """Name the objects the task moves.
+
+    An object moves when its retrieved motion (:func:`.scene.object_track`) goes further than
+    :data:`MOVING` from where it starts.
+    """
     return [name for name, at in objects.items()
             if np.max(np.linalg.norm(object_track(imitation, name, at) - at, axis=1)) > MOVING]
 
 
 def dispatch_summary(dispatch: Dispatch, model_path: str, robot: str) -> dict:
-    """The ``reproduction.json`` object (see the README's ``reproduce`` section)."""
+    """Return the ``reproduction.json`` object (see the README's ``reproduce`` section)."""
     p, rep, sm = dispatch.placement, dispatch.result.reproduction, dispatch.smoothed
     joints = p.robot.joint_names
 
@@ -325,25 +355,33 @@ LATER_OUTPUTS = ("simulation.json", "simulation.csv")
 
 
 def write_dispatch(dispatch: Dispatch, out_dir: str | os.PathLike, summary: dict) -> None:
-    """Write ``trajectory.csv``, ``reproduction.json``, ``reproduction.png`` and ``scene.html``
+    """Write a dispatch's files.
+
+    Write ``trajectory.csv``, ``reproduction.json``, ``reproduction.png`` and ``scene.html``
     (:func:`.scene.write_reproduction_scene`) into ``out_dir``, staged beside it and swapped in
-    whole (:func:`~oc_imitation.fileio.staged_output`)."""
+    whole (:func:`~oc_imitation.fileio.staged_output`).
+    """
     with staged_output(out_dir, (*OUTPUTS, *LATER_OUTPUTS)) as staging:
         _write_outputs(dispatch, staging, summary)
 
 
 def _write_outputs(dispatch: Dispatch, out: Path, summary: dict) -> None:
-    """The files of :func:`write_dispatch`, written into the staging folder ``out``."""
-    from ..plots.reproduction import reproduction_figure  # matplotlib only when writing
+    """Write the files of :func:`write_dispatch` into the staging folder ``out``."""
+    from ..plots.reproduction import (  # matplotlib only when writing
+        HandPaths,
+        JointPaths,
+        reproduction_figure,
+    )
     atomic_write_text(out / "trajectory.csv",
                       trajectory_csv(dispatch.placement.robot.joint_names, dispatch.smoothed))
     atomic_write_text(out / "reproduction.json", json.dumps(summary, indent=1) + "\n")
     rep, desired = dispatch.result.reproduction, dispatch.result.desired
     title = f"{Path(summary['model']).name} on {Path(summary['robot']).stem}"
-    reproduction_figure(list(dispatch.imitation.frames), rep.x, desired.x_d,
-                        dispatch.result.weights.w_x, dispatch.smoothed.t,
-                        dispatch.smoothed.position, dispatch.placement.robot.joint_names,
-                        title, out / "reproduction.png",
+    hands = HandPaths(list(dispatch.imitation.frames), rep.x, desired.x_d,
+                      dispatch.result.weights.w_x)
+    joints = JointPaths(dispatch.smoothed.t, dispatch.smoothed.position,
+                        dispatch.placement.robot.joint_names)
+    reproduction_figure(hands, joints, title, out / "reproduction.png",
                         approach=int(np.ceil(APPROACH * len(rep.x))))
     write_reproduction_scene(out / "scene.html", dispatch.placement.robot, dispatch.smoothed,
                              dispatch.imitation, dispatch.objects, desired.x_d,

@@ -1,4 +1,6 @@
-"""Putting a learnt model on a robot from a URDF: which frames play its end effectors, which
+"""Putting a learnt model on a robot from a URDF.
+
+Putting a learnt model on a robot from a URDF: which frames play its end effectors, which
 signals that robot can imitate, which joints it leaves free (Sec. 2, Fig. 2: the embodiment).
 
 * Each model end effector is played by a frame of the robot: the one given, else the frame of
@@ -19,16 +21,25 @@ from __future__ import annotations
 import os
 import warnings
 from collections.abc import Mapping, Sequence
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 import pinocchio as pin
 
 from ..exceptions import InputError, InputWarning, RobotError
 from ..kinematics.embodiment import differing_joints
-from ..kinematics.robot import (Robot, chain_joints, continuous_joint_limits, middle_of_range,
-                                read_urdf, reduced_model)
+from ..kinematics.robot import (
+    Robot,
+    chain_joints,
+    continuous_joint_limits,
+    middle_of_range,
+    read_urdf,
+    reduced_model,
+)
 from .imitation import Imitation
+
+if TYPE_CHECKING:
+    from ..model import TaskModel
 
 
 class Placement(NamedTuple):
@@ -61,7 +72,7 @@ class Placement(NamedTuple):
     continuous: dict[str, tuple[float, float]]
 
 
-def place(model, urdf: str | os.PathLike, frames: Mapping[str, str] | None = None,
+def place(model: TaskModel, urdf: str | os.PathLike, frames: Mapping[str, str] | None = None,
           start: Mapping[str, float] | None = None, n_samples: int = 100,
           source: str | os.PathLike | None = None, joint_signals: str = "keep") -> Placement:
     """Put a fitted :class:`~oc_imitation.model.TaskModel` on the robot of ``urdf``.
@@ -161,7 +172,7 @@ def place(model, urdf: str | os.PathLike, frames: Mapping[str, str] | None = Non
     return Placement(robot, used, dropped, locked, q, continuous)
 
 
-def chosen_joint_signals(model, pin_model: pin.Model, matched: list[str], choice: str,
+def chosen_joint_signals(model: TaskModel, pin_model: pin.Model, matched: list[str], choice: str,
                          urdf: str) -> list[str]:
     """The joint signals to apply, of those whose joint this robot has (``matched``).
 

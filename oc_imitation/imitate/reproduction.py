@@ -3,7 +3,7 @@
 :func:`reproduce_at` runs the controller of Sec. 2.4
 (:func:`~oc_imitation.control.reproduce`) on the desired trajectories of
 :func:`~.imitation.desired_at`; :func:`reproduce_many` is its batched twin, advancing every
-position together (:func:`~oc_imitation.control.batched.reproduce_batch`); both are judged by
+position together (:func:`~oc_imitation.control.reproduce.reproduce_batch`); both are judged by
 the same task criterion (:func:`task_reproduction`).
 
 The criterion is the paper's (Figs. 13, 18, 20, 24: "white areas ... no solutions, i.e. areas
@@ -26,12 +26,11 @@ posture is not part of the task.
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
-from ..control.batched import reproduce_batch
-from ..control.reproduce import Desired, Reproduction, TaskWeights, reproduce
+from ..control.reproduce import Desired, Reproduction, TaskWeights, reproduce, reproduce_batch
 from ..demonstrations.kinds import FRAME_ROWS
 from .feasibility import hand_misses
 from .imitation import Imitation, desired_at
@@ -87,28 +86,37 @@ DEFAULT_TOLERANCE = 0.01
 
 
 def tracker_tolerance(imitation: Imitation) -> float:
-    """The reachability tolerance [m]: the coarsest resolution among the imitation's hand and
-    relative signals, i.e. the accuracy of the tracker that measured them (10 mm in Sec. 4)."""
+    """Return the reachability tolerance [m].
+
+    Return the reachability tolerance [m]: the coarsest resolution among the imitation's hand and
+    relative signals, i.e. the accuracy of the tracker that measured them (10 mm in Sec. 4).
+    """
     res = [s.resolution for s in imitation.signals if s.kind.hand_path]
     return float(max(res)) if res else DEFAULT_TOLERANCE
 
 
 def reach_weights(weights: TaskWeights, significant: float = 0.5) -> TaskWeights:
-    """Weights of the reachability test: the constrained hand coordinates (``w_x >=
-    significant``) at 1, the other rows at 0, every joint at :data:`REACH_JOINT_WEIGHT`."""
+    """Return the weights of the reachability test.
+
+    Weights of the reachability test: the constrained hand coordinates (``w_x >=
+    significant``) at 1, the other rows at 0, every joint at :data:`REACH_JOINT_WEIGHT`.
+    """
     must = np.asarray(weights.w_x) >= significant  # (m,), or (N, m) for weights W(t)
     return TaskWeights(np.full(np.shape(weights.w_theta)[-1], REACH_JOINT_WEIGHT),
                        must.astype(float), weights.rho_theta, weights.rho_x)
 
 
 def _constrained(weights: TaskWeights, significant: float, shape: tuple[int, ...]) -> np.ndarray:
-    """Which hand coordinate must be reached at which step, array of bool, shape (N, m):
+    """Return which hand coordinate must be reached at which step.
+
+    Which hand coordinate must be reached at which step, array of bool, shape (N, m):
     constant weights (m,) or time-varying ones (N, m), a coordinate while its weight is
-    significant."""
+    significant.
+    """
     return np.broadcast_to(np.asarray(weights.w_x), shape) >= significant
 
 
-def reproduce_at(imitation: Imitation, position=None, backend: str | None = None,
+def reproduce_at(imitation: Imitation, position: Any = None, backend: str | None = None,
                  tolerance: float | None = None, significant: float = 0.5,
                  start: np.ndarray | None = None) -> TaskReproduction:
     """Reproduce the task with its objects moved (:func:`~oc_imitation.control.reproduce`).
@@ -163,7 +171,7 @@ def reproduce_many(imitation: Imitation, positions: np.ndarray, backend: str | N
     theta_d = np.stack([p[0].theta_d for p in pairs])
     x_d = np.stack([p[0].x_d for p in pairs])
     backend = imitation.backend if backend is None else backend
-    reps = reproduce_batch(imitation.robot, theta_d, x_d, weights, backend=backend,
+    reps = reproduce_batch(imitation.robot, Desired(theta_d, x_d), weights, backend=backend,
                            dt=imitation.dt)
     tolerance = tracker_tolerance(imitation) if tolerance is None else tolerance
     out = [task_reproduction(rep, Desired(*desired), weights, None, tolerance, significant)
@@ -171,7 +179,7 @@ def reproduce_many(imitation: Imitation, positions: np.ndarray, backend: str | N
     # a reproduction that reaches is its own witness; only the others need the hands-only test
     todo = [k for k, r in enumerate(out) if not r.feasible]
     if todo:
-        reaches = reproduce_batch(imitation.robot, theta_d[todo], x_d[todo],
+        reaches = reproduce_batch(imitation.robot, Desired(theta_d[todo], x_d[todo]),
                                   reach_weights(weights, significant), backend=backend,
                                   dt=imitation.dt)
         for k, reach in zip(todo, reaches):
@@ -181,8 +189,11 @@ def reproduce_many(imitation: Imitation, positions: np.ndarray, backend: str | N
 
 
 def _arrival(x: np.ndarray, x_d: np.ndarray, must: np.ndarray, tolerance: float) -> int:
-    """First step with every constrained coordinate within ``tolerance`` (``must``, (N, m)),
-    capped at the approach."""
+    """Return the hands' arrival step.
+
+    First step with every constrained coordinate within ``tolerance`` (``must``, (N, m)),
+    capped at the approach.
+    """
     cap = int(np.ceil(APPROACH * len(x)))
     at = np.all((np.abs(x - x_d) <= tolerance) | ~must, axis=1)
     return int(min(cap, np.argmax(at) if at.any() else cap))
@@ -192,7 +203,9 @@ def task_reproduction(rep: Reproduction, desired: Desired, weights: TaskWeights,
                       reach: Reproduction | None = None,
                       tolerance: float = DEFAULT_TOLERANCE,
                       significant: float = 0.5) -> TaskReproduction:
-    """A finished reproduction judged by the task's criterion (see :class:`TaskReproduction`);
+    """Judge a finished reproduction by the task's criterion.
+
+    Judge a finished reproduction by the task's criterion (see :class:`TaskReproduction`);
     shared by :func:`reproduce_at` and :func:`reproduce_many`.
 
     Parameters

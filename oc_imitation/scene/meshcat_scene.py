@@ -140,7 +140,7 @@ def _placed(objects: dict) -> dict:
     return {name: p for name, p in objects.items() if np.all(np.isfinite(p))}
 
 
-def _object(vis, look: Look) -> None:
+def _object(vis: Any, look: Look) -> None:
     import meshcat.geometry as mg
 
     see_through = look.rgba[3] < 1  # front faces only and no depth: no sorting artefacts
@@ -163,7 +163,7 @@ def _translation(p: np.ndarray) -> np.ndarray:
     return T
 
 
-def _path(vis, points: np.ndarray, radius: float, colour: int) -> None:
+def _path(vis: Any, points: np.ndarray, radius: float, colour: int) -> None:
     import meshcat.geometry as mg
 
     vertices, faces = tube(points, radius)
@@ -265,7 +265,7 @@ def write_scene(path: str | os.PathLike, robot: Robot, runs: Sequence[SceneRun],
     return out
 
 
-def _draw_run(vis, anim, viz, root: str, keys: np.ndarray, qs: np.ndarray, objects: dict,
+def _draw_run(vis: Any, anim: Any, viz: Any, root: str, keys: np.ndarray, qs: np.ndarray, objects: dict,
               bounds: list) -> None:
     """The robot of one reproduction under ``root``, keyed at frame numbers ``keys`` with its
     configurations ``qs`` (n_keys, nq) and the moving ``objects``; where its parts go is
@@ -293,7 +293,7 @@ def _hand_paths(robot: Robot, q: np.ndarray) -> np.ndarray:
     return np.array([robot.forward(row) for row in q])
 
 
-def _table(vis, points: np.ndarray, top: float) -> None:
+def _table(vis: Any, points: np.ndarray, top: float) -> None:
     import meshcat.geometry as mg
 
     lo, hi = points[:, :2].min(axis=0) - TABLE_MARGIN, points[:, :2].max(axis=0) + TABLE_MARGIN
@@ -315,7 +315,7 @@ def _framing(points: np.ndarray, table_top: float) -> tuple[np.ndarray, float]:
 VIEW = np.array([1.0, -0.4, 0.75]) / np.linalg.norm([1.0, -0.4, 0.75])
 
 
-def _camera(vis, radius: float) -> None:
+def _camera(vis: Any, radius: float) -> None:
     """Frame the sphere of ``radius`` about the origin (round the scene's bounding box) with
     MeshCat's default camera (vertical field of view 75 deg), seen from :data:`VIEW`.
     """

@@ -22,8 +22,8 @@ import numpy as np
 
 from ..exceptions import InputError
 from ..export.ros2 import JointTrajectory
-from ..imitate.dispatch import LATER_OUTPUTS
 from ..fileio import atomic_write_text, json_number, output_dir
+from ..imitate.dispatch import LATER_OUTPUTS
 from ..resources import robot_path
 from .run import Scene, Simulation, scene_from
 from .world import TABLE

@@ -14,24 +14,35 @@ from __future__ import annotations
 
 import math
 import os
-from typing import Any
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
 from ..exceptions import BackendError
 from ..imitate import Imitation, reproduce_many
+from ..kinematics import Robot
 from .cost_map import cell_summary
 
 
-def _chunk(imitation: Imitation, positions: np.ndarray, backend: str | None) -> np.ndarray:
-    """What one worker computes: a chunk of cells in lockstep, summarised."""
-    return cell_summary(reproduce_many(imitation, positions, backend))
+def _chunk(imitation: Imitation, positions: np.ndarray, solver: str | None) -> np.ndarray:
+    """Compute one worker's chunk of cells in lockstep, summarised.
+
+    The chunk runs on a robot of its own: workers that are threads of one process share the
+    scattered task, and Pinocchio's ``Data`` (the robot's kinematics buffer) must not be
+    written by two chunks at once.
+    """
+    robot = imitation.robot
+    own = imitation._replace(robot=Robot(robot.model, robot.end_effectors, robot.source))
+    return cell_summary(reproduce_many(own, positions, solver))
 
 
-def _client(scheduler: Any):
-    """A ``(client, owned)`` pair: the given Client, one connected to an address, or one on a
-    new local cluster of processes (``owned``: to be closed by the caller)."""
+def _client(scheduler: Any) -> tuple[Any, bool]:
+    """Return a dask client and whether the caller owns it.
+
+    Return a ``(client, owned)`` pair: the given Client, one connected to an address, or one on a
+    new local cluster of processes (``owned``: to be closed by the caller).
+    """
     try:
         from dask.distributed import Client, LocalCluster
     except ImportError:
@@ -51,7 +62,7 @@ def _client(scheduler: Any):
     return Client(cluster), True
 
 
-def dask_reproduce_rows(imitation: Imitation, positions: np.ndarray, backend: str | None = None,
+def dask_reproduce_rows(imitation: Imitation, positions: np.ndarray, solver: str | None = None,
                         scheduler: Any = None, chunk_rows: int | None = None,
                         progress: Callable[[int, int], None] | None = None) -> np.ndarray:
     """Per-cell summaries of the grid ``positions`` (n_v, n_u, 3), computed on a dask cluster.
@@ -62,8 +73,8 @@ def dask_reproduce_rows(imitation: Imitation, positions: np.ndarray, backend: st
         The learnt task (scattered to the workers once).
     positions : array, shape (n_v, n_u, 3)
         Object position of every cell [m].
-    backend : str, optional
-        Solver backend overriding the imitation's.
+    solver : str, optional
+        QP solver backend overriding the imitation's.
     scheduler : str or dask.distributed.Client, optional
         Scheduler address (``tcp://host:8786``) or a connected client; without one a local
         cluster of processes is started for this sweep and closed after it.
@@ -86,7 +97,7 @@ def dask_reproduce_rows(imitation: Imitation, positions: np.ndarray, backend: st
             chunk_rows = math.ceil(rows / (2 * n_workers))
         step = max(1, int(chunk_rows))
         [remote] = client.scatter([imitation], broadcast=True)
-        futures = {client.submit(_chunk, remote, positions[i:i + step].reshape(-1, 3), backend,
+        futures = {client.submit(_chunk, remote, positions[i:i + step].reshape(-1, 3), solver,
                                  pure=False): i for i in range(0, rows, step)}
         parts, done = {}, 0
         for future in as_completed(futures):

@@ -84,7 +84,7 @@ def sweep(learnt: Learnt, engine: str | None = None, scheduler: str | None = Non
     """The cost map over the config's grid (:func:`~oc_imitation.sweeps.cost_map.cost_map`)
     and the 4 object positions of the reproductions."""
     config = learnt.config
-    cmap = cost_map(learnt.imitation, config.grid, engine=engine, scheduler=scheduler,
+    cmap = cost_map(learnt.imitation, config.grid, sweep=engine, scheduler=scheduler,
                     progress=progress)
     chosen = config.reproduction.positions
     positions = (pick_positions(cmap, config.task_object.position) if chosen is None
@@ -131,7 +131,7 @@ def write_figures(out: Path, learnt: Learnt, swept: Swept, reproductions: Reprod
     18, 20, 24), ``trajectories.png`` (Figs. 14, 19, 21, 25) and ``scene.html`` in ``out``."""
     from ..model import WEIGHTS_OVER_TIME_POINTS
     from ..plots.figures import cost_map_figure, weights_figure
-    from ..plots.trajectories import trajectories_figure
+    from ..plots.trajectories import DemonstratedPaths, trajectories_figure
     from ..plots.weights_time import weights_over_time_figure
     from ..preprocessing.timenorm import normalised_time
     from .scene import write_run_scene
@@ -149,9 +149,9 @@ def write_figures(out: Path, learnt: Learnt, swept: Swept, reproductions: Reprod
                              out / "weights_over_time.png")
     cost_map_figure(config.name, cmap.axes, cmap.u, cmap.v, H, objects, out / "cost_map.png")
     trajectories_figure(config.name, cmap.axes, objects,
-                        [r.reproduction.x for r in reproductions.results], demonstrated.paths,
-                        out / "trajectories.png", config.simulator.rate_hz, approach=APPROACH,
-                        relative=demonstrated.relative)
+                        [r.reproduction.x for r in reproductions.results],
+                        DemonstratedPaths(demonstrated.paths, demonstrated.relative),
+                        out / "trajectories.png", config.simulator.rate_hz, approach=APPROACH)
     write_run_scene(out / "scene.html", learnt.imitation, reproductions, demonstrated,
                     config.name)
 
