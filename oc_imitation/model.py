@@ -287,20 +287,18 @@ class TaskModel(BaseEstimator):
         # Recognition's left-right HMM has Sec. 2.1's phases, not BIC's count (see
         # oc_imitation.encoding.recognition): the LOO models below get the same.
         n_phases = left_right_states(kept.lengths, self.preprocess_states)
-        self.recognizer_ = fit_recognizer(demos, np.array([s.range for s in kept.signals]),
-                                          np.array([s.resolution for s in kept.signals]),
-                                          n_phases)
+        self.recognizer_ = fit_recognizer(all_demos, np.array([s.range for s in self.signals_]),
+                                          resolutions, n_phases)
         self.complement_ = fit_complement(all_demos, self.kept_, resolutions)
         self.log_likelihood_ = float(np.mean([self.score(D) for D in all_demos]))
         held = leave_one_out_scores(all_demos, self.kept_,
                                     np.array([s.range for s in self.signals_]),
                                     resolutions, n_phases)
         self.loo_scores_ = held.score
-        n_kept = int(self.kept_.sum())
         # Two statistics, each at half the rejection rate: the false-reject rate of both
         # together stays 1 - PREDICTION_LEVEL.
         level = 1.0 - (1.0 - PREDICTION_LEVEL) / 2.0
-        self.threshold_ = belongs_threshold(held.shape, len(self.signals_) + n_kept,
+        self.threshold_ = belongs_threshold(held.shape, 2 * len(self.signals_),
                                             float(np.mean(demo_set.lengths)), level)
         self.offset_threshold_ = offset_threshold(
             self.complement_, offset_spread_ratio(all_demos, resolutions), held.offset_p, level)

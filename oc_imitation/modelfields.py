@@ -24,6 +24,7 @@ import numpy as np
 
 from .demonstrations.dataset import TASK_OBJECT, Signal
 from .encoding.hmm import as_gaussian_hmm
+from .encoding.dwell import DwellChain
 from .encoding.recognition import Complement, Recognizer, recognition_hmm
 from .encoding.retrieval import KeyPoints
 from .encoding.space import GestureSpace
@@ -136,7 +137,7 @@ DIMENSIONS = {
     "n_dropped": "n_signals - n_kept",
     "n_states": "states of the fully-connected HMM (`n_states`)",
     "n_components": "principal components of the gesture space",
-    "n_motion": "features recognition reads: the kept signals and their velocities (2 n_kept)",
+    "n_motion": "features recognition reads: every signal and its velocity (2 n_signals)",
     "n_rec_components": "principal components of the recognition HMM's gesture space",
     "n_rec_states": "states of the left-right recognition HMM (Sec. 2.1's, capped by the shortest demonstration)",
     "n_phases": "phases of W(t): as many as the left-right HMM of Sec. 2.1 has states",
@@ -199,6 +200,9 @@ FIELDS: tuple[Field, ...] = (
     Field("rec_means", "float", ("n_rec_states", "n_rec_components"), "recognizer_.means_", 9),
     Field("rec_covars", "float", ("n_rec_states", "n_rec_components", "n_rec_components"),
           "recognizer_.covars_", 9),
+    Field("rec_dwell_stages", "int", ("n_rec_states",), "recognizer_.stages", 10,
+          rule="positive"),
+    Field("rec_dwell_stay", "float", ("n_rec_states",), "recognizer_.stay", 10),
     # retrieval (Fig. 9)
     Field("state_means", "float", ("n_states", "n_kept"), "state_means_", 2),
     Field("object_motion_means", "float", ("n_states", "n_signals"), "object_motion_means_", 2),
@@ -222,7 +226,7 @@ FIELDS: tuple[Field, ...] = (
 _VALUED: dict[str, tuple[str, Callable[[dict[str, Any]], int]]] = {
     "n_states": ("'n_states'", lambda v: v["n_states"]),
     "n_kept": ("'kept'", lambda v: int(np.count_nonzero(v["kept"]))),
-    "n_motion": ("'kept'", lambda v: 2 * int(np.count_nonzero(v["kept"]))),
+    "n_motion": ("'signals'", lambda v: 2 * len(v["signals"])),
     "n_dropped": ("'signals' and 'kept'",
                   lambda v: len(v["signals"]) - int(np.count_nonzero(v["kept"]))),
 }
@@ -284,9 +288,10 @@ COMPOSITES: dict[str, Composite] = {
                       lambda p, m: {int(k): float(v) for k, v in zip(p["states"], p["scores"])}),
     "complement_": Composite(lambda c: c._asdict(), lambda p, m: Complement(kept=m.kept_, **p)),
     "recognizer_": Composite(
-        lambda r: {**_hmm_parts(r.hmm), **r.space._asdict()},
+        lambda r: {**_hmm_parts(r.hmm), **r.space._asdict(), **r.dwell._asdict()},
         lambda p, m: Recognizer(_recognition_hmm(p), GestureSpace(p["scale"], p["projection"],
-                                                                  p["residual_var"]))),
+                                                                  p["residual_var"]),
+                                DwellChain(p["stages"], p["stay"]))),
     "keypoints_": Composite(_keypoint_parts, _keypoints),
     "phase_keypoints_": Composite(lambda k: k._asdict(), lambda p, m: KeyPoints(**p)),
     "objects_": Composite(

@@ -40,9 +40,10 @@ FORMAT = "oc-imitation-model"
 #: key-points; the state weight means are gone). 7: the recognition HMM on the kept signals
 #: and their velocity (``rec_*``, issue 11). 8: the phases' covariances, which condition the
 #: W(t) posture on the hand target (issue 15). 9: the recognition HMM is left-right with an
-#: end state (scored with the end-state constraint; before 9 it was fully connected). Each
-#: entry's version is its ``since`` in :data:`~.modelfields.FIELDS`.
-VERSION = 9
+#: end state (scored with the end-state constraint; before 9 it was fully connected). 10: the
+#: recognition HMM reads every signal, and each of its phases has a dwell law
+#: (``rec_dwell_*``). Each entry's version is its ``since`` in :data:`~.modelfields.FIELDS`.
+VERSION = 10
 #: Most uncompressed bytes a model file may declare, all members together (a model of 20
 #: states over a few hundred signals is a few MB).
 MAX_BYTES = 256 * 2**20

@@ -46,10 +46,12 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
 from oc_imitation.demonstrations.dataset import DemonstrationSet
+from oc_imitation.demonstrations.io import load_demo_folder
 from oc_imitation.demonstrations.lasa import lasa_names, load_lasa
 from oc_imitation.model import TaskModel
 from oc_imitation.preprocessing.timenorm import resample
@@ -65,58 +67,133 @@ def _write_csv(path: Path, names: list[str], values: np.ndarray) -> None:
     path.write_text("\n".join(lines) + "\n")
 
 
-def lasa_bench(n_shapes: int | None, tmp: Path, dump: str | None = None) -> dict:
+class Split(NamedTuple):
+    """One train/test split of a recognition set: training recordings by class, and the
+    held-out recordings with their classes."""
+
+    train: dict[str, list[np.ndarray]]
+    test: list[tuple[str, np.ndarray]]
+
+
+class SplitResult(NamedTuple):
+    """Every method on one :class:`Split` (counts, not rates, so that folds add up)."""
+
+    scores: np.ndarray      # (n_test, n_classes) per-sample log-likelihoods
+    accept: np.ndarray      # (n_test, n_classes) belongs
+    truth: np.ndarray       # (n_test,) class index
+    dtw_hits: int
+    ncm_hits: int
+    learn_s: list[float]
+    learn_cpu_s: list[float]
+    models: list[TaskModel]
+
+
+def _learn_from_folder(recordings: list[np.ndarray], names: list[str], folder: Path) -> DemonstrationSet:
+    """The recordings written as CSVs and read back as ``oc-imitation learn`` reads a folder
+    without ``signals.toml`` (default ranges and resolutions)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    for k, X in enumerate(recordings):
+        _write_csv(folder / f"{k:04d}.csv", names, X)
+    return load_demo_folder(folder)
+
+
+def run_split(split: Split, signal_sets: dict[str, DemonstrationSet]) -> SplitResult:
+    """Learn one model a class (``TaskModel`` defaults), score every held-out recording under
+    every model; 1-NN DTW and the nearest class mean on the same split."""
     from dtaidistance import dtw_ndim
 
+    classes = list(split.train)
+    models, learn_s, learn_cpu_s = [], [], []
+    for c in classes:
+        t0, c0 = time.perf_counter(), time.process_time()
+        models.append(TaskModel().fit(signal_sets[c]))
+        learn_s.append(time.perf_counter() - t0)
+        learn_cpu_s.append(time.process_time() - c0)
+    n = len(split.test)
+    scores, accept = np.empty((n, len(classes))), np.empty((n, len(classes)), dtype=bool)
+    truth = np.array([classes.index(c) for c, _ in split.test])
+    for i, (_, X) in enumerate(split.test):
+        for j, m in enumerate(models):
+            parts = m.score_parts(X)
+            scores[i, j], accept[i, j] = parts.total, m.accepts(parts)
+    train_X = [(i, X) for i, c in enumerate(classes) for X in split.train[c]]
+    length = int(np.median([len(X) for _, X in train_X]))
+    means = np.stack([np.mean([resample(X, length) for X in split.train[c]], axis=0)
+                      for c in classes])
+    dtw_hits = ncm_hits = 0
+    for i, (_, X) in enumerate(split.test):
+        d = [dtw_ndim.distance_fast(np.ascontiguousarray(X), np.ascontiguousarray(T))
+             for _, T in train_X]
+        dtw_hits += int(train_X[int(np.argmin(d))][0] == truth[i])
+        ncm_hits += int(np.argmin(((means - resample(X, length)) ** 2).sum(axis=(1, 2))) == truth[i])
+    return SplitResult(scores, accept, truth, dtw_hits, ncm_hits, learn_s, learn_cpu_s, models)
+
+
+def summary(results: list[SplitResult], classes: list[str], seconds: float) -> dict:
+    """Rates over every split: top-1 of the three methods, true and false accepts, times."""
+    scores = np.concatenate([r.scores for r in results])
+    accept = np.concatenate([r.accept for r in results])
+    truth = np.concatenate([r.truth for r in results])
+    own = np.zeros_like(accept)
+    own[np.arange(len(truth)), truth] = True
+    n = len(truth)
+    hits = int((scores.argmax(axis=1) == truth).sum())
+    confusions: dict[str, int] = {}
+    for i in np.flatnonzero(scores.argmax(axis=1) != truth):
+        key = f"{classes[truth[i]]} -> {classes[scores[i].argmax()]}"
+        confusions[key] = confusions.get(key, 0) + 1
+    learn = [s for r in results for s in r.learn_s]
+    learn_cpu = [s for r in results for s in r.learn_cpu_s]
+    return {
+        "classes": len(classes), "trials": n,
+        "top1": hits / n, "top1_hits": hits,
+        "dtw_1nn_top1": sum(r.dtw_hits for r in results) / n,
+        "nearest_mean_top1": sum(r.ncm_hits for r in results) / n,
+        "true_accept": float(accept[own].mean()), "true_accept_hits": int(accept[own].sum()),
+        "false_accept": float(accept[~own].mean()) if (~own).any() else 0.0,
+        "false_accept_hits": int(accept[~own].sum()), "false_trials": int((~own).sum()),
+        "confusions": confusions,
+        "learn_s": {"median": float(np.median(learn)), "max": float(np.max(learn))},
+        "learn_cpu_s": {"median": float(np.median(learn_cpu)), "max": float(np.max(learn_cpu))},
+        "seconds": seconds,
+    }
+
+
+def archive_bench(name: str, data_dir: Path, tmp: Path) -> dict:
+    """One set of tests/data (the archive's own train/test split), learnt from CSV folders."""
+    t0 = time.perf_counter()
+    with np.load(data_dir / f"{name}.npz") as z:
+        Xtr, ytr, Xte, yte = (z["X_train"], z["y_train"].astype(str), z["X_test"],
+                              z["y_test"].astype(str))
+    classes = sorted(set(ytr))
+    channels = [f"c{k}" for k in range(Xtr.shape[1])]
+    train = {c: [x.T for x, y in zip(Xtr, ytr) if y == c] for c in classes}
+    split = Split(train, [(y, x.T) for x, y in zip(Xte, yte)])
+    sets = {c: _learn_from_folder(train[c], channels, tmp / name / c) for c in classes}
+    result = run_split(split, sets)
+    return {"set": name, "channels": len(channels), "samples": int(Xtr.shape[2]),
+            "train": len(ytr), **summary([result], classes, time.perf_counter() - t0)}
+
+
+def lasa_bench(n_shapes: int | None, tmp: Path) -> dict:
+    """LASA, leave one demonstration out (folds 0-6), and one ``recognize`` process."""
+    t_start = time.perf_counter()
     names = lasa_names()[:n_shapes]
     sets = {n: load_lasa(n, n_samples=N_SAMPLES) for n in names}
     n_demos = min(len(s.demos) for s in sets.values())
-    S = len(names)
-    scores = np.empty((n_demos, S, S))    # fold, held-out shape, model shape
-    accept = np.empty((n_demos, S, S), dtype=bool)
-    learn_s, learn_cpu_s = [], []
-    thresholds = np.empty((n_demos, S))
-    loo = []
-    dtw_hits, ncm_hits = 0, 0
+    results = []
     for f in range(n_demos):
-        models = []
-        for n in names:
-            ds = sets[n]
-            train = DemonstrationSet(ds.signals, [d for k, d in enumerate(ds.demos[:n_demos])
-                                                  if k != f], ds.rate_hz, ds.source)
-            t0, c0 = time.perf_counter(), time.process_time()
-            models.append(TaskModel().fit(train))
-            learn_s.append(time.perf_counter() - t0)
-            learn_cpu_s.append(time.process_time() - c0)
-            if f == 0:
-                models[-1].save(tmp / f"{n}.model")
-        held = [sets[n].demos[f].values for n in names]
-        thresholds[f] = [m.threshold_ for m in models]
-        loo.append([m.loo_scores_ for m in models])
-        for i, X in enumerate(held):
-            for j, m in enumerate(models):
-                parts = m.score_parts(X)
-                scores[f, i, j] = parts.total
-                accept[f, i, j] = m.accepts(parts)
-        # Baselines on the same split.
-        train_X = [(i, sets[n].demos[k].values) for i, n in enumerate(names)
-                   for k in range(n_demos) if k != f]
-        means = np.stack([np.mean([resample(X, N_SAMPLES) for c, X in train_X if c == i], axis=0)
-                          for i in range(S)])
-        for i, X in enumerate(held):
-            d = [dtw_ndim.distance_fast(X, T) for _, T in train_X]
-            dtw_hits += train_X[int(np.argmin(d))][0] == i
-            ncm_hits += int(np.argmin(((means - resample(X, N_SAMPLES)) ** 2).sum(axis=(1, 2)))) == i
-    if dump:
-        np.savez(dump, scores=scores, thresholds=thresholds, loo=np.array(loo), names=names)
-    n_trials = n_demos * S
-    eye = np.eye(S, dtype=bool)
-    top1 = (scores.argmax(axis=2) == np.arange(S)).sum()
-    confusions: dict[str, int] = {}
-    for f, i in zip(*np.nonzero(scores.argmax(axis=2) != np.arange(S))):
-        key = f"{names[i]} -> {names[scores[f, i].argmax()]}"
-        confusions[key] = confusions.get(key, 0) + 1
-    false_by_model = {names[j]: int(accept[:, :, j][:, ~eye[:, j]].sum()) for j in range(S)}
+        train_sets = {n: DemonstrationSet(s.signals, [d for k, d in enumerate(s.demos[:n_demos])
+                                                      if k != f], s.rate_hz, s.source)
+                      for n, s in sets.items()}
+        split = Split({n: [d.values for d in train_sets[n].demos] for n in names},
+                      [(n, sets[n].demos[f].values) for n in names])
+        results.append(run_split(split, train_sets))
+        if f == 0:
+            for n, m in zip(names, results[0].models):
+                m.save(tmp / f"{n}.model")
+    out = {"set": "LASA", "channels": 2, "samples": N_SAMPLES, "folds": n_demos,
+           **summary(results, names, time.perf_counter() - t_start)}
 
     # One recognize process: every demonstration against fold 0's models.
     demo_paths = []
@@ -126,27 +203,16 @@ def lasa_bench(n_shapes: int | None, tmp: Path, dump: str | None = None) -> dict
             _write_csv(p, ["x", "y"], d.values)
             demo_paths.append(str(p))
     t0, c0 = time.perf_counter(), resource.getrusage(resource.RUSAGE_CHILDREN)
-    out = subprocess.run([sys.executable, "-m", "oc_imitation.cli", "recognize", *demo_paths,
+    run = subprocess.run([sys.executable, "-m", "oc_imitation.cli", "recognize", *demo_paths,
                           "--models", *[str(tmp / f"{n}.model") for n in names], "--json"],
                          capture_output=True, text=True, check=False)
-    recognize_s = time.perf_counter() - t0
+    out["recognize_s"] = time.perf_counter() - t0
     c1 = resource.getrusage(resource.RUSAGE_CHILDREN)
-    recognize_cpu_s = (c1.ru_utime - c0.ru_utime) + (c1.ru_stime - c0.ru_stime)
-    if out.returncode != 0:
-        raise RuntimeError(out.stderr)
-    return {
-        "shapes": S, "folds": n_demos, "samples_per_demo": N_SAMPLES,
-        "top1": float(top1 / n_trials), "top1_hits": int(top1), "trials": n_trials,
-        "true_accept": float(accept[:, eye].mean()), "true_accept_hits": int(accept[:, eye].sum()),
-        "false_accept": float(accept[:, ~eye].mean()) if S > 1 else 0.0,
-        "false_accept_hits": int(accept[:, ~eye].sum()), "false_trials": int((~eye).sum() * n_demos),
-        "false_accepts_by_model": {k: v for k, v in false_by_model.items() if v},
-        "confusions": confusions,
-        "learn_s": {"median": float(np.median(learn_s)), "max": float(np.max(learn_s))},
-        "learn_cpu_s": {"median": float(np.median(learn_cpu_s)), "max": float(np.max(learn_cpu_s))},
-        "dtw_1nn_top1": dtw_hits / n_trials, "nearest_mean_top1": ncm_hits / n_trials,
-        "recognize_s": recognize_s, "recognize_cpu_s": recognize_cpu_s, "recognize_demos": len(demo_paths), "recognize_models": S,
-    }
+    out["recognize_cpu_s"] = (c1.ru_utime - c0.ru_utime) + (c1.ru_stime - c0.ru_stime)
+    out["recognize_demos"], out["recognize_models"] = len(demo_paths), len(names)
+    if run.returncode != 0:
+        raise RuntimeError(run.stderr)
+    return out
 
 
 def task_bench(tmp: Path) -> dict:
@@ -201,23 +267,45 @@ def fresh_bench(models: dict) -> dict:
     return out
 
 
+#: The public sets of tests/data the bench runs beside LASA.
+ARCHIVE_SETS = ("BasicMotions", "GunPoint")
+DATA_DIR = Path(__file__).resolve().parent.parent / "tests" / "data"
+
+
+def _pct(x: float) -> str:
+    return f"{100 * x:.1f} %"
+
+
+def markdown_table(r: dict) -> str:
+    """The Markdown table docs/recognition.md includes: every set's rates and times."""
+    sets = r["sets"]
+    head = "| | " + " | ".join(a["set"] for a in sets) + " |"
+    rule = "|---|" + "---|" * len(sets)
+    rows = [
+        ("recordings held out (x classes)", lambda a: f"{a['trials']} (x {a['classes']})"),
+        ("top-1, this project", lambda a: f"{_pct(a['top1'])} ({a['top1_hits']}/{a['trials']})"),
+        ("top-1, 1-NN DTW", lambda a: _pct(a["dtw_1nn_top1"])),
+        ("top-1, nearest class mean", lambda a: _pct(a["nearest_mean_top1"])),
+        ("`belongs`: true accept", lambda a: f"{_pct(a['true_accept'])} "
+         f"({a['true_accept_hits']}/{a['trials']})"),
+        ("`belongs`: false accept", lambda a: f"{100 * a['false_accept']:.2f} % "
+         f"({a['false_accept_hits']}/{a['false_trials']})"),
+        ("learn one class, median (CPU)", lambda a: f"{a['learn_s']['median']:.2f} s "
+         f"({a['learn_cpu_s']['median']:.2f} s)"),
+    ]
+    lines = [head, rule] + ["| " + label + " | " + " | ".join(f(a) for a in sets) + " |"
+                            for label, f in rows]
+    lasa = [a for a in sets if "recognize_s" in a]
+    if lasa:
+        a = lasa[0]
+        lines += ["", f"`oc-imitation recognize`, {a['recognize_demos']} recordings x "
+                  f"{a['recognize_models']} models in one process: {a['recognize_s']:.1f} s wall, "
+                  f"{a['recognize_cpu_s']:.1f} s CPU."]
+    return "\n".join(lines) + "\n"
+
+
 def _table(r: dict) -> str:
-    rows = []
-    if "lasa" in r:
-        a = r["lasa"]
-        rows += [(f"LASA leave-one-out: {a['shapes']} shapes x {a['folds']} folds, "
-                  f"{a['samples_per_demo']} samples a demonstration"),
-                 f"  HMM (forward algorithm) top-1   {100 * a['top1']:6.1f} % ({a['top1_hits']}/{a['trials']})",
-                 f"  1-NN DTW top-1                  {100 * a['dtw_1nn_top1']:6.1f} %",
-                 f"  nearest class mean top-1        {100 * a['nearest_mean_top1']:6.1f} %",
-                 f"  belongs: true accept            {100 * a['true_accept']:6.1f} % ({a['true_accept_hits']}/{a['trials']})",
-                 f"  belongs: false accept           {100 * a['false_accept']:6.2f} % ({a['false_accept_hits']}/{a['false_trials']})",
-                 f"  learn one shape                 {a['learn_s']['median']:6.3f} s median, "
-                 f"{a['learn_s']['max']:.3f} s max (CPU {a['learn_cpu_s']['median']:.3f} s median)",
-                 f"  recognize {a['recognize_demos']} demos x {a['recognize_models']} models  "
-                 f"{a['recognize_s']:6.2f} s (CPU {a['recognize_cpu_s']:.2f} s)"]
-        if a["confusions"]:
-            rows.append("  confusions: " + ", ".join(f"{k} ({v})" for k, v in a["confusions"].items()))
+    rows = [markdown_table(r)] if r.get("sets") else []
     if "tasks" in r:
         rows.append("paper tasks, each model against the other tasks' demonstrations:")
         rows += [f"  {p['model']:<14} x {p['demos']:<14} accepts {p['accepted']}/{p['of']} "
@@ -234,16 +322,25 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--shapes", type=int, default=None, help="first N LASA shapes only")
+    parser.add_argument("--sets", nargs="*", default=list(ARCHIVE_SETS),
+                        choices=ARCHIVE_SETS, help="public sets of tests/data to run")
     parser.add_argument("--no-tasks", action="store_true", help="skip the paper tasks")
     parser.add_argument("--no-lasa", action="store_true", help="skip LASA")
-    parser.add_argument("--dump", metavar="NPZ", help="also save LASA's score matrices there")
+    parser.add_argument("--write", metavar="STEM",
+                        help="also write STEM.json and the Markdown table STEM.md "
+                             "(docs/recognition_bench)")
     args = parser.parse_args(argv)
-    result: dict = {}
+    result: dict = {"sets": []}
     with tempfile.TemporaryDirectory() as tmp:
+        for name in args.sets:
+            result["sets"].append(archive_bench(name, DATA_DIR, Path(tmp)))
         if not args.no_lasa:
-            result["lasa"] = lasa_bench(args.shapes, Path(tmp), args.dump)
+            result["sets"].append(lasa_bench(args.shapes, Path(tmp)))
         if not args.no_tasks:
             result["tasks"] = task_bench(Path(tmp))
+    if args.write:
+        Path(args.write + ".json").write_text(json.dumps(result, indent=1) + "\n")
+        Path(args.write + ".md").write_text(markdown_table(result))
     print(json.dumps(result, indent=1) if args.json else _table(result))
     return 0
 

@@ -238,8 +238,7 @@ def leave_one_out_scores(demos: list[np.ndarray], kept: np.ndarray, ranges: np.n
     scores, offsets, offset_p = [], [], []
     for k in range(len(demos)):
         rest = [d for j, d in enumerate(demos) if j != k]
-        rest_kept = [d[:, kept] for d in rest]
-        recognizer = fit_recognizer(rest_kept, ranges[kept], resolutions[kept], n_states)
+        recognizer = fit_recognizer(rest, ranges, resolutions, n_states)
         complement = fit_complement(rest, kept, resolutions)
         ll = log_likelihood(recognizer, complement, demos[k])
         scores.append(ll.total / demos[k].shape[0])
@@ -260,8 +259,7 @@ def belongs_threshold(loo_scores: np.ndarray, n_dims: int, n_samples: float,
     loo_scores : array, shape (K,)
         :func:`leave_one_out_scores`.
     n_dims : int
-        D_x, the variables the score is a density of (the kept signals, their velocities
-        and the dropped signals).
+        D_x, the variables the score is a density of (every signal and its velocity).
     n_samples : float
         N, the demonstrations' mean number of samples (1 for the offset's log-density, a
         single draw of ``n_dims`` signals).

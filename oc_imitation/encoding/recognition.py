@@ -1,65 +1,56 @@
 r"""Recognition (Sec. 2.2): which task a demonstration is, and does it belong to this one?
 
-What the recognition HMM reads: the kept signals and their velocity
-----------------------------------------------------------------------
-Sec. 2.2 runs the forward algorithm of the task's fully-connected HMM. Here that HMM is one
-of its own (:class:`Recognizer`) on :func:`motion_features`: each kept signal and its
-velocity with respect to the phase t / T of the demonstration (rate-independent), the delta
-features of HMM speech recognisers. Positions alone say where the hand is, not which way it
-goes: a gesture drawn backwards, or two that cross the same places in another order, are
-told apart only by the transitions. Its gesture space (:mod:`.space`) gives the velocity
-block the same total variance as the positions (:func:`velocity_scale`) and keeps every
-principal direction the sensors resolve. The HMM retrieval reads keeps 95 % of the variance,
-enough to regenerate the gesture; the small directions are what tells two similar gestures
-apart, and in an isotropic residual they were lost. The velocity is a Savitzky-Golay
+What the recognition HMM reads: every signal and its velocity
+----------------------------------------------------------------
+Sec. 2.2 runs the forward algorithm of the task's HMM. Here that HMM is one of its own
+(:class:`Recognizer`) on :func:`motion_features` of **every** signal, the ones the weights
+dropped (f < 0.1, Sec. 2.1) included: a signal that varies across the demonstrations still
+says what the gesture is not. Each signal comes with its velocity with respect to the phase
+t / T of the demonstration (rate-independent), the delta features of HMM speech recognisers:
+positions alone say where the hand is, not which way it goes. Its gesture space
+(:mod:`.space`) gives the velocity block the same total variance as the positions
+(:func:`velocity_scale`) and keeps every principal direction the sensors resolve: the small
+directions are what tells two similar gestures apart. The velocity is a Savitzky-Golay
 derivative over 1/20 of the gesture (:func:`velocity_window`), so that sensor noise is not
 amplified.
 
-The recognition HMM: left-right, as many phases as its states can estimate
-----------------------------------------------------------------------------
+The recognition HMM: left-right, Sec. 2.1's phases, learnt dwell times
+------------------------------------------------------------------------
 A gesture is an ordered sequence of phases, so the recognition HMM is the left-right HMM of
 Sec. 2.1 (and of speech recognisers' word models), with full covariances
-(:func:`fit_recognizer`): every path starts in the first state, moves only to the same or
-the next state, and ends in the last
+(:func:`fit_recognizer`): every path starts in the first phase, moves only to the same or
+the next one, and ends in the last
 (:class:`~oc_imitation.preprocessing.variability.LeftRightHMM`), from the uniform time
-segmentation, with the EM budget of the retrieval HMM (:mod:`.hmm`). A fully
-connected HMM lets a demonstration of another gesture borrow the states in any order and
-stop half way; here it must pass through the whole gesture in order, and a time-warped
-demonstration of the same gesture only stays longer or shorter in each state (one with
-fewer samples than states cannot pass through them all: its log-likelihood is -inf, and it
-belongs to no model). The states
-are Sec. 2.1's phases (up to 20, two samples each in the shortest demonstration), fewer when
-the data cannot estimate them: a state's full covariance over the L resolved directions has
-L (L + 3) / 2 free parameters, and each state must have at least that many independent
-samples. Samples inside one velocity window share its derivative, so a demonstration of N
-samples gives N / w independent ones (w = :func:`velocity_window`). Fewer phases, not fewer
-directions: the directions are what tell similar gestures apart (on 6 signals of 6
-demonstrations of ~100 samples, 20 states could afford 6 of the 12 directions, and a
-look-alike was accepted). BIC's count (Eq. 3) still chooses the HMM retrieval reads; it
-counts every sample as an independent draw. Measured on LASA (leave one demonstration out,
-210 trials, ``scripts/recognition_bench.py``): fully connected with BIC's 7-13 states, top-1
-207, true accept 206, false accept 44 of 6090; left-right with these 7 states, 209, 204 and
-35. With few demonstrations of many signals (the paper's tasks: 5 of 26-46 features) the
-count falls to one state, a single Gaussian of the motion features: that is all 5
-demonstrations can estimate over every direction.
+segmentation, with the EM budget of the retrieval HMM (:mod:`.hmm`). It has Sec. 2.1's
+phases (up to 20, two samples each in the shortest demonstration) whatever the number of
+signals: each phase's covariance is the posterior mean under an inverse-Wishart prior
+centred on the phases' pooled covariance (:func:`shrunk_covariances`), so a phase seen in
+few independent samples (those of one velocity window share its derivative) borrows the
+pooled shape instead of losing phases or directions.
 
-Score: the log-likelihood of the demonstration in signal units
-------------------------------------------------------------------
-The forward algorithm (hmmlearn's ``score``) gives the HMM's log p(z_1 .. z_N) of the latent
-coordinates :math:`z_t` (:class:`~oc_imitation.encoding.space.GestureSpace` of the motion
-features). Each model has its own principal components, ranges and kept signals, so that
-number alone is a density in a space of the model's own: models could not be compared.
-:func:`log_likelihood` completes it into a density of everything the demonstration records,
-in the signals' own units (velocities: signal units per phase), the same variables for
-every model that reads these signals. With :math:`\bar x` the demonstration's mean and
-:math:`c_t = x_t - \bar x`:
+How long each phase lasts is learnt too (:mod:`.dwell`): each phase is a chain of stages
+sharing its Gaussian whose negative-binomial dwell time matches the mean and variance of the
+phase's durations on the training demonstrations' Viterbi paths. A geometric dwell time (one
+stage) makes one sample the most likely stay; a recording that rushes through a phase the
+demonstrations held, or lingers where they hurried, is then less likely. A recording
+shorter than the chain's stages cannot pass through them all: its log-likelihood is -inf,
+and it belongs to no model.
+
+Score: the log-likelihood of the whole recording in signal units
+-------------------------------------------------------------------
+The forward algorithm (:func:`~.dwell.forward_log_likelihood`) gives log p(z_1 .. z_N) of the
+latent coordinates :math:`z_t` (:class:`~oc_imitation.encoding.space.GestureSpace` of the
+motion features), the recording ending as the last phase is left. Each model has its own
+principal components and ranges, so that number alone is a density in a space of the
+model's own. :func:`log_likelihood` completes it into a density of everything the
+demonstration records, in the signals' own units (velocities: signal units per phase), the
+same variables for every model of these signals. With :math:`\bar x` the demonstration's
+mean:
 
 .. math::
     \log p(X) = \log p_{\mathrm{HMM}}(z_{1..N})
       + (N - 1)\,J
       + \sum_t \log \mathcal N(e_t;\, 0,\, s^2 I_{D-L})
-      + \sum_{i \notin \mathrm{kept}} \Bigl[-\tfrac{N-1}{2} \log(2\pi v_i)
-                                     - \sum_t \frac{c_{t,i}^2}{2 v_i}\Bigr]
       + \sum_i \log t_{K-1}\bigl(\bar x_i;\, m_i,\, q_i\bigr),
 
 * :math:`J` = :meth:`~oc_imitation.encoding.space.GestureSpace.log_jacobian`: the change of
@@ -67,25 +58,21 @@ every model that reads these signals. With :math:`\bar x` the demonstration's me
 * :math:`e_t`: the features' part off the L principal components, isotropic with the
   mean variance :math:`s^2` of the D - L directions left out (probabilistic PCA,
   :meth:`~oc_imitation.encoding.space.GestureSpace.residual_log_pdf`);
-* the signals dropped by f < 0.1 (Sec. 2.1): independent Gaussians about the
-  demonstration's mean, :math:`v_i` their within-demonstration variance in training;
 * where the demonstration is made: each signal's mean is Student-t distributed with K - 1
   degrees of freedom, location :math:`m_i` and scale :math:`q_i^2 = (1 + 1/K)\,S_i^2`, the
   posterior predictive of a Gaussian whose mean and variance are unknown, given the K
   training demonstrations' means (sample variance :math:`S_i^2`). Where the demonstrator
   varied the context on purpose (a displaced pan) the spread is wide and costs little.
 
-The centred samples have N - 1 degrees of freedom per signal (they sum to 0), so the change
-of variables and the dropped signals' normalisation count N - 1 samples: for independent
-Gaussian samples that is their exact density on that subspace, up to a constant common to
-every model, and with the mean's own term the total changes with the unit of a signal as a
-density of N samples must (recorded in mm instead of m: -log 1000 per sample and signal, for
-every model alike, and as much per velocity on the N - 1 free samples).
+The centred samples have N - 1 degrees of freedom per feature (they sum to 0), so the change
+of variables counts N - 1 samples, and with the mean's own term the total changes with the
+unit of a signal as a density of N samples must (recorded in mm instead of m: -log 1000 per
+sample and signal, for every model alike).
 
 Every variance is floored at the signal's resolution squared (below it the sensor cannot
 tell values apart). :meth:`~oc_imitation.model.TaskModel.score` divides by N: nats per sample,
-comparable across lengths, and the argmax over models of the same signals is the
-maximum-likelihood task whatever their number of components, states or kept signals.
+and the argmax over models of the same signals is the maximum-likelihood task whatever their
+number of components, phases or stages.
 
 The belongs decision (the thresholds these scores are held to) is :mod:`.belongs`.
 """
@@ -100,11 +87,11 @@ from hmmlearn.hmm import GaussianHMM
 from scipy.signal import savgol_coeffs
 from scipy.special import gammaln
 
+from ..preprocessing.floor import floor_covariances
 from ..preprocessing.hmmlearn_compat import quiet_em
 from ..preprocessing.scaling import Scaling
-from ..preprocessing.floor import floor_covariances
-from ..preprocessing.variability import (MAX_STATES, MIN_SAMPLES_PER_STATE, LeftRightHMM,
-                                         uniform_segmentation)
+from ..preprocessing.variability import MAX_STATES, MIN_SAMPLES_PER_STATE, LeftRightHMM, uniform_segmentation
+from .dwell import DwellChain, fit_dwell, forward_log_likelihood, viterbi_durations
 from .hmm import MIN_COVAR, N_ITER, as_gaussian_hmm, baum_welch
 from .space import GestureSpace, fit_gesture_space
 
@@ -178,18 +165,21 @@ def motion_features(X: np.ndarray) -> np.ndarray:
 
 class Recognizer(NamedTuple):
     """The left-right HMM recognition scores, on the gesture space of
-    :func:`motion_features` (kept signals and their velocity).
+    :func:`motion_features` (every signal and its velocity), with each phase's dwell law.
 
     Attributes
     ----------
     hmm : LeftRightHMM
-        :func:`recognition_hmm`: full covariances, scored with the end-state constraint.
+        :func:`recognition_hmm`: one Gaussian (full covariance) a phase.
     space : GestureSpace
-        Over ``2 n_kept`` features: the kept signals, then their velocities.
+        Over ``2 n_signals`` features: the signals, then their velocities.
+    dwell : DwellChain
+        How long each phase lasts (:func:`~oc_imitation.encoding.dwell.fit_dwell`).
     """
 
     hmm: GaussianHMM
     space: GestureSpace
+    dwell: DwellChain
 
 
 def velocity_scale(motion: list[np.ndarray], ranges: np.ndarray) -> float:
@@ -224,20 +214,6 @@ def velocity_scale(motion: list[np.ndarray], ranges: np.ndarray) -> float:
     return float(np.sqrt(v_vel / v_pos))
 
 
-def estimable_components(samples_per_state: float) -> int:
-    """Most latent dimensions L whose full-covariance Gaussian a state can estimate: no more
-    free parameters, L (L + 3) / 2 (mean and covariance), than the samples it explains on
-    average (at least 1).
-
-    Parameters
-    ----------
-    samples_per_state : float
-        Training samples over states, T / K.
-    """
-    L = int(np.floor((np.sqrt(9.0 + 8.0 * max(samples_per_state, 0.0)) - 3.0) / 2.0))
-    return max(L, 1)
-
-
 def recognition_hmm(startprob: np.ndarray, transmat: np.ndarray, means: np.ndarray,
                     covars: np.ndarray) -> LeftRightHMM:
     """The left-right, full-covariance HMM recognition scores with: every path starts in the
@@ -266,24 +242,53 @@ def _fit_left_right(Z: np.ndarray, lengths: list[int], n_states: int,
                                          (startprob, transmat, means, covars), "tmc", n_iter))
 
 
-def fit_recognizer(demos: list[np.ndarray], ranges: np.ndarray, resolutions: np.ndarray,
-                   n_states: int, n_iter: int = N_ITER) -> Recognizer:
-    """Gesture space and left-right HMM (``n_states``, capped by the data) of the kept
-    signals' motion.
+#: Pseudo-samples of the pooled covariance in each phase's covariance, per latent dimension
+#: (:func:`shrunk_covariances`).
+SHRINKAGE_PER_DIMENSION = 1.0
+
+
+def shrunk_covariances(covars: np.ndarray, occupancy: np.ndarray, n_dims: int) -> np.ndarray:
+    r"""Each phase's covariance pulled towards the pooled one: the posterior mean under an
+    inverse-Wishart prior centred on the pooled covariance,
+
+    .. math::
+        \hat\Sigma_k = \frac{n_k \Sigma_k + \lambda \bar\Sigma}{n_k + \lambda},
+        \qquad \bar\Sigma = \frac{\sum_k n_k \Sigma_k}{\sum_k n_k},
+        \qquad \lambda = L + 2,
+
+    so that a phase seen in few independent samples still has a full covariance over every
+    resolved direction (L of them), instead of fewer phases or fewer directions.
 
     Parameters
     ----------
-    demos : list of array, shape (n_k, n_kept)
-        The kept signals of each demonstration, signal units.
-    ranges, resolutions : array, shape (n_kept,)
-        The signals'. A velocity's are its signal's times :func:`velocity_scale` (the
-        same ratio of resolution to range: a difference of two samples is resolved as
-        finely as a sample).
+    covars : array, shape (K, L, L)
+        Baum-Welch's covariances.
+    occupancy : array, shape (K,)
+        Independent samples each phase explains (posterior mass over the velocity window).
+    n_dims : int
+        L.
+    """
+    n = np.maximum(np.asarray(occupancy, dtype=float), 0.0)
+    pooled = np.einsum("k,kij->ij", n, covars) / max(float(n.sum()), 1e-12)
+    lam = SHRINKAGE_PER_DIMENSION * n_dims + 2.0
+    return (n[:, None, None] * covars + lam * pooled) / (n[:, None, None] + lam)
+
+
+def fit_recognizer(demos: list[np.ndarray], ranges: np.ndarray, resolutions: np.ndarray,
+                   n_states: int, n_iter: int = N_ITER) -> Recognizer:
+    """Gesture space, left-right HMM and dwell laws of every signal of the demonstrations.
+
+    Parameters
+    ----------
+    demos : list of array, shape (n_k, n_signals)
+        Every signal of each training demonstration, signal units.
+    ranges, resolutions : array, shape (n_signals,)
+        The velocities get the same, times :func:`velocity_scale`.
     n_states : int
         Most phases: Sec. 2.1's count
-        (:func:`~oc_imitation.preprocessing.variability.left_right_states`); fewer when the
-        independent samples cannot estimate that many states' full covariances over every
-        resolved direction (module doc).
+        (:func:`~oc_imitation.preprocessing.variability.left_right_states`), at most one per
+        :data:`~oc_imitation.preprocessing.variability.MIN_SAMPLES_PER_STATE` samples of the
+        shortest demonstration.
     n_iter : int
         Baum-Welch iterations from the uniform time segmentation.
     """
@@ -292,31 +297,33 @@ def fit_recognizer(demos: list[np.ndarray], ranges: np.ndarray, resolutions: np.
     c = velocity_scale(M, ranges)
     scale, res = np.r_[ranges, c * ranges], np.r_[resolutions, c * resolutions]
     space = fit_gesture_space(M, scale, res, variance_kept=RECOGNITION_VARIANCE)
-    # Fewer phases rather than fewer directions: each state's full covariance must be
-    # estimable over every direction the sensors resolve (estimable_components).
-    L = space.projection.shape[1]
-    T = sum(lengths)
-    # Samples within one velocity window share its derivative: T / w of them are independent.
-    independent = sum(n // velocity_window(n) for n in lengths)
-    K = max(1, min(n_states, min(lengths) // MIN_SAMPLES_PER_STATE,
-                   independent // (L * (L + 3) // 2)))
-    if estimable_components(T / K) < L:  # too few samples even for one state
-        space = fit_gesture_space(M, scale, res, variance_kept=RECOGNITION_VARIANCE,
-                                  max_components=estimable_components(T / K))
-    return Recognizer(_fit_left_right(space.apply(np.concatenate(M), lengths), lengths, K, n_iter),
-                      space)
+    K = max(1, min(n_states, min(lengths) // MIN_SAMPLES_PER_STATE))
+    Z = space.apply(np.concatenate(M), lengths)
+    hmm = _fit_left_right(Z, lengths, K, n_iter)
+    # Samples within one velocity window share its derivative: 1 / w of them are independent.
+    w = float(np.mean([velocity_window(n) for n in lengths]))
+    with quiet_em():
+        occupancy = hmm.predict_proba(Z, lengths).sum(axis=0) / w
+    covars = floor_covariances(shrunk_covariances(hmm.covars_, occupancy, Z.shape[1]), "full",
+                               MIN_COVAR)
+    hmm = recognition_hmm(hmm.startprob_, hmm.transmat_, hmm.means_, covars)
+    bounds = np.cumsum(np.r_[0, lengths])
+    with quiet_em():
+        paths = [hmm.predict(Z[i:j]) for i, j in zip(bounds[:-1], bounds[1:], strict=True)]
+    return Recognizer(hmm, space, fit_dwell(viterbi_durations(paths, K)))
 
 
 class Complement(NamedTuple):
-    """The densities of what the HMM does not encode (see module doc), signal units.
+    """Where the demonstrations are made (the offset the HMM's centred space leaves out),
+    signal units, and the spread of the signals the weights dropped.
 
     Attributes
     ----------
     kept : array of bool, shape (n_signals,)
-        The signals the HMM encodes (through the gesture space).
+        The signals the weights keep (Sec. 2.1); the recognition HMM reads every signal.
     dropped_std : array, shape (n_dropped,)
-        sqrt(v_i): within-demonstration standard deviation of each dropped signal (kept as
-        a deviation: squares of signals near 1e-300 underflow).
+        Within-demonstration standard deviation of each dropped signal (a field of the
+        model file; the score reads these signals through the HMM).
     offset_loc, offset_scale : array, shape (n_signals,)
         m_i, q_i: Student-t location and scale of a demonstration's mean.
     offset_dof : float
@@ -399,6 +406,27 @@ def offset_log_density(complement: Complement, X: np.ndarray) -> float:
                              complement.offset_scale, complement.offset_dof)
 
 
+def phase_log_density(Z: np.ndarray, means: np.ndarray, covars: np.ndarray) -> np.ndarray:
+    """log N(z_t; mu_k, Sigma_k) of every sample under every phase, nats.
+
+    Parameters
+    ----------
+    Z : array, shape (n_samples, L)
+    means : array, shape (K, L)
+    covars : array, shape (K, L, L)
+
+    Returns
+    -------
+    array, shape (n_samples, K)
+    """
+    chol = np.linalg.cholesky(covars)
+    inv = np.linalg.inv(chol)  # (K, L, L): whitening of each phase
+    r = (Z[None, :, :] - means[:, None, :]) @ np.swapaxes(inv, 1, 2)  # (K, N, L)
+    log_det = 2.0 * np.log(np.diagonal(chol, axis1=1, axis2=2)).sum(axis=1)
+    L = Z.shape[1]
+    return (-0.5 * (np.sum(r ** 2, axis=2) + log_det[:, None] + L * np.log(2 * np.pi))).T
+
+
 def log_likelihood(recognizer: Recognizer, complement: Complement,
                    X: np.ndarray) -> LogLikelihood:
     """log p(X) of one demonstration in signal units, nats (formula in the module doc), and
@@ -410,18 +438,12 @@ def log_likelihood(recognizer: Recognizer, complement: Complement,
         Every signal of the demonstration, in the model's column order.
     """
     X = np.asarray(X, dtype=float)
-    kept = complement.kept
-    Mk = motion_features(X[:, kept])
-    space = recognizer.space
-    with quiet_em():
-        total = recognizer.hmm.score(space.apply(Mk))
-    dof = X.shape[0] - 1  # free samples of a centred demonstration, per signal
-    total += dof * space.log_jacobian() + space.residual_log_pdf(Mk).sum()
-    if not kept.all():
-        sd = complement.dropped_std
-        r = (X[:, ~kept] - X[:, ~kept].mean(axis=0)) / sd
-        total += float(-np.sum((0.5 * np.log(2 * np.pi) + np.log(sd)) * dof)
-                       - 0.5 * np.sum(r ** 2))
+    M = motion_features(X)
+    space, hmm = recognizer.space, recognizer.hmm
+    B = phase_log_density(space.apply(M), hmm.means_, hmm.covars_)
+    total = forward_log_likelihood(B, recognizer.dwell)
+    # The centred samples have N - 1 degrees of freedom per feature (module doc).
+    total += (X.shape[0] - 1) * space.log_jacobian() + space.residual_log_pdf(M).sum()
     offset = offset_log_density(complement, X)
     return LogLikelihood(float(total + offset), offset)
 
