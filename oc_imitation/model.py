@@ -186,13 +186,13 @@ class TaskModel(BaseEstimator):
         Candidate states -> BIC (Eq. 3).
     recognizer_ : Recognizer
         The HMM :meth:`score` runs the forward algorithm of: left-right, with Sec. 2.1's
-        number of phases (``preprocess_states``, capped by the data), on the gesture space
-        of the kept signals and their velocity
+        number of phases (``preprocess_states``, capped by the data) and a dwell law each,
+        on the gesture space of every signal and its velocity
         (:func:`~oc_imitation.encoding.recognition.fit_recognizer`); ``hmm_`` (positions
         only) is what retrieval reads.
     complement_ : Complement
-        Densities of what the HMM does not encode (dropped signals, where a demonstration
-        is made), so that :meth:`score` is a density in signal units.
+        The density of where a demonstration is made, which the HMM's centred space does
+        not encode, so that :meth:`score` is a density in signal units.
     log_likelihood_ : float
         Mean :meth:`score` of the training demonstrations.
     loo_scores_ : array, shape (n_demos,)

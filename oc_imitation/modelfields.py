@@ -189,7 +189,7 @@ FIELDS: tuple[Field, ...] = (
     Field("offset_scale", "float", ("n_signals",), "complement_.offset_scale", 2),
     Field("offset_dof", "scalar", (1,), "complement_.offset_dof", 2, rule="positive"),
     Field("loo_scores", "float", ("n_demos",), "loo_scores_", 2),
-    # the recognition HMM on the kept signals and their velocity (issue 11; left-right since 9)
+    # the recognition HMM on every signal and its velocity, and its phases' dwell laws
     Field("rec_space_scale", "float", ("n_motion",), "recognizer_.scale", 7, rule="positive"),
     Field("rec_space_projection", "float", ("n_motion", "n_rec_components"),
           "recognizer_.projection", 7),

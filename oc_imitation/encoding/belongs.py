@@ -31,8 +31,7 @@ the offset term above). One outlying demonstration (a modified z-score below -3.
 to let other gestures in; values that are only spread out widen the threshold as they
 should. The floor is the smallest spread a log-likelihood of N samples in :math:`D_x`
 dimensions can have per sample, that of independent samples (half a chi-square's variance,
-over N; :math:`D_x` counts the variables scored: kept signals, their velocities, the dropped
-signals). With two demonstrations (1 degree of freedom) the bound is wide: two scores say
+over N; :math:`D_x` counts the variables scored: every signal and its velocity). With two demonstrations (1 degree of freedom) the bound is wide: two scores say
 little about a third.
 
 *The offset.* Its law is known: the model's own posterior predictive. With

@@ -307,9 +307,9 @@ def fit_recognizer(demos: list[np.ndarray], ranges: np.ndarray, resolutions: np.
     covars = floor_covariances(shrunk_covariances(hmm.covars_, occupancy, Z.shape[1]), "full",
                                MIN_COVAR)
     hmm = recognition_hmm(hmm.startprob_, hmm.transmat_, hmm.means_, covars)
-    bounds = np.cumsum(np.r_[0, lengths])
     with quiet_em():
-        paths = [hmm.predict(Z[i:j]) for i, j in zip(bounds[:-1], bounds[1:], strict=True)]
+        labels = hmm.predict(Z, lengths)  # Viterbi, each demonstration ending in the last phase
+    paths = np.split(labels, np.cumsum(lengths)[:-1])
     return Recognizer(hmm, space, fit_dwell(viterbi_durations(paths, K)))
 
 
