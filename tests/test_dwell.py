@@ -34,8 +34,9 @@ def _brute_force(B: np.ndarray, chain: DwellChain) -> float:
         if s[-1] >= S:
             continue
         log_p = B[0, phase[0]] + np.log(exit_p[s[-1]]) if exit_p[s[-1]] > 0 else -np.inf
-        for t in range(1, N):
-            log_p += np.log(T[s[t - 1], s[t]]) + B[t, phase[s[t]]]
+        with np.errstate(divide="ignore"):  # a forbidden move: log 0
+            for t in range(1, N):
+                log_p += np.log(T[s[t - 1], s[t]]) + B[t, phase[s[t]]]
         terms.append(log_p)
     return float(logsumexp(terms))
 
@@ -43,7 +44,7 @@ def _brute_force(B: np.ndarray, chain: DwellChain) -> float:
 @pytest.mark.parametrize("seed", range(4))
 def test_forward_equals_every_path_summed(seed):
     rng = np.random.default_rng(seed)
-    chain = DwellChain(np.array([2, 1, 2]), rng.uniform(0.1, 0.8, 3))
+    chain = DwellChain(np.array([2, 1, 2]), np.r_[rng.uniform(0.1, 0.8, 2), 0.0 if seed % 2 else 0.5])
     B = rng.normal(0.0, 3.0, (9, 3))
     assert forward_log_likelihood(B, chain) == pytest.approx(_brute_force(B, chain), rel=1e-10)
 

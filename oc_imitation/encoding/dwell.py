@@ -32,11 +32,6 @@ import numpy as np
 
 #: Most stages a phase's dwell chain has (the forward pass costs stages x phases a sample).
 MAX_STAGES = 4
-#: Samples the forward recursion multiplies through between two renormalisations; a block
-#: with an emission below :data:`_FLOOR` of its sample's largest is done in logs instead, so
-#: nothing underflows.
-BLOCK = 8
-_FLOOR = 1e-30
 
 
 class DwellChain(NamedTuple):
@@ -124,11 +119,17 @@ def chain_transitions(chain: DwellChain) -> tuple[np.ndarray, np.ndarray, np.nda
 
 
 def forward_log_likelihood(log_emission: np.ndarray, chain: DwellChain) -> float:
-    """Forward algorithm: log p(x_1 .. x_N) of a recording under the dwell chain, nats.
+    r"""Forward algorithm: log p(x_1 .. x_N) of a recording under the dwell chain, nats.
 
-    The scaled recursion: each sample's emissions are divided by their largest value and
-    the forward variables renormalised every :data:`BLOCK` samples, the logs of both added
-    back; a block that could underflow is done in logs.
+    The left-right chain's recursion in logs,
+    :math:`\alpha_t(s) = \log(e^{\alpha_{t-1}(s) + \log a_s} + e^{\alpha_{t-1}(s-1) +
+    \log(1 - a_{s-1})}) + b_t(s)`, is a first-order linear recurrence in t for each stage s
+    once the stage before it is known, so it is solved a stage at a time over every sample
+    at once: with :math:`G_t = \sum_{v \le t} (\log a_s + b_v(s))`,
+    :math:`\alpha_t(s) = G_t + \log \sum_{\tau \le t} e^{w_\tau}`,
+    :math:`w_\tau = \alpha_{\tau-1}(s-1) + \log(1 - a_{s-1}) + b_\tau(s) - G_\tau`
+    (``numpy.logaddexp.accumulate``). The emissions are taken relative to each sample's
+    largest, whose logs are added back.
 
     Parameters
     ----------
@@ -141,47 +142,26 @@ def forward_log_likelihood(log_emission: np.ndarray, chain: DwellChain) -> float
     float
         -inf when no path of the chain fits (fewer samples than stages).
     """
-    transmat, exit_p, phase = chain_transitions(chain)
     B = np.asarray(log_emission, dtype=float)
-    N, S = B.shape[0], len(phase)
+    phase = np.repeat(np.arange(len(chain.stages)), chain.stages)
     top = B.max(axis=1)
-    if N < S or not np.all(np.isfinite(top)):
+    N = B.shape[0]
+    if N < len(phase) or not np.all(np.isfinite(top)):
         return -np.inf
-    rel = (B - top[:, None])[:, phase]
-    E = np.exp(rel)
-    # A block is multiplied through in probabilities when no emission in it is below
-    # _FLOOR of its sample's largest: nothing that matters can underflow in BLOCK samples.
-    safe = rel.min(axis=1) >= np.log(_FLOOR)
-    safe[-1] = False  # the last block in logs: its exit may be far below its largest stage
+    rel = B - top[:, None]
+    stay = chain.stay[phase]
     with np.errstate(divide="ignore"):
-        log_stay, log_next = np.log(chain.stay[phase]), np.log(1.0 - chain.stay[phase][:-1])
-    log_norm = B[0, 0] - top[0]
-    alpha = np.zeros(S)
-    alpha[0] = 1.0
-    log_alpha = None  # the forward variables in logs, while blocks are done in logs
-    for t0 in range(1, N, BLOCK):
-        t1 = min(t0 + BLOCK, N)
-        if safe[t0:t1].all():
-            if log_alpha is not None:
-                top_t = log_alpha.max()
-                alpha, log_norm, log_alpha = np.exp(log_alpha - top_t), log_norm + top_t, None
-            for t in range(t0, t1):
-                alpha = alpha @ transmat * E[t]
-            c = alpha.sum()
-            log_norm += np.log(c)
-            alpha = alpha / c
+        log_stay, log_next = np.log(stay), np.log(1.0 - stay)
+    alpha = np.full(N, -np.inf)  # alpha_t of the stage before the first: nothing enters
+    w = np.empty(N)
+    for s, k in enumerate(phase):
+        w[0] = rel[0, k] if s == 0 else -np.inf
+        w[1:] = alpha[:-1] + (log_next[s - 1] if s else -np.inf) + rel[1:, k]
+        if stay[s] == 0.0:  # a stage left at once: alpha_t(s) is what enters at t
+            alpha = w.copy()
             continue
-        if log_alpha is None:
-            with np.errstate(divide="ignore"):
-                log_alpha = np.log(alpha)
-        for t in range(t0, t1):  # in logs: the same recursion, stay or move on
-            moved = np.r_[-np.inf, log_alpha[:-1] + log_next]
-            log_alpha = np.logaddexp(log_alpha + log_stay, moved) + rel[t]
-        if not np.isfinite(log_alpha.max()):  # no stage can emit these samples
-            return -np.inf
-    if log_alpha is None:  # one sample: nothing was multiplied through
-        with np.errstate(divide="ignore"):
-            log_alpha = np.log(alpha)
-    with np.errstate(divide="ignore"):
-        end = float(log_alpha[-1] + np.log(exit_p[-1]))
-    return float(top.sum() + log_norm + end)
+        G = np.cumsum(log_stay[s] + rel[:, k])
+        G -= G[0]  # sums from t = 1: the first sample enters, it does not stay
+        w[1:] -= G[1:]
+        alpha = G + np.logaddexp.accumulate(w)
+    return float(top.sum() + alpha[-1] + log_next[-1])

@@ -87,7 +87,7 @@ from hmmlearn.hmm import GaussianHMM
 from scipy.signal import savgol_coeffs
 from scipy.special import gammaln
 
-from ..preprocessing.floor import floor_covariances
+from ..preprocessing.floor import floor_covariances, gaussian_factors, log_gaussian_full
 from ..preprocessing.hmmlearn_compat import quiet_em
 from ..preprocessing.scaling import Scaling
 from ..preprocessing.variability import MAX_STATES, MIN_SAMPLES_PER_STATE, LeftRightHMM, uniform_segmentation
@@ -407,7 +407,9 @@ def offset_log_density(complement: Complement, X: np.ndarray) -> float:
 
 
 def phase_log_density(Z: np.ndarray, means: np.ndarray, covars: np.ndarray) -> np.ndarray:
-    """log N(z_t; mu_k, Sigma_k) of every sample under every phase, nats.
+    """log N(z_t; mu_k, Sigma_k) of every sample under every phase, nats
+    (:func:`~oc_imitation.preprocessing.floor.log_gaussian_full`, the covariances' factors
+    cached: every recording a model scores needs the same).
 
     Parameters
     ----------
@@ -419,12 +421,13 @@ def phase_log_density(Z: np.ndarray, means: np.ndarray, covars: np.ndarray) -> n
     -------
     array, shape (n_samples, K)
     """
-    chol = np.linalg.cholesky(covars)
-    inv = np.linalg.inv(chol)  # (K, L, L): whitening of each phase
-    r = (Z[None, :, :] - means[:, None, :]) @ np.swapaxes(inv, 1, 2)  # (K, N, L)
-    log_det = 2.0 * np.log(np.diagonal(chol, axis1=1, axis2=2)).sum(axis=1)
-    L = Z.shape[1]
-    return (-0.5 * (np.sum(r ** 2, axis=2) + log_det[:, None] + L * np.log(2 * np.pi))).T
+    covars = np.ascontiguousarray(covars, dtype=float)
+    return log_gaussian_full(Z, means, *_factors(covars.tobytes(), covars.shape))
+
+
+@functools.lru_cache(maxsize=256)
+def _factors(covars: bytes, shape: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
+    return gaussian_factors(np.frombuffer(covars).reshape(shape))
 
 
 def log_likelihood(recognizer: Recognizer, complement: Complement,
