@@ -242,6 +242,27 @@ def _fit_left_right(Z: np.ndarray, lengths: list[int], n_states: int,
                                          (startprob, transmat, means, covars), "tmc", n_iter))
 
 
+#: Recognition reads a sample at most this many ranges from its demonstration's median
+#: (:func:`bounded`).
+MAX_RANGES = 100.0
+
+
+def bounded(X: np.ndarray, ranges: np.ndarray) -> np.ndarray:
+    """The demonstration with each signal clipped to its median +- :data:`MAX_RANGES` ranges.
+
+    A value a hundred times the sensor's span away is no reading (a glitch the loader
+    reported and left in); clipped, it costs the score what the bound does, and the
+    covariances stay finite in double precision.
+
+    Parameters
+    ----------
+    X : array, shape (n_samples, n_signals)
+    ranges : array, shape (n_signals,)
+    """
+    median = np.median(X, axis=0)
+    return np.clip(X, median - MAX_RANGES * ranges, median + MAX_RANGES * ranges)
+
+
 #: Pseudo-samples of the pooled covariance in each phase's covariance, per latent dimension
 #: (:func:`shrunk_covariances`).
 SHRINKAGE_PER_DIMENSION = 1.0
@@ -292,7 +313,7 @@ def fit_recognizer(demos: list[np.ndarray], ranges: np.ndarray, resolutions: np.
     n_iter : int
         Baum-Welch iterations from the uniform time segmentation.
     """
-    M = [motion_features(D) for D in demos]
+    M = [motion_features(bounded(D, ranges)) for D in demos]
     lengths = [len(m) for m in M]
     c = velocity_scale(M, ranges)
     scale, res = np.r_[ranges, c * ranges], np.r_[resolutions, c * resolutions]
@@ -441,8 +462,8 @@ def log_likelihood(recognizer: Recognizer, complement: Complement,
         Every signal of the demonstration, in the model's column order.
     """
     X = np.asarray(X, dtype=float)
-    M = motion_features(X)
     space, hmm = recognizer.space, recognizer.hmm
+    M = motion_features(bounded(X, space.scale[:X.shape[1]]))
     B = phase_log_density(space.apply(M), hmm.means_, hmm.covars_)
     total = forward_log_likelihood(B, recognizer.dwell)
     # The centred samples have N - 1 degrees of freedom per feature (module doc).
