@@ -35,14 +35,22 @@ class OsqpSolver(StepSolver):
     def __init__(self, name: str, n: int, m: int, damping: float = DEFAULT_DAMPING,
                  compiled: bool | None = None, **settings: Any) -> None:
         super().__init__(name, n, m, damping, compiled)
-        pattern = sp.csc_matrix(np.triu(np.ones((n, n))))
+        self._pattern = sp.csc_matrix(np.triu(np.ones((n, n))))
         # Px must follow the CSC order of the upper triangle: column by column.
-        cols = np.repeat(np.arange(n), np.diff(pattern.indptr))
-        self._triu = (pattern.indices, cols)
+        cols = np.repeat(np.arange(n), np.diff(self._pattern.indptr))
+        self._triu = (self._pattern.indices, cols)
         self._free = np.full(n, np.inf)
-        self._solver = osqp.OSQP()
-        self._solver.setup(pattern, np.zeros(n), sp.identity(n, format="csc"), -self._free,
-                           self._free, **{**DEFAULT_SETTINGS, **settings})
+        self._settings = {**DEFAULT_SETTINGS, **settings}
+        self._solver = self._setup(np.ones(len(cols)), np.zeros(n), -self._free, self._free)
+
+    def _setup(self, Px: np.ndarray, q: np.ndarray, lower: np.ndarray,
+               upper: np.ndarray) -> osqp.OSQP:
+        """A new OSQP solver of one step QP (P's upper triangle ``Px`` in CSC order)."""
+        P = self._pattern.copy()
+        P.data = np.asarray(Px, dtype=float)
+        solver = osqp.OSQP()
+        solver.setup(P, q, sp.identity(self.n, format="csc"), lower, upper, **self._settings)
+        return solver
 
     def _solve(self, step: CheckedStep) -> np.ndarray:
         P, g = step.quadratic_form(self.damping)
@@ -51,9 +59,10 @@ class OsqpSolver(StepSolver):
         self._solver.update(Px=P[self._triu], q=g, l=lower, u=upper)
         result = self._solver.solve(raise_error=False)  # the status is checked below
         if result.info.status_val != 1 or result.x is None:
-            # A warm start from another problem's iterate (the previous step's, or another
-            # row's in a lockstep batch) can stall ADMM at these tolerances: solve again cold.
-            self._solver.warm_start(x=np.zeros(self.n), y=np.zeros(self.n))
+            # A warm start from another problem's iterate, and the step size rho that ADMM
+            # adapted to earlier problems (the previous step's, or another row's in a lockstep
+            # batch), can stall it at these tolerances: solve again with a fresh solver.
+            self._solver = self._setup(P[self._triu], g, lower, upper)
             result = self._solver.solve(raise_error=False)
         if result.info.status_val != 1 or result.x is None:
             # Do not warm-start the next step from a failed iterate.
