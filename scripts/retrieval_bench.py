@@ -1,8 +1,8 @@
 """How faithfully each retrieval keeps the demonstrated shape; writes docs/retrieval.json.
 
 Usage: ``python scripts/retrieval_bench.py [--seeds N] [--task-seeds M] [--out PATH]``, or
-``python scripts/retrieval_bench.py --markdown docs/retrieval.json`` to print the tables of
-docs/retrieval.md from a saved result. Needs the ``test`` extra (tslearn).
+``python scripts/retrieval_bench.py --markdown docs/retrieval.json > docs/retrieval_bench.md`` to
+write the tables docs/retrieval.md includes from a saved result. Needs the ``test`` extra (tslearn).
 
 1. **Known path** (:mod:`oc_imitation.tasks.known_path`), at 1, 3 and 10 mm of noise and
    seeds 0 .. N-1 (default 8): the RMS distance to the true path after DTW alignment, and the

@@ -20,6 +20,7 @@ import pytest
 
 from oc_imitation.cli import main
 from oc_imitation.exceptions import RobotError
+from oc_imitation.imitate.feasibility import MAX_LAG_S
 from oc_imitation.imitate.reproduction import APPROACH
 from oc_imitation.kinematics.robot import Robot, read_urdf
 from oc_imitation.model import TaskModel
@@ -192,7 +193,12 @@ def test_the_dispatched_stream_follows_the_controller_on_its_clock(runs, name) -
     assert sm["approach_peak_hand_speed_m_s"] <= sm["approach_speed_bound_m_s"]
     assert sm["approach_speed_bound_m_s"] == sm["demonstrated_peak_hand_speed_m_s"]
     follow = (n_samples - 1 - sm["approach_samples"]) / model.rate_hz_
-    assert abs(sm["duration_s"] - (sm["approach_s"] + follow)) <= 1.0 / sm["rate_hz"] + 1e-9
+    # it ends on the controller's clock, late by no more than the lag it reports, which the
+    # definition of feasible bounds (the acceleration and jerk limits may hold it back)
+    late = sm["duration_s"] - (sm["approach_s"] + follow)
+    sample = 1.0 / sm["rate_hz"] + 1e-9
+    assert -sample <= late <= sm["max_lag_s"] + sample
+    assert sm["max_lag_s"] <= MAX_LAG_S
 
 
 @pytest.mark.parametrize("name", ["fondue-hoap2", "fondue-panda", "ball-hoap2", "ball-baxter"])

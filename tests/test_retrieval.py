@@ -220,7 +220,8 @@ def test_bic_skips_a_candidate_whose_covariance_floors_to_singular():
 
 
 def test_docs_tables_are_the_recorded_bench_run():
-    """docs/retrieval.md's tables are scripts/retrieval_bench.py's of docs/retrieval.json, and
+    """docs/retrieval_bench.md (included by docs/retrieval.md) is scripts/retrieval_bench.py's
+    tables of docs/retrieval.json, and
     in that run the aligned retrieval is on average at least as close as DBA and the
     clock-time mean at every noise level, and in every seed from 3 mm on."""
     import sys
@@ -232,7 +233,8 @@ def test_docs_tables_are_the_recorded_bench_run():
     finally:
         sys.path.pop(0)
     result = json.loads((REPO / "docs" / "retrieval.json").read_text())
-    assert markdown(result) in (REPO / "docs" / "retrieval.md").read_text()
+    assert markdown(result).strip() == (REPO / "docs" / "retrieval_bench.md").read_text().strip()
+    assert "{include} retrieval_bench.md" in (REPO / "docs" / "retrieval.md").read_text()
     rms = {(r["noise_mm"], r["method"]): r["rms_mm"] for r in result["known_path"]}
     for row in result["known_path"]:
         if row["method"] in ("dba", "clock mean"):
