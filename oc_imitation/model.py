@@ -253,7 +253,10 @@ class TaskModel(BaseEstimator):
         regenerates the task from it alone, so cyclic gestures keep their amplitude.
     """
 
-    def __init__(self, max_states: int = 20, n_restarts: int = 2, random_state: int | None = 0,
+    # A scikit-learn estimator's hyper-parameters are its __init__'s keywords (get_params,
+    # clone): they cannot travel as one dataclass.
+    def __init__(self, max_states: int = 20, n_restarts: int = 2,  # noqa: PLR0913
+                 random_state: int | None = 0,
                  cutoff_fraction: float = DEFAULT_CUTOFF_FRACTION,
                  preprocess_states: int = MAX_STATES, preprocess_iter: int = 2,
                  bic_patience: int | None = 3, weights: str = "constant",

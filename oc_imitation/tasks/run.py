@@ -19,6 +19,7 @@ import os
 import sys
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
 from ..exceptions import BackendError, ConfigError, InputError
@@ -140,25 +141,14 @@ def run_config(config: TaskConfig, out_dir: str | os.PathLike,
     return summary
 
 
-def run_task(name_or_path: str | os.PathLike, out_dir: str | os.PathLike,
-             backend: str | None = None, progress: Callable[[str], None] | None = stderr_progress,
-             overrides: dict | None = None, sweep: str | None = None,
-             scheduler: str | None = None, weights: str | None = None,
-             force: bool = False) -> dict:
-    """Run one task end to end and write its model, figures and ``summary.json``.
+@dataclass(frozen=True)
+class RunOptions:
+    """What the ``run`` command's flags override in a task's config.
 
-    Parameters
+    Attributes
     ----------
-    name_or_path : str or path-like
-        Shipped task name (``"fondue"``) or a config path.
-    out_dir : path-like
-        Output folder (created); the simulated demonstrations go to ``out_dir/demos``.
     backend : str, optional
         Solver backend overriding the config's (``--solver``).
-    progress : callable(str), optional
-        Receives progress lines (default: stderr); None for silence.
-    overrides : dict, optional
-        Config tables merged over the file's (see :func:`.config.load_task`).
     sweep : {"serial", "batched", "dask"}, optional
         Cost-map sweep engine overriding ``[grid] sweep`` (``--sweep``).
     scheduler : str, optional
@@ -167,11 +157,40 @@ def run_task(name_or_path: str | os.PathLike, out_dir: str | os.PathLike,
         What the controller weighs by, overriding ``[reproduction] weights`` (``--weights``).
     force : bool
         Run even when the estimated time exceeds :data:`.budget.MAX_SECONDS` (``--force``).
+    """
+
+    backend: str | None = None
+    sweep: str | None = None
+    scheduler: str | None = None
+    weights: str | None = None
+    force: bool = False
+
+
+def run_task(name_or_path: str | os.PathLike, out_dir: str | os.PathLike,
+             options: RunOptions = RunOptions(),
+             progress: Callable[[str], None] | None = stderr_progress,
+             overrides: dict | None = None) -> dict:
+    """Run one task end to end and write its model, figures and ``summary.json``.
+
+    Parameters
+    ----------
+    name_or_path : str or path-like
+        Shipped task name (``"fondue"``) or a config path.
+    out_dir : path-like
+        Output folder (created); the simulated demonstrations go to ``out_dir/demos``.
+    options : RunOptions
+        What overrides the config (the ``run`` command's flags).
+    progress : callable(str), optional
+        Receives progress lines (default: stderr); None for silence.
+    overrides : dict, optional
+        Config tables merged over the file's (see :func:`.config.load_task`).
 
     Returns
     -------
     dict
         The summary written to ``summary.json`` (:meth:`.steps.Summary.json`).
     """
-    config = load_task(name_or_path, backend=backend, overrides=overrides, weights=weights)
-    return run_config(config, out_dir, progress, sweep, scheduler, force)
+    config = load_task(name_or_path, backend=options.backend, overrides=overrides,
+                       weights=options.weights)
+    return run_config(config, out_dir, progress, options.sweep, options.scheduler,
+                      options.force)
