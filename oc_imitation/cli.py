@@ -127,7 +127,8 @@ def _cmd_learn(args: argparse.Namespace) -> int:
 
     model = TaskModel(max_states=args.max_states, random_state=args.seed,
                       weights=args.weights, retrieval=args.retrieval,
-                      robot=str(_robot_urdf(args.robot)) if args.robot else None).fit(demo_set)
+                      robot=str(_robot_urdf(args.robot)) if args.robot else None)
+    model.fit(demo_set, run_id=_learn_run_id(args))
     model.save(args.out)
     print(f"{args.out}: {int(model.kept_.sum())}/{len(model.signals_)} signals kept, "
           f"{model.n_states_} states")
@@ -661,14 +662,29 @@ def _simulate_folder(folder: str, as_json: bool, seconds_after: float, free: tup
           file=stream)
 
 
+def _settings(args: argparse.Namespace) -> dict[str, object]:
+    """Every setting of a command as its run id reads them: all its arguments but how it prints."""
+    return {k: v for k, v in sorted(vars(args).items()) if k not in ("handler", "json")}
+
+
 def _reproduce_run_id(args: argparse.Namespace) -> str:
     """``reproduce``'s run id (:mod:`.provenance`): the model's and the URDF's bytes and
     every setting."""
     from .provenance import file_digest, run_id
 
-    settings = {k: v for k, v in sorted(vars(args).items()) if k not in ("handler", "json")}
     return run_id("reproduce", file_digest(args.model), file_digest(_robot_urdf(args.robot)),
-                  settings)
+                  _settings(args))
+
+
+def _learn_run_id(args: argparse.Namespace) -> str:
+    """``learn``'s run id (:mod:`.provenance`): the bytes of every file of the demo folder it
+    reads, the URDF's (``--robot``) and every setting."""
+    from .demonstrations.io import input_files
+    from .provenance import file_digest, run_id
+
+    inputs = [(p.name, file_digest(p)) for p in input_files(args.demo_dir)]
+    robot = file_digest(_robot_urdf(args.robot)) if args.robot else None
+    return run_id("learn", inputs, robot, _settings(args))
 
 
 def _os_error_line(exc: OSError) -> str:

@@ -242,6 +242,9 @@ class TaskModel(BaseEstimator):
         The robot the demonstrations were recorded on
         (:func:`~oc_imitation.kinematics.embodiment.robot_record` of ``robot``), {} when
         unknown.
+    run_id_ : str
+        The run id of the ``learn`` or ``run`` that fitted it (:mod:`~oc_imitation.provenance`;
+        the one of that run's other outputs), "" when fitted in Python without one.
     mean_curve_ : array, shape (n_curve, n_signals)
         The demonstrations' mean in aligned time, smoothed
         (:func:`~oc_imitation.encoding.aligned.aligned_mean`), signal units, on the
@@ -269,7 +272,7 @@ class TaskModel(BaseEstimator):
         self.robot = robot
         self.retrieval = retrieval
 
-    def fit(self, demo_set: DemonstrationSet, y: None = None) -> TaskModel:
+    def fit(self, demo_set: DemonstrationSet, y: None = None, run_id: str = "") -> TaskModel:
         """Learn weights, the BIC-chosen HMM, the recognition threshold and key-points.
 
         Parameters
@@ -277,11 +280,16 @@ class TaskModel(BaseEstimator):
         demo_set : DemonstrationSet
         y : None
             Ignored (scikit-learn's signature).
+        run_id : str
+            The run id of the command that learns (:mod:`~oc_imitation.provenance`), kept in
+            ``run_id_``; "" when fitted without one.
         """
         # Every matrix of learning is small: one BLAS thread is faster than several, and far
         # faster on a busy machine (see single_threaded).
         with single_threaded():
-            return self._fit(demo_set)
+            self._fit(demo_set)
+        self.run_id_ = run_id
+        return self
 
     def _fit(self, demo_set: DemonstrationSet) -> TaskModel:
         if self.weights not in WEIGHT_MODES:
@@ -528,6 +536,7 @@ class TaskModel(BaseEstimator):
                           "signals": {s.name: [float(v) for v in path[:, i]]
                                       for i, s in enumerate(self.signals_)}},
             "end_effectors": list(self.end_effectors_),
+            "run_id": self.run_id_,
             "objects": {name: [float(a) if np.isfinite(a) else None for a in p]
                         for name, p in self.objects_.items()},
         }

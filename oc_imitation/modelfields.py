@@ -23,7 +23,7 @@ from typing import TYPE_CHECKING, Any, NamedTuple, TypeVar
 import numpy as np
 
 from .demonstrations.dataset import TASK_OBJECT, Signal
-from .demonstrations.names import printable_spec
+from .demonstrations.names import printable_spec, unprintable
 from .encoding.dwell import DwellChain
 from .encoding.hmm import as_gaussian_hmm
 from .encoding.recognition import Complement, Recognizer, recognition_hmm
@@ -65,6 +65,21 @@ def _texts(value: Any) -> tuple[str, ...]:
     return tuple(value)
 
 
+#: Most characters of a "text" entry.
+MAX_TEXT = 256
+
+
+def _text(value: Any) -> str:
+    """A "text" entry: a string of printable characters, at most :data:`MAX_TEXT` of them."""
+    text = _of(str, "a string")(value)
+    if len(text) > MAX_TEXT:
+        raise ValueError(f"{len(text)} characters, more than {MAX_TEXT}")
+    bad = unprintable(text)
+    if bad is not None:
+        raise ValueError(f"holds the control character {bad}")
+    return text
+
+
 def _representation(r: dict[str, Any]) -> Representation:
     return Representation(r["hand"], tuple(r["absolute"]), tuple(r["relative"]), r["chosen"],
                           r.get("object", TASK_OBJECT))
@@ -82,6 +97,7 @@ KINDS: dict[str, Kind] = {
     # meta.json
     "number": Kind(float, lambda v: float(_of((int, float), "a number")(v)), None),
     "integer": Kind(int, _of(int, "an integer"), None),
+    "text": Kind(_text, _text, None),
     "texts": Kind(lambda v: [str(x) for x in v], _texts, None),
     "signals": Kind(lambda v: [s.spec() for s in v],
                     lambda v: tuple(Signal(**printable_spec(s)) for s in _of(list, "a list")(v)),
@@ -102,7 +118,8 @@ class Field(NamedTuple):
         The array ``NAME.npy``, or the ``meta.json`` key.
     kind : str
         One of :data:`KINDS`: arrays are "float" (float64), "int" (int64), "bool", "scalar"
-        (a float stored as shape (1,)); metadata is "number", "integer", "texts",
+        (a float stored as shape (1,)); metadata is "number", "integer", "text" (printable, at
+        most :data:`MAX_TEXT` characters), "texts",
         "signals", "representations", "params" (the estimator's parameters) or "record" (a
         JSON object, e.g. the robot of the demonstrations).
     shape : tuple of str or int
@@ -171,6 +188,7 @@ FIELDS: tuple[Field, ...] = (
     Field("rate_hz", "number", (), "rate_hz_", 3, rule="finite positive"),
     Field("duration_s", "number", (), "duration_", 3, rule="finite positive"),
     Field("robot", "record", (), "robot_", 10),
+    Field("run_id", "text", (), "run_id_", 10),
     # arrays: what to imitate (Sec. 2.1, Eq. 2 and 5)
     Field("variability", "float", ("n_signals",), "variability_", 1),
     Field("variability_naive", "float", ("n_signals",), "variability_naive_", 2,

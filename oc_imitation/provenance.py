@@ -1,8 +1,8 @@
 """The run id: one name for every output of one command, the same for identical runs.
 
-A command's outputs (``summary.json``, ``reproduction.json``) carry ``run_id``, a digest of
-what decides them: the command, its input files' bytes and its settings, and the version of
-oc-imitation. Two runs with the same inputs and settings write the same id (and so the same
+A command's outputs (``summary.json``, ``reproduction.json``, the model file's metadata) carry
+``run_id``, a digest of what decides them: the command, its input files' bytes and its
+settings, and the version of oc-imitation. Two runs with the same inputs and settings write the same id (and so the same
 files, wall times aside); outputs of different runs never share one, so a set that mixed two
 runs would show it.
 """

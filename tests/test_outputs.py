@@ -23,11 +23,16 @@ import numpy as np
 import pytest
 
 from oc_imitation.cli import main
+from oc_imitation.demonstrations import save_demo_folder
 from oc_imitation.fileio import TEMP_MARK
 from oc_imitation.imitate.dispatch import OUTPUTS, trajectory_csv
+from oc_imitation.model import TaskModel
+from oc_imitation.modelfields import MAX_TEXT
+from oc_imitation.modelfile import read_model_file, write_model_file
 from oc_imitation.smoothing import smooth
 from tests.support.cli import console_script
-from tests.test_faults import small_config
+from tests.support.synthetic_demos import synthetic_set
+from tests.test_faults import one_error_line, small_config
 
 
 def _files(folder: Path) -> dict[str, bytes]:
@@ -96,6 +101,7 @@ def test_run_stopped_leaves_the_earlier_set(tmp_path):
     before = {p.relative_to(out): p.read_bytes() for p in out.rglob("*") if p.is_file()}
     summary = json.loads((out / "summary.json").read_text())
     assert len(summary["run_id"]) == 16
+    assert TaskModel.load(out / "model.npz").run_id_ == summary["run_id"]  # one id per run
     (tmp_path / "other").mkdir()
     other = small_config(tmp_path / "other", 3)  # three demonstrations: another run
     for staged, sig, code in (("demos", signal.SIGTERM, 143), ("model.npz", signal.SIGINT, 130),
@@ -104,6 +110,51 @@ def test_run_stopped_leaves_the_earlier_set(tmp_path):
         assert ended.returncode == code, ended.stderr
         assert "Traceback" not in ended.stderr
         assert {p.relative_to(out): p.read_bytes() for p in out.rglob("*") if p.is_file()} == before
+
+
+@pytest.fixture(scope="module")
+def demo_dir(tmp_path_factory) -> Path:
+    d = tmp_path_factory.mktemp("learn") / "demos"
+    save_demo_folder(synthetic_set(seed=1, n_demos=3), d)
+    return d
+
+
+def _learn(demo_dir: Path, out: Path, *settings: str) -> str:
+    """``learn`` to ``out``; the model's run id."""
+    assert main(["learn", str(demo_dir), "--out", str(out), "--max-states", "3", *settings]) == 0
+    return TaskModel.load(out).run_id_
+
+
+def test_learn_writes_the_run_id_of_its_inputs_and_settings(demo_dir, tmp_path, capsys):
+    out = tmp_path / "task.model"
+    first = _learn(demo_dir, out)
+    assert len(first) == 16 and int(first, 16) >= 0
+    before = out.read_bytes()
+    assert _learn(demo_dir, out) == first and out.read_bytes() == before  # identical runs
+    capsys.readouterr()
+    assert main(["inspect", str(out), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["run_id"] == first
+    assert _learn(demo_dir, out, "--retrieval", "keypoints") != first  # another setting
+    changed = tmp_path / "demos"
+    changed.mkdir()
+    for f in demo_dir.iterdir():
+        (changed / f.name).write_bytes(f.read_bytes())
+    csv_file = next(changed.glob("*.csv"))
+    csv_file.write_bytes(csv_file.read_bytes() + b"\n")  # other bytes, the same data
+    rid = _learn(changed, out)
+    assert rid != first and _learn(changed, out) == rid
+    assert TaskModel(max_states=3).fit(synthetic_set(seed=1, n_demos=3)).run_id_ == ""  # no run
+
+
+@pytest.mark.parametrize("bad", ["ab\x1b]0;owned\x07", "a" * (MAX_TEXT + 1)])
+def test_a_model_whose_run_id_is_unprintable_or_too_long_is_refused(demo_dir, tmp_path, capsys,
+                                                                     bad):
+    good = tmp_path / "good.model"
+    _learn(demo_dir, good)
+    arrays, meta = read_model_file(good)
+    write_model_file(tmp_path / "bad.model", arrays, {**meta, "run_id": bad})  # checksum valid
+    err = one_error_line(capsys, ["inspect", str(tmp_path / "bad.model")])
+    assert "bad.model" in err and "'run_id'" in err and "\x1b" not in err
 
 
 def test_a_joint_name_with_a_comma_and_a_quote_round_trips():

@@ -202,6 +202,16 @@ def _demo_files(folder: Path) -> list[Path]:
     return files
 
 
+def input_files(folder: str | os.PathLike) -> list[Path]:
+    """The files :func:`load_demo_folder` reads in ``folder``: its demonstration CSVs and
+    ``signals.toml`` that are regular files, sorted by name (none if it cannot be listed)."""
+    try:
+        return sorted(p for p in Path(folder).iterdir()
+                      if (_is_demo_name(p.name) or p.name == SIGNALS_FILE) and p.is_file())
+    except OSError:
+        return []
+
+
 def reads(folder: str | os.PathLike, path: str | os.PathLike) -> bool:
     """Whether :func:`load_demo_folder` on ``folder`` reads (or would read, once it exists)
     the file ``path``: a command writing there would overwrite or add to its own input."""

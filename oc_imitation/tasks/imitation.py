@@ -75,7 +75,7 @@ def task_imitation(config: TaskConfig, model: TaskModel, backend: str | None = N
 
 def learn_task(config: TaskConfig, folder: str | os.PathLike | None = None,
                random_state: int | None = None,
-               progress: Callable[[str], None] | None = None) -> Learnt:
+               progress: Callable[[str], None] | None = None, run_id: str = "") -> Learnt:
     """Simulate the task's demonstrations, learn them and bundle the model on the robot.
 
     Parameters
@@ -89,6 +89,8 @@ def learn_task(config: TaskConfig, folder: str | os.PathLike | None = None,
         Seed of the simulation and of the learning; defaults to the config's ``seed``.
     progress : callable(str), optional
         Told when the learning starts.
+    run_id : str
+        The run id the model carries (``run``'s, :mod:`~oc_imitation.provenance`); "" for none.
 
     Returns
     -------
@@ -110,5 +112,6 @@ def learn_task(config: TaskConfig, folder: str | os.PathLike | None = None,
     demonstrator = config.simulator.params.demonstrator
     model = TaskModel(max_states=MAX_STATES, random_state=seed,
                       weights=config.reproduction.weights,
-                      robot=str(config.urdf if demonstrator is None else demonstrator)).fit(demos)
+                      robot=str(config.urdf if demonstrator is None else demonstrator))
+    model.fit(demos, run_id=run_id)
     return Learnt(config, demos, model, task_imitation(config, model))

@@ -121,7 +121,7 @@ def run_config(config: TaskConfig, out_dir: str | os.PathLike,
     rid = run_id("run", repr(config), sweep, scheduler)
     with staged_output(out, (*OUTPUTS, "demos")) as staging:  # swapped in whole at the end
         say(f"[{config.name}] simulating {config.simulator.n_demos} kinesthetic demonstrations")
-        learnt = learn_task(config, staging / "demos", progress=say)
+        learnt = learn_task(config, staging / "demos", progress=say, run_id=rid)
         learnt.model.save(staging / "model.npz")  # for `oc-imitation reproduce` on any robot
         nu, nv = config.grid.n
         say(f"[{config.name}] cost map: {nu * nv} reproductions on a {nu} x {nv} grid")
