@@ -228,7 +228,7 @@ def test_a_missing_entry_is_refused_by_name_or_read_as_its_default(saved, tmp_pa
 
 
 WRONG = {"float": np.complex128, "scalar": np.complex128, "int": np.float64, "bool": np.int8,
-         "number": "1.5", "integer": 2.5, "texts": [1], "signals": [{"no": "spec"}],
+         "number": "1.5", "integer": 2.5, "text": 16, "texts": [1], "signals": [{"no": "spec"}],
          "representations": [{"hand": "r"}], "params": ["max_states"],
          "record": ["ur5"]}
 
