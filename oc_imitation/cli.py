@@ -662,9 +662,10 @@ def _simulate_folder(folder: str, as_json: bool, seconds_after: float, free: tup
           file=stream)
 
 
-def _settings(args: argparse.Namespace) -> dict[str, object]:
-    """Every setting of a command as its run id reads them: all its arguments but how it prints."""
-    return {k: v for k, v in sorted(vars(args).items()) if k not in ("handler", "json")}
+def _settings(args: argparse.Namespace, *aside: str) -> dict[str, object]:
+    """Every setting of a command as its run id reads them: all its arguments but how it
+    prints and those named ``aside``."""
+    return {k: v for k, v in sorted(vars(args).items()) if k not in ("handler", "json", *aside)}
 
 
 def _reproduce_run_id(args: argparse.Namespace) -> str:
@@ -677,14 +678,15 @@ def _reproduce_run_id(args: argparse.Namespace) -> str:
 
 
 def _learn_run_id(args: argparse.Namespace) -> str:
-    """``learn``'s run id (:mod:`.provenance`): the bytes of every file of the demo folder it
-    reads, the URDF's (``--robot``) and every setting."""
+    """``learn``'s run id (:mod:`.provenance`): the names and bytes of the demo folder's files
+    it reads, the URDF's bytes (``--robot``) and every other setting; not where the folder is
+    nor where the model goes, so the same data learnt anywhere gives the same model bytes."""
     from .demonstrations.io import input_files
     from .provenance import file_digest, run_id
 
     inputs = [(p.name, file_digest(p)) for p in input_files(args.demo_dir)]
     robot = file_digest(_robot_urdf(args.robot)) if args.robot else None
-    return run_id("learn", inputs, robot, _settings(args))
+    return run_id("learn", inputs, robot, _settings(args, "demo_dir", "out"))
 
 
 def _os_error_line(exc: OSError) -> str:

@@ -139,6 +139,8 @@ def test_learn_writes_the_run_id_of_its_inputs_and_settings(demo_dir, tmp_path, 
     changed.mkdir()
     for f in demo_dir.iterdir():
         (changed / f.name).write_bytes(f.read_bytes())
+    elsewhere = tmp_path / "elsewhere.model"  # the same data and settings, other paths
+    assert _learn(changed, elsewhere) == first and elsewhere.read_bytes() == before
     csv_file = next(changed.glob("*.csv"))
     csv_file.write_bytes(csv_file.read_bytes() + b"\n")  # other bytes, the same data
     rid = _learn(changed, out)
