@@ -362,6 +362,16 @@ def _reproduce_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--weights", choices=("constant", "time-varying"), help="what the "
                    "controller weighs by: the constant weights of Eq. 5 or the time-varying "
                    "W(t) (default: the model's own, as learnt with learn --weights)")
+    p.add_argument("--table", type=float, metavar="Z", help="a horizontal table whose top is "
+                   "at height Z m in the robot's base frame; the links keep above it")
+    p.add_argument("--obstacle", action="append", metavar="SHAPE",
+                   help="box:X,Y,Z,SX,SY,SZ or sphere:X,Y,Z,R (m, base frame) the links keep "
+                   "out of; repeatable")
+    p.add_argument("--self-collision", action="store_true",
+                   help="keep the links out of each other (all pairs but adjacent links and "
+                   "those touching at the start)")
+    p.add_argument("--srdf", metavar="FILE", help="an SRDF whose disable_collisions pairs are "
+                   "not checked (implies --self-collision)")
 
 
 def _robot_urdf(text: str) -> Path:
@@ -408,9 +418,18 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     check_output_dir(args.out, OUTPUTS)  # writable, before any work
     remove_stale_temps(args.out)  # what a killed reproduce left behind
 
+    from .kinematics.collision import parse_obstacle, table
+
+    obstacles = [parse_obstacle(text, k) for k, text in enumerate(args.obstacle or [])]
+    if args.table is not None:
+        if not math.isfinite(args.table):
+            raise InputError("--table", f"must be a finite height in m, got {args.table}")
+        obstacles.insert(0, table(args.table))
+    if args.srdf is not None and not Path(args.srdf).is_file():
+        raise InputError(args.srdf, "SRDF file not found")
     model = TaskModel.load(args.model)
     settings = DispatchSettings(args.solver, args.rate_hz, args.max_acceleration, args.max_jerk,
-                                args.weights)
+                                args.weights, tuple(obstacles), args.self_collision, args.srdf)
     dispatch = reproduce_on_robot(model, _robot_urdf(args.robot), frames, objects, start,
                                   settings, source=args.model)
     summary = dispatch_summary(dispatch, args.model, args.robot)

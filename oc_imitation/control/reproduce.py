@@ -21,7 +21,7 @@ controller; :func:`summarise_batch` judges the finished runs.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -32,7 +32,8 @@ from ..kinematics import Robot
 from ..metric.cost import controller_weights, normalised_cost
 from .backends import StepSolver, make_solver
 from .batch_step import LockstepSolves, RowSolves, StepData, StepSolves
-from .limits import JointLimits, limit_excursion
+from .collision import step_within_rows, violated
+from .limits import JointLimits, Limit, limit_excursion
 from .steps import StepModel, StepProblem, accept_steps
 
 
@@ -154,7 +155,7 @@ class Feasibility:
 
 def reproduce(robot: Robot, desired: Desired, weights: TaskWeights,
               backend: str = "closed-form", start: np.ndarray | None = None,
-              limits: bool = True, dt: float = 1 / 15,
+              limits: bool | Sequence[Limit] = True, dt: float = 1 / 15,
               feasibility: Feasibility = Feasibility()) -> Reproduction:
     """Reproduce a task on ``robot`` by the optimal controller of Sec. 2.4.
 
@@ -176,10 +177,13 @@ def reproduce(robot: Robot, desired: Desired, weights: TaskWeights,
         ``limits`` is on (targets learnt on another body, or averaged at a limit, may lie
         past this robot's limits). A given start outside the limits is brought back
         (``start_outside`` reports by how much), never an infeasible QP.
-    limits : bool
+    limits : bool or sequence of Limit
         Bound each step by the joint position and velocity limits (:mod:`.limits`).
         QP backends solve the bounded problem; ``closed-form``, which cannot, solves Eq. 13
         and clips the step into the bounds (a projection, not the constrained optimum).
+        A sequence of limits (e.g. a :class:`.collision.CollisionLimit`) adds their rows to
+        the joint limits: a step that breaks one of them is replaced by the QP with the rows
+        (:func:`.collision.step_within_rows`); any other step is kept as it is.
     dt : float
         Control period [s] (the paper's 15 Hz by default), for the velocity limits.
     feasibility : Feasibility
@@ -211,7 +215,7 @@ def reproduce(robot: Robot, desired: Desired, weights: TaskWeights,
 
 def reproduce_batch(robot: Robot, desired: Desired, weights: TaskWeights,
                     backend: str = "closed-form", start: np.ndarray | None = None,
-                    limits: bool = True, dt: float = 1 / 15,
+                    limits: bool | Sequence[Limit] = True, dt: float = 1 / 15,
                     feasibility: Feasibility = Feasibility()) -> list[Reproduction]:
     """Reproduce B tasks with the same weights in lockstep (the result of B :func:`reproduce`).
 
@@ -297,14 +301,42 @@ def run(robot: Robot, controller: Controller, weights: TaskWeights, feasibility:
         if joint_limits is not None and not bounded:  # a projection: no search
             theta[t] = joint_limits.advance(theta[t - 1], theta_dot)
             x[t], J = kinematics(theta[t])
-            continue
-        theta[t], x[t], J, damping = accept_steps(
-            StepModel(kinematics, advance, solves.solve),
-            StepProblem(theta[t - 1], x[t - 1], J, theta_dT[t], x_dT[t], Wt_theta, Wt_x, bounds),
-            theta_dot, damping, None if t < 2 else theta[t - 1] - theta[t - 2])
+        else:
+            theta[t], x[t], J, damping = accept_steps(
+                StepModel(kinematics, advance, solves.solve),
+                StepProblem(theta[t - 1], x[t - 1], J, theta_dT[t], x_dT[t], Wt_theta, Wt_x,
+                            bounds),
+                theta_dot, damping, None if t < 2 else theta[t - 1] - theta[t - 2])
+        if controller.rows and _within_rows(controller.rows, data, theta[t - 1], theta[t],
+                                            advance):
+            x[t], J = kinematics(theta[t])
     return summarise_batch(robot, np.swapaxes(theta, 0, 1), np.swapaxes(x, 0, 1),
                            controller.desired, weights, feasibility,
                            np.asarray(controller.start_outside))
+
+
+def _within_rows(limits: Sequence[Limit], data: StepData, theta: np.ndarray,
+                 after: np.ndarray, advance: Callable) -> bool:
+    """Replace, in place, each row's step that breaks a limit's rows by the QP with the rows.
+
+    ``theta`` (B, n) the postures theta(t-1), ``after`` (B, n) theta(t) as taken; returns
+    whether any step was replaced.
+    """
+    changed = False
+    for b in range(len(theta)):
+        rows = [limit.inequalities(theta[b]) for limit in limits]
+        G = np.concatenate([r.G for r in rows])
+        h = np.concatenate([r.h for r in rows])
+        both = type(rows[0])(G, h)
+        if not violated(both, after[b] - theta[b]):
+            continue
+        bounds = None if data.bounds is None else type(data.bounds)(data.bounds.lower[b],
+                                                                     data.bounds.upper[b])
+        step = step_within_rows(data.J[b], data.c[b], data.d[b], data.W_theta, data.W_x,
+                                bounds, both)
+        after[b] = advance(theta[b], step)
+        changed = True
+    return changed
 
 
 def _one_row(robot: Robot) -> Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]:
@@ -337,6 +369,8 @@ class Controller(NamedTuple):
         theta(0) [rad].
     start_outside : float or array, shape (B,)
         How far theta(0) is outside the joint limits [rad] (0 when inside).
+    rows : tuple of Limit
+        Limits beyond the joint limits whose rows each step must keep (:func:`reproduce`).
     """
 
     desired: Desired
@@ -347,10 +381,11 @@ class Controller(NamedTuple):
     joint_limits: JointLimits | None
     theta0: np.ndarray
     start_outside: float | np.ndarray
+    rows: tuple[Limit, ...] = ()
 
 
 def prepare(robot: Robot, desired: Desired, weights: TaskWeights, backend: str = "closed-form",
-            start: np.ndarray | None = None, limits: bool = True,
+            start: np.ndarray | None = None, limits: bool | Sequence[Limit] = True,
             dt: float = 1 / 15) -> Controller:
     """Check a reproduction's inputs and set up its controller.
 
@@ -378,6 +413,8 @@ def prepare(robot: Robot, desired: Desired, weights: TaskWeights, backend: str =
         Unknown backend.
     """
     n, m = robot.n, robot.m
+    rows = () if isinstance(limits, bool) else tuple(limits)
+    bounded = limits if isinstance(limits, bool) else True  # the joint limits
     theta_d = np.asarray(desired.theta_d, dtype=float)
     x_d = np.asarray(desired.x_d, dtype=float)
     if (theta_d.ndim not in (2, 3) or theta_d.shape[-2] < 1 or theta_d.shape[-1] != n
@@ -399,7 +436,7 @@ def prepare(robot: Robot, desired: Desired, weights: TaskWeights, backend: str =
         raise StepDataError("weights", "w / rho^2 (Eq. 6) overflows; the ranges rho are too "
                             "small for their weights")
     if start is None:
-        theta0 = np.clip(theta_d[..., 0, :], robot.lower, robot.upper) if limits else \
+        theta0 = np.clip(theta_d[..., 0, :], robot.lower, robot.upper) if bounded else \
             theta_d[..., 0, :]
     else:
         theta0 = np.asarray(start, dtype=float)
@@ -409,9 +446,10 @@ def prepare(robot: Robot, desired: Desired, weights: TaskWeights, backend: str =
     solver = make_solver(backend, n, m)
     outside = np.array([limit_excursion(q, robot.lower, robot.upper)
                         for q in theta0.reshape(-1, n)])
-    return Controller(Desired(theta_d, x_d), solver, W_theta, W_x, limits and solver.supports_bounds,
+    return Controller(Desired(theta_d, x_d), solver, W_theta, W_x, bounded and solver.supports_bounds,
                       JointLimits(robot.lower, robot.upper, robot.velocity_limit, dt)
-                      if limits else None, theta0, outside if batch else float(outside[0]))
+                      if bounded else None, theta0, outside if batch else float(outside[0]),
+                      rows)
 
 
 def check_weights(weights: TaskWeights, N: int, n: int, m: int) -> None:

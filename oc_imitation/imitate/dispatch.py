@@ -27,9 +27,11 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
+from ..control.collision import CollisionLimit, CollisionSettings
 from ..demonstrations.dataset import AXES, HANDS, TASK_OBJECT
 from ..exceptions import InputError
 from ..fileio import atomic_write_text, json_number, output_dir
+from ..kinematics.collision import CollisionModel, MinDistances, Obstacle, collision_model
 from ..smoothing.ruckig_smooth import Smoothed, smooth
 from .imitation import Imitation, chosen, imitate, object_positions
 from .onrobot import Placement, place
@@ -62,6 +64,10 @@ class Dispatch(NamedTuple):
         end effector).
     rate_hz : float
         Rate of the dispatched trajectory [Hz].
+    min_distance : MinDistances or None
+        The smallest self and environment distances over the dispatched samples [m]
+        (:meth:`~oc_imitation.kinematics.collision.CollisionModel.min_distances`); None when
+        no collision was checked.
     """
 
     placement: Placement
@@ -71,6 +77,7 @@ class Dispatch(NamedTuple):
     smoothed: Smoothed
     hand_error_mm: dict[str, float]
     rate_hz: float
+    min_distance: MinDistances | None = None
 
 
 def needed_objects(imitation: Imitation) -> dict[str, set[int]]:
@@ -104,6 +111,12 @@ class DispatchSettings:
         module docstring).
     weights : {"constant", "time-varying"}, optional
         What the controller weighs by (default: the model's own ``weights``).
+    obstacles : tuple of Obstacle
+        The table and obstacles the links keep out of (:mod:`~oc_imitation.control.collision`).
+    self_collision : bool
+        Keep the links out of each other too.
+    srdf : str, optional
+        An SRDF whose ``disable_collisions`` pairs are not checked (implies self_collision).
     """
 
     solver: str = "daqp"
@@ -111,7 +124,28 @@ class DispatchSettings:
     a_max: float | None = None
     j_max: float | None = None
     weights: str | None = None
+    obstacles: tuple[Obstacle, ...] = ()
+    self_collision: bool = False
+    srdf: str | None = None
 
+    @property
+    def collisions(self) -> bool:
+        """Whether collisions are avoided and checked."""
+        return bool(self.obstacles) or self.self_collision or self.srdf is not None
+
+
+def placement_collisions(urdf: str | os.PathLike, placement: Placement,
+                         settings: DispatchSettings) -> CollisionModel:
+    """The collision model of a placed robot: the settings' obstacles, and its self pairs if asked.
+
+    Pairs within the safety margin at the start posture are not checked (a base on its
+    table; :func:`~oc_imitation.kinematics.collision.collision_pairs`).
+    """
+    collision = collision_model(urdf, placement.robot, placement.locked, settings.obstacles,
+                                settings.srdf, placement.start, CollisionSettings().margin)
+    if not (settings.self_collision or settings.srdf is not None):
+        collision.keep_pairs(collision.environment)
+    return collision
 
 def reproduce_on_robot(model: TaskModel, urdf: str | os.PathLike,
                        frames: Mapping[str, str] | None = None,
@@ -165,7 +199,10 @@ def reproduce_on_robot(model: TaskModel, urdf: str | os.PathLike,
     if missing:
         raise InputError("--object", f"the demonstrations do not say where {', '.join(missing)} "
                          f"was; give --object {missing[0]}=X,Y,Z")
-    result = reproduce_at(imitation, places, start=placement.start)
+    collision = (placement_collisions(urdf, placement, settings) if settings.collisions
+                 else None)
+    limits = () if collision is None else (CollisionLimit(collision),)
+    result = reproduce_at(imitation, places, start=placement.start, limits=limits)
     after = int(np.ceil(APPROACH * n_samples))
     # the stream may reach the controller's path by its own move within the steps the task
     # allows for the approach, then follows the controller on its clock
@@ -175,7 +212,9 @@ def reproduce_on_robot(model: TaskModel, urdf: str | os.PathLike,
     errors = {ee: float(result.hand_error_mm[ends.index(frame)])
               for ee, frame in imitation.frames.items()
               if np.isfinite(result.hand_error_mm[ends.index(frame)])}
-    return Dispatch(placement, imitation, places, result, smoothed, errors, float(dispatch_hz))
+    lowest = None if collision is None else collision.min_distances(smoothed.position)
+    return Dispatch(placement, imitation, places, result, smoothed, errors, float(dispatch_hz),
+                    lowest)
 
 
 def _number(value: float) -> float | None:
@@ -219,6 +258,9 @@ def dispatch_summary(dispatch: Dispatch, model_path: str, robot: str) -> dict:
         "H": _number(dispatch.result.H), "feasible": bool(dispatch.result.feasible),
         "hand_error_mm": {ee: round(e, 3) for ee, e in dispatch.hand_error_mm.items()},
         "joint_limit_violation": float(rep.joint_limit_violation),
+        "min_distance_mm": {kind: None if dispatch.min_distance is None
+                            else _number(1000 * getattr(dispatch.min_distance, kind))
+                            for kind in ("self", "environment")},
         "smoothing": {"rate_hz": dispatch.rate_hz,
                       "duration_s": _number(sm.t[-1]),
                       "approach_s": _number(sm.sample_times[sm.approach]),

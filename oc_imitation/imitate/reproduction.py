@@ -26,10 +26,12 @@ posture is not part of the task.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any, NamedTuple
 
 import numpy as np
 
+from ..control.limits import Limit
 from ..control.reproduce import Desired, Reproduction, TaskWeights, reproduce, reproduce_batch
 from .imitation import Imitation, desired_at
 
@@ -115,7 +117,8 @@ def _constrained(weights: TaskWeights, significant: float, shape: tuple[int, ...
 
 def reproduce_at(imitation: Imitation, position: Any = None, backend: str | None = None,
                  tolerance: float | None = None, significant: float = 0.5,
-                 start: np.ndarray | None = None) -> TaskReproduction:
+                 start: np.ndarray | None = None,
+                 limits: Sequence[Limit] = ()) -> TaskReproduction:
     """Reproduce the task with its objects moved (:func:`~oc_imitation.control.reproduce`).
 
     Parameters
@@ -131,17 +134,21 @@ def reproduce_at(imitation: Imitation, position: Any = None, backend: str | None
         Hand coordinates with a controller weight at least this are constrained.
     start : array, shape (n,), optional
         theta(0) [rad]; by default theta_d(0) clipped into the joint limits.
+    limits : sequence of Limit
+        Limits beyond the joint limits (collision avoidance,
+        :class:`~oc_imitation.control.collision.CollisionLimit`).
     """
     desired, weights = desired_at(imitation, position)
+    on: bool | tuple[Limit, ...] = tuple(limits) or True
     backend = imitation.backend if backend is None else backend
     rep = reproduce(imitation.robot, desired, weights, backend=backend, start=start,
-                    dt=imitation.dt)
+                    limits=on, dt=imitation.dt)
     tolerance = tracker_tolerance(imitation) if tolerance is None else tolerance
     result = task_reproduction(rep, desired, weights, None, tolerance, significant)
     if result.feasible:  # the reproduction itself reaches: it is the witness
         return result
     reach = reproduce(imitation.robot, desired, reach_weights(weights, significant),
-                      backend=backend, start=start, dt=imitation.dt)
+                      backend=backend, start=start, limits=on, dt=imitation.dt)
     return task_reproduction(rep, desired, weights, reach, tolerance, significant)
 
 

@@ -1,0 +1,155 @@
+r"""Collision avoidance as a :class:`~.limits.Limit` of the step (Sec. 2.4): a velocity damper.
+
+Every pair of :class:`~oc_imitation.kinematics.collision.CollisionModel` closer than the
+influence distance :math:`d_i` gives one inequality row on the step: its distance d may
+shrink only as fast as the damper of Faverjon and Tournassoud allows,
+
+.. math::
+    \dot d \ge -\xi\,\frac{d - d_s}{d_i - d_s},
+
+with :math:`d_s` the safety margin (as mink's ``CollisionAvoidanceLimit`` and pink's
+barriers). theta_dot is the step of one control period dt, so with
+:math:`\xi = \gamma\,(d_i - d_s)/dt` the row reads
+:math:`-\nabla d^T \dot\theta \le \gamma\,(d - d_s)`: one step closes at most the fraction
+:math:`\gamma` of the gap to the margin, and a pair inside the margin is pushed out. Pairs
+farther than :math:`d_i` give no row.
+
+The rows are added to the step problem of Eq. 12 (:func:`step_within_rows`): a step of
+Eq. 13 (or of the bounded QP) that satisfies every row is the optimum with the rows too (the
+problem is strictly convex), so it is kept as it is; only a step that violates a row is
+replaced by the QP with the rows.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..exceptions import SolverError
+from ..kinematics.collision import CollisionModel
+from .lagrange import DEFAULT_DAMPING, quadratic_form
+from .limits import Inequalities, Limit, StepBounds
+
+#: Tikhonov term of the step with collision rows, relative to the mean of P's diagonal.
+ROW_DAMPING = 1e-2
+
+
+@dataclass(frozen=True)
+class CollisionSettings:
+    """The damper of :mod:`.collision`.
+
+    Attributes
+    ----------
+    margin : float
+        Safety margin d_s [m]: the distance the damper keeps every pair at.
+    influence : float
+        Influence distance d_i [m] (> margin): pairs farther apart give no row. It must exceed
+        what one control step can close (an arm at its velocity limits moves a hand 0.1-0.15 m
+        in one step of the paper's 15 Hz), else a pair could cross it and the margin at once.
+    gain : float
+        gamma in (0, 1]: the fraction of the gap to the margin one step may close.
+    """
+
+    margin: float = 0.01
+    influence: float = 0.15
+    gain: float = 0.5
+
+
+class CollisionLimit(Limit):
+    """The velocity damper of every close pair as inequality rows on theta_dot.
+
+    Parameters
+    ----------
+    collision : CollisionModel
+        The robot's pairs (self and environment).
+    settings : CollisionSettings
+    """
+
+    def __init__(self, collision: CollisionModel, settings: CollisionSettings = CollisionSettings()):
+        if not 0 <= settings.margin < settings.influence or not 0 < settings.gain <= 1:
+            raise ValueError("collision settings need 0 <= margin < influence and 0 < gain <= 1")
+        self.collision = collision
+        self.settings = settings
+
+    def inequalities(self, theta: np.ndarray) -> Inequalities:
+        r"""Return the rows :math:`-\nabla d^T \dot\theta \le \gamma (d - d_s)` of the close pairs.
+
+        Parameters
+        ----------
+        theta : array, shape (n,) or (B, n)
+            Angles theta(t-1) [rad].
+
+        Returns
+        -------
+        Inequalities
+            G (k, n) [m/rad] and h (k,) [m] for one posture; with a batch axis each posture's
+            rows padded with zero rows (0 <= 0) to the largest k.
+        """
+        theta = np.asarray(theta, dtype=float)
+        if theta.ndim == 1:
+            return self._rows(theta)
+        rows = [self._rows(row) for row in theta]
+        k = max((len(r.h) for r in rows), default=0)
+        G = np.zeros((len(rows), k, theta.shape[-1]))
+        h = np.zeros((len(rows), k))
+        for b, r in enumerate(rows):
+            G[b, :len(r.h)], h[b, :len(r.h)] = r.G, r.h
+        return Inequalities(G, h)
+
+    def _rows(self, theta: np.ndarray) -> Inequalities:
+        s = self.settings
+        pairs = self.collision.distances(theta, within=s.influence)
+        close = pairs.distance < s.influence
+        return Inequalities(-pairs.jacobian[close], s.gain * (pairs.distance[close] - s.margin))
+
+
+def step_within_rows(J: np.ndarray, c: np.ndarray, d: np.ndarray, W_theta: np.ndarray,
+                     W_x: np.ndarray, bounds: StepBounds | None,
+                     rows: Inequalities) -> np.ndarray:
+    r"""Eq. 12's step subject to rows :math:`G \dot\theta \le h` and the joint bounds.
+
+    With the rows the step also pays a Tikhonov term, :data:`ROW_DAMPING` times the mean of
+    P's diagonal (as the damping task of mink and pink): where the weights leave joints free
+    (the null space of J when no joint is weighted), a row would otherwise drive them to
+    their bounds to win the last micrometre of the task.
+
+    Solved by DAQP through ``qpsolvers`` (an exact active-set solver). Rows that no step within
+    the bounds can satisfy (a pair deep inside its margin) are relaxed to
+    :math:`G \dot\theta \le \max(h, 0)`, which the step 0 satisfies: the pair is then held, not
+    pushed out.
+
+    Parameters
+    ----------
+    J, c, d, W_theta, W_x
+        As in :func:`.lagrange.quadratic_form`.
+    bounds : StepBounds or None
+        Joint bounds on theta_dot [rad per step].
+    rows : Inequalities
+        G (k, n), h (k,).
+
+    Returns
+    -------
+    array, shape (n,)
+        The step [rad per step].
+
+    Raises
+    ------
+    SolverError
+        DAQP found no step even with the relaxed rows.
+    """
+    import qpsolvers
+
+    P, g = quadratic_form(J, c, d, W_theta, W_x, DEFAULT_DAMPING)
+    P = P + ROW_DAMPING * np.trace(P) / len(P) * np.eye(len(P))
+    lb, ub = (None, None) if bounds is None else bounds
+    for h in (rows.h, np.maximum(rows.h, 0.0)):
+        step = qpsolvers.solve_qp(P, g, rows.G, h, lb=lb, ub=ub, solver="daqp")
+        if step is not None and np.all(np.isfinite(step)):
+            return step if bounds is None else np.clip(step, bounds.lower, bounds.upper)
+    raise SolverError("daqp", "no step satisfies the collision rows within the joint bounds")
+
+
+def violated(rows: Inequalities, theta_dot: np.ndarray, tolerance: float = 1e-12) -> bool:
+    """Whether a step breaks one of the rows (shapes (k, n), (k,) and (n,))."""
+    return bool(len(rows.h)) and bool(np.any(rows.G @ theta_dot > rows.h + tolerance))

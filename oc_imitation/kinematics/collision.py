@@ -1,0 +1,412 @@
+r"""Collision geometry of a robot and its surroundings: distances and their Jacobians.
+
+The robot's geometry is its URDF's ``<collision>`` elements, read by Pinocchio
+(``buildGeomFromUrdfString``, :class:`pinocchio.GeometryModel`); distances between two
+geometries are coal's (``pinocchio.computeDistance``). The surroundings are boxes and spheres
+fixed in the robot's base frame (:class:`Obstacle`; a table is a box whose top is the table's
+height, :func:`table`).
+
+Meshes are untrusted input: a URDF may name only meshes inside its own package folder
+(:func:`resolve_meshes`).
+
+Pairs (:func:`collision_pairs`):
+
+* self: every two geometries of the robot except those on the same or adjacent bodies, those
+  the controlled joints cannot move relative to each other, those an SRDF's
+  ``disable_collisions`` names, and those already touching at the reference posture;
+* environment: every geometry the controlled joints move, against every obstacle, except those
+  already touching it at the reference posture (a base standing on its table).
+
+The distance d of a pair, with witness points :math:`p_1` on the first geometry and
+:math:`p_2` on the second and coal's normal n (from the first towards the second), changes with
+the joints as
+
+.. math::
+    \dot d = n^T \big(J_{p_2}(\theta) - J_{p_1}(\theta)\big)\,\dot\theta,
+    \qquad J_p = J_{lin} - [p - o]_\times J_{ang},
+
+where :math:`J_{lin}, J_{ang}` are the world-aligned Jacobian of the joint that carries the
+point and o its origin (:meth:`CollisionModel.distances`).
+"""
+
+from __future__ import annotations
+
+import os
+import xml.etree.ElementTree as ET
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path, PurePosixPath
+from typing import NamedTuple
+
+import coal
+import numpy as np
+import pinocchio as pin
+
+from ..exceptions import InputError, RobotError
+from .robot import Robot, _native_stderr, bound_continuous_joints
+
+#: Half the side [m] of the box that stands for a table (its top is the table).
+TABLE_HALF_SIDE = 5.0
+#: Thickness [m] of the box that stands for a table: everything below its top is an obstacle.
+TABLE_THICKNESS = 5.0
+
+#: Tolerance [m] of coal's GJK and EPA: coal's default (1e-6) would leave the distances noisy
+#: at the scale of one control step's motion.
+GJK_TOLERANCE = 1e-9
+
+#: Deepest penetration reported [m]: where coal's EPA gives up on a deep penetration it
+#: returns -DBL_MAX, which is reported as this.
+DEEPEST = 1.0
+
+
+@dataclass(frozen=True)
+class Obstacle:
+    """A box or a sphere fixed in the robot's base frame.
+
+    Attributes
+    ----------
+    name : str
+    kind : {"box", "sphere"}
+    center : tuple of 3 float
+        Centre [m], base frame.
+    size : tuple of float
+        Box: its side lengths (sx, sy, sz) [m]; sphere: its radius (r,) [m].
+    """
+
+    name: str
+    kind: str
+    center: tuple[float, float, float]
+    size: tuple[float, ...]
+
+    def geometry(self) -> coal.CollisionGeometry:
+        """Return the coal shape."""
+        if self.kind == "box":
+            return coal.Box(*self.size)
+        return coal.Sphere(self.size[0])
+
+
+def table(z: float) -> Obstacle:
+    """Return a horizontal table whose top is at height z [m] of the base frame (a wide box)."""
+    return Obstacle("table", "box", (0.0, 0.0, z - TABLE_THICKNESS / 2),
+                    (2 * TABLE_HALF_SIDE, 2 * TABLE_HALF_SIDE, TABLE_THICKNESS))
+
+
+def parse_obstacle(text: str, index: int = 0) -> Obstacle:
+    """Read ``box:X,Y,Z,SX,SY,SZ`` or ``sphere:X,Y,Z,R`` (m, base frame).
+
+    Raises
+    ------
+    InputError
+        Naming ``--obstacle`` and what is wrong.
+    """
+    kind, _, rest = text.partition(":")
+    kind = kind.strip().lower()
+    counts = {"box": 6, "sphere": 4}
+    if kind not in counts:
+        raise InputError("--obstacle", f"{text!r}: expected box:X,Y,Z,SX,SY,SZ or sphere:X,Y,Z,R")
+    try:
+        values = [float(v) for v in rest.split(",")]
+    except ValueError:
+        values = []
+    if len(values) != counts[kind] or not np.all(np.isfinite(values)):
+        raise InputError("--obstacle", f"{text!r}: {kind} takes {counts[kind]} numbers "
+                         f"({'X,Y,Z,SX,SY,SZ' if kind == 'box' else 'X,Y,Z,R'})")
+    if min(values[3:]) <= 0:
+        raise InputError("--obstacle", f"{text!r}: sizes must be > 0")
+    return Obstacle(f"{kind}{index}", kind, (values[0], values[1], values[2]),
+                    tuple(values[3:]))
+
+
+def package_root(urdf: Path, package: str) -> Path | None:
+    """Return the nearest folder named ``package`` that holds the URDF, or None."""
+    for folder in urdf.resolve().parents:
+        if folder.name == package:
+            return folder
+    return None
+
+
+def resolve_meshes(urdf: Path, root: ET.Element) -> None:
+    """Point every ``<collision>`` mesh of a URDF tree at its file, in place, or refuse it.
+
+    A mesh is ``package://PKG/PATH`` (PKG a folder that holds the URDF) or a path relative to
+    the URDF's folder; either must name an existing file inside the robot's package folder
+    (PKG, or the folder above the URDF's own). Absolute paths, other URL schemes and ``..``
+    that leave the package are refused.
+
+    Raises
+    ------
+    RobotError
+        Naming the URDF and the mesh.
+    """
+    for collision in root.iter("collision"):
+        for mesh in collision.iter("mesh"):
+            name = mesh.get("filename", "")
+            if name.startswith("package://"):
+                package, _, rest = name[len("package://"):].partition("/")
+                base = package_root(urdf, package)
+                if base is None:
+                    raise RobotError(urdf, f"mesh {name!r}: no folder {package!r} holds the URDF")
+            elif "://" in name or PurePosixPath(name).is_absolute() or Path(name).is_absolute():
+                raise RobotError(urdf, f"mesh {name!r}: only package:// or relative mesh paths "
+                                 "inside the robot's package are read")
+            else:
+                base, rest = urdf.resolve().parent.parent, os.fspath(
+                    Path(urdf.resolve().parent.name) / name)
+            path = (base / rest).resolve()
+            if base.resolve() not in path.parents:
+                raise RobotError(urdf, f"mesh {name!r} is outside the robot's package {base}")
+            if not path.is_file():
+                raise RobotError(urdf, f"mesh {name!r}: no such file {path}")
+            mesh.set("filename", os.fspath(path))
+
+
+def robot_geometry(urdf: str | os.PathLike, model: pin.Model) -> pin.GeometryModel:
+    """Read the collision geometry of a URDF for its full Pinocchio ``model`` (``read_urdf``).
+
+    Each mesh is replaced by its convex hull (coal's ``buildConvexHull``): a hull contains its
+    mesh, so a distance to it is never larger than to the mesh, and coal gives convex shapes
+    a signed distance (a penetration depth) and the normal of the witness points, which the
+    Jacobian of :meth:`CollisionModel.distances` needs.
+
+    Raises
+    ------
+    RobotError
+        A mesh outside the package (:func:`resolve_meshes`) or geometry that does not parse.
+    """
+    path = Path(urdf)
+    try:
+        root = ET.fromstring(path.read_text())
+    except (OSError, ET.ParseError) as err:
+        raise RobotError(path, f"cannot read the URDF: {err}") from None
+    bound_continuous_joints(root)
+    resolve_meshes(path, root)
+    try:
+        with _native_stderr():
+            geometry = pin.buildGeomFromUrdfString(model, ET.tostring(root, encoding="unicode"),
+                                                   pin.GeometryType.COLLISION)
+            for ob in geometry.geometryObjects:
+                shape = ob.geometry
+                if isinstance(shape, coal.BVHModelBase):
+                    shape.buildConvexHull(True, "Qt")
+                    ob.geometry = shape.convex
+    except (RuntimeError, ValueError) as err:
+        raise RobotError(path, f"collision geometry: {err}") from None
+    return geometry
+
+
+class PairDistance(NamedTuple):
+    """The distances of the pairs at one posture, and their Jacobians.
+
+    Attributes
+    ----------
+    distance : array, shape (k,)
+        Signed distance of each pair [m] (< 0: penetrating, as far as coal measures it, at
+        most :data:`DEEPEST`).
+    jacobian : array, shape (k, n)
+        d distance / d theta of each pair [m/rad], over the robot's controlled joints.
+    environment : array of bool, shape (k,)
+        Whether the pair is robot-obstacle (else robot-robot).
+    """
+
+    distance: np.ndarray
+    jacobian: np.ndarray
+    environment: np.ndarray
+
+
+class MinDistances(NamedTuple):
+    """The smallest distances over a trajectory [m] (inf where there is no such pair)."""
+
+    self: float
+    environment: float
+
+
+class CollisionModel:
+    """A reduced :class:`~.robot.Robot`'s collision geometry, its obstacles and its pairs.
+
+    Build it with :func:`collision_model`. Postures are the robot's controlled joints; the
+    locked joints stay where :func:`collision_model` put them.
+    """
+
+    def __init__(self, model: pin.Model, geometry: pin.GeometryModel, posture: np.ndarray,
+                 columns: np.ndarray, n_robot: int):
+        self.model, self.geometry = model, geometry
+        self.data, self.geometry_data = model.createData(), geometry.createData()
+        self.posture = np.array(posture, dtype=float)
+        self.columns = np.asarray(columns, dtype=int)
+        self.rows = self.columns  # nq == nv for the 1-dof joints a Robot controls
+        self.n_robot = n_robot
+        self._set_pairs()
+
+    def _set_pairs(self) -> None:
+        pairs = self.geometry.collisionPairs
+        self.pair_ids = np.array([[p.first, p.second] for p in pairs], dtype=int).reshape(-1, 2)
+        self.environment = self.pair_ids[:, 1] >= self.n_robot
+        self.geometry_data = self.geometry.createData()
+        for request in self.geometry_data.distanceRequests:
+            request.gjk_tolerance = GJK_TOLERANCE
+            request.epa_tolerance = GJK_TOLERANCE
+
+    def keep_pairs(self, keep: np.ndarray) -> None:
+        """Check only the pairs where ``keep`` (n_pairs,) is True."""
+        pairs = [(int(a), int(b)) for (a, b), k in zip(self.pair_ids, keep, strict=True) if k]
+        self.geometry.removeAllCollisionPairs()
+        for a, b in pairs:
+            self.geometry.addCollisionPair(pin.CollisionPair(a, b))
+        self._set_pairs()
+
+    @property
+    def n_pairs(self) -> int:
+        """Number of pairs checked."""
+        return len(self.pair_ids)
+
+    def full_posture(self, theta: np.ndarray) -> np.ndarray:
+        """Return the full model's configuration for the controlled angles theta (n,) [rad]."""
+        q = self.posture.copy()
+        q[self.rows] = theta
+        return q
+
+    def distances(self, theta: np.ndarray, within: float = np.inf) -> PairDistance:
+        """Each pair's distance at theta (n,) [rad], and its Jacobian (module docstring).
+
+        The Jacobian rows are computed for the pairs closer than ``within`` [m] only (zero
+        rows for the others; ``within=0``: none).
+        """
+        model, data, geom, gdata = self.model, self.data, self.geometry, self.geometry_data
+        q = self.full_posture(np.asarray(theta, dtype=float))
+        pin.forwardKinematics(model, data, q)
+        pin.updateGeometryPlacements(model, data, geom, gdata)
+        results = [pin.computeDistance(geom, gdata, i) for i in range(self.n_pairs)]
+        dist = np.maximum([r.min_distance for r in results], -DEEPEST)
+        J = np.zeros((self.n_pairs, len(self.columns)))
+        close = np.flatnonzero(dist < within)
+        if len(close):
+            pin.computeJointJacobians(model, data, q)
+        for i in close:
+            result = results[i]
+            normal = np.asarray(result.normal)
+            for g, point, sign in ((self.pair_ids[i, 0], result.getNearestPoint1(), -1.0),
+                                   (self.pair_ids[i, 1], result.getNearestPoint2(), 1.0)):
+                joint = geom.geometryObjects[int(g)].parentJoint
+                if joint == 0:
+                    continue
+                Jj = pin.getJointJacobian(model, data, joint, pin.LOCAL_WORLD_ALIGNED)
+                r = np.asarray(point) - data.oMi[joint].translation
+                J[i] += sign * (normal @ (Jj[:3] - pin.skew(r) @ Jj[3:])[:, self.columns])
+        return PairDistance(dist, J, self.environment)
+
+    def min_distances(self, thetas: np.ndarray) -> MinDistances:
+        """Return the smallest self and environment distances [m] over postures (N, n) [rad].
+
+        The check of a dispatched trajectory: every sample, every pair.
+        """
+        lo_self = lo_env = np.inf
+        for theta in np.atleast_2d(np.asarray(thetas, dtype=float)):
+            d = self.distances(theta, within=0.0).distance
+            if (~self.environment).any():
+                lo_self = min(lo_self, float(d[~self.environment].min()))
+            if self.environment.any():
+                lo_env = min(lo_env, float(d[self.environment].min()))
+        return MinDistances(lo_self, lo_env)
+
+
+def moving_joints(model: pin.Model, joint: int, controlled: set[int]) -> frozenset[int]:
+    """Return the controlled joints that move a body carried by ``joint`` (its support)."""
+    return frozenset(j for j in model.supports[joint] if j in controlled)
+
+
+def srdf_pairs(srdf: str | os.PathLike) -> set[frozenset[str]]:
+    """Read the link pairs an SRDF's ``disable_collisions`` names.
+
+    Raises
+    ------
+    InputError
+        Naming ``--srdf`` when the file is missing or does not parse.
+    """
+    try:
+        root = ET.fromstring(Path(srdf).read_text())
+    except (OSError, ET.ParseError) as err:
+        raise InputError(srdf, f"cannot read the SRDF: {err}") from None
+    return {frozenset((e.get("link1", ""), e.get("link2", "")))
+            for e in root.iter("disable_collisions")}
+
+
+def collision_pairs(model: CollisionModel, controlled: set[int], reference: np.ndarray,
+                    disabled: set[frozenset[str]], touching: float = 0.0) -> list[tuple[int, int]]:
+    """Set the pairs to check (module docstring): self pairs, then robot-obstacle pairs.
+
+    Pairs closer than ``touching`` [m] at the posture ``reference`` (n,) [rad] are dropped.
+    """
+    geom, pin_model = model.geometry, model.model
+    objects = geom.geometryObjects
+    n_robot = model.n_robot
+    moves = [moving_joints(pin_model, o.parentJoint, controlled) for o in objects[:n_robot]]
+    link = [pin_model.frames[o.parentFrame].name for o in objects[:n_robot]]
+    candidates = []
+    for a in range(n_robot):
+        ja = objects[a].parentJoint
+        for b in range(a + 1, n_robot):
+            jb = objects[b].parentJoint
+            if (ja == jb or pin_model.parents[ja] == jb or pin_model.parents[jb] == ja
+                    or moves[a] == moves[b] or frozenset((link[a], link[b])) in disabled):
+                continue
+            candidates.append((a, b))
+        if moves[a]:
+            candidates.extend((a, b) for b in range(n_robot, len(objects)))
+    geom.removeAllCollisionPairs()
+    for a, b in candidates:
+        geom.addCollisionPair(pin.CollisionPair(a, b))
+    model._set_pairs()
+    close = model.distances(reference, within=0.0).distance <= touching
+    model.keep_pairs(~close)
+    return [pair for pair, t in zip(candidates, close, strict=True) if not t]
+
+
+def collision_model(urdf: str | os.PathLike, robot: Robot, locked: Mapping[str, float],
+                    obstacles: Sequence[Obstacle] = (), srdf: str | os.PathLike | None = None,
+                    reference: np.ndarray | None = None, touching: float = 0.0) -> CollisionModel:
+    """Build the collision model of a (reduced) robot placed from ``urdf``.
+
+    Parameters
+    ----------
+    urdf : path-like
+        The robot's URDF (its ``<collision>`` elements).
+    robot : Robot
+        The controlled robot (its joints by name are the postures' columns).
+    locked : mapping of str to float
+        The other joints' angles [rad or m] (:attr:`..imitate.onrobot.Placement.locked`; NaN
+        or missing: the neutral configuration).
+    obstacles : sequence of Obstacle
+    srdf : path-like, optional
+        Its ``disable_collisions`` pairs are not checked.
+    reference : array, shape (robot.n,), optional
+        The posture at which pairs already touching are dropped [rad]; default the middle of
+        the joint ranges.
+    touching : float
+        Pairs closer than this at ``reference`` count as touching [m] (the controller's
+        safety margin: a pair it could not keep at the margin from the start).
+
+    Raises
+    ------
+    RobotError, InputError
+        A refused mesh (:func:`resolve_meshes`), an unreadable SRDF.
+    """
+    from .robot import read_urdf
+
+    model = read_urdf(urdf)
+    geometry = robot_geometry(urdf, model)
+    n_robot = len(geometry.geometryObjects)
+    for ob in obstacles:
+        geometry.addGeometryObject(pin.GeometryObject(
+            ob.name, 0, 0, pin.SE3(np.eye(3), np.array(ob.center)), ob.geometry()))
+    q = pin.neutral(model)
+    for name, value in locked.items():
+        j = model.getJointId(name)
+        if j < model.njoints and model.joints[j].nq == 1 and np.isfinite(value):
+            q[model.joints[j].idx_q] = value
+    ids = [model.getJointId(name) for name in robot.joint_names]
+    columns = np.array([model.joints[j].idx_v for j in ids])
+    collision = CollisionModel(model, geometry, q, columns, n_robot)
+    reference = robot.middle() if reference is None else np.asarray(reference, dtype=float)
+    disabled = srdf_pairs(srdf) if srdf is not None else set()
+    collision_pairs(collision, set(ids), reference, disabled, touching)
+    return collision
