@@ -20,6 +20,11 @@ Figures (medians of ``time.perf_counter`` over repeats, after warm-up):
   ``example-robot-data`` as ``oc-imitation reproduce`` builds them (the joints outside the
   hands' chains locked): the Panda's ``panda_hand_tcp`` (n = 7, m = 3) and Baxter's two
   grippers (n = 14, m = 6), when that package is installed.
+* ``collision``: one Panda step with collision rows active (its self pairs and a table 5 cm
+  below the hand's lowest point): kinematics, the pairs' distances and Jacobians
+  (:class:`~oc_imitation.control.collision.CollisionLimit`) and the step QP with the rows
+  (``step_within_rows``, DAQP); beside ``pink.solve_ik`` with its ``SelfCollisionBarrier`` over
+  the same pairs and geometry (convex hulls) on the same robot.
 * ``reproduce_ms``: one 100-step fondue reproduction with limits (the config's backend).
 * ``cost_map_s``: the fondue cost map on a 41 x 41 grid, each cell a full reproduction of the
   config's ~100 steps with joint limits on.
@@ -215,6 +220,61 @@ def bench_other_robots() -> dict[str, dict]:
     return out
 
 
+def bench_collision(n: int = 200) -> dict | None:
+    """Median us of a Panda step with collision rows active, ours and pink's (see above)."""
+    from oc_imitation.control.collision import CollisionLimit, step_within_rows
+    from oc_imitation.kinematics.collision import collision_model, table
+
+    urdf, frames = OTHER_ROBOTS["panda"]
+    robot = other_robot(urdf, frames)
+    if robot is None:
+        return None
+    path = robot.source
+    q = robot.middle()
+    hand_z = robot.forward(q)[2]
+    collision = collision_model(path, robot, {}, [table(hand_z - 0.12)], reference=q,
+                                touching=0.01)
+    limit = CollisionLimit(collision)
+    rows = limit.inequalities(q)
+    joints = JointLimits(robot.lower, robot.upper, robot.velocity_limit, 1 / 15)
+    x_d = robot.forward(q) - [0.0, 0.0, 0.2]  # a target through the table: the rows bind
+    w_theta, w_x = np.full(robot.n, 0.1), np.full(robot.m, 25.0)
+
+    def ours():
+        x, J = robot.forward_and_jacobian(q)
+        return step_within_rows(J, np.zeros(robot.n), x - x_d, w_theta, w_x, joints.bounds(q),
+                                limit.inequalities(q))
+
+    out = {"pairs": collision.n_pairs, "active_rows": int(len(rows.h)),
+           "oc_imitation_us": _median_us(ours, n, warmup=20)}
+    try:
+        import pink
+        import pinocchio as pin
+        from pink.barriers import SelfCollisionBarrier
+        from pink.tasks import FrameTask
+    except ImportError:
+        return out
+    # the same geometry and pairs on the robot's own (reduced) model, for pink's barrier
+    lock = [j for j in range(1, collision.model.njoints)
+            if collision.model.names[j] not in robot.joint_names]
+    model, geometry = pin.buildReducedModel(collision.model, collision.geometry, lock,
+                                            collision.full_posture(q))
+    config = pink.Configuration(model, model.createData(), q, collision_model=geometry,
+                                collision_data=geometry.createData())
+    task = FrameTask(frames[0], position_cost=1.0, orientation_cost=0.0)
+    target = config.get_transform_frame_to_world(frames[0]).copy()
+    target.translation = x_d
+    task.set_target(target)
+    barrier = SelfCollisionBarrier(n_collision_pairs=len(geometry.collisionPairs), d_min=0.01)
+
+    def theirs():
+        config.update(q)
+        return pink.solve_ik(config, [task], 1 / 15, solver="daqp", barriers=[barrier])
+
+    out["pink_us"] = _median_us(theirs, n, warmup=20)
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--json", action="store_true", help="print one JSON object")
@@ -232,6 +292,9 @@ def main(argv: list[str] | None = None) -> int:
     if pink_us is not None:
         result["pink_step_us"] = pink_us
     result["robots"] = bench_other_robots()
+    collision = bench_collision()
+    if collision is not None:
+        result["collision"] = collision
     with tempfile.TemporaryDirectory() as tmp:
         learnt = _fondue(tmp)
         result["learn_s"] = bench_learn(learnt, args.repeats)
@@ -267,6 +330,12 @@ def _table(result: dict) -> None:
             print(f"{'step ' + backend + ' ' + label:<44}{us:>10.1f} us")
         if "pink_step_us" in r:
             print(f"{'step pink ' + label:<44}{r['pink_step_us']:>10.1f} us")
+    if "collision" in result:
+        c = result["collision"]
+        label = f"panda, {c['active_rows']} of {c['pairs']} pairs as rows"
+        print(f"{'step with collision rows ' + label:<44}{c['oc_imitation_us']:>10.1f} us")
+        if "pink_us" in c:
+            print(f"{'step pink + SelfCollisionBarrier (panda)':<44}{c['pink_us']:>10.1f} us")
     print(f"{'reproduce (100 steps)':<44}{result['reproduce_ms']:>10.2f} ms")
     grid = "x".join(map(str, result["cost_map_grid"]))
     print(f"{'cost map ' + grid:<44}{result['cost_map_s']:>10.2f} s")
