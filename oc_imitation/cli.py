@@ -372,7 +372,7 @@ def _reproduce_args(p: argparse.ArgumentParser) -> None:
                    "out of; repeatable")
     p.add_argument("--self-collision", action="store_true",
                    help="keep the links out of each other (all pairs but adjacent links and "
-                   "those touching at the start)")
+                   "those within the safety margin at the start)")
     p.add_argument("--srdf", metavar="FILE", help="an SRDF whose disable_collisions pairs are "
                    "not checked (implies --self-collision)")
     _robot_output_args(p)

@@ -218,3 +218,21 @@ def test_baxter_hands_that_meet_keep_the_arms_apart() -> None:
         stream = smooth(rep.theta, arms, rate_hz=15.0, dispatch_hz=100.0)
         lowest[name] = _between_arms(urdf, stream.position, arms.joint_names, locked)
     assert lowest["free"] < 0.0 <= lowest["avoiding"]
+
+
+def test_an_srdf_removes_the_pairs_it_disables() -> None:
+    from oc_imitation.kinematics.collision import srdf_pairs
+
+    urdf, arm = _panda()
+    srdf = urdf.parent.parent / "srdf" / "panda.srdf"
+    disabled = srdf_pairs(srdf)
+    assert disabled
+    plain = collision_model(urdf, arm, {})
+    reduced = collision_model(urdf, arm, {}, srdf=srdf)
+
+    def links(collision) -> set[frozenset[str]]:
+        objects, frames = collision.geometry.geometryObjects, collision.model.frames
+        return {frozenset(frames[objects[int(g)].parentFrame].name for g in pair)
+                for pair in collision.pair_ids}
+    assert links(reduced) == links(plain) - disabled
+    assert links(plain) & disabled  # the SRDF did remove some
