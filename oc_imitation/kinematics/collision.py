@@ -225,16 +225,38 @@ class CollisionModel:
 
     Build it with :func:`collision_model`. Postures are the robot's controlled joints; the
     locked joints stay where :func:`collision_model` put them.
+
+    Parameters
+    ----------
+    model : pinocchio.Model
+        The URDF's full model.
+    geometry : pinocchio.GeometryModel
+        Its collision geometry, the robot's ``n_robot`` objects first, then the obstacles
+        (fixed to the world).
+    posture : array, shape (model.nq,)
+        The full configuration; the controlled joints' entries are replaced by each posture.
+    joints : sequence of int
+        The controlled joints' ids in ``model``, in the robot's order (one dof each).
+    n_robot : int
+        Number of the robot's own geometry objects.
     """
 
     def __init__(self, model: pin.Model, geometry: pin.GeometryModel, posture: np.ndarray,
-                 columns: np.ndarray, n_robot: int):
+                 joints: Sequence[int], n_robot: int):
         self.model, self.geometry = model, geometry
         self.data, self.geometry_data = model.createData(), geometry.createData()
         self.posture = np.array(posture, dtype=float)
-        self.columns = np.asarray(columns, dtype=int)
-        self.rows = self.columns  # nq == nv for the 1-dof joints a Robot controls
+        # the controlled joints' entries in q (rows) and in the Jacobians' columns (1 dof each)
+        self.rows = np.array([model.joints[j].idx_q for j in joints], dtype=int)
+        self.columns = np.array([model.joints[j].idx_v for j in joints], dtype=int)
         self.n_robot = n_robot
+        self._set_pairs()
+
+    def set_pairs(self, pairs: Sequence[tuple[int, int]]) -> None:
+        """Check these pairs of geometry objects (indices; self pairs, then environment ones)."""
+        self.geometry.removeAllCollisionPairs()
+        for a, b in pairs:
+            self.geometry.addCollisionPair(pin.CollisionPair(a, b))
         self._set_pairs()
 
     def _set_pairs(self) -> None:
@@ -248,11 +270,8 @@ class CollisionModel:
 
     def keep_pairs(self, keep: np.ndarray) -> None:
         """Check only the pairs where ``keep`` (n_pairs,) is True."""
-        pairs = [(int(a), int(b)) for (a, b), k in zip(self.pair_ids, keep, strict=True) if k]
-        self.geometry.removeAllCollisionPairs()
-        for a, b in pairs:
-            self.geometry.addCollisionPair(pin.CollisionPair(a, b))
-        self._set_pairs()
+        self.set_pairs([(int(a), int(b))
+                        for (a, b), k in zip(self.pair_ids, keep, strict=True) if k])
 
     @property
     def n_pairs(self) -> int:
@@ -352,10 +371,7 @@ def collision_pairs(model: CollisionModel, controlled: set[int], reference: np.n
             candidates.append((a, b))
         if moves[a]:
             candidates.extend((a, b) for b in range(n_robot, len(objects)))
-    geom.removeAllCollisionPairs()
-    for a, b in candidates:
-        geom.addCollisionPair(pin.CollisionPair(a, b))
-    model._set_pairs()
+    model.set_pairs(candidates)
     close = model.distances(reference, within=0.0).distance <= touching
     model.keep_pairs(~close)
     return [pair for pair, t in zip(candidates, close, strict=True) if not t]
@@ -404,8 +420,7 @@ def collision_model(urdf: str | os.PathLike, robot: Robot, locked: Mapping[str, 
         if j < model.njoints and model.joints[j].nq == 1 and np.isfinite(value):
             q[model.joints[j].idx_q] = value
     ids = [model.getJointId(name) for name in robot.joint_names]
-    columns = np.array([model.joints[j].idx_v for j in ids])
-    collision = CollisionModel(model, geometry, q, columns, n_robot)
+    collision = CollisionModel(model, geometry, q, ids, n_robot)
     reference = robot.middle() if reference is None else np.asarray(reference, dtype=float)
     disabled = srdf_pairs(srdf) if srdf is not None else set()
     collision_pairs(collision, set(ids), reference, disabled, touching)
