@@ -31,13 +31,15 @@ from typing import TYPE_CHECKING, NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike
 
+from ..control.collision import CollisionLimit, CollisionSettings
 from ..demonstrations.dataset import AXES, TASK_OBJECT
 from ..exceptions import InputError
 from ..fileio import atomic_write_text, json_number, staged_output
 from ..kinematics import Robot
+from ..kinematics.collision import CollisionModel, MinDistances, Obstacle, collision_model
 from ..kinematics.limits_file import UNITS, joint_kinds
 from ..smoothing.ruckig_smooth import Smoothed, Timing
-from .feasibility import Stream, Verdict, judge, reach_reasons, target_name
+from .feasibility import Stream, Verdict, collision_reasons, judge, reach_reasons, target_name
 from .gentle import Gentle, demonstrated_peak_speed, gentle_stream, joint_rates
 from .imitation import Imitation, chosen, imitate, object_positions
 from .onrobot import Placement, place, unplaced
@@ -74,6 +76,10 @@ class Dispatch(NamedTuple):
         Whether it is feasible, and why not (:mod:`.feasibility`).
     approach : Approach
         The approach's hand speed, its bound and the speed scale.
+    min_distance : MinDistances or None
+        The smallest self and environment distances over the dispatched samples [m]
+        (:meth:`~oc_imitation.kinematics.collision.CollisionModel.min_distances`); None when
+        no collision was checked.
     """
 
     placement: Placement
@@ -85,6 +91,7 @@ class Dispatch(NamedTuple):
     rate_hz: float
     verdict: Verdict
     approach: Approach
+    min_distance: MinDistances | None = None
 
 
 class Approach(NamedTuple):
@@ -145,6 +152,12 @@ class DispatchSettings:
     joint_signals : str
         ``"keep"``, ``"drop"`` or the joint signals to apply, separated by commas
         (:func:`.onrobot.chosen_joint_signals`).
+    obstacles : tuple of Obstacle
+        The table and obstacles the links keep out of (:mod:`~oc_imitation.control.collision`).
+    self_collision : bool
+        Keep the links out of each other too.
+    srdf : str, optional
+        An SRDF whose ``disable_collisions`` pairs are not checked (implies self_collision).
     """
 
     solver: str = "daqp"
@@ -154,7 +167,28 @@ class DispatchSettings:
     weights: str | None = None
     gentle: Gentle | None = None
     joint_signals: str = "keep"
+    obstacles: tuple[Obstacle, ...] = ()
+    self_collision: bool = False
+    srdf: str | None = None
 
+    @property
+    def collisions(self) -> bool:
+        """Whether collisions are avoided and checked."""
+        return bool(self.obstacles) or self.self_collision or self.srdf is not None
+
+
+def placement_collisions(urdf: str | os.PathLike, placement: Placement,
+                         settings: DispatchSettings) -> CollisionModel:
+    """The collision model of a placed robot: the settings' obstacles, and its self pairs if asked.
+
+    Pairs within the safety margin at the start posture are not checked (a base on its
+    table; :func:`~oc_imitation.kinematics.collision.collision_pairs`).
+    """
+    collision = collision_model(urdf, placement.robot, placement.locked, settings.obstacles,
+                                settings.srdf, placement.start, CollisionSettings().margin)
+    if not (settings.self_collision or settings.srdf is not None):
+        collision.keep_pairs(collision.environment)
+    return collision
 
 def reproduce_on_robot(model: TaskModel, urdf: str | os.PathLike,
                        frames: Mapping[str, str] | None = None,
@@ -210,15 +244,20 @@ def reproduce_on_robot(model: TaskModel, urdf: str | os.PathLike,
     if missing:
         raise InputError("--object", f"the demonstrations do not say where {', '.join(missing)} "
                          f"was; give --object {missing[0]}=X,Y,Z")
-    result = reproduce_at(imitation, places, start=placement.start)
+    collision = (placement_collisions(urdf, placement, settings) if settings.collisions
+                 else None)
+    limits = () if collision is None else (CollisionLimit(collision),)
+    result = reproduce_at(imitation, places, start=placement.start, limits=limits)
     smoothed, approach = dispatched_stream(placement.robot, result, gentle, rate, dispatch_hz)
     ends = placement.robot.end_effectors
     errors = {ee: float(result.hand_error_mm[ends.index(frame)])
               for ee, frame in imitation.frames.items()
               if np.isfinite(result.hand_error_mm[ends.index(frame)])}
+    lowest = None if collision is None else collision.min_distances(smoothed.position)
     return Dispatch(placement, imitation, places, result, smoothed, errors, float(dispatch_hz),
-                    verdict(placement.robot, imitation, result, smoothed, approach.speed_scale),
-                    approach)
+                    verdict(placement.robot, imitation, result, smoothed, approach.speed_scale,
+                            lowest),
+                    approach, lowest)
 
 
 def dispatched_stream(robot: Robot, result: TaskReproduction, gentle: Gentle, rate_hz: float,
@@ -239,9 +278,10 @@ def dispatched_stream(robot: Robot, result: TaskReproduction, gentle: Gentle, ra
 
 
 def verdict(robot: Robot, imitation: Imitation, result: TaskReproduction, smoothed: Smoothed,
-            speed_scale: float = 1.0) -> Verdict:
-    """:func:`.feasibility.judge` of a reproduction and its dispatched stream (no collision
-    check exists yet: clause 4 is given no reasons)."""
+            speed_scale: float = 1.0, lowest: MinDistances | None = None) -> Verdict:
+    """:func:`.feasibility.judge` of a reproduction and its dispatched stream; clause 4 from
+    the smallest distances over the dispatched samples (``lowest``; None: no collision
+    model was asked for, and so none is checked)."""
     ends = robot.end_effectors
     misses = reach_misses(result, imitation)
     reach = reach_reasons({ee: float(misses[ends.index(f)]) for ee, f in imitation.frames.items()},
@@ -251,7 +291,8 @@ def verdict(robot: Robot, imitation: Imitation, result: TaskReproduction, smooth
     stream = Stream(robot.joint_names, smoothed.position, smoothed.velocity,
                     smoothed.acceleration, robot.lower, robot.upper, smoothed.v_max,
                     smoothed.a_max, max_lag(smoothed, imitation.dt / speed_scale))
-    return judge(reach, stream, joint_kinds(robot.model, robot.joint_names))
+    return judge(reach, stream, joint_kinds(robot.model, robot.joint_names),
+                 collision_reasons(lowest))
 
 
 def _number(value: float) -> float | None:
@@ -314,6 +355,9 @@ def dispatch_summary(dispatch: Dispatch, model_path: str, robot: str) -> dict:
         "infeasible_because": list(dispatch.verdict.reasons),
         "hand_error_mm": {ee: round(e, 3) for ee, e in dispatch.hand_error_mm.items()},
         "joint_limit_violation": float(rep.joint_limit_violation),
+        "min_distance_mm": {kind: None if dispatch.min_distance is None
+                            else _number(1000 * getattr(dispatch.min_distance, kind))
+                            for kind in ("self", "environment")},
         "smoothing": {"rate_hz": dispatch.rate_hz,
                       "duration_s": _number(sm.t[-1]),
                       "approach_s": _number(sm.sample_times[sm.approach]),

@@ -18,9 +18,13 @@ one reason, with its number (``reproduction.json``'s ``infeasible_because``):
    ``"joint r_eb at 2.31 rad/s, above its 2.00 rad/s limit"``.
 3. *Clock*: after its approach, the dispatched stream falls behind its controller's
    samples on their clock by at most :data:`MAX_LAG_S`. Reason: ``"the stream lags 28.1 s"``.
-4. *Collisions*: no collision on any dispatched sample. No collision check exists yet, so
-   this clause holds vacuously: the reasons of a check are passed in (``collisions``) and
-   none is passed today.
+4. *Collisions*: no collision on any dispatched sample: the smallest distance between the
+   links, and between a link and the table or an obstacle, over every dispatched sample is
+   >= 0 (:func:`collision_reasons`). It is checked where ``reproduce`` was asked to avoid
+   collisions (``--table``, ``--obstacle``, ``--self-collision``, ``--srdf``), which builds
+   the collision model; without one the clause is not checked, and ``reproduction.json``'s
+   ``min_distance_mm`` is null. Reason: ``"the links reach 12.3 mm into the environment
+   (the table or an obstacle)"``.
 
 A cost map (Figs. 13, 18, 20, 24) has no dispatched stream: its cells are feasible by clauses
 1 and 2 on the controller's steps (:func:`hand_misses` in
@@ -36,6 +40,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ..demonstrations.dataset import TASK_OBJECT
+from ..kinematics.collision import MinDistances
 from .imitation import Imitation, chosen
 
 #: Largest lag [s] of the dispatched stream behind its controller's clock, after the
@@ -177,6 +182,24 @@ def reach_reasons(misses: Mapping[str, float], targets: Mapping[str, str],
     if limit_excess > SLACK:
         out.append(f"the controller's steps past a joint limit by {limit_excess:.3g}")
     return out
+
+
+def collision_reasons(lowest: MinDistances | None) -> tuple[str, ...]:
+    """Clause 4 on the smallest distances over the dispatched samples (None: not checked).
+
+    Parameters
+    ----------
+    lowest : MinDistances or None
+        The smallest self and environment distances [m]
+        (:meth:`~oc_imitation.kinematics.collision.CollisionModel.min_distances`).
+    """
+    if lowest is None:
+        return ()
+    where = {"self": "into each other", "environment": "into the environment (the table or "
+             "an obstacle)"}
+    return tuple(f"the links reach {-1000 * d:.1f} mm {where[kind]}"
+                 for kind, d in (("self", lowest.self), ("environment", lowest.environment))
+                 if d < 0)
 
 
 def judge(reach: Sequence[str], stream: Stream, kinds: Sequence[str],
