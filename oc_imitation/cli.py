@@ -361,6 +361,10 @@ def _reproduce_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--weights", choices=("constant", "time-varying"), help="what the "
                    "controller weighs by: the constant weights of Eq. 5 or the time-varying "
                    "W(t) (default: the model's own, as learnt with learn --weights)")
+    p.add_argument("--orientation", choices=("hold", "free"), help="what an end effector "
+                   "without orientation signals does with its orientation: hold its start "
+                   "orientation, or leave it free (default: free, with a note where at least 6 "
+                   "joints move it; see docs/orientation.md)")
 
 
 def _robot_urdf(text: str) -> Path:
@@ -393,6 +397,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     from .fileio import check_output_dir, remove_stale_temps
     from .imitate.dispatch import (DEVIATION_WARNING, OUTPUTS, dispatch_summary,
                                    reproduce_on_robot, write_dispatch)
+    from .imitate.orientation import could_hold
     from .model import TaskModel
 
     check_output_dir(args.out, OUTPUTS)  # writable, before any work
@@ -401,8 +406,14 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     model = TaskModel.load(args.model)
     dispatch = reproduce_on_robot(model, _robot_urdf(args.robot), frames, objects, start,
                                   args.solver, args.rate_hz, args.max_acceleration,
-                                  args.max_jerk, source=args.model, weights=args.weights)
+                                  args.max_jerk, source=args.model, weights=args.weights,
+                                  orientation=args.orientation)
     summary = dispatch_summary(dispatch, args.model, args.robot)
+    loose = could_hold(dispatch.placement.robot, dispatch.placement.frames, dispatch.orientation)
+    if args.orientation is None and loose:
+        print(f"oc-imitation: note: the orientation of {', '.join(loose)} is free (the model has "
+              "no orientation signals): the tool may swing; --orientation hold keeps its start "
+              "orientation", file=sys.stderr)
     if summary["dropped_signals"]:
         print(f"oc-imitation: {args.robot} cannot imitate {len(summary['dropped_signals'])} "
               f"signal(s), dropped: {', '.join(summary['dropped_signals'])}", file=sys.stderr)

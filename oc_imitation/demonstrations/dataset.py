@@ -33,7 +33,7 @@ class Signal:
     kind : SignalKind
         What the signal is (:func:`~.kinds.kind_of` its name and group), found when the
         signal is made.
-    end_effector, axis, relative_to, object_name : str or None
+    end_effector, axis, relative_to, object_name, component : str or None
         What the name says (:class:`~.kinds.SignalName`).
     """
 
@@ -46,6 +46,7 @@ class Signal:
     axis: str | None = field(init=False, compare=False)
     relative_to: str | None = field(init=False, compare=False)
     object_name: str | None = field(init=False, compare=False)
+    component: str | None = field(init=False, compare=False)
 
     def __post_init__(self) -> None:
         kind, parts = kind_of(self.name, self.group)
@@ -56,7 +57,7 @@ class Signal:
     @property
     def parts(self) -> SignalName:
         """What the name says, as its kind parsed it."""
-        return SignalName(self.end_effector, self.axis, self.relative_to, self.object_name)
+        return SignalName(*(getattr(self, key) for key in SignalName._fields))
 
     def spec(self) -> dict[str, object]:
         """The sensor description (name, group, range, resolution), what makes the signal."""

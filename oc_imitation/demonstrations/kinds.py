@@ -34,6 +34,9 @@ AXES = ("x", "y", "z")
 FRAME_ROWS = len(AXES)
 #: Separates an end effector's name from what its relative signal is relative to.
 REL_TAG = "_rel_"
+#: Follows an end effector's name in its orientation signals (``<ee>_rot_<axis>``) and in
+#: the key of its orientation rows in ``Robot.task_rows``.
+ROT_TAG = "_rot"
 #: ``relative_to`` of a signal relative to the task's single object (``<ee>_rel_<axis>``).
 TASK_OBJECT = "object"
 #: ``relative_to`` of the hand-to-hand signals (``hands_rel_<axis>``: second end effector
@@ -55,12 +58,16 @@ class SignalName(NamedTuple):
         or :data:`HANDS` (the other hand).
     object_name : str or None
         The object whose position an object signal is.
+    component : str or None
+        One of :data:`AXES`: the component of the rotation vector an orientation signal is
+        (not an ``axis``: the signal is no coordinate of a position).
     """
 
     end_effector: str | None = None
     axis: str | None = None
     relative_to: str | None = None
     object_name: str | None = None
+    component: str | None = None
 
 
 class Recording(NamedTuple):
@@ -76,12 +83,16 @@ class Recording(NamedTuple):
         Position of each object [m].
     task_object : str
         The object :data:`TASK_OBJECT` stands for.
+    rotations : mapping of str to array, shape (T, 3)
+        Rotation vector of each end effector in the robot's base frame [rad] (empty where
+        no orientation is recorded).
     """
 
     joints: Mapping[str, np.ndarray]
     frames: Mapping[str, np.ndarray]
     objects: Mapping[str, np.ndarray]
     task_object: str
+    rotations: Mapping[str, np.ndarray] = {}
 
 
 class Body(Protocol):
@@ -298,6 +309,48 @@ class RelativePosition(FramePosition):
         return "r" if parts.relative_to == TASK_OBJECT else f"r {parts.relative_to}"
 
 
+class Orientation(SignalKind):
+    """An end effector's orientation: one component of its rotation vector [rad].
+
+    Group ``orientation``; named ``<ee>_rot_<axis>`` (e.g. ``panda_hand_tcp_rot_x``). The
+    rotation vector r = log3(R) (Pinocchio's ``log3``) of the frame's rotation R in the
+    robot's base frame, |r| <= pi. It sets one of the three orientation rows the robot
+    stacks after the end effectors' positions (``Robot.task_rows`` keys them
+    ``<ee>`` + :data:`ROT_TAG`); it is not a description of the hand's position, so Sec. 3's
+    choice between absolute and relative descriptions leaves it alone.
+    """
+
+    group = "orientation"
+    title = "tool orientation"
+
+    def parse(self, name: str) -> SignalName | None:
+        """``<ee>_rot_<axis>``."""
+        split = _split_axis(name)
+        if split is None or not split[0].endswith(ROT_TAG) or split[0] == ROT_TAG:
+            return None
+        return SignalName(end_effector=split[0][:-len(ROT_TAG)], component=split[1])
+
+    def measure(self, name: str, parts: SignalName, recording: Recording) -> np.ndarray:
+        """Read the frame's rotation vector component."""
+        return recording.rotations[str(parts.end_effector)][:, AXES.index(str(parts.component))]
+
+    def task_row(self, parts: SignalName, rows: Mapping[str, slice]) -> int | None:
+        """Find the end effector's orientation row for the component.
+
+        None: the robot stacks no orientation rows for it.
+        """
+        key = f"{parts.end_effector}{ROT_TAG}"
+        return rows[key].start + AXES.index(str(parts.component)) if key in rows else None
+
+    def default_range(self, name: str, body: Body) -> float | None:
+        """Give the span of a rotation vector's component, 2 pi [rad]."""
+        return 2 * np.pi
+
+    def label(self, name: str, parts: SignalName) -> str:
+        """``R rot x``; a hand not named ``r_``/``l_`` by its name (``tool rot x``)."""
+        return f"{_side(str(parts.end_effector)) or parts.end_effector} rot {parts.component}"
+
+
 class ObjectPosition(SignalKind):
     """An object's position on one axis [m], group ``object``: ``<object>_<axis>``."""
 
@@ -352,7 +405,7 @@ class Unnamed(Other):
 #: The registry, in drawing order; within a group, the first kind whose pattern a name
 #: follows is its kind (``hands_rel_x`` is hand to hand before it is relative to an object).
 KINDS: tuple[SignalKind, ...] = (JointAngle(), FramePosition(), HandToHand(),
-                                 RelativePosition(), ObjectPosition(), Other())
+                                 RelativePosition(), ObjectPosition(), Orientation(), Other())
 #: The groups, in drawing order, with their headings.
 GROUP_TITLES: dict[str, str] = {k.group: k.title for k in KINDS}
 #: The groups a signal may be listed under.

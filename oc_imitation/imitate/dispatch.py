@@ -32,6 +32,7 @@ from ..fileio import atomic_write_text, json_number, output_dir
 from ..smoothing.ruckig_smooth import Smoothed, smooth
 from .imitation import Imitation, chosen, imitate, object_positions
 from .onrobot import Placement, place
+from .orientation import orientation_modes, oriented_robot
 from .reproduction import APPROACH, TaskReproduction, reproduce_at
 from .scene import write_reproduction_scene
 
@@ -58,6 +59,9 @@ class Dispatch(NamedTuple):
         end effector).
     rate_hz : float
         Rate of the dispatched trajectory [Hz].
+    orientation : dict of str to str
+        Each model end effector's orientation: ``signals``, ``hold`` or ``free``
+        (:func:`.orientation.orientation_modes`).
     """
 
     placement: Placement
@@ -67,6 +71,7 @@ class Dispatch(NamedTuple):
     smoothed: Smoothed
     hand_error_mm: dict[str, float]
     rate_hz: float
+    orientation: dict[str, str] = {}
 
 
 def needed_objects(imitation: Imitation) -> dict[str, set[int]]:
@@ -88,7 +93,7 @@ def reproduce_on_robot(model, urdf: str | os.PathLike, frames: Mapping[str, str]
                        dispatch_hz: float = DISPATCH_HZ, a_max: float | None = None,
                        j_max: float | None = None,
                        source: str | os.PathLike | None = None,
-                       weights: str | None = None) -> Dispatch:
+                       weights: str | None = None, orientation: str | None = None) -> Dispatch:
     """Reproduce a fitted model on the robot of ``urdf`` and smooth it for dispatch.
 
     Parameters
@@ -113,6 +118,9 @@ def reproduce_on_robot(model, urdf: str | os.PathLike, frames: Mapping[str, str]
         The model's file, for messages.
     weights : {"constant", "time-varying"}, optional
         What the controller weighs by (default: the model's own ``weights``).
+    orientation : {"hold", "free"}, optional
+        What the end effectors without orientation signals do with their orientation
+        (default ``free``: :func:`.orientation.orientation_modes`).
 
     Raises
     ------
@@ -133,8 +141,12 @@ def reproduce_on_robot(model, urdf: str | os.PathLike, frames: Mapping[str, str]
     rate = model.rate_hz_
     n_samples = max(2, int(round(model.duration_ * rate)) + 1)
     placement = place(model, urdf, frames, start, n_samples, source)
+    modes = orientation_modes(model.signals_, placement.frames, orientation)
+    placement = placement._replace(robot=oriented_robot(placement.robot, placement.frames, modes,
+                                                        placement.start))
     imitation = imitate(model, placement.robot, n_samples, 1.0 / rate, backend,
-                        frames=placement.frames, weights=weights)
+                        frames=placement.frames, weights=weights)._replace(
+        hold=tuple(ee for ee, mode in modes.items() if mode == "hold"))
     places = object_positions(imitation, objects)
     missing = sorted(o for o, axes in needed_objects(imitation).items()
                      if not np.all(np.isfinite(places[o][sorted(axes)])))
@@ -151,7 +163,8 @@ def reproduce_on_robot(model, urdf: str | os.PathLike, frames: Mapping[str, str]
     errors = {ee: float(result.hand_error_mm[ends.index(frame)])
               for ee, frame in imitation.frames.items()
               if np.isfinite(result.hand_error_mm[ends.index(frame)])}
-    return Dispatch(placement, imitation, places, result, smoothed, errors, float(dispatch_hz))
+    return Dispatch(placement, imitation, places, result, smoothed, errors, float(dispatch_hz),
+                    modes)
 
 
 def _number(value: float) -> float | None:
@@ -187,6 +200,7 @@ def dispatch_summary(dispatch: Dispatch, model_path: str, robot: str) -> dict:
         "locked_joints": {j: _number(v) for j, v in p.locked.items()},
         "continuous_joints": {j: [lo, hi] for j, (lo, hi) in p.continuous.items()},
         "joints": list(joints),
+        "orientation": dict(dispatch.orientation),
         "weights": ("constant" if dispatch.imitation.weights_over_time is None
                     else "time-varying"),
         "H": _number(dispatch.result.H), "feasible": bool(dispatch.result.feasible),

@@ -40,9 +40,11 @@ from numpy.typing import ArrayLike
 
 from ..control.reproduce import Desired, TaskWeights
 from ..demonstrations.dataset import TASK_OBJECT, Signal
+from ..demonstrations.kinds import ROT_TAG
 from ..kinematics.robot import Robot
 from ..metric.timevarying import WEIGHT_MODES, description_shares, object_over_time
 from ..preprocessing.transfer import DROP_THRESHOLD
+from .orientation import HOLD_RANGE, HOLD_WEIGHT
 from .posture import conditioned_posture
 
 if TYPE_CHECKING:
@@ -93,6 +95,9 @@ class Imitation(NamedTuple):
         Demonstrations the model was learnt from: the retrieved hand targets, medians over
         them, are known to the tracker's resolution / sqrt(n_demos)
         (:func:`.posture.conditioned_posture`, W(t) only).
+    hold : tuple of str
+        Model end effectors whose orientation rows, seen from their start orientation
+        (``Robot.references``), are held at 0 (:mod:`.orientation`, ``--orientation hold``).
     """
 
     robot: Robot
@@ -109,6 +114,7 @@ class Imitation(NamedTuple):
     weights_over_time: np.ndarray | None = None
     covariance: np.ndarray | None = None
     n_demos: int = 1
+    hold: tuple[str, ...] = ()
 
     @property
     def names(self) -> list[str]:
@@ -176,7 +182,8 @@ def chosen(imitation: Imitation, ee: str) -> str:
     for rep in imitation.reps:
         if rep.hand == ee:
             return rep.chosen
-    absolute = any(s.end_effector == ee and s.relative_to is None for s in imitation.signals)
+    absolute = any(s.end_effector == ee and s.kind.hand_path and s.relative_to is None
+                   for s in imitation.signals)
     return "absolute" if absolute else "relative"
 
 
@@ -220,11 +227,15 @@ class _Controlled(NamedTuple):
         Signal column -> joint index in q (the joint signals this robot has).
     hands : dict of str to dict of (str or None) to dict of int to int
         Model end effector -> description (None: absolute, else what it is relative to) ->
-        row of x -> signal column.
+        row of x -> signal column: the hand paths Sec. 3 chooses between.
+    own : dict of int to int
+        Row of x -> signal column, for the rows no choice is made on (a kind that is not a
+        hand path, e.g. an orientation): the signal sets its row throughout.
     """
 
     joints: dict[int, int]
     hands: dict[str, dict[str | None, dict[int, int]]]
+    own: dict[int, int]
 
 
 def _controlled(imitation: Imitation) -> _Controlled:
@@ -233,14 +244,17 @@ def _controlled(imitation: Imitation) -> _Controlled:
     rows = robot.task_rows(imitation.frames)
     joints: dict[int, int] = {}
     hands: dict[str, dict[str | None, dict[int, int]]] = {}
+    own: dict[int, int] = {}
     for col, sig in enumerate(imitation.signals):
         joint = sig.kind.joint_name(sig.name)
         row = sig.kind.task_row(sig.parts, rows)
         if joint is not None and joint in robot.joint_names:
             joints[col] = robot.joint_index(joint)
+        elif row is not None and not sig.kind.hand_path:
+            own[row] = col
         elif row is not None:
             hands.setdefault(str(sig.end_effector), {}).setdefault(sig.relative_to, {})[row] = col
-    return _Controlled(joints, hands)
+    return _Controlled(joints, hands, own)
 
 
 def _joint_targets(imitation: Imitation, joints: dict[int, int],
@@ -351,10 +365,15 @@ def desired_at(imitation: Imitation,
         W = np.asarray(imitation.weights_over_time)
         weight = np.where(W >= DROP_THRESHOLD, W, 0.0)  # dropped at t: weight 0 at t
         rows = _shared_rows(imitation, controlled, W)
+    rows.update({row: _Blend([col], None) for row, col in controlled.own.items()})
     theta_d, w_theta, rho_theta = _joint_targets(imitation, controlled.joints, weight)
     x_d = np.zeros((imitation.retrieved.shape[0], robot.m))
     w_x = np.zeros(weight.shape[:-1] + (robot.m,))
     rho_x = np.ones(robot.m)
+    task_rows = robot.task_rows(imitation.frames)
+    for ee in imitation.hold:  # rows no signal sets: the start orientation, seen from itself
+        held = task_rows[f"{ee}{ROT_TAG}"]
+        x_d[:, held], w_x[..., held], rho_x[held] = 0.0, HOLD_WEIGHT, HOLD_RANGE
     for row, blend in rows.items():
         for k, col in enumerate(blend.cols):
             target = _hand_target(imitation, col, places)
@@ -388,6 +407,8 @@ def _posture_on_target(imitation: Imitation, controlled: _Controlled, theta_d: n
         for by_row in by_description.values():
             for row, col in by_row.items():
                 resolution[row] = max(resolution[row], signals[col].resolution)
+    for row, col in controlled.own.items():
+        resolution[row] = signals[col].resolution
     described = [int(r) for r in np.flatnonzero(resolution > 0)]
     # the targets are the phases' medians over the demonstrations, each measured to the
     # resolution: known to resolution / sqrt(n_demos) (conditioned_posture's R)

@@ -2,7 +2,14 @@
 
 The controller of Sec. 2.4 needs, at each step, the stacked 3-D positions x of the
 end effectors and the position Jacobian J of Eq. 7 (shape ``(3E, n)``: m x n, see the
-"4 x 3" slip noted in :mod:`oc_imitation.control.lagrange`).
+"4 x 3" slip noted in :mod:`oc_imitation.control.lagrange`). A robot built with
+``orientations`` stacks after them, for each of those frames, its rotation vector
+r = log3(R) in the base frame and the rows dr/dq = Jr^-1(r) R^T J_omega (Pinocchio's
+``Jlog3``, the inverse right Jacobian of SO(3), times the angular rows J_omega of the frame
+Jacobian in world-aligned axes): the orientation rows the ``orientation`` signals set. A
+frame given a reference rotation R_ref stacks r = log3(R_ref^T R) instead, its orientation
+seen from R_ref (0 there), with the rows Jr^-1(r) R^T J_omega: a held orientation is then
+far from the half turn at which a rotation vector flips.
 """
 
 from __future__ import annotations
@@ -19,13 +26,14 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from ..demonstrations.kinds import FRAME_ROWS
+from ..demonstrations.kinds import FRAME_ROWS, ROT_TAG
 from ..exceptions import RobotError
 
 _compute_joint_jacobians = pin.computeJointJacobians
 _update_frame_placement = pin.updateFramePlacement
 _get_frame_jacobian = pin.getFrameJacobian
 _WORLD_ALIGNED = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+_log3, _jlog3 = pin.log3, pin.Jlog3
 
 
 @contextlib.contextmanager
@@ -215,9 +223,17 @@ class Robot:
         Joint position limits [rad or m].
     velocity_limit : array, shape (n,)
         Joint velocity limits [rad/s or m/s].
+    orientations : tuple of str
+        End effectors whose rotation vectors [rad] are stacked after every position, in this
+        order (:meth:`orientation_rows`).
+    references : dict of str to array, shape (3, 3)
+        Orientation frames whose rotation vector is taken from a reference rotation R_ref
+        (log3(R_ref^T R)); the others' from the base frame.
     """
 
-    def __init__(self, model: pin.Model, end_effectors: Sequence[str], source: str | None = None):
+    def __init__(self, model: pin.Model, end_effectors: Sequence[str], source: str | None = None,
+                 orientations: Sequence[str] = (),
+                 references: Mapping[str, np.ndarray] | None = None):
         if model.nq != model.nv:
             odd = [model.names[j] for j in range(1, model.njoints)
                    if model.joints[j].nq != model.joints[j].nv]
@@ -239,7 +255,18 @@ class Robot:
         # the rows of x and J that each end effector fills, for the hot path
         self._frame_rows = [(slice(FRAME_ROWS * k, FRAME_ROWS * (k + 1)), f)
                             for k, f in enumerate(self._frame_ids)]
-        self._m_n = (FRAME_ROWS * len(self._frame_ids), model.nv)
+        self.orientations = tuple(orientations)
+        odd = [f for f in self.orientations if f not in self.end_effectors]
+        if odd:
+            raise RobotError(source, f"orientation frames {odd} are not end effectors")
+        self.references = {f: np.array(R, dtype=float).reshape(3, 3)
+                           for f, R in (references or {}).items()}
+        E = len(self._frame_ids)
+        self._orientation_rows = [
+            (slice(FRAME_ROWS * (E + k), FRAME_ROWS * (E + k + 1)),
+             self._frame_ids[self.end_effectors.index(f)], self.references.get(f, np.eye(3)).T)
+            for k, f in enumerate(self.orientations)]
+        self._m_n = (FRAME_ROWS * (E + len(self.orientations)), model.nv)
         self.joint_names = [model.names[j] for j in range(1, model.njoints)]
         self.lower = np.array(model.lowerPositionLimit, dtype=float)
         self.upper = np.array(model.upperPositionLimit, dtype=float)
@@ -279,17 +306,41 @@ class Robot:
 
     @property
     def m(self) -> int:
-        """Number of task rows: an end effector's position has FRAME_ROWS (x, y, z)."""
-        return FRAME_ROWS * len(self.end_effectors)
+        """Number of task rows: an end effector's position has FRAME_ROWS (x, y, z), and so
+        has the rotation vector of each of :attr:`orientations`."""
+        return self._m_n[0]
 
     def frame_rows(self, frame: str) -> slice:
         """The rows of x and J (:meth:`forward_and_jacobian`) that end effector ``frame`` fills."""
         return self._frame_rows[self.end_effectors.index(frame)][0]
 
+    def orientation_rows(self, frame: str) -> slice:
+        """The rows of x and J that the rotation vector of ``frame`` (one of
+        :attr:`orientations`) fills."""
+        return self._orientation_rows[self.orientations.index(frame)][0]
+
     def task_rows(self, frames: Mapping[str, str]) -> dict[str, slice]:
         """:meth:`frame_rows` of each model end effector, by ``frames`` (model end effector ->
-        the frame that plays it), what :meth:`~.kinds.SignalKind.task_row` takes."""
-        return {ee: self.frame_rows(frame) for ee, frame in frames.items()}
+        the frame that plays it), and :meth:`orientation_rows` keyed ``<ee>`` + ``ROT_TAG``
+        for those of :attr:`orientations`: what :meth:`~.kinds.SignalKind.task_row` takes."""
+        rows = {ee: self.frame_rows(frame) for ee, frame in frames.items()}
+        rows.update({f"{ee}{ROT_TAG}": self.orientation_rows(frame)
+                     for ee, frame in frames.items() if frame in self.orientations})
+        return rows
+
+    def with_orientations(self, frames: Sequence[str],
+                          references: Mapping[str, np.ndarray] | None = None) -> Robot:
+        """The same robot stacking the orientation rows of ``frames`` (end effectors), those
+        in ``references`` (frame -> R_ref, (3, 3)) seen from their reference rotation."""
+        if tuple(frames) == self.orientations and not references and not self.references:
+            return self
+        return Robot(self.model, self.end_effectors, self.source, frames, references)
+
+    def rotation_vectors(self, q: np.ndarray) -> np.ndarray:
+        """Rotation vector log3(R) of every end effector in the base frame, array, shape
+        (E, 3) [rad]."""
+        pin.framesForwardKinematics(self.model, self.data, np.asarray(q, dtype=float))
+        return np.array([_log3(self.data.oMf[f].rotation) for f in self._frame_ids])
 
     def middle(self) -> np.ndarray:
         """The middle of each joint's range (0 where a limit is not finite), array, shape (n,)."""
@@ -300,9 +351,12 @@ class Robot:
         return np.clip(np.zeros(self.n), self.lower, self.upper)
 
     def forward(self, q: np.ndarray) -> np.ndarray:
-        """Stacked end-effector positions x = f(theta) (Eq. 1), array, shape (3E,) [m]."""
+        """Stacked end-effector positions x = f(theta) (Eq. 1) [m], then the rotation vectors of
+        :attr:`orientations` [rad], array, shape (m,)."""
         pin.framesForwardKinematics(self.model, self.data, np.asarray(q, dtype=float))
-        return np.concatenate([self.data.oMf[f].translation for f in self._frame_ids])
+        return np.concatenate([self.data.oMf[f].translation for f in self._frame_ids]
+                              + [_log3(ref_T @ self.data.oMf[f].rotation)
+                                 for _, f, ref_T in self._orientation_rows])
 
     def jacobian(self, q: np.ndarray) -> np.ndarray:
         """Stacked position Jacobian J of Eq. 7 in world-aligned axes, array, shape (3E, n)."""
@@ -324,6 +378,12 @@ class Robot:
             jac = _get_frame_jacobian(model, data, f, _WORLD_ALIGNED)
             # Pinocchio returns the 6 x 1 Jacobian of a one-joint chain as a vector
             J[rows] = jac[:FRAME_ROWS] if jac.ndim == 2 else jac[:FRAME_ROWS, None]
+        for rows, f, ref_T in self._orientation_rows:  # placements updated by the loop above
+            R = data.oMf[f].rotation
+            jac = _get_frame_jacobian(model, data, f, _WORLD_ALIGNED).reshape(6, -1)
+            seen = ref_T @ R
+            x[rows] = _log3(seen)
+            J[rows] = _jlog3(seen) @ R.T @ jac[FRAME_ROWS:]
         return x, J
 
     def forward_and_jacobian_batch(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -343,6 +403,10 @@ class Robot:
         """
         model, data, frames = self.model, self.data, self._frame_ids
         q = np.ascontiguousarray(q, dtype=float)
+        if self.orientations:  # the orientation rows: one configuration at a time
+            pairs = [self.forward_and_jacobian(q_b) for q_b in q]
+            return (np.array([p[0] for p in pairs]).reshape(len(q), self.m),
+                    np.array([p[1] for p in pairs]).reshape(len(q), self.m, self.n))
         xs: list[np.ndarray] = []
         Js: list[np.ndarray] = []
         add_x, add_J = xs.append, Js.append
@@ -376,7 +440,9 @@ class Robot:
             Configuration the locked joints are fixed at [rad or m].
         """
         model = reduced_model(self.model, keep, posture)
-        return self if model is self.model else Robot(model, self.end_effectors, self.source)
+        return (self if model is self.model
+                else Robot(model, self.end_effectors, self.source, self.orientations,
+                           self.references))
 
     def joint_index(self, name: str) -> int:
         """Index in q of the joint ``name``."""

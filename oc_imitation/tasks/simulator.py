@@ -146,14 +146,17 @@ def _displacements(config: TaskConfig, rng: np.random.Generator) -> dict:
 def _record(config: TaskConfig, robot: Robot, t: np.ndarray, theta: np.ndarray,
             objects: dict, rng: np.random.Generator) -> np.ndarray:
     """The recorded columns, in the order of ``config.signals``: encoders exact, hands and
-    (already noisy) ``objects`` as the stereo tracker measures them."""
+    (already noisy) ``objects`` as the stereo tracker measures them, the hands' orientations
+    (rotation vectors in the base frame) exact, as an inertial sensor on the hand would."""
     x = np.array([robot.forward(q) for q in theta])
     noise = config.simulator.tracking_noise
+    rotations = np.array([robot.rotation_vectors(q) for q in theta]).reshape(len(theta), -1, 3)
     recording = Recording(
         joints={name: theta[:, j] for j, name in enumerate(robot.joint_names)},
         frames={ee: x[:, robot.frame_rows(ee)] + rng.normal(0.0, noise, (len(t), FRAME_ROWS))
                 for ee in robot.end_effectors},
-        objects=objects, task_object=config.task_object.name)
+        objects=objects, task_object=config.task_object.name,
+        rotations={ee: rotations[:, k] for k, ee in enumerate(robot.end_effectors)})
     columns = []
     for sig in config.signals:
         try:
@@ -161,7 +164,7 @@ def _record(config: TaskConfig, robot: Robot, t: np.ndarray, theta: np.ndarray,
         except ValueError:
             raise ConfigError(config.source, f"[signals] {sig.group}: cannot simulate "
                               f"{sig.name!r}; name position signals <ee>_<axis>, <ee>_rel_<axis>, "
-                              "<ee>_rel_<object>_<axis>, hands_rel_<axis> or <object>_<axis>"
+                              "<ee>_rel_<object>_<axis>, hands_rel_<axis>, <object>_<axis> or <ee>_rot_<axis>"
                               ) from None
     return np.column_stack(columns)
 
