@@ -14,13 +14,15 @@ The default is ``free``, and ``reproduce`` says so on stderr for every end effec
 at least :data:`HOLD_MIN_JOINTS` joints (one that could hold its orientation). A tool that
 swings through tens of degrees while the hand follows its path is unsafe; but ``hold`` keeps
 the orientation of the start posture, which for a model without joint signals is the middle
-of the joint ranges, an orientation nobody demonstrated: holding it changes every existing
-reproduction, trades hand accuracy for it where the arm is short of joints (HOAP-2's four
-cannot hold an orientation and a position at once) and, on seven-joint arms, makes the
-controller's steps faster than the dispatch limits (the stream then lags). The measurement
-is ``scripts/orientation_default.py``, whose output is ``docs/orientation_default.json``. Hold
-an orientation the demonstrations give by recording it (the ``orientation`` signals), or a
-start posture of your choosing with ``--orientation hold`` and ``--start``.
+of the joint ranges, an orientation nobody demonstrated, and holding it changes every
+existing reproduction (``scripts/orientation_default.py`` measures the shipped tasks' into
+``docs/orientation_default.json``). On the Panda it keeps the fondue's tool within a few
+degrees at no cost to the hand. On HOAP-2 the four-joint arms cannot hold an orientation and
+a position at once: the tool still swings and the hands leave their learnt paths. On Baxter
+the held orientations make the controller's steps faster than the dispatch limits, and the
+stream lags behind its clock. Hold an orientation the demonstrations give by recording it
+(the ``orientation`` signals), or a start posture of your choosing with ``--orientation
+hold`` and ``--start``.
 """
 
 from __future__ import annotations
