@@ -200,6 +200,14 @@ def test_hold_keeps_the_tool_at_its_start_orientation_and_free_does_not(pour, ca
     assert swing["free"] > 2 * 2.0, swing  # so the test tests something
 
 
+def test_inspect_lists_the_orientation_signals(pour, capfd) -> None:
+    root, _ = pour
+    ran = in_process(capfd, "inspect", str(root / "with.npz"))
+    rows = [line.split() for line in ran.stdout.splitlines()]
+    assert {r[0] for r in rows if len(r) > 1 and r[1] == "orientation"} == {
+        f"{TOOL}_rot_{a}" for a in "xyz"}
+
+
 def test_free_is_the_default_and_a_learnt_orientation_is_reproduced(pour, hoap2) -> None:
     """The default of :func:`orientation_modes` is free (docs/orientation.md says why); the
     note names the end effectors that could hold (the Panda's seven joints, not HOAP-2's
