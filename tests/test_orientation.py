@@ -252,3 +252,20 @@ def test_the_simulator_writes_the_orientation_a_task_config_asks_for(tmp_path) -
             pin.framesForwardKinematics(model, data, q)
             R = data.oMf[model.getFrameId(TOOL)].rotation
             assert np.degrees(np.linalg.norm(pin.log3(R.T @ pin.exp3(row[rot])))) < 1e-6
+
+
+def test_the_weights_figure_draws_the_orientation_group(monkeypatch, tmp_path) -> None:
+    """Fig. 12's bars: the orientation signals in a panel of their own, by their labels."""
+    import matplotlib.pyplot as plt
+
+    from oc_imitation.plots import figures
+
+    drawn = []
+    monkeypatch.setattr(figures, "save_figure", lambda fig, path: drawn.append(fig))
+    signals = [Signal("r_hand_x", "hand"), *(Signal(f"r_hand_rot_{a}", "orientation")
+                                             for a in "xyz")]
+    figures.weights_figure("pour", signals, np.ones(4), np.ones(4, bool), 3, tmp_path / "w.png")
+    axes = drawn[0].axes
+    assert [ax.get_title() for ax in axes] == ["hand path (absolute)", "tool orientation"]
+    assert [t.get_text() for t in axes[1].get_xticklabels()] == ["R rot x", "R rot y", "R rot z"]
+    plt.close(drawn[0])
