@@ -100,12 +100,15 @@ def _start(urdf: Path, frame: str, cup: np.ndarray) -> dict[str, float]:
 @pytest.fixture(scope="module")
 def pour(tmp_path_factory):
     """The pour demonstrations, and the models learnt from them with and without the
-    orientation signals (``root/with.npz``, ``root/without.npz``)."""
+    orientation signals (``root/with.npz``, ``root/without.npz``), and with them and the
+    time-varying weights W(t) (``root/with-time-varying.npz``)."""
     root = tmp_path_factory.mktemp("pour")
     demos = pour_demos(erd(PANDA))
     for name, orientation in (("with", True), ("without", False)):
         write_pour(root / name, demos, orientation)
         assert main(["learn", str(root / name), "--out", str(root / f"{name}.npz")]) == 0
+    assert main(["learn", str(root / "with"), "--out", str(root / "with-time-varying.npz"),
+                 "--weights", "time-varying"]) == 0
     return root, demos
 
 
@@ -163,11 +166,14 @@ def _reproduce(capfd, model: Path, urdf: Path, frame: str, out: Path, *extra: st
     return out
 
 
-@pytest.mark.parametrize("urdf, frame", [(PANDA, TOOL), (UR5, "tool0")])
+@pytest.mark.parametrize("urdf, frame, model", [(PANDA, TOOL, "with"), (UR5, "tool0", "with"),
+                                                (PANDA, TOOL, "with-time-varying")])
 def test_a_learnt_pour_keeps_its_tilt_and_its_path_over_the_moved_cup(pour, capfd, tmp_path,
-                                                                     urdf, frame) -> None:
+                                                                     urdf, frame, model) -> None:
+    """Within 3 degrees RMS of the demonstrations' mean rotation, 5 mm RMS of their mean path
+    relative to the cup, after the approach; with the constant weights and with W(t)."""
     root, demos = pour
-    out = _reproduce(capfd, root / "with.npz", erd(urdf), frame, tmp_path / "out")
+    out = _reproduce(capfd, root / f"{model}.npz", erd(urdf), frame, tmp_path / "out")
     summary = json.loads((out / "reproduction.json").read_text())
     assert summary["orientation"] == {TOOL: "signals"}
     t, p, R = _fk(erd(urdf), frame, out)
