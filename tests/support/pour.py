@@ -75,19 +75,37 @@ def panda(urdf: Path) -> Robot:
     return Robot.from_urdf(urdf, [TOOL]).with_orientations([TOOL])
 
 
+def _solve(robot: Robot, target: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, float]:
+    """Damped least squares from ``q`` towards ``target`` (6,): the posture and its error."""
+    for _ in range(300):
+        x, J = robot.forward_and_jacobian(q)
+        e = target - x
+        if np.abs(e).max() < 1e-8:
+            break
+        e *= min(1.0, 0.1 / np.linalg.norm(e))  # short steps: the linearisation holds
+        q = np.clip(q + J.T @ np.linalg.solve(J @ J.T + 1e-4 * np.eye(6), e),
+                    robot.lower, robot.upper)
+    return q, float(np.abs(target - robot.forward(q)).max())
+
+
 def inverse_kinematics(robot: Robot, targets: np.ndarray, q0: np.ndarray) -> np.ndarray:
-    """Joint paths (T, n) reaching ``targets`` (T, 6: position, rotation vector) by damped
-    least squares, each sample warm-started at the previous one."""
+    """Joint paths (T, n) reaching ``targets`` (T, 6: position, rotation vector).
+
+    Each sample starts from the previous one; where that stops at a joint limit short of the
+    target, from the middle of the ranges and then from seeded random postures (a
+    demonstration records the tool's pose, not the joints). A target none reaches is an
+    error.
+    """
+    rng = np.random.default_rng(0)
     q, out = q0.copy(), []
     for target in targets:
-        for _ in range(300):
-            x, J = robot.forward_and_jacobian(q)
-            e = target - x
-            if np.abs(e).max() < 1e-8:
+        starts = [q, robot.middle(), *rng.uniform(robot.lower, robot.upper, (20, robot.n))]
+        for start in starts:
+            q, error = _solve(robot, target, start)
+            if error < 1e-6:
                 break
-            e *= min(1.0, 0.1 / np.linalg.norm(e))  # short steps: the linearisation holds
-            q = np.clip(q + J.T @ np.linalg.solve(J @ J.T + 1e-4 * np.eye(6), e),
-                        robot.lower, robot.upper)
+        else:
+            raise AssertionError(f"no posture reaches the tool pose {target}")
         out.append(q.copy())
     return np.array(out)
 
