@@ -418,6 +418,10 @@ def _reproduce_args(p: argparse.ArgumentParser) -> None:
                    "those within the safety margin at the start)")
     p.add_argument("--srdf", metavar="FILE", help="an SRDF whose disable_collisions pairs are "
                    "not checked (implies --self-collision)")
+    p.add_argument("--orientation", choices=("hold", "free"), help="what an end effector "
+                   "without orientation signals does with its orientation: hold its start "
+                   "orientation, or leave it free (default: free, with a note where at least 6 "
+                   "joints move it; see docs/orientation.md)")
     _robot_output_args(p)
 
 
@@ -507,6 +511,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         reproduce_on_robot,
         write_dispatch,
     )
+    from .imitate.orientation import could_hold
     from .model import TaskModel
 
     check_own_folder(args.out, (*OUTPUTS, *LATER_OUTPUTS))  # replaced whole: nothing else in it
@@ -528,11 +533,16 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     model = TaskModel.load(args.model)
     settings = DispatchSettings(args.solver, args.rate_hz, args.max_acceleration, args.max_jerk,
                                 args.weights, gentle, args.joint_signals, tuple(obstacles),
-                                args.self_collision, args.srdf)
+                                args.self_collision, args.srdf, args.orientation)
     dispatch = reproduce_on_robot(model, urdf, frames, objects, start, settings,
                                   source=args.model)
     summary = {"run_id": _reproduce_run_id(args), **dispatch_summary(dispatch, args.model,
                                                                      args.robot)}
+    loose = could_hold(dispatch.placement.robot, dispatch.placement.frames, dispatch.orientation)
+    if args.orientation is None and loose:
+        print(f"oc-imitation: note: the orientation of {', '.join(loose)} is free (the model has "
+              "no orientation signals): the tool may swing; --orientation hold keeps its start "
+              "orientation", file=sys.stderr)
     if summary["dropped_signals"]:
         print(f"oc-imitation: {args.robot} cannot imitate {len(summary['dropped_signals'])} "
               f"signal(s), dropped: {', '.join(summary['dropped_signals'])}", file=sys.stderr)

@@ -43,6 +43,7 @@ from .feasibility import Stream, Verdict, collision_reasons, judge, reach_reason
 from .gentle import Gentle, demonstrated_peak_speed, gentle_stream, joint_rates
 from .imitation import Imitation, chosen, imitate, object_positions
 from .onrobot import Placement, place, unplaced
+from .orientation import orientation_modes, oriented_robot
 from .reproduction import APPROACH, TaskReproduction, reach_misses, reproduce_at
 from .scene import object_track, write_reproduction_scene
 
@@ -80,6 +81,9 @@ class Dispatch(NamedTuple):
         The smallest self and environment distances over the dispatched samples [m]
         (:meth:`~oc_imitation.kinematics.collision.CollisionModel.min_distances`); None when
         no collision was checked.
+    orientation : dict of str to str
+        Each model end effector's orientation: ``signals``, ``hold`` or ``free``
+        (:func:`.orientation.orientation_modes`).
     """
 
     placement: Placement
@@ -92,6 +96,7 @@ class Dispatch(NamedTuple):
     verdict: Verdict
     approach: Approach
     min_distance: MinDistances | None = None
+    orientation: dict[str, str] = {}
 
 
 class Approach(NamedTuple):
@@ -158,6 +163,9 @@ class DispatchSettings:
         Keep the links out of each other too.
     srdf : str, optional
         An SRDF whose ``disable_collisions`` pairs are not checked (implies self_collision).
+    orientation : {"hold", "free"}, optional
+        What the end effectors without orientation signals do with their orientation
+        (default ``free``: :func:`.orientation.orientation_modes`).
     """
 
     solver: str = "daqp"
@@ -170,6 +178,7 @@ class DispatchSettings:
     obstacles: tuple[Obstacle, ...] = ()
     self_collision: bool = False
     srdf: str | None = None
+    orientation: str | None = None
 
     @property
     def collisions(self) -> bool:
@@ -235,8 +244,12 @@ def reproduce_on_robot(model: TaskModel, urdf: str | os.PathLike,
     rate = model.rate_hz_
     n_samples = max(2, int(round(model.duration_ * rate)) + 1)
     placement = place(model, urdf, frames, start, n_samples, source, settings.joint_signals)
+    modes = orientation_modes(model.signals_, placement.frames, settings.orientation)
+    placement = placement._replace(robot=oriented_robot(placement.robot, placement.frames, modes,
+                                                        placement.start))
     imitation = unplaced(imitate(model, placement.robot, n_samples, 1.0 / rate, settings.solver,
-                                 frames=placement.frames, weights=settings.weights),
+                                 frames=placement.frames, weights=settings.weights)._replace(
+        hold=tuple(ee for ee, mode in modes.items() if mode == "hold")),
                          placement.dropped_signals)
     places = object_positions(imitation, objects)
     missing = sorted(o for o, axes in needed_objects(imitation).items()
@@ -257,7 +270,7 @@ def reproduce_on_robot(model: TaskModel, urdf: str | os.PathLike,
     return Dispatch(placement, imitation, places, result, smoothed, errors, float(dispatch_hz),
                     verdict(placement.robot, imitation, result, smoothed, approach.speed_scale,
                             lowest),
-                    approach, lowest)
+                    approach, lowest, modes)
 
 
 def dispatched_stream(robot: Robot, result: TaskReproduction, gentle: Gentle, rate_hz: float,
@@ -346,6 +359,7 @@ def dispatch_summary(dispatch: Dispatch, model_path: str, robot: str) -> dict:
         "locked_joints": {j: _number(v) for j, v in p.locked.items()},
         "continuous_joints": {j: [lo, hi] for j, (lo, hi) in p.continuous.items()},
         "joints": list(joints),
+        "orientation": dict(dispatch.orientation),
         "weights": ("constant" if dispatch.imitation.weights_over_time is None
                     else "time-varying"),
         "joint_types": {j: {"type": k, "unit": UNITS[k]}
