@@ -155,8 +155,32 @@ def _angle_deg(A: np.ndarray, B: np.ndarray) -> np.ndarray:
     return np.degrees([np.linalg.norm(pin.log3(a.T @ b)) for a, b in zip(A, B, strict=False)])
 
 
+#: The Panda's joint acceleration [rad/s^2] and jerk [rad/s^3] limits as Franka documents them
+#: (joints 1-7): the pour's roll needs more from the wrist than the default limits, which are
+#: the smallest of these for every joint.
+PANDA_LIMITS = {f"panda_joint{k + 1}": (a, j) for k, (a, j) in enumerate(
+    zip((15, 7.5, 10, 12.5, 15, 20, 20), (7500, 3750, 5000, 6250, 7500, 10000, 10000),
+        strict=True))}
+
+
+def _limits_file(urdf: Path, folder: Path) -> list[str]:
+    """``--limits`` with the robot's documented limits (a MoveIt joint_limits.yaml), where the
+    test knows them (the Panda); else the defaults."""
+    if "panda" not in urdf.name:
+        return []
+    lines = ["joint_limits:"]
+    for joint, (a, j) in PANDA_LIMITS.items():
+        lines += [f"  {joint}:", "    has_acceleration_limits: true", f"    max_acceleration: {a}",
+                  "    has_jerk_limits: true", f"    max_jerk: {j}"]
+    path = folder / "joint_limits.yaml"
+    path.write_text("\n".join(lines) + "\n")
+    return ["--limits", str(path)]
+
+
 def _reproduce(capfd, model: Path, urdf: Path, frame: str, out: Path, *extra: str) -> Path:
-    """``oc-imitation reproduce`` with the cup at :data:`CUP`, from the pour's first pose."""
+    """``oc-imitation reproduce`` with the cup at :data:`CUP`, from the pour's first pose, with
+    the robot's own acceleration and jerk limits where the test knows them."""
+    extra = (*extra, *_limits_file(urdf, out.parent))
     start = [f"--start={j}={v!r}" for j, v in _start(urdf, frame, CUP).items()]
     ees = [] if frame == TOOL else ["--end-effector", f"{TOOL}={frame}"]
     ran = in_process(capfd, "reproduce", str(model), "--robot", str(urdf), *ees, "--object",
