@@ -122,16 +122,7 @@ def aligned_phases(Z: list[np.ndarray], reference: int, n_phases: int) -> list[n
     list of array of int, shape (n_k,)
         Non-decreasing phases in [0, n_phases).
     """
-    from dtaidistance import dtw, dtw_ndim
-
-    def warping_path(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        if a.shape[1] == 1:  # dtaidistance's C code takes one column as a 1-D series
-            return np.array(dtw.warping_path(np.ascontiguousarray(a[:, 0], dtype=np.double),
-                                             np.ascontiguousarray(b[:, 0], dtype=np.double),
-                                             use_c=True))
-        return np.array(dtw_ndim.warping_path(np.ascontiguousarray(a, dtype=np.double),
-                                              np.ascontiguousarray(b, dtype=np.double),
-                                              use_c=True))
+    from ..encoding.aligned import warping_path  # dtaidistance only when W(t) is learnt
 
     ref = np.asarray(Z[reference], dtype=float)
     ref_phase = np.arange(len(ref)) * n_phases // len(ref)
