@@ -28,11 +28,12 @@ from .encoding.belongs import (
     offset_spread_ratio,
     offset_threshold,
 )
-from .encoding.hmm import select_by_bic
 from .encoding.recognition import fit_complement, fit_recognizer, log_likelihood
 from .encoding.retrieval import RETRIEVALS, generalised_trajectory, reference_demonstration, viterbi_keypoints
 from .encoding.space import fit_gesture_space, state_means, state_posteriors
 from .exceptions import DemonstrationError
+from .hmm.engine import single_threaded
+from .hmm.full import select_by_bic
 from .metric.timevarying import (
     WEIGHT_MODES,
     kept_over_time,
@@ -45,7 +46,6 @@ from .metric.timevarying import (
 )
 from .metric.weights import ABSOLUTE, descriptions, representations, reproduced_signal_weights, signal_weights
 from .modelfields import load_model, save_model
-from .preprocessing.hmmlearn_compat import single_threaded
 from .preprocessing.noise import noise_variance
 from .preprocessing.timenorm import normalised_time, resample
 from .preprocessing.transfer import DEFAULT_CUTOFF_FRACTION

@@ -24,15 +24,15 @@ import numpy as np
 
 from .demonstrations.dataset import TASK_OBJECT, Signal
 from .demonstrations.names import printable_spec, unprintable
-from .encoding.dwell import DwellChain
-from .encoding.hmm import as_gaussian_hmm
 from .encoding.recognition import Complement, Recognizer, recognition_hmm
 from .encoding.retrieval import KeyPoints
 from .encoding.space import GestureSpace
 from .exceptions import ModelFileError
+from .hmm.dwell import DwellChain
+from .hmm.engine import check_parameters
+from .hmm.full import as_gaussian_hmm
 from .metric.weights import Representation
 from .modelfile import read_model_file, write_model_file
-from .preprocessing.hmmlearn_compat import check_parameters
 
 if TYPE_CHECKING:
     from .model import TaskModel

@@ -15,7 +15,7 @@ import pytest
 from oc_imitation import TaskModel, learn, reproduce
 from oc_imitation.control import Desired, TaskWeights
 from oc_imitation.demonstrations import Demonstration, DemonstrationSet, Signal, save_demo_folder
-from oc_imitation.encoding.hmm import max_supported_states
+from oc_imitation.hmm.full import max_supported_states
 from tests.support.cli import console, in_process
 
 

@@ -1,4 +1,4 @@
-"""Dwell laws and the forward recursion of the recognition HMM (oc_imitation.encoding.dwell).
+"""Dwell laws and the forward recursion of the recognition HMM (oc_imitation.hmm.dwell).
 
 The forward algorithm is checked against brute force over every path on tiny cases and
 against hmmlearn's own forward recursion; the dwell law against the negative binomial it is
@@ -15,7 +15,7 @@ from hmmlearn import _hmmc
 from scipy.special import logsumexp
 from scipy.stats import nbinom
 
-from oc_imitation.encoding.dwell import (
+from oc_imitation.hmm.dwell import (
     DwellChain,
     chain_transitions,
     fit_dwell,

@@ -7,9 +7,9 @@ import pytest
 from hmmlearn.hmm import GaussianHMM
 
 from oc_imitation.demonstrations import DemonstrationSet, load_lasa
-from oc_imitation.encoding.hmm import MIN_COVAR, fit_full_hmm, max_supported_states, select_by_bic
 from oc_imitation.encoding.retrieval import generalised_trajectory, keypoints
 from oc_imitation.encoding.space import VARIANCE_KEPT, fit_gesture_space, state_means, state_posteriors
+from oc_imitation.hmm.full import MIN_COVAR, fit_full_hmm, max_supported_states, select_by_bic
 from oc_imitation.model import TaskModel
 from oc_imitation.preprocessing.scaling import Scaling
 from oc_imitation.preprocessing.timenorm import resampled_stack

@@ -25,8 +25,6 @@ from oc_imitation.encoding.belongs import (
     offset_spread_ratio,
     offset_threshold,
 )
-from oc_imitation.encoding.dwell import DwellChain
-from oc_imitation.encoding.hmm import as_gaussian_hmm
 from oc_imitation.encoding.recognition import (
     Complement,
     Recognizer,
@@ -39,6 +37,8 @@ from oc_imitation.encoding.recognition import (
     velocity_scale,
 )
 from oc_imitation.encoding.space import fit_gesture_space
+from oc_imitation.hmm.dwell import DwellChain
+from oc_imitation.hmm.full import as_gaussian_hmm
 from oc_imitation.model import TaskModel
 
 
@@ -459,7 +459,7 @@ def test_recognize_json(synthetic_models, tmp_path, capsys):
 def test_batched_emission_density_matches_hmmlearn(D):
     from hmmlearn.stats import log_multivariate_normal_density
 
-    from oc_imitation.preprocessing.floor import gaussian_factors, log_gaussian_full
+    from oc_imitation.hmm.floor import gaussian_factors, log_gaussian_full
 
     rng = np.random.default_rng(D)
     X, means = rng.normal(size=(40, D)), rng.normal(size=(4, D))

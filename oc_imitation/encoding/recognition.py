@@ -20,7 +20,7 @@ A gesture is an ordered sequence of phases, so the recognition HMM is the left-r
 Sec. 2.1 (and of speech recognisers' word models), with full covariances
 (:func:`fit_recognizer`): every path starts in the first phase, moves only to the same or
 the next one, and ends in the last
-(:class:`~oc_imitation.preprocessing.variability.LeftRightHMM`), from the uniform time
+(:class:`~oc_imitation.hmm.left_right.LeftRightHMM`), from the uniform time
 segmentation, with the EM budget of the retrieval HMM (:mod:`.hmm`). It has Sec. 2.1's
 phases (up to 20, two samples each in the shortest demonstration) whatever the number of
 signals: each phase's covariance is the posterior mean under an inverse-Wishart prior
@@ -87,12 +87,12 @@ from hmmlearn.hmm import GaussianHMM
 from scipy.signal import savgol_coeffs
 from scipy.special import gammaln
 
-from ..preprocessing.floor import floor_covariances, gaussian_factors, log_gaussian_full
-from ..preprocessing.hmmlearn_compat import quiet_em
+from ..hmm.dwell import DwellChain, fit_dwell, forward_log_likelihood, viterbi_durations
+from ..hmm.engine import quiet_em
+from ..hmm.floor import floor_covariances, gaussian_factors, log_gaussian_full
+from ..hmm.full import MIN_COVAR, N_ITER, as_gaussian_hmm, baum_welch
+from ..hmm.left_right import MAX_STATES, MIN_SAMPLES_PER_STATE, LeftRightHMM, uniform_segmentation
 from ..preprocessing.scaling import Scaling
-from ..preprocessing.variability import MAX_STATES, MIN_SAMPLES_PER_STATE, LeftRightHMM, uniform_segmentation
-from .dwell import DwellChain, fit_dwell, forward_log_likelihood, viterbi_durations
-from .hmm import MIN_COVAR, N_ITER, as_gaussian_hmm, baum_welch
 from .space import GestureSpace, fit_gesture_space
 
 #: Variance the recognition HMM's components keep (None: every resolved direction).
@@ -174,7 +174,7 @@ class Recognizer(NamedTuple):
     space : GestureSpace
         Over ``2 n_signals`` features: the signals, then their velocities.
     dwell : DwellChain
-        How long each phase lasts (:func:`~oc_imitation.encoding.dwell.fit_dwell`).
+        How long each phase lasts (:func:`~oc_imitation.hmm.dwell.fit_dwell`).
     """
 
     hmm: GaussianHMM
@@ -218,7 +218,7 @@ def recognition_hmm(startprob: np.ndarray, transmat: np.ndarray, means: np.ndarr
                     covars: np.ndarray) -> LeftRightHMM:
     """The left-right, full-covariance HMM recognition scores with: every path starts in the
     first state and ends in the last
-    (:class:`~oc_imitation.preprocessing.variability.LeftRightHMM`); parameters as in
+    (:class:`~oc_imitation.hmm.left_right.LeftRightHMM`); parameters as in
     :func:`.hmm.as_gaussian_hmm`."""
     return cast(LeftRightHMM, as_gaussian_hmm(startprob, transmat, means, covars, LeftRightHMM))
 
@@ -307,8 +307,8 @@ def fit_recognizer(demos: list[np.ndarray], ranges: np.ndarray, resolutions: np.
         The velocities get the same, times :func:`velocity_scale`.
     n_states : int
         Most phases: Sec. 2.1's count
-        (:func:`~oc_imitation.preprocessing.variability.left_right_states`), at most one per
-        :data:`~oc_imitation.preprocessing.variability.MIN_SAMPLES_PER_STATE` samples of the
+        (:func:`~oc_imitation.hmm.left_right.left_right_states`), at most one per
+        :data:`~oc_imitation.hmm.left_right.MIN_SAMPLES_PER_STATE` samples of the
         shortest demonstration.
     n_iter : int
         Baum-Welch iterations from the uniform time segmentation.
@@ -429,7 +429,7 @@ def offset_log_density(complement: Complement, X: np.ndarray) -> float:
 
 def phase_log_density(Z: np.ndarray, means: np.ndarray, covars: np.ndarray) -> np.ndarray:
     """log N(z_t; mu_k, Sigma_k) of every sample under every phase, nats
-    (:func:`~oc_imitation.preprocessing.floor.log_gaussian_full`, the covariances' factors
+    (:func:`~oc_imitation.hmm.floor.log_gaussian_full`, the covariances' factors
     cached: every recording a model scores needs the same).
 
     Parameters

@@ -25,7 +25,7 @@ import numpy as np
 from hmmlearn.hmm import GaussianHMM
 from scipy.interpolate import PchipInterpolator
 
-from ..preprocessing.hmmlearn_compat import quiet_em
+from ..hmm.engine import quiet_em
 from ..preprocessing.scaling import Scaling
 from ..preprocessing.timenorm import normalised_time
 from .recognition import per_sample_log_likelihood

@@ -40,7 +40,7 @@ import numpy as np
 from hmmlearn.hmm import GaussianHMM
 from sklearn.decomposition import PCA
 
-from ..preprocessing.hmmlearn_compat import quiet_em
+from ..hmm.engine import quiet_em
 
 #: Fraction of the centred, range-scaled variance the principal components keep.
 VARIANCE_KEPT = 0.95

@@ -5,7 +5,7 @@ demonstration, it blurs out changes [...] These changes could, easily, be determ
 looking at the variability of each state of the HMM separately." This module does that.
 
 **Phases.** The task is cut into as many phases as the left-right HMM of Sec. 2.1 has states
-(:func:`~oc_imitation.preprocessing.variability.left_right_states`, 20), on the reference
+(:func:`~oc_imitation.hmm.left_right.left_right_states`, 20), on the reference
 demonstration (the one the left-right HMM explains best), in equal parts of its time;
 every other demonstration is aligned to the reference by dynamic time warping
 (dtaidistance, on the standardised signals of Sec. 2.1) and each of its samples gets the phase

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from hmmlearn.hmm import GaussianHMM
 
-from oc_imitation.preprocessing.hmmlearn_compat import (
+from oc_imitation.hmm.engine import (
     FlooredGaussianHMM,
     check_hmmlearn_version,
     check_parameters,

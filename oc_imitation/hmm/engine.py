@@ -10,7 +10,7 @@ attributes). What the paper needs beyond it, and the private names it takes:
   covariances ``_covars_`` (:class:`FlooredGaussianHMM`);
 - an emission density of our own (the batched full-covariance Gaussian of
   :func:`~.floor.log_gaussian_full`, and the left-right end-state constraint of
-  :class:`~.variability.LeftRightHMM`): the hook ``_compute_log_likelihood``, exposed to
+  :class:`~.left_right.LeftRightHMM`): the hook ``_compute_log_likelihood``, exposed to
   subclasses as the public :meth:`FlooredGaussianHMM.emission_log_likelihood`;
 - EM and scoring over all sequences at once (learning a gesture is some 70 fits of a few
   hundred samples a sequence, where hmmlearn's per-sequence NumPy calls cost more than its

@@ -4,7 +4,7 @@ hmmlearn applies ``min_covar`` only when it initialises covariances itself; its 
 still shrink a state onto a few identical samples and make it singular (hmmlearn #285, #365).
 :func:`floor_covariances` is the floor re-applied after every M-step, and
 :func:`log_gaussian_full` the emission density, by
-:class:`~.hmmlearn_compat.FlooredGaussianHMM` (the only module touching hmmlearn's hooks).
+:class:`~.engine.FlooredGaussianHMM` (the only module touching hmmlearn's hooks).
 """
 
 from __future__ import annotations

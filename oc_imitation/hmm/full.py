@@ -24,7 +24,7 @@ start probabilities, transition rows, means and covariances, as the paper's HMM 
 one of them free (``params="stmc"``; ``tests/test_encoding.py`` checks the two agree). It
 would over-count a model with fixed or structurally zero parameters, such as the left-right
 HMM of Sec. 2.1 (start fixed in state 0, upper-bidiagonal transitions); that model's K is
-set by the data (:func:`~oc_imitation.preprocessing.variability.left_right_states`), never by
+set by the data (:func:`~oc_imitation.hmm.left_right.left_right_states`), never by
 BIC.
 
 Initialisations: restart 0 cuts every demonstration into K equal time segments (the natural
@@ -35,16 +35,14 @@ transition stays possible (fully connected).
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import NamedTuple, Protocol
 
 import numpy as np
 from hmmlearn.hmm import GaussianHMM
 
-from ..preprocessing.floor import floor_covariances
-from ..preprocessing.hmmlearn_compat import FlooredGaussianHMM, quiet_em
-from ..preprocessing.scaling import Scaling
-from ..preprocessing.variability import uniform_segmentation
-from .space import GestureSpace
+from .engine import FlooredGaussianHMM, quiet_em
+from .floor import floor_covariances
+from .left_right import uniform_segmentation
 
 #: Variance floor in the whitened gesture space (a state never narrower than 1% of a signal's spread).
 MIN_COVAR = 1e-4
@@ -54,6 +52,18 @@ N_ITER = 10
 TOL_PER_SAMPLE = 1e-4
 #: Share of each transition row spread over all states at initialisation (fully connected).
 _CONNECT = 0.05
+
+
+class ModelSpace(Protocol):
+    """The map from signal units into the space an HMM is fitted in (a scaling, a projection)."""
+
+    def apply(self, X: np.ndarray, lengths: list[int]) -> np.ndarray:
+        """Map the concatenated demonstrations ``X``, shape (n_samples, n_signals)."""
+        ...
+
+    def log_jacobian(self) -> float:
+        """Log of the map's Jacobian determinant per sample (BIC in signal units)."""
+        ...
 
 
 class BicSelection(NamedTuple):
@@ -192,7 +202,7 @@ def _finite(hmm: GaussianHMM) -> bool:
                                                  hmm.covars_))
 
 
-def select_by_bic(X: np.ndarray, lengths: list[int], scaling: Scaling | GestureSpace,
+def select_by_bic(X: np.ndarray, lengths: list[int], scaling: ModelSpace,
                   max_states: int = 20, n_restarts: int = 2, random_state: int | None = None,
                   patience: int | None = 3) -> BicSelection:
     """Fit K = 1 .. max_states (capped by the data) and keep the least BIC (Eq. 3).
@@ -202,9 +212,9 @@ def select_by_bic(X: np.ndarray, lengths: list[int], scaling: Scaling | GestureS
     X : array, shape (n_samples, n_signals)
         Concatenated demonstrations of the kept signals, signal units.
     lengths : list of int
-    scaling : Scaling or GestureSpace
-        The map into the space the model works in (``apply(X, lengths)``; the task model
-        uses :class:`~oc_imitation.encoding.space.GestureSpace`).
+    scaling : ModelSpace
+        The map into the space the model works in (the task model uses
+        :class:`~oc_imitation.encoding.space.GestureSpace`).
     max_states, n_restarts : int
     random_state : int, optional
         Seed of the random segment cuts of restarts 1 .. n_restarts - 1.
