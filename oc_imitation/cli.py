@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, TextIO
 
 from .exceptions import DependencyError, InputError, InputWarning, SolverError
+from .metric.schedule import WEIGHT_MODES, WeightMode, weight_mode
 
 if TYPE_CHECKING:
     from .demonstrations.dataset import DemonstrationSet
@@ -80,7 +81,7 @@ def _learn_args(p: argparse.ArgumentParser) -> None:
                    help="most HMM states tried by BIC (default 20)")
     p.add_argument("--seed", type=_seed, default=0, metavar="S",
                    help="random seed, 0 to 2**32 - 1 (default 0)")
-    p.add_argument("--weights", choices=("constant", "time-varying"), default="constant",
+    p.add_argument("--weights", choices=WEIGHT_MODES, default=WeightMode.CONSTANT.value,
                    help="constant (Eq. 5, default): encode the signals whose weight is >= 0.1; "
                    "time-varying: also those that matter in one phase only, and reproduce by W(t)")
     p.add_argument("--no-signals-toml", action="store_true", help="learn a folder without "
@@ -126,7 +127,7 @@ def _cmd_learn(args: argparse.Namespace) -> int:
     from .model import TaskModel  # hmmlearn loads only once the data is known to be good
 
     model = TaskModel(max_states=args.max_states, random_state=args.seed,
-                      weights=args.weights, retrieval=args.retrieval,
+                      weights=weight_mode(args.weights), retrieval=args.retrieval,
                       robot=str(_robot_urdf(args.robot)) if args.robot else None)
     model.fit(demo_set, run_id=_learn_run_id(args))
     model.save(args.out)
@@ -177,7 +178,7 @@ def _table(summary: dict) -> str:
                 f"Student-t lower prediction bound of its held-out values, an outlier clipped; "
                 f"offset, the 0.25 % quantile of its predictive law, wider if the held-out "
                 f"offsets prove it): {held}")
-    over_time = summary["weights_mode"] == "time-varying"
+    over_time = weight_mode(summary["weights_mode"]).over_time
     for r in summary["representations"]:
         to = "" if r["chosen"] == "absolute" or r["object"] == "object" else f" (to {r['object']})"
         rows.append(f"{r['hand']}: " + (f"constant weights would reproduce the {r['chosen']}"
@@ -323,8 +324,13 @@ def _run_args(p: argparse.ArgumentParser) -> None:
     _weights_flag(p)
 
 
+def _weights(args: argparse.Namespace) -> WeightMode | None:
+    """The ``--weights`` flag's mode, None when it is not given."""
+    return None if args.weights is None else weight_mode(args.weights)
+
+
 def _weights_flag(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--weights", choices=("constant", "time-varying"), help="what the controller "
+    p.add_argument("--weights", choices=WEIGHT_MODES, help="what the controller "
                    "weighs by: the constant weights of Eq. 5 (the paper) or the time-varying "
                    "W(t); overrides the config's [reproduction] weights")
 
@@ -333,7 +339,7 @@ def _weights_flag(p: argparse.ArgumentParser) -> None:
 def _cmd_run(args: argparse.Namespace) -> int:
     from .tasks.config import load_task
 
-    config = load_task(args.task, backend=args.solver, weights=args.weights)  # a bad config
+    config = load_task(args.task, backend=args.solver, weights=_weights(args))  # a bad config
     from .tasks.run import run_config  # fails before the heavy imports
 
     out = args.out or str(Path("oc-imitation-out") / Path(args.task).stem)
@@ -405,7 +411,7 @@ def _reproduce_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", default=str(Path("oc-imitation-out") / "reproduce"), metavar="DIR",
                    help="output folder (default ./oc-imitation-out/reproduce)")
     p.add_argument("--json", action="store_true", help="print reproduction.json on stdout")
-    p.add_argument("--weights", choices=("constant", "time-varying"), help="what the "
+    p.add_argument("--weights", choices=WEIGHT_MODES, help="what the "
                    "controller weighs by: the constant weights of Eq. 5 or the time-varying "
                    "W(t) (default: the model's own, as learnt with learn --weights)")
     p.add_argument("--table", type=float, metavar="Z", help="a horizontal table whose top is "
@@ -532,7 +538,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         raise InputError(args.srdf, "SRDF file not found")
     model = TaskModel.load(args.model)
     settings = DispatchSettings(args.solver, args.rate_hz, args.max_acceleration, args.max_jerk,
-                                args.weights, gentle, args.joint_signals, tuple(obstacles),
+                                _weights(args), gentle, args.joint_signals, tuple(obstacles),
                                 args.self_collision, args.srdf, args.orientation)
     dispatch = reproduce_on_robot(model, urdf, frames, objects, start, settings,
                                   source=args.model)

@@ -34,8 +34,8 @@ from .encoding.space import fit_gesture_space, state_means, state_posteriors
 from .exceptions import DemonstrationError
 from .hmm.engine import single_threaded
 from .hmm.full import select_by_bic
+from .metric.schedule import WeightMode, weight_mode
 from .metric.timevarying import (
-    WEIGHT_MODES,
     kept_over_time,
     phase_covariance,
     phase_keypoints,
@@ -144,10 +144,12 @@ class TaskModel(BaseEstimator):
         States (<= 20) and EM iterations (<= 2) of the left-right HMM of Sec. 2.1.
     bic_patience : int or None
         Stop the BIC scan after this many K without improvement (None: try all).
-    weights : {"constant", "time-varying"}
-        What the controller weighs by: the constant w_i of Eq. 5 (the paper, the default) or
-        W(t) (:mod:`oc_imitation.metric.timevarying`). With ``"time-varying"`` a signal is
-        kept (encoded) when it matters in at least one phase; both are always reported.
+    weights : WeightMode or {"constant", "time-varying"}
+        What the controller weighs by (:mod:`oc_imitation.metric.schedule`, its name parsed
+        by :func:`~oc_imitation.metric.schedule.weight_mode`): the constant w_i of Eq. 5 (the
+        paper, the default) or W(t) (:mod:`oc_imitation.metric.timevarying`). With W(t) a
+        signal is kept (encoded) when it matters in at least one phase; both are always
+        reported.
     robot : str or None
         The URDF of the robot the demonstrations were recorded on (its joints named as the
         joint signals), recorded in ``robot_``; None: unknown.
@@ -262,7 +264,7 @@ class TaskModel(BaseEstimator):
                  random_state: int | None = 0,
                  cutoff_fraction: float = DEFAULT_CUTOFF_FRACTION,
                  preprocess_states: int = MAX_STATES, preprocess_iter: int = 2,
-                 bic_patience: int | None = 3, weights: str = "constant",
+                 bic_patience: int | None = 3, weights: str | WeightMode = WeightMode.CONSTANT,
                  robot: str | None = None, retrieval: str = "aligned"):
         self.max_states = max_states
         self.n_restarts = n_restarts
@@ -295,8 +297,7 @@ class TaskModel(BaseEstimator):
         return self
 
     def _fit(self, demo_set: DemonstrationSet) -> TaskModel:
-        if self.weights not in WEIGHT_MODES:
-            raise ValueError(f"weights must be one of {WEIGHT_MODES}, got {self.weights!r}")
+        over_time = self.weight_mode.over_time
         if self.retrieval not in RETRIEVALS:
             raise ValueError(f"retrieval must be one of {RETRIEVALS}, got {self.retrieval!r}")
         _check_set(demo_set)
@@ -320,7 +321,7 @@ class TaskModel(BaseEstimator):
         self.state_weights_, self.state_measured_ = state_weights(
             phases, variability.d, self.signals_, self.cutoff_fraction)
         encoded = (kept_over_time(self.state_weights_, self.state_measured_)
-                   if self.weights == "time-varying" else w.kept)
+                   if over_time else w.kept)
         if not encoded.any():
             raise DemonstrationError(demo_set.source, "every signal varies too much across the "
                                      "demonstrations to be imitated (all weights < 0.1); check "
@@ -368,6 +369,11 @@ class TaskModel(BaseEstimator):
                                         len(all_demos[phases.reference]) / len(phases.samples),
                                         self.kept_).values
         return self
+
+    @property
+    def weight_mode(self) -> WeightMode:
+        """The ``weights`` parameter as a :class:`~oc_imitation.metric.schedule.WeightMode`."""
+        return weight_mode(self.weights)
 
     def _check_fitted(self) -> None:
         check_is_fitted(self, "hmm_", msg="this TaskModel is not fitted yet; call fit(demo_set) "
@@ -437,7 +443,7 @@ class TaskModel(BaseEstimator):
         array, shape (n_samples, n_signals)
         """
         self._check_fitted()
-        over_time = self.weights == "time-varying"
+        over_time = self.weight_mode.over_time
         means = self.phase_means_[:, self.kept_] if over_time else self.state_means_
         keypoints = self.phase_keypoints_ if over_time else self.keypoints_[0]
         out = resample(self.mean_curve_, n_samples)
@@ -525,7 +531,7 @@ class TaskModel(BaseEstimator):
             "held_out_log_likelihood": [float(v) if np.isfinite(v) else None
                                         for v in self.loo_scores_],
             "representations": [r._asdict() for r in self.representations_],
-            "weights_mode": self.weights,
+            "weights_mode": self.weight_mode.value,
             "weights_over_time": {
                 "t": [round(float(t), 6) for t in normalised_time(WEIGHTS_OVER_TIME_POINTS)],
                 "weights": {s.name: [round(float(v), 6) for v in W[:, i]]

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from oc_imitation.imitate import desired_at
+from oc_imitation.metric.schedule import WeightMode
 from oc_imitation.metric.timevarying import description_shares
 from oc_imitation.model import TaskModel
 from oc_imitation.tasks.config import load_task
@@ -94,7 +95,7 @@ def test_constant_weights_with_two_objects_reproduce_the_chosen_object_only(lear
     """The constant choice relative to one pad: the desired path is that pad's, the other
     pad's signals (weight 0) do not overwrite it, wherever they come in the config."""
     config, model = learnt
-    im = task_imitation(config, model, weights="constant")
+    im = task_imitation(config, model, weights=WeightMode.CONSTANT)
     rep = im.reps[0]._replace(chosen="relative", object="pick")
     im = im._replace(reps=[rep], control_weight=np.where(
         [n.startswith("r_hand_rel_place") for n in im.names], 0.0, 1.0))

@@ -38,6 +38,7 @@ from ..fileio import atomic_write_text, json_number, staged_output
 from ..kinematics import Robot
 from ..kinematics.collision import CollisionModel, MinDistances, Obstacle, collision_model
 from ..kinematics.limits_file import UNITS, joint_kinds
+from ..metric.schedule import WeightMode
 from ..smoothing.ruckig_smooth import Smoothed, Timing
 from .feasibility import Stream, Verdict, collision_reasons, judge, reach_reasons, target_name
 from .gentle import Gentle, demonstrated_peak_speed, gentle_stream, joint_rates
@@ -149,7 +150,7 @@ class DispatchSettings:
     a_max, j_max : float, optional
         Acceleration [rad/s^2] and jerk [rad/s^3] limits of every joint (defaults in the
         module docstring).
-    weights : {"constant", "time-varying"}, optional
+    weights : WeightMode, optional
         What the controller weighs by (default: the model's own ``weights``).
     gentle : Gentle, optional
         Approach speed, speed scale and limits file (:mod:`.gentle`); ``a_max`` and
@@ -172,7 +173,7 @@ class DispatchSettings:
     dispatch_hz: float = DISPATCH_HZ
     a_max: float | None = None
     j_max: float | None = None
-    weights: str | None = None
+    weights: WeightMode | None = None
     gentle: Gentle | None = None
     joint_signals: str = "keep"
     obstacles: tuple[Obstacle, ...] = ()
@@ -360,8 +361,7 @@ def dispatch_summary(dispatch: Dispatch, model_path: str, robot: str) -> dict:
         "continuous_joints": {j: [lo, hi] for j, (lo, hi) in p.continuous.items()},
         "joints": list(joints),
         "orientation": dict(dispatch.orientation),
-        "weights": ("constant" if dispatch.imitation.weights_over_time is None
-                    else "time-varying"),
+        "weights": dispatch.imitation.weight_mode.value,
         "joint_types": {j: {"type": k, "unit": UNITS[k]}
                         for j, k in zip(joints, joint_kinds(p.robot.model, joints))},
         "start": per_joint(p.start),

@@ -42,7 +42,8 @@ from ..control.reproduce import Desired, TaskWeights
 from ..demonstrations.dataset import TASK_OBJECT, Signal
 from ..demonstrations.kinds import ROT_TAG
 from ..kinematics.robot import Robot
-from ..metric.timevarying import WEIGHT_MODES, description_shares, object_over_time
+from ..metric.schedule import WeightMode
+from ..metric.timevarying import description_shares, object_over_time
 from ..preprocessing.transfer import DROP_THRESHOLD
 from .orientation import HOLD_RANGE, HOLD_WEIGHT
 from .posture import conditioned_posture
@@ -117,6 +118,11 @@ class Imitation(NamedTuple):
     hold: tuple[str, ...] = ()
 
     @property
+    def weight_mode(self) -> WeightMode:
+        """What the controller weighs by: W(t) when ``weights_over_time`` is given."""
+        return WeightMode.CONSTANT if self.weights_over_time is None else WeightMode.OVER_TIME
+
+    @property
     def names(self) -> list[str]:
         """Signal names, in the model's column order."""
         return [s.name for s in self.signals]
@@ -130,7 +136,7 @@ class Imitation(NamedTuple):
 def imitate(model: TaskModel, robot: Robot, n_samples: int, dt: float, backend: str = "daqp",
             frames: Mapping[str, str] | None = None,
             objects: Mapping[str, object] | None = None,
-            weights: str | None = None) -> Imitation:
+            weights: WeightMode | None = None) -> Imitation:
     """Bundle a fitted :class:`~oc_imitation.model.TaskModel` with a robot for reproduction.
 
     Parameters
@@ -151,12 +157,11 @@ def imitate(model: TaskModel, robot: Robot, n_samples: int, dt: float, backend: 
     objects : mapping of str to array-like (3,), optional
         Where the objects were in the demonstrations [m], the task's object first; by
         default the model's ``objects_``.
-    weights : {"constant", "time-varying"}, optional
-        What the controller weighs by; by default the model's own ``weights``.
+    weights : WeightMode, optional
+        What the controller weighs by; by default the model's own
+        (:attr:`~oc_imitation.model.TaskModel.weight_mode`).
     """
-    mode = model.weights if weights is None else weights
-    if mode not in WEIGHT_MODES:
-        raise ValueError(f"weights must be one of {WEIGHT_MODES}, got {mode!r}")
+    over_time = (model.weight_mode if weights is None else weights).over_time
     frames = {f: f for f in robot.end_effectors} if frames is None else dict(frames)
     missing = [f for f in frames.values() if f not in robot.end_effectors]
     if missing:
@@ -170,9 +175,8 @@ def imitate(model: TaskModel, robot: Robot, n_samples: int, dt: float, backend: 
                      np.asarray(model.retrieve_object_motion(n_samples), dtype=float),
                      {name: np.asarray(p, dtype=float).reshape(3) for name, p in objects.items()},
                      float(dt), backend,
-                     model.retrieve_weights(n_samples) * model.kept_
-                     if mode == "time-varying" else None,
-                     model.retrieve_covariance(n_samples) if mode == "time-varying" else None,
+                     model.retrieve_weights(n_samples) * model.kept_ if over_time else None,
+                     model.retrieve_covariance(n_samples) if over_time else None,
                      len(model.loo_scores_))
 
 

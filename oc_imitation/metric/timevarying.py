@@ -63,9 +63,6 @@ if TYPE_CHECKING:  # the core layer and task configs import this module without 
     from ..encoding.retrieval import KeyPoints
     from ..preprocessing.variability import Variability
 
-#: What the controller weighs by: the constant w_i of Eq. 5 (the paper) or W(t).
-WEIGHT_MODES = ("constant", "time-varying")
-
 #: A phase needs this many demonstrations visiting it ...
 MIN_STATE_DEMOS = 2
 #: ... and this many samples in all to measure its spread.

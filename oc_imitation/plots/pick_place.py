@@ -15,6 +15,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ..metric.schedule import WeightMode
 from .figures import plt, save_figure
 
 #: Placements drawn on the left panel.
@@ -27,8 +28,8 @@ class PadTrial(NamedTuple):
 
     Attributes
     ----------
-    weights : str
-        ``"time-varying"`` (W(t)) or ``"constant"`` (Eq. 5).
+    weights : WeightMode
+        W(t) or the constant weights of Eq. 5.
     places : dict of str to array, shape (3,)
         Where each pad was put [m].
     x : array, shape (N, m)
@@ -41,7 +42,7 @@ class PadTrial(NamedTuple):
         Whether the reproduction has a solution (drawn as a cross when not).
     """
 
-    weights: str
+    weights: WeightMode
     places: dict[str, np.ndarray]
     x: np.ndarray
     grasp: int
@@ -74,7 +75,7 @@ def pick_place_figure(task: str, placements: Sequence[PadTrial], ee_row: str,
         k = places.index(str(run.places))
         if k >= SHOWN:
             continue
-        solid = run.weights == "time-varying"
+        solid = run.weights.over_time
         # the constant weights' paths in grey: with the absolute description chosen they
         # are one and the same path wherever the pads are
         c = _COLOURS[k % len(_COLOURS)] if solid else "0.4"
@@ -106,9 +107,9 @@ def pick_place_figure(task: str, placements: Sequence[PadTrial], ee_row: str,
             values = np.array(errors)
             jitter = np.linspace(-0.2, 0.2, len(values))
             ax_e.scatter(pos + jitter[feasible], values[feasible], color=f"C{m}", s=18,
-                         label=mode if j == 0 else None)
+                         label=mode.value if j == 0 else None)
             ax_e.scatter(pos + jitter[~feasible], values[~feasible], color=f"C{m}", s=18,
-                         marker="x", label=f"{mode}, infeasible" if j == 0 and (~feasible).any() else None)
+                         marker="x", label=f"{mode.value}, infeasible" if j == 0 and (~feasible).any() else None)
             ax_e.hlines(np.median(values), pos - 0.3, pos + 0.3, color=f"C{m}", lw=2)
     ax_e.axhline(10.0, color="gray", ls=":", lw=1, label="10 mm")
     ax_e.set_xticks([0.5 * (len(modes) - 1), len(modes) + 1 + 0.5 * (len(modes) - 1)],

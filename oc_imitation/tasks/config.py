@@ -42,7 +42,7 @@ from ..demonstrations.kinds import Unnamed
 from ..exceptions import ConfigError, RobotError
 from ..fileio import read_toml
 from ..kinematics.robot import Robot
-from ..metric.timevarying import WEIGHT_MODES
+from ..metric.schedule import WEIGHT_MODES, WeightMode, weight_mode
 from ..resources import problems_dir, robot_names, robot_path, task_names
 from ..sweeps.cost_map import ENGINES, GridSpec
 from .gestures import GESTURES, Gesture, JointBox, Joints, Rule, Xyz
@@ -102,12 +102,12 @@ class ReproductionSpec(NamedTuple):
     """How the learnt task is reproduced: solver ``backend``, samples per reproduction and the
     four object ``positions`` (4 x 3) [m] of the trajectory figure, or None (``"auto"``, the
     default): picked from the cost map by :func:`.positions.pick_positions`; what the
-    controller ``weights`` by: ``"constant"`` (Eq. 5, the paper, the default) or
-    ``"time-varying"`` (W(t), :mod:`oc_imitation.metric.timevarying`)."""
+    controller ``weights`` by: the constant weights of Eq. 5 (the paper, the default) or
+    W(t) (:mod:`oc_imitation.metric.schedule`)."""
     backend: str
     n_samples: int
     positions: tuple[tuple[float, float, float], ...] | None
-    weights: str = "constant"
+    weights: WeightMode = WeightMode.CONSTANT
 
 
 class TaskConfig(NamedTuple):
@@ -433,12 +433,16 @@ def _simulator(r: _Reader, joints: list[str]) -> SimulatorSpec:
     return sim
 
 
-def _reproduction(r: _Reader, backend: str | None, weights: str | None = None) -> ReproductionSpec:
+def _reproduction(r: _Reader, backend: str | None,
+                  weights: str | WeightMode | None = None) -> ReproductionSpec:
     t, w = r.table("reproduction"), "[reproduction]"
-    mode = weights if weights is not None else r.get(t, "weights", str, "constant", where=w)
-    if mode not in WEIGHT_MODES:
+    name = weights if weights is not None else r.get(t, "weights", str, WeightMode.CONSTANT,
+                                                     where=w)
+    try:
+        mode = weight_mode(name)
+    except ValueError:
         raise r.fail(f"{w} weights" if weights is None else "--weights",
-                     f"unknown weights {mode!r}; choose one of {', '.join(WEIGHT_MODES)}")
+                     f"unknown weights {name!r}; choose one of {', '.join(WEIGHT_MODES)}") from None
     name = backend if backend is not None else r.get(t, "backend", str, "closed-form", where=w)
     if not backend_installed(name):  # imports that backend only; the message lists them all
         what = "unknown backend" if name not in backend_names() else "not installed here: backend"
@@ -480,7 +484,8 @@ def _grid(r: _Reader) -> GridSpec:
 
 
 def load_task(name_or_path: str | os.PathLike, backend: str | None = None,
-              overrides: dict | None = None, weights: str | None = None) -> TaskConfig:
+              overrides: dict | None = None, weights: str | WeightMode | None = None
+              ) -> TaskConfig:
     """Read and validate a task config.
 
     Parameters
@@ -492,8 +497,9 @@ def load_task(name_or_path: str | os.PathLike, backend: str | None = None,
     overrides : dict, optional
         Nested tables merged over the file's before validation (e.g. a smaller grid for tests:
         ``{"grid": {"n": [7, 7]}}``).
-    weights : {"constant", "time-varying"}, optional
-        Overrides ``[reproduction] weights`` (the ``--weights`` flag).
+    weights : WeightMode or {"constant", "time-varying"}, optional
+        Overrides ``[reproduction] weights`` (the ``--weights`` flag), parsed by
+        :func:`~oc_imitation.metric.schedule.weight_mode`.
 
     Raises
     ------

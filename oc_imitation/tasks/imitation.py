@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING, NamedTuple
 from ..demonstrations.dataset import DemonstrationSet
 from ..imitate import Imitation, imitate
 from ..kinematics.robot import Robot
+from ..metric.schedule import WeightMode
 from .config import TaskConfig
 from .simulator import simulate, simulate_to_folder
 
@@ -51,7 +52,7 @@ class Learnt(NamedTuple):
 
 
 def task_imitation(config: TaskConfig, model: TaskModel, backend: str | None = None,
-                   robot: Robot | None = None, weights: str | None = None) -> Imitation:
+                   robot: Robot | None = None, weights: WeightMode | None = None) -> Imitation:
     """Bundle a fitted :class:`~oc_imitation.model.TaskModel` with the task's robot.
 
     Parameters
@@ -63,7 +64,7 @@ def task_imitation(config: TaskConfig, model: TaskModel, backend: str | None = N
         Solver backend overriding ``[reproduction] backend``.
     robot : Robot, optional
         The task's robot (default: ``config.robot()``).
-    weights : {"constant", "time-varying"}, optional
+    weights : WeightMode, optional
         What the controller weighs by, overriding ``[reproduction] weights``.
     """
     return imitate(model, config.robot() if robot is None else robot,

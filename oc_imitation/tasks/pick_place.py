@@ -25,6 +25,7 @@ from ..exceptions import ConfigError
 from ..imitate import Imitation, reproduce_at
 from ..kinematics.reach import reach_gap
 from ..kinematics.robot import Robot
+from ..metric.schedule import WeightMode
 from ..plots.pick_place import PadTrial, pick_place_figure
 from .config import TaskConfig
 from .gestures import PickPlace
@@ -113,7 +114,7 @@ def compare_weights(config: TaskConfig, models: dict, backend: str | None = None
             release_mm = 1e3 * float(np.linalg.norm(hand[release] - places[place] - offset))
             entries.append({
                 "objects": {k: [round(float(a), 6) for a in v] for k, v in places.items()},
-                "weights": mode,
+                "weights": mode.value,
                 "grasp_error_mm": round(grasp_mm, 3), "release_error_mm": round(release_mm, 3),
                 "feasible": result.feasible, "H": round(float(rep.H), 6),
                 "joint_limit_violation": float(rep.joint_limit_violation)})
@@ -160,11 +161,11 @@ def write_comparison(config: TaskConfig, demo_set: Any, model: Any, path: Any,
     """
     from ..model import TaskModel
 
-    other = "constant" if model.weights == "time-varying" else "time-varying"
-    models = {model.weights: model,
+    other = WeightMode.CONSTANT if model.weight_mode.over_time else WeightMode.OVER_TIME
+    models = {model.weight_mode: model,
               other: TaskModel(max_states=model.max_states, random_state=model.random_state,
                                weights=other).fit(demo_set)}
-    models = {m: models[m] for m in ("time-varying", "constant")}
+    models = {m: models[m] for m in (WeightMode.OVER_TIME, WeightMode.CONSTANT)}
     entries, runs = compare_weights(config, models, backend)
     pick_place_figure(config.name, runs, config.end_effectors[0],
                       [o.name for o in config.objects[:2]], path)

@@ -24,6 +24,7 @@ from pathlib import Path
 
 from ..exceptions import BackendError, ConfigError, InputError
 from ..fileio import atomic_write_text, check_output_dir, check_own_folder, remove_stale_temps, staged_output
+from ..metric.schedule import WeightMode
 from ..provenance import run_id
 from ..sweeps.cost_map import ENGINES
 from . import steps
@@ -153,7 +154,7 @@ class RunOptions:
         Cost-map sweep engine overriding ``[grid] sweep`` (``--sweep``).
     scheduler : str, optional
         Dask scheduler address overriding ``[grid] scheduler`` (``--scheduler``).
-    weights : {"constant", "time-varying"}, optional
+    weights : WeightMode, optional
         What the controller weighs by, overriding ``[reproduction] weights`` (``--weights``).
     force : bool
         Run even when the estimated time exceeds :data:`.budget.MAX_SECONDS` (``--force``).
@@ -162,7 +163,7 @@ class RunOptions:
     backend: str | None = None
     sweep: str | None = None
     scheduler: str | None = None
-    weights: str | None = None
+    weights: WeightMode | None = None
     force: bool = False
 
 

@@ -203,7 +203,7 @@ class Summary(NamedTuple):
             "n_states": int(model.n_states_),
             "n_demos": len(demos.demos),
             "representation": {r.hand: r.chosen for r in imitation.reps},
-            "weights": config.reproduction.weights,
+            "weights": config.reproduction.weights.value,
             "backend": config.reproduction.backend,
             "reproductions": [_reproduction_json(p, r, imitation)
                               for p, r in zip(*self.reproductions)],
