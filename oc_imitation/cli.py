@@ -137,8 +137,10 @@ def _cmd_learn(args: argparse.Namespace) -> int:
 
 
 def _guessed_signals(args: argparse.Namespace, demo_set: DemonstrationSet) -> None:
-    """A demo folder without ``signals.toml`` is an error, unless ``--no-signals-toml``: then
-    every guess (the rate, each signal's group, range and resolution) is printed on stderr."""
+    """Refuse a demo folder without ``signals.toml``, unless ``--no-signals-toml``.
+
+    With it, every guess (the rate, each signal's group, range and resolution) is printed on stderr.
+    """
     from .demonstrations.io import SIGNALS_FILE
     from .exceptions import DemonstrationError
 
@@ -325,7 +327,7 @@ def _run_args(p: argparse.ArgumentParser) -> None:
 
 
 def _weights(args: argparse.Namespace) -> WeightMode | None:
-    """The ``--weights`` flag's mode, None when it is not given."""
+    """Return the ``--weights`` flag's mode, None when it is not given."""
     return None if args.weights is None else weight_mode(args.weights)
 
 
@@ -353,8 +355,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 def _pairs(values: list[str] | None, flag: str, parse: Callable[[str], object],
            once: bool = False) -> dict:
-    """``NAME=VALUE`` flags as a dict; a malformed one (or, with ``once``, a repeated NAME) is
-    an InputError naming the flag; otherwise the last of a repeated NAME holds."""
+    """``NAME=VALUE`` flags as a dict.
+
+    A malformed one (or, with ``once``, a repeated NAME) is an InputError naming the flag;
+    otherwise the last of a repeated NAME holds.
+    """
     out: dict = {}
     for item in values or []:
         name, sep, value = item.partition("=")
@@ -698,14 +703,15 @@ def _simulate_folder(folder: str, as_json: bool, seconds_after: float, free: tup
 
 
 def _settings(args: argparse.Namespace, *aside: str) -> dict[str, object]:
-    """Every setting of a command as its run id reads them: all its arguments but how it
-    prints and those named ``aside``."""
+    """Every setting of a command as its run id reads them.
+
+    All its arguments but how it prints and those named ``aside``.
+    """
     return {k: v for k, v in sorted(vars(args).items()) if k not in ("handler", "json", *aside)}
 
 
 def _reproduce_run_id(args: argparse.Namespace) -> str:
-    """``reproduce``'s run id (:mod:`.provenance`): the model's and the URDF's bytes and
-    every setting."""
+    """``reproduce``'s run id (:mod:`.provenance`): the model's and the URDF's bytes and every setting."""
     from .provenance import file_digest, run_id
 
     return run_id("reproduce", file_digest(args.model), file_digest(_robot_urdf(args.robot)),
@@ -713,9 +719,12 @@ def _reproduce_run_id(args: argparse.Namespace) -> str:
 
 
 def _learn_run_id(args: argparse.Namespace) -> str:
-    """``learn``'s run id (:mod:`.provenance`): the names and bytes of the demo folder's files
-    it reads, the URDF's bytes (``--robot``) and every other setting; not where the folder is
-    nor where the model goes, so the same data learnt anywhere gives the same model bytes."""
+    """``learn``'s run id (:mod:`.provenance`).
+
+    The names and bytes of the demo folder's files it reads, the URDF's bytes (``--robot``) and
+    every other setting; not where the folder is nor where the model goes, so the same data learnt
+    anywhere gives the same model bytes.
+    """
     from .demonstrations.io import input_files
     from .provenance import file_digest, run_id
 

@@ -34,6 +34,7 @@ class InputError(OcImitationError, ValueError):
         super().__init__(self.__str__())
 
     def __str__(self) -> str:
+        """Return ``path[:line]: message``, the one line the command line prints."""
         where = self.path if self.path is not None else "input"
         if self.line is not None:
             where = f"{where}:{self.line}"
@@ -61,20 +62,27 @@ class BackendError(InputError):
 
 
 class StepDataError(InputError):
-    """The data of a control step are unusable: mismatched shapes, NaN or inf, a negative
-    weight, or bounds that leave no step (``lower > upper``). ``path`` names the argument."""
+    """The data of a control step are unusable.
+
+    Mismatched shapes, NaN or inf, a negative weight, or bounds that leave no step (``lower >
+    upper``). ``path`` names the argument.
+    """
 
 
 class InputWarning(UserWarning):
-    """Something in the input was skipped or set aside, and the command went on: a
-    non-regular or unreadable demo file, an outlying value. The command line prints each as
-    one ``oc-imitation: warning: ...`` line on stderr."""
+    """Something in the input was skipped or set aside, and the command went on.
+
+    A non-regular or unreadable demo file, an outlying value. The command line prints each as one
+    ``oc-imitation: warning: ...`` line on stderr.
+    """
 
 
 class DependencyError(OcImitationError, ImportError):
-    """An installed library is outside the versions oc-imitation supports (e.g. hmmlearn,
-    whose private hooks it extends). The command line prints it as one line, exit 1: the
-    environment is at fault, not the input."""
+    """An installed library is outside the versions oc-imitation supports.
+
+    E.g. hmmlearn, whose private hooks it extends. The command line prints it as one line,
+    exit 1: the environment is at fault, not the input.
+    """
 
 
 class SolverError(OcImitationError, RuntimeError):

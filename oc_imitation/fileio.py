@@ -1,5 +1,6 @@
-"""Atomic output files and folders (a failed or killed command never leaves a partial output
-behind), and TOML input.
+"""Atomic output files and folders, and TOML input.
+
+A failed or killed command never leaves a partial output behind.
 
 Every output of oc-imitation (model files, demo folders, figures, reports) is written to a
 temporary file in the destination's own folder and moved into place with :func:`os.replace`,
@@ -58,7 +59,7 @@ def read_toml(path: str | os.PathLike, error: type[InputError] = InputError) -> 
 
 
 def read_small_text(path: str | os.PathLike, max_bytes: int, what: str) -> str:
-    """The UTF-8 text of a file the user named, refused unread beyond ``max_bytes``.
+    """Read the UTF-8 text of a file the user named, refusing it unread beyond ``max_bytes``.
 
     Raises
     ------
@@ -86,8 +87,10 @@ def _lock(fd: int) -> None:
 
 
 def _probe_writable(folder: Path, shown: Path) -> None:
-    """Create and remove a temporary file in ``folder``: the only test of writability that
-    holds for root, read-only mounts and ACLs alike."""
+    """Create and remove a temporary file in ``folder``.
+
+    The only test of writability that holds for root, read-only mounts and ACLs alike.
+    """
     try:
         fd, tmp = tempfile.mkstemp(prefix=".probe.", suffix=TEMP_MARK, dir=folder)
     except OSError as exc:
@@ -153,9 +156,10 @@ def output_dir(path: str | os.PathLike) -> Path:
 
 
 def check_output_dir(path: str | os.PathLike, names: Sequence[str] = ()) -> Path:
-    """Check, creating nothing, that the output folder ``path`` and its files ``names`` can be
-    written: the folder (or its nearest existing parent, where it will be created) is a
-    writable folder, and no name is taken by a folder, a device or a FIFO.
+    """Check, creating nothing, that the output folder ``path`` and its files ``names`` can be written.
+
+    The folder (or its nearest existing parent, where it will be created) is a writable folder,
+    and no name is taken by a folder, a device or a FIFO.
 
     Raises
     ------
@@ -222,8 +226,11 @@ def remove_stale_temps(folder: str | os.PathLike, name: str | None = None) -> li
 
 
 def _mode_for(final: Path) -> int:
-    """Permissions of the output: an existing file's own (a 0600 file stays 0600), otherwise
-    the usual ones (0666 less the umask)."""
+    """Permissions of the output.
+
+    An existing file's own (a 0600 file stays 0600), otherwise the usual ones (0666 less the
+    umask).
+    """
     with contextlib.suppress(OSError):
         return stat.S_IMODE(os.stat(final).st_mode)
     return 0o666 & ~_umask()
@@ -323,8 +330,10 @@ ENDING_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 @contextlib.contextmanager
 def _signals_held() -> Iterator[None]:
-    """Hold :data:`ENDING_SIGNALS` until the block has run (then they are delivered), so that
-    a swap is never cut in two; a no-op where signals cannot be masked."""
+    """Hold :data:`ENDING_SIGNALS` until the block has run, then deliver them.
+
+    A swap is then never cut in two; a no-op where signals cannot be masked.
+    """
     mask = getattr(signal, "pthread_sigmask", None)
     if mask is None:  # pragma: no cover - Windows
         yield
@@ -337,8 +346,10 @@ def _signals_held() -> Iterator[None]:
 
 
 def _swap_in(staging: Path, final: Path, parent: Path) -> None:
-    """Move the folder ``staging`` onto ``final``, the earlier ``final`` moved aside first
-    (rename(2) may replace an empty folder only) and removed."""
+    """Move the folder ``staging`` onto ``final``, the earlier ``final`` moved aside and removed.
+
+    It is moved aside first because rename(2) may replace an empty folder only.
+    """
     if final.exists():
         old = tempfile.mkdtemp(prefix=f".{final.name}.", suffix=TEMP_MARK, dir=parent)
         os.rename(final, old)
@@ -349,9 +360,9 @@ def _swap_in(staging: Path, final: Path, parent: Path) -> None:
 
 
 def check_own_folder(path: str | os.PathLike, names: Sequence[str]) -> None:
-    """Refuse an existing output folder that holds anything but the outputs ``names`` (and
-    hidden temporary files), or the working folder: :func:`staged_output` replaces the
-    folder whole.
+    """Refuse an existing output folder holding other than the outputs ``names``, or the working folder.
+
+    Hidden temporary files are allowed: :func:`staged_output` replaces the folder whole.
 
     Raises
     ------
@@ -378,9 +389,10 @@ def check_own_folder(path: str | os.PathLike, names: Sequence[str]) -> None:
 
 @contextlib.contextmanager
 def staged_output(path: str | os.PathLike, names: Sequence[str]) -> Iterator[Path]:
-    """Yield a hidden staging folder beside the output folder ``path``; on success it
-    replaces ``path`` whole (:func:`atomic_dir`): ``path`` always holds one command's complete
-    set of outputs, the earlier one or this one, never a mix.
+    """Yield a hidden staging folder beside the output folder ``path``.
+
+    On success it replaces ``path`` whole (:func:`atomic_dir`): ``path`` always holds one
+    command's complete set of outputs, the earlier one or this one, never a mix.
 
     Parameters
     ----------

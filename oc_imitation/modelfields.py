@@ -41,10 +41,12 @@ if TYPE_CHECKING:
 
 
 class Kind(NamedTuple):
-    """How one kind of entry is stored: ``encode`` maps the learned value to what is
-    written, ``decode`` what is read back to the learned value (raising TypeError or
-    ValueError on a wrong type); ``dtype`` is the NumPy kind letters an array may have
-    (None: a ``meta.json`` entry)."""
+    """How one kind of entry is stored.
+
+    ``encode`` maps the learned value to what is written, ``decode`` what is read back to the
+    learned value (raising TypeError or ValueError on a wrong type); ``dtype`` is the NumPy kind
+    letters an array may have (None: a ``meta.json`` entry).
+    """
 
     encode: Callable[[Any], Any]
     decode: Callable[[Any], Any]
@@ -70,7 +72,7 @@ MAX_TEXT = 256
 
 
 def _text(value: Any) -> str:
-    """A "text" entry: a string of printable characters, at most :data:`MAX_TEXT` of them."""
+    """Check a "text" entry: a string of printable characters, at most :data:`MAX_TEXT` of them."""
     text = _of(str, "a string")(value)
     if len(text) > MAX_TEXT:
         raise ValueError(f"{len(text)} characters, more than {MAX_TEXT}")
@@ -146,6 +148,7 @@ class Field(NamedTuple):
 
     @property
     def in_meta(self) -> bool:
+        """Whether the entry is a ``meta.json`` key (not an array)."""
         return KINDS[self.kind].dtype is None
 
 
@@ -270,9 +273,11 @@ RULES: dict[str, Callable[[Any, Callable[[str], int]], str]] = {
 
 
 class Composite(NamedTuple):
-    """A learned attribute stored as several entries (``"attr.part"`` in :data:`FIELDS`):
-    ``parts`` maps its value to the parts by name, ``build`` the parts (and the model, its
-    simple attributes set) back to its value."""
+    """A learned attribute stored as several entries (``"attr.part"`` in :data:`FIELDS`).
+
+    ``parts`` maps its value to the parts by name, ``build`` the parts (and the model, its simple
+    attributes set) back to its value.
+    """
 
     parts: Callable[[Any], dict[str, Any]]
     build: Callable[[dict[str, Any], Any], Any]
@@ -403,7 +408,7 @@ def _checked_values(arrays: dict[str, np.ndarray], meta: dict[str, Any]) -> dict
 
 
 def _size(dim: str | int, dims: dict[str, int], values: dict[str, Any]) -> int | None:
-    """The size of ``dim`` so far, None while no entry has set it."""
+    """Return the size of ``dim`` so far, None while no entry has set it."""
     if isinstance(dim, int):
         return dim
     if dim in _VALUED:

@@ -45,8 +45,11 @@ _EPOCH = (1980, 1, 1, 0, 0, 0)
 
 
 def checksum(arrays: dict[str, np.ndarray], meta: dict[str, object]) -> str:
-    """SHA-256 (hex) of the arrays' names, dtypes, shapes and contents, in name order, then of
-    ``meta`` but its ``checksum`` as canonical JSON (sorted keys)."""
+    """Return the SHA-256 (hex) of the arrays and of ``meta`` but its ``checksum``.
+
+    The arrays' names, dtypes, shapes and contents, in name order, then ``meta`` as canonical
+    JSON (sorted keys).
+    """
     h = hashlib.sha256()
     for name in sorted(arrays):
         a = np.ascontiguousarray(arrays[name])
@@ -117,8 +120,10 @@ def read_model_file(path: str | os.PathLike) -> tuple[dict[str, np.ndarray], dic
 
 
 def _check_members(path: Path, zf: zipfile.ZipFile) -> None:
-    """Refuse duplicate members and declared sizes beyond :data:`MAX_BYTES`, from the ZIP's
-    directory alone (nothing inflated yet)."""
+    """Refuse duplicate members and declared sizes beyond :data:`MAX_BYTES`.
+
+    From the ZIP's directory alone (nothing inflated yet).
+    """
     infos = zf.infolist()
     if len(infos) > MAX_MEMBERS:
         raise ModelFileError(path, f"{len(infos)} members, more than a model file holds "

@@ -38,7 +38,7 @@ def file_digest(path: str | os.PathLike) -> str:
 
 
 def run_id(*parts: object) -> str:
-    """The run id of a command from what decides its outputs.
+    """Return the run id of a command from what decides its outputs.
 
     Parameters
     ----------

@@ -31,7 +31,7 @@ def problems_dir() -> Path:
 
 
 def robot_path(name: str) -> Path:
-    """A URDF given as a path, or as the name of a shipped robot (``"hoap2"``).
+    """Resolve a URDF given as a path, or as the name of a shipped robot (``"hoap2"``).
 
     A name with a folder in it (``"my/arm.urdf"``) is always a path, even if missing, so that
     the error names the file the user meant.

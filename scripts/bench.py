@@ -72,8 +72,11 @@ def _median_us(fn, n: int, warmup: int = 200) -> float:
 
 
 def _step_problem(robot: Robot, rng: np.random.Generator):
-    """A fondue-like step: a posture in the middle half of the joint ranges, a target 2 cm
-    away, weights of a task (no bound active: the common case of a reproduction)."""
+    """Return a fondue-like step.
+
+    A posture in the middle half of the joint ranges, a target 2 cm away, weights of a task (no
+    bound active: the common case of a reproduction).
+    """
     q = robot.lower + (0.25 + 0.5 * rng.random(robot.n)) * (robot.upper - robot.lower)
     x = robot.forward(q)
     theta_d = q + 0.05 * rng.standard_normal(robot.n)
@@ -116,6 +119,7 @@ def bench_steps(robot: Robot, n: int = 3000, active: bool = False,
 
 
 def bench_kinematics(robot: Robot, n: int = 3000) -> float:
+    """Median time [us] of one forward kinematics and Jacobian of ``robot``."""
     q = robot.neutral() + 0.1
     return _median_us(lambda: robot.forward_and_jacobian(q), n)
 
@@ -149,7 +153,7 @@ def bench_pink(robot: Robot, n: int = 1000) -> float | None:
 
 
 def _fondue(tmp: str):
-    """The fondue task learnt as ``oc-imitation run`` learns it, with a 41 x 41 grid."""
+    """Return the fondue task learnt as ``oc-imitation run`` learns it, with a 41 x 41 grid."""
     from oc_imitation.tasks.config import load_task
     from oc_imitation.tasks.imitation import learn_task
     return learn_task(load_task("fondue", overrides={"grid": {"n": [41, 41]}}), f"{tmp}/demos")
@@ -167,6 +171,7 @@ def bench_learn(learnt, repeats: int = 3) -> float:
 
 
 def bench_reproduce(imitation, repeats: int = 20) -> float:
+    """Median time [ms] of one reproduction of ``imitation`` at its demonstrated placement."""
     from oc_imitation.imitate import desired_at
     desired, weights = desired_at(imitation)
     robot, backend, dt = imitation.robot, imitation.backend, imitation.dt
@@ -175,6 +180,7 @@ def bench_reproduce(imitation, repeats: int = 20) -> float:
 
 
 def bench_cost_map(imitation, grid, repeats: int = 3) -> float:
+    """Median time [s] of the cost map of ``imitation`` over ``grid``."""
     from oc_imitation.sweeps.cost_map import cost_map
     times = []
     for _ in range(repeats):
@@ -192,8 +198,11 @@ OTHER_ROBOTS = {
 
 
 def other_robot(urdf: str, frames: tuple[str, ...]) -> Robot | None:
-    """A robot of example-robot-data with the joints outside the hands' chains locked at
-    the middle of their ranges (as ``oc-imitation reproduce`` builds it), or None."""
+    """Return a robot of example-robot-data, or None.
+
+    The joints outside the hands' chains are locked at the middle of their ranges, as
+    ``oc-imitation reproduce`` builds it.
+    """
     import importlib.metadata
     try:
         dist = importlib.metadata.distribution("example-robot-data")
@@ -276,6 +285,7 @@ def bench_collision(n: int = 200) -> dict | None:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run the script with the command line ``argv``; return its exit status."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--repeats", type=int, default=3, help="repeats of the slow figures")

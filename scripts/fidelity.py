@@ -72,7 +72,7 @@ def sensitivity(all_runs: list[dict]) -> dict:
 
 
 def markdown(result: dict) -> str:
-    """The README's findings table from a ``--json`` result."""
+    """Return the README's findings table from a ``--json`` result."""
     lines = ["| task | finding of the paper | holds | |", "|---|---|---:|---|"]
     for f in result["findings"]:
         share = f["holds"] / f["of"]
@@ -82,6 +82,7 @@ def markdown(result: dict) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run the script with the command line ``argv``; return its exit status."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--seeds", type=int, default=20)
     parser.add_argument("--grid", type=int, default=GRID_N)

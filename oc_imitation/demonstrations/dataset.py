@@ -49,6 +49,7 @@ class Signal:
     component: str | None = field(init=False, compare=False)
 
     def __post_init__(self) -> None:
+        """Parse the name into its kind and parts (:func:`~.kinds.kind_of`)."""
         kind, parts = kind_of(self.name, self.group)
         object.__setattr__(self, "kind", kind)  # frozen: set once, here
         for key, value in parts._asdict().items():
@@ -60,7 +61,7 @@ class Signal:
         return SignalName(*(getattr(self, key) for key in SignalName._fields))
 
     def spec(self) -> dict[str, object]:
-        """The sensor description (name, group, range, resolution), what makes the signal."""
+        """Return the sensor description (name, group, range, resolution), what makes the signal."""
         return {"name": self.name, "group": self.group, "range": self.range,
                 "resolution": self.resolution}
 
@@ -85,6 +86,7 @@ class Demonstration:
 
     @property
     def n_samples(self) -> int:
+        """Samples of the demonstration."""
         return int(self.values.shape[0])
 
 
@@ -114,14 +116,17 @@ class DemonstrationSet:
 
     @property
     def names(self) -> list[str]:
+        """Signal names, in column order."""
         return [s.name for s in self.signals]
 
     @property
     def n_signals(self) -> int:
+        """Number of signals."""
         return len(self.signals)
 
     @property
     def lengths(self) -> list[int]:
+        """Samples of each demonstration."""
         return [d.n_samples for d in self.demos]
 
     def index(self, name: str) -> int:
@@ -133,7 +138,7 @@ class DemonstrationSet:
         return np.concatenate([d.values for d in self.demos], axis=0)
 
     def subset(self, names: list[str]) -> DemonstrationSet:
-        """The same demonstrations restricted to the signals ``names`` (in that order)."""
+        """Return the same demonstrations restricted to the signals ``names`` (in that order)."""
         idx = [self.index(n) for n in names]
         return DemonstrationSet(
             signals=tuple(self.signals[i] for i in idx),

@@ -71,7 +71,7 @@ _OUTLIERS_SHOWN = 3
 
 
 def _header_names(path: Path, header: list[str], line: int) -> list[str]:
-    """The column names of a CSV's header row: printable, non-empty, distinct, not numbers."""
+    """Return the column names of a CSV's header row: printable, non-empty, distinct, not numbers."""
     names = [cell.strip() for cell in header]
     for name in names:
         check_printable(path, name, line)
@@ -150,8 +150,10 @@ SAME_COLUMNS = "every demonstration needs the same signal columns"
 
 def _as_demo(path: Path, names: list[str], data: np.ndarray, lines: list[int],
              signal_names: list[str], rate_hz: float, needed: str = SAME_COLUMNS) -> Demonstration:
-    """Check a parsed table and order its columns as ``signal_names`` (``needed``: what a
-    missing one breaks, said in its error)."""
+    """Check a parsed table and order its columns as ``signal_names``.
+
+    ``needed`` says what a missing column breaks, in its error.
+    """
     n = data.shape[0]
     if n == 0:
         raise DemonstrationError(path, "header only, no data rows")
@@ -180,8 +182,11 @@ def _is_demo_name(name: str) -> bool:
 
 
 def _demo_files(folder: Path) -> list[Path]:
-    """The demonstration CSVs of ``folder`` in name order: visible regular readable ``*.csv``
-    files; the other ``*.csv`` entries are skipped with one warning."""
+    """Return the demonstration CSVs of ``folder`` in name order.
+
+    Visible regular readable ``*.csv`` files; the other ``*.csv`` entries are skipped with one
+    warning.
+    """
     files, skipped = [], []
     for p in sorted(folder.iterdir()):
         if not _is_demo_name(p.name):
@@ -203,8 +208,11 @@ def _demo_files(folder: Path) -> list[Path]:
 
 
 def input_files(folder: str | os.PathLike) -> list[Path]:
-    """The files :func:`load_demo_folder` reads in ``folder``: its demonstration CSVs and
-    ``signals.toml`` that are regular files, sorted by name (none if it cannot be listed)."""
+    """Return the files :func:`load_demo_folder` reads in ``folder``.
+
+    Its demonstration CSVs and ``signals.toml`` that are regular files, sorted by name (none if it
+    cannot be listed).
+    """
     try:
         return sorted(p for p in Path(folder).iterdir()
                       if (_is_demo_name(p.name) or p.name == SIGNALS_FILE) and p.is_file())
@@ -213,8 +221,11 @@ def input_files(folder: str | os.PathLike) -> list[Path]:
 
 
 def reads(folder: str | os.PathLike, path: str | os.PathLike) -> bool:
-    """Whether :func:`load_demo_folder` on ``folder`` reads (or would read, once it exists)
-    the file ``path``: a command writing there would overwrite or add to its own input."""
+    """Tell whether :func:`load_demo_folder` on ``folder`` reads the file ``path``.
+
+    Or would read it, once it exists: a command writing there would overwrite or add to its own
+    input.
+    """
     target, where = Path(path), Path(folder)
     try:
         same_folder = os.path.samefile(target.parent if str(target.parent) else ".", where)
@@ -233,9 +244,11 @@ def reads(folder: str | os.PathLike, path: str | os.PathLike) -> bool:
 
 def _set_outliers_aside(names: list[str], demos: list[Demonstration], lines: list[list[int]],
                         specs: dict[str, dict[str, object]]) -> list[list[np.ndarray]]:
-    """Each signal's values in each demonstration without its outliers (rule in the module
-    docstring), for the default ranges; the outliers are reported with file and line. A signal
-    whose range ``signals.toml`` gives is left whole: no outlier can set its range."""
+    """Set each signal's outliers aside in each demonstration, for the default ranges.
+
+    The rule is in the module docstring; the outliers are reported with file and line. A
+    signal whose range ``signals.toml`` gives is left whole: no outlier can set its range.
+    """
     found: list[str] = []
     bulk: list[list[np.ndarray]] = []
     for j, name in enumerate(names):
@@ -347,8 +360,10 @@ def save_demo_folder(demo_set: DemonstrationSet, path: str | os.PathLike) -> Non
 
 
 def write_demo_files(demo_set: DemonstrationSet, folder: Path) -> None:
-    """The files of :func:`save_demo_folder`, written plainly into the existing, private
-    ``folder`` (the staging folder of :func:`~oc_imitation.fileio.atomic_dir`)."""
+    """Write the files of :func:`save_demo_folder` plainly into the existing, private ``folder``.
+
+    ``folder`` is the staging folder of :func:`~oc_imitation.fileio.atomic_dir`.
+    """
     header = ",".join([TIME_COLUMN, *demo_set.names])
     for k, demo in enumerate(demo_set.demos):
         lines = [header]

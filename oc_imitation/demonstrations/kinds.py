@@ -419,7 +419,7 @@ GROUPS: tuple[str, ...] = tuple(GROUP_TITLES)
 
 
 def group_pattern(group: str) -> str | None:
-    """The names ``group``'s kinds take (their :attr:`SignalKind.pattern` s), or None: any."""
+    """Return the names ``group``'s kinds take (their :attr:`SignalKind.pattern` s), or None: any."""
     patterns = [k.pattern for k in KINDS if k.group == group]
     if not patterns or None in patterns:
         return None

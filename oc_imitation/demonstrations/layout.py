@@ -1,6 +1,8 @@
-"""What a demonstration set says about the task's layout: the end effectors its signals describe and
-where the objects were (what a reproduction on another robot, or with the objects moved,
-starts from)."""
+"""What a demonstration set says about the task's layout.
+
+The end effectors its signals describe and where the objects were (what a reproduction on another
+robot, or with the objects moved, starts from).
+"""
 
 from __future__ import annotations
 
@@ -19,7 +21,7 @@ def start_samples(demo: Demonstration) -> int:
 
 
 def end_effectors(signals: tuple[Signal, ...]) -> tuple[str, ...]:
-    """The end effectors the hand and relative signals describe, in order of appearance."""
+    """Return the end effectors the hand and relative signals describe, in order of appearance."""
     out: list[str] = []
     for s in signals:
         if s.end_effector and s.end_effector not in out:

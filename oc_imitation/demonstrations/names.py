@@ -31,7 +31,7 @@ _UNPRINTABLE = {"Cc", "Cf", "Zl", "Zp"}
 
 
 def unprintable(name: str) -> str | None:
-    """The first control or format character of ``name`` as ``U+XXXX``, or None."""
+    """Return the first control or format character of ``name`` as ``U+XXXX``, or None."""
     for c in name:
         if unicodedata.category(c) in _UNPRINTABLE:
             return f"U+{ord(c):04X}"
@@ -54,7 +54,7 @@ def check_printable(path: str | os.PathLike | None, name: str, line: int | None 
 
 
 def printable_spec(spec: dict) -> dict:
-    """A signal's stored description (``Signal.spec()``), its name checked printable.
+    """Return a signal's stored description (``Signal.spec()``), its name checked printable.
 
     Raises
     ------
@@ -69,8 +69,7 @@ def printable_spec(spec: dict) -> dict:
 
 
 def check_grammar(path: str | os.PathLike | None, signal: Signal) -> None:
-    """Refuse a ``hand``, ``relative`` or ``object`` signal whose name does not follow its
-    group's :data:`GRAMMAR`.
+    """Refuse a ``hand``, ``relative`` or ``object`` signal not named by its group's :data:`GRAMMAR`.
 
     Raises
     ------

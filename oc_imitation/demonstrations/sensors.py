@@ -87,7 +87,7 @@ def read_signals_toml(path: str | os.PathLike) -> tuple[float, dict[str, dict[st
 
 def sensor_signal(name: str, spec: dict[str, Any], columns: list[np.ndarray],
                   where: str | os.PathLike) -> Signal:
-    """A Signal from its ``signals.toml`` entry, defaults filled from its data.
+    """Return a Signal from its ``signals.toml`` entry, defaults filled from its data.
 
     Parameters
     ----------

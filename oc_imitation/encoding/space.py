@@ -84,7 +84,9 @@ class GestureSpace(NamedTuple):
         return np.concatenate([P - P.mean(axis=0) for P in parts]) / self.scale
 
     def log_jacobian(self) -> float:
-        r"""Add to a log-density of ``z`` (per sample) to get one of the centred signals'
+        r"""Return what turns a log-density of ``z`` into one of the signals, per sample.
+
+        Added to a log-density of ``z`` (per sample), it gives one of the centred signals'
         component on the latent subspace, in signal units.
 
         With ``u = (x - \bar x) / r`` and ``z = V^T u / \sigma`` (V orthonormal principal

@@ -65,14 +65,16 @@ def _release(version: str) -> tuple[int, ...]:
 
 
 def supported_range() -> str:
-    """The supported hmmlearn versions as a pip requirement specifier, ``">=0.3.3,<0.4"``."""
+    """Return the supported hmmlearn versions as a pip requirement specifier, ``">=0.3.3,<0.4"``."""
     return (f">={'.'.join(map(str, HMMLEARN_MIN))},"
             f"<{'.'.join(map(str, HMMLEARN_BELOW))}")
 
 
 def check_hmmlearn_version(version: str) -> None:
-    """Raise :class:`~oc_imitation.exceptions.DependencyError` (an ImportError) unless
-    ``version`` (a release string) is in :func:`supported_range`."""
+    """Refuse an hmmlearn ``version`` (a release string) outside :func:`supported_range`.
+
+    Raises :class:`~oc_imitation.exceptions.DependencyError` (an ImportError).
+    """
     release = _release(version)
     if not HMMLEARN_MIN <= release < HMMLEARN_BELOW:
         raise DependencyError(f"oc-imitation needs hmmlearn {supported_range()} (it extends "
@@ -84,7 +86,7 @@ check_hmmlearn_version(hmmlearn.__version__)
 
 
 def _sequence_ends(X: np.ndarray, lengths: Any) -> tuple[list[int], np.ndarray]:
-    """The sequences' lengths (one sequence if None) and where each ends in ``X``."""
+    """Return the sequences' lengths (one sequence if None) and where each ends in ``X``."""
     lengths = [len(X)] if lengths is None else [int(n) for n in lengths]
     ends = np.cumsum(lengths)
     if ends[-1] != len(X):  # hmmlearn's own message
@@ -93,8 +95,9 @@ def _sequence_ends(X: np.ndarray, lengths: Any) -> tuple[list[int], np.ndarray]:
 
 
 class FlooredGaussianHMM(GaussianHMM):
-    """:class:`hmmlearn.hmm.GaussianHMM` with ``min_covar`` enforced after every M-step,
-    and the full-covariance emission density of :func:`~.floor.log_gaussian_full`.
+    """A :class:`hmmlearn.hmm.GaussianHMM` with ``min_covar`` enforced after every M-step.
+
+    Its emission density is the full-covariance one of :func:`~.floor.log_gaussian_full`.
 
     Subclasses change the emission density by overriding :meth:`emission_log_likelihood`.
     """
@@ -103,7 +106,7 @@ class FlooredGaussianHMM(GaussianHMM):
 
     def emission_log_likelihood(self, X: np.ndarray,
                                 lengths: list[int] | None = None) -> np.ndarray:
-        """log p(x_t | state k), the density hmmlearn's algorithms use.
+        """Return log p(x_t | state k), the density hmmlearn's algorithms use.
 
         Parameters
         ----------
@@ -168,8 +171,10 @@ class FlooredGaussianHMM(GaussianHMM):
     def _forward_backward(self, lattice: np.ndarray, starts: np.ndarray, ends: np.ndarray,
                           scaling: bool, backward: bool
                           ) -> tuple[float, np.ndarray, np.ndarray]:
-        """hmmlearn's forward (and backward) pass of each sequence; the lattices of all
-        sequences, stacked like ``lattice``, and the total log-likelihood."""
+        """Run hmmlearn's forward (and backward) pass of each sequence.
+
+        The lattices of all sequences, stacked like ``lattice``, and the total log-likelihood.
+        """
         fwd_all, bwd_all = np.empty_like(lattice), np.empty_like(lattice)
         startprob, transmat = self.startprob_, self.transmat_
         log_prob = 0.0
@@ -189,7 +194,7 @@ class FlooredGaussianHMM(GaussianHMM):
 
     def _expected_transitions(self, lattice: np.ndarray, fwd: np.ndarray, bwd: np.ndarray,
                               starts: np.ndarray, ends: np.ndarray, scaling: bool) -> np.ndarray:
-        """sum over sequences and t of xi_t(i, j), hmmlearn's ``compute_*_xi_sum``."""
+        """Return the sum over sequences and t of xi_t(i, j), hmmlearn's ``compute_*_xi_sum``."""
         transmat = self.transmat_
         if not scaling:
             xi = np.zeros_like(transmat)
@@ -228,8 +233,10 @@ class FlooredGaussianHMM(GaussianHMM):
                           else self._compute_posteriors_log)(fwd, bwd)
 
     def _frame_lattice(self, X: np.ndarray, lengths: list[int], scaling: bool) -> np.ndarray:
-        """Emission log-likelihoods of all sequences, or their exponential for hmmlearn's
-        scaled forward-backward; C-ordered, as its kernels read rows of it."""
+        """Emission log-likelihoods of all sequences, C-ordered as hmmlearn's kernels read rows.
+
+        Their exponential for hmmlearn's scaled forward-backward.
+        """
         lattice = np.ascontiguousarray(self.emission_log_likelihood(X, lengths))
         if scaling:
             with np.errstate(under="ignore"):  # exp(-large) = 0 is fine, as in hmmlearn
@@ -303,8 +310,10 @@ class FlooredGaussianHMM(GaussianHMM):
 
 
 def check_parameters(hmm: GaussianHMM) -> None:
-    """hmmlearn's own validation of a model's parameters (start probabilities and
-    transition rows sum to 1, means' shape); raises ValueError."""
+    """Run hmmlearn's own validation of a model's parameters; raise ValueError.
+
+    The start probabilities and transition rows sum to 1, the means have their shape.
+    """
     hmm._check()
 
 
@@ -330,8 +339,7 @@ def single_threaded() -> Iterator[None]:
 
 @contextlib.contextmanager
 def quiet_em() -> Iterator[None]:
-    """Run hmmlearn fits single-threaded (:func:`single_threaded`) and without its "not
-    converging" log.
+    """Run hmmlearn fits single-threaded (:func:`single_threaded`) and without its "not converging" log.
 
     With a covariance prior and floor, and with as few as 2 iterations (Sec. 2.1), the
     likelihood hmmlearn monitors may dip slightly; that is expected here, not a fault.

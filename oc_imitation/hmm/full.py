@@ -181,8 +181,9 @@ def baum_welch(model: type[FlooredGaussianHMM], Z: np.ndarray, lengths: list[int
 def as_gaussian_hmm(startprob: np.ndarray, transmat: np.ndarray, means: np.ndarray,
                     covars: np.ndarray,
                     model: type[FlooredGaussianHMM] = FlooredGaussianHMM) -> FlooredGaussianHMM:
-    """A full-covariance hmmlearn model for scoring and decoding (log implementation,
-    which never underflows on a far-off demonstration).
+    """Build a full-covariance hmmlearn model for scoring and decoding.
+
+    Its log implementation never underflows on a far-off demonstration.
 
     Parameters
     ----------

@@ -35,6 +35,7 @@ class LeftRightHMM(FlooredGaussianHMM):
 
     def emission_log_likelihood(self, X: np.ndarray,
                                 lengths: list[int] | None = None) -> np.ndarray:
+        """Return the base density, -inf but for the last state at each sequence's end."""
         log_prob = super().emission_log_likelihood(X, lengths)
         ends = np.cumsum(lengths if lengths is not None else [len(X)]) - 1
         log_prob[ends, :-1] = -np.inf

@@ -189,7 +189,7 @@ class DispatchSettings:
 
 def placement_collisions(urdf: str | os.PathLike, placement: Placement,
                          settings: DispatchSettings) -> CollisionModel:
-    """The collision model of a placed robot: the settings' obstacles, and its self pairs if asked.
+    """Return the collision model of a placed robot: the settings' obstacles, and its self pairs if asked.
 
     Pairs within the safety margin at the start posture are not checked (a base on its
     table; :func:`~oc_imitation.kinematics.collision.collision_pairs`).
@@ -276,10 +276,12 @@ def reproduce_on_robot(model: TaskModel, urdf: str | os.PathLike,
 
 def dispatched_stream(robot: Robot, result: TaskReproduction, gentle: Gentle, rate_hz: float,
                       dispatch_hz: float) -> tuple[Smoothed, Approach]:
-    """The controller's steps made the stream sent to the robot (:mod:`.gentle`): it may
-    reach the controller's path by its own move within the steps the task allows for the
-    approach, no faster than the bound on the hands, then follows the controller on its
-    clock, everything slowed by the speed scale."""
+    """Make the stream sent to the robot from the controller's steps (:mod:`.gentle`).
+
+    It may reach the controller's path by its own move within the steps the task allows for the
+    approach, no faster than the bound on the hands, then follows the controller on its clock,
+    everything slowed by the speed scale.
+    """
     theta = result.reproduction.theta
     timing = Timing(rate_hz, dispatch_hz, int(np.ceil(APPROACH * len(theta))),
                     time_scale=gentle.speed_scale)
@@ -293,9 +295,11 @@ def dispatched_stream(robot: Robot, result: TaskReproduction, gentle: Gentle, ra
 
 def verdict(robot: Robot, imitation: Imitation, result: TaskReproduction, smoothed: Smoothed,
             speed_scale: float = 1.0, lowest: MinDistances | None = None) -> Verdict:
-    """:func:`.feasibility.judge` of a reproduction and its dispatched stream; clause 4 from
-    the smallest distances over the dispatched samples (``lowest``; None: no collision
-    model was asked for, and so none is checked)."""
+    """:func:`.feasibility.judge` of a reproduction and its dispatched stream.
+
+    Clause 4 from the smallest distances over the dispatched samples (``lowest``; None: no
+    collision model was asked for, and so none is checked).
+    """
     ends = robot.end_effectors
     misses = reach_misses(result, imitation)
     reach = reach_reasons({ee: float(misses[ends.index(f)]) for ee, f in imitation.frames.items()},
@@ -389,9 +393,12 @@ def dispatch_summary(dispatch: Dispatch, model_path: str, robot: str) -> dict:
 
 
 def trajectory_csv(joints: list[str], smoothed: Smoothed) -> str:
-    """``trajectory.csv``: ``t``, the joints [rad], their ``_vel`` [rad/s] and ``_acc`` [rad/s^2];
-    written by the :mod:`csv` module (RFC 4180 quoting: a joint name with a comma or a quote
-    stays one cell), values by ``repr`` (they read back bit for bit)."""
+    """``trajectory.csv``.
+
+    ``t``, the joints [rad], their ``_vel`` [rad/s] and ``_acc`` [rad/s^2]; written by the
+    :mod:`csv` module (RFC 4180 quoting: a joint name with a comma or a quote stays one cell),
+    values by ``repr`` (they read back bit for bit).
+    """
     import csv
     import io
 

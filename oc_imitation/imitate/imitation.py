@@ -181,8 +181,11 @@ def imitate(model: TaskModel, robot: Robot, n_samples: int, dt: float, backend: 
 
 
 def chosen(imitation: Imitation, ee: str) -> str:
-    """``"relative"`` or ``"absolute"``: the description reproduced for end effector ``ee``
-    (Sec. 3's choice where both were recorded, else the one that was)."""
+    """``"relative"`` or ``"absolute"``.
+
+    The description reproduced for end effector ``ee`` (Sec. 3's choice where both were recorded,
+    else the one that was).
+    """
     for rep in imitation.reps:
         if rep.hand == ee:
             return rep.chosen
@@ -192,8 +195,11 @@ def chosen(imitation: Imitation, ee: str) -> str:
 
 
 def _chosen_object(imitation: Imitation, sig: Signal) -> str | None:
-    """What the chosen relative description of ``sig``'s hand is relative to (Sec. 3 with
-    several objects picks one); the signal's own ``relative_to`` for a hand not paired."""
+    """Return what the chosen relative description of ``sig``'s hand is relative to.
+
+    Sec. 3 with several objects picks one; the signal's own ``relative_to`` for a hand not
+    paired.
+    """
     for rep in imitation.reps:
         if rep.hand == sig.end_effector:
             return rep.object
@@ -243,7 +249,7 @@ class _Controlled(NamedTuple):
 
 
 def _controlled(imitation: Imitation) -> _Controlled:
-    """The rows of theta and x the imitation's signals set (:class:`_Controlled`)."""
+    """Return the rows of theta and x the imitation's signals set (:class:`_Controlled`)."""
     robot = imitation.robot
     rows = robot.task_rows(imitation.frames)
     joints: dict[int, int] = {}
@@ -263,9 +269,12 @@ def _controlled(imitation: Imitation) -> _Controlled:
 
 def _joint_targets(imitation: Imitation, joints: dict[int, int],
                    weight: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """theta_d (N, n), the joint weights (``weight``'s leading shape, n) and the joint ranges
-    rho_theta (n,): each joint signal's retrieved path, weight and range in its joint's column;
-    the joints no signal names at the middle of their range, at weight 0."""
+    """Return theta_d (N, n), the joint weights and the joint ranges rho_theta (n,).
+
+    The weights have ``weight``'s leading shape, then n. Each joint signal's retrieved path,
+    weight and range are in its joint's column; the joints no signal names are at the middle of
+    their range, at weight 0.
+    """
     robot = imitation.robot
     theta_d = np.tile(robot.middle(), (imitation.retrieved.shape[0], 1))
     w_theta = np.zeros(weight.shape[:-1] + (robot.n,))
@@ -294,8 +303,11 @@ class _Blend(NamedTuple):
 
 
 def _chosen_rows(imitation: Imitation, controlled: _Controlled) -> dict[int, _Blend]:
-    """Sec. 3 with the constant weights: each hand's chosen description (absolute, or relative
-    to the chosen object) sets its rows of x throughout."""
+    """Sec. 3 with the constant weights.
+
+    Each hand's chosen description (absolute, or relative to the chosen object) sets its rows of x
+    throughout.
+    """
     out = {}
     for ee, by_description in controlled.hands.items():
         absolute = chosen(imitation, ee) == "absolute"
@@ -312,9 +324,11 @@ def _chosen_rows(imitation: Imitation, controlled: _Controlled) -> dict[int, _Bl
 
 def _shared_rows(imitation: Imitation, controlled: _Controlled,
                  W: np.ndarray) -> dict[int, _Blend]:
-    """Sec. 3 at every instant with W(t) (see the module doc): per hand the object its
-    relative description is relative to, then per coordinate the shares of the absolute and
-    that relative description, by their weights at t."""
+    """Sec. 3 at every instant with W(t) (see the module doc).
+
+    Per hand the object its relative description is relative to, then per coordinate the shares of
+    the absolute and that relative description, by their weights at t.
+    """
     N = W.shape[0]
     out = {}
     for by_description in controlled.hands.values():
@@ -393,8 +407,10 @@ def desired_at(imitation: Imitation,
 
 
 def _hand_target(imitation: Imitation, col: int, places: dict[str, np.ndarray]) -> np.ndarray:
-    """Signal ``col``'s retrieved path as a hand position [m] with the objects at ``places``
-    (its kind's :meth:`~oc_imitation.demonstrations.kinds.SignalKind.target`)."""
+    """Return signal ``col``'s retrieved path as a hand position [m] with the objects at ``places``.
+
+    Its kind's :meth:`~oc_imitation.demonstrations.kinds.SignalKind.target`.
+    """
     sig = imitation.signals[col]
     obj = imitation.task_object if sig.relative_to == TASK_OBJECT else sig.relative_to
     return sig.kind.target(sig.parts, imitation.retrieved[:, col],
@@ -403,8 +419,10 @@ def _hand_target(imitation: Imitation, col: int, places: dict[str, np.ndarray]) 
 
 def _posture_on_target(imitation: Imitation, controlled: _Controlled, theta_d: np.ndarray,
                        x_d: np.ndarray) -> np.ndarray:
-    """theta_d conditioned on the hand targets x_d (:func:`.posture.conditioned_posture`), on
-    the rows some description sets, each known to its coarsest resolution."""
+    """Condition theta_d on the hand targets x_d (:func:`.posture.conditioned_posture`).
+
+    On the rows some description sets, each known to its coarsest resolution.
+    """
     robot, signals = imitation.robot, imitation.signals
     resolution = np.zeros(robot.m)
     for by_description in controlled.hands.values():
@@ -421,9 +439,11 @@ def _posture_on_target(imitation: Imitation, controlled: _Controlled, theta_d: n
 
 
 def joint_covariance(imitation: Imitation) -> np.ndarray:
-    r""":math:`\Sigma_\theta(t)` of the robot's joints, array, shape (N, n, n) [rad^2]: the
-    phases' covariance (:attr:`Imitation.covariance`) of the joint signals this robot has,
-    in its joint order; 0 for the joints no signal names."""
+    r""":math:`\Sigma_\theta(t)` of the robot's joints, array, shape (N, n, n) [rad^2].
+
+    The phases' covariance (:attr:`Imitation.covariance`) of the joint signals this robot has, in
+    its joint order; 0 for the joints no signal names.
+    """
     robot = imitation.robot
     cov = np.asarray(imitation.covariance)
     S = np.zeros((len(cov), robot.n, robot.n))

@@ -174,7 +174,7 @@ def place(model: TaskModel, urdf: str | os.PathLike, frames: Mapping[str, str] |
 
 def chosen_joint_signals(model: TaskModel, pin_model: pin.Model, matched: list[str], choice: str,
                          urdf: str) -> list[str]:
-    """The joint signals to apply, of those whose joint this robot has (``matched``).
+    """Return the joint signals to apply, of those whose joint this robot has (``matched``).
 
     ``choice`` is ``"keep"`` (all), ``"drop"`` (none: the hands and relative signals only) or
     joint-signal names separated by commas. Where the model records the robot it was learnt
@@ -210,8 +210,11 @@ def chosen_joint_signals(model: TaskModel, pin_model: pin.Model, matched: list[s
 
 
 def unplaced(imitation: Imitation, dropped: Sequence[str]) -> Imitation:
-    """``imitation`` without the ``dropped`` signals: their controller weights (constant and
-    W(t)) set to 0, so that a joint signal dropped by choice is not applied by name."""
+    """``imitation`` without the ``dropped`` signals.
+
+    Their controller weights (constant and W(t)) set to 0, so that a joint signal dropped by
+    choice is not applied by name.
+    """
     cols = [k for k, s in enumerate(imitation.signals) if s.name in dropped]
     if not cols:
         return imitation

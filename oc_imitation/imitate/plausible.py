@@ -22,9 +22,10 @@ REACH_FACTOR = 3.0
 
 
 def chain_reach(model: pin.Model) -> float:
-    """The longest chain of ``model`` [m]: over its frames, the sum of the lengths of the joint
-    placements from the base to the frame, and of the frame's own offset (no posture puts
-    a frame farther from the base origin).
+    """Return the longest chain of ``model`` [m].
+
+    Over its frames, the sum of the lengths of the joint placements from the base to the frame,
+    and of the frame's own offset (no posture puts a frame farther from the base origin).
     """
     longest = 0.0
     for frame in model.frames:
@@ -35,8 +36,9 @@ def chain_reach(model: pin.Model) -> float:
 
 
 def check_reach(urdf: str | os.PathLike, objects: Mapping[str, object]) -> None:
-    """Refuse an object given more than :data:`REACH_FACTOR` times the robot's reach from its
-    base (module docstring).
+    """Refuse an object more than :data:`REACH_FACTOR` times the robot's reach from its base.
+
+    See the module docstring.
 
     Parameters
     ----------

@@ -1,5 +1,6 @@
-r"""The retrieved posture conditioned on where the hands are to go (W(t), Sec. 5): the Gaussian
-conditioning of GMR through the robot's forward kinematics, followed in time.
+r"""The retrieved posture conditioned on where the hands are to go (W(t), Sec. 5).
+
+The Gaussian conditioning of GMR through the robot's forward kinematics, followed in time.
 
 :func:`conditioned_posture` is what :func:`~oc_imitation.imitate.imitation.desired_at` calls
 with time-varying weights, so that the joint and hand targets of Eq. 6 agree where the
@@ -45,7 +46,7 @@ TOLERANCE = 1e-8
 def conditioned_posture(robot: Robot, theta_d: np.ndarray, covariance: np.ndarray,
                         x_d: np.ndarray, hand_rows: list[int], resolution: np.ndarray,
                         dt: float) -> np.ndarray:
-    r"""The retrieved posture conditioned on where the hand is to go (W(t), Sec. 5).
+    r"""Return the retrieved posture conditioned on where the hand is to go (W(t), Sec. 5).
 
     With the objects moved, the hand target x_d(t) of the chosen description is no longer
     where the retrieved posture puts the hand, and Eq. 6 would settle between two targets no
@@ -149,8 +150,10 @@ def conditioned_posture(robot: Robot, theta_d: np.ndarray, covariance: np.ndarra
 
 def _spread_fold(theta: np.ndarray, t: int, end: int, v_dt: np.ndarray, moving: np.ndarray,
                  robot: Robot) -> None:
-    """Spread the jumps from ``theta[t]`` to ``theta[end]`` (in place; one jump: end = t + 1)
-    over the fewest samples before ``end`` that keep the spread's steps within
+    """Spread the jumps of ``theta`` at the folds over the samples before them, in place.
+
+    Each jump from ``theta[t]`` to ``theta[end]`` (one jump: end = t + 1) is spread over the
+    fewest samples before ``end`` that keep the spread's steps within
     :data:`FOLD_SPEED` v dt, the steps into and out of it within v dt, and the change of
     step within :data:`FOLD_STEP_CHANGE` v dt (up to two steps after the spread: the new mode
     moves fast near the fold). The ``moving`` joints go from the posture n samples before,
@@ -159,7 +162,8 @@ def _spread_fold(theta: np.ndarray, t: int, end: int, v_dt: np.ndarray, moving: 
     demonstration varied there keep their angles.
     A fold too near the start for that (from sample 0 on) ends the curve at a later sample
     instead; with none that keeps every bound, the first that keeps the steps within v dt,
-    else the jump stays."""
+    else the jump stays.
+    """
     N, n_joints = theta.shape
     within_v_dt = None
     for last in range(end, N):
@@ -198,8 +202,7 @@ class _Posterior(NamedTuple):
 
     def energy(self, idx: np.ndarray, theta: np.ndarray, R_inv: np.ndarray
                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """E(theta) of the instants ``idx``, shape (B,), with FK's and J's described rows
-        at theta."""
+        """E(theta) of the instants ``idx``, shape (B,), with FK's and J's described rows at theta."""
         d = theta - self.prior[idx]
         x, J = self.robot.forward_and_jacobian_batch(theta)
         x, J = x[:, self.rows], J[:, self.rows]
@@ -208,7 +211,7 @@ class _Posterior(NamedTuple):
                 + np.einsum("bi,ij,bj->b", gap, R_inv, gap)), x, J
 
     def mode(self, idx: np.ndarray, start: np.ndarray) -> np.ndarray:
-        """The modes reached from ``start`` (B, n) at the instants ``idx``, shape (B, n)."""
+        """Return the modes reached from ``start`` (B, n) at the instants ``idx``, shape (B, n)."""
         robot, S, prior = self.robot, self.S[idx], self.prior[idx]
         B, n = start.shape
         # the start within the prior's support (a joint with no variance at its angle there)
@@ -250,8 +253,10 @@ class _Posterior(NamedTuple):
     def bounded_step(self, idx: np.ndarray, theta: np.ndarray, x: np.ndarray, J: np.ndarray,
                      held: np.ndarray, limit: np.ndarray
                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The Gauss-Newton step at ``theta`` (B, n) within the joint limits, its active set
-        ``held`` (B, n) and the limits they are held at ``limit`` (B, n).
+        """Take the Gauss-Newton step at ``theta`` (B, n) within the joint limits.
+
+        Returns the step, its active set ``held`` (B, n) and the limits they are held at
+        ``limit`` (B, n).
 
         The linearised problem is a Gaussian conditioning with the held joints as noise-free
         observations of their limits; the set is updated until consistent (every joint

@@ -248,9 +248,11 @@ def task_reproduction(rep: Reproduction, desired: Desired, weights: TaskWeights,
 
 def reach_misses(result: TaskReproduction, imitation: Imitation, tolerance: float | None = None,
                  significant: float = 0.5) -> np.ndarray:
-    """Each hand's largest miss [m] of its constrained coordinates after the approach by the
-    motion that decides ``result.feasible`` (``result.reach``), 0 where it reaches
-    (:func:`.feasibility.hand_misses`), shape (n_end_effectors,)."""
+    """Return each hand's largest miss [m] of its constrained coordinates after the approach.
+
+    By the motion that decides ``result.feasible`` (``result.reach``), 0 where it reaches
+    (:func:`.feasibility.hand_misses`), shape (n_end_effectors,).
+    """
     tolerance = tracker_tolerance(imitation) if tolerance is None else tolerance
     x = result.reach.x
     must = _constrained(result.weights, significant, x.shape)

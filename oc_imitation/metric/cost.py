@@ -1,5 +1,7 @@
-r"""The cost normalisation, in one place: how the weights w_i of Eq. 5 enter the controller
-(Eq. 6) and how the reported cost H of Eq. 4 stays in [0, 1].
+r"""The cost normalisation, in one place.
+
+How the weights w_i of Eq. 5 enter the controller (Eq. 6) and how the reported cost H of Eq. 4
+stays in [0, 1].
 
 Signals come in different units (rad, m) and spans. Each signal i has a sensor range
 :math:`\rho_i` (its :attr:`~oc_imitation.demonstrations.dataset.Signal.range`), and errors are
@@ -66,7 +68,7 @@ def controller_weights(w: np.ndarray, rho: np.ndarray) -> np.ndarray:
 
 
 def normalised_cost(errors: np.ndarray, w: np.ndarray, rho: np.ndarray) -> NormalisedCost:
-    r"""Reported cost of Eq. 4 in range-normalised units, bounded in [0, 1].
+    r"""Return the reported cost of Eq. 4 in range-normalised units, bounded in [0, 1].
 
     Parameters
     ----------

@@ -40,7 +40,7 @@ WEIGHT_MODES = tuple(m.value for m in WeightMode)
 
 
 def weight_mode(value: str | WeightMode) -> WeightMode:
-    """The :class:`WeightMode` a name stands for.
+    """Return the :class:`WeightMode` a name stands for.
 
     Parameters
     ----------

@@ -103,9 +103,10 @@ class Phases(NamedTuple):
 
 
 def aligned_phases(Z: list[np.ndarray], reference: int, n_phases: int) -> list[np.ndarray]:
-    """Phase of every sample: the reference cut into ``n_phases`` equal parts, the other
-    demonstrations matched to it by dynamic time warping (dtaidistance, squared Euclidean
-    local cost on all columns).
+    """Phase of every sample.
+
+    The reference cut into ``n_phases`` equal parts, the other demonstrations matched to it by
+    dynamic time warping (dtaidistance, squared Euclidean local cost on all columns).
 
     Parameters
     ----------
@@ -198,9 +199,10 @@ def phase_spread(Z: np.ndarray, lengths: list[int], labels: list[np.ndarray],
 
 
 def point_groups(signals: tuple[Signal, ...]) -> np.ndarray:
-    """Which signals are coordinates of one point: a hand's position, absolute or relative to
-    one object (same group, end effector and object, one per axis); every other signal is a
-    group of its own.
+    """Which signals are coordinates of one point.
+
+    A hand's position, absolute or relative to one object (same group, end effector and object,
+    one per axis); every other signal is a group of its own.
 
     Returns
     -------
@@ -290,9 +292,10 @@ def majority_inliers(means: np.ndarray, noise_of_means: np.ndarray,
 
 def majority_evidence(u: np.ndarray, ratio: np.ndarray | None = None
                       ) -> tuple[np.ndarray, np.ndarray]:
-    r"""The demonstrations at the majority's place, and how much better "they at one place to
-    the noise, the rest elsewhere" explains the means of one point than "all from one
-    Gaussian of the spread seen".
+    r"""Return the demonstrations at the majority's place, and the evidence for it.
+
+    The evidence: how much better "they at one place to the noise, the rest elsewhere"
+    explains the means of one point than "all from one Gaussian of the spread seen".
 
     In units of the noise (each mean ~ N(., r_j I), r_j its noise relative to the mean noise,
     ``ratio``), the :math:`h = \lceil (J + 1) / 2 \rceil` means of the majority (nearest the
@@ -361,15 +364,17 @@ def majority_evidence(u: np.ndarray, ratio: np.ndarray | None = None
 
 @cache
 def free_point_level(J: int, d: int) -> float:
-    r"""The evidence (:func:`majority_evidence`) above which J means of a d-coordinate point
-    are called a majority at one place: free points, J means drawn from
+    r"""Return the evidence above which J means of a d-coordinate point are a majority at one place.
+
+    The evidence is :func:`majority_evidence`'s. Free points, J means drawn from
     :math:`N(0, \sigma^2 I)` in noise units, exceed it in at most :data:`MAJORITY_ALPHA` of
     draws at every spread :math:`\sigma` from the noise's (1) to 30 times it, by simulation
     (:data:`LEVEL_DRAWS` draws a spread, fixed seed). Without it (the noise test alone) the
     tightest majority of a few free means agrees to the noise by chance in a large share of
     draws at spreads a few times the noise. For one coordinate the quantile still rises at
     30 times the noise, so a free single signal wider than that may pass slightly more often
-    than :data:`MAJORITY_ALPHA`."""
+    than :data:`MAJORITY_ALPHA`.
+    """
     rng = np.random.default_rng(0)
     level = -np.inf
     for sigma in np.geomspace(1.0, 30.0, 16):
@@ -406,8 +411,10 @@ def shared_motion_residuals(parts: list[np.ndarray]) -> list[np.ndarray]:
 
 
 def grubbs_critical(n: int, alpha: float = OUTLIER_ALPHA) -> float:
-    """Critical value of Grubbs' two-sided test for one outlier among ``n`` >= 3 values:
-    max |x - mean| / std (ddof 1) above it is an outlier at significance ``alpha``."""
+    """Critical value of Grubbs' two-sided test for one outlier among ``n`` >= 3 values.
+
+    Max |x - mean| / std (ddof 1) above it is an outlier at significance ``alpha``.
+    """
     from scipy.stats import t as student
 
     q = float(student.ppf(1.0 - alpha / (2 * n), n - 2)) ** 2
@@ -416,7 +423,7 @@ def grubbs_critical(n: int, alpha: float = OUTLIER_ALPHA) -> float:
 
 def task_phases(variability: Variability, demos: list[np.ndarray],
                 resolution: np.ndarray, groups: np.ndarray | None = None) -> Phases:
-    """The phases of the demonstrations and their spreads (see the module docstring).
+    """Return the phases of the demonstrations and their spreads (see the module docstring).
 
     Parameters
     ----------
@@ -537,8 +544,10 @@ def phase_covariance(demos: list[np.ndarray], labels: list[np.ndarray], n_phases
 
 
 def correlation_shrinkage(contributions: np.ndarray) -> float:
-    r"""Shrinkage intensity of a covariance's correlations towards 0 (Schäfer & Strimmer 2005,
-    target D: the variances kept), with the J demonstrations as its samples.
+    r"""Return the shrinkage intensity of a covariance's correlations towards 0.
+
+    Schäfer & Strimmer 2005, target D (the variances kept), with the J demonstrations as its
+    samples.
 
     With :math:`r_{ab}` the correlations of the pooled covariance (the mean of the J
     contributions) and :math:`\widehat{\mathrm{Var}}(r_{ab})` their jackknife variance over
@@ -582,8 +591,10 @@ def correlation_shrinkage(contributions: np.ndarray) -> float:
 
 
 def _correlation(S: np.ndarray) -> np.ndarray:
-    """The correlation matrix of the covariance (or a multiple of it) ``S``; 0 in the rows and
-    columns of a variance of 0."""
+    """Return the correlation matrix of the covariance (or a multiple of it) ``S``.
+
+    0 in the rows and columns of a variance of 0.
+    """
     d = np.sqrt(np.maximum(np.diagonal(S), 0.0))
     scale = np.outer(d, d)
     return np.divide(S, scale, out=np.zeros_like(S), where=scale > 0)

@@ -1,5 +1,7 @@
-"""The paper's figures with matplotlib: weights (Fig. 12) and cost map (Figs. 13, 18, 20, 24);
-the reproductions are in :mod:`.trajectories`, the S figure of Figs. 1-2 in :mod:`.sfigure`.
+"""The paper's figures with matplotlib.
+
+Weights (Fig. 12) and cost map (Figs. 13, 18, 20, 24); the reproductions are in
+:mod:`.trajectories`, the S figure of Figs. 1-2 in :mod:`.sfigure`.
 
 Every function draws into a new figure and writes it to ``path`` atomically (PNG).
 """
@@ -32,8 +34,9 @@ def save_figure(fig: Any, path: str | os.PathLike) -> None:
 
 
 def paper_label(name: str, group: str) -> str:
-    """Fig. 12's label of a signal: ``r_saa`` -> ``R SAA``, ``l_hand_rel_y`` -> ``L yr``,
-    ``r_hand_rel_cube_x`` -> ``R xr cube``.
+    """Fig. 12's label of a signal.
+
+    ``r_saa`` -> ``R SAA``, ``l_hand_rel_y`` -> ``L yr``, ``r_hand_rel_cube_x`` -> ``R xr cube``.
 
     The side is the leading ``r``/``l`` of the end effector's (or joint's) name, as HOAP-2
     names its arms; other names are shown with the axis after them. Each kind draws its own

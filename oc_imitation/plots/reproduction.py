@@ -1,5 +1,8 @@
-"""``reproduction.png`` of ``oc-imitation reproduce``: the hands' reproduced and desired paths
-in three projections, and the dispatched joint angles over time."""
+"""``reproduction.png`` of ``oc-imitation reproduce``.
+
+The hands' reproduced and desired paths in three projections, and the dispatched joint angles over
+time.
+"""
 
 from __future__ import annotations
 

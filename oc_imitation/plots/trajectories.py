@@ -37,16 +37,22 @@ ACTING_EXTENT = 0.01
 
 
 def acting_hands(paths: dict[str, list[np.ndarray]]) -> list[str]:
-    """Hands whose reproduced paths (arrays (n, 3) [m], one per position) move by more than
-    :data:`ACTING_EXTENT` in at least one of them (all hands if none do)."""
+    """Return the hands whose reproduced paths move by more than :data:`ACTING_EXTENT`.
+
+    The paths are arrays (n, 3) [m], one per position; a hand is acting if it moves in at least
+    one of them (all hands are if none does).
+    """
     moving = [ee for ee, ps in paths.items()
               if max((np.ptp(p, axis=0).max() for p in ps if len(p)), default=0.0) > ACTING_EXTENT]
     return moving or list(paths)
 
 
 def plot_plane(grid_axes: tuple[str, str], paths: list[np.ndarray]) -> tuple[int, int]:
-    """Indices (u, v) of the plotted axes: the grid plane, or its first axis against the
-    out-of-plane axis when the paths (arrays (n, 3)) extend further out of the plane."""
+    """Return the indices (u, v) of the plotted axes.
+
+    The grid plane, or its first axis against the out-of-plane axis when the paths (arrays (n, 3))
+    extend further out of the plane.
+    """
     iu, iv = AXES.index(grid_axes[0]), AXES.index(grid_axes[1])
     off = ({0, 1, 2} - {iu, iv}).pop()
     extent = np.max([np.ptp(p, axis=0) for p in paths], axis=0)

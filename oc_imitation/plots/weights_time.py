@@ -23,9 +23,10 @@ from .figures import paper_label, plt, save_figure
 def weights_over_time_figure(task: str, signals: Sequence[Signal], weights: ArrayLike,
                              t: ArrayLike, weights_over_time: ArrayLike,
                              path: str | os.PathLike, title: str | None = None) -> None:
-    """Draw W(t) beside the constant weights (e.g. of a fitted
-    :class:`~oc_imitation.model.TaskModel`: ``signals_``, ``weights_`` and
-    ``retrieve_weights(len(t))``).
+    """Draw W(t) beside the constant weights.
+
+    E.g. of a fitted :class:`~oc_imitation.model.TaskModel`: ``signals_``, ``weights_`` and
+    ``retrieve_weights(len(t))``.
 
     Parameters
     ----------

@@ -34,11 +34,11 @@ class Scaling(NamedTuple):
         return (X - self.center) / self.scale
 
     def invert(self, Z: np.ndarray) -> np.ndarray:
-        """Data back in signal units, array, shape (n_samples, n_signals)."""
+        """Map data back to signal units, array, shape (n_samples, n_signals)."""
         return Z * self.scale + self.center
 
     def log_jacobian(self) -> float:
-        """log |dz/dx| per sample: add it to a log-density of ``z`` to get one of ``x``."""
+        """Return log |dz/dx| per sample: add it to a log-density of ``z`` to get one of ``x``."""
         return float(-np.sum(np.log(self.scale)))
 
 

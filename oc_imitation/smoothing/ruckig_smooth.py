@@ -102,8 +102,10 @@ def robot_velocity(robot: Robot, trajectory: np.ndarray, rate_hz: float) -> np.n
 
 @dataclass(frozen=True)
 class Rates:
-    """The limits a dispatched trajectory keeps, each a float for every joint, an array of
-    shape (n,), or None for the default (:func:`smooth_timed`).
+    """The limits a dispatched trajectory keeps.
+
+    Each a float for every joint, an array of shape (n,), or None for the default
+    (:func:`smooth_timed`).
 
     Attributes
     ----------
@@ -150,8 +152,10 @@ def smooth(trajectory: np.ndarray, robot: Robot | None = None, rate_hz: float = 
            dispatch_hz: float = 500.0, v_max: np.ndarray | float | None = None,
            a_max: np.ndarray | float | None = None,
            j_max: np.ndarray | float | None = None, approach: int = 1) -> Smoothed:
-    """:func:`smooth_timed` with its settings as keywords: ``Rates(v_max, a_max, j_max)``,
-    ``Timing(rate_hz, dispatch_hz, approach)``."""
+    """:func:`smooth_timed` with its settings as keywords.
+
+    ``Rates(v_max, a_max, j_max)``, ``Timing(rate_hz, dispatch_hz, approach)``.
+    """
     return smooth_timed(trajectory, robot, Rates(v_max, a_max, j_max),
                         Timing(rate_hz, dispatch_hz, approach))
 
@@ -297,9 +301,12 @@ _LIMIT_SCALES = (0.1, 0.01, 0.001)
 
 
 def _calculate(otg: Ruckig, inp: InputParameter, segment: Trajectory) -> Result | None:
-    """``otg.calculate``, None where Ruckig raises (it does on some inputs) or returns a code
-    its Python binding does not know (``ValueError: -101 is not a valid Result``, a duration
-    beyond its numerical range under tiny limits)."""
+    """Run ``otg.calculate``; return None where Ruckig fails.
+
+    Where it raises (it does on some inputs) or returns a code its Python binding does not
+    know (``ValueError: -101 is not a valid Result``, a duration beyond its numerical range
+    under tiny limits).
+    """
     try:
         return otg.calculate(inp, segment)
     except (RuckigError, ValueError):

@@ -87,8 +87,10 @@ def seed_run(task: str, seed: int, grid_n: int = GRID_N) -> SeedRun:
 
 
 def with_description(imitation: Any, hand: str, chosen: str) -> Any:
-    """The imitation with ``hand``'s description imposed (``"absolute"``/``"relative"``)
-    instead of Sec. 3's choice, and the controller weights that follow from it."""
+    """Impose ``hand``'s description (``"absolute"``/``"relative"``) on the imitation.
+
+    Instead of Sec. 3's choice, with the controller weights that follow from it.
+    """
     reps = [r._replace(chosen=chosen) if r.hand == hand else r for r in imitation.reps]
     weights = Weights(imitation.weight, imitation.weight >= DROP_THRESHOLD)
     return imitation._replace(reps=reps, control_weight=reproduced_signal_weights(
@@ -108,8 +110,10 @@ def _left_hand_follows(config: TaskConfig, imitation: Any) -> float:
 
 def weights_with(run: SeedRun, cutoff_fraction: float = DEFAULT_CUTOFF_FRACTION,
                  hand_range: float | None = None) -> dict[str, float]:
-    """The run's weights with another cut-off of f (Fig. 6) or another declared range [m] of
-    the hand and relative signals, from the same d_i."""
+    """Return the run's weights with another cut-off of f (Fig. 6) or another hand range.
+
+    The range [m] declared for the hand and relative signals; from the same d_i.
+    """
     signals = tuple(Signal(s.name, s.group, hand_range, s.resolution) if hand_range is not None
                     and s.kind.hand_path else s for s in run.signals)
     w = signal_weights(run.variability, signals, cutoff_fraction).weight
@@ -127,7 +131,7 @@ def _edge_above_inner(cmap: CostMap) -> bool:
 
 
 def near_valid(cmap: CostMap, config: TaskConfig) -> int:
-    """Valid cells nearer the robot (x below the object's nominal x) than the object."""
+    """Return the valid cells nearer the robot (x below the object's nominal x) than the object."""
     if "x" not in cmap.axes:
         raise ValueError("the cost map does not vary x")
     x0 = config.task_object.position[0]
@@ -137,7 +141,7 @@ def near_valid(cmap: CostMap, config: TaskConfig) -> int:
 
 
 def weight_findings(task: str, w: dict[str, float]) -> dict[str, bool]:
-    """The findings about one task's weights (no reproduction needed)."""
+    """Return the findings about one task's weights (no reproduction needed)."""
     if task == "sfigure":
         hand = [v for k, v in w.items() if k.startswith("hand_")]
         joints = [w["shoulder"], w["elbow"]]
@@ -162,8 +166,11 @@ def weight_findings(task: str, w: dict[str, float]) -> dict[str, bool]:
 
 
 def counterfactuals(runs: dict[str, SeedRun]) -> dict[tuple[str, str], bool]:
-    """Not the paper's findings: the hammer's with the static left hand's relative
-    description imposed, to tell whether the rest of the method would produce them."""
+    """Not the paper's findings.
+
+    The hammer's with the static left hand's relative description imposed, to tell whether the
+    rest of the method would produce them.
+    """
     static, random = runs["hammer-static"], runs["hammer-random"]
     assert static.forced is not None and random.cost_map is not None
     follows, cmap = static.forced

@@ -65,7 +65,7 @@ class Rule(NamedTuple):
 
 
 def meta(unit: str, rule: Rule | None = None) -> dict[str, Any]:
-    """The ``metadata`` of a gesture parameter: its unit and, if any, its :class:`Rule`."""
+    """Return the ``metadata`` of a gesture parameter: its unit and, if any, its :class:`Rule`."""
     return {"unit": unit, "rule": rule}
 
 
@@ -103,7 +103,7 @@ def joint_vector(robot: Robot, degrees: Joints, default: float = 0.0) -> np.ndar
 
 
 def task_object(objects: Mapping[str, np.ndarray]) -> tuple[str, np.ndarray]:
-    """The task's object (the config's first one): its name and position (3,) [m]."""
+    """Return the task's object (the config's first one): its name and position (3,) [m]."""
     name = next(iter(objects))
     return name, np.asarray(objects[name], float)
 
@@ -152,11 +152,11 @@ class Gesture(abc.ABC):
         return []
 
     def demonstrations(self, n_demos: int) -> Sequence[Gesture]:
-        """The gesture each of ``n_demos`` demonstrations performs: this one, each time."""
+        """Return the gesture each of ``n_demos`` demonstrations performs: this one, each time."""
         return (self,) * n_demos
 
     def hands(self, robot: Robot) -> tuple[str, ...]:
-        """The end effectors the gesture guides: the acting hand, then the other."""
+        """Return the end effectors the gesture guides: the acting hand, then the other."""
         if len(robot.end_effectors) < self.hands_needed:
             raise ValueError(f"gesture {self.name!r} needs {self.hands_needed} end effectors, "
                              f"the robot has {len(robot.end_effectors)}")
@@ -165,7 +165,7 @@ class Gesture(abc.ABC):
     @abc.abstractmethod
     def targets(self, robot: Robot, s: np.ndarray, objects: Mapping[str, np.ndarray],
                 rng: np.random.Generator) -> Targets:
-        """What the demonstrator aims at over one demonstration.
+        """Return what the demonstrator aims at over one demonstration.
 
         Parameters
         ----------
@@ -206,6 +206,7 @@ class Stir(Gesture):
 
     def targets(self, robot: Robot, s: np.ndarray, objects: Mapping[str, np.ndarray],
                 rng: np.random.Generator) -> Targets:
+        """See :meth:`Gesture.targets`."""
         name, pan = task_object(objects)
         phi = 2 * np.pi * self.turns * s
         r = self.radius
@@ -247,12 +248,14 @@ class Hammer(Gesture):
     left_random_box: JointBox = field(default_factory=dict, metadata=meta("deg"))
 
     def broken_rules(self) -> list[tuple[str, str]]:
+        """See :meth:`Gesture.broken_rules`."""
         if self.left_random and not self.left_random_box:
             return [("left_random_box", "needed (the joints to draw) when left_random = true")]
         return []
 
     def targets(self, robot: Robot, s: np.ndarray, objects: Mapping[str, np.ndarray],
                 rng: np.random.Generator) -> Targets:
+        """See :meth:`Gesture.targets`."""
         name, nail = task_object(objects)
         u = (s * self.strikes) % 1.0
         # slow rise, quick slam: the hand spends most of each strike above the nail
@@ -300,6 +303,7 @@ class Grasp(Gesture):
 
     def targets(self, robot: Robot, s: np.ndarray, objects: Mapping[str, np.ndarray],
                 rng: np.random.Generator) -> Targets:
+        """See :meth:`Gesture.targets`."""
         right_hand, left_hand = self.hands(robot)
         name, ball0 = task_object(objects)
         until = self.grasp_until
@@ -321,10 +325,11 @@ PICK_PLACE_PHASES = (0.0, 0.2, 0.35, 0.6, 0.75, 1.0)
 
 @dataclass(frozen=True)
 class PickPlace(Gesture):
-    """Pick and place: the first end effector goes from ``rest`` onto the cube on
-    the first object (the pad it is picked from), holds it, carries it over an arc onto the
-    second object (the pad it goes to), holds, and returns to ``rest``; waypoints at
-    :data:`PICK_PLACE_PHASES`, smoothstep in between.
+    """Pick and place.
+
+    The first end effector goes from ``rest`` onto the cube on the first object (the pad it is
+    picked from), holds it, carries it over an arc onto the second object (the pad it goes to),
+    holds, and returns to ``rest``; waypoints at :data:`PICK_PLACE_PHASES`, smoothstep in between.
 
     Parameters
     ----------
@@ -348,6 +353,7 @@ class PickPlace(Gesture):
 
     def targets(self, robot: Robot, s: np.ndarray, objects: Mapping[str, np.ndarray],
                 rng: np.random.Generator) -> Targets:
+        """See :meth:`Gesture.targets`."""
         (hand,) = self.hands(robot)
         if len(objects) < self.objects_needed:
             raise ValueError("pick_place needs two objects: where the cube is picked, where placed")
@@ -370,8 +376,10 @@ class PickPlace(Gesture):
 
 @dataclass(frozen=True)
 class FollowPath(Gesture):
-    """The first hand follows a path at a uniform pace over the phase: one demonstration of
-    :class:`DrawShape` (not a config gesture: a path is data, not a parameter).
+    """The first hand follows a path at a uniform pace over the phase.
+
+    One demonstration of :class:`DrawShape` (not a config gesture: a path is data, not a
+    parameter).
 
     Parameters
     ----------
@@ -388,6 +396,7 @@ class FollowPath(Gesture):
 
     def targets(self, robot: Robot, s: np.ndarray, objects: Mapping[str, np.ndarray],
                 rng: np.random.Generator) -> Targets:
+        """See :meth:`Gesture.targets`."""
         path = np.asarray(self.path, float)
         name, sheet = task_object(objects)
         u = np.linspace(0.0, 1.0, len(path))
@@ -399,8 +408,10 @@ class FollowPath(Gesture):
 
 @dataclass(frozen=True)
 class DrawShape(Gesture):
-    """The S figure (Figs. 1-2; ``sfigure``): demonstration k draws LASA's demonstration k of
-    the handwriting shape ``lasa`` on the sheet from ``starts[k]`` (:meth:`demonstrations`).
+    """The S figure (Figs. 1-2; ``sfigure``).
+
+    Demonstration k draws LASA's demonstration k of the handwriting shape ``lasa`` on the sheet
+    from ``starts[k]`` (:meth:`demonstrations`).
 
     Parameters
     ----------
@@ -419,6 +430,7 @@ class DrawShape(Gesture):
     size: float = field(default=0.2, metadata=meta("m", _POSITIVE))
 
     def demonstrations(self, n_demos: int) -> Sequence[Gesture]:
+        """See :meth:`Gesture.demonstrations`."""
         paths = lasa_paths(self.lasa, n_demos, self.size)
         return tuple(FollowPath(path=paths[k % len(paths)], start=self.starts[k % len(self.starts)],
                                 demonstrator=self.demonstrator) for k in range(n_demos))

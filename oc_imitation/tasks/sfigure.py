@@ -1,5 +1,7 @@
-"""Figs. 1-2 for the ``sfigure`` task: the demonstrator's two branches and the imitator
-reproducing the S under three weightings (:func:`~oc_imitation.plots.sfigure.sfigure_figure`).
+"""Figs. 1-2 for the ``sfigure`` task.
+
+The demonstrator's two branches and the imitator reproducing the S under three weightings
+(:func:`~oc_imitation.plots.sfigure.sfigure_figure`).
 
 The imitator is given the learnt desired trajectories (Sec. 2.2) with the sheet at its nominal
 position, and is run three times by the project's controller (Eq. 13 s.t. the joint limits):

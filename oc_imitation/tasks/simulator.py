@@ -51,7 +51,7 @@ SETTLE_STEPS = 200
 
 
 def time_warp(u: np.ndarray, amplitude: float, rng: np.random.Generator, n_modes: int = 3) -> np.ndarray:
-    r"""A random non-uniform monotone time warp of [0, 1] onto itself.
+    r"""Return a random non-uniform monotone time warp of [0, 1] onto itself.
 
     :math:`s(u) = u + a \sum_k c_k \sin(\pi k u) / (\pi k)` with :math:`\sum_k |c_k| = 1`, so
     :math:`ds/du \ge 1 - a > 0` and :math:`s(0) = 0`, :math:`s(1) = 1`.
@@ -145,9 +145,12 @@ def _displacements(config: TaskConfig, rng: np.random.Generator) -> dict:
 
 def _record(config: TaskConfig, robot: Robot, t: np.ndarray, theta: np.ndarray,
             objects: dict, rng: np.random.Generator) -> np.ndarray:
-    """The recorded columns, in the order of ``config.signals``: encoders exact, hands and
-    (already noisy) ``objects`` as the stereo tracker measures them, the hands' orientations
-    (rotation vectors in the base frame) exact, as an inertial sensor on the hand would."""
+    """Return the recorded columns, in the order of ``config.signals``.
+
+    Encoders exact, hands and (already noisy) ``objects`` as the stereo tracker measures them, the
+    hands' orientations (rotation vectors in the base frame) exact, as an inertial sensor on the
+    hand would.
+    """
     x = np.array([robot.forward(q) for q in theta])
     noise = config.simulator.tracking_noise
     rotations = np.array([robot.rotation_vectors(q) for q in theta]).reshape(len(theta), -1, 3)
