@@ -1,4 +1,4 @@
-"""Speed benchmark (issue 5): control steps, one reproduction, the fondue cost map, learning.
+"""Speed benchmark: control steps, one reproduction, the fondue cost map, learning.
 
 Usage::
 

@@ -1,4 +1,4 @@
-"""Run the ``pick-place`` experiment (issue 15: time-varying weights) end to end and write its figures.
+"""Run the ``pick-place`` experiment (time-varying weights W(t)) end to end and write its figures.
 
 Usage: ``python scripts/pick_place.py [--out DIR] [--solver NAME]``, the same as
 ``oc-imitation run pick-place`` (default DIR ``oc-imitation-out/pick-place``).
