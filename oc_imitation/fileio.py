@@ -360,7 +360,7 @@ def _swap_in(staging: Path, final: Path, parent: Path) -> None:
 
 
 def check_own_folder(path: str | os.PathLike, names: Sequence[str]) -> None:
-    """Refuse an existing output folder holding other than the outputs ``names``, or the working folder.
+    """Refuse an existing output folder holding anything but the outputs ``names``, or the working folder.
 
     Hidden temporary files are allowed: :func:`staged_output` replaces the folder whole.
 
