@@ -53,6 +53,12 @@ def test_the_config_reader_gives_the_typed_mode():
     assert load_task("pick-place", weights="constant").reproduction.weights is WeightMode.CONSTANT
 
 
+def test_a_configs_repr_spells_the_mode_as_the_file_does():
+    """The run id digests a config's repr: it depends on the setting, not on its type."""
+    assert "weights='time-varying'" in repr(load_task("pick-place").reproduction)
+    assert [repr(m) for m in WeightMode] == [repr(name) for name in WEIGHT_MODES]
+
+
 def _literals(path: Path, text: str) -> list[int]:
     """Lines of ``path`` with a string literal equal to ``text`` (docstrings are longer)."""
     tree = ast.parse(path.read_text(encoding="utf-8"))

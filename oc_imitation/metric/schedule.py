@@ -29,6 +29,14 @@ class WeightMode(StrEnum):
     #: W(t), one row per sample (the paper's Sec. 5, :mod:`.timevarying`).
     OVER_TIME = "time-varying"
 
+    def __repr__(self) -> str:
+        """Return the name's repr, as a config spells it.
+
+        A task config's repr, which its run id digests (:mod:`oc_imitation.provenance`), then
+        depends on the setting, not on how the code types it.
+        """
+        return repr(self.value)
+
     @property
     def over_time(self) -> bool:
         """Whether the weights, and the retrieval, follow W(t)'s phases."""
