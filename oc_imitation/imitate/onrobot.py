@@ -191,7 +191,7 @@ def chosen_joint_signals(model: TaskModel, pin_model: pin.Model, matched: list[s
         return []
     if choice != "keep":
         names = [n.strip() for n in choice.split(",") if n.strip()]
-        joint_signals = [s.name for s in model.signals_ if s.group == "joint"]
+        joint_signals = [s.name for s in model.signals_ if s.kind.joint_name(s.name) is not None]
         unknown = [n for n in names if n not in joint_signals]
         if unknown or not names:
             raise InputError("--joint-signals", f"{', '.join(unknown) or choice!r}: expected "
