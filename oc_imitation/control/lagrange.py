@@ -39,7 +39,6 @@ with the ``fast`` extra, compiled by Numba from the same source (:func:`compiled
 from __future__ import annotations
 
 import functools
-import os
 from collections.abc import Callable
 from typing import Any, NamedTuple
 
@@ -47,12 +46,10 @@ import numpy as np
 from scipy.linalg.lapack import dposv as _dposv
 
 from ..exceptions import SolverError, StepDataError
+from ..fast import numba_module as _numba
 
 #: Tikhonov damping mu added to the Hessian (units of the joint weights, per rad^2).
 DEFAULT_DAMPING = 1e-9
-
-#: Set this environment variable to ``0`` to use the LAPACK path even where Numba is installed.
-NUMBA_ENV = "OC_IMITATION_NUMBA"
 
 #: The step data in the order :func:`check_step` numbers them.
 STEP_ARGUMENTS = ("J", "c", "d", "W_theta", "W_x", "lower", "upper")
@@ -414,17 +411,6 @@ def _spd_solve_compiled(P: Any, g: Any) -> Callable:
     def solve(P: Any, g: Any) -> Any:
         return np.linalg.solve(P, g)
     return solve
-
-
-def _numba() -> Any:
-    """Numba, unless it is missing or switched off (``OC_IMITATION_NUMBA=0``)."""
-    if os.environ.get(NUMBA_ENV, "1") == "0":
-        return None
-    try:
-        import numba
-    except ImportError:
-        return None
-    return numba
 
 
 @functools.cache

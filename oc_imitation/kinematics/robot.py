@@ -10,6 +10,12 @@ Jacobian in world-aligned axes): the orientation rows the ``orientation`` signal
 frame given a reference rotation R_ref stacks r = log3(R_ref^T R) instead, its orientation
 seen from R_ref (0 there), with the rows Jr^-1(r) R^T J_omega: a held orientation is then
 far from the half turn at which a rotation vector flips.
+
+Where Numba (the ``fast`` extra) is installed and every joint that moves an end effector is
+revolute or prismatic, x and J come from the compiled kernel of :mod:`.compiled` over the
+same model, and the rotation vectors and their rows from its rotations and angular Jacobian
+rows through the same Pinocchio functions; ``Robot(..., compiled=False)`` (or
+``OC_IMITATION_NUMBA=0``) runs every call through Pinocchio, the reference.
 """
 
 from __future__ import annotations
@@ -28,12 +34,37 @@ import pinocchio as pin
 
 from ..demonstrations.kinds import FRAME_ROWS, ROT_TAG
 from ..exceptions import RobotError
+from .compiled import CompiledKinematics
 
 _compute_joint_jacobians = pin.computeJointJacobians
 _update_frame_placement = pin.updateFramePlacement
 _get_frame_jacobian = pin.getFrameJacobian
 _WORLD_ALIGNED = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _log3, _jlog3 = pin.log3, pin.Jlog3
+
+
+def _rotation_rows(ref_T: np.ndarray, R: np.ndarray,
+                   J_omega: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Rotation vector of a frame seen from its reference, and its rows of J.
+
+    Parameters
+    ----------
+    ref_T : array, shape (3, 3)
+        R_ref^T (the identity for the base frame).
+    R : array, shape (3, 3)
+        The frame's rotation in the base frame.
+    J_omega : array, shape (3, n)
+        Angular rows of the frame's Jacobian in world-aligned axes.
+
+    Returns
+    -------
+    r : array, shape (3,)
+        log3(R_ref^T R) [rad].
+    rows : array, shape (3, n)
+        dr/dq = Jlog3(R_ref^T R) R^T J_omega.
+    """
+    seen = ref_T @ R
+    return _log3(seen), _jlog3(seen) @ R.T @ J_omega
 
 
 @contextlib.contextmanager
@@ -269,11 +300,15 @@ class Robot:
     references : dict of str to array, shape (3, 3)
         Orientation frames whose rotation vector is taken from a reference rotation R_ref
         (log3(R_ref^T R)); the others' from the base frame.
+    compiled : bool
+        Whether x and J come from the compiled kernel (:mod:`.compiled`): asked for (the
+        ``compiled`` argument, default True), Numba importable and the chain supported.
+        False: every call goes through Pinocchio.
     """
 
     def __init__(self, model: pin.Model, end_effectors: Sequence[str], source: str | None = None,
                  orientations: Sequence[str] = (),
-                 references: Mapping[str, np.ndarray] | None = None):
+                 references: Mapping[str, np.ndarray] | None = None, compiled: bool = True):
         if model.nq != model.nv:
             odd = [model.names[j] for j in range(1, model.njoints)
                    if model.joints[j].nq != model.joints[j].nv]
@@ -307,6 +342,8 @@ class Robot:
              self._frame_ids[self.end_effectors.index(f)], self.references.get(f, np.eye(3)).T)
             for k, f in enumerate(self.orientations)]
         self._m_n = (FRAME_ROWS * (E + len(self.orientations)), model.nv)
+        self._want_compiled = compiled
+        self._kinematics = self._compiled_kinematics()
         self.joint_names = [model.names[j] for j in range(1, model.njoints)]
         self.lower = np.array(model.lowerPositionLimit, dtype=float)
         self.upper = np.array(model.upperPositionLimit, dtype=float)
@@ -319,8 +356,30 @@ class Robot:
             raise RobotError(source, f"joint(s) {', '.join(bad)} have no position limits "
                              "(lower < upper); give each <limit lower=... upper=...>")
 
+    def _compiled_kinematics(self) -> CompiledKinematics | None:
+        """The compiled kernel of the end effectors' chain, if asked for and available."""
+        if not self._want_compiled:
+            return None
+        angular = [self.end_effectors.index(f) for f in self.orientations]
+        return CompiledKinematics.of(self.model, self._frame_ids, angular)
+
+    def __getstate__(self) -> dict:
+        """Pickle all but the compiled kernel, which is built again where the robot is read."""
+        return {**self.__dict__, "_kinematics": None}
+
+    def __setstate__(self, state: dict) -> None:
+        """Read a pickled robot, with the compiled kernel of this process if it has one."""
+        self.__dict__.update(state)
+        self._kinematics = self._compiled_kinematics()
+
+    @property
+    def compiled(self) -> bool:
+        """Whether x and J come from the compiled kernel (:mod:`.compiled`), not Pinocchio."""
+        return self._kinematics is not None
+
     @classmethod
-    def from_urdf(cls, path: str | os.PathLike, end_effectors: Sequence[str]) -> Robot:
+    def from_urdf(cls, path: str | os.PathLike, end_effectors: Sequence[str],
+                  compiled: bool = True) -> Robot:
         """Load a URDF with Pinocchio.
 
         Parameters
@@ -330,6 +389,9 @@ class Robot:
         end_effectors : sequence of str
             Names of the frames (links) whose positions are controlled, e.g.
             ``["r_hand", "l_hand"]``.
+        compiled : bool
+            Use the compiled kernel where it is available (:attr:`compiled`); False runs
+            every call through Pinocchio.
 
         Raises
         ------
@@ -337,7 +399,7 @@ class Robot:
             The file is missing, does not parse, or lacks a named frame.
         """
         path = Path(path)
-        return cls(read_urdf(path), end_effectors, source=str(path))
+        return cls(read_urdf(path), end_effectors, source=str(path), compiled=compiled)
 
     @property
     def n(self) -> int:
@@ -374,7 +436,8 @@ class Robot:
         in ``references`` (frame -> R_ref, (3, 3)) seen from their reference rotation."""
         if tuple(frames) == self.orientations and not references and not self.references:
             return self
-        return Robot(self.model, self.end_effectors, self.source, frames, references)
+        return Robot(self.model, self.end_effectors, self.source, frames, references,
+                     self._want_compiled)
 
     def rotation_vectors(self, q: np.ndarray) -> np.ndarray:
         """Rotation vector log3(R) of every end effector in the base frame, array, shape
@@ -393,6 +456,8 @@ class Robot:
     def forward(self, q: np.ndarray) -> np.ndarray:
         """Stacked end-effector positions x = f(theta) (Eq. 1) [m], then the rotation vectors of
         :attr:`orientations` [rad], array, shape (m,)."""
+        if self._kinematics is not None:  # the kernel's Jacobian costs less than a second pass
+            return self.forward_and_jacobian(q)[0]
         pin.framesForwardKinematics(self.model, self.data, np.asarray(q, dtype=float))
         return np.concatenate([self.data.oMf[f].translation for f in self._frame_ids]
                               + [_log3(ref_T @ self.data.oMf[f].rotation)
@@ -405,13 +470,20 @@ class Robot:
     def forward_and_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``(forward(q), jacobian(q))`` from one kinematics pass.
 
-        The control step's hot path: one ``computeJointJacobians``,
-        then per end effector only its own frame placement and Jacobian block, written into
-        its rows of fresh arrays; the Pinocchio functions and constants are bound once at
-        import.
+        The control step's hot path: one call of the compiled kernel (:attr:`compiled`), or
+        one ``computeJointJacobians`` then per end effector only its own frame placement and
+        Jacobian block, written into its rows of fresh arrays; the Pinocchio functions and
+        constants are bound once at import.
         """
+        q = np.ascontiguousarray(q, dtype=float)
+        if self._kinematics is not None and q.shape == self._m_n[1:]:  # else Pinocchio says why
+            x, J, R = self._kinematics.stack(q)
+            E = len(self._frame_ids)
+            for k, (rows, _, ref_T) in enumerate(self._orientation_rows):
+                x[rows], J[rows] = _rotation_rows(ref_T, R[E + k], J[rows])
+            return x, J
         model, data = self.model, self.data
-        _compute_joint_jacobians(model, data, np.asarray(q, dtype=float))
+        _compute_joint_jacobians(model, data, q)
         x, J = np.empty(self._m_n[0]), np.empty(self._m_n)  # fresh: callers may keep them
         for rows, f in self._frame_rows:
             x[rows] = _update_frame_placement(model, data, f).translation
@@ -419,11 +491,8 @@ class Robot:
             # Pinocchio returns the 6 x 1 Jacobian of a one-joint chain as a vector
             J[rows] = jac[:FRAME_ROWS] if jac.ndim == 2 else jac[:FRAME_ROWS, None]
         for rows, f, ref_T in self._orientation_rows:  # placements updated by the loop above
-            R = data.oMf[f].rotation
             jac = _get_frame_jacobian(model, data, f, _WORLD_ALIGNED).reshape(6, -1)
-            seen = ref_T @ R
-            x[rows] = _log3(seen)
-            J[rows] = _jlog3(seen) @ R.T @ jac[FRAME_ROWS:]
+            x[rows], J[rows] = _rotation_rows(ref_T, data.oMf[f].rotation, jac[FRAME_ROWS:])
         return x, J
 
     def forward_and_jacobian_batch(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -436,13 +505,21 @@ class Robot:
 
         Returns
         -------
-        x : array, shape (B, 3E)
-            Stacked end-effector positions [m].
-        J : array, shape (B, 3E, n)
-            Stacked position Jacobians.
+        x : array, shape (B, m)
+            Stacked end-effector positions [m], then rotation vectors [rad]
+            (:meth:`forward`).
+        J : array, shape (B, m, n)
+            Their Jacobians (:meth:`jacobian`).
         """
         model, data, frames = self.model, self.data, self._frame_ids
         q = np.ascontiguousarray(q, dtype=float)
+        if self._kinematics is not None and q.ndim == 2 and q.shape[1] == self.n:
+            x, J, R = self._kinematics.stack_batch(q)
+            E = len(frames)
+            for b, k in np.ndindex(len(q), len(self._orientation_rows)):
+                rows, _, ref_T = self._orientation_rows[k]
+                x[b, rows], J[b, rows] = _rotation_rows(ref_T, R[b, E + k], J[b, rows])
+            return x, J
         if self.orientations:  # the orientation rows: one configuration at a time
             pairs = [self.forward_and_jacobian(q_b) for q_b in q]
             return (np.array([p[0] for p in pairs]).reshape(len(q), self.m),
@@ -482,7 +559,7 @@ class Robot:
         model = reduced_model(self.model, keep, posture)
         return (self if model is self.model
                 else Robot(model, self.end_effectors, self.source, self.orientations,
-                           self.references))
+                           self.references, self._want_compiled))
 
     def joint_index(self, name: str) -> int:
         """Index in q of the joint ``name``."""
