@@ -7,10 +7,17 @@ Usage::
 
 Figures (medians of ``time.perf_counter`` over repeats, after warm-up):
 
+* ``kinematics_us``: Pinocchio's forward kinematics and Jacobians of both hands of
+  ``robots/hoap2.urdf`` at one posture (``Robot(..., compiled=False)``), the floor of a step
+  through its bindings; ``kinematics_compiled_us`` the same through the compiled kernel
+  (:mod:`oc_imitation.kinematics.compiled`, with the ``fast`` extra), and
+  ``kinematics_batch_us`` the kernel's batch call over 1,681 postures (a 41 x 41 cost map's
+  cells in lockstep), per posture.
 * ``step_us``: one full control step on ``robots/hoap2.urdf`` with both hands (n = 8
-  joints, m = 6 task rows): kinematics (forward + Jacobian) plus the solve, per backend;
+  joints, m = 6 task rows): kinematics (forward + Jacobian; the compiled kernel where it is
+  available, as ``Robot`` runs it) plus the solve, per backend;
   QP backends get the joint-limit step bounds. With the ``fast`` extra (Numba) installed,
-  ``closed-form (lapack)`` is the same step with the kernel switched off (``eq13`` says
+  ``closed-form (lapack)`` is the same step with the Eq. 13 kernel switched off (``eq13`` says
   which one the backends use).
 * ``step_active_us``: the same for the QP backends with bounds that are active (the
   unconstrained step violates them), so every solve is a real bounded QP.
@@ -72,8 +79,11 @@ def _median_us(fn, n: int, warmup: int = 200) -> float:
 
 
 def _step_problem(robot: Robot, rng: np.random.Generator):
-    """A fondue-like step: a posture in the middle half of the joint ranges, a target 2 cm
-    away, weights of a task (no bound active: the common case of a reproduction)."""
+    """Return a fondue-like step.
+
+    A posture in the middle half of the joint ranges, a target 2 cm away, weights of a task
+    (no bound active: the common case of a reproduction).
+    """
     q = robot.lower + (0.25 + 0.5 * rng.random(robot.n)) * (robot.upper - robot.lower)
     x = robot.forward(q)
     theta_d = q + 0.05 * rng.standard_normal(robot.n)
@@ -116,8 +126,16 @@ def bench_steps(robot: Robot, n: int = 3000, active: bool = False,
 
 
 def bench_kinematics(robot: Robot, n: int = 3000) -> float:
+    """Median us of one ``forward_and_jacobian`` (the path ``robot`` takes)."""
     q = robot.neutral() + 0.1
     return _median_us(lambda: robot.forward_and_jacobian(q), n)
+
+
+def bench_kinematics_batch(robot: Robot, batch: int = 1681, n: int = 100) -> float:
+    """Median us per posture of one ``forward_and_jacobian_batch`` over ``batch`` postures."""
+    rng = np.random.default_rng(0)
+    q = robot.lower + (0.25 + 0.5 * rng.random((batch, robot.n))) * (robot.upper - robot.lower)
+    return _median_us(lambda: robot.forward_and_jacobian_batch(q), n, warmup=5) / batch
 
 
 def bench_pink(robot: Robot, n: int = 1000) -> float | None:
@@ -192,8 +210,11 @@ OTHER_ROBOTS = {
 
 
 def other_robot(urdf: str, frames: tuple[str, ...]) -> Robot | None:
-    """A robot of example-robot-data with the joints outside the hands' chains locked at
-    the middle of their ranges (as ``oc-imitation reproduce`` builds it), or None."""
+    """Return a robot of example-robot-data, or None where that package is missing.
+
+    The joints outside the hands' chains are locked at the middle of their ranges (as
+    ``oc-imitation reproduce`` builds it).
+    """
     import importlib.metadata
     try:
         dist = importlib.metadata.distribution("example-robot-data")
@@ -276,6 +297,7 @@ def bench_collision(n: int = 200) -> dict | None:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run every benchmark and print a table, or one JSON object (``--json``)."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--repeats", type=int, default=3, help="repeats of the slow figures")
@@ -285,7 +307,11 @@ def main(argv: list[str] | None = None) -> int:
     result: dict = {"machine": f"{platform.machine()} {platform.python_version()} "
                                f"numpy {np.__version__}, {_cores()} cores"}
     result["eq13"] = "numba" if compiled_eq13() is not None else "lapack"
-    result["kinematics_us"] = bench_kinematics(robot)
+    result["kinematics_us"] = bench_kinematics(
+        Robot.from_urdf(robot_path("hoap2"), robot.end_effectors, compiled=False))
+    if robot.compiled:
+        result["kinematics_compiled_us"] = bench_kinematics(robot)
+        result["kinematics_batch_us"] = bench_kinematics_batch(robot)
     result["step_us"] = bench_steps(robot)
     result["step_active_us"] = bench_steps(robot, active=True)
     pink_us = bench_pink(robot)
@@ -317,7 +343,11 @@ def _cores() -> int:
 def _table(result: dict) -> None:
     print(f"machine: {result['machine']}; Eq. 13 by {result['eq13']}")
     print(f"{'figure':<44}{'value':>12}")
-    print(f"{'kinematics':<44}{result['kinematics_us']:>10.1f} us")
+    print(f"{'kinematics (Pinocchio)':<44}{result['kinematics_us']:>10.1f} us")
+    if "kinematics_compiled_us" in result:
+        print(f"{'kinematics (compiled kernel)':<44}{result['kinematics_compiled_us']:>10.1f} us")
+        print(f"{'kinematics (kernel, batch of 1681, a posture)':<44}"
+              f"{result['kinematics_batch_us']:>10.2f} us")
     for name, us in result["step_us"].items():
         print(f"{'step ' + name:<44}{us:>10.1f} us")
     for name, us in result["step_active_us"].items():

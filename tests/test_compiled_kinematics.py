@@ -1,8 +1,10 @@
-"""The compiled forward-kinematics kernel (:mod:`oc_imitation.kinematics.compiled`) against
-Pinocchio, the reference: the same x and J on HOAP-2, the Panda, the UR5 and Baxter, with the
-orientation rows; J against finite differences of the kernel's own x; the batch against the
-single call; prismatic and unaligned joints; and the fallback to Pinocchio for a joint the
-kernel does not express."""
+"""The compiled forward-kinematics kernel (:mod:`oc_imitation.kinematics.compiled`).
+
+Against Pinocchio, the reference: the same x and J on HOAP-2, the Panda, the UR5 and Baxter,
+with the orientation rows; J against finite differences of the kernel's own x; the batch
+against the single call; prismatic and unaligned joints; and the fallback to Pinocchio for a
+joint the kernel does not express.
+"""
 
 from __future__ import annotations
 
@@ -54,8 +56,11 @@ MIXED_URDF = """<?xml version="1.0"?>
 
 
 def _robot(name: str, compiled: bool = True) -> Robot:
-    """One of :data:`ROBOTS` with its frames' orientations, the joints outside their chains
-    locked at the middle of their ranges (as ``reproduce`` builds it)."""
+    """Return one of :data:`ROBOTS` with its frames' orientations.
+
+    The joints outside the frames' chains are locked at the middle of their ranges (as
+    ``reproduce`` builds it).
+    """
     urdf, frames = ROBOTS[name]
     path = robot_path("hoap2") if urdf is None else erd(urdf)
     full = Robot.from_urdf(path, frames, compiled=compiled)
@@ -71,9 +76,11 @@ def _postures(robot: Robot, count: int, seed: int) -> np.ndarray:
 
 
 def _seen_from(robot: Robot, q: np.ndarray) -> Robot:
-    """``robot`` with each orientation seen from the frame's own rotation at ``q``: the
-    rotation vectors near ``q`` are then far from the half turn, where log3 turns a rounding
-    error of R into one a hundred times larger."""
+    """Return ``robot`` with each orientation seen from the frame's own rotation at ``q``.
+
+    The rotation vectors near ``q`` are then far from the half turn, where log3 turns a
+    rounding error of R into one a hundred times larger.
+    """
     frames = robot.orientations
     base = robot.with_orientations(frames)
     return robot.with_orientations(
@@ -82,6 +89,7 @@ def _seen_from(robot: Robot, q: np.ndarray) -> Robot:
 
 @pytest.mark.parametrize("name", sorted(ROBOTS))
 def test_the_kernel_gives_pinocchios_x_and_J(name: str) -> None:
+    """x, J, the rotations and the angular rows agree with Pinocchio's to 1e-12."""
     robot, reference = _robot(name), _robot(name, compiled=False)
     assert robot.compiled and not reference.compiled
     model, data = robot.model, robot.model.createData()
@@ -118,6 +126,7 @@ def test_the_kernel_gives_pinocchios_x_and_J(name: str) -> None:
 
 @pytest.mark.parametrize("name", sorted(ROBOTS))
 def test_the_kernels_J_is_the_derivative_of_its_own_x(name: str) -> None:
+    """J equals central finite differences of the kernel's x, orientation rows included."""
     eps = 1e-6
     for q in _postures(_robot(name), 5, seed=2):
         robot = _seen_from(_robot(name), q)  # far from the half turn, where r flips
@@ -129,6 +138,7 @@ def test_the_kernels_J_is_the_derivative_of_its_own_x(name: str) -> None:
 
 @pytest.mark.parametrize("name", sorted(ROBOTS))
 def test_the_batch_is_the_single_call_row_by_row(name: str) -> None:
+    """The batch call gives, bit for bit, the single call of each posture; B = 0 works."""
     robot = _robot(name)
     q = _postures(robot, 7, seed=3)
     x, J = robot.forward_and_jacobian_batch(q)
@@ -142,6 +152,7 @@ def test_the_batch_is_the_single_call_row_by_row(name: str) -> None:
 
 
 def test_prismatic_unaligned_and_continuous_joints_match_pinocchio(tmp_path: Path) -> None:
+    """Every supported joint kind of a URDF gives Pinocchio's x and J."""
     urdf = tmp_path / "mixed.urdf"
     urdf.write_text(MIXED_URDF)
     robot = _seen_from(Robot.from_urdf(urdf, ["tip"]).with_orientations(["tip"]), np.zeros(5))
@@ -160,8 +171,10 @@ def test_prismatic_unaligned_and_continuous_joints_match_pinocchio(tmp_path: Pat
 
 
 def _helical_robot() -> pin.Model:
-    """A two-joint arm whose second joint is helical (a screw: one variable, nq = nv = 1),
-    which the kernel does not express."""
+    """Return a two-joint arm whose second joint is helical.
+
+    A screw: one variable (nq = nv = 1), which the kernel does not express.
+    """
     model = pin.Model()
     placement = pin.SE3(pin.rpy.rpyToMatrix(0.1, 0.2, 0.3), np.array([0.0, 0.0, 0.2]))
     j1 = model.addJoint(0, pin.JointModelRZ(), placement, "j1", np.ones(1), np.ones(1),
@@ -174,6 +187,7 @@ def _helical_robot() -> pin.Model:
 
 
 def test_a_joint_the_kernel_cannot_express_runs_through_pinocchio() -> None:
+    """A helical joint, or an axis that is not a unit vector, runs through Pinocchio."""
     model = _helical_robot()
     assert chain_of(model, [model.getFrameId("tip")], []) is None
     robot = Robot(model, ["tip"], orientations=["tip"])
@@ -199,6 +213,7 @@ def test_a_joint_the_kernel_cannot_express_runs_through_pinocchio() -> None:
 
 
 def test_switches_reduced_models_and_pickles_keep_the_path(monkeypatch: pytest.MonkeyPatch) -> None:
+    """``compiled`` survives reduction, orientations and pickling; no Numba means Pinocchio."""
     robot = _robot("panda")
     assert robot.reduced(robot.joint_names, robot.middle()).compiled
     copy = pickle.loads(pickle.dumps(robot))
@@ -213,6 +228,7 @@ def test_switches_reduced_models_and_pickles_keep_the_path(monkeypatch: pytest.M
 
 
 def test_a_posture_of_the_wrong_size_is_refused_as_pinocchio_refuses_it(hoap2: Robot) -> None:
+    """The kernel never reads past q: a posture of the wrong size goes to Pinocchio."""
     assert hoap2.compiled
     with pytest.raises(ValueError):
         hoap2.forward_and_jacobian(np.zeros(hoap2.n + 1))
@@ -221,6 +237,7 @@ def test_a_posture_of_the_wrong_size_is_refused_as_pinocchio_refuses_it(hoap2: R
 
 
 def test_importing_the_kinematics_neither_imports_numba_nor_compiles() -> None:
+    """Numba is imported (and the kernels compiled or loaded) on first use, not at import."""
     code = ("import sys, oc_imitation.kinematics, oc_imitation.kinematics.compiled; "
             "print('numba' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,

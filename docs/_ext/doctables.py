@@ -103,7 +103,10 @@ def bench_tables() -> str:
                          robot_steps, "us")
     grid = " x ".join(map(str, bench.get("cost_map_grid", [])))
     out += ["| figure | value |", "|---|---:|",
-            f"| kinematics (forward + Jacobian, both hands) | {bench['kinematics_us']:.1f} us |",
+            f"| kinematics (forward + Jacobian, both hands), Pinocchio | {bench['kinematics_us']:.1f} us |",
+            *([f"| the same, compiled kernel | {bench['kinematics_compiled_us']:.1f} us |",
+               f"| the same, kernel's batch of 1,681, a posture | {bench['kinematics_batch_us']:.2f} us |"]
+              if "kinematics_compiled_us" in bench else []),
             f"| one fondue reproduction, 100 steps | {bench['reproduce_ms']:.2f} ms |",
             f"| fondue cost map {grid} | {bench['cost_map_s']:.2f} s |",
             f"| learn fondue | {bench['learn_s']:.2f} s |",

@@ -78,9 +78,11 @@ class Chain(NamedTuple):
 
 
 def _joint_entry(joint: Any) -> tuple[int, np.ndarray] | None:
-    """Kind and unit axis of a Pinocchio joint model, or None if the kernel cannot express it
-    (a type not in :data:`SUPPORTED_JOINTS`, or an unaligned axis that is not a unit vector,
-    which Pinocchio keeps as it is given)."""
+    """Return the kind and unit axis of a Pinocchio joint model, or None.
+
+    None where the kernel cannot express the joint: a type not in :data:`SUPPORTED_JOINTS`, or
+    an unaligned axis that is not a unit vector (which Pinocchio keeps as it is given).
+    """
     kind_axis = SUPPORTED_JOINTS.get(joint.shortname())
     if kind_axis is None or joint.nq != 1 or joint.nv != 1:
         return None
@@ -134,8 +136,11 @@ def chain_of(model: pin.Model, frame_ids: Sequence[int], angular: Sequence[int])
 
 
 def _world_placements(q: np.ndarray, entries: np.ndarray, world: np.ndarray) -> None:
-    """Write every entry's placement in the world into ``world``, shape (N, 15): rotation,
-    translation and the joint's axis in the world, entry 0 (the world) left as it is."""
+    """Write every entry's placement in the world into ``world``, shape (N, 15).
+
+    Per entry its rotation (row-major) and translation [m] in the world and, for a joint, its
+    axis in the world; entry 0 (the world) is left as it is. Parents come before children.
+    """
     for i in range(1, entries.shape[0]):
         parent, kind, column = int(entries[i, PARENT]), int(entries[i, KIND]), int(entries[i, COLUMN])
         for r in range(3):  # the parent's placement times the entry's own
@@ -169,8 +174,11 @@ def _world_placements(q: np.ndarray, entries: np.ndarray, world: np.ndarray) -> 
 
 def _frame_jacobian(entries: np.ndarray, world: np.ndarray, e: int, angular: bool,
                     J: np.ndarray, row: int) -> None:
-    """Write the position (or, ``angular``, the angular) rows of frame entry ``e``'s Jacobian
-    in world-aligned axes into rows ``row:row + 3`` of J, zero elsewhere."""
+    """Write three rows of the Jacobian of frame entry ``e`` into ``J[row:row + 3]``.
+
+    The position rows (or, ``angular``, the angular rows) in world-aligned axes; the columns
+    of joints that do not move the frame are zero.
+    """
     for r in range(row, row + 3):
         for col in range(J.shape[1]):
             J[r, col] = 0.0
@@ -271,8 +279,10 @@ class CompiledKinematics:
     @classmethod
     def of(cls, model: pin.Model, frame_ids: Sequence[int],
            angular: Sequence[int]) -> CompiledKinematics | None:
-        """The kernels over the chain of ``frame_ids`` (:func:`chain_of`), or None when Numba is
-        missing or disabled, or a joint of the chain is not supported."""
+        """Return the kernels over the chain of ``frame_ids`` (:func:`chain_of`), or None.
+
+        None when Numba is missing or disabled, or a joint of the chain is not supported.
+        """
         compiled = kernels()
         chain = None if compiled is None else chain_of(model, frame_ids, angular)
         return None if chain is None or compiled is None else cls(chain, compiled)
@@ -301,8 +311,10 @@ class CompiledKinematics:
         return x, J, self._rotations
 
     def stack_batch(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """:meth:`stack` of every row of q, array, shape (B, n); returns x (B, 3K), J (B, 3K, n)
-        and rotations (B, K, 3, 3), all fresh."""
+        """Return :meth:`stack` of every row of q, array, shape (B, n), float64 and C-ordered.
+
+        Returns x (B, 3K), J (B, 3K, n) and rotations (B, K, 3, 3), all fresh.
+        """
         B = q.shape[0]
         x, J = np.empty((B, self._rows)), np.empty((B, self._rows, self.chain.n))
         rotations = np.empty((B, self.chain.blocks.shape[0], 3, 3))

@@ -67,6 +67,19 @@ def _rotation_rows(ref_T: np.ndarray, R: np.ndarray,
     return _log3(seen), _jlog3(seen) @ R.T @ J_omega
 
 
+def _rotation_rows_batch(ref_T: np.ndarray, R: np.ndarray,
+                         J_omega: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Return :func:`_rotation_rows` of a stack of rotations.
+
+    Pinocchio's log3 and Jlog3 of one rotation at a time, the products for the whole stack:
+    R, shape (B, 3, 3), and J_omega, shape (B, 3, n), give r (B, 3) [rad] and rows (B, 3, n).
+    """
+    seen = ref_T @ R
+    r = np.array([_log3(s) for s in seen]).reshape(-1, 3)
+    jlog = np.array([_jlog3(s) for s in seen]).reshape(-1, 3, 3)
+    return r, jlog @ R.transpose(0, 2, 1) @ J_omega
+
+
 @contextlib.contextmanager
 def _native_stderr() -> Iterator[list[str]]:
     """Capture what C++ code writes to stderr.
@@ -143,8 +156,10 @@ def continuous_joint_limits(path: str | os.PathLike) -> dict[str, tuple[float, f
 
 
 def urdf_tree(path: str | os.PathLike) -> ET.Element:
-    """The URDF's XML tree, parsed by expat (no external entity is fetched, and an entity
-    expansion beyond expat's amplification limit, a "billion laughs", is refused).
+    """Parse a URDF's XML tree with expat.
+
+    No external entity is fetched, and an entity expansion beyond expat's amplification
+    limit (a "billion laughs") is refused.
 
     Raises
     ------
@@ -357,7 +372,7 @@ class Robot:
                              "(lower < upper); give each <limit lower=... upper=...>")
 
     def _compiled_kinematics(self) -> CompiledKinematics | None:
-        """The compiled kernel of the end effectors' chain, if asked for and available."""
+        """Return the compiled kernel of the end effectors' chain, if asked for and available."""
         if not self._want_compiled:
             return None
         angular = [self.end_effectors.index(f) for f in self.orientations]
@@ -408,23 +423,31 @@ class Robot:
 
     @property
     def m(self) -> int:
-        """Number of task rows: an end effector's position has FRAME_ROWS (x, y, z), and so
-        has the rotation vector of each of :attr:`orientations`."""
+        """Number of task rows.
+
+        An end effector's position has FRAME_ROWS (x, y, z), and so has the rotation vector of
+        each of :attr:`orientations`.
+        """
         return self._m_n[0]
 
     def frame_rows(self, frame: str) -> slice:
-        """The rows of x and J (:meth:`forward_and_jacobian`) that end effector ``frame`` fills."""
+        """Return the rows of x and J (:meth:`forward_and_jacobian`) that end effector ``frame`` fills."""
         return self._frame_rows[self.end_effectors.index(frame)][0]
 
     def orientation_rows(self, frame: str) -> slice:
-        """The rows of x and J that the rotation vector of ``frame`` (one of
-        :attr:`orientations`) fills."""
+        """Return the rows of x and J that the rotation vector of ``frame`` fills.
+
+        ``frame`` is one of :attr:`orientations`.
+        """
         return self._orientation_rows[self.orientations.index(frame)][0]
 
     def task_rows(self, frames: Mapping[str, str]) -> dict[str, slice]:
-        """:meth:`frame_rows` of each model end effector, by ``frames`` (model end effector ->
+        """Return the rows of each model end effector, what :meth:`~.kinds.SignalKind.task_row` takes.
+
+        :meth:`frame_rows` of each model end effector, by ``frames`` (model end effector ->
         the frame that plays it), and :meth:`orientation_rows` keyed ``<ee>`` + ``ROT_TAG``
-        for those of :attr:`orientations`: what :meth:`~.kinds.SignalKind.task_row` takes."""
+        for those of :attr:`orientations`.
+        """
         rows = {ee: self.frame_rows(frame) for ee, frame in frames.items()}
         rows.update({f"{ee}{ROT_TAG}": self.orientation_rows(frame)
                      for ee, frame in frames.items() if frame in self.orientations})
@@ -432,16 +455,20 @@ class Robot:
 
     def with_orientations(self, frames: Sequence[str],
                           references: Mapping[str, np.ndarray] | None = None) -> Robot:
-        """The same robot stacking the orientation rows of ``frames`` (end effectors), those
-        in ``references`` (frame -> R_ref, (3, 3)) seen from their reference rotation."""
+        """Return the same robot stacking the orientation rows of ``frames`` (end effectors).
+
+        Those in ``references`` (frame -> R_ref, (3, 3)) are seen from their reference rotation.
+        """
         if tuple(frames) == self.orientations and not references and not self.references:
             return self
         return Robot(self.model, self.end_effectors, self.source, frames, references,
                      self._want_compiled)
 
     def rotation_vectors(self, q: np.ndarray) -> np.ndarray:
-        """Rotation vector log3(R) of every end effector in the base frame, array, shape
-        (E, 3) [rad]."""
+        """Return the rotation vector log3(R) of every end effector in the base frame.
+
+        Returns an array of shape (E, 3) [rad], through Pinocchio.
+        """
         pin.framesForwardKinematics(self.model, self.data, np.asarray(q, dtype=float))
         return np.array([_log3(self.data.oMf[f].rotation) for f in self._frame_ids])
 
@@ -454,8 +481,11 @@ class Robot:
         return np.clip(np.zeros(self.n), self.lower, self.upper)
 
     def forward(self, q: np.ndarray) -> np.ndarray:
-        """Stacked end-effector positions x = f(theta) (Eq. 1) [m], then the rotation vectors of
-        :attr:`orientations` [rad], array, shape (m,)."""
+        """Return the stacked end-effector positions x = f(theta) (Eq. 1).
+
+        The positions [m], then the rotation vectors of :attr:`orientations` [rad], array,
+        shape (m,).
+        """
         if self._kinematics is not None:  # the kernel's Jacobian costs less than a second pass
             return self.forward_and_jacobian(q)[0]
         pin.framesForwardKinematics(self.model, self.data, np.asarray(q, dtype=float))
@@ -516,9 +546,8 @@ class Robot:
         if self._kinematics is not None and q.ndim == 2 and q.shape[1] == self.n:
             x, J, R = self._kinematics.stack_batch(q)
             E = len(frames)
-            for b, k in np.ndindex(len(q), len(self._orientation_rows)):
-                rows, _, ref_T = self._orientation_rows[k]
-                x[b, rows], J[b, rows] = _rotation_rows(ref_T, R[b, E + k], J[b, rows])
+            for k, (rows, _, ref_T) in enumerate(self._orientation_rows):
+                x[:, rows], J[:, rows] = _rotation_rows_batch(ref_T, R[:, E + k], J[:, rows])
             return x, J
         if self.orientations:  # the orientation rows: one configuration at a time
             pairs = [self.forward_and_jacobian(q_b) for q_b in q]
