@@ -9,6 +9,7 @@ joint the kernel does not express.
 from __future__ import annotations
 
 import pickle
+import platform
 import subprocess
 import sys
 from pathlib import Path
@@ -122,6 +123,41 @@ def test_the_kernel_gives_pinocchios_x_and_J(name: str) -> None:
             np.testing.assert_allclose(R[E + k], data.oMf[f].rotation, rtol=0, atol=1e-12)
             np.testing.assert_allclose(J[3 * k:3 * k + 3], jac[:3], rtol=0, atol=1e-12)
             np.testing.assert_allclose(J[angular], jac[3:], rtol=0, atol=1e-12)
+
+
+def _random_chain(seed: int) -> pin.Model:
+    """Return a chain of 12 joints of every aligned kind at random placements, and a frame."""
+    rng = np.random.default_rng(seed)
+    model, parent = pin.Model(), 0
+    kinds = [pin.JointModelRX, pin.JointModelRY, pin.JointModelRZ,
+             pin.JointModelPX, pin.JointModelPY, pin.JointModelPZ]
+    for k in range(12):
+        placement = pin.SE3(pin.exp3(rng.normal(size=3)), 0.2 * rng.normal(size=3))
+        parent = model.addJoint(parent, kinds[k % 6](), placement, f"j{k}", np.ones(1),
+                                np.ones(1), -2 * np.ones(1), 2 * np.ones(1))
+    model.addFrame(pin.Frame("tip", parent, pin.SE3(pin.exp3(rng.normal(size=3)),
+                                                    rng.normal(size=3)), pin.FrameType.OP_FRAME))
+    return model
+
+
+@pytest.mark.skipif(platform.machine().lower() not in ("x86_64", "amd64"),
+                    reason="the sums of Pinocchio's x86-64 wheels")
+@pytest.mark.parametrize("name", [*sorted(ROBOTS), "random chain"])
+def test_on_coordinate_axes_the_kernel_is_pinocchio_to_the_last_bit(name: str) -> None:
+    """On joints on coordinate axes x and J are Pinocchio's bit for bit, orientations too."""
+    if name == "random chain":
+        model = _random_chain(seed=8)
+        robot = Robot(model, ["tip"], orientations=["tip"])
+        reference = Robot(model, ["tip"], orientations=["tip"], compiled=False)
+    else:
+        robot, reference = _robot(name), _robot(name, compiled=False)
+    assert robot.compiled
+    q = _postures(robot, 50, seed=9)
+    for q_b in q:
+        for got, want in zip(robot.forward_and_jacobian(q_b), reference.forward_and_jacobian(q_b)):
+            np.testing.assert_array_equal(got, want)
+    for got, want in zip(robot.forward_and_jacobian_batch(q), reference.forward_and_jacobian_batch(q)):
+        np.testing.assert_array_equal(got, want)
 
 
 @pytest.mark.parametrize("name", sorted(ROBOTS))

@@ -15,8 +15,15 @@ frame. A revolute joint of unit axis a at angle q moves by the rotation
 :math:`\exp([a]_\times q)` (Rodrigues' formula), a prismatic one by the translation
 :math:`a q`. The frame Jacobian in world-aligned axes (Pinocchio's ``LOCAL_WORLD_ALIGNED``)
 of a frame at :math:`p_f` has, for a revolute joint of world axis :math:`\omega` through
-:math:`p_j`, the column :math:`(\omega \times (p_f - p_j), \omega)`, and for a prismatic joint
-:math:`(\omega, 0)`.
+:math:`p_j`, the column :math:`(p_j \times \omega - p_f \times \omega, \omega)`, and for a
+prismatic joint :math:`(\omega, 0)`.
+
+Every product is Pinocchio's, in Pinocchio's order (a revolute joint on a coordinate axis
+turns its placement as Pinocchio's revolute transform does, the third column a cross
+product), and every 3 x 3 product is summed as Eigen sums it in Pinocchio's x86-64 wheels
+(:func:`_dot3`): there, on joints on coordinate axes, x and J are Pinocchio's to the last bit,
+so that a run does not depend on which path computed its kinematics. An unaligned axis turns
+by Rodrigues' formula, which agrees with Pinocchio's to rounding.
 """
 
 from __future__ import annotations
@@ -51,8 +58,9 @@ SUPPORTED_JOINTS: dict[str, tuple[int, tuple[float, float, float] | None]] = {
 
 #: Columns of a row of :attr:`Chain.entries`: the rotation (row-major, 0-8) and translation
 #: (9-11) of its placement in its parent, its unit axis in its own frame (12-14), then its
-#: parent entry, kind and index in q (integers held as floats: the kernels read one array).
-PARENT, KIND, COLUMN = 15, 16, 17
+#: parent entry, kind, index in q and coordinate axis (0, 1, 2, or -1 for an unaligned one;
+#: integers held as floats: the kernels read one array).
+PARENT, KIND, COLUMN, AXIS_INDEX = 15, 16, 17, 18
 
 
 class Chain(NamedTuple):
@@ -60,11 +68,12 @@ class Chain(NamedTuple):
 
     Attributes
     ----------
-    entries : array, shape (N, 18)
+    entries : array, shape (N, 19)
         Per entry its placement in its parent entry, rotation (row-major, 9) and translation
         [m] (3), its unit axis in its own frame (3; zero for a fixed entry), its parent entry
-        (-1 for the world), its kind (:data:`FIXED`, :data:`REVOLUTE`, :data:`PRISMATIC`) and
-        its index in q (-1 for a fixed entry).
+        (-1 for the world), its kind (:data:`FIXED`, :data:`REVOLUTE`, :data:`PRISMATIC`), its
+        index in q (-1 for a fixed entry) and the index of its coordinate axis (-1 for an
+        unaligned axis or a fixed entry).
     blocks : array of int64, shape (K, 2)
         Per block of three rows of x and J: the frame entry, and 1 for the rotation rows
         (x the frame's position, J the angular rows of its Jacobian), 0 for the position rows.
@@ -92,8 +101,10 @@ def _joint_entry(joint: Any) -> tuple[int, np.ndarray] | None:
 
 
 def _entry(M: pin.SE3, axis: np.ndarray, parent: int, kind: int, column: int) -> np.ndarray:
-    """One row of :attr:`Chain.entries`."""
-    return np.concatenate([M.rotation.ravel(), M.translation, axis, [parent, kind, column]])
+    """Return one row of :attr:`Chain.entries`."""
+    on = np.flatnonzero(axis == 1.0)
+    aligned = int(on[0]) if len(on) == 1 and np.count_nonzero(axis) == 1 else -1
+    return np.concatenate([M.rotation.ravel(), M.translation, axis, [parent, kind, column, aligned]])
 
 
 def chain_of(model: pin.Model, frame_ids: Sequence[int], angular: Sequence[int]) -> Chain | None:
@@ -135,41 +146,86 @@ def chain_of(model: pin.Model, frame_ids: Sequence[int], angular: Sequence[int])
     return Chain(np.array(rows), np.array(blocks, dtype=np.int64).reshape(-1, 2), int(model.nv))
 
 
+def _placement_times_motion(entries: np.ndarray, i: int, angle: float, local: np.ndarray) -> None:
+    """Write entry ``i``'s placement in its parent times its motion at ``angle`` into ``local``.
+
+    ``local`` receives the rotation (row-major, 0-8), then the translation [m] (9-11).
+
+    On a coordinate axis k a revolute joint keeps column k of the placement's rotation, mixes
+    the next one as cos * m_(k+1) + sin * m_(k+2), and takes the last as the cross product of
+    the first two: Pinocchio's product with its revolute transform, rounding included. An
+    unaligned axis a turns by exp([a] angle) = a a^T + cos (I - a a^T) + sin [a].
+    """
+    kind, k = int(entries[i, KIND]), int(entries[i, AXIS_INDEX])
+    ax, ay, az = entries[i, 12], entries[i, 13], entries[i, 14]
+    if kind == REVOLUTE and k >= 0:
+        co, si = np.cos(angle), np.sin(angle)
+        k1, k2 = (k + 1) % 3, (k + 2) % 3
+        for r in range(3):
+            local[3 * r + k] = entries[i, 3 * r + k]
+            local[3 * r + k1] = co * entries[i, 3 * r + k1] + si * entries[i, 3 * r + k2]
+        for r in range(3):  # column k2 = column k x column k1
+            r1, r2 = (r + 1) % 3, (r + 2) % 3
+            local[3 * r + k2] = (local[3 * r1 + k] * local[3 * r2 + k1]
+                                 - local[3 * r2 + k] * local[3 * r1 + k1])
+    elif kind == REVOLUTE:
+        co, si = np.cos(angle), np.sin(angle)
+        a = (ax, ay, az)
+        skew = ((0.0, -az, ay), (az, 0.0, -ax), (-ay, ax, 0.0))
+        turn = np.empty(9)
+        for j in range(3):
+            for c in range(3):
+                aa = a[j] * a[c]
+                turn[3 * j + c] = aa + co * ((1.0 if j == c else 0.0) - aa) + si * skew[j][c]
+        for r in range(3):
+            for c in range(3):
+                local[3 * r + c] = _dot3(entries[i, 3 * r], entries[i, 3 * r + 1], entries[i, 3 * r + 2],
+                                         turn[c], turn[3 + c], turn[6 + c], r)
+    else:
+        for c in range(9):
+            local[c] = entries[i, c]
+    shift = angle if kind == PRISMATIC else 0.0
+    for r in range(3):
+        local[9 + r] = entries[i, 9 + r] + _dot3(entries[i, 3 * r], entries[i, 3 * r + 1],
+                                                 entries[i, 3 * r + 2], ax * shift, ay * shift,
+                                                 az * shift, r)
+
+
+def _dot3(a0: float, a1: float, a2: float, b0: float, b1: float, b2: float, row: int) -> float:
+    """Row ``row`` of a 3 x 3 product, summed as Eigen sums it in Pinocchio's build.
+
+    Rows 0 and 1 (one SSE2 packet) sum left to right, row 2 (the scalar remainder) as
+    a0 b0 + (a1 b1 + a2 b2): the rounding of the products of Pinocchio's x86-64 wheels
+    (``tests/test_compiled_kinematics.py`` checks it bit for bit where it holds).
+    """
+    if row < 2:
+        return (a0 * b0 + a1 * b1) + a2 * b2
+    return a0 * b0 + (a1 * b1 + a2 * b2)
+
+
 def _world_placements(q: np.ndarray, entries: np.ndarray, world: np.ndarray) -> None:
     """Write every entry's placement in the world into ``world``, shape (N, 15).
 
     Per entry its rotation (row-major) and translation [m] in the world and, for a joint, its
     axis in the world; entry 0 (the world) is left as it is. Parents come before children.
+    The products are Pinocchio's, in its order and with its sums (:func:`_dot3`): the
+    parent's placement in the world times :func:`_placement_times_motion`, so that on a chain
+    of joints on coordinate axes x and J are Pinocchio's to the last bit.
     """
+    local = np.empty(12)
     for i in range(1, entries.shape[0]):
-        parent, kind, column = int(entries[i, PARENT]), int(entries[i, KIND]), int(entries[i, COLUMN])
-        for r in range(3):  # the parent's placement times the entry's own
-            for c in range(3):
-                s = 0.0
-                for k in range(3):
-                    s += world[parent, 3 * r + k] * entries[i, 3 * k + c]
-                world[i, 3 * r + c] = s
-            s = world[parent, 9 + r]
-            for k in range(3):
-                s += world[parent, 3 * r + k] * entries[i, 9 + k]
-            world[i, 9 + r] = s
-        if kind == FIXED:
-            continue
+        parent, kind = int(entries[i, PARENT]), int(entries[i, KIND])
+        _placement_times_motion(entries, i, q[int(entries[i, COLUMN])] if kind != FIXED else 0.0,
+                                local)
         for r in range(3):
-            world[i, 12 + r] = (world[i, 3 * r] * entries[i, 12] + world[i, 3 * r + 1] * entries[i, 13]
-                                + world[i, 3 * r + 2] * entries[i, 14])
-        if kind == REVOLUTE:  # R <- R exp([a] q): row u of R becomes c u + s u x a + (1-c) (R a) a
-            ax, ay, az = entries[i, 12], entries[i, 13], entries[i, 14]
-            co, si = np.cos(q[column]), np.sin(q[column])
-            for r in range(3):
-                ux, uy, uz = world[i, 3 * r], world[i, 3 * r + 1], world[i, 3 * r + 2]
-                ra = (1.0 - co) * world[i, 12 + r]
-                world[i, 3 * r] = co * ux + si * (uy * az - uz * ay) + ra * ax
-                world[i, 3 * r + 1] = co * uy + si * (uz * ax - ux * az) + ra * ay
-                world[i, 3 * r + 2] = co * uz + si * (ux * ay - uy * ax) + ra * az
-        else:
-            for r in range(3):
-                world[i, 9 + r] += world[i, 12 + r] * q[column]
+            a0, a1, a2 = world[parent, 3 * r], world[parent, 3 * r + 1], world[parent, 3 * r + 2]
+            for c in range(3):
+                world[i, 3 * r + c] = _dot3(a0, a1, a2, local[c], local[3 + c], local[6 + c], r)
+            world[i, 9 + r] = world[parent, 9 + r] + _dot3(a0, a1, a2, local[9], local[10],
+                                                           local[11], r)
+        for r in range(3):
+            world[i, 12 + r] = _dot3(world[i, 3 * r], world[i, 3 * r + 1], world[i, 3 * r + 2],
+                                     entries[i, 12], entries[i, 13], entries[i, 14], r)
 
 
 def _frame_jacobian(entries: np.ndarray, world: np.ndarray, e: int, angular: bool,
@@ -177,22 +233,25 @@ def _frame_jacobian(entries: np.ndarray, world: np.ndarray, e: int, angular: boo
     """Write three rows of the Jacobian of frame entry ``e`` into ``J[row:row + 3]``.
 
     The position rows (or, ``angular``, the angular rows) in world-aligned axes; the columns
-    of joints that do not move the frame are zero.
+    of joints that do not move the frame are zero. A revolute joint's position column is
+    Pinocchio's p_joint x omega - p_frame x omega (its spatial column at the world's origin,
+    shifted to the frame).
     """
     for r in range(row, row + 3):
         for col in range(J.shape[1]):
             J[r, col] = 0.0
+    fx, fy, fz = world[e, 9], world[e, 10], world[e, 11]
     i = int(entries[e, PARENT])
     while i > 0:
         kind, col = int(entries[i, KIND]), int(entries[i, COLUMN])
         wx, wy, wz = world[i, 12], world[i, 13], world[i, 14]
         if kind == REVOLUTE and angular:
             J[row, col], J[row + 1, col], J[row + 2, col] = wx, wy, wz
-        elif kind == REVOLUTE:  # omega x (p_frame - p_joint)
-            dx, dy, dz = world[e, 9] - world[i, 9], world[e, 10] - world[i, 10], world[e, 11] - world[i, 11]
-            J[row, col] = wy * dz - wz * dy
-            J[row + 1, col] = wz * dx - wx * dz
-            J[row + 2, col] = wx * dy - wy * dx
+        elif kind == REVOLUTE:
+            px, py, pz = world[i, 9], world[i, 10], world[i, 11]
+            J[row, col] = (py * wz - pz * wy) - (fy * wz - fz * wy)
+            J[row + 1, col] = (pz * wx - px * wz) - (fz * wx - fx * wz)
+            J[row + 2, col] = (px * wy - py * wx) - (fx * wy - fy * wx)
         elif kind == PRISMATIC and not angular:
             J[row, col], J[row + 1, col], J[row + 2, col] = wx, wy, wz
         i = int(entries[i, PARENT])
@@ -250,7 +309,7 @@ def kernels() -> Kernels | None:
     if numba is None:
         return None
     from numba.extending import register_jitable
-    for inner in (_world_placements, _frame_jacobian, _stack, _new_world):
+    for inner in (_dot3, _placement_times_motion, _world_placements, _frame_jacobian, _stack, _new_world):
         register_jitable(inner)
     jit = numba.njit(cache=True, nogil=True)
     return Kernels(jit(_stack_one), jit(_stack_batch))

@@ -12,9 +12,11 @@ seen from R_ref (0 there), with the rows Jr^-1(r) R^T J_omega: a held orientatio
 far from the half turn at which a rotation vector flips.
 
 Where Numba (the ``fast`` extra) is installed and every joint that moves an end effector is
-revolute or prismatic, x and J come from the compiled kernel of :mod:`.compiled` over the
-same model, and the rotation vectors and their rows from its rotations and angular Jacobian
-rows through the same Pinocchio functions; ``Robot(..., compiled=False)`` (or
+revolute or prismatic, :meth:`Robot.forward`, :meth:`Robot.forward_and_jacobian` and its batch take x and J from the
+compiled kernel of :mod:`.compiled` over the same model (Pinocchio's products in Pinocchio's
+order: the same x and J, to the last bit on joints on coordinate axes with Pinocchio's x86-64
+wheels), and the rotation vectors and their rows from its rotations and angular Jacobian rows
+through the same Pinocchio functions. ``Robot(..., compiled=False)`` (or
 ``OC_IMITATION_NUMBA=0``) runs every call through Pinocchio, the reference.
 """
 
