@@ -24,7 +24,10 @@ from oc_imitation.resources import robot_path
 
 from .support.robots import BAXTER, PANDA, erd
 
-numba = pytest.importorskip("numba", reason="the kernel needs the fast extra (Numba)")
+#: Tests of the kernel itself; without Numba (or with ``OC_IMITATION_NUMBA=0``) only the
+#: fallback to Pinocchio is tested.
+needs_kernel = pytest.mark.skipif(kernels() is None, reason="the kernel needs the fast extra "
+                                  "(Numba), and OC_IMITATION_NUMBA not 0")
 
 UR5 = "ur_description/urdf/ur5_robot.urdf"
 
@@ -88,6 +91,7 @@ def _seen_from(robot: Robot, q: np.ndarray) -> Robot:
         frames, {f: pin.exp3(base.forward(q)[base.orientation_rows(f)]) for f in frames})
 
 
+@needs_kernel
 @pytest.mark.parametrize("name", sorted(ROBOTS))
 def test_the_kernel_gives_pinocchios_x_and_J(name: str) -> None:
     """x, J, the rotations and the angular rows agree with Pinocchio's to 1e-12."""
@@ -140,6 +144,7 @@ def _random_chain(seed: int) -> pin.Model:
     return model
 
 
+@needs_kernel
 @pytest.mark.skipif(platform.machine().lower() not in ("x86_64", "amd64"),
                     reason="the sums of Pinocchio's x86-64 wheels")
 @pytest.mark.parametrize("name", [*sorted(ROBOTS), "random chain"])
@@ -154,12 +159,13 @@ def test_on_coordinate_axes_the_kernel_is_pinocchio_to_the_last_bit(name: str) -
     assert robot.compiled
     q = _postures(robot, 50, seed=9)
     for q_b in q:
-        for got, want in zip(robot.forward_and_jacobian(q_b), reference.forward_and_jacobian(q_b)):
+        for got, want in zip(robot.forward_and_jacobian(q_b), reference.forward_and_jacobian(q_b), strict=True):
             np.testing.assert_array_equal(got, want)
-    for got, want in zip(robot.forward_and_jacobian_batch(q), reference.forward_and_jacobian_batch(q)):
+    for got, want in zip(robot.forward_and_jacobian_batch(q), reference.forward_and_jacobian_batch(q), strict=True):
         np.testing.assert_array_equal(got, want)
 
 
+@needs_kernel
 @pytest.mark.parametrize("name", sorted(ROBOTS))
 def test_the_kernels_J_is_the_derivative_of_its_own_x(name: str) -> None:
     """J equals central finite differences of the kernel's x, orientation rows included."""
@@ -172,6 +178,7 @@ def test_the_kernels_J_is_the_derivative_of_its_own_x(name: str) -> None:
         np.testing.assert_allclose(J, numeric, rtol=0, atol=1e-7)
 
 
+@needs_kernel
 @pytest.mark.parametrize("name", sorted(ROBOTS))
 def test_the_batch_is_the_single_call_row_by_row(name: str) -> None:
     """The batch call gives, bit for bit, the single call of each posture; B = 0 works."""
@@ -187,6 +194,7 @@ def test_the_batch_is_the_single_call_row_by_row(name: str) -> None:
     assert x0.shape == (0, robot.m) and J0.shape == (0, robot.m, robot.n)
 
 
+@needs_kernel
 def test_prismatic_unaligned_and_continuous_joints_match_pinocchio(tmp_path: Path) -> None:
     """Every supported joint kind of a URDF gives Pinocchio's x and J."""
     urdf = tmp_path / "mixed.urdf"
@@ -231,13 +239,13 @@ def test_a_joint_the_kernel_cannot_express_runs_through_pinocchio() -> None:
     assert not robot.compiled
     q = _postures(robot, 5, seed=5)
     for q_b in q:
-        for got, want in zip(robot.forward_and_jacobian(q_b), reference.forward_and_jacobian(q_b)):
+        for got, want in zip(robot.forward_and_jacobian(q_b), reference.forward_and_jacobian(q_b), strict=True):
             np.testing.assert_array_equal(got, want)
-    for got, want in zip(robot.forward_and_jacobian_batch(q), reference.forward_and_jacobian_batch(q)):
+    for got, want in zip(robot.forward_and_jacobian_batch(q), reference.forward_and_jacobian_batch(q), strict=True):
         np.testing.assert_array_equal(got, want)
     # the helical joint only moves frames after it: a frame before it is compiled
     model.addFrame(pin.Frame("elbow", 1, pin.SE3.Identity(), pin.FrameType.OP_FRAME))
-    assert Robot(model, ["elbow"]).compiled
+    assert Robot(model, ["elbow"]).compiled == (kernels() is not None)
     # an unaligned axis that is not a unit vector: Pinocchio keeps it as given
     model = pin.Model()
     j1 = model.addJoint(0, pin.JointModelPrismaticUnaligned(np.array([0.0, 3.0, 4.0])),
@@ -248,13 +256,14 @@ def test_a_joint_the_kernel_cannot_express_runs_through_pinocchio() -> None:
     np.testing.assert_array_equal(robot.forward([0.1]), reference.forward([0.1]))
 
 
+@needs_kernel
 def test_switches_reduced_models_and_pickles_keep_the_path(monkeypatch: pytest.MonkeyPatch) -> None:
     """``compiled`` survives reduction, orientations and pickling; no Numba means Pinocchio."""
     robot = _robot("panda")
     assert robot.reduced(robot.joint_names, robot.middle()).compiled
     copy = pickle.loads(pickle.dumps(robot))
     q = _postures(robot, 1, seed=6)[0]
-    for got, want in zip(copy.forward_and_jacobian(q), robot.forward_and_jacobian(q)):
+    for got, want in zip(copy.forward_and_jacobian(q), robot.forward_and_jacobian(q), strict=True):
         np.testing.assert_array_equal(got, want)
     plain = _robot("panda", compiled=False)
     assert not plain.with_orientations([]).compiled
@@ -265,7 +274,6 @@ def test_switches_reduced_models_and_pickles_keep_the_path(monkeypatch: pytest.M
 
 def test_a_posture_of_the_wrong_size_is_refused_as_pinocchio_refuses_it(hoap2: Robot) -> None:
     """The kernel never reads past q: a posture of the wrong size goes to Pinocchio."""
-    assert hoap2.compiled
     with pytest.raises(ValueError):
         hoap2.forward_and_jacobian(np.zeros(hoap2.n + 1))
     with pytest.raises(ValueError):
