@@ -12,7 +12,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "oc_imitation"
 #: Rank of each top-level unit of the package; a unit may import units of its rank or below.
 RANKS = {
     "oc_imitation": 0, "exceptions": 0, "fileio": 0, "resources": 0, "provenance": 0,
-    "modelfile": 0,
+    "modelfile": 0, "fast": 0,
     "demonstrations": 1, "export": 1,
     "hmm": 2, "kinematics": 2,
     "preprocessing": 3,
