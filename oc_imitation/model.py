@@ -28,7 +28,7 @@ from .encoding.belongs import (
     offset_spread_ratio,
     offset_threshold,
 )
-from .encoding.recognition import fit_complement, fit_recognizer, log_likelihood
+from .encoding.recognition import MOTION_BLOCKS, fit_complement, fit_recognizer, log_likelihood
 from .encoding.retrieval import RETRIEVALS, generalised_trajectory, reference_demonstration, viterbi_keypoints
 from .encoding.space import fit_gesture_space, state_means, state_posteriors
 from .exceptions import DemonstrationError
@@ -350,7 +350,7 @@ class TaskModel(BaseEstimator):
         # Two statistics, each at half the rejection rate: the false-reject rate of both
         # together stays 1 - PREDICTION_LEVEL.
         level = 1.0 - (1.0 - PREDICTION_LEVEL) / 2.0
-        self.threshold_ = belongs_threshold(held.shape, 2 * len(self.signals_),
+        self.threshold_ = belongs_threshold(held.shape, MOTION_BLOCKS * len(self.signals_),
                                             float(np.mean(demo_set.lengths)), level)
         self.offset_threshold_ = offset_threshold(
             self.complement_, offset_spread_ratio(all_demos, resolutions), held.offset_p, level)

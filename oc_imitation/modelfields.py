@@ -24,7 +24,7 @@ import numpy as np
 
 from .demonstrations.dataset import TASK_OBJECT, Signal
 from .demonstrations.names import printable_spec, unprintable
-from .encoding.recognition import Complement, Recognizer, recognition_hmm
+from .encoding.recognition import MOTION_BLOCKS, Complement, Recognizer, recognition_hmm
 from .encoding.retrieval import KeyPoints
 from .encoding.space import GestureSpace
 from .exceptions import ModelFileError
@@ -158,7 +158,7 @@ DIMENSIONS = {
     "n_dropped": "n_signals - n_kept",
     "n_states": "states of the fully-connected HMM (`n_states`)",
     "n_components": "principal components of the gesture space",
-    "n_motion": "features recognition reads: every signal and its velocity (2 n_signals)",
+    "n_motion": "features recognition reads: every signal, its velocity and acceleration (3 n_signals)",
     "n_rec_components": "principal components of the recognition HMM's gesture space",
     "n_rec_states": "states of the left-right recognition HMM (Sec. 2.1's, capped by the shortest demonstration)",
     "n_phases": "phases of W(t): as many as the left-right HMM of Sec. 2.1 has states",
@@ -212,8 +212,8 @@ FIELDS: tuple[Field, ...] = (
     Field("offset_scale", "float", ("n_signals",), "complement_.offset_scale", 2),
     Field("offset_dof", "scalar", (1,), "complement_.offset_dof", 2, rule="positive"),
     Field("loo_scores", "float", ("n_demos",), "loo_scores_", 2),
-    # the recognition HMM on every signal and its velocity, and its phases' dwell laws
-    Field("rec_space_scale", "float", ("n_motion",), "recognizer_.scale", 7, rule="positive"),
+    # the recognition HMM on every signal, its velocity and acceleration, its phases' dwell laws
+    Field("rec_space_scale", "float", ("n_motion",), "recognizer_.scale", 11, rule="positive"),
     Field("rec_space_projection", "float", ("n_motion", "n_rec_components"),
           "recognizer_.projection", 7),
     Field("rec_space_residual_var", "scalar", (1,), "recognizer_.residual_var", 7,
@@ -249,7 +249,7 @@ FIELDS: tuple[Field, ...] = (
 _VALUED: dict[str, tuple[str, Callable[[dict[str, Any]], int]]] = {
     "n_states": ("'n_states'", lambda v: v["n_states"]),
     "n_kept": ("'kept'", lambda v: int(np.count_nonzero(v["kept"]))),
-    "n_motion": ("'signals'", lambda v: 2 * len(v["signals"])),
+    "n_motion": ("'signals'", lambda v: MOTION_BLOCKS * len(v["signals"])),
     "n_dropped": ("'signals' and 'kept'",
                   lambda v: len(v["signals"]) - int(np.count_nonzero(v["kept"]))),
 }

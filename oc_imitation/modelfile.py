@@ -34,7 +34,7 @@ from .fileio import atomic_write_bytes
 FORMAT = "oc-imitation-model"
 #: The format's version: a reader refuses a file of another one. Each entry's version is its
 #: ``since`` in :data:`~.modelfields.FIELDS`.
-VERSION = 10
+VERSION = 11
 #: Most uncompressed bytes a model file may declare, all members together (a model of 20
 #: states over a few hundred signals is a few MB).
 MAX_BYTES = 256 * 2**20

@@ -26,15 +26,18 @@ from oc_imitation.encoding.belongs import (
     offset_threshold,
 )
 from oc_imitation.encoding.recognition import (
+    MOTION_BLOCKS,
     Complement,
     Recognizer,
+    acceleration_window,
+    derivative_scales,
     fit_complement,
     fit_recognizer,
     log_likelihood,
     motion_features,
     offset_log_density,
     shrunk_covariances,
-    velocity_scale,
+    velocity_window,
 )
 from oc_imitation.encoding.space import fit_gesture_space
 from oc_imitation.hmm.dwell import DwellChain
@@ -113,7 +116,7 @@ def test_threshold_accepts_held_out_and_rejects_other_gestures(synthetic_models)
 
 def test_log_likelihood_is_the_gaussian_density_in_signal_units():
     """One phase of one stage, components left out: the score must be the explicit Gaussian
-    of every signal and its velocity (PCA back-projected, the left-out directions at their
+    of every signal, its velocity and acceleration (PCA back-projected, the left-out directions at their
     residual variance), the dwell law's probability of N samples, and the Student-t of the
     demonstration's mean: an independent reference for the change of variables, the
     residual term, the dwell term and the offset term. The signal the weights dropped is
@@ -128,9 +131,9 @@ def test_log_likelihood_is_the_gaussian_density_in_signal_units():
                                       rng.normal(0, 0.3, 60)]) + rng.normal(0, 1, 3))
     kept = np.array([True, True, False])
     M = [motion_features(d) for d in demos]
-    space = fit_gesture_space(M, np.r_[ranges, ranges], np.r_[res, res])
+    space = fit_gesture_space(M, np.tile(ranges, 3), np.tile(res, 3))
     L = space.projection.shape[1]
-    assert 1 <= L < 6
+    assert 1 <= L < 9
     mu, var = np.full((1, L), 0.3), np.eye(L)[None] * 1.7
     hmm = as_gaussian_hmm(np.ones(1), np.ones((1, 1)), mu, var)
     stay = 0.97
@@ -140,16 +143,16 @@ def test_log_likelihood_is_the_gaussian_density_in_signal_units():
     P = space.projection
     V = P / np.linalg.norm(P, axis=0)
     sigma = 1 / np.linalg.norm(P, axis=0)
-    R = np.diag(np.r_[ranges, ranges])
-    cov_u = V @ np.diag(sigma) @ var[0] @ np.diag(sigma) @ V.T + space.residual_var * (np.eye(6) - V @ V.T)
+    R = np.diag(np.tile(ranges, 3))
+    cov_u = V @ np.diag(sigma) @ var[0] @ np.diag(sigma) @ V.T + space.residual_var * (np.eye(9) - V @ V.T)
     mean_u = (V * sigma) @ mu[0]
-    F = motion_features(X)  # its velocities: test_motion_features_*
+    F = motion_features(X)  # its derivatives: test_motion_features_*
     N = len(X)
     ref = multivariate_normal(R @ mean_u, R @ cov_u @ R).logpdf(F - F.mean(axis=0)).sum()
     ref += (N - 1) * np.log(stay) + np.log(1 - stay)  # one phase lasting N samples
     ref += student_t(comp.offset_dof, comp.offset_loc, comp.offset_scale).logpdf(X.mean(axis=0)).sum()
     # The centred samples' N - 1 degrees of freedom: the change of variables counted once less.
-    ref += np.sum(np.log(sigma)) + 2 * np.sum(np.log(ranges))
+    ref += np.sum(np.log(sigma)) + 3 * np.sum(np.log(ranges))
     rec = Recognizer(hmm, space, DwellChain(np.array([1]), np.array([stay])))
     assert log_likelihood(rec, comp, X).total == pytest.approx(ref, rel=1e-9, abs=1e-7)
 
@@ -157,7 +160,8 @@ def test_log_likelihood_is_the_gaussian_density_in_signal_units():
 def test_scores_change_with_the_unit_by_the_jacobian_alone():
     """Recording in other units (x 1000, ranges and resolutions too) must shift every score by
     the same amount for every model, so the argmax cannot change: -log(1000) per sample and
-    signal for the 2 signals, and for their 2 velocities on the N - 1 free samples."""
+    signal for the 2 signals, and for their velocities and accelerations on the N - 1 free
+    samples."""
     ds = _set("eight", 6, seed=5)
     m = TaskModel(random_state=0).fit(ds)
     big = DemonstrationSet(tuple(Signal(s.name, s.group, s.range * 1e3, s.resolution * 1e3)
@@ -165,10 +169,10 @@ def test_scores_change_with_the_unit_by_the_jacobian_alone():
                            [Demonstration(d.t, d.values * 1e3) for d in ds.demos], 15.0)
     mb = TaskModel(random_state=0).fit(big)
     X = _set("eight", 1, seed=6).demos[0].values
-    shift = -2 * np.log(1e3) * (1 + (len(X) - 1) / len(X))
+    shift = -2 * np.log(1e3) * (1 + (MOTION_BLOCKS - 1) * (len(X) - 1) / len(X))
     assert mb.score(X * 1e3) == pytest.approx(m.score(X) + shift, abs=1e-6)
     N = np.array([len(d.values) for d in ds.demos])
-    held_out_shift = -2 * np.log(1e3) * (1 + (N - 1) / N)
+    held_out_shift = -2 * np.log(1e3) * (1 + (MOTION_BLOCKS - 1) * (N - 1) / N)
     np.testing.assert_allclose(mb.loo_scores_, m.loo_scores_ + held_out_shift, atol=1e-6)
 
 
@@ -286,39 +290,50 @@ def test_offset_threshold_widens_by_the_spread_the_held_out_values_prove():
     assert np.isfinite(offset_threshold(comp, rho, np.array([0.0, 1.0, np.nan]), level))
 
 
-def test_motion_features_velocity_per_phase():
-    """The velocity is d x / d(t / T): the same for a gesture sampled 60 or 240 times, and
-    the analytic derivative on a smooth signal."""
+def test_motion_features_derivatives_per_phase():
+    """Velocity and acceleration are d x / d(t / T) and d^2 x / d(t / T)^2: the same for a
+    gesture sampled 60 or 240 times, and the analytic derivatives on a smooth signal."""
     for n in (60, 240):
         s = np.linspace(0, 1, n)
         X = np.column_stack([np.sin(2 * np.pi * s), s ** 2])
         F = motion_features(X)
         np.testing.assert_array_equal(F[:, :2], X)
-        ref = np.column_stack([2 * np.pi * np.cos(2 * np.pi * s), 2 * s])
-        assert np.max(np.abs(F[:, 2:] - ref)) < 0.02 * 2 * np.pi
+        vel = np.column_stack([2 * np.pi * np.cos(2 * np.pi * s), 2 * s])
+        acc = np.column_stack([-(2 * np.pi) ** 2 * np.sin(2 * np.pi * s), np.full(n, 2.0)])
+        assert np.max(np.abs(F[:, 2:4] - vel)) < 0.02 * 2 * np.pi
+        # The edges' quadratic has one curvature over its window: the interior is compared.
+        h = acceleration_window(n) // 2
+        assert np.max(np.abs(F[h:n - h, 4:] - acc[h:n - h])) < 0.05 * (2 * np.pi) ** 2
     # The cached weights are SciPy's Savitzky-Golay filter, edges included.
     from scipy.signal import savgol_filter
 
     X = np.random.default_rng(0).normal(size=(200, 3))
-    w = 2 * (200 // 40) + 1
-    np.testing.assert_allclose(motion_features(X)[:, 3:] / 199, savgol_filter(
-        X, w, 2, deriv=1, axis=0, mode="interp"), atol=1e-12)
-    # Degenerate: a constant signal has zero velocity, 1 or 2 samples give zeros, no NaN.
+    F = motion_features(X)
+    np.testing.assert_allclose(F[:, 3:6] / 199, savgol_filter(
+        X, velocity_window(200), 2, deriv=1, axis=0, mode="interp"), atol=1e-12)
+    np.testing.assert_allclose(F[:, 6:] / 199 ** 2, savgol_filter(
+        X, acceleration_window(200), 2, deriv=2, axis=0, mode="interp"), atol=1e-12)
+    # Degenerate: a constant signal has zero derivatives, 1 to 4 samples give zeros, no NaN.
     assert np.all(np.abs(motion_features(np.ones((30, 2)))[:, 2:]) < 1e-9)
-    assert np.all(np.isfinite(motion_features(np.ones((2, 3)))))
+    for n in (2, 4):
+        assert motion_features(np.ones((n, 3))).shape == (n, 9)
+        assert np.all(np.isfinite(motion_features(np.ones((n, 3)))))
 
 
-def test_velocity_block_gets_the_positions_total_variance():
+def test_derivative_blocks_get_the_positions_total_variance():
     rng = np.random.default_rng(1)
     s = np.linspace(0, 1, 100)
     demos = [np.column_stack([np.sin(2 * np.pi * s), np.cos(6 * np.pi * s)]) * 3
              + rng.normal(0, 0.01, (100, 2)) for _ in range(3)]
     M = [motion_features(d) for d in demos]
     ranges = np.array([10.0, 10.0])
-    c = velocity_scale(M, ranges)
+    c = derivative_scales(M, ranges)
+    assert c.shape == (2,)
     C = np.concatenate([m - m.mean(axis=0) for m in M])
-    assert np.sum((C[:, :2] / ranges) ** 2) == pytest.approx(np.sum((C[:, 2:] / (c * ranges)) ** 2))
-    assert velocity_scale([np.ones((10, 4))], ranges) == 1.0
+    for b in (1, 2):
+        assert np.sum((C[:, :2] / ranges) ** 2) == pytest.approx(
+            np.sum((C[:, 2 * b:2 * b + 2] / (c[b - 1] * ranges)) ** 2))
+    np.testing.assert_array_equal(derivative_scales([np.ones((10, 6))], ranges), [1.0, 1.0])
 
 
 def test_one_dimensional_signals():
@@ -532,9 +547,9 @@ def test_every_direction_and_sec_2_1s_phases_however_few_the_samples():
         rec = fit_recognizer(demos, ranges, res, 20)
         K, L = rec.hmm.n_components, rec.space.projection.shape[1]
         M = [motion_features(D) for D in demos]
-        c = velocity_scale(M, ranges)
-        full = fit_gesture_space(M, np.r_[ranges, c * ranges], np.r_[res, c * res], None)
-        assert L == full.projection.shape[1] == 2 * n_signals
+        c = np.r_[1.0, derivative_scales(M, ranges)]
+        full = fit_gesture_space(M, np.outer(c, ranges).ravel(), np.outer(c, res).ravel(), None)
+        assert L == full.projection.shape[1] == MOTION_BLOCKS * n_signals
         assert K == 20
         assert np.all(np.linalg.eigvalsh(rec.hmm.covars_) > 0)
 

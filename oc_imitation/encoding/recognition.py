@@ -1,18 +1,19 @@
 r"""Recognition (Sec. 2.2): which task a demonstration is, and does it belong to this one?
 
-What the recognition HMM reads: every signal and its velocity
-----------------------------------------------------------------
+What the recognition HMM reads: every signal, its velocity and its acceleration
+------------------------------------------------------------------------------------
 Sec. 2.2 runs the forward algorithm of the task's HMM. Here that HMM is one of its own
 (:class:`Recognizer`) on :func:`motion_features` of **every** signal, the ones the weights
 dropped (f < 0.1, Sec. 2.1) included: a signal that varies across the demonstrations still
-says what the gesture is not. Each signal comes with its velocity with respect to the phase
-t / T of the demonstration (rate-independent), the delta features of HMM speech recognisers:
-positions alone say where the hand is, not which way it goes. Its gesture space
-(:mod:`.space`) gives the velocity block the same total variance as the positions
-(:func:`velocity_scale`) and keeps every principal direction the sensors resolve: the small
-directions are what tells two similar gestures apart. The velocity is a Savitzky-Golay
-derivative over 1/20 of the gesture (:func:`velocity_window`), so that sensor noise is not
-amplified.
+says what the gesture is not. Each signal comes with its velocity and acceleration with
+respect to the phase t / T of the demonstration (rate-independent), the delta and
+delta-delta features of HMM speech recognisers: positions alone say where the hand is, not
+which way it goes nor where it turns. Its gesture space (:mod:`.space`) gives each
+derivative block the same total variance as the positions (:func:`derivative_scales`) and
+keeps every principal direction the sensors resolve: the small directions are what tells
+two similar gestures apart. The derivatives are Savitzky-Golay fits over half a phase
+(:func:`velocity_window`, :func:`acceleration_window`), so that sensor noise is not
+amplified and no two phases are blurred together.
 
 The recognition HMM: left-right, Sec. 2.1's phases, learnt dwell times
 ------------------------------------------------------------------------
@@ -98,25 +99,30 @@ from .space import GestureSpace, fit_gesture_space
 #: Variance the recognition HMM's components keep (None: every resolved direction).
 RECOGNITION_VARIANCE: float | None = None
 
+#: Feature blocks of :func:`motion_features`: the signals, their velocity, their acceleration.
+MOTION_BLOCKS = 3
+
+
 @functools.lru_cache(maxsize=64)
-def _savgol_matrices(w: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Savitzky-Golay first-derivative weights (quadratic, window w, unit spacing): the
-    centred ones, and those of the first and last w // 2 samples, which SciPy's
-    ``mode="interp"`` takes from the polynomial fitted to the first and last window."""
+def _savgol_matrices(w: int, deriv: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Savitzky-Golay derivative weights (quadratic, window w, unit spacing): the centred
+    ones, and those of the first and last w // 2 samples, which SciPy's ``mode="interp"``
+    takes from the polynomial fitted to the first and last window."""
     order = min(2, w - 1)
     half = w // 2
-    centre = savgol_coeffs(w, order, deriv=1, use="dot")
-    head = np.stack([savgol_coeffs(w, order, deriv=1, pos=i, use="dot") for i in range(half)])
-    tail = np.stack([savgol_coeffs(w, order, deriv=1, pos=w - half + i, use="dot")
+    centre = savgol_coeffs(w, order, deriv=deriv, use="dot")
+    head = np.stack([savgol_coeffs(w, order, deriv=deriv, pos=i, use="dot")
+                     for i in range(half)])
+    tail = np.stack([savgol_coeffs(w, order, deriv=deriv, pos=w - half + i, use="dot")
                      for i in range(half)])
     return centre, head, tail
 
 
-def _savgol_derivative(X: np.ndarray, w: int) -> np.ndarray:
-    """``scipy.signal.savgol_filter(X, w, 2, deriv=1, axis=0, mode="interp")``, the same
+def _savgol_derivative(X: np.ndarray, w: int, deriv: int = 1) -> np.ndarray:
+    """``scipy.signal.savgol_filter(X, w, 2, deriv=deriv, axis=0, mode="interp")``, the same
     numbers from cached weights (the filter refits the edge polynomials on every call, 4 times
     the cost of the rest, and recognition differentiates every demonstration for every model)."""
-    centre, head, tail = _savgol_matrices(w)
+    centre, head, tail = _savgol_matrices(w, deriv)
     half = w // 2
     out = np.empty_like(X)
     windows = np.lib.stride_tricks.sliding_window_view(X, w, axis=0)  # (N - w + 1, D, w)
@@ -128,20 +134,32 @@ def _savgol_derivative(X: np.ndarray, w: int) -> np.ndarray:
 
 def velocity_window(n_samples: int) -> int:
     """Samples (odd, >= 3) of the Savitzky-Golay window :func:`motion_features` takes each
-    velocity over: 1/20 of the demonstration."""
-    return max(3, 2 * (n_samples // (2 * MAX_STATES)) + 1)
+    velocity over: half a phase (1/40 of the demonstration), so that no derivative blurs
+    two phases together."""
+    return max(3, 2 * (n_samples // (4 * MAX_STATES)) + 1)
+
+
+def acceleration_window(n_samples: int) -> int:
+    """Samples of the window of each acceleration: the velocity's plus 2. A quadratic
+    through 3 samples fits them exactly and its curvature is the raw second difference,
+    sensor noise times 2; 2 more samples average it."""
+    return velocity_window(n_samples) + 2
 
 
 def motion_features(X: np.ndarray) -> np.ndarray:
-    """Each sample's signals and their velocity, the features recognition scores.
+    """Each sample's signals, their velocity and their acceleration, the features
+    recognition scores.
 
-    The velocity is the derivative with respect to the phase s = t / T in [0, 1] of the
-    demonstration: centred finite differences (``numpy.gradient``) times the N - 1 sampling
-    intervals, in the signals' own units. Per phase rather than per sample or per second, so
-    that it does not vanish at high sampling rates and a slower demonstration of the same
-    shape has the same velocities; the same range as the signal then bounds it up to a
-    small factor. A fixed map of the demonstration, the same for every model, so that
-    densities of it compare across models as densities of the signals do.
+    The derivatives are with respect to the phase s = t / T in [0, 1] of the demonstration:
+    Savitzky-Golay derivatives (quadratic, :func:`velocity_window`,
+    :func:`acceleration_window`) times (N - 1) and (N - 1)^2, in the signals' own units.
+    Per phase rather than per sample or per second, so that they do not vanish at high
+    sampling rates and a slower demonstration of the same shape has the same ones. The
+    velocity says which way the hand goes, the acceleration where it turns (the delta and
+    delta-delta features of HMM speech recognisers): two gestures through the same places,
+    one of them with a small dip or overshoot, differ most there. A fixed map of the
+    demonstration, the same for every model, so that densities of it compare across models
+    as densities of the signals do.
 
     Parameters
     ----------
@@ -149,30 +167,32 @@ def motion_features(X: np.ndarray) -> np.ndarray:
 
     Returns
     -------
-    array, shape (n_samples, 2 n_signals)
+    array, shape (n_samples, MOTION_BLOCKS n_signals)
+        Zeros for the derivatives of fewer samples than their window.
     """
     X = np.asarray(X, dtype=float)
     N = len(X)
+    zeros = np.zeros_like(X)
     if N < 3:
-        return np.hstack([X, np.zeros_like(X)])
-    # One recognition state spans 1/20 of the gesture (Sec. 2.1's 20 phases): a quadratic fit
-    # over that window averages sensor noise out of the derivative without blurring any
-    # phase the HMM tells apart.
-    w = velocity_window(N)
-    V = _savgol_derivative(X, w) * (N - 1)
-    return np.hstack([X, V])
+        return np.hstack([X, zeros, zeros])
+    V = _savgol_derivative(X, velocity_window(N)) * (N - 1)
+    wa = acceleration_window(N)
+    A = _savgol_derivative(X, wa, deriv=2) * (N - 1) ** 2 if N >= wa else zeros
+    return np.hstack([X, V, A])
 
 
 class Recognizer(NamedTuple):
     """The left-right HMM recognition scores, on the gesture space of
-    :func:`motion_features` (every signal and its velocity), with each phase's dwell law.
+    :func:`motion_features` (every signal, its velocity and acceleration), with each
+    phase's dwell law.
 
     Attributes
     ----------
     hmm : LeftRightHMM
         :func:`recognition_hmm`: one Gaussian (full covariance) a phase.
     space : GestureSpace
-        Over ``2 n_signals`` features: the signals, then their velocities.
+        Over ``MOTION_BLOCKS n_signals`` features: the signals, their velocities, their
+        accelerations.
     dwell : DwellChain
         How long each phase lasts (:func:`~oc_imitation.hmm.dwell.fit_dwell`).
     """
@@ -182,36 +202,38 @@ class Recognizer(NamedTuple):
     dwell: DwellChain
 
 
-def velocity_scale(motion: list[np.ndarray], ranges: np.ndarray) -> float:
-    """How much more the velocities vary than the signals, range units: the unit the
-    velocity block is measured in before the principal components are taken.
+def derivative_scales(motion: list[np.ndarray], ranges: np.ndarray) -> np.ndarray:
+    """How much more the velocities and the accelerations vary than the signals, range
+    units: the units the derivative blocks are measured in before the principal components
+    are taken.
 
-    Positions and velocities per phase are in different units (signal, signal per phase);
-    a joint PCA would let that unit decide which block the components keep. On LASA a
-    velocity per phase varies some 6 times more than its position, so the components that
-    explain 95 % of the variance were nearly all velocity and the shape itself went to the
-    isotropic residual. Dividing each velocity by its range times this factor gives both
-    blocks the same total variance, so each keeps its own principal directions.
+    Positions, velocities and accelerations per phase are in different units (signal,
+    signal per phase, per phase squared); a joint PCA would let those units decide which
+    block the components keep. On LASA a velocity per phase varies some 6 times more than
+    its position, so the components that explain 95 % of the variance were nearly all
+    velocity and the shape itself went to the isotropic residual. Dividing each derivative
+    by its range times this factor gives every block the same total variance, so each keeps
+    its own principal directions.
 
     Parameters
     ----------
-    motion : list of array, shape (n_k, 2 n_kept)
+    motion : list of array, shape (n_k, MOTION_BLOCKS n_signals)
         :func:`motion_features` of each demonstration.
-    ranges : array, shape (n_kept,)
+    ranges : array, shape (n_signals,)
 
     Returns
     -------
-    float
-        sqrt(total velocity variance / total signal variance), both centred per
-        demonstration and range-scaled; 1 when either is 0 (constant demonstrations).
+    array, shape (MOTION_BLOCKS - 1,)
+        sqrt(total derivative variance / total signal variance), both centred per
+        demonstration and range-scaled; 1 where either is 0 (constant demonstrations).
     """
     D = len(ranges)
     C = np.concatenate([m - m.mean(axis=0) for m in motion])
-    v_pos = float(np.mean(np.sum((C[:, :D] / ranges) ** 2, axis=1)))
-    v_vel = float(np.mean(np.sum((C[:, D:] / ranges) ** 2, axis=1)))
-    if not (v_pos > 0 and v_vel > 0 and np.isfinite(v_pos) and np.isfinite(v_vel)):
-        return 1.0
-    return float(np.sqrt(v_vel / v_pos))
+    var = [float(np.mean(np.sum((C[:, b * D:(b + 1) * D] / ranges) ** 2, axis=1)))
+           for b in range(MOTION_BLOCKS)]
+    ok = [v > 0 and np.isfinite(v) for v in var]
+    return np.array([np.sqrt(v / var[0]) if ok[0] and ok[b + 1] else 1.0
+                     for b, v in enumerate(var[1:])])
 
 
 def recognition_hmm(startprob: np.ndarray, transmat: np.ndarray, means: np.ndarray,
@@ -304,7 +326,7 @@ def fit_recognizer(demos: list[np.ndarray], ranges: np.ndarray, resolutions: np.
     demos : list of array, shape (n_k, n_signals)
         Every signal of each training demonstration, signal units.
     ranges, resolutions : array, shape (n_signals,)
-        The velocities get the same, times :func:`velocity_scale`.
+        The derivatives get the same, times :func:`derivative_scales`.
     n_states : int
         Most phases: Sec. 2.1's count
         (:func:`~oc_imitation.hmm.left_right.left_right_states`), at most one per
@@ -315,8 +337,8 @@ def fit_recognizer(demos: list[np.ndarray], ranges: np.ndarray, resolutions: np.
     """
     M = [motion_features(bounded(D, ranges)) for D in demos]
     lengths = [len(m) for m in M]
-    c = velocity_scale(M, ranges)
-    scale, res = np.r_[ranges, c * ranges], np.r_[resolutions, c * resolutions]
+    c = np.r_[1.0, derivative_scales(M, ranges)]
+    scale, res = np.outer(c, ranges).ravel(), np.outer(c, resolutions).ravel()
     space = fit_gesture_space(M, scale, res, variance_kept=RECOGNITION_VARIANCE)
     K = max(1, min(n_states, min(lengths) // MIN_SAMPLES_PER_STATE))
     Z = space.apply(np.concatenate(M), lengths)
