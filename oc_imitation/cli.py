@@ -279,6 +279,7 @@ def _cmd_recognize(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from .demonstrations.io import load_demo_csv
+    from .encoding.belongs import belongs_among
     from .model import TaskModel
 
     for path in [*args.demos, *args.models]:
@@ -297,7 +298,10 @@ def _cmd_recognize(args: argparse.Namespace) -> int:
         values = load_demo_csv(path, signals).values
         parts = {m: model.score_parts(values[:, columns[m]]) for m, model in models.items()}
         scores = {m: p.total for m, p in parts.items()}
-        belongs = {m: models[m].accepts(parts[m]) for m in models}
+        # Each model's own tests, then only the most likely of the models given.
+        among = belongs_among(list(scores.values()),
+                              [models[m].accepts(parts[m]) for m in models])
+        belongs = {m: bool(b) for m, b in zip(models, among)}
         best = max(models, key=lambda m: scores[m])
         out.append({"demo": path,
                     "log_likelihood": {m: v if math.isfinite(v) else None

@@ -12,6 +12,7 @@ Eq. 5, and saves it all to one versioned, checksummed file.
 from __future__ import annotations
 
 import os
+from collections.abc import Sequence
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -23,6 +24,7 @@ from .demonstrations.layout import demonstrated_objects, end_effectors, start_sa
 from .encoding.aligned import aligned_mean
 from .encoding.belongs import (
     PREDICTION_LEVEL,
+    belongs_among,
     belongs_threshold,
     leave_one_out_scores,
     offset_spread_ratio,
@@ -405,9 +407,31 @@ class TaskModel(BaseEstimator):
         N = len(values)
         return RecognitionScore(ll.total / N, (ll.total - ll.offset) / N, ll.offset)
 
-    def belongs(self, demo: Demonstration | np.ndarray) -> bool:
-        """Whether ``demo`` is a demonstration of this task: ``accepts(score_parts(demo))``."""
-        return self.accepts(self.score_parts(demo))
+    def belongs(self, demo: Demonstration | np.ndarray,
+                rivals: Sequence[TaskModel] = ()) -> bool:
+        """Whether ``demo`` is a demonstration of this task.
+
+        Alone, ``accepts(score_parts(demo))``: a new demonstration of the task is rejected
+        in at most 0.5 % of the cases, another gesture's is rejected only as far as its
+        score falls below the task's held-out range. With the models of the other tasks
+        the user learnt (``rivals``, the same signals), also the most likely of them all
+        (:func:`~oc_imitation.encoding.belongs.belongs_among`): a demonstration of one of
+        those tasks then belongs to at most one model.
+
+        Parameters
+        ----------
+        demo : Demonstration or array, shape (n_samples, n_signals)
+            Columns in the order of ``signals_``.
+        rivals : sequence of TaskModel
+            Models of other tasks over the same signals (this model among them is ignored).
+        """
+        parts = self.score_parts(demo)
+        others = [m for m in rivals if m is not self]
+        if any(tuple(s.name for s in m.signals_) != tuple(s.name for s in self.signals_)
+               for m in others):
+            raise ValueError("rivals must model the same signals, in the same order")
+        scores = [parts.total] + [m.score(demo) for m in others]
+        return bool(belongs_among(scores, [self.accepts(parts)] + [True] * len(others))[0])
 
     def accepts(self, score: RecognitionScore) -> bool:
         """Whether a :meth:`score_parts` is high enough to belong: its shape score at least

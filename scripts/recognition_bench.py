@@ -19,8 +19,11 @@ is scored by every model (``TaskModel.score_parts``, ``accepts``):
 * LASA handwriting, leave one demonstration out: 30 shapes x 7 folds of 120 samples.
 
 Per set: ``top1`` (the highest score is the recording's own class), ``true_accept`` (its
-own model accepts it), ``false_accept`` (another class's model accepts it: every recording
-against every other model), ``learn_s`` / ``learn_cpu_s`` (one class, wall clock and the
+own model says it belongs, among every class's model: ``belongs_among``), ``false_accept``
+(another class's model says so: every recording against every other model),
+``alone_true_accept`` / ``alone_false_accept`` (the same with each model's own tests alone,
+``accepts``), ``unknown_accept`` (its own model removed, the most likely of the others
+accepts it: a gesture no model was learnt for), ``learn_s`` / ``learn_cpu_s`` (one class, wall clock and the
 process's CPU time). Beside it, on the same splits, 1-NN DTW (``dtaidistance``, multivariate,
 squared Euclidean inner distance, full window, raw recordings) against every training
 recording, and the nearest class mean (recordings resampled to the median length, Euclidean
@@ -56,6 +59,7 @@ import numpy as np
 from oc_imitation.demonstrations.dataset import DemonstrationSet
 from oc_imitation.demonstrations.io import load_demo_folder
 from oc_imitation.demonstrations.lasa import lasa_names, load_lasa
+from oc_imitation.encoding.belongs import belongs_among
 from oc_imitation.model import TaskModel
 from oc_imitation.preprocessing.timenorm import resample
 
@@ -82,7 +86,7 @@ class SplitResult(NamedTuple):
     """Every method on one :class:`Split` (counts, not rates, so that folds add up)."""
 
     scores: np.ndarray      # (n_test, n_classes) per-sample log-likelihoods
-    accept: np.ndarray      # (n_test, n_classes) belongs
+    accept: np.ndarray      # (n_test, n_classes) each model's own tests (accepts)
     truth: np.ndarray       # (n_test,) class index
     dtw_hits: int
     ncm_hits: int
@@ -140,6 +144,12 @@ def summary(results: list[SplitResult], classes: list[str], seconds: float) -> d
     own = np.zeros_like(accept)
     own[np.arange(len(truth)), truth] = True
     n = len(truth)
+    alone = accept
+    accept = np.stack([belongs_among(s, a) for s, a in zip(scores, alone, strict=True)])
+    # A recording of a gesture no model was learnt for: its own model removed, does the most
+    # likely of the others accept it?
+    rest = ~own
+    unknown = [belongs_among(s[r], a[r]).any() for s, a, r in zip(scores, alone, rest, strict=True)]
     hits = int((scores.argmax(axis=1) == truth).sum())
     confusions: dict[str, int] = {}
     for i in np.flatnonzero(scores.argmax(axis=1) != truth):
@@ -155,6 +165,9 @@ def summary(results: list[SplitResult], classes: list[str], seconds: float) -> d
         "true_accept": float(accept[own].mean()), "true_accept_hits": int(accept[own].sum()),
         "false_accept": float(accept[~own].mean()) if (~own).any() else 0.0,
         "false_accept_hits": int(accept[~own].sum()), "false_trials": int((~own).sum()),
+        "alone_true_accept": float(alone[own].mean()),
+        "alone_false_accept": float(alone[~own].mean()) if (~own).any() else 0.0,
+        "unknown_accept": float(np.mean(unknown)), "unknown_accept_hits": int(np.sum(unknown)),
         "confusions": confusions,
         "learn_s": {"median": float(np.median(learn)), "max": float(np.max(learn))},
         "learn_cpu_s": {"median": float(np.median(learn_cpu)), "max": float(np.max(learn_cpu))},
@@ -293,6 +306,10 @@ def markdown_table(r: dict) -> str:
          f"({a['true_accept_hits']}/{a['trials']})"),
         ("`belongs`: false accept", lambda a: f"{100 * a['false_accept']:.2f} % "
          f"({a['false_accept_hits']}/{a['false_trials']})"),
+        ("one model alone (`accepts`): true / false accept",
+         lambda a: f"{_pct(a['alone_true_accept'])} / {100 * a['alone_false_accept']:.2f} %"),
+        ("gesture without a model: accepted by another", lambda a: f"{_pct(a['unknown_accept'])} "
+         f"({a['unknown_accept_hits']}/{a['trials']})"),
         ("learn one class, median (CPU)", lambda a: f"{a['learn_s']['median']:.2f} s "
          f"({a['learn_cpu_s']['median']:.2f} s)"),
     ]

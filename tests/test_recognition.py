@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import json
 
 import numpy as np
@@ -18,6 +19,7 @@ from oc_imitation.demonstrations import (
 )
 from oc_imitation.encoding.belongs import (
     PREDICTION_LEVEL,
+    belongs_among,
     belongs_threshold,
     offset_cdf,
     offset_distribution,
@@ -26,7 +28,9 @@ from oc_imitation.encoding.belongs import (
     offset_threshold,
 )
 from oc_imitation.encoding.recognition import (
+    CONTAMINATION,
     MOTION_BLOCKS,
+    OUTLIER_VARIANCE,
     Complement,
     Recognizer,
     acceleration_window,
@@ -114,9 +118,55 @@ def test_threshold_accepts_held_out_and_rejects_other_gestures(synthetic_models)
     assert not any(models["line"].belongs(d) for d in back.demos)
 
 
+def test_belongs_among_rivals_is_own_test_and_argmax(synthetic_models):
+    """With the other models, a demonstration belongs to its own model when that model
+    accepts it and scores it highest, and to no other model, even one whose own tests
+    accept it."""
+    models, held = synthetic_models
+    rivals = list(models.values())
+    for kind, demos in held.items():
+        for d in demos:
+            scores = {k: m.score(d) for k, m in models.items()}
+            best = max(scores, key=scores.get)
+            for k, m in models.items():
+                assert m.belongs(d, rivals) == (k == best and m.belongs(d)), (kind, k)
+    # A model that accepts another gesture alone does not once that gesture's model is there.
+    wide = copy.deepcopy(models["circle"])
+    wide.threshold_, wide.offset_threshold_ = -np.inf, -np.inf  # accepts anything alone
+    d = held["line"][0]
+    assert wide.belongs(d) and not wide.belongs(d, [models["line"]])
+    swapped = copy.deepcopy(models["line"])
+    swapped.signals_ = swapped.signals_[::-1]
+    with pytest.raises(ValueError, match="same signals"):
+        wide.belongs(d, [swapped])
+
+
+def test_belongs_among_false_accepts_at_the_bayes_error():
+    """Recordings drawn from two known models: N i.i.d. samples of N(0, 1) or N(delta, 1).
+    With the exact log-likelihoods, a recording of one model belongs to the other at the
+    Bayes error of the likelihood-ratio test, Phi(-delta sqrt(N) / 2), and to its own at
+    1 minus that; with every own test rejecting, to none."""
+    rng = np.random.default_rng(7)
+    N, delta, n = 9, 0.5, 20000
+    means = np.array([0.0, delta])
+    truth = rng.integers(0, 2, n)
+    X = rng.normal(size=(n, N)) + means[truth][:, None]
+    ll = np.stack([-0.5 * ((X - mu) ** 2).sum(axis=1) for mu in means], axis=1)
+    accept = np.stack([belongs_among(s, [True, True]) for s in ll])
+    false = accept[np.arange(n), 1 - truth].mean()
+    bayes = norm.cdf(-delta * np.sqrt(N) / 2)
+    assert abs(false - bayes) < 4 * np.sqrt(bayes * (1 - bayes) / n)
+    assert accept[np.arange(n), truth].mean() == pytest.approx(1 - false)
+    assert np.all(accept.sum(axis=1) == 1)
+    assert not np.any([belongs_among(s, [False, False]).any() for s in ll[:100]])
+    # Degenerate: nothing finite, nothing belongs; -inf never wins.
+    assert not belongs_among([-np.inf, -np.inf], [True, True]).any()
+    np.testing.assert_array_equal(belongs_among([-np.inf, -3.0], [True, True]), [False, True])
+
+
 def test_log_likelihood_is_the_gaussian_density_in_signal_units():
-    """One phase of one stage, components left out: the score must be the explicit Gaussian
-    of every signal, its velocity and acceleration (PCA back-projected, the left-out directions at their
+    """One phase of one stage, components left out: the score must be the explicit
+    contaminated Gaussian of every signal, its velocity and acceleration (PCA back-projected, the left-out directions at their
     residual variance), the dwell law's probability of N samples, and the Student-t of the
     demonstration's mean: an independent reference for the change of variables, the
     residual term, the dwell term and the offset term. The signal the weights dropped is
@@ -144,11 +194,18 @@ def test_log_likelihood_is_the_gaussian_density_in_signal_units():
     V = P / np.linalg.norm(P, axis=0)
     sigma = 1 / np.linalg.norm(P, axis=0)
     R = np.diag(np.tile(ranges, 3))
-    cov_u = V @ np.diag(sigma) @ var[0] @ np.diag(sigma) @ V.T + space.residual_var * (np.eye(9) - V @ V.T)
     mean_u = (V * sigma) @ mu[0]
     F = motion_features(X)  # its derivatives: test_motion_features_*
     N = len(X)
-    ref = multivariate_normal(R @ mean_u, R @ cov_u @ R).logpdf(F - F.mean(axis=0)).sum()
+    # Each sample: the contaminated Gaussian's two components (phase_log_density), the
+    # left-out directions at their residual variance in both.
+    parts = []
+    for weight, k in ((1 - CONTAMINATION, 1.0), (CONTAMINATION, OUTLIER_VARIANCE)):
+        cov_u = (V @ np.diag(sigma) @ (k * var[0]) @ np.diag(sigma) @ V.T
+                 + space.residual_var * (np.eye(9) - V @ V.T))
+        parts.append(np.log(weight) + multivariate_normal(R @ mean_u, R @ cov_u @ R).logpdf(
+            F - F.mean(axis=0)))
+    ref = np.logaddexp(*parts).sum()
     ref += (N - 1) * np.log(stay) + np.log(1 - stay)  # one phase lasting N samples
     ref += student_t(comp.offset_dof, comp.offset_loc, comp.offset_scale).logpdf(X.mean(axis=0)).sum()
     # The centred samples' N - 1 degrees of freedom: the change of variables counted once less.
@@ -387,7 +444,8 @@ def _sensor_classes(seed: int) -> dict[str, list[np.ndarray]]:
 
 def test_six_signals_similar_gestures_argmax_and_threshold():
     """Gestures sharing all 6 columns, a and b look-alikes: the argmax must name the right
-    one and no other model may accept it; d (c's look-alike) has no model: none accepts it."""
+    one and no other model may say it belongs among the three; d (c's look-alike) has no
+    model: none accepts it, even alone."""
     classes = _sensor_classes(3)
     sig = tuple(Signal(f"s{i}", "other", 10.0, 0.01) for i in range(6))
     models = {k: TaskModel(random_state=0).fit(DemonstrationSet(
@@ -399,8 +457,11 @@ def test_six_signals_similar_gestures_argmax_and_threshold():
             scores = {j: m.score(X) for j, m in models.items()}
             if k in models:
                 assert max(scores, key=scores.get) == k, (k, scores)
-                own += models[k].belongs(X)
-            assert not any(m.belongs(X) for j, m in models.items() if j != k), (k, scores)
+                own += models[k].belongs(X, list(models.values()))
+                assert not any(m.belongs(X, list(models.values()))
+                               for j, m in models.items() if j != k), (k, scores)
+            else:
+                assert not any(m.belongs(X) for m in models.values()), (k, scores)
     assert own >= 5, own  # of 6
 
 
@@ -459,6 +520,9 @@ def test_recognize_json(synthetic_models, tmp_path, capsys):
         assert set(d) == {"demo", "log_likelihood", "belongs", "best", "recognized"}
         assert set(d["log_likelihood"]) == set(d["belongs"]) == set(paths)
         assert d["best"] == max(paths, key=lambda p: d["log_likelihood"][p])
+        # Among the models given, a recording belongs to the most likely one or to none.
+        assert all(d["best"] == m for m, b in d["belongs"].items() if b)
+        assert d["recognized"] == (d["best"] if d["belongs"][d["best"]] else None)
     circle, line, eight = out["demos"]
     assert circle["recognized"] == paths[0] and line["recognized"] == paths[1]
     # Same numbers as the model's own score.

@@ -62,12 +62,27 @@ F the law's CDF (:func:`offset_threshold`). With five demonstrations it moves th
 only when they contradict the law; with many the bound approaches the spread they show, but
 slowly: 6 signals driven by 2 common factors, 30 demonstrations, reject 2.8 % of new ones
 (the shape's kind of bound on the same held-out values: 4.4 %; nominal 0.25 %).
-The argmax over models (which task it is) still compares the whole per-sample
-log-likelihood.
+
+Among the models the user learnt: the most likely one only
+-----------------------------------------------------------
+Both tests above hold a recording to its own model alone, so they control how often a
+recording of the task is rejected, not how often another gesture's is accepted: that depends
+on how far apart the gestures are, and where two gestures' scores overlap no threshold on one
+model's score separates them. Given the other models (:func:`belongs_among`), model j says
+a recording belongs only if its own tests accept it **and** its log-likelihood is the highest
+of all: the maximum-likelihood decision between the gestures the user learnt, with equal
+priors. Among those gestures each recording then belongs to at most one model, so the
+false-accept rate (recordings of one learnt gesture that another model accepts, over every
+recording x other model pair) is at most the argmax's confusion rate over C - 1, and on
+data drawn from the models themselves it is the Bayes error of the likelihood-ratio test.
+A recording of a gesture no model was learnt for has no such guard: the most likely model
+takes it unless its own tests reject it, which they do at the rate its held-out scores set
+(measured, not promised).
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import NamedTuple
 
 import numpy as np
@@ -319,3 +334,27 @@ def offset_threshold(complement: Complement, spread_ratio: np.ndarray, held_p: n
     alpha = max(float(norm.cdf(np.sqrt(inflation) * norm.ppf(1.0 - level))), _ALPHA_MIN)
     law = offset_distribution(complement, spread_ratio, tail=min(1e-9, 1e-3 * alpha))
     return offset_quantile(law, alpha)
+
+
+def belongs_among(scores: Sequence[float], accepted: Sequence[bool]) -> np.ndarray:
+    """Which models a recording belongs to, given every model's score and own decision:
+    at most one, the most likely, and only if its own tests accept it (module doc).
+
+    Parameters
+    ----------
+    scores : sequence of float, length n_models
+        Each model's log-likelihood of the recording (per sample; -inf where impossible).
+    accepted : sequence of bool, length n_models
+        Each model's own decision (shape and offset thresholds).
+
+    Returns
+    -------
+    array of bool, shape (n_models,)
+        True at the first highest score if that model accepts, False everywhere else.
+    """
+    s = np.asarray(scores, dtype=float)
+    out = np.zeros(s.shape, dtype=bool)
+    if s.size and np.isfinite(s).any():
+        best = int(np.argmax(np.where(np.isnan(s), -np.inf, s)))
+        out[best] = bool(np.asarray(accepted, dtype=bool)[best])
+    return out

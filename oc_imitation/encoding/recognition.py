@@ -449,10 +449,29 @@ def offset_log_density(complement: Complement, X: np.ndarray) -> float:
                              complement.offset_scale, complement.offset_dof)
 
 
+#: Share of a recording's samples each phase expects off its Gaussian (:func:`phase_log_density`).
+CONTAMINATION = 0.01
+#: Variance of those samples, in multiples of the phase's covariance (10 standard deviations).
+OUTLIER_VARIANCE = 100.0
+
+
 def phase_log_density(Z: np.ndarray, means: np.ndarray, covars: np.ndarray) -> np.ndarray:
-    """log N(z_t; mu_k, Sigma_k) of every sample under every phase, nats
-    (:func:`~oc_imitation.hmm.floor.log_gaussian_full`, the covariances' factors
-    cached: every recording a model scores needs the same).
+    r"""log p(z_t | phase k) of every sample under every phase, nats: Huber's
+    :math:`\varepsilon`-contaminated Gaussian
+
+    .. math::
+        p(z \mid k) = (1 - \varepsilon)\, \mathcal N(z;\, \mu_k,\, \Sigma_k)
+                     + \varepsilon\, \mathcal N(z;\, \mu_k,\, \kappa \Sigma_k),
+
+    :math:`\varepsilon` = :data:`CONTAMINATION`, :math:`\kappa` = :data:`OUTLIER_VARIANCE`.
+    A few samples the demonstrations never showed (a glitch, a twitch of a still hand) cost
+    a recording of the task log-linearly in their distance instead of quadratically, so that
+    they cannot hand the argmax to a broader model of another gesture. The wide term is the
+    narrow one's Mahalanobis distance over :math:`\kappa` (no second factorisation):
+    :math:`\log \mathcal N_\kappa = (\log \mathcal N - c_k) / \kappa + c_k
+    - \tfrac{L}{2} \log \kappa`, :math:`c_k = -\tfrac12 (L \log 2\pi + \log|\Sigma_k|)`.
+    The Gaussians are :func:`~oc_imitation.hmm.floor.log_gaussian_full`, the covariances'
+    factors cached: every recording a model scores needs the same.
 
     Parameters
     ----------
@@ -465,7 +484,12 @@ def phase_log_density(Z: np.ndarray, means: np.ndarray, covars: np.ndarray) -> n
     array, shape (n_samples, K)
     """
     covars = np.ascontiguousarray(covars, dtype=float)
-    return log_gaussian_full(Z, means, *_factors(covars.tobytes(), covars.shape))
+    inv_chol, log_det = _factors(covars.tobytes(), covars.shape)
+    narrow = log_gaussian_full(Z, means, inv_chol, log_det)
+    L = means.shape[1]
+    c = -0.5 * (L * np.log(2.0 * np.pi) + log_det)
+    wide = (narrow - c) / OUTLIER_VARIANCE + c - 0.5 * L * np.log(OUTLIER_VARIANCE)
+    return np.logaddexp(np.log1p(-CONTAMINATION) + narrow, np.log(CONTAMINATION) + wide)
 
 
 @functools.lru_cache(maxsize=256)
