@@ -211,7 +211,7 @@ class TaskModel(BaseEstimator):
     recognizer_ : Recognizer
         The HMM :meth:`score` runs the forward algorithm of: left-right, with Sec. 2.1's
         number of phases (``preprocess_states``, capped by the data) and a dwell law each,
-        on the gesture space of every signal and its velocity
+        on the gesture space of every signal, its velocity and acceleration
         (:func:`~oc_imitation.encoding.recognition.fit_recognizer`); ``hmm_`` (positions
         only) is what retrieval reads.
     complement_ : Complement
@@ -434,8 +434,10 @@ class TaskModel(BaseEstimator):
         return bool(belongs_among(scores, [self.accepts(parts)] + [True] * len(others))[0])
 
     def accepts(self, score: RecognitionScore) -> bool:
-        """Whether a :meth:`score_parts` is high enough to belong: its shape score at least
-        ``threshold_`` and its offset log-density at least ``offset_threshold_``
+        """Whether a :meth:`score_parts` is high enough to belong to this task alone.
+
+        Its shape score must be at least ``threshold_`` and its offset log-density at least
+        ``offset_threshold_``
         (:func:`~oc_imitation.encoding.belongs.belongs_threshold`,
         :func:`~oc_imitation.encoding.belongs.offset_threshold`).
 

@@ -1,4 +1,4 @@
-"""Recognition benchmark: which gesture is it, and does it belong?
+"""Recognition benchmark: which gesture is it, and does it belong.
 
 Usage::
 
@@ -75,8 +75,10 @@ def _write_csv(path: Path, names: list[str], values: np.ndarray) -> None:
 
 
 class Split(NamedTuple):
-    """One train/test split of a recognition set: training recordings by class, and the
-    held-out recordings with their classes."""
+    """One train/test split of a recognition set.
+
+    Training recordings by class, and the held-out recordings with their classes.
+    """
 
     train: dict[str, list[np.ndarray]]
     test: list[tuple[str, np.ndarray]]
@@ -96,8 +98,10 @@ class SplitResult(NamedTuple):
 
 
 def _learn_from_folder(recordings: list[np.ndarray], names: list[str], folder: Path) -> DemonstrationSet:
-    """The recordings written as CSVs and read back as ``oc-imitation learn`` reads a folder
-    without ``signals.toml`` (default ranges and resolutions)."""
+    """Write the recordings as CSVs and read them back as ``oc-imitation learn`` does.
+
+    A folder without ``signals.toml``: default ranges and resolutions.
+    """
     folder.mkdir(parents=True, exist_ok=True)
     for k, X in enumerate(recordings):
         _write_csv(folder / f"{k:04d}.csv", names, X)
@@ -105,8 +109,10 @@ def _learn_from_folder(recordings: list[np.ndarray], names: list[str], folder: P
 
 
 def run_split(split: Split, signal_sets: dict[str, DemonstrationSet]) -> SplitResult:
-    """Learn one model a class (``TaskModel`` defaults), score every held-out recording under
-    every model; 1-NN DTW and the nearest class mean on the same split."""
+    """Learn one model a class and score every held-out recording under every model.
+
+    ``TaskModel`` defaults; 1-NN DTW and the nearest class mean on the same split.
+    """
     from dtaidistance import dtw_ndim
 
     classes = list(split.train)
@@ -232,6 +238,7 @@ def lasa_bench(n_shapes: int | None, tmp: Path) -> dict:
 
 
 def task_bench(tmp: Path) -> dict:
+    """Score each paper task's model against the other tasks' demonstrations."""
     from oc_imitation.tasks.config import load_task
     from oc_imitation.tasks.imitation import learn_task
 
@@ -264,9 +271,11 @@ def task_bench(tmp: Path) -> dict:
 
 
 def fresh_bench(models: dict) -> dict:
-    """Every model against new demonstrations of every task (its own included): seeds never
-    used in learning, FRESH_SEEDS x 5 a task. {model: {task: [accepted, of]}}; a task whose
-    demonstrations lack the model's signals is left out."""
+    """Score every model against new demonstrations of every task, its own included.
+
+    Seeds never used in learning, FRESH_SEEDS x 5 a task. {model: {task: [accepted, of]}};
+    a task whose demonstrations lack the model's signals is left out.
+    """
     from oc_imitation.tasks.config import load_task
     from oc_imitation.tasks.simulator import simulate
 
@@ -293,7 +302,7 @@ def _pct(x: float) -> str:
 
 
 def markdown_table(r: dict) -> str:
-    """The Markdown table docs/recognition.md includes: every set's rates and times."""
+    """Return the Markdown table docs/recognition.md includes: every set's rates and times."""
     sets = r["sets"]
     head = "| | " + " | ".join(a["set"] for a in sets) + " |"
     rule = "|---|" + "---|" * len(sets)
@@ -339,6 +348,7 @@ def _table(r: dict) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run the benchmark (usage in the module doc)."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--shapes", type=int, default=None, help="first N LASA shapes only")

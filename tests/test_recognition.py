@@ -87,6 +87,7 @@ def synthetic_models():
 
 
 def test_models_differ_in_components(synthetic_models):
+    """Models differ in components."""
     models, _ = synthetic_models
     # The line keeps one principal component, the others two: the case where densities in
     # each model's own latent space made the line win every comparison.
@@ -95,6 +96,7 @@ def test_models_differ_in_components(synthetic_models):
 
 
 def test_argmax_of_scores_is_the_true_gesture(synthetic_models):
+    """Argmax of scores is the true gesture."""
     models, held = synthetic_models
     for kind, demos in held.items():
         for d in demos:
@@ -103,8 +105,11 @@ def test_argmax_of_scores_is_the_true_gesture(synthetic_models):
 
 
 def test_threshold_accepts_held_out_and_rejects_other_gestures(synthetic_models):
-    """Own held-out demonstrations accepted but for at most one of 12 (a 0.5 % nominal
-    rejection rate does not promise every one), every other gesture's rejected."""
+    """Threshold accepts held out and rejects other gestures.
+
+    Own held-out demonstrations accepted but for at most one of 12 (a 0.5 % nominal
+    rejection rate does not promise every one), every other gesture's rejected.
+    """
     models, held = synthetic_models
     own = [m.belongs(d) for kind, m in models.items() for d in held[kind]]
     assert sum(own) >= len(own) - 1, own
@@ -119,9 +124,12 @@ def test_threshold_accepts_held_out_and_rejects_other_gestures(synthetic_models)
 
 
 def test_belongs_among_rivals_is_own_test_and_argmax(synthetic_models):
-    """With the other models, a demonstration belongs to its own model when that model
+    """Belongs among rivals is own test and argmax.
+
+    With the other models, a demonstration belongs to its own model when that model
     accepts it and scores it highest, and to no other model, even one whose own tests
-    accept it."""
+    accept it.
+    """
     models, held = synthetic_models
     rivals = list(models.values())
     for kind, demos in held.items():
@@ -142,10 +150,13 @@ def test_belongs_among_rivals_is_own_test_and_argmax(synthetic_models):
 
 
 def test_belongs_among_false_accepts_at_the_bayes_error():
-    """Recordings drawn from two known models: N i.i.d. samples of N(0, 1) or N(delta, 1).
+    """Belongs among false accepts at the bayes error.
+
+    Recordings drawn from two known models: N i.i.d. samples of N(0, 1) or N(delta, 1).
     With the exact log-likelihoods, a recording of one model belongs to the other at the
     Bayes error of the likelihood-ratio test, Phi(-delta sqrt(N) / 2), and to its own at
-    1 minus that; with every own test rejecting, to none."""
+    1 minus that; with every own test rejecting, to none.
+    """
     rng = np.random.default_rng(7)
     N, delta, n = 9, 0.5, 20000
     means = np.array([0.0, delta])
@@ -165,12 +176,15 @@ def test_belongs_among_false_accepts_at_the_bayes_error():
 
 
 def test_log_likelihood_is_the_gaussian_density_in_signal_units():
-    """One phase of one stage, components left out: the score must be the explicit
+    """Log likelihood is the gaussian density in signal units.
+
+    One phase of one stage, components left out: the score must be the explicit
     contaminated Gaussian of every signal, its velocity and acceleration (PCA back-projected, the left-out directions at their
     residual variance), the dwell law's probability of N samples, and the Student-t of the
     demonstration's mean: an independent reference for the change of variables, the
     residual term, the dwell term and the offset term. The signal the weights dropped is
-    read like the others."""
+    read like the others.
+    """
     rng = np.random.default_rng(3)
     res = np.array([0.01, 0.02, 0.05])
     ranges = np.array([2.0, 5.0, 1.0])
@@ -215,10 +229,13 @@ def test_log_likelihood_is_the_gaussian_density_in_signal_units():
 
 
 def test_scores_change_with_the_unit_by_the_jacobian_alone():
-    """Recording in other units (x 1000, ranges and resolutions too) must shift every score by
+    """Scores change with the unit by the jacobian alone.
+
+    Recording in other units (x 1000, ranges and resolutions too) must shift every score by
     the same amount for every model, so the argmax cannot change: -log(1000) per sample and
     signal for the 2 signals, and for their velocities and accelerations on the N - 1 free
-    samples."""
+    samples.
+    """
     ds = _set("eight", 6, seed=5)
     m = TaskModel(random_state=0).fit(ds)
     big = DemonstrationSet(tuple(Signal(s.name, s.group, s.range * 1e3, s.resolution * 1e3)
@@ -234,6 +251,7 @@ def test_scores_change_with_the_unit_by_the_jacobian_alone():
 
 
 def test_threshold_is_a_prediction_bound_robust_to_one_outlying_demonstration():
+    """Threshold is a prediction bound robust to one outlying demonstration."""
     loo = np.array([-4.0, -6.2, -3.9, -5.1, -4.3, -7.05])
     K = len(loo)
     base = belongs_threshold(loo, 4, 100)
@@ -256,8 +274,11 @@ def test_threshold_is_a_prediction_bound_robust_to_one_outlying_demonstration():
 
 
 def test_threshold_rejects_new_gaussian_scores_at_its_nominal_rate():
-    """Held-out scores and a new one drawn from one Gaussian: the bound must reject the new
-    score in about 1 - PREDICTION_LEVEL of the cases (0.5 %), whatever mean and spread."""
+    """Threshold rejects new gaussian scores at its nominal rate.
+
+    Held-out scores and a new one drawn from one Gaussian: the bound must reject the new
+    score in about 1 - PREDICTION_LEVEL of the cases (0.5 %), whatever mean and spread.
+    """
     rng = np.random.default_rng(0)
     n, K = 8000, 6
     draws = rng.normal(-20.0, 3.0, size=(n, K + 1))
@@ -266,9 +287,12 @@ def test_threshold_rejects_new_gaussian_scores_at_its_nominal_rate():
 
 
 def test_offset_law_matches_an_independent_monte_carlo_of_the_predictive():
-    """offset_distribution (binned exact CDFs, convolved) against Monte Carlo: demonstrations
+    """Offset law matches an independent monte carlo of the predictive.
+
+    offset_distribution (binned exact CDFs, convolved) against Monte Carlo: demonstrations
     drawn from the posterior predictive of their means (Student-t about the training mean,
-    at the unfloored spread), scored by offset_log_density itself."""
+    at the unfloored spread), scored by offset_log_density itself.
+    """
     rng = np.random.default_rng(7)
     res = np.array([0.01, 0.5, 0.02, 0.05])  # the second signal's spread is below its floor
     train = [np.tile(rng.normal([0.0, 0.0, 3.0, -1.0], [0.2, 0.1, 0.3, 0.4]), (5, 1))
@@ -287,8 +311,11 @@ def test_offset_law_matches_an_independent_monte_carlo_of_the_predictive():
 
 
 def test_offset_law_of_one_signal_is_the_closed_form_deep_in_its_tail():
-    """One signal: log p(offset) <= c exactly when |r| >= the Student-t quantile, so the
-    law's quantile at a is the density at t_nu's a / 2 upper quantile, down to 1e-12."""
+    """Offset law of one signal is the closed form deep in its tail.
+
+    One signal: log p(offset) <= c exactly when |r| >= the Student-t quantile, so the
+    law's quantile at a is the density at t_nu's a / 2 upper quantile, down to 1e-12.
+    """
     comp = Complement(np.ones(1, bool), np.zeros(0), np.array([2.0]), np.array([0.3]), 3.0)
     law = offset_distribution(comp, np.ones(1), tail=1e-15)
     for a in (0.2, 1e-3, 1e-8, 1e-12):
@@ -298,9 +325,12 @@ def test_offset_law_of_one_signal_is_the_closed_form_deep_in_its_tail():
 
 
 def test_offset_threshold_rejects_new_demonstrations_at_its_nominal_rate():
-    """Gaussian offsets of 3 signals, 6 demonstrations: a new demonstration of the task falls
+    """Offset threshold rejects new demonstrations at its nominal rate.
+
+    Gaussian offsets of 3 signals, 6 demonstrations: a new demonstration of the task falls
     below the offset threshold (the held-out PITs of models of 5, the law of the model of 6)
-    in about 1 - level of the trials, never much more (the held-out spread only widens it)."""
+    in about 1 - level of the trials, never much more (the held-out spread only widens it).
+    """
     rng = np.random.default_rng(11)
     res, level, K = np.full(3, 1e-3), 0.8, 6
     rejected = []
@@ -320,9 +350,12 @@ def test_offset_threshold_rejects_new_demonstrations_at_its_nominal_rate():
 
 
 def test_offset_threshold_widens_by_the_spread_the_held_out_values_prove():
-    """Held-out probabilities spread as the law says leave the law's quantile, and so do ones
+    """Offset threshold widens by the spread the held out values prove.
+
+    Held-out probabilities spread as the law says leave the law's quantile, and so do ones
     above its median; ones far below it (correlated signals) move the threshold into the
-    tail, by the chi-square lower bound of their spread, less than their own spread."""
+    tail, by the chi-square lower bound of their spread, less than their own spread.
+    """
     res = np.full(4, 1e-3)
     rng = np.random.default_rng(2)
     train = [np.tile(rng.normal(0, 1, 4), (3, 1)) for _ in range(30)]
@@ -348,8 +381,11 @@ def test_offset_threshold_widens_by_the_spread_the_held_out_values_prove():
 
 
 def test_motion_features_derivatives_per_phase():
-    """Velocity and acceleration are d x / d(t / T) and d^2 x / d(t / T)^2: the same for a
-    gesture sampled 60 or 240 times, and the analytic derivatives on a smooth signal."""
+    """Motion features derivatives per phase.
+
+    Velocity and acceleration are d x / d(t / T) and d^2 x / d(t / T)^2: the same for a
+    gesture sampled 60 or 240 times, and the analytic derivatives on a smooth signal.
+    """
     for n in (60, 240):
         s = np.linspace(0, 1, n)
         X = np.column_stack([np.sin(2 * np.pi * s), s ** 2])
@@ -378,6 +414,7 @@ def test_motion_features_derivatives_per_phase():
 
 
 def test_derivative_blocks_get_the_positions_total_variance():
+    """Derivative blocks get the positions total variance."""
     rng = np.random.default_rng(1)
     s = np.linspace(0, 1, 100)
     demos = [np.column_stack([np.sin(2 * np.pi * s), np.cos(6 * np.pi * s)]) * 3
@@ -422,9 +459,12 @@ def test_one_dimensional_signals():
 
 
 def _sensor_classes(seed: int) -> dict[str, list[np.ndarray]]:
-    """4 gestures over the same 6 signals, 8 demonstrations each (length 60-150, time
+    """Sensor classes.
+
+    4 gestures over the same 6 signals, 8 demonstrations each (length 60-150, time
     warping, amplitude and offset jitter, noise at 3 resolutions); b and d are a and c
-    with every Fourier coefficient moved by 35 % of its mean size."""
+    with every Fourier coefficient moved by 35 % of its mean size.
+    """
     rng = np.random.default_rng(seed)
     base = {k: rng.normal(size=(6, 3, 2)) * 1.25 for k in ("a", "c")}
     coef = {"a": base["a"], "b": base["a"] + 0.35 * rng.normal(size=(6, 3, 2)) * np.abs(base["a"]).mean(),
@@ -443,9 +483,12 @@ def _sensor_classes(seed: int) -> dict[str, list[np.ndarray]]:
 
 
 def test_six_signals_similar_gestures_argmax_and_threshold():
-    """Gestures sharing all 6 columns, a and b look-alikes: the argmax must name the right
+    """Six signals similar gestures argmax and threshold.
+
+    Gestures sharing all 6 columns, a and b look-alikes: the argmax must name the right
     one and no other model may say it belongs among the three; d (c's look-alike) has no
-    model: none accepts it, even alone."""
+    model: none accepts it, even alone.
+    """
     classes = _sensor_classes(3)
     sig = tuple(Signal(f"s{i}", "other", 10.0, 0.01) for i in range(6))
     models = {k: TaskModel(random_state=0).fit(DemonstrationSet(
@@ -466,6 +509,7 @@ def test_six_signals_similar_gestures_argmax_and_threshold():
 
 
 def test_two_demonstrations_and_a_constant_signal_give_finite_scores():
+    """Two demonstrations and a constant signal give finite scores."""
     rng = np.random.default_rng(4)
     s = np.linspace(0, 1, 40)
     demos = [Demonstration(s, np.column_stack([np.sin(2 * np.pi * s) + rng.normal(0, 0.01, 40),
@@ -482,8 +526,11 @@ LASA_SHAPES = ("Line", "heee", "Sshape", "GShape", "Angle")
 
 
 def test_lasa_fold_argmax_and_belongs(lasa_dir):
-    """One fold of LASA leave-one-out (the last demonstration held out) on five shapes; the
-    full 30 x 7 is the benchmark's. Line keeps one component, heee was the old false-acceptor."""
+    """Lasa fold argmax and belongs.
+
+    One fold of LASA leave-one-out (the last demonstration held out) on five shapes; the
+    full 30 x 7 is the benchmark's. Line keeps one component, heee was the old false-acceptor.
+    """
     sets = {n: load_lasa(n, n_samples=120) for n in LASA_SHAPES}
     models = {n: TaskModel().fit(DemonstrationSet(s.signals, s.demos[:-1], s.rate_hz))
               for n, s in sets.items()}
@@ -504,6 +551,7 @@ def _csv(path, values):
 
 
 def test_recognize_json(synthetic_models, tmp_path, capsys):
+    """Recognize json."""
     models, held = synthetic_models
     paths = []
     for kind in ("circle", "line"):
@@ -536,6 +584,7 @@ def test_recognize_json(synthetic_models, tmp_path, capsys):
 
 @pytest.mark.parametrize("D", [1, 2, 5])
 def test_batched_emission_density_matches_hmmlearn(D):
+    """Batched emission density matches hmmlearn."""
     from hmmlearn.stats import log_multivariate_normal_density
 
     from oc_imitation.hmm.floor import gaussian_factors, log_gaussian_full
@@ -550,8 +599,11 @@ def test_batched_emission_density_matches_hmmlearn(D):
 
 
 def _posture_set(random_posture: bool, n_demos: int, seed: int) -> DemonstrationSet:
-    """Circles drawn by one hand while a second signal (the other arm's posture) holds still
-    within each demonstration: at 0 in every demonstration, or at a new place in each."""
+    """Posture set.
+
+    Circles drawn by one hand while a second signal (the other arm's posture) holds still
+    within each demonstration: at 0 in every demonstration, or at a new place in each.
+    """
     rng = np.random.default_rng(seed)
     demos = []
     for _ in range(n_demos):
@@ -563,9 +615,12 @@ def _posture_set(random_posture: bool, n_demos: int, seed: int) -> Demonstration
 
 
 def test_offset_is_its_own_test_a_fixed_posture_rejects_random_ones():
-    """The hammer-static / hammer-random case: same shape, the posture fixed in one set and
+    """Offset is its own test a fixed posture rejects random ones.
+
+    The hammer-static / hammer-random case: same shape, the posture fixed in one set and
     random between the other's demonstrations. Per sample, the posture's one draw weighs
-    1/N; its own held-out test rejects a posture the task never takes."""
+    1/N; its own held-out test rejects a posture the task never takes.
+    """
     fixed, rand = _posture_set(False, 9, seed=5), _posture_set(True, 9, seed=6)
     m = TaskModel(random_state=0).fit(DemonstrationSet(fixed.signals, fixed.demos[:6], 15.0))
     assert all(m.belongs(d) for d in fixed.demos[6:])
@@ -580,9 +635,12 @@ def test_offset_is_its_own_test_a_fixed_posture_rejects_random_ones():
 
 
 def test_a_gesture_started_half_way_round_does_not_belong(synthetic_models):
-    """The left-right recognition HMM: the same circle, the same positions and velocities,
+    """A gesture started half way round does not belong.
+
+    The left-right recognition HMM: the same circle, the same positions and velocities,
     but started half way round (its parts in another order) is not a demonstration of the
-    circle; a fully-connected HMM only pays for it at its first sample and one jump."""
+    circle; a fully-connected HMM only pays for it at its first sample and one jump.
+    """
     models, held = synthetic_models
     m = models["circle"]
     hmm = m.recognizer_.hmm
@@ -601,9 +659,12 @@ def test_a_gesture_started_half_way_round_does_not_belong(synthetic_models):
 
 
 def test_every_direction_and_sec_2_1s_phases_however_few_the_samples():
-    """Short demonstrations of many signals keep Sec. 2.1's phases and every resolved
+    """Every direction and sec 2 1s phases however few the samples.
+
+    Short demonstrations of many signals keep Sec. 2.1's phases and every resolved
     direction: each phase's covariance is the posterior mean towards the pooled one, which
-    stays positive definite where the phase alone could not estimate it."""
+    stays positive definite where the phase alone could not estimate it.
+    """
     rng = np.random.default_rng(4)
     for n_signals, n in ((6, 60), (1, 200)):
         demos = [np.cumsum(rng.normal(size=(n, n_signals)), axis=0) for _ in range(6)]
@@ -619,8 +680,11 @@ def test_every_direction_and_sec_2_1s_phases_however_few_the_samples():
 
 
 def test_shrunk_covariances_is_the_inverse_wishart_posterior_mean():
-    """Closed forms: a phase seen in no sample gets the pooled covariance; many samples keep
-    their own; in between, the weighted mean with the prior's L + 2 pseudo-samples."""
+    """Shrunk covariances is the inverse wishart posterior mean.
+
+    Closed forms: a phase seen in no sample gets the pooled covariance; many samples keep
+    their own; in between, the weighted mean with the prior's L + 2 pseudo-samples.
+    """
     rng = np.random.default_rng(0)
     A = rng.normal(size=(3, 4, 4))
     covars = A @ np.swapaxes(A, 1, 2) + np.eye(4)
@@ -633,9 +697,12 @@ def test_shrunk_covariances_is_the_inverse_wishart_posterior_mean():
 
 
 def test_a_demonstration_shorter_than_the_phases_scores_minus_infinity(synthetic_models):
-    """The left-right HMM's paths visit every stage of every phase's dwell chain: fewer
+    """A demonstration shorter than the phases scores minus infinity.
+
+    The left-right HMM's paths visit every stage of every phase's dwell chain: fewer
     samples than stages is impossible (-inf, never NaN) and belongs nowhere; as many samples
-    as stages is finite."""
+    as stages is finite.
+    """
     models, held = synthetic_models
     m = models["circle"]
     K = int(m.recognizer_.dwell.stages.sum())

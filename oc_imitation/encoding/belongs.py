@@ -1,4 +1,4 @@
-r"""The belongs decision (Sec. 2.2): is a demonstration one of this task's?
+r"""The belongs decision (Sec. 2.2): is a demonstration one of this task's.
 
 Two thresholds, the shape's from held-out demonstrations, the offset's from its law
 ------------------------------------------------------------------------------------
@@ -31,7 +31,8 @@ the offset term above). One outlying demonstration (a modified z-score below -3.
 to let other gestures in; values that are only spread out widen the threshold as they
 should. The floor is the smallest spread a log-likelihood of N samples in :math:`D_x`
 dimensions can have per sample, that of independent samples (half a chi-square's variance,
-over N; :math:`D_x` counts the variables scored: every signal and its velocity). With two demonstrations (1 degree of freedom) the bound is wide: two scores say
+over N; :math:`D_x` counts the variables scored: every signal and its two derivatives).
+With two demonstrations (1 degree of freedom) the bound is wide: two scores say
 little about a third.
 
 *The offset.* Its law is known: the model's own posterior predictive. With
@@ -103,8 +104,10 @@ _MAD_TO_SIGMA = 1.4826
 
 
 def offset_spread_ratio(demos: list[np.ndarray], resolutions: np.ndarray) -> np.ndarray:
-    """rho_i: the spread of the demonstrations' means over the floored one of
-    :func:`fit_complement` (1 where the floor did not bind, or with one demonstration).
+    """Compute rho_i, the spread of the demonstrations' means over its floored value.
+
+    The floored spread is that of :func:`fit_complement`; rho_i is 1 where the floor did
+    not bind, or with one demonstration.
 
     Parameters
     ----------
@@ -127,8 +130,9 @@ _OFFSET_BINS = 2048
 
 
 class OffsetDistribution(NamedTuple):
-    """:func:`offset_distribution`: the law of a new demonstration's
-    :func:`offset_log_density`, on a grid.
+    """Law of a new demonstration's :func:`offset_log_density`, on a grid.
+
+    What :func:`offset_distribution` returns.
 
     Attributes
     ----------
@@ -146,8 +150,10 @@ class OffsetDistribution(NamedTuple):
 
 def offset_distribution(complement: Complement, spread_ratio: np.ndarray,
                         tail: float = 1e-9) -> OffsetDistribution:
-    r"""The law of :func:`offset_log_density` of a new demonstration of the task, under the
-    posterior predictive of the training demonstrations' means (module doc, "Belongs").
+    r"""Integrate the law of a new demonstration's :func:`offset_log_density`.
+
+    The law under the posterior predictive of the training demonstrations' means (module
+    doc, "The offset").
 
     With :math:`r_i = (\bar x_i - m_i) / q_i`, the log-density is
     :math:`c - \tfrac{\nu + 1}{2} \sum_i u_i`, :math:`u_i = \log(1 + r_i^2 / \nu)`, and for
@@ -181,7 +187,7 @@ def offset_distribution(complement: Complement, spread_ratio: np.ndarray,
     nfft = 1 << int(np.ceil(np.log2(n)))
     spectrum = np.ones(nfft // 2 + 1, dtype=complex)
     # Signals of the same ratio (every unfloored one: 1) share one term's law.
-    for r, count in zip(*np.unique(rho, return_counts=True)):
+    for r, count in zip(*np.unique(rho, return_counts=True), strict=True):
         cdf = 2.0 * student_t.cdf(np.sqrt(nu * np.expm1(edges)) / r, nu) - 1.0
         pmf = np.diff(cdf)
         pmf[-1] += 1.0 - cdf[-1]
@@ -195,14 +201,16 @@ def offset_distribution(complement: Complement, spread_ratio: np.ndarray,
 
 
 def offset_cdf(distribution: OffsetDistribution, value: float) -> float:
-    """P(log p(offset) <= value) for a new demonstration of the task (linear between the
-    grid's values)."""
+    """Return P(log p(offset) <= value) for a new demonstration of the task.
+
+    Linear between the grid's values.
+    """
     return float(np.interp(value, distribution.log_density, distribution.cdf,
                            left=0.0, right=1.0))
 
 
 def offset_quantile(distribution: OffsetDistribution, probability: float) -> float:
-    """The value a new demonstration's log p(offset) falls below with ``probability``."""
+    """Return the value a new demonstration's log p(offset) falls below with ``probability``."""
     x, F = distribution.log_density, distribution.cdf
     # F rises from 0 at the grid's lowest value; its last point at 0 starts the inverse.
     first = max(int(np.searchsorted(F, 0.0, side="right")) - 1, 0)
@@ -273,7 +281,7 @@ def belongs_threshold(loo_scores: np.ndarray, n_dims: int, n_samples: float,
     loo_scores : array, shape (K,)
         :func:`leave_one_out_scores`.
     n_dims : int
-        D_x, the variables the score is a density of (every signal and its velocity).
+        D_x, the variables the score is a density of (every signal and its two derivatives).
     n_samples : float
         N, the demonstrations' mean number of samples (1 for the offset's log-density, a
         single draw of ``n_dims`` signals).
@@ -303,8 +311,9 @@ _ALPHA_MIN = 1e-12
 
 def offset_threshold(complement: Complement, spread_ratio: np.ndarray, held_p: np.ndarray,
                      level: float = PREDICTION_LEVEL) -> float:
-    """Lowest log p(offset) of a demonstration that belongs (formula in the module doc):
-    the 1 - ``level`` quantile of :func:`offset_distribution`, moved further into its tail
+    """Lowest log p(offset) of a demonstration that belongs (formula in the module doc).
+
+    The 1 - ``level`` quantile of :func:`offset_distribution`, moved further into its tail
     by as much extra spread as the held-out demonstrations prove.
 
     Parameters
@@ -337,8 +346,9 @@ def offset_threshold(complement: Complement, spread_ratio: np.ndarray, held_p: n
 
 
 def belongs_among(scores: Sequence[float], accepted: Sequence[bool]) -> np.ndarray:
-    """Which models a recording belongs to, given every model's score and own decision:
-    at most one, the most likely, and only if its own tests accept it (module doc).
+    """Decide which models a recording belongs to, from their scores and own decisions.
+
+    At most one: the most likely, and only if its own tests accept it (module doc).
 
     Parameters
     ----------

@@ -1,4 +1,4 @@
-r"""Recognition (Sec. 2.2): which task a demonstration is, and does it belong to this one?
+r"""Recognition (Sec. 2.2): which task a demonstration is, and whether it belongs to one.
 
 What the recognition HMM reads: every signal, its velocity and its acceleration
 ------------------------------------------------------------------------------------
@@ -44,7 +44,7 @@ latent coordinates :math:`z_t` (:class:`~oc_imitation.encoding.space.GestureSpac
 motion features), the recording ending as the last phase is left. Each model has its own
 principal components and ranges, so that number alone is a density in a space of the
 model's own. :func:`log_likelihood` completes it into a density of everything the
-demonstration records, in the signals' own units (velocities: signal units per phase), the
+demonstration records, in the signals' own units (derivatives: signal units per phase, per phase squared), the
 same variables for every model of these signals. With :math:`\bar x` the demonstration's
 mean:
 
@@ -105,9 +105,11 @@ MOTION_BLOCKS = 3
 
 @functools.lru_cache(maxsize=64)
 def _savgol_matrices(w: int, deriv: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Savitzky-Golay derivative weights (quadratic, window w, unit spacing): the centred
-    ones, and those of the first and last w // 2 samples, which SciPy's ``mode="interp"``
-    takes from the polynomial fitted to the first and last window."""
+    """Savitzky-Golay derivative weights (quadratic, window w, unit spacing).
+
+    The centred ones, and those of the first and last w // 2 samples, which SciPy's
+    ``mode="interp"`` takes from the polynomial fitted to the first and last window.
+    """
     order = min(2, w - 1)
     half = w // 2
     centre = savgol_coeffs(w, order, deriv=deriv, use="dot")
@@ -119,9 +121,12 @@ def _savgol_matrices(w: int, deriv: int) -> tuple[np.ndarray, np.ndarray, np.nda
 
 
 def _savgol_derivative(X: np.ndarray, w: int, deriv: int = 1) -> np.ndarray:
-    """``scipy.signal.savgol_filter(X, w, 2, deriv=deriv, axis=0, mode="interp")``, the same
-    numbers from cached weights (the filter refits the edge polynomials on every call, 4 times
-    the cost of the rest, and recognition differentiates every demonstration for every model)."""
+    """Differentiate as ``scipy.signal.savgol_filter(X, w, 2, deriv=deriv, mode="interp")``.
+
+    The same numbers (along axis 0) from cached weights: the filter refits the edge
+    polynomials on every call, 4 times the cost of the rest, and recognition differentiates
+    every demonstration for every model.
+    """
     centre, head, tail = _savgol_matrices(w, deriv)
     half = w // 2
     out = np.empty_like(X)
@@ -133,22 +138,25 @@ def _savgol_derivative(X: np.ndarray, w: int, deriv: int = 1) -> np.ndarray:
 
 
 def velocity_window(n_samples: int) -> int:
-    """Samples (odd, >= 3) of the Savitzky-Golay window :func:`motion_features` takes each
-    velocity over: half a phase (1/40 of the demonstration), so that no derivative blurs
-    two phases together."""
+    """Return the samples (odd, >= 3) of each velocity's Savitzky-Golay window.
+
+    Half a phase (1/40 of the demonstration), so that no derivative blurs two phases
+    together (:func:`motion_features`).
+    """
     return max(3, 2 * (n_samples // (4 * MAX_STATES)) + 1)
 
 
 def acceleration_window(n_samples: int) -> int:
-    """Samples of the window of each acceleration: the velocity's plus 2. A quadratic
-    through 3 samples fits them exactly and its curvature is the raw second difference,
-    sensor noise times 2; 2 more samples average it."""
+    """Return the samples of each acceleration's window: the velocity's plus 2.
+
+    A quadratic through 3 samples fits them exactly and its curvature is the raw second
+    difference, sensor noise times 2; 2 more samples average it.
+    """
     return velocity_window(n_samples) + 2
 
 
 def motion_features(X: np.ndarray) -> np.ndarray:
-    """Each sample's signals, their velocity and their acceleration, the features
-    recognition scores.
+    """Each sample's signals, velocity and acceleration: the features recognition scores.
 
     The derivatives are with respect to the phase s = t / T in [0, 1] of the demonstration:
     Savitzky-Golay derivatives (quadratic, :func:`velocity_window`,
@@ -182,9 +190,10 @@ def motion_features(X: np.ndarray) -> np.ndarray:
 
 
 class Recognizer(NamedTuple):
-    """The left-right HMM recognition scores, on the gesture space of
-    :func:`motion_features` (every signal, its velocity and acceleration), with each
-    phase's dwell law.
+    """The left-right HMM recognition scores, with each phase's dwell law.
+
+    On the gesture space of :func:`motion_features` (every signal, its velocity and
+    acceleration).
 
     Attributes
     ----------
@@ -203,9 +212,10 @@ class Recognizer(NamedTuple):
 
 
 def derivative_scales(motion: list[np.ndarray], ranges: np.ndarray) -> np.ndarray:
-    """How much more the velocities and the accelerations vary than the signals, range
-    units: the units the derivative blocks are measured in before the principal components
-    are taken.
+    """Measure how much more the velocities and accelerations vary than the signals.
+
+    In range units: the units the derivative blocks are measured in before the principal
+    components are taken.
 
     Positions, velocities and accelerations per phase are in different units (signal,
     signal per phase, per phase squared); a joint PCA would let those units decide which
@@ -238,17 +248,21 @@ def derivative_scales(motion: list[np.ndarray], ranges: np.ndarray) -> np.ndarra
 
 def recognition_hmm(startprob: np.ndarray, transmat: np.ndarray, means: np.ndarray,
                     covars: np.ndarray) -> LeftRightHMM:
-    """The left-right, full-covariance HMM recognition scores with: every path starts in the
-    first state and ends in the last
+    """Build the left-right, full-covariance HMM recognition scores with.
+
+    Every path starts in the first state and ends in the last
     (:class:`~oc_imitation.hmm.left_right.LeftRightHMM`); parameters as in
-    :func:`.hmm.as_gaussian_hmm`."""
+    :func:`.hmm.as_gaussian_hmm`.
+    """
     return cast(LeftRightHMM, as_gaussian_hmm(startprob, transmat, means, covars, LeftRightHMM))
 
 
 def _fit_left_right(Z: np.ndarray, lengths: list[int], n_states: int,
                     n_iter: int) -> LeftRightHMM:
-    """Baum-Welch of a left-right full-covariance HMM from the uniform time segmentation,
-    as Sec. 2.1's (start in state 0, self and next transitions, end in the last state)."""
+    """Baum-Welch of a left-right full-covariance HMM from the uniform time segmentation.
+
+    As Sec. 2.1's: start in state 0, self and next transitions, end in the last state.
+    """
     labels = uniform_segmentation(lengths, n_states)
     means = np.stack([Z[labels == k].mean(axis=0) for k in range(n_states)])
     covars = floor_covariances(np.stack([np.atleast_2d(np.cov(Z[labels == k].T, bias=True))
@@ -270,7 +284,7 @@ MAX_RANGES = 100.0
 
 
 def bounded(X: np.ndarray, ranges: np.ndarray) -> np.ndarray:
-    """The demonstration with each signal clipped to its median +- :data:`MAX_RANGES` ranges.
+    """Clip each signal of the demonstration to its median +- :data:`MAX_RANGES` ranges.
 
     A value a hundred times the sensor's span away is no reading (a glitch the loader
     reported and left in); clipped, it costs the score what the bound does, and the
@@ -291,8 +305,9 @@ SHRINKAGE_PER_DIMENSION = 1.0
 
 
 def shrunk_covariances(covars: np.ndarray, occupancy: np.ndarray, n_dims: int) -> np.ndarray:
-    r"""Each phase's covariance pulled towards the pooled one: the posterior mean under an
-    inverse-Wishart prior centred on the pooled covariance,
+    r"""Pull each phase's covariance towards the pooled one.
+
+    The posterior mean under an inverse-Wishart prior centred on the pooled covariance,
 
     .. math::
         \hat\Sigma_k = \frac{n_k \Sigma_k + \lambda \bar\Sigma}{n_k + \lambda},
@@ -357,8 +372,9 @@ def fit_recognizer(demos: list[np.ndarray], ranges: np.ndarray, resolutions: np.
 
 
 class Complement(NamedTuple):
-    """Where the demonstrations are made (the offset the HMM's centred space leaves out),
-    signal units, and the spread of the signals the weights dropped.
+    """Where the demonstrations are made, and the spread of the signals the weights dropped.
+
+    The offset is what the HMM's centred space leaves out, in signal units.
 
     Attributes
     ----------
@@ -382,8 +398,10 @@ class Complement(NamedTuple):
 
 
 def between_spread(means: np.ndarray, res: np.ndarray) -> np.ndarray:
-    """Sample standard deviation (ddof 1) of the demonstrations' means, in resolutions;
-    0 with one demonstration."""
+    """Sample standard deviation (ddof 1) of the demonstrations' means, in resolutions.
+
+    0 with one demonstration.
+    """
     if len(means) < 2:
         return np.zeros(means.shape[1])
     return ((means - means.mean(axis=0)) / res).std(axis=0, ddof=1)
@@ -439,7 +457,7 @@ class LogLikelihood(NamedTuple):
 
 
 def offset_log_density(complement: Complement, X: np.ndarray) -> float:
-    """log p(offset): the Student-t term of where the demonstration is made, nats.
+    """Log p(offset): the Student-t term of where the demonstration is made, nats.
 
     Parameters
     ----------
@@ -456,8 +474,9 @@ OUTLIER_VARIANCE = 100.0
 
 
 def phase_log_density(Z: np.ndarray, means: np.ndarray, covars: np.ndarray) -> np.ndarray:
-    r"""log p(z_t | phase k) of every sample under every phase, nats: Huber's
-    :math:`\varepsilon`-contaminated Gaussian
+    r"""Log p(z_t | phase k) of every sample under every phase, nats.
+
+    Huber's :math:`\varepsilon`-contaminated Gaussian
 
     .. math::
         p(z \mid k) = (1 - \varepsilon)\, \mathcal N(z;\, \mu_k,\, \Sigma_k)
@@ -499,8 +518,9 @@ def _factors(covars: bytes, shape: tuple[int, ...]) -> tuple[np.ndarray, np.ndar
 
 def log_likelihood(recognizer: Recognizer, complement: Complement,
                    X: np.ndarray) -> LogLikelihood:
-    """log p(X) of one demonstration in signal units, nats (formula in the module doc), and
-    its offset part.
+    """Log p(X) of one demonstration in signal units and its offset part, nats.
+
+    The formula is in the module doc.
 
     Parameters
     ----------
@@ -520,7 +540,7 @@ def log_likelihood(recognizer: Recognizer, complement: Complement,
 
 def per_sample_log_likelihood(hmm: GaussianHMM, scaling: Scaling | GestureSpace,
                               X: np.ndarray) -> float:
-    """The HMM's own forward log-likelihood per sample, of the kept signals only.
+    """Return the HMM's own forward log-likelihood per sample, of the kept signals only.
 
     Comparable between demonstrations under one model (retrieval picks its reference
     demonstration with it), not between models: see :func:`log_likelihood` for that.
