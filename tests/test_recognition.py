@@ -107,18 +107,21 @@ def test_argmax_of_scores_is_the_true_gesture(synthetic_models):
 def test_threshold_accepts_held_out_and_rejects_other_gestures(synthetic_models):
     """Threshold accepts held out and rejects other gestures.
 
-    Own held-out demonstrations accepted but for at most one of 12 (a 0.5 % nominal
-    rejection rate does not promise every one), every other gesture's rejected.
+    Own held-out demonstrations accepted, alone and among the four models, but for at most
+    one of 12 (a 0.5 % nominal rejection rate does not promise every one); every other
+    gesture's rejected, alone and among the four. A gesture no model was learnt for, the
+    line drawn backwards, is rejected by the line's own tests alone: it shares every column
+    and every position, and only the order of the states tells it apart.
     """
     models, held = synthetic_models
-    own = [m.belongs(d) for kind, m in models.items() for d in held[kind]]
-    assert sum(own) >= len(own) - 1, own
-    for kind, m in models.items():
-        for other, demos in held.items():
-            if other != kind:
-                assert not any(m.belongs(d) for d in demos), (kind, other)
-    # The same path drawn backwards shares every column and every position: only the order
-    # of the states tells it apart.
+    rivals = list(models.values())
+    for among in ((), rivals):
+        own = [m.belongs(d, among) for kind, m in models.items() for d in held[kind]]
+        assert sum(own) >= len(own) - 1, own
+        for kind, m in models.items():
+            for other, demos in held.items():
+                if other != kind:
+                    assert not any(m.belongs(d, among) for d in demos), (kind, other)
     back = _set("back", 3, seed=99)
     assert not any(models["line"].belongs(d) for d in back.demos)
 
