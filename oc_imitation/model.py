@@ -12,6 +12,7 @@ Eq. 5, and saves it all to one versioned, checksummed file.
 from __future__ import annotations
 
 import os
+from collections.abc import Sequence
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -23,12 +24,13 @@ from .demonstrations.layout import demonstrated_objects, end_effectors, start_sa
 from .encoding.aligned import aligned_mean
 from .encoding.belongs import (
     PREDICTION_LEVEL,
+    belongs_among,
     belongs_threshold,
     leave_one_out_scores,
     offset_spread_ratio,
     offset_threshold,
 )
-from .encoding.recognition import fit_complement, fit_recognizer, log_likelihood
+from .encoding.recognition import MOTION_BLOCKS, fit_complement, fit_recognizer, log_likelihood
 from .encoding.retrieval import RETRIEVALS, generalised_trajectory, reference_demonstration, viterbi_keypoints
 from .encoding.space import fit_gesture_space, state_means, state_posteriors
 from .exceptions import DemonstrationError
@@ -211,7 +213,7 @@ class TaskModel(BaseEstimator):
     recognizer_ : Recognizer
         The HMM :meth:`score` runs the forward algorithm of: left-right, with Sec. 2.1's
         number of phases (``preprocess_states``, capped by the data) and a dwell law each,
-        on the gesture space of every signal and its velocity
+        on the gesture space of every signal, its velocity and acceleration
         (:func:`~oc_imitation.encoding.recognition.fit_recognizer`); ``hmm_`` (positions
         only) is what retrieval reads.
     complement_ : Complement
@@ -351,7 +353,7 @@ class TaskModel(BaseEstimator):
         # Two statistics, each at half the rejection rate: the false-reject rate of both
         # together stays 1 - PREDICTION_LEVEL.
         level = 1.0 - (1.0 - PREDICTION_LEVEL) / 2.0
-        self.threshold_ = belongs_threshold(held.shape, 2 * len(self.signals_),
+        self.threshold_ = belongs_threshold(held.shape, MOTION_BLOCKS * len(self.signals_),
                                             float(np.mean(demo_set.lengths)), level)
         self.offset_threshold_ = offset_threshold(
             self.complement_, offset_spread_ratio(all_demos, resolutions), held.offset_p, level)
@@ -411,13 +413,37 @@ class TaskModel(BaseEstimator):
         N = len(values)
         return RecognitionScore(ll.total / N, (ll.total - ll.offset) / N, ll.offset)
 
-    def belongs(self, demo: Demonstration | np.ndarray) -> bool:
-        """Whether ``demo`` is a demonstration of this task: ``accepts(score_parts(demo))``."""
-        return self.accepts(self.score_parts(demo))
+    def belongs(self, demo: Demonstration | np.ndarray,
+                rivals: Sequence[TaskModel] = ()) -> bool:
+        """Whether ``demo`` is a demonstration of this task.
+
+        Alone, ``accepts(score_parts(demo))``: a new demonstration of the task is rejected
+        in at most 0.5 % of the cases, another gesture's is rejected only as far as its
+        score falls below the task's held-out range. With the models of the other tasks
+        the user learnt (``rivals``, the same signals), also the most likely of them all
+        (:func:`~oc_imitation.encoding.belongs.belongs_among`): a demonstration of one of
+        those tasks then belongs to at most one model.
+
+        Parameters
+        ----------
+        demo : Demonstration or array, shape (n_samples, n_signals)
+            Columns in the order of ``signals_``.
+        rivals : sequence of TaskModel
+            Models of other tasks over the same signals (this model among them is ignored).
+        """
+        parts = self.score_parts(demo)
+        others = [m for m in rivals if m is not self]
+        if any(tuple(s.name for s in m.signals_) != tuple(s.name for s in self.signals_)
+               for m in others):
+            raise ValueError("rivals must model the same signals, in the same order")
+        scores = [parts.total] + [m.score(demo) for m in others]
+        return bool(belongs_among(scores, [self.accepts(parts)] + [True] * len(others))[0])
 
     def accepts(self, score: RecognitionScore) -> bool:
-        """Whether a :meth:`score_parts` is high enough to belong: its shape score at least
-        ``threshold_`` and its offset log-density at least ``offset_threshold_``
+        """Whether a :meth:`score_parts` is high enough to belong to this task alone.
+
+        Its shape score must be at least ``threshold_`` and its offset log-density at least
+        ``offset_threshold_``
         (:func:`~oc_imitation.encoding.belongs.belongs_threshold`,
         :func:`~oc_imitation.encoding.belongs.offset_threshold`).
 

@@ -1,18 +1,19 @@
-r"""Recognition (Sec. 2.2): which task a demonstration is, and does it belong to this one?
+r"""Recognition (Sec. 2.2): which task a demonstration is, and whether it belongs to one.
 
-What the recognition HMM reads: every signal and its velocity
-----------------------------------------------------------------
+What the recognition HMM reads: every signal, its velocity and its acceleration
+------------------------------------------------------------------------------------
 Sec. 2.2 runs the forward algorithm of the task's HMM. Here that HMM is one of its own
 (:class:`Recognizer`) on :func:`motion_features` of **every** signal, the ones the weights
 dropped (f < 0.1, Sec. 2.1) included: a signal that varies across the demonstrations still
-says what the gesture is not. Each signal comes with its velocity with respect to the phase
-t / T of the demonstration (rate-independent), the delta features of HMM speech recognisers:
-positions alone say where the hand is, not which way it goes. Its gesture space
-(:mod:`.space`) gives the velocity block the same total variance as the positions
-(:func:`velocity_scale`) and keeps every principal direction the sensors resolve: the small
-directions are what tells two similar gestures apart. The velocity is a Savitzky-Golay
-derivative over 1/20 of the gesture (:func:`velocity_window`), so that sensor noise is not
-amplified.
+says what the gesture is not. Each signal comes with its velocity and acceleration with
+respect to the phase t / T of the demonstration (rate-independent), the delta and
+delta-delta features of HMM speech recognisers: positions alone say where the hand is, not
+which way it goes nor where it turns. Its gesture space (:mod:`.space`) gives each
+derivative block the same total variance as the positions (:func:`derivative_scales`) and
+keeps every principal direction the sensors resolve: the small directions are what tells
+two similar gestures apart. The derivatives are Savitzky-Golay fits over half a phase
+(:func:`velocity_window`, :func:`acceleration_window`), so that sensor noise is not
+amplified and no two phases are blurred together.
 
 The recognition HMM: left-right, Sec. 2.1's phases, learnt dwell times
 ------------------------------------------------------------------------
@@ -43,7 +44,7 @@ latent coordinates :math:`z_t` (:class:`~oc_imitation.encoding.space.GestureSpac
 motion features), the recording ending as the last phase is left. Each model has its own
 principal components and ranges, so that number alone is a density in a space of the
 model's own. :func:`log_likelihood` completes it into a density of everything the
-demonstration records, in the signals' own units (velocities: signal units per phase), the
+demonstration records, in the signals' own units (derivatives: signal units per phase, per phase squared), the
 same variables for every model of these signals. With :math:`\bar x` the demonstration's
 mean:
 
@@ -98,25 +99,35 @@ from .space import GestureSpace, fit_gesture_space
 #: Variance the recognition HMM's components keep (None: every resolved direction).
 RECOGNITION_VARIANCE: float | None = None
 
+#: Feature blocks of :func:`motion_features`: the signals, their velocity, their acceleration.
+MOTION_BLOCKS = 3
+
+
 @functools.lru_cache(maxsize=64)
-def _savgol_matrices(w: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Savitzky-Golay first-derivative weights (quadratic, window w, unit spacing): the
-    centred ones, and those of the first and last w // 2 samples, which SciPy's
-    ``mode="interp"`` takes from the polynomial fitted to the first and last window."""
+def _savgol_matrices(w: int, deriv: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Savitzky-Golay derivative weights (quadratic, window w, unit spacing).
+
+    The centred ones, and those of the first and last w // 2 samples, which SciPy's
+    ``mode="interp"`` takes from the polynomial fitted to the first and last window.
+    """
     order = min(2, w - 1)
     half = w // 2
-    centre = savgol_coeffs(w, order, deriv=1, use="dot")
-    head = np.stack([savgol_coeffs(w, order, deriv=1, pos=i, use="dot") for i in range(half)])
-    tail = np.stack([savgol_coeffs(w, order, deriv=1, pos=w - half + i, use="dot")
+    centre = savgol_coeffs(w, order, deriv=deriv, use="dot")
+    head = np.stack([savgol_coeffs(w, order, deriv=deriv, pos=i, use="dot")
+                     for i in range(half)])
+    tail = np.stack([savgol_coeffs(w, order, deriv=deriv, pos=w - half + i, use="dot")
                      for i in range(half)])
     return centre, head, tail
 
 
-def _savgol_derivative(X: np.ndarray, w: int) -> np.ndarray:
-    """``scipy.signal.savgol_filter(X, w, 2, deriv=1, axis=0, mode="interp")``, the same
-    numbers from cached weights (the filter refits the edge polynomials on every call, 4 times
-    the cost of the rest, and recognition differentiates every demonstration for every model)."""
-    centre, head, tail = _savgol_matrices(w)
+def _savgol_derivative(X: np.ndarray, w: int, deriv: int = 1) -> np.ndarray:
+    """Differentiate as ``scipy.signal.savgol_filter(X, w, 2, deriv=deriv, mode="interp")``.
+
+    The same numbers (along axis 0) from cached weights: the filter refits the edge
+    polynomials on every call, 4 times the cost of the rest, and recognition differentiates
+    every demonstration for every model.
+    """
+    centre, head, tail = _savgol_matrices(w, deriv)
     half = w // 2
     out = np.empty_like(X)
     windows = np.lib.stride_tricks.sliding_window_view(X, w, axis=0)  # (N - w + 1, D, w)
@@ -127,21 +138,36 @@ def _savgol_derivative(X: np.ndarray, w: int) -> np.ndarray:
 
 
 def velocity_window(n_samples: int) -> int:
-    """Samples (odd, >= 3) of the Savitzky-Golay window :func:`motion_features` takes each
-    velocity over: 1/20 of the demonstration."""
-    return max(3, 2 * (n_samples // (2 * MAX_STATES)) + 1)
+    """Return the samples (odd, >= 3) of each velocity's Savitzky-Golay window.
+
+    Half a phase (1/40 of the demonstration), so that no derivative blurs two phases
+    together (:func:`motion_features`).
+    """
+    return max(3, 2 * (n_samples // (4 * MAX_STATES)) + 1)
+
+
+def acceleration_window(n_samples: int) -> int:
+    """Return the samples of each acceleration's window: the velocity's plus 2.
+
+    A quadratic through 3 samples fits them exactly and its curvature is the raw second
+    difference, sensor noise times 2; 2 more samples average it.
+    """
+    return velocity_window(n_samples) + 2
 
 
 def motion_features(X: np.ndarray) -> np.ndarray:
-    """Each sample's signals and their velocity, the features recognition scores.
+    """Each sample's signals, velocity and acceleration: the features recognition scores.
 
-    The velocity is the derivative with respect to the phase s = t / T in [0, 1] of the
-    demonstration: centred finite differences (``numpy.gradient``) times the N - 1 sampling
-    intervals, in the signals' own units. Per phase rather than per sample or per second, so
-    that it does not vanish at high sampling rates and a slower demonstration of the same
-    shape has the same velocities; the same range as the signal then bounds it up to a
-    small factor. A fixed map of the demonstration, the same for every model, so that
-    densities of it compare across models as densities of the signals do.
+    The derivatives are with respect to the phase s = t / T in [0, 1] of the demonstration:
+    Savitzky-Golay derivatives (quadratic, :func:`velocity_window`,
+    :func:`acceleration_window`) times (N - 1) and (N - 1)^2, in the signals' own units.
+    Per phase rather than per sample or per second, so that they do not vanish at high
+    sampling rates and a slower demonstration of the same shape has the same ones. The
+    velocity says which way the hand goes, the acceleration where it turns (the delta and
+    delta-delta features of HMM speech recognisers): two gestures through the same places,
+    one of them with a small dip or overshoot, differ most there. A fixed map of the
+    demonstration, the same for every model, so that densities of it compare across models
+    as densities of the signals do.
 
     Parameters
     ----------
@@ -149,30 +175,33 @@ def motion_features(X: np.ndarray) -> np.ndarray:
 
     Returns
     -------
-    array, shape (n_samples, 2 n_signals)
+    array, shape (n_samples, MOTION_BLOCKS n_signals)
+        Zeros for the derivatives of fewer samples than their window.
     """
     X = np.asarray(X, dtype=float)
     N = len(X)
+    zeros = np.zeros_like(X)
     if N < 3:
-        return np.hstack([X, np.zeros_like(X)])
-    # One recognition state spans 1/20 of the gesture (Sec. 2.1's 20 phases): a quadratic fit
-    # over that window averages sensor noise out of the derivative without blurring any
-    # phase the HMM tells apart.
-    w = velocity_window(N)
-    V = _savgol_derivative(X, w) * (N - 1)
-    return np.hstack([X, V])
+        return np.hstack([X, zeros, zeros])
+    V = _savgol_derivative(X, velocity_window(N)) * (N - 1)
+    wa = acceleration_window(N)
+    A = _savgol_derivative(X, wa, deriv=2) * (N - 1) ** 2 if N >= wa else zeros
+    return np.hstack([X, V, A])
 
 
 class Recognizer(NamedTuple):
-    """The left-right HMM recognition scores, on the gesture space of
-    :func:`motion_features` (every signal and its velocity), with each phase's dwell law.
+    """The left-right HMM recognition scores, with each phase's dwell law.
+
+    On the gesture space of :func:`motion_features` (every signal, its velocity and
+    acceleration).
 
     Attributes
     ----------
     hmm : LeftRightHMM
         :func:`recognition_hmm`: one Gaussian (full covariance) a phase.
     space : GestureSpace
-        Over ``2 n_signals`` features: the signals, then their velocities.
+        Over ``MOTION_BLOCKS n_signals`` features: the signals, their velocities, their
+        accelerations.
     dwell : DwellChain
         How long each phase lasts (:func:`~oc_imitation.hmm.dwell.fit_dwell`).
     """
@@ -182,51 +211,58 @@ class Recognizer(NamedTuple):
     dwell: DwellChain
 
 
-def velocity_scale(motion: list[np.ndarray], ranges: np.ndarray) -> float:
-    """How much more the velocities vary than the signals, range units: the unit the
-    velocity block is measured in before the principal components are taken.
+def derivative_scales(motion: list[np.ndarray], ranges: np.ndarray) -> np.ndarray:
+    """Measure how much more the velocities and accelerations vary than the signals.
 
-    Positions and velocities per phase are in different units (signal, signal per phase);
-    a joint PCA would let that unit decide which block the components keep. On LASA a
-    velocity per phase varies some 6 times more than its position, so the components that
-    explain 95 % of the variance were nearly all velocity and the shape itself went to the
-    isotropic residual. Dividing each velocity by its range times this factor gives both
-    blocks the same total variance, so each keeps its own principal directions.
+    In range units: the units the derivative blocks are measured in before the principal
+    components are taken.
+
+    Positions, velocities and accelerations per phase are in different units (signal,
+    signal per phase, per phase squared); a joint PCA would let those units decide which
+    block the components keep. On LASA a velocity per phase varies some 6 times more than
+    its position, so the components that explain 95 % of the variance were nearly all
+    velocity and the shape itself went to the isotropic residual. Dividing each derivative
+    by its range times this factor gives every block the same total variance, so each keeps
+    its own principal directions.
 
     Parameters
     ----------
-    motion : list of array, shape (n_k, 2 n_kept)
+    motion : list of array, shape (n_k, MOTION_BLOCKS n_signals)
         :func:`motion_features` of each demonstration.
-    ranges : array, shape (n_kept,)
+    ranges : array, shape (n_signals,)
 
     Returns
     -------
-    float
-        sqrt(total velocity variance / total signal variance), both centred per
-        demonstration and range-scaled; 1 when either is 0 (constant demonstrations).
+    array, shape (MOTION_BLOCKS - 1,)
+        sqrt(total derivative variance / total signal variance), both centred per
+        demonstration and range-scaled; 1 where either is 0 (constant demonstrations).
     """
     D = len(ranges)
     C = np.concatenate([m - m.mean(axis=0) for m in motion])
-    v_pos = float(np.mean(np.sum((C[:, :D] / ranges) ** 2, axis=1)))
-    v_vel = float(np.mean(np.sum((C[:, D:] / ranges) ** 2, axis=1)))
-    if not (v_pos > 0 and v_vel > 0 and np.isfinite(v_pos) and np.isfinite(v_vel)):
-        return 1.0
-    return float(np.sqrt(v_vel / v_pos))
+    var = [float(np.mean(np.sum((C[:, b * D:(b + 1) * D] / ranges) ** 2, axis=1)))
+           for b in range(MOTION_BLOCKS)]
+    ok = [v > 0 and np.isfinite(v) for v in var]
+    return np.array([np.sqrt(v / var[0]) if ok[0] and ok[b + 1] else 1.0
+                     for b, v in enumerate(var[1:])])
 
 
 def recognition_hmm(startprob: np.ndarray, transmat: np.ndarray, means: np.ndarray,
                     covars: np.ndarray) -> LeftRightHMM:
-    """The left-right, full-covariance HMM recognition scores with: every path starts in the
-    first state and ends in the last
+    """Build the left-right, full-covariance HMM recognition scores with.
+
+    Every path starts in the first state and ends in the last
     (:class:`~oc_imitation.hmm.left_right.LeftRightHMM`); parameters as in
-    :func:`.hmm.as_gaussian_hmm`."""
+    :func:`.hmm.as_gaussian_hmm`.
+    """
     return cast(LeftRightHMM, as_gaussian_hmm(startprob, transmat, means, covars, LeftRightHMM))
 
 
 def _fit_left_right(Z: np.ndarray, lengths: list[int], n_states: int,
                     n_iter: int) -> LeftRightHMM:
-    """Baum-Welch of a left-right full-covariance HMM from the uniform time segmentation,
-    as Sec. 2.1's (start in state 0, self and next transitions, end in the last state)."""
+    """Baum-Welch of a left-right full-covariance HMM from the uniform time segmentation.
+
+    As Sec. 2.1's: start in state 0, self and next transitions, end in the last state.
+    """
     labels = uniform_segmentation(lengths, n_states)
     means = np.stack([Z[labels == k].mean(axis=0) for k in range(n_states)])
     covars = floor_covariances(np.stack([np.atleast_2d(np.cov(Z[labels == k].T, bias=True))
@@ -248,7 +284,7 @@ MAX_RANGES = 100.0
 
 
 def bounded(X: np.ndarray, ranges: np.ndarray) -> np.ndarray:
-    """The demonstration with each signal clipped to its median +- :data:`MAX_RANGES` ranges.
+    """Clip each signal of the demonstration to its median +- :data:`MAX_RANGES` ranges.
 
     A value a hundred times the sensor's span away is no reading (a glitch the loader
     reported and left in); clipped, it costs the score what the bound does, and the
@@ -269,8 +305,9 @@ SHRINKAGE_PER_DIMENSION = 1.0
 
 
 def shrunk_covariances(covars: np.ndarray, occupancy: np.ndarray, n_dims: int) -> np.ndarray:
-    r"""Each phase's covariance pulled towards the pooled one: the posterior mean under an
-    inverse-Wishart prior centred on the pooled covariance,
+    r"""Pull each phase's covariance towards the pooled one.
+
+    The posterior mean under an inverse-Wishart prior centred on the pooled covariance,
 
     .. math::
         \hat\Sigma_k = \frac{n_k \Sigma_k + \lambda \bar\Sigma}{n_k + \lambda},
@@ -304,7 +341,7 @@ def fit_recognizer(demos: list[np.ndarray], ranges: np.ndarray, resolutions: np.
     demos : list of array, shape (n_k, n_signals)
         Every signal of each training demonstration, signal units.
     ranges, resolutions : array, shape (n_signals,)
-        The velocities get the same, times :func:`velocity_scale`.
+        The derivatives get the same, times :func:`derivative_scales`.
     n_states : int
         Most phases: Sec. 2.1's count
         (:func:`~oc_imitation.hmm.left_right.left_right_states`), at most one per
@@ -315,8 +352,8 @@ def fit_recognizer(demos: list[np.ndarray], ranges: np.ndarray, resolutions: np.
     """
     M = [motion_features(bounded(D, ranges)) for D in demos]
     lengths = [len(m) for m in M]
-    c = velocity_scale(M, ranges)
-    scale, res = np.r_[ranges, c * ranges], np.r_[resolutions, c * resolutions]
+    c = np.r_[1.0, derivative_scales(M, ranges)]
+    scale, res = np.outer(c, ranges).ravel(), np.outer(c, resolutions).ravel()
     space = fit_gesture_space(M, scale, res, variance_kept=RECOGNITION_VARIANCE)
     K = max(1, min(n_states, min(lengths) // MIN_SAMPLES_PER_STATE))
     Z = space.apply(np.concatenate(M), lengths)
@@ -335,8 +372,9 @@ def fit_recognizer(demos: list[np.ndarray], ranges: np.ndarray, resolutions: np.
 
 
 class Complement(NamedTuple):
-    """Where the demonstrations are made (the offset the HMM's centred space leaves out),
-    signal units, and the spread of the signals the weights dropped.
+    """Where the demonstrations are made, and the spread of the signals the weights dropped.
+
+    The offset is what the HMM's centred space leaves out, in signal units.
 
     Attributes
     ----------
@@ -360,8 +398,10 @@ class Complement(NamedTuple):
 
 
 def between_spread(means: np.ndarray, res: np.ndarray) -> np.ndarray:
-    """Sample standard deviation (ddof 1) of the demonstrations' means, in resolutions;
-    0 with one demonstration."""
+    """Sample standard deviation (ddof 1) of the demonstrations' means, in resolutions.
+
+    0 with one demonstration.
+    """
     if len(means) < 2:
         return np.zeros(means.shape[1])
     return ((means - means.mean(axis=0)) / res).std(axis=0, ddof=1)
@@ -417,7 +457,7 @@ class LogLikelihood(NamedTuple):
 
 
 def offset_log_density(complement: Complement, X: np.ndarray) -> float:
-    """log p(offset): the Student-t term of where the demonstration is made, nats.
+    """Log p(offset): the Student-t term of where the demonstration is made, nats.
 
     Parameters
     ----------
@@ -427,10 +467,30 @@ def offset_log_density(complement: Complement, X: np.ndarray) -> float:
                              complement.offset_scale, complement.offset_dof)
 
 
+#: Share of a recording's samples each phase expects off its Gaussian (:func:`phase_log_density`).
+CONTAMINATION = 0.01
+#: Variance of those samples, in multiples of the phase's covariance (10 standard deviations).
+OUTLIER_VARIANCE = 100.0
+
+
 def phase_log_density(Z: np.ndarray, means: np.ndarray, covars: np.ndarray) -> np.ndarray:
-    """log N(z_t; mu_k, Sigma_k) of every sample under every phase, nats
-    (:func:`~oc_imitation.hmm.floor.log_gaussian_full`, the covariances' factors
-    cached: every recording a model scores needs the same).
+    r"""Log p(z_t | phase k) of every sample under every phase, nats.
+
+    Huber's :math:`\varepsilon`-contaminated Gaussian
+
+    .. math::
+        p(z \mid k) = (1 - \varepsilon)\, \mathcal N(z;\, \mu_k,\, \Sigma_k)
+                     + \varepsilon\, \mathcal N(z;\, \mu_k,\, \kappa \Sigma_k),
+
+    :math:`\varepsilon` = :data:`CONTAMINATION`, :math:`\kappa` = :data:`OUTLIER_VARIANCE`.
+    A few samples the demonstrations never showed (a glitch, a twitch of a still hand) cost
+    a recording of the task log-linearly in their distance instead of quadratically, so that
+    they cannot hand the argmax to a broader model of another gesture. The wide term is the
+    narrow one's Mahalanobis distance over :math:`\kappa` (no second factorisation):
+    :math:`\log \mathcal N_\kappa = (\log \mathcal N - c_k) / \kappa + c_k
+    - \tfrac{L}{2} \log \kappa`, :math:`c_k = -\tfrac12 (L \log 2\pi + \log|\Sigma_k|)`.
+    The Gaussians are :func:`~oc_imitation.hmm.floor.log_gaussian_full`, the covariances'
+    factors cached: every recording a model scores needs the same.
 
     Parameters
     ----------
@@ -443,7 +503,12 @@ def phase_log_density(Z: np.ndarray, means: np.ndarray, covars: np.ndarray) -> n
     array, shape (n_samples, K)
     """
     covars = np.ascontiguousarray(covars, dtype=float)
-    return log_gaussian_full(Z, means, *_factors(covars.tobytes(), covars.shape))
+    inv_chol, log_det = _factors(covars.tobytes(), covars.shape)
+    narrow = log_gaussian_full(Z, means, inv_chol, log_det)
+    L = means.shape[1]
+    c = -0.5 * (L * np.log(2.0 * np.pi) + log_det)
+    wide = (narrow - c) / OUTLIER_VARIANCE + c - 0.5 * L * np.log(OUTLIER_VARIANCE)
+    return np.logaddexp(np.log1p(-CONTAMINATION) + narrow, np.log(CONTAMINATION) + wide)
 
 
 @functools.lru_cache(maxsize=256)
@@ -453,8 +518,9 @@ def _factors(covars: bytes, shape: tuple[int, ...]) -> tuple[np.ndarray, np.ndar
 
 def log_likelihood(recognizer: Recognizer, complement: Complement,
                    X: np.ndarray) -> LogLikelihood:
-    """log p(X) of one demonstration in signal units, nats (formula in the module doc), and
-    its offset part.
+    """Log p(X) of one demonstration in signal units and its offset part, nats.
+
+    The formula is in the module doc.
 
     Parameters
     ----------
@@ -474,7 +540,7 @@ def log_likelihood(recognizer: Recognizer, complement: Complement,
 
 def per_sample_log_likelihood(hmm: GaussianHMM, scaling: Scaling | GestureSpace,
                               X: np.ndarray) -> float:
-    """The HMM's own forward log-likelihood per sample, of the kept signals only.
+    """Return the HMM's own forward log-likelihood per sample, of the kept signals only.
 
     Comparable between demonstrations under one model (retrieval picks its reference
     demonstration with it), not between models: see :func:`log_likelihood` for that.
