@@ -21,10 +21,11 @@ Figures (medians of ``time.perf_counter`` over repeats, after warm-up):
   hands' chains locked): the Panda's ``panda_hand_tcp`` (n = 7, m = 3) and Baxter's two
   grippers (n = 14, m = 6), when that package is installed.
 * ``collision``: one Panda step with collision rows active (its self pairs and a table 5 cm
-  below the hand's lowest point): kinematics, the pairs' distances and Jacobians
-  (:class:`~oc_imitation.control.collision.CollisionLimit`) and the step QP with the rows
-  (``step_within_rows``, DAQP); beside ``pink.solve_ik`` with its ``SelfCollisionBarrier`` over
-  the same pairs and geometry (convex hulls) on the same robot.
+  below the hand's lowest point): kinematics, the close pairs' distances and Jacobians
+  (:class:`~oc_imitation.control.collision.CollisionLimit`, ``rows_us`` alone) and the daqp
+  step with the rows (``oc_imitation_us``); beside the same daqp step without rows
+  (``plain_us``) and ``pink.solve_ik`` with its ``SelfCollisionBarrier`` over the same pairs
+  and geometry (convex hulls) on the same robot (``pink_us``), with the ratios.
 * ``reproduce_ms``: one 100-step fondue reproduction with limits (the config's backend).
 * ``cost_map_s``: the fondue cost map on a 41 x 41 grid, each cell a full reproduction of the
   config's ~100 steps with joint limits on.
@@ -222,7 +223,7 @@ def bench_other_robots() -> dict[str, dict]:
 
 def bench_collision(n: int = 200) -> dict | None:
     """Median us of a Panda step with collision rows active, ours and pink's (see above)."""
-    from oc_imitation.control.collision import CollisionLimit, step_within_rows
+    from oc_imitation.control.collision import CollisionLimit
     from oc_imitation.kinematics.collision import collision_model, table
 
     urdf, frames = OTHER_ROBOTS["panda"]
@@ -239,14 +240,24 @@ def bench_collision(n: int = 200) -> dict | None:
     joints = JointLimits(robot.lower, robot.upper, robot.velocity_limit, 1 / 15)
     x_d = robot.forward(q) - [0.0, 0.0, 0.2]  # a target through the table: the rows bind
     w_theta, w_x = np.full(robot.n, 0.1), np.full(robot.m, 25.0)
+    solver = make_solver("daqp", robot.n, robot.m)
+    zero = np.zeros(robot.n)
+
+    def plain():
+        x, J = robot.forward_and_jacobian(q)
+        return solver.solve(J, zero, x - x_d, w_theta, w_x, *joints.bounds(q))
 
     def ours():
         x, J = robot.forward_and_jacobian(q)
-        return step_within_rows(J, np.zeros(robot.n), x - x_d, w_theta, w_x, joints.bounds(q),
-                                limit.inequalities(q))
+        return solver.solve(J, zero, x - x_d, w_theta, w_x, *joints.bounds(q),
+                            limit.inequalities(q))
 
+    assert ours().rows_active
     out = {"pairs": collision.n_pairs, "active_rows": int(len(rows.h)),
+           "plain_us": _median_us(plain, 5 * n, warmup=50),
+           "rows_us": _median_us(lambda: limit.inequalities(q), n, warmup=20),
            "oc_imitation_us": _median_us(ours, n, warmup=20)}
+    out["ratio_to_plain"] = out["oc_imitation_us"] / out["plain_us"]
     try:
         import pink
         import pinocchio as pin
@@ -272,6 +283,7 @@ def bench_collision(n: int = 200) -> dict | None:
         return pink.solve_ik(config, [task], 1 / 15, solver="daqp", barriers=[barrier])
 
     out["pink_us"] = _median_us(theirs, n, warmup=20)
+    out["ratio_to_pink"] = out["oc_imitation_us"] / out["pink_us"]
     return out
 
 
@@ -333,7 +345,10 @@ def _table(result: dict) -> None:
     if "collision" in result:
         c = result["collision"]
         label = f"panda, {c['active_rows']} of {c['pairs']} pairs as rows"
-        print(f"{'step with collision rows ' + label:<44}{c['oc_imitation_us']:>10.1f} us")
+        print(f"{'step daqp without rows (panda)':<44}{c['plain_us']:>10.1f} us")
+        print(f"{'  collision rows alone':<44}{c['rows_us']:>10.1f} us")
+        print(f"{'step with collision rows ' + label:<44}{c['oc_imitation_us']:>10.1f} us"
+              f"  ({c['ratio_to_plain']:.1f}x the step without rows)")
         if "pink_us" in c:
             print(f"{'step pink + SelfCollisionBarrier (panda)':<44}{c['pink_us']:>10.1f} us")
     print(f"{'reproduce (100 steps)':<44}{result['reproduce_ms']:>10.2f} ms")

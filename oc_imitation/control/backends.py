@@ -32,7 +32,13 @@ is done once, by the base, around the backend's own :meth:`StepSolver._solve`:
 2. Eq. 13 is solved (:func:`.lagrange.unconstrained_step`) and handed to ``_solve``: it is the
    answer when no bound is active, and tells whether one is (the step problem is strictly
    convex, so a bound is active exactly when Eq. 13's step leaves the box);
-3. the answer of ``_solve`` must be finite (else
+3. with inequality rows :math:`G \dot\theta \le h` (``rows``, e.g. the collision rows of
+   :class:`~oc_imitation.control.collision.CollisionLimit`), the answer of step 2 is kept when
+   it satisfies every row (it is then also the optimum with the rows: the problem is strictly
+   convex); only when it breaks one is the step problem with the rows and the bounds solved,
+   by the backend's own :meth:`StepSolver._solve_rows`, with the Tikhonov term
+   :data:`ROW_DAMPING` added;
+4. the answer must be finite (else
    :class:`~oc_imitation.exceptions.SolverError`, never ``None``) and is clipped into the
    bounds to remove an iterative solver's last rounding, so a bound is never exceeded.
 """
@@ -48,6 +54,13 @@ import numpy as np
 
 from ..exceptions import BackendError, SolverError, StepDataError
 from .lagrange import DEFAULT_DAMPING, CheckedStep, Eq13, compiled_eq13, unconstrained_step
+from .limits import Inequalities
+
+#: Tikhonov term of a step with active inequality rows, relative to the mean of P's diagonal
+#: (as the damping task of mink and pink): where the weights leave joints free (the null
+#: space of J when no joint is weighted), a row would otherwise drive them to their bounds
+#: to win the last micrometre of the task.
+ROW_DAMPING = 1e-2
 
 #: name -> (module, class) of every backend this package knows. The
 #: modules are imported on first use, so that ``import oc_imitation`` stays light.
@@ -71,10 +84,14 @@ class StepResult(NamedTuple):
     bounds_active : bool
         Whether a bound is active at the solution, i.e. the step differs from Eq. 13's;
         ``theta_dot == lower`` and ``theta_dot == upper`` then give the active set.
+    rows_active : bool
+        Whether the step was solved with the inequality rows (the step without them broke
+        one).
     """
 
     theta_dot: np.ndarray
     bounds_active: bool
+    rows_active: bool = False
 
 
 class StepSolver(abc.ABC):
@@ -129,8 +146,8 @@ class StepSolver(abc.ABC):
 
     def solve(self, J: np.ndarray, c: np.ndarray, d: np.ndarray, W_theta: np.ndarray,
               W_x: np.ndarray, lower: np.ndarray | None = None,
-              upper: np.ndarray | None = None) -> StepResult:
-        """One step theta_dot of Eq. 8 s.t. Eq. 7, optionally within bounds.
+              upper: np.ndarray | None = None, rows: Inequalities | None = None) -> StepResult:
+        r"""One step theta_dot of Eq. 8 s.t. Eq. 7, optionally within bounds and rows.
 
         Parameters
         ----------
@@ -147,30 +164,45 @@ class StepSolver(abc.ABC):
         lower, upper : array, shape (n,), optional
             Bounds on theta_dot [rad per step]; a missing one (or an infinite entry) is no
             bound.
+        rows : Inequalities, optional
+            Rows :math:`G \dot\theta \le h`, G (k, n) and h (k,) (step 3 of
+            :mod:`.backends`); None or k = 0: none.
 
         Returns
         -------
         StepResult
-            ``theta_dot`` within the bounds when given.
+            ``theta_dot`` within the bounds when given, and within the rows up to the
+            backend's tolerance when they were active.
 
         Raises
         ------
         BackendError
             Bounds were given to a backend that cannot honour them.
         StepDataError
-            The data break a rule of :func:`.lagrange.check_step`.
+            The data break a rule of :func:`.lagrange.check_step`, or the rows are not
+            finite arrays of shapes (k, n) and (k,).
         SolverError
-            No finite solution.
+            No finite solution (with active rows: none that satisfies them within the
+            bounds).
         """
+        checked = None if rows is None or not len(rows.h) else _checked_rows(rows, self.n)
+        rowed = checked is not None
         bounded = lower is not None or upper is not None
         if bounded:
-            if not self.supports_bounds:
+            if not self.supports_bounds and not rowed:
                 raise BackendError("backend", f"{self.name!r} cannot honour bounds on theta_dot; "
                                    f"choose one of {', '.join(bounded_backends())}")
             lower = self._lower if lower is None else lower
             upper = self._upper if upper is None else upper
         step = unconstrained_step(J, c, d, W_theta, W_x, lower, upper, self._eq13)
-        theta_dot = self._solve(step)
+        theta_dot = self._solve(step) if step.inside or self.supports_bounds else None
+        if checked is not None and (theta_dot is None or checked.violated_by(theta_dot)):
+            theta_dot = self._solve_rows(step, checked)
+            if theta_dot is None or not math.isfinite(theta_dot @ theta_dot):
+                raise SolverError(self.name, "no finite solution with the inequality rows")
+            if bounded:
+                np.clip(theta_dot, step.lower, step.upper, out=theta_dot)
+            return StepResult(theta_dot, not step.inside, True)
         if theta_dot is step.theta_dot and step.inside:  # finite, checked within the bounds
             return StepResult(theta_dot, False)
         # One dot product tests every entry for NaN/inf (cheaper than isfinite().all()).
@@ -192,15 +224,59 @@ class StepSolver(abc.ABC):
         :class:`~oc_imitation.exceptions.SolverError` on failure.
         """
 
+    def _solve_rows(self, step: CheckedStep, rows: Inequalities) -> np.ndarray:
+        r"""Return the backend's step with the rows :math:`G \dot\theta \le h` and the bounds.
+
+        The problem is :meth:`row_form` of ``step``, subject to ``rows`` (G (k, n), h (k,),
+        checked) and the bounds of ``step`` when it has them. Return a fresh array, shape
+        (n,); raise :class:`~oc_imitation.exceptions.SolverError` when there is no solution.
+        Every backend of the registry implements it; one that does not refuses rows.
+        """
+        raise BackendError("backend", f"{self.name!r} cannot honour inequality rows; choose "
+                           f"one of {', '.join(available_backends())}")
+
+    def row_form(self, step: CheckedStep) -> tuple[np.ndarray, np.ndarray, float]:
+        """Return (P, g) of the step with rows and its Tikhonov term, shapes (n, n), (n,), [].
+
+        :func:`.lagrange.quadratic_form` with the solver's damping plus :data:`ROW_DAMPING`
+        times the mean of that P's diagonal (the third value is the whole term).
+        """
+        P, g = step.quadratic_form(self.damping)
+        extra = ROW_DAMPING * float(np.trace(P)) / self.n
+        P[np.diag_indices(self.n)] += extra
+        return P, g, self.damping + extra
+
+
+def _checked_rows(rows: Inequalities, n: int) -> Inequalities:
+    """Return the rows as float arrays (k, n), (k,); a :class:`StepDataError` names ``rows``."""
+    G, h = np.asarray(rows.G, dtype=float), np.asarray(rows.h, dtype=float)
+    if G.shape != (len(h), n) or h.ndim != 1:
+        raise StepDataError("rows", f"G has shape {G.shape} and h {h.shape}; expected (k, {n}) "
+                            "and (k,)")
+    if not math.isfinite(G.sum() + h.sum()):  # one sum: NaN or inf anywhere (or an overflow)
+        raise StepDataError("rows", "NaN or inf in G or h; the rows must be finite")
+    return Inequalities(G if G.flags.c_contiguous else np.ascontiguousarray(G), h)
+
 
 class ClosedFormSolver(StepSolver):
-    """Eq. 13 (:func:`.lagrange.unconstrained_step`); refuses bounds (use a QP backend)."""
+    """Eq. 13 (:func:`.lagrange.unconstrained_step`); refuses bounds (use a QP backend).
+
+    Eq. 13 has no inequalities: with rows (:meth:`StepSolver.solve`'s ``rows``) the bounds
+    are accepted too, and a step that breaks a row or a bound is handed to the exact
+    active-set path, DAQP (:class:`.daqp_qp.DaqpSolver`), which solves the step with the
+    bounds and the rows. Eq. 13's step is kept whenever it is within both.
+    """
 
     supports_bounds = False
     exact = True
 
     def _solve(self, step: CheckedStep) -> np.ndarray:
         return step.theta_dot  # no bounds (refused by solve): Eq. 13 is the answer
+
+    def _solve_rows(self, step: CheckedStep, rows: Inequalities) -> np.ndarray:
+        from .daqp_qp import qp_with_rows
+
+        return qp_with_rows(self.name, step, self.row_form(step)[:2], rows)
 
 
 def backend_names() -> list[str]:

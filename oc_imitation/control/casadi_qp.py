@@ -21,6 +21,10 @@ see :mod:`.lagrange`) plus the damping of :func:`.lagrange.quadratic_form`:
 * **With bounds** on theta_dot it is the inequality-constrained QP, solved by CasADi's
   ``osqp`` conic plugin (built once, warm-started from the previous step with
   ``warm_start_primal``/``warm_start_dual``).
+* **With inequality rows** :math:`G\dot\theta \le h` (a step that breaks one, see
+  :mod:`.backends`) the rows are stacked below Eq. 7 in the conic's constraints,
+  :math:`-\infty \le (G\ 0)\,z \le h`; one conic per number of rows, built when first
+  needed.
 """
 
 from __future__ import annotations
@@ -33,6 +37,7 @@ import numpy as np
 from ..exceptions import SolverError
 from .backends import StepSolver
 from .lagrange import DEFAULT_DAMPING, CheckedStep
+from .limits import Inequalities
 
 #: Settings of the OSQP conic, overridable through ``make_solver("casadi", n, m, osqp={...})``.
 #: Polishing is off for the reasons given in :mod:`.osqp_qp`.
@@ -84,12 +89,9 @@ class CasadiSolver(StepSolver):
         self._kkt = casadi.Function("eq9_kkt", [J, c, d, W_theta, W_x],
                                     [z[:n], z[n:n + m], z[n + m:]])
         nz = n + m
-        self._qp = casadi.conic("eq8_qp", "osqp",
-                                {"h": casadi.Sparsity.dense(nz, nz),
-                                 "a": casadi.Sparsity.dense(m, nz)},
-                                {"osqp": {**DEFAULT_OSQP, **(osqp or {})},
-                                 "warm_start_primal": True, "warm_start_dual": True,
-                                 "error_on_fail": False})
+        self._osqp = {**DEFAULT_OSQP, **(osqp or {})}
+        self._qp = self._conic(0)
+        self._row_qps: dict[int, casadi.Function] = {}
         # Constant parts of the QP data, filled in place per step.
         self._H = np.zeros((nz, nz))
         self._A = np.hstack([np.zeros((m, n)), np.eye(m)])
@@ -97,6 +99,15 @@ class CasadiSolver(StepSolver):
         self._lbx = np.full(nz, -np.inf)
         self._ubx = np.full(nz, np.inf)
         self._warm: dict[str, Any] = {}
+
+    def _conic(self, k: int) -> casadi.Function:
+        """Build the OSQP conic in z = (theta_dot, x_dot): Eq. 7 and k inequality rows below it."""
+        nz = self.n + self.m
+        return casadi.conic(f"eq8_qp_{k}", "osqp",
+                            {"h": casadi.Sparsity.dense(nz, nz),
+                             "a": casadi.Sparsity.dense(self.m + k, nz)},
+                            {"osqp": self._osqp, "warm_start_primal": True,
+                             "warm_start_dual": True, "error_on_fail": False})
 
     def kkt(self, J: np.ndarray, c: np.ndarray, d: np.ndarray, W_theta: np.ndarray,
             W_x: np.ndarray) -> KKTSolution:
@@ -110,23 +121,48 @@ class CasadiSolver(StepSolver):
         if (lower is None or upper is None
                 or not (np.isfinite(lower).any() or np.isfinite(upper).any())):
             return self.kkt(J, c, d, W_theta, W_x).theta_dot
-        n = self.n
-        self._H[:n, :n] = np.diag(W_theta + self.damping)
-        self._H[n:, n:] = np.diag(W_x)
-        self._A[:, :n] = -J
-        self._g[:n] = W_theta * c
-        self._g[n:] = W_x * d
-        self._lbx[:n] = lower
-        self._ubx[:n] = upper
+        self._fill(step, self.damping)
         try:
             out = self._qp(h=self._H, g=self._g, a=self._A, lba=0.0, uba=0.0, lbx=self._lbx,
                            ubx=self._ubx, **self._warm)
         except RuntimeError as exc:  # CasADi reports a plugin's failure this way
             self._warm = {}
             raise SolverError(self.name, str(exc).strip().splitlines()[-1]) from None
-        stats = self._qp.stats()
-        if not stats.get("success", False):
-            self._warm = {}
-            raise SolverError(self.name, f"CasADi osqp conic status {stats.get('return_status')!r}")
+        self._warm = {}
+        self._check(self._qp)
         self._warm = {"x0": out["x"], "lam_x0": out["lam_x"], "lam_a0": out["lam_a"]}
+        return np.asarray(out["x"], dtype=float).ravel()[:self.n]
+
+    def _solve_rows(self, step: CheckedStep, rows: Inequalities) -> np.ndarray:
+        n, m, k = self.n, self.m, len(rows.h)
+        damping = self.row_form(step)[2]
+        qp = self._row_qps.get(k)
+        if qp is None:
+            qp = self._row_qps[k] = self._conic(k)
+        self._fill(step, damping)
+        A = np.vstack([self._A, np.hstack([rows.G, np.zeros((k, m))])])
+        try:
+            out = qp(h=self._H, g=self._g, a=A, lba=np.concatenate([np.zeros(m),
+                                                                    np.full(k, -np.inf)]),
+                     uba=np.concatenate([np.zeros(m), rows.h]), lbx=self._lbx, ubx=self._ubx)
+        except RuntimeError as exc:
+            raise SolverError(self.name, str(exc).strip().splitlines()[-1]) from None
+        self._check(qp)
         return np.asarray(out["x"], dtype=float).ravel()[:n]
+
+    def _fill(self, step: CheckedStep, damping: float) -> None:
+        """Write the step's QP data (Tikhonov term ``damping``) into the constant arrays."""
+        n = self.n
+        self._H[:n, :n] = np.diag(step.W_theta + damping)
+        self._H[n:, n:] = np.diag(step.W_x)
+        self._A[:, :n] = -step.J
+        self._g[:n] = step.W_theta * step.c
+        self._g[n:] = step.W_x * step.d
+        self._lbx[:n] = -np.inf if step.lower is None else step.lower
+        self._ubx[:n] = np.inf if step.upper is None else step.upper
+
+    def _check(self, qp: casadi.Function) -> None:
+        """Raise :class:`SolverError` unless the conic ``qp`` succeeded."""
+        stats = qp.stats()
+        if not stats.get("success", False):
+            raise SolverError(self.name, f"CasADi osqp conic status {stats.get('return_status')!r}")

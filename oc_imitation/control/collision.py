@@ -17,7 +17,13 @@ farther than :math:`d_i` give no row.
 The rows are added to the step problem of Eq. 12 (:func:`step_within_rows`): a step of
 Eq. 13 (or of the bounded QP) that satisfies every row is the optimum with the rows too (the
 problem is strictly convex), so it is kept as it is; only a step that violates a row is
-replaced by the QP with the rows.
+replaced by the QP with the rows, solved by the reproduction's backend
+(:meth:`.backends.StepSolver.solve`).
+
+Only the pairs that can be within :math:`d_i` are measured: coal computes the distance of a
+pair only when the bounding spheres of its objects are closer than :math:`d_i`
+(:meth:`~oc_imitation.kinematics.collision.CollisionModel.near`), which gives the same rows as
+measuring every pair.
 """
 
 from __future__ import annotations
@@ -28,11 +34,8 @@ import numpy as np
 
 from ..exceptions import SolverError
 from ..kinematics.collision import CollisionModel
-from .lagrange import DEFAULT_DAMPING, quadratic_form
+from .backends import StepSolver
 from .limits import Inequalities, Limit, StepBounds
-
-#: Tikhonov term of the step with collision rows, relative to the mean of P's diagonal.
-ROW_DAMPING = 1e-2
 
 
 @dataclass(frozen=True)
@@ -99,28 +102,26 @@ class CollisionLimit(Limit):
 
     def _rows(self, theta: np.ndarray) -> Inequalities:
         s = self.settings
-        pairs = self.collision.distances(theta, within=s.influence)
-        close = pairs.distance < s.influence
-        return Inequalities(-pairs.jacobian[close], s.gain * (pairs.distance[close] - s.margin))
+        pairs = self.collision.near(theta, s.influence)
+        return Inequalities(-pairs.jacobian, s.gain * (pairs.distance - s.margin))
 
 
-def step_within_rows(J: np.ndarray, c: np.ndarray, d: np.ndarray, W_theta: np.ndarray,
-                     W_x: np.ndarray, bounds: StepBounds | None,
+def step_within_rows(solver: StepSolver, J: np.ndarray, c: np.ndarray, d: np.ndarray,
+                     W_theta: np.ndarray, W_x: np.ndarray, bounds: StepBounds | None,
                      rows: Inequalities) -> np.ndarray:
     r"""Eq. 12's step subject to rows :math:`G \dot\theta \le h` and the joint bounds.
 
-    With the rows the step also pays a Tikhonov term, :data:`ROW_DAMPING` times the mean of
-    P's diagonal (as the damping task of mink and pink): where the weights leave joints free
-    (the null space of J when no joint is weighted), a row would otherwise drive them to
-    their bounds to win the last micrometre of the task.
-
-    Solved by DAQP through ``qpsolvers`` (an exact active-set solver). Rows that no step within
-    the bounds can satisfy (a pair deep inside its margin) are relaxed to
-    :math:`G \dot\theta \le \max(h, 0)`, which the step 0 satisfies: the pair is then held, not
-    pushed out.
+    Solved by the reproduction's own backend (:meth:`.backends.StepSolver.solve` with
+    ``rows``: its step without the rows when that satisfies them, else the QP with the rows
+    and the Tikhonov term :data:`.backends.ROW_DAMPING`; ``closed-form`` hands that QP to
+    DAQP). Rows that no step within the bounds can satisfy (a pair deep inside its margin)
+    are relaxed to :math:`G \dot\theta \le \max(h, 0)`, which the step 0 satisfies: the
+    pair is then held, not pushed out.
 
     Parameters
     ----------
+    solver : StepSolver
+        The reproduction's solver.
     J, c, d, W_theta, W_x
         As in :func:`.lagrange.quadratic_form`.
     bounds : StepBounds or None
@@ -136,20 +137,11 @@ def step_within_rows(J: np.ndarray, c: np.ndarray, d: np.ndarray, W_theta: np.nd
     Raises
     ------
     SolverError
-        DAQP found no step even with the relaxed rows.
+        The backend found no step even with the relaxed rows.
     """
-    import qpsolvers
-
-    P, g = quadratic_form(J, c, d, W_theta, W_x, DEFAULT_DAMPING)
-    P = P + ROW_DAMPING * np.trace(P) / len(P) * np.eye(len(P))
-    lb, ub = (None, None) if bounds is None else bounds
-    for h in (rows.h, np.maximum(rows.h, 0.0)):
-        step = qpsolvers.solve_qp(P, g, rows.G, h, lb=lb, ub=ub, solver="daqp")
-        if step is not None and np.all(np.isfinite(step)):
-            return step if bounds is None else np.clip(step, bounds.lower, bounds.upper)
-    raise SolverError("daqp", "no step satisfies the collision rows within the joint bounds")
-
-
-def violated(rows: Inequalities, theta_dot: np.ndarray, tolerance: float = 1e-12) -> bool:
-    """Whether a step breaks one of the rows (shapes (k, n), (k,) and (n,))."""
-    return bool(len(rows.h)) and bool(np.any(rows.G @ theta_dot > rows.h + tolerance))
+    lower, upper = (None, None) if bounds is None else bounds
+    try:
+        return solver.solve(J, c, d, W_theta, W_x, lower, upper, rows).theta_dot
+    except SolverError:
+        relaxed = Inequalities(rows.G, np.maximum(rows.h, 0.0))
+        return solver.solve(J, c, d, W_theta, W_x, lower, upper, relaxed).theta_dot

@@ -7,8 +7,9 @@ bounds already (:func:`.lagrange.unconstrained_step`), and calls DAQP, an exact
 active-set solver, only when a bound is violated. This is not an approximation: both branches
 return the QP's unique solution.
 
-DAQP is called through ``daqp.solve`` with the joint bounds as its simple bounds (no
-constraint rows); the ``qpsolvers`` wrapper would add about as much time as the solve itself.
+DAQP is called through ``daqp.solve`` with the joint bounds as its simple bounds and the
+inequality rows of :meth:`.backends.StepSolver.solve` (when a step breaks one) as its
+constraint rows; the ``qpsolvers`` wrapper would add about as much time as the solve itself.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ import numpy as np
 from ..exceptions import SolverError
 from .backends import StepSolver
 from .lagrange import CheckedStep
+from .limits import Inequalities
 
 
 def is_available(name: str) -> bool:
@@ -63,3 +65,31 @@ class DaqpSolver(StepSolver):
         if exitflag < 1:
             raise SolverError(self.name, f"DAQP exit flag {exitflag}")
         return np.asarray(x, dtype=float)
+
+    def _solve_rows(self, step: CheckedStep, rows: Inequalities) -> np.ndarray:
+        return qp_with_rows(self.name, step, self.row_form(step)[:2], rows)
+
+
+def qp_with_rows(name: str, step: CheckedStep, form: tuple[np.ndarray, np.ndarray],
+                 rows: Inequalities) -> np.ndarray:
+    r"""DAQP on min 1/2 x^T P x + g^T x (``form``) s.t. the rows and the bounds of ``step``.
+
+    The bounds are DAQP's simple bounds (the first n entries of its bound vectors), the rows
+    its constraints :math:`-\infty \le G \dot\theta \le h`.
+
+    Raises
+    ------
+    SolverError
+        Naming ``name``: DAQP found no solution (the rows and bounds leave no step).
+    """
+    import daqp
+
+    P, g = form
+    n, k = len(g), len(rows.h)
+    free = np.full(n, np.inf)
+    upper = np.concatenate([free if step.upper is None else step.upper, rows.h])
+    lower = np.concatenate([-free if step.lower is None else step.lower, np.full(k, -np.inf)])
+    x, _, exitflag, _ = daqp.solve(P, g, rows.G, upper, lower, np.zeros(n + k, dtype=np.int32))
+    if exitflag < 1:
+        raise SolverError(name, f"DAQP exit flag {exitflag} with {k} inequality rows")
+    return np.asarray(x, dtype=float)

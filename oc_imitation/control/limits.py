@@ -47,6 +47,10 @@ class Inequalities(NamedTuple):
     G: np.ndarray
     h: np.ndarray
 
+    def violated_by(self, theta_dot: np.ndarray, tolerance: float = 1e-12) -> bool:
+        """Whether the step theta_dot (n,) breaks one of the rows (of one posture, (k, n))."""
+        return bool(len(self.h)) and float((self.G @ theta_dot - self.h).max()) > tolerance
+
 
 class Limit(abc.ABC):
     """A body constraint of the control step: inequality rows on theta_dot at a posture.

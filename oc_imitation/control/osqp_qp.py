@@ -21,6 +21,7 @@ import scipy.sparse as sp
 from ..exceptions import SolverError
 from .backends import StepSolver
 from .lagrange import DEFAULT_DAMPING, CheckedStep
+from .limits import Inequalities
 
 #: OSQP settings used unless overridden through ``make_solver("osqp", n, m, **settings)``.
 DEFAULT_SETTINGS: dict[str, Any] = {"eps_abs": 1e-10, "eps_rel": 1e-10, "polishing": False,
@@ -44,13 +45,33 @@ class OsqpSolver(StepSolver):
         self._solver = self._setup(np.ones(len(cols)), np.zeros(n), -self._free, self._free)
 
     def _setup(self, Px: np.ndarray, q: np.ndarray, lower: np.ndarray,
-               upper: np.ndarray) -> osqp.OSQP:
-        """A new OSQP solver of one step QP (P's upper triangle ``Px`` in CSC order)."""
+               upper: np.ndarray, rows: np.ndarray | None = None) -> osqp.OSQP:
+        """Set up a new OSQP solver of one step QP (P's upper triangle ``Px`` in CSC order).
+
+        Its constraints are the identity (the bounds ``lower``, ``upper``), then the rows G
+        (k, n) when given (``lower``, ``upper`` then have n + k entries).
+        """
         P = self._pattern.copy()
         P.data = np.asarray(Px, dtype=float)
+        A = sp.identity(self.n, format="csc")
+        if rows is not None:
+            A = sp.vstack([A, sp.csc_matrix(rows)], format="csc")
         solver = osqp.OSQP()
-        solver.setup(P, q, sp.identity(self.n, format="csc"), lower, upper, **self._settings)
+        solver.setup(P, q, A, lower, upper, **self._settings)
         return solver
+
+    def _solve_rows(self, step: CheckedStep, rows: Inequalities) -> np.ndarray:
+        """Solve with a fresh OSQP solver, the rows below the bounds (their number varies)."""
+        P, g, _ = self.row_form(step)
+        k = len(rows.h)
+        lower = np.concatenate([-self._free if step.lower is None else step.lower,
+                                np.full(k, -np.inf)])
+        upper = np.concatenate([self._free if step.upper is None else step.upper, rows.h])
+        result = self._setup(P[self._triu], g, lower, upper, rows.G).solve(raise_error=False)
+        if result.info.status_val != 1 or result.x is None:
+            raise SolverError(self.name, f"OSQP status {result.info.status!r} with {k} "
+                              "inequality rows")
+        return np.array(result.x, dtype=float)
 
     def _solve(self, step: CheckedStep) -> np.ndarray:
         P, g = step.quadratic_form(self.damping)

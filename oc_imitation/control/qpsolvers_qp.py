@@ -18,6 +18,7 @@ import qpsolvers
 from ..exceptions import SolverError
 from .backends import StepSolver
 from .lagrange import DEFAULT_DAMPING, CheckedStep
+from .limits import Inequalities
 
 #: Per-solver settings used unless overridden through ``make_solver(name, n, m, **settings)``.
 DEFAULT_SETTINGS: dict[str, dict[str, Any]] = {
@@ -40,11 +41,21 @@ class QpsolversSolver(StepSolver):
         self._settings = {**DEFAULT_SETTINGS.get(name, {}), **settings}
 
     def _solve(self, step: CheckedStep) -> np.ndarray:
-        P, g = step.quadratic_form(self.damping)
+        return self._qp(step, step.quadratic_form(self.damping), None)
+
+    def _solve_rows(self, step: CheckedStep, rows: Inequalities) -> np.ndarray:
+        return self._qp(step, self.row_form(step)[:2], rows)
+
+    def _qp(self, step: CheckedStep, form: tuple[np.ndarray, np.ndarray],
+            rows: Inequalities | None) -> np.ndarray:
+        """Solve min 1/2 x^T P x + g^T x (``form``) within the bounds and the rows if any."""
+        P, g = form
         # Unbounded: no lb/ub at all (infinite bounds are read as numbers by some solvers).
         bounded = (step.lower is not None and step.upper is not None
                    and (np.isfinite(step.lower).any() or np.isfinite(step.upper).any()))
-        problem = qpsolvers.Problem(P, g, lb=step.lower if bounded else None,
+        problem = qpsolvers.Problem(P, g, None if rows is None else rows.G,
+                                    None if rows is None else rows.h,
+                                    lb=step.lower if bounded else None,
                                     ub=step.upper if bounded else None)
         try:
             solution = qpsolvers.solve_problem(problem, solver=self.name, **self._settings)

@@ -32,7 +32,7 @@ from ..kinematics import Robot
 from ..metric.cost import controller_weights, normalised_cost
 from .backends import StepSolver, make_solver
 from .batch_step import LockstepSolves, RowSolves, StepData, StepSolves
-from .collision import step_within_rows, violated
+from .collision import step_within_rows
 from .limits import JointLimits, Limit, limit_excursion
 from .steps import StepModel, StepProblem, accept_steps
 
@@ -182,8 +182,9 @@ def reproduce(robot: Robot, desired: Desired, weights: TaskWeights,
         QP backends solve the bounded problem; ``closed-form``, which cannot, solves Eq. 13
         and clips the step into the bounds (a projection, not the constrained optimum).
         A sequence of limits (e.g. a :class:`.collision.CollisionLimit`) adds their rows to
-        the joint limits: a step that breaks one of them is replaced by the QP with the rows
-        (:func:`.collision.step_within_rows`); any other step is kept as it is.
+        the joint limits: a step that breaks one of them is replaced by the QP with the rows,
+        solved by the backend (:func:`.collision.step_within_rows`); any other step is kept
+        as it is.
     dt : float
         Control period [s] (the paper's 15 Hz by default), for the velocity limits.
     feasibility : Feasibility
@@ -307,7 +308,7 @@ def run(robot: Robot, controller: Controller, weights: TaskWeights, feasibility:
                 StepProblem(theta[t - 1], x[t - 1], J, theta_dT[t], x_dT[t], Wt_theta, Wt_x,
                             bounds),
                 theta_dot, damping, None if t < 2 else theta[t - 1] - theta[t - 2])
-        if controller.rows and _within_rows(controller.rows, data, theta[t - 1], theta[t],
+        if controller.rows and _within_rows(controller, data, theta[t - 1], theta[t],
                                             advance):
             x[t], J = kinematics(theta[t])
     return summarise_batch(robot, np.swapaxes(theta, 0, 1), np.swapaxes(x, 0, 1),
@@ -315,25 +316,27 @@ def run(robot: Robot, controller: Controller, weights: TaskWeights, feasibility:
                            np.asarray(controller.start_outside))
 
 
-def _within_rows(limits: Sequence[Limit], data: StepData, theta: np.ndarray,
+def _within_rows(controller: Controller, data: StepData, theta: np.ndarray,
                  after: np.ndarray, advance: Callable) -> bool:
     """Replace, in place, each row's step that breaks a limit's rows by the QP with the rows.
+
+    The limits are ``controller.rows``, the QP is solved by ``controller.solver``.
 
     ``theta`` (B, n) the postures theta(t-1), ``after`` (B, n) theta(t) as taken; returns
     whether any step was replaced.
     """
     changed = False
     for b in range(len(theta)):
-        rows = [limit.inequalities(theta[b]) for limit in limits]
+        rows = [limit.inequalities(theta[b]) for limit in controller.rows]
         G = np.concatenate([r.G for r in rows])
         h = np.concatenate([r.h for r in rows])
         both = type(rows[0])(G, h)
-        if not violated(both, after[b] - theta[b]):
+        if not both.violated_by(after[b] - theta[b]):
             continue
         bounds = None if data.bounds is None else type(data.bounds)(data.bounds.lower[b],
                                                                      data.bounds.upper[b])
-        step = step_within_rows(data.J[b], data.c[b], data.d[b], data.W_theta, data.W_x,
-                                bounds, both)
+        step = step_within_rows(controller.solver, data.J[b], data.c[b], data.d[b],
+                                data.W_theta, data.W_x, bounds, both)
         after[b] = advance(theta[b], step)
         changed = True
     return changed

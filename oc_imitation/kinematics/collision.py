@@ -220,6 +220,143 @@ class MinDistances(NamedTuple):
     environment: float
 
 
+class NearPairs(NamedTuple):
+    """The pairs closer than a distance at one posture (:meth:`CollisionModel.near`).
+
+    Attributes
+    ----------
+    pairs : array of int, shape (k,)
+        The pairs' rows in :attr:`CollisionModel.pair_ids`.
+    distance : array, shape (k,)
+        Their signed distances [m], as in :class:`PairDistance`.
+    jacobian : array, shape (k, n)
+        d distance / d theta [m/rad].
+    """
+
+    pairs: np.ndarray
+    distance: np.ndarray
+    jacobian: np.ndarray
+
+
+@dataclass(frozen=True)
+class BroadPhase:
+    """Bounding volumes of a :class:`CollisionModel`'s objects: lower bounds on its pairs' distances.
+
+    Each robot object is bounded by a sphere around the centre of its local AABB
+    (``aabb_center``; :func:`bounding_radius`), fixed to the deepest controlled joint that
+    carries it; an obstacle box by itself; any other obstacle by its sphere. A pair's bound is the distance between its
+    two spheres (the sphere of the first and the box of the second), never more than coal's
+    distance of the two objects when they are apart, since each sphere contains its object
+    (and at most 0 when they penetrate).
+
+    Build it with :meth:`of`; what does not change between postures is computed there once.
+
+    Attributes
+    ----------
+    carried : array, shape (n_objects, n)
+        1 where the controlled joint (column) moves the object, else 0.
+    joints : array of int, shape (j,)
+        The controlled joints that carry a sphere (Pinocchio ids).
+    moving : array of int, shape (k,)
+        The objects the controlled joints move.
+    joint_of : array of int, shape (k,)
+        Each moving object's joint, an index into ``joints``.
+    local : array, shape (k, 4)
+        Each moving object's sphere centre in its joint's frame [m], homogeneous.
+    centres : array, shape (n_objects, 3)
+        The spheres' centres in the world [m] (the moving ones' are replaced at each posture).
+    first, second : array of int, shape (n_pairs,)
+        The pairs' objects.
+    reach : array, shape (n_pairs,)
+        The first's radius plus the second's (the second's 0 when it is a box) [m].
+    box_pairs : array of int, shape (b,)
+        The pairs whose second object is a box.
+    box_frame : array, shape (b, 3, 3)
+        That box's orientation in the world (columns: its axes).
+    half : array, shape (b, 3)
+        Its half sides [m].
+    """
+
+    carried: np.ndarray
+    joints: np.ndarray
+    moving: np.ndarray
+    joint_of: np.ndarray
+    local: np.ndarray
+    centres: np.ndarray
+    first: np.ndarray
+    second: np.ndarray
+    reach: np.ndarray
+    box_pairs: np.ndarray
+    box_frame: np.ndarray
+    half: np.ndarray
+
+    @classmethod
+    def of(cls, collision: CollisionModel) -> BroadPhase:
+        """Bound the objects and pairs of ``collision`` (placed at its ``posture``)."""
+        model, geom = collision.model, collision.geometry
+        data, gdata = model.createData(), geom.createData()
+        pin.updateGeometryPlacements(model, data, geom, gdata, collision.posture)
+        controlled = list(collision.joint_ids)
+        objects = geom.geometryObjects
+        carried = np.array([[float(j in model.supports[o.parentJoint]) for j in controlled]
+                            for o in objects]).reshape(len(objects), len(controlled))
+        radius, centres = np.empty(len(objects)), np.empty((len(objects), 3))
+        moving, anchor, local = [], [], []
+        for g, ob in enumerate(objects):
+            ob.geometry.computeLocalAABB()
+            radius[g] = bounding_radius(ob.geometry)
+            centres[g] = gdata.oMg[g].act(np.asarray(ob.geometry.aabb_center))
+            if carried[g].any():
+                deepest = max((j for j, on in zip(controlled, carried[g], strict=True) if on),
+                              key=lambda j: len(model.supports[j]))
+                moving.append(g)
+                anchor.append(deepest)
+                local.append([*data.oMi[deepest].actInv(centres[g]), 1.0])
+        joints = np.array(sorted(set(anchor)), dtype=int)
+        a, b = collision.pair_ids[:, 0], collision.pair_ids[:, 1]
+        box = np.array([isinstance(ob.geometry, coal.Box) and g >= collision.n_robot
+                        for g, ob in enumerate(objects)], dtype=bool)
+        box_pairs = np.flatnonzero(box[b])
+        frames = np.array([gdata.oMg[int(g)].rotation for g in b[box_pairs]]).reshape(-1, 3, 3)
+        half = np.array([objects[int(g)].geometry.halfSide for g in b[box_pairs]]).reshape(-1, 3)
+        for g in np.flatnonzero(box):
+            centres[g] = gdata.oMg[int(g)].translation
+        return cls(carried, joints, np.array(moving, dtype=int),
+                   np.searchsorted(joints, np.array(anchor, dtype=int)),
+                   np.array(local).reshape(-1, 4), centres, a, b,
+                   radius[a] + np.where(box[b], 0.0, radius[b]), box_pairs, frames, half)
+
+    def lower_bounds(self, collision: CollisionModel) -> np.ndarray:
+        """Lower bounds (n_pairs,) [m] on the pairs' distances at the posture of ``collision.data``."""
+        oMi = collision.data.oMi
+        placements = np.array([oMi[j].homogeneous for j in self.joints.tolist()])
+        centres = self.centres.copy()
+        centres[self.moving] = np.einsum("kij,kj->ki", placements[self.joint_of, :3],
+                                         self.local)
+        a, b = centres[self.first], centres[self.second]
+        a -= b
+        gap = np.sqrt(np.einsum("ki,ki->k", a, a))
+        if len(self.box_pairs):
+            inside = np.einsum("kji,kj->ki", self.box_frame, a[self.box_pairs])
+            outside = np.maximum(np.abs(inside) - self.half, 0.0)
+            gap[self.box_pairs] = np.sqrt(np.einsum("ki,ki->k", outside, outside))
+        return gap - self.reach
+
+
+def bounding_radius(shape: coal.CollisionGeometry) -> float:
+    """Return the radius [m] of a sphere about ``shape.aabb_center`` that contains the shape.
+
+    A convex polyhedron's farthest vertex (plus its swept-sphere radius), else coal's
+    ``aabb_radius`` (the sphere through the corners of its local AABB; call
+    ``computeLocalAABB`` first).
+    """
+    if isinstance(shape, coal.ConvexBase) and shape.num_points:
+        points = np.asarray(shape.points()) - np.asarray(shape.aabb_center)
+        return min(float(np.sqrt((points * points).sum(axis=1).max()))
+                   + shape.getSweptSphereRadius(), float(shape.aabb_radius))
+    return float(shape.aabb_radius)
+
+
 class CollisionModel:
     """A reduced :class:`~.robot.Robot`'s collision geometry, its obstacles and its pairs.
 
@@ -249,6 +386,7 @@ class CollisionModel:
         # the controlled joints' entries in q (rows) and in the Jacobians' columns (1 dof each)
         self.rows = np.array([model.joints[j].idx_q for j in joints], dtype=int)
         self.columns = np.array([model.joints[j].idx_v for j in joints], dtype=int)
+        self.joint_ids = tuple(int(j) for j in joints)
         self.n_robot = n_robot
         self._set_pairs()
 
@@ -267,6 +405,7 @@ class CollisionModel:
         for request in self.geometry_data.distanceRequests:
             request.gjk_tolerance = GJK_TOLERANCE
             request.epa_tolerance = GJK_TOLERANCE
+        self._bounds = BroadPhase.of(self)
 
     def keep_pairs(self, keep: np.ndarray) -> None:
         """Check only the pairs where ``keep`` (n_pairs,) is True."""
@@ -290,28 +429,70 @@ class CollisionModel:
         The Jacobian rows are computed for the pairs closer than ``within`` [m] only (zero
         rows for the others; ``within=0``: none).
         """
-        model, data, geom, gdata = self.model, self.data, self.geometry, self.geometry_data
-        q = self.full_posture(np.asarray(theta, dtype=float))
-        pin.forwardKinematics(model, data, q)
-        pin.updateGeometryPlacements(model, data, geom, gdata)
-        results = [pin.computeDistance(geom, gdata, i) for i in range(self.n_pairs)]
-        dist = np.maximum([r.min_distance for r in results], -DEEPEST)
+        self._place(theta)
+        everyone = np.arange(self.n_pairs)
+        dist, normal, p1 = self._narrow(everyone)
         J = np.zeros((self.n_pairs, len(self.columns)))
-        close = np.flatnonzero(dist < within)
-        if len(close):
-            pin.computeJointJacobians(model, data, q)
-        for i in close:
-            result = results[i]
-            normal = np.asarray(result.normal)
-            for g, point, sign in ((self.pair_ids[i, 0], result.getNearestPoint1(), -1.0),
-                                   (self.pair_ids[i, 1], result.getNearestPoint2(), 1.0)):
-                joint = geom.geometryObjects[int(g)].parentJoint
-                if joint == 0:
-                    continue
-                Jj = pin.getJointJacobian(model, data, joint, pin.LOCAL_WORLD_ALIGNED)
-                r = np.asarray(point) - data.oMi[joint].translation
-                J[i] += sign * (normal @ (Jj[:3] - pin.skew(r) @ Jj[3:])[:, self.columns])
+        close = dist < within
+        J[close] = self._jacobian(everyone[close], normal[close], p1[close])
         return PairDistance(dist, J, self.environment)
+
+    def near(self, theta: np.ndarray, within: float) -> NearPairs:
+        """Return the pairs closer than ``within`` [m] at theta (n,) [rad], with their Jacobians.
+
+        The same pairs, distances and Jacobian rows as :meth:`distances` gives for them, but
+        coal measures only the pairs whose bounding volumes (:class:`BroadPhase`) are closer
+        than ``within``: a pair whose lower bound is farther cannot be closer.
+        """
+        self._place(theta)
+        candidates = np.flatnonzero(self._bounds.lower_bounds(self) <= within)
+        dist, normal, p1 = self._narrow(candidates)
+        close = dist < within
+        pairs = candidates[close]
+        return NearPairs(pairs, dist[close], self._jacobian(pairs, normal[close], p1[close]))
+
+    def _place(self, theta: np.ndarray) -> None:
+        """Forward kinematics, joint Jacobians and geometry placements at theta (n,) [rad]."""
+        q = self.full_posture(np.asarray(theta, dtype=float))
+        pin.computeJointJacobians(self.model, self.data, q)
+        pin.updateGeometryPlacements(self.model, self.data, self.geometry, self.geometry_data)
+
+    def _narrow(self, pairs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        r"""Return coal's distance, normal and first witness point of the pairs (k,).
+
+        The pairs are placed by :meth:`_place`.
+
+        Returns arrays of shapes (k,), (k, 3), (k, 3) [m]. The second witness point is
+        :math:`p_2 = p_1 + d\,n` (coal's convention), which :meth:`_jacobian` uses.
+        """
+        geom, gdata = self.geometry, self.geometry_data
+        dist: list[float] = []
+        vectors: list[np.ndarray] = []
+        for i in pairs.tolist():
+            result = pin.computeDistance(geom, gdata, i)
+            dist.append(result.min_distance)
+            vectors += (result.normal, result.getNearestPoint1())
+        points = np.array(vectors).reshape(len(pairs), 2, 3)
+        return np.maximum(np.array(dist, dtype=float), -DEEPEST), points[:, 0], points[:, 1]
+
+    def _jacobian(self, pairs: np.ndarray, normal: np.ndarray, p1: np.ndarray) -> np.ndarray:
+        r"""Return d distance / d theta (k, n) of the pairs (k,) placed by :meth:`_place`.
+
+        With the joints' world Jacobian :math:`(J_v; J_\omega)` (the velocity of the point at
+        the world's origin, Pinocchio's ``data.J``), a point p of a body moves with
+        :math:`J_p = J_v - [p]_\times J_\omega` over the columns of the joints that carry it
+        (the module docstring's :math:`J_p` in other coordinates), so
+        :math:`n^T J_p = n^T J_v + (p \times n)^T J_\omega`. As :math:`p_2 - p_1 = d\,n`,
+        :math:`p_2 \times n = p_1 \times n`: the row is that of :math:`p_1` over the columns
+        that move the second object less those that move the first.
+        """
+        J = self.data.J[:, self.columns]
+        carried = self._bounds.carried
+        moves = carried[self.pair_ids[pairs, 1]] - carried[self.pair_ids[pairs, 0]]
+        # p x n written out (np.cross is slow on small arrays)
+        i, j = [1, 2, 0], [2, 0, 1]
+        moment = p1[:, i] * normal[:, j] - p1[:, j] * normal[:, i]
+        return moves * (normal @ J[:3] + moment @ J[3:])
 
     def min_distances(self, thetas: np.ndarray) -> MinDistances:
         """Return the smallest self and environment distances [m] over postures (N, n) [rad].
