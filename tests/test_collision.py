@@ -18,7 +18,8 @@ import pinocchio as pin
 import pytest
 
 from oc_imitation.cli import main
-from oc_imitation.control.collision import CollisionLimit
+from oc_imitation.control.backends import available_backends
+from oc_imitation.control.collision import CollisionLimit, CollisionSettings
 from oc_imitation.control.reproduce import Desired, TaskWeights, reproduce
 from oc_imitation.exceptions import RobotError
 from oc_imitation.kinematics.collision import Obstacle, collision_model, robot_geometry, table
@@ -38,6 +39,7 @@ def _panda() -> tuple[Path, Robot]:
 
 
 def test_distance_jacobian_matches_finite_differences() -> None:
+    """Each pair's distance Jacobian is its central finite difference, away from contact."""
     urdf, arm = _panda()
     collision = collision_model(urdf, arm, {}, [table(0.05), Obstacle("s", "sphere",
                                                                       (0.4, 0.3, 0.5), (0.1,))])
@@ -61,6 +63,52 @@ def test_distance_jacobian_matches_finite_differences() -> None:
     assert checked > 50
 
 
+def test_the_broad_phase_keeps_every_pair_within_the_influence_distance() -> None:
+    """The broad phase keeps every pair within d_i, in 20 of 20 random postures.
+
+    The pairs coal measures after it are all those every pair measured finds within d_i,
+    with the same distances and Jacobians.
+    """
+    urdf, arm = _panda()
+    collision = collision_model(urdf, arm, {}, [table(0.05), Obstacle("s", "sphere",
+                                                                      (0.4, 0.3, 0.5), (0.1,))])
+    influence = CollisionSettings().influence
+    rng = np.random.default_rng(1)
+    skipped = 0
+    for _ in range(20):
+        theta = rng.uniform(arm.lower, arm.upper)
+        every = collision.distances(theta, within=influence)
+        near = collision.near(theta, influence)
+        close = np.flatnonzero(every.distance < influence)
+        assert np.array_equal(near.pairs, close)
+        # coal's GJK warm start differs between the two calls: equal to its tolerance, and
+        # the witness point may slide along a face parallel to the other geometry
+        assert np.abs(near.distance - every.distance[close]).max(initial=0) < 1e-8
+        error = np.abs(near.jacobian - every.jacobian[close])
+        assert error.max(initial=0) < 1e-4 and np.median(error) < 1e-8
+        bound = collision.lower_bounds(theta)
+        assert np.all(bound <= np.maximum(every.distance, 0.0) + 1e-12)
+        skipped += int((bound > influence).sum())
+    assert skipped > 20 * collision.n_pairs // 4  # the broad phase does skip pairs
+
+
+@pytest.mark.parametrize("backend", available_backends())
+def test_every_backend_keeps_the_hand_above_a_table_its_target_goes_through(backend) -> None:
+    """The collision rows reach each backend: the hand stops above the table with each."""
+    urdf, arm = _panda()
+    theta = arm.middle()
+    x = arm.forward(theta)
+    collision = collision_model(urdf, arm, {}, [table(x[2] - 0.1)], reference=theta,
+                                touching=0.01)
+    N = 15
+    desired = Desired(np.tile(theta, (N, 1)), np.linspace(x, x + [0.05, 0.0, -0.25], N))
+    weights = TaskWeights(np.zeros(arm.n), np.ones(3), arm.upper - arm.lower, np.full(3, 0.2))
+    free = reproduce(arm, desired, weights, backend=backend)
+    kept = reproduce(arm, desired, weights, backend=backend, limits=[CollisionLimit(collision)])
+    assert collision.min_distances(free.theta).environment < 0.0
+    assert collision.min_distances(kept.theta).environment >= 0.0
+
+
 def test_steps_are_unchanged_far_from_everything() -> None:
     """No collision row is active: the steps are the controller's own, to the last bit."""
     urdf, arm = _panda()
@@ -77,6 +125,7 @@ def test_steps_are_unchanged_far_from_everything() -> None:
 
 
 def test_a_mesh_outside_the_package_is_refused(tmp_path) -> None:
+    """A URDF's mesh that leaves its package is a one-line RobotError naming it."""
     pkg = tmp_path / "robot_pkg" / "urdf"
     pkg.mkdir(parents=True)
     (tmp_path / "secret.stl").write_text("solid x\nendsolid x\n")
@@ -129,9 +178,12 @@ def _lowest_to_table(folder: Path, urdf: Path, z: float) -> float:
 
 
 def test_the_panda_stirs_above_a_declared_table(tmp_path, task_run) -> None:
-    """Fondue on the Panda with the pan low: without a table its fingers pass below the height
-    of a table declared 15 mm above their lowest point; with ``--table`` every sample keeps
-    clear of it, and reproduction.json says so."""
+    """Fondue on the Panda with the pan low keeps clear of a declared table.
+
+    Without a table its fingers pass below the height of a table declared 15 mm above their
+    lowest point; with ``--table`` every sample keeps clear of it, and reproduction.json says
+    so.
+    """
     model = tmp_path / "model.npz"
     shutil.copy(task_run("fondue")[0] / "model.npz", model)
     urdf = erd(PANDA)
@@ -154,6 +206,7 @@ def test_the_panda_stirs_above_a_declared_table(tmp_path, task_run) -> None:
                                   ["--obstacle", "sphere:0,0,1,-1"], ["--table", "nan"],
                                   ["--srdf", "missing.srdf"]])
 def test_bad_collision_flags_are_one_line_errors(tmp_path, flag, capsys) -> None:
+    """A bad collision flag is one line naming it, exit code 2."""
     assert main(["reproduce", "no-model.npz", "--robot", "hoap2", *flag,
                  "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
@@ -163,8 +216,10 @@ def test_bad_collision_flags_are_one_line_errors(tmp_path, flag, capsys) -> None
 
 def _between_arms(urdf: Path, positions: np.ndarray, joints: list[str],
                   locked: dict[str, float]) -> float:
-    """Smallest coal distance [m] between a left-arm and a right-arm link of Baxter, over
-    postures (N, n) of ``joints``; the robot loaded afresh from its URDF."""
+    """Return the smallest coal distance [m] between Baxter's left-arm and right-arm links.
+
+    Over postures (N, n) of ``joints``; the robot loaded afresh from its URDF.
+    """
     model = read_urdf(urdf)
     root = next(p for p in urdf.parents if p.name == "example-robot-data").parent
     geometry = pin.buildGeomFromUrdf(model, str(urdf), pin.GeometryType.COLLISION,
@@ -193,8 +248,11 @@ def _between_arms(urdf: Path, positions: np.ndarray, joints: list[str],
 
 
 def test_baxter_hands_that_meet_keep_the_arms_apart() -> None:
-    """Both grippers sent to the same point in front of Baxter, 4 cm apart: the arms meet
-    without avoidance and keep clear of each other with it, at every dispatched sample."""
+    """Baxter's arms that meet without avoidance keep clear of each other with it.
+
+    Both grippers are sent to the same point in front of Baxter, 4 cm apart; checked at every
+    dispatched sample.
+    """
     from oc_imitation.smoothing.ruckig_smooth import smooth
     from tests.support.robots import BAXTER
 
@@ -222,6 +280,7 @@ def test_baxter_hands_that_meet_keep_the_arms_apart() -> None:
 
 
 def test_an_srdf_removes_the_pairs_it_disables() -> None:
+    """The pairs an SRDF disables are exactly those missing from the checked pairs."""
     from oc_imitation.kinematics.collision import srdf_pairs
 
     urdf, arm = _panda()
@@ -240,8 +299,10 @@ def test_an_srdf_removes_the_pairs_it_disables() -> None:
 
 
 def test_a_collision_on_a_dispatched_sample_is_a_reason_of_not_feasible() -> None:
-    """Clause 4 of ``feasible``: a negative smallest distance is a reason with its depth; a
-    distance >= 0, or no check at all, is none."""
+    """Clause 4 of ``feasible``: a negative smallest distance is a reason with its depth.
+
+    A distance >= 0, or no check at all, is none.
+    """
     from oc_imitation.imitate.feasibility import collision_reasons
     from oc_imitation.kinematics.collision import MinDistances
 

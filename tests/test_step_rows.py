@@ -22,7 +22,7 @@ N, M = 7, 3
 
 
 def _problem(seed: int) -> dict[str, np.ndarray]:
-    """A bounded step and five rows that cut the step without them by 1-10 cm."""
+    """Return a bounded step and five rows that cut the step without them by 1-10 cm."""
     rng = np.random.default_rng(seed)
     p = {"J": rng.normal(size=(M, N)), "c": 0.1 * rng.normal(size=N), "d": rng.normal(size=M),
          "W_theta": rng.uniform(0.1, 1.0, N), "W_x": np.full(M, 25.0),
@@ -53,6 +53,7 @@ def _kkt_residual(p: dict[str, np.ndarray], x: np.ndarray, tol: float) -> float:
 @pytest.mark.parametrize("backend", available_backends())
 @pytest.mark.parametrize("seed", range(3))
 def test_every_backend_solves_the_step_with_active_rows(backend: str, seed: int) -> None:
+    """Each backend's step meets the rows, the bounds and the KKT conditions, as DAQP's."""
     p = _problem(seed)
     solver = make_solver(backend, N, M)
     result = solver.solve(*_data(p), p["lower"], p["upper"], Inequalities(p["G"], p["h"]))
@@ -72,6 +73,7 @@ def test_every_backend_solves_the_step_with_active_rows(backend: str, seed: int)
 
 @pytest.mark.parametrize("backend", available_backends())
 def test_rows_that_no_step_breaks_leave_the_step_bit_identical(backend: str) -> None:
+    """Rows the step without them satisfies change nothing, to the last bit."""
     p = _problem(0)
     solver = make_solver(backend, N, M)
     bounds = (p["lower"], p["upper"]) if solver.supports_bounds else ()
@@ -83,6 +85,7 @@ def test_rows_that_no_step_breaks_leave_the_step_bit_identical(backend: str) -> 
 
 
 def test_closed_form_takes_bounds_with_rows_and_hands_the_step_to_daqp() -> None:
+    """closed-form with active rows gives DAQP's step with the rows and the bounds."""
     p = _problem(1)
     rows = Inequalities(p["G"], p["h"])
     closed = make_solver("closed-form", N, M).solve(*_data(p), p["lower"], p["upper"], rows)
@@ -92,6 +95,7 @@ def test_closed_form_takes_bounds_with_rows_and_hands_the_step_to_daqp() -> None
 
 @pytest.mark.parametrize("bad", ["nan", "shape"])
 def test_unusable_rows_are_refused_by_name(bad: str) -> None:
+    """NaN in G, or G of the wrong width, is a StepDataError naming the rows."""
     p = _problem(0)
     G, h = p["G"].copy(), p["h"]
     if bad == "nan":

@@ -451,6 +451,15 @@ class CollisionModel:
         pairs = candidates[close]
         return NearPairs(pairs, dist[close], self._jacobian(pairs, normal[close], p1[close]))
 
+    def lower_bounds(self, theta: np.ndarray) -> np.ndarray:
+        """Return the broad phase's lower bounds (n_pairs,) [m] on the distances at theta (n,).
+
+        Each is at most the pair's distance when the pair is apart, and at most 0 when it
+        penetrates (:class:`BroadPhase`).
+        """
+        self._place(theta)
+        return self._bounds.lower_bounds(self)
+
     def _place(self, theta: np.ndarray) -> None:
         """Forward kinematics, joint Jacobians and geometry placements at theta (n,) [rad]."""
         q = self.full_posture(np.asarray(theta, dtype=float))
