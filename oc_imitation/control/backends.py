@@ -83,7 +83,8 @@ class StepResult(NamedTuple):
         The step [rad per step], finite and within the bounds when bounds were given.
     bounds_active : bool
         Whether a bound is active at the solution, i.e. the step differs from Eq. 13's;
-        ``theta_dot == lower`` and ``theta_dot == upper`` then give the active set.
+        ``theta_dot == lower`` and ``theta_dot == upper`` then give the active set (with
+        active rows: whether the step ends on a bound).
     rows_active : bool
         Whether the step was solved with the inequality rows (the step without them broke
         one).
@@ -200,9 +201,11 @@ class StepSolver(abc.ABC):
             theta_dot = self._solve_rows(step, checked)
             if theta_dot is None or not math.isfinite(theta_dot @ theta_dot):
                 raise SolverError(self.name, "no finite solution with the inequality rows")
-            if bounded:
-                np.clip(theta_dot, step.lower, step.upper, out=theta_dot)
-            return StepResult(theta_dot, not step.inside, True)
+            if not bounded:
+                return StepResult(theta_dot, False, True)
+            np.clip(theta_dot, step.lower, step.upper, out=theta_dot)
+            return StepResult(theta_dot, bool(np.any(theta_dot == step.lower)
+                                              or np.any(theta_dot == step.upper)), True)
         if theta_dot is step.theta_dot and step.inside:  # finite, checked within the bounds
             return StepResult(theta_dot, False)
         # One dot product tests every entry for NaN/inf (cheaper than isfinite().all()).
