@@ -73,8 +73,11 @@ def _median_us(fn, n: int, warmup: int = 200) -> float:
 
 
 def _step_problem(robot: Robot, rng: np.random.Generator):
-    """A fondue-like step: a posture in the middle half of the joint ranges, a target 2 cm
-    away, weights of a task (no bound active: the common case of a reproduction)."""
+    """Return a fondue-like step: a posture, its target 2 cm away, a task's weights.
+
+    The posture lies in the middle half of the joint ranges (no bound active: the common case
+    of a reproduction).
+    """
     q = robot.lower + (0.25 + 0.5 * rng.random(robot.n)) * (robot.upper - robot.lower)
     x = robot.forward(q)
     theta_d = q + 0.05 * rng.standard_normal(robot.n)
@@ -117,6 +120,7 @@ def bench_steps(robot: Robot, n: int = 3000, active: bool = False,
 
 
 def bench_kinematics(robot: Robot, n: int = 3000) -> float:
+    """Median us of the forward kinematics and Jacobian of one posture."""
     q = robot.neutral() + 0.1
     return _median_us(lambda: robot.forward_and_jacobian(q), n)
 
@@ -150,7 +154,7 @@ def bench_pink(robot: Robot, n: int = 1000) -> float | None:
 
 
 def _fondue(tmp: str):
-    """The fondue task learnt as ``oc-imitation run`` learns it, with a 41 x 41 grid."""
+    """Learn the fondue task as ``oc-imitation run`` learns it, with a 41 x 41 grid."""
     from oc_imitation.tasks.config import load_task
     from oc_imitation.tasks.imitation import learn_task
     return learn_task(load_task("fondue", overrides={"grid": {"n": [41, 41]}}), f"{tmp}/demos")
@@ -168,6 +172,7 @@ def bench_learn(learnt, repeats: int = 3) -> float:
 
 
 def bench_reproduce(imitation, repeats: int = 20) -> float:
+    """Median ms of one reproduction of the learnt task."""
     from oc_imitation.imitate import desired_at
     desired, weights = desired_at(imitation)
     robot, backend, dt = imitation.robot, imitation.backend, imitation.dt
@@ -176,6 +181,7 @@ def bench_reproduce(imitation, repeats: int = 20) -> float:
 
 
 def bench_cost_map(imitation, grid, repeats: int = 3) -> float:
+    """Median seconds of the task's cost map on ``grid``."""
     from oc_imitation.sweeps.cost_map import cost_map
     times = []
     for _ in range(repeats):
@@ -193,8 +199,11 @@ OTHER_ROBOTS = {
 
 
 def other_robot(urdf: str, frames: tuple[str, ...]) -> Robot | None:
-    """A robot of example-robot-data with the joints outside the hands' chains locked at
-    the middle of their ranges (as ``oc-imitation reproduce`` builds it), or None."""
+    """Return a robot of example-robot-data reduced to the hands' chains, or None.
+
+    The other joints are locked at the middle of their ranges (as ``oc-imitation reproduce``
+    builds it); None without example-robot-data.
+    """
     import importlib.metadata
     try:
         dist = importlib.metadata.distribution("example-robot-data")
@@ -288,6 +297,7 @@ def bench_collision(n: int = 200) -> dict | None:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run every figure and print the table (or ``--json``); return the exit code."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--repeats", type=int, default=3, help="repeats of the slow figures")

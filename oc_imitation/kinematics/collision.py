@@ -292,7 +292,10 @@ class BroadPhase:
 
     @classmethod
     def of(cls, collision: CollisionModel) -> BroadPhase:
-        """Bound the objects and pairs of ``collision`` (placed at its ``posture``)."""
+        """Bound the objects and pairs of ``collision`` (placed at its ``posture``).
+
+        Fills each shape's local AABB, coal's cache (``computeLocalAABB``), where it is not yet.
+        """
         model, geom = collision.model, collision.geometry
         data, gdata = model.createData(), geom.createData()
         pin.updateGeometryPlacements(model, data, geom, gdata, collision.posture)
@@ -303,7 +306,8 @@ class BroadPhase:
         radius, centres = np.empty(len(objects)), np.empty((len(objects), 3))
         moving, anchor, local = [], [], []
         for g, ob in enumerate(objects):
-            ob.geometry.computeLocalAABB()
+            if ob.geometry.aabb_radius < 0:  # not computed yet
+                ob.geometry.computeLocalAABB()
             radius[g] = bounding_radius(ob.geometry)
             centres[g] = gdata.oMg[g].act(np.asarray(ob.geometry.aabb_center))
             if carried[g].any():
