@@ -35,7 +35,7 @@ import os
 import xml.etree.ElementTree as ET
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from pathlib import Path, PurePosixPath
+from pathlib import Path
 from typing import NamedTuple
 
 import coal
@@ -43,6 +43,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..exceptions import InputError, RobotError
+from .meshpaths import mesh_path
 from .robot import Robot, _native_stderr, bound_continuous_joints
 
 #: Half the side [m] of the box that stands for a table (its top is the table).
@@ -117,47 +118,26 @@ def parse_obstacle(text: str, index: int = 0) -> Obstacle:
                     tuple(values[3:]))
 
 
-def package_root(urdf: Path, package: str) -> Path | None:
-    """Return the nearest folder named ``package`` that holds the URDF, or None."""
-    for folder in urdf.resolve().parents:
-        if folder.name == package:
-            return folder
-    return None
-
-
 def resolve_meshes(urdf: Path, root: ET.Element) -> None:
     """Point every ``<collision>`` mesh of a URDF tree at its file, in place, or refuse it.
 
-    A mesh is ``package://PKG/PATH`` (PKG a folder that holds the URDF) or a path relative to
-    the URDF's folder; either must name an existing file inside the robot's package folder
-    (PKG, or the folder above the URDF's own). Absolute paths, other URL schemes and ``..``
-    that leave the package are refused.
+    A mesh must be one :func:`~.meshpaths.mesh_path` allows: inside the robot's package, and
+    there. A collision model without a link's geometry would let that link through
+    obstacles, so a refused or missing mesh refuses the robot.
 
     Raises
     ------
     RobotError
-        Naming the URDF and the mesh.
+        Naming the URDF and the mesh's :class:`~.meshpaths.MeshPath` problem.
     """
     for collision in root.iter("collision"):
         for mesh in collision.iter("mesh"):
-            name = mesh.get("filename", "")
-            if name.startswith("package://"):
-                package, _, rest = name[len("package://"):].partition("/")
-                base = package_root(urdf, package)
-                if base is None:
-                    raise RobotError(urdf, f"mesh {name!r}: no folder {package!r} holds the URDF")
-            elif "://" in name or PurePosixPath(name).is_absolute() or Path(name).is_absolute():
-                raise RobotError(urdf, f"mesh {name!r}: only package:// or relative mesh paths "
-                                 "inside the robot's package are read")
-            else:
-                base, rest = urdf.resolve().parent.parent, os.fspath(
-                    Path(urdf.resolve().parent.name) / name)
-            path = (base / rest).resolve()
-            if base.resolve() not in path.parents:
-                raise RobotError(urdf, f"mesh {name!r} is outside the robot's package {base}")
-            if not path.is_file():
-                raise RobotError(urdf, f"mesh {name!r}: no such file {path}")
-            mesh.set("filename", os.fspath(path))
+            found = mesh_path(mesh.get("filename", ""), urdf.parent)
+            if found.path is None:
+                where = "; meshes are read only from inside the robot's package" \
+                    if found.refused else ""
+                raise RobotError(urdf, f"collision mesh {found.problem}{where}")
+            mesh.set("filename", os.fspath(found.path))
 
 
 def robot_geometry(urdf: str | os.PathLike, model: pin.Model) -> pin.GeometryModel:

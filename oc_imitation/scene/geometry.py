@@ -23,8 +23,9 @@ import pinocchio as pin
 
 from ..exceptions import InputWarning, RobotError
 from ..kinematics import Robot
+from ..kinematics.meshpaths import mesh_path
 from ..kinematics.robot import bound_continuous_joints, frame_id, urdf_tree
-from .meshes import MAX_MESH_BYTES, mesh_bytes, mesh_file, over_budget
+from .meshes import MAX_MESH_BYTES, mesh_bytes, over_budget
 
 #: Stick-figure colours and sizes [m] for joints without a visual of their own.
 STICK_RGBA = np.array([0.55, 0.58, 0.65, 1.0])
@@ -71,9 +72,9 @@ def resolved_urdf(path: str | Path) -> tuple[str, set[str]]:
     """The URDF's text with every readable mesh path made absolute, and the links that lost a
     visual.
 
-    A mesh outside the robot's package (:func:`.meshes.mesh_file`) is refused with one
-    :class:`InputWarning` naming its link; the meshes that do not resolve are named in one
-    warning. Their ``<visual>`` elements are removed (the links become a stick figure).
+    A mesh outside the robot's package (:func:`~oc_imitation.kinematics.meshpaths.mesh_path`)
+    is refused with one :class:`InputWarning` naming its link; the meshes that do not resolve
+    are named in one warning. Their ``<visual>`` elements are removed (the links become a stick figure).
 
     Returns
     -------
@@ -93,7 +94,7 @@ def resolved_urdf(path: str | Path) -> tuple[str, set[str]]:
             mesh = visual.find("geometry/mesh")
             if mesh is None:
                 continue
-            found = mesh_file(mesh.get("filename", ""), path.parent)
+            found = mesh_path(mesh.get("filename", ""), path.parent)
             if found.path is None:
                 link.remove(visual)
                 dropped.add(name)

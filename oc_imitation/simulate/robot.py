@@ -4,9 +4,9 @@
   effectors' frames included, is a body of the same name.
 * ``<visual>`` elements are left out (they do not act in the physics, and Collada meshes,
   which MuJoCo cannot read, are usually visuals). A ``<collision>`` mesh is used when it
-  resolves inside the robot's own package folder (``package://`` looked up in the URDF's
-  ancestor folders) and is an STL or OBJ file; any other collision mesh is left out, and its
-  link collides with its collision primitives (box, cylinder, sphere) only.
+  resolves inside the robot's own package (:mod:`oc_imitation.kinematics.meshpaths`) and is
+  an STL or OBJ file; any other collision mesh is left out, and its link collides with its
+  collision primitives (box, cylinder, sphere) only.
 * The joints ``reproduce`` locked are fixed at their locked positions: each is removed and
   its child body placed as the joint held it (MuJoCo equalities on them, e.g. a mimic
   finger, go with them).
@@ -28,6 +28,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from ..exceptions import RobotError
+from ..kinematics.meshpaths import mesh_path
 
 #: Contact bits: robot geoms are of type 1 and collide with type 2 (the world: table,
 #: objects); world geoms are of type 2 and collide with both.
@@ -58,37 +59,17 @@ class RobotSpec(NamedTuple):
     links: tuple[str, ...]
 
 
-def _inside(path: Path, folder: Path) -> bool:
-    try:
-        path.resolve().relative_to(folder.resolve())
-    except ValueError:
-        return False
-    return True
+def usable_mesh(filename: str, urdf_dir: Path) -> Path | None:
+    """Find the collision mesh MuJoCo may read for a URDF mesh ``filename``, or None.
 
-
-def confined_mesh(filename: str, urdf_dir: Path) -> Path | None:
-    """Find the STL/OBJ file a URDF mesh ``filename`` names, or None.
-
-    ``package://PKG/...`` is looked up in the URDF's folder and its ancestors and must stay
-    inside the folder it was found under; a relative path must stay inside the URDF's folder.
-    Absolute paths, ``file://`` URLs, links out of the package and other formats are refused.
+    One that :func:`~oc_imitation.kinematics.meshpaths.mesh_path` confines to the robot's
+    package and that MuJoCo reads (:data:`MESH_SUFFIXES`); any other falls back to the link's
+    collision primitives.
     """
-    if Path(filename).suffix.lower() not in MESH_SUFFIXES:
+    found = mesh_path(filename, urdf_dir)
+    if found.path is None or found.path.suffix.lower() not in MESH_SUFFIXES:
         return None
-    if filename.startswith("package://"):
-        rel = Path(filename[len("package://"):])
-        if rel.is_absolute():
-            return None
-        for folder in (urdf_dir, *urdf_dir.parents):
-            candidate = folder / rel
-            if candidate.is_file():
-                return candidate.resolve() if _inside(candidate, folder / rel.parts[0]) else None
-        return None
-    rel = Path(filename)
-    if "://" in filename or rel.is_absolute():
-        return None
-    candidate = urdf_dir / rel
-    return candidate.resolve() if candidate.is_file() and _inside(candidate, urdf_dir) else None
+    return found.path
 
 
 def _prepared_urdf(path: Path) -> tuple[str, dict[str, Path], list[str], dict[str, float]]:
@@ -124,7 +105,7 @@ def _confine_meshes(root: ET.Element, urdf_dir: Path) -> tuple[dict[str, Path], 
             mesh = collision.find("geometry/mesh")
             if mesh is None:
                 continue
-            found = confined_mesh(mesh.get("filename", ""), urdf_dir)
+            found = usable_mesh(mesh.get("filename", ""), urdf_dir)
             if found is None:
                 dropped.append(mesh.get("filename", ""))
                 link.remove(collision)
