@@ -28,6 +28,7 @@ if TYPE_CHECKING:
     from .demonstrations.dataset import DemonstrationSet
     from .imitate.dispatch import Dispatch
     from .imitate.gentle import Gentle
+    from .simulate.carry import Carry
 
 Configure = Callable[[argparse.ArgumentParser], None]
 Handler = Callable[[argparse.Namespace], int]
@@ -136,8 +137,11 @@ def _cmd_learn(args: argparse.Namespace) -> int:
 
 
 def _guessed_signals(args: argparse.Namespace, demo_set: DemonstrationSet) -> None:
-    """A demo folder without ``signals.toml`` is an error, unless ``--no-signals-toml``: then
-    every guess (the rate, each signal's group, range and resolution) is printed on stderr."""
+    """Refuse a demo folder without ``signals.toml``, unless ``--no-signals-toml``.
+
+    With the flag, every guess (the rate, each signal's group, range and resolution) is
+    printed on stderr.
+    """
     from .demonstrations.io import SIGNALS_FILE
     from .exceptions import DemonstrationError
 
@@ -255,7 +259,7 @@ def _recognize_table(result: dict) -> str:
     models = result["models"]
     stems = [Path(m).stem for m in models]
     labels = stems if len(set(stems)) == len(stems) else models
-    label = dict(zip(models, labels))
+    label = dict(zip(models, labels, strict=True))
     width = max(12, *(len(x) for x in labels))
     demo_w = max(len(d["demo"]) for d in result["demos"])
     rows = ["log-likelihood per sample (* = belongs)",
@@ -347,8 +351,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 def _pairs(values: list[str] | None, flag: str, parse: Callable[[str], object],
            once: bool = False) -> dict:
-    """``NAME=VALUE`` flags as a dict; a malformed one (or, with ``once``, a repeated NAME) is
-    an InputError naming the flag; otherwise the last of a repeated NAME holds."""
+    """Read ``NAME=VALUE`` flags as a dict.
+
+    A malformed one (or, with ``once``, a repeated NAME) is an InputError naming the flag;
+    otherwise the last of a repeated NAME holds.
+    """
     out: dict = {}
     for item in values or []:
         name, sep, value = item.partition("=")
@@ -581,6 +588,25 @@ def _robot_output_args(p: argparse.ArgumentParser) -> None:
                    "and its follow_joint_trajectory_goal.yaml for ros2 action send_goal")
     p.add_argument("--simulate", action="store_true", help="then play trajectory.csv on the "
                    "robot in MuJoCo and write simulation.json and simulation.csv (as simulate)")
+    _carry_arg(p)
+
+
+def _carry_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--carry", metavar="TASK", help="in the simulation, carry the box of the "
+                   "task's [carry] table (a shipped task name or a config): a free body and "
+                   "the hand's suction gripper, closed and opened with the task's phases")
+
+
+def _carry(task: str | None) -> Carry | None:
+    """Read the ``[carry]`` of the task config ``task`` (``--carry``); None without the flag."""
+    if task is None:
+        return None
+    from .tasks.config import load_task
+
+    carry = load_task(task).carry
+    if carry is None:
+        raise InputError("--carry", f"task {task!r} has no [carry] table")
+    return carry
 
 
 def _check_robot_outputs(args: argparse.Namespace) -> None:
@@ -602,9 +628,12 @@ def _check_robot_outputs(args: argparse.Namespace) -> None:
             raise DependencyError("--ros2-bag needs rosbags and pyyaml: pip install "
                                   "'oc-imitation[ros]'")
         check_output_dir(args.ros2_bag, bag_outputs(args.ros2_bag))
+    if args.carry is not None and not args.simulate:
+        raise InputError("--carry", "is a setting of the simulation: give --simulate too")
     if args.simulate:
         from .simulate.folder import OUTPUTS
 
+        _carry(args.carry)  # a bad task config is refused before the reproduction
         if importlib.util.find_spec("mujoco") is None:
             raise DependencyError("--simulate needs MuJoCo: pip install 'oc-imitation[sim]'")
         check_output_dir(args.out, OUTPUTS)
@@ -624,7 +653,7 @@ def _write_robot_outputs(args: argparse.Namespace, dispatch: Dispatch) -> None:
         from .simulate import SimulationSettings
 
         _simulate_folder(args.out, as_json=False, seconds_after=SimulationSettings().seconds_after,
-                         stream=sys.stderr if args.json else sys.stdout)
+                         stream=sys.stderr if args.json else sys.stdout, carry=_carry(args.carry))
 
 
 def _simulate_args(p: argparse.ArgumentParser) -> None:
@@ -637,6 +666,7 @@ def _simulate_args(p: argparse.ArgumentParser) -> None:
                    "moves (reproduction.json's moving_objects); repeatable")
     p.add_argument("--robot", metavar="URDF", help="the robot's URDF (default: the one "
                    "reproduction.json names)")
+    _carry_arg(p)
     _json_flag(p)
 
 
@@ -644,12 +674,14 @@ def _simulate_args(p: argparse.ArgumentParser) -> None:
          "simulation.json and simulation.csv", _simulate_args)
 def _cmd_simulate(args: argparse.Namespace) -> int:
     _simulate_folder(args.folder, as_json=args.json, seconds_after=args.seconds_after,
-                     free=tuple(args.free_object), robot=args.robot, stream=sys.stdout)
+                     free=tuple(args.free_object), robot=args.robot, stream=sys.stdout,
+                     carry=_carry(args.carry))
     return 0
 
 
 def _simulate_folder(folder: str, as_json: bool, seconds_after: float, free: tuple[str, ...] = (),
-                     robot: str | None = None, stream: TextIO | None = None) -> None:
+                     robot: str | None = None, stream: TextIO | None = None,
+                     carry: Carry | None = None) -> None:
     """Simulate a reproduce folder, write its simulation files, print the summary.
 
     The summary goes to ``stream``: stdout, or stderr when ``reproduce --json`` prints its own.
@@ -667,9 +699,9 @@ def _simulate_folder(folder: str, as_json: bool, seconds_after: float, free: tup
     if unknown:
         raise InputError("--free-object", f"{', '.join(unknown)} is not an object of the "
                          f"reproduction ({', '.join(scene.objects) or 'it has none'})")
-    settings = SimulationSettings(seconds_after=seconds_after, free_objects=free)
+    settings = SimulationSettings(seconds_after=seconds_after, free_objects=free, carry=carry)
     sim = simulate(scene, settings)
-    summary = simulation_summary(sim, scene, free_objects(scene, settings))
+    summary = simulation_summary(sim, scene, free_objects(scene, settings), carry)
     write_simulation(folder, sim, scene, summary)
     if summary["meshes_not_loaded"]:
         print(f"oc-imitation: {len(summary['meshes_not_loaded'])} collision mesh(es) of the URDF "
@@ -684,6 +716,9 @@ def _simulate_folder(folder: str, as_json: bool, seconds_after: float, free: tup
     lifted = "".join(f", {o} rose {v['rise'] * 100:.1f} cm"
                      f"{' and was dropped' if summary['dropped'][o] else ''}"
                      for o, v in summary["object_lift_m"].items())
+    lifted += "".join(f", {o} left {v['target_distance_mm']:.1f} mm from {v['target']}"
+                      if v["held_s"] is not None else f", {o} never held"
+                      for o, v in summary["carried"].items())
     print(f"wrote simulation.json, simulation.csv to {folder}: joints within "
           f"{worst[1]['max']:.4f} rad ({worst[0]}), hands within {hands}, "
           f"{'effort over the URDF limit at ' + ', '.join(over) if over else 'effort within limits'}"
@@ -692,14 +727,18 @@ def _simulate_folder(folder: str, as_json: bool, seconds_after: float, free: tup
 
 
 def _settings(args: argparse.Namespace, *aside: str) -> dict[str, object]:
-    """Every setting of a command as its run id reads them: all its arguments but how it
-    prints and those named ``aside``."""
+    """List every setting of a command as its run id reads them.
+
+    All its arguments but how it prints and those named ``aside``.
+    """
     return {k: v for k, v in sorted(vars(args).items()) if k not in ("handler", "json", *aside)}
 
 
 def _reproduce_run_id(args: argparse.Namespace) -> str:
-    """``reproduce``'s run id (:mod:`.provenance`): the model's and the URDF's bytes and
-    every setting."""
+    """Compute ``reproduce``'s run id (:mod:`.provenance`).
+
+    From the model's and the URDF's bytes and every setting.
+    """
     from .provenance import file_digest, run_id
 
     return run_id("reproduce", file_digest(args.model), file_digest(_robot_urdf(args.robot)),
@@ -707,9 +746,12 @@ def _reproduce_run_id(args: argparse.Namespace) -> str:
 
 
 def _learn_run_id(args: argparse.Namespace) -> str:
-    """``learn``'s run id (:mod:`.provenance`): the names and bytes of the demo folder's files
-    it reads, the URDF's bytes (``--robot``) and every other setting; not where the folder is
-    nor where the model goes, so the same data learnt anywhere gives the same model bytes."""
+    """Compute ``learn``'s run id (:mod:`.provenance`).
+
+    From the names and bytes of the demo folder's files it reads, the URDF's bytes
+    (``--robot``) and every other setting; not where the folder is nor where the model goes,
+    so the same data learnt anywhere gives the same model bytes.
+    """
     from .demonstrations.io import input_files
     from .provenance import file_digest, run_id
 

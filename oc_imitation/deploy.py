@@ -95,4 +95,5 @@ def deploy(model: TaskModel | str | os.PathLike, urdf: str | os.PathLike, frames
                        dispatch.objects)._replace(moving=tuple(summary["moving_objects"]))
     sim = simulate(scene, simulation)
     return Deployment(trajectory, summary, sim,
-                      simulation_summary(sim, scene, free_objects(scene, simulation)))
+                      simulation_summary(sim, scene, free_objects(scene, simulation),
+                                         simulation.carry))

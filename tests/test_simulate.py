@@ -216,3 +216,67 @@ def test_the_shipped_ball_is_lifted_with_two_hands(task_run, tmp_path):
     header, _ = _table(out / "simulation.csv")
     z = sim[:, header.index("ball_z")]
     assert z[-1] - info["objects"]["ball"][2] >= 0.02  # still held up at the end
+
+
+def test_the_shipped_pick_place_carries_the_cube_to_pad_b(task_run, tmp_path):
+    """pick-place reproduced on HOAP-2 (config seed), simulated with its [carry]: the cube ends on B.
+
+    The suction cup closes and opens with the reproduction's own grasp and release instants;
+    the cube, a free body, is carried over the arc (it rises with the hand, it is not pushed
+    along the table), let go over pad B, and rests there on the table, its centre within 1 cm
+    of B's in x-y (docs/simulate.md gives the other seeds).
+    """
+    shutil.copy(task_run("pick-place")[0] / "model.npz", tmp_path / "model.npz")
+    out = tmp_path / "pick-place"
+    assert main(["reproduce", str(tmp_path / "model.npz"), "--robot", "hoap2", "--out", str(out),
+                 "--simulate", "--carry", "pick-place"]) == 0
+    info = json.loads((out / "reproduction.json").read_text())
+    summary = json.loads((out / "simulation.json").read_text())
+    cube = summary["carried"]["cube"]
+    assert cube["closed_s"] <= cube["held_s"] < cube["opened_s"] <= cube["released_s"]
+    assert ["cube", "r_hand"] in [c["bodies"] for c in summary["contacts"]]
+    header, sim = _table(out / "simulation.csv")
+    t, xyz = sim[:, 0], sim[:, [header.index(f"cube_{a}") for a in "xyz"]]
+    held = (t >= cube["held_s"]) & (t < cube["opened_s"])
+    start = xyz[0]
+    assert np.max(xyz[held, 2]) - start[2] >= 0.02  # lifted clear of the table on the way
+    place = np.asarray(info["objects"]["place"])
+    assert np.linalg.norm(xyz[-1, :2] - place[:2]) <= 0.01
+    assert cube["target_distance_mm"] == pytest.approx(1e3 * np.linalg.norm(xyz[-1, :2] - place[:2]),
+                                                       abs=1e-3)
+    assert abs(xyz[-1, 2] - start[2]) <= 0.003  # resting on the table as it stood on A
+    assert cube["final_speed_m_s"] <= 1e-3 and summary["dropped"]["cube"] is False
+    after = t >= cube["released_s"] + 0.3  # at rest under gravity, not held
+    assert np.ptp(xyz[after], axis=0).max() <= 1e-3
+
+
+def test_without_touching_nothing_is_held(simulated):
+    """A cup that never comes within its capture gap holds nothing: the cube stays on its pad."""
+    from oc_imitation.simulate import SimulationSettings, read_folder, simulate, simulation_summary
+    from oc_imitation.simulate.carry import Carry
+
+    folder, _ = simulated["hoap2"]
+    scene = read_folder(folder)
+    (pan,) = scene.objects
+    far = scene._replace(objects={pan: scene.objects[pan], "away": scene.objects[pan] + [0.0, 0.3, 0.0]})
+    carry = Carry(hand="r_hand", source="away", target=pan)
+    sim = simulate(far, SimulationSettings(seconds_after=0.0, carry=carry))
+    summary = simulation_summary(sim, far, carry=carry)
+    assert summary["carried"]["cube"]["held_s"] is None
+    assert np.linalg.norm(sim.objects["cube"][-1] - sim.grip.start) <= 1e-3
+
+
+def test_a_bad_carry_is_refused_in_one_line(tmp_path, capfd):
+    """[carry] naming no end effector is the config's error; a task without [carry] is --carry's."""
+    from oc_imitation.exceptions import ConfigError
+    from oc_imitation.tasks.config import load_task
+
+    text = (Path(__file__).parents[1] / "problems" / "pick-place.toml").read_text()
+    path = tmp_path / "pp.toml"
+    path.write_text(text.replace('hand = "r_hand"', 'hand = "l_hand"'))
+    with pytest.raises(ConfigError, match=r"pp.toml: \[carry\] hand: 'l_hand' is not in \[robot\]"):
+        load_task(path)
+    assert load_task("pick-place").carry.source == "pick"
+    ran = in_process(capfd, "simulate", str(tmp_path), "--carry", "fondue")
+    assert ran.returncode == 2 and ran.stderr.count("\n") == 1
+    assert "'fondue' has no [carry]" in ran.stderr

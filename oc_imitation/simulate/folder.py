@@ -15,6 +15,7 @@ import io
 import json
 import math
 import os
+from collections.abc import Mapping
 from pathlib import Path
 from typing import NamedTuple
 
@@ -25,6 +26,7 @@ from ..export.ros2 import JointTrajectory
 from ..fileio import atomic_write_text, json_number, output_dir
 from ..imitate.dispatch import LATER_OUTPUTS
 from ..resources import robot_path
+from .carry import Carry, GripEvents
 from .run import Scene, Simulation, scene_from
 from .world import TABLE
 
@@ -148,7 +150,51 @@ def _stats(error: np.ndarray, scale: float, digits: int) -> dict[str, float | No
             "rms": json_number(scale * float(np.sqrt(np.mean(error ** 2))), digits)}
 
 
-def simulation_summary(sim: Simulation, scene: Scene, free: tuple[str, ...] = ()) -> dict:
+def carried_dropped(sim: Simulation, carry: Carry, grip: GripEvents,
+                    scene_frames: Mapping[str, str]) -> bool:
+    """Tell whether the carried box was dropped.
+
+    It was held, and just before the gripper opened it was :data:`DROP_FALL` farther from
+    the hand than when the gripper took hold.
+    """
+    if grip.held_s is None:
+        return False
+    k = 3 * list(scene_frames).index(carry.hand)
+    gap = np.linalg.norm(sim.objects[carry.name] - sim.hands[:, k:k + 3], axis=1)
+
+    def at(s: float) -> int:
+        return min(int(np.searchsorted(sim.t, s)), len(sim.t) - 1)
+
+    return bool(gap[max(at(grip.opened_s) - 1, 0)] - gap[at(grip.held_s)] > DROP_FALL)
+
+
+def carried_summary(sim: Simulation, carry: Carry, grip: GripEvents, scene: Scene) -> dict:
+    """Build the ``carried`` entry of ``simulation.json`` for the box of ``carry``.
+
+    When the gripper closed, held, opened and let go [s]; the box's final position and its
+    offset (x, y, z) [m] from where it would stand on the target; ``target_distance_mm``, the
+    x-y distance of its centre from the target's; its final speed [m/s].
+    """
+    path = sim.objects[carry.name]
+    target = np.asarray(scene.objects[carry.target], float) + [0.0, 0.0, carry.size[2] / 2]
+    speed = (float(np.linalg.norm(path[-1] - path[-2]) / (sim.t[-1] - sim.t[-2]))
+             if len(path) > 1 else 0.0)
+
+    def when(v: float | None) -> float | None:
+        return None if v is None else json_number(v, 4)
+
+    return {"source": carry.source, "target": carry.target, "hand": carry.hand,
+            "closed_s": when(grip.closed_s), "held_s": when(grip.held_s),
+            "opened_s": when(grip.opened_s), "released_s": when(grip.released_s),
+            "final_position": [json_number(float(v), 5) for v in path[-1]],
+            "target_offset_m": [json_number(float(v), 5) for v in path[-1] - target],
+            "target_distance_mm": json_number(1e3 * float(np.linalg.norm(path[-1, :2]
+                                                                         - target[:2])), 3),
+            "final_speed_m_s": json_number(speed, 5)}
+
+
+def simulation_summary(sim: Simulation, scene: Scene, free: tuple[str, ...] = (),
+                       carry: Carry | None = None) -> dict:
     """Build the ``simulation.json`` object (``docs/simulate.md`` defines each field)."""
     joints = scene.trajectory.joints
     hands = {ee: _stats(np.linalg.norm(sim.hands[:, 3 * k:3 * k + 3]
@@ -160,6 +206,13 @@ def simulation_summary(sim: Simulation, scene: Scene, free: tuple[str, ...] = ()
     moved = {name: object_outcome(sim, name, scene.objects[name], float(scene.trajectory.t[-1]))
              for name in free
              if name in sim.objects}
+    carried: dict[str, dict] = {}
+    if carry is not None and sim.grip is not None:
+        grip, path = sim.grip, sim.objects[carry.name]
+        carried[carry.name] = carried_summary(sim, carry, grip, scene)
+        moved[carry.name] = ObjectOutcome(float(np.max(path[:, 2]) - grip.start[2]),
+                                          path[-1] - grip.start,
+                                          carried_dropped(sim, carry, grip, scene.frames))
     return {
         "timestep_s": json_number(float(sim.t[1] - sim.t[0]) if len(sim.t) > 1 else 0.0, 6),
         "duration_s": json_number(float(sim.t[-1]), 6),
@@ -179,6 +232,7 @@ def simulation_summary(sim: Simulation, scene: Scene, free: tuple[str, ...] = ()
                                                         for v in o.displacement_m]}
                           for name, o in moved.items()},
         "dropped": {name: o.dropped for name, o in moved.items()},
+        "carried": carried,
         "meshes_not_loaded": list(sim.dropped_meshes),
     }
 

@@ -26,15 +26,19 @@ import numpy as np
 from ..exceptions import DependencyError, RobotError, SolverError
 from ..export.ros2 import JointTrajectory
 from ..kinematics.robot import Robot, read_urdf
+from ..scene.geometry import Look
+from .carry import Carry, GripEvents, Suction, add_suction, grip_instants, start_position
 from .robot import RobotSpec, robot_spec
 from .servo import ServoGains, add_servos, servo_gains
-from .world import add_world, world_objects
+from .world import WorldObject, add_world, world_objects
 
 #: MuJoCo's time step [s].
 TIMESTEP = 0.002
 #: MuJoCo's ratio of frictional to normal constraint impedance, with elliptic friction cones:
 #: above 1, a held object does not creep through the grip (MuJoCo's advice for grasping).
 IMPRATIO = 10.0
+#: Colour of a carried box (RGBA).
+CARRIED_RGBA = (0.85, 0.25, 0.20, 1.0)
 
 
 @dataclass(frozen=True)
@@ -50,11 +54,14 @@ class SimulationSettings:
     free_objects : tuple of str
         Objects to make free bodies (:mod:`.world`) besides those the task moves
         (:attr:`Scene.moving`).
+    carry : Carry, optional
+        A box the robot carries with a suction gripper (:mod:`.carry`).
     """
 
     seconds_after: float = 0.5
     gains: ServoGains = field(default_factory=ServoGains)
     free_objects: tuple[str, ...] = ()
+    carry: Carry | None = None
 
 
 class Scene(NamedTuple):
@@ -119,6 +126,8 @@ class Simulation(NamedTuple):
         Collision meshes not loaded (:mod:`.robot`).
     table_links : tuple of str
         The robot's bodies (for telling a link's contact with the table).
+    grip : GripEvents or None
+        The carried box's start and what its gripper did (:mod:`.carry`), if there is one.
     """
 
     t: np.ndarray
@@ -132,6 +141,7 @@ class Simulation(NamedTuple):
     efforts: dict[str, float]
     dropped_meshes: list[str]
     table_links: tuple[str, ...]
+    grip: GripEvents | None = None
 
 
 def _mujoco() -> Any:
@@ -179,6 +189,35 @@ def _contacts(model: Any, data: Any, names: list[str], seen: dict) -> None:
         entry[1] = max(entry[1], abs(float(force[0])))
 
 
+def _carrier(scene: Scene, carry: Carry) -> str:
+    """Name the robot frame that holds ``carry``'s gripper, its objects checked in ``scene``.
+
+    Raises
+    ------
+    RobotError
+        The carrying hand is not one of the scene's end effectors, or an object is missing.
+    """
+    if carry.hand not in scene.frames:
+        raise RobotError(scene.urdf, f"the carrying hand {carry.hand!r} is not an end effector "
+                         f"of the reproduction ({', '.join(scene.frames)})")
+    missing = [o for o in (carry.source, carry.target) if o not in scene.objects]
+    if missing or carry.name in scene.objects:
+        raise RobotError(scene.urdf, f"the carried {carry.name!r} needs the objects "
+                         f"{carry.source!r} and {carry.target!r} and a name of its own")
+    return scene.frames[carry.hand]
+
+
+def _world(scene: Scene, settings: SimulationSettings) -> list[WorldObject]:
+    """Make the scene's objects bodies, and the carried box one standing on its source."""
+    objects = world_objects(scene.objects, free_objects(scene, settings))
+    carry = settings.carry
+    if carry is None:
+        return objects
+    look = Look("box", carry.size, CARRIED_RGBA)
+    return [*objects, WorldObject(carry.name, look, start_position(carry, scene.objects), True,
+                                  carry.mass, carry.friction)]
+
+
 def build(scene: Scene, settings: SimulationSettings) -> tuple[Any, RobotSpec]:
     """Compile the MuJoCo model of ``scene``; return it and its robot's :class:`~.robot.RobotSpec`.
 
@@ -194,7 +233,7 @@ def build(scene: Scene, settings: SimulationSettings) -> tuple[Any, RobotSpec]:
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
     spec.option.impratio = IMPRATIO
-    add_world(spec, world_objects(scene.objects, free_objects(scene, settings)))
+    add_world(spec, _world(scene, settings))
     joints = {j.name for j in spec.joints}
     missing = [j for j in scene.trajectory.joints if j not in joints]
     if missing:
@@ -203,6 +242,8 @@ def build(scene: Scene, settings: SimulationSettings) -> tuple[Any, RobotSpec]:
     missing = [f for f in scene.frames.values() if f not in bodies]
     if missing:
         raise RobotError(scene.urdf, f"end-effector frame {', '.join(missing)} is not a link")
+    if settings.carry is not None:
+        add_suction(spec, settings.carry, _carrier(scene, settings.carry))
     model = spec.compile()
     data = mujoco.MjData(model)
     dof = [model.jnt_dofadr[model.joint(j).id] for j in scene.trajectory.joints]
@@ -221,6 +262,14 @@ def _start(model: Any, data: Any, trajectory: JointTrajectory) -> None:
         data.qpos[model.jnt_qposadr[jid]] = trajectory.position[0, k]
         data.qvel[model.jnt_dofadr[jid]] = trajectory.velocity[0, k]
     mujoco.mj_forward(model, data)
+
+
+def _gripper(model: Any, data: Any, scene: Scene, carry: Carry, times: np.ndarray,
+             hands_ref: np.ndarray) -> tuple[Suction, tuple[float, float]]:
+    """Make the suction gripper of ``carry``; tell when it closes and opens [s] (:mod:`.carry`)."""
+    k = list(scene.frames).index(carry.hand)
+    instants = grip_instants(carry, times, hands_ref[:, 3 * k:3 * k + 3], scene.objects)
+    return Suction(model, data, carry, scene.frames[carry.hand]), instants
 
 
 def simulate(scene: Scene, settings: SimulationSettings | None = None) -> Simulation:
@@ -253,7 +302,10 @@ def simulate(scene: Scene, settings: SimulationSettings | None = None) -> Simula
     qadr = np.array([model.jnt_qposadr[model.joint(j).id] for j in traj.joints])
     dadr = np.array([model.jnt_dofadr[model.joint(j).id] for j in traj.joints])
     ee = [model.body(f).id for f in scene.frames.values()]
-    obj = {name: model.body(name).id for name in scene.objects}
+    hands_ref = reference_hands(scene, q_ref)
+    carry = settings.carry
+    obj = {name: model.body(name).id for name in (*scene.objects, *([carry.name] if carry else []))}
+    gripper = None if carry is None else _gripper(model, data, scene, carry, times, hands_ref)
     names = [model.body(i).name for i in range(model.nbody)]
     q, torque = np.zeros((steps, n)), np.zeros((steps, n))
     hands = np.zeros((steps, 3 * len(ee)))
@@ -263,6 +315,9 @@ def simulate(scene: Scene, settings: SimulationSettings | None = None) -> Simula
     for s in range(steps):
         data.ctrl[:n] = q_ref[s]
         data.ctrl[n:2 * n] = v_ref[s]
+        if gripper is not None:
+            suction, (close_s, open_s) = gripper
+            suction.update(close_s <= data.time < open_s)
         mujoco.mj_step(model, data)
         if data.warning[bad].number:
             raise SolverError("mujoco", f"the simulation became unstable at t = {data.time:.3f} s "
@@ -276,8 +331,13 @@ def simulate(scene: Scene, settings: SimulationSettings | None = None) -> Simula
         _contacts(model, data, names, seen)
     contacts = [Contact(pair, first, peak) for pair, (first, peak) in sorted(seen.items())]
     efforts = {j: robot.efforts[j] for j in traj.joints if j in robot.efforts}
-    return Simulation(times, q, q_ref, hands, reference_hands(scene, q_ref), torque, places,
-                      contacts, efforts, robot.dropped_meshes, robot.links)
+    grip = None
+    if carry is not None and gripper is not None:
+        suction, (close_s, open_s) = gripper
+        grip = GripEvents(start_position(carry, scene.objects), close_s, suction.held_s, open_s,
+                          suction.released_s)
+    return Simulation(times, q, q_ref, hands, hands_ref, torque, places,
+                      contacts, efforts, robot.dropped_meshes, robot.links, grip)
 
 
 def scene_from(urdf: str | os.PathLike, trajectory: JointTrajectory, frames: Mapping[str, str],

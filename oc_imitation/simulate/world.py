@@ -2,12 +2,13 @@
 
 * Each object of the reproduction is a body where the reproduction put it, shaped as the 3-D
   scene draws it (:data:`~oc_imitation.scene.geometry.LOOKS`). An object the task moves (a
-  *free* object: the ball, a cube to place) gets a free joint, :data:`OBJECT_MASS` and
-  :data:`OBJECT_FRICTION`, and collides with the robot and the table. Any other object is
+  *free* object: the ball) gets a free joint, :data:`OBJECT_MASS` and
+  :data:`OBJECT_FRICTION`, and collides with the robot and the table; a carried box
+  (:mod:`.carry`) is a free object of its own size, mass and friction. Any other object is
   fixed and does not collide: it is where the hands act (the pan the hand stirs inside), not
   an obstacle.
-* The table: a fixed box whose top is under the lowest object (the objects rest on it, as in
-  the task configs), :data:`TABLE_HALF_SIZE` about the objects' mean position in x-y. There
+* The table: a fixed box whose top is under the lowest free object, or the lowest object
+  when none is free (the objects rest on it, as in the task configs), :data:`TABLE_HALF_SIZE` about the objects' mean position in x-y. There
   is no table when the reproduction has no object.
 """
 
@@ -26,7 +27,7 @@ TABLE_HALF_SIZE = (0.15, 0.15, 0.01)
 #: Mass of a free object [kg] (the paper's light ball; a small cube).
 OBJECT_MASS = 0.05
 #: MuJoCo friction of free objects and the table (sliding, torsional, rolling).
-OBJECT_FRICTION = (1.0, 0.005, 0.0001)
+OBJECT_FRICTION: tuple[float, float, float] = (1.0, 0.005, 0.0001)
 #: Name of the table's body.
 TABLE = "table"
 
@@ -44,12 +45,18 @@ class WorldObject(NamedTuple):
         Its centre at the start [m], robot base frame.
     free : bool
         Moved by the task (a free body that collides), else fixed and not colliding.
+    mass : float
+        Of a free object [kg].
+    friction : (float, float, float)
+        Of a free object (MuJoCo's sliding, torsional, rolling).
     """
 
     name: str
     look: Look
     position: np.ndarray
     free: bool
+    mass: float = OBJECT_MASS
+    friction: tuple[float, float, float] = OBJECT_FRICTION
 
 
 def world_objects(places: Mapping[str, Any], free: Sequence[str] = ()) -> list[WorldObject]:
@@ -59,10 +66,15 @@ def world_objects(places: Mapping[str, Any], free: Sequence[str] = ()) -> list[W
 
 
 def table_top(objects: Sequence[WorldObject]) -> float | None:
-    """Height of the table's top [m]: under the lowest object; None without objects."""
+    """Height of the table's top [m]: under the lowest free object, else the lowest object.
+
+    The objects the robot moves rest on the table; fixed ones (which do not collide) mark
+    places on it. None without objects.
+    """
     if not objects:
         return None
-    return float(min(o.position[2] - half_height(o.look) for o in objects))
+    resting = [o for o in objects if o.free] or list(objects)
+    return float(min(o.position[2] - half_height(o.look) for o in resting))
 
 
 def _geom_shape(look: Look) -> tuple[Any, list[float]]:
@@ -95,7 +107,7 @@ def add_world(spec: Any, objects: Sequence[WorldObject]) -> None:
         body = world.add_body(name=obj.name, pos=list(obj.position))
         if obj.free:
             body.add_freejoint()
-            body.add_geom(type=kind, size=size, mass=OBJECT_MASS, friction=list(OBJECT_FRICTION),
+            body.add_geom(type=kind, size=size, mass=obj.mass, friction=list(obj.friction),
                           contype=WORLD_CONTYPE, conaffinity=WORLD_CONAFFINITY,
                           rgba=list(obj.look.rgba))
         else:

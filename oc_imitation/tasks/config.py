@@ -19,6 +19,9 @@ Layout (all lengths in m, angles in rad, times in s; frame = the robot's root)::
                    weights = "constant" | "time-varying"
     [grid]        axes = ["x", "y"], x = [lo, hi], y = [lo, hi], n = [21, 21],
                   sweep = "batched" | "serial" | "dask", scheduler = "tcp://host:8786"
+    [carry]       hand = "r_hand", source = "pick", target = "place", name = "cube",
+                  size = [ex, ey, ez], mass = 0.02, friction = [1.0, 0.005, 0.0001],
+                  capture = 0.003   # optional: a box carried in physics (simulate.carry)
 
 The first object listed is *the task's object*: the ``*_rel_*`` signals are the hands relative
 to it, and the cost map moves it across the grid.
@@ -44,13 +47,14 @@ from ..fileio import read_toml
 from ..kinematics.robot import Robot
 from ..metric.timevarying import WEIGHT_MODES
 from ..resources import problems_dir, robot_names, robot_path, task_names
+from ..simulate.carry import Carry
 from ..sweeps.cost_map import ENGINES, GridSpec
 from .gestures import GESTURES, Gesture, JointBox, Joints, Rule, Xyz
 
 #: The keys of each table of a config; anything else is a ConfigError ("did you mean ...").
 KEYS: dict[str, tuple[str, ...]] = {
     "": ("task", "seed", "robot", "signals", "sensors", "objects", "simulator", "reproduction",
-         "grid"),
+         "grid", "carry"),
     "robot": ("urdf", "end_effectors"),
     "sensors.*": ("range", "resolution"),
     "objects.*": ("position", "spread"),
@@ -58,6 +62,7 @@ KEYS: dict[str, tuple[str, ...]] = {
                   "tracking_noise", "rate_hz", "sim_rate_hz", "stiffness", "params"),
     "reproduction": ("backend", "n_samples", "positions", "weights"),
     "grid": ("axes", *AXES, "n", "sweep", "scheduler"),
+    "carry": ("hand", "source", "target", "name", "size", "mass", "friction", "capture"),
 }
 #: Where a setting a user may look for elsewhere really lives.
 _MOVED = {"solver": "the solver backend is [reproduction] backend",
@@ -74,8 +79,12 @@ MAX_GRID_N = 1000
 
 
 class ObjectSpec(NamedTuple):
-    """An object on the table: nominal ``position`` (3,) [m] and the half-width ``spread`` (3,) [m]
-    of its uniform displacement between demonstrations."""
+    """An object on the table.
+
+    Its nominal ``position`` (3,) [m] and the half-width ``spread`` (3,) [m] of its uniform
+    displacement between demonstrations.
+    """
+
     name: str
     position: tuple[float, float, float]
     spread: tuple[float, float, float]
@@ -83,6 +92,7 @@ class ObjectSpec(NamedTuple):
 
 class SimulatorSpec(NamedTuple):
     """Settings of the kinesthetic-demonstration simulator (see :mod:`.simulator`)."""
+
     gesture: str
     n_demos: int
     duration: tuple[float, float]
@@ -99,11 +109,15 @@ class SimulatorSpec(NamedTuple):
 
 
 class ReproductionSpec(NamedTuple):
-    """How the learnt task is reproduced: solver ``backend``, samples per reproduction and the
-    four object ``positions`` (4 x 3) [m] of the trajectory figure, or None (``"auto"``, the
-    default): picked from the cost map by :func:`.positions.pick_positions`; what the
-    controller ``weights`` by: ``"constant"`` (Eq. 5, the paper, the default) or
-    ``"time-varying"`` (W(t), :mod:`oc_imitation.metric.timevarying`)."""
+    """How the learnt task is reproduced.
+
+    Solver ``backend``, samples per reproduction and the four object ``positions`` (4 x 3)
+    [m] of the trajectory figure, or None (``"auto"``, the default): picked from the cost map
+    by :func:`.positions.pick_positions`; what the controller ``weights`` by: ``"constant"``
+    (Eq. 5, the paper, the default) or ``"time-varying"`` (W(t),
+    :mod:`oc_imitation.metric.timevarying`).
+    """
+
     backend: str
     n_samples: int
     positions: tuple[tuple[float, float, float], ...] | None
@@ -111,8 +125,11 @@ class ReproductionSpec(NamedTuple):
 
 
 class TaskConfig(NamedTuple):
-    """A validated task config; ``loaded_robot`` is the robot :func:`load_task` validated it
-    against (:meth:`robot`)."""
+    """A validated task config.
+
+    ``loaded_robot`` is the robot :func:`load_task` validated it against (:meth:`robot`).
+    """
+
     name: str
     source: str
     seed: int
@@ -124,21 +141,27 @@ class TaskConfig(NamedTuple):
     reproduction: ReproductionSpec
     grid: GridSpec
     loaded_robot: Robot | None = None
+    #: ``[carry]``: the box the robot carries in physics (``oc-imitation simulate``), if any.
+    carry: Carry | None = None
 
     @property
     def task_object(self) -> ObjectSpec:
+        """The task's object: the first listed."""
         return self.objects[0]
 
     def robot(self) -> Robot:
-        """The robot of the task: the one loaded by :func:`load_task` (the URDF is parsed once
-        per config), else loaded from the URDF now."""
+        """Return the robot of the task.
+
+        The one loaded by :func:`load_task` (the URDF is parsed once per config), else loaded
+        from the URDF now.
+        """
         if self.loaded_robot is not None:
             return self.loaded_robot
         return Robot.from_urdf(self.urdf, self.end_effectors)
 
 
 def task_path(name_or_path: str | os.PathLike) -> Path:
-    """A config given as a path, or as the name of a shipped task (``"fondue"``)."""
+    """Find a config given as a path, or as the name of a shipped task (``"fondue"``)."""
     p = Path(name_or_path)
     if p.suffix == ".toml":
         if not p.is_file():
@@ -152,8 +175,11 @@ def task_path(name_or_path: str | os.PathLike) -> Path:
 
 
 def _check_keys(r: _Reader, raw: dict) -> None:
-    """Every section and key of ``raw`` is one of :data:`KEYS` (the gesture's
-    ``[simulator.params]`` and the ``[signals]`` groups are checked where they are read)."""
+    """Check that every section and key of ``raw`` is one of :data:`KEYS`.
+
+    The gesture's ``[simulator.params]`` and the ``[signals]`` groups are checked where they
+    are read.
+    """
     def check(where: str, table: Any, known: tuple[str, ...]) -> None:
         if not isinstance(table, dict):
             return
@@ -171,7 +197,7 @@ def _check_keys(r: _Reader, raw: dict) -> None:
                          f"unknown {'section' if section else 'key'}{hint}")
 
     check("", raw, KEYS[""])
-    for section in ("robot", "simulator", "reproduction", "grid"):
+    for section in ("robot", "simulator", "reproduction", "grid", "carry"):
         check(section, raw.get(section), KEYS[section])
     for section in ("sensors", "objects"):
         if isinstance(raw.get(section), dict):
@@ -187,7 +213,7 @@ def _merge(base: dict, extra: dict) -> dict:
 
 
 def _is_number(v: Any) -> bool:
-    """A finite int or float (not a bool)."""
+    """Tell whether ``v`` is a finite int or float (not a bool)."""
     return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
 
 
@@ -223,7 +249,7 @@ class _Reader:
 
     def integer(self, table: dict, key: str, default: int, low: int, high: int,
                 where: str = "") -> int:
-        """An integer key within [low, high]."""
+        """Read an integer key within [low, high]."""
         v = self.get(table, key, int, default, where=where)
         if not low <= v <= high:
             raise self.fail(f"{where} {key}".strip(), f"expected an integer in [{low}, {high}], "
@@ -288,8 +314,11 @@ def _objects(r: _Reader) -> tuple[ObjectSpec, ...]:
 
 
 def _urdf(r: _Reader, key: str, name: str) -> Path:
-    """The URDF ``name`` of the config's ``key``: a shipped robot's name or the path of a
-    ``.urdf`` file (a relative path is looked up next to the config first)."""
+    """Find the URDF ``name`` of the config's ``key``.
+
+    A shipped robot's name or the path of a ``.urdf`` file (a relative path is looked up
+    next to the config first).
+    """
     beside = Path(r.source).parent / name
     urdf = beside if name.endswith(".urdf") and beside.is_file() else robot_path(name)
     if not urdf.is_file():
@@ -304,7 +333,7 @@ _DEGREE_RANGE = Rule("[low, high] in deg", lambda v: isinstance(v, list) and len
 
 
 def _joint_table(r: _Reader, key: str, v: Any, each: Rule, joints: list[str]) -> dict:
-    """A table of joint names of the robot, each value obeying ``each``."""
+    """Read a table of joint names of the robot, each value obeying ``each``."""
     if not isinstance(v, dict):
         raise r.fail(key, f"expected a table of joint names, got {v!r}")
     for name, value in v.items():
@@ -364,9 +393,12 @@ _PARSERS: dict[Any, Callable[[_Reader, str, Any, list[str]], Any]] = {
 
 
 def _gesture(r: _Reader, name: str, params: dict, joints: list[str]) -> Gesture:
-    """The gesture ``name`` built from ``[simulator.params]``: each key a field of its
-    dataclass, read by the field's type (:data:`_PARSERS`) and checked by its
-    ``metadata["rule"]``; missing fields take their defaults; unknown keys are refused."""
+    """Build the gesture ``name`` from ``[simulator.params]``.
+
+    Each key a field of its dataclass, read by the field's type (:data:`_PARSERS`) and
+    checked by its ``metadata["rule"]``; missing fields take their defaults; unknown keys
+    are refused.
+    """
     cls, w = GESTURES[name], "[simulator.params]"
     # the gesture's own parameters first, then those every gesture has (keyword-only)
     fields = {f.name: f for f in sorted(dataclasses.fields(cls), key=lambda f: bool(f.kw_only))
@@ -454,6 +486,25 @@ def _reproduction(r: _Reader, backend: str | None, weights: str | None = None) -
     return ReproductionSpec(name, n_samples, pos, mode)
 
 
+def _carry(r: _Reader) -> Carry | None:
+    """``[carry]`` (:class:`~oc_imitation.simulate.carry.Carry`), or None without it."""
+    if "carry" not in r.raw:
+        return None
+    t, w = r.table("carry"), "[carry]"
+    default = Carry("", "", "")
+    carry = Carry(hand=r.get(t, "hand", str, where=w), source=r.get(t, "source", str, where=w),
+                  target=r.get(t, "target", str, where=w),
+                  name=r.get(t, "name", str, default.name, where=w),
+                  size=r.numbers(t.get("size", list(default.size)), 3, f"{w} size", positive=True),
+                  mass=r.get(t, "mass", float, default.mass, where=w),
+                  friction=r.numbers(t.get("friction", list(default.friction)), 3,
+                                     f"{w} friction", positive=True),
+                  capture=r.get(t, "capture", float, default.capture, where=w))
+    if carry.mass <= 0 or carry.capture < 0:
+        raise r.fail(w, "need mass > 0 and capture >= 0")
+    return carry
+
+
 def _grid(r: _Reader) -> GridSpec:
     t, w = r.table("grid"), "[grid]"
     axes = t.get("axes", ["x", "y"])
@@ -521,14 +572,18 @@ def load_task(name_or_path: str | os.PathLike, backend: str | None = None,
         name=r.get(raw, "task", str, path.stem), source=str(path), seed=seed, urdf=urdf,
         end_effectors=tuple(ee), signals=_signals(r, robot), objects=_objects(r),
         simulator=_simulator(r, robot.joint_names), reproduction=_reproduction(r, backend, weights),
-        grid=_grid(r), loaded_robot=robot)
+        grid=_grid(r), loaded_robot=robot, carry=_carry(r))
     _check_names(r, config)
     return config
 
 
 def _check_names(r: _Reader, config: TaskConfig) -> None:
-    """The signals' end effectors and objects (parsed from their names) against
-    ``[robot] end_effectors`` and ``[objects]``, and the gesture's hands against the former."""
+    """Check names against each other.
+
+    The signals' end effectors and objects (parsed from their names) against ``[robot]
+    end_effectors`` and ``[objects]``, the gesture's hands against the former, and
+    ``[carry]``'s hand and objects against both.
+    """
     ee, objects = config.end_effectors, [o.name for o in config.objects]
     for s in config.signals:
         where = f"[signals] {s.group}"
@@ -546,6 +601,16 @@ def _check_names(r: _Reader, config: TaskConfig) -> None:
                          f"({', '.join(objects)})")
         if s.relative_to == HANDS and len(ee) < 2:
             raise r.fail(where, f"{s.name!r} needs two [robot] end_effectors")
+    carry = config.carry
+    if carry is not None:
+        if carry.hand not in ee:
+            raise r.fail("[carry] hand", f"{carry.hand!r} is not in [robot] end_effectors "
+                         f"({', '.join(ee)})")
+        for key, name in (("source", carry.source), ("target", carry.target)):
+            if name not in objects:
+                raise r.fail(f"[carry] {key}", f"{name!r} is not in [objects] ({', '.join(objects)})")
+        if carry.name in objects or carry.source == carry.target:
+            raise r.fail("[carry]", "the box needs a name of its own and two different objects")
     wanted = config.simulator.params.objects_needed
     if len(objects) < wanted:
         raise r.fail("[objects]", f"gesture {config.simulator.gesture!r} needs {wanted} objects; "
