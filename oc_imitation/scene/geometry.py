@@ -69,8 +69,7 @@ def half_height(look: Look) -> float:
 
 
 def resolved_urdf(path: str | Path) -> tuple[str, set[str]]:
-    """The URDF's text with every readable mesh path made absolute, and the links that lost a
-    visual.
+    """Make every readable mesh path of a URDF absolute; say which links lost a visual.
 
     A mesh outside the robot's package (:func:`~oc_imitation.kinematics.meshpaths.mesh_path`)
     is refused with one :class:`InputWarning` naming its link; the meshes that do not resolve
@@ -116,8 +115,9 @@ def resolved_urdf(path: str | Path) -> tuple[str, set[str]]:
 
 
 def _visual_geometry(model: pin.Model, root: ET.Element, source: Path) -> tuple[pin.GeometryModel, set[str]]:
-    """Pinocchio's visual geometry of the URDF tree ``root`` (meshes read by coal), and the
-    links whose meshes coal could not read (dropped, with one warning).
+    """Build Pinocchio's visual geometry of the URDF tree ``root`` (meshes read by coal).
+
+    Returns it and the links whose meshes coal could not read (dropped, with one warning).
     """
     dropped: set[str] = set()
     while True:
@@ -146,8 +146,9 @@ def _visual_geometry(model: pin.Model, root: ET.Element, source: Path) -> tuple[
 
 
 def _cap_meshes(visual: pin.GeometryModel, source: Path) -> set[int]:
-    """Remove, in place, the largest meshes beyond :data:`.meshes.MAX_MESH_BYTES` (each
-    distinct mesh counted once) with one warning; the joints that carried them.
+    """Remove, in place, the largest meshes beyond :data:`.meshes.MAX_MESH_BYTES`.
+
+    Each distinct mesh is counted once; one warning. Returns the joints that carried them.
     """
     sizes: dict[str, int] = {}
     for g in visual.geometryObjects:
@@ -199,7 +200,7 @@ class VisualRobot(NamedTuple):
 
 
 def visual_robot(robot: Robot, fixed: dict[str, float] | None = None) -> VisualRobot:
-    """The drawable robot of ``robot`` (from its URDF ``robot.source`` when it has one).
+    """Make the drawable robot of ``robot`` (from its URDF ``robot.source`` when it has one).
 
     Parameters
     ----------
@@ -237,7 +238,7 @@ def visual_robot(robot: Robot, fixed: dict[str, float] | None = None) -> VisualR
 
 
 def _segment(name: str, joint: int, start: np.ndarray, end: np.ndarray) -> pin.GeometryObject | None:
-    """A cylinder on ``joint`` from ``start`` to ``end`` (its frame) [m], None if too short."""
+    """Make a cylinder on ``joint`` from ``start`` to ``end`` (its frame) [m]; None if too short."""
     axis = end - start
     length = float(np.linalg.norm(axis))
     if length < 1e-6:
@@ -280,8 +281,9 @@ def _add_sticks(model: pin.Model, visual: pin.GeometryModel, bare: set[int],
 
 
 def tube(points: np.ndarray, radius: float, sides: int = 8) -> tuple[np.ndarray, np.ndarray]:
-    """A tube of ``radius`` [m] along a polyline, as a triangle mesh (a line with a width that
-    WebGL draws, unlike ``linewidth``).
+    """Make a tube of ``radius`` [m] along a polyline, as a triangle mesh.
+
+    A line with a width that WebGL draws, unlike ``linewidth``.
 
     Parameters
     ----------
@@ -336,5 +338,5 @@ _SAFE = re.compile(r"[^A-Za-z0-9_.-]+")
 
 
 def node_name(text: str) -> str:
-    """A MeshCat path element from free text (MeshCat splits paths at ``/``)."""
+    """Make a MeshCat path element from free text (MeshCat splits paths at ``/``)."""
     return _SAFE.sub("_", text) or "_"
