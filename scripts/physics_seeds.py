@@ -10,7 +10,8 @@ MuJoCo (``oc_imitation.deploy``):
   dropping it;
 * ``pick-place``, with the task's ``[carry]`` (the cube and the hand's suction cup): whether
   the cube, carried from pad A, ends within 1 cm of pad B (x-y, ``carried``'s
-  ``target_distance_mm``), let go and at rest.
+  ``target_distance_mm``), let go and at rest; and how near the reproduced hand itself
+  passes each pad (``reproduced_miss_mm``), which the physics cannot make up for.
 
 The JSON lists each seed's outcome and contacts, and in how many seeds the finding holds.
 """
@@ -22,10 +23,14 @@ import json
 import tempfile
 from pathlib import Path
 
+import numpy as np
+
 from oc_imitation import deploy
+from oc_imitation.deploy import Deployment
 from oc_imitation.fileio import atomic_write_text
 from oc_imitation.resources import robot_path
 from oc_imitation.simulate import SimulationSettings
+from oc_imitation.simulate.carry import Carry
 from oc_imitation.tasks.config import load_task
 from oc_imitation.tasks.run import run_task
 
@@ -59,7 +64,22 @@ def pick_place_seed(seed: int, scratch: Path) -> dict:
     placed = (cube["held_s"] is not None and cube["released_s"] is not None
               and cube["target_distance_mm"] <= 1e3 * ON_PAD and not s["dropped"][carry.name])
     return {"seed": seed, **cube, "dropped": s["dropped"][carry.name], "placed": bool(placed),
-            "hand_error_mm": s["hand_error_mm"], "contacts": s["contacts"]}
+            "reproduced_miss_mm": reproduced_miss_mm(run, carry), "hand_error_mm": s["hand_error_mm"],
+            "contacts": s["contacts"]}
+
+
+def reproduced_miss_mm(run: Deployment, carry: Carry) -> dict[str, float]:
+    """How near [mm] the reproduced hand passes each pad, in x-y, before any physics.
+
+    The nearest approach of the set points' forward kinematics (``hands_ref``) to the carry's
+    source and target: what the reproduction itself misses them by.
+    """
+    sim, objects = run.simulation, run.reproduction["objects"]
+    k = 3 * list(run.reproduction["end_effectors"]).index(carry.hand)
+    hand = sim.hands_ref[:, k:k + 2]
+    return {pad: round(1e3 * float(np.min(np.linalg.norm(hand - np.asarray(objects[pad][:2]),
+                                                         axis=1))), 3)
+            for pad in (carry.source, carry.target)}
 
 
 def main() -> None:

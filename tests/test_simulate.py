@@ -250,6 +250,16 @@ def test_the_shipped_pick_place_carries_the_cube_to_pad_b(task_run, tmp_path):
     assert np.ptp(xyz[after], axis=0).max() <= 1e-3
 
 
+def test_a_carry_the_reproduction_has_no_pads_for_is_one_line(simulated, capfd):
+    """The fondue has no pads to carry pick-place's cube between: one line, exit 2, no output."""
+    folder, _ = simulated["hoap2"]
+    before = sorted(p.name for p in folder.iterdir())
+    ran = in_process(capfd, "simulate", str(folder), "--carry", "pick-place")
+    assert ran.returncode == 2 and ran.stderr.count("\n") == 1
+    assert "needs the objects 'pick' and 'place' of the reproduction (it has pan)" in ran.stderr
+    assert sorted(p.name for p in folder.iterdir()) == before
+
+
 def test_without_touching_nothing_is_held(simulated):
     """A cup that never comes within its capture gap holds nothing: the cube stays on its pad."""
     from oc_imitation.simulate import SimulationSettings, read_folder, simulate, simulation_summary

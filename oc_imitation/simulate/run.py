@@ -7,6 +7,9 @@ integrator) over the trajectory and ``seconds_after`` more, the servos' set poin
 step being the trajectory interpolated linearly at the step's end time (its last sample once
 it has ended).
 
+A carried box (:mod:`.carry`) stands on its source object, and the carrying hand's suction
+gripper is closed from the grasp instant to the release instant of the same set points.
+
 The reference of the hands is the forward kinematics of the same set points by Pinocchio on
 the full URDF (:class:`~oc_imitation.kinematics.Robot`, the locked joints at their positions),
 so that a simulated hand away from it is the physics (or a wrong joint mapping), never a
@@ -23,7 +26,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from ..exceptions import DependencyError, RobotError, SolverError
+from ..exceptions import DependencyError, InputError, RobotError, SolverError
 from ..export.ros2 import JointTrajectory
 from ..kinematics.robot import Robot, read_urdf
 from ..scene.geometry import Look
@@ -194,16 +197,17 @@ def _carrier(scene: Scene, carry: Carry) -> str:
 
     Raises
     ------
-    RobotError
+    InputError
         The carrying hand is not one of the scene's end effectors, or an object is missing.
     """
     if carry.hand not in scene.frames:
-        raise RobotError(scene.urdf, f"the carrying hand {carry.hand!r} is not an end effector "
-                         f"of the reproduction ({', '.join(scene.frames)})")
-    missing = [o for o in (carry.source, carry.target) if o not in scene.objects]
-    if missing or carry.name in scene.objects:
-        raise RobotError(scene.urdf, f"the carried {carry.name!r} needs the objects "
-                         f"{carry.source!r} and {carry.target!r} and a name of its own")
+        raise InputError("carry", f"the carrying hand {carry.hand!r} is not an end effector of "
+                         f"the reproduction ({', '.join(scene.frames)})")
+    if carry.source not in scene.objects or carry.target not in scene.objects \
+            or carry.name in scene.objects:
+        raise InputError("carry", f"the carried {carry.name!r} needs the objects "
+                         f"{carry.source!r} and {carry.target!r} of the reproduction (it has "
+                         f"{', '.join(scene.objects) or 'none'}) and a name of its own")
     return scene.frames[carry.hand]
 
 
@@ -225,6 +229,8 @@ def build(scene: Scene, settings: SimulationSettings) -> tuple[Any, RobotSpec]:
     ------
     RobotError
         A joint of the trajectory or an end-effector frame is not in the MuJoCo model.
+    InputError
+        The carried box's hand or objects are not the reproduction's.
     """
     mujoco = _mujoco()
     robot = robot_spec(scene.urdf, scene.locked)
@@ -233,6 +239,7 @@ def build(scene: Scene, settings: SimulationSettings) -> tuple[Any, RobotSpec]:
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
     spec.option.impratio = IMPRATIO
+    carrier = None if settings.carry is None else _carrier(scene, settings.carry)
     add_world(spec, _world(scene, settings))
     joints = {j.name for j in spec.joints}
     missing = [j for j in scene.trajectory.joints if j not in joints]
@@ -242,8 +249,8 @@ def build(scene: Scene, settings: SimulationSettings) -> tuple[Any, RobotSpec]:
     missing = [f for f in scene.frames.values() if f not in bodies]
     if missing:
         raise RobotError(scene.urdf, f"end-effector frame {', '.join(missing)} is not a link")
-    if settings.carry is not None:
-        add_suction(spec, settings.carry, _carrier(scene, settings.carry))
+    if settings.carry is not None and carrier is not None:
+        add_suction(spec, settings.carry, carrier)
     model = spec.compile()
     data = mujoco.MjData(model)
     dof = [model.jnt_dofadr[model.joint(j).id] for j in scene.trajectory.joints]

@@ -601,6 +601,14 @@ def _check_names(r: _Reader, config: TaskConfig) -> None:
                          f"({', '.join(objects)})")
         if s.relative_to == HANDS and len(ee) < 2:
             raise r.fail(where, f"{s.name!r} needs two [robot] end_effectors")
+    wanted = config.simulator.params.objects_needed
+    if len(objects) < wanted:
+        raise r.fail("[objects]", f"gesture {config.simulator.gesture!r} needs {wanted} objects; "
+                     f"{len(objects)} given")
+    needed = config.simulator.params.hands_needed
+    if len(ee) < needed:
+        raise r.fail("[robot] end_effectors", f"gesture {config.simulator.gesture!r} guides "
+                     f"{needed} end effectors; {len(ee)} given")
     carry = config.carry
     if carry is not None:
         if carry.hand not in ee:
@@ -611,11 +619,3 @@ def _check_names(r: _Reader, config: TaskConfig) -> None:
                 raise r.fail(f"[carry] {key}", f"{name!r} is not in [objects] ({', '.join(objects)})")
         if carry.name in objects or carry.source == carry.target:
             raise r.fail("[carry]", "the box needs a name of its own and two different objects")
-    wanted = config.simulator.params.objects_needed
-    if len(objects) < wanted:
-        raise r.fail("[objects]", f"gesture {config.simulator.gesture!r} needs {wanted} objects; "
-                     f"{len(objects)} given")
-    needed = config.simulator.params.hands_needed
-    if len(ee) < needed:
-        raise r.fail("[robot] end_effectors", f"gesture {config.simulator.gesture!r} guides "
-                     f"{needed} end effectors; {len(ee)} given")
