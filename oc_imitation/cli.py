@@ -29,6 +29,7 @@ if TYPE_CHECKING:
     from .demonstrations.dataset import DemonstrationSet
     from .imitate.dispatch import Dispatch
     from .imitate.gentle import Gentle
+    from .simulate.carry import Carry
 
 Configure = Callable[[argparse.ArgumentParser], None]
 Handler = Callable[[argparse.Namespace], int]
@@ -258,7 +259,7 @@ def _recognize_table(result: dict) -> str:
     models = result["models"]
     stems = [Path(m).stem for m in models]
     labels = stems if len(set(stems)) == len(stems) else models
-    label = dict(zip(models, labels))
+    label = dict(zip(models, labels, strict=True))
     width = max(12, *(len(x) for x in labels))
     demo_w = max(len(d["demo"]) for d in result["demos"])
     rows = ["log-likelihood per sample (* = belongs)",
@@ -596,6 +597,25 @@ def _robot_output_args(p: argparse.ArgumentParser) -> None:
                    "and its follow_joint_trajectory_goal.yaml for ros2 action send_goal")
     p.add_argument("--simulate", action="store_true", help="then play trajectory.csv on the "
                    "robot in MuJoCo and write simulation.json and simulation.csv (as simulate)")
+    _carry_arg(p)
+
+
+def _carry_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--carry", metavar="TASK", help="in the simulation, carry the box of the "
+                   "task's [carry] table (a shipped task name or a config): a free body and "
+                   "the hand's suction gripper, closed and opened with the task's phases")
+
+
+def _carry(task: str | None) -> Carry | None:
+    """Read the ``[carry]`` of the task config ``task`` (``--carry``); None without the flag."""
+    if task is None:
+        return None
+    from .tasks.config import load_task
+
+    carry = load_task(task).carry
+    if carry is None:
+        raise InputError("--carry", f"task {task!r} has no [carry] table")
+    return carry
 
 
 def _check_robot_outputs(args: argparse.Namespace) -> None:
@@ -617,9 +637,12 @@ def _check_robot_outputs(args: argparse.Namespace) -> None:
             raise DependencyError("--ros2-bag needs rosbags and pyyaml: pip install "
                                   "'oc-imitation[ros]'")
         check_output_dir(args.ros2_bag, bag_outputs(args.ros2_bag))
+    if args.carry is not None and not args.simulate:
+        raise InputError("--carry", "is a setting of the simulation: give --simulate too")
     if args.simulate:
         from .simulate.folder import OUTPUTS
 
+        _carry(args.carry)  # a bad task config is refused before the reproduction
         if importlib.util.find_spec("mujoco") is None:
             raise DependencyError("--simulate needs MuJoCo: pip install 'oc-imitation[sim]'")
         check_output_dir(args.out, OUTPUTS)
@@ -639,7 +662,7 @@ def _write_robot_outputs(args: argparse.Namespace, dispatch: Dispatch) -> None:
         from .simulate import SimulationSettings
 
         _simulate_folder(args.out, as_json=False, seconds_after=SimulationSettings().seconds_after,
-                         stream=sys.stderr if args.json else sys.stdout)
+                         stream=sys.stderr if args.json else sys.stdout, carry=_carry(args.carry))
 
 
 def _simulate_args(p: argparse.ArgumentParser) -> None:
@@ -652,6 +675,7 @@ def _simulate_args(p: argparse.ArgumentParser) -> None:
                    "moves (reproduction.json's moving_objects); repeatable")
     p.add_argument("--robot", metavar="URDF", help="the robot's URDF (default: the one "
                    "reproduction.json names)")
+    _carry_arg(p)
     _json_flag(p)
 
 
@@ -659,12 +683,14 @@ def _simulate_args(p: argparse.ArgumentParser) -> None:
          "simulation.json and simulation.csv", _simulate_args)
 def _cmd_simulate(args: argparse.Namespace) -> int:
     _simulate_folder(args.folder, as_json=args.json, seconds_after=args.seconds_after,
-                     free=tuple(args.free_object), robot=args.robot, stream=sys.stdout)
+                     free=tuple(args.free_object), robot=args.robot, stream=sys.stdout,
+                     carry=_carry(args.carry))
     return 0
 
 
 def _simulate_folder(folder: str, as_json: bool, seconds_after: float, free: tuple[str, ...] = (),
-                     robot: str | None = None, stream: TextIO | None = None) -> None:
+                     robot: str | None = None, stream: TextIO | None = None,
+                     carry: Carry | None = None) -> None:
     """Simulate a reproduce folder, write its simulation files, print the summary.
 
     The summary goes to ``stream``: stdout, or stderr when ``reproduce --json`` prints its own.
@@ -682,9 +708,9 @@ def _simulate_folder(folder: str, as_json: bool, seconds_after: float, free: tup
     if unknown:
         raise InputError("--free-object", f"{', '.join(unknown)} is not an object of the "
                          f"reproduction ({', '.join(scene.objects) or 'it has none'})")
-    settings = SimulationSettings(seconds_after=seconds_after, free_objects=free)
+    settings = SimulationSettings(seconds_after=seconds_after, free_objects=free, carry=carry)
     sim = simulate(scene, settings)
-    summary = simulation_summary(sim, scene, free_objects(scene, settings))
+    summary = simulation_summary(sim, scene, free_objects(scene, settings), carry)
     write_simulation(folder, sim, scene, summary)
     if summary["meshes_not_loaded"]:
         print(f"oc-imitation: {len(summary['meshes_not_loaded'])} collision mesh(es) of the URDF "
@@ -699,6 +725,9 @@ def _simulate_folder(folder: str, as_json: bool, seconds_after: float, free: tup
     lifted = "".join(f", {o} rose {v['rise'] * 100:.1f} cm"
                      f"{' and was dropped' if summary['dropped'][o] else ''}"
                      for o, v in summary["object_lift_m"].items())
+    lifted += "".join(f", {o} left {v['target_distance_mm']:.1f} mm from {v['target']}"
+                      if v["held_s"] is not None else f", {o} never held"
+                      for o, v in summary["carried"].items())
     print(f"wrote simulation.json, simulation.csv to {folder}: joints within "
           f"{worst[1]['max']:.4f} rad ({worst[0]}), hands within {hands}, "
           f"{'effort over the URDF limit at ' + ', '.join(over) if over else 'effort within limits'}"

@@ -23,8 +23,9 @@ import pinocchio as pin
 
 from ..exceptions import InputWarning, RobotError
 from ..kinematics import Robot
+from ..kinematics.meshpaths import mesh_path
 from ..kinematics.robot import bound_continuous_joints, frame_id, urdf_tree
-from .meshes import MAX_MESH_BYTES, mesh_bytes, mesh_file, over_budget
+from .meshes import MAX_MESH_BYTES, mesh_bytes, over_budget
 
 #: Stick-figure colours and sizes [m] for joints without a visual of their own.
 STICK_RGBA = np.array([0.55, 0.58, 0.65, 1.0])
@@ -68,12 +69,11 @@ def half_height(look: Look) -> float:
 
 
 def resolved_urdf(path: str | Path) -> tuple[str, set[str]]:
-    """The URDF's text with every readable mesh path made absolute, and the links that lost a
-    visual.
+    """Make every readable mesh path of a URDF absolute; say which links lost a visual.
 
-    A mesh outside the robot's package (:func:`.meshes.mesh_file`) is refused with one
-    :class:`InputWarning` naming its link; the meshes that do not resolve are named in one
-    warning. Their ``<visual>`` elements are removed (the links become a stick figure).
+    A mesh outside the robot's package (:func:`~oc_imitation.kinematics.meshpaths.mesh_path`)
+    is refused with one :class:`InputWarning` naming its link; the meshes that do not resolve
+    are named in one warning. Their ``<visual>`` elements are removed (the links become a stick figure).
 
     Returns
     -------
@@ -93,7 +93,7 @@ def resolved_urdf(path: str | Path) -> tuple[str, set[str]]:
             mesh = visual.find("geometry/mesh")
             if mesh is None:
                 continue
-            found = mesh_file(mesh.get("filename", ""), path.parent)
+            found = mesh_path(mesh.get("filename", ""), path.parent)
             if found.path is None:
                 link.remove(visual)
                 dropped.add(name)
@@ -115,8 +115,9 @@ def resolved_urdf(path: str | Path) -> tuple[str, set[str]]:
 
 
 def _visual_geometry(model: pin.Model, root: ET.Element, source: Path) -> tuple[pin.GeometryModel, set[str]]:
-    """Pinocchio's visual geometry of the URDF tree ``root`` (meshes read by coal), and the
-    links whose meshes coal could not read (dropped, with one warning).
+    """Build Pinocchio's visual geometry of the URDF tree ``root`` (meshes read by coal).
+
+    Returns it and the links whose meshes coal could not read (dropped, with one warning).
     """
     dropped: set[str] = set()
     while True:
@@ -145,8 +146,9 @@ def _visual_geometry(model: pin.Model, root: ET.Element, source: Path) -> tuple[
 
 
 def _cap_meshes(visual: pin.GeometryModel, source: Path) -> set[int]:
-    """Remove, in place, the largest meshes beyond :data:`.meshes.MAX_MESH_BYTES` (each
-    distinct mesh counted once) with one warning; the joints that carried them.
+    """Remove, in place, the largest meshes beyond :data:`.meshes.MAX_MESH_BYTES`.
+
+    Each distinct mesh is counted once; one warning. Returns the joints that carried them.
     """
     sizes: dict[str, int] = {}
     for g in visual.geometryObjects:
@@ -198,7 +200,7 @@ class VisualRobot(NamedTuple):
 
 
 def visual_robot(robot: Robot, fixed: dict[str, float] | None = None) -> VisualRobot:
-    """The drawable robot of ``robot`` (from its URDF ``robot.source`` when it has one).
+    """Make the drawable robot of ``robot`` (from its URDF ``robot.source`` when it has one).
 
     Parameters
     ----------
@@ -236,7 +238,7 @@ def visual_robot(robot: Robot, fixed: dict[str, float] | None = None) -> VisualR
 
 
 def _segment(name: str, joint: int, start: np.ndarray, end: np.ndarray) -> pin.GeometryObject | None:
-    """A cylinder on ``joint`` from ``start`` to ``end`` (its frame) [m], None if too short."""
+    """Make a cylinder on ``joint`` from ``start`` to ``end`` (its frame) [m]; None if too short."""
     axis = end - start
     length = float(np.linalg.norm(axis))
     if length < 1e-6:
@@ -279,8 +281,9 @@ def _add_sticks(model: pin.Model, visual: pin.GeometryModel, bare: set[int],
 
 
 def tube(points: np.ndarray, radius: float, sides: int = 8) -> tuple[np.ndarray, np.ndarray]:
-    """A tube of ``radius`` [m] along a polyline, as a triangle mesh (a line with a width that
-    WebGL draws, unlike ``linewidth``).
+    """Make a tube of ``radius`` [m] along a polyline, as a triangle mesh.
+
+    A line with a width that WebGL draws, unlike ``linewidth``.
 
     Parameters
     ----------
@@ -335,5 +338,5 @@ _SAFE = re.compile(r"[^A-Za-z0-9_.-]+")
 
 
 def node_name(text: str) -> str:
-    """A MeshCat path element from free text (MeshCat splits paths at ``/``)."""
+    """Make a MeshCat path element from free text (MeshCat splits paths at ``/``)."""
     return _SAFE.sub("_", text) or "_"

@@ -19,6 +19,9 @@ Layout (all lengths in m, angles in rad, times in s; frame = the robot's root)::
                    weights = "constant" | "time-varying"
     [grid]        axes = ["x", "y"], x = [lo, hi], y = [lo, hi], n = [21, 21],
                   sweep = "batched" | "serial" | "dask", scheduler = "tcp://host:8786"
+    [carry]       hand = "r_hand", source = "pick", target = "place", name = "cube",
+                  size = [ex, ey, ez], mass = 0.02, friction = [1.0, 0.005, 0.0001],
+                  capture = 0.003   # optional: a box carried in physics (simulate.carry)
 
 The first object listed is *the task's object*: the ``*_rel_*`` signals are the hands relative
 to it, and the cost map moves it across the grid.
@@ -44,13 +47,14 @@ from ..fileio import read_toml
 from ..kinematics.robot import Robot
 from ..metric.schedule import WEIGHT_MODES, WeightMode, weight_mode
 from ..resources import problems_dir, robot_names, robot_path, task_names
+from ..simulate.carry import Carry
 from ..sweeps.cost_map import ENGINES, GridSpec
 from .gestures import GESTURES, Gesture, JointBox, Joints, Rule, Xyz
 
 #: The keys of each table of a config; anything else is a ConfigError ("did you mean ...").
 KEYS: dict[str, tuple[str, ...]] = {
     "": ("task", "seed", "robot", "signals", "sensors", "objects", "simulator", "reproduction",
-         "grid"),
+         "grid", "carry"),
     "robot": ("urdf", "end_effectors"),
     "sensors.*": ("range", "resolution"),
     "objects.*": ("position", "spread"),
@@ -58,6 +62,7 @@ KEYS: dict[str, tuple[str, ...]] = {
                   "tracking_noise", "rate_hz", "sim_rate_hz", "stiffness", "params"),
     "reproduction": ("backend", "n_samples", "positions", "weights"),
     "grid": ("axes", *AXES, "n", "sweep", "scheduler"),
+    "carry": ("hand", "source", "target", "name", "size", "mass", "friction", "capture"),
 }
 #: Where a setting a user may look for elsewhere really lives.
 _MOVED = {"solver": "the solver backend is [reproduction] backend",
@@ -135,6 +140,8 @@ class TaskConfig(NamedTuple):
     reproduction: ReproductionSpec
     grid: GridSpec
     loaded_robot: Robot | None = None
+    #: ``[carry]``: the box the robot carries in physics (``oc-imitation simulate``), if any.
+    carry: Carry | None = None
 
     @property
     def task_object(self) -> ObjectSpec:
@@ -189,7 +196,7 @@ def _check_keys(r: _Reader, raw: dict) -> None:
                          f"unknown {'section' if section else 'key'}{hint}")
 
     check("", raw, KEYS[""])
-    for section in ("robot", "simulator", "reproduction", "grid"):
+    for section in ("robot", "simulator", "reproduction", "grid", "carry"):
         check(section, raw.get(section), KEYS[section])
     for section in ("sensors", "objects"):
         if isinstance(raw.get(section), dict):
@@ -481,6 +488,25 @@ def _reproduction(r: _Reader, backend: str | None,
     return ReproductionSpec(name, n_samples, pos, mode)
 
 
+def _carry(r: _Reader) -> Carry | None:
+    """``[carry]`` (:class:`~oc_imitation.simulate.carry.Carry`), or None without it."""
+    if "carry" not in r.raw:
+        return None
+    t, w = r.table("carry"), "[carry]"
+    default = Carry("", "", "")
+    carry = Carry(hand=r.get(t, "hand", str, where=w), source=r.get(t, "source", str, where=w),
+                  target=r.get(t, "target", str, where=w),
+                  name=r.get(t, "name", str, default.name, where=w),
+                  size=r.numbers(t.get("size", list(default.size)), 3, f"{w} size", positive=True),
+                  mass=r.get(t, "mass", float, default.mass, where=w),
+                  friction=r.numbers(t.get("friction", list(default.friction)), 3,
+                                     f"{w} friction", positive=True),
+                  capture=r.get(t, "capture", float, default.capture, where=w))
+    if carry.mass <= 0 or carry.capture < 0:
+        raise r.fail(w, "need mass > 0 and capture >= 0")
+    return carry
+
+
 def _grid(r: _Reader) -> GridSpec:
     t, w = r.table("grid"), "[grid]"
     axes = t.get("axes", ["x", "y"])
@@ -550,7 +576,7 @@ def load_task(name_or_path: str | os.PathLike, backend: str | None = None,
         name=r.get(raw, "task", str, path.stem), source=str(path), seed=seed, urdf=urdf,
         end_effectors=tuple(ee), signals=_signals(r, robot), objects=_objects(r),
         simulator=_simulator(r, robot.joint_names), reproduction=_reproduction(r, backend, weights),
-        grid=_grid(r), loaded_robot=robot)
+        grid=_grid(r), loaded_robot=robot, carry=_carry(r))
     _check_names(r, config)
     return config
 
@@ -586,3 +612,13 @@ def _check_names(r: _Reader, config: TaskConfig) -> None:
     if len(ee) < needed:
         raise r.fail("[robot] end_effectors", f"gesture {config.simulator.gesture!r} guides "
                      f"{needed} end effectors; {len(ee)} given")
+    carry = config.carry
+    if carry is not None:
+        if carry.hand not in ee:
+            raise r.fail("[carry] hand", f"{carry.hand!r} is not in [robot] end_effectors "
+                         f"({', '.join(ee)})")
+        for key, name in (("source", carry.source), ("target", carry.target)):
+            if name not in objects:
+                raise r.fail(f"[carry] {key}", f"{name!r} is not in [objects] ({', '.join(objects)})")
+        if carry.name in objects or carry.source == carry.target:
+            raise r.fail("[carry]", "the box needs a name of its own and two different objects")
