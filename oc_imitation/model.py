@@ -479,7 +479,7 @@ class TaskModel(BaseEstimator):
         return out
 
     def retrieve_object_motion(self, n_samples: int) -> np.ndarray:
-        """The object's generalised path from its start (Sec. 4.3: the ball moves with the hands).
+        """Retrieve the object's generalised path from its start (Sec. 4.3: the ball moves with the hands).
 
         Interpolated like :meth:`retrieve` from the object's displacement in the training
         demonstrations, and 0 at the start. A column whose motion stays within its signal's
@@ -512,8 +512,9 @@ class TaskModel(BaseEstimator):
         return np.clip(W, 0.0, 1.0)  # PCHIP does not overshoot; this only removes rounding
 
     def retrieve_covariance(self, n_samples: int) -> np.ndarray:
-        """Sigma(t): the signals' covariance across the demonstrations at each instant, on the
-        time of :meth:`retrieve` (:func:`~oc_imitation.metric.timevarying.phase_covariance`).
+        """Retrieve Sigma(t), the signals' covariance across the demonstrations at each instant.
+
+        On the time of :meth:`retrieve` (:func:`~oc_imitation.metric.timevarying.phase_covariance`).
 
         Interpolated linearly between the phases' key-points, not by PCHIP: a convex
         combination of covariances is a covariance.
@@ -533,7 +534,7 @@ class TaskModel(BaseEstimator):
         return out.reshape(n_samples, K, K)
 
     def summary(self) -> dict[str, object]:
-        """The ``inspect --json`` object."""
+        """Return the ``inspect --json`` object."""
         self._check_fitted()
         W = self.retrieve_weights(WEIGHTS_OVER_TIME_POINTS)
         # the retrieved path at the demonstrations' rate over their mean duration
@@ -577,8 +578,9 @@ class TaskModel(BaseEstimator):
         }
 
     def save(self, path: str | os.PathLike) -> None:
-        """Write the fitted model to ``path``: the entries of
-        :data:`~oc_imitation.modelfields.FIELDS`, atomically (see :mod:`oc_imitation.modelfile`).
+        """Write the fitted model to ``path``, atomically (see :mod:`oc_imitation.modelfile`).
+
+        The entries of :data:`~oc_imitation.modelfields.FIELDS`.
 
         Besides the encoding it carries all a reproduction needs: the signals (groups,
         ranges, resolutions), the end effectors, the objects and where they were, the

@@ -41,16 +41,19 @@ REACH_TOLERANCE = 1e-3
 
 
 def grip(config: TaskConfig) -> np.ndarray:
-    """Where the hand holds the cube relative to the pad [m], shape (3,): the gesture's
-    ``grip`` (0 for another simulator)."""
+    """Return where the hand holds the cube relative to the pad [m], shape (3,).
+
+    The gesture's ``grip`` (0 for another simulator).
+    """
     gesture = config.simulator.params
     return np.asarray(gesture.grip if isinstance(gesture, PickPlace) else (0.0, 0.0, 0.0), float)
 
 
 def new_places(config: TaskConfig, n: int = N_PLACES, robot: Robot | None = None
                ) -> list[dict[str, np.ndarray]]:
-    """``n`` placements of the first two objects, each moved independently within its spread,
-    both where the robot's hand reaches (:func:`~oc_imitation.kinematics.reach.reach_gap`).
+    """Draw ``n`` placements of the first two objects, each moved within its spread.
+
+    Both where the robot's hand reaches (:func:`~oc_imitation.kinematics.reach.reach_gap`).
 
     The draws go on until ``n`` placements are reachable (at most :data:`MAX_DRAWS` per
     placement; fewer are returned if the robot reaches few): a pad the arm cannot reach
@@ -149,15 +152,18 @@ class Comparison(NamedTuple):
     entries: list[dict]
 
     def json(self) -> dict[str, object]:
-        """``reproductions`` (the entries) and ``comparison`` (:func:`comparison_summary`)
-        of ``summary.json``."""
+        """Return ``summary.json``'s ``reproductions`` and ``comparison``.
+
+        The entries, and :func:`comparison_summary` of them.
+        """
         return {"reproductions": self.entries, "comparison": comparison_summary(self.entries)}
 
 
 def write_comparison(config: TaskConfig, demo_set: Any, model: Any, path: Any,
                      backend: str | None = None) -> Comparison:
-    """Learn the task in the other weights mode too, reproduce both at the new placements,
-    draw ``path`` (:func:`~oc_imitation.plots.pick_place.pick_place_figure`).
+    """Learn the task in the other weights mode too and reproduce both at the new placements.
+
+    Draws ``path`` (:func:`~oc_imitation.plots.pick_place.pick_place_figure`).
     """
     from ..model import TaskModel
 
