@@ -150,6 +150,69 @@ def test_the_panda_stirs_above_a_declared_table(tmp_path, task_run) -> None:
         "min_distance_mm"] == {"self": None, "environment": None}
 
 
+def _vertices(shape: coal.CollisionGeometry) -> np.ndarray:
+    """Return a mesh's vertices or a box's corners (n, 3) [m], in the geometry's own frame."""
+    if isinstance(shape, coal.Box):
+        return np.array(np.meshgrid(*[[-h, h] for h in shape.halfSide])).reshape(3, -1).T
+    return np.asarray(shape.vertices())
+
+
+def _vertex_heights(folder: Path, urdf: Path) -> np.ndarray:
+    """Return the lowest and highest moving collision vertex [m] at each sample, (N, 2).
+
+    Over every row of ``trajectory.csv``: the robot loaded afresh from its URDF (its meshes'
+    vertices as they are, no hull), forward kinematics of each row.
+    """
+    model = pin.buildModelFromUrdf(str(urdf))
+    root = next(p for p in urdf.parents if p.name == "example-robot-data").parent
+    geometry = pin.buildGeomFromUrdf(model, str(urdf), pin.GeometryType.COLLISION,
+                                     package_dirs=[str(root)])
+    data, gdata = model.createData(), geometry.createData()
+    moving = [(k, _vertices(o.geometry))
+              for k, o in enumerate(geometry.geometryObjects) if o.parentJoint != 0]
+    heights = []
+    for q in _trajectory(folder, model):
+        pin.updateGeometryPlacements(model, data, geometry, gdata, q)
+        z = np.concatenate([(v @ gdata.oMg[k].rotation.T + gdata.oMg[k].translation)[:, 2]
+                            for k, v in moving])
+        heights.append((z.min(), z.max()))
+    return np.array(heights)
+
+
+def test_a_table_above_the_start_posture_is_a_collision_not_feasible(
+        tmp_path, capsys) -> None:
+    """Refuse a table above the start posture: a collision, not feasible.
+
+    A table above the whole task, its top 5 cm above the highest point of the arm at its
+    start (a table height given in the wrong frame): no step can take the links out of it, so
+    the reproduction is not feasible, with the collision as its reason and the depth of the
+    deepest link, which is the table's height minus the lowest collision vertex over every
+    sample of trajectory.csv (a convex link inside a slab is pushed out through its top);
+    ``--strict`` exits 3, the outputs written.
+    """
+    from tests.test_reproduce_cli import _hand_demos
+
+    _hand_demos(tmp_path / "demos")
+    assert main(["learn", str(tmp_path / "demos"), "--out", str(tmp_path / "m.npz")]) == 0
+    urdf = erd(PANDA)
+    common = [str(tmp_path / "m.npz"), "--robot", str(urdf), "--end-effector",
+              "r_hand=panda_hand_tcp", "--rate-hz", "100"]
+    assert main(["reproduce", *common, "--out", str(tmp_path / "free")]) == 0
+    top = float(_vertex_heights(tmp_path / "free", urdf)[0, 1]) + 0.05
+    capsys.readouterr()
+    assert main(["reproduce", *common, "--table", repr(top), "--strict",
+                 "--out", str(tmp_path / "t")]) == 3
+    assert (tmp_path / "t" / "trajectory.csv").is_file()
+    info = json.loads((tmp_path / "t" / "reproduction.json").read_text())
+    depth = top - float(_vertex_heights(tmp_path / "t", urdf)[:, 0].min())
+    assert not info["feasible"]
+    (reason,) = [r for r in info["infeasible_because"] if "into the environment" in r]
+    assert reason.startswith("the links reach ")
+    assert float(reason.split()[3]) == pytest.approx(depth * 1e3, abs=0.1), (reason, depth)
+    assert info["min_distance_mm"]["environment"] == pytest.approx(-depth * 1e3, abs=0.1)
+    assert "NOT feasible" in capsys.readouterr().err
+
+
 @pytest.mark.parametrize("flag", [["--obstacle", "box:1,2,3"], ["--obstacle", "cone:1,2,3,4"],
                                   ["--obstacle", "sphere:0,0,1,-1"], ["--table", "nan"],
                                   ["--srdf", "missing.srdf"]])
@@ -161,11 +224,12 @@ def test_bad_collision_flags_are_one_line_errors(tmp_path, flag, capsys) -> None
     assert not (tmp_path / "o" / "trajectory.csv").exists()
 
 
-def _between_arms(urdf: Path, positions: np.ndarray, joints: list[str],
-                  locked: dict[str, float]) -> float:
-    """Smallest coal distance [m] between a left-arm and a right-arm link of Baxter, over
-    postures (N, n) of ``joints``; the robot loaded afresh from its URDF."""
-    model = read_urdf(urdf)
+def _between_arms(folder: Path, urdf: Path) -> float:
+    """Return the smallest coal distance [m] between Baxter's left and right arm links.
+
+    At every sample of ``trajectory.csv``; the robot loaded afresh from its URDF.
+    """
+    model = pin.buildModelFromUrdf(str(urdf))
     root = next(p for p in urdf.parents if p.name == "example-robot-data").parent
     geometry = pin.buildGeomFromUrdf(model, str(urdf), pin.GeometryType.COLLISION,
                                      package_dirs=[str(root)])
@@ -177,13 +241,8 @@ def _between_arms(urdf: Path, positions: np.ndarray, joints: list[str],
     objects = geometry.geometryObjects
     pairs = [(a, b) for a in range(len(objects)) for b in range(len(objects))
              if side(objects[a]) == "left" and side(objects[b]) == "right"]
-    q = pin.neutral(model)
-    for name, value in locked.items():
-        q[model.joints[model.getJointId(name)].idx_q] = value
-    columns = [model.joints[model.getJointId(j)].idx_q for j in joints]
     lowest = np.inf
-    for row in positions:
-        q[columns] = row
+    for q in _trajectory(folder, model):
         pin.updateGeometryPlacements(model, data, geometry, gdata, q)
         for a, b in pairs:
             d = coal.distance(objects[a].geometry, gdata.oMg[a], objects[b].geometry,
@@ -192,33 +251,51 @@ def _between_arms(urdf: Path, positions: np.ndarray, joints: list[str],
     return float(lowest)
 
 
-def test_baxter_hands_that_meet_keep_the_arms_apart() -> None:
-    """Both grippers sent to the same point in front of Baxter, 4 cm apart: the arms meet
-    without avoidance and keep clear of each other with it, at every dispatched sample."""
-    from oc_imitation.smoothing.ruckig_smooth import smooth
+def _meeting_demos(folder: Path, starts: np.ndarray, meet: np.ndarray) -> None:
+    """Write four demonstrations of both hands meeting as a demo folder.
+
+    Both hands move from ``starts`` (6,) [m] (right, left) to 2 cm either side of ``meet``
+    (3,) [m] along y (a minimum-jerk profile, 3-3.6 s at 20 Hz, 1 mm of noise): hand signals
+    ``r_hand_*`` and ``l_hand_*``.
+    """
+    folder.mkdir()
+    names = [f"{h}_hand_{a}" for h in "rl" for a in "xyz"]
+    (folder / "signals.toml").write_text("rate_hz = 20.0\n" + "".join(
+        f'\n[signals.{n}]\ngroup = "hand"\n' for n in names))
+    ends = np.concatenate([meet - [0.0, 0.02, 0.0], meet + [0.0, 0.02, 0.0]])
+    rng = np.random.default_rng(0)
+    for k in range(4):
+        t = np.arange(0.0, 3.0 + 0.2 * k + 1e-9, 0.05)
+        u = t / t[-1]
+        s = 10 * u**3 - 15 * u**4 + 6 * u**5
+        x = starts + np.outer(s, ends - starts) + rng.normal(0.0, 0.001, (len(t), 6))
+        np.savetxt(folder / f"demo{k}.csv", np.column_stack([t, x]), delimiter=",",
+                   header="t," + ",".join(names), comments="", fmt="%.6f")
+
+
+def test_baxter_hands_that_meet_keep_the_arms_apart(tmp_path) -> None:
+    """Keep Baxter's arms apart where the hands are shown to meet.
+
+    Both grippers shown meeting in front of Baxter, 4 cm apart: reproduced by ``reproduce``
+    without avoidance the arms run into each other, and with ``--self-collision`` they keep
+    clear of each other at every sample of trajectory.csv (coal on the URDF read afresh).
+    """
     from tests.support.robots import BAXTER
 
     urdf = erd(BAXTER)
     full = Robot.from_urdf(urdf, ["right_gripper", "left_gripper"])
     keep = sorted(set(full.chain_joints("right_gripper")) | set(full.chain_joints("left_gripper")))
-    q0 = full.middle()
-    arms = full.reduced(keep, q0)
-    locked = {j: float(q0[full.joint_index(j)]) for j in full.joint_names if j not in keep}
-    theta0 = arms.middle()
-    x0 = arms.forward(theta0)
-    meet = np.array([0.75, 0.0, 0.25])
-    N = 40
-    desired = Desired(np.tile(theta0, (N, 1)), np.linspace(
-        x0, np.concatenate([meet - [0, 0.02, 0], meet + [0, 0.02, 0]]), N))
-    weights = TaskWeights(np.zeros(arms.n), np.ones(6), arms.upper - arms.lower, np.full(6, 0.2))
-    collision = collision_model(urdf, arms, locked, (), None, theta0, 0.01)
-    assert not collision.environment.any()
-    lowest = {}
-    for name, limits in (("free", True), ("avoiding", [CollisionLimit(collision)])):
-        rep = reproduce(arms, desired, weights, backend="daqp", start=theta0, limits=limits)
-        stream = smooth(rep.theta, arms, rate_hz=15.0, dispatch_hz=100.0)
-        lowest[name] = _between_arms(urdf, stream.position, arms.joint_names, locked)
-    assert lowest["free"] < 0.0 <= lowest["avoiding"]
+    arms = full.reduced(keep, full.middle())
+    _meeting_demos(tmp_path / "demos", arms.forward(arms.middle()), np.array([0.75, 0.0, 0.25]))
+    assert main(["learn", str(tmp_path / "demos"), "--out", str(tmp_path / "m.npz")]) == 0
+    common = [str(tmp_path / "m.npz"), "--robot", str(urdf), "--end-effector",
+              "r_hand=right_gripper", "--end-effector", "l_hand=left_gripper", "--rate-hz", "50"]
+    assert main(["reproduce", *common, "--out", str(tmp_path / "free")]) == 0
+    assert main(["reproduce", *common, "--self-collision", "--out", str(tmp_path / "avoid")]) == 0
+    free, avoiding = (_between_arms(tmp_path / f, urdf) for f in ("free", "avoid"))
+    assert free < 0.0 <= avoiding, (free, avoiding)
+    info = json.loads((tmp_path / "avoid" / "reproduction.json").read_text())
+    assert info["min_distance_mm"]["self"] >= 0.0 and info["min_distance_mm"]["environment"] is None
 
 
 def test_an_srdf_removes_the_pairs_it_disables() -> None:

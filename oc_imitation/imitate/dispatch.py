@@ -199,6 +199,23 @@ def placement_collisions(urdf: str | os.PathLike, placement: Placement,
         collision.keep_pairs(collision.environment)
     return collision
 
+
+def checked_collisions(urdf: str | os.PathLike, placement: Placement,
+                       settings: DispatchSettings, controlled: CollisionModel) -> CollisionModel:
+    """Return the pairs the check of the dispatched samples measures (clause 4 of feasible).
+
+    The controller's self pairs (those touching at the start are the links' own overlap, at
+    every posture), and every moving geometry against every obstacle, those already within
+    the margin at the start included: a link that starts inside the table is a collision the
+    controller did not avoid, not a pair to leave out of the verdict.
+    """
+    check = collision_model(urdf, placement.robot, placement.locked, settings.obstacles,
+                            settings.srdf, placement.start, -np.inf)
+    own = {(int(a), int(b)) for a, b in controlled.pair_ids}
+    check.keep_pairs(check.environment
+                     | np.array([(int(a), int(b)) in own for a, b in check.pair_ids], dtype=bool))
+    return check
+
 def reproduce_on_robot(model: TaskModel, urdf: str | os.PathLike,
                        frames: Mapping[str, str] | None = None,
                        objects: Mapping[str, ArrayLike] | None = None,
@@ -266,7 +283,8 @@ def reproduce_on_robot(model: TaskModel, urdf: str | os.PathLike,
     errors = {ee: float(result.hand_error_mm[ends.index(frame)])
               for ee, frame in imitation.frames.items()
               if np.isfinite(result.hand_error_mm[ends.index(frame)])}
-    lowest = None if collision is None else collision.min_distances(smoothed.position)
+    lowest = None if collision is None else checked_collisions(
+        urdf, placement, settings, collision).min_distances(smoothed.position)
     return Dispatch(placement, imitation, places, result, smoothed, errors, float(dispatch_hz),
                     verdict(placement.robot, imitation, result, smoothed, approach.speed_scale,
                             lowest),
