@@ -299,3 +299,54 @@ def test_the_weights_figure_draws_the_orientation_group(monkeypatch, tmp_path) -
     assert [ax.get_title() for ax in axes] == ["hand path (absolute)", "tool orientation"]
     assert [t.get_text() for t in axes[1].get_xticklabels()] == ["R rot x", "R rot y", "R rot z"]
     plt.close(drawn[0])
+
+
+def _triads(page: Path) -> dict[str, list[np.ndarray]]:
+    """Return the tool triads of ``scene.html`` by name (``reproduced_<frame>``, ...).
+
+    Each one's 4 x 4 placement, from MeshCat's drawing commands packed in the page.
+    """
+    from tests.test_scene import commands
+
+    out: dict[str, list[np.ndarray]] = {}
+    drawn = set()
+    for c in commands(page):
+        parts = c.get("path", "").split("/tools/")
+        if len(parts) != 2:
+            continue
+        name, _ = parts[1].split("/")
+        if c["type"] == "set_object":
+            assert c["object"]["object"]["type"] == "LineSegments"  # MeshCat's triad
+            drawn.add(parts[1])
+        elif c["type"] == "set_transform":
+            out.setdefault(name, []).append(np.asarray(c["matrix"], float).reshape(4, 4).T)
+    assert drawn == {f"{n}/{k}" for n, ms in out.items() for k in range(len(ms))}
+    return out
+
+
+def test_the_scene_draws_the_tools_axes_along_the_pour(pour, capfd, tmp_path) -> None:
+    """Draw the tool's axes along the pour in scene.html.
+
+    scene.html of the learnt pour on the Panda has the tool's axes at samples of the
+    reproduced path, each the tool's pose by forward kinematics of a row of trajectory.csv,
+    and at the demonstrations' mean, each within 3 degrees of their mean rotation at some
+    phase; both roll through the pour's 60 degrees. Without orientation signals: none.
+    """
+    root, demos = pour
+    out = _reproduce(capfd, root / "with.npz", erd(PANDA), TOOL, tmp_path / "with")
+    triads = _triads(out / "scene.html")
+    assert set(triads) == {f"reproduced_{TOOL}", f"demonstrated_{TOOL}"}
+    _, p, R = _fk(erd(PANDA), TOOL, out)
+    for T in triads[f"reproduced_{TOOL}"]:
+        gap = np.linalg.norm(p - T[:3, 3], axis=1) + np.abs(R - T[:3, :3]).max(axis=(1, 2))
+        assert gap.min() < 1e-5  # float32 in the page
+    mean_R, _ = _mean_profile(demos, np.linspace(0.0, 1.0, 400))
+    for T in triads[f"demonstrated_{TOOL}"]:
+        assert _angle_deg(mean_R, np.broadcast_to(T[:3, :3], mean_R.shape)).min() < 3.0
+    for name, placed in triads.items():
+        assert len(placed) >= 6, name
+        rotations = np.array([T[:3, :3] for T in placed])
+        rolled = _angle_deg(np.broadcast_to(rotations[0], rotations.shape), rotations)
+        assert abs(rolled.max() - np.degrees(TILT)) < 5.0, (name, rolled)
+    plain = _reproduce(capfd, root / "without.npz", erd(PANDA), TOOL, tmp_path / "without")
+    assert _triads(plain / "scene.html") == {}

@@ -6,6 +6,7 @@ line, which call :func:`write_scene`.
 """
 
 from .geometry import LOOKS, Look
-from .meshcat_scene import SceneRun, dispatched_run, scene_run, write_scene
+from .meshcat_scene import SceneRun, ToolAxes, dispatched_run, scene_run, write_scene
 
-__all__ = ["LOOKS", "Look", "SceneRun", "dispatched_run", "scene_run", "write_scene"]
+__all__ = ["LOOKS", "Look", "SceneRun", "ToolAxes", "dispatched_run", "scene_run",
+           "write_scene"]

@@ -9,7 +9,9 @@ trajectory (the Ruckig samples of :func:`~oc_imitation.smoothing.smooth`), so it
 time. Beside it: the table, the task's objects where the reproduction put them (moving when
 they move, like the ball), each hand's demonstrated path transported to the object (thin
 tube) and its reproduced path, by forward kinematics of the dispatched trajectory (thick
-tube, one colour per reproduction as in ``trajectories.png``). :meth:`.page.StaticPage.html`
+tube, one colour per reproduction as in ``trajectories.png``); for a tool whose orientation
+the task reproduces, its axes (a triad: x red, y green, z blue) at a few samples of the
+reproduced path and of the demonstrations' mean (:class:`ToolAxes`). :meth:`.page.StaticPage.html`
 packs MeshCat's viewer and the scene into one file that needs no network, each distinct mesh
 stored once; a small player (``player.html``) adds play/pause, a time slider, the choice of
 reproduction and the ``#t=SECONDS`` (and ``&run=K``) address of a moment, which opens paused
@@ -56,6 +58,23 @@ THICK, THIN = 0.0025, 0.0009
 HAND_CLEARANCE = 0.02
 #: Margin of the table around what stands on it, and its thickness [m].
 TABLE_MARGIN, TABLE_THICKNESS = 0.06, 0.02
+#: Length of a tool triad's axes [m].
+TRIAD_LENGTH = 0.04
+
+
+class ToolAxes(NamedTuple):
+    """A tool's frame at a few samples, drawn as triads.
+
+    Attributes
+    ----------
+    position : array, shape (k, 3)
+        The frame's origin [m], robot base frame.
+    rotation : array, shape (k, 3, 3)
+        Its rotation in the base frame (columns: the tool's x, y, z axes).
+    """
+
+    position: np.ndarray
+    rotation: np.ndarray
 
 
 class SceneRun(NamedTuple):
@@ -74,6 +93,9 @@ class SceneRun(NamedTuple):
     demonstrated : dict of str to array, shape (n_demo, 3)
         Per end effector, the demonstrated hand path already transported to where the
         reproduction put the object [m] (drawn as a thin tube).
+    tools : dict of str to ToolAxes
+        Tool frames drawn as triads, by name (``reproduced_<ee>``, ``demonstrated_<ee>``);
+        none by default.
     """
 
     label: str
@@ -81,9 +103,11 @@ class SceneRun(NamedTuple):
     q: np.ndarray
     objects: dict
     demonstrated: dict
+    tools: dict = {}
 
 
-def scene_run(label: str, smoothed: Smoothed, objects: dict, demonstrated: dict) -> SceneRun:
+def scene_run(label: str, smoothed: Smoothed, objects: dict, demonstrated: dict,
+              tools: dict | None = None) -> SceneRun:
     """A :class:`SceneRun` of a dispatched (Ruckig-smoothed) trajectory.
 
     Parameters
@@ -97,13 +121,16 @@ def scene_run(label: str, smoothed: Smoothed, objects: dict, demonstrated: dict)
         when the smoothed trajectory passes each sample (:attr:`Smoothed.sample_times`).
     demonstrated : dict of str to array, shape (n_demo, 3)
         See :class:`SceneRun`.
+    tools : dict of str to ToolAxes, optional
+        See :class:`SceneRun`.
     """
     timed = {}
     for name, p in objects.items():
         p = np.asarray(p, dtype=float)
         timed[name] = p if p.ndim == 1 else np.column_stack(
             [np.interp(smoothed.t, smoothed.sample_times, p[:, a]) for a in range(3)])
-    return SceneRun(label, smoothed.t, smoothed.position, timed, dict(demonstrated))
+    return SceneRun(label, smoothed.t, smoothed.position, timed, dict(demonstrated),
+                    dict(tools or {}))
 
 
 def dispatched_run(label: str, robot: Robot, theta: np.ndarray, rate_hz: float,
@@ -238,6 +265,8 @@ def write_scene(path: str | os.PathLike, robot: Robot, runs: Sequence[SceneRun],
         for name, points, radius, rgb in paths:
             _path(vis[f"run_{k + 1}/paths/{node_name(name)}"], points, radius, rgb)
             bounds.append(points)
+        for name, axes in run.tools.items():
+            _triads(vis[f"run_{k + 1}/tools/{node_name(name)}"], axes)
         for name, p in objs.items():
             look = looks.get(name, DEFAULT_LOOK)
             node = vis[f"run_{k + 1}/objects/{node_name(name)}"]
@@ -291,6 +320,17 @@ def _draw_run(vis: Any, anim: Any, viz: Any, root: str, keys: np.ndarray, qs: np
 def _hand_paths(robot: Robot, q: np.ndarray) -> np.ndarray:
     """Stacked end-effector positions of each row of ``q`` (n, robot.n), shape (n, 3E) [m]."""
     return np.array([robot.forward(row) for row in q])
+
+
+def _triads(vis: Any, axes: ToolAxes) -> None:
+    """One MeshCat triad (x red, y green, z blue) per sample of ``axes``, nodes ``0``, ``1``, ..."""
+    import meshcat.geometry as mg
+
+    for i, (p, R) in enumerate(zip(axes.position, axes.rotation, strict=True)):
+        T = np.eye(4)
+        T[:3, :3], T[:3, 3] = R, p
+        vis[str(i)].set_object(mg.triad(TRIAD_LENGTH))
+        vis[str(i)].set_transform(T)
 
 
 def _table(vis: Any, points: np.ndarray, top: float) -> None:
