@@ -114,15 +114,26 @@ def _lowest_to_table(folder: Path, urdf: Path, z: float) -> float:
     root = next(p for p in urdf.parents if p.name == "example-robot-data").parent
     geometry = pin.buildGeomFromUrdf(model, str(urdf), pin.GeometryType.COLLISION,
                                      package_dirs=[str(root)])
-    data, gdata = model.createData(), geometry.createData()
     slab = coal.Box(20.0, 20.0, 2.0)
-    at = coal.Transform3s(np.eye(3), np.array([0.0, 0.0, z - 1.0]))
+    return _moving_to(folder, model, geometry, slab, np.array([0.0, 0.0, z - 1.0]))
+
+
+def _moving_to(folder: Path, model: pin.Model, geometry: pin.GeometryModel,
+               shape: coal.CollisionGeometry, center: np.ndarray) -> float:
+    """Return the smallest coal distance [m] of the moving geometries to a fixed shape.
+
+    The geometries a joint moves (the base, fixed to the world, is not one) of ``model``'s
+    ``geometry``, at every sample of ``trajectory.csv``, to ``shape`` centred at ``center``
+    (3,) [m], axis-aligned.
+    """
+    data, gdata = model.createData(), geometry.createData()
+    at = coal.Transform3s(np.eye(3), np.asarray(center, dtype=float))
     moving = [k for k, o in enumerate(geometry.geometryObjects) if o.parentJoint != 0]
     lowest = np.inf
     for q in _trajectory(folder, model):
         pin.updateGeometryPlacements(model, data, geometry, gdata, q)
         for k in moving:
-            d = coal.distance(geometry.geometryObjects[k].geometry, gdata.oMg[k], slab, at,
+            d = coal.distance(geometry.geometryObjects[k].geometry, gdata.oMg[k], shape, at,
                               coal.DistanceRequest(), coal.DistanceResult())
             lowest = min(lowest, d)
     return float(lowest)
@@ -327,3 +338,82 @@ def test_a_collision_on_a_dispatched_sample_is_a_reason_of_not_feasible() -> Non
     assert collision_reasons(MinDistances(-0.0123, 0.2)) == ("the links reach 12.3 mm into each other",)
     (reason,) = collision_reasons(MinDistances(np.inf, -0.004))
     assert reason.startswith("the links reach 4.0 mm into the environment")
+
+
+#: The paper's tasks on the HOAP-2, whose configs declare the table it faces (Fig. 10).
+HOAP2_TASKS = ("fondue", "hammer-static", "hammer-random", "ball", "pick-place")
+
+
+@pytest.mark.parametrize("task", HOAP2_TASKS)
+def test_a_paper_task_declares_the_table_its_objects_stand_on(task) -> None:
+    """Declare the table where the simulator puts it.
+
+    ``[table]`` is the simulator's table for the objects at their nominal places: its top under
+    the lowest object by the object's drawn size, about their mean x-y, its size
+    (:mod:`oc_imitation.simulate.world`).
+    """
+    from oc_imitation.simulate.world import TABLE_HALF_SIZE, table_top, world_objects
+    from oc_imitation.tasks.config import load_task
+
+    config = load_task(task)
+    nominal = world_objects({o.name: o.position for o in config.objects})
+    assert config.table.top == pytest.approx(table_top(nominal), abs=1e-9)
+    mean = np.mean([o.position for o in config.objects], axis=0)
+    np.testing.assert_allclose(config.table.center, mean[:2], atol=1e-9)
+    np.testing.assert_allclose(config.table.size, 2 * np.array(TABLE_HALF_SIZE[:2]))
+
+
+def test_a_table_above_an_object_is_a_config_error(tmp_path) -> None:
+    """A ``[table] top`` above the pan's centre is refused, naming the key and the object."""
+    from oc_imitation.exceptions import ConfigError
+    from oc_imitation.tasks.config import load_task
+
+    text = (Path(__file__).parents[1] / "problems" / "fondue.toml").read_text()
+    bad = tmp_path / "bad.toml"
+    bad.write_text(text.replace("top = -0.05", "top = 0.1"))
+    with pytest.raises(ConfigError, match=r"\[table\] top.*pan"):
+        load_task(bad)
+
+
+@pytest.mark.parametrize("task", HOAP2_TASKS)
+def test_the_paper_tasks_are_reproduced_above_their_table(task, task_run) -> None:
+    """Keep every reproduction of ``run TASK`` above the config's table.
+
+    Every reproduction of summary.json keeps the HOAP-2's links (their primitives) above it.
+    """
+    _, summary = task_run(task)
+    lowest = summary["table"]["min_distance_mm"]
+    assert len(lowest) == 4 and min(lowest) >= 0.0, lowest
+
+
+def _hoap2_to_box(folder: Path, box: Obstacle) -> float:
+    """Return the smallest coal distance [m] of the HOAP-2's moving primitives to a box.
+
+    Over every sample of ``trajectory.csv``, the robot loaded afresh from its URDF.
+    """
+    urdf = Path(__file__).parents[1] / "robots" / "hoap2.urdf"
+    model = pin.buildModelFromUrdf(str(urdf))
+    geometry = pin.buildGeomFromUrdf(model, str(urdf), pin.GeometryType.COLLISION)
+    # shoulders, upper arms, elbows, forearms, hands
+    assert sum(o.parentJoint != 0 for o in geometry.geometryObjects) >= 10
+    return _moving_to(folder, model, geometry, coal.Box(*box.size), np.array(box.center))
+
+
+def test_the_hammer_on_the_hoap2_keeps_above_its_table(tmp_path, task_run) -> None:
+    """Keep the hammer's HOAP-2 above its table at every sample of trajectory.csv.
+
+    The hammer model reproduced by ``reproduce --obstacle`` with its config's table: coal on
+    the HOAP-2 read afresh finds every sample of trajectory.csv above it, as reproduction.json
+    says, and the hand strikes within 5 cm of it (a table the task comes close to).
+    """
+    from oc_imitation.tasks.config import load_task
+
+    table = load_task("hammer-static").table.obstacle()
+    box = "box:" + ",".join(repr(float(v)) for v in (*table.center, *table.size))
+    model = task_run("hammer-static")[0] / "model.npz"
+    assert main(["reproduce", str(model), "--robot", "hoap2", "--obstacle", box,
+                 "--rate-hz", "50", "--out", str(tmp_path / "o")]) == 0
+    lowest = _hoap2_to_box(tmp_path / "o", table)
+    info = json.loads((tmp_path / "o" / "reproduction.json").read_text())
+    assert 0.0 <= lowest < 0.05, lowest
+    assert info["min_distance_mm"]["environment"] == pytest.approx(1e3 * lowest, abs=0.01)

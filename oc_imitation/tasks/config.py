@@ -41,6 +41,7 @@ from ..demonstrations.dataset import AXES, GROUPS, HANDS, TASK_OBJECT, Signal
 from ..demonstrations.kinds import Unnamed
 from ..exceptions import ConfigError, RobotError
 from ..fileio import read_toml
+from ..kinematics.collision import TABLE_THICKNESS, Obstacle
 from ..kinematics.robot import Robot
 from ..metric.timevarying import WEIGHT_MODES
 from ..resources import problems_dir, robot_names, robot_path, task_names
@@ -49,9 +50,10 @@ from .gestures import GESTURES, Gesture, JointBox, Joints, Rule, Xyz
 
 #: The keys of each table of a config; anything else is a ConfigError ("did you mean ...").
 KEYS: dict[str, tuple[str, ...]] = {
-    "": ("task", "seed", "robot", "signals", "sensors", "objects", "simulator", "reproduction",
-         "grid"),
+    "": ("task", "seed", "robot", "signals", "sensors", "objects", "table", "simulator",
+         "reproduction", "grid"),
     "robot": ("urdf", "end_effectors"),
+    "table": ("top", "center", "size"),
     "sensors.*": ("range", "resolution"),
     "objects.*": ("position", "spread"),
     "simulator": ("gesture", "n_demos", "duration", "time_warp", "gesture_noise",
@@ -79,6 +81,31 @@ class ObjectSpec(NamedTuple):
     name: str
     position: tuple[float, float, float]
     spread: tuple[float, float, float]
+
+
+class TableSpec(NamedTuple):
+    """The table the robot faces (``[table]``): what stands on it, the links keep above.
+
+    Attributes
+    ----------
+    top : float
+        Height of its top [m], robot root frame.
+    center : tuple of 2 float
+        Its centre in x and y [m].
+    size : tuple of 2 float
+        Its sides along x and y [m].
+    """
+
+    top: float
+    center: tuple[float, float]
+    size: tuple[float, float]
+
+    def obstacle(self) -> Obstacle:
+        """Return the table as a box obstacle: its top at :attr:`top`, everything under it
+        (:data:`~oc_imitation.kinematics.collision.TABLE_THICKNESS` deep) solid."""
+        return Obstacle("table", "box",
+                        (self.center[0], self.center[1], self.top - TABLE_THICKNESS / 2),
+                        (self.size[0], self.size[1], TABLE_THICKNESS))
 
 
 class SimulatorSpec(NamedTuple):
@@ -124,6 +151,7 @@ class TaskConfig(NamedTuple):
     reproduction: ReproductionSpec
     grid: GridSpec
     loaded_robot: Robot | None = None
+    table: TableSpec | None = None
 
     @property
     def task_object(self) -> ObjectSpec:
@@ -454,6 +482,25 @@ def _reproduction(r: _Reader, backend: str | None, weights: str | None = None) -
     return ReproductionSpec(name, n_samples, pos, mode)
 
 
+def _table(r: _Reader, objects: tuple[ObjectSpec, ...]) -> TableSpec | None:
+    """Read ``[table]`` (``top``, ``center``, ``size``; m, robot root frame), or None.
+
+    The reproductions keep the links above it. The objects stand on it: a top above an
+    object's nominal centre is an error.
+    """
+    if "table" not in r.raw:
+        return None
+    t = r.table("table")
+    top = float(r.get(t, "top", float, where="[table]"))
+    cx, cy = r.numbers(t.get("center"), 2, "[table] center")
+    sx, sy = r.numbers(t.get("size"), 2, "[table] size", positive=True)
+    above = [o.name for o in objects if top > o.position[2]]
+    if above:
+        raise r.fail("[table] top", f"{top} is above the centre of object(s) "
+                     f"{', '.join(above)}, which stand on the table")
+    return TableSpec(top, (cx, cy), (sx, sy))
+
+
 def _grid(r: _Reader) -> GridSpec:
     t, w = r.table("grid"), "[grid]"
     axes = t.get("axes", ["x", "y"])
@@ -517,11 +564,12 @@ def load_task(name_or_path: str | os.PathLike, backend: str | None = None,
     except RobotError as exc:  # it names the URDF; re-anchor it on the config key
         raise r.fail("[robot]", str(exc)) from None
     seed = r.integer(raw, "seed", 0, 0, MAX_SEED)
+    objects = _objects(r)
     config = TaskConfig(
         name=r.get(raw, "task", str, path.stem), source=str(path), seed=seed, urdf=urdf,
-        end_effectors=tuple(ee), signals=_signals(r, robot), objects=_objects(r),
+        end_effectors=tuple(ee), signals=_signals(r, robot), objects=objects,
         simulator=_simulator(r, robot.joint_names), reproduction=_reproduction(r, backend, weights),
-        grid=_grid(r), loaded_robot=robot)
+        grid=_grid(r), loaded_robot=robot, table=_table(r, objects))
     _check_names(r, config)
     return config
 

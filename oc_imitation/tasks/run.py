@@ -128,7 +128,8 @@ def run_config(config: TaskConfig, out_dir: str | os.PathLike,
         say(f"[{config.name}] cost map: {nu * nv} reproductions on a {nu} x {nv} grid")
         swept = steps.sweep(learnt, sweep, scheduler, progress=lambda i, n: say(
             f"  row {i}/{n}") if i % 5 == 0 or i == n else None)
-        reproductions = steps.reproduce_positions(learnt.imitation, swept.positions)
+        table = None if config.table is None else steps.TaskTable(config.urdf, config.table)
+        reproductions = steps.reproduce_positions(learnt.imitation, swept.positions, table)
         say(f"[{config.name}] writing figures to {out}")
         steps.write_figures(staging, learnt, swept, reproductions, steps.demonstrated_paths(
             learnt.demos, learnt.imitation.robot.end_effectors))

@@ -15,7 +15,8 @@ from .steps import Demonstrated, Reproductions
 
 
 def write_run_scene(path: str | os.PathLike, imitation: Imitation, reproductions: Reproductions,
-                    demonstrated: Demonstrated, title: str = "") -> None:
+                    demonstrated: Demonstrated, title: str = "",
+                    table_top: float | None = None) -> None:
     """Write the run's ``scene.html``.
 
     Parameters
@@ -31,10 +32,13 @@ def write_run_scene(path: str | os.PathLike, imitation: Imitation, reproductions
         the object's frame where ``relative[ee]`` (then transported to each position).
     title : str
         The page's title (the task's name).
+    table_top : float, optional
+        The config's table [m] (default: under the lowest object).
     """
     name = imitation.task_object
     scene_runs = []
-    for k, (p, result) in enumerate(zip(*reproductions), 1):
+    for k, (p, result) in enumerate(zip(reproductions.positions, reproductions.results,
+                                              strict=True), 1):
         p = np.asarray(p, dtype=float)
         label = f"{k}: {name} at ({', '.join(f'{1000 * a:.0f}' for a in p)}) mm"
         demo = {ee: np.asarray(d) + (p if demonstrated.relative.get(ee, True) else 0.0)
@@ -43,4 +47,5 @@ def write_run_scene(path: str | os.PathLike, imitation: Imitation, reproductions
         objects[name] = object_track(imitation, name, p)
         scene_runs.append(dispatched_run(label, imitation.robot, result.reproduction.theta,
                                          1.0 / imitation.dt, objects, demo))
-    write_scene(path, imitation.robot, scene_runs, title=f"oc-imitation: {title}".rstrip(": "))
+    write_scene(path, imitation.robot, scene_runs, title=f"oc-imitation: {title}".rstrip(": "),
+                table_z=table_top)

@@ -18,6 +18,7 @@ from ..demonstrations.dataset import AXES, DemonstrationSet
 from ..fileio import json_number
 from ..imitate import APPROACH, Imitation, TaskReproduction, reproduce_at
 from ..sweeps.cost_map import CostMap, cost_map
+from .config import TableSpec
 from .imitation import Learnt
 from .positions import pick_positions
 
@@ -47,10 +48,14 @@ class Reproductions(NamedTuple):
         The object [m].
     results : tuple of TaskReproduction
         One per position.
+    table_distance : tuple of float
+        Per position, the smallest distance of the robot's moving links to the config's table
+        over the controller's steps [m] (< 0: into it); empty without a table.
     """
 
     positions: np.ndarray
     results: tuple[TaskReproduction, ...]
+    table_distance: tuple[float, ...] = ()
 
 
 class Demonstrated(NamedTuple):
@@ -92,9 +97,53 @@ def sweep(learnt: Learnt, engine: str | None = None, scheduler: str | None = Non
     return Swept(cmap, positions)
 
 
-def reproduce_positions(imitation: Imitation, positions: np.ndarray) -> Reproductions:
-    """The task reproduced with its object at each of ``positions`` (array, shape (k, 3), [m])."""
-    return Reproductions(positions, tuple(reproduce_at(imitation, p) for p in positions))
+def reproduce_positions(imitation: Imitation, positions: np.ndarray,
+                        table: TaskTable | None = None) -> Reproductions:
+    """Reproduce the task with its object at each of ``positions`` (array, shape (k, 3), [m]).
+
+    With a ``table``, each reproduction keeps the links above it (collision rows in the step
+    QP, :mod:`~oc_imitation.control.collision`) and its smallest distance to it is measured.
+    """
+    if table is None:
+        return Reproductions(positions, tuple(reproduce_at(imitation, p) for p in positions))
+    done = [_above_table(imitation, p, table) for p in positions]
+    return Reproductions(positions, tuple(r for r, _ in done), tuple(d for _, d in done))
+
+
+class TaskTable(NamedTuple):
+    """The table of a task config (``[table]``) and the robot that keeps above it.
+
+    Attributes
+    ----------
+    urdf : Path
+        The task's robot (its ``<collision>`` elements).
+    table : TableSpec
+        The config's table.
+    """
+
+    urdf: Path
+    table: TableSpec
+
+
+def _above_table(imitation: Imitation, position: np.ndarray,
+                 table: TaskTable) -> tuple[TaskReproduction, float]:
+    """Reproduce the task kept above the table; return it and its smallest distance to it [m].
+
+    The collision model and its check are those ``reproduce --table`` builds, from the
+    reproduction's own start (theta_d(0) within the joint limits).
+    """
+    from ..control.collision import CollisionLimit
+    from ..imitate.dispatch import DispatchSettings, checked_collisions, placement_collisions
+    from ..imitate.imitation import desired_at
+    from ..imitate.onrobot import Placement
+    robot = imitation.robot
+    start = np.clip(desired_at(imitation, position)[0].theta_d[0], robot.lower, robot.upper)
+    placement = Placement(robot, imitation.frames, [], {}, start, {})
+    settings = DispatchSettings(obstacles=(table.table.obstacle(),))
+    collision = placement_collisions(table.urdf, placement, settings)
+    result = reproduce_at(imitation, position, start=start, limits=(CollisionLimit(collision),))
+    check = checked_collisions(table.urdf, placement, settings, collision)
+    return result, check.min_distances(result.reproduction.theta).environment
 
 
 def demonstrated_paths(demos: DemonstrationSet, end_effectors: Sequence[str]) -> Demonstrated:
@@ -153,7 +202,7 @@ def write_figures(out: Path, learnt: Learnt, swept: Swept, reproductions: Reprod
                         DemonstratedPaths(demonstrated.paths, demonstrated.relative),
                         out / "trajectories.png", config.simulator.rate_hz, approach=APPROACH)
     write_run_scene(out / "scene.html", learnt.imitation, reproductions, demonstrated,
-                    config.name)
+                    config.name, None if config.table is None else config.table.top)
 
 
 def _as_reported(values: np.ndarray) -> np.ndarray:
@@ -206,7 +255,8 @@ class Summary(NamedTuple):
             "weights": config.reproduction.weights,
             "backend": config.reproduction.backend,
             "reproductions": [_reproduction_json(p, r, imitation)
-                              for p, r in zip(*self.reproductions)],
+                              for p, r in zip(self.reproductions.positions,
+                                              self.reproductions.results, strict=True)],
             "cost_map": {"axes": list(cmap.axes), cmap.axes[0]: cmap.u.tolist(),
                          cmap.axes[1]: cmap.v.tolist(),
                          "H": [[json_number(h) for h in row] for row in cmap.H],
@@ -215,6 +265,9 @@ class Summary(NamedTuple):
             "phases_with_constant_weight": [int(k) for k in
                                             np.flatnonzero(~model.state_measured_)],
         }
+        if self.reproductions.table_distance:  # the links kept above the config's table
+            out["table"] = {**config.table._asdict(), "min_distance_mm": [
+                json_number(1e3 * d, 3) for d in self.reproductions.table_distance]}
         for part in self.parts:
             out.update(part.json())
         out["seconds"] = round(self.seconds, 2)
@@ -232,4 +285,3 @@ def _reproduction_json(position: np.ndarray, result: TaskReproduction,
             "hand_error_mm": {ee: json_number(e) for ee, e in
                               zip(imitation.robot.end_effectors, result.hand_error_mm)},
             "joint_limit_violation": float(rep.joint_limit_violation)}
-
