@@ -38,6 +38,7 @@ def _panda() -> tuple[Path, Robot]:
 
 
 def test_distance_jacobian_matches_finite_differences() -> None:
+    """Each pair's distance Jacobian is the central difference of its distance."""
     urdf, arm = _panda()
     collision = collision_model(urdf, arm, {}, [table(0.05), Obstacle("s", "sphere",
                                                                       (0.4, 0.3, 0.5), (0.1,))])
@@ -77,6 +78,7 @@ def test_steps_are_unchanged_far_from_everything() -> None:
 
 
 def test_a_mesh_outside_the_package_is_refused(tmp_path) -> None:
+    """A collision mesh outside the robot's package is refused, naming the package."""
     pkg = tmp_path / "robot_pkg" / "urdf"
     pkg.mkdir(parents=True)
     (tmp_path / "secret.stl").write_text("solid x\nendsolid x\n")
@@ -140,9 +142,12 @@ def _moving_to(folder: Path, model: pin.Model, geometry: pin.GeometryModel,
 
 
 def test_the_panda_stirs_above_a_declared_table(tmp_path, task_run) -> None:
-    """Fondue on the Panda with the pan low: without a table its fingers pass below the height
+    """Keep the Panda's stirring above a declared table.
+
+    Fondue on the Panda with the pan low: without a table its fingers pass below the height
     of a table declared 15 mm above their lowest point; with ``--table`` every sample keeps
-    clear of it, and reproduction.json says so."""
+    clear of it, and reproduction.json says so.
+    """
     model = tmp_path / "model.npz"
     shutil.copy(task_run("fondue")[0] / "model.npz", model)
     urdf = erd(PANDA)
@@ -228,6 +233,7 @@ def test_a_table_above_the_start_posture_is_a_collision_not_feasible(
                                   ["--obstacle", "sphere:0,0,1,-1"], ["--table", "nan"],
                                   ["--srdf", "missing.srdf"]])
 def test_bad_collision_flags_are_one_line_errors(tmp_path, flag, capsys) -> None:
+    """A bad collision flag is one line on stderr, exit code 2, no output."""
     assert main(["reproduce", "no-model.npz", "--robot", "hoap2", *flag,
                  "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
@@ -310,6 +316,7 @@ def test_baxter_hands_that_meet_keep_the_arms_apart(tmp_path) -> None:
 
 
 def test_an_srdf_removes_the_pairs_it_disables() -> None:
+    """The SRDF's disabled link pairs, and only those, leave the checked pairs."""
     from oc_imitation.kinematics.collision import srdf_pairs
 
     urdf, arm = _panda()
@@ -328,8 +335,11 @@ def test_an_srdf_removes_the_pairs_it_disables() -> None:
 
 
 def test_a_collision_on_a_dispatched_sample_is_a_reason_of_not_feasible() -> None:
-    """Clause 4 of ``feasible``: a negative smallest distance is a reason with its depth; a
-    distance >= 0, or no check at all, is none."""
+    """Make a collision on a dispatched sample a reason of not feasible (clause 4).
+
+    A negative smallest distance is a reason with its depth; a distance >= 0, or no check at
+    all, is none.
+    """
     from oc_imitation.imitate.feasibility import collision_reasons
     from oc_imitation.kinematics.collision import MinDistances
 

@@ -90,7 +90,8 @@ def test_orientation_rows_are_log3_and_their_jacobian_matches_finite_differences
 
 def _start(urdf: Path, frame: str, cup: np.ndarray) -> dict[str, float]:
     """A posture at the pour's first tool pose with the cup at ``cup`` (by inverse
-    kinematics from the middle of the joint ranges): where the reproduction starts."""
+    kinematics from the middle of the joint ranges): where the reproduction starts.
+    """
     robot = Robot.from_urdf(urdf, [frame]).with_orientations([frame])
     first = np.r_[cup + relative_path(np.zeros(1))[0], pin.log3(rotation(0.0))]
     q = inverse_kinematics(robot, first[None], robot.middle())[0]
@@ -101,7 +102,8 @@ def _start(urdf: Path, frame: str, cup: np.ndarray) -> dict[str, float]:
 def pour(tmp_path_factory):
     """The pour demonstrations, and the models learnt from them with and without the
     orientation signals (``root/with.npz``, ``root/without.npz``), and with them and the
-    time-varying weights W(t) (``root/with-time-varying.npz``)."""
+    time-varying weights W(t) (``root/with-time-varying.npz``).
+    """
     root = tmp_path_factory.mktemp("pour")
     demos = pour_demos(erd(PANDA))
     for name, orientation in (("with", True), ("without", False)):
@@ -134,7 +136,8 @@ def _fk(urdf: Path, frame: str, folder: Path) -> tuple[np.ndarray, np.ndarray, n
 
 def _phase(folder: Path, t: np.ndarray) -> np.ndarray:
     """Phase in [0, 1] of the demonstrations at each time t of ``trajectory.csv``: the stream
-    follows the controller's samples on their clock from the approach's end."""
+    follows the controller's samples on their clock from the approach's end.
+    """
     sm = json.loads((folder / "reproduction.json").read_text())["smoothing"]
     delay = sm["approach_s"] - sm["approach_samples"] / RATE_HZ
     return np.clip((t - delay) / DURATION, 0.0, 1.0)
@@ -142,7 +145,8 @@ def _phase(folder: Path, t: np.ndarray) -> np.ndarray:
 
 def _mean_profile(demos, phase: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The demonstrations' mean tool rotation (T, 3, 3) and mean path relative to the cup
-    (T, 3) [m] at ``phase``, each demonstration time-normalised."""
+    (T, 3) [m] at ``phase``, each demonstration time-normalised.
+    """
     def at(d, values):
         return np.column_stack([np.interp(phase, d.t / d.t[-1], v) for v in values.T])
     r = np.mean([at(d, d.rotation) for d in demos], axis=0)  # all within 60 degrees
@@ -165,7 +169,8 @@ PANDA_LIMITS = {f"panda_joint{k + 1}": (a, j) for k, (a, j) in enumerate(
 
 def _limits_file(urdf: Path, folder: Path) -> list[str]:
     """``--limits`` with the robot's documented limits (a MoveIt joint_limits.yaml), where the
-    test knows them (the Panda); else the defaults."""
+    test knows them (the Panda); else the defaults.
+    """
     if "panda" not in urdf.name:
         return []
     lines = ["joint_limits:"]
@@ -179,7 +184,8 @@ def _limits_file(urdf: Path, folder: Path) -> list[str]:
 
 def _reproduce(capfd, model: Path, urdf: Path, frame: str, out: Path, *extra: str) -> Path:
     """``oc-imitation reproduce`` with the cup at :data:`CUP`, from the pour's first pose, with
-    the robot's own acceleration and jerk limits where the test knows them."""
+    the robot's own acceleration and jerk limits where the test knows them.
+    """
     extra = (*extra, *_limits_file(urdf, out.parent))
     start = [f"--start={j}={v!r}" for j, v in _start(urdf, frame, CUP).items()]
     ees = [] if frame == TOOL else ["--end-effector", f"{TOOL}={frame}"]
@@ -195,7 +201,8 @@ def _reproduce(capfd, model: Path, urdf: Path, frame: str, out: Path, *extra: st
 def test_a_learnt_pour_keeps_its_tilt_and_its_path_over_the_moved_cup(pour, capfd, tmp_path,
                                                                      urdf, frame, model) -> None:
     """Within 3 degrees RMS of the demonstrations' mean rotation, 5 mm RMS of their mean path
-    relative to the cup, after the approach; with the constant weights and with W(t)."""
+    relative to the cup, after the approach; with the constant weights and with W(t).
+    """
     root, demos = pour
     out = _reproduce(capfd, root / f"{model}.npz", erd(urdf), frame, tmp_path / "out")
     summary = json.loads((out / "reproduction.json").read_text())
@@ -241,7 +248,8 @@ def test_inspect_lists_the_orientation_signals(pour, capfd) -> None:
 def test_free_is_the_default_and_a_learnt_orientation_is_reproduced(pour, hoap2) -> None:
     """The default of :func:`orientation_modes` is free (docs/orientation.md says why); the
     note names the end effectors that could hold (the Panda's seven joints, not HOAP-2's
-    four); a model with orientation signals reproduces them whatever ``--orientation``."""
+    four); a model with orientation signals reproduces them whatever ``--orientation``.
+    """
     from oc_imitation.imitate.orientation import could_hold, orientation_modes
     from oc_imitation.model import TaskModel
 
@@ -258,7 +266,8 @@ def test_free_is_the_default_and_a_learnt_orientation_is_reproduced(pour, hoap2)
 
 def test_the_simulator_writes_the_orientation_a_task_config_asks_for(tmp_path) -> None:
     """A task config listing ``orientation`` signals gets the demonstrator's frame rotation:
-    by forward kinematics of the recorded (exact) joint angles, on a robot loaded afresh."""
+    by forward kinematics of the recorded (exact) joint angles, on a robot loaded afresh.
+    """
     from oc_imitation.tasks.config import load_task
     from oc_imitation.tasks.simulator import simulate
 

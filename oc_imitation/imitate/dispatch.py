@@ -188,7 +188,7 @@ class DispatchSettings:
 
 def placement_collisions(urdf: str | os.PathLike, placement: Placement,
                          settings: DispatchSettings) -> CollisionModel:
-    """The collision model of a placed robot: the settings' obstacles, and its self pairs if asked.
+    """Build the collision model of a placed robot: the obstacles, and its self pairs if asked.
 
     Pairs within the safety margin at the start posture are not checked (a base on its
     table; :func:`~oc_imitation.kinematics.collision.collision_pairs`).
@@ -293,10 +293,12 @@ def reproduce_on_robot(model: TaskModel, urdf: str | os.PathLike,
 
 def dispatched_stream(robot: Robot, result: TaskReproduction, gentle: Gentle, rate_hz: float,
                       dispatch_hz: float) -> tuple[Smoothed, Approach]:
-    """The controller's steps made the stream sent to the robot (:mod:`.gentle`): it may
-    reach the controller's path by its own move within the steps the task allows for the
+    """Make the controller's steps the stream sent to the robot (:mod:`.gentle`).
+
+    It may reach the controller's path by its own move within the steps the task allows for the
     approach, no faster than the bound on the hands, then follows the controller on its
-    clock, everything slowed by the speed scale."""
+    clock, everything slowed by the speed scale.
+    """
     theta = result.reproduction.theta
     timing = Timing(rate_hz, dispatch_hz, int(np.ceil(APPROACH * len(theta))),
                     time_scale=gentle.speed_scale)
@@ -310,9 +312,11 @@ def dispatched_stream(robot: Robot, result: TaskReproduction, gentle: Gentle, ra
 
 def verdict(robot: Robot, imitation: Imitation, result: TaskReproduction, smoothed: Smoothed,
             speed_scale: float = 1.0, lowest: MinDistances | None = None) -> Verdict:
-    """:func:`.feasibility.judge` of a reproduction and its dispatched stream; clause 4 from
-    the smallest distances over the dispatched samples (``lowest``; None: no collision
-    model was asked for, and so none is checked)."""
+    """Judge a reproduction and its dispatched stream (:func:`.feasibility.judge`).
+
+    Clause 4 from the smallest distances over the dispatched samples (``lowest``; None: no collision
+    model was asked for, and so none is checked).
+    """
     ends = robot.end_effectors
     misses = reach_misses(result, imitation)
     reach = reach_reasons({ee: float(misses[ends.index(f)]) for ee, f in imitation.frames.items()},
@@ -366,7 +370,7 @@ def dispatch_summary(dispatch: Dispatch, model_path: str, robot: str) -> dict:
     joints = p.robot.joint_names
 
     def per_joint(values: np.ndarray) -> dict[str, float | None]:
-        return {j: _number(v) for j, v in zip(joints, values)}
+        return {j: _number(v) for j, v in zip(joints, values, strict=True)}
 
     return {
         "model": model_path, "robot": robot,
@@ -381,7 +385,7 @@ def dispatch_summary(dispatch: Dispatch, model_path: str, robot: str) -> dict:
         "weights": ("constant" if dispatch.imitation.weights_over_time is None
                     else "time-varying"),
         "joint_types": {j: {"type": k, "unit": UNITS[k]}
-                        for j, k in zip(joints, joint_kinds(p.robot.model, joints))},
+                        for j, k in zip(joints, joint_kinds(p.robot.model, joints), strict=True)},
         "start": per_joint(p.start),
         "H": _number(dispatch.result.H), "feasible": bool(dispatch.verdict.feasible),
         "infeasible_because": list(dispatch.verdict.reasons),
@@ -407,9 +411,12 @@ def dispatch_summary(dispatch: Dispatch, model_path: str, robot: str) -> dict:
 
 
 def trajectory_csv(joints: list[str], smoothed: Smoothed) -> str:
-    """``trajectory.csv``: ``t``, the joints [rad], their ``_vel`` [rad/s] and ``_acc`` [rad/s^2];
-    written by the :mod:`csv` module (RFC 4180 quoting: a joint name with a comma or a quote
-    stays one cell), values by ``repr`` (they read back bit for bit)."""
+    """Write ``trajectory.csv``: ``t``, the joints, their ``_vel`` and ``_acc``.
+
+    The joints [rad], their ``_vel`` [rad/s] and ``_acc`` [rad/s^2]; written by the :mod:`csv`
+    module (RFC 4180 quoting: a joint name with a comma or a quote stays one cell), values by
+    ``repr`` (they read back bit for bit).
+    """
     import csv
     import io
 

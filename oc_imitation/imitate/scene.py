@@ -30,9 +30,11 @@ TOOL_SAMPLES = 8
 
 
 def object_track(imitation: Imitation, name: str, position: Any) -> np.ndarray:
-    """Where object ``name`` is at each step with its start at ``position`` (3,) [m]: the
-    start plus its retrieved displacement (the ball's lift in Sec. 4.3; 0 for a still
-    object and on axes without a signal relative to it), array, shape (N, 3)."""
+    """Place object ``name`` at each step, its start at ``position`` (3,) [m].
+
+    The start plus its retrieved displacement (the ball's lift in Sec. 4.3; 0 for a still
+    object and on axes without a signal relative to it), array, shape (N, 3).
+    """
     motion = np.zeros((imitation.object_motion.shape[0], 3))
     for col, sig in enumerate(imitation.signals):
         target = imitation.task_object if sig.relative_to == TASK_OBJECT else sig.relative_to

@@ -108,7 +108,7 @@ class SceneRun(NamedTuple):
 
 def scene_run(label: str, smoothed: Smoothed, objects: dict, demonstrated: dict,
               tools: dict | None = None) -> SceneRun:
-    """A :class:`SceneRun` of a dispatched (Ruckig-smoothed) trajectory.
+    """Make a :class:`SceneRun` of a dispatched (Ruckig-smoothed) trajectory.
 
     Parameters
     ----------
@@ -135,8 +135,10 @@ def scene_run(label: str, smoothed: Smoothed, objects: dict, demonstrated: dict,
 
 def dispatched_run(label: str, robot: Robot, theta: np.ndarray, rate_hz: float,
                    objects: dict, demonstrated: dict, dispatch_hz: float = 500.0) -> SceneRun:
-    """A :class:`SceneRun` from the controller's samples, smoothed by Ruckig for dispatch
-    (:func:`~oc_imitation.smoothing.smooth` with its default limits, then :func:`scene_run`).
+    """Make a :class:`SceneRun` from the controller's samples, smoothed by Ruckig for dispatch.
+
+    By :func:`~oc_imitation.smoothing.smooth` with its default limits, then
+    :func:`scene_run`.
 
     Parameters
     ----------
@@ -155,15 +157,18 @@ def _at(t: np.ndarray, values: np.ndarray, times: np.ndarray) -> np.ndarray:
 
 
 def _track(t: np.ndarray, p: np.ndarray, frames: np.ndarray) -> np.ndarray:
-    """An object's position at the key ``frames`` (n_frames, 3), or (3,) if it stays put."""
+    """Return an object's position at the key ``frames`` (n_frames, 3), or (3,) if still."""
     if p.ndim == 1 or np.ptp(p, axis=0).max() == 0:
         return np.atleast_2d(p)[0]
     return _at(t, p, frames)
 
 
 def _placed(objects: dict) -> dict:
-    """The objects whose position is known throughout (a task without objects, e.g. a drawn
-    figure, has only a placeholder of unknown, NaN, position: it is neither drawn nor framed)."""
+    """Keep the objects whose position is known throughout.
+
+    A task without objects, e.g. a drawn figure, has only a placeholder of unknown, NaN,
+    position: it is neither drawn nor framed.
+    """
     return {name: p for name, p in objects.items() if np.all(np.isfinite(p))}
 
 
@@ -253,7 +258,8 @@ def write_scene(path: str | os.PathLike, robot: Robot, runs: Sequence[SceneRun],
     anim = Animation(default_framerate=fps)
     bounds: list[np.ndarray] = []
     low = np.inf
-    for k, (run, qs, x, objs) in enumerate(zip(runs, configurations, hands, objects)):
+    for k, (run, qs, x, objs) in enumerate(zip(runs, configurations, hands, objects,
+                                                            strict=True)):
         viz = geometry_only_visualizer(drawn, meshes)
         viz.initViewer(viewer=vis)
         _draw_run(vis, anim, viz, f"run_{k + 1}", frames * fps, qs, objs, bounds)
@@ -296,16 +302,17 @@ def write_scene(path: str | os.PathLike, robot: Robot, runs: Sequence[SceneRun],
 
 def _draw_run(vis: Any, anim: Any, viz: Any, root: str, keys: np.ndarray, qs: np.ndarray, objects: dict,
               bounds: list) -> None:
-    """The robot of one reproduction under ``root``, keyed at frame numbers ``keys`` with its
-    configurations ``qs`` (n_keys, nq) and the moving ``objects``; where its parts go is
-    added to ``bounds`` (for the camera).
+    """Draw the robot of one reproduction under ``root``, keyed at frame numbers ``keys``.
+
+    With its configurations ``qs`` (n_keys, nq) and the moving ``objects``; where its parts
+    go is added to ``bounds`` (for the camera).
     """
     viz.loadViewerModel(rootNodeName=f"{root}/robot")
     # loading placed every part as if all joints were at the origin; the still pose must be
     # the animation's first frame (three.js writes an animated value only when it changes,
     # so a stale one could survive a seek to t = 0)
     viz.display(qs[0])
-    for i, (key, q) in enumerate(zip(keys, qs)):
+    for i, (key, q) in enumerate(zip(keys, qs, strict=True)):
         with anim.at_frame(vis, key) as frame:  # fractional frame numbers: exact times
             viz.viewer = frame
             viz.display(q)
@@ -356,8 +363,9 @@ VIEW = np.array([1.0, -0.4, 0.75]) / np.linalg.norm([1.0, -0.4, 0.75])
 
 
 def _camera(vis: Any, radius: float) -> None:
-    """Frame the sphere of ``radius`` about the origin (round the scene's bounding box) with
-    MeshCat's default camera (vertical field of view 75 deg), seen from :data:`VIEW`.
+    """Frame the sphere of ``radius`` about the origin (round the scene's bounding box).
+
+    With MeshCat's default camera (vertical field of view 75 deg), seen from :data:`VIEW`.
     """
     distance = 1.1 * radius / np.sin(np.radians(75.0 / 2))  # room for perspective
     eye = distance * VIEW
@@ -371,17 +379,18 @@ def _camera(vis: Any, radius: float) -> None:
 
 
 def _player(config: dict) -> str:
-    """The player's controls and script, with ``config`` in it."""
+    """Return the player's controls and script, with ``config`` in it."""
     player = files("oc_imitation.scene").joinpath("player.html").read_text()
     data = json.dumps(config).replace("</", "<\\/")
     return player.replace("/*CONFIG*/null", data)
 
 
 def geometry_only_visualizer(drawn: VisualRobot, meshes: dict) -> Any:
-    """Pinocchio's :class:`~pinocchio.visualize.MeshcatVisualizer` of ``drawn`` (a
-    :class:`.geometry.VisualRobot`) that draws a mesh from the vertices and triangles coal read
-    (:func:`mesh_geometry`, kept in ``meshes`` by file), never from the mesh file itself:
-    Pinocchio's Collada loader would embed every texture image the file names.
+    """Make Pinocchio's :class:`~pinocchio.visualize.MeshcatVisualizer` of ``drawn``.
+
+    Of ``drawn`` (a :class:`.geometry.VisualRobot`); it draws a mesh from the vertices and
+    triangles coal read (:func:`mesh_geometry`, kept in ``meshes`` by file), never from the mesh
+    file itself: Pinocchio's Collada loader would embed every texture image the file names.
     """
     from pinocchio.visualize import MeshcatVisualizer
 
@@ -396,9 +405,10 @@ def geometry_only_visualizer(drawn: VisualRobot, meshes: dict) -> Any:
 
 
 def mesh_geometry(geometry_object: Any) -> Any:
-    """A MeshCat triangle mesh of a geometry object's coal mesh, in the mesh file's own units
-    (coal scaled it by ``meshScale``, which the viewer applies again in the placement), or
-    None where coal holds no triangles.
+    """Make a MeshCat triangle mesh of a geometry object's coal mesh.
+
+    In the mesh file's own units (coal scaled it by ``meshScale``, which the viewer applies
+    again in the placement), or None where coal holds no triangles.
     """
     import coal
     import meshcat.geometry as mg

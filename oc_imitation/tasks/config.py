@@ -76,8 +76,12 @@ MAX_GRID_N = 1000
 
 
 class ObjectSpec(NamedTuple):
-    """An object on the table: nominal ``position`` (3,) [m] and the half-width ``spread`` (3,) [m]
-    of its uniform displacement between demonstrations."""
+    """An object on the table.
+
+    Its nominal ``position`` (3,) [m] and the half-width ``spread`` (3,) [m] of its uniform
+    displacement between demonstrations.
+    """
+
     name: str
     position: tuple[float, float, float]
     spread: tuple[float, float, float]
@@ -101,8 +105,11 @@ class TableSpec(NamedTuple):
     size: tuple[float, float]
 
     def obstacle(self) -> Obstacle:
-        """Return the table as a box obstacle: its top at :attr:`top`, everything under it
-        (:data:`~oc_imitation.kinematics.collision.TABLE_THICKNESS` deep) solid."""
+        """Return the table as a box obstacle, its top at :attr:`top`.
+
+        Everything under it (:data:`~oc_imitation.kinematics.collision.TABLE_THICKNESS`
+        deep) is solid.
+        """
         return Obstacle("table", "box",
                         (self.center[0], self.center[1], self.top - TABLE_THICKNESS / 2),
                         (self.size[0], self.size[1], TABLE_THICKNESS))
@@ -110,6 +117,7 @@ class TableSpec(NamedTuple):
 
 class SimulatorSpec(NamedTuple):
     """Settings of the kinesthetic-demonstration simulator (see :mod:`.simulator`)."""
+
     gesture: str
     n_demos: int
     duration: tuple[float, float]
@@ -126,11 +134,15 @@ class SimulatorSpec(NamedTuple):
 
 
 class ReproductionSpec(NamedTuple):
-    """How the learnt task is reproduced: solver ``backend``, samples per reproduction and the
-    four object ``positions`` (4 x 3) [m] of the trajectory figure, or None (``"auto"``, the
-    default): picked from the cost map by :func:`.positions.pick_positions`; what the
+    """How the learnt task is reproduced.
+
+    The solver ``backend``, samples per reproduction and the four object ``positions`` (4 x 3)
+    [m] of the trajectory figure, or None (``"auto"``, the default): picked from the cost map by
+    :func:`.positions.pick_positions`; what the
     controller ``weights`` by: ``"constant"`` (Eq. 5, the paper, the default) or
-    ``"time-varying"`` (W(t), :mod:`oc_imitation.metric.timevarying`)."""
+    ``"time-varying"`` (W(t), :mod:`oc_imitation.metric.timevarying`).
+    """
+
     backend: str
     n_samples: int
     positions: tuple[tuple[float, float, float], ...] | None
@@ -138,8 +150,11 @@ class ReproductionSpec(NamedTuple):
 
 
 class TaskConfig(NamedTuple):
-    """A validated task config; ``loaded_robot`` is the robot :func:`load_task` validated it
-    against (:meth:`robot`)."""
+    """A validated task config.
+
+    ``loaded_robot`` is the robot :func:`load_task` validated it against (:meth:`robot`).
+    """
+
     name: str
     source: str
     seed: int
@@ -155,18 +170,22 @@ class TaskConfig(NamedTuple):
 
     @property
     def task_object(self) -> ObjectSpec:
+        """The task's object: the first of ``[objects]``."""
         return self.objects[0]
 
     def robot(self) -> Robot:
-        """The robot of the task: the one loaded by :func:`load_task` (the URDF is parsed once
-        per config), else loaded from the URDF now."""
+        """Return the robot of the task.
+
+        The one loaded by :func:`load_task` (the URDF is parsed once per config), else loaded
+        from the URDF now.
+        """
         if self.loaded_robot is not None:
             return self.loaded_robot
         return Robot.from_urdf(self.urdf, self.end_effectors)
 
 
 def task_path(name_or_path: str | os.PathLike) -> Path:
-    """A config given as a path, or as the name of a shipped task (``"fondue"``)."""
+    """Find a config given as a path, or as the name of a shipped task (``"fondue"``)."""
     p = Path(name_or_path)
     if p.suffix == ".toml":
         if not p.is_file():
@@ -180,8 +199,11 @@ def task_path(name_or_path: str | os.PathLike) -> Path:
 
 
 def _check_keys(r: _Reader, raw: dict) -> None:
-    """Every section and key of ``raw`` is one of :data:`KEYS` (the gesture's
-    ``[simulator.params]`` and the ``[signals]`` groups are checked where they are read)."""
+    """Check that every section and key of ``raw`` is one of :data:`KEYS`.
+
+    The gesture's ``[simulator.params]`` and the ``[signals]`` groups are checked where they are
+    read.
+    """
     def check(where: str, table: Any, known: tuple[str, ...]) -> None:
         if not isinstance(table, dict):
             return
@@ -215,7 +237,7 @@ def _merge(base: dict, extra: dict) -> dict:
 
 
 def _is_number(v: Any) -> bool:
-    """A finite int or float (not a bool)."""
+    """Tell a finite int or float (not a bool)."""
     return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
 
 
@@ -251,7 +273,7 @@ class _Reader:
 
     def integer(self, table: dict, key: str, default: int, low: int, high: int,
                 where: str = "") -> int:
-        """An integer key within [low, high]."""
+        """Read an integer key within [low, high]."""
         v = self.get(table, key, int, default, where=where)
         if not low <= v <= high:
             raise self.fail(f"{where} {key}".strip(), f"expected an integer in [{low}, {high}], "
@@ -316,8 +338,11 @@ def _objects(r: _Reader) -> tuple[ObjectSpec, ...]:
 
 
 def _urdf(r: _Reader, key: str, name: str) -> Path:
-    """The URDF ``name`` of the config's ``key``: a shipped robot's name or the path of a
-    ``.urdf`` file (a relative path is looked up next to the config first)."""
+    """Find the URDF ``name`` of the config's ``key``.
+
+    A shipped robot's name or the path of a ``.urdf`` file (a relative path is looked up next to
+    the config first).
+    """
     beside = Path(r.source).parent / name
     urdf = beside if name.endswith(".urdf") and beside.is_file() else robot_path(name)
     if not urdf.is_file():
@@ -332,7 +357,7 @@ _DEGREE_RANGE = Rule("[low, high] in deg", lambda v: isinstance(v, list) and len
 
 
 def _joint_table(r: _Reader, key: str, v: Any, each: Rule, joints: list[str]) -> dict:
-    """A table of joint names of the robot, each value obeying ``each``."""
+    """Read a table of joint names of the robot, each value obeying ``each``."""
     if not isinstance(v, dict):
         raise r.fail(key, f"expected a table of joint names, got {v!r}")
     for name, value in v.items():
@@ -392,9 +417,11 @@ _PARSERS: dict[Any, Callable[[_Reader, str, Any, list[str]], Any]] = {
 
 
 def _gesture(r: _Reader, name: str, params: dict, joints: list[str]) -> Gesture:
-    """The gesture ``name`` built from ``[simulator.params]``: each key a field of its
-    dataclass, read by the field's type (:data:`_PARSERS`) and checked by its
-    ``metadata["rule"]``; missing fields take their defaults; unknown keys are refused."""
+    """Build the gesture ``name`` from ``[simulator.params]``.
+
+    Each key a field of its dataclass, read by the field's type (:data:`_PARSERS`) and checked
+    by its ``metadata["rule"]``; missing fields take their defaults; unknown keys are refused.
+    """
     cls, w = GESTURES[name], "[simulator.params]"
     # the gesture's own parameters first, then those every gesture has (keyword-only)
     fields = {f.name: f for f in sorted(dataclasses.fields(cls), key=lambda f: bool(f.kw_only))
@@ -575,8 +602,10 @@ def load_task(name_or_path: str | os.PathLike, backend: str | None = None,
 
 
 def _check_names(r: _Reader, config: TaskConfig) -> None:
-    """The signals' end effectors and objects (parsed from their names) against
-    ``[robot] end_effectors`` and ``[objects]``, and the gesture's hands against the former."""
+    """Check the signals' end effectors and objects (parsed from their names).
+
+    Against ``[robot] end_effectors`` and ``[objects]``, and the gesture's hands against the former.
+    """
     ee, objects = config.end_effectors, [o.name for o in config.objects]
     for s in config.signals:
         where = f"[signals] {s.group}"

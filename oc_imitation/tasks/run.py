@@ -45,8 +45,9 @@ OUTPUTS = ("model.npz", "weights.png", "weights_over_time.png", "cost_map.png",
 
 def check_budget(config: TaskConfig, sweep: str | None = None, scheduler: str | None = None,
                  force: bool = False) -> None:
-    """Refuse a run estimated longer than :data:`.budget.MAX_SECONDS` on this machine, unless
-    ``force`` or a Dask cluster (``scheduler``) is given.
+    """Refuse a run estimated longer than :data:`.budget.MAX_SECONDS` on this machine.
+
+    Unless ``force`` or a Dask cluster (``scheduler``) is given.
 
     Raises
     ------
@@ -67,9 +68,11 @@ def check_budget(config: TaskConfig, sweep: str | None = None, scheduler: str | 
 
 def check_run(config: TaskConfig, out_dir: str | os.PathLike, sweep: str | None = None,
               scheduler: str | None = None, force: bool = False) -> Path:
-    """Everything that can refuse the run, before its minutes of work: the sweep engine, the
-    time budget (:func:`check_budget`) and the output folder (writable, holding nothing but
-    the outputs of a run, none taken by a folder, a device or a FIFO); then what a killed run
+    """Check everything that can refuse the run, before its minutes of work.
+
+    The sweep engine, the time budget (:func:`check_budget`) and the output folder (writable,
+    holding nothing but the outputs of a run, none taken by a folder, a device or a FIFO); then
+    what a killed run
     left there is removed. The folder itself is written whole at the end
     (:func:`~oc_imitation.fileio.staged_output`).
 
@@ -114,8 +117,10 @@ def run_config(config: TaskConfig, out_dir: str | os.PathLike,
                progress: Callable[[str], None] | None = stderr_progress,
                sweep: str | None = None, scheduler: str | None = None,
                force: bool = False) -> dict:
-    """Run a loaded task config end to end (see the module docstring); the arguments and the
-    result are those of :func:`run_task`."""
+    """Run a loaded task config end to end (see the module docstring).
+
+    The arguments and the result are those of :func:`run_task`.
+    """
     say = progress or (lambda _m: None)
     start = time.perf_counter()
     out = check_run(config, out_dir, sweep, scheduler, force)

@@ -1,5 +1,7 @@
-"""``scene.html`` of ``oc-imitation run TASK``: the four reproductions of ``trajectories.png``
-in 3-D (:func:`oc_imitation.scene.write_scene`), each dispatched through the Ruckig smoothing.
+"""``scene.html`` of ``oc-imitation run TASK``.
+
+The four reproductions of ``trajectories.png`` in 3-D (:func:`oc_imitation.scene.write_scene`),
+each dispatched through the Ruckig smoothing.
 """
 
 from __future__ import annotations

@@ -76,8 +76,10 @@ class Demonstrated(NamedTuple):
 
 
 class SummaryPart(Protocol):
-    """The result of a gesture's own run step (the S figure, pick and place): what it adds to
-    ``summary.json``."""
+    """The result of a gesture's own run step (the S figure, pick and place).
+
+    What it adds to ``summary.json``.
+    """
 
     def json(self) -> dict[str, object]:
         """Entries merged over the summary's (in order; an existing key keeps its place)."""
@@ -86,8 +88,10 @@ class SummaryPart(Protocol):
 
 def sweep(learnt: Learnt, engine: str | None = None, scheduler: str | None = None,
           progress: Callable[[int, int], None] | None = None) -> Swept:
-    """The cost map over the config's grid (:func:`~oc_imitation.sweeps.cost_map.cost_map`)
-    and the 4 object positions of the reproductions."""
+    """Sweep the cost map and pick the 4 object positions of the reproductions.
+
+    The cost map over the config's grid (:func:`~oc_imitation.sweeps.cost_map.cost_map`).
+    """
     config = learnt.config
     cmap = cost_map(learnt.imitation, config.grid, sweep=engine, scheduler=scheduler,
                     progress=progress)
@@ -147,7 +151,7 @@ def _above_table(imitation: Imitation, position: np.ndarray,
 
 
 def demonstrated_paths(demos: DemonstrationSet, end_effectors: Sequence[str]) -> Demonstrated:
-    """The first demonstration's path of each end effector, from its recorded hand signals.
+    """Return the first demonstration's path of each end effector, from its hand signals.
 
     With both an absolute and a relative path recorded, the absolute path minus the object's
     mean tracked position: the path in the object's frame without the tracker's per-sample
@@ -176,8 +180,11 @@ def demonstrated_paths(demos: DemonstrationSet, end_effectors: Sequence[str]) ->
 
 def write_figures(out: Path, learnt: Learnt, swept: Swept, reproductions: Reproductions,
                   demonstrated: Demonstrated) -> None:
-    """``weights.png`` (Fig. 12), ``weights_over_time.png`` (W(t)), ``cost_map.png`` (Figs. 13,
-    18, 20, 24), ``trajectories.png`` (Figs. 14, 19, 21, 25) and ``scene.html`` in ``out``."""
+    """Write the run's figures and ``scene.html`` in ``out``.
+
+    ``weights.png`` (Fig. 12), ``weights_over_time.png`` (W(t)), ``cost_map.png`` (Figs. 13,
+    18, 20, 24), ``trajectories.png`` (Figs. 14, 19, 21, 25) and ``scene.html`` in ``out``.
+    """
     from ..model import WEIGHTS_OVER_TIME_POINTS
     from ..plots.figures import cost_map_figure, weights_figure
     from ..plots.trajectories import DemonstratedPaths, trajectories_figure
@@ -206,8 +213,10 @@ def write_figures(out: Path, learnt: Learnt, swept: Swept, reproductions: Reprod
 
 
 def _as_reported(values: np.ndarray) -> np.ndarray:
-    """``values`` as ``summary.json`` reports them (:func:`~oc_imitation.fileio.json_number`),
-    NaN where it says null."""
+    """Return ``values`` as ``summary.json`` reports them, NaN where it says null.
+
+    Rounded by :func:`~oc_imitation.fileio.json_number`.
+    """
     flat = [json_number(v) for v in np.ravel(values)]
     return np.array([np.nan if v is None else v for v in flat], dtype=float).reshape(
         np.shape(values))
@@ -234,13 +243,16 @@ class Summary(NamedTuple):
     seconds: float = 0.0
 
     def json(self) -> dict:
-        """The ``summary.json`` object: ``task``, ``signals`` (name, group, variability,
+        """Return the ``summary.json`` object.
+
+        ``task``, ``signals`` (name, group, variability,
         weight, kept), ``n_states``, ``n_demos``, ``representation`` (per hand), ``weights``,
         ``backend``, ``reproductions`` (object, H over the task, H_approach and approach_s
         [s] of reaching it from the start posture, feasible, hand_error_mm per end effector,
         joint_limit_violation [rad]), ``cost_map`` (axes, their grid values [m], H with null
         where the task is not reachable, the largest joint_limit_violation [rad]),
-        ``phases_with_constant_weight``, the parts' entries, ``seconds``."""
+        ``phases_with_constant_weight``, the parts' entries, ``seconds``.
+        """
         config, demos, model, imitation = self.learnt
         cmap = self.swept.cost_map
         out: dict = {
@@ -248,7 +260,7 @@ class Summary(NamedTuple):
             "signals": [{"name": s.name, "group": s.group, "variability": float(d),
                          "weight": float(w), "kept": bool(k)}
                         for s, d, w, k in zip(demos.signals, model.variability_, model.weights_,
-                                              model.kept_)],
+                                              model.kept_, strict=True)],
             "n_states": int(model.n_states_),
             "n_demos": len(demos.demos),
             "representation": {r.hand: r.chosen for r in imitation.reps},
@@ -265,7 +277,7 @@ class Summary(NamedTuple):
             "phases_with_constant_weight": [int(k) for k in
                                             np.flatnonzero(~model.state_measured_)],
         }
-        if self.reproductions.table_distance:  # the links kept above the config's table
+        if config.table is not None and self.reproductions.table_distance:  # kept above it
             out["table"] = {**config.table._asdict(), "min_distance_mm": [
                 json_number(1e3 * d, 3) for d in self.reproductions.table_distance]}
         for part in self.parts:
@@ -283,5 +295,6 @@ def _reproduction_json(position: np.ndarray, result: TaskReproduction,
             "approach_s": round(result.arrival * imitation.dt, 6),
             "feasible": result.feasible,
             "hand_error_mm": {ee: json_number(e) for ee, e in
-                              zip(imitation.robot.end_effectors, result.hand_error_mm)},
+                              zip(imitation.robot.end_effectors, result.hand_error_mm,
+                                  strict=True)},
             "joint_limit_violation": float(rep.joint_limit_violation)}
