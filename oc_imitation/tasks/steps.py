@@ -278,8 +278,10 @@ class Summary(NamedTuple):
                                             np.flatnonzero(~model.state_measured_)],
         }
         if config.table is not None and self.reproductions.table_distance:  # kept above it
-            out["table"] = {**config.table._asdict(), "min_distance_mm": [
-                json_number(1e3 * d, 3) for d in self.reproductions.table_distance]}
+            t = config.table
+            lowest = [json_number(1e3 * d, 3) for d in self.reproductions.table_distance]
+            out["table"] = {"top": t.top, "center": list(t.center), "size": list(t.size),
+                            "min_distance_mm": lowest}
         for part in self.parts:
             out.update(part.json())
         out["seconds"] = round(self.seconds, 2)
