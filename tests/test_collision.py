@@ -39,7 +39,7 @@ def _panda() -> tuple[Path, Robot]:
 
 
 def test_distance_jacobian_matches_finite_differences() -> None:
-    """Each pair's distance Jacobian is its central finite difference, away from contact."""
+    """Each pair's distance Jacobian is the central difference of its distance."""
     urdf, arm = _panda()
     collision = collision_model(urdf, arm, {}, [table(0.05), Obstacle("s", "sphere",
                                                                       (0.4, 0.3, 0.5), (0.1,))])
@@ -125,7 +125,7 @@ def test_steps_are_unchanged_far_from_everything() -> None:
 
 
 def test_a_mesh_outside_the_package_is_refused(tmp_path) -> None:
-    """A URDF's mesh that leaves its package is a one-line RobotError naming it."""
+    """A collision mesh outside the robot's package is refused, naming the package."""
     pkg = tmp_path / "robot_pkg" / "urdf"
     pkg.mkdir(parents=True)
     (tmp_path / "secret.stl").write_text("solid x\nendsolid x\n")
@@ -163,26 +163,37 @@ def _lowest_to_table(folder: Path, urdf: Path, z: float) -> float:
     root = next(p for p in urdf.parents if p.name == "example-robot-data").parent
     geometry = pin.buildGeomFromUrdf(model, str(urdf), pin.GeometryType.COLLISION,
                                      package_dirs=[str(root)])
-    data, gdata = model.createData(), geometry.createData()
     slab = coal.Box(20.0, 20.0, 2.0)
-    at = coal.Transform3s(np.eye(3), np.array([0.0, 0.0, z - 1.0]))
+    return _moving_to(folder, model, geometry, slab, np.array([0.0, 0.0, z - 1.0]))
+
+
+def _moving_to(folder: Path, model: pin.Model, geometry: pin.GeometryModel,
+               shape: coal.CollisionGeometry, center: np.ndarray) -> float:
+    """Return the smallest coal distance [m] of the moving geometries to a fixed shape.
+
+    The geometries a joint moves (the base, fixed to the world, is not one) of ``model``'s
+    ``geometry``, at every sample of ``trajectory.csv``, to ``shape`` centred at ``center``
+    (3,) [m], axis-aligned.
+    """
+    data, gdata = model.createData(), geometry.createData()
+    at = coal.Transform3s(np.eye(3), np.asarray(center, dtype=float))
     moving = [k for k, o in enumerate(geometry.geometryObjects) if o.parentJoint != 0]
     lowest = np.inf
     for q in _trajectory(folder, model):
         pin.updateGeometryPlacements(model, data, geometry, gdata, q)
         for k in moving:
-            d = coal.distance(geometry.geometryObjects[k].geometry, gdata.oMg[k], slab, at,
+            d = coal.distance(geometry.geometryObjects[k].geometry, gdata.oMg[k], shape, at,
                               coal.DistanceRequest(), coal.DistanceResult())
             lowest = min(lowest, d)
     return float(lowest)
 
 
 def test_the_panda_stirs_above_a_declared_table(tmp_path, task_run) -> None:
-    """Fondue on the Panda with the pan low keeps clear of a declared table.
+    """Keep the Panda's stirring above a declared table.
 
-    Without a table its fingers pass below the height of a table declared 15 mm above their
-    lowest point; with ``--table`` every sample keeps clear of it, and reproduction.json says
-    so.
+    Fondue on the Panda with the pan low: without a table its fingers pass below the height
+    of a table declared 15 mm above their lowest point; with ``--table`` every sample keeps
+    clear of it, and reproduction.json says so.
     """
     model = tmp_path / "model.npz"
     shutil.copy(task_run("fondue")[0] / "model.npz", model)
@@ -202,11 +213,74 @@ def test_the_panda_stirs_above_a_declared_table(tmp_path, task_run) -> None:
         "min_distance_mm"] == {"self": None, "environment": None}
 
 
+def _vertices(shape: coal.CollisionGeometry) -> np.ndarray:
+    """Return a mesh's vertices or a box's corners (n, 3) [m], in the geometry's own frame."""
+    if isinstance(shape, coal.Box):
+        return np.array(np.meshgrid(*[[-h, h] for h in shape.halfSide])).reshape(3, -1).T
+    return np.asarray(shape.vertices())
+
+
+def _vertex_heights(folder: Path, urdf: Path) -> np.ndarray:
+    """Return the lowest and highest moving collision vertex [m] at each sample, (N, 2).
+
+    Over every row of ``trajectory.csv``: the robot loaded afresh from its URDF (its meshes'
+    vertices as they are, no hull), forward kinematics of each row.
+    """
+    model = pin.buildModelFromUrdf(str(urdf))
+    root = next(p for p in urdf.parents if p.name == "example-robot-data").parent
+    geometry = pin.buildGeomFromUrdf(model, str(urdf), pin.GeometryType.COLLISION,
+                                     package_dirs=[str(root)])
+    data, gdata = model.createData(), geometry.createData()
+    moving = [(k, _vertices(o.geometry))
+              for k, o in enumerate(geometry.geometryObjects) if o.parentJoint != 0]
+    heights = []
+    for q in _trajectory(folder, model):
+        pin.updateGeometryPlacements(model, data, geometry, gdata, q)
+        z = np.concatenate([(v @ gdata.oMg[k].rotation.T + gdata.oMg[k].translation)[:, 2]
+                            for k, v in moving])
+        heights.append((z.min(), z.max()))
+    return np.array(heights)
+
+
+def test_a_table_above_the_start_posture_is_a_collision_not_feasible(
+        tmp_path, capsys) -> None:
+    """Refuse a table above the start posture: a collision, not feasible.
+
+    A table above the whole task, its top 5 cm above the highest point of the arm at its
+    start (a table height given in the wrong frame): no step can take the links out of it, so
+    the reproduction is not feasible, with the collision as its reason and the depth of the
+    deepest link, which is the table's height minus the lowest collision vertex over every
+    sample of trajectory.csv (a convex link inside a slab is pushed out through its top);
+    ``--strict`` exits 3, the outputs written.
+    """
+    from tests.test_reproduce_cli import _hand_demos
+
+    _hand_demos(tmp_path / "demos")
+    assert main(["learn", str(tmp_path / "demos"), "--out", str(tmp_path / "m.npz")]) == 0
+    urdf = erd(PANDA)
+    common = [str(tmp_path / "m.npz"), "--robot", str(urdf), "--end-effector",
+              "r_hand=panda_hand_tcp", "--rate-hz", "100"]
+    assert main(["reproduce", *common, "--out", str(tmp_path / "free")]) == 0
+    top = float(_vertex_heights(tmp_path / "free", urdf)[0, 1]) + 0.05
+    capsys.readouterr()
+    assert main(["reproduce", *common, "--table", repr(top), "--strict",
+                 "--out", str(tmp_path / "t")]) == 3
+    assert (tmp_path / "t" / "trajectory.csv").is_file()
+    info = json.loads((tmp_path / "t" / "reproduction.json").read_text())
+    depth = top - float(_vertex_heights(tmp_path / "t", urdf)[:, 0].min())
+    assert not info["feasible"]
+    (reason,) = [r for r in info["infeasible_because"] if "into the environment" in r]
+    assert reason.startswith("the links reach ")
+    assert float(reason.split()[3]) == pytest.approx(depth * 1e3, abs=0.1), (reason, depth)
+    assert info["min_distance_mm"]["environment"] == pytest.approx(-depth * 1e3, abs=0.1)
+    assert "NOT feasible" in capsys.readouterr().err
+
+
 @pytest.mark.parametrize("flag", [["--obstacle", "box:1,2,3"], ["--obstacle", "cone:1,2,3,4"],
                                   ["--obstacle", "sphere:0,0,1,-1"], ["--table", "nan"],
                                   ["--srdf", "missing.srdf"]])
 def test_bad_collision_flags_are_one_line_errors(tmp_path, flag, capsys) -> None:
-    """A bad collision flag is one line naming it, exit code 2."""
+    """A bad collision flag is one line on stderr, exit code 2, no output."""
     assert main(["reproduce", "no-model.npz", "--robot", "hoap2", *flag,
                  "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
@@ -214,13 +288,12 @@ def test_bad_collision_flags_are_one_line_errors(tmp_path, flag, capsys) -> None
     assert not (tmp_path / "o" / "trajectory.csv").exists()
 
 
-def _between_arms(urdf: Path, positions: np.ndarray, joints: list[str],
-                  locked: dict[str, float]) -> float:
-    """Return the smallest coal distance [m] between Baxter's left-arm and right-arm links.
+def _between_arms(folder: Path, urdf: Path) -> float:
+    """Return the smallest coal distance [m] between Baxter's left and right arm links.
 
-    Over postures (N, n) of ``joints``; the robot loaded afresh from its URDF.
+    At every sample of ``trajectory.csv``; the robot loaded afresh from its URDF.
     """
-    model = read_urdf(urdf)
+    model = pin.buildModelFromUrdf(str(urdf))
     root = next(p for p in urdf.parents if p.name == "example-robot-data").parent
     geometry = pin.buildGeomFromUrdf(model, str(urdf), pin.GeometryType.COLLISION,
                                      package_dirs=[str(root)])
@@ -232,13 +305,8 @@ def _between_arms(urdf: Path, positions: np.ndarray, joints: list[str],
     objects = geometry.geometryObjects
     pairs = [(a, b) for a in range(len(objects)) for b in range(len(objects))
              if side(objects[a]) == "left" and side(objects[b]) == "right"]
-    q = pin.neutral(model)
-    for name, value in locked.items():
-        q[model.joints[model.getJointId(name)].idx_q] = value
-    columns = [model.joints[model.getJointId(j)].idx_q for j in joints]
     lowest = np.inf
-    for row in positions:
-        q[columns] = row
+    for q in _trajectory(folder, model):
         pin.updateGeometryPlacements(model, data, geometry, gdata, q)
         for a, b in pairs:
             d = coal.distance(objects[a].geometry, gdata.oMg[a], objects[b].geometry,
@@ -247,40 +315,55 @@ def _between_arms(urdf: Path, positions: np.ndarray, joints: list[str],
     return float(lowest)
 
 
-def test_baxter_hands_that_meet_keep_the_arms_apart() -> None:
-    """Baxter's arms that meet without avoidance keep clear of each other with it.
+def _meeting_demos(folder: Path, starts: np.ndarray, meet: np.ndarray) -> None:
+    """Write four demonstrations of both hands meeting as a demo folder.
 
-    Both grippers are sent to the same point in front of Baxter, 4 cm apart; checked at every
-    dispatched sample.
+    Both hands move from ``starts`` (6,) [m] (right, left) to 2 cm either side of ``meet``
+    (3,) [m] along y (a minimum-jerk profile, 3-3.6 s at 20 Hz, 1 mm of noise): hand signals
+    ``r_hand_*`` and ``l_hand_*``.
     """
-    from oc_imitation.smoothing.ruckig_smooth import smooth
+    folder.mkdir()
+    names = [f"{h}_hand_{a}" for h in "rl" for a in "xyz"]
+    (folder / "signals.toml").write_text("rate_hz = 20.0\n" + "".join(
+        f'\n[signals.{n}]\ngroup = "hand"\n' for n in names))
+    ends = np.concatenate([meet - [0.0, 0.02, 0.0], meet + [0.0, 0.02, 0.0]])
+    rng = np.random.default_rng(0)
+    for k in range(4):
+        t = np.arange(0.0, 3.0 + 0.2 * k + 1e-9, 0.05)
+        u = t / t[-1]
+        s = 10 * u**3 - 15 * u**4 + 6 * u**5
+        x = starts + np.outer(s, ends - starts) + rng.normal(0.0, 0.001, (len(t), 6))
+        np.savetxt(folder / f"demo{k}.csv", np.column_stack([t, x]), delimiter=",",
+                   header="t," + ",".join(names), comments="", fmt="%.6f")
+
+
+def test_baxter_hands_that_meet_keep_the_arms_apart(tmp_path) -> None:
+    """Keep Baxter's arms apart where the hands are shown to meet.
+
+    Both grippers shown meeting in front of Baxter, 4 cm apart: reproduced by ``reproduce``
+    without avoidance the arms run into each other, and with ``--self-collision`` they keep
+    clear of each other at every sample of trajectory.csv (coal on the URDF read afresh).
+    """
     from tests.support.robots import BAXTER
 
     urdf = erd(BAXTER)
     full = Robot.from_urdf(urdf, ["right_gripper", "left_gripper"])
     keep = sorted(set(full.chain_joints("right_gripper")) | set(full.chain_joints("left_gripper")))
-    q0 = full.middle()
-    arms = full.reduced(keep, q0)
-    locked = {j: float(q0[full.joint_index(j)]) for j in full.joint_names if j not in keep}
-    theta0 = arms.middle()
-    x0 = arms.forward(theta0)
-    meet = np.array([0.75, 0.0, 0.25])
-    N = 40
-    desired = Desired(np.tile(theta0, (N, 1)), np.linspace(
-        x0, np.concatenate([meet - [0, 0.02, 0], meet + [0, 0.02, 0]]), N))
-    weights = TaskWeights(np.zeros(arms.n), np.ones(6), arms.upper - arms.lower, np.full(6, 0.2))
-    collision = collision_model(urdf, arms, locked, (), None, theta0, 0.01)
-    assert not collision.environment.any()
-    lowest = {}
-    for name, limits in (("free", True), ("avoiding", [CollisionLimit(collision)])):
-        rep = reproduce(arms, desired, weights, backend="daqp", start=theta0, limits=limits)
-        stream = smooth(rep.theta, arms, rate_hz=15.0, dispatch_hz=100.0)
-        lowest[name] = _between_arms(urdf, stream.position, arms.joint_names, locked)
-    assert lowest["free"] < 0.0 <= lowest["avoiding"]
+    arms = full.reduced(keep, full.middle())
+    _meeting_demos(tmp_path / "demos", arms.forward(arms.middle()), np.array([0.75, 0.0, 0.25]))
+    assert main(["learn", str(tmp_path / "demos"), "--out", str(tmp_path / "m.npz")]) == 0
+    common = [str(tmp_path / "m.npz"), "--robot", str(urdf), "--end-effector",
+              "r_hand=right_gripper", "--end-effector", "l_hand=left_gripper", "--rate-hz", "50"]
+    assert main(["reproduce", *common, "--out", str(tmp_path / "free")]) == 0
+    assert main(["reproduce", *common, "--self-collision", "--out", str(tmp_path / "avoid")]) == 0
+    free, avoiding = (_between_arms(tmp_path / f, urdf) for f in ("free", "avoid"))
+    assert free < 0.0 <= avoiding, (free, avoiding)
+    info = json.loads((tmp_path / "avoid" / "reproduction.json").read_text())
+    assert info["min_distance_mm"]["self"] >= 0.0 and info["min_distance_mm"]["environment"] is None
 
 
 def test_an_srdf_removes_the_pairs_it_disables() -> None:
-    """The pairs an SRDF disables are exactly those missing from the checked pairs."""
+    """The SRDF's disabled link pairs, and only those, leave the checked pairs."""
     from oc_imitation.kinematics.collision import srdf_pairs
 
     urdf, arm = _panda()
@@ -299,9 +382,10 @@ def test_an_srdf_removes_the_pairs_it_disables() -> None:
 
 
 def test_a_collision_on_a_dispatched_sample_is_a_reason_of_not_feasible() -> None:
-    """Clause 4 of ``feasible``: a negative smallest distance is a reason with its depth.
+    """Make a collision on a dispatched sample a reason of not feasible (clause 4).
 
-    A distance >= 0, or no check at all, is none.
+    A negative smallest distance is a reason with its depth; a distance >= 0, or no check at
+    all, is none.
     """
     from oc_imitation.imitate.feasibility import collision_reasons
     from oc_imitation.kinematics.collision import MinDistances
@@ -311,3 +395,82 @@ def test_a_collision_on_a_dispatched_sample_is_a_reason_of_not_feasible() -> Non
     assert collision_reasons(MinDistances(-0.0123, 0.2)) == ("the links reach 12.3 mm into each other",)
     (reason,) = collision_reasons(MinDistances(np.inf, -0.004))
     assert reason.startswith("the links reach 4.0 mm into the environment")
+
+
+#: The paper's tasks on the HOAP-2, whose configs declare the table it faces (Fig. 10).
+HOAP2_TASKS = ("fondue", "hammer-static", "hammer-random", "ball", "pick-place")
+
+
+@pytest.mark.parametrize("task", HOAP2_TASKS)
+def test_a_paper_task_declares_the_table_its_objects_stand_on(task) -> None:
+    """Declare the table where the simulator puts it.
+
+    ``[table]`` is the simulator's table for the objects at their nominal places: its top under
+    the lowest object by the object's drawn size, about their mean x-y, its size
+    (:mod:`oc_imitation.simulate.world`).
+    """
+    from oc_imitation.simulate.world import TABLE_HALF_SIZE, table_top, world_objects
+    from oc_imitation.tasks.config import load_task
+
+    config = load_task(task)
+    nominal = world_objects({o.name: o.position for o in config.objects})
+    assert config.table.top == pytest.approx(table_top(nominal), abs=1e-9)
+    mean = np.mean([o.position for o in config.objects], axis=0)
+    np.testing.assert_allclose(config.table.center, mean[:2], atol=1e-9)
+    np.testing.assert_allclose(config.table.size, 2 * np.array(TABLE_HALF_SIZE[:2]))
+
+
+def test_a_table_above_an_object_is_a_config_error(tmp_path) -> None:
+    """A ``[table] top`` above the pan's centre is refused, naming the key and the object."""
+    from oc_imitation.exceptions import ConfigError
+    from oc_imitation.tasks.config import load_task
+
+    text = (Path(__file__).parents[1] / "problems" / "fondue.toml").read_text()
+    bad = tmp_path / "bad.toml"
+    bad.write_text(text.replace("top = -0.05", "top = 0.1"))
+    with pytest.raises(ConfigError, match=r"\[table\] top.*pan"):
+        load_task(bad)
+
+
+@pytest.mark.parametrize("task", HOAP2_TASKS)
+def test_the_paper_tasks_are_reproduced_above_their_table(task, task_run) -> None:
+    """Keep every reproduction of ``run TASK`` above the config's table.
+
+    Every reproduction of summary.json keeps the HOAP-2's links (their primitives) above it.
+    """
+    _, summary = task_run(task)
+    lowest = summary["table"]["min_distance_mm"]
+    assert len(lowest) == 4 and min(lowest) >= 0.0, lowest
+
+
+def _hoap2_to_box(folder: Path, box: Obstacle) -> float:
+    """Return the smallest coal distance [m] of the HOAP-2's moving primitives to a box.
+
+    Over every sample of ``trajectory.csv``, the robot loaded afresh from its URDF.
+    """
+    urdf = Path(__file__).parents[1] / "robots" / "hoap2.urdf"
+    model = pin.buildModelFromUrdf(str(urdf))
+    geometry = pin.buildGeomFromUrdf(model, str(urdf), pin.GeometryType.COLLISION)
+    # shoulders, upper arms, elbows, forearms, hands
+    assert sum(o.parentJoint != 0 for o in geometry.geometryObjects) >= 10
+    return _moving_to(folder, model, geometry, coal.Box(*box.size), np.array(box.center))
+
+
+def test_the_hammer_on_the_hoap2_keeps_above_its_table(tmp_path, task_run) -> None:
+    """Keep the hammer's HOAP-2 above its table at every sample of trajectory.csv.
+
+    The hammer model reproduced by ``reproduce --obstacle`` with its config's table: coal on
+    the HOAP-2 read afresh finds every sample of trajectory.csv above it, as reproduction.json
+    says, and the hand strikes within 5 cm of it (a table the task comes close to).
+    """
+    from oc_imitation.tasks.config import load_task
+
+    table = load_task("hammer-static").table.obstacle()
+    box = "box:" + ",".join(repr(float(v)) for v in (*table.center, *table.size))
+    model = task_run("hammer-static")[0] / "model.npz"
+    assert main(["reproduce", str(model), "--robot", "hoap2", "--obstacle", box,
+                 "--rate-hz", "50", "--out", str(tmp_path / "o")]) == 0
+    lowest = _hoap2_to_box(tmp_path / "o", table)
+    info = json.loads((tmp_path / "o" / "reproduction.json").read_text())
+    assert 0.0 <= lowest < 0.05, lowest
+    assert info["min_distance_mm"]["environment"] == pytest.approx(1e3 * lowest, abs=0.01)

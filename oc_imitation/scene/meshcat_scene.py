@@ -9,7 +9,9 @@ trajectory (the Ruckig samples of :func:`~oc_imitation.smoothing.smooth`), so it
 time. Beside it: the table, the task's objects where the reproduction put them (moving when
 they move, like the ball), each hand's demonstrated path transported to the object (thin
 tube) and its reproduced path, by forward kinematics of the dispatched trajectory (thick
-tube, one colour per reproduction as in ``trajectories.png``). :meth:`.page.StaticPage.html`
+tube, one colour per reproduction as in ``trajectories.png``); for a tool whose orientation
+the task reproduces, its axes (a triad: x red, y green, z blue) at a few samples of the
+reproduced path and of the demonstrations' mean (:class:`ToolAxes`). :meth:`.page.StaticPage.html`
 packs MeshCat's viewer and the scene into one file that needs no network, each distinct mesh
 stored once; a small player (``player.html``) adds play/pause, a time slider, the choice of
 reproduction and the ``#t=SECONDS`` (and ``&run=K``) address of a moment, which opens paused
@@ -56,6 +58,23 @@ THICK, THIN = 0.0025, 0.0009
 HAND_CLEARANCE = 0.02
 #: Margin of the table around what stands on it, and its thickness [m].
 TABLE_MARGIN, TABLE_THICKNESS = 0.06, 0.02
+#: Length of a tool triad's axes [m].
+TRIAD_LENGTH = 0.04
+
+
+class ToolAxes(NamedTuple):
+    """A tool's frame at a few samples, drawn as triads.
+
+    Attributes
+    ----------
+    position : array, shape (k, 3)
+        The frame's origin [m], robot base frame.
+    rotation : array, shape (k, 3, 3)
+        Its rotation in the base frame (columns: the tool's x, y, z axes).
+    """
+
+    position: np.ndarray
+    rotation: np.ndarray
 
 
 class SceneRun(NamedTuple):
@@ -74,6 +93,9 @@ class SceneRun(NamedTuple):
     demonstrated : dict of str to array, shape (n_demo, 3)
         Per end effector, the demonstrated hand path already transported to where the
         reproduction put the object [m] (drawn as a thin tube).
+    tools : dict of str to ToolAxes
+        Tool frames drawn as triads, by name (``reproduced_<ee>``, ``demonstrated_<ee>``);
+        none by default.
     """
 
     label: str
@@ -81,10 +103,12 @@ class SceneRun(NamedTuple):
     q: np.ndarray
     objects: dict
     demonstrated: dict
+    tools: dict = {}
 
 
-def scene_run(label: str, smoothed: Smoothed, objects: dict, demonstrated: dict) -> SceneRun:
-    """A :class:`SceneRun` of a dispatched (Ruckig-smoothed) trajectory.
+def scene_run(label: str, smoothed: Smoothed, objects: dict, demonstrated: dict,
+              tools: dict | None = None) -> SceneRun:
+    """Make a :class:`SceneRun` of a dispatched (Ruckig-smoothed) trajectory.
 
     Parameters
     ----------
@@ -97,19 +121,24 @@ def scene_run(label: str, smoothed: Smoothed, objects: dict, demonstrated: dict)
         when the smoothed trajectory passes each sample (:attr:`Smoothed.sample_times`).
     demonstrated : dict of str to array, shape (n_demo, 3)
         See :class:`SceneRun`.
+    tools : dict of str to ToolAxes, optional
+        See :class:`SceneRun`.
     """
     timed = {}
     for name, p in objects.items():
         p = np.asarray(p, dtype=float)
         timed[name] = p if p.ndim == 1 else np.column_stack(
             [np.interp(smoothed.t, smoothed.sample_times, p[:, a]) for a in range(3)])
-    return SceneRun(label, smoothed.t, smoothed.position, timed, dict(demonstrated))
+    return SceneRun(label, smoothed.t, smoothed.position, timed, dict(demonstrated),
+                    dict(tools or {}))
 
 
 def dispatched_run(label: str, robot: Robot, theta: np.ndarray, rate_hz: float,
                    objects: dict, demonstrated: dict, dispatch_hz: float = 500.0) -> SceneRun:
-    """A :class:`SceneRun` from the controller's samples, smoothed by Ruckig for dispatch
-    (:func:`~oc_imitation.smoothing.smooth` with its default limits, then :func:`scene_run`).
+    """Make a :class:`SceneRun` from the controller's samples, smoothed by Ruckig for dispatch.
+
+    By :func:`~oc_imitation.smoothing.smooth` with its default limits, then
+    :func:`scene_run`.
 
     Parameters
     ----------
@@ -128,15 +157,18 @@ def _at(t: np.ndarray, values: np.ndarray, times: np.ndarray) -> np.ndarray:
 
 
 def _track(t: np.ndarray, p: np.ndarray, frames: np.ndarray) -> np.ndarray:
-    """An object's position at the key ``frames`` (n_frames, 3), or (3,) if it stays put."""
+    """Return an object's position at the key ``frames`` (n_frames, 3), or (3,) if still."""
     if p.ndim == 1 or np.ptp(p, axis=0).max() == 0:
         return np.atleast_2d(p)[0]
     return _at(t, p, frames)
 
 
 def _placed(objects: dict) -> dict:
-    """The objects whose position is known throughout (a task without objects, e.g. a drawn
-    figure, has only a placeholder of unknown, NaN, position: it is neither drawn nor framed)."""
+    """Keep the objects whose position is known throughout.
+
+    A task without objects, e.g. a drawn figure, has only a placeholder of unknown, NaN,
+    position: it is neither drawn nor framed.
+    """
     return {name: p for name, p in objects.items() if np.all(np.isfinite(p))}
 
 
@@ -226,7 +258,8 @@ def write_scene(path: str | os.PathLike, robot: Robot, runs: Sequence[SceneRun],
     anim = Animation(default_framerate=fps)
     bounds: list[np.ndarray] = []
     low = np.inf
-    for k, (run, qs, x, objs) in enumerate(zip(runs, configurations, hands, objects)):
+    for k, (run, qs, x, objs) in enumerate(zip(runs, configurations, hands, objects,
+                                                            strict=True)):
         viz = geometry_only_visualizer(drawn, meshes)
         viz.initViewer(viewer=vis)
         _draw_run(vis, anim, viz, f"run_{k + 1}", frames * fps, qs, objs, bounds)
@@ -238,6 +271,8 @@ def write_scene(path: str | os.PathLike, robot: Robot, runs: Sequence[SceneRun],
         for name, points, radius, rgb in paths:
             _path(vis[f"run_{k + 1}/paths/{node_name(name)}"], points, radius, rgb)
             bounds.append(points)
+        for name, axes in run.tools.items():
+            _triads(vis[f"run_{k + 1}/tools/{node_name(name)}"], axes)
         for name, p in objs.items():
             look = looks.get(name, DEFAULT_LOOK)
             node = vis[f"run_{k + 1}/objects/{node_name(name)}"]
@@ -267,16 +302,17 @@ def write_scene(path: str | os.PathLike, robot: Robot, runs: Sequence[SceneRun],
 
 def _draw_run(vis: Any, anim: Any, viz: Any, root: str, keys: np.ndarray, qs: np.ndarray, objects: dict,
               bounds: list) -> None:
-    """The robot of one reproduction under ``root``, keyed at frame numbers ``keys`` with its
-    configurations ``qs`` (n_keys, nq) and the moving ``objects``; where its parts go is
-    added to ``bounds`` (for the camera).
+    """Draw the robot of one reproduction under ``root``, keyed at frame numbers ``keys``.
+
+    With its configurations ``qs`` (n_keys, nq) and the moving ``objects``; where its parts
+    go is added to ``bounds`` (for the camera).
     """
     viz.loadViewerModel(rootNodeName=f"{root}/robot")
     # loading placed every part as if all joints were at the origin; the still pose must be
     # the animation's first frame (three.js writes an animated value only when it changes,
     # so a stale one could survive a seek to t = 0)
     viz.display(qs[0])
-    for i, (key, q) in enumerate(zip(keys, qs)):
+    for i, (key, q) in enumerate(zip(keys, qs, strict=True)):
         with anim.at_frame(vis, key) as frame:  # fractional frame numbers: exact times
             viz.viewer = frame
             viz.display(q)
@@ -291,6 +327,17 @@ def _draw_run(vis: Any, anim: Any, viz: Any, root: str, keys: np.ndarray, qs: np
 def _hand_paths(robot: Robot, q: np.ndarray) -> np.ndarray:
     """Stacked end-effector positions of each row of ``q`` (n, robot.n), shape (n, 3E) [m]."""
     return np.array([robot.forward(row) for row in q])
+
+
+def _triads(vis: Any, axes: ToolAxes) -> None:
+    """One MeshCat triad (x red, y green, z blue) per sample of ``axes``, nodes ``0``, ``1``, ..."""
+    import meshcat.geometry as mg
+
+    for i, (p, R) in enumerate(zip(axes.position, axes.rotation, strict=True)):
+        T = np.eye(4)
+        T[:3, :3], T[:3, 3] = R, p
+        vis[str(i)].set_object(mg.triad(TRIAD_LENGTH))
+        vis[str(i)].set_transform(T)
 
 
 def _table(vis: Any, points: np.ndarray, top: float) -> None:
@@ -316,8 +363,9 @@ VIEW = np.array([1.0, -0.4, 0.75]) / np.linalg.norm([1.0, -0.4, 0.75])
 
 
 def _camera(vis: Any, radius: float) -> None:
-    """Frame the sphere of ``radius`` about the origin (round the scene's bounding box) with
-    MeshCat's default camera (vertical field of view 75 deg), seen from :data:`VIEW`.
+    """Frame the sphere of ``radius`` about the origin (round the scene's bounding box).
+
+    With MeshCat's default camera (vertical field of view 75 deg), seen from :data:`VIEW`.
     """
     distance = 1.1 * radius / np.sin(np.radians(75.0 / 2))  # room for perspective
     eye = distance * VIEW
@@ -331,17 +379,18 @@ def _camera(vis: Any, radius: float) -> None:
 
 
 def _player(config: dict) -> str:
-    """The player's controls and script, with ``config`` in it."""
+    """Return the player's controls and script, with ``config`` in it."""
     player = files("oc_imitation.scene").joinpath("player.html").read_text()
     data = json.dumps(config).replace("</", "<\\/")
     return player.replace("/*CONFIG*/null", data)
 
 
 def geometry_only_visualizer(drawn: VisualRobot, meshes: dict) -> Any:
-    """Pinocchio's :class:`~pinocchio.visualize.MeshcatVisualizer` of ``drawn`` (a
-    :class:`.geometry.VisualRobot`) that draws a mesh from the vertices and triangles coal read
-    (:func:`mesh_geometry`, kept in ``meshes`` by file), never from the mesh file itself:
-    Pinocchio's Collada loader would embed every texture image the file names.
+    """Make Pinocchio's :class:`~pinocchio.visualize.MeshcatVisualizer` of ``drawn``.
+
+    Of ``drawn`` (a :class:`.geometry.VisualRobot`); it draws a mesh from the vertices and
+    triangles coal read (:func:`mesh_geometry`, kept in ``meshes`` by file), never from the mesh
+    file itself: Pinocchio's Collada loader would embed every texture image the file names.
     """
     from pinocchio.visualize import MeshcatVisualizer
 
@@ -356,9 +405,10 @@ def geometry_only_visualizer(drawn: VisualRobot, meshes: dict) -> Any:
 
 
 def mesh_geometry(geometry_object: Any) -> Any:
-    """A MeshCat triangle mesh of a geometry object's coal mesh, in the mesh file's own units
-    (coal scaled it by ``meshScale``, which the viewer applies again in the placement), or
-    None where coal holds no triangles.
+    """Make a MeshCat triangle mesh of a geometry object's coal mesh.
+
+    In the mesh file's own units (coal scaled it by ``meshScale``, which the viewer applies
+    again in the placement), or None where coal holds no triangles.
     """
     import coal
     import meshcat.geometry as mg
