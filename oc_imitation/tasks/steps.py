@@ -18,7 +18,7 @@ from ..demonstrations.dataset import AXES, DemonstrationSet
 from ..fileio import json_number
 from ..imitate import APPROACH, Imitation, TaskReproduction, reproduce_at
 from ..sweeps.cost_map import CostMap, cost_map
-from .config import TableSpec
+from .config import TableSpec, TaskConfig
 from .imitation import Learnt
 from .positions import pick_positions
 
@@ -56,6 +56,11 @@ class Reproductions(NamedTuple):
     positions: np.ndarray
     results: tuple[TaskReproduction, ...]
     table_distance: tuple[float, ...] = ()
+
+    def clear(self) -> tuple[bool, ...]:
+        """Tell, per position, whether the links kept out of the table (True without one)."""
+        return (tuple(d >= 0.0 for d in self.table_distance) if self.table_distance
+                else (True,) * len(self.results))
 
 
 class Demonstrated(NamedTuple):
@@ -97,9 +102,24 @@ def sweep(learnt: Learnt, engine: str | None = None, scheduler: str | None = Non
     cmap = cost_map(learnt.imitation, config.grid, sweep=engine, scheduler=scheduler,
                     progress=progress)
     chosen = config.reproduction.positions
-    positions = (pick_positions(cmap, config.task_object.position) if chosen is None
-                 else np.asarray(chosen, dtype=float))
+    positions = (pick_positions(_standing(cmap, config), config.task_object.position)
+                 if chosen is None else np.asarray(chosen, dtype=float))
     return Swept(cmap, positions)
+
+
+def _standing(cmap: CostMap, config: TaskConfig) -> CostMap:
+    """Return the map with the cells whose object would sink into the config's table unreached.
+
+    The task's object stands on the table (:class:`~.config.TableSpec`) at its nominal
+    position, so its centre's height above the top there is how far it reaches down: a cell
+    of a grid over ``z`` lower than that puts the object into the table, and is no placement
+    to reproduce at (it may be raised on a stand, not sunk).
+    """
+    if config.table is None or "z" not in cmap.axes:
+        return cmap
+    z = cmap.u[None, :] if cmap.axes[0] == "z" else cmap.v[:, None]
+    inside = np.broadcast_to(z < config.task_object.position[2], cmap.H.shape)
+    return cmap._replace(H=np.where(inside, np.nan, cmap.H))
 
 
 def reproduce_positions(imitation: Imitation, positions: np.ndarray,
@@ -267,9 +287,10 @@ class Summary(NamedTuple):
             "representation": {r.hand: r.chosen for r in imitation.reps},
             "weights": config.reproduction.weights.value,
             "backend": config.reproduction.backend,
-            "reproductions": [_reproduction_json(p, r, imitation)
-                              for p, r in zip(self.reproductions.positions,
-                                              self.reproductions.results, strict=True)],
+            "reproductions": [_reproduction_json(p, r, imitation, clear)
+                              for p, r, clear in zip(self.reproductions.positions,
+                                                     self.reproductions.results,
+                                                     self.reproductions.clear(), strict=True)],
             "cost_map": {"axes": list(cmap.axes), cmap.axes[0]: cmap.u.tolist(),
                          cmap.axes[1]: cmap.v.tolist(),
                          "H": [[json_number(h) for h in row] for row in cmap.H],
@@ -290,13 +311,17 @@ class Summary(NamedTuple):
 
 
 def _reproduction_json(position: np.ndarray, result: TaskReproduction,
-                       imitation: Imitation) -> dict:
-    """One entry of the summary's ``reproductions``."""
+                       imitation: Imitation, clear: bool = True) -> dict:
+    """One entry of the summary's ``reproductions``.
+
+    ``feasible`` as :mod:`~oc_imitation.imitate.feasibility` defines it for the controller's
+    steps: every coordinate reached and, where the config declares a table, ``clear`` of it.
+    """
     rep = result.reproduction
     return {"object": [round(float(a), 6) for a in position], "H": json_number(result.H),
             "H_approach": json_number(result.H_approach),
             "approach_s": round(result.arrival * imitation.dt, 6),
-            "feasible": result.feasible,
+            "feasible": bool(result.feasible and clear),
             "hand_error_mm": {ee: json_number(e) for ee, e in
                               zip(imitation.robot.end_effectors, result.hand_error_mm,
                                   strict=True)},
