@@ -229,3 +229,37 @@ def test_cost_map_box_qp_shortcut_is_exact_by_kkt(imitation, monkeypatch) -> Non
     monkeypatch.setattr(batch_step, "box_qp_active_set", checked)
     cost_map(imitation.imitation, imitation.config.grid, solver="daqp", sweep="batched")
     assert residuals and max(residuals) < 1e-10
+
+
+def test_reach_runs_end_at_their_first_miss_and_are_prefixes_of_the_whole_runs(imitation) -> None:
+    """The reachability runs of a lockstep sweep end at their first step outside the tolerance
+    after the approach, each the exact start of the whole run (the rows are independent), and
+    the sweep's verdicts are those of the whole runs."""
+    from oc_imitation.control.reproduce import Feasibility, StayWithin, prepare, run
+    from oc_imitation.imitate import desired_at, reach_weights
+    from oc_imitation.imitate.feasibility import hand_misses
+    from oc_imitation.imitate.reproduction import APPROACH, tracker_tolerance
+    from oc_imitation.sweeps.cost_map import grid_positions
+
+    im = imitation.imitation
+    _, _, positions = grid_positions(imitation.config.grid, im.objects[im.task_object])
+    pairs = [desired_at(im, p) for p in positions.reshape(-1, 3)]
+    weights = reach_weights(pairs[0][1])
+    desired = Desired(np.stack([d.theta_d for d, _ in pairs]), np.stack([d.x_d for d, _ in pairs]))
+    B, N, m = desired.x_d.shape
+    must = np.broadcast_to(pairs[0][1].w_x >= 0.5, (N, m))
+    after, tolerance = int(np.ceil(APPROACH * N)), tracker_tolerance(im)
+    whole = reproduce_batch(im.robot, desired, weights, backend=im.backend, dt=im.dt)
+    ended = run(im.robot, prepare(im.robot, desired, weights, im.backend, dt=im.dt), weights,
+                Feasibility(), lockstep=True, stop=StayWithin(must, after, tolerance))
+    lengths = []
+    for b, (w, e) in enumerate(zip(whole, ended)):
+        L = len(e.theta)
+        np.testing.assert_array_equal(e.theta, w.theta[:L])
+        np.testing.assert_array_equal(e.H_steps, w.H_steps[:L])
+        misses = hand_misses(w.x, desired.x_d[b], must, after, tolerance).any()
+        outside = np.flatnonzero((~(np.abs(w.x - desired.x_d[b]) <= tolerance) & must)[after:]
+                                 .any(axis=1))
+        assert L == (after + outside[0] + 1 if misses else N)
+        lengths.append(L)
+    assert min(lengths) < N and max(lengths) == N  # some end early, some run whole

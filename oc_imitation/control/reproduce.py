@@ -33,7 +33,7 @@ from ..metric.cost import controller_weights, normalised_cost
 from .backends import StepSolver, make_solver
 from .batch_step import LockstepSolves, RowSolves, StepData, StepSolves
 from .collision import step_within_rows, violated
-from .limits import JointLimits, Limit, limit_excursion
+from .limits import JointLimits, Limit, StepBounds, limit_excursion
 from .steps import StepModel, StepProblem, accept_steps
 
 
@@ -257,7 +257,7 @@ def reproduce_batch(robot: Robot, desired: Desired, weights: TaskWeights,
 
 
 def run(robot: Robot, controller: Controller, weights: TaskWeights, feasibility: Feasibility,
-        lockstep: bool) -> list[Reproduction]:
+        lockstep: bool, stop: StayWithin | None = None) -> list[Reproduction]:
     """Run the control loop of Sec. 2.4 over B reproductions advanced together, t = 1 .. N-1.
 
     Parameters
@@ -272,6 +272,10 @@ def run(robot: Robot, controller: Controller, weights: TaskWeights, feasibility:
     lockstep : bool
         Solve each step's QPs for all rows at once (:class:`.batch_step.LockstepSolves`)
         rather than row by row by the backend (:class:`.batch_step.RowSolves`).
+    stop : StayWithin, optional
+        End a row's run at its first step outside the tube (:class:`StayWithin`); the rows
+        are independent, so the others run on exactly as without it. A stopped row's
+        :class:`Reproduction` holds the samples 0 .. t of its run.
     """
     theta_d, x_d = controller.desired
     solver, W_theta, W_x = controller.solver, controller.W_theta, controller.W_x
@@ -284,35 +288,101 @@ def run(robot: Robot, controller: Controller, weights: TaskWeights, feasibility:
     x_dT = np.ascontiguousarray(np.swapaxes(x_d, 0, 1))
     theta = np.empty((N, B, n))
     x = np.empty((N, B, robot.m))
-    theta[0] = controller.theta0
-    x[0], J = kinematics(theta[0])
+    q = np.array(controller.theta0, dtype=float)
+    x_q, J = kinematics(q)
+    theta[0], x[0] = q, x_q
+    live = np.arange(B)  # the rows still running, and the samples of each row's run
+    samples = np.full(B, N)
     damping = np.zeros(B)
-    everyone, undamped = np.arange(B), np.zeros(B)
-    active = None
+    previous: np.ndarray | None = None  # each live row's last step theta(t-1) - theta(t-2)
+    active: StepBounds | None = None
     for t in range(1, N):
+        every = len(live) == B
+        theta_dt = theta_dT[t] if every else theta_dT[t, live]
+        x_dt = x_dT[t] if every else x_dT[t, live]
         Wt_theta, Wt_x = at_step(W_theta, t), at_step(W_x, t)
-        bounds = None if joint_limits is None else joint_limits.bounds(theta[t - 1])
-        data = StepData(J, theta[t - 1] - theta_dT[t], x[t - 1] - x_dT[t], Wt_theta, Wt_x,
-                        bounds)
+        bounds = None if joint_limits is None else joint_limits.bounds(q)
+        data = StepData(J, q - theta_dt, x_q - x_dt, Wt_theta, Wt_x, bounds)
         solves: StepSolves = (LockstepSolves(solver, bounded, data, t, active) if lockstep
                               else RowSolves(solver, bounded, data, t))
-        theta_dot = solves.solve(everyone, undamped)
+        theta_dot = solves.solve(np.arange(len(live)), np.zeros(len(live)))
         active = solves.active(theta_dot)
         if joint_limits is not None and not bounded:  # a projection: no search
-            theta[t] = joint_limits.advance(theta[t - 1], theta_dot)
-            x[t], J = kinematics(theta[t])
+            new = joint_limits.advance(q, theta_dot)
+            x_new, J_new = kinematics(new)
         else:
-            theta[t], x[t], J, damping = accept_steps(
+            new, x_new, J_new, damping = accept_steps(
                 StepModel(kinematics, advance, solves.solve),
-                StepProblem(theta[t - 1], x[t - 1], J, theta_dT[t], x_dT[t], Wt_theta, Wt_x,
-                            bounds),
-                theta_dot, damping, None if t < 2 else theta[t - 1] - theta[t - 2])
-        if controller.rows and _within_rows(controller.rows, data, theta[t - 1], theta[t],
-                                            advance):
-            x[t], J = kinematics(theta[t])
-    return summarise_batch(robot, np.swapaxes(theta, 0, 1), np.swapaxes(x, 0, 1),
-                           controller.desired, weights, feasibility,
-                           np.asarray(controller.start_outside))
+                StepProblem(q, x_q, J, theta_dt, x_dt, Wt_theta, Wt_x, bounds),
+                theta_dot, damping, previous)
+        if controller.rows and _within_rows(controller.rows, data, q, new, advance):
+            x_new, J_new = kinematics(new)
+        previous, q, x_q, J = new - q, new, x_new, J_new
+        if every:
+            theta[t], x[t] = q, x_q
+        else:
+            theta[t, live], x[t, live] = q, x_q
+        if stop is None or t < stop.after:
+            continue
+        out = stop.outside(t, x_q, x_dt)
+        if out.any():
+            samples[live[out]] = t + 1
+            keep = ~out
+            live, q, x_q, J, damping, previous = (live[keep], q[keep], x_q[keep], J[keep],
+                                                  damping[keep], previous[keep])
+            if active is not None:
+                active = StepBounds(active.lower[keep], active.upper[keep])
+            if not len(live):
+                break
+    theta_b, x_b = np.swapaxes(theta, 0, 1), np.swapaxes(x, 0, 1)
+    start_outside = np.asarray(controller.start_outside)
+    if stop is None:
+        return summarise_batch(robot, theta_b, x_b, controller.desired, weights, feasibility,
+                               start_outside)
+    out_list: list[Reproduction | None] = [None] * B
+    for length in np.unique(samples).tolist():  # the rows stopped after the same samples
+        rows = np.flatnonzero(samples == length)
+        part = summarise_batch(robot, theta_b[rows, :length], x_b[rows, :length],
+                               Desired(theta_d[rows, :length], x_d[rows, :length]),
+                               _first_samples(weights, length), feasibility,
+                               start_outside[rows])
+        for b, rep in zip(rows.tolist(), part, strict=True):
+            out_list[b] = rep
+    return [rep for rep in out_list if rep is not None]
+
+
+class StayWithin(NamedTuple):
+    """The tube a run must stay in, for :func:`run` to end a row's run at its first step outside.
+
+    From step ``after`` on, every hand coordinate that ``must[t]`` marks must be within
+    ``tolerance`` of its target x_d(t): once outside, the run cannot count as reaching
+    (the reachability test of :func:`~oc_imitation.imitate.reproduce_many`), so the rest of it
+    is not computed.
+
+    Attributes
+    ----------
+    must : array of bool, shape (N, m)
+        Which coordinate is constrained at which step.
+    after : int
+        The first step the tube holds.
+    tolerance : float
+        [m].
+    """
+
+    must: np.ndarray
+    after: int
+    tolerance: float
+
+    def outside(self, t: int, x: np.ndarray, x_d: np.ndarray) -> np.ndarray:
+        """Return which rows of x(t) (B, m) are outside the tube about x_d(t) (B, m), (B,) bool."""
+        return (~(np.abs(x - x_d) <= self.tolerance) & self.must[t]).any(axis=1)
+
+
+def _first_samples(weights: TaskWeights, length: int) -> TaskWeights:
+    """Return the weights of the first ``length`` samples (per-step rows cut, constant kept)."""
+    def cut(w: np.ndarray) -> np.ndarray:
+        return w[:length] if np.ndim(w) == 2 else w
+    return weights._replace(w_theta=cut(weights.w_theta), w_x=cut(weights.w_x))
 
 
 def _within_rows(limits: Sequence[Limit], data: StepData, theta: np.ndarray,

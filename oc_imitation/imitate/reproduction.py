@@ -32,7 +32,17 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from ..control.limits import Limit
-from ..control.reproduce import Desired, Reproduction, TaskWeights, reproduce, reproduce_batch
+from ..control.reproduce import (
+    Desired,
+    Feasibility,
+    Reproduction,
+    StayWithin,
+    TaskWeights,
+    prepare,
+    reproduce,
+    reproduce_batch,
+    run,
+)
 from ..demonstrations.kinds import FRAME_ROWS
 from .feasibility import hand_misses
 from .imitation import Imitation, desired_at
@@ -55,7 +65,9 @@ class TaskReproduction(NamedTuple):
         The weights and ranges the controller used.
     reach : Reproduction
         The motion that decides ``feasible``: the reproduction itself when it reaches, else
-        the hands-only reproduction (:func:`reach_weights`).
+        the hands-only reproduction (:func:`reach_weights`); :func:`reproduce_many` ends that
+        one at its first miss after the approach (its samples 0 .. t: the verdict is then
+        made).
     H : float
         Reported cost of Eq. 4 over the task, ``H_steps[arrival:]``, in [0, 1].
     H_approach : float
@@ -182,14 +194,19 @@ def reproduce_many(imitation: Imitation, positions: np.ndarray, backend: str | N
                            dt=imitation.dt)
     tolerance = tracker_tolerance(imitation) if tolerance is None else tolerance
     out = [task_reproduction(rep, Desired(*desired), weights, None, tolerance, significant)
-           for rep, (desired, _) in zip(reps, pairs)]
+           for rep, (desired, _) in zip(reps, pairs, strict=True)]
     # a reproduction that reaches is its own witness; only the others need the hands-only test
     todo = [k for k, r in enumerate(out) if not r.feasible]
-    if todo:
-        reaches = reproduce_batch(imitation.robot, Desired(theta_d[todo], x_d[todo]),
-                                  reach_weights(weights, significant), backend=backend,
-                                  dt=imitation.dt)
-        for k, reach in zip(todo, reaches):
+    if todo:  # each run only until it leaves the tolerance after the approach: then it misses
+        hands = reach_weights(weights, significant)
+        N = theta_d.shape[1]
+        controller = prepare(imitation.robot, Desired(theta_d[todo], x_d[todo]), hands,
+                             backend, dt=imitation.dt)
+        tube = StayWithin(_constrained(weights, significant, (N, x_d.shape[2])),
+                          int(np.ceil(APPROACH * N)), tolerance)
+        reaches = run(imitation.robot, controller, hands, Feasibility(), lockstep=True,
+                      stop=tube)
+        for k, reach in zip(todo, reaches, strict=True):
             out[k] = task_reproduction(reps[k], out[k].desired, weights, reach, tolerance,
                                        significant)
     return out
@@ -220,15 +237,17 @@ def task_reproduction(rep: Reproduction, desired: Desired, weights: TaskWeights,
     rep : Reproduction
         With the learnt ``weights``.
     reach : Reproduction, optional
-        With :func:`reach_weights` from the same start; without it ``rep`` itself is judged
-        (reachability by the learnt weights' own motion, a stricter test).
+        With :func:`reach_weights` from the same start, whole or ended at its first miss
+        after the approach (:class:`~oc_imitation.control.reproduce.StayWithin`); without it
+        ``rep`` itself is judged (reachability by the learnt weights' own motion, a stricter
+        test).
     tolerance : float
         [m].
     """
     reach = rep if reach is None else reach
     must = _constrained(weights, significant, rep.x.shape)
-    after = int(np.ceil(APPROACH * len(reach.x)))
-    feasible = (not hand_misses(reach.x, desired.x_d, must, after, tolerance).any()
+    after, ran = int(np.ceil(APPROACH * len(rep.x))), len(reach.x)
+    feasible = (not hand_misses(reach.x, desired.x_d[:ran], must[:ran], after, tolerance).any()
                 and reach.joint_limit_violation <= 1e-9 and rep.joint_limit_violation <= 1e-9)
     arrival = _arrival(rep.x, desired.x_d, must, tolerance)
     steps = rep.H_steps
@@ -248,9 +267,11 @@ def task_reproduction(rep: Reproduction, desired: Desired, weights: TaskWeights,
 
 def reach_misses(result: TaskReproduction, imitation: Imitation, tolerance: float | None = None,
                  significant: float = 0.5) -> np.ndarray:
-    """Each hand's largest miss [m] of its constrained coordinates after the approach by the
-    motion that decides ``result.feasible`` (``result.reach``), 0 where it reaches
-    (:func:`.feasibility.hand_misses`), shape (n_end_effectors,)."""
+    """Return each hand's largest miss [m] after the approach, shape (n_end_effectors,).
+
+    The miss of its constrained coordinates by the motion that decides ``result.feasible``
+    (``result.reach``), 0 where it reaches (:func:`.feasibility.hand_misses`).
+    """
     tolerance = tracker_tolerance(imitation) if tolerance is None else tolerance
     x = result.reach.x
     must = _constrained(result.weights, significant, x.shape)
