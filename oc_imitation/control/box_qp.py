@@ -8,75 +8,120 @@ unique solution: what an exact backend (``exact`` of :class:`.backends.StepSolve
 to rounding. A problem whose test fails is left to the backend. This is the shortcut of the
 lockstep step (:class:`.batch_step.LockstepSolves`) for the exact backends; an iterative
 backend solves its bounded rows itself.
+
+The K problems are solved one after another by :func:`_active_set_rows`, written for NumPy and
+Numba alike and compiled by Numba where it is installed (as Eq. 13's kernel,
+:func:`.lagrange.compiled_eq13`; ``OC_IMITATION_NUMBA=0`` runs it as Python).
 """
 
 from __future__ import annotations
 
+import functools
+from collections.abc import Callable
+
 import numpy as np
 
-
-def _solve_with_active_set(P: np.ndarray, g: np.ndarray, at_lower: np.ndarray,
-                           at_upper: np.ndarray, lower: np.ndarray,
-                           upper: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Solve box QPs for a guessed active set.
-
-    Solve the box QPs with the guessed joints fixed at their bounds: (x, gradient, ok),
-    see :func:`box_qp_guess`.
-    """
-    active = at_lower | at_upper
-    fixed = np.where(at_lower, lower, np.where(at_upper, upper, 0.0))
-    free = ~active
-    # Free rows: P_FF x_F = -(g_F + P_FA x_A); fixed rows: x_A = bound (unit rows).
-    M = P * free[:, None, :]
-    M[active] = 0.0
-    K, n = g.shape
-    M.reshape(K, n * n)[:, ::n + 1] += active
-    r = np.where(active, fixed, -g - (P @ fixed[:, :, None])[:, :, 0])
-    x = np.linalg.solve(M, r[:, :, None])[:, :, 0]
-    x[active] = fixed[active]  # exactly on the bound, as the QP solvers return it
-    gradient = (P @ x[:, :, None])[:, :, 0] + g
-    ok = (np.all((x >= lower) & (x <= upper), axis=1)
-          & np.all(np.where(at_upper, gradient <= 0.0, True), axis=1)
-          & np.all(np.where(at_lower, gradient >= 0.0, True), axis=1))
-    return x, gradient, ok
-
-
-def box_qp_guess(P: np.ndarray, g: np.ndarray, at_lower: np.ndarray, at_upper: np.ndarray,
-                 lower: np.ndarray, upper: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    r"""Exact solutions of box QPs from a guess of their active sets.
-
-    For each of the K problems :math:`\min \tfrac12 x^T P x + g^T x` s.t.
-    ``lower <= x <= upper``, the joints guessed active (``at_lower``, ``at_upper``: those the
-    unconstrained step pushes past a bound, or those on a bound at the previous step) are
-    fixed at that bound and the others re-solved. The result is the QP's
-    unique solution exactly when it satisfies the KKT conditions: the free joints within their
-    bounds, and the gradient :math:`P x + g` pointing out of the box at every fixed joint
-    (non-positive at an upper bound, non-negative at a lower one). Where that holds the
-    answer is exact, as from an active-set solver; elsewhere ``ok`` is False and the problem
-    goes to the QP backend. A joint pinned at its limit while the target pulls it further,
-    the common case in a cost map, is solved here without a QP call.
-
-    Parameters
-    ----------
-    P : array, shape (K, n, n)
-    g, lower, upper : array, shape (K, n)
-    at_lower, at_upper : array of bool, shape (K, n)
-        The guess (disjoint).
-
-    Returns
-    -------
-    x : array, shape (K, n)
-        The guessed solution (meaningful where ``ok``).
-    ok : array of bool, shape (K,)
-        The KKT conditions hold.
-    """
-    x, _, ok = _solve_with_active_set(P, g, at_lower, at_upper, lower, upper)
-    return x, ok
-
+from .lagrange import numba_or_none
 
 #: Most active-set updates :func:`box_qp_active_set` tries before it leaves a problem to
 #: the QP backend.
 ACTIVE_SET_UPDATES = 8
+
+
+def _cholesky_solve(A: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """Solve ``A y = r`` for a positive-definite A (k, k) by Cholesky, L L^T; A is overwritten."""
+    k = r.shape[0]
+    for a in range(k):  # L in A's lower triangle
+        for b in range(a):
+            s = A[a, b]
+            for c in range(b):
+                s -= A[a, c] * A[b, c]
+            A[a, b] = s / A[b, b]
+        s = A[a, a]
+        for c in range(a):
+            s -= A[a, c] * A[a, c]
+        A[a, a] = np.sqrt(s)
+    y = r.copy()
+    for a in range(k):  # L z = r, then L^T y = z
+        s = y[a]
+        for c in range(a):
+            s -= A[a, c] * y[c]
+        y[a] = s / A[a, a]
+    for a in range(k - 1, -1, -1):
+        s = y[a]
+        for c in range(a + 1, k):
+            s -= A[c, a] * y[c]
+        y[a] = s / A[a, a]
+    return y
+
+
+def _solve_guess(P: np.ndarray, g: np.ndarray, at_lower: np.ndarray, at_upper: np.ndarray,
+                 lower: np.ndarray, upper: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
+    """Solve one box QP for a guessed active set: (x, gradient P x + g, KKT conditions hold).
+
+    The fixed joints are exactly on their bound, as the QP solvers return them; the free ones
+    solve ``P_FF x_F = -(g_F + P_FA x_A)`` by a Cholesky factorisation (P_FF is positive
+    definite). Shapes (n, n) and (n,).
+    """
+    n = g.shape[0]
+    x = np.where(at_lower, lower, np.where(at_upper, upper, 0.0))
+    free = np.flatnonzero(~(at_lower | at_upper))
+    k = free.shape[0]
+    A = np.empty((k, k))
+    r = np.empty(k)
+    for a in range(k):
+        s = -g[free[a]]
+        for j in range(n):
+            s -= P[free[a], j] * x[j]  # x is 0 at the free joints
+        r[a] = s
+        for b in range(k):
+            A[a, b] = P[free[a], free[b]]
+    y = _cholesky_solve(A, r)
+    for a in range(k):
+        x[free[a]] = y[a]
+    gradient = P @ x + g
+    ok = bool(np.all((x >= lower) & (x <= upper) & ~(at_upper & (gradient > 0.0))
+                     & ~(at_lower & (gradient < 0.0))))
+    return x, gradient, ok
+
+
+def _active_set_rows(P: np.ndarray, g: np.ndarray, at_lower: np.ndarray, at_upper: np.ndarray,
+                     lower: np.ndarray, upper: np.ndarray,
+                     updates: int) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`box_qp_active_set` row by row (for Numba); returns (x (K, n), ok (K,))."""
+    K, n = g.shape
+    x = np.empty((K, n))
+    ok = np.zeros(K, dtype=np.bool_)
+    for k in range(K):
+        lo = at_lower[k].copy()
+        hi = at_upper[k].copy()
+        for update in range(updates + 1):
+            xk, gk, passed = _solve_guess(P[k], g[k], lo, hi, lower[k], upper[k])
+            x[k] = xk
+            ok[k] = passed
+            if passed or update == updates:
+                break
+            # fix the free joints that left their box at the bound they crossed; free the
+            # fixed joints whose multiplier has the wrong sign
+            free = ~(lo | hi)
+            new_lo = (free & (xk < lower[k])) | (lo & (gk >= 0.0))
+            new_hi = (free & (xk > upper[k])) | (hi & (gk <= 0.0))
+            if np.all(new_lo == lo) and np.all(new_hi == hi):
+                break
+            lo, hi = new_lo, new_hi
+    return x, ok
+
+
+@functools.cache
+def _kernel() -> Callable:
+    """:func:`_active_set_rows` compiled by Numba (cached on disk), else as it is."""
+    numba = numba_or_none()
+    if numba is None:
+        return _active_set_rows
+    from numba.extending import register_jitable
+    register_jitable(_cholesky_solve)
+    register_jitable(_solve_guess)
+    return numba.njit(cache=True, nogil=True)(_active_set_rows)
 
 
 def box_qp_active_set(P: np.ndarray, g: np.ndarray, at_lower: np.ndarray,
@@ -85,33 +130,50 @@ def box_qp_active_set(P: np.ndarray, g: np.ndarray, at_lower: np.ndarray,
     r"""Solve box QPs exactly by active-set updates.
 
     Box QPs solved by primal-dual active-set updates from a guess (Hintermueller, Ito
-    and Kunisch, SIAM J. Optim. 13(3), 2002), all K problems at once.
+    and Kunisch, SIAM J. Optim. 13(3), 2002).
 
-    Each round solves :func:`box_qp_guess`'s system; where the KKT conditions fail, the next
-    guess fixes the free joints that left their box at the bound they crossed and frees the
-    fixed joints whose gradient pulls them back inside (a multiplier of the wrong sign).
-    A problem is solved where the KKT conditions hold, so the answer is exact, as in
-    :func:`box_qp_guess`; after ``updates`` rounds, or when a guess no longer changes,
-    the problem is left with ``ok`` False for the QP backend.
+    For each of the K problems :math:`\min \tfrac12 x^T P x + g^T x` s.t.
+    ``lower <= x <= upper``, the joints guessed active (``at_lower``, ``at_upper``: those the
+    unconstrained step pushes past a bound, or those on a bound at the previous step) are
+    fixed at that bound and the others re-solved. The result is the QP's unique solution
+    exactly when it satisfies the KKT conditions: the free joints within their bounds, and
+    the gradient :math:`P x + g` pointing out of the box at every fixed joint (non-positive
+    at an upper bound, non-negative at a lower one); the answer is then exact, as from an
+    active-set solver. Where the conditions fail, the next guess fixes the free joints that
+    left their box at the bound they crossed and frees the fixed joints whose gradient pulls
+    them back inside (a multiplier of the wrong sign). After ``updates`` updates, or when a
+    guess no longer changes, the problem is left with ``ok`` False for the QP backend. A joint
+    pinned at its limit while the target pulls it further, the common case in a cost map, is
+    solved here without a QP call.
 
-    Parameters and returns as in :func:`box_qp_guess`.
+    Parameters
+    ----------
+    P : array, shape (K, n, n)
+    g, lower, upper : array, shape (K, n)
+    at_lower, at_upper : array of bool, shape (K, n)
+        The guess (disjoint).
+    updates : int
+        Most active-set updates after the guess (0: the guess alone).
+
+    Returns
+    -------
+    x : array, shape (K, n)
+        The last guess's solution (meaningful where ``ok``).
+    ok : array of bool, shape (K,)
+        The KKT conditions hold.
     """
-    x, gradient, ok = _solve_with_active_set(P, g, at_lower, at_upper, lower, upper)
-    todo = np.flatnonzero(~ok)
-    lo_set, hi_set = at_lower[todo], at_upper[todo]
-    for _ in range(updates):
-        if not len(todo):
-            break
-        xt, gt = x[todo], gradient[todo]
-        free = ~(lo_set | hi_set)
-        new_lo = (free & (xt < lower[todo])) | (lo_set & (gt >= 0.0))
-        new_hi = (free & (xt > upper[todo])) | (hi_set & (gt <= 0.0))
-        moved = np.any(new_lo != lo_set, axis=1) | np.any(new_hi != hi_set, axis=1)
-        todo, lo_set, hi_set = todo[moved], new_lo[moved], new_hi[moved]
-        if not len(todo):
-            break
-        xs, gs, oks = _solve_with_active_set(P[todo], g[todo], lo_set, hi_set, lower[todo],
-                                             upper[todo])
-        x[todo], gradient[todo], ok[todo] = xs, gs, oks
-        todo, lo_set, hi_set = todo[~oks], lo_set[~oks], hi_set[~oks]
-    return x, ok
+    return _kernel()(np.ascontiguousarray(P, dtype=float), np.ascontiguousarray(g, dtype=float),
+                     np.ascontiguousarray(at_lower, dtype=bool),
+                     np.ascontiguousarray(at_upper, dtype=bool),
+                     np.ascontiguousarray(lower, dtype=float),
+                     np.ascontiguousarray(upper, dtype=float), int(updates))
+
+
+def box_qp_guess(P: np.ndarray, g: np.ndarray, at_lower: np.ndarray, at_upper: np.ndarray,
+                 lower: np.ndarray, upper: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Exact solutions of box QPs from a guess of their active sets, without updates.
+
+    :func:`box_qp_active_set` with ``updates=0``: the guess solved and tested by the KKT
+    conditions, parameters and returns as there.
+    """
+    return box_qp_active_set(P, g, at_lower, at_upper, lower, upper, updates=0)

@@ -298,7 +298,7 @@ def step_data_error(status: int, arrays: tuple[np.ndarray | None, ...]) -> StepD
     """
     if status == SHAPES:
         got = ", ".join(f"{a} {None if x is None else np.shape(x)}"
-                        for a, x in zip(STEP_ARGUMENTS, arrays))
+                        for a, x in zip(STEP_ARGUMENTS, arrays, strict=True))
         return StepDataError("step", f"shapes do not match: {got}; expected J (m, n), "
                              "c, W_theta, lower and upper (n,), d and W_x (m,)")
     if status == EMPTY_BOX:
@@ -328,7 +328,7 @@ def as_step_arrays(J: object, c: object, d: object, W_theta: object, W_x: object
     """
     arrays: list = []
     for name, x, ndim in zip(STEP_ARGUMENTS, (J, c, d, W_theta, W_x, lower, upper),
-                             (2, 1, 1, 1, 1, 1, 1)):
+                             (2, 1, 1, 1, 1, 1, 1), strict=True):
         if x is None and name in ("lower", "upper"):  # no bounds
             arrays.append(None)
             continue
@@ -416,7 +416,7 @@ def _spd_solve_compiled(P: Any, g: Any) -> Callable:
     return solve
 
 
-def _numba() -> Any:
+def numba_or_none() -> Any:
     """Numba, unless it is missing or switched off (``OC_IMITATION_NUMBA=0``)."""
     if os.environ.get(NUMBA_ENV, "1") == "0":
         return None
@@ -430,7 +430,7 @@ def _numba() -> Any:
 @functools.cache
 def _compiled_eq12() -> Callable | None:
     """:func:`_eq12_sums` compiled (cached on disk), or None without Numba."""
-    numba = _numba()
+    numba = numba_or_none()
     return None if numba is None else numba.njit(cache=True, nogil=True)(_eq12_sums)
 
 
@@ -446,7 +446,7 @@ def compiled_eq13() -> Callable | None:
     NumPy path (:func:`unconstrained_step`). Compiled on first use and cached on disk
     (``cache=True``). ``OC_IMITATION_NUMBA=0`` disables it.
     """
-    numba = _numba()
+    numba = numba_or_none()
     if numba is None:
         return None
     from numba.extending import overload, register_jitable

@@ -20,12 +20,14 @@ bounds.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from typing import NamedTuple
 
 import numpy as np
 
 from .backends import StepSolver
+from .lagrange import numba_or_none
 from .limits import StepBounds
 
 #: The least share of the linear model's predicted fall (Eq. 7) that the true step cost must
@@ -81,7 +83,11 @@ def step_cost(theta: np.ndarray, x: np.ndarray, theta_d: np.ndarray, x_d: np.nda
     -------
     array, shape (B,)
     """
-    e, f = theta - theta_d, x - x_d
+    return _cost(theta - theta_d, x - x_d, W_theta, W_x)
+
+
+def _cost(e: np.ndarray, f: np.ndarray, W_theta: np.ndarray, W_x: np.ndarray) -> np.ndarray:
+    """:func:`step_cost` of the errors e = theta - theta_d (B, n) and f = x - x_d (B, m)."""
     return 0.5 * ((W_theta * e * e).sum(axis=-1) + (W_x * f * f).sum(axis=-1))
 
 
@@ -134,9 +140,34 @@ def model_fall(theta_dot: np.ndarray, c: np.ndarray, d: np.ndarray, J: np.ndarra
     array, shape (B,)
     """
     e = c + theta_dot
-    f = d + (J @ theta_dot[:, :, None])[:, :, 0]
+    f = d + (J * np.expand_dims(theta_dot, 1)).sum(axis=-1)  # J theta_dot, for Numba too
     return 0.5 * ((W_theta * (c * c - e * e)).sum(axis=-1)
                   + (W_x * (d * d - f * f)).sum(axis=-1))
+
+
+def _gains(c: np.ndarray, d: np.ndarray, J: np.ndarray, W_theta: np.ndarray, W_x: np.ndarray,
+           step: np.ndarray, e: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Return the true and the predicted fall of the step cost of B steps, each shape (B,).
+
+    The true fall is :func:`step_cost` at theta(t-1) (errors c, d) less that after the step
+    (errors e = theta(t) - theta_d (B, n), f = x(theta(t)) - x_d (B, m)); the predicted one
+    :func:`model_fall` of ``step`` = theta(t) - theta(t-1). Written for NumPy and Numba
+    alike (:func:`_compiled_gains`): one call for what the test of each step needs.
+    """
+    return (_cost(c, d, W_theta, W_x) - _cost(e, f, W_theta, W_x),
+            model_fall(step, c, d, J, W_theta, W_x))
+
+
+@functools.cache
+def _compiled_gains() -> Callable:
+    """:func:`_gains` compiled by Numba (cached on disk), else as it is (NumPy)."""
+    numba = numba_or_none()
+    if numba is None:
+        return _gains
+    from numba.extending import register_jitable
+    register_jitable(_cost)
+    register_jitable(model_fall)
+    return numba.njit(cache=True, nogil=True)(_gains)
 
 
 class StepProblem(NamedTuple):
@@ -235,17 +266,23 @@ def accept_steps(model: StepModel, problem: StepProblem, theta_dot: np.ndarray,
     kinematics, advance, solve = model
     theta, x, J, theta_d, x_d, W_theta, W_x, _ = problem
     c, d = theta - theta_d, x - x_d
-    before = step_cost(theta, x, theta_d, x_d, W_theta, W_x)
+    before = _cost(c, d, W_theta, W_x)
     slack = COST_ROUNDING * np.abs(before)
+    gains = _compiled_gains()
+
+    def test(fall: np.ndarray, predicted: np.ndarray, slack: np.ndarray,
+             share: float) -> np.ndarray:
+        """Whether the true cost fell by ``share`` of the predicted fall (0: did not rise)."""
+        wanted = np.where(predicted > 0, share * predicted, predicted) if share else \
+            np.minimum(predicted, 0.0)
+        return fall >= wanted - slack
 
     def falls(rows: np.ndarray, new: np.ndarray, x_new: np.ndarray,
               share: float) -> np.ndarray:
-        """Whether the true cost fell by ``share`` of the predicted fall (0: did not rise)."""
-        predicted = model_fall(new - theta[rows], c[rows], d[rows], J[rows], W_theta, W_x)
-        fall = before[rows] - step_cost(new, x_new, theta_d[rows], x_d[rows], W_theta, W_x)
-        wanted = np.where(predicted > 0, share * predicted, predicted) if share else \
-            np.minimum(predicted, 0.0)
-        return fall >= wanted - slack[rows]
+        """:func:`test` of the steps of ``rows`` to the postures ``new`` (len(rows), n)."""
+        fall, predicted = gains(c[rows], d[rows], J[rows], W_theta, W_x, new - theta[rows],
+                                new - theta_d[rows], x_new - x_d[rows])
+        return test(fall, predicted, slack[rows], share)
 
     B = len(theta)
     mu = np.zeros(B) if damping is None else np.array(damping, dtype=float)
@@ -254,8 +291,8 @@ def accept_steps(model: StepModel, problem: StepProblem, theta_dot: np.ndarray,
     if len(kept):
         new[kept] = advance(theta[kept], solve(kept, mu[kept]))
     x_new, J_new = kinematics(new)
-    everyone = np.arange(B)
-    agrees = falls(everyone, new, x_new, MODEL_AGREEMENT)
+    fall, predicted = gains(c, d, J, W_theta, W_x, new - theta, new - theta_d, x_new - x_d)
+    agrees = test(fall, predicted, slack, MODEL_AGREEMENT)
     if agrees.all() and not len(kept):  # the common case: every step as the model predicted
         return AcceptedSteps(new, x_new, J_new, mu)
     turning = (np.zeros(B, dtype=bool) if previous is None else
