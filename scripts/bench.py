@@ -2,8 +2,9 @@
 
 Usage::
 
-    python scripts/bench.py            # a readable table
-    python scripts/bench.py --json     # one JSON object
+    python scripts/bench.py                      # a readable table
+    python scripts/bench.py --json               # one JSON object
+    python scripts/bench.py --json --write-docs  # also docs/bench.json and README.md's table
 
 Figures (medians of ``time.perf_counter`` over repeats, after warm-up):
 
@@ -30,6 +31,8 @@ Figures (medians of ``time.perf_counter`` over repeats, after warm-up):
   config's ~100 steps with joint limits on.
 * ``learn_s``: learning the fondue demonstrations (BIC over 1..20 states).
 * ``peak_mb``: the process's peak resident memory (``resource.getrusage``).
+* ``ratios``: each figure with a target divided by ``kinematics_us`` of the same run, or
+  pink's by ours (``scripts/bench_table.py``, which renders them as README.md's speed table).
 """
 
 from __future__ import annotations
@@ -43,6 +46,7 @@ import tempfile
 import time
 from functools import partial
 
+import bench_table
 import numpy as np
 
 from oc_imitation.control.backends import available_backends, make_solver
@@ -166,6 +170,12 @@ def bench_learn(learnt, repeats: int = 3) -> float:
     return float(np.median(times))
 
 
+def reproduce_steps(imitation) -> int:
+    """The samples N of one reproduction of the task (its desired trajectories)."""
+    from oc_imitation.imitate import desired_at
+    return len(desired_at(imitation)[0].theta_d)
+
+
 def bench_reproduce(imitation, repeats: int = 20) -> float:
     from oc_imitation.imitate import desired_at
     desired, weights = desired_at(imitation)
@@ -279,11 +289,14 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--repeats", type=int, default=3, help="repeats of the slow figures")
+    parser.add_argument("--write-docs", action="store_true",
+                        help="write the JSON to docs/bench.json and README.md's speed table")
     args = parser.parse_args(argv)
 
     robot = Robot.from_urdf(robot_path("hoap2"), ["r_hand", "l_hand"])
-    result: dict = {"machine": f"{platform.machine()} {platform.python_version()} "
-                               f"numpy {np.__version__}, {_cores()} cores"}
+    result: dict = {"machine": f"{_cpu()}, {platform.machine()}, Python "
+                               f"{platform.python_version()}, numpy {np.__version__}, "
+                               f"{_cores()} cores"}
     result["eq13"] = "numba" if compiled_eq13() is not None else "lapack"
     result["kinematics_us"] = bench_kinematics(robot)
     result["step_us"] = bench_steps(robot)
@@ -301,12 +314,29 @@ def main(argv: list[str] | None = None) -> int:
         result["reproduce_ms"] = bench_reproduce(learnt.imitation)
         result["cost_map_s"] = bench_cost_map(learnt.imitation, learnt.config.grid, args.repeats)
         result["cost_map_grid"] = list(learnt.config.grid.n)
+        result["reproduce_steps"] = reproduce_steps(learnt.imitation)
     result["peak_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    result["ratios"] = bench_table.ratios(result)
+    if args.write_docs:
+        bench_table.BENCH.write_text(json.dumps(result) + "\n", encoding="utf-8")
+        bench_table.main([])
     if args.json:
         print(json.dumps(result))
     else:
         _table(result)
     return 0
+
+
+def _cpu() -> str:
+    """The CPU's model name (``/proc/cpuinfo`` on Linux), else the platform's processor."""
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown CPU"
 
 
 def _cores() -> int:
@@ -341,6 +371,8 @@ def _table(result: dict) -> None:
     print(f"{'cost map ' + grid:<44}{result['cost_map_s']:>10.2f} s")
     print(f"{'learn (BIC, up to 20 states)':<44}{result['learn_s']:>10.2f} s")
     print(f"{'peak memory':<44}{result['peak_mb']:>10.0f} MB")
+    print()
+    print(bench_table.speed_table(result))
     if result["eq13"] == "lapack":
         print("note: Eq. 13 ran without Numba; pip install 'oc-imitation[fast]' compiles it "
               "(the closed-form step then takes about 7.5 us here instead of 12.6 us)")

@@ -56,3 +56,27 @@ def test_bench_tables_read_the_recorded_run():
         for name, us in figures["step_us"].items():
             assert f"| `{name}` | {us:.1f} |" in text
     assert f"{bench['cost_map_s']:.2f} s" in text
+
+
+def test_readme_speed_table_is_generated_from_bench_json():
+    """README.md's speed table is exactly what scripts/bench_table.py makes of docs/bench.json,
+    the same table docs/benchmarks.md shows, and every ratio is the figures' quotient."""
+    import json
+    import sys
+
+    sys.path.insert(0, str(DOCS.parent / "scripts"))
+    try:
+        import bench_table
+    finally:
+        sys.path.pop(0)
+    bench = json.loads((DOCS / "bench.json").read_text(encoding="utf-8"))
+    readme = (DOCS.parent / "README.md").read_text(encoding="utf-8")
+    table = bench_table.speed_table(bench)
+    assert f"{bench_table.START}\n{table}{bench_table.END}" in readme
+    assert bench_table.with_table(readme, bench) == readme
+    assert table in doctables().bench_tables()
+    ratios = bench_table.ratios(bench)
+    assert ratios["step_daqp"] == bench["step_us"]["daqp"] / bench["kinematics_us"]
+    assert f"| {ratios['step_daqp']:.2f} x kin |" in table
+    if "ratios" in bench:  # as scripts/bench.py stored them
+        assert bench["ratios"] == ratios

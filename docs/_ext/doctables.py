@@ -6,7 +6,8 @@ writes them under ``docs/_generated/`` when Sphinx reads ``conf.py``, so the pag
 
 - the model file's entries from :data:`oc_imitation.modelfields.FIELDS`;
 - the paper's findings over seeds from ``docs/fidelity.json`` (``scripts/fidelity.py --json``);
-- the benchmark tables from ``docs/bench.json`` (``scripts/bench.py --json``);
+- the benchmark tables from ``docs/bench.json`` (``scripts/bench.py --json``), the first
+  of them README.md's speed table (``scripts/bench_table.py``);
 - the API index from the ``__all__`` lists of :mod:`oc_imitation` and of its subpackages.
 """
 
@@ -89,7 +90,13 @@ def _us_table(title: str, values: dict[str, float], unit: str) -> list[str]:
 def bench_tables() -> str:
     """Tabulate the benchmark's figures of ``docs/bench.json``."""
     bench = json.loads((DOCS / "bench.json").read_text(encoding="utf-8"))
-    out = [f"Machine: {bench['machine']}; Eq. 13 computed by `{bench['eq13']}`.", ""]
+    sys.path.insert(0, str(REPO / "scripts"))
+    try:
+        from bench_table import speed_table  # README.md's speed table, the same generator
+    finally:
+        sys.path.pop(0)
+    out = [speed_table(bench),
+           f"Machine: {bench['machine']}; Eq. 13 computed by `{bench['eq13']}`.", ""]
     steps = dict(bench["step_us"])
     if "pink_step_us" in bench:
         steps["pink (solve_ik, daqp)"] = bench["pink_step_us"]
