@@ -105,7 +105,7 @@ class StepSolves(abc.ABC):
         if self.bounded and bounds is not None:
             lower, upper = bounds
         try:
-            for k, (b, mu_k) in enumerate(zip(rows.tolist(), mu.tolist())):
+            for k, (b, mu_k) in enumerate(zip(rows.tolist(), mu.tolist(), strict=True)):
                 lo = None if lower is None else lower[b]
                 hi = None if upper is None else upper[b]
                 if mu_k:
@@ -166,10 +166,11 @@ class LockstepSolves(StepSolves):
 
     def solve(self, rows: np.ndarray, mu: np.ndarray) -> np.ndarray:
         """Return the steps of ``rows`` with ``mu[k] I`` added to their P."""
-        P = self.P[rows]
+        every = len(rows) == len(self.P)  # rows are always 0 .. B-1 then: no copies
+        P = self.P if every else self.P[rows]
         if mu.any():
             P = P + mu[:, None, None] * np.eye(P.shape[-1])
-        g = self.g[rows]
+        g = self.g if every else self.g[rows]
         name = self.solver.name
         try:
             theta_dot = -np.linalg.solve(P, g[:, :, None])[:, :, 0]  # Eq. 13
@@ -180,7 +181,8 @@ class LockstepSolves(StepSolves):
         bounds = self.data.bounds
         if bounds is None:
             return theta_dot
-        lower, upper = bounds.lower[rows], bounds.upper[rows]
+        lower, upper = (bounds.lower, bounds.upper) if every else (bounds.lower[rows],
+                                                                   bounds.upper[rows])
         if not self.bounded:
             return np.clip(theta_dot, lower, upper, out=theta_dot)
         out = np.flatnonzero(((theta_dot < lower) | (theta_dot > upper)).any(axis=1))

@@ -296,6 +296,7 @@ def run(robot: Robot, controller: Controller, weights: TaskWeights, feasibility:
     damping = np.zeros(B)
     previous: np.ndarray | None = None  # each live row's last step theta(t-1) - theta(t-2)
     active: StepBounds | None = None
+    rows, undamped = np.arange(B), np.zeros(B)  # of the live rows
     for t in range(1, N):
         every = len(live) == B
         theta_dt = theta_dT[t] if every else theta_dT[t, live]
@@ -305,7 +306,7 @@ def run(robot: Robot, controller: Controller, weights: TaskWeights, feasibility:
         data = StepData(J, q - theta_dt, x_q - x_dt, Wt_theta, Wt_x, bounds)
         solves: StepSolves = (LockstepSolves(solver, bounded, data, t, active) if lockstep
                               else RowSolves(solver, bounded, data, t))
-        theta_dot = solves.solve(np.arange(len(live)), np.zeros(len(live)))
+        theta_dot = solves.solve(rows, undamped)
         active = solves.active(theta_dot)
         if joint_limits is not None and not bounded:  # a projection: no search
             new = joint_limits.advance(q, theta_dot)
@@ -330,6 +331,7 @@ def run(robot: Robot, controller: Controller, weights: TaskWeights, feasibility:
             keep = ~out
             live, q, x_q, J, damping, previous = (live[keep], q[keep], x_q[keep], J[keep],
                                                   damping[keep], previous[keep])
+            rows, undamped = np.arange(len(live)), np.zeros(len(live))
             if active is not None:
                 active = StepBounds(active.lower[keep], active.upper[keep])
             if not len(live):
