@@ -199,16 +199,15 @@ def reproduce_many(imitation: Imitation, positions: np.ndarray, backend: str | N
     todo = [k for k, r in enumerate(out) if not r.feasible]
     if todo:  # each run only until it leaves the tolerance after the approach: then it misses
         hands = reach_weights(weights, significant)
-        N = theta_d.shape[1]
+        must = _constrained(weights, significant, x_d.shape[1:])
         controller = prepare(imitation.robot, Desired(theta_d[todo], x_d[todo]), hands,
                              backend, dt=imitation.dt)
-        tube = StayWithin(_constrained(weights, significant, (N, x_d.shape[2])),
-                          int(np.ceil(APPROACH * N)), tolerance)
+        tube = StayWithin(must, int(np.ceil(APPROACH * x_d.shape[1])), tolerance)
         reaches = run(imitation.robot, controller, hands, Feasibility(), lockstep=True,
                       stop=tube)
-        for k, reach in zip(todo, reaches, strict=True):
-            out[k] = task_reproduction(reps[k], out[k].desired, weights, reach, tolerance,
-                                       significant)
+        for k, reach in zip(todo, reaches, strict=True):  # the rest of the verdict stands
+            out[k] = out[k]._replace(reach=reach, feasible=_reaches(
+                reps[k], reach, out[k].desired, must, tolerance))
     return out
 
 
@@ -244,11 +243,8 @@ def task_reproduction(rep: Reproduction, desired: Desired, weights: TaskWeights,
     tolerance : float
         [m].
     """
-    reach = rep if reach is None else reach
     must = _constrained(weights, significant, rep.x.shape)
-    after, ran = int(np.ceil(APPROACH * len(rep.x))), len(reach.x)
-    feasible = (not hand_misses(reach.x, desired.x_d[:ran], must[:ran], after, tolerance).any()
-                and reach.joint_limit_violation <= 1e-9 and rep.joint_limit_violation <= 1e-9)
+    feasible = _reaches(rep, rep if reach is None else reach, desired, must, tolerance)
     arrival = _arrival(rep.x, desired.x_d, must, tolerance)
     steps = rep.H_steps
     H = float(steps[arrival:].mean()) if len(steps) > arrival else 0.0
@@ -261,8 +257,20 @@ def task_reproduction(rep: Reproduction, desired: Desired, weights: TaskWeights,
         if len(rows) and len(rep.x) > arrival:
             e = rep.x[arrival:, rows] - desired.x_d[arrival:, rows]
             hand_error[k] = 1e3 * float(np.sqrt(np.mean(np.sum(e ** 2, axis=1))))
-    return TaskReproduction(rep, desired, feasible, weights, reach, H, H_approach, arrival,
-                            hand_error)
+    return TaskReproduction(rep, desired, feasible, weights, rep if reach is None else reach,
+                            H, H_approach, arrival, hand_error)
+
+
+def _reaches(rep: Reproduction, reach: Reproduction, desired: Desired, must: np.ndarray,
+             tolerance: float) -> bool:
+    """Return :attr:`TaskReproduction.feasible` of ``rep`` judged by the motion ``reach``.
+
+    ``must`` (N, m) the constrained coordinates (:func:`_constrained`); ``reach`` whole or
+    ended at its first miss after the approach.
+    """
+    after, ran = int(np.ceil(APPROACH * len(rep.x))), len(reach.x)
+    return (not hand_misses(reach.x, desired.x_d[:ran], must[:ran], after, tolerance).any()
+            and reach.joint_limit_violation <= 1e-9 and rep.joint_limit_violation <= 1e-9)
 
 
 def reach_misses(result: TaskReproduction, imitation: Imitation, tolerance: float | None = None,
