@@ -21,7 +21,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from .lagrange import numba_or_none
+from .lagrange import compiled
 
 #: Most active-set updates :func:`box_qp_active_set` tries before it leaves a problem to
 #: the QP backend.
@@ -114,14 +114,8 @@ def _active_set_rows(P: np.ndarray, g: np.ndarray, at_lower: np.ndarray, at_uppe
 
 @functools.cache
 def _kernel() -> Callable:
-    """:func:`_active_set_rows` compiled by Numba (cached on disk), else as it is."""
-    numba = numba_or_none()
-    if numba is None:
-        return _active_set_rows
-    from numba.extending import register_jitable
-    register_jitable(_cholesky_solve)
-    register_jitable(_solve_guess)
-    return numba.njit(cache=True, nogil=True)(_active_set_rows)
+    """:func:`_active_set_rows` compiled by Numba (:func:`.lagrange.compiled`)."""
+    return compiled(_active_set_rows, _cholesky_solve, _solve_guess)
 
 
 def box_qp_active_set(P: np.ndarray, g: np.ndarray, at_lower: np.ndarray,

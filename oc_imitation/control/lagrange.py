@@ -427,6 +427,21 @@ def numba_or_none() -> Any:
     return numba
 
 
+def compiled(function: Callable, *called: Callable) -> Callable:
+    """Return ``function`` compiled by Numba (cached on disk), else ``function`` itself.
+
+    ``called`` are the functions of this package it calls, compiled into it. The source is
+    written for NumPy and Numba alike, so both give the same results up to rounding.
+    """
+    numba = numba_or_none()
+    if numba is None:
+        return function
+    from numba.extending import register_jitable
+    for f in called:
+        register_jitable(f)
+    return numba.njit(cache=True, nogil=True)(function)
+
+
 @functools.cache
 def _compiled_eq12() -> Callable | None:
     """:func:`_eq12_sums` compiled (cached on disk), or None without Numba."""

@@ -27,7 +27,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .backends import StepSolver
-from .lagrange import numba_or_none
+from .lagrange import compiled
 from .limits import StepBounds
 
 #: The least share of the linear model's predicted fall (Eq. 7) that the true step cost must
@@ -160,14 +160,8 @@ def _gains(c: np.ndarray, d: np.ndarray, J: np.ndarray, W_theta: np.ndarray, W_x
 
 @functools.cache
 def _compiled_gains() -> Callable:
-    """:func:`_gains` compiled by Numba (cached on disk), else as it is (NumPy)."""
-    numba = numba_or_none()
-    if numba is None:
-        return _gains
-    from numba.extending import register_jitable
-    register_jitable(_cost)
-    register_jitable(model_fall)
-    return numba.njit(cache=True, nogil=True)(_gains)
+    """:func:`_gains` compiled by Numba (:func:`.lagrange.compiled`)."""
+    return compiled(_gains, _cost, model_fall)
 
 
 class StepProblem(NamedTuple):
