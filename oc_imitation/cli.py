@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, TextIO
 
 from .exceptions import DependencyError, InputError, InputWarning, SolverError
+from .metric.schedule import WEIGHT_MODES, WeightMode, weight_mode
 
 if TYPE_CHECKING:
     from .demonstrations.dataset import DemonstrationSet
@@ -80,7 +81,7 @@ def _learn_args(p: argparse.ArgumentParser) -> None:
                    help="most HMM states tried by BIC (default 20)")
     p.add_argument("--seed", type=_seed, default=0, metavar="S",
                    help="random seed, 0 to 2**32 - 1 (default 0)")
-    p.add_argument("--weights", choices=("constant", "time-varying"), default="constant",
+    p.add_argument("--weights", choices=WEIGHT_MODES, default=WeightMode.CONSTANT.value,
                    help="constant (Eq. 5, default): encode the signals whose weight is >= 0.1; "
                    "time-varying: also those that matter in one phase only, and reproduce by W(t)")
     p.add_argument("--no-signals-toml", action="store_true", help="learn a folder without "
@@ -126,7 +127,7 @@ def _cmd_learn(args: argparse.Namespace) -> int:
     from .model import TaskModel  # hmmlearn loads only once the data is known to be good
 
     model = TaskModel(max_states=args.max_states, random_state=args.seed,
-                      weights=args.weights, retrieval=args.retrieval,
+                      weights=weight_mode(args.weights), retrieval=args.retrieval,
                       robot=str(_robot_urdf(args.robot)) if args.robot else None)
     model.fit(demo_set, run_id=_learn_run_id(args))
     model.save(args.out)
@@ -136,8 +137,10 @@ def _cmd_learn(args: argparse.Namespace) -> int:
 
 
 def _guessed_signals(args: argparse.Namespace, demo_set: DemonstrationSet) -> None:
-    """A demo folder without ``signals.toml`` is an error, unless ``--no-signals-toml``: then
-    every guess (the rate, each signal's group, range and resolution) is printed on stderr."""
+    """Refuse a demo folder without ``signals.toml``, unless ``--no-signals-toml``.
+
+    With it, every guess (the rate, each signal's group, range and resolution) is printed on stderr.
+    """
     from .demonstrations.io import SIGNALS_FILE
     from .exceptions import DemonstrationError
 
@@ -177,7 +180,7 @@ def _table(summary: dict) -> str:
                 f"Student-t lower prediction bound of its held-out values, an outlier clipped; "
                 f"offset, the 0.25 % quantile of its predictive law, wider if the held-out "
                 f"offsets prove it): {held}")
-    over_time = summary["weights_mode"] == "time-varying"
+    over_time = weight_mode(summary["weights_mode"]).over_time
     for r in summary["representations"]:
         to = "" if r["chosen"] == "absolute" or r["object"] == "object" else f" (to {r['object']})"
         rows.append(f"{r['hand']}: " + (f"constant weights would reproduce the {r['chosen']}"
@@ -279,6 +282,7 @@ def _cmd_recognize(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from .demonstrations.io import load_demo_csv
+    from .encoding.belongs import belongs_among
     from .model import TaskModel
 
     for path in [*args.demos, *args.models]:
@@ -297,7 +301,10 @@ def _cmd_recognize(args: argparse.Namespace) -> int:
         values = load_demo_csv(path, signals).values
         parts = {m: model.score_parts(values[:, columns[m]]) for m, model in models.items()}
         scores = {m: p.total for m, p in parts.items()}
-        belongs = {m: models[m].accepts(parts[m]) for m in models}
+        # Each model's own tests, then only the most likely of the models given.
+        among = belongs_among(list(scores.values()),
+                              [models[m].accepts(parts[m]) for m in models])
+        belongs = {m: bool(b) for m, b in zip(models, among)}
         best = max(models, key=lambda m: scores[m])
         out.append({"demo": path,
                     "log_likelihood": {m: v if math.isfinite(v) else None
@@ -323,8 +330,13 @@ def _run_args(p: argparse.ArgumentParser) -> None:
     _weights_flag(p)
 
 
+def _weights(args: argparse.Namespace) -> WeightMode | None:
+    """Return the ``--weights`` flag's mode, None when it is not given."""
+    return None if args.weights is None else weight_mode(args.weights)
+
+
 def _weights_flag(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--weights", choices=("constant", "time-varying"), help="what the controller "
+    p.add_argument("--weights", choices=WEIGHT_MODES, help="what the controller "
                    "weighs by: the constant weights of Eq. 5 (the paper) or the time-varying "
                    "W(t); overrides the config's [reproduction] weights")
 
@@ -333,7 +345,7 @@ def _weights_flag(p: argparse.ArgumentParser) -> None:
 def _cmd_run(args: argparse.Namespace) -> int:
     from .tasks.config import load_task
 
-    config = load_task(args.task, backend=args.solver, weights=args.weights)  # a bad config
+    config = load_task(args.task, backend=args.solver, weights=_weights(args))  # a bad config
     from .tasks.run import run_config  # fails before the heavy imports
 
     out = args.out or str(Path("oc-imitation-out") / Path(args.task).stem)
@@ -347,8 +359,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 def _pairs(values: list[str] | None, flag: str, parse: Callable[[str], object],
            once: bool = False) -> dict:
-    """``NAME=VALUE`` flags as a dict; a malformed one (or, with ``once``, a repeated NAME) is
-    an InputError naming the flag; otherwise the last of a repeated NAME holds."""
+    """``NAME=VALUE`` flags as a dict.
+
+    A malformed one (or, with ``once``, a repeated NAME) is an InputError naming the flag;
+    otherwise the last of a repeated NAME holds.
+    """
     out: dict = {}
     for item in values or []:
         name, sep, value = item.partition("=")
@@ -405,7 +420,7 @@ def _reproduce_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", default=str(Path("oc-imitation-out") / "reproduce"), metavar="DIR",
                    help="output folder (default ./oc-imitation-out/reproduce)")
     p.add_argument("--json", action="store_true", help="print reproduction.json on stdout")
-    p.add_argument("--weights", choices=("constant", "time-varying"), help="what the "
+    p.add_argument("--weights", choices=WEIGHT_MODES, help="what the "
                    "controller weighs by: the constant weights of Eq. 5 or the time-varying "
                    "W(t) (default: the model's own, as learnt with learn --weights)")
     p.add_argument("--table", type=float, metavar="Z", help="a horizontal table whose top is "
@@ -532,7 +547,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         raise InputError(args.srdf, "SRDF file not found")
     model = TaskModel.load(args.model)
     settings = DispatchSettings(args.solver, args.rate_hz, args.max_acceleration, args.max_jerk,
-                                args.weights, gentle, args.joint_signals, tuple(obstacles),
+                                _weights(args), gentle, args.joint_signals, tuple(obstacles),
                                 args.self_collision, args.srdf, args.orientation)
     dispatch = reproduce_on_robot(model, urdf, frames, objects, start, settings,
                                   source=args.model)
@@ -692,14 +707,15 @@ def _simulate_folder(folder: str, as_json: bool, seconds_after: float, free: tup
 
 
 def _settings(args: argparse.Namespace, *aside: str) -> dict[str, object]:
-    """Every setting of a command as its run id reads them: all its arguments but how it
-    prints and those named ``aside``."""
+    """Every setting of a command as its run id reads them.
+
+    All its arguments but how it prints and those named ``aside``.
+    """
     return {k: v for k, v in sorted(vars(args).items()) if k not in ("handler", "json", *aside)}
 
 
 def _reproduce_run_id(args: argparse.Namespace) -> str:
-    """``reproduce``'s run id (:mod:`.provenance`): the model's and the URDF's bytes and
-    every setting."""
+    """``reproduce``'s run id (:mod:`.provenance`): the model's and the URDF's bytes and every setting."""
     from .provenance import file_digest, run_id
 
     return run_id("reproduce", file_digest(args.model), file_digest(_robot_urdf(args.robot)),
@@ -707,9 +723,12 @@ def _reproduce_run_id(args: argparse.Namespace) -> str:
 
 
 def _learn_run_id(args: argparse.Namespace) -> str:
-    """``learn``'s run id (:mod:`.provenance`): the names and bytes of the demo folder's files
-    it reads, the URDF's bytes (``--robot``) and every other setting; not where the folder is
-    nor where the model goes, so the same data learnt anywhere gives the same model bytes."""
+    """``learn``'s run id (:mod:`.provenance`).
+
+    The names and bytes of the demo folder's files it reads, the URDF's bytes (``--robot``) and
+    every other setting; not where the folder is nor where the model goes, so the same data learnt
+    anywhere gives the same model bytes.
+    """
     from .demonstrations.io import input_files
     from .provenance import file_digest, run_id
 

@@ -12,6 +12,7 @@ Eq. 5, and saves it all to one versioned, checksummed file.
 from __future__ import annotations
 
 import os
+from collections.abc import Sequence
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -23,18 +24,20 @@ from .demonstrations.layout import demonstrated_objects, end_effectors, start_sa
 from .encoding.aligned import aligned_mean
 from .encoding.belongs import (
     PREDICTION_LEVEL,
+    belongs_among,
     belongs_threshold,
     leave_one_out_scores,
     offset_spread_ratio,
     offset_threshold,
 )
-from .encoding.hmm import select_by_bic
-from .encoding.recognition import fit_complement, fit_recognizer, log_likelihood
+from .encoding.recognition import MOTION_BLOCKS, fit_complement, fit_recognizer, log_likelihood
 from .encoding.retrieval import RETRIEVALS, generalised_trajectory, reference_demonstration, viterbi_keypoints
 from .encoding.space import fit_gesture_space, state_means, state_posteriors
 from .exceptions import DemonstrationError
+from .hmm.engine import single_threaded
+from .hmm.full import select_by_bic
+from .metric.schedule import WeightMode, weight_mode
 from .metric.timevarying import (
-    WEIGHT_MODES,
     kept_over_time,
     phase_covariance,
     phase_keypoints,
@@ -45,7 +48,6 @@ from .metric.timevarying import (
 )
 from .metric.weights import ABSOLUTE, descriptions, representations, reproduced_signal_weights, signal_weights
 from .modelfields import load_model, save_model
-from .preprocessing.hmmlearn_compat import single_threaded
 from .preprocessing.noise import noise_variance
 from .preprocessing.timenorm import normalised_time, resample
 from .preprocessing.transfer import DEFAULT_CUTOFF_FRACTION
@@ -144,10 +146,12 @@ class TaskModel(BaseEstimator):
         States (<= 20) and EM iterations (<= 2) of the left-right HMM of Sec. 2.1.
     bic_patience : int or None
         Stop the BIC scan after this many K without improvement (None: try all).
-    weights : {"constant", "time-varying"}
-        What the controller weighs by: the constant w_i of Eq. 5 (the paper, the default) or
-        W(t) (:mod:`oc_imitation.metric.timevarying`). With ``"time-varying"`` a signal is
-        kept (encoded) when it matters in at least one phase; both are always reported.
+    weights : WeightMode or {"constant", "time-varying"}
+        What the controller weighs by (:mod:`oc_imitation.metric.schedule`, its name parsed
+        by :func:`~oc_imitation.metric.schedule.weight_mode`): the constant w_i of Eq. 5 (the
+        paper, the default) or W(t) (:mod:`oc_imitation.metric.timevarying`). With W(t) a
+        signal is kept (encoded) when it matters in at least one phase; both are always
+        reported.
     robot : str or None
         The URDF of the robot the demonstrations were recorded on (its joints named as the
         joint signals), recorded in ``robot_``; None: unknown.
@@ -209,7 +213,7 @@ class TaskModel(BaseEstimator):
     recognizer_ : Recognizer
         The HMM :meth:`score` runs the forward algorithm of: left-right, with Sec. 2.1's
         number of phases (``preprocess_states``, capped by the data) and a dwell law each,
-        on the gesture space of every signal and its velocity
+        on the gesture space of every signal, its velocity and acceleration
         (:func:`~oc_imitation.encoding.recognition.fit_recognizer`); ``hmm_`` (positions
         only) is what retrieval reads.
     complement_ : Complement
@@ -262,7 +266,7 @@ class TaskModel(BaseEstimator):
                  random_state: int | None = 0,
                  cutoff_fraction: float = DEFAULT_CUTOFF_FRACTION,
                  preprocess_states: int = MAX_STATES, preprocess_iter: int = 2,
-                 bic_patience: int | None = 3, weights: str = "constant",
+                 bic_patience: int | None = 3, weights: str | WeightMode = WeightMode.CONSTANT,
                  robot: str | None = None, retrieval: str = "aligned"):
         self.max_states = max_states
         self.n_restarts = n_restarts
@@ -295,8 +299,7 @@ class TaskModel(BaseEstimator):
         return self
 
     def _fit(self, demo_set: DemonstrationSet) -> TaskModel:
-        if self.weights not in WEIGHT_MODES:
-            raise ValueError(f"weights must be one of {WEIGHT_MODES}, got {self.weights!r}")
+        over_time = self.weight_mode.over_time
         if self.retrieval not in RETRIEVALS:
             raise ValueError(f"retrieval must be one of {RETRIEVALS}, got {self.retrieval!r}")
         _check_set(demo_set)
@@ -320,7 +323,7 @@ class TaskModel(BaseEstimator):
         self.state_weights_, self.state_measured_ = state_weights(
             phases, variability.d, self.signals_, self.cutoff_fraction)
         encoded = (kept_over_time(self.state_weights_, self.state_measured_)
-                   if self.weights == "time-varying" else w.kept)
+                   if over_time else w.kept)
         if not encoded.any():
             raise DemonstrationError(demo_set.source, "every signal varies too much across the "
                                      "demonstrations to be imitated (all weights < 0.1); check "
@@ -350,7 +353,7 @@ class TaskModel(BaseEstimator):
         # Two statistics, each at half the rejection rate: the false-reject rate of both
         # together stays 1 - PREDICTION_LEVEL.
         level = 1.0 - (1.0 - PREDICTION_LEVEL) / 2.0
-        self.threshold_ = belongs_threshold(held.shape, 2 * len(self.signals_),
+        self.threshold_ = belongs_threshold(held.shape, MOTION_BLOCKS * len(self.signals_),
                                             float(np.mean(demo_set.lengths)), level)
         self.offset_threshold_ = offset_threshold(
             self.complement_, offset_spread_ratio(all_demos, resolutions), held.offset_p, level)
@@ -368,6 +371,11 @@ class TaskModel(BaseEstimator):
                                         len(all_demos[phases.reference]) / len(phases.samples),
                                         self.kept_).values
         return self
+
+    @property
+    def weight_mode(self) -> WeightMode:
+        """The ``weights`` parameter as a :class:`~oc_imitation.metric.schedule.WeightMode`."""
+        return weight_mode(self.weights)
 
     def _check_fitted(self) -> None:
         check_is_fitted(self, "hmm_", msg="this TaskModel is not fitted yet; call fit(demo_set) "
@@ -405,13 +413,37 @@ class TaskModel(BaseEstimator):
         N = len(values)
         return RecognitionScore(ll.total / N, (ll.total - ll.offset) / N, ll.offset)
 
-    def belongs(self, demo: Demonstration | np.ndarray) -> bool:
-        """Whether ``demo`` is a demonstration of this task: ``accepts(score_parts(demo))``."""
-        return self.accepts(self.score_parts(demo))
+    def belongs(self, demo: Demonstration | np.ndarray,
+                rivals: Sequence[TaskModel] = ()) -> bool:
+        """Whether ``demo`` is a demonstration of this task.
+
+        Alone, ``accepts(score_parts(demo))``: a new demonstration of the task is rejected
+        in at most 0.5 % of the cases, another gesture's is rejected only as far as its
+        score falls below the task's held-out range. With the models of the other tasks
+        the user learnt (``rivals``, the same signals), also the most likely of them all
+        (:func:`~oc_imitation.encoding.belongs.belongs_among`): a demonstration of one of
+        those tasks then belongs to at most one model.
+
+        Parameters
+        ----------
+        demo : Demonstration or array, shape (n_samples, n_signals)
+            Columns in the order of ``signals_``.
+        rivals : sequence of TaskModel
+            Models of other tasks over the same signals (this model among them is ignored).
+        """
+        parts = self.score_parts(demo)
+        others = [m for m in rivals if m is not self]
+        if any(tuple(s.name for s in m.signals_) != tuple(s.name for s in self.signals_)
+               for m in others):
+            raise ValueError("rivals must model the same signals, in the same order")
+        scores = [parts.total] + [m.score(demo) for m in others]
+        return bool(belongs_among(scores, [self.accepts(parts)] + [True] * len(others))[0])
 
     def accepts(self, score: RecognitionScore) -> bool:
-        """Whether a :meth:`score_parts` is high enough to belong: its shape score at least
-        ``threshold_`` and its offset log-density at least ``offset_threshold_``
+        """Whether a :meth:`score_parts` is high enough to belong to this task alone.
+
+        Its shape score must be at least ``threshold_`` and its offset log-density at least
+        ``offset_threshold_``
         (:func:`~oc_imitation.encoding.belongs.belongs_threshold`,
         :func:`~oc_imitation.encoding.belongs.offset_threshold`).
 
@@ -437,7 +469,7 @@ class TaskModel(BaseEstimator):
         array, shape (n_samples, n_signals)
         """
         self._check_fitted()
-        over_time = self.weights == "time-varying"
+        over_time = self.weight_mode.over_time
         means = self.phase_means_[:, self.kept_] if over_time else self.state_means_
         keypoints = self.phase_keypoints_ if over_time else self.keypoints_[0]
         out = resample(self.mean_curve_, n_samples)
@@ -525,7 +557,7 @@ class TaskModel(BaseEstimator):
             "held_out_log_likelihood": [float(v) if np.isfinite(v) else None
                                         for v in self.loo_scores_],
             "representations": [r._asdict() for r in self.representations_],
-            "weights_mode": self.weights,
+            "weights_mode": self.weight_mode.value,
             "weights_over_time": {
                 "t": [round(float(t), 6) for t in normalised_time(WEIGHTS_OVER_TIME_POINTS)],
                 "weights": {s.name: [round(float(v), 6) for v in W[:, i]]

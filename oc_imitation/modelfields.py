@@ -24,15 +24,15 @@ import numpy as np
 
 from .demonstrations.dataset import TASK_OBJECT, Signal
 from .demonstrations.names import printable_spec, unprintable
-from .encoding.dwell import DwellChain
-from .encoding.hmm import as_gaussian_hmm
-from .encoding.recognition import Complement, Recognizer, recognition_hmm
+from .encoding.recognition import MOTION_BLOCKS, Complement, Recognizer, recognition_hmm
 from .encoding.retrieval import KeyPoints
 from .encoding.space import GestureSpace
 from .exceptions import ModelFileError
+from .hmm.dwell import DwellChain
+from .hmm.engine import check_parameters
+from .hmm.full import as_gaussian_hmm
 from .metric.weights import Representation
 from .modelfile import read_model_file, write_model_file
-from .preprocessing.hmmlearn_compat import check_parameters
 
 if TYPE_CHECKING:
     from .model import TaskModel
@@ -41,10 +41,12 @@ if TYPE_CHECKING:
 
 
 class Kind(NamedTuple):
-    """How one kind of entry is stored: ``encode`` maps the learned value to what is
-    written, ``decode`` what is read back to the learned value (raising TypeError or
-    ValueError on a wrong type); ``dtype`` is the NumPy kind letters an array may have
-    (None: a ``meta.json`` entry)."""
+    """How one kind of entry is stored.
+
+    ``encode`` maps the learned value to what is written, ``decode`` what is read back to the
+    learned value (raising TypeError or ValueError on a wrong type); ``dtype`` is the NumPy kind
+    letters an array may have (None: a ``meta.json`` entry).
+    """
 
     encode: Callable[[Any], Any]
     decode: Callable[[Any], Any]
@@ -70,7 +72,7 @@ MAX_TEXT = 256
 
 
 def _text(value: Any) -> str:
-    """A "text" entry: a string of printable characters, at most :data:`MAX_TEXT` of them."""
+    """Check a "text" entry: a string of printable characters, at most :data:`MAX_TEXT` of them."""
     text = _of(str, "a string")(value)
     if len(text) > MAX_TEXT:
         raise ValueError(f"{len(text)} characters, more than {MAX_TEXT}")
@@ -146,6 +148,7 @@ class Field(NamedTuple):
 
     @property
     def in_meta(self) -> bool:
+        """Whether the entry is a ``meta.json`` key (not an array)."""
         return KINDS[self.kind].dtype is None
 
 
@@ -158,7 +161,7 @@ DIMENSIONS = {
     "n_dropped": "n_signals - n_kept",
     "n_states": "states of the fully-connected HMM (`n_states`)",
     "n_components": "principal components of the gesture space",
-    "n_motion": "features recognition reads: every signal and its velocity (2 n_signals)",
+    "n_motion": "features recognition reads: every signal, its velocity and acceleration (3 n_signals)",
     "n_rec_components": "principal components of the recognition HMM's gesture space",
     "n_rec_states": "states of the left-right recognition HMM (Sec. 2.1's, capped by the shortest demonstration)",
     "n_phases": "phases of W(t): as many as the left-right HMM of Sec. 2.1 has states",
@@ -212,8 +215,8 @@ FIELDS: tuple[Field, ...] = (
     Field("offset_scale", "float", ("n_signals",), "complement_.offset_scale", 2),
     Field("offset_dof", "scalar", (1,), "complement_.offset_dof", 2, rule="positive"),
     Field("loo_scores", "float", ("n_demos",), "loo_scores_", 2),
-    # the recognition HMM on every signal and its velocity, and its phases' dwell laws
-    Field("rec_space_scale", "float", ("n_motion",), "recognizer_.scale", 7, rule="positive"),
+    # the recognition HMM on every signal, its velocity and acceleration, its phases' dwell laws
+    Field("rec_space_scale", "float", ("n_motion",), "recognizer_.scale", 11, rule="positive"),
     Field("rec_space_projection", "float", ("n_motion", "n_rec_components"),
           "recognizer_.projection", 7),
     Field("rec_space_residual_var", "scalar", (1,), "recognizer_.residual_var", 7,
@@ -249,7 +252,7 @@ FIELDS: tuple[Field, ...] = (
 _VALUED: dict[str, tuple[str, Callable[[dict[str, Any]], int]]] = {
     "n_states": ("'n_states'", lambda v: v["n_states"]),
     "n_kept": ("'kept'", lambda v: int(np.count_nonzero(v["kept"]))),
-    "n_motion": ("'signals'", lambda v: 2 * len(v["signals"])),
+    "n_motion": ("'signals'", lambda v: MOTION_BLOCKS * len(v["signals"])),
     "n_dropped": ("'signals' and 'kept'",
                   lambda v: len(v["signals"]) - int(np.count_nonzero(v["kept"]))),
 }
@@ -270,9 +273,11 @@ RULES: dict[str, Callable[[Any, Callable[[str], int]], str]] = {
 
 
 class Composite(NamedTuple):
-    """A learned attribute stored as several entries (``"attr.part"`` in :data:`FIELDS`):
-    ``parts`` maps its value to the parts by name, ``build`` the parts (and the model, its
-    simple attributes set) back to its value."""
+    """A learned attribute stored as several entries (``"attr.part"`` in :data:`FIELDS`).
+
+    ``parts`` maps its value to the parts by name, ``build`` the parts (and the model, its simple
+    attributes set) back to its value.
+    """
 
     parts: Callable[[Any], dict[str, Any]]
     build: Callable[[dict[str, Any], Any], Any]
@@ -403,7 +408,7 @@ def _checked_values(arrays: dict[str, np.ndarray], meta: dict[str, Any]) -> dict
 
 
 def _size(dim: str | int, dims: dict[str, int], values: dict[str, Any]) -> int | None:
-    """The size of ``dim`` so far, None while no entry has set it."""
+    """Return the size of ``dim`` so far, None while no entry has set it."""
     if isinstance(dim, int):
         return dim
     if dim in _VALUED:

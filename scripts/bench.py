@@ -1,4 +1,4 @@
-"""Speed benchmark (issue 5): control steps, one reproduction, the fondue cost map, learning.
+"""Speed benchmark: control steps, one reproduction, the fondue cost map, learning.
 
 Usage::
 
@@ -8,10 +8,17 @@ Usage::
 
 Figures (medians of ``time.perf_counter`` over repeats, after warm-up):
 
+* ``kinematics_us``: Pinocchio's forward kinematics and Jacobians of both hands of
+  ``robots/hoap2.urdf`` at one posture (``Robot(..., compiled=False)``), the floor of a step
+  through its bindings; ``kinematics_compiled_us`` the same through the compiled kernel
+  (:mod:`oc_imitation.kinematics.compiled`, with the ``fast`` extra), and
+  ``kinematics_batch_us`` the kernel's batch call over 1,681 postures (a 41 x 41 cost map's
+  cells in lockstep), per posture.
 * ``step_us``: one full control step on ``robots/hoap2.urdf`` with both hands (n = 8
-  joints, m = 6 task rows): kinematics (forward + Jacobian) plus the solve, per backend;
+  joints, m = 6 task rows): kinematics (forward + Jacobian; the compiled kernel where it is
+  available, as ``Robot`` runs it) plus the solve, per backend;
   QP backends get the joint-limit step bounds. With the ``fast`` extra (Numba) installed,
-  ``closed-form (lapack)`` is the same step with the kernel switched off (``eq13`` says
+  ``closed-form (lapack)`` is the same step with the Eq. 13 kernel switched off (``eq13`` says
   which one the backends use).
 * ``step_active_us``: the same for the QP backends with bounds that are active (the
   unconstrained step violates them), so every solve is a real bounded QP.
@@ -22,10 +29,11 @@ Figures (medians of ``time.perf_counter`` over repeats, after warm-up):
   hands' chains locked): the Panda's ``panda_hand_tcp`` (n = 7, m = 3) and Baxter's two
   grippers (n = 14, m = 6), when that package is installed.
 * ``collision``: one Panda step with collision rows active (its self pairs and a table 5 cm
-  below the hand's lowest point): kinematics, the pairs' distances and Jacobians
-  (:class:`~oc_imitation.control.collision.CollisionLimit`) and the step QP with the rows
-  (``step_within_rows``, DAQP); beside ``pink.solve_ik`` with its ``SelfCollisionBarrier`` over
-  the same pairs and geometry (convex hulls) on the same robot.
+  below the hand's lowest point): kinematics, the close pairs' distances and Jacobians
+  (:class:`~oc_imitation.control.collision.CollisionLimit`, ``rows_us`` alone) and the daqp
+  step with the rows (``oc_imitation_us``); beside the same daqp step without rows
+  (``plain_us``) and ``pink.solve_ik`` with its ``SelfCollisionBarrier`` over the same pairs
+  and geometry (convex hulls) on the same robot (``pink_us``), with the ratios.
 * ``reproduce_ms``: one 100-step fondue reproduction with limits (the config's backend).
 * ``cost_map_s``: the fondue cost map on a 41 x 41 grid, each cell a full reproduction of the
   config's ~100 steps with joint limits on.
@@ -76,8 +84,11 @@ def _median_us(fn, n: int, warmup: int = 200) -> float:
 
 
 def _step_problem(robot: Robot, rng: np.random.Generator):
-    """A fondue-like step: a posture in the middle half of the joint ranges, a target 2 cm
-    away, weights of a task (no bound active: the common case of a reproduction)."""
+    """Return a fondue-like step.
+
+    A posture in the middle half of the joint ranges, a target 2 cm away, weights of a task
+    (no bound active: the common case of a reproduction).
+    """
     q = robot.lower + (0.25 + 0.5 * rng.random(robot.n)) * (robot.upper - robot.lower)
     x = robot.forward(q)
     theta_d = q + 0.05 * rng.standard_normal(robot.n)
@@ -120,8 +131,16 @@ def bench_steps(robot: Robot, n: int = 3000, active: bool = False,
 
 
 def bench_kinematics(robot: Robot, n: int = 3000) -> float:
+    """Median us of one ``forward_and_jacobian`` (the path ``robot`` takes)."""
     q = robot.neutral() + 0.1
     return _median_us(lambda: robot.forward_and_jacobian(q), n)
+
+
+def bench_kinematics_batch(robot: Robot, batch: int = 1681, n: int = 100) -> float:
+    """Median us per posture of one ``forward_and_jacobian_batch`` over ``batch`` postures."""
+    rng = np.random.default_rng(0)
+    q = robot.lower + (0.25 + 0.5 * rng.random((batch, robot.n))) * (robot.upper - robot.lower)
+    return _median_us(lambda: robot.forward_and_jacobian_batch(q), n, warmup=5) / batch
 
 
 def bench_pink(robot: Robot, n: int = 1000) -> float | None:
@@ -153,7 +172,7 @@ def bench_pink(robot: Robot, n: int = 1000) -> float | None:
 
 
 def _fondue(tmp: str):
-    """The fondue task learnt as ``oc-imitation run`` learns it, with a 41 x 41 grid."""
+    """Return the fondue task learnt as ``oc-imitation run`` learns it, with a 41 x 41 grid."""
     from oc_imitation.tasks.config import load_task
     from oc_imitation.tasks.imitation import learn_task
     return learn_task(load_task("fondue", overrides={"grid": {"n": [41, 41]}}), f"{tmp}/demos")
@@ -171,12 +190,13 @@ def bench_learn(learnt, repeats: int = 3) -> float:
 
 
 def reproduce_steps(imitation) -> int:
-    """The samples N of one reproduction of the task (its desired trajectories)."""
+    """Return the samples N of one reproduction of the task (its desired trajectories)."""
     from oc_imitation.imitate import desired_at
     return len(desired_at(imitation)[0].theta_d)
 
 
 def bench_reproduce(imitation, repeats: int = 20) -> float:
+    """Median time [ms] of one reproduction of ``imitation`` at its demonstrated placement."""
     from oc_imitation.imitate import desired_at
     desired, weights = desired_at(imitation)
     robot, backend, dt = imitation.robot, imitation.backend, imitation.dt
@@ -185,6 +205,7 @@ def bench_reproduce(imitation, repeats: int = 20) -> float:
 
 
 def bench_cost_map(imitation, grid, repeats: int = 3) -> float:
+    """Median time [s] of the cost map of ``imitation`` over ``grid``."""
     from oc_imitation.sweeps.cost_map import cost_map
     times = []
     for _ in range(repeats):
@@ -202,8 +223,11 @@ OTHER_ROBOTS = {
 
 
 def other_robot(urdf: str, frames: tuple[str, ...]) -> Robot | None:
-    """A robot of example-robot-data with the joints outside the hands' chains locked at
-    the middle of their ranges (as ``oc-imitation reproduce`` builds it), or None."""
+    """Return a robot of example-robot-data, or None where that package is missing.
+
+    The joints outside the hands' chains are locked at the middle of their ranges (as
+    ``oc-imitation reproduce`` builds it).
+    """
     import importlib.metadata
     try:
         dist = importlib.metadata.distribution("example-robot-data")
@@ -232,7 +256,7 @@ def bench_other_robots() -> dict[str, dict]:
 
 def bench_collision(n: int = 200) -> dict | None:
     """Median us of a Panda step with collision rows active, ours and pink's (see above)."""
-    from oc_imitation.control.collision import CollisionLimit, step_within_rows
+    from oc_imitation.control.collision import CollisionLimit
     from oc_imitation.kinematics.collision import collision_model, table
 
     urdf, frames = OTHER_ROBOTS["panda"]
@@ -249,14 +273,24 @@ def bench_collision(n: int = 200) -> dict | None:
     joints = JointLimits(robot.lower, robot.upper, robot.velocity_limit, 1 / 15)
     x_d = robot.forward(q) - [0.0, 0.0, 0.2]  # a target through the table: the rows bind
     w_theta, w_x = np.full(robot.n, 0.1), np.full(robot.m, 25.0)
+    solver = make_solver("daqp", robot.n, robot.m)
+    zero = np.zeros(robot.n)
+
+    def plain():
+        x, J = robot.forward_and_jacobian(q)
+        return solver.solve(J, zero, x - x_d, w_theta, w_x, *joints.bounds(q))
 
     def ours():
         x, J = robot.forward_and_jacobian(q)
-        return step_within_rows(J, np.zeros(robot.n), x - x_d, w_theta, w_x, joints.bounds(q),
-                                limit.inequalities(q))
+        return solver.solve(J, zero, x - x_d, w_theta, w_x, *joints.bounds(q),
+                            limit.inequalities(q))
 
+    assert ours().rows_active
     out = {"pairs": collision.n_pairs, "active_rows": int(len(rows.h)),
+           "plain_us": _median_us(plain, 5 * n, warmup=50),
+           "rows_us": _median_us(lambda: limit.inequalities(q), n, warmup=20),
            "oc_imitation_us": _median_us(ours, n, warmup=20)}
+    out["ratio_to_plain"] = out["oc_imitation_us"] / out["plain_us"]
     try:
         import pink
         import pinocchio as pin
@@ -282,10 +316,12 @@ def bench_collision(n: int = 200) -> dict | None:
         return pink.solve_ik(config, [task], 1 / 15, solver="daqp", barriers=[barrier])
 
     out["pink_us"] = _median_us(theirs, n, warmup=20)
+    out["ratio_to_pink"] = out["oc_imitation_us"] / out["pink_us"]
     return out
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run every benchmark and print a table, or one JSON object (``--json``)."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--repeats", type=int, default=3, help="repeats of the slow figures")
@@ -298,7 +334,11 @@ def main(argv: list[str] | None = None) -> int:
                                f"{platform.python_version()}, numpy {np.__version__}, "
                                f"{_cores()} cores"}
     result["eq13"] = "numba" if compiled_eq13() is not None else "lapack"
-    result["kinematics_us"] = bench_kinematics(robot)
+    result["kinematics_us"] = bench_kinematics(
+        Robot.from_urdf(robot_path("hoap2"), robot.end_effectors, compiled=False))
+    if robot.compiled:
+        result["kinematics_compiled_us"] = bench_kinematics(robot)
+        result["kinematics_batch_us"] = bench_kinematics_batch(robot)
     result["step_us"] = bench_steps(robot)
     result["step_active_us"] = bench_steps(robot, active=True)
     pink_us = bench_pink(robot)
@@ -328,7 +368,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _cpu() -> str:
-    """The CPU's model name (``/proc/cpuinfo`` on Linux), else the platform's processor."""
+    """Return the CPU model name (``/proc/cpuinfo`` on Linux), else the platform processor."""
     try:
         with open("/proc/cpuinfo", encoding="utf-8") as f:
             for line in f:
@@ -347,7 +387,11 @@ def _cores() -> int:
 def _table(result: dict) -> None:
     print(f"machine: {result['machine']}; Eq. 13 by {result['eq13']}")
     print(f"{'figure':<44}{'value':>12}")
-    print(f"{'kinematics':<44}{result['kinematics_us']:>10.1f} us")
+    print(f"{'kinematics (Pinocchio)':<44}{result['kinematics_us']:>10.1f} us")
+    if "kinematics_compiled_us" in result:
+        print(f"{'kinematics (compiled kernel)':<44}{result['kinematics_compiled_us']:>10.1f} us")
+        print(f"{'kinematics (kernel, batch of 1681, a posture)':<44}"
+              f"{result['kinematics_batch_us']:>10.2f} us")
     for name, us in result["step_us"].items():
         print(f"{'step ' + name:<44}{us:>10.1f} us")
     for name, us in result["step_active_us"].items():
@@ -363,7 +407,10 @@ def _table(result: dict) -> None:
     if "collision" in result:
         c = result["collision"]
         label = f"panda, {c['active_rows']} of {c['pairs']} pairs as rows"
-        print(f"{'step with collision rows ' + label:<44}{c['oc_imitation_us']:>10.1f} us")
+        print(f"{'step daqp without rows (panda)':<44}{c['plain_us']:>10.1f} us")
+        print(f"{'  collision rows alone':<44}{c['rows_us']:>10.1f} us")
+        print(f"{'step with collision rows ' + label:<44}{c['oc_imitation_us']:>10.1f} us"
+              f"  ({c['ratio_to_plain']:.1f}x the step without rows)")
         if "pink_us" in c:
             print(f"{'step pink + SelfCollisionBarrier (panda)':<44}{c['pink_us']:>10.1f} us")
     print(f"{'reproduce (100 steps)':<44}{result['reproduce_ms']:>10.2f} ms")

@@ -1,4 +1,4 @@
-"""Recognition benchmark: which gesture is it, and does it belong?
+"""Recognition benchmark: which gesture is it, and does it belong.
 
 Usage::
 
@@ -19,8 +19,11 @@ is scored by every model (``TaskModel.score_parts``, ``accepts``):
 * LASA handwriting, leave one demonstration out: 30 shapes x 7 folds of 120 samples.
 
 Per set: ``top1`` (the highest score is the recording's own class), ``true_accept`` (its
-own model accepts it), ``false_accept`` (another class's model accepts it: every recording
-against every other model), ``learn_s`` / ``learn_cpu_s`` (one class, wall clock and the
+own model says it belongs, among every class's model: ``belongs_among``), ``false_accept``
+(another class's model says so: every recording against every other model),
+``alone_true_accept`` / ``alone_false_accept`` (the same with each model's own tests alone,
+``accepts``), ``unknown_accept`` (its own model removed, the most likely of the others
+accepts it: a gesture no model was learnt for), ``learn_s`` / ``learn_cpu_s`` (one class, wall clock and the
 process's CPU time). Beside it, on the same splits, 1-NN DTW (``dtaidistance``, multivariate,
 squared Euclidean inner distance, full window, raw recordings) against every training
 recording, and the nearest class mean (recordings resampled to the median length, Euclidean
@@ -56,6 +59,7 @@ import numpy as np
 from oc_imitation.demonstrations.dataset import DemonstrationSet
 from oc_imitation.demonstrations.io import load_demo_folder
 from oc_imitation.demonstrations.lasa import lasa_names, load_lasa
+from oc_imitation.encoding.belongs import belongs_among
 from oc_imitation.model import TaskModel
 from oc_imitation.preprocessing.timenorm import resample
 
@@ -71,8 +75,10 @@ def _write_csv(path: Path, names: list[str], values: np.ndarray) -> None:
 
 
 class Split(NamedTuple):
-    """One train/test split of a recognition set: training recordings by class, and the
-    held-out recordings with their classes."""
+    """One train/test split of a recognition set.
+
+    Training recordings by class, and the held-out recordings with their classes.
+    """
 
     train: dict[str, list[np.ndarray]]
     test: list[tuple[str, np.ndarray]]
@@ -82,7 +88,7 @@ class SplitResult(NamedTuple):
     """Every method on one :class:`Split` (counts, not rates, so that folds add up)."""
 
     scores: np.ndarray      # (n_test, n_classes) per-sample log-likelihoods
-    accept: np.ndarray      # (n_test, n_classes) belongs
+    accept: np.ndarray      # (n_test, n_classes) each model's own tests (accepts)
     truth: np.ndarray       # (n_test,) class index
     dtw_hits: int
     ncm_hits: int
@@ -92,8 +98,10 @@ class SplitResult(NamedTuple):
 
 
 def _learn_from_folder(recordings: list[np.ndarray], names: list[str], folder: Path) -> DemonstrationSet:
-    """The recordings written as CSVs and read back as ``oc-imitation learn`` reads a folder
-    without ``signals.toml`` (default ranges and resolutions)."""
+    """Write the recordings as CSVs and read them back as ``oc-imitation learn`` does.
+
+    A folder without ``signals.toml``: default ranges and resolutions.
+    """
     folder.mkdir(parents=True, exist_ok=True)
     for k, X in enumerate(recordings):
         _write_csv(folder / f"{k:04d}.csv", names, X)
@@ -101,8 +109,10 @@ def _learn_from_folder(recordings: list[np.ndarray], names: list[str], folder: P
 
 
 def run_split(split: Split, signal_sets: dict[str, DemonstrationSet]) -> SplitResult:
-    """Learn one model a class (``TaskModel`` defaults), score every held-out recording under
-    every model; 1-NN DTW and the nearest class mean on the same split."""
+    """Learn one model a class and score every held-out recording under every model.
+
+    ``TaskModel`` defaults; 1-NN DTW and the nearest class mean on the same split.
+    """
     from dtaidistance import dtw_ndim
 
     classes = list(split.train)
@@ -140,6 +150,12 @@ def summary(results: list[SplitResult], classes: list[str], seconds: float) -> d
     own = np.zeros_like(accept)
     own[np.arange(len(truth)), truth] = True
     n = len(truth)
+    alone = accept
+    accept = np.stack([belongs_among(s, a) for s, a in zip(scores, alone, strict=True)])
+    # A recording of a gesture no model was learnt for: its own model removed, does the most
+    # likely of the others accept it?
+    rest = ~own
+    unknown = [belongs_among(s[r], a[r]).any() for s, a, r in zip(scores, alone, rest, strict=True)]
     hits = int((scores.argmax(axis=1) == truth).sum())
     confusions: dict[str, int] = {}
     for i in np.flatnonzero(scores.argmax(axis=1) != truth):
@@ -155,6 +171,9 @@ def summary(results: list[SplitResult], classes: list[str], seconds: float) -> d
         "true_accept": float(accept[own].mean()), "true_accept_hits": int(accept[own].sum()),
         "false_accept": float(accept[~own].mean()) if (~own).any() else 0.0,
         "false_accept_hits": int(accept[~own].sum()), "false_trials": int((~own).sum()),
+        "alone_true_accept": float(alone[own].mean()),
+        "alone_false_accept": float(alone[~own].mean()) if (~own).any() else 0.0,
+        "unknown_accept": float(np.mean(unknown)), "unknown_accept_hits": int(np.sum(unknown)),
         "confusions": confusions,
         "learn_s": {"median": float(np.median(learn)), "max": float(np.max(learn))},
         "learn_cpu_s": {"median": float(np.median(learn_cpu)), "max": float(np.max(learn_cpu))},
@@ -219,6 +238,7 @@ def lasa_bench(n_shapes: int | None, tmp: Path) -> dict:
 
 
 def task_bench(tmp: Path) -> dict:
+    """Score each paper task's model against the other tasks' demonstrations."""
     from oc_imitation.tasks.config import load_task
     from oc_imitation.tasks.imitation import learn_task
 
@@ -251,9 +271,11 @@ def task_bench(tmp: Path) -> dict:
 
 
 def fresh_bench(models: dict) -> dict:
-    """Every model against new demonstrations of every task (its own included): seeds never
-    used in learning, FRESH_SEEDS x 5 a task. {model: {task: [accepted, of]}}; a task whose
-    demonstrations lack the model's signals is left out."""
+    """Score every model against new demonstrations of every task, its own included.
+
+    Seeds never used in learning, FRESH_SEEDS x 5 a task. {model: {task: [accepted, of]}};
+    a task whose demonstrations lack the model's signals is left out.
+    """
     from oc_imitation.tasks.config import load_task
     from oc_imitation.tasks.simulator import simulate
 
@@ -280,7 +302,7 @@ def _pct(x: float) -> str:
 
 
 def markdown_table(r: dict) -> str:
-    """The Markdown table docs/recognition.md includes: every set's rates and times."""
+    """Return the Markdown table docs/recognition.md includes: every set's rates and times."""
     sets = r["sets"]
     head = "| | " + " | ".join(a["set"] for a in sets) + " |"
     rule = "|---|" + "---|" * len(sets)
@@ -293,6 +315,10 @@ def markdown_table(r: dict) -> str:
          f"({a['true_accept_hits']}/{a['trials']})"),
         ("`belongs`: false accept", lambda a: f"{100 * a['false_accept']:.2f} % "
          f"({a['false_accept_hits']}/{a['false_trials']})"),
+        ("one model alone (`accepts`): true / false accept",
+         lambda a: f"{_pct(a['alone_true_accept'])} / {100 * a['alone_false_accept']:.2f} %"),
+        ("gesture without a model: accepted by another", lambda a: f"{_pct(a['unknown_accept'])} "
+         f"({a['unknown_accept_hits']}/{a['trials']})"),
         ("learn one class, median (CPU)", lambda a: f"{a['learn_s']['median']:.2f} s "
          f"({a['learn_cpu_s']['median']:.2f} s)"),
     ]
@@ -322,6 +348,7 @@ def _table(r: dict) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run the benchmark (usage in the module doc)."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--shapes", type=int, default=None, help="first N LASA shapes only")

@@ -39,7 +39,6 @@ with the ``fast`` extra, compiled by Numba from the same source (:func:`compiled
 from __future__ import annotations
 
 import functools
-import os
 from collections.abc import Callable
 from typing import Any, NamedTuple
 
@@ -47,12 +46,10 @@ import numpy as np
 from scipy.linalg.lapack import dposv as _dposv
 
 from ..exceptions import SolverError, StepDataError
+from ..fast import numba_module as _numba
 
 #: Tikhonov damping mu added to the Hessian (units of the joint weights, per rad^2).
 DEFAULT_DAMPING = 1e-9
-
-#: Set this environment variable to ``0`` to use the LAPACK path even where Numba is installed.
-NUMBA_ENV = "OC_IMITATION_NUMBA"
 
 #: The step data in the order :func:`check_step` numbers them.
 STEP_ARGUMENTS = ("J", "c", "d", "W_theta", "W_x", "lower", "upper")
@@ -416,24 +413,13 @@ def _spd_solve_compiled(P: Any, g: Any) -> Callable:
     return solve
 
 
-def numba_or_none() -> Any:
-    """Numba, unless it is missing or switched off (``OC_IMITATION_NUMBA=0``)."""
-    if os.environ.get(NUMBA_ENV, "1") == "0":
-        return None
-    try:
-        import numba
-    except ImportError:
-        return None
-    return numba
-
-
 def compiled(function: Callable, *called: Callable) -> Callable:
     """Return ``function`` compiled by Numba (cached on disk), else ``function`` itself.
 
     ``called`` are the functions of this package it calls, compiled into it. The source is
     written for NumPy and Numba alike, so both give the same results up to rounding.
     """
-    numba = numba_or_none()
+    numba = _numba()
     if numba is None:
         return function
     from numba.extending import register_jitable
@@ -445,7 +431,7 @@ def compiled(function: Callable, *called: Callable) -> Callable:
 @functools.cache
 def _compiled_eq12() -> Callable | None:
     """:func:`_eq12_sums` compiled (cached on disk), or None without Numba."""
-    numba = numba_or_none()
+    numba = _numba()
     return None if numba is None else numba.njit(cache=True, nogil=True)(_eq12_sums)
 
 
@@ -461,7 +447,7 @@ def compiled_eq13() -> Callable | None:
     NumPy path (:func:`unconstrained_step`). Compiled on first use and cached on disk
     (``cache=True``). ``OC_IMITATION_NUMBA=0`` disables it.
     """
-    numba = numba_or_none()
+    numba = _numba()
     if numba is None:
         return None
     from numba.extending import overload, register_jitable

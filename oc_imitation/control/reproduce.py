@@ -32,7 +32,7 @@ from ..kinematics import Robot
 from ..metric.cost import controller_weights, normalised_cost
 from .backends import StepSolver, make_solver
 from .batch_step import LockstepSolves, RowSolves, StepData, StepSolves
-from .collision import step_within_rows, violated
+from .collision import step_within_rows
 from .limits import JointLimits, Limit, StepBounds, limit_excursion
 from .steps import StepModel, StepProblem, accept_steps
 
@@ -182,8 +182,9 @@ def reproduce(robot: Robot, desired: Desired, weights: TaskWeights,
         QP backends solve the bounded problem; ``closed-form``, which cannot, solves Eq. 13
         and clips the step into the bounds (a projection, not the constrained optimum).
         A sequence of limits (e.g. a :class:`.collision.CollisionLimit`) adds their rows to
-        the joint limits: a step that breaks one of them is replaced by the QP with the rows
-        (:func:`.collision.step_within_rows`); any other step is kept as it is.
+        the joint limits: a step that breaks one of them is replaced by the QP with the rows,
+        solved by the backend (:func:`.collision.step_within_rows`); any other step is kept
+        as it is.
     dt : float
         Control period [s] (the paper's 15 Hz by default), for the velocity limits.
     feasibility : Feasibility
@@ -316,7 +317,7 @@ def run(robot: Robot, controller: Controller, weights: TaskWeights, feasibility:
                 StepModel(kinematics, advance, solves.solve),
                 StepProblem(q, x_q, J, theta_dt, x_dt, Wt_theta, Wt_x, bounds),
                 theta_dot, damping, previous)
-        if controller.rows and _within_rows(controller.rows, data, q, new, advance):
+        if controller.rows and _within_rows(controller, data, q, new, advance):
             x_new, J_new = kinematics(new)
         previous, q, x_q, J = new - q, new, x_new, J_new
         if every:
@@ -387,25 +388,27 @@ def _first_samples(weights: TaskWeights, length: int) -> TaskWeights:
     return weights._replace(w_theta=cut(weights.w_theta), w_x=cut(weights.w_x))
 
 
-def _within_rows(limits: Sequence[Limit], data: StepData, theta: np.ndarray,
+def _within_rows(controller: Controller, data: StepData, theta: np.ndarray,
                  after: np.ndarray, advance: Callable) -> bool:
     """Replace, in place, each row's step that breaks a limit's rows by the QP with the rows.
+
+    The limits are ``controller.rows``, the QP is solved by ``controller.solver``.
 
     ``theta`` (B, n) the postures theta(t-1), ``after`` (B, n) theta(t) as taken; returns
     whether any step was replaced.
     """
     changed = False
     for b in range(len(theta)):
-        rows = [limit.inequalities(theta[b]) for limit in limits]
+        rows = [limit.inequalities(theta[b]) for limit in controller.rows]
         G = np.concatenate([r.G for r in rows])
         h = np.concatenate([r.h for r in rows])
         both = type(rows[0])(G, h)
-        if not violated(both, after[b] - theta[b]):
+        if not both.violated_by(after[b] - theta[b]):
             continue
         bounds = None if data.bounds is None else type(data.bounds)(data.bounds.lower[b],
                                                                      data.bounds.upper[b])
-        step = step_within_rows(data.J[b], data.c[b], data.d[b], data.W_theta, data.W_x,
-                                bounds, both)
+        step = step_within_rows(controller.solver, data.J[b], data.c[b], data.d[b],
+                                data.W_theta, data.W_x, bounds, both)
         after[b] = advance(theta[b], step)
         changed = True
     return changed

@@ -38,6 +38,7 @@ from ..fileio import atomic_write_text, json_number, staged_output
 from ..kinematics import Robot
 from ..kinematics.collision import CollisionModel, MinDistances, Obstacle, collision_model
 from ..kinematics.limits_file import UNITS, joint_kinds
+from ..metric.schedule import WeightMode
 from ..smoothing.ruckig_smooth import Smoothed, Timing
 from .feasibility import Stream, Verdict, collision_reasons, judge, reach_reasons, target_name
 from .gentle import Gentle, demonstrated_peak_speed, gentle_stream, joint_rates
@@ -149,7 +150,7 @@ class DispatchSettings:
     a_max, j_max : float, optional
         Acceleration [rad/s^2] and jerk [rad/s^3] limits of every joint (defaults in the
         module docstring).
-    weights : {"constant", "time-varying"}, optional
+    weights : WeightMode, optional
         What the controller weighs by (default: the model's own ``weights``).
     gentle : Gentle, optional
         Approach speed, speed scale and limits file (:mod:`.gentle`); ``a_max`` and
@@ -172,7 +173,7 @@ class DispatchSettings:
     dispatch_hz: float = DISPATCH_HZ
     a_max: float | None = None
     j_max: float | None = None
-    weights: str | None = None
+    weights: WeightMode | None = None
     gentle: Gentle | None = None
     joint_signals: str = "keep"
     obstacles: tuple[Obstacle, ...] = ()
@@ -188,7 +189,7 @@ class DispatchSettings:
 
 def placement_collisions(urdf: str | os.PathLike, placement: Placement,
                          settings: DispatchSettings) -> CollisionModel:
-    """The collision model of a placed robot: the settings' obstacles, and its self pairs if asked.
+    """Return the collision model of a placed robot: the settings' obstacles, and its self pairs if asked.
 
     Pairs within the safety margin at the start posture are not checked (a base on its
     table; :func:`~oc_imitation.kinematics.collision.collision_pairs`).
@@ -275,10 +276,12 @@ def reproduce_on_robot(model: TaskModel, urdf: str | os.PathLike,
 
 def dispatched_stream(robot: Robot, result: TaskReproduction, gentle: Gentle, rate_hz: float,
                       dispatch_hz: float) -> tuple[Smoothed, Approach]:
-    """The controller's steps made the stream sent to the robot (:mod:`.gentle`): it may
-    reach the controller's path by its own move within the steps the task allows for the
-    approach, no faster than the bound on the hands, then follows the controller on its
-    clock, everything slowed by the speed scale."""
+    """Make the stream sent to the robot from the controller's steps (:mod:`.gentle`).
+
+    It may reach the controller's path by its own move within the steps the task allows for the
+    approach, no faster than the bound on the hands, then follows the controller on its clock,
+    everything slowed by the speed scale.
+    """
     theta = result.reproduction.theta
     timing = Timing(rate_hz, dispatch_hz, int(np.ceil(APPROACH * len(theta))),
                     time_scale=gentle.speed_scale)
@@ -292,9 +295,11 @@ def dispatched_stream(robot: Robot, result: TaskReproduction, gentle: Gentle, ra
 
 def verdict(robot: Robot, imitation: Imitation, result: TaskReproduction, smoothed: Smoothed,
             speed_scale: float = 1.0, lowest: MinDistances | None = None) -> Verdict:
-    """:func:`.feasibility.judge` of a reproduction and its dispatched stream; clause 4 from
-    the smallest distances over the dispatched samples (``lowest``; None: no collision
-    model was asked for, and so none is checked)."""
+    """:func:`.feasibility.judge` of a reproduction and its dispatched stream.
+
+    Clause 4 from the smallest distances over the dispatched samples (``lowest``; None: no
+    collision model was asked for, and so none is checked).
+    """
     ends = robot.end_effectors
     misses = reach_misses(result, imitation)
     reach = reach_reasons({ee: float(misses[ends.index(f)]) for ee, f in imitation.frames.items()},
@@ -360,8 +365,7 @@ def dispatch_summary(dispatch: Dispatch, model_path: str, robot: str) -> dict:
         "continuous_joints": {j: [lo, hi] for j, (lo, hi) in p.continuous.items()},
         "joints": list(joints),
         "orientation": dict(dispatch.orientation),
-        "weights": ("constant" if dispatch.imitation.weights_over_time is None
-                    else "time-varying"),
+        "weights": dispatch.imitation.weight_mode.value,
         "joint_types": {j: {"type": k, "unit": UNITS[k]}
                         for j, k in zip(joints, joint_kinds(p.robot.model, joints))},
         "start": per_joint(p.start),
@@ -389,9 +393,12 @@ def dispatch_summary(dispatch: Dispatch, model_path: str, robot: str) -> dict:
 
 
 def trajectory_csv(joints: list[str], smoothed: Smoothed) -> str:
-    """``trajectory.csv``: ``t``, the joints [rad], their ``_vel`` [rad/s] and ``_acc`` [rad/s^2];
-    written by the :mod:`csv` module (RFC 4180 quoting: a joint name with a comma or a quote
-    stays one cell), values by ``repr`` (they read back bit for bit)."""
+    """``trajectory.csv``.
+
+    ``t``, the joints [rad], their ``_vel`` [rad/s] and ``_acc`` [rad/s^2]; written by the
+    :mod:`csv` module (RFC 4180 quoting: a joint name with a comma or a quote stays one cell),
+    values by ``repr`` (they read back bit for bit).
+    """
     import csv
     import io
 

@@ -42,7 +42,8 @@ from ..control.reproduce import Desired, TaskWeights
 from ..demonstrations.dataset import TASK_OBJECT, Signal
 from ..demonstrations.kinds import ROT_TAG
 from ..kinematics.robot import Robot
-from ..metric.timevarying import WEIGHT_MODES, description_shares, object_over_time
+from ..metric.schedule import WeightMode
+from ..metric.timevarying import description_shares, object_over_time
 from ..preprocessing.transfer import DROP_THRESHOLD
 from .orientation import HOLD_RANGE, HOLD_WEIGHT
 from .posture import conditioned_posture
@@ -117,6 +118,11 @@ class Imitation(NamedTuple):
     hold: tuple[str, ...] = ()
 
     @property
+    def weight_mode(self) -> WeightMode:
+        """What the controller weighs by: W(t) when ``weights_over_time`` is given."""
+        return WeightMode.CONSTANT if self.weights_over_time is None else WeightMode.OVER_TIME
+
+    @property
     def names(self) -> list[str]:
         """Signal names, in the model's column order."""
         return [s.name for s in self.signals]
@@ -130,7 +136,7 @@ class Imitation(NamedTuple):
 def imitate(model: TaskModel, robot: Robot, n_samples: int, dt: float, backend: str = "daqp",
             frames: Mapping[str, str] | None = None,
             objects: Mapping[str, object] | None = None,
-            weights: str | None = None) -> Imitation:
+            weights: WeightMode | None = None) -> Imitation:
     """Bundle a fitted :class:`~oc_imitation.model.TaskModel` with a robot for reproduction.
 
     Parameters
@@ -151,12 +157,11 @@ def imitate(model: TaskModel, robot: Robot, n_samples: int, dt: float, backend: 
     objects : mapping of str to array-like (3,), optional
         Where the objects were in the demonstrations [m], the task's object first; by
         default the model's ``objects_``.
-    weights : {"constant", "time-varying"}, optional
-        What the controller weighs by; by default the model's own ``weights``.
+    weights : WeightMode, optional
+        What the controller weighs by; by default the model's own
+        (:attr:`~oc_imitation.model.TaskModel.weight_mode`).
     """
-    mode = model.weights if weights is None else weights
-    if mode not in WEIGHT_MODES:
-        raise ValueError(f"weights must be one of {WEIGHT_MODES}, got {mode!r}")
+    over_time = (model.weight_mode if weights is None else weights).over_time
     frames = {f: f for f in robot.end_effectors} if frames is None else dict(frames)
     missing = [f for f in frames.values() if f not in robot.end_effectors]
     if missing:
@@ -170,15 +175,17 @@ def imitate(model: TaskModel, robot: Robot, n_samples: int, dt: float, backend: 
                      np.asarray(model.retrieve_object_motion(n_samples), dtype=float),
                      {name: np.asarray(p, dtype=float).reshape(3) for name, p in objects.items()},
                      float(dt), backend,
-                     model.retrieve_weights(n_samples) * model.kept_
-                     if mode == "time-varying" else None,
-                     model.retrieve_covariance(n_samples) if mode == "time-varying" else None,
+                     model.retrieve_weights(n_samples) * model.kept_ if over_time else None,
+                     model.retrieve_covariance(n_samples) if over_time else None,
                      len(model.loo_scores_))
 
 
 def chosen(imitation: Imitation, ee: str) -> str:
-    """``"relative"`` or ``"absolute"``: the description reproduced for end effector ``ee``
-    (Sec. 3's choice where both were recorded, else the one that was)."""
+    """``"relative"`` or ``"absolute"``.
+
+    The description reproduced for end effector ``ee`` (Sec. 3's choice where both were recorded,
+    else the one that was).
+    """
     for rep in imitation.reps:
         if rep.hand == ee:
             return rep.chosen
@@ -188,8 +195,11 @@ def chosen(imitation: Imitation, ee: str) -> str:
 
 
 def _chosen_object(imitation: Imitation, sig: Signal) -> str | None:
-    """What the chosen relative description of ``sig``'s hand is relative to (Sec. 3 with
-    several objects picks one); the signal's own ``relative_to`` for a hand not paired."""
+    """Return what the chosen relative description of ``sig``'s hand is relative to.
+
+    Sec. 3 with several objects picks one; the signal's own ``relative_to`` for a hand not
+    paired.
+    """
     for rep in imitation.reps:
         if rep.hand == sig.end_effector:
             return rep.object
@@ -239,7 +249,7 @@ class _Controlled(NamedTuple):
 
 
 def _controlled(imitation: Imitation) -> _Controlled:
-    """The rows of theta and x the imitation's signals set (:class:`_Controlled`)."""
+    """Return the rows of theta and x the imitation's signals set (:class:`_Controlled`)."""
     robot = imitation.robot
     rows = robot.task_rows(imitation.frames)
     joints: dict[int, int] = {}
@@ -259,9 +269,12 @@ def _controlled(imitation: Imitation) -> _Controlled:
 
 def _joint_targets(imitation: Imitation, joints: dict[int, int],
                    weight: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """theta_d (N, n), the joint weights (``weight``'s leading shape, n) and the joint ranges
-    rho_theta (n,): each joint signal's retrieved path, weight and range in its joint's column;
-    the joints no signal names at the middle of their range, at weight 0."""
+    """Return theta_d (N, n), the joint weights and the joint ranges rho_theta (n,).
+
+    The weights have ``weight``'s leading shape, then n. Each joint signal's retrieved path,
+    weight and range are in its joint's column; the joints no signal names are at the middle of
+    their range, at weight 0.
+    """
     robot = imitation.robot
     theta_d = np.tile(robot.middle(), (imitation.retrieved.shape[0], 1))
     w_theta = np.zeros(weight.shape[:-1] + (robot.n,))
@@ -290,8 +303,11 @@ class _Blend(NamedTuple):
 
 
 def _chosen_rows(imitation: Imitation, controlled: _Controlled) -> dict[int, _Blend]:
-    """Sec. 3 with the constant weights: each hand's chosen description (absolute, or relative
-    to the chosen object) sets its rows of x throughout."""
+    """Sec. 3 with the constant weights.
+
+    Each hand's chosen description (absolute, or relative to the chosen object) sets its rows of x
+    throughout.
+    """
     out = {}
     for ee, by_description in controlled.hands.items():
         absolute = chosen(imitation, ee) == "absolute"
@@ -308,9 +324,11 @@ def _chosen_rows(imitation: Imitation, controlled: _Controlled) -> dict[int, _Bl
 
 def _shared_rows(imitation: Imitation, controlled: _Controlled,
                  W: np.ndarray) -> dict[int, _Blend]:
-    """Sec. 3 at every instant with W(t) (see the module doc): per hand the object its
-    relative description is relative to, then per coordinate the shares of the absolute and
-    that relative description, by their weights at t."""
+    """Sec. 3 at every instant with W(t) (see the module doc).
+
+    Per hand the object its relative description is relative to, then per coordinate the shares of
+    the absolute and that relative description, by their weights at t.
+    """
     N = W.shape[0]
     out = {}
     for by_description in controlled.hands.values():
@@ -389,8 +407,10 @@ def desired_at(imitation: Imitation,
 
 
 def _hand_target(imitation: Imitation, col: int, places: dict[str, np.ndarray]) -> np.ndarray:
-    """Signal ``col``'s retrieved path as a hand position [m] with the objects at ``places``
-    (its kind's :meth:`~oc_imitation.demonstrations.kinds.SignalKind.target`)."""
+    """Return signal ``col``'s retrieved path as a hand position [m] with the objects at ``places``.
+
+    Its kind's :meth:`~oc_imitation.demonstrations.kinds.SignalKind.target`.
+    """
     sig = imitation.signals[col]
     obj = imitation.task_object if sig.relative_to == TASK_OBJECT else sig.relative_to
     return sig.kind.target(sig.parts, imitation.retrieved[:, col],
@@ -399,8 +419,10 @@ def _hand_target(imitation: Imitation, col: int, places: dict[str, np.ndarray]) 
 
 def _posture_on_target(imitation: Imitation, controlled: _Controlled, theta_d: np.ndarray,
                        x_d: np.ndarray) -> np.ndarray:
-    """theta_d conditioned on the hand targets x_d (:func:`.posture.conditioned_posture`), on
-    the rows some description sets, each known to its coarsest resolution."""
+    """Condition theta_d on the hand targets x_d (:func:`.posture.conditioned_posture`).
+
+    On the rows some description sets, each known to its coarsest resolution.
+    """
     robot, signals = imitation.robot, imitation.signals
     resolution = np.zeros(robot.m)
     for by_description in controlled.hands.values():
@@ -417,9 +439,11 @@ def _posture_on_target(imitation: Imitation, controlled: _Controlled, theta_d: n
 
 
 def joint_covariance(imitation: Imitation) -> np.ndarray:
-    r""":math:`\Sigma_\theta(t)` of the robot's joints, array, shape (N, n, n) [rad^2]: the
-    phases' covariance (:attr:`Imitation.covariance`) of the joint signals this robot has,
-    in its joint order; 0 for the joints no signal names."""
+    r""":math:`\Sigma_\theta(t)` of the robot's joints, array, shape (N, n, n) [rad^2].
+
+    The phases' covariance (:attr:`Imitation.covariance`) of the joint signals this robot has, in
+    its joint order; 0 for the joints no signal names.
+    """
     robot = imitation.robot
     cov = np.asarray(imitation.covariance)
     S = np.zeros((len(cov), robot.n, robot.n))

@@ -275,10 +275,10 @@ def _reaches(rep: Reproduction, reach: Reproduction, desired: Desired, must: np.
 
 def reach_misses(result: TaskReproduction, imitation: Imitation, tolerance: float | None = None,
                  significant: float = 0.5) -> np.ndarray:
-    """Return each hand's largest miss [m] after the approach, shape (n_end_effectors,).
+    """Return each hand's largest miss [m] of its constrained coordinates after the approach.
 
-    The miss of its constrained coordinates by the motion that decides ``result.feasible``
-    (``result.reach``), 0 where it reaches (:func:`.feasibility.hand_misses`).
+    By the motion that decides ``result.feasible`` (``result.reach``), 0 where it reaches
+    (:func:`.feasibility.hand_misses`), shape (n_end_effectors,).
     """
     tolerance = tracker_tolerance(imitation) if tolerance is None else tolerance
     x = result.reach.x
