@@ -85,9 +85,9 @@ ROWS = (
         lambda b: (b["robots"]["baxter"]["pink_step_us"]
                    / b["robots"]["baxter"]["step_us"]["daqp"]), "x", ">= 10",
         lambda r: r >= 10),
-    Row("collision_over_step", "Panda step with collision rows / plain step",
+    Row("collision_over_step", "Panda step with collision rows / the same step without",
         lambda b: f"{b['collision']['oc_imitation_us']:.0f} us",
-        lambda b: b["collision"]["oc_imitation_us"] / b["robots"]["panda"]["step_us"]["daqp"],
+        lambda b: b["collision"]["oc_imitation_us"] / b["collision"]["plain_us"],
         "x", "<= 3", lambda r: r <= 3),
     Row("learn_s", "learn fondue", lambda b: f"{b['learn_s']:.2f} s",
         lambda b: b["learn_s"], "s", "<= 1 s", lambda r: r <= 1.0),
