@@ -295,7 +295,7 @@ def step_data_error(status: int, arrays: tuple[np.ndarray | None, ...]) -> StepD
     """
     if status == SHAPES:
         got = ", ".join(f"{a} {None if x is None else np.shape(x)}"
-                        for a, x in zip(STEP_ARGUMENTS, arrays))
+                        for a, x in zip(STEP_ARGUMENTS, arrays, strict=True))
         return StepDataError("step", f"shapes do not match: {got}; expected J (m, n), "
                              "c, W_theta, lower and upper (n,), d and W_x (m,)")
     if status == EMPTY_BOX:
@@ -325,7 +325,7 @@ def as_step_arrays(J: object, c: object, d: object, W_theta: object, W_x: object
     """
     arrays: list = []
     for name, x, ndim in zip(STEP_ARGUMENTS, (J, c, d, W_theta, W_x, lower, upper),
-                             (2, 1, 1, 1, 1, 1, 1)):
+                             (2, 1, 1, 1, 1, 1, 1), strict=True):
         if x is None and name in ("lower", "upper"):  # no bounds
             arrays.append(None)
             continue
@@ -411,6 +411,21 @@ def _spd_solve_compiled(P: Any, g: Any) -> Callable:
     def solve(P: Any, g: Any) -> Any:
         return np.linalg.solve(P, g)
     return solve
+
+
+def compiled(function: Callable, *called: Callable) -> Callable:
+    """Return ``function`` compiled by Numba (cached on disk), else ``function`` itself.
+
+    ``called`` are the functions of this package it calls, compiled into it. The source is
+    written for NumPy and Numba alike, so both give the same results up to rounding.
+    """
+    numba = _numba()
+    if numba is None:
+        return function
+    from numba.extending import register_jitable
+    for f in called:
+        register_jitable(f)
+    return numba.njit(cache=True, nogil=True)(function)
 
 
 @functools.cache

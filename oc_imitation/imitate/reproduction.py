@@ -32,7 +32,17 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from ..control.limits import Limit
-from ..control.reproduce import Desired, Reproduction, TaskWeights, reproduce, reproduce_batch
+from ..control.reproduce import (
+    Desired,
+    Feasibility,
+    Reproduction,
+    StayWithin,
+    TaskWeights,
+    prepare,
+    reproduce,
+    reproduce_batch,
+    run,
+)
 from ..demonstrations.kinds import FRAME_ROWS
 from .feasibility import hand_misses
 from .imitation import Imitation, desired_at
@@ -55,7 +65,9 @@ class TaskReproduction(NamedTuple):
         The weights and ranges the controller used.
     reach : Reproduction
         The motion that decides ``feasible``: the reproduction itself when it reaches, else
-        the hands-only reproduction (:func:`reach_weights`).
+        the hands-only reproduction (:func:`reach_weights`); :func:`reproduce_many` ends that
+        one at its first miss after the approach (its samples 0 .. t: the verdict is then
+        made).
     H : float
         Reported cost of Eq. 4 over the task, ``H_steps[arrival:]``, in [0, 1].
     H_approach : float
@@ -182,16 +194,20 @@ def reproduce_many(imitation: Imitation, positions: np.ndarray, backend: str | N
                            dt=imitation.dt)
     tolerance = tracker_tolerance(imitation) if tolerance is None else tolerance
     out = [task_reproduction(rep, Desired(*desired), weights, None, tolerance, significant)
-           for rep, (desired, _) in zip(reps, pairs)]
+           for rep, (desired, _) in zip(reps, pairs, strict=True)]
     # a reproduction that reaches is its own witness; only the others need the hands-only test
     todo = [k for k, r in enumerate(out) if not r.feasible]
-    if todo:
-        reaches = reproduce_batch(imitation.robot, Desired(theta_d[todo], x_d[todo]),
-                                  reach_weights(weights, significant), backend=backend,
-                                  dt=imitation.dt)
-        for k, reach in zip(todo, reaches):
-            out[k] = task_reproduction(reps[k], out[k].desired, weights, reach, tolerance,
-                                       significant)
+    if todo:  # each run only until it leaves the tolerance after the approach: then it misses
+        hands = reach_weights(weights, significant)
+        must = _constrained(weights, significant, x_d.shape[1:])
+        controller = prepare(imitation.robot, Desired(theta_d[todo], x_d[todo]), hands,
+                             backend, dt=imitation.dt)
+        tube = StayWithin(must, int(np.ceil(APPROACH * x_d.shape[1])), tolerance)
+        reaches = run(imitation.robot, controller, hands, Feasibility(), lockstep=True,
+                      stop=tube)
+        for k, reach in zip(todo, reaches, strict=True):  # the rest of the verdict stands
+            out[k] = out[k]._replace(reach=reach, feasible=_reaches(
+                reps[k], reach, out[k].desired, must, tolerance))
     return out
 
 
@@ -220,16 +236,15 @@ def task_reproduction(rep: Reproduction, desired: Desired, weights: TaskWeights,
     rep : Reproduction
         With the learnt ``weights``.
     reach : Reproduction, optional
-        With :func:`reach_weights` from the same start; without it ``rep`` itself is judged
-        (reachability by the learnt weights' own motion, a stricter test).
+        With :func:`reach_weights` from the same start, whole or ended at its first miss
+        after the approach (:class:`~oc_imitation.control.reproduce.StayWithin`); without it
+        ``rep`` itself is judged (reachability by the learnt weights' own motion, a stricter
+        test).
     tolerance : float
         [m].
     """
-    reach = rep if reach is None else reach
     must = _constrained(weights, significant, rep.x.shape)
-    after = int(np.ceil(APPROACH * len(reach.x)))
-    feasible = (not hand_misses(reach.x, desired.x_d, must, after, tolerance).any()
-                and reach.joint_limit_violation <= 1e-9 and rep.joint_limit_violation <= 1e-9)
+    feasible = _reaches(rep, rep if reach is None else reach, desired, must, tolerance)
     arrival = _arrival(rep.x, desired.x_d, must, tolerance)
     steps = rep.H_steps
     H = float(steps[arrival:].mean()) if len(steps) > arrival else 0.0
@@ -242,8 +257,20 @@ def task_reproduction(rep: Reproduction, desired: Desired, weights: TaskWeights,
         if len(rows) and len(rep.x) > arrival:
             e = rep.x[arrival:, rows] - desired.x_d[arrival:, rows]
             hand_error[k] = 1e3 * float(np.sqrt(np.mean(np.sum(e ** 2, axis=1))))
-    return TaskReproduction(rep, desired, feasible, weights, reach, H, H_approach, arrival,
-                            hand_error)
+    return TaskReproduction(rep, desired, feasible, weights, rep if reach is None else reach,
+                            H, H_approach, arrival, hand_error)
+
+
+def _reaches(rep: Reproduction, reach: Reproduction, desired: Desired, must: np.ndarray,
+             tolerance: float) -> bool:
+    """Return :attr:`TaskReproduction.feasible` of ``rep`` judged by the motion ``reach``.
+
+    ``must`` (N, m) the constrained coordinates (:func:`_constrained`); ``reach`` whole or
+    ended at its first miss after the approach.
+    """
+    after, ran = int(np.ceil(APPROACH * len(rep.x))), len(reach.x)
+    return (not hand_misses(reach.x, desired.x_d[:ran], must[:ran], after, tolerance).any()
+            and reach.joint_limit_violation <= 1e-9 and rep.joint_limit_violation <= 1e-9)
 
 
 def reach_misses(result: TaskReproduction, imitation: Imitation, tolerance: float | None = None,
