@@ -36,7 +36,7 @@ def _viewer_script() -> str:
 
 
 def _without_ids(value: Any) -> Any:
-    """A lowered three.js object with its uuids (and references by uuid) left out."""
+    """Return a lowered three.js object with its uuids (and references by uuid) left out."""
     if isinstance(value, dict):
         return {k: _without_ids(v) for k, v in value.items()
                 if k not in ("uuid", "geometry", "material") or isinstance(v, dict | list)}
@@ -70,8 +70,9 @@ class StaticPage:
         self._ids: dict[str, str] = {}
 
     def _stable(self, value: Any) -> Any:
-        """``value`` with MeshCat's random uuids replaced by ones numbered in order of first
-        use: the same scene makes the same page, byte for byte.
+        """Return ``value`` with MeshCat's random uuids numbered in order of first use.
+
+        The same scene then makes the same page, byte for byte.
         """
         if isinstance(value, dict):
             return {k: self._stable(v) for k, v in value.items()}
@@ -117,7 +118,7 @@ class StaticPage:
             raise ValueError(f"MeshCat command {kind!r} has no place in a static page")
 
     def commands(self) -> list[bytes]:
-        """The packed commands of the scene, in the order MeshCat's server writes them."""
+        """Return the packed commands of the scene, in the order MeshCat's server writes them."""
         from meshcat.servers.tree import walk
 
         out: list[bytes] = []
@@ -131,7 +132,7 @@ class StaticPage:
         return out
 
     def html(self, title: str, extra: str = "") -> str:
-        """The self-contained page: viewer, commands, then ``extra`` (e.g. a player).
+        """Return the self-contained page: viewer, commands, then ``extra`` (e.g. a player).
 
         Parameters
         ----------
