@@ -20,6 +20,7 @@ import pytest
 from oc_imitation.cli import main
 from oc_imitation.control.backends import available_backends
 from oc_imitation.control.collision import CollisionLimit, CollisionSettings
+from oc_imitation.control.limits import Inequalities, Limit
 from oc_imitation.control.reproduce import Desired, TaskWeights, reproduce
 from oc_imitation.exceptions import RobotError
 from oc_imitation.kinematics.collision import Obstacle, collision_model, robot_geometry, table
@@ -474,3 +475,40 @@ def test_the_hammer_on_the_hoap2_keeps_above_its_table(tmp_path, task_run) -> No
     info = json.loads((tmp_path / "o" / "reproduction.json").read_text())
     assert 0.0 <= lowest < 0.05, lowest
     assert info["min_distance_mm"]["environment"] == pytest.approx(1e3 * lowest, abs=0.01)
+
+
+class _Sphere(Limit):
+    """A limit with no rows whose true condition is not linear: the hand within a sphere."""
+
+    def __init__(self, arm: Robot, centre: np.ndarray, radius: float) -> None:
+        self.arm, self.centre, self.radius = arm, centre, radius
+
+    def inequalities(self, theta: np.ndarray) -> Inequalities:
+        return Inequalities(np.zeros((0, self.arm.n)), np.zeros(0))
+
+    def inside(self, theta: np.ndarray) -> bool:
+        return bool(np.linalg.norm(self.arm.forward(theta)[:3] - self.centre) <= self.radius)
+
+    def admits(self, theta: np.ndarray, after: np.ndarray) -> bool:
+        return self.inside(after) or not self.inside(theta)
+
+
+def test_a_step_the_limit_does_not_admit_is_shortened() -> None:
+    """The loop checks each posture a step reaches with the limit's own condition.
+
+    A target 10 cm outside a 4 cm sphere about the start: without the check the hand leaves
+    the sphere; with it every controller posture stays inside, and the hand still moves
+    towards the target (the step is shortened, not dropped at once).
+    """
+    urdf, arm = _panda()
+    theta = arm.middle()
+    x = arm.forward(theta)
+    N = 30
+    desired = Desired(np.tile(theta, (N, 1)), np.linspace(x, x + [0.1, 0.0, 0.0], N))
+    weights = TaskWeights(np.zeros(arm.n), np.ones(3), arm.upper - arm.lower, np.full(3, 0.2))
+    sphere = _Sphere(arm, x, 0.04)
+    plain = reproduce(arm, desired, weights, backend="daqp")
+    kept = reproduce(arm, desired, weights, backend="daqp", limits=[sphere])
+    assert not all(sphere.inside(q) for q in plain.theta)
+    assert all(sphere.inside(q) for q in kept.theta)
+    assert np.linalg.norm(arm.forward(kept.theta[-1])[:3] - x) > 0.03

@@ -100,6 +100,19 @@ class CollisionLimit(Limit):
             G[b, :len(r.h)], h[b, :len(r.h)] = r.G, r.h
         return Inequalities(G, h)
 
+    def admits(self, theta: np.ndarray, after: np.ndarray) -> bool:
+        """Tell whether no pair is deeper at ``after`` than the deeper of 0 and its depth at ``theta``.
+
+        The damper's rows bound the distances to first order; a large step of a turning link
+        can still close more than they predict, so the loop checks the true distances of the
+        posture it reaches and shortens a step that would enter an obstacle.
+        """
+        influence = self.settings.influence
+        before = self.collision.near(theta, influence).distance
+        now = self.collision.near(after, influence).distance
+        floor = min(0.0, float(before.min())) if len(before) else 0.0
+        return not len(now) or float(now.min()) >= floor
+
     def _rows(self, theta: np.ndarray) -> Inequalities:
         s = self.settings
         pairs = self.collision.near(theta, s.influence)

@@ -70,6 +70,14 @@ class Limit(abc.ABC):
         """Theta + theta_dot, the posture after a step within :meth:`inequalities`."""
         return theta + theta_dot
 
+    def admits(self, theta: np.ndarray, after: np.ndarray) -> bool:
+        """Tell whether the posture ``after`` (n,), reached from ``theta`` (n,), keeps the limit.
+
+        The rows are the limit linearised at ``theta``; a limit whose condition is not linear
+        in theta checks it here at the posture a step reaches (every posture by default).
+        """
+        return True
+
 
 class BoxLimit(Limit):
     """A limit that bounds each joint's step on its own (the QP backends' simple bounds)."""

@@ -403,15 +403,39 @@ def _within_rows(controller: Controller, data: StepData, theta: np.ndarray,
         G = np.concatenate([r.G for r in rows])
         h = np.concatenate([r.h for r in rows])
         both = type(rows[0])(G, h)
-        if not both.violated_by(after[b] - theta[b]):
-            continue
-        bounds = None if data.bounds is None else type(data.bounds)(data.bounds.lower[b],
-                                                                     data.bounds.upper[b])
-        step = step_within_rows(controller.solver, data.J[b], data.c[b], data.d[b],
-                                data.W_theta, data.W_x, bounds, both)
-        after[b] = advance(theta[b], step)
-        changed = True
+        replaced = both.violated_by(after[b] - theta[b])
+        if replaced:
+            bounds = None if data.bounds is None else type(data.bounds)(data.bounds.lower[b],
+                                                                         data.bounds.upper[b])
+            step = step_within_rows(controller.solver, data.J[b], data.c[b], data.d[b],
+                                    data.W_theta, data.W_x, bounds, both)
+            after[b] = advance(theta[b], step)
+        shortened = _admitted(controller.rows, theta[b], after[b])
+        if shortened is not None:
+            after[b] = shortened
+        changed = changed or replaced or shortened is not None
     return changed
+
+
+#: Halvings of a step whose posture a limit does not admit, before the step is dropped.
+MAX_HALVINGS = 6
+
+
+def _admitted(limits: Sequence[Limit], theta: np.ndarray, after: np.ndarray) -> np.ndarray | None:
+    """Return ``after`` (n,) moved back towards ``theta`` until every limit admits it, or None.
+
+    None where every limit admits ``after`` as it is; the step is halved at most
+    :data:`MAX_HALVINGS` times, then dropped (the posture held at ``theta``, which a limit
+    admits: nothing moved deeper).
+    """
+    if all(limit.admits(theta, after) for limit in limits):
+        return None
+    step = after - theta
+    for _ in range(MAX_HALVINGS):
+        step = 0.5 * step
+        if all(limit.admits(theta, theta + step) for limit in limits):
+            return theta + step
+    return theta.copy()
 
 
 def _one_row(robot: Robot) -> Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]:

@@ -303,8 +303,8 @@ class BroadPhase:
         box_pairs = np.flatnonzero(box[b])
         frames = np.array([gdata.oMg[int(g)].rotation for g in b[box_pairs]]).reshape(-1, 3, 3)
         half = np.array([objects[int(g)].geometry.halfSide for g in b[box_pairs]]).reshape(-1, 3)
-        for g in np.flatnonzero(box):
-            centres[g] = gdata.oMg[int(g)].translation
+        for k in np.flatnonzero(box).tolist():
+            centres[k] = gdata.oMg[k].translation
         return cls(carried, joints, np.array(moving, dtype=int),
                    np.searchsorted(joints, np.array(anchor, dtype=int)),
                    np.array(local).reshape(-1, 4), centres, a, b,
