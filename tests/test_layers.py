@@ -73,3 +73,14 @@ def test_the_check_sees_an_upward_import(tmp_path, monkeypatch):
     monkeypatch.setattr(Path, "read_text", lambda self, encoding=None: "from ..control import steps\n")
     assert [m for m in _imports(fake) if RANKS[_unit(m)] > RANKS["kinematics"]] == [
         "oc_imitation.control"]
+
+
+def test_every_subpackage_is_installed():
+    """Each folder of the package is listed in ``pyproject.toml``, or a wheel would lack it."""
+    import tomllib
+
+    listed = set(tomllib.loads((PACKAGE.parent / "pyproject.toml").read_text(encoding="utf-8"))
+                 ["tool"]["setuptools"]["packages"])
+    folders = {".".join(p.parent.relative_to(PACKAGE.parent).parts)
+               for p in PACKAGE.rglob("__init__.py")}
+    assert folders <= listed, sorted(folders - listed)
