@@ -36,8 +36,20 @@ class Row(NamedTuple):
     figure: Callable[[dict], str]
     ratio: Callable[[dict], float]
     unit: str
-    target: str
-    met: Callable[[float], bool]
+    bound: float | None = None  # the target's bound on the ratio; None: the unit itself
+    at_least: bool = False  # the ratio must be >= bound (else <=)
+
+    @property
+    def target(self) -> str:
+        """Return the target as the table shows it."""
+        if self.bound is None:
+            return "the unit"
+        return f"{'>=' if self.at_least else '<='} {self.bound:g}{' s' if self.unit == 's' else ''}"
+
+    def met(self, ratio: float) -> bool:
+        """Tell whether ``ratio`` meets the target."""
+        assert self.bound is not None
+        return ratio >= self.bound if self.at_least else ratio <= self.bound
 
 
 def _steps(b: dict) -> int:
@@ -51,46 +63,40 @@ def _cell_steps(b: dict) -> int:
 
 ROWS = (
     Row("kinematics", "kinematics of one posture (HOAP-2, both hands)",
-        lambda b: f"{b['kinematics_us']:.1f} us", lambda b: 1.0, "x kin", "the unit",
-        lambda r: True),
+        lambda b: f"{b['kinematics_us']:.1f} us", lambda b: 1.0, "x kin"),
     Row("step_closed_form", "step, closed form",
         lambda b: f"{b['step_us']['closed-form']:.1f} us",
-        lambda b: b["step_us"]["closed-form"] / b["kinematics_us"], "x kin", "<= 1.4",
-        lambda r: r <= 1.4),
+        lambda b: b["step_us"]["closed-form"] / b["kinematics_us"], "x kin", 1.4),
     Row("step_daqp", "step, daqp, bounds inactive",
         lambda b: f"{b['step_us']['daqp']:.1f} us",
-        lambda b: b["step_us"]["daqp"] / b["kinematics_us"], "x kin", "<= 1.6",
-        lambda r: r <= 1.6),
+        lambda b: b["step_us"]["daqp"] / b["kinematics_us"], "x kin", 1.6),
     Row("pink_over_daqp", "pink on the same step / daqp",
         lambda b: f"{b['pink_step_us']:.0f} us",
-        lambda b: b["pink_step_us"] / b["step_us"]["daqp"], "x", ">= 15", lambda r: r >= 15),
+        lambda b: b["pink_step_us"] / b["step_us"]["daqp"], "x", 15, at_least=True),
     Row("step_daqp_active", "step, daqp, a bound active",
         lambda b: f"{b['step_active_us']['daqp']:.1f} us",
-        lambda b: b["step_active_us"]["daqp"] / b["kinematics_us"], "x kin", "<= 3.5",
-        lambda r: r <= 3.5),
+        lambda b: b["step_active_us"]["daqp"] / b["kinematics_us"], "x kin", 3.5),
     Row("reproduce_step", "one fondue reproduction, per step",
         lambda b: f"{b['reproduce_ms']:.2f} ms / {_steps(b)}",
-        lambda b: b["reproduce_ms"] * 1e3 / _steps(b) / b["kinematics_us"], "x kin", "<= 4",
-        lambda r: r <= 4),
+        lambda b: b["reproduce_ms"] * 1e3 / _steps(b) / b["kinematics_us"], "x kin", 4),
     Row("cost_map_cell_step", "fondue cost map, per cell-step",
         lambda b: f"{b['cost_map_s']:.2f} s / {_cell_steps(b)}",
         lambda b: b["cost_map_s"] * 1e6 / _cell_steps(b) / b["kinematics_us"], "x kin",
-        "<= 1.2", lambda r: r <= 1.2),
+        1.2),
     Row("panda_pink_over_daqp", "Panda (n = 7): pink / daqp",
         lambda b: f"{b['robots']['panda']['step_us']['daqp']:.1f} us",
         lambda b: b["robots"]["panda"]["pink_step_us"] / b["robots"]["panda"]["step_us"]["daqp"],
-        "x", ">= 10", lambda r: r >= 10),
+        "x", 10, at_least=True),
     Row("baxter_pink_over_daqp", "Baxter (n = 14): pink / daqp",
         lambda b: f"{b['robots']['baxter']['step_us']['daqp']:.1f} us",
         lambda b: (b["robots"]["baxter"]["pink_step_us"]
-                   / b["robots"]["baxter"]["step_us"]["daqp"]), "x", ">= 10",
-        lambda r: r >= 10),
+                   / b["robots"]["baxter"]["step_us"]["daqp"]), "x", 10, at_least=True),
     Row("collision_over_step", "Panda step with collision rows / the same step without",
         lambda b: f"{b['collision']['oc_imitation_us']:.0f} us",
         lambda b: b["collision"]["oc_imitation_us"] / b["collision"]["plain_us"],
-        "x", "<= 3", lambda r: r <= 3),
+        "x", 3),
     Row("learn_s", "learn fondue", lambda b: f"{b['learn_s']:.2f} s",
-        lambda b: b["learn_s"], "s", "<= 1 s", lambda r: r <= 1.0),
+        lambda b: b["learn_s"], "s", 1),
 )
 
 
