@@ -806,38 +806,55 @@ class _Terminated(BaseException):
     """SIGTERM, raised where the program is (as SIGINT raises KeyboardInterrupt)."""
 
 
+#: The signal that ended this command, once one has. A signal that arrives while a C extension
+#: initialises (matplotlib's backend, say) surfaces as that import's ImportError, not as the
+#: exception its handler raised, so the exit code is decided by this record.
+_stopped_by: list[str] = []
+
+
 def _terminate(signum: int, frame: object) -> None:
+    _stopped_by.append("SIGTERM")
     raise _Terminated()
+
+
+def _interrupt(signum: int, frame: object) -> None:
+    _stopped_by.append("SIGINT")
+    raise KeyboardInterrupt()
 
 
 #: Exit codes of a command ended by SIGINT and by SIGTERM (128 + the signal's number).
 INTERRUPTED, TERMINATED = 130, 143
 
 
-def _ended(signal_name: str) -> str:
-    return (f"oc-imitation: stopped by {signal_name}; each output folder holds one complete set "
-            "(the earlier one, or none), never a part of this run's")
+def _ended(signal_name: str) -> int:
+    """Say that ``signal_name`` ended the command; its exit code."""
+    print(f"oc-imitation: stopped by {signal_name}; each output folder holds one complete set "
+          "(the earlier one, or none), never a part of this run's", file=sys.stderr)
+    return INTERRUPTED if signal_name == "SIGINT" else TERMINATED
 
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``oc-imitation`` console script; returns the exit code."""
     import signal
 
+    _stopped_by.clear()
     try:
-        previous = signal.signal(signal.SIGTERM, _terminate)
-    except ValueError:  # not the main thread: leave SIGTERM alone
-        previous = None
+        previous = {signal.SIGTERM: signal.signal(signal.SIGTERM, _terminate),
+                    signal.SIGINT: signal.signal(signal.SIGINT, _interrupt)}
+    except ValueError:  # not the main thread: leave the signals alone
+        previous = {}
     try:
-        return _main(argv)
-    except KeyboardInterrupt:
-        print(_ended("SIGINT"), file=sys.stderr)
-        return INTERRUPTED
-    except _Terminated:
-        print(_ended("SIGTERM"), file=sys.stderr)
-        return TERMINATED
+        code = _main(argv)
+    except BaseException:
+        if not _stopped_by:
+            raise
+        return _ended(_stopped_by[0])
     finally:
-        if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
+        for signum, handler in previous.items():
+            if handler is not None:  # None: a handler not set from Python, left as it is
+                signal.signal(signum, handler)
+    # a signal turned into another error on its way out (an ImportError, a DependencyError)
+    return _ended(_stopped_by[0]) if _stopped_by and code != 0 else code
 
 
 def _main(argv: list[str] | None) -> int:

@@ -93,6 +93,32 @@ def test_reproduce_stopped_at_any_moment_leaves_the_earlier_set(model, tmp_path)
     assert _files(out) == before
 
 
+@pytest.mark.parametrize(("name", "raise_signal", "code"),
+                         [("SIGTERM", "_terminate", 143), ("SIGINT", "_interrupt", 130)])
+def test_a_signal_that_surfaces_as_another_error_still_ends_the_command(
+        monkeypatch, capsys, name, raise_signal, code):
+    """A signal during a C extension's initialisation reaches the caller as an ImportError."""
+    import oc_imitation.cli as cli
+
+    def stopped_in_an_import(argv):
+        try:
+            getattr(cli, raise_signal)(getattr(signal, name), None)
+        except BaseException as exc:
+            raise ImportError("initialization failed") from exc
+
+    monkeypatch.setattr(cli, "_main", stopped_in_an_import)
+    assert main(["inspect", "x"]) == code
+    err = capsys.readouterr().err.strip()
+    assert f"stopped by {name}" in err and len(err.splitlines()) == 1
+
+    def failed_on_its_own(argv):
+        raise ImportError("initialization failed")
+
+    monkeypatch.setattr(cli, "_main", failed_on_its_own)  # no signal: the error is the error
+    with pytest.raises(ImportError):
+        main(["inspect", "x"])
+
+
 def test_run_stopped_leaves_the_earlier_set(tmp_path):
     config = small_config(tmp_path, 2)
     out = tmp_path / "out"
