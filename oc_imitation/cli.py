@@ -284,6 +284,7 @@ def _cmd_recognize(args: argparse.Namespace) -> int:
 
     from .demonstrations.io import load_demo_csv
     from .encoding.belongs import belongs_among
+    from .encoding.recognition import recordings
     from .model import TaskModel
 
     for path in [*args.demos, *args.models]:
@@ -296,11 +297,16 @@ def _cmd_recognize(args: argparse.Namespace) -> int:
     # Every column some model reads, read once per CSV; a missing one is named.
     signals = list({s.name: s for m in models.values() for s in m.signals_}.values())
     names = [s.name for s in signals]
-    columns = {m: [names.index(s.name) for s in model.signals_] for m, model in models.items()}
+    columns = {m: tuple(names.index(s.name) for s in model.signals_)
+               for m, model in models.items()}
+    values = [load_demo_csv(path, signals).values for path in args.demos]
+    # Each set of columns prepared once (its features) for every model that reads it, and
+    # each model scores every recording in one pass.
+    prepared = {c: recordings([v[:, list(c)] for v in values]) for c in set(columns.values())}
+    scored = {m: model.score_many(prepared[columns[m]]) for m, model in models.items()}
     out = []
-    for path in args.demos:
-        values = load_demo_csv(path, signals).values
-        parts = {m: model.score_parts(values[:, columns[m]]) for m, model in models.items()}
+    for i, path in enumerate(args.demos):
+        parts = {m: scored[m][i] for m in models}
         scores = {m: p.total for m, p in parts.items()}
         # Each model's own tests, then only the most likely of the models given.
         among = belongs_among(list(scores.values()),

@@ -30,7 +30,14 @@ from .encoding.belongs import (
     offset_spread_ratio,
     offset_threshold,
 )
-from .encoding.recognition import MOTION_BLOCKS, fit_complement, fit_recognizer, log_likelihood
+from .encoding.recognition import (
+    MOTION_BLOCKS,
+    Recordings,
+    fit_complement,
+    fit_recognizer,
+    log_likelihoods,
+    recordings,
+)
 from .encoding.retrieval import RETRIEVALS, generalised_trajectory, reference_demonstration, viterbi_keypoints
 from .encoding.space import fit_gesture_space, state_means, state_posteriors
 from .exceptions import DemonstrationError
@@ -404,14 +411,32 @@ class TaskModel(BaseEstimator):
         demo : Demonstration or array, shape (n_samples, n_signals)
             Columns in the order of ``signals_``.
         """
-        self._check_fitted()  # before hmm_ is read
         values = demo.values if isinstance(demo, Demonstration) else np.asarray(demo, float)
-        if values.ndim != 2 or values.shape[1] != len(self.signals_):
-            raise ValueError(f"expected values of shape (n_samples, {len(self.signals_)})")
+        return self.score_many([values])[0]
+
+    def score_many(self, prepared: Recordings | Sequence[np.ndarray]) -> list[RecognitionScore]:
+        """:meth:`score_parts` of many recordings at once.
+
+        One forward pass of the recognition HMM over all of them; prepared
+        :class:`~oc_imitation.encoding.recognition.Recordings` (``recordings(values)``)
+        share their features with every other model of the same signals.
+
+        Parameters
+        ----------
+        prepared : Recordings or sequence of array, shape (n_samples, n_signals)
+            Columns in the order of ``signals_``.
+        """
+        self._check_fitted()  # before hmm_ is read
+        given = prepared.values if isinstance(prepared, Recordings) else prepared
+        for values in given:
+            if np.ndim(values) != 2 or np.shape(values)[1] != len(self.signals_):
+                raise ValueError(f"expected values of shape (n_samples, {len(self.signals_)})")
+        if not isinstance(prepared, Recordings):
+            prepared = recordings(prepared)
         with single_threaded():
-            ll = log_likelihood(self.recognizer_, self.complement_, values)
-        N = len(values)
-        return RecognitionScore(ll.total / N, (ll.total - ll.offset) / N, ll.offset)
+            lls = log_likelihoods(self.recognizer_, self.complement_, prepared)
+        return [RecognitionScore(ll.total / len(values), (ll.total - ll.offset) / len(values),
+                                 ll.offset) for ll, values in zip(lls, prepared.values, strict=True)]
 
     def belongs(self, demo: Demonstration | np.ndarray,
                 rivals: Sequence[TaskModel] = ()) -> bool:

@@ -20,6 +20,7 @@ from oc_imitation.hmm.dwell import (
     chain_transitions,
     fit_dwell,
     forward_log_likelihood,
+    forward_log_likelihoods,
     viterbi_durations,
 )
 
@@ -64,6 +65,22 @@ def test_forward_equals_hmmlearns_on_long_far_off_recordings(seed):
             _, fwd = _hmmc.forward_log(start, T, B[:, phase])
             ref = logsumexp(fwd[-1] + np.log(exit_p))
         assert forward_log_likelihood(B, chain) == pytest.approx(ref, rel=1e-9, abs=1e-6)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_forward_of_many_recordings_is_each_ones_brute_force(seed):
+    """Recordings of different lengths in one pass (the shorter rows padded): each one's
+    number is the sum over its own paths; too short a recording, or one no phase can emit
+    (-inf everywhere at a sample), is -inf."""
+    rng = np.random.default_rng(seed)
+    chain = DwellChain(np.array([2, 1, 2]), np.r_[rng.uniform(0.1, 0.8, 2), 0.5])
+    impossible = rng.normal(0.0, 3.0, (7, 3))
+    impossible[3] = -np.inf
+    batch = [rng.normal(0.0, 3.0, (n, 3)) for n in (9, 6, 4)] + [impossible]
+    got = forward_log_likelihoods(batch, chain)
+    assert got[:2] == pytest.approx([_brute_force(B, chain) for B in batch[:2]], rel=1e-10)
+    assert got[2] == -np.inf and got[3] == -np.inf  # 4 samples < 5 stages; no emission
+    assert forward_log_likelihoods([], chain).shape == (0,)
 
 
 def test_with_emissions_ignored_the_forward_gives_the_length_law():

@@ -39,7 +39,7 @@ and it belongs to no model.
 
 Score: the log-likelihood of the whole recording in signal units
 -------------------------------------------------------------------
-The forward algorithm (:func:`~.dwell.forward_log_likelihood`) gives log p(z_1 .. z_N) of the
+The forward algorithm (:func:`~.dwell.forward_log_likelihoods`) gives log p(z_1 .. z_N) of the
 latent coordinates :math:`z_t` (:class:`~oc_imitation.encoding.space.GestureSpace` of the
 motion features), the recording ending as the last phase is left. Each model has its own
 principal components and ranges, so that number alone is a density in a space of the
@@ -81,6 +81,7 @@ The belongs decision (the thresholds these scores are held to) is :mod:`.belongs
 from __future__ import annotations
 
 import functools
+from collections.abc import Sequence
 from typing import NamedTuple, cast
 
 import numpy as np
@@ -88,7 +89,7 @@ from hmmlearn.hmm import GaussianHMM
 from scipy.signal import savgol_coeffs
 from scipy.special import gammaln
 
-from ..hmm.dwell import DwellChain, fit_dwell, forward_log_likelihood, viterbi_durations
+from ..hmm.dwell import DwellChain, fit_dwell, forward_log_likelihoods, viterbi_durations
 from ..hmm.engine import quiet_em
 from ..hmm.floor import floor_covariances, gaussian_factors, log_gaussian_full
 from ..hmm.full import MIN_COVAR, N_ITER, as_gaussian_hmm, baum_welch
@@ -295,8 +296,12 @@ def bounded(X: np.ndarray, ranges: np.ndarray) -> np.ndarray:
     X : array, shape (n_samples, n_signals)
     ranges : array, shape (n_signals,)
     """
-    median = np.median(X, axis=0)
-    return np.clip(X, median - MAX_RANGES * ranges, median + MAX_RANGES * ranges)
+    return np.clip(X, *_bounds(np.median(X, axis=0), ranges))
+
+
+def _bounds(median: np.ndarray, ranges: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Return the lowest and highest values :func:`bounded` keeps, each shape (n_signals,)."""
+    return median - MAX_RANGES * ranges, median + MAX_RANGES * ranges
 
 
 #: Pseudo-samples of the pooled covariance in each phase's covariance, per latent dimension
@@ -433,11 +438,13 @@ def fit_complement(demos: list[np.ndarray], kept: np.ndarray,
                       offset_dof=float(max(K - 1, 1)))
 
 
-def _student_t_logpdf(x: np.ndarray, loc: np.ndarray, scale: np.ndarray, dof: float) -> float:
+def _student_t_logpdf(x: np.ndarray, loc: np.ndarray, scale: np.ndarray,
+                      dof: float) -> np.ndarray:
+    """Return the Student-t log-density summed over the last axis (the signals) of ``x``."""
     r = (x - loc) / scale
-    return float(np.sum(gammaln((dof + 1) / 2) - gammaln(dof / 2)
-                        - 0.5 * np.log(dof * np.pi) - np.log(scale)
-                        - (dof + 1) / 2 * np.log1p(r ** 2 / dof)))
+    return np.sum(gammaln((dof + 1) / 2) - gammaln(dof / 2)
+                  - 0.5 * np.log(dof * np.pi) - np.log(scale)
+                  - (dof + 1) / 2 * np.log1p(r ** 2 / dof), axis=-1)
 
 
 class LogLikelihood(NamedTuple):
@@ -463,8 +470,9 @@ def offset_log_density(complement: Complement, X: np.ndarray) -> float:
     ----------
     X : array, shape (n_samples, n_signals)
     """
-    return _student_t_logpdf(np.asarray(X, dtype=float).mean(axis=0), complement.offset_loc,
-                             complement.offset_scale, complement.offset_dof)
+    return float(_student_t_logpdf(np.asarray(X, dtype=float).mean(axis=0),
+                                   complement.offset_loc, complement.offset_scale,
+                                   complement.offset_dof))
 
 
 #: Share of a recording's samples each phase expects off its Gaussian (:func:`phase_log_density`).
@@ -516,26 +524,98 @@ def _factors(covars: bytes, shape: tuple[int, ...]) -> tuple[np.ndarray, np.ndar
     return gaussian_factors(np.frombuffer(covars).reshape(shape))
 
 
+class Recordings(NamedTuple):
+    """Recordings to score, with what every model reads of them computed once.
+
+    :func:`recordings` builds it; :func:`log_likelihoods` reads it.
+
+    Attributes
+    ----------
+    values : list of array, shape (n_r, n_signals)
+        Every signal of each recording, in the models' column order.
+    median : array, shape (n_recordings, n_signals)
+        Each recording's median (:func:`bounded`).
+    motion : list of array, shape (n_r, MOTION_BLOCKS n_signals)
+        :func:`motion_features` of each recording as recorded: a model whose
+        :func:`bounded` leaves it unchanged reads these.
+    """
+
+    values: list[np.ndarray]
+    median: np.ndarray
+    motion: list[np.ndarray]
+
+
+def recordings(values: Sequence[np.ndarray]) -> Recordings:
+    """Prepare recordings for :func:`log_likelihoods` (any number of models).
+
+    Parameters
+    ----------
+    values : sequence of array, shape (n_r, n_signals)
+    """
+    X = [np.asarray(v, dtype=float) for v in values]
+    median = np.stack([np.median(v, axis=0) for v in X]) if X else np.empty((0, 0))
+    return Recordings(X, median, [motion_features(v) for v in X])
+
+
+def _features(prepared: Recordings, ranges: np.ndarray) -> list[np.ndarray]:
+    """:func:`motion_features` of :func:`bounded` of each recording, under ``ranges``.
+
+    The prepared features where the bound changes no sample (its clip is the identity),
+    else computed from the clipped recording.
+    """
+    out = []
+    for X, median, M in zip(prepared.values, prepared.median, prepared.motion, strict=True):
+        low, high = _bounds(median, ranges)
+        inside = bool(np.all((X >= low) & (X <= high)))
+        out.append(M if inside else motion_features(np.clip(X, low, high)))
+    return out
+
+
 def log_likelihood(recognizer: Recognizer, complement: Complement,
                    X: np.ndarray) -> LogLikelihood:
     """Log p(X) of one demonstration in signal units and its offset part, nats.
 
-    The formula is in the module doc.
+    The formula is in the module doc; :func:`log_likelihoods` of one recording.
 
     Parameters
     ----------
     X : array, shape (n_samples, n_signals)
         Every signal of the demonstration, in the model's column order.
     """
-    X = np.asarray(X, dtype=float)
+    return log_likelihoods(recognizer, complement, recordings([X]))[0]
+
+
+def log_likelihoods(recognizer: Recognizer, complement: Complement,
+                    prepared: Recordings) -> list[LogLikelihood]:
+    """:func:`log_likelihood` of each of many recordings, in one pass of each stage.
+
+    The emissions of all recordings in one product, their forward recursions in one
+    (:func:`~oc_imitation.hmm.dwell.forward_log_likelihoods`), and the features shared
+    with every other model of the same signals (:class:`Recordings`).
+
+    Parameters
+    ----------
+    prepared : Recordings
+        :func:`recordings` of every signal of each recording, in the model's column order.
+    """
+    if not prepared.values:
+        return []
     space, hmm = recognizer.space, recognizer.hmm
-    M = motion_features(bounded(X, space.scale[:X.shape[1]]))
-    B = phase_log_density(space.apply(M), hmm.means_, hmm.covars_)
-    total = forward_log_likelihood(B, recognizer.dwell)
+    n_signals = prepared.values[0].shape[1]
+    M = _features(prepared, space.scale[:n_signals])
+    lengths = [len(m) for m in M]
+    cuts = np.cumsum(lengths)[:-1]
+    features = np.concatenate(M)
+    B = phase_log_density(space.apply(features, lengths), hmm.means_, hmm.covars_)
+    totals = forward_log_likelihoods(np.split(B, cuts), recognizer.dwell)
+    residual = np.split(space.residual_log_pdf(features, lengths), cuts)
+    jacobian = space.log_jacobian()
+    offsets = _student_t_logpdf(np.stack([X.mean(axis=0) for X in prepared.values]),
+                                complement.offset_loc, complement.offset_scale,
+                                complement.offset_dof)
     # The centred samples have N - 1 degrees of freedom per feature (module doc).
-    total += (X.shape[0] - 1) * space.log_jacobian() + space.residual_log_pdf(M).sum()
-    offset = offset_log_density(complement, X)
-    return LogLikelihood(float(total + offset), offset)
+    return [LogLikelihood(float(total + ((n - 1) * jacobian + e.sum()) + offset), float(offset))
+            for total, n, e, offset in zip(totals, lengths, residual, offsets, strict=True)]
 
 
 def per_sample_log_likelihood(hmm: GaussianHMM, scaling: Scaling | GestureSpace,

@@ -17,7 +17,7 @@ and half the phase's shortest dwell seen; then :math:`a_k = 1 - m_k / \mu_k`, wh
 left-right HMM of Sec. 2.1; with :math:`\sigma_k^2 \to 0` the phase lasts exactly
 :math:`\mu_k` samples.
 
-:func:`forward_log_likelihood` is the forward algorithm of Sec. 2.2 (Rabiner's scaled
+:func:`forward_log_likelihoods` is the forward algorithm of Sec. 2.2 (Rabiner's scaled
 recursion) on the expanded chain: every path starts in the first stage of the first phase,
 moves to the same or the next stage, and the recording ends when the last phase's last
 stage is left (the exit probability is part of the likelihood), so the score is the
@@ -26,6 +26,7 @@ probability density of the whole recording as a complete gesture, lengths includ
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import NamedTuple
 
 import numpy as np
@@ -119,17 +120,9 @@ def chain_transitions(chain: DwellChain) -> tuple[np.ndarray, np.ndarray, np.nda
 
 
 def forward_log_likelihood(log_emission: np.ndarray, chain: DwellChain) -> float:
-    r"""Forward algorithm: log p(x_1 .. x_N) of a recording under the dwell chain, nats.
+    """Forward algorithm: log p(x_1 .. x_N) of one recording under the dwell chain, nats.
 
-    The left-right chain's recursion in logs,
-    :math:`\alpha_t(s) = \log(e^{\alpha_{t-1}(s) + \log a_s} + e^{\alpha_{t-1}(s-1) +
-    \log(1 - a_{s-1})}) + b_t(s)`, is a first-order linear recurrence in t for each stage s
-    once the stage before it is known, so it is solved a stage at a time over every sample
-    at once: with :math:`G_t = \sum_{v \le t} (\log a_s + b_v(s))`,
-    :math:`\alpha_t(s) = G_t + \log \sum_{\tau \le t} e^{w_\tau}`,
-    :math:`w_\tau = \alpha_{\tau-1}(s-1) + \log(1 - a_{s-1}) + b_\tau(s) - G_\tau`
-    (``numpy.logaddexp.accumulate``). The emissions are taken relative to each sample's
-    largest, whose logs are added back.
+    :func:`forward_log_likelihoods` of one recording.
 
     Parameters
     ----------
@@ -142,26 +135,64 @@ def forward_log_likelihood(log_emission: np.ndarray, chain: DwellChain) -> float
     float
         -inf when no path of the chain fits (fewer samples than stages).
     """
-    B = np.asarray(log_emission, dtype=float)
+    return float(forward_log_likelihoods([log_emission], chain)[0])
+
+
+def forward_log_likelihoods(log_emissions: Sequence[np.ndarray], chain: DwellChain) -> np.ndarray:
+    r"""Forward algorithm: log p(x_1 .. x_N) of each recording under the dwell chain, nats.
+
+    The left-right chain's recursion in logs,
+    :math:`\alpha_t(s) = \log(e^{\alpha_{t-1}(s) + \log a_s} + e^{\alpha_{t-1}(s-1) +
+    \log(1 - a_{s-1})}) + b_t(s)`, is a first-order linear recurrence in t for each stage s
+    once the stage before it is known, so it is solved a stage at a time over every sample
+    at once: with :math:`G_t = \sum_{v \le t} (\log a_s + b_v(s))`,
+    :math:`\alpha_t(s) = G_t + \log \sum_{\tau \le t} e^{w_\tau}`,
+    :math:`w_\tau = \alpha_{\tau-1}(s-1) + \log(1 - a_{s-1}) + b_\tau(s) - G_\tau`
+    (``numpy.logaddexp.accumulate``). The emissions are taken relative to each sample's
+    largest, whose logs are added back.
+
+    Every recording runs in the same pass, each a row of an array as long as the longest:
+    :math:`\alpha_t` depends on the samples up to t only, so a shorter recording's result is
+    read at its own last sample, whatever pads its row after it.
+
+    Parameters
+    ----------
+    log_emissions : sequence of array, shape (n_samples_r, n_phases)
+        log p(x_t | phase k) of each recording.
+    chain : DwellChain
+
+    Returns
+    -------
+    array, shape (n_recordings,)
+        -inf where no path of the chain fits (fewer samples than stages).
+    """
     phase = np.repeat(np.arange(len(chain.stages)), chain.stages)
-    top = B.max(axis=1)
-    N = B.shape[0]
-    if N < len(phase) or not np.all(np.isfinite(top)):
-        return -np.inf
-    rel = B - top[:, None]
+    n = np.array([len(B) for B in log_emissions], dtype=int)
+    out = np.full(len(n), -np.inf)
+    top = [np.max(B, axis=1) if len(B) else np.empty(0) for B in log_emissions]
+    ok = np.flatnonzero([len(B) >= len(phase) and bool(np.all(np.isfinite(t)))
+                         for B, t in zip(log_emissions, top, strict=True)])
+    if ok.size == 0:
+        return out
+    R, N = ok.size, int(n[ok].max())
+    rel = np.zeros((R, N, len(chain.stages)))  # rows past a recording's end stay 0 (finite)
+    for i, r in enumerate(ok):
+        rel[i, :n[r]] = np.asarray(log_emissions[r], dtype=float) - top[r][:, None]
     stay = chain.stay[phase]
     with np.errstate(divide="ignore"):
         log_stay, log_next = np.log(stay), np.log(1.0 - stay)
-    alpha = np.full(N, -np.inf)  # alpha_t of the stage before the first: nothing enters
-    w = np.empty(N)
+    alpha = np.full((R, N), -np.inf)  # alpha_t of the stage before the first: nothing enters
+    w = np.empty((R, N))
     for s, k in enumerate(phase):
-        w[0] = rel[0, k] if s == 0 else -np.inf
-        w[1:] = alpha[:-1] + (log_next[s - 1] if s else -np.inf) + rel[1:, k]
+        w[:, 0] = rel[:, 0, k] if s == 0 else -np.inf
+        w[:, 1:] = alpha[:, :-1] + (log_next[s - 1] if s else -np.inf) + rel[:, 1:, k]
         if stay[s] == 0.0:  # a stage left at once: alpha_t(s) is what enters at t
             alpha = w.copy()
             continue
-        G = np.cumsum(log_stay[s] + rel[:, k])
-        G -= G[0]  # sums from t = 1: the first sample enters, it does not stay
-        w[1:] -= G[1:]
-        alpha = G + np.logaddexp.accumulate(w)
-    return float(top.sum() + alpha[-1] + log_next[-1])
+        G = np.cumsum(log_stay[s] + rel[:, :, k], axis=1)
+        G -= G[:, :1]  # sums from t = 1: the first sample enters, it does not stay
+        w[:, 1:] -= G[:, 1:]
+        alpha = G + np.logaddexp.accumulate(w, axis=1)
+    last = alpha[np.arange(R), n[ok] - 1]
+    out[ok] = np.array([t.sum() for t in (top[r] for r in ok)]) + last + log_next[-1]
+    return out
