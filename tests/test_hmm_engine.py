@@ -165,3 +165,29 @@ def test_set_parameters_accepts_and_rejects_what_hmmlearn_s_setter_does(case):
         with pytest.raises(ValueError) as error:
             ours.set_parameters(start, trans, means, covars)
         assert str(error.value) == expected or case == "nan"
+
+
+@pytest.mark.parametrize("covariance_type", ["full", "diag"])
+def test_scaled_score_posteriors_and_bic_are_hmmlearn_s(covariance_type):
+    """The scaled forward(-backward) gives hmmlearn's log-implementation score, posteriors
+    and BIC; a sample hundreds of standard deviations from every state (the scaled pass
+    underflows) still gets the log pass's number."""
+    X, _ = _two_clusters(np.random.default_rng(1))
+    lengths = [120, 1, 70, 49]
+    kw = dict(n_components=2, covariance_type=covariance_type, implementation="log")
+    theirs = _set(GaussianHMM(**kw), 2, X, covariance_type)
+    ours = FlooredGaussianHMM(**kw)
+    cov = np.cov(X.T)
+    ours.set_parameters(theirs.startprob_, theirs.transmat_, theirs.means_,
+                        np.tile(cov, (2, 1, 1)) if covariance_type == "full"
+                        else np.tile(np.diag(cov), (2, 1)))
+    assert ours.score_scaled(X, lengths) == pytest.approx(theirs.score(X, lengths), rel=1e-12)
+    assert ours.bic_scaled(X, lengths) == pytest.approx(theirs.bic(X, lengths), rel=1e-12)
+    np.testing.assert_allclose(ours.predict_proba_scaled(X, lengths),
+                               theirs.predict_proba(X, lengths), rtol=1e-9, atol=1e-12)
+    far = X.copy()
+    far[5] += 1e3
+    with pytest.raises(ValueError, match="underflow"):
+        ours._score_batched(far, lengths, False, scaling=True)
+    assert ours.score_scaled(far, lengths) == pytest.approx(theirs.score(far, lengths),
+                                                            rel=1e-12)

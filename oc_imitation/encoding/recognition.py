@@ -366,7 +366,7 @@ def fit_recognizer(demos: list[np.ndarray], ranges: np.ndarray, resolutions: np.
     # Samples within one velocity window share its derivative: 1 / w of them are independent.
     w = float(np.mean([velocity_window(n) for n in lengths]))
     with quiet_em():
-        occupancy = hmm.predict_proba(Z, lengths).sum(axis=0) / w
+        occupancy = hmm.predict_proba_scaled(Z, lengths).sum(axis=0) / w
     covars = floor_covariances(shrunk_covariances(hmm.covars_, occupancy, Z.shape[1]), "full",
                                MIN_COVAR)
     hmm = recognition_hmm(hmm.startprob_, hmm.transmat_, hmm.means_, covars)

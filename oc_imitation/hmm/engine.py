@@ -20,6 +20,10 @@ attributes). What the paper needs beyond it, and the private names it takes:
   ``_estep_begin``, ``_compute_posteriors_*``, ``_needs_sufficient_statistics_for_*``), and
   the full-covariance M-step of all states at once (``BaseHMM._do_mstep`` for the
   transitions); a test checks they give hmmlearn's own EM, iteration for iteration;
+- scoring, posteriors and BIC by the scaled forward pass (several times faster than the
+  log one hmmlearn's ``score`` of a log-implementation model runs), the log pass where it
+  underflows: :meth:`FlooredGaussianHMM.score_scaled`, ``predict_proba_scaled``,
+  ``bic_scaled`` (hmmlearn's parameter count ``_get_n_fit_scalars_per_param``);
 - covariances set without hmmlearn's per-state validation, the same checks batched
   (:meth:`FlooredGaussianHMM.set_parameters`, ``_covars_``);
 - hmmlearn's own validation of parameters read from a file: ``_check()``
@@ -178,7 +182,7 @@ class FlooredGaussianHMM(GaussianHMM):
         fwd_all, bwd_all = np.empty_like(lattice), np.empty_like(lattice)
         startprob, transmat = self.startprob_, self.transmat_
         log_prob = 0.0
-        for a, b in zip(starts, ends):
+        for a, b in zip(starts, ends, strict=True):
             frame = lattice[a:b]
             if scaling:
                 logprob, fwd_all[a:b], factors = _hmmc.forward_scaling(startprob, transmat,
@@ -198,7 +202,7 @@ class FlooredGaussianHMM(GaussianHMM):
         transmat = self.transmat_
         if not scaling:
             xi = np.zeros_like(transmat)
-            for a, b in zip(starts, ends):
+            for a, b in zip(starts, ends, strict=True):
                 if b - a > 1:  # a sequence of one sample has no transition
                     with np.errstate(under="ignore"):
                         xi += np.exp(_hmmc.compute_log_xi_sum(fwd[a:b], transmat, bwd[a:b],
@@ -210,6 +214,44 @@ class FlooredGaussianHMM(GaussianHMM):
         left = fwd[:-1].copy()
         left[ends[:-1] - 1] = 0.0
         return transmat * (left.T @ (lattice[1:] * bwd[1:]))
+
+    def score_scaled(self, X: np.ndarray, lengths: list[int] | None = None) -> float:
+        """Return hmmlearn's ``score`` (log-likelihood, nats) by the scaled forward pass.
+
+        The scaled pass is several times faster than the log one; where it underflows (a
+        sample no state explains), the log pass gives the number.
+
+        Parameters
+        ----------
+        X : array, shape (n_samples, n_features)
+        lengths : list of int, optional
+        """
+        return float(self._scaled_or_log(X, lengths, posteriors=False)[0])
+
+    def predict_proba_scaled(self, X: np.ndarray,
+                             lengths: list[int] | None = None) -> np.ndarray:
+        """Return hmmlearn's ``predict_proba`` (state posteriors) by the scaled forward-backward.
+
+        As :meth:`score_scaled`: the log pass where the scaled one underflows.
+
+        Returns
+        -------
+        array, shape (n_samples, n_components)
+        """
+        return self._scaled_or_log(X, lengths, posteriors=True)[1]
+
+    def bic_scaled(self, X: np.ndarray, lengths: list[int] | None = None) -> float:
+        """Return hmmlearn's ``bic`` (its parameter count) with :meth:`score_scaled`."""
+        n_params = sum(self._get_n_fit_scalars_per_param().values())
+        return -2.0 * self.score_scaled(X, lengths) + n_params * float(np.log(len(X)))
+
+    def _scaled_or_log(self, X: np.ndarray, lengths: list[int] | None,
+                       posteriors: bool) -> Any:
+        X = np.asarray(X, dtype=float)
+        try:
+            return self._score_batched(X, lengths, posteriors, scaling=True)
+        except ValueError:  # hmmlearn's "forward pass failed with underflow"
+            return self._score_batched(X, lengths, posteriors, scaling=False)
 
     def _score_log(self, X: np.ndarray, lengths: Any = None, *,
                    compute_posteriors: bool) -> Any:

@@ -27,6 +27,11 @@ def floor_covariances(covars: np.ndarray, covariance_type: str, floor: float) ->
     if covariance_type != "full":
         raise ValueError(f"unsupported covariance_type {covariance_type!r}")
     sym = 0.5 * (covars + np.swapaxes(covars, 1, 2))
+    try:  # every eigenvalue above the floor (sym - floor I positive-definite): nothing to lift
+        np.linalg.cholesky(sym - floor * np.eye(sym.shape[1]))
+        return sym
+    except np.linalg.LinAlgError:  # a factor is a fifth of a decomposition's cost
+        pass
     vals, vecs = np.linalg.eigh(sym)
     return np.einsum("kij,kj,klj->kil", vecs, np.maximum(vals, floor), vecs)
 

@@ -12,7 +12,8 @@ trajectory data; ``patience=None`` scans every K). L is the log-likelihood of th
 signals' own units (the model itself works in the gesture space of :mod:`.space`: each
 demonstration centred, in range units, on its whitened principal components).
 
-BIC is hmmlearn's own ``bic()`` in the gesture space, minus twice the log-Jacobian of the map
+BIC is hmmlearn's own ``bic()`` in the gesture space (by the scaled forward pass:
+:meth:`~.engine.FlooredGaussianHMM.bic_scaled`), minus twice the log-Jacobian of the map
 from signal units (a constant of the data, the same for every K). Its parameter count
 (``BaseGaussianHMM._get_n_fit_scalars_per_param``, every parameter whatever ``params``
 says) is Eq. 3's n_p for a fully-connected full-covariance HMM in D dimensions (the
@@ -107,7 +108,7 @@ def _segment_labels(lengths: list[int], n_states: int, rng: np.random.Generator 
 
 
 def fit_full_hmm(Z: np.ndarray, lengths: list[int], n_states: int,
-                 rng: np.random.Generator | None = None) -> GaussianHMM:
+                 rng: np.random.Generator | None = None) -> FlooredGaussianHMM:
     """One Baum-Welch fit of a fully-connected full-covariance HMM (hmmlearn).
 
     Parameters
@@ -227,7 +228,7 @@ def select_by_bic(X: np.ndarray, lengths: list[int], scaling: ModelSpace,
     rng = np.random.default_rng(random_state)
     log_jac = T * scaling.log_jacobian()
     bic: dict[int, float] = {}
-    best: GaussianHMM | None = None
+    best: FlooredGaussianHMM | None = None
     for K in range(1, max_supported_states(lengths, D, max_states) + 1):
         fits = []
         for r in range(n_restarts if K > 1 else 1):
@@ -235,7 +236,7 @@ def select_by_bic(X: np.ndarray, lengths: list[int], scaling: ModelSpace,
             if _finite(hmm):
                 try:
                     with quiet_em():
-                        fits.append((float(hmm.bic(Z, lengths) - 2.0 * log_jac), hmm))
+                        fits.append((hmm.bic_scaled(Z, lengths) - 2.0 * log_jac, hmm))
                 except ValueError:  # a covariance that floors to singular (see baum_welch)
                     continue
         if not fits:
@@ -248,5 +249,5 @@ def select_by_bic(X: np.ndarray, lengths: list[int], scaling: ModelSpace,
     if best is None:
         raise RuntimeError("no HMM fit produced finite parameters")
     with quiet_em():
-        L = best.score(Z, lengths) + log_jac
+        L = best.score_scaled(Z, lengths) + log_jac
     return BicSelection(hmm=best, n_states=best.n_components, bic=bic, log_likelihood=float(L))
