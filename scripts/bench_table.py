@@ -5,9 +5,10 @@ Usage::
     python scripts/bench_table.py            # rewrite the table in README.md from docs/bench.json
     python scripts/bench_table.py --check    # exit 1 when README.md's table is not that
 
-Every target is a ratio to a figure of the same run (machines differ by several times in
-absolute speed): to ``kinematics_us``, the forward kinematics and Jacobians of one posture
-through Pinocchio's bindings, or to pink on the same robot. :func:`ratios` computes them
+Every control target is a ratio to a figure of the same run (machines differ by several
+times in absolute speed): to ``kinematics_us``, the forward kinematics and Jacobians of one
+posture through Pinocchio's bindings, or to pink on the same robot. Learning and
+recognition have targets in seconds (wall clock; their CPU time is in the JSON beside). :func:`ratios` computes them
 (``scripts/bench.py`` stores them in the JSON as ``ratios``), :func:`speed_table` renders
 them; ``docs/benchmarks.md`` shows the same table (``docs/_ext/doctables.py``).
 """
@@ -97,6 +98,11 @@ ROWS = (
         "x", 3),
     Row("learn_s", "learn fondue", lambda b: f"{b['learn_s']:.2f} s",
         lambda b: b["learn_s"], "s", 1),
+    Row("learn_lasa_s", "learn one LASA shape (median of 30)",
+        lambda b: f"{b['lasa']['learn_s']:.2f} s", lambda b: b["lasa"]["learn_s"], "s", 0.5),
+    Row("recognize_s", "recognize 210 LASA recordings x 30 models (one process)",
+        lambda b: f"{b['lasa']['recognize_s']:.2f} s", lambda b: b["lasa"]["recognize_s"], "s",
+        10),
 )
 
 

@@ -34,11 +34,12 @@ cycles are out of phase, and a corner's, which key-points at the states' mid-tim
 
 from __future__ import annotations
 
+import functools
 from typing import NamedTuple
 
 import numpy as np
-from scipy.ndimage import gaussian_filter1d
-from scipy.signal import savgol_filter
+from scipy.ndimage import convolve1d, gaussian_filter1d
+from scipy.signal import savgol_coeffs
 
 from ..preprocessing.scaling import Scaling
 
@@ -90,9 +91,9 @@ def warping_path(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 def smooth(values: np.ndarray, width: np.ndarray) -> np.ndarray:
     """Each column of ``values`` (n, D) smoothed over its ``width`` (D,) [samples].
 
-    A Savitzky-Golay filter (scipy): the least-squares polynomial of degree
-    :data:`POLYORDER` over a window of ``width`` samples (odd; <= POLYORDER: none),
-    which follows a corner or a peak that a moving average of the same window would cut.
+    A Savitzky-Golay filter (scipy's ``savgol_filter``, its weights computed once a window):
+    the least-squares polynomial of degree :data:`POLYORDER` over a window of ``width``
+    samples (odd; <= POLYORDER: none), which follows a corner or a peak that a moving average of the same window would cut.
     The ends are extended by their value (``mode="nearest"``): a degree-5 polynomial fitted
     to a noisy window and evaluated at its edge swings by several times the noise. Windows
     longer than the curve are shortened to it.
@@ -103,8 +104,16 @@ def smooth(values: np.ndarray, width: np.ndarray) -> np.ndarray:
         window = int(min(w, n if n % 2 else n - 1))
         if window > POLYORDER:
             cols = width == w
-            out[:, cols] = savgol_filter(out[:, cols], window, POLYORDER, axis=0, mode="nearest")
+            out[:, cols] = convolve1d(out[:, cols], _savgol(window), axis=0, mode="nearest")
     return out
+
+
+@functools.lru_cache(maxsize=64)
+def _savgol(window: int) -> np.ndarray:
+    """Savitzky-Golay weights of :func:`smooth` (``savgol_filter``'s own, computed once)."""
+    coeffs: np.ndarray = savgol_coeffs(window, POLYORDER)
+    coeffs.setflags(write=False)
+    return coeffs
 
 
 def aligned_parts(demos: list[np.ndarray], aligned_on: list[np.ndarray], target: np.ndarray,
