@@ -31,6 +31,7 @@ from oc_imitation.encoding.recognition import (
     CONTAMINATION,
     MOTION_BLOCKS,
     OUTLIER_VARIANCE,
+    RECOGNITION_PHASES,
     Complement,
     Recognizer,
     acceleration_window,
@@ -661,10 +662,11 @@ def test_a_gesture_started_half_way_round_does_not_belong(synthetic_models):
     assert max(m.score(X) for X in shifted) < min(m.score(X) for X in held["circle"])
 
 
-def test_every_direction_and_sec_2_1s_phases_however_few_the_samples():
-    """Every direction and sec 2 1s phases however few the samples.
+def test_every_direction_and_every_phase_however_few_the_samples():
+    """Every direction and every phase however few the samples.
 
-    Short demonstrations of many signals keep Sec. 2.1's phases and every resolved
+    Short demonstrations of many signals keep the recognition HMM's phases
+    (:data:`RECOGNITION_PHASES`, whatever more Sec. 2.1 would allow) and every resolved
     direction: each phase's covariance is the posterior mean towards the pooled one, which
     stays positive definite where the phase alone could not estimate it.
     """
@@ -678,7 +680,7 @@ def test_every_direction_and_sec_2_1s_phases_however_few_the_samples():
         c = np.r_[1.0, derivative_scales(M, ranges)]
         full = fit_gesture_space(M, np.outer(c, ranges).ravel(), np.outer(c, res).ravel(), None)
         assert L == full.projection.shape[1] == MOTION_BLOCKS * n_signals
-        assert K == 20
+        assert K == RECOGNITION_PHASES < 20
         assert np.all(np.linalg.eigvalsh(rec.hmm.covars_) > 0)
 
 

@@ -11,7 +11,7 @@ delta-delta features of HMM speech recognisers: positions alone say where the ha
 which way it goes nor where it turns. Its gesture space (:mod:`.space`) gives each
 derivative block the same total variance as the positions (:func:`derivative_scales`) and
 keeps every principal direction the sensors resolve: the small directions are what tells
-two similar gestures apart. The derivatives are Savitzky-Golay fits over half a phase
+two similar gestures apart. The derivatives are Savitzky-Golay fits over half a Sec. 2.1 phase
 (:func:`velocity_window`, :func:`acceleration_window`), so that sensor noise is not
 amplified and no two phases are blurred together.
 
@@ -22,12 +22,24 @@ Sec. 2.1 (and of speech recognisers' word models), with full covariances
 (:func:`fit_recognizer`): every path starts in the first phase, moves only to the same or
 the next one, and ends in the last
 (:class:`~oc_imitation.hmm.left_right.LeftRightHMM`), from the uniform time
-segmentation, with the EM budget of the retrieval HMM (:mod:`.hmm`). It has Sec. 2.1's
-phases (up to 20, two samples each in the shortest demonstration) whatever the number of
-signals: each phase's covariance is the posterior mean under an inverse-Wishart prior
-centred on the phases' pooled covariance (:func:`shrunk_covariances`), so a phase seen in
-few independent samples (those of one velocity window share its derivative) borrows the
-pooled shape instead of losing phases or directions.
+segmentation, with the EM budget of the retrieval HMM (:mod:`.hmm`). It has at most
+:data:`RECOGNITION_PHASES` phases (half Sec. 2.1's 20; two samples each in the shortest
+demonstration) whatever the number of signals: each phase's covariance is the posterior
+mean under an inverse-Wishart prior centred on the phases' pooled covariance
+(:func:`shrunk_covariances`), so a phase seen in few independent samples (those of one
+velocity window share its derivative) borrows the pooled shape instead of losing phases or
+directions.
+
+Why at most ten: the count is a default found on real recordings, not derived. A fit
+criterion prefers more phases (BIC and the held-out likelihood of one gesture keep improving
+up to 20), but recognition compares models: a phase of a tenth of the gesture holds a
+segment of it, its full covariance tying where the hand is to which way it goes there,
+while a phase of a few samples holds little more than a point of the mean path. On the
+recordings of ``scripts/recognition_bench.py``, GunPoint's argmax depends on the count and is
+best near ten phases; BasicMotions' and LASA's barely change between 6 and 20 (on a
+synthetic pair of gestures that differ by a brief dip, 20 phases do better: the count is a
+trade-off, not a law). The same count for every model keeps the scores comparable: with
+more phases a model explains any recording better, its own gesture's and the others' alike.
 
 How long each phase lasts is learnt too (:mod:`.dwell`): each phase is a chain of stages
 sharing its Gaussian whose negative-binomial dwell time matches the mean and variance of the
@@ -102,6 +114,11 @@ RECOGNITION_VARIANCE: float | None = None
 #: Feature blocks of :func:`motion_features`: the signals, their velocity, their acceleration.
 MOTION_BLOCKS = 3
 
+#: Most phases of the recognition HMM (:func:`fit_recognizer`): half Sec. 2.1's count, so
+#: that each phase's Gaussian over position, velocity and acceleration spans a segment of
+#: the gesture (module doc, "The recognition HMM").
+RECOGNITION_PHASES = MAX_STATES // 2
+
 
 @functools.lru_cache(maxsize=64)
 def _savgol_matrices(w: int, deriv: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -140,8 +157,8 @@ def _savgol_derivative(X: np.ndarray, w: int, deriv: int = 1) -> np.ndarray:
 def velocity_window(n_samples: int) -> int:
     """Return the samples (odd, >= 3) of each velocity's Savitzky-Golay window.
 
-    Half a phase (1/40 of the demonstration), so that no derivative blurs two phases
-    together (:func:`motion_features`).
+    Half a phase of Sec. 2.1's 20 (1/40 of the demonstration), so that no derivative
+    blurs two of them together (:func:`motion_features`).
     """
     return max(3, 2 * (n_samples // (4 * MAX_STATES)) + 1)
 
@@ -355,7 +372,7 @@ def fit_recognizer(demos: list[np.ndarray], ranges: np.ndarray, resolutions: np.
     c = np.r_[1.0, derivative_scales(M, ranges)]
     scale, res = np.outer(c, ranges).ravel(), np.outer(c, resolutions).ravel()
     space = fit_gesture_space(M, scale, res, variance_kept=RECOGNITION_VARIANCE)
-    K = max(1, min(n_states, min(lengths) // MIN_SAMPLES_PER_STATE))
+    K = max(1, min(n_states, RECOGNITION_PHASES, min(lengths) // MIN_SAMPLES_PER_STATE))
     Z = space.apply(np.concatenate(M), lengths)
     hmm = _fit_left_right(Z, lengths, K, n_iter)
     # Samples within one velocity window share its derivative: 1 / w of them are independent.
