@@ -168,9 +168,9 @@ def reproduce_at(imitation: Imitation, position: Any = None, backend: str | None
 
 
 def reproduce_many(imitation: Imitation, positions: np.ndarray, backend: str | None = None,
-                   tolerance: float | None = None,
-                   significant: float = 0.5) -> list[TaskReproduction]:
-    """``[reproduce_at(imitation, p, backend) for p in positions]``, computed in lockstep.
+                   tolerance: float | None = None, significant: float = 0.5,
+                   limits: Sequence[Limit] = ()) -> list[TaskReproduction]:
+    """``[reproduce_at(imitation, p, backend, limits=limits) for p in positions]``, in lockstep.
 
     Parameters
     ----------
@@ -181,6 +181,9 @@ def reproduce_many(imitation: Imitation, positions: np.ndarray, backend: str | N
         Solver backend overriding the imitation's.
     tolerance, significant : float
         The task criterion of :func:`reproduce_at`.
+    limits : sequence of Limit
+        Limits beyond the joint limits, as in :func:`reproduce_at` (each reproduction from
+        its own theta_d(0) clipped into the joint limits).
     """
     positions = np.asarray(positions, dtype=float).reshape(-1, 3)
     if len(positions) == 0:
@@ -190,8 +193,9 @@ def reproduce_many(imitation: Imitation, positions: np.ndarray, backend: str | N
     theta_d = np.stack([p[0].theta_d for p in pairs])
     x_d = np.stack([p[0].x_d for p in pairs])
     backend = imitation.backend if backend is None else backend
+    on: bool | tuple[Limit, ...] = tuple(limits) or True
     reps = reproduce_batch(imitation.robot, Desired(theta_d, x_d), weights, backend=backend,
-                           dt=imitation.dt)
+                           limits=on, dt=imitation.dt)
     tolerance = tracker_tolerance(imitation) if tolerance is None else tolerance
     out = [task_reproduction(rep, Desired(*desired), weights, None, tolerance, significant)
            for rep, (desired, _) in zip(reps, pairs, strict=True)]
@@ -201,7 +205,7 @@ def reproduce_many(imitation: Imitation, positions: np.ndarray, backend: str | N
         hands = reach_weights(weights, significant)
         must = _constrained(weights, significant, x_d.shape[1:])
         controller = prepare(imitation.robot, Desired(theta_d[todo], x_d[todo]), hands,
-                             backend, dt=imitation.dt)
+                             backend, limits=on, dt=imitation.dt)
         tube = StayWithin(must, int(np.ceil(APPROACH * x_d.shape[1])), tolerance)
         reaches = run(imitation.robot, controller, hands, Feasibility(), lockstep=True,
                       stop=tube)

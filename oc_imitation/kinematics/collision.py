@@ -55,6 +55,11 @@ TABLE_THICKNESS = 5.0
 #: at the scale of one control step's motion.
 GJK_TOLERANCE = 1e-9
 
+#: Postures whose close pairs :meth:`CollisionModel.near` remembers: a control step asks for
+#: those of theta(t-1) for its rows and again, with theta(t), to admit the step; with
+#: reproductions run in lockstep, each of a batch's rows asks in turn.
+NEAR_MEMORY = 2048
+
 #: Deepest penetration reported [m]: where coal's EPA gives up on a deep penetration it
 #: returns -DBL_MAX, which is reported as this.
 DEEPEST = 1.0
@@ -385,6 +390,7 @@ class CollisionModel:
         pairs = self.geometry.collisionPairs
         self.pair_ids = np.array([[p.first, p.second] for p in pairs], dtype=int).reshape(-1, 2)
         self.environment = self.pair_ids[:, 1] >= self.n_robot
+        self._near: dict[tuple[bytes, float], NearPairs] = {}
         self.geometry_data = self.geometry.createData()
         for request in self.geometry_data.distanceRequests:
             request.gjk_tolerance = GJK_TOLERANCE
@@ -426,14 +432,26 @@ class CollisionModel:
 
         The same pairs, distances and Jacobian rows as :meth:`distances` gives for them, but
         coal measures only the pairs whose bounding volumes (:class:`BroadPhase`) are closer
-        than ``within``: a pair whose lower bound is farther cannot be closer.
+        than ``within``: a pair whose lower bound is farther cannot be closer. The answers
+        for the last :data:`NEAR_MEMORY` postures are remembered (read-only arrays).
         """
+        theta = np.ascontiguousarray(theta, dtype=float)
+        key = (theta.tobytes(), float(within))
+        known = self._near.get(key)
+        if known is not None:
+            return known
         self._place(theta)
         candidates = np.flatnonzero(self._bounds.lower_bounds(self) <= within)
         dist, normal, p1 = self._narrow(candidates)
         close = dist < within
         pairs = candidates[close]
-        return NearPairs(pairs, dist[close], self._jacobian(pairs, normal[close], p1[close]))
+        found = NearPairs(pairs, dist[close], self._jacobian(pairs, normal[close], p1[close]))
+        for array in found:
+            array.flags.writeable = False
+        if len(self._near) >= NEAR_MEMORY:
+            del self._near[next(iter(self._near))]
+        self._near[key] = found
+        return found
 
     def lower_bounds(self, theta: np.ndarray) -> np.ndarray:
         """Return the broad phase's lower bounds (n_pairs,) [m] on the distances at theta (n,).

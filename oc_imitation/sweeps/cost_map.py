@@ -6,6 +6,10 @@ coordinate stays at the object's nominal value) and reproduces the whole task th
 feasible (a hand target not reached: out of reach or blocked by the joint limits) has no
 solution and is reported as NaN (``null`` in ``summary.json``, blank in the figure).
 
+A cell keeps the limits the task's reproductions keep beyond the joint limits (``limits``: the
+collision rows of the config's table, :func:`oc_imitation.tasks.steps.sweep`), from the
+same start, so a feasible cell is a position its reproduction reaches above the table.
+
 Three engines compute the same map (tested to agree): ``serial``, the reference, one
 :func:`~oc_imitation.imitate.reproduce_at` after another; ``batched`` (default), all
 cells in lockstep (:func:`~oc_imitation.imitate.reproduce_many`); ``dask``, chunks of grid rows sent to a
@@ -14,14 +18,20 @@ cells in lockstep (:func:`~oc_imitation.imitate.reproduce_many`); ``dask``, chun
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any, NamedTuple
 
 import numpy as np
 
+from ..control.limits import Limit
 from ..demonstrations.dataset import AXES
 from ..exceptions import BackendError
 from ..imitate import Imitation, TaskReproduction, reproduce_at, reproduce_many
+from ..kinematics.robot import Robot
+
+#: Builds, for the robot of a sweep, the limits beyond its joint limits that every cell's
+#: reproduction keeps (:func:`cost_map`); picklable, for the ``dask`` workers.
+LimitsOf = Callable[[Robot], Sequence[Limit]]
 
 #: Sweep engines of :func:`cost_map` (the ``[grid] sweep`` of a task config).
 ENGINES = ("serial", "batched", "dask")
@@ -92,7 +102,8 @@ def grid_positions(grid: GridSpec, nominal: Any) -> tuple[np.ndarray, np.ndarray
 
 def cost_map(imitation: Imitation, grid: GridSpec, solver: str | None = None,
              progress: Callable[[int, int], None] | None = None, sweep: str | None = None,
-             scheduler: Any = None, chunk_rows: int | None = None) -> CostMap:
+             scheduler: Any = None, chunk_rows: int | None = None,
+             limits: LimitsOf | None = None) -> CostMap:
     """Sweep the task's object over ``grid`` and reproduce the task in every cell.
 
     Parameters
@@ -117,6 +128,10 @@ def cost_map(imitation: Imitation, grid: GridSpec, solver: str | None = None,
     chunk_rows : int, optional
         Grid rows per batch (``batched``: about :data:`BATCH_CELLS` cells a batch by default;
         ``dask``: enough chunks to keep every worker busy).
+    limits : callable(Robot) -> sequence of Limit, optional
+        The limits every cell's reproduction keeps beyond the joint limits (a task's table:
+        :meth:`oc_imitation.tasks.steps.TaskTable.limits`), built once per process that
+        sweeps (each ``dask`` worker builds its own).
 
     Raises
     ------
@@ -135,9 +150,10 @@ def cost_map(imitation: Imitation, grid: GridSpec, solver: str | None = None,
     u, v, positions = grid_positions(grid, imitation.objects[imitation.task_object])
     rows = len(v)
     parts: list[np.ndarray] = []
+    kept = () if limits is None or sweep == "dask" else tuple(limits(imitation.robot))
     if sweep == "serial":
         for i in range(rows):
-            parts.append(cell_summary([reproduce_at(imitation, p, solver)
+            parts.append(cell_summary([reproduce_at(imitation, p, solver, limits=kept)
                                        for p in positions[i]]))
             if progress is not None:
                 progress(i + 1, rows)
@@ -145,12 +161,12 @@ def cost_map(imitation: Imitation, grid: GridSpec, solver: str | None = None,
     elif sweep == "dask":
         from .distributed import dask_reproduce_rows  # dask only when asked
         cells = dask_reproduce_rows(imitation, positions, solver, scheduler, chunk_rows,
-                                    progress)
+                                    progress, limits)
     else:
         step = (max(1, BATCH_CELLS // len(u)) if chunk_rows is None else max(1, int(chunk_rows)))
         for i in range(0, rows, step):
             parts.append(cell_summary(reproduce_many(
-                imitation, positions[i:i + step].reshape(-1, 3), solver)))
+                imitation, positions[i:i + step].reshape(-1, 3), solver, limits=kept)))
             if progress is not None:
                 progress(min(i + step, rows), rows)
         cells = np.concatenate(parts)

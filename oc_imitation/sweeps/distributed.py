@@ -22,19 +22,21 @@ import numpy as np
 from ..exceptions import BackendError
 from ..imitate import Imitation, reproduce_many
 from ..kinematics import Robot
-from .cost_map import cell_summary
+from .cost_map import LimitsOf, cell_summary
 
 
-def _chunk(imitation: Imitation, positions: np.ndarray, solver: str | None) -> np.ndarray:
+def _chunk(imitation: Imitation, positions: np.ndarray, solver: str | None,
+           limits: LimitsOf | None = None) -> np.ndarray:
     """Compute one worker's chunk of cells in lockstep, summarised.
 
-    The chunk runs on a robot of its own: workers that are threads of one process share the
-    scattered task, and Pinocchio's ``Data`` (the robot's kinematics buffer) must not be
-    written by two chunks at once.
+    The chunk runs on a robot of its own, and builds its own ``limits``: workers that are
+    threads of one process share the scattered task, and Pinocchio's ``Data`` (the robot's
+    kinematics and collision buffers) must not be written by two chunks at once.
     """
     robot = imitation.robot
     own = imitation._replace(robot=Robot(robot.model, robot.end_effectors, robot.source))
-    return cell_summary(reproduce_many(own, positions, solver))
+    kept = () if limits is None else tuple(limits(own.robot))
+    return cell_summary(reproduce_many(own, positions, solver, limits=kept))
 
 
 def _client(scheduler: Any) -> tuple[Any, bool]:
@@ -64,7 +66,8 @@ def _client(scheduler: Any) -> tuple[Any, bool]:
 
 def dask_reproduce_rows(imitation: Imitation, positions: np.ndarray, solver: str | None = None,
                         scheduler: Any = None, chunk_rows: int | None = None,
-                        progress: Callable[[int, int], None] | None = None) -> np.ndarray:
+                        progress: Callable[[int, int], None] | None = None,
+                        limits: LimitsOf | None = None) -> np.ndarray:
     """Per-cell summaries of the grid ``positions`` (n_v, n_u, 3), computed on a dask cluster.
 
     Parameters
@@ -82,6 +85,8 @@ def dask_reproduce_rows(imitation: Imitation, positions: np.ndarray, solver: str
         Grid rows per task; by default about two tasks per worker.
     progress : callable(done_rows, total_rows), optional
         Called as chunks complete.
+    limits : callable(Robot) -> sequence of Limit, optional
+        The limits every cell keeps (:func:`.cost_map.cost_map`), built on each worker.
 
     Returns
     -------
@@ -98,7 +103,7 @@ def dask_reproduce_rows(imitation: Imitation, positions: np.ndarray, solver: str
         step = max(1, int(chunk_rows))
         [remote] = client.scatter([imitation], broadcast=True)
         futures = {client.submit(_chunk, remote, positions[i:i + step].reshape(-1, 3), solver,
-                                 pure=False): i for i in range(0, rows, step)}
+                                 limits, pure=False): i for i in range(0, rows, step)}
         parts, done = {}, 0
         for future in as_completed(futures):
             i = futures[future]

@@ -133,8 +133,8 @@ def run_config(config: TaskConfig, out_dir: str | os.PathLike,
         say(f"[{config.name}] cost map: {nu * nv} reproductions on a {nu} x {nv} grid")
         swept = steps.sweep(learnt, sweep, scheduler, progress=lambda i, n: say(
             f"  row {i}/{n}") if i % 5 == 0 or i == n else None)
-        table = None if config.table is None else steps.TaskTable(config.urdf, config.table)
-        reproductions = steps.reproduce_positions(learnt.imitation, swept.positions, table)
+        reproductions = steps.reproduce_positions(learnt.imitation, swept.positions,
+                                                  steps.task_table(config, learnt.imitation))
         say(f"[{config.name}] writing figures to {out}")
         steps.write_figures(staging, learnt, swept, reproductions, steps.demonstrated_paths(
             learnt.demos, learnt.imitation.robot.end_effectors))

@@ -14,9 +14,14 @@ from typing import NamedTuple, Protocol
 
 import numpy as np
 
+from ..control.collision import CollisionLimit
 from ..demonstrations.dataset import AXES, DemonstrationSet
 from ..fileio import json_number
 from ..imitate import APPROACH, Imitation, TaskReproduction, reproduce_at
+from ..imitate.dispatch import DispatchSettings, checked_collisions, placement_collisions
+from ..imitate.imitation import desired_at
+from ..imitate.onrobot import Placement
+from ..kinematics.robot import Robot
 from ..sweeps.cost_map import CostMap, cost_map
 from .config import TableSpec, TaskConfig
 from .imitation import Learnt
@@ -95,12 +100,14 @@ def sweep(learnt: Learnt, engine: str | None = None, scheduler: str | None = Non
           progress: Callable[[int, int], None] | None = None) -> Swept:
     """Sweep the cost map over the config's grid and pick the 4 object positions.
 
-    :func:`~oc_imitation.sweeps.cost_map.cost_map`; the positions are those of the
-    reproductions.
+    :func:`~oc_imitation.sweeps.cost_map.cost_map`, every cell kept above the config's table
+    as the reproductions are (:func:`task_table`, :meth:`TaskTable.limits`): the positions,
+    picked among its feasible cells, are then feasible with the table.
     """
     config = learnt.config
+    table = task_table(config, learnt.imitation)
     cmap = cost_map(learnt.imitation, config.grid, sweep=engine, scheduler=scheduler,
-                    progress=progress)
+                    progress=progress, limits=None if table is None else table.limits)
     chosen = config.reproduction.positions
     positions = (pick_positions(_standing(cmap, config), config.task_object.position)
                  if chosen is None else np.asarray(chosen, dtype=float))
@@ -127,12 +134,17 @@ def reproduce_positions(imitation: Imitation, positions: np.ndarray,
     """Reproduce the task with its object at each of ``positions`` (array, shape (k, 3), [m]).
 
     With a ``table``, each reproduction keeps the links above it (collision rows in the step
-    QP, :mod:`~oc_imitation.control.collision`) and its smallest distance to it is measured.
+    QP, :mod:`~oc_imitation.control.collision`, as the cost map's cells do) and its smallest
+    distance to it is measured over the controller's steps, every moving link against it.
     """
     if table is None:
         return Reproductions(positions, tuple(reproduce_at(imitation, p) for p in positions))
-    done = [_above_table(imitation, p, table) for p in positions]
-    return Reproductions(positions, tuple(r for r, _ in done), tuple(d for _, d in done))
+    limits = table.limits(imitation.robot)
+    check = checked_collisions(table.urdf, table.placement(imitation.robot),
+                               table.settings(), limits[0].collision)
+    results = tuple(reproduce_at(imitation, p, limits=limits) for p in positions)
+    return Reproductions(positions, results, tuple(
+        check.min_distances(r.reproduction.theta).environment for r in results))
 
 
 class TaskTable(NamedTuple):
@@ -144,31 +156,42 @@ class TaskTable(NamedTuple):
         The task's robot (its ``<collision>`` elements).
     table : TableSpec
         The config's table.
+    start : array, shape (n,)
+        The task's start posture [rad] (theta_d(0) at the object's nominal position, within
+        the joint limits): the links within the safety margin of the table there are not
+        kept above it (:func:`~oc_imitation.imitate.dispatch.placement_collisions`), the same
+        links for every object position.
     """
 
     urdf: Path
     table: TableSpec
+    start: np.ndarray
+
+    def settings(self) -> DispatchSettings:
+        """Return the dispatch settings whose one obstacle is the table."""
+        return DispatchSettings(obstacles=(self.table.obstacle(),))
+
+    def placement(self, robot: Robot) -> Placement:
+        """Return the task's robot placed at :attr:`start`, nothing locked."""
+        return Placement(robot, {}, [], {}, self.start, {})
+
+    def limits(self, robot: Robot) -> tuple[CollisionLimit]:
+        """Return the collision rows of the table for ``robot`` (the task's, or a copy of it).
+
+        The collision model and its pairs are those ``reproduce --table`` builds
+        (:func:`~oc_imitation.imitate.dispatch.placement_collisions`).
+        """
+        return (CollisionLimit(placement_collisions(self.urdf, self.placement(robot),
+                                                    self.settings())),)
 
 
-def _above_table(imitation: Imitation, position: np.ndarray,
-                 table: TaskTable) -> tuple[TaskReproduction, float]:
-    """Reproduce the task kept above the table; return it and its smallest distance to it [m].
-
-    The collision model and its check are those ``reproduce --table`` builds, from the
-    reproduction's own start (theta_d(0) within the joint limits).
-    """
-    from ..control.collision import CollisionLimit
-    from ..imitate.dispatch import DispatchSettings, checked_collisions, placement_collisions
-    from ..imitate.imitation import desired_at
-    from ..imitate.onrobot import Placement
+def task_table(config: TaskConfig, imitation: Imitation) -> TaskTable | None:
+    """Return the config's table kept by the task's reproductions, None without ``[table]``."""
     robot = imitation.robot
-    start = np.clip(desired_at(imitation, position)[0].theta_d[0], robot.lower, robot.upper)
-    placement = Placement(robot, imitation.frames, [], {}, start, {})
-    settings = DispatchSettings(obstacles=(table.table.obstacle(),))
-    collision = placement_collisions(table.urdf, placement, settings)
-    result = reproduce_at(imitation, position, start=start, limits=(CollisionLimit(collision),))
-    check = checked_collisions(table.urdf, placement, settings, collision)
-    return result, check.min_distances(result.reproduction.theta).environment
+    if config.table is None:
+        return None
+    start = np.clip(desired_at(imitation)[0].theta_d[0], robot.lower, robot.upper)
+    return TaskTable(config.urdf, config.table, start)
 
 
 def demonstrated_paths(demos: DemonstrationSet, end_effectors: Sequence[str]) -> Demonstrated:
