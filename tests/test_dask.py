@@ -52,3 +52,24 @@ def test_unknown_engine_is_refused(imitation) -> None:
 def test_scheduler_needs_the_dask_engine(imitation) -> None:
     with pytest.raises(BackendError, match="add --sweep dask"):
         cost_map(imitation.imitation, imitation.config.grid, sweep="batched", scheduler="tcp://h:8786")
+
+
+def test_dask_keeps_the_table_as_serial_does(learnt, cluster) -> None:
+    """Each worker builds the task's collision rows: the map equals the serial one with them.
+
+    The ball put up to 4 cm into its table, where the table changes the map; the rows'
+    recipe pickles, as a cluster of processes needs.
+    """
+    import pickle
+
+    from oc_imitation.tasks.steps import task_table
+
+    task = learnt("ball")
+    grid = task.config.grid._replace(spans=((0.07, 0.11), (-0.04, 0.0)), n=(2, 2))
+    limits = pickle.loads(pickle.dumps(task_table(task.config, task.imitation).limits))
+    serial = cost_map(task.imitation, grid, sweep="serial", limits=limits)
+    by_dask = cost_map(task.imitation, grid, sweep="dask", scheduler=cluster.scheduler_address,
+                       limits=limits)
+    np.testing.assert_allclose(by_dask.H, serial.H, atol=1e-10, equal_nan=True)
+    free = cost_map(task.imitation, grid, sweep="serial")
+    assert not np.allclose(free.H, serial.H, equal_nan=True)
