@@ -1,4 +1,4 @@
-"""The cost map keeps its cells above the task's table, as the shown reproductions do.
+"""The cost map kept above the task's table, and the shown positions feasible with it.
 
 Geometry checked independently: coal distances of the HOAP-2 loaded afresh from its URDF to
 the table's box, at every controller step of each cell's reproduction.
@@ -59,15 +59,15 @@ def sunk(learnt):
 def test_the_cost_map_reproduces_every_cell_above_the_table(sunk) -> None:
     """Each cell's H is that of its reproduction kept above the table, which stays above it.
 
-    The map of ``run``'s sweep equals, cell by cell, the serial reproductions with the
-    table's collision rows, and coal finds each of them above the table at every step;
-    reproduced without the rows, some cell goes into the table and the map differs (so the
-    map does keep the table: dropping it would fail both checks).
+    The map with the table's collision rows equals, cell by cell, the serial reproductions
+    with them, and coal finds each of them above the table at every step; reproduced without
+    the rows, some cell goes into the table and the map differs (so the map does keep the
+    table: dropping it would fail both checks).
     """
     config, imitation = sunk.config, sunk.imitation
     table = steps.task_table(config, imitation)
     box = config.table.obstacle()
-    swept = steps.sweep(sunk)
+    swept = steps.Swept(cost_map(imitation, config.grid, limits=table.limits), np.zeros((0, 3)))
     _, _, positions = grid_positions(config.grid, imitation.objects[imitation.task_object])
     limits = table.limits(imitation.robot)
     joints = imitation.robot.joint_names
@@ -92,3 +92,34 @@ def test_the_engines_agree_with_the_table(sunk) -> None:
     serial = cost_map(imitation, config.grid, sweep="serial", limits=limits)
     batched = cost_map(imitation, config.grid, sweep="batched", limits=limits)
     np.testing.assert_allclose(serial.H, batched.H, rtol=1e-9, atol=1e-12, equal_nan=True)
+
+
+@pytest.fixture(scope="module")
+def near_body(learnt):
+    """The ball task on a 3 x 3 grid by the torso, where the table stops the elbows."""
+    task = learnt("ball")
+    grid = task.config.grid._replace(spans=((0.025, 0.085), (0.0, 0.06)), n=(3, 3))
+    return task._replace(config=task.config._replace(grid=grid))
+
+
+def test_the_shown_positions_are_those_feasible_with_the_table(near_body) -> None:
+    """A position picked from the map but infeasible with the table is passed over.
+
+    The map (without the table) has a feasible cell whose reproduction with the table is not
+    feasible; the shown four are all feasible with it, each picked from the map's feasible
+    cells, and that cell is not among them.
+    """
+    swept = steps.sweep(near_body)
+    table = steps.task_table(near_body.config, near_body.imitation)
+    first = steps.reproduce_positions(near_body.imitation, swept.positions, table)
+    shown_swept, shown = steps.reproduce_shown(near_body, swept)
+    assert not all(first.feasible())  # the map's pick meets the table somewhere
+    assert all(shown.feasible())
+    _, _, positions = grid_positions(near_body.config.grid,
+                                     near_body.imitation.objects[near_body.imitation.task_object])
+    cells = positions.reshape(-1, 3)[np.isfinite(swept.cost_map.H).ravel()]
+    for p in shown_swept.positions:
+        assert np.any(np.all(np.isclose(cells, p), axis=1))
+    for p, ok in zip(first.positions, first.feasible(), strict=True):
+        if not ok:
+            assert not np.any(np.all(np.isclose(shown_swept.positions, p), axis=1))

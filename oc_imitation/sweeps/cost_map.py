@@ -6,9 +6,9 @@ coordinate stays at the object's nominal value) and reproduces the whole task th
 feasible (a hand target not reached: out of reach or blocked by the joint limits) has no
 solution and is reported as NaN (``null`` in ``summary.json``, blank in the figure).
 
-A cell keeps the limits the task's reproductions keep beyond the joint limits (``limits``: the
-collision rows of the config's table, :func:`oc_imitation.tasks.steps.sweep`), from the
-same start, so a feasible cell is a position its reproduction reaches above the table.
+Given ``limits`` (the collision rows of a table, :meth:`oc_imitation.tasks.steps.TaskTable.limits`),
+a cell keeps them beyond the joint limits, from the same start, so a feasible cell is a
+position its reproduction reaches above the table; each step then costs a collision query.
 
 Three engines compute the same map (tested to agree): ``serial``, the reference, one
 :func:`~oc_imitation.imitate.reproduce_at` after another; ``batched`` (default), all

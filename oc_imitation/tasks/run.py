@@ -5,7 +5,8 @@ check the run (:func:`check_run`: engines, time budget, output folder) -> simula
 kinesthetic demonstrations, write them as a demo folder, read it back and learn
 (:func:`.imitation.learn_task`; ``model.npz``) -> cost map over the workspace grid and the 4
 object positions of the figures (:func:`.steps.sweep`, picked from the map by
-:mod:`.positions` unless the config lists them) -> reproductions there ->
+:mod:`.positions` unless the config lists them) -> reproductions there, kept above the table
+(:func:`.steps.reproduce_shown`, which passes over a position infeasible with it) ->
 ``weights.png``, ``weights_over_time.png`` (W(t)), ``cost_map.png``,
 ``trajectories.png`` and ``scene.html`` -> the gesture's own step, if it has one
 (:data:`GESTURE_STEPS`: ``sfigure.png`` of Figs. 1-2, :mod:`.sfigure`; ``pick_place.png``,
@@ -133,8 +134,7 @@ def run_config(config: TaskConfig, out_dir: str | os.PathLike,
         say(f"[{config.name}] cost map: {nu * nv} reproductions on a {nu} x {nv} grid")
         swept = steps.sweep(learnt, sweep, scheduler, progress=lambda i, n: say(
             f"  row {i}/{n}") if i % 5 == 0 or i == n else None)
-        reproductions = steps.reproduce_positions(learnt.imitation, swept.positions,
-                                                  steps.task_table(config, learnt.imitation))
+        swept, reproductions = steps.reproduce_shown(learnt, swept)
         say(f"[{config.name}] writing figures to {out}")
         steps.write_figures(staging, learnt, swept, reproductions, steps.demonstrated_paths(
             learnt.demos, learnt.imitation.robot.end_effectors))

@@ -1,7 +1,8 @@
 """The steps of ``oc-imitation run TASK`` (:func:`.run.run_config`), each with a typed result.
 
 learn (:func:`.imitation.learn_task`) -> :func:`sweep` (:class:`Swept`: the cost map and the 4
-positions shown) -> :func:`reproduce_positions` (:class:`Reproductions`) ->
+positions shown) -> :func:`reproduce_shown` (:class:`Reproductions`, the positions kept
+where the reproduction with the table is feasible) ->
 :func:`demonstrated_paths` (:class:`Demonstrated`, what the figures draw the reproductions
 over) -> :func:`write_figures` -> :class:`Summary` (``summary.json``, :meth:`Summary.json`).
 """
@@ -67,6 +68,10 @@ class Reproductions(NamedTuple):
         return (tuple(d >= 0.0 for d in self.table_distance) if self.table_distance
                 else (True,) * len(self.results))
 
+    def feasible(self) -> tuple[bool, ...]:
+        """Tell, per position, whether the reproduction reaches and keeps out of the table."""
+        return tuple(r.feasible and c for r, c in zip(self.results, self.clear(), strict=True))
+
 
 class Demonstrated(NamedTuple):
     """The first demonstration's hand paths, drawn under the reproductions.
@@ -100,18 +105,86 @@ def sweep(learnt: Learnt, engine: str | None = None, scheduler: str | None = Non
           progress: Callable[[int, int], None] | None = None) -> Swept:
     """Sweep the cost map over the config's grid and pick the 4 object positions.
 
-    :func:`~oc_imitation.sweeps.cost_map.cost_map`, every cell kept above the config's table
-    as the reproductions are (:func:`task_table`, :meth:`TaskTable.limits`): the positions,
-    picked among its feasible cells, are then feasible with the table.
+    :func:`~oc_imitation.sweeps.cost_map.cost_map`: the paper's map, its cells reproduced
+    without the table (``cost_map(..., limits=...)`` keeps them above it, at a collision
+    query per step and cell). The positions are those of the reproductions, checked with the
+    table by :func:`reproduce_shown`.
     """
     config = learnt.config
-    table = task_table(config, learnt.imitation)
     cmap = cost_map(learnt.imitation, config.grid, sweep=engine, scheduler=scheduler,
-                    progress=progress, limits=None if table is None else table.limits)
+                    progress=progress)
     chosen = config.reproduction.positions
     positions = (pick_positions(_standing(cmap, config), config.task_object.position)
                  if chosen is None else np.asarray(chosen, dtype=float))
     return Swept(cmap, positions)
+
+
+#: At most this many times the shown positions are picked again (:func:`reproduce_shown`),
+#: each time without the cells whose reproduction with the table was not feasible.
+MAX_PICKS = 8
+
+
+def reproduce_shown(learnt: Learnt, swept: Swept) -> tuple[Swept, Reproductions]:
+    """Reproduce the task at the shown positions, kept above the config's table.
+
+    A picked position whose reproduction with the table is not feasible (it does not reach
+    the task's targets within the tracker's tolerance, or its links enter the table) is
+    passed over: its cell is left out and the four are picked again from the rest of the map
+    (:func:`.positions.pick_positions`), at most :data:`MAX_PICKS` times. Positions the
+    config names, and tasks without a table, are reproduced as they are.
+
+    Returns
+    -------
+    Swept
+        ``swept`` with the positions shown.
+    Reproductions
+        Their reproductions with the table.
+    """
+    config, imitation = learnt.config, learnt.imitation
+    table = task_table(config, imitation)
+    done = reproduce_positions(imitation, swept.positions, table)
+    if table is None or config.reproduction.positions is not None:
+        return swept, done
+    candidates = _standing(swept.cost_map, config)
+    for _ in range(MAX_PICKS):
+        kept = done.feasible()
+        if all(kept) or not np.isfinite(candidates.H).any():
+            break
+        for position, ok in zip(done.positions, kept, strict=True):
+            if not ok:
+                candidates = _without(candidates, position)
+        positions = pick_positions(candidates, config.task_object.position)
+        done = _merged(done, reproduce_positions(
+            imitation, np.array([p for p in positions if _index(done.positions, p) is None]
+                                ).reshape(-1, 3), table), positions)
+    return swept._replace(positions=done.positions), done
+
+
+def _index(positions: np.ndarray, position: np.ndarray) -> int | None:
+    """Return the row of ``positions`` (k, 3) equal to ``position``, None if there is none."""
+    hits = np.flatnonzero(np.all(positions == position, axis=1))
+    return int(hits[0]) if len(hits) else None
+
+
+def _merged(old: Reproductions, new: Reproductions, positions: np.ndarray) -> Reproductions:
+    """Return the reproductions at ``positions`` (k, 3), taken from ``new``, else ``old``."""
+    results, distances = [], []
+    for p in positions:
+        source = new if _index(new.positions, p) is not None else old
+        k = _index(source.positions, p)
+        assert k is not None  # every position was reproduced in one of the two
+        results.append(source.results[k])
+        distances.append(source.table_distance[k])
+    return Reproductions(np.asarray(positions, dtype=float), tuple(results), tuple(distances))
+
+
+def _without(cmap: CostMap, position: np.ndarray) -> CostMap:
+    """Return the map with the cell at ``position`` (shape (3,), [m]) left out (NaN)."""
+    iu, iv = AXES.index(cmap.axes[0]), AXES.index(cmap.axes[1])
+    j, i = int(np.argmin(np.abs(cmap.u - position[iu]))), int(np.argmin(np.abs(cmap.v - position[iv])))
+    H = cmap.H.copy()
+    H[i, j] = np.nan
+    return cmap._replace(H=H)
 
 
 def _standing(cmap: CostMap, config: TaskConfig) -> CostMap:
