@@ -1,7 +1,8 @@
 """The steps of ``oc-imitation run TASK`` (:func:`.run.run_config`), each with a typed result.
 
 learn (:func:`.imitation.learn_task`) -> :func:`sweep` (:class:`Swept`: the cost map and the 4
-positions shown) -> :func:`reproduce_positions` (:class:`Reproductions`) ->
+positions shown) -> :func:`reproduce_shown` (:class:`Reproductions`, the positions kept
+where the reproduction with the table is feasible) ->
 :func:`demonstrated_paths` (:class:`Demonstrated`, what the figures draw the reproductions
 over) -> :func:`write_figures` -> :class:`Summary` (``summary.json``, :meth:`Summary.json`).
 """
@@ -14,9 +15,14 @@ from typing import NamedTuple, Protocol
 
 import numpy as np
 
+from ..control.collision import CollisionLimit
 from ..demonstrations.dataset import AXES, DemonstrationSet
 from ..fileio import json_number
 from ..imitate import APPROACH, Imitation, TaskReproduction, reproduce_at
+from ..imitate.dispatch import DispatchSettings, checked_collisions, placement_collisions
+from ..imitate.imitation import desired_at
+from ..imitate.onrobot import Placement
+from ..kinematics.robot import Robot
 from ..sweeps.cost_map import CostMap, cost_map
 from .config import TableSpec, TaskConfig
 from .imitation import Learnt
@@ -62,6 +68,10 @@ class Reproductions(NamedTuple):
         return (tuple(d >= 0.0 for d in self.table_distance) if self.table_distance
                 else (True,) * len(self.results))
 
+    def feasible(self) -> tuple[bool, ...]:
+        """Tell, per position, whether the reproduction reaches and keeps out of the table."""
+        return tuple(r.feasible and c for r, c in zip(self.results, self.clear(), strict=True))
+
 
 class Demonstrated(NamedTuple):
     """The first demonstration's hand paths, drawn under the reproductions.
@@ -95,8 +105,10 @@ def sweep(learnt: Learnt, engine: str | None = None, scheduler: str | None = Non
           progress: Callable[[int, int], None] | None = None) -> Swept:
     """Sweep the cost map over the config's grid and pick the 4 object positions.
 
-    :func:`~oc_imitation.sweeps.cost_map.cost_map`; the positions are those of the
-    reproductions.
+    :func:`~oc_imitation.sweeps.cost_map.cost_map`: the paper's map, its cells reproduced
+    without the table (``cost_map(..., limits=...)`` keeps them above it, at a collision
+    query per step and cell). The positions are those of the reproductions, checked with the
+    table by :func:`reproduce_shown`.
     """
     config = learnt.config
     cmap = cost_map(learnt.imitation, config.grid, sweep=engine, scheduler=scheduler,
@@ -105,6 +117,74 @@ def sweep(learnt: Learnt, engine: str | None = None, scheduler: str | None = Non
     positions = (pick_positions(_standing(cmap, config), config.task_object.position)
                  if chosen is None else np.asarray(chosen, dtype=float))
     return Swept(cmap, positions)
+
+
+#: At most this many times the shown positions are picked again (:func:`reproduce_shown`),
+#: each time without the cells whose reproduction with the table was not feasible.
+MAX_PICKS = 8
+
+
+def reproduce_shown(learnt: Learnt, swept: Swept) -> tuple[Swept, Reproductions]:
+    """Reproduce the task at the shown positions, kept above the config's table.
+
+    A picked position whose reproduction with the table is not feasible (it does not reach
+    the task's targets within the tracker's tolerance, or its links enter the table) is
+    passed over: its cell is left out and the four are picked again from the rest of the map
+    (:func:`.positions.pick_positions`), at most :data:`MAX_PICKS` times. Positions the
+    config names, and tasks without a table, are reproduced as they are.
+
+    Returns
+    -------
+    Swept
+        ``swept`` with the positions shown.
+    Reproductions
+        Their reproductions with the table.
+    """
+    config, imitation = learnt.config, learnt.imitation
+    table = task_table(config, imitation)
+    done = reproduce_positions(imitation, swept.positions, table)
+    if table is None or config.reproduction.positions is not None:
+        return swept, done
+    candidates = _standing(swept.cost_map, config)
+    for _ in range(MAX_PICKS):
+        kept = done.feasible()
+        if all(kept) or not np.isfinite(candidates.H).any():
+            break
+        for position, ok in zip(done.positions, kept, strict=True):
+            if not ok:
+                candidates = _without(candidates, position)
+        positions = pick_positions(candidates, config.task_object.position)
+        done = _merged(done, reproduce_positions(
+            imitation, np.array([p for p in positions if _index(done.positions, p) is None]
+                                ).reshape(-1, 3), table), positions)
+    return swept._replace(positions=done.positions), done
+
+
+def _index(positions: np.ndarray, position: np.ndarray) -> int | None:
+    """Return the row of ``positions`` (k, 3) equal to ``position``, None if there is none."""
+    hits = np.flatnonzero(np.all(positions == position, axis=1))
+    return int(hits[0]) if len(hits) else None
+
+
+def _merged(old: Reproductions, new: Reproductions, positions: np.ndarray) -> Reproductions:
+    """Return the reproductions at ``positions`` (k, 3), taken from ``new``, else ``old``."""
+    results, distances = [], []
+    for p in positions:
+        source = new if _index(new.positions, p) is not None else old
+        k = _index(source.positions, p)
+        assert k is not None  # every position was reproduced in one of the two
+        results.append(source.results[k])
+        distances.append(source.table_distance[k])
+    return Reproductions(np.asarray(positions, dtype=float), tuple(results), tuple(distances))
+
+
+def _without(cmap: CostMap, position: np.ndarray) -> CostMap:
+    """Return the map with the cell at ``position`` (shape (3,), [m]) left out (NaN)."""
+    iu, iv = AXES.index(cmap.axes[0]), AXES.index(cmap.axes[1])
+    j, i = int(np.argmin(np.abs(cmap.u - position[iu]))), int(np.argmin(np.abs(cmap.v - position[iv])))
+    H = cmap.H.copy()
+    H[i, j] = np.nan
+    return cmap._replace(H=H)
 
 
 def _standing(cmap: CostMap, config: TaskConfig) -> CostMap:
@@ -127,12 +207,17 @@ def reproduce_positions(imitation: Imitation, positions: np.ndarray,
     """Reproduce the task with its object at each of ``positions`` (array, shape (k, 3), [m]).
 
     With a ``table``, each reproduction keeps the links above it (collision rows in the step
-    QP, :mod:`~oc_imitation.control.collision`) and its smallest distance to it is measured.
+    QP, :mod:`~oc_imitation.control.collision`, as the cost map's cells do) and its smallest
+    distance to it is measured over the controller's steps, every moving link against it.
     """
     if table is None:
         return Reproductions(positions, tuple(reproduce_at(imitation, p) for p in positions))
-    done = [_above_table(imitation, p, table) for p in positions]
-    return Reproductions(positions, tuple(r for r, _ in done), tuple(d for _, d in done))
+    limits = table.limits(imitation.robot)
+    check = checked_collisions(table.urdf, table.placement(imitation.robot),
+                               table.settings(), limits[0].collision)
+    results = tuple(reproduce_at(imitation, p, limits=limits) for p in positions)
+    return Reproductions(positions, results, tuple(
+        check.min_distances(r.reproduction.theta).environment for r in results))
 
 
 class TaskTable(NamedTuple):
@@ -144,31 +229,42 @@ class TaskTable(NamedTuple):
         The task's robot (its ``<collision>`` elements).
     table : TableSpec
         The config's table.
+    start : array, shape (n,)
+        The task's start posture [rad] (theta_d(0) at the object's nominal position, within
+        the joint limits): the links within the safety margin of the table there are not
+        kept above it (:func:`~oc_imitation.imitate.dispatch.placement_collisions`), the same
+        links for every object position.
     """
 
     urdf: Path
     table: TableSpec
+    start: np.ndarray
+
+    def settings(self) -> DispatchSettings:
+        """Return the dispatch settings whose one obstacle is the table."""
+        return DispatchSettings(obstacles=(self.table.obstacle(),))
+
+    def placement(self, robot: Robot) -> Placement:
+        """Return the task's robot placed at :attr:`start`, nothing locked."""
+        return Placement(robot, {}, [], {}, self.start, {})
+
+    def limits(self, robot: Robot) -> tuple[CollisionLimit]:
+        """Return the collision rows of the table for ``robot`` (the task's, or a copy of it).
+
+        The collision model and its pairs are those ``reproduce --table`` builds
+        (:func:`~oc_imitation.imitate.dispatch.placement_collisions`).
+        """
+        return (CollisionLimit(placement_collisions(self.urdf, self.placement(robot),
+                                                    self.settings())),)
 
 
-def _above_table(imitation: Imitation, position: np.ndarray,
-                 table: TaskTable) -> tuple[TaskReproduction, float]:
-    """Reproduce the task kept above the table; return it and its smallest distance to it [m].
-
-    The collision model and its check are those ``reproduce --table`` builds, from the
-    reproduction's own start (theta_d(0) within the joint limits).
-    """
-    from ..control.collision import CollisionLimit
-    from ..imitate.dispatch import DispatchSettings, checked_collisions, placement_collisions
-    from ..imitate.imitation import desired_at
-    from ..imitate.onrobot import Placement
+def task_table(config: TaskConfig, imitation: Imitation) -> TaskTable | None:
+    """Return the config's table kept by the task's reproductions, None without ``[table]``."""
     robot = imitation.robot
-    start = np.clip(desired_at(imitation, position)[0].theta_d[0], robot.lower, robot.upper)
-    placement = Placement(robot, imitation.frames, [], {}, start, {})
-    settings = DispatchSettings(obstacles=(table.table.obstacle(),))
-    collision = placement_collisions(table.urdf, placement, settings)
-    result = reproduce_at(imitation, position, start=start, limits=(CollisionLimit(collision),))
-    check = checked_collisions(table.urdf, placement, settings, collision)
-    return result, check.min_distances(result.reproduction.theta).environment
+    if config.table is None:
+        return None
+    start = np.clip(desired_at(imitation)[0].theta_d[0], robot.lower, robot.upper)
+    return TaskTable(config.urdf, config.table, start)
 
 
 def demonstrated_paths(demos: DemonstrationSet, end_effectors: Sequence[str]) -> Demonstrated:
