@@ -30,6 +30,7 @@ Figures (medians of ``time.perf_counter`` over repeats, after warm-up):
   grippers (n = 14, m = 6), when that package is installed.
 * ``collision``: one Panda step with collision rows active (its self pairs and a table 5 cm
   below the hand's lowest point): kinematics, the close pairs' distances and Jacobians
+  measured afresh, as a reproduction measures each posture it reaches once
   (:class:`~oc_imitation.control.collision.CollisionLimit`, ``rows_us`` alone) and the daqp
   step with the rows (``oc_imitation_us``); beside the same daqp step without rows
   (``plain_us``) and ``pink.solve_ik`` with its ``SelfCollisionBarrier`` over the same pairs
@@ -280,15 +281,18 @@ def bench_collision(n: int = 200) -> dict | None:
         x, J = robot.forward_and_jacobian(q)
         return solver.solve(J, zero, x - x_d, w_theta, w_x, *joints.bounds(q))
 
+    def rows_afresh():
+        collision.forget()  # a step measures its posture afresh (theta(t-1) it remembers)
+        return limit.inequalities(q)
+
     def ours():
         x, J = robot.forward_and_jacobian(q)
-        return solver.solve(J, zero, x - x_d, w_theta, w_x, *joints.bounds(q),
-                            limit.inequalities(q))
+        return solver.solve(J, zero, x - x_d, w_theta, w_x, *joints.bounds(q), rows_afresh())
 
     assert ours().rows_active
     out = {"pairs": collision.n_pairs, "active_rows": int(len(rows.h)),
            "plain_us": _median_us(plain, 5 * n, warmup=50),
-           "rows_us": _median_us(lambda: limit.inequalities(q), n, warmup=20),
+           "rows_us": _median_us(rows_afresh, n, warmup=20),
            "oc_imitation_us": _median_us(ours, n, warmup=20)}
     out["ratio_to_plain"] = out["oc_imitation_us"] / out["plain_us"]
     try:

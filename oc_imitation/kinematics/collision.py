@@ -27,6 +27,12 @@ the joints as
 
 where :math:`J_{lin}, J_{ang}` are the world-aligned Jacobian of the joint that carries the
 point and o its origin (:meth:`CollisionModel.distances`).
+
+Every measure of a pair starts coal's GJK from coal's default guess: coal otherwise warm-starts
+a pair's GJK (its first direction and the hill climbing of its convex support function) from
+that pair's previous query, which moves the last bits of a distance with the order of the
+queries. A pair's distance, normal and witness points are thus a function of the posture
+alone, and :meth:`CollisionModel.near` remembers its last postures' answers exactly.
 """
 
 from __future__ import annotations
@@ -58,6 +64,10 @@ GJK_TOLERANCE = 1e-9
 #: Deepest penetration reported [m]: where coal's EPA gives up on a deep penetration it
 #: returns -DBL_MAX, which is reported as this.
 DEEPEST = 1.0
+
+#: Postures whose close pairs :meth:`CollisionModel.near` remembers: a control step measures
+#: theta(t-1) (its rows) and theta(t) (the posture it reaches), the next step theta(t) again.
+REMEMBERED = 2
 
 
 @dataclass(frozen=True)
@@ -386,10 +396,18 @@ class CollisionModel:
         self.pair_ids = np.array([[p.first, p.second] for p in pairs], dtype=int).reshape(-1, 2)
         self.environment = self.pair_ids[:, 1] >= self.n_robot
         self.geometry_data = self.geometry.createData()
-        for request in self.geometry_data.distanceRequests:
+        # coal starts GJK from the request's cached guess (coal's default one here) and writes
+        # each query's own back into the request: _narrow restores these requests first
+        self._fresh = self.geometry.createData()
+        for request in self._fresh.distanceRequests:
             request.gjk_tolerance = GJK_TOLERANCE
             request.epa_tolerance = GJK_TOLERANCE
+            request.gjk_initial_guess = coal.GJKInitialGuess.CachedGuess
+        self.geometry_data.distanceRequests = self._fresh.distanceRequests
         self._bounds = BroadPhase.of(self)
+        carried = self._bounds.carried
+        self._moves = carried[self.pair_ids[:, 1]] - carried[self.pair_ids[:, 0]]
+        self._remembered: dict[tuple[float, bytes], NearPairs] = {}
 
     def keep_pairs(self, keep: np.ndarray) -> None:
         """Check only the pairs where ``keep`` (n_pairs,) is True."""
@@ -427,13 +445,33 @@ class CollisionModel:
         The same pairs, distances and Jacobian rows as :meth:`distances` gives for them, but
         coal measures only the pairs whose bounding volumes (:class:`BroadPhase`) are closer
         than ``within``: a pair whose lower bound is farther cannot be closer.
+
+        The answers at the :data:`REMEMBERED` postures asked last are kept and given again (the
+        same read-only arrays): a pair's measure depends on the posture alone (module
+        docstring).
         """
+        theta = np.ascontiguousarray(theta, dtype=float)
+        key = (float(within), theta.tobytes())
+        found = self._remembered.pop(key, None)
+        if found is not None:
+            self._remembered[key] = found  # the most recent
+            return found
         self._place(theta)
         candidates = np.flatnonzero(self._bounds.lower_bounds(self) <= within)
         dist, normal, p1 = self._narrow(candidates)
         close = dist < within
         pairs = candidates[close]
-        return NearPairs(pairs, dist[close], self._jacobian(pairs, normal[close], p1[close]))
+        found = NearPairs(pairs, dist[close], self._jacobian(pairs, normal[close], p1[close]))
+        for array in found:
+            array.setflags(write=False)
+        if len(self._remembered) >= REMEMBERED:
+            del self._remembered[next(iter(self._remembered))]
+        self._remembered[key] = found
+        return found
+
+    def forget(self) -> None:
+        """Drop the postures :meth:`near` remembers: its next answers are measured afresh."""
+        self._remembered.clear()
 
     def lower_bounds(self, theta: np.ndarray) -> np.ndarray:
         """Return the broad phase's lower bounds (n_pairs,) [m] on the distances at theta (n,).
@@ -459,14 +497,14 @@ class CollisionModel:
         :math:`p_2 = p_1 + d\,n` (coal's convention), which :meth:`_jacobian` uses.
         """
         geom, gdata = self.geometry, self.geometry_data
-        dist: list[float] = []
-        vectors: list[np.ndarray] = []
-        for i in pairs.tolist():
-            result = pin.computeDistance(geom, gdata, i)
-            dist.append(result.min_distance)
-            vectors += (result.normal, result.getNearestPoint1())
-        points = np.array(vectors).reshape(len(pairs), 2, 3)
-        return np.maximum(np.array(dist, dtype=float), -DEEPEST), points[:, 0], points[:, 1]
+        gdata.distanceRequests = self._fresh.distanceRequests  # coal's default guesses
+        measure = pin.computeDistance
+        results = [measure(geom, gdata, i) for i in pairs.tolist()]
+        k = len(results)
+        dist = np.fromiter([r.min_distance for r in results], dtype=float, count=k)
+        normal = np.array([r.normal for r in results]).reshape(k, 3)
+        p1 = np.array([r.getNearestPoint1() for r in results]).reshape(k, 3)
+        return np.maximum(dist, -DEEPEST), normal, p1
 
     def _jacobian(self, pairs: np.ndarray, normal: np.ndarray, p1: np.ndarray) -> np.ndarray:
         r"""Return d distance / d theta (k, n) of the pairs (k,) placed by :meth:`_place`.
@@ -480,12 +518,10 @@ class CollisionModel:
         that move the second object less those that move the first.
         """
         J = self.data.J[:, self.columns]
-        carried = self._bounds.carried
-        moves = carried[self.pair_ids[pairs, 1]] - carried[self.pair_ids[pairs, 0]]
         # p x n written out (np.cross is slow on small arrays)
         i, j = [1, 2, 0], [2, 0, 1]
         moment = p1[:, i] * normal[:, j] - p1[:, j] * normal[:, i]
-        return moves * (normal @ J[:3] + moment @ J[3:])
+        return self._moves[pairs] * (normal @ J[:3] + moment @ J[3:])
 
     def min_distances(self, thetas: np.ndarray) -> MinDistances:
         """Return the smallest self and environment distances [m] over postures (N, n) [rad].
