@@ -68,7 +68,7 @@ def test_the_broad_phase_keeps_every_pair_within_the_influence_distance() -> Non
     """The broad phase keeps every pair within d_i, in 20 of 20 random postures.
 
     The pairs coal measures after it are all those every pair measured finds within d_i,
-    with the same distances and Jacobians.
+    with the same distances and Jacobians to the last bit.
     """
     urdf, arm = _panda()
     collision = collision_model(urdf, arm, {}, [table(0.05), Obstacle("s", "sphere",
@@ -82,15 +82,35 @@ def test_the_broad_phase_keeps_every_pair_within_the_influence_distance() -> Non
         near = collision.near(theta, influence)
         close = np.flatnonzero(every.distance < influence)
         assert np.array_equal(near.pairs, close)
-        # coal's GJK warm start differs between the two calls: equal to its tolerance, and
-        # the witness point may slide along a face parallel to the other geometry
-        assert np.abs(near.distance - every.distance[close]).max(initial=0) < 1e-8
-        error = np.abs(near.jacobian - every.jacobian[close])
-        assert error.max(initial=0) < 1e-4 and np.median(error) < 1e-8
+        assert np.array_equal(near.distance, every.distance[close])
+        assert np.array_equal(near.jacobian, every.jacobian[close])
         bound = collision.lower_bounds(theta)
         assert np.all(bound <= np.maximum(every.distance, 0.0) + 1e-12)
         skipped += int((bound > influence).sum())
     assert skipped > 20 * collision.n_pairs // 4  # the broad phase does skip pairs
+
+
+def test_a_postures_close_pairs_do_not_depend_on_the_measures_before_it() -> None:
+    """The close pairs of 8 random postures are the same to the last bit in either order.
+
+    Asked again, a remembered posture's answer is the very same (read-only) one; forgotten,
+    it is measured afresh to the same bits.
+    """
+    urdf, arm = _panda()
+    collision = collision_model(urdf, arm, {}, [table(0.05)])
+    influence = CollisionSettings().influence
+    rng = np.random.default_rng(2)
+    thetas = [rng.uniform(arm.lower, arm.upper) * 0.8 for _ in range(8)]
+    forward = [collision.near(theta, influence) for theta in thetas]
+    assert collision.near(thetas[-1], influence) is forward[-1]
+    assert not forward[-1].distance.flags.writeable
+    collision.forget()
+    backward = [collision.near(theta, influence) for theta in thetas[::-1]][::-1]
+    assert sum(len(a.pairs) for a in forward) > 8
+    for a, b in zip(forward, backward, strict=True):
+        assert a is not b
+        for x, y in zip(a, b, strict=True):
+            assert np.array_equal(x, y)
 
 
 @pytest.mark.parametrize("backend", available_backends())

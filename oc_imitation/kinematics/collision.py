@@ -28,11 +28,13 @@ the joints as
 where :math:`J_{lin}, J_{ang}` are the world-aligned Jacobian of the joint that carries the
 point and o its origin (:meth:`CollisionModel.distances`).
 
-Every measure of a pair starts coal's GJK from coal's default guess: coal otherwise warm-starts
-a pair's GJK (its first direction and the hill climbing of its convex support function) from
-that pair's previous query, which moves the last bits of a distance with the order of the
-queries. A pair's distance, normal and witness points are thus a function of the posture
-alone, and :meth:`CollisionModel.near` remembers its last postures' answers exactly.
+Every measure of a pair starts coal's GJK the same way: from coal's default first direction,
+and the hill climbing of its convex support functions from the vertices they reach at the
+model's own posture (:attr:`CollisionModel.posture`). coal otherwise warm-starts a pair's GJK
+from that pair's previous query, which moves the last bits of a distance (a tie between two
+vertices) with the order of the queries. A pair's distance, normal and witness points are
+thus a function of the posture alone, and :meth:`CollisionModel.near` remembers its last
+postures' answers exactly.
 """
 
 from __future__ import annotations
@@ -396,18 +398,31 @@ class CollisionModel:
         self.pair_ids = np.array([[p.first, p.second] for p in pairs], dtype=int).reshape(-1, 2)
         self.environment = self.pair_ids[:, 1] >= self.n_robot
         self.geometry_data = self.geometry.createData()
-        # coal starts GJK from the request's cached guess (coal's default one here) and writes
-        # each query's own back into the request: _narrow restores these requests first
-        self._fresh = self.geometry.createData()
-        for request in self._fresh.distanceRequests:
-            request.gjk_tolerance = GJK_TOLERANCE
-            request.epa_tolerance = GJK_TOLERANCE
-            request.gjk_initial_guess = coal.GJKInitialGuess.CachedGuess
-        self.geometry_data.distanceRequests = self._fresh.distanceRequests
+        self._fresh = self._start_requests()
         self._bounds = BroadPhase.of(self)
         carried = self._bounds.carried
         self._moves = carried[self.pair_ids[:, 1]] - carried[self.pair_ids[:, 0]]
         self._remembered: dict[tuple[float, bytes], NearPairs] = {}
+
+    def _start_requests(self) -> pin.GeometryData:
+        """Return a GeometryData whose distance requests start every GJK alike (module docstring).
+
+        coal starts GJK from a request's cached guess and support vertices and writes each
+        query's own back into the request: :meth:`_narrow` restores these requests first. The
+        guess is coal's default; the support vertices those of a query at :attr:`posture`.
+        """
+        start = self.geometry.createData()
+        for request in start.distanceRequests:
+            request.gjk_tolerance = GJK_TOLERANCE
+            request.epa_tolerance = GJK_TOLERANCE
+            request.gjk_initial_guess = coal.GJKInitialGuess.CachedGuess
+        self.geometry_data.distanceRequests = start.distanceRequests
+        pin.updateGeometryPlacements(self.model, self.data, self.geometry, self.geometry_data,
+                                     self.posture)
+        for i, request in enumerate(start.distanceRequests):
+            result = pin.computeDistance(self.geometry, self.geometry_data, i)
+            request.cached_support_func_guess = result.cached_support_func_guess
+        return start
 
     def keep_pairs(self, keep: np.ndarray) -> None:
         """Check only the pairs where ``keep`` (n_pairs,) is True."""
