@@ -105,7 +105,9 @@ class CollisionLimit(Limit):
 
         The damper's rows bound the distances to first order; a large step of a turning link
         can still close more than they predict, so the loop checks the true distances of the
-        posture it reaches and shortens a step that would enter an obstacle.
+        posture it reaches and shortens a step that would enter an obstacle. Both postures'
+        pairs are those :meth:`inequalities` measured or the next step's rows will read
+        (:meth:`~oc_imitation.kinematics.collision.CollisionModel.near` remembers them).
         """
         influence = self.settings.influence
         before = self.collision.near(theta, influence).distance
