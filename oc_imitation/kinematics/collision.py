@@ -27,6 +27,14 @@ the joints as
 
 where :math:`J_{lin}, J_{ang}` are the world-aligned Jacobian of the joint that carries the
 point and o its origin (:meth:`CollisionModel.distances`).
+
+Every measure of a pair starts coal's GJK the same way: from coal's default first direction,
+and the hill climbing of its convex support functions from the vertices they reach at the
+model's own posture (:attr:`CollisionModel.posture`). coal otherwise warm-starts a pair's GJK
+from that pair's previous query, which moves the last bits of a distance (a tie between two
+vertices) with the order of the queries. A pair's distance, normal and witness points are
+thus a function of the posture alone, and :meth:`CollisionModel.near` remembers its last
+postures' answers exactly.
 """
 
 from __future__ import annotations
@@ -55,14 +63,15 @@ TABLE_THICKNESS = 5.0
 #: at the scale of one control step's motion.
 GJK_TOLERANCE = 1e-9
 
-#: Postures whose close pairs :meth:`CollisionModel.near` remembers: a control step asks for
-#: those of theta(t-1) for its rows and again, with theta(t), to admit the step; with
-#: reproductions run in lockstep, each of a batch's rows asks in turn.
-NEAR_MEMORY = 2048
-
 #: Deepest penetration reported [m]: where coal's EPA gives up on a deep penetration it
 #: returns -DBL_MAX, which is reported as this.
 DEEPEST = 1.0
+
+#: Postures whose close pairs :meth:`CollisionModel.near` remembers: a control step measures
+#: theta(t-1) (its rows) and theta(t) (the posture it reaches), the next step theta(t) again;
+#: with reproductions run in lockstep (a cost map kept above a table), each of a batch's rows
+#: asks in turn, so the memory holds a posture per row.
+REMEMBERED = 2048
 
 
 @dataclass(frozen=True)
@@ -390,12 +399,32 @@ class CollisionModel:
         pairs = self.geometry.collisionPairs
         self.pair_ids = np.array([[p.first, p.second] for p in pairs], dtype=int).reshape(-1, 2)
         self.environment = self.pair_ids[:, 1] >= self.n_robot
-        self._near: dict[tuple[bytes, float], NearPairs] = {}
         self.geometry_data = self.geometry.createData()
-        for request in self.geometry_data.distanceRequests:
+        self._fresh = self._start_requests()
+        self._bounds = BroadPhase.of(self)
+        carried = self._bounds.carried
+        self._moves = carried[self.pair_ids[:, 1]] - carried[self.pair_ids[:, 0]]
+        self._remembered: dict[tuple[float, bytes], NearPairs] = {}
+
+    def _start_requests(self) -> pin.GeometryData:
+        """Return a GeometryData whose distance requests start every GJK alike (module docstring).
+
+        coal starts GJK from a request's cached guess and support vertices and writes each
+        query's own back into the request: :meth:`_narrow` restores these requests first. The
+        guess is coal's default; the support vertices those of a query at :attr:`posture`.
+        """
+        start = self.geometry.createData()
+        for request in start.distanceRequests:
             request.gjk_tolerance = GJK_TOLERANCE
             request.epa_tolerance = GJK_TOLERANCE
-        self._bounds = BroadPhase.of(self)
+            request.gjk_initial_guess = coal.GJKInitialGuess.CachedGuess
+        self.geometry_data.distanceRequests = start.distanceRequests
+        pin.updateGeometryPlacements(self.model, self.data, self.geometry, self.geometry_data,
+                                     self.posture)
+        for i, request in enumerate(start.distanceRequests):
+            result = pin.computeDistance(self.geometry, self.geometry_data, i)
+            request.cached_support_func_guess = result.cached_support_func_guess
+        return start
 
     def keep_pairs(self, keep: np.ndarray) -> None:
         """Check only the pairs where ``keep`` (n_pairs,) is True."""
@@ -432,14 +461,18 @@ class CollisionModel:
 
         The same pairs, distances and Jacobian rows as :meth:`distances` gives for them, but
         coal measures only the pairs whose bounding volumes (:class:`BroadPhase`) are closer
-        than ``within``: a pair whose lower bound is farther cannot be closer. The answers
-        for the last :data:`NEAR_MEMORY` postures are remembered (read-only arrays).
+        than ``within``: a pair whose lower bound is farther cannot be closer.
+
+        The answers at the :data:`REMEMBERED` postures asked last are kept and given again (the
+        same read-only arrays): a pair's measure depends on the posture alone (module
+        docstring).
         """
         theta = np.ascontiguousarray(theta, dtype=float)
-        key = (theta.tobytes(), float(within))
-        known = self._near.get(key)
-        if known is not None:
-            return known
+        key = (float(within), theta.tobytes())
+        found = self._remembered.pop(key, None)
+        if found is not None:
+            self._remembered[key] = found  # the most recent
+            return found
         self._place(theta)
         candidates = np.flatnonzero(self._bounds.lower_bounds(self) <= within)
         dist, normal, p1 = self._narrow(candidates)
@@ -447,11 +480,15 @@ class CollisionModel:
         pairs = candidates[close]
         found = NearPairs(pairs, dist[close], self._jacobian(pairs, normal[close], p1[close]))
         for array in found:
-            array.flags.writeable = False
-        if len(self._near) >= NEAR_MEMORY:
-            del self._near[next(iter(self._near))]
-        self._near[key] = found
+            array.setflags(write=False)
+        if len(self._remembered) >= REMEMBERED:
+            del self._remembered[next(iter(self._remembered))]
+        self._remembered[key] = found
         return found
+
+    def forget(self) -> None:
+        """Drop the postures :meth:`near` remembers: its next answers are measured afresh."""
+        self._remembered.clear()
 
     def lower_bounds(self, theta: np.ndarray) -> np.ndarray:
         """Return the broad phase's lower bounds (n_pairs,) [m] on the distances at theta (n,).
@@ -477,14 +514,14 @@ class CollisionModel:
         :math:`p_2 = p_1 + d\,n` (coal's convention), which :meth:`_jacobian` uses.
         """
         geom, gdata = self.geometry, self.geometry_data
-        dist: list[float] = []
-        vectors: list[np.ndarray] = []
-        for i in pairs.tolist():
-            result = pin.computeDistance(geom, gdata, i)
-            dist.append(result.min_distance)
-            vectors += (result.normal, result.getNearestPoint1())
-        points = np.array(vectors).reshape(len(pairs), 2, 3)
-        return np.maximum(np.array(dist, dtype=float), -DEEPEST), points[:, 0], points[:, 1]
+        gdata.distanceRequests = self._fresh.distanceRequests  # coal's default guesses
+        measure = pin.computeDistance
+        results = [measure(geom, gdata, i) for i in pairs.tolist()]
+        k = len(results)
+        dist = np.fromiter([r.min_distance for r in results], dtype=float, count=k)
+        normal = np.array([r.normal for r in results]).reshape(k, 3)
+        p1 = np.array([r.getNearestPoint1() for r in results]).reshape(k, 3)
+        return np.maximum(dist, -DEEPEST), normal, p1
 
     def _jacobian(self, pairs: np.ndarray, normal: np.ndarray, p1: np.ndarray) -> np.ndarray:
         r"""Return d distance / d theta (k, n) of the pairs (k,) placed by :meth:`_place`.
@@ -498,12 +535,10 @@ class CollisionModel:
         that move the second object less those that move the first.
         """
         J = self.data.J[:, self.columns]
-        carried = self._bounds.carried
-        moves = carried[self.pair_ids[pairs, 1]] - carried[self.pair_ids[pairs, 0]]
         # p x n written out (np.cross is slow on small arrays)
         i, j = [1, 2, 0], [2, 0, 1]
         moment = p1[:, i] * normal[:, j] - p1[:, j] * normal[:, i]
-        return moves * (normal @ J[:3] + moment @ J[3:])
+        return self._moves[pairs] * (normal @ J[:3] + moment @ J[3:])
 
     def min_distances(self, thetas: np.ndarray) -> MinDistances:
         """Return the smallest self and environment distances [m] over postures (N, n) [rad].
