@@ -10,7 +10,7 @@ and, optionally, ``oc-imitation simulate`` (the dispatched trajectory played in 
 from __future__ import annotations
 
 import os
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING, NamedTuple
 
 from .export.ros2 import JointTrajectory
@@ -18,6 +18,7 @@ from .export.ros2 import JointTrajectory
 if TYPE_CHECKING:
     from numpy.typing import ArrayLike
 
+    from .kinematics.collision import Obstacle
     from .model import TaskModel
     from .simulate import Simulation, SimulationSettings
 
@@ -45,7 +46,8 @@ class Deployment(NamedTuple):
 
 def deploy(model: TaskModel | str | os.PathLike, urdf: str | os.PathLike, frames: Mapping[str, str] | None = None,
            objects: Mapping[str, ArrayLike] | None = None,
-           simulation: SimulationSettings | None = None) -> Deployment:
+           simulation: SimulationSettings | None = None,
+           obstacles: Sequence[Obstacle] = ()) -> Deployment:
     """Reproduce a learnt model on a robot and, if asked, simulate the result.
 
     As ``reproduce`` with its defaults (start posture, DAQP, 500 Hz, the default limits).
@@ -63,6 +65,9 @@ def deploy(model: TaskModel | str | os.PathLike, urdf: str | os.PathLike, frames
     simulation : SimulationSettings, optional
         Simulate with these settings (:class:`oc_imitation.simulate.SimulationSettings`;
         its ``free_objects`` name the objects the task moves); None: do not simulate.
+    obstacles : sequence of Obstacle
+        The table and obstacles the links keep out of (``--table``, ``--obstacle``;
+        :class:`oc_imitation.kinematics.collision.Obstacle`); the simulation has them too.
 
     Returns
     -------
@@ -73,7 +78,7 @@ def deploy(model: TaskModel | str | os.PathLike, urdf: str | os.PathLike, frames
     InputError
         As ``reproduce`` and ``simulate`` would (bad frames, objects, joints, URDF).
     """
-    from .imitate.dispatch import dispatch_summary, reproduce_on_robot
+    from .imitate.dispatch import DispatchSettings, dispatch_summary, reproduce_on_robot
     from .model import TaskModel  # noqa: F811 (the run-time import of the annotation's name)
 
     if isinstance(model, TaskModel):
@@ -81,7 +86,9 @@ def deploy(model: TaskModel | str | os.PathLike, urdf: str | os.PathLike, frames
     else:
         source = os.fspath(model)
         fitted = TaskModel.load(source)
-    dispatch = reproduce_on_robot(fitted, urdf, frames, objects, source=source)
+    dispatch = reproduce_on_robot(fitted, urdf, frames, objects,
+                                  settings=DispatchSettings(obstacles=tuple(obstacles)),
+                                  source=source)
     summary = dispatch_summary(dispatch, source or "", os.fspath(urdf))
     sm = dispatch.smoothed
     trajectory = JointTrajectory(tuple(dispatch.placement.robot.joint_names), sm.t, sm.position,
@@ -92,7 +99,8 @@ def deploy(model: TaskModel | str | os.PathLike, urdf: str | os.PathLike, frames
     from .simulate.run import free_objects, scene_from
 
     scene = scene_from(urdf, trajectory, dispatch.placement.frames, dispatch.placement.locked,
-                       dispatch.objects)._replace(moving=tuple(summary["moving_objects"]))
+                       dispatch.objects, dispatch.obstacles
+                       )._replace(moving=tuple(summary["moving_objects"]))
     sim = simulate(scene, simulation)
     return Deployment(trajectory, summary, sim,
                       simulation_summary(sim, scene, free_objects(scene, simulation),

@@ -8,10 +8,13 @@ MuJoCo (``oc_imitation.deploy``):
 
 * ``ball``: whether the two hands lift the ball by at least 3 cm (``object_lift_m``) without
   dropping it;
-* ``pick-place``, with the task's ``[carry]`` (the cube and the hand's suction cup): whether
-  the cube, carried from pad A, ends within 1 cm of pad B (x-y, ``carried``'s
-  ``target_distance_mm``), let go and at rest; and how near the reproduced hand itself
-  passes each pad (``reproduced_miss_mm``), which the physics cannot make up for.
+* ``pick-place``, reproduced above the task's ``[table]`` (the table MuJoCo simulates and
+  the cube stands on) and simulated with the task's ``[carry]`` (the cube and the hand's
+  suction cup): whether the cube, carried from pad A, ends within 1 cm of pad B (x-y,
+  ``carried``'s ``target_distance_mm``), let go and at rest; whether the reproduction is
+  feasible and how near its links come to the table (``table_min_distance_mm``, over the
+  dispatched samples), and which links touched it in physics; and how near the reproduced
+  hand itself passes each pad (``reproduced_miss_mm``), which the physics cannot make up for.
 
 The JSON lists each seed's outcome and contacts, and in how many seeds the finding holds.
 """
@@ -56,14 +59,19 @@ def pick_place_seed(seed: int, scratch: Path) -> dict:
     """Run, reproduce and simulate pick-place of ``seed`` with its [carry]; its outcome."""
     out = scratch / f"pick-place-{seed}"
     run_task("pick-place", out, progress=None, overrides={"grid": {"n": [3, 3]}, "seed": seed})
-    carry = load_task("pick-place").carry
+    config = load_task("pick-place")
+    carry = config.carry
     run = deploy(out / "model.npz", robot_path("hoap2"),
-                 simulation=SimulationSettings(carry=carry))
+                 simulation=SimulationSettings(carry=carry), obstacles=(config.table.obstacle(),))
     s = run.simulation_summary
     cube = s["carried"][carry.name]
     placed = (cube["held_s"] is not None and cube["released_s"] is not None
               and cube["target_distance_mm"] <= 1e3 * ON_PAD and not s["dropped"][carry.name])
     return {"seed": seed, **cube, "dropped": s["dropped"][carry.name], "placed": bool(placed),
+            "feasible": run.reproduction["feasible"],
+            "infeasible_because": run.reproduction["infeasible_because"],
+            "table_min_distance_mm": run.reproduction["min_distance_mm"]["environment"],
+            "links_on_table": s["links_on_table"],
             "reproduced_miss_mm": reproduced_miss_mm(run, carry), "hand_error_mm": s["hand_error_mm"],
             "contacts": s["contacts"]}
 

@@ -106,3 +106,32 @@ def test_constant_weights_with_two_objects_reproduce_the_chosen_object_only(lear
         np.testing.assert_allclose(desired.x_d[:, k], im.retrieved[:, col] + places["pick"][k]
                                    + im.object_motion[:, col])
     assert np.all(weights.w_x == 1.0)
+
+
+def test_the_hand_holds_the_cube_standing_on_the_table_the_links_avoid():
+    """One table: the gesture's grip puts HOAP-2's hand sphere on the top of the cube.
+
+    The cube ([carry] size) stands on the config's [table] at each pad; the hand's collision
+    sphere is read from the URDF here with Pinocchio.
+    """
+    import pinocchio as pin
+
+    config = load_task("pick-place")
+    model = pin.buildModelFromUrdf(str(config.urdf))
+    geometry = pin.buildGeomFromUrdf(model, str(config.urdf), pin.GeometryType.COLLISION)
+    (hand,) = [g for g in geometry.geometryObjects
+               if model.frames[g.parentFrame].name == "r_hand"]
+    radius = hand.geometry.radius
+    cube_top = config.table.top + config.carry.size[2]
+    for pad in config.objects[:2]:
+        held = pad.position[2] + config.simulator.params.grip[2]
+        assert held - radius == pytest.approx(cube_top, abs=1e-6), pad.name
+
+
+def test_the_comparison_reproductions_keep_above_the_table(run):
+    """Each of the 16 comparison reproductions is kept above the config's table, as the run's
+    shown ones are: its smallest distance to the table is measured, and feasible says it."""
+    for e in run[1]["reproductions"]:
+        assert "table_min_distance_mm" in e
+        assert e["feasible"] <= (e["table_min_distance_mm"] >= 0.0)
+    assert all(d >= 0.0 for d in run[1]["table"]["min_distance_mm"])

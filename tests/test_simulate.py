@@ -218,29 +218,36 @@ def test_the_shipped_ball_is_lifted_with_two_hands(task_run, tmp_path):
     assert z[-1] - info["objects"]["ball"][2] >= 0.02  # still held up at the end
 
 
-@pytest.mark.xfail(strict=True, reason="HOAP-2's forearm collision primitive meets the table in "
-                   "MuJoCo on the way to pad A, and the cube is not carried (docs/simulate.md)")
-def test_the_shipped_pick_place_carries_the_cube_to_pad_b(task_run, tmp_path):
-    """pick-place reproduced on HOAP-2 (config seed), simulated with its [carry]: the cube ends on B.
+def test_the_shipped_pick_place_carries_the_cube_to_pad_b(task_run):
+    """pick-place reproduced on HOAP-2 (config seed) above its table, simulated with its [carry].
 
+    One table: the reproduction keeps the links above the config's ``[table]`` (feasible, no
+    link nearer than 0 to it; ``oc_imitation.deploy``, as scripts/physics_seeds.py runs it),
+    MuJoCo's table is that table (no link touches it), and the cube starts standing on it.
     The suction cup closes and opens with the reproduction's own grasp and release instants;
     the cube, a free body, is carried over the arc (it rises with the hand, it is not pushed
     along the table), let go over pad B, and rests there on the table, its centre within 1 cm
     of B's in x-y (docs/simulate.md gives the other seeds).
     """
-    shutil.copy(task_run("pick-place")[0] / "model.npz", tmp_path / "model.npz")
-    out = tmp_path / "pick-place"
-    assert main(["reproduce", str(tmp_path / "model.npz"), "--robot", "hoap2", "--out", str(out),
-                 "--simulate", "--carry", "pick-place"]) == 0
-    info = json.loads((out / "reproduction.json").read_text())
-    summary = json.loads((out / "simulation.json").read_text())
+    from oc_imitation import deploy
+    from oc_imitation.simulate import SimulationSettings
+    from oc_imitation.tasks.config import load_task
+
+    config = load_task("pick-place")
+    run = deploy(task_run("pick-place")[0] / "model.npz", robot_path("hoap2"),
+                 simulation=SimulationSettings(carry=config.carry),
+                 obstacles=(config.table.obstacle(),))
+    info, summary = run.reproduction, run.simulation_summary
+    assert info["feasible"] and info["min_distance_mm"]["environment"] >= 0
+    assert info["obstacles"][0]["name"] == "table"
+    assert summary["links_on_table"] == []
     cube = summary["carried"]["cube"]
     assert cube["closed_s"] <= cube["held_s"] < cube["opened_s"] <= cube["released_s"]
     assert ["cube", "r_hand"] in [c["bodies"] for c in summary["contacts"]]
-    header, sim = _table(out / "simulation.csv")
-    t, xyz = sim[:, 0], sim[:, [header.index(f"cube_{a}") for a in "xyz"]]
+    t, xyz = run.simulation.t, run.simulation.objects["cube"]
     held = (t >= cube["held_s"]) & (t < cube["opened_s"])
     start = xyz[0]
+    assert start[2] == pytest.approx(config.table.top + config.carry.size[2] / 2, abs=1e-3)
     assert np.max(xyz[held, 2]) - start[2] >= 0.02  # lifted clear of the table on the way
     place = np.asarray(info["objects"]["place"])
     assert np.linalg.norm(xyz[-1, :2] - place[:2]) <= 0.01
@@ -270,7 +277,7 @@ def test_without_touching_nothing_is_held(simulated):
     folder, _ = simulated["hoap2"]
     scene = read_folder(folder)
     (pan,) = scene.objects
-    far = scene._replace(objects={pan: scene.objects[pan], "away": scene.objects[pan] + [0.0, 0.3, 0.0]})
+    far = scene._replace(objects={pan: scene.objects[pan], "away": scene.objects[pan] + [0.0, -0.14, 0.0]})
     carry = Carry(hand="r_hand", source="away", target=pan)
     sim = simulate(far, SimulationSettings(seconds_after=0.0, carry=carry))
     summary = simulation_summary(sim, far, carry=carry)
@@ -292,3 +299,45 @@ def test_a_bad_carry_is_refused_in_one_line(tmp_path, capfd):
     ran = in_process(capfd, "simulate", str(tmp_path), "--carry", "fondue")
     assert ran.returncode == 2 and ran.stderr.count("\n") == 1
     assert "'fondue' has no [carry]" in ran.stderr
+
+
+def test_the_reproductions_table_and_obstacles_are_the_simulations(simulated):
+    """A table declared to the reproduction is MuJoCo's table; another obstacle is a body there.
+
+    Read back from reproduction.json; without a declared table, the table is under the
+    objects (the pan).
+    """
+    import mujoco
+
+    from oc_imitation.kinematics.collision import Obstacle, table
+    from oc_imitation.simulate import SimulationSettings, read_folder
+    from oc_imitation.simulate.run import build
+    from oc_imitation.simulate.world import TABLE_HALF_SIZE
+
+    folder, _ = simulated["hoap2"]
+    scene = read_folder(folder)
+    assert scene.obstacles == ()
+    model, _ = build(scene, SimulationSettings())
+    pan = scene.objects["pan"]
+    assert model.body("table").pos[2] + TABLE_HALF_SIZE[2] == pytest.approx(pan[2] - 0.02)
+    box = Obstacle("box0", "box", (0.1, -0.2, 0.3), (0.02, 0.04, 0.06))
+    model, _ = build(scene._replace(obstacles=(table(-0.3), box)), SimulationSettings())
+    assert model.body("table").pos[2] + TABLE_HALF_SIZE[2] == pytest.approx(-0.3)
+    geom = model.geom(model.body_geomadr[model.body("box0").id])
+    assert geom.type == mujoco.mjtGeom.mjGEOM_BOX and geom.contype != 0
+    np.testing.assert_allclose(geom.size, [0.01, 0.02, 0.03])
+    np.testing.assert_allclose(model.body("box0").pos, box.center)
+
+
+def test_a_bad_obstacle_in_reproduction_json_is_one_line(simulated, tmp_path, capfd):
+    """reproduction.json's obstacles with a negative size: exit 2, one line naming it."""
+    folder, _ = simulated["hoap2"]
+    info = json.loads((folder / "reproduction.json").read_text())
+    info["obstacles"] = [{"name": "table", "shape": "box", "center": [0, 0, -1],
+                          "size": [1, 1, -2]}]
+    (tmp_path / "reproduction.json").write_text(json.dumps(info))
+    shutil.copy(folder / "trajectory.csv", tmp_path / "trajectory.csv")
+    ran = in_process(capfd, "simulate", str(tmp_path))
+    assert ran.returncode == 2 and ran.stderr.count("\n") == 1
+    assert "reproduction.json" in ran.stderr and "obstacles[0]" in ran.stderr
+    assert not (tmp_path / "simulation.json").exists()

@@ -85,6 +85,8 @@ class Dispatch(NamedTuple):
     orientation : dict of str to str
         Each model end effector's orientation: ``signals``, ``hold`` or ``free``
         (:func:`.orientation.orientation_modes`).
+    obstacles : tuple of Obstacle
+        The table and obstacles the links were kept out of (``settings.obstacles``).
     """
 
     placement: Placement
@@ -98,6 +100,7 @@ class Dispatch(NamedTuple):
     approach: Approach
     min_distance: MinDistances | None = None
     orientation: dict[str, str] = {}
+    obstacles: tuple[Obstacle, ...] = ()
 
 
 class Approach(NamedTuple):
@@ -289,7 +292,7 @@ def reproduce_on_robot(model: TaskModel, urdf: str | os.PathLike,
     return Dispatch(placement, imitation, places, result, smoothed, errors, float(dispatch_hz),
                     verdict(placement.robot, imitation, result, smoothed, approach.speed_scale,
                             lowest),
-                    approach, lowest, modes)
+                    approach, lowest, modes, tuple(settings.obstacles))
 
 
 def dispatched_stream(robot: Robot, result: TaskReproduction, gentle: Gentle, rate_hz: float,
@@ -394,6 +397,8 @@ def dispatch_summary(dispatch: Dispatch, model_path: str, robot: str) -> dict:
         "min_distance_mm": {kind: None if dispatch.min_distance is None
                             else _number(1000 * getattr(dispatch.min_distance, kind))
                             for kind in ("self", "environment")},
+        "obstacles": [{"name": o.name, "shape": o.kind, "center": list(o.center),
+                       "size": list(o.size)} for o in dispatch.obstacles],
         "smoothing": {"rate_hz": dispatch.rate_hz,
                       "duration_s": _number(sm.t[-1]),
                       "approach_s": _number(sm.sample_times[sm.approach]),

@@ -1,7 +1,8 @@
 """A box the robot carries from one object to another, held by a suction gripper.
 
-A robot hand without fingers (HOAP-2's) carries a box when its end effector holds a suction
-cup on a gimbal, as a vacuum gripper's cup on a ball joint: the cup is the hand's own
+The box stands on the simulation's table at its source's x-y (:func:`start_position`). A robot
+hand without fingers (HOAP-2's) carries a box when its end effector holds a suction cup on a
+gimbal, as a vacuum gripper's cup on a ball joint: the cup is the hand's own
 collision geometry, and its hold is a MuJoCo *connect* equality (a ball-and-socket point
 constraint) between the hand's origin and the point of the box where that origin is when the
 cup takes hold. The equality is inactive in the compiled model and switched on and off at
@@ -85,9 +86,15 @@ class GripEvents(NamedTuple):
     released_s: float | None
 
 
-def start_position(carry: Carry, objects: Mapping[str, np.ndarray]) -> np.ndarray:
-    """Where the box's centre starts (3,) [m]: standing on ``carry.source``'s position."""
-    return np.asarray(objects[carry.source], dtype=float) + [0.0, 0.0, carry.size[2] / 2]
+def start_position(carry: Carry, objects: Mapping[str, np.ndarray], table_top: float
+                   ) -> np.ndarray:
+    """Where the box's centre starts (3,) [m]: on the table, at ``carry.source``'s x-y.
+
+    The source marks a place on the table (a pad); the box stands on the table's top
+    ``table_top`` [m] there, the table the robot's links keep above (:func:`.world.scene_table`).
+    """
+    x, y = np.asarray(objects[carry.source], dtype=float)[:2]
+    return np.array([x, y, table_top + carry.size[2] / 2])
 
 
 def grip_instants(carry: Carry, t: np.ndarray, hand: np.ndarray,

@@ -4,7 +4,7 @@
 defines their fields).
 
 The folder's ``reproduction.json`` names the robot, the end effectors' frames, the locked
-joints and the objects; its ``trajectory.csv`` gives the set points. Nothing else is read but
+joints, the objects and the table and obstacles the links were kept out of; its ``trajectory.csv`` gives the set points. Nothing else is read but
 the URDF it names and the collision meshes of that URDF's own package (:mod:`.robot`).
 """
 
@@ -17,7 +17,7 @@ import math
 import os
 from collections.abc import Mapping
 from pathlib import Path
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -25,6 +25,7 @@ from ..exceptions import InputError
 from ..export.ros2 import JointTrajectory
 from ..fileio import atomic_write_text, json_number, output_dir
 from ..imitate.dispatch import LATER_OUTPUTS
+from ..kinematics.collision import Obstacle
 from ..resources import robot_path
 from .carry import Carry, GripEvents
 from .run import Scene, Simulation, scene_from
@@ -118,7 +119,34 @@ def read_folder(folder: str | os.PathLike, robot: str | os.PathLike | None = Non
         raise InputError(info_path, "a locked joint or an object has no position")
     moving = tuple(o for o in info.get("moving_objects", []) if o in objects)
     return scene_from(urdf, read_trajectory_csv(folder / "trajectory.csv"), frames, locked,
-                      objects)._replace(moving=moving)
+                      objects, read_obstacles(info.get("obstacles", []), info_path)
+                      )._replace(moving=moving)
+
+
+def read_obstacles(entries: object, path: Path) -> tuple[Obstacle, ...]:
+    """Read ``reproduction.json``'s ``obstacles`` (name, shape, center, size; m).
+
+    Raises
+    ------
+    InputError
+        Naming ``path``: an entry is not a box (3 positive sides) or a sphere (1 positive
+        radius) with a finite centre.
+    """
+    items: list[Any] = entries if isinstance(entries, list) else [None]
+    out = []
+    for k, entry in enumerate(items):
+        try:
+            kind, name = str(entry["shape"]), str(entry["name"])
+            centre = [float(a) for a in entry["center"]]
+            size = [float(a) for a in entry["size"]]
+        except (TypeError, KeyError, ValueError):
+            kind, name, centre, size = "", "", [], []
+        if len(size) != {"box": 3, "sphere": 1}.get(kind) or len(centre) != 3 \
+                or not all(map(math.isfinite, centre + size)) or min(size) <= 0:
+            raise InputError(path, f"obstacles[{k}] is not a box or sphere with a finite centre "
+                             "and positive sizes")
+        out.append(Obstacle(name, kind, (centre[0], centre[1], centre[2]), tuple(size)))
+    return tuple(out)
 
 
 class ObjectOutcome(NamedTuple):
@@ -172,11 +200,12 @@ def carried_summary(sim: Simulation, carry: Carry, grip: GripEvents, scene: Scen
     """Build the ``carried`` entry of ``simulation.json`` for the box of ``carry``.
 
     When the gripper closed, held, opened and let go [s]; the box's final position and its
-    offset (x, y, z) [m] from where it would stand on the target; ``target_distance_mm``, the
+    offset (x, y, z) [m] from where it would stand on the target (on the table it stood on at
+    the start); ``target_distance_mm``, the
     x-y distance of its centre from the target's; its final speed [m/s].
     """
     path = sim.objects[carry.name]
-    target = np.asarray(scene.objects[carry.target], float) + [0.0, 0.0, carry.size[2] / 2]
+    target = np.array([*np.asarray(scene.objects[carry.target], float)[:2], grip.start[2]])
     speed = (float(np.linalg.norm(path[-1] - path[-2]) / (sim.t[-1] - sim.t[-2]))
              if len(path) > 1 else 0.0)
 

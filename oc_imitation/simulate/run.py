@@ -7,7 +7,7 @@ integrator) over the trajectory and ``seconds_after`` more, the servos' set poin
 step being the trajectory interpolated linearly at the step's end time (its last sample once
 it has ended).
 
-A carried box (:mod:`.carry`) stands on its source object, and the carrying hand's suction
+A carried box (:mod:`.carry`) stands on the table at its source object, and the carrying hand's suction
 gripper is closed from the grasp instant to the release instant of the same set points.
 
 The reference of the hands is the forward kinematics of the same set points by Pinocchio on
@@ -19,7 +19,7 @@ second kinematic model's convention.
 from __future__ import annotations
 
 import os
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -28,12 +28,13 @@ import numpy as np
 
 from ..exceptions import DependencyError, InputError, RobotError, SolverError
 from ..export.ros2 import JointTrajectory
+from ..kinematics.collision import Obstacle
 from ..kinematics.robot import Robot, read_urdf
 from ..scene.geometry import Look
 from .carry import Carry, GripEvents, Suction, add_suction, grip_instants, start_position
 from .robot import RobotSpec, robot_spec
 from .servo import ServoGains, add_servos, servo_gains
-from .world import WorldObject, add_world, world_objects
+from .world import TableBox, WorldObject, add_world, scene_table, world_objects
 
 #: MuJoCo's time step [s].
 TIMESTEP = 0.002
@@ -84,6 +85,9 @@ class Scene(NamedTuple):
         Where the objects are [m].
     moving : tuple of str
         The objects the task moves (``reproduction.json``'s ``moving_objects``).
+    obstacles : tuple of Obstacle
+        The table and obstacles the reproduction kept its links out of
+        (``reproduction.json``'s ``obstacles``).
     """
 
     urdf: Path
@@ -92,6 +96,7 @@ class Scene(NamedTuple):
     locked: dict[str, float]
     objects: dict[str, np.ndarray]
     moving: tuple[str, ...] = ()
+    obstacles: tuple[Obstacle, ...] = ()
 
 
 def free_objects(scene: Scene, settings: SimulationSettings) -> tuple[str, ...]:
@@ -211,15 +216,16 @@ def _carrier(scene: Scene, carry: Carry) -> str:
     return scene.frames[carry.hand]
 
 
-def _world(scene: Scene, settings: SimulationSettings) -> list[WorldObject]:
-    """Make the scene's objects bodies, and the carried box one standing on its source."""
+def _world(scene: Scene, settings: SimulationSettings) -> tuple[list[WorldObject], TableBox | None]:
+    """Make the scene's objects bodies, and its table; the carried box stands on the table."""
     objects = world_objects(scene.objects, free_objects(scene, settings))
+    table = scene_table(objects, scene.obstacles)
     carry = settings.carry
-    if carry is None:
-        return objects
+    if carry is None or table is None:
+        return objects, table
     look = Look("box", carry.size, CARRIED_RGBA)
-    return [*objects, WorldObject(carry.name, look, start_position(carry, scene.objects), True,
-                                  carry.mass, carry.friction)]
+    return [*objects, WorldObject(carry.name, look, start_position(carry, scene.objects, table.top),
+                                  True, carry.mass, carry.friction)], table
 
 
 def build(scene: Scene, settings: SimulationSettings) -> tuple[Any, RobotSpec]:
@@ -240,7 +246,8 @@ def build(scene: Scene, settings: SimulationSettings) -> tuple[Any, RobotSpec]:
     spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
     spec.option.impratio = IMPRATIO
     carrier = None if settings.carry is None else _carrier(scene, settings.carry)
-    add_world(spec, _world(scene, settings))
+    objects, table = _world(scene, settings)
+    add_world(spec, objects, table, scene.obstacles)
     joints = {j.name for j in spec.joints}
     missing = [j for j in scene.trajectory.joints if j not in joints]
     if missing:
@@ -341,14 +348,16 @@ def simulate(scene: Scene, settings: SimulationSettings | None = None) -> Simula
     grip = None
     if carry is not None and gripper is not None:
         suction, (close_s, open_s) = gripper
-        grip = GripEvents(start_position(carry, scene.objects), close_s, suction.held_s, open_s,
+        grip = GripEvents(np.array(model.body_pos[obj[carry.name]]), close_s, suction.held_s, open_s,
                           suction.released_s)
     return Simulation(times, q, q_ref, hands, hands_ref, torque, places,
                       contacts, efforts, robot.dropped_meshes, robot.links, grip)
 
 
 def scene_from(urdf: str | os.PathLike, trajectory: JointTrajectory, frames: Mapping[str, str],
-               locked: Mapping[str, float], objects: Mapping[str, object]) -> Scene:
+               locked: Mapping[str, float], objects: Mapping[str, object],
+               obstacles: Sequence[Obstacle] = ()) -> Scene:
     """Make a :class:`Scene` from plain values (positions as array-likes (3,) [m])."""
     return Scene(Path(urdf), trajectory, dict(frames), {k: float(v) for k, v in locked.items()},
-                 {k: np.asarray(v, dtype=float) for k, v in objects.items()})
+                 {k: np.asarray(v, dtype=float) for k, v in objects.items()},
+                 obstacles=tuple(obstacles))

@@ -7,9 +7,13 @@
   (:mod:`.carry`) is a free object of its own size, mass and friction. Any other object is
   fixed and does not collide: it is where the hands act (the pan the hand stirs inside), not
   an obstacle.
-* The table: a fixed box whose top is under the lowest free object, or the lowest object
-  when none is free (the objects rest on it, as in the task configs), :data:`TABLE_HALF_SIZE` about the objects' mean position in x-y. There
-  is no table when the reproduction has no object.
+* The table (:func:`scene_table`): the table the reproduction kept its links above (its
+  obstacle named :data:`TABLE`: ``reproduce --table``, a task config's ``[table]``), so that
+  the links meet in physics the table the controller avoided. A reproduction that declared
+  none gets a fixed box whose top is under the lowest free object, or the lowest object when
+  none is free (the objects rest on it, as in the task configs), :data:`TABLE_HALF_SIZE`
+  about the objects' mean position in x-y; there is no table when it has no object either.
+* The reproduction's other obstacles are fixed boxes and spheres that collide with the robot.
 """
 
 from __future__ import annotations
@@ -19,6 +23,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from ..kinematics.collision import Obstacle
 from ..scene.geometry import DEFAULT_LOOK, LOOKS, Look, half_height
 from .robot import WORLD_CONAFFINITY, WORLD_CONTYPE
 
@@ -77,6 +82,37 @@ def table_top(objects: Sequence[WorldObject]) -> float | None:
     return float(min(o.position[2] - half_height(o.look) for o in resting))
 
 
+class TableBox(NamedTuple):
+    """The simulation's table: its top [m], its centre (x, y) [m] and half sides (x, y) [m]."""
+
+    top: float
+    centre: tuple[float, float]
+    half_size: tuple[float, float]
+
+
+def scene_table(objects: Sequence[WorldObject],
+                obstacles: Sequence[Obstacle] = ()) -> TableBox | None:
+    """Return the simulation's table (module docstring), or None.
+
+    Parameters
+    ----------
+    objects : sequence of WorldObject
+        The reproduction's objects (not a carried box, which stands on the table).
+    obstacles : sequence of Obstacle
+        The reproduction's obstacles; a box named :data:`TABLE` is the table.
+    """
+    declared = [o for o in obstacles if o.name == TABLE and o.kind == "box"]
+    if declared:
+        box = declared[0]
+        return TableBox(box.center[2] + box.size[2] / 2, (box.center[0], box.center[1]),
+                        (box.size[0] / 2, box.size[1] / 2))
+    top = table_top(objects)
+    if top is None:
+        return None
+    centre = np.mean([o.position for o in objects], axis=0)
+    return TableBox(top, (float(centre[0]), float(centre[1])), TABLE_HALF_SIZE[:2])
+
+
 def _geom_shape(look: Look) -> tuple[Any, list[float]]:
     import mujoco
 
@@ -87,21 +123,30 @@ def _geom_shape(look: Look) -> tuple[Any, list[float]]:
     return mujoco.mjtGeom.mjGEOM_BOX, [s / 2 for s in look.size]
 
 
-def add_world(spec: Any, objects: Sequence[WorldObject]) -> None:
-    """Add the table and ``objects`` to ``spec``'s world body.
+def add_world(spec: Any, objects: Sequence[WorldObject], table: TableBox | None,
+              obstacles: Sequence[Obstacle] = ()) -> None:
+    """Add ``table``, the ``obstacles`` other than the table, and ``objects`` to ``spec``'s world.
 
     In place: ``spec`` is the simulation's own model under construction.
     """
     import mujoco
 
     world = spec.worldbody
-    top = table_top(objects)
-    if top is not None:
-        centre = np.mean([o.position for o in objects], axis=0)
-        table = world.add_body(name=TABLE, pos=[centre[0], centre[1], top - TABLE_HALF_SIZE[2]])
-        table.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=list(TABLE_HALF_SIZE),
-                       contype=WORLD_CONTYPE, conaffinity=WORLD_CONAFFINITY,
-                       friction=list(OBJECT_FRICTION), rgba=[0.6, 0.5, 0.4, 1.0])
+    collides = {"contype": WORLD_CONTYPE, "conaffinity": WORLD_CONAFFINITY,
+                "friction": list(OBJECT_FRICTION)}
+    if table is not None:
+        body = world.add_body(name=TABLE, pos=[*table.centre, table.top - TABLE_HALF_SIZE[2]])
+        body.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX,
+                      size=[*table.half_size, TABLE_HALF_SIZE[2]],
+                      rgba=[0.6, 0.5, 0.4, 1.0], **collides)
+    for obstacle in obstacles:
+        if obstacle.name == TABLE:
+            continue
+        box = obstacle.kind == "box"
+        body = world.add_body(name=obstacle.name, pos=list(obstacle.center))
+        body.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX if box else mujoco.mjtGeom.mjGEOM_SPHERE,
+                      size=[s / 2 for s in obstacle.size] if box else [obstacle.size[0], 0, 0],
+                      rgba=[0.5, 0.5, 0.5, 1.0], **collides)
     for obj in objects:
         kind, size = _geom_shape(obj.look)
         body = world.add_body(name=obj.name, pos=list(obj.position))

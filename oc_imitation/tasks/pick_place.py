@@ -30,6 +30,7 @@ from ..plots.pick_place import PadTrial, pick_place_figure
 from .config import TaskConfig
 from .gestures import PickPlace
 from .imitation import task_imitation
+from .steps import TaskTable, above_table
 
 #: New (A, B) placements reproduced.
 N_PLACES = 8
@@ -95,10 +96,15 @@ def compare_weights(config: TaskConfig, models: dict, backend: str | None = None
     -------
     entries : list of dict
         One per placement and mode: ``objects`` ({name: [x, y, z]}), ``weights``,
-        ``grasp_error_mm``, ``release_error_mm``, ``feasible``, ``H``, ``joint_limit_violation``.
+        ``grasp_error_mm``, ``release_error_mm``, ``feasible``, ``H``, ``joint_limit_violation``,
+        and with the config's ``[table]`` ``table_min_distance_mm``.
     runs : list of PadTrial
         The same reproductions for the figure (unrounded errors, the hand paths, the instants).
+
+    With the config's ``[table]``, every reproduction keeps the links above it, as the run's
+    shown reproductions do (:func:`~.steps.above_table`), and is feasible only when they did.
     """
+    table = None if config.table is None else TaskTable(config.urdf, config.table)
     robot = config.robot()
     ee = config.end_effectors[0]
     rows = robot.frame_rows(ee)
@@ -109,20 +115,27 @@ def compare_weights(config: TaskConfig, models: dict, backend: str | None = None
                   for mode, model in models.items()}
     for places in new_places(config, robot=robot):
         for mode, imitation in imitations.items():
-            result = reproduce_at(imitation, places, backend)
+            if table is None:
+                result, lowest = reproduce_at(imitation, places), None
+            else:
+                result, lowest = above_table(imitation, places, table)
+            feasible = bool(result.feasible and (lowest is None or lowest >= 0.0))
             rep = result.reproduction
             hand = rep.x[:, rows]
             grasp, release = held_instant(imitation, ee, pick), held_instant(imitation, ee, place)
             grasp_mm = 1e3 * float(np.linalg.norm(hand[grasp] - places[pick] - offset))
             release_mm = 1e3 * float(np.linalg.norm(hand[release] - places[place] - offset))
-            entries.append({
+            entry = {
                 "objects": {k: [round(float(a), 6) for a in v] for k, v in places.items()},
                 "weights": mode.value,
                 "grasp_error_mm": round(grasp_mm, 3), "release_error_mm": round(release_mm, 3),
-                "feasible": result.feasible, "H": round(float(rep.H), 6),
-                "joint_limit_violation": float(rep.joint_limit_violation)})
+                "feasible": feasible, "H": round(float(rep.H), 6),
+                "joint_limit_violation": float(rep.joint_limit_violation)}
+            if lowest is not None:
+                entry["table_min_distance_mm"] = round(1e3 * lowest, 3)
+            entries.append(entry)
             runs.append(PadTrial(mode, places, rep.x, grasp, release, grasp_mm, release_mm,
-                                  result.feasible))
+                                  feasible))
     return entries, runs
 
 

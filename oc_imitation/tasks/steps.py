@@ -8,7 +8,7 @@ over) -> :func:`write_figures` -> :class:`Summary` (``summary.json``, :meth:`Sum
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import NamedTuple, Protocol
 
@@ -131,7 +131,7 @@ def reproduce_positions(imitation: Imitation, positions: np.ndarray,
     """
     if table is None:
         return Reproductions(positions, tuple(reproduce_at(imitation, p) for p in positions))
-    done = [_above_table(imitation, p, table) for p in positions]
+    done = [above_table(imitation, p, table) for p in positions]
     return Reproductions(positions, tuple(r for r, _ in done), tuple(d for _, d in done))
 
 
@@ -150,9 +150,12 @@ class TaskTable(NamedTuple):
     table: TableSpec
 
 
-def _above_table(imitation: Imitation, position: np.ndarray,
-                 table: TaskTable) -> tuple[TaskReproduction, float]:
+def above_table(imitation: Imitation, position: np.ndarray | Mapping[str, np.ndarray],
+                table: TaskTable) -> tuple[TaskReproduction, float]:
     """Reproduce the task kept above the table; return it and its smallest distance to it [m].
+
+    ``position``: the object's new place (3,) [m], or each object's, as in
+    :func:`~oc_imitation.imitate.imitation.desired_at`.
 
     The collision model and its check are those ``reproduce --table`` builds, from the
     reproduction's own start (theta_d(0) within the joint limits).
