@@ -341,3 +341,18 @@ def test_a_bad_obstacle_in_reproduction_json_is_one_line(simulated, tmp_path, ca
     assert ran.returncode == 2 and ran.stderr.count("\n") == 1
     assert "reproduction.json" in ran.stderr and "obstacles[0]" in ran.stderr
     assert not (tmp_path / "simulation.json").exists()
+
+
+def test_the_seed_findings_the_docs_give_are_the_generated_ones():
+    """docs/simulate.md's "k of N seeds" for the ball and pick-place are docs/physics_seeds.json's."""
+    import re
+
+    docs = Path(__file__).resolve().parents[1] / "docs"
+    text = " ".join((docs / "simulate.md").read_text().split())
+    seeds = json.loads((docs / "physics_seeds.json").read_text())
+    ball = re.findall(r"The lift holds in (\d+) of (\d+) seeds", text)
+    cube = re.findall(r"The cube ends within 1 cm of pad B in (\d+) of (\d+) seeds", text)
+    assert ball == [(str(seeds["ball"]["lifted_in"]), str(seeds["ball"]["of"]))]
+    assert cube == [(str(seeds["pick-place"]["placed_in"]), str(seeds["pick-place"]["of"]))]
+    assert seeds["ball"]["of"] == len(seeds["ball"]["runs"]) == 5
+    assert seeds["pick-place"]["of"] == len(seeds["pick-place"]["runs"]) == 5
