@@ -3,9 +3,11 @@
 The right hand picks a cube on the pad A (the config's first object) and puts it on the pad B
 (the second); A and B were moved independently between the demonstrations. Here both are
 moved independently again, to :data:`N_PLACES` new places drawn uniformly within their
-``spread`` where the robot's hand reaches them (seeded by the config's seed), and the task is reproduced twice at each: with the
-model learnt and reproduced with constant weights (the paper) and with the one learnt and
-reproduced with time-varying weights W(t) (:mod:`oc_imitation.metric.timevarying`).
+``spread`` where the robot's hand reaches them (seeded by the config's seed), and the task is
+reproduced twice at each: with the model learnt and reproduced with constant weights (the
+paper) and with the one learnt and reproduced with time-varying weights W(t)
+(:mod:`oc_imitation.metric.timevarying`), each keeping the links above the config's
+``[table]`` like the run's shown reproductions.
 
 Judged at the demonstrated grasp and release instants: the samples of the retrieved
 trajectory where the hand's path relative to A (resp. B) comes closest to the pad, i.e.
