@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import NamedTuple, Protocol
+from typing import Any, NamedTuple, Protocol
 
 import numpy as np
 
@@ -212,12 +212,7 @@ def reproduce_positions(imitation: Imitation, positions: np.ndarray,
     """
     if table is None:
         return Reproductions(positions, tuple(reproduce_at(imitation, p) for p in positions))
-    limits = table.limits(imitation.robot)
-    check = checked_collisions(table.urdf, table.placement(imitation.robot),
-                               table.settings(), limits[0].collision)
-    results = tuple(reproduce_at(imitation, p, limits=limits) for p in positions)
-    return Reproductions(positions, results, tuple(
-        check.min_distances(r.reproduction.theta).environment for r in results))
+    return Reproductions(positions, *table.reproduce(imitation, positions))
 
 
 class TaskTable(NamedTuple):
@@ -256,6 +251,23 @@ class TaskTable(NamedTuple):
         """
         return (CollisionLimit(placement_collisions(self.urdf, self.placement(robot),
                                                     self.settings())),)
+
+    def reproduce(self, imitation: Imitation, positions: Sequence[Any] | np.ndarray
+                  ) -> tuple[tuple[TaskReproduction, ...], tuple[float, ...]]:
+        """Reproduce the task kept above the table at each of ``positions``.
+
+        A position is the object's new place (3,) [m], or each object's, as in
+        :func:`~oc_imitation.imitate.imitation.desired_at`. Returns the reproductions and, per
+        position, the smallest distance of the moving links to the table over the
+        controller's steps [m] (< 0: into it), measured by the check ``reproduce --table``
+        builds.
+        """
+        limits = self.limits(imitation.robot)
+        check = checked_collisions(self.urdf, self.placement(imitation.robot), self.settings(),
+                                   limits[0].collision)
+        results = tuple(reproduce_at(imitation, p, limits=limits) for p in positions)
+        return results, tuple(check.min_distances(r.reproduction.theta).environment
+                              for r in results)
 
 
 def task_table(config: TaskConfig, imitation: Imitation) -> TaskTable | None:
