@@ -96,15 +96,17 @@ def test_each_kind_measures_itself_in_a_recording():
 
 def test_rows_and_targets_of_the_kinds_the_controller_imitates(hoap2):
     """Rows of x by end effector and axis, Sec. 3's targets, and the robot's rows behind them."""
-    rows = hoap2.task_rows({"right": "r_hand", "left": "l_hand"})
-    assert [rows["right"], rows["left"]] == [slice(0, FRAME_ROWS), slice(FRAME_ROWS, 2 * FRAME_ROWS)]
+    frames = {"right": "r_hand", "left": "l_hand"}
+    assert [hoap2.frame_rows("r_hand"), hoap2.frame_rows("l_hand")] == [
+        slice(0, FRAME_ROWS), slice(FRAME_ROWS, 2 * FRAME_ROWS)]
     left_z = Signal("left_rel_z", "relative")
-    assert left_z.kind.task_row(left_z.parts, rows) == FRAME_ROWS + AXES.index("z")
-    assert Signal("right_y", "hand").kind.task_row(Signal("right_y", "hand").parts, rows) == 1
+    assert left_z.kind.task_row(left_z.parts, hoap2, frames) == FRAME_ROWS + AXES.index("z")
+    right_y = Signal("right_y", "hand")
+    assert right_y.kind.task_row(right_y.parts, hoap2, frames) == 1
     for name, group in (("hands_rel_x", "relative"), ("cube_x", "object"), ("r_sfe", "joint"),
-                        ("nobody_x", "hand")):
+                        ("nobody_x", "hand"), ("left_rot_x", "orientation")):
         sig = Signal(name, group)
-        assert sig.kind.task_row(sig.parts, rows) is None
+        assert sig.kind.task_row(sig.parts, hoap2, frames) is None
     assert Signal("r_sfe", "joint").kind.joint_name("r_sfe") == "r_sfe"
     assert Signal("r_hand_x", "hand").kind.joint_name("r_hand_x") is None
     # Sec. 3: a relative target is the object's new place plus its motion plus the path
@@ -154,9 +156,10 @@ class FrameHeight(SignalKind):
         """Read the frame's z."""
         return recording.frames[parts.end_effector][:, 2]
 
-    def task_row(self, parts, rows):
+    def task_row(self, parts, robot, frames):
         """Find the frame's z row."""
-        return rows[parts.end_effector].start + 2 if parts.end_effector in rows else None
+        ee = parts.end_effector
+        return robot.frame_rows(frames[ee]).start + 2 if ee in frames else None
 
 
 def test_a_new_kind_is_one_class_and_its_registration_line(monkeypatch, hoap2):
@@ -164,7 +167,7 @@ def test_a_new_kind_is_one_class_and_its_registration_line(monkeypatch, hoap2):
     monkeypatch.setattr(kinds, "KINDS", (FrameHeight(), *KINDS))
     sig = Signal("l_hand_height", "hand")
     assert isinstance(sig.kind, FrameHeight)
-    assert sig.kind.task_row(sig.parts, hoap2.task_rows({"l_hand": "l_hand"})) == FRAME_ROWS + 2
+    assert sig.kind.task_row(sig.parts, hoap2, {"l_hand": "l_hand"}) == FRAME_ROWS + 2
     frames = {"l_hand": np.arange(6.0).reshape(2, 3)}
     np.testing.assert_array_equal(sig.kind.measure(sig.name, sig.parts,
                                                    Recording({}, frames, {}, "object")), [2, 5])

@@ -18,7 +18,7 @@ import pytest
 
 from oc_imitation.cli import main
 from oc_imitation.demonstrations.dataset import Signal
-from oc_imitation.demonstrations.kinds import FRAME_ROWS, ROT_TAG, Orientation, Recording, kind_of
+from oc_imitation.demonstrations.kinds import FRAME_ROWS, Orientation, Recording, kind_of
 from oc_imitation.kinematics.robot import Robot
 
 from .support.cli import in_process
@@ -43,20 +43,23 @@ CUP = np.array([0.62, 0.05, 0.1])
 def test_the_orientation_kind_parses_measures_and_names_its_rows(hoap2) -> None:
     sig = Signal("l_hand_rot_y", "orientation", 2 * np.pi, 0.01)
     assert isinstance(sig.kind, Orientation)
-    assert (sig.end_effector, sig.component, sig.axis, sig.relative_to) == ("l_hand", "y",
-                                                                            None, None)
+    assert (sig.end_effector, sig.parts.component, sig.axis, sig.relative_to) == (
+        "l_hand", "y", None, None)
     assert sig.kind.label(sig.name, sig.parts) == "L rot y"
     for name in ("hand_rot_q", "_rot_x", "hand_x"):  # no component, no end effector, no tag
         assert not isinstance(kind_of(name, "orientation")[0], Orientation)
     rot = {"l_hand": np.arange(6.0).reshape(2, 3)}
     np.testing.assert_array_equal(
         sig.kind.measure(sig.name, sig.parts, Recording({}, {}, {}, "object", rot)), [1, 4])
-    robot = hoap2.with_orientations(["l_hand"])
-    rows = robot.task_rows({"l_hand": "l_hand"})
+    frames = {"l_hand": "l_hand"}
+    # the kind asks for its rows: the robot stacks the orientation of the one oriented frame
+    robot = sig.kind.equip(hoap2, frames, [sig, Signal("l_hand_x", "hand")])
+    assert robot.orientations == ("l_hand",)
+    assert sig.kind.equip(hoap2, frames, [Signal("l_hand_x", "hand")]) is hoap2
     # positions of both hands first, then the orientation of the one oriented frame
-    assert rows[f"l_hand{ROT_TAG}"] == slice(2 * FRAME_ROWS, 3 * FRAME_ROWS)
-    assert sig.kind.task_row(sig.parts, rows) == 2 * FRAME_ROWS + 1
-    assert sig.kind.task_row(sig.parts, hoap2.task_rows({"l_hand": "l_hand"})) is None
+    assert robot.orientation_rows("l_hand") == slice(2 * FRAME_ROWS, 3 * FRAME_ROWS)
+    assert sig.kind.task_row(sig.parts, robot, frames) == 2 * FRAME_ROWS + 1
+    assert sig.kind.task_row(sig.parts, hoap2, frames) is None
 
 
 @pytest.mark.parametrize("urdf, frame", [(PANDA, "panda_hand_tcp"), (UR5, "tool0")])

@@ -33,8 +33,10 @@ class Signal:
     kind : SignalKind
         What the signal is (:func:`~.kinds.kind_of` its name and group), found when the
         signal is made.
-    end_effector, axis, relative_to, object_name, component : str or None
-        What the name says (:class:`~.kinds.SignalName`).
+    parts : SignalName
+        What the name says (:class:`~.kinds.SignalName`), as its kind parsed it; the parts
+        every layer reads are also attributes (:attr:`end_effector`, :attr:`axis`,
+        :attr:`relative_to`, :attr:`object_name`).
     """
 
     name: str
@@ -42,23 +44,39 @@ class Signal:
     range: float = 1.0
     resolution: float = 1e-3
     kind: SignalKind = field(init=False, compare=False, repr=False)
-    end_effector: str | None = field(init=False, compare=False)
-    axis: str | None = field(init=False, compare=False)
-    relative_to: str | None = field(init=False, compare=False)
-    object_name: str | None = field(init=False, compare=False)
-    component: str | None = field(init=False, compare=False)
+    parts: SignalName = field(init=False, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         """Parse the name into its kind and parts (:func:`~.kinds.kind_of`)."""
         kind, parts = kind_of(self.name, self.group)
         object.__setattr__(self, "kind", kind)  # frozen: set once, here
-        for key, value in parts._asdict().items():
-            object.__setattr__(self, key, value)
+        object.__setattr__(self, "parts", parts)
+
+    def __repr__(self) -> str:
+        """Spell the sensor and what its name says (a run's id digests it)."""
+        said = ", ".join(f"{key}={value!r}" for key, value in self.parts._asdict().items())
+        return (f"Signal(name={self.name!r}, group={self.group!r}, range={self.range!r}, "
+                f"resolution={self.resolution!r}, {said})")
 
     @property
-    def parts(self) -> SignalName:
-        """What the name says, as its kind parsed it."""
-        return SignalName(*(getattr(self, key) for key in SignalName._fields))
+    def end_effector(self) -> str | None:
+        """The frame whose position or orientation the signal is (:class:`~.kinds.SignalName`)."""
+        return self.parts.end_effector
+
+    @property
+    def axis(self) -> str | None:
+        """The Cartesian axis of a position signal (:class:`~.kinds.SignalName`)."""
+        return self.parts.axis
+
+    @property
+    def relative_to(self) -> str | None:
+        """What a relative signal is relative to (:class:`~.kinds.SignalName`)."""
+        return self.parts.relative_to
+
+    @property
+    def object_name(self) -> str | None:
+        """The object an object signal is (:class:`~.kinds.SignalName`)."""
+        return self.parts.object_name
 
     def spec(self) -> dict[str, object]:
         """Return the sensor description (name, group, range, resolution), what makes the signal."""

@@ -33,6 +33,7 @@ from numpy.typing import ArrayLike
 
 from ..control.collision import CollisionLimit, CollisionSettings
 from ..demonstrations.dataset import AXES, TASK_OBJECT
+from ..demonstrations.kinds import equipped
 from ..exceptions import InputError
 from ..fileio import atomic_write_text, json_number, staged_output
 from ..kinematics import Robot
@@ -262,8 +263,9 @@ def reproduce_on_robot(model: TaskModel, urdf: str | os.PathLike,
     rate = model.rate_hz_
     n_samples = max(2, int(round(model.duration_ * rate)) + 1)
     placement = place(model, urdf, frames, start, n_samples, source, settings.joint_signals)
+    robot = equipped(placement.robot, placement.frames, model.signals_)  # the kinds' rows
     modes = orientation_modes(model.signals_, placement.frames, settings.orientation)
-    placement = placement._replace(robot=oriented_robot(placement.robot, placement.frames, modes,
+    placement = placement._replace(robot=oriented_robot(robot, placement.frames, modes,
                                                         placement.start))
     imitation = unplaced(imitate(model, placement.robot, n_samples, 1.0 / rate, settings.solver,
                                  frames=placement.frames, weights=settings.weights)._replace(

@@ -40,12 +40,11 @@ from numpy.typing import ArrayLike
 
 from ..control.reproduce import Desired, TaskWeights
 from ..demonstrations.dataset import TASK_OBJECT, Signal
-from ..demonstrations.kinds import ROT_TAG
 from ..kinematics.robot import Robot
 from ..metric.schedule import WeightMode
 from ..metric.timevarying import description_shares, object_over_time
 from ..preprocessing.transfer import DROP_THRESHOLD
-from .orientation import HOLD_RANGE, HOLD_WEIGHT
+from .orientation import HOLD_RANGE, HOLD_WEIGHT, held_rows
 from .posture import conditioned_posture
 
 if TYPE_CHECKING:
@@ -251,13 +250,12 @@ class _Controlled(NamedTuple):
 def _controlled(imitation: Imitation) -> _Controlled:
     """Return the rows of theta and x the imitation's signals set (:class:`_Controlled`)."""
     robot = imitation.robot
-    rows = robot.task_rows(imitation.frames)
     joints: dict[int, int] = {}
     hands: dict[str, dict[str | None, dict[int, int]]] = {}
     own: dict[int, int] = {}
     for col, sig in enumerate(imitation.signals):
         joint = sig.kind.joint_name(sig.name)
-        row = sig.kind.task_row(sig.parts, rows)
+        row = sig.kind.task_row(sig.parts, robot, imitation.frames)
         if joint is not None and joint in robot.joint_names:
             joints[col] = robot.joint_index(joint)
         elif row is not None and not sig.kind.hand_path:
@@ -388,9 +386,8 @@ def desired_at(imitation: Imitation,
     x_d = np.zeros((imitation.retrieved.shape[0], robot.m))
     w_x = np.zeros(weight.shape[:-1] + (robot.m,))
     rho_x = np.ones(robot.m)
-    task_rows = robot.task_rows(imitation.frames)
-    for ee in imitation.hold:  # rows no signal sets: the start orientation, seen from itself
-        held = task_rows[f"{ee}{ROT_TAG}"]
+    for held in held_rows(robot, imitation.frames, imitation.hold):
+        # rows no signal sets: the start orientation, seen from itself
         x_d[:, held], w_x[..., held], rho_x[held] = 0.0, HOLD_WEIGHT, HOLD_RANGE
     for row, blend in rows.items():
         for k, col in enumerate(blend.cols):

@@ -90,6 +90,15 @@ def could_hold(robot: Robot, frames: Mapping[str, str], modes: Mapping[str, str]
             if m == "free" and len(robot.chain_joints(frames[ee])) >= HOLD_MIN_JOINTS]
 
 
+def held_rows(robot: Robot, frames: Mapping[str, str], hold: Sequence[str]) -> list[slice]:
+    """Return the orientation rows of x of the ``hold`` end effectors (``--orientation hold``).
+
+    ``frames`` maps each model end effector to the frame that plays it; ``robot`` stacks
+    their rotation rows (:func:`oriented_robot`).
+    """
+    return [robot.orientation_rows(frames[ee]) for ee in hold]
+
+
 def oriented_robot(robot: Robot, frames: Mapping[str, str], modes: Mapping[str, str],
                    start: np.ndarray) -> Robot:
     """Give ``robot`` the orientation rows ``modes`` ask for.

@@ -34,7 +34,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from ..demonstrations.kinds import FRAME_ROWS, ROT_TAG
+from ..demonstrations.kinds import FRAME_ROWS
 from ..exceptions import RobotError
 from .compiled import CompiledKinematics
 
@@ -442,18 +442,6 @@ class Robot:
         ``frame`` is one of :attr:`orientations`.
         """
         return self._orientation_rows[self.orientations.index(frame)][0]
-
-    def task_rows(self, frames: Mapping[str, str]) -> dict[str, slice]:
-        """Return the rows of each model end effector, what :meth:`~.kinds.SignalKind.task_row` takes.
-
-        :meth:`frame_rows` of each model end effector, by ``frames`` (model end effector ->
-        the frame that plays it), and :meth:`orientation_rows` keyed ``<ee>`` + ``ROT_TAG``
-        for those of :attr:`orientations`.
-        """
-        rows = {ee: self.frame_rows(frame) for ee, frame in frames.items()}
-        rows.update({f"{ee}{ROT_TAG}": self.orientation_rows(frame)
-                     for ee, frame in frames.items() if frame in self.orientations})
-        return rows
 
     def with_orientations(self, frames: Sequence[str],
                           references: Mapping[str, np.ndarray] | None = None) -> Robot:
