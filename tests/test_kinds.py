@@ -62,7 +62,8 @@ def test_each_name_is_parsed_by_the_first_kind_of_its_group_it_follows(name, gro
 def test_the_registry_has_one_instance_per_kind_and_groups_in_drawing_order():
     """One instance per kind; the groups and their headings come from the registry."""
     assert len({type(k) for k in KINDS}) == len(KINDS)
-    assert kinds.GROUPS == ("joint", "hand", "relative", "object", "orientation", "other")
+    assert kinds.GROUPS == ("joint", "hand", "relative", "object", "orientation", "frame",
+                           "other")
     assert all(k.title == kinds.GROUP_TITLES[k.group] for k in KINDS)
     # an unnamed signal is drawn under its group's heading
     assert kind_of("pen", "hand")[0].title == kinds.GROUP_TITLES["hand"]

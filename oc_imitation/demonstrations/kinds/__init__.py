@@ -31,6 +31,7 @@ from .base import (
     SignalName,
     Unnamed,
 )
+from .frame_point import FramePoint
 from .joint import JointAngle
 from .orientation import ROT_TAG, Orientation
 from .position import FramePosition, HandToHand, ObjectPosition, RelativePosition
@@ -49,6 +50,7 @@ KINDS: tuple[SignalKind, ...] = (
     RelativePosition(),
     ObjectPosition(),
     Orientation(),
+    FramePoint(),
     Other(),
 )
 #: The groups, in drawing order, with their headings.
