@@ -5,6 +5,9 @@ A new kind registered in one line is what every signal of its pattern becomes.
 
 from __future__ import annotations
 
+import ast
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -184,3 +187,33 @@ def test_a_new_kind_is_one_class_and_its_registration_line(monkeypatch, hoap2):
     np.testing.assert_array_equal(desired.x_d[:, FRAME_ROWS + 2], path[:, 0])
     assert np.flatnonzero(weights.w_x).tolist() == [FRAME_ROWS + 2]
     assert weights.rho_x[FRAME_ROWS + 2] == 0.2
+
+
+PACKAGE = Path(kinds.__file__).resolve().parents[2]
+#: Where a group's string may be compared: the kinds themselves (the registry) and the readers
+#: of ``[signals]`` and ``signals.toml``, which check a group against ``GROUPS``.
+KIND_HOMES = ("demonstrations/kinds/", "tasks/config.py", "demonstrations/sensors.py")
+
+
+def _group_tests(tree: ast.AST) -> list[int]:
+    """Lines comparing a ``.group`` (or a ``Signal``'s group) with a string literal."""
+    def strings(node: ast.AST) -> bool:
+        elements = node.elts if isinstance(node, ast.Tuple | ast.List | ast.Set) else [node]
+        return any(isinstance(e, ast.Constant) and isinstance(e.value, str) for e in elements)
+
+    def group(node: ast.AST) -> bool:
+        return isinstance(node, ast.Attribute) and node.attr == "group"
+
+    return [n.lineno for n in ast.walk(tree) if isinstance(n, ast.Compare)
+            and any(group(side) for side in (n.left, *n.comparators))
+            and any(strings(side) for side in (n.left, *n.comparators))]
+
+
+def test_a_signals_group_is_tested_by_its_string_only_in_the_kinds_and_the_readers():
+    """No layer asks which kind a signal is by its group's name: it asks the kind."""
+    where = {str(p.relative_to(PACKAGE)): lines for p in sorted(PACKAGE.rglob("*.py"))
+             for lines in [_group_tests(ast.parse(p.read_text(encoding="utf-8")))] if lines}
+    assert all(path.startswith(KIND_HOMES) for path in where), where
+    # the check finds such a test where there is one
+    assert _group_tests(ast.parse('if sig.group == "hand": pass')) == [1]
+    assert _group_tests(ast.parse('if s.group in ("joint", "hand"): pass')) == [1]
