@@ -52,7 +52,7 @@ HOLD_RANGE = np.pi
 
 def learnt_orientations(signals: Sequence) -> set[str]:
     """Name the end effectors whose orientation ``signals`` (kind ``Orientation``) describe."""
-    return {str(s.end_effector) for s in signals if isinstance(s.kind, Orientation)}
+    return Orientation.oriented(signals)
 
 
 def orientation_modes(signals: Sequence, frames: Mapping[str, str],

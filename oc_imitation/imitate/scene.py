@@ -4,9 +4,10 @@
 ``trajectory.csv``: the robot moving along its dispatched (Ruckig) trajectory, the objects
 where they are now (moving with their retrieved motion, like the ball), each hand's desired
 path (the generalised demonstration transported to the objects, thin) and its reproduced path
-(thick); for an end effector with orientation signals, the tool's axes at
-:data:`TOOL_SAMPLES` samples of its reproduced path and of the demonstrations' mean (the
-desired pose); see :mod:`oc_imitation.scene`.
+(thick); and the frame axes the signal kinds draw (:meth:`~.kinds.SignalKind.axes`: for an end
+effector with orientation signals, the tool's axes) at :data:`TOOL_SAMPLES` samples of its
+reproduced path and of the demonstrations' mean (the desired pose); see
+:mod:`oc_imitation.scene`.
 """
 
 from __future__ import annotations
@@ -15,14 +16,13 @@ import os
 from typing import Any
 
 import numpy as np
-import pinocchio as pin
 
 from ..demonstrations.dataset import AXES, TASK_OBJECT
+from ..demonstrations.kinds import drawn_axes
 from ..kinematics import Robot
 from ..scene import ToolAxes, scene_run, write_scene
 from ..smoothing import Smoothed
 from .imitation import Imitation
-from .orientation import learnt_orientations
 
 #: Samples of the task (evenly spaced over the controller's samples) at which a tool's
 #: axes are drawn.
@@ -45,45 +45,35 @@ def object_track(imitation: Imitation, name: str, position: Any) -> np.ndarray:
 
 def tool_axes(robot: Robot, smoothed: Smoothed, imitation: Imitation,
               desired_x: np.ndarray) -> dict[str, ToolAxes]:
-    """Place the axes of each tool whose orientation the model learnt at :data:`TOOL_SAMPLES`.
+    """Place the frame axes the signal kinds draw at :data:`TOOL_SAMPLES` samples.
 
     Parameters
     ----------
     robot : Robot
-        The controlled robot, with the learnt orientations among its rows
-        (:meth:`~oc_imitation.kinematics.Robot.orientation_rows`).
+        The controlled robot, with the rows its kinds asked for
+        (:func:`~oc_imitation.demonstrations.kinds.equipped`).
     smoothed : Smoothed
         The dispatched trajectory: the reproduced frame by forward kinematics where it
         passes each chosen controller sample (:attr:`Smoothed.sample_times`).
     imitation : Imitation
-        Its signals say which end effectors have orientation signals.
+        Its signals and frames say which kinds draw what.
     desired_x : array, shape (N, robot.m)
-        The desired positions [m] and rotation vectors [rad] (the demonstrations' mean,
-        retrieved and transported to the objects).
+        The desired task vector (the demonstrations' mean, retrieved and transported to the
+        objects).
 
     Returns
     -------
     dict of str to ToolAxes
-        ``reproduced_<frame>`` and ``demonstrated_<frame>`` per such end effector.
+        By name (:func:`~oc_imitation.demonstrations.kinds.drawn_axes`), e.g.
+        ``reproduced_<frame>`` and ``demonstrated_<frame>`` of a tool whose orientation the
+        model learnt.
     """
-    frames = [imitation.frames[ee] for ee in sorted(learnt_orientations(imitation.signals))
-              if ee in imitation.frames and imitation.frames[ee] in robot.orientations]
-    if not frames:
-        return {}
     at = np.unique(np.linspace(0, len(desired_x) - 1, TOOL_SAMPLES).round().astype(int))
     rows = np.minimum(np.searchsorted(smoothed.t, smoothed.sample_times[at] - 1e-9),
                       len(smoothed.t) - 1)
-    reproduced = [(robot.forward(q), robot.rotation_vectors(q)) for q in smoothed.position[rows]]
-    out = {}
-    for frame in frames:
-        e = robot.end_effectors.index(frame)
-        out[f"reproduced_{frame}"] = ToolAxes(
-            np.array([x[robot.frame_rows(frame)] for x, _ in reproduced]),
-            np.array([pin.exp3(r[e]) for _, r in reproduced]))
-        out[f"demonstrated_{frame}"] = ToolAxes(
-            desired_x[at, robot.frame_rows(frame)],
-            np.array([pin.exp3(v) for v in desired_x[at, robot.orientation_rows(frame)]]))
-    return out
+    drawn = drawn_axes(robot, imitation.frames, imitation.signals, smoothed.position[rows],
+                       desired_x[at])
+    return {name: ToolAxes(*axes) for name, axes in drawn.items()}
 
 
 def write_reproduction_scene(path: str | os.PathLike, robot: Robot, smoothed: Smoothed,

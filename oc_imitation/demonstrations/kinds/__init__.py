@@ -18,12 +18,15 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import TypeVar
 
+import numpy as np
+
 from .base import (
     AXES,
     FRAME_ROWS,
     HANDS,
     REL_TAG,
     TASK_OBJECT,
+    Axes,
     Body,
     Other,
     Recording,
@@ -37,9 +40,9 @@ from .orientation import ROT_TAG, Orientation
 from .position import FramePosition, HandToHand, ObjectPosition, RelativePosition
 
 __all__ = ["AXES", "FRAME_ROWS", "GROUPS", "GROUP_TITLES", "HANDS", "KINDS", "REL_TAG",
-           "ROT_TAG", "TASK_OBJECT", "Body", "FramePosition", "HandToHand", "JointAngle",
+           "ROT_TAG", "TASK_OBJECT", "Axes", "Body", "FramePosition", "HandToHand", "JointAngle",
            "ObjectPosition", "Orientation", "Other", "Recording", "RelativePosition",
-           "SignalKind", "SignalName", "Unnamed", "equipped", "group_pattern", "kind_of"]
+           "SignalKind", "SignalName", "Unnamed", "drawn_axes", "equipped", "group_pattern", "kind_of"]
 
 #: The registry, in drawing order; within a group, the first kind whose pattern a name
 #: follows is its kind (``hands_rel_x`` is hand to hand before it is relative to an object).
@@ -101,3 +104,26 @@ def equipped(robot: B, frames: Mapping[str, str], signals: Sequence) -> B:
     for kind in KINDS:
         robot = kind.equip(robot, frames, signals)
     return robot
+
+
+def drawn_axes(robot: Body, frames: Mapping[str, str], signals: Sequence,
+               postures: np.ndarray, desired_x: np.ndarray) -> dict[str, Axes]:
+    """Return the frame axes every registered kind draws (:meth:`SignalKind.axes`), by name.
+
+    Parameters
+    ----------
+    robot : Body
+        The controlled robot.
+    frames : mapping of str to str
+        Model end effector -> the robot's frame that plays it.
+    signals : sequence of Signal
+        The model's.
+    postures : array, shape (k, n)
+        The reproduced postures at the drawn samples.
+    desired_x : array, shape (k, m)
+        The desired task vector at the same samples.
+    """
+    out: dict[str, Axes] = {}
+    for kind in KINDS:
+        out.update(kind.axes(robot, frames, signals, postures, desired_x))
+    return out

@@ -91,6 +91,21 @@ class Recording(NamedTuple):
     rotations: Mapping[str, np.ndarray] = {}
 
 
+class Axes(NamedTuple):
+    """A frame's pose at a few samples, for the scene to draw as triads (:meth:`SignalKind.axes`).
+
+    Attributes
+    ----------
+    position : array, shape (k, 3)
+        The frame's origin [m], robot base frame.
+    rotation : array, shape (k, 3, 3)
+        Its rotation in the base frame (columns: the frame's x, y, z axes).
+    """
+
+    position: np.ndarray
+    rotation: np.ndarray
+
+
 class Body(Protocol):
     """The robot as the kinds see it (a ``Robot`` is one).
 
@@ -205,6 +220,32 @@ class SignalKind(ABC):
     def default_range(self, name: str, body: Body) -> float | None:
         """Give the range the sensor defaults to on ``body`` when a config gives none."""
         return None
+
+    def axes(self, robot: Body, frames: Mapping[str, str], signals: Sequence[Signal],
+             postures: np.ndarray, desired_x: np.ndarray) -> dict[str, Axes]:
+        """Place the frame axes a reproduction's scene draws for this kind's ``signals``.
+
+        Parameters
+        ----------
+        robot : Body
+            The controlled robot (:meth:`equip` made it).
+        frames : mapping of str to str
+            Model end effector -> the robot's frame that plays it.
+        signals : sequence of Signal
+            The model's.
+        postures : array, shape (k, n)
+            The reproduced postures at the drawn samples.
+        desired_x : array, shape (k, m)
+            The desired task vector x_d at the same samples.
+
+        Returns
+        -------
+        dict of str to Axes
+            By name (``reproduced_<frame>``, ``demonstrated_<frame>``); the default: none
+            (a position is drawn as its frame's path, which the scene draws for every
+            frame the robot stacks).
+        """
+        return {}
 
     def label(self, name: str, parts: SignalName) -> str:
         """Label the signal as Fig. 12 does: by side and abbreviation (``r_saa`` -> ``R SAA``)."""

@@ -6,8 +6,9 @@ from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING, Protocol, cast
 
 import numpy as np
+import pinocchio as pin
 
-from .base import AXES, B, Body, Recording, SignalKind, SignalName, side, split_axis
+from .base import AXES, Axes, B, Body, Recording, SignalKind, SignalName, side, split_axis
 
 if TYPE_CHECKING:
     from ..dataset import Signal
@@ -26,6 +27,12 @@ class OrientedBody(Body, Protocol):
 
     def with_orientations(self, frames: Sequence[str]) -> OrientedBody:
         """Return the same robot stacking the rotation rows of ``frames``."""
+
+    def forward(self, q: np.ndarray) -> np.ndarray:
+        """Return the stacked task vector x at ``q``."""
+
+    def rotation_vectors(self, q: np.ndarray) -> np.ndarray:
+        """Return every end effector's rotation vector in the base frame, shape (E, 3)."""
 
 
 class Orientation(SignalKind):
@@ -65,16 +72,45 @@ class Orientation(SignalKind):
             return None
         return body.orientation_rows(frame).start + AXES.index(str(parts.component))
 
+    @classmethod
+    def oriented(cls, signals: Sequence[Signal]) -> set[str]:
+        """Name the end effectors whose orientation ``signals`` of this kind describe."""
+        return {str(s.end_effector) for s in signals if isinstance(s.kind, cls)}
+
     def equip(self, robot: B, frames: Mapping[str, str], signals: Sequence[Signal]) -> B:
         """Return ``robot`` stacking the rotation rows of the end effectors ``signals`` orient.
 
         In the order of ``frames``, in the base frame (``Robot.with_orientations``).
         """
-        ends = {str(s.end_effector) for s in signals if isinstance(s.kind, type(self))}
+        ends = self.oriented(signals)
         oriented = [frame for ee, frame in frames.items() if ee in ends]
         if not oriented:
             return robot
         return cast(B, cast(OrientedBody, robot).with_orientations(oriented))
+
+    def axes(self, robot: Body, frames: Mapping[str, str], signals: Sequence[Signal],
+             postures: np.ndarray, desired_x: np.ndarray) -> dict[str, Axes]:
+        """Place the tool's axes, reproduced and desired, for each end effector it orients.
+
+        ``reproduced_<frame>``: the frame at ``postures`` (forward kinematics);
+        ``demonstrated_<frame>``: its desired position and rotation exp3(r_d) in
+        ``desired_x``; end effectors in the order of their names.
+        """
+        body = cast(OrientedBody, robot)
+        oriented = [frames[ee] for ee in sorted(self.oriented(signals))
+                    if ee in frames and frames[ee] in getattr(body, "orientations", ())]
+        if not oriented:
+            return {}
+        reproduced = [(body.forward(q), body.rotation_vectors(q)) for q in postures]
+        out = {}
+        for frame in oriented:
+            e, rows = body.end_effectors.index(frame), body.frame_rows(frame)
+            out[f"reproduced_{frame}"] = Axes(np.array([x[rows] for x, _ in reproduced]),
+                                              np.array([pin.exp3(r[e]) for _, r in reproduced]))
+            out[f"demonstrated_{frame}"] = Axes(
+                desired_x[:, rows],
+                np.array([pin.exp3(v) for v in desired_x[:, body.orientation_rows(frame)]]))
+        return out
 
     def default_range(self, name: str, body: Body) -> float | None:
         """Give the span of a rotation vector's component, 2 pi [rad]."""
