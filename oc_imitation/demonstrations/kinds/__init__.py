@@ -108,20 +108,10 @@ def equipped(robot: B, frames: Mapping[str, str], signals: Sequence) -> B:
 
 def drawn_axes(robot: Body, frames: Mapping[str, str], signals: Sequence,
                postures: np.ndarray, desired_x: np.ndarray) -> dict[str, Axes]:
-    """Return the frame axes every registered kind draws (:meth:`SignalKind.axes`), by name.
+    """Return the frame axes every registered kind draws, by name.
 
-    Parameters
-    ----------
-    robot : Body
-        The controlled robot.
-    frames : mapping of str to str
-        Model end effector -> the robot's frame that plays it.
-    signals : sequence of Signal
-        The model's.
-    postures : array, shape (k, n)
-        The reproduced postures at the drawn samples.
-    desired_x : array, shape (k, m)
-        The desired task vector at the same samples.
+    Each kind's :meth:`SignalKind.axes` of the same arguments in turn: ``postures`` (k, n)
+    and ``desired_x`` (k, m) at the drawn samples.
     """
     out: dict[str, Axes] = {}
     for kind in KINDS:

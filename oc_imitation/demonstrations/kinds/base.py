@@ -91,19 +91,10 @@ class Recording(NamedTuple):
     rotations: Mapping[str, np.ndarray] = {}
 
 
-class Axes(NamedTuple):
-    """A frame's pose at a few samples, for the scene to draw as triads (:meth:`SignalKind.axes`).
-
-    Attributes
-    ----------
-    position : array, shape (k, 3)
-        The frame's origin [m], robot base frame.
-    rotation : array, shape (k, 3, 3)
-        Its rotation in the base frame (columns: the frame's x, y, z axes).
-    """
-
-    position: np.ndarray
-    rotation: np.ndarray
+#: A frame's pose at k samples, for the scene to draw as triads (:meth:`SignalKind.axes`):
+#: its origin (k, 3) [m] and its rotation (k, 3, 3) (columns: the frame's x, y, z axes), robot
+#: base frame.
+Axes = tuple[np.ndarray, np.ndarray]
 
 
 class Body(Protocol):
@@ -241,7 +232,8 @@ class SignalKind(ABC):
         Returns
         -------
         dict of str to Axes
-            By name (``reproduced_<frame>``, ``demonstrated_<frame>``); the default: none
+            Position and rotation by name (``reproduced_<frame>``, ``demonstrated_<frame>``);
+            the default: none
             (a position is drawn as its frame's path, which the scene draws for every
             frame the robot stacks).
         """

@@ -105,9 +105,9 @@ class Orientation(SignalKind):
         out = {}
         for frame in oriented:
             e, rows = body.end_effectors.index(frame), body.frame_rows(frame)
-            out[f"reproduced_{frame}"] = Axes(np.array([x[rows] for x, _ in reproduced]),
-                                              np.array([pin.exp3(r[e]) for _, r in reproduced]))
-            out[f"demonstrated_{frame}"] = Axes(
+            out[f"reproduced_{frame}"] = (np.array([x[rows] for x, _ in reproduced]),
+                                          np.array([pin.exp3(r[e]) for _, r in reproduced]))
+            out[f"demonstrated_{frame}"] = (
                 desired_x[:, rows],
                 np.array([pin.exp3(v) for v in desired_x[:, body.orientation_rows(frame)]]))
         return out
