@@ -5,6 +5,9 @@ A new kind registered in one line is what every signal of its pattern becomes.
 
 from __future__ import annotations
 
+import ast
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -62,7 +65,8 @@ def test_each_name_is_parsed_by_the_first_kind_of_its_group_it_follows(name, gro
 def test_the_registry_has_one_instance_per_kind_and_groups_in_drawing_order():
     """One instance per kind; the groups and their headings come from the registry."""
     assert len({type(k) for k in KINDS}) == len(KINDS)
-    assert kinds.GROUPS == ("joint", "hand", "relative", "object", "orientation", "other")
+    assert kinds.GROUPS == ("joint", "hand", "relative", "object", "orientation", "frame",
+                           "other")
     assert all(k.title == kinds.GROUP_TITLES[k.group] for k in KINDS)
     # an unnamed signal is drawn under its group's heading
     assert kind_of("pen", "hand")[0].title == kinds.GROUP_TITLES["hand"]
@@ -96,15 +100,17 @@ def test_each_kind_measures_itself_in_a_recording():
 
 def test_rows_and_targets_of_the_kinds_the_controller_imitates(hoap2):
     """Rows of x by end effector and axis, Sec. 3's targets, and the robot's rows behind them."""
-    rows = hoap2.task_rows({"right": "r_hand", "left": "l_hand"})
-    assert [rows["right"], rows["left"]] == [slice(0, FRAME_ROWS), slice(FRAME_ROWS, 2 * FRAME_ROWS)]
+    frames = {"right": "r_hand", "left": "l_hand"}
+    assert [hoap2.frame_rows("r_hand"), hoap2.frame_rows("l_hand")] == [
+        slice(0, FRAME_ROWS), slice(FRAME_ROWS, 2 * FRAME_ROWS)]
     left_z = Signal("left_rel_z", "relative")
-    assert left_z.kind.task_row(left_z.parts, rows) == FRAME_ROWS + AXES.index("z")
-    assert Signal("right_y", "hand").kind.task_row(Signal("right_y", "hand").parts, rows) == 1
+    assert left_z.kind.task_row(left_z.parts, hoap2, frames) == FRAME_ROWS + AXES.index("z")
+    right_y = Signal("right_y", "hand")
+    assert right_y.kind.task_row(right_y.parts, hoap2, frames) == 1
     for name, group in (("hands_rel_x", "relative"), ("cube_x", "object"), ("r_sfe", "joint"),
-                        ("nobody_x", "hand")):
+                        ("nobody_x", "hand"), ("left_rot_x", "orientation")):
         sig = Signal(name, group)
-        assert sig.kind.task_row(sig.parts, rows) is None
+        assert sig.kind.task_row(sig.parts, hoap2, frames) is None
     assert Signal("r_sfe", "joint").kind.joint_name("r_sfe") == "r_sfe"
     assert Signal("r_hand_x", "hand").kind.joint_name("r_hand_x") is None
     # Sec. 3: a relative target is the object's new place plus its motion plus the path
@@ -154,9 +160,10 @@ class FrameHeight(SignalKind):
         """Read the frame's z."""
         return recording.frames[parts.end_effector][:, 2]
 
-    def task_row(self, parts, rows):
+    def task_row(self, parts, robot, frames):
         """Find the frame's z row."""
-        return rows[parts.end_effector].start + 2 if parts.end_effector in rows else None
+        ee = parts.end_effector
+        return robot.frame_rows(frames[ee]).start + 2 if ee in frames else None
 
 
 def test_a_new_kind_is_one_class_and_its_registration_line(monkeypatch, hoap2):
@@ -164,7 +171,7 @@ def test_a_new_kind_is_one_class_and_its_registration_line(monkeypatch, hoap2):
     monkeypatch.setattr(kinds, "KINDS", (FrameHeight(), *KINDS))
     sig = Signal("l_hand_height", "hand")
     assert isinstance(sig.kind, FrameHeight)
-    assert sig.kind.task_row(sig.parts, hoap2.task_rows({"l_hand": "l_hand"})) == FRAME_ROWS + 2
+    assert sig.kind.task_row(sig.parts, hoap2, {"l_hand": "l_hand"}) == FRAME_ROWS + 2
     frames = {"l_hand": np.arange(6.0).reshape(2, 3)}
     np.testing.assert_array_equal(sig.kind.measure(sig.name, sig.parts,
                                                    Recording({}, frames, {}, "object")), [2, 5])
@@ -180,3 +187,33 @@ def test_a_new_kind_is_one_class_and_its_registration_line(monkeypatch, hoap2):
     np.testing.assert_array_equal(desired.x_d[:, FRAME_ROWS + 2], path[:, 0])
     assert np.flatnonzero(weights.w_x).tolist() == [FRAME_ROWS + 2]
     assert weights.rho_x[FRAME_ROWS + 2] == 0.2
+
+
+PACKAGE = Path(kinds.__file__).resolve().parents[2]
+#: Where a group's string may be compared: the kinds themselves (the registry) and the readers
+#: of ``[signals]`` and ``signals.toml``, which check a group against ``GROUPS``.
+KIND_HOMES = ("demonstrations/kinds/", "tasks/config.py", "demonstrations/sensors.py")
+
+
+def _group_tests(tree: ast.AST) -> list[int]:
+    """Lines comparing a ``.group`` (or a ``Signal``'s group) with a string literal."""
+    def strings(node: ast.AST) -> bool:
+        elements = node.elts if isinstance(node, ast.Tuple | ast.List | ast.Set) else [node]
+        return any(isinstance(e, ast.Constant) and isinstance(e.value, str) for e in elements)
+
+    def group(node: ast.AST) -> bool:
+        return isinstance(node, ast.Attribute) and node.attr == "group"
+
+    return [n.lineno for n in ast.walk(tree) if isinstance(n, ast.Compare)
+            and any(group(side) for side in (n.left, *n.comparators))
+            and any(strings(side) for side in (n.left, *n.comparators))]
+
+
+def test_a_signals_group_is_tested_by_its_string_only_in_the_kinds_and_the_readers():
+    """No layer asks which kind a signal is by its group's name: it asks the kind."""
+    where = {str(p.relative_to(PACKAGE)): lines for p in sorted(PACKAGE.rglob("*.py"))
+             for lines in [_group_tests(ast.parse(p.read_text(encoding="utf-8")))] if lines}
+    assert all(path.startswith(KIND_HOMES) for path in where), where
+    # the check finds such a test where there is one
+    assert _group_tests(ast.parse('if sig.group == "hand": pass')) == [1]
+    assert _group_tests(ast.parse('if s.group in ("joint", "hand"): pass')) == [1]

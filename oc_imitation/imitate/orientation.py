@@ -52,7 +52,7 @@ HOLD_RANGE = np.pi
 
 def learnt_orientations(signals: Sequence) -> set[str]:
     """Name the end effectors whose orientation ``signals`` (kind ``Orientation``) describe."""
-    return {str(s.end_effector) for s in signals if isinstance(s.kind, Orientation)}
+    return Orientation.oriented(signals)
 
 
 def orientation_modes(signals: Sequence, frames: Mapping[str, str],
@@ -88,6 +88,15 @@ def could_hold(robot: Robot, frames: Mapping[str, str], modes: Mapping[str, str]
     """
     return [ee for ee, m in modes.items()
             if m == "free" and len(robot.chain_joints(frames[ee])) >= HOLD_MIN_JOINTS]
+
+
+def held_rows(robot: Robot, frames: Mapping[str, str], hold: Sequence[str]) -> list[slice]:
+    """Return the orientation rows of x of the ``hold`` end effectors (``--orientation hold``).
+
+    ``frames`` maps each model end effector to the frame that plays it; ``robot`` stacks
+    their rotation rows (:func:`oriented_robot`).
+    """
+    return [robot.orientation_rows(frames[ee]) for ee in hold]
 
 
 def oriented_robot(robot: Robot, frames: Mapping[str, str], modes: Mapping[str, str],
