@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from oc_imitation import learn, reproduce
@@ -54,6 +54,7 @@ def test_closed_form_is_stationary_for_any_jacobian(n, m, seed):
 @QUICK
 @given(n=st.integers(1, 7), m=st.integers(1, 6), seed=seeds,
        backend=st.sampled_from(bounded_backends()), box=st.sampled_from(["wide", "cut", "flat"]))
+@example(n=3, m=4, seed=21737417, backend="proxqp", box="flat")  # ProxQP: 2e-8 inside an active bound
 def test_any_box_is_honoured_and_optimal(n, m, seed, backend, box):
     rng = np.random.default_rng(seed)
     J, c, d, W_theta, W_x = _random_step(rng, n, m)
