@@ -61,12 +61,20 @@ def _solve_guess(P: np.ndarray, g: np.ndarray, at_lower: np.ndarray, at_upper: n
 
     The fixed joints are exactly on their bound, as the QP solvers return them; the free ones
     solve ``P_FF x_F = -(g_F + P_FA x_A)`` by a Cholesky factorisation (P_FF is positive
-    definite). Shapes (n, n) and (n,).
+    definite). Shapes (n, n) and (n,). Loops, for Numba: no temporary arrays.
     """
     n = g.shape[0]
-    x = np.where(at_lower, lower, np.where(at_upper, upper, 0.0))
-    free = np.flatnonzero(~(at_lower | at_upper))
-    k = free.shape[0]
+    x = np.zeros(n)
+    free = np.empty(n, dtype=np.int64)
+    k = 0
+    for j in range(n):
+        if at_lower[j]:
+            x[j] = lower[j]
+        elif at_upper[j]:
+            x[j] = upper[j]
+        else:
+            free[k] = j
+            k += 1
     A = np.empty((k, k))
     r = np.empty(k)
     for a in range(k):
@@ -79,10 +87,41 @@ def _solve_guess(P: np.ndarray, g: np.ndarray, at_lower: np.ndarray, at_upper: n
     y = _cholesky_solve(A, r)
     for a in range(k):
         x[free[a]] = y[a]
-    gradient = P @ x + g
-    ok = bool(np.all((x >= lower) & (x <= upper) & ~(at_upper & (gradient > 0.0))
-                     & ~(at_lower & (gradient < 0.0))))
+    gradient = np.empty(n)
+    ok = True
+    for i in range(n):
+        s = g[i]
+        for j in range(n):
+            s += P[i, j] * x[j]
+        gradient[i] = s
+        ok = ok and (x[i] >= lower[i]) and (x[i] <= upper[i]) and not (
+            at_upper[i] and s > 0.0) and not (at_lower[i] and s < 0.0)
     return x, gradient, ok
+
+
+def active_set_row(P: np.ndarray, g: np.ndarray, at_lower: np.ndarray, at_upper: np.ndarray,
+                   lower: np.ndarray, upper: np.ndarray,
+                   updates: int) -> tuple[np.ndarray, bool]:
+    """:func:`box_qp_active_set` of one problem, shapes (n, n) and (n,): (x (n,), ok).
+
+    Written for NumPy and Numba alike (compiled into :func:`_active_set_rows` and the fused
+    step of :mod:`.fused`).
+    """
+    lo = at_lower.copy()
+    hi = at_upper.copy()
+    for update in range(updates + 1):
+        xk, gk, passed = _solve_guess(P, g, lo, hi, lower, upper)
+        if passed or update == updates:
+            return xk, passed
+        # fix the free joints that left their box at the bound they crossed; free the fixed
+        # joints whose multiplier has the wrong sign
+        free = ~(lo | hi)
+        new_lo = (free & (xk < lower)) | (lo & (gk >= 0.0))
+        new_hi = (free & (xk > upper)) | (hi & (gk <= 0.0))
+        if np.all(new_lo == lo) and np.all(new_hi == hi):
+            return xk, passed
+        lo, hi = new_lo, new_hi
+    return xk, passed
 
 
 def _active_set_rows(P: np.ndarray, g: np.ndarray, at_lower: np.ndarray, at_upper: np.ndarray,
@@ -93,29 +132,15 @@ def _active_set_rows(P: np.ndarray, g: np.ndarray, at_lower: np.ndarray, at_uppe
     x = np.empty((K, n))
     ok = np.zeros(K, dtype=np.bool_)
     for k in range(K):
-        lo = at_lower[k].copy()
-        hi = at_upper[k].copy()
-        for update in range(updates + 1):
-            xk, gk, passed = _solve_guess(P[k], g[k], lo, hi, lower[k], upper[k])
-            x[k] = xk
-            ok[k] = passed
-            if passed or update == updates:
-                break
-            # fix the free joints that left their box at the bound they crossed; free the
-            # fixed joints whose multiplier has the wrong sign
-            free = ~(lo | hi)
-            new_lo = (free & (xk < lower[k])) | (lo & (gk >= 0.0))
-            new_hi = (free & (xk > upper[k])) | (hi & (gk <= 0.0))
-            if np.all(new_lo == lo) and np.all(new_hi == hi):
-                break
-            lo, hi = new_lo, new_hi
+        x[k], ok[k] = active_set_row(P[k], g[k], at_lower[k], at_upper[k], lower[k], upper[k],
+                                     updates)
     return x, ok
 
 
 @functools.cache
 def _kernel() -> Callable:
     """:func:`_active_set_rows` compiled by Numba (:func:`.lagrange.compiled`)."""
-    return compiled(_active_set_rows, _cholesky_solve, _solve_guess)
+    return compiled(_active_set_rows, _cholesky_solve, _solve_guess, active_set_row)
 
 
 def box_qp_active_set(P: np.ndarray, g: np.ndarray, at_lower: np.ndarray,

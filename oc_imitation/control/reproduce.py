@@ -33,6 +33,7 @@ from ..metric.cost import controller_weights, normalised_cost
 from .backends import StepSolver, make_solver
 from .batch_step import LockstepSolves, RowSolves, StepData, StepSolves
 from .collision import step_within_rows
+from .fused import FusedStep, fused_steps
 from .limits import JointLimits, Limit, StepBounds, limit_excursion
 from .steps import StepModel, StepProblem, accept_steps
 
@@ -279,11 +280,12 @@ def run(robot: Robot, controller: Controller, weights: TaskWeights, feasibility:
         :class:`Reproduction` holds the samples 0 .. t of its run.
     """
     theta_d, x_d = controller.desired
-    solver, W_theta, W_x = controller.solver, controller.W_theta, controller.W_x
-    joint_limits, bounded = controller.joint_limits, controller.bounded
+    W_theta, W_x, joint_limits = controller.W_theta, controller.W_x, controller.joint_limits
     B, N, n = theta_d.shape
     kinematics = robot.forward_and_jacobian_batch if lockstep else _one_row(robot)
-    advance = joint_limits.advance if joint_limits is not None else np.add
+    loop = _Loop(controller, kinematics, lockstep)
+    fused = None if controller.rows else fused_steps(robot, controller.solver, controller.bounded,
+                                                      joint_limits, lockstep)
     # Time-major (N, B, .) so that every step's rows are contiguous for Pinocchio.
     theta_dT = np.ascontiguousarray(np.swapaxes(theta_d, 0, 1))
     x_dT = np.ascontiguousarray(np.swapaxes(x_d, 0, 1))
@@ -294,47 +296,29 @@ def run(robot: Robot, controller: Controller, weights: TaskWeights, feasibility:
     theta[0], x[0] = q, x_q
     live = np.arange(B)  # the rows still running, and the samples of each row's run
     samples = np.full(B, N)
-    damping = np.zeros(B)
-    previous: np.ndarray | None = None  # each live row's last step theta(t-1) - theta(t-2)
-    active: StepBounds | None = None
-    rows, undamped = np.arange(B), np.zeros(B)  # of the live rows
+    # each live row's damping, last step theta(t-1) - theta(t-2) (None at first) and active set
+    now = _Rows(q, x_q, J, np.zeros(B), None, StepBounds(np.zeros((B, n), dtype=bool),
+                                                         np.zeros((B, n), dtype=bool))
+                if lockstep else None)
     for t in range(1, N):
         every = len(live) == B
         theta_dt = theta_dT[t] if every else theta_dT[t, live]
         x_dt = x_dT[t] if every else x_dT[t, live]
-        Wt_theta, Wt_x = at_step(W_theta, t), at_step(W_x, t)
-        bounds = None if joint_limits is None else joint_limits.bounds(q)
-        data = StepData(J, q - theta_dt, x_q - x_dt, Wt_theta, Wt_x, bounds)
-        solves: StepSolves = (LockstepSolves(solver, bounded, data, t, active) if lockstep
-                              else RowSolves(solver, bounded, data, t))
-        theta_dot = solves.solve(rows, undamped)
-        active = solves.active(theta_dot)
-        if joint_limits is not None and not bounded:  # a projection: no search
-            new = joint_limits.advance(q, theta_dot)
-            x_new, J_new = kinematics(new)
+        Wt = (at_step(W_theta, t), at_step(W_x, t))
+        if fused is None:
+            now = _general_steps(loop, t, now, (theta_dt, x_dt), Wt)
         else:
-            new, x_new, J_new, damping = accept_steps(
-                StepModel(kinematics, advance, solves.solve),
-                StepProblem(q, x_q, J, theta_dt, x_dt, Wt_theta, Wt_x, bounds),
-                theta_dot, damping, previous)
-        if controller.rows and _within_rows(controller, data, q, new, advance):
-            x_new, J_new = kinematics(new)
-        previous, q, x_q, J = new - q, new, x_new, J_new
+            now = _fused_then_general(loop, fused, t, now, (theta_dt, x_dt), Wt)
         if every:
-            theta[t], x[t] = q, x_q
+            theta[t], x[t] = now.theta, now.x
         else:
-            theta[t, live], x[t, live] = q, x_q
+            theta[t, live], x[t, live] = now.theta, now.x
         if stop is None or t < stop.after:
             continue
-        out = stop.outside(t, x_q, x_dt)
+        out = stop.outside(t, now.x, x_dt)
         if out.any():
             samples[live[out]] = t + 1
-            keep = ~out
-            live, q, x_q, J, damping, previous = (live[keep], q[keep], x_q[keep], J[keep],
-                                                  damping[keep], previous[keep])
-            rows, undamped = np.arange(len(live)), np.zeros(len(live))
-            if active is not None:
-                active = StepBounds(active.lower[keep], active.upper[keep])
+            live, now = live[~out], now.take(~out)
             if not len(live):
                 break
     theta_b, x_b = np.swapaxes(theta, 0, 1), np.swapaxes(x, 0, 1)
@@ -352,6 +336,107 @@ def run(robot: Robot, controller: Controller, weights: TaskWeights, feasibility:
         for b, rep in zip(rows.tolist(), part, strict=True):
             out_list[b] = rep
     return [rep for rep in out_list if rep is not None]
+
+
+class _Rows(NamedTuple):
+    """The live rows' state between control steps of :func:`run`.
+
+    Attributes
+    ----------
+    theta, x, J : array, shapes (B, n), (B, m), (B, m, n)
+        theta(t-1), its hand positions and Jacobians.
+    damping : array, shape (B,)
+        The damping each row's next step starts from (:func:`.steps.accept_steps`).
+    previous : array, shape (B, n), or None
+        theta(t-1) - theta(t-2); None before the first step.
+    active : StepBounds or None
+        The last steps' active bounds (lockstep only, :meth:`.batch_step.StepSolves.active`).
+    """
+
+    theta: np.ndarray
+    x: np.ndarray
+    J: np.ndarray
+    damping: np.ndarray
+    previous: np.ndarray | None
+    active: StepBounds | None
+
+    def take(self, rows: np.ndarray) -> _Rows:
+        """Return the state of some rows (an index or boolean array)."""
+        def part(a: np.ndarray | None) -> np.ndarray | None:
+            return None if a is None else a[rows]
+        active = self.active
+        return _Rows(self.theta[rows], self.x[rows], self.J[rows], self.damping[rows],
+                     part(self.previous), None if active is None else
+                     StepBounds(active.lower[rows], active.upper[rows]))
+
+
+class _Loop(NamedTuple):
+    """What every control step of :func:`run` shares: the controller, the kinematics, the mode."""
+
+    controller: Controller
+    kinematics: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
+    lockstep: bool
+
+
+def _general_steps(loop: _Loop, t: int, now: _Rows, targets: tuple[np.ndarray, np.ndarray],
+                   weights: tuple[np.ndarray, np.ndarray]) -> _Rows:
+    """One control step t of the rows ``now``, towards ``targets`` (theta_d(t), x_d(t)).
+
+    The step QPs (:class:`.batch_step.StepSolves`), tested against the true cost
+    (:func:`.steps.accept_steps`) or projected into the bounds, then kept within the
+    controller's rows; ``weights`` the diagonals of step t.
+    """
+    controller, kinematics, lockstep = loop
+    solver, bounded, joint_limits = controller.solver, controller.bounded, controller.joint_limits
+    advance = joint_limits.advance if joint_limits is not None else np.add
+    (theta_dt, x_dt), (Wt_theta, Wt_x) = targets, weights
+    q, x_q, J, damping, previous, active = now
+    bounds = None if joint_limits is None else joint_limits.bounds(q)
+    data = StepData(J, q - theta_dt, x_q - x_dt, Wt_theta, Wt_x, bounds)
+    solves: StepSolves = (LockstepSolves(solver, bounded, data, t, active) if lockstep
+                          else RowSolves(solver, bounded, data, t))
+    theta_dot = solves.solve(np.arange(len(q)), np.zeros(len(q)))
+    active = solves.active(theta_dot)
+    if joint_limits is not None and not bounded:  # a projection: no search
+        new = joint_limits.advance(q, theta_dot)
+        x_new, J_new = kinematics(new)
+    else:
+        new, x_new, J_new, damping = accept_steps(
+            StepModel(kinematics, advance, solves.solve),
+            StepProblem(q, x_q, J, theta_dt, x_dt, Wt_theta, Wt_x, bounds),
+            theta_dot, damping, previous)
+    if controller.rows and _within_rows(controller, data, q, new, advance):
+        x_new, J_new = kinematics(new)
+    return _Rows(new, x_new, J_new, damping, new - q, active)
+
+
+def _fused_then_general(loop: _Loop, fused: FusedStep, t: int, now: _Rows,
+                        targets: tuple[np.ndarray, np.ndarray],
+                        weights: tuple[np.ndarray, np.ndarray]) -> _Rows:
+    """:func:`_general_steps` with the common rows' steps by the fused kernel (:mod:`.fused`).
+
+    The rows the kernel leaves take the general path; the result is the same.
+    """
+    q = now.theta
+    step = fused((q, now.x, now.J, now.damping, now.active), targets, weights)
+    slow = np.flatnonzero(~step.ok)
+    active = now.active
+    if active is not None and loop.controller.bounded and loop.controller.joint_limits is not None:
+        active = StepBounds(step.theta_dot <= step.bounds.lower,
+                            step.theta_dot >= step.bounds.upper)
+    if not len(slow):
+        return _Rows(step.theta, step.x, step.J, step.damping, step.theta - q, active)
+    if len(slow) == len(q):
+        return _general_steps(loop, t, now, targets, weights)
+    part = _general_steps(loop, t, now.take(slow), (targets[0][slow], targets[1][slow]),
+                          weights)
+    out = _Rows(step.theta, step.x, step.J, step.damping, step.theta - q,
+                None if active is None else StepBounds(active.lower.copy(), active.upper.copy()))
+    for whole, piece in zip(out[:5], part[:5], strict=True):
+        whole[slow] = piece
+    if out.active is not None and part.active is not None:
+        out.active.lower[slow], out.active.upper[slow] = part.active
+    return out
 
 
 class StayWithin(NamedTuple):

@@ -36,7 +36,7 @@ import pinocchio as pin
 
 from ..demonstrations.kinds import FRAME_ROWS, ROT_TAG
 from ..exceptions import RobotError
-from .compiled import CompiledKinematics
+from .compiled import Chain, CompiledKinematics
 
 _compute_joint_jacobians = pin.computeJointJacobians
 _update_frame_placement = pin.updateFramePlacement
@@ -393,6 +393,18 @@ class Robot:
     def compiled(self) -> bool:
         """Whether x and J come from the compiled kernel (:mod:`.compiled`), not Pinocchio."""
         return self._kinematics is not None
+
+    @property
+    def position_chain(self) -> Chain | None:
+        """The compiled kernel's chain when x and J are its position rows alone, else None.
+
+        None without the compiled kernel (:attr:`compiled`) or with :attr:`orientations`
+        (whose rows are finished outside the kernel): a compiled caller that computes x and J
+        itself (:mod:`oc_imitation.control.fused`) needs both.
+        """
+        if self._kinematics is None or self.orientations:
+            return None
+        return self._kinematics.chain
 
     @classmethod
     def from_urdf(cls, path: str | os.PathLike, end_effectors: Sequence[str],

@@ -1,0 +1,313 @@
+r"""The common control step of B rows in one compiled call (Sec. 2.4).
+
+Most steps of a reproduction are the common case of :func:`.reproduce.run`: Eq. 13's step
+(:func:`.lagrange.eq13_step`) lies within the joint-limit bounds (:meth:`.limits.JointLimits.bounds`),
+is taken (:meth:`.limits.JointLimits.advance`), and the true cost at the new posture
+(its kinematics: :mod:`oc_imitation.kinematics.compiled`) agrees with the linear model of
+Eq. 7 (:func:`.steps.accept_steps`). :func:`fused_steps` does all of that for every row in
+one call of a Numba kernel compiled from those same functions, so the arithmetic, and the
+result, are theirs bit for bit. A row outside the common case (Eq. 13's step leaves the bounds
+of a bounded backend, the true cost disagrees with the model, data the checks refuse) is
+flagged, and the loop computes its step by the general path: the backend, the line search,
+the damping, the errors.
+
+The projection of ``closed-form`` with limits (Eq. 13 clipped into the bounds, no search)
+is its common case too. The kernel needs Numba, a robot whose x and J are the compiled chain's
+position rows (:attr:`.kinematics.robot.Robot.position_chain`), and an exact backend whose
+Eq. 13 is the compiled kernel; otherwise :func:`fused_steps` returns None and every step takes
+the general path.
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Callable
+from typing import NamedTuple
+
+import numpy as np
+
+from ..kinematics import Robot
+from ..kinematics.compiled import _stack, kernels
+from .backends import StepSolver
+from .box_qp import ACTIVE_SET_UPDATES, _cholesky_solve, _solve_guess, active_set_row
+from .lagrange import _eq12_sums, compiled, compiled_eq13, eq13_step
+from .limits import JointLimits, StepBounds
+from .steps import COST_ROUNDING, DAMPING_GROWTH, FIRST_DAMPING, GOOD_AGREEMENT, MODEL_AGREEMENT
+
+#: The backends (name and class) whose step within the bounds is Eq. 13's and whose bounded
+#: step is exact: the kernel computes their common step. Any other, or a subclass, takes the
+#: general path.
+FUSED_BACKENDS = {"closed-form": "ClosedFormSolver", "daqp": "DaqpSolver"}
+
+#: Modes of the kernel: no limits (the search's test), the projection of a backend without
+#: bounds (no test), a bounded backend (a step outside the bounds goes to the general path).
+FREE, PROJECTED, BOUNDED = 0, 1, 2
+
+
+class FusedSteps(NamedTuple):
+    """The steps of :func:`fused_steps`, for the rows where ``ok``.
+
+    Attributes
+    ----------
+    theta : array, shape (B, n)
+        theta(t) [rad].
+    x : array, shape (B, m)
+        Hand positions of ``theta`` [m].
+    J : array, shape (B, m, n)
+        Their Jacobians (Eq. 7).
+    theta_dot : array, shape (B, n)
+        Eq. 13's steps (before the advance's clip) [rad per step].
+    bounds : StepBounds
+        The steps' bounds, arrays of shape (B, n) (infinite without limits).
+    damping : array, shape (B,)
+        The damping each row hands on to its next step (:func:`.steps.accept_steps`).
+    ok : array of bool, shape (B,)
+        The row's step is the common case; the others must take the general path.
+    """
+
+    theta: np.ndarray
+    x: np.ndarray
+    J: np.ndarray
+    theta_dot: np.ndarray
+    bounds: StepBounds
+    damping: np.ndarray
+    ok: np.ndarray
+
+
+def _bounds_row(q: np.ndarray, box: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> None:
+    """:meth:`.limits.JointLimits.bounds` of one posture q (n,) into lo, hi.
+
+    ``box`` (3, n) holds the position limits and v dt; comparisons as NumPy's ``maximum``
+    and ``minimum`` make them, signed zeros included.
+    """
+    for i in range(q.shape[0]):
+        a, b = box[0, i] - q[i], -box[2, i]
+        low = a if a >= b else b
+        a, b = box[1, i] - q[i], box[2, i]
+        high = a if a <= b else b
+        if low > high:  # outside by more than one step's travel: back at full speed
+            low = high = -box[2, i] if q[i] > box[1, i] else box[2, i]
+        lo[i], hi[i] = low, high
+
+
+def _clip(a: float, lo: float, hi: float) -> float:
+    """NumPy's ``clip`` of one float (its comparisons, signed zeros included)."""
+    a = a if a > lo else lo
+    return a if a < hi else hi
+
+
+def _advance_row(q: np.ndarray, step: np.ndarray, box: np.ndarray, out: np.ndarray) -> None:
+    """:meth:`.limits.JointLimits.advance` of one row into ``out``."""
+    for i in range(q.shape[0]):
+        lower, upper = box[0, i], box[1, i]
+        out[i] = _clip(q[i] + step[i], lower if lower <= q[i] else q[i],
+                       upper if upper >= q[i] else q[i])
+
+
+def _bounded_step(P: np.ndarray, g: np.ndarray, free: np.ndarray, lo: np.ndarray,
+                  hi: np.ndarray, was: tuple, updates: int) -> tuple[np.ndarray, bool]:
+    """Solve the box QP of one row by the shortcut of :class:`.batch_step.LockstepSolves`.
+
+    First guess the bounds Eq. 13's step ``free`` crosses, then the previous active set
+    ``was`` (two boolean arrays); (x, ok) as :func:`.box_qp.active_set_row`.
+    """
+    x, ok = active_set_row(P, g, free < lo, free > hi, lo, hi, updates)
+    if not ok:
+        x, ok = active_set_row(P, g, was[0], was[1], lo, hi, updates)
+    return x, ok
+
+
+def _within(step: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> bool:
+    """Whether no entry of ``step`` is outside [lo, hi] (the test of the lockstep solve)."""
+    for i in range(step.shape[0]):
+        if step[i] < lo[i] or step[i] > hi[i]:
+            return False
+    return True
+
+
+def _falls_row(c: np.ndarray, d: np.ndarray, J: np.ndarray, weights: tuple, postures: tuple,
+               after: tuple) -> tuple[float, float, float]:
+    """:func:`.steps._gains` of one row as loops, and the cost before: (fall, predicted, before).
+
+    ``c`` (n,), ``d`` (m,) and ``J`` (m, n) at theta(t-1); ``postures`` (theta(t-1),
+    theta(t)); ``after`` (theta_d(t), x(theta(t)), x_d(t)). The true fall of the step cost
+    (:func:`.steps.step_cost`) and the linear model's (:func:`.steps.model_fall`), summed
+    row-wise without temporary arrays (they decide the test, they are not results).
+    """
+    W_theta, W_x = weights
+    theta, new = postures
+    theta_d, x_new, x_d = after
+    before = cost_after = model = 0.0
+    for i in range(c.shape[0]):
+        e = new[i] - theta_d[i]
+        s = c[i] + (new[i] - theta[i])
+        before += W_theta[i] * c[i] * c[i]
+        cost_after += W_theta[i] * e * e
+        model += W_theta[i] * s * s
+    for k in range(d.shape[0]):
+        f = x_new[k] - x_d[k]
+        s = d[k]
+        for i in range(c.shape[0]):
+            s += J[k, i] * (new[i] - theta[i])
+        before += W_x[k] * d[k] * d[k]
+        cost_after += W_x[k] * f * f
+        model += W_x[k] * s * s
+    return 0.5 * (before - cost_after), 0.5 * (before - model), 0.5 * before
+
+
+def _handed_on(mu: float, good: bool, J: np.ndarray, weights: tuple, shares: tuple) -> float:
+    """Return the damping a damped row that passed hands on (:func:`.steps.accept_steps`).
+
+    Shrunk by the growth factor after a ``good`` step, then dropped to 0 below the first
+    damping times the mean diagonal of P (J (m, n) at theta(t-1)); ``shares`` is
+    (growth, first damping).
+    """
+    W_theta, W_x = weights
+    growth, first_damping = shares
+    mu = mu / growth if good else mu
+    n, diagonal = W_theta.shape[0], 0.0
+    for i in range(n):
+        s = W_theta[i]
+        for k in range(W_x.shape[0]):
+            s += J[k, i] * W_x[k] * J[k, i]
+        diagonal += s
+    return 0.0 if mu < first_damping * diagonal / n else mu
+
+
+def _fused_rows(state: tuple, targets: tuple, weights: tuple, box: np.ndarray,
+                settings: tuple, chain: tuple) -> tuple:
+    """Run the kernel of :func:`fused_steps`: (theta, x, J, theta_dot, lower, upper, mu, ok)."""
+    q, x, J, mu, was_lower, was_upper = state
+    theta_d, x_d = targets
+    W_theta, W_x = weights
+    damping, mode, shortcut, updates, shares, rounding = settings
+    share, good, growth, first_damping = shares
+    entries, blocks = chain
+    B, n = q.shape
+    m = x.shape[1]
+    new, x_new, J_new = np.empty((B, n)), np.empty((B, m)), np.empty((B, m, n))
+    theta_dot, lower, upper = np.empty((B, n)), np.empty((B, n)), np.empty((B, n))
+    mu_new = np.zeros(B)
+    ok = np.zeros(B, dtype=np.bool_)
+    world = np.zeros((entries.shape[0], 15))
+    world[0, 0] = world[0, 4] = world[0, 8] = 1.0
+    rotations = np.empty((blocks.shape[0], 3, 3))
+    for b in range(B):
+        if mu[b] > 0 and not shortcut:  # the backend's damped step: the general path
+            continue
+        c = q[b] - theta_d[b]
+        d = x[b] - x_d[b]
+        lo, hi = lower[b], upper[b]
+        _bounds_row(q[b], box, lo, hi)
+        step, status = eq13_step(J[b], c, d, W_theta, W_x, damping, lo, hi)
+        if status > 1 or (status == 1 and mode == BOUNDED and not shortcut):
+            continue
+        was = (was_lower[b], was_upper[b])
+        if status == 1 and mode == BOUNDED:
+            P, g = _eq12_sums(J[b], c, d, W_theta, W_x, damping)
+            step, passed = _bounded_step(P, g, step, lo, hi, was, updates)
+            if not passed:
+                continue
+        for i in range(n):
+            theta_dot[b, i] = step[i]
+        if mode == PROJECTED:
+            for i in range(n):
+                step[i] = _clip(step[i], lo[i], hi[i])
+        elif mu[b] > 0:  # Eq. 12 with mu I added to P, within the same bounds
+            P, g = _eq12_sums(J[b], c, d, W_theta, W_x, damping)
+            for i in range(n):
+                P[i, i] += mu[b]
+            step = -_cholesky_solve(P.copy(), g)  # P + mu I is positive definite
+            if not np.isfinite(step.sum()):
+                continue
+            if mode == BOUNDED and not _within(step, lo, hi):
+                step, passed = _bounded_step(P, g, step, lo, hi, was, updates)
+                if not passed:
+                    continue
+        _advance_row(q[b], step, box, new[b])
+        _stack(new[b], entries, blocks, world, x_new[b], J_new[b], rotations)
+        if mode == PROJECTED:
+            ok[b] = True
+            continue
+        fall, predicted, before = _falls_row(c, d, J[b], weights, (q[b], new[b]),
+                                             (theta_d[b], x_new[b], x_d[b]))
+        slack = rounding * abs(before)
+        wanted = share * predicted if predicted > 0 else predicted
+        ok[b] = fall >= wanted - slack
+        if ok[b] and mu[b] > 0:
+            wanted = good * predicted if predicted > 0 else predicted
+            mu_new[b] = _handed_on(mu[b], fall >= wanted - slack, J[b], weights,
+                                   (growth, first_damping))
+    return new, x_new, J_new, theta_dot, lower, upper, mu_new, ok
+
+
+@functools.cache
+def _kernel() -> Callable | None:
+    """:func:`_fused_rows` compiled by Numba, or None without it."""
+    if compiled_eq13() is None or kernels() is None:  # both register what the kernel calls
+        return None
+    return compiled(_fused_rows, _handed_on, _bounds_row, _clip, _advance_row, _within, _bounded_step,
+                    _falls_row, eq13_step, _eq12_sums, active_set_row,
+                    _cholesky_solve, _solve_guess)
+
+
+class FusedStep:
+    """The kernel of :func:`fused_steps` bound to one loop's robot, solver and limits.
+
+    Call it with the rows' state before step t (:class:`.reproduce` passes theta(t-1) (B, n),
+    x(t-1) (B, m), J (B, m, n), the dampings (B,) and the last active set), the targets
+    theta_d(t), x_d(t) and the weights of step t (n,), (m,); it returns :class:`FusedSteps`.
+    """
+
+    def __init__(self, kernel: Callable, chain: tuple, box: np.ndarray, settings: tuple):
+        self._kernel, self._chain, self._box, self._settings = kernel, chain, box, settings
+
+    def __call__(self, state: tuple, targets: tuple[np.ndarray, np.ndarray],
+                 weights: tuple[np.ndarray, np.ndarray]) -> FusedSteps:
+        """Return the common steps of the rows (see the class).
+
+        ``state`` is (theta, x, J, damping, active), active a :class:`.limits.StepBounds`
+        or None (no active set: the first guess of the box QP alone).
+        """
+        q, x, J, mu, active = state
+        if active is None:
+            active = StepBounds(np.zeros(q.shape, dtype=bool), np.zeros(q.shape, dtype=bool))
+        new, x_new, J_new, theta_dot, lower, upper, mu_new, ok = self._kernel(
+            (q, x, J, mu, active.lower, active.upper), targets, weights, self._box,
+            self._settings, self._chain)
+        return FusedSteps(new, x_new, J_new, theta_dot, StepBounds(lower, upper), mu_new, ok)
+
+
+def fused_steps(robot: Robot, solver: StepSolver, bounded: bool,
+                joint_limits: JointLimits | None, lockstep: bool) -> FusedStep | None:
+    """Return the fused common step of a loop, or None where it does not apply (the module).
+
+    Parameters
+    ----------
+    robot : Robot
+    solver : StepSolver
+        The loop's backend; the kernel applies to one of :data:`FUSED_BACKENDS` whose Eq. 13
+        is compiled.
+    bounded : bool
+        The backend takes the bounds (else with limits the step is projected into them).
+    joint_limits : JointLimits or None
+        The loop's limits, None without.
+    lockstep : bool
+        The loop solves its bounded and damped steps as :class:`.batch_step.LockstepSolves`
+        does (the box-QP shortcut, P + mu I), which the kernel then does too; else they are
+        the backend's (:class:`.batch_step.RowSolves`), and take the general path.
+    """
+    chain = robot.position_chain
+    kernel = _kernel()
+    if (kernel is None or chain is None or not solver.compiled
+            or FUSED_BACKENDS.get(solver.name) != type(solver).__name__):
+        return None
+    n = robot.n
+    if joint_limits is None:
+        box, mode = np.array([np.full(n, -np.inf), np.full(n, np.inf), np.full(n, np.inf)]), FREE
+    else:
+        box = np.array([joint_limits.lower, joint_limits.upper, joint_limits.v_dt])
+        mode = BOUNDED if bounded else PROJECTED
+    shares = (MODEL_AGREEMENT, GOOD_AGREEMENT, DAMPING_GROWTH, FIRST_DAMPING)
+    return FusedStep(kernel, (chain.entries, chain.blocks), box,
+                     (solver.damping, mode, lockstep, ACTIVE_SET_UPDATES, shares, COST_ROUNDING))
