@@ -47,22 +47,11 @@ FREE, PROJECTED, BOUNDED = 0, 1, 2
 class FusedSteps(NamedTuple):
     """The steps of :func:`fused_steps`, for the rows where ``ok``.
 
-    Attributes
-    ----------
-    theta : array, shape (B, n)
-        theta(t) [rad].
-    x : array, shape (B, m)
-        Hand positions of ``theta`` [m].
-    J : array, shape (B, m, n)
-        Their Jacobians (Eq. 7).
-    theta_dot : array, shape (B, n)
-        Eq. 13's steps (before the advance's clip) [rad per step].
-    bounds : StepBounds
-        The steps' bounds, arrays of shape (B, n) (infinite without limits).
-    damping : array, shape (B,)
-        The damping each row hands on to its next step (:func:`.steps.accept_steps`).
-    ok : array of bool, shape (B,)
-        The row's step is the common case; the others must take the general path.
+    ``theta``, ``x``, ``J`` and ``damping`` are those of :class:`.steps.AcceptedSteps` (B
+    rows); ``theta_dot`` (B, n) Eq. 13's or the box QP's steps [rad per step], before the
+    advance's clip; ``bounds`` their bounds, arrays of shape (B, n) (infinite without
+    limits); ``ok`` (B,) bool, the row's step is the common case, the others must take the
+    general path.
     """
 
     theta: np.ndarray

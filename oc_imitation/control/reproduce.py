@@ -430,13 +430,15 @@ def _fused_then_general(loop: _Loop, fused: FusedStep, t: int, now: _Rows,
         return _general_steps(loop, t, now, targets, weights)
     part = _general_steps(loop, t, now.take(slow), (targets[0][slow], targets[1][slow]),
                           weights)
-    out = _Rows(step.theta, step.x, step.J, step.damping, step.theta - q,
-                None if active is None else StepBounds(active.lower.copy(), active.upper.copy()))
-    for whole, piece in zip(out[:5], part[:5], strict=True):
-        whole[slow] = piece
-    if out.active is not None and part.active is not None:
-        out.active.lower[slow], out.active.upper[slow] = part.active
-    return out
+    previous = step.theta - q
+    assert part.previous is not None  # a step was taken
+    for whole, piece in ((step.theta, part.theta), (step.x, part.x), (step.J, part.J),
+                         (step.damping, part.damping), (previous, part.previous)):
+        whole[slow] = piece  # the kernel's fresh arrays
+    if active is not None and part.active is not None:
+        active = StepBounds(active.lower.copy(), active.upper.copy())
+        active.lower[slow], active.upper[slow] = part.active
+    return _Rows(step.theta, step.x, step.J, step.damping, previous, active)
 
 
 class StayWithin(NamedTuple):
