@@ -80,3 +80,23 @@ def test_readme_speed_table_is_generated_from_bench_json():
     assert f"| {ratios['step_daqp']:.2f} x kin |" in table
     if "ratios" in bench:  # as scripts/bench.py stored them
         assert bench["ratios"] == ratios
+
+
+def test_readme_recognition_table_is_generated_from_its_json():
+    """README.md's recognition table is what scripts/bench_table.py makes of the recognition
+    bench's JSON, each rate that JSON's own (a hand-edited figure fails)."""
+    import json
+    import sys
+
+    sys.path.insert(0, str(DOCS.parent / "scripts"))
+    try:
+        import bench_table
+    finally:
+        sys.path.pop(0)
+    recognition = json.loads((DOCS / "recognition_bench.json").read_text(encoding="utf-8"))
+    readme = (DOCS.parent / "README.md").read_text(encoding="utf-8")
+    table = bench_table.recognition_table(recognition)
+    assert f"{bench_table.RECOGNITION_START}\n{table}{bench_table.RECOGNITION_END}" in readme
+    for s in recognition["sets"]:
+        assert s["set"] in table.splitlines()[0]
+        assert f"{100 * s['false_accept']:.2f} %" in table
