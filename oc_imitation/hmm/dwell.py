@@ -176,8 +176,8 @@ def forward_log_likelihoods(log_emissions: Sequence[np.ndarray], chain: DwellCha
         return out
     R, N = ok.size, int(n[ok].max())
     rel = np.zeros((R, N, len(chain.stages)))  # rows past a recording's end stay 0 (finite)
-    for i, r in enumerate(ok):
-        rel[i, :n[r]] = np.asarray(log_emissions[r], dtype=float) - top[r][:, None]
+    for i, r in enumerate(ok.tolist()):
+        rel[i, :n[r]] = np.asarray(log_emissions[r], dtype=np.float64) - top[r][:, None]
     stay = chain.stay[phase]
     with np.errstate(divide="ignore"):
         log_stay, log_next = np.log(stay), np.log(1.0 - stay)
