@@ -58,10 +58,8 @@ def test_bench_tables_read_the_recorded_run():
     assert f"{bench['cost_map_s']:.2f} s" in text
 
 
-def test_readme_speed_table_is_generated_from_bench_json():
-    """README.md's speed table is exactly what scripts/bench_table.py makes of docs/bench.json,
-    the same table docs/benchmarks.md shows, and every ratio is the figures' quotient."""
-    import json
+def _bench_table():
+    """``scripts/bench_table.py`` as a module (the scripts are not a package)."""
     import sys
 
     sys.path.insert(0, str(DOCS.parent / "scripts"))
@@ -69,6 +67,15 @@ def test_readme_speed_table_is_generated_from_bench_json():
         import bench_table
     finally:
         sys.path.pop(0)
+    return bench_table
+
+
+def test_readme_speed_table_is_generated_from_bench_json():
+    """README.md's speed table is exactly what scripts/bench_table.py makes of docs/bench.json,
+    the same table docs/benchmarks.md shows, and every ratio is the figures' quotient."""
+    import json
+
+    bench_table = _bench_table()
     bench = json.loads((DOCS / "bench.json").read_text(encoding="utf-8"))
     readme = (DOCS.parent / "README.md").read_text(encoding="utf-8")
     table = bench_table.speed_table(bench)
@@ -86,13 +93,8 @@ def test_readme_recognition_table_is_generated_from_its_json():
     """README.md's recognition table is what scripts/bench_table.py makes of the recognition
     bench's JSON, each rate that JSON's own (a hand-edited figure fails)."""
     import json
-    import sys
 
-    sys.path.insert(0, str(DOCS.parent / "scripts"))
-    try:
-        import bench_table
-    finally:
-        sys.path.pop(0)
+    bench_table = _bench_table()
     recognition = json.loads((DOCS / "recognition_bench.json").read_text(encoding="utf-8"))
     readme = (DOCS.parent / "README.md").read_text(encoding="utf-8")
     table = bench_table.recognition_table(recognition)
