@@ -32,7 +32,7 @@ from ..plots.pick_place import PadTrial, pick_place_figure
 from .config import TaskConfig
 from .gestures import PickPlace
 from .imitation import task_imitation
-from .steps import task_table
+from .steps import feasible_above, task_table
 
 #: New (A, B) placements reproduced.
 N_PLACES = 8
@@ -122,7 +122,7 @@ def compare_weights(config: TaskConfig, models: dict, backend: str | None = None
                 result, lowest = reproduce_at(imitation, places), None
             else:
                 (result,), (lowest,) = table.reproduce(imitation, [places])
-            feasible = bool(result.feasible and (lowest is None or lowest >= 0.0))
+            feasible = feasible_above(result, lowest)
             rep = result.reproduction
             hand = rep.x[:, rows]
             grasp, release = held_instant(imitation, ee, pick), held_instant(imitation, ee, place)

@@ -63,14 +63,19 @@ class Reproductions(NamedTuple):
     results: tuple[TaskReproduction, ...]
     table_distance: tuple[float, ...] = ()
 
-    def clear(self) -> tuple[bool, ...]:
-        """Tell, per position, whether the links kept out of the table (True without one)."""
-        return (tuple(d >= 0.0 for d in self.table_distance) if self.table_distance
-                else (True,) * len(self.results))
-
     def feasible(self) -> tuple[bool, ...]:
-        """Tell, per position, whether the reproduction reaches and keeps out of the table."""
-        return tuple(r.feasible and c for r, c in zip(self.results, self.clear(), strict=True))
+        """Tell, per position, whether the reproduction is :func:`feasible_above`."""
+        distances = self.table_distance or (None,) * len(self.results)
+        return tuple(feasible_above(r, d) for r, d in zip(self.results, distances, strict=True))
+
+
+def feasible_above(result: TaskReproduction, table_distance: float | None) -> bool:
+    """Whether a task's reproduction is feasible: it reaches, and keeps out of the table.
+
+    ``table_distance`` is its links' smallest distance to the config's table [m] (None: the
+    config declares no table).
+    """
+    return bool(result.feasible and (table_distance is None or table_distance >= 0.0))
 
 
 class Demonstrated(NamedTuple):
@@ -146,6 +151,7 @@ def reproduce_shown(learnt: Learnt, swept: Swept) -> tuple[Swept, Reproductions]
     if table is None or config.reproduction.positions is not None:
         return swept, done
     candidates = _standing(swept.cost_map, config)
+    known = _by_position(done)
     for _ in range(MAX_PICKS):
         kept = done.feasible()
         if all(kept) or not np.isfinite(candidates.H).any():
@@ -154,28 +160,18 @@ def reproduce_shown(learnt: Learnt, swept: Swept) -> tuple[Swept, Reproductions]
             if not ok:
                 candidates = _without(candidates, position)
         positions = pick_positions(candidates, config.task_object.position)
-        done = _merged(done, reproduce_positions(
-            imitation, np.array([p for p in positions if _index(done.positions, p) is None]
-                                ).reshape(-1, 3), table), positions)
+        new = [p for p in positions if tuple(p) not in known]
+        known.update(_by_position(reproduce_positions(imitation, np.reshape(new, (-1, 3)),
+                                                      table)))
+        shown = [known[tuple(p)] for p in positions]
+        done = Reproductions(positions, tuple(r for r, _ in shown), tuple(d for _, d in shown))
     return swept._replace(positions=done.positions), done
 
 
-def _index(positions: np.ndarray, position: np.ndarray) -> int | None:
-    """Return the row of ``positions`` (k, 3) equal to ``position``, None if there is none."""
-    hits = np.flatnonzero(np.all(positions == position, axis=1))
-    return int(hits[0]) if len(hits) else None
-
-
-def _merged(old: Reproductions, new: Reproductions, positions: np.ndarray) -> Reproductions:
-    """Return the reproductions at ``positions`` (k, 3), taken from ``new``, else ``old``."""
-    results, distances = [], []
-    for p in positions:
-        source = new if _index(new.positions, p) is not None else old
-        k = _index(source.positions, p)
-        assert k is not None  # every position was reproduced in one of the two
-        results.append(source.results[k])
-        distances.append(source.table_distance[k])
-    return Reproductions(np.asarray(positions, dtype=float), tuple(results), tuple(distances))
+def _by_position(done: Reproductions) -> dict[tuple[float, ...], tuple[TaskReproduction, float]]:
+    """Return each reproduction and its table distance by its position's coordinates."""
+    return {tuple(p): (r, d) for p, r, d in zip(done.positions, done.results,
+                                                 done.table_distance, strict=True)}
 
 
 def _without(cmap: CostMap, position: np.ndarray) -> CostMap:
@@ -395,10 +391,11 @@ class Summary(NamedTuple):
             "representation": {r.hand: r.chosen for r in imitation.reps},
             "weights": config.reproduction.weights.value,
             "backend": config.reproduction.backend,
-            "reproductions": [_reproduction_json(p, r, imitation, clear)
-                              for p, r, clear in zip(self.reproductions.positions,
-                                                     self.reproductions.results,
-                                                     self.reproductions.clear(), strict=True)],
+            "reproductions": [_reproduction_json(p, r, imitation, feasible)
+                              for p, r, feasible in zip(self.reproductions.positions,
+                                                        self.reproductions.results,
+                                                        self.reproductions.feasible(),
+                                                        strict=True)],
             "cost_map": {"axes": list(cmap.axes), cmap.axes[0]: cmap.u.tolist(),
                          cmap.axes[1]: cmap.v.tolist(),
                          "H": [[json_number(h) for h in row] for row in cmap.H],
@@ -419,17 +416,18 @@ class Summary(NamedTuple):
 
 
 def _reproduction_json(position: np.ndarray, result: TaskReproduction,
-                       imitation: Imitation, clear: bool = True) -> dict:
+                       imitation: Imitation, feasible: bool) -> dict:
     """One entry of the summary's ``reproductions``.
 
-    ``feasible`` as :mod:`~oc_imitation.imitate.feasibility` defines it for the controller's
-    steps: every coordinate reached and, where the config declares a table, ``clear`` of it.
+    ``feasible`` is :meth:`Reproductions.feasible`'s: every coordinate reached (as
+    :mod:`~oc_imitation.imitate.feasibility` defines it for the controller's steps) and,
+    where the config declares a table, clear of it.
     """
     rep = result.reproduction
     return {"object": [round(float(a), 6) for a in position], "H": json_number(result.H),
             "H_approach": json_number(result.H_approach),
             "approach_s": round(result.arrival * imitation.dt, 6),
-            "feasible": bool(result.feasible and clear),
+            "feasible": bool(feasible),
             "hand_error_mm": {ee: json_number(e) for ee, e in
                               zip(imitation.robot.end_effectors, result.hand_error_mm,
                                   strict=True)},
