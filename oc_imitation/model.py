@@ -26,7 +26,7 @@ from .encoding.belongs import (
     PREDICTION_LEVEL,
     belongs_among,
     belongs_threshold,
-    leave_one_out_scores,
+    held_out_modes,
     offset_spread_ratio,
     offset_threshold,
 )
@@ -34,7 +34,6 @@ from .encoding.recognition import (
     MOTION_BLOCKS,
     Recordings,
     fit_complement,
-    fit_recognizer,
     log_likelihoods,
     recordings,
 )
@@ -349,13 +348,11 @@ class TaskModel(BaseEstimator):
         # Recognition's left-right HMM has Sec. 2.1's phases, not BIC's count (see
         # oc_imitation.encoding.recognition): the LOO models below get the same.
         n_phases = left_right_states(kept.lengths, self.preprocess_states)
-        self.recognizer_ = fit_recognizer(all_demos, np.array([s.range for s in self.signals_]),
-                                          resolutions, n_phases)
+        ranges = np.array([s.range for s in self.signals_])
+        modes = held_out_modes(all_demos, self.kept_, ranges, resolutions, n_phases)
+        held, self.recognizer_ = modes.held, modes.recognizer
         self.complement_ = fit_complement(all_demos, self.kept_, resolutions)
         self.log_likelihood_ = float(np.mean([self.score(D) for D in all_demos]))
-        held = leave_one_out_scores(all_demos, self.kept_,
-                                    np.array([s.range for s in self.signals_]),
-                                    resolutions, n_phases)
         self.loo_scores_ = held.score
         # Two statistics, each at half the rejection rate: the false-reject rate of both
         # together stays 1 - PREDICTION_LEVEL.

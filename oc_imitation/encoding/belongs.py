@@ -91,7 +91,17 @@ from scipy.special import gammaln
 from scipy.stats import chi2, norm
 from scipy.stats import t as student_t
 
-from .recognition import Complement, between_spread, fit_complement, fit_recognizer, log_likelihood
+from .recognition import (
+    Complement,
+    Recognizer,
+    between_spread,
+    fit_complement,
+    fit_recognizer,
+    log_likelihood,
+    log_likelihoods,
+    mode_labels,
+    recordings,
+)
 
 #: One-sided level of the prediction bound on a new demonstration's score (the lower end
 #: of a two-sided 99 % prediction interval).
@@ -240,7 +250,8 @@ class HeldOutScores(NamedTuple):
 
 
 def leave_one_out_scores(demos: list[np.ndarray], kept: np.ndarray, ranges: np.ndarray,
-                         resolutions: np.ndarray, n_states: int) -> HeldOutScores:
+                         resolutions: np.ndarray, n_states: int,
+                         n_modes: int = 1) -> HeldOutScores:
     """:func:`log_likelihood` of each demonstration under a model of the others.
 
     Parameters
@@ -251,6 +262,9 @@ def leave_one_out_scores(demos: list[np.ndarray], kept: np.ndarray, ranges: np.n
     ranges, resolutions : array, shape (n_signals,)
     n_states : int
         States of the model chosen on all demonstrations (capped by the data left).
+    n_modes : int
+        Modes of the recognition HMM (:func:`~.recognition.fit_recognizer`), each held-out
+        model's own groups found among the demonstrations it learns from.
 
     Returns
     -------
@@ -260,7 +274,7 @@ def leave_one_out_scores(demos: list[np.ndarray], kept: np.ndarray, ranges: np.n
     scores, offsets, offset_p = [], [], []
     for k in range(len(demos)):
         rest = [d for j, d in enumerate(demos) if j != k]
-        recognizer = fit_recognizer(rest, ranges, resolutions, n_states)
+        recognizer = fit_recognizer(rest, ranges, resolutions, n_states, n_modes=n_modes)
         complement = fit_complement(rest, kept, resolutions)
         ll = log_likelihood(recognizer, complement, demos[k])
         scores.append(ll.total / demos[k].shape[0])
@@ -270,6 +284,82 @@ def leave_one_out_scores(demos: list[np.ndarray], kept: np.ndarray, ranges: np.n
     score, offset = np.array(scores), np.array(offsets)
     return HeldOutScores(score, score - offset / np.array([len(d) for d in demos]), offset,
                          np.array(offset_p))
+
+
+#: Most modes :func:`held_out_modes` tries.
+MAX_MODES = 2
+
+
+class HeldOutModes(NamedTuple):
+    """:func:`held_out_modes`: the recognition HMM, its modes chosen, and its held-out scores.
+
+    Attributes
+    ----------
+    recognizer : Recognizer
+        :func:`~.recognition.fit_recognizer` on every demonstration, ``n_modes`` modes.
+    n_modes : int
+        Its modes.
+    held : HeldOutScores
+        :func:`leave_one_out_scores` with that many modes: what the thresholds read.
+    """
+
+    recognizer: Recognizer
+    n_modes: int
+    held: HeldOutScores
+
+
+def _gain(before: np.ndarray, after: np.ndarray) -> float:
+    """Sum the log-likelihood gains, nats; 0 where both are -inf (too short for either)."""
+    both = np.isneginf(before) & np.isneginf(after)
+    return float(np.sum(np.where(both, 0.0, after - before)))
+
+
+def held_out_modes(demos: list[np.ndarray], kept: np.ndarray, ranges: np.ndarray,
+                   resolutions: np.ndarray, n_states: int) -> HeldOutModes:
+    r"""Choose how many modes the recognition HMM has: the held-out likelihood decides.
+
+    One mode, then one more while the demonstrations' held-out log-likelihood
+    (:func:`leave_one_out_scores`, every part re-learnt without the demonstration held
+    out, its modes too) grows, up to :data:`MAX_MODES`:
+    :math:`\sum_k \log p^{(M+1)}_{-k}(X_k) > \sum_k \log p^{(M)}_{-k}(X_k)`. The modes
+    share the model's phases, so a split spends the same Gaussians on two ways of making
+    the gesture instead of one finer one, and a held-out likelihood needs no parameter
+    count: a split only wins where the demonstrations are made in distinct ways. The
+    held-out scores are computed only for a split that fits the demonstrations it is
+    learnt from better than one mode does: a maximum-likelihood fit explains held-out data
+    no better, in expectation, than its own (its optimism is >= 0). Counts whose groups
+    would be smaller than :data:`~.recognition.MIN_DEMOS_PER_MODE` are not tried.
+
+    Parameters
+    ----------
+    demos : list of array, shape (n_k, n_signals)
+    kept : array of bool, shape (n_signals,)
+    ranges, resolutions : array, shape (n_signals,)
+    n_states : int
+        As :func:`leave_one_out_scores`.
+    """
+    lengths = np.array([len(d) for d in demos], dtype=float)
+    complement = fit_complement(demos, kept, resolutions)
+    prepared = recordings(demos)
+
+    def fitted_total(recognizer: Recognizer) -> np.ndarray:
+        return np.array([ll.total for ll in log_likelihoods(recognizer, complement, prepared)])
+
+    recognizer = fit_recognizer(demos, ranges, resolutions, n_states)
+    fit = fitted_total(recognizer)
+    n_modes, held = 1, leave_one_out_scores(demos, kept, ranges, resolutions, n_states)
+    for m in range(2, MAX_MODES + 1):
+        if mode_labels(demos, ranges, m).max() < m - 1:  # too few demonstrations a group
+            break
+        more = fit_recognizer(demos, ranges, resolutions, n_states, n_modes=m)
+        more_fit = fitted_total(more)
+        if not _gain(fit, more_fit) > 0:
+            break
+        more_held = leave_one_out_scores(demos, kept, ranges, resolutions, n_states, n_modes=m)
+        if not _gain(held.score * lengths, more_held.score * lengths) > 0:
+            break
+        recognizer, fit, n_modes, held = more, more_fit, m, more_held
+    return HeldOutModes(recognizer, n_modes, held)
 
 
 def belongs_threshold(loo_scores: np.ndarray, n_dims: int, n_samples: float,

@@ -98,6 +98,8 @@ from typing import NamedTuple, cast
 
 import numpy as np
 from hmmlearn.hmm import GaussianHMM
+from scipy.cluster.hierarchy import fcluster, linkage
+from scipy.linalg import block_diag
 from scipy.signal import savgol_coeffs
 from scipy.special import gammaln
 
@@ -107,6 +109,7 @@ from ..hmm.floor import floor_covariances, gaussian_factors, log_gaussian_full
 from ..hmm.full import MIN_COVAR, N_ITER, as_gaussian_hmm, baum_welch
 from ..hmm.left_right import MAX_STATES, MIN_SAMPLES_PER_STATE, LeftRightHMM, uniform_segmentation
 from ..preprocessing.scaling import Scaling
+from ..preprocessing.timenorm import resample
 from .space import GestureSpace, fit_gesture_space
 
 #: Variance the recognition HMM's components keep (None: every resolved direction).
@@ -354,9 +357,71 @@ def shrunk_covariances(covars: np.ndarray, occupancy: np.ndarray, n_dims: int) -
     return (n[:, None, None] * covars + lam * pooled) / (n[:, None, None] + lam)
 
 
+#: Fewest training demonstrations a mode of the recognition HMM is learnt from
+#: (:func:`mode_labels`).
+MIN_DEMOS_PER_MODE = 2
+#: Samples a demonstration is resampled to when the modes are clustered (:func:`mode_labels`).
+MODE_SAMPLES = MAX_STATES
+
+
+def mode_labels(demos: list[np.ndarray], ranges: np.ndarray, n_modes: int) -> np.ndarray:
+    """Group the demonstrations into ``n_modes`` ways of making the gesture (Ward).
+
+    Each demonstration resampled to :data:`MODE_SAMPLES` instants of its phase t / T, in
+    range units, is one point; Ward's agglomerative clustering (SciPy) cuts their tree
+    into ``n_modes`` groups: each merge is the one that least increases the
+    within-group sum of squares, k-means' criterion, deterministic and without restarts.
+    One group (every label 0) when a group would have fewer than
+    :data:`MIN_DEMOS_PER_MODE` demonstrations.
+
+    Parameters
+    ----------
+    demos : list of array, shape (n_k, n_signals)
+    ranges : array, shape (n_signals,)
+    n_modes : int
+
+    Returns
+    -------
+    array of int, shape (n_demos,)
+        Each demonstration's mode, modes numbered by their first demonstration.
+    """
+    K = len(demos)
+    if n_modes <= 1 or K < n_modes * MIN_DEMOS_PER_MODE:
+        return np.zeros(K, dtype=int)
+    points = np.stack([(resample(bounded(D, ranges), MODE_SAMPLES) / ranges).ravel()
+                       for D in demos])
+    labels = fcluster(linkage(points, method="ward"), n_modes, criterion="maxclust") - 1
+    if np.bincount(labels, minlength=n_modes).min() < MIN_DEMOS_PER_MODE:
+        return np.zeros(K, dtype=int)
+    _, first = np.unique(labels, return_index=True)
+    order = np.argsort(np.argsort(first))  # mode of the first demonstration is 0, ...
+    return order[labels]
+
+
+def _fit_mode(Z: np.ndarray, lengths: list[int], n_states: int,
+              n_iter: int) -> tuple[LeftRightHMM, DwellChain]:
+    """One mode: the left-right HMM, its shrunk covariances and its phases' dwell laws."""
+    hmm = _fit_left_right(Z, lengths, n_states, n_iter)
+    # Samples within one velocity window share its derivative: 1 / w of them are independent.
+    w = float(np.mean([velocity_window(n) for n in lengths]))
+    with quiet_em():
+        occupancy = hmm.predict_proba_scaled(Z, lengths).sum(axis=0) / w
+    covars = floor_covariances(shrunk_covariances(hmm.covars_, occupancy, Z.shape[1]), "full",
+                               MIN_COVAR)
+    hmm = recognition_hmm(hmm.startprob_, hmm.transmat_, hmm.means_, covars)
+    with quiet_em():
+        labels = hmm.predict(Z, lengths)  # Viterbi, each demonstration ending in the last phase
+    paths = np.split(labels, np.cumsum(lengths)[:-1])
+    return hmm, fit_dwell(viterbi_durations(paths, n_states))
+
+
 def fit_recognizer(demos: list[np.ndarray], ranges: np.ndarray, resolutions: np.ndarray,
-                   n_states: int, n_iter: int = N_ITER) -> Recognizer:
+                   n_states: int, n_iter: int = N_ITER, n_modes: int = 1) -> Recognizer:
     """Gesture space, left-right HMM and dwell laws of every signal of the demonstrations.
+
+    With ``n_modes`` > 1, the HMM is a mixture of left-right HMMs, one per
+    :func:`mode_labels` group, in one gesture space, sharing the phases: each mode has
+    ``n_phases // n_modes`` of them (module doc, "Modes").
 
     Parameters
     ----------
@@ -371,6 +436,8 @@ def fit_recognizer(demos: list[np.ndarray], ranges: np.ndarray, resolutions: np.
         shortest demonstration.
     n_iter : int
         Baum-Welch iterations from the uniform time segmentation.
+    n_modes : int
+        Ways of making the gesture to look for; one mode when a group would be too small.
     """
     M = [motion_features(bounded(D, ranges)) for D in demos]
     lengths = [len(m) for m in M]
@@ -378,19 +445,73 @@ def fit_recognizer(demos: list[np.ndarray], ranges: np.ndarray, resolutions: np.
     scale, res = np.outer(c, ranges).ravel(), np.outer(c, resolutions).ravel()
     space = fit_gesture_space(M, scale, res, variance_kept=RECOGNITION_VARIANCE)
     K = max(1, min(n_states, RECOGNITION_PHASES, min(lengths) // MIN_SAMPLES_PER_STATE))
-    Z = space.apply(np.concatenate(M), lengths)
-    hmm = _fit_left_right(Z, lengths, K, n_iter)
-    # Samples within one velocity window share its derivative: 1 / w of them are independent.
-    w = float(np.mean([velocity_window(n) for n in lengths]))
-    with quiet_em():
-        occupancy = hmm.predict_proba_scaled(Z, lengths).sum(axis=0) / w
-    covars = floor_covariances(shrunk_covariances(hmm.covars_, occupancy, Z.shape[1]), "full",
-                               MIN_COVAR)
-    hmm = recognition_hmm(hmm.startprob_, hmm.transmat_, hmm.means_, covars)
-    with quiet_em():
-        labels = hmm.predict(Z, lengths)  # Viterbi, each demonstration ending in the last phase
-    paths = np.split(labels, np.cumsum(lengths)[:-1])
-    return Recognizer(hmm, space, fit_dwell(viterbi_durations(paths, K)))
+    Z = np.split(space.apply(np.concatenate(M), lengths), np.cumsum(lengths)[:-1])
+    groups = mode_labels(demos, ranges, n_modes)
+    K = max(1, K // (int(groups.max()) + 1))  # the modes share the phases (module doc, "Modes")
+    fits = []
+    for g in range(int(groups.max()) + 1):
+        members = np.flatnonzero(groups == g).tolist()
+        fits.append(_fit_mode(np.concatenate([Z[i] for i in members]),
+                              [lengths[i] for i in members], K, n_iter))
+    if len(fits) == 1:
+        hmm, dwell = fits[0]
+        return Recognizer(hmm, space, dwell)
+    weight = np.bincount(groups) / len(groups)
+    startprob = np.concatenate([w * h.startprob_ for w, (h, _) in zip(weight, fits, strict=True)])
+    hmm = recognition_hmm(startprob, block_diag(*[h.transmat_ for h, _ in fits]),
+                          np.concatenate([h.means_ for h, _ in fits]),
+                          np.concatenate([h.covars_ for h, _ in fits]))
+    return Recognizer(hmm, space, DwellChain(np.concatenate([d.stages for _, d in fits]),
+                                             np.concatenate([d.stay for _, d in fits])))
+
+
+class Mode(NamedTuple):
+    """One left-right branch of a recognition HMM: its phases and its weight.
+
+    Attributes
+    ----------
+    phases : slice
+        Its phases among the HMM's states.
+    log_weight : float
+        log of its prior probability, the HMM's start probability of its first phase.
+    """
+
+    phases: slice
+    log_weight: float
+
+
+def modes(recognizer: Recognizer) -> list[Mode]:
+    """Split a recognition HMM into its left-right branches.
+
+    A branch starts at every phase with a start probability > 0 and runs to the next one.
+    """
+    start = recognizer.hmm.startprob_
+    first = np.flatnonzero(start > 0)
+    ends = np.r_[first[1:], len(start)]
+    return [Mode(slice(int(a), int(b)), float(np.log(start[a])))
+            for a, b in zip(first, ends, strict=True)]
+
+
+def mode_log_likelihoods(log_emissions: list[np.ndarray], recognizer: Recognizer) -> np.ndarray:
+    r"""Return log p_HMM(z_1..N) of each recording under the mixture of its modes, nats.
+
+    :math:`\log \sum_m \pi_m\, p_m(z_{1..N})`, each :math:`p_m` the forward algorithm on
+    its own branch (:func:`~oc_imitation.hmm.dwell.forward_log_likelihoods`).
+
+    Parameters
+    ----------
+    log_emissions : list of array, shape (n_samples_r, n_phases)
+        :func:`phase_log_density` of each recording under every phase of every mode.
+
+    Returns
+    -------
+    array, shape (n_recordings,)
+    """
+    dwell = recognizer.dwell
+    per_mode = [m.log_weight + forward_log_likelihoods(
+        [B[:, m.phases] for B in log_emissions],
+        DwellChain(dwell.stages[m.phases], dwell.stay[m.phases])) for m in modes(recognizer)]
+    return np.logaddexp.reduce(np.stack(per_mode), axis=0)
 
 
 class Complement(NamedTuple):
@@ -624,7 +745,7 @@ def log_likelihoods(recognizer: Recognizer, complement: Complement,
     cuts = np.cumsum(lengths)[:-1]
     features = np.concatenate(M)
     B = phase_log_density(space.apply(features, lengths), hmm.means_, hmm.covars_)
-    totals = forward_log_likelihoods(np.split(B, cuts), recognizer.dwell)
+    totals = mode_log_likelihoods(np.split(B, cuts), recognizer)
     residual = np.split(space.residual_log_pdf(features, lengths), cuts)
     jacobian = space.log_jacobian()
     offsets = _student_t_logpdf(np.stack([X.mean(axis=0) for X in prepared.values]),
