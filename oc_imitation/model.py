@@ -220,8 +220,10 @@ class TaskModel(BaseEstimator):
         The HMM :meth:`score` runs the forward algorithm of: left-right, with Sec. 2.1's
         number of phases (``preprocess_states``, capped by the data) and a dwell law each,
         on the gesture space of every signal, its velocity and acceleration
-        (:func:`~oc_imitation.encoding.recognition.fit_recognizer`); ``hmm_`` (positions
-        only) is what retrieval reads.
+        (:func:`~oc_imitation.encoding.recognition.fit_recognizer`); a mixture of
+        left-right branches sharing those phases where the held-out likelihood shows the
+        task made in distinct ways (:func:`~oc_imitation.encoding.belongs.held_out_modes`);
+        ``hmm_`` (positions only) is what retrieval reads.
     complement_ : Complement
         The density of where a demonstration is made, which the HMM's centred space does
         not encode, so that :meth:`score` is a density in signal units.
@@ -337,7 +339,7 @@ class TaskModel(BaseEstimator):
         self.weights_, self.kept_ = w.weight, encoded
         self.representations_ = representations(self.signals_, self.weights_)
         self.controller_weights_ = reproduced_signal_weights(self.signals_, w, self.representations_)
-        kept = demo_set.subset([s.name for s, k in zip(self.signals_, self.kept_) if k])
+        kept = demo_set.subset([s.name for s, k in zip(self.signals_, self.kept_, strict=True) if k])
         demos = [d.values for d in kept.demos]
         X = np.concatenate(demos)
         self.space_ = fit_gesture_space(demos, np.array([s.range for s in kept.signals]),
@@ -568,7 +570,7 @@ class TaskModel(BaseEstimator):
                          "weight": float(w), "kept": bool(k), "controller_weight": float(c)}
                         for s, d, dn, w, k, c in zip(self.signals_, self.variability_,
                                                      self.variability_naive_, self.weights_,
-                                                     self.kept_, self.controller_weights_)],
+                                                     self.kept_, self.controller_weights_, strict=True)],
             "n_states": int(self.n_states_),
             "n_components": int(self.space_.projection.shape[1]),
             "bic": {str(k): float(v) for k, v in sorted(self.bic_.items())},

@@ -49,6 +49,23 @@ demonstrations held, or lingers where they hurried, is then less likely. A recor
 shorter than the chain's stages cannot pass through them all: its log-likelihood is -inf,
 and it belongs to no model.
 
+Modes: a gesture demonstrated in more than one way
+----------------------------------------------------
+A task may be demonstrated in distinct ways (reached from the left or from the right). One
+left-right HMM then averages them: its phases are wide enough for both, and a recording of
+either way is explained no better than a similar gesture of another task. With
+``n_modes`` > 1 (:func:`fit_recognizer`), the demonstrations are grouped
+(:func:`mode_labels`: Ward's clustering of the demonstrations resampled in phase) and the HMM
+is a mixture of left-right HMMs, one per group, in the one gesture space of every
+demonstration: :math:`p_{\mathrm{HMM}}(z) = \sum_m \pi_m\, p_m(z)`, :math:`\pi_m` the
+group's share of the demonstrations. It is stored as one HMM whose parallel left-right
+branches start where the start probability is :math:`\pi_m` (:func:`modes`); each branch
+has its own dwell laws, and the recording ends as its branch's last phase is left
+(:func:`mode_log_likelihoods`). The modes share the model's phases: each has
+``n_phases // n_modes``, so that every model spends the same number of Gaussians, as above.
+How many modes a model has is chosen by the held-out likelihood of its demonstrations
+(:func:`~oc_imitation.encoding.belongs.held_out_modes`).
+
 Score: the log-likelihood of the whole recording in signal units
 -------------------------------------------------------------------
 The forward algorithm (:func:`~.dwell.forward_log_likelihoods`) gives log p(z_1 .. z_N) of the
