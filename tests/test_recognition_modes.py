@@ -116,3 +116,15 @@ def test_two_ways_recognised_against_a_rival_and_saved(tmp_path):
     task.save(tmp_path / "task.model")
     loaded = TaskModel.load(tmp_path / "task.model")
     assert [loaded.score(d) for d in held] == [task.score(d) for d in held]
+
+
+def test_short_demonstrations_keep_one_ordered_mode():
+    """Demonstrations of 7 samples get 3 phases: two modes of one phase each would ignore time.
+
+    However distinct the two ways, the recognizer keeps one left-right mode.
+    """
+    demos = _demos(["arc", "hook"] * 3, 10)
+    short = [d[::12][:7] for d in demos]
+    rec = fit_recognizer(short, RANGES, RES, 20, n_modes=2)
+    assert len(modes(rec)) == 1 and len(rec.hmm.startprob_) == 3
+    assert len(modes(fit_recognizer(demos, RANGES, RES, 20, n_modes=2))) == 2

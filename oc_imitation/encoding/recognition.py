@@ -377,6 +377,9 @@ def shrunk_covariances(covars: np.ndarray, occupancy: np.ndarray, n_dims: int) -
 #: Fewest training demonstrations a mode of the recognition HMM is learnt from
 #: (:func:`mode_labels`).
 MIN_DEMOS_PER_MODE = 2
+#: Fewest phases a mode has (:func:`fit_recognizer`): a mode of one phase would ignore the
+#: order of the samples.
+MIN_PHASES_PER_MODE = 2
 #: Samples a demonstration is resampled to when the modes are clustered (:func:`mode_labels`).
 MODE_SAMPLES = MAX_STATES
 
@@ -454,7 +457,8 @@ def fit_recognizer(demos: list[np.ndarray], ranges: np.ndarray, resolutions: np.
     n_iter : int
         Baum-Welch iterations from the uniform time segmentation.
     n_modes : int
-        Ways of making the gesture to look for; one mode when a group would be too small.
+        Ways of making the gesture to look for; one mode when a group would have too few
+        demonstrations, or a mode fewer than :data:`MIN_PHASES_PER_MODE` phases.
     """
     M = [motion_features(bounded(D, ranges)) for D in demos]
     lengths = [len(m) for m in M]
@@ -464,7 +468,9 @@ def fit_recognizer(demos: list[np.ndarray], ranges: np.ndarray, resolutions: np.
     K = max(1, min(n_states, RECOGNITION_PHASES, min(lengths) // MIN_SAMPLES_PER_STATE))
     Z = np.split(space.apply(np.concatenate(M), lengths), np.cumsum(lengths)[:-1])
     groups = mode_labels(demos, ranges, n_modes)
-    K = max(1, K // (int(groups.max()) + 1))  # the modes share the phases (module doc, "Modes")
+    if K // (int(groups.max()) + 1) < MIN_PHASES_PER_MODE:
+        groups = np.zeros_like(groups)
+    K //= int(groups.max()) + 1  # the modes share the phases (module doc, "Modes")
     fits = []
     for g in range(int(groups.max()) + 1):
         members = np.flatnonzero(groups == g).tolist()
