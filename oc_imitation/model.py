@@ -26,7 +26,7 @@ from .encoding.belongs import (
     PREDICTION_LEVEL,
     belongs_among,
     belongs_threshold,
-    leave_one_out_scores,
+    held_out_modes,
     offset_spread_ratio,
     offset_threshold,
 )
@@ -34,7 +34,6 @@ from .encoding.recognition import (
     MOTION_BLOCKS,
     Recordings,
     fit_complement,
-    fit_recognizer,
     log_likelihoods,
     recordings,
 )
@@ -221,8 +220,10 @@ class TaskModel(BaseEstimator):
         The HMM :meth:`score` runs the forward algorithm of: left-right, with Sec. 2.1's
         number of phases (``preprocess_states``, capped by the data) and a dwell law each,
         on the gesture space of every signal, its velocity and acceleration
-        (:func:`~oc_imitation.encoding.recognition.fit_recognizer`); ``hmm_`` (positions
-        only) is what retrieval reads.
+        (:func:`~oc_imitation.encoding.recognition.fit_recognizer`); a mixture of
+        left-right branches sharing those phases where the held-out likelihood shows the
+        task made in distinct ways (:func:`~oc_imitation.encoding.belongs.held_out_modes`);
+        ``hmm_`` (positions only) is what retrieval reads.
     complement_ : Complement
         The density of where a demonstration is made, which the HMM's centred space does
         not encode, so that :meth:`score` is a density in signal units.
@@ -338,7 +339,7 @@ class TaskModel(BaseEstimator):
         self.weights_, self.kept_ = w.weight, encoded
         self.representations_ = representations(self.signals_, self.weights_)
         self.controller_weights_ = reproduced_signal_weights(self.signals_, w, self.representations_)
-        kept = demo_set.subset([s.name for s, k in zip(self.signals_, self.kept_) if k])
+        kept = demo_set.subset([s.name for s, k in zip(self.signals_, self.kept_, strict=True) if k])
         demos = [d.values for d in kept.demos]
         X = np.concatenate(demos)
         self.space_ = fit_gesture_space(demos, np.array([s.range for s in kept.signals]),
@@ -349,13 +350,11 @@ class TaskModel(BaseEstimator):
         # Recognition's left-right HMM has Sec. 2.1's phases, not BIC's count (see
         # oc_imitation.encoding.recognition): the LOO models below get the same.
         n_phases = left_right_states(kept.lengths, self.preprocess_states)
-        self.recognizer_ = fit_recognizer(all_demos, np.array([s.range for s in self.signals_]),
-                                          resolutions, n_phases)
+        ranges = np.array([s.range for s in self.signals_])
+        modes = held_out_modes(all_demos, self.kept_, ranges, resolutions, n_phases)
+        held, self.recognizer_ = modes.held, modes.recognizer
         self.complement_ = fit_complement(all_demos, self.kept_, resolutions)
         self.log_likelihood_ = float(np.mean([self.score(D) for D in all_demos]))
-        held = leave_one_out_scores(all_demos, self.kept_,
-                                    np.array([s.range for s in self.signals_]),
-                                    resolutions, n_phases)
         self.loo_scores_ = held.score
         # Two statistics, each at half the rejection rate: the false-reject rate of both
         # together stays 1 - PREDICTION_LEVEL.
@@ -571,7 +570,7 @@ class TaskModel(BaseEstimator):
                          "weight": float(w), "kept": bool(k), "controller_weight": float(c)}
                         for s, d, dn, w, k, c in zip(self.signals_, self.variability_,
                                                      self.variability_naive_, self.weights_,
-                                                     self.kept_, self.controller_weights_)],
+                                                     self.kept_, self.controller_weights_, strict=True)],
             "n_states": int(self.n_states_),
             "n_components": int(self.space_.projection.shape[1]),
             "bic": {str(k): float(v) for k, v in sorted(self.bic_.items())},
