@@ -53,7 +53,7 @@ from typing import Any, ClassVar, NamedTuple
 import numpy as np
 
 from ..exceptions import BackendError, SolverError, StepDataError
-from .lagrange import DEFAULT_DAMPING, CheckedStep, Eq13, compiled_eq13, unconstrained_step
+from .lagrange import DEFAULT_DAMPING, OK, CheckedStep, Eq13, compiled_eq13, unconstrained_step
 from .limits import Inequalities
 
 #: Tikhonov term of a step with active inequality rows, relative to the mean of P's diagonal
@@ -186,6 +186,10 @@ class StepSolver(abc.ABC):
             No finite solution (with active rows: none that satisfies them within the
             bounds).
         """
+        if rows is None:
+            fast = self.fast_step(J, c, d, W_theta, W_x, lower, upper)
+            if fast is not None:
+                return StepResult(fast[0], fast[1])
         checked = None if rows is None or not len(rows.h) else _checked_rows(rows, self.n)
         rowed = checked is not None
         bounded = lower is not None or upper is not None
@@ -216,6 +220,19 @@ class StepSolver(abc.ABC):
             # Iterative solvers stop within their tolerance; the clip removes that rounding.
             np.clip(theta_dot, step.lower, step.upper, out=theta_dot)
         return StepResult(theta_dot, not step.inside)
+
+    def fast_step(self, J: np.ndarray, c: np.ndarray, d: np.ndarray, W_theta: np.ndarray,
+                  W_x: np.ndarray, lower: np.ndarray | None,
+                  upper: np.ndarray | None) -> tuple[np.ndarray, bool] | None:
+        """Return the whole step without rows by one compiled call, or None (the base: None).
+
+        A backend whose step (checks, Eq. 13 and its bounded solve) is one compiled kernel
+        returns ``(theta_dot, bounds_active)`` as :meth:`solve` would; None hands the step to
+        the common path of :meth:`solve` (data the kernel has no signature for, data the
+        checks refuse, no solution: that path raises the error). Arguments as in
+        :meth:`solve`.
+        """
+        return None
 
     @abc.abstractmethod
     def _solve(self, step: CheckedStep) -> np.ndarray:
@@ -272,6 +289,18 @@ class ClosedFormSolver(StepSolver):
 
     supports_bounds = False
     exact = True
+
+    def fast_step(self, J: np.ndarray, c: np.ndarray, d: np.ndarray, W_theta: np.ndarray,
+                  W_x: np.ndarray, lower: np.ndarray | None,
+                  upper: np.ndarray | None) -> tuple[np.ndarray, bool] | None:
+        """Eq. 13 by the compiled kernel alone when no bounds are given (else None)."""
+        if self._kernel is None or lower is not None or upper is not None:
+            return None
+        try:
+            theta_dot, status = self._kernel(J, c, d, W_theta, W_x, self.damping)
+        except TypeError:  # data it has no signature for: the common path converts them
+            return None
+        return (theta_dot, False) if status == OK else None
 
     def _solve(self, step: CheckedStep) -> np.ndarray:
         return step.theta_dot  # no bounds (refused by solve): Eq. 13 is the answer

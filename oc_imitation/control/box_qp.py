@@ -28,6 +28,12 @@ from .lagrange import compiled
 ACTIVE_SET_UPDATES = 8
 
 
+def _clip(a: float, lo: float, hi: float) -> float:
+    """NumPy's ``clip`` of one float (its comparisons, signed zeros included)."""
+    a = a if a > lo else lo
+    return a if a < hi else hi
+
+
 def _cholesky_solve(A: np.ndarray, r: np.ndarray) -> np.ndarray:
     """Solve ``A y = r`` for a positive-definite A (k, k) by Cholesky, L L^T; A is overwritten."""
     k = r.shape[0]

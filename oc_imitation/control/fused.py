@@ -29,7 +29,7 @@ import numpy as np
 from ..kinematics import Robot
 from ..kinematics.compiled import _stack, kernels
 from .backends import StepSolver
-from .box_qp import ACTIVE_SET_UPDATES, _cholesky_solve, _solve_guess, active_set_row
+from .box_qp import ACTIVE_SET_UPDATES, _cholesky_solve, _clip, _solve_guess, active_set_row
 from .lagrange import _eq12_sums, compiled, compiled_eq13, eq13_step
 from .limits import JointLimits, StepBounds
 from .steps import COST_ROUNDING, DAMPING_GROWTH, FIRST_DAMPING, GOOD_AGREEMENT, MODEL_AGREEMENT
@@ -77,12 +77,6 @@ def _bounds_row(q: np.ndarray, box: np.ndarray, lo: np.ndarray, hi: np.ndarray) 
         if low > high:  # outside by more than one step's travel: back at full speed
             low = high = -box[2, i] if q[i] > box[1, i] else box[2, i]
         lo[i], hi[i] = low, high
-
-
-def _clip(a: float, lo: float, hi: float) -> float:
-    """NumPy's ``clip`` of one float (its comparisons, signed zeros included)."""
-    a = a if a > lo else lo
-    return a if a < hi else hi
 
 
 def _advance_row(q: np.ndarray, step: np.ndarray, box: np.ndarray, out: np.ndarray) -> None:
