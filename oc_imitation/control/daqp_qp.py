@@ -199,22 +199,18 @@ def qp_with_rows(name: str, step: CheckedStep, form: tuple[np.ndarray, np.ndarra
                  rows: Inequalities) -> np.ndarray:
     r"""DAQP on min 1/2 x^T P x + g^T x (``form``) s.t. the rows and the bounds of ``step``.
 
-    The bounds are DAQP's simple bounds (the first n entries of its bound vectors), the rows
-    its constraints :math:`-\infty \le G \dot\theta \le h`.
+    :func:`quadprog`: the bounds are DAQP's simple bounds, the rows its constraints
+    :math:`-\infty \le G \dot\theta \le h`.
 
     Raises
     ------
     SolverError
         Naming ``name``: DAQP found no solution (the rows and bounds leave no step).
     """
-    import daqp
-
     P, g = form
-    n, k = len(g), len(rows.h)
-    free = np.full(n, np.inf)
-    upper = np.concatenate([free if step.upper is None else step.upper, rows.h])
-    lower = np.concatenate([-free if step.lower is None else step.lower, np.full(k, -np.inf)])
-    x, _, exitflag, _ = daqp.solve(P, g, rows.G, upper, lower, np.zeros(n + k, dtype=np.int32))
+    free = np.full(len(g), np.inf)
+    x, exitflag = quadprog(P, g, -free if step.lower is None else step.lower,
+                           free if step.upper is None else step.upper, rows)
     if exitflag < 1:
-        raise SolverError(name, f"DAQP exit flag {exitflag} with {k} inequality rows")
-    return np.asarray(x, dtype=float)
+        raise SolverError(name, f"DAQP exit flag {exitflag} with {len(rows.h)} inequality rows")
+    return x
