@@ -290,14 +290,21 @@ class ClosedFormSolver(StepSolver):
     supports_bounds = False
     exact = True
 
+    def __init__(self, name: str, n: int, m: int, damping: float = DEFAULT_DAMPING,
+                 compiled: bool | None = None) -> None:
+        super().__init__(name, n, m, damping, compiled)
+        # a subclass with its own _solve takes the common path
+        own = type(self)._solve is ClosedFormSolver._solve
+        self._fast = self._kernel if own else None
+
     def fast_step(self, J: np.ndarray, c: np.ndarray, d: np.ndarray, W_theta: np.ndarray,
                   W_x: np.ndarray, lower: np.ndarray | None,
                   upper: np.ndarray | None) -> tuple[np.ndarray, bool] | None:
         """Eq. 13 by the compiled kernel alone when no bounds are given (else None)."""
-        if self._kernel is None or lower is not None or upper is not None:
+        if self._fast is None or lower is not None or upper is not None:
             return None
         try:
-            theta_dot, status = self._kernel(J, c, d, W_theta, W_x, self.damping)
+            theta_dot, status = self._fast(J, c, d, W_theta, W_x, self.damping)
         except TypeError:  # data it has no signature for: the common path converts them
             return None
         return (theta_dot, False) if status == OK else None

@@ -162,7 +162,8 @@ class DaqpSolver(StepSolver):
     def __init__(self, name: str, n: int, m: int, **options: Any) -> None:
         super().__init__(name, n, m, **options)
         kernels = c_kernels() if self.compiled else None
-        self._step = None if kernels is None else kernels.step
+        own = type(self)._solve is DaqpSolver._solve  # a subclass's own _solve: the common path
+        self._step = None if kernels is None or not own else kernels.step
 
     def fast_step(self, J: np.ndarray, c: np.ndarray, d: np.ndarray, W_theta: np.ndarray,
                   W_x: np.ndarray, lower: np.ndarray | None,
