@@ -244,6 +244,7 @@ class FusedStep:
 
     def __init__(self, kernel: Callable, chain: tuple, box: np.ndarray, settings: tuple):
         self._kernel, self._chain, self._box, self._settings = kernel, chain, box, settings
+        self._no_active: tuple[np.ndarray, np.ndarray] | None = None  # read, never written
 
     def __call__(self, state: tuple, targets: tuple[np.ndarray, np.ndarray],
                  weights: tuple[np.ndarray, np.ndarray]) -> FusedSteps:
@@ -253,11 +254,14 @@ class FusedStep:
         or None (no active set: the first guess of the box QP alone).
         """
         q, x, J, mu, active = state
-        if active is None:
-            active = StepBounds(np.zeros(q.shape, dtype=bool), np.zeros(q.shape, dtype=bool))
+        if active is not None:
+            was = active.lower, active.upper
+        elif self._no_active is not None and self._no_active[0].shape == q.shape:
+            was = self._no_active  # the kernel only reads the active set
+        else:
+            was = self._no_active = (np.zeros(q.shape, dtype=bool), np.zeros(q.shape, dtype=bool))
         new, x_new, J_new, theta_dot, lower, upper, mu_new, ok = self._kernel(
-            (q, x, J, mu, active.lower, active.upper), targets, weights, self._box,
-            self._settings, self._chain)
+            (q, x, J, mu, *was), targets, weights, self._box, self._settings, self._chain)
         return FusedSteps(new, x_new, J_new, theta_dot, StepBounds(lower, upper), mu_new, ok)
 
 

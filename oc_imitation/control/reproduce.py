@@ -419,13 +419,13 @@ def _fused_then_general(loop: _Loop, fused: FusedStep, t: int, now: _Rows,
     """
     q = now.theta
     step = fused((q, now.x, now.J, now.damping, now.active), targets, weights)
-    slow = np.flatnonzero(~step.ok)
     active = now.active
     if active is not None and loop.controller.bounded and loop.controller.joint_limits is not None:
         active = StepBounds(step.theta_dot <= step.bounds.lower,
                             step.theta_dot >= step.bounds.upper)
-    if not len(slow):
+    if step.ok.all():
         return _Rows(step.theta, step.x, step.J, step.damping, step.theta - q, active)
+    slow = np.flatnonzero(~step.ok)
     if len(slow) == len(q):
         return _general_steps(loop, t, now, targets, weights)
     part = _general_steps(loop, t, now.take(slow), (targets[0][slow], targets[1][slow]),
