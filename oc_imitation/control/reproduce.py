@@ -423,7 +423,7 @@ def _fused_then_general(loop: _Loop, fused: FusedStep, t: int, now: _Rows,
     if active is not None and loop.controller.bounded and loop.controller.joint_limits is not None:
         active = StepBounds(step.theta_dot <= step.bounds.lower,
                             step.theta_dot >= step.bounds.upper)
-    if step.ok.all():
+    if step.ok[0] if len(q) == 1 else step.ok.all():  # one row: no NumPy reduction
         return _Rows(step.theta, step.x, step.J, step.damping, step.theta - q, active)
     slow = np.flatnonzero(~step.ok)
     if len(slow) == len(q):
