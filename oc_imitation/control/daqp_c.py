@@ -5,7 +5,7 @@ Python on every call, which costs several times DAQP's own solve of an 8-joint s
 wheel's extension exports the C API, so compiled code can fill the two structs itself and call
 ``daqp_quadprog(result, problem, NULL)``: NULL settings are DAQP's defaults, the same values
 ``daqp.solve`` passes by default, so both return the same solution bit for bit (the tests
-compare them). The step kernel :func:`daqp_step` runs Eq. 13 (:func:`.lagrange.eq13_step`)
+compare them). The step kernel :func:`_daqp_step` runs Eq. 13 (:func:`.lagrange.eq13_step`)
 and, when its step leaves the bounds, the bounded QP, in one call.
 
 This module compiles only where :func:`.daqp_qp.c_kernels` has checked that the installed
@@ -16,6 +16,8 @@ This module compiles only where :func:`.daqp_qp.c_kernels` has checked that the 
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import daqp
 import llvmlite.binding
 import numba
@@ -23,7 +25,7 @@ import numba.extending
 import numpy as np
 
 from .box_qp import _clip
-from .lagrange import OUTSIDE, _eq12_sums, compiled, compiled_eq13, eq13_step
+from .lagrange import OUTSIDE, _eq12_sums, compiled, compiled_eq13
 
 #: 64-bit words of ``DAQPProblem``: ``int n, m, ms`` (+ padding), the pointers ``H, f, A,
 #: bupper, blower, sense, break_points``, then ``int nh, problem_type``.
@@ -36,6 +38,10 @@ EXITFLAG_WORD = 4
 
 #: Status of :func:`daqp_step` when DAQP found no solution (see :mod:`.lagrange`'s codes).
 DAQP_FAILED = 4
+
+#: Eq. 13's compiled kernel, called by :func:`_daqp_step` as it is (not compiled again);
+#: Numba is here (this module is imported only then), so it is never None.
+_eq13: Callable = compiled_eq13()  # type: ignore[assignment]
 
 llvmlite.binding.load_library_permanently(daqp.__file__)
 _quadprog = numba.types.ExternalFunction(
@@ -82,13 +88,14 @@ def _daqp_step(J: np.ndarray, c: np.ndarray, d: np.ndarray, W_theta: np.ndarray,
                upper: np.ndarray) -> tuple[np.ndarray, int]:
     """Solve the step of :class:`.daqp_qp.DaqpSolver`: Eq. 13, or DAQP on Eq. 12 in the bounds.
 
-    :func:`.lagrange.eq13_step` (its data checks included); when its step leaves the box,
-    Eq. 12's P and g (:func:`.lagrange._eq12_sums`) solved by DAQP within ``lower``, ``upper``
-    (n,) and clipped into them (as :meth:`.backends.StepSolver.solve` clips). Returns
+    :func:`.lagrange.eq13_step` (its data checks included; the kernel of
+    :func:`.lagrange.compiled_eq13`); when its step leaves the box, Eq. 12's P and g
+    (:func:`.lagrange._eq12_sums`) solved by DAQP within ``lower``, ``upper`` (n,) and
+    clipped into them (as :meth:`.backends.StepSolver.solve` clips). Returns
     (theta_dot (n,), status): :data:`.lagrange.OK`, :data:`.lagrange.OUTSIDE` (the bounded
     QP's step), :data:`DAQP_FAILED`, or the code of :func:`.lagrange.eq13_step`.
     """
-    step, status = eq13_step(J, c, d, W_theta, W_x, damping, lower, upper)
+    step, status = _eq13(J, c, d, W_theta, W_x, damping, lower, upper)
     if status != OUTSIDE:
         return step, status
     P, g = _eq12_sums(J, c, d, W_theta, W_x, damping)
@@ -107,13 +114,12 @@ def kernels() -> tuple:
     :func:`_daqp_step` with the signatures of :func:`.lagrange.compiled_eq13` that take
     bounds (J C- or Fortran-ordered, vectors contiguous; anything else raises ``TypeError``).
     """
-    compiled_eq13()  # registers what eq13_step calls
     quadprog = compiled(_quadprog_arrays, _call_quadprog)
     vector = numba.float64[::1]
     signatures = [numba.types.Tuple((vector, numba.int64))(
         J, vector, vector, vector, vector, numba.float64, vector, vector)
         for J in (numba.float64[:, ::1], numba.float64[::1, :])]
-    for f in (_call_quadprog, _quadprog_arrays, _clip, eq13_step, _eq12_sums):
+    for f in (_call_quadprog, _quadprog_arrays, _clip, _eq12_sums):
         numba.extending.register_jitable(f)
     step = numba.njit(signatures, cache=True, nogil=True)(_daqp_step)
     return quadprog, step
