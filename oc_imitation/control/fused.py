@@ -29,7 +29,7 @@ import numpy as np
 from ..kinematics import Robot
 from ..kinematics.compiled import _stack, kernels
 from .backends import StepSolver
-from .box_qp import ACTIVE_SET_UPDATES, _cholesky_solve, _solve_guess, active_set_row
+from .box_qp import ACTIVE_SET_UPDATES, _cholesky_solve, _clip, _solve_guess, active_set_row
 from .lagrange import _eq12_sums, compiled, compiled_eq13, eq13_step
 from .limits import JointLimits, StepBounds
 from .steps import COST_ROUNDING, DAMPING_GROWTH, FIRST_DAMPING, GOOD_AGREEMENT, MODEL_AGREEMENT
@@ -77,12 +77,6 @@ def _bounds_row(q: np.ndarray, box: np.ndarray, lo: np.ndarray, hi: np.ndarray) 
         if low > high:  # outside by more than one step's travel: back at full speed
             low = high = -box[2, i] if q[i] > box[1, i] else box[2, i]
         lo[i], hi[i] = low, high
-
-
-def _clip(a: float, lo: float, hi: float) -> float:
-    """NumPy's ``clip`` of one float (its comparisons, signed zeros included)."""
-    a = a if a > lo else lo
-    return a if a < hi else hi
 
 
 def _advance_row(q: np.ndarray, step: np.ndarray, box: np.ndarray, out: np.ndarray) -> None:
@@ -250,6 +244,7 @@ class FusedStep:
 
     def __init__(self, kernel: Callable, chain: tuple, box: np.ndarray, settings: tuple):
         self._kernel, self._chain, self._box, self._settings = kernel, chain, box, settings
+        self._no_active: tuple[np.ndarray, np.ndarray] | None = None  # read, never written
 
     def __call__(self, state: tuple, targets: tuple[np.ndarray, np.ndarray],
                  weights: tuple[np.ndarray, np.ndarray]) -> FusedSteps:
@@ -259,11 +254,14 @@ class FusedStep:
         or None (no active set: the first guess of the box QP alone).
         """
         q, x, J, mu, active = state
-        if active is None:
-            active = StepBounds(np.zeros(q.shape, dtype=bool), np.zeros(q.shape, dtype=bool))
+        if active is not None:
+            was = active.lower, active.upper
+        elif self._no_active is not None and self._no_active[0].shape == q.shape:
+            was = self._no_active  # the kernel only reads the active set
+        else:
+            was = self._no_active = (np.zeros(q.shape, dtype=bool), np.zeros(q.shape, dtype=bool))
         new, x_new, J_new, theta_dot, lower, upper, mu_new, ok = self._kernel(
-            (q, x, J, mu, active.lower, active.upper), targets, weights, self._box,
-            self._settings, self._chain)
+            (q, x, J, mu, *was), targets, weights, self._box, self._settings, self._chain)
         return FusedSteps(new, x_new, J_new, theta_dot, StepBounds(lower, upper), mu_new, ok)
 
 
