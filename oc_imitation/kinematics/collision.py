@@ -43,6 +43,7 @@ import os
 import xml.etree.ElementTree as ET
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from operator import attrgetter, methodcaller
 from pathlib import Path
 from typing import NamedTuple
 
@@ -72,6 +73,16 @@ DEEPEST = 1.0
 #: with reproductions run in lockstep (a cost map kept above a table), each of a batch's rows
 #: asks in turn, so the memory holds a posture per row.
 REMEMBERED = 2048
+
+#: The Levi-Civita symbol as a (9, 3) matrix: row 3a + b, column c holds epsilon_abc, so that
+#: (p x n) . w is the outer product p n^T (flattened) times this matrix times w.
+_LEVI_CIVITA = np.zeros((9, 3))
+for _a, _b, _c in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):
+    _LEVI_CIVITA[3 * _a + _b, _c], _LEVI_CIVITA[3 * _b + _a, _c] = 1.0, -1.0
+
+_MIN_DISTANCE = attrgetter("min_distance")
+_NORMAL = attrgetter("normal")
+_POINT1 = methodcaller("getNearestPoint1")
 
 
 @dataclass(frozen=True)
@@ -229,6 +240,24 @@ class NearPairs(NamedTuple):
 
     pairs: np.ndarray
     distance: np.ndarray
+    jacobian: np.ndarray
+
+
+class Narrow(NamedTuple):
+    """coal's measure of some pairs (:meth:`CollisionModel._narrow`).
+
+    Attributes
+    ----------
+    distance : array, shape (k,)
+        The pairs' signed distances [m], as in :class:`PairDistance`.
+    close : array of int, shape (c,)
+        The pairs closer than the distance asked for (indices into the k pairs).
+    jacobian : array, shape (c, n)
+        Their d distance / d theta [m/rad].
+    """
+
+    distance: np.ndarray
+    close: np.ndarray
     jacobian: np.ndarray
 
 
@@ -449,11 +478,9 @@ class CollisionModel:
         rows for the others; ``within=0``: none).
         """
         self._place(theta)
-        everyone = np.arange(self.n_pairs)
-        dist, normal, p1 = self._narrow(everyone)
+        dist, close, rows = self._narrow(np.arange(self.n_pairs), within)
         J = np.zeros((self.n_pairs, len(self.columns)))
-        close = dist < within
-        J[close] = self._jacobian(everyone[close], normal[close], p1[close])
+        J[close] = rows
         return PairDistance(dist, J, self.environment)
 
     def near(self, theta: np.ndarray, within: float) -> NearPairs:
@@ -475,10 +502,8 @@ class CollisionModel:
             return found
         self._place(theta)
         candidates = np.flatnonzero(self._bounds.lower_bounds(self) <= within)
-        dist, normal, p1 = self._narrow(candidates)
-        close = dist < within
-        pairs = candidates[close]
-        found = NearPairs(pairs, dist[close], self._jacobian(pairs, normal[close], p1[close]))
+        dist, close, rows = self._narrow(candidates, within)
+        found = NearPairs(candidates[close], dist[close], rows)
         for array in found:
             array.setflags(write=False)
         if len(self._remembered) >= REMEMBERED:
@@ -505,40 +530,49 @@ class CollisionModel:
         pin.computeJointJacobians(self.model, self.data, q)
         pin.updateGeometryPlacements(self.model, self.data, self.geometry, self.geometry_data)
 
-    def _narrow(self, pairs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        r"""Return coal's distance, normal and first witness point of the pairs (k,).
+    def _narrow(self, pairs: np.ndarray, within: float) -> Narrow:
+        """Return coal's distances of the pairs (k,), and the rows of those closer than ``within``.
 
-        The pairs are placed by :meth:`_place`.
-
-        Returns arrays of shapes (k,), (k, 3), (k, 3) [m]. The second witness point is
-        :math:`p_2 = p_1 + d\,n` (coal's convention), which :meth:`_jacobian` uses.
+        The pairs are placed by :meth:`_place`. Only the pairs closer than ``within`` [m] have
+        their witness points and normals read, and their Jacobian rows computed
+        (:meth:`_jacobian`).
         """
         geom, gdata = self.geometry, self.geometry_data
         gdata.distanceRequests = self._fresh.distanceRequests  # coal's default guesses
         measure = pin.computeDistance
         results = [measure(geom, gdata, i) for i in pairs.tolist()]
-        k = len(results)
-        dist = np.fromiter([r.min_distance for r in results], dtype=float, count=k)
-        normal = np.array([r.normal for r in results]).reshape(k, 3)
-        p1 = np.array([r.getNearestPoint1() for r in results]).reshape(k, 3)
-        return np.maximum(dist, -DEEPEST), normal, p1
+        dist = np.fromiter(map(_MIN_DISTANCE, results), dtype=float, count=len(results))
+        np.maximum(dist, -DEEPEST, out=dist)
+        close = np.flatnonzero(dist < within)
+        chosen = [results[i] for i in close.tolist()]
+        return Narrow(dist, close, self._jacobian(pairs[close], chosen))
 
-    def _jacobian(self, pairs: np.ndarray, normal: np.ndarray, p1: np.ndarray) -> np.ndarray:
-        r"""Return d distance / d theta (k, n) of the pairs (k,) placed by :meth:`_place`.
+    def _jacobian(self, pairs: np.ndarray, results: Sequence[coal.DistanceResult]) -> np.ndarray:
+        r"""Return d distance / d theta (k, n) of the pairs (k,) from coal's results (k,).
 
-        With the joints' world Jacobian :math:`(J_v; J_\omega)` (the velocity of the point at
-        the world's origin, Pinocchio's ``data.J``), a point p of a body moves with
+        The pairs are placed by :meth:`_place`. With coal's normal n and first witness point
+        :math:`p_1` (the second is :math:`p_2 = p_1 + d\,n`, coal's convention) and the joints'
+        world Jacobian :math:`(J_v; J_\omega)` (the velocity of the point at the world's
+        origin, Pinocchio's ``data.J``), a point p of a body moves with
         :math:`J_p = J_v - [p]_\times J_\omega` over the columns of the joints that carry it
         (the module docstring's :math:`J_p` in other coordinates), so
         :math:`n^T J_p = n^T J_v + (p \times n)^T J_\omega`. As :math:`p_2 - p_1 = d\,n`,
         :math:`p_2 \times n = p_1 \times n`: the row is that of :math:`p_1` over the columns
         that move the second object less those that move the first.
+
+        The rows of all pairs are one product: :math:`(p_1 \times n)^T J_\omega =
+        \sum_{ab} p_{1a} n_b\, (E J_\omega)_{ab}` with the Levi-Civita symbol E
+        (:data:`_LEVI_CIVITA`), so :math:`[n, p_1 n^T]` (k, 12) times
+        :math:`[J_v; E J_\omega]` (12, n).
         """
+        k = len(results)
+        normal = np.array(list(map(_NORMAL, results))).reshape(k, 3)
+        p1 = np.array(list(map(_POINT1, results))).reshape(k, 3)
         J = self.data.J[:, self.columns]
-        # p x n written out (np.cross is slow on small arrays)
-        i, j = [1, 2, 0], [2, 0, 1]
-        moment = p1[:, i] * normal[:, j] - p1[:, j] * normal[:, i]
-        return self._moves[pairs] * (normal @ J[:3] + moment @ J[3:])
+        lever = np.concatenate((J[:3], _LEVI_CIVITA @ J[3:]))
+        point = np.concatenate((normal, np.einsum("ka,kb->kab", p1, normal).reshape(k, 9)),
+                               axis=1)
+        return self._moves[pairs] * (point @ lever)
 
     def min_distances(self, thetas: np.ndarray) -> MinDistances:
         """Return the smallest self and environment distances [m] over postures (N, n) [rad].
