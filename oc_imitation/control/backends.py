@@ -48,13 +48,16 @@ from __future__ import annotations
 import abc
 import importlib
 import math
-from typing import Any, ClassVar, NamedTuple
+from typing import TYPE_CHECKING, Any, ClassVar, NamedTuple
 
 import numpy as np
 
 from ..exceptions import BackendError, SolverError, StepDataError
 from .lagrange import DEFAULT_DAMPING, CheckedStep, Eq13, compiled_eq13, unconstrained_step
 from .limits import Inequalities
+
+if TYPE_CHECKING:
+    from .daqp_qp import RowsQP
 
 #: Tikhonov term of a step with active inequality rows, relative to the mean of P's diagonal
 #: (as the damping task of mink and pink): where the weights leave joints free (the null
@@ -204,8 +207,8 @@ class StepSolver(abc.ABC):
             if not bounded:
                 return StepResult(theta_dot, False, True)
             np.clip(theta_dot, step.lower, step.upper, out=theta_dot)
-            return StepResult(theta_dot, bool(np.any(theta_dot == step.lower)
-                                              or np.any(theta_dot == step.upper)), True)
+            return StepResult(theta_dot, bool((theta_dot == step.lower).any()
+                                              or (theta_dot == step.upper).any()), True)
         if theta_dot is step.theta_dot and step.inside:  # finite, checked within the bounds
             return StepResult(theta_dot, False)
         # One dot product tests every entry for NaN/inf (cheaper than isfinite().all()).
@@ -245,8 +248,8 @@ class StepSolver(abc.ABC):
         times the mean of that P's diagonal (the third value is the whole term).
         """
         P, g = step.quadratic_form(self.damping)
-        extra = ROW_DAMPING * float(np.trace(P)) / self.n
-        P[np.diag_indices(self.n)] += extra
+        extra = ROW_DAMPING * float(P.trace()) / self.n
+        P.flat[:: self.n + 1] += extra  # the diagonal
         return P, g, self.damping + extra
 
 
@@ -266,8 +269,9 @@ class ClosedFormSolver(StepSolver):
 
     Eq. 13 has no inequalities: with rows (:meth:`StepSolver.solve`'s ``rows``) the bounds
     are accepted too, and a step that breaks a row or a bound is handed to the exact
-    active-set path, DAQP (:class:`.daqp_qp.DaqpSolver`), which solves the step with the
-    bounds and the rows. Eq. 13's step is kept whenever it is within both.
+    active-set path, DAQP (:class:`.daqp_qp.RowsQP`, the ``daqp`` backend's path with rows),
+    which solves the step with the bounds and the rows. Eq. 13's step is kept whenever it is
+    within both.
     """
 
     supports_bounds = False
@@ -276,10 +280,14 @@ class ClosedFormSolver(StepSolver):
     def _solve(self, step: CheckedStep) -> np.ndarray:
         return step.theta_dot  # no bounds (refused by solve): Eq. 13 is the answer
 
-    def _solve_rows(self, step: CheckedStep, rows: Inequalities) -> np.ndarray:
-        from .daqp_qp import qp_with_rows
+    _rows_qp: RowsQP | None = None  # the DAQP problem with rows, built on first use
 
-        return qp_with_rows(self.name, step, self.row_form(step)[:2], rows)
+    def _solve_rows(self, step: CheckedStep, rows: Inequalities) -> np.ndarray:
+        if self._rows_qp is None:
+            from .daqp_qp import RowsQP
+
+            self._rows_qp = RowsQP(self.name, self.n)
+        return self._rows_qp.solve(step, self.row_form(step)[:2], rows)
 
 
 def backend_names() -> list[str]:
