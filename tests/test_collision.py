@@ -23,7 +23,15 @@ from oc_imitation.control.collision import CollisionLimit, CollisionSettings
 from oc_imitation.control.limits import Inequalities, Limit
 from oc_imitation.control.reproduce import Desired, TaskWeights, reproduce
 from oc_imitation.exceptions import RobotError
-from oc_imitation.kinematics.collision import Obstacle, collision_model, robot_geometry, table
+from oc_imitation.kinematics.collision import (
+    BOUND_SLACK,
+    Obstacle,
+    box_bounds,
+    collision_model,
+    compiled_box_bounds,
+    robot_geometry,
+    table,
+)
 from oc_imitation.kinematics.robot import Robot, read_urdf
 from tests.support.robots import PANDA, erd
 
@@ -88,6 +96,35 @@ def test_the_broad_phase_keeps_every_pair_within_the_influence_distance() -> Non
         assert np.all(bound <= np.maximum(every.distance, 0.0) + 1e-12)
         skipped += int((bound > influence).sum())
     assert skipped > 20 * collision.n_pairs // 4  # the broad phase does skip pairs
+
+
+def test_the_box_bounds_never_exceed_coals_distance_and_tighten_the_spheres() -> None:
+    """The broad phase's box bounds against coal in 40 of 40 random postures (self and table).
+
+    Each pair's bound is at most coal's distance (0 for a pair that penetrates), so a pair it
+    skips is farther than any margin it is asked for; it is never below the spheres' bound by
+    more than its slack, and it skips pairs the spheres keep. Compiled, it is the same bound.
+    """
+    urdf, arm = _panda()
+    collision = collision_model(urdf, arm, {}, [table(0.05), Obstacle("s", "sphere",
+                                                                      (0.4, 0.3, 0.5), (0.1,))])
+    broad = collision._bounds
+    kernel = compiled_box_bounds()
+    influence = CollisionSettings().influence
+    rng = np.random.default_rng(3)
+    tighter = 0
+    for _ in range(40):
+        theta = rng.uniform(arm.lower, arm.upper)
+        distance = collision.distances(theta, within=0.0).distance
+        boxes = box_bounds(broad.placements(collision), broad.boxes, broad.axes, broad.pairs,
+                           np.empty(collision.n_pairs))
+        spheres = broad.sphere_bounds(collision)
+        assert np.all(boxes <= np.maximum(distance, 0.0))
+        assert np.all(boxes >= spheres - BOUND_SLACK - 1e-12)
+        if kernel is not None:
+            np.testing.assert_allclose(collision.lower_bounds(theta), boxes, rtol=0, atol=1e-12)
+        tighter += int(((boxes > influence) & (spheres <= influence)).sum())
+    assert tighter > 40  # more than one more pair skipped per posture
 
 
 def test_a_postures_close_pairs_do_not_depend_on_the_measures_before_it() -> None:
