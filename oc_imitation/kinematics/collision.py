@@ -387,7 +387,7 @@ class BroadPhase:
                    boxes, axes, np.ascontiguousarray(collision.pair_ids, dtype=np.int64))
 
     def placements(self, collision: CollisionModel) -> np.ndarray:
-        """The world placements (j, 4, 4) of ``joints`` at the posture of ``collision.data``."""
+        """Return the world placements (j, 4, 4) of ``joints`` at ``collision.data``'s posture."""
         oMi = collision.data.oMi
         return np.array([oMi[j].homogeneous for j in self.joints.tolist()]).reshape(-1, 4, 4)
 
@@ -403,7 +403,7 @@ class BroadPhase:
                       np.empty(len(self.pairs)))
 
     def sphere_bounds(self, collision: CollisionModel) -> np.ndarray:
-        """The spheres' lower bounds (n_pairs,) [m] at the posture of ``collision.data``."""
+        """Return the spheres' lower bounds (n_pairs,) [m] at ``collision.data``'s posture."""
         placements = self.placements(collision)
         centres = self.centres.copy()
         centres[self.moving] = np.einsum("kij,kj->ki", placements[self.joint_of, :3],
@@ -430,6 +430,23 @@ def bounding_radius(shape: coal.CollisionGeometry) -> float:
         return min(float(np.sqrt((points * points).sum(axis=1).max()))
                    + shape.getSweptSphereRadius(), float(shape.aabb_radius))
     return float(shape.aabb_radius)
+
+
+def pair_rows(normal: np.ndarray, p1: np.ndarray, J: np.ndarray, moves: np.ndarray) -> np.ndarray:
+    r"""Return the rows (k, n) :math:`n^T J_v + (p_1 \times n)^T J_\omega`, times ``moves``.
+
+    ``normal`` and ``p1`` (k, 3) are coal's normals and first witness points [m], ``J``
+    (6, n) the joints' world Jacobian :math:`(J_v; J_\omega)`, ``moves`` (k, n) +1, -1 or 0
+    per pair and column (:meth:`CollisionModel._jacobian`). One product of
+    :math:`[n, p_1 n^T]` (k, 12) and :math:`[J_v; E J_\omega]` (12, n), E the Levi-Civita
+    symbol (:data:`_LEVI_CIVITA`). The same source runs under NumPy and Numba
+    (:func:`compiled_pair_rows`).
+    """
+    k = normal.shape[0]
+    outer = (p1.reshape(k, 3, 1) * normal.reshape(k, 1, 3)).reshape(k, 9)
+    point = np.concatenate((normal, outer), axis=1)
+    lever = np.concatenate((J[:3], _LEVI_CIVITA @ np.ascontiguousarray(J[3:])))
+    return moves * (point @ lever)
 
 
 def _swept_radius(shape: coal.CollisionGeometry) -> float:
@@ -496,6 +513,13 @@ def compiled_box_bounds() -> Callable[..., np.ndarray] | None:
     """:func:`box_bounds` compiled by Numba (cached on disk), or None without Numba."""
     numba = numba_module()
     return None if numba is None else numba.njit(cache=True, nogil=True)(box_bounds)
+
+
+@functools.cache
+def compiled_pair_rows() -> Callable[..., np.ndarray]:
+    """:func:`pair_rows` compiled by Numba (cached on disk), else :func:`pair_rows` itself."""
+    numba = numba_module()
+    return pair_rows if numba is None else numba.njit(cache=True, nogil=True)(pair_rows)
 
 
 class CollisionModel:
@@ -682,11 +706,8 @@ class CollisionModel:
         k = len(results)
         normal = np.array(list(map(_NORMAL, results))).reshape(k, 3)
         p1 = np.array(list(map(_POINT1, results))).reshape(k, 3)
-        J = self.data.J[:, self.columns]
-        lever = np.concatenate((J[:3], _LEVI_CIVITA @ J[3:]))
-        point = np.concatenate((normal, np.einsum("ka,kb->kab", p1, normal).reshape(k, 9)),
-                               axis=1)
-        return self._moves[pairs] * (point @ lever)
+        rows = compiled_pair_rows()
+        return rows(normal, p1, self.data.J[:, self.columns], self._moves[pairs])
 
     def min_distances(self, thetas: np.ndarray) -> MinDistances:
         """Return the smallest self and environment distances [m] over postures (N, n) [rad].
