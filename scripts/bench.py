@@ -34,7 +34,9 @@ Figures (medians of ``time.perf_counter`` over repeats, after warm-up):
   (:class:`~oc_imitation.control.collision.CollisionLimit`, ``rows_us`` alone) and the daqp
   step with the rows (``oc_imitation_us``); beside the same daqp step without rows
   (``plain_us``) and ``pink.solve_ik`` with its ``SelfCollisionBarrier`` over the same pairs
-  and geometry (convex hulls) on the same robot (``pink_us``), with the ratios.
+  and geometry (convex hulls) on the same robot (``pink_us``), with the ratios;
+  ``measured_pairs`` is how many of the ``pairs`` the broad phase leaves coal to measure
+  there, ``active_rows`` how many of those are within the influence distance.
 * ``reproduce_ms``: one 100-step fondue reproduction with limits (the config's backend).
 * ``cost_map_s``: the fondue cost map on a 41 x 41 grid, each cell a full reproduction of the
   config's ~100 steps with joint limits on.
@@ -344,7 +346,9 @@ def bench_collision(n: int = 200) -> dict | None:
         return solver.solve(J, zero, x - x_d, w_theta, w_x, *joints.bounds(q), rows_afresh())
 
     assert ours().rows_active
-    out = {"pairs": collision.n_pairs, "active_rows": int(len(rows.h)),
+    measured = collision.lower_bounds(q) <= limit.settings.influence
+    out = {"pairs": collision.n_pairs, "measured_pairs": int(measured.sum()),
+           "active_rows": int(len(rows.h)),
            "plain_us": _median_us(plain, 5 * n, warmup=50),
            "rows_us": _median_us(rows_afresh, n, warmup=20),
            "oc_imitation_us": _median_us(ours, n, warmup=20)}
