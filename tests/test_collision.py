@@ -23,12 +23,11 @@ from oc_imitation.control.collision import CollisionLimit, CollisionSettings
 from oc_imitation.control.limits import Inequalities, Limit
 from oc_imitation.control.reproduce import Desired, TaskWeights, reproduce
 from oc_imitation.exceptions import RobotError
+from oc_imitation.kinematics.broadphase import BOUND_SLACK, box_bounds, compiled_box_bounds
 from oc_imitation.kinematics.collision import (
-    BOUND_SLACK,
+    GJK_TOLERANCE,
     Obstacle,
-    box_bounds,
     collision_model,
-    compiled_box_bounds,
     robot_geometry,
     table,
 )
@@ -108,6 +107,7 @@ def test_the_box_bounds_never_exceed_coals_distance_and_tighten_the_spheres() ->
     urdf, arm = _panda()
     collision = collision_model(urdf, arm, {}, [table(0.05), Obstacle("s", "sphere",
                                                                       (0.4, 0.3, 0.5), (0.1,))])
+    assert BOUND_SLACK >= 10 * GJK_TOLERANCE  # coal's own error cannot skip a close pair
     broad = collision._bounds
     kernel = compiled_box_bounds()
     influence = CollisionSettings().influence
