@@ -48,16 +48,13 @@ from __future__ import annotations
 import abc
 import importlib
 import math
-from typing import TYPE_CHECKING, Any, ClassVar, NamedTuple
+from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
 
 from ..exceptions import BackendError, SolverError, StepDataError
 from .lagrange import DEFAULT_DAMPING, CheckedStep, Eq13, compiled_eq13, unconstrained_step
 from .limits import Inequalities
-
-if TYPE_CHECKING:
-    from .daqp_qp import RowsQP
 
 #: Tikhonov term of a step with active inequality rows, relative to the mean of P's diagonal
 #: (as the damping task of mink and pink): where the weights leave joints free (the null
@@ -269,9 +266,8 @@ class ClosedFormSolver(StepSolver):
 
     Eq. 13 has no inequalities: with rows (:meth:`StepSolver.solve`'s ``rows``) the bounds
     are accepted too, and a step that breaks a row or a bound is handed to the exact
-    active-set path, DAQP (:class:`.daqp_qp.RowsQP`, the ``daqp`` backend's path with rows),
-    which solves the step with the bounds and the rows. Eq. 13's step is kept whenever it is
-    within both.
+    active-set path, DAQP (:class:`.daqp_qp.DaqpSolver`), which solves the step with the
+    bounds and the rows. Eq. 13's step is kept whenever it is within both.
     """
 
     supports_bounds = False
@@ -280,14 +276,10 @@ class ClosedFormSolver(StepSolver):
     def _solve(self, step: CheckedStep) -> np.ndarray:
         return step.theta_dot  # no bounds (refused by solve): Eq. 13 is the answer
 
-    _rows_qp: RowsQP | None = None  # the DAQP problem with rows, built on first use
-
     def _solve_rows(self, step: CheckedStep, rows: Inequalities) -> np.ndarray:
-        if self._rows_qp is None:
-            from .daqp_qp import RowsQP
+        from .daqp_qp import qp_with_rows
 
-            self._rows_qp = RowsQP(self.name, self.n)
-        return self._rows_qp.solve(step, self.row_form(step)[:2], rows)
+        return qp_with_rows(self.name, step, self.row_form(step)[:2], rows)
 
 
 def backend_names() -> list[str]:

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from ..exceptions import SolverError
-from .backends import ClosedFormSolver, StepSolver
+from .backends import StepSolver
 from .lagrange import CheckedStep
 from .limits import Inequalities
 
@@ -66,58 +66,30 @@ class DaqpSolver(StepSolver):
             raise SolverError(self.name, f"DAQP exit flag {exitflag}")
         return np.asarray(x, dtype=float)
 
-    _rows_qp: RowsQP | None = None
-    _solve_rows = ClosedFormSolver._solve_rows  # :class:`RowsQP`, as closed-form's rows
+    def _solve_rows(self, step: CheckedStep, rows: Inequalities) -> np.ndarray:
+        return qp_with_rows(self.name, step, self.row_form(step)[:2], rows)
 
 
-class RowsQP:
-    r"""DAQP on a step with inequality rows: min 1/2 x^T P x + g^T x s.t. the rows and the bounds.
+def qp_with_rows(name: str, step: CheckedStep, form: tuple[np.ndarray, np.ndarray],
+                 rows: Inequalities) -> np.ndarray:
+    r"""DAQP on min 1/2 x^T P x + g^T x (``form``) s.t. the rows and the bounds of ``step``.
 
     The bounds are DAQP's simple bounds (the first n entries of its bound vectors), the rows
-    its constraints :math:`-\infty \le G \dot\theta \le h`. The bound vectors and the
-    constraint senses are kept between calls and grown to the most rows seen.
+    its constraints :math:`-\infty \le G \dot\theta \le h`.
 
-    Parameters
-    ----------
-    name : str
-        The backend's name, for the errors.
-    n : int
-        Number of joints.
+    Raises
+    ------
+    SolverError
+        Naming ``name``: DAQP found no solution (the rows and bounds leave no step).
     """
+    import daqp
 
-    def __init__(self, name: str, n: int) -> None:
-        import daqp
-        self.name = name
-        self.n = n
-        self._daqp_solve = daqp.solve
-        self._resize(n)
-
-    def _resize(self, size: int) -> None:
-        self._upper = np.full(size, np.inf)
-        self._lower = np.full(size, -np.inf)
-        self._sense = np.zeros(size, dtype=np.int32)
-
-    def solve(self, step: CheckedStep, form: tuple[np.ndarray, np.ndarray],
-              rows: Inequalities) -> np.ndarray:
-        """Return the step (n,) with the rows (G (k, n), h (k,)) and the bounds of ``step``.
-
-        ``form`` is (P, g), shapes (n, n) and (n,), from checked data
-        (:meth:`.backends.StepSolver.row_form`); ``rows`` are checked too.
-
-        Raises
-        ------
-        SolverError
-            Naming the backend: DAQP found no solution (the rows and bounds leave no step).
-        """
-        P, g = form
-        n, k = self.n, len(rows.h)
-        if n + k > len(self._sense):
-            self._resize(n + 2 * k)
-        upper, lower = self._upper[:n + k], self._lower[:n + k]
-        upper[:n] = np.inf if step.upper is None else step.upper
-        lower[:n] = -np.inf if step.lower is None else step.lower
-        upper[n:] = rows.h
-        x, _, exitflag, _ = self._daqp_solve(P, g, rows.G, upper, lower, self._sense[:n + k])
-        if exitflag < 1:
-            raise SolverError(self.name, f"DAQP exit flag {exitflag} with {k} inequality rows")
-        return np.asarray(x, dtype=float)
+    P, g = form
+    n, k = len(g), len(rows.h)
+    free = np.full(n, np.inf)
+    upper = np.concatenate([free if step.upper is None else step.upper, rows.h])
+    lower = np.concatenate([-free if step.lower is None else step.lower, np.full(k, -np.inf)])
+    x, _, exitflag, _ = daqp.solve(P, g, rows.G, upper, lower, np.zeros(n + k, dtype=np.int32))
+    if exitflag < 1:
+        raise SolverError(name, f"DAQP exit flag {exitflag} with {k} inequality rows")
+    return np.asarray(x, dtype=float)
