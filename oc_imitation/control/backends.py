@@ -208,8 +208,8 @@ class StepSolver(abc.ABC):
             if not bounded:
                 return StepResult(theta_dot, False, True)
             np.clip(theta_dot, step.lower, step.upper, out=theta_dot)
-            return StepResult(theta_dot, bool(np.any(theta_dot == step.lower)
-                                              or np.any(theta_dot == step.upper)), True)
+            return StepResult(theta_dot, bool((theta_dot == step.lower).any()
+                                              or (theta_dot == step.upper).any()), True)
         if theta_dot is step.theta_dot and step.inside:  # finite, checked within the bounds
             return StepResult(theta_dot, False)
         # One dot product tests every entry for NaN/inf (cheaper than isfinite().all()).
@@ -262,8 +262,8 @@ class StepSolver(abc.ABC):
         times the mean of that P's diagonal (the third value is the whole term).
         """
         P, g = step.quadratic_form(self.damping)
-        extra = ROW_DAMPING * float(np.trace(P)) / self.n
-        P[np.diag_indices(self.n)] += extra
+        extra = ROW_DAMPING * float(P.trace()) / self.n
+        P.flat[:: self.n + 1] += extra  # the diagonal
         return P, g, self.damping + extra
 
 
