@@ -86,7 +86,7 @@ def test_a_phase_counts_each_demonstration_once_however_long_it_stays():
     spread is that of the five demonstrations, not of the lingering two."""
     values = [0.0, 0.25, 0.5, 0.75, 1.0]
     lengths = [50, 50, 1, 1, 1]
-    Z = np.concatenate([np.full(n, v) for n, v in zip(lengths, values)])[:, None]
+    Z = np.concatenate([np.full(n, v) for n, v in zip(lengths, values, strict=True)])[:, None]
     spread = phase_spread(Z, lengths, [np.zeros(n, int) for n in lengths], 1)
     np.testing.assert_allclose(spread, [[np.var(values)]])  # 0.125
     assert Z.var() < 0.03  # the time-weighted variance would call it nearly invariant
@@ -101,7 +101,7 @@ def test_a_motion_shared_by_every_demonstration_is_not_spread():
     same = phase_spread(np.concatenate(ramps)[:, None], lengths, labels, 1)
     assert same[0, 0] < 1e-3 < np.concatenate(ramps).var()
     offsets = np.array([-0.25, -0.1, 0.0, 0.1, 0.2])
-    shifted = np.concatenate([r + o for r, o in zip(ramps, offsets)])[:, None]
+    shifted = np.concatenate([r + o for r, o in zip(ramps, offsets, strict=True)])[:, None]
     spread = phase_spread(shifted, lengths, labels, 1)
     assert spread[0, 0] == pytest.approx(offsets.var(), rel=0.1)
 
@@ -139,15 +139,27 @@ def test_grubbs_critical_values_match_the_published_table():
         assert grubbs_critical(n) == pytest.approx(g, abs=2e-3)
 
 
+@pytest.mark.parametrize("p", [0.5, 0.95, 0.99, 1.0 - 0.05 / 5])
+def test_the_cached_chi2_quantiles_are_the_closed_forms(p):
+    """chi^2 with 2 degrees of freedom is exponential (mean 2), with 1 the square of a
+    standard normal: the cached quantiles are theirs, on a second call as on the first."""
+    from scipy.stats import norm
+
+    from oc_imitation.metric.timevarying import chi2_quantile
+    for _ in range(2):
+        assert chi2_quantile(p, 2) == pytest.approx(-2.0 * np.log1p(-p), rel=1e-12)
+        assert chi2_quantile(p, 1) == pytest.approx(norm.ppf(0.5 + p / 2.0) ** 2, rel=1e-10)
+
+
 def test_demonstrations_are_matched_to_the_reference_phases_whatever_their_timing():
     """A step at 40 % of the reference and at 20 % / 70 % of two warped copies: after the
     alignment every sample before the step is in the reference's phases before it, every
     sample after it in those after (uniform phases would put the 20 % step in phase 2)."""
     u = [np.linspace(0, 1, n) for n in (100, 80, 120)]
-    Z = [np.c_[(t > c).astype(float)] for t, c in zip(u, (0.4, 0.2, 0.7))]
+    Z = [np.c_[(t > c).astype(float)] for t, c in zip(u, (0.4, 0.2, 0.7), strict=True)]
     labels = aligned_phases(Z, 0, 10)
     np.testing.assert_array_equal(labels[0], np.arange(100) // 10)
-    for lab, X in zip(labels, Z):
+    for lab, X in zip(labels, Z, strict=True):
         assert np.all(np.diff(lab) >= 0)
         step = np.argmax(X[:, 0] > 0.5)  # the reference's step is at the start of phase 4
         assert lab[:step].max() == 3 and lab[step:].min() >= 4

@@ -179,7 +179,8 @@ def phase_spread(Z: np.ndarray, lengths: list[int], labels: list[np.ndarray],
     noise = noise_variance(Z, lengths)
     out = np.zeros((n_phases, Z.shape[1]))
     for k in range(n_phases):
-        parts = [Z[a:b][lab == k] for a, b, lab in zip(bounds[:-1], bounds[1:], labels)]
+        parts = [Z[a:b][lab == k] for a, b, lab in zip(bounds[:-1], bounds[1:], labels,
+                                                               strict=True)]
         parts = [P for P in parts if len(P)]
         if not parts:
             continue
@@ -334,8 +335,6 @@ def majority_evidence(u: np.ndarray, ratio: np.ndarray | None = None
     evidence : array, shape (n_sets,)
         :math:`\log\Lambda`.
     """
-    from scipy.stats import chi2
-
     n_sets, J, d = u.shape
     ratio = np.ones(u.shape) if ratio is None else ratio
     h = (J + 2) // 2
@@ -346,8 +345,9 @@ def majority_evidence(u: np.ndarray, ratio: np.ndarray | None = None
         centre = np.take_along_axis(u, nearest[:, :, None], axis=1).mean(axis=1)
     offset = (u - centre[:, None]) ** 2
     tight = (np.take_along_axis(offset.sum(axis=2), nearest, axis=1).sum(axis=1)
-             <= chi2.ppf(1.0 - MAJORITY_ALPHA, (h - 1) * d))
-    inliers = np.sum(offset / (ratio + 1.0 / h), axis=2) <= chi2.ppf(1.0 - OUTLIER_ALPHA / J, d)
+             <= chi2_quantile(1.0 - MAJORITY_ALPHA, (h - 1) * d))
+    inliers = (np.sum(offset / (ratio + 1.0 / h), axis=2)
+               <= chi2_quantile(1.0 - OUTLIER_ALPHA / J, d))
     m = inliers.sum(axis=1)
     mu = np.where(inliers[:, :, None], u, 0.0).sum(axis=1) / np.maximum(m, 1)[:, None]
     square = np.sum((u - mu[:, None]) ** 2, axis=2)
@@ -360,6 +360,17 @@ def majority_evidence(u: np.ndarray, ratio: np.ndarray | None = None
                       - (J - m) * d * np.log(s_o))
     majority = tight & (m >= h)
     return inliers | ~tight[:, None], np.where(majority, evidence, -np.inf)
+
+
+@cache
+def chi2_quantile(p: float, df: int) -> float:
+    """Return the ``p`` quantile of chi^2 with ``df`` degrees of freedom (SciPy's ``chi2.ppf``).
+
+    Cached: a phase's tests ask for the same few (p, df) for every point of every phase.
+    """
+    from scipy.stats import chi2
+
+    return float(chi2.ppf(p, df))
 
 
 @cache
@@ -407,13 +418,15 @@ def shared_motion_residuals(parts: list[np.ndarray]) -> list[np.ndarray]:
     A = np.column_stack([np.ones(len(weight)), np.concatenate(tau)])
     sw = np.sqrt(weight)[:, None]
     trend, *_ = np.linalg.lstsq(A * sw, np.concatenate(parts) * sw, rcond=None)
-    return [P - np.column_stack([np.ones(len(P)), t]) @ trend for P, t in zip(parts, tau)]
+    return [P - np.column_stack([np.ones(len(P)), t]) @ trend for P, t in zip(parts, tau, strict=True)]
 
 
+@cache
 def grubbs_critical(n: int, alpha: float = OUTLIER_ALPHA) -> float:
     """Critical value of Grubbs' two-sided test for one outlier among ``n`` >= 3 values.
 
-    Max |x - mean| / std (ddof 1) above it is an outlier at significance ``alpha``.
+    Max |x - mean| / std (ddof 1) above it is an outlier at significance ``alpha``; cached
+    (one value per number of demonstrations).
     """
     from scipy.stats import t as student
 
@@ -489,7 +502,7 @@ def phase_means(phases: Phases, demos: list[np.ndarray]) -> np.ndarray:
     n_phases = len(phases.samples)
     out = np.zeros((n_phases, demos[0].shape[1]))
     for k in range(n_phases):
-        parts = [X[lab == k].mean(axis=0) for X, lab in zip(demos, phases.labels)
+        parts = [X[lab == k].mean(axis=0) for X, lab in zip(demos, phases.labels, strict=True)
                  if np.any(lab == k)]
         out[k] = np.median(parts, axis=0) if parts else np.concatenate(demos).mean(axis=0)
     return out
@@ -533,7 +546,7 @@ def phase_covariance(demos: list[np.ndarray], labels: list[np.ndarray], n_phases
     K = demos[0].shape[1]
     out = np.zeros((n_phases, K, K))
     for k in range(n_phases):
-        parts = [D[lab == k] for D, lab in zip(demos, labels) if np.any(lab == k)]
+        parts = [D[lab == k] for D, lab in zip(demos, labels, strict=True) if np.any(lab == k)]
         if not parts:
             continue
         C = np.array([R.T @ R / len(R) for R in shared_motion_residuals(parts)])
