@@ -167,9 +167,11 @@ class FlooredGaussianHMM(GaussianHMM):
         if self._needs_sufficient_statistics_for_covars():
             if self.covariance_type in ("spherical", "diag"):
                 stats["obs**2"] += posteriors.T @ X ** 2
-            else:  # sum_t gamma_t(k) x_t x_t^T for every state, one matrix product
-                weighted = posteriors[:, :, None] * X[:, None, :]  # (T, K, D)
-                stats["obs*obs.T"] += np.tensordot(weighted, X, axes=(0, 0))
+            else:  # sum_t gamma_t(k) x_t x_t^T for every state: one (K, T) x (T, D D)
+                # product with the samples' outer products, not a (T, K, D) temporary
+                D = X.shape[1]
+                outer = (X[:, :, None] * X[:, None, :]).reshape(len(X), D * D)
+                stats["obs*obs.T"] += (posteriors.T @ outer).reshape(-1, D, D)
         return stats, curr_logprob
 
     def _forward_backward(self, lattice: np.ndarray, starts: np.ndarray, ends: np.ndarray,
