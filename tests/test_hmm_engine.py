@@ -10,14 +10,17 @@ from pathlib import Path
 import hmmlearn
 import numpy as np
 import pytest
+from hmmlearn import _hmmc
 from hmmlearn.hmm import GaussianHMM
 
+from oc_imitation.hmm import engine
 from oc_imitation.hmm.engine import (
     FlooredGaussianHMM,
     check_hmmlearn_version,
     check_parameters,
     supported_range,
 )
+from oc_imitation.hmm.scaled import forward_backward_scaled, scaled_kernel
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -76,12 +79,19 @@ def _set(hmm: GaussianHMM, K: int, X: np.ndarray, covariance_type: str) -> Gauss
     return hmm
 
 
+@pytest.mark.parametrize("compiled", [True, False])
 @pytest.mark.parametrize("implementation", ["log", "scaling"])
 @pytest.mark.parametrize("covariance_type", ["full", "diag"])
-def test_without_a_binding_floor_em_is_hmmlearn_s(covariance_type, implementation):
+def test_without_a_binding_floor_em_is_hmmlearn_s(covariance_type, implementation, compiled,
+                                                  monkeypatch):
     """Same start, floor far below every variance: the custom emission density, the E-step
     over all sequences at once and the floored M-step give hmmlearn's own EM, iteration for
-    iteration (sequences of unequal lengths, one of a single sample)."""
+    iteration (sequences of unequal lengths, one of a single sample), with the compiled
+    scaled forward-backward and with hmmlearn's kernels."""
+    if not compiled:
+        monkeypatch.setattr(engine, "scaled_kernel", lambda: None)
+    elif scaled_kernel() is None:
+        pytest.skip("Numba is not installed")
     X, _ = _two_clusters(np.random.default_rng(0))
     lengths = [120, 1, 70, 49]
     kw = dict(n_components=2, covariance_type=covariance_type, min_covar=1e-9, n_iter=4,
@@ -191,3 +201,51 @@ def test_scaled_score_posteriors_and_bic_are_hmmlearn_s(covariance_type):
         ours._score_batched(far, lengths, False, scaling=True)
     assert ours.score_scaled(far, lengths) == pytest.approx(theirs.score(far, lengths),
                                                             rel=1e-12)
+
+
+def _hmmlearn_forward_backward(startprob, transmat, frameprob, lengths):
+    """hmmlearn's own scaled kernels, one sequence a call, and its posteriors' normalisation."""
+    log_prob, posteriors, xi, a = 0.0, [], np.zeros_like(transmat), 0
+    for n in lengths:
+        frame = frameprob[a:a + n]
+        one, fwd, scaling = _hmmc.forward_scaling(startprob, transmat, frame)
+        bwd = _hmmc.backward_scaling(startprob, transmat, frame, scaling)
+        log_prob += one
+        gamma = fwd * bwd
+        posteriors.append(gamma / np.where(gamma.sum(axis=1) == 0, 1.0, gamma.sum(axis=1))[:, None])
+        if n > 1:
+            xi += _hmmc.compute_scaling_xi_sum(fwd, transmat, bwd, frame)
+        a += n
+    return log_prob, np.concatenate(posteriors), xi
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+@pytest.mark.parametrize("seed", range(3))
+def test_the_batched_scaled_forward_backward_is_hmmlearn_s(seed, compiled):
+    """Log-likelihood, posteriors and expected transitions of several sequences at once
+    (one of a single sample, a structurally zero transition, a sample no state emits)
+    are those of hmmlearn's per-sequence kernels; an underflowing step raises hmmlearn's
+    ValueError."""
+    kernel = scaled_kernel() if compiled else None
+    if compiled and kernel is None:
+        pytest.skip("Numba is not installed")
+    rng = np.random.default_rng(seed)
+    K, lengths = 5, [40, 1, 17, 60]
+    transmat = rng.random((K, K))
+    transmat[0, 3] = 0.0
+    transmat /= transmat.sum(axis=1, keepdims=True)
+    startprob = rng.dirichlet(np.ones(K))
+    frameprob = rng.random((sum(lengths), K)) ** 3
+    frameprob[10, :2] = 0.0
+    ends = np.cumsum(lengths)
+    ours = forward_backward_scaled(startprob, transmat, frameprob, ends, True, kernel)
+    log_prob, posteriors, xi = _hmmlearn_forward_backward(startprob, transmat, frameprob, lengths)
+    assert ours.log_prob == pytest.approx(log_prob, rel=1e-12)
+    np.testing.assert_allclose(ours.posteriors, posteriors, rtol=1e-10, atol=1e-14)
+    np.testing.assert_allclose(ours.xi_sum, xi, rtol=1e-10, atol=1e-14)
+    assert ours.xi_sum[0, 3] == 0.0
+    forward_only = forward_backward_scaled(startprob, transmat, frameprob, ends, False, kernel)
+    assert forward_only.log_prob == ours.log_prob and forward_only.posteriors.size == 0
+    frameprob[50] = 0.0
+    with pytest.raises(ValueError, match="underflow"):
+        forward_backward_scaled(startprob, transmat, frameprob, ends, True, kernel)

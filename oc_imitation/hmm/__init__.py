@@ -1,7 +1,7 @@
 """The HMMs of Sec. 2.1-2.2, one home for both stages that use them.
 
 ``engine`` adapts hmmlearn's Gaussian HMM (a covariance floor; the only module touching its
-hooks), ``left_right`` is the left-right model along which the variability of Eq. 2 is
+hooks; ``scaled`` its compiled scaled forward-backward), ``left_right`` is the left-right model along which the variability of Eq. 2 is
 measured, ``full`` the fully-connected model chosen by BIC (Eq. 3), ``dwell`` the per-phase
 duration laws that recognition scores timing with.
 """

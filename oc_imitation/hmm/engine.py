@@ -19,7 +19,9 @@ attributes). What the paper needs beyond it, and the private names it takes:
   ``_hmmc.backward_*`` and ``_hmmc.compute_log_xi_sum``, ``_initialize_sufficient_statistics``,
   ``_estep_begin``, ``_compute_posteriors_*``, ``_needs_sufficient_statistics_for_*``), and
   the full-covariance M-step of all states at once (``BaseHMM._do_mstep`` for the
-  transitions); a test checks they give hmmlearn's own EM, iteration for iteration;
+  transitions); with Numba, the scaled recursions, posteriors and expected transitions of
+  all sequences in one compiled call (:mod:`~.scaled`) instead of hmmlearn's kernels; a
+  test checks they give hmmlearn's own EM, iteration for iteration;
 - scoring, posteriors and BIC by the scaled forward pass (several times faster than the
   log one hmmlearn's ``score`` of a log-implementation model runs), the log pass where it
   underflows: :meth:`FlooredGaussianHMM.score_scaled`, ``predict_proba_scaled``,
@@ -54,6 +56,7 @@ from threadpoolctl import ThreadpoolController
 
 from ..exceptions import DependencyError
 from .floor import floor_covariances, gaussian_factors, log_gaussian_full
+from .scaled import forward_backward_scaled, scaled_kernel
 
 #: Oldest hmmlearn release the private names above were tested with (inclusive) ...
 HMMLEARN_MIN = (0, 3, 3)
@@ -152,13 +155,21 @@ class FlooredGaussianHMM(GaussianHMM):
         lattice = self._frame_lattice(X, lengths, scaling)
         stats = self._initialize_sufficient_statistics()
         self._estep_begin()
-        curr_logprob, fwd, bwd = self._forward_backward(lattice, starts, ends, scaling, True)
         stats["nobs"] += len(lengths)
-        if "t" in self.params:
-            stats["trans"] += self._expected_transitions(lattice, fwd, bwd, starts, ends,
-                                                         scaling)
-        posteriors = (self._compute_posteriors_scaling if scaling
-                      else self._compute_posteriors_log)(fwd, bwd)
+        kernel = scaled_kernel() if scaling else None
+        if kernel is not None:  # the recursions, gamma and xi of all sequences in one call
+            curr_logprob, posteriors, xi_sum = forward_backward_scaled(
+                self.startprob_, self.transmat_, lattice, ends, True, kernel)
+            if "t" in self.params:
+                stats["trans"] += xi_sum
+        else:
+            curr_logprob, fwd, bwd = self._forward_backward(lattice, starts, ends, scaling,
+                                                            True)
+            if "t" in self.params:
+                stats["trans"] += self._expected_transitions(lattice, fwd, bwd, starts, ends,
+                                                             scaling)
+            posteriors = (self._compute_posteriors_scaling if scaling
+                          else self._compute_posteriors_log)(fwd, bwd)
         if "s" in self.params:
             stats["start"] += posteriors[starts].sum(axis=0)
         if self._needs_sufficient_statistics_for_mean():
@@ -269,6 +280,12 @@ class FlooredGaussianHMM(GaussianHMM):
         # the posteriors' normalisation once for all sequences, as in the E-step.
         lengths, ends = _sequence_ends(X, lengths)
         lattice = self._frame_lattice(X, lengths, scaling)
+        kernel = scaled_kernel() if scaling else None
+        if kernel is not None:
+            fb = forward_backward_scaled(self.startprob_, self.transmat_, lattice, ends,
+                                         compute_posteriors, kernel)
+            return fb.log_prob, (fb.posteriors if compute_posteriors
+                                 else np.empty((0, self.n_components)))
         log_prob, fwd, bwd = self._forward_backward(lattice, ends - lengths, ends, scaling,
                                                     compute_posteriors)
         if not compute_posteriors:
