@@ -13,7 +13,8 @@ import pytest
 from hmmlearn import _hmmc
 from hmmlearn.hmm import GaussianHMM
 
-from oc_imitation.hmm import engine
+from oc_imitation.hmm import engine, floor
+from oc_imitation.hmm.compiled_gaussian import gaussian_kernels
 from oc_imitation.hmm.engine import (
     FlooredGaussianHMM,
     check_hmmlearn_version,
@@ -249,3 +250,31 @@ def test_the_batched_scaled_forward_backward_is_hmmlearn_s(seed, compiled):
     frameprob[50] = 0.0
     with pytest.raises(ValueError, match="underflow"):
         forward_backward_scaled(startprob, transmat, frameprob, ends, True, kernel)
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+@pytest.mark.parametrize("D", [1, 2, 5])
+def test_the_emission_density_is_hmmlearn_s_compiled_or_not(D, compiled, monkeypatch):
+    """The factors and the density of every sample under every state, by the compiled loops
+    and by NumPy, are hmmlearn's full-covariance density, far from the origin too; a
+    covariance that is not positive-definite is refused by both."""
+    from hmmlearn.stats import log_multivariate_normal_density
+
+    if not compiled:
+        monkeypatch.setattr(floor, "gaussian_kernels", lambda: None)
+    elif gaussian_kernels() is None:
+        pytest.skip("Numba is not installed")
+    rng = np.random.default_rng(D)
+    X, means = rng.normal(size=(40, D)) + 50.0, rng.normal(size=(4, D)) + 50.0
+    A = rng.normal(size=(4, D, D))
+    covars = A @ np.swapaxes(A, 1, 2) + 0.1 * np.eye(D)
+    inv_chol, log_det = floor.gaussian_factors(covars)
+    np.testing.assert_allclose(log_det, np.linalg.slogdet(covars)[1], rtol=1e-12)
+    np.testing.assert_allclose(inv_chol @ covars @ np.swapaxes(inv_chol, 1, 2),
+                               np.broadcast_to(np.eye(D), covars.shape), atol=1e-9)
+    np.testing.assert_allclose(floor.log_gaussian_full(X[::2], means, inv_chol, log_det),
+                               log_multivariate_normal_density(X[::2], means, covars, "full"),
+                               rtol=1e-12, atol=1e-10)
+    covars[1] = -np.eye(D)
+    with pytest.raises(np.linalg.LinAlgError):
+        floor.gaussian_factors(covars)

@@ -1,15 +1,18 @@
-"""Covariance floor and the batched full-covariance Gaussian density, in NumPy.
+"""Covariance floor and the batched full-covariance Gaussian density.
 
 hmmlearn applies ``min_covar`` only when it initialises covariances itself; its M-step can
 still shrink a state onto a few identical samples and make it singular (hmmlearn #285, #365).
 :func:`floor_covariances` is the floor re-applied after every M-step, and
 :func:`log_gaussian_full` the emission density, by
-:class:`~.engine.FlooredGaussianHMM` (the only module touching hmmlearn's hooks).
+:class:`~.engine.FlooredGaussianHMM` (the only module touching hmmlearn's hooks); with Numba
+the density and its factors are :mod:`~.compiled_gaussian`'s loops, in NumPy otherwise.
 """
 
 from __future__ import annotations
 
 import numpy as np
+
+from .compiled_gaussian import gaussian_kernels
 
 
 def floor_covariances(covars: np.ndarray, covariance_type: str, floor: float) -> np.ndarray:
@@ -50,6 +53,9 @@ def gaussian_factors(covars: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         L^{-1}, with covars = L L^T.
     log_det : array, shape (n_states,)
     """
+    compiled = gaussian_kernels()
+    if compiled is not None:
+        return compiled.factors(np.ascontiguousarray(covars, dtype=float))
     chol = np.linalg.cholesky(covars)
     eye = np.broadcast_to(np.eye(covars.shape[1]), covars.shape)
     inv_chol = np.linalg.solve(chol, eye)
@@ -75,6 +81,10 @@ def log_gaussian_full(X: np.ndarray, means: np.ndarray, inv_chol: np.ndarray,
     -------
     array, shape (n_samples, n_states)
     """
+    compiled = gaussian_kernels()
+    if compiled is not None:
+        return compiled.log_density(*(np.ascontiguousarray(a, dtype=float)
+                                      for a in (X, means, inv_chol, log_det)))
     N, D = X.shape
     K = len(means)
     # L_k^{-1} (x - mu_k) = L_k^{-1} x - L_k^{-1} mu_k: every state's transform of every
