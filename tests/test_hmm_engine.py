@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 import subprocess
 import sys
 import tomllib
@@ -19,6 +20,8 @@ from oc_imitation.hmm.engine import (
     FlooredGaussianHMM,
     check_hmmlearn_version,
     check_parameters,
+    quiet_em,
+    single_threaded,
     supported_range,
 )
 from oc_imitation.hmm.scaled import forward_backward_scaled, scaled_kernel
@@ -278,3 +281,34 @@ def test_the_emission_density_is_hmmlearn_s_compiled_or_not(D, compiled, monkeyp
     covars[1] = -np.eye(D)
     with pytest.raises(np.linalg.LinAlgError):
         floor.gaussian_factors(covars)
+
+
+def test_quiet_em_drops_warnings_until_the_outermost_context_ends(caplog):
+    """hmmlearn's "not converging" warnings are dropped inside nested contexts, errors are
+    not, and the logger says everything again once they end."""
+    log = logging.getLogger("hmmlearn.base")
+    with caplog.at_level(logging.WARNING, logger="hmmlearn.base"):
+        with quiet_em():
+            with quiet_em():
+                log.warning("inner")
+            log.warning("outer")
+            log.error("an error")
+        log.warning("after")
+    assert [r.getMessage() for r in caplog.records] == ["an error", "after"]
+    assert not log.filters
+
+
+def test_single_threaded_holds_one_blas_thread_until_the_outermost_context_ends():
+    """Nested contexts keep one BLAS thread until the outer one ends, which restores the
+    previous limit."""
+    from threadpoolctl import threadpool_info
+
+    def blas_threads():
+        return [p["num_threads"] for p in threadpool_info() if p["user_api"] == "blas"]
+
+    before = blas_threads()
+    with single_threaded():
+        with single_threaded():
+            assert set(blas_threads()) <= {1}
+        assert set(blas_threads()) <= {1}
+    assert blas_threads() == before

@@ -44,6 +44,7 @@ import contextlib
 import functools
 import logging
 import re
+import threading
 from collections.abc import Iterator
 from typing import Any
 
@@ -329,7 +330,12 @@ class FlooredGaussianHMM(GaussianHMM):
         covars = np.array(covars, dtype=float, copy=True)
         if covars.ndim != 3 or covars.shape[1] != covars.shape[2]:
             raise ValueError("'full' covars must have shape (n_components, n_dim, n_dim)")
-        symmetric = np.isclose(covars, np.swapaxes(covars, 1, 2)).all(axis=(1, 2))
+        # np.isclose's test (rtol 1e-5, atol 1e-8) without its handling of infinities: a
+        # non-finite covariance is refused below whatever this says
+        transposed = np.swapaxes(covars, 1, 2)
+        with np.errstate(invalid="ignore"):
+            symmetric = (np.abs(covars - transposed) <= 1e-8 + 1e-5 * np.abs(transposed)
+                         ).all(axis=(1, 2))
         finite = np.isfinite(covars).all(axis=(1, 2))
         positive = np.zeros(len(covars), dtype=bool)
         if finite.any():
@@ -385,6 +391,10 @@ def _blas() -> ThreadpoolController:
     return ThreadpoolController()
 
 
+#: Threads of this process inside :func:`single_threaded` (its nested calls set nothing).
+_SINGLE = threading.local()
+
+
 @contextlib.contextmanager
 def single_threaded() -> Iterator[None]:
     """Run BLAS and LAPACK single-threaded (threadpoolctl; the previous limit is restored).
@@ -392,10 +402,30 @@ def single_threaded() -> Iterator[None]:
     The matrices of learning and scoring a gesture are tiny (a few dozen signals, a few
     hundred samples); a multi-threaded BLAS spends longer starting and synchronising its
     threads than computing, and on a busy machine far longer: learning the fondue took
-    1.9 s with OpenBLAS's 2 threads on 2 shared cores, 0.27 s with one.
+    1.9 s with OpenBLAS's 2 threads on 2 shared cores, 0.27 s with one. Inside another
+    ``single_threaded`` of the same thread it changes nothing (the outer one restores).
     """
+    if getattr(_SINGLE, "depth", 0):
+        _SINGLE.depth += 1
+        try:
+            yield
+        finally:
+            _SINGLE.depth -= 1
+        return
     with _blas().limit(limits=1, user_api="blas"):
-        yield
+        _SINGLE.depth = 1
+        try:
+            yield
+        finally:
+            _SINGLE.depth = 0
+
+
+class _ErrorsOnly(logging.Filter):
+    """Pass the records of ERROR and above."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        """Whether ``record`` is an error."""
+        return record.levelno >= logging.ERROR
 
 
 @contextlib.contextmanager
@@ -403,13 +433,15 @@ def quiet_em() -> Iterator[None]:
     """Run hmmlearn fits single-threaded (:func:`single_threaded`) and without its "not converging" log.
 
     With a covariance prior and floor, and with as few as 2 iterations (Sec. 2.1), the
-    likelihood hmmlearn monitors may dip slightly; that is expected here, not a fault.
+    likelihood hmmlearn monitors may dip slightly; that is expected here, not a fault. The
+    logger keeps its level (setting one clears every logger's cache); a filter of this
+    context's own drops its records below ERROR.
     """
     log = logging.getLogger("hmmlearn.base")
-    level = log.level
-    log.setLevel(logging.ERROR)
+    errors_only = _ErrorsOnly()  # this context's own: a nested one removes only its own
+    log.addFilter(errors_only)
     try:
         with single_threaded():
             yield
     finally:
-        log.setLevel(level)
+        log.removeFilter(errors_only)
