@@ -367,3 +367,25 @@ def test_three_of_five_free_means_agreeing_by_chance_are_not_a_majority():
         means[3:, 0] += [15.0, -15.0]
         held.append(list(np.flatnonzero(~majority_inliers(means, noise, groups)[:, 0])) == [3, 4])
     assert np.mean(held) > 0.95
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_points_decided_together_are_each_decided_as_alone(seed):
+    """The points of a phase (groups of 1 to 3 coordinates, some held by three of five
+    demonstrations, some free, one constant) are decided in batches of equal size; each
+    gets the inliers it gets when decided alone."""
+    from oc_imitation.metric.timevarying import majority_inliers
+    rng = np.random.default_rng(seed)
+    groups = np.array([0, 0, 0, 1, 2, 2, 3, 4, 4, 4, 5, 6, 6])
+    means = rng.standard_normal((5, len(groups))) * rng.uniform(1.0, 4.0, len(groups))
+    held = np.isin(groups, [0, 2, 4])
+    means[:3, held] = 0.3 * rng.standard_normal((3, int(held.sum())))
+    means[3:, held] = rng.choice([-20.0, 20.0], (2, int(held.sum())))
+    means[:, groups == 5] = 7.0
+    noise = rng.uniform(0.5, 2.0, means.shape)
+    together = majority_inliers(means, noise, groups)
+    assert not together[3:, held].any()  # the held points outvote their two others
+    for g in np.unique(groups):
+        cols = groups == g
+        alone = majority_inliers(means[:, cols], noise[:, cols], np.zeros(cols.sum(), int))
+        np.testing.assert_array_equal(together[:, cols], alone, err_msg=f"point {g}")

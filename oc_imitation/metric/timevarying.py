@@ -279,15 +279,20 @@ def majority_inliers(means: np.ndarray, noise_of_means: np.ndarray,
     keep[farthest[outlier], np.flatnonzero(outlier)] = False
     groups = np.arange(S) if groups is None else np.asarray(groups)
     tiny = np.finfo(float).tiny
+    by_size: dict[int, list[np.ndarray]] = {}
     for g in np.unique(groups):
         cols = np.flatnonzero(groups == g)
+        by_size.setdefault(len(cols), []).append(cols)
+    for d, members in by_size.items():  # the points of d coordinates as one batch of sets
+        cols = np.array(members)  # (n_points, d)
+        point_means, point_noise = means[:, cols], noise_of_means[:, cols]  # (J, n_points, d)
         # noiseless (constant) signals: a floor at rounding, so that u stays finite
-        floor = np.maximum((np.finfo(float).eps * np.abs(means[:, cols]).max(axis=0)) ** 2, tiny)
-        noise = np.maximum(noise_of_means[:, cols].mean(axis=0), floor)
-        inliers, evidence = majority_evidence(means[None, :, cols] / np.sqrt(noise),
-                                              noise_of_means[None, :, cols] / noise)
-        if evidence[0] > free_point_level(J, len(cols)):
-            keep[:, cols] = inliers[0][:, None]
+        floor = np.maximum((np.finfo(float).eps * np.abs(point_means).max(axis=0)) ** 2, tiny)
+        noise = np.maximum(point_noise.mean(axis=0), floor)
+        inliers, evidence = majority_evidence(np.swapaxes(point_means / np.sqrt(noise), 0, 1),
+                                              np.swapaxes(point_noise / noise, 0, 1))
+        for p in np.flatnonzero(evidence > free_point_level(J, d)):
+            keep[:, cols[p]] = inliers[p][:, None]
     return keep
 
 
