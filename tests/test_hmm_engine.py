@@ -312,3 +312,21 @@ def test_single_threaded_holds_one_blas_thread_until_the_outermost_context_ends(
             assert set(blas_threads()) <= {1}
         assert set(blas_threads()) <= {1}
     assert blas_threads() == before
+
+
+def test_the_floor_lifts_only_the_states_below_it():
+    """States whose every eigenvalue is above the floor come back symmetrised and
+    otherwise untouched; the others get their eigenvalues raised to the floor, eigenvectors
+    kept (the eigen-decomposition's reconstruction)."""
+    rng = np.random.default_rng(5)
+    A = rng.normal(size=(4, 3, 3))
+    covars = A @ np.swapaxes(A, 1, 2) + 0.5 * np.eye(3)
+    covars[2] = np.diag([1.0, 1e-6, 2.0])
+    covars[0, 0, 1] += 1e-9  # asymmetric by rounding
+    floored = floor.floor_covariances(covars, "full", 1e-3)
+    sym = 0.5 * (covars + np.swapaxes(covars, 1, 2))
+    np.testing.assert_array_equal(floored[[0, 1, 3]], sym[[0, 1, 3]])
+    vals, vecs = np.linalg.eigh(sym[2])
+    np.testing.assert_allclose(floored[2], vecs @ np.diag(np.maximum(vals, 1e-3)) @ vecs.T,
+                               rtol=1e-12, atol=1e-15)
+    assert np.linalg.eigvalsh(floored[2]).min() == pytest.approx(1e-3, rel=1e-9)

@@ -30,13 +30,25 @@ def floor_covariances(covars: np.ndarray, covariance_type: str, floor: float) ->
     if covariance_type != "full":
         raise ValueError(f"unsupported covariance_type {covariance_type!r}")
     sym = 0.5 * (covars + np.swapaxes(covars, 1, 2))
-    try:  # every eigenvalue above the floor (sym - floor I positive-definite): nothing to lift
-        np.linalg.cholesky(sym - floor * np.eye(sym.shape[1]))
+    shifted = sym - floor * np.eye(sym.shape[1])
+    # every eigenvalue above the floor (sym - floor I positive-definite): nothing to lift; a
+    # factor is a fifth of a decomposition's cost, so only the states that fail it are lifted
+    if _positive_definite(shifted):
         return sym
-    except np.linalg.LinAlgError:  # a factor is a fifth of a decomposition's cost
-        pass
-    vals, vecs = np.linalg.eigh(sym)
-    return np.einsum("kij,kj,klj->kil", vecs, np.maximum(vals, floor), vecs)
+    low = np.array([not _positive_definite(S[None]) for S in shifted])
+    vals, vecs = np.linalg.eigh(sym[low])
+    out = sym.copy()
+    out[low] = np.einsum("kij,kj,klj->kil", vecs, np.maximum(vals, floor), vecs)
+    return out
+
+
+def _positive_definite(matrices: np.ndarray) -> bool:
+    """Whether every matrix of the stack has a Cholesky factor."""
+    try:
+        np.linalg.cholesky(matrices)
+    except np.linalg.LinAlgError:
+        return False
+    return True
 
 
 def gaussian_factors(covars: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
