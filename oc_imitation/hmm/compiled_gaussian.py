@@ -1,7 +1,7 @@
 """The full-covariance Gaussian of :mod:`~.floor`, compiled by Numba (the ``fast`` extra).
 
 A gesture's emissions are a few thousand samples in a few dimensions under some twenty
-states, recomputed at every EM iteration of some seventy fits: NumPy's per-call overhead
+states, recomputed at every EM iteration of dozens of fits: NumPy's per-call overhead
 (a batched Cholesky, a solve, an einsum) is most of their cost. These loops compute the
 same quantities, the factors with LAPACK's Cholesky through Numba, the densities with
 every inner loop along the samples (contiguous, vectorised). :func:`~.floor.gaussian_factors`

@@ -1,7 +1,7 @@
 """The scaled forward-backward pass of every sequence in one compiled call (Rabiner 1989, Sec. V.A).
 
 hmmlearn's C kernels (``_hmmc.forward_scaling``, ``_hmmc.backward_scaling``) run one
-sequence a call; learning a gesture runs some 300 E-steps over a handful of sequences of a
+sequence a call; learning a gesture runs hundreds of E-steps over a handful of sequences of a
 few hundred samples, where the calls' overhead, and the NumPy normalisation of the
 posteriors and the expected transitions around them, cost more than the recursions.
 :func:`forward_backward_scaled` is the same recursion as hmmlearn's kernels (the same
