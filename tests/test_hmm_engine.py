@@ -94,6 +94,7 @@ def test_without_a_binding_floor_em_is_hmmlearn_s(covariance_type, implementatio
     scaled forward-backward and with hmmlearn's kernels."""
     if not compiled:
         monkeypatch.setattr(engine, "scaled_kernel", lambda: None)
+        monkeypatch.setattr(floor, "gaussian_kernels", lambda: None)
     elif scaled_kernel() is None:
         pytest.skip("Numba is not installed")
     X, _ = _two_clusters(np.random.default_rng(0))
@@ -257,30 +258,28 @@ def test_the_batched_scaled_forward_backward_is_hmmlearn_s(seed, compiled):
 
 @pytest.mark.parametrize("compiled", [True, False])
 @pytest.mark.parametrize("D", [1, 2, 5])
-def test_the_emission_density_is_hmmlearn_s_compiled_or_not(D, compiled, monkeypatch):
+def test_the_emission_density_is_hmmlearn_s_compiled_or_not(D, compiled):
     """The factors and the density of every sample under every state, by the compiled loops
     and by NumPy, are hmmlearn's full-covariance density, far from the origin too; a
     covariance that is not positive-definite is refused by both."""
     from hmmlearn.stats import log_multivariate_normal_density
 
-    if not compiled:
-        monkeypatch.setattr(floor, "gaussian_kernels", lambda: None)
-    elif gaussian_kernels() is None:
+    if compiled and gaussian_kernels() is None:
         pytest.skip("Numba is not installed")
     rng = np.random.default_rng(D)
     X, means = rng.normal(size=(40, D)) + 50.0, rng.normal(size=(4, D)) + 50.0
     A = rng.normal(size=(4, D, D))
     covars = A @ np.swapaxes(A, 1, 2) + 0.1 * np.eye(D)
-    inv_chol, log_det = floor.gaussian_factors(covars)
+    inv_chol, log_det = floor.gaussian_factors(covars, compiled)
     np.testing.assert_allclose(log_det, np.linalg.slogdet(covars)[1], rtol=1e-12)
     np.testing.assert_allclose(inv_chol @ covars @ np.swapaxes(inv_chol, 1, 2),
                                np.broadcast_to(np.eye(D), covars.shape), atol=1e-9)
-    np.testing.assert_allclose(floor.log_gaussian_full(X[::2], means, inv_chol, log_det),
+    np.testing.assert_allclose(floor.log_gaussian_full(X[::2], means, inv_chol, log_det, compiled),
                                log_multivariate_normal_density(X[::2], means, covars, "full"),
                                rtol=1e-12, atol=1e-10)
     covars[1] = -np.eye(D)
     with pytest.raises(np.linalg.LinAlgError):
-        floor.gaussian_factors(covars)
+        floor.gaussian_factors(covars, compiled)
 
 
 def test_quiet_em_drops_warnings_until_the_outermost_context_ends(caplog):

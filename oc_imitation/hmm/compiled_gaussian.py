@@ -5,8 +5,9 @@ states, recomputed at every EM iteration of dozens of fits: NumPy's per-call ove
 (a batched Cholesky, a solve, an einsum) is most of their cost. These loops compute the
 same quantities, the factors with LAPACK's Cholesky through Numba, the densities with
 every inner loop along the samples (contiguous, vectorised). :func:`~.floor.gaussian_factors`
-and :func:`~.floor.log_gaussian_full` call them when Numba is there (:func:`gaussian_kernels`)
-and run NumPy otherwise; ``tests/test_hmm_engine.py`` checks both against hmmlearn's
+and :func:`~.floor.log_gaussian_full` call them when asked (``compiled=True``, the EM of
+:class:`~.engine.FlooredGaussianHMM`) and Numba is there (:func:`gaussian_kernels`), and run
+NumPy otherwise; ``tests/test_hmm_engine.py`` checks both against hmmlearn's
 density.
 """
 

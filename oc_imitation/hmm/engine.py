@@ -135,11 +135,12 @@ class FlooredGaussianHMM(GaussianHMM):
         cached = self._factors
         if cached is None or cached[0] is not self.means_ or cached[1] is not self._covars_:
             try:
-                cached = (self.means_, self._covars_, *gaussian_factors(self._covars_))
+                cached = (self.means_, self._covars_,
+                          *gaussian_factors(self._covars_, compiled=True))
             except np.linalg.LinAlgError:
                 raise ValueError("'covars' must be symmetric, positive-definite") from None
             self._factors = cached
-        return log_gaussian_full(X, self.means_, cached[2], cached[3])
+        return log_gaussian_full(X, self.means_, cached[2], cached[3], compiled=True)
 
     def _compute_log_likelihood(self, X: np.ndarray) -> np.ndarray:
         return self.emission_log_likelihood(X)

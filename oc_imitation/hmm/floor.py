@@ -4,8 +4,9 @@ hmmlearn applies ``min_covar`` only when it initialises covariances itself; its 
 still shrink a state onto a few identical samples and make it singular (hmmlearn #285, #365).
 :func:`floor_covariances` is the floor re-applied after every M-step, and
 :func:`log_gaussian_full` the emission density, by
-:class:`~.engine.FlooredGaussianHMM` (the only module touching hmmlearn's hooks); with Numba
-the density and its factors are :mod:`~.compiled_gaussian`'s loops, in NumPy otherwise.
+:class:`~.engine.FlooredGaussianHMM` (the only module touching hmmlearn's hooks); in its EM,
+with Numba, the density and its factors are :mod:`~.compiled_gaussian`'s loops, in NumPy
+otherwise.
 """
 
 from __future__ import annotations
@@ -51,13 +52,16 @@ def _positive_definite(matrices: np.ndarray) -> bool:
     return True
 
 
-def gaussian_factors(covars: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def gaussian_factors(covars: np.ndarray, compiled: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """Inverse Cholesky factors and log-determinants of full covariances.
 
     Parameters
     ----------
     covars : array, shape (n_states, n_features, n_features)
         Symmetric positive-definite.
+    compiled : bool
+        Run :mod:`~.compiled_gaussian`'s loops where Numba is there (EM's many calls);
+        False: NumPy, and a one-off call (scoring) does not import Numba.
 
     Returns
     -------
@@ -65,9 +69,9 @@ def gaussian_factors(covars: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         L^{-1}, with covars = L L^T.
     log_det : array, shape (n_states,)
     """
-    compiled = gaussian_kernels()
-    if compiled is not None:
-        return compiled.factors(np.ascontiguousarray(covars, dtype=float))
+    kernels = gaussian_kernels() if compiled else None
+    if kernels is not None:
+        return kernels.factors(np.ascontiguousarray(covars, dtype=float))
     chol = np.linalg.cholesky(covars)
     eye = np.broadcast_to(np.eye(covars.shape[1]), covars.shape)
     inv_chol = np.linalg.solve(chol, eye)
@@ -75,7 +79,7 @@ def gaussian_factors(covars: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def log_gaussian_full(X: np.ndarray, means: np.ndarray, inv_chol: np.ndarray,
-                      log_det: np.ndarray) -> np.ndarray:
+                      log_det: np.ndarray, compiled: bool = False) -> np.ndarray:
     """Log-density of every sample under every full-covariance Gaussian, all states at once.
 
     The same numbers as hmmlearn's ``log_multivariate_normal_density(..., "full")``, which
@@ -88,14 +92,16 @@ def log_gaussian_full(X: np.ndarray, means: np.ndarray, inv_chol: np.ndarray,
     X : array, shape (n_samples, n_features)
     means : array, shape (n_states, n_features)
     inv_chol, log_det : from :func:`gaussian_factors`
+    compiled : bool
+        As :func:`gaussian_factors`'s.
 
     Returns
     -------
     array, shape (n_samples, n_states)
     """
-    compiled = gaussian_kernels()
-    if compiled is not None:
-        return compiled.log_density(*(np.ascontiguousarray(a, dtype=float)
+    kernels = gaussian_kernels() if compiled else None
+    if kernels is not None:
+        return kernels.log_density(*(np.ascontiguousarray(a, dtype=float)
                                       for a in (X, means, inv_chol, log_det)))
     N, D = X.shape
     K = len(means)
