@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 import subprocess
 import sys
 import tomllib
@@ -10,14 +11,20 @@ from pathlib import Path
 import hmmlearn
 import numpy as np
 import pytest
+from hmmlearn import _hmmc
 from hmmlearn.hmm import GaussianHMM
 
+from oc_imitation.hmm import engine, floor
+from oc_imitation.hmm.compiled_gaussian import gaussian_kernels
 from oc_imitation.hmm.engine import (
     FlooredGaussianHMM,
     check_hmmlearn_version,
     check_parameters,
+    quiet_em,
+    single_threaded,
     supported_range,
 )
+from oc_imitation.hmm.scaled import forward_backward_scaled, scaled_kernel
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -76,12 +83,20 @@ def _set(hmm: GaussianHMM, K: int, X: np.ndarray, covariance_type: str) -> Gauss
     return hmm
 
 
+@pytest.mark.parametrize("compiled", [True, False])
 @pytest.mark.parametrize("implementation", ["log", "scaling"])
 @pytest.mark.parametrize("covariance_type", ["full", "diag"])
-def test_without_a_binding_floor_em_is_hmmlearn_s(covariance_type, implementation):
+def test_without_a_binding_floor_em_is_hmmlearn_s(covariance_type, implementation, compiled,
+                                                  monkeypatch):
     """Same start, floor far below every variance: the custom emission density, the E-step
     over all sequences at once and the floored M-step give hmmlearn's own EM, iteration for
-    iteration (sequences of unequal lengths, one of a single sample)."""
+    iteration (sequences of unequal lengths, one of a single sample), with the compiled
+    scaled forward-backward and with hmmlearn's kernels."""
+    if not compiled:
+        monkeypatch.setattr(engine, "scaled_kernel", lambda: None)
+        monkeypatch.setattr(floor, "gaussian_kernels", lambda: None)
+    elif scaled_kernel() is None:
+        pytest.skip("Numba is not installed")
     X, _ = _two_clusters(np.random.default_rng(0))
     lengths = [120, 1, 70, 49]
     kw = dict(n_components=2, covariance_type=covariance_type, min_covar=1e-9, n_iter=4,
@@ -191,3 +206,126 @@ def test_scaled_score_posteriors_and_bic_are_hmmlearn_s(covariance_type):
         ours._score_batched(far, lengths, False, scaling=True)
     assert ours.score_scaled(far, lengths) == pytest.approx(theirs.score(far, lengths),
                                                             rel=1e-12)
+
+
+def _hmmlearn_forward_backward(startprob, transmat, frameprob, lengths):
+    """hmmlearn's own scaled kernels, one sequence a call, and its posteriors' normalisation."""
+    log_prob, posteriors, xi, a = 0.0, [], np.zeros_like(transmat), 0
+    for n in lengths:
+        frame = frameprob[a:a + n]
+        one, fwd, scaling = _hmmc.forward_scaling(startprob, transmat, frame)
+        bwd = _hmmc.backward_scaling(startprob, transmat, frame, scaling)
+        log_prob += one
+        gamma = fwd * bwd
+        posteriors.append(gamma / np.where(gamma.sum(axis=1) == 0, 1.0, gamma.sum(axis=1))[:, None])
+        if n > 1:
+            xi += _hmmc.compute_scaling_xi_sum(fwd, transmat, bwd, frame)
+        a += n
+    return log_prob, np.concatenate(posteriors), xi
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+@pytest.mark.parametrize("seed", range(3))
+def test_the_batched_scaled_forward_backward_is_hmmlearn_s(seed, compiled):
+    """Log-likelihood, posteriors and expected transitions of several sequences at once
+    (one of a single sample, a structurally zero transition, a sample no state emits)
+    are those of hmmlearn's per-sequence kernels; an underflowing step raises hmmlearn's
+    ValueError."""
+    kernel = scaled_kernel() if compiled else None
+    if compiled and kernel is None:
+        pytest.skip("Numba is not installed")
+    rng = np.random.default_rng(seed)
+    K, lengths = 5, [40, 1, 17, 60]
+    transmat = rng.random((K, K))
+    transmat[0, 3] = 0.0
+    transmat /= transmat.sum(axis=1, keepdims=True)
+    startprob = rng.dirichlet(np.ones(K))
+    frameprob = rng.random((sum(lengths), K)) ** 3
+    frameprob[10, :2] = 0.0
+    ends = np.cumsum(lengths)
+    ours = forward_backward_scaled(startprob, transmat, frameprob, ends, True, kernel)
+    log_prob, posteriors, xi = _hmmlearn_forward_backward(startprob, transmat, frameprob, lengths)
+    assert ours.log_prob == pytest.approx(log_prob, rel=1e-12)
+    np.testing.assert_allclose(ours.posteriors, posteriors, rtol=1e-10, atol=1e-14)
+    np.testing.assert_allclose(ours.xi_sum, xi, rtol=1e-10, atol=1e-14)
+    assert ours.xi_sum[0, 3] == 0.0
+    forward_only = forward_backward_scaled(startprob, transmat, frameprob, ends, False, kernel)
+    assert forward_only.log_prob == ours.log_prob and forward_only.posteriors.size == 0
+    frameprob[50] = 0.0
+    with pytest.raises(ValueError, match="underflow"):
+        forward_backward_scaled(startprob, transmat, frameprob, ends, True, kernel)
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+@pytest.mark.parametrize("D", [1, 2, 5])
+def test_the_emission_density_is_hmmlearn_s_compiled_or_not(D, compiled):
+    """The factors and the density of every sample under every state, by the compiled loops
+    and by NumPy, are hmmlearn's full-covariance density, far from the origin too; a
+    covariance that is not positive-definite is refused by both."""
+    from hmmlearn.stats import log_multivariate_normal_density
+
+    if compiled and gaussian_kernels() is None:
+        pytest.skip("Numba is not installed")
+    rng = np.random.default_rng(D)
+    X, means = rng.normal(size=(40, D)) + 50.0, rng.normal(size=(4, D)) + 50.0
+    A = rng.normal(size=(4, D, D))
+    covars = A @ np.swapaxes(A, 1, 2) + 0.1 * np.eye(D)
+    inv_chol, log_det = floor.gaussian_factors(covars, compiled)
+    np.testing.assert_allclose(log_det, np.linalg.slogdet(covars)[1], rtol=1e-12)
+    np.testing.assert_allclose(inv_chol @ covars @ np.swapaxes(inv_chol, 1, 2),
+                               np.broadcast_to(np.eye(D), covars.shape), atol=1e-9)
+    np.testing.assert_allclose(floor.log_gaussian_full(X[::2], means, inv_chol, log_det, compiled),
+                               log_multivariate_normal_density(X[::2], means, covars, "full"),
+                               rtol=1e-12, atol=1e-10)
+    covars[1] = -np.eye(D)
+    with pytest.raises(np.linalg.LinAlgError):
+        floor.gaussian_factors(covars, compiled)
+
+
+def test_quiet_em_drops_warnings_until_the_outermost_context_ends(caplog):
+    """hmmlearn's "not converging" warnings are dropped inside nested contexts, errors are
+    not, and the logger says everything again once they end."""
+    log = logging.getLogger("hmmlearn.base")
+    with caplog.at_level(logging.WARNING, logger="hmmlearn.base"):
+        with quiet_em():
+            with quiet_em():
+                log.warning("inner")
+            log.warning("outer")
+            log.error("an error")
+        log.warning("after")
+    assert [r.getMessage() for r in caplog.records] == ["an error", "after"]
+    assert not log.filters
+
+
+def test_single_threaded_holds_one_blas_thread_until_the_outermost_context_ends():
+    """Nested contexts keep one BLAS thread until the outer one ends, which restores the
+    previous limit."""
+    from threadpoolctl import threadpool_info
+
+    def blas_threads():
+        return [p["num_threads"] for p in threadpool_info() if p["user_api"] == "blas"]
+
+    before = blas_threads()
+    with single_threaded():
+        with single_threaded():
+            assert set(blas_threads()) <= {1}
+        assert set(blas_threads()) <= {1}
+    assert blas_threads() == before
+
+
+def test_the_floor_lifts_only_the_states_below_it():
+    """States whose every eigenvalue is above the floor come back symmetrised and
+    otherwise untouched; the others get their eigenvalues raised to the floor, eigenvectors
+    kept (the eigen-decomposition's reconstruction)."""
+    rng = np.random.default_rng(5)
+    A = rng.normal(size=(4, 3, 3))
+    covars = A @ np.swapaxes(A, 1, 2) + 0.5 * np.eye(3)
+    covars[2] = np.diag([1.0, 1e-6, 2.0])
+    covars[0, 0, 1] += 1e-9  # asymmetric by rounding
+    floored = floor.floor_covariances(covars, "full", 1e-3)
+    sym = 0.5 * (covars + np.swapaxes(covars, 1, 2))
+    np.testing.assert_array_equal(floored[[0, 1, 3]], sym[[0, 1, 3]])
+    vals, vecs = np.linalg.eigh(sym[2])
+    np.testing.assert_allclose(floored[2], vecs @ np.diag(np.maximum(vals, 1e-3)) @ vecs.T,
+                               rtol=1e-12, atol=1e-15)
+    assert np.linalg.eigvalsh(floored[2]).min() == pytest.approx(1e-3, rel=1e-9)

@@ -19,7 +19,9 @@ attributes). What the paper needs beyond it, and the private names it takes:
   ``_hmmc.backward_*`` and ``_hmmc.compute_log_xi_sum``, ``_initialize_sufficient_statistics``,
   ``_estep_begin``, ``_compute_posteriors_*``, ``_needs_sufficient_statistics_for_*``), and
   the full-covariance M-step of all states at once (``BaseHMM._do_mstep`` for the
-  transitions); a test checks they give hmmlearn's own EM, iteration for iteration;
+  transitions); with Numba, the scaled recursions, posteriors and expected transitions of
+  all sequences in one compiled call (:mod:`~.scaled`) instead of hmmlearn's kernels; a
+  test checks they give hmmlearn's own EM, iteration for iteration;
 - scoring, posteriors and BIC by the scaled forward pass (several times faster than the
   log one hmmlearn's ``score`` of a log-implementation model runs), the log pass where it
   underflows: :meth:`FlooredGaussianHMM.score_scaled`, ``predict_proba_scaled``,
@@ -42,6 +44,7 @@ import contextlib
 import functools
 import logging
 import re
+import threading
 from collections.abc import Iterator
 from typing import Any
 
@@ -54,6 +57,7 @@ from threadpoolctl import ThreadpoolController
 
 from ..exceptions import DependencyError
 from .floor import floor_covariances, gaussian_factors, log_gaussian_full
+from .scaled import forward_backward_scaled, scaled_kernel
 
 #: Oldest hmmlearn release the private names above were tested with (inclusive) ...
 HMMLEARN_MIN = (0, 3, 3)
@@ -131,11 +135,12 @@ class FlooredGaussianHMM(GaussianHMM):
         cached = self._factors
         if cached is None or cached[0] is not self.means_ or cached[1] is not self._covars_:
             try:
-                cached = (self.means_, self._covars_, *gaussian_factors(self._covars_))
+                cached = (self.means_, self._covars_,
+                          *gaussian_factors(self._covars_, compiled=True))
             except np.linalg.LinAlgError:
                 raise ValueError("'covars' must be symmetric, positive-definite") from None
             self._factors = cached
-        return log_gaussian_full(X, self.means_, cached[2], cached[3])
+        return log_gaussian_full(X, self.means_, cached[2], cached[3], compiled=True)
 
     def _compute_log_likelihood(self, X: np.ndarray) -> np.ndarray:
         return self.emission_log_likelihood(X)
@@ -152,13 +157,21 @@ class FlooredGaussianHMM(GaussianHMM):
         lattice = self._frame_lattice(X, lengths, scaling)
         stats = self._initialize_sufficient_statistics()
         self._estep_begin()
-        curr_logprob, fwd, bwd = self._forward_backward(lattice, starts, ends, scaling, True)
         stats["nobs"] += len(lengths)
-        if "t" in self.params:
-            stats["trans"] += self._expected_transitions(lattice, fwd, bwd, starts, ends,
-                                                         scaling)
-        posteriors = (self._compute_posteriors_scaling if scaling
-                      else self._compute_posteriors_log)(fwd, bwd)
+        kernel = scaled_kernel() if scaling else None
+        if kernel is not None:  # the recursions, gamma and xi of all sequences in one call
+            curr_logprob, posteriors, xi_sum = forward_backward_scaled(
+                self.startprob_, self.transmat_, lattice, ends, True, kernel)
+            if "t" in self.params:
+                stats["trans"] += xi_sum
+        else:
+            curr_logprob, fwd, bwd = self._forward_backward(lattice, starts, ends, scaling,
+                                                            True)
+            if "t" in self.params:
+                stats["trans"] += self._expected_transitions(lattice, fwd, bwd, starts, ends,
+                                                             scaling)
+            posteriors = (self._compute_posteriors_scaling if scaling
+                          else self._compute_posteriors_log)(fwd, bwd)
         if "s" in self.params:
             stats["start"] += posteriors[starts].sum(axis=0)
         if self._needs_sufficient_statistics_for_mean():
@@ -167,9 +180,11 @@ class FlooredGaussianHMM(GaussianHMM):
         if self._needs_sufficient_statistics_for_covars():
             if self.covariance_type in ("spherical", "diag"):
                 stats["obs**2"] += posteriors.T @ X ** 2
-            else:  # sum_t gamma_t(k) x_t x_t^T for every state, one matrix product
-                weighted = posteriors[:, :, None] * X[:, None, :]  # (T, K, D)
-                stats["obs*obs.T"] += np.tensordot(weighted, X, axes=(0, 0))
+            else:  # sum_t gamma_t(k) x_t x_t^T for every state: one (K, T) x (T, D D)
+                # product with the samples' outer products, not a (T, K, D) temporary
+                D = X.shape[1]
+                outer = (X[:, :, None] * X[:, None, :]).reshape(len(X), D * D)
+                stats["obs*obs.T"] += (posteriors.T @ outer).reshape(-1, D, D)
         return stats, curr_logprob
 
     def _forward_backward(self, lattice: np.ndarray, starts: np.ndarray, ends: np.ndarray,
@@ -267,6 +282,12 @@ class FlooredGaussianHMM(GaussianHMM):
         # the posteriors' normalisation once for all sequences, as in the E-step.
         lengths, ends = _sequence_ends(X, lengths)
         lattice = self._frame_lattice(X, lengths, scaling)
+        kernel = scaled_kernel() if scaling else None
+        if kernel is not None:
+            fb = forward_backward_scaled(self.startprob_, self.transmat_, lattice, ends,
+                                         compute_posteriors, kernel)
+            return fb.log_prob, (fb.posteriors if compute_posteriors
+                                 else np.empty((0, self.n_components)))
         log_prob, fwd, bwd = self._forward_backward(lattice, ends - lengths, ends, scaling,
                                                     compute_posteriors)
         if not compute_posteriors:
@@ -310,7 +331,12 @@ class FlooredGaussianHMM(GaussianHMM):
         covars = np.array(covars, dtype=float, copy=True)
         if covars.ndim != 3 or covars.shape[1] != covars.shape[2]:
             raise ValueError("'full' covars must have shape (n_components, n_dim, n_dim)")
-        symmetric = np.isclose(covars, np.swapaxes(covars, 1, 2)).all(axis=(1, 2))
+        # np.isclose's test (rtol 1e-5, atol 1e-8) without its handling of infinities: a
+        # non-finite covariance is refused below whatever this says
+        transposed = np.swapaxes(covars, 1, 2)
+        with np.errstate(invalid="ignore"):
+            symmetric = (np.abs(covars - transposed) <= 1e-8 + 1e-5 * np.abs(transposed)
+                         ).all(axis=(1, 2))
         finite = np.isfinite(covars).all(axis=(1, 2))
         positive = np.zeros(len(covars), dtype=bool)
         if finite.any():
@@ -366,6 +392,10 @@ def _blas() -> ThreadpoolController:
     return ThreadpoolController()
 
 
+#: Threads of this process inside :func:`single_threaded` (its nested calls set nothing).
+_SINGLE = threading.local()
+
+
 @contextlib.contextmanager
 def single_threaded() -> Iterator[None]:
     """Run BLAS and LAPACK single-threaded (threadpoolctl; the previous limit is restored).
@@ -373,10 +403,30 @@ def single_threaded() -> Iterator[None]:
     The matrices of learning and scoring a gesture are tiny (a few dozen signals, a few
     hundred samples); a multi-threaded BLAS spends longer starting and synchronising its
     threads than computing, and on a busy machine far longer: learning the fondue took
-    1.9 s with OpenBLAS's 2 threads on 2 shared cores, 0.27 s with one.
+    1.9 s with OpenBLAS's 2 threads on 2 shared cores, 0.27 s with one. Inside another
+    ``single_threaded`` of the same thread it changes nothing (the outer one restores).
     """
+    if getattr(_SINGLE, "depth", 0):
+        _SINGLE.depth += 1
+        try:
+            yield
+        finally:
+            _SINGLE.depth -= 1
+        return
     with _blas().limit(limits=1, user_api="blas"):
-        yield
+        _SINGLE.depth = 1
+        try:
+            yield
+        finally:
+            _SINGLE.depth = 0
+
+
+class _ErrorsOnly(logging.Filter):
+    """Pass the records of ERROR and above."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        """Whether ``record`` is an error."""
+        return record.levelno >= logging.ERROR
 
 
 @contextlib.contextmanager
@@ -384,13 +434,15 @@ def quiet_em() -> Iterator[None]:
     """Run hmmlearn fits single-threaded (:func:`single_threaded`) and without its "not converging" log.
 
     With a covariance prior and floor, and with as few as 2 iterations (Sec. 2.1), the
-    likelihood hmmlearn monitors may dip slightly; that is expected here, not a fault.
+    likelihood hmmlearn monitors may dip slightly; that is expected here, not a fault. The
+    logger keeps its level (setting one clears every logger's cache); a filter of this
+    context's own drops its records below ERROR.
     """
     log = logging.getLogger("hmmlearn.base")
-    level = log.level
-    log.setLevel(logging.ERROR)
+    errors_only = _ErrorsOnly()  # this context's own: a nested one removes only its own
+    log.addFilter(errors_only)
     try:
         with single_threaded():
             yield
     finally:
-        log.setLevel(level)
+        log.removeFilter(errors_only)

@@ -1,15 +1,19 @@
-"""Covariance floor and the batched full-covariance Gaussian density, in NumPy.
+"""Covariance floor and the batched full-covariance Gaussian density.
 
 hmmlearn applies ``min_covar`` only when it initialises covariances itself; its M-step can
 still shrink a state onto a few identical samples and make it singular (hmmlearn #285, #365).
 :func:`floor_covariances` is the floor re-applied after every M-step, and
 :func:`log_gaussian_full` the emission density, by
-:class:`~.engine.FlooredGaussianHMM` (the only module touching hmmlearn's hooks).
+:class:`~.engine.FlooredGaussianHMM` (the only module touching hmmlearn's hooks); in its EM,
+with Numba, the density and its factors are :mod:`~.compiled_gaussian`'s loops, in NumPy
+otherwise.
 """
 
 from __future__ import annotations
 
 import numpy as np
+
+from .compiled_gaussian import gaussian_kernels
 
 
 def floor_covariances(covars: np.ndarray, covariance_type: str, floor: float) -> np.ndarray:
@@ -27,22 +31,37 @@ def floor_covariances(covars: np.ndarray, covariance_type: str, floor: float) ->
     if covariance_type != "full":
         raise ValueError(f"unsupported covariance_type {covariance_type!r}")
     sym = 0.5 * (covars + np.swapaxes(covars, 1, 2))
-    try:  # every eigenvalue above the floor (sym - floor I positive-definite): nothing to lift
-        np.linalg.cholesky(sym - floor * np.eye(sym.shape[1]))
+    shifted = sym - floor * np.eye(sym.shape[1])
+    # every eigenvalue above the floor (sym - floor I positive-definite): nothing to lift; a
+    # factor is a fifth of a decomposition's cost, so only the states that fail it are lifted
+    if _positive_definite(shifted):
         return sym
-    except np.linalg.LinAlgError:  # a factor is a fifth of a decomposition's cost
-        pass
-    vals, vecs = np.linalg.eigh(sym)
-    return np.einsum("kij,kj,klj->kil", vecs, np.maximum(vals, floor), vecs)
+    low = np.array([not _positive_definite(S[None]) for S in shifted])
+    vals, vecs = np.linalg.eigh(sym[low])
+    out = sym.copy()
+    out[low] = np.einsum("kij,kj,klj->kil", vecs, np.maximum(vals, floor), vecs)
+    return out
 
 
-def gaussian_factors(covars: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _positive_definite(matrices: np.ndarray) -> bool:
+    """Whether every matrix of the stack has a Cholesky factor."""
+    try:
+        np.linalg.cholesky(matrices)
+    except np.linalg.LinAlgError:
+        return False
+    return True
+
+
+def gaussian_factors(covars: np.ndarray, compiled: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """Inverse Cholesky factors and log-determinants of full covariances.
 
     Parameters
     ----------
     covars : array, shape (n_states, n_features, n_features)
         Symmetric positive-definite.
+    compiled : bool
+        Run :mod:`~.compiled_gaussian`'s loops where Numba is there (EM's many calls);
+        False: NumPy, and a one-off call (scoring) does not import Numba.
 
     Returns
     -------
@@ -50,6 +69,9 @@ def gaussian_factors(covars: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         L^{-1}, with covars = L L^T.
     log_det : array, shape (n_states,)
     """
+    kernels = gaussian_kernels() if compiled else None
+    if kernels is not None:
+        return kernels.factors(np.ascontiguousarray(covars, dtype=float))
     chol = np.linalg.cholesky(covars)
     eye = np.broadcast_to(np.eye(covars.shape[1]), covars.shape)
     inv_chol = np.linalg.solve(chol, eye)
@@ -57,7 +79,7 @@ def gaussian_factors(covars: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def log_gaussian_full(X: np.ndarray, means: np.ndarray, inv_chol: np.ndarray,
-                      log_det: np.ndarray) -> np.ndarray:
+                      log_det: np.ndarray, compiled: bool = False) -> np.ndarray:
     """Log-density of every sample under every full-covariance Gaussian, all states at once.
 
     The same numbers as hmmlearn's ``log_multivariate_normal_density(..., "full")``, which
@@ -70,11 +92,17 @@ def log_gaussian_full(X: np.ndarray, means: np.ndarray, inv_chol: np.ndarray,
     X : array, shape (n_samples, n_features)
     means : array, shape (n_states, n_features)
     inv_chol, log_det : from :func:`gaussian_factors`
+    compiled : bool
+        As :func:`gaussian_factors`'s.
 
     Returns
     -------
     array, shape (n_samples, n_states)
     """
+    kernels = gaussian_kernels() if compiled else None
+    if kernels is not None:
+        return kernels.log_density(*(np.ascontiguousarray(a, dtype=float)
+                                      for a in (X, means, inv_chol, log_det)))
     N, D = X.shape
     K = len(means)
     # L_k^{-1} (x - mu_k) = L_k^{-1} x - L_k^{-1} mu_k: every state's transform of every

@@ -179,7 +179,8 @@ def phase_spread(Z: np.ndarray, lengths: list[int], labels: list[np.ndarray],
     noise = noise_variance(Z, lengths)
     out = np.zeros((n_phases, Z.shape[1]))
     for k in range(n_phases):
-        parts = [Z[a:b][lab == k] for a, b, lab in zip(bounds[:-1], bounds[1:], labels)]
+        parts = [Z[a:b][lab == k] for a, b, lab in zip(bounds[:-1], bounds[1:], labels,
+                                                               strict=True)]
         parts = [P for P in parts if len(P)]
         if not parts:
             continue
@@ -278,15 +279,20 @@ def majority_inliers(means: np.ndarray, noise_of_means: np.ndarray,
     keep[farthest[outlier], np.flatnonzero(outlier)] = False
     groups = np.arange(S) if groups is None else np.asarray(groups)
     tiny = np.finfo(float).tiny
+    by_size: dict[int, list[np.ndarray]] = {}
     for g in np.unique(groups):
         cols = np.flatnonzero(groups == g)
+        by_size.setdefault(len(cols), []).append(cols)
+    for d, members in by_size.items():  # the points of d coordinates as one batch of sets
+        cols = np.array(members)  # (n_points, d)
+        point_means, point_noise = means[:, cols], noise_of_means[:, cols]  # (J, n_points, d)
         # noiseless (constant) signals: a floor at rounding, so that u stays finite
-        floor = np.maximum((np.finfo(float).eps * np.abs(means[:, cols]).max(axis=0)) ** 2, tiny)
-        noise = np.maximum(noise_of_means[:, cols].mean(axis=0), floor)
-        inliers, evidence = majority_evidence(means[None, :, cols] / np.sqrt(noise),
-                                              noise_of_means[None, :, cols] / noise)
-        if evidence[0] > free_point_level(J, len(cols)):
-            keep[:, cols] = inliers[0][:, None]
+        floor = np.maximum((np.finfo(float).eps * np.abs(point_means).max(axis=0)) ** 2, tiny)
+        noise = np.maximum(point_noise.mean(axis=0), floor)
+        inliers, evidence = majority_evidence(np.swapaxes(point_means / np.sqrt(noise), 0, 1),
+                                              np.swapaxes(point_noise / noise, 0, 1))
+        for p in np.flatnonzero(evidence > free_point_level(J, d)):
+            keep[:, cols[p]] = inliers[p][:, None]
     return keep
 
 
@@ -334,8 +340,6 @@ def majority_evidence(u: np.ndarray, ratio: np.ndarray | None = None
     evidence : array, shape (n_sets,)
         :math:`\log\Lambda`.
     """
-    from scipy.stats import chi2
-
     n_sets, J, d = u.shape
     ratio = np.ones(u.shape) if ratio is None else ratio
     h = (J + 2) // 2
@@ -346,8 +350,9 @@ def majority_evidence(u: np.ndarray, ratio: np.ndarray | None = None
         centre = np.take_along_axis(u, nearest[:, :, None], axis=1).mean(axis=1)
     offset = (u - centre[:, None]) ** 2
     tight = (np.take_along_axis(offset.sum(axis=2), nearest, axis=1).sum(axis=1)
-             <= chi2.ppf(1.0 - MAJORITY_ALPHA, (h - 1) * d))
-    inliers = np.sum(offset / (ratio + 1.0 / h), axis=2) <= chi2.ppf(1.0 - OUTLIER_ALPHA / J, d)
+             <= chi2_quantile(1.0 - MAJORITY_ALPHA, (h - 1) * d))
+    inliers = (np.sum(offset / (ratio + 1.0 / h), axis=2)
+               <= chi2_quantile(1.0 - OUTLIER_ALPHA / J, d))
     m = inliers.sum(axis=1)
     mu = np.where(inliers[:, :, None], u, 0.0).sum(axis=1) / np.maximum(m, 1)[:, None]
     square = np.sum((u - mu[:, None]) ** 2, axis=2)
@@ -360,6 +365,17 @@ def majority_evidence(u: np.ndarray, ratio: np.ndarray | None = None
                       - (J - m) * d * np.log(s_o))
     majority = tight & (m >= h)
     return inliers | ~tight[:, None], np.where(majority, evidence, -np.inf)
+
+
+@cache
+def chi2_quantile(p: float, df: int) -> float:
+    """Return the ``p`` quantile of chi^2 with ``df`` degrees of freedom (SciPy's ``chi2.ppf``).
+
+    Cached: a phase's tests ask for the same few (p, df) for every point of every phase.
+    """
+    from scipy.stats import chi2
+
+    return float(chi2.ppf(p, df))
 
 
 @cache
@@ -407,13 +423,15 @@ def shared_motion_residuals(parts: list[np.ndarray]) -> list[np.ndarray]:
     A = np.column_stack([np.ones(len(weight)), np.concatenate(tau)])
     sw = np.sqrt(weight)[:, None]
     trend, *_ = np.linalg.lstsq(A * sw, np.concatenate(parts) * sw, rcond=None)
-    return [P - np.column_stack([np.ones(len(P)), t]) @ trend for P, t in zip(parts, tau)]
+    return [P - np.column_stack([np.ones(len(P)), t]) @ trend for P, t in zip(parts, tau, strict=True)]
 
 
+@cache
 def grubbs_critical(n: int, alpha: float = OUTLIER_ALPHA) -> float:
     """Critical value of Grubbs' two-sided test for one outlier among ``n`` >= 3 values.
 
-    Max |x - mean| / std (ddof 1) above it is an outlier at significance ``alpha``.
+    Max |x - mean| / std (ddof 1) above it is an outlier at significance ``alpha``; cached
+    (one value per number of demonstrations).
     """
     from scipy.stats import t as student
 
@@ -489,7 +507,7 @@ def phase_means(phases: Phases, demos: list[np.ndarray]) -> np.ndarray:
     n_phases = len(phases.samples)
     out = np.zeros((n_phases, demos[0].shape[1]))
     for k in range(n_phases):
-        parts = [X[lab == k].mean(axis=0) for X, lab in zip(demos, phases.labels)
+        parts = [X[lab == k].mean(axis=0) for X, lab in zip(demos, phases.labels, strict=True)
                  if np.any(lab == k)]
         out[k] = np.median(parts, axis=0) if parts else np.concatenate(demos).mean(axis=0)
     return out
@@ -533,7 +551,7 @@ def phase_covariance(demos: list[np.ndarray], labels: list[np.ndarray], n_phases
     K = demos[0].shape[1]
     out = np.zeros((n_phases, K, K))
     for k in range(n_phases):
-        parts = [D[lab == k] for D, lab in zip(demos, labels) if np.any(lab == k)]
+        parts = [D[lab == k] for D, lab in zip(demos, labels, strict=True) if np.any(lab == k)]
         if not parts:
             continue
         C = np.array([R.T @ R / len(R) for R in shared_motion_residuals(parts)])
