@@ -28,9 +28,22 @@ from .lagrange import compiled
 ACTIVE_SET_UPDATES = 8
 
 
-def _cholesky_solve(A: np.ndarray, r: np.ndarray) -> np.ndarray:
-    """Solve ``A y = r`` for a positive-definite A (k, k) by Cholesky, L L^T; A is overwritten."""
-    k = r.shape[0]
+def box_workspace(n: int) -> tuple:
+    """Scratch arrays of one box QP of n joints, reused problem after problem.
+
+    The solution x (n,), the gradient P x + g (n,), the guess (two boolean arrays (n,)), the
+    free joints (n,) and the reduced system A (n, n), r (n,) of :func:`_solve_guess`.
+    """
+    return (np.empty(n), np.empty(n), np.empty(n, dtype=np.bool_), np.empty(n, dtype=np.bool_),
+            np.empty(n, dtype=np.int64), np.empty((n, n)), np.empty(n))
+
+
+def _cholesky_solve(A: np.ndarray, r: np.ndarray, k: int) -> None:
+    """Solve ``A y = r`` in place for the leading k x k block of a positive-definite A.
+
+    L (L L^T = A) is written into A's lower triangle and y over ``r[:k]``. A matrix that is
+    not positive definite gives NaN (the square root of a negative pivot).
+    """
     for a in range(k):  # L in A's lower triangle
         for b in range(a):
             s = A[a, b]
@@ -41,31 +54,31 @@ def _cholesky_solve(A: np.ndarray, r: np.ndarray) -> np.ndarray:
         for c in range(a):
             s -= A[a, c] * A[a, c]
         A[a, a] = np.sqrt(s)
-    y = r.copy()
     for a in range(k):  # L z = r, then L^T y = z
-        s = y[a]
+        s = r[a]
         for c in range(a):
-            s -= A[a, c] * y[c]
-        y[a] = s / A[a, a]
+            s -= A[a, c] * r[c]
+        r[a] = s / A[a, a]
     for a in range(k - 1, -1, -1):
-        s = y[a]
+        s = r[a]
         for c in range(a + 1, k):
-            s -= A[c, a] * y[c]
-        y[a] = s / A[a, a]
-    return y
+            s -= A[c, a] * r[c]
+        r[a] = s / A[a, a]
 
 
 def _solve_guess(P: np.ndarray, g: np.ndarray, at_lower: np.ndarray, at_upper: np.ndarray,
-                 lower: np.ndarray, upper: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
-    """Solve one box QP for a guessed active set: (x, gradient P x + g, KKT conditions hold).
+                 bounds: tuple[np.ndarray, np.ndarray], work: tuple) -> bool:
+    """Solve one box QP for a guessed active set; whether the KKT conditions hold.
 
     The fixed joints are exactly on their bound, as the QP solvers return them; the free ones
     solve ``P_FF x_F = -(g_F + P_FA x_A)`` by a Cholesky factorisation (P_FF is positive
-    definite). Shapes (n, n) and (n,). Loops, for Numba: no temporary arrays.
+    definite). Shapes (n, n) and (n,); ``bounds`` (lower, upper). The solution x and the
+    gradient P x + g are written into ``work`` (:func:`box_workspace`). Loops, for Numba: no
+    temporary arrays.
     """
+    lower, upper = bounds
+    x, gradient, free, A, r = work[0], work[1], work[4], work[5], work[6]
     n = g.shape[0]
-    x = np.zeros(n)
-    free = np.empty(n, dtype=np.int64)
     k = 0
     for j in range(n):
         if at_lower[j]:
@@ -73,10 +86,9 @@ def _solve_guess(P: np.ndarray, g: np.ndarray, at_lower: np.ndarray, at_upper: n
         elif at_upper[j]:
             x[j] = upper[j]
         else:
+            x[j] = 0.0
             free[k] = j
             k += 1
-    A = np.empty((k, k))
-    r = np.empty(k)
     for a in range(k):
         s = -g[free[a]]
         for j in range(n):
@@ -84,10 +96,9 @@ def _solve_guess(P: np.ndarray, g: np.ndarray, at_lower: np.ndarray, at_upper: n
         r[a] = s
         for b in range(k):
             A[a, b] = P[free[a], free[b]]
-    y = _cholesky_solve(A, r)
+    _cholesky_solve(A, r, k)
     for a in range(k):
-        x[free[a]] = y[a]
-    gradient = np.empty(n)
+        x[free[a]] = r[a]
     ok = True
     for i in range(n):
         s = g[i]
@@ -96,32 +107,40 @@ def _solve_guess(P: np.ndarray, g: np.ndarray, at_lower: np.ndarray, at_upper: n
         gradient[i] = s
         ok = ok and (x[i] >= lower[i]) and (x[i] <= upper[i]) and not (
             at_upper[i] and s > 0.0) and not (at_lower[i] and s < 0.0)
-    return x, gradient, ok
+    return ok
 
 
 def active_set_row(P: np.ndarray, g: np.ndarray, at_lower: np.ndarray, at_upper: np.ndarray,
-                   lower: np.ndarray, upper: np.ndarray,
-                   updates: int) -> tuple[np.ndarray, bool]:
-    """:func:`box_qp_active_set` of one problem, shapes (n, n) and (n,): (x (n,), ok).
+                   bounds: tuple[np.ndarray, np.ndarray], updates: int, work: tuple) -> bool:
+    """:func:`box_qp_active_set` of one problem, shapes (n, n) and (n,): whether ``ok``.
 
-    Written for NumPy and Numba alike (compiled into :func:`_active_set_rows` and the fused
-    step of :mod:`.fused`).
+    ``bounds`` is (lower, upper); the last guess's solution is ``work[0]``
+    (:func:`box_workspace`; the guess may be ``work[2]``, ``work[3]`` themselves). Written
+    for NumPy and Numba alike (compiled into :func:`_active_set_rows` and the fused step of
+    :mod:`.fused`).
     """
-    lo = at_lower.copy()
-    hi = at_upper.copy()
+    lower, upper = bounds
+    x, gradient, lo, hi = work[0], work[1], work[2], work[3]
+    n = g.shape[0]
+    for i in range(n):
+        lo[i], hi[i] = at_lower[i], at_upper[i]
+    passed = False
     for update in range(updates + 1):
-        xk, gk, passed = _solve_guess(P, g, lo, hi, lower, upper)
+        passed = _solve_guess(P, g, lo, hi, bounds, work)
         if passed or update == updates:
-            return xk, passed
+            return passed
         # fix the free joints that left their box at the bound they crossed; free the fixed
         # joints whose multiplier has the wrong sign
-        free = ~(lo | hi)
-        new_lo = (free & (xk < lower)) | (lo & (gk >= 0.0))
-        new_hi = (free & (xk > upper)) | (hi & (gk <= 0.0))
-        if np.all(new_lo == lo) and np.all(new_hi == hi):
-            return xk, passed
-        lo, hi = new_lo, new_hi
-    return xk, passed
+        changed = False
+        for i in range(n):
+            free = not (lo[i] or hi[i])
+            new_lo = (free and x[i] < lower[i]) or (lo[i] and gradient[i] >= 0.0)
+            new_hi = (free and x[i] > upper[i]) or (hi[i] and gradient[i] <= 0.0)
+            changed = changed or new_lo != lo[i] or new_hi != hi[i]
+            lo[i], hi[i] = new_lo, new_hi
+        if not changed:
+            return passed
+    return passed
 
 
 def _active_set_rows(P: np.ndarray, g: np.ndarray, at_lower: np.ndarray, at_upper: np.ndarray,
@@ -131,16 +150,19 @@ def _active_set_rows(P: np.ndarray, g: np.ndarray, at_lower: np.ndarray, at_uppe
     K, n = g.shape
     x = np.empty((K, n))
     ok = np.zeros(K, dtype=np.bool_)
+    work = box_workspace(n)
     for k in range(K):
-        x[k], ok[k] = active_set_row(P[k], g[k], at_lower[k], at_upper[k], lower[k], upper[k],
-                                     updates)
+        ok[k] = active_set_row(P[k], g[k], at_lower[k], at_upper[k], (lower[k], upper[k]),
+                               updates, work)
+        x[k] = work[0]
     return x, ok
 
 
 @functools.cache
 def _kernel() -> Callable:
     """:func:`_active_set_rows` compiled by Numba (:func:`.lagrange.compiled`)."""
-    return compiled(_active_set_rows, _cholesky_solve, _solve_guess, active_set_row)
+    return compiled(_active_set_rows, box_workspace, _cholesky_solve, _solve_guess,
+                    active_set_row)
 
 
 def box_qp_active_set(P: np.ndarray, g: np.ndarray, at_lower: np.ndarray,

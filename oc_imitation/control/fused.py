@@ -6,10 +6,17 @@ is taken (:meth:`.limits.JointLimits.advance`), and the true cost at the new pos
 (its kinematics: :mod:`oc_imitation.kinematics.compiled`) agrees with the linear model of
 Eq. 7 (:func:`.steps.accept_steps`). :func:`fused_steps` does all of that for every row in
 one call of a Numba kernel compiled from those same functions, so the arithmetic, and the
-result, are theirs bit for bit. A row outside the common case (Eq. 13's step leaves the bounds
-of a bounded backend, the true cost disagrees with the model, data the checks refuse) is
-flagged, and the loop computes its step by the general path: the backend, the line search,
-the damping, the errors.
+result, of one reproduction's steps are theirs bit for bit. A row outside the common case
+(Eq. 13's step leaves the bounds of a bounded backend, the true cost disagrees with the model,
+data the checks refuse) is flagged, and the loop computes its step by the general path: the
+backend, the line search, the damping, the errors.
+
+In lockstep (a cost map's cells) the kernel also takes the steps
+:class:`.batch_step.LockstepSolves` solves there: Eq. 13 on the data
+:func:`.lagrange.check_step` accepts, by a Cholesky factorisation in scratch arrays reused
+row after row (P of Eq. 12 is positive definite), a step held by a bound by the box-QP shortcut
+of :mod:`.box_qp`, a damped row by the same factorisation of P + mu I. These are the same
+solutions as the general lockstep path's up to rounding.
 
 The projection of ``closed-form`` with limits (Eq. 13 clipped into the bounds, no search)
 is its common case too. The kernel needs Numba, a robot whose x and J are the compiled chain's
@@ -29,8 +36,8 @@ import numpy as np
 from ..kinematics import Robot
 from ..kinematics.compiled import _stack, kernels
 from .backends import StepSolver
-from .box_qp import ACTIVE_SET_UPDATES, _cholesky_solve, _solve_guess, active_set_row
-from .lagrange import _eq12_sums, compiled, compiled_eq13, eq13_step
+from .box_qp import ACTIVE_SET_UPDATES, _cholesky_solve, _solve_guess, active_set_row, box_workspace
+from .lagrange import OK, _eq12_sums, check_step, compiled, compiled_eq13, eq13_step
 from .limits import JointLimits, StepBounds
 from .steps import COST_ROUNDING, DAMPING_GROWTH, FIRST_DAMPING, GOOD_AGREEMENT, MODEL_AGREEMENT
 
@@ -93,17 +100,85 @@ def _advance_row(q: np.ndarray, step: np.ndarray, box: np.ndarray, out: np.ndarr
                        upper if upper >= q[i] else q[i])
 
 
-def _bounded_step(P: np.ndarray, g: np.ndarray, free: np.ndarray, lo: np.ndarray,
-                  hi: np.ndarray, was: tuple, updates: int) -> tuple[np.ndarray, bool]:
+def _bounded_step(P: np.ndarray, g: np.ndarray, step: np.ndarray,
+                  bounds: tuple[np.ndarray, np.ndarray], was: tuple, updates: int,
+                  work: tuple) -> bool:
     """Solve the box QP of one row by the shortcut of :class:`.batch_step.LockstepSolves`.
 
-    First guess the bounds Eq. 13's step ``free`` crosses, then the previous active set
-    ``was`` (two boolean arrays); (x, ok) as :func:`.box_qp.active_set_row`.
+    First guess the bounds Eq. 13's ``step`` crosses, then the previous active set ``was``
+    (two boolean arrays); where the KKT test passes (:func:`.box_qp.active_set_row`, in the
+    scratch ``work`` of :func:`.box_qp.box_workspace`) the solution is written over ``step``
+    and True returned.
     """
-    x, ok = active_set_row(P, g, free < lo, free > hi, lo, hi, updates)
+    lo, hi = bounds
+    for i in range(step.shape[0]):
+        work[2][i], work[3][i] = step[i] < lo[i], step[i] > hi[i]
+    ok = active_set_row(P, g, work[2], work[3], bounds, updates, work)
     if not ok:
-        x, ok = active_set_row(P, g, was[0], was[1], lo, hi, updates)
-    return x, ok
+        ok = active_set_row(P, g, was[0], was[1], bounds, updates, work)
+    if ok:
+        for i in range(step.shape[0]):
+            step[i] = work[0][i]
+    return ok
+
+
+def _spd_step(P: np.ndarray, g: np.ndarray, L: np.ndarray, step: np.ndarray) -> bool:
+    """Write -P^-1 g into ``step`` (n,) by Cholesky (L (n, n) scratch); whether it is finite.
+
+    P (n, n) symmetric; one that is not positive definite gives a non-finite step.
+    """
+    n = g.shape[0]
+    total = 0.0
+    for i in range(n):
+        for j in range(i + 1):
+            L[i, j] = P[i, j]
+        step[i] = g[i]
+    _cholesky_solve(L, step, n)
+    for i in range(n):
+        step[i] = -step[i]
+        total += step[i]
+    return np.isfinite(total)
+
+
+def _lockstep_row(data: tuple, weights: tuple, bounds: tuple, settings: tuple, was: tuple,
+                  work: tuple, theta_dot: np.ndarray) -> bool:
+    """Write the step of one row of a lockstep loop into ``work[0]``; False: the general path.
+
+    ``data`` (J (m, n), c (n,), d (m,)) and ``weights`` as :func:`.lagrange.eq13_step` takes
+    them, ``bounds`` (lower, upper) (n,) [rad per step], ``settings`` (damping mu of the row,
+    Tikhonov damping, mode, box-QP updates), ``was`` the row's last active set. Eq. 13 on data
+    :func:`.lagrange.check_step` accepts, solved by Cholesky; a step held by a bound by the
+    box-QP shortcut (:func:`_bounded_step`), as :class:`.batch_step.LockstepSolves` solves
+    them; ``theta_dot`` (n,) receives that step; then the projection into the bounds, or the
+    re-solve with mu I added to P (within the bounds) of a damped row.
+    """
+    J, c, d = data
+    W_theta, W_x = weights
+    lo, hi = bounds
+    mu, damping, mode, updates = settings
+    step, L, box = work
+    if check_step(J, c, d, W_theta, W_x, lo, hi) != OK:
+        return False
+    P, g = _eq12_sums(J, c, d, W_theta, W_x, damping)
+    if not _spd_step(P, g, L, step):
+        return False
+    if (mode == BOUNDED and not _within(step, lo, hi)
+            and not _bounded_step(P, g, step, bounds, was, updates, box)):
+        return False
+    for i in range(step.shape[0]):
+        theta_dot[i] = step[i]
+    if mode == PROJECTED:
+        for i in range(step.shape[0]):
+            step[i] = _clip(step[i], lo[i], hi[i])
+    elif mu > 0:  # Eq. 12 with mu I added to P, within the same bounds
+        for i in range(step.shape[0]):
+            P[i, i] += mu
+        if not _spd_step(P, g, L, step):  # P + mu I is positive definite
+            return False
+        if (mode == BOUNDED and not _within(step, lo, hi)
+                and not _bounded_step(P, g, step, bounds, was, updates, box)):
+            return False
+    return True
 
 
 def _within(step: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> bool:
@@ -181,38 +256,31 @@ def _fused_rows(state: tuple, targets: tuple, weights: tuple, box: np.ndarray,
     world = np.zeros((entries.shape[0], 15))
     world[0, 0] = world[0, 4] = world[0, 8] = 1.0
     rotations = np.empty((blocks.shape[0], 3, 3))
+    c, d = np.empty(n), np.empty(m)
+    work = (np.empty(n), np.empty((n, n)), box_workspace(n))
     for b in range(B):
         if mu[b] > 0 and not shortcut:  # the backend's damped step: the general path
             continue
-        c = q[b] - theta_d[b]
-        d = x[b] - x_d[b]
+        for i in range(n):
+            c[i] = q[b, i] - theta_d[b, i]
+        for k in range(m):
+            d[k] = x[b, k] - x_d[b, k]
         lo, hi = lower[b], upper[b]
         _bounds_row(q[b], box, lo, hi)
-        step, status = eq13_step(J[b], c, d, W_theta, W_x, damping, lo, hi)
-        if status > 1 or (status == 1 and mode == BOUNDED and not shortcut):
-            continue
-        was = (was_lower[b], was_upper[b])
-        if status == 1 and mode == BOUNDED:
-            P, g = _eq12_sums(J[b], c, d, W_theta, W_x, damping)
-            step, passed = _bounded_step(P, g, step, lo, hi, was, updates)
-            if not passed:
+        if shortcut:
+            if not _lockstep_row((J[b], c, d), weights, (lo, hi), (mu[b], damping, mode, updates),
+                                 (was_lower[b], was_upper[b]), work, theta_dot[b]):
                 continue
-        for i in range(n):
-            theta_dot[b, i] = step[i]
-        if mode == PROJECTED:
-            for i in range(n):
-                step[i] = _clip(step[i], lo[i], hi[i])
-        elif mu[b] > 0:  # Eq. 12 with mu I added to P, within the same bounds
-            P, g = _eq12_sums(J[b], c, d, W_theta, W_x, damping)
-            for i in range(n):
-                P[i, i] += mu[b]
-            step = -_cholesky_solve(P.copy(), g)  # P + mu I is positive definite
-            if not np.isfinite(step.sum()):
+            step = work[0]
+        else:
+            step, status = eq13_step(J[b], c, d, W_theta, W_x, damping, lo, hi)
+            if status > 1 or (status == 1 and mode == BOUNDED):
                 continue
-            if mode == BOUNDED and not _within(step, lo, hi):
-                step, passed = _bounded_step(P, g, step, lo, hi, was, updates)
-                if not passed:
-                    continue
+            for i in range(n):
+                theta_dot[b, i] = step[i]
+            if mode == PROJECTED:
+                for i in range(n):
+                    step[i] = _clip(step[i], lo[i], hi[i])
         _advance_row(q[b], step, box, new[b])
         _stack(new[b], entries, blocks, world, x_new[b], J_new[b], rotations)
         if mode == PROJECTED:
@@ -235,9 +303,9 @@ def _kernel() -> Callable | None:
     """:func:`_fused_rows` compiled by Numba, or None without it."""
     if compiled_eq13() is None or kernels() is None:  # both register what the kernel calls
         return None
-    return compiled(_fused_rows, _handed_on, _bounds_row, _clip, _advance_row, _within, _bounded_step,
-                    _falls_row, eq13_step, _eq12_sums, active_set_row,
-                    _cholesky_solve, _solve_guess)
+    return compiled(_fused_rows, _handed_on, _bounds_row, _clip, _advance_row, _within,
+                    _bounded_step, _spd_step, _lockstep_row, _falls_row, eq13_step, check_step,
+                    _eq12_sums, active_set_row, box_workspace, _cholesky_solve, _solve_guess)
 
 
 class FusedStep:
