@@ -39,12 +39,23 @@ from .backends import StepSolver
 from .box_qp import ACTIVE_SET_UPDATES, _cholesky_solve, _solve_guess, active_set_row, box_workspace
 from .lagrange import OK, _eq12_sums, check_step, compiled, compiled_eq13, eq13_step
 from .limits import JointLimits, StepBounds
-from .steps import COST_ROUNDING, DAMPING_GROWTH, FIRST_DAMPING, GOOD_AGREEMENT, MODEL_AGREEMENT
+from .steps import (
+    COST_ROUNDING,
+    DAMPING_GROWTH,
+    FIRST_DAMPING,
+    GOOD_AGREEMENT,
+    MAX_DAMPINGS,
+    MAX_HALVINGS,
+    MODEL_AGREEMENT,
+)
 
 #: The backends (name and class) whose step within the bounds is Eq. 13's and whose bounded
 #: step is exact: the kernel computes their common step. Any other, or a subclass, takes the
 #: general path.
 FUSED_BACKENDS = {"closed-form": "ClosedFormSolver", "daqp": "DaqpSolver"}
+
+#: The smallest normal float, added to a first damping so that it is never 0.
+TINY = float(np.finfo(float).tiny)
 
 #: Modes of the kernel: no limits (the search's test), the projection of a backend without
 #: bounds (no test), a bounded backend (a step outside the bounds goes to the general path).
@@ -140,17 +151,38 @@ def _spd_step(P: np.ndarray, g: np.ndarray, L: np.ndarray, step: np.ndarray) -> 
     return np.isfinite(total)
 
 
+def _damped_solve(data: tuple, weights: tuple, bounds: tuple, settings: tuple, was: tuple,
+                  work: tuple) -> bool:
+    """Write the step of Eq. 12 with mu I added to P into ``work[0]``; False: the general path.
+
+    Within the bounds of a bounded mode (the box-QP shortcut where the step leaves them), as
+    :meth:`.batch_step.LockstepSolves.solve` solves it; arguments as :func:`_lockstep_row`'s
+    (mu of ``settings`` > 0: P + mu I is positive definite).
+    """
+    J, c, d = data
+    W_theta, W_x = weights
+    mu, damping, mode, updates = settings
+    P, g = _eq12_sums(J, c, d, W_theta, W_x, damping)
+    for i in range(g.shape[0]):
+        P[i, i] += mu
+    if not _spd_step(P, g, work[1], work[0]):
+        return False
+    return (mode != BOUNDED or _within(work[0], bounds[0], bounds[1])
+            or _bounded_step(P, g, work[0], bounds, was, updates, work[2]))
+
+
 def _lockstep_row(data: tuple, weights: tuple, bounds: tuple, settings: tuple, was: tuple,
                   work: tuple, theta_dot: np.ndarray) -> bool:
     """Write the step of one row of a lockstep loop into ``work[0]``; False: the general path.
 
     ``data`` (J (m, n), c (n,), d (m,)) and ``weights`` as :func:`.lagrange.eq13_step` takes
     them, ``bounds`` (lower, upper) (n,) [rad per step], ``settings`` (damping mu of the row,
-    Tikhonov damping, mode, box-QP updates), ``was`` the row's last active set. Eq. 13 on data
+    Tikhonov damping, mode, box-QP updates), ``was`` the row's last active set, ``work`` the
+    scratch arrays (step (n,), L (n, n), :func:`.box_qp.box_workspace`). Eq. 13 on data
     :func:`.lagrange.check_step` accepts, solved by Cholesky; a step held by a bound by the
     box-QP shortcut (:func:`_bounded_step`), as :class:`.batch_step.LockstepSolves` solves
     them; ``theta_dot`` (n,) receives that step; then the projection into the bounds, or the
-    re-solve with mu I added to P (within the bounds) of a damped row.
+    re-solve of a damped row (:func:`_damped_solve`).
     """
     J, c, d = data
     W_theta, W_x = weights
@@ -170,15 +202,112 @@ def _lockstep_row(data: tuple, weights: tuple, bounds: tuple, settings: tuple, w
     if mode == PROJECTED:
         for i in range(step.shape[0]):
             step[i] = _clip(step[i], lo[i], hi[i])
-    elif mu > 0:  # Eq. 12 with mu I added to P, within the same bounds
-        for i in range(step.shape[0]):
-            P[i, i] += mu
-        if not _spd_step(P, g, L, step):  # P + mu I is positive definite
-            return False
-        if (mode == BOUNDED and not _within(step, lo, hi)
-                and not _bounded_step(P, g, step, bounds, was, updates, box)):
-            return False
+    elif mu > 0:
+        return _damped_solve(data, weights, bounds, settings, was, work)
     return True
+
+
+def _take(q: np.ndarray, step: np.ndarray, chain: tuple, out: tuple) -> None:
+    """Advance q (n,) by ``step`` within the limits, with its kinematics, into ``out``.
+
+    ``chain`` is (entries, blocks, world, rotations, box) (:mod:`oc_imitation.kinematics.compiled`
+    and the limits' box of :func:`_bounds_row`), ``out`` (theta (n,), x (m,), J (m, n)).
+    """
+    entries, blocks, world, rotations, box = chain
+    _advance_row(q, step, box, out[0])
+    _stack(out[0], entries, blocks, world, out[1], out[2], rotations)
+
+
+def _agrees(row: tuple, weights: tuple, out: tuple, share: float, rounding: float) -> bool:
+    """Return whether the step to ``out`` passes the test of :func:`.steps.accept_steps` at ``share``.
+
+    ``row`` is that of :func:`_accept_row`, ``out`` (theta (n,), x (m,), J (m, n)) the step
+    taken; ``share`` of a predicted fall (0: the true cost must not rise by more than a
+    predicted rise), with the slack ``rounding`` of the cost before the step.
+    """
+    q, J, c, d, theta_d, x_d = row[:6]
+    fall, predicted, before = _falls_row(c, d, J, weights, (q, out[0]), (theta_d, out[1], x_d))
+    wanted = share * predicted if predicted > 0 else predicted
+    return fall >= wanted - rounding * abs(before)
+
+
+def _step_cost_row(theta: np.ndarray, x: np.ndarray, theta_d: np.ndarray, x_d: np.ndarray,
+                   weights: tuple) -> float:
+    """:func:`.steps.step_cost` of one row as loops."""
+    W_theta, W_x = weights
+    cost = 0.0
+    for i in range(theta.shape[0]):
+        e = theta[i] - theta_d[i]
+        cost += W_theta[i] * e * e
+    for k in range(x.shape[0]):
+        f = x[k] - x_d[k]
+        cost += W_x[k] * f * f
+    return 0.5 * cost
+
+
+def _search_row(row: tuple, weights: tuple, bounds: tuple, limits: tuple, chain: tuple,
+                work: tuple, out: tuple) -> None:
+    """:func:`.steps.search_line` of one row: halve its step until the true cost does not rise.
+
+    ``limits`` is (the most halvings, the cost's slack ``rounding``); a joint whose bounds
+    exclude 0 keeps its full step; the step found is taken into ``out``.
+    """
+    q, J, c, d, theta_d, x_d, theta_dot = row[:7]
+    W_theta, W_x = weights
+    lo, hi = bounds
+    halvings, rounding = limits
+    before = 0.0
+    for i in range(c.shape[0]):
+        before += W_theta[i] * c[i] * c[i]
+    for k in range(d.shape[0]):
+        before += W_x[k] * d[k] * d[k]
+    before *= 0.5
+    limit = before + rounding * abs(before)
+    step, scale = work[0], 1.0
+    for _ in range(halvings):
+        scale *= 0.5
+        for i in range(step.shape[0]):
+            step[i] = theta_dot[i] if (lo[i] > 0 or hi[i] < 0) else scale * theta_dot[i]
+        _take(q, step, chain, out)
+        if not _step_cost_row(out[0], out[1], theta_d, x_d, weights) > limit:
+            return
+    _take(q, theta_dot, chain, out)
+
+
+def _accept_row(row: tuple, weights: tuple, bounds: tuple, settings: tuple, shares: tuple,
+                chain: tuple, work: tuple, out: tuple) -> tuple[bool, float]:
+    """:func:`.steps.accept_steps` of one lockstep row whose step the model got wrong.
+
+    ``row`` (theta(t-1), J, c, d, theta_d(t), x_d(t), the undamped step, the previous step, the
+    last active set); ``settings`` as :func:`_lockstep_row`'s; ``shares`` (model agreement,
+    good agreement, damping growth, first damping, dampings, halvings, rounding); ``out`` the
+    step taken (theta, x, J). A step that turns back on the previous one (or a damped row's)
+    is damped until the test passes (Levenberg-Marquardt), any other that raises the true cost
+    halved (:func:`_search_row`). Returns (taken, the damping handed on); not taken: a damped
+    solve left the shortcut, and the row takes the general path.
+    """
+    q, J, c, d, theta_d, x_d, theta_dot, previous, was = row
+    mu, damping, mode, updates = settings
+    share, good, growth, first_damping, dampings, halvings, rounding = shares
+    back = 0.0  # theta_dot . previous < 0: the step turns back
+    for i in range(theta_dot.shape[0]):
+        back += theta_dot[i] * previous[i]
+    if not (mu > 0 or back < 0.0):
+        if not _agrees(row, weights, out, 0.0, rounding):
+            _search_row(row, weights, bounds, (halvings, rounding), chain, work, out)
+        return True, 0.0
+    first = _first_damping_row(J, weights, first_damping) + TINY
+    for _ in range(dampings):
+        mu = max(growth * mu, first)
+        if not _damped_solve((J, c, d), weights, bounds, (mu, damping, mode, updates), was,
+                             work):
+            return False, 0.0
+        _take(q, work[0], chain, out)
+        if _agrees(row, weights, out, share, rounding):
+            return True, _handed_on(mu, _agrees(row, weights, out, good, rounding), J, weights,
+                                    (growth, first_damping))
+    _take(q, theta_dot, chain, out)  # no damping helps: the undamped step
+    return True, 0.0
 
 
 def _within(step: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> bool:
@@ -219,43 +348,50 @@ def _falls_row(c: np.ndarray, d: np.ndarray, J: np.ndarray, weights: tuple, post
     return 0.5 * (before - cost_after), 0.5 * (before - model), 0.5 * before
 
 
-def _handed_on(mu: float, good: bool, J: np.ndarray, weights: tuple, shares: tuple) -> float:
-    """Return the damping a damped row that passed hands on (:func:`.steps.accept_steps`).
+def _first_damping_row(J: np.ndarray, weights: tuple, first_damping: float) -> float:
+    """:func:`.steps._first_damping` of one row: ``first_damping`` times P's mean diagonal.
 
-    Shrunk by the growth factor after a ``good`` step, then dropped to 0 below the first
-    damping times the mean diagonal of P (J (m, n) at theta(t-1)); ``shares`` is
-    (growth, first damping).
+    J (m, n) at theta(t-1), P of Eq. 12 without the Tikhonov term.
     """
     W_theta, W_x = weights
-    growth, first_damping = shares
-    mu = mu / growth if good else mu
     n, diagonal = W_theta.shape[0], 0.0
     for i in range(n):
         s = W_theta[i]
         for k in range(W_x.shape[0]):
             s += J[k, i] * W_x[k] * J[k, i]
         diagonal += s
-    return 0.0 if mu < first_damping * diagonal / n else mu
+    return first_damping * diagonal / n
+
+
+def _handed_on(mu: float, good: bool, J: np.ndarray, weights: tuple, shares: tuple) -> float:
+    """Return the damping a damped row that passed hands on (:func:`.steps.accept_steps`).
+
+    Shrunk by the growth factor after a ``good`` step, then dropped to 0 below the first
+    damping (:func:`_first_damping_row`, J (m, n) at theta(t-1)); ``shares`` is (growth,
+    first damping).
+    """
+    growth, first_damping = shares
+    mu = mu / growth if good else mu
+    return 0.0 if mu < _first_damping_row(J, weights, first_damping) else mu
 
 
 def _fused_rows(state: tuple, targets: tuple, weights: tuple, box: np.ndarray,
                 settings: tuple, chain: tuple) -> tuple:
     """Run the kernel of :func:`fused_steps`: (theta, x, J, theta_dot, lower, upper, mu, ok)."""
-    q, x, J, mu, was_lower, was_upper = state
+    q, x, J, mu, was_lower, was_upper, previous = state
     theta_d, x_d = targets
     W_theta, W_x = weights
     damping, mode, shortcut, updates, shares, rounding = settings
-    share, good, growth, first_damping = shares
-    entries, blocks = chain
+    good, growth, first_damping = shares[1], shares[2], shares[3]
     B, n = q.shape
     m = x.shape[1]
     new, x_new, J_new = np.empty((B, n)), np.empty((B, m)), np.empty((B, m, n))
     theta_dot, lower, upper = np.empty((B, n)), np.empty((B, n)), np.empty((B, n))
     mu_new = np.zeros(B)
     ok = np.zeros(B, dtype=np.bool_)
-    world = np.zeros((entries.shape[0], 15))
+    world = np.zeros((chain[0].shape[0], 15))
     world[0, 0] = world[0, 4] = world[0, 8] = 1.0
-    rotations = np.empty((blocks.shape[0], 3, 3))
+    kinematics = (chain[0], chain[1], world, np.empty((chain[1].shape[0], 3, 3)), box)
     c, d = np.empty(n), np.empty(m)
     work = (np.empty(n), np.empty((n, n)), box_workspace(n))
     for b in range(B):
@@ -281,20 +417,22 @@ def _fused_rows(state: tuple, targets: tuple, weights: tuple, box: np.ndarray,
             if mode == PROJECTED:
                 for i in range(n):
                     step[i] = _clip(step[i], lo[i], hi[i])
-        _advance_row(q[b], step, box, new[b])
-        _stack(new[b], entries, blocks, world, x_new[b], J_new[b], rotations)
+        out = (new[b], x_new[b], J_new[b])
+        _take(q[b], step, kinematics, out)
         if mode == PROJECTED:
             ok[b] = True
             continue
-        fall, predicted, before = _falls_row(c, d, J[b], weights, (q[b], new[b]),
-                                             (theta_d[b], x_new[b], x_d[b]))
-        slack = rounding * abs(before)
-        wanted = share * predicted if predicted > 0 else predicted
-        ok[b] = fall >= wanted - slack
-        if ok[b] and mu[b] > 0:
-            wanted = good * predicted if predicted > 0 else predicted
-            mu_new[b] = _handed_on(mu[b], fall >= wanted - slack, J[b], weights,
-                                   (growth, first_damping))
+        row = (q[b], J[b], c, d, theta_d[b], x_d[b], theta_dot[b], previous[b],
+               (was_lower[b], was_upper[b]))
+        if _agrees(row, weights, out, shares[0], rounding):
+            ok[b] = True
+            if mu[b] > 0:
+                mu_new[b] = _handed_on(mu[b], _agrees(row, weights, out, good, rounding), J[b],
+                                       weights, (growth, first_damping))
+        elif shortcut:  # the test of accept_steps failed: damped or halved here too
+            ok[b], mu_new[b] = _accept_row(row, weights, (lo, hi),
+                                           (mu[b], damping, mode, updates),
+                                           shares + (rounding,), kinematics, work, out)
     return new, x_new, J_new, theta_dot, lower, upper, mu_new, ok
 
 
@@ -303,17 +441,19 @@ def _kernel() -> Callable | None:
     """:func:`_fused_rows` compiled by Numba, or None without it."""
     if compiled_eq13() is None or kernels() is None:  # both register what the kernel calls
         return None
-    return compiled(_fused_rows, _handed_on, _bounds_row, _clip, _advance_row, _within,
-                    _bounded_step, _spd_step, _lockstep_row, _falls_row, eq13_step, check_step,
-                    _eq12_sums, active_set_row, box_workspace, _cholesky_solve, _solve_guess)
+    return compiled(_fused_rows, _first_damping_row, _handed_on, _bounds_row, _clip,
+                    _advance_row, _within, _bounded_step, _spd_step, _damped_solve,
+                    _lockstep_row, _take, _agrees, _step_cost_row, _search_row, _accept_row,
+                    _falls_row, eq13_step, check_step, _eq12_sums, active_set_row,
+                    box_workspace, _cholesky_solve, _solve_guess)
 
 
 class FusedStep:
     """The kernel of :func:`fused_steps` bound to one loop's robot, solver and limits.
 
     Call it with the rows' state before step t (:class:`.reproduce` passes theta(t-1) (B, n),
-    x(t-1) (B, m), J (B, m, n), the dampings (B,) and the last active set), the targets
-    theta_d(t), x_d(t) and the weights of step t (n,), (m,); it returns :class:`FusedSteps`.
+    x(t-1) (B, m), J (B, m, n), the dampings (B,), the last active set and the last steps),
+    the targets theta_d(t), x_d(t) and the weights of step t (n,), (m,); it returns :class:`FusedSteps`.
     """
 
     def __init__(self, kernel: Callable, chain: tuple, box: np.ndarray, settings: tuple):
@@ -323,14 +463,17 @@ class FusedStep:
                  weights: tuple[np.ndarray, np.ndarray]) -> FusedSteps:
         """Return the common steps of the rows (see the class).
 
-        ``state`` is (theta, x, J, damping, active), active a :class:`.limits.StepBounds`
-        or None (no active set: the first guess of the box QP alone).
+        ``state`` is (theta, x, J, damping, active, previous), active a
+        :class:`.limits.StepBounds` or None (no active set: the first guess of the box QP
+        alone), previous theta(t-1) - theta(t-2) (B, n) or None before the first step.
         """
-        q, x, J, mu, active = state
+        q, x, J, mu, active, previous = state
         if active is None:
             active = StepBounds(np.zeros(q.shape, dtype=bool), np.zeros(q.shape, dtype=bool))
+        if previous is None:
+            previous = np.zeros(q.shape)
         new, x_new, J_new, theta_dot, lower, upper, mu_new, ok = self._kernel(
-            (q, x, J, mu, active.lower, active.upper), targets, weights, self._box,
+            (q, x, J, mu, active.lower, active.upper, previous), targets, weights, self._box,
             self._settings, self._chain)
         return FusedSteps(new, x_new, J_new, theta_dot, StepBounds(lower, upper), mu_new, ok)
 
@@ -365,6 +508,7 @@ def fused_steps(robot: Robot, solver: StepSolver, bounded: bool,
     else:
         box = np.array([joint_limits.lower, joint_limits.upper, joint_limits.v_dt])
         mode = BOUNDED if bounded else PROJECTED
-    shares = (MODEL_AGREEMENT, GOOD_AGREEMENT, DAMPING_GROWTH, FIRST_DAMPING)
+    shares = (MODEL_AGREEMENT, GOOD_AGREEMENT, DAMPING_GROWTH, FIRST_DAMPING, MAX_DAMPINGS,
+              MAX_HALVINGS)
     return FusedStep(kernel, (chain.entries, chain.blocks), box,
                      (solver.damping, mode, lockstep, ACTIVE_SET_UPDATES, shares, COST_ROUNDING))

@@ -418,7 +418,7 @@ def _fused_then_general(loop: _Loop, fused: FusedStep, t: int, now: _Rows,
     The rows the kernel leaves take the general path; the result is the same.
     """
     q = now.theta
-    step = fused((q, now.x, now.J, now.damping, now.active), targets, weights)
+    step = fused((q, now.x, now.J, now.damping, now.active, now.previous), targets, weights)
     slow = np.flatnonzero(~step.ok)
     active = now.active
     if active is not None and loop.controller.bounded and loop.controller.joint_limits is not None:
