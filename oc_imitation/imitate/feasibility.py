@@ -52,13 +52,13 @@ SLACK = 1e-9
 
 def hand_misses(x: np.ndarray, x_d: np.ndarray, must: np.ndarray, after: int,
                 tolerance: float) -> np.ndarray:
-    """Clause 1 for one motion: each hand's largest miss [m] after the approach.
+    """Clause 1 for one motion, or K: each hand's largest miss [m] after the approach.
 
     A hand that keeps every constrained coordinate within ``tolerance`` misses by 0.
 
     Parameters
     ----------
-    x, x_d : array, shape (N, 3E)
+    x, x_d : array, shape (N, 3E) or (K, N, 3E)
         Reproduced and desired hand positions [m].
     must : array of bool, shape (N, 3E)
         Which coordinate the task constrains at which step.
@@ -69,17 +69,17 @@ def hand_misses(x: np.ndarray, x_d: np.ndarray, must: np.ndarray, after: int,
 
     Returns
     -------
-    array, shape (E,)
+    array, shape (E,) or (K, E)
         Per hand: the largest distance to its path over its constrained coordinates, over the
         steps after the approach, where some constrained coordinate is off by more than
         ``tolerance``; else 0.
     """
-    error = np.where(must[after:], np.abs(x[after:] - x_d[after:]), 0.0)
+    error = np.where(must[after:], np.abs(x[..., after:, :] - x_d[..., after:, :]), 0.0)
     if error.size == 0:
-        return np.zeros(x.shape[1] // 3)
-    per_hand = error.reshape(len(error), -1, 3)
-    out = np.nan_to_num(np.sqrt(np.sum(per_hand ** 2, axis=2)).max(axis=0), nan=np.inf)
-    return np.where((~(per_hand <= tolerance)).any(axis=(0, 2)), out, 0.0)  # NaN: a miss
+        return np.zeros(x.shape[:-2] + (x.shape[-1] // 3,))
+    per_hand = error.reshape(error.shape[:-1] + (-1, 3))
+    out = np.nan_to_num(np.sqrt(np.sum(per_hand ** 2, axis=-1)).max(axis=-2), nan=np.inf)
+    return np.where((~(per_hand <= tolerance)).any(axis=(-3, -1)), out, 0.0)  # NaN: a miss
 
 
 class Verdict(NamedTuple):

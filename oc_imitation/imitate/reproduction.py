@@ -197,8 +197,7 @@ def reproduce_many(imitation: Imitation, positions: np.ndarray, backend: str | N
     reps = reproduce_batch(imitation.robot, Desired(theta_d, x_d), weights, backend=backend,
                            limits=on, dt=imitation.dt)
     tolerance = tracker_tolerance(imitation) if tolerance is None else tolerance
-    out = [task_reproduction(rep, Desired(*desired), weights, None, tolerance, significant)
-           for rep, (desired, _) in zip(reps, pairs, strict=True)]
+    out = task_reproductions(reps, Desired(theta_d, x_d), weights, tolerance, significant)
     # a reproduction that reaches is its own witness; only the others need the hands-only test
     todo = [k for k, r in enumerate(out) if not r.feasible]
     if todo:  # each run only until it leaves the tolerance after the approach: then it misses
@@ -209,21 +208,21 @@ def reproduce_many(imitation: Imitation, positions: np.ndarray, backend: str | N
         tube = StayWithin(must, int(np.ceil(APPROACH * x_d.shape[1])), tolerance)
         reaches = run(imitation.robot, controller, hands, Feasibility(), lockstep=True,
                       stop=tube)
-        for k, reach in zip(todo, reaches, strict=True):  # the rest of the verdict stands
-            out[k] = out[k]._replace(reach=reach, feasible=_reaches(
-                reps[k], reach, out[k].desired, must, tolerance))
+        feasible = _reach_many([reps[k] for k in todo], reaches, x_d[todo], must, tolerance)
+        for k, reach, ok in zip(todo, reaches, feasible.tolist(), strict=True):
+            out[k] = out[k]._replace(reach=reach, feasible=ok)  # the rest of the verdict stands
     return out
 
 
-def _arrival(x: np.ndarray, x_d: np.ndarray, must: np.ndarray, tolerance: float) -> int:
-    """Return the hands' arrival step.
+def _arrival(x: np.ndarray, x_d: np.ndarray, must: np.ndarray, tolerance: float) -> np.ndarray:
+    """Return the hands' arrival step of each of K motions, array of int, shape (K,).
 
-    First step with every constrained coordinate within ``tolerance`` (``must``, (N, m)),
-    capped at the approach.
+    First step with every constrained coordinate within ``tolerance`` (``must``, (N, m); x
+    and x_d (K, N, m)), capped at the approach.
     """
-    cap = int(np.ceil(APPROACH * len(x)))
-    at = np.all((np.abs(x - x_d) <= tolerance) | ~must, axis=1)
-    return int(min(cap, np.argmax(at) if at.any() else cap))
+    cap = int(np.ceil(APPROACH * x.shape[1]))
+    at = np.all((np.abs(x - x_d) <= tolerance) | ~must, axis=2)
+    return np.minimum(cap, np.where(at.any(axis=1), np.argmax(at, axis=1), cap))
 
 
 def task_reproduction(rep: Reproduction, desired: Desired, weights: TaskWeights,
@@ -233,7 +232,7 @@ def task_reproduction(rep: Reproduction, desired: Desired, weights: TaskWeights,
     """Judge a finished reproduction by the task's criterion.
 
     Judge a finished reproduction by the task's criterion (see :class:`TaskReproduction`);
-    shared by :func:`reproduce_at` and :func:`reproduce_many`.
+    :func:`reproduce_at`'s, and :func:`task_reproductions` of one.
 
     Parameters
     ----------
@@ -247,34 +246,69 @@ def task_reproduction(rep: Reproduction, desired: Desired, weights: TaskWeights,
     tolerance : float
         [m].
     """
+    judged = task_reproductions([rep], Desired(desired.theta_d[None], desired.x_d[None]),
+                                weights, tolerance, significant)[0]
+    if reach is None:
+        return judged
     must = _constrained(weights, significant, rep.x.shape)
-    feasible = _reaches(rep, rep if reach is None else reach, desired, must, tolerance)
-    arrival = _arrival(rep.x, desired.x_d, must, tolerance)
-    steps = rep.H_steps
-    H = float(steps[arrival:].mean()) if len(steps) > arrival else 0.0
-    H_approach = float(steps[:arrival].mean()) if arrival > 0 else 0.0
-    n_hands = rep.x.shape[1] // FRAME_ROWS
-    hand_error = np.full(n_hands, np.nan)
-    weighted = np.flatnonzero(np.any(_constrained(weights, 1e-12, rep.x.shape), axis=0))
-    for k in range(n_hands):
-        rows = weighted[(weighted >= FRAME_ROWS * k) & (weighted < FRAME_ROWS * (k + 1))]
-        if len(rows) and len(rep.x) > arrival:
-            e = rep.x[arrival:, rows] - desired.x_d[arrival:, rows]
-            hand_error[k] = 1e3 * float(np.sqrt(np.mean(np.sum(e ** 2, axis=1))))
-    return TaskReproduction(rep, desired, feasible, weights, rep if reach is None else reach,
-                            H, H_approach, arrival, hand_error)
+    feasible = _reach_many([rep], [reach], desired.x_d[None], must, tolerance)
+    return judged._replace(reach=reach, feasible=bool(feasible[0]))
 
 
-def _reaches(rep: Reproduction, reach: Reproduction, desired: Desired, must: np.ndarray,
-             tolerance: float) -> bool:
-    """Return :attr:`TaskReproduction.feasible` of ``rep`` judged by the motion ``reach``.
+def task_reproductions(reps: Sequence[Reproduction], desired: Desired, weights: TaskWeights,
+                       tolerance: float = DEFAULT_TOLERANCE,
+                       significant: float = 0.5) -> list[TaskReproduction]:
+    """Judge K finished reproductions of N samples each by their own motion, at once.
 
-    ``must`` (N, m) the constrained coordinates (:func:`_constrained`); ``reach`` whole or
-    ended at its first miss after the approach.
+    :func:`task_reproduction` without ``reach`` of each; ``desired`` holds their targets,
+    ``theta_d`` (K, N, n) and ``x_d`` (K, N, m) [rad, m]; the weights are shared.
     """
-    after, ran = int(np.ceil(APPROACH * len(rep.x))), len(reach.x)
-    return (not hand_misses(reach.x, desired.x_d[:ran], must[:ran], after, tolerance).any()
-            and reach.joint_limit_violation <= 1e-9 and rep.joint_limit_violation <= 1e-9)
+    if not len(reps):
+        return []
+    x = np.stack([r.x for r in reps])
+    N, m = x.shape[1:]
+    must = _constrained(weights, significant, (N, m))
+    feasible = _reach_many(reps, reps, desired.x_d, must, tolerance)
+    arrival = _arrival(x, desired.x_d, must, tolerance).tolist()
+    n_hands = m // FRAME_ROWS
+    weighted = np.flatnonzero(np.any(_constrained(weights, 1e-12, (N, m)), axis=0))
+    hands = [weighted[(weighted >= FRAME_ROWS * k) & (weighted < FRAME_ROWS * (k + 1))]
+             for k in range(n_hands)]
+    out = []
+    for b, (rep, at) in enumerate(zip(reps, arrival, strict=True)):
+        steps = rep.H_steps
+        H = float(steps[at:].mean()) if len(steps) > at else 0.0
+        H_approach = float(steps[:at].mean()) if at > 0 else 0.0
+        hand_error = np.full(n_hands, np.nan)
+        x_d = desired.x_d[b]
+        for k, rows in enumerate(hands):
+            if len(rows) and N > at:
+                e = rep.x[at:, rows] - x_d[at:, rows]
+                hand_error[k] = 1e3 * float(np.sqrt(np.mean(np.sum(e ** 2, axis=1))))
+        out.append(TaskReproduction(rep, Desired(desired.theta_d[b], x_d), bool(feasible[b]),
+                                    weights, rep, H, H_approach, at, hand_error))
+    return out
+
+
+def _reach_many(reps: Sequence[Reproduction], reaches: Sequence[Reproduction], x_d: np.ndarray,
+                must: np.ndarray, tolerance: float) -> np.ndarray:
+    """Return :attr:`TaskReproduction.feasible` of each of K ``reps`` judged by its ``reaches``.
+
+    ``x_d`` (K, N, m) their hand targets, ``must`` (N, m) the constrained coordinates
+    (:func:`_constrained`); each reach whole or ended at its first miss after the approach
+    (the reaches of one length are judged together); array of bool, shape (K,).
+    """
+    after = int(np.ceil(APPROACH * x_d.shape[1]))
+    ran = np.array([len(r.x) for r in reaches], dtype=int)
+    within = np.array([r.joint_limit_violation <= 1e-9 and p.joint_limit_violation <= 1e-9
+                       for r, p in zip(reaches, reps, strict=True)], dtype=bool)
+    reached = np.zeros(len(reps), dtype=bool)
+    for length in np.unique(ran).tolist():
+        rows = np.flatnonzero(ran == length)
+        x = np.stack([reaches[k].x for k in rows.tolist()])
+        reached[rows] = ~hand_misses(x, x_d[rows, :length], must[:length], after,
+                                     tolerance).any(axis=-1)
+    return reached & within
 
 
 def reach_misses(result: TaskReproduction, imitation: Imitation, tolerance: float | None = None,
