@@ -32,7 +32,7 @@ the objects moved.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
@@ -371,8 +371,18 @@ def desired_at(imitation: Imitation,
     TaskWeights
         Weights and ranges of the robot's joints and hand rows.
     """
+    desired, weights = desired_many(imitation, [position])
+    return desired[0], weights
+
+
+def desired_many(imitation: Imitation,
+                 positions: Sequence[Placement]) -> tuple[list[Desired], TaskWeights]:
+    """:func:`desired_at` of each of ``positions``; the weights, which do not depend on them, once.
+
+    The rows each signal sets, the joint targets and the weights are built once; per position
+    only the hand targets (and, with a covariance, the posture conditioned on them).
+    """
     robot, signals = imitation.robot, imitation.signals
-    places = object_positions(imitation, position)
     controlled = _controlled(imitation)
     if imitation.weights_over_time is None:
         weight = imitation.control_weight  # (n_signals,), or (N, n_signals)
@@ -383,24 +393,37 @@ def desired_at(imitation: Imitation,
         rows = _shared_rows(imitation, controlled, W)
     rows.update({row: _Blend([col], None) for row, col in controlled.own.items()})
     theta_d, w_theta, rho_theta = _joint_targets(imitation, controlled.joints, weight)
-    x_d = np.zeros((imitation.retrieved.shape[0], robot.m))
     w_x = np.zeros(weight.shape[:-1] + (robot.m,))
     rho_x = np.ones(robot.m)
-    for held in held_rows(robot, imitation.frames, imitation.hold):
+    held = held_rows(robot, imitation.frames, imitation.hold)
+    for r in held:
         # rows no signal sets: the start orientation, seen from itself
-        x_d[:, held], w_x[..., held], rho_x[held] = 0.0, HOLD_WEIGHT, HOLD_RANGE
+        w_x[..., r], rho_x[r] = HOLD_WEIGHT, HOLD_RANGE
     for row, blend in rows.items():
         for k, col in enumerate(blend.cols):
-            target = _hand_target(imitation, col, places)
             if blend.share is None:
-                x_d[:, row], w_x[..., row] = target, weight[..., col]
+                w_x[..., row] = weight[..., col]
             else:
-                x_d[:, row] += blend.share[:, k] * target
                 w_x[:, row] += blend.share[:, k] * weight[:, col]
         rho_x[row] = max(signals[col].range for col in blend.cols)
-    if imitation.covariance is not None:
-        theta_d = _posture_on_target(imitation, controlled, theta_d, x_d)
-    return Desired(theta_d, x_d), TaskWeights(w_theta, w_x, rho_theta, rho_x)
+    out = []
+    for position in positions:
+        places = object_positions(imitation, position)
+        x_d = np.zeros((imitation.retrieved.shape[0], robot.m))
+        for r in held:
+            x_d[:, r] = 0.0
+        for row, blend in rows.items():
+            for k, col in enumerate(blend.cols):
+                target = _hand_target(imitation, col, places)
+                if blend.share is None:
+                    x_d[:, row] = target
+                else:
+                    x_d[:, row] += blend.share[:, k] * target
+        theta = theta_d.copy()  # each position's own
+        if imitation.covariance is not None:
+            theta = _posture_on_target(imitation, controlled, theta, x_d)
+        out.append(Desired(theta, x_d))
+    return out, TaskWeights(w_theta, w_x, rho_theta, rho_x)
 
 
 def _hand_target(imitation: Imitation, col: int, places: dict[str, np.ndarray]) -> np.ndarray:

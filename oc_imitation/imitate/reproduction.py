@@ -45,7 +45,7 @@ from ..control.reproduce import (
 )
 from ..demonstrations.kinds import FRAME_ROWS
 from .feasibility import hand_misses
-from .imitation import Imitation, desired_at
+from .imitation import Imitation, desired_at, desired_many
 
 
 class TaskReproduction(NamedTuple):
@@ -188,10 +188,9 @@ def reproduce_many(imitation: Imitation, positions: np.ndarray, backend: str | N
     positions = np.asarray(positions, dtype=float).reshape(-1, 3)
     if len(positions) == 0:
         return []
-    pairs = [desired_at(imitation, p) for p in positions]
-    weights = pairs[0][1]  # the weights do not depend on the object position
-    theta_d = np.stack([p[0].theta_d for p in pairs])
-    x_d = np.stack([p[0].x_d for p in pairs])
+    desired, weights = desired_many(imitation, list(positions))
+    theta_d = np.stack([p.theta_d for p in desired])
+    x_d = np.stack([p.x_d for p in desired])
     backend = imitation.backend if backend is None else backend
     on: bool | tuple[Limit, ...] = tuple(limits) or True
     reps = reproduce_batch(imitation.robot, Desired(theta_d, x_d), weights, backend=backend,
