@@ -151,24 +151,24 @@ def _spd_step(P: np.ndarray, g: np.ndarray, L: np.ndarray, step: np.ndarray) -> 
     return np.isfinite(total)
 
 
-def _damped_solve(data: tuple, weights: tuple, bounds: tuple, settings: tuple, was: tuple,
-                  work: tuple) -> bool:
+def _damped_solve(bounds: tuple, settings: tuple, was: tuple, work: tuple) -> bool:
     """Write the step of Eq. 12 with mu I added to P into ``work[0]``; False: the general path.
 
-    Within the bounds of a bounded mode (the box-QP shortcut where the step leaves them), as
+    P and g are those :func:`_lockstep_row` left in ``work``; within the bounds of a bounded
+    mode (the box-QP shortcut where the step leaves them), as
     :meth:`.batch_step.LockstepSolves.solve` solves it; arguments as :func:`_lockstep_row`'s
     (mu of ``settings`` > 0: P + mu I is positive definite).
     """
-    J, c, d = data
-    W_theta, W_x = weights
-    mu, damping, mode, updates = settings
-    P, g = _eq12_sums(J, c, d, W_theta, W_x, damping)
+    mu, mode, updates = settings[0], settings[2], settings[3]
+    step, L, box, P, g, damped = work
     for i in range(g.shape[0]):
-        P[i, i] += mu
-    if not _spd_step(P, g, work[1], work[0]):
+        for j in range(g.shape[0]):
+            damped[i, j] = P[i, j]
+        damped[i, i] += mu
+    if not _spd_step(damped, g, L, step):
         return False
-    return (mode != BOUNDED or _within(work[0], bounds[0], bounds[1])
-            or _bounded_step(P, g, work[0], bounds, was, updates, work[2]))
+    return (mode != BOUNDED or _within(step, bounds[0], bounds[1])
+            or _bounded_step(damped, g, step, bounds, was, updates, box))
 
 
 def _lockstep_row(data: tuple, weights: tuple, bounds: tuple, settings: tuple, was: tuple,
@@ -178,17 +178,18 @@ def _lockstep_row(data: tuple, weights: tuple, bounds: tuple, settings: tuple, w
     ``data`` (J (m, n), c (n,), d (m,)) and ``weights`` as :func:`.lagrange.eq13_step` takes
     them, ``bounds`` (lower, upper) (n,) [rad per step], ``settings`` (damping mu of the row,
     Tikhonov damping, mode, box-QP updates), ``was`` the row's last active set, ``work`` the
-    scratch arrays (step (n,), L (n, n), :func:`.box_qp.box_workspace`). Eq. 13 on data
-    :func:`.lagrange.check_step` accepts, solved by Cholesky; a step held by a bound by the
-    box-QP shortcut (:func:`_bounded_step`), as :class:`.batch_step.LockstepSolves` solves
-    them; ``theta_dot`` (n,) receives that step; then the projection into the bounds, or the
-    re-solve of a damped row (:func:`_damped_solve`).
+    scratch arrays (step (n,), L (n, n), :func:`.box_qp.box_workspace`, P (n, n) and g (n,) of
+    Eq. 12, P + mu I (n, n)). Eq. 13 on data :func:`.lagrange.check_step` accepts, solved by
+    Cholesky; a step held by a bound by the box-QP shortcut (:func:`_bounded_step`), as
+    :class:`.batch_step.LockstepSolves` solves them; ``theta_dot`` (n,) receives that step;
+    then the projection into the bounds, or the re-solve of a damped row
+    (:func:`_damped_solve`).
     """
     J, c, d = data
     W_theta, W_x = weights
     lo, hi = bounds
     mu, damping, mode, updates = settings
-    step, L, box = work
+    step, L, box = work[0], work[1], work[2]
     if check_step(J, c, d, W_theta, W_x, lo, hi) != OK:
         return False
     P, g = _eq12_sums(J, c, d, W_theta, W_x, damping)
@@ -199,11 +200,14 @@ def _lockstep_row(data: tuple, weights: tuple, bounds: tuple, settings: tuple, w
         return False
     for i in range(step.shape[0]):
         theta_dot[i] = step[i]
+        work[4][i] = g[i]
+        for j in range(step.shape[0]):
+            work[3][i, j] = P[i, j]
     if mode == PROJECTED:
         for i in range(step.shape[0]):
             step[i] = _clip(step[i], lo[i], hi[i])
     elif mu > 0:
-        return _damped_solve(data, weights, bounds, settings, was, work)
+        return _damped_solve(bounds, settings, was, work)
     return True
 
 
@@ -299,8 +303,7 @@ def _accept_row(row: tuple, weights: tuple, bounds: tuple, settings: tuple, shar
     first = _first_damping_row(J, weights, first_damping) + TINY
     for _ in range(dampings):
         mu = max(growth * mu, first)
-        if not _damped_solve((J, c, d), weights, bounds, (mu, damping, mode, updates), was,
-                             work):
+        if not _damped_solve(bounds, (mu, damping, mode, updates), was, work):
             return False, 0.0
         _take(q, work[0], chain, out)
         if _agrees(row, weights, out, share, rounding):
@@ -393,7 +396,8 @@ def _fused_rows(state: tuple, targets: tuple, weights: tuple, box: np.ndarray,
     world[0, 0] = world[0, 4] = world[0, 8] = 1.0
     kinematics = (chain[0], chain[1], world, np.empty((chain[1].shape[0], 3, 3)), box)
     c, d = np.empty(n), np.empty(m)
-    work = (np.empty(n), np.empty((n, n)), box_workspace(n))
+    work = (np.empty(n), np.empty((n, n)), box_workspace(n), np.empty((n, n)), np.empty(n),
+            np.empty((n, n)))
     for b in range(B):
         if mu[b] > 0 and not shortcut:  # the backend's damped step: the general path
             continue
