@@ -19,7 +19,7 @@ from oc_imitation.control.lagrange import (
     quadratic_form,
     solve_closed_form,
 )
-from oc_imitation.control.limits import limit_excursion, step_bounds
+from oc_imitation.control.limits import limit_excursion, limit_excursions, step_bounds
 from oc_imitation.metric.cost import controller_weights, normalised_cost
 from tests.support.qp import kkt_residual
 
@@ -387,3 +387,14 @@ def test_joint_limits_are_a_limit_whose_rows_are_their_bounds(hoap2) -> None:
     outside = inside.copy()
     outside[:, 0] = upper[:, 0] + 1e-3
     assert np.all(np.any(np.einsum("bkn,bn->bk", G, outside) > h, axis=1))
+
+
+def test_limit_excursions_are_each_trajectorys_limit_excursion(hoap2) -> None:
+    rng = np.random.default_rng(3)
+    middle, span = hoap2.middle(), hoap2.upper - hoap2.lower
+    theta = middle + span * rng.uniform(-0.7, 0.7, size=(5, 12, hoap2.n))  # some outside
+    theta[2] = middle  # one inside throughout
+    got = limit_excursions(theta, hoap2.lower, hoap2.upper)
+    assert got.shape == (5,) and got[2] == 0.0 and (got > 0).sum() >= 3
+    assert got.tolist() == [limit_excursion(t, hoap2.lower, hoap2.upper) for t in theta]
+    assert limit_excursions(theta[:0], hoap2.lower, hoap2.upper).shape == (0,)

@@ -172,3 +172,11 @@ def limit_excursion(theta: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> 
     if theta.size == 0:
         return 0.0
     return float(np.max(np.maximum(np.maximum(lower - theta, theta - upper), 0.0)))
+
+
+def limit_excursions(theta: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
+    """:func:`limit_excursion` of each of B trajectories ``theta`` (B, N, n), shape (B,)."""
+    theta = np.asarray(theta, dtype=float)
+    if theta.size == 0:
+        return np.zeros(len(theta))
+    return np.maximum(np.maximum(lower - theta, theta - upper), 0.0).max(axis=(1, 2))

@@ -34,7 +34,7 @@ from .backends import StepSolver, make_solver
 from .batch_step import LockstepSolves, RowSolves, StepData, StepSolves
 from .collision import step_within_rows
 from .fused import FusedStep, fused_steps
-from .limits import JointLimits, Limit, StepBounds, limit_excursion
+from .limits import JointLimits, Limit, StepBounds, limit_excursion, limit_excursions
 from .steps import StepModel, StepProblem, accept_steps
 
 
@@ -683,6 +683,7 @@ def summarise_batch(robot: Robot, theta: np.ndarray, x: np.ndarray, desired: Des
         feasible = np.all(np.abs(errors[:, 1:, must]) <= tolerance * rho[must], axis=(1, 2))
     else:  # w_i(t): signal i must be reached at the steps where it is significant
         feasible = np.all((np.abs(errors[:, 1:]) <= tolerance * rho) | ~must[1:], axis=(1, 2))
+    excursion = limit_excursions(theta, robot.lower, robot.upper).tolist()
     return [Reproduction(theta[b], x[b], H_steps[b], float(H_steps[b].mean()) if N else 0.0,
-                         bool(feasible[b]), limit_excursion(theta[b], robot.lower, robot.upper),
-                         float(start_outside[b])) for b in range(B)]
+                         bool(feasible[b]), excursion[b], float(start_outside[b]))
+            for b in range(B)]

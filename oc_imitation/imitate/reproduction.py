@@ -268,25 +268,29 @@ def task_reproductions(reps: Sequence[Reproduction], desired: Desired, weights: 
     N, m = x.shape[1:]
     must = _constrained(weights, significant, (N, m))
     feasible = _reach_many(reps, reps, desired.x_d, must, tolerance)
-    arrival = _arrival(x, desired.x_d, must, tolerance).tolist()
+    arrival = _arrival(x, desired.x_d, must, tolerance)
     n_hands = m // FRAME_ROWS
     weighted = np.flatnonzero(np.any(_constrained(weights, 1e-12, (N, m)), axis=0))
     hands = [weighted[(weighted >= FRAME_ROWS * k) & (weighted < FRAME_ROWS * (k + 1))]
              for k in range(n_hands)]
-    out = []
-    for b, (rep, at) in enumerate(zip(reps, arrival, strict=True)):
-        steps = rep.H_steps
-        H = float(steps[at:].mean()) if len(steps) > at else 0.0
-        H_approach = float(steps[:at].mean()) if at > 0 else 0.0
-        hand_error = np.full(n_hands, np.nan)
-        x_d = desired.x_d[b]
-        for k, rows in enumerate(hands):
-            if len(rows) and N > at:
-                e = rep.x[at:, rows] - x_d[at:, rows]
-                hand_error[k] = 1e3 * float(np.sqrt(np.mean(np.sum(e ** 2, axis=1))))
-        out.append(TaskReproduction(rep, Desired(desired.theta_d[b], x_d), bool(feasible[b]),
-                                    weights, rep, H, H_approach, at, hand_error))
-    return out
+    steps = np.stack([r.H_steps for r in reps])
+    H, H_approach = np.zeros(len(reps)), np.zeros(len(reps))
+    hand_error = np.full((len(reps), n_hands), np.nan)
+    for at in np.unique(arrival).tolist():  # the motions that arrive at the same step
+        rows = np.flatnonzero(arrival == at)
+        if N > at:
+            H[rows] = steps[rows, at:].mean(axis=1)
+        if at > 0:
+            H_approach[rows] = steps[rows, :at].mean(axis=1)
+        for k, coordinates in enumerate(hands):
+            if len(coordinates) and N > at:
+                e = (x[rows, at:][:, :, coordinates]
+                     - desired.x_d[rows, at:][:, :, coordinates])
+                hand_error[rows, k] = 1e3 * np.sqrt(np.mean(np.sum(e ** 2, axis=2), axis=1))
+    return [TaskReproduction(rep, Desired(desired.theta_d[b], desired.x_d[b]), bool(feasible[b]),
+                             weights, rep, float(H[b]), float(H_approach[b]), int(arrival[b]),
+                             hand_error[b])
+            for b, rep in enumerate(reps)]
 
 
 def _reach_many(reps: Sequence[Reproduction], reaches: Sequence[Reproduction], x_d: np.ndarray,
