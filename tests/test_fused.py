@@ -15,8 +15,11 @@ from tests.test_batched import OFFSETS, _fondue_like, _weights
 REPRODUCE = sys.modules["oc_imitation.control.reproduce"]
 
 
-def _recording(monkeypatch) -> list:
-    """Record every fused call's result (rows it took, and whether a bound held one)."""
+def _recording(monkeypatch, states: list | None = None) -> list:
+    """Record every fused call's result (rows it took, and whether a bound held one).
+
+    ``states`` receives each call's state.
+    """
     seen: list = []
 
     def wrapped(*args, **kwargs):
@@ -31,6 +34,8 @@ def _recording(monkeypatch) -> list:
             def __call__(self, state, targets, weights):
                 out = step(state, targets, weights)
                 seen.append(out)
+                if states is not None:
+                    states.append(state)
                 return out
         return Recorder()
     monkeypatch.setattr(REPRODUCE, "fused_steps", wrapped)
@@ -64,11 +69,19 @@ def test_fused_single_reproduction_is_the_general_path_bit_for_bit(hoap2, backen
 @pytest.mark.parametrize("backend", ["closed-form", "daqp"])
 def test_fused_lockstep_takes_bounded_and_damped_rows_as_the_general_path(hoap2, backend,
                                                                          monkeypatch) -> None:
+    from oc_imitation.control.limits import JointLimits
     theta_d, x_d = _fondue_like(hoap2, OFFSETS)
-    seen = _recording(monkeypatch)
+    states: list = []
+    seen = _recording(monkeypatch, states)
     fused = reproduce_batch(hoap2, Desired(theta_d, x_d), _weights(hoap2), backend=backend)
     if not hoap2.compiled:
         pytest.skip("no compiled kernel (Numba missing or switched off)")
+    # out-of-reach pans stretch the arm: steps the true cost rejects are damped
+    # (Levenberg-Marquardt) or halved by the kernel, not taken whole
+    limits = JointLimits(hoap2.lower, hoap2.upper, hoap2.velocity_limit, 1 / 15)
+    assert any((s.ok & (state[3] == 0) & ~np.all(
+        s.theta == limits.advance(state[0], s.theta_dot), axis=1)).any()
+        for state, s in zip(states, seen, strict=True))
     if backend == "daqp":  # the kernel solved rows held by a bound (the box-QP shortcut)
         assert any((s.ok[:, None] & ((s.theta_dot == s.bounds.lower)
                                      | (s.theta_dot == s.bounds.upper))).any() for s in seen)
@@ -88,32 +101,3 @@ def test_fused_step_does_not_apply_to_other_backends(hoap2) -> None:
     assert fused_steps(hoap2, make_solver("daqp", hoap2.n, hoap2.m, compiled=False), True,
                        limits, True) is None
 
-
-@pytest.mark.parametrize("backend", ["closed-form", "daqp"])
-def test_fused_lockstep_damps_or_halves_the_steps_the_model_got_wrong_as_the_general_path(
-        hoap2, backend, monkeypatch) -> None:
-    # Out-of-reach pans stretch the arm: steps that disagree with the true cost are damped
-    # (Levenberg-Marquardt) or halved inside the kernel, not taken whole; the reproductions
-    # stay those of the general path.
-    from oc_imitation.control.limits import JointLimits
-    theta_d, x_d = _fondue_like(hoap2, OFFSETS)
-    limits = JointLimits(hoap2.lower, hoap2.upper, hoap2.velocity_limit, 1 / 15)
-    started = []
-    call = FusedStep.__call__
-
-    def recorded(self, state, targets, weights):
-        out = call(self, state, targets, weights)
-        whole = np.all(out.theta == limits.advance(state[0], out.theta_dot), axis=1)
-        started.append(int((out.ok & (state[3] == 0) & ~whole).sum()))  # damped or halved
-        return out
-    monkeypatch.setattr(FusedStep, "__call__", recorded)
-    fused = reproduce_batch(hoap2, Desired(theta_d, x_d), _weights(hoap2), backend=backend)
-    if not hoap2.compiled:
-        pytest.skip("no compiled kernel (Numba missing or switched off)")
-    assert sum(started) > 0
-    monkeypatch.undo()
-    _general(monkeypatch)
-    general = reproduce_batch(hoap2, Desired(theta_d, x_d), _weights(hoap2), backend=backend)
-    for rep, ref in zip(fused, general, strict=True):
-        assert np.abs(rep.theta - ref.theta).max() <= 1e-8
-        assert rep.feasible == ref.feasible
