@@ -53,7 +53,7 @@ from typing import Any, ClassVar, NamedTuple
 import numpy as np
 
 from ..exceptions import BackendError, SolverError, StepDataError
-from .lagrange import DEFAULT_DAMPING, CheckedStep, Eq13, compiled_eq13, unconstrained_step
+from .lagrange import DEFAULT_DAMPING, OK, CheckedStep, Eq13, compiled_eq13, unconstrained_step
 from .limits import Inequalities
 
 #: Tikhonov term of a step with active inequality rows, relative to the mean of P's diagonal
@@ -186,6 +186,10 @@ class StepSolver(abc.ABC):
             No finite solution (with active rows: none that satisfies them within the
             bounds).
         """
+        if rows is None:
+            fast = self.fast_step(J, c, d, W_theta, W_x, lower, upper)
+            if fast is not None:
+                return StepResult(fast[0], fast[1])
         checked = None if rows is None or not len(rows.h) else _checked_rows(rows, self.n)
         rowed = checked is not None
         bounded = lower is not None or upper is not None
@@ -204,8 +208,8 @@ class StepSolver(abc.ABC):
             if not bounded:
                 return StepResult(theta_dot, False, True)
             np.clip(theta_dot, step.lower, step.upper, out=theta_dot)
-            return StepResult(theta_dot, bool(np.any(theta_dot == step.lower)
-                                              or np.any(theta_dot == step.upper)), True)
+            return StepResult(theta_dot, bool((theta_dot == step.lower).any()
+                                              or (theta_dot == step.upper).any()), True)
         if theta_dot is step.theta_dot and step.inside:  # finite, checked within the bounds
             return StepResult(theta_dot, False)
         # One dot product tests every entry for NaN/inf (cheaper than isfinite().all()).
@@ -216,6 +220,19 @@ class StepSolver(abc.ABC):
             # Iterative solvers stop within their tolerance; the clip removes that rounding.
             np.clip(theta_dot, step.lower, step.upper, out=theta_dot)
         return StepResult(theta_dot, not step.inside)
+
+    def fast_step(self, J: np.ndarray, c: np.ndarray, d: np.ndarray, W_theta: np.ndarray,
+                  W_x: np.ndarray, lower: np.ndarray | None,
+                  upper: np.ndarray | None) -> tuple[np.ndarray, bool] | None:
+        """Return the whole step without rows by one compiled call, or None (the base: None).
+
+        A backend whose step (checks, Eq. 13 and its bounded solve) is one compiled kernel
+        returns ``(theta_dot, bounds_active)`` as :meth:`solve` would; None hands the step to
+        the common path of :meth:`solve` (data the kernel has no signature for, data the
+        checks refuse, no solution: that path raises the error). Arguments as in
+        :meth:`solve`.
+        """
+        return None
 
     @abc.abstractmethod
     def _solve(self, step: CheckedStep) -> np.ndarray:
@@ -245,8 +262,8 @@ class StepSolver(abc.ABC):
         times the mean of that P's diagonal (the third value is the whole term).
         """
         P, g = step.quadratic_form(self.damping)
-        extra = ROW_DAMPING * float(np.trace(P)) / self.n
-        P[np.diag_indices(self.n)] += extra
+        extra = ROW_DAMPING * float(P.trace()) / self.n
+        P.flat[:: self.n + 1] += extra  # the diagonal
         return P, g, self.damping + extra
 
 
@@ -272,6 +289,25 @@ class ClosedFormSolver(StepSolver):
 
     supports_bounds = False
     exact = True
+
+    def __init__(self, name: str, n: int, m: int, damping: float = DEFAULT_DAMPING,
+                 compiled: bool | None = None) -> None:
+        super().__init__(name, n, m, damping, compiled)
+        # a subclass with its own _solve takes the common path
+        own = type(self)._solve is ClosedFormSolver._solve
+        self._fast = self._kernel if own else None
+
+    def fast_step(self, J: np.ndarray, c: np.ndarray, d: np.ndarray, W_theta: np.ndarray,
+                  W_x: np.ndarray, lower: np.ndarray | None,
+                  upper: np.ndarray | None) -> tuple[np.ndarray, bool] | None:
+        """Eq. 13 by the compiled kernel alone when no bounds are given (else None)."""
+        if self._fast is None or lower is not None or upper is not None:
+            return None
+        try:
+            theta_dot, status = self._fast(J, c, d, W_theta, W_x, self.damping)
+        except TypeError:  # data it has no signature for: the common path converts them
+            return None
+        return (theta_dot, False) if status == OK else None
 
     def _solve(self, step: CheckedStep) -> np.ndarray:
         return step.theta_dot  # no bounds (refused by solve): Eq. 13 is the answer

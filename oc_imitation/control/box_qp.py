@@ -28,6 +28,12 @@ from .lagrange import compiled
 ACTIVE_SET_UPDATES = 8
 
 
+def _clip(a: float, lo: float, hi: float) -> float:
+    """NumPy's ``clip`` of one float (its comparisons, signed zeros included)."""
+    a = a if a > lo else lo
+    return a if a < hi else hi
+
+
 def box_workspace(n: int) -> tuple:
     """Scratch arrays of one box QP of n joints, reused problem after problem.
 

@@ -36,7 +36,14 @@ import numpy as np
 from ..kinematics import Robot
 from ..kinematics.compiled import _stack, kernels
 from .backends import StepSolver
-from .box_qp import ACTIVE_SET_UPDATES, _cholesky_solve, _solve_guess, active_set_row, box_workspace
+from .box_qp import (
+    ACTIVE_SET_UPDATES,
+    _cholesky_solve,
+    _clip,
+    _solve_guess,
+    active_set_row,
+    box_workspace,
+)
 from .lagrange import OK, _eq12_sums, check_step, compiled, compiled_eq13, eq13_step
 from .limits import JointLimits, StepBounds
 from .steps import (
@@ -95,12 +102,6 @@ def _bounds_row(q: np.ndarray, box: np.ndarray, lo: np.ndarray, hi: np.ndarray) 
         if low > high:  # outside by more than one step's travel: back at full speed
             low = high = -box[2, i] if q[i] > box[1, i] else box[2, i]
         lo[i], hi[i] = low, high
-
-
-def _clip(a: float, lo: float, hi: float) -> float:
-    """NumPy's ``clip`` of one float (its comparisons, signed zeros included)."""
-    a = a if a > lo else lo
-    return a if a < hi else hi
 
 
 def _advance_row(q: np.ndarray, step: np.ndarray, box: np.ndarray, out: np.ndarray) -> None:
@@ -462,6 +463,7 @@ class FusedStep:
 
     def __init__(self, kernel: Callable, chain: tuple, box: np.ndarray, settings: tuple):
         self._kernel, self._chain, self._box, self._settings = kernel, chain, box, settings
+        self._no_active: tuple[np.ndarray, np.ndarray] | None = None  # read, never written
 
     def __call__(self, state: tuple, targets: tuple[np.ndarray, np.ndarray],
                  weights: tuple[np.ndarray, np.ndarray]) -> FusedSteps:
@@ -472,13 +474,17 @@ class FusedStep:
         alone), previous theta(t-1) - theta(t-2) (B, n) or None before the first step.
         """
         q, x, J, mu, active, previous = state
-        if active is None:
-            active = StepBounds(np.zeros(q.shape, dtype=bool), np.zeros(q.shape, dtype=bool))
-        if previous is None:
+        if active is not None:
+            was = active.lower, active.upper
+        elif self._no_active is not None and self._no_active[0].shape == q.shape:
+            was = self._no_active  # the kernel only reads the active set
+        else:
+            was = self._no_active = (np.zeros(q.shape, dtype=bool), np.zeros(q.shape, dtype=bool))
+        if previous is None:  # before the first step: no step turns back
             previous = np.zeros(q.shape)
         new, x_new, J_new, theta_dot, lower, upper, mu_new, ok = self._kernel(
-            (q, x, J, mu, active.lower, active.upper, previous), targets, weights, self._box,
-            self._settings, self._chain)
+            (q, x, J, mu, *was, previous), targets, weights, self._box, self._settings,
+            self._chain)
         return FusedSteps(new, x_new, J_new, theta_dot, StepBounds(lower, upper), mu_new, ok)
 
 

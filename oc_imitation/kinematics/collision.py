@@ -39,10 +39,12 @@ postures' answers exactly.
 
 from __future__ import annotations
 
+import functools
 import os
 import xml.etree.ElementTree as ET
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+from operator import attrgetter, methodcaller
 from pathlib import Path
 from typing import NamedTuple
 
@@ -51,6 +53,8 @@ import numpy as np
 import pinocchio as pin
 
 from ..exceptions import InputError, RobotError
+from ..fast import numba_module
+from .broadphase import BroadPhase
 from .meshpaths import mesh_path
 from .robot import Robot, _native_stderr, bound_continuous_joints
 
@@ -72,6 +76,16 @@ DEEPEST = 1.0
 #: with reproductions run in lockstep (a cost map kept above a table), each of a batch's rows
 #: asks in turn, so the memory holds a posture per row.
 REMEMBERED = 2048
+
+#: The Levi-Civita symbol as a (9, 3) matrix: row 3a + b, column c holds epsilon_abc, so that
+#: (p x n) . w is the outer product p n^T (flattened) times this matrix times w.
+_LEVI_CIVITA = np.zeros((9, 3))
+for _a, _b, _c in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):
+    _LEVI_CIVITA[3 * _a + _b, _c], _LEVI_CIVITA[3 * _b + _a, _c] = 1.0, -1.0
+
+_MIN_DISTANCE = attrgetter("min_distance")
+_NORMAL = attrgetter("normal")
+_POINT1 = methodcaller("getNearestPoint1")
 
 
 @dataclass(frozen=True)
@@ -232,127 +246,46 @@ class NearPairs(NamedTuple):
     jacobian: np.ndarray
 
 
-@dataclass(frozen=True)
-class BroadPhase:
-    """Bounding volumes of a :class:`CollisionModel`'s objects: lower bounds on its pairs' distances.
-
-    Each robot object is bounded by a sphere around the centre of its local AABB
-    (``aabb_center``; :func:`bounding_radius`), fixed to the deepest controlled joint that
-    carries it; an obstacle box by itself; any other obstacle by its sphere. A pair's bound is the distance between its
-    two spheres (the sphere of the first and the box of the second), never more than coal's
-    distance of the two objects when they are apart, since each sphere contains its object
-    (and at most 0 when they penetrate).
-
-    Build it with :meth:`of`; what does not change between postures is computed there once.
+class Narrow(NamedTuple):
+    """coal's measure of some pairs (:meth:`CollisionModel._narrow`).
 
     Attributes
     ----------
-    carried : array, shape (n_objects, n)
-        1 where the controlled joint (column) moves the object, else 0.
-    joints : array of int, shape (j,)
-        The controlled joints that carry a sphere (Pinocchio ids).
-    moving : array of int, shape (k,)
-        The objects the controlled joints move.
-    joint_of : array of int, shape (k,)
-        Each moving object's joint, an index into ``joints``.
-    local : array, shape (k, 4)
-        Each moving object's sphere centre in its joint's frame [m], homogeneous.
-    centres : array, shape (n_objects, 3)
-        The spheres' centres in the world [m] (the moving ones' are replaced at each posture).
-    first, second : array of int, shape (n_pairs,)
-        The pairs' objects.
-    reach : array, shape (n_pairs,)
-        The first's radius plus the second's (the second's 0 when it is a box) [m].
-    box_pairs : array of int, shape (b,)
-        The pairs whose second object is a box.
-    box_frame : array, shape (b, 3, 3)
-        That box's orientation in the world (columns: its axes).
-    half : array, shape (b, 3)
-        Its half sides [m].
+    distance : array, shape (k,)
+        The pairs' signed distances [m], as in :class:`PairDistance`.
+    close : array of int, shape (c,)
+        The pairs closer than the distance asked for (indices into the k pairs).
+    jacobian : array, shape (c, n)
+        Their d distance / d theta [m/rad].
     """
 
-    carried: np.ndarray
-    joints: np.ndarray
-    moving: np.ndarray
-    joint_of: np.ndarray
-    local: np.ndarray
-    centres: np.ndarray
-    first: np.ndarray
-    second: np.ndarray
-    reach: np.ndarray
-    box_pairs: np.ndarray
-    box_frame: np.ndarray
-    half: np.ndarray
-
-    @classmethod
-    def of(cls, collision: CollisionModel) -> BroadPhase:
-        """Bound the objects and pairs of ``collision`` (placed at its ``posture``).
-
-        Fills each shape's local AABB, coal's cache (``computeLocalAABB``), where it is not yet.
-        """
-        model, geom = collision.model, collision.geometry
-        data, gdata = model.createData(), geom.createData()
-        pin.updateGeometryPlacements(model, data, geom, gdata, collision.posture)
-        controlled = list(collision.joint_ids)
-        objects = geom.geometryObjects
-        carried = np.array([[float(j in model.supports[o.parentJoint]) for j in controlled]
-                            for o in objects]).reshape(len(objects), len(controlled))
-        radius, centres = np.empty(len(objects)), np.empty((len(objects), 3))
-        moving, anchor, local = [], [], []
-        for g, ob in enumerate(objects):
-            if ob.geometry.aabb_radius < 0:  # not computed yet
-                ob.geometry.computeLocalAABB()
-            radius[g] = bounding_radius(ob.geometry)
-            centres[g] = gdata.oMg[g].act(np.asarray(ob.geometry.aabb_center))
-            if carried[g].any():
-                deepest = max((j for j, on in zip(controlled, carried[g], strict=True) if on),
-                              key=lambda j: len(model.supports[j]))
-                moving.append(g)
-                anchor.append(deepest)
-                local.append([*data.oMi[deepest].actInv(centres[g]), 1.0])
-        joints = np.array(sorted(set(anchor)), dtype=int)
-        a, b = collision.pair_ids[:, 0], collision.pair_ids[:, 1]
-        box = np.array([isinstance(ob.geometry, coal.Box) and g >= collision.n_robot
-                        for g, ob in enumerate(objects)], dtype=bool)
-        box_pairs = np.flatnonzero(box[b])
-        frames = np.array([gdata.oMg[int(g)].rotation for g in b[box_pairs]]).reshape(-1, 3, 3)
-        half = np.array([objects[int(g)].geometry.halfSide for g in b[box_pairs]]).reshape(-1, 3)
-        for k in np.flatnonzero(box).tolist():
-            centres[k] = gdata.oMg[k].translation
-        return cls(carried, joints, np.array(moving, dtype=int),
-                   np.searchsorted(joints, np.array(anchor, dtype=int)),
-                   np.array(local).reshape(-1, 4), centres, a, b,
-                   radius[a] + np.where(box[b], 0.0, radius[b]), box_pairs, frames, half)
-
-    def lower_bounds(self, collision: CollisionModel) -> np.ndarray:
-        """Lower bounds (n_pairs,) [m] on the pairs' distances at the posture of ``collision.data``."""
-        oMi = collision.data.oMi
-        placements = np.array([oMi[j].homogeneous for j in self.joints.tolist()])
-        centres = self.centres.copy()
-        centres[self.moving] = np.einsum("kij,kj->ki", placements[self.joint_of, :3],
-                                         self.local)
-        a, b = centres[self.first], centres[self.second]
-        a -= b
-        gap = np.sqrt(np.einsum("ki,ki->k", a, a))
-        if len(self.box_pairs):
-            inside = np.einsum("kji,kj->ki", self.box_frame, a[self.box_pairs])
-            outside = np.maximum(np.abs(inside) - self.half, 0.0)
-            gap[self.box_pairs] = np.sqrt(np.einsum("ki,ki->k", outside, outside))
-        return gap - self.reach
+    distance: np.ndarray
+    close: np.ndarray
+    jacobian: np.ndarray
 
 
-def bounding_radius(shape: coal.CollisionGeometry) -> float:
-    """Return the radius [m] of a sphere about ``shape.aabb_center`` that contains the shape.
+def pair_rows(normal: np.ndarray, p1: np.ndarray, J: np.ndarray, moves: np.ndarray) -> np.ndarray:
+    r"""Return the rows (k, n) :math:`n^T J_v + (p_1 \times n)^T J_\omega`, times ``moves``.
 
-    A convex polyhedron's farthest vertex (plus its swept-sphere radius), else coal's
-    ``aabb_radius`` (the sphere through the corners of its local AABB; call
-    ``computeLocalAABB`` first).
+    ``normal`` and ``p1`` (k, 3) are coal's normals and first witness points [m], ``J``
+    (6, n) the joints' world Jacobian :math:`(J_v; J_\omega)`, ``moves`` (k, n) +1, -1 or 0
+    per pair and column (:meth:`CollisionModel._jacobian`). One product of
+    :math:`[n, p_1 n^T]` (k, 12) and :math:`[J_v; E J_\omega]` (12, n), E the Levi-Civita
+    symbol (:data:`_LEVI_CIVITA`). The same source runs under NumPy and Numba
+    (:func:`compiled_pair_rows`).
     """
-    if isinstance(shape, coal.ConvexBase) and shape.num_points:
-        points = np.asarray(shape.points()) - np.asarray(shape.aabb_center)
-        return min(float(np.sqrt((points * points).sum(axis=1).max()))
-                   + shape.getSweptSphereRadius(), float(shape.aabb_radius))
-    return float(shape.aabb_radius)
+    k = normal.shape[0]
+    outer = (p1.reshape(k, 3, 1) * normal.reshape(k, 1, 3)).reshape(k, 9)
+    point = np.concatenate((normal, outer), axis=1)
+    lever = np.concatenate((J[:3], _LEVI_CIVITA @ np.ascontiguousarray(J[3:])))
+    return moves * (point @ lever)
+
+
+@functools.cache
+def compiled_pair_rows() -> Callable[..., np.ndarray]:
+    """:func:`pair_rows` compiled by Numba (cached on disk), else :func:`pair_rows` itself."""
+    numba = numba_module()
+    return pair_rows if numba is None else numba.njit(cache=True, nogil=True)(pair_rows)
 
 
 class CollisionModel:
@@ -449,11 +382,9 @@ class CollisionModel:
         rows for the others; ``within=0``: none).
         """
         self._place(theta)
-        everyone = np.arange(self.n_pairs)
-        dist, normal, p1 = self._narrow(everyone)
+        dist, close, rows = self._narrow(np.arange(self.n_pairs), within)
         J = np.zeros((self.n_pairs, len(self.columns)))
-        close = dist < within
-        J[close] = self._jacobian(everyone[close], normal[close], p1[close])
+        J[close] = rows
         return PairDistance(dist, J, self.environment)
 
     def near(self, theta: np.ndarray, within: float) -> NearPairs:
@@ -475,10 +406,8 @@ class CollisionModel:
             return found
         self._place(theta)
         candidates = np.flatnonzero(self._bounds.lower_bounds(self) <= within)
-        dist, normal, p1 = self._narrow(candidates)
-        close = dist < within
-        pairs = candidates[close]
-        found = NearPairs(pairs, dist[close], self._jacobian(pairs, normal[close], p1[close]))
+        dist, close, rows = self._narrow(candidates, within)
+        found = NearPairs(candidates[close], dist[close], rows)
         for array in found:
             array.setflags(write=False)
         if len(self._remembered) >= REMEMBERED:
@@ -505,40 +434,46 @@ class CollisionModel:
         pin.computeJointJacobians(self.model, self.data, q)
         pin.updateGeometryPlacements(self.model, self.data, self.geometry, self.geometry_data)
 
-    def _narrow(self, pairs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        r"""Return coal's distance, normal and first witness point of the pairs (k,).
+    def _narrow(self, pairs: np.ndarray, within: float) -> Narrow:
+        """Return coal's distances of the pairs (k,), and the rows of those closer than ``within``.
 
-        The pairs are placed by :meth:`_place`.
-
-        Returns arrays of shapes (k,), (k, 3), (k, 3) [m]. The second witness point is
-        :math:`p_2 = p_1 + d\,n` (coal's convention), which :meth:`_jacobian` uses.
+        The pairs are placed by :meth:`_place`. Only the pairs closer than ``within`` [m] have
+        their witness points and normals read, and their Jacobian rows computed
+        (:meth:`_jacobian`).
         """
         geom, gdata = self.geometry, self.geometry_data
         gdata.distanceRequests = self._fresh.distanceRequests  # coal's default guesses
         measure = pin.computeDistance
         results = [measure(geom, gdata, i) for i in pairs.tolist()]
-        k = len(results)
-        dist = np.fromiter([r.min_distance for r in results], dtype=float, count=k)
-        normal = np.array([r.normal for r in results]).reshape(k, 3)
-        p1 = np.array([r.getNearestPoint1() for r in results]).reshape(k, 3)
-        return np.maximum(dist, -DEEPEST), normal, p1
+        dist = np.fromiter(map(_MIN_DISTANCE, results), dtype=float, count=len(results))
+        np.maximum(dist, -DEEPEST, out=dist)
+        close = np.flatnonzero(dist < within)
+        chosen = [results[i] for i in close.tolist()]
+        return Narrow(dist, close, self._jacobian(pairs[close], chosen))
 
-    def _jacobian(self, pairs: np.ndarray, normal: np.ndarray, p1: np.ndarray) -> np.ndarray:
-        r"""Return d distance / d theta (k, n) of the pairs (k,) placed by :meth:`_place`.
+    def _jacobian(self, pairs: np.ndarray, results: Sequence[coal.DistanceResult]) -> np.ndarray:
+        r"""Return d distance / d theta (k, n) of the pairs (k,) from coal's results (k,).
 
-        With the joints' world Jacobian :math:`(J_v; J_\omega)` (the velocity of the point at
-        the world's origin, Pinocchio's ``data.J``), a point p of a body moves with
+        The pairs are placed by :meth:`_place`. With coal's normal n and first witness point
+        :math:`p_1` (the second is :math:`p_2 = p_1 + d\,n`, coal's convention) and the joints'
+        world Jacobian :math:`(J_v; J_\omega)` (the velocity of the point at the world's
+        origin, Pinocchio's ``data.J``), a point p of a body moves with
         :math:`J_p = J_v - [p]_\times J_\omega` over the columns of the joints that carry it
         (the module docstring's :math:`J_p` in other coordinates), so
         :math:`n^T J_p = n^T J_v + (p \times n)^T J_\omega`. As :math:`p_2 - p_1 = d\,n`,
         :math:`p_2 \times n = p_1 \times n`: the row is that of :math:`p_1` over the columns
         that move the second object less those that move the first.
+
+        The rows of all pairs are one product: :math:`(p_1 \times n)^T J_\omega =
+        \sum_{ab} p_{1a} n_b\, (E J_\omega)_{ab}` with the Levi-Civita symbol E
+        (:data:`_LEVI_CIVITA`), so :math:`[n, p_1 n^T]` (k, 12) times
+        :math:`[J_v; E J_\omega]` (12, n).
         """
-        J = self.data.J[:, self.columns]
-        # p x n written out (np.cross is slow on small arrays)
-        i, j = [1, 2, 0], [2, 0, 1]
-        moment = p1[:, i] * normal[:, j] - p1[:, j] * normal[:, i]
-        return self._moves[pairs] * (normal @ J[:3] + moment @ J[3:])
+        k = len(results)
+        normal = np.array(list(map(_NORMAL, results))).reshape(k, 3)
+        p1 = np.array(list(map(_POINT1, results))).reshape(k, 3)
+        rows = compiled_pair_rows()
+        return rows(normal, p1, self.data.J[:, self.columns], self._moves[pairs])
 
     def min_distances(self, thetas: np.ndarray) -> MinDistances:
         """Return the smallest self and environment distances [m] over postures (N, n) [rad].
