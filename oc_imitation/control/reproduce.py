@@ -34,7 +34,7 @@ from .backends import StepSolver, make_solver
 from .batch_step import LockstepSolves, RowSolves, StepData, StepSolves
 from .collision import step_within_rows
 from .fused import FusedStep, fused_steps
-from .limits import JointLimits, Limit, StepBounds, limit_excursion, limit_excursions
+from .limits import JointLimits, Limit, StepBounds, limit_excursions
 from .steps import StepModel, StepProblem, accept_steps
 
 
@@ -630,8 +630,7 @@ def prepare(robot: Robot, desired: Desired, weights: TaskWeights, backend: str =
             raise StepDataError("start", f"must be finite, of shape {batch + (n,)}; got "
                                 f"shape {theta0.shape}")
     solver = make_solver(backend, n, m)
-    outside = np.array([limit_excursion(q, robot.lower, robot.upper)
-                        for q in theta0.reshape(-1, n)])
+    outside = limit_excursions(theta0.reshape(-1, 1, n), robot.lower, robot.upper)
     return Controller(Desired(theta_d, x_d), solver, W_theta, W_x, bounded and solver.supports_bounds,
                       JointLimits(robot.lower, robot.upper, robot.velocity_limit, dt)
                       if bounded else None, theta0, outside if batch else float(outside[0]),
