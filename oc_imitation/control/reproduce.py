@@ -34,7 +34,7 @@ from .backends import StepSolver, make_solver
 from .batch_step import LockstepSolves, RowSolves, StepData, StepSolves
 from .collision import step_within_rows
 from .fused import FusedStep, fused_steps
-from .limits import JointLimits, Limit, StepBounds, limit_excursion
+from .limits import JointLimits, Limit, StepBounds, limit_excursions
 from .steps import StepModel, StepProblem, accept_steps
 
 
@@ -418,7 +418,7 @@ def _fused_then_general(loop: _Loop, fused: FusedStep, t: int, now: _Rows,
     The rows the kernel leaves take the general path; the result is the same.
     """
     q = now.theta
-    step = fused((q, now.x, now.J, now.damping, now.active), targets, weights)
+    step = fused((q, now.x, now.J, now.damping, now.active, now.previous), targets, weights)
     active = now.active
     if active is not None and loop.controller.bounded and loop.controller.joint_limits is not None:
         active = StepBounds(step.theta_dot <= step.bounds.lower,
@@ -630,8 +630,7 @@ def prepare(robot: Robot, desired: Desired, weights: TaskWeights, backend: str =
             raise StepDataError("start", f"must be finite, of shape {batch + (n,)}; got "
                                 f"shape {theta0.shape}")
     solver = make_solver(backend, n, m)
-    outside = np.array([limit_excursion(q, robot.lower, robot.upper)
-                        for q in theta0.reshape(-1, n)])
+    outside = limit_excursions(theta0.reshape(-1, 1, n), robot.lower, robot.upper)
     return Controller(Desired(theta_d, x_d), solver, W_theta, W_x, bounded and solver.supports_bounds,
                       JointLimits(robot.lower, robot.upper, robot.velocity_limit, dt)
                       if bounded else None, theta0, outside if batch else float(outside[0]),
@@ -683,6 +682,7 @@ def summarise_batch(robot: Robot, theta: np.ndarray, x: np.ndarray, desired: Des
         feasible = np.all(np.abs(errors[:, 1:, must]) <= tolerance * rho[must], axis=(1, 2))
     else:  # w_i(t): signal i must be reached at the steps where it is significant
         feasible = np.all((np.abs(errors[:, 1:]) <= tolerance * rho) | ~must[1:], axis=(1, 2))
+    excursion = limit_excursions(theta, robot.lower, robot.upper).tolist()
     return [Reproduction(theta[b], x[b], H_steps[b], float(H_steps[b].mean()) if N else 0.0,
-                         bool(feasible[b]), limit_excursion(theta[b], robot.lower, robot.upper),
-                         float(start_outside[b])) for b in range(B)]
+                         bool(feasible[b]), excursion[b], float(start_outside[b]))
+            for b in range(B)]
