@@ -17,6 +17,7 @@ This module compiles only where :func:`.daqp_qp.c_kernels` has checked that the 
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Any
 
 import daqp
 import llvmlite.binding
@@ -44,7 +45,8 @@ DAQP_FAILED = 4
 _eq13: Callable = compiled_eq13()  # type: ignore[assignment]
 
 llvmlite.binding.load_library_permanently(daqp.__file__)
-_quadprog = numba.types.ExternalFunction(
+#: Typed as Any: its stubs know no call of a type with arguments (Numba code calls it).
+_quadprog: Any = numba.types.ExternalFunction(
     "daqp_quadprog", numba.types.void(numba.types.intp, numba.types.intp, numba.types.intp))
 
 
