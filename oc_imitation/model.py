@@ -30,13 +30,9 @@ from .encoding.belongs import (
     offset_spread_ratio,
     offset_threshold,
 )
-from .encoding.recognition import (
-    MOTION_BLOCKS,
-    Recordings,
-    fit_complement,
-    log_likelihoods,
-    recordings,
-)
+from .encoding.motion import MOTION_BLOCKS
+from .encoding.offset import fit_complement
+from .encoding.recognition import Recordings, log_likelihoods, recordings
 from .encoding.retrieval import RETRIEVALS, generalised_trajectory, reference_demonstration, viterbi_keypoints
 from .encoding.space import fit_gesture_space, state_means, state_posteriors
 from .exceptions import DemonstrationError

@@ -24,7 +24,9 @@ import numpy as np
 
 from .demonstrations.dataset import TASK_OBJECT, Signal
 from .demonstrations.names import printable_spec, unprintable
-from .encoding.recognition import MOTION_BLOCKS, Complement, Recognizer, recognition_hmm
+from .encoding.motion import MOTION_BLOCKS
+from .encoding.offset import Complement
+from .encoding.recognition import Recognizer, recognition_hmm
 from .encoding.retrieval import KeyPoints
 from .encoding.space import GestureSpace
 from .exceptions import ModelFileError

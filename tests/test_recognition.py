@@ -27,22 +27,22 @@ from oc_imitation.encoding.belongs import (
     offset_spread_ratio,
     offset_threshold,
 )
+from oc_imitation.encoding.motion import (
+    MOTION_BLOCKS,
+    acceleration_window,
+    motion_features,
+    velocity_window,
+)
+from oc_imitation.encoding.offset import Complement, fit_complement, offset_log_density
 from oc_imitation.encoding.recognition import (
     CONTAMINATION,
-    MOTION_BLOCKS,
     OUTLIER_VARIANCE,
     RECOGNITION_PHASES,
-    Complement,
     Recognizer,
-    acceleration_window,
     derivative_scales,
-    fit_complement,
     fit_recognizer,
     log_likelihood,
-    motion_features,
-    offset_log_density,
     shrunk_covariances,
-    velocity_window,
 )
 from oc_imitation.encoding.space import fit_gesture_space
 from oc_imitation.hmm.dwell import DwellChain

@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 
 from oc_imitation.demonstrations.io import load_demo_folder
-from oc_imitation.encoding.recognition import fit_complement, fit_recognizer, log_likelihood
+from oc_imitation.encoding.offset import fit_complement
+from oc_imitation.encoding.recognition import fit_recognizer, log_likelihood
 from oc_imitation.hmm.left_right import left_right_states
 
 DATA = Path(__file__).parent / "data"

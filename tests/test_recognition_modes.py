@@ -7,10 +7,10 @@ import pytest
 
 from oc_imitation.demonstrations import Demonstration, DemonstrationSet, Signal
 from oc_imitation.encoding.belongs import held_out_modes, leave_one_out_scores
+from oc_imitation.encoding.offset import fit_complement
 from oc_imitation.encoding.recognition import (
     RECOGNITION_PHASES,
     Recognizer,
-    fit_complement,
     fit_recognizer,
     log_likelihood,
     mode_labels,

@@ -91,11 +91,9 @@ from scipy.special import gammaln
 from scipy.stats import chi2, norm
 from scipy.stats import t as student_t
 
+from .offset import Complement, between_spread, fit_complement
 from .recognition import (
-    Complement,
     Recognizer,
-    between_spread,
-    fit_complement,
     fit_recognizer,
     log_likelihood,
     log_likelihoods,

@@ -3,7 +3,7 @@ r"""Recognition (Sec. 2.2): which task a demonstration is, and whether it belong
 What the recognition HMM reads: every signal, its velocity and its acceleration
 ------------------------------------------------------------------------------------
 Sec. 2.2 runs the forward algorithm of the task's HMM. Here that HMM is one of its own
-(:class:`Recognizer`) on :func:`motion_features` of **every** signal, the ones the weights
+(:class:`Recognizer`) on :func:`~.motion.motion_features` of **every** signal, the ones the weights
 dropped (f < 0.1, Sec. 2.1) included: a signal that varies across the demonstrations still
 says what the gesture is not. Each signal comes with its velocity and acceleration with
 respect to the phase t / T of the demonstration (rate-independent), the delta and
@@ -12,7 +12,7 @@ which way it goes nor where it turns. Its gesture space (:mod:`.space`) gives ea
 derivative block the same total variance as the positions (:func:`derivative_scales`) and
 keeps every principal direction the sensors resolve: the small directions are what tells
 two similar gestures apart. The derivatives are Savitzky-Golay fits over half a Sec. 2.1 phase
-(:func:`velocity_window`, :func:`acceleration_window`), so that sensor noise is not
+(:func:`~.motion.velocity_window`, :func:`~.motion.acceleration_window`), so that sensor noise is not
 amplified and no two phases are blurred together.
 
 The recognition HMM: left-right, Sec. 2.1's phases, learnt dwell times
@@ -117,8 +117,6 @@ import numpy as np
 from hmmlearn.hmm import GaussianHMM
 from scipy.cluster.hierarchy import fcluster, linkage
 from scipy.linalg import block_diag
-from scipy.signal import savgol_coeffs
-from scipy.special import gammaln
 
 from ..hmm.dwell import DwellChain, fit_dwell, forward_log_likelihoods, viterbi_durations
 from ..hmm.engine import quiet_em
@@ -127,13 +125,13 @@ from ..hmm.full import MIN_COVAR, N_ITER, as_gaussian_hmm, baum_welch
 from ..hmm.left_right import MAX_STATES, MIN_SAMPLES_PER_STATE, LeftRightHMM, uniform_segmentation
 from ..preprocessing.scaling import Scaling
 from ..preprocessing.timenorm import resample
+from .motion import MOTION_BLOCKS, motion_features, velocity_window
+from .offset import Complement, student_t_logpdf
 from .space import GestureSpace, fit_gesture_space
 
 #: Variance the recognition HMM's components keep (None: every resolved direction).
 RECOGNITION_VARIANCE: float | None = None
 
-#: Feature blocks of :func:`motion_features`: the signals, their velocity, their acceleration.
-MOTION_BLOCKS = 3
 
 #: Most phases of the recognition HMM (:func:`fit_recognizer`): half Sec. 2.1's count, so
 #: that each phase's Gaussian over position, velocity and acceleration spans a segment of
@@ -141,96 +139,10 @@ MOTION_BLOCKS = 3
 RECOGNITION_PHASES = MAX_STATES // 2
 
 
-@functools.lru_cache(maxsize=64)
-def _savgol_matrices(w: int, deriv: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Savitzky-Golay derivative weights (quadratic, window w, unit spacing).
-
-    The centred ones, and those of the first and last w // 2 samples, which SciPy's
-    ``mode="interp"`` takes from the polynomial fitted to the first and last window.
-    """
-    order = min(2, w - 1)
-    half = w // 2
-    centre = savgol_coeffs(w, order, deriv=deriv, use="dot")
-    head = np.stack([savgol_coeffs(w, order, deriv=deriv, pos=i, use="dot")
-                     for i in range(half)])
-    tail = np.stack([savgol_coeffs(w, order, deriv=deriv, pos=w - half + i, use="dot")
-                     for i in range(half)])
-    return centre, head, tail
-
-
-def _savgol_derivative(X: np.ndarray, w: int, deriv: int = 1) -> np.ndarray:
-    """Differentiate as ``scipy.signal.savgol_filter(X, w, 2, deriv=deriv, mode="interp")``.
-
-    The same numbers (along axis 0) from cached weights: the filter refits the edge
-    polynomials on every call, 4 times the cost of the rest, and recognition differentiates
-    every demonstration for every model.
-    """
-    centre, head, tail = _savgol_matrices(w, deriv)
-    half = w // 2
-    out = np.empty_like(X)
-    windows = np.lib.stride_tricks.sliding_window_view(X, w, axis=0)  # (N - w + 1, D, w)
-    out[half:len(X) - half] = windows @ centre
-    out[:half] = head @ X[:w]
-    out[len(X) - half:] = tail @ X[-w:]
-    return out
-
-
-def velocity_window(n_samples: int) -> int:
-    """Return the samples (odd, >= 3) of each velocity's Savitzky-Golay window.
-
-    Half a phase of Sec. 2.1's 20 (1/40 of the demonstration), so that no derivative
-    blurs two of them together (:func:`motion_features`).
-    """
-    return max(3, 2 * (n_samples // (4 * MAX_STATES)) + 1)
-
-
-def acceleration_window(n_samples: int) -> int:
-    """Return the samples of each acceleration's window: the velocity's plus 2.
-
-    A quadratic through 3 samples fits them exactly and its curvature is the raw second
-    difference, sensor noise times 2; 2 more samples average it.
-    """
-    return velocity_window(n_samples) + 2
-
-
-def motion_features(X: np.ndarray) -> np.ndarray:
-    """Each sample's signals, velocity and acceleration: the features recognition scores.
-
-    The derivatives are with respect to the phase s = t / T in [0, 1] of the demonstration:
-    Savitzky-Golay derivatives (quadratic, :func:`velocity_window`,
-    :func:`acceleration_window`) times (N - 1) and (N - 1)^2, in the signals' own units.
-    Per phase rather than per sample or per second, so that they do not vanish at high
-    sampling rates and a slower demonstration of the same shape has the same ones. The
-    velocity says which way the hand goes, the acceleration where it turns (the delta and
-    delta-delta features of HMM speech recognisers): two gestures through the same places,
-    one of them with a small dip or overshoot, differ most there. A fixed map of the
-    demonstration, the same for every model, so that densities of it compare across models
-    as densities of the signals do.
-
-    Parameters
-    ----------
-    X : array, shape (n_samples, n_signals)
-
-    Returns
-    -------
-    array, shape (n_samples, MOTION_BLOCKS n_signals)
-        Zeros for the derivatives of fewer samples than their window.
-    """
-    X = np.asarray(X, dtype=float)
-    N = len(X)
-    zeros = np.zeros_like(X)
-    if N < 3:
-        return np.hstack([X, zeros, zeros])
-    V = _savgol_derivative(X, velocity_window(N)) * (N - 1)
-    wa = acceleration_window(N)
-    A = _savgol_derivative(X, wa, deriv=2) * (N - 1) ** 2 if N >= wa else zeros
-    return np.hstack([X, V, A])
-
-
 class Recognizer(NamedTuple):
     """The left-right HMM recognition scores, with each phase's dwell law.
 
-    On the gesture space of :func:`motion_features` (every signal, its velocity and
+    On the gesture space of :func:`~.motion.motion_features` (every signal, its velocity and
     acceleration).
 
     Attributes
@@ -266,7 +178,7 @@ def derivative_scales(motion: list[np.ndarray], ranges: np.ndarray) -> np.ndarra
     Parameters
     ----------
     motion : list of array, shape (n_k, MOTION_BLOCKS n_signals)
-        :func:`motion_features` of each demonstration.
+        :func:`~.motion.motion_features` of each demonstration.
     ranges : array, shape (n_signals,)
 
     Returns
@@ -537,77 +449,6 @@ def mode_log_likelihoods(log_emissions: list[np.ndarray], recognizer: Recognizer
     return np.logaddexp.reduce(np.stack(per_mode), axis=0)
 
 
-class Complement(NamedTuple):
-    """Where the demonstrations are made, and the spread of the signals the weights dropped.
-
-    The offset is what the HMM's centred space leaves out, in signal units.
-
-    Attributes
-    ----------
-    kept : array of bool, shape (n_signals,)
-        The signals the weights keep (Sec. 2.1); the recognition HMM reads every signal.
-    dropped_std : array, shape (n_dropped,)
-        Within-demonstration standard deviation of each dropped signal (a field of the
-        model file; the score reads these signals through the HMM).
-    offset_loc, offset_scale : array, shape (n_signals,)
-        m_i, q_i: Student-t location and scale of a demonstration's mean.
-    offset_dof : float
-        K - 1 degrees of freedom (1 when K = 1: a Cauchy about the one mean, at the
-        resolution's scale).
-    """
-
-    kept: np.ndarray
-    dropped_std: np.ndarray
-    offset_loc: np.ndarray
-    offset_scale: np.ndarray
-    offset_dof: float
-
-
-def between_spread(means: np.ndarray, res: np.ndarray) -> np.ndarray:
-    """Sample standard deviation (ddof 1) of the demonstrations' means, in resolutions.
-
-    0 with one demonstration.
-    """
-    if len(means) < 2:
-        return np.zeros(means.shape[1])
-    return ((means - means.mean(axis=0)) / res).std(axis=0, ddof=1)
-
-
-def fit_complement(demos: list[np.ndarray], kept: np.ndarray,
-                   resolutions: np.ndarray) -> Complement:
-    """Estimate :class:`Complement` from K demonstrations.
-
-    Parameters
-    ----------
-    demos : list of array, shape (n_k, n_signals)
-        Every signal of each training demonstration, signal units.
-    kept : array of bool, shape (n_signals,)
-    resolutions : array, shape (n_signals,)
-        Each signal's resolution (> 0), the floor of every spread.
-    """
-    kept = np.asarray(kept, dtype=bool)
-    res = np.asarray(resolutions, dtype=float)
-    means = np.stack([D.mean(axis=0) for D in demos])
-    K = len(demos)
-    centred = np.concatenate([D - D.mean(axis=0) for D in demos])
-    # Spreads in units of the resolution: squares of signals far from unit scale would
-    # under- or overflow in their own units.
-    within = np.maximum((centred[:, ~kept] / res[~kept]).std(axis=0), 1.0) * res[~kept]
-    between = np.maximum(between_spread(means, res), 1.0) * res
-    return Complement(kept=kept, dropped_std=within, offset_loc=means.mean(axis=0),
-                      offset_scale=between * np.sqrt(1.0 + 1.0 / K),
-                      offset_dof=float(max(K - 1, 1)))
-
-
-def _student_t_logpdf(x: np.ndarray, loc: np.ndarray, scale: np.ndarray,
-                      dof: float) -> np.ndarray:
-    """Return the Student-t log-density summed over the last axis (the signals) of ``x``."""
-    r = (x - loc) / scale
-    return np.sum(gammaln((dof + 1) / 2) - gammaln(dof / 2)
-                  - 0.5 * np.log(dof * np.pi) - np.log(scale)
-                  - (dof + 1) / 2 * np.log1p(r ** 2 / dof), axis=-1)
-
-
 class LogLikelihood(NamedTuple):
     """log p(X) of one demonstration and its part log p(offset), nats.
 
@@ -622,18 +463,6 @@ class LogLikelihood(NamedTuple):
 
     total: float
     offset: float
-
-
-def offset_log_density(complement: Complement, X: np.ndarray) -> float:
-    """Log p(offset): the Student-t term of where the demonstration is made, nats.
-
-    Parameters
-    ----------
-    X : array, shape (n_samples, n_signals)
-    """
-    return float(_student_t_logpdf(np.asarray(X, dtype=float).mean(axis=0),
-                                   complement.offset_loc, complement.offset_scale,
-                                   complement.offset_dof))
 
 
 #: Share of a recording's samples each phase expects off its Gaussian (:func:`phase_log_density`).
@@ -697,7 +526,7 @@ class Recordings(NamedTuple):
     median : array, shape (n_recordings, n_signals)
         Each recording's median (:func:`bounded`).
     motion : list of array, shape (n_r, MOTION_BLOCKS n_signals)
-        :func:`motion_features` of each recording as recorded: a model whose
+        :func:`~.motion.motion_features` of each recording as recorded: a model whose
         :func:`bounded` leaves it unchanged reads these.
     """
 
@@ -719,7 +548,7 @@ def recordings(values: Sequence[np.ndarray]) -> Recordings:
 
 
 def _features(prepared: Recordings, ranges: np.ndarray) -> list[np.ndarray]:
-    """:func:`motion_features` of :func:`bounded` of each recording, under ``ranges``.
+    """:func:`~.motion.motion_features` of :func:`bounded` of each recording, under ``ranges``.
 
     The prepared features where the bound changes no sample (its clip is the identity),
     else computed from the clipped recording.
@@ -771,7 +600,7 @@ def log_likelihoods(recognizer: Recognizer, complement: Complement,
     totals = mode_log_likelihoods(np.split(B, cuts), recognizer)
     residual = np.split(space.residual_log_pdf(features, lengths), cuts)
     jacobian = space.log_jacobian()
-    offsets = _student_t_logpdf(np.stack([X.mean(axis=0) for X in prepared.values]),
+    offsets = student_t_logpdf(np.stack([X.mean(axis=0) for X in prepared.values]),
                                 complement.offset_loc, complement.offset_scale,
                                 complement.offset_dof)
     # The centred samples have N - 1 degrees of freedom per feature (module doc).
