@@ -31,7 +31,6 @@ from .encoding.belongs import (
     offset_threshold,
 )
 from .encoding.motion import MOTION_BLOCKS
-from .encoding.offset import fit_complement
 from .encoding.recognition import Recordings, log_likelihoods, recordings
 from .encoding.retrieval import RETRIEVALS, generalised_trajectory, reference_demonstration, viterbi_keypoints
 from .encoding.space import fit_gesture_space, state_means, state_posteriors
@@ -348,8 +347,7 @@ class TaskModel(BaseEstimator):
         n_phases = left_right_states(kept.lengths, self.preprocess_states)
         ranges = np.array([s.range for s in self.signals_])
         modes = held_out_modes(all_demos, self.kept_, ranges, resolutions, n_phases)
-        held, self.recognizer_ = modes.held, modes.recognizer
-        self.complement_ = fit_complement(all_demos, self.kept_, resolutions)
+        held, self.recognizer_, self.complement_ = modes.held, modes.recognizer, modes.complement
         self.log_likelihood_ = float(np.mean([self.score(D) for D in all_demos]))
         self.loo_scores_ = held.score
         # Two statistics, each at half the rejection rate: the false-reject rate of both

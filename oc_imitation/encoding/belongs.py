@@ -93,11 +93,13 @@ from scipy.stats import t as student_t
 
 from .offset import Complement, between_spread, fit_complement
 from .recognition import (
+    MIN_DEMOS_PER_MODE,
     Recognizer,
     fit_recognizer,
     log_likelihood,
     log_likelihoods,
-    mode_labels,
+    mode_groups,
+    recognition_phases,
     recordings,
 )
 
@@ -299,11 +301,14 @@ class HeldOutModes(NamedTuple):
         Its modes.
     held : HeldOutScores
         :func:`leave_one_out_scores` with that many modes: what the thresholds read.
+    complement : Complement
+        :func:`~.offset.fit_complement` on every demonstration.
     """
 
     recognizer: Recognizer
     n_modes: int
     held: HeldOutScores
+    complement: Complement
 
 
 def _gain(before: np.ndarray, after: np.ndarray) -> float:
@@ -346,8 +351,11 @@ def held_out_modes(demos: list[np.ndarray], kept: np.ndarray, ranges: np.ndarray
     recognizer = fit_recognizer(demos, ranges, resolutions, n_states)
     fit = fitted_total(recognizer)
     n_modes, held = 1, leave_one_out_scores(demos, kept, ranges, resolutions, n_states)
+    phases = recognition_phases([len(d) for d in demos], n_states)
     for m in range(2, MAX_MODES + 1):
-        if mode_labels(demos, ranges, m).max() < m - 1:  # too few demonstrations a group
+        if mode_groups(demos, ranges, m, phases).max() < m - 1:  # fit_recognizer would not split
+            break
+        if len(demos) - 1 < m * MIN_DEMOS_PER_MODE:  # nor would any held-out model
             break
         more = fit_recognizer(demos, ranges, resolutions, n_states, n_modes=m)
         more_fit = fitted_total(more)
@@ -357,7 +365,7 @@ def held_out_modes(demos: list[np.ndarray], kept: np.ndarray, ranges: np.ndarray
         if not _gain(held.score * lengths, more_held.score * lengths) > 0:
             break
         recognizer, fit, n_modes, held = more, more_fit, m, more_held
-    return HeldOutModes(recognizer, n_modes, held)
+    return HeldOutModes(recognizer, n_modes, held, complement)
 
 
 def belongs_threshold(loo_scores: np.ndarray, n_dims: int, n_samples: float,

@@ -122,7 +122,12 @@ from ..hmm.dwell import DwellChain, fit_dwell, forward_log_likelihoods, viterbi_
 from ..hmm.engine import quiet_em
 from ..hmm.floor import floor_covariances, gaussian_factors, log_gaussian_full
 from ..hmm.full import MIN_COVAR, N_ITER, as_gaussian_hmm, baum_welch
-from ..hmm.left_right import MAX_STATES, MIN_SAMPLES_PER_STATE, LeftRightHMM, uniform_segmentation
+from ..hmm.left_right import (
+    MAX_STATES,
+    LeftRightHMM,
+    left_right_states,
+    uniform_segmentation,
+)
 from ..preprocessing.scaling import Scaling
 from ..preprocessing.timenorm import resample
 from .motion import MOTION_BLOCKS, motion_features, velocity_window
@@ -330,6 +335,28 @@ def mode_labels(demos: list[np.ndarray], ranges: np.ndarray, n_modes: int) -> np
     return order[labels]
 
 
+def recognition_phases(lengths: list[int], n_states: int) -> int:
+    """Phases of the recognition HMM of demonstrations of ``lengths`` samples (all modes).
+
+    Sec. 2.1's count capped at ``n_states`` and :data:`RECOGNITION_PHASES`
+    (:func:`~oc_imitation.hmm.left_right.left_right_states`).
+    """
+    return left_right_states(lengths, min(n_states, RECOGNITION_PHASES))
+
+
+def mode_groups(demos: list[np.ndarray], ranges: np.ndarray, n_modes: int,
+                n_phases: int) -> np.ndarray:
+    """Return each demonstration's mode (n_demos,): :func:`mode_labels`, checked against phases.
+
+    One group where a mode of the ``n_phases`` the modes share would have fewer than
+    :data:`MIN_PHASES_PER_MODE`.
+    """
+    groups = mode_labels(demos, ranges, n_modes)
+    if n_phases // (int(groups.max()) + 1) < MIN_PHASES_PER_MODE:
+        return np.zeros_like(groups)
+    return groups
+
+
 def _fit_mode(Z: np.ndarray, lengths: list[int], n_states: int,
               n_iter: int) -> tuple[LeftRightHMM, DwellChain]:
     """One mode: the left-right HMM, its shrunk covariances and its phases' dwell laws."""
@@ -377,14 +404,13 @@ def fit_recognizer(demos: list[np.ndarray], ranges: np.ndarray, resolutions: np.
     c = np.r_[1.0, derivative_scales(M, ranges)]
     scale, res = np.outer(c, ranges).ravel(), np.outer(c, resolutions).ravel()
     space = fit_gesture_space(M, scale, res, variance_kept=RECOGNITION_VARIANCE)
-    K = max(1, min(n_states, RECOGNITION_PHASES, min(lengths) // MIN_SAMPLES_PER_STATE))
+    K = recognition_phases(lengths, n_states)
     Z = np.split(space.apply(np.concatenate(M), lengths), np.cumsum(lengths)[:-1])
-    groups = mode_labels(demos, ranges, n_modes)
-    if K // (int(groups.max()) + 1) < MIN_PHASES_PER_MODE:
-        groups = np.zeros_like(groups)
-    K //= int(groups.max()) + 1  # the modes share the phases (module doc, "Modes")
+    groups = mode_groups(demos, ranges, n_modes, K)
+    n_groups = int(groups.max()) + 1
+    K //= n_groups  # the modes share the phases (module doc, "Modes")
     fits = []
-    for g in range(int(groups.max()) + 1):
+    for g in range(n_groups):
         members = np.flatnonzero(groups == g).tolist()
         fits.append(_fit_mode(np.concatenate([Z[i] for i in members]),
                               [lengths[i] for i in members], K, n_iter))
