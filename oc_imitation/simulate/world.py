@@ -142,11 +142,10 @@ def add_world(spec: Any, objects: Sequence[WorldObject], table: TableBox | None,
     for obstacle in obstacles:
         if obstacle.name == TABLE:
             continue
-        box = obstacle.kind == "box"
+        grey = (0.5, 0.5, 0.5, 1.0)
+        kind, size = _geom_shape(Look(obstacle.kind, obstacle.size, grey))
         body = world.add_body(name=obstacle.name, pos=list(obstacle.center))
-        body.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX if box else mujoco.mjtGeom.mjGEOM_SPHERE,
-                      size=[s / 2 for s in obstacle.size] if box else [obstacle.size[0], 0, 0],
-                      rgba=[0.5, 0.5, 0.5, 1.0], **collides)
+        body.add_geom(type=kind, size=size, rgba=list(grey), **collides)
     for obj in objects:
         kind, size = _geom_shape(obj.look)
         body = world.add_body(name=obj.name, pos=list(obj.position))
