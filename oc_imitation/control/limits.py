@@ -171,7 +171,7 @@ def limit_excursion(theta: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> 
     theta = np.asarray(theta, dtype=float)
     if theta.size == 0:
         return 0.0
-    return float(np.max(np.maximum(np.maximum(lower - theta, theta - upper), 0.0)))
+    return float(limit_excursions(theta.reshape(1, -1, theta.shape[-1]), lower, upper)[0])
 
 
 def limit_excursions(theta: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
