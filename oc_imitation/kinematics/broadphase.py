@@ -133,7 +133,8 @@ class BroadPhase:
                 boxes[g, 1:4] = local[-1][:3]
                 axes[g] = data.oMi[deepest].rotation.T @ axes[g]
         joints = np.array(sorted(set(anchor)), dtype=int)
-        boxes[moving, 0] = np.searchsorted(joints, np.array(anchor, dtype=int))
+        joint_of = np.searchsorted(joints, np.array(anchor, dtype=int))
+        boxes[moving, 0] = joint_of
         a, b = collision.pair_ids[:, 0], collision.pair_ids[:, 1]
         box = np.array([isinstance(ob.geometry, coal.Box) and g >= collision.n_robot
                         for g, ob in enumerate(objects)], dtype=bool)
@@ -142,8 +143,7 @@ class BroadPhase:
         half = np.array([objects[int(g)].geometry.halfSide for g in b[box_pairs]]).reshape(-1, 3)
         for k in np.flatnonzero(box).tolist():
             centres[k] = gdata.oMg[k].translation
-        return cls(carried, joints, np.array(moving, dtype=int),
-                   np.searchsorted(joints, np.array(anchor, dtype=int)),
+        return cls(carried, joints, np.array(moving, dtype=int), joint_of,
                    np.array(local).reshape(-1, 4), centres, a, b,
                    radius[a] + np.where(box[b], 0.0, radius[b]), box_pairs, frames, half,
                    boxes, axes, np.ascontiguousarray(collision.pair_ids, dtype=np.int64))
