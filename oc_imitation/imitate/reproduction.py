@@ -159,12 +159,14 @@ def reproduce_at(imitation: Imitation, position: Any = None, backend: str | None
     rep = reproduce(imitation.robot, desired, weights, backend=backend, start=start,
                     limits=on, dt=imitation.dt)
     tolerance = tracker_tolerance(imitation) if tolerance is None else tolerance
-    result = task_reproduction(rep, desired, weights, None, tolerance, significant)
+    result = task_reproduction(rep, desired, weights, tolerance, significant)
     if result.feasible:  # the reproduction itself reaches: it is the witness
         return result
     reach = reproduce(imitation.robot, desired, reach_weights(weights, significant),
                       backend=backend, start=start, limits=on, dt=imitation.dt)
-    return task_reproduction(rep, desired, weights, reach, tolerance, significant)
+    must = _constrained(weights, significant, rep.x.shape)
+    feasible = _reach_many([rep], [reach], desired.x_d[None], must, tolerance)
+    return result._replace(reach=reach, feasible=bool(feasible[0]))  # the rest of it stands
 
 
 def reproduce_many(imitation: Imitation, positions: np.ndarray, backend: str | None = None,
@@ -225,33 +227,23 @@ def _arrival(x: np.ndarray, x_d: np.ndarray, must: np.ndarray, tolerance: float)
 
 
 def task_reproduction(rep: Reproduction, desired: Desired, weights: TaskWeights,
-                      reach: Reproduction | None = None,
                       tolerance: float = DEFAULT_TOLERANCE,
                       significant: float = 0.5) -> TaskReproduction:
-    """Judge a finished reproduction by the task's criterion.
+    """Judge a finished reproduction by the task's criterion, by its own motion.
 
-    Judge a finished reproduction by the task's criterion (see :class:`TaskReproduction`);
-    :func:`reproduce_at`'s, and :func:`task_reproductions` of one.
+    :func:`task_reproductions` of one (see :class:`TaskReproduction`): reachability by the
+    learnt weights' own motion, the stricter test; :func:`reproduce_at` judges a
+    reproduction that misses by a run with :func:`reach_weights` as well.
 
     Parameters
     ----------
     rep : Reproduction
         With the learnt ``weights``.
-    reach : Reproduction, optional
-        With :func:`reach_weights` from the same start, whole or ended at its first miss
-        after the approach (:class:`~oc_imitation.control.reproduce.StayWithin`); without it
-        ``rep`` itself is judged (reachability by the learnt weights' own motion, a stricter
-        test).
     tolerance : float
         [m].
     """
-    judged = task_reproductions([rep], Desired(desired.theta_d[None], desired.x_d[None]),
-                                weights, tolerance, significant)[0]
-    if reach is None:
-        return judged
-    must = _constrained(weights, significant, rep.x.shape)
-    feasible = _reach_many([rep], [reach], desired.x_d[None], must, tolerance)
-    return judged._replace(reach=reach, feasible=bool(feasible[0]))
+    return task_reproductions([rep], Desired(desired.theta_d[None], desired.x_d[None]),
+                              weights, tolerance, significant)[0]
 
 
 def task_reproductions(reps: Sequence[Reproduction], desired: Desired, weights: TaskWeights,
@@ -259,8 +251,8 @@ def task_reproductions(reps: Sequence[Reproduction], desired: Desired, weights: 
                        significant: float = 0.5) -> list[TaskReproduction]:
     """Judge K finished reproductions of N samples each by their own motion, at once.
 
-    :func:`task_reproduction` without ``reach`` of each; ``desired`` holds their targets,
-    ``theta_d`` (K, N, n) and ``x_d`` (K, N, m) [rad, m]; the weights are shared.
+    ``desired`` holds their targets, ``theta_d`` (K, N, n) and ``x_d`` (K, N, m) [rad, m];
+    the weights are shared.
     """
     if not len(reps):
         return []
