@@ -114,7 +114,9 @@ def compare_weights(config: TaskConfig, models: dict, backend: str | None = None
     entries, runs = [], []
     imitations = {mode: task_imitation(config, model, backend, robot, weights=mode)
                   for mode, model in models.items()}
-    tables = {mode: task_table(config, imitation) for mode, imitation in imitations.items()}
+    specs = {mode: task_table(config, imitation) for mode, imitation in imitations.items()}
+    tables = {mode: None if spec is None else spec.checked(imitations[mode].robot)
+              for mode, spec in specs.items()}
     for places in new_places(config, robot=robot):
         for mode, imitation in imitations.items():
             table = tables[mode]

@@ -22,6 +22,7 @@ from ..imitate import APPROACH, Imitation, TaskReproduction, reproduce_at
 from ..imitate.dispatch import DispatchSettings, checked_collisions, placement_collisions
 from ..imitate.imitation import desired_at
 from ..imitate.onrobot import Placement
+from ..kinematics.collision import CollisionModel
 from ..kinematics.robot import Robot
 from ..sweeps.cost_map import CostMap, cost_map
 from .config import TableSpec, TaskConfig
@@ -146,7 +147,8 @@ def reproduce_shown(learnt: Learnt, swept: Swept) -> tuple[Swept, Reproductions]
         Their reproductions with the table.
     """
     config, imitation = learnt.config, learnt.imitation
-    table = task_table(config, imitation)
+    spec = task_table(config, imitation)
+    table = None if spec is None else spec.checked(imitation.robot)
     done = reproduce_positions(imitation, swept.positions, table)
     if table is None or config.reproduction.positions is not None:
         return swept, done
@@ -199,7 +201,7 @@ def _standing(cmap: CostMap, config: TaskConfig) -> CostMap:
 
 
 def reproduce_positions(imitation: Imitation, positions: np.ndarray,
-                        table: TaskTable | None = None) -> Reproductions:
+                        table: TaskTable | CheckedTable | None = None) -> Reproductions:
     """Reproduce the task with its object at each of ``positions`` (array, shape (k, 3), [m]).
 
     With a ``table``, each reproduction keeps the links above it (collision rows in the step
@@ -248,6 +250,37 @@ class TaskTable(NamedTuple):
         return (CollisionLimit(placement_collisions(self.urdf, self.placement(robot),
                                                     self.settings())),)
 
+    def checked(self, robot: Robot) -> CheckedTable:
+        """Return the table's collision rows and check for ``robot``, built once for many positions."""
+        limits = self.limits(robot)
+        placement = self.placement(robot)
+        return CheckedTable(limits, checked_collisions(self.urdf, placement, self.settings(),
+                                                       limits[0].collision))
+
+    def reproduce(self, imitation: Imitation, positions: Sequence[Any] | np.ndarray
+                  ) -> tuple[tuple[TaskReproduction, ...], tuple[float, ...]]:
+        """Reproduce the task kept above the table at each of ``positions``.
+
+        :meth:`CheckedTable.reproduce` of :meth:`checked` for the imitation's robot.
+        """
+        return self.checked(imitation.robot).reproduce(imitation, positions)
+
+
+class CheckedTable(NamedTuple):
+    """A :class:`TaskTable` built for one robot: the rows that keep it above, and the check.
+
+    Attributes
+    ----------
+    limits : tuple of CollisionLimit
+        The table's collision rows (:meth:`TaskTable.limits`).
+    check : CollisionModel
+        The pairs the dispatched samples are checked on
+        (:func:`~oc_imitation.imitate.dispatch.checked_collisions`).
+    """
+
+    limits: tuple[CollisionLimit]
+    check: CollisionModel
+
     def reproduce(self, imitation: Imitation, positions: Sequence[Any] | np.ndarray
                   ) -> tuple[tuple[TaskReproduction, ...], tuple[float, ...]]:
         """Reproduce the task kept above the table at each of ``positions``.
@@ -256,13 +289,11 @@ class TaskTable(NamedTuple):
         :func:`~oc_imitation.imitate.imitation.desired_at`. Returns the reproductions and, per
         position, the smallest distance of the moving links to the table over the
         controller's steps [m] (< 0: into it), measured by the check ``reproduce --table``
-        builds.
+        builds. A collision model measures a posture the same whatever it measured before,
+        so one serves every position.
         """
-        limits = self.limits(imitation.robot)
-        check = checked_collisions(self.urdf, self.placement(imitation.robot), self.settings(),
-                                   limits[0].collision)
-        results = tuple(reproduce_at(imitation, p, limits=limits) for p in positions)
-        return results, tuple(check.min_distances(r.reproduction.theta).environment
+        results = tuple(reproduce_at(imitation, p, limits=self.limits) for p in positions)
+        return results, tuple(self.check.min_distances(r.reproduction.theta).environment
                               for r in results)
 
 
