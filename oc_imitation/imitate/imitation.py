@@ -406,12 +406,12 @@ def desired_many(imitation: Imitation,
             else:
                 w_x[:, row] += blend.share[:, k] * weight[:, col]
         rho_x[row] = max(signals[col].range for col in blend.cols)
+    condition = None if imitation.covariance is None else _PostureCondition.of(imitation,
+                                                                                  controlled)
     out = []
     for position in positions:
         places = object_positions(imitation, position)
-        x_d = np.zeros((imitation.retrieved.shape[0], robot.m))
-        for r in held:
-            x_d[:, r] = 0.0
+        x_d = np.zeros((imitation.retrieved.shape[0], robot.m))  # held rows: 0, as they start
         for row, blend in rows.items():
             for k, col in enumerate(blend.cols):
                 target = _hand_target(imitation, col, places)
@@ -420,8 +420,9 @@ def desired_many(imitation: Imitation,
                 else:
                     x_d[:, row] += blend.share[:, k] * target
         theta = theta_d.copy()  # each position's own
-        if imitation.covariance is not None:
-            theta = _posture_on_target(imitation, controlled, theta, x_d)
+        if condition is not None:
+            theta = conditioned_posture(robot, theta, condition.covariance, x_d,
+                                        condition.described, condition.known, imitation.dt)
         out.append(Desired(theta, x_d))
     return out, TaskWeights(w_theta, w_x, rho_theta, rho_x)
 
@@ -437,25 +438,34 @@ def _hand_target(imitation: Imitation, col: int, places: dict[str, np.ndarray]) 
                            None if obj is None else places[obj], imitation.object_motion[:, col])
 
 
-def _posture_on_target(imitation: Imitation, controlled: _Controlled, theta_d: np.ndarray,
-                       x_d: np.ndarray) -> np.ndarray:
-    """Condition theta_d on the hand targets x_d (:func:`.posture.conditioned_posture`).
+class _PostureCondition(NamedTuple):
+    """What :func:`.posture.conditioned_posture` reads besides theta_d and x_d, per imitation.
 
-    On the rows some description sets, each known to its coarsest resolution.
+    theta_d is conditioned on the hand targets of the rows some description sets
+    (``described``), each known to its coarsest resolution (``known`` [m], R's
+    standard deviations), under the joints' ``covariance`` (:func:`joint_covariance`).
     """
-    robot, signals = imitation.robot, imitation.signals
-    resolution = np.zeros(robot.m)
-    for by_description in controlled.hands.values():
-        for by_row in by_description.values():
-            for row, col in by_row.items():
-                resolution[row] = max(resolution[row], signals[col].resolution)
-    for row, col in controlled.own.items():
-        resolution[row] = signals[col].resolution
-    described = [int(r) for r in np.flatnonzero(resolution > 0)]
-    # the targets are the phases' medians over the demonstrations, each measured to the
-    # resolution: known to resolution / sqrt(n_demos) (conditioned_posture's R)
-    return conditioned_posture(robot, theta_d, joint_covariance(imitation), x_d, described,
-                               resolution[described] / np.sqrt(imitation.n_demos), imitation.dt)
+
+    covariance: np.ndarray
+    described: list[int]
+    known: np.ndarray
+
+    @classmethod
+    def of(cls, imitation: Imitation, controlled: _Controlled) -> _PostureCondition:
+        """Return the condition of ``imitation``'s posture, the same at every object position."""
+        signals = imitation.signals
+        resolution = np.zeros(imitation.robot.m)
+        for by_description in controlled.hands.values():
+            for by_row in by_description.values():
+                for row, col in by_row.items():
+                    resolution[row] = max(resolution[row], signals[col].resolution)
+        for row, col in controlled.own.items():
+            resolution[row] = signals[col].resolution
+        described = [int(r) for r in np.flatnonzero(resolution > 0)]
+        # the targets are the phases' medians over the demonstrations, each measured to the
+        # resolution: known to resolution / sqrt(n_demos) (conditioned_posture's R)
+        return cls(joint_covariance(imitation), described,
+                   resolution[described] / np.sqrt(imitation.n_demos))
 
 
 def joint_covariance(imitation: Imitation) -> np.ndarray:
